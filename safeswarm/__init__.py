@@ -1,0 +1,18 @@
+"""safeswarm: compare safety layers for fleets of underactuated vessels in ocean currents."""
+
+from safeswarm import filters, geo, ocean
+from safeswarm.config import SimSettings, SwarmParams
+from safeswarm.missions import Mission
+from safeswarm.sim import simulate
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Mission",
+    "SimSettings",
+    "SwarmParams",
+    "filters",
+    "geo",
+    "ocean",
+    "simulate",
+]

@@ -1,0 +1,162 @@
+"""Frozen parameter dataclasses with the paper's Table II as defaults.
+
+Every parameter object validates itself on construction and raises a ``ValueError`` that
+names the offending field. Objects serialise to plain dicts (and JSON) so that they can be
+stored in trajectory attributes and study specs, and be rebuilt exactly.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+import numpy as np
+
+__all__ = ["SimSettings", "SwarmParams"]
+
+
+def _require(condition: bool, field: str, message: str) -> None:
+    if not condition:
+        raise ValueError(f"{field}: {message}")
+
+
+def _finite_positive(value: float, field: str) -> None:
+    _require(
+        isinstance(value, int | float) and math.isfinite(value) and value > 0,
+        field,
+        f"must be a finite positive number, got {value!r}",
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class SwarmParams:
+    """Parameters of the fleet and of the paper's safety layer (Table II).
+
+    Parameters
+    ----------
+    u_max : float or array of shape (N,)
+        Maximum thrust speed of each vessel [m/s]. An array gives a heterogeneous fleet.
+    r_com : float
+        Communication range R_com [m]: vessels i, j are linked iff |q_i - q_j| < R_com.
+    r_coll : float
+        Collision distance R_coll [m]: a pair closer than this has collided.
+    epsilon : float
+        Hysteresis width eps [m]: a missing link is only added when |q_ij| < R_com - eps.
+    kappa : float
+        Shape factor of the connected potential kappa R / (d (R - d)) [-].
+    rho : float
+        Offset of the softmax safety weight c1 = e^|g| / (e^|g| + e^rho) [-].
+    """
+
+    u_max: float | np.ndarray = 0.1
+    r_com: float = 9000.0
+    r_coll: float = 100.0
+    epsilon: float = 300.0
+    kappa: float = 2.0
+    rho: float = 1.0
+
+    def __post_init__(self) -> None:
+        if np.ndim(self.u_max) == 0:
+            _finite_positive(float(self.u_max), "u_max")
+            object.__setattr__(self, "u_max", float(self.u_max))
+        else:
+            arr = np.array(self.u_max, dtype=float)
+            _require(arr.ndim == 1 and arr.size > 0, "u_max", "an array must be 1-D, non-empty")
+            _require(
+                bool(np.all(np.isfinite(arr) & (arr > 0))),
+                "u_max",
+                "every entry must be finite and positive",
+            )
+            arr.setflags(write=False)
+            object.__setattr__(self, "u_max", arr)
+        for name in ("r_com", "r_coll", "epsilon", "kappa"):
+            _finite_positive(getattr(self, name), name)
+        _require(
+            isinstance(self.rho, int | float) and math.isfinite(self.rho),
+            "rho",
+            f"must be finite, got {self.rho!r}",
+        )
+        _require(
+            self.epsilon < self.r_com,
+            "epsilon",
+            f"must be smaller than r_com ({self.r_com}), got {self.epsilon}",
+        )
+        _require(
+            self.r_coll < self.r_com,
+            "r_coll",
+            f"must be smaller than r_com ({self.r_com}), got {self.r_coll}",
+        )
+
+    def u_max_array(self, n: int) -> np.ndarray:
+        """Per-vessel maximum thrust as an array of shape (n,) [m/s].
+
+        Raises ``ValueError`` when a heterogeneous ``u_max`` does not have ``n`` entries.
+        """
+        if isinstance(self.u_max, np.ndarray):
+            if self.u_max.shape != (n,):
+                raise ValueError(f"u_max: has {self.u_max.size} entries but the fleet has {n}")
+            return self.u_max
+        return np.full(n, self.u_max)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-Python dict of the parameters (arrays become lists)."""
+        d = {f.name: getattr(self, f.name) for f in fields(self)}
+        if isinstance(d["u_max"], np.ndarray):
+            d["u_max"] = d["u_max"].tolist()
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> SwarmParams:
+        """Inverse of :meth:`to_dict`."""
+        return cls(**d)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict())
+
+    @classmethod
+    def from_json(cls, text: str) -> SwarmParams:
+        return cls.from_dict(json.loads(text))
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, SwarmParams) and self.to_dict() == other.to_dict()
+
+    def __hash__(self) -> int:
+        return hash(self.to_json())
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """Settings of the simulator's step loop.
+
+    Parameters
+    ----------
+    dt : float
+        Control period [s]: the policy and the safety filter are evaluated every dt and
+        their output is held constant over the step (paper: 600 s).
+    substep : float
+        RK4 sub-step [s] used to integrate q' = v(q, t) + u within one control period.
+        ``dt`` must be an integer multiple of it.
+    """
+
+    dt: float = 600.0
+    substep: float = 60.0
+
+    def __post_init__(self) -> None:
+        _finite_positive(self.dt, "dt")
+        _finite_positive(self.substep, "substep")
+        ratio = self.dt / self.substep
+        _require(
+            abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1,
+            "substep",
+            f"dt ({self.dt}) must be an integer multiple of substep ({self.substep})",
+        )
+
+    @property
+    def n_substeps(self) -> int:
+        """Number of RK4 sub-steps per control period."""
+        return round(self.dt / self.substep)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)

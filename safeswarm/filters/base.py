@@ -1,0 +1,108 @@
+"""The SafetyFilter interface shared by every safety layer.
+
+A safety filter maps the fleet's performance controls to the controls actually applied:
+
+    u = filter(obs, u_perf),   |u_i| <= U_max,i for every vessel i.
+
+Filters may keep state between calls (hysteresis edges, warm starts); ``reset`` clears it.
+Every call reports, per vessel, the weight of the safety term and a status, so that a solver
+failure is never hidden: the simulator records both and the metrics count them.
+"""
+
+from __future__ import annotations
+
+import abc
+import enum
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from safeswarm.ocean.base import CurrentField
+
+__all__ = ["FilterOutput", "FilterStatus", "Observation", "Passthrough", "SafetyFilter"]
+
+
+class FilterStatus(enum.IntEnum):
+    """Per-vessel outcome of one filter call (stored as int8 in trajectories)."""
+
+    OK = 0  #: the filter solved its problem as posed
+    RELAXED = 1  #: constraints were relaxed (slack active) to find a control
+    FAILED = 2  #: the solver failed; the control is a documented fallback
+
+    @classmethod
+    def meanings(cls) -> str:
+        """CF ``flag_meanings`` string: ``"ok relaxed failed"``."""
+        return " ".join(s.name.lower() for s in cls)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What a filter sees at time ``t``.
+
+    Parameters
+    ----------
+    t : float
+        Time [s].
+    positions : array (N, 2)
+        Vessel positions [m].
+    forecast : CurrentField or None
+        Forecast currents that predictive filters may use; LISIC and RC ignore it.
+    """
+
+    t: float
+    positions: np.ndarray
+    forecast: CurrentField | None = None
+
+
+@dataclass(frozen=True)
+class FilterOutput:
+    """Result of one filter call.
+
+    Attributes
+    ----------
+    u : array (N, 2)
+        Applied controls [m/s], |u_i| <= U_max,i.
+    weight : array (N,)
+        Weight of the safety term per vessel (c1 for LISIC, 0/1 modes for RC, 0 for B).
+    status : array (N,) of int8
+        :class:`FilterStatus` per vessel.
+    info : dict
+        Filter-specific diagnostics (not recorded by the simulator).
+    """
+
+    u: np.ndarray
+    weight: np.ndarray
+    status: np.ndarray
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+class SafetyFilter(abc.ABC):
+    """Base class of every safety layer.
+
+    Subclasses implement :meth:`__call__` and, when they keep state, :meth:`reset`.
+    ``name`` is the short identifier used in study tables.
+    """
+
+    name: str = "filter"
+
+    def reset(self, obs: Observation) -> None:  # noqa: B027 - stateless filters need nothing
+        """Clear internal state at the start of a mission (default: nothing to clear)."""
+
+    @abc.abstractmethod
+    def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
+        """Return the applied controls for the performance controls ``u_perf`` (N, 2)."""
+
+
+class Passthrough(SafetyFilter):
+    """The no-filter baseline (mt-HJR-B): ``u = u_perf``, weight 0, status ok."""
+
+    name = "passthrough"
+
+    def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
+        n = u_perf.shape[0]
+        return FilterOutput(
+            u=np.array(u_perf, dtype=float),
+            weight=np.zeros(n),
+            status=np.full(n, FilterStatus.OK, dtype=np.int8),
+        )

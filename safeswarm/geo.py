@@ -1,0 +1,142 @@
+"""The one door from degrees to metres: a local azimuthal-equidistant frame.
+
+A :class:`LocalFrame` centred on (lon0, lat0) maps geographic coordinates on the WGS84
+ellipsoid to a Cartesian plane (x east, y north, metres) with pyproj's ``aeqd``
+projection. Distances from the centre are exact; over a few hundred kilometres pairwise
+Euclidean distances in the frame stay within a fraction of a percent of the geodesic.
+
+East/north vectors (currents in m/s) are mapped into the frame with the Jacobian of the
+projection, so that integrating a frame velocity moves a point along the same path on the
+Earth as integrating the geographic velocity:
+
+    [v_x, v_y]^T = J [v_e, v_n]^T,   J = d(x, y) / d(s_e, s_n),
+
+where s_e, s_n are metres travelled east and north (ds_e = N cos(phi) dlambda,
+ds_n = M dphi, with M, N the meridional and prime-vertical radii of curvature).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pyproj
+
+__all__ = ["EARTH_RADIUS", "LocalFrame", "deg_to_m", "m_to_deg"]
+
+EARTH_RADIUS = 6_371_008.8  # mean Earth radius [m]
+_WGS84 = pyproj.Geod(ellps="WGS84")
+_A = _WGS84.a
+_E2 = _WGS84.es
+
+
+def deg_to_m(degrees: float) -> float:
+    """Arc length [m] of ``degrees`` of a great circle on the mean sphere (1 deg ~ 111.2 km)."""
+    return float(np.deg2rad(degrees) * EARTH_RADIUS)
+
+
+def m_to_deg(metres: float) -> float:
+    """Inverse of :func:`deg_to_m`."""
+    return float(np.rad2deg(metres / EARTH_RADIUS))
+
+
+def _radii_of_curvature(lat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Meridional M and prime-vertical N radii of curvature of WGS84 at ``lat`` [deg]."""
+    s2 = np.sin(np.deg2rad(lat)) ** 2
+    w = np.sqrt(1.0 - _E2 * s2)
+    return _A * (1.0 - _E2) / w**3, _A / w
+
+
+@dataclass(frozen=True)
+class LocalFrame:
+    """Local azimuthal-equidistant frame centred on (lon0, lat0) [deg].
+
+    Parameters
+    ----------
+    lon0, lat0 : float
+        Centre of the frame in degrees; the centre maps to (0, 0).
+    """
+
+    lon0: float
+    lat0: float
+    _fwd: pyproj.Transformer = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.lon0) and -180.0 <= self.lon0 <= 360.0):
+            raise ValueError(f"lon0: must be a longitude in degrees, got {self.lon0!r}")
+        if not (np.isfinite(self.lat0) and -90.0 < self.lat0 < 90.0):
+            raise ValueError(f"lat0: must be a latitude in (-90, 90) degrees, got {self.lat0!r}")
+        crs = pyproj.CRS.from_proj4(
+            f"+proj=aeqd +lat_0={self.lat0} +lon_0={self.lon0} +ellps=WGS84 +units=m"
+        )
+        transformer = pyproj.Transformer.from_crs("EPSG:4326", crs, always_xy=True)
+        object.__setattr__(self, "_fwd", transformer)
+
+    def to_xy(self, lon: np.ndarray, lat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Project geographic coordinates [deg] to frame coordinates (x east, y north) [m]."""
+        x, y = self._fwd.transform(np.asarray(lon, float), np.asarray(lat, float))
+        return np.asarray(x), np.asarray(y)
+
+    def to_lonlat(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Inverse of :meth:`to_xy`: frame coordinates [m] to (lon, lat) [deg]."""
+        lon, lat = self._fwd.transform(
+            np.asarray(x, float),
+            np.asarray(y, float),
+            direction=pyproj.enums.TransformDirection.INVERSE,
+        )
+        return np.asarray(lon), np.asarray(lat)
+
+    def xy_array(self, lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
+        """Positions as the package's (N, 2) array in metres."""
+        x, y = self.to_xy(lon, lat)
+        return np.column_stack([np.ravel(x), np.ravel(y)])
+
+    def jacobian(self, lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
+        """Jacobian d(x, y)/d(s_e, s_n) of the projection at (lon, lat), shape (..., 2, 2).
+
+        Computed by central differences in degrees (step 1e-5 deg, relative error ~1e-10)
+        and divided by the metres per radian east (N cos phi) and north (M).
+        """
+        lon = np.asarray(lon, float)
+        lat = np.asarray(lat, float)
+        h = 1e-5
+        xe1, ye1 = self.to_xy(lon + h, lat)
+        xe0, ye0 = self.to_xy(lon - h, lat)
+        xn1, yn1 = self.to_xy(lon, lat + h)
+        xn0, yn0 = self.to_xy(lon, lat - h)
+        m_rad, n_rad = _radii_of_curvature(lat)
+        east = n_rad * np.cos(np.deg2rad(lat)) * np.deg2rad(2 * h)
+        north = m_rad * np.deg2rad(2 * h)
+        jac = np.empty((*lon.shape, 2, 2))
+        jac[..., 0, 0] = (xe1 - xe0) / east
+        jac[..., 1, 0] = (ye1 - ye0) / east
+        jac[..., 0, 1] = (xn1 - xn0) / north
+        jac[..., 1, 1] = (yn1 - yn0) / north
+        return jac
+
+    def vectors_to_frame(
+        self, lon: np.ndarray, lat: np.ndarray, east: np.ndarray, north: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Map east/north vector components at (lon, lat) to frame components (x, y).
+
+        ``[v_x, v_y] = J [v_e, v_n]`` with J from :meth:`jacobian`; NaN stays NaN.
+        """
+        jac = self.jacobian(lon, lat)
+        east = np.asarray(east, float)
+        north = np.asarray(north, float)
+        vx = jac[..., 0, 0] * east + jac[..., 0, 1] * north
+        vy = jac[..., 1, 0] * east + jac[..., 1, 1] * north
+        return vx, vy
+
+    def vectors_to_geo(
+        self, x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Inverse of :meth:`vectors_to_frame` at frame positions (x, y): returns (east, north)."""
+        lon, lat = self.to_lonlat(x, y)
+        inv = np.linalg.inv(self.jacobian(lon, lat))
+        vx = np.asarray(vx, float)
+        vy = np.asarray(vy, float)
+        return inv[..., 0, 0] * vx + inv[..., 0, 1] * vy, inv[..., 1, 0] * vx + inv[..., 1, 1] * vy
+
+    def to_dict(self) -> dict[str, float]:
+        return {"lon0": float(self.lon0), "lat0": float(self.lat0)}

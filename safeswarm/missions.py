@@ -1,0 +1,120 @@
+"""Missions: where a fleet starts, where it must go, and for how long.
+
+A :class:`Mission` is expressed in metres of its :class:`~safeswarm.geo.LocalFrame`
+(``frame=None`` for analytic, already-metric fields). It serialises to JSON so that a
+trajectory or a study can store everything needed to rerun it.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from safeswarm.geo import LocalFrame
+
+__all__ = ["Mission", "as_positions"]
+
+
+def as_positions(xy: Any, name: str = "positions") -> np.ndarray:
+    """Validate and return positions as a float64 array of shape (N, 2) [m].
+
+    Raises ``ValueError`` naming ``name`` for a wrong shape, an empty fleet or non-finite
+    entries.
+    """
+    arr = np.asarray(xy, dtype=float)
+    if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
+        raise ValueError(f"{name}: expected an array of shape (N, 2) with N >= 1, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = np.flatnonzero(~np.all(np.isfinite(arr), axis=1))
+        raise ValueError(f"{name}: non-finite coordinates in rows {bad[:10].tolist()}")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Mission:
+    """One fleet mission.
+
+    Parameters
+    ----------
+    t0 : float
+        Start time [s] (POSIX seconds, UTC, for geographic fields).
+    starts : array (N, 2)
+        Start positions [m] in the mission frame.
+    target : (x, y)
+        Centre of the target disk [m].
+    target_radius : float
+        Radius of the target disk [m] (paper: 0.1 degree, about 11.1 km).
+    duration : float
+        Mission length T [s] (paper: 144 h).
+    frame : LocalFrame or None
+        Frame the metres refer to; ``None`` for analytic metric fields.
+    name : str
+        Free-form identifier.
+    """
+
+    t0: float
+    starts: np.ndarray
+    target: tuple[float, float]
+    target_radius: float = 11_100.0
+    duration: float = 144 * 3600.0
+    frame: LocalFrame | None = None
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        starts = as_positions(self.starts, "starts").copy()
+        starts.setflags(write=False)
+        object.__setattr__(self, "starts", starts)
+        target = np.asarray(self.target, dtype=float)
+        if target.shape != (2,) or not np.all(np.isfinite(target)):
+            raise ValueError(f"target: expected two finite coordinates, got {self.target!r}")
+        object.__setattr__(self, "target", (float(target[0]), float(target[1])))
+        if not np.isfinite(self.t0):
+            raise ValueError(f"t0: must be finite, got {self.t0!r}")
+        object.__setattr__(self, "t0", float(self.t0))
+        for name in ("target_radius", "duration"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name}: must be finite and positive, got {value!r}")
+            object.__setattr__(self, name, float(value))
+
+    @property
+    def n_agents(self) -> int:
+        return self.starts.shape[0]
+
+    @property
+    def target_xy(self) -> np.ndarray:
+        """Target centre as an array of shape (2,) [m]."""
+        return np.array(self.target)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "t0": self.t0,
+            "starts": self.starts.tolist(),
+            "target": list(self.target),
+            "target_radius": self.target_radius,
+            "duration": self.duration,
+            "frame": None if self.frame is None else self.frame.to_dict(),
+            "name": self.name,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Mission:
+        d = dict(d)
+        frame = d.pop("frame", None)
+        return cls(frame=None if frame is None else LocalFrame(**frame), **d)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict())
+
+    @classmethod
+    def from_json(cls, text: str) -> Mission:
+        return cls.from_dict(json.loads(text))
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Mission) and self.to_dict() == other.to_dict()
+
+    def __hash__(self) -> int:
+        return hash(self.to_json())

@@ -1,0 +1,174 @@
+"""Analytic current fields in metres and seconds, shared by tests, examples and benchmarks.
+
+Each flow is a frozen dataclass whose constants are its fields. All are divergence-free
+(they derive from a stream function psi with u = -d psi/dy, v = d psi/dx). Flows with a
+closed-form flow map expose ``flow_map(t0, xy, t1)`` so that integrators can be checked
+against the exact solution.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from safeswarm.ocean.base import Domain
+
+__all__ = ["AnalyticFlow", "DoubleGyre", "Highway", "MovingEddy", "SteadyVortex", "UniformFlow"]
+
+
+class AnalyticFlow:
+    """Base of the analytic flows: defined everywhere unless a subclass narrows it, no land."""
+
+    @property
+    def domain(self) -> Domain:
+        return Domain()
+
+    def is_land(self, xy: np.ndarray) -> np.ndarray:
+        return np.zeros(np.asarray(xy).shape[0], dtype=bool)
+
+    def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class UniformFlow(AnalyticFlow):
+    """Spatially and temporally constant current (u, v) [m/s]; stream function psi = v x - u y."""
+
+    u: float = 0.0
+    v: float = 0.0
+
+    def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
+        out = np.empty((np.asarray(xy).shape[0], 2))
+        out[:, 0] = self.u
+        out[:, 1] = self.v
+        return out
+
+    def flow_map(self, t0: float, xy: np.ndarray, t1: float) -> np.ndarray:
+        """Exact positions at ``t1`` of particles at ``xy`` at ``t0``: xy + (u, v)(t1 - t0)."""
+        return np.asarray(xy, float) + np.array([self.u, self.v]) * (t1 - t0)
+
+
+def _gaussian_swirl(rel: np.ndarray, omega: float, radius: float) -> np.ndarray:
+    """Azimuthal velocity of a Gaussian vortex at offsets ``rel`` (N, 2) from its centre.
+
+    Angular velocity Omega(r) = omega exp(-r^2 / radius^2), so
+    (u, v) = Omega(r) (-dy, dx); stream function psi = -omega radius^2 / 2 exp(-r^2/radius^2).
+    """
+    ang = omega * np.exp(-(rel[:, 0] ** 2 + rel[:, 1] ** 2) / radius**2)
+    return np.column_stack([-ang * rel[:, 1], ang * rel[:, 0]])
+
+
+def _rotate(rel: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.column_stack([c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1]])
+
+
+@dataclass(frozen=True)
+class SteadyVortex(AnalyticFlow):
+    """Steady Gaussian vortex centred on (x0, y0).
+
+    Angular velocity Omega(r) = omega exp(-r^2 / radius^2) [rad/s] (omega > 0: counter-
+    clockwise); the peak speed omega radius e^{-1/2} / sqrt(2) is reached at r = radius/sqrt 2.
+    Particles move on circles, so the flow map is a rotation by Omega(r) (t1 - t0).
+    """
+
+    x0: float = 0.0
+    y0: float = 0.0
+    omega: float = 5e-5
+    radius: float = 20_000.0
+
+    def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
+        rel = np.asarray(xy, float) - (self.x0, self.y0)
+        return _gaussian_swirl(rel, self.omega, self.radius)
+
+    def flow_map(self, t0: float, xy: np.ndarray, t1: float) -> np.ndarray:
+        rel = np.asarray(xy, float) - (self.x0, self.y0)
+        ang = self.omega * np.exp(-(rel**2).sum(axis=1) / self.radius**2) * (t1 - t0)
+        return _rotate(rel, ang) + (self.x0, self.y0)
+
+
+@dataclass(frozen=True)
+class MovingEddy(AnalyticFlow):
+    """A Gaussian vortex carried by a uniform background drift c = (drift_u, drift_v).
+
+    v(x, t) = c + w(x - x0 - c t), with w the swirl of :class:`SteadyVortex`; the eddy centre
+    is at (x0, y0) at t = 0. In the frame moving with c particles rotate on circles, which
+    gives the exact flow map.
+    """
+
+    x0: float = 0.0
+    y0: float = 0.0
+    drift_u: float = 0.1
+    drift_v: float = 0.0
+    omega: float = 5e-5
+    radius: float = 20_000.0
+
+    def _centre(self, t: float) -> np.ndarray:
+        return np.array([self.x0 + self.drift_u * t, self.y0 + self.drift_v * t])
+
+    def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
+        rel = np.asarray(xy, float) - self._centre(t)
+        return _gaussian_swirl(rel, self.omega, self.radius) + (self.drift_u, self.drift_v)
+
+    def flow_map(self, t0: float, xy: np.ndarray, t1: float) -> np.ndarray:
+        rel = np.asarray(xy, float) - self._centre(t0)
+        ang = self.omega * np.exp(-(rel**2).sum(axis=1) / self.radius**2) * (t1 - t0)
+        return _rotate(rel, ang) + self._centre(t1)
+
+
+@dataclass(frozen=True)
+class DoubleGyre(AnalyticFlow):
+    """Time-periodic double gyre on the square [0, W] x [0, W] [m].
+
+    With xn = 2x/W, yn = y/W, s(t) = epsilon sin(2 pi t / period) and
+    f(xn, t) = s xn^2 + (1 - 2 s) xn, the stream function psi = (U0 W / pi) sin(pi f) sin(pi yn)
+    gives
+
+        u = -U0 sin(pi f) cos(pi yn),   v = 2 U0 cos(pi f) sin(pi yn) df/dxn,
+
+    with df/dxn = 2 s xn + 1 - 2 s. Speeds reach 2 U0 (1 + 2 epsilon) (1.5 m/s for the
+    defaults). The boundary of the square is a streamline, so the domain is the square.
+    """
+
+    width: float = 200_000.0
+    u0: float = 0.5
+    epsilon: float = 0.25
+    period: float = 24 * 3600.0
+
+    @property
+    def domain(self) -> Domain:
+        return Domain(x=(0.0, self.width), y=(0.0, self.width))
+
+    def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
+        xy = np.asarray(xy, float)
+        xn = 2.0 * xy[:, 0] / self.width
+        yn = xy[:, 1] / self.width
+        s = self.epsilon * np.sin(2.0 * np.pi * t / self.period)
+        f = s * xn**2 + (1.0 - 2.0 * s) * xn
+        dfdx = 2.0 * s * xn + 1.0 - 2.0 * s
+        u = -self.u0 * np.sin(np.pi * f) * np.cos(np.pi * yn)
+        v = 2.0 * self.u0 * np.cos(np.pi * f) * np.sin(np.pi * yn) * dfdx
+        return np.column_stack([u, v])
+
+
+@dataclass(frozen=True)
+class Highway(AnalyticFlow):
+    """A steady eastward jet ("highway") along y = y0 with a sech^2 profile.
+
+    u(y) = speed sech^2((y - y0) / width), v = 0 (psi = -speed width tanh((y - y0)/width)).
+    Particles move along straight lines at their own speed, so the flow map is exact.
+    """
+
+    y0: float = 0.0
+    width: float = 5_000.0
+    speed: float = 1.0
+
+    def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
+        xy = np.asarray(xy, float)
+        u = self.speed / np.cosh((xy[:, 1] - self.y0) / self.width) ** 2
+        return np.column_stack([u, np.zeros_like(u)])
+
+    def flow_map(self, t0: float, xy: np.ndarray, t1: float) -> np.ndarray:
+        xy = np.asarray(xy, float)
+        return xy + self.velocity(t0, xy) * (t1 - t0)

@@ -1,0 +1,248 @@
+"""The step loop: performance policy -> safety filter -> RK4 integration -> Trajectory.
+
+At every control instant t_k = t0 + k dt the policy gives u_perf, the safety filter gives u
+(both held constant over the step) and the positions integrate
+
+    q_i' = v(q_i, t) + u_i
+
+with classical RK4 on sub-steps of ``SimSettings.substep`` (the current is sampled at every
+RK stage). A vessel that reaches land is marked stranded and stops there. The result is an
+``xarray.Dataset`` (see :func:`trajectory_dataset`) with the parameters and the mission in
+its attributes, writable to NetCDF.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+
+import numpy as np
+import xarray as xr
+
+from safeswarm.config import SimSettings, SwarmParams
+from safeswarm.filters.base import FilterStatus, Observation, SafetyFilter
+from safeswarm.missions import Mission, as_positions
+from safeswarm.ocean.base import CurrentField, OutOfDomainError
+
+__all__ = ["rk4_step", "simulate", "trajectory_dataset", "trajectory_mission", "trajectory_params"]
+
+Policy = Callable[[float, np.ndarray], np.ndarray]
+_THRUST_TOL = 1e-9
+
+
+def rk4_step(
+    field: CurrentField, t: float, q: np.ndarray, u: np.ndarray, h: float, moving: np.ndarray
+) -> np.ndarray:
+    """One classical RK4 step of q' = v(q, t) + u with the control ``u`` held fixed.
+
+    Rows where ``moving`` is False keep their position.
+    """
+    m = moving[:, None]
+
+    def rhs(tt: float, qq: np.ndarray) -> np.ndarray:
+        return np.where(m, field.velocity(tt, qq) + u, 0.0)
+
+    k1 = rhs(t, q)
+    k2 = rhs(t + 0.5 * h, q + 0.5 * h * k1)
+    k3 = rhs(t + 0.5 * h, q + 0.5 * h * k2)
+    k4 = rhs(t + h, q + h * k3)
+    return q + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def _check_controls(name: str, u: np.ndarray, n: int, u_max: np.ndarray, t: float) -> np.ndarray:
+    u = np.asarray(u, dtype=float)
+    if u.shape != (n, 2):
+        raise ValueError(f"{name} returned controls of shape {u.shape} at t={t}, expected ({n}, 2)")
+    if not np.all(np.isfinite(u)):
+        raise ValueError(f"{name} returned non-finite controls at t={t}")
+    speed = np.hypot(u[:, 0], u[:, 1])
+    over = speed > u_max * (1.0 + _THRUST_TOL) + 1e-15
+    if np.any(over):
+        i = int(np.flatnonzero(over)[0])
+        raise ValueError(
+            f"{name} returned |u| = {speed[i]:.6g} m/s > u_max = {u_max[i]:.6g} m/s "
+            f"for vessel {i} at t={t}"
+        )
+    return u
+
+
+def simulate(
+    mission: Mission,
+    truth: CurrentField,
+    policy: Policy,
+    safety: SafetyFilter,
+    params: SwarmParams,
+    settings: SimSettings | None = None,
+    forecast: CurrentField | None = None,
+) -> xr.Dataset:
+    """Simulate one mission and return its trajectory.
+
+    Parameters
+    ----------
+    mission : Mission
+        Start positions, target and duration T.
+    truth : CurrentField
+        Currents that move the vessels.
+    policy : callable
+        Performance policy ``policy(t, xy) -> (N, 2)`` m/s; ``policy.reset(mission)`` is
+        called first when it exists.
+    safety : SafetyFilter
+        Safety layer; ``safety.reset(obs)`` is called at t0.
+    params : SwarmParams
+        Fleet parameters (``u_max`` bounds every applied control).
+    settings : SimSettings, optional
+        Control period dt and RK4 sub-step (defaults: 600 s, 60 s).
+    forecast : CurrentField, optional
+        Field handed to predictive filters through :class:`Observation`.
+
+    Returns
+    -------
+    xarray.Dataset
+        See :func:`trajectory_dataset`. Recorded instants t_k = t0 + k dt for
+        k = 0..ceil(T / dt) (the last one clamped to t0 + T), controls included.
+    """
+    settings = settings or SimSettings()
+    q = as_positions(mission.starts, "mission.starts").copy()
+    n = q.shape[0]
+    u_max = params.u_max_array(n)
+    t_end = mission.t0 + mission.duration
+    truth.domain.check(mission.t0, t_end, q, what="mission vs truth field")
+    on_land = truth.is_land(q)
+    if np.any(on_land):
+        raise ValueError(
+            f"mission.starts: vessels {np.flatnonzero(on_land).tolist()} start on land"
+        )
+
+    n_steps = math.ceil(mission.duration / settings.dt - 1e-9)
+    times = np.minimum(mission.t0 + settings.dt * np.arange(n_steps + 1), t_end)
+    rec = {
+        "position": np.empty((n_steps + 1, n, 2)),
+        "u_perf": np.empty((n_steps + 1, n, 2)),
+        "u": np.empty((n_steps + 1, n, 2)),
+        "current": np.empty((n_steps + 1, n, 2)),
+        "weight": np.empty((n_steps + 1, n)),
+        "status": np.empty((n_steps + 1, n), dtype=np.int8),
+        "stranded": np.zeros((n_steps + 1, n), dtype=bool),
+    }
+    stranded = np.zeros(n, dtype=bool)
+    policy_name = getattr(policy, "name", type(policy).__name__)
+    if hasattr(policy, "reset"):
+        policy.reset(mission)
+    safety.reset(Observation(t=mission.t0, positions=q.copy(), forecast=forecast))
+
+    for k, t in enumerate(times):
+        t = float(t)
+        u_perf = _check_controls(f"policy {policy_name}", policy(t, q.copy()), n, u_max, t)
+        out = safety(Observation(t=t, positions=q.copy(), forecast=forecast), u_perf)
+        u = _check_controls(f"filter {safety.name}", out.u, n, u_max, t)
+        u = np.where(stranded[:, None], 0.0, u)
+        rec["position"][k] = q
+        rec["u_perf"][k] = u_perf
+        rec["u"][k] = u
+        rec["current"][k] = truth.velocity(t, q)
+        rec["weight"][k] = out.weight
+        rec["status"][k] = out.status
+        rec["stranded"][k] = stranded
+        if k == n_steps:
+            break
+        step = float(times[k + 1]) - t
+        n_sub = max(1, math.ceil(step / settings.substep - 1e-9))
+        h = step / n_sub
+        for s in range(n_sub):
+            try:
+                q = rk4_step(truth, t + s * h, q, u, h, ~stranded)
+            except OutOfDomainError as err:
+                raise OutOfDomainError(
+                    f"vessels left the truth field near t={t + s * h}: {err}"
+                ) from err
+            stranded |= truth.is_land(q)
+    return trajectory_dataset(
+        times,
+        params=params,
+        mission=mission,
+        settings=settings,
+        filter_name=safety.name,
+        policy_name=policy_name,
+        **rec,
+    )
+
+
+def trajectory_dataset(
+    times: np.ndarray,
+    position: np.ndarray,
+    *,
+    params: SwarmParams,
+    mission: Mission,
+    u_perf: np.ndarray | None = None,
+    u: np.ndarray | None = None,
+    current: np.ndarray | None = None,
+    weight: np.ndarray | None = None,
+    status: np.ndarray | None = None,
+    stranded: np.ndarray | None = None,
+    settings: SimSettings | None = None,
+    filter_name: str = "",
+    policy_name: str = "",
+) -> xr.Dataset:
+    """Build a trajectory Dataset from arrays (the simulator's output format).
+
+    Variables: ``position``, ``u_perf``, ``u``, ``current`` (time, agent, component) in m and
+    m/s; ``weight`` (time, agent); ``status`` (time, agent) int8 with CF flag attributes
+    (:class:`FilterStatus`); ``stranded`` (time, agent) bool. Coordinates: ``time`` [s],
+    ``agent``, ``component`` ("x", "y"). Attributes ``params``, ``mission``, ``settings`` are
+    JSON strings; ``filter`` and ``policy`` name the controllers. Missing arrays default to
+    zeros (status ok, not stranded), which lets tests build trajectories by hand.
+    """
+    times = np.asarray(times, dtype=float)
+    position = np.asarray(position, dtype=float)
+    nt, n = position.shape[:2]
+    if position.shape != (nt, n, 2) or times.shape != (nt,):
+        raise ValueError(f"position: expected shape ({times.shape[0]}, N, 2), got {position.shape}")
+    if nt > 1 and np.any(np.diff(times) <= 0):
+        raise ValueError("times: must be strictly increasing")
+    zeros3 = np.zeros((nt, n, 2))
+    vec = ("time", "agent", "component")
+    ds = xr.Dataset(
+        {
+            "position": (vec, position, {"units": "m"}),
+            "u_perf": (vec, zeros3 if u_perf is None else u_perf, {"units": "m s-1"}),
+            "u": (vec, zeros3 if u is None else u, {"units": "m s-1"}),
+            "current": (vec, zeros3 if current is None else current, {"units": "m s-1"}),
+            "weight": (("time", "agent"), np.zeros((nt, n)) if weight is None else weight),
+            "status": (
+                ("time", "agent"),
+                np.zeros((nt, n), np.int8) if status is None else np.asarray(status, np.int8),
+                {
+                    "flag_values": np.array([s.value for s in FilterStatus], np.int8),
+                    "flag_meanings": FilterStatus.meanings(),
+                },
+            ),
+            "stranded": (
+                ("time", "agent"),
+                np.zeros((nt, n), bool) if stranded is None else np.asarray(stranded, bool),
+            ),
+        },
+        coords={
+            "time": ("time", times, {"units": "s"}),
+            "agent": np.arange(n),
+            "component": ["x", "y"],
+        },
+        attrs={
+            "params": params.to_json(),
+            "mission": mission.to_json(),
+            "settings": json.dumps((settings or SimSettings()).to_dict()),
+            "filter": filter_name,
+            "policy": policy_name,
+        },
+    )
+    return ds
+
+
+def trajectory_params(traj: xr.Dataset) -> SwarmParams:
+    """The :class:`SwarmParams` stored in a trajectory's attributes."""
+    return SwarmParams.from_json(traj.attrs["params"])
+
+
+def trajectory_mission(traj: xr.Dataset) -> Mission:
+    """The :class:`Mission` stored in a trajectory's attributes."""
+    return Mission.from_json(traj.attrs["mission"])
