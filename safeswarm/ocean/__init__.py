@@ -9,15 +9,19 @@ from safeswarm.ocean.analytic import (
     UniformFlow,
 )
 from safeswarm.ocean.base import CurrentField, Domain, OutOfDomainError
+from safeswarm.ocean.grid import GridField, sample_on_grid, to_posix_seconds
 
 __all__ = [
     "AnalyticFlow",
     "CurrentField",
     "Domain",
     "DoubleGyre",
+    "GridField",
     "Highway",
     "MovingEddy",
     "OutOfDomainError",
     "SteadyVortex",
     "UniformFlow",
+    "sample_on_grid",
+    "to_posix_seconds",
 ]

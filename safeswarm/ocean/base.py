@@ -52,6 +52,10 @@ class Domain:
                 f"{what}: time window [{t_start:.6g}, {t_end:.6g}] s is outside the field's "
                 f"time range [{self.t[0]:.6g}, {self.t[1]:.6g}] s"
             )
+        self.check_positions(xy, what)
+
+    def check_positions(self, xy: np.ndarray, what: str = "query") -> None:
+        """Raise :class:`OutOfDomainError` naming the rows of ``xy`` outside the spatial box."""
         inside = self.contains(xy)
         if not np.all(inside):
             bad = np.flatnonzero(~inside)

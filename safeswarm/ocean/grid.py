@@ -1,0 +1,267 @@
+"""Gridded currents: linear interpolation in time and space on a metric grid.
+
+:class:`GridField` wraps a metric Dataset (``u``, ``v`` in m/s on coords ``time`` [s],
+``y`` [m], ``x`` [m]) and interpolates it trilinearly:
+
+    v(t, x, y) = sum_{a,b,c in {0,1}} w_t^a w_x^b w_y^c  v[i_t + a, i_y + c, i_x + b],
+
+with w^1 = (s - s_i) / (s_{i+1} - s_i), w^0 = 1 - w^1 along each axis. This is exact for
+fields that are linear in (t, x, y). NaN (land) cells get zero velocity and form the land
+mask; a point is land when the bilinear land fraction at it is at least 1/2.
+
+:meth:`GridField.from_dataset` regrids a canonical lon/lat Dataset (``water_u``,
+``water_v`` on time, lat, lon) onto a metric grid of a :class:`~safeswarm.geo.LocalFrame`,
+mapping the vectors into the frame's axes.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+import xarray as xr
+
+from safeswarm.geo import LocalFrame, deg_to_m
+from safeswarm.missions import as_positions
+from safeswarm.ocean.base import CurrentField, Domain, OutOfDomainError
+
+__all__ = ["GridField", "sample_on_grid", "to_posix_seconds"]
+
+OutOfBounds = Literal["raise", "clamp"]
+
+
+def to_posix_seconds(time: np.ndarray) -> np.ndarray:
+    """datetime64 values (UTC) to float POSIX seconds; float input is returned as float."""
+    time = np.asarray(time)
+    if np.issubdtype(time.dtype, np.datetime64):
+        return (time - np.datetime64("1970-01-01T00:00:00")) / np.timedelta64(1, "s")
+    return time.astype(float)
+
+
+def _axis(values: np.ndarray, name: str) -> np.ndarray:
+    values = np.asarray(values, dtype=float)
+    if values.ndim != 1 or values.size < 2:
+        raise ValueError(f"{name}: need a 1-D coordinate with at least 2 points")
+    if not np.all(np.isfinite(values)) or np.any(np.diff(values) <= 0):
+        raise ValueError(f"{name}: coordinate must be finite and strictly increasing")
+    return values
+
+
+def _locate(axis: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cell index i (clipped to [0, n-2]) and weight w = (s - a_i)/(a_{i+1} - a_i)."""
+    i = np.clip(np.searchsorted(axis, s, side="right") - 1, 0, axis.size - 2)
+    return i, (s - axis[i]) / (axis[i + 1] - axis[i])
+
+
+def _bilinear(grid: np.ndarray, iy, wy, ix, wx) -> np.ndarray:
+    """Bilinear interpolation of grid[..., y, x, (c)] at cell indices/weights (vectorised)."""
+    wx = wx[..., None] if grid.ndim == 3 else wx
+    wy = wy[..., None] if grid.ndim == 3 else wy
+    g00 = grid[iy, ix]
+    g01 = grid[iy, ix + 1]
+    g10 = grid[iy + 1, ix]
+    g11 = grid[iy + 1, ix + 1]
+    return (1 - wy) * ((1 - wx) * g00 + wx * g01) + wy * ((1 - wx) * g10 + wx * g11)
+
+
+class GridField:
+    """A :class:`CurrentField` from a metric Dataset, interpolated linearly in t, x, y.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Variables ``u``, ``v`` [m/s] with dims (time, y, x); coords ``time`` [s] (float
+        seconds or datetime64, converted to POSIX seconds), ``y`` and ``x`` [m], each strictly
+        increasing. A single time slice gives a steady field defined for all times. An
+        optional boolean variable ``land`` (y, x) adds land cells; NaN velocities are land.
+    out_of_bounds : {"raise", "clamp"}
+        A query outside the domain or time range raises :class:`OutOfDomainError`
+        ("raise", default) or is evaluated at the nearest point of the domain ("clamp").
+    """
+
+    def __init__(self, ds: xr.Dataset, *, out_of_bounds: OutOfBounds = "raise") -> None:
+        if out_of_bounds not in ("raise", "clamp"):
+            raise ValueError(f"out_of_bounds: expected 'raise' or 'clamp', got {out_of_bounds!r}")
+        for name in ("u", "v"):
+            if name not in ds:
+                raise ValueError(
+                    f"GridField: dataset has no variable {name!r} ({list(ds.data_vars)})"
+                )
+            if ds[name].dims != ("time", "y", "x"):
+                raise ValueError(
+                    f"GridField: {name} must have dims (time, y, x), got {ds[name].dims}"
+                )
+        self.x = _axis(ds["x"].values, "x")
+        self.y = _axis(ds["y"].values, "y")
+        times = to_posix_seconds(ds["time"].values)
+        self.steady = times.size == 1
+        self.time = times if self.steady else _axis(times, "time")
+        uv = np.stack([ds["u"].values, ds["v"].values], axis=-1).astype(float)
+        land = np.any(np.isnan(uv), axis=(0, 3))
+        if "land" in ds:
+            land |= ds["land"].values.astype(bool)
+        if np.all(land):
+            raise ValueError("GridField: every cell is land or NaN")
+        uv[:, land, :] = 0.0
+        self._uv = np.ascontiguousarray(uv)
+        self.land = land
+        self._land_f = land.astype(float)
+        self.out_of_bounds = out_of_bounds
+        self.attrs = dict(ds.attrs)
+        t = (-np.inf, np.inf) if self.steady else (float(self.time[0]), float(self.time[-1]))
+        self._domain = Domain(
+            x=(float(self.x[0]), float(self.x[-1])), y=(float(self.y[0]), float(self.y[-1])), t=t
+        )
+
+    @property
+    def domain(self) -> Domain:
+        return self._domain
+
+    def _space(self, xy: np.ndarray):
+        xy = as_positions(xy, "xy")
+        if self.out_of_bounds == "raise":
+            self.domain.check_positions(xy, what="GridField query")
+        px = np.clip(xy[:, 0], self.x[0], self.x[-1])
+        py = np.clip(xy[:, 1], self.y[0], self.y[-1])
+        ix, wx = _locate(self.x, px)
+        iy, wy = _locate(self.y, py)
+        return iy, wy, ix, wx
+
+    def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """Current [m/s] at time ``t`` [s] and positions ``xy`` (N, 2) [m], shape (N, 2)."""
+        cell = self._space(xy)
+        if self.steady:
+            return _bilinear(self._uv[0], *cell)
+        t0, t1 = self.time[0], self.time[-1]
+        if not (t0 <= t <= t1):
+            if self.out_of_bounds == "raise":
+                raise OutOfDomainError(
+                    f"GridField query: t = {t:.6g} s is outside the time range "
+                    f"[{t0:.6g}, {t1:.6g}] s"
+                )
+            t = min(max(t, t0), t1)
+        it, wt = _locate(self.time, np.asarray(t, dtype=float))
+        a = _bilinear(self._uv[it], *cell)
+        if wt == 0.0:
+            return a
+        return (1 - wt) * a + wt * _bilinear(self._uv[it + 1], *cell)
+
+    def is_land(self, xy: np.ndarray) -> np.ndarray:
+        """True where the bilinear land fraction at ``xy`` is >= 1/2."""
+        return _bilinear(self._land_f, *self._space(xy)) >= 0.5
+
+    @classmethod
+    def from_dataset(
+        cls,
+        ds: xr.Dataset,
+        frame: LocalFrame,
+        *,
+        dx: float | None = None,
+        bounds: tuple[float, float, float, float] | None = None,
+        out_of_bounds: OutOfBounds = "raise",
+    ) -> GridField:
+        """Regrid a canonical lon/lat Dataset onto a metric grid of ``frame``.
+
+        Parameters
+        ----------
+        ds : xarray.Dataset
+            ``water_u``, ``water_v`` [m/s, east/north] on (time, lat, lon), NaN on land, time
+            datetime64 (UTC), as returned by ``open_hycom`` / ``open_copernicus``.
+        frame : LocalFrame
+            Frame of the metric grid.
+        dx : float, optional
+            Grid spacing [m]; default: the source's latitude spacing in metres.
+        bounds : (xmin, xmax, ymin, ymax), optional
+            Metric box [m]; default: the largest frame-aligned box inside the data, less one
+            cell. A box that reaches outside the data raises ``ValueError``.
+
+        Notes
+        -----
+        Each metric node takes the bilinear lon/lat interpolant of the source with land
+        cells as zero velocity; nodes whose land fraction is >= 1/2 are land (NaN). Vectors
+        are mapped with the frame Jacobian (:meth:`LocalFrame.vectors_to_frame`).
+        """
+        for name in ("water_u", "water_v"):
+            if name not in ds or ds[name].dims != ("time", "lat", "lon"):
+                raise ValueError(
+                    f"from_dataset: need {name} on (time, lat, lon) (canonical layout)"
+                )
+        lon = _axis(ds["lon"].values, "lon")
+        lat = _axis(ds["lat"].values, "lat")
+        if dx is None:
+            dx = deg_to_m(float(np.median(np.diff(lat))))
+        if not (np.isfinite(dx) and dx > 0):
+            raise ValueError(f"dx: must be finite and positive, got {dx!r}")
+        if bounds is None:
+            bounds = _inscribed_box(frame, lon, lat, margin=dx)
+        xmin, xmax, ymin, ymax = bounds
+        xs = np.arange(xmin, xmax + 0.5 * dx, dx)
+        ys = np.arange(ymin, ymax + 0.5 * dx, dx)
+        gx, gy = np.meshgrid(xs, ys)
+        nlon, nlat = frame.to_lonlat(gx, gy)
+        outside = (nlon < lon[0]) | (nlon > lon[-1]) | (nlat < lat[0]) | (nlat > lat[-1])
+        if np.any(outside):
+            raise ValueError(
+                f"bounds: {int(outside.sum())} grid nodes fall outside the data "
+                f"(lon {lon[0]}..{lon[-1]}, lat {lat[0]}..{lat[-1]})"
+            )
+        ix, wx = _locate(lon, nlon)
+        iy, wy = _locate(lat, nlat)
+        src = np.stack([ds["water_u"].values, ds["water_v"].values], axis=-1).astype(float)
+        wet = ~np.any(np.isnan(src), axis=(0, 3))
+        src = np.moveaxis(np.where(np.isnan(src), 0.0, src), 0, 2)  # (lat, lon, time, 2)
+        w = (wx[..., None, None], wy[..., None, None])
+        vel = (1 - w[1]) * ((1 - w[0]) * src[iy, ix] + w[0] * src[iy, ix + 1]) + w[1] * (
+            (1 - w[0]) * src[iy + 1, ix] + w[0] * src[iy + 1, ix + 1]
+        )  # (ny, nx, time, 2)
+        land = _bilinear((~wet).astype(float), iy, wy, ix, wx) >= 0.5
+        jac = frame.jacobian(nlon, nlat)[:, :, None]  # (ny, nx, 1, 2, 2)
+        vel = np.einsum("yxtij,yxtj->tyxi", np.broadcast_to(jac, (*vel.shape[:3], 2, 2)), vel)
+        vel[:, land, :] = np.nan
+        metric = xr.Dataset(
+            {
+                "u": (("time", "y", "x"), vel[..., 0], {"units": "m s-1"}),
+                "v": (("time", "y", "x"), vel[..., 1], {"units": "m s-1"}),
+            },
+            coords={"time": to_posix_seconds(ds["time"].values), "y": ys, "x": xs},
+            attrs={**ds.attrs, "frame_lon0": frame.lon0, "frame_lat0": frame.lat0},
+        )
+        return cls(metric, out_of_bounds=out_of_bounds)
+
+
+def _inscribed_box(
+    frame: LocalFrame, lon: np.ndarray, lat: np.ndarray, margin: float
+) -> tuple[float, float, float, float]:
+    """Largest frame-aligned box inside the projected lon/lat rectangle, shrunk by ``margin``."""
+    lons = np.linspace(lon[0], lon[-1], 201)
+    lats = np.linspace(lat[0], lat[-1], 201)
+    xw, _ = frame.to_xy(np.full_like(lats, lon[0]), lats)
+    xe, _ = frame.to_xy(np.full_like(lats, lon[-1]), lats)
+    _, ys = frame.to_xy(lons, np.full_like(lons, lat[0]))
+    _, yn = frame.to_xy(lons, np.full_like(lons, lat[-1]))
+    box = (xw.max() + margin, xe.min() - margin, ys.max() + margin, yn.min() - margin)
+    if box[0] >= box[1] or box[2] >= box[3]:
+        raise ValueError("from_dataset: the data's lon/lat box is too small for the frame")
+    return tuple(float(b) for b in box)
+
+
+def sample_on_grid(
+    field: CurrentField, x: np.ndarray, y: np.ndarray, times: np.ndarray
+) -> xr.Dataset:
+    """Evaluate ``field`` on the grid nodes (x, y) at ``times`` -> metric Dataset for GridField.
+
+    Land nodes (``field.is_land``) are NaN.
+    """
+    gx, gy = np.meshgrid(np.asarray(x, float), np.asarray(y, float))
+    nodes = np.column_stack([gx.ravel(), gy.ravel()])
+    land = field.is_land(nodes).reshape(gx.shape)
+    times = np.asarray(times, dtype=float)
+    vel = np.stack([field.velocity(float(t), nodes).reshape(*gx.shape, 2) for t in times])
+    vel[:, land, :] = np.nan
+    return xr.Dataset(
+        {
+            "u": (("time", "y", "x"), vel[..., 0], {"units": "m s-1"}),
+            "v": (("time", "y", "x"), vel[..., 1], {"units": "m s-1"}),
+        },
+        coords={"time": times, "y": np.asarray(y, float), "x": np.asarray(x, float)},
+    )

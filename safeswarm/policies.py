@@ -1,0 +1,59 @@
+"""Performance policies: each vessel's own controller, blind to the rest of the fleet.
+
+A performance policy is any callable ``policy(t, xy) -> (N, 2)`` control [m/s] with
+|u_i| <= U_max,i; it may define ``reset(mission)``, which the simulator calls first.
+The time-optimal HJ planner lives in :mod:`safeswarm.hjr`; this module holds the simple ones.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from safeswarm.missions import Mission
+
+__all__ = ["PerformancePolicy", "StraightToTarget"]
+
+
+@runtime_checkable
+class PerformancePolicy(Protocol):
+    """A per-vessel performance controller."""
+
+    def __call__(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """Controls (N, 2) [m/s] for positions ``xy`` (N, 2) [m] at time ``t`` [s]."""
+        ...
+
+
+class StraightToTarget:
+    """Full thrust towards the target centre, ignoring the currents.
+
+    u_i = U_max,i (x_T - q_i) / |x_T - q_i|, and u_i = 0 exactly at the centre.
+
+    Parameters
+    ----------
+    u_max : float or array (N,)
+        Thrust [m/s].
+    target : (x, y), optional
+        Target centre [m]; :meth:`reset` sets it from the mission.
+    """
+
+    name = "straight"
+
+    def __init__(self, u_max: float | np.ndarray, target: tuple[float, float] | None = None):
+        self.u_max = np.asarray(u_max, dtype=float)
+        if not np.all(np.isfinite(self.u_max) & (self.u_max > 0)):
+            raise ValueError(f"u_max: must be finite and positive, got {u_max!r}")
+        self.target = None if target is None else np.asarray(target, dtype=float)
+
+    def reset(self, mission: Mission) -> None:
+        """Aim at ``mission.target``."""
+        self.target = mission.target_xy
+
+    def __call__(self, t: float, xy: np.ndarray) -> np.ndarray:
+        if self.target is None:
+            raise RuntimeError("StraightToTarget: no target; pass one or call reset(mission)")
+        d = self.target - np.asarray(xy, dtype=float)
+        dist = np.hypot(d[:, 0], d[:, 1])
+        scale = np.divide(self.u_max, dist, out=np.zeros_like(dist), where=dist > 0)
+        return d * scale[:, None]

@@ -1,0 +1,140 @@
+import numpy as np
+import pytest
+import xarray as xr
+
+from safeswarm.geo import LocalFrame
+from safeswarm.ocean import GridField, OutOfDomainError, UniformFlow, sample_on_grid
+
+
+def _linear(t, x, y):
+    """A field linear in each of t, x, y (trilinear interpolation reproduces it exactly)."""
+    u = 0.3 + 2e-6 * t - 1e-5 * x + 3e-6 * y + 1e-11 * x * y
+    v = -0.1 - 1e-6 * t + 4e-6 * x + 2e-6 * y - 3e-12 * t * x
+    return u, v
+
+
+def _linear_dataset():
+    x = np.array([-5e3, -2e3, 0.0, 1e3, 4e3, 9e3])  # non-uniform on purpose
+    y = np.array([0.0, 1.5e3, 5e3, 6e3, 12e3])
+    time = np.array([0.0, 3600.0, 5000.0, 10800.0])
+    tt, yy, xx = np.meshgrid(time, y, x, indexing="ij")
+    u, v = _linear(tt, xx, yy)
+    return xr.Dataset(
+        {"u": (("time", "y", "x"), u), "v": (("time", "y", "x"), v)},
+        coords={"time": time, "y": y, "x": x},
+    )
+
+
+def test_exact_on_linear_fields():
+    f = GridField(_linear_dataset())
+    rng = np.random.default_rng(0)
+    xy = np.column_stack([rng.uniform(-5e3, 9e3, 500), rng.uniform(0, 12e3, 500)])
+    for t in (0.0, 1234.5, 3600.0, 7777.0, 10800.0):
+        got = f.velocity(t, xy)
+        u, v = _linear(t, xy[:, 0], xy[:, 1])
+        np.testing.assert_allclose(got, np.column_stack([u, v]), rtol=1e-12, atol=1e-15)
+
+
+def test_out_of_domain_raises_and_clamp_evaluates_at_the_edge():
+    ds = _linear_dataset()
+    f = GridField(ds)
+    with pytest.raises(OutOfDomainError, match="outside the field's domain"):
+        f.velocity(10.0, np.array([[0.0, 0.0], [10e3, 0.0]]))
+    with pytest.raises(OutOfDomainError, match="time range"):
+        f.velocity(-1.0, np.array([[0.0, 0.0]]))
+    with pytest.raises(OutOfDomainError, match="time range"):
+        f.velocity(10800.1, np.array([[0.0, 0.0]]))
+    c = GridField(ds, out_of_bounds="clamp")
+    np.testing.assert_allclose(
+        c.velocity(2e4, np.array([[50e3, -3.0]])), f.velocity(10800.0, np.array([[9e3, 0.0]]))
+    )
+    with pytest.raises(ValueError, match="out_of_bounds"):
+        GridField(ds, out_of_bounds="wrap")
+
+
+def test_land_cells_have_zero_velocity_and_a_mask():
+    ds = _linear_dataset()
+    u = ds["u"].values.copy()
+    u[:, 0, 0] = np.nan  # land at the south-west corner node
+    ds["u"] = (("time", "y", "x"), u)
+    f = GridField(ds)
+    corner = np.array([[-5e3, 0.0]])
+    np.testing.assert_array_equal(f.velocity(100.0, corner), [[0.0, 0.0]])
+    assert f.is_land(corner).tolist() == [True]
+    assert not np.any(f.is_land(np.array([[8e3, 11e3], [-3.6e3, 1e3]])))
+    assert f.land.sum() == 1
+    assert not np.any(np.isnan(f.velocity(100.0, np.array([[-4e3, 500.0]]))))
+    ds2 = _linear_dataset().assign(land=(("y", "x"), np.eye(5, 6, dtype=bool)))
+    assert GridField(ds2).land.sum() == 5
+
+
+def test_bad_datasets_are_rejected():
+    ds = _linear_dataset()
+    with pytest.raises(ValueError, match="no variable 'v'"):
+        GridField(ds.drop_vars("v"))
+    with pytest.raises(ValueError, match="dims"):
+        GridField(ds.transpose("time", "x", "y"))
+    with pytest.raises(ValueError, match="strictly increasing"):
+        GridField(ds.isel(x=[0, 2, 1, 3]))
+    with pytest.raises(ValueError, match="every cell"):
+        GridField(ds * np.nan)
+
+
+def test_sampled_analytic_field_and_steady_grid():
+    flow = UniformFlow(0.4, -0.25)
+    ds = sample_on_grid(flow, np.linspace(0, 1e4, 11), np.linspace(0, 2e4, 5), np.array([0.0]))
+    f = GridField(ds)
+    assert f.steady and f.domain.t == (-np.inf, np.inf)
+    np.testing.assert_allclose(f.velocity(1e9, np.array([[3.3e3, 7.1e3]])), [[0.4, -0.25]])
+
+
+def _canonical(lon, lat, times, fu, fv):
+    la, lo = np.meshgrid(lat, lon, indexing="ij")
+    u = np.stack([fu(lo, la) * (1 + k) for k in range(times.size)])
+    v = np.stack([fv(lo, la) * (1 + k) for k in range(times.size)])
+    return xr.Dataset(
+        {"water_u": (("time", "lat", "lon"), u), "water_v": (("time", "lat", "lon"), v)},
+        coords={"time": times, "lat": lat, "lon": lon},
+    )
+
+
+def test_from_dataset_regrids_and_rotates_exactly_for_linear_fields():
+    frame = LocalFrame(-88.0, 25.0)
+    lon = np.arange(-90.0, -86.0 + 1e-9, 0.08)
+    lat = np.arange(23.0, 27.0 + 1e-9, 0.08)
+    times = np.array(["2022-05-01T00", "2022-05-01T01"], dtype="datetime64[ns]")
+
+    def fu(lo, la):
+        return 0.2 + 0.05 * (lo + 88.0) - 0.03 * (la - 25.0)
+
+    def fv(lo, la):
+        return -0.1 + 0.02 * (lo + 88.0) + 0.04 * (la - 25.0)
+
+    ds = _canonical(lon, lat, times, fu, fv)
+    g = GridField.from_dataset(ds, frame, dx=5000.0)
+    np.testing.assert_allclose(g.time, [1651363200.0, 1651366800.0])
+    assert g.x[1] - g.x[0] == pytest.approx(5000.0)
+    assert g.x[-1] > 150e3 and g.y[-1] > 180e3  # covers most of the 4x4 degree box
+    rng = np.random.default_rng(0)
+    xs, ys = rng.choice(g.x, 40), rng.choice(g.y, 40)  # grid nodes: no metric interpolation
+    lo, la = frame.to_lonlat(xs, ys)
+    for k, t in enumerate(g.time):
+        ex, ey = frame.vectors_to_frame(lo, la, fu(lo, la) * (1 + k), fv(lo, la) * (1 + k))
+        got = g.velocity(float(t), np.column_stack([xs, ys]))
+        np.testing.assert_allclose(got, np.column_stack([ex, ey]), rtol=1e-9, atol=1e-12)
+
+
+def test_from_dataset_land_and_bad_bounds():
+    frame = LocalFrame(-88.0, 25.0)
+    lon = np.arange(-90.0, -86.0 + 1e-9, 0.1)
+    lat = np.arange(23.0, 27.0 + 1e-9, 0.1)
+    times = np.array(["2022-05-01T00", "2022-05-01T01"], dtype="datetime64[ns]")
+    ds = _canonical(lon, lat, times, lambda lo, la: 0 * lo + 0.3, lambda lo, la: 0 * lo)
+    ds["water_u"] = ds["water_u"].where(~((ds.lon > -87.0) & (ds.lat > 26.0)))  # a land corner
+    g = GridField.from_dataset(ds, frame, dx=4000.0)
+    x, y = frame.to_xy(np.array([-86.5, -89.0]), np.array([26.5, 24.0]))
+    assert g.is_land(np.column_stack([x, y])).tolist() == [True, False]
+    with pytest.raises(ValueError, match="outside the data"):
+        GridField.from_dataset(ds, frame, bounds=(-400e3, 0.0, 0.0, 10e3))
+    with pytest.raises(ValueError, match="canonical"):
+        GridField.from_dataset(ds.rename(water_u="uo"), frame)
