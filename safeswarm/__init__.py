@@ -1,6 +1,6 @@
 """safeswarm: compare safety layers for fleets of underactuated vessels in ocean currents."""
 
-from safeswarm import filters, geo, ocean
+from safeswarm import filters, geo, graph, metrics, ocean, policies
 from safeswarm.config import SimSettings, SwarmParams
 from safeswarm.missions import Mission
 from safeswarm.sim import simulate
@@ -13,6 +13,9 @@ __all__ = [
     "SwarmParams",
     "filters",
     "geo",
+    "graph",
+    "metrics",
     "ocean",
+    "policies",
     "simulate",
 ]

@@ -138,3 +138,28 @@ def test_from_dataset_land_and_bad_bounds():
         GridField.from_dataset(ds, frame, bounds=(-400e3, 0.0, 0.0, 10e3))
     with pytest.raises(ValueError, match="canonical"):
         GridField.from_dataset(ds.rename(water_u="uo"), frame)
+
+
+def test_matches_scipy_regular_grid_interpolator_on_random_data():
+    """Independent cross-check of the numba kernel on a non-uniform random grid."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    rng = np.random.default_rng(5)
+    x = np.cumsum(rng.uniform(100, 900, 30))
+    y = np.cumsum(rng.uniform(100, 900, 20))
+    time = np.cumsum(rng.uniform(600, 4000, 6))
+    u = rng.normal(size=(6, 20, 30))
+    v = rng.normal(size=(6, 20, 30))
+    ds = xr.Dataset(
+        {"u": (("time", "y", "x"), u), "v": (("time", "y", "x"), v)},
+        coords={"time": time, "y": y, "x": x},
+    )
+    f = GridField(ds)
+    xy = np.column_stack([rng.uniform(x[0], x[-1], 300), rng.uniform(y[0], y[-1], 300)])
+    for t in rng.uniform(time[0], time[-1], 5).tolist() + [float(time[0]), float(time[-1])]:
+        pts = np.column_stack([np.full(300, t), xy[:, 1], xy[:, 0]])
+        ref_u = RegularGridInterpolator((time, y, x), u)(pts)
+        ref_v = RegularGridInterpolator((time, y, x), v)(pts)
+        np.testing.assert_allclose(
+            f.velocity(t, xy), np.column_stack([ref_u, ref_v]), rtol=1e-12, atol=1e-12
+        )

@@ -10,6 +10,7 @@ from safeswarm.ocean.analytic import (
 )
 from safeswarm.ocean.base import CurrentField, Domain, OutOfDomainError
 from safeswarm.ocean.grid import GridField, sample_on_grid, to_posix_seconds
+from safeswarm.ocean.readers import OceanDataError, open_copernicus, open_hycom
 
 __all__ = [
     "AnalyticFlow",
@@ -19,9 +20,12 @@ __all__ = [
     "GridField",
     "Highway",
     "MovingEddy",
+    "OceanDataError",
     "OutOfDomainError",
     "SteadyVortex",
     "UniformFlow",
+    "open_copernicus",
+    "open_hycom",
     "sample_on_grid",
     "to_posix_seconds",
 ]

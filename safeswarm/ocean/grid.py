@@ -20,9 +20,9 @@ from typing import Literal
 
 import numpy as np
 import xarray as xr
+from numba import njit
 
 from safeswarm.geo import LocalFrame, deg_to_m
-from safeswarm.missions import as_positions
 from safeswarm.ocean.base import CurrentField, Domain, OutOfDomainError
 
 __all__ = ["GridField", "sample_on_grid", "to_posix_seconds"]
@@ -53,10 +53,46 @@ def _locate(axis: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return i, (s - axis[i]) / (axis[i + 1] - axis[i])
 
 
+@njit(cache=True)
+def _cell(axis: np.ndarray, s: float) -> tuple[int, float]:
+    """Numba twin of :func:`_locate` for one clamped coordinate."""
+    i = np.searchsorted(axis, s, side="right") - 1
+    i = min(max(i, 0), axis.size - 2)
+    return i, (s - axis[i]) / (axis[i + 1] - axis[i])
+
+
+@njit(cache=True)
+def _trilinear(
+    grid: np.ndarray, it: int, wt: float, x: np.ndarray, y: np.ndarray, xy: np.ndarray
+) -> np.ndarray:
+    """Trilinear interpolation of grid[t, y, x, c] at time cell (it, wt) and points xy (N, 2).
+
+    Points are clamped to the grid; with a single time slice ``wt`` must be 0.
+    """
+    n, nc = xy.shape[0], grid.shape[3]
+    out = np.empty((n, nc))
+    it1 = it + 1 if wt > 0.0 else it
+    for k in range(n):
+        ix, wx = _cell(x, min(max(xy[k, 0], x[0]), x[-1]))
+        iy, wy = _cell(y, min(max(xy[k, 1], y[0]), y[-1]))
+        for c in range(nc):
+            acc = 0.0
+            for jt, w_t in ((it, 1.0 - wt), (it1, wt)):
+                if w_t == 0.0:
+                    continue
+                g00 = grid[jt, iy, ix, c]
+                g01 = grid[jt, iy, ix + 1, c]
+                g10 = grid[jt, iy + 1, ix, c]
+                g11 = grid[jt, iy + 1, ix + 1, c]
+                acc += w_t * (
+                    (1 - wy) * ((1 - wx) * g00 + wx * g01) + wy * ((1 - wx) * g10 + wx * g11)
+                )
+            out[k, c] = acc
+    return out
+
+
 def _bilinear(grid: np.ndarray, iy, wy, ix, wx) -> np.ndarray:
-    """Bilinear interpolation of grid[..., y, x, (c)] at cell indices/weights (vectorised)."""
-    wx = wx[..., None] if grid.ndim == 3 else wx
-    wy = wy[..., None] if grid.ndim == 3 else wy
+    """Bilinear interpolation of grid[y, x] at cell indices/weights (vectorised numpy)."""
     g00 = grid[iy, ix]
     g01 = grid[iy, ix + 1]
     g10 = grid[iy + 1, ix]
@@ -105,7 +141,7 @@ class GridField:
         uv[:, land, :] = 0.0
         self._uv = np.ascontiguousarray(uv)
         self.land = land
-        self._land_f = land.astype(float)
+        self._land_f = np.ascontiguousarray(land.astype(float)[None, :, :, None])
         self.out_of_bounds = out_of_bounds
         self.attrs = dict(ds.attrs)
         t = (-np.inf, np.inf) if self.steady else (float(self.time[0]), float(self.time[-1]))
@@ -117,21 +153,21 @@ class GridField:
     def domain(self) -> Domain:
         return self._domain
 
-    def _space(self, xy: np.ndarray):
-        xy = as_positions(xy, "xy")
+    def _points(self, xy: np.ndarray) -> np.ndarray:
+        xy = np.ascontiguousarray(xy, dtype=float)
+        if xy.ndim != 2 or xy.shape[1] != 2:
+            raise ValueError(f"xy: expected shape (N, 2), got {xy.shape}")
+        if not np.all(np.isfinite(xy)):
+            raise ValueError("xy: non-finite positions")
         if self.out_of_bounds == "raise":
-            self.domain.check_positions(xy, what="GridField query")
-        px = np.clip(xy[:, 0], self.x[0], self.x[-1])
-        py = np.clip(xy[:, 1], self.y[0], self.y[-1])
-        ix, wx = _locate(self.x, px)
-        iy, wy = _locate(self.y, py)
-        return iy, wy, ix, wx
+            self._domain.check_positions(xy, what="GridField query")
+        return xy
 
     def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
         """Current [m/s] at time ``t`` [s] and positions ``xy`` (N, 2) [m], shape (N, 2)."""
-        cell = self._space(xy)
+        xy = self._points(xy)
         if self.steady:
-            return _bilinear(self._uv[0], *cell)
+            return _trilinear(self._uv, 0, 0.0, self.x, self.y, xy)
         t0, t1 = self.time[0], self.time[-1]
         if not (t0 <= t <= t1):
             if self.out_of_bounds == "raise":
@@ -140,15 +176,13 @@ class GridField:
                     f"[{t0:.6g}, {t1:.6g}] s"
                 )
             t = min(max(t, t0), t1)
-        it, wt = _locate(self.time, np.asarray(t, dtype=float))
-        a = _bilinear(self._uv[it], *cell)
-        if wt == 0.0:
-            return a
-        return (1 - wt) * a + wt * _bilinear(self._uv[it + 1], *cell)
+        it = min(max(int(np.searchsorted(self.time, t, side="right")) - 1, 0), self.time.size - 2)
+        wt = (t - self.time[it]) / (self.time[it + 1] - self.time[it])
+        return _trilinear(self._uv, it, float(wt), self.x, self.y, xy)
 
     def is_land(self, xy: np.ndarray) -> np.ndarray:
         """True where the bilinear land fraction at ``xy`` is >= 1/2."""
-        return _bilinear(self._land_f, *self._space(xy)) >= 0.5
+        return _trilinear(self._land_f, 0, 0.0, self.x, self.y, self._points(xy))[:, 0] >= 0.5
 
     @classmethod
     def from_dataset(
@@ -210,13 +244,9 @@ class GridField:
         src = np.stack([ds["water_u"].values, ds["water_v"].values], axis=-1).astype(float)
         wet = ~np.any(np.isnan(src), axis=(0, 3))
         src = np.moveaxis(np.where(np.isnan(src), 0.0, src), 0, 2)  # (lat, lon, time, 2)
-        w = (wx[..., None, None], wy[..., None, None])
-        vel = (1 - w[1]) * ((1 - w[0]) * src[iy, ix] + w[0] * src[iy, ix + 1]) + w[1] * (
-            (1 - w[0]) * src[iy + 1, ix] + w[0] * src[iy + 1, ix + 1]
-        )  # (ny, nx, time, 2)
+        vel = _bilinear(src, iy, wy[..., None, None], ix, wx[..., None, None])  # (ny, nx, t, 2)
         land = _bilinear((~wet).astype(float), iy, wy, ix, wx) >= 0.5
-        jac = frame.jacobian(nlon, nlat)[:, :, None]  # (ny, nx, 1, 2, 2)
-        vel = np.einsum("yxtij,yxtj->tyxi", np.broadcast_to(jac, (*vel.shape[:3], 2, 2)), vel)
+        vel = np.einsum("yxij,yxtj->tyxi", frame.jacobian(nlon, nlat), vel)  # east/north -> x/y
         vel[:, land, :] = np.nan
         metric = xr.Dataset(
             {

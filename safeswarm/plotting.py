@@ -1,0 +1,128 @@
+"""Figures of single missions (matplotlib, no display needed).
+
+Plotting lives here, never inside controllers. Functions take a trajectory Dataset and
+return the matplotlib Figure; :func:`save_figure` writes it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import xarray as xr
+from matplotlib.figure import Figure
+
+from safeswarm import graph
+from safeswarm.ocean.base import CurrentField
+from safeswarm.sim import trajectory_mission, trajectory_params
+
+__all__ = ["plot_trajectories", "save_figure"]
+
+
+def plot_trajectories(
+    traj: xr.Dataset,
+    field: CurrentField,
+    *,
+    snapshot_time: float | None = None,
+    extent: tuple[float, float, float, float] | None = None,
+    resolution: int = 120,
+) -> Figure:
+    """Trajectories over a current snapshot, vessels coloured by time spent isolated.
+
+    The background is the current speed |v| at ``snapshot_time`` (default: the mission
+    start) with streamlines; each vessel's path is coloured by the fraction of recorded
+    instants at which it had no neighbour within R_com (degree 0 in the threshold graph).
+    Starts are circles, ends crosses, the target disk a dashed circle.
+    """
+    params = trajectory_params(traj)
+    mission = trajectory_mission(traj)
+    pos = traj.position.values / 1e3  # km
+    t = float(traj.time[0]) if snapshot_time is None else snapshot_time
+    if extent is None:
+        lo = np.minimum(pos.min(axis=(0, 1)), np.array(mission.target) / 1e3) - 10.0
+        hi = np.maximum(pos.max(axis=(0, 1)), np.array(mission.target) / 1e3) + 10.0
+        dom = field.domain
+        lo = np.maximum(lo, np.array([dom.x[0], dom.y[0]]) / 1e3)
+        hi = np.minimum(hi, np.array([dom.x[1], dom.y[1]]) / 1e3)
+        extent = (lo[0], hi[0], lo[1], hi[1])
+    gx, gy = np.meshgrid(
+        np.linspace(extent[0], extent[1], resolution), np.linspace(extent[2], extent[3], resolution)
+    )
+    nodes = np.column_stack([gx.ravel(), gy.ravel()]) * 1e3
+    vel = field.velocity(t, nodes).reshape(*gx.shape, 2)
+    speed = np.hypot(vel[..., 0], vel[..., 1])
+
+    fig, ax = plt.subplots(figsize=(8, 7), constrained_layout=True)
+    mesh = ax.pcolormesh(gx, gy, speed, cmap="Blues", shading="auto")
+    ax.streamplot(gx, gy, vel[..., 0], vel[..., 1], color="0.55", density=1.2, linewidth=0.6)
+    fig.colorbar(mesh, ax=ax, label=f"current speed at t = {t / 3600:.1f} h [m/s]")
+
+    isolated = graph.degree(graph.adjacency(traj.position.values, params.r_com)) == 0
+    frac = isolated.mean(axis=0)
+    cmap = plt.get_cmap("plasma")
+    for i in range(pos.shape[1]):
+        ax.plot(pos[:, i, 0], pos[:, i, 1], color=cmap(frac[i]), lw=1.0, alpha=0.9)
+    ax.scatter(
+        pos[0, :, 0],
+        pos[0, :, 1],
+        c=frac,
+        cmap=cmap,
+        vmin=0,
+        vmax=1,
+        s=18,
+        marker="o",
+        edgecolors="k",
+        linewidths=0.4,
+        zorder=3,
+        label="start",
+    )
+    sc = ax.scatter(
+        pos[-1, :, 0],
+        pos[-1, :, 1],
+        c=frac,
+        cmap=cmap,
+        vmin=0,
+        vmax=1,
+        s=30,
+        marker="X",
+        edgecolors="k",
+        linewidths=0.4,
+        zorder=3,
+        label="end",
+    )
+    fig.colorbar(sc, ax=ax, label="fraction of time isolated")
+    ax.add_patch(
+        plt.Circle(
+            np.array(mission.target) / 1e3,
+            mission.target_radius / 1e3,
+            fill=False,
+            ls="--",
+            color="crimson",
+            lw=1.5,
+            label="target",
+        )
+    )
+    ax.set(
+        xlim=extent[:2],
+        ylim=extent[2:],
+        xlabel="x [km]",
+        ylabel="y [km]",
+        aspect="equal",
+        title=f"{traj.attrs.get('filter', '')}: {pos.shape[1]} vessels, "
+        f"{(float(traj.time[-1]) - float(traj.time[0])) / 3600:.0f} h",
+    )
+    ax.legend(loc="upper right", fontsize=8)
+    return fig
+
+
+def save_figure(fig: Figure, path: str | Path) -> Path:
+    """Write ``fig`` to ``path`` (format from the suffix) and close it."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path

@@ -1,0 +1,232 @@
+"""Per-mission metrics on hand-built trajectories with hand-computed values."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from safeswarm import SwarmParams
+from safeswarm.filters.base import FilterStatus
+from safeswarm.metrics import UNITS, evaluate, time_series
+from safeswarm.missions import Mission
+from safeswarm.sim import trajectory_dataset
+
+H = 3600.0
+PARAMS = SwarmParams()  # R_com 9 km, R_coll 100 m, u_max 0.1 m/s
+
+
+def mission_for(position: np.ndarray, target=(500_000.0, 0.0), radius=11_100.0) -> Mission:
+    return Mission(t0=0.0, starts=position[0], target=target, target_radius=radius)
+
+
+def traj_of(times, position, params=PARAMS, mission=None, **arrays):
+    position = np.asarray(position, float)
+    mission = mission or mission_for(position)
+    return trajectory_dataset(
+        np.asarray(times, float), position, params=params, mission=mission, **arrays
+    )
+
+
+def on_x_axis(xs) -> np.ndarray:
+    """Positions (T, N, 2) on the x axis from x coordinates (T, N)."""
+    xs = np.asarray(xs, float)
+    return np.stack([xs, np.zeros_like(xs)], axis=-1)
+
+
+def chain_pulled_apart(times, t_jump):
+    """Vessels at x = 0, 5, 10 km; the last jumps to 30 km at t >= t_jump."""
+    times = np.asarray(times, float)
+    xs = np.tile([0.0, 5000.0, 10_000.0], (len(times), 1))
+    xs[times >= t_jump, 2] = 30_000.0
+    return traj_of(times, on_x_axis(xs))
+
+
+# --- connectivity: lambda_2, disconnection, IPM --------------------------------------------
+
+
+def test_chain_pulled_apart_uniform_steps():
+    times = np.arange(7) * H  # 0..6 h, the last vessel leaves at 3 h
+    traj = chain_pulled_apart(times, 3 * H)
+    ts = time_series(traj, PARAMS)
+    # P_3 before: lambda_2 = 2 (1 - cos(pi / 3)) = 1; after: one isolated vertex, 0
+    np.testing.assert_allclose(ts["lambda2"].values, [1, 1, 1, 0, 0, 0, 0], atol=1e-12)
+    np.testing.assert_array_equal(ts["isolated"].values, [0, 0, 0, 1, 1, 1, 1])
+    m = evaluate(traj, PARAMS)
+    assert m["disconnection"] is True
+    assert m["lambda2_min"] == pytest.approx(0.0, abs=1e-12)
+    # M = 1 held on [3 h, 6 h): IPM = 3 h / 6 h
+    assert m["ipm"] == pytest.approx(0.5, rel=1e-12)
+    assert m["duration"] == 6 * H
+    assert m["n_agents"] == 3
+
+
+def test_ipm_uses_left_rectangles_on_uneven_steps():
+    times = np.array([0.0, 1.0, 3.0, 4.0, 10.0]) * H
+    traj = chain_pulled_apart(times, 3 * H)  # isolated at the instants 3, 4, 10 h
+    # held from 3 h to 4 h and from 4 h to 10 h; the last instant carries no weight
+    assert evaluate(traj, PARAMS)["ipm"] == pytest.approx(7.0 / 10.0, rel=1e-12)
+    # (the mean of the samples would be 3/5, the trapezoid rule 6.5/10)
+
+
+def test_ipm_counts_every_isolated_vessel():
+    times = np.array([0.0, 2.0, 3.0]) * H
+    xs = [[0.0, 5000.0, 10_000.0], [0.0, 20_000.0, 40_000.0], [0.0, 20_000.0, 40_000.0]]
+    m = evaluate(traj_of(times, on_x_axis(xs)), PARAMS)
+    assert m["ipm"] == pytest.approx(3.0 * 1.0 / 3.0, rel=1e-12)  # 3 vessels for 1 h of 3 h
+
+
+def test_connected_fleet_lambda2_min_is_the_weakest_graph():
+    # 4 vessels: a 2 km square (K_4, lambda_2 = 4), then a line at 5 km spacing (P_4)
+    square = np.array([[0.0, 0.0], [2000.0, 0.0], [2000.0, 2000.0], [0.0, 2000.0]])
+    path = on_x_axis([[0.0, 5000.0, 10_000.0, 15_000.0]])[0]
+    pos = np.stack([square, path, square])
+    m = evaluate(traj_of([0.0, H, 2 * H], pos), PARAMS)
+    assert m["disconnection"] is False
+    assert m["lambda2_min"] == pytest.approx(2.0 - math.sqrt(2.0), rel=1e-12)
+    assert m["ipm"] == 0.0
+    ts = time_series(traj_of([0.0, H, 2 * H], pos), PARAMS)
+    assert ts["lambda2"].values[0] == pytest.approx(4.0, rel=1e-12)
+
+
+def test_params_default_to_the_trajectory_attributes():
+    traj = chain_pulled_apart(np.arange(4) * H, 2 * H)
+    wide = SwarmParams(r_com=26_000.0)  # the 30 km vessel is 25 km from the middle one
+    own, given = evaluate(traj), evaluate(traj, PARAMS)
+    assert math.isnan(own.pop("mean_time_to_target")) and math.isnan(
+        given.pop("mean_time_to_target")
+    )
+    assert own == given
+    m = evaluate(traj, wide)
+    assert m["disconnection"] is False and m["ipm"] == 0.0
+
+
+# --- collisions ------------------------------------------------------------------------------
+
+
+def crossing(offset_y: float, x0: float) -> np.ndarray:
+    """Two vessels on the x axis moving toward each other at 1000 m per step (k = 0..4)."""
+    k = np.arange(5.0)
+    a = np.stack([-x0 + 1000.0 * k, np.zeros(5)], axis=1)
+    b = np.stack([x0 - 1000.0 * k, np.full(5, offset_y)], axis=1)
+    return np.stack([a, b], axis=1)
+
+
+def test_head_on_crossing_collides():
+    # separations 4040, 2040, 40, 1960, 3960 m
+    m = evaluate(traj_of(600.0 * np.arange(5), crossing(0.0, 2020.0)), PARAMS)
+    assert m["min_pair_distance"] == pytest.approx(40.0, abs=1e-9)
+    assert m["collision"] is True
+
+
+def test_passing_at_200_m_does_not_collide():
+    # x separations 4000, 2000, 0, 2000, 4000 at a lateral offset of 200 m
+    m = evaluate(traj_of(600.0 * np.arange(5), crossing(200.0, 2000.0)), PARAMS)
+    assert m["min_pair_distance"] == pytest.approx(200.0, abs=1e-9)
+    assert m["collision"] is False
+
+
+def test_collision_threshold_is_inclusive_and_uses_params():
+    pos = on_x_axis([[0.0, 100.0, 5000.0]])  # exactly R_coll apart: d > R_coll is violated
+    m = evaluate(traj_of([0.0], pos), PARAMS)
+    assert m["min_pair_distance"] == 100.0 and m["collision"] is True
+    assert evaluate(traj_of([0.0], pos), SwarmParams(r_coll=99.0))["collision"] is False
+    assert m["duration"] == 0.0 and m["ipm"] == 0.0  # one instant: IPM = M(t_0)
+
+
+def test_single_vessel():
+    m = evaluate(traj_of([0.0, H], on_x_axis([[0.0], [10.0]])), PARAMS)
+    assert m["min_pair_distance"] == math.inf and m["collision"] is False
+    assert m["ipm"] == 1.0 and m["lambda2_min"] == 0.0 and m["disconnection"] is True
+
+
+# --- target ----------------------------------------------------------------------------------
+
+
+def test_dmin_target_from_the_centroid():
+    # two vessels at y = +-3 km moving east, centroid from (0, 0) to (60 km, 0) and back
+    cx = np.array([0.0, 30_000.0, 60_000.0, 50_000.0])
+    pos = np.stack(
+        [np.stack([cx, np.full(4, 3000.0)], 1), np.stack([cx, np.full(4, -3000.0)], 1)], 1
+    )
+    mission = mission_for(pos, target=(100_000.0, 30_000.0), radius=10_000.0)
+    m = evaluate(traj_of(H * np.arange(4), pos, mission=mission), PARAMS)
+    assert m["dmin_target"] == pytest.approx(50_000.0 - 10_000.0, rel=1e-12)  # 3-4-5 triangle
+    assert m["reached_fraction"] == 0.0
+    assert math.isnan(m["mean_time_to_target"])
+
+
+def test_dmin_target_zero_inside_the_disk():
+    pos = on_x_axis([[0.0, 2000.0], [95_000.0, 97_000.0]])  # centroid at 96 km, 4 km off
+    mission = mission_for(pos, target=(100_000.0, 0.0), radius=5000.0)
+    assert evaluate(traj_of([0.0, H], pos, mission=mission), PARAMS)["dmin_target"] == 0.0
+
+
+def test_reached_fraction_and_mean_time_to_target():
+    target, radius = (100_000.0, 0.0), 11_100.0
+    edge = 100_000.0 - radius  # exactly on the disk boundary: counts as reached
+    xs = [
+        [0.0, 0.0, 0.0],
+        [50_000.0, 0.0, 0.0],
+        [100_000.0, 40_000.0, 1000.0],  # vessel 0 inside at 2 h
+        [60_000.0, edge, 2000.0],  # vessel 0 has left again; vessel 1 on the boundary at 3 h
+        [60_000.0, edge - 1.0, 3000.0],  # vessel 2 never reaches
+    ]
+    pos = on_x_axis(xs)
+    mission = mission_for(pos, target=target, radius=radius)
+    m = evaluate(traj_of(H * np.arange(5), pos, mission=mission), PARAMS)
+    assert m["reached_fraction"] == pytest.approx(2.0 / 3.0, rel=1e-12)
+    assert m["mean_time_to_target"] == pytest.approx((2 * H + 3 * H) / 2.0, rel=1e-12)
+
+
+def test_time_to_target_is_measured_from_the_first_instant():
+    pos = on_x_axis([[0.0], [100_000.0]])
+    mission = mission_for(pos, target=(100_000.0, 0.0))
+    traj = traj_of([1000.0, 1000.0 + 5 * H], pos, mission=mission)
+    assert evaluate(traj, PARAMS)["mean_time_to_target"] == pytest.approx(5 * H, rel=1e-12)
+
+
+# --- controls, weights, solver status, stranding ---------------------------------------------
+
+
+def test_mean_interference_with_heterogeneous_u_max():
+    params = SwarmParams(u_max=np.array([0.1, 0.2]))
+    pos = on_x_axis([[0.0, 1000.0], [0.0, 1000.0]])
+    u_perf = np.zeros((2, 2, 2))
+    u_perf[:, :, 0] = [0.1, 0.2]
+    u = u_perf.copy()
+    u[0, 0] = [0.0, 0.0]  # |du| = 0.1 over u_max 0.1 -> 1
+    u[0, 1] = [0.2, 0.0] - np.array([0.12, -0.16])  # |du| = 0.2 over 0.2 -> 1
+    u[1, 1] = [0.2 - 0.06, 0.08]  # |du| = 0.1 over 0.2 -> 0.5; vessel 0 at t1 untouched: 0
+    mission = mission_for(pos)
+    traj = trajectory_dataset([0.0, 600.0], pos, params=params, mission=mission, u_perf=u_perf, u=u)
+    assert evaluate(traj, params)["mean_interference"] == pytest.approx(2.5 / 4.0, rel=1e-12)
+
+
+def test_weight_status_and_stranded_counts():
+    n, nt = 3, 4
+    pos = on_x_axis(np.tile([0.0, 5000.0, 10_000.0], (nt, 1)))
+    weight = np.array([[0.2, 0.4, 0.6]] * nt)
+    weight[3] = [1.0, 1.0, 1.0]
+    status = np.zeros((nt, n), np.int8)
+    status[1, 0] = status[2, 0] = status[2, 2] = FilterStatus.RELAXED
+    status[3, 1] = FilterStatus.FAILED
+    stranded = np.zeros((nt, n), bool)
+    stranded[1:, 2] = True  # vessel 2 strands at t1 and stays
+    stranded[2, 0] = True  # only at an intermediate instant: not counted at the end
+    traj = traj_of(600.0 * np.arange(nt), pos, weight=weight, status=status, stranded=stranded)
+    m = evaluate(traj, PARAMS)
+    assert m["mean_weight"] == pytest.approx((3 * 1.2 + 3.0) / 12.0, rel=1e-12)
+    assert m["steps_relaxed"] == 3
+    assert m["steps_failed"] == 1
+    assert m["failure_rate"] == pytest.approx(1.0 / 12.0, rel=1e-12)
+    assert m["stranded_count"] == 1
+    assert m["mean_interference"] == 0.0  # default controls are all zero
+
+
+def test_result_is_a_flat_row_of_python_scalars():
+    m = evaluate(chain_pulled_apart(np.arange(3) * H, H), PARAMS)
+    assert set(m) == set(UNITS)
+    for key, value in m.items():
+        assert type(value) in (bool, int, float), key
