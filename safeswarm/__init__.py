@@ -1,6 +1,6 @@
 """safeswarm: compare safety layers for fleets of underactuated vessels in ocean currents."""
 
-from safeswarm import filters, geo, graph, metrics, ocean, policies
+from safeswarm import filters, geo, graph, metrics, ocean, policies, potential, theory
 from safeswarm.config import SimSettings, SwarmParams
 from safeswarm.missions import Mission
 from safeswarm.sim import simulate
@@ -17,5 +17,7 @@ __all__ = [
     "metrics",
     "ocean",
     "policies",
+    "potential",
     "simulate",
+    "theory",
 ]

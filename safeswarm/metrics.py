@@ -112,6 +112,9 @@ def evaluate(traj: xr.Dataset, params: SwarmParams | None = None) -> dict[str, f
     ``steps_relaxed``, ``steps_failed`` [vessel-steps], ``failure_rate`` [-]
         Number of vessel-instants with filter status RELAXED / FAILED, and the fraction of
         vessel-instants FAILED.
+    ``mode_fraction_<name>`` [-]
+        Only for filters with modes (e.g. the reactive baseline): fraction of vessel-instants
+        spent in each mode.
     """
     params = trajectory_params(traj) if params is None else params
     mission = trajectory_mission(traj)
@@ -138,7 +141,7 @@ def evaluate(traj: xr.Dataset, params: SwarmParams | None = None) -> dict[str, f
     status = traj["status"].transpose("time", "agent").values
     n_failed = int(np.count_nonzero(status == FilterStatus.FAILED))
 
-    return {
+    metrics: dict[str, float | int | bool] = {
         "n_agents": int(n),
         "duration": duration,
         "collision": bool(d_min <= params.r_coll),
@@ -156,3 +159,8 @@ def evaluate(traj: xr.Dataset, params: SwarmParams | None = None) -> dict[str, f
         "steps_failed": n_failed,
         "failure_rate": n_failed / status.size,
     }
+    if "mode" in traj:
+        mode = traj["mode"].values
+        for index, name in enumerate(traj["mode"].attrs["flag_meanings"].split()):
+            metrics[f"mode_fraction_{name}"] = float(np.mean(mode == index))
+    return metrics

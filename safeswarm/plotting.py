@@ -1,7 +1,8 @@
 """Figures of single missions (matplotlib, no display needed).
 
 Plotting lives here, never inside controllers. Functions take a trajectory Dataset and
-return the matplotlib Figure; :func:`save_figure` writes it.
+return a matplotlib Figure built with the object-oriented API (no pyplot, no global backend
+state); :func:`save_figure` writes it.
 """
 
 from __future__ import annotations
@@ -9,12 +10,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
+from matplotlib.patches import Circle
 
 from safeswarm import graph
 from safeswarm.ocean.base import CurrentField
@@ -56,14 +55,15 @@ def plot_trajectories(
     vel = field.velocity(t, nodes).reshape(*gx.shape, 2)
     speed = np.hypot(vel[..., 0], vel[..., 1])
 
-    fig, ax = plt.subplots(figsize=(8, 7), constrained_layout=True)
+    fig = Figure(figsize=(8, 7), layout="constrained")
+    ax = fig.subplots()
     mesh = ax.pcolormesh(gx, gy, speed, cmap="Blues", shading="auto")
     ax.streamplot(gx, gy, vel[..., 0], vel[..., 1], color="0.55", density=1.2, linewidth=0.6)
     fig.colorbar(mesh, ax=ax, label=f"current speed at t = {t / 3600:.1f} h [m/s]")
 
     isolated = graph.degree(graph.adjacency(traj.position.values, params.r_com)) == 0
     frac = isolated.mean(axis=0)
-    cmap = plt.get_cmap("plasma")
+    cmap = matplotlib.colormaps["plasma"]
     for i in range(pos.shape[1]):
         ax.plot(pos[:, i, 0], pos[:, i, 1], color=cmap(frac[i]), lw=1.0, alpha=0.9)
     ax.scatter(
@@ -96,7 +96,7 @@ def plot_trajectories(
     )
     fig.colorbar(sc, ax=ax, label="fraction of time isolated")
     ax.add_patch(
-        plt.Circle(
+        Circle(
             np.array(mission.target) / 1e3,
             mission.target_radius / 1e3,
             fill=False,
@@ -120,9 +120,8 @@ def plot_trajectories(
 
 
 def save_figure(fig: Figure, path: str | Path) -> Path:
-    """Write ``fig`` to ``path`` (format from the suffix) and close it."""
+    """Write ``fig`` to ``path`` (format from the suffix); returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=130)
-    plt.close(fig)
     return path

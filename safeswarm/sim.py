@@ -125,6 +125,8 @@ def simulate(
         "status": np.empty((n_steps + 1, n), dtype=np.int8),
         "stranded": np.zeros((n_steps + 1, n), dtype=bool),
     }
+    if safety.modes:
+        rec["mode"] = np.empty((n_steps + 1, n), dtype=np.int8)
     stranded = np.zeros(n, dtype=bool)
     policy_name = getattr(policy, "name", type(policy).__name__)
     if hasattr(policy, "reset"):
@@ -144,6 +146,10 @@ def simulate(
         rec["weight"][k] = out.weight
         rec["status"][k] = out.status
         rec["stranded"][k] = stranded
+        if safety.modes:
+            if out.mode is None:
+                raise ValueError(f"filter {safety.name} declares modes but returned no mode")
+            rec["mode"][k] = out.mode
         if k == n_steps:
             break
         step = float(times[k + 1]) - t
@@ -164,6 +170,7 @@ def simulate(
         settings=settings,
         filter_name=safety.name,
         policy_name=policy_name,
+        modes=safety.modes,
         **rec,
     )
 
@@ -180,6 +187,8 @@ def trajectory_dataset(
     weight: np.ndarray | None = None,
     status: np.ndarray | None = None,
     stranded: np.ndarray | None = None,
+    mode: np.ndarray | None = None,
+    modes: tuple[str, ...] = (),
     settings: SimSettings | None = None,
     filter_name: str = "",
     policy_name: str = "",
@@ -191,7 +200,9 @@ def trajectory_dataset(
     (:class:`FilterStatus`); ``stranded`` (time, agent) bool. Coordinates: ``time`` [s],
     ``agent``, ``component`` ("x", "y"). Attributes ``params``, ``mission``, ``settings`` are
     JSON strings; ``filter`` and ``policy`` name the controllers. Missing arrays default to
-    zeros (status ok, not stranded), which lets tests build trajectories by hand.
+    zeros (status ok, not stranded), which lets tests build trajectories by hand. A filter
+    with named ``modes`` adds ``mode`` (time, agent) int8, indices into the space-separated
+    names of its ``flag_meanings`` attribute.
     """
     times = np.asarray(times, dtype=float)
     position = np.asarray(position, dtype=float)
@@ -235,6 +246,14 @@ def trajectory_dataset(
             "policy": policy_name,
         },
     )
+    if mode is not None:
+        if not modes:
+            raise ValueError("mode: given without the names of the modes")
+        ds["mode"] = (
+            ("time", "agent"),
+            np.asarray(mode, np.int8),
+            {"flag_values": np.arange(len(modes), dtype=np.int8), "flag_meanings": " ".join(modes)},
+        )
     return ds
 
 

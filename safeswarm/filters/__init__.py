@@ -7,5 +7,17 @@ from safeswarm.filters.base import (
     Passthrough,
     SafetyFilter,
 )
+from safeswarm.filters.lisic import LISIC, lisic_blend
+from safeswarm.filters.reactive import RCGains, ReactiveConnectivity
 
-__all__ = ["FilterOutput", "FilterStatus", "Observation", "Passthrough", "SafetyFilter"]
+__all__ = [
+    "LISIC",
+    "FilterOutput",
+    "FilterStatus",
+    "Observation",
+    "Passthrough",
+    "RCGains",
+    "ReactiveConnectivity",
+    "SafetyFilter",
+    "lisic_blend",
+]

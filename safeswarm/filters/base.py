@@ -67,6 +67,9 @@ class FilterOutput:
         Weight of the safety term per vessel (c1 for LISIC, 0/1 modes for RC, 0 for B).
     status : array (N,) of int8
         :class:`FilterStatus` per vessel.
+    mode : array (N,) of int8 or None
+        Index into the filter's ``modes`` names per vessel, for filters that switch between
+        modes (recorded by the simulator as ``mode``); None for the others.
     info : dict
         Filter-specific diagnostics (not recorded by the simulator).
     """
@@ -74,6 +77,7 @@ class FilterOutput:
     u: np.ndarray
     weight: np.ndarray
     status: np.ndarray
+    mode: np.ndarray | None = None
     info: dict[str, Any] = field(default_factory=dict)
 
 
@@ -81,10 +85,12 @@ class SafetyFilter(abc.ABC):
     """Base class of every safety layer.
 
     Subclasses implement :meth:`__call__` and, when they keep state, :meth:`reset`.
-    ``name`` is the short identifier used in study tables.
+    ``name`` is the short identifier used in study tables; a filter that switches between
+    modes names them in ``modes`` and reports the index per vessel in ``FilterOutput.mode``.
     """
 
     name: str = "filter"
+    modes: tuple[str, ...] = ()
 
     def reset(self, obs: Observation) -> None:  # noqa: B027 - stateless filters need nothing
         """Clear internal state at the start of a mission (default: nothing to clear)."""

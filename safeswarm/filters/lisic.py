@@ -1,0 +1,110 @@
+"""LISIC: the paper's low-interference safe interaction controller (mt-HJR-LISIC).
+
+Per vessel i, with the tension gradient g_i of :mod:`safeswarm.potential` (hysteresis edges
+sigma_ij updated every call, paper Eq. 8):
+
+    u_safe,i = -U_max,i g_i / |g_i|                              (Eq. 9; 0 when g_i = 0)
+    c1_i     = e^{|g_i|} / (e^{|g_i|} + e^{rho}) = expit(|g_i| - rho)        (Eq. 11)
+    u_i      = c1_i u_safe,i + (1 - c1_i) u_perf,i                          (Eq. 10)
+
+so |u_i| <= U_max,i whenever |u_perf,i| <= U_max,i. The softmax is evaluated as the logistic
+function expit(|g| - rho), which is exact and stable for |g| up to any size (|g| ~ 1e6 near
+the boundaries). With g_i = 0 the safety direction is undefined: u_safe,i = 0, so the vessel
+follows (1 - c1) u_perf with c1 = 1 / (1 + e^rho) (0.27 for rho = 1), as the formula says.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import expit
+
+from safeswarm.config import SwarmParams
+from safeswarm.filters.base import FilterOutput, FilterStatus, Observation, SafetyFilter
+from safeswarm.graph import initial_edges
+from safeswarm.potential import DEFAULT_LENGTH_SCALE, update_edges_and_gradient
+
+__all__ = ["LISIC", "lisic_blend"]
+
+
+def lisic_blend(
+    g: np.ndarray, u_perf: np.ndarray, u_max: np.ndarray, rho: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The LISIC blend for tension gradients g (N, 2): returns (u (N, 2), c1 (N,)).
+
+    u = c1 u_safe + (1 - c1) u_perf with u_safe = -U_max g / |g| (0 where g = 0) and
+    c1 = expit(|g| - rho).
+    """
+    norm = np.hypot(g[:, 0], g[:, 1])
+    c1 = expit(norm - rho)
+    scale = np.divide(u_max, norm, out=np.zeros_like(norm), where=norm > 0)
+    u_safe = -g * scale[:, None]
+    return c1[:, None] * u_safe + (1.0 - c1)[:, None] * u_perf, c1
+
+
+class LISIC(SafetyFilter):
+    """The paper's LISIC safety layer.
+
+    Parameters
+    ----------
+    params : SwarmParams
+        R_com, eps (hysteresis), kappa (potential shape), rho (softmax offset), U_max.
+    length_scale : float
+        Length scale L [m] in which psi is evaluated (default 1 km, as the original code).
+    clip_distance : float or None
+        If set [m], connected pairs' gradients are evaluated at distances clipped to
+        [c, R_com - c] (the original's clipping; off by default, as in the paper).
+
+    Notes
+    -----
+    State: the hysteresis edges sigma (N, N), set to the threshold graph on :meth:`reset`
+    and updated at every call (read-only view: :attr:`edges`). ``info`` carries
+    ``grad_norm`` |g_i|.
+    """
+
+    name = "lisic"
+
+    def __init__(
+        self,
+        params: SwarmParams,
+        length_scale: float = DEFAULT_LENGTH_SCALE,
+        clip_distance: float | None = None,
+    ) -> None:
+        if not (np.isfinite(length_scale) and length_scale > 0):
+            raise ValueError(f"length_scale: must be finite and positive, got {length_scale!r}")
+        if clip_distance is not None and not 0 < clip_distance < params.r_com / 2:
+            raise ValueError(f"clip_distance: must be in (0, r_com/2), got {clip_distance!r}")
+        self.params = params
+        self.length_scale = float(length_scale)
+        self.clip_distance = clip_distance
+        self._edges: np.ndarray | None = None
+
+    @property
+    def edges(self) -> np.ndarray | None:
+        """Current hysteresis edges sigma (N, N) (None before :meth:`reset`)."""
+        if self._edges is None:
+            return None
+        view = self._edges.view()
+        view.setflags(write=False)
+        return view
+
+    def reset(self, obs: Observation) -> None:
+        """Start the hysteresis from the threshold graph: sigma_ij = [|q_ij| < R_com]."""
+        self._edges = np.ascontiguousarray(initial_edges(obs.positions, self.params.r_com))
+
+    def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
+        q = np.asarray(obs.positions, dtype=float)
+        n = q.shape[0]
+        if self._edges is None or self._edges.shape != (n, n):
+            raise RuntimeError(f"LISIC: call reset(obs) for this {n}-vessel fleet first")
+        g = update_edges_and_gradient(
+            q, self._edges, self.params, self.length_scale, self.clip_distance
+        )
+        u, c1 = lisic_blend(
+            g, np.asarray(u_perf, float), self.params.u_max_array(n), self.params.rho
+        )
+        return FilterOutput(
+            u=u,
+            weight=c1,
+            status=np.full(n, FilterStatus.OK, dtype=np.int8),
+            info={"grad_norm": np.hypot(g[:, 0], g[:, 1])},
+        )

@@ -1,0 +1,161 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from safeswarm.config import SwarmParams
+from safeswarm.filters import LISIC, Observation
+
+P = SwarmParams()
+
+
+def _run(q, u_perf, params=P, **kw):
+    f = LISIC(params, **kw)
+    obs = Observation(t=0.0, positions=q)
+    f.reset(obs)
+    return f, f(obs, u_perf)
+
+
+def _brute_force_lisic(q, u_perf, params, length_scale=1000.0):
+    """A per-vessel loop straight from the paper's equations (threshold-graph edges)."""
+    n = q.shape[0]
+    r, e, k, rho = params.r_com, params.epsilon, params.kappa, params.rho
+    u_max = params.u_max_array(n)
+    out, weights = np.zeros((n, 2)), np.zeros(n)
+    for i in range(n):
+        g = np.zeros(2)
+        for j in range(n):
+            if j == i:
+                continue
+            diff = q[i] - q[j]
+            dist = math.hypot(*diff)
+            d, rr, ee = dist / length_scale, r / length_scale, e / length_scale
+            if dist < r:  # connected (initial edges = threshold graph)
+                dpsi = k * rr * (2 * d - rr) / (d**2 * (rr - d) ** 2)
+            else:
+                dpsi = 1 / (2 * math.sqrt(d - rr + ee))
+            g += dpsi * diff / dist
+        norm = math.hypot(*g)
+        # softmax written as in the paper, in a form that cannot overflow
+        c1 = 1.0 / (1.0 + math.exp(rho - norm)) if norm - rho < 700 else 1.0
+        u_safe = -g / norm * u_max[i] if norm > 0 else np.zeros(2)
+        out[i] = c1 * u_safe + (1 - c1) * u_perf[i]
+        weights[i] = c1
+    return out, weights
+
+
+def _random_heading(rng, n, u_max):
+    a = rng.uniform(0, 2 * np.pi, n)
+    return np.column_stack([np.cos(a), np.sin(a)]) * np.reshape(u_max, (-1, 1))
+
+
+def test_equals_brute_force_loop_on_random_fleets():
+    rng = np.random.default_rng(0)
+    for n, spread in ((2, 8e3), (10, 15e3), (30, 25e3), (30, 60e3)):
+        q = rng.uniform(0, spread, (n, 2))
+        u_perf = _random_heading(rng, n, P.u_max) * rng.uniform(0, 1, (n, 1))
+        _, out = _run(q, u_perf)
+        ref_u, ref_c1 = _brute_force_lisic(q, u_perf, P)
+        np.testing.assert_allclose(out.u, ref_u, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(out.weight, ref_c1, rtol=1e-12)
+
+
+def test_heterogeneous_thrust_and_another_length_scale():
+    rng = np.random.default_rng(1)
+    params = SwarmParams(u_max=rng.uniform(0.05, 0.2, 12), kappa=3.0, rho=2.0)
+    q = rng.uniform(0, 20e3, (12, 2))
+    u_perf = _random_heading(rng, 12, params.u_max)
+    _, out = _run(q, u_perf, params, length_scale=500.0)
+    ref_u, ref_c1 = _brute_force_lisic(q, u_perf, params, length_scale=500.0)
+    np.testing.assert_allclose(out.u, ref_u, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(out.weight, ref_c1, rtol=1e-12)
+    assert np.all(np.hypot(*out.u.T) <= params.u_max * (1 + 1e-12))
+
+
+fleets = arrays(
+    np.float64,
+    st.tuples(st.integers(2, 12), st.just(2)),
+    elements=st.floats(-30e3, 30e3, allow_nan=False),
+)
+
+
+@settings(max_examples=150, deadline=None)
+@given(q=fleets, seed=st.integers(0, 2**32 - 1))
+def test_properties_never_nan_bounded_and_weights_in_unit_interval(q, seed):
+    if np.unique(q, axis=0).shape[0] < q.shape[0]:
+        q = q + np.arange(q.shape[0])[:, None] * 1.0  # no exactly coincident vessels
+    rng = np.random.default_rng(seed)
+    u_perf = _random_heading(rng, q.shape[0], P.u_max) * rng.uniform(0, 1, (q.shape[0], 1))
+    with np.errstate(over="raise", invalid="raise"):
+        _, out = _run(q, u_perf)
+    assert np.all(np.isfinite(out.u))
+    assert np.all(np.hypot(*out.u.T) <= P.u_max * (1 + 1e-12))
+    assert np.all((out.weight >= 0) & (out.weight <= 1))
+
+
+def test_symmetric_pair_gets_opposite_safety_controls():
+    for d in (50.0, 3000.0, 8000.0, 12000.0):
+        q = np.array([[0.0, 0.0], [d * 0.6, d * 0.8]])
+        _, out = _run(q, np.zeros((2, 2)))
+        np.testing.assert_allclose(out.u[0], -out.u[1], atol=1e-15)
+        assert out.weight[0] == out.weight[1]
+
+
+def test_near_collision_saturates_the_weight_and_points_away():
+    q = np.array([[0.0, 0.0], [50.0, 0.0], [4000.0, 3000.0]])
+    u_perf = np.tile([P.u_max, 0.0], (3, 1))  # vessel 0 is pushed straight at vessel 1
+    _, out = _run(q, u_perf)
+    assert out.weight[0] > 0.999999 and out.weight[1] > 0.999999
+    assert out.u[0, 0] < -0.99 * P.u_max  # vessel 0 now moves away from vessel 1 (west)
+    assert out.u[1, 0] > 0.99 * P.u_max
+    assert out.info["grad_norm"][0] > 500.0  # |psi'(0.05 km)| = 800
+
+
+def test_huge_gradients_are_stable():
+    q = np.array([[0.0, 0.0], [1e-3, 0.0]])  # 1 mm apart: |g| ~ 2e12
+    with np.errstate(all="raise"):
+        _, out = _run(q, np.zeros((2, 2)))
+    np.testing.assert_allclose(out.u, [[-P.u_max, 0.0], [P.u_max, 0.0]])
+    np.testing.assert_array_equal(out.weight, [1.0, 1.0])
+
+
+def test_zero_gradient_gives_zero_safety_control_and_the_floor_weight():
+    u_perf = np.array([[0.06, 0.08], [0.0, -0.1]])
+    # a pair exactly at the ideal distance R/2 has psi' = 0, so g = 0 for both
+    q = np.array([[0.0, 0.0], [P.r_com / 2, 0.0]])
+    _, out = _run(q, u_perf)
+    floor = 1.0 / (1.0 + math.e**P.rho)
+    np.testing.assert_allclose(out.weight, floor, rtol=1e-12)
+    np.testing.assert_allclose(out.u, (1 - floor) * u_perf, rtol=1e-12)
+    _, single = _run(np.array([[5.0, 5.0]]), u_perf[:1])  # a fleet of one: no pairs
+    np.testing.assert_allclose(single.u, (1 - floor) * u_perf[:1], rtol=1e-12)
+
+
+def test_hysteresis_state_persists_between_calls():
+    """A pair starting apart uses the weak disconnected term until it is closer than R - eps."""
+    u_perf = np.zeros((2, 2))
+    f = LISIC(P)
+    f.reset(Observation(0.0, np.array([[0.0, 0.0], [9500.0, 0.0]])))
+    inside_band = np.array([[0.0, 0.0], [P.r_com - P.epsilon / 2, 0.0]])
+    weak = f(Observation(600.0, inside_band), u_perf)
+    assert not f.edges[0, 1]
+    assert weak.info["grad_norm"][0] == pytest.approx(0.5 / math.sqrt(0.15))
+    f(Observation(1200.0, np.array([[0.0, 0.0], [P.r_com - P.epsilon - 1.0, 0.0]])), u_perf)
+    assert f.edges[0, 1]
+    strong = f(Observation(1800.0, inside_band), u_perf)  # same geometry, now connected
+    assert strong.info["grad_norm"][0] > 50 * weak.info["grad_norm"][0]
+    f.reset(Observation(0.0, inside_band))
+    assert f.edges[0, 1]  # a fresh start uses the threshold graph
+
+
+def test_bad_use_is_rejected():
+    f = LISIC(P)
+    with pytest.raises(RuntimeError, match="reset"):
+        f(Observation(0.0, np.zeros((2, 2))), np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="length_scale"):
+        LISIC(P, length_scale=0.0)
+    with pytest.raises(ValueError, match="clip_distance"):
+        LISIC(P, clip_distance=5000.0)

@@ -1,0 +1,101 @@
+import numpy as np
+import pytest
+
+import safeswarm as ss
+from safeswarm.config import SwarmParams
+from safeswarm.filters import Observation, RCGains, ReactiveConnectivity
+from safeswarm.filters.reactive import ACHIEVE, GO_TO_GOAL, MAINTAIN
+
+P = SwarmParams()
+U = P.u_max
+
+
+def _call(q, u_perf):
+    return ReactiveConnectivity(P)(
+        Observation(0.0, np.asarray(q, float)), np.asarray(u_perf, float)
+    )
+
+
+def _unit(v):
+    v = np.asarray(v, float)
+    return v / np.linalg.norm(v)
+
+
+def test_go_to_goal_when_both_neighbours_are_comfortable():
+    q = [[0.0, 0.0], [5000.0, 0.0], [0.0, 6000.0], [5000.0, 6000.0]]
+    u_perf = np.array([[0.1, 0.0], [0.0, 0.05], [-0.03, 0.04], [0.0, 0.0]])
+    out = _call(q, u_perf)
+    np.testing.assert_array_equal(out.mode, GO_TO_GOAL)
+    np.testing.assert_array_equal(out.u, u_perf)
+    np.testing.assert_array_equal(out.weight, 0.0)
+
+
+def test_maintain_mode_attracts_and_keeps_full_thrust():
+    # vessel 0's nearest neighbours at 8.8 km (attract: >= 8.775) and 8.85 km; not > 8.986
+    q = np.array([[0.0, 0.0], [8800.0, 0.0], [0.0, 8850.0]])
+    u_perf = np.array([[0.0, -0.1], [0.0, 0.0], [0.0, 0.0]])
+    out = _call(q, u_perf)
+    assert out.mode[0] == MAINTAIN and out.weight[0] == 1.0
+    u_pot = 0.25 * U * (np.array([1.0, 0.0]) + np.array([0.0, 1.0]))  # towards both
+    np.testing.assert_allclose(out.u[0], U * _unit(u_pot + u_perf[0]), rtol=1e-12)
+
+
+def test_maintain_mode_repels_a_close_neighbour():
+    # nearest at 1 km (repel: d <= 1.887 km), second at 5 km (neutral)
+    q = np.array([[0.0, 0.0], [1000.0, 0.0], [0.0, 5000.0], [4000.0, 5000.0]])
+    u_perf = np.tile([0.0, 0.1], (4, 1))
+    out = _call(q, u_perf)
+    assert out.mode[0] == MAINTAIN
+    np.testing.assert_allclose(out.u[0], U * _unit([-0.25 * U, 0.1]), rtol=1e-12)
+    assert np.hypot(*out.u[0]) == pytest.approx(U)
+
+
+def test_achieve_mode_ignores_the_performance_control():
+    # vessel 3 is 9.5 km from its nearest neighbour: beyond 8.986 km
+    q = np.array([[0.0, 0.0], [4000.0, 0.0], [2000.0, 3000.0], [0.0, -9500.0]])
+    u_perf = np.tile([0.1, 0.0], (4, 1))
+    out = _call(q, u_perf)
+    assert out.mode[3] == ACHIEVE and out.weight[3] == 1.0
+    a, b = q[0] - q[3], q[1] - q[3]
+    np.testing.assert_allclose(out.u[3], U * _unit(_unit(a) + _unit(b)), rtol=1e-12)
+
+
+def test_thresholds_compare_squared_deltas():
+    g = RCGains()
+    r = P.r_com
+    d_attract = np.sqrt(r**2 - g.delta2**2)  # 8774.96 m
+    d_repel = np.sqrt(r**2 - g.delta3**2)  # 1886.8 m
+    d_achieve = np.sqrt(r**2 - g.delta1**2)  # 8986.1 m
+    assert d_attract == pytest.approx(8774.96, abs=0.01)
+    base = np.array([[0.0, 0.0], [0.0, 5000.0], [0.0, -5000.0]])
+    cases = [  # (threshold distance, mode just below it, mode just above it)
+        (d_repel, MAINTAIN, GO_TO_GOAL),
+        (d_attract, GO_TO_GOAL, MAINTAIN),
+        (d_achieve, MAINTAIN, ACHIEVE),
+    ]
+    for d, below, above in cases:
+        for offset, expected in ((-0.01, below), (0.01, above)):
+            # vessel 3 at d from vessel 0; its other nearest neighbour (4) at a neutral 5 km
+            q = np.vstack([base, [[d + offset, 0.0], [d + offset, 5000.0]]])
+            assert _call(q, np.zeros((5, 2))).mode[3] == expected, (d, offset)
+
+
+def test_modes_are_recorded_by_the_simulator_and_counted():
+    from safeswarm.cli import demo_mission
+
+    m = demo_mission(hours=24.0)
+    traj = ss.simulate(
+        m, ss.ocean.DoubleGyre(), ss.policies.StraightToTarget(U), ReactiveConnectivity(P), P
+    )
+    assert traj["mode"].attrs["flag_meanings"] == "go_to_goal maintain achieve"
+    met = ss.metrics.evaluate(traj)
+    fractions = [met[f"mode_fraction_{n}"] for n in ReactiveConnectivity.modes]
+    assert sum(fractions) == pytest.approx(1.0)
+    np.testing.assert_allclose(met["mean_weight"], 1.0 - met["mode_fraction_go_to_goal"])
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="at least 3"):
+        _call([[0.0, 0.0], [1.0, 0.0]], np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="increase"):
+        RCGains(delta1=3000.0)
