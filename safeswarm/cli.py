@@ -1,8 +1,8 @@
 """The ``safeswarm`` command.
 
-``safeswarm demo [--out DIR]``: 30 vessels in a time-varying double gyre, each steering
-straight at the target; prints the paper's metrics and writes the trajectory (NetCDF) and a
-figure (PNG).
+``safeswarm demo [--out DIR] [--filter NAME]``: 30 vessels in a time-varying double gyre,
+each steering straight at the target behind a safety layer (default: none); prints the
+paper's metrics and writes the trajectory (NetCDF) and a figure (PNG).
 """
 
 from __future__ import annotations
@@ -16,14 +16,21 @@ from pathlib import Path
 import numpy as np
 
 from safeswarm.config import SimSettings, SwarmParams
-from safeswarm.filters import Passthrough
+from safeswarm.filters import LISIC, Passthrough, ReactiveConnectivity, SafetyFilter
 from safeswarm.metrics import UNITS, evaluate
 from safeswarm.missions import Mission
 from safeswarm.ocean import DoubleGyre
 from safeswarm.policies import StraightToTarget
 from safeswarm.sim import simulate
 
-__all__ = ["demo_mission", "main"]
+__all__ = ["FILTERS", "demo_mission", "main"]
+
+#: Safety layers by command-line name.
+FILTERS: dict[str, type[SafetyFilter]] = {
+    "passthrough": Passthrough,
+    "reactive": ReactiveConnectivity,
+    "lisic": LISIC,
+}
 
 
 def demo_mission(n_agents: int = 30, hours: float = 144.0, spacing: float = 4000.0) -> Mission:
@@ -71,15 +78,14 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     field = DoubleGyre()
     mission = demo_mission(args.n_agents, args.hours)
     start = time.perf_counter()
-    traj = simulate(
-        mission, field, StraightToTarget(params.u_max), Passthrough(), params, SimSettings()
-    )
+    safety = Passthrough() if args.filter == "passthrough" else FILTERS[args.filter](params)
+    traj = simulate(mission, field, StraightToTarget(params.u_max), safety, params, SimSettings())
     elapsed = time.perf_counter() - start
     metrics = evaluate(traj, params)
     print(
         f"safeswarm demo: {mission.n_agents} vessels, {args.hours:g} h in a double gyre "
         f"(|v| up to {2 * field.u0 * (1 + 2 * field.epsilon):.2f} m/s), straight-to-target, "
-        f"no safety filter; simulated in {elapsed:.2f} s"
+        f"safety filter {safety.name}; simulated in {elapsed:.2f} s"
     )
     print(_format_metrics(metrics))
     nc = out / "demo_trajectory.nc"
@@ -96,6 +102,12 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", default="demo_out", help="output directory (default: demo_out)")
     demo.add_argument("--n-agents", type=int, default=30, help="fleet size (default 30)")
     demo.add_argument("--hours", type=float, default=144.0, help="mission length (default 144)")
+    demo.add_argument(
+        "--filter",
+        choices=sorted(FILTERS),
+        default="passthrough",
+        help="safety layer (default: passthrough, i.e. none)",
+    )
     demo.set_defaults(func=_cmd_demo)
     return parser
 

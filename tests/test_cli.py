@@ -28,8 +28,20 @@ def test_demo_writes_netcdf_and_png(tmp_path, capsys):
     assert f"{metrics['ipm']:.6g}" in printed  # the printed table is the file's metrics
 
 
+def test_demo_runs_behind_each_safety_layer(tmp_path):
+    for name in ("lisic", "reactive"):
+        out = tmp_path / name
+        assert main(["demo", "--out", str(out), "--hours", "12", "--filter", name]) == 0
+        traj = xr.load_dataset(out / "demo_trajectory.nc")
+        assert traj.attrs["filter"] == name
+    assert float(xr.load_dataset(tmp_path / "lisic" / "demo_trajectory.nc").weight.min()) > 0.25
+    assert "mode" in xr.load_dataset(tmp_path / "reactive" / "demo_trajectory.nc")
+
+
 def test_demo_rejects_bad_arguments(tmp_path):
     with pytest.raises(SystemExit, match="n-agents"):
         main(["demo", "--out", str(tmp_path), "--n-agents", "1"])
     with pytest.raises(SystemExit):
         main(["nonsense"])
+    with pytest.raises(SystemExit):
+        main(["demo", "--filter", "unknown"])

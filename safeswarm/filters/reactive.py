@@ -23,10 +23,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from safeswarm.config import SwarmParams
 from safeswarm.filters.base import FilterOutput, FilterStatus, Observation, SafetyFilter
-from safeswarm.graph import pairwise_distances
 
 __all__ = ["RCGains", "ReactiveConnectivity"]
 
@@ -52,6 +52,14 @@ class RCGains:
             raise ValueError("delta1, delta2, delta3: must increase (delta1 < delta2 < delta3)")
 
 
+def _two_nearest(q: np.ndarray) -> np.ndarray:
+    """Indices (N, 2) of each vessel's two nearest other vessels (k-d tree, O(N log N))."""
+    _, idx = cKDTree(q).query(q, k=3)
+    others = idx != np.arange(q.shape[0])[:, None]  # drop the vessel itself wherever it is
+    first_two = np.argsort(~others, axis=1, kind="stable")[:, :2]
+    return np.take_along_axis(idx, first_two, axis=1)
+
+
 class ReactiveConnectivity(SafetyFilter):
     """Reactive two-nearest-neighbour connectivity controller (mt-HJR-RC).
 
@@ -74,14 +82,11 @@ class ReactiveConnectivity(SafetyFilter):
             raise ValueError(f"ReactiveConnectivity: needs at least 3 vessels, got {n}")
         gn, r2 = self.gains, self.params.r_com**2
         u_max = self.params.u_max_array(n)
-        d = pairwise_distances(q)
-        np.fill_diagonal(d, np.inf)
-        nearest = np.argpartition(d, 1, axis=1)[:, :2]  # the two nearest, any order
-        rows = np.arange(n)[:, None]
-        g = d[rows, nearest] ** 2 - r2  # (N, 2)
-        coeff = np.where(g <= -(gn.delta3**2), -1.0, np.where(g >= -(gn.delta2**2), 1.0, 0.0))
+        nearest = _two_nearest(q)
         rel = q[:, None, :] - q[nearest]  # (N, 2, 2): q_i - q_k
         dist = np.hypot(rel[..., 0], rel[..., 1])
+        g = dist**2 - r2  # (N, 2)
+        coeff = np.where(g <= -(gn.delta3**2), -1.0, np.where(g >= -(gn.delta2**2), 1.0, 0.0))
         unit = np.divide(rel, dist[..., None], out=np.zeros_like(rel), where=dist[..., None] > 0)
         u_pot = -gn.k1 * u_max[:, None] * np.einsum("nk,nkc->nc", coeff, unit)
 

@@ -1,0 +1,173 @@
+"""Grid sweeps of the solver (numba): one Runge–Kutta stage, ghost cells, pinned cells.
+
+Values live on a padded array phi of shape (ny + 2G, nx + 2G) with G = 3 ghost cells per side,
+so that every stencil in the interior is branch-free. Velocities are stored divided by dx
+(cells per second) as two bracketing samples (a, b) of the field, linearly interpolated with
+weight w in [0, 1]:
+
+    v(x, t) = (1 - w) v_a(x) + w v_b(x).
+
+One stage computes, for every interior cell,
+
+    out = c phi0 + (1 - c) (phi + dt H^LF(phi)),
+
+the building block of the TVD Runge–Kutta schemes (Shu & Osher 1988): c = 0 is a forward
+Euler step, c = 3/4 and c = 1/3 are the second and third stages of TVD-RK3, c = 1/2 the second
+stage of TVD-RK2.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from safeswarm.hjr.schemes import (
+    ENO2,
+    WENO5,
+    eno2_pair,
+    lax_friedrichs,
+    upwind1_pair,
+    weno5_pair,
+)
+
+__all__ = ["GHOST", "euler_combine", "fill_ghosts", "pin_cells", "pin_target"]
+
+GHOST = 3
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def euler_combine(
+    phi: np.ndarray,
+    phi0: np.ndarray,
+    out: np.ndarray,
+    c: float,
+    dt: float,
+    ua: np.ndarray,
+    va: np.ndarray,
+    ub: np.ndarray,
+    vb: np.ndarray,
+    w: float,
+    umax: float,
+    scheme: int,
+) -> None:
+    """out = c phi0 + (1 - c)(phi + dt H^LF(phi)) on the interior of the padded arrays.
+
+    Parameters
+    ----------
+    phi, phi0, out : arrays (ny + 2G, nx + 2G)
+        Stage input, RK base and output (``out`` may not alias ``phi``).
+    c : float
+        Weight of ``phi0``.
+    dt : float
+        Step [s] of the backward time tau.
+    ua, va, ub, vb : arrays (ny, nx)
+        Current components / dx [cells/s] of the two bracketing samples.
+    w : float
+        Interpolation weight of sample b.
+    umax : float
+        u_max / dx [cells/s].
+    scheme : int
+        ``UPWIND1``, ``ENO2`` or ``WENO5`` (:mod:`safeswarm.hjr.schemes`).
+    """
+    ny, nx = ua.shape
+    g = GHOST
+    keep = 1.0 - c
+    for j in prange(ny):
+        jj = j + g
+        for i in range(nx):
+            ii = i + g
+            vx = ua[j, i] + w * (ub[j, i] - ua[j, i])
+            vy = va[j, i] + w * (vb[j, i] - va[j, i])
+            if scheme == WENO5:
+                pxm, pxp = weno5_pair(
+                    phi[jj, ii - 3],
+                    phi[jj, ii - 2],
+                    phi[jj, ii - 1],
+                    phi[jj, ii],
+                    phi[jj, ii + 1],
+                    phi[jj, ii + 2],
+                    phi[jj, ii + 3],
+                )
+                pym, pyp = weno5_pair(
+                    phi[jj - 3, ii],
+                    phi[jj - 2, ii],
+                    phi[jj - 1, ii],
+                    phi[jj, ii],
+                    phi[jj + 1, ii],
+                    phi[jj + 2, ii],
+                    phi[jj + 3, ii],
+                )
+            elif scheme == ENO2:
+                pxm, pxp = eno2_pair(
+                    phi[jj, ii - 2], phi[jj, ii - 1], phi[jj, ii], phi[jj, ii + 1], phi[jj, ii + 2]
+                )
+                pym, pyp = eno2_pair(
+                    phi[jj - 2, ii], phi[jj - 1, ii], phi[jj, ii], phi[jj + 1, ii], phi[jj + 2, ii]
+                )
+            else:
+                pxm, pxp = upwind1_pair(phi[jj, ii - 1], phi[jj, ii], phi[jj, ii + 1])
+                pym, pyp = upwind1_pair(phi[jj - 1, ii], phi[jj, ii], phi[jj + 1, ii])
+            ham = lax_friedrichs(pxm, pxp, pym, pyp, vx, vy, umax)
+            out[jj, ii] = c * phi0[jj, ii] + keep * (phi[jj, ii] + dt * ham)
+
+
+@njit(cache=True)
+def fill_ghosts(phi: np.ndarray) -> None:
+    """Linear extrapolation into the G ghost layers: phi_{-k} = phi_0 - k (phi_1 - phi_0).
+
+    Applied along x on the interior rows, then along y on full rows (corners are never read
+    by the axis-aligned stencils, but are filled consistently).
+    """
+    g = GHOST
+    nyp, nxp = phi.shape
+    for j in range(g, nyp - g):
+        lo = phi[j, g + 1] - phi[j, g]
+        hi = phi[j, nxp - g - 1] - phi[j, nxp - g - 2]
+        for k in range(1, g + 1):
+            phi[j, g - k] = phi[j, g] - k * lo
+            phi[j, nxp - g - 1 + k] = phi[j, nxp - g - 1] + k * hi
+    for i in range(nxp):
+        lo = phi[g + 1, i] - phi[g, i]
+        hi = phi[nyp - g - 1, i] - phi[nyp - g - 2, i]
+        for k in range(1, g + 1):
+            phi[g - k, i] = phi[g, i] - k * lo
+            phi[nyp - g - 1 + k, i] = phi[nyp - g - 1, i] + k * hi
+
+
+@njit(cache=True)
+def pin_cells(phi: np.ndarray, rows: np.ndarray, cols: np.ndarray, value: float) -> None:
+    """phi[rows + G, cols + G] = value (obstacle cells hold a constant)."""
+    for k in range(rows.size):
+        phi[rows[k] + GHOST, cols[k] + GHOST] = value
+
+
+@njit(cache=True)
+def pin_target(
+    phi: np.ndarray,
+    rows: np.ndarray,
+    cols: np.ndarray,
+    sd: np.ndarray,
+    nx_: np.ndarray,
+    ny_: np.ndarray,
+    ua: np.ndarray,
+    va: np.ndarray,
+    ub: np.ndarray,
+    vb: np.ndarray,
+    w: float,
+    umax: float,
+    floor: float,
+    tau: float,
+) -> None:
+    """Target cells: phi = sd / max(u_max - v . n, floor u_max) - u_max tau (cells units).
+
+    ``sd`` is the signed distance [cells] (negative inside), (nx_, ny_) the outward normal
+    and v the interpolated current [cells/s]; u_max tau converts the elapsed backward time
+    to cells, so that phi = -u_max tau on the target boundary (V_target(t) = -(T - t)).
+    """
+    for k in range(rows.size):
+        j = rows[k]
+        i = cols[k]
+        vx = ua[j, i] + w * (ub[j, i] - ua[j, i])
+        vy = va[j, i] + w * (vb[j, i] - va[j, i])
+        speed = max(umax - (vx * nx_[k] + vy * ny_[k]), floor * umax)
+        phi[j + GHOST, i + GHOST] = sd[k] * umax / speed - umax * tau

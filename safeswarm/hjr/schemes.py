@@ -1,0 +1,150 @@
+"""Upwind one-sided derivatives and the Lax–Friedrichs numerical Hamiltonian (per grid point).
+
+Each scheme maps the values phi_{i-3..i+3} on a line of the grid to the left- and
+right-biased approximations (p^-, p^+) of dphi/dx at x_i, in *undivided* form (times dx,
+units of phi per cell). With the first differences d_k = phi_{k+1} - phi_k:
+
+* first-order upwind: p^- = d_{i-1}, p^+ = d_i;
+* ENO2 (Osher & Fedkiw 2003, Sec. 3.3): p^- = d_{i-1} + m(d_{i-1} - d_{i-2}, d_i - d_{i-1}) / 2,
+  p^+ = d_i - m(d_{i+1} - d_i, d_i - d_{i-1}) / 2, with m(a, b) the argument of smaller |.|;
+* WENO5 (Jiang & Peng 2000): a convex combination of the three third-order ENO candidates,
+  weighted by smoothness (see :func:`weno5`).
+
+The numerical Hamiltonian of H(x, p, t) = p . v(x, t) - u_max |p| is the Lax–Friedrichs flux
+
+    H^LF = H((p^+ + p^-) / 2) + alpha_x (p_x^+ - p_x^-) / 2 + alpha_y (p_y^+ - p_y^-) / 2,
+
+with alpha = (|v_x| + u_max, |v_y| + u_max) >= max |dH/dp| (per axis), for the backward
+equation dV/dtau = H (tau = T - t; the dissipation sign makes the scheme monotone). All
+functions are numba ``njit`` device functions; the grid sweeps live in
+:mod:`safeswarm.hjr.kernels`.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+__all__ = [
+    "ENO2",
+    "SCHEMES",
+    "UPWIND1",
+    "WENO5",
+    "eno2_pair",
+    "lax_friedrichs",
+    "upwind1_pair",
+    "weno5",
+    "weno5_pair",
+]
+
+UPWIND1 = 1
+ENO2 = 2
+WENO5 = 5
+#: Scheme names accepted by :func:`safeswarm.hjr.solve` -> (kernel id, default TVD-RK order).
+SCHEMES = {"upwind1": (UPWIND1, 1), "eno2": (ENO2, 2), "weno5": (WENO5, 3)}
+
+_EPS_REL = 1e-6  # WENO epsilon relative to the largest squared difference (Osher & Fedkiw)
+_EPS_ABS = 1e-12  # floor in squared phi-units per cell, keeps (S + eps)^2 normal in float32
+
+
+@njit(cache=True, inline="always")
+def upwind1_pair(p2: float, p3: float, p4: float) -> tuple[float, float]:
+    """First-order one-sided differences at x_i from phi_{i-1}, phi_i, phi_{i+1}.
+
+    Returns (p^-, p^+) = (phi_i - phi_{i-1}, phi_{i+1} - phi_i).
+    """
+    return p3 - p2, p4 - p3
+
+
+@njit(cache=True, inline="always")
+def _smaller(a: float, b: float) -> float:
+    """The argument of smaller magnitude (a on ties): the ENO stencil choice."""
+    return a if abs(a) <= abs(b) else b
+
+
+@njit(cache=True, inline="always")
+def eno2_pair(p1: float, p2: float, p3: float, p4: float, p5: float) -> tuple[float, float]:
+    """Second-order ENO one-sided differences at x_i from phi_{i-2..i+2}.
+
+    p^- = d_{i-1} + m(d_{i-1} - d_{i-2}, d_i - d_{i-1}) / 2 and
+    p^+ = d_i - m(d_{i+1} - d_i, d_i - d_{i-1}) / 2, where m picks the second difference of
+    smaller magnitude (the smoother of the two quadratic interpolants).
+    """
+    dm2 = p2 - p1
+    dm1 = p3 - p2
+    d0 = p4 - p3
+    d1 = p5 - p4
+    curv = d0 - dm1
+    return dm1 + 0.5 * _smaller(dm1 - dm2, curv), d0 - 0.5 * _smaller(d1 - d0, curv)
+
+
+@njit(cache=True, inline="always")
+def weno5(v1: float, v2: float, v3: float, v4: float, v5: float) -> float:
+    """Fifth-order WENO one-sided derivative from five consecutive differences.
+
+    For p^- at x_i pass (v1..v5) = (d_{i-3}, ..., d_{i+1}); for p^+ pass them mirrored,
+    (d_{i+2}, ..., d_{i-2}). With the ENO candidates
+
+        q1 = v1/3 - 7 v2/6 + 11 v3/6,  q2 = -v2/6 + 5 v3/6 + v4/3,  q3 = v3/3 + 5 v4/6 - v5/6,
+
+    the smoothness indicators
+
+        S1 = 13/12 (v1 - 2 v2 + v3)^2 + 1/4 (v1 - 4 v2 + 3 v3)^2,
+        S2 = 13/12 (v2 - 2 v3 + v4)^2 + 1/4 (v2 - v4)^2,
+        S3 = 13/12 (v3 - 2 v4 + v5)^2 + 1/4 (3 v3 - 4 v4 + v5)^2,
+
+    and a_k = (0.1, 0.6, 0.3)_k / (S_k + eps)^2 with eps = 1e-6 max_k v_k^2 + 1e-12, the
+    derivative is sum_k a_k q_k / sum_k a_k (scale-invariant apart from the tiny floor).
+    """
+    c1 = v1 - 2.0 * v2 + v3
+    c2 = v2 - 2.0 * v3 + v4
+    c3 = v3 - 2.0 * v4 + v5
+    e1 = v1 - 4.0 * v2 + 3.0 * v3
+    e2 = v2 - v4
+    e3 = 3.0 * v3 - 4.0 * v4 + v5
+    s1 = 13.0 / 12.0 * c1 * c1 + 0.25 * e1 * e1
+    s2 = 13.0 / 12.0 * c2 * c2 + 0.25 * e2 * e2
+    s3 = 13.0 / 12.0 * c3 * c3 + 0.25 * e3 * e3
+    big = max(max(max(v1 * v1, v2 * v2), max(v3 * v3, v4 * v4)), v5 * v5)
+    eps = _EPS_REL * big + _EPS_ABS
+    r1 = s1 + eps
+    r2 = s2 + eps
+    r3 = s3 + eps
+    a1 = 0.1 / (r1 * r1)
+    a2 = 0.6 / (r2 * r2)
+    a3 = 0.3 / (r3 * r3)
+    q1 = v1 / 3.0 - 7.0 / 6.0 * v2 + 11.0 / 6.0 * v3
+    q2 = -v2 / 6.0 + 5.0 / 6.0 * v3 + v4 / 3.0
+    q3 = v3 / 3.0 + 5.0 / 6.0 * v4 - v5 / 6.0
+    return (a1 * q1 + a2 * q2 + a3 * q3) / (a1 + a2 + a3)
+
+
+@njit(cache=True, inline="always")
+def weno5_pair(
+    p0: float, p1: float, p2: float, p3: float, p4: float, p5: float, p6: float
+) -> tuple[float, float]:
+    """WENO5 one-sided differences (p^-, p^+) at x_i from phi_{i-3..i+3}."""
+    d0 = p1 - p0
+    d1 = p2 - p1
+    d2 = p3 - p2
+    d3 = p4 - p3
+    d4 = p5 - p4
+    d5 = p6 - p5
+    return weno5(d0, d1, d2, d3, d4), weno5(d5, d4, d3, d2, d1)
+
+
+@njit(cache=True, inline="always")
+def lax_friedrichs(
+    pxm: float, pxp: float, pym: float, pyp: float, vx: float, vy: float, umax: float
+) -> float:
+    """Lax–Friedrichs numerical Hamiltonian of H(p) = p . v - u_max |p|.
+
+    H^LF = H(pbar) + (|v_x| + u_max) (p_x^+ - p_x^-) / 2 + (|v_y| + u_max) (p_y^+ - p_y^-) / 2,
+    pbar = (p^+ + p^-) / 2. Units: with undivided differences (phi per cell) and v, u_max in
+    cells per second, H^LF is in phi per second.
+    """
+    px = 0.5 * (pxm + pxp)
+    py = 0.5 * (pym + pyp)
+    ham = px * vx + py * vy - umax * math.sqrt(px * px + py * py)
+    return ham + 0.5 * ((abs(vx) + umax) * (pxp - pxm) + (abs(vy) + umax) * (pyp - pym))
