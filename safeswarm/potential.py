@@ -85,8 +85,10 @@ def potential_derivative(
 
 
 @njit(cache=True)
-def _pair_kernel(q, sigma, r, e, kappa, length_scale, clip, update):
+def _pair_kernel(q, sigma, r_m, e_m, kappa, length_scale, clip, update):
     n = q.shape[0]
+    r = r_m / length_scale
+    e = e_m / length_scale
     g = np.zeros((n, 2))
     for i in range(n):
         for j in range(i + 1, n):
@@ -95,7 +97,8 @@ def _pair_kernel(q, sigma, r, e, kappa, length_scale, clip, update):
             dist = np.sqrt(dx * dx + dy * dy)
             d = dist / length_scale
             if update:
-                linked = d < r if sigma[i, j] else d < r - e
+                # compared in metres, so that switching happens exactly at R and R - eps
+                linked = dist < r_m if sigma[i, j] else dist < r_m - e_m
                 sigma[i, j] = linked
                 sigma[j, i] = linked
             if sigma[i, j]:
@@ -128,8 +131,8 @@ def tension_gradient(
     return _pair_kernel(
         np.ascontiguousarray(q, dtype=float),
         np.array(sigma, dtype=np.bool_),
-        params.r_com / length_scale,
-        params.epsilon / length_scale,
+        params.r_com,
+        params.epsilon,
         params.kappa,
         length_scale,
         _clip(clip_distance, length_scale),
@@ -154,8 +157,8 @@ def update_edges_and_gradient(
     return _pair_kernel(
         np.ascontiguousarray(q, dtype=float),
         sigma,
-        params.r_com / length_scale,
-        params.epsilon / length_scale,
+        params.r_com,
+        params.epsilon,
         params.kappa,
         length_scale,
         _clip(clip_distance, length_scale),

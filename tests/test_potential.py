@@ -117,3 +117,17 @@ def test_clipping_bounds_the_connected_derivative():
     assert abs(g[0, 0]) == pytest.approx(abs(potential_derivative(100.0, True, P)))
     with pytest.raises(ValueError, match="clip_distance"):
         tension_gradient(q, initial_edges(q, P.r_com), P, clip_distance=-1.0)
+
+
+def test_fused_hysteresis_switches_exactly_at_r_and_r_minus_eps():
+    r, e = P.r_com, P.epsilon
+
+    def after(d_before, d_after):
+        q0 = np.array([[0.0, 0.0], [d_before, 0.0]])
+        sigma = np.ascontiguousarray(initial_edges(q0, r))
+        update_edges_and_gradient(np.array([[0.0, 0.0], [d_after, 0.0]]), sigma, P)
+        return bool(sigma[0, 1])
+
+    assert after(5000.0, np.nextafter(r, 0)) and not after(5000.0, r)  # kept below R only
+    assert not after(9500.0, r - e) and after(9500.0, np.nextafter(r - e, 0))  # added below R-eps
+    assert not after(9500.0, r - e / 2)  # inside the band a missing edge stays missing
