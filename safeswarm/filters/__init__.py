@@ -7,10 +7,12 @@ from safeswarm.filters.base import (
     Passthrough,
     SafetyFilter,
 )
+from safeswarm.filters.cbf import CBFQP
 from safeswarm.filters.lisic import LISIC, lisic_blend
 from safeswarm.filters.reactive import RCGains, ReactiveConnectivity
 
 __all__ = [
+    "CBFQP",
     "LISIC",
     "FilterOutput",
     "FilterStatus",

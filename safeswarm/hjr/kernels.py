@@ -1,4 +1,4 @@
-"""Grid sweeps of the solver (numba): one Runge–Kutta stage, ghost cells, pinned cells.
+"""Per-cell stage update, ghost cells and pinned cells (numba).
 
 Values live on a padded array phi of shape (ny + 2G, nx + 2G) with G = 3 ghost cells per side,
 so that every stencil in the interior is branch-free. Velocities are stored divided by dx
@@ -7,7 +7,7 @@ weight w in [0, 1]:
 
     v(x, t) = (1 - w) v_a(x) + w v_b(x).
 
-One stage computes, for every interior cell,
+One Runge–Kutta stage computes, for every interior cell,
 
     out = c phi0 + (1 - c) (phi + dt H^LF(phi)),
 
@@ -19,7 +19,7 @@ stage of TVD-RK2.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from safeswarm.hjr.schemes import (
     ENO2,
@@ -30,85 +30,62 @@ from safeswarm.hjr.schemes import (
     weno5_pair,
 )
 
-__all__ = ["GHOST", "euler_combine", "fill_ghosts", "pin_cells", "pin_target"]
+__all__ = ["GHOST", "cell_update", "fill_ghosts", "finish_stage"]
 
 GHOST = 3
 
 
-@njit(cache=True, parallel=True, fastmath=True)
-def euler_combine(
+@njit(cache=True, inline="always", fastmath=True)
+def cell_update(
     phi: np.ndarray,
     phi0: np.ndarray,
-    out: np.ndarray,
+    jj: int,
+    ii: int,
     c: float,
+    keep: float,
     dt: float,
-    ua: np.ndarray,
-    va: np.ndarray,
-    ub: np.ndarray,
-    vb: np.ndarray,
-    w: float,
+    vx: float,
+    vy: float,
     umax: float,
     scheme: int,
-) -> None:
-    """out = c phi0 + (1 - c)(phi + dt H^LF(phi)) on the interior of the padded arrays.
+) -> float:
+    """c phi0 + keep (phi + dt H^LF(phi)) at the padded cell (jj, ii).
 
-    Parameters
-    ----------
-    phi, phi0, out : arrays (ny + 2G, nx + 2G)
-        Stage input, RK base and output (``out`` may not alias ``phi``).
-    c : float
-        Weight of ``phi0``.
-    dt : float
-        Step [s] of the backward time tau.
-    ua, va, ub, vb : arrays (ny, nx)
-        Current components / dx [cells/s] of the two bracketing samples.
-    w : float
-        Interpolation weight of sample b.
-    umax : float
-        u_max / dx [cells/s].
-    scheme : int
-        ``UPWIND1``, ``ENO2`` or ``WENO5`` (:mod:`safeswarm.hjr.schemes`).
+    ``keep`` = 1 - c; v = (vx, vy) and ``umax`` in cells/s; ``scheme`` is ``UPWIND1``,
+    ``ENO2`` or ``WENO5`` (:mod:`safeswarm.hjr.schemes`). Branch-free apart from the scheme
+    switch, which is loop-invariant.
     """
-    ny, nx = ua.shape
-    g = GHOST
-    keep = 1.0 - c
-    for j in prange(ny):
-        jj = j + g
-        for i in range(nx):
-            ii = i + g
-            vx = ua[j, i] + w * (ub[j, i] - ua[j, i])
-            vy = va[j, i] + w * (vb[j, i] - va[j, i])
-            if scheme == WENO5:
-                pxm, pxp = weno5_pair(
-                    phi[jj, ii - 3],
-                    phi[jj, ii - 2],
-                    phi[jj, ii - 1],
-                    phi[jj, ii],
-                    phi[jj, ii + 1],
-                    phi[jj, ii + 2],
-                    phi[jj, ii + 3],
-                )
-                pym, pyp = weno5_pair(
-                    phi[jj - 3, ii],
-                    phi[jj - 2, ii],
-                    phi[jj - 1, ii],
-                    phi[jj, ii],
-                    phi[jj + 1, ii],
-                    phi[jj + 2, ii],
-                    phi[jj + 3, ii],
-                )
-            elif scheme == ENO2:
-                pxm, pxp = eno2_pair(
-                    phi[jj, ii - 2], phi[jj, ii - 1], phi[jj, ii], phi[jj, ii + 1], phi[jj, ii + 2]
-                )
-                pym, pyp = eno2_pair(
-                    phi[jj - 2, ii], phi[jj - 1, ii], phi[jj, ii], phi[jj + 1, ii], phi[jj + 2, ii]
-                )
-            else:
-                pxm, pxp = upwind1_pair(phi[jj, ii - 1], phi[jj, ii], phi[jj, ii + 1])
-                pym, pyp = upwind1_pair(phi[jj - 1, ii], phi[jj, ii], phi[jj + 1, ii])
-            ham = lax_friedrichs(pxm, pxp, pym, pyp, vx, vy, umax)
-            out[jj, ii] = c * phi0[jj, ii] + keep * (phi[jj, ii] + dt * ham)
+    if scheme == WENO5:
+        pxm, pxp = weno5_pair(
+            phi[jj, ii - 3],
+            phi[jj, ii - 2],
+            phi[jj, ii - 1],
+            phi[jj, ii],
+            phi[jj, ii + 1],
+            phi[jj, ii + 2],
+            phi[jj, ii + 3],
+        )
+        pym, pyp = weno5_pair(
+            phi[jj - 3, ii],
+            phi[jj - 2, ii],
+            phi[jj - 1, ii],
+            phi[jj, ii],
+            phi[jj + 1, ii],
+            phi[jj + 2, ii],
+            phi[jj + 3, ii],
+        )
+    elif scheme == ENO2:
+        pxm, pxp = eno2_pair(
+            phi[jj, ii - 2], phi[jj, ii - 1], phi[jj, ii], phi[jj, ii + 1], phi[jj, ii + 2]
+        )
+        pym, pyp = eno2_pair(
+            phi[jj - 2, ii], phi[jj - 1, ii], phi[jj, ii], phi[jj + 1, ii], phi[jj + 2, ii]
+        )
+    else:
+        pxm, pxp = upwind1_pair(phi[jj, ii - 1], phi[jj, ii], phi[jj, ii + 1])
+        pym, pyp = upwind1_pair(phi[jj - 1, ii], phi[jj, ii], phi[jj + 1, ii])
+    ham = lax_friedrichs(pxm, pxp, pym, pyp, vx, vy, umax)
+    return c * phi0[jj, ii] + keep * (phi[jj, ii] + dt * ham)
 
 
 @njit(cache=True)
@@ -135,39 +112,44 @@ def fill_ghosts(phi: np.ndarray) -> None:
 
 
 @njit(cache=True)
-def pin_cells(phi: np.ndarray, rows: np.ndarray, cols: np.ndarray, value: float) -> None:
-    """phi[rows + G, cols + G] = value (obstacle cells hold a constant)."""
-    for k in range(rows.size):
-        phi[rows[k] + GHOST, cols[k] + GHOST] = value
-
-
-@njit(cache=True)
-def pin_target(
+def finish_stage(
     phi: np.ndarray,
-    rows: np.ndarray,
-    cols: np.ndarray,
-    sd: np.ndarray,
-    nx_: np.ndarray,
-    ny_: np.ndarray,
     ua: np.ndarray,
     va: np.ndarray,
     ub: np.ndarray,
     vb: np.ndarray,
     w: float,
     umax: float,
+    land_r: np.ndarray,
+    land_c: np.ndarray,
+    land_value: float,
+    tgt_r: np.ndarray,
+    tgt_c: np.ndarray,
+    sd: np.ndarray,
+    nx_: np.ndarray,
+    ny_: np.ndarray,
     floor: float,
     tau: float,
 ) -> None:
-    """Target cells: phi = sd / max(u_max - v . n, floor u_max) - u_max tau (cells units).
+    """Pin the target and obstacle cells of ``phi`` as of backward time tau; fill the ghosts.
 
-    ``sd`` is the signed distance [cells] (negative inside), (nx_, ny_) the outward normal
-    and v the interpolated current [cells/s]; u_max tau converts the elapsed backward time
-    to cells, so that phi = -u_max tau on the target boundary (V_target(t) = -(T - t)).
+    Target cells (``tgt_r``, ``tgt_c``) get
+
+        phi = sd / max(u_max - v . n, floor u_max) u_max - u_max tau     [cells],
+
+    with ``sd`` the signed distance [cells] (negative inside), n = (``nx_``, ``ny_``) the
+    outward normal and v the interpolated current [cells/s]; so phi = -u_max tau on the
+    target boundary (V_target(t) = -(T - t)). Obstacle cells then get ``land_value``, and the
+    ghost layers are refilled (:func:`fill_ghosts`).
     """
-    for k in range(rows.size):
-        j = rows[k]
-        i = cols[k]
+    g = GHOST
+    for k in range(tgt_r.size):
+        j = tgt_r[k]
+        i = tgt_c[k]
         vx = ua[j, i] + w * (ub[j, i] - ua[j, i])
         vy = va[j, i] + w * (vb[j, i] - va[j, i])
         speed = max(umax - (vx * nx_[k] + vy * ny_[k]), floor * umax)
-        phi[j + GHOST, i + GHOST] = sd[k] * umax / speed - umax * tau
+        phi[j + g, i + g] = sd[k] * umax / speed - umax * tau
+    for k in range(land_r.size):
+        phi[land_r[k] + g, land_c[k] + g] = land_value
+    fill_ghosts(phi)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 __all__ = [
@@ -44,8 +45,20 @@ WENO5 = 5
 #: Scheme names accepted by :func:`safeswarm.hjr.solve` -> (kernel id, default TVD-RK order).
 SCHEMES = {"upwind1": (UPWIND1, 1), "eno2": (ENO2, 2), "weno5": (WENO5, 3)}
 
-_EPS_REL = 1e-6  # WENO epsilon relative to the largest squared difference (Osher & Fedkiw)
-_EPS_ABS = 1e-12  # floor in squared phi-units per cell, keeps (S + eps)^2 normal in float32
+# float32 constants keep float32 stencils in single precision (twice the SIMD lanes).
+_f = np.float32
+_EPS_REL = _f(1e-6)  # WENO epsilon relative to the largest squared difference (Osher & Fedkiw)
+_EPS_ABS = _f(1e-12)  # floor in squared phi-units per cell, keeps (S + eps)^2 normal in float32
+_HALF, _TWO, _THREE, _FOUR = _f(0.5), _f(2.0), _f(3.0), _f(4.0)
+_B1, _B2 = _f(13.0 / 12.0), _f(0.25)
+_D1, _D2, _D3 = _f(0.1), _f(0.6), _f(0.3)
+_THIRD, _SIXTH, _FIVE6, _SEVEN6, _ELEVEN6 = (
+    _f(1.0 / 3.0),
+    _f(1.0 / 6.0),
+    _f(5.0 / 6.0),
+    _f(7.0 / 6.0),
+    _f(11.0 / 6.0),
+)
 
 
 @njit(cache=True, inline="always")
@@ -76,7 +89,7 @@ def eno2_pair(p1: float, p2: float, p3: float, p4: float, p5: float) -> tuple[fl
     d0 = p4 - p3
     d1 = p5 - p4
     curv = d0 - dm1
-    return dm1 + 0.5 * _smaller(dm1 - dm2, curv), d0 - 0.5 * _smaller(d1 - d0, curv)
+    return dm1 + _HALF * _smaller(dm1 - dm2, curv), d0 - _HALF * _smaller(d1 - d0, curv)
 
 
 @njit(cache=True, inline="always")
@@ -97,26 +110,26 @@ def weno5(v1: float, v2: float, v3: float, v4: float, v5: float) -> float:
     and a_k = (0.1, 0.6, 0.3)_k / (S_k + eps)^2 with eps = 1e-6 max_k v_k^2 + 1e-12, the
     derivative is sum_k a_k q_k / sum_k a_k (scale-invariant apart from the tiny floor).
     """
-    c1 = v1 - 2.0 * v2 + v3
-    c2 = v2 - 2.0 * v3 + v4
-    c3 = v3 - 2.0 * v4 + v5
-    e1 = v1 - 4.0 * v2 + 3.0 * v3
+    c1 = v1 - _TWO * v2 + v3
+    c2 = v2 - _TWO * v3 + v4
+    c3 = v3 - _TWO * v4 + v5
+    e1 = v1 - _FOUR * v2 + _THREE * v3
     e2 = v2 - v4
-    e3 = 3.0 * v3 - 4.0 * v4 + v5
-    s1 = 13.0 / 12.0 * c1 * c1 + 0.25 * e1 * e1
-    s2 = 13.0 / 12.0 * c2 * c2 + 0.25 * e2 * e2
-    s3 = 13.0 / 12.0 * c3 * c3 + 0.25 * e3 * e3
+    e3 = _THREE * v3 - _FOUR * v4 + v5
+    s1 = _B1 * c1 * c1 + _B2 * e1 * e1
+    s2 = _B1 * c2 * c2 + _B2 * e2 * e2
+    s3 = _B1 * c3 * c3 + _B2 * e3 * e3
     big = max(max(max(v1 * v1, v2 * v2), max(v3 * v3, v4 * v4)), v5 * v5)
     eps = _EPS_REL * big + _EPS_ABS
     r1 = s1 + eps
     r2 = s2 + eps
     r3 = s3 + eps
-    a1 = 0.1 / (r1 * r1)
-    a2 = 0.6 / (r2 * r2)
-    a3 = 0.3 / (r3 * r3)
-    q1 = v1 / 3.0 - 7.0 / 6.0 * v2 + 11.0 / 6.0 * v3
-    q2 = -v2 / 6.0 + 5.0 / 6.0 * v3 + v4 / 3.0
-    q3 = v3 / 3.0 + 5.0 / 6.0 * v4 - v5 / 6.0
+    a1 = _D1 / (r1 * r1)
+    a2 = _D2 / (r2 * r2)
+    a3 = _D3 / (r3 * r3)
+    q1 = _THIRD * v1 - _SEVEN6 * v2 + _ELEVEN6 * v3
+    q2 = _FIVE6 * v3 - _SIXTH * v2 + _THIRD * v4
+    q3 = _THIRD * v3 + _FIVE6 * v4 - _SIXTH * v5
     return (a1 * q1 + a2 * q2 + a3 * q3) / (a1 + a2 + a3)
 
 
@@ -144,7 +157,7 @@ def lax_friedrichs(
     pbar = (p^+ + p^-) / 2. Units: with undivided differences (phi per cell) and v, u_max in
     cells per second, H^LF is in phi per second.
     """
-    px = 0.5 * (pxm + pxp)
-    py = 0.5 * (pym + pyp)
+    px = _HALF * (pxm + pxp)
+    py = _HALF * (pym + pyp)
     ham = px * vx + py * vy - umax * math.sqrt(px * px + py * py)
-    return ham + 0.5 * ((abs(vx) + umax) * (pxp - pxm) + (abs(vy) + umax) * (pyp - pym))
+    return ham + _HALF * ((abs(vx) + umax) * (pxp - pxm) + (abs(vy) + umax) * (pyp - pym))

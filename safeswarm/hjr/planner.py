@@ -1,0 +1,190 @@
+"""HJPlanner: the fleet's performance controller, one multi-time HJ solve per forecast.
+
+At mission start the planner solves on a box around the fleet and the target (plus a margin)
+with the forecast valid then; every vessel then follows u* = -u_max grad V / |grad V| from
+the same :class:`~safeswarm.hjr.tube.ValueTube`. When a new forecast is issued (by default
+daily at 12:00 UTC: issue times offset + k every) it solves again, from the current time, on
+a box around the current fleet and the target.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from safeswarm.hjr.grid import Grid
+from safeswarm.hjr.sets import Disk
+from safeswarm.hjr.solver import solve
+from safeswarm.hjr.tube import ValueTube
+from safeswarm.missions import Mission, as_positions
+from safeswarm.ocean.base import CurrentField
+
+__all__ = ["HJPlanner", "SolveRecord"]
+
+ForecastSource = CurrentField | Callable[[float], CurrentField]
+
+
+@dataclass(frozen=True)
+class SolveRecord:
+    """One solve of the planner: when, with which forecast, on which grid, how long.
+
+    Attributes
+    ----------
+    t : float
+        Time the tube starts [s].
+    issue_time : float or None
+        Issue time of the forecast used (None for a single, fixed field).
+    seconds : float
+        Wall time of the solve, field sampling included [s].
+    shape : (ny, nx)
+        Grid size.
+    """
+
+    t: float
+    issue_time: float | None
+    seconds: float
+    shape: tuple[int, int]
+
+
+class HJPlanner:
+    """Time-optimal performance policy from multi-time HJ reachability.
+
+    Parameters
+    ----------
+    forecast : CurrentField or callable
+        One field used for the whole mission, or a function ``issue_time -> CurrentField``
+        returning the forecast issued at ``issue_time`` [s].
+    u_max : float
+        Vessel speed through the water [m/s].
+    target : Disk, optional
+        Target; default: the mission's disk (set by :meth:`reset`).
+    margin : float
+        Margin [m] added on every side of the box around fleet and target (default 100 km),
+        then clipped to the field's domain. It must be large enough that optimal paths stay
+        inside.
+    dx : float, optional
+        Grid spacing [m]; default: the longer side of the box / 200.
+    horizon : float, optional
+        Length of each tube [s]; default: the mission duration. Clipped to the end of the
+        forecast's time range.
+    scheme : str
+        Spatial scheme for :func:`~safeswarm.hjr.solve` (default "weno5").
+    forecast_every, forecast_offset : float
+        Issue times offset + k every [s] (default: daily at 12:00 UTC, i.e. 86400 s and
+        43200 s for POSIX time). Only used when ``forecast`` is a callable.
+    threads : int
+        numba threads for each solve.
+    """
+
+    name = "hj"
+
+    def __init__(
+        self,
+        forecast: ForecastSource,
+        u_max: float,
+        *,
+        target: Disk | None = None,
+        margin: float = 100_000.0,
+        dx: float | None = None,
+        horizon: float | None = None,
+        scheme: str = "weno5",
+        forecast_every: float = 86_400.0,
+        forecast_offset: float = 43_200.0,
+        threads: int = 1,
+    ) -> None:
+        if not (math.isfinite(u_max) and u_max > 0):
+            raise ValueError(f"u_max: must be finite and positive, got {u_max!r}")
+        for name, value in (("margin", margin), ("forecast_every", forecast_every)):
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name}: must be finite and positive, got {value!r}")
+        for name, value in (("dx", dx), ("horizon", horizon)):
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name}: must be finite and positive, got {value!r}")
+        self.forecast = forecast
+        self.u_max = float(u_max)
+        self.fixed_target = target
+        self.margin = float(margin)
+        self.dx = dx
+        self.horizon = horizon
+        self.scheme = scheme
+        self.forecast_every = float(forecast_every)
+        self.forecast_offset = float(forecast_offset)
+        self.threads = threads
+        self.target: Disk | None = target
+        self.tube: ValueTube | None = None
+        self.solves: list[SolveRecord] = []
+        self._horizon = horizon
+        self._issue: float | None = None
+
+    @property
+    def solve_seconds(self) -> list[float]:
+        """Wall time of each solve so far [s]."""
+        return [s.seconds for s in self.solves]
+
+    def issue_time(self, t: float) -> float | None:
+        """Latest forecast issue time <= t [s]; None when the forecast is a single field."""
+        if isinstance(self.forecast, CurrentField):
+            return None
+        k = math.floor((t - self.forecast_offset) / self.forecast_every + 1e-9)
+        return self.forecast_offset + k * self.forecast_every
+
+    def _field(self, issue: float | None) -> CurrentField:
+        if issue is None:
+            return self.forecast
+        field = self.forecast(issue)
+        if not isinstance(field, CurrentField):
+            raise TypeError(f"forecast({issue}) returned {type(field).__name__}, not a field")
+        return field
+
+    def _grid(self, field: CurrentField, xy: np.ndarray) -> Grid:
+        """Box around fleet and target plus the margin, clipped to the field, as a grid."""
+        (cx, cy), r = self.target.center, self.target.radius
+        lo = np.minimum(xy.min(axis=0), (cx - r, cy - r)) - self.margin
+        hi = np.maximum(xy.max(axis=0), (cx + r, cy + r)) + self.margin
+        dom = field.domain
+        lo = np.maximum(lo, (dom.x[0], dom.y[0]))
+        hi = np.minimum(hi, (dom.x[1], dom.y[1]))
+        if np.any(hi <= lo):
+            raise ValueError(f"the box around fleet and target misses the field's domain {dom}")
+        dx = float(np.max(hi - lo)) / 200.0 if self.dx is None else float(self.dx)
+        n = np.floor((hi - lo) / dx + 1e-9)  # keep every cell centre inside the field
+        return Grid.uniform(lo[0], lo[0] + n[0] * dx, lo[1], lo[1] + n[1] * dx, dx)
+
+    def plan(self, t: float, xy: np.ndarray) -> ValueTube:
+        """Solve from time ``t`` for the fleet at ``xy`` with the forecast valid at ``t``."""
+        if self.target is None or self._horizon is None:
+            raise RuntimeError("HJPlanner: no target or horizon; call reset(mission) first")
+        xy = as_positions(xy, "xy")
+        issue = self.issue_time(t)
+        field = self._field(issue)
+        horizon = min(self._horizon, field.domain.t[1] - t)
+        if not horizon > 0:
+            raise ValueError(
+                f"forecast issued at {issue} ends at {field.domain.t[1]:.6g} s, not after t = {t}"
+            )
+        start = time.perf_counter()
+        grid = self._grid(field, xy)
+        self.tube = solve(field, grid, self.target, t, horizon, self.u_max, scheme=self.scheme,
+                          threads=self.threads)  # fmt: skip
+        self.solves.append(SolveRecord(t, issue, time.perf_counter() - start, grid.shape))
+        self._issue = issue
+        return self.tube
+
+    def reset(self, mission: Mission) -> None:
+        """Take the mission's target (unless fixed) and horizon; solve at ``mission.t0``."""
+        self.target = self.fixed_target or Disk(mission.target, mission.target_radius)
+        self._horizon = self.horizon or mission.duration
+        self.solves = []
+        self.plan(mission.t0, mission.starts)
+
+    def __call__(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """Controls u* (N, 2) [m/s] at time ``t``; replans on a new forecast or past the tube."""
+        if self.tube is None:
+            raise RuntimeError("HJPlanner: call reset(mission) before asking for controls")
+        if self.issue_time(t) != self._issue or t > self.tube.t_end:
+            self.plan(t, xy)
+        return self.tube.control(t, xy)

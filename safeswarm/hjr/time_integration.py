@@ -1,0 +1,138 @@
+"""TVD Runge–Kutta time stepping in backward time tau = T - t, with adaptive CFL steps.
+
+The semi-discrete equation is dphi/dtau = L(phi, tau) = H^LF(phi, tau). With phi^n at tau_n
+and step dt, the total-variation-diminishing schemes of Shu & Osher (1988) are
+
+* RK1:  phi^{n+1} = phi^n + dt L(phi^n, tau_n);
+* RK2:  phi^(1) = phi^n + dt L(phi^n, tau_n),
+        phi^{n+1} = 1/2 phi^n + 1/2 (phi^(1) + dt L(phi^(1), tau_n + dt));
+* RK3:  phi^(1) = phi^n + dt L(phi^n, tau_n),
+        phi^(2) = 3/4 phi^n + 1/4 (phi^(1) + dt L(phi^(1), tau_n + dt)),
+        phi^{n+1} = 1/3 phi^n + 2/3 (phi^(2) + dt L(phi^(2), tau_n + dt/2)).
+
+After every stage the obstacle and target cells are reset (to the stage's time) and the
+ghost cells refilled. The step obeys the CFL condition
+
+    dt <= C / max_x ( (|v_x| + u_max) / dx + (|v_y| + u_max) / dx ),
+
+(C = 0.75 by default), with the maximum taken over the field samples that bracket the
+output interval; each output interval is split into equal steps so that the integration
+lands exactly on the output times.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from safeswarm.hjr.kernels import GHOST, cell_update, finish_stage
+
+__all__ = ["advance", "cfl_rate", "substeps"]
+
+
+def cfl_rate(u: np.ndarray, v: np.ndarray, umax: float, water: np.ndarray) -> np.ndarray:
+    """Per-sample CFL rate r_k = max_water (|u_k| + |v_k| + 2 u_max) [1/s] (velocities in cells/s).
+
+    Linear interpolation between two samples never exceeds the larger endpoint rate, so
+    max(r_k, r_{k+1}) bounds the rate on the whole sample interval.
+    """
+    speed = np.abs(u) + np.abs(v)
+    return np.max(np.where(water, speed, 0.0), axis=(1, 2)) + 2.0 * umax
+
+
+def substeps(tau_a: float, tau_b: float, tau_samples: np.ndarray, rate: np.ndarray, cfl: float):
+    """Number of equal steps and step size that cover [tau_a, tau_b] within the CFL limit.
+
+    Returns (n, dt) with n = ceil((tau_b - tau_a) / (cfl / r)) and dt = (tau_b - tau_a) / n,
+    where r is the largest sample rate on the sample intervals that overlap [tau_a, tau_b].
+    """
+    lo = max(int(np.searchsorted(tau_samples, tau_a, side="right")) - 1, 0)
+    hi = min(int(np.searchsorted(tau_samples, tau_b, side="left")), tau_samples.size - 1)
+    r = float(np.max(rate[lo : hi + 1]))
+    span = tau_b - tau_a
+    n = max(1, math.ceil(span * r / cfl - 1e-9))
+    return n, span / n
+
+
+@njit(cache=True)
+def _bracket(tau_samples: np.ndarray, tau: float) -> tuple[int, float]:
+    """Sample interval k and weight w with tau = (1 - w) tau_k + w tau_{k+1} (clamped)."""
+    k = np.searchsorted(tau_samples, tau, side="right") - 1
+    k = min(max(k, 0), tau_samples.size - 2)
+    w = (tau - tau_samples[k]) / (tau_samples[k + 1] - tau_samples[k])
+    return k, min(max(w, 0.0), 1.0)
+
+
+@njit(cache=True)
+def _stage_plan(rk_order: int, stage: int, dt: float) -> tuple[float, float, float]:
+    """(c, tau offset of the evaluation, tau offset of the result) of one TVD-RK stage."""
+    if stage == 0:
+        return 0.0, 0.0, dt
+    if rk_order == 2:
+        return 0.5, dt, dt
+    if stage == 1:
+        return 0.75, dt, 0.5 * dt
+    return 1.0 / 3.0, 0.5 * dt, dt
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def advance(bufs, cur, tau0, dt, n_steps, rk_order, scheme, tau_samples, u, v, umax, pins):
+    """Integrate the padded values ``bufs[cur]`` from tau0 over ``n_steps`` TVD-RK steps.
+
+    Parameters
+    ----------
+    bufs : float32 array (3, ny + 2G, nx + 2G)
+        Three value buffers; ``bufs[cur]`` holds phi at tau0 (ghosts filled, cells pinned).
+    cur : int
+        Slot of the current values.
+    tau0, dt : float
+        Start and step of the backward time [s].
+    n_steps, rk_order, scheme : int
+        Number of steps, TVD-RK order (1, 2, 3) and spatial scheme id.
+    tau_samples : array (K,)
+        Increasing backward times [s] of the field samples.
+    u, v : float32 arrays (K, ny, nx)
+        Sampled current / dx [cells/s].
+    umax : float
+        u_max / dx [cells/s].
+    pins : tuple
+        (land_rows, land_cols, land_value, target_rows, target_cols, target_sd [cells],
+        target_nx, target_ny, floor), see :func:`~safeswarm.hjr.kernels.finish_stage`.
+
+    Returns
+    -------
+    int
+        Slot of ``bufs`` holding phi at tau0 + n_steps dt.
+    """
+    ny, nx = u.shape[1], u.shape[2]
+    g = GHOST
+    land_r, land_c, land_value, tgt_r, tgt_c, sd, nx_, ny_, floor = pins
+    f32 = np.float32
+    umax32 = f32(umax)
+    base = cur
+    tau = tau0
+    for _ in range(n_steps):
+        src = base
+        for stage in range(rk_order):
+            c, off_eval, off_out = _stage_plan(rk_order, stage, dt)
+            dst = (src + 1) % 3 if (src + 1) % 3 != base else (src + 2) % 3
+            k, w = _bracket(tau_samples, tau + off_eval)
+            ua, va, ub, vb = u[k], v[k], u[k + 1], v[k + 1]
+            phi, phi0, out = bufs[src], bufs[base], bufs[dst]
+            c32, keep32, dt32, w32 = f32(c), f32(1.0 - c), f32(dt), f32(w)
+            for j in prange(ny):
+                for i in range(nx):
+                    vx = ua[j, i] + w32 * (ub[j, i] - ua[j, i])
+                    vy = va[j, i] + w32 * (vb[j, i] - va[j, i])
+                    out[j + g, i + g] = cell_update(
+                        phi, phi0, j + g, i + g, c32, keep32, dt32, vx, vy, umax32, scheme
+                    )
+            k, w = _bracket(tau_samples, tau + off_out)
+            finish_stage(out, u[k], v[k], u[k + 1], v[k + 1], w, umax, land_r, land_c,
+                         land_value, tgt_r, tgt_c, sd, nx_, ny_, floor, tau + off_out)  # fmt: skip
+            src = dst
+        base = src
+        tau += dt
+    return base

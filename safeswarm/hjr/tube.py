@@ -1,0 +1,161 @@
+"""ValueTube: the multi-time value function on (time, y, x) and what a vessel reads from it.
+
+With V(x, t) [s] the multi-time value function for a target reached by T = ``t_end``:
+
+* time to reach  TTR(x, t) = max(V(x, t) + (T - t), 0), infinite where V(x, t) > 0;
+* reachable      V(x, t) <= 0 (the target can be reached by T);
+* control        u*(x, t) = -u_max grad V / |grad V| (time-optimal heading).
+
+V is interpolated linearly in time and bilinearly between cell centres; grad V is the central
+difference at the cell centres (one-sided at the grid edges), interpolated the same way.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+from safeswarm.hjr.grid import Grid
+
+__all__ = ["ValueTube"]
+
+_TIME_TOL = 1e-6  # s
+
+
+class ValueTube:
+    """A solved value function; built by :func:`safeswarm.hjr.solve`.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        ``value`` (time, y, x) [s] and ``land`` (y, x) on coords ``time`` [s], ``y``, ``x``
+        [m] (cell centres); attrs ``t_end`` [s], ``u_max`` [m/s], ``dx`` [m], target centre and
+        radius, solver settings and timings.
+    """
+
+    def __init__(self, ds: xr.Dataset) -> None:
+        self.ds = ds
+        self._v = ds["value"].values
+        self._t = ds["time"].values.astype(float)
+        self._x = ds["x"].values.astype(float)
+        self._y = ds["y"].values.astype(float)
+        self._dx = float(ds.attrs["dx"])
+        self.t_end = float(ds.attrs["t_end"])
+        self.u_max = float(ds.attrs["u_max"])
+
+    @property
+    def t0(self) -> float:
+        """First time of the tube [s]."""
+        return float(self._t[0])
+
+    @property
+    def times(self) -> np.ndarray:
+        """Output times [s]."""
+        return self._t
+
+    @property
+    def grid(self) -> Grid:
+        """The grid the tube lives on (with its land mask)."""
+        return Grid(x=self._x, y=self._y, dx=self._dx, land=self.ds["land"].values)
+
+    @property
+    def nbytes(self) -> int:
+        """Memory held by the tube's dataset [bytes]."""
+        return int(self.ds.nbytes)
+
+    def _time_weights(self, t: float) -> tuple[int, float]:
+        if not (self._t[0] - _TIME_TOL <= t <= self._t[-1] + _TIME_TOL):
+            raise ValueError(
+                f"t = {t:.6g} s is outside the tube's time range [{self._t[0]:.6g}, "
+                f"{self._t[-1]:.6g}] s"
+            )
+        k = int(np.clip(np.searchsorted(self._t, t, side="right") - 1, 0, self._t.size - 2))
+        w = float(np.clip((t - self._t[k]) / (self._t[k + 1] - self._t[k]), 0.0, 1.0))
+        return k, w
+
+    def _cells(self, xy: np.ndarray):
+        """Lower-left cell indices and bilinear weights of (clamped) positions."""
+        fx = np.clip((xy[:, 0] - self._x[0]) / self._dx, 0.0, self._x.size - 1.0)
+        fy = np.clip((xy[:, 1] - self._y[0]) / self._dx, 0.0, self._y.size - 1.0)
+        i = np.minimum(fx.astype(np.intp), self._x.size - 2)
+        j = np.minimum(fy.astype(np.intp), self._y.size - 2)
+        return i, j, fx - i, fy - j
+
+    @staticmethod
+    def _points(xy: np.ndarray) -> np.ndarray:
+        xy = np.asarray(xy, dtype=float)
+        if xy.ndim != 2 or xy.shape[1] != 2:
+            raise ValueError(f"xy: expected shape (N, 2), got {xy.shape}")
+        if not np.all(np.isfinite(xy)):
+            raise ValueError("xy: non-finite positions")
+        return xy
+
+    def _inside(self, xy: np.ndarray) -> np.ndarray:
+        return (
+            (xy[:, 0] >= self._x[0])
+            & (xy[:, 0] <= self._x[-1])
+            & (xy[:, 1] >= self._y[0])
+            & (xy[:, 1] <= self._y[-1])
+        )
+
+    def value(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """V(x, t) [s] at positions (N, 2), linear in t and bilinear in x (clamped to the grid)."""
+        xy = self._points(xy)
+        k, w = self._time_weights(t)
+        i, j, wx, wy = self._cells(xy)
+        out = np.zeros(xy.shape[0])
+        for slab, wt in ((self._v[k], 1.0 - w), (self._v[k + 1], w)):
+            if wt == 0.0:
+                continue
+            out += wt * (
+                (1 - wy) * ((1 - wx) * slab[j, i] + wx * slab[j, i + 1])
+                + wy * ((1 - wx) * slab[j + 1, i] + wx * slab[j + 1, i + 1])
+            )
+        return out
+
+    def time_to_reach(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """TTR(x, t) = max(V + (T - t), 0) [s]; inf where V > 0 or outside the grid."""
+        xy = self._points(xy)
+        val = self.value(t, xy)
+        ttr = np.maximum(val + (self.t_end - t), 0.0)
+        return np.where((val <= 0.0) & self._inside(xy), ttr, np.inf)
+
+    def reachable(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """Mask (N,): V(x, t) <= 0 and x inside the grid."""
+        xy = self._points(xy)
+        return (self.value(t, xy) <= 0.0) & self._inside(xy)
+
+    def gradient(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """grad V(x, t) [s/m] (N, 2): central differences at the centres, interpolated."""
+        xy = self._points(xy)
+        k, w = self._time_weights(t)
+        i, j, wx, wy = self._cells(xy)
+        nx, ny = self._x.size, self._y.size
+        out = np.zeros((xy.shape[0], 2))
+        for dj, di, wc in (
+            (0, 0, (1 - wx) * (1 - wy)),
+            (0, 1, wx * (1 - wy)),
+            (1, 0, (1 - wx) * wy),
+            (1, 1, wx * wy),
+        ):
+            jj, ii = j + dj, i + di
+            il, ir = np.maximum(ii - 1, 0), np.minimum(ii + 1, nx - 1)
+            jl, jr = np.maximum(jj - 1, 0), np.minimum(jj + 1, ny - 1)
+            for slab, wt in ((self._v[k], 1.0 - w), (self._v[k + 1], w)):
+                if wt == 0.0:
+                    continue
+                gx = (slab[jj, ir].astype(float) - slab[jj, il]) / ((ir - il) * self._dx)
+                gy = (slab[jr, ii].astype(float) - slab[jl, ii]) / ((jr - jl) * self._dx)
+                out[:, 0] += wt * wc * gx
+                out[:, 1] += wt * wc * gy
+        return out
+
+    def control(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """u*(x, t) = -u_max grad V / |grad V| [m/s] (N, 2); zero where grad V vanishes.
+
+        Positions outside the grid use the gradient at the nearest grid point.
+        """
+        g = self.gradient(t, xy)
+        norm = np.hypot(g[:, 0], g[:, 1])
+        scale = np.divide(-self.u_max, norm, out=np.zeros_like(norm), where=norm > 0)
+        return g * scale[:, None]

@@ -1,0 +1,167 @@
+import math
+
+import cvxpy as cp
+import numpy as np
+import pytest
+
+import safeswarm as ss
+from safeswarm.cli import demo_mission
+from safeswarm.config import SwarmParams
+from safeswarm.filters import FilterStatus, Observation, Passthrough
+from safeswarm.filters.barriers import connectivity_pairs, smooth_fiedler
+from safeswarm.filters.cbf import CBFQP
+from safeswarm.graph import adjacency
+from safeswarm.ocean import UniformFlow
+
+P = SwarmParams()
+STILL = UniformFlow()
+
+
+def _filter(q, field=STILL, **kw):
+    f = CBFQP(P, **kw)
+    obs = Observation(0.0, np.asarray(q, float), field)
+    f.reset(obs)
+    return f, obs
+
+
+def test_safe_input_passes_unchanged():
+    q = np.array([[0.0, 0.0], [4000.0, 0.0], [0.0, 4500.0], [4200.0, 4100.0]])
+    u_perf = np.array([[0.03, 0.0], [0.0, 0.04], [-0.02, 0.01], [0.01, -0.05]])
+    f, obs = _filter(q)
+    out = f(obs, u_perf)
+    np.testing.assert_allclose(out.u, u_perf, atol=1e-6)
+    assert np.all(out.status == FilterStatus.OK)
+
+
+def test_one_active_collision_row_gives_the_halfspace_projection():
+    d, dt, gam, rc = 300.0, 600.0, 0.5, P.r_coll + 100.0
+    q = np.array([[0.0, 0.0], [d, 0.0]])
+    u_perf = np.array([[0.05, 0.0], [-0.05, 0.0]])  # head-on
+    f, obs = _filter(q, dt=dt, gamma=gam)
+    rows, lower = f.rows(obs)
+    active = np.isfinite(lower)
+    assert active.sum() == 1  # only the collision row of the single pair
+    a, b = rows[active][0], lower[active][0]
+    # closed form: a = (p^ , -p^)/sqrt 2 with p^ = (q_0 - q_1)/|.|, b = -gam (d^2 - rc^2)/(2 sqrt2 dt d)
+    np.testing.assert_allclose(a, np.array([-1.0, 0.0, 1.0, 0.0]) / math.sqrt(2), atol=1e-15)
+    assert b == pytest.approx(-gam * (d**2 - rc**2) / (2 * math.sqrt(2) * dt * d), rel=1e-12)
+    x = u_perf.ravel()
+    assert a @ x < b  # the performance input violates the barrier
+    projected = x + (b - a @ x) * a
+    out = f(obs, u_perf)
+    np.testing.assert_allclose(out.u.ravel(), projected, atol=1e-6)
+    assert a @ out.u.ravel() == pytest.approx(b, abs=1e-6)  # on the boundary
+    assert np.all(out.status == FilterStatus.OK)
+    # the predicted next distance respects the discrete barrier (linearisation is conservative)
+    nxt = q + dt * out.u
+    h0, h1 = d**2 - rc**2, np.sum((nxt[0] - nxt[1]) ** 2) - rc**2
+    assert h1 >= (1 - gam) * h0 - 1e-3
+
+
+def test_osqp_agrees_with_a_cvxpy_reference_with_exact_input_discs():
+    rng = np.random.default_rng(0)
+    compared = 0
+    for _ in range(40):
+        n = int(rng.integers(3, 6))
+        q = rng.uniform(0, 2500.0, (n, 2))
+        if adjacency(q, 250.0).any():
+            continue
+        flow = UniformFlow(*rng.normal(0, 0.05, 2))
+        u_perf = rng.normal(0, 0.03, (n, 2))
+        f, obs = _filter(q, field=flow)
+        out = f(obs, u_perf)
+        rows, lower = f.rows(obs)
+        act = np.isfinite(lower)
+        u = cp.Variable(2 * n)
+        s = cp.Variable(int(act.sum()), nonneg=True)
+        cons = [rows[act] @ u + s >= lower[act]]
+        cons += [cp.norm(u[2 * i : 2 * i + 2]) <= P.u_max for i in range(n)]
+        prob = cp.Problem(cp.Minimize(cp.sum_squares(u - u_perf.ravel()) + 10 * cp.sum(s)), cons)
+        prob.solve(solver=cp.CLARABEL)
+        ref = u.value.reshape(n, 2)
+        if np.hypot(*ref.T).max() > P.u_max * math.cos(math.pi / 8) - 1e-3:
+            continue  # the polygon and the disc differ only where the input bound is active
+        np.testing.assert_allclose(out.u, ref, atol=1e-4)
+        compared += 1
+    assert compared >= 10
+
+
+def test_infeasible_divergence_is_relaxed_not_an_error():
+    class Divergent:  # 1 m/s eastward for x > 0, westward for x < 0
+        domain = STILL.domain
+
+        def velocity(self, t, xy):
+            return np.column_stack([np.sign(xy[:, 0]), np.zeros(len(xy))])
+
+        def is_land(self, xy):
+            return np.zeros(len(xy), bool)
+
+    q = np.array([[-4400.0, 0.0], [4400.0, 0.0], [-4400.0, 3000.0]])
+    f, obs = _filter(q, field=Divergent())
+    out = f(obs, np.zeros((3, 2)))
+    assert np.all(np.isfinite(out.u)) and np.all(np.hypot(*out.u.T) <= P.u_max)
+    assert out.status[0] == FilterStatus.RELAXED and out.status[1] == FilterStatus.RELAXED
+    assert out.info["max_slack"] > 1e-3
+
+
+def test_solver_failure_falls_back_to_lisic_and_says_so():
+    q = np.array([[0.0, 0.0], [300.0, 0.0], [0.0, 4000.0]])
+    f, obs = _filter(q, max_iter=1)
+    out = f(obs, np.array([[0.05, 0.0], [-0.05, 0.0], [0.0, 0.0]]))
+    assert np.all(out.status == FilterStatus.FAILED)
+    assert out.info["fallback"] == "lisic" and out.info["solver_status"] != "solved"
+    lisic = ss.filters.LISIC(P)
+    lisic.reset(obs)
+    np.testing.assert_allclose(out.u, lisic(obs, np.array([[0.05, 0.0], [-0.05, 0.0], [0, 0]])).u)
+
+
+def test_mst_edges_and_smooth_fiedler_gradient():
+    rng = np.random.default_rng(1)
+    q = rng.uniform(0, 15e3, (12, 2))
+    mst = connectivity_pairs(q, P.r_com, "mst")
+    n_comp = __import__("scipy.sparse.csgraph", fromlist=["x"]).connected_components(
+        adjacency(q, P.r_com)
+    )[0]
+    assert mst.sum() == 12 - n_comp  # a spanning forest
+    assert np.all(connectivity_pairs(q, P.r_com, "all")[mst])
+    lam, grad = smooth_fiedler(q, P.r_com)
+    h = 0.5
+    for i, c in [(0, 0), (3, 1), (7, 0)]:
+        qp, qm = q.copy(), q.copy()
+        qp[i, c] += h
+        qm[i, c] -= h
+        fd = (smooth_fiedler(qp, P.r_com)[0] - smooth_fiedler(qm, P.r_com)[0]) / (2 * h)
+        assert grad[i, c] == pytest.approx(fd, rel=1e-5, abs=1e-12)
+
+
+def _links_lost(traj):
+    adj = adjacency(traj.position.values, P.r_com)
+    return int(np.count_nonzero(adj[:-1] & ~adj[1:]) // 2)
+
+
+@pytest.mark.parametrize("edges", ["mst", pytest.param("lambda2", marks=pytest.mark.slow)])
+def test_simulated_mission_bounded_and_loses_fewer_links_than_passthrough(edges):
+    """Demo fleet astride the double-gyre separatrix, 72 h: B disconnects, the CBF does not."""
+    m = demo_mission(hours=72.0)
+    field = ss.ocean.DoubleGyre()
+    policy = ss.policies.StraightToTarget(P.u_max)
+    base = ss.simulate(m, field, policy, Passthrough(), P)
+    traj = ss.simulate(m, field, policy, CBFQP(P, edges=edges), P, forecast=field)
+    u = traj.u.values
+    assert np.all(np.isfinite(u)) and np.all(np.hypot(u[..., 0], u[..., 1]) <= P.u_max + 1e-12)
+    assert _links_lost(traj) < _links_lost(base)
+    ours, theirs = ss.metrics.evaluate(traj), ss.metrics.evaluate(base)
+    assert theirs["disconnection"] and not ours["disconnection"]
+    assert ours["steps_failed"] == 0
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="gamma"):
+        CBFQP(P, gamma=0.0)
+    with pytest.raises(ValueError, match="edges"):
+        CBFQP(P, edges="tree")
+    with pytest.raises(ValueError, match="polygon_sides"):
+        CBFQP(P, polygon_sides=6)
+    f, obs = _filter(np.zeros((2, 2)) + [[0, 0], [500, 0]])
+    with pytest.raises(ValueError, match="forecast"):
+        f(Observation(0.0, obs.positions), np.zeros((2, 2)))
