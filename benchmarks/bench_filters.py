@@ -71,13 +71,15 @@ def main() -> None:
         row = []
         for f in (Passthrough(), ReactiveConnectivity(params), LISIC(params)):
             f.reset(obs)
-            row.append(_median_call(lambda f=f: f(obs, u_perf), args.repeat))
+            row.append(_median_call(lambda f=f, o=obs, u=u_perf: f(o, u), args.repeat))
         lisic = LISIC(params)
         lisic.reset(obs)
         np.testing.assert_allclose(
             lisic(obs, u_perf).u, numpy_lisic(q, u_perf, params), rtol=1e-9, atol=1e-15
         )
-        peer = _median_call(lambda: numpy_lisic(q, u_perf, params), max(args.repeat // 4, 5))
+        peer = _median_call(
+            lambda q=q, u=u_perf: numpy_lisic(q, u, params), max(args.repeat // 4, 5)
+        )
         us = [x * 1e6 for x in row]
         print(
             f"{n:>6}{us[0]:>13.1f}{us[1]:>11.1f}{us[2]:>9.1f}{peer * 1e6:>13.1f}"

@@ -3,6 +3,7 @@ import math
 import cvxpy as cp
 import numpy as np
 import pytest
+from scipy.sparse.csgraph import connected_components
 
 import safeswarm as ss
 from safeswarm.cli import demo_mission
@@ -42,7 +43,8 @@ def test_one_active_collision_row_gives_the_halfspace_projection():
     active = np.isfinite(lower)
     assert active.sum() == 1  # only the collision row of the single pair
     a, b = rows[active][0], lower[active][0]
-    # closed form: a = (p^ , -p^)/sqrt 2 with p^ = (q_0 - q_1)/|.|, b = -gam (d^2 - rc^2)/(2 sqrt2 dt d)
+    # closed form: a = (p^, -p^) / sqrt 2 with p^ = (q_0 - q_1) / |q_0 - q_1|,
+    # b = -gam (d^2 - rc^2) / (2 sqrt 2 dt d)
     np.testing.assert_allclose(a, np.array([-1.0, 0.0, 1.0, 0.0]) / math.sqrt(2), atol=1e-15)
     assert b == pytest.approx(-gam * (d**2 - rc**2) / (2 * math.sqrt(2) * dt * d), rel=1e-12)
     x = u_perf.ravel()
@@ -119,12 +121,17 @@ def test_mst_edges_and_smooth_fiedler_gradient():
     rng = np.random.default_rng(1)
     q = rng.uniform(0, 15e3, (12, 2))
     mst = connectivity_pairs(q, P.r_com, "mst")
-    n_comp = __import__("scipy.sparse.csgraph", fromlist=["x"]).connected_components(
-        adjacency(q, P.r_com)
-    )[0]
+    n_comp = connected_components(adjacency(q, P.r_com))[0]
     assert mst.sum() == 12 - n_comp  # a spanning forest
     assert np.all(connectivity_pairs(q, P.r_com, "all")[mst])
     lam, grad = smooth_fiedler(q, P.r_com)
+    w = np.zeros((12, 12))
+    for i in range(12):
+        for j in range(12):
+            d2 = np.sum((q[i] - q[j]) ** 2)
+            if i != j and d2 < P.r_com**2:
+                w[i, j] = np.exp((1 - d2 / P.r_com**2) ** 2) - 1
+    assert lam == pytest.approx(np.linalg.eigvalsh(np.diag(w.sum(1)) - w)[1], rel=1e-10)
     h = 0.5
     for i, c in [(0, 0), (3, 1), (7, 0)]:
         qp, qm = q.copy(), q.copy()
