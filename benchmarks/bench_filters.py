@@ -1,11 +1,16 @@
-"""Time per filter call (one control step of the whole fleet) for N = 30, 100, 300, 1000.
+"""Per-step cost of every safety filter.
 
-Filters: Passthrough (B), ReactiveConnectivity (RC), LISIC. As a peer for LISIC the same
-maths written as plain vectorised numpy over all pairs (the obvious implementation) is timed
-in the same run and the ratio printed. Fleets: random positions with about 4 km spacing,
-random performance headings at full thrust. Target (issue): LISIC <= 100 us at N = 30.
+Part 1, static fleets (N = 30, 100, 300, 1000): median time per call of Passthrough (B),
+ReactiveConnectivity (RC) and LISIC; as a peer for LISIC the same maths in plain vectorised
+numpy over all pairs (the obvious implementation) is timed in the same run and the ratio
+printed. Fleets: random positions with about 4 km spacing, random headings at full thrust.
+Target: LISIC <= 100 us at N = 30, N = 1000 under 10 ms.
 
-    python benchmarks/bench_filters.py [--repeat 200]
+Part 2, closed loop (N = 30, the demo mission in the double gyre, --hours long): per-step
+median and p95 of LISIC, CBFQP and MPCFilter (OSQP fast path) and the fraction of
+vessel-steps each reported relaxed / failed. Targets: CBFQP median <= 5 ms, MPC <= 50 ms.
+
+    python benchmarks/bench_filters.py [--repeat 200] [--hours 24]
 """
 
 from __future__ import annotations
@@ -16,9 +21,22 @@ import time
 import numpy as np
 from scipy.special import expit
 
+from safeswarm.cli import demo_mission
 from safeswarm.config import SwarmParams
-from safeswarm.filters import LISIC, Observation, Passthrough, ReactiveConnectivity
+from safeswarm.filters import (
+    CBFQP,
+    LISIC,
+    FilterStatus,
+    MPCFilter,
+    Observation,
+    Passthrough,
+    ReactiveConnectivity,
+    SafetyFilter,
+)
 from safeswarm.graph import adjacency
+from safeswarm.ocean import DoubleGyre
+from safeswarm.policies import StraightToTarget
+from safeswarm.sim import simulate
 
 
 def numpy_lisic(q: np.ndarray, u_perf: np.ndarray, p: SwarmParams, length: float = 1000.0):
@@ -57,13 +75,25 @@ def _median_call(fn, repeat: int) -> float:
     return float(np.median(times))
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=200)
-    args = parser.parse_args()
-    params = SwarmParams()
+class _Timed(SafetyFilter):
+    """Wraps a filter and records the wall time of each call."""
+
+    def __init__(self, inner: SafetyFilter):
+        self.inner, self.name, self.modes, self.times = inner, inner.name, inner.modes, []
+
+    def reset(self, obs):
+        self.inner.reset(obs)
+
+    def __call__(self, obs, u_perf):
+        start = time.perf_counter()
+        out = self.inner(obs, u_perf)
+        self.times.append(time.perf_counter() - start)
+        return out
+
+
+def static_fleets(params: SwarmParams, repeat: int) -> None:
     rng = np.random.default_rng(0)
-    print("median time per filter call [us] (whole fleet, one step)")
+    print("part 1: median time per filter call [us] (whole fleet, one step)")
     print(f"{'N':>6}{'passthrough':>13}{'reactive':>11}{'lisic':>9}{'numpy lisic':>13}{'ratio':>8}")
     for n in (30, 100, 300, 1000):
         q, u_perf = _fleet(n, rng)
@@ -71,20 +101,48 @@ def main() -> None:
         row = []
         for f in (Passthrough(), ReactiveConnectivity(params), LISIC(params)):
             f.reset(obs)
-            row.append(_median_call(lambda f=f, o=obs, u=u_perf: f(o, u), args.repeat))
+            row.append(_median_call(lambda f=f, o=obs, u=u_perf: f(o, u), repeat))
         lisic = LISIC(params)
         lisic.reset(obs)
-        np.testing.assert_allclose(
-            lisic(obs, u_perf).u, numpy_lisic(q, u_perf, params), rtol=1e-9, atol=1e-15
-        )
-        peer = _median_call(
-            lambda q=q, u=u_perf: numpy_lisic(q, u, params), max(args.repeat // 4, 5)
-        )
+        ours = lisic(obs, u_perf).u
+        np.testing.assert_allclose(ours, numpy_lisic(q, u_perf, params), rtol=1e-9, atol=1e-15)
+        peer = _median_call(lambda q=q, u=u_perf: numpy_lisic(q, u, params), max(repeat // 4, 5))
         us = [x * 1e6 for x in row]
         print(
             f"{n:>6}{us[0]:>13.1f}{us[1]:>11.1f}{us[2]:>9.1f}{peer * 1e6:>13.1f}"
             f"{peer / row[2]:>7.1f}x"
         )
+
+
+def closed_loop(params: SwarmParams, hours: float) -> None:
+    field = DoubleGyre()
+    mission = demo_mission(hours=hours)
+    print(
+        f"\npart 2: closed loop, N = 30, demo mission ({hours:g} h, double gyre, forecast = truth)"
+    )
+    print(f"{'filter':<8}{'median ms':>11}{'p95 ms':>9}{'relaxed %':>11}{'failed %':>10}")
+    for inner in (LISIC(params), CBFQP(params), MPCFilter(params)):
+        timed = _Timed(inner)
+        traj = simulate(
+            mission, field, StraightToTarget(params.u_max), timed, params, forecast=field
+        )
+        t = np.array(timed.times[1:]) * 1e3  # the first call includes one-off set-up
+        status = traj["status"].values
+        print(
+            f"{inner.name:<8}{np.median(t):>11.2f}{np.percentile(t, 95):>9.2f}"
+            f"{100 * np.mean(status == FilterStatus.RELAXED):>11.2f}"
+            f"{100 * np.mean(status == FilterStatus.FAILED):>10.2f}"
+        )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=200)
+    parser.add_argument("--hours", type=float, default=24.0)
+    args = parser.parse_args()
+    params = SwarmParams()
+    static_fleets(params, args.repeat)
+    closed_loop(params, args.hours)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,14 @@ from pathlib import Path
 import numpy as np
 
 from safeswarm.config import SimSettings, SwarmParams
-from safeswarm.filters import LISIC, Passthrough, ReactiveConnectivity, SafetyFilter
+from safeswarm.filters import (
+    CBFQP,
+    LISIC,
+    MPCFilter,
+    Passthrough,
+    ReactiveConnectivity,
+    SafetyFilter,
+)
 from safeswarm.metrics import UNITS, evaluate
 from safeswarm.missions import Mission
 from safeswarm.ocean import DoubleGyre
@@ -30,6 +37,8 @@ FILTERS: dict[str, type[SafetyFilter]] = {
     "passthrough": Passthrough,
     "reactive": ReactiveConnectivity,
     "lisic": LISIC,
+    "cbf": CBFQP,
+    "mpc": MPCFilter,
 }
 
 
@@ -79,7 +88,16 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     mission = demo_mission(args.n_agents, args.hours)
     start = time.perf_counter()
     safety = Passthrough() if args.filter == "passthrough" else FILTERS[args.filter](params)
-    traj = simulate(mission, field, StraightToTarget(params.u_max), safety, params, SimSettings())
+    # predictive filters (cbf, mpc) see the analytic field itself as their forecast
+    traj = simulate(
+        mission,
+        field,
+        StraightToTarget(params.u_max),
+        safety,
+        params,
+        SimSettings(),
+        forecast=field,
+    )
     elapsed = time.perf_counter() - start
     metrics = evaluate(traj, params)
     print(

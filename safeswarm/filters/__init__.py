@@ -9,6 +9,7 @@ from safeswarm.filters.base import (
 )
 from safeswarm.filters.cbf import CBFQP
 from safeswarm.filters.lisic import LISIC, lisic_blend
+from safeswarm.filters.mpc import MPCFilter
 from safeswarm.filters.reactive import RCGains, ReactiveConnectivity
 
 __all__ = [
@@ -16,6 +17,7 @@ __all__ = [
     "LISIC",
     "FilterOutput",
     "FilterStatus",
+    "MPCFilter",
     "Observation",
     "Passthrough",
     "RCGains",

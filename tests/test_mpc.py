@@ -1,0 +1,143 @@
+import numpy as np
+import pytest
+
+import safeswarm as ss
+from safeswarm.cli import demo_mission
+from safeswarm.config import SwarmParams
+from safeswarm.filters import FilterStatus, Observation, Passthrough
+from safeswarm.filters.mpc import MPCFilter
+from safeswarm.graph import adjacency
+from safeswarm.ocean import UniformFlow
+
+P = SwarmParams()
+STILL = UniformFlow()
+
+
+def _filter(q, field=STILL, **kw):
+    f = MPCFilter(P, **kw)
+    obs = Observation(0.0, np.asarray(q, float), field)
+    f.reset(obs)
+    return f, obs
+
+
+def test_safe_input_passes_unchanged():
+    q = np.array([[0.0, 0.0], [4000.0, 0.0], [0.0, 4500.0], [4200.0, 4100.0]])
+    u_perf = np.array([[0.03, 0.0], [0.0, 0.04], [-0.02, 0.01], [0.01, -0.05]])
+    f, obs = _filter(q)
+    out = f(obs, u_perf)
+    np.testing.assert_allclose(out.u, u_perf, atol=1e-4)
+    np.testing.assert_allclose(out.info["plan"], np.broadcast_to(u_perf, (6, 4, 2)), atol=1e-4)
+    assert np.all(out.status == FilterStatus.OK)
+
+
+@pytest.mark.parametrize("solver", ["osqp", "ipopt"])
+def test_head_on_pair_keeps_its_distance_over_the_horizon(solver):
+    q = np.array([[0.0, 0.0], [700.0, 0.0], [0.0, 5000.0]])
+    u_perf = np.array([[0.1, 0.0], [-0.1, 0.0], [0.0, 0.0]])
+    f, obs = _filter(q, solver=solver)
+    out = f(obs, u_perf)
+    plan = out.info["plan"]
+    assert np.all(np.hypot(plan[..., 0], plan[..., 1]) <= P.u_max * (1 + 1e-9))
+    positions = q + 600.0 * np.cumsum(plan, axis=0)  # still water
+    gap = np.hypot(*(positions[:, 0] - positions[:, 1]).T)
+    assert gap.min() >= P.r_coll + 100.0 - 1.0  # r_c, up to solver tolerance
+    # minimal intervention now: later steps are cheaper (later_weight), so the first step
+    # stays close to u_perf while the plan still brakes in time
+    assert out.u[0, 0] > 0.0 and out.u[1, 0] < 0.0
+    assert out.status[2] == FilterStatus.OK
+
+
+def test_infeasible_divergence_is_relaxed_not_an_error():
+    class Divergent:
+        domain = STILL.domain
+
+        def velocity(self, t, xy):
+            return np.column_stack([np.sign(xy[:, 0]), np.zeros(len(xy))])
+
+        def is_land(self, xy):
+            return np.zeros(len(xy), bool)
+
+    q = np.array([[-4400.0, 0.0], [4400.0, 0.0], [-4400.0, 3000.0]])
+    f, obs = _filter(q, field=Divergent())
+    out = f(obs, np.zeros((3, 2)))
+    assert np.all(np.isfinite(out.u)) and np.all(np.hypot(*out.u.T) <= P.u_max * (1 + 1e-9))
+    assert out.status[0] == FilterStatus.RELAXED and out.status[1] == FilterStatus.RELAXED
+
+
+class _FailingSolver:
+    def __call__(self, **kw):
+        return {"x": np.zeros(1)}
+
+    def stats(self):
+        return {"success": False, "return_status": "forced failure"}
+
+
+def test_failure_uses_the_shifted_plan_then_the_fallback():
+    q = np.array([[0.0, 0.0], [700.0, 0.0], [0.0, 5000.0]])
+    u_perf = np.array([[0.1, 0.0], [-0.1, 0.0], [0.0, 0.0]])
+    f, obs = _filter(q)
+    good = f(obs, u_perf)
+    working = f._conic
+    f._conic = _FailingSolver()
+    out = f(Observation(600.0, q, STILL), u_perf)
+    assert np.all(out.status == FilterStatus.FAILED)
+    assert out.info["fallback"] == "shifted previous plan"
+    np.testing.assert_allclose(out.u, good.info["plan"][1])
+    f._conic = working
+    f.reset(obs)  # no plan any more: the fallback filter answers
+    f._conic = _FailingSolver()
+    out = f(obs, u_perf)
+    assert out.info["fallback"] == "lisic" and np.all(out.status == FilterStatus.FAILED)
+
+
+def test_structure_is_built_once_per_fleet_size():
+    q = np.array([[0.0, 0.0], [3000.0, 0.0], [0.0, 3000.0]])
+    f, _ = _filter(q)
+    solver = f._conic
+    f.reset(Observation(5.0, q + 10.0, STILL))
+    assert f._conic is solver
+    f.reset(Observation(0.0, np.vstack([q, [[3000.0, 3000.0]]]), STILL))
+    assert f._conic is not solver
+
+
+def _links_lost(traj):
+    adj = adjacency(traj.position.values, P.r_com)
+    return int(np.count_nonzero(adj[:-1] & ~adj[1:]) // 2)
+
+
+@pytest.mark.slow
+def test_simulated_mission_bounded_and_loses_fewer_links_than_passthrough():
+    m = demo_mission(hours=72.0)
+    field = ss.ocean.DoubleGyre()
+    policy = ss.policies.StraightToTarget(P.u_max)
+    base = ss.simulate(m, field, policy, Passthrough(), P)
+    traj = ss.simulate(m, field, policy, MPCFilter(P), P, forecast=field)
+    u = traj.u.values
+    assert np.all(np.isfinite(u)) and np.all(np.hypot(u[..., 0], u[..., 1]) <= P.u_max + 1e-12)
+    assert _links_lost(traj) < _links_lost(base)
+    ours, theirs = ss.metrics.evaluate(traj), ss.metrics.evaluate(base)
+    assert theirs["disconnection"] and not ours["disconnection"]
+
+
+def test_small_fleet_mission_bounded_and_loses_fewer_links_than_passthrough():
+    m = demo_mission(n_agents=9, hours=48.0)
+    field = ss.ocean.DoubleGyre()
+    policy = ss.policies.StraightToTarget(P.u_max)
+    base = ss.simulate(m, field, policy, Passthrough(), P)
+    traj = ss.simulate(m, field, policy, MPCFilter(P), P, forecast=field)
+    u = traj.u.values
+    assert np.all(np.isfinite(u)) and np.all(np.hypot(u[..., 0], u[..., 1]) <= P.u_max + 1e-12)
+    assert _links_lost(traj) < _links_lost(base)
+    assert ss.metrics.evaluate(traj)["steps_failed"] == 0
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="horizon"):
+        MPCFilter(P, horizon=0)
+    with pytest.raises(ValueError, match="solver"):
+        MPCFilter(P, solver="cplex")
+    with pytest.raises(ValueError, match="edges"):
+        MPCFilter(P, edges="all")
+    f, obs = _filter(np.array([[0.0, 0.0], [500.0, 0.0], [0.0, 900.0]]))
+    with pytest.raises(ValueError, match="forecast"):
+        f(Observation(0.0, obs.positions), np.zeros((3, 2)))
