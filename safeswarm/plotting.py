@@ -66,34 +66,17 @@ def plot_trajectories(
     cmap = matplotlib.colormaps["plasma"]
     for i in range(pos.shape[1]):
         ax.plot(pos[:, i, 0], pos[:, i, 1], color=cmap(frac[i]), lw=1.0, alpha=0.9)
-    ax.scatter(
-        pos[0, :, 0],
-        pos[0, :, 1],
-        c=frac,
-        cmap=cmap,
-        vmin=0,
-        vmax=1,
-        s=18,
-        marker="o",
-        edgecolors="k",
-        linewidths=0.4,
-        zorder=3,
-        label="start",
-    )
-    sc = ax.scatter(
-        pos[-1, :, 0],
-        pos[-1, :, 1],
-        c=frac,
-        cmap=cmap,
-        vmin=0,
-        vmax=1,
-        s=30,
-        marker="X",
-        edgecolors="k",
-        linewidths=0.4,
-        zorder=3,
-        label="end",
-    )
+    style = {
+        "c": frac,
+        "cmap": cmap,
+        "vmin": 0,
+        "vmax": 1,
+        "edgecolors": "k",
+        "linewidths": 0.4,
+        "zorder": 3,
+    }
+    ax.scatter(pos[0, :, 0], pos[0, :, 1], s=18, marker="o", label="start", **style)
+    sc = ax.scatter(pos[-1, :, 0], pos[-1, :, 1], s=30, marker="X", label="end", **style)
     fig.colorbar(sc, ax=ax, label="fraction of time isolated")
     ax.add_patch(
         Circle(

@@ -128,15 +128,8 @@ def tension_gradient(
 
     ``sigma`` is read, not modified. Numba kernel over the N (N - 1) / 2 pairs.
     """
-    return _pair_kernel(
-        np.ascontiguousarray(q, dtype=float),
-        np.array(sigma, dtype=np.bool_),
-        params.r_com,
-        params.epsilon,
-        params.kappa,
-        length_scale,
-        _clip(clip_distance, length_scale),
-        False,
+    return _run_kernel(
+        q, np.array(sigma, dtype=np.bool_), params, length_scale, clip_distance, update=False
     )
 
 
@@ -154,6 +147,10 @@ def update_edges_and_gradient(
     """
     if sigma.dtype != np.bool_ or not sigma.flags.c_contiguous:
         raise ValueError("sigma: must be a C-contiguous bool array (it is updated in place)")
+    return _run_kernel(q, sigma, params, length_scale, clip_distance, update=True)
+
+
+def _run_kernel(q, sigma, params, length_scale, clip_distance, update: bool) -> np.ndarray:
     return _pair_kernel(
         np.ascontiguousarray(q, dtype=float),
         sigma,
@@ -162,7 +159,7 @@ def update_edges_and_gradient(
         params.kappa,
         length_scale,
         _clip(clip_distance, length_scale),
-        True,
+        update,
     )
 
 

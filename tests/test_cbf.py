@@ -3,6 +3,7 @@ import math
 import cvxpy as cp
 import numpy as np
 import pytest
+from fleet_cases import Divergent, links_lost
 from scipy.sparse.csgraph import connected_components
 
 import safeswarm as ss
@@ -89,15 +90,6 @@ def test_osqp_agrees_with_a_cvxpy_reference_with_exact_input_discs():
 
 
 def test_infeasible_divergence_is_relaxed_not_an_error():
-    class Divergent:  # 1 m/s eastward for x > 0, westward for x < 0
-        domain = STILL.domain
-
-        def velocity(self, t, xy):
-            return np.column_stack([np.sign(xy[:, 0]), np.zeros(len(xy))])
-
-        def is_land(self, xy):
-            return np.zeros(len(xy), bool)
-
     q = np.array([[-4400.0, 0.0], [4400.0, 0.0], [-4400.0, 3000.0]])
     f, obs = _filter(q, field=Divergent())
     out = f(obs, np.zeros((3, 2)))
@@ -141,11 +133,6 @@ def test_mst_edges_and_smooth_fiedler_gradient():
         assert grad[i, c] == pytest.approx(fd, rel=1e-5, abs=1e-12)
 
 
-def _links_lost(traj):
-    adj = adjacency(traj.position.values, P.r_com)
-    return int(np.count_nonzero(adj[:-1] & ~adj[1:]) // 2)
-
-
 @pytest.mark.parametrize("edges", ["mst", pytest.param("lambda2", marks=pytest.mark.slow)])
 def test_simulated_mission_bounded_and_loses_fewer_links_than_passthrough(edges):
     """Demo fleet astride the double-gyre separatrix, 72 h: B disconnects, the CBF does not."""
@@ -156,7 +143,7 @@ def test_simulated_mission_bounded_and_loses_fewer_links_than_passthrough(edges)
     traj = ss.simulate(m, field, policy, CBFQP(P, edges=edges), P, forecast=field)
     u = traj.u.values
     assert np.all(np.isfinite(u)) and np.all(np.hypot(u[..., 0], u[..., 1]) <= P.u_max + 1e-12)
-    assert _links_lost(traj) < _links_lost(base)
+    assert links_lost(traj, P.r_com) < links_lost(base, P.r_com)
     ours, theirs = ss.metrics.evaluate(traj), ss.metrics.evaluate(base)
     assert theirs["disconnection"] and not ours["disconnection"]
     assert ours["steps_failed"] == 0

@@ -1,12 +1,12 @@
 import numpy as np
 import pytest
+from fleet_cases import Divergent, links_lost
 
 import safeswarm as ss
 from safeswarm.cli import demo_mission
 from safeswarm.config import SwarmParams
 from safeswarm.filters import FilterStatus, Observation, Passthrough
 from safeswarm.filters.mpc import MPCFilter
-from safeswarm.graph import adjacency
 from safeswarm.ocean import UniformFlow
 
 P = SwarmParams()
@@ -48,15 +48,6 @@ def test_head_on_pair_keeps_its_distance_over_the_horizon(solver):
 
 
 def test_infeasible_divergence_is_relaxed_not_an_error():
-    class Divergent:
-        domain = STILL.domain
-
-        def velocity(self, t, xy):
-            return np.column_stack([np.sign(xy[:, 0]), np.zeros(len(xy))])
-
-        def is_land(self, xy):
-            return np.zeros(len(xy), bool)
-
     q = np.array([[-4400.0, 0.0], [4400.0, 0.0], [-4400.0, 3000.0]])
     f, obs = _filter(q, field=Divergent())
     out = f(obs, np.zeros((3, 2)))
@@ -100,11 +91,6 @@ def test_structure_is_built_once_per_fleet_size():
     assert f._conic is not solver
 
 
-def _links_lost(traj):
-    adj = adjacency(traj.position.values, P.r_com)
-    return int(np.count_nonzero(adj[:-1] & ~adj[1:]) // 2)
-
-
 @pytest.mark.slow
 def test_simulated_mission_bounded_and_loses_fewer_links_than_passthrough():
     m = demo_mission(hours=72.0)
@@ -114,7 +100,7 @@ def test_simulated_mission_bounded_and_loses_fewer_links_than_passthrough():
     traj = ss.simulate(m, field, policy, MPCFilter(P), P, forecast=field)
     u = traj.u.values
     assert np.all(np.isfinite(u)) and np.all(np.hypot(u[..., 0], u[..., 1]) <= P.u_max + 1e-12)
-    assert _links_lost(traj) < _links_lost(base)
+    assert links_lost(traj, P.r_com) < links_lost(base, P.r_com)
     ours, theirs = ss.metrics.evaluate(traj), ss.metrics.evaluate(base)
     assert theirs["disconnection"] and not ours["disconnection"]
 
@@ -127,7 +113,7 @@ def test_small_fleet_mission_bounded_and_loses_fewer_links_than_passthrough():
     traj = ss.simulate(m, field, policy, MPCFilter(P), P, forecast=field)
     u = traj.u.values
     assert np.all(np.isfinite(u)) and np.all(np.hypot(u[..., 0], u[..., 1]) <= P.u_max + 1e-12)
-    assert _links_lost(traj) < _links_lost(base)
+    assert links_lost(traj, P.r_com) < links_lost(base, P.r_com)
     assert ss.metrics.evaluate(traj)["steps_failed"] == 0
 
 
