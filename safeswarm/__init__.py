@@ -1,6 +1,6 @@
 """safeswarm: compare safety layers for fleets of underactuated vessels in ocean currents."""
 
-from safeswarm import filters, geo, graph, metrics, ocean, policies, potential, theory
+from safeswarm import filters, geo, graph, hjr, metrics, ocean, policies, potential, theory
 from safeswarm.config import SimSettings, SwarmParams
 from safeswarm.missions import Mission
 from safeswarm.sim import simulate
@@ -14,6 +14,7 @@ __all__ = [
     "filters",
     "geo",
     "graph",
+    "hjr",
     "metrics",
     "ocean",
     "policies",

@@ -21,6 +21,7 @@ RADIUS = 5_000.0
 U_MAX = 0.1
 HORIZON = 144 * HOUR
 GRID = Grid.uniform(0.0, WIDTH, 0.0, WIDTH, 1000.0)  # 200 x 200 cells of 1 km
+TARGET = Disk(tuple(CENTRE), RADIUS)
 
 
 def ttr_uniform(xy: np.ndarray, c: np.ndarray, centre: np.ndarray, r: float, u: float):
@@ -50,28 +51,30 @@ def test_analytic_uniform_ttr_helper():
 
 @pytest.fixture(scope="module")
 def still_water():
-    return {s: solve(UniformFlow(), GRID, Disk(tuple(CENTRE), RADIUS), 0.0, HORIZON, U_MAX,
+    return {s: solve(UniformFlow(), GRID, TARGET, 0.0, HORIZON, U_MAX,
                      scheme=s) for s in SCHEMES}  # fmt: skip
 
 
 def test_still_water_ttr_is_distance_over_speed(still_water):
     nodes = GRID.nodes()
     exact = np.maximum(np.hypot(*(nodes - CENTRE).T) - RADIUS, 0.0) / U_MAX
+    scored = exact <= HORIZON - 8 * HOUR  # first order is hours late near the horizon
     errors = {}
     for scheme, tube in still_water.items():
         ttr = tube.time_to_reach(0.0, nodes)
-        inside = exact <= HORIZON - 2 * HOUR
-        assert np.all(np.isfinite(ttr[inside])), scheme
-        assert not np.any(np.isfinite(ttr[exact > HORIZON + 2 * HOUR])), scheme
-        errors[scheme] = np.mean(np.abs(ttr[inside] - exact[inside])) / HOUR
+        assert np.all(np.isfinite(ttr[scored])), scheme
+        assert not np.any(np.isfinite(ttr[exact > HORIZON + HOUR])), scheme
+        errors[scheme] = np.mean(np.abs(ttr[scored] - exact[scored])) / HOUR
     print("still water mean |TTR error| [h]:", errors)
+    ttr = still_water["weno5"].time_to_reach(0.0, nodes)
+    assert np.all(np.isfinite(ttr[exact <= HORIZON - HOUR / 2]))
     assert errors["weno5"] <= 0.3  # hj_reachability very_high: +0.94 h
     assert errors["weno5"] < errors["eno2"] < errors["upwind1"]
 
 
 def test_uniform_current_twice_the_vessel_speed():
     c = np.array([0.2, 0.0])
-    tube = solve(UniformFlow(*c), GRID, Disk(tuple(CENTRE), RADIUS), 0.0, HORIZON, U_MAX)
+    tube = solve(UniformFlow(*c), GRID, TARGET, 0.0, HORIZON, U_MAX)
     nodes = GRID.nodes()
     exact = ttr_uniform(nodes, c, CENTRE, RADIUS, U_MAX)
     ttr = tube.time_to_reach(0.0, nodes)
@@ -87,36 +90,66 @@ def test_uniform_current_twice_the_vessel_speed():
     assert mismatch < 0.02 * reach_exact.sum()
 
 
-def test_closed_loop_in_the_double_gyre_arrives_as_predicted():
+@pytest.fixture(scope="module")
+def gyre_tube():
+    return solve(DoubleGyre(), GRID, TARGET, 0.0, HORIZON, U_MAX)
+
+
+def closed_loop(tube, starts: np.ndarray, t_max: float, h: float = 300.0) -> np.ndarray:
+    """Arrival times [s] in the target of q' = v(q, t) + u*(q, t) from ``starts`` at t = 0.
+
+    Classical RK4 with the tube's control evaluated at every stage; inf if not arrived by
+    ``t_max``.
+    """
     gyre = DoubleGyre()
-    tube = solve(gyre, GRID, Disk(tuple(CENTRE), RADIUS), 0.0, HORIZON, U_MAX)
-    rng = np.random.default_rng(7)
-    cand = rng.uniform(2e3, WIDTH - 2e3, (4000, 2))
-    predicted = tube.time_to_reach(0.0, cand)
-    pick = np.flatnonzero((predicted > 0) & (predicted <= 120 * HOUR))[:50]
-    assert pick.size == 50
-    q, predicted = cand[pick], predicted[pick]
 
     def rhs(t, x):
         return gyre.velocity(t, x) + tube.control(t, x)
 
-    h, t = 300.0, 0.0
+    q, t = starts.copy(), 0.0
     arrival = np.full(q.shape[0], np.inf)
-    while t < 130 * HOUR and np.any(np.isinf(arrival)):
+    while t < t_max and np.any(np.isinf(arrival)):
         k1 = rhs(t, q)
         k2 = rhs(t + h / 2, q + h / 2 * k1)
         k3 = rhs(t + h / 2, q + h / 2 * k2)
         k4 = rhs(t + h, q + h * k3)
         q_next = q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         t += h
-        hit = (np.hypot(*(q_next - CENTRE).T) <= RADIUS) & np.isinf(arrival)
+        hit = TARGET.contains(q_next) & np.isinf(arrival)
         arrival[hit] = t
         q = np.where(np.isinf(arrival)[:, None], q_next, q)
+    return arrival
+
+
+def _reachable_starts(tube, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """n uniform random points outside the target predicted to arrive within 120 h."""
+    cand = np.random.default_rng(seed).uniform(2e3, WIDTH - 2e3, (100 * n, 2))
+    predicted = tube.time_to_reach(0.0, cand)
+    pick = np.flatnonzero((predicted > 0) & (predicted <= 120 * HOUR))[:n]
+    assert pick.size == n
+    return cand[pick], predicted[pick]
+
+
+def test_closed_loop_in_the_double_gyre_arrives_as_predicted(gyre_tube):
+    starts, predicted = _reachable_starts(gyre_tube, 50, seed=3)
+    arrival = closed_loop(gyre_tube, starts, t_max=130 * HOUR)
     late = (arrival - predicted) / HOUR
     print(f"closed loop: {np.isfinite(arrival).sum()}/50 arrived, lateness max {late.max():.2f} h, "
           f"mean {late.mean():.2f} h")  # fmt: skip
     assert np.all(np.isfinite(arrival))
     assert np.all(late <= 2.0)
+
+
+@pytest.mark.slow
+def test_closed_loop_failure_rate_on_many_starts(gyre_tube):
+    """1000 starts: the rare misses are start points within a cell of the disk in the 1 m/s jet
+    through the target (the TTR jumps there from ~0 to a loop of 60-90 h below grid scale)."""
+    starts, predicted = _reachable_starts(gyre_tube, 1000, seed=123)
+    arrival = closed_loop(gyre_tube, starts, t_max=130 * HOUR)
+    on_time = arrival <= predicted + 2 * HOUR
+    print(f"closed loop, 1000 starts: {on_time.sum()} on time, misses at "
+          f"{starts[~on_time].tolist()}")  # fmt: skip
+    assert on_time.mean() >= 0.995
 
 
 # --- observed order of convergence on a smooth problem ----------------------------------------

@@ -114,16 +114,6 @@ class Grid:
         gx, gy = np.meshgrid(self.x, self.y)
         return np.column_stack([gx.ravel(), gy.ravel()])
 
-    def contains(self, xy: np.ndarray) -> np.ndarray:
-        """Mask (N,) of positions inside the hull of the cell centres (where values interpolate)."""
-        xy = np.asarray(xy, dtype=float)
-        return (
-            (xy[:, 0] >= self.x[0])
-            & (xy[:, 0] <= self.x[-1])
-            & (xy[:, 1] >= self.y[0])
-            & (xy[:, 1] <= self.y[-1])
-        )
-
     def with_land(self, land: np.ndarray) -> Grid:
         """Copy of this grid with the obstacle mask ``land | self.land``."""
         return Grid(x=self.x, y=self.y, dx=self.dx, land=self.land | np.asarray(land, bool))

@@ -91,6 +91,39 @@ def _sample(
     return u, v
 
 
+def _pins(grid: Grid, target: Disk, land: np.ndarray, approach_floor: float):
+    """Signed distance [cells] on the grid and the pinned cells for :func:`advance`.
+
+    Returns (sd, pins) with pins = (land_rows, land_cols, land_value, target_rows,
+    target_cols, target_sd, target_nx, target_ny, floor). The obstacle value exceeds every
+    initial value, so that no optimal path ends on land.
+    """
+    nodes = grid.nodes()
+    sd = (target.signed_distance(nodes) / grid.dx).reshape(grid.shape)
+    inside = (sd < 0.0) & ~land
+    if not np.any(inside):
+        raise ValueError(
+            f"target: no water cell centre lies inside the disk of radius {target.radius:.6g} m "
+            f"(grid spacing {grid.dx:.6g} m); refine the grid or enlarge the target"
+        )
+    normal = target.outward_normal(nodes).reshape(*grid.shape, 2)[inside]
+    tgt_r, tgt_c = (np.ascontiguousarray(a) for a in np.nonzero(inside))
+    land_r, land_c = (np.ascontiguousarray(a) for a in np.nonzero(land))
+    land_value = float(np.max(sd)) + 1.0
+    pins = (
+        land_r,
+        land_c,
+        land_value,
+        tgt_r,
+        tgt_c,
+        sd[inside],
+        np.ascontiguousarray(normal[:, 0]),
+        np.ascontiguousarray(normal[:, 1]),
+        float(approach_floor),
+    )
+    return sd, pins
+
+
 def solve(
     field: CurrentField,
     grid: Grid,
@@ -181,33 +214,10 @@ def solve(
     if np.all(land):
         raise ValueError("grid: every cell is land")
 
-    nodes = grid.nodes()
-    sd = (target.signed_distance(nodes) / grid.dx).reshape(grid.shape)
-    inside = (sd < 0.0) & ~land
-    if not np.any(inside):
-        raise ValueError(
-            f"target: no water cell centre lies inside the disk of radius {target.radius:.6g} m "
-            f"(grid spacing {grid.dx:.6g} m); refine the grid or enlarge the target"
-        )
-    normal = target.outward_normal(nodes).reshape(*grid.shape, 2)
-    tgt_r, tgt_c = np.nonzero(inside)
-    land_r, land_c = np.nonzero(land)
-    land_value = float(np.max(sd)) + 1.0  # above every initial value: land never attracts
-    pins = (
-        land_r,
-        land_c,
-        land_value,
-        tgt_r,
-        tgt_c,
-        sd[inside],
-        normal[inside][:, 0].copy(),
-        normal[inside][:, 1].copy(),
-        float(approach_floor),
-    )
-
+    sd, pins = _pins(grid, target, land, approach_floor)
     n_samples = math.ceil(horizon / sample_interval - 1e-9) + 1
     tau_samples = np.linspace(0.0, horizon, n_samples)  # backward time, increasing
-    u, v = _sample(field, grid, t_end - tau_samples, land)
+    u, v = _sample(field, grid, np.clip(t_end - tau_samples, t0, t_end), land)
     umax_c = u_max / grid.dx
     rate = cfl_rate(u, v, umax_c, ~land)
     sample_seconds = time.perf_counter() - start

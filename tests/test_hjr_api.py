@@ -1,0 +1,204 @@
+"""safeswarm.hjr public API: grid, target, ValueTube semantics, obstacles and bad input."""
+
+import tracemalloc
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from safeswarm.hjr import Disk, Grid, ValueTube, solve
+from safeswarm.ocean import AnalyticFlow, Domain, GridField, UniformFlow, sample_on_grid
+
+HOUR = 3600.0
+U_MAX = 0.1
+SMALL = Grid.uniform(0.0, 40_000.0, 0.0, 40_000.0, 1000.0)
+TARGET = Disk((20_000.0, 20_000.0), 3_000.0)
+
+
+def test_grid_uniform_places_cell_centres():
+    grid = Grid.uniform(0.0, 200_000.0, 0.0, 100_000.0, 1000.0)
+    assert grid.shape == (100, 200)
+    assert grid.x[0] == 500.0 and grid.x[-1] == 199_500.0
+    assert grid.bounds == (0.0, 200_000.0, 0.0, 100_000.0)
+    nodes = grid.nodes()
+    assert nodes.shape == (20_000, 2) and np.all(nodes[1] == [1500.0, 500.0])
+    assert Grid.uniform(0.0, 10_500.0, 0.0, 10_000.0, 1000.0).shape == (10, 11)  # ceil
+    land = np.zeros(grid.shape, bool)
+    land[3, 4] = True
+    assert grid.with_land(land).land[3, 4] and not grid.land[3, 4]
+    east = grid.with_land_of(_EastIsLand())
+    np.testing.assert_array_equal(east.land, np.broadcast_to(grid.x > 150e3, grid.shape))
+
+
+class _EastIsLand(UniformFlow):
+    def is_land(self, xy):
+        return np.asarray(xy)[:, 0] > 150e3
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        ((0.0, 10e3, 0.0, 10e3, 0.0), "dx must be positive"),
+        ((0.0, -10e3, 0.0, 10e3, 1e3), "empty box"),
+        ((0.0, np.nan, 0.0, 10e3, 1e3), "non-finite"),
+        ((0.0, 3e3, 0.0, 10e3, 1e3), "at least 7 cells"),
+    ],
+)
+def test_grid_rejects_bad_boxes(args, match):
+    with pytest.raises(ValueError, match=match):
+        Grid.uniform(*args)
+
+
+def test_disk_signed_distance_and_normal():
+    disk = Disk((1.0, 2.0), 3.0)
+    xy = np.array([[1.0, 2.0], [4.0, 2.0], [1.0, 7.0]])
+    np.testing.assert_allclose(disk.signed_distance(xy), [-3.0, 0.0, 2.0])
+    np.testing.assert_allclose(disk.outward_normal(xy), [[0, 0], [1, 0], [0, 1]])
+    with pytest.raises(ValueError, match="radius"):
+        Disk((0.0, 0.0), -1.0)
+
+
+@pytest.fixture(scope="module")
+def still_tube():
+    return solve(UniformFlow(), SMALL, TARGET, 1000.0, 48 * HOUR, U_MAX)
+
+
+def test_tube_layout_and_target_pinning(still_tube):
+    ds = still_tube.ds
+    assert ds["value"].dims == ("time", "y", "x") and ds.sizes["time"] == 49
+    np.testing.assert_allclose(ds["time"].values[[0, -1]], [1000.0, 1000.0 + 48 * HOUR])
+    nodes = SMALL.nodes()
+    sd = TARGET.signed_distance(nodes).reshape(SMALL.shape)
+    inside = sd < 0
+    for k in (0, 20, 48):  # V_target(t) = sd / u_max - (T - t) in still water
+        left = still_tube.t_end - ds["time"].values[k]
+        np.testing.assert_allclose(ds["value"].values[k][inside], sd[inside] / U_MAX - left,
+                                   rtol=1e-5, atol=1.0)  # fmt: skip
+    ttr = still_tube.time_to_reach(1000.0, nodes[inside.ravel()])
+    assert np.all(ttr == 0.0)
+
+
+def test_control_points_into_the_target_and_is_defined_inside(still_tube):
+    rng = np.random.default_rng(0)
+    ang = rng.uniform(0, 2 * np.pi, 40)
+    rad = rng.uniform(0.3, 15.0, 40) * 1000.0  # inside and outside the disk
+    xy = np.array(TARGET.center) + np.column_stack([rad * np.cos(ang), rad * np.sin(ang)])
+    for t in (1000.0, 1000.0 + 17.5 * HOUR):
+        u = still_tube.control(t, xy)
+        np.testing.assert_allclose(np.hypot(*u.T), U_MAX, rtol=1e-9)
+        inward = -(xy - TARGET.center) / rad[:, None]
+        cosine = np.sum(u * inward, axis=1) / U_MAX
+        assert np.all(cosine > 0.98), cosine.min()
+
+
+def test_reachable_and_ttr_agree_and_outside_is_unreachable(still_tube):
+    xy = np.array([[20_000.0, 30_000.0], [500.0, 500.0], [-5_000.0, 20_000.0]])
+    ttr = still_tube.time_to_reach(1000.0, xy)
+    assert ttr[0] == pytest.approx((10_000.0 - 3_000.0) / U_MAX, abs=300.0)  # bilinear on a cone
+    assert np.array_equal(still_tube.reachable(1000.0, xy), np.isfinite(ttr))
+    assert ttr[2] == np.inf  # outside the grid
+    with pytest.raises(ValueError, match="outside the tube's time range"):
+        still_tube.time_to_reach(0.0, xy)
+
+
+def test_tube_interpolation_is_exact_on_linear_fields():
+    x = np.arange(5) * 1000.0 + 500.0
+    y = np.arange(4) * 1000.0 + 500.0
+    t = np.array([0.0, 3600.0, 7200.0])
+    a, bx, by, c = 3.0, 0.02, -0.05, 0.5
+    value = a + bx * x[None, None, :] + by * y[None, :, None] + c * t[:, None, None]
+    ds = xr.Dataset(
+        {"value": (("time", "y", "x"), value), "land": (("y", "x"), np.zeros((4, 5), bool))},
+        coords={"time": t, "y": y, "x": x},
+        attrs={"t_end": 7200.0, "u_max": U_MAX, "dx": 1000.0},
+    )
+    tube = ValueTube(ds)
+    rng = np.random.default_rng(1)
+    xy = np.column_stack([rng.uniform(500, 4500, 30), rng.uniform(500, 3500, 30)])
+    for tt in (0.0, 1234.5, 7200.0):
+        want = a + bx * xy[:, 0] + by * xy[:, 1] + c * tt
+        np.testing.assert_allclose(tube.value(tt, xy), want, rtol=1e-12)
+        np.testing.assert_allclose(tube.gradient(tt, xy), np.tile([bx, by], (30, 1)), rtol=1e-9)
+        np.testing.assert_allclose(
+            tube.control(tt, xy), np.tile(-U_MAX * np.array([bx, by]) / np.hypot(bx, by), (30, 1))
+        )
+
+
+def test_hourly_144h_tube_on_200x200_stays_under_200_mb():
+    grid = Grid.uniform(0.0, 200_000.0, 0.0, 200_000.0, 1000.0)
+    tracemalloc.start()
+    try:
+        tube = solve(UniformFlow(), grid, Disk((1e5, 1e5), 5e3), 0.0, 144 * HOUR, U_MAX)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert tube.ds.sizes == {"time": 145, "y": 200, "x": 200}
+    assert tube.nbytes < 200e6 and peak < 200e6
+    print(f"tube: {tube.nbytes / 2**20:.1f} MiB, solve peak {peak / 2**20:.1f} MiB")
+
+
+def test_land_is_an_obstacle():
+    grid = Grid.uniform(0.0, 100_000.0, 0.0, 100_000.0, 1000.0)
+    wall = (np.abs(grid.x - 50e3) <= 1e3)[None, :] & (np.abs(grid.y - 50e3) <= 15e3)[:, None]
+    target = Disk((30e3, 50e3), 5e3)
+    open_sea = solve(UniformFlow(), grid, target, 0.0, 144 * HOUR, U_MAX)
+    walled = solve(UniformFlow(), grid.with_land(wall), target, 0.0, 144 * HOUR, U_MAX)
+    behind = np.array([[70e3, 50e3]])
+    around = 2 * np.hypot(19e3, 15e3) + 2e3 - 5e3  # via the wall's end at y = 65 km
+    assert open_sea.time_to_reach(0.0, behind)[0] == pytest.approx(35e3 / U_MAX, rel=0.01)
+    ttr = walled.time_to_reach(0.0, behind)[0]
+    assert around / U_MAX - HOUR <= ttr <= around / U_MAX + 8 * HOUR
+    wall_cells = grid.nodes()[wall.ravel()]
+    assert not np.any(walled.reachable(0.0, wall_cells))
+
+
+class _HolesInTheSea(AnalyticFlow):
+    """Uniform flow that returns NaN at one water point."""
+
+    def velocity(self, t, xy):
+        vel = np.full((np.asarray(xy).shape[0], 2), 0.05)
+        vel[7] = np.nan
+        return vel
+
+
+class _Boxed(UniformFlow):
+    @property
+    def domain(self):
+        return Domain(x=(0.0, 30_000.0), y=(0.0, 40_000.0))
+
+
+def test_bad_input_raises_value_errors_that_name_the_problem():
+    field = UniformFlow(0.05, 0.0)
+    with pytest.raises(ValueError, match="outside the grid"):
+        solve(field, SMALL, Disk((90_000.0, 20_000.0), 3_000.0), 0.0, HOUR, U_MAX)
+    for horizon in (0.0, -HOUR, np.inf):
+        with pytest.raises(ValueError, match="horizon"):
+            solve(field, SMALL, TARGET, 0.0, horizon, U_MAX)
+    with pytest.raises(ValueError, match="u_max"):
+        solve(field, SMALL, TARGET, 0.0, HOUR, 0.0)
+    with pytest.raises(ValueError, match="scheme"):
+        solve(field, SMALL, TARGET, 0.0, HOUR, U_MAX, scheme="weno7")
+    with pytest.raises(ValueError, match="no water cell centre"):
+        solve(field, SMALL, Disk((20_000.0, 20_000.0), 200.0), 0.0, HOUR, U_MAX)
+    with pytest.raises(ValueError, match="non-finite currents"):
+        solve(_HolesInTheSea(), SMALL, TARGET, 0.0, HOUR, U_MAX)
+    with pytest.raises(ValueError, match="does not cover the grid"):
+        solve(_Boxed(), SMALL, TARGET, 0.0, HOUR, U_MAX)
+    axis = np.arange(0.0, 40_001.0, 2000.0)
+    day = GridField(sample_on_grid(field, axis, axis, np.array([0.0, 12 * HOUR, 24 * HOUR])))
+    with pytest.raises(ValueError, match="does not cover the time window"):
+        solve(day, SMALL, TARGET, 0.0, 48 * HOUR, U_MAX)
+    land = np.zeros(SMALL.shape, bool)
+    land[18:23, 18:23] = True
+    with pytest.raises(ValueError, match="no water cell centre"):
+        solve(field, SMALL.with_land(land), Disk((20_000.0, 20_000.0), 2_000.0), 0.0, HOUR, U_MAX)
+
+
+def test_gridfield_land_and_nan_on_land_are_obstacles_not_errors():
+    axis = np.arange(0.0, 40_001.0, 1000.0)
+    ds = sample_on_grid(UniformFlow(0.02, 0.0), axis, axis, np.array([0.0, 24 * HOUR]))
+    ds["u"][:, :, 30:33] = np.nan  # a north-south strip of land
+    field = GridField(ds)
+    tube = solve(field, SMALL, TARGET, 0.0, 24 * HOUR, U_MAX)
+    assert tube.ds["land"].values[:, 31].all()
+    assert np.isinf(tube.time_to_reach(0.0, np.array([[36_000.0, 20_000.0]]))[0])
