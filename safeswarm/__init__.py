@@ -1,6 +1,17 @@
 """safeswarm: compare safety layers for fleets of underactuated vessels in ocean currents."""
 
-from safeswarm import filters, geo, graph, hjr, metrics, ocean, policies, potential, theory
+from safeswarm import (
+    experiment,
+    filters,
+    geo,
+    graph,
+    hjr,
+    metrics,
+    ocean,
+    policies,
+    potential,
+    theory,
+)
 from safeswarm.config import SimSettings, SwarmParams
 from safeswarm.missions import Mission
 from safeswarm.sim import simulate
@@ -11,6 +22,7 @@ __all__ = [
     "Mission",
     "SimSettings",
     "SwarmParams",
+    "experiment",
     "filters",
     "geo",
     "graph",

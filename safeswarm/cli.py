@@ -3,43 +3,36 @@
 ``safeswarm demo [--out DIR] [--filter NAME]``: 30 vessels in a time-varying double gyre,
 each steering straight at the target behind a safety layer (default: none); prints the
 paper's metrics and writes the trajectory (NetCDF) and a figure (PNG).
+
+``safeswarm compare [--spec FILE] [--n-missions M] [--filters a,b] [--out DIR] ...``: the
+safety-filter comparison on many missions (resumable, all cores or Dask); prints the
+paper's table per setting and filter and writes DIR/results.parquet.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from safeswarm.config import SimSettings, SwarmParams
-from safeswarm.filters import (
-    CBFQP,
-    LISIC,
-    MPCFilter,
-    Passthrough,
-    ReactiveConnectivity,
-    SafetyFilter,
-)
+from safeswarm.filters import FILTERS, Passthrough
 from safeswarm.metrics import UNITS, evaluate
 from safeswarm.missions import Mission
 from safeswarm.ocean import DoubleGyre
 from safeswarm.policies import StraightToTarget
 from safeswarm.sim import simulate
 
-__all__ = ["FILTERS", "demo_mission", "main"]
+if TYPE_CHECKING:
+    from safeswarm.experiment import StudySpec
 
-#: Safety layers by command-line name.
-FILTERS: dict[str, type[SafetyFilter]] = {
-    "passthrough": Passthrough,
-    "reactive": ReactiveConnectivity,
-    "lisic": LISIC,
-    "cbf": CBFQP,
-    "mpc": MPCFilter,
-}
+__all__ = ["demo_mission", "main"]
 
 
 def demo_mission(n_agents: int = 30, hours: float = 144.0, spacing: float = 4000.0) -> Mission:
@@ -113,6 +106,74 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _compare_spec(args: argparse.Namespace) -> StudySpec:
+    """The study of ``compare``: the ``--spec`` TOML (or the defaults), then the flags given."""
+    from safeswarm.experiment import FilterSpec, StudySpec, WorldSpec, load_spec
+
+    spec = load_spec(args.spec) if args.spec else StudySpec()
+    changes: dict = {}
+    if args.world is not None and args.world != spec.world.name:
+        changes["world"] = WorldSpec(args.world)
+    if args.filters is not None:
+        known = {f.key: f for f in spec.filters}
+        names = [n.strip() for n in args.filters.split(",") if n.strip()]
+        changes["filters"] = tuple(known.get(n, FilterSpec(n)) for n in names)
+    if args.settings is not None:
+        changes["settings"] = tuple(s.strip() for s in args.settings.split(",") if s.strip())
+    if args.missions is not None:
+        changes["missions_file"] = args.missions
+    flags = {"n_missions": args.n_missions, "seed": args.seed, "hours": args.hours,
+             "n_agents": args.n_agents}  # fmt: skip
+    changes.update({k: v for k, v in flags.items() if v is not None})
+    if args.save_trajectories:
+        changes["save_trajectories"] = True
+    return dataclasses.replace(spec, **changes)
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from safeswarm.experiment import (
+        StudyError,
+        format_summary,
+        make_executor,
+        run_study,
+        summary_table,
+    )
+
+    if args.workers is not None and args.workers < 1:
+        raise SystemExit(f"compare: --workers must be at least 1, got {args.workers}")
+    try:
+        spec = _compare_spec(args)
+        results = run_study(spec, args.out, executor=make_executor(args.workers, args.dask))
+    except StudyError as err:
+        raise SystemExit(f"compare: {err}") from None
+    n = results["mission"].nunique()
+    print(f"safeswarm compare: {n} missions in world {spec.world.name}; results in "
+          f"{Path(args.out) / 'results.parquet'}")  # fmt: skip
+    print(format_summary(summary_table(results)), end="")
+    return 0
+
+
+def _add_compare(sub: argparse._SubParsersAction) -> None:
+    cmp = sub.add_parser(
+        "compare", help="safety-filter comparison on many missions: the paper's table"
+    )
+    add = cmp.add_argument
+    add("--spec", help="study spec (TOML); the flags below override it")
+    add("--world", help="world (default: double-gyre)")
+    add("--n-missions", type=int, help="number of missions (default 10, or all of --missions)")
+    add("--missions", help="missions file (JSON list of missions, e.g. a run's missions.json)")
+    add("--filters", help="comma-separated filters (default: passthrough,reactive,lisic)")
+    add("--settings", help="comma-separated settings (default: hc-hc,fc-hc)")
+    add("--seed", type=int, help="root seed (default 0)")
+    add("--hours", type=float, help="mission length of sampled missions (default 144)")
+    add("--n-agents", type=int, help="fleet size of sampled missions (default 30)")
+    add("--out", default="compare_out", help="run directory (default: compare_out)")
+    add("--workers", type=int, help="worker processes (default: all cores; 1: serial)")
+    add("--dask", metavar="ADDRESS", help="run on a Dask scheduler, or 'local' for a LocalCluster")
+    add("--save-trajectories", action="store_true", help="write every trajectory as NetCDF")
+    cmp.set_defaults(func=_cmd_compare)
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="safeswarm", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -127,6 +188,7 @@ def _parser() -> argparse.ArgumentParser:
         help="safety layer (default: passthrough, i.e. none)",
     )
     demo.set_defaults(func=_cmd_demo)
+    _add_compare(sub)
     return parser
 
 

@@ -1,0 +1,78 @@
+"""Study throughput: missions per minute of the paper's comparison on this machine.
+
+Runs the paper's three filters (passthrough, reactive, lisic) x both settings (hc-hc,
+fc-hc) at N = 30 vessels, 144 h missions on the double-gyre world, on a local process pool
+of all cores, and projects the wall time of the paper-scale study (1000 missions x 3
+filters x 2 settings). Prints the per-mission cost split (HJ solves, simulations, metrics
+and overhead) so that the part to speed up is visible.
+
+    python benchmarks/bench_study.py [--missions 4] [--workers N] [--substep 60]
+
+``--substep`` is the simulator's RK4 sub-step (default 60 s, i.e. 10 sub-steps per 600 s
+control period); the simulations' current evaluations scale with dt / substep.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+
+from safeswarm.config import SimSettings
+from safeswarm.experiment import FilterSpec, ProcessExecutor, StudySpec, run_study
+
+PAPER_MISSIONS = 1000
+TARGET_HOURS = 1.0
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--missions", type=int, default=4, help="missions to run (default 4)")
+    parser.add_argument("--workers", type=int, default=os.cpu_count(), help="processes")
+    parser.add_argument("--substep", type=float, default=SimSettings().substep, help="RK4 step [s]")
+    args = parser.parse_args()
+    spec = StudySpec(
+        n_missions=args.missions,
+        n_agents=30,
+        hours=144.0,
+        filters=(FilterSpec("passthrough"), FilterSpec("reactive"), FilterSpec("lisic")),
+        settings=("hc-hc", "fc-hc"),
+        sim=SimSettings(substep=args.substep),
+    )
+    load_before = os.getloadavg()[0]
+    with tempfile.TemporaryDirectory() as out:
+        start = time.perf_counter()
+        df = run_study(spec, out, executor=ProcessExecutor(args.workers), progress=False)
+        wall = time.perf_counter() - start
+    rate = args.missions / wall * 60.0
+    hj = df.groupby(["mission", "setting"])["hj_seconds"].first().groupby("mission").sum()
+    sim = df.groupby("mission")["sim_seconds"].sum()
+    busy = wall * args.workers / args.missions  # worker-seconds per mission, start-up included
+    projected_h = PAPER_MISSIONS / rate / 60.0
+    steady_h = PAPER_MISSIONS * (hj.mean() + sim.mean()) / args.workers / 3600.0
+    print(f"command: python benchmarks/bench_study.py --missions {args.missions} "
+          f"--workers {args.workers} --substep {args.substep:g}")  # fmt: skip
+    print(f"machine: {os.cpu_count()} cores; 1-min load average {load_before:.2f} before the "
+          f"run (other jobs share the cores)")  # fmt: skip
+    print(f"world double-gyre, N = 30, 144 h (865 steps), dt 600 s; filters passthrough, "
+          f"reactive, lisic x settings hc-hc, fc-hc; RK4 sub-step {args.substep:g} s; HJ grid "
+          f"dx = {spec.planner.dx:g} m, {spec.planner.scheme}")  # fmt: skip
+    print(f"{args.missions} missions on {args.workers} worker processes: {wall:.1f} s wall "
+          f"-> {rate:.2f} missions/min")  # fmt: skip
+    print(f"per mission: {busy:.1f} worker-s = HJ solves {hj.mean():.2f} s (2 settings) + "
+          f"6 simulations {sim.mean():.1f} s ({sim.mean() / 6:.2f} s each) + metrics, "
+          f"start-up and overhead {busy - hj.mean() - sim.mean():.1f} s")  # fmt: skip
+    print("filter ms/step: " + ", ".join(
+        f"{name} {ms:.3f}" for name, ms in df.groupby("filter", sort=False)["filter_ms_per_step"]
+        .mean().items()
+    ))  # fmt: skip
+    print(f"projected paper-scale study ({PAPER_MISSIONS} missions x 3 filters x 2 settings): "
+          f"{projected_h:.2f} h at the measured rate, {steady_h:.2f} h from solve + simulation "
+          f"time alone (target < {TARGET_HOURS:g} h on 2 cores)")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,347 @@
+"""The study spec: which world, missions, filters and settings a comparison runs.
+
+A :class:`StudySpec` is a tree of frozen dataclasses. It is read from TOML once at the edge
+(:func:`load_spec`) or built from command-line flags, and it serialises to a plain dict
+(:meth:`StudySpec.to_dict`, stored as ``spec.json`` in the run directory) that
+:func:`spec_from_dict` turns back into an equal spec. The TOML layout is the dict layout::
+
+    seed = 0
+    n_missions = 1000          # or: missions_file = "missions.json"
+    n_agents = 30
+    hours = 144.0
+    settings = ["hc-hc", "fc-hc"]
+    save_trajectories = false
+
+    [world]
+    name = "double-gyre"       # further keys: the world's parameters
+    forecast_error = 0.3
+
+    [[filters]]
+    name = "passthrough"
+
+    [[filters]]
+    name = "lisic"             # further keys: the filter's constructor arguments
+    label = "lisic-1km"        # optional row label (default: the name)
+    length_scale = 1000.0
+
+    [swarm]                    # SwarmParams (paper Table II defaults)
+    [sim]                      # SimSettings (dt, substep)
+    [planner]                  # PlannerSpec (HJ grid spacing, margin, scheme, horizon)
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from safeswarm.config import SimSettings, SwarmParams
+
+__all__ = [
+    "SETTINGS",
+    "FilterSpec",
+    "PlannerSpec",
+    "StudyError",
+    "StudySpec",
+    "WorldSpec",
+    "load_spec",
+    "spec_from_dict",
+]
+
+#: Forecast settings: who plans on what. "hc-hc": planner and predictive filters see the
+#: truth (hindcast); "fc-hc": they see the world's forecasts, the vessels move in the truth.
+SETTINGS: tuple[str, ...] = ("hc-hc", "fc-hc")
+
+#: Number of sampled missions when neither ``n_missions`` nor a missions file is given.
+DEFAULT_N_MISSIONS = 10
+
+Params = tuple[tuple[str, Any], ...]
+_LABEL = re.compile(r"[A-Za-z0-9._-]+")
+
+
+class StudyError(ValueError):
+    """A study cannot start: bad spec, bad missions, or a run directory of another study."""
+
+
+def _freeze(value: Any, where: str) -> Any:
+    """TOML/JSON value -> hashable value (lists become tuples); tables are refused."""
+    if isinstance(value, list | tuple):
+        return tuple(_freeze(v, where) for v in value)
+    if isinstance(value, Mapping):
+        raise StudyError(f"{where}: nested tables are not supported, got {dict(value)!r}")
+    return value
+
+
+def _thaw(value: Any) -> Any:
+    return [_thaw(v) for v in value] if isinstance(value, tuple) else value
+
+
+def freeze_params(d: Mapping[str, Any], where: str) -> Params:
+    """Keyword arguments as a sorted tuple of (name, value) pairs (hashable, frozen)."""
+    return tuple(sorted((str(k), _freeze(v, f"{where}.{k}")) for k, v in d.items()))
+
+
+@dataclass(frozen=True)
+class WorldSpec:
+    """A world by registry name (see :data:`safeswarm.experiment.worlds.WORLDS`) and its
+    keyword parameters."""
+
+    name: str = "double-gyre"
+    params: Params = ()
+
+    @property
+    def kwargs(self) -> dict[str, Any]:
+        return dict(self.params)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, **{k: _thaw(v) for k, v in self.params}}
+
+
+@dataclass(frozen=True)
+class FilterSpec:
+    """A safety filter by registry name, its constructor keyword arguments and a row label.
+
+    The filter is built as ``cls(params=SwarmParams, **kwargs)`` when its constructor takes
+    ``params``, else ``cls(**kwargs)``.
+    """
+
+    name: str
+    params: Params = ()
+    label: str = ""
+
+    def __post_init__(self) -> None:
+        if not _LABEL.fullmatch(self.key):
+            raise StudyError(
+                f"filters: name/label {self.key!r} must be letters, digits, '.', '_' or '-' "
+                "(it names files)"
+            )
+
+    @property
+    def key(self) -> str:
+        """Row label in the results table: ``label`` or, by default, ``name``."""
+        return self.label or self.name
+
+    @property
+    def kwargs(self) -> dict[str, Any]:
+        return dict(self.params)
+
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {"name": self.name, **{k: _thaw(v) for k, v in self.params}}
+        if self.label:
+            d["label"] = self.label
+        return d
+
+
+@dataclass(frozen=True)
+class PlannerSpec:
+    """Settings of the HJ performance planner (:class:`safeswarm.hjr.HJPlanner`).
+
+    Parameters
+    ----------
+    dx : float
+        Grid spacing [m] (2 km gives 100 x 100 cells on the 200 km double gyre).
+    margin : float
+        Margin [m] around fleet and target, clipped to the field's domain.
+    scheme : str
+        Spatial scheme ("weno5", "eno2", "upwind1").
+    horizon : float or None
+        Tube length [s]; None: the mission duration.
+    """
+
+    dx: float = 2000.0
+    margin: float = 100_000.0
+    scheme: str = "weno5"
+    horizon: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("dx", "margin") + (("horizon",) if self.horizon is not None else ()):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise StudyError(f"planner.{name}: must be a finite positive number, got {value!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not None
+        }
+
+
+def _default_filters() -> tuple[FilterSpec, ...]:
+    return (FilterSpec("passthrough"), FilterSpec("reactive"), FilterSpec("lisic"))
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """Everything that determines a study's results (not how it is executed).
+
+    Parameters
+    ----------
+    world : WorldSpec
+        Where missions happen and which currents are truth and forecast.
+    filters : tuple of FilterSpec
+        Safety layers compared (default: the paper's passthrough, reactive, lisic).
+    settings : tuple of str
+        Forecast settings, a subset of :data:`SETTINGS`.
+    n_missions : int or None
+        Number of missions: sampled from the world, or the first ones of ``missions_file``
+        (None: all of the file, or :data:`DEFAULT_N_MISSIONS` sampled ones).
+    missions_file : str or None
+        JSON list of :meth:`Mission.to_dict` (a run directory's ``missions.json`` works).
+    n_agents, hours : int, float
+        Fleet size and mission length of sampled missions (a file's missions keep theirs).
+    seed : int
+        Root seed; mission i draws from ``numpy.random.default_rng([seed, i, stream])``.
+    swarm, sim, planner
+        Fleet parameters, simulator settings, HJ planner settings.
+    save_trajectories : bool
+        Also write every trajectory as NetCDF under ``trajectories/``.
+    """
+
+    world: WorldSpec = WorldSpec()
+    filters: tuple[FilterSpec, ...] = field(default_factory=_default_filters)
+    settings: tuple[str, ...] = SETTINGS
+    n_missions: int | None = None
+    missions_file: str | None = None
+    n_agents: int = 30
+    hours: float = 144.0
+    seed: int = 0
+    swarm: SwarmParams = field(default_factory=SwarmParams)
+    sim: SimSettings = field(default_factory=SimSettings)
+    planner: PlannerSpec = PlannerSpec()
+    save_trajectories: bool = False
+
+    def __post_init__(self) -> None:
+        if not self.filters:
+            raise StudyError("filters: give at least one filter")
+        labels = [f.key for f in self.filters]
+        if len(set(labels)) != len(labels):
+            raise StudyError(f"filters: duplicate labels {labels}; set 'label' to tell them apart")
+        if not self.settings:
+            raise StudyError("settings: give at least one setting")
+        unknown = [s for s in self.settings if s not in SETTINGS]
+        if unknown or len(set(self.settings)) != len(self.settings):
+            raise StudyError(
+                f"settings: unknown or repeated {list(self.settings)}; known: {list(SETTINGS)}"
+            )
+        if self.n_missions is not None and not (
+            isinstance(self.n_missions, int) and self.n_missions >= 1
+        ):
+            raise StudyError(f"n_missions: must be a positive integer, got {self.n_missions!r}")
+        if not (isinstance(self.n_agents, int) and self.n_agents >= 1):
+            raise StudyError(f"n_agents: must be a positive integer, got {self.n_agents!r}")
+        if not (
+            isinstance(self.hours, int | float) and math.isfinite(self.hours) and self.hours > 0
+        ):
+            raise StudyError(f"hours: must be a finite positive number, got {self.hours!r}")
+        if not (isinstance(self.seed, int) and self.seed >= 0):
+            raise StudyError(f"seed: must be a non-negative integer, got {self.seed!r}")
+
+    @property
+    def duration(self) -> float:
+        """Length of sampled missions [s]."""
+        return float(self.hours) * 3600.0
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict in the TOML layout (None entries left out); inverse of
+        :func:`spec_from_dict`."""
+        d: dict[str, Any] = {
+            "seed": self.seed,
+            "n_missions": self.n_missions,
+            "missions_file": self.missions_file,
+            "n_agents": self.n_agents,
+            "hours": float(self.hours),
+            "settings": list(self.settings),
+            "save_trajectories": self.save_trajectories,
+            "world": self.world.to_dict(),
+            "filters": [f.to_dict() for f in self.filters],
+            "swarm": self.swarm.to_dict(),
+            "sim": self.sim.to_dict(),
+            "planner": self.planner.to_dict(),
+        }
+        return {k: v for k, v in d.items() if v is not None}
+
+
+_TOP_KEYS = {f.name for f in fields(StudySpec)}
+
+
+def _table(d: Mapping[str, Any], key: str) -> dict[str, Any]:
+    value = d.get(key, {})
+    if not isinstance(value, Mapping):
+        raise StudyError(f"{key}: expected a table, got {value!r}")
+    return dict(value)
+
+
+def _filter_spec(entry: Any, i: int) -> FilterSpec:
+    if isinstance(entry, str):
+        return FilterSpec(entry)
+    if not isinstance(entry, Mapping) or "name" not in entry:
+        raise StudyError(f"filters[{i}]: expected a table with a 'name', got {entry!r}")
+    entry = dict(entry)
+    name, label = str(entry.pop("name")), str(entry.pop("label", ""))
+    return FilterSpec(name, freeze_params(entry, f"filters[{i}]"), label)
+
+
+def spec_from_dict(d: Mapping[str, Any]) -> StudySpec:
+    """Build a :class:`StudySpec` from the TOML/JSON layout (see the module docstring).
+
+    Raises
+    ------
+    StudyError
+        Unknown keys, wrong types or invalid values, naming the offending entry.
+    """
+    unknown = sorted(set(d) - _TOP_KEYS)
+    if unknown:
+        raise StudyError(f"unknown spec keys {unknown}; known: {sorted(_TOP_KEYS)}")
+    kwargs: dict[str, Any] = {
+        k: d[k] for k in ("seed", "n_missions", "missions_file", "n_agents", "hours") if k in d
+    }
+    if "hours" in kwargs and isinstance(kwargs["hours"], int):
+        kwargs["hours"] = float(kwargs["hours"])
+    if "settings" in d:
+        kwargs["settings"] = tuple(str(s) for s in d["settings"])
+    if "save_trajectories" in d:
+        kwargs["save_trajectories"] = bool(d["save_trajectories"])
+    if "world" in d:
+        world = _table(d, "world")
+        kwargs["world"] = WorldSpec(
+            str(world.pop("name", "double-gyre")), freeze_params(world, "world")
+        )
+    if "filters" in d:
+        kwargs["filters"] = tuple(_filter_spec(e, i) for i, e in enumerate(d["filters"]))
+    try:
+        if "swarm" in d:
+            kwargs["swarm"] = SwarmParams.from_dict(_table(d, "swarm"))
+        if "sim" in d:
+            kwargs["sim"] = SimSettings(**_table(d, "sim"))
+        if "planner" in d:
+            kwargs["planner"] = PlannerSpec(**_table(d, "planner"))
+        return StudySpec(**kwargs)
+    except StudyError:
+        raise
+    except (TypeError, ValueError) as err:
+        raise StudyError(f"invalid spec: {err}") from err
+
+
+def load_spec(path: str | Path) -> StudySpec:
+    """Read a study spec from a TOML file (parsed once, here).
+
+    Raises
+    ------
+    StudyError
+        Missing file, TOML syntax error or invalid spec; the message names the file.
+    """
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError as err:
+        raise StudyError(f"spec file not found: {path}") from err
+    except tomllib.TOMLDecodeError as err:
+        raise StudyError(f"{path}: invalid TOML: {err}") from err
+    try:
+        return spec_from_dict(data)
+    except StudyError as err:
+        raise StudyError(f"{path}: {err}") from err

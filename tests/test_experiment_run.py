@@ -1,0 +1,235 @@
+"""Studies end to end: rows, shared HJ tubes, failures recorded, resume after SIGKILL,
+identical results on every executor, worker deaths retried."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import safeswarm as ss
+from safeswarm.experiment import (
+    FILTERS,
+    TIMING_COLUMNS,
+    DaskExecutor,
+    DoubleGyreWorld,
+    FilterSpec,
+    PlannerSpec,
+    ProcessExecutor,
+    SharedPlan,
+    SharedPlanPolicy,
+    StudyError,
+    StudySpec,
+    WorldSpec,
+    format_summary,
+    load_results,
+    run_study,
+    summary_table,
+)
+from safeswarm.filters import FilterOutput, Observation, Passthrough, SafetyFilter
+from safeswarm.hjr import HJPlanner
+from safeswarm.metrics import UNITS
+
+SMALL_TOML = """
+n_agents = 4
+hours = 4.0
+[planner]
+dx = 10000.0
+scheme = "eno2"
+"""
+PLANNER = PlannerSpec(dx=10_000.0, scheme="eno2")
+
+
+def small_spec(**changes) -> StudySpec:
+    base = {"n_missions": 3, "n_agents": 4, "hours": 4.0, "planner": PLANNER}
+    return StudySpec(**{**base, **changes})
+
+
+def _identity(df: pd.DataFrame) -> pd.DataFrame:
+    return df.drop(columns=list(TIMING_COLUMNS))
+
+
+class RaisingFilter(SafetyFilter):
+    """Passes controls through, then raises at its ``at``-th call."""
+
+    name = "raising"
+
+    def __init__(self, at: int = 3) -> None:
+        self.at = at
+        self.calls = 0
+
+    def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
+        self.calls += 1
+        if self.calls == self.at:
+            raise RuntimeError(f"boom at t={obs.t:.0f}")
+        return Passthrough()(obs, u_perf)
+
+
+class DieOnceFilter(Passthrough):
+    """Kills its worker process the first time any mission starts (marker file absent)."""
+
+    name = "die-once"
+
+    def __init__(self, marker: str) -> None:
+        self.marker = marker
+
+    def reset(self, obs: Observation) -> None:
+        if not os.path.exists(self.marker):
+            Path(self.marker).touch()
+            os._exit(3)
+
+
+REGISTRY = {**FILTERS, "raising": RaisingFilter, "die-once": DieOnceFilter}
+
+
+@pytest.fixture(scope="module")
+def serial_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial")
+    return out, run_study(small_spec(), out, progress=False)
+
+
+def test_a_study_gives_one_row_per_mission_setting_and_filter(serial_run):
+    out, df = serial_run
+    assert len(df) == 3 * 2 * 3
+    assert list(df.columns[:3]) == ["mission", "setting", "filter"]
+    assert set(UNITS) | {"steps_ok", *TIMING_COLUMNS, "error"} <= set(df.columns)
+    assert df[["mission", "setting", "filter"]].drop_duplicates().shape[0] == len(df)
+    assert set(df["setting"]) == {"hc-hc", "fc-hc"}
+    assert (df["error"] == "").all() and (df["n_agents"] == 4).all()
+    assert (df["steps_ok"] + df["steps_relaxed"] + df["steps_failed"] == 4 * 25).all()
+    assert (df["hj_seconds"] > 0).all() and (df["filter_ms_per_step"] > 0).all()
+    # every filter of a (mission, setting) reports the same, shared solve time
+    assert (df.groupby(["mission", "setting"])["hj_seconds"].nunique() == 1).all()
+    pd.testing.assert_frame_equal(load_results(out), df)
+    assert sorted(p.name for p in (out / "parts").iterdir()) == [
+        f"mission_{i:05d}.parquet" for i in range(3)
+    ]
+    table = summary_table(df)
+    assert list(table.index) == [(s, f) for s in ("hc-hc", "fc-hc")
+                                 for f in ("passthrough", "reactive", "lisic")]  # fmt: skip
+    row = df[(df.setting == "fc-hc") & (df["filter"] == "lisic")]
+    assert table.loc[("fc-hc", "lisic"), "ipm_mean"] == pytest.approx(row["ipm"].mean())
+    assert table.loc[("fc-hc", "lisic"), "dmin_target_km_mean"] == pytest.approx(
+        row["dmin_target"].mean() / 1000
+    )
+    text = format_summary(table)
+    assert "HC-HC" in text and "FC-HC" in text and "mean d_min km" in text
+
+
+def test_the_shared_plan_is_the_planners_and_is_solved_once():
+    world, params = DoubleGyreWorld(), ss.SwarmParams()
+    mission = world.mission(0, 0, 4, 6 * 3600.0)
+    truth = world.truth(mission, 0, 0)
+    planner = HJPlanner(truth, params.u_max, dx=10_000.0, scheme="eno2")
+    reference = ss.simulate(mission, truth, planner, Passthrough(), params)
+    plan = SharedPlan(HJPlanner(truth, params.u_max, dx=10_000.0, scheme="eno2"), mission)
+    for _ in range(2):
+        traj = ss.simulate(mission, truth, SharedPlanPolicy(plan), Passthrough(), params)
+        np.testing.assert_array_equal(traj["position"].values, reference["position"].values)
+    assert plan.n_solves == 1 and len(plan.planner.solves) == 1
+    # daily forecasts: one solve per issue time, reused by the second run
+    mission = world.mission(1, 0, 4, 60 * 3600.0)
+    fc = DoubleGyreWorld(daily_forecasts=True).forecast(mission, 1, 0)
+    planner = HJPlanner(fc.planner, params.u_max, dx=10_000.0, scheme="eno2")
+    plan = SharedPlan(planner, mission)
+    for _ in range(2):
+        ss.simulate(mission, truth, SharedPlanPolicy(plan), Passthrough(), params)
+    control_times = mission.t0 + 600.0 * np.arange(6 * 60 + 1)
+    issues = {planner.issue_time(t) for t in control_times}
+    assert plan.n_solves == len(issues) == len(planner.solves) >= 3
+    assert [s.issue_time for s in planner.solves] == sorted(issues)
+
+
+def test_a_raising_filter_is_a_failed_row_and_the_study_goes_on(tmp_path):
+    spec = small_spec(n_missions=2, filters=(FilterSpec("raising"), FilterSpec("lisic")))
+    df = run_study(spec, tmp_path, filters=REGISTRY, progress=False)
+    failed = df[df["filter"] == "raising"]
+    assert len(failed) == 4 and len(df) == 8
+    assert failed["error"].str.fullmatch(r"RuntimeError: boom at t=\d+").all()
+    assert failed["error_where"].str.contains("test_experiment_run.py:").all()
+    assert failed["ipm"].isna().all()
+    assert (df.loc[df["filter"] == "lisic", "error"] == "").all()
+    assert df.loc[df["filter"] == "lisic", "ipm"].notna().all()
+    table = summary_table(df)
+    assert table.loc[("hc-hc", "raising"), "errors"] == 2
+    assert np.isnan(table.loc[("hc-hc", "raising"), "collision_pct"])
+    assert table.loc[("hc-hc", "lisic"), "errors"] == 0
+
+
+def test_a_run_directory_of_another_study_is_refused(serial_run, tmp_path):
+    out, _ = serial_run
+    with pytest.raises(StudyError, match=r"different study \(spec differs in \['seed'\]\)"):
+        run_study(small_spec(seed=1), out, progress=False)
+    (tmp_path / "notes.txt").write_text("mine")
+    with pytest.raises(StudyError, match="not a run directory"):
+        run_study(small_spec(), tmp_path, progress=False)
+
+
+def test_resume_recomputes_only_missing_missions(serial_run, tmp_path):
+    _, reference = serial_run
+    run = tmp_path / "run"
+    run_study(small_spec(), run, progress=False)
+    (run / "parts" / "mission_00001.parquet").unlink()
+    (run / "results.parquet").unlink()
+    kept = (run / "parts" / "mission_00002.parquet").stat().st_mtime_ns
+    df = run_study(small_spec(), run, progress=False)
+    assert (run / "parts" / "mission_00002.parquet").stat().st_mtime_ns == kept
+    pd.testing.assert_frame_equal(_identity(df), _identity(reference))
+
+
+def test_study_killed_mid_run_resumes_to_the_uninterrupted_results(tmp_path):
+    spec_file = tmp_path / "small.toml"
+    spec_file.write_text(SMALL_TOML)
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "safeswarm.cli", "compare", "--spec", str(spec_file),
+           "--n-missions", "8", "--workers", "1", "--out", str(out)]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while not (out / "parts").exists() or not any((out / "parts").glob("*.parquet")):
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    n_done = len(list((out / "parts").glob("*.parquet")))
+    assert 0 < n_done < 8 and not (out / "results.parquet").exists()
+    resumed = subprocess.run(cmd, capture_output=True, text=True, timeout=180, check=True)
+    assert "HC-HC" in resumed.stdout
+    reference = run_study(small_spec(n_missions=8), tmp_path / "uninterrupted", progress=False)
+    pd.testing.assert_frame_equal(_identity(load_results(out)), _identity(reference))
+
+
+def test_dask_local_cluster_gives_the_serial_results(serial_run, tmp_path):
+    _, reference = serial_run
+    executor = DaskExecutor("local", workers=2, processes=False)
+    df = run_study(small_spec(), tmp_path, executor=executor, progress=False)
+    pd.testing.assert_frame_equal(_identity(df), _identity(reference))
+
+
+def test_process_pool_retries_a_mission_whose_worker_died(tmp_path):
+    def spec(marker):
+        filters = (FilterSpec("die-once", (("marker", str(marker)),)), FilterSpec("lisic"))
+        return small_spec(n_missions=4, filters=filters, world=WorldSpec("double-gyre"))
+
+    marker = tmp_path / "died"
+    marker.touch()  # serial reference: nothing dies
+    reference = run_study(spec(marker), tmp_path / "serial", filters=REGISTRY, progress=False)
+    marker.unlink()
+    executor = ProcessExecutor(workers=2)
+    df = run_study(spec(marker), tmp_path / "pool", filters=REGISTRY, executor=executor,
+                   progress=False)  # fmt: skip
+    assert marker.exists()  # a worker did die
+    assert (df["error"] == "").all()
+    pd.testing.assert_frame_equal(_identity(df), _identity(reference))
+
+
+@pytest.mark.slow
+def test_dask_worker_processes_give_the_serial_results(serial_run, tmp_path):
+    _, reference = serial_run
+    executor = DaskExecutor("local", workers=2, processes=True)
+    df = run_study(small_spec(), tmp_path, executor=executor, progress=False)
+    pd.testing.assert_frame_equal(_identity(df), _identity(reference))

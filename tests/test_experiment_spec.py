@@ -1,0 +1,202 @@
+"""Study spec (TOML, round trips), bad input rejected before any work, double-gyre world."""
+
+import json
+
+import numpy as np
+import pytest
+
+from safeswarm import graph
+from safeswarm.cli import main
+from safeswarm.config import SwarmParams
+from safeswarm.experiment import (
+    DoubleGyreWorld,
+    FilterSpec,
+    PlannerSpec,
+    StudyError,
+    StudySpec,
+    WorldSpec,
+    check_study,
+    load_spec,
+    spec_from_dict,
+)
+from safeswarm.experiment.worlds import IssuedForecast
+from safeswarm.missions import Mission
+
+TOML = """
+seed = 7
+n_missions = 3
+n_agents = 9
+hours = 12
+settings = ["fc-hc"]
+
+[world]
+name = "double-gyre"
+forecast_error = 0.2
+target_distance = [60000.0, 90000.0]
+
+[[filters]]
+name = "passthrough"
+
+[[filters]]
+name = "lisic"
+label = "lisic-500m"
+length_scale = 500.0
+
+[swarm]
+r_com = 8000.0
+
+[sim]
+dt = 300.0
+substep = 60.0
+
+[planner]
+dx = 5000.0
+scheme = "eno2"
+"""
+
+
+def test_toml_spec_is_parsed_once_into_frozen_dataclasses(tmp_path):
+    path = tmp_path / "study.toml"
+    path.write_text(TOML)
+    spec = load_spec(path)
+    assert spec.seed == 7 and spec.n_missions == 3 and spec.n_agents == 9
+    assert spec.hours == 12.0 and spec.duration == 12 * 3600.0
+    assert spec.settings == ("fc-hc",)
+    assert spec.world == WorldSpec(
+        "double-gyre", (("forecast_error", 0.2), ("target_distance", (60000.0, 90000.0)))
+    )
+    assert spec.filters[1] == FilterSpec("lisic", (("length_scale", 500.0),), "lisic-500m")
+    assert [f.key for f in spec.filters] == ["passthrough", "lisic-500m"]
+    assert spec.swarm == SwarmParams(r_com=8000.0)
+    assert spec.sim.dt == 300.0 and spec.planner == PlannerSpec(dx=5000.0, scheme="eno2")
+    # the stored form (spec.json) gives back an equal spec
+    assert spec_from_dict(json.loads(json.dumps(spec.to_dict()))) == spec
+    assert spec_from_dict(StudySpec().to_dict()) == StudySpec()
+    with pytest.raises(AttributeError):
+        spec.seed = 1  # frozen
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        ({"n_misions": 3}, "unknown spec keys ['n_misions']"),
+        ({"settings": ["hc-hc", "fc-fc"]}, "settings: unknown or repeated"),
+        ({"filters": ["lisic", "lisic"]}, "duplicate labels"),
+        ({"filters": []}, "at least one filter"),
+        ({"filters": [{"name": "lisic", "label": "a/b"}]}, "must be letters, digits"),
+        ({"filters": [{"name": "cbf", "fallback": {"name": "lisic"}}]}, "nested tables"),
+        ({"n_missions": 0}, "n_missions: must be a positive integer"),
+        ({"hours": -1.0}, "hours: must be a finite positive"),
+        ({"seed": -3}, "seed: must be a non-negative"),
+        ({"planner": {"dx": -1.0}}, "planner.dx"),
+        ({"swarm": {"r_com": 90.0, "epsilon": 10.0}}, "r_coll: must be smaller than r_com"),
+        ({"sim": {"dt": 600.0, "substep": 70.0}}, "integer multiple"),
+        ({"planner": {"grid": 3}}, "invalid spec"),
+    ],
+)
+def test_bad_spec_entries_are_rejected_with_their_name(data, message):
+    with pytest.raises(StudyError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        spec_from_dict(data)
+
+
+def test_missing_or_broken_spec_files_are_named(tmp_path):
+    with pytest.raises(StudyError, match="spec file not found"):
+        load_spec(tmp_path / "nope.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("seed = = 1\n")
+    with pytest.raises(StudyError, match=r"bad.toml: invalid TOML"):
+        load_spec(bad)
+
+
+def _missions_file(tmp_path, missions):
+    path = tmp_path / "missions.json"
+    path.write_text(json.dumps([m.to_dict() for m in missions]))
+    return str(path)
+
+
+def test_check_study_rejects_names_parameters_and_missions(tmp_path):
+    with pytest.raises(StudyError, match=r"unknown filter 'nope'; known: \['cbf'"):
+        check_study(StudySpec(filters=(FilterSpec("nope"),)))
+    with pytest.raises(StudyError, match="unknown world 'gulf'"):
+        check_study(StudySpec(world=WorldSpec("gulf")))
+    with pytest.raises(StudyError, match=r"world 'double-gyre'.*spin"):
+        check_study(StudySpec(world=WorldSpec("double-gyre", (("spin", 1.0),))))
+    with pytest.raises(StudyError, match=r"world.forecast_error"):
+        check_study(StudySpec(world=WorldSpec("double-gyre", (("forecast_error", 2.0),))))
+    with pytest.raises(StudyError, match=r"filter 'lisic'.*length_scale"):
+        check_study(StudySpec(filters=(FilterSpec("lisic", (("length_scale", -1.0),)),)))
+    with pytest.raises(StudyError, match="missions file not found"):
+        check_study(StudySpec(missions_file=str(tmp_path / "none.json")))
+    inside = Mission(t0=0.0, starts=[[50e3, 50e3], [54e3, 50e3]], target=(120e3, 90e3))
+    outside = Mission(t0=0.0, starts=[[-5e3, 50e3], [4e3, 50e3]], target=(120e3, 90e3))
+    path = _missions_file(tmp_path, [inside, outside])
+    with pytest.raises(StudyError, match=r"mission 1: .*outside the field's domain"):
+        check_study(StudySpec(missions_file=path))
+    assert check_study(StudySpec(missions_file=path, n_missions=1)) == [inside]
+    with pytest.raises(StudyError, match="n_missions = 5 but"):
+        check_study(StudySpec(missions_file=path, n_missions=5))
+    far_target = Mission(t0=0.0, starts=[[50e3, 50e3]], target=(250e3, 90e3))
+    with pytest.raises(StudyError, match="target: 1 position"):
+        check_study(StudySpec(missions_file=_missions_file(tmp_path, [far_target])))
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--filters", "passthrough,nope"], "unknown filter 'nope'"),
+        (["--settings", "hc-hc,xx"], "settings: unknown"),
+        (["--world", "gulf"], "unknown world 'gulf'"),
+        (["--missions", "does-not-exist.json"], "missions file not found"),
+        (["--spec", "does-not-exist.toml"], "spec file not found"),
+        (["--n-missions", "0"], "n_missions: must be a positive integer"),
+        (["--workers", "0"], "--workers must be at least 1"),
+    ],
+)
+def test_compare_exits_with_the_message_before_any_work(tmp_path, argv, message):
+    out = tmp_path / "run"
+    with pytest.raises(SystemExit) as info:
+        main(["compare", "--out", str(out), *argv])
+    assert str(info.value).startswith("compare: ") and message in str(info.value)
+    assert not out.exists()
+
+
+def test_double_gyre_missions_are_seeded_connected_and_inside():
+    world, params = DoubleGyreWorld(), SwarmParams()
+    missions = [world.mission(i, 3, 30, 144 * 3600.0) for i in range(40)]
+    assert world.mission(5, 3, 30, 144 * 3600.0) == missions[5]
+    assert world.mission(5, 4, 30, 144 * 3600.0) != missions[5]
+    assert len({m.to_json() for m in missions}) == 40
+    for m in missions:
+        world.check_mission(m)
+        assert m.n_agents == 30 and m.duration == 144 * 3600.0 and m.target_radius == 10e3
+        assert 0.0 <= m.t0 < world.period
+        assert graph.fiedler_value(m.starts, params.r_com) > 1e-6
+        d = graph.pairwise_distances(m.starts)[np.triu_indices(30, 1)]
+        assert d.min() == pytest.approx(4000.0)
+        assert np.all((m.starts >= 5e3 - 1e-6) & (m.starts <= 195e3 + 1e-6))
+        gap = np.linalg.norm(m.target_xy - m.starts.mean(axis=0))
+        assert 50e3 - 1e-6 <= gap <= 120e3 + 1e-6
+        assert np.all((m.target_xy >= 10e3) & (m.target_xy <= 190e3))
+    angles = [np.arctan2(*(m.starts[1] - m.starts[0])[::-1]) for m in missions]
+    assert np.ptp(np.mod(angles, np.pi / 2)) > 0.5  # orientations vary
+
+
+def test_double_gyre_forecasts_are_perturbed_and_deterministic():
+    world = DoubleGyreWorld()
+    m = world.mission(0, 0, 4, 48 * 3600.0)
+    truth = world.truth(m, 0, 0)
+    xy = np.array([[40e3, 70e3], [150e3, 120e3]])
+    fc = world.forecast(m, 0, 0)
+    assert fc.planner is fc.filters
+    assert not np.allclose(fc.filters.velocity(1e4, xy), truth.velocity(1e4, xy))
+    np.testing.assert_array_equal(
+        world.forecast(m, 0, 0).filters.velocity(1e4, xy), fc.filters.velocity(1e4, xy)
+    )
+    assert not np.allclose(world.forecast(m, 1, 0).filters.velocity(1e4, xy),
+                           fc.filters.velocity(1e4, xy))  # fmt: skip
+    daily = DoubleGyreWorld(daily_forecasts=True).forecast(m, 0, 0)
+    assert isinstance(daily.filters, IssuedForecast) and callable(daily.planner)
+    day0, day1 = daily.planner(43_200.0), daily.planner(129_600.0)
+    assert not np.allclose(day0.velocity(1e5, xy), day1.velocity(1e5, xy))
+    np.testing.assert_array_equal(daily.filters.velocity(1e5, xy), day0.velocity(1e5, xy))
+    np.testing.assert_array_equal(daily.filters.velocity(1.3e5, xy), day1.velocity(1.3e5, xy))
