@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from safeswarm.geo import LocalFrame
 
-__all__ = ["Mission", "as_positions"]
+__all__ = ["Mission", "as_positions", "load_missions", "save_missions"]
 
 
 def as_positions(xy: Any, name: str = "positions") -> np.ndarray:
@@ -118,3 +119,25 @@ class Mission:
 
     def __hash__(self) -> int:
         return hash(self.to_json())
+
+
+def save_missions(missions: list[Mission], path: str | Path) -> Path:
+    """Write missions to a JSON file (everything needed to rerun them)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps({"missions": [m.to_dict() for m in missions]}, indent=1))
+    tmp.replace(path)
+    return path
+
+
+def load_missions(path: str | Path) -> list[Mission]:
+    """Read missions written by :func:`save_missions`; a clear error for a missing file."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{path}: missions file does not exist")
+    try:
+        data = json.loads(path.read_text())
+        return [Mission.from_dict(d) for d in data["missions"]]
+    except (KeyError, TypeError, json.JSONDecodeError) as err:
+        raise ValueError(f"{path}: not a missions file ({err})") from err

@@ -38,10 +38,16 @@ def rk4_step(
 
     Rows where ``moving`` is False keep their position.
     """
-    m = moving[:, None]
+    if np.all(moving):
 
-    def rhs(tt: float, qq: np.ndarray) -> np.ndarray:
-        return np.where(m, field.velocity(tt, qq) + u, 0.0)
+        def rhs(tt: float, qq: np.ndarray) -> np.ndarray:
+            return field.velocity(tt, qq) + u
+
+    else:
+        m = moving[:, None]
+
+        def rhs(tt: float, qq: np.ndarray) -> np.ndarray:
+            return np.where(m, field.velocity(tt, qq) + u, 0.0)
 
     k1 = rhs(t, q)
     k2 = rhs(t + 0.5 * h, q + 0.5 * h * k1)

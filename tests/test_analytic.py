@@ -70,3 +70,17 @@ def test_vortex_peak_speed_and_highway_profile():
     hw = Highway(y0=0.0, width=5e3, speed=1.0)
     u = hw.velocity(0.0, np.array([[0.0, 0.0], [0.0, 5e3 * np.arccosh(np.sqrt(2))]]))[:, 0]
     np.testing.assert_allclose(u, [1.0, 0.5], rtol=1e-12)
+
+
+def test_double_gyre_kernel_matches_the_numpy_formula():
+    g = DoubleGyre(width=150e3, u0=0.7, epsilon=0.2, period=20 * 3600.0)
+    xy = np.random.default_rng(2).uniform(0, 150e3, (300, 2))
+    for t in (0.0, 7777.0, 40000.0):
+        xn, yn = 2 * xy[:, 0] / g.width, xy[:, 1] / g.width
+        s = g.epsilon * np.sin(2 * np.pi * t / g.period)
+        f = s * xn**2 + (1 - 2 * s) * xn
+        u = -g.u0 * np.sin(np.pi * f) * np.cos(np.pi * yn)
+        v = 2 * g.u0 * np.cos(np.pi * f) * np.sin(np.pi * yn) * (2 * s * xn + 1 - 2 * s)
+        np.testing.assert_allclose(
+            g.velocity(t, xy), np.column_stack([u, v]), rtol=1e-13, atol=1e-15
+        )

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from safeswarm.ocean.base import Domain
 
@@ -117,6 +118,20 @@ class MovingEddy(AnalyticFlow):
         return _rotate(rel, ang) + self._centre(t1)
 
 
+@njit(cache=True)
+def _double_gyre(xy: np.ndarray, width: float, u0: float, s: float) -> np.ndarray:
+    """The double-gyre velocity of :class:`DoubleGyre` at xy (N, 2) for s = s(t) (numba)."""
+    out = np.empty_like(xy)
+    for k in range(xy.shape[0]):
+        xn = 2.0 * xy[k, 0] / width
+        yn = xy[k, 1] / width
+        f = s * xn * xn + (1.0 - 2.0 * s) * xn
+        dfdx = 2.0 * s * xn + 1.0 - 2.0 * s
+        out[k, 0] = -u0 * np.sin(np.pi * f) * np.cos(np.pi * yn)
+        out[k, 1] = 2.0 * u0 * np.cos(np.pi * f) * np.sin(np.pi * yn) * dfdx
+    return out
+
+
 @dataclass(frozen=True)
 class DoubleGyre(AnalyticFlow):
     """Time-periodic double gyre on the square [0, W] x [0, W] [m].
@@ -141,15 +156,8 @@ class DoubleGyre(AnalyticFlow):
         return Domain(x=(0.0, self.width), y=(0.0, self.width))
 
     def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
-        xy = np.asarray(xy, float)
-        xn = 2.0 * xy[:, 0] / self.width
-        yn = xy[:, 1] / self.width
         s = self.epsilon * np.sin(2.0 * np.pi * t / self.period)
-        f = s * xn**2 + (1.0 - 2.0 * s) * xn
-        dfdx = 2.0 * s * xn + 1.0 - 2.0 * s
-        u = -self.u0 * np.sin(np.pi * f) * np.cos(np.pi * yn)
-        v = 2.0 * self.u0 * np.cos(np.pi * f) * np.sin(np.pi * yn) * dfdx
-        return np.column_stack([u, v])
+        return _double_gyre(np.ascontiguousarray(xy, dtype=float), self.width, self.u0, s)
 
 
 @dataclass(frozen=True)

@@ -157,10 +157,18 @@ class GridField:
         xy = np.ascontiguousarray(xy, dtype=float)
         if xy.ndim != 2 or xy.shape[1] != 2:
             raise ValueError(f"xy: expected shape (N, 2), got {xy.shape}")
-        if not np.all(np.isfinite(xy)):
-            raise ValueError("xy: non-finite positions")
-        if self.out_of_bounds == "raise":
-            self._domain.check_positions(xy, what="GridField query")
+        lo, hi = xy.min(axis=0), xy.max(axis=0)
+        # one cheap test for the common case (inside, finite); NaN fails every comparison
+        if not (
+            lo[0] >= self.x[0]
+            and lo[1] >= self.y[0]
+            and hi[0] <= self.x[-1]
+            and hi[1] <= self.y[-1]
+        ):
+            if not np.all(np.isfinite(xy)):
+                raise ValueError("xy: non-finite positions")
+            if self.out_of_bounds == "raise":
+                self._domain.check_positions(xy, what="GridField query")
         return xy
 
     def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
