@@ -110,7 +110,13 @@ def _compare_spec(args: argparse.Namespace) -> StudySpec:
     """The study of ``compare``: the ``--spec`` TOML (or the defaults), then the flags given."""
     from safeswarm.experiment import FilterSpec, StudySpec, WorldSpec, load_spec
 
-    spec = load_spec(args.spec) if args.spec else StudySpec()
+    if args.spec:
+        spec = load_spec(args.spec)
+    else:  # the quick default study: both settings, 20 missions of 48 h, every filter but
+        # the MPC filter, whose ~50-90 ms per step would take most of the time (add it with
+        # --filters ...,mpc)
+        quick = tuple(FilterSpec(name) for name in FILTERS if name != "mpc")
+        spec = StudySpec(n_missions=20, hours=48.0, filters=quick)
     changes: dict = {}
     if args.world is not None and args.world != spec.world.name:
         changes["world"] = WorldSpec(args.world)
@@ -153,6 +159,39 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_missions(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from safeswarm.missions import save_missions
+    from safeswarm.ocean.synthetic import SyntheticGulf
+    from safeswarm.plotting import plot_missions, save_figure
+    from safeswarm.sampling import MissionSampler, SamplingSettings
+
+    if args.n < 1:
+        raise SystemExit(f"missions: --n must be at least 1, got {args.n}")
+    out = Path(args.out)
+    sampler = MissionSampler(SyntheticGulf(seed=args.world_seed),
+                             settings=SamplingSettings(n_agents=args.n_agents))  # fmt: skip
+    with tqdm(total=args.n, unit="mission", desc="missions", file=sys.stderr) as bar:
+        missions = sampler.sample(args.n, args.seed, tube_dir=args.tubes,
+                                  progress=lambda i: bar.update())  # fmt: skip
+    save_missions(missions, out)
+    png = save_figure(plot_missions(missions), out.with_suffix(".png"))
+    print(f"wrote {len(missions)} missions to {out}\nwrote {png}")
+    return 0
+
+
+def _add_missions(sub: argparse._SubParsersAction) -> None:
+    cmd = sub.add_parser("missions", help="sample missions in the synthetic Gulf (paper Sec. VI)")
+    cmd.add_argument("--n", type=int, default=100, help="number of missions (default 100)")
+    cmd.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
+    cmd.add_argument("--world-seed", type=int, default=0, help="synthetic Gulf seed (default 0)")
+    cmd.add_argument("--n-agents", type=int, default=30, help="fleet size (default 30)")
+    cmd.add_argument("--out", default="missions.json", help="missions file (JSON) and map (.png)")
+    cmd.add_argument("--tubes", help="directory to cache each mission's hindcast value function")
+    cmd.set_defaults(func=_cmd_missions)
+
+
 def _add_compare(sub: argparse._SubParsersAction) -> None:
     cmp = sub.add_parser(
         "compare", help="safety-filter comparison on many missions: the paper's table"
@@ -160,12 +199,14 @@ def _add_compare(sub: argparse._SubParsersAction) -> None:
     add = cmp.add_argument
     add("--spec", help="study spec (TOML); the flags below override it")
     add("--world", help="world (default: double-gyre)")
-    add("--n-missions", type=int, help="number of missions (default 10, or all of --missions)")
+    add("--n-missions", type=int, help="number of missions (default 20, or all of --missions)")
     add("--missions", help="missions file (JSON list of missions, e.g. a run's missions.json)")
-    add("--filters", help="comma-separated filters (default: passthrough,reactive,lisic)")
+    add(
+        "--filters", help=f"comma-separated filters from {','.join(FILTERS)} (default: all but mpc)"
+    )
     add("--settings", help="comma-separated settings (default: hc-hc,fc-hc)")
     add("--seed", type=int, help="root seed (default 0)")
-    add("--hours", type=float, help="mission length of sampled missions (default 144)")
+    add("--hours", type=float, help="mission length of sampled missions (default 48)")
     add("--n-agents", type=int, help="fleet size of sampled missions (default 30)")
     add("--out", default="compare_out", help="run directory (default: compare_out)")
     add("--workers", type=int, help="worker processes (default: all cores; 1: serial)")
@@ -189,6 +230,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     demo.set_defaults(func=_cmd_demo)
     _add_compare(sub)
+    _add_missions(sub)
     return parser
 
 

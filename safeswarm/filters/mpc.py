@@ -117,6 +117,7 @@ class MPCFilter(SafetyFilter):
         self.collision_slots, self.eps = collision_slots, float(eps)
         self._n: int | None = None
         self._plan: np.ndarray | None = None
+        self._duals: tuple | None = None
 
     # ---- the CasADi formulation, once per fleet size --------------------------------------
     def _build(self, n: int) -> None:
@@ -223,6 +224,7 @@ class MPCFilter(SafetyFilter):
         if self._n != n:
             self._build(n)
         self._plan = None
+        self._duals = None
         self.fallback.reset(obs)
 
     def _nominal(self, obs: Observation, u_perf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -286,10 +288,22 @@ class MPCFilter(SafetyFilter):
         else:
             hess, lin, jac, offset = self._qp_data(p)
             off = np.asarray(offset).ravel()
+            warm = {} if self._duals is None else {"lam_a0": self._duals[0],
+                                                    "lam_x0": self._duals[1]}  # fmt: skip
             sol = self._conic(
-                h=hess, g=lin, a=jac, lba=lbg - off, uba=ubg - off, lbx=lbx, ubx=ubx, x0=x0
+                h=hess,
+                g=lin,
+                a=jac,
+                lba=lbg - off,
+                uba=ubg - off,
+                lbx=lbx,
+                ubx=ubx,
+                x0=x0,
+                **warm,
             )
             stats = self._conic.stats()
+            if stats.get("success", False):  # the structure is fixed: reuse the duals
+                self._duals = (sol["lam_a"], sol["lam_x"])
         if not stats.get("success", False):
             return self._fail(obs, u_perf, u_max, str(stats.get("return_status", "failed")))
         z = np.asarray(sol["x"]).ravel()
