@@ -40,7 +40,6 @@ from safeswarm.filters.lisic import LISIC
 
 __all__ = ["MPCFilter"]
 
-_SLACK_TOL = 1e-5  # [m/s]
 _BIG = 1e20  # CasADi's "infinite" bound
 
 
@@ -310,7 +309,7 @@ class MPCFilter(SafetyFilter):
         plan = _clip_speed(z[:n_u].reshape(self.horizon, n, 2), u_max)
         self._plan = plan
         slack = z[2 * n_u :]
-        hot = active & (slack > _SLACK_TOL)
+        hot = active & (slack > 10.0 * self.eps)  # above the solver's tolerance
         relaxed = np.zeros(n, dtype=bool)
         relaxed[slots[hot].ravel()] = True
         du = np.hypot(*(plan[0] - u_perf).T)
