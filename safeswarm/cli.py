@@ -113,7 +113,7 @@ def _compare_spec(args: argparse.Namespace) -> StudySpec:
     if args.spec:
         spec = load_spec(args.spec)
     else:  # the quick default study: both settings, 20 missions of 48 h, every filter but
-        # the MPC filter, whose ~50-90 ms per step would take most of the time (add it with
+        # the MPC filter, whose 25-90 ms per step would take most of the time (add it with
         # --filters ...,mpc)
         quick = tuple(FilterSpec(name) for name in FILTERS if name != "mpc")
         spec = StudySpec(n_missions=20, hours=48.0, filters=quick)
