@@ -112,11 +112,11 @@ def _compare_spec(args: argparse.Namespace) -> StudySpec:
 
     if args.spec:
         spec = load_spec(args.spec)
-    else:  # the quick default study: both settings, 20 missions of 48 h, every filter but
-        # the MPC filter, whose 25-90 ms per step would take most of the time (add it with
-        # --filters ...,mpc)
+    else:  # the quick default study: the synthetic Gulf, both settings, 20 missions of 48 h,
+        # every filter but the MPC filter, whose 25-90 ms per step would take most of the
+        # time (add it with --filters ...,mpc)
         quick = tuple(FilterSpec(name) for name in FILTERS if name != "mpc")
-        spec = StudySpec(n_missions=20, hours=48.0, filters=quick)
+        spec = StudySpec(world=WorldSpec("gulf"), n_missions=20, hours=48.0, filters=quick)
     changes: dict = {}
     if args.world is not None and args.world != spec.world.name:
         changes["world"] = WorldSpec(args.world)
@@ -198,7 +198,7 @@ def _add_compare(sub: argparse._SubParsersAction) -> None:
     )
     add = cmp.add_argument
     add("--spec", help="study spec (TOML); the flags below override it")
-    add("--world", help="world (default: double-gyre)")
+    add("--world", help="world: gulf (default) or double-gyre")
     add("--n-missions", type=int, help="number of missions (default 20, or all of --missions)")
     add("--missions", help="missions file (JSON list of missions, e.g. a run's missions.json)")
     add(

@@ -19,7 +19,7 @@ from safeswarm import graph
 from safeswarm.ocean.base import CurrentField
 from safeswarm.sim import trajectory_mission, trajectory_params
 
-__all__ = ["plot_trajectories", "save_figure"]
+__all__ = ["plot_missions", "plot_trajectories", "save_figure"]
 
 
 def plot_trajectories(
@@ -108,3 +108,45 @@ def save_figure(fig: Figure, path: str | Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=130)
     return path
+
+
+def plot_missions(
+    missions: list,
+    extent: tuple[float, float, float, float] = (-98.0, -76.4, 18.1, 32.0),
+    resolution: float = 0.05,
+) -> Figure:
+    """Sampled missions on a lon/lat map with GSHHG land (the paper's Fig. 3).
+
+    Each mission's target disk is drawn in red and its fleet's start positions as dots; the
+    missions need a frame (geographic missions).
+    """
+    from safeswarm.ocean.land import land_mask
+
+    lon = np.arange(extent[0], extent[1] + 1e-9, resolution)
+    lat = np.arange(extent[2], extent[3] + 1e-9, resolution)
+    land = land_mask(lon, lat)
+    fig = Figure(figsize=(9, 6), layout="constrained")
+    ax = fig.subplots()
+    ax.pcolormesh(
+        lon, lat, np.where(land, 1.0, np.nan), cmap="Greys", vmin=0, vmax=2, shading="auto"
+    )
+    for m in missions:
+        if m.frame is None:
+            raise ValueError(f"plot_missions: mission {m.name!r} has no geographic frame")
+        s_lon, s_lat = m.frame.to_lonlat(m.starts[:, 0], m.starts[:, 1])
+        ax.scatter(s_lon, s_lat, s=2, color="tab:blue")
+        theta = np.linspace(0, 2 * np.pi, 60)
+        c_lon, c_lat = m.frame.to_lonlat(
+            m.target[0] + m.target_radius * np.cos(theta),
+            m.target[1] + m.target_radius * np.sin(theta),
+        )
+        ax.plot(c_lon, c_lat, color="crimson", lw=1.0)
+    ax.set(
+        xlim=extent[:2],
+        ylim=extent[2:],
+        xlabel="longitude [deg]",
+        ylabel="latitude [deg]",
+        aspect=1.0 / np.cos(np.deg2rad(np.mean(extent[2:]))),
+        title=f"{len(missions)} missions: fleet starts (blue), target disks (red)",
+    )
+    return fig

@@ -117,8 +117,8 @@ def _missions_file(tmp_path, missions):
 def test_check_study_rejects_names_parameters_and_missions(tmp_path):
     with pytest.raises(StudyError, match=r"unknown filter 'nope'; known: \['cbf'"):
         check_study(StudySpec(filters=(FilterSpec("nope"),)))
-    with pytest.raises(StudyError, match="unknown world 'gulf'"):
-        check_study(StudySpec(world=WorldSpec("gulf")))
+    with pytest.raises(StudyError, match="unknown world 'atlantis'"):
+        check_study(StudySpec(world=WorldSpec("atlantis")))
     with pytest.raises(StudyError, match=r"world 'double-gyre'.*spin"):
         check_study(StudySpec(world=WorldSpec("double-gyre", (("spin", 1.0),))))
     with pytest.raises(StudyError, match=r"world.forecast_error"):
@@ -145,7 +145,7 @@ def test_check_study_rejects_names_parameters_and_missions(tmp_path):
     [
         (["--filters", "passthrough,nope"], "unknown filter 'nope'"),
         (["--settings", "hc-hc,xx"], "settings: unknown"),
-        (["--world", "gulf"], "unknown world 'gulf'"),
+        (["--world", "atlantis"], "unknown world 'atlantis'"),
         (["--missions", "does-not-exist.json"], "missions file not found"),
         (["--spec", "does-not-exist.toml"], "spec file not found"),
         (["--n-missions", "0"], "n_missions: must be a positive integer"),

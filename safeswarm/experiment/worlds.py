@@ -264,5 +264,12 @@ class _IssuedSource:
         return self.world.issued(self.index, self.seed, issue_time)
 
 
+def _gulf_world(**params) -> World:
+    """The synthetic Gulf world (imported on use: it pulls in the land mask and the world)."""
+    from safeswarm.experiment.gulf import GulfWorld
+
+    return GulfWorld(**params)
+
+
 #: Worlds by name: factories taking the world's keyword parameters (``[world]`` table).
-WORLDS: dict[str, Callable[..., World]] = {"double-gyre": DoubleGyreWorld}
+WORLDS: dict[str, Callable[..., World]] = {"double-gyre": DoubleGyreWorld, "gulf": _gulf_world}

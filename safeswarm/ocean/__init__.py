@@ -11,6 +11,7 @@ from safeswarm.ocean.analytic import (
 from safeswarm.ocean.base import CurrentField, Domain, OutOfDomainError
 from safeswarm.ocean.grid import GridField, sample_on_grid, to_posix_seconds
 from safeswarm.ocean.readers import OceanDataError, open_copernicus, open_hycom
+from safeswarm.ocean.synthetic import SyntheticGulf, to_copernicus_netcdf, to_hycom_netcdf
 
 __all__ = [
     "AnalyticFlow",
@@ -23,9 +24,12 @@ __all__ = [
     "OceanDataError",
     "OutOfDomainError",
     "SteadyVortex",
+    "SyntheticGulf",
     "UniformFlow",
     "open_copernicus",
     "open_hycom",
     "sample_on_grid",
+    "to_copernicus_netcdf",
+    "to_hycom_netcdf",
     "to_posix_seconds",
 ]

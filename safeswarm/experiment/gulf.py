@@ -1,0 +1,124 @@
+"""The synthetic Gulf of Mexico as a study world (the paper's setting, offline).
+
+- missions: :class:`~safeswarm.sampling.MissionSampler` (the paper's constraints);
+- truth: the hindcast (HYCOM layout, read back through ``open_hycom``) over a box of
+  +-``box_half_width`` degrees around the target, on the mission's local frame;
+- FC-HC: the daily forecasts issued at 12:00 UTC (Copernicus layout, read back through
+  ``open_copernicus``); the planner replans at every issue, predictive filters see the latest
+  issue. Each issued forecast is built once per world object and reused (an instance cache,
+  so the numbers do not depend on it).
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+
+from safeswarm.experiment.spec import StudyError
+from safeswarm.experiment.worlds import Forecast, IssuedForecast
+from safeswarm.missions import Mission
+from safeswarm.ocean.base import CurrentField
+from safeswarm.ocean.grid import GridField
+from safeswarm.ocean.readers import open_copernicus
+from safeswarm.ocean.synthetic import SyntheticGulf, to_copernicus_netcdf
+from safeswarm.sampling import MissionSampler, SamplingSettings, hindcast_field
+
+__all__ = ["GulfWorld"]
+
+_EPOCH = np.datetime64("1970-01-01T00:00:00", "s")
+_DAY, _NOON = 86_400.0, 43_200.0
+
+
+def _datetime(t: float) -> np.datetime64:
+    return _EPOCH + np.timedelta64(round(t), "s")
+
+
+@dataclass
+class GulfWorld:
+    """Missions, hindcast truth and daily forecasts of :class:`SyntheticGulf`.
+
+    Parameters
+    ----------
+    world_seed : int
+        Seed of the synthetic Gulf (truth and every forecast follow from it).
+    box_half_width : float
+        Half-width [deg] of each mission's data box around its target.
+    dx : float, optional
+        Spacing [m] of the metric grids (default: the data's latitude spacing).
+    """
+
+    name: ClassVar[str] = "gulf"
+    world_seed: int = 0
+    box_half_width: float = 2.0
+    dx: float | None = None
+    _gulf: SyntheticGulf | None = field(default=None, init=False, repr=False)
+    _samplers: dict = field(default_factory=dict, init=False, repr=False)
+
+    @property
+    def gulf(self) -> SyntheticGulf:
+        if self._gulf is None:
+            self._gulf = SyntheticGulf(seed=self.world_seed)
+        return self._gulf
+
+    def _bounds(self, mission: Mission) -> tuple[float, float, float, float]:
+        w = self.box_half_width
+        return (mission.frame.lon0 - w, mission.frame.lon0 + w,
+                mission.frame.lat0 - w, mission.frame.lat0 + w)  # fmt: skip
+
+    def mission(self, index: int, seed: int, n_agents: int, duration: float) -> Mission:
+        key = (n_agents, duration)
+        if key not in self._samplers:
+            settings = SamplingSettings(n_agents=n_agents, duration_h=duration / 3600.0,
+                                        ttr_range_h=(duration / 7200.0, duration / 3600.0),
+                                        box_half_width=self.box_half_width)  # fmt: skip
+            self._samplers[key] = MissionSampler(self.gulf, settings=settings)
+        return self._samplers[key].sample_one(seed, index)[0]
+
+    def check_mission(self, mission: Mission) -> None:
+        if mission.frame is None:
+            raise StudyError(f"mission {mission.name!r}: gulf missions need a geographic frame")
+        start, end = np.datetime64(self.gulf.epoch_start), np.datetime64(self.gulf.epoch_end)
+        t0, t1 = _datetime(mission.t0), _datetime(mission.t0 + mission.duration)
+        if t0 < start or t1 > end:
+            raise StudyError(f"mission {mission.name!r}: [{t0}, {t1}] is outside the world's "
+                             f"time range [{start}, {end}]")  # fmt: skip
+        lon, lat = mission.frame.to_lonlat(mission.starts[:, 0], mission.starts[:, 1])
+        from safeswarm.ocean.land import is_land
+
+        if np.any(is_land(lon, lat)):
+            raise StudyError(f"mission {mission.name!r}: vessels start on land")
+
+    def truth(self, mission: Mission, index: int, seed: int) -> CurrentField:
+        t0 = _datetime(mission.t0)
+        return hindcast_field(self.gulf, mission.frame, self._bounds(mission), t0,
+                              t0 + np.timedelta64(round(mission.duration) + 3600, "s"),
+                              dx=self.dx)  # fmt: skip
+
+    def forecast(self, mission: Mission, index: int, seed: int) -> Forecast:
+        source = _DailyForecasts(self, mission)
+        return Forecast(source, IssuedForecast(source, _DAY, _NOON), _DAY, _NOON)
+
+
+@dataclass
+class _DailyForecasts:
+    """issue_time [s] -> the forecast issued then, as a metric GridField (cached)."""
+
+    world: GulfWorld
+    mission: Mission
+    _cache: dict = field(default_factory=dict, init=False, repr=False)
+
+    def __call__(self, issue_time: float) -> CurrentField:
+        if issue_time not in self._cache:
+            end = self.mission.t0 + self.mission.duration
+            lead = np.timedelta64(round(end - issue_time) + 2 * 3600, "s")
+            ds = self.world.gulf.forecast(_datetime(issue_time), self.world._bounds(self.mission),
+                                          lead)  # fmt: skip
+            with tempfile.TemporaryDirectory() as tmp:
+                canonical = open_copernicus(to_copernicus_netcdf(ds, Path(tmp) / "fc.nc"))
+            self._cache[issue_time] = GridField.from_dataset(canonical, self.mission.frame,
+                                                             dx=self.world.dx)  # fmt: skip
+        return self._cache[issue_time]

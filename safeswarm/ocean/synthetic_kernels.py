@@ -1,0 +1,392 @@
+"""Stream functions of the synthetic Gulf's features, evaluated on lon/lat grid axes.
+
+Every function here returns a :class:`Streams` triple (psi, psi_x, psi_y) on a grid of
+longitudes lambda_i and latitudes phi_j (degrees in, radians in the formulas), with the
+metric derivatives on the sphere of radius R,
+
+    psi_x = (1 / (R cos phi)) d psi / d lambda,     psi_y = (1 / R) d psi / d phi,
+
+so that the velocity u = -psi_y, v = psi_x has zero spherical divergence exactly:
+div = (1/(R cos phi)) [du/d lambda + d(v cos phi)/d phi] = 0 for any smooth psi.
+Features are written in local metric offsets (dx, dy) = (R cos phi_0 (lambda - lambda_0),
+R (phi - phi_0)) around a reference latitude phi_0 of the feature, so
+psi_x = (cos phi_0 / cos phi) d psi / d dx and psi_y = d psi / d dy.
+
+Gaussian eddies, inertial patches and Fourier modes are separable in
+(lambda, phi); they are summed with batched matrix products. The Loop Current (a jet along a
+fixed path united with moving capsules) is evaluated node by node.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit, prange
+
+from safeswarm.geo import EARTH_RADIUS
+
+__all__ = [
+    "Streams",
+    "fourier_modes",
+    "gaussian_eddies",
+    "inertial_events",
+    "loop_current",
+    "path_distance",
+    "path_distance_at",
+    "smoothstep",
+]
+
+R = EARTH_RADIUS
+#: Reference latitude [deg] of the fixed equirectangular map used by the jet path and the modes.
+LAT_REF = 25.0
+
+
+class Streams(NamedTuple):
+    """A scalar field (a stream function [m^2/s], or a distance [m]) and its metric gradient."""
+
+    psi: np.ndarray
+    psi_x: np.ndarray
+    psi_y: np.ndarray
+
+    def accumulate(self, other: Streams) -> Streams:
+        """Add ``other`` into these arrays in place and return self."""
+        for mine, theirs in zip(self, other, strict=True):
+            mine += theirs
+        return self
+
+
+def smoothstep(s: np.ndarray) -> np.ndarray:
+    """h(s) = 3 c^2 - 2 c^3 with c = clip(s, 0, 1): 0 below 0, 1 above 1, C^1."""
+    c = np.clip(s, 0.0, 1.0)
+    return c * c * (3.0 - 2.0 * c)
+
+
+def _gauss(q: np.ndarray) -> np.ndarray:
+    """exp(-q), set to 0 where q > 300 (< 1e-130) so that no product becomes subnormal.
+
+    Subnormal numbers slow matrix products down by orders of magnitude.
+    """
+    out = np.exp(-q)
+    out[q > 300.0] = 0.0
+    return out
+
+
+def _offsets(lon, lat, lon_c, lat_c):
+    """dx (..., nx) and dy (..., ny) [m] of the grid from centres (...,) at their latitude."""
+    lon_c, lat_c = np.asarray(lon_c, float)[..., None], np.asarray(lat_c, float)[..., None]
+    dx = R * np.cos(np.deg2rad(lat_c)) * np.deg2rad(lon - lon_c)
+    return dx, R * np.deg2rad(lat - lat_c)
+
+
+def _cos_ratio(lat, lat_c) -> np.ndarray:
+    """cos(phi_c) / cos(phi), shape (..., ny) for centres (...,)."""
+    return np.cos(np.deg2rad(np.asarray(lat_c, float)))[..., None] / np.cos(np.deg2rad(lat))
+
+
+def _rows_times_columns(rows: np.ndarray, columns: np.ndarray) -> np.ndarray:
+    """sum_e rows[..., e, y] columns[..., e, x] -> (..., ny, nx), one BLAS product per batch."""
+    return np.ascontiguousarray(np.swapaxes(rows, -1, -2)) @ columns
+
+
+def gaussian_eddies(
+    lon: np.ndarray,
+    lat: np.ndarray,
+    lon_c: np.ndarray,
+    lat_c: np.ndarray,
+    sigma: np.ndarray,
+    amp: np.ndarray,
+) -> Streams:
+    """Sum of Gaussian eddies psi = sum_e A_e exp(-(dx_e^2 + dy_e^2) / (2 sigma_e^2)).
+
+    Parameters are arrays of shape (nt, ne): centres [deg], radii sigma [m] (the swirl peaks
+    at r = sigma with speed |A| e^{-1/2} / sigma) and amplitudes A [m^2/s] (> 0 anticyclone).
+    Offsets use the eddy's own latitude, dx = R cos(phi_c) (lambda - lambda_c). The Gaussian
+    factorises, g = gx(dx) gy(dy), so psi = sum_e (A gy) (gx),
+    psi_x = (cos phi_c / cos phi) sum_e (A gy) (-dx / sigma^2 gx) and
+    psi_y = sum_e (-dy / sigma^2 A gy) (gx): batched products (nt, ny, ne) @ (nt, ne, nx).
+    """
+    dx, dy = _offsets(lon, lat, lon_c, lat_c)
+    s2 = np.asarray(sigma, float)[..., None] ** 2
+    gx = _gauss(0.5 * dx**2 / s2)
+    gy = np.asarray(amp, float)[..., None] * _gauss(0.5 * dy**2 / s2)
+    return Streams(
+        _rows_times_columns(gy, gx),
+        _rows_times_columns(gy * _cos_ratio(lat, lat_c), -dx / s2 * gx),
+        _rows_times_columns(-dy / s2 * gy, gx),
+    )
+
+
+def inertial_events(
+    lon: np.ndarray,
+    lat: np.ndarray,
+    patches: tuple[np.ndarray, ...],
+    sin_coef: np.ndarray,
+    cos_coef: np.ndarray,
+) -> Streams:
+    """Inertial currents psi = sum_e (s_e(t) Re Phi_e + k_e(t) Im Phi_e) of wind events e.
+
+    ``patches`` = (lon_c, lat_c, sigma, weight, event): each patch carries a current that is
+    uniform at its centre and fades as g = exp(-r^2 / (2 sigma^2)); its complex weight
+    q = gain e^{i phase} and its event index e in [0, E). The static complex field of event e
+    is Phi_e = sum_{p in e} q_p (dx + i dy) g_p, and with s_e = -A sin(theta), k_e = -A cos(theta)
+    (``sin_coef``, ``cos_coef`` of shape (nt, E)),
+
+        psi_e = -A Im(e^{i theta} Phi_e),   u + i v = A e^{-i theta} conj(q)   at a lone centre,
+
+    so every patch's current rotates clockwise as theta = f t + theta_0 grows. Phi_e and its
+    gradient are separable sums over patches; the time dependence is one (nt, 2E) @ (2E, ny nx)
+    product per component.
+    """
+    lon_c, lat_c, sigma, weight, event = patches
+    n_events = sin_coef.shape[1]
+    nt, ny, nx = sin_coef.shape[0], lat.size, lon.size
+    if n_events == 0:
+        return Streams(*(np.zeros((nt, ny, nx)) for _ in range(3)))
+    dx, dy = _offsets(lon, lat, lon_c, lat_c)  # (P, nx), (P, ny)
+    s2 = np.asarray(sigma, float)[:, None] ** 2
+    gx, gy = _gauss(0.5 * dx**2 / s2), _gauss(0.5 * dy**2 / s2)
+    q = np.asarray(weight, complex)[:, None]
+    ratio = _cos_ratio(lat, lat_c)
+    # (dx + i dy) g and its derivatives as sums of rows (P, ny) times columns (P, nx)
+    terms = {
+        "psi": [(q * gy, dx * gx), (1j * q * dy * gy, gx)],
+        "x": [(q * gy * ratio, (1 - dx**2 / s2) * gx), (1j * q * dy * gy * ratio, -dx / s2 * gx)],
+        "y": [(q * -dy / s2 * gy, dx * gx), (1j * q * (1 - dy**2 / s2) * gy, gx)],
+    }
+    coef = np.concatenate([sin_coef, cos_coef], axis=1)  # (nt, 2E)
+    out = []
+    for name in ("psi", "x", "y"):
+        field = np.zeros((n_events, ny, nx), complex)
+        for e in range(n_events):
+            mine = event == e
+            for rows, cols in terms[name]:  # complex @ complex: numpy's BLAS path
+                field[e] += rows[mine].T @ cols[mine].astype(complex)
+        basis = np.concatenate([field.real, field.imag]).reshape(2 * n_events, ny * nx)
+        out.append((coef @ basis).reshape(nt, ny, nx))
+    return Streams(*out)
+
+
+def fourier_modes(
+    lon: np.ndarray, lat: np.ndarray, kx: np.ndarray, ky: np.ndarray, coef: np.ndarray
+) -> Streams:
+    """Sum of plane waves psi = Re sum_m c_m(t) exp(i (k_x,m X + k_y,m Y)).
+
+    X = R cos(phi_ref) lambda and Y = R phi are the fixed equirectangular coordinates at
+    ``LAT_REF``; kx, ky (M,) are wavenumbers [rad/m], coef (nt, M) complex amplitudes
+    [m^2/s]. With c = |c| e^{i alpha}, chi = k_y Y + alpha and xi = k_x X,
+
+        psi   = sum |c| (cos xi cos chi - sin xi sin chi),
+        psi_X = -sum |c| k_x (sin xi cos chi + cos xi sin chi),
+        psi_Y = -sum |c| k_y (sin xi cos chi + cos xi sin chi),
+
+    psi_x = (cos phi_ref / cos phi) psi_X and psi_y = psi_Y: one real matrix product
+    [|c| cos chi, |c| sin chi] (nt ny, 2M) @ (2M, 3 nx).
+    """
+    kx, ky = np.asarray(kx, float), np.asarray(ky, float)
+    coef = np.asarray(coef, complex)
+    nt, ny, nx = coef.shape[0], lat.size, lon.size
+    xi = np.outer(kx, R * np.cos(np.deg2rad(LAT_REF)) * np.deg2rad(lon))  # (M, nx)
+    chi = np.angle(coef)[:, None, :] + np.outer(R * np.deg2rad(lat), ky)[None]  # (nt, ny, M)
+    size = np.abs(coef)[:, None, :]
+    left = np.concatenate([size * np.cos(chi), size * np.sin(chi)], axis=2)
+    cx, sx = np.cos(xi), np.sin(xi)
+    right = np.block([[cx, -kx[:, None] * sx, -ky[:, None] * sx],
+                      [-sx, -kx[:, None] * cx, -ky[:, None] * cx]])  # fmt: skip
+    out = (left.reshape(nt * ny, -1) @ right).reshape(nt, ny, 3, nx)
+    ratio = (np.cos(np.deg2rad(LAT_REF)) / np.cos(np.deg2rad(lat)))[None, :, None]
+    return Streams(out[:, :, 0], out[:, :, 1] * ratio, np.ascontiguousarray(out[:, :, 2]))
+
+
+_GROUP = 16  # segments per bounding box in the polyline search
+
+
+@njit(cache=True)
+def _segment(px, py, ax, ay, bx, by):  # pragma: no cover - compiled
+    """Squared distance from (px, py) to segment a-b, offset p - q, and side (+1 right)."""
+    ex = bx - ax
+    ey = by - ay
+    s = min(max(((px - ax) * ex + (py - ay) * ey) / (ex * ex + ey * ey), 0.0), 1.0)
+    rx = px - (ax + s * ex)
+    ry = py - (ay + s * ey)
+    return rx * rx + ry * ry, rx, ry, -1.0 if ex * ry - ey * rx > 0.0 else 1.0
+
+
+@njit(cache=True)
+def _polyline_distance(px, py, vx, vy):  # pragma: no cover - compiled
+    """Signed distance from points (px, py) to the polyline (vx, vy) and its gradient.
+
+    Positive to the right of the direction of travel; coordinates in metres. Segments are
+    searched group by group (bounding boxes of ``_GROUP`` segments), skipping groups whose
+    box is farther than the best distance so far; the search starts from the previous
+    point's group, which is near for points in raster order.
+    """
+    n, m = px.size, vx.size - 1
+    ng = (m + _GROUP - 1) // _GROUP
+    box = np.empty((ng, 4))
+    for g in range(ng):
+        k0, k1 = g * _GROUP, min(m, (g + 1) * _GROUP)
+        box[g, 0], box[g, 1] = vx[k0 : k1 + 1].min(), vx[k0 : k1 + 1].max()
+        box[g, 2], box[g, 3] = vy[k0 : k1 + 1].min(), vy[k0 : k1 + 1].max()
+    dist = np.empty(n)
+    gx = np.zeros(n)
+    gy = np.zeros(n)
+    start = 0
+    for i in range(n):
+        best, brx, bry, side, best_group = np.inf, 0.0, 0.0, 1.0, start
+        for step in range(ng):
+            g = (start + step) % ng
+            lx = max(box[g, 0] - px[i], px[i] - box[g, 1], 0.0)
+            ly = max(box[g, 2] - py[i], py[i] - box[g, 3], 0.0)
+            if lx * lx + ly * ly >= best:
+                continue
+            for k in range(g * _GROUP, min(m, (g + 1) * _GROUP)):
+                r2, rx, ry, sd = _segment(px[i], py[i], vx[k], vy[k], vx[k + 1], vy[k + 1])
+                if r2 < best:
+                    best, brx, bry, side, best_group = r2, rx, ry, sd, g
+        start = best_group
+        r = np.sqrt(best)
+        dist[i] = side * r
+        if r > 0.0:
+            gx[i] = side * brx / r
+            gy[i] = side * bry / r
+    return dist, gx, gy
+
+
+def _path_metres(lon, lat, path_lon, path_lat):
+    """Points and path vertices in the fixed equirectangular coordinates (X, Y) [m]."""
+    scale = R * np.cos(np.deg2rad(LAT_REF))
+    return (
+        np.ascontiguousarray(scale * np.deg2rad(np.ravel(lon))),
+        np.ascontiguousarray(R * np.deg2rad(np.ravel(lat))),
+        scale * np.deg2rad(np.asarray(path_lon, float)),
+        R * np.deg2rad(np.asarray(path_lat, float)),
+    )
+
+
+def path_distance(
+    lon: np.ndarray, lat: np.ndarray, path_lon: np.ndarray, path_lat: np.ndarray
+) -> Streams:
+    """Signed distance d [m] to a path and its metric gradient, on a grid (ny, nx).
+
+    d is the distance to the polyline (path_lon, path_lat) in the fixed equirectangular
+    coordinates (X, Y), positive to the right of the direction of travel; d_x is
+    (cos phi_ref / cos phi) dd/dX and d_y = dd/dY.
+    """
+    glon, glat = np.meshgrid(lon, lat)
+    d, ddx, ddy = _polyline_distance(*_path_metres(glon, glat, path_lon, path_lat))
+    ratio = (np.cos(np.deg2rad(LAT_REF)) / np.cos(np.deg2rad(lat)))[:, None]
+    shape = glon.shape
+    return Streams(d.reshape(shape), ddx.reshape(shape) * ratio, ddy.reshape(shape))
+
+
+def path_distance_at(
+    lon: np.ndarray, lat: np.ndarray, path_lon: np.ndarray, path_lat: np.ndarray
+) -> np.ndarray:
+    """Signed distance [m] to a path at scattered points (any shape), as :func:`path_distance`."""
+    d, _, _ = _polyline_distance(*_path_metres(lon, lat, path_lon, path_lat))
+    return d.reshape(np.shape(lon))
+
+
+@njit(parallel=True, cache=True)
+def _union_kernel(lon, lat, dist, dist_x, dist_y, caps, width, psi0):  # pragma: no cover
+    """psi = psi0 E[S(smax(d_path, d_tongue, {d_c : ring c present}))] node by node."""
+    nt, nc = caps.shape[0], caps.shape[1]
+    ny, nx = lat.size, lon.size
+    psi = np.empty((nt, ny, nx))
+    psi_x = np.empty((nt, ny, nx))
+    psi_y = np.empty((nt, ny, nx))
+    reach = 20.0 * width  # a ring 20 W below the maximum changes it by < W e^-20
+    for t in prange(nt):
+        lam0 = np.deg2rad(caps[t, :, 0])
+        phi0 = np.deg2rad(caps[t, :, 1])
+        east = R * np.cos(phi0)
+        ct = np.cos(caps[t, :, 2])
+        st = np.sin(caps[t, :, 2])
+        d = np.empty(nc + 1)  # signed distances: path, tongue, then the rings in reach
+        gx = np.empty(nc + 1)
+        gy = np.empty(nc + 1)
+        amp = np.empty(nc + 1)
+        for j in range(ny):
+            phi = np.deg2rad(lat[j])
+            inv_cos = 1.0 / np.cos(phi)
+            for i in range(nx):
+                lam = np.deg2rad(lon[i])
+                d[0], gx[0], gy[0] = dist[j, i], dist_x[j, i], dist_y[j, i]
+                m = 1
+                for c in range(nc):
+                    if caps[t, c, 5] == 0.0:
+                        continue
+                    dx = east[c] * (lam - lam0[c])
+                    dy = R * (phi - phi0[c])
+                    s = min(max(dx * ct[c] + dy * st[c], 0.0), caps[t, c, 3])
+                    rx = dx - s * ct[c]
+                    ry = dy - s * st[c]
+                    r = np.sqrt(rx * rx + ry * ry + 1.0)  # +1 m^2 keeps it smooth on the axis
+                    if c > 0 and caps[t, c, 4] - r < max(d[0], d[1]) - reach:
+                        continue
+                    d[m] = caps[t, c, 4] - r
+                    gx[m] = -rx * east[c] * inv_cos / (R * r)
+                    gy[m] = -ry / r
+                    amp[m] = caps[t, c, 5]
+                    m += 1
+                acc, acc_x, acc_y = 0.0, 0.0, 0.0
+                rings = m - 2
+                for mask in range(1 << rings):  # which rings are present
+                    weight = 1.0
+                    top = max(d[0], d[1])
+                    for k in range(rings):
+                        if (mask >> k) & 1:
+                            weight *= amp[2 + k]
+                            top = max(top, d[2 + k])
+                        else:
+                            weight *= 1.0 - amp[2 + k]
+                    if weight == 0.0:
+                        continue
+                    total, sx, sy = 0.0, 0.0, 0.0
+                    for k in range(m):
+                        if k >= 2 and not (mask >> (k - 2)) & 1:
+                            continue
+                        e = np.exp((d[k] - top) / width)
+                        total += e
+                        sx += e * gx[k]
+                        sy += e * gy[k]
+                    th = np.tanh((top + width * np.log(total)) / width)
+                    slope = 0.5 * (1.0 - th * th) / width / total
+                    acc += weight * 0.5 * (1.0 + th)
+                    acc_x += weight * slope * sx
+                    acc_y += weight * slope * sy
+                psi[t, j, i] = psi0 * acc
+                psi_x[t, j, i] = psi0 * acc_x
+                psi_y[t, j, i] = psi0 * acc_y
+    return psi, psi_x, psi_y
+
+
+def loop_current(
+    lon: np.ndarray, lat: np.ndarray, path: Streams, caps: np.ndarray, width: float, psi0: float
+) -> Streams:
+    """The Loop Current, its tongue and its rings as one stream function on a grid.
+
+    ``path`` is :func:`path_distance` on the grid; ``caps`` (nt, nc, 6) holds for each
+    capsule its root (lon0, lat0) [deg], heading theta [rad from east], length l [m], radius
+    b [m] and amplitude a in [0, 1]. A capsule is the set of points within b of the segment
+    from the root along theta of length l, with signed distance d_c = b - r (r the distance
+    to the segment); a ring is a capsule of length 0; capsule 0 is the tongue (a = 1). The
+    union of the jet's right-hand side, the tongue and the rings is the smooth maximum of
+    their signed distances,
+
+        smax(d_1, ..., d_n) = W log sum_k exp(d_k / W),   S(d) = (1 + tanh(d / W)) / 2,
+
+    and a ring of amplitude a counts as present with probability a:
+
+        psi = psi0 E[S(smax(d_path, d_tongue, {d_c : c present}))]
+            = psi0 sum_{subsets A} prod_{c in A} a_c prod_{c not in A} (1 - a_c) S(smax(...)).
+
+    Each term's gradient is a convex combination of unit vectors times S' <= 1/(2W), so the
+    speed never exceeds the core speed psi0 / (2W), also where rings and tongue touch.
+    """
+    caps = np.ascontiguousarray(caps, dtype=float)
+    psi, psi_x, psi_y = _union_kernel(
+        np.asarray(lon, float), np.asarray(lat, float), *path, caps, float(width), float(psi0)
+    )
+    return Streams(psi, psi_x, psi_y)

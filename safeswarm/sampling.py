@@ -1,0 +1,265 @@
+"""Sampling missions as in the paper (Sec. VI), on any world with hindcasts in the HYCOM layout.
+
+For mission i (its own generator, seeded from (seed, i)):
+
+1. a start time t0 uniform in [start, end], on the hour;
+2. a target centre uniform in the target box (paper: lon [-96, -78], lat [20, 29]) whose
+   distance to land is at least ``min_target_land`` (111 km); target radius 0.1 degree;
+3. the hindcast over a box of +-``box_half_width`` degrees around the target, read back
+   through the HYCOM reader exactly like a real file, projected onto the local frame of the
+   target, and the hindcast value function (multi-time HJ reachability backward from the
+   target over the mission length) solved on it;
+4. a fleet: a lattice of N vessels (spacing ``spacing``, random orientation, jittered) around
+   a centre drawn among the grid cells whose time-to-reach lies in [72, 144] h; accepted when
+   every vessel is at least ``min_start_land`` (40 km) from land, can reach the target in
+   [72, 144] h, the network is connected (R_com) and no pair is closer than R_coll.
+
+Retries are bounded (``fleet_tries`` centres per target, ``target_tries`` targets per
+mission); a mission that finds no fleet raises a ``RuntimeError`` saying so. The hindcast
+value function of each mission can be cached to ``tube_dir`` (NetCDF) for the HC-HC planner.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from safeswarm import graph, hjr
+from safeswarm.config import SwarmParams
+from safeswarm.geo import LocalFrame, deg_to_m
+from safeswarm.missions import Mission
+from safeswarm.ocean.grid import GridField
+from safeswarm.ocean.land import distance_to_land, is_land
+from safeswarm.ocean.readers import open_hycom
+from safeswarm.ocean.synthetic import SyntheticGulf, to_hycom_netcdf
+
+__all__ = ["MissionSampler", "SamplingSettings", "grid_inside", "hindcast_field", "load_tube"]
+
+_EPOCH = np.datetime64("1970-01-01T00:00:00", "s")
+_HOUR = 3600.0
+
+
+@dataclass(frozen=True)
+class SamplingSettings:
+    """Constraints of the paper's mission set (defaults: Sec. VI and NOTES)."""
+
+    n_agents: int = 30
+    start: str = "2022-04-01"
+    end: str = "2022-12-31"
+    target_box: tuple[float, float, float, float] = (-96.0, -78.0, 20.0, 29.0)
+    target_radius_deg: float = 0.1
+    min_target_land: float = 111_000.0
+    min_start_land: float = 40_000.0
+    ttr_range_h: tuple[float, float] = (72.0, 144.0)
+    duration_h: float = 144.0
+    spacing: float = 3_000.0
+    jitter: float = 300.0
+    box_half_width: float = 2.0
+    hj_dx: float = 4_000.0
+    fleet_tries: int = 60
+    target_tries: int = 20
+
+    def __post_init__(self) -> None:
+        if self.n_agents < 1:
+            raise ValueError(f"n_agents: must be >= 1, got {self.n_agents}")
+        lo, hi = self.ttr_range_h
+        if not 0 <= lo < hi <= self.duration_h:
+            raise ValueError(f"ttr_range_h: need 0 <= lo < hi <= duration_h, got {lo, hi}")
+        for name in ("spacing", "box_half_width", "hj_dx", "min_target_land"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: must be positive")
+        if self.jitter < 0 or self.fleet_tries < 1 or self.target_tries < 1:
+            raise ValueError("jitter must be >= 0 and the retry counts >= 1")
+
+
+def hindcast_field(
+    world: SyntheticGulf,
+    frame: LocalFrame,
+    bounds: tuple[float, float, float, float],
+    start: np.datetime64,
+    end: np.datetime64,
+    dx: float | None = None,
+) -> GridField:
+    """The world's hindcast over ``bounds`` as a metric GridField of ``frame``.
+
+    The Dataset is written in the HYCOM encoding and read back with :func:`open_hycom`, so
+    the synthetic world takes exactly the code path of real HYCOM files.
+    """
+    ds = world.hindcast(bounds, start, end)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = to_hycom_netcdf(ds, Path(tmp) / "hindcast.nc")
+        canonical = open_hycom(path)
+    return GridField.from_dataset(canonical, frame, dx=dx)
+
+
+class MissionSampler:
+    """Draws missions on ``world`` under :class:`SamplingSettings`.
+
+    The distance-to-land raster of the target box (1/100 degree, fine enough to see small
+    islands such as Cayo Arenas) is computed once here.
+    """
+
+    raster_step = 0.01  # [deg]
+
+    def __init__(
+        self,
+        world: SyntheticGulf,
+        params: SwarmParams | None = None,
+        settings: SamplingSettings | None = None,
+    ) -> None:
+        self.world = world
+        self.params = params or SwarmParams()
+        self.settings = settings or SamplingSettings()
+        lon0, lon1, lat0, lat1 = self.settings.target_box
+        pad = self.settings.box_half_width
+        step = self.raster_step
+        self._lon = np.arange(lon0 - pad, lon1 + pad + 1e-9, step)
+        self._lat = np.arange(lat0 - pad, lat1 + pad + 1e-9, step)
+        self._coast = distance_to_land(self._lon, self._lat)
+
+    def land_distance(self, lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
+        """Distance to land [m] (nearest raster node; negative on land)."""
+        step = self.raster_step
+        i = np.clip(
+            np.round((np.asarray(lat) - self._lat[0]) / step).astype(int), 0, self._lat.size - 1
+        )
+        j = np.clip(
+            np.round((np.asarray(lon) - self._lon[0]) / step).astype(int), 0, self._lon.size - 1
+        )
+        return self._coast[i, j]
+
+    def sample(
+        self,
+        n: int,
+        seed: int,
+        tube_dir: str | Path | None = None,
+        progress: Callable[[int], None] | None = None,
+    ) -> list[Mission]:
+        """``n`` missions; mission i depends only on (seed, i). ``progress(i)`` after each."""
+        if n < 1:
+            raise ValueError(f"n: must be >= 1, got {n}")
+        missions = []
+        for i in range(n):
+            mission, tube = self.sample_one(seed, i)
+            if tube_dir is not None:
+                Path(tube_dir).mkdir(parents=True, exist_ok=True)
+                tube.ds.to_netcdf(Path(tube_dir) / f"{mission.name}_hindcast_tube.nc")
+            missions.append(mission)
+            if progress is not None:
+                progress(i)
+        return missions
+
+    def sample_one(self, seed: int, index: int) -> tuple[Mission, hjr.ValueTube]:
+        """Mission ``index`` of the set drawn with ``seed`` and its hindcast value function."""
+        st = self.settings
+        rng = np.random.default_rng([seed, index])
+        start = np.datetime64(st.start, "s")
+        span = (np.datetime64(st.end, "s") - start) / np.timedelta64(1, "s")
+        for _ in range(st.target_tries):
+            t0 = start + np.timedelta64(int(rng.uniform(0, span) // _HOUR * _HOUR), "s")
+            lon_t, lat_t = self._draw_target(rng)
+            found = self._place_fleet(rng, t0, lon_t, lat_t, f"mission-{index:04d}")
+            if found is not None:
+                return found
+        raise RuntimeError(
+            f"mission {index} (seed {seed}): no target admitted a fleet after {st.target_tries} "
+            f"targets x {st.fleet_tries} fleet placements; relax the SamplingSettings"
+        )
+
+    def _draw_target(self, rng: np.random.Generator) -> tuple[float, float]:
+        lon0, lon1, lat0, lat1 = self.settings.target_box
+        for _ in range(10_000):
+            lon, lat = rng.uniform(lon0, lon1), rng.uniform(lat0, lat1)
+            if self.land_distance(lon, lat) >= self.settings.min_target_land:
+                return float(lon), float(lat)
+        raise RuntimeError("no target point far enough from land in the target box")
+
+    def _place_fleet(self, rng, t0, lon_t, lat_t, name) -> tuple[Mission, hjr.ValueTube] | None:
+        st, p = self.settings, self.params
+        frame = LocalFrame(lon_t, lat_t)
+        w = st.box_half_width
+        bounds = (lon_t - w, lon_t + w, lat_t - w, lat_t + w)
+        duration = st.duration_h * _HOUR
+        field = hindcast_field(
+            self.world, frame, bounds, t0, t0 + np.timedelta64(int(duration + _HOUR), "s")
+        )
+        t0s = float((t0 - _EPOCH) / np.timedelta64(1, "s"))
+        grid = grid_inside(field, st.hj_dx)
+        radius = deg_to_m(st.target_radius_deg)
+        tube = hjr.solve(
+            field,
+            grid,
+            hjr.Disk((0.0, 0.0), radius),
+            t0=t0s,
+            horizon=duration,
+            u_max=float(np.max(p.u_max_array(st.n_agents))),
+        )
+        nodes = grid.nodes()
+        ttr = tube.time_to_reach(t0s, nodes) / _HOUR
+        lo, hi = st.ttr_range_h
+        ok = (ttr >= lo) & (ttr <= hi)
+        if not np.any(ok):
+            return None
+        candidates = nodes[ok]
+        for _ in range(st.fleet_tries):
+            centre = candidates[rng.integers(candidates.shape[0])]
+            starts = centre + self._lattice(rng)
+            if self._admissible(starts, frame, field, tube, t0s):
+                mission = Mission(
+                    t0=t0s,
+                    starts=starts,
+                    target=(0.0, 0.0),
+                    target_radius=radius,
+                    duration=duration,
+                    frame=frame,
+                    name=name,
+                )
+                return mission, tube
+        return None
+
+    def _lattice(self, rng: np.random.Generator) -> np.ndarray:
+        n, st = self.settings.n_agents, self.settings
+        cols = int(np.ceil(np.sqrt(n)))
+        idx = np.arange(n)
+        pts = np.column_stack([idx % cols, idx // cols]).astype(float)
+        pts = (pts - pts.mean(axis=0)) * st.spacing
+        a = rng.uniform(0, 2 * np.pi)
+        rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+        return pts @ rot.T + rng.uniform(-st.jitter, st.jitter, pts.shape)
+
+    def _admissible(self, starts, frame, field, tube, t0s) -> bool:
+        """Every constraint of the paper's missions, checked on the candidate fleet."""
+        st, p = self.settings, self.params
+        if not np.all(field.domain.contains(starts)) or np.any(field.is_land(starts)):
+            return False
+        lon, lat = frame.to_lonlat(starts[:, 0], starts[:, 1])
+        if np.any(is_land(lon, lat)) or np.any(self.land_distance(lon, lat) < st.min_start_land):
+            return False
+        ttr = tube.time_to_reach(t0s, starts) / _HOUR
+        if np.any(ttr < st.ttr_range_h[0]) or np.any(ttr > st.ttr_range_h[1]):
+            return False
+        d = graph.pairwise_distances(starts)[np.triu_indices(starts.shape[0], 1)]
+        if starts.shape[0] > 1 and (d.min() <= p.r_coll):
+            return False
+        return starts.shape[0] == 1 or bool(graph.is_connected(starts, p.r_com))
+
+
+def grid_inside(field: GridField, dx: float) -> hjr.Grid:
+    """An HJ grid of cell side ``dx`` whose cell centres all lie inside ``field``'s domain.
+
+    ``Grid.uniform`` covers its box with whole cells (centres up to dx/2 beyond it), so the
+    box is shrunk to whole cells first; land cells come from the field.
+    """
+    (x0, x1), (y0, y1) = field.domain.x, field.domain.y
+    nx, ny = int((x1 - x0) // dx), int((y1 - y0) // dx)
+    return hjr.Grid.uniform(x0, x0 + nx * dx, y0, y0 + ny * dx, dx).with_land_of(field)
+
+
+def load_tube(path: str | Path) -> hjr.ValueTube:
+    """A value function cached by :meth:`MissionSampler.sample` (``tube_dir``)."""
+    return hjr.ValueTube(xr.load_dataset(path))
