@@ -132,12 +132,26 @@ def save_missions(missions: list[Mission], path: str | Path) -> Path:
 
 
 def load_missions(path: str | Path) -> list[Mission]:
-    """Read missions written by :func:`save_missions`; a clear error for a missing file."""
+    """Missions from a JSON file: :func:`save_missions`'s ``{"missions": [...]}`` or a list.
+
+    Raises ``ValueError`` for a missing file, invalid JSON or an invalid mission (named by its
+    position in the file).
+    """
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"{path}: missions file does not exist")
     try:
         data = json.loads(path.read_text())
-        return [Mission.from_dict(d) for d in data["missions"]]
-    except (KeyError, TypeError, json.JSONDecodeError) as err:
-        raise ValueError(f"{path}: not a missions file ({err})") from err
+    except FileNotFoundError as err:
+        raise ValueError(f"missions file not found: {path}") from err
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path}: invalid JSON: {err}") from err
+    if isinstance(data, dict):
+        data = data.get("missions")
+    if not isinstance(data, list) or not data:
+        raise ValueError(f"{path}: expected a non-empty JSON list of missions")
+    missions = []
+    for i, entry in enumerate(data):
+        try:
+            missions.append(Mission.from_dict(entry))
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"{path}: mission {i}: {err}") from err
+    return missions

@@ -91,9 +91,13 @@ def test_structure_is_built_once_per_fleet_size():
     assert f._conic is not solver
 
 
-@pytest.mark.slow
-def test_simulated_mission_bounded_and_loses_fewer_links_than_passthrough():
-    m = demo_mission(hours=72.0)
+@pytest.mark.parametrize(
+    ("n_agents", "hours"),
+    [(9, 48.0), pytest.param(30, 72.0, marks=pytest.mark.slow)],
+)
+def test_simulated_mission_bounded_and_loses_fewer_links_than_passthrough(n_agents, hours):
+    """The demo fleet astride the double-gyre separatrix (72 h, 30 vessels: B disconnects)."""
+    m = demo_mission(n_agents=n_agents, hours=hours)
     field = ss.ocean.DoubleGyre()
     policy = ss.policies.StraightToTarget(P.u_max)
     base = ss.simulate(m, field, policy, Passthrough(), P)
@@ -102,19 +106,9 @@ def test_simulated_mission_bounded_and_loses_fewer_links_than_passthrough():
     assert np.all(np.isfinite(u)) and np.all(np.hypot(u[..., 0], u[..., 1]) <= P.u_max + 1e-12)
     assert links_lost(traj, P.r_com) < links_lost(base, P.r_com)
     ours, theirs = ss.metrics.evaluate(traj), ss.metrics.evaluate(base)
-    assert theirs["disconnection"] and not ours["disconnection"]
-
-
-def test_small_fleet_mission_bounded_and_loses_fewer_links_than_passthrough():
-    m = demo_mission(n_agents=9, hours=48.0)
-    field = ss.ocean.DoubleGyre()
-    policy = ss.policies.StraightToTarget(P.u_max)
-    base = ss.simulate(m, field, policy, Passthrough(), P)
-    traj = ss.simulate(m, field, policy, MPCFilter(P), P, forecast=field)
-    u = traj.u.values
-    assert np.all(np.isfinite(u)) and np.all(np.hypot(u[..., 0], u[..., 1]) <= P.u_max + 1e-12)
-    assert links_lost(traj, P.r_com) < links_lost(base, P.r_com)
-    assert ss.metrics.evaluate(traj)["steps_failed"] == 0
+    assert ours["steps_failed"] == 0
+    if n_agents == 30:
+        assert theirs["disconnection"] and not ours["disconnection"]
 
 
 def test_bad_input():

@@ -84,7 +84,7 @@ def test_missions_and_tubes_round_trip(sampler, drawn, tmp_path):
     np.testing.assert_allclose(
         back.time_to_reach(m.t0, m.starts), tube.time_to_reach(m.t0, m.starts)
     )
-    with pytest.raises(ValueError, match="does not exist"):
+    with pytest.raises(ValueError, match="missions file not found"):
         load_missions(tmp_path / "nope.json")
 
 

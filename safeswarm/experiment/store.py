@@ -26,6 +26,7 @@ from typing import Any
 import pandas as pd
 import xarray as xr
 
+from safeswarm import missions as missions_io
 from safeswarm.experiment.spec import StudyError, StudySpec
 from safeswarm.metrics import UNITS
 from safeswarm.missions import Mission
@@ -103,31 +104,11 @@ def normalise_results(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def load_missions(path: str | Path) -> list[Mission]:
-    """Missions from a JSON file: a list of :meth:`Mission.to_dict` (or ``{"missions": [...]}``).
-
-    Raises
-    ------
-    StudyError
-        Missing file, invalid JSON or an invalid mission (named by its position).
-    """
-    path = Path(path)
+    """:func:`safeswarm.missions.load_missions`, its errors as :class:`StudyError`."""
     try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError as err:
-        raise StudyError(f"missions file not found: {path}") from err
-    except json.JSONDecodeError as err:
-        raise StudyError(f"{path}: invalid JSON: {err}") from err
-    if isinstance(data, dict):
-        data = data.get("missions")
-    if not isinstance(data, list) or not data:
-        raise StudyError(f"{path}: expected a non-empty JSON list of missions")
-    missions = []
-    for i, entry in enumerate(data):
-        try:
-            missions.append(Mission.from_dict(entry))
-        except (TypeError, ValueError) as err:
-            raise StudyError(f"{path}: mission {i}: {err}") from err
-    return missions
+        return missions_io.load_missions(path)
+    except ValueError as err:
+        raise StudyError(str(err)) from err
 
 
 def load_results(run_dir: str | Path) -> pd.DataFrame:

@@ -63,13 +63,21 @@ def smoothstep(s: np.ndarray) -> np.ndarray:
 
 
 def _gauss(q: np.ndarray) -> np.ndarray:
-    """exp(-q), set to 0 where q > 300 (< 1e-130) so that no product becomes subnormal.
+    """exp(-q), set to 0 where q > 40 (exp(-40) < 1e-17, nothing next to 1).
 
-    Subnormal numbers slow matrix products down by orders of magnitude.
+    Keeping the factors of the separable products well inside the normal range matters:
+    subnormal numbers slow matrix products down by orders of magnitude.
     """
     out = np.exp(-q)
-    out[q > 300.0] = 0.0
+    out[q > 40.0] = 0.0
     return out
+
+
+def _significant(a: np.ndarray, floor: float) -> np.ndarray:
+    """``a`` with the entries below ``floor`` in magnitude set to 0 (see :func:`_gauss`)."""
+    a = np.array(a, copy=True)
+    a[np.abs(a) < floor] = 0.0
+    return a
 
 
 def _offsets(lon, lat, lon_c, lat_c):
@@ -109,7 +117,7 @@ def gaussian_eddies(
     dx, dy = _offsets(lon, lat, lon_c, lat_c)
     s2 = np.asarray(sigma, float)[..., None] ** 2
     gx = _gauss(0.5 * dx**2 / s2)
-    gy = np.asarray(amp, float)[..., None] * _gauss(0.5 * dy**2 / s2)
+    gy = _significant(amp, 1e-6)[..., None] * _gauss(0.5 * dy**2 / s2)  # 1e-6 m^2/s: nothing
     return Streams(
         _rows_times_columns(gy, gx),
         _rows_times_columns(gy * _cos_ratio(lat, lat_c), -dx / s2 * gx),
@@ -146,7 +154,7 @@ def inertial_events(
     dx, dy = _offsets(lon, lat, lon_c, lat_c)  # (P, nx), (P, ny)
     s2 = np.asarray(sigma, float)[:, None] ** 2
     gx, gy = _gauss(0.5 * dx**2 / s2), _gauss(0.5 * dy**2 / s2)
-    q = np.asarray(weight, complex)[:, None]
+    q = _significant(np.asarray(weight, complex), 1e-9)[:, None]
     ratio = _cos_ratio(lat, lat_c)
     # (dx + i dy) g and its derivatives as sums of rows (P, ny) times columns (P, nx)
     terms = {
@@ -154,7 +162,7 @@ def inertial_events(
         "x": [(q * gy * ratio, (1 - dx**2 / s2) * gx), (1j * q * dy * gy * ratio, -dx / s2 * gx)],
         "y": [(q * -dy / s2 * gy, dx * gx), (1j * q * (1 - dy**2 / s2) * gy, gx)],
     }
-    coef = np.concatenate([sin_coef, cos_coef], axis=1)  # (nt, 2E)
+    coef = _significant(np.concatenate([sin_coef, cos_coef], axis=1), 1e-9)  # (nt, 2E) [m/s]
     out = []
     for name in ("psi", "x", "y"):
         field = np.zeros((n_events, ny, nx), complex)
