@@ -1,9 +1,9 @@
 """Realism and speed of the synthetic Gulf of Mexico (``SyntheticGulf``), printed as tables.
 
 Speeds at full resolution (1/25 degree) against the satellite reference of NOTES.md, the
-velocity differences across fleet-sized separations, the Loop Current's extent, ring
-shedding, size and swirl, the forecast-vs-hindcast RMSE against lead time, and the cost of
-one mission's 4 x 4 degree, 7-day box.
+velocity differences across fleet-sized separations, how fast passive drifter clusters split,
+the Loop Current's extent, ring shedding, size and swirl, the forecast-vs-hindcast RMSE
+against lead time, and the cost of one mission's 4 x 4 degree, 7-day box.
 
     python benchmarks/bench_synthetic.py [--seed 0] [--year 2022] [--repeat 3]
 """
@@ -15,7 +15,8 @@ import time
 
 import numpy as np
 
-from safeswarm.geo import EARTH_RADIUS
+from safeswarm.geo import EARTH_RADIUS, LocalFrame
+from safeswarm.ocean import GridField
 from safeswarm.ocean.land import gshhg_landmask
 from safeswarm.ocean.synthetic import GOM_EXTENT, SyntheticGulf
 
@@ -25,6 +26,7 @@ HYCOM_LAT = 18.09 + 0.04 * np.arange(348)
 COPERNICUS_LON = -180.0 + np.arange(984, 1244) / 12.0
 COPERNICUS_LAT = -80.0 + np.arange(1178, 1344) / 12.0
 U_MAX = 0.1  # the vessels' speed [m/s] (Table II)
+R_COM = 9_000.0  # communication radius [m] (Table II)
 
 
 def _row(name: str, values: np.ndarray) -> str:
@@ -64,6 +66,47 @@ def fleet_scale(ds) -> None:
             f"  {km:5.1f} km: rms |dv| {np.sqrt(np.mean(both**2)):.3f} m/s, median "
             f"{np.median(both):.3f}, P(|dv| > u_max = {U_MAX}) = {np.mean(both > U_MAX):.2f}"
         )
+
+
+def drifter_split(world: SyntheticGulf, year: int) -> None:
+    """30 passive drifters in a 15 km square: pairs within R_com at the start, apart later.
+
+    The drift uses the hindcast through GridField (RK2, dt 600 s), the truth's code path.
+    """
+    rng = np.random.default_rng(0)
+    places = [
+        (-91.0, 25.0, 3),
+        (-94.0, 24.0, 5),
+        (-88.0, 27.0, 7),
+        (-92.0, 22.5, 9),
+        (-86.0, 26.0, 11),
+    ]
+    hours = (48, 144)
+    split = {h: [] for h in hours}
+    for lon0, lat0, month in places:
+        start = np.datetime64(f"{year}-{month:02d}-01T00")
+        box = (lon0 - 1.5, lon0 + 1.5, lat0 - 1.5, lat0 + 1.5)
+        ds = world.hindcast(box, start, start + np.timedelta64(hours[-1] + 1, "h"))
+        canonical = ds[["water_u", "water_v"]].isel(depth=0, drop=True)
+        field = GridField.from_dataset(canonical, LocalFrame(lon0, lat0), out_of_bounds="clamp")
+        xy = rng.uniform(-7.5e3, 7.5e3, (30, 2))
+        linked = np.linalg.norm(xy[:, None] - xy[None], axis=-1)
+        linked = (linked > 0) & (linked < R_COM)
+        dt, t = 600.0, float(field.time[0])
+        for step in range(1, int(hours[-1] * 3600 / dt) + 1):
+            k1 = field.velocity(t, xy)
+            xy = xy + dt * field.velocity(t + dt / 2, xy + dt / 2 * k1)
+            t += dt
+            if step * dt / 3600 in hours:
+                d = np.linalg.norm(xy[:, None] - xy[None], axis=-1)
+                split[step * dt / 3600].append(np.mean(d[linked] > R_COM))
+    print(
+        f"passive drifters (30 in a 15 km square, {len(places)} places and months of {year}): "
+        f"fraction of pairs within R_com = {R_COM / 1e3:g} km at the start that are farther apart"
+    )
+    for h in hours:
+        values = "  ".join(f"{x:.2f}" for x in split[h])
+        print(f"  after {h:3d} h: {values}   (mean {np.mean(split[h]):.2f})")
 
 
 def loop_current(world: SyntheticGulf, year: int) -> None:
@@ -144,20 +187,29 @@ def forecast_rmse(world: SyntheticGulf, year: int) -> None:
 
 
 def timing(world: SyntheticGulf, year: int, repeat: int) -> None:
+    """Wall and CPU time (all threads) of one mission's hindcast and forecast."""
     bounds = (-90.0, -86.0, 24.0, 28.0)
     start, end = np.datetime64(f"{year}-05-01T00"), np.datetime64(f"{year}-05-08T00")
     world.hindcast(bounds, start, start + np.timedelta64(2, "h"))  # numba kernels loaded
-    hindcast, forecast = [], []
+    cost = {"hindcast": [], "forecast": []}
+
+    def timed(name, call):
+        wall, cpu = time.perf_counter(), time.process_time()
+        out = call()
+        cost[name].append((time.perf_counter() - wall, time.process_time() - cpu))
+        return out
+
     for k in range(repeat):
-        t0 = time.perf_counter()
-        ds = world.hindcast(bounds, start + k * DAY, end + k * DAY)
-        hindcast.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        fc = world.forecast(start + k * DAY + np.timedelta64(12, "h"), bounds, 7 * DAY)
-        forecast.append(time.perf_counter() - t0)
+        ds = timed("hindcast", lambda k=k: world.hindcast(bounds, start + k * DAY, end + k * DAY))
+        issue = start + k * DAY + np.timedelta64(12, "h")
+        fc = timed("forecast", lambda issue=issue: world.forecast(issue, bounds, 7 * DAY))
     print(f"generation time (median of {repeat}), 4 x 4 degree box, 7 days hourly")
-    print(f"  hindcast {ds['water_u'].shape} at 1/25 degree: {np.median(hindcast):.2f} s")
-    print(f"  forecast {fc['uo'].shape} at 1/12 degree:  {np.median(forecast):.2f} s")
+    for name, shape, grid in (
+        ("hindcast", ds["water_u"].shape, "1/25"),
+        ("forecast", fc["uo"].shape, "1/12"),
+    ):
+        wall, cpu = np.median(np.array(cost[name]), axis=0)
+        print(f"  {name} {shape} at {grid} degree: {wall:.2f} s wall, {cpu:.2f} s CPU")
 
 
 def main() -> None:
@@ -178,6 +230,7 @@ def main() -> None:
     timing(world, args.year, args.repeat)
     ds = speeds(world, args.year)
     fleet_scale(ds)
+    drifter_split(world, args.year)
     loop_current(world, args.year)
     rings(world)
     forecast_rmse(world, args.year)

@@ -92,9 +92,24 @@ def _cos_ratio(lat, lat_c) -> np.ndarray:
     return np.cos(np.deg2rad(np.asarray(lat_c, float)))[..., None] / np.cos(np.deg2rad(lat))
 
 
-def _rows_times_columns(rows: np.ndarray, columns: np.ndarray) -> np.ndarray:
-    """sum_e rows[..., e, y] columns[..., e, x] -> (..., ny, nx), one BLAS product per batch."""
-    return np.ascontiguousarray(np.swapaxes(rows, -1, -2)) @ columns
+@njit(parallel=True, cache=True)
+def _rows_times_columns(rows: np.ndarray, columns: np.ndarray) -> np.ndarray:  # pragma: no cover
+    """out[t, y, x] = sum_e rows[t, e, y] columns[t, e, x], skipping zero rows.
+
+    A batch of small products: looping here keeps the work on numba's threads, while many
+    small BLAS calls make OpenBLAS's threads and numba's contend for the cores.
+    """
+    nt, ne, ny = rows.shape
+    nx = columns.shape[2]
+    out = np.zeros((nt, ny, nx))
+    for t in prange(nt):
+        for e in range(ne):
+            for j in range(ny):
+                r = rows[t, e, j]
+                if r != 0.0:
+                    for i in range(nx):
+                        out[t, j, i] += r * columns[t, e, i]
+    return out
 
 
 def gaussian_eddies(
@@ -112,7 +127,7 @@ def gaussian_eddies(
     Offsets use the eddy's own latitude, dx = R cos(phi_c) (lambda - lambda_c). The Gaussian
     factorises, g = gx(dx) gy(dy), so psi = sum_e (A gy) (gx),
     psi_x = (cos phi_c / cos phi) sum_e (A gy) (-dx / sigma^2 gx) and
-    psi_y = sum_e (-dy / sigma^2 A gy) (gx): batched products (nt, ny, ne) @ (nt, ne, nx).
+    psi_y = sum_e (-dy / sigma^2 A gy) (gx): batched products over e for every time.
     """
     dx, dy = _offsets(lon, lat, lon_c, lat_c)
     s2 = np.asarray(sigma, float)[..., None] ** 2
@@ -143,8 +158,8 @@ def inertial_events(
         psi_e = -A Im(e^{i theta} Phi_e),   u + i v = A e^{-i theta} conj(q)   at a lone centre,
 
     so every patch's current rotates clockwise as theta = f t + theta_0 grows. Phi_e and its
-    gradient are separable sums over patches; the time dependence is one (nt, 2E) @ (2E, ny nx)
-    product per component.
+    gradient are separable sums over patches, accumulated per event; the time dependence is
+    one (nt, 2E) @ (2E, ny nx) product per component.
     """
     lon_c, lat_c, sigma, weight, event = patches
     n_events = sin_coef.shape[1]
@@ -163,16 +178,31 @@ def inertial_events(
         "y": [(q * -dy / s2 * gy, dx * gx), (1j * q * (1 - dy**2 / s2) * gy, gx)],
     }
     coef = _significant(np.concatenate([sin_coef, cos_coef], axis=1), 1e-9)  # (nt, 2E) [m/s]
+    event = np.asarray(event, np.int64)
     out = []
     for name in ("psi", "x", "y"):
-        field = np.zeros((n_events, ny, nx), complex)
-        for e in range(n_events):
-            mine = event == e
-            for rows, cols in terms[name]:  # complex @ complex: numpy's BLAS path
-                field[e] += rows[mine].T @ cols[mine].astype(complex)
-        basis = np.concatenate([field.real, field.imag]).reshape(2 * n_events, ny * nx)
-        out.append((coef @ basis).reshape(nt, ny, nx))
+        basis = np.zeros((2, n_events, ny, nx))  # Re Phi_e, Im Phi_e
+        for rows, cols in terms[name]:
+            _add_event_fields(basis, np.ascontiguousarray(rows.real),
+                              np.ascontiguousarray(rows.imag), cols, event)  # fmt: skip
+        out.append((coef @ basis.reshape(2 * n_events, ny * nx)).reshape(nt, ny, nx))
     return Streams(*out)
+
+
+@njit(parallel=True, cache=True)
+def _add_event_fields(basis, rows_re, rows_im, cols, event):  # pragma: no cover - compiled
+    """basis[:, e, y, x] += sum_{p in e} (Re, Im)(rows[p, y]) cols[p, x], rows of a row in
+    parallel (each thread owns its y), skipping zero rows."""
+    n_patch, ny = rows_re.shape
+    nx = cols.shape[1]
+    for j in prange(ny):
+        for p in range(n_patch):
+            a, b, e = rows_re[p, j], rows_im[p, j], event[p]
+            if a == 0.0 and b == 0.0:
+                continue
+            for i in range(nx):
+                basis[0, e, j, i] += a * cols[p, i]
+                basis[1, e, j, i] += b * cols[p, i]
 
 
 def fourier_modes(
