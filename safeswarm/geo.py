@@ -86,11 +86,6 @@ class LocalFrame:
         )
         return np.asarray(lon), np.asarray(lat)
 
-    def xy_array(self, lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
-        """Positions as the package's (N, 2) array in metres."""
-        x, y = self.to_xy(lon, lat)
-        return np.column_stack([np.ravel(x), np.ravel(y)])
-
     def jacobian(self, lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
         """Jacobian d(x, y)/d(s_e, s_n) of the projection at (lon, lat), shape (..., 2, 2).
 
