@@ -15,7 +15,6 @@ import xarray as xr
 from safeswarm.config import SwarmParams
 from safeswarm.filters.base import FilterStatus
 from safeswarm.graph import (
-    adjacency,
     algebraic_connectivity,
     connectivity_tol,
     isolated_count,
@@ -58,8 +57,8 @@ def time_series(traj: xr.Dataset, params: SwarmParams | None = None) -> xr.Datas
     mission = trajectory_mission(traj)
     q = np.asarray(traj["position"].transpose("time", "agent", "component").values, float)
     n = q.shape[1]
-    adj = adjacency(q, params.r_com)
     d = pairwise_distances(q)
+    adj = (d < params.r_com) & ~np.eye(n, dtype=bool)  # graph.adjacency, from the same d
     iu = np.triu_indices(n, k=1)
     dmin = d[:, iu[0], iu[1]].min(axis=1) if n > 1 else np.full(q.shape[0], np.inf)
     centroid = q.mean(axis=1)

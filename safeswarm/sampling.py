@@ -25,6 +25,7 @@ import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import xarray as xr
@@ -38,7 +39,14 @@ from safeswarm.ocean.land import distance_to_land, is_land
 from safeswarm.ocean.readers import open_hycom
 from safeswarm.ocean.synthetic import SyntheticGulf, to_hycom_netcdf
 
-__all__ = ["MissionSampler", "SamplingSettings", "grid_inside", "hindcast_field", "load_tube"]
+__all__ = [
+    "Drawn",
+    "MissionSampler",
+    "SamplingSettings",
+    "grid_inside",
+    "hindcast_field",
+    "load_tube",
+]
 
 _EPOCH = np.datetime64("1970-01-01T00:00:00", "s")
 _HOUR = 3600.0
@@ -61,6 +69,7 @@ class SamplingSettings:
     jitter: float = 300.0
     box_half_width: float = 2.0
     hj_dx: float = 4_000.0
+    hj_scheme: str = "weno5"
     fleet_tries: int = 60
     target_tries: int = 20
 
@@ -95,6 +104,14 @@ def hindcast_field(
         path = to_hycom_netcdf(ds, Path(tmp) / "hindcast.nc")
         canonical = open_hycom(path)
     return GridField.from_dataset(canonical, frame, dx=dx)
+
+
+class Drawn(NamedTuple):
+    """One sampled mission with the hindcast field and value function it was checked on."""
+
+    mission: Mission
+    tube: hjr.ValueTube
+    hindcast: GridField
 
 
 class MissionSampler:
@@ -156,6 +173,12 @@ class MissionSampler:
 
     def sample_one(self, seed: int, index: int) -> tuple[Mission, hjr.ValueTube]:
         """Mission ``index`` of the set drawn with ``seed`` and its hindcast value function."""
+        drawn = self.draw(seed, index)
+        return drawn.mission, drawn.tube
+
+    def draw(self, seed: int, index: int) -> Drawn:
+        """Mission ``index`` of the set drawn with ``seed``, its hindcast value function and
+        the hindcast field (over the data box, mission start to end + 1 h)."""
         st = self.settings
         rng = np.random.default_rng([seed, index])
         start = np.datetime64(st.start, "s")
@@ -179,7 +202,7 @@ class MissionSampler:
                 return float(lon), float(lat)
         raise RuntimeError("no target point far enough from land in the target box")
 
-    def _place_fleet(self, rng, t0, lon_t, lat_t, name) -> tuple[Mission, hjr.ValueTube] | None:
+    def _place_fleet(self, rng, t0, lon_t, lat_t, name) -> Drawn | None:
         st, p = self.settings, self.params
         frame = LocalFrame(lon_t, lat_t)
         w = st.box_half_width
@@ -198,6 +221,7 @@ class MissionSampler:
             t0=t0s,
             horizon=duration,
             u_max=float(np.max(p.u_max_array(st.n_agents))),
+            scheme=st.hj_scheme,
         )
         nodes = grid.nodes()
         ttr = tube.time_to_reach(t0s, nodes) / _HOUR
@@ -219,7 +243,7 @@ class MissionSampler:
                     frame=frame,
                     name=name,
                 )
-                return mission, tube
+                return Drawn(mission, tube, field)
         return None
 
     def _lattice(self, rng: np.random.Generator) -> np.ndarray:

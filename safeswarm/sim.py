@@ -56,6 +56,44 @@ def rk4_step(
     return q + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
+def _advance(
+    truth: CurrentField,
+    t: float,
+    q: np.ndarray,
+    u: np.ndarray,
+    h: float,
+    n_sub: int,
+    stranded: np.ndarray,
+) -> np.ndarray:
+    """Positions after ``n_sub`` RK4 sub-steps from ``t``; ``stranded`` is updated in place.
+
+    A vessel that is on land after a sub-step stops there. Vessels do not interact within a
+    control step (u is held), so with the field's compiled ``advect`` every moving vessel's
+    sub-step path is computed at once and cut at its first landfall: the same positions as
+    the sub-step loop on :meth:`velocity`.
+    """
+    advect = getattr(truth, "advect", None)
+    try:
+        if advect is None:
+            for s in range(n_sub):
+                q = rk4_step(truth, t + s * h, q, u, h, ~stranded)
+                stranded |= truth.is_land(q)
+            return q
+        moving = np.flatnonzero(~stranded)
+        if moving.size == 0:
+            return q
+        path = advect(t, q[moving], u[moving], h, n_sub)  # (n_sub, M, 2)
+        land = truth.is_land(path.reshape(-1, 2)).reshape(n_sub, moving.size)
+        hit = land.any(axis=0)
+        first = np.where(hit, land.argmax(axis=0), n_sub - 1)
+        q = q.copy()
+        q[moving] = path[first, np.arange(moving.size)]
+        stranded[moving] = hit
+        return q
+    except OutOfDomainError as err:
+        raise OutOfDomainError(f"vessels left the truth field after t={t}: {err}") from err
+
+
 def _check_controls(name: str, u: np.ndarray, n: int, u_max: np.ndarray, t: float) -> np.ndarray:
     u = np.asarray(u, dtype=float)
     if u.shape != (n, 2):
@@ -160,15 +198,7 @@ def simulate(
             break
         step = float(times[k + 1]) - t
         n_sub = max(1, math.ceil(step / settings.substep - 1e-9))
-        h = step / n_sub
-        for s in range(n_sub):
-            try:
-                q = rk4_step(truth, t + s * h, q, u, h, ~stranded)
-            except OutOfDomainError as err:
-                raise OutOfDomainError(
-                    f"vessels left the truth field near t={t + s * h}: {err}"
-                ) from err
-            stranded |= truth.is_land(q)
+        q = _advance(truth, t, q, u, step / n_sub, n_sub, stranded)
     return trajectory_dataset(
         times,
         params=params,

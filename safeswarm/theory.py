@@ -25,10 +25,11 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
+from numba import njit
 
 from safeswarm.config import SwarmParams
-from safeswarm.graph import initial_edges, pairwise_distances, update_edges
-from safeswarm.potential import DEFAULT_LENGTH_SCALE, potential, tension_gradient
+from safeswarm.graph import initial_edges, pairwise_distances
+from safeswarm.potential import DEFAULT_LENGTH_SCALE, potential
 from safeswarm.sim import trajectory_params
 
 __all__ = ["energy_check", "plot_energy", "tension_energy"]
@@ -46,6 +47,49 @@ def tension_energy(
     iu = np.triu_indices(q.shape[0], k=1)
     d = pairwise_distances(q)[iu]
     return float(np.sum(potential(d, sigma[iu], params, length_scale)))
+
+
+@njit(cache=True, error_model="numpy")
+def _replay_edges(q, sigma, r_m, e_m, kappa, length_scale):
+    """Along positions q (T, N, 2) [m] from edges sigma at q[0]: per instant the hysteresis
+    update (paper Eq. 8, distances compared in metres; none at the first instant), H, the
+    tension gradient g (as :func:`safeswarm.potential.tension_gradient`) and the edges added
+    and removed. ``sigma`` is updated in place."""
+    nt, n = q.shape[0], q.shape[1]
+    r = r_m / length_scale
+    e = e_m / length_scale
+    energy = np.zeros(nt)
+    g = np.zeros((nt, n, 2))
+    added = np.zeros(nt, dtype=np.int64)
+    removed = np.zeros(nt, dtype=np.int64)
+    for k in range(nt):
+        for i in range(n):
+            for j in range(i + 1, n):
+                dx = q[k, i, 0] - q[k, j, 0]
+                dy = q[k, i, 1] - q[k, j, 1]
+                dist = np.sqrt(dx * dx + dy * dy)
+                d = dist / length_scale
+                if k > 0:
+                    was = sigma[i, j]
+                    linked = dist < r_m if was else dist < r_m - e_m
+                    added[k] += linked and not was
+                    removed[k] += was and not linked
+                    sigma[i, j] = linked
+                    sigma[j, i] = linked
+                if sigma[i, j]:
+                    energy[k] += kappa * r / (d * (r - d))
+                    if dist == 0.0:
+                        continue
+                    dc = max(d, 1e-9)
+                    dpsi = kappa * r * (2.0 * dc - r) / (dc * dc * (r - dc) ** 2)
+                else:
+                    energy[k] += np.sqrt(max(d - r + e, 0.0))
+                    dpsi = 0.5 / np.sqrt(max(d - r + e, 1e-12))
+                g[k, i, 0] += dpsi * (dx / dist)
+                g[k, i, 1] += dpsi * (dy / dist)
+                g[k, j, 0] -= dpsi * (dx / dist)
+                g[k, j, 1] -= dpsi * (dy / dist)
+    return energy, g, added, removed
 
 
 def energy_check(
@@ -72,28 +116,21 @@ def energy_check(
     qdot = traj["current"].transpose(*dims).values + traj["u"].transpose(*dims).values
     u_perf = traj["u_perf"].transpose(*dims).values
     c1 = traj["weight"].transpose("time", "agent").values
-    nt, n = q.shape[:2]
+    n = q.shape[1]
     u_max = params.u_max_array(n)
 
-    energy = np.empty(nt)
-    dhdt = np.empty(nt)
-    dhi = np.empty((nt, n))
-    added = np.zeros(nt, dtype=int)
-    removed = np.zeros(nt, dtype=int)
-    scale = np.empty((nt, n))  # magnitude of the terms, for the rounding tolerance
-    sigma = initial_edges(q[0], params.r_com)
-    for k in range(nt):  # sequential: the hysteresis state carries over
-        if k > 0:
-            new = update_edges(sigma, q[k], params.r_com, params.epsilon)
-            added[k] = int(np.count_nonzero(new & ~sigma)) // 2
-            removed[k] = int(np.count_nonzero(sigma & ~new)) // 2
-            sigma = new
-        g = tension_gradient(q[k], sigma, params, length_scale)
-        rel = qdot[k] - qdot[k].mean(axis=0)
-        dhi[k] = np.einsum("nc,nc->n", rel, g) / length_scale
-        dhdt[k] = np.einsum("nc,nc->", qdot[k], g) / length_scale
-        energy[k] = tension_energy(q[k], sigma, params, length_scale)
-        scale[k] = (np.hypot(*rel.T) + np.hypot(*qdot[k].T).mean()) * np.hypot(*g.T) / length_scale
+    sigma = np.ascontiguousarray(initial_edges(q[0], params.r_com))
+    energy, g, added, removed = _replay_edges(
+        np.ascontiguousarray(q, dtype=float), sigma, params.r_com, params.epsilon,
+        params.kappa, length_scale,
+    )  # fmt: skip
+    rel = qdot - qdot.mean(axis=1, keepdims=True)
+    dhi = np.einsum("tnc,tnc->tn", rel, g) / length_scale
+    dhdt = np.einsum("tnc,tnc->t", qdot, g) / length_scale
+    # magnitude of the terms, for the rounding tolerance
+    speed = np.hypot(qdot[..., 0], qdot[..., 1]).mean(axis=1, keepdims=True)
+    scale = (np.hypot(rel[..., 0], rel[..., 1]) + speed) * np.hypot(g[..., 0], g[..., 1])
+    scale /= length_scale
 
     mean_others = (qdot.sum(axis=1, keepdims=True) - qdot) / max(n - 1, 1)
     w = (1.0 - c1)[..., None] * u_perf + traj["current"].transpose(*dims).values - mean_others

@@ -42,3 +42,38 @@ def test_missions_off_the_world_are_rejected(world_and_mission):
     late = Mission.from_dict({**m.to_dict(), "t0": 4.0e9})  # year 2096
     with pytest.raises(StudyError, match="time range"):
         world.check_mission(late)
+
+
+def test_a_sampled_gulf_mission_brings_its_hindcast_and_tube(world_and_mission):
+    world, m = world_and_mission
+    sample = world.sample(0, 5, 12, 24 * 3600.0, 4000.0)
+    assert sample.mission == m  # the same draw as world.mission
+    # the sampler's hindcast is the world's truth for that mission
+    truth = world.truth(m, 0, 5)
+    for t in (m.t0, m.t0 + 7.3 * 3600.0):
+        np.testing.assert_array_equal(
+            sample.truth.velocity(t, m.starts), truth.velocity(t, m.starts)
+        )
+    tube = sample.hindcast_tube
+    assert tube.ds.attrs["dx"] == 4000.0 and tube.ds.attrs["scheme"] == "weno5"
+    assert tube.t0 == m.t0 and np.all(np.isfinite(tube.time_to_reach(m.t0, m.starts)))
+
+
+def test_hc_hc_flies_on_the_sampling_tube_unless_the_planner_differs(tmp_path):
+    from safeswarm.experiment import FilterSpec, PlannerSpec, StudySpec, WorldSpec, run_study
+    from safeswarm.experiment.runner import replay
+
+    spec = StudySpec(world=WorldSpec("gulf", (("world_seed", 1),)), n_missions=1, n_agents=6,
+                     hours=12.0, filters=(FilterSpec("passthrough"),), settings=("hc-hc",))  # fmt: skip
+    df = run_study(spec, tmp_path / "reuse", progress=False)
+    assert bool(df["hj_reused"].iloc[0]) and df["hj_seconds"].iloc[0] == 0.0
+    trajs, _ = replay(tmp_path / "reuse", 0, "hc-hc")
+    traj = trajs["passthrough"]
+    sample = GulfWorld(world_seed=1).sample(0, 0, 6, 12 * 3600.0, 4000.0)
+    t0 = float(traj.time[0])
+    np.testing.assert_allclose(traj["u_perf"].values[0],
+                               sample.hindcast_tube.control(t0, sample.mission.starts))  # fmt: skip
+    # another horizon: the planner solves its own tube
+    other = StudySpec(**{**spec.__dict__, "planner": PlannerSpec(horizon=10 * 3600.0)})
+    df2 = run_study(other, tmp_path / "solve", progress=False)
+    assert not bool(df2["hj_reused"].iloc[0]) and df2["hj_seconds"].iloc[0] > 0.0

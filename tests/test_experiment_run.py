@@ -34,6 +34,7 @@ from safeswarm.experiment import (
 from safeswarm.filters import FilterOutput, Observation, Passthrough, SafetyFilter
 from safeswarm.hjr import HJPlanner
 from safeswarm.metrics import UNITS
+from safeswarm.missions import load_missions
 
 SMALL_TOML = """
 n_agents = 4
@@ -106,8 +107,13 @@ def test_a_study_gives_one_row_per_mission_setting_and_filter(serial_run):
     # every filter of a (mission, setting) reports the same, shared solve time
     assert (df.groupby(["mission", "setting"])["hj_seconds"].nunique() == 1).all()
     pd.testing.assert_frame_equal(load_results(out), df)
-    assert sorted(p.name for p in (out / "parts").iterdir()) == [
-        f"mission_{i:05d}.parquet" for i in range(3)
+    assert sorted(p.name for p in (out / "parts").iterdir()) == sorted(
+        f"mission_{i:05d}.{ext}" for i in range(3) for ext in ("json", "parquet")
+    )
+    # the sampled missions are stored, and they are the world's missions
+    world = DoubleGyreWorld()
+    assert load_missions(out / "missions.json") == [
+        world.mission(i, 0, 4, 4 * 3600.0) for i in range(3)
     ]
     table = summary_table(df)
     assert list(table.index) == [(s, f) for s in ("hc-hc", "fc-hc")
@@ -233,3 +239,22 @@ def test_dask_worker_processes_give_the_serial_results(serial_run, tmp_path):
     executor = DaskExecutor("local", workers=2, processes=True)
     df = run_study(small_spec(), tmp_path, executor=executor, progress=False)
     pd.testing.assert_frame_equal(_identity(df), _identity(reference))
+
+
+def test_replay_reproduces_the_stored_rows(serial_run):
+    from safeswarm.experiment.runner import replay
+    from safeswarm.metrics import evaluate
+
+    out, df = serial_run
+    trajs, truth = replay(out, 1, "fc-hc", ["lisic", "passthrough"])
+    assert sorted(trajs) == ["lisic", "passthrough"]
+    spec_params = ss.SwarmParams()
+    for key, traj in trajs.items():
+        row = df[(df.mission == 1) & (df.setting == "fc-hc") & (df["filter"] == key)].iloc[0]
+        metrics = evaluate(traj, spec_params)
+        for name in ("ipm", "lambda2_min", "dmin_target", "mean_interference"):
+            assert metrics[name] == pytest.approx(row[name], rel=1e-12, abs=1e-12)
+    with pytest.raises(StudyError, match="not in the study"):
+        replay(out, 1, "fc-hc", ["cbf"])
+    with pytest.raises(StudyError, match="mission 7"):
+        replay(out, 7, "fc-hc")

@@ -202,3 +202,47 @@ def test_gridfield_land_and_nan_on_land_are_obstacles_not_errors():
     tube = solve(field, SMALL, TARGET, 0.0, 24 * HOUR, U_MAX)
     assert tube.ds["land"].values[:, 31].all()
     assert np.isinf(tube.time_to_reach(0.0, np.array([[36_000.0, 20_000.0]]))[0])
+
+
+def _reference_gradient(v, t_axis, x, y, dx, t, xy):
+    """Slow, obvious reference of ValueTube.gradient: per point, per corner, per time slab."""
+    k = int(np.clip(np.searchsorted(t_axis, t, side="right") - 1, 0, t_axis.size - 2))
+    w = float(np.clip((t - t_axis[k]) / (t_axis[k + 1] - t_axis[k]), 0.0, 1.0))
+    ny, nx = v.shape[1:]
+    out = np.zeros((len(xy), 2))
+    for p, (px, py) in enumerate(xy):
+        fx = min(max((px - x[0]) / dx, 0.0), nx - 1.0)
+        fy = min(max((py - y[0]) / dx, 0.0), ny - 1.0)
+        i, j = min(int(fx), nx - 2), min(int(fy), ny - 2)
+        wx, wy = fx - i, fy - j
+        corners = ((j, i, (1 - wx) * (1 - wy)), (j, i + 1, wx * (1 - wy)),
+                   (j + 1, i, (1 - wx) * wy), (j + 1, i + 1, wx * wy))  # fmt: skip
+        for jj, ii, wc in corners:
+            for slab, wt in ((v[k], 1 - w), (v[k + 1], w)):
+                il, ir = max(ii - 1, 0), min(ii + 1, nx - 1)
+                jl, jr = max(jj - 1, 0), min(jj + 1, ny - 1)
+                out[p, 0] += wt * wc * (slab[jj, ir] - slab[jj, il]) / ((ir - il) * dx)
+                out[p, 1] += wt * wc * (slab[jr, ii] - slab[jl, ii]) / ((jr - jl) * dx)
+    return out
+
+
+def test_tube_gradient_kernel_matches_the_reference_inside_on_edges_and_outside():
+    rng = np.random.default_rng(4)
+    x, y, t = (
+        np.arange(7) * 500.0 + 250.0,
+        np.arange(5) * 500.0 + 250.0,
+        np.array([0.0, 60.0, 200.0]),
+    )
+    for dtype in (np.float64, np.float32):
+        value = rng.normal(0.0, 1e3, (3, 5, 7)).astype(dtype)
+        ds = xr.Dataset(
+            {"value": (("time", "y", "x"), value), "land": (("y", "x"), np.zeros((5, 7), bool))},
+            coords={"time": t, "y": y, "x": x},
+            attrs={"t_end": 200.0, "u_max": U_MAX, "dx": 500.0},
+        )
+        tube = ValueTube(ds)
+        xy = np.column_stack([rng.uniform(-600, 4200, 200), rng.uniform(-600, 3200, 200)])
+        xy[:4] = [[x[0], y[0]], [x[-1], y[-1]], [x[3], y[2]], [x[-1], y[0]]]  # on nodes and edges
+        for tt in (0.0, 37.0, 60.0, 199.0, 200.0):
+            want = _reference_gradient(value.astype(float), t, x, y, 500.0, tt, xy)
+            np.testing.assert_allclose(tube.gradient(tt, xy), want, rtol=1e-12, atol=1e-15)

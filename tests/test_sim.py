@@ -4,7 +4,14 @@ import xarray as xr
 
 import safeswarm as ss
 from safeswarm.filters import FilterOutput, FilterStatus, Passthrough, SafetyFilter
-from safeswarm.ocean import GridField, MovingEddy, OutOfDomainError, SteadyVortex, UniformFlow
+from safeswarm.ocean import (
+    DoubleGyre,
+    GridField,
+    MovingEddy,
+    OutOfDomainError,
+    SteadyVortex,
+    UniformFlow,
+)
 from safeswarm.policies import StraightToTarget
 from safeswarm.sim import rk4_step, trajectory_mission, trajectory_params
 
@@ -114,7 +121,7 @@ def test_leaving_the_field_mid_mission_says_when():
     def push_north(t, xy):
         return np.tile([0.0, 0.1], (xy.shape[0], 1))
 
-    with pytest.raises(OutOfDomainError, match="left the truth field near t="):
+    with pytest.raises(OutOfDomainError, match="left the truth field after t="):
         ss.simulate(m, field, push_north, Passthrough(), PARAMS)
 
 
@@ -172,3 +179,65 @@ def test_trajectory_round_trips_through_netcdf(tmp_path):
     xr.testing.assert_identical(back.drop_attrs(), traj.drop_attrs())
     assert trajectory_mission(back) == m and trajectory_params(back) == params
     assert back.status.dtype == np.int8 and back.stranded.dtype == bool
+
+
+class _VelocityOnly:
+    """A field's velocity, domain and land without its compiled ``advect``."""
+
+    def __init__(self, field):
+        self.field = field
+        self.domain = field.domain
+
+    def velocity(self, t, xy):
+        return self.field.velocity(t, xy)
+
+    def is_land(self, xy):
+        return self.field.is_land(xy)
+
+
+def _sheared_grid_field():
+    """A time-dependent sheared GridField with land for x >= 30 km."""
+    x = np.linspace(0, 40e3, 41)
+    y = np.linspace(-20e3, 20e3, 41)
+    t = np.array([0.0, 3 * 3600.0, 6 * 3600.0, 3e5])
+    tt, yy, xx = np.meshgrid(t, y, x, indexing="ij")
+    u = 0.3 + 0.2 * np.sin(yy / 7e3 + tt / 2e4)
+    v = 0.2 * np.cos(xx / 5e3 - tt / 3e4)
+    u[:, :, x >= 30e3] = np.nan
+    ds = xr.Dataset({"u": (("time", "y", "x"), u), "v": (("time", "y", "x"), v)},
+                    coords={"time": t, "y": y, "x": x})  # fmt: skip
+    return GridField(ds)
+
+
+@pytest.mark.parametrize("field", [DoubleGyre(), _sheared_grid_field()], ids=["gyre", "grid"])
+def test_compiled_advect_is_rk4_on_the_velocity(field):
+    rng = np.random.default_rng(3)
+    q0 = np.column_stack([rng.uniform(2e3, 25e3, 12), rng.uniform(-15e3, 15e3, 12)])
+    u = rng.uniform(-0.07, 0.07, (12, 2))
+    path = field.advect(1234.0, q0, u, 60.0, 10)
+    q = q0.copy()
+    for s in range(10):
+        q = rk4_step(field, 1234.0 + 60.0 * s, q, u, 60.0, np.ones(12, bool))
+        np.testing.assert_allclose(path[s], q, rtol=0, atol=1e-8)
+
+
+@pytest.mark.parametrize("field", [DoubleGyre(), _sheared_grid_field()], ids=["gyre", "grid"])
+def test_simulation_with_the_compiled_path_equals_the_substep_loop(field):
+    """Same trajectories, strandings included, with and without ``advect``."""
+    rng = np.random.default_rng(4)
+    y0 = 0.0 if isinstance(field, GridField) else 100e3
+    starts = np.column_stack([rng.uniform(2e3, 28e3, 10), y0 + rng.uniform(-10e3, 10e3, 10)])
+    m = _mission(starts, duration=10 * 3600.0, target=(40e3, y0))
+    policy = StraightToTarget(PARAMS.u_max)
+    fast = ss.simulate(m, field, policy, Passthrough(), PARAMS)
+    slow = ss.simulate(m, _VelocityOnly(field), policy, Passthrough(), PARAMS)
+    np.testing.assert_allclose(fast.position.values, slow.position.values, rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(fast.stranded.values, slow.stranded.values)
+    if isinstance(field, GridField):
+        assert 0 < fast.stranded.values[-1].sum() < 10  # some, not all, reach land
+
+
+def test_compiled_path_raises_where_the_velocity_would():
+    field = _land_field()
+    with pytest.raises(OutOfDomainError, match="left the field's domain"):
+        field.advect(0.0, np.array([[1e3, 9.9e3]]), np.array([[0.0, 0.1]]), 600.0, 10)

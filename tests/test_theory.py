@@ -107,3 +107,25 @@ def test_plot_and_other_filters(lisic_gyre_report, tmp_path):
     )
     other = energy_check(traj)  # c1 = 0: the condition can only hold where lhs = 0
     assert other.attrs["fraction_holds"] == 0.0
+
+
+def test_replayed_edges_energy_and_gradient_match_the_numpy_reference():
+    """The fused kernel of energy_check against graph.update_edges, potential.tension_gradient
+    and tension_energy step by step, on a random walk that adds and drops edges."""
+    from safeswarm.graph import update_edges
+    from safeswarm.potential import tension_gradient
+    from safeswarm.theory import _replay_edges
+
+    rng = np.random.default_rng(5)
+    q = rng.uniform(0, 15e3, (1, 8, 2)) + np.cumsum(rng.normal(0, 400.0, (40, 8, 2)), axis=0)
+    sigma = initial_edges(q[0], P.r_com)
+    energy, g, added, removed = _replay_edges(q, sigma.copy(), P.r_com, P.epsilon, P.kappa, 1e3)
+    assert added.sum() > 0 and removed.sum() > 0
+    for k in range(q.shape[0]):
+        if k > 0:
+            new = update_edges(sigma, q[k], P.r_com, P.epsilon)
+            assert added[k] == np.count_nonzero(new & ~sigma) // 2
+            assert removed[k] == np.count_nonzero(sigma & ~new) // 2
+            sigma = new
+        assert energy[k] == pytest.approx(tension_energy(q[k], sigma, P), rel=1e-12)
+        np.testing.assert_allclose(g[k], tension_gradient(q[k], sigma, P), rtol=1e-12, atol=1e-12)

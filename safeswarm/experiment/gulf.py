@@ -1,6 +1,8 @@
 """The synthetic Gulf of Mexico as a study world (the paper's setting, offline).
 
-- missions: :class:`~safeswarm.sampling.MissionSampler` (the paper's constraints);
+- missions: :class:`~safeswarm.sampling.MissionSampler` (the paper's constraints); a sampled
+  mission comes with the hindcast field and the hindcast value function the sampler solved,
+  which the HC-HC planner reuses;
 - truth: the hindcast (HYCOM layout, read back through ``open_hycom``) over a box of
   +-``box_half_width`` degrees around the target, on the mission's local frame;
 - FC-HC: the daily forecasts issued at 12:00 UTC (Copernicus layout, read back through
@@ -19,7 +21,7 @@ from typing import ClassVar
 import numpy as np
 
 from safeswarm.experiment.spec import StudyError
-from safeswarm.experiment.worlds import Forecast, IssuedForecast
+from safeswarm.experiment.worlds import Forecast, IssuedForecast, Sample
 from safeswarm.missions import Mission
 from safeswarm.ocean.base import CurrentField
 from safeswarm.ocean.grid import GridField
@@ -49,12 +51,16 @@ class GulfWorld:
         Half-width [deg] of each mission's data box around its target.
     dx : float, optional
         Spacing [m] of the metric grids (default: the data's latitude spacing).
+    hj_dx : float
+        HJ grid spacing [m] when the planner leaves it unset (default 4 km, the 1/25 degree
+        HYCOM grid).
     """
 
     name: ClassVar[str] = "gulf"
     world_seed: int = 0
     box_half_width: float = 2.0
     dx: float | None = None
+    hj_dx: float = 4000.0
     _gulf: SyntheticGulf | None = field(default=None, init=False, repr=False)
     _samplers: dict = field(default_factory=dict, init=False, repr=False)
 
@@ -69,14 +75,36 @@ class GulfWorld:
         return (mission.frame.lon0 - w, mission.frame.lon0 + w,
                 mission.frame.lat0 - w, mission.frame.lat0 + w)  # fmt: skip
 
-    def mission(self, index: int, seed: int, n_agents: int, duration: float) -> Mission:
-        key = (n_agents, duration)
+    def _sampler(
+        self, n_agents: int, duration: float, hj_dx: float, scheme: str = "weno5"
+    ) -> MissionSampler:
+        key = (n_agents, duration, hj_dx, scheme)
         if key not in self._samplers:
             settings = SamplingSettings(n_agents=n_agents, duration_h=duration / 3600.0,
                                         ttr_range_h=(duration / 7200.0, duration / 3600.0),
-                                        box_half_width=self.box_half_width)  # fmt: skip
+                                        box_half_width=self.box_half_width,
+                                        hj_dx=hj_dx, hj_scheme=scheme)  # fmt: skip
             self._samplers[key] = MissionSampler(self.gulf, settings=settings)
-        return self._samplers[key].sample_one(seed, index)[0]
+        return self._samplers[key]
+
+    def sample(
+        self,
+        index: int,
+        seed: int,
+        n_agents: int,
+        duration: float,
+        hj_dx: float,
+        scheme: str = "weno5",
+    ) -> Sample:
+        """Mission ``index`` with its truth and the hindcast value function the sampler
+        solved (on the whole data box, grid ``hj_dx``, ``scheme``). The sampler's hindcast
+        field is :meth:`truth` when ``dx`` is unset, and is reused then."""
+        drawn = self._sampler(n_agents, duration, hj_dx, scheme).draw(seed, index)
+        truth = drawn.hindcast if self.dx is None else self.truth(drawn.mission, index, seed)
+        return Sample(drawn.mission, truth, drawn.tube)
+
+    def mission(self, index: int, seed: int, n_agents: int, duration: float) -> Mission:
+        return self._sampler(n_agents, duration, self.hj_dx).sample_one(seed, index)[0]
 
     def check_mission(self, mission: Mission) -> None:
         if mission.frame is None:

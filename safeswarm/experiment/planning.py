@@ -33,12 +33,17 @@ class SharedPlan:
         reset to ``mission`` here, which solves the first tube at ``mission.t0``.
     mission : Mission
         The mission every run of this plan flies.
+    first : ValueTube, optional
+        The tube at ``mission.t0``, solved elsewhere (the hindcast tube of mission sampling);
+        see :meth:`HJPlanner.reset`.
     """
 
-    def __init__(self, planner: HJPlanner, mission: Mission) -> None:
+    def __init__(
+        self, planner: HJPlanner, mission: Mission, first: ValueTube | None = None
+    ) -> None:
         self.planner = planner
         self.mission = mission
-        planner.reset(mission)
+        planner.reset(mission, first)
         self._tubes: list[tuple[float | None, ValueTube]] = [
             (planner.issue_time(mission.t0), planner.tube)
         ]

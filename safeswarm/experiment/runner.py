@@ -1,20 +1,25 @@
 """Run a study: check it, run every mission (any executor), store one row per run.
 
-One mission is one task (:func:`run_mission`): for each setting it solves the HJ tubes once
-(:class:`~safeswarm.experiment.planning.SharedPlan`) and simulates every filter behind the
-same performance policy. A run that raises (a filter, the planner, the simulator) becomes a
-row with its ``error``; the study goes on. :func:`run_study` checks everything that can be
-checked before any work starts, resumes from the run directory, and consolidates.
+One mission is one task (:func:`run_mission`): it samples the mission (unless the study
+reads a missions file), then for each setting it solves the HJ tubes once
+(:class:`~safeswarm.experiment.planning.SharedPlan`; in HC-HC the hindcast tube the world
+solved while sampling is reused when it matches the planner) and simulates every filter
+behind the same performance policy. A run that raises (a filter, the planner, the
+simulator) becomes a row with its ``error``; the study goes on. :func:`run_study` checks
+everything that can be checked before any work starts, resumes from the run directory, and
+consolidates. :func:`replay` re-simulates one mission of a run directory.
 """
 
 from __future__ import annotations
 
 import inspect
+import json
+import math
 import sys
 import time
 import traceback
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -25,9 +30,15 @@ from tqdm import tqdm
 
 from safeswarm.experiment.executors import Executor, SerialExecutor
 from safeswarm.experiment.planning import SharedPlan, SharedPlanPolicy
-from safeswarm.experiment.spec import DEFAULT_N_MISSIONS, FilterSpec, StudyError, StudySpec
+from safeswarm.experiment.spec import (
+    DEFAULT_N_MISSIONS,
+    FilterSpec,
+    StudyError,
+    StudySpec,
+    spec_from_dict,
+)
 from safeswarm.experiment.store import RunStore, load_missions
-from safeswarm.experiment.worlds import WORLDS, Forecast, World
+from safeswarm.experiment.worlds import WORLDS, Forecast, Sample, World
 from safeswarm.filters import (
     FILTERS,
     FilterOutput,
@@ -36,10 +47,12 @@ from safeswarm.filters import (
     SafetyFilter,
 )
 from safeswarm.hjr.planner import HJPlanner
+from safeswarm.hjr.tube import ValueTube
 from safeswarm.metrics import evaluate
 from safeswarm.missions import Mission
 from safeswarm.ocean.base import CurrentField
 from safeswarm.sim import simulate
+from safeswarm.theory import energy_check
 
 __all__ = [
     "FILTERS",
@@ -48,6 +61,7 @@ __all__ = [
     "build_filter",
     "build_world",
     "check_study",
+    "replay",
     "run_mission",
     "run_study",
 ]
@@ -77,10 +91,17 @@ def build_filter(fspec: FilterSpec, spec: StudySpec, registry: FilterRegistry) -
     return cls(**kwargs)
 
 
-def _study_missions(spec: StudySpec, world: World) -> list[Mission]:
-    if spec.missions_file is None:
-        n = spec.n_missions or DEFAULT_N_MISSIONS
-        return [world.mission(i, spec.seed, spec.n_agents, spec.duration) for i in range(n)]
+def n_study_missions(spec: StudySpec) -> int:
+    """Number of missions of a sampled study (``n_missions`` or the default)."""
+    return spec.n_missions or DEFAULT_N_MISSIONS
+
+
+def hj_dx(spec: StudySpec, world: World) -> float:
+    """The planner's grid spacing [m]: the spec's, else the world's ``hj_dx``."""
+    return float(spec.planner.dx if spec.planner.dx is not None else world.hj_dx)
+
+
+def _file_missions(spec: StudySpec, world: World) -> list[Mission]:
     missions = load_missions(spec.missions_file)
     if spec.n_missions is not None:
         if spec.n_missions > len(missions):
@@ -96,10 +117,11 @@ def _study_missions(spec: StudySpec, world: World) -> list[Mission]:
     return missions
 
 
-def check_study(spec: StudySpec, filters: FilterRegistry = FILTERS) -> list[Mission]:
-    """Check a study before any work and return its missions.
+def check_study(spec: StudySpec, filters: FilterRegistry = FILTERS) -> list[Mission] | None:
+    """Check a study before any work and return the missions of its missions file.
 
-    Builds the world and every filter once and samples (or loads and checks) the missions.
+    Builds the world and every filter once and loads and checks the missions file's
+    missions; a study without one samples its missions inside the mission tasks (None).
 
     Raises
     ------
@@ -115,7 +137,7 @@ def check_study(spec: StudySpec, filters: FilterRegistry = FILTERS) -> list[Miss
             if isinstance(err, StudyError):
                 raise
             raise StudyError(f"filter {fspec.key!r}: {err}") from err
-    return _study_missions(spec, world)
+    return None if spec.missions_file is None else _file_missions(spec, world)
 
 
 class TimedFilter(SafetyFilter):
@@ -141,19 +163,23 @@ class TimedFilter(SafetyFilter):
 
 @dataclass(frozen=True)
 class MissionTask:
-    """Everything a worker needs to run one mission (picklable)."""
+    """Everything a worker needs to run one mission (picklable).
+
+    ``mission`` is None when the task samples it from the world (mission ``index``).
+    """
 
     spec: StudySpec
     index: int
-    mission: Mission
+    mission: Mission | None
     filters: FilterRegistry = field(default_factory=lambda: dict(FILTERS))
 
 
 @dataclass(frozen=True)
 class MissionResult:
-    """The rows of one mission (one per setting x filter) and its trajectories by file name."""
+    """The mission, its rows (one per setting x filter) and its trajectories by file name."""
 
     index: int
+    mission: Mission
     rows: list[dict[str, Any]]
     trajectories: dict[str, xr.Dataset]
 
@@ -165,48 +191,75 @@ def _error_fields(err: BaseException) -> dict[str, str]:
     return {"error": f"{type(err).__name__}: {err}", "error_where": where}
 
 
-def _setting_forecast(
-    setting: str, world: World, truth: CurrentField, task: MissionTask
-) -> Forecast:
+def _setting_forecast(setting: str, world: World, sample: Sample, task: MissionTask) -> Forecast:
     if setting == "hc-hc":
-        return Forecast(planner=truth, filters=truth)
-    return world.forecast(task.mission, task.index, task.spec.seed)
+        return Forecast(planner=sample.truth, filters=sample.truth)
+    return world.forecast(sample.mission, task.index, task.spec.seed)
 
 
 def _run_filter(
-    task: MissionTask, fspec: FilterSpec, plan: SharedPlan, truth: CurrentField, forecast: Forecast
+    task: MissionTask,
+    fspec: FilterSpec,
+    plan: SharedPlan,
+    sample: Sample,
+    forecast: Forecast,
 ) -> tuple[dict[str, Any], xr.Dataset]:
     spec = task.spec
     safety = TimedFilter(build_filter(fspec, spec, task.filters))
     start = time.perf_counter()
     traj = simulate(
-        task.mission, truth, SharedPlanPolicy(plan), safety, spec.swarm, spec.sim,
+        sample.mission, sample.truth, SharedPlanPolicy(plan), safety, spec.swarm, spec.sim,
         forecast=forecast.filters,
     )  # fmt: skip
     sim_seconds = time.perf_counter() - start
     row: dict[str, Any] = dict(evaluate(traj, spec.swarm))
     row["steps_ok"] = int(np.count_nonzero(traj["status"].values == FilterStatus.OK))
+    energy = energy_check(traj, spec.swarm)
+    row["energy_holds_fraction"] = energy.attrs["fraction_holds"]
+    row["energy_implication_ok_fraction"] = energy.attrs["fraction_implication_ok"]
     row["sim_seconds"] = sim_seconds
     row["filter_ms_per_step"] = 1e3 * safety.seconds / max(safety.calls, 1)
     return row, traj
 
 
+def _reusable(
+    tube: ValueTube | None, spec: StudySpec, mission: Mission, dx: float, u_max: float
+) -> bool:
+    """Whether the sampler's hindcast tube solves the HC-HC planner's problem: same grid
+    spacing, scheme, speed and horizon (its grid covers the whole data box, the planner's a
+    box around fleet and target)."""
+    if tube is None:
+        return False
+    attrs = tube.ds.attrs
+    horizon = spec.planner.horizon or mission.duration
+    return (
+        math.isclose(float(attrs["dx"]), dx)
+        and attrs["scheme"] == spec.planner.scheme
+        and math.isclose(float(attrs["u_max"]), u_max)
+        and math.isclose(tube.t_end - tube.t0, horizon)
+    )
+
+
 def _run_setting(
-    task: MissionTask, setting: str, world: World, truth: CurrentField
+    task: MissionTask, setting: str, world: World, sample: Sample
 ) -> tuple[list[dict[str, Any]], dict[str, xr.Dataset]]:
     """The rows (and trajectories) of every filter of one mission in one setting."""
-    spec, mission = task.spec, task.mission
-    forecast = _setting_forecast(setting, world, truth, task)
+    spec, mission = task.spec, sample.mission
+    forecast = _setting_forecast(setting, world, sample, task)
+    dx = hj_dx(spec, world)
+    u_max = float(np.min(spec.swarm.u_max_array(mission.n_agents)))
     planner = HJPlanner(
-        forecast.planner, float(np.min(spec.swarm.u_max_array(mission.n_agents))),
-        margin=spec.planner.margin, dx=spec.planner.dx, horizon=spec.planner.horizon,
-        scheme=spec.planner.scheme, forecast_every=forecast.every,
+        forecast.planner, u_max, margin=spec.planner.margin, dx=dx,
+        horizon=spec.planner.horizon, scheme=spec.planner.scheme, forecast_every=forecast.every,
         forecast_offset=forecast.offset,
     )  # fmt: skip
+    first = sample.hindcast_tube if setting == "hc-hc" else None
+    if not _reusable(first, spec, mission, dx, u_max):
+        first = None
     plan: SharedPlan | None = None
     plan_error: dict[str, str] = {}
     try:
-        plan = SharedPlan(planner, mission)
+        plan = SharedPlan(planner, mission, first)
     except Exception as err:  # noqa: BLE001 - a failed solve is recorded in the rows
         plan_error = _error_fields(err)
         plan_error["error"] = f"planner: {plan_error['error']}"
@@ -218,38 +271,60 @@ def _run_setting(
             row.update(plan_error)
         else:
             try:
-                metrics, traj = _run_filter(task, fspec, plan, truth, forecast)
+                metrics, traj = _run_filter(task, fspec, plan, sample, forecast)
                 row.update(metrics, error="", error_where="")
                 if spec.save_trajectories:
-                    trajectories[f"mission_{task.index:05d}_{setting}_{fspec.key}.nc"] = traj
+                    trajectories[trajectory_name(task.index, setting, fspec.key)] = traj
             except Exception as err:  # noqa: BLE001 - a failing filter is a result row
                 row.update(_error_fields(err))
         rows.append(row)
     hj_seconds = float(sum(planner.solve_seconds))  # all solves, lazy ones included
     for row in rows:
         row["hj_seconds"] = hj_seconds
+        row["hj_reused"] = first is not None
     return rows, trajectories
+
+
+def trajectory_name(index: int, setting: str, key: str) -> str:
+    """File name of a saved trajectory under ``RUN/trajectories``."""
+    return f"mission_{index:05d}_{setting}_{key}.nc"
+
+
+def _sample(task: MissionTask, world: World) -> Sample:
+    spec = task.spec
+    if task.mission is None:
+        return world.sample(task.index, spec.seed, spec.n_agents, spec.duration,
+                            hj_dx(spec, world), spec.planner.scheme)  # fmt: skip
+    return Sample(task.mission, world.truth(task.mission, task.index, spec.seed))
+
+
+def _mission_run(task: MissionTask) -> tuple[MissionResult, Sample]:
+    world = build_world(task.spec)
+    sample = _sample(task, world)
+    rows: list[dict[str, Any]] = []
+    trajectories: dict[str, xr.Dataset] = {}
+    for setting in task.spec.settings:
+        setting_rows, setting_trajectories = _run_setting(task, setting, world, sample)
+        rows.extend(setting_rows)
+        trajectories.update(setting_trajectories)
+    return MissionResult(task.index, sample.mission, rows, trajectories), sample
 
 
 def run_mission(task: MissionTask) -> MissionResult:
     """Run every setting and filter of one mission (a top-level function for executors).
 
+    The mission is sampled from the world (``World.sample``) unless the task carries it.
     Per setting: the forecast source (truth for "hc-hc", the world's forecast for "fc-hc"),
     one :class:`SharedPlan`, then one simulation per filter. Row fields: ``mission``,
     ``setting``, ``filter``, the metrics of :func:`safeswarm.metrics.evaluate`,
-    ``steps_ok``, ``hj_seconds`` (solves of the setting, shared by its filters),
-    ``sim_seconds``, ``filter_ms_per_step``, ``error`` and ``error_where`` (empty if the run
-    succeeded).
+    ``steps_ok``, ``energy_holds_fraction`` and ``energy_implication_ok_fraction``
+    (:func:`safeswarm.theory.energy_check`: fraction of vessel-steps meeting Eq. 10, and
+    where "Eq. 10 => dH_i/dt <= 0" holds), ``hj_seconds`` (solves of the setting, shared
+    by its filters), ``hj_reused`` (the HC-HC planner took the sampler's hindcast tube),
+    ``sim_seconds``, ``filter_ms_per_step``, ``error`` and ``error_where`` (empty if the
+    run succeeded).
     """
-    world = build_world(task.spec)
-    truth = world.truth(task.mission, task.index, task.spec.seed)
-    rows: list[dict[str, Any]] = []
-    trajectories: dict[str, xr.Dataset] = {}
-    for setting in task.spec.settings:
-        setting_rows, setting_trajectories = _run_setting(task, setting, world, truth)
-        rows.extend(setting_rows)
-        trajectories.update(setting_trajectories)
-    return MissionResult(task.index, rows, trajectories)
+    return _mission_run(task)[0]
 
 
 def run_study(
@@ -287,17 +362,79 @@ def run_study(
         Before any work, for everything :func:`check_study` and :meth:`RunStore.open` check.
     """
     missions = check_study(spec, filters)
+    n = n_study_missions(spec) if missions is None else len(missions)
     store = RunStore.open(out, spec, missions)
     done = store.completed()
     tasks = [
-        MissionTask(spec, i, m, dict(filters)) for i, m in enumerate(missions) if i not in done
+        MissionTask(spec, i, None if missions is None else missions[i], dict(filters))
+        for i in range(n)
+        if i not in done
     ]
     executor = executor or SerialExecutor()
     with tqdm(
-        total=len(missions), initial=len(missions) - len(tasks), unit="mission",
-        desc="missions", file=sys.stderr, disable=not progress, dynamic_ncols=True,
+        total=n, initial=n - len(tasks), unit="mission", desc="missions", file=sys.stderr,
+        disable=not progress, dynamic_ncols=True,
     ) as bar:  # fmt: skip
         for result in executor.run(run_mission, tasks):
-            store.write_mission(result.index, result.rows, result.trajectories)
+            store.write_mission(result.index, result.rows, result.trajectories, result.mission)
             bar.update()
-    return store.consolidate(len(missions))
+    return store.consolidate(n)
+
+
+def replay(
+    run_dir: str | Path,
+    index: int,
+    setting: str,
+    filters: Sequence[str] | None = None,
+    registry: FilterRegistry = FILTERS,
+) -> tuple[dict[str, xr.Dataset], CurrentField]:
+    """Re-simulate mission ``index`` of a run directory in one setting.
+
+    Everything is deterministic in the spec, so the trajectories are those of the study
+    (their metrics equal the stored rows).
+
+    Parameters
+    ----------
+    run_dir : path
+        A run directory (its ``spec.json`` and, for a missions file, ``missions.json``).
+    index : int
+        Mission index.
+    setting : str
+        One of the study's settings.
+    filters : sequence of str, optional
+        Filter keys to replay (default: all of the study's).
+
+    Returns
+    -------
+    trajectories : dict
+        Filter key -> trajectory Dataset.
+    truth : CurrentField
+        The field that moved the vessels.
+    """
+    run_dir = Path(run_dir)
+    spec_path = run_dir / "spec.json"
+    if not spec_path.exists():
+        raise StudyError(f"{run_dir}: no spec.json (not a run directory)")
+    spec = spec_from_dict(json.loads(spec_path.read_text()))
+    keys = [f.key for f in spec.filters] if filters is None else list(filters)
+    unknown = sorted(set(keys) - {f.key for f in spec.filters})
+    if unknown:
+        raise StudyError(f"replay: filters {unknown} are not in the study")
+    if setting not in spec.settings:
+        raise StudyError(f"replay: setting {setting!r} is not in the study {list(spec.settings)}")
+    mission = None
+    if spec.missions_file is not None:
+        missions = load_missions(run_dir / "missions.json")
+        if not 0 <= index < len(missions):
+            raise StudyError(f"replay: mission {index} not in 0..{len(missions) - 1}")
+        mission = missions[index]
+    elif not 0 <= index < n_study_missions(spec):
+        raise StudyError(f"replay: mission {index} not in 0..{n_study_missions(spec) - 1}")
+    sub = replace(spec, settings=(setting,), save_trajectories=True,
+                  filters=tuple(f for f in spec.filters if f.key in keys))  # fmt: skip
+    result, sample = _mission_run(MissionTask(sub, index, mission, dict(registry)))
+    failed = {row["filter"]: row["error"] for row in result.rows if row.get("error")}
+    if failed:
+        raise StudyError(f"replay: mission {index} failed: {failed}")
+    trajs = {key: result.trajectories[trajectory_name(index, setting, key)] for key in keys}
+    return trajs, sample.truth

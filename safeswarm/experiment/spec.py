@@ -142,8 +142,9 @@ class PlannerSpec:
 
     Parameters
     ----------
-    dx : float
-        Grid spacing [m] (2 km gives 100 x 100 cells on the 200 km double gyre).
+    dx : float or None
+        Grid spacing [m]; None: the world's ``hj_dx`` (2 km on the 200 km double gyre,
+        4 km = the 1/25 degree HYCOM grid in the Gulf).
     margin : float
         Margin [m] around fleet and target, clipped to the field's domain.
     scheme : str
@@ -152,14 +153,16 @@ class PlannerSpec:
         Tube length [s]; None: the mission duration.
     """
 
-    dx: float = 2000.0
+    dx: float | None = None
     margin: float = 100_000.0
     scheme: str = "weno5"
     horizon: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("dx", "margin") + (("horizon",) if self.horizon is not None else ()):
+        for name in ("dx", "margin", "horizon"):
             value = getattr(self, name)
+            if value is None and name != "margin":
+                continue
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise StudyError(f"planner.{name}: must be a finite positive number, got {value!r}")
 

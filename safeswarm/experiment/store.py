@@ -4,14 +4,16 @@ Layout::
 
     RUN/spec.json                      the StudySpec (identity of the study)
     RUN/missions.json                  the missions: {"missions": [Mission.to_dict(), ...]}
+                                       (a sampled study writes it when it consolidates)
+    RUN/parts/mission_00012.json       mission 12 as sampled by its task (sampled studies)
     RUN/parts/mission_00012.parquet    the rows of mission 12 (one per setting x filter)
     RUN/trajectories/mission_00012_fc-hc_lisic.nc   (optional)
     RUN/results.parquet                all parts, consolidated once every mission is done
 
 Every file is written to a temporary name in the same folder and moved into place with
 ``os.replace``, so a study killed at any instant leaves complete files or none. A mission
-counts as done once its part exists; its trajectories are written before the part. One
-study process per run directory.
+counts as done once its part exists; its trajectories and mission are written before the
+part. One study process per run directory.
 """
 
 from __future__ import annotations
@@ -128,14 +130,20 @@ class RunStore:
         The run directory.
     """
 
-    def __init__(self, root: str | Path) -> None:
+    def __init__(self, root: str | Path, sampled: bool = False) -> None:
         self.root = Path(root)
         self.parts = self.root / "parts"
         self.trajectories = self.root / "trajectories"
+        self.sampled = sampled
 
     @classmethod
-    def open(cls, root: str | Path, spec: StudySpec, missions: Sequence[Mission]) -> RunStore:
+    def open(
+        cls, root: str | Path, spec: StudySpec, missions: Sequence[Mission] | None
+    ) -> RunStore:
         """Create the run directory for ``spec``, or resume it if it holds the same study.
+
+        ``missions``: the missions of the study's file, or None for a study whose tasks
+        sample their missions (the spec then determines them).
 
         Raises
         ------
@@ -143,9 +151,11 @@ class RunStore:
             The directory holds another study (different spec or missions), or files that
             are not a run directory's.
         """
-        store = cls(root)
+        store = cls(root, sampled=missions is None)
         spec_d = _json_normal(spec.to_dict())
-        missions_d = _json_normal({"missions": [m.to_dict() for m in missions]})
+        missions_d = None
+        if missions is not None:
+            missions_d = _json_normal({"missions": [m.to_dict() for m in missions]})
         spec_path, missions_path = store.root / "spec.json", store.root / "missions.json"
         if spec_path.exists():
             old = json.loads(spec_path.read_text())
@@ -155,7 +165,7 @@ class RunStore:
                     f"{store.root} holds a different study (spec differs in {keys}); "
                     "rerun with the same spec or choose another output directory"
                 )
-            if json.loads(missions_path.read_text()) != missions_d:
+            if missions_d is not None and json.loads(missions_path.read_text()) != missions_d:
                 raise StudyError(
                     f"{store.root} holds a study with different missions; "
                     "choose another output directory"
@@ -173,7 +183,8 @@ class RunStore:
                         f"(contains {foreign[:5]}); choose another output directory"
                     )
             store.root.mkdir(parents=True, exist_ok=True)
-            _write_json(missions_path, missions_d)
+            if missions_d is not None:
+                _write_json(missions_path, missions_d)
             _write_json(spec_path, spec_d)  # written last: marks the directory as a run
         store.parts.mkdir(exist_ok=True)
         if spec.save_trajectories:
@@ -190,9 +201,18 @@ class RunStore:
         return {int(m.group(1)) for p in self.parts.iterdir() if (m := _PART.fullmatch(p.name))}
 
     def write_mission(
-        self, index: int, rows: Sequence[dict[str, Any]], trajectories: dict[str, xr.Dataset]
+        self,
+        index: int,
+        rows: Sequence[dict[str, Any]],
+        trajectories: dict[str, xr.Dataset],
+        mission: Mission | None = None,
     ) -> None:
-        """Write mission ``index``'s trajectories, then its rows (the part marks it done)."""
+        """Write mission ``index``'s trajectories and (sampled studies) the mission, then its
+        rows (the part marks it done)."""
+        if self.sampled:
+            if mission is None:
+                raise ValueError("a sampled study stores each mission with its rows")
+            _write_json(self.parts / f"mission_{index:05d}.json", mission.to_dict())
         for name, traj in trajectories.items():
             _atomic_write(
                 self.trajectories / name, lambda tmp, t=traj: t.to_netcdf(tmp, engine="netcdf4")
@@ -205,6 +225,12 @@ class RunStore:
         missing = sorted(set(range(n_missions)) - self.completed())
         if missing:
             raise StudyError(f"{self.root}: missions {missing[:10]} are not done")
+        if self.sampled:
+            missions = [
+                json.loads((self.parts / f"mission_{i:05d}.json").read_text())
+                for i in range(n_missions)
+            ]
+            _write_json(self.root / "missions.json", {"missions": missions})
         parts = [pd.read_parquet(self.part_path(i)) for i in range(n_missions)]
         df = normalise_results(pd.concat(parts, ignore_index=True))
         _atomic_write(self.root / "results.parquet", lambda tmp: df.to_parquet(tmp, index=False))

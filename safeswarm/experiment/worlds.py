@@ -21,6 +21,7 @@ import numpy as np
 
 from safeswarm.experiment.spec import StudyError
 from safeswarm.hjr.planner import ForecastSource
+from safeswarm.hjr.tube import ValueTube
 from safeswarm.missions import Mission
 from safeswarm.ocean.analytic import DoubleGyre
 from safeswarm.ocean.base import CurrentField, Domain, OutOfDomainError
@@ -30,6 +31,7 @@ __all__ = [
     "DoubleGyreWorld",
     "Forecast",
     "IssuedForecast",
+    "Sample",
     "TimeShifted",
     "World",
     "lattice_offsets",
@@ -63,10 +65,38 @@ class Forecast:
     offset: float = 43_200.0
 
 
+@dataclass(frozen=True)
+class Sample:
+    """A sampled mission, its truth field and, when the world solved one while sampling, the
+    hindcast value function (the HC-HC planner reuses it instead of solving again)."""
+
+    mission: Mission
+    truth: CurrentField
+    hindcast_tube: ValueTube | None = None
+
+
 class World(Protocol):
-    """A source of missions, truth currents and forecasts (see the module docstring)."""
+    """A source of missions, truth currents and forecasts (see the module docstring).
+
+    ``hj_dx`` [m] is the world's HJ grid spacing, used when the study's planner leaves
+    ``dx`` unset.
+    """
 
     name: ClassVar[str]
+    hj_dx: float
+
+    def sample(
+        self,
+        index: int,
+        seed: int,
+        n_agents: int,
+        duration: float,
+        hj_dx: float,
+        scheme: str = "weno5",
+    ) -> Sample:
+        """Sample mission ``index`` with its truth (and, if the world solves one while
+        sampling, the hindcast tube on a grid of ``hj_dx`` with ``scheme``)."""
+        ...
 
     def mission(self, index: int, seed: int, n_agents: int, duration: float) -> Mission:
         """Sample mission ``index`` (deterministic in ``(seed, index)``)."""
@@ -166,9 +196,10 @@ class DoubleGyreWorld:
     forecast_error: float = 0.3
     phase_error: float = 3 * 3600.0
     daily_forecasts: bool = False
+    hj_dx: float = 2000.0
 
     def __post_init__(self) -> None:
-        for key in ("width", "u0", "period", "spacing", "target_radius"):
+        for key in ("width", "u0", "period", "spacing", "target_radius", "hj_dx"):
             value = getattr(self, key)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise StudyError(f"world.{key}: must be a finite positive number, got {value!r}")
@@ -182,6 +213,18 @@ class DoubleGyreWorld:
 
     def _gyre(self, scale_u0: float = 1.0, scale_eps: float = 1.0) -> DoubleGyre:
         return DoubleGyre(self.width, self.u0 * scale_u0, self.epsilon * scale_eps, self.period)
+
+    def sample(
+        self,
+        index: int,
+        seed: int,
+        n_agents: int,
+        duration: float,
+        hj_dx: float,
+        scheme: str = "weno5",
+    ) -> Sample:
+        """The mission and the (analytic) truth; nothing is solved while sampling."""
+        return Sample(self.mission(index, seed, n_agents, duration), self._gyre())
 
     def mission(self, index: int, seed: int, n_agents: int, duration: float) -> Mission:
         rng = mission_rng(seed, index, 0)

@@ -105,6 +105,7 @@ class HJPlanner:
             if value is not None and not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name}: must be finite and positive, got {value!r}")
         self.forecast = forecast
+        self._single_field = isinstance(forecast, CurrentField)  # a Protocol check: slow
         self.u_max = float(u_max)
         self.fixed_target = target
         self.margin = float(margin)
@@ -127,7 +128,7 @@ class HJPlanner:
 
     def issue_time(self, t: float) -> float | None:
         """Latest forecast issue time <= t [s]; None when the forecast is a single field."""
-        if isinstance(self.forecast, CurrentField):
+        if self._single_field:
             return None
         k = math.floor((t - self.forecast_offset) / self.forecast_every + 1e-9)
         return self.forecast_offset + k * self.forecast_every
@@ -174,12 +175,36 @@ class HJPlanner:
         self._issue = issue
         return self.tube
 
-    def reset(self, mission: Mission) -> None:
-        """Take the mission's target (unless fixed) and horizon; solve at ``mission.t0``."""
+    def reset(self, mission: Mission, tube: ValueTube | None = None) -> None:
+        """Take the mission's target (unless fixed) and horizon; solve at ``mission.t0``.
+
+        ``tube``: a value function solved elsewhere for this mission with the planner's
+        forecast at ``mission.t0`` (e.g. while sampling the mission) to use instead of the
+        first solve; it is checked against the planner's target, ``u_max`` and start time.
+        """
         self.target = self.fixed_target or Disk(mission.target, mission.target_radius)
         self._horizon = self.horizon or mission.duration
         self.solves = []
-        self.plan(mission.t0, mission.starts)
+        if tube is None:
+            self.plan(mission.t0, mission.starts)
+            return
+        (cx, cy), r = self.target.center, self.target.radius
+        attrs = tube.ds.attrs
+        mismatch = [
+            name
+            for name, ours, theirs in (
+                ("u_max", self.u_max, attrs["u_max"]),
+                ("target_x", cx, attrs["target_x"]),
+                ("target_y", cy, attrs["target_y"]),
+                ("target_radius", r, attrs["target_radius"]),
+                ("t0", mission.t0, tube.t0),
+            )
+            if not math.isclose(float(ours), float(theirs), rel_tol=1e-9, abs_tol=1e-6)
+        ]
+        if mismatch:
+            raise ValueError(f"HJPlanner.reset: the tube differs from the mission in {mismatch}")
+        self.tube = tube
+        self._issue = self.issue_time(mission.t0)
 
     def __call__(self, t: float, xy: np.ndarray) -> np.ndarray:
         """Controls u* (N, 2) [m/s] at time ``t``; replans on a new forecast or past the tube."""

@@ -14,12 +14,42 @@ from __future__ import annotations
 
 import numpy as np
 import xarray as xr
+from numba import njit
 
 from safeswarm.hjr.grid import Grid
 
 __all__ = ["ValueTube"]
 
 _TIME_TOL = 1e-6  # s
+
+
+@njit(cache=True)
+def _gradient_kernel(slab0, slab1, w, x0, y0, dx, xy):
+    """(1 - w) grad slab0 + w grad slab1 at xy: central differences at the four cell centres
+    around each point (one-sided at the edges), bilinear weights, positions clamped."""
+    ny, nx = slab0.shape
+    out = np.zeros((xy.shape[0], 2))
+    for p in range(xy.shape[0]):
+        fx = min(max((xy[p, 0] - x0) / dx, 0.0), nx - 1.0)
+        fy = min(max((xy[p, 1] - y0) / dx, 0.0), ny - 1.0)
+        i = min(int(fx), nx - 2)
+        j = min(int(fy), ny - 2)
+        wx = fx - i
+        wy = fy - j
+        for dj in range(2):
+            for di in range(2):
+                wc = (wx if di else 1.0 - wx) * (wy if dj else 1.0 - wy)
+                jj, ii = j + dj, i + di
+                il, ir = max(ii - 1, 0), min(ii + 1, nx - 1)
+                jl, jr = max(jj - 1, 0), min(jj + 1, ny - 1)
+                for slab, wt in ((slab0, 1.0 - w), (slab1, w)):
+                    if wt == 0.0:
+                        continue
+                    gx = (np.float64(slab[jj, ir]) - np.float64(slab[jj, il])) / ((ir - il) * dx)
+                    gy = (np.float64(slab[jr, ii]) - np.float64(slab[jl, ii])) / ((jr - jl) * dx)
+                    out[p, 0] += wt * wc * gx
+                    out[p, 1] += wt * wc * gy
+    return out
 
 
 class ValueTube:
@@ -126,29 +156,17 @@ class ValueTube:
         return (self.value(t, xy) <= 0.0) & self._inside(xy)
 
     def gradient(self, t: float, xy: np.ndarray) -> np.ndarray:
-        """grad V(x, t) [s/m] (N, 2): central differences at the centres, interpolated."""
+        """grad V(x, t) [s/m] (N, 2): central differences at the centres, interpolated.
+
+        With (i, j) the cell centres around x and (wx, wy) its bilinear weights,
+        grad V = sum_corners w_c [(1 - w) D V_k + w D V_{k+1}] where D is the central
+        difference (V[j, i+1] - V[j, i-1]) / (2 dx) (one-sided at the grid edges). A numba
+        kernel; the slow reference is in the tests.
+        """
         xy = self._points(xy)
         k, w = self._time_weights(t)
-        i, j, wx, wy = self._cells(xy)
-        nx, ny = self._x.size, self._y.size
-        out = np.zeros((xy.shape[0], 2))
-        for dj, di, wc in (
-            (0, 0, (1 - wx) * (1 - wy)),
-            (0, 1, wx * (1 - wy)),
-            (1, 0, (1 - wx) * wy),
-            (1, 1, wx * wy),
-        ):
-            jj, ii = j + dj, i + di
-            il, ir = np.maximum(ii - 1, 0), np.minimum(ii + 1, nx - 1)
-            jl, jr = np.maximum(jj - 1, 0), np.minimum(jj + 1, ny - 1)
-            for slab, wt in ((self._v[k], 1.0 - w), (self._v[k + 1], w)):
-                if wt == 0.0:
-                    continue
-                gx = (slab[jj, ir].astype(float) - slab[jj, il]) / ((ir - il) * self._dx)
-                gy = (slab[jr, ii].astype(float) - slab[jl, ii]) / ((jr - jl) * self._dx)
-                out[:, 0] += wt * wc * gx
-                out[:, 1] += wt * wc * gy
-        return out
+        return _gradient_kernel(self._v[k], self._v[k + 1], w, self._x[0], self._y[0],
+                                self._dx, np.ascontiguousarray(xy))  # fmt: skip
 
     def control(self, t: float, xy: np.ndarray) -> np.ndarray:
         """u*(x, t) = -u_max grad V / |grad V| [m/s] (N, 2); zero where grad V vanishes.

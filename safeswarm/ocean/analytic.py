@@ -132,6 +132,42 @@ def _double_gyre(xy: np.ndarray, width: float, u0: float, s: float) -> np.ndarra
     return out
 
 
+@njit(cache=True)
+def _double_gyre_point(x, y, t, width, u0, eps, period):
+    s = eps * np.sin(2.0 * np.pi * t / period)
+    xn = 2.0 * x / width
+    yn = y / width
+    f = s * xn * xn + (1.0 - 2.0 * s) * xn
+    dfdx = 2.0 * s * xn + 1.0 - 2.0 * s
+    return (-u0 * np.sin(np.pi * f) * np.cos(np.pi * yn),
+            2.0 * u0 * np.cos(np.pi * f) * np.sin(np.pi * yn) * dfdx)  # fmt: skip
+
+
+@njit(cache=True)
+def _double_gyre_rk4(xy, u, t, h, n_sub, width, u0, eps, period):
+    """Positions (n_sub, N, 2) after each RK4 sub-step of q' = v(q, t) + u (numba)."""
+    out = np.empty((n_sub, xy.shape[0], 2))
+    for p in range(xy.shape[0]):
+        x, y, ux, uy = xy[p, 0], xy[p, 1], u[p, 0], u[p, 1]
+        for s in range(n_sub):
+            ts = t + s * h
+            a = _double_gyre_point(x, y, ts, width, u0, eps, period)
+            k1x, k1y = a[0] + ux, a[1] + uy
+            a = _double_gyre_point(x + 0.5 * h * k1x, y + 0.5 * h * k1y, ts + 0.5 * h,
+                                   width, u0, eps, period)  # fmt: skip
+            k2x, k2y = a[0] + ux, a[1] + uy
+            a = _double_gyre_point(x + 0.5 * h * k2x, y + 0.5 * h * k2y, ts + 0.5 * h,
+                                   width, u0, eps, period)  # fmt: skip
+            k3x, k3y = a[0] + ux, a[1] + uy
+            a = _double_gyre_point(x + h * k3x, y + h * k3y, ts + h, width, u0, eps, period)
+            k4x, k4y = a[0] + ux, a[1] + uy
+            x += (h / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
+            y += (h / 6.0) * (k1y + 2.0 * k2y + 2.0 * k3y + k4y)
+            out[s, p, 0] = x
+            out[s, p, 1] = y
+    return out
+
+
 @dataclass(frozen=True)
 class DoubleGyre(AnalyticFlow):
     """Time-periodic double gyre on the square [0, W] x [0, W] [m].
@@ -158,6 +194,13 @@ class DoubleGyre(AnalyticFlow):
     def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
         s = self.epsilon * np.sin(2.0 * np.pi * t / self.period)
         return _double_gyre(np.ascontiguousarray(xy, dtype=float), self.width, self.u0, s)
+
+    def advect(self, t: float, xy: np.ndarray, u: np.ndarray, h: float, n_sub: int) -> np.ndarray:
+        """Positions (n_sub, N, 2) after each RK4 sub-step of length ``h`` of q' = v + u."""
+        return _double_gyre_rk4(np.ascontiguousarray(xy, dtype=float),
+                                np.ascontiguousarray(u, dtype=float), float(t), float(h),
+                                int(n_sub), self.width, self.u0, self.epsilon,
+                                self.period)  # fmt: skip
 
 
 @dataclass(frozen=True)

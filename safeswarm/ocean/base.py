@@ -69,7 +69,13 @@ class Domain:
 
 @runtime_checkable
 class CurrentField(Protocol):
-    """Anything that gives surface currents in a metric frame."""
+    """Anything that gives surface currents in a metric frame.
+
+    A field may also offer ``advect(t, xy, u, h, n_sub) -> (n_sub, N, 2)``: the positions
+    after each of ``n_sub`` classical RK4 steps of length ``h`` of q' = v(q, t) + u (u held
+    fixed), computed in one compiled call. The simulator uses it when present; it must
+    agree with RK4 on :meth:`velocity` to rounding (the fields' tests check this).
+    """
 
     @property
     def domain(self) -> Domain:

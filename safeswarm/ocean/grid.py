@@ -91,6 +91,61 @@ def _trilinear(
     return out
 
 
+@njit(cache=True)
+def _grid_point(grid, time, steady, x, y, t, px, py):
+    """(u, v, outside) at one point and time: the trilinear value of :func:`_trilinear`
+    after :meth:`GridField.velocity`'s time clamping; ``outside`` flags a clamped time or
+    position (or a non-finite one)."""
+    outside = not (x[0] <= px <= x[-1] and y[0] <= py <= y[-1])
+    it, wt = 0, 0.0
+    if not steady:
+        outside = outside or not (time[0] <= t <= time[-1])
+        tc = min(max(t, time[0]), time[-1])
+        it = min(max(np.searchsorted(time, tc, side="right") - 1, 0), time.size - 2)
+        wt = (tc - time[it]) / (time[it + 1] - time[it])
+    it1 = it + 1 if wt > 0.0 else it
+    ix, wx = _cell(x, min(max(px, x[0]), x[-1]))
+    iy, wy = _cell(y, min(max(py, y[0]), y[-1]))
+    vel = np.zeros(2)
+    for c in range(2):
+        for jt, w_t in ((it, 1.0 - wt), (it1, wt)):
+            if w_t == 0.0:
+                continue
+            vel[c] += w_t * (
+                (1 - wy) * ((1 - wx) * grid[jt, iy, ix, c] + wx * grid[jt, iy, ix + 1, c])
+                + wy * ((1 - wx) * grid[jt, iy + 1, ix, c] + wx * grid[jt, iy + 1, ix + 1, c])
+            )
+    return vel[0], vel[1], outside
+
+
+@njit(cache=True)
+def _grid_rk4(grid, time, steady, x, y, xy, u, t, h, n_sub):
+    """Positions (n_sub, N, 2) after each RK4 sub-step of q' = v(q, t) + u, and whether any
+    stage was evaluated outside the grid's space-time box."""
+    out = np.empty((n_sub, xy.shape[0], 2))
+    outside = False
+    for p in range(xy.shape[0]):
+        qx, qy, ux, uy = xy[p, 0], xy[p, 1], u[p, 0], u[p, 1]
+        for s in range(n_sub):
+            ts = t + s * h
+            a, b, o1 = _grid_point(grid, time, steady, x, y, ts, qx, qy)
+            k1x, k1y = a + ux, b + uy
+            a, b, o2 = _grid_point(grid, time, steady, x, y, ts + 0.5 * h,
+                                   qx + 0.5 * h * k1x, qy + 0.5 * h * k1y)  # fmt: skip
+            k2x, k2y = a + ux, b + uy
+            a, b, o3 = _grid_point(grid, time, steady, x, y, ts + 0.5 * h,
+                                   qx + 0.5 * h * k2x, qy + 0.5 * h * k2y)  # fmt: skip
+            k3x, k3y = a + ux, b + uy
+            a, b, o4 = _grid_point(grid, time, steady, x, y, ts + h, qx + h * k3x, qy + h * k3y)
+            k4x, k4y = a + ux, b + uy
+            outside = outside or o1 or o2 or o3 or o4
+            qx += (h / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
+            qy += (h / 6.0) * (k1y + 2.0 * k2y + 2.0 * k3y + k4y)
+            out[s, p, 0] = qx
+            out[s, p, 1] = qy
+    return out, outside
+
+
 def _bilinear(grid: np.ndarray, iy, wy, ix, wx) -> np.ndarray:
     """Bilinear interpolation of grid[y, x] at cell indices/weights (vectorised numpy)."""
     g00 = grid[iy, ix]
@@ -187,6 +242,23 @@ class GridField:
         it = min(max(int(np.searchsorted(self.time, t, side="right")) - 1, 0), self.time.size - 2)
         wt = (t - self.time[it]) / (self.time[it + 1] - self.time[it])
         return _trilinear(self._uv, it, float(wt), self.x, self.y, xy)
+
+    def advect(self, t: float, xy: np.ndarray, u: np.ndarray, h: float, n_sub: int) -> np.ndarray:
+        """Positions (n_sub, N, 2) after each RK4 sub-step of length ``h`` of q' = v + u.
+
+        One compiled call; with ``out_of_bounds="raise"`` a stage outside the grid's space
+        or time range raises :class:`OutOfDomainError`, as :meth:`velocity` would.
+        """
+        xy = self._points(xy)
+        u = np.ascontiguousarray(u, dtype=float)
+        path, outside = _grid_rk4(self._uv, self.time, self.steady, self.x, self.y, xy, u,
+                                  float(t), float(h), int(n_sub))  # fmt: skip
+        if outside and self.out_of_bounds == "raise":
+            raise OutOfDomainError(
+                f"GridField query: an RK4 stage in [{t:.6g}, {t + n_sub * h:.6g}] s left the "
+                f"field's domain {self._domain}"
+            )
+        return path
 
     def is_land(self, xy: np.ndarray) -> np.ndarray:
         """True where the bilinear land fraction at ``xy`` is >= 1/2."""
