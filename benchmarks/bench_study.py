@@ -8,6 +8,9 @@ and overhead) so that the part to speed up is visible.
 
     python benchmarks/bench_study.py [--missions 4] [--workers N] [--substep 60]
 
+On a shared machine other jobs slow the wall rate; the projection from CPU time (CPU seconds
+per mission x missions / workers) is what the same number of free cores would take.
+
 ``--substep`` is the simulator's RK4 sub-step (default 60 s, i.e. 10 sub-steps per 600 s
 control period); the simulations' current evaluations scale with dt / substep.
 """
@@ -16,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import sys
 import tempfile
 import time
@@ -43,10 +47,12 @@ def main() -> int:
         sim=SimSettings(substep=args.substep),
     )
     load_before = os.getloadavg()[0]
+    cpu_before = _cpu_seconds()
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
         df = run_study(spec, out, executor=ProcessExecutor(args.workers), progress=False)
         wall = time.perf_counter() - start
+    cpu = _cpu_seconds() - cpu_before  # this process and its (finished) workers
     rate = args.missions / wall * 60.0
     hj = df.groupby(["mission", "setting"])["hj_seconds"].first().groupby("mission").sum()
     sim = df.groupby("mission")["sim_seconds"].sum()
@@ -69,10 +75,23 @@ def main() -> int:
         f"{name} {ms:.3f}" for name, ms in df.groupby("filter", sort=False)["filter_ms_per_step"]
         .mean().items()
     ))  # fmt: skip
+    cpu_h = PAPER_MISSIONS * cpu / args.missions / args.workers / 3600.0
+    print(f"CPU time: {cpu:.1f} s for {args.missions} missions ({cpu / args.missions:.2f} "
+          f"CPU-s per mission, worker start-up included)")  # fmt: skip
     print(f"projected paper-scale study ({PAPER_MISSIONS} missions x 3 filters x 2 settings): "
-          f"{projected_h:.2f} h at the measured rate, {steady_h:.2f} h from solve + simulation "
-          f"time alone (target < {TARGET_HOURS:g} h on 2 cores)")  # fmt: skip
+          f"{projected_h:.2f} h at the measured wall rate, {steady_h:.2f} h from solve + "
+          f"simulation time alone, {cpu_h:.2f} h from CPU time on {args.workers} free cores "
+          f"(target < {TARGET_HOURS:g} h on 2 cores)")  # fmt: skip
     return 0
+
+
+def _cpu_seconds() -> float:
+    """User + system CPU time of this process and its waited-for children [s]."""
+    own, children = (
+        resource.getrusage(resource.RUSAGE_SELF),
+        resource.getrusage(resource.RUSAGE_CHILDREN),
+    )
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
 if __name__ == "__main__":

@@ -141,12 +141,17 @@ def check_study(spec: StudySpec, filters: FilterRegistry = FILTERS) -> list[Miss
 
 
 class TimedFilter(SafetyFilter):
-    """A filter that also adds up the wall time of its calls."""
+    """A filter that also times its calls.
+
+    :attr:`ms_per_step` is the mean wall time of the calls after the first: the first call
+    of a process also loads compiled kernels (numba, CasADi), which is not the filter's cost.
+    """
 
     def __init__(self, inner: SafetyFilter) -> None:
         self.inner = inner
         self.name = inner.name
         self.modes = inner.modes
+        self.first = 0.0
         self.seconds = 0.0
         self.calls = 0
 
@@ -156,9 +161,20 @@ class TimedFilter(SafetyFilter):
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
         start = time.perf_counter()
         out = self.inner(obs, u_perf)
-        self.seconds += time.perf_counter() - start
+        elapsed = time.perf_counter() - start
+        if self.calls == 0:
+            self.first = elapsed
+        else:
+            self.seconds += elapsed
         self.calls += 1
         return out
+
+    @property
+    def ms_per_step(self) -> float:
+        """Mean wall time per call [ms], the first call left out (if there are others)."""
+        if self.calls <= 1:
+            return 1e3 * self.first
+        return 1e3 * self.seconds / (self.calls - 1)
 
 
 @dataclass(frozen=True)
@@ -218,7 +234,7 @@ def _run_filter(
     row["energy_holds_fraction"] = energy.attrs["fraction_holds"]
     row["energy_implication_ok_fraction"] = energy.attrs["fraction_implication_ok"]
     row["sim_seconds"] = sim_seconds
-    row["filter_ms_per_step"] = 1e3 * safety.seconds / max(safety.calls, 1)
+    row["filter_ms_per_step"] = safety.ms_per_step
     return row, traj
 
 
@@ -321,8 +337,8 @@ def run_mission(task: MissionTask) -> MissionResult:
     (:func:`safeswarm.theory.energy_check`: fraction of vessel-steps meeting Eq. 10, and
     where "Eq. 10 => dH_i/dt <= 0" holds), ``hj_seconds`` (solves of the setting, shared
     by its filters), ``hj_reused`` (the HC-HC planner took the sampler's hindcast tube),
-    ``sim_seconds``, ``filter_ms_per_step``, ``error`` and ``error_where`` (empty if the
-    run succeeded).
+    ``sim_seconds``, ``filter_ms_per_step`` (:attr:`TimedFilter.ms_per_step`), ``error``
+    and ``error_where`` (empty if the run succeeded).
     """
     return _mission_run(task)[0]
 
