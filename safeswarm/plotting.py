@@ -1,17 +1,21 @@
 """Figures of single missions (matplotlib, no display needed).
 
-Plotting lives here, never inside controllers. Functions take a trajectory Dataset and
-return a matplotlib Figure built with the object-oriented API (no pyplot, no global backend
-state); :func:`save_figure` writes it.
+Plotting lives here, never inside controllers. ``plot_*`` functions take a trajectory
+Dataset (or missions) and return a matplotlib Figure built with the object-oriented API (no
+pyplot, no global backend state); :func:`draw_trajectories` draws into a given Axes so that
+several trajectories can share one Figure; :func:`save_figure` writes it.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
 import numpy as np
 import xarray as xr
+from matplotlib.axes import Axes
+from matplotlib.collections import PathCollection, QuadMesh
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
@@ -19,35 +23,78 @@ from safeswarm import graph
 from safeswarm.ocean.base import CurrentField
 from safeswarm.sim import trajectory_mission, trajectory_params
 
-__all__ = ["plot_missions", "plot_trajectories", "save_figure"]
+__all__ = [
+    "TrajectoryArtists",
+    "draw_trajectories",
+    "plot_missions",
+    "plot_trajectories",
+    "save_figure",
+    "trajectory_extent",
+]
 
 
-def plot_trajectories(
+def trajectory_extent(
+    traj: xr.Dataset, field: CurrentField, margin: float = 10.0
+) -> tuple[float, float, float, float]:
+    """Plot extent (xmin, xmax, ymin, ymax) [km] of a trajectory and its target disk.
+
+    The bounding box of all recorded positions and the target disk, grown by ``margin``
+    [km] on every side and clipped to the field's spatial domain.
+    """
+    mission = trajectory_mission(traj)
+    pos = traj.position.values / 1e3  # km
+    target = np.array(mission.target) / 1e3
+    radius = mission.target_radius / 1e3
+    lo = np.minimum(pos.min(axis=(0, 1)), target - radius) - margin
+    hi = np.maximum(pos.max(axis=(0, 1)), target + radius) + margin
+    dom = field.domain
+    lo = np.maximum(lo, np.array([dom.x[0], dom.y[0]]) / 1e3)
+    hi = np.minimum(hi, np.array([dom.x[1], dom.y[1]]) / 1e3)
+    return (float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]))
+
+
+@dataclass(frozen=True)
+class TrajectoryArtists:
+    """What :func:`draw_trajectories` drew that a caller may attach a colorbar to.
+
+    Attributes
+    ----------
+    speed : QuadMesh
+        The current-speed background [m/s].
+    isolation : PathCollection
+        The end markers, coloured by the fraction of time each vessel was isolated.
+    snapshot_time : float
+        Time of the current snapshot [s].
+    """
+
+    speed: QuadMesh
+    isolation: PathCollection
+    snapshot_time: float
+
+
+def draw_trajectories(
+    ax: Axes,
     traj: xr.Dataset,
     field: CurrentField,
     *,
     snapshot_time: float | None = None,
     extent: tuple[float, float, float, float] | None = None,
     resolution: int = 120,
-) -> Figure:
-    """Trajectories over a current snapshot, vessels coloured by time spent isolated.
+) -> TrajectoryArtists:
+    """Draw trajectories over a current snapshot into ``ax`` (no colorbars, no legend).
 
-    The background is the current speed |v| at ``snapshot_time`` (default: the mission
-    start) with streamlines; each vessel's path is coloured by the fraction of recorded
-    instants at which it had no neighbour within R_com (degree 0 in the threshold graph).
-    Starts are circles, ends crosses, the target disk a dashed circle.
+    The background is the current speed |v| at ``snapshot_time`` (default: the first
+    recorded instant) with streamlines; each vessel's path is coloured by the fraction of
+    recorded instants at which it had no neighbour within R_com (degree 0 in the threshold
+    graph). Starts are circles, ends crosses, the target disk a dashed circle. ``extent``
+    [km] defaults to :func:`trajectory_extent`.
     """
     params = trajectory_params(traj)
     mission = trajectory_mission(traj)
     pos = traj.position.values / 1e3  # km
     t = float(traj.time[0]) if snapshot_time is None else snapshot_time
     if extent is None:
-        lo = np.minimum(pos.min(axis=(0, 1)), np.array(mission.target) / 1e3) - 10.0
-        hi = np.maximum(pos.max(axis=(0, 1)), np.array(mission.target) / 1e3) + 10.0
-        dom = field.domain
-        lo = np.maximum(lo, np.array([dom.x[0], dom.y[0]]) / 1e3)
-        hi = np.minimum(hi, np.array([dom.x[1], dom.y[1]]) / 1e3)
-        extent = (lo[0], hi[0], lo[1], hi[1])
+        extent = trajectory_extent(traj, field)
     gx, gy = np.meshgrid(
         np.linspace(extent[0], extent[1], resolution), np.linspace(extent[2], extent[3], resolution)
     )
@@ -55,11 +102,8 @@ def plot_trajectories(
     vel = field.velocity(t, nodes).reshape(*gx.shape, 2)
     speed = np.hypot(vel[..., 0], vel[..., 1])
 
-    fig = Figure(figsize=(8, 7), layout="constrained")
-    ax = fig.subplots()
-    mesh = ax.pcolormesh(gx, gy, speed, cmap="Blues", shading="auto")
+    mesh = ax.pcolormesh(gx, gy, speed, cmap="Blues", shading="auto", rasterized=True)
     ax.streamplot(gx, gy, vel[..., 0], vel[..., 1], color="0.55", density=1.2, linewidth=0.6)
-    fig.colorbar(mesh, ax=ax, label=f"current speed at t = {t / 3600:.1f} h [m/s]")
 
     isolated = graph.degree(graph.adjacency(traj.position.values, params.r_com)) == 0
     frac = isolated.mean(axis=0)
@@ -77,7 +121,6 @@ def plot_trajectories(
     }
     ax.scatter(pos[0, :, 0], pos[0, :, 1], s=18, marker="o", label="start", **style)
     sc = ax.scatter(pos[-1, :, 0], pos[-1, :, 1], s=30, marker="X", label="end", **style)
-    fig.colorbar(sc, ax=ax, label="fraction of time isolated")
     ax.add_patch(
         Circle(
             np.array(mission.target) / 1e3,
@@ -98,6 +141,31 @@ def plot_trajectories(
         title=f"{traj.attrs.get('filter', '')}: {pos.shape[1]} vessels, "
         f"{(float(traj.time[-1]) - float(traj.time[0])) / 3600:.0f} h",
     )
+    return TrajectoryArtists(mesh, sc, t)
+
+
+def plot_trajectories(
+    traj: xr.Dataset,
+    field: CurrentField,
+    *,
+    snapshot_time: float | None = None,
+    extent: tuple[float, float, float, float] | None = None,
+    resolution: int = 120,
+) -> Figure:
+    """Trajectories over a current snapshot, vessels coloured by time spent isolated.
+
+    One Axes drawn by :func:`draw_trajectories`, with colorbars for the current speed and
+    the fraction of time isolated, and a legend.
+    """
+    fig = Figure(figsize=(8, 7), layout="constrained")
+    ax = fig.subplots()
+    art = draw_trajectories(
+        ax, traj, field, snapshot_time=snapshot_time, extent=extent, resolution=resolution
+    )
+    fig.colorbar(
+        art.speed, ax=ax, label=f"current speed at t = {art.snapshot_time / 3600:.1f} h [m/s]"
+    )
+    fig.colorbar(art.isolation, ax=ax, label="fraction of time isolated")
     ax.legend(loc="upper right", fontsize=8)
     return fig
 
@@ -128,7 +196,14 @@ def plot_missions(
     fig = Figure(figsize=(9, 6), layout="constrained")
     ax = fig.subplots()
     ax.pcolormesh(
-        lon, lat, np.where(land, 1.0, np.nan), cmap="Greys", vmin=0, vmax=2, shading="auto"
+        lon,
+        lat,
+        np.where(land, 1.0, np.nan),
+        cmap="Greys",
+        vmin=0,
+        vmax=2,
+        shading="auto",
+        rasterized=True,
     )
     for m in missions:
         if m.frame is None:

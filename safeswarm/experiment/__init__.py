@@ -24,8 +24,10 @@ from safeswarm.experiment.runner import (
     build_filter,
     build_world,
     check_study,
+    replay,
     run_mission,
     run_study,
+    trajectory_name,
 )
 from safeswarm.experiment.spec import (
     SETTINGS,
@@ -49,6 +51,7 @@ from safeswarm.experiment.worlds import (
     WORLDS,
     DoubleGyreWorld,
     Forecast,
+    Sample,
     World,
     lattice_offsets,
     mission_rng,
@@ -69,6 +72,7 @@ __all__ = [
     "PlannerSpec",
     "ProcessExecutor",
     "RunStore",
+    "Sample",
     "SerialExecutor",
     "SharedPlan",
     "SharedPlanPolicy",
@@ -87,8 +91,10 @@ __all__ = [
     "make_executor",
     "mission_rng",
     "normalise_results",
+    "replay",
     "run_mission",
     "run_study",
     "spec_from_dict",
     "summary_table",
+    "trajectory_name",
 ]

@@ -1,0 +1,586 @@
+"""Figures of a study, from its results table, missions and trajectories.
+
+One function per figure, each returning a matplotlib :class:`~matplotlib.figure.Figure`
+built with the object-oriented API (no pyplot, no global state):
+
+=====================  =========================================================
+``fig_potential``      the pair potential psi(d) for several kappa (paper Fig. 2)
+``fig_missions``       the missions on a map (paper Fig. 3)
+``fig_distributions``  IPM and lambda2_min per filter and setting (paper Fig. 4)
+``fig_tradeoff``       disconnection rate vs mean d_min(T), with intervals
+``fig_theory``         fraction of vessel-steps meeting Eq. 10 (and its implication)
+``fig_mission_example``  one mission, several filters side by side (paper Fig. 5)
+``fig_energy``         H(t) of one trajectory and the Eq. 10 check over time
+=====================  =========================================================
+
+:func:`make_figures` writes all of them from a run directory. A figure that cannot be
+drawn from what the run holds raises :class:`FigureSkipped`; ``make_figures`` prints its
+reason and goes on with the others. Rows whose ``error`` is not empty (failed runs) are
+left out of every statistic.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle, Patch
+from statsmodels.stats.proportion import proportion_confint
+
+from safeswarm.config import SwarmParams
+from safeswarm.experiment import (
+    build_world,
+    load_missions,
+    load_results,
+    replay,
+    spec_from_dict,
+    trajectory_name,
+)
+from safeswarm.experiment.spec import SETTINGS, StudySpec
+from safeswarm.metrics import evaluate
+from safeswarm.missions import Mission
+from safeswarm.ocean.base import CurrentField
+from safeswarm.plotting import draw_trajectories, plot_missions, save_figure, trajectory_extent
+from safeswarm.potential import DEFAULT_LENGTH_SCALE, potential
+from safeswarm.sim import trajectory_mission, trajectory_params
+from safeswarm.theory import energy_check, plot_energy
+
+__all__ = [
+    "FIGURES",
+    "THEORY_COLUMNS",
+    "FigureSkipped",
+    "choose_example_mission",
+    "fig_distributions",
+    "fig_energy",
+    "fig_mission_example",
+    "fig_missions",
+    "fig_potential",
+    "fig_theory",
+    "fig_tradeoff",
+    "make_figures",
+    "ok_rows",
+    "tradeoff_table",
+]
+
+#: Figure names written by :func:`make_figures`, in order.
+FIGURES: tuple[str, ...] = (
+    "potential",
+    "missions",
+    "distributions",
+    "tradeoff",
+    "theory",
+    "example",
+    "energy",
+)
+#: Results columns of the energy check (fractions of vessel-steps) and their axis labels.
+THEORY_COLUMNS: dict[str, str] = {
+    "energy_holds_fraction": "Eq. 10 holds",
+    "energy_implication_ok_fraction": "Eq. 10 ⇒ dH_i/dt ≤ 0",
+}
+_SETTING_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
+_MARKERS = ("o", "s", "^", "D")
+
+
+class FigureSkipped(Exception):
+    """A figure cannot be drawn from what the run holds; the message says why."""
+
+
+# --------------------------------------------------------------------------- results
+
+
+def ok_rows(results: pd.DataFrame) -> pd.DataFrame:
+    """The rows of successful runs (``error`` empty or missing)."""
+    if "error" not in results:
+        return results
+    return results[results["error"].fillna("") == ""]
+
+
+def _order(results: pd.DataFrame) -> tuple[list[str], list[str]]:
+    """Filters in order of first appearance; settings in :data:`SETTINGS` order."""
+    filters = list(dict.fromkeys(results["filter"]))
+    present = set(results["setting"])
+    settings = [s for s in SETTINGS if s in present] + sorted(present - set(SETTINGS))
+    return filters, settings
+
+
+def _slots(n_filters: int, n_settings: int, width: float = 0.8) -> tuple[np.ndarray, float]:
+    """Offsets (n_settings,) of the settings around each filter's tick, and one slot width."""
+    w = width / n_settings
+    return (np.arange(n_settings) - (n_settings - 1) / 2) * w, w
+
+
+def _require(results: pd.DataFrame, columns: Sequence[str], figure: str) -> pd.DataFrame:
+    missing = [c for c in ("setting", "filter", *columns) if c not in results]
+    if missing:
+        raise FigureSkipped(f"{figure}: results have no column(s) {missing}")
+    ok = ok_rows(results)
+    if ok.empty:
+        raise FigureSkipped(f"{figure}: no successful runs in the results")
+    return ok
+
+
+# --------------------------------------------------------------------------- Fig. 2
+
+
+def fig_potential(
+    params: SwarmParams,
+    kappas: Sequence[float] = (1, 2, 4),
+    *,
+    length_scale: float = DEFAULT_LENGTH_SCALE,
+    n: int = 400,
+) -> Figure:
+    """The pair potential psi(d) of :mod:`safeswarm.potential` for several kappa (Fig. 2).
+
+    Connected branch psi(d) = kappa R / (d (R - d)) (units of L = ``length_scale``) on
+    ``n`` points of [R_coll, R_com) plus d = R_com / 2, where it is minimal (psi' = 0 at
+    2 d = R); the disconnected branch sqrt(d - R + eps) on [R_com - eps, 1.1 R_com]
+    (independent of kappa). Lines carry gids ``"connected-kappa-<k>"`` and
+    ``"disconnected"``; x data is d [km].
+    """
+    r, r_coll, eps = params.r_com, params.r_coll, params.epsilon
+    d = np.union1d(np.linspace(r_coll, r, n, endpoint=False), [r / 2])
+    fig = Figure(figsize=(7, 4.5), layout="constrained")
+    ax = fig.subplots()
+    minima = []
+    for k in kappas:
+        psi = potential(d, True, replace(params, kappa=float(k)), length_scale)
+        minima.append(psi.min())
+        ax.plot(d / 1e3, psi, lw=1.5, label=f"connected, κ = {k:g}", gid=f"connected-kappa-{k:g}")
+    d_off = np.linspace(r - eps, 1.1 * r, 200)
+    ax.plot(
+        d_off / 1e3,
+        potential(d_off, False, params, length_scale),
+        color="0.3",
+        ls="--",
+        lw=1.2,
+        label="disconnected",
+        gid="disconnected",
+    )
+    ax.axvline(r / 2e3, color="k", ls=":", lw=1.0, label="R_com / 2")
+    ax.axvline(r / 1e3, color="crimson", ls="-", lw=0.8, label="R_com")
+    ax.axvspan((r - eps) / 1e3, r / 1e3, color="crimson", alpha=0.1, lw=0, label="hysteresis ε")
+    ax.set(
+        xlim=(0, 1.1 * r / 1e3),
+        ylim=(0, 6 * max(minima)),
+        xlabel="pair distance d [km]",
+        ylabel=f"ψ(d) [-]  (L = {length_scale / 1e3:g} km)",
+        title=f"pair potential: R_coll = {r_coll:g} m, R_com = {r / 1e3:g} km, ε = {eps:g} m",
+    )
+    ax.legend(fontsize=8, loc="upper center")
+    return fig
+
+
+# --------------------------------------------------------------------------- Fig. 3
+
+
+def fig_missions(missions: Sequence[Mission]) -> Figure:
+    """The missions on a map (Fig. 3).
+
+    Geographic missions (all with a frame): :func:`safeswarm.plotting.plot_missions`, lon/lat
+    with land. Metric missions (no frame): fleet starts (dots) and target disks (red) in km,
+    a thin line from each fleet's centroid to its target. Mixed lists raise
+    :class:`FigureSkipped`.
+    """
+    if not missions:
+        raise FigureSkipped("missions: no missions")
+    framed = [m.frame is not None for m in missions]
+    if all(framed):
+        return plot_missions(list(missions))
+    if any(framed):
+        raise FigureSkipped("missions: some missions have a geographic frame and some do not")
+    fig = Figure(figsize=(7, 6.5), layout="constrained")
+    ax = fig.subplots()
+    for i, m in enumerate(missions):
+        starts, target = m.starts / 1e3, np.array(m.target) / 1e3
+        centre = starts.mean(axis=0)
+        ax.scatter(starts[:, 0], starts[:, 1], s=4, color="tab:blue")
+        ax.plot(*np.column_stack([centre, target]), color="0.6", lw=0.6)
+        ax.add_patch(Circle(target, m.target_radius / 1e3, fill=False, color="crimson", lw=1.0))
+        if len(missions) <= 40:
+            ax.annotate(str(i), centre, fontsize=7, xytext=(3, 3), textcoords="offset points")
+    ax.autoscale_view()
+    ax.set(
+        xlabel="x [km]",
+        ylabel="y [km]",
+        aspect="equal",
+        title=f"{len(missions)} missions: fleet starts (blue), target disks (red)",
+    )
+    return fig
+
+
+# --------------------------------------------------------------------------- Fig. 4
+
+
+def fig_distributions(
+    results: pd.DataFrame, metrics: Sequence[str] = ("ipm", "lambda2_min")
+) -> Figure:
+    """Distributions of per-mission metrics per filter and setting (Fig. 4).
+
+    One column per metric; per filter a box (quartiles, median, whiskers at 1.5 IQR) for each
+    setting side by side, with every mission's value as a jittered point (scatter gid
+    ``"<metric>|<filter>|<setting>"``). NaN values are left out.
+    """
+    ok = _require(results, metrics, "distributions")
+    filters, settings = _order(ok)
+    offsets, w = _slots(len(filters), len(settings))
+    jitter = np.random.default_rng(0)
+    labels = {"ipm": "IPM [vessels]", "lambda2_min": "λ₂ min [-]"}
+    fig = Figure(figsize=(5.5 * len(metrics), 4.5), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(metrics)))
+    for ax, metric in zip(axes, metrics, strict=True):
+        for j, setting in enumerate(settings):
+            color = _SETTING_COLORS[j % len(_SETTING_COLORS)]
+            for i, key in enumerate(filters):
+                sel = (ok["filter"] == key) & (ok["setting"] == setting)
+                values = ok.loc[sel, metric].astype(float).dropna().to_numpy()
+                if values.size == 0:
+                    continue
+                x = i + offsets[j]
+                ax.boxplot(
+                    values, positions=[x], widths=0.8 * w, patch_artist=True, showfliers=False,
+                    boxprops={"facecolor": color, "alpha": 0.35}, medianprops={"color": "k"},
+                )  # fmt: skip
+                xs = x + jitter.uniform(-0.25 * w, 0.25 * w, values.size)
+                ax.scatter(
+                    xs, values, s=8, color=color, alpha=0.8, zorder=3,
+                    gid=f"{metric}|{key}|{setting}",
+                )  # fmt: skip
+        ax.set_xticks(np.arange(len(filters)), filters)
+        ax.set(xlim=(-0.6, len(filters) - 0.4), ylabel=labels.get(metric, metric))
+        ax.grid(axis="y", alpha=0.3)
+    handles = [
+        Patch(color=_SETTING_COLORS[j % len(_SETTING_COLORS)], alpha=0.5, label=s)
+        for j, s in enumerate(settings)
+    ]
+    axes[0].legend(handles=handles, fontsize=8)
+    fig.suptitle(f"per-mission metrics over {ok['mission'].nunique()} missions")
+    return fig
+
+
+# --------------------------------------------------------------------------- trade-off
+
+
+def tradeoff_table(results: pd.DataFrame, alpha: float = 0.05) -> pd.DataFrame:
+    """Disconnection rate and distance to target per setting and filter.
+
+    Per group of n successful runs with k disconnections: ``rate`` = k / n with the Wilson
+    score interval [``rate_lo``, ``rate_hi``] at level 1 - ``alpha``; ``dmin_km_mean`` and
+    ``dmin_km_sem`` = s / sqrt(m) (s the sample standard deviation, ddof 1, of the m finite
+    d_min(T) values [km]; 0 for m = 1).
+    """
+    ok = ok_rows(results)
+    filters, settings = _order(ok)
+    rows = []
+    for setting in settings:
+        for key in filters:
+            g = ok[(ok["setting"] == setting) & (ok["filter"] == key)]
+            disc = g["disconnection"].dropna().astype(bool)
+            dmin = g["dmin_target"].astype(float).dropna().to_numpy() / 1e3
+            n, k = len(disc), int(disc.sum())
+            if n == 0 or dmin.size == 0:
+                continue
+            lo, hi = proportion_confint(k, n, alpha=alpha, method="wilson")
+            sem = float(np.std(dmin, ddof=1) / np.sqrt(dmin.size)) if dmin.size > 1 else 0.0
+            rows.append(
+                {
+                    "setting": setting, "filter": key, "n": n, "disconnections": k,
+                    "rate": k / n, "rate_lo": float(lo), "rate_hi": float(hi),
+                    "dmin_km_mean": float(dmin.mean()), "dmin_km_sem": sem,
+                }
+            )  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def fig_tradeoff(results: pd.DataFrame, sweep: pd.DataFrame | None = None) -> Figure:
+    """Disconnection rate vs mean d_min(T) [km] per filter (colour) and setting (marker).
+
+    Vertical bars: 95 % Wilson intervals of the rate; horizontal bars: the SEM of d_min(T)
+    (see :func:`tradeoff_table`). Each point is an errorbar container labelled
+    ``"<filter> (<setting>)"``. ``sweep`` adds labelled black points (columns ``label``,
+    ``disconnection_rate``, ``dmin_target_km_mean``), e.g. from a parameter sweep.
+    """
+    _require(results, ("disconnection", "dmin_target"), "tradeoff")
+    table = tradeoff_table(results)
+    if table.empty:
+        raise FigureSkipped("tradeoff: no group with both disconnection and d_min(T) values")
+    filters, settings = list(dict.fromkeys(table["filter"])), list(dict.fromkeys(table["setting"]))
+    fig = Figure(figsize=(7, 5), layout="constrained")
+    ax = fig.subplots()
+    for row in table.itertuples():
+        i, j = filters.index(row.filter), settings.index(row.setting)
+        ax.errorbar(
+            row.dmin_km_mean, row.rate, xerr=row.dmin_km_sem,
+            yerr=[[row.rate - row.rate_lo], [row.rate_hi - row.rate]],
+            color=f"C{i % 10}", marker=_MARKERS[j % len(_MARKERS)], ms=7, capsize=3, lw=1.2,
+            ls="none", label=f"{row.filter} ({row.setting})",
+        )  # fmt: skip
+    if sweep is not None:
+        missing = {"label", "disconnection_rate", "dmin_target_km_mean"} - set(sweep)
+        if missing:
+            raise ValueError(f"fig_tradeoff: sweep lacks columns {sorted(missing)}")
+        ax.scatter(
+            sweep["dmin_target_km_mean"], sweep["disconnection_rate"], color="k", marker="x",
+            s=30, zorder=3, label="sweep", gid="sweep",
+        )  # fmt: skip
+        for s in sweep.itertuples():
+            ax.annotate(
+                str(s.label), (s.dmin_target_km_mean, s.disconnection_rate), fontsize=7,
+                xytext=(4, 2), textcoords="offset points",
+            )  # fmt: skip
+    ax.set(
+        ylim=(-0.02, 1.02),
+        xlabel="mean d_min(T) [km]  (± SEM)",
+        ylabel="disconnection rate  (95 % Wilson)",
+        title="connectivity vs progress to target",
+    )
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+# --------------------------------------------------------------------------- theory
+
+
+def fig_theory(results: pd.DataFrame) -> Figure:
+    """Mean fraction of vessel-steps meeting the energy conditions, per filter and setting.
+
+    One panel per column of :data:`THEORY_COLUMNS` present in ``results``: bars of the mean
+    over successful runs (NaN left out), settings side by side; each bar has the gid
+    ``"<column>|<filter>|<setting>"``. :class:`FigureSkipped` if no column is present.
+    """
+    columns = [c for c in THEORY_COLUMNS if c in results]
+    if not columns:
+        raise FigureSkipped(f"theory: results have none of the columns {list(THEORY_COLUMNS)}")
+    ok = _require(results, columns, "theory")
+    filters, settings = _order(ok)
+    offsets, w = _slots(len(filters), len(settings))
+    fig = Figure(figsize=(5.5 * len(columns), 4.5), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(columns)))
+    for ax, col in zip(axes, columns, strict=True):
+        means = ok.groupby(["filter", "setting"])[col].mean()
+        for j, setting in enumerate(settings):
+            for i, key in enumerate(filters):
+                value = means.get((key, setting), np.nan)
+                if not np.isfinite(value):
+                    continue
+                bars = ax.bar(
+                    i + offsets[j], value, width=w, color=_SETTING_COLORS[j % len(_SETTING_COLORS)],
+                    label=setting if i == 0 else None, gid=f"{col}|{key}|{setting}",
+                )  # fmt: skip
+                ax.bar_label(bars, fmt="%.2f", fontsize=7)
+        ax.set_xticks(np.arange(len(filters)), filters)
+        ax.set(ylim=(0, 1.15), ylabel=f"fraction of vessel-steps: {THEORY_COLUMNS[col]}")
+        ax.grid(axis="y", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("energy-decrease condition (paper Eq. 10)")
+    return fig
+
+
+# --------------------------------------------------------------------------- Fig. 5
+
+
+def fig_mission_example(
+    trajs: Mapping[str, xr.Dataset],
+    field: CurrentField,
+    snapshot_time: float | None = None,
+    *,
+    resolution: int = 120,
+) -> Figure:
+    """One mission's trajectories under several filters, side by side (Fig. 5).
+
+    Each panel is :func:`safeswarm.plotting.draw_trajectories` over the current speed at
+    ``snapshot_time`` (default: the mission start t0), all on one extent (the union of the
+    panels' :func:`~safeswarm.plotting.trajectory_extent`). Panel titles give the filter and
+    whether the fleet disconnected or collided.
+    """
+    if not trajs:
+        raise ValueError("fig_mission_example: no trajectories")
+    missions = [trajectory_mission(t) for t in trajs.values()]
+    if any(m != missions[0] for m in missions[1:]):
+        raise ValueError("fig_mission_example: the trajectories are of different missions")
+    t0 = missions[0].t0 if snapshot_time is None else snapshot_time
+    boxes = np.array([trajectory_extent(t, field) for t in trajs.values()])
+    extent = (boxes[:, 0].min(), boxes[:, 1].max(), boxes[:, 2].min(), boxes[:, 3].max())
+    panel_width = float(np.clip(6.0 * (extent[1] - extent[0]) / (extent[3] - extent[2]), 3, 9))
+    fig = Figure(figsize=((panel_width + 0.6) * len(trajs) + 3.0, 6.5), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(trajs), sharex=True, sharey=True))
+    for ax, (key, traj) in zip(axes, trajs.items(), strict=True):
+        art = draw_trajectories(
+            ax, traj, field, snapshot_time=t0, extent=extent, resolution=resolution
+        )
+        m = evaluate(traj, trajectory_params(traj))
+        flags = [name for name in ("disconnection", "collision") if m[name]]
+        status = ", ".join(flags) if flags else "connected, no collision"
+        ax.set_title(f"{key}: {status}", fontsize="medium")
+    fig.colorbar(art.speed, ax=list(axes), label=f"current speed at t = {t0 / 3600:.1f} h [m/s]")
+    fig.colorbar(art.isolation, ax=list(axes), label="fraction of time isolated")
+    for ax in axes[1:]:
+        ax.set_ylabel("")
+    axes[-1].legend(loc="upper right", fontsize=8)
+    fig.suptitle(
+        f"mission {missions[0].name or ''}: {missions[0].n_agents} vessels, "
+        f"{missions[0].duration / 3600:.0f} h"
+    )
+    return fig
+
+
+def fig_energy(traj: xr.Dataset) -> Figure:
+    """Tension energy H(t) and the fraction of vessels meeting Eq. 10 over time.
+
+    :func:`safeswarm.theory.energy_check` on the trajectory's own parameters, drawn by
+    :func:`safeswarm.theory.plot_energy`.
+    """
+    return plot_energy(energy_check(traj))
+
+
+def choose_example_mission(
+    results: pd.DataFrame, setting: str = "hc-hc", a: str = "passthrough", b: str = "lisic"
+) -> int:
+    """A mission that shows the difference between filters ``a`` and ``b`` in ``setting``.
+
+    Among the missions where both ran successfully: those where ``a`` disconnects and ``b``
+    does not, if any, else all; of these, the one with the largest IPM(a) - IPM(b) (NaN
+    counts as -inf), the smallest mission index on ties.
+
+    Raises
+    ------
+    ValueError
+        No mission where both filters ran successfully in ``setting``.
+    """
+    ok = ok_rows(results)
+    ok = ok[ok["setting"] == setting]
+    cols = ["disconnection", "ipm"]
+    ra = ok[ok["filter"] == a].set_index("mission")[cols]
+    rb = ok[ok["filter"] == b].set_index("mission")[cols]
+    both = ra.add_suffix("_a").join(rb.add_suffix("_b"), how="inner").sort_index()
+    if both.empty:
+        raise ValueError(f"no mission where both {a!r} and {b!r} ran successfully in {setting!r}")
+    contrast = both["disconnection_a"].fillna(False) & ~both["disconnection_b"].fillna(True)
+    pool = both[contrast.astype(bool)] if contrast.any() else both
+    diff = (pool["ipm_a"] - pool["ipm_b"]).astype(float).fillna(-np.inf)
+    return int(diff.index[int(np.argmax(diff.to_numpy()))])
+
+
+# --------------------------------------------------------------------------- run dir
+
+
+def _example_trajectories(
+    run: Path,
+    spec: StudySpec,
+    missions: list[Mission],
+    index: int,
+    setting: str,
+    keys: Sequence[str],
+) -> tuple[dict[str, xr.Dataset], CurrentField]:
+    """Saved trajectories of mission ``index`` (and its truth field), else a replay."""
+    paths = {k: run / "trajectories" / trajectory_name(index, setting, k) for k in keys}
+    if all(p.exists() for p in paths.values()):
+        trajs = {k: xr.load_dataset(p) for k, p in paths.items()}
+        return trajs, build_world(spec).truth(missions[index], index, spec.seed)
+    trajs, truth = replay(run, index, setting, list(keys))
+    return {k: trajs[k] for k in keys}, truth
+
+
+def _read_sweep(sweep: pd.DataFrame | str | Path | None) -> pd.DataFrame | None:
+    if sweep is None or isinstance(sweep, pd.DataFrame):
+        return sweep
+    path = Path(sweep)
+    return pd.read_parquet(path) if path.suffix == ".parquet" else pd.read_csv(path)
+
+
+def make_figures(
+    run_dir: str | Path,
+    out_dir: str | Path,
+    formats: Sequence[str] = ("png", "pdf"),
+    example: int | None = None,
+    sweep: pd.DataFrame | str | Path | None = None,
+    *,
+    setting: str = "hc-hc",
+    pair: tuple[str, str] = ("passthrough", "lisic"),
+    names: Sequence[str] = FIGURES,
+) -> dict[str, list[Path]]:
+    """Write every figure of :data:`FIGURES` that the run directory allows.
+
+    Parameters
+    ----------
+    run_dir : path
+        A run directory of :func:`safeswarm.experiment.run_study`.
+    out_dir : path
+        Where ``<name>.<format>`` files go (created).
+    formats : sequence of str
+        File formats (suffixes understood by matplotlib).
+    example : int, optional
+        Mission shown in ``example`` and ``energy``; default :func:`choose_example_mission`.
+    sweep : DataFrame or path (CSV / parquet), optional
+        Extra points for :func:`fig_tradeoff`.
+    setting, pair : str, (str, str)
+        Setting and the two filters of the example; ``energy`` shows the second filter.
+    names : sequence of str
+        The figures to make, a subset of :data:`FIGURES` (default: all).
+
+    Returns
+    -------
+    dict
+        Figure name -> written paths. A figure that cannot be drawn (no geographic frame
+        needed, a missing column, no trajectories) is left out, with a one-line note on
+        stderr.
+    """
+    unknown = sorted(set(names) - set(FIGURES))
+    if unknown:
+        raise ValueError(f"make_figures: unknown figure names {unknown}; known: {list(FIGURES)}")
+    run, out = Path(run_dir), Path(out_dir)
+    spec = spec_from_dict(json.loads((run / "spec.json").read_text()))
+    missions = load_missions(run / "missions.json")
+    results = load_results(run)
+    cache: dict[str, tuple[dict[str, xr.Dataset], CurrentField]] = {}
+
+    def trajectories() -> tuple[dict[str, xr.Dataset], CurrentField]:
+        if "example" not in cache:
+            if setting not in set(results["setting"]):
+                raise FigureSkipped(f"the results have no setting {setting!r}")
+            absent = [k for k in pair if k not in set(results["filter"])]
+            if absent:
+                raise FigureSkipped(f"the results have no filter(s) {absent}")
+            index = example
+            if index is None:
+                try:
+                    index = choose_example_mission(results, setting, *pair)
+                except ValueError as err:
+                    raise FigureSkipped(str(err)) from err
+            if not 0 <= index < len(missions):
+                raise FigureSkipped(f"mission {index} is not in the run ({len(missions)} missions)")
+            cache["example"] = _example_trajectories(run, spec, missions, index, setting, pair)
+        return cache["example"]
+
+    def example_fig() -> Figure:
+        return fig_mission_example(*trajectories())
+
+    def energy_fig() -> Figure:
+        return fig_energy(trajectories()[0][pair[1]])
+
+    makers: dict[str, Callable[[], Figure]] = {
+        "potential": lambda: fig_potential(spec.swarm),
+        "missions": lambda: fig_missions(missions),
+        "distributions": lambda: fig_distributions(results),
+        "tradeoff": lambda: fig_tradeoff(results, _read_sweep(sweep)),
+        "theory": lambda: fig_theory(results),
+        "example": example_fig,
+        "energy": energy_fig,
+    }
+    written: dict[str, list[Path]] = {}
+    for name in (n for n in FIGURES if n in names):
+        try:
+            fig = makers[name]()
+        except FigureSkipped as err:
+            reason = str(err).removeprefix(f"{name}: ")
+            print(f"figures: skipped {name}: {reason}", file=sys.stderr)
+            continue
+        written[name] = [save_figure(fig, out / f"{name}.{fmt}") for fmt in formats]
+    return written

@@ -1,0 +1,648 @@
+"""The reproduction report: ``README.md`` from a run directory.
+
+:func:`write_report` writes the set-up beside the paper's, our Table I beside the paper's,
+the significance tests, further metrics, the figures, an automatic check of the paper's
+qualitative claims on our numbers (:func:`check_claims`), the places where our numbers
+differ from the paper's, a free-text discussion and the command that regenerates it all.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shlex
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import pandas as pd
+from scipy import stats as sps
+from statsmodels.stats.proportion import proportion_confint
+
+from analysis.paper_numbers import (
+    PAPER_CLAIMS,
+    PAPER_LABELS,
+    PAPER_N_MISSIONS,
+    PAPER_P_VALUES,
+    PAPER_SETUP,
+    Claim,
+    paper_table,
+)
+from analysis.stats import METRICS, AnalysisError, compare_filters
+from analysis.tables import TABLE1_COLUMNS, format_value, summary, table1_markdown
+from safeswarm.experiment.store import load_results
+
+__all__ = [
+    "CLAIM_COLUMNS",
+    "FIGURE_CAPTIONS",
+    "Run",
+    "check_claims",
+    "load_run",
+    "regenerate_command",
+    "write_report",
+]
+
+#: Columns of :func:`check_claims`.
+CLAIM_COLUMNS: tuple[str, ...] = (
+    "claim",
+    "setting",
+    "source",
+    "paper",
+    "paper_detail",
+    "ours",
+    "ours_detail",
+    "agree",
+)
+_COLUMN = {c.metric: c for c in TABLE1_COLUMNS}
+
+#: One-line captions of the figures of :func:`analysis.figures.make_figures`, by key.
+FIGURE_CAPTIONS: MappingProxyType[str, str] = MappingProxyType(
+    {
+        "potential": "The pair potential psi(d) for several kappa (paper Fig. 2).",
+        "missions": "The missions of this run on a map (paper Fig. 3).",
+        "distributions": "IPM and lambda2_min per filter and setting over the missions "
+        "(paper Fig. 4).",
+        "tradeoff": "Disconnection rate against mean d_min(T) per filter and setting, "
+        "with intervals.",
+        "theory": "Fraction of vessel-steps meeting the energy-decrease inequality (Eq. 10) "
+        "and its implication.",
+        "example": "One mission, filters side by side (paper Fig. 5).",
+        "energy": "Tension energy H(t) of one trajectory and the Eq. 10 check over time.",
+    }
+)
+
+
+@dataclass(frozen=True)
+class Run:
+    """A finished run directory: its path, ``spec.json`` as a dict, and its results."""
+
+    path: Path
+    spec: dict[str, Any]
+    results: pd.DataFrame
+
+
+def load_run(run_dir: str | Path) -> Run:
+    """Read a finished run directory.
+
+    Raises
+    ------
+    AnalysisError
+        The directory is missing, has no ``spec.json`` or no ``results.parquet``, or its
+        results are empty.
+    """
+    path = Path(run_dir)
+    if not path.is_dir():
+        raise AnalysisError(f"{run_dir}: no such run directory")
+    spec_path = path / "spec.json"
+    if not spec_path.is_file():
+        raise AnalysisError(f"{run_dir}: not a run directory (no spec.json)")
+    if not (path / "results.parquet").is_file():
+        raise AnalysisError(
+            f"{run_dir}: no results.parquet (the study has not finished; rerun it to complete)"
+        )
+    try:
+        spec = json.loads(spec_path.read_text())
+    except json.JSONDecodeError as err:
+        raise AnalysisError(f"{spec_path}: invalid JSON: {err}") from err
+    results = load_results(path)
+    if results.empty:
+        raise AnalysisError(f"{run_dir}: results.parquet has no rows")
+    missing = [c for c in ("setting", "filter", "error") if c not in results]
+    if missing:
+        raise AnalysisError(f"{run_dir}: results.parquet lacks columns {missing}")
+    return Run(path, spec, results)
+
+
+# ---------------------------------------------------------------------------------------
+# formatting
+
+
+def _fmt_p(p: float) -> str:
+    if p is None or math.isnan(p):
+        return "n/a"
+    if p == 0:
+        return "< 1e-300"
+    return f"{p:.2g}"
+
+
+def _fmt_metric(metric: str, value: float) -> str:
+    """A value of a :data:`~analysis.stats.METRICS` metric in Table I style (m -> km)."""
+    col = _COLUMN[metric]
+    return format_value(value / 1000 if metric == "dmin_target" else value, col.kind)
+
+
+def _md_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    def cell(x: Any) -> str:
+        return str(x).replace("|", "\\|").replace("\n", " ")
+
+    lines = ["| " + " | ".join(map(cell, header)) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(map(cell, r)) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _yes(v: bool | None) -> str:
+    return "n/a" if v is None else "yes" if v else "no"
+
+
+# ---------------------------------------------------------------------------------------
+# claims
+
+
+def _paper_p(setting: str, metric: str, a: str, b: str) -> str:
+    for pv in PAPER_P_VALUES:
+        if (pv.setting, pv.metric, pv.better, pv.worse) == (setting, metric, a, b):
+            return "n.s." if pv.bound == "n.s." else f"p {pv.bound} {pv.p:.2g}"
+    return ""
+
+
+def _better(va: float, vb: float, lower: bool) -> bool | None:
+    if math.isnan(va) or math.isnan(vb):
+        return None
+    return va < vb if lower else va > vb
+
+
+def _judge(
+    claim: Claim, table: pd.DataFrame, results: pd.DataFrame | None, alpha: float
+) -> tuple[bool | None, str]:
+    """Verdict and detail of ``claim`` on a summary ``table`` (indexed by setting, filter).
+
+    ``results`` None: the table is the paper's, whose p-values are :data:`PAPER_P_VALUES`;
+    otherwise significance comes from :func:`compare_filters` on ``results``.
+    """
+    info = METRICS[claim.metric]
+    col = _COLUMN[claim.metric].summary
+    scale = 1000.0 if claim.metric == "dmin_target" else 1.0
+    s = claim.setting
+
+    def value(setting: str, f: str) -> float:
+        return float(table.at[(setting, f), col]) if (setting, f) in table.index else math.nan
+
+    def shown(v: float) -> str:
+        return _fmt_metric(claim.metric, v * scale)
+
+    if claim.kind == "better":
+        a, b = claim.filters
+        va, vb = value(s, a), value(s, b)
+        order = _better(va, vb, info.lower_is_better)
+        detail = f"{PAPER_LABELS.get(a, a)} {shown(va)} vs {PAPER_LABELS.get(b, b)} {shown(vb)}"
+        if order is None:
+            return None, detail
+        if results is None:
+            p_text = _paper_p(s, claim.metric, a, b)
+            significant = order and p_text.startswith("p")
+            detail += f"; {p_text}" if p_text else ""
+        else:
+            test = compare_filters(
+                results, a, b, alpha=alpha, metrics=[claim.metric], settings=[s]
+            ).iloc[0]
+            significant = bool(test.p_a_better < alpha)
+            detail += f"; p = {_fmt_p(test.p_a_better)}" + (f" ({test.note})" if test.note else "")
+        if claim.significant is None:
+            return order, detail
+        return (order and significant) if claim.significant else not significant, detail
+    if claim.kind in ("best", "worst"):
+        vals = {f: value(s, f) for f in PAPER_LABELS if (s, f) in table.index}
+        detail = ", ".join(f"{PAPER_LABELS[f]} {shown(v)}" for f, v in vals.items())
+        target = claim.filters[0]
+        if target not in vals or len(vals) < 2 or any(map(math.isnan, vals.values())):
+            return None, detail
+        lower = info.lower_is_better == (claim.kind == "best")
+        mine = vals.pop(target)
+        return all(mine < v if lower else mine > v for v in vals.values()), detail
+    # gap_smaller
+    a, b = claim.filters
+    gap = abs(value(s, a) - value(s, b))
+    other = abs(value(claim.other_setting, a) - value(claim.other_setting, b))
+    detail = f"{s.upper()} gap {shown(gap)} vs {claim.other_setting.upper()} gap {shown(other)}"
+    if math.isnan(gap) or math.isnan(other):
+        return None, detail
+    return bool(gap < other), detail
+
+
+def check_claims(
+    results: pd.DataFrame,
+    *,
+    alpha: float = 0.05,
+    claims: Sequence[Claim] = PAPER_CLAIMS,
+) -> pd.DataFrame:
+    """Check the paper's qualitative claims on our numbers and on the paper's own.
+
+    Each claim gets a verdict on the paper's published numbers (Table I and its p-values)
+    and on ours: ``"better"`` claims compare the two filters' rates or means (strictly),
+    and, when the claim is about significance, need the one-sided test of
+    :func:`analysis.stats.compare_filters` at ``alpha`` (``significant=False``: the test
+    must *not* reject; an undefined test does not reject); ``"best"``/``"worst"`` claims
+    need a strict extremum among the paper's three filters present; ``"gap_smaller"``
+    compares |a - b| between settings. A claim on a filter or setting missing from the
+    run is "n/a".
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns :data:`CLAIM_COLUMNS`; ``paper``/``ours`` are "yes", "no" or "n/a",
+        ``agree`` is "yes", "no" or "n/a".
+    """
+    ours = summary(results).set_index(["setting", "filter"])
+    paper = paper_table().set_index(["setting", "filter"])
+    rows = []
+    for claim in claims:
+        vp, dp = _judge(claim, paper, None, alpha)
+        vo, do = _judge(claim, ours, results, alpha)
+        rows.append(
+            {
+                "claim": claim.text,
+                "setting": claim.setting,
+                "source": claim.source,
+                "paper": _yes(vp),
+                "paper_detail": dp,
+                "ours": _yes(vo),
+                "ours_detail": do,
+                "agree": "n/a" if vp is None or vo is None else _yes(vp == vo),
+            }
+        )
+    return pd.DataFrame(rows, columns=list(CLAIM_COLUMNS))
+
+
+# ---------------------------------------------------------------------------------------
+# sections
+
+
+def _setup_section(run: Run) -> str:
+    spec = run.spec
+    world = spec.get("world", {})
+    world_text = world.get("name", "?")
+    params = {k: v for k, v in world.items() if k != "name"}
+    if params:
+        world_text += " (" + ", ".join(f"{k} = {v}" for k, v in params.items()) + ")"
+    filters = []
+    for f in spec.get("filters", []):
+        key = f.get("label") or f["name"]
+        extra = {k: v for k, v in f.items() if k not in ("name", "label")}
+        text = f"`{key}`"
+        if key != f["name"]:
+            text += f" = {f['name']}"
+        if key in PAPER_LABELS:
+            text += f" ({PAPER_LABELS[key]})"
+        if extra:
+            text += " [" + ", ".join(f"{k} = {v}" for k, v in extra.items()) + "]"
+        filters.append(text)
+    sim = spec.get("sim", {})
+    n_missions = run.results["mission"].nunique() if "mission" in run.results else "?"
+    seed = spec.get("seed", "?")
+    mission_text = f"{n_missions} (seed {seed})"
+    if spec.get("missions_file"):
+        mission_text += f", from {spec['missions_file']}"
+    rows = [
+        ("world", world_text, PAPER_SETUP["world"]),
+        ("missions", mission_text, PAPER_SETUP["missions"]),
+        ("fleet size", f"{spec.get('n_agents', '?')} vessels", PAPER_SETUP["fleet size"]),
+        ("duration", f"{spec.get('hours', '?')} h", PAPER_SETUP["duration"]),
+        (
+            "time step",
+            f"{sim.get('dt', '?')} s"
+            + (f" (substep {sim['substep']} s)" if "substep" in sim else ""),
+            PAPER_SETUP["time step"],
+        ),
+        ("settings", ", ".join(spec.get("settings", [])), PAPER_SETUP["settings"]),
+        ("filters", "; ".join(filters), PAPER_SETUP["filters"]),
+        (
+            "swarm",
+            ", ".join(f"{k} {v}" for k, v in spec.get("swarm", {}).items()),
+            PAPER_SETUP["swarm"],
+        ),
+        (
+            "planner",
+            "mt-HJR, " + ", ".join(f"{k} {v}" for k, v in spec.get("planner", {}).items()),
+            "mt-HJR",
+        ),
+    ]
+    text = "## Set-up\n\n" + _md_table(["", "this run", "paper"], rows)
+    errors = run.results["error"].fillna("").astype(str)
+    failed = run.results[errors != ""]
+    text += (
+        f"\nRuns: {len(run.results)} (mission x setting x filter), {len(failed)} failed "
+        "(counted in the tables, left out of every statistic).\n"
+    )
+    if len(failed):
+        where = "error_where" if "error_where" in failed else "error"
+        groups = failed.groupby(["setting", "filter", where], sort=False)
+        text += "\n" + _md_table(
+            ["setting", "filter", "where", "failed runs", "first error"],
+            [
+                (s, f, w, len(g), str(g["error"].iloc[0]).splitlines()[0][:120])
+                for (s, f, w), g in groups
+            ],
+        )
+    return text
+
+
+def _stats_section(stats: pd.DataFrame) -> str:
+    if stats.empty:
+        return "## Statistics\n\nNo tests (no metric columns).\n"
+    a, b, alpha = stats["filter_a"].iloc[0], stats["filter_b"].iloc[0], stats["alpha"].iloc[0]
+    rows = []
+    for r in stats.itertuples(index=False):
+        paper = _paper_p(r.setting, r.metric, a, b) or _paper_p(r.setting, r.metric, b, a)
+        if paper and not paper.startswith("n.s."):
+            better = a if _paper_p(r.setting, r.metric, a, b) else b
+            paper = f"{PAPER_LABELS.get(better, better)} better, {paper}"
+        winner = {"a": a, "b": b}.get(r.better, "—")
+        rows.append(
+            (
+                r.setting.upper(),
+                METRICS[r.metric].label,
+                f"{r.n_a} / {r.n_b}",
+                _fmt_metric(r.metric, r.value_a),
+                _fmt_metric(r.metric, r.value_b),
+                f"{r.test} = {r.statistic:.3g}" if not math.isnan(r.statistic) else "n/a",
+                f"{r.df:.3g}" if not math.isnan(r.df) else "—",
+                _fmt_p(r.p_a_better),
+                _fmt_p(r.p_b_better),
+                winner,
+                paper or "—",
+                r.note or "",
+            )
+        )
+    header = [
+        "setting", "metric", "n", a, b, "statistic", "df", f"p({a} better)", f"p({b} better)",
+        "significantly better", "paper", "note",
+    ]  # fmt: skip
+    return (
+        f"## Statistics: `{a}` against `{b}`\n\n"
+        "One-sided tests in both directions at alpha = "
+        f"{alpha:g}, over the successful runs. Rates: pooled two-sample z test of "
+        "proportions, z = (p_a - p_b) / sqrt(p(1 - p)(1/n_a + 1/n_b)), p = (k_a + k_b) / "
+        "(n_a + n_b). Means: Welch's t test, t = (m_a - m_b) / sqrt(s_a²/n_a + s_b²/n_b) with "
+        "Welch–Satterthwaite degrees of freedom. Better is lower for collisions, "
+        "disconnections, IPM and d_min(T), higher for lambda2_min. The statistic is of "
+        f"`{a}` minus `{b}`. Undefined tests (both rates 0 or 1, zero variance in both "
+        "samples) have no p-value and give no mark.\n\n" + _md_table(header, rows)
+    )
+
+
+def _further_section(summary_df: pd.DataFrame) -> str:
+    cols = [
+        ("reached_fraction_mean", "reached", "rate"),
+        ("interference_mean", "interference", "number"),
+        ("failure_rate_mean", "filter failure rate", "number"),
+        ("filter_ms_per_step_mean", "filter ms/step", "number"),
+        ("energy_holds_fraction_mean", "energy decrease holds", "rate"),
+        ("energy_implication_ok_fraction_mean", "energy implication ok", "rate"),
+    ]
+    cols = [c for c in cols if c[0] in summary_df]
+    rows = [
+        [r["setting"].upper(), f"`{r['filter']}`", *(format_value(r[c], k) for c, _, k in cols)]
+        for _, r in summary_df.iterrows()
+    ]
+    return (
+        "## Further metrics\n\nMeans over the successful runs (reached: fraction of vessels "
+        "that entered the target; interference: mean over vessel-steps of |u - u_perf| / "
+        "u_max; filter failure rate: fraction of vessel-steps where the filter failed).\n\n"
+        + _md_table(["setting", "filter", *(h for _, h, _ in cols)], rows)
+    )
+
+
+def _figures_section(
+    figures: Mapping[str, Sequence[Path]] | None, out_dir: Path, captions: Mapping[str, str]
+) -> str:
+    if figures is None:
+        return "## Figures\n\nNo figures (made with `--no-figures`).\n"
+    if not figures:
+        return "## Figures\n\nThe figures module made no figures for this run.\n"
+    parts = ["## Figures"]
+    for key, paths in figures.items():
+        caption = captions.get(key) or FIGURE_CAPTIONS.get(key) or key.replace("_", " ")
+        rel = [Path(os.path.relpath(Path(p), out_dir)).as_posix() for p in paths]
+        pngs = [r for r in rel if r.lower().endswith(".png")]
+        others = [r for r in rel if not r.lower().endswith(".png")]
+        for png in pngs:
+            parts.append(f"![{caption}]({png})\n\n*{caption}*")
+        if not pngs:
+            parts.append(f"*{caption}*")
+        if others:
+            parts.append("Also: " + ", ".join(f"[{Path(o).name}]({o})" for o in others))
+    return "\n\n".join(parts) + "\n"
+
+
+def _claims_section(claims: pd.DataFrame, alpha: float) -> str:
+    rows = [
+        (
+            r.claim,
+            r.setting.upper(),
+            r.source,
+            f"{r.paper}: {r.paper_detail}",
+            f"{r.ours}: {r.ours_detail}",
+            r.agree,
+        )
+        for r in claims.itertuples(index=False)
+    ]
+    counts = claims["agree"].value_counts()
+    return (
+        "## Agreement with the paper's claims\n\n"
+        "Each qualitative claim of the paper, checked on the paper's own numbers (Table I, "
+        f"its p-values) and on ours (significance: one-sided test at alpha = {alpha:g}). "
+        f"{counts.get('yes', 0)} of {len(claims)} claims agree, {counts.get('no', 0)} "
+        f"disagree, {counts.get('n/a', 0)} cannot be checked on this run.\n\n"
+        + _md_table(["claim", "setting", "source", "paper", "ours", "agree"], rows)
+    )
+
+
+def _confidence_interval(row: pd.Series, column: str, kind: str) -> tuple[float, float]:
+    """95 % CI of a summary cell: Wilson for rates, mean ± t_{0.975, n-1} SEM for means."""
+    n = int(row["n_missions"])
+    value = float(row[column])
+    if n == 0 or math.isnan(value):
+        return math.nan, math.nan
+    if kind == "rate":
+        low, high = proportion_confint(round(value * n), n, alpha=0.05, method="wilson")
+        return float(low), float(high)
+    sem = float(row[column.replace("_mean", "_sem")])
+    if n < 2 or math.isnan(sem):
+        return math.nan, math.nan
+    half = float(sps.t.ppf(0.975, n - 1)) * sem
+    return value - half, value + half
+
+
+def _differences_section(run: Run, summary_df: pd.DataFrame, claims: pd.DataFrame) -> str:
+    spec = run.spec
+    n_missions = run.results["mission"].nunique() if "mission" in run.results else 0
+    setup = []
+    if n_missions != PAPER_N_MISSIONS:
+        setup.append(f"{n_missions} missions instead of {PAPER_N_MISSIONS}")
+    if spec.get("n_agents") != 30:
+        setup.append(f"fleets of {spec.get('n_agents')} vessels instead of 30")
+    if float(spec.get("hours", 0)) != 144.0:
+        setup.append(f"missions of {spec.get('hours')} h instead of 144 h")
+    world = spec.get("world", {}).get("name", "?")
+    setup.append(
+        f"world `{world}` instead of the Gulf of Mexico with HYCOM truth and Copernicus "
+        "forecasts" + (" (a synthetic stand-in)" if "gulf" in world else "")
+    )
+    if spec.get("sim", {}).get("dt", 600.0) != 600.0:
+        setup.append(f"time step {spec['sim']['dt']} s instead of 600 s")
+    lines = ["## Where our numbers differ from the paper's\n", "Set-up differences:\n"]
+    lines += [f"- {s}" for s in setup]
+    bad = claims[claims["agree"] == "no"]
+    lines.append(
+        f"\nClaims of the paper that our numbers do not reproduce ({len(bad)} of {len(claims)}):\n"
+    )
+    lines += [
+        f"- {r.claim} ({r.setting.upper()}): ours {r.ours_detail}"
+        for r in bad.itertuples(index=False)
+    ] or ["- none"]
+    paper = paper_table().set_index(["setting", "filter"])
+    rows, inside, undefined = [], 0, 0
+    for _, row in summary_df.iterrows():
+        key = (row["setting"], row["filter"])
+        if key not in paper.index:
+            continue
+        for c in TABLE1_COLUMNS:
+            low, high = _confidence_interval(row, c.summary, c.kind)
+            theirs = float(paper.at[key, c.summary])
+            if math.isnan(low):
+                undefined += 1
+                continue
+            if low <= theirs <= high:
+                inside += 1
+                continue
+            rows.append(
+                (
+                    row["setting"].upper(),
+                    f"`{row['filter']}` ({PAPER_LABELS[row['filter']]})",
+                    c.markdown,
+                    f"{format_value(row[c.summary], c.kind)} "
+                    f"[{format_value(low, c.kind)}, {format_value(high, c.kind)}]",
+                    format_value(theirs, c.kind),
+                )
+            )
+    lines.append(
+        f"\nTable I cells whose published value lies outside our 95 % confidence interval "
+        f"({len(rows)} cells; {inside} inside; {undefined} without an interval, n < 2). "
+        "Rates: Wilson interval; means: mean ± t(0.975, n - 1) SEM; an interval of zero "
+        "width where all our runs gave the same value.\n"
+    )
+    if rows:
+        lines.append(_md_table(["setting", "filter", "column", "ours [95 % CI]", "paper"], rows))
+    else:
+        lines.append("- none")
+    if spec.get("n_agents") != 30:
+        lines.append(
+            f"\nlambda2_min (the Fiedler value of the unweighted graph) grows with the fleet "
+            f"size and the density of the graph: with {spec.get('n_agents')} vessels instead "
+            "of 30 compare it between filters, not with the paper's values."
+        )
+    if n_missions < PAPER_N_MISSIONS:
+        lines.append(
+            f"\nWith {n_missions} missions against the paper's {PAPER_N_MISSIONS}, our "
+            "intervals are wide and our tests weak: a claim we do not reproduce at this size "
+            "is not evidence against the paper unless the interval excludes its value."
+        )
+    return "\n".join(lines) + "\n"
+
+
+def regenerate_command(
+    run_dir: str | Path,
+    out_dir: str | Path,
+    *,
+    compare: tuple[str, str] = ("lisic", "reactive"),
+    alpha: float = 0.05,
+    discussion: str | Path | None = None,
+    figures: bool = True,
+    formats: Sequence[str] = ("png",),
+) -> str:
+    """The ``python -m analysis`` command line that writes this report."""
+    argv = ["python", "-m", "analysis", str(run_dir), "--out", str(out_dir)]
+    argv += ["--compare", ",".join(compare), "--alpha", f"{alpha:g}"]
+    if isinstance(discussion, Path):
+        argv += ["--discussion", str(discussion)]
+    if not figures:
+        argv.append("--no-figures")
+    elif tuple(formats) != ("png",):
+        argv += ["--formats", ",".join(formats)]
+    return shlex.join(argv)
+
+
+def write_report(
+    run_dir: str | Path,
+    out_dir: str | Path,
+    figures: dict[str, list[Path]] | None = None,
+    discussion: str | Path | None = None,
+    *,
+    compare: tuple[str, str] = ("lisic", "reactive"),
+    alpha: float = 0.05,
+    captions: Mapping[str, str] | None = None,
+    command: str | None = None,
+) -> Path:
+    """Write ``out_dir/README.md``, the reproduction report of a run directory.
+
+    Parameters
+    ----------
+    run_dir : path
+        A finished run directory (``spec.json``, ``results.parquet``).
+    out_dir : path
+        Where the report goes (created); figure links are relative to it.
+    figures : dict of str to list of Path, optional
+        Figure key -> files (from :func:`analysis.figures.make_figures`); PNGs are shown,
+        other formats linked. None: the report says figures were skipped.
+    discussion : str or Path, optional
+        Free text: a :class:`~pathlib.Path` is read and included verbatim, a ``str`` is the
+        text itself.
+    compare : (str, str)
+        The tested pair (filter keys), default LISIC against RC as the paper.
+    alpha : float
+        Significance level of the one-sided tests.
+    captions : mapping, optional
+        Figure key -> one-line caption (default: :data:`FIGURE_CAPTIONS`, else the key).
+    command : str, optional
+        The command line shown under "Regenerate" (default: :func:`regenerate_command`).
+
+    Returns
+    -------
+    Path
+        The written ``README.md``.
+
+    Raises
+    ------
+    AnalysisError
+        Bad run directory, unknown filter in ``compare``, unreadable discussion file.
+    """
+    run = load_run(run_dir)
+    out = Path(out_dir)
+    stats = compare_filters(run.results, *compare, alpha=alpha)
+    summary_df = summary(run.results)
+    claims = check_claims(run.results, alpha=alpha)
+    if isinstance(discussion, Path):
+        try:
+            discussion_text = discussion.read_text()
+        except OSError as err:
+            raise AnalysisError(f"discussion file {discussion}: {err.strerror}") from err
+    else:
+        discussion_text = discussion
+    if command is None:
+        command = regenerate_command(
+            run_dir, out_dir, compare=compare, alpha=alpha, discussion=discussion,
+            figures=figures is not None,
+        )  # fmt: skip
+    sections = [
+        f"# Reproduction of the paper's Table I: `{run.path.name}`\n\n"
+        f"Generated from the run directory `{run.path.resolve()}` by `{command}`. "
+        "The paper is `reference/paper.tex` (Table I, Sec. V-B and V-C); B = `passthrough`, "
+        "RC = `reactive`, LISIC = `lisic`.\n",
+        _setup_section(run),
+        "## Table I: ours beside the paper's\n\n" + table1_markdown(summary_df, stats),
+        _stats_section(stats),
+        _further_section(summary_df),
+        _figures_section(figures, out, captions or {}),
+        _claims_section(claims, alpha),
+        _differences_section(run, summary_df, claims),
+        "## Discussion\n\n"
+        + (discussion_text.rstrip() + "\n" if discussion_text else "(none given)\n"),
+        "## Regenerate\n\n```bash\n" + command + "\n```\n",
+    ]
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "README.md"
+    path.write_text("\n".join(sections))
+    return path

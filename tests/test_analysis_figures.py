@@ -1,0 +1,370 @@
+"""Figures of a study: every figure end to end from a tiny run directory, and the maths
+each figure draws (read back from the Axes)."""
+
+import contextlib
+import io
+import shutil
+from dataclasses import replace
+
+import numpy as np
+import pandas as pd
+import pytest
+import xarray as xr
+from matplotlib.figure import Figure
+from matplotlib.image import imread
+from statsmodels.stats.proportion import proportion_confint
+
+from analysis import figures as F
+from safeswarm.config import SwarmParams
+from safeswarm.experiment import (
+    FilterSpec,
+    StudySpec,
+    WorldSpec,
+    build_world,
+    load_missions,
+    load_results,
+    run_study,
+)
+from safeswarm.geo import LocalFrame
+from safeswarm.missions import Mission
+from safeswarm.plotting import draw_trajectories, plot_trajectories, trajectory_extent
+from safeswarm.potential import potential
+from safeswarm.theory import energy_check
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+SPEC = StudySpec(
+    world=WorldSpec("double-gyre"),
+    filters=(FilterSpec("passthrough"), FilterSpec("reactive"), FilterSpec("lisic")),
+    n_missions=2,
+    n_agents=4,
+    hours=6.0,
+    save_trajectories=True,
+)
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    run = tmp_path_factory.mktemp("figures") / "run"
+    run_study(SPEC, run, progress=False)
+    return run
+
+
+@pytest.fixture(scope="module")
+def made(run_dir):
+    """make_figures on the tiny run: (written, stderr text, out dir)."""
+    out = run_dir.parent / "figs"
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        written = F.make_figures(run_dir, out)
+    return written, err.getvalue(), out
+
+
+@pytest.fixture(scope="module")
+def example(run_dir):
+    """Passthrough and LISIC trajectories of mission 0 (hc-hc) and the truth field."""
+    trajs = {
+        k: xr.load_dataset(run_dir / "trajectories" / f"mission_00000_hc-hc_{k}.nc")
+        for k in ("passthrough", "lisic")
+    }
+    mission = load_missions(run_dir / "missions.json")[0]
+    return trajs, build_world(SPEC).truth(mission, 0, SPEC.seed)
+
+
+def _valid(path):
+    data = path.read_bytes()
+    if path.suffix == ".png":
+        assert data.startswith(PNG_MAGIC)
+        assert imread(path).shape[0] > 100
+    else:
+        assert data.startswith(b"%PDF-")
+        assert data.rstrip().endswith(b"%%EOF")
+
+
+# --------------------------------------------------------------------------- end to end
+
+
+def test_make_figures_writes_every_figure(made, run_dir):
+    written, err, out = made
+    has_theory = any(c in load_results(run_dir) for c in F.THEORY_COLUMNS)
+    expected = [n for n in F.FIGURES if n != "theory" or has_theory]
+    assert list(written) == expected
+    for name, paths in written.items():
+        assert [p.name for p in paths] == [f"{name}.png", f"{name}.pdf"]
+        assert all(p.parent == out for p in paths)
+        for p in paths:
+            _valid(p)
+    if not has_theory:
+        assert "skipped theory: results have none of the columns" in err
+        assert err.count("\n") == 1  # one line per skipped figure
+
+
+def test_make_figures_rejects_unknown_names(run_dir, tmp_path):
+    with pytest.raises(ValueError, match="unknown figure names"):
+        F.make_figures(run_dir, tmp_path, names=("potential", "nonsense"))
+
+
+def test_example_uses_replay_when_trajectories_are_missing(run_dir, tmp_path, monkeypatch, example):
+    run = tmp_path / "run"
+    shutil.copytree(run_dir, run, ignore=shutil.ignore_patterns("trajectories"))
+    trajs, truth = example
+    calls = []
+
+    def replay(run_dir, index, setting, filters):
+        calls.append((run_dir, index, setting, list(filters)))
+        return dict(trajs), truth
+
+    monkeypatch.setattr(F, "replay", replay)
+    written = F.make_figures(
+        run, tmp_path / "out", formats=("png",), example=0, names=("example", "energy")
+    )
+    assert list(written) == ["example", "energy"]
+    assert calls == [(run, 0, "hc-hc", ["passthrough", "lisic"])]  # once for both figures
+    for paths in written.values():
+        _valid(paths[0])
+
+
+# --------------------------------------------------------------------------- Fig. 2
+
+
+@pytest.mark.parametrize("kappas", [(1, 2, 4), (0.5,)])
+def test_potential_curve_is_psi_with_minimum_at_half_rcom(kappas):
+    params = SwarmParams()
+    ax = F.fig_potential(params, kappas).axes[0]
+    lines = {ln.get_gid(): ln for ln in ax.get_lines() if ln.get_gid()}
+    for k in kappas:
+        line = lines[f"connected-kappa-{k:g}"]
+        d_km, psi = line.get_xdata(), line.get_ydata()
+        assert d_km.min() == pytest.approx(params.r_coll / 1e3) and d_km.max() < params.r_com / 1e3
+        expected = potential(d_km * 1e3, True, replace(params, kappa=float(k)))
+        np.testing.assert_allclose(psi, expected, rtol=1e-12)
+        assert d_km[np.argmin(psi)] == pytest.approx(params.r_com / 2e3, rel=1e-12)
+        # kappa R / (R/2)^2 = 4 kappa / R in units of L = 1 km
+        assert psi.min() == pytest.approx(4 * k / (params.r_com / 1e3))
+    off = lines["disconnected"]
+    assert off.get_xdata()[0] == pytest.approx((params.r_com - params.epsilon) / 1e3)
+    np.testing.assert_allclose(
+        off.get_ydata(),
+        np.sqrt(off.get_xdata() - (params.r_com - params.epsilon) / 1e3),
+        atol=1e-12,
+    )
+
+
+# --------------------------------------------------------------------------- Fig. 3
+
+
+def _mission(x0, target, frame=None):
+    starts = np.array([[x0, 0.0], [x0 + 4000.0, 0.0], [x0, 4000.0]])
+    return Mission(t0=0.0, starts=starts, target=target, target_radius=10_000.0, frame=frame)
+
+
+def test_metric_missions_in_km():
+    missions = [_mission(10_000.0, (80_000.0, 50_000.0)), _mission(60_000.0, (0.0, 90_000.0))]
+    ax = F.fig_missions(missions).axes[0]
+    starts = np.vstack([c.get_offsets() for c in ax.collections])
+    np.testing.assert_allclose(starts, np.vstack([m.starts for m in missions]) / 1e3)
+    circles = [(tuple(p.center), p.radius) for p in ax.patches]
+    assert circles == [((80.0, 50.0), 10.0), ((0.0, 90.0), 10.0)]
+    assert ax.get_xlabel() == "x [km]"
+
+
+def test_mixed_missions_are_skipped():
+    frame = LocalFrame(-90.0, 25.0)
+    mixed = [_mission(0.0, (50_000.0, 0.0)), _mission(0.0, (50_000.0, 0.0), frame)]
+    with pytest.raises(F.FigureSkipped, match="some missions have a geographic frame"):
+        F.fig_missions(mixed)
+
+
+@pytest.mark.slow  # the GSHHG land mask of the Gulf takes seconds
+def test_geographic_missions_use_the_map():
+    frame = LocalFrame(-90.0, 25.0)
+    ax = F.fig_missions([_mission(0.0, (50_000.0, 0.0), frame)]).axes[0]
+    assert ax.get_xlabel() == "longitude [deg]"
+    lon, lat = frame.to_lonlat(0.0, 0.0)
+    np.testing.assert_allclose(ax.collections[-1].get_offsets()[0], [lon, lat])
+
+
+# --------------------------------------------------------------------------- tables
+
+
+def _table():
+    """Hand-made results: 2 filters x 2 settings x 10 missions, and one failed run."""
+    rng = np.random.default_rng(1)
+    rows = []
+    for setting in ("hc-hc", "fc-hc"):
+        for key, p_disc in (("passthrough", 0.6), ("lisic", 0.1)):
+            for m in range(10):
+                rows.append(
+                    {
+                        "mission": m, "setting": setting, "filter": key,
+                        "disconnection": bool(rng.random() < p_disc),
+                        "ipm": rng.uniform(0, 3), "lambda2_min": rng.uniform(0, 2),
+                        "dmin_target": rng.uniform(0, 20_000),
+                        "energy_holds_fraction": rng.uniform(0, 1),
+                        "energy_implication_ok_fraction": rng.uniform(0.9, 1), "error": "",
+                    }
+                )  # fmt: skip
+    failed = dict(rows[0], mission=10, disconnection=True, ipm=99.0, lambda2_min=99.0)
+    failed.update(dmin_target=1e9, energy_holds_fraction=0.0, error="RuntimeError: boom")
+    df = pd.DataFrame([*rows, failed])
+    df["disconnection"] = df["disconnection"].astype("boolean")
+    return df
+
+
+def test_tradeoff_intervals_are_wilson_and_contain_the_rate():
+    df = _table()
+    ok = df[df["error"] == ""]
+    sweep = pd.DataFrame(
+        {
+            "label": ["rho=2", "rho=4"],
+            "disconnection_rate": [0.2, 0.3],
+            "dmin_target_km_mean": [5, 7],
+        }
+    )
+    ax = F.fig_tradeoff(df, sweep).axes[0]
+    containers = {c.get_label(): c for c in ax.containers}
+    assert len(containers) == 4
+    for (setting, key), g in ok.groupby(["setting", "filter"]):
+        c = containers[f"{key} ({setting})"]
+        n, k = len(g), int(g["disconnection"].sum())
+        lo, hi = proportion_confint(k, n, alpha=0.05, method="wilson")
+        x, y = c.lines[0].get_xdata()[0], c.lines[0].get_ydata()[0]
+        dmin = g["dmin_target"].to_numpy() / 1e3
+        assert y == pytest.approx(k / n)
+        assert x == pytest.approx(dmin.mean())
+        (xl, _), (xh, _) = c.lines[2][0].get_segments()[0]  # x error bar
+        assert (xh - xl) / 2 == pytest.approx(dmin.std(ddof=1) / np.sqrt(n))
+        (_, yl), (_, yh) = c.lines[2][1].get_segments()[0]  # y error bar
+        assert (yl, yh) == pytest.approx((lo, hi))
+        assert yl <= y <= yh
+    sw = next(c for c in ax.collections if c.get_gid() == "sweep")
+    np.testing.assert_allclose(sw.get_offsets(), [[5, 0.2], [7, 0.3]])
+
+
+def test_tradeoff_table_excludes_failed_runs():
+    table = F.tradeoff_table(_table())
+    assert set(table["n"]) == {10}
+    assert table["dmin_km_mean"].max() < 20
+
+
+def test_theory_bars_are_the_column_means():
+    df = _table()
+    ok = df[df["error"] == ""]
+    fig = F.fig_theory(df)
+    assert len(fig.axes) == 2
+    for ax, col in zip(fig.axes, F.THEORY_COLUMNS, strict=True):
+        bars = {p.get_gid(): p.get_height() for p in ax.patches if p.get_gid()}
+        means = ok.groupby(["filter", "setting"])[col].mean()
+        assert len(bars) == len(means) == 4
+        for (key, setting), value in means.items():
+            assert bars[f"{col}|{key}|{setting}"] == pytest.approx(value)
+
+
+def test_theory_skipped_without_columns():
+    with pytest.raises(F.FigureSkipped, match="none of the columns"):
+        F.fig_theory(_table().drop(columns=list(F.THEORY_COLUMNS)))
+
+
+def test_distribution_points_are_the_values():
+    df = _table()
+    ok = df[df["error"] == ""]
+    fig = F.fig_distributions(df)
+    for ax, metric in zip(fig.axes, ("ipm", "lambda2_min"), strict=True):
+        points = {c.get_gid(): c.get_offsets()[:, 1] for c in ax.collections if c.get_gid()}
+        assert len(points) == 4
+        for (key, setting), g in ok.groupby(["filter", "setting"]):
+            got = np.sort(points[f"{metric}|{key}|{setting}"])
+            np.testing.assert_allclose(got, np.sort(g[metric].to_numpy()))
+
+
+def _choice_table(rows):
+    df = pd.DataFrame(
+        rows, columns=["mission", "setting", "filter", "disconnection", "ipm", "error"]
+    )
+    df["disconnection"] = df["disconnection"].astype("boolean")
+    return df
+
+
+def test_choose_example_prefers_a_disconnecting_and_b_not():
+    df = _choice_table(
+        [
+            (0, "hc-hc", "passthrough", False, 0.1, ""), (0, "hc-hc", "lisic", False, 0.0, ""),
+            (1, "hc-hc", "passthrough", True, 2.0, ""), (1, "hc-hc", "lisic", True, 0.1, ""),
+            (2, "hc-hc", "passthrough", True, 0.5, ""), (2, "hc-hc", "lisic", False, 0.0, ""),
+            (3, "hc-hc", "passthrough", True, 3.0, ""), (3, "hc-hc", "lisic", False, 0.0, "boom"),
+            (4, "fc-hc", "passthrough", True, 9.0, ""), (4, "fc-hc", "lisic", False, 0.0, ""),
+        ]
+    )  # fmt: skip
+    assert F.choose_example_mission(df) == 2
+    assert F.choose_example_mission(df, setting="fc-hc") == 4
+    # without a contrasting mission: the largest IPM difference
+    no_contrast = df[df["mission"] != 2]
+    assert F.choose_example_mission(no_contrast) == 1
+    # ties: the smallest index
+    tie = _choice_table(
+        [
+            (5, "hc-hc", "passthrough", False, 1.0, ""), (5, "hc-hc", "lisic", False, 0.0, ""),
+            (3, "hc-hc", "passthrough", False, 1.0, ""), (3, "hc-hc", "lisic", False, 0.0, ""),
+        ]
+    )  # fmt: skip
+    assert F.choose_example_mission(tie) == 3
+    with pytest.raises(ValueError, match="no mission where both"):
+        F.choose_example_mission(df, b="reactive")
+
+
+# --------------------------------------------------------------------------- trajectories
+
+
+def test_mission_example_shares_one_extent(example):
+    trajs, field = example
+    fig = F.fig_mission_example(trajs, field)
+    panels = [ax for ax in fig.axes if ax.get_xlabel() == "x [km]"]
+    assert len(panels) == 2
+    limits = {(ax.get_xlim(), ax.get_ylim()) for ax in panels}
+    assert len(limits) == 1
+    (x0, x1), (y0, y1) = limits.pop()
+    for traj in trajs.values():
+        box = trajectory_extent(traj, field)
+        assert x0 <= box[0] and box[1] <= x1 and y0 <= box[2] and box[3] <= y1
+        pos = traj.position.values / 1e3
+        assert x0 <= pos[..., 0].min() and pos[..., 0].max() <= x1
+    assert [ax.get_title().split(":")[0] for ax in panels] == ["passthrough", "lisic"]
+
+
+def test_trajectory_extent_holds_positions_and_target(example):
+    traj, field = example[0]["lisic"], example[1]
+    x0, x1, y0, y1 = trajectory_extent(traj, field, margin=0.0)
+    pos = traj.position.values / 1e3
+    mission = Mission.from_json(traj.attrs["mission"])
+    tx, ty = np.array(mission.target) / 1e3
+    r = mission.target_radius / 1e3
+    dom = field.domain
+    assert x0 == pytest.approx(max(min(pos[..., 0].min(), tx - r), dom.x[0] / 1e3))
+    assert x1 == pytest.approx(min(max(pos[..., 0].max(), tx + r), dom.x[1] / 1e3))
+    assert y0 == pytest.approx(max(min(pos[..., 1].min(), ty - r), dom.y[0] / 1e3))
+    assert y1 == pytest.approx(min(max(pos[..., 1].max(), ty + r), dom.y[1] / 1e3))
+
+
+def test_plot_trajectories_is_draw_trajectories_with_colorbars(example):
+    traj, field = example[0]["passthrough"], example[1]
+    fig = plot_trajectories(traj, field, resolution=30)
+    assert len(fig.axes) == 3  # the map and two colorbars
+    ax = fig.axes[0]
+    paths = ax.get_lines()
+    assert len(paths) == traj.sizes["agent"]
+    np.testing.assert_allclose(paths[0].get_xydata(), traj.position.values[:, 0, :] / 1e3)
+    assert ax.get_legend() is not None
+
+    bare = Figure().subplots()
+    extent = (20.0, 60.0, 10.0, 40.0)
+    art = draw_trajectories(bare, traj, field, resolution=30, snapshot_time=3600.0, extent=extent)
+    assert art.snapshot_time == 3600.0 and bare.get_legend() is None
+    assert (bare.get_xlim(), bare.get_ylim()) == (extent[:2], extent[2:])
+    gx, gy = np.meshgrid(np.linspace(20, 60, 30), np.linspace(10, 40, 30))
+    vel = field.velocity(3600.0, np.column_stack([gx.ravel(), gy.ravel()]) * 1e3)
+    np.testing.assert_allclose(art.speed.get_array().ravel(), np.hypot(*vel.T))
+
+
+def test_energy_figure_draws_h(example):
+    traj = example[0]["lisic"]
+    fig = F.fig_energy(traj)
+    np.testing.assert_allclose(fig.axes[0].get_lines()[0].get_ydata(), energy_check(traj)["H"])
