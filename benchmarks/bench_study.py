@@ -1,12 +1,14 @@
 """Study throughput: missions per minute of the paper's comparison on this machine.
 
 Runs the paper's three filters (passthrough, reactive, lisic) x both settings (hc-hc,
-fc-hc) at N = 30 vessels, 144 h missions on the double-gyre world, on a local process pool
+fc-hc) at N = 30 vessels, 144 h missions on the double-gyre world (or the synthetic Gulf,
+where each mission is also sampled and its daily forecasts built), on a local process pool
 of all cores, and projects the wall time of the paper-scale study (1000 missions x 3
 filters x 2 settings). Prints the per-mission cost split (HJ solves, simulations, metrics
 and overhead) so that the part to speed up is visible.
 
     python benchmarks/bench_study.py [--missions 4] [--workers N] [--substep 60]
+                                     [--world double-gyre|gulf]
 
 On a shared machine other jobs slow the wall rate; the projection from CPU time (CPU seconds
 per mission x missions / workers) is what the same number of free cores would take.
@@ -25,7 +27,7 @@ import tempfile
 import time
 
 from safeswarm.config import SimSettings
-from safeswarm.experiment import FilterSpec, ProcessExecutor, StudySpec, run_study
+from safeswarm.experiment import FilterSpec, ProcessExecutor, StudySpec, WorldSpec, run_study
 from safeswarm.experiment.runner import build_world, hj_dx
 
 PAPER_MISSIONS = 1000
@@ -37,8 +39,10 @@ def main() -> int:
     parser.add_argument("--missions", type=int, default=4, help="missions to run (default 4)")
     parser.add_argument("--workers", type=int, default=os.cpu_count(), help="processes")
     parser.add_argument("--substep", type=float, default=SimSettings().substep, help="RK4 step [s]")
+    parser.add_argument("--world", default="double-gyre", choices=("double-gyre", "gulf"))
     args = parser.parse_args()
     spec = StudySpec(
+        world=WorldSpec(args.world),
         n_missions=args.missions,
         n_agents=30,
         hours=144.0,
@@ -60,10 +64,10 @@ def main() -> int:
     projected_h = PAPER_MISSIONS / rate / 60.0
     steady_h = PAPER_MISSIONS * (hj.mean() + sim.mean()) / args.workers / 3600.0
     print(f"command: python benchmarks/bench_study.py --missions {args.missions} "
-          f"--workers {args.workers} --substep {args.substep:g}")  # fmt: skip
+          f"--workers {args.workers} --substep {args.substep:g} --world {args.world}")  # fmt: skip
     print(f"machine: {os.cpu_count()} cores; 1-min load average {load_before:.2f} before the "
           f"run (other jobs share the cores)")  # fmt: skip
-    print(f"world double-gyre, N = 30, 144 h (865 steps), dt 600 s; filters passthrough, "
+    print(f"world {args.world}, N = 30, 144 h (865 steps), dt 600 s; filters passthrough, "
           f"reactive, lisic x settings hc-hc, fc-hc; RK4 sub-step {args.substep:g} s; HJ grid "
           f"dx = {hj_dx(spec, build_world(spec)):g} m, {spec.planner.scheme}")  # fmt: skip
     print(f"{args.missions} missions on {args.workers} worker processes: {wall:.1f} s wall "

@@ -21,6 +21,7 @@ value function of each mission can be cached to ``tube_dir`` (NetCDF) for the HC
 
 from __future__ import annotations
 
+import functools
 import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -118,7 +119,7 @@ class MissionSampler:
     """Draws missions on ``world`` under :class:`SamplingSettings`.
 
     The distance-to-land raster of the target box (1/100 degree, fine enough to see small
-    islands such as Cayo Arenas) is computed once here.
+    islands such as Cayo Arenas) is computed once per process and box.
     """
 
     raster_step = 0.01  # [deg]
@@ -134,10 +135,8 @@ class MissionSampler:
         self.settings = settings or SamplingSettings()
         lon0, lon1, lat0, lat1 = self.settings.target_box
         pad = self.settings.box_half_width
-        step = self.raster_step
-        self._lon = np.arange(lon0 - pad, lon1 + pad + 1e-9, step)
-        self._lat = np.arange(lat0 - pad, lat1 + pad + 1e-9, step)
-        self._coast = distance_to_land(self._lon, self._lat)
+        box = (lon0 - pad, lon1 + pad, lat0 - pad, lat1 + pad)
+        self._lon, self._lat, self._coast = _coast_raster(box, self.raster_step)
 
     def land_distance(self, lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
         """Distance to land [m] (nearest raster node; negative on land)."""
@@ -271,6 +270,20 @@ class MissionSampler:
         if starts.shape[0] > 1 and (d.min() <= p.r_coll):
             return False
         return starts.shape[0] == 1 or bool(graph.is_connected(starts, p.r_com))
+
+
+@functools.lru_cache(maxsize=4)
+def _coast_raster(
+    box: tuple[float, float, float, float], step: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """lon and lat axes of ``box`` at ``step`` [deg] and the distance to land [m] on them
+    (read-only; computed once per process, it costs seconds for the paper's target box)."""
+    lon = np.arange(box[0], box[1] + 1e-9, step)
+    lat = np.arange(box[2], box[3] + 1e-9, step)
+    coast = distance_to_land(lon, lat)
+    for array in (lon, lat, coast):
+        array.flags.writeable = False
+    return lon, lat, coast
 
 
 def grid_inside(field: GridField, dx: float) -> hjr.Grid:
