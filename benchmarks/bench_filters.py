@@ -8,9 +8,16 @@ Target: LISIC <= 100 us at N = 30, N = 1000 under 10 ms.
 
 Part 2, closed loop (N = 30, the demo mission in the double gyre, --hours long): per-step
 median and p95 of LISIC, CBFQP and MPCFilter (OSQP fast path) and the fraction of
-vessel-steps each reported relaxed / failed. Targets: CBFQP median <= 5 ms, MPC <= 50 ms.
+vessel-steps each reported relaxed / failed, and of steps the inactive-step shortcut
+answered (``skip_inactive``, on by default). Targets: CBFQP median <= 5 ms, MPC <= 50 ms.
 
-    python benchmarks/bench_filters.py [--repeat 200] [--hours 24]
+Part 3, the shortcut on vs off over whole missions (N = 30, demo mission): mean filter time
+per step [ms] with ``skip_inactive=False`` and ``True``, their ratio, the fraction of steps
+skipped and the largest difference of the applied controls between the two runs. Missions:
+--hours long (the demo fleet is still comfortably connected for its first ~38 h: benign)
+and --mixed-hours long (it then meets the separatrix, where the filters act: mixed).
+
+    python benchmarks/bench_filters.py [--repeat 200] [--hours 24] [--mixed-hours 72]
 """
 
 from __future__ import annotations
@@ -76,10 +83,11 @@ def _median_call(fn, repeat: int) -> float:
 
 
 class _Timed(SafetyFilter):
-    """Wraps a filter and records the wall time of each call."""
+    """Wraps a filter and records the wall time of each call and whether it was skipped."""
 
     def __init__(self, inner: SafetyFilter):
         self.inner, self.name, self.modes, self.times = inner, inner.name, inner.modes, []
+        self.skipped: list[bool] = []
 
     def reset(self, obs):
         self.inner.reset(obs)
@@ -88,6 +96,7 @@ class _Timed(SafetyFilter):
         start = time.perf_counter()
         out = self.inner(obs, u_perf)
         self.times.append(time.perf_counter() - start)
+        self.skipped.append(bool(out.info.get("skipped", False)))
         return out
 
 
@@ -120,7 +129,10 @@ def closed_loop(params: SwarmParams, hours: float) -> None:
     print(
         f"\npart 2: closed loop, N = 30, demo mission ({hours:g} h, double gyre, forecast = truth)"
     )
-    print(f"{'filter':<8}{'median ms':>11}{'p95 ms':>9}{'relaxed %':>11}{'failed %':>10}")
+    print(
+        f"{'filter':<8}{'median ms':>11}{'p95 ms':>9}{'relaxed %':>11}{'failed %':>10}"
+        f"{'skipped %':>11}"
+    )
     for inner in (LISIC(params), CBFQP(params), MPCFilter(params)):
         timed = _Timed(inner)
         traj = simulate(
@@ -132,17 +144,54 @@ def closed_loop(params: SwarmParams, hours: float) -> None:
             f"{inner.name:<8}{np.median(t):>11.2f}{np.percentile(t, 95):>9.2f}"
             f"{100 * np.mean(status == FilterStatus.RELAXED):>11.2f}"
             f"{100 * np.mean(status == FilterStatus.FAILED):>10.2f}"
+            f"{100 * np.mean(timed.skipped):>11.1f}"
         )
+
+
+def shortcut(params: SwarmParams, hours: float, mixed_hours: float) -> None:
+    field = DoubleGyre()
+    policy = StraightToTarget(params.u_max)
+    print(
+        "\npart 3: inactive-step shortcut off vs on, N = 30, demo mission (double gyre), "
+        "mean filter ms/step over the whole mission"
+    )
+    print(
+        f"{'mission':<14}{'filter':<8}{'skipped %':>11}{'off ms':>9}{'on ms':>9}"
+        f"{'speed-up':>10}{'max |du|':>11}"
+    )
+    for label, h in ((f"benign {hours:g} h", hours), (f"mixed {mixed_hours:g} h", mixed_hours)):
+        mission = demo_mission(hours=h)
+        for make in (CBFQP, MPCFilter):
+            runs = {}
+            for skip in (False, True):
+                timed = _Timed(make(params, skip_inactive=skip))
+                traj = simulate(mission, field, policy, timed, params, forecast=field)
+                runs[skip] = (timed, traj["u"].values)
+            off, on = runs[False][0], runs[True][0]
+            t_off, t_on = 1e3 * np.mean(off.times[1:]), 1e3 * np.mean(on.times[1:])
+            du = float(np.max(np.abs(runs[True][1] - runs[False][1])))
+            print(
+                f"{label:<14}{on.name:<8}{100 * np.mean(on.skipped):>11.1f}{t_off:>9.2f}"
+                f"{t_on:>9.2f}{t_off / t_on:>9.1f}x{du:>11.1e}"
+            )
+    print(
+        "max |du|: applied controls, shortcut on vs off. The shortcut returns the exact optimum;"
+        "\nthe MPC's OSQP path (eps = 1e-4) stops up to ~3e-3 m/s from it in the plan (2.5e-4"
+        "\nin u) on some inactive steps (failed polish) and the closed loops drift apart from"
+        "\nthere; at eps = 1e-8 the two agree to ~1e-7 m/s (tests/test_mpc_skip.py)."
+    )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=200)
     parser.add_argument("--hours", type=float, default=24.0)
+    parser.add_argument("--mixed-hours", type=float, default=72.0)
     args = parser.parse_args()
     params = SwarmParams()
     static_fleets(params, args.repeat)
     closed_loop(params, args.hours)
+    shortcut(params, args.hours, args.mixed_hours)
 
 
 if __name__ == "__main__":

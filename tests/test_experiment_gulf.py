@@ -63,8 +63,9 @@ def test_hc_hc_flies_on_the_sampling_tube_unless_the_planner_differs(tmp_path):
     from safeswarm.experiment import FilterSpec, PlannerSpec, StudySpec, WorldSpec, run_study
     from safeswarm.experiment.runner import replay
 
-    spec = StudySpec(world=WorldSpec("gulf", (("world_seed", 1),)), n_missions=1, n_agents=6,
-                     hours=12.0, filters=(FilterSpec("passthrough"),), settings=("hc-hc",))  # fmt: skip
+    world = WorldSpec("gulf", (("world_seed", 1),))
+    spec = StudySpec(world=world, n_missions=1, n_agents=6, hours=12.0,
+                     filters=(FilterSpec("passthrough"),), settings=("hc-hc",))  # fmt: skip
     df = run_study(spec, tmp_path / "reuse", progress=False)
     assert bool(df["hj_reused"].iloc[0]) and df["hj_seconds"].iloc[0] == 0.0
     trajs, _ = replay(tmp_path / "reuse", 0, "hc-hc")

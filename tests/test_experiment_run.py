@@ -248,6 +248,7 @@ def test_replay_reproduces_the_stored_rows(serial_run):
     out, df = serial_run
     trajs, truth = replay(out, 1, "fc-hc", ["lisic", "passthrough"])
     assert sorted(trajs) == ["lisic", "passthrough"]
+    assert truth == DoubleGyreWorld().truth(None, 1, 0)
     spec_params = ss.SwarmParams()
     for key, traj in trajs.items():
         row = df[(df.mission == 1) & (df.setting == "fc-hc") & (df["filter"] == key)].iloc[0]

@@ -24,6 +24,8 @@ __all__ = [
     "all_pairs",
     "connectivity_pairs",
     "input_polygon",
+    "outside_every_tree",
+    "polygon_projection",
     "smooth_fiedler",
     "smooth_weights",
 ]
@@ -102,3 +104,95 @@ def input_polygon(sides: int) -> tuple[np.ndarray, float]:
         raise ValueError(f"polygon_sides: need at least 8 sides, got {sides}")
     theta = 2.0 * np.pi * np.arange(sides) / sides
     return np.column_stack([np.cos(theta), np.sin(theta)]), float(np.cos(np.pi / sides))
+
+
+# "strictly shorter" in the cycle test: by 1e-9 relative and 1 um, far above the rounding of
+# the distances (and of the +1 m that connectivity_pairs adds to its weights)
+_SHORTER, _SHORTER_ABS = 1.0 - 1e-9, 1e-6
+
+
+def outside_every_tree(q: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """Which pairs (i, j) no minimum spanning forest of the threshold graph can contain.
+
+    By the cycle property, an edge that is the strictly longest of some cycle belongs to no
+    minimum spanning tree (forest), whatever the tie-breaking. The test looks at triangles:
+    (i, j) is out when some vessel k has |q_ik| and |q_kj| both shorter than |q_ij| by a
+    relative 1e-9 and 1 um (for an edge (i, j) both are then edges too, and rounding cannot
+    matter; a pair that is no edge is in no tree anyway). It is one-sided: False says
+    nothing.
+
+    Parameters
+    ----------
+    q : array (N, 2)
+        Positions [m].
+    i, j : int arrays (F,)
+        The pairs.
+
+    Returns
+    -------
+    array (F,) of bool
+    """
+    dist = pairwise_distances(q)
+    d_ij = dist[i, j][:, None] * _SHORTER - _SHORTER_ABS
+    return np.any((dist[i] < d_ij) & (dist[j] < d_ij), axis=1)
+
+
+def polygon_projection(
+    u: np.ndarray, normals: np.ndarray, bound: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Euclidean projection of each u_i onto the regular polygon {v : n_m . v <= c_i}.
+
+    Parameters
+    ----------
+    u : array (N, 2)
+        Points to project.
+    normals : array (M, 2)
+        Outward unit normals of a regular M-gon centred at 0, n_m at angle 2 pi m / M (as
+        :func:`~safeswarm.filters.barriers.input_polygon` gives them).
+    bound : array (N,)
+        Apothems c_i > 0 (U_max,i cos(pi / M) for the inscribed input polygon).
+
+    Returns
+    -------
+    u_hat : array (N, 2)
+        Pi(u_i) = argmin { |v - u_i| : n_m . v <= c_i for all m }; u_i itself (bit for bit)
+        where it lies inside.
+    multipliers : array (N, M)
+        The projection's KKT multipliers mu_im >= 0: u_i - Pi(u_i) = sum_m mu_im n_m, non-zero
+        only on the active sides (one side: an edge; two adjacent sides: a vertex).
+
+    Notes
+    -----
+    With m* = argmax_m n_m . u (the side whose normal is nearest u in angle) and the tangent
+    t = (-n_m*,y, n_m*,x), a point outside projects onto the segment of side m*:
+    Pi(u) = c n_m* + clip(t . u, -h, h) t with half-length h = c tan(pi / M); a clipped t . u
+    means the vertex between side m* and its neighbour m* + sign(t . u).
+    """
+    u = np.asarray(u, dtype=float)
+    n_sides = normals.shape[0]
+    rows = np.arange(u.shape[0])
+    along = u @ normals.T  # (N, M): n_m . u
+    side = np.argmax(along, axis=1)
+    nrm = normals[side]
+    tan = np.column_stack([-nrm[:, 1], nrm[:, 0]])
+    a = along[rows, side]
+    b = np.einsum("nc,nc->n", tan, u)
+    half = bound * np.tan(np.pi / n_sides)
+    outside = a > bound
+    b_clip = np.clip(b, -half, half)
+    on_poly = bound[:, None] * nrm + b_clip[:, None] * tan
+    u_hat = np.where(outside[:, None], on_poly, u)
+    mult = np.zeros((u.shape[0], n_sides))
+    turn = np.where(b > half, 1, np.where(b < -half, -1, 0))
+    edge = outside & (turn == 0)
+    mult[rows[edge], side[edge]] = a[edge] - bound[edge]
+    corner = outside & (turn != 0)
+    if np.any(corner):
+        # u - v = alpha n_m* + beta n_m', m' the neighbour: Cramer's rule on the 2 x 2 system
+        other = (side + turn) % n_sides
+        d = (u - u_hat)[corner]
+        n1, n2 = nrm[corner], normals[other[corner]]
+        det = n1[:, 0] * n2[:, 1] - n1[:, 1] * n2[:, 0]
+        mult[rows[corner], side[corner]] = (d[:, 0] * n2[:, 1] - d[:, 1] * n2[:, 0]) / det
+        mult[rows[corner], other[corner]] = (n1[:, 0] * d[:, 1] - n1[:, 1] * d[:, 0]) / det
+    return u_hat, mult

@@ -26,6 +26,21 @@ A pair whose constraint cannot bind within the horizon (too far for a collision;
 protected link) has its bounds opened. On solver failure the filter applies the first step
 of the shifted previous plan (clipped to U_max) and, if there is none, the fallback filter
 (LISIC by default); status "failed" either way, and ``info`` says which was used.
+
+Inactive steps (``skip_inactive=True``, the default) are answered without a solver. The
+cost pulls every u_k towards u_perf and every slack to 0, and nothing but the pair rows
+couples the steps or the vessels: without them the unique minimiser is s = 0 and
+u_k = u^ := Pi(u_perf) at every step (Pi: the projection onto each vessel's input polygon,
+or disc for IPOPT; the box |u_x|, |u_y| <= U_max contains both), with the deviations that
+the dynamics then give, e_k = sum_{j<=k} (u^ - u^_nom,j) (the nominal u^_nom is the shifted
+plan, not u_perf). If every bound pair row holds there with zero slack -- linear rows
+normal . (e_i,k - e_j,k) + offset >= 0, or the exact rows side (|q^_ij,k + dt (e_i,k -
+e_j,k)|^2 - r^2) >= 0 -- this point is feasible and optimal for a relaxation, hence the
+optimum (unique for ``later_weight`` > 0; with ``later_weight`` = 0 the later steps of the
+plan are not determined by the cost, so the shortcut is never taken). The plan u^ (every
+step) is stored as if solved and, for the QP solvers, the duals of that optimum become the
+next warm start. Link rows are first checked on all threshold-graph edges, so that the
+spanning tree is only computed when an edge whose row fails might be one of its links.
 """
 
 from __future__ import annotations
@@ -34,13 +49,22 @@ import casadi as ca
 import numpy as np
 
 from safeswarm.config import SwarmParams
-from safeswarm.filters.barriers import all_pairs, connectivity_pairs, input_polygon
+from safeswarm.filters.barriers import (
+    all_pairs,
+    connectivity_pairs,
+    input_polygon,
+    outside_every_tree,
+    polygon_projection,
+)
 from safeswarm.filters.base import FilterOutput, FilterStatus, Observation, SafetyFilter
 from safeswarm.filters.lisic import LISIC
 
 __all__ = ["MPCFilter"]
 
 _BIG = 1e20  # CasADi's "infinite" bound
+# pairs with d < R_com (1 + 1e-9) hold every link that connectivity_pairs can protect
+# (a subset of the threshold-graph edges d < R_com), whatever the rounding
+_LINK_SUPERSET = 1.0 + 1e-9
 
 
 class MPCFilter(SafetyFilter):
@@ -72,6 +96,21 @@ class MPCFilter(SafetyFilter):
         Backup when the solver fails and there is no previous plan (default: LISIC).
     eps : float
         OSQP absolute and relative tolerance.
+    skip_inactive : bool
+        Answer a step whose pair rows all hold at the unconstrained optimum without calling
+        the solver (exact; see the module notes and :meth:`nominal_optimal`). Default True;
+        never taken when ``later_weight`` is 0.
+
+    Attributes
+    ----------
+    skipped_steps, solved_steps : int
+        Calls since the last :meth:`reset` answered by the shortcut and by the solver.
+
+    Notes
+    -----
+    ``info`` holds the solver status (``"skipped"`` for the shortcut), the largest slack,
+    the collision pairs left out, the plan, ``skipped`` (this call used the shortcut) and
+    ``skipped_steps`` (the running count).
     """
 
     name = "mpc"
@@ -91,6 +130,7 @@ class MPCFilter(SafetyFilter):
         collision_slots: int | None = None,
         fallback: SafetyFilter | None = None,
         eps: float = 1e-4,
+        skip_inactive: bool = True,
     ) -> None:
         if horizon < 1:
             raise ValueError(f"horizon: must be >= 1, got {horizon!r}")
@@ -114,6 +154,9 @@ class MPCFilter(SafetyFilter):
         if collision_slots is not None and collision_slots < 1:
             raise ValueError(f"collision_slots: must be >= 1, got {collision_slots!r}")
         self.collision_slots, self.eps = collision_slots, float(eps)
+        self.skip_inactive = bool(skip_inactive)
+        self.skipped_steps = 0
+        self.solved_steps = 0
         self._n: int | None = None
         self._plan: np.ndarray | None = None
         self._duals: tuple | None = None
@@ -183,6 +226,7 @@ class MPCFilter(SafetyFilter):
         geometry = rel_nom if exact else ca.vertcat(normal, offset)
         p = ca.vertcat(u_perf, u_nom, ca.vec(sel), geometry, umax)
         self._n, self._k_coll, self._k_conn = n, k_coll, k_conn
+        self._pairs = all_pairs(n)
         self._n_input_rows = g.size1() - n_slots * h - 2 * n * h
         if exact:
             nlp = {"x": z, "p": p, "f": cost, "g": g}
@@ -224,6 +268,8 @@ class MPCFilter(SafetyFilter):
             self._build(n)
         self._plan = None
         self._duals = None
+        self.skipped_steps = 0
+        self.solved_steps = 0
         self.fallback.reset(obs)
 
     def _nominal(self, obs: Observation, u_perf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -254,7 +300,16 @@ class MPCFilter(SafetyFilter):
         u_perf = np.asarray(u_perf, dtype=float)
         u_max = self.params.u_max_array(n)
         u_nom, q_nom = self._nominal(obs, u_perf)
-        slots, active, dropped = self._assign_slots(q, q_nom, u_max)
+        near, dropped = self._near_pairs(q_nom, u_max)
+        links = None
+        if self.skip_inactive and self.later_weight > 0 and np.all(np.isfinite(u_perf)):
+            skipped, links = self._shortcut(q, q_nom, u_perf, u_nom, u_max, near, dropped)
+            if skipped is not None:
+                return skipped
+        if links is None:
+            links = self._protected_links(q)
+        slots, active = self._bind_slots(near, links)
+        self.solved_steps += 1
         n_slots = slots.shape[0]
         sel = np.zeros((n_slots, n))
         rows = np.arange(n_slots)
@@ -322,6 +377,128 @@ class MPCFilter(SafetyFilter):
                 "max_slack": float(slack.max(initial=0.0)),
                 "collision_pairs_dropped": dropped,
                 "plan": plan,
+                "skipped": False,
+                "skipped_steps": self.skipped_steps,
+            },
+        )
+
+    def _shortcut(self, q, q_nom, u_perf, u_nom, u_max, near, dropped):
+        """The skipped step's output if the unconstrained optimum is feasible, else None;
+        and the protected links when they had to be computed (else None).
+
+        The candidate is u_k = u^ = Pi(u_perf) for every k, so e = cumsum_k (u^ - u^_nom,k).
+        The link rows are first checked on every pair that any link choice could protect
+        (d < R_com); if the ones that fail are all outside every spanning tree
+        (:func:`~safeswarm.filters.barriers.outside_every_tree`), the tree is not needed.
+        Otherwise it is computed and its own rows decide.
+        """
+        u_hat, mult = self._input_projection(u_perf, u_max)
+        e = np.cumsum(u_hat[None] - u_nom, axis=0)
+        iu, ju = self._pairs
+        rel = q[iu] - q[ju]
+        maybe = np.flatnonzero(np.hypot(rel[:, 0], rel[:, 1]) < self.params.r_com * _LINK_SUPERSET)
+        holds = self.nominal_optimal(q, q_nom, near, maybe, e, per_pair=True)
+        if not holds[: near.size].all():
+            return None, None
+        bad = maybe[~holds[near.size :]]
+        if bad.size == 0 or np.all(outside_every_tree(q, iu[bad], ju[bad])):
+            return self._skipped(u_perf, u_max, u_hat, mult, dropped), None
+        links = self._protected_links(q)
+        if self.nominal_optimal(q, q_nom, near, links, e):
+            return self._skipped(u_perf, u_max, u_hat, mult, dropped), links
+        return None, links
+
+    def _input_projection(
+        self, u_perf: np.ndarray, u_max: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """u^ = Pi(u_perf): onto the input polygon (QP solvers, with its multipliers, see
+        :func:`~safeswarm.filters.barriers.polygon_projection`) or the disc (IPOPT, None)."""
+        if self.solver == "ipopt":
+            return _clip_speed(u_perf, u_max), None
+        return polygon_projection(u_perf, self.normals, u_max * self.apothem)
+
+    def nominal_optimal(self, q, q_nom, near, links, e, per_pair: bool = False):
+        """Whether the pair rows of ``near`` (collision) and ``links`` all hold at s = 0.
+
+        Parameters
+        ----------
+        q, q_nom : arrays (N, 2), (H, N, 2)
+            Positions now and along the nominal trajectory.
+        near, links : int arrays
+            Indices into :func:`~safeswarm.filters.barriers.all_pairs` of the collision
+            pairs and of the links whose rows are checked (the slots' pairs, or a superset).
+        e : array (H, N, 2)
+            Deviations e_k = (q_k - q^_k) / dt of the candidate plan [m/s].
+        per_pair : bool
+            Return the verdict per pair (``near`` then ``links``) instead of for all.
+
+        Returns
+        -------
+        bool, or array of bool with ``per_pair``
+            True when, for every listed pair p = (i, j) and step k, the row of the problem as
+            posed holds with zero slack: normal_pk . (e_i,k - e_j,k) + offset_pk >= 0 (linear
+            rows, :meth:`_pair_geometry`), or side_p (|n_pk + dt (e_i,k - e_j,k)|^2 - r_p^2)
+            >= 0 (exact rows; side +1 and r_c for collisions, -1 and R_c for links). With
+            ``e`` that of u_k = Pi(u_perf) for all k, True means that plan is the optimum.
+        """
+        iu, ju = self._pairs
+        pairs = np.concatenate([near, links])
+        if pairs.size == 0:
+            return np.ones(0, dtype=bool) if per_pair else True
+        slots = np.column_stack([iu[pairs], ju[pairs]])
+        active = np.ones(pairs.size, dtype=bool)
+        rel, normal, offset = self._geometry(q, q_nom, slots, active, near.size)
+        de = e[:, slots[:, 0]] - e[:, slots[:, 1]]  # (H, K, 2)
+        if self.solver == "ipopt":
+            coll = np.arange(pairs.size) < near.size
+            side = np.where(coll, 1.0, -1.0)
+            radius2 = np.where(coll, self.r_coll**2, self.r_conn**2)
+            nxt = rel + self.dt * de
+            value = side * (nxt[..., 0] ** 2 + nxt[..., 1] ** 2 - radius2)
+        else:
+            value = np.einsum("hkc,hkc->hk", normal, de) + offset
+        holds = np.all(value >= 0.0, axis=0)
+        return holds if per_pair else bool(np.all(holds))
+
+    def _optimal_duals(self, mult: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(lam_a, lam_x) of the QP at the skipped step's optimum, CasADi's convention.
+
+        Stationarity H z + g + A^T lam_a + lam_x = 0 (lam > 0 on active upper bounds) at
+        u_k = u^, s = 0 with no pair row binding: the e-columns give equal dynamics
+        multipliers at every step and the last one is 0, so all are 0; each slack has
+        w_s + lam_x,s = 0; each u_k,i has 2 w_k (u^_i - u_perf,i) + sum_m nu_kmi n_m = 0,
+        so the polygon rows carry nu_kmi = 2 w_k mu_im (w_0 = 1, w_k = ``later_weight``,
+        mu the projection's multipliers) and the box bounds nothing.
+        """
+        n, h = self._n, self.horizon
+        n_slots = self._k_coll + self._k_conn
+        lam_x = np.zeros(4 * n * h + n_slots)
+        lam_x[4 * n * h :] = -self.slack_weight
+        weights = np.r_[1.0, np.full(h - 1, self.later_weight)]
+        nu = 2.0 * weights[:, None, None] * mult.T[None]  # (H, M, N): row (k M + m) N + i
+        lam_a = np.concatenate([np.zeros(2 * n * h + n_slots * h), nu.ravel()])
+        return lam_a, lam_x
+
+    def _skipped(self, u_perf, u_max, u_hat, mult, dropped: int) -> FilterOutput:
+        """Output of a step answered by :meth:`nominal_optimal`; stores plan and duals."""
+        n = self._n
+        self.skipped_steps += 1
+        plan = _clip_speed(np.broadcast_to(u_hat, (self.horizon, n, 2)), u_max)
+        self._plan = plan
+        if mult is not None:
+            self._duals = self._optimal_duals(mult)
+        du = np.hypot(*(plan[0] - u_perf).T)
+        return FilterOutput(
+            u=plan[0].copy(),
+            weight=np.minimum(du / (2.0 * u_max), 1.0),
+            status=np.full(n, FilterStatus.OK, np.int8),
+            info={
+                "solver_status": "skipped",
+                "max_slack": 0.0,
+                "collision_pairs_dropped": dropped,
+                "plan": plan,
+                "skipped": True,
+                "skipped_steps": self.skipped_steps,
             },
         )
 
@@ -339,16 +516,25 @@ class MPCFilter(SafetyFilter):
           (R_c^2 - |n_k|^2) / (2 dt |n_k|).
         Unused slots get any finite values (their bounds are open).
         """
+        rel, normal, offset = self._geometry(q, q_nom, slots, active, self._k_coll)
+        if self.solver == "ipopt":
+            return rel.ravel()
+        return np.concatenate([normal.ravel(), offset.ravel()])
+
+    def _geometry(self, q, q_nom, slots, active, n_coll: int):
+        """Per-slot arrays of :meth:`_pair_geometry`: rel (H, K, 2) and, for the linear rows,
+        normal (H, K, 2) and offset (H, K) (None, None for IPOPT); slots[:n_coll] are
+        collision rows, the rest links. Every entry depends on its own slot only."""
         rel = q_nom[:, slots[:, 0]] - q_nom[:, slots[:, 1]]  # (H, K, 2)
         rel[:, ~active] = (1.0, 0.0)
         if self.solver == "ipopt":
-            return rel.ravel()
+            return rel, None, None
         now = q[slots[:, 0]] - q[slots[:, 1]]
         now_unit = now / np.maximum(np.hypot(now[:, 0], now[:, 1]), 1e-9)[:, None]
         dist = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), 1e-9)
         unit = rel / dist[..., None]
         crossed = np.einsum("hkc,kc->hk", rel, now) <= 0
-        c = self._k_coll
+        c = n_coll
         d_coll = np.where(crossed[:, :c, None], now_unit[None, :c], unit[:, :c])
         normal = np.concatenate([d_coll, -unit[:, c:]], axis=1)
         offset = np.concatenate(
@@ -358,26 +544,33 @@ class MPCFilter(SafetyFilter):
             ],
             axis=1,
         )
-        return np.concatenate([normal.ravel(), offset.ravel()])
+        return rel, normal, offset
 
-    def _assign_slots(self, q, q_nom, u_max) -> tuple[np.ndarray, np.ndarray, int]:
-        """Bind pairs to slots: (K, 2) vessel indices, (K,) in-use mask, pairs left out.
+    def _near_pairs(self, q_nom, u_max) -> tuple[np.ndarray, int]:
+        """The collision pairs (indices into all_pairs) and how many near pairs were left out.
 
         Collision slots take the pairs that could come closer than r_c within the horizon
-        (nominal distance < r_c + H dt 2 U_max), closest first; if there are more than N,
-        the farthest are left out (and counted). Link slots take the protected links.
+        (nominal distance < r_c + H dt 2 U_max), closest first; if there are more than
+        ``collision_slots``, the farthest are left out (and counted).
         """
-        n = self._n
-        iu, ju = all_pairs(n)
+        iu, ju = self._pairs
         rel = q_nom[:, iu] - q_nom[:, ju]
         closest = np.hypot(rel[..., 0], rel[..., 1]).min(axis=0)  # (P,)
         reach = self.horizon * self.dt * 2.0 * float(u_max.max())
         near = np.flatnonzero(closest < self.r_coll + reach)
         near = near[np.argsort(closest[near], kind="stable")]
         dropped = max(near.size - self._k_coll, 0)
-        near = near[: self._k_coll]
+        return near[: self._k_coll], int(dropped)
+
+    def _protected_links(self, q) -> np.ndarray:
+        """The protected links (indices into all_pairs): a spanning tree, N - 1 at most."""
         links = np.flatnonzero(connectivity_pairs(q, self.params.r_com, self.edges))
-        links = links[: self._k_conn]
+        return links[: self._k_conn]
+
+    def _bind_slots(self, near, links) -> tuple[np.ndarray, np.ndarray]:
+        """Bind pairs to slots: (K, 2) vessel indices and (K,) in-use mask for the collision
+        pairs ``near`` and the links ``links`` (indices into all_pairs)."""
+        iu, ju = self._pairs
         slots = np.zeros((self._k_coll + self._k_conn, 2), dtype=np.int64)
         slots[:, 1] = 1  # unused slots point at a valid pair
         active = np.zeros(slots.shape[0], dtype=bool)
@@ -386,7 +579,7 @@ class MPCFilter(SafetyFilter):
         c = self._k_coll
         slots[c : c + links.size] = np.column_stack([iu[links], ju[links]])
         active[c : c + links.size] = True
-        return slots, active, int(dropped)
+        return slots, active
 
     def _fail(self, obs, u_perf, u_max, reason: str) -> FilterOutput:
         n = self._n
@@ -401,7 +594,12 @@ class MPCFilter(SafetyFilter):
             u=u,
             weight=np.ones(n),
             status=np.full(n, FilterStatus.FAILED, np.int8),
-            info={"solver_status": reason, "fallback": used},
+            info={
+                "solver_status": reason,
+                "fallback": used,
+                "skipped": False,
+                "skipped_steps": self.skipped_steps,
+            },
         )
 
 
