@@ -5,7 +5,8 @@ For mission i (its own generator, seeded from (seed, i)):
 1. a start time t0 uniform in [start, end], on the hour;
 2. a target centre uniform in the target box (paper: lon [-96, -78], lat [20, 29]) whose
    distance to land is at least ``min_target_land`` (111 km); target radius 0.1 degree;
-3. the hindcast over a box of +-``box_half_width`` degrees around the target, read back
+3. the hindcast over a box of +-``box_half_width`` degrees around the target (clipped to the
+   world's extent: :func:`data_box`), read back
    through the HYCOM reader exactly like a real file, projected onto the local frame of the
    target, and the hindcast value function (multi-time HJ reachability backward from the
    target over the mission length) solved on it;
@@ -38,12 +39,13 @@ from safeswarm.missions import Mission
 from safeswarm.ocean.grid import GridField
 from safeswarm.ocean.land import distance_to_land, is_land
 from safeswarm.ocean.readers import open_hycom
-from safeswarm.ocean.synthetic import SyntheticGulf, to_hycom_netcdf
+from safeswarm.ocean.synthetic import GOM_EXTENT, SyntheticGulf, to_hycom_netcdf
 
 __all__ = [
     "Drawn",
     "MissionSampler",
     "SamplingSettings",
+    "data_box",
     "grid_inside",
     "hindcast_field",
     "load_tube",
@@ -204,8 +206,7 @@ class MissionSampler:
     def _place_fleet(self, rng, t0, lon_t, lat_t, name) -> Drawn | None:
         st, p = self.settings, self.params
         frame = LocalFrame(lon_t, lat_t)
-        w = st.box_half_width
-        bounds = (lon_t - w, lon_t + w, lat_t - w, lat_t + w)
+        bounds = data_box(lon_t, lat_t, st.box_half_width)
         duration = st.duration_h * _HOUR
         field = hindcast_field(
             self.world, frame, bounds, t0, t0 + np.timedelta64(int(duration + _HOUR), "s")
@@ -270,6 +271,14 @@ class MissionSampler:
         if starts.shape[0] > 1 and (d.min() <= p.r_coll):
             return False
         return starts.shape[0] == 1 or bool(graph.is_connected(starts, p.r_com))
+
+
+def data_box(lon: float, lat: float, half_width: float) -> tuple[float, float, float, float]:
+    """A mission's data box: +-``half_width`` degrees around its target (lon, lat), clipped
+    to the synthetic Gulf's extent (GOMu0.04), as (lon_min, lon_max, lat_min, lat_max)."""
+    e = GOM_EXTENT
+    return (max(lon - half_width, e[0]), min(lon + half_width, e[1]),
+            max(lat - half_width, e[2]), min(lat + half_width, e[3]))  # fmt: skip
 
 
 @functools.lru_cache(maxsize=4)

@@ -114,3 +114,12 @@ def test_bad_settings():
         SamplingSettings(ttr_range_h=(100.0, 50.0))
     with pytest.raises(ValueError, match="n_agents"):
         SamplingSettings(n_agents=0)
+
+
+def test_data_boxes_are_clipped_to_the_gulf_extent():
+    from safeswarm.ocean.synthetic import GOM_EXTENT
+    from safeswarm.sampling import data_box
+
+    assert data_box(-90.0, 25.0, 2.0) == (-92.0, -88.0, 23.0, 27.0)
+    lon0, lon1, lat0, lat1 = data_box(-78.2, 20.03, 2.0)  # near the box's corner
+    assert (lon0, lon1, lat0, lat1) == (-80.2, GOM_EXTENT[1], GOM_EXTENT[2], 22.03)

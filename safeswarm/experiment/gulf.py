@@ -4,7 +4,8 @@
   mission comes with the hindcast field and the hindcast value function the sampler solved,
   which the HC-HC planner reuses;
 - truth: the hindcast (HYCOM layout, read back through ``open_hycom``) over a box of
-  +-``box_half_width`` degrees around the target, on the mission's local frame;
+  +-``box_half_width`` degrees around the target (clipped to the Gulf's extent,
+  :func:`~safeswarm.sampling.data_box`), on the mission's local frame;
 - FC-HC: the daily forecasts issued at 12:00 UTC (Copernicus layout, read back through
   ``open_copernicus``); the planner replans at every issue, predictive filters see the latest
   issue. Each issued forecast is built once per world object and reused (an instance cache,
@@ -27,7 +28,7 @@ from safeswarm.ocean.base import CurrentField
 from safeswarm.ocean.grid import GridField
 from safeswarm.ocean.readers import open_copernicus
 from safeswarm.ocean.synthetic import SyntheticGulf, to_copernicus_netcdf
-from safeswarm.sampling import MissionSampler, SamplingSettings, hindcast_field
+from safeswarm.sampling import MissionSampler, SamplingSettings, data_box, hindcast_field
 
 __all__ = ["GulfWorld"]
 
@@ -71,9 +72,7 @@ class GulfWorld:
         return self._gulf
 
     def _bounds(self, mission: Mission) -> tuple[float, float, float, float]:
-        w = self.box_half_width
-        return (mission.frame.lon0 - w, mission.frame.lon0 + w,
-                mission.frame.lat0 - w, mission.frame.lat0 + w)  # fmt: skip
+        return data_box(mission.frame.lon0, mission.frame.lat0, self.box_half_width)
 
     def _sampler(
         self, n_agents: int, duration: float, hj_dx: float, scheme: str = "weno5"
