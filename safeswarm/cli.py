@@ -170,6 +170,8 @@ def _cmd_missions(args: argparse.Namespace) -> int:
     if args.n < 1:
         raise SystemExit(f"missions: --n must be at least 1, got {args.n}")
     out = Path(args.out)
+    if out.suffix != ".json":
+        raise SystemExit(f"missions: --out must end in .json (saved as JSON), got {out}")
     sampler = MissionSampler(SyntheticGulf(seed=args.world_seed),
                              settings=SamplingSettings(n_agents=args.n_agents))  # fmt: skip
     with tqdm(total=args.n, unit="mission", desc="missions", file=sys.stderr) as bar:

@@ -86,6 +86,15 @@ def test_missions_and_tubes_round_trip(sampler, drawn, tmp_path):
     )
     with pytest.raises(ValueError, match="missions file not found"):
         load_missions(tmp_path / "nope.json")
+    with pytest.raises(ValueError, match=r"must end in \.json"):
+        save_missions([m], tmp_path / "missions.nc")
+
+
+def test_sample_missions_is_the_samplers_draw(sampler, drawn):
+    from safeswarm.missions import sample_missions
+
+    missions = sample_missions(1, 7, sampler.world, sampler.params, sampler.settings)
+    assert missions == [drawn[0]]
 
 
 def test_a_mission_starting_on_land_is_rejected(sampler):
