@@ -10,12 +10,12 @@ the Markdown table. Errors end the command with exit status 2 and a one-line mes
 from __future__ import annotations
 
 import argparse
-import importlib
 import shlex
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from analysis.figures import make_figures
 from analysis.report import load_run, write_report
 from analysis.stats import AnalysisError, compare_filters
 from analysis.tables import summary, table1_latex, table1_markdown
@@ -45,7 +45,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--no-figures", action="store_true", help="do not make figures")
     parser.add_argument(
-        "--formats", default="png", help="figure formats, comma-separated (default: png)"
+        "--formats", default="png,pdf", help="figure formats, comma-separated (default: png,pdf)"
+    )
+    parser.add_argument(
+        "--sweep",
+        type=Path,
+        help="sweep table (sweep.csv of python -m analysis.sweep) added to the trade-off figure",
     )
     return parser
 
@@ -64,6 +69,8 @@ def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
         raise AnalysisError("--formats: give at least one format, e.g. png,pdf")
     if args.discussion is not None and not args.discussion.is_file():
         raise AnalysisError(f"--discussion: no such file: {args.discussion}")
+    if args.sweep is not None and not args.sweep.is_file():
+        raise AnalysisError(f"--sweep: no such file: {args.sweep}")
     run = load_run(args.run_dir)
     stats = compare_filters(run.results, *compare, alpha=args.alpha)  # checks the filters
     table = summary(run.results)
@@ -74,14 +81,9 @@ def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
     markdown = table1_markdown(table, stats)
     (out / "table1.md").write_text(markdown)
     (out / "table1.tex").write_text(table1_latex(table, stats))
-    figures, captions = None, None
+    figures = None
     if not args.no_figures:
-        try:
-            module = importlib.import_module("analysis.figures")
-        except ImportError as err:
-            raise AnalysisError(f"cannot make figures ({err}); rerun with --no-figures") from err
-        figures = module.make_figures(args.run_dir, out / "figures", formats=formats)
-        captions = getattr(module, "CAPTIONS", None)
+        figures = make_figures(args.run_dir, out / "figures", formats=formats, sweep=args.sweep)
     command = shlex.join(["python", "-m", "analysis", *argv])
     report = write_report(
         args.run_dir,
@@ -90,7 +92,6 @@ def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
         args.discussion,
         compare=compare,
         alpha=args.alpha,
-        captions=captions,
         command=command,
     )
     print(markdown, end="")

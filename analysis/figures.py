@@ -489,10 +489,16 @@ def _example_trajectories(
 
 
 def _read_sweep(sweep: pd.DataFrame | str | Path | None) -> pd.DataFrame | None:
-    if sweep is None or isinstance(sweep, pd.DataFrame):
-        return sweep
-    path = Path(sweep)
-    return pd.read_parquet(path) if path.suffix == ".parquet" else pd.read_csv(path)
+    """The sweep points; a table of :func:`analysis.sweep.sweep` (grid points as ``filter``
+    keys, one row per setting) gets ``label`` = "<filter> (<setting>)"."""
+    if sweep is None:
+        return None
+    if not isinstance(sweep, pd.DataFrame):
+        path = Path(sweep)
+        sweep = pd.read_parquet(path) if path.suffix == ".parquet" else pd.read_csv(path)
+    if "label" not in sweep and {"filter", "setting"} <= set(sweep):
+        sweep = sweep.assign(label=sweep["filter"] + " (" + sweep["setting"] + ")")
+    return sweep
 
 
 def make_figures(

@@ -4,7 +4,6 @@ claim checks, figure links, and clear errors for bad input."""
 import shutil
 import subprocess
 import sys
-import types
 from pathlib import Path
 
 import numpy as np
@@ -212,21 +211,21 @@ def test_cli_without_results_parquet(run_dir, tmp_path, capsys):
 def test_cli_calls_the_figures_module(run_dir, tmp_path, monkeypatch, capsys):
     calls = []
 
-    def make_figures(run, out, formats):
-        calls.append((Path(run), Path(out), tuple(formats)))
+    def make_figures(run, out, formats, sweep):
+        calls.append((Path(run), Path(out), tuple(formats), sweep))
         Path(out).mkdir(parents=True)
         paths = [Path(out) / f"tradeoff.{f}" for f in formats]
         for p in paths:
             p.write_bytes(b"x")
         return {"tradeoff": paths}
 
-    fake = types.ModuleType("analysis.figures")
-    fake.make_figures = make_figures
-    monkeypatch.setitem(sys.modules, "analysis.figures", fake)
+    monkeypatch.setattr(cli, "make_figures", make_figures)
     out = tmp_path / "o"
-    assert cli.main([str(run_dir), "--out", str(out), "--formats", "png,pdf"]) == 0
-    assert calls == [(run_dir, out / "figures", ("png", "pdf"))]
+    sweep = tmp_path / "sweep.csv"
+    sweep.write_text("label,disconnection_rate,dmin_target_km_mean\n")
+    assert cli.main([str(run_dir), "--out", str(out), "--sweep", str(sweep)]) == 0
+    assert calls == [(run_dir, out / "figures", ("png", "pdf"), sweep)]  # default formats
     text = (out / "README.md").read_text()
     assert "](figures/tradeoff.png)" in text and "[tradeoff.pdf](figures/tradeoff.pdf)" in text
-    assert f"python -m analysis {run_dir} --out {out} --formats png,pdf" in text
+    assert f"python -m analysis {run_dir} --out {out} --sweep {sweep}" in text
     capsys.readouterr()

@@ -67,6 +67,7 @@ def test_hc_hc_flies_on_the_sampling_tube_unless_the_planner_differs(tmp_path):
     spec = StudySpec(world=world, n_missions=1, n_agents=6, hours=12.0,
                      filters=(FilterSpec("passthrough"),), settings=("hc-hc",))  # fmt: skip
     df = run_study(spec, tmp_path / "reuse", progress=False)
+    assert df["hj_reused"].dtype == "boolean"
     assert bool(df["hj_reused"].iloc[0]) and df["hj_seconds"].iloc[0] == 0.0
     trajs, _ = replay(tmp_path / "reuse", 0, "hc-hc")
     traj = trajs["passthrough"]

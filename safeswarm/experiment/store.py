@@ -55,7 +55,7 @@ _INT_COLUMNS = {
     "steps_relaxed",
     "steps_failed",
 }
-_BOOL_COLUMNS = {k for k, unit in UNITS.items() if unit == "bool"}
+_BOOL_COLUMNS = {k for k, unit in UNITS.items() if unit == "bool"} | {"hj_reused"}
 _STR_COLUMNS = {"setting", "filter", *ERROR_COLUMNS}
 _PART = re.compile(r"mission_(\d{5,})\.parquet")
 _OWN_ENTRIES = {"spec.json", "missions.json", "parts", "trajectories", "results.parquet"}
