@@ -259,3 +259,17 @@ def test_replay_reproduces_the_stored_rows(serial_run):
         replay(out, 1, "fc-hc", ["cbf"])
     with pytest.raises(StudyError, match="mission 7"):
         replay(out, 7, "fc-hc")
+
+
+def test_parts_with_bool_or_float_flags_consolidate_to_booleans():
+    from safeswarm.experiment import normalise_results
+
+    old = pd.DataFrame({"mission": [0], "setting": ["hc-hc"], "filter": ["b"],
+                        "collision": [1.0], "hj_reused": [0.0], "error": [""]})  # fmt: skip
+    new = pd.DataFrame({"mission": [1, 2], "setting": ["hc-hc"] * 2, "filter": ["b"] * 2,
+                        "collision": [False, None], "hj_reused": [True, True],
+                        "error": ["", "boom"]})  # fmt: skip
+    df = normalise_results(pd.concat([old, new], ignore_index=True))
+    assert df["collision"].dtype == "boolean" and df["hj_reused"].dtype == "boolean"
+    assert df["collision"].tolist() == [True, False, pd.NA]
+    assert df["hj_reused"].tolist() == [False, True, True]

@@ -94,8 +94,8 @@ def normalise_results(df: pd.DataFrame) -> pd.DataFrame:
     middle = sorted(set(df.columns) - set(first) - set(last))
     df = df[first + middle + last].copy()
     for col in df.columns:
-        if col in _BOOL_COLUMNS:
-            df[col] = df[col].astype("boolean")
+        if col in _BOOL_COLUMNS:  # parts may hold bool, 0/1 floats or NaN: all bool-like
+            df[col] = pd.array([pd.NA if pd.isna(v) else bool(v) for v in df[col]], dtype="boolean")
         elif col in _INT_COLUMNS:
             df[col] = df[col].astype("Int64")
         elif col in _STR_COLUMNS:
