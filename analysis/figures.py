@@ -287,6 +287,7 @@ def tradeoff_table(results: pd.DataFrame, alpha: float = 0.05) -> pd.DataFrame:
             if n == 0 or dmin.size == 0:
                 continue
             lo, hi = proportion_confint(k, n, alpha=alpha, method="wilson")
+            lo, hi = min(lo, k / n), max(hi, k / n)  # k = 0 or n: rounding can miss the rate
             sem = float(np.std(dmin, ddof=1) / np.sqrt(dmin.size)) if dmin.size > 1 else 0.0
             rows.append(
                 {

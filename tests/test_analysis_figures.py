@@ -240,6 +240,15 @@ def test_tradeoff_intervals_are_wilson_and_contain_the_rate():
     np.testing.assert_allclose(sw.get_offsets(), [[5, 0.2], [7, 0.3]])
 
 
+def test_tradeoff_draws_groups_without_any_disconnection():
+    df = _table()
+    df["disconnection"] = pd.array([False] * len(df), dtype="boolean")
+    table = F.tradeoff_table(df)
+    assert (table["rate"] == 0).all() and (table["rate_lo"] == 0).all()
+    assert (table["rate_hi"] > 0).all()
+    F.fig_tradeoff(df)  # error bars must not be negative
+
+
 def test_tradeoff_table_excludes_failed_runs():
     table = F.tradeoff_table(_table())
     assert set(table["n"]) == {10}
