@@ -420,7 +420,8 @@ def fig_mission_example(
         flags = [name for name in ("disconnection", "collision") if m[name]]
         status = ", ".join(flags) if flags else "connected, no collision"
         ax.set_title(f"{key}: {status}", fontsize="medium")
-    fig.colorbar(art.speed, ax=list(axes), label=f"current speed at t = {t0 / 3600:.1f} h [m/s]")
+    hours = (t0 - missions[0].t0) / 3600.0
+    fig.colorbar(art.speed, ax=list(axes), label=f"current speed at t0 + {hours:.1f} h [m/s]")
     fig.colorbar(art.isolation, ax=list(axes), label="fraction of time isolated")
     for ax in axes[1:]:
         ax.set_ylabel("")

@@ -628,7 +628,7 @@ def write_report(
         )  # fmt: skip
     sections = [
         f"# Reproduction of the paper's Table I: `{run.path.name}`\n\n"
-        f"Generated from the run directory `{run.path.resolve()}` by `{command}`. "
+        f"Generated from the run directory `{run.path}` by `{command}`. "
         "The paper is `reference/paper.tex` (Table I, Sec. V-B and V-C); B = `passthrough`, "
         "RC = `reactive`, LISIC = `lisic`.\n",
         _setup_section(run),

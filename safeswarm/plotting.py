@@ -162,9 +162,8 @@ def plot_trajectories(
     art = draw_trajectories(
         ax, traj, field, snapshot_time=snapshot_time, extent=extent, resolution=resolution
     )
-    fig.colorbar(
-        art.speed, ax=ax, label=f"current speed at t = {art.snapshot_time / 3600:.1f} h [m/s]"
-    )
+    hours = (art.snapshot_time - trajectory_mission(traj).t0) / 3600.0
+    fig.colorbar(art.speed, ax=ax, label=f"current speed at t0 + {hours:.1f} h [m/s]")
     fig.colorbar(art.isolation, ax=ax, label="fraction of time isolated")
     ax.legend(loc="upper right", fontsize=8)
     return fig
