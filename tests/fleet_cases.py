@@ -2,8 +2,12 @@
 
 import numpy as np
 
+import safeswarm as ss
+from safeswarm.cli import demo_mission
+from safeswarm.config import SwarmParams
 from safeswarm.graph import adjacency
-from safeswarm.ocean import UniformFlow
+from safeswarm.missions import Mission
+from safeswarm.ocean import DoubleGyre, UniformFlow
 
 
 class Divergent:
@@ -22,3 +26,88 @@ def links_lost(traj, r_com: float) -> int:
     """Number of threshold-graph links that exist at one instant and not at the next."""
     adj = adjacency(traj.position.values, r_com)
     return int(np.count_nonzero(adj[:-1] & ~adj[1:]) // 2)
+
+
+def random_chain(rng: np.random.Generator, n: int, lo: float, hi: float) -> np.ndarray:
+    """Positions (n, 2) of a chain with random hops in [lo, hi] m around a random heading,
+    centred at a random point of the double gyre's interior."""
+    steps = rng.uniform(lo, hi, n - 1)
+    ang = rng.uniform(-0.6, 0.6, n - 1) + rng.uniform(0.0, 2 * np.pi)
+    hops = np.column_stack([np.cos(ang), np.sin(ang)]) * steps[:, None]
+    pts = np.vstack([[0.0, 0.0], np.cumsum(hops, axis=0)])
+    return pts + rng.uniform(60e3, 140e3, 2) - pts.mean(axis=0)
+
+
+def random_mission(rng: np.random.Generator, n: int = 7, hours: float = 6.0) -> Mission:
+    """A chain with hops of 1.5 km to 8.4 km (some pairs close, some links near R_c) in a
+    random place and orientation, aiming at a random target."""
+    return Mission(
+        t0=float(rng.uniform(0.0, 86400.0)),
+        starts=random_chain(rng, n, 1500.0, 8400.0),
+        target=tuple(rng.uniform(20e3, 180e3, 2)),
+        target_radius=5e3,
+        duration=hours * 3600.0,
+    )
+
+
+def random_gyre(rng: np.random.Generator) -> DoubleGyre:
+    return DoubleGyre(u0=float(rng.uniform(0.2, 0.6)), epsilon=float(rng.uniform(0.0, 0.3)))
+
+
+class Breathing:
+    """Full thrust away from the fleet's centroid until ``t_turn``, then towards it: links
+    stretch (the filter acts), then relax (inactive again)."""
+
+    name = "breathing"
+
+    def __init__(self, u_max: float, t_turn: float):
+        self.u_max, self.t_turn = u_max, t_turn
+
+    def __call__(self, t, xy):
+        d = xy - xy.mean(axis=0)
+        d /= np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)[:, None]
+        return (1.0 if t < self.t_turn else -1.0) * self.u_max * d
+
+
+def breathing_case() -> tuple[Mission, DoubleGyre, Breathing]:
+    """A 3 x 3 lattice at 8 km in the double gyre, 6 h, out for 2 h and back."""
+    return (
+        demo_mission(n_agents=9, hours=6.0, spacing=8000.0),
+        DoubleGyre(),
+        Breathing(SwarmParams().u_max, 2 * 3600.0),
+    )
+
+
+class Recorder(ss.filters.SafetyFilter):
+    """Passes calls through and keeps each output's ``info``."""
+
+    def __init__(self, inner):
+        self.inner, self.name, self.modes, self.infos = inner, inner.name, inner.modes, []
+
+    def reset(self, obs):
+        self.inner.reset(obs)
+
+    def __call__(self, obs, u_perf):
+        out = self.inner(obs, u_perf)
+        self.infos.append(out.info)
+        return out
+
+
+def pentagon() -> np.ndarray:
+    """A pentagon with sides of about 8.46 km (diagonals 13.7 km: not linked) and one side,
+    vessels 0 - 1, stretched to 8.53 km > R_c: that longest side of the only cycle is no tree
+    link, and no triangle shows it."""
+    ang = 2 * np.pi * np.arange(5) / 5
+    q = 7200.0 * np.column_stack([np.cos(ang), np.sin(ang)])
+    q[0] = 1.004 * q[0] + [0.0, -60.0]
+    return q
+
+
+def assert_same_trajectory(a, b, atol: float = 1e-6, weight: bool = True) -> None:
+    """Two simulated trajectories agree: controls (atol m/s), positions (1e3 atol m),
+    statuses exactly and, with ``weight``, the recorded weights."""
+    np.testing.assert_allclose(a.u.values, b.u.values, rtol=0, atol=atol)
+    np.testing.assert_allclose(a.position.values, b.position.values, rtol=0, atol=1e3 * atol)
+    np.testing.assert_array_equal(a.status.values, b.status.values)
+    if weight:
+        np.testing.assert_allclose(a.weight.values, b.weight.values, rtol=0, atol=atol)

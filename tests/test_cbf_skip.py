@@ -2,6 +2,15 @@
 
 import numpy as np
 import pytest
+from fleet_cases import (
+    Recorder,
+    assert_same_trajectory,
+    breathing_case,
+    pentagon,
+    random_chain,
+    random_gyre,
+    random_mission,
+)
 
 import safeswarm as ss
 from safeswarm.cli import demo_mission
@@ -10,76 +19,10 @@ from safeswarm.filters import FilterStatus, Observation
 from safeswarm.filters import cbf as cbf_module
 from safeswarm.filters.barriers import input_polygon, polygon_projection
 from safeswarm.filters.cbf import CBFQP
-from safeswarm.missions import Mission
 from safeswarm.ocean import DoubleGyre, UniformFlow
 
 P = SwarmParams()
 STILL = UniformFlow()
-
-
-def random_chain(rng: np.random.Generator, n: int, lo: float, hi: float) -> np.ndarray:
-    """Positions (n, 2) of a chain with random hops in [lo, hi] m around a random heading,
-    centred at a random point of the double gyre's interior."""
-    steps = rng.uniform(lo, hi, n - 1)
-    ang = rng.uniform(-0.6, 0.6, n - 1) + rng.uniform(0.0, 2 * np.pi)
-    hops = np.column_stack([np.cos(ang), np.sin(ang)]) * steps[:, None]
-    pts = np.vstack([[0.0, 0.0], np.cumsum(hops, axis=0)])
-    return pts + rng.uniform(60e3, 140e3, 2) - pts.mean(axis=0)
-
-
-def random_mission(rng: np.random.Generator, n: int = 7, hours: float = 6.0) -> Mission:
-    """A chain with hops of 1.5 km to 8.4 km (some pairs close, some links near R_c) in a
-    random place and orientation, aiming at a random target."""
-    return Mission(
-        t0=float(rng.uniform(0.0, 86400.0)),
-        starts=random_chain(rng, n, 1500.0, 8400.0),
-        target=tuple(rng.uniform(20e3, 180e3, 2)),
-        target_radius=5e3,
-        duration=hours * 3600.0,
-    )
-
-
-def random_gyre(rng: np.random.Generator) -> DoubleGyre:
-    return DoubleGyre(u0=float(rng.uniform(0.2, 0.6)), epsilon=float(rng.uniform(0.0, 0.3)))
-
-
-class Breathing:
-    """Full thrust away from the fleet's centroid until ``t_turn``, then towards it: links
-    stretch (the filter acts), then relax (inactive again)."""
-
-    name = "breathing"
-
-    def __init__(self, u_max: float, t_turn: float):
-        self.u_max, self.t_turn = u_max, t_turn
-
-    def __call__(self, t, xy):
-        d = xy - xy.mean(axis=0)
-        d /= np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)[:, None]
-        return (1.0 if t < self.t_turn else -1.0) * self.u_max * d
-
-
-def breathing_case() -> tuple[Mission, DoubleGyre, Breathing]:
-    """A 3 x 3 lattice at 8 km in the double gyre, 6 h, out for 2 h and back."""
-    return (
-        demo_mission(n_agents=9, hours=6.0, spacing=8000.0),
-        DoubleGyre(),
-        Breathing(P.u_max, 2 * 3600.0),
-    )
-
-
-class Recorder(ss.filters.SafetyFilter):
-    """Passes calls through and keeps each output's ``info``."""
-
-    def __init__(self, inner):
-        self.inner, self.name, self.modes, self.infos = inner, inner.name, inner.modes, []
-
-    def reset(self, obs):
-        self.inner.reset(obs)
-
-    def __call__(self, obs, u_perf):
-        out = self.inner(obs, u_perf)
-        self.infos.append(out.info)
-        return out
 
 
 def _pair(q, field=STILL, **kw):
@@ -88,13 +31,6 @@ def _pair(q, field=STILL, **kw):
     on.reset(obs)
     off.reset(obs)
     return on, off, obs
-
-
-def _assert_same_trajectory(a, b, atol=1e-6):
-    np.testing.assert_allclose(a.u.values, b.u.values, rtol=0, atol=atol)
-    np.testing.assert_allclose(a.position.values, b.position.values, rtol=0, atol=1e3 * atol)
-    np.testing.assert_array_equal(a.status.values, b.status.values)
-    np.testing.assert_allclose(a.weight.values, b.weight.values, rtol=0, atol=atol)
 
 
 def test_polygon_projection_satisfies_the_projection_kkt_conditions():
@@ -156,7 +92,7 @@ def test_random_missions_match_with_and_without_the_shortcut(seed, edges):
     off = CBFQP(P, edges=edges, skip_inactive=False)
     a = ss.simulate(mission, field, policy, on, P, forecast=field)
     b = ss.simulate(mission, field, policy, off, P, forecast=field)
-    _assert_same_trajectory(a, b)
+    assert_same_trajectory(a, b)
     flags = np.array([info["skipped"] for info in on.infos])
     # these seeds mix inactive and active steps, so skipped steps hand over to solves
     assert on.inner.skipped_steps == flags.sum() > 0 and on.inner.solved_steps > 0
@@ -169,7 +105,7 @@ def test_activity_that_comes_and_goes_matches_with_and_without_the_shortcut():
     on = Recorder(CBFQP(P))
     a = ss.simulate(mission, field, policy, on, P, forecast=field)
     b = ss.simulate(mission, field, policy, CBFQP(P, skip_inactive=False), P, forecast=field)
-    _assert_same_trajectory(a, b)
+    assert_same_trajectory(a, b)
     flags = np.array([info["skipped"] for info in on.infos])
     assert np.any(flags[:-1] & ~flags[1:]) and np.any(~flags[:-1] & flags[1:])  # both ways
 
@@ -182,7 +118,7 @@ def test_demo_mission_matches_and_is_mostly_skipped_before_the_separatrix():
     on, off = CBFQP(P), CBFQP(P, skip_inactive=False)
     a = ss.simulate(m, field, policy, on, P, forecast=field)
     b = ss.simulate(m, field, policy, off, P, forecast=field)
-    _assert_same_trajectory(a, b)
+    assert_same_trajectory(a, b)
     assert on.skipped_steps > 100 and on.solved_steps > 20
     assert on.skipped_steps + on.solved_steps == a.sizes["time"]
 
@@ -211,16 +147,6 @@ def test_an_active_collision_row_is_solved_not_skipped():
     assert not out.info["skipped"] and on.solved_steps == 1 and on.skipped_steps == 0
     assert np.abs(out.u - u_perf).max() > 1e-3  # the filter intervenes
     np.testing.assert_allclose(out.u, off(obs, u_perf).u, atol=1e-9)
-
-
-def pentagon() -> np.ndarray:
-    """A pentagon with sides of about 8.46 km (diagonals 13.7 km: not linked) and one side,
-    vessels 0 - 1, stretched to 8.53 km > R_c: that longest side of the only cycle is no tree
-    link, and no triangle shows it."""
-    ang = 2 * np.pi * np.arange(5) / 5
-    q = 7200.0 * np.column_stack([np.cos(ang), np.sin(ang)])
-    q[0] = 1.004 * q[0] + [0.0, -60.0]
-    return q
 
 
 def test_only_protected_links_matter_and_the_tree_is_built_only_when_needed(monkeypatch):

@@ -8,7 +8,14 @@ answer is the optimum to ~1e-9.
 
 import numpy as np
 import pytest
-from test_cbf_skip import Recorder, breathing_case, pentagon, random_gyre, random_mission
+from fleet_cases import (
+    Recorder,
+    assert_same_trajectory,
+    breathing_case,
+    pentagon,
+    random_gyre,
+    random_mission,
+)
 
 import safeswarm as ss
 from safeswarm.cli import demo_mission
@@ -32,12 +39,6 @@ def _pair(q, field=STILL, t=0.0, **kw):
     return on, off, obs
 
 
-def _assert_same_trajectory(a, b, atol=1e-6):
-    np.testing.assert_allclose(a.u.values, b.u.values, rtol=0, atol=atol)
-    np.testing.assert_allclose(a.position.values, b.position.values, rtol=0, atol=1e3 * atol)
-    np.testing.assert_array_equal(a.status.values, b.status.values)
-
-
 def _run_both(mission, field, policy, **kw):
     on = Recorder(MPCFilter(P, **kw))
     off = MPCFilter(P, skip_inactive=False, **kw)
@@ -53,7 +54,7 @@ def test_random_missions_match_with_and_without_the_shortcut(seed):
     mission, field = random_mission(rng), random_gyre(rng)
     policy = ss.policies.StraightToTarget(P.u_max)
     a, b, on, flags = _run_both(mission, field, policy, eps=TIGHT)
-    _assert_same_trajectory(a, b)
+    assert_same_trajectory(a, b, weight=False)
     assert on.inner.skipped_steps == flags.sum() > 0 and on.inner.solved_steps > 0
     assert np.any(flags[:-1] & ~flags[1:])  # a solve right after a skipped step
 
@@ -62,7 +63,7 @@ def test_activity_that_comes_and_goes_matches_with_and_without_the_shortcut():
     """Skips hand over to solves and back: the stored plans and duals stay valid."""
     mission, field, policy = breathing_case()
     a, b, _, flags = _run_both(mission, field, policy, eps=TIGHT)
-    _assert_same_trajectory(a, b)
+    assert_same_trajectory(a, b, weight=False)
     assert np.any(flags[:-1] & ~flags[1:]) and np.any(~flags[:-1] & flags[1:])
 
 
@@ -72,7 +73,7 @@ def test_demo_scenario_matches_with_and_without_the_shortcut():
     m = demo_mission(n_agents=9, hours=48.0)
     field = DoubleGyre()
     a, b, _, flags = _run_both(m, field, ss.policies.StraightToTarget(P.u_max), eps=TIGHT)
-    _assert_same_trajectory(a, b)
+    assert_same_trajectory(a, b, weight=False)
     assert flags.sum() > 150 and (~flags).sum() > 20
 
 
