@@ -1,0 +1,129 @@
+"""A small study whose rows are committed, so that a refactoring can prove it changed nothing.
+
+Every filter of the registry, both settings, a few missions: the rows of :func:`study_rows`
+(all columns but the wall-clock ones) are compared with ``tests/data/regression_<world>.csv``,
+written once from the code before a restructuring::
+
+    python tests/regression_study.py --world double-gyre --check   # or --write
+    python tests/regression_study.py --world gulf --check
+
+``tests/test_regression_study.py`` runs the double-gyre check in CI (the Gulf one is marked
+slow: it builds the land mask and samples missions with HJ solves).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from safeswarm.experiment import (
+    TIMING_COLUMNS,
+    FilterSpec,
+    PlannerSpec,
+    StudySpec,
+    WorldSpec,
+    run_study,
+)
+
+DATA = Path(__file__).parent / "data"
+FILTER_NAMES = ("passthrough", "reactive", "lisic", "cbf", "mpc")
+
+#: The studies by world. The double-gyre fleets start 6 km apart (close to R_com) with a
+#: daily-issued forecast, so that the optimising filters solve, not only skip.
+SPECS: dict[str, StudySpec] = {
+    "double-gyre": StudySpec(
+        world=WorldSpec("double-gyre", (("daily_forecasts", True), ("spacing", 6000.0))),
+        filters=tuple(FilterSpec(name) for name in FILTER_NAMES),
+        n_missions=2,
+        n_agents=6,
+        hours=30.0,
+        seed=3,
+        planner=PlannerSpec(dx=5000.0),
+    ),
+    "gulf": StudySpec(
+        world=WorldSpec("gulf"),
+        filters=tuple(FilterSpec(name) for name in FILTER_NAMES),
+        n_missions=2,
+        n_agents=8,
+        hours=24.0,
+        seed=1,
+    ),
+}
+
+
+def reference_path(world: str) -> Path:
+    return DATA / f"regression_{world}.csv"
+
+
+def study_rows(world: str) -> pd.DataFrame:
+    """The rows of the world's study (timing columns dropped), sorted by their keys."""
+    with tempfile.TemporaryDirectory() as tmp:
+        results = run_study(SPECS[world], Path(tmp) / "run", progress=False)
+    rows = results.drop(columns=[c for c in TIMING_COLUMNS if c in results])
+    return rows.sort_values(["mission", "setting", "filter"]).reset_index(drop=True)
+
+
+def read_reference(world: str) -> pd.DataFrame:
+    """The committed rows (floats read back exactly)."""
+    df = pd.read_csv(reference_path(world), float_precision="round_trip", keep_default_na=False)
+    return df
+
+
+def differences(now: pd.DataFrame, reference: pd.DataFrame) -> list[str]:
+    """What differs between two row tables: columns, keys, then values column by column.
+
+    Floats must agree to 1e-12 relative (reassociated sums may differ in the last bits;
+    anything a behaviour change does is far larger); everything else exactly. NaN equals NaN.
+    """
+    out = []
+    if list(now.columns) != list(reference.columns):
+        out.append(f"columns differ: {list(now.columns)} vs {list(reference.columns)}")
+        return out
+    if len(now) != len(reference):
+        return [f"{len(now)} rows vs {len(reference)} in the reference"]
+    for col in now.columns:
+        a, b = now[col], reference[col]
+        if pd.api.types.is_float_dtype(a) or pd.api.types.is_float_dtype(b):
+            x, y = a.astype(float).to_numpy(), b.astype(float).to_numpy()
+            same = np.isclose(x, y, rtol=1e-12, atol=0.0) | (np.isnan(x) & np.isnan(y))
+        else:
+            same = a.astype(str).to_numpy() == b.astype(str).to_numpy()
+        for i in np.flatnonzero(~same):
+            key = tuple(now.loc[i, ["mission", "setting", "filter"]])
+            out.append(f"{key} {col}: {a.iloc[i]!r} vs reference {b.iloc[i]!r}")
+    return out
+
+
+def _as_written(rows: pd.DataFrame) -> pd.DataFrame:
+    """The rows as the CSV round trip gives them back (booleans and NA as text)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "rows.csv"
+        rows.to_csv(path, index=False)
+        return pd.read_csv(path, float_precision="round_trip", keep_default_na=False)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--world", choices=sorted(SPECS), default="double-gyre")
+    mode = parser.add_mutually_exclusive_group(required=True)
+    mode.add_argument("--write", action="store_true", help="write the reference rows")
+    mode.add_argument("--check", action="store_true", help="compare with the reference rows")
+    args = parser.parse_args(argv)
+    rows = study_rows(args.world)
+    if args.write:
+        DATA.mkdir(exist_ok=True)
+        rows.to_csv(reference_path(args.world), index=False)
+        print(f"wrote {len(rows)} rows to {reference_path(args.world)}")
+        return 0
+    diff = differences(_as_written(rows), read_reference(args.world))
+    print("\n".join(diff) if diff else f"{len(rows)} rows identical to the reference")
+    return 1 if diff else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
