@@ -17,20 +17,31 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
+from tqdm import tqdm
 
 from safeswarm.config import SimSettings, SwarmParams
+from safeswarm.experiment import (
+    FilterSpec,
+    StudyError,
+    StudySpec,
+    WorldSpec,
+    format_summary,
+    load_spec,
+    make_executor,
+    run_study,
+    summary_table,
+)
+from safeswarm.experiment.sampling import MissionSampler, SamplingSettings
 from safeswarm.filters import FILTERS, Passthrough
 from safeswarm.metrics import UNITS, evaluate
-from safeswarm.missions import Mission
+from safeswarm.missions import Mission, save_missions
 from safeswarm.ocean import DoubleGyre
+from safeswarm.ocean.synthetic import SyntheticGulf
+from safeswarm.plotting import plot_missions, plot_trajectories, save_figure
 from safeswarm.policies import StraightToTarget
 from safeswarm.sim import simulate
-
-if TYPE_CHECKING:
-    from safeswarm.experiment import StudySpec
 
 __all__ = ["demo_mission", "main"]
 
@@ -68,8 +79,6 @@ def _format_metrics(metrics: dict) -> str:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from safeswarm.plotting import plot_trajectories, save_figure
-
     if args.n_agents < 2:
         raise SystemExit("demo: --n-agents must be at least 2")
     if args.hours <= 0:
@@ -108,8 +117,6 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 def _compare_spec(args: argparse.Namespace) -> StudySpec:
     """The study of ``compare``: the ``--spec`` TOML (or the defaults), then the flags given."""
-    from safeswarm.experiment import FilterSpec, StudySpec, WorldSpec, load_spec
-
     if args.spec:
         spec = load_spec(args.spec)
     else:  # the quick default study: the synthetic Gulf, both settings, 20 missions of 48 h,
@@ -137,14 +144,6 @@ def _compare_spec(args: argparse.Namespace) -> StudySpec:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from safeswarm.experiment import (
-        StudyError,
-        format_summary,
-        make_executor,
-        run_study,
-        summary_table,
-    )
-
     if args.workers is not None and args.workers < 1:
         raise SystemExit(f"compare: --workers must be at least 1, got {args.workers}")
     try:
@@ -160,13 +159,6 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_missions(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
-    from safeswarm.missions import save_missions
-    from safeswarm.ocean.synthetic import SyntheticGulf
-    from safeswarm.plotting import plot_missions, save_figure
-    from safeswarm.sampling import MissionSampler, SamplingSettings
-
     if args.n < 1:
         raise SystemExit(f"missions: --n must be at least 1, got {args.n}")
     out = Path(args.out)

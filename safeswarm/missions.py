@@ -16,7 +16,7 @@ import numpy as np
 
 from safeswarm.geo import LocalFrame
 
-__all__ = ["Mission", "as_positions", "load_missions", "sample_missions", "save_missions"]
+__all__ = ["Mission", "as_positions", "load_missions", "save_missions"]
 
 
 def as_positions(xy: Any, name: str = "positions") -> np.ndarray:
@@ -160,22 +160,3 @@ def load_missions(path: str | Path) -> list[Mission]:
         except (TypeError, ValueError) as err:
             raise ValueError(f"{path}: mission {i}: {err}") from err
     return missions
-
-
-def sample_missions(
-    n: int,
-    seed: int,
-    world: Any,
-    params: Any = None,
-    settings: Any = None,
-    tube_dir: str | Path | None = None,
-) -> list[Mission]:
-    """``n`` missions drawn as in the paper on ``world`` (a :class:`SyntheticGulf`).
-
-    Shorthand for ``MissionSampler(world, params, settings).sample(n, seed, tube_dir)``
-    (:mod:`safeswarm.sampling`, where the constraints are listed); mission i depends only on
-    ``(seed, i)``. ``params``: :class:`SwarmParams`; ``settings``: :class:`SamplingSettings`.
-    """
-    from safeswarm.sampling import MissionSampler  # the sampler pulls in the land mask
-
-    return MissionSampler(world, params, settings).sample(n, seed, tube_dir=tube_dir)

@@ -21,6 +21,7 @@ from matplotlib.patches import Circle
 
 from safeswarm import graph
 from safeswarm.ocean.base import CurrentField
+from safeswarm.ocean.land import land_mask
 from safeswarm.sim import trajectory_mission, trajectory_params
 
 __all__ = [
@@ -187,8 +188,6 @@ def plot_missions(
     Each mission's target disk is drawn in red and its fleet's start positions as dots; the
     missions need a frame (geographic missions).
     """
-    from safeswarm.ocean.land import land_mask
-
     lon = np.arange(extent[0], extent[1] + 1e-9, resolution)
     lat = np.arange(extent[2], extent[3] + 1e-9, resolution)
     land = land_mask(lon, lat)

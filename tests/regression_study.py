@@ -70,7 +70,7 @@ def study_rows(world: str) -> pd.DataFrame:
 
 def read_reference(world: str) -> pd.DataFrame:
     """The committed rows (floats read back exactly)."""
-    df = pd.read_csv(reference_path(world), float_precision="round_trip", keep_default_na=False)
+    df = pd.read_csv(reference_path(world), keep_default_na=False)
     return df
 
 
@@ -104,7 +104,7 @@ def _as_written(rows: pd.DataFrame) -> pd.DataFrame:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "rows.csv"
         rows.to_csv(path, index=False)
-        return pd.read_csv(path, float_precision="round_trip", keep_default_na=False)
+        return pd.read_csv(path, keep_default_na=False)
 
 
 def main(argv: list[str] | None = None) -> int:

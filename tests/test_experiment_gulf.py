@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from safeswarm.experiment.gulf import GulfWorld
 from safeswarm.experiment.spec import StudyError
 from safeswarm.experiment.worlds import WORLDS, IssuedForecast
+from safeswarm.experiment.worlds.gulf import GulfWorld
 from safeswarm.missions import Mission
 
 

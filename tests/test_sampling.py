@@ -3,10 +3,10 @@ import numpy as np
 import pytest
 
 import safeswarm as ss
+from safeswarm.experiment.sampling import MissionSampler, grid_inside, hindcast_field, load_tube
 from safeswarm.missions import load_missions, save_missions
 from safeswarm.ocean.land import distance_to_land
 from safeswarm.ocean.synthetic import SyntheticGulf
-from safeswarm.sampling import MissionSampler, grid_inside, hindcast_field, load_tube
 
 
 @pytest.fixture(scope="module")
@@ -91,7 +91,7 @@ def test_missions_and_tubes_round_trip(sampler, drawn, tmp_path):
 
 
 def test_sample_missions_is_the_samplers_draw(sampler, drawn):
-    from safeswarm.missions import sample_missions
+    from safeswarm.experiment.sampling import sample_missions
 
     missions = sample_missions(1, 7, sampler.world, sampler.params, sampler.settings)
     assert missions == [drawn[0]]
@@ -117,7 +117,7 @@ def test_a_mission_starting_on_land_is_rejected(sampler):
 
 
 def test_bad_settings():
-    from safeswarm.sampling import SamplingSettings
+    from safeswarm.experiment.sampling import SamplingSettings
 
     with pytest.raises(ValueError, match="ttr_range_h"):
         SamplingSettings(ttr_range_h=(100.0, 50.0))
@@ -126,8 +126,8 @@ def test_bad_settings():
 
 
 def test_data_boxes_are_clipped_to_the_gulf_extent():
+    from safeswarm.experiment.sampling import data_box
     from safeswarm.ocean.synthetic import GOM_EXTENT
-    from safeswarm.sampling import data_box
 
     assert data_box(-90.0, 25.0, 2.0) == (-92.0, -88.0, 23.0, 27.0)
     lon0, lon1, lat0, lat1 = data_box(-78.2, 20.03, 2.0)  # near the box's corner

@@ -19,12 +19,12 @@ from safeswarm.geo import EARTH_RADIUS, LocalFrame
 from safeswarm.ocean import GridField, open_copernicus, open_hycom
 from safeswarm.ocean.land import distance_to_land
 from safeswarm.ocean.synthetic import SyntheticGulf, to_copernicus_netcdf, to_hycom_netcdf
-from safeswarm.ocean.synthetic_features import (
+from safeswarm.ocean.synthetic.features import (
     EddyParams,
     LoopCurrentParams,
     SmallScaleParams,
 )
-from safeswarm.ocean.synthetic_kernels import (
+from safeswarm.ocean.synthetic.kernels import (
     LAT_REF,
     _polyline_distance,
     _segment,

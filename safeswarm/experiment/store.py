@@ -28,10 +28,10 @@ from typing import Any
 import pandas as pd
 import xarray as xr
 
-from safeswarm import missions as missions_io
 from safeswarm.experiment.spec import StudyError, StudySpec
 from safeswarm.metrics import UNITS
 from safeswarm.missions import Mission
+from safeswarm.missions import load_missions as read_missions
 
 __all__ = [
     "ERROR_COLUMNS",
@@ -108,7 +108,7 @@ def normalise_results(df: pd.DataFrame) -> pd.DataFrame:
 def load_missions(path: str | Path) -> list[Mission]:
     """:func:`safeswarm.missions.load_missions`, its errors as :class:`StudyError`."""
     try:
-        return missions_io.load_missions(path)
+        return read_missions(path)
     except ValueError as err:
         raise StudyError(str(err)) from err
 

@@ -1,11 +1,11 @@
 """The synthetic Gulf of Mexico as a study world (the paper's setting, offline).
 
-- missions: :class:`~safeswarm.sampling.MissionSampler` (the paper's constraints); a sampled
-  mission comes with the hindcast field and the hindcast value function the sampler solved,
-  which the HC-HC planner reuses;
+- missions: :class:`~safeswarm.experiment.sampling.MissionSampler` (the paper's
+  constraints); a sampled mission comes with the hindcast field and the hindcast value
+  function the sampler solved, which the HC-HC planner reuses;
 - truth: the hindcast (HYCOM layout, read back through ``open_hycom``) over a box of
   +-``box_half_width`` degrees around the target (clipped to the Gulf's extent,
-  :func:`~safeswarm.sampling.data_box`), on the mission's local frame;
+  :func:`~safeswarm.experiment.sampling.data_box`), on the mission's local frame;
 - FC-HC: the daily forecasts issued at 12:00 UTC (Copernicus layout, read back through
   ``open_copernicus``); the planner replans at every issue, predictive filters see the latest
   issue. Each issued forecast is built once per world object and reused (an instance cache,
@@ -21,14 +21,15 @@ from typing import ClassVar
 
 import numpy as np
 
+from safeswarm.experiment.sampling import MissionSampler, SamplingSettings, data_box, hindcast_field
 from safeswarm.experiment.spec import StudyError
-from safeswarm.experiment.worlds import Forecast, IssuedForecast, Sample
+from safeswarm.experiment.worlds.base import Forecast, IssuedForecast, Sample
 from safeswarm.missions import Mission
 from safeswarm.ocean.base import CurrentField
 from safeswarm.ocean.grid import GridField
+from safeswarm.ocean.land import is_land
 from safeswarm.ocean.readers import open_copernicus
 from safeswarm.ocean.synthetic import SyntheticGulf, to_copernicus_netcdf
-from safeswarm.sampling import MissionSampler, SamplingSettings, data_box, hindcast_field
 
 __all__ = ["GulfWorld"]
 
@@ -114,8 +115,6 @@ class GulfWorld:
             raise StudyError(f"mission {mission.name!r}: [{t0}, {t1}] is outside the world's "
                              f"time range [{start}, {end}]")  # fmt: skip
         lon, lat = mission.frame.to_lonlat(mission.starts[:, 0], mission.starts[:, 1])
-        from safeswarm.ocean.land import is_land
-
         if np.any(is_land(lon, lat)):
             raise StudyError(f"mission {mission.name!r}: vessels start on land")
 

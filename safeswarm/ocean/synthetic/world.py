@@ -2,7 +2,7 @@
 
 :class:`SyntheticGulf` is a deterministic world of surface currents over the GOMu0.04 extent
 (lon -98 to -76.4, lat 18.09 to 31.97), built from one stream function so that it is
-divergence-free on the sphere (u = -psi_y, v = psi_x, see :mod:`synthetic_kernels`):
+divergence-free on the sphere (u = -psi_y, v = psi_x, see :mod:`kernels`):
 
     psi = P + T (psi_LC + psi_eddies + psi_inertial + psi_waves - P),
 
@@ -11,7 +11,7 @@ divergence-free on the sphere (u = -psi_y, v = psi_x, see :mod:`synthetic_kernel
   into the Florida Current (d_path its signed distance), joined by the tongue that extends
   north-west over months and sheds rings every 2-18 months (capsules with signed distances
   d_tongue, d_ring; S a tanh step, smax a smooth maximum, rings present with probability
-  their amplitude, see :func:`synthetic_kernels.loop_current`);
+  their amplitude, see :func:`kernels.loop_current`);
 - psi_eddies: Gaussian cyclones riding the tongue's front and background eddies of both
   signs drifting west;
 - psi_inertial: patches of current rotating clockwise at the inertial frequency after wind
@@ -19,10 +19,10 @@ divergence-free on the sphere (u = -psi_y, v = psi_x, see :mod:`synthetic_kernel
 - psi_waves: plane waves of 15-100 km wavelength, the strain felt across a fleet;
 - T = h(d / D) the coastal taper of the distance d to land (:mod:`land`) and P the plateau of
   the nearest coast (0 left of the jet, psi0 right of it), so that speeds fall to zero at the
-  coast (:mod:`synthetic_coast`).
+  coast (:mod:`coast`).
 
-The features and their random schedule are in :mod:`synthetic_features`, their state in time
-(truth, or a forecast's perturbed view) in :mod:`synthetic_state`.
+The features and their random schedule are in :mod:`features`, their state in time
+(truth, or a forecast's perturbed view) in :mod:`state`.
 
 :meth:`SyntheticGulf.hindcast` samples the truth hourly on the GOMu0.04 grid in the HYCOM
 layout; :meth:`SyntheticGulf.forecast` samples a forecast hourly on the 1/12 degree grid in the
@@ -42,8 +42,8 @@ import xarray as xr
 from scipy.interpolate import CubicSpline
 
 from safeswarm.ocean.land import land_mask, signed_distance
-from safeswarm.ocean.synthetic_coast import CoastFields, blend_with_coast
-from safeswarm.ocean.synthetic_features import (
+from safeswarm.ocean.synthetic.coast import CoastFields, blend_with_coast
+from safeswarm.ocean.synthetic.features import (
     EddyParams,
     ForecastErrorParams,
     Forecasting,
@@ -52,7 +52,7 @@ from safeswarm.ocean.synthetic_features import (
     LoopCurrentParams,
     SmallScaleParams,
 )
-from safeswarm.ocean.synthetic_kernels import (
+from safeswarm.ocean.synthetic.kernels import (
     LAT_REF,
     R,
     Streams,
@@ -62,7 +62,7 @@ from safeswarm.ocean.synthetic_kernels import (
     loop_current,
     path_distance,
 )
-from safeswarm.ocean.synthetic_products import (
+from safeswarm.ocean.synthetic.products import (
     COPERNICUS_GRID,
     GOM_EXTENT,
     HYCOM_GRID,
@@ -78,7 +78,7 @@ from safeswarm.ocean.synthetic_products import (
     to_copernicus_netcdf,
     to_hycom_netcdf,
 )
-from safeswarm.ocean.synthetic_state import FeatureSchedule
+from safeswarm.ocean.synthetic.state import FeatureSchedule
 
 __all__ = ["GOM_EXTENT", "SyntheticGulf", "to_copernicus_netcdf", "to_hycom_netcdf"]
 
@@ -333,7 +333,7 @@ class SyntheticGulf:
             ``uo``, ``vo`` float32 [m s-1] on (time, depth, latitude, longitude), NaN on land,
             hourly from issue_time; write it with :func:`to_copernicus_netcdf`.
             Deterministic given (seed, issue_time); its error grows with lead (see
-            :mod:`synthetic_features`).
+            :mod:`features`).
         """
         issue = check_issue_time(issue_time)
         times = forecast_times(issue, lead)

@@ -49,6 +49,7 @@ __all__ = [
     "grid_inside",
     "hindcast_field",
     "load_tube",
+    "sample_missions",
 ]
 
 _EPOCH = np.datetime64("1970-01-01T00:00:00", "s")
@@ -309,3 +310,19 @@ def grid_inside(field: GridField, dx: float) -> hjr.Grid:
 def load_tube(path: str | Path) -> hjr.ValueTube:
     """A value function cached by :meth:`MissionSampler.sample` (``tube_dir``)."""
     return hjr.ValueTube(xr.load_dataset(path))
+
+
+def sample_missions(
+    n: int,
+    seed: int,
+    world: SyntheticGulf,
+    params: SwarmParams | None = None,
+    settings: SamplingSettings | None = None,
+    tube_dir: str | Path | None = None,
+) -> list[Mission]:
+    """``n`` missions drawn as in the paper on ``world``.
+
+    Shorthand for ``MissionSampler(world, params, settings).sample(n, seed, tube_dir)`` (the
+    constraints are listed in the module docstring); mission i depends only on ``(seed, i)``.
+    """
+    return MissionSampler(world, params, settings).sample(n, seed, tube_dir=tube_dir)

@@ -1,6 +1,6 @@
 """The synthetic Gulf's features at given times, as the truth or as a forecast sees them.
 
-:class:`FeatureSchedule` holds one world's random draws (:mod:`synthetic_features`) and turns
+:class:`FeatureSchedule` holds one world's random draws (:mod:`features`) and turns
 them into kernel inputs (:class:`FeatureState`) at times t [s since the epoch start]:
 
 - the Loop Current tongue, a capsule rooted at the anchor with length
@@ -28,8 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from safeswarm.ocean.synthetic_coast import CoastFields
-from safeswarm.ocean.synthetic_features import (
+from safeswarm.ocean.synthetic.coast import CoastFields
+from safeswarm.ocean.synthetic.features import (
     DAY,
     EddyParams,
     FeatureState,
@@ -44,7 +44,7 @@ from safeswarm.ocean.synthetic_features import (
     draw_modes,
     to_degrees,
 )
-from safeswarm.ocean.synthetic_kernels import R, path_distance_at, smoothstep
+from safeswarm.ocean.synthetic.kernels import R, path_distance_at, smoothstep
 
 __all__ = ["FeatureSchedule"]
 

@@ -1,172 +1,28 @@
-"""Worlds: where a study's missions happen, which currents are true, which are forecast.
-
-A :class:`World` gives, for mission index ``i`` and the study seed, the :class:`Mission`,
-the truth :class:`CurrentField` and the :class:`Forecast` (what the planner and the
-predictive filters see in the FC-HC setting). Worlds are looked up by name in
-:data:`WORLDS` (name -> factory taking the world's keyword parameters). Mission ``i`` draws
-its random numbers from ``numpy.random.default_rng([seed, i, stream])`` (stream 0:
-the mission, 1: the forecast), so every mission is reproducible on its own, whichever
-executor runs it.
-"""
+"""The analytic double gyre as a study world: lattice fleets, perturbed and shifted forecasts."""
 
 from __future__ import annotations
 
 import math
 import struct
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import ClassVar, Protocol
+from typing import ClassVar
 
 import numpy as np
 
 from safeswarm.experiment.spec import StudyError
-from safeswarm.hjr.planner import ForecastSource
-from safeswarm.hjr.tube import ValueTube
+from safeswarm.experiment.worlds.base import (
+    Forecast,
+    IssuedForecast,
+    Sample,
+    TimeShifted,
+    lattice_offsets,
+    mission_rng,
+)
 from safeswarm.missions import Mission
 from safeswarm.ocean.analytic import DoubleGyre
-from safeswarm.ocean.base import CurrentField, Domain, OutOfDomainError
+from safeswarm.ocean.base import CurrentField, OutOfDomainError
 
-__all__ = [
-    "WORLDS",
-    "DoubleGyreWorld",
-    "Forecast",
-    "IssuedForecast",
-    "Sample",
-    "TimeShifted",
-    "World",
-    "lattice_offsets",
-    "mission_rng",
-]
-
-
-def mission_rng(seed: int, index: int, stream: int) -> np.random.Generator:
-    """The random generator of mission ``index``'s ``stream`` (0: mission, 1: forecast)."""
-    return np.random.default_rng([seed, index, stream])
-
-
-@dataclass(frozen=True)
-class Forecast:
-    """What the planner and the predictive filters see in one setting.
-
-    Attributes
-    ----------
-    planner : CurrentField or callable
-        One field for the whole mission, or ``issue_time -> CurrentField`` (the planner then
-        replans at every issue time ``offset + k every``).
-    filters : CurrentField
-        The field predictive filters receive through their observation.
-    every, offset : float
-        Issue times of a callable source [s] (default: daily at 12:00 UTC).
-    """
-
-    planner: ForecastSource
-    filters: CurrentField
-    every: float = 86_400.0
-    offset: float = 43_200.0
-
-
-@dataclass(frozen=True)
-class Sample:
-    """A sampled mission, its truth field and, when the world solved one while sampling, the
-    hindcast value function (the HC-HC planner reuses it instead of solving again)."""
-
-    mission: Mission
-    truth: CurrentField
-    hindcast_tube: ValueTube | None = None
-
-
-class World(Protocol):
-    """A source of missions, truth currents and forecasts (see the module docstring).
-
-    ``hj_dx`` [m] is the world's HJ grid spacing, used when the study's planner leaves
-    ``dx`` unset.
-    """
-
-    name: ClassVar[str]
-    hj_dx: float
-
-    def sample(
-        self,
-        index: int,
-        seed: int,
-        n_agents: int,
-        duration: float,
-        hj_dx: float,
-        scheme: str = "weno5",
-    ) -> Sample:
-        """Sample mission ``index`` with its truth (and, if the world solves one while
-        sampling, the hindcast tube on a grid of ``hj_dx`` with ``scheme``)."""
-        ...
-
-    def mission(self, index: int, seed: int, n_agents: int, duration: float) -> Mission:
-        """Sample mission ``index`` (deterministic in ``(seed, index)``)."""
-        ...
-
-    def check_mission(self, mission: Mission) -> None:
-        """Raise :class:`StudyError` unless the mission lies inside the world's data."""
-        ...
-
-    def truth(self, mission: Mission, index: int, seed: int) -> CurrentField:
-        """The currents that move the vessels of mission ``index``."""
-        ...
-
-    def forecast(self, mission: Mission, index: int, seed: int) -> Forecast:
-        """What planner and predictive filters see in the FC-HC setting."""
-        ...
-
-
-@dataclass(frozen=True)
-class TimeShifted:
-    """A field seen ``shift`` seconds ahead: v'(t, x) = v(t + shift, x) (a phase error)."""
-
-    field: CurrentField
-    shift: float
-
-    @property
-    def domain(self) -> Domain:
-        d = self.field.domain
-        return Domain(x=d.x, y=d.y, t=(d.t[0] - self.shift, d.t[1] - self.shift))
-
-    def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
-        return self.field.velocity(t + self.shift, xy)
-
-    def is_land(self, xy: np.ndarray) -> np.ndarray:
-        return self.field.is_land(xy)
-
-
-@dataclass(frozen=True)
-class IssuedForecast:
-    """The forecast issued last at or before the query time, as one field.
-
-    v(t, x) = F(issue(t)).v(t, x) with issue(t) = offset + floor((t - offset) / every) every
-    and F the source ``issue_time -> CurrentField``. The domain is that of the first issue's
-    field.
-    """
-
-    source: Callable[[float], CurrentField]
-    every: float
-    offset: float
-
-    def issue_time(self, t: float) -> float:
-        return self.offset + math.floor((t - self.offset) / self.every + 1e-9) * self.every
-
-    @property
-    def domain(self) -> Domain:
-        return self.source(self.offset).domain
-
-    def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
-        return self.source(self.issue_time(t)).velocity(t, xy)
-
-    def is_land(self, xy: np.ndarray) -> np.ndarray:
-        return self.source(self.offset).is_land(xy)
-
-
-def lattice_offsets(n: int, spacing: float) -> np.ndarray:
-    """Offsets (n, 2) [m] of a near-square lattice (ceil(sqrt n) columns), centred on 0."""
-    cols = math.ceil(math.sqrt(n))
-    idx = np.arange(n)
-    lattice = np.column_stack([idx % cols, idx // cols]).astype(float)
-    return spacing * (lattice - lattice.mean(axis=0))
+__all__ = ["DoubleGyreWorld"]
 
 
 @dataclass(frozen=True)
@@ -305,14 +161,3 @@ class _IssuedSource:
 
     def __call__(self, issue_time: float) -> CurrentField:
         return self.world.issued(self.index, self.seed, issue_time)
-
-
-def _gulf_world(**params) -> World:
-    """The synthetic Gulf world (imported on use: it pulls in the land mask and the world)."""
-    from safeswarm.experiment.gulf import GulfWorld
-
-    return GulfWorld(**params)
-
-
-#: Worlds by name: factories taking the world's keyword parameters (``[world]`` table).
-WORLDS: dict[str, Callable[..., World]] = {"double-gyre": DoubleGyreWorld, "gulf": _gulf_world}

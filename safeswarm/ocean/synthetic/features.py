@@ -40,7 +40,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from safeswarm.ocean.synthetic_kernels import R
+from safeswarm.ocean.synthetic.kernels import R
 
 __all__ = [
     "DAY",

@@ -1,0 +1,17 @@
+"""The embedded synthetic Gulf of Mexico: currents in the HYCOM and Copernicus layouts, offline.
+
+Modules: ``world`` (:class:`SyntheticGulf`, its hindcasts and forecasts, the NetCDF
+encoders), ``features`` (the Loop Current, rings, eddies, waves: constants and random
+schedule), ``state`` (the features at given times, as truth or as a forecast sees them),
+``kernels`` (the compiled stream-function kernels), ``coast`` (the taper that brings currents
+to rest at the coast), ``products`` (the products' grids, layouts and encodings).
+"""
+
+from safeswarm.ocean.synthetic.world import (
+    GOM_EXTENT,
+    SyntheticGulf,
+    to_copernicus_netcdf,
+    to_hycom_netcdf,
+)
+
+__all__ = ["GOM_EXTENT", "SyntheticGulf", "to_copernicus_netcdf", "to_hycom_netcdf"]
