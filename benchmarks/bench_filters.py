@@ -28,7 +28,6 @@ import time
 import numpy as np
 from scipy.special import expit
 
-from safeswarm.cli import demo_mission
 from safeswarm.config import SwarmParams
 from safeswarm.filters import (
     CBFQP,
@@ -41,6 +40,7 @@ from safeswarm.filters import (
     SafetyFilter,
 )
 from safeswarm.graph import adjacency
+from safeswarm.missions import demo_mission
 from safeswarm.ocean import DoubleGyre
 from safeswarm.policies import StraightToTarget
 from safeswarm.sim import simulate

@@ -10,8 +10,8 @@ and LISIC on the demo mission (double gyre, straight-to-target) and prints their
 import numpy as np
 
 import safeswarm as ss
-from safeswarm.cli import demo_mission
 from safeswarm.filters import FilterOutput, FilterStatus, SafetyFilter
+from safeswarm.missions import demo_mission
 
 
 class CentroidPull(SafetyFilter):

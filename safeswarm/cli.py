@@ -18,7 +18,6 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
 from tqdm import tqdm
 
 from safeswarm.config import SimSettings, SwarmParams
@@ -36,37 +35,14 @@ from safeswarm.experiment import (
 from safeswarm.experiment.sampling import MissionSampler, SamplingSettings
 from safeswarm.filters import FILTERS, Passthrough
 from safeswarm.metrics import UNITS, evaluate
-from safeswarm.missions import Mission, save_missions
+from safeswarm.missions import demo_mission, save_missions
 from safeswarm.ocean import DoubleGyre
 from safeswarm.ocean.synthetic import SyntheticGulf
 from safeswarm.plotting import plot_missions, plot_trajectories, save_figure
 from safeswarm.policies import StraightToTarget
 from safeswarm.sim import simulate
 
-__all__ = ["demo_mission", "main"]
-
-
-def demo_mission(n_agents: int = 30, hours: float = 144.0, spacing: float = 4000.0) -> Mission:
-    """The demo's mission: a connected lattice of vessels in the west gyre of the double gyre.
-
-    Vessels start on a near-square lattice with ``spacing`` [m] (< R_com, so the network is
-    connected) centred at (95 km, 120 km), astride the separatrix between the two gyres of
-    the default 200 km :class:`DoubleGyre`; the target disk (radius 10 km) is at
-    (150 km, 60 km), in the east gyre.
-    """
-    cols = int(np.ceil(np.sqrt(n_agents)))
-    idx = np.arange(n_agents)
-    lattice = np.column_stack([idx % cols, idx // cols]).astype(float)
-    lattice -= lattice.mean(axis=0)
-    starts = np.array([95e3, 120e3]) + spacing * lattice
-    return Mission(
-        t0=0.0,
-        starts=starts,
-        target=(150e3, 60e3),
-        target_radius=10e3,
-        duration=hours * 3600.0,
-        name="demo-double-gyre",
-    )
+__all__ = ["main"]
 
 
 def _format_metrics(metrics: dict) -> str:

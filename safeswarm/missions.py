@@ -8,6 +8,7 @@ trajectory or a study can store everything needed to rerun it.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -16,7 +17,14 @@ import numpy as np
 
 from safeswarm.geo import LocalFrame
 
-__all__ = ["Mission", "as_positions", "load_missions", "save_missions"]
+__all__ = [
+    "Mission",
+    "as_positions",
+    "demo_mission",
+    "lattice_offsets",
+    "load_missions",
+    "save_missions",
+]
 
 
 def as_positions(xy: Any, name: str = "positions") -> np.ndarray:
@@ -160,3 +168,32 @@ def load_missions(path: str | Path) -> list[Mission]:
         except (TypeError, ValueError) as err:
             raise ValueError(f"{path}: mission {i}: {err}") from err
     return missions
+
+
+def lattice_offsets(n: int, spacing: float) -> np.ndarray:
+    """Offsets (n, 2) [m] of a near-square lattice (ceil(sqrt n) columns), centred on 0.
+
+    Vessel k sits at spacing (k mod c, k div c) minus the lattice's mean, c = ceil(sqrt n).
+    """
+    cols = math.ceil(math.sqrt(n))
+    idx = np.arange(n)
+    lattice = np.column_stack([idx % cols, idx // cols]).astype(float)
+    return spacing * (lattice - lattice.mean(axis=0))
+
+
+def demo_mission(n_agents: int = 30, hours: float = 144.0, spacing: float = 4000.0) -> Mission:
+    """The demo's mission: a connected lattice of vessels in the west gyre of the double gyre.
+
+    Vessels start on a near-square lattice (:func:`lattice_offsets`) with ``spacing`` [m]
+    (< R_com, so the network is connected) centred at (95 km, 120 km), astride the separatrix
+    between the two gyres of the default 200 km double gyre; the target disk (radius 10 km)
+    is at (150 km, 60 km), in the east gyre.
+    """
+    return Mission(
+        t0=0.0,
+        starts=np.array([95e3, 120e3]) + lattice_offsets(n_agents, spacing),
+        target=(150e3, 60e3),
+        target_radius=10e3,
+        duration=hours * 3600.0,
+        name="demo-double-gyre",
+    )

@@ -3,10 +3,9 @@
 import numpy as np
 
 import safeswarm as ss
-from safeswarm.cli import demo_mission
 from safeswarm.config import SwarmParams
 from safeswarm.graph import adjacency
-from safeswarm.missions import Mission
+from safeswarm.missions import Mission, demo_mission
 from safeswarm.ocean import DoubleGyre, UniformFlow
 
 

@@ -7,12 +7,12 @@ from fleet_cases import Divergent, links_lost
 from scipy.sparse.csgraph import connected_components
 
 import safeswarm as ss
-from safeswarm.cli import demo_mission
 from safeswarm.config import SwarmParams
 from safeswarm.filters import FilterStatus, Observation, Passthrough
 from safeswarm.filters.barriers import connectivity_pairs, smooth_fiedler
 from safeswarm.filters.cbf import CBFQP
 from safeswarm.graph import adjacency
+from safeswarm.missions import demo_mission
 from safeswarm.ocean import UniformFlow
 
 P = SwarmParams()

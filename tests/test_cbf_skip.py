@@ -13,12 +13,12 @@ from fleet_cases import (
 )
 
 import safeswarm as ss
-from safeswarm.cli import demo_mission
 from safeswarm.config import SwarmParams
 from safeswarm.filters import FilterStatus, Observation
 from safeswarm.filters import cbf as cbf_module
 from safeswarm.filters.barriers import input_polygon, polygon_projection
 from safeswarm.filters.cbf import CBFQP
+from safeswarm.missions import demo_mission
 from safeswarm.ocean import DoubleGyre, UniformFlow
 
 P = SwarmParams()

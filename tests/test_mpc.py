@@ -3,10 +3,10 @@ import pytest
 from fleet_cases import Divergent, links_lost
 
 import safeswarm as ss
-from safeswarm.cli import demo_mission
 from safeswarm.config import SwarmParams
 from safeswarm.filters import FilterStatus, Observation, Passthrough
 from safeswarm.filters.mpc import MPCFilter
+from safeswarm.missions import demo_mission
 from safeswarm.ocean import UniformFlow
 
 P = SwarmParams()

@@ -18,11 +18,11 @@ from fleet_cases import (
 )
 
 import safeswarm as ss
-from safeswarm.cli import demo_mission
 from safeswarm.config import SwarmParams
 from safeswarm.filters import FilterStatus, Observation
 from safeswarm.filters import mpc as mpc_module
 from safeswarm.filters.mpc import MPCFilter
+from safeswarm.missions import demo_mission
 from safeswarm.ocean import DoubleGyre, UniformFlow
 
 P = SwarmParams()

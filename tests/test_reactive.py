@@ -81,7 +81,7 @@ def test_thresholds_compare_squared_deltas():
 
 
 def test_modes_are_recorded_by_the_simulator_and_counted():
-    from safeswarm.cli import demo_mission
+    from safeswarm.missions import demo_mission
 
     m = demo_mission(hours=24.0)
     traj = ss.simulate(

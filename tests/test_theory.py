@@ -2,10 +2,10 @@ import numpy as np
 import pytest
 
 import safeswarm as ss
-from safeswarm.cli import demo_mission
 from safeswarm.config import SwarmParams
 from safeswarm.filters import LISIC, Passthrough
 from safeswarm.graph import initial_edges
+from safeswarm.missions import demo_mission
 from safeswarm.plotting import save_figure
 from safeswarm.potential import potential
 from safeswarm.sim import trajectory_dataset

@@ -18,7 +18,7 @@ import numpy as np
 
 from safeswarm.hjr.planner import ForecastSource
 from safeswarm.hjr.tube import ValueTube
-from safeswarm.missions import Mission
+from safeswarm.missions import Mission, lattice_offsets
 from safeswarm.ocean.base import CurrentField, Domain
 
 __all__ = [
@@ -152,11 +152,3 @@ class IssuedForecast:
 
     def is_land(self, xy: np.ndarray) -> np.ndarray:
         return self.source(self.offset).is_land(xy)
-
-
-def lattice_offsets(n: int, spacing: float) -> np.ndarray:
-    """Offsets (n, 2) [m] of a near-square lattice (ceil(sqrt n) columns), centred on 0."""
-    cols = math.ceil(math.sqrt(n))
-    idx = np.arange(n)
-    lattice = np.column_stack([idx % cols, idx // cols]).astype(float)
-    return spacing * (lattice - lattice.mean(axis=0))
