@@ -3,9 +3,10 @@ import pytest
 import xarray as xr
 
 from safeswarm import graph
+from safeswarm.cli import main
 from safeswarm.config import SwarmParams
 from safeswarm.metrics import evaluate
-from safeswarm.missions import demo_mission, main
+from safeswarm.missions import demo_mission
 
 
 def test_demo_mission_starts_connected_and_collision_free():
