@@ -28,7 +28,7 @@ import time
 
 from safeswarm.config import SimSettings
 from safeswarm.experiment import FilterSpec, ProcessExecutor, StudySpec, WorldSpec, run_study
-from safeswarm.experiment.runner import build_world, hj_dx
+from safeswarm.experiment.runner import build_world, hj_settings
 
 PAPER_MISSIONS = 1000
 TARGET_HOURS = 1.0
@@ -69,7 +69,7 @@ def main() -> int:
           f"run (other jobs share the cores)")  # fmt: skip
     print(f"world {args.world}, N = 30, 144 h (865 steps), dt 600 s; filters passthrough, "
           f"reactive, lisic x settings hc-hc, fc-hc; RK4 sub-step {args.substep:g} s; HJ grid "
-          f"dx = {hj_dx(spec, build_world(spec)):g} m, {spec.planner.scheme}")  # fmt: skip
+          f"dx = {hj_settings(spec, build_world(spec)).dx:g} m, {spec.planner.scheme}")  # fmt: skip
     print(f"{args.missions} missions on {args.workers} worker processes: {wall:.1f} s wall "
           f"-> {rate:.2f} missions/min")  # fmt: skip
     print(f"per mission: {busy:.1f} worker-s = HJ solves {hj.mean():.2f} s (2 settings) + "

@@ -41,7 +41,7 @@ def main() -> None:
                          duration=args.hours * 3600.0)  # fmt: skip
 
     # 3. the performance controller: time-optimal control from one HJ solve on a 4 km grid
-    planner = ss.hjr.HJPlanner(field, u_max=params.u_max, dx=4000.0)
+    planner = ss.hjr.HJPlanner(field, u_max=params.u_max, settings=ss.hjr.HJSettings(dx=4000.0))
 
     # 4. the same mission behind each safety layer; metrics of each trajectory
     keys = ("collision", "disconnection", "ipm", "lambda2_min", "dmin_target", "mean_weight")

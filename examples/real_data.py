@@ -120,7 +120,9 @@ def main() -> None:
             "reached_fraction", "mean_weight")  # fmt: skip
     print(f"{'filter':<12}" + "".join(f"{k:>17}" for k in keys))
     for safety in (ss.filters.Passthrough(), ss.filters.LISIC(params)):
-        planner = ss.hjr.HJPlanner(forecast, u_max=params.u_max, dx=4000.0, margin=30_000.0)
+        planner = ss.hjr.HJPlanner(
+            forecast, u_max=params.u_max, settings=ss.hjr.HJSettings(dx=4000.0), margin=30_000.0
+        )
         traj = ss.simulate(mission, truth=truth, policy=planner, safety=safety, params=params,
                            forecast=forecast)  # fmt: skip
         m = ss.metrics.evaluate(traj, params)

@@ -42,7 +42,7 @@ def main() -> int:
     starts = np.array([95e3, 120e3]) + lattice - lattice.mean(axis=0)
     mission = ss.Mission(t0=0.0, starts=starts, target=(150e3, 60e3), target_radius=10e3,
                          duration=args.hours * 3600.0)  # fmt: skip
-    planner = ss.hjr.HJPlanner(field, u_max=params.u_max, dx=4000.0)
+    planner = ss.hjr.HJPlanner(field, u_max=params.u_max, settings=ss.hjr.HJSettings(dx=4000.0))
     traj = ss.simulate(mission, field, planner, ss.filters.LISIC(params), params)
 
     rep = ss.theory.energy_check(traj, params)

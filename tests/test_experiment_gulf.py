@@ -4,9 +4,11 @@ import numpy as np
 import pytest
 
 from safeswarm.experiment.spec import StudyError
-from safeswarm.experiment.worlds import WORLDS, IssuedForecast
+from safeswarm.experiment.worlds import WORLDS
 from safeswarm.experiment.worlds.gulf import GulfWorld
+from safeswarm.hjr.settings import HJSettings
 from safeswarm.missions import Mission
+from safeswarm.ocean.forecasts import IssuedForecast
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +48,7 @@ def test_missions_off_the_world_are_rejected(world_and_mission):
 
 def test_a_sampled_gulf_mission_brings_its_hindcast_and_tube(world_and_mission):
     world, m = world_and_mission
-    sample = world.sample(0, 5, 12, 24 * 3600.0, 4000.0)
+    sample = world.sample(0, 5, 12, 24 * 3600.0, HJSettings(dx=4000.0))
     assert sample.mission == m  # the same draw as world.mission
     # the sampler's hindcast is the world's truth for that mission
     truth = world.truth(m, 0, 5)
@@ -71,7 +73,7 @@ def test_hc_hc_flies_on_the_sampling_tube_unless_the_planner_differs(tmp_path):
     assert bool(df["hj_reused"].iloc[0]) and df["hj_seconds"].iloc[0] == 0.0
     trajs, _ = replay(tmp_path / "reuse", 0, "hc-hc")
     traj = trajs["passthrough"]
-    sample = GulfWorld(world_seed=1).sample(0, 0, 6, 12 * 3600.0, 4000.0)
+    sample = GulfWorld(world_seed=1).sample(0, 0, 6, 12 * 3600.0, HJSettings(dx=4000.0))
     t0 = float(traj.time[0])
     np.testing.assert_allclose(traj["u_perf"].values[0],
                                sample.hindcast_tube.control(t0, sample.mission.starts))  # fmt: skip

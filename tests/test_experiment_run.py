@@ -32,7 +32,7 @@ from safeswarm.experiment import (
     summary_table,
 )
 from safeswarm.filters import FilterOutput, Observation, Passthrough, SafetyFilter
-from safeswarm.hjr import HJPlanner
+from safeswarm.hjr import HJPlanner, HJSettings
 from safeswarm.metrics import UNITS
 from safeswarm.missions import load_missions
 
@@ -44,6 +44,7 @@ dx = 10000.0
 scheme = "eno2"
 """
 PLANNER = PlannerSpec(dx=10_000.0, scheme="eno2")
+HJ = HJSettings(dx=10_000.0, scheme="eno2")  # what PLANNER solves with
 
 
 def small_spec(**changes) -> StudySpec:
@@ -131,9 +132,9 @@ def test_the_shared_plan_is_the_planners_and_is_solved_once():
     world, params = DoubleGyreWorld(), ss.SwarmParams()
     mission = world.mission(0, 0, 4, 6 * 3600.0)
     truth = world.truth(mission, 0, 0)
-    planner = HJPlanner(truth, params.u_max, dx=10_000.0, scheme="eno2")
+    planner = HJPlanner(truth, params.u_max, settings=HJ)
     reference = ss.simulate(mission, truth, planner, Passthrough(), params)
-    plan = SharedPlan(HJPlanner(truth, params.u_max, dx=10_000.0, scheme="eno2"), mission)
+    plan = SharedPlan(HJPlanner(truth, params.u_max, settings=HJ), mission)
     for _ in range(2):
         traj = ss.simulate(mission, truth, SharedPlanPolicy(plan), Passthrough(), params)
         np.testing.assert_array_equal(traj["position"].values, reference["position"].values)
@@ -141,7 +142,7 @@ def test_the_shared_plan_is_the_planners_and_is_solved_once():
     # daily forecasts: one solve per issue time, reused by the second run
     mission = world.mission(1, 0, 4, 60 * 3600.0)
     fc = DoubleGyreWorld(daily_forecasts=True).forecast(mission, 1, 0)
-    planner = HJPlanner(fc.planner, params.u_max, dx=10_000.0, scheme="eno2")
+    planner = HJPlanner(fc.planner, params.u_max, settings=HJ)
     plan = SharedPlan(planner, mission)
     for _ in range(2):
         ss.simulate(mission, truth, SharedPlanPolicy(plan), Passthrough(), params)

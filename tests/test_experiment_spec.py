@@ -19,8 +19,8 @@ from safeswarm.experiment import (
     load_spec,
     spec_from_dict,
 )
-from safeswarm.experiment.worlds import IssuedForecast
 from safeswarm.missions import Mission
+from safeswarm.ocean.forecasts import IssuedForecast
 
 TOML = """
 seed = 7

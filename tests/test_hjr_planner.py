@@ -5,8 +5,8 @@ import pytest
 
 import safeswarm as ss
 from safeswarm.filters import Passthrough
-from safeswarm.hjr import Disk, HJPlanner
-from safeswarm.ocean import DoubleGyre, UniformFlow
+from safeswarm.hjr import Disk, HJPlanner, HJSettings
+from safeswarm.ocean import DoubleGyre, IssueSchedule, UniformFlow
 
 HOUR = 3600.0
 APRIL_1 = 1_648_771_200.0  # 2022-04-01T00:00:00Z
@@ -21,7 +21,9 @@ def _mission(t0=0.0, duration=48 * HOUR, target=(60e3, 40e3), radius=5e3):
 
 
 def test_reset_solves_on_a_box_around_fleet_and_target():
-    planner = HJPlanner(UniformFlow(0.05, 0.0), PARAMS.u_max, margin=20e3, dx=2000.0)
+    planner = HJPlanner(
+        UniformFlow(0.05, 0.0), PARAMS.u_max, margin=20e3, settings=HJSettings(dx=2000.0)
+    )
     mission = _mission()
     planner.reset(mission)
     assert planner.tube is not None and len(planner.solves) == 1
@@ -38,7 +40,7 @@ def test_reset_solves_on_a_box_around_fleet_and_target():
 
 
 def test_box_is_clipped_to_the_field_domain():
-    planner = HJPlanner(DoubleGyre(), PARAMS.u_max, margin=500e3, dx=4000.0)
+    planner = HJPlanner(DoubleGyre(), PARAMS.u_max, margin=500e3, settings=HJSettings(dx=4000.0))
     planner.reset(_mission(target=(100e3, 100e3)))
     xmin, xmax, ymin, ymax = planner.tube.grid.bounds
     assert xmin >= 0.0 and ymin >= 0.0 and xmax <= 200e3 and ymax <= 200e3
@@ -51,7 +53,7 @@ def test_replans_when_a_forecast_is_issued_daily_at_noon_utc():
         issued.append(issue_time)
         return UniformFlow(0.02 * len(issued), 0.0)
 
-    planner = HJPlanner(forecast, PARAMS.u_max, margin=20e3, dx=2000.0)
+    planner = HJPlanner(forecast, PARAMS.u_max, margin=20e3, settings=HJSettings(dx=2000.0))
     mission = _mission(t0=APRIL_1, duration=48 * HOUR)
     traj = ss.simulate(mission, UniformFlow(0.02, 0.0), planner, Passthrough(), PARAMS)
     noon = APRIL_1 + 12 * HOUR
@@ -63,8 +65,13 @@ def test_replans_when_a_forecast_is_issued_daily_at_noon_utc():
 
 
 def test_replan_interval_is_configurable():
-    planner = HJPlanner(lambda issue: UniformFlow(), PARAMS.u_max, margin=20e3, dx=2000.0,
-                        forecast_every=6 * HOUR, forecast_offset=0.0)  # fmt: skip
+    planner = HJPlanner(
+        lambda issue: UniformFlow(),
+        PARAMS.u_max,
+        margin=20e3,
+        settings=HJSettings(dx=2000.0),
+        schedule=IssueSchedule(6 * HOUR, 0.0),
+    )
     mission = _mission(duration=24 * HOUR)
     ss.simulate(mission, UniformFlow(), planner, Passthrough(), PARAMS)
     assert [s.t / HOUR for s in planner.solves] == [0.0, 6.0, 12.0, 18.0, 24.0]
@@ -72,7 +79,9 @@ def test_replan_interval_is_configurable():
 
 def test_planned_fleet_reaches_the_target_in_a_cross_current():
     target = (60e3, 40e3)
-    planner = HJPlanner(UniformFlow(0.0, 0.05), PARAMS.u_max, margin=30e3, dx=1000.0)
+    planner = HJPlanner(
+        UniformFlow(0.0, 0.05), PARAMS.u_max, margin=30e3, settings=HJSettings(dx=1000.0)
+    )
     mission = _mission(duration=60 * HOUR, target=target)
     traj = ss.simulate(mission, UniformFlow(0.0, 0.05), planner, Passthrough(), PARAMS)
     dist = np.hypot(*(traj.position.values - np.array(target)).transpose(2, 0, 1))

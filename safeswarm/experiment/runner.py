@@ -47,6 +47,7 @@ from safeswarm.filters import (
     SafetyFilter,
 )
 from safeswarm.hjr.planner import HJPlanner
+from safeswarm.hjr.settings import HJSettings
 from safeswarm.hjr.tube import ValueTube
 from safeswarm.metrics import evaluate
 from safeswarm.missions import Mission
@@ -96,9 +97,10 @@ def n_study_missions(spec: StudySpec) -> int:
     return spec.n_missions or DEFAULT_N_MISSIONS
 
 
-def hj_dx(spec: StudySpec, world: World) -> float:
-    """The planner's grid spacing [m]: the spec's, else the world's ``hj_dx``."""
-    return float(spec.planner.dx if spec.planner.dx is not None else world.hj_dx)
+def hj_settings(spec: StudySpec, world: World) -> HJSettings:
+    """How the study's tubes are solved: the spec's planner settings, with the world's
+    ``hj_dx`` where the spec leaves ``dx`` unset."""
+    return spec.planner.hj(world.hj_dx)
 
 
 def _file_missions(spec: StudySpec, world: World) -> list[Mission]:
@@ -238,20 +240,16 @@ def _run_filter(
     return row, traj
 
 
-def _reusable(
-    tube: ValueTube | None, spec: StudySpec, mission: Mission, dx: float, u_max: float
-) -> bool:
-    """Whether the sampler's hindcast tube solves the HC-HC planner's problem: same grid
-    spacing, scheme, speed and horizon (its grid covers the whole data box, the planner's a
-    box around fleet and target)."""
+def _reusable(tube: ValueTube | None, planner: HJPlanner, mission: Mission) -> bool:
+    """Whether the sampler's hindcast tube solves the HC-HC planner's problem: solved the same
+    way (``HJSettings`` equal), for the same speed and horizon (its grid covers the whole data
+    box, the planner's a box around fleet and target)."""
     if tube is None:
         return False
-    attrs = tube.ds.attrs
-    horizon = spec.planner.horizon or mission.duration
+    horizon = planner.horizon or mission.duration
     return (
-        math.isclose(float(attrs["dx"]), dx)
-        and attrs["scheme"] == spec.planner.scheme
-        and math.isclose(float(attrs["u_max"]), u_max)
+        tube.settings == planner.settings
+        and math.isclose(tube.u_max, planner.u_max)
         and math.isclose(tube.t_end - tube.t0, horizon)
     )
 
@@ -262,15 +260,13 @@ def _run_setting(
     """The rows (and trajectories) of every filter of one mission in one setting."""
     spec, mission = task.spec, sample.mission
     forecast = _setting_forecast(setting, world, sample, task)
-    dx = hj_dx(spec, world)
     u_max = float(np.min(spec.swarm.u_max_array(mission.n_agents)))
     planner = HJPlanner(
-        forecast.planner, u_max, margin=spec.planner.margin, dx=dx,
-        horizon=spec.planner.horizon, scheme=spec.planner.scheme, forecast_every=forecast.every,
-        forecast_offset=forecast.offset,
+        forecast.planner, u_max, margin=spec.planner.margin, horizon=spec.planner.horizon,
+        settings=hj_settings(spec, world), schedule=forecast.schedule,
     )  # fmt: skip
     first = sample.hindcast_tube if setting == "hc-hc" else None
-    if not _reusable(first, spec, mission, dx, u_max):
+    if not _reusable(first, planner, mission):
         first = None
     plan: SharedPlan | None = None
     plan_error: dict[str, str] = {}
@@ -310,7 +306,7 @@ def _sample(task: MissionTask, world: World) -> Sample:
     spec = task.spec
     if task.mission is None:
         return world.sample(task.index, spec.seed, spec.n_agents, spec.duration,
-                            hj_dx(spec, world), spec.planner.scheme)  # fmt: skip
+                            hj_settings(spec, world))  # fmt: skip
     return Sample(task.mission, world.truth(task.mission, task.index, spec.seed))
 
 

@@ -22,6 +22,7 @@ value function of each mission can be cached to ``tube_dir`` (NetCDF) for the HC
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import tempfile
 from collections.abc import Callable
@@ -35,6 +36,7 @@ import xarray as xr
 from safeswarm import graph, hjr
 from safeswarm.config import SwarmParams
 from safeswarm.geo import LocalFrame, deg_to_m
+from safeswarm.hjr.settings import HJSettings
 from safeswarm.missions import Mission
 from safeswarm.ocean.grid import GridField
 from safeswarm.ocean.land import distance_to_land, is_land
@@ -72,8 +74,7 @@ class SamplingSettings:
     spacing: float = 3_000.0
     jitter: float = 300.0
     box_half_width: float = 2.0
-    hj_dx: float = 4_000.0
-    hj_scheme: str = "weno5"
+    hj: HJSettings = dataclasses.field(default_factory=lambda: HJSettings(dx=4_000.0))
     fleet_tries: int = 60
     target_tries: int = 20
 
@@ -83,7 +84,9 @@ class SamplingSettings:
         lo, hi = self.ttr_range_h
         if not 0 <= lo < hi <= self.duration_h:
             raise ValueError(f"ttr_range_h: need 0 <= lo < hi <= duration_h, got {lo, hi}")
-        for name in ("spacing", "box_half_width", "hj_dx", "min_target_land"):
+        if self.hj.dx is None:
+            raise ValueError("hj: the sampler's HJ settings need a grid spacing dx")
+        for name in ("spacing", "box_half_width", "min_target_land"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be positive")
         if self.jitter < 0 or self.fleet_tries < 1 or self.target_tries < 1:
@@ -213,7 +216,7 @@ class MissionSampler:
             self.world, frame, bounds, t0, t0 + np.timedelta64(int(duration + _HOUR), "s")
         )
         t0s = float((t0 - _EPOCH) / np.timedelta64(1, "s"))
-        grid = grid_inside(field, st.hj_dx)
+        grid = grid_inside(field, st.hj.dx)
         radius = deg_to_m(st.target_radius_deg)
         tube = hjr.solve(
             field,
@@ -222,7 +225,7 @@ class MissionSampler:
             t0=t0s,
             horizon=duration,
             u_max=float(np.max(p.u_max_array(st.n_agents))),
-            scheme=st.hj_scheme,
+            **st.hj.solver_kwargs(),
         )
         nodes = grid.nodes()
         ttr = tube.time_to_reach(t0s, nodes) / _HOUR

@@ -40,6 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from safeswarm.config import SimSettings, SwarmParams
+from safeswarm.hjr.settings import HJSettings
 
 __all__ = [
     "SETTINGS",
@@ -165,6 +166,11 @@ class PlannerSpec:
                 continue
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise StudyError(f"planner.{name}: must be a finite positive number, got {value!r}")
+
+    def hj(self, default_dx: float) -> HJSettings:
+        """The planner's :class:`HJSettings`: ``dx`` (else ``default_dx``, the world's) and
+        ``scheme``; the other settings are the solver's defaults."""
+        return HJSettings(dx=self.dx if self.dx is not None else default_dx, scheme=self.scheme)
 
     def to_dict(self) -> dict[str, Any]:
         return {

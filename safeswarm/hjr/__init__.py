@@ -8,7 +8,17 @@ whose level sets give the time to reach and whose gradient gives the time-optima
 from safeswarm.hjr.grid import Grid
 from safeswarm.hjr.planner import HJPlanner, SolveRecord
 from safeswarm.hjr.sets import Disk
+from safeswarm.hjr.settings import HJSettings
 from safeswarm.hjr.solver import compile_kernels, solve
 from safeswarm.hjr.tube import ValueTube
 
-__all__ = ["Disk", "Grid", "HJPlanner", "SolveRecord", "ValueTube", "compile_kernels", "solve"]
+__all__ = [
+    "Disk",
+    "Grid",
+    "HJPlanner",
+    "HJSettings",
+    "SolveRecord",
+    "ValueTube",
+    "compile_kernels",
+    "solve",
+]

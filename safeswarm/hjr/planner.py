@@ -2,9 +2,10 @@
 
 At mission start the planner solves on a box around the fleet and the target (plus a margin)
 with the forecast valid then; every vessel then follows u* = -u_max grad V / |grad V| from
-the same :class:`~safeswarm.hjr.tube.ValueTube`. When a new forecast is issued (by default
-daily at 12:00 UTC: issue times offset + k every) it solves again, from the current time, on
-a box around the current fleet and the target.
+the same :class:`~safeswarm.hjr.tube.ValueTube`. When a new forecast is issued (on an
+:class:`~safeswarm.ocean.forecasts.IssueSchedule`, by default daily at 12:00 UTC) it solves
+again, from the current time, on a box around the current fleet and the target. How each
+tube is solved is one :class:`~safeswarm.hjr.settings.HJSettings` value.
 """
 
 from __future__ import annotations
@@ -18,10 +19,12 @@ import numpy as np
 
 from safeswarm.hjr.grid import Grid
 from safeswarm.hjr.sets import Disk
+from safeswarm.hjr.settings import HJSettings, check_positive
 from safeswarm.hjr.solver import solve
 from safeswarm.hjr.tube import ValueTube
 from safeswarm.missions import Mission, as_positions
 from safeswarm.ocean.base import CurrentField
+from safeswarm.ocean.forecasts import DAILY_AT_NOON_UTC, IssueSchedule
 
 __all__ = ["HJPlanner", "SolveRecord"]
 
@@ -66,16 +69,14 @@ class HJPlanner:
         Margin [m] added on every side of the box around fleet and target (default 100 km),
         then clipped to the field's domain. It must be large enough that optimal paths stay
         inside.
-    dx : float, optional
-        Grid spacing [m]; default: the longer side of the box / 200.
     horizon : float, optional
         Length of each tube [s]; default: the mission duration. Clipped to the end of the
         forecast's time range.
-    scheme : str
-        Spatial scheme for :func:`~safeswarm.hjr.solve` (default "weno5").
-    forecast_every, forecast_offset : float
-        Issue times offset + k every [s] (default: daily at 12:00 UTC, i.e. 86400 s and
-        43200 s for POSIX time). Only used when ``forecast`` is a callable.
+    settings : HJSettings, optional
+        How each tube is solved (grid spacing, scheme, ...; default ``HJSettings()``);
+        ``settings.dx`` None: the longer side of the box / 200.
+    schedule : IssueSchedule
+        Issue times of a callable ``forecast`` (default: daily at 12:00 UTC for POSIX time).
     threads : int
         numba threads for each solve.
     """
@@ -89,31 +90,21 @@ class HJPlanner:
         *,
         target: Disk | None = None,
         margin: float = 100_000.0,
-        dx: float | None = None,
         horizon: float | None = None,
-        scheme: str = "weno5",
-        forecast_every: float = 86_400.0,
-        forecast_offset: float = 43_200.0,
+        settings: HJSettings | None = None,
+        schedule: IssueSchedule = DAILY_AT_NOON_UTC,
         threads: int = 1,
     ) -> None:
-        if not (math.isfinite(u_max) and u_max > 0):
-            raise ValueError(f"u_max: must be finite and positive, got {u_max!r}")
-        for name, value in (("margin", margin), ("forecast_every", forecast_every)):
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name}: must be finite and positive, got {value!r}")
-        for name, value in (("dx", dx), ("horizon", horizon)):
-            if value is not None and not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name}: must be finite and positive, got {value!r}")
+        self.u_max = check_positive(u_max, "u_max")
+        self.margin = check_positive(margin, "margin")
+        if horizon is not None:
+            check_positive(horizon, "horizon")
         self.forecast = forecast
         self._single_field = isinstance(forecast, CurrentField)  # a Protocol check: slow
-        self.u_max = float(u_max)
         self.fixed_target = target
-        self.margin = float(margin)
-        self.dx = dx
         self.horizon = horizon
-        self.scheme = scheme
-        self.forecast_every = float(forecast_every)
-        self.forecast_offset = float(forecast_offset)
+        self.settings = HJSettings() if settings is None else settings
+        self.schedule = schedule
         self.threads = threads
         self.target: Disk | None = target
         self.tube: ValueTube | None = None
@@ -130,8 +121,7 @@ class HJPlanner:
         """Latest forecast issue time <= t [s]; None when the forecast is a single field."""
         if self._single_field:
             return None
-        k = math.floor((t - self.forecast_offset) / self.forecast_every + 1e-9)
-        return self.forecast_offset + k * self.forecast_every
+        return self.schedule.issue_time(t)
 
     def _field(self, issue: float | None) -> CurrentField:
         if issue is None:
@@ -151,7 +141,8 @@ class HJPlanner:
         hi = np.minimum(hi, (dom.x[1], dom.y[1]))
         if np.any(hi <= lo):
             raise ValueError(f"the box around fleet and target misses the field's domain {dom}")
-        dx = float(np.max(hi - lo)) / 200.0 if self.dx is None else float(self.dx)
+        dx = self.settings.dx
+        dx = float(np.max(hi - lo)) / 200.0 if dx is None else dx
         n = np.floor((hi - lo) / dx + 1e-9)  # keep every cell centre inside the field
         return Grid.uniform(lo[0], lo[0] + n[0] * dx, lo[1], lo[1] + n[1] * dx, dx)
 
@@ -169,8 +160,8 @@ class HJPlanner:
             )
         start = time.perf_counter()
         grid = self._grid(field, xy)
-        self.tube = solve(field, grid, self.target, t, horizon, self.u_max, scheme=self.scheme,
-                          threads=self.threads)  # fmt: skip
+        self.tube = solve(field, grid, self.target, t, horizon, self.u_max,
+                          **self.settings.solver_kwargs(), threads=self.threads)  # fmt: skip
         self.solves.append(SolveRecord(t, issue, time.perf_counter() - start, grid.shape))
         self._issue = issue
         return self.tube

@@ -31,18 +31,13 @@ from safeswarm.hjr.grid import Grid
 from safeswarm.hjr.kernels import GHOST, finish_stage
 from safeswarm.hjr.schemes import SCHEMES
 from safeswarm.hjr.sets import Disk
+from safeswarm.hjr.settings import HJSettings, check_positive
 from safeswarm.hjr.time_integration import advance, cfl_rate, substeps
 from safeswarm.hjr.tube import ValueTube
 from safeswarm.ocean.analytic import UniformFlow
 from safeswarm.ocean.base import CurrentField
 
 __all__ = ["compile_kernels", "solve"]
-
-
-def _check_positive(value: float, name: str) -> float:
-    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name}: must be a finite positive number, got {value!r}")
-    return float(value)
 
 
 def _check_coverage(field: CurrentField, grid: Grid, t0: float, t_end: float) -> None:
@@ -180,19 +175,11 @@ def solve(
         V on (time, y, x); ``tube.ds.attrs`` records ``n_steps`` and ``solve_seconds``.
     """
     start = time.perf_counter()
-    if scheme not in SCHEMES:
-        raise ValueError(f"scheme: expected one of {sorted(SCHEMES)}, got {scheme!r}")
-    scheme_id, default_order = SCHEMES[scheme]
-    rk_order = default_order if rk_order is None else rk_order
-    if rk_order not in (1, 2, 3):
-        raise ValueError(f"rk_order: expected 1, 2 or 3, got {rk_order!r}")
-    horizon = _check_positive(horizon, "horizon")
-    u_max = _check_positive(u_max, "u_max")
-    sample_interval = _check_positive(sample_interval, "sample_interval")
-    if not (0.0 < cfl <= 1.0):
-        raise ValueError(f"cfl: must lie in (0, 1], got {cfl!r}")
-    if not (0.0 < approach_floor <= 1.0):
-        raise ValueError(f"approach_floor: must lie in (0, 1], got {approach_floor!r}")
+    settings = HJSettings(grid.dx, scheme, rk_order, cfl, sample_interval, approach_floor)
+    scheme_id = SCHEMES[scheme][0]
+    rk_order, sample_interval = settings.rk_order, settings.sample_interval
+    horizon = check_positive(horizon, "horizon")
+    u_max = check_positive(u_max, "u_max")
     if not (isinstance(threads, int) and 1 <= threads <= numba.config.NUMBA_NUM_THREADS):
         raise ValueError(
             f"threads: expected an int in [1, {numba.config.NUMBA_NUM_THREADS}], got {threads!r}"
@@ -274,13 +261,10 @@ def solve(
         attrs={
             "t_end": t_end,
             "u_max": u_max,
-            "dx": grid.dx,
             "target_x": cx,
             "target_y": cy,
             "target_radius": target.radius,
-            "scheme": scheme,
-            "rk_order": rk_order,
-            "cfl": cfl,
+            **settings.to_attrs(),
             "n_steps": n_steps,
             "sample_seconds": sample_seconds,
             "solve_seconds": time.perf_counter() - start,

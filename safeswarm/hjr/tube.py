@@ -17,6 +17,7 @@ import xarray as xr
 from numba import njit
 
 from safeswarm.hjr.grid import Grid
+from safeswarm.hjr.settings import HJSettings
 
 __all__ = ["ValueTube"]
 
@@ -72,6 +73,11 @@ class ValueTube:
         self._dx = float(ds.attrs["dx"])
         self.t_end = float(ds.attrs["t_end"])
         self.u_max = float(ds.attrs["u_max"])
+
+    @property
+    def settings(self) -> HJSettings:
+        """How the tube was solved (grid spacing, scheme, RK order, CFL, sampling, floor)."""
+        return HJSettings.from_attrs(self.ds.attrs)
 
     @property
     def t0(self) -> float:

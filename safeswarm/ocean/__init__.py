@@ -9,17 +9,21 @@ from safeswarm.ocean.analytic import (
     UniformFlow,
 )
 from safeswarm.ocean.base import CurrentField, Domain, OutOfDomainError
+from safeswarm.ocean.forecasts import DAILY_AT_NOON_UTC, IssuedForecast, IssueSchedule
 from safeswarm.ocean.grid import GridField, sample_on_grid, to_posix_seconds
 from safeswarm.ocean.readers import OceanDataError, open_copernicus, open_hycom
 from safeswarm.ocean.synthetic import SyntheticGulf, to_copernicus_netcdf, to_hycom_netcdf
 
 __all__ = [
+    "DAILY_AT_NOON_UTC",
     "AnalyticFlow",
     "CurrentField",
     "Domain",
     "DoubleGyre",
     "GridField",
     "Highway",
+    "IssueSchedule",
+    "IssuedForecast",
     "MovingEddy",
     "OceanDataError",
     "OutOfDomainError",

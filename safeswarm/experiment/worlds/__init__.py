@@ -10,7 +10,6 @@ from collections.abc import Callable
 
 from safeswarm.experiment.worlds.base import (
     Forecast,
-    IssuedForecast,
     Sample,
     TimeShifted,
     World,
@@ -28,7 +27,6 @@ __all__ = [
     "DoubleGyreWorld",
     "Forecast",
     "GulfWorld",
-    "IssuedForecast",
     "Sample",
     "TimeShifted",
     "World",

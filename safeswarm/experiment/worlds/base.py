@@ -9,21 +9,20 @@ every mission is reproducible on its own, whichever executor runs it.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import ClassVar, Protocol
 
 import numpy as np
 
 from safeswarm.hjr.planner import ForecastSource
+from safeswarm.hjr.settings import HJSettings
 from safeswarm.hjr.tube import ValueTube
 from safeswarm.missions import Mission, lattice_offsets
 from safeswarm.ocean.base import CurrentField, Domain
+from safeswarm.ocean.forecasts import DAILY_AT_NOON_UTC, IssueSchedule
 
 __all__ = [
     "Forecast",
-    "IssuedForecast",
     "Sample",
     "TimeShifted",
     "World",
@@ -45,17 +44,16 @@ class Forecast:
     ----------
     planner : CurrentField or callable
         One field for the whole mission, or ``issue_time -> CurrentField`` (the planner then
-        replans at every issue time ``offset + k every``).
+        replans at every issue time of ``schedule``).
     filters : CurrentField
         The field predictive filters receive through their observation.
-    every, offset : float
-        Issue times of a callable source [s] (default: daily at 12:00 UTC).
+    schedule : IssueSchedule
+        Issue times of a callable source (default: daily at 12:00 UTC).
     """
 
     planner: ForecastSource
     filters: CurrentField
-    every: float = 86_400.0
-    offset: float = 43_200.0
+    schedule: IssueSchedule = DAILY_AT_NOON_UTC
 
 
 @dataclass(frozen=True)
@@ -71,24 +69,18 @@ class Sample:
 class World(Protocol):
     """A source of missions, truth currents and forecasts (see the module docstring).
 
-    ``hj_dx`` [m] is the world's HJ grid spacing, used when the study's planner leaves
-    ``dx`` unset.
+    ``hj_dx`` [m] is the world's HJ grid spacing (its data's resolution), used when the
+    study's planner leaves ``dx`` unset.
     """
 
     name: ClassVar[str]
     hj_dx: float
 
     def sample(
-        self,
-        index: int,
-        seed: int,
-        n_agents: int,
-        duration: float,
-        hj_dx: float,
-        scheme: str = "weno5",
+        self, index: int, seed: int, n_agents: int, duration: float, hj: HJSettings
     ) -> Sample:
         """Sample mission ``index`` with its truth (and, if the world solves one while
-        sampling, the hindcast tube on a grid of ``hj_dx`` with ``scheme``)."""
+        sampling, the hindcast tube, solved with ``hj``)."""
         ...
 
     def mission(self, index: int, seed: int, n_agents: int, duration: float) -> Mission:
@@ -125,30 +117,3 @@ class TimeShifted:
 
     def is_land(self, xy: np.ndarray) -> np.ndarray:
         return self.field.is_land(xy)
-
-
-@dataclass(frozen=True)
-class IssuedForecast:
-    """The forecast issued last at or before the query time, as one field.
-
-    v(t, x) = F(issue(t)).v(t, x) with issue(t) = offset + floor((t - offset) / every) every
-    and F the source ``issue_time -> CurrentField``. The domain is that of the first issue's
-    field.
-    """
-
-    source: Callable[[float], CurrentField]
-    every: float
-    offset: float
-
-    def issue_time(self, t: float) -> float:
-        return self.offset + math.floor((t - self.offset) / self.every + 1e-9) * self.every
-
-    @property
-    def domain(self) -> Domain:
-        return self.source(self.offset).domain
-
-    def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
-        return self.source(self.issue_time(t)).velocity(t, xy)
-
-    def is_land(self, xy: np.ndarray) -> np.ndarray:
-        return self.source(self.offset).is_land(xy)

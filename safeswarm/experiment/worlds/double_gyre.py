@@ -12,15 +12,16 @@ import numpy as np
 from safeswarm.experiment.spec import StudyError
 from safeswarm.experiment.worlds.base import (
     Forecast,
-    IssuedForecast,
     Sample,
     TimeShifted,
     lattice_offsets,
     mission_rng,
 )
+from safeswarm.hjr.settings import HJSettings
 from safeswarm.missions import Mission
 from safeswarm.ocean.analytic import DoubleGyre
 from safeswarm.ocean.base import CurrentField, OutOfDomainError
+from safeswarm.ocean.forecasts import DAILY_AT_NOON_UTC, IssuedForecast
 
 __all__ = ["DoubleGyreWorld"]
 
@@ -71,13 +72,7 @@ class DoubleGyreWorld:
         return DoubleGyre(self.width, self.u0 * scale_u0, self.epsilon * scale_eps, self.period)
 
     def sample(
-        self,
-        index: int,
-        seed: int,
-        n_agents: int,
-        duration: float,
-        hj_dx: float,
-        scheme: str = "weno5",
+        self, index: int, seed: int, n_agents: int, duration: float, hj: HJSettings
     ) -> Sample:
         """The mission and the (analytic) truth; nothing is solved while sampling."""
         return Sample(self.mission(index, seed, n_agents, duration), self._gyre())
@@ -147,8 +142,7 @@ class DoubleGyreWorld:
             field = self._perturbed(mission_rng(seed, index, 1))
             return Forecast(planner=field, filters=field)
         source = _IssuedSource(self, index, seed)
-        every, offset = 86_400.0, 43_200.0
-        return Forecast(source, IssuedForecast(source, every, offset), every, offset)
+        return Forecast(source, IssuedForecast(source, DAILY_AT_NOON_UTC), DAILY_AT_NOON_UTC)
 
 
 @dataclass(frozen=True)

@@ -23,9 +23,11 @@ import numpy as np
 
 from safeswarm.experiment.sampling import MissionSampler, SamplingSettings, data_box, hindcast_field
 from safeswarm.experiment.spec import StudyError
-from safeswarm.experiment.worlds.base import Forecast, IssuedForecast, Sample
+from safeswarm.experiment.worlds.base import Forecast, Sample
+from safeswarm.hjr.settings import HJSettings
 from safeswarm.missions import Mission
 from safeswarm.ocean.base import CurrentField
+from safeswarm.ocean.forecasts import DAILY_AT_NOON_UTC, IssuedForecast
 from safeswarm.ocean.grid import GridField
 from safeswarm.ocean.land import is_land
 from safeswarm.ocean.readers import open_copernicus
@@ -34,7 +36,6 @@ from safeswarm.ocean.synthetic import SyntheticGulf, to_copernicus_netcdf
 __all__ = ["GulfWorld"]
 
 _EPOCH = np.datetime64("1970-01-01T00:00:00", "s")
-_DAY, _NOON = 86_400.0, 43_200.0
 
 
 def _datetime(t: float) -> np.datetime64:
@@ -75,36 +76,28 @@ class GulfWorld:
     def _bounds(self, mission: Mission) -> tuple[float, float, float, float]:
         return data_box(mission.frame.lon0, mission.frame.lat0, self.box_half_width)
 
-    def _sampler(
-        self, n_agents: int, duration: float, hj_dx: float, scheme: str = "weno5"
-    ) -> MissionSampler:
-        key = (n_agents, duration, hj_dx, scheme)
+    def _sampler(self, n_agents: int, duration: float, hj: HJSettings) -> MissionSampler:
+        key = (n_agents, duration, hj)
         if key not in self._samplers:
             settings = SamplingSettings(n_agents=n_agents, duration_h=duration / 3600.0,
                                         ttr_range_h=(duration / 7200.0, duration / 3600.0),
-                                        box_half_width=self.box_half_width,
-                                        hj_dx=hj_dx, hj_scheme=scheme)  # fmt: skip
+                                        box_half_width=self.box_half_width, hj=hj)  # fmt: skip
             self._samplers[key] = MissionSampler(self.gulf, settings=settings)
         return self._samplers[key]
 
     def sample(
-        self,
-        index: int,
-        seed: int,
-        n_agents: int,
-        duration: float,
-        hj_dx: float,
-        scheme: str = "weno5",
+        self, index: int, seed: int, n_agents: int, duration: float, hj: HJSettings
     ) -> Sample:
         """Mission ``index`` with its truth and the hindcast value function the sampler
-        solved (on the whole data box, grid ``hj_dx``, ``scheme``). The sampler's hindcast
-        field is :meth:`truth` when ``dx`` is unset, and is reused then."""
-        drawn = self._sampler(n_agents, duration, hj_dx, scheme).draw(seed, index)
+        solved (on the whole data box, with ``hj``). The sampler's hindcast field is
+        :meth:`truth` when ``dx`` is unset, and is reused then."""
+        drawn = self._sampler(n_agents, duration, hj).draw(seed, index)
         truth = drawn.hindcast if self.dx is None else self.truth(drawn.mission, index, seed)
         return Sample(drawn.mission, truth, drawn.tube)
 
     def mission(self, index: int, seed: int, n_agents: int, duration: float) -> Mission:
-        return self._sampler(n_agents, duration, self.hj_dx).sample_one(seed, index)[0]
+        hj = HJSettings(dx=self.hj_dx)
+        return self._sampler(n_agents, duration, hj).sample_one(seed, index)[0]
 
     def check_mission(self, mission: Mission) -> None:
         if mission.frame is None:
@@ -126,7 +119,7 @@ class GulfWorld:
 
     def forecast(self, mission: Mission, index: int, seed: int) -> Forecast:
         source = _DailyForecasts(self, mission)
-        return Forecast(source, IssuedForecast(source, _DAY, _NOON), _DAY, _NOON)
+        return Forecast(source, IssuedForecast(source, DAILY_AT_NOON_UTC), DAILY_AT_NOON_UTC)
 
 
 @dataclass

@@ -1,0 +1,99 @@
+"""How a value function is solved: one frozen value, stored with every tube.
+
+:class:`HJSettings` holds everything about a solve that is not the problem itself (the field,
+the box, the target, the times and the speed): grid spacing, spatial scheme, Runge–Kutta
+order, CFL number, the field's sampling interval and the approach-speed floor of the target
+profile. :func:`~safeswarm.hjr.solve` records them in the tube's attributes and
+:attr:`ValueTube.settings <safeswarm.hjr.tube.ValueTube.settings>` reads them back, so "was
+this tube solved the way I would solve it" is ``tube.settings == settings``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from safeswarm.hjr.schemes import SCHEMES
+
+__all__ = ["HJSettings", "check_positive"]
+
+
+@dataclass(frozen=True)
+class HJSettings:
+    """Numerical settings of a multi-time HJ solve.
+
+    Parameters
+    ----------
+    dx : float or None
+        Grid spacing [m]. None only for a planner, which then takes the longer side of its
+        box / 200; a solved tube always records its spacing.
+    scheme : {"weno5", "eno2", "upwind1"}
+        Spatial scheme (see :mod:`safeswarm.hjr.schemes`).
+    rk_order : {1, 2, 3} or None
+        TVD Runge–Kutta order; None: the scheme's own (3 for WENO5, 2 for ENO2, 1 for first
+        order), resolved here so that equal solves compare equal.
+    cfl : float
+        CFL number C in (0, 1].
+    sample_interval : float
+        Spacing [s] of the field samples, interpolated linearly in time.
+    approach_floor : float
+        Floor f in (0, 1] of the approach speed max(u_max - v . n, f u_max) of the target
+        profile.
+    """
+
+    dx: float | None = None
+    scheme: str = "weno5"
+    rk_order: int | None = None
+    cfl: float = 0.75
+    sample_interval: float = 3600.0
+    approach_floor: float = 0.2
+
+    def __post_init__(self) -> None:
+        if self.scheme not in SCHEMES:
+            raise ValueError(f"scheme: expected one of {sorted(SCHEMES)}, got {self.scheme!r}")
+        if self.rk_order is None:
+            object.__setattr__(self, "rk_order", SCHEMES[self.scheme][1])
+        if self.rk_order not in (1, 2, 3):
+            raise ValueError(f"rk_order: expected 1, 2 or 3, got {self.rk_order!r}")
+        if self.dx is not None:
+            object.__setattr__(self, "dx", check_positive(self.dx, "dx"))
+        interval = check_positive(self.sample_interval, "sample_interval")
+        object.__setattr__(self, "sample_interval", interval)
+        if not (0.0 < self.cfl <= 1.0):
+            raise ValueError(f"cfl: must lie in (0, 1], got {self.cfl!r}")
+        if not (0.0 < self.approach_floor <= 1.0):
+            raise ValueError(f"approach_floor: must lie in (0, 1], got {self.approach_floor!r}")
+
+    def solver_kwargs(self) -> dict[str, Any]:
+        """The keyword arguments of :func:`~safeswarm.hjr.solve` these settings fix (all but
+        ``dx``, which is the grid's)."""
+        d = asdict(self)
+        del d["dx"]
+        return d
+
+    def to_attrs(self) -> dict[str, Any]:
+        """NetCDF-safe attributes (``dx`` must be set)."""
+        if self.dx is None:
+            raise ValueError("HJSettings.to_attrs: a solved tube has a grid spacing (dx)")
+        return asdict(self)
+
+    @classmethod
+    def from_attrs(cls, attrs: Mapping[str, Any]) -> HJSettings:
+        """The settings recorded by :meth:`to_attrs` in a tube's attributes."""
+        return cls(
+            dx=float(attrs["dx"]),
+            scheme=str(attrs["scheme"]),
+            rk_order=int(attrs["rk_order"]),
+            cfl=float(attrs["cfl"]),
+            sample_interval=float(attrs["sample_interval"]),
+            approach_floor=float(attrs["approach_floor"]),
+        )
+
+
+def check_positive(value: Any, name: str) -> float:
+    """``value`` as a float if it is a finite positive number, else ValueError naming it."""
+    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{name}: must be a finite positive number, got {value!r}")
+    return float(value)

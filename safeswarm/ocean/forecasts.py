@@ -1,0 +1,84 @@
+"""Forecasts issued on a schedule: when each one is issued, and the one in force at a time.
+
+Operational products are issued at fixed times (HYCOM and Copernicus: daily, at 12:00 UTC
+in the paper's set-up). :class:`IssueSchedule` is that rule as a value; :class:`IssuedForecast`
+is a family of forecasts ``issue_time -> CurrentField`` seen as one field that, at each time,
+answers with the forecast issued last.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from safeswarm.ocean.base import CurrentField, Domain
+
+__all__ = ["DAILY_AT_NOON_UTC", "IssueSchedule", "IssuedForecast"]
+
+_DAY = 86_400.0
+
+
+@dataclass(frozen=True)
+class IssueSchedule:
+    """Issue times offset + k every, k integer [s].
+
+    Parameters
+    ----------
+    every : float
+        Interval between issues [s] (> 0).
+    offset : float
+        One issue time [s]; for POSIX seconds 43 200 s is 12:00 UTC.
+    """
+
+    every: float = _DAY
+    offset: float = _DAY / 2
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.every) and self.every > 0):
+            raise ValueError(f"every: must be finite and positive, got {self.every!r}")
+        if not math.isfinite(self.offset):
+            raise ValueError(f"offset: must be finite, got {self.offset!r}")
+        object.__setattr__(self, "every", float(self.every))
+        object.__setattr__(self, "offset", float(self.offset))
+
+    def issue_time(self, t: float) -> float:
+        """The latest issue time at or before ``t``: offset + floor((t - offset) / every) every.
+
+        The floor is taken with a relative slack of 1e-9 interval, so that a time that is an
+        issue time up to rounding counts as that issue.
+        """
+        return self.offset + math.floor((t - self.offset) / self.every + 1e-9) * self.every
+
+
+#: The paper's schedule: daily at 12:00 UTC (POSIX seconds).
+DAILY_AT_NOON_UTC = IssueSchedule()
+
+
+@dataclass(frozen=True)
+class IssuedForecast:
+    """The forecast issued last at or before the query time, as one field.
+
+    v(t, x) = F(issue(t)).v(t, x) with issue(t) = ``schedule.issue_time(t)`` and F the source
+    ``issue_time -> CurrentField``. The domain and land are those of the field issued at the
+    schedule's offset.
+    """
+
+    source: Callable[[float], CurrentField]
+    schedule: IssueSchedule = DAILY_AT_NOON_UTC
+
+    def issue_time(self, t: float) -> float:
+        """The issue time of the forecast in force at ``t`` [s]."""
+        return self.schedule.issue_time(t)
+
+    @property
+    def domain(self) -> Domain:
+        return self.source(self.schedule.offset).domain
+
+    def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
+        return self.source(self.issue_time(t)).velocity(t, xy)
+
+    def is_land(self, xy: np.ndarray) -> np.ndarray:
+        return self.source(self.schedule.offset).is_land(xy)
