@@ -1,28 +1,73 @@
 """Performance policies: each vessel's own controller, blind to the rest of the fleet.
 
-A performance policy is any callable ``policy(t, xy) -> (N, 2)`` control [m/s] with
-|u_i| <= U_max,i; it may define ``reset(mission)``, which the simulator calls first.
-The time-optimal HJ planner lives in :mod:`safeswarm.hjr`; this module holds the simple ones.
+A :class:`PerformancePolicy` has a ``name`` (recorded in trajectories), ``reset(mission)``
+(called by the simulator before the first step) and ``policy(t, xy) -> (N, 2)`` controls
+[m/s] with |u_i| <= U_max,i. The time-optimal HJ planner lives in :mod:`safeswarm.hjr`;
+this module holds the protocol and the simple policies; :class:`FunctionPolicy` turns a plain
+function ``f(t, xy)`` into one.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from safeswarm.missions import Mission
 
-__all__ = ["PerformancePolicy", "StraightToTarget"]
+__all__ = ["Drift", "FunctionPolicy", "PerformancePolicy", "StraightToTarget"]
 
 
 @runtime_checkable
 class PerformancePolicy(Protocol):
     """A per-vessel performance controller."""
 
+    name: str
+
+    def reset(self, mission: Mission) -> None:
+        """Prepare for ``mission`` (its target, its horizon); called before the first step."""
+        ...
+
     def __call__(self, t: float, xy: np.ndarray) -> np.ndarray:
         """Controls (N, 2) [m/s] for positions ``xy`` (N, 2) [m] at time ``t`` [s]."""
         ...
+
+
+class FunctionPolicy:
+    """A stateless policy from a function: u = f(t, xy); ``reset`` does nothing.
+
+    Parameters
+    ----------
+    fn : callable
+        ``fn(t, xy) -> (N, 2)`` controls [m/s].
+    name : str, optional
+        Recorded name (default: the function's ``__name__``).
+    """
+
+    def __init__(self, fn: Callable[[float, np.ndarray], np.ndarray], name: str | None = None):
+        if not callable(fn):
+            raise TypeError(f"FunctionPolicy: expected a callable f(t, xy), got {fn!r}")
+        self.fn = fn
+        self.name = name if name is not None else getattr(fn, "__name__", "function")
+
+    def reset(self, mission: Mission) -> None:
+        """Nothing to prepare."""
+
+    def __call__(self, t: float, xy: np.ndarray) -> np.ndarray:
+        return self.fn(t, xy)
+
+
+class Drift:
+    """No thrust: u_i = 0, the vessels drift with the current (passive drifters)."""
+
+    name = "drift"
+
+    def reset(self, mission: Mission) -> None:
+        """Nothing to prepare."""
+
+    def __call__(self, t: float, xy: np.ndarray) -> np.ndarray:
+        return np.zeros_like(np.asarray(xy, dtype=float))
 
 
 class StraightToTarget:

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable
 
 import numpy as np
 import xarray as xr
@@ -24,10 +23,10 @@ from safeswarm.config import SimSettings, SwarmParams
 from safeswarm.filters.base import FilterStatus, Observation, SafetyFilter
 from safeswarm.missions import Mission, as_positions
 from safeswarm.ocean.base import CurrentField, OutOfDomainError
+from safeswarm.policies import PerformancePolicy
 
 __all__ = ["rk4_step", "simulate", "trajectory_dataset", "trajectory_mission", "trajectory_params"]
 
-Policy = Callable[[float, np.ndarray], np.ndarray]
 _THRUST_TOL = 1e-9
 
 
@@ -114,7 +113,7 @@ def _check_controls(name: str, u: np.ndarray, n: int, u_max: np.ndarray, t: floa
 def simulate(
     mission: Mission,
     truth: CurrentField,
-    policy: Policy,
+    policy: PerformancePolicy,
     safety: SafetyFilter,
     params: SwarmParams,
     settings: SimSettings | None = None,
@@ -128,9 +127,10 @@ def simulate(
         Start positions, target and duration T.
     truth : CurrentField
         Currents that move the vessels.
-    policy : callable
-        Performance policy ``policy(t, xy) -> (N, 2)`` m/s; ``policy.reset(mission)`` is
-        called first when it exists.
+    policy : PerformancePolicy
+        Performance policy ``policy(t, xy) -> (N, 2)`` m/s with a ``name``;
+        ``policy.reset(mission)`` is called first. A plain function f(t, xy) can be wrapped in
+        :class:`~safeswarm.policies.FunctionPolicy`.
     safety : SafetyFilter
         Safety layer; ``safety.reset(obs)`` is called at t0.
     params : SwarmParams
@@ -146,6 +146,11 @@ def simulate(
         See :func:`trajectory_dataset`. Recorded instants t_k = t0 + k dt for
         k = 0..ceil(T / dt) (the last one clamped to t0 + T), controls included.
     """
+    if not isinstance(policy, PerformancePolicy):
+        raise TypeError(
+            f"policy: {policy!r} is not a PerformancePolicy (a name, reset(mission) and "
+            "__call__(t, xy)); wrap a plain function f(t, xy) in safeswarm.policies.FunctionPolicy"
+        )
     settings = settings or SimSettings()
     q = as_positions(mission.starts, "mission.starts").copy()
     n = q.shape[0]
@@ -172,9 +177,8 @@ def simulate(
     if safety.modes:
         rec["mode"] = np.empty((n_steps + 1, n), dtype=np.int8)
     stranded = np.zeros(n, dtype=bool)
-    policy_name = getattr(policy, "name", type(policy).__name__)
-    if hasattr(policy, "reset"):
-        policy.reset(mission)
+    policy_name = policy.name
+    policy.reset(mission)
     safety.reset(Observation(t=mission.t0, positions=q.copy(), forecast=forecast))
 
     for k, t in enumerate(times):

@@ -62,6 +62,9 @@ class Breathing:
     def __init__(self, u_max: float, t_turn: float):
         self.u_max, self.t_turn = u_max, t_turn
 
+    def reset(self, mission: Mission) -> None:
+        """Stateless: nothing to prepare."""
+
     def __call__(self, t, xy):
         d = xy - xy.mean(axis=0)
         d /= np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)[:, None]

@@ -111,9 +111,7 @@ def test_a_mission_starting_on_land_is_rejected(sampler):
         frame=frame,
     )
     with pytest.raises(ValueError, match="start on land"):
-        ss.simulate(
-            m, field, lambda t, xy: np.zeros_like(xy), ss.filters.Passthrough(), ss.SwarmParams()
-        )
+        ss.simulate(m, field, ss.policies.Drift(), ss.filters.Passthrough(), ss.SwarmParams())
 
 
 def test_bad_settings():

@@ -12,14 +12,13 @@ from safeswarm.ocean import (
     SteadyVortex,
     UniformFlow,
 )
-from safeswarm.policies import StraightToTarget
+from safeswarm.policies import Drift, FunctionPolicy, StraightToTarget
 from safeswarm.sim import rk4_step, trajectory_mission, trajectory_params
 
 PARAMS = ss.SwarmParams()
 
 
-def _zero(t, xy):
-    return np.zeros_like(xy)
+_zero = Drift()
 
 
 def _mission(starts, duration=24 * 3600.0, target=(0.0, 0.0), t0=0.0):
@@ -122,7 +121,7 @@ def test_leaving_the_field_mid_mission_says_when():
         return np.tile([0.0, 0.1], (xy.shape[0], 1))
 
     with pytest.raises(OutOfDomainError, match="left the truth field after t="):
-        ss.simulate(m, field, push_north, Passthrough(), PARAMS)
+        ss.simulate(m, field, FunctionPolicy(push_north), Passthrough(), PARAMS)
 
 
 class _TooStrong(SafetyFilter):
@@ -241,3 +240,13 @@ def test_compiled_path_raises_where_the_velocity_would():
     field = _land_field()
     with pytest.raises(OutOfDomainError, match="left the field's domain"):
         field.advect(0.0, np.array([[1e3, 9.9e3]]), np.array([[0.0, 0.1]]), 600.0, 10)
+
+
+def test_a_policy_needs_a_name_and_reset():
+    m = _mission([[0.0, 0.0]], duration=1200.0)
+    with pytest.raises(TypeError, match="FunctionPolicy"):
+        ss.simulate(m, UniformFlow(), lambda t, xy: np.zeros_like(xy), Passthrough(), PARAMS)
+    traj = ss.simulate(m, UniformFlow(0.1, 0.0), FunctionPolicy(lambda t, xy: 0.05 + 0 * xy),
+                       Passthrough(), PARAMS)  # fmt: skip
+    assert traj.attrs["policy"] == "<lambda>"
+    np.testing.assert_allclose(traj["position"].values[-1], [[1200.0 * 0.15, 1200.0 * 0.05]])

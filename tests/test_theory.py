@@ -7,6 +7,7 @@ from safeswarm.filters import LISIC, Passthrough
 from safeswarm.graph import initial_edges
 from safeswarm.missions import demo_mission
 from safeswarm.plotting import save_figure
+from safeswarm.policies import Drift
 from safeswarm.potential import potential
 from safeswarm.sim import trajectory_dataset
 from safeswarm.theory import energy_check, plot_energy, tension_energy
@@ -14,8 +15,7 @@ from safeswarm.theory import energy_check, plot_energy, tension_energy
 P = SwarmParams()
 
 
-def _zero(t, xy):
-    return np.zeros_like(xy)
+_zero = Drift()
 
 
 @pytest.fixture(scope="module")
