@@ -14,7 +14,38 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["SimSettings", "SwarmParams"]
+__all__ = ["JsonRecord", "SimSettings", "SwarmParams"]
+
+
+class JsonRecord:
+    """Mixin: JSON, equality and hashing of a value object from its ``to_dict``.
+
+    A subclass defines ``to_dict()`` (plain JSON types) and the classmethod ``from_dict``
+    (its inverse); equality is equality of the dicts, so objects holding arrays compare by
+    value, and the hash is that of the JSON text.
+    """
+
+    def to_dict(self) -> dict[str, Any]:
+        raise NotImplementedError
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Any:
+        raise NotImplementedError
+
+    def to_json(self) -> str:
+        """The object as JSON text (the dict of :meth:`to_dict`)."""
+        return json.dumps(self.to_dict())
+
+    @classmethod
+    def from_json(cls, text: str) -> Any:
+        """Inverse of :meth:`to_json`."""
+        return cls.from_dict(json.loads(text))
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, type(self)) and self.to_dict() == other.to_dict()
+
+    def __hash__(self) -> int:
+        return hash(self.to_json())
 
 
 def _require(condition: bool, field: str, message: str) -> None:
@@ -31,7 +62,7 @@ def _finite_positive(value: float, field: str) -> None:
 
 
 @dataclass(frozen=True, eq=False)
-class SwarmParams:
+class SwarmParams(JsonRecord):
     """Parameters of the fleet and of the paper's safety layer (Table II).
 
     Parameters
@@ -111,19 +142,6 @@ class SwarmParams:
     def from_dict(cls, d: dict[str, Any]) -> SwarmParams:
         """Inverse of :meth:`to_dict`."""
         return cls(**d)
-
-    def to_json(self) -> str:
-        return json.dumps(self.to_dict())
-
-    @classmethod
-    def from_json(cls, text: str) -> SwarmParams:
-        return cls.from_dict(json.loads(text))
-
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, SwarmParams) and self.to_dict() == other.to_dict()
-
-    def __hash__(self) -> int:
-        return hash(self.to_json())
 
 
 @dataclass(frozen=True)

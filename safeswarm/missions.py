@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from safeswarm.config import JsonRecord
 from safeswarm.geo import LocalFrame
 
 __all__ = [
@@ -43,7 +44,7 @@ def as_positions(xy: Any, name: str = "positions") -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class Mission:
+class Mission(JsonRecord):
     """One fleet mission.
 
     Parameters
@@ -114,19 +115,6 @@ class Mission:
         d = dict(d)
         frame = d.pop("frame", None)
         return cls(frame=None if frame is None else LocalFrame(**frame), **d)
-
-    def to_json(self) -> str:
-        return json.dumps(self.to_dict())
-
-    @classmethod
-    def from_json(cls, text: str) -> Mission:
-        return cls.from_dict(json.loads(text))
-
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, Mission) and self.to_dict() == other.to_dict()
-
-    def __hash__(self) -> int:
-        return hash(self.to_json())
 
 
 def save_missions(missions: list[Mission], path: str | Path) -> Path:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 import numpy as np
@@ -145,24 +146,16 @@ def draw_trajectories(
     return TrajectoryArtists(mesh, sc, t)
 
 
-def plot_trajectories(
-    traj: xr.Dataset,
-    field: CurrentField,
-    *,
-    snapshot_time: float | None = None,
-    extent: tuple[float, float, float, float] | None = None,
-    resolution: int = 120,
-) -> Figure:
+def plot_trajectories(traj: xr.Dataset, field: CurrentField, **view: Any) -> Figure:
     """Trajectories over a current snapshot, vessels coloured by time spent isolated.
 
-    One Axes drawn by :func:`draw_trajectories`, with colorbars for the current speed and
+    One Axes drawn by :func:`draw_trajectories` (``view``: its keyword arguments
+    ``snapshot_time``, ``extent``, ``resolution``), with colorbars for the current speed and
     the fraction of time isolated, and a legend.
     """
     fig = Figure(figsize=(8, 7), layout="constrained")
     ax = fig.subplots()
-    art = draw_trajectories(
-        ax, traj, field, snapshot_time=snapshot_time, extent=extent, resolution=resolution
-    )
+    art = draw_trajectories(ax, traj, field, **view)
     hours = (art.snapshot_time - trajectory_mission(traj).t0) / 3600.0
     fig.colorbar(art.speed, ax=ax, label=f"current speed at t0 + {hours:.1f} h [m/s]")
     fig.colorbar(art.isolation, ax=ax, label="fraction of time isolated")

@@ -91,15 +91,7 @@ def open_copernicus(paths: PathLike | Sequence[PathLike]) -> xr.Dataset:
         ``vo`` (or, for the merged-uv product, ``utotal``, ``vtotal``) on
         (time, depth, latitude, longitude), float32 with NaN on land.
 
-    Returns
-    -------
-    xarray.Dataset
-        ``water_u``, ``water_v`` [m/s] of the shallowest layer on (time, lat, lon).
-
-    Raises
-    ------
-    OceanDataError
-        If a file is missing or malformed, or the files do not fit together.
+    Returns the same canonical Dataset and raises the same errors as :func:`open_hycom`.
     """
     return _open(paths, _COPERNICUS)
 
