@@ -38,6 +38,7 @@ from safeswarm.filters import (
     Passthrough,
     ReactiveConnectivity,
     SafetyFilter,
+    SolverInfo,
 )
 from safeswarm.graph import adjacency
 from safeswarm.missions import demo_mission
@@ -96,7 +97,7 @@ class _Timed(SafetyFilter):
         start = time.perf_counter()
         out = self.inner(obs, u_perf)
         self.times.append(time.perf_counter() - start)
-        self.skipped.append(bool(out.info.get("skipped", False)))
+        self.skipped.append(isinstance(out.info, SolverInfo) and out.info.skipped)
         return out
 
 

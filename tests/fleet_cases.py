@@ -1,12 +1,62 @@
-"""Shared configurations for the safety-filter tests."""
+"""Shared configurations and helpers for the safety-filter tests."""
 
 import numpy as np
 
-import safeswarm as ss
 from safeswarm.config import SwarmParams
+from safeswarm.filters import Observation, SafetyFilter
 from safeswarm.graph import adjacency
 from safeswarm.missions import Mission, demo_mission
 from safeswarm.ocean import DoubleGyre, UniformFlow
+
+P = SwarmParams()
+STILL = UniformFlow()
+
+#: Four vessels 4 - 6 km apart (no pair near R_coll or R_c) and gentle performance controls
+#: inside every input polygon: a filter must let them pass.
+COMFORTABLE_FLEET = np.array([[0.0, 0.0], [4000.0, 0.0], [0.0, 4500.0], [4200.0, 4100.0]])
+COMFORTABLE_U = np.array([[0.03, 0.0], [0.0, 0.04], [-0.02, 0.01], [0.01, -0.05]])
+
+
+def reset_filter(
+    cls: type[SafetyFilter], q, field=STILL, t: float = 0.0, **kw
+) -> tuple[SafetyFilter, Observation]:
+    """``cls(P, **kw)`` reset at the observation (t, q, field); returns both."""
+    f = cls(P, **kw)
+    obs = Observation(t, np.asarray(q, float), field)
+    f.reset(obs)
+    return f, obs
+
+
+def shortcut_pair(
+    cls: type[SafetyFilter], q, field=STILL, t: float = 0.0, **kw
+) -> tuple[SafetyFilter, SafetyFilter, Observation]:
+    """The filter with the inactive-step shortcut on and off, both reset at (t, q, field)."""
+    on, obs = reset_filter(cls, q, field, t, **kw)
+    off, _ = reset_filter(cls, q, field, t, skip_inactive=False, **kw)
+    return on, off, obs
+
+
+def count_calls(monkeypatch, module, name: str) -> list:
+    """Replace ``module.name`` by a wrapper that appends to the returned list per call."""
+    calls = []
+    real = getattr(module, name)
+
+    def counting(*args, **kw):
+        calls.append(1)
+        return real(*args, **kw)
+
+    monkeypatch.setattr(module, name, counting)
+    return calls
+
+
+class FailingConic:
+    """Stands in for the MPC filter's CasADi solver: every solve fails."""
+
+    def __call__(self, **kw):
+        return {"x": np.zeros(1)}
+
+    def stats(self):
+        return {"success": False, "return_status": "forced failure"}
 
 
 class Divergent:
@@ -76,12 +126,12 @@ def breathing_case() -> tuple[Mission, DoubleGyre, Breathing]:
     return (
         demo_mission(n_agents=9, hours=6.0, spacing=8000.0),
         DoubleGyre(),
-        Breathing(SwarmParams().u_max, 2 * 3600.0),
+        Breathing(P.u_max, 2 * 3600.0),
     )
 
 
-class Recorder(ss.filters.SafetyFilter):
-    """Passes calls through and keeps each output's ``info``."""
+class Recorder(SafetyFilter):
+    """Passes calls through and keeps each output's ``info`` (a ``SolverInfo`` here)."""
 
     def __init__(self, inner):
         self.inner, self.name, self.modes, self.infos = inner, inner.name, inner.modes, []

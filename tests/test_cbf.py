@@ -1,37 +1,27 @@
 import math
+from functools import partial
 
 import cvxpy as cp
 import numpy as np
 import pytest
-from fleet_cases import Divergent, links_lost
+from fleet_cases import COMFORTABLE_FLEET, COMFORTABLE_U, Divergent, P, links_lost, reset_filter
 from scipy.sparse.csgraph import connected_components
 
 import safeswarm as ss
-from safeswarm.config import SwarmParams
-from safeswarm.filters import FilterStatus, Observation, Passthrough
+from safeswarm.filters import FilterStatus, Passthrough
 from safeswarm.filters.barriers import connectivity_pairs, smooth_fiedler
 from safeswarm.filters.cbf import CBFQP
 from safeswarm.graph import adjacency
 from safeswarm.missions import demo_mission
 from safeswarm.ocean import UniformFlow
 
-P = SwarmParams()
-STILL = UniformFlow()
-
-
-def _filter(q, field=STILL, **kw):
-    f = CBFQP(P, **kw)
-    obs = Observation(0.0, np.asarray(q, float), field)
-    f.reset(obs)
-    return f, obs
+_filter = partial(reset_filter, CBFQP)
 
 
 def test_safe_input_passes_unchanged():
-    q = np.array([[0.0, 0.0], [4000.0, 0.0], [0.0, 4500.0], [4200.0, 4100.0]])
-    u_perf = np.array([[0.03, 0.0], [0.0, 0.04], [-0.02, 0.01], [0.01, -0.05]])
-    f, obs = _filter(q)
-    out = f(obs, u_perf)
-    np.testing.assert_allclose(out.u, u_perf, atol=1e-6)
+    f, obs = _filter(COMFORTABLE_FLEET)
+    out = f(obs, COMFORTABLE_U)
+    np.testing.assert_allclose(out.u, COMFORTABLE_U, atol=1e-6)
     assert np.all(out.status == FilterStatus.OK)
 
 
@@ -95,7 +85,7 @@ def test_infeasible_divergence_is_relaxed_not_an_error():
     out = f(obs, np.zeros((3, 2)))
     assert np.all(np.isfinite(out.u)) and np.all(np.hypot(*out.u.T) <= P.u_max)
     assert out.status[0] == FilterStatus.RELAXED and out.status[1] == FilterStatus.RELAXED
-    assert out.info["max_slack"] > 1e-3
+    assert out.info.max_slack > 1e-3
 
 
 def test_solver_failure_falls_back_to_lisic_and_says_so():
@@ -103,7 +93,7 @@ def test_solver_failure_falls_back_to_lisic_and_says_so():
     f, obs = _filter(q, max_iter=1)
     out = f(obs, np.array([[0.05, 0.0], [-0.05, 0.0], [0.0, 0.0]]))
     assert np.all(out.status == FilterStatus.FAILED)
-    assert out.info["fallback"] == "lisic" and out.info["solver_status"] != "solved"
+    assert out.info.fallback == "lisic" and out.info.solver_status != "solved"
     lisic = ss.filters.LISIC(P)
     lisic.reset(obs)
     np.testing.assert_allclose(out.u, lisic(obs, np.array([[0.05, 0.0], [-0.05, 0.0], [0, 0]])).u)
@@ -149,13 +139,9 @@ def test_simulated_mission_bounded_and_loses_fewer_links_than_passthrough(edges)
     assert ours["steps_failed"] == 0
 
 
-def test_bad_input():
-    with pytest.raises(ValueError, match="gamma"):
-        CBFQP(P, gamma=0.0)
-    with pytest.raises(ValueError, match="edges"):
-        CBFQP(P, edges="tree")
-    with pytest.raises(ValueError, match="polygon_sides"):
-        CBFQP(P, polygon_sides=6)
-    f, obs = _filter(np.zeros((2, 2)) + [[0, 0], [500, 0]])
-    with pytest.raises(ValueError, match="forecast"):
-        f(Observation(0.0, obs.positions), np.zeros((2, 2)))
+@pytest.mark.parametrize(
+    ("option", "value"), [("gamma", 0.0), ("edges", "tree"), ("polygon_sides", 6)]
+)
+def test_bad_options_are_named(option, value):
+    with pytest.raises(ValueError, match=option):
+        CBFQP(P, **{option: value})

@@ -1,36 +1,32 @@
 """The CBF-QP's inactive-step shortcut: exact, switchable, counted, warm-start consistent."""
 
+from functools import partial
+
 import numpy as np
 import pytest
 from fleet_cases import (
+    P,
     Recorder,
     assert_same_trajectory,
     breathing_case,
+    count_calls,
     pentagon,
     random_chain,
     random_gyre,
     random_mission,
+    shortcut_pair,
 )
 
 import safeswarm as ss
 from safeswarm.config import SwarmParams
-from safeswarm.filters import FilterStatus, Observation
+from safeswarm.filters import FilterStatus, Observation, barriers
 from safeswarm.filters import cbf as cbf_module
 from safeswarm.filters.barriers import input_polygon, polygon_projection
 from safeswarm.filters.cbf import CBFQP
 from safeswarm.missions import demo_mission
 from safeswarm.ocean import DoubleGyre, UniformFlow
 
-P = SwarmParams()
-STILL = UniformFlow()
-
-
-def _pair(q, field=STILL, **kw):
-    on, off = CBFQP(P, **kw), CBFQP(P, skip_inactive=False, **kw)
-    obs = Observation(0.0, np.asarray(q, float), field)
-    on.reset(obs)
-    off.reset(obs)
-    return on, off, obs
+_pair = partial(shortcut_pair, CBFQP)
 
 
 def test_polygon_projection_satisfies_the_projection_kkt_conditions():
@@ -73,10 +69,10 @@ def test_single_steps_on_random_fleets_match_the_solver(edges):
         a, b = on(obs, u_perf), off(obs, u_perf)
         np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-6)
         np.testing.assert_array_equal(a.status, b.status)
-        assert not b.info["skipped"]
-        if a.info["skipped"]:
+        assert not b.info.skipped
+        if a.info.skipped:
             skipped += 1
-            assert a.info["solver_status"] == "skipped" and a.info["max_slack"] == 0.0
+            assert a.info.solver_status == "skipped" and a.info.max_slack == 0.0
             assert np.all(a.status == FilterStatus.OK) or edges == "lambda2"
         else:
             solved += 1
@@ -93,7 +89,7 @@ def test_random_missions_match_with_and_without_the_shortcut(seed, edges):
     a = ss.simulate(mission, field, policy, on, P, forecast=field)
     b = ss.simulate(mission, field, policy, off, P, forecast=field)
     assert_same_trajectory(a, b)
-    flags = np.array([info["skipped"] for info in on.infos])
+    flags = np.array([info.skipped for info in on.infos])
     # these seeds mix inactive and active steps, so skipped steps hand over to solves
     assert on.inner.skipped_steps == flags.sum() > 0 and on.inner.solved_steps > 0
     assert np.any(flags[:-1] & ~flags[1:])  # a solve right after a skipped step
@@ -106,7 +102,7 @@ def test_activity_that_comes_and_goes_matches_with_and_without_the_shortcut():
     a = ss.simulate(mission, field, policy, on, P, forecast=field)
     b = ss.simulate(mission, field, policy, CBFQP(P, skip_inactive=False), P, forecast=field)
     assert_same_trajectory(a, b)
-    flags = np.array([info["skipped"] for info in on.infos])
+    flags = np.array([info.skipped for info in on.infos])
     assert np.any(flags[:-1] & ~flags[1:]) and np.any(~flags[:-1] & flags[1:])  # both ways
 
 
@@ -131,7 +127,7 @@ def test_benign_mission_skips_every_step_and_counts_them():
     traj = ss.simulate(m, field, policy, rec, P, forecast=field)
     steps = traj.sizes["time"]
     assert rec.inner.skipped_steps == steps and rec.inner.solved_steps == 0
-    assert [info["skipped_steps"] for info in rec.infos] == list(range(1, steps + 1))
+    assert [info.skipped_steps for info in rec.infos] == list(range(1, steps + 1))
     assert np.all(traj.status.values == FilterStatus.OK)
     # full thrust lies outside the inscribed polygon: the answer is its projection, not u_perf
     assert np.all(np.hypot(*np.moveaxis(traj.u.values, -1, 0)) < P.u_max)
@@ -144,20 +140,14 @@ def test_an_active_collision_row_is_solved_not_skipped():
     u_perf = np.array([[0.05, 0.0], [-0.05, 0.0]])  # head-on, inside the polygon
     on, off, obs = _pair(q)
     out = on(obs, u_perf)
-    assert not out.info["skipped"] and on.solved_steps == 1 and on.skipped_steps == 0
+    assert not out.info.skipped and on.solved_steps == 1 and on.skipped_steps == 0
     assert np.abs(out.u - u_perf).max() > 1e-3  # the filter intervenes
     np.testing.assert_allclose(out.u, off(obs, u_perf).u, atol=1e-9)
 
 
 def test_only_protected_links_matter_and_the_tree_is_built_only_when_needed(monkeypatch):
-    calls = []
     real = cbf_module.connectivity_pairs
-
-    def counting(*args, **kw):
-        calls.append(1)
-        return real(*args, **kw)
-
-    monkeypatch.setattr(cbf_module, "connectivity_pairs", counting)
+    calls = count_calls(monkeypatch, cbf_module, "connectivity_pairs")
     # a line 0 - 4 km - 8.4 km: the outer pair (8.4 km) is an edge, but the triangle with
     # the middle vessel keeps it out of every spanning tree
     q = np.array([[0.0, 0.0], [4000.0, 0.0], [8400.0, 0.0]])
@@ -165,7 +155,7 @@ def test_only_protected_links_matter_and_the_tree_is_built_only_when_needed(monk
     apart = np.array([[-0.05, 0.0], [0.0, 0.0], [0.05, 0.0]])
     calls.clear()
     out = on(obs, apart)  # breaks the outer pair's row, which nobody protects
-    assert out.info["skipped"] and calls == []
+    assert out.info.skipped and calls == []
     np.testing.assert_allclose(out.u, off(obs, apart).u, atol=1e-9)
     # the pentagon's stretched side fails its row; only the tree itself shows it unprotected
     q5 = pentagon()
@@ -173,19 +163,19 @@ def test_only_protected_links_matter_and_the_tree_is_built_only_when_needed(monk
     on5, off5, obs5 = _pair(q5)
     calls.clear()
     out5 = on5(obs5, np.zeros((5, 2)))
-    assert out5.info["skipped"] and len(calls) == 1
+    assert out5.info.skipped and len(calls) == 1
     np.testing.assert_allclose(out5.u, off5(obs5, np.zeros((5, 2))).u, atol=1e-9)
     # with edges="all" that side is protected: solved
     on_all, off_all, _ = _pair(q5, edges="all")
     out_all = on_all(obs5, np.zeros((5, 2)))
-    assert not out_all.info["skipped"]
+    assert not out_all.info.skipped
     np.testing.assert_allclose(out_all.u, off_all(obs5, np.zeros((5, 2))).u, atol=1e-9)
     # a protected link torn apart: solved
     q2 = np.array([[0.0, 0.0], [8400.0, 0.0]])
     on2, off2, obs2 = _pair(q2)
     tear = np.array([[-0.05, 0.0], [0.05, 0.0]])
     out2 = on2(obs2, tear)
-    assert not out2.info["skipped"]
+    assert not out2.info.skipped
     np.testing.assert_allclose(out2.u, off2(obs2, tear).u, atol=1e-9)
 
 
@@ -196,17 +186,17 @@ def test_outside_every_tree_is_never_wrong_about_a_tree_link():
         n = int(rng.integers(3, 12))
         q = random_chain(rng, n, 2000.0, 8900.0)
         q[rng.integers(n)] = q[rng.integers(n)]  # now and then two coincident vessels
-        iu, ju = ss.filters.barriers.all_pairs(n)
-        out = cbf_module.outside_every_tree(q, iu, ju)
-        tree = cbf_module.connectivity_pairs(q, P.r_com, "mst")
+        iu, ju = barriers.all_pairs(n)
+        out = barriers.outside_every_tree(q, iu, ju)
+        tree = barriers.connectivity_pairs(q, P.r_com, "mst")
         assert not np.any(out & tree)
         found += int(out.sum())
     assert found > 100
     # ties: on a triangular lattice every triangle is equilateral, so no edge is out
     tri = np.array([[x + 0.5 * (y % 2), y * np.sqrt(0.75)] for y in range(4) for x in range(4)])
-    iu, ju = ss.filters.barriers.all_pairs(16)
-    out = cbf_module.outside_every_tree(5000.0 * tri, iu, ju)
-    tree = cbf_module.connectivity_pairs(5000.0 * tri, P.r_com, "mst")
+    iu, ju = barriers.all_pairs(16)
+    out = barriers.outside_every_tree(5000.0 * tri, iu, ju)
+    tree = barriers.connectivity_pairs(5000.0 * tri, P.r_com, "mst")
     assert not np.any(out & tree) and tree.sum() == 15
 
 
@@ -218,7 +208,7 @@ def test_a_skipped_step_warm_starts_osqp_at_the_solvers_own_optimum():
     started = []
     real = on._solver.warm_start
     on._solver.warm_start = lambda **kw: (started.append(kw), real(**kw))[1]
-    assert on(obs, u_perf).info["skipped"]
+    assert on(obs, u_perf).info.skipped
     off(obs, u_perf)
     res = off._solver.solve(raise_error=False)  # the solved step's primal and dual
     np.testing.assert_allclose(started[0]["x"], res.x, rtol=0, atol=1e-9)

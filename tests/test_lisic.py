@@ -111,7 +111,7 @@ def test_near_collision_saturates_the_weight_and_points_away():
     assert out.weight[0] > 0.999999 and out.weight[1] > 0.999999
     assert out.u[0, 0] < -0.99 * P.u_max  # vessel 0 now moves away from vessel 1 (west)
     assert out.u[1, 0] > 0.99 * P.u_max
-    assert out.info["grad_norm"][0] > 500.0  # |psi'(0.05 km)| = 800
+    assert out.info.grad_norm[0] > 500.0  # |psi'(0.05 km)| = 800
 
 
 def test_huge_gradients_are_stable():
@@ -142,11 +142,11 @@ def test_hysteresis_state_persists_between_calls():
     inside_band = np.array([[0.0, 0.0], [P.r_com - P.epsilon / 2, 0.0]])
     weak = f(Observation(600.0, inside_band), u_perf)
     assert not f.edges[0, 1]
-    assert weak.info["grad_norm"][0] == pytest.approx(0.5 / math.sqrt(0.15))
+    assert weak.info.grad_norm[0] == pytest.approx(0.5 / math.sqrt(0.15))
     f(Observation(1200.0, np.array([[0.0, 0.0], [P.r_com - P.epsilon - 1.0, 0.0]])), u_perf)
     assert f.edges[0, 1]
     strong = f(Observation(1800.0, inside_band), u_perf)  # same geometry, now connected
-    assert strong.info["grad_norm"][0] > 50 * weak.info["grad_norm"][0]
+    assert strong.info.grad_norm[0] > 50 * weak.info.grad_norm[0]
     f.reset(Observation(0.0, inside_band))
     assert f.edges[0, 1]  # a fresh start uses the threshold graph
 

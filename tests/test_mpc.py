@@ -1,32 +1,31 @@
+from functools import partial
+
 import numpy as np
 import pytest
-from fleet_cases import Divergent, links_lost
+from fleet_cases import (
+    COMFORTABLE_FLEET,
+    COMFORTABLE_U,
+    STILL,
+    Divergent,
+    FailingConic,
+    P,
+    links_lost,
+    reset_filter,
+)
 
 import safeswarm as ss
-from safeswarm.config import SwarmParams
 from safeswarm.filters import FilterStatus, Observation, Passthrough
 from safeswarm.filters.mpc import MPCFilter
 from safeswarm.missions import demo_mission
-from safeswarm.ocean import UniformFlow
 
-P = SwarmParams()
-STILL = UniformFlow()
-
-
-def _filter(q, field=STILL, **kw):
-    f = MPCFilter(P, **kw)
-    obs = Observation(0.0, np.asarray(q, float), field)
-    f.reset(obs)
-    return f, obs
+_filter = partial(reset_filter, MPCFilter)
 
 
 def test_safe_input_passes_unchanged():
-    q = np.array([[0.0, 0.0], [4000.0, 0.0], [0.0, 4500.0], [4200.0, 4100.0]])
-    u_perf = np.array([[0.03, 0.0], [0.0, 0.04], [-0.02, 0.01], [0.01, -0.05]])
-    f, obs = _filter(q)
-    out = f(obs, u_perf)
-    np.testing.assert_allclose(out.u, u_perf, atol=1e-4)
-    np.testing.assert_allclose(out.info["plan"], np.broadcast_to(u_perf, (6, 4, 2)), atol=1e-4)
+    f, obs = _filter(COMFORTABLE_FLEET)
+    out = f(obs, COMFORTABLE_U)
+    np.testing.assert_allclose(out.u, COMFORTABLE_U, atol=1e-4)
+    np.testing.assert_allclose(out.info.plan, np.broadcast_to(COMFORTABLE_U, (6, 4, 2)), atol=1e-4)
     assert np.all(out.status == FilterStatus.OK)
 
 
@@ -36,7 +35,7 @@ def test_head_on_pair_keeps_its_distance_over_the_horizon(solver):
     u_perf = np.array([[0.1, 0.0], [-0.1, 0.0], [0.0, 0.0]])
     f, obs = _filter(q, solver=solver)
     out = f(obs, u_perf)
-    plan = out.info["plan"]
+    plan = out.info.plan
     assert np.all(np.hypot(plan[..., 0], plan[..., 1]) <= P.u_max * (1 + 1e-9))
     positions = q + 600.0 * np.cumsum(plan, axis=0)  # still water
     gap = np.hypot(*(positions[:, 0] - positions[:, 1]).T)
@@ -55,30 +54,22 @@ def test_infeasible_divergence_is_relaxed_not_an_error():
     assert out.status[0] == FilterStatus.RELAXED and out.status[1] == FilterStatus.RELAXED
 
 
-class _FailingSolver:
-    def __call__(self, **kw):
-        return {"x": np.zeros(1)}
-
-    def stats(self):
-        return {"success": False, "return_status": "forced failure"}
-
-
 def test_failure_uses_the_shifted_plan_then_the_fallback():
     q = np.array([[0.0, 0.0], [700.0, 0.0], [0.0, 5000.0]])
     u_perf = np.array([[0.1, 0.0], [-0.1, 0.0], [0.0, 0.0]])
     f, obs = _filter(q)
     good = f(obs, u_perf)
     working = f._conic
-    f._conic = _FailingSolver()
+    f._conic = FailingConic()
     out = f(Observation(600.0, q, STILL), u_perf)
     assert np.all(out.status == FilterStatus.FAILED)
-    assert out.info["fallback"] == "shifted previous plan"
-    np.testing.assert_allclose(out.u, good.info["plan"][1])
+    assert out.info.fallback == "shifted previous plan"
+    np.testing.assert_allclose(out.u, good.info.plan[1])
     f._conic = working
     f.reset(obs)  # no plan any more: the fallback filter answers
-    f._conic = _FailingSolver()
+    f._conic = FailingConic()
     out = f(obs, u_perf)
-    assert out.info["fallback"] == "lisic" and np.all(out.status == FilterStatus.FAILED)
+    assert out.info.fallback == "lisic" and np.all(out.status == FilterStatus.FAILED)
 
 
 def test_structure_is_built_once_per_fleet_size():
@@ -111,13 +102,10 @@ def test_simulated_mission_bounded_and_loses_fewer_links_than_passthrough(n_agen
         assert theirs["disconnection"] and not ours["disconnection"]
 
 
-def test_bad_input():
-    with pytest.raises(ValueError, match="horizon"):
-        MPCFilter(P, horizon=0)
-    with pytest.raises(ValueError, match="solver"):
-        MPCFilter(P, solver="cplex")
-    with pytest.raises(ValueError, match="edges"):
-        MPCFilter(P, edges="all")
-    f, obs = _filter(np.array([[0.0, 0.0], [500.0, 0.0], [0.0, 900.0]]))
-    with pytest.raises(ValueError, match="forecast"):
-        f(Observation(0.0, obs.positions), np.zeros((3, 2)))
+@pytest.mark.parametrize(
+    ("option", "value"),
+    [("horizon", 0), ("solver", "cplex"), ("edges", "all"), ("later_weight", -1.0)],
+)
+def test_bad_options_are_named(option, value):
+    with pytest.raises(ValueError, match=option):
+        MPCFilter(P, **{option: value})

@@ -6,37 +6,33 @@ demo mission), so the comparisons with the solver are made at a tight ``eps`` wh
 answer is the optimum to ~1e-9.
 """
 
+from functools import partial
+
 import numpy as np
 import pytest
 from fleet_cases import (
+    STILL,
+    FailingConic,
+    P,
     Recorder,
     assert_same_trajectory,
     breathing_case,
+    count_calls,
     pentagon,
     random_gyre,
     random_mission,
+    shortcut_pair,
 )
 
 import safeswarm as ss
-from safeswarm.config import SwarmParams
 from safeswarm.filters import FilterStatus, Observation
 from safeswarm.filters import mpc as mpc_module
 from safeswarm.filters.mpc import MPCFilter
 from safeswarm.missions import demo_mission
 from safeswarm.ocean import DoubleGyre, UniformFlow
 
-P = SwarmParams()
-STILL = UniformFlow()
 TIGHT = 1e-8  # OSQP tolerance at which the solver's answer is the optimum (see above)
-
-
-def _pair(q, field=STILL, t=0.0, **kw):
-    on = MPCFilter(P, **kw)
-    off = MPCFilter(P, skip_inactive=False, **kw)
-    obs = Observation(t, np.asarray(q, float), field)
-    on.reset(obs)
-    off.reset(obs)
-    return on, off, obs
+_pair = partial(shortcut_pair, MPCFilter)
 
 
 def _run_both(mission, field, policy, **kw):
@@ -45,7 +41,7 @@ def _run_both(mission, field, policy, **kw):
     a = ss.simulate(mission, field, policy, on, P, forecast=field)
     b = ss.simulate(mission, field, policy, off, P, forecast=field)
     assert off.skipped_steps == 0
-    return a, b, on, np.array([info["skipped"] for info in on.infos])
+    return a, b, on, np.array([info.skipped for info in on.infos])
 
 
 @pytest.mark.parametrize("seed", [7, 13, 19])
@@ -84,8 +80,8 @@ def test_benign_mission_skips_every_step_and_counts_them():
     traj = ss.simulate(m, field, ss.policies.StraightToTarget(P.u_max), rec, P, forecast=field)
     steps = traj.sizes["time"]
     assert rec.inner.skipped_steps == steps and rec.inner.solved_steps == 0
-    assert [info["skipped_steps"] for info in rec.infos] == list(range(1, steps + 1))
-    assert all(info["solver_status"] == "skipped" for info in rec.infos)
+    assert [info.skipped_steps for info in rec.infos] == list(range(1, steps + 1))
+    assert all(info.solver_status == "skipped" for info in rec.infos)
     assert np.all(traj.status.values == FilterStatus.OK)
     rec.inner.reset(Observation(0.0, m.starts, field))
     assert rec.inner.skipped_steps == 0
@@ -97,9 +93,9 @@ def test_a_skipped_step_stores_the_solvers_plan_and_duals():
     u_perf = 0.1 * np.column_stack([np.cos(ang), np.sin(ang)])
     on, off, obs = _pair(q, field=UniformFlow(0.02, -0.01), eps=1e-9, later_weight=0.3)
     a, b = on(obs, u_perf), off(obs, u_perf)
-    assert a.info["skipped"] and not b.info["skipped"]
+    assert a.info.skipped and not b.info.skipped
     np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(a.info["plan"], b.info["plan"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.info.plan, b.info.plan, rtol=0, atol=1e-9)
     assert np.abs(a.u - u_perf).max() > 1e-3  # the input polygon binds: u is not u_perf
     for mine, solvers in zip(on._duals, off._duals, strict=True):
         solvers = np.asarray(solvers).ravel()
@@ -114,41 +110,34 @@ def test_a_collision_predicted_late_in_the_horizon_is_not_skipped():
     u_perf = np.array([[0.1, 0.0], [-0.1, 0.0], [0.0, 0.0]])
     on, off, obs = _pair(q, eps=TIGHT)
     a, b = on(obs, u_perf), off(obs, u_perf)
-    assert not a.info["skipped"] and on.solved_steps == 1
-    np.testing.assert_allclose(a.info["plan"], b.info["plan"], atol=1e-6)
-    assert np.abs(a.info["plan"][-1] - u_perf).max() > 1e-3  # the plan brakes later on
+    assert not a.info.skipped and on.solved_steps == 1
+    np.testing.assert_allclose(a.info.plan, b.info.plan, atol=1e-6)
+    assert np.abs(a.info.plan[-1] - u_perf).max() > 1e-3  # the plan brakes later on
     # the same pair 1.5 km apart is bound to a collision slot but cannot reach r_c: skipped
     on2, off2, obs2 = _pair(q * [[1.8, 1.0]], eps=TIGHT)
     a2, b2 = on2(obs2, u_perf), off2(obs2, u_perf)
-    assert a2.info["skipped"]
-    np.testing.assert_allclose(a2.info["plan"], b2.info["plan"], atol=1e-6)
+    assert a2.info.skipped
+    np.testing.assert_allclose(a2.info.plan, b2.info.plan, atol=1e-6)
 
 
 def test_the_tree_is_built_only_when_the_edges_do_not_settle_it(monkeypatch):
-    calls = []
-    real = mpc_module.connectivity_pairs
-
-    def counting(*args, **kw):
-        calls.append(1)
-        return real(*args, **kw)
-
-    monkeypatch.setattr(mpc_module, "connectivity_pairs", counting)
+    calls = count_calls(monkeypatch, mpc_module, "connectivity_pairs")
     q = np.array([[0.0, 0.0], [4000.0, 0.0], [8400.0, 0.0]])  # outer pair: no tree link
     apart = np.array([[-0.05, 0.0], [0.0, 0.0], [0.05, 0.0]])
     on, off, obs = _pair(q, eps=TIGHT)
     out = on(obs, apart)
-    assert out.info["skipped"] and calls == []
-    np.testing.assert_allclose(out.info["plan"], off(obs, apart).info["plan"], atol=1e-6)
+    assert out.info.skipped and calls == []
+    np.testing.assert_allclose(out.info.plan, off(obs, apart).info.plan, atol=1e-6)
     on5, off5, obs5 = _pair(pentagon(), eps=TIGHT)  # its stretched side: the tree decides
     calls.clear()
     still = np.zeros((5, 2))
     out5 = on5(obs5, still)
-    assert out5.info["skipped"] and len(calls) == 1
-    np.testing.assert_allclose(out5.info["plan"], off5(obs5, still).info["plan"], atol=1e-6)
+    assert out5.info.skipped and len(calls) == 1
+    np.testing.assert_allclose(out5.info.plan, off5(obs5, still).info.plan, atol=1e-6)
     on3, off3, obs3 = _pair(q[:2] * [[2.1, 1.0]], eps=TIGHT)  # the tree link torn apart
     tear = apart[[0, 2]]
     out3 = on3(obs3, tear)
-    assert not out3.info["skipped"]
+    assert not out3.info.skipped
     np.testing.assert_allclose(out3.u, off3(obs3, tear).u, atol=1e-6)
 
 
@@ -157,7 +146,7 @@ def test_zero_later_weight_never_skips():
     q = np.array([[0.0, 0.0], [4000.0, 0.0], [0.0, 4500.0]])
     f, _, obs = _pair(q, later_weight=0.0)
     out = f(obs, np.array([[0.03, 0.0], [0.0, 0.04], [-0.02, 0.01]]))
-    assert not out.info["skipped"] and f.solved_steps == 1
+    assert not out.info.skipped and f.solved_steps == 1
 
 
 def test_failure_after_a_skipped_step_applies_the_shifted_skipped_plan():
@@ -165,20 +154,12 @@ def test_failure_after_a_skipped_step_applies_the_shifted_skipped_plan():
     u_perf = 0.1 * np.array([[1.0, 0.0], [0.0, 1.0], [-0.6, 0.8]])
     f, _, obs = _pair(q)
     good = f(obs, u_perf)
-    assert good.info["skipped"]
-
-    class Failing:
-        def __call__(self, **kw):
-            return {"x": np.zeros(1)}
-
-        def stats(self):
-            return {"success": False, "return_status": "forced failure"}
-
-    f._conic = Failing()
+    assert good.info.skipped
+    f._conic = FailingConic()
     crash = np.array([[0.0, 0.0], [150.0, 0.0], [0.0, 4500.0]])  # must be solved
     out = f(Observation(600.0, crash, STILL), np.array([[0.1, 0.0], [-0.1, 0.0], [0, 0]]))
-    assert out.info["fallback"] == "shifted previous plan"
-    np.testing.assert_allclose(out.u, good.info["plan"][1])
+    assert out.info.fallback == "shifted previous plan"
+    np.testing.assert_allclose(out.u, good.info.plan[1])
 
 
 def test_ipopt_shortcut_agrees_with_ipopt_and_rejects_active_rows():
@@ -187,17 +168,17 @@ def test_ipopt_shortcut_agrees_with_ipopt_and_rejects_active_rows():
     u_perf = 0.1 * np.column_stack([np.cos(ang), np.sin(ang)])
     on, off, obs = _pair(q, solver="ipopt")
     a, b = on(obs, u_perf), off(obs, u_perf)
-    assert a.info["skipped"]
+    assert a.info.skipped
     np.testing.assert_allclose(a.u, u_perf, atol=1e-15)  # on the disc: u_perf itself
     # IPOPT stays inside the active input discs by up to ~1e-4 m/s (interior point), so its
     # plan is close to the exact optimum but no better in cost
-    np.testing.assert_allclose(a.info["plan"], b.info["plan"], atol=5e-4)
+    np.testing.assert_allclose(a.info.plan, b.info.plan, atol=5e-4)
     weights = np.r_[1.0, np.full(5, on.later_weight)][:, None, None]
 
     def cost(plan):
         return float(np.sum(weights * (plan - u_perf) ** 2))
 
-    assert cost(a.info["plan"]) <= cost(b.info["plan"]) + 1e-12
+    assert cost(a.info.plan) <= cost(b.info.plan) + 1e-12
     head_on = np.array([[0.0, 0.0], [700.0, 0.0], [0.0, 5000.0]])
     f, _, obs2 = _pair(head_on, solver="ipopt")
-    assert not f(obs2, np.array([[0.1, 0.0], [-0.1, 0.0], [0.0, 0.0]])).info["skipped"]
+    assert not f(obs2, np.array([[0.1, 0.0], [-0.1, 0.0], [0.0, 0.0]])).info.skipped

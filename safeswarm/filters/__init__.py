@@ -1,37 +1,44 @@
-"""Safety layers behind one interface: ``u = filter(obs, u_perf)``."""
+"""Safety layers behind one interface: ``u = filter(obs, u_perf)``.
+
+Every layer is registered by name in :data:`FILTERS` and built by :func:`build`.
+"""
 
 from safeswarm.filters.base import (
+    FilterInfo,
     FilterOutput,
     FilterStatus,
     Observation,
     Passthrough,
     SafetyFilter,
+    SolverInfo,
 )
-from safeswarm.filters.cbf import CBFQP
-from safeswarm.filters.lisic import LISIC, lisic_blend
+from safeswarm.filters.cbf import CBFQP, BarrierStep
+from safeswarm.filters.lisic import LISIC, LisicInfo, lisic_blend
 from safeswarm.filters.mpc import MPCFilter
-from safeswarm.filters.reactive import RCGains, ReactiveConnectivity
-
-#: Every safety layer by its study / command-line name.
-FILTERS: dict[str, type[SafetyFilter]] = {
-    "passthrough": Passthrough,
-    "reactive": ReactiveConnectivity,
-    "lisic": LISIC,
-    "cbf": CBFQP,
-    "mpc": MPCFilter,
-}
+from safeswarm.filters.optimising import OptimisingFilter
+from safeswarm.filters.reactive import RCGains, ReactiveConnectivity, ReactiveInfo
+from safeswarm.filters.registry import FILTERS, FilterArgumentError, build, takes_params
 
 __all__ = [
     "CBFQP",
     "FILTERS",
     "LISIC",
+    "BarrierStep",
+    "FilterArgumentError",
+    "FilterInfo",
     "FilterOutput",
     "FilterStatus",
+    "LisicInfo",
     "MPCFilter",
     "Observation",
+    "OptimisingFilter",
     "Passthrough",
     "RCGains",
     "ReactiveConnectivity",
+    "ReactiveInfo",
     "SafetyFilter",
+    "SolverInfo",
+    "build",
     "lisic_blend",
+    "takes_params",
 ]

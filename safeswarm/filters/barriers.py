@@ -4,7 +4,8 @@
   never changes, so that their structure is built once per fleet size;
 - :func:`connectivity_pairs`: which links a filter protects — the edges of a minimum
   spanning tree of the communication graph (connectivity without freezing every edge), or
-  every current edge;
+  every current edge; :func:`may_be_linked` a superset of them that is cheap to compute and
+  :func:`outside_every_tree` the pairs that no spanning tree can contain;
 - :func:`smooth_fiedler`: lambda_2 of a smoothly weighted Laplacian and its gradient, for a
   single barrier on algebraic connectivity;
 - :func:`input_polygon`: the inscribed polygon that replaces |u| <= U_max in a QP.
@@ -24,6 +25,7 @@ __all__ = [
     "all_pairs",
     "connectivity_pairs",
     "input_polygon",
+    "may_be_linked",
     "outside_every_tree",
     "polygon_projection",
     "smooth_fiedler",
@@ -62,6 +64,20 @@ def connectivity_pairs(q: np.ndarray, r_com: float, choice: str) -> np.ndarray:
     keep = np.zeros((n, n), dtype=bool)
     keep[np.minimum(tree.row, tree.col), np.maximum(tree.row, tree.col)] = True
     return keep[iu, ju]
+
+
+# the threshold-graph edges recomputed with a margin of 1e-9 R_com, so that rounding can never
+# leave a protected link (an edge d < R_com, see connectivity_pairs) out of the superset
+_LINK_SUPERSET = 1.0 + 1e-9
+
+
+def may_be_linked(dist: np.ndarray, r_com: float) -> np.ndarray:
+    """Pairs that some link choice of :func:`connectivity_pairs` may protect: d < R_com (1 + 1e-9).
+
+    A superset of the threshold-graph edges d < R_com whatever the rounding of the distances
+    ``dist`` [m], so that a test on it needs no spanning tree.
+    """
+    return dist < r_com * _LINK_SUPERSET
 
 
 def smooth_weights(d2: np.ndarray, r_com: float) -> tuple[np.ndarray, np.ndarray]:

@@ -6,21 +6,31 @@ A safety filter maps the fleet's performance controls to the controls actually a
 
 Filters may keep state between calls (hysteresis edges, warm starts); ``reset`` clears it.
 Every call reports, per vessel, the weight of the safety term and a status, so that a solver
-failure is never hidden: the simulator records both and the metrics count them.
+failure is never hidden: the simulator records both and the metrics count them. Diagnostics
+that the simulator does not record travel in ``FilterOutput.info``, a typed record: a
+:class:`SolverInfo` for the optimising filters (CBF-QP, MPC), the filter's own
+:class:`FilterInfo` subclass for LISIC and RC, None for the passthrough.
 """
 
 from __future__ import annotations
 
 import abc
 import enum
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
 
 from safeswarm.ocean.base import CurrentField
 
-__all__ = ["FilterOutput", "FilterStatus", "Observation", "Passthrough", "SafetyFilter"]
+__all__ = [
+    "FilterInfo",
+    "FilterOutput",
+    "FilterStatus",
+    "Observation",
+    "Passthrough",
+    "SafetyFilter",
+    "SolverInfo",
+]
 
 
 class FilterStatus(enum.IntEnum):
@@ -56,6 +66,53 @@ class Observation:
 
 
 @dataclass(frozen=True)
+class FilterInfo:
+    """Base of the typed diagnostics records in :attr:`FilterOutput.info`.
+
+    Each filter that reports diagnostics defines a frozen subclass with typed fields; the
+    simulator does not record them.
+    """
+
+
+@dataclass(frozen=True, eq=False)
+class SolverInfo(FilterInfo):
+    """Diagnostics of one call of an optimising filter (CBF-QP, MPC).
+
+    Attributes
+    ----------
+    solver_status : str
+        The solver's own status text; ``"skipped"`` when the inactive-step shortcut answered
+        the call, the reason of the failure when the fallback answered it.
+    skipped : bool
+        This call was answered by the shortcut (no solver call).
+    skipped_steps : int
+        Calls answered by the shortcut since the last ``reset``, this one included.
+    iterations : int or None
+        Solver iterations (0 for a skipped call); None where not reported (MPC solves,
+        failures).
+    max_slack : float or None
+        Largest slack max_k s_k of the solution [m/s] (0 for a skipped call); None on
+        failure.
+    fallback : str or None
+        On failure, what gave the control: the fallback filter's name, or ``"shifted
+        previous plan"`` (MPC); None otherwise.
+    collision_pairs_dropped : int or None
+        MPC: near pairs left out for want of collision slots; None where not reported.
+    plan : array (H, N, 2) or None
+        MPC: the planned controls u_0 .. u_{H-1} [m/s]; None where not reported.
+    """
+
+    solver_status: str
+    skipped: bool = False
+    skipped_steps: int = 0
+    iterations: int | None = None
+    max_slack: float | None = None
+    fallback: str | None = None
+    collision_pairs_dropped: int | None = None
+    plan: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
 class FilterOutput:
     """Result of one filter call.
 
@@ -70,15 +127,16 @@ class FilterOutput:
     mode : array (N,) of int8 or None
         Index into the filter's ``modes`` names per vessel, for filters that switch between
         modes (recorded by the simulator as ``mode``); None for the others.
-    info : dict
-        Filter-specific diagnostics (not recorded by the simulator).
+    info : FilterInfo or None
+        Filter-specific diagnostics, a typed record (not recorded by the simulator); None
+        for filters that report none.
     """
 
     u: np.ndarray
     weight: np.ndarray
     status: np.ndarray
     mode: np.ndarray | None = None
-    info: dict[str, Any] = field(default_factory=dict)
+    info: FilterInfo | None = None
 
 
 class SafetyFilter(abc.ABC):
@@ -101,7 +159,10 @@ class SafetyFilter(abc.ABC):
 
 
 class Passthrough(SafetyFilter):
-    """The no-filter baseline (mt-HJR-B): ``u = u_perf``, weight 0, status ok."""
+    """The no-filter baseline (mt-HJR-B): ``u = u_perf``, weight 0, status ok, info None.
+
+    Stateless: it needs no :meth:`reset` and takes fleets of any size.
+    """
 
     name = "passthrough"
 

@@ -34,13 +34,22 @@ satisfies every barrier row with zero slack,
     a_k . u^ >= b_k   for every row k that is switched on,
 
 (u^, 0) is feasible for it and optimal for a relaxation of it, hence its unique optimum; the
-filter then returns u^ directly (see :meth:`CBFQP.nominal_optimal`). The test is exact (no
+filter then returns u^ directly (see :meth:`CBFQP.nominal_optimum`). The test is exact (no
 tolerance): a step where any barrier row binds at u^ is solved as before. Connectivity rows
 are first checked on all threshold-graph edges, so that the spanning tree (a large part of
 a step's cost) is only computed when an edge whose row fails might be one of its links.
+
+Each step's data live in two places: the QP's own arrays (matrix entries, bounds, linear
+cost), built once per fleet size and updated in place, and a :class:`BarrierStep` record
+returned by the data fill and handed to the shortcut test and the solve. The constructor
+checks, counters, output step and fallback are those of
+:class:`~safeswarm.filters.optimising.OptimisingFilter`.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import osqp
@@ -48,27 +57,58 @@ import scipy.sparse as sp
 
 from safeswarm.config import SwarmParams
 from safeswarm.filters.barriers import (
-    all_pairs,
+    EdgeChoice,
     connectivity_pairs,
-    input_polygon,
-    outside_every_tree,
+    may_be_linked,
     polygon_projection,
     smooth_fiedler,
 )
-from safeswarm.filters.base import FilterOutput, FilterStatus, Observation, SafetyFilter
-from safeswarm.filters.lisic import LISIC
+from safeswarm.filters.base import FilterOutput, Observation, SafetyFilter, SolverInfo
+from safeswarm.filters.optimising import OptimisingFilter, clip_speed
 
-__all__ = ["CBFQP"]
+__all__ = ["CBFQP", "BarrierStep"]
 
 _SLACK_TOL = 1e-5  # [m/s]: a normalised row violated by more than this counts as relaxed
 _MAX_DEMAND = 10.0  # [m/s]: cap on a normalised row's lower bound (>> sqrt(2) U_max)
-# the threshold-graph edges are recomputed here with a margin of 1e-9 R_com, so that rounding
-# can never leave a protected link (an edge d < R_com, see connectivity_pairs) out of the
-# superset that the cheap test checks before a spanning tree is computed
-_LINK_SUPERSET = 1.0 + 1e-9
 
 
-class CBFQP(SafetyFilter):
+@dataclass(frozen=True, eq=False)
+class BarrierStep:
+    """One step's barrier data beside the QP arrays (from :meth:`CBFQP.barrier_step`).
+
+    Attributes
+    ----------
+    positions : array (N, 2)
+        The observed positions q [m].
+    conn_open : array (P,)
+        Every pair's connectivity lower bound b_k, as if the pair were a protected link
+        (-inf where the row cannot bind), capped like every bound.
+    maybe_linked : array (P,) of bool
+        The pairs that some link choice may protect (:func:`may_be_linked`; none for
+        ``edges="lambda2"``).
+    lambda2_lost : bool
+        ``edges="lambda2"`` only: the smooth graph is disconnected (lambda_2 <= 1e-9 or no
+        usable gradient), so its barrier cannot be enforced this step.
+    r_com : float
+        R_com [m].
+    edges : str
+        The filter's link choice.
+    """
+
+    positions: np.ndarray
+    conn_open: np.ndarray
+    maybe_linked: np.ndarray
+    lambda2_lost: bool
+    r_com: float
+    edges: str
+
+    @cached_property
+    def links(self) -> np.ndarray:
+        """Mask (P,) of the protected links, :func:`connectivity_pairs` (computed once)."""
+        return connectivity_pairs(self.positions, self.r_com, self.edges)
+
+
+class CBFQP(OptimisingFilter):
     """Control-barrier-function QP safety filter.
 
     Parameters
@@ -95,32 +135,35 @@ class CBFQP(SafetyFilter):
         OSQP absolute and relative tolerances and iteration limit.
     skip_inactive : bool
         Answer a step whose barrier rows all hold at the projected performance control
-        without calling OSQP (exact: see :meth:`nominal_optimal`). Default True.
+        without calling OSQP (exact: see :meth:`nominal_optimum`). Default True.
 
     Attributes
     ----------
     skipped_steps, solved_steps : int
-        Calls since the last :meth:`reset` answered by the shortcut and by OSQP.
+        Steps since the last :meth:`reset` that the shortcut answered and OSQP solved.
 
     Notes
     -----
     ``weight`` reports the intervention |u - u_perf| / (2 U_max) in [0, 1] (1 on failure);
-    ``info`` the OSQP status (``"skipped"`` for the shortcut), iterations, the largest slack,
-    ``skipped`` (this call used the shortcut) and ``skipped_steps`` (the running count).
+    ``info`` is a :class:`~safeswarm.filters.base.SolverInfo`: the OSQP status
+    (``"skipped"`` for the shortcut), iterations, the largest slack, ``skipped`` (this call
+    used the shortcut) and ``skipped_steps`` (the running count); on failure the reason and
+    the ``fallback`` used.
     A skipped step leaves OSQP warm-started at its exact primal-dual optimum, the iterate
     that a solve would have left (to solver tolerance), so the next solve starts alike.
     """
 
     name = "cbf"
+    edge_choices = ("mst", "all", "lambda2")
 
     def __init__(
         self,
         params: SwarmParams,
-        dt: float = 600.0,
+        dt: float = 600.0,  # [s]
         gamma: float = 0.5,
-        collision_margin: float = 100.0,
-        connectivity_margin: float = 500.0,
-        edges: str = "mst",
+        collision_margin: float = 100.0,  # [m]
+        connectivity_margin: float = 500.0,  # [m]
+        edges: EdgeChoice = "mst",
         lambda_min: float = 0.05,
         slack_weight: float = 10.0,
         polygon_sides: int = 8,
@@ -131,34 +174,17 @@ class CBFQP(SafetyFilter):
     ) -> None:
         if not 0 < gamma <= 1:
             raise ValueError(f"gamma: must be in (0, 1], got {gamma!r}")
-        if not dt > 0:
-            raise ValueError(f"dt: must be positive, got {dt!r}")
-        if edges not in ("mst", "all", "lambda2"):
-            raise ValueError(f"edges: expected 'mst', 'all' or 'lambda2', got {edges!r}")
-        if not 0 <= connectivity_margin < params.r_com - params.r_coll - collision_margin:
-            raise ValueError(f"connectivity_margin: out of range, got {connectivity_margin!r}")
-        if collision_margin < 0 or slack_weight <= 0:
-            raise ValueError("collision_margin must be >= 0 and slack_weight > 0")
-        self.params = params
-        self.dt, self.gamma, self.edges = float(dt), float(gamma), edges
-        self.r_coll = params.r_coll + collision_margin
-        self.r_conn = params.r_com - connectivity_margin
+        super().__init__(
+            params, dt, collision_margin, connectivity_margin, edges, slack_weight,
+            polygon_sides, fallback, eps, skip_inactive,
+        )  # fmt: skip
+        self.gamma = float(gamma)
         self.lambda_min = float(lambda_min)
-        self.slack_weight = float(slack_weight)
-        self.normals, self.apothem = input_polygon(polygon_sides)
-        self.fallback = fallback if fallback is not None else LISIC(params)
-        self.eps = float(eps)
         self.max_iter = int(max_iter)
-        self.skip_inactive = bool(skip_inactive)
-        self.skipped_steps = 0
-        self.solved_steps = 0
-        self._n: int | None = None
-        self._lambda2_lost = False
-        self._links_on = False
 
     # ---- structure, built once per fleet size -------------------------------------------
     def _build(self, n: int) -> None:
-        iu, ju = all_pairs(n)
+        iu, ju = self._pairs
         n_pairs, m = iu.size, self.normals.shape[0]
         n_rows_bar = 2 * n_pairs + (1 if self.edges == "lambda2" else 0)
         n_u = 2 * n
@@ -200,7 +226,7 @@ class CBFQP(SafetyFilter):
             )
         )
         self._a_template = tagged
-        self._pairs, self._n, self._n_pairs, self._n_rows_bar = (iu, ju), n, n_pairs, n_rows_bar
+        self._n_pairs, self._n_rows_bar = n_pairs, n_rows_bar
         self._l = np.full(n_rows, -np.inf)
         self._u = np.full(n_rows, np.inf)
         self._l[n_rows_bar + n * m :] = 0.0
@@ -228,38 +254,25 @@ class CBFQP(SafetyFilter):
         return a
 
     # ---- the filter ----------------------------------------------------------------------
-    def reset(self, obs: Observation) -> None:
-        n = obs.positions.shape[0]
-        if self._n != n:
-            self._build(n)
-        self.skipped_steps = 0
-        self.solved_steps = 0
-        self.fallback.reset(obs)
-
     def rows(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
         """Dense barrier rows (K, 2N) and lower bounds (K,) at ``obs`` (-inf: switched off).
 
         Rows are normalised (|a_k| = 1); the QP asks a_k . u + s_k >= b_k.
         """
-        self._barrier_values(obs)
-        self._protect_links(np.asarray(obs.positions, dtype=float))
+        self._protect_links(self.barrier_step(obs))
         nb, n_u = self._n_rows_bar, 2 * self._n
         return self._matrix()[:nb, :n_u].toarray(), self._l[:nb].copy()
 
-    def _barrier_values(self, obs: Observation) -> None:
+    def barrier_step(self, obs: Observation) -> BarrierStep:
         """Fill the QP data at ``obs``, the connectivity rows still all switched off.
 
-        :meth:`_protect_links` switches on the rows of the protected links; until then
-        ``_conn_open`` holds every pair's connectivity bound (as if it were protected) and
-        ``_maybe_linked`` the pairs that any link choice can protect (d < R_com, widened by
-        a relative 1e-9 against rounding).
+        Writes the matrix entries a_k and the lower bounds b_k of the collision (and
+        lambda_2) rows into the QP arrays and returns the rest of the step's data:
+        :meth:`_protect_links` switches on the rows of the protected links from its
+        ``conn_open`` bounds.
         """
-        if obs.forecast is None:
-            raise ValueError("CBFQP: the observation carries no forecast field (it predicts)")
-        q = np.asarray(obs.positions, dtype=float)
+        q = self._positions(obs)
         n = q.shape[0]
-        if self._n != n:
-            raise RuntimeError(f"CBFQP: call reset(obs) for this {n}-vessel fleet first")
         iu, ju = self._pairs
         k = self._n_pairs
         dt, gam = self.dt, self.gamma
@@ -293,20 +306,20 @@ class CBFQP(SafetyFilter):
         # a connectivity row is on where its pair is a protected link (_protect_links) and
         # the row can bind; the demand cap below is elementwise, so it is applied here too
         active_conn = (pn > 0) & (b_conn > -reach)
-        self._conn_open = np.minimum(np.where(active_conn, b_conn, -np.inf), _MAX_DEMAND)
+        conn_open = np.minimum(np.where(active_conn, b_conn, -np.inf), _MAX_DEMAND)
         if self.edges == "lambda2":
-            self._maybe_linked = np.zeros(k, dtype=bool)
+            maybe_linked = np.zeros(k, dtype=bool)
         else:
-            self._maybe_linked = np.sqrt(q2) < self.params.r_com * _LINK_SUPERSET
+            maybe_linked = may_be_linked(np.sqrt(q2), self.params.r_com)
         self._l[k : 2 * k] = -np.inf
-        self._links_on = False
+        lambda2_lost = False
         if self.edges == "lambda2":
             lam, grad = smooth_fiedler(q, self.params.r_com)
             gn = np.linalg.norm(grad)
             # a disconnected smooth graph (lambda_2 = 0, a repeated eigenvalue) has no usable
             # gradient: the barrier is already violated and cannot be enforced this step
-            self._lambda2_lost = lam <= 1e-9 or gn <= 1e-12
-            if self._lambda2_lost:
+            lambda2_lost = bool(lam <= 1e-9 or gn <= 1e-12)
+            if lambda2_lost:
                 vals[10 * k : 10 * k + 2 * n] = 0.0
                 self._l[2 * k] = -np.inf
             else:
@@ -317,14 +330,13 @@ class CBFQP(SafetyFilter):
         # a row can ask for at most what no control gives (|a . u| <= sqrt(2) U_max): bounding
         # the demand keeps the QP data finite without changing which rows need slack
         np.minimum(self._l[: self._n_rows_bar], _MAX_DEMAND, out=self._l[: self._n_rows_bar])
+        return BarrierStep(q, conn_open, maybe_linked, lambda2_lost, self.params.r_com, self.edges)
 
-    def _protect_links(self, q: np.ndarray) -> None:
+    def _protect_links(self, step: BarrierStep) -> None:
         """Switch on the connectivity rows of the links chosen by ``edges`` (a spanning tree
-        by default); a subset of the threshold-graph edges, hence of ``_maybe_linked``."""
+        by default); a subset of the threshold-graph edges, hence of ``maybe_linked``."""
         k = self._n_pairs
-        links = connectivity_pairs(q, self.params.r_com, self.edges)
-        self._l[k : 2 * k] = np.where(links, self._conn_open, -np.inf)
-        self._links_on = True
+        self._l[k : 2 * k] = np.where(step.links, step.conn_open, -np.inf)
 
     def _row_values(self, u: np.ndarray) -> np.ndarray:
         """a_k . u for every barrier row k (n_rows_bar,), read from the QP's own matrix data."""
@@ -341,10 +353,10 @@ class CBFQP(SafetyFilter):
             out[2 * k] = vals[10 * k : 10 * k + 2 * n] @ u.ravel()
         return out
 
-    def nominal_optimal(
-        self, q: np.ndarray, u_perf: np.ndarray, u_max: np.ndarray
+    def nominal_optimum(
+        self, step: BarrierStep, u_perf: np.ndarray, u_max: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray] | None:
-        """The QP's optimum when no barrier row binds, else None (call after the data fill).
+        """The QP's optimum when no barrier row binds, else None (``step``: the data fill's).
 
         Dropping the barrier rows leaves min sum_i |u_i - u_perf,i|^2 + w sum_k s_k over the
         input polygons and s >= 0, whose unique minimiser is s = 0, u^_i = Pi_i(u_perf,i)
@@ -356,8 +368,9 @@ class CBFQP(SafetyFilter):
         QP's unique optimum. Collision (and lambda_2) rows are checked first; connectivity
         rows on every pair that any link choice could protect next. For ``edges="mst"``,
         pairs whose row fails there but which no spanning tree can contain
-        (:func:`outside_every_tree`) do not count; only if some other pair fails is the
-        spanning tree computed and its own rows checked.
+        (:func:`~safeswarm.filters.barriers.outside_every_tree`) do not count; only if some
+        other pair fails is the spanning tree computed and its own rows checked (its rows
+        are then switched on in the QP data).
 
         Returns
         -------
@@ -373,20 +386,16 @@ class CBFQP(SafetyFilter):
         if self.edges == "lambda2" and not a_u[2 * k] >= self._l[2 * k]:
             return None
         conn = a_u[k : 2 * k]
-        failing = np.flatnonzero(self._maybe_linked & ~(conn >= self._conn_open))
-        if failing.size == 0:
+        failing = np.flatnonzero(step.maybe_linked & ~(conn >= step.conn_open))
+        if self._tree_settles(step.positions, failing):
             return u_hat, mult
-        iu, ju = self._pairs
-        if self.edges == "mst" and np.all(outside_every_tree(q, iu[failing], ju[failing])):
-            return u_hat, mult
-        self._protect_links(q)
+        self._protect_links(step)
         if np.all(conn >= self._l[k : 2 * k]):
             return u_hat, mult
         return None
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
-        self._barrier_values(obs)
-        q = np.asarray(obs.positions, dtype=float)
+        step = self.barrier_step(obs)
         n = self._n
         u_perf = np.asarray(u_perf, dtype=float)
         u_max = self.params.u_max_array(n)
@@ -403,20 +412,18 @@ class CBFQP(SafetyFilter):
         ):
             return self._fail(obs, u_perf, "invalid QP data (non-finite or l > u)")
         if self.skip_inactive:
-            optimum = self.nominal_optimal(q, u_perf, u_max)
+            optimum = self.nominal_optimum(step, u_perf, u_max)
             if optimum is not None:
-                return self._skipped(u_perf, u_max, *optimum)
-        if not self._links_on:
-            self._protect_links(q)
+                return self._skipped(step, u_perf, u_max, *optimum)
+        self._protect_links(step)  # the same bounds again if the shortcut test set them
         self.solved_steps += 1
         ax = self._coo_vals[self._perm]
         self._solver.update(q=self._q, l=self._l, u=self._u, Ax=ax)
         res = self._solver.solve(raise_error=False)
         if res.info.status_val != osqp.SolverStatus.OSQP_SOLVED or res.x is None:
             return self._fail(obs, u_perf, res.info.status)
-        u = res.x[: 2 * n].reshape(n, 2)
-        speed = np.hypot(u[:, 0], u[:, 1])  # inside the polygon up to solver tolerance
-        u *= np.minimum(1.0, u_max / np.maximum(speed, 1e-300))[:, None]
+        # inside the polygon up to solver tolerance
+        u = clip_speed(res.x[: 2 * n].reshape(n, 2), u_max)
         slack = res.x[2 * n :]
         relaxed = np.zeros(n, dtype=bool)
         iu, ju = self._pairs
@@ -425,26 +432,25 @@ class CBFQP(SafetyFilter):
             hot = slack[block * k : (block + 1) * k] > _SLACK_TOL
             relaxed[iu[hot]] = True
             relaxed[ju[hot]] = True
-        if self.edges == "lambda2" and (self._lambda2_lost or slack[2 * k] > _SLACK_TOL):
+        if self.edges == "lambda2" and (step.lambda2_lost or slack[2 * k] > _SLACK_TOL):
             relaxed[:] = True
-        du = np.hypot(*(u - u_perf).T)
-        return FilterOutput(
-            u=u,
-            weight=np.minimum(du / (2.0 * u_max), 1.0),
-            status=np.where(relaxed, FilterStatus.RELAXED, FilterStatus.OK).astype(np.int8),
-            info={
-                "solver_status": res.info.status,
-                "iterations": res.info.iter,
-                "max_slack": float(slack.max(initial=0.0)),
-                "skipped": False,
-                "skipped_steps": self.skipped_steps,
-            },
+        info = SolverInfo(
+            solver_status=res.info.status,
+            skipped_steps=self.skipped_steps,
+            iterations=res.info.iter,
+            max_slack=float(slack.max(initial=0.0)),
         )
+        return self._output(u, u_perf, u_max, relaxed, info)
 
     def _skipped(
-        self, u_perf: np.ndarray, u_max: np.ndarray, u_hat: np.ndarray, mult: np.ndarray
+        self,
+        step: BarrierStep,
+        u_perf: np.ndarray,
+        u_max: np.ndarray,
+        u_hat: np.ndarray,
+        mult: np.ndarray,
     ) -> FilterOutput:
-        """Output of a step answered by :meth:`nominal_optimal`; warm-starts OSQP there.
+        """Output of a step answered by :meth:`nominal_optimum`; warm-starts OSQP there.
 
         The optimal duals (OSQP: P x + q + A^T y = 0, y < 0 on active lower bounds) are
         y = 0 on the barrier rows (none binds), 2 mu on the polygon rows (mu the projection's
@@ -452,43 +458,13 @@ class CBFQP(SafetyFilter):
         (w + y_k = 0 for each slack).
         """
         n, nb = self._n, self._n_rows_bar
-        self.skipped_steps += 1
+        info = self._skip_info()
         y = np.zeros(self._l.size)
         y[nb : nb + mult.size] = 2.0 * mult.ravel()
         y[nb + mult.size :] = -self.slack_weight
         self._solver.warm_start(x=np.concatenate([u_hat.ravel(), np.zeros(nb)]), y=y)
         # as after a solve: the same rounding guard on |u| <= U_max (a no-op inside the
         # polygon), and a lost lambda_2 barrier could not be enforced this step
-        speed = np.hypot(u_hat[:, 0], u_hat[:, 1])
-        u = u_hat * np.minimum(1.0, u_max / np.maximum(speed, 1e-300))[:, None]
-        relaxed = self.edges == "lambda2" and self._lambda2_lost
-        du = np.hypot(*(u - u_perf).T)
-        return FilterOutput(
-            u=u,
-            weight=np.minimum(du / (2.0 * u_max), 1.0),
-            status=np.full(n, FilterStatus.RELAXED if relaxed else FilterStatus.OK, np.int8),
-            info={
-                "solver_status": "skipped",
-                "iterations": 0,
-                "max_slack": 0.0,
-                "skipped": True,
-                "skipped_steps": self.skipped_steps,
-            },
-        )
-
-    def _fail(self, obs: Observation, u_perf: np.ndarray, reason: str) -> FilterOutput:
-        """The documented fallback: the fallback filter's control, status failed for all."""
-        n = self._n
-        self.fallback.reset(obs)
-        out = self.fallback(obs, u_perf)
-        return FilterOutput(
-            u=out.u,
-            weight=np.ones(n),
-            status=np.full(n, FilterStatus.FAILED, np.int8),
-            info={
-                "solver_status": reason,
-                "fallback": self.fallback.name,
-                "skipped": False,
-                "skipped_steps": self.skipped_steps,
-            },
+        return self._output(
+            clip_speed(u_hat, u_max), u_perf, u_max, np.full(n, step.lambda2_lost), info
         )

@@ -15,15 +15,30 @@ follows (1 - c1) u_perf with c1 = 1 / (1 + e^rho) (0.27 for rho = 1), as the for
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.special import expit
 
 from safeswarm.config import SwarmParams
-from safeswarm.filters.base import FilterOutput, FilterStatus, Observation, SafetyFilter
+from safeswarm.filters.base import (
+    FilterInfo,
+    FilterOutput,
+    FilterStatus,
+    Observation,
+    SafetyFilter,
+)
 from safeswarm.graph import initial_edges
 from safeswarm.potential import DEFAULT_LENGTH_SCALE, update_edges_and_gradient
 
-__all__ = ["LISIC", "lisic_blend"]
+__all__ = ["LISIC", "LisicInfo", "lisic_blend"]
+
+
+@dataclass(frozen=True, eq=False)
+class LisicInfo(FilterInfo):
+    """Diagnostics of one LISIC call: ``grad_norm`` (N,), the tension gradients' |g_i|."""
+
+    grad_norm: np.ndarray
 
 
 def lisic_blend(
@@ -57,8 +72,9 @@ class LISIC(SafetyFilter):
     Notes
     -----
     State: the hysteresis edges sigma (N, N), set to the threshold graph on :meth:`reset`
-    and updated at every call (read-only view: :attr:`edges`). ``info`` carries
-    ``grad_norm`` |g_i|.
+    and updated at every call (read-only view: :attr:`edges`); a call on a fleet size that
+    :meth:`reset` did not see raises ``RuntimeError``. ``info`` is a :class:`LisicInfo`
+    with ``grad_norm`` |g_i|.
     """
 
     name = "lisic"
@@ -106,5 +122,5 @@ class LISIC(SafetyFilter):
             u=u,
             weight=c1,
             status=np.full(n, FilterStatus.OK, dtype=np.int8),
-            info={"grad_norm": np.hypot(g[:, 0], g[:, 1])},
+            info=LisicInfo(grad_norm=np.hypot(g[:, 0], g[:, 1])),
         )

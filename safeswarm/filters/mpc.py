@@ -25,7 +25,7 @@ Two solvers share one CasADi formulation, built once per fleet size:
 A pair whose constraint cannot bind within the horizon (too far for a collision; not a
 protected link) has its bounds opened. On solver failure the filter applies the first step
 of the shifted previous plan (clipped to U_max) and, if there is none, the fallback filter
-(LISIC by default); status "failed" either way, and ``info`` says which was used.
+(LISIC by default); status "failed" either way, and ``info.fallback`` says which was used.
 
 Inactive steps (``skip_inactive=True``, the default) are answered without a solver. The
 cost pulls every u_k towards u_perf and every slack to 0, and nothing but the pair rows
@@ -40,34 +40,50 @@ optimum (unique for ``later_weight`` > 0; with ``later_weight`` = 0 the later st
 plan are not determined by the cost, so the shortcut is never taken). The plan u^ (every
 step) is stored as if solved and, for the QP solvers, the duals of that optimum become the
 next warm start. Link rows are first checked on all threshold-graph edges, so that the
-spanning tree is only computed when an edge whose row fails might be one of its links.
+spanning tree is only computed when an edge whose row fails might be one of its links. The
+row test is :meth:`MPCFilter.pair_rows_hold` (all rows at once) and
+:meth:`MPCFilter.pair_rows_hold_each` (a verdict per pair). The constructor checks, counters,
+output step and fallback are those of
+:class:`~safeswarm.filters.optimising.OptimisingFilter`.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
+from typing import Literal, NamedTuple
 
 import casadi as ca
 import numpy as np
 
 from safeswarm.config import SwarmParams
-from safeswarm.filters.barriers import (
-    all_pairs,
-    connectivity_pairs,
-    input_polygon,
-    outside_every_tree,
-    polygon_projection,
-)
-from safeswarm.filters.base import FilterOutput, FilterStatus, Observation, SafetyFilter
-from safeswarm.filters.lisic import LISIC
+from safeswarm.filters.barriers import connectivity_pairs, may_be_linked, polygon_projection
+from safeswarm.filters.base import FilterOutput, Observation, SafetyFilter, SolverInfo
+from safeswarm.filters.optimising import OptimisingFilter, clip_speed
 
-__all__ = ["MPCFilter"]
+__all__ = ["CandidatePlan", "MPCFilter"]
 
 _BIG = 1e20  # CasADi's "infinite" bound
-# pairs with d < R_com (1 + 1e-9) hold every link that connectivity_pairs can protect
-# (a subset of the threshold-graph edges d < R_com), whatever the rounding
-_LINK_SUPERSET = 1.0 + 1e-9
 
 
-class MPCFilter(SafetyFilter):
+class CandidatePlan(NamedTuple):
+    """A plan to test against the pair rows, as deviations from the nominal trajectory.
+
+    Attributes
+    ----------
+    q : array (N, 2)
+        Positions now [m].
+    q_nom : array (H, N, 2)
+        Nominal positions q^_k after each step [m].
+    e : array (H, N, 2)
+        The plan's deviations e_k = (q_k - q^_k) / dt [m/s].
+    """
+
+    q: np.ndarray
+    q_nom: np.ndarray
+    e: np.ndarray
+
+
+class MPCFilter(OptimisingFilter):
     """Predictive safety filter (centralised, soft constraints).
 
     Parameters
@@ -81,7 +97,8 @@ class MPCFilter(SafetyFilter):
     later_weight : float
         Weight of |u_k - u_perf|^2 for k >= 1 relative to the first step.
     collision_margin, connectivity_margin : float
-        Margins [m] added to R_coll and taken from R_com.
+        Margins [m] added to R_coll and taken from R_com (0 <= connectivity_margin <
+        R_com - R_coll - collision_margin).
     edges : {"mst"}
         Protected links: a minimum spanning tree of the communication graph (the N - 1 link
         slots of the fixed structure hold at most a spanning tree).
@@ -98,19 +115,21 @@ class MPCFilter(SafetyFilter):
         OSQP absolute and relative tolerance.
     skip_inactive : bool
         Answer a step whose pair rows all hold at the unconstrained optimum without calling
-        the solver (exact; see the module notes and :meth:`nominal_optimal`). Default True;
+        the solver (exact; see the module notes and :meth:`pair_rows_hold`). Default True;
         never taken when ``later_weight`` is 0.
 
     Attributes
     ----------
     skipped_steps, solved_steps : int
-        Calls since the last :meth:`reset` answered by the shortcut and by the solver.
+        Steps since the last :meth:`reset` that the shortcut answered and the QP or NLP
+        solver solved.
 
     Notes
     -----
-    ``info`` holds the solver status (``"skipped"`` for the shortcut), the largest slack,
-    the collision pairs left out, the plan, ``skipped`` (this call used the shortcut) and
-    ``skipped_steps`` (the running count).
+    ``info`` is a :class:`~safeswarm.filters.base.SolverInfo`: the solver status
+    (``"skipped"`` for the shortcut), the largest slack, the collision pairs left out, the
+    plan, ``skipped`` (this call used the shortcut) and ``skipped_steps`` (the running
+    count); on failure the reason and the ``fallback`` used.
     """
 
     name = "mpc"
@@ -119,13 +138,13 @@ class MPCFilter(SafetyFilter):
         self,
         params: SwarmParams,
         horizon: int = 6,
-        dt: float = 600.0,
+        dt: float = 600.0,  # [s]
         later_weight: float = 0.1,
-        collision_margin: float = 100.0,
-        connectivity_margin: float = 500.0,
-        edges: str = "mst",
+        collision_margin: float = 100.0,  # [m]
+        connectivity_margin: float = 500.0,  # [m]
+        edges: Literal["mst"] = "mst",
         slack_weight: float = 10.0,
-        solver: str = "osqp",
+        solver: Literal["osqp", "qpoases", "ipopt"] = "osqp",
         polygon_sides: int = 8,
         collision_slots: int | None = None,
         fallback: SafetyFilter | None = None,
@@ -134,30 +153,18 @@ class MPCFilter(SafetyFilter):
     ) -> None:
         if horizon < 1:
             raise ValueError(f"horizon: must be >= 1, got {horizon!r}")
-        if not dt > 0:
-            raise ValueError(f"dt: must be positive, got {dt!r}")
-        if edges != "mst":
-            raise ValueError(
-                f"edges: the MPC filter protects a spanning tree ('mst'), got {edges!r}"
-            )
         if solver not in ("osqp", "qpoases", "ipopt"):
             raise ValueError(f"solver: expected 'osqp', 'qpoases' or 'ipopt', got {solver!r}")
-        if later_weight < 0 or slack_weight <= 0:
-            raise ValueError("later_weight must be >= 0 and slack_weight > 0")
-        self.params = params
-        self.horizon, self.dt, self.later_weight = int(horizon), float(dt), float(later_weight)
-        self.r_coll = params.r_coll + collision_margin
-        self.r_conn = params.r_com - connectivity_margin
-        self.edges, self.slack_weight, self.solver = edges, float(slack_weight), solver
-        self.normals, self.apothem = input_polygon(polygon_sides)
-        self.fallback = fallback if fallback is not None else LISIC(params)
+        if later_weight < 0:
+            raise ValueError(f"later_weight: must be >= 0, got {later_weight!r}")
         if collision_slots is not None and collision_slots < 1:
             raise ValueError(f"collision_slots: must be >= 1, got {collision_slots!r}")
-        self.collision_slots, self.eps = collision_slots, float(eps)
-        self.skip_inactive = bool(skip_inactive)
-        self.skipped_steps = 0
-        self.solved_steps = 0
-        self._n: int | None = None
+        super().__init__(
+            params, dt, collision_margin, connectivity_margin, edges, slack_weight,
+            polygon_sides, fallback, eps, skip_inactive,
+        )  # fmt: skip
+        self.horizon, self.later_weight = int(horizon), float(later_weight)
+        self.solver, self.collision_slots = solver, collision_slots
         self._plan: np.ndarray | None = None
         self._duals: tuple | None = None
 
@@ -225,8 +232,7 @@ class MPCFilter(SafetyFilter):
         z = ca.vertcat(u, e, s)
         geometry = rel_nom if exact else ca.vertcat(normal, offset)
         p = ca.vertcat(u_perf, u_nom, ca.vec(sel), geometry, umax)
-        self._n, self._k_coll, self._k_conn = n, k_coll, k_conn
-        self._pairs = all_pairs(n)
+        self._k_coll, self._k_conn = k_coll, k_conn
         self._n_input_rows = g.size1() - n_slots * h - 2 * n * h
         if exact:
             nlp = {"x": z, "p": p, "f": cost, "g": g}
@@ -263,14 +269,10 @@ class MPCFilter(SafetyFilter):
 
     # ---- the filter ----------------------------------------------------------------------
     def reset(self, obs: Observation) -> None:
-        n = obs.positions.shape[0]
-        if self._n != n:
-            self._build(n)
+        """As :meth:`OptimisingFilter.reset`, and forget the previous plan and duals."""
+        super().reset(obs)
         self._plan = None
         self._duals = None
-        self.skipped_steps = 0
-        self.solved_steps = 0
-        self.fallback.reset(obs)
 
     def _nominal(self, obs: Observation, u_perf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Nominal controls (H, N, 2) and positions after each step (H, N, 2).
@@ -291,12 +293,8 @@ class MPCFilter(SafetyFilter):
         return u_nom, q_nom
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
-        if obs.forecast is None:
-            raise ValueError("MPCFilter: the observation carries no forecast field (it predicts)")
-        q = np.asarray(obs.positions, dtype=float)
+        q = self._positions(obs)
         n = q.shape[0]
-        if self._n != n:
-            raise RuntimeError(f"MPCFilter: call reset(obs) for this {n}-vessel fleet first")
         u_perf = np.asarray(u_perf, dtype=float)
         u_max = self.params.u_max_array(n)
         u_nom, q_nom = self._nominal(obs, u_perf)
@@ -359,28 +357,22 @@ class MPCFilter(SafetyFilter):
             if stats.get("success", False):  # the structure is fixed: reuse the duals
                 self._duals = (sol["lam_a"], sol["lam_x"])
         if not stats.get("success", False):
-            return self._fail(obs, u_perf, u_max, str(stats.get("return_status", "failed")))
+            return self._fail(obs, u_perf, str(stats.get("return_status", "failed")))
         z = np.asarray(sol["x"]).ravel()
-        plan = _clip_speed(z[:n_u].reshape(self.horizon, n, 2), u_max)
+        plan = clip_speed(z[:n_u].reshape(self.horizon, n, 2), u_max)
         self._plan = plan
         slack = z[2 * n_u :]
         hot = active & (slack > 10.0 * self.eps)  # above the solver's tolerance
         relaxed = np.zeros(n, dtype=bool)
         relaxed[slots[hot].ravel()] = True
-        du = np.hypot(*(plan[0] - u_perf).T)
-        return FilterOutput(
-            u=plan[0].copy(),
-            weight=np.minimum(du / (2.0 * u_max), 1.0),
-            status=np.where(relaxed, FilterStatus.RELAXED, FilterStatus.OK).astype(np.int8),
-            info={
-                "solver_status": str(stats.get("return_status", "")),
-                "max_slack": float(slack.max(initial=0.0)),
-                "collision_pairs_dropped": dropped,
-                "plan": plan,
-                "skipped": False,
-                "skipped_steps": self.skipped_steps,
-            },
+        info = SolverInfo(
+            solver_status=str(stats.get("return_status", "")),
+            skipped_steps=self.skipped_steps,
+            max_slack=float(slack.max(initial=0.0)),
+            collision_pairs_dropped=dropped,
+            plan=plan,
         )
+        return self._output(plan[0].copy(), u_perf, u_max, relaxed, info)
 
     def _shortcut(self, q, q_nom, u_perf, u_nom, u_max, near, dropped):
         """The skipped step's output if the unconstrained optimum is feasible, else None;
@@ -393,18 +385,17 @@ class MPCFilter(SafetyFilter):
         Otherwise it is computed and its own rows decide.
         """
         u_hat, mult = self._input_projection(u_perf, u_max)
-        e = np.cumsum(u_hat[None] - u_nom, axis=0)
+        candidate = CandidatePlan(q, q_nom, np.cumsum(u_hat[None] - u_nom, axis=0))
         iu, ju = self._pairs
         rel = q[iu] - q[ju]
-        maybe = np.flatnonzero(np.hypot(rel[:, 0], rel[:, 1]) < self.params.r_com * _LINK_SUPERSET)
-        holds = self.nominal_optimal(q, q_nom, near, maybe, e, per_pair=True)
+        maybe = np.flatnonzero(may_be_linked(np.hypot(rel[:, 0], rel[:, 1]), self.params.r_com))
+        holds = self.pair_rows_hold_each(candidate, near, maybe)
         if not holds[: near.size].all():
             return None, None
-        bad = maybe[~holds[near.size :]]
-        if bad.size == 0 or np.all(outside_every_tree(q, iu[bad], ju[bad])):
+        if self._tree_settles(q, maybe[~holds[near.size :]]):
             return self._skipped(u_perf, u_max, u_hat, mult, dropped), None
         links = self._protected_links(q)
-        if self.nominal_optimal(q, q_nom, near, links, e):
+        if self.pair_rows_hold(candidate, near, links):
             return self._skipped(u_perf, u_max, u_hat, mult, dropped), links
         return None, links
 
@@ -414,37 +405,44 @@ class MPCFilter(SafetyFilter):
         """u^ = Pi(u_perf): onto the input polygon (QP solvers, with its multipliers, see
         :func:`~safeswarm.filters.barriers.polygon_projection`) or the disc (IPOPT, None)."""
         if self.solver == "ipopt":
-            return _clip_speed(u_perf, u_max), None
+            return clip_speed(u_perf, u_max), None
         return polygon_projection(u_perf, self.normals, u_max * self.apothem)
 
-    def nominal_optimal(self, q, q_nom, near, links, e, per_pair: bool = False):
+    def pair_rows_hold(self, plan: CandidatePlan, near: np.ndarray, links: np.ndarray) -> bool:
         """Whether the pair rows of ``near`` (collision) and ``links`` all hold at s = 0.
+
+        The conjunction of :meth:`pair_rows_hold_each` over the listed pairs (True when
+        there are none). For the plan u_k = Pi(u_perf) at every k, True means that plan is
+        the optimum.
+        """
+        return bool(np.all(self.pair_rows_hold_each(plan, near, links)))
+
+    def pair_rows_hold_each(
+        self, plan: CandidatePlan, near: np.ndarray, links: np.ndarray
+    ) -> np.ndarray:
+        """Per pair (``near`` then ``links``): whether its rows hold at s = 0 at every step.
 
         Parameters
         ----------
-        q, q_nom : arrays (N, 2), (H, N, 2)
-            Positions now and along the nominal trajectory.
+        plan : CandidatePlan
+            Positions now, the nominal positions and the plan's deviations e_k.
         near, links : int arrays
             Indices into :func:`~safeswarm.filters.barriers.all_pairs` of the collision
             pairs and of the links whose rows are checked (the slots' pairs, or a superset).
-        e : array (H, N, 2)
-            Deviations e_k = (q_k - q^_k) / dt of the candidate plan [m/s].
-        per_pair : bool
-            Return the verdict per pair (``near`` then ``links``) instead of for all.
 
         Returns
         -------
-        bool, or array of bool with ``per_pair``
-            True when, for every listed pair p = (i, j) and step k, the row of the problem as
-            posed holds with zero slack: normal_pk . (e_i,k - e_j,k) + offset_pk >= 0 (linear
+        array (len(near) + len(links),) of bool
+            True for pair p = (i, j) when, at every step k, the row of the problem as posed
+            holds with zero slack: normal_pk . (e_i,k - e_j,k) + offset_pk >= 0 (linear
             rows, :meth:`_pair_geometry`), or side_p (|n_pk + dt (e_i,k - e_j,k)|^2 - r_p^2)
-            >= 0 (exact rows; side +1 and r_c for collisions, -1 and R_c for links). With
-            ``e`` that of u_k = Pi(u_perf) for all k, True means that plan is the optimum.
+            >= 0 (exact rows; side +1 and r_c for collisions, -1 and R_c for links).
         """
+        q, q_nom, e = plan
         iu, ju = self._pairs
         pairs = np.concatenate([near, links])
         if pairs.size == 0:
-            return np.ones(0, dtype=bool) if per_pair else True
+            return np.ones(0, dtype=bool)
         slots = np.column_stack([iu[pairs], ju[pairs]])
         active = np.ones(pairs.size, dtype=bool)
         rel, normal, offset = self._geometry(q, q_nom, slots, active, near.size)
@@ -457,8 +455,7 @@ class MPCFilter(SafetyFilter):
             value = side * (nxt[..., 0] ** 2 + nxt[..., 1] ** 2 - radius2)
         else:
             value = np.einsum("hkc,hkc->hk", normal, de) + offset
-        holds = np.all(value >= 0.0, axis=0)
-        return holds if per_pair else bool(np.all(holds))
+        return np.all(value >= 0.0, axis=0)
 
     def _optimal_duals(self, mult: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(lam_a, lam_x) of the QP at the skipped step's optimum, CasADi's convention.
@@ -480,27 +477,15 @@ class MPCFilter(SafetyFilter):
         return lam_a, lam_x
 
     def _skipped(self, u_perf, u_max, u_hat, mult, dropped: int) -> FilterOutput:
-        """Output of a step answered by :meth:`nominal_optimal`; stores plan and duals."""
+        """Output of a step answered by :meth:`pair_rows_hold`; stores plan and duals."""
         n = self._n
-        self.skipped_steps += 1
-        plan = _clip_speed(np.broadcast_to(u_hat, (self.horizon, n, 2)), u_max)
+        info = self._skip_info()
+        plan = clip_speed(np.broadcast_to(u_hat, (self.horizon, n, 2)), u_max)
         self._plan = plan
         if mult is not None:
             self._duals = self._optimal_duals(mult)
-        du = np.hypot(*(plan[0] - u_perf).T)
-        return FilterOutput(
-            u=plan[0].copy(),
-            weight=np.minimum(du / (2.0 * u_max), 1.0),
-            status=np.full(n, FilterStatus.OK, np.int8),
-            info={
-                "solver_status": "skipped",
-                "max_slack": 0.0,
-                "collision_pairs_dropped": dropped,
-                "plan": plan,
-                "skipped": True,
-                "skipped_steps": self.skipped_steps,
-            },
-        )
+        info = replace(info, collision_pairs_dropped=dropped, plan=plan)
+        return self._output(plan[0].copy(), u_perf, u_max, np.zeros(n, dtype=bool), info)
 
     def _pair_geometry(self, q, q_nom, slots, active) -> np.ndarray:
         """The slot rows' parameters, flattened as the CasADi function expects them.
@@ -581,29 +566,11 @@ class MPCFilter(SafetyFilter):
         active[c : c + links.size] = True
         return slots, active
 
-    def _fail(self, obs, u_perf, u_max, reason: str) -> FilterOutput:
-        n = self._n
-        if self._plan is not None:
-            shifted = np.concatenate([self._plan[1:], self._plan[-1:]])
-            self._plan = shifted
-            u, used = _clip_speed(shifted[:1], u_max)[0], "shifted previous plan"
-        else:
-            self.fallback.reset(obs)
-            u, used = self.fallback(obs, u_perf).u, self.fallback.name
-        return FilterOutput(
-            u=u,
-            weight=np.ones(n),
-            status=np.full(n, FilterStatus.FAILED, np.int8),
-            info={
-                "solver_status": reason,
-                "fallback": used,
-                "skipped": False,
-                "skipped_steps": self.skipped_steps,
-            },
-        )
-
-
-def _clip_speed(plan: np.ndarray, u_max: np.ndarray) -> np.ndarray:
-    """Scale each control of ``plan`` (..., N, 2) into |u_i| <= U_max,i (solver tolerance)."""
-    speed = np.hypot(plan[..., 0], plan[..., 1])
-    return plan * np.minimum(1.0, u_max / np.maximum(speed, 1e-300))[..., None]
+    def _fallback_control(self, obs: Observation, u_perf: np.ndarray) -> tuple[np.ndarray, str]:
+        """The first step of the shifted previous plan (clipped to U_max), which becomes the
+        plan; without a plan, the fallback filter's control."""
+        if self._plan is None:
+            return super()._fallback_control(obs, u_perf)
+        self._plan = np.concatenate([self._plan[1:], self._plan[-1:]])
+        u_max = self.params.u_max_array(self._n)
+        return clip_speed(self._plan[:1], u_max)[0], "shifted previous plan"

@@ -26,9 +26,15 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from safeswarm.config import SwarmParams
-from safeswarm.filters.base import FilterOutput, FilterStatus, Observation, SafetyFilter
+from safeswarm.filters.base import (
+    FilterInfo,
+    FilterOutput,
+    FilterStatus,
+    Observation,
+    SafetyFilter,
+)
 
-__all__ = ["RCGains", "ReactiveConnectivity"]
+__all__ = ["RCGains", "ReactiveConnectivity", "ReactiveInfo"]
 
 GO_TO_GOAL, MAINTAIN, ACHIEVE = 0, 1, 2
 
@@ -37,11 +43,11 @@ GO_TO_GOAL, MAINTAIN, ACHIEVE = 0, 1, 2
 class RCGains:
     """Thresholds [m] and gains [-] of the reactive baseline (the original's values)."""
 
-    delta1: float = 500.0
-    delta2: float = 2000.0
-    delta3: float = 8800.0
-    k1: float = 0.25
-    k2: float = 1.0
+    delta1: float = 500.0  # [m] achieve connectivity: d^2 - R^2 > -delta1^2
+    delta2: float = 2000.0  # [m] attract: d^2 - R^2 >= -delta2^2
+    delta3: float = 8800.0  # [m] repel: d^2 - R^2 <= -delta3^2
+    k1: float = 0.25  # [-] gain of the potential term
+    k2: float = 1.0  # [-] gain of u_perf in maintain-connectivity
 
     def __post_init__(self) -> None:
         for name in ("delta1", "delta2", "delta3", "k1", "k2"):
@@ -50,6 +56,13 @@ class RCGains:
                 raise ValueError(f"{name}: must be finite and positive, got {value!r}")
         if not self.delta1 < self.delta2 < self.delta3:
             raise ValueError("delta1, delta2, delta3: must increase (delta1 < delta2 < delta3)")
+
+
+@dataclass(frozen=True, eq=False)
+class ReactiveInfo(FilterInfo):
+    """Diagnostics of one RC call: ``neighbours`` (N, 2), each vessel's two nearest ones."""
+
+    neighbours: np.ndarray
 
 
 def _two_nearest(q: np.ndarray) -> np.ndarray:
@@ -64,7 +77,9 @@ class ReactiveConnectivity(SafetyFilter):
     """Reactive two-nearest-neighbour connectivity controller (mt-HJR-RC).
 
     ``weight`` is 0 in go-to-goal and 1 in the two connectivity modes; ``mode`` indexes
-    :attr:`modes` = ("go_to_goal", "maintain", "achieve").
+    :attr:`modes` = ("go_to_goal", "maintain", "achieve"); ``info`` is a
+    :class:`ReactiveInfo`. Stateless: it needs no :meth:`reset` and takes fleets of any
+    size N >= 3.
     """
 
     name = "reactive"
@@ -101,5 +116,5 @@ class ReactiveConnectivity(SafetyFilter):
             weight=(mode != GO_TO_GOAL).astype(float),
             status=np.full(n, FilterStatus.OK, dtype=np.int8),
             mode=mode,
-            info={"neighbours": nearest},
+            info=ReactiveInfo(neighbours=nearest),
         )

@@ -1,0 +1,224 @@
+"""The common base of the optimising safety filters (CBF-QP and MPC).
+
+Both filters solve, every step, a problem of minimal intervention over the fleet's controls,
+
+    min  |u - u_perf|^2 (+ later steps)  +  slack penalties
+    s.t. pair rows (collision: every near pair; connectivity: the protected links),
+         |u_i| <= U_max,i (an inscribed M-gon for the QPs),
+
+with radii r_c = R_coll + collision_margin and R_c = R_com - connectivity_margin. This module
+holds what they share and nothing that differs:
+
+- the checked constructor options (dt, margins, edges, slack weight, polygon sides,
+  fallback, tolerance, ``skip_inactive``) and the counters ``skipped_steps`` and
+  ``solved_steps``;
+- :meth:`OptimisingFilter.reset`: the structure (QP, CasADi functions) is built once per
+  fleet size by the subclass's ``_build`` and only reused afterwards;
+- the step output: the speed clip :func:`clip_speed` and the intervention weight
+  |u_i - u_perf,i| / (2 U_max,i) in [0, 1];
+- the failure fallback: status failed for every vessel, weight 1, and the fallback filter's
+  control (the MPC first tries its shifted previous plan);
+- the spanning-tree shortcut of the inactive-step test (:meth:`OptimisingFilter._tree_settles`).
+"""
+
+from __future__ import annotations
+
+import abc
+
+import numpy as np
+
+from safeswarm.config import SwarmParams
+from safeswarm.filters.barriers import all_pairs, input_polygon, outside_every_tree
+from safeswarm.filters.base import (
+    FilterOutput,
+    FilterStatus,
+    Observation,
+    SafetyFilter,
+    SolverInfo,
+)
+from safeswarm.filters.lisic import LISIC
+
+__all__ = ["SKIPPED", "OptimisingFilter", "clip_speed"]
+
+#: ``SolverInfo.solver_status`` of a call answered by the inactive-step shortcut.
+SKIPPED = "skipped"
+
+
+def clip_speed(u: np.ndarray, u_max: np.ndarray) -> np.ndarray:
+    """Scale each control of ``u`` (..., N, 2) into |u_i| <= U_max,i.
+
+    u_i min(1, U_max,i / max(|u_i|, 1e-300)): a guard against the solver's tolerance (and
+    rounding), a no-op for controls already inside.
+    """
+    speed = np.hypot(u[..., 0], u[..., 1])
+    return u * np.minimum(1.0, u_max / np.maximum(speed, 1e-300))[..., None]
+
+
+class OptimisingFilter(SafetyFilter):
+    """Base of the filters that solve a minimal-intervention problem every step.
+
+    Parameters
+    ----------
+    params : SwarmParams
+        R_com, R_coll, U_max.
+    dt : float
+        Prediction step [s] (the control period).
+    collision_margin, connectivity_margin : float
+        Margins [m] added to R_coll and taken from R_com: r_c = R_coll + collision_margin,
+        R_c = R_com - connectivity_margin, with 0 <= connectivity_margin < R_com - r_c.
+    edges : str
+        Which links to protect, one of the subclass's ``edge_choices``.
+    slack_weight : float
+        Linear penalty w > 0 on each slack [per m/s].
+    polygon_sides : int
+        Sides M >= 8 of the inscribed input polygon.
+    fallback : SafetyFilter, optional
+        Gives the control when the solver fails (default: LISIC with the same parameters).
+    eps : float
+        Solver tolerance.
+    skip_inactive : bool
+        Answer a step whose rows all hold at the unconstrained optimum without the solver.
+
+    Attributes
+    ----------
+    skipped_steps, solved_steps : int
+        Calls since the last :meth:`reset` answered by the shortcut and by the solver.
+
+    Notes
+    -----
+    Subclasses build their fixed structure in ``_build(n)`` (called by :meth:`reset` when
+    the fleet size changes, with ``_pairs`` = :func:`all_pairs` set) and name the accepted
+    ``edges`` in ``edge_choices``. A call on a fleet size that :meth:`reset` did not see
+    raises ``RuntimeError``; a call without a forecast raises ``ValueError``.
+    """
+
+    #: The accepted values of ``edges`` (the first one is the default).
+    edge_choices: tuple[str, ...] = ("mst",)
+
+    def __init__(
+        self,
+        params: SwarmParams,
+        dt: float,
+        collision_margin: float,
+        connectivity_margin: float,
+        edges: str,
+        slack_weight: float,
+        polygon_sides: int,
+        fallback: SafetyFilter | None,
+        eps: float,
+        skip_inactive: bool,
+    ) -> None:
+        if not dt > 0:
+            raise ValueError(f"dt: must be positive, got {dt!r}")
+        if edges not in self.edge_choices:
+            expected = ", ".join(repr(choice) for choice in self.edge_choices)
+            raise ValueError(f"edges: expected one of {expected}, got {edges!r}")
+        if collision_margin < 0:
+            raise ValueError(f"collision_margin: must be >= 0, got {collision_margin!r}")
+        if not 0 <= connectivity_margin < params.r_com - params.r_coll - collision_margin:
+            raise ValueError(f"connectivity_margin: out of range, got {connectivity_margin!r}")
+        if not slack_weight > 0:
+            raise ValueError(f"slack_weight: must be positive, got {slack_weight!r}")
+        self.params = params
+        self.dt, self.edges = float(dt), edges
+        self.r_coll = params.r_coll + collision_margin
+        self.r_conn = params.r_com - connectivity_margin
+        self.slack_weight = float(slack_weight)
+        self.normals, self.apothem = input_polygon(polygon_sides)
+        self.fallback = fallback if fallback is not None else LISIC(params)
+        self.eps = float(eps)
+        self.skip_inactive = bool(skip_inactive)
+        self.skipped_steps = 0
+        self.solved_steps = 0
+        self._n: int | None = None
+
+    @abc.abstractmethod
+    def _build(self, n: int) -> None:
+        """Build the solver structure for a fleet of ``n`` vessels."""
+
+    def reset(self, obs: Observation) -> None:
+        """Build the structure if the fleet size changed, zero the counters, reset the
+        fallback filter."""
+        n = obs.positions.shape[0]
+        if self._n != n:
+            self._pairs = all_pairs(n)
+            self._build(n)
+            self._n = n
+        self.skipped_steps = 0
+        self.solved_steps = 0
+        self.fallback.reset(obs)
+
+    def _positions(self, obs: Observation) -> np.ndarray:
+        """The observed positions (N, 2), after checking the forecast and the fleet size."""
+        if obs.forecast is None:
+            raise ValueError(
+                f"{type(self).__name__}: the observation carries no forecast field (it predicts)"
+            )
+        q = np.asarray(obs.positions, dtype=float)
+        n = q.shape[0]
+        if self._n != n:
+            raise RuntimeError(
+                f"{type(self).__name__}: call reset(obs) for this {n}-vessel fleet first"
+            )
+        return q
+
+    def _tree_settles(self, q: np.ndarray, failing: np.ndarray) -> bool:
+        """Whether link rows that fail (pair indices ``failing``) cannot matter.
+
+        True when none fails or, for spanning-tree links, when no minimum spanning tree can
+        contain any of them (:func:`outside_every_tree`); then the tree need not be computed.
+        """
+        if failing.size == 0:
+            return True
+        iu, ju = self._pairs
+        return self.edges == "mst" and bool(np.all(outside_every_tree(q, iu[failing], ju[failing])))
+
+    def _skip_info(self) -> SolverInfo:
+        """Count a call answered by the shortcut and describe it."""
+        self.skipped_steps += 1
+        return SolverInfo(
+            solver_status=SKIPPED,
+            skipped=True,
+            skipped_steps=self.skipped_steps,
+            iterations=0,
+            max_slack=0.0,
+        )
+
+    def _output(
+        self,
+        u: np.ndarray,
+        u_perf: np.ndarray,
+        u_max: np.ndarray,
+        relaxed: np.ndarray,
+        info: SolverInfo,
+    ) -> FilterOutput:
+        """The step's output for the (speed-clipped) controls ``u``.
+
+        ``weight`` is the intervention min(|u_i - u_perf,i| / (2 U_max,i), 1); ``status``
+        relaxed where ``relaxed`` (N,) is set, ok elsewhere.
+        """
+        du = np.hypot(*(u - u_perf).T)
+        return FilterOutput(
+            u=u,
+            weight=np.minimum(du / (2.0 * u_max), 1.0),
+            status=np.where(relaxed, FilterStatus.RELAXED, FilterStatus.OK).astype(np.int8),
+            info=info,
+        )
+
+    def _fallback_control(self, obs: Observation, u_perf: np.ndarray) -> tuple[np.ndarray, str]:
+        """Control (N, 2) when the solver fails and what gave it: the fallback filter,
+        started afresh at ``obs``."""
+        self.fallback.reset(obs)
+        return self.fallback(obs, u_perf).u, self.fallback.name
+
+    def _fail(self, obs: Observation, u_perf: np.ndarray, reason: str) -> FilterOutput:
+        """The documented fallback: :meth:`_fallback_control`, weight 1 and status failed
+        for every vessel, ``reason`` as the solver status."""
+        n = self._n
+        u, used = self._fallback_control(obs, u_perf)
+        return FilterOutput(
+            u=u,
+            weight=np.ones(n),
+            status=np.full(n, FilterStatus.FAILED, np.int8),
+            info=SolverInfo(solver_status=reason, fallback=used, skipped_steps=self.skipped_steps),
+        )
