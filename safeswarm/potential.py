@@ -24,18 +24,14 @@ argument is floored at 1e-12 so that psi' stays finite at d = R - eps.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numba import njit
 
 from safeswarm.config import SwarmParams
 
-__all__ = [
-    "DEFAULT_LENGTH_SCALE",
-    "potential",
-    "potential_derivative",
-    "tension_gradient",
-    "update_edges_and_gradient",
-]
+__all__ = ["DEFAULT_LENGTH_SCALE", "PairPotential"]
 
 #: Length scale L of the potential [m] (the original evaluates psi in kilometres).
 DEFAULT_LENGTH_SCALE = 1000.0
@@ -43,45 +39,89 @@ _FLOOR = 1e-12
 _D_MIN = 1e-9  # smallest distance (in units of L) at which the connected psi' is evaluated
 
 
-def potential(
-    d: np.ndarray,
-    connected: np.ndarray,
-    params: SwarmParams,
-    length_scale: float = DEFAULT_LENGTH_SCALE,
-) -> np.ndarray:
-    """psi(|q_ij|) [-] for distances ``d`` [m] and edge indicators ``connected`` (broadcast)."""
-    d = np.asarray(d, dtype=float) / length_scale
-    r = params.r_com / length_scale
-    e = params.epsilon / length_scale
-    with np.errstate(divide="ignore", invalid="ignore"):
-        conn = params.kappa * r / (d * (r - d))
-        disc = np.sqrt(np.maximum(d - r + e, 0.0))
-    return np.where(connected, conn, disc)
+@dataclass(frozen=True)
+class PairPotential:
+    """The pair potential of a fleet: psi, psi' and the tension gradient (module docstring).
 
-
-def potential_derivative(
-    d: np.ndarray,
-    connected: np.ndarray,
-    params: SwarmParams,
-    length_scale: float = DEFAULT_LENGTH_SCALE,
-    clip_distance: float | None = None,
-) -> np.ndarray:
-    """psi'(d) = d psi / d(d / L) [-] for distances ``d`` [m] (see the module docstring).
-
-    With ``clip_distance`` c [m], a connected pair's derivative is evaluated at
-    min(max(d, c), R - c), which bounds it near d -> 0 and d -> R (the original's clipping).
+    Parameters
+    ----------
+    params : SwarmParams
+        R_com, eps (hysteresis band) and kappa (shape).
+    length_scale : float
+        L [m]: distances enter as d / L (default 1 km, the original's kilometres).
+    clip_distance : float or None
+        If set, c [m] in (0, R_com / 2): a connected pair's psi' is evaluated at
+        min(max(d, c), R - c), which bounds it near d -> 0 and d -> R (the original's
+        clipping; off by default, as in the paper). :meth:`value` ignores it.
     """
-    d = np.asarray(d, dtype=float) / length_scale
-    r = params.r_com / length_scale
-    e = params.epsilon / length_scale
-    if clip_distance is None:
-        dc = np.maximum(d, _D_MIN)
-    else:
-        dc = np.clip(d, clip_distance / length_scale, r - clip_distance / length_scale)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        conn = params.kappa * r * (2.0 * dc - r) / (dc**2 * (r - dc) ** 2)
-        disc = 0.5 / np.sqrt(np.maximum(d - r + e, _FLOOR))
-    return np.where(connected, conn, disc)
+
+    params: SwarmParams
+    length_scale: float = DEFAULT_LENGTH_SCALE
+    clip_distance: float | None = None
+
+    def __post_init__(self) -> None:
+        scale = self.length_scale
+        if not (isinstance(scale, int | float) and np.isfinite(scale) and scale > 0):
+            raise ValueError(f"length_scale: must be finite and positive, got {scale!r}")
+        c = self.clip_distance
+        if c is not None and not 0 < c < self.params.r_com / 2:
+            raise ValueError(f"clip_distance: must be in (0, r_com/2), got {c!r}")
+        object.__setattr__(self, "length_scale", float(scale))
+
+    def value(self, d: np.ndarray, connected: np.ndarray) -> np.ndarray:
+        """psi(|q_ij|) [-] for distances ``d`` [m] and edge indicators ``connected``
+        (broadcast)."""
+        scale = self.length_scale
+        d = np.asarray(d, dtype=float) / scale
+        r, e = self.params.r_com / scale, self.params.epsilon / scale
+        with np.errstate(divide="ignore", invalid="ignore"):
+            conn = self.params.kappa * r / (d * (r - d))
+            disc = np.sqrt(np.maximum(d - r + e, 0.0))
+        return np.where(connected, conn, disc)
+
+    def derivative(self, d: np.ndarray, connected: np.ndarray) -> np.ndarray:
+        """psi'(d) = d psi / d(d / L) [-] for distances ``d`` [m] (clipped if set)."""
+        scale = self.length_scale
+        d = np.asarray(d, dtype=float) / scale
+        r, e = self.params.r_com / scale, self.params.epsilon / scale
+        if self.clip_distance is None:
+            dc = np.maximum(d, _D_MIN)
+        else:
+            dc = np.clip(d, self.clip_distance / scale, r - self.clip_distance / scale)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            conn = self.params.kappa * r * (2.0 * dc - r) / (dc**2 * (r - dc) ** 2)
+            disc = 0.5 / np.sqrt(np.maximum(d - r + e, _FLOOR))
+        return np.where(connected, conn, disc)
+
+    def tension_gradient(self, q: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        """g_i = sum_{j != i} psi'(|q_ij|) e_ij for positions (N, 2) [m] and edges (N, N).
+
+        ``sigma`` is read, not modified. Numba kernel over the N (N - 1) / 2 pairs.
+        """
+        return self._kernel(q, np.array(sigma, dtype=np.bool_), update=False)
+
+    def update_edges_and_gradient(self, q: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        """Apply the hysteresis update (paper Eq. 8) to ``sigma`` IN PLACE, then return g.
+
+        One fused pass over the pairs: sigma_ij <- [d < R] if sigma_ij else [d < R - eps],
+        then g as in :meth:`tension_gradient`. ``sigma`` must be a C-contiguous bool array.
+        """
+        if sigma.dtype != np.bool_ or not sigma.flags.c_contiguous:
+            raise ValueError("sigma: must be a C-contiguous bool array (it is updated in place)")
+        return self._kernel(q, sigma, update=True)
+
+    def _kernel(self, q: np.ndarray, sigma: np.ndarray, update: bool) -> np.ndarray:
+        clip = 0.0 if self.clip_distance is None else self.clip_distance / self.length_scale
+        return _pair_kernel(
+            np.ascontiguousarray(q, dtype=float),
+            sigma,
+            self.params.r_com,
+            self.params.epsilon,
+            self.params.kappa,
+            self.length_scale,
+            clip,
+            update,
+        )
 
 
 @njit(cache=True)
@@ -115,57 +155,3 @@ def _pair_kernel(q, sigma, r_m, e_m, kappa, length_scale, clip, update):
             g[j, 0] -= gx
             g[j, 1] -= gy
     return g
-
-
-def tension_gradient(
-    q: np.ndarray,
-    sigma: np.ndarray,
-    params: SwarmParams,
-    length_scale: float = DEFAULT_LENGTH_SCALE,
-    clip_distance: float | None = None,
-) -> np.ndarray:
-    """g_i = sum_{j != i} psi'(|q_ij|) e_ij for positions (N, 2) [m] and edges (N, N) -> (N, 2).
-
-    ``sigma`` is read, not modified. Numba kernel over the N (N - 1) / 2 pairs.
-    """
-    return _run_kernel(
-        q, np.array(sigma, dtype=np.bool_), params, length_scale, clip_distance, update=False
-    )
-
-
-def update_edges_and_gradient(
-    q: np.ndarray,
-    sigma: np.ndarray,
-    params: SwarmParams,
-    length_scale: float = DEFAULT_LENGTH_SCALE,
-    clip_distance: float | None = None,
-) -> np.ndarray:
-    """Apply the hysteresis update (paper Eq. 8) to ``sigma`` IN PLACE, then return g (N, 2).
-
-    One fused pass over the pairs: sigma_ij <- [d < R] if sigma_ij else [d < R - eps], then
-    g as in :func:`tension_gradient`. ``sigma`` must be a C-contiguous bool array.
-    """
-    if sigma.dtype != np.bool_ or not sigma.flags.c_contiguous:
-        raise ValueError("sigma: must be a C-contiguous bool array (it is updated in place)")
-    return _run_kernel(q, sigma, params, length_scale, clip_distance, update=True)
-
-
-def _run_kernel(q, sigma, params, length_scale, clip_distance, update: bool) -> np.ndarray:
-    return _pair_kernel(
-        np.ascontiguousarray(q, dtype=float),
-        sigma,
-        params.r_com,
-        params.epsilon,
-        params.kappa,
-        length_scale,
-        _clip(clip_distance, length_scale),
-        update,
-    )
-
-
-def _clip(clip_distance: float | None, length_scale: float) -> float:
-    if clip_distance is None:
-        return 0.0
-    if not clip_distance > 0:
-        raise ValueError(f"clip_distance: must be positive or None, got {clip_distance!r}")
-    return clip_distance / length_scale

@@ -29,7 +29,7 @@ from numba import njit
 
 from safeswarm.config import SwarmParams
 from safeswarm.graph import initial_edges, pairwise_distances
-from safeswarm.potential import DEFAULT_LENGTH_SCALE, potential
+from safeswarm.potential import DEFAULT_LENGTH_SCALE, PairPotential
 from safeswarm.sim import trajectory_params
 
 __all__ = ["energy_check", "plot_energy", "tension_energy"]
@@ -46,15 +46,15 @@ def tension_energy(
     """H = sum_{i<j} psi(|q_ij|; sigma_ij) [-] for positions (N, 2) [m] and edges (N, N)."""
     iu = np.triu_indices(q.shape[0], k=1)
     d = pairwise_distances(q)[iu]
-    return float(np.sum(potential(d, sigma[iu], params, length_scale)))
+    return float(np.sum(PairPotential(params, length_scale).value(d, sigma[iu])))
 
 
 @njit(cache=True, error_model="numpy")
 def _replay_edges(q, sigma, r_m, e_m, kappa, length_scale):
     """Along positions q (T, N, 2) [m] from edges sigma at q[0]: per instant the hysteresis
     update (paper Eq. 8, distances compared in metres; none at the first instant), H, the
-    tension gradient g (as :func:`safeswarm.potential.tension_gradient`) and the edges added
-    and removed. ``sigma`` is updated in place."""
+    tension gradient g (as :meth:`safeswarm.potential.PairPotential.tension_gradient`) and
+    the edges added and removed. ``sigma`` is updated in place."""
     nt, n = q.shape[0], q.shape[1]
     r = r_m / length_scale
     e = e_m / length_scale

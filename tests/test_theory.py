@@ -8,11 +8,12 @@ from safeswarm.graph import initial_edges
 from safeswarm.missions import demo_mission
 from safeswarm.plotting import save_figure
 from safeswarm.policies import Drift
-from safeswarm.potential import potential
+from safeswarm.potential import PairPotential
 from safeswarm.sim import trajectory_dataset
 from safeswarm.theory import energy_check, plot_energy, tension_energy
 
 P = SwarmParams()
+PP = PairPotential(P)
 
 
 _zero = Drift()
@@ -78,7 +79,7 @@ def test_tension_energy_equals_the_double_sum():
     for i in range(9):
         for j in range(9):
             if i != j:
-                total += 0.5 * potential(np.linalg.norm(q[i] - q[j]), sigma[i, j], P)
+                total += 0.5 * PP.value(np.linalg.norm(q[i] - q[j]), sigma[i, j])
     assert tension_energy(q, sigma, P) == pytest.approx(total, rel=1e-12)
 
 
@@ -93,7 +94,7 @@ def test_edge_additions_are_counted_and_make_h_jump():
     assert rep.attrs["n_edges_added"] == 1
     h = rep["H"].values
     assert h[3] > 10 * h[2]  # disconnected sqrt term -> connected barrier term
-    assert h[3] == pytest.approx(float(potential(8600.0, True, P)))
+    assert h[3] == pytest.approx(float(PP.value(8600.0, True)))
 
 
 def test_plot_and_other_filters(lisic_gyre_report, tmp_path):
@@ -110,10 +111,9 @@ def test_plot_and_other_filters(lisic_gyre_report, tmp_path):
 
 
 def test_replayed_edges_energy_and_gradient_match_the_numpy_reference():
-    """The fused kernel of energy_check against graph.update_edges, potential.tension_gradient
+    """The fused kernel of energy_check against graph.update_edges, PairPotential.tension_gradient
     and tension_energy step by step, on a random walk that adds and drops edges."""
     from safeswarm.graph import update_edges
-    from safeswarm.potential import tension_gradient
     from safeswarm.theory import _replay_edges
 
     rng = np.random.default_rng(5)
@@ -128,4 +128,4 @@ def test_replayed_edges_energy_and_gradient_match_the_numpy_reference():
             assert removed[k] == np.count_nonzero(sigma & ~new) // 2
             sigma = new
         assert energy[k] == pytest.approx(tension_energy(q[k], sigma, P), rel=1e-12)
-        np.testing.assert_allclose(g[k], tension_gradient(q[k], sigma, P), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(g[k], PP.tension_gradient(q[k], sigma), rtol=1e-12, atol=1e-12)

@@ -29,7 +29,7 @@ from safeswarm.filters.base import (
     SafetyFilter,
 )
 from safeswarm.graph import initial_edges
-from safeswarm.potential import DEFAULT_LENGTH_SCALE, update_edges_and_gradient
+from safeswarm.potential import DEFAULT_LENGTH_SCALE, PairPotential
 
 __all__ = ["LISIC", "LisicInfo", "lisic_blend"]
 
@@ -85,12 +85,9 @@ class LISIC(SafetyFilter):
         length_scale: float = DEFAULT_LENGTH_SCALE,
         clip_distance: float | None = None,
     ) -> None:
-        if not (np.isfinite(length_scale) and length_scale > 0):
-            raise ValueError(f"length_scale: must be finite and positive, got {length_scale!r}")
-        if clip_distance is not None and not 0 < clip_distance < params.r_com / 2:
-            raise ValueError(f"clip_distance: must be in (0, r_com/2), got {clip_distance!r}")
+        self.potential = PairPotential(params, length_scale, clip_distance)
         self.params = params
-        self.length_scale = float(length_scale)
+        self.length_scale = self.potential.length_scale
         self.clip_distance = clip_distance
         self._edges: np.ndarray | None = None
 
@@ -112,9 +109,7 @@ class LISIC(SafetyFilter):
         n = q.shape[0]
         if self._edges is None or self._edges.shape != (n, n):
             raise RuntimeError(f"LISIC: call reset(obs) for this {n}-vessel fleet first")
-        g = update_edges_and_gradient(
-            q, self._edges, self.params, self.length_scale, self.clip_distance
-        )
+        g = self.potential.update_edges_and_gradient(q, self._edges)
         u, c1 = lisic_blend(
             g, np.asarray(u_perf, float), self.params.u_max_array(n), self.params.rho
         )
