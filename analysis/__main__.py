@@ -1,5 +1,5 @@
-"""``python -m analysis``: see :mod:`analysis.cli`."""
+"""``python -m analysis``: the ``safeswarm analyse`` command (see :mod:`analysis.cli`)."""
 
-from analysis.cli import main
+from safeswarm.cli import module_main
 
-raise SystemExit(main())
+raise SystemExit(module_main("analyse"))

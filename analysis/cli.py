@@ -1,58 +1,45 @@
-"""``python -m analysis RUN_DIR --out DIR``: statistics, tables, figures and report of a run.
+"""The analyse command: statistics, tables, figures and report of a finished run.
 
-Writes ``DIR/summary.csv`` (:func:`analysis.tables.summary`), ``DIR/stats.csv``
+``safeswarm analyse RUN_DIR --out DIR`` (also ``python -m analysis RUN_DIR --out DIR``;
+:mod:`safeswarm.cli` builds both from :func:`add_arguments` and :func:`run_command`) writes
+``DIR/summary.csv`` (:func:`analysis.tables.summary`), ``DIR/stats.csv``
 (:func:`analysis.stats.compare_filters`), ``DIR/table1.md`` and ``DIR/table1.tex`` (Table I
 beside the paper's), ``DIR/figures/`` (:func:`analysis.figures.make_figures`, unless
 ``--no-figures``) and ``DIR/README.md`` (:func:`analysis.report.write_report`), and prints
-the Markdown table. Errors end the command with exit status 2 and a one-line message.
+the Markdown table. Bad input raises :class:`~analysis.stats.AnalysisError` or
+:class:`~safeswarm.experiment.StudyError`, which the command reports in one line.
 """
 
 from __future__ import annotations
 
 import argparse
-import shlex
 import sys
-from collections.abc import Sequence
 from pathlib import Path
 
 from analysis.figures import make_figures
-from analysis.report import load_run, write_report
+from analysis.report import write_report
 from analysis.stats import AnalysisError, compare_filters
 from analysis.tables import summary, table1_latex, table1_markdown
-from safeswarm.experiment.spec import StudyError
+from safeswarm.experiment import Run
 
-__all__ = ["build_parser", "main"]
+__all__ = ["add_arguments", "run_command"]
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The command-line parser of ``python -m analysis``."""
-    parser = argparse.ArgumentParser(
-        prog="python -m analysis",
-        description="Statistics, Table I beside the paper's, figures and report of a run.",
-    )
-    parser.add_argument("run_dir", type=Path, help="a finished run directory (results.parquet)")
-    parser.add_argument("--out", type=Path, required=True, help="output directory")
-    parser.add_argument(
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of the analyse command to ``parser``."""
+    add = parser.add_argument
+    add("run_dir", type=Path, help="a finished run directory")
+    add("--out", type=Path, required=True, help="output directory")
+    add(
         "--compare",
         default="lisic,reactive",
         help="the tested pair A,B of filter keys (default: lisic,reactive, as the paper)",
     )
-    parser.add_argument(
-        "--alpha", type=float, default=0.05, help="significance level (default 0.05)"
-    )
-    parser.add_argument(
-        "--discussion", type=Path, help="text file included verbatim as the discussion"
-    )
-    parser.add_argument("--no-figures", action="store_true", help="do not make figures")
-    parser.add_argument(
-        "--formats", default="png,pdf", help="figure formats, comma-separated (default: png,pdf)"
-    )
-    parser.add_argument(
-        "--sweep",
-        type=Path,
-        help="sweep table (sweep.csv of python -m analysis.sweep) added to the trade-off figure",
-    )
-    return parser
+    add("--alpha", type=float, default=0.05, help="significance level (default 0.05)")
+    add("--discussion", type=Path, help="text file included verbatim as the discussion")
+    add("--no-figures", action="store_true", help="do not make figures")
+    add("--formats", default="png,pdf", help="figure formats, comma-separated (default: png,pdf)")
+    add("--sweep", type=Path, help="sweep.csv of safeswarm sweep, added to the trade-off figure")
 
 
 def _pair(text: str) -> tuple[str, str]:
@@ -62,7 +49,18 @@ def _pair(text: str) -> tuple[str, str]:
     return names[0], names[1]
 
 
-def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
+def run_command(args: argparse.Namespace) -> int:
+    """Run the analyse command on parsed options (``args.command_line``: the command as
+    typed, shown in the report); returns the exit status 0.
+
+    Raises
+    ------
+    AnalysisError
+        Bad options: ``--compare``, ``--formats``, a missing ``--discussion`` or ``--sweep``
+        file, an unknown filter, ``--alpha`` out of range.
+    StudyError
+        Not a run directory, or one whose study has not finished.
+    """
     compare = _pair(args.compare)
     formats = tuple(s.strip().lower() for s in args.formats.split(",") if s.strip())
     if not formats:
@@ -71,7 +69,7 @@ def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
         raise AnalysisError(f"--discussion: no such file: {args.discussion}")
     if args.sweep is not None and not args.sweep.is_file():
         raise AnalysisError(f"--sweep: no such file: {args.sweep}")
-    run = load_run(args.run_dir)
+    run = Run.open(args.run_dir)
     stats = compare_filters(run.results, *compare, alpha=args.alpha)  # checks the filters
     table = summary(run.results)
     out: Path = args.out
@@ -83,31 +81,14 @@ def _run(args: argparse.Namespace, argv: Sequence[str]) -> int:
     (out / "table1.tex").write_text(table1_latex(table, stats))
     figures = None
     if not args.no_figures:
-        figures = make_figures(args.run_dir, out / "figures", formats=formats, sweep=args.sweep)
-    command = shlex.join(["python", "-m", "analysis", *argv])
+        figures = make_figures(run, out / "figures", formats=formats, sweep=args.sweep)
     report = write_report(
-        args.run_dir,
-        out,
-        figures,
-        args.discussion,
-        compare=compare,
-        alpha=args.alpha,
-        command=command,
-    )
+        run, out, figures, args.discussion, compare=compare, alpha=args.alpha,
+        command=args.command_line,
+    )  # fmt: skip
     print(markdown, end="")
     print(
         f"\nwrote {out}/: summary.csv, stats.csv, table1.md, table1.tex, {report.name}",
         file=sys.stderr,
     )
     return 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command; returns the exit status (0, or 2 with a one-line message)."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    args = build_parser().parse_args(argv)
-    try:
-        return _run(args, argv)
-    except (AnalysisError, StudyError) as err:
-        print(f"python -m analysis: error: {err}", file=sys.stderr)
-        return 2

@@ -21,7 +21,6 @@ left out of every statistic.
 
 from __future__ import annotations
 
-import json
 import sys
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
@@ -35,20 +34,13 @@ from matplotlib.patches import Circle, Patch
 from statsmodels.stats.proportion import proportion_confint
 
 from safeswarm.config import SwarmParams
-from safeswarm.experiment import (
-    build_world,
-    load_missions,
-    load_results,
-    replay,
-    spec_from_dict,
-    trajectory_name,
-)
-from safeswarm.experiment.spec import SETTINGS, StudySpec
-from safeswarm.metrics import evaluate
+from safeswarm.experiment import Run, build_world, replay
+from safeswarm.experiment.spec import SETTINGS
+from safeswarm.metrics import METRICS, evaluate
 from safeswarm.missions import Mission
 from safeswarm.ocean.base import CurrentField
 from safeswarm.plotting import draw_trajectories, plot_missions, save_figure, trajectory_extent
-from safeswarm.potential import DEFAULT_LENGTH_SCALE, potential
+from safeswarm.potential import DEFAULT_LENGTH_SCALE, PairPotential
 from safeswarm.sim import trajectory_mission, trajectory_params
 from safeswarm.theory import energy_check, plot_energy
 
@@ -79,11 +71,13 @@ FIGURES: tuple[str, ...] = (
     "example",
     "energy",
 )
-#: Results columns of the energy check (fractions of vessel-steps) and their axis labels.
+#: Results columns of the energy check (fractions of vessel-steps) and their axis labels
+#: (the registry's symbols).
 THEORY_COLUMNS: dict[str, str] = {
-    "energy_holds_fraction": "Eq. 10 holds",
-    "energy_implication_ok_fraction": "Eq. 10 ⇒ dH_i/dt ≤ 0",
+    c: METRICS[c].symbol for c in ("energy_holds_fraction", "energy_implication_ok_fraction")
 }
+#: The two metrics of the trade-off figure.
+_DISC, _DMIN = METRICS["disconnection"], METRICS["dmin_target"]
 _SETTING_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
 _MARKERS = ("o", "s", "^", "D")
 
@@ -150,13 +144,13 @@ def fig_potential(
     ax = fig.subplots()
     minima = []
     for k in kappas:
-        psi = potential(d, True, replace(params, kappa=float(k)), length_scale)
+        psi = PairPotential(replace(params, kappa=float(k)), length_scale).value(d, True)
         minima.append(psi.min())
         ax.plot(d / 1e3, psi, lw=1.5, label=f"connected, κ = {k:g}", gid=f"connected-kappa-{k:g}")
     d_off = np.linspace(r - eps, 1.1 * r, 200)
     ax.plot(
         d_off / 1e3,
-        potential(d_off, False, params, length_scale),
+        PairPotential(params, length_scale).value(d_off, False),
         color="0.3",
         ls="--",
         lw=1.2,
@@ -225,21 +219,24 @@ def fig_distributions(
 
     One column per metric; per filter a box (quartiles, median, whiskers at 1.5 IQR) for each
     setting side by side, with every mission's value as a jittered point (scatter gid
-    ``"<metric>|<filter>|<setting>"``). NaN values are left out.
+    ``"<metric>|<filter>|<setting>"``), in the registry's display unit and axis label of
+    the metric. NaN values are left out.
     """
     ok = _require(results, metrics, "distributions")
     filters, settings = _order(ok)
     offsets, w = _slots(len(filters), len(settings))
     jitter = np.random.default_rng(0)
-    labels = {"ipm": "IPM [vessels]", "lambda2_min": "λ₂ min [-]"}
     fig = Figure(figsize=(5.5 * len(metrics), 4.5), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(metrics)))
     for ax, metric in zip(axes, metrics, strict=True):
+        info = METRICS.get(metric)
+        shown = info.to_display if info else np.asarray
+        label = info.axis_label() if info else metric
         for j, setting in enumerate(settings):
             color = _SETTING_COLORS[j % len(_SETTING_COLORS)]
             for i, key in enumerate(filters):
                 sel = (ok["filter"] == key) & (ok["setting"] == setting)
-                values = ok.loc[sel, metric].astype(float).dropna().to_numpy()
+                values = shown(ok.loc[sel, metric].astype(float).dropna().to_numpy())
                 if values.size == 0:
                     continue
                 x = i + offsets[j]
@@ -253,7 +250,7 @@ def fig_distributions(
                     gid=f"{metric}|{key}|{setting}",
                 )  # fmt: skip
         ax.set_xticks(np.arange(len(filters)), filters)
-        ax.set(xlim=(-0.6, len(filters) - 0.4), ylabel=labels.get(metric, metric))
+        ax.set(xlim=(-0.6, len(filters) - 0.4), ylabel=label)
         ax.grid(axis="y", alpha=0.3)
     handles = [
         Patch(color=_SETTING_COLORS[j % len(_SETTING_COLORS)], alpha=0.5, label=s)
@@ -273,7 +270,7 @@ def tradeoff_table(results: pd.DataFrame, alpha: float = 0.05) -> pd.DataFrame:
     Per group of n successful runs with k disconnections: ``rate`` = k / n with the Wilson
     score interval [``rate_lo``, ``rate_hi``] at level 1 - ``alpha``; ``dmin_km_mean`` and
     ``dmin_km_sem`` = s / sqrt(m) (s the sample standard deviation, ddof 1, of the m finite
-    d_min(T) values [km]; 0 for m = 1).
+    d_min(T) values in the registry's display unit, km; 0 for m = 1).
     """
     ok = ok_rows(results)
     filters, settings = _order(ok)
@@ -282,7 +279,7 @@ def tradeoff_table(results: pd.DataFrame, alpha: float = 0.05) -> pd.DataFrame:
         for key in filters:
             g = ok[(ok["setting"] == setting) & (ok["filter"] == key)]
             disc = g["disconnection"].dropna().astype(bool)
-            dmin = g["dmin_target"].astype(float).dropna().to_numpy() / 1e3
+            dmin = _DMIN.to_display(g[_DMIN.column].astype(float).dropna().to_numpy())
             n, k = len(disc), int(disc.sum())
             if n == 0 or dmin.size == 0:
                 continue
@@ -323,22 +320,22 @@ def fig_tradeoff(results: pd.DataFrame, sweep: pd.DataFrame | None = None) -> Fi
             ls="none", label=f"{row.filter} ({row.setting})",
         )  # fmt: skip
     if sweep is not None:
-        missing = {"label", "disconnection_rate", "dmin_target_km_mean"} - set(sweep)
+        x, y = _DMIN.summary_column, _DISC.summary_column
+        missing = {"label", x, y} - set(sweep)
         if missing:
             raise ValueError(f"fig_tradeoff: sweep lacks columns {sorted(missing)}")
         ax.scatter(
-            sweep["dmin_target_km_mean"], sweep["disconnection_rate"], color="k", marker="x",
-            s=30, zorder=3, label="sweep", gid="sweep",
+            sweep[x], sweep[y], color="k", marker="x", s=30, zorder=3, label="sweep",
+            gid="sweep",
         )  # fmt: skip
-        for s in sweep.itertuples():
+        for label, xy in zip(sweep["label"], zip(sweep[x], sweep[y], strict=True), strict=True):
             ax.annotate(
-                str(s.label), (s.dmin_target_km_mean, s.disconnection_rate), fontsize=7,
-                xytext=(4, 2), textcoords="offset points",
+                str(label), xy, fontsize=7, xytext=(4, 2), textcoords="offset points",
             )  # fmt: skip
     ax.set(
         ylim=(-0.02, 1.02),
-        xlabel="mean d_min(T) [km]  (± SEM)",
-        ylabel="disconnection rate  (95 % Wilson)",
+        xlabel=f"{_DMIN.axis_label(summary=True)}  (± SEM)",
+        ylabel=f"{_DISC.axis_label(summary=True)}  (95 % Wilson)",
         title="connectivity vs progress to target",
     )
     ax.grid(alpha=0.3)
@@ -474,19 +471,14 @@ def choose_example_mission(
 
 
 def _example_trajectories(
-    run: Path,
-    spec: StudySpec,
-    missions: list[Mission],
-    index: int,
-    setting: str,
-    keys: Sequence[str],
+    run: Run, index: int, setting: str, keys: Sequence[str]
 ) -> tuple[dict[str, xr.Dataset], CurrentField]:
     """Saved trajectories of mission ``index`` (and its truth field), else a replay."""
-    paths = {k: run / "trajectories" / trajectory_name(index, setting, k) for k in keys}
-    if all(p.exists() for p in paths.values()):
-        trajs = {k: xr.load_dataset(p) for k, p in paths.items()}
-        return trajs, build_world(spec).truth(missions[index], index, spec.seed)
-    trajs, truth = replay(run, index, setting, list(keys))
+    saved = {k: run.trajectory(index, setting, k) for k in keys}
+    trajs = {k: traj for k, traj in saved.items() if traj is not None}
+    if len(trajs) == len(saved):
+        return trajs, build_world(run.spec).truth(run.missions[index], index, run.spec.seed)
+    trajs, truth = replay(run.root, index, setting, list(keys))
     return {k: trajs[k] for k in keys}, truth
 
 
@@ -504,7 +496,7 @@ def _read_sweep(sweep: pd.DataFrame | str | Path | None) -> pd.DataFrame | None:
 
 
 def make_figures(
-    run_dir: str | Path,
+    run: Run | str | Path,
     out_dir: str | Path,
     formats: Sequence[str] = ("png", "pdf"),
     example: int | None = None,
@@ -518,8 +510,8 @@ def make_figures(
 
     Parameters
     ----------
-    run_dir : path
-        A run directory of :func:`safeswarm.experiment.run_study`.
+    run : Run or path
+        A finished run directory of :func:`safeswarm.experiment.run_study`.
     out_dir : path
         Where ``<name>.<format>`` files go (created).
     formats : sequence of str
@@ -543,10 +535,9 @@ def make_figures(
     unknown = sorted(set(names) - set(FIGURES))
     if unknown:
         raise ValueError(f"make_figures: unknown figure names {unknown}; known: {list(FIGURES)}")
-    run, out = Path(run_dir), Path(out_dir)
-    spec = spec_from_dict(json.loads((run / "spec.json").read_text()))
-    missions = load_missions(run / "missions.json")
-    results = load_results(run)
+    run = run if isinstance(run, Run) else Run.open(run)
+    out = Path(out_dir)
+    spec, missions, results = run.spec, run.missions, run.results
     cache: dict[str, tuple[dict[str, xr.Dataset], CurrentField]] = {}
 
     def trajectories() -> tuple[dict[str, xr.Dataset], CurrentField]:
@@ -564,7 +555,7 @@ def make_figures(
                     raise FigureSkipped(str(err)) from err
             if not 0 <= index < len(missions):
                 raise FigureSkipped(f"mission {index} is not in the run ({len(missions)} missions)")
-            cache["example"] = _example_trajectories(run, spec, missions, index, setting, pair)
+            cache["example"] = _example_trajectories(run, index, setting, pair)
         return cache["example"]
 
     def example_fig() -> Figure:

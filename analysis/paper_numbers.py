@@ -18,6 +18,9 @@ from typing import Literal
 
 import pandas as pd
 
+from safeswarm.experiment.table import SUMMARY_METRICS
+from safeswarm.metrics import Metric
+
 __all__ = [
     "PAPER_CLAIMS",
     "PAPER_LABELS",
@@ -26,6 +29,7 @@ __all__ = [
     "PAPER_SETUP",
     "PAPER_SIGNIFICANT",
     "PAPER_TABLE1",
+    "TABLE1_COLUMNS",
     "TABLE1_METRICS",
     "Claim",
     "PaperPValue",
@@ -55,14 +59,13 @@ PAPER_SETUP: MappingProxyType[str, str] = MappingProxyType(
     }
 )
 
-#: Summary columns of Table I, in the paper's column order.
-TABLE1_METRICS: tuple[str, ...] = (
-    "collision_rate",
-    "disconnection_rate",
-    "ipm_mean",
-    "lambda2_min_mean",
-    "dmin_target_km_mean",
-)
+#: The metrics of Table I (registry entries with Table I headers), in the paper's column
+#: order.
+TABLE1_COLUMNS: tuple[Metric, ...] = tuple(m for m in SUMMARY_METRICS if m.markdown)
+
+#: Summary columns of Table I (:attr:`~safeswarm.metrics.Metric.summary_column`), in the
+#: paper's column order; the fields of :class:`PaperRow`.
+TABLE1_METRICS: tuple[str, ...] = tuple(m.summary_column for m in TABLE1_COLUMNS)
 
 
 @dataclass(frozen=True)

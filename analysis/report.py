@@ -8,12 +8,10 @@ differ from the paper's, a free-text discussion and the command that regenerates
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import shlex
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -33,14 +31,14 @@ from analysis.paper_numbers import (
 )
 from analysis.stats import METRICS, AnalysisError, compare_filters
 from analysis.tables import TABLE1_COLUMNS, format_value, summary, table1_markdown
-from safeswarm.experiment.store import load_results
+from safeswarm.experiment import Run
+from safeswarm.experiment.table import SUMMARY_METRICS
+from safeswarm.metrics import Metric
 
 __all__ = [
     "CLAIM_COLUMNS",
     "FIGURE_CAPTIONS",
-    "Run",
     "check_claims",
-    "load_run",
     "regenerate_command",
     "write_report",
 ]
@@ -56,7 +54,6 @@ CLAIM_COLUMNS: tuple[str, ...] = (
     "ours_detail",
     "agree",
 )
-_COLUMN = {c.metric: c for c in TABLE1_COLUMNS}
 
 #: One-line captions of the figures of :func:`analysis.figures.make_figures`, by key.
 FIGURE_CAPTIONS: MappingProxyType[str, str] = MappingProxyType(
@@ -75,47 +72,6 @@ FIGURE_CAPTIONS: MappingProxyType[str, str] = MappingProxyType(
 )
 
 
-@dataclass(frozen=True)
-class Run:
-    """A finished run directory: its path, ``spec.json`` as a dict, and its results."""
-
-    path: Path
-    spec: dict[str, Any]
-    results: pd.DataFrame
-
-
-def load_run(run_dir: str | Path) -> Run:
-    """Read a finished run directory.
-
-    Raises
-    ------
-    AnalysisError
-        The directory is missing, has no ``spec.json`` or no ``results.parquet``, or its
-        results are empty.
-    """
-    path = Path(run_dir)
-    if not path.is_dir():
-        raise AnalysisError(f"{run_dir}: no such run directory")
-    spec_path = path / "spec.json"
-    if not spec_path.is_file():
-        raise AnalysisError(f"{run_dir}: not a run directory (no spec.json)")
-    if not (path / "results.parquet").is_file():
-        raise AnalysisError(
-            f"{run_dir}: no results.parquet (the study has not finished; rerun it to complete)"
-        )
-    try:
-        spec = json.loads(spec_path.read_text())
-    except json.JSONDecodeError as err:
-        raise AnalysisError(f"{spec_path}: invalid JSON: {err}") from err
-    results = load_results(path)
-    if results.empty:
-        raise AnalysisError(f"{run_dir}: results.parquet has no rows")
-    missing = [c for c in ("setting", "filter", "error") if c not in results]
-    if missing:
-        raise AnalysisError(f"{run_dir}: results.parquet lacks columns {missing}")
-    return Run(path, spec, results)
-
-
 # ---------------------------------------------------------------------------------------
 # formatting
 
@@ -129,9 +85,10 @@ def _fmt_p(p: float) -> str:
 
 
 def _fmt_metric(metric: str, value: float) -> str:
-    """A value of a :data:`~analysis.stats.METRICS` metric in Table I style (m -> km)."""
-    col = _COLUMN[metric]
-    return format_value(value / 1000 if metric == "dmin_target" else value, col.kind)
+    """A value (stored unit, e.g. m) of a :data:`~analysis.stats.METRICS` metric in Table I
+    style, in the registry's display unit (e.g. km)."""
+    info = METRICS[metric]
+    return format_value(info.to_display(value), info)
 
 
 def _md_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
@@ -173,15 +130,14 @@ def _judge(
     otherwise significance comes from :func:`compare_filters` on ``results``.
     """
     info = METRICS[claim.metric]
-    col = _COLUMN[claim.metric].summary
-    scale = 1000.0 if claim.metric == "dmin_target" else 1.0
+    col = info.summary_column
     s = claim.setting
 
     def value(setting: str, f: str) -> float:
         return float(table.at[(setting, f), col]) if (setting, f) in table.index else math.nan
 
     def shown(v: float) -> str:
-        return _fmt_metric(claim.metric, v * scale)
+        return format_value(v, info)  # summary values are in the display unit
 
     if claim.kind == "better":
         a, b = claim.filters
@@ -272,50 +228,44 @@ def check_claims(
 
 def _setup_section(run: Run) -> str:
     spec = run.spec
-    world = spec.get("world", {})
-    world_text = world.get("name", "?")
-    params = {k: v for k, v in world.items() if k != "name"}
+    world_text = spec.world.name
+    params = {k: v for k, v in spec.world.to_dict().items() if k != "name"}
     if params:
         world_text += " (" + ", ".join(f"{k} = {v}" for k, v in params.items()) + ")"
     filters = []
-    for f in spec.get("filters", []):
-        key = f.get("label") or f["name"]
-        extra = {k: v for k, v in f.items() if k not in ("name", "label")}
-        text = f"`{key}`"
-        if key != f["name"]:
-            text += f" = {f['name']}"
-        if key in PAPER_LABELS:
-            text += f" ({PAPER_LABELS[key]})"
+    for f in spec.filters:
+        extra = {k: v for k, v in f.to_dict().items() if k not in ("name", "label")}
+        text = f"`{f.key}`"
+        if f.key != f.name:
+            text += f" = {f.name}"
+        if f.key in PAPER_LABELS:
+            text += f" ({PAPER_LABELS[f.key]})"
         if extra:
             text += " [" + ", ".join(f"{k} = {v}" for k, v in extra.items()) + "]"
         filters.append(text)
-    sim = spec.get("sim", {})
-    n_missions = run.results["mission"].nunique() if "mission" in run.results else "?"
-    seed = spec.get("seed", "?")
-    mission_text = f"{n_missions} (seed {seed})"
-    if spec.get("missions_file"):
-        mission_text += f", from {spec['missions_file']}"
+    mission_text = f"{run.results['mission'].nunique()} (seed {spec.seed})"
+    if spec.missions_file:
+        mission_text += f", from {spec.missions_file}"
     rows = [
         ("world", world_text, PAPER_SETUP["world"]),
         ("missions", mission_text, PAPER_SETUP["missions"]),
-        ("fleet size", f"{spec.get('n_agents', '?')} vessels", PAPER_SETUP["fleet size"]),
-        ("duration", f"{spec.get('hours', '?')} h", PAPER_SETUP["duration"]),
+        ("fleet size", f"{spec.n_agents} vessels", PAPER_SETUP["fleet size"]),
+        ("duration", f"{spec.hours} h", PAPER_SETUP["duration"]),
         (
             "time step",
-            f"{sim.get('dt', '?')} s"
-            + (f" (substep {sim['substep']} s)" if "substep" in sim else ""),
+            f"{spec.sim.dt} s (substep {spec.sim.substep} s)",
             PAPER_SETUP["time step"],
         ),
-        ("settings", ", ".join(spec.get("settings", [])), PAPER_SETUP["settings"]),
+        ("settings", ", ".join(spec.settings), PAPER_SETUP["settings"]),
         ("filters", "; ".join(filters), PAPER_SETUP["filters"]),
         (
             "swarm",
-            ", ".join(f"{k} {v}" for k, v in spec.get("swarm", {}).items()),
+            ", ".join(f"{k} {v}" for k, v in spec.swarm.to_dict().items()),
             PAPER_SETUP["swarm"],
         ),
         (
             "planner",
-            "mt-HJR, " + ", ".join(f"{k} {v}" for k, v in spec.get("planner", {}).items()),
+            "mt-HJR, " + ", ".join(f"{k} {v}" for k, v in spec.planner.to_dict().items()),
             "mt-HJR",
         ),
     ]
@@ -384,24 +334,21 @@ def _stats_section(stats: pd.DataFrame) -> str:
 
 
 def _further_section(summary_df: pd.DataFrame) -> str:
-    cols = [
-        ("reached_fraction_mean", "reached", "rate"),
-        ("interference_mean", "interference", "number"),
-        ("failure_rate_mean", "filter failure rate", "number"),
-        ("filter_ms_per_step_mean", "filter ms/step", "number"),
-        ("energy_holds_fraction_mean", "energy decrease holds", "rate"),
-        ("energy_implication_ok_fraction_mean", "energy implication ok", "rate"),
-    ]
-    cols = [c for c in cols if c[0] in summary_df]
+    further = [m for m in SUMMARY_METRICS if m not in TABLE1_COLUMNS]
+    cols = [m for m in further if m.summary_column in summary_df]
     rows = [
-        [r["setting"].upper(), f"`{r['filter']}`", *(format_value(r[c], k) for c, _, k in cols)]
+        [
+            r["setting"].upper(),
+            f"`{r['filter']}`",
+            *(format_value(r[m.summary_column], m) for m in cols),
+        ]
         for _, r in summary_df.iterrows()
     ]
     return (
         "## Further metrics\n\nMeans over the successful runs (reached: fraction of vessels "
         "that entered the target; interference: mean over vessel-steps of |u - u_perf| / "
         "u_max; filter failure rate: fraction of vessel-steps where the filter failed).\n\n"
-        + _md_table(["setting", "filter", *(h for _, h, _ in cols)], rows)
+        + _md_table(["setting", "filter", *(m.label for m in cols)], rows)
     )
 
 
@@ -450,16 +397,16 @@ def _claims_section(claims: pd.DataFrame, alpha: float) -> str:
     )
 
 
-def _confidence_interval(row: pd.Series, column: str, kind: str) -> tuple[float, float]:
+def _confidence_interval(row: pd.Series, metric: Metric) -> tuple[float, float]:
     """95 % CI of a summary cell: Wilson for rates, mean ± t_{0.975, n-1} SEM for means."""
     n = int(row["n_missions"])
-    value = float(row[column])
+    value = float(row[metric.summary_column])
     if n == 0 or math.isnan(value):
         return math.nan, math.nan
-    if kind == "rate":
+    if metric.kind == "indicator":
         low, high = proportion_confint(round(value * n), n, alpha=0.05, method="wilson")
         return float(low), float(high)
-    sem = float(row[column.replace("_mean", "_sem")])
+    sem = float(row[metric.sem_column])
     if n < 2 or math.isnan(sem):
         return math.nan, math.nan
     half = float(sps.t.ppf(0.975, n - 1)) * sem
@@ -468,21 +415,21 @@ def _confidence_interval(row: pd.Series, column: str, kind: str) -> tuple[float,
 
 def _differences_section(run: Run, summary_df: pd.DataFrame, claims: pd.DataFrame) -> str:
     spec = run.spec
-    n_missions = run.results["mission"].nunique() if "mission" in run.results else 0
+    n_missions = run.results["mission"].nunique()
     setup = []
     if n_missions != PAPER_N_MISSIONS:
         setup.append(f"{n_missions} missions instead of {PAPER_N_MISSIONS}")
-    if spec.get("n_agents") != 30:
-        setup.append(f"fleets of {spec.get('n_agents')} vessels instead of 30")
-    if float(spec.get("hours", 0)) != 144.0:
-        setup.append(f"missions of {spec.get('hours')} h instead of 144 h")
-    world = spec.get("world", {}).get("name", "?")
+    if spec.n_agents != 30:
+        setup.append(f"fleets of {spec.n_agents} vessels instead of 30")
+    if spec.hours != 144.0:
+        setup.append(f"missions of {spec.hours} h instead of 144 h")
+    world = spec.world.name
     setup.append(
         f"world `{world}` instead of the Gulf of Mexico with HYCOM truth and Copernicus "
         "forecasts" + (" (a synthetic stand-in)" if "gulf" in world else "")
     )
-    if spec.get("sim", {}).get("dt", 600.0) != 600.0:
-        setup.append(f"time step {spec['sim']['dt']} s instead of 600 s")
+    if spec.sim.dt != 600.0:
+        setup.append(f"time step {spec.sim.dt} s instead of 600 s")
     lines = ["## Where our numbers differ from the paper's\n", "Set-up differences:\n"]
     lines += [f"- {s}" for s in setup]
     bad = claims[claims["agree"] == "no"]
@@ -500,8 +447,8 @@ def _differences_section(run: Run, summary_df: pd.DataFrame, claims: pd.DataFram
         if key not in paper.index:
             continue
         for c in TABLE1_COLUMNS:
-            low, high = _confidence_interval(row, c.summary, c.kind)
-            theirs = float(paper.at[key, c.summary])
+            low, high = _confidence_interval(row, c)
+            theirs = float(paper.at[key, c.summary_column])
             if math.isnan(low):
                 undefined += 1
                 continue
@@ -513,9 +460,9 @@ def _differences_section(run: Run, summary_df: pd.DataFrame, claims: pd.DataFram
                     row["setting"].upper(),
                     f"`{row['filter']}` ({PAPER_LABELS[row['filter']]})",
                     c.markdown,
-                    f"{format_value(row[c.summary], c.kind)} "
-                    f"[{format_value(low, c.kind)}, {format_value(high, c.kind)}]",
-                    format_value(theirs, c.kind),
+                    f"{format_value(row[c.summary_column], c)} "
+                    f"[{format_value(low, c)}, {format_value(high, c)}]",
+                    format_value(theirs, c),
                 )
             )
     lines.append(
@@ -528,10 +475,10 @@ def _differences_section(run: Run, summary_df: pd.DataFrame, claims: pd.DataFram
         lines.append(_md_table(["setting", "filter", "column", "ours [95 % CI]", "paper"], rows))
     else:
         lines.append("- none")
-    if spec.get("n_agents") != 30:
+    if spec.n_agents != 30:
         lines.append(
             f"\nlambda2_min (the Fiedler value of the unweighted graph) grows with the fleet "
-            f"size and the density of the graph: with {spec.get('n_agents')} vessels instead "
+            f"size and the density of the graph: with {spec.n_agents} vessels instead "
             "of 30 compare it between filters, not with the paper's values."
         )
     if n_missions < PAPER_N_MISSIONS:
@@ -553,8 +500,8 @@ def regenerate_command(
     figures: bool = True,
     formats: Sequence[str] = ("png",),
 ) -> str:
-    """The ``python -m analysis`` command line that writes this report."""
-    argv = ["python", "-m", "analysis", str(run_dir), "--out", str(out_dir)]
+    """The ``safeswarm analyse`` command line that writes this report."""
+    argv = ["safeswarm", "analyse", str(run_dir), "--out", str(out_dir)]
     argv += ["--compare", ",".join(compare), "--alpha", f"{alpha:g}"]
     if isinstance(discussion, Path):
         argv += ["--discussion", str(discussion)]
@@ -566,7 +513,7 @@ def regenerate_command(
 
 
 def write_report(
-    run_dir: str | Path,
+    run: Run | str | Path,
     out_dir: str | Path,
     figures: dict[str, list[Path]] | None = None,
     discussion: str | Path | None = None,
@@ -580,8 +527,8 @@ def write_report(
 
     Parameters
     ----------
-    run_dir : path
-        A finished run directory (``spec.json``, ``results.parquet``).
+    run : Run or path
+        A finished run directory (opened with :meth:`safeswarm.experiment.Run.open`).
     out_dir : path
         Where the report goes (created); figure links are relative to it.
     figures : dict of str to list of Path, optional
@@ -606,10 +553,12 @@ def write_report(
 
     Raises
     ------
+    StudyError
+        Not a run directory, or one whose study has not finished.
     AnalysisError
-        Bad run directory, unknown filter in ``compare``, unreadable discussion file.
+        Unknown filter in ``compare``, unreadable discussion file.
     """
-    run = load_run(run_dir)
+    run = run if isinstance(run, Run) else Run.open(run)
     out = Path(out_dir)
     stats = compare_filters(run.results, *compare, alpha=alpha)
     summary_df = summary(run.results)
@@ -623,12 +572,12 @@ def write_report(
         discussion_text = discussion
     if command is None:
         command = regenerate_command(
-            run_dir, out_dir, compare=compare, alpha=alpha, discussion=discussion,
+            run.root, out_dir, compare=compare, alpha=alpha, discussion=discussion,
             figures=figures is not None,
         )  # fmt: skip
     sections = [
-        f"# Reproduction of the paper's Table I: `{run.path.name}`\n\n"
-        f"Generated from the run directory `{run.path}` by `{command}`. "
+        f"# Reproduction of the paper's Table I: `{run.root.name}`\n\n"
+        f"Generated from the run directory `{run.root}` by `{command}`. "
         "The paper is `reference/paper.tex` (Table I, Sec. V-B and V-C); B = `passthrough`, "
         "RC = `reactive`, LISIC = `lisic`.\n",
         _setup_section(run),

@@ -1,10 +1,11 @@
 """Significance tests between two safety filters, per forecast setting, as in the paper.
 
 For every setting and metric the two one-sided hypotheses "A is better than B" and "B is
-better than A" are tested. Better means lower for collision, disconnection, IPM and
-d_min(T), higher for lambda2_min. The significance mark goes to the filter whose one-sided
-p-value is below ``alpha``; at ``alpha < 0.5`` at most one of the two can be, since the two
-p-values of a test sum to one.
+better than A" are tested. The tested metrics, their test and the direction of "better"
+(lower for collision, disconnection, IPM and d_min(T), higher for lambda2_min) come from
+the metric registry :data:`safeswarm.metrics.METRICS`. The significance mark goes to the
+filter whose one-sided p-value is below ``alpha``; at ``alpha < 0.5`` at most one of the two
+can be, since the two p-values of a test sum to one.
 
 Rates (collision, disconnection): the two-sample z test of proportions with the pooled
 proportion (:func:`statsmodels.stats.proportion.proportions_ztest`),
@@ -36,19 +37,20 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Literal
 
 import numpy as np
 import pandas as pd
 from scipy import stats as sps
 from statsmodels.stats.proportion import proportions_ztest
 
+from safeswarm.experiment.table import SUMMARY_METRICS, ok_runs
+from safeswarm.metrics import Metric
+
 __all__ = [
     "METRICS",
     "STATS_COLUMNS",
     "AnalysisError",
     "Comparison",
-    "MetricInfo",
     "compare_filters",
     "ok_runs",
     "proportion_test",
@@ -61,42 +63,9 @@ class AnalysisError(ValueError):
     """A run directory or a request that cannot be analysed (the message says why)."""
 
 
-@dataclass(frozen=True)
-class MetricInfo:
-    """How a results column is tested and shown.
-
-    Parameters
-    ----------
-    column : str
-        Column of the results table.
-    kind : {"proportion", "mean"}
-        z test of proportions over a boolean column, or Welch t test of a float column.
-    lower_is_better : bool
-        Direction of "better".
-    label : str
-        Short name for tables.
-    unit : str
-        Unit of the values in :func:`compare_filters` (``"fraction"``: 0-1).
-    """
-
-    column: str
-    kind: Literal["proportion", "mean"]
-    lower_is_better: bool
-    label: str
-    unit: str
-
-
-#: The paper's tested metrics, in the order of its Table I.
-METRICS: MappingProxyType[str, MetricInfo] = MappingProxyType(
-    {
-        "collision": MetricInfo("collision", "proportion", True, "collision rate", "fraction"),
-        "disconnection": MetricInfo(
-            "disconnection", "proportion", True, "disconnection rate", "fraction"
-        ),
-        "ipm": MetricInfo("ipm", "mean", True, "mean IPM", "vessels"),
-        "lambda2_min": MetricInfo("lambda2_min", "mean", False, "mean lambda2_min", "-"),
-        "dmin_target": MetricInfo("dmin_target", "mean", True, "mean d_min(T)", "m"),
-    }
+#: The tested metrics (registry entries with a test), in the order of the paper's Table I.
+METRICS: MappingProxyType[str, Metric] = MappingProxyType(
+    {m.column: m for m in SUMMARY_METRICS if m.test is not None}
 )
 
 #: Columns of :func:`compare_filters`.
@@ -244,13 +213,6 @@ def welch_test(
     )
 
 
-def ok_runs(results: pd.DataFrame) -> pd.DataFrame:
-    """The rows of runs that succeeded (empty ``error``)."""
-    if "error" not in results:
-        return results
-    return results[results["error"].fillna("").astype(str) == ""]
-
-
 def _check_filters(results: pd.DataFrame, names: Sequence[str]) -> None:
     known = list(dict.fromkeys(results["filter"].astype(str)))
     for name in names:
@@ -286,8 +248,10 @@ def compare_filters(
     Returns
     -------
     pandas.DataFrame
-        One row per (setting, metric), columns :data:`STATS_COLUMNS`. ``better`` is "a",
-        "b" or "" (no significant difference, or test undefined).
+        One row per (setting, metric), columns :data:`STATS_COLUMNS`: ``value_a`` and
+        ``value_b`` are rates (fractions) or means in the stored unit named by ``unit``
+        (SI, as the results); ``better`` is "a", "b" or "" (no significant difference, or
+        test undefined).
 
     Raises
     ------
@@ -314,34 +278,32 @@ def compare_filters(
             info = METRICS[name]
             if info.column not in results:
                 continue
-            if info.kind == "proportion":
+            if info.test == "z":
                 xa = sample_a[info.column].dropna().astype(bool)
                 xb = sample_b[info.column].dropna().astype(bool)
                 res = proportion_test(
                     int(xa.sum()), len(xa), int(xb.sum()), len(xb),
                     lower_is_better=info.lower_is_better,
                 )  # fmt: skip
-                test = "z"
             else:
                 res = welch_test(
                     sample_a[info.column].astype(float).to_numpy(),
                     sample_b[info.column].astype(float).to_numpy(),
                     lower_is_better=info.lower_is_better,
                 )
-                test = "welch"
             better = "a" if res.p_a_better < alpha else "b" if res.p_b_better < alpha else ""
             rows.append(
                 {
                     "setting": setting,
                     "metric": name,
-                    "test": test,
+                    "test": info.test,
                     "filter_a": filter_a,
                     "filter_b": filter_b,
                     "n_a": res.n_a,
                     "n_b": res.n_b,
                     "value_a": res.value_a,
                     "value_b": res.value_b,
-                    "unit": info.unit,
+                    "unit": "fraction" if info.kind == "indicator" else info.unit,
                     "statistic": res.statistic,
                     "df": res.df,
                     "p_a_better": res.p_a_better,

@@ -12,25 +12,25 @@ A grid parameter is passed to the filter's constructor, unless it is a field of
 in the copy of the study's fleet parameters that the filter receives. The simulator, the
 planner and the metrics keep the study's own parameters.
 
-    python -m analysis.sweep RUN_OUT --filter lisic --param kappa=1,2,4 --param rho=0,1,3 \\
+    safeswarm sweep RUN_OUT --filter lisic --param kappa=1,2,4 --param rho=0,1,3 \\
         [--world double-gyre] [--n-missions N] [--hours H] [--settings hc-hc,fc-hc] \\
         [--workers N]
 
-writes the run directory RUN_OUT (resumable), ``RUN_OUT/sweep.csv`` and
-``RUN_OUT/pareto.png`` and prints the table and the fronts.
+(or ``python -m analysis.sweep ...``) writes the run directory RUN_OUT (resumable),
+``RUN_OUT/sweep.csv`` and ``RUN_OUT/pareto.png`` and prints the table and the fronts.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import inspect
 import itertools
 import math
 import re
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -44,27 +44,56 @@ from safeswarm.experiment import (
     FilterSpec,
     StudyError,
     StudySpec,
+    WorldSpec,
+    load_spec,
     run_study,
-    summary_table,
+    summary,
 )
-from safeswarm.filters import SafetyFilter
+from safeswarm.filters import SafetyFilter, build, takes_params
+from safeswarm.metrics import METRICS as REGISTRY
+from safeswarm.metrics import Metric
+from safeswarm.plotting import save_figure
 
-__all__ = ["SweptFilter", "grid_filters", "pareto_front", "plot_pareto", "sweep"]
+__all__ = [
+    "SweptFilter",
+    "add_arguments",
+    "grid_filters",
+    "pareto_front",
+    "plot_pareto",
+    "run_command",
+    "sweep",
+]
 
 #: Fields of SwarmParams; a grid parameter of this name goes into the filter's params.
 SWARM_FIELDS: frozenset[str] = frozenset(f.name for f in dataclasses.fields(SwarmParams))
 
-#: Metric columns of :func:`sweep` -> (column of ``summary_table``, scale).
-METRICS: dict[str, tuple[str, float]] = {
-    "disconnection_rate": ("disconnection_pct", 0.01),
-    "collision_rate": ("collision_pct", 0.01),
-    "dmin_target_km_mean": ("dmin_target_km_mean", 1.0),
-    "ipm_mean": ("ipm_mean", 1.0),
-    "lambda2_min_mean": ("lambda2_min_mean", 1.0),
-    "reached_rate": ("reached_pct", 0.01),
-    "interference_mean": ("interference_mean", 1.0),
-    "filter_ms_per_step": ("filter_ms_per_step", 1.0),
+#: Names that sweep tables have always had for two summary columns.
+_SWEEP_NAMES = {
+    "reached_fraction_mean": "reached_rate",
+    "filter_ms_per_step_mean": "filter_ms_per_step",
 }
+
+#: Metric columns of :func:`sweep` -> registry metric; a column holds the metric's
+#: :func:`~safeswarm.experiment.table.summary` value (its summary column, by the same name
+#: except the two of ``_SWEEP_NAMES``).
+METRICS: MappingProxyType[str, Metric] = MappingProxyType(
+    {
+        _SWEEP_NAMES.get(m.summary_column, m.summary_column): m
+        for m in (
+            REGISTRY[c]
+            for c in (
+                "disconnection",
+                "collision",
+                "dmin_target",
+                "ipm",
+                "lambda2_min",
+                "reached_fraction",
+                "mean_interference",
+                "filter_ms_per_step",
+            )
+        )
+    }
+)
 _RESERVED = {"setting", "filter", "n_runs", "n_errors", *METRICS}
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
@@ -82,11 +111,9 @@ class SweptFilter:
 
     def __call__(self, params: SwarmParams, **kwargs: Any) -> SafetyFilter:
         swarm = {k: kwargs.pop(k) for k in list(kwargs) if k in SWARM_FIELDS}
-        if "params" not in inspect.signature(self.cls).parameters:
-            if swarm:
-                raise TypeError(f"{self.cls.__name__} takes no params; cannot set {sorted(swarm)}")
-            return self.cls(**kwargs)
-        return self.cls(params=dataclasses.replace(params, **swarm), **kwargs)
+        if swarm and not takes_params(self.cls):
+            raise TypeError(f"{self.cls.__name__} takes no params; cannot set {sorted(swarm)}")
+        return build(self.cls, dataclasses.replace(params, **swarm), **kwargs)
 
 
 def _scalar(value: Any, where: str) -> Any:
@@ -207,17 +234,17 @@ def sweep_table(
     results: pd.DataFrame, points: Sequence[FilterSpec], names: Sequence[str]
 ) -> pd.DataFrame:
     """Rows of :func:`sweep` from a study's results and its grid-point filter specs."""
-    table = summary_table(results)
     by_key = {p.key: p.kwargs for p in points}
     rows = []
-    for (setting, key), row in table.iterrows():
+    for _, row in summary(results).iterrows():
+        key = row["filter"]
         if key not in by_key:
             continue
-        entry: dict[str, Any] = {"setting": setting, "filter": key}
+        entry: dict[str, Any] = {"setting": row["setting"], "filter": key}
         entry.update({n: by_key[key][n] for n in names})
-        entry["n_runs"] = int(row["runs"])
-        entry["n_errors"] = int(row["errors"])
-        entry.update({m: float(row[col]) * scale for m, (col, scale) in METRICS.items()})
+        entry["n_runs"] = int(row["n_missions"] + row["n_failed"])
+        entry["n_errors"] = int(row["n_failed"])
+        entry.update({name: float(row[m.summary_column]) for name, m in METRICS.items()})
         rows.append(entry)
     df = pd.DataFrame(rows)
     df.attrs["params"] = list(names)
@@ -280,6 +307,11 @@ def _param_columns(df: pd.DataFrame, params: Sequence[str] | None) -> list[str]:
     return [c for c in df.columns if c not in _RESERVED]
 
 
+def _axis_label(column: str) -> str:
+    """Axis label of a sweep column: the registry's summary label of a metric column."""
+    return METRICS[column].axis_label(summary=True) if column in METRICS else column
+
+
 def plot_pareto(
     df: pd.DataFrame,
     x: str = "dmin_target_km_mean",
@@ -307,8 +339,8 @@ def plot_pareto(
             text = ", ".join(f"{n}={_text(row[n])}" for n in names)
             ax.annotate(text, (row[x], row[y]), xytext=(4, 4), textcoords="offset points",
                         fontsize=7)  # fmt: skip
-        ax.set_xlabel(x)
-        ax.set_ylabel(y)
+        ax.set_xlabel(_axis_label(x))
+        ax.set_ylabel(_axis_label(y))
         ax.set_title(str(setting).upper() if setting else "sweep")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="best")
@@ -316,6 +348,8 @@ def plot_pareto(
 
 
 # ---- command line ---------------------------------------------------------------------------
+# The sweep command, ``safeswarm sweep`` and ``python -m analysis.sweep``: safeswarm.cli builds
+# both from add_arguments and run_command, adds the executor options and reports errors.
 def _parse_value(text: str) -> Any:
     text = text.strip()
     if re.fullmatch(r"[+-]?\d+", text):
@@ -328,20 +362,42 @@ def _parse_value(text: str) -> Any:
 
 
 def _parse_param(text: str) -> tuple[str, list[Any]]:
+    """``NAME=v1,v2,...`` -> (name, values), checked as a grid axis."""
     name, sep, values = text.partition("=")
     if not sep or not name.strip() or not values.strip():
         raise argparse.ArgumentTypeError(f"expected NAME=v1,v2,..., got {text!r}")
-    return name.strip(), [_parse_value(v) for v in values.split(",") if v.strip()]
+    axis = [_parse_value(v) for v in values.split(",") if v.strip()]
+    try:
+        _check_grid({name.strip(): axis})
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from err
+    return name.strip(), axis
 
 
-def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="python -m analysis.sweep", description=__doc__.splitlines()[0]
-    )
+class _GridAxis(argparse.Action):
+    """``--param NAME=V1,V2``: one axis more of the grid (a dict name -> values)."""
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: Any,
+        option_string: str | None = None,
+    ) -> None:
+        name, axis = values
+        grid = dict(getattr(namespace, self.dest) or {})
+        if name in grid:
+            raise argparse.ArgumentError(self, f"{name!r} is given twice")
+        setattr(namespace, self.dest, {**grid, name: axis})
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the sweep command's own options to ``parser`` (how it executes, ``--workers`` and
+    ``--dask``, is added by :mod:`safeswarm.cli`)."""
     add = parser.add_argument
     add("out", help="run directory (resumable); sweep.csv and pareto.png are written there")
     add("--filter", required=True, help=f"filter to sweep, one of {','.join(FILTERS)}")
-    add("--param", action="append", type=_parse_param, required=True, metavar="NAME=V1,V2",
+    add("--param", action=_GridAxis, type=_parse_param, required=True, metavar="NAME=V1,V2",
         help="a grid axis (repeat for more axes)")  # fmt: skip
     add("--spec", help="base study spec (TOML); the flags below override it")
     add("--world", help="world: double-gyre (default) or gulf")
@@ -350,16 +406,11 @@ def _parser() -> argparse.ArgumentParser:
     add("--hours", type=float, help="mission length [h] (default 48)")
     add("--seed", type=int, help="root seed (default 0)")
     add("--settings", help="comma-separated settings (default: hc-hc,fc-hc)")
-    add("--workers", type=int, help="worker processes (default: all cores; 1: serial)")
-    add("--dask", metavar="ADDRESS", help="run on a Dask scheduler, or 'local'")
     add("-x", default="dmin_target_km_mean", help="front's first objective (minimised)")
     add("-y", default="disconnection_rate", help="front's second objective (minimised)")
-    return parser
 
 
 def _base_spec(args: argparse.Namespace) -> StudySpec:
-    from safeswarm.experiment import WorldSpec, load_spec
-
     spec = load_spec(args.spec) if args.spec else StudySpec(n_missions=10, hours=48.0)
     changes: dict[str, Any] = {}
     if args.world is not None and args.world != spec.world.name:
@@ -372,20 +423,16 @@ def _base_spec(args: argparse.Namespace) -> StudySpec:
     return dataclasses.replace(spec, **changes)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m analysis.sweep``: run a sweep, print and save its table and fronts."""
-    from safeswarm.experiment import make_executor
-    from safeswarm.plotting import save_figure
+def run_command(args: argparse.Namespace, executor: Executor) -> int:
+    """Run the sweep command on parsed options: the sweep on ``executor``, then
+    ``OUT/sweep.csv`` and ``OUT/pareto.png``; prints the table and its fronts, returns 0.
 
-    args = _parser().parse_args(argv)
-    grid = dict(args.param)
-    if len(grid) != len(args.param):
-        raise SystemExit("sweep: a --param name is given twice")
-    try:
-        base = _base_spec(args)
-        df = sweep(base, args.filter, grid, args.out, make_executor(args.workers, args.dask))
-    except (StudyError, ValueError) as err:
-        raise SystemExit(f"sweep: {err}") from None
+    Raises
+    ------
+    StudyError
+        A bad spec, an unknown filter or parameter, or what :func:`run_study` refuses.
+    """
+    df = sweep(_base_spec(args), args.filter, args.param, args.out, executor)
     out = Path(args.out)
     df.to_csv(out / "sweep.csv", index=False)
     png = save_figure(plot_pareto(df, args.x, args.y), out / "pareto.png")
@@ -398,8 +445,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    # run the module's own copy (not __main__'s) so that worker processes unpickle
-    # analysis.sweep.SweptFilter by its importable name
-    from analysis.sweep import main as _main
+    # safeswarm.cli runs the command from the importable analysis.sweep, not from this
+    # __main__ copy, so that worker processes unpickle analysis.sweep.SweptFilter by its name
+    from safeswarm.cli import module_main
 
-    sys.exit(_main())
+    sys.exit(module_main("sweep"))

@@ -1,18 +1,19 @@
 """The per-(setting, filter) summary and Table I beside the paper's, in Markdown and LaTeX.
 
-:func:`summary` extends :func:`safeswarm.experiment.table.summary_table` (rates as fractions,
-standard errors, the energy-check columns when present) into the flat table written as
-``summary.csv``. :func:`table1_markdown` and :func:`table1_latex` render the paper's Table I
-for our run with the paper's published numbers beside: per setting, the best value of each
-column in bold (no bold where every row ties), and ``*`` on the significantly better filter
-of the compared pair (from :func:`analysis.stats.compare_filters`), as the paper marks
-LISIC against RC.
+:func:`summary` (:func:`safeswarm.experiment.table.summary`, re-exported) is the flat
+table written as ``summary.csv``. :func:`table1_markdown` and :func:`table1_latex` render
+the paper's Table I for our run with the paper's published numbers beside: per setting, the
+best value of each column in bold (no bold where every row ties), and ``*`` on the
+significantly better filter of the compared pair (from
+:func:`analysis.stats.compare_filters`), as the paper marks LISIC against RC. Columns,
+headers, number formats and the direction of "better" come from the metric registry
+(:data:`TABLE1_COLUMNS`).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,17 +23,18 @@ from analysis.paper_numbers import (
     PAPER_LABELS,
     PAPER_N_MISSIONS,
     PAPER_SIGNIFICANT,
+    TABLE1_COLUMNS,
     TABLE1_METRICS,
     paper_table,
 )
-from analysis.stats import METRICS, ok_runs, significance_marks
-from safeswarm.experiment.table import summary_table
+from analysis.stats import METRICS, significance_marks
+from safeswarm.experiment.table import SUMMARY_COLUMNS, summary
+from safeswarm.metrics import Metric
 
 __all__ = [
     "SETTING_TITLES",
     "SUMMARY_COLUMNS",
     "TABLE1_COLUMNS",
-    "Table1Column",
     "format_value",
     "summary",
     "table1_latex",
@@ -45,137 +47,21 @@ SETTING_TITLES: dict[str, str] = {
     "fc-hc": "FC-HC: the planner plans on forecasts",
 }
 
-#: Columns of :func:`summary` (energy columns only when the results have them).
-SUMMARY_COLUMNS: tuple[str, ...] = (
-    "setting",
-    "filter",
-    "n_missions",
-    "n_failed",
-    "collision_rate",
-    "collision_rate_sem",
-    "disconnection_rate",
-    "disconnection_rate_sem",
-    "ipm_mean",
-    "ipm_sem",
-    "lambda2_min_mean",
-    "lambda2_min_sem",
-    "dmin_target_km_mean",
-    "dmin_target_km_sem",
-    "reached_fraction_mean",
-    "interference_mean",
-    "failure_rate_mean",
-    "filter_ms_per_step_mean",
-    "energy_holds_fraction_mean",
-    "energy_implication_ok_fraction_mean",
-)
 
-#: Optional results columns -> summary column of their mean.
-_OPTIONAL_MEANS = {
-    "energy_holds_fraction": "energy_holds_fraction_mean",
-    "energy_implication_ok_fraction": "energy_implication_ok_fraction_mean",
-}
+def format_value(value: float, metric: Metric, *, latex: bool = False) -> str:
+    """A summary value of ``metric`` in Table I style; NaN as an em dash.
 
-
-@dataclass(frozen=True)
-class Table1Column:
-    """A column of Table I: summary column, tested metric, headers and number format."""
-
-    summary: str
-    metric: str
-    markdown: str
-    latex: str
-    kind: str  # "rate" (shown in %), "number" (3 significant digits) or "km"
-
-
-TABLE1_COLUMNS: tuple[Table1Column, ...] = (
-    Table1Column("collision_rate", "collision", "Coll. ↓", r"Coll. $\downarrow$", "rate"),
-    Table1Column(
-        "disconnection_rate", "disconnection", "Disconn. ↓", r"Disconn. $\downarrow$", "rate"
-    ),
-    Table1Column("ipm_mean", "ipm", "μ(IPM) ↓", r"$\mu(\textsc{IPM}) \downarrow$", "number"),
-    Table1Column(
-        "lambda2_min_mean",
-        "lambda2_min",
-        "μ(λ2_min) ↑",
-        r"$\mu(\lambda_2^{min}) \uparrow$",
-        "number",
-    ),
-    Table1Column(
-        "dmin_target_km_mean",
-        "dmin_target",
-        "μ(d_min(T)) ↓",
-        r"$\mu(d_{min}(\mathcal{T})) \downarrow$ [km]",
-        "km",
-    ),
-)
-
-
-def summary(results: pd.DataFrame) -> pd.DataFrame:
-    """One row per (setting, filter), columns :data:`SUMMARY_COLUMNS`.
-
-    Over the successful runs (empty ``error``): ``n_missions`` of them (``n_failed`` the
-    others); collision and disconnection rates as fractions with the binomial standard
-    error sqrt(r (1 - r) / n); means of IPM [vessels], lambda2_min [-] and d_min(T) [km]
-    with standard errors s / sqrt(n) (sample standard deviation, ddof=1; NaN for n < 2);
-    means of the reached fraction, interference, filter failure rate, filter time per
-    step [ms] and, when the results have them, of ``energy_holds_fraction`` and
-    ``energy_implication_ok_fraction``.
-
-    Parameters
-    ----------
-    results : pandas.DataFrame
-        Rows of :func:`~safeswarm.experiment.run_study` (``results.parquet``).
+    Percent metrics in percent (1 decimal); a metric with a display unit (d_min(T) in km)
+    with 2 decimals and, in Markdown, its unit (LaTeX: the header has it); other numbers
+    with 2 decimals (2 significant digits below 0.1, as the paper's 0.043). LaTeX escapes
+    the percent sign.
     """
-    base = summary_table(results)
-    out = pd.DataFrame(index=base.index)
-    out["n_missions"] = (base["runs"] - base["errors"]).astype(int)
-    out["n_failed"] = base["errors"].astype(int)
-    ok = ok_runs(results)
-    grouped = ok.groupby(["setting", "filter"], sort=False)
-
-    def per_group(fn: Callable[[pd.Series], float], column: str) -> pd.Series:
-        if column not in ok:
-            return pd.Series(math.nan, index=base.index)
-        return grouped[column].apply(lambda s: fn(s.dropna().astype(float))).reindex(base.index)
-
-    def rate_sem(s: pd.Series) -> float:
-        n = len(s)
-        return math.sqrt(s.mean() * (1 - s.mean()) / n) if n else math.nan
-
-    def sem(s: pd.Series) -> float:
-        return float(s.std(ddof=1) / math.sqrt(len(s))) if len(s) >= 2 else math.nan
-
-    out["collision_rate"] = base["collision_pct"] / 100
-    out["collision_rate_sem"] = per_group(rate_sem, "collision")
-    out["disconnection_rate"] = base["disconnection_pct"] / 100
-    out["disconnection_rate_sem"] = per_group(rate_sem, "disconnection")
-    out["ipm_mean"] = base["ipm_mean"]
-    out["ipm_sem"] = per_group(sem, "ipm")
-    out["lambda2_min_mean"] = base["lambda2_min_mean"]
-    out["lambda2_min_sem"] = per_group(sem, "lambda2_min")
-    out["dmin_target_km_mean"] = base["dmin_target_km_mean"]
-    out["dmin_target_km_sem"] = per_group(sem, "dmin_target") / 1000
-    out["reached_fraction_mean"] = base["reached_pct"] / 100
-    out["interference_mean"] = base["interference_mean"]
-    out["failure_rate_mean"] = base["failure_rate"]
-    out["filter_ms_per_step_mean"] = base["filter_ms_per_step"]
-    for column, name in _OPTIONAL_MEANS.items():
-        if column in results:
-            out[name] = per_group(lambda s: float(s.mean()) if len(s) else math.nan, column)
-    out = out.reset_index()
-    return out[[c for c in SUMMARY_COLUMNS if c in out]]
-
-
-def format_value(value: float, kind: str, *, latex: bool = False) -> str:
-    """A Table I number: rates in percent (1 decimal), d_min in km (2 decimals), other
-    numbers with 2 decimals (2 significant digits below 0.1, as the paper's 0.043); NaN as
-    an em dash. LaTeX: escaped percent sign, no unit on km (the header has it)."""
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "—" if not latex else "---"
-    if kind == "rate":
-        return f"{100 * value:.1f}" + (r"\%" if latex else " %")
-    if kind == "km":
-        return f"{value:.2f}" + ("" if latex else " km")
+    if metric.percent:
+        return f"{metric.printed(value):.1f}" + (r"\%" if latex else " %")
+    if metric.display_unit:
+        return f"{value:.2f}" + ("" if latex else f" {metric.display_unit}")
     return f"{value:.2f}" if value == 0 or abs(value) >= 0.1 else f"{value:.2g}"
 
 
@@ -191,18 +77,18 @@ def _bold_mask(values: pd.Series, lower_is_better: bool) -> pd.Series:
 @dataclass(frozen=True)
 class _Cell:
     value: float
-    kind: str
+    metric: Metric
     bold: bool = False
     star: bool = False
 
     def markdown(self) -> str:
-        text = format_value(self.value, self.kind)
+        text = format_value(self.value, self.metric)
         if self.bold:
             text = f"**{text}**"
         return text + ("\\*" if self.star else "")
 
     def latex(self) -> str:
-        text = format_value(self.value, self.kind, latex=True)
+        text = format_value(self.value, self.metric, latex=True)
         if self.bold:
             text = rf"\textbf{{{text}}}"
         return text + ("$^{*}$" if self.star else "")
@@ -223,13 +109,33 @@ class _Row:
         return f"{self.n_ok}" + (f" ({self.n_failed} failed)" if failed and self.n_failed else "")
 
 
+def _cells(
+    table: pd.DataFrame, setting: str, marked: AbstractSet[tuple[str, str, str]]
+) -> dict[str, tuple[_Cell, ...]]:
+    """Filter -> its Table I cells of one setting's ``table`` (indexed by filter), bold on
+    the best of each column and ``*`` where (setting, filter, summary column) is marked."""
+    bold = {
+        c.summary_column: _bold_mask(table[c.summary_column], c.lower_is_better)
+        for c in TABLE1_COLUMNS
+    }
+    return {
+        f: tuple(
+            _Cell(
+                float(table.at[f, c.summary_column]),
+                c,
+                bool(bold[c.summary_column][f]),
+                (setting, f, c.summary_column) in marked,
+            )
+            for c in TABLE1_COLUMNS
+        )
+        for f in table.index
+    }
+
+
 def _rows(summary_df: pd.DataFrame, stats: pd.DataFrame | None) -> list[_Row]:
     """Table I cells, per setting: our filters, then paper filters missing from the run."""
     paper = paper_table().set_index(["setting", "filter"])
-    marks = {
-        (s, f, next(c.summary for c in TABLE1_COLUMNS if c.metric == m))
-        for s, f, m in significance_marks(stats)
-    }
+    marks = {(s, f, METRICS[m].summary_column) for s, f, m in significance_marks(stats)}
     rows: list[_Row] = []
     for setting in dict.fromkeys(summary_df["setting"]):
         ours = summary_df[summary_df["setting"] == setting].set_index("filter")
@@ -238,14 +144,8 @@ def _rows(summary_df: pd.DataFrame, stats: pd.DataFrame | None) -> list[_Row]:
         ours = ours.reindex(filters)
         here = paper[paper.index.get_level_values("setting") == setting].droplevel("setting")
         theirs = here.reindex(filters)[list(TABLE1_METRICS)].astype(float)
-        bold_ours = {
-            c.summary: _bold_mask(ours[c.summary], METRICS[c.metric].lower_is_better)
-            for c in TABLE1_COLUMNS
-        }
-        bold_paper = {
-            c.summary: _bold_mask(theirs[c.summary], METRICS[c.metric].lower_is_better)
-            for c in TABLE1_COLUMNS
-        }
+        cells_ours = _cells(ours, setting, marks)
+        cells_paper = _cells(theirs, setting, PAPER_SIGNIFICANT)
         for f in filters:
             n_ok, n_failed = ours.at[f, "n_missions"], ours.at[f, "n_failed"]
             rows.append(
@@ -254,24 +154,8 @@ def _rows(summary_df: pd.DataFrame, stats: pd.DataFrame | None) -> list[_Row]:
                     f,
                     None if pd.isna(n_ok) else int(n_ok),
                     0 if pd.isna(n_failed) else int(n_failed),
-                    tuple(
-                        _Cell(
-                            float(ours.at[f, c.summary]),
-                            c.kind,
-                            bool(bold_ours[c.summary][f]),
-                            (setting, f, c.summary) in marks,
-                        )
-                        for c in TABLE1_COLUMNS
-                    ),
-                    tuple(
-                        _Cell(
-                            float(theirs.at[f, c.summary]),
-                            c.kind,
-                            bool(bold_paper[c.summary][f]),
-                            (setting, f, c.summary) in PAPER_SIGNIFICANT,
-                        )
-                        for c in TABLE1_COLUMNS
-                    ),
+                    cells_ours[f],
+                    cells_paper[f],
                 )
             )
     return rows
@@ -300,7 +184,8 @@ def table1_markdown(summary_df: pd.DataFrame, stats: pd.DataFrame | None = None)
     heads = ["setting", "filter", "paper", "n"]
     for c in TABLE1_COLUMNS:
         heads += [f"{c.markdown} ours", f"{c.markdown} paper"]
-    lines = ["| " + " | ".join(heads) + " |", "|" + "|".join(["---"] * 4 + ["---:"] * 10) + "|"]
+    align = ["---"] * 4 + ["---:"] * (2 * len(TABLE1_COLUMNS))
+    lines = ["| " + " | ".join(heads) + " |", "|" + "|".join(align) + "|"]
     for row in _rows(summary_df, stats):
         cells = [
             row.setting.upper(),
@@ -333,10 +218,9 @@ def table1_latex(summary_df: pd.DataFrame, stats: pd.DataFrame | None = None) ->
 
     Parameters
     ----------
-    summary_df : pandas.DataFrame
-        Output of :func:`summary`.
-    stats : pandas.DataFrame, optional
-        Output of :func:`analysis.stats.compare_filters`; gives our ``*`` marks.
+    summary_df, stats : pandas.DataFrame
+        As for :func:`table1_markdown`: the output of :func:`summary` and, optionally, of
+        :func:`analysis.stats.compare_filters` (our ``*`` marks).
     """
     ncol = 2 + 2 * len(TABLE1_COLUMNS)
     rows = _rows(summary_df, stats)

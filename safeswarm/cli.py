@@ -1,4 +1,4 @@
-"""The ``safeswarm`` command.
+"""safeswarm: compare safety filters for fleets of vessels that ride ocean currents.
 
 ``safeswarm demo [--out DIR] [--filter NAME]``: 30 vessels in a time-varying double gyre,
 each steering straight at the target behind a safety layer (default: none); prints the
@@ -6,20 +6,34 @@ paper's metrics and writes the trajectory (NetCDF) and a figure (PNG).
 
 ``safeswarm compare [--spec FILE] [--n-missions M] [--filters a,b] [--out DIR] ...``: the
 safety-filter comparison on many missions (resumable, all cores or Dask); prints the
-paper's table per setting and filter and writes DIR/results.parquet.
+paper's table per setting and filter and writes the run directory DIR.
+
+``safeswarm missions``: sample missions in the synthetic Gulf. ``safeswarm analyse RUN
+--out DIR`` (:mod:`analysis.cli`): statistics, tables, figures and report of a run.
+``safeswarm sweep OUT --filter F --param NAME=V1,V2`` (:mod:`analysis.sweep`): a parameter
+sweep of one filter and its Pareto fronts. ``python -m analysis`` and ``python -m
+analysis.sweep`` run the last two under their module names (:func:`module_main`).
+
+Every user error of every command (:data:`USER_ERRORS` and bad command lines) ends it in
+:func:`main` with a one-line message ``safeswarm COMMAND: ...`` on stderr and exit status 2.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import shlex
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import NoReturn
 
 from tqdm import tqdm
 
+import analysis.cli
+import analysis.sweep
+from analysis.stats import AnalysisError
 from safeswarm.config import SimSettings, SwarmParams
 from safeswarm.experiment import (
     FilterSpec,
@@ -30,19 +44,79 @@ from safeswarm.experiment import (
     load_spec,
     make_executor,
     run_study,
-    summary_table,
+    summary,
 )
 from safeswarm.experiment.sampling import MissionSampler, SamplingSettings
-from safeswarm.filters import FILTERS, Passthrough
+from safeswarm.filters import FILTERS, build
 from safeswarm.metrics import UNITS, evaluate
 from safeswarm.missions import demo_mission, save_missions
-from safeswarm.ocean import DoubleGyre
+from safeswarm.ocean import DoubleGyre, OceanDataError
 from safeswarm.ocean.synthetic import SyntheticGulf
 from safeswarm.plotting import plot_missions, plot_trajectories, save_figure
 from safeswarm.policies import StraightToTarget
 from safeswarm.sim import simulate
 
-__all__ = ["main"]
+__all__ = ["MODULES", "USER_ERRORS", "UsageError", "main", "module_main"]
+
+#: The errors a user causes (bad spec, run directory, analysis option, data file): a
+#: command ends with their message on one line and exit status 2.
+USER_ERRORS: tuple[type[Exception], ...] = (StudyError, AnalysisError, OceanDataError)
+#: Names of the commands that also run as ``python -m`` modules.
+MODULES: dict[str, str] = {"analyse": "python -m analysis", "sweep": "python -m analysis.sweep"}
+
+
+class UsageError(Exception):
+    """A bad command line: unknown command or option, a missing or malformed value.
+
+    Parameters
+    ----------
+    prog : str
+        The (sub)command whose options are wrong, e.g. "safeswarm compare".
+    message : str
+        What is wrong.
+    """
+
+    def __init__(self, prog: str, message: str) -> None:
+        super().__init__(message)
+        self.prog = prog
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser that raises :class:`UsageError` instead of printing usage."""
+
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(self.prog, f"{message} (see {self.prog} --help)")
+
+
+def _at_least(lowest: int) -> Callable[[str], int]:
+    """An argparse type: an integer >= ``lowest``."""
+
+    def integer(text: str) -> int:
+        value = int(text)
+        if value < lowest:
+            raise argparse.ArgumentTypeError(f"must be at least {lowest}, got {value}")
+        return value
+
+    return integer
+
+
+def _greater_than(bound: float) -> Callable[[str], float]:
+    """An argparse type: a finite number > ``bound``."""
+
+    def number(text: str) -> float:
+        value = float(text)
+        if not bound < value < float("inf"):
+            raise argparse.ArgumentTypeError(f"must be a finite number > {bound:g}, got {text}")
+        return value
+
+    return number
+
+
+def _json_file(text: str) -> Path:
+    """An argparse type: a path ending in .json."""
+    if not text.endswith(".json"):
+        raise argparse.ArgumentTypeError(f"must end in .json (saved as JSON), got {text}")
+    return Path(text)
 
 
 def _format_metrics(metrics: dict) -> str:
@@ -55,17 +129,13 @@ def _format_metrics(metrics: dict) -> str:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    if args.n_agents < 2:
-        raise SystemExit("demo: --n-agents must be at least 2")
-    if args.hours <= 0:
-        raise SystemExit("demo: --hours must be positive")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     params = SwarmParams()
     field = DoubleGyre()
     mission = demo_mission(args.n_agents, args.hours)
     start = time.perf_counter()
-    safety = Passthrough() if args.filter == "passthrough" else FILTERS[args.filter](params)
+    safety = build(args.filter, params)
     # predictive filters (cbf, mpc) see the analytic field itself as their forecast
     traj = simulate(
         mission,
@@ -120,26 +190,17 @@ def _compare_spec(args: argparse.Namespace) -> StudySpec:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    if args.workers is not None and args.workers < 1:
-        raise SystemExit(f"compare: --workers must be at least 1, got {args.workers}")
-    try:
-        spec = _compare_spec(args)
-        results = run_study(spec, args.out, executor=make_executor(args.workers, args.dask))
-    except StudyError as err:
-        raise SystemExit(f"compare: {err}") from None
+    spec = _compare_spec(args)
+    results = run_study(spec, args.out, executor=make_executor(args.workers, args.dask))
     n = results["mission"].nunique()
-    print(f"safeswarm compare: {n} missions in world {spec.world.name}; results in "
-          f"{Path(args.out) / 'results.parquet'}")  # fmt: skip
-    print(format_summary(summary_table(results)), end="")
+    print(f"safeswarm compare: {n} missions in world {spec.world.name}; run directory "
+          f"{args.out}")  # fmt: skip
+    print(format_summary(summary(results)), end="")
     return 0
 
 
 def _cmd_missions(args: argparse.Namespace) -> int:
-    if args.n < 1:
-        raise SystemExit(f"missions: --n must be at least 1, got {args.n}")
-    out = Path(args.out)
-    if out.suffix != ".json":
-        raise SystemExit(f"missions: --out must end in .json (saved as JSON), got {out}")
+    out: Path = args.out
     sampler = MissionSampler(SyntheticGulf(seed=args.world_seed),
                              settings=SamplingSettings(n_agents=args.n_agents))  # fmt: skip
     with tqdm(total=args.n, unit="mission", desc="missions", file=sys.stderr) as bar:
@@ -151,22 +212,28 @@ def _cmd_missions(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_missions(sub: argparse._SubParsersAction) -> None:
-    cmd = sub.add_parser("missions", help="sample missions in the synthetic Gulf (paper Sec. VI)")
-    cmd.add_argument("--n", type=int, default=100, help="number of missions (default 100)")
-    cmd.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
-    cmd.add_argument("--world-seed", type=int, default=0, help="synthetic Gulf seed (default 0)")
-    cmd.add_argument("--n-agents", type=int, default=30, help="fleet size (default 30)")
-    cmd.add_argument("--out", default="missions.json", help="missions file (JSON) and map (.png)")
-    cmd.add_argument("--tubes", help="directory to cache each mission's hindcast value function")
-    cmd.set_defaults(func=_cmd_missions)
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    return analysis.sweep.run_command(args, make_executor(args.workers, args.dask))
 
 
-def _add_compare(sub: argparse._SubParsersAction) -> None:
-    cmp = sub.add_parser(
-        "compare", help="safety-filter comparison on many missions: the paper's table"
-    )
-    add = cmp.add_argument
+def _add_executor_arguments(parser: argparse.ArgumentParser) -> None:
+    add = parser.add_argument
+    add("--workers", type=_at_least(1), help="worker processes (default: all cores; 1: serial)")
+    add("--dask", metavar="ADDRESS", help="run on a Dask scheduler, or 'local' for a LocalCluster")
+
+
+def _add_demo(parser: argparse.ArgumentParser) -> None:
+    add = parser.add_argument
+    add("--out", default="demo_out", help="output directory (default: demo_out)")
+    add("--n-agents", type=_at_least(2), default=30, help="fleet size (default 30)")
+    add("--hours", type=_greater_than(0.0), default=144.0, help="mission length (default 144)")
+    add("--filter", choices=sorted(FILTERS), default="passthrough",
+        help="safety layer (default: passthrough, i.e. none)")  # fmt: skip
+    parser.set_defaults(func=_cmd_demo)
+
+
+def _add_compare(parser: argparse.ArgumentParser) -> None:
+    add = parser.add_argument
     add("--spec", help="study spec (TOML); the flags below override it")
     add("--world", help="world: gulf (default) or double-gyre")
     add("--n-missions", type=int, help="number of missions (default 20, or all of --missions)")
@@ -179,35 +246,96 @@ def _add_compare(sub: argparse._SubParsersAction) -> None:
     add("--hours", type=float, help="mission length of sampled missions (default 48)")
     add("--n-agents", type=int, help="fleet size of sampled missions (default 30)")
     add("--out", default="compare_out", help="run directory (default: compare_out)")
-    add("--workers", type=int, help="worker processes (default: all cores; 1: serial)")
-    add("--dask", metavar="ADDRESS", help="run on a Dask scheduler, or 'local' for a LocalCluster")
+    _add_executor_arguments(parser)
     add("--save-trajectories", action="store_true", help="write every trajectory as NetCDF")
-    cmp.set_defaults(func=_cmd_compare)
+    parser.set_defaults(func=_cmd_compare)
+
+
+def _add_missions(parser: argparse.ArgumentParser) -> None:
+    add = parser.add_argument
+    add("--n", type=_at_least(1), default=100, help="number of missions (default 100)")
+    add("--seed", type=int, default=0, help="sampling seed (default 0)")
+    add("--world-seed", type=int, default=0, help="synthetic Gulf seed (default 0)")
+    add("--n-agents", type=_at_least(1), default=30, help="fleet size (default 30)")
+    add("--out", type=_json_file, default="missions.json",
+        help="missions file (JSON) and map (.png)")  # fmt: skip
+    add("--tubes", help="directory to cache each mission's hindcast value function")
+    parser.set_defaults(func=_cmd_missions)
+
+
+def _add_analyse(parser: argparse.ArgumentParser) -> None:
+    analysis.cli.add_arguments(parser)
+    parser.set_defaults(func=analysis.cli.run_command)
+
+
+def _add_sweep(parser: argparse.ArgumentParser) -> None:
+    analysis.sweep.add_arguments(parser)
+    _add_executor_arguments(parser)
+    parser.set_defaults(func=_cmd_sweep)
+
+
+#: The commands: name -> (one-line summary, the function that adds its options and runner).
+_COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None]]] = {
+    "demo": ("30 vessels in a double gyre: metrics, NetCDF and PNG", _add_demo),
+    "compare": ("safety-filter comparison on many missions: the paper's table", _add_compare),
+    "missions": ("sample missions in the synthetic Gulf (paper Sec. VI)", _add_missions),
+    "analyse": (
+        "statistics, Table I beside the paper's, figures and report of a run",
+        _add_analyse,
+    ),
+    "sweep": ("parameter sweep of one safety filter and its Pareto fronts", _add_sweep),
+}
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="safeswarm", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="30 vessels in a double gyre: metrics, NetCDF and PNG")
-    demo.add_argument("--out", default="demo_out", help="output directory (default: demo_out)")
-    demo.add_argument("--n-agents", type=int, default=30, help="fleet size (default 30)")
-    demo.add_argument("--hours", type=float, default=144.0, help="mission length (default 144)")
-    demo.add_argument(
-        "--filter",
-        choices=sorted(FILTERS),
-        default="passthrough",
-        help="safety layer (default: passthrough, i.e. none)",
-    )
-    demo.set_defaults(func=_cmd_demo)
-    _add_compare(sub)
-    _add_missions(sub)
+    parser = _Parser(prog="safeswarm", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, (line, add_command) in _COMMANDS.items():
+        command = sub.add_parser(name, help=line, description=line)
+        add_command(command)
+        command.set_defaults(prog=command.prog)
     return parser
 
 
+def _report(prog: str, err: Exception) -> int:
+    print(f"{prog}: {' '.join(str(err).splitlines())}", file=sys.stderr)
+    return 2
+
+
+def _execute(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> int:
+    """Parse ``argv`` (default: ``sys.argv[1:]``) and run the chosen command.
+
+    The command gets the parsed options and ``command_line``, the command as typed. A bad
+    command line (:class:`UsageError`) or a user error (:data:`USER_ERRORS`) ends it with
+    the one-line message ``PROG: message`` on stderr and exit status 2; other exceptions are
+    bugs and keep their traceback.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        args = parser.parse_args(argv)
+    except UsageError as err:
+        return _report(err.prog, err)
+    args.command_line = shlex.join([*parser.prog.split(), *argv])
+    try:
+        return args.func(args)
+    except USER_ERRORS as err:
+        return _report(args.prog, err)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``safeswarm`` console script."""
-    args = _parser().parse_args(argv)
-    return args.func(args)
+    """Entry point of the ``safeswarm`` console script; returns the exit status."""
+    return _execute(_parser(), argv)
+
+
+def module_main(command: str, argv: Sequence[str] | None = None) -> int:
+    """One command as a program of its own, under its name in :data:`MODULES`: ``python -m
+    analysis`` ("analyse") and ``python -m analysis.sweep`` ("sweep"); same options and
+    errors as ``safeswarm COMMAND``."""
+    line, add_command = _COMMANDS[command]
+    parser = _Parser(prog=MODULES[command], description=line)
+    add_command(parser)
+    parser.set_defaults(prog=parser.prog)
+    return _execute(parser, argv)
 
 
 if __name__ == "__main__":

@@ -18,17 +18,17 @@ from analysis import figures as F
 from safeswarm.config import SwarmParams
 from safeswarm.experiment import (
     FilterSpec,
+    Run,
     StudySpec,
     WorldSpec,
     build_world,
     load_missions,
-    load_results,
     run_study,
 )
 from safeswarm.geo import LocalFrame
 from safeswarm.missions import Mission
 from safeswarm.plotting import draw_trajectories, plot_trajectories, trajectory_extent
-from safeswarm.potential import potential
+from safeswarm.potential import PairPotential
 from safeswarm.theory import energy_check
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -85,7 +85,7 @@ def _valid(path):
 
 def test_make_figures_writes_every_figure(made, run_dir):
     written, err, out = made
-    has_theory = any(c in load_results(run_dir) for c in F.THEORY_COLUMNS)
+    has_theory = any(c in Run.open(run_dir).results for c in F.THEORY_COLUMNS)
     expected = [n for n in F.FIGURES if n != "theory" or has_theory]
     assert list(written) == expected
     for name, paths in written.items():
@@ -135,7 +135,7 @@ def test_potential_curve_is_psi_with_minimum_at_half_rcom(kappas):
         line = lines[f"connected-kappa-{k:g}"]
         d_km, psi = line.get_xdata(), line.get_ydata()
         assert d_km.min() == pytest.approx(params.r_coll / 1e3) and d_km.max() < params.r_com / 1e3
-        expected = potential(d_km * 1e3, True, replace(params, kappa=float(k)))
+        expected = PairPotential(replace(params, kappa=float(k))).value(d_km * 1e3, True)
         np.testing.assert_allclose(psi, expected, rtol=1e-12)
         assert d_km[np.argmin(psi)] == pytest.approx(params.r_com / 2e3, rel=1e-12)
         # kappa R / (R/2)^2 = 4 kappa / R in units of L = 1 km
@@ -238,6 +238,9 @@ def test_tradeoff_intervals_are_wilson_and_contain_the_rate():
         assert yl <= y <= yh
     sw = next(c for c in ax.collections if c.get_gid() == "sweep")
     np.testing.assert_allclose(sw.get_offsets(), [[5, 0.2], [7, 0.3]])
+    # axes labelled from the metric registry, d_min(T) in its display unit
+    assert ax.get_xlabel() == "mean d_min(T) [km]  (± SEM)"
+    assert ax.get_ylabel() == "disconnection rate  (95 % Wilson)"
 
 
 def test_tradeoff_draws_groups_without_any_disconnection():
@@ -283,6 +286,13 @@ def test_distribution_points_are_the_values():
         for (key, setting), g in ok.groupby(["filter", "setting"]):
             got = np.sort(points[f"{metric}|{key}|{setting}"])
             np.testing.assert_allclose(got, np.sort(g[metric].to_numpy()))
+    assert [ax.get_ylabel() for ax in fig.axes] == ["IPM [vessels]", "λ₂ min [-]"]
+    # a metric with a display unit is drawn in it (d_min(T): metres -> km)
+    ax = F.fig_distributions(df, ["dmin_target"]).axes[0]
+    assert ax.get_ylabel() == "d_min(T) [km]"
+    g = ok[(ok["filter"] == "lisic") & (ok["setting"] == "hc-hc")]
+    got = next(c for c in ax.collections if c.get_gid() == "dmin_target|lisic|hc-hc")
+    np.testing.assert_allclose(np.sort(got.get_offsets()[:, 1]), np.sort(g["dmin_target"]) / 1e3)
 
 
 def _choice_table(rows):

@@ -1,5 +1,6 @@
-"""analysis.report and ``python -m analysis``: the report end to end from a tiny study, the
-claim checks, figure links, and clear errors for bad input."""
+"""analysis.report and the analyse command (``safeswarm analyse``, ``python -m analysis``):
+the report end to end from a tiny study, the claim checks, figure links, and clear errors
+for bad input."""
 
 import shutil
 import subprocess
@@ -12,11 +13,14 @@ import pytest
 
 from analysis import cli
 from analysis.paper_numbers import PAPER_CLAIMS
-from analysis.report import CLAIM_COLUMNS, check_claims, load_run, write_report
+from analysis.report import CLAIM_COLUMNS, check_claims, write_report
 from analysis.stats import AnalysisError
+from safeswarm.cli import module_main
 from safeswarm.experiment import (
     FilterSpec,
     PlannerSpec,
+    Run,
+    StudyError,
     StudySpec,
     normalise_results,
     run_study,
@@ -61,7 +65,7 @@ def test_report_end_to_end_without_figures(run_dir, tmp_path):
     assert "2 missions instead of 1000" in text
     assert "No figures" in text
     assert "Our words, verbatim: *as written*." in text
-    assert f"python -m analysis {run_dir} --out {tmp_path / 'rep'}" in text
+    assert f"safeswarm analyse {run_dir} --out {tmp_path / 'rep'}" in text
     assert "--no-figures" in text
     # Table I rows of the three filters, with the paper's numbers beside
     assert "| HC-HC | `passthrough` | B | 2 | " in text and "68.5 %" in text
@@ -92,13 +96,13 @@ def test_report_errors(run_dir, tmp_path):
         write_report(run_dir, tmp_path / "x", compare=("cbf", "lisic"))
     with pytest.raises(AnalysisError, match="discussion file"):
         write_report(run_dir, tmp_path / "x", discussion=tmp_path / "missing.md")
-    with pytest.raises(AnalysisError, match="no such run directory"):
-        load_run(tmp_path / "nothing")
+    with pytest.raises(StudyError, match="no such run directory"):
+        write_report(tmp_path / "nothing", tmp_path / "x")
     half = tmp_path / "half"
     half.mkdir()
     shutil.copy(run_dir / "spec.json", half / "spec.json")
-    with pytest.raises(AnalysisError, match=r"no results\.parquet"):
-        load_run(half)
+    with pytest.raises(StudyError, match=r"no results\.parquet"):
+        write_report(half, tmp_path / "x")
 
 
 def frame(groups):
@@ -181,7 +185,7 @@ def test_cli_errors_are_one_line_and_nonzero(run_dir, tmp_path):
         [sys.executable, "-m", "analysis", str(tmp_path / "nope"), "--out", str(tmp_path / "o")],
         capture_output=True, text=True, cwd=ROOT, timeout=120,
     )  # fmt: skip
-    assert proc.returncode == 2
+    assert proc.returncode == 2 and proc.stderr.startswith("python -m analysis: ")
     assert proc.stderr.strip().count("\n") == 0 and "no such run directory" in proc.stderr
 
 
@@ -195,16 +199,18 @@ def test_cli_errors_are_one_line_and_nonzero(run_dir, tmp_path):
     ],
 )
 def test_cli_refuses_bad_arguments(run_dir, tmp_path, capsys, args, message):
-    status = cli.main([str(run_dir), "--out", str(tmp_path / "o"), "--no-figures", *args])
+    argv = [str(run_dir), "--out", str(tmp_path / "o"), "--no-figures", *args]
+    status = module_main("analyse", argv)
     err = capsys.readouterr().err
     assert status == 2 and message in err and err.count("\n") == 1
+    assert err.startswith("python -m analysis: ")
 
 
 def test_cli_without_results_parquet(run_dir, tmp_path, capsys):
     half = tmp_path / "half"
     half.mkdir()
     shutil.copy(run_dir / "spec.json", half / "spec.json")
-    assert cli.main([str(half), "--out", str(tmp_path / "o"), "--no-figures"]) == 2
+    assert module_main("analyse", [str(half), "--out", str(tmp_path / "o"), "--no-figures"]) == 2
     assert "no results.parquet" in capsys.readouterr().err
 
 
@@ -212,7 +218,8 @@ def test_cli_calls_the_figures_module(run_dir, tmp_path, monkeypatch, capsys):
     calls = []
 
     def make_figures(run, out, formats, sweep):
-        calls.append((Path(run), Path(out), tuple(formats), sweep))
+        assert isinstance(run, Run)  # the command opens the run directory once
+        calls.append((run.root, Path(out), tuple(formats), sweep))
         Path(out).mkdir(parents=True)
         paths = [Path(out) / f"tradeoff.{f}" for f in formats]
         for p in paths:
@@ -223,7 +230,7 @@ def test_cli_calls_the_figures_module(run_dir, tmp_path, monkeypatch, capsys):
     out = tmp_path / "o"
     sweep = tmp_path / "sweep.csv"
     sweep.write_text("label,disconnection_rate,dmin_target_km_mean\n")
-    assert cli.main([str(run_dir), "--out", str(out), "--sweep", str(sweep)]) == 0
+    assert module_main("analyse", [str(run_dir), "--out", str(out), "--sweep", str(sweep)]) == 0
     assert calls == [(run_dir, out / "figures", ("png", "pdf"), sweep)]  # default formats
     text = (out / "README.md").read_text()
     assert "](figures/tradeoff.png)" in text and "[tradeoff.pdf](figures/tradeoff.pdf)" in text

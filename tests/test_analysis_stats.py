@@ -139,24 +139,24 @@ def test_welch_drops_missing_values_and_says_so():
 # --- compare_filters --------------------------------------------------------------------
 
 
+def sample(rng, n, disconnected, ipm, lambda2_min, dmin_target):
+    """n collision-free runs, ``disconnected`` of them disconnected; the metrics uniform on
+    the given (low, high) ranges."""
+    return {
+        "collision": [False] * n,
+        "disconnection": [True] * disconnected + [False] * (n - disconnected),
+        "ipm": rng.uniform(*ipm, n).tolist(),
+        "lambda2_min": rng.uniform(*lambda2_min, n).tolist(),
+        "dmin_target": rng.uniform(*dmin_target, n).tolist(),
+    }
+
+
 @pytest.fixture
 def results():
     rng = np.random.default_rng(3)
     n = 30
-    lisic = {
-        "collision": [False] * n,
-        "disconnection": [True] * 3 + [False] * (n - 3),
-        "ipm": rng.uniform(0.0, 0.1, n).tolist(),
-        "lambda2_min": rng.uniform(1.0, 1.3, n).tolist(),
-        "dmin_target": rng.uniform(5e3, 7e3, n).tolist(),
-    }
-    reactive = {
-        "collision": [False] * n,
-        "disconnection": [True] * 15 + [False] * (n - 15),
-        "ipm": rng.uniform(0.1, 0.3, n).tolist(),
-        "lambda2_min": rng.uniform(0.3, 0.6, n).tolist(),
-        "dmin_target": rng.uniform(0.0, 1e3, n).tolist(),
-    }
+    lisic = sample(rng, n, 3, (0.0, 0.1), (1.0, 1.3), (5e3, 7e3))
+    reactive = sample(rng, n, 15, (0.1, 0.3), (0.3, 0.6), (0.0, 1e3))
     groups = {}
     for s in ("hc-hc", "fc-hc"):
         groups[(s, "lisic")], groups[(s, "reactive")] = lisic, reactive

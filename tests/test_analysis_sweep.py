@@ -12,13 +12,13 @@ from analysis.sweep import (
     _front_mask,
     _parse_param,
     grid_filters,
-    main,
     pareto_front,
     plot_pareto,
     sweep,
 )
+from safeswarm.cli import module_main
 from safeswarm.config import SwarmParams
-from safeswarm.experiment import FilterSpec, StudyError, StudySpec, load_results
+from safeswarm.experiment import FilterSpec, Run, StudyError, StudySpec
 from safeswarm.filters import CBFQP, LISIC, Passthrough
 
 
@@ -181,7 +181,7 @@ def test_tiny_sweep_rows(tiny):
         ("lisic", 0.0, "lisic_rho0"),
         ("lisic", 3.0, "lisic_rho3"),
     ]
-    results = load_results(out)
+    results = Run.open(out).results
     assert results["mission"].nunique() == 2
     # rows agree with the raw results
     for _, row in df.iterrows():
@@ -196,7 +196,7 @@ def test_tiny_sweep_rows(tiny):
 
 def test_tiny_sweep_parameters_reach_the_filter(tiny):
     _, _, out, _ = tiny
-    results = load_results(out)
+    results = Run.open(out).results
     # c1 = expit(|g| - rho): a larger rho gives a smaller safety weight
     weight = results.groupby("filter")["mean_weight"].mean()
     assert weight["lisic_rho3"] < 0.5 * weight["lisic_rho0"]
@@ -225,7 +225,7 @@ def test_cli(tmp_path, capsys):
     out = tmp_path / "cli"
     argv = [str(out), "--filter", "lisic", "--param", "rho=0,3", "--n-missions", "1",
             "--n-agents", "4", "--hours", "3", "--settings", "hc-hc", "--workers", "1"]  # fmt: skip
-    assert main(argv) == 0
+    assert module_main("sweep", argv) == 0
     table = pd.read_csv(out / "sweep.csv")
     assert table["rho"].tolist() == [0, 3] and (table["setting"] == "hc-hc").all()
     assert (out / "pareto.png").stat().st_size > 0
@@ -246,6 +246,9 @@ def test_plot_pareto_draws_front_and_all_points():
     fig = plot_pareto(df)
     axes = fig.get_axes()
     assert [ax.get_title() for ax in axes] == ["HC-HC", "FC-HC"]
+    # metric axes are labelled from the metric registry
+    assert axes[0].get_xlabel() == "mean d_min(T) [km]"
+    assert axes[0].get_ylabel() == "disconnection rate"
     for ax, (_, block) in zip(axes, df.groupby("setting", sort=False), strict=True):
         (line,) = [ln for ln in ax.get_lines() if ln.get_label() == "Pareto front"]
         front = pareto_front(block)

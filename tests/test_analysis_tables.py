@@ -1,6 +1,7 @@
 """analysis.tables and analysis.paper_numbers: the summary's numbers, Table I in Markdown
 and LaTeX parsed back (ours, the paper's, bold and significance marks)."""
 
+import dataclasses
 import math
 import re
 import shutil
@@ -15,6 +16,7 @@ from analysis.paper_numbers import (
     PAPER_SIGNIFICANT,
     PAPER_TABLE1,
     TABLE1_METRICS,
+    PaperRow,
     paper_table,
 )
 from analysis.stats import compare_filters
@@ -136,19 +138,19 @@ def test_markdown_table_has_our_numbers_the_papers_and_the_marks(results):
         key = (setting.lower(), name)
         for col in TABLE1_COLUMNS:
             value = number(row[f"{col.markdown} ours"])
-            expected = ours.loc[key, col.summary] * (100 if col.kind == "rate" else 1)
-            assert value == pytest.approx(expected, abs=0.051 if col.kind == "rate" else 0.006)
+            expected = ours.loc[key, col.summary_column] * (100 if col.percent else 1)
+            assert value == pytest.approx(expected, abs=0.051 if col.percent else 0.006)
     paper = {(r.setting, r.filter): r for r in PAPER_TABLE1}
     for (setting, name), pr in paper.items():
         row = cells[(setting.upper(), name)]
         assert row["paper"] == PAPER_LABELS[name]
         for col in TABLE1_COLUMNS:
-            scale = 100 if col.kind == "rate" else 1
+            scale = 100 if col.percent else 1
             assert number(row[f"{col.markdown} paper"]) == pytest.approx(
-                getattr(pr, col.summary) * scale, abs=1e-9
+                getattr(pr, col.summary_column) * scale, abs=1e-9
             )
             starred = row[f"{col.markdown} paper"].endswith("\\*")
-            assert starred == ((setting, name, col.summary) in PAPER_SIGNIFICANT)
+            assert starred == ((setting, name, col.summary_column) in PAPER_SIGNIFICANT)
     hc = {name: row for (s, name), row in cells.items() if s == "HC-HC"}
     # significance marks: LISIC better than RC in disconnection, IPM, lambda2; RC in d_min
     assert hc["lisic"]["Disconn. ↓ ours"].endswith("\\*")
@@ -231,7 +233,8 @@ def test_latex_fragment_compiles(results, tmp_path):
 
 def test_paper_numbers_are_the_papers_table():
     paper = paper_table().set_index(["setting", "filter"])
-    assert tuple(c.summary for c in TABLE1_COLUMNS) == TABLE1_METRICS
+    assert tuple(c.summary_column for c in TABLE1_COLUMNS) == TABLE1_METRICS
+    assert tuple(f.name for f in dataclasses.fields(PaperRow))[2:] == TABLE1_METRICS
     assert paper.loc[("hc-hc", "passthrough"), "collision_rate"] == 0.685
     assert paper.loc[("hc-hc", "lisic"), "disconnection_rate"] == 0.099
     assert paper.loc[("fc-hc", "reactive"), "disconnection_rate"] == 0.58

@@ -1,3 +1,12 @@
+"""The safeswarm command: the demo end to end, help, the analyse and sweep commands from the
+installed console script, and the one-line, exit-status-2 convention for user errors."""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 import xarray as xr
@@ -5,8 +14,29 @@ import xarray as xr
 from safeswarm import graph
 from safeswarm.cli import main
 from safeswarm.config import SwarmParams
+from safeswarm.experiment import PlannerSpec, StudySpec, run_study
 from safeswarm.metrics import evaluate
 from safeswarm.missions import demo_mission
+
+#: The installed console script (a console script does not put the working directory on
+#: sys.path, unlike ``python -m``).
+SCRIPT = shutil.which("safeswarm", path=str(Path(sys.executable).parent))
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> Path:
+    """A finished tiny study: 3 missions of 4 vessels, 4 h, the paper's three filters."""
+    out = tmp_path_factory.mktemp("run") / "run"
+    spec = StudySpec(n_missions=3, n_agents=4, hours=4.0,
+                     planner=PlannerSpec(dx=10_000.0, scheme="eno2"))  # fmt: skip
+    run_study(spec, out, progress=False)
+    return out
+
+
+def _script(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    return subprocess.run([SCRIPT, *args], capture_output=True, text=True, cwd=cwd, env=env,
+                          timeout=300)  # fmt: skip
 
 
 def test_demo_mission_starts_connected_and_collision_free():
@@ -39,10 +69,90 @@ def test_demo_runs_behind_each_safety_layer(tmp_path):
     assert "mode" in xr.load_dataset(tmp_path / "reactive" / "demo_trajectory.nc")
 
 
-def test_demo_rejects_bad_arguments(tmp_path):
-    with pytest.raises(SystemExit, match="n-agents"):
-        main(["demo", "--out", str(tmp_path), "--n-agents", "1"])
+@pytest.mark.parametrize(
+    ("argv", "prog", "message"),
+    [
+        (["nonsense"], "safeswarm", "invalid choice: 'nonsense'"),
+        (["demo", "--n-agents", "1"], "safeswarm demo", "--n-agents: must be at least 2, got 1"),
+        (["demo", "--hours", "-3"], "safeswarm demo", "--hours: must be a finite number > 0"),
+        (["demo", "--filter", "unknown"], "safeswarm demo", "invalid choice: 'unknown'"),
+        (["compare", "--workers", "0"], "safeswarm compare", "--workers: must be at least 1"),
+        (["compare", "--workers", "two"], "safeswarm compare", "invalid integer value: 'two'"),
+        (["compare", "--world", "double-gyre", "--filters", "lisic,nope"], "safeswarm compare",
+         "unknown filter 'nope'"),
+        (["compare", "--spec", "/nonexistent/study.toml"], "safeswarm compare",
+         "spec file not found"),
+        (["missions", "--out", "missions.txt"], "safeswarm missions", "must end in .json"),
+        (["analyse", "/nonexistent/run", "--out", "x"], "safeswarm analyse",
+         "/nonexistent/run: no such run directory"),
+        (["analyse", "/nonexistent/run"], "safeswarm analyse", "required: --out"),
+        (["sweep", "x", "--filter", "nope", "--param", "rho=0,1"], "safeswarm sweep",
+         "unknown filter 'nope'"),
+        (["sweep", "x", "--filter", "lisic", "--param", "rho=0", "--param", "rho=1"],
+         "safeswarm sweep", "'rho' is given twice"),
+        (["sweep", "x", "--filter", "lisic", "--param", "rho=1,1"], "safeswarm sweep",
+         "repeated values"),
+        (["sweep", "x", "--filter", "lisic", "--param", "rho=0", "--workers", "0"],
+         "safeswarm sweep", "--workers: must be at least 1"),
+    ],
+)  # fmt: skip
+def test_a_user_error_is_one_line_on_stderr_and_exit_status_2(
+    argv, prog, message, tmp_path, monkeypatch, capsys
+):
+    monkeypatch.chdir(tmp_path)  # nothing is written where the tests run
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.err.startswith(f"{prog}: ") and message in captured.err
+    assert captured.err.count("\n") == 1 and captured.out == ""
+    assert not list(tmp_path.iterdir())  # refused before any work
+
+
+@pytest.mark.parametrize("command", ["analyse", "sweep", "compare", "demo", "missions"])
+def test_every_command_has_help(command, capsys):
+    with pytest.raises(SystemExit) as stop:
+        main([command, "--help"])
+    assert stop.value.code == 0
+    assert f"usage: safeswarm {command}" in capsys.readouterr().out
+
+
+def test_the_command_describes_itself_in_plain_text(capsys):
     with pytest.raises(SystemExit):
-        main(["nonsense"])
-    with pytest.raises(SystemExit):
-        main(["demo", "--filter", "unknown"])
+        main(["--help"])
+    text = capsys.readouterr().out
+    assert "``" not in text and ":mod:" not in text
+    for command in ("demo", "compare", "missions", "analyse", "sweep"):
+        assert command in text
+
+
+def test_the_console_script_analyses_a_run_beside_a_folder_named_analysis(run_dir, tmp_path):
+    assert SCRIPT is not None, "the safeswarm console script is not installed"
+    # under python -m, ./analysis/figures/ shadows the package's analysis.figures (ImportError)
+    out = tmp_path / "analysis"
+    (out / "figures").mkdir(parents=True)
+    for attempt in ("first", "again, over the first output"):
+        proc = _script("analyse", str(run_dir), "--out", "analysis", "--no-figures", cwd=tmp_path)
+        assert proc.returncode == 0, (attempt, proc.stderr)
+        assert proc.stdout.startswith("| setting | filter | paper | n |")
+    report = (out / "README.md").read_text()
+    assert f"safeswarm analyse {run_dir} --out analysis --no-figures" in report
+    for name in ("summary.csv", "stats.csv", "table1.md", "table1.tex"):
+        assert (out / name).is_file(), name
+
+
+def test_the_console_script_reports_user_errors_in_one_line(tmp_path):
+    assert SCRIPT is not None, "the safeswarm console script is not installed"
+    for argv, message in (
+        (["compare", "--workers", "0"], "safeswarm compare: argument --workers"),
+        (["analyse", str(tmp_path / "nope"), "--out", "o"], "no such run directory"),
+    ):
+        proc = _script(*argv, cwd=tmp_path)
+        assert proc.returncode == 2 and message in proc.stderr, proc.stderr
+        assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
+
+
+def test_the_sweep_module_runs_the_sweep_command(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "analysis.sweep", str(tmp_path / "o"),
+                           "--filter", "nope", "--param", "rho=0"],
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("python -m analysis.sweep: unknown filter 'nope'")

@@ -1,7 +1,8 @@
 """Studies end to end: rows, shared HJ tubes, failures recorded, resume after SIGKILL,
-identical results on every executor, worker deaths retried."""
+identical results on every executor, worker deaths retried, the run directory read back."""
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -21,20 +22,21 @@ from safeswarm.experiment import (
     FilterSpec,
     PlannerSpec,
     ProcessExecutor,
+    Run,
     SharedPlan,
     SharedPlanPolicy,
     StudyError,
     StudySpec,
     WorldSpec,
     format_summary,
-    load_results,
+    replay,
     run_study,
-    summary_table,
+    summary,
 )
 from safeswarm.filters import FilterOutput, Observation, Passthrough, SafetyFilter
 from safeswarm.hjr import HJPlanner, HJSettings
 from safeswarm.metrics import UNITS
-from safeswarm.missions import load_missions
+from safeswarm.missions import load_missions, save_missions
 
 SMALL_TOML = """
 n_agents = 4
@@ -107,7 +109,7 @@ def test_a_study_gives_one_row_per_mission_setting_and_filter(serial_run):
     assert (df["hj_seconds"] > 0).all() and (df["filter_ms_per_step"] > 0).all()
     # every filter of a (mission, setting) reports the same, shared solve time
     assert (df.groupby(["mission", "setting"])["hj_seconds"].nunique() == 1).all()
-    pd.testing.assert_frame_equal(load_results(out), df)
+    pd.testing.assert_frame_equal(Run.open(out).results, df)
     assert sorted(p.name for p in (out / "parts").iterdir()) == sorted(
         f"mission_{i:05d}.{ext}" for i in range(3) for ext in ("json", "parquet")
     )
@@ -116,7 +118,7 @@ def test_a_study_gives_one_row_per_mission_setting_and_filter(serial_run):
     assert load_missions(out / "missions.json") == [
         world.mission(i, 0, 4, 4 * 3600.0) for i in range(3)
     ]
-    table = summary_table(df)
+    table = summary(df).set_index(["setting", "filter"])
     assert list(table.index) == [(s, f) for s in ("hc-hc", "fc-hc")
                                  for f in ("passthrough", "reactive", "lisic")]  # fmt: skip
     row = df[(df.setting == "fc-hc") & (df["filter"] == "lisic")]
@@ -124,7 +126,7 @@ def test_a_study_gives_one_row_per_mission_setting_and_filter(serial_run):
     assert table.loc[("fc-hc", "lisic"), "dmin_target_km_mean"] == pytest.approx(
         row["dmin_target"].mean() / 1000
     )
-    text = format_summary(table)
+    text = format_summary(table.reset_index())
     assert "HC-HC" in text and "FC-HC" in text and "mean d_min km" in text
 
 
@@ -162,10 +164,11 @@ def test_a_raising_filter_is_a_failed_row_and_the_study_goes_on(tmp_path):
     assert failed["ipm"].isna().all()
     assert (df.loc[df["filter"] == "lisic", "error"] == "").all()
     assert df.loc[df["filter"] == "lisic", "ipm"].notna().all()
-    table = summary_table(df)
-    assert table.loc[("hc-hc", "raising"), "errors"] == 2
-    assert np.isnan(table.loc[("hc-hc", "raising"), "collision_pct"])
-    assert table.loc[("hc-hc", "lisic"), "errors"] == 0
+    table = summary(df).set_index(["setting", "filter"])
+    assert table.loc[("hc-hc", "raising"), "n_failed"] == 2
+    assert table.loc[("hc-hc", "raising"), "n_missions"] == 0
+    assert np.isnan(table.loc[("hc-hc", "raising"), "collision_rate"])
+    assert table.loc[("hc-hc", "lisic"), "n_failed"] == 0
 
 
 def test_a_run_directory_of_another_study_is_refused(serial_run, tmp_path):
@@ -207,7 +210,7 @@ def test_study_killed_mid_run_resumes_to_the_uninterrupted_results(tmp_path):
     resumed = subprocess.run(cmd, capture_output=True, text=True, timeout=180, check=True)
     assert "HC-HC" in resumed.stdout
     reference = run_study(small_spec(n_missions=8), tmp_path / "uninterrupted", progress=False)
-    pd.testing.assert_frame_equal(_identity(load_results(out)), _identity(reference))
+    pd.testing.assert_frame_equal(_identity(Run.open(out).results), _identity(reference))
 
 
 def test_dask_local_cluster_gives_the_serial_results(serial_run, tmp_path):
@@ -243,7 +246,6 @@ def test_dask_worker_processes_give_the_serial_results(serial_run, tmp_path):
 
 
 def test_replay_reproduces_the_stored_rows(serial_run):
-    from safeswarm.experiment.runner import replay
     from safeswarm.metrics import evaluate
 
     out, df = serial_run
@@ -260,6 +262,55 @@ def test_replay_reproduces_the_stored_rows(serial_run):
         replay(out, 1, "fc-hc", ["cbf"])
     with pytest.raises(StudyError, match="mission 7"):
         replay(out, 7, "fc-hc")
+
+
+def test_a_run_gives_back_the_spec_missions_and_rows_the_study_wrote(serial_run):
+    out, df = serial_run
+    run = Run.open(out)
+    assert run.root == out and run.spec == small_spec() and run.n_missions == 3
+    world = DoubleGyreWorld()
+    assert run.missions == [world.mission(i, 0, 4, 4 * 3600.0) for i in range(3)]
+    pd.testing.assert_frame_equal(run.results, df)
+    assert run.trajectory(0, "hc-hc", "lisic") is None  # the study saved none
+
+
+def test_a_run_of_a_missions_file_gives_back_its_missions_and_trajectories(serial_run, tmp_path):
+    missions = Run.open(serial_run[0]).missions
+    spec = small_spec(n_missions=2, missions_file=str(save_missions(missions, tmp_path / "m.json")),
+                      settings=("hc-hc",), filters=(FilterSpec("passthrough"),),
+                      save_trajectories=True)  # fmt: skip
+    df = run_study(spec, tmp_path / "run", progress=False)
+    run = Run.open(tmp_path / "run")
+    assert run.spec == spec and run.n_missions == 2 and run.missions == missions[:2]
+    pd.testing.assert_frame_equal(run.results, df)
+    saved = run.trajectory(1, "hc-hc", "passthrough")
+    replayed = replay(run, 1, "hc-hc")[0]["passthrough"]
+    np.testing.assert_array_equal(saved["position"].values, replayed["position"].values)
+    assert run.trajectory(1, "fc-hc", "passthrough") is None
+
+
+def test_a_missing_or_unfinished_run_directory_is_a_clear_error(serial_run, tmp_path):
+    with pytest.raises(StudyError, match="no such run directory"):
+        Run.open(tmp_path / "nothing")
+    with pytest.raises(StudyError, match=r"not a run directory \(no spec\.json\)"):
+        Run.open(tmp_path)
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "spec.json").write_text("{")
+    with pytest.raises(StudyError, match="invalid JSON"):
+        Run.open(tmp_path / "bad")
+    half = tmp_path / "half"  # a sampled study stopped after two of its three missions
+    shutil.copytree(serial_run[0], half)
+    for name in ("results.parquet", "missions.json", "parts/mission_00002.parquet"):
+        (half / name).unlink()
+    run = Run.open(half)
+    assert run.spec == small_spec() and run.n_missions == 3
+    unfinished = r"the study has not finished: 2 missions done; rerun it to complete"
+    with pytest.raises(StudyError, match=r"no results\.parquet \(" + unfinished):
+        _ = run.results
+    with pytest.raises(StudyError, match=r"no missions\.json \(" + unfinished):
+        _ = run.missions
+    with pytest.raises(StudyError, match=r"mission 3 not in 0\.\.2"):
+        replay(half, 3, "hc-hc")
 
 
 def test_parts_with_bool_or_float_flags_consolidate_to_booleans():

@@ -143,20 +143,17 @@ def test_check_study_rejects_names_parameters_and_missions(tmp_path):
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--filters", "passthrough,nope"], "unknown filter 'nope'"),
         (["--settings", "hc-hc,xx"], "settings: unknown"),
         (["--world", "atlantis"], "unknown world 'atlantis'"),
         (["--missions", "does-not-exist.json"], "missions file not found"),
-        (["--spec", "does-not-exist.toml"], "spec file not found"),
         (["--n-missions", "0"], "n_missions: must be a positive integer"),
-        (["--workers", "0"], "--workers must be at least 1"),
     ],
 )
-def test_compare_exits_with_the_message_before_any_work(tmp_path, argv, message):
+def test_compare_refuses_a_bad_study_before_any_work(tmp_path, capsys, argv, message):
     out = tmp_path / "run"
-    with pytest.raises(SystemExit) as info:
-        main(["compare", "--out", str(out), *argv])
-    assert str(info.value).startswith("compare: ") and message in str(info.value)
+    assert main(["compare", "--out", str(out), *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("safeswarm compare: ") and message in err and err.count("\n") == 1
     assert not out.exists()
 
 

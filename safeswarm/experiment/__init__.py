@@ -3,10 +3,12 @@
 ``run_study(spec, out)`` runs a :class:`StudySpec` (from TOML with :func:`load_spec`, or
 built in code) in a resumable run directory, on any :class:`Executor` (serial, local
 processes, Dask), and returns one row per mission x setting x filter;
-:func:`summary_table` / :func:`format_summary` give the paper's table. Modules: ``spec``
+:func:`summary` / :func:`format_summary` give the paper's table. Modules: ``spec``
 (the spec), ``worlds`` (missions, truth and forecasts; registry :data:`WORLDS`),
 ``planning`` (HJ tubes shared by the filters of a mission), ``runner`` (one mission, a whole
-study), ``store`` (the run directory), ``executors``, ``table``.
+study, :func:`replay`), ``store`` (the run directory: :class:`RunStore` writes it,
+``Run.open(path)`` reads its spec, missions, results and trajectories), ``executors``,
+``table``.
 """
 
 from safeswarm.experiment.executors import (
@@ -27,7 +29,6 @@ from safeswarm.experiment.runner import (
     replay,
     run_mission,
     run_study,
-    trajectory_name,
 )
 from safeswarm.experiment.spec import (
     SETTINGS,
@@ -41,12 +42,13 @@ from safeswarm.experiment.spec import (
 )
 from safeswarm.experiment.store import (
     TIMING_COLUMNS,
+    Run,
     RunStore,
     load_missions,
-    load_results,
     normalise_results,
+    trajectory_name,
 )
-from safeswarm.experiment.table import format_summary, summary_table
+from safeswarm.experiment.table import format_summary, summary
 from safeswarm.experiment.worlds import (
     WORLDS,
     DoubleGyreWorld,
@@ -71,6 +73,7 @@ __all__ = [
     "MissionTask",
     "PlannerSpec",
     "ProcessExecutor",
+    "Run",
     "RunStore",
     "Sample",
     "SerialExecutor",
@@ -86,7 +89,6 @@ __all__ = [
     "format_summary",
     "lattice_offsets",
     "load_missions",
-    "load_results",
     "load_spec",
     "make_executor",
     "mission_rng",
@@ -95,6 +97,6 @@ __all__ = [
     "run_mission",
     "run_study",
     "spec_from_dict",
-    "summary_table",
+    "summary",
     "trajectory_name",
 ]

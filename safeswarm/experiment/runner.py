@@ -12,8 +12,6 @@ consolidates. :func:`replay` re-simulates one mission of a run directory.
 
 from __future__ import annotations
 
-import inspect
-import json
 import math
 import sys
 import time
@@ -30,14 +28,8 @@ from tqdm import tqdm
 
 from safeswarm.experiment.executors import Executor, SerialExecutor
 from safeswarm.experiment.planning import SharedPlan, SharedPlanPolicy
-from safeswarm.experiment.spec import (
-    DEFAULT_N_MISSIONS,
-    FilterSpec,
-    StudyError,
-    StudySpec,
-    spec_from_dict,
-)
-from safeswarm.experiment.store import RunStore, load_missions
+from safeswarm.experiment.spec import DEFAULT_N_MISSIONS, FilterSpec, StudyError, StudySpec
+from safeswarm.experiment.store import Run, RunStore, load_missions, trajectory_name
 from safeswarm.experiment.worlds import WORLDS, Forecast, Sample, World
 from safeswarm.filters import (
     FILTERS,
@@ -45,6 +37,7 @@ from safeswarm.filters import (
     FilterStatus,
     Observation,
     SafetyFilter,
+    build,
 )
 from safeswarm.hjr.planner import HJPlanner
 from safeswarm.hjr.settings import HJSettings
@@ -82,14 +75,11 @@ def build_world(spec: StudySpec) -> World:
 
 
 def build_filter(fspec: FilterSpec, spec: StudySpec, registry: FilterRegistry) -> SafetyFilter:
-    """A fresh filter: ``cls(params, **kwargs)`` if the constructor takes ``params``."""
+    """A fresh filter: :func:`safeswarm.filters.build` of the registry's entry, with the
+    study's fleet parameters."""
     if fspec.name not in registry:
         raise StudyError(f"unknown filter {fspec.name!r}; known: {sorted(registry)}")
-    cls = registry[fspec.name]
-    kwargs = fspec.kwargs
-    if "params" in inspect.signature(cls).parameters:
-        kwargs["params"] = spec.swarm
-    return cls(**kwargs)
+    return build(registry[fspec.name], spec.swarm, **fspec.kwargs)
 
 
 def n_study_missions(spec: StudySpec) -> int:
@@ -297,11 +287,6 @@ def _run_setting(
     return rows, trajectories
 
 
-def trajectory_name(index: int, setting: str, key: str) -> str:
-    """File name of a saved trajectory under ``RUN/trajectories``."""
-    return f"mission_{index:05d}_{setting}_{key}.nc"
-
-
 def _sample(task: MissionTask, world: World) -> Sample:
     spec = task.spec
     if task.mission is None:
@@ -394,7 +379,7 @@ def run_study(
 
 
 def replay(
-    run_dir: str | Path,
+    run_dir: str | Path | Run,
     index: int,
     setting: str,
     filters: Sequence[str] | None = None,
@@ -407,8 +392,8 @@ def replay(
 
     Parameters
     ----------
-    run_dir : path
-        A run directory (its ``spec.json`` and, for a missions file, ``missions.json``).
+    run_dir : path or Run
+        A run directory, finished or not (see :class:`~safeswarm.experiment.store.Run`).
     index : int
         Mission index.
     setting : str
@@ -422,26 +407,24 @@ def replay(
         Filter key -> trajectory Dataset.
     truth : CurrentField
         The field that moved the vessels.
+
+    Raises
+    ------
+    StudyError
+        Not a run directory, a filter, setting or mission not in the study, or a run that
+        fails.
     """
-    run_dir = Path(run_dir)
-    spec_path = run_dir / "spec.json"
-    if not spec_path.exists():
-        raise StudyError(f"{run_dir}: no spec.json (not a run directory)")
-    spec = spec_from_dict(json.loads(spec_path.read_text()))
+    run = run_dir if isinstance(run_dir, Run) else Run.open(run_dir)
+    spec = run.spec
     keys = [f.key for f in spec.filters] if filters is None else list(filters)
     unknown = sorted(set(keys) - {f.key for f in spec.filters})
     if unknown:
         raise StudyError(f"replay: filters {unknown} are not in the study")
     if setting not in spec.settings:
         raise StudyError(f"replay: setting {setting!r} is not in the study {list(spec.settings)}")
-    mission = None
-    if spec.missions_file is not None:
-        missions = load_missions(run_dir / "missions.json")
-        if not 0 <= index < len(missions):
-            raise StudyError(f"replay: mission {index} not in 0..{len(missions) - 1}")
-        mission = missions[index]
-    elif not 0 <= index < n_study_missions(spec):
-        raise StudyError(f"replay: mission {index} not in 0..{n_study_missions(spec) - 1}")
+    if not 0 <= index < run.n_missions:
+        raise StudyError(f"replay: mission {index} not in 0..{run.n_missions - 1}")
+    mission = None if spec.missions_file is None else run.missions[index]
     sub = replace(spec, settings=(setting,), save_trajectories=True,
                   filters=tuple(f for f in spec.filters if f.key in keys))  # fmt: skip
     result, sample = _mission_run(MissionTask(sub, index, mission, dict(registry)))

@@ -1,5 +1,9 @@
 """The run directory: spec, missions, per-mission parts, consolidated results.
 
+:class:`RunStore` writes a run directory (creates or resumes it, stores each mission,
+consolidates); :class:`Run` reads one back, typed: its :class:`StudySpec`, missions,
+results table and saved trajectories. The file names below are spelled only here.
+
 Layout::
 
     RUN/spec.json                      the StudySpec (identity of the study)
@@ -22,14 +26,15 @@ import json
 import os
 import re
 from collections.abc import Callable, Sequence
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 import xarray as xr
 
-from safeswarm.experiment.spec import StudyError, StudySpec
-from safeswarm.metrics import UNITS
+from safeswarm.experiment.spec import DEFAULT_N_MISSIONS, StudyError, StudySpec, spec_from_dict
+from safeswarm.metrics import METRICS
 from safeswarm.missions import Mission
 from safeswarm.missions import load_missions as read_missions
 
@@ -37,28 +42,46 @@ __all__ = [
     "ERROR_COLUMNS",
     "KEY_COLUMNS",
     "TIMING_COLUMNS",
+    "Run",
     "RunStore",
     "load_missions",
-    "load_results",
     "normalise_results",
+    "trajectory_name",
 ]
 
 KEY_COLUMNS: tuple[str, ...] = ("mission", "setting", "filter")
 #: Wall-clock columns: the only ones that differ between two runs of the same spec.
 TIMING_COLUMNS: tuple[str, ...] = ("hj_seconds", "sim_seconds", "filter_ms_per_step")
 ERROR_COLUMNS: tuple[str, ...] = ("error", "error_where")
-_INT_COLUMNS = {
-    "mission",
-    "n_agents",
-    "stranded_count",
-    "steps_ok",
-    "steps_relaxed",
-    "steps_failed",
-}
-_BOOL_COLUMNS = {k for k, unit in UNITS.items() if unit == "bool"} | {"hj_reused"}
+_INT_COLUMNS = {"mission", *(c for c, m in METRICS.items() if m.kind == "count")}
+_BOOL_COLUMNS = {c for c, m in METRICS.items() if m.kind == "indicator"}
 _STR_COLUMNS = {"setting", "filter", *ERROR_COLUMNS}
+_SPEC = "spec.json"
+_MISSIONS = "missions.json"
+_RESULTS = "results.parquet"
+_PARTS = "parts"
+_TRAJECTORIES = "trajectories"
+_OWN_ENTRIES = {_SPEC, _MISSIONS, _PARTS, _TRAJECTORIES, _RESULTS}
 _PART = re.compile(r"mission_(\d{5,})\.parquet")
-_OWN_ENTRIES = {"spec.json", "missions.json", "parts", "trajectories", "results.parquet"}
+
+
+def _part_name(index: int, suffix: str) -> str:
+    """File name of mission ``index``: under ``RUN/parts``, ``.parquet`` its rows and
+    ``.json`` its mission."""
+    return f"mission_{index:05d}{suffix}"
+
+
+def trajectory_name(index: int, setting: str, key: str) -> str:
+    """File name under ``RUN/trajectories`` of mission ``index`` behind filter ``key`` in
+    ``setting``."""
+    return _part_name(index, f"_{setting}_{key}.nc")
+
+
+def _completed(parts: Path) -> set[int]:
+    """Indices of the missions whose part is written in the folder ``parts``."""
+    if not parts.exists():
+        return set()
+    return {int(m.group(1)) for p in parts.iterdir() if (m := _PART.fullmatch(p.name))}
 
 
 def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
@@ -84,12 +107,14 @@ def _json_normal(data: Any) -> Any:
 def normalise_results(df: pd.DataFrame) -> pd.DataFrame:
     """Results with fixed column order and dtypes (whatever rows failed or were concatenated).
 
-    Order: mission, setting, filter; the metrics in :data:`safeswarm.metrics.UNITS` order;
-    further metric columns sorted by name; the timing columns; error, error_where. Dtypes:
-    nullable boolean for the boolean metrics, nullable Int64 for counts, str for keys and
-    errors, float64 otherwise.
+    Order: mission, setting, filter; the columns of the registry
+    :data:`safeswarm.metrics.METRICS` in its order (timing columns excepted); further metric
+    columns sorted by name; the timing columns; error, error_where. Dtypes (from the
+    registry's kinds): nullable boolean for indicators, nullable Int64 for counts and the
+    mission index, str for keys and errors, float64 otherwise.
     """
-    first = [c for c in KEY_COLUMNS + tuple(UNITS) + ("steps_ok",) if c in df]
+    registered = tuple(c for c in METRICS if c not in TIMING_COLUMNS)
+    first = [c for c in KEY_COLUMNS + registered if c in df]
     last = [c for c in TIMING_COLUMNS + ERROR_COLUMNS if c in df]
     middle = sorted(set(df.columns) - set(first) - set(last))
     df = df[first + middle + last].copy()
@@ -113,12 +138,85 @@ def load_missions(path: str | Path) -> list[Mission]:
         raise StudyError(str(err)) from err
 
 
-def load_results(run_dir: str | Path) -> pd.DataFrame:
-    """The consolidated results table of a finished run directory."""
-    path = Path(run_dir) / "results.parquet"
-    if not path.exists():
-        raise StudyError(f"{run_dir}: no results.parquet (the study has not finished)")
-    return pd.read_parquet(path)
+class Run:
+    """A run directory opened for reading (:meth:`open`): spec, missions, results, trajectories.
+
+    Parameters
+    ----------
+    root : path
+        The run directory.
+    spec : StudySpec
+        The study it holds (its ``spec.json``).
+    """
+
+    def __init__(self, root: str | Path, spec: StudySpec) -> None:
+        self.root = Path(root)
+        self.spec = spec
+
+    @classmethod
+    def open(cls, root: str | Path) -> Run:
+        """Open the run directory ``root``, finished or not, and read its spec.
+
+        Raises
+        ------
+        StudyError
+            No such directory, no ``spec.json`` in it (not a run directory), or a
+            ``spec.json`` that does not read back as a spec.
+        """
+        root = Path(root)
+        if not root.is_dir():
+            raise StudyError(f"{root}: no such run directory")
+        path = root / _SPEC
+        if not path.is_file():
+            raise StudyError(f"{root}: not a run directory (no {_SPEC})")
+        try:
+            return cls(root, spec_from_dict(json.loads(path.read_text())))
+        except json.JSONDecodeError as err:
+            raise StudyError(f"{path}: invalid JSON: {err}") from err
+        except StudyError as err:
+            raise StudyError(f"{path}: {err}") from err
+
+    @property
+    def n_missions(self) -> int:
+        """Number of missions: all of the stored missions file's, else the ``n_missions``
+        (default :data:`~safeswarm.experiment.spec.DEFAULT_N_MISSIONS`) sampled ones."""
+        if self.spec.missions_file is not None:
+            return len(self.missions)
+        return self.spec.n_missions or DEFAULT_N_MISSIONS
+
+    @cached_property
+    def missions(self) -> list[Mission]:
+        """The missions by index (a sampled study stores them once it has finished)."""
+        path = self.root / _MISSIONS
+        if not path.is_file():
+            raise StudyError(self._unfinished(_MISSIONS))
+        return load_missions(path)
+
+    @cached_property
+    def results(self) -> pd.DataFrame:
+        """The consolidated results: one row per mission x setting x filter (see
+        :func:`normalise_results` for the columns)."""
+        path = self.root / _RESULTS
+        if not path.is_file():
+            raise StudyError(self._unfinished(_RESULTS))
+        results = pd.read_parquet(path)
+        missing = [c for c in (*KEY_COLUMNS, "error") if c not in results]
+        if missing:
+            raise StudyError(f"{path}: not a results table (no columns {missing})")
+        return results
+
+    def trajectory(self, index: int, setting: str, key: str) -> xr.Dataset | None:
+        """The saved trajectory of mission ``index`` behind filter ``key`` in ``setting``, or
+        None if the study did not save it (see :func:`safeswarm.experiment.replay`)."""
+        path = self.root / _TRAJECTORIES / trajectory_name(index, setting, key)
+        return xr.load_dataset(path) if path.is_file() else None
+
+    def _unfinished(self, name: str) -> str:
+        done = len(_completed(self.root / _PARTS))
+        return (
+            f"{self.root}: no {name} (the study has not finished: {done} missions done; "
+            "rerun it to complete)"
+        )
 
 
 class RunStore:
@@ -132,8 +230,8 @@ class RunStore:
 
     def __init__(self, root: str | Path, sampled: bool = False) -> None:
         self.root = Path(root)
-        self.parts = self.root / "parts"
-        self.trajectories = self.root / "trajectories"
+        self.parts = self.root / _PARTS
+        self.trajectories = self.root / _TRAJECTORIES
         self.sampled = sampled
 
     @classmethod
@@ -156,7 +254,7 @@ class RunStore:
         missions_d = None
         if missions is not None:
             missions_d = _json_normal({"missions": [m.to_dict() for m in missions]})
-        spec_path, missions_path = store.root / "spec.json", store.root / "missions.json"
+        spec_path, missions_path = store.root / _SPEC, store.root / _MISSIONS
         if spec_path.exists():
             old = json.loads(spec_path.read_text())
             if old != spec_d:
@@ -192,13 +290,12 @@ class RunStore:
         return store
 
     def part_path(self, index: int) -> Path:
-        return self.parts / f"mission_{index:05d}.parquet"
+        """The rows of mission ``index`` (written last: it marks the mission done)."""
+        return self.parts / _part_name(index, ".parquet")
 
     def completed(self) -> set[int]:
         """Indices of the missions whose part is written."""
-        if not self.parts.exists():
-            return set()
-        return {int(m.group(1)) for p in self.parts.iterdir() if (m := _PART.fullmatch(p.name))}
+        return _completed(self.parts)
 
     def write_mission(
         self,
@@ -212,7 +309,7 @@ class RunStore:
         if self.sampled:
             if mission is None:
                 raise ValueError("a sampled study stores each mission with its rows")
-            _write_json(self.parts / f"mission_{index:05d}.json", mission.to_dict())
+            _write_json(self.parts / _part_name(index, ".json"), mission.to_dict())
         for name, traj in trajectories.items():
             _atomic_write(
                 self.trajectories / name, lambda tmp, t=traj: t.to_netcdf(tmp, engine="netcdf4")
@@ -227,11 +324,11 @@ class RunStore:
             raise StudyError(f"{self.root}: missions {missing[:10]} are not done")
         if self.sampled:
             missions = [
-                json.loads((self.parts / f"mission_{i:05d}.json").read_text())
+                json.loads((self.parts / _part_name(i, ".json")).read_text())
                 for i in range(n_missions)
             ]
-            _write_json(self.root / "missions.json", {"missions": missions})
+            _write_json(self.root / _MISSIONS, {"missions": missions})
         parts = [pd.read_parquet(self.part_path(i)) for i in range(n_missions)]
         df = normalise_results(pd.concat(parts, ignore_index=True))
-        _atomic_write(self.root / "results.parquet", lambda tmp: df.to_parquet(tmp, index=False))
+        _atomic_write(self.root / _RESULTS, lambda tmp: df.to_parquet(tmp, index=False))
         return df

@@ -1,92 +1,162 @@
-"""The paper's results table (Table III) from a results frame, and a text rendering of it."""
+"""The per-(setting, filter) summary of a results frame, and a text rendering of it.
+
+:func:`summary` is the one summary of a study: every table of the package and of
+``analysis`` (the ``safeswarm compare`` table, ``summary.csv``, Table I, the sweep table)
+is built from it, with the columns, scales and headers of the metric registry
+:data:`safeswarm.metrics.METRICS`.
+
+Convention: rates (means of indicator columns) are fractions of runs; every other value is
+in the registry's display unit (stored value x :attr:`~safeswarm.metrics.Metric.scale`,
+e.g. d_min(T) in km), and summary columns of a converted metric carry that unit in their
+name (``dmin_target_km_mean``). Percent is only a way of printing a fraction.
+"""
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
+
 import pandas as pd
 
-__all__ = ["SUMMARY_HEADERS", "format_summary", "summary_table"]
+from safeswarm.metrics import METRICS, Metric
 
-#: Column of :func:`summary_table` -> header of :func:`format_summary`.
-SUMMARY_HEADERS: dict[str, str] = {
-    "runs": "runs",
-    "errors": "errors",
-    "collision_pct": "coll. %",
-    "disconnection_pct": "disconn. %",
-    "ipm_mean": "mean IPM",
-    "lambda2_min_mean": "mean l2_min",
-    "dmin_target_km_mean": "mean d_min km",
-    "reached_pct": "reached %",
-    "interference_mean": "interf.",
-    "failure_rate": "fail rate",
-    "filter_ms_per_step": "ms/step",
-}
+__all__ = [
+    "SUMMARY_COLUMNS",
+    "SUMMARY_METRICS",
+    "format_summary",
+    "ok_runs",
+    "summary",
+]
+
+#: The metrics of :func:`summary`, in its column order (the paper's Table I first).
+SUMMARY_METRICS: tuple[Metric, ...] = tuple(
+    METRICS[c]
+    for c in (
+        "collision",
+        "disconnection",
+        "ipm",
+        "lambda2_min",
+        "dmin_target",
+        "reached_fraction",
+        "mean_interference",
+        "failure_rate",
+        "filter_ms_per_step",
+        "energy_holds_fraction",
+        "energy_implication_ok_fraction",
+    )
+)
+
+#: Columns of :func:`summary` (those of optional metrics only when the results have them).
+SUMMARY_COLUMNS: tuple[str, ...] = (
+    "setting",
+    "filter",
+    "n_missions",
+    "n_failed",
+    *(
+        c
+        for m in SUMMARY_METRICS
+        for c in ((m.summary_column, m.sem_column) if m.test else (m.summary_column,))
+    ),
+)
 
 
-def summary_table(results: pd.DataFrame) -> pd.DataFrame:
-    """One row per (setting, filter), in order of first appearance.
+def ok_runs(results: pd.DataFrame) -> pd.DataFrame:
+    """The rows of runs that succeeded (empty or missing ``error``)."""
+    if "error" not in results:
+        return results
+    return results[results["error"].fillna("").astype(str) == ""]
 
-    Over the runs without error: collision and disconnection rates [%] (mean of the
-    indicators x 100), means of IPM [vessels], lambda2_min [-], d_min(T) [km]
-    (``dmin_target`` / 1000), reached fraction [%], mean interference [-], filter failure
-    rate (mean over runs of the fraction of FAILED vessel-steps) and filter time per step
-    [ms]. ``runs`` counts all rows, ``errors`` the rows whose run raised.
+
+def _mean(values: pd.Series) -> float:
+    """Mean of the values present (a rate r = k / n for indicators)."""
+    return values.astype(float).mean()
+
+
+def _rate_sem(values: pd.Series) -> float:
+    """Binomial standard error sqrt(r (1 - r) / n) of the rate r of the n values present."""
+    present = values.dropna().astype(float)
+    n, r = len(present), present.mean()
+    return math.sqrt(r * (1 - r) / n) if n else math.nan
+
+
+def _sem(values: pd.Series) -> float:
+    """Standard error s / sqrt(n) of the mean of the n values present (s: sample standard
+    deviation, ddof=1; NaN for n < 2)."""
+    present = values.dropna().astype(float)
+    n = len(present)
+    return float(present.std(ddof=1) / math.sqrt(n)) if n >= 2 else math.nan
+
+
+def summary(results: pd.DataFrame) -> pd.DataFrame:
+    """One row per (setting, filter) in order of first appearance, columns
+    :data:`SUMMARY_COLUMNS`.
+
+    ``n_missions`` counts the successful runs (empty ``error``), ``n_failed`` the others;
+    every statistic is over the successful runs, missing values left out. For each metric
+    of :data:`SUMMARY_METRICS`: an indicator's rate r = k / n as a fraction, with the
+    binomial standard error sqrt(r (1 - r) / n); any other metric's mean in its display
+    unit (x :attr:`~safeswarm.metrics.Metric.scale`), with, for a tested metric, the
+    standard error s / sqrt(n) (sample standard deviation, ddof=1; NaN for n < 2). A
+    metric missing from ``results`` gives NaN columns, an optional one no columns.
 
     Parameters
     ----------
     results : pandas.DataFrame
-        Rows of :func:`~safeswarm.experiment.run_study` (or ``results.parquet``).
+        Rows of :func:`~safeswarm.experiment.run_study` (``results.parquet``).
     """
-    ok = results[results["error"].fillna("") == ""]
     keys = ["setting", "filter"]
-    order = results[keys].drop_duplicates()
-    index = pd.MultiIndex.from_frame(order)
+    index = pd.MultiIndex.from_frame(results[keys].drop_duplicates())
+    ok = ok_runs(results)
     grouped = ok.groupby(keys, sort=False)
-    table = pd.DataFrame(index=index)
-    table["runs"] = results.groupby(keys, sort=False).size().reindex(index)
-    table["errors"] = table["runs"] - grouped.size().reindex(index).fillna(0).astype(int)
+    n_ok = grouped.size().reindex(index).fillna(0).astype(int)
+    out = pd.DataFrame(index=index)
+    out["n_missions"] = n_ok
+    out["n_failed"] = results.groupby(keys, sort=False).size().reindex(index) - n_ok
 
-    def mean(column: str, scale: float = 1.0) -> pd.Series:
+    def per_group(column: str, fn: Callable[[pd.Series], float]) -> pd.Series:
         if column not in ok:
-            return pd.Series(float("nan"), index=index)
-        return grouped[column].apply(lambda s: s.astype(float).mean() * scale).reindex(index)
+            return pd.Series(math.nan, index=index)
+        return grouped[column].apply(fn).reindex(index).astype(float)
 
-    table["collision_pct"] = mean("collision", 100.0)
-    table["disconnection_pct"] = mean("disconnection", 100.0)
-    table["ipm_mean"] = mean("ipm")
-    table["lambda2_min_mean"] = mean("lambda2_min")
-    table["dmin_target_km_mean"] = mean("dmin_target", 1e-3)
-    table["reached_pct"] = mean("reached_fraction", 100.0)
-    table["interference_mean"] = mean("mean_interference")
-    table["failure_rate"] = mean("failure_rate")
-    table["filter_ms_per_step"] = mean("filter_ms_per_step")
-    return table
+    for m in SUMMARY_METRICS:
+        if m.optional and m.column not in results:
+            continue
+        out[m.summary_column] = m.to_display(per_group(m.column, _mean))
+        if m.test is not None:
+            spread = _rate_sem if m.kind == "indicator" else _sem
+            out[m.sem_column] = m.to_display(per_group(m.column, spread))
+    return out.reset_index()
 
 
 def format_summary(table: pd.DataFrame) -> str:
-    """Plain-text rendering of :func:`summary_table`: one block per setting."""
-    cols = [c for c in SUMMARY_HEADERS if c in table]
-    heads = [SUMMARY_HEADERS[c] for c in cols]
-    names = table.index.get_level_values("filter")
-    first = max([len("filter"), *map(len, names)])
+    """Plain-text rendering of :func:`summary`: one block per setting.
+
+    Columns: ``runs`` (all runs), ``errors`` (failed runs), then every metric with a
+    :attr:`~safeswarm.metrics.Metric.header`, fractions of ``percent`` metrics in percent,
+    each to its ``digits`` significant digits.
+    """
+    metrics = [m for m in SUMMARY_METRICS if m.header and m.summary_column in table]
+    heads = ["runs", "errors", *(m.header for m in metrics)]
+    first = max([len("filter"), *map(len, table["filter"])])
     widths = [max(len(h), 7) for h in heads]
 
-    def cell(value: float, width: int, column: str) -> str:
-        if pd.isna(value):
-            return f"{'-':>{width}}"
-        if column in ("runs", "errors"):
-            return f"{int(value):>{width}d}"
-        return f"{value:>{width}.3g}" if column != "failure_rate" else f"{value:>{width}.2g}"
+    def cells(row: pd.Series) -> list[str]:
+        counts = [int(row["n_missions"] + row["n_failed"]), int(row["n_failed"])]
+        texts = [f"{n:>{w}d}" for n, w in zip(counts, widths[:2], strict=True)]
+        for m, w in zip(metrics, widths[2:], strict=True):
+            value = m.printed(row[m.summary_column])
+            texts.append(f"{'-':>{w}}" if pd.isna(value) else f"{value:>{w}.{m.digits}g}")
+        return texts
 
     lines = []
-    for setting, block in table.groupby(level="setting", sort=False):
+    for setting, block in table.groupby("setting", sort=False):
         lines.append(f"{setting.upper()}")
         lines.append(
             "  ".join(
                 [f"{'filter':<{first}}"] + [f"{h:>{w}}" for h, w in zip(heads, widths, strict=True)]
             )
         )
-        for (_, name), row in block.iterrows():
-            values = [cell(row[c], w, c) for c, w in zip(cols, widths, strict=True)]
-            lines.append("  ".join([f"{name:<{first}}", *values]))
+        for _, row in block.iterrows():
+            lines.append("  ".join([f"{row['filter']:<{first}}", *cells(row)]))
         lines.append("")
     return "\n".join(lines).rstrip() + "\n"
