@@ -10,7 +10,7 @@ and LISIC on the demo mission (double gyre, straight-to-target) and prints their
 import numpy as np
 
 import safeswarm as ss
-from safeswarm.filters import FilterOutput, FilterStatus, SafetyFilter
+from safeswarm.filters import FilterOutput, FilterStatus, SafetyFilter, check_inputs
 from safeswarm.missions import demo_mission
 
 
@@ -21,7 +21,7 @@ class CentroidPull(SafetyFilter):
         self.params, self.near, self.far = params, near, far
 
     def __call__(self, obs, u_perf):
-        q = obs.positions
+        q, u_perf = check_inputs(obs, u_perf, self.params.u_max, self.name)  # refuse bad input
         to_c = q.mean(axis=0) - q
         dist = np.hypot(to_c[:, 0], to_c[:, 1])
         w = np.clip((dist - self.near) / (self.far - self.near), 0.0, 1.0)

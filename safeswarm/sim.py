@@ -20,14 +20,12 @@ import numpy as np
 import xarray as xr
 
 from safeswarm.config import SimSettings, SwarmParams
-from safeswarm.filters.base import FilterStatus, Observation, SafetyFilter
+from safeswarm.filters.base import THRUST_TOL, FilterStatus, Observation, SafetyFilter
 from safeswarm.missions import Mission, as_positions
 from safeswarm.ocean.base import CurrentField, OutOfDomainError
 from safeswarm.policies import PerformancePolicy
 
 __all__ = ["rk4_step", "simulate", "trajectory_dataset", "trajectory_mission", "trajectory_params"]
-
-_THRUST_TOL = 1e-9
 
 
 def rk4_step(
@@ -100,7 +98,7 @@ def _check_controls(name: str, u: np.ndarray, n: int, u_max: np.ndarray, t: floa
     if not np.all(np.isfinite(u)):
         raise ValueError(f"{name} returned non-finite controls at t={t}")
     speed = np.hypot(u[:, 0], u[:, 1])
-    over = speed > u_max * (1.0 + _THRUST_TOL) + 1e-15
+    over = speed > u_max * (1.0 + THRUST_TOL) + 1e-15
     if np.any(over):
         i = int(np.flatnonzero(over)[0])
         raise ValueError(

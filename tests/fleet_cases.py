@@ -3,7 +3,7 @@
 import numpy as np
 
 from safeswarm.config import SwarmParams
-from safeswarm.filters import Observation, SafetyFilter
+from safeswarm.filters import FilterOutput, Observation, SafetyFilter
 from safeswarm.graph import adjacency
 from safeswarm.missions import Mission, demo_mission
 from safeswarm.ocean import DoubleGyre, UniformFlow
@@ -57,6 +57,36 @@ class FailingConic:
 
     def stats(self):
         return {"success": False, "return_status": "forced failure"}
+
+
+class FixedFallback(SafetyFilter):
+    """A fallback filter that answers every call with the controls ``u`` (N, 2) it was given
+    (over the thrust bound, non-finite or of the wrong shape, to see what the optimising
+    filters make of them)."""
+
+    name = "fixed"
+
+    def __init__(self, u):
+        self.u = np.asarray(u, float)
+
+    def __call__(self, obs, u_perf):
+        n = len(obs.positions)
+        return FilterOutput(u=self.u.copy(), weight=np.zeros(n), status=np.zeros(n, np.int8))
+
+
+class NonFiniteAt:
+    """A forecast: ``field``'s currents with NaN in row ``vessel`` of every query."""
+
+    def __init__(self, field, vessel: int):
+        self.field, self.vessel, self.domain = field, vessel, field.domain
+
+    def velocity(self, t, xy):
+        v = np.array(self.field.velocity(t, xy), float)
+        v[self.vessel] = np.nan
+        return v
+
+    def is_land(self, xy):
+        return self.field.is_land(xy)
 
 
 class Divergent:

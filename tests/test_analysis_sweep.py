@@ -137,6 +137,13 @@ def test_grid_filters_rejects_bad_grids(grid):
         grid_filters("lisic", grid)
 
 
+class _NoParams(Passthrough):
+    """A filter whose constructor takes no fleet parameters."""
+
+    def __init__(self) -> None:
+        super().__init__()
+
+
 def test_swept_filter_routes_swarm_fields_into_params():
     base = SwarmParams()
     f = SweptFilter(LISIC)(base, kappa=4.0, rho=-1.0, length_scale=500.0)
@@ -146,8 +153,8 @@ def test_swept_filter_routes_swarm_fields_into_params():
     cbf = SweptFilter(CBFQP)(base, collision_margin=50.0, gamma=0.25)
     assert cbf.r_coll == base.r_coll + 50.0 and cbf.gamma == 0.25
     assert isinstance(SweptFilter(Passthrough)(base), Passthrough)
-    with pytest.raises(TypeError):
-        SweptFilter(Passthrough)(base, rho=2.0)
+    with pytest.raises(TypeError):  # a swarm field for a filter that takes no params
+        SweptFilter(_NoParams)(base, rho=2.0)
     assert pickle.loads(pickle.dumps(SweptFilter(LISIC))) == SweptFilter(LISIC)
 
 

@@ -11,6 +11,7 @@ import safeswarm as ss
 from safeswarm.filters import FilterStatus, Passthrough
 from safeswarm.filters.barriers import connectivity_pairs, smooth_fiedler
 from safeswarm.filters.cbf import CBFQP
+from safeswarm.filters.optimising import clip_speed
 from safeswarm.graph import adjacency
 from safeswarm.missions import demo_mission
 from safeswarm.ocean import UniformFlow
@@ -60,7 +61,7 @@ def test_osqp_agrees_with_a_cvxpy_reference_with_exact_input_discs():
         if adjacency(q, 250.0).any():
             continue
         flow = UniformFlow(*rng.normal(0, 0.05, 2))
-        u_perf = rng.normal(0, 0.03, (n, 2))
+        u_perf = clip_speed(rng.normal(0, 0.03, (n, 2)), np.full(n, P.u_max))  # |u| <= U_max
         f, obs = _filter(q, field=flow)
         out = f(obs, u_perf)
         rows, lower = f.rows(obs)

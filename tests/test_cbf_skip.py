@@ -216,8 +216,9 @@ def test_a_skipped_step_warm_starts_osqp_at_the_solvers_own_optimum():
     assert np.abs(res.y).max() > 1.0  # non-trivial duals (slack rows, polygon sides)
 
 
-def test_invalid_data_still_fails_with_the_shortcut_on():
+def test_invalid_inputs_are_refused_before_the_shortcut():
     q = np.array([[0.0, 0.0], [4000.0, 0.0]])
     f, _, obs = _pair(q)
-    out = f(obs, np.array([[np.nan, 0.0], [0.0, 0.0]]))
-    assert np.all(out.status == FilterStatus.FAILED) and f.skipped_steps == 0
+    with pytest.raises(ValueError, match="vessel 0: non-finite u_perf"):
+        f(obs, np.array([[np.nan, 0.0], [0.0, 0.0]]))
+    assert f.skipped_steps == 0 and f.solved_steps == 0

@@ -16,11 +16,21 @@ R_com with per-vessel U_max), drives it through a few closed-loop steps and chec
 - determinism: after ``reset`` the same observations give identical outputs;
 - ``reset``: for a stateful filter a call on a fleet size it was not reset for raises a
   ``RuntimeError`` that says so (before any reset, and after a reset for another size);
-  a stateless filter works on any size.
+  a stateless filter works on any size;
+- invalid inputs (:func:`bad_inputs`): a NaN, an infinite or a 1000 m/s performance
+  control, one just over its own vessel's U_max, a non-finite position, and ``u_perf`` of
+  the wrong shape, each for one vessel, right after ``reset`` and after a first step of a
+  closed loop. Each call either
+  raises ``ValueError`` whose message names that vessel (``"vessel k"``; the shape error
+  need name none) or returns an output that keeps the contract above (finite, |u_i| <=
+  U_max,i): a filter may project instead of refusing. The registered filters all refuse
+  (the rule of :func:`safeswarm.filters.base.check_inputs`). A refused call leaves the
+  filter as it was: the loop's later outputs equal those of a loop without the bad calls.
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -181,6 +191,67 @@ def check_reset_rule(cls: type[SafetyFilter], case: ContractCase, needs_reset: b
         check_output(f(Observation(0.0, bigger, case.forecast), u_bigger), f, u_max)
 
 
+#: The vessel of each contract fleet that the invalid inputs of :func:`bad_inputs` hit
+#: (head_on: one of the pair on collision course; stretched: U_max = 0.08 m/s, below the
+#: fleet's largest).
+BAD_VESSEL = 1
+
+
+def bad_inputs(
+    case: ContractCase, obs: Observation
+) -> list[tuple[str, Observation, np.ndarray, int | None]]:
+    """Invalid calls at ``obs``: (what, observation, u_perf, the vessel to name or None).
+
+    Vessel k = :data:`BAD_VESSEL` gets a NaN, an infinite and a 1000 m/s control, one at
+    U_max,k (1 + 1e-6), and a NaN position; then ``u_perf`` without its last row.
+    """
+    k = BAD_VESSEL
+    u_max = case.params.u_max_array(obs.positions.shape[0])
+    calls = []
+    for what, row in (
+        ("NaN u_perf", [np.nan, 0.0]),
+        ("infinite u_perf", [0.0, -np.inf]),
+        ("1000 m/s u_perf", [1000.0, 0.0]),
+        ("u_perf just over U_max", [0.0, u_max[k] * (1.0 + 1e-6)]),
+    ):
+        u = case.u_perf.copy()
+        u[k] = row
+        calls.append((what, obs, u, k))
+    q_bad = obs.positions.copy()
+    q_bad[k, 1] = np.nan
+    calls.append(("NaN position", Observation(obs.t, q_bad, obs.forecast), case.u_perf, k))
+    calls.append(("u_perf of shape (N-1, 2)", obs, case.u_perf[:-1], None))
+    return calls
+
+
+def check_bad_inputs(cls: type[SafetyFilter], case: ContractCase, repeat_atol: float) -> None:
+    """Each of :func:`bad_inputs` is refused naming the vessel, or answered within the
+    contract; the refused calls leave the closed loop's outputs as without them."""
+    u_max = case.params.u_max_array(case.positions.shape[0])
+    f = build(cls, case.params)
+    observations, expected = run_steps(build(cls, case.params), case)
+    f.reset(observations[0])
+    outputs = []
+    for step, obs in enumerate(observations):
+        if step < 2:  # right after reset, and after a first (state-changing) call
+            for what, bad_obs, u, vessel in bad_inputs(case, obs):
+                try:
+                    out = f(bad_obs, u)
+                except ValueError as err:
+                    if vessel is not None:
+                        assert re.search(rf"\bvessel {vessel}\b", str(err)), (
+                            f"{cls.__name__}, {what}: the error does not name vessel "
+                            f"{vessel}: {err}"
+                        )
+                else:
+                    check_output(out, f, u_max)
+                    f.reset(observations[0])  # it answered: its state may have moved
+                    for earlier in observations[:step]:
+                        f(earlier, case.u_perf)
+        outputs.append(f(obs, case.u_perf))
+    assert_same_outputs(outputs, expected, repeat_atol)
+
+
 def check_filter_contract(
     cls: type[SafetyFilter], needs_reset: bool | None = None, repeat_atol: float = 0.0
 ) -> None:
@@ -204,6 +275,7 @@ def check_filter_contract(
             check_output(out, f, u_max)
         assert_same_outputs(first, replay_steps(f, case, observations), repeat_atol)
         check_reset_rule(cls, case, needs_reset)
+        check_bad_inputs(cls, case, repeat_atol)
 
 
 @pytest.mark.parametrize("name", sorted(FILTERS))
@@ -236,6 +308,61 @@ def test_the_contract_catches_a_filter_that_breaks_it():
 
     with pytest.raises(AssertionError):
         check_filter_contract(TooFast)
+
+
+class Echo(SafetyFilter):
+    """Applies u_perf as given, unchecked (the passthrough before issue 13)."""
+
+    name = "echo"
+
+    def __call__(self, obs, u_perf):
+        n = len(u_perf)
+        return FilterOutput(
+            u=np.array(u_perf, float), weight=np.zeros(n), status=np.zeros(n, np.int8)
+        )
+
+
+class Projecting(Echo):
+    """Projects invalid controls onto |u_i| <= U_max,i (0 for a non-finite one): allowed."""
+
+    name = "projecting"
+
+    def __init__(self, params: SwarmParams) -> None:
+        self.params = params
+
+    def __call__(self, obs, u_perf):
+        u_max = self.params.u_max_array(len(obs.positions))
+        u = np.asarray(u_perf, float)
+        if u.shape != (u_max.size, 2):
+            raise ValueError(f"u_perf of shape {u.shape}")
+        u = np.where(np.isfinite(u), u, 0.0)
+        speed = np.hypot(u[:, 0], u[:, 1])
+        u = u * np.minimum(1.0, u_max / np.maximum(speed, 1e-300))[:, None]
+        return super().__call__(obs, u)
+
+
+class VagueRefusal(Projecting):
+    """Refuses the inputs that :class:`Projecting` would project, without naming a vessel."""
+
+    name = "vague"
+
+    def __call__(self, obs, u_perf):
+        out = super().__call__(obs, u_perf)
+        if not np.array_equal(out.u, u_perf) or not np.all(np.isfinite(obs.positions)):
+            raise ValueError("invalid input")
+        return out
+
+
+@pytest.mark.parametrize("cls", [Echo, VagueRefusal])
+def test_the_contract_catches_a_filter_that_takes_invalid_inputs(cls):
+    """Passing NaN, inf or over-limit controls on, or refusing them without naming the
+    vessel, fails the contract."""
+    with pytest.raises(AssertionError):
+        check_filter_contract(cls)
+
+
+def test_the_contract_allows_a_filter_that_projects_invalid_inputs():
+    check_filter_contract(Projecting, needs_reset=False)
 
 
 def test_build_passes_params_only_to_constructors_that_take_them():

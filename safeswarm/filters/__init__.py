@@ -4,6 +4,7 @@ Every layer is registered by name in :data:`FILTERS` and built by :func:`build`.
 """
 
 from safeswarm.filters.base import (
+    THRUST_TOL,
     FilterInfo,
     FilterOutput,
     FilterStatus,
@@ -11,6 +12,7 @@ from safeswarm.filters.base import (
     Passthrough,
     SafetyFilter,
     SolverInfo,
+    check_inputs,
 )
 from safeswarm.filters.cbf import CBFQP, BarrierStep
 from safeswarm.filters.lisic import LISIC, LisicInfo, lisic_blend
@@ -23,6 +25,7 @@ __all__ = [
     "CBFQP",
     "FILTERS",
     "LISIC",
+    "THRUST_TOL",
     "BarrierStep",
     "FilterArgumentError",
     "FilterInfo",
@@ -39,6 +42,7 @@ __all__ = [
     "SafetyFilter",
     "SolverInfo",
     "build",
+    "check_inputs",
     "lisic_blend",
     "takes_params",
 ]

@@ -5,6 +5,19 @@ A safety filter maps the fleet's performance controls to the controls actually a
     u = filter(obs, u_perf),   |u_i| <= U_max,i for every vessel i.
 
 Filters may keep state between calls (hysteresis edges, warm starts); ``reset`` clears it.
+
+The inputs are checked before any filter uses them (:func:`check_inputs`, called first by
+every registered filter): the positions must be finite, ``u_perf`` of shape (N, 2), finite,
+and within the thrust bound,
+
+    |u_perf,i| <= U_max,i (1 + THRUST_TOL) + 1e-15,   THRUST_TOL = 1e-9,
+
+the rule by which the simulator refuses a performance policy's controls. Anything else raises
+``ValueError`` naming the first offending vessel and why; nothing is projected or replaced,
+since an over-limit or non-finite performance control is a bug of the policy that a safety
+layer must not hide. A refused call leaves the filter's state as it was. Controls over
+U_max,i by less than the tolerance are used as given (a passthrough then returns them).
+
 Every call reports, per vessel, the weight of the safety term and a status, so that a solver
 failure is never hidden: the simulator records both and the metrics count them. Diagnostics
 that the simulator does not record travel in ``FilterOutput.info``, a typed record: a
@@ -16,13 +29,17 @@ from __future__ import annotations
 
 import abc
 import enum
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from safeswarm.config import SwarmParams
 from safeswarm.ocean.base import CurrentField
 
 __all__ = [
+    "THRUST_TOL",
     "FilterInfo",
     "FilterOutput",
     "FilterStatus",
@@ -30,7 +47,12 @@ __all__ = [
     "Passthrough",
     "SafetyFilter",
     "SolverInfo",
+    "check_inputs",
 ]
+
+#: Relative tolerance of the thrust bound |u_i| <= U_max,i (1 + THRUST_TOL) + 1e-15 on the
+#: filters' inputs (:func:`check_inputs`); the simulator refuses controls by the same rule.
+THRUST_TOL = 1e-9
 
 
 class FilterStatus(enum.IntEnum):
@@ -143,6 +165,10 @@ class SafetyFilter(abc.ABC):
     """Base class of every safety layer.
 
     Subclasses implement :meth:`__call__` and, when they keep state, :meth:`reset`.
+    :meth:`__call__` checks its inputs first with :func:`check_inputs` (a ``ValueError``
+    naming the vessel for non-finite positions or controls, a wrong shape, or
+    |u_perf,i| > U_max,i), so that what it returns is finite with |u_i| <= U_max,i or it
+    raises; the contract test holds every registered filter to this.
     ``name`` is the short identifier used in study tables; a filter that switches between
     modes names them in ``modes`` and reports the index per vessel in ``FilterOutput.mode``.
     """
@@ -158,18 +184,130 @@ class SafetyFilter(abc.ABC):
         """Return the applied controls for the performance controls ``u_perf`` (N, 2)."""
 
 
+def _first(bad: np.ndarray) -> int:
+    """Index of the first True entry of the mask ``bad`` (N,)."""
+    return int(np.flatnonzero(bad)[0])
+
+
+def _refusal(name: str, obs: Observation, why: str) -> ValueError:
+    """The error of a refused call: ``"{name} at t={t}: {why}"``."""
+    return ValueError(f"{name} at t={obs.t}: {why}")
+
+
+def check_inputs(
+    obs: Observation,
+    u_perf: ArrayLike,
+    u_max: ArrayLike | None,
+    name: str = "filter",
+) -> tuple[np.ndarray, np.ndarray]:
+    """The positions and performance controls of one filter call, checked.
+
+    With N = len(obs.positions), the call is refused unless
+
+    - the positions q are an (N, 2) array of finite numbers;
+    - ``u_perf`` is an (N, 2) array of finite numbers;
+    - |u_perf,i| <= U_max,i (1 + THRUST_TOL) + 1e-15 for every vessel i, with
+      |u| = hypot(u_x, u_y) and THRUST_TOL = 1e-9 (not checked when ``u_max`` is None).
+
+    The shapes are checked first, then finiteness (positions before controls), then the
+    bound; the first check that fails names the first vessel that fails it. Cost O(N),
+    nothing per pair; a call that passes reads the same arrays as before.
+
+    Parameters
+    ----------
+    obs : Observation
+        The observation; its ``positions`` are checked.
+    u_perf : array_like (N, 2)
+        Performance controls [m/s].
+    u_max : float, array (N,) or None
+        Thrust bound U_max,i [m/s]: one for the fleet or one per vessel (as
+        ``SwarmParams.u_max``); None when the caller does not know it (the bound is then
+        not checked).
+    name : str
+        The filter's name, which starts every message.
+
+    Returns
+    -------
+    (q, u_perf) : arrays (N, 2)
+        The positions and performance controls as float64 arrays (the inputs themselves
+        where they already are).
+
+    Raises
+    ------
+    ValueError
+        ``"{name} at t={t}: "`` followed by one of: ``positions of shape S, expected (N,
+        2)``; ``vessel i: non-finite position [x, y]``; ``u_perf of shape S, expected (N, 2)
+        for the N vessels of the observation``; ``vessel i: non-finite u_perf [ux, uy]``;
+        ``U_max has K entries but the fleet has N``; ``vessel i: |u_perf| = s m/s exceeds
+        U_max = U m/s (the performance controls must respect the thrust bound)``.
+    """
+    q = np.asarray(obs.positions, dtype=float)
+    u = np.asarray(u_perf, dtype=float)
+    if q.ndim != 2 or q.shape[1] != 2:
+        raise _refusal(name, obs, f"positions of shape {q.shape}, expected (N, 2)")
+    n = q.shape[0]
+    if u.shape != (n, 2):
+        raise _refusal(
+            name, obs, f"u_perf of shape {u.shape}, expected ({n}, 2) for the {n} vessels "
+            "of the observation",
+        )  # fmt: skip
+    # a NaN or an infinity makes the sum non-finite, so a finite sum clears both arrays at
+    # once (a sum that overflows is checked entry by entry)
+    if not math.isfinite(float(q.sum()) + float(u.sum())):
+        for what, x in (("position", q), ("u_perf", u)):
+            finite = np.isfinite(x).all(axis=1)
+            if not finite.all():
+                i = _first(~finite)
+                raise _refusal(name, obs, f"vessel {i}: non-finite {what} {x[i].tolist()}")
+    if u_max is None:
+        return q, u
+    speed = np.hypot(u[:, 0], u[:, 1])
+    if isinstance(u_max, float | int):  # one bound for the fleet: compare the largest speed
+        if not speed.max(initial=0.0) > u_max * (1.0 + THRUST_TOL) + 1e-15:
+            return q, u
+        bound = np.full(n, float(u_max))
+    else:
+        bound = np.asarray(u_max, dtype=float)
+        if bound.ndim == 0:
+            bound = np.full(n, bound)
+        elif bound.shape != (n,):
+            raise _refusal(name, obs, f"U_max has {bound.size} entries but the fleet has {n}")
+    over = speed > bound * (1.0 + THRUST_TOL) + 1e-15
+    if over.any():
+        i = _first(over)
+        raise _refusal(
+            name, obs, f"vessel {i}: |u_perf| = {speed[i]:.6g} m/s exceeds U_max = "
+            f"{bound[i]:.6g} m/s (the performance controls must respect the thrust bound)",
+        )  # fmt: skip
+    return q, u
+
+
 class Passthrough(SafetyFilter):
     """The no-filter baseline (mt-HJR-B): ``u = u_perf``, weight 0, status ok, info None.
+
+    Parameters
+    ----------
+    params : SwarmParams, optional
+        Gives U_max,i, against which the inputs are checked (:func:`check_inputs`; the
+        registry's :func:`~safeswarm.filters.build` passes it). Without it only the shapes
+        and finiteness are checked: the bound is the caller's (the simulator checks
+        ``u_perf`` itself).
 
     Stateless: it needs no :meth:`reset` and takes fleets of any size.
     """
 
     name = "passthrough"
+    params: SwarmParams | None = None
+
+    def __init__(self, params: SwarmParams | None = None) -> None:
+        self.params = params
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
-        n = u_perf.shape[0]
+        u_max = None if self.params is None else self.params.u_max
+        _, u = check_inputs(obs, u_perf, u_max, self.name)
+        n = u.shape[0]
         return FilterOutput(
-            u=np.array(u_perf, dtype=float),
+            u=np.array(u, dtype=float),
             weight=np.zeros(n),
             status=np.full(n, FilterStatus.OK, dtype=np.int8),
         )

@@ -23,7 +23,11 @@ A row that no admissible control can violate is switched off (lower bound -inf).
 sparsity is fixed (rows for all N (N-1)/2 pairs), so OSQP is set up once per fleet size and
 then only updated and warm-started. Status per vessel: ok; relaxed where a slack of a row
 involving it is positive; failed when OSQP does not report "solved" — then the fallback
-filter (LISIC by default, started afresh from the threshold graph) gives the control.
+filter (LISIC by default, started afresh from the threshold graph) gives the control,
+clipped to |u_i| <= U_max,i. Invalid inputs (non-finite positions or u_perf, a wrong shape,
+|u_perf,i| > U_max,i) raise ``ValueError`` naming the vessel before the QP is touched
+(:func:`~safeswarm.filters.base.check_inputs`), and so does a non-finite forecast current;
+the check of the QP data (non-finite or l > u: failed) stays as a guard against overflow.
 
 Inactive steps (``skip_inactive=True``, the default) are answered without OSQP. Without the
 barrier rows the problem separates per vessel and its unique optimum is u^ = (Pi_i(u_perf,i))
@@ -277,7 +281,7 @@ class CBFQP(OptimisingFilter):
         k = self._n_pairs
         dt, gam = self.dt, self.gamma
         u_max = self.params.u_max_array(n)
-        v_hat = obs.forecast.velocity(obs.t, q)
+        v_hat = self._forecast_velocity(obs, obs.t, q)
         qij = q[iu] - q[ju]
         p = qij + dt * (v_hat[iu] - v_hat[ju])
         p2 = np.einsum("kc,kc->k", p, p)
@@ -395,9 +399,9 @@ class CBFQP(OptimisingFilter):
         return None
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
+        u_perf = self._checked_inputs(obs, u_perf)
         step = self.barrier_step(obs)
         n = self._n
-        u_perf = np.asarray(u_perf, dtype=float)
         u_max = self.params.u_max_array(n)
         m = self.normals.shape[0]
         nb = self._n_rows_bar

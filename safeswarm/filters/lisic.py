@@ -7,7 +7,9 @@ sigma_ij updated every call, paper Eq. 8):
     c1_i     = e^{|g_i|} / (e^{|g_i|} + e^{rho}) = expit(|g_i| - rho)        (Eq. 11)
     u_i      = c1_i u_safe,i + (1 - c1_i) u_perf,i                          (Eq. 10)
 
-so |u_i| <= U_max,i whenever |u_perf,i| <= U_max,i. The softmax is evaluated as the logistic
+so |u_i| <= U_max,i whenever |u_perf,i| <= U_max,i, which the call checks first
+(:func:`~safeswarm.filters.base.check_inputs`: finite positions and controls, the bound, or
+a ``ValueError`` naming the vessel). The softmax is evaluated as the logistic
 function expit(|g| - rho), which is exact and stable for |g| up to any size (|g| ~ 1e6 near
 the boundaries). With g_i = 0 the safety direction is undefined: u_safe,i = 0, so the vessel
 follows (1 - c1) u_perf with c1 = 1 / (1 + e^rho) (0.27 for rho = 1), as the formula says.
@@ -27,6 +29,7 @@ from safeswarm.filters.base import (
     FilterStatus,
     Observation,
     SafetyFilter,
+    check_inputs,
 )
 from safeswarm.graph import initial_edges
 from safeswarm.potential import DEFAULT_LENGTH_SCALE, PairPotential
@@ -73,8 +76,9 @@ class LISIC(SafetyFilter):
     -----
     State: the hysteresis edges sigma (N, N), set to the threshold graph on :meth:`reset`
     and updated at every call (read-only view: :attr:`edges`); a call on a fleet size that
-    :meth:`reset` did not see raises ``RuntimeError``. ``info`` is a :class:`LisicInfo`
-    with ``grad_norm`` |g_i|.
+    :meth:`reset` did not see raises ``RuntimeError``, invalid inputs a ``ValueError``
+    (:func:`~safeswarm.filters.base.check_inputs`; the edges are then left as they were).
+    ``info`` is a :class:`LisicInfo` with ``grad_norm`` |g_i|.
     """
 
     name = "lisic"
@@ -105,14 +109,12 @@ class LISIC(SafetyFilter):
         self._edges = np.ascontiguousarray(initial_edges(obs.positions, self.params.r_com))
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
-        q = np.asarray(obs.positions, dtype=float)
+        q, u_perf = check_inputs(obs, u_perf, self.params.u_max, self.name)
         n = q.shape[0]
         if self._edges is None or self._edges.shape != (n, n):
             raise RuntimeError(f"LISIC: call reset(obs) for this {n}-vessel fleet first")
         g = self.potential.update_edges_and_gradient(q, self._edges)
-        u, c1 = lisic_blend(
-            g, np.asarray(u_perf, float), self.params.u_max_array(n), self.params.rho
-        )
+        u, c1 = lisic_blend(g, u_perf, self.params.u_max_array(n), self.params.rho)
         return FilterOutput(
             u=u,
             weight=c1,

@@ -25,7 +25,10 @@ Two solvers share one CasADi formulation, built once per fleet size:
 A pair whose constraint cannot bind within the horizon (too far for a collision; not a
 protected link) has its bounds opened. On solver failure the filter applies the first step
 of the shifted previous plan (clipped to U_max) and, if there is none, the fallback filter
-(LISIC by default); status "failed" either way, and ``info.fallback`` says which was used.
+(LISIC by default, its control clipped to U_max too); status "failed" either way, and
+``info.fallback`` says which was used. Invalid inputs (non-finite positions or u_perf, a
+wrong shape, |u_perf,i| > U_max,i) raise ``ValueError`` naming the vessel before the solver
+or the plan is touched (:func:`~safeswarm.filters.base.check_inputs`).
 
 Inactive steps (``skip_inactive=True``, the default) are answered without a solver. The
 cost pulls every u_k towards u_perf and every slack to 0, and nothing but the pair rows
@@ -288,19 +291,19 @@ class MPCFilter(OptimisingFilter):
         q = np.asarray(obs.positions, dtype=float)
         q_nom = np.empty((h, n, 2))
         for k in range(h):
-            q = q + self.dt * (obs.forecast.velocity(obs.t + k * self.dt, q) + u_nom[k])
+            q = q + self.dt * (self._forecast_velocity(obs, obs.t + k * self.dt, q) + u_nom[k])
             q_nom[k] = q
         return u_nom, q_nom
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
+        u_perf = self._checked_inputs(obs, u_perf)
         q = self._positions(obs)
         n = q.shape[0]
-        u_perf = np.asarray(u_perf, dtype=float)
         u_max = self.params.u_max_array(n)
         u_nom, q_nom = self._nominal(obs, u_perf)
         near, dropped = self._near_pairs(q_nom, u_max)
         links = None
-        if self.skip_inactive and self.later_weight > 0 and np.all(np.isfinite(u_perf)):
+        if self.skip_inactive and self.later_weight > 0:
             skipped, links = self._shortcut(q, q_nom, u_perf, u_nom, u_max, near, dropped)
             if skipped is not None:
                 return skipped

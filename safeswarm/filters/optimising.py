@@ -16,8 +16,10 @@ holds what they share and nothing that differs:
   fleet size by the subclass's ``_build`` and only reused afterwards;
 - the step output: the speed clip :func:`clip_speed` and the intervention weight
   |u_i - u_perf,i| / (2 U_max,i) in [0, 1];
+- the input check (:meth:`OptimisingFilter._checked_inputs`, i.e.
+  :func:`~safeswarm.filters.base.check_inputs`), before anything else of a call;
 - the failure fallback: status failed for every vessel, weight 1, and the fallback filter's
-  control (the MPC first tries its shifted previous plan);
+  control (the MPC first tries its shifted previous plan), clipped to |u_i| <= U_max,i;
 - the spanning-tree shortcut of the inactive-step test (:meth:`OptimisingFilter._tree_settles`).
 """
 
@@ -35,6 +37,7 @@ from safeswarm.filters.base import (
     Observation,
     SafetyFilter,
     SolverInfo,
+    check_inputs,
 )
 from safeswarm.filters.lisic import LISIC
 
@@ -88,8 +91,10 @@ class OptimisingFilter(SafetyFilter):
     -----
     Subclasses build their fixed structure in ``_build(n)`` (called by :meth:`reset` when
     the fleet size changes, with ``_pairs`` = :func:`all_pairs` set) and name the accepted
-    ``edges`` in ``edge_choices``. A call on a fleet size that :meth:`reset` did not see
-    raises ``RuntimeError``; a call without a forecast raises ``ValueError``.
+    ``edges`` in ``edge_choices``; their ``__call__`` starts with :meth:`_checked_inputs`.
+    Invalid inputs raise ``ValueError`` naming the vessel (before the solver or the state
+    is touched); a call on a fleet size that :meth:`reset` did not see raises
+    ``RuntimeError``; a call without a forecast raises ``ValueError``.
     """
 
     #: The accepted values of ``edges`` (the first one is the default).
@@ -148,6 +153,11 @@ class OptimisingFilter(SafetyFilter):
         self.solved_steps = 0
         self.fallback.reset(obs)
 
+    def _checked_inputs(self, obs: Observation, u_perf: np.ndarray) -> np.ndarray:
+        """``u_perf`` as a float64 (N, 2) array once :func:`check_inputs` accepts the call:
+        finite positions and controls of matching shapes, |u_perf,i| <= U_max,i."""
+        return check_inputs(obs, u_perf, self.params.u_max, self.name)[1]
+
     def _positions(self, obs: Observation) -> np.ndarray:
         """The observed positions (N, 2), after checking the forecast and the fleet size."""
         if obs.forecast is None:
@@ -161,6 +171,22 @@ class OptimisingFilter(SafetyFilter):
                 f"{type(self).__name__}: call reset(obs) for this {n}-vessel fleet first"
             )
         return q
+
+    def _forecast_velocity(self, obs: Observation, t: float, q: np.ndarray) -> np.ndarray:
+        """The forecast current v^(t, q) (N, 2) [m/s] at positions ``q`` (now or predicted).
+
+        Raises ``ValueError`` naming the first vessel where it is not finite: a barrier row
+        of such a vessel would silently be switched off (CBF) or break the solver (MPC).
+        """
+        v = obs.forecast.velocity(t, q)
+        finite = np.isfinite(v).all(axis=1)
+        if not finite.all():
+            i = int(np.flatnonzero(~finite)[0])
+            raise ValueError(
+                f"{self.name} at t={obs.t}: vessel {i}: the forecast gives the non-finite "
+                f"current {np.asarray(v[i]).tolist()} at t={t}, {q[i].tolist()}"
+            )
+        return v
 
     def _tree_settles(self, q: np.ndarray, failing: np.ndarray) -> bool:
         """Whether link rows that fail (pair indices ``failing``) cannot matter.
@@ -212,12 +238,29 @@ class OptimisingFilter(SafetyFilter):
         return self.fallback(obs, u_perf).u, self.fallback.name
 
     def _fail(self, obs: Observation, u_perf: np.ndarray, reason: str) -> FilterOutput:
-        """The documented fallback: :meth:`_fallback_control`, weight 1 and status failed
-        for every vessel, ``reason`` as the solver status."""
+        """The documented fallback: :meth:`_fallback_control` clipped to the thrust bound,
+        weight 1 and status failed for every vessel, ``reason`` as the solver status.
+
+        The control is u_i min(1, U_max,i / |u_i|) (:func:`clip_speed`, a no-op for a
+        control already inside), so a fallback that overshoots cannot break
+        |u_i| <= U_max,i. A fallback control of the wrong shape or with a non-finite entry
+        cannot be repaired: ``RuntimeError`` naming the (first) vessel, the fallback and the
+        solver's failure.
+        """
         n = self._n
         u, used = self._fallback_control(obs, u_perf)
+        u = np.asarray(u, dtype=float)
+        where = f"{self.name} at t={obs.t}: the solver failed ({reason}) and the fallback {used}"
+        if u.shape != (n, 2):
+            raise RuntimeError(f"{where} returned controls of shape {u.shape}, expected ({n}, 2)")
+        finite = np.isfinite(u).all(axis=1)
+        if not finite.all():
+            i = int(np.flatnonzero(~finite)[0])
+            raise RuntimeError(
+                f"{where} returned the non-finite control {u[i].tolist()} for vessel {i}"
+            )
         return FilterOutput(
-            u=u,
+            u=clip_speed(u, self.params.u_max_array(n)),
             weight=np.ones(n),
             status=np.full(n, FilterStatus.FAILED, np.int8),
             info=SolverInfo(solver_status=reason, fallback=used, skipped_steps=self.skipped_steps),

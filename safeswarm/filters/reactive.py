@@ -32,6 +32,7 @@ from safeswarm.filters.base import (
     FilterStatus,
     Observation,
     SafetyFilter,
+    check_inputs,
 )
 
 __all__ = ["RCGains", "ReactiveConnectivity", "ReactiveInfo"]
@@ -79,7 +80,9 @@ class ReactiveConnectivity(SafetyFilter):
     ``weight`` is 0 in go-to-goal and 1 in the two connectivity modes; ``mode`` indexes
     :attr:`modes` = ("go_to_goal", "maintain", "achieve"); ``info`` is a
     :class:`ReactiveInfo`. Stateless: it needs no :meth:`reset` and takes fleets of any
-    size N >= 3.
+    size N >= 3. Invalid inputs raise ``ValueError`` naming the vessel
+    (:func:`~safeswarm.filters.base.check_inputs`): go-to-goal applies u_perf as given, so
+    |u_perf,i| <= U_max,i is needed for |u_i| <= U_max,i.
     """
 
     name = "reactive"
@@ -90,8 +93,7 @@ class ReactiveConnectivity(SafetyFilter):
         self.gains = gains or RCGains()
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
-        q = np.asarray(obs.positions, dtype=float)
-        u_perf = np.asarray(u_perf, dtype=float)
+        q, u_perf = check_inputs(obs, u_perf, self.params.u_max, self.name)
         n = q.shape[0]
         if n < 3:
             raise ValueError(f"ReactiveConnectivity: needs at least 3 vessels, got {n}")
