@@ -16,6 +16,8 @@ import netCDF4
 import numpy as np
 import pytest
 
+from safeswarm.geo import LocalFrame
+from safeswarm.ocean.grid import GridField, to_posix_seconds
 from safeswarm.ocean.readers import OceanDataError, open_copernicus, open_hycom
 
 T0 = np.datetime64("2022-04-01T00:00", "ns")
@@ -66,15 +68,22 @@ def write_hycom(
     dims=("time", "depth", "lat", "lon"),
     offset=0.0,
     all_land=False,
+    file_format="NETCDF4",
+    unlimited=True,
+    scale_factor=0.001,
 ):
-    """A GOMu0.04 expt_90.1m000-like file; ``hours`` count from T0 (2022-04-01 00:00)."""
+    """A GOMu0.04 expt_90.1m000-like file; ``hours`` count from T0 (2022-04-01 00:00).
+
+    The values are packed with 0.001 m/s per count; ``scale_factor=None`` leaves the
+    attribute out (a file whose packing attributes were lost).
+    """
     hours = np.asarray(hours, dtype=float)
     u, v, land = fields(hours, lat, lon, offset)
     land = np.ones_like(land) if all_land else land
     since_2000 = (datetime(2022, 4, 1) - datetime(2000, 1, 1)).total_seconds() / 3600.0
-    with netCDF4.Dataset(path, "w", format="NETCDF4") as nc:
+    with netCDF4.Dataset(path, "w", format=file_format) as nc:
         td, zd, yd, xd = dims
-        nc.createDimension(td, None)
+        nc.createDimension(td, None if unlimited else len(hours))
         nc.createDimension(zd, 2)
         nc.createDimension(yd, len(lat))
         nc.createDimension(xd, len(lon))
@@ -90,7 +99,9 @@ def write_hycom(
         nc[yd].units, nc[xd].units = "degrees_north", "degrees_east"
         for name, values in zip(names, (u, v), strict=True):
             var = nc.createVariable(name, "i2", dims, fill_value=np.int16(-30000))
-            var.scale_factor, var.add_offset, var.units = 0.001, 0.0, units
+            if scale_factor is not None:
+                var.scale_factor, var.add_offset = scale_factor, 0.0
+            var.units = units
             var.set_auto_maskandscale(False)  # write the packed shorts ourselves
             packed = np.round(values / 0.001).astype(np.int16)
             var[:] = np.where(land, np.int16(-30000), packed)
@@ -207,20 +218,6 @@ def test_files_given_in_reverse_order_are_concatenated_in_time(tmp_path):
     assert ds.attrs["files"] == "early.nc, late.nc"
 
 
-def test_duplicate_time_stamps_across_files_keep_the_first(tmp_path):
-    first = write_copernicus(tmp_path / "a.nc", hours=(0, 1, 2))
-    second = write_copernicus(tmp_path / "b.nc", hours=(2, 3), offset=1.0)  # hour 2 twice
-    ds = open_copernicus([second, first])
-    np.testing.assert_array_equal(hours_of(ds), [0, 1, 2, 3])
-    alone = open_copernicus(first)["water_u"].values
-    np.testing.assert_array_equal(ds["water_u"].values[:3], alone)  # the first file's hour 2
-    h, la, lo = np.meshgrid([3.0], ds["lat"].values, ds["lon"].values, indexing="ij")
-    expected = u_true(h, la, lo)[0] + 1.0
-    land = is_land(la, lo)[0]
-    np.testing.assert_allclose(ds["water_u"].values[3][~land], expected[~land], atol=1e-6)
-    assert ds.attrs["files"] == "a.nc, b.nc"
-
-
 def test_missing_file(tmp_path):
     path = tmp_path / "absent.nc"
     with pytest.raises(OceanDataError, match=r"absent\.nc: file does not exist"):
@@ -277,3 +274,284 @@ def test_unknown_dimension_layout(tmp_path):
     path = write_hycom(tmp_path / "xy.nc", dims=("t", "z", "y", "x"))
     with pytest.raises(OceanDataError, match=re.escape("xy.nc: unknown dimension layout")):
         open_hycom(path)
+
+
+# -- unreadable files: empty, not NetCDF, truncated, damaged -----------------------------------
+
+
+def big_hycom(path, **kwargs):
+    """A 24-hour HYCOM file on a 25 x 25 grid (about 140 kB), for cutting and overwriting."""
+    lat = 25.0 + 0.04 * np.arange(25)
+    lon = 270.0 + 0.04 * np.arange(25)
+    return write_hycom(path, hours=range(24), lat=lat, lon=lon, **kwargs)
+
+
+def test_empty_file(tmp_path):
+    path = tmp_path / "empty.nc"
+    path.write_bytes(b"")
+    with pytest.raises(OceanDataError, match=r"empty\.nc: the file is empty \(0 bytes\)"):
+        open_hycom(path)
+
+
+def test_a_file_that_is_not_netcdf(tmp_path):
+    path = tmp_path / "page.nc"
+    path.write_text("<html><body>502 Bad Gateway</body></html>\n")
+    with pytest.raises(
+        OceanDataError, match=r"page\.nc: not a NetCDF file \(it starts with b'<html>"
+    ):
+        open_copernicus(path)
+
+
+def test_a_directory_is_not_a_file(tmp_path):
+    folder = tmp_path / "folder.nc"
+    folder.mkdir()
+    with pytest.raises(OceanDataError, match=r"folder\.nc: is not a regular file"):
+        open_hycom(folder)
+
+
+@pytest.mark.parametrize("keep", [0.01, 0.5, 0.999])
+def test_truncated_netcdf4_file(tmp_path, keep):
+    data = big_hycom(tmp_path / "whole.nc").read_bytes()
+    path = tmp_path / f"cut{keep}.nc"
+    path.write_bytes(data[: int(keep * len(data))])
+    pattern = rf"cut{re.escape(str(keep))}\.nc: .*(damaged or truncated|truncated)"
+    with pytest.raises(OceanDataError, match=pattern):
+        open_hycom(path)
+
+
+CLASSIC = ["NETCDF3_CLASSIC", "NETCDF3_64BIT_OFFSET", "NETCDF3_64BIT_DATA"]
+
+
+@pytest.mark.parametrize("unlimited", [True, False])
+@pytest.mark.parametrize("file_format", CLASSIC)
+def test_classic_format_files_read_like_netcdf4(tmp_path, file_format, unlimited):
+    path = write_hycom(tmp_path / "cdf.nc", file_format=file_format, unlimited=unlimited)
+    check_canonical(open_hycom(path), "hycom", [0, 1, 2], atol=0.0005 + 1e-12)
+
+
+@pytest.mark.parametrize("unlimited", [True, False])
+@pytest.mark.parametrize("file_format", CLASSIC)
+@pytest.mark.parametrize("missing", [1, 5000])
+def test_truncated_classic_file_is_found_from_its_header(tmp_path, file_format, unlimited, missing):
+    """The netCDF library would read the missing bytes as zeros (calm water) without a word."""
+    whole = big_hycom(tmp_path / "whole.nc", file_format=file_format, unlimited=unlimited)
+    data = whole.read_bytes()
+    path = tmp_path / "cut.nc"
+    path.write_bytes(data[:-missing])
+    pattern = (
+        rf"cut\.nc: the file is truncated: {len(data) - missing} bytes, but its header places "
+        r"data of (water_u, )?water_v beyond that \(up to byte \d+"
+    )
+    with pytest.raises(OceanDataError, match=pattern):
+        open_hycom(path)
+
+
+def test_damaged_compressed_data_name_the_variable(tmp_path):
+    path = tmp_path / "zip.nc"
+    with netCDF4.Dataset(path, "w") as nc:
+        for dim, size in (("time", 24), ("lat", 25), ("lon", 25)):
+            nc.createDimension(dim, size)
+        nc.createVariable("time", "f8", ("time",))[:] = np.arange(24.0)
+        nc["time"].units = "hours since 2000-01-01"
+        nc.createVariable("lat", "f8", ("lat",))[:] = 25.0 + 0.04 * np.arange(25)
+        nc.createVariable("lon", "f8", ("lon",))[:] = -90.0 + 0.04 * np.arange(25)
+        noise = np.random.default_rng(0).uniform(-1.0, 1.0, (24, 25, 25))
+        for name, values in (("water_u", noise), ("water_v", np.zeros_like(noise))):
+            var = nc.createVariable(name, "f4", ("time", "lat", "lon"), zlib=True)
+            var.units = "m/s"
+            var[:] = values
+    data = bytearray(path.read_bytes())
+    middle = len(data) // 2  # noise hardly compresses, zeros do: this is inside water_u
+    data[middle : middle + 2000] = bytes(2000)
+    path.write_bytes(bytes(data))
+    pattern = r"zip\.nc: reading water_u failed \(NetCDF: HDF error\): the file is damaged"
+    with pytest.raises(OceanDataError, match=pattern):
+        open_hycom(path)
+
+
+# -- plausibility: packing and the speed bound --------------------------------------------------
+
+
+def test_int16_without_scale_factor_is_refused(tmp_path):
+    path = write_hycom(tmp_path / "raw.nc", scale_factor=None)  # 0.3 m/s would read as 300
+    pattern = r"raw\.nc: water_u is stored as int16 without scale_factor"
+    with pytest.raises(OceanDataError, match=pattern):
+        open_hycom(path)
+
+
+def test_overwritten_bytes_in_the_velocity_data(tmp_path):
+    """2000 bytes of 0x55 over the first chunk of water_u: every value there is 21.845 m/s."""
+    path = big_hycom(tmp_path / "overwritten.nc")
+    data = bytearray(path.read_bytes())
+    u, _, land = fields(np.zeros(1), 25.0 + 0.04 * np.arange(25), 270.0 + 0.04 * np.arange(25))
+    first_chunk = np.where(land, np.int16(-30000), np.round(u / 0.001).astype("<i2")).tobytes()
+    start = bytes(data).index(first_chunk)  # time 0, both depths, every lat and lon
+    data[start : start + 2000] = b"\x55" * 2000
+    path.write_bytes(bytes(data))
+    pattern = (
+        r"overwritten\.nc: water_u = 21\.8\d m/s at time 2022-04-01T00:00:00, lat 2\d\.\d{4}, "
+        r"lon -(89|90)\.\d{4} gives a surface speed of 2\d\.\d+ m/s, above MAX_SURFACE_SPEED "
+        r"= 5 m/s \(625 of 15000 points are\)"
+    )
+    with pytest.raises(OceanDataError, match=pattern):
+        open_hycom(path)
+
+
+def set_values(path, name, index, value):
+    """Overwrite ``path``'s ``name``[index] (decoded units) in place."""
+    with netCDF4.Dataset(path, "a") as nc:
+        nc[name][index] = value
+
+
+def test_implausible_speed_names_file_variable_and_place(tmp_path):
+    path = write_copernicus(tmp_path / "fast.nc")
+    set_values(path, "vo", (1, 0, 2, 3), 500.0)  # hour 1, surface, LAT[2], LON_GOM[3]
+    pattern = (
+        r"fast\.nc: vo = 500 m/s at time 2022-04-01T01:00:00, lat 25\.0800, lon -89\.8800 gives "
+        r"a surface speed of 500 m/s, above MAX_SURFACE_SPEED = 5 m/s \(1 of 36 points are\)"
+    )
+    with pytest.raises(OceanDataError, match=pattern):
+        open_copernicus(path)
+
+
+@pytest.mark.parametrize(
+    ("u", "v", "rejected"),
+    [
+        (3.5, 3.5, False),  # 4.95 m/s: fast but possible
+        (3.6, 3.6, True),  # each component below the bound, the speed 5.09 m/s above it
+        (-7.0, np.nan, True),  # a lone component where the other is missing
+        (np.inf, 0.0, True),
+    ],
+)
+def test_the_bound_is_on_the_speed(tmp_path, u, v, rejected):
+    path = write_copernicus(tmp_path / f"speed{u}_{v}.nc")
+    set_values(path, "uo", (2, 0, 1, 1), u)
+    set_values(path, "vo", (2, 0, 1, 1), v)
+    if rejected:
+        with pytest.raises(OceanDataError, match=r"uo = .* lat 25\.0400, lon -89\.9600"):
+            open_copernicus(path)
+    else:
+        ds = open_copernicus(path)
+        assert float(ds["water_u"][2, 1, 1]) == pytest.approx(3.5)
+
+
+# -- files that overlap in time -----------------------------------------------------------------
+
+
+def test_identical_duplicate_time_stamps_are_merged(tmp_path):
+    first = write_copernicus(tmp_path / "a.nc", hours=(0, 1, 2))
+    second = write_copernicus(tmp_path / "b.nc", hours=(2, 3))  # hour 2 twice, same values
+    ds = open_copernicus([second, first])
+    check_canonical(ds, "copernicus", [0, 1, 2, 3], atol=1e-6)
+    assert ds.attrs["files"] == "a.nc, b.nc"
+
+
+def test_duplicate_time_stamps_with_different_values_are_refused(tmp_path):
+    first = write_copernicus(tmp_path / "a.nc", hours=(0, 1, 2))
+    second = write_copernicus(tmp_path / "b.nc", hours=(2, 3), offset=1.0)  # hour 2 twice
+    pattern = (
+        rf"b\.nc: time 2022-04-01T02:00:00 is also in {re.escape(str(first))} with different "
+        r"values \(uo differs by up to 1 m/s; vo differs by up to 1 m/s\)"
+    )
+    with pytest.raises(OceanDataError, match=pattern):
+        open_copernicus([second, first])
+
+
+def test_the_first_differing_duplicate_is_named(tmp_path):
+    first = write_hycom(tmp_path / "a.nc", hours=(0, 1, 2))
+    second = write_hycom(tmp_path / "b.nc", hours=(1, 2, 3))  # hours 1 and 2 twice
+    set_values(second, "water_v", (1, 0, 1, 1), 0.25)  # only hour 2 differs
+    pattern = rf"b\.nc: time 2022-04-01T02:00:00 is also in {re.escape(str(first))}.*water_v"
+    with pytest.raises(OceanDataError, match=pattern):
+        open_hycom([first, second])
+
+
+def test_duplicates_differing_in_land_are_refused(tmp_path):
+    first = write_copernicus(tmp_path / "a.nc", hours=(0, 1))
+    second = write_copernicus(tmp_path / "b.nc", hours=(1, 2))
+    set_values(second, "uo", (0, 0, 2, 2), np.nan)
+    with pytest.raises(OceanDataError, match=r"uo: 1 cells NaN in only one file"):
+        open_copernicus([first, second])
+
+
+# -- coordinates: NaN, and longitudes across the 180 degree meridian -----------------------------
+
+
+@pytest.mark.parametrize(
+    ("writer", "name", "index", "value"),
+    [
+        (write_hycom, "lat", 1, np.nan),
+        (write_hycom, "lat", 2, 95.0),
+        (write_hycom, "lon", 0, np.nan),
+        (write_hycom, "time", 1, np.nan),
+        (write_hycom, "depth", 0, np.nan),
+        (write_copernicus, "longitude", 3, np.nan),
+    ],
+)
+def test_invalid_coordinate_values_are_refused(tmp_path, writer, name, index, value):
+    path = writer(tmp_path / f"coord_{name}{index}.nc")
+    set_values(path, name, index, value)
+    pattern = rf"coord_{name}{index}\.nc: coordinate {name} has 1 missing or invalid values"
+    with pytest.raises(OceanDataError, match=pattern + rf" of \d+ \(first at index {index}"):
+        (open_hycom if writer is write_hycom else open_copernicus)(path)
+
+
+LON_180 = 179.76 + 0.04 * np.arange(13)  # 179.76 .. 180.24 degrees east
+LAT_180 = 25.0 + 0.04 * np.arange(7)
+
+
+def flow_180(hours, lat, lon):
+    """(u, v) [m/s], linear in lat and in the continuous longitude (0..360) across 180."""
+    lon = np.mod(lon, 360.0)
+    u = 0.1 + 0.5 * (lon - 180.0) + 0.2 * (lat - 25.0) + 0.01 * hours
+    return u, -0.3 + 0.1 * (lon - 180.0) - 0.05 * (lat - 25.0)
+
+
+def write_across_180(path, lon):
+    """A Copernicus-like float64 file (no depth) whose longitudes are stored as given."""
+    hours = np.array([0.0, 1.0])
+    h, la, lo = np.meshgrid(hours, LAT_180, lon, indexing="ij")
+    since_1950 = (datetime(2022, 4, 1) - datetime(1950, 1, 1)).total_seconds() / 3600.0
+    with netCDF4.Dataset(path, "w") as nc:
+        for dim, values in (
+            ("time", since_1950 + hours),
+            ("latitude", LAT_180),
+            ("longitude", lon),
+        ):
+            nc.createDimension(dim, len(values))
+            nc.createVariable(dim, "f8", (dim,))[:] = values
+        nc["time"].units = "hours since 1950-01-01"
+        for name, values in zip(("uo", "vo"), flow_180(h, la, lo), strict=True):
+            var = nc.createVariable(name, "f8", ("time", "latitude", "longitude"))
+            var.units = "m s-1"
+            var[:] = values
+    return path
+
+
+@pytest.mark.parametrize("stored", ["0..360", "-180..180"])
+def test_data_across_180_read_continuously_and_project(tmp_path, stored):
+    lon = LON_180 if stored == "0..360" else signed(LON_180)  # 179.96, -180.0, -179.96, ...
+    ds = open_copernicus(write_across_180(tmp_path / "dateline.nc", lon))
+    np.testing.assert_allclose(ds["lon"].values, LON_180, rtol=0, atol=1e-9)
+    h, la, lo = np.meshgrid(hours_of(ds), ds["lat"].values, ds["lon"].values, indexing="ij")
+    for name, truth in zip(("water_u", "water_v"), flow_180(h, la, lo), strict=True):
+        np.testing.assert_allclose(ds[name].values, truth, rtol=0, atol=1e-12)
+
+    frame = LocalFrame(180.0, 25.12)
+    field = GridField.from_dataset(ds, frame)
+    assert field.domain.x[0] < -15_000.0 and field.domain.x[1] > 15_000.0  # both sides of 180
+    gx, gy = np.meshgrid(field.x, field.y)
+    nodes = np.column_stack([gx.ravel(), gy.ravel()])
+    nlon, nlat = frame.to_lonlat(nodes[:, 0], nodes[:, 1])
+    t0 = float(to_posix_seconds(ds["time"].values[:1])[0])
+    for hour in (0.0, 1.0):
+        east, north = flow_180(hour, nlat, nlon)
+        expected = np.column_stack(frame.vectors_to_frame(nlon, nlat, east, north))
+        got = field.velocity(t0 + 3600.0 * hour, nodes)
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9)
+
+
+def test_a_global_longitude_axis_stays_in_minus_180_to_180(tmp_path):
+    lon = np.arange(0.0, 360.0, 45.0)  # evenly spaced around the globe: no gap to cut at
+    ds = open_hycom(write_hycom(tmp_path / "global.nc", lon=lon))
+    np.testing.assert_array_equal(ds["lon"].values, np.arange(-180.0, 180.0, 45.0))

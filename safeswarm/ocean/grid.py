@@ -280,7 +280,9 @@ class GridField:
         ----------
         ds : xarray.Dataset
             ``water_u``, ``water_v`` [m/s, east/north] on (time, lat, lon), NaN on land, time
-            datetime64 (UTC), as returned by ``open_hycom`` / ``open_copernicus``.
+            datetime64 (UTC), as returned by ``open_hycom`` / ``open_copernicus``. Data that
+            cross the 180 degree meridian have lon increasing through 180 (values up to 540);
+            the frame's longitudes (in [-180, 180]) are shifted by 360 to match.
         frame : LocalFrame
             Frame of the metric grid.
         dx : float, optional
@@ -313,6 +315,8 @@ class GridField:
         ys = np.arange(ymin, ymax + 0.5 * dx, dx)
         gx, gy = np.meshgrid(xs, ys)
         nlon, nlat = frame.to_lonlat(gx, gy)
+        if lon[-1] > 180.0:  # data across the 180 degree meridian: lon runs on through 180
+            nlon = np.where(nlon < lon[0], nlon + 360.0, nlon)
         outside = (nlon < lon[0]) | (nlon > lon[-1]) | (nlat < lat[0]) | (nlat > lat[-1])
         if np.any(outside):
             raise ValueError(

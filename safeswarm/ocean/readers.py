@@ -6,14 +6,25 @@ data enters the package (``GridField.from_dataset`` projects it onto metres):
 - data variables ``water_u``, ``water_v``: float64 [m/s] (attrs ``units="m s-1"``) on dims
   exactly ``("time", "lat", "lon")``; surface layer only; land and missing values are NaN;
 - coords ``time`` (datetime64[ns], UTC, strictly increasing), ``lat`` (degrees north,
-  increasing) and ``lon`` (degrees east in [-180, 180), increasing);
+  increasing) and ``lon`` (degrees east, increasing, without a gap: in [-180, 180) unless the
+  data cross the 180 degree meridian, then the points west of it are moved up by 360 so that
+  lon runs continuously through 180, e.g. 179.5 .. 180.5);
 - attrs ``source`` (``"hycom"`` or ``"copernicus"``) and ``files`` (file names, ", "-joined,
   in time order).
 
 Files are decoded with xarray's CF decoding (scale_factor, add_offset, _FillValue, time
-units). Anything unexpected (missing file, variables, units, layout, all-NaN field, time that
-does not increase, grids that differ between files) raises :class:`OceanDataError` naming the
-file; nothing is converted or guessed silently.
+units). Anything unexpected raises :class:`OceanDataError` naming the file (and, where there
+is one, the variable and the place); nothing is converted or guessed silently:
+
+- a missing, empty, truncated, damaged or non-NetCDF file (truncated classic-format files,
+  which the netCDF library would read with zeros in place of the missing bytes, are found
+  from their header: :mod:`safeswarm.ocean.classic_format`);
+- missing variables, units other than metres per second, velocities packed as integers
+  without ``scale_factor``, an unknown layout, an all-NaN field;
+- a surface speed above :data:`MAX_SURFACE_SPEED` (damaged bytes or wrong packing);
+- NaN in a coordinate, time that does not increase, repeated lat or lon values;
+- grids that differ between files, time ranges that interleave, and a time stamp present in
+  two files with different values.
 """
 
 from __future__ import annotations
@@ -26,12 +37,29 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-__all__ = ["OceanDataError", "open_copernicus", "open_hycom"]
+from safeswarm.ocean.classic_format import CLASSIC_MAGIC, ClassicHeaderError, variable_ends
+
+__all__ = ["MAX_SURFACE_SPEED", "OceanDataError", "open_copernicus", "open_hycom"]
 
 PathLike = str | os.PathLike[str]
 
 #: Spellings of metres per second accepted on velocity variables (anything else is rejected).
 METRES_PER_SECOND = frozenset({"m/s", "m s-1", "m.s-1", "meter second-1", "m sec-1"})
+
+#: Largest plausible surface current speed |(u, v)| [m/s]. The fastest ocean surface
+#: currents (Gulf Stream, Kuroshio, Agulhas, the Loop Current) reach about 2.5-3 m/s, so a
+#: speed above 5 m/s in a model or analysis file is damaged bytes or wrong packing (an int16
+#: read without its scale_factor is a thousand times too large), never the ocean.
+MAX_SURFACE_SPEED = 5.0
+
+#: Errors the netCDF4 library and xarray's CF decoding raise on a file they cannot read:
+#: OSError (not NetCDF, HDF5 errors at open), RuntimeError (HDF5 errors while reading data),
+#: ValueError (undecodable attributes, e.g. time units), OverflowError (time values beyond
+#: datetime64), IndexError (xarray's netCDF4 backend, on a read the library refuses, e.g. a
+#: damaged record count).
+_DECODE_ERRORS = (OSError, RuntimeError, ValueError, OverflowError, IndexError)
+
+_HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
 
 #: Recognised names of each canonical dimension; depth is optional.
 _DIM_NAMES = {
@@ -76,7 +104,15 @@ def open_hycom(paths: PathLike | Sequence[PathLike]) -> xr.Dataset:
     Raises
     ------
     OceanDataError
-        If a file is missing or malformed, or the files do not fit together.
+        If a file is missing, unreadable, malformed or implausible (a surface speed above
+        :data:`MAX_SURFACE_SPEED`), or the files do not fit together.
+
+    Notes
+    -----
+    Files may overlap in time only by whole time stamps that both hold with identical
+    values (e.g. the same hour downloaded twice): those are merged silently. The same time
+    stamp with different values in two files raises, naming both files and the first such
+    time: which one is right cannot be decided here.
     """
     return _open(paths, _HYCOM)
 
@@ -91,7 +127,8 @@ def open_copernicus(paths: PathLike | Sequence[PathLike]) -> xr.Dataset:
         ``vo`` (or, for the merged-uv product, ``utotal``, ``vtotal``) on
         (time, depth, latitude, longitude), float32 with NaN on land.
 
-    Returns the same canonical Dataset and raises the same errors as :func:`open_hycom`.
+    Returns the same canonical Dataset, merges or refuses overlapping files in the same way
+    and raises the same errors as :func:`open_hycom`.
     """
     return _open(paths, _COPERNICUS)
 
@@ -106,10 +143,10 @@ def _open(paths: PathLike | Sequence[PathLike], product: _Product) -> xr.Dataset
         key=lambda item: item[1]["time"].values[0],
     )
     first_path, first = parts[0]
-    kept = [first]
+    kept = [(first_path, first)]
     for path, part in parts[1:]:
         _check_same_grid(first_path, first, path, part)
-        kept_times = np.concatenate([k["time"].values for k in kept])
+        kept_times = np.concatenate([k["time"].values for _, k in kept])
         times = part["time"].values
         new = times > kept_times[-1]  # a suffix, since each file's time increases strictly
         if not np.all(np.isin(times[~new], kept_times)):
@@ -117,9 +154,15 @@ def _open(paths: PathLike | Sequence[PathLike], product: _Product) -> xr.Dataset
                 f"{path}: time range overlaps the earlier files with time stamps that are not "
                 f"exact duplicates (last earlier time {kept_times[-1]}, first here {times[0]})"
             )
+        if not np.all(new):
+            _check_duplicates_agree(kept, path, part.isel(time=~new))
         if np.any(new):
-            kept.append(part.isel(time=new))
-    ds = xr.concat(kept, dim="time", join="exact", combine_attrs="drop") if len(kept) > 1 else first
+            kept.append((path, part.isel(time=new)))
+    datasets = [k for _, k in kept]
+    if len(datasets) > 1:
+        ds = xr.concat(datasets, dim="time", join="exact", combine_attrs="drop")
+    else:
+        ds = first
     for name in ("water_u", "water_v"):
         ds[name].attrs = {"units": "m s-1"}
     ds.attrs = {"source": product.source, "files": ", ".join(path.name for path, _ in parts)}
@@ -129,17 +172,20 @@ def _open(paths: PathLike | Sequence[PathLike], product: _Product) -> xr.Dataset
 def _read_file(path: Path, product: _Product) -> xr.Dataset:
     """Read the surface (u, v) of one file onto canonical names, dtypes and coordinates."""
     if not path.is_file():
-        raise OceanDataError(f"{path}: file does not exist")
-    with xr.open_dataset(path, engine="netcdf4") as raw:
+        what = "is not a regular file" if path.exists() else "file does not exist"
+        raise OceanDataError(f"{path}: {what}")
+    try:
+        raw = xr.open_dataset(path, engine="netcdf4")
+    except _DECODE_ERRORS as err:
+        raise OceanDataError(_unreadable(path, err)) from err
+    with raw:
         u_name, v_name = _velocity_names(path, raw, product)
         dims = _dim_map(path, raw, u_name, v_name)
+        _check_complete(path, [u_name, v_name, *dims.values()])
         for name in (u_name, v_name):
-            units = raw[name].attrs.get("units")
-            if units is None or str(units).strip() not in METRES_PER_SECOND:
-                raise OceanDataError(
-                    f"{path}: {name} has units {units!r}; expected metres per second, one of "
-                    f"{sorted(METRES_PER_SECOND)}"
-                )
+            _check_velocity_variable(path, raw[name])
+        for canonical, name in dims.items():
+            _check_finite_coordinate(path, name, raw[name].values, canonical)
         ds = raw[[u_name, v_name]]
         if "depth" in dims:
             depth = raw[dims["depth"]]
@@ -148,13 +194,21 @@ def _read_file(path: Path, product: _Product) -> xr.Dataset:
             ds = ds.isel({dims["depth"]: surface}, drop=True)
         rename = {u_name: "water_u", v_name: "water_v"}
         rename.update({dims[c]: c for c in ("time", "lat", "lon") if dims[c] != c})
-        ds = ds.rename(rename).reset_coords(drop=True).transpose("time", "lat", "lon").load()
+        ds = ds.rename(rename).reset_coords(drop=True).transpose("time", "lat", "lon")
+        for name, original in (("water_u", u_name), ("water_v", v_name)):
+            try:
+                ds[name].load()
+            except _DECODE_ERRORS as err:
+                raise OceanDataError(
+                    f"{path}: reading {original} failed ({err}): the file is damaged or "
+                    f"truncated ({path.stat().st_size} bytes)"
+                ) from err
     if not np.issubdtype(ds["time"].dtype, np.datetime64):
         raise OceanDataError(f"{path}: time did not decode to datetimes (check its units)")
     times = ds["time"].values.astype("datetime64[ns]")
     if np.any(np.diff(times) <= np.timedelta64(0, "ns")):
         raise OceanDataError(f"{path}: time is not strictly increasing")
-    lon = (ds["lon"].values.astype(np.float64) + 180.0) % 360.0 - 180.0
+    lon = _continuous_longitudes(ds["lon"].values.astype(np.float64))
     ds = ds.assign_coords(time=times, lat=ds["lat"].values.astype(np.float64), lon=lon)
     ds = ds.sortby(["lat", "lon"])
     for axis in ("lat", "lon"):
@@ -164,9 +218,177 @@ def _read_file(path: Path, product: _Product) -> xr.Dataset:
     for name, original in (("water_u", u_name), ("water_v", v_name)):
         if bool(ds[name].isnull().all()):
             raise OceanDataError(f"{path}: {original} is all NaN in the surface layer")
+        ds[name].attrs = {"file_name": original}  # for messages; replaced in _open
+    _check_speed(path, ds)
     ds["lat"].attrs = {"units": "degrees_north", "standard_name": "latitude"}
     ds["lon"].attrs = {"units": "degrees_east", "standard_name": "longitude"}
     return ds
+
+
+def _continuous_longitudes(lon: np.ndarray) -> np.ndarray:
+    """Longitudes [deg east] on the 360 degree circle, cut where the data are not.
+
+    The values are first wrapped to [-180, 180). If the largest gap between neighbouring
+    longitudes around the circle is not the one across 180 and is more than twice every
+    other gap, the data cross the 180 degree meridian: the points west of that gap are
+    moved up by 360, so that the sorted axis runs continuously through 180 (e.g. 179.9,
+    180.0, 180.1 rather than -180.0, -179.9, ..., 179.9 with a 359.8 degree hole).
+
+    Parameters
+    ----------
+    lon
+        Longitudes in any convention ([-180, 180), [0, 360), ...), any order.
+
+    Returns
+    -------
+    numpy.ndarray
+        The same points in the same order, in [-180, 180) or, across 180, in [-180, 540).
+    """
+    signed = (np.asarray(lon, dtype=np.float64) + 180.0) % 360.0 - 180.0
+    s = np.sort(signed)
+    if s.size < 2:
+        return signed
+    gaps = np.append(np.diff(s), s[0] + 360.0 - s[-1])  # the last one crosses 180
+    k = int(np.argmax(gaps))
+    if k == gaps.size - 1 or gaps[k] <= 2.0 * np.max(np.delete(gaps, k)):
+        return signed
+    return np.where(signed <= s[k], signed + 360.0, signed)
+
+
+def _unreadable(path: Path, err: Exception) -> str:
+    """Why the netCDF library could not open ``path``: empty, not NetCDF, or damaged."""
+    try:
+        size = path.stat().st_size
+        with path.open("rb") as fp:
+            head = fp.read(8)
+    except OSError as os_err:  # e.g. no permission to read it
+        return f"{path}: cannot be read: {os_err}"
+    if size == 0:
+        return f"{path}: the file is empty (0 bytes), not a NetCDF file"
+    if not (head[:4] in CLASSIC_MAGIC or head == _HDF5_MAGIC):
+        return (
+            f"{path}: not a NetCDF file (it starts with {head!r}; NetCDF files start with "
+            f"b'CDF' or the HDF5 signature b'\\x89HDF'): {err}"
+        )
+    notes = "; ".join(note.splitlines()[0] for note in getattr(err, "__notes__", []) if note)
+    detail = f"{err}{' (' + notes + ')' if notes else ''}"
+    if isinstance(err, OSError):
+        return f"{path}: cannot be read, the file is damaged or truncated ({size} bytes): {detail}"
+    return f"{path}: cannot be decoded: {detail}"
+
+
+def _check_complete(path: Path, names: list[str]) -> None:
+    """Raise if a classic-format file ends before the data of one of ``names``."""
+    try:
+        ends = variable_ends(path)
+    except ClassicHeaderError as err:
+        raise OceanDataError(f"{path}: damaged classic-format header: {err}") from err
+    if ends is None:  # HDF5-based: the HDF5 library detects truncation itself
+        return
+    size = path.stat().st_size
+    short = sorted((ends[n], n) for n in names if ends.get(n, 0) > size)
+    if short:
+        raise OceanDataError(
+            f"{path}: the file is truncated: {size} bytes, but its header places data of "
+            f"{', '.join(n for _, n in short)} beyond that (up to byte {short[-1][0]}; an "
+            f"interrupted download?)"
+        )
+
+
+def _check_velocity_variable(path: Path, var: xr.DataArray) -> None:
+    """Raise unless a velocity is in metres per second and not integers without scale_factor."""
+    units = var.attrs.get("units")
+    if units is None or str(units).strip() not in METRES_PER_SECOND:
+        raise OceanDataError(
+            f"{path}: {var.name} has units {units!r}; expected metres per second, one of "
+            f"{sorted(METRES_PER_SECOND)}"
+        )
+    stored = np.dtype(var.encoding.get("dtype", var.dtype))
+    if stored.kind in "iu" and "scale_factor" not in var.encoding:
+        raise OceanDataError(
+            f"{path}: {var.name} is stored as {stored} without scale_factor, so it would be "
+            f"read in whole metres per second; the packing attributes are missing (HYCOM "
+            f"packs int16 with scale_factor 0.001)"
+        )
+
+
+def _check_finite_coordinate(path: Path, name: str, values: np.ndarray, axis: str) -> None:
+    """Raise if coordinate ``name`` holds NaN / NaT, or a latitude outside [-90, 90]."""
+    values = np.asarray(values)
+    bad = np.isnat(values) if np.issubdtype(values.dtype, np.datetime64) else ~np.isfinite(values)
+    if axis == "lat":
+        bad |= np.abs(np.where(bad, 0.0, values)) > 90.0
+    if np.any(bad):
+        index = int(np.flatnonzero(bad)[0])
+        raise OceanDataError(
+            f"{path}: coordinate {name} has {int(bad.sum())} missing or invalid values of "
+            f"{values.size} (first at index {index}: {values[index]})"
+        )
+
+
+def _check_speed(path: Path, ds: xr.Dataset) -> None:
+    """Raise if the surface speed |(u, v)| exceeds :data:`MAX_SURFACE_SPEED` anywhere.
+
+    A component that is NaN where the other is not counts as 0, so a lone implausible
+    component is caught too.
+    """
+    u, v = ds["water_u"].values, ds["water_v"].values
+    speed = np.hypot(np.nan_to_num(u, nan=0.0), np.nan_to_num(v, nan=0.0))
+    too_fast = speed > MAX_SURFACE_SPEED
+    if not np.any(too_fast):
+        return
+    it, iy, ix = np.unravel_index(int(np.argmax(speed)), speed.shape)
+    pu, pv = u[it, iy, ix], v[it, iy, ix]
+    name, value = (
+        ("water_u", pu) if abs(np.nan_to_num(pu)) >= abs(np.nan_to_num(pv)) else ("water_v", pv)
+    )
+    raise OceanDataError(
+        f"{path}: {ds[name].attrs['file_name']} = {value:.4g} m/s at time "
+        f"{np.datetime_as_string(ds['time'].values[it], unit='s')}, "
+        f"lat {ds['lat'].values[iy]:.4f}, lon {ds['lon'].values[ix]:.4f} gives a surface speed "
+        f"of {speed[it, iy, ix]:.4g} m/s, above MAX_SURFACE_SPEED = {MAX_SURFACE_SPEED:g} m/s "
+        f"({int(too_fast.sum())} of {speed.size} points are): the file is damaged or its "
+        f"packing (scale_factor, add_offset) is wrong"
+    )
+
+
+def _check_duplicates_agree(
+    kept: list[tuple[Path, xr.Dataset]], path: Path, duplicates: xr.Dataset
+) -> None:
+    """Raise unless every time stamp of ``duplicates`` holds the same values in ``kept``.
+
+    Values are equal when they are identical or both NaN. The first (earliest) differing
+    time stamp is named, with the largest difference there.
+    """
+    for kept_path, earlier in kept:  # in time order, disjoint in time
+        common = np.intersect1d(earlier["time"].values, duplicates["time"].values)
+        if common.size == 0:
+            continue
+        a, b = earlier.sel(time=common), duplicates.sel(time=common)
+        differs = np.zeros(common.size, dtype=bool)
+        for name in ("water_u", "water_v"):
+            x, y = a[name].values, b[name].values
+            same = (x == y) | (np.isnan(x) & np.isnan(y))
+            differs |= ~same.all(axis=(1, 2))
+        if not np.any(differs):
+            continue
+        i = int(np.argmax(differs))
+        details = []
+        for name in ("water_u", "water_v"):
+            x, y = a[name].values[i], b[name].values[i]
+            one_nan = np.isnan(x) != np.isnan(y)
+            both = ~np.isnan(x) & ~np.isnan(y)
+            largest = float(np.max(np.abs(x - y)[both], initial=0.0))
+            original = a[name].attrs.get("file_name", name)
+            if np.any(one_nan):
+                details.append(f"{original}: {int(one_nan.sum())} cells NaN in only one file")
+            if largest > 0.0:
+                details.append(f"{original} differs by up to {largest:.4g} m/s")
+        raise OceanDataError(
+            f"{path}: time {np.datetime_as_string(common[i], unit='s')} is also in {kept_path} "
+            f"with different values ({'; '.join(details)}); refusing to choose one: remove "
+            f"one of the files or the overlap (identical duplicate time stamps are merged)"
+        )
 
 
 def _velocity_names(path: Path, raw: xr.Dataset, product: _Product) -> tuple[str, str]:
