@@ -566,7 +566,8 @@ def make_figures(
 
     makers: dict[str, Callable[[], Figure]] = {
         "potential": lambda: fig_potential(spec.swarm),
-        "missions": lambda: fig_missions(missions),
+        # a mission whose sampling failed has no Mission (None): nothing to draw
+        "missions": lambda: fig_missions([m for m in missions if m is not None]),
         "distributions": lambda: fig_distributions(results),
         "tradeoff": lambda: fig_tradeoff(results, _read_sweep(sweep)),
         "theory": lambda: fig_theory(results),

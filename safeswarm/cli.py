@@ -165,11 +165,12 @@ def _compare_spec(args: argparse.Namespace) -> StudySpec:
     """The study of ``compare``: the ``--spec`` TOML (or the defaults), then the flags given."""
     if args.spec:
         spec = load_spec(args.spec)
-    else:  # the quick default study: the synthetic Gulf, both settings, 20 missions of 48 h,
-        # every filter but the MPC filter, whose 25-90 ms per step would take most of the
-        # time (add it with --filters ...,mpc)
+    else:  # the quick default study: the synthetic Gulf, both settings, 20 missions of 48 h
+        # (sampled; with --missions FILE all of the file's), every filter but the MPC filter,
+        # whose 25-90 ms per step would take most of the time (add it with --filters ...,mpc)
         quick = tuple(FilterSpec(name) for name in FILTERS if name != "mpc")
-        spec = StudySpec(world=WorldSpec("gulf"), n_missions=20, hours=48.0, filters=quick)
+        n_quick = None if args.missions is not None else 20
+        spec = StudySpec(world=WorldSpec("gulf"), n_missions=n_quick, hours=48.0, filters=quick)
     changes: dict = {}
     if args.world is not None and args.world != spec.world.name:
         changes["world"] = WorldSpec(args.world)
@@ -190,12 +191,35 @@ def _compare_spec(args: argparse.Namespace) -> StudySpec:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
+    """Run the study, print its table; exit status 1 if every run of it failed."""
+    import warnings
+
+    from safeswarm.experiment.store import DamagedPartWarning
+
     spec = _compare_spec(args)
-    results = run_study(spec, args.out, executor=make_executor(args.workers, args.dask))
+    show = warnings.showwarning
+
+    def warn(message: Warning | str, category: type[Warning], *rest: object) -> None:
+        if issubclass(category, DamagedPartWarning):  # one line, as errors are
+            print(f"{args.prog}: warning: {message}", file=sys.stderr)
+        else:
+            show(message, category, *rest)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", DamagedPartWarning)
+        warnings.showwarning = warn
+        results = run_study(spec, args.out, executor=make_executor(args.workers, args.dask))
     n = results["mission"].nunique()
     print(f"safeswarm compare: {n} missions in world {spec.world.name}; run directory "
           f"{args.out}")  # fmt: skip
     print(format_summary(summary(results)), end="")
+    failed = results["error"] != ""
+    if len(results) and failed.all():  # nothing to compare: say so in the exit status
+        first = " ".join(str(results["error"].iloc[0]).splitlines())[:200]
+        print(f"{args.prog}: every run of the study failed ({len(results)} of {len(results)}); "
+              f"see the error column of {Path(args.out) / 'results.parquet'} "
+              f"(first: {first})", file=sys.stderr)  # fmt: skip
+        return 1
     return 0
 
 
@@ -236,8 +260,11 @@ def _add_compare(parser: argparse.ArgumentParser) -> None:
     add = parser.add_argument
     add("--spec", help="study spec (TOML); the flags below override it")
     add("--world", help="world: gulf (default) or double-gyre")
-    add("--n-missions", type=int, help="number of missions (default 20, or all of --missions)")
-    add("--missions", help="missions file (JSON list of missions, e.g. a run's missions.json)")
+    add("--n-missions", type=int,
+        help="number of missions: sampled ones (default 20), or the first ones of --missions "
+             "(default: all of the file)")  # fmt: skip
+    add("--missions", help="missions file (JSON list of missions, e.g. a run's missions.json); "
+                           "runs all of its missions unless --n-missions is given")  # fmt: skip
     add(
         "--filters", help=f"comma-separated filters from {','.join(FILTERS)} (default: all but mpc)"
     )

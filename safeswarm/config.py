@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 import numpy as np
 
-__all__ = ["JsonRecord", "SimSettings", "SwarmParams"]
+__all__ = ["JsonRecord", "SimSettings", "SwarmParams", "is_number"]
 
 
 class JsonRecord:
@@ -53,12 +55,38 @@ def _require(condition: bool, field: str, message: str) -> None:
         raise ValueError(f"{field}: {message}")
 
 
+def is_number(value: Any) -> bool:
+    """Whether ``value`` is a real number: an int or float (numpy's too), not a bool, not a
+    string."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
+
+
+def _number(value: Any, field: str) -> None:
+    """``ValueError`` naming ``field`` unless ``value`` is a real number (:func:`is_number`)."""
+    _require(is_number(value), field, f"expected a number, got {type(value).__name__} {value!r}")
+
+
 def _finite_positive(value: float, field: str) -> None:
+    _number(value, field)
     _require(
-        isinstance(value, int | float) and math.isfinite(value) and value > 0,
+        math.isfinite(value) and value > 0,
         field,
         f"must be a finite positive number, got {value!r}",
     )
+
+
+def _numbers(value: Any, field: str) -> np.ndarray:
+    """A list, tuple or array of real numbers as a float array; ``ValueError`` naming
+    ``field`` for strings, bools or other entries."""
+    if isinstance(value, np.ndarray):
+        ok = value.dtype.kind in "iuf"
+        bad = value.dtype
+    else:
+        items = list(value)
+        wrong = [v for v in items if not is_number(v)]
+        ok, bad = not wrong, (repr(wrong[0]) if wrong else "")
+    _require(ok, field, f"expected numbers, got {bad}")
+    return np.array(value, dtype=float)
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,11 +117,19 @@ class SwarmParams(JsonRecord):
     rho: float = 1.0
 
     def __post_init__(self) -> None:
-        if np.ndim(self.u_max) == 0:
-            _finite_positive(float(self.u_max), "u_max")
-            object.__setattr__(self, "u_max", float(self.u_max))
+        u_max = self.u_max
+        if isinstance(u_max, np.ndarray) and u_max.ndim == 0:
+            u_max = u_max[()]  # a 0-d array: its scalar
+        if is_number(u_max):
+            _finite_positive(u_max, "u_max")
+            object.__setattr__(self, "u_max", float(u_max))
         else:
-            arr = np.array(self.u_max, dtype=float)
+            _require(
+                isinstance(u_max, list | tuple | np.ndarray),
+                "u_max",
+                f"expected a number or a list of numbers, got {type(u_max).__name__} {u_max!r}",
+            )
+            arr = _numbers(u_max, "u_max")
             _require(arr.ndim == 1 and arr.size > 0, "u_max", "an array must be 1-D, non-empty")
             _require(
                 bool(np.all(np.isfinite(arr) & (arr > 0))),
@@ -104,8 +140,9 @@ class SwarmParams(JsonRecord):
             object.__setattr__(self, "u_max", arr)
         for name in ("r_com", "r_coll", "epsilon", "kappa"):
             _finite_positive(getattr(self, name), name)
+        _number(self.rho, "rho")
         _require(
-            isinstance(self.rho, int | float) and math.isfinite(self.rho),
+            math.isfinite(self.rho),
             "rho",
             f"must be finite, got {self.rho!r}",
         )
@@ -139,8 +176,15 @@ class SwarmParams(JsonRecord):
         return d
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> SwarmParams:
-        """Inverse of :meth:`to_dict`."""
+    def from_dict(cls, d: Mapping[str, Any]) -> SwarmParams:
+        """Inverse of :meth:`to_dict`.
+
+        Raises ``ValueError`` for keys that are not parameters (naming them) and for the
+        invalid values the constructor refuses.
+        """
+        known = [f.name for f in fields(cls)]
+        unknown = sorted(set(d) - set(known))
+        _require(not unknown, "swarm", f"unknown keys {unknown}; known: {known}")
         return cls(**d)
 
 

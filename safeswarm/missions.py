@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from safeswarm.config import JsonRecord
+from safeswarm.config import JsonRecord, is_number
 from safeswarm.geo import LocalFrame
 
 __all__ = [
@@ -41,6 +42,40 @@ def as_positions(xy: Any, name: str = "positions") -> np.ndarray:
         bad = np.flatnonzero(~np.all(np.isfinite(arr), axis=1))
         raise ValueError(f"{name}: non-finite coordinates in rows {bad[:10].tolist()}")
     return arr
+
+
+def _check_numbers(value: Any, name: str) -> None:
+    """``ValueError`` naming ``name`` unless ``value`` holds only real numbers: an array of
+    integer or float dtype, or nested lists/tuples of ints and floats (no strings, no bools,
+    which ``numpy.asarray(..., dtype=float)`` would turn into numbers)."""
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind not in "iuf":
+            raise ValueError(f"{name}: expected numbers, got an array of dtype {value.dtype}")
+        return
+    stack = [value]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, list | tuple):
+            stack.extend(reversed(item))
+        elif isinstance(item, np.ndarray):
+            _check_numbers(item, name)
+        elif not is_number(item):
+            raise ValueError(f"{name}: expected numbers, got {type(item).__name__} {item!r}")
+
+
+def _first_coincident(starts: np.ndarray) -> tuple[int, int] | None:
+    """The first pair (i, j), i < j, of vessels with exactly equal start positions, or None.
+
+    Rows sorted lexicographically put equal positions side by side: O(N log N).
+    """
+    order = np.lexsort((starts[:, 1], starts[:, 0]))
+    ranked = starts[order]
+    same = np.flatnonzero(np.all(ranked[1:] == ranked[:-1], axis=1))
+    if same.size == 0:
+        return None
+    pairs = np.sort(np.column_stack([order[same], order[same + 1]]), axis=1)
+    i, j = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))[0]]
+    return int(i), int(j)
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,7 +109,27 @@ class Mission(JsonRecord):
     name: str = ""
 
     def __post_init__(self) -> None:
+        """Check types first (numbers are ints or floats, never strings or bools), then values:
+        positions of shape (N, 2), finite, no two vessels at the same point; a finite target,
+        t0; a finite positive radius and duration. ``ValueError`` names the field."""
+        for name in ("t0", "target_radius", "duration"):
+            value = getattr(self, name)
+            if not is_number(value):
+                raise ValueError(f"{name}: expected a number, got {type(value).__name__} {value!r}")
+        _check_numbers(self.starts, "starts")
+        _check_numbers(self.target, "target")
+        if not isinstance(self.name, str):
+            raise ValueError(
+                f"name: expected a string, got {type(self.name).__name__} {self.name!r}"
+            )
         starts = as_positions(self.starts, "starts").copy()
+        pair = _first_coincident(starts)
+        if pair is not None:
+            i, j = pair
+            raise ValueError(
+                f"starts: vessels {i} and {j} start at the same point {starts[i].tolist()} "
+                "(coincident vessels never separate)"
+            )
         starts.setflags(write=False)
         object.__setattr__(self, "starts", starts)
         target = np.asarray(self.target, dtype=float)
@@ -112,6 +167,10 @@ class Mission(JsonRecord):
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Mission:
+        """Inverse of :meth:`to_dict`; ``ValueError`` for anything but a table (a dict)."""
+        if not isinstance(d, Mapping):
+            shown = "null" if d is None else f"{type(d).__name__} {d!r}"
+            raise ValueError(f"expected a mission table (JSON object), got {shown}")
         d = dict(d)
         frame = d.pop("frame", None)
         return cls(frame=None if frame is None else LocalFrame(**frame), **d)

@@ -111,7 +111,7 @@ def test_a_study_gives_one_row_per_mission_setting_and_filter(serial_run):
     assert (df.groupby(["mission", "setting"])["hj_seconds"].nunique() == 1).all()
     pd.testing.assert_frame_equal(Run.open(out).results, df)
     assert sorted(p.name for p in (out / "parts").iterdir()) == sorted(
-        f"mission_{i:05d}.{ext}" for i in range(3) for ext in ("json", "parquet")
+        f"mission_{i:05d}.{ext}" for i in range(3) for ext in ("json", "parquet", "sha256")
     )
     # the sampled missions are stored, and they are the world's missions
     world = DoubleGyreWorld()

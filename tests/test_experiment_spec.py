@@ -91,12 +91,66 @@ def test_toml_spec_is_parsed_once_into_frozen_dataclasses(tmp_path):
         ({"planner": {"dx": -1.0}}, "planner.dx"),
         ({"swarm": {"r_com": 90.0, "epsilon": 10.0}}, "r_coll: must be smaller than r_com"),
         ({"sim": {"dt": 600.0, "substep": 70.0}}, "integer multiple"),
-        ({"planner": {"grid": 3}}, "invalid spec"),
+        ({"planner": {"grid": 3}}, "planner: unknown keys ['grid']; known: ['dx'"),
     ],
 )
 def test_bad_spec_entries_are_rejected_with_their_name(data, message):
     with pytest.raises(StudyError, match=message.replace("[", r"\[").replace("]", r"\]")):
         spec_from_dict(data)
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        ({"save_trajectories": "no"}, "save_trajectories: expected true or false, got 'no'"),
+        ({"save_trajectories": 1}, "save_trajectories: expected true or false, got 1"),
+        ({"n_missions": True}, "n_missions: expected an integer, got true"),
+        ({"n_missions": 3.0}, "n_missions: expected an integer, got 3.0"),
+        ({"n_agents": 4.5}, "n_agents: expected an integer, got 4.5"),
+        ({"seed": True}, "seed: expected an integer, got true"),
+        ({"hours": True}, "hours: expected a number, got true"),
+        ({"hours": "48"}, "hours: expected a number, got '48'"),
+        ({"hours": 1e300}, "hours: 1e+300 is longer than the longest mission (MAX_HOURS = 87660"),
+        ({"missions_file": 5}, "missions_file: expected a string (a path), got 5"),
+        ({"settings": "hc-hc"}, "settings: expected a list of strings, got 'hc-hc'"),
+        ({"settings": ["hc-hc", 3]}, "settings: expected a list of strings, got ['hc-hc', 3]"),
+        ({"filters": 3}, "filters: expected a list of filter tables, got 3"),
+        ({"filters": "lisic"}, "filters: expected a list of filter tables, got 'lisic'"),
+        ({"filters": [{"name": 3}]}, "filters[0].name: expected a string, got 3"),
+        ({"filters": [{"name": "lisic", "label": 2}]}, "filters[0].label: expected a string"),
+        ({"world": {"name": 3}}, "world.name: expected a string, got 3"),
+        ({"world": 3}, "world: expected a table, got 3"),
+        ({"swarm": {"u_max": "0.1"}}, "swarm.u_max: expected a number or a list of numbers"),
+        ({"swarm": {"u_max": ["0.1", 0.2]}}, "swarm.u_max: expected numbers, got '0.1'"),
+        ({"swarm": {"u_max": True}}, "swarm.u_max: expected a number or a list of numbers"),
+        ({"swarm": {"r_com": True}}, "swarm.r_com: expected a number, got bool True"),
+        ({"swarm": {"kappa": "2"}}, "swarm.kappa: expected a number, got str '2'"),
+        ({"swarm": {"r_comm": 1.0}}, "swarm: unknown keys ['r_comm']; known: ['u_max'"),
+        ({"sim": {"dt": "600"}}, "sim.dt: expected a number, got str '600'"),
+        ({"sim": {"substep": False}}, "sim.substep: expected a number, got bool False"),
+        ({"sim": {"step": 60.0}}, "sim: unknown keys ['step']"),
+        ({"planner": {"dx": "5000"}}, "planner.dx: expected a number, got '5000'"),
+        ({"planner": {"margin": True}}, "planner.margin: expected a number, got true"),
+        (
+            {"planner": {"scheme": "weno3"}},
+            "planner.scheme: unknown scheme 'weno3'; known: ['eno2'",
+        ),
+        ({"planner": {"scheme": 5}}, "planner.scheme: expected a string, got 5"),
+        ({"planner": {"horizon": 1e300}}, "planner.horizon: 1e+300 s is longer than the longest"),
+    ],
+)
+def test_spec_types_are_checked_before_values_and_named(data, message):
+    with pytest.raises(StudyError) as err:
+        spec_from_dict(data)
+    assert message in str(err.value)
+
+
+def test_valid_spec_values_are_kept_as_given():
+    spec = spec_from_dict({"hours": 12, "save_trajectories": True, "swarm": {"u_max": [0.1, 1]}})
+    assert spec.hours == 12.0 and isinstance(spec.hours, float) and spec.save_trajectories is True
+    np.testing.assert_array_equal(spec.swarm.u_max, [0.1, 1.0])
+    assert StudySpec(settings=["fc-hc"], filters=[FilterSpec("lisic")]).settings == ("fc-hc",)
+    assert spec_from_dict({"hours": 87_660.0}).hours == 87_660.0  # ten years: the bound
 
 
 def test_missing_or_broken_spec_files_are_named(tmp_path):
@@ -132,7 +186,8 @@ def test_check_study_rejects_names_parameters_and_missions(tmp_path):
     path = _missions_file(tmp_path, [inside, outside])
     with pytest.raises(StudyError, match=r"mission 1: .*outside the field's domain"):
         check_study(StudySpec(missions_file=path))
-    assert check_study(StudySpec(missions_file=path, n_missions=1)) == [inside]
+    lisic = (FilterSpec("lisic"),)  # two vessels: too few for the reactive filter
+    assert check_study(StudySpec(missions_file=path, n_missions=1, filters=lisic)) == [inside]
     with pytest.raises(StudyError, match="n_missions = 5 but"):
         check_study(StudySpec(missions_file=path, n_missions=5))
     far_target = Mission(t0=0.0, starts=[[50e3, 50e3]], target=(250e3, 90e3))

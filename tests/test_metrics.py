@@ -167,7 +167,7 @@ def test_reached_fraction_and_mean_time_to_target():
     target, radius = (100_000.0, 0.0), 11_100.0
     edge = 100_000.0 - radius  # exactly on the disk boundary: counts as reached
     xs = [
-        [0.0, 0.0, 0.0],
+        [0.0, 1.0, 2.0],  # apart: a mission refuses coincident starts
         [50_000.0, 0.0, 0.0],
         [100_000.0, 40_000.0, 1000.0],  # vessel 0 inside at 2 h
         [60_000.0, edge, 2000.0],  # vessel 0 has left again; vessel 1 on the boundary at 3 h

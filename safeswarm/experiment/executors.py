@@ -1,40 +1,88 @@
 """Executors: where the missions of a study run. One task per mission, results as they finish.
 
 Every executor runs the same pure top-level function on the same tasks, so the results do
-not depend on the executor (each mission seeds its own generators). A worker process that
-dies mid-task has its mission rerun: :class:`ProcessExecutor` restarts its pool on
-``BrokenProcessPool`` (up to ``max_restarts`` times), Dask reschedules the tasks of a lost
-worker by itself (up to ``distributed.scheduler.allowed-failures``) and ``retries`` reruns
-tasks that raised.
+not depend on the executor (each mission seeds its own generators). Tasks are drawn from an
+iterable as they are needed: :class:`ProcessExecutor` and :class:`DaskExecutor` keep a
+bounded window of tasks in flight (:attr:`~ProcessExecutor.window`, twice the workers by
+default) and top it up as results arrive, so a study of any size holds a few tasks in
+memory. A worker process that dies mid-task has its mission rerun: :class:`ProcessExecutor`
+restarts its pool on ``BrokenProcessPool`` (up to ``max_restarts`` times), Dask reschedules
+the tasks of a lost worker by itself (up to ``distributed.scheduler.allowed-failures``) and
+``retries`` reruns tasks that raised. The workers of a :class:`ProcessExecutor` end with
+the process that started them, even when it is killed (``kill -9``).
 """
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing
 import os
-from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from typing import Protocol, TypeVar
+from itertools import islice
+from typing import Any, Protocol, TypeVar
 
 __all__ = ["DaskExecutor", "Executor", "ProcessExecutor", "SerialExecutor", "make_executor"]
 
 T = TypeVar("T")
 R = TypeVar("R")
+_END = object()  # end of the task iterator
+
+#: ``prctl`` option: the signal a process gets when the thread that started it ends.
+_PR_SET_PDEATHSIG = 1
+#: How often [s] a worker checks that the process that started it is still there.
+_PARENT_POLL_SECONDS = 0.5
 
 
 class Executor(Protocol):
-    """Runs ``fn`` on every task and yields the results in completion order."""
+    """Runs ``fn`` on every task and yields the results in completion order.
 
-    def run(self, fn: Callable[[T], R], tasks: Sequence[T]) -> Iterator[R]: ...
+    ``tasks`` is any iterable, drawn from as tasks are started (it may be a generator).
+    """
+
+    def run(self, fn: Callable[[T], R], tasks: Iterable[T]) -> Iterator[R]: ...
 
 
 class SerialExecutor:
     """In this process, one task after the other (in order)."""
 
-    def run(self, fn: Callable[[T], R], tasks: Sequence[T]) -> Iterator[R]:
+    def run(self, fn: Callable[[T], R], tasks: Iterable[T]) -> Iterator[R]:
         for task in tasks:
             yield fn(task)
+
+
+def _watch_parent(parent: int) -> None:
+    """Poll ``os.getppid()`` and end this process once it is no longer ``parent``."""
+    while os.getppid() == parent:
+        time.sleep(_PARENT_POLL_SECONDS)
+    os._exit(1)
+
+
+def _exit_with_parent(parent: int) -> None:
+    """Pool initializer: make this worker end when its parent process ``parent`` ends.
+
+    On Linux the kernel sends SIGKILL when the parent's thread that started the worker
+    ends (``prctl(PR_SET_PDEATHSIG)``; :class:`ProcessExecutor` starts workers from the
+    thread that consumes its results, which lives as long as the pool). Everywhere, a
+    daemon thread polls ``os.getppid()`` and exits the process once the parent is gone
+    (a worker is then reparented), which also covers a parent that died before the
+    ``prctl`` call.
+    """
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) != 0:
+            err = ctypes.get_errno()  # the polling thread below still ends the worker
+            print(f"safeswarm worker: prctl(PR_SET_PDEATHSIG) failed: {os.strerror(err)}",
+                  file=sys.stderr)  # fmt: skip
+    if os.getppid() != parent:
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True,
+                     name="safeswarm-exit-with-parent").start()  # fmt: skip
 
 
 class ProcessExecutor:
@@ -47,38 +95,80 @@ class ProcessExecutor:
     max_restarts : int
         How often a broken pool (a worker killed mid-task) is replaced and its unfinished
         tasks resubmitted before giving up with ``RuntimeError``.
+    window : int, optional
+        Most tasks submitted and not yet returned (default: twice ``workers``).
     """
 
-    def __init__(self, workers: int | None = None, max_restarts: int = 3) -> None:
+    def __init__(
+        self, workers: int | None = None, max_restarts: int = 3, window: int | None = None
+    ) -> None:
         self.workers = workers or os.cpu_count() or 1
         if self.workers < 1:
             raise ValueError(f"workers: must be >= 1, got {workers!r}")
         self.max_restarts = max_restarts
+        self.window = window or 2 * self.workers
+        if self.window < 1:
+            raise ValueError(f"window: must be >= 1, got {window!r}")
 
-    def run(self, fn: Callable[[T], R], tasks: Sequence[T]) -> Iterator[R]:
-        pending = dict(enumerate(tasks))
+    def run(self, fn: Callable[[T], R], tasks: Iterable[T]) -> Iterator[R]:
+        source = iter(tasks)
+        retry: list[T] = []  # tasks in flight when a pool broke: submitted first
         restarts = 0
         context = multiprocessing.get_context("spawn")
-        while pending:
-            pool = ProcessPoolExecutor(min(self.workers, len(pending)), mp_context=context)
-            futures: dict[Future, int] = {pool.submit(fn, t): k for k, t in pending.items()}
+        while True:
+            pool = ProcessPoolExecutor(
+                self.workers,
+                mp_context=context,
+                initializer=_exit_with_parent,
+                initargs=(os.getpid(),),
+            )
+            running: dict[Future, T] = {}
             try:
-                for future in as_completed(futures):
-                    result = future.result()
-                    del pending[futures[future]]
-                    yield result
+                self._top_up(pool, fn, running, retry, source)
+                while running:
+                    done, _ = wait(running, return_when=FIRST_COMPLETED)
+                    for future in done:
+                        result = future.result()  # BrokenProcessPool: handled below
+                        del running[future]
+                        self._top_up(pool, fn, running, retry, source)
+                        yield result
+                return  # every task done
             except BrokenProcessPool as err:
                 restarts += 1
                 if restarts > self.max_restarts:
                     raise RuntimeError(
-                        f"worker processes died {restarts} times; {len(pending)} tasks unfinished"
+                        f"worker processes died {restarts} times; "
+                        f"{len(running) + len(retry)} tasks unfinished"
                     ) from err
-                for future, key in futures.items():  # keep what finished before the break
-                    if key in pending and future.done() and future.exception() is None:
-                        del pending[key]
+                for future, task in running.items():  # keep what finished before the break
+                    if future.done() and not future.cancelled() and future.exception() is None:
                         yield future.result()
+                    else:
+                        retry.append(task)
             finally:
                 pool.shutdown(wait=True, cancel_futures=True)
+
+    def _top_up(
+        self,
+        pool: ProcessPoolExecutor,
+        fn: Callable[[T], R],
+        running: dict[Future, T],
+        retry: list[T],
+        source: Iterator[T],
+    ) -> None:
+        """Submit tasks (those to retry first, then new ones) until :attr:`window` run."""
+        while len(running) < self.window:
+            if retry:
+                task = retry.pop()
+            else:
+                task = next(source, _END)
+                if task is _END:
+                    return
+            try:
+                running[pool.submit(fn, task)] = task
+            except BrokenProcessPool:
+                retry.append(task)
+                raise
 
 
 class DaskExecutor:
@@ -94,6 +184,9 @@ class DaskExecutor:
         Local cluster with worker processes (default) or threads in this process.
     retries : int
         Reruns of a task that raised (a lost worker's tasks are rescheduled by Dask).
+    window : int, optional
+        Most tasks submitted and not yet returned (default: twice the cluster's threads,
+        or of ``workers`` if more).
     """
 
     def __init__(
@@ -102,13 +195,15 @@ class DaskExecutor:
         workers: int | None = None,
         processes: bool = True,
         retries: int = 2,
+        window: int | None = None,
     ) -> None:
         self.address = address
         self.workers = workers or os.cpu_count() or 1
         self.processes = processes
         self.retries = retries
+        self.window = window
 
-    def run(self, fn: Callable[[T], R], tasks: Sequence[T]) -> Iterator[R]:
+    def run(self, fn: Callable[[T], R], tasks: Iterable[T]) -> Iterator[R]:
         from dask.distributed import Client, LocalCluster
         from dask.distributed import as_completed as dask_completed
 
@@ -120,10 +215,19 @@ class DaskExecutor:
             )  # fmt: skip
         client = Client(cluster if cluster is not None else self.address)
         try:
-            futures = client.map(fn, list(tasks), retries=self.retries, pure=False)
-            for future in dask_completed(futures):
-                yield future.result()
+            window = self.window or 2 * max(sum(client.nthreads().values()), self.workers)
+            source = iter(tasks)
+
+            def submit(task: T) -> Any:  # a dask Future
+                return client.submit(fn, task, retries=self.retries, pure=False)
+
+            futures = dask_completed([submit(task) for task in islice(source, window)])
+            for future in futures:
+                result = future.result()
                 future.release()
+                for task in islice(source, 1):  # top up: one task in for each result out
+                    futures.add(submit(task))
+                yield result
         finally:
             client.close()
             if cluster is not None:

@@ -28,7 +28,13 @@ from tqdm import tqdm
 
 from safeswarm.experiment.executors import Executor, SerialExecutor
 from safeswarm.experiment.planning import SharedPlan, SharedPlanPolicy
-from safeswarm.experiment.spec import DEFAULT_N_MISSIONS, FilterSpec, StudyError, StudySpec
+from safeswarm.experiment.spec import (
+    DEFAULT_N_MISSIONS,
+    MAX_HOURS,
+    FilterSpec,
+    StudyError,
+    StudySpec,
+)
 from safeswarm.experiment.store import Run, RunStore, load_missions, trajectory_name
 from safeswarm.experiment.worlds import WORLDS, Forecast, Sample, World
 from safeswarm.filters import (
@@ -39,6 +45,8 @@ from safeswarm.filters import (
     SafetyFilter,
     build,
 )
+from safeswarm.filters.registry import min_agents
+from safeswarm.graph import pairwise_distances
 from safeswarm.hjr.planner import HJPlanner
 from safeswarm.hjr.settings import HJSettings
 from safeswarm.hjr.tube import ValueTube
@@ -93,7 +101,17 @@ def hj_settings(spec: StudySpec, world: World) -> HJSettings:
     return spec.planner.hj(world.hj_dx)
 
 
+def _collided_starts(mission: Mission, r_coll: float) -> tuple[int, int, float] | None:
+    """The first pair (i, j, distance) of vessels that start closer than ``r_coll``."""
+    d = pairwise_distances(mission.starts)
+    i, j = np.nonzero(np.triu(d < r_coll, k=1))
+    return None if i.size == 0 else (int(i[0]), int(j[0]), float(d[i[0], j[0]]))
+
+
 def _file_missions(spec: StudySpec, world: World) -> list[Mission]:
+    """The missions of the study's file (its first ``n_missions``), each checked: inside the
+    world (:meth:`World.check_mission`), no longer than :data:`MAX_HOURS`, and no two
+    vessels closer than ``swarm.r_coll`` (already collided) at the start."""
     missions = load_missions(spec.missions_file)
     if spec.n_missions is not None:
         if spec.n_missions > len(missions):
@@ -102,26 +120,73 @@ def _file_missions(spec: StudySpec, world: World) -> list[Mission]:
             )
         missions = missions[: spec.n_missions]
     for i, mission in enumerate(missions):
+        where = f"{spec.missions_file}: mission {i}"
         try:
             world.check_mission(mission)
         except StudyError as err:
-            raise StudyError(f"{spec.missions_file}: mission {i}: {err}") from err
+            raise StudyError(f"{where}: {err}") from err
+        if mission.duration > MAX_HOURS * 3600.0:
+            raise StudyError(
+                f"{where}: duration {mission.duration!r} s is longer than the longest mission "
+                f"(MAX_HOURS = {MAX_HOURS:g} h, ten years)"
+            )
+        collided = _collided_starts(mission, spec.swarm.r_coll)
+        if collided is not None:
+            a, b, dist = collided
+            raise StudyError(
+                f"{where}: vessels {a} and {b} start {dist:.6g} m apart, closer than "
+                f"swarm.r_coll = {spec.swarm.r_coll:g} m (they have already collided)"
+            )
     return missions
+
+
+def _check_fleets(
+    spec: StudySpec, registry: FilterRegistry, missions: Sequence[Mission] | None
+) -> None:
+    """Every fleet against ``swarm.u_max`` (one entry per vessel, if a list) and against the
+    smallest fleet of each filter (:func:`~safeswarm.filters.registry.min_agents`)."""
+    if missions is None:
+        fleets = [(spec.n_agents, f"n_agents = {spec.n_agents}")]
+    else:
+        fleets = [(m.n_agents, f"mission {i} of {spec.missions_file} has {m.n_agents} vessels")
+                  for i, m in enumerate(missions)]  # fmt: skip
+    for n, fleet in fleets:
+        if isinstance(spec.swarm.u_max, np.ndarray) and spec.swarm.u_max.size != n:
+            raise StudyError(
+                f"swarm.u_max: has {spec.swarm.u_max.size} entries (one per vessel) but {fleet}"
+            )
+        for fspec in spec.filters:
+            least = min_agents(registry[fspec.name])
+            if n < least:
+                raise StudyError(
+                    f"filter {fspec.key!r}: needs at least {least} vessels, but {fleet}"
+                )
 
 
 def check_study(spec: StudySpec, filters: FilterRegistry = FILTERS) -> list[Mission] | None:
     """Check a study before any work and return the missions of its missions file.
 
-    Builds the world and every filter once and loads and checks the missions file's
-    missions; a study without one samples its missions inside the mission tasks (None).
+    Builds the world, the planner's HJ settings and every filter once (which checks the
+    filters' argument types against their constructors,
+    :func:`~safeswarm.filters.registry.check_argument_types`), loads and checks the
+    missions file's missions, and checks every fleet (sampled studies: ``n_agents``; a
+    missions file: each mission's) against ``swarm.u_max`` and the filters' smallest fleets.
+    A study without a missions file samples its missions inside the mission tasks (None).
 
     Raises
     ------
     StudyError
-        Unknown world or filter, bad parameters, missing or invalid missions file, a mission
-        outside the world's domain or time range.
+        Unknown world or filter, bad parameters or argument types, missing or invalid
+        missions file, a mission outside the world's domain or time range, longer than
+        :data:`~safeswarm.experiment.spec.MAX_HOURS` or with vessels closer than
+        ``swarm.r_coll`` at the start, a per-vessel ``u_max`` of another length than a
+        fleet, a fleet too small for a filter (the reactive one needs 3 vessels).
     """
     world = build_world(spec)
+    try:
+        hj_settings(spec, world)
+    except ValueError as err:
+        raise StudyError(f"planner: {err}") from err
     for fspec in spec.filters:
         try:
             build_filter(fspec, spec, filters)
@@ -129,7 +194,9 @@ def check_study(spec: StudySpec, filters: FilterRegistry = FILTERS) -> list[Miss
             if isinstance(err, StudyError):
                 raise
             raise StudyError(f"filter {fspec.key!r}: {err}") from err
-    return None if spec.missions_file is None else _file_missions(spec, world)
+    missions = None if spec.missions_file is None else _file_missions(spec, world)
+    _check_fleets(spec, filters, missions)
+    return missions
 
 
 class TimedFilter(SafetyFilter):
@@ -184,19 +251,25 @@ class MissionTask:
 
 @dataclass(frozen=True)
 class MissionResult:
-    """The mission, its rows (one per setting x filter) and its trajectories by file name."""
+    """The mission, its rows (one per setting x filter) and its trajectories by file name.
+
+    ``mission`` is None when the task could not sample it: every row then carries the
+    sampling error.
+    """
 
     index: int
-    mission: Mission
+    mission: Mission | None
     rows: list[dict[str, Any]]
     trajectories: dict[str, xr.Dataset]
 
 
-def _error_fields(err: BaseException) -> dict[str, str]:
-    """``error``: "Type: message"; ``error_where``: the innermost frame, "file.py:line in f"."""
+def _error_fields(err: BaseException, stage: str = "") -> dict[str, str]:
+    """``error``: "Type: message" (after "stage: " if given); ``error_where``: the innermost
+    frame, "file.py:line in f"."""
     frames = traceback.extract_tb(err.__traceback__)
     where = f"{Path(frames[-1].filename).name}:{frames[-1].lineno} in {frames[-1].name}"
-    return {"error": f"{type(err).__name__}: {err}", "error_where": where}
+    prefix = f"{stage}: " if stage else ""
+    return {"error": f"{prefix}{type(err).__name__}: {err}", "error_where": where}
 
 
 def _setting_forecast(setting: str, world: World, sample: Sample, task: MissionTask) -> Forecast:
@@ -247,30 +320,37 @@ def _reusable(tube: ValueTube | None, planner: HJPlanner, mission: Mission) -> b
 def _run_setting(
     task: MissionTask, setting: str, world: World, sample: Sample
 ) -> tuple[list[dict[str, Any]], dict[str, xr.Dataset]]:
-    """The rows (and trajectories) of every filter of one mission in one setting."""
+    """The rows (and trajectories) of every filter of one mission in one setting.
+
+    A set-up that raises (the forecast, the planner, the shared plan's first solve) gives
+    every filter of the setting a row with that error ("forecast: ..." or "planner: ...").
+    """
     spec, mission = task.spec, sample.mission
-    forecast = _setting_forecast(setting, world, sample, task)
-    u_max = float(np.min(spec.swarm.u_max_array(mission.n_agents)))
-    planner = HJPlanner(
-        forecast.planner, u_max, margin=spec.planner.margin, horizon=spec.planner.horizon,
-        settings=hj_settings(spec, world), schedule=forecast.schedule,
-    )  # fmt: skip
-    first = sample.hindcast_tube if setting == "hc-hc" else None
-    if not _reusable(first, planner, mission):
-        first = None
+    planner: HJPlanner | None = None
+    first: ValueTube | None = None
     plan: SharedPlan | None = None
-    plan_error: dict[str, str] = {}
+    setup_error: dict[str, str] = {}
+    stage = "forecast"
     try:
+        forecast = _setting_forecast(setting, world, sample, task)
+        stage = "planner"
+        u_max = float(np.min(spec.swarm.u_max_array(mission.n_agents)))
+        planner = HJPlanner(
+            forecast.planner, u_max, margin=spec.planner.margin, horizon=spec.planner.horizon,
+            settings=hj_settings(spec, world), schedule=forecast.schedule,
+        )  # fmt: skip
+        first = sample.hindcast_tube if setting == "hc-hc" else None
+        if not _reusable(first, planner, mission):
+            first = None
         plan = SharedPlan(planner, mission, first)
-    except Exception as err:  # noqa: BLE001 - a failed solve is recorded in the rows
-        plan_error = _error_fields(err)
-        plan_error["error"] = f"planner: {plan_error['error']}"
+    except Exception as err:  # noqa: BLE001 - a failed set-up is recorded in the rows
+        setup_error = _error_fields(err, stage)
     rows: list[dict[str, Any]] = []
     trajectories: dict[str, xr.Dataset] = {}
     for fspec in spec.filters:
         row: dict[str, Any] = {"mission": task.index, "setting": setting, "filter": fspec.key}
         if plan is None:
-            row.update(plan_error)
+            row.update(setup_error)
         else:
             try:
                 metrics, traj = _run_filter(task, fspec, plan, sample, forecast)
@@ -280,7 +360,8 @@ def _run_setting(
             except Exception as err:  # noqa: BLE001 - a failing filter is a result row
                 row.update(_error_fields(err))
         rows.append(row)
-    hj_seconds = float(sum(planner.solve_seconds))  # all solves, lazy ones included
+    # all solves, lazy ones included (none if the planner could not be built)
+    hj_seconds = float(sum(planner.solve_seconds)) if planner is not None else math.nan
     for row in rows:
         row["hj_seconds"] = hj_seconds
         row["hj_reused"] = first is not None
@@ -288,6 +369,7 @@ def _run_setting(
 
 
 def _sample(task: MissionTask, world: World) -> Sample:
+    """The task's mission (sampled by the world unless the task carries it) and its truth."""
     spec = task.spec
     if task.mission is None:
         return world.sample(task.index, spec.seed, spec.n_agents, spec.duration,
@@ -295,9 +377,20 @@ def _sample(task: MissionTask, world: World) -> Sample:
     return Sample(task.mission, world.truth(task.mission, task.index, spec.seed))
 
 
-def _mission_run(task: MissionTask) -> tuple[MissionResult, Sample]:
+def _mission_run(task: MissionTask) -> tuple[MissionResult, Sample | None]:
+    """Every setting and filter of one mission, and its sample (None if sampling failed:
+    then every setting x filter has a row with the error, "sampling: ...")."""
     world = build_world(task.spec)
-    sample = _sample(task, world)
+    try:
+        sample = _sample(task, world)
+    except Exception as err:  # noqa: BLE001 - a failed sampling is recorded in the rows
+        failure = _error_fields(err, "sampling")
+        rows = [
+            {"mission": task.index, "setting": setting, "filter": fspec.key, **failure}
+            for setting in task.spec.settings
+            for fspec in task.spec.filters
+        ]
+        return MissionResult(task.index, None, rows, {}), None
     rows: list[dict[str, Any]] = []
     trajectories: dict[str, xr.Dataset] = {}
     for setting in task.spec.settings:
@@ -320,6 +413,12 @@ def run_mission(task: MissionTask) -> MissionResult:
     by its filters), ``hj_reused`` (the HC-HC planner took the sampler's hindcast tube),
     ``sim_seconds``, ``filter_ms_per_step`` (:attr:`TimedFilter.ms_per_step`), ``error``
     and ``error_where`` (empty if the run succeeded).
+
+    Nothing of one mission stops the study: a sampling that raises gives every setting x
+    filter a row with ``error`` "sampling: Type: message" (and ``MissionResult.mission``
+    None); a setting whose forecast, planner or first HJ solve raises gives its filters
+    rows with "forecast: ..." or "planner: ..." (``hj_seconds`` NaN if no planner was
+    built); a filter or simulation that raises gives its own row the error.
     """
     return _mission_run(task)[0]
 
@@ -356,26 +455,36 @@ def run_study(
     Raises
     ------
     StudyError
-        Before any work, for everything :func:`check_study` and :meth:`RunStore.open` check.
+        Before any work, for everything :func:`check_study` and :meth:`RunStore.open` check
+        (the run directory in use by another study, not this study's, damaged or not
+        writable); at the end, a part damaged while the study ran (rerun to recompute it).
+
+    Notes
+    -----
+    The run directory stays locked while the study runs. Stored parts are verified first
+    (:meth:`RunStore.verified`: damaged ones are moved aside with a warning and computed
+    again). The tasks are generated as the executor asks for them, so the task list of a
+    study is never built whole.
     """
     missions = check_study(spec, filters)
     n = n_study_missions(spec) if missions is None else len(missions)
-    store = RunStore.open(out, spec, missions)
-    done = store.completed()
-    tasks = [
-        MissionTask(spec, i, None if missions is None else missions[i], dict(filters))
-        for i in range(n)
-        if i not in done
-    ]
     executor = executor or SerialExecutor()
-    with tqdm(
-        total=n, initial=n - len(tasks), unit="mission", desc="missions", file=sys.stderr,
-        disable=not progress, dynamic_ncols=True,
-    ) as bar:  # fmt: skip
-        for result in executor.run(run_mission, tasks):
-            store.write_mission(result.index, result.rows, result.trajectories, result.mission)
-            bar.update()
-    return store.consolidate(n)
+    with RunStore.open(out, spec, missions) as store:
+        done = store.verified(n)
+        tasks = (
+            MissionTask(spec, i, None if missions is None else missions[i], dict(filters))
+            for i in range(n)
+            if i not in done
+        )
+        with tqdm(
+            total=n, initial=len(done), unit="mission", desc="missions", file=sys.stderr,
+            disable=not progress, dynamic_ncols=True,
+        ) as bar:  # fmt: skip
+            for result in executor.run(run_mission, tasks):
+                store.write_mission(result.index, result.rows, result.trajectories,
+                                    result.mission)  # fmt: skip
+                bar.update()
+        return store.consolidate(n)
 
 
 def replay(

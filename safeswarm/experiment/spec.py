@@ -39,10 +39,12 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from safeswarm.config import SimSettings, SwarmParams
+from safeswarm.config import SimSettings, SwarmParams, is_number
+from safeswarm.hjr.schemes import SCHEMES
 from safeswarm.hjr.settings import HJSettings
 
 __all__ = [
+    "MAX_HOURS",
     "SETTINGS",
     "FilterSpec",
     "PlannerSpec",
@@ -60,12 +62,38 @@ SETTINGS: tuple[str, ...] = ("hc-hc", "fc-hc")
 #: Number of sampled missions when neither ``n_missions`` nor a missions file is given.
 DEFAULT_N_MISSIONS = 10
 
+#: Longest mission a study runs [h]: ten years (of 365.25 days). It bounds ``hours``, a
+#: missions file's durations and ``planner.horizon``; the synthetic Gulf spans 40 years and
+#: the paper's missions last 144 h, so only a mistyped value (``hours = 1e300``) is refused.
+MAX_HOURS: float = 10 * 365.25 * 24.0
+
 Params = tuple[tuple[str, Any], ...]
 _LABEL = re.compile(r"[A-Za-z0-9._-]+")
 
 
 class StudyError(ValueError):
     """A study cannot start: bad spec, bad missions, or a run directory of another study."""
+
+
+def _shown(value: Any) -> str:
+    """A value as a spec writer sees it: ``true``/``false`` for bools, else its repr."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return repr(value)
+
+
+def _expect(condition: bool, key: str, expected: str, value: Any) -> None:
+    """``StudyError("key: expected ..., got ...")`` unless ``condition`` (a type check)."""
+    if not condition:
+        raise StudyError(f"{key}: expected {expected}, got {_shown(value)}")
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_string_list(value: Any) -> bool:
+    return isinstance(value, list | tuple) and all(isinstance(v, str) for v in value)
 
 
 def _freeze(value: Any, where: str) -> Any:
@@ -94,6 +122,9 @@ class WorldSpec:
     name: str = "double-gyre"
     params: Params = ()
 
+    def __post_init__(self) -> None:
+        _expect(isinstance(self.name, str), "world.name", "a string", self.name)
+
     @property
     def kwargs(self) -> dict[str, Any]:
         return dict(self.params)
@@ -115,6 +146,8 @@ class FilterSpec:
     label: str = ""
 
     def __post_init__(self) -> None:
+        _expect(isinstance(self.name, str), "filters: name", "a string", self.name)
+        _expect(isinstance(self.label, str), f"filters: {self.name}: label", "a string", self.label)
         if not _LABEL.fullmatch(self.key):
             raise StudyError(
                 f"filters: name/label {self.key!r} must be letters, digits, '.', '_' or '-' "
@@ -151,7 +184,7 @@ class PlannerSpec:
     scheme : str
         Spatial scheme ("weno5", "eno2", "upwind1").
     horizon : float or None
-        Tube length [s]; None: the mission duration.
+        Tube length [s], at most :data:`MAX_HOURS` h; None: the mission duration.
     """
 
     dx: float | None = None
@@ -164,8 +197,19 @@ class PlannerSpec:
             value = getattr(self, name)
             if value is None and name != "margin":
                 continue
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+            _expect(is_number(value), f"planner.{name}", "a number", value)
+            if not (math.isfinite(value) and value > 0):
                 raise StudyError(f"planner.{name}: must be a finite positive number, got {value!r}")
+        if self.horizon is not None and self.horizon > MAX_HOURS * 3600.0:
+            raise StudyError(
+                f"planner.horizon: {self.horizon!r} s is longer than the longest mission "
+                f"(MAX_HOURS = {MAX_HOURS:g} h, ten years)"
+            )
+        _expect(isinstance(self.scheme, str), "planner.scheme", "a string", self.scheme)
+        if self.scheme not in SCHEMES:
+            raise StudyError(
+                f"planner.scheme: unknown scheme {self.scheme!r}; known: {sorted(SCHEMES)}"
+            )
 
     def hj(self, default_dx: float) -> HJSettings:
         """The planner's :class:`HJSettings`: ``dx`` (else ``default_dx``, the world's) and
@@ -200,7 +244,8 @@ class StudySpec:
     missions_file : str or None
         JSON list of :meth:`Mission.to_dict` (a run directory's ``missions.json`` works).
     n_agents, hours : int, float
-        Fleet size and mission length of sampled missions (a file's missions keep theirs).
+        Fleet size and mission length [h] of sampled missions (a file's missions keep
+        theirs); ``hours`` at most :data:`MAX_HOURS` (ten years).
     seed : int
         Root seed; mission i draws from ``numpy.random.default_rng([seed, i, stream])``.
     swarm, sim, planner
@@ -223,6 +268,7 @@ class StudySpec:
     save_trajectories: bool = False
 
     def __post_init__(self) -> None:
+        self._check_types()
         if not self.filters:
             raise StudyError("filters: give at least one filter")
         labels = [f.key for f in self.filters]
@@ -235,18 +281,46 @@ class StudySpec:
             raise StudyError(
                 f"settings: unknown or repeated {list(self.settings)}; known: {list(SETTINGS)}"
             )
-        if self.n_missions is not None and not (
-            isinstance(self.n_missions, int) and self.n_missions >= 1
-        ):
+        if self.n_missions is not None and not self.n_missions >= 1:
             raise StudyError(f"n_missions: must be a positive integer, got {self.n_missions!r}")
-        if not (isinstance(self.n_agents, int) and self.n_agents >= 1):
+        if not self.n_agents >= 1:
             raise StudyError(f"n_agents: must be a positive integer, got {self.n_agents!r}")
-        if not (
-            isinstance(self.hours, int | float) and math.isfinite(self.hours) and self.hours > 0
-        ):
+        if not (math.isfinite(self.hours) and self.hours > 0):
             raise StudyError(f"hours: must be a finite positive number, got {self.hours!r}")
-        if not (isinstance(self.seed, int) and self.seed >= 0):
+        if self.hours > MAX_HOURS:
+            raise StudyError(
+                f"hours: {self.hours!r} is longer than the longest mission "
+                f"(MAX_HOURS = {MAX_HOURS:g} h, ten years)"
+            )
+        if not self.seed >= 0:
             raise StudyError(f"seed: must be a non-negative integer, got {self.seed!r}")
+
+    def _check_types(self) -> None:
+        """Every field's type, before any value is looked at (a bool is not a number)."""
+        _expect(isinstance(self.world, WorldSpec), "world", "a WorldSpec", self.world)
+        _expect(
+            isinstance(self.filters, list | tuple)
+            and all(isinstance(f, FilterSpec) for f in self.filters),
+            "filters",
+            "a list of FilterSpec",
+            self.filters,
+        )
+        _expect(_is_string_list(self.settings), "settings", "a list of strings", self.settings)
+        for name in ("filters", "settings"):  # a list given: the same items, frozen
+            object.__setattr__(self, name, tuple(getattr(self, name)))
+        if self.n_missions is not None:
+            _expect(_is_int(self.n_missions), "n_missions", "an integer", self.n_missions)
+        if self.missions_file is not None:
+            _expect(isinstance(self.missions_file, str), "missions_file", "a string (a path)",
+                    self.missions_file)  # fmt: skip
+        _expect(_is_int(self.n_agents), "n_agents", "an integer", self.n_agents)
+        _expect(is_number(self.hours), "hours", "a number", self.hours)
+        _expect(_is_int(self.seed), "seed", "an integer", self.seed)
+        _expect(isinstance(self.swarm, SwarmParams), "swarm", "SwarmParams", self.swarm)
+        _expect(isinstance(self.sim, SimSettings), "sim", "SimSettings", self.sim)
+        _expect(isinstance(self.planner, PlannerSpec), "planner", "a PlannerSpec", self.planner)
+        _expect(isinstance(self.save_trajectories, bool), "save_trajectories", "true or false",
+                self.save_trajectories)  # fmt: skip
 
     @property
     def duration(self) -> float:
@@ -287,51 +361,74 @@ def _filter_spec(entry: Any, i: int) -> FilterSpec:
     if isinstance(entry, str):
         return FilterSpec(entry)
     if not isinstance(entry, Mapping) or "name" not in entry:
-        raise StudyError(f"filters[{i}]: expected a table with a 'name', got {entry!r}")
+        raise StudyError(f"filters[{i}]: expected a table with a 'name', got {_shown(entry)}")
     entry = dict(entry)
-    name, label = str(entry.pop("name")), str(entry.pop("label", ""))
+    name, label = entry.pop("name"), entry.pop("label", "")
+    _expect(isinstance(name, str), f"filters[{i}].name", "a string", name)
+    _expect(isinstance(label, str), f"filters[{i}].label", "a string", label)
     return FilterSpec(name, freeze_params(entry, f"filters[{i}]"), label)
+
+
+def _from_table(cls: type, d: Mapping[str, Any], key: str) -> Any:
+    """``cls(**table)`` of the spec's table ``key``: unknown keys and refused values are a
+    :class:`StudyError` naming ``key.field``."""
+    table = _table(d, key)
+    known = [f.name for f in fields(cls)]
+    unknown = sorted(set(table) - set(known))
+    if unknown:
+        raise StudyError(f"{key}: unknown keys {unknown}; known: {known}")
+    try:
+        return cls(**table)
+    except StudyError:
+        raise
+    except ValueError as err:  # the parameter classes name the field first: "dt: ..."
+        raise StudyError(f"{key}.{err}") from err
 
 
 def spec_from_dict(d: Mapping[str, Any]) -> StudySpec:
     """Build a :class:`StudySpec` from the TOML/JSON layout (see the module docstring).
 
+    Types are checked before values, and nothing is converted but an integer ``hours`` to a
+    float: ``save_trajectories = "no"``, ``n_missions = true``, ``filters = 3`` or
+    ``missions_file = 5`` are refused, not read as true, 1, ... (the types of a filter's
+    arguments are checked against its constructor by
+    :func:`~safeswarm.experiment.check_study`).
+
     Raises
     ------
     StudyError
-        Unknown keys, wrong types or invalid values, naming the offending entry.
+        Unknown keys, wrong types or invalid values, naming the offending entry, e.g.
+        ``save_trajectories: expected true or false, got 'no'``.
     """
+    if not isinstance(d, Mapping):
+        raise StudyError(f"a study spec is a table, got {_shown(d)}")
     unknown = sorted(set(d) - _TOP_KEYS)
     if unknown:
         raise StudyError(f"unknown spec keys {unknown}; known: {sorted(_TOP_KEYS)}")
     kwargs: dict[str, Any] = {
         k: d[k] for k in ("seed", "n_missions", "missions_file", "n_agents", "hours") if k in d
     }
-    if "hours" in kwargs and isinstance(kwargs["hours"], int):
+    if _is_int(kwargs.get("hours")):
         kwargs["hours"] = float(kwargs["hours"])
     if "settings" in d:
-        kwargs["settings"] = tuple(str(s) for s in d["settings"])
+        _expect(_is_string_list(d["settings"]), "settings", "a list of strings", d["settings"])
+        kwargs["settings"] = tuple(d["settings"])
     if "save_trajectories" in d:
-        kwargs["save_trajectories"] = bool(d["save_trajectories"])
+        kwargs["save_trajectories"] = d["save_trajectories"]
     if "world" in d:
         world = _table(d, "world")
-        kwargs["world"] = WorldSpec(
-            str(world.pop("name", "double-gyre")), freeze_params(world, "world")
-        )
+        kwargs["world"] = WorldSpec(world.pop("name", "double-gyre"), freeze_params(world, "world"))
     if "filters" in d:
-        kwargs["filters"] = tuple(_filter_spec(e, i) for i, e in enumerate(d["filters"]))
-    try:
-        if "swarm" in d:
-            kwargs["swarm"] = SwarmParams.from_dict(_table(d, "swarm"))
-        if "sim" in d:
-            kwargs["sim"] = SimSettings(**_table(d, "sim"))
-        if "planner" in d:
-            kwargs["planner"] = PlannerSpec(**_table(d, "planner"))
-        return StudySpec(**kwargs)
-    except StudyError:
-        raise
-    except (TypeError, ValueError) as err:
-        raise StudyError(f"invalid spec: {err}") from err
+        entries = d["filters"]
+        _expect(isinstance(entries, list | tuple), "filters", "a list of filter tables", entries)
+        kwargs["filters"] = tuple(_filter_spec(e, i) for i, e in enumerate(entries))
+    if "swarm" in d:
+        kwargs["swarm"] = _from_table(SwarmParams, d, "swarm")
+    if "sim" in d:
+        kwargs["sim"] = _from_table(SimSettings, d, "sim")
+    if "planner" in d:
+        kwargs["planner"] = _from_table(PlannerSpec, d, "planner")
+    return StudySpec(**kwargs)
 
 
 def load_spec(path: str | Path) -> StudySpec:

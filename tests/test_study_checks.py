@@ -1,0 +1,427 @@
+"""Issue 13: one mission's failure stays one mission's; what can be checked is checked before
+any work; no input is silently changed (types before values, named by their key)."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import ClassVar, Literal
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import safeswarm.experiment.runner as runner
+from analysis.figures import make_figures
+from safeswarm.cli import _compare_spec, _parser, main
+from safeswarm.config import SwarmParams
+from safeswarm.experiment import (
+    DoubleGyreWorld,
+    FilterSpec,
+    PlannerSpec,
+    Run,
+    StudyError,
+    StudySpec,
+    WorldSpec,
+    check_study,
+    run_study,
+    spec_from_dict,
+)
+from safeswarm.experiment.spec import MAX_HOURS
+from safeswarm.experiment.worlds import WORLDS
+from safeswarm.filters import (
+    LISIC,
+    FilterArgumentError,
+    Passthrough,
+    ReactiveConnectivity,
+    build,
+)
+from safeswarm.filters.registry import check_argument_types, min_agents
+from safeswarm.missions import Mission, load_missions, save_missions
+
+PLANNER = PlannerSpec(dx=10_000.0, scheme="eno2")
+H4 = 4 * 3600.0
+
+
+def small_spec(**changes) -> StudySpec:
+    """3 missions of 4 vessels, 4 h, a coarse ENO2 planner in the double gyre."""
+    base = {"n_missions": 3, "n_agents": 4, "hours": 4.0, "planner": PLANNER}
+    return StudySpec(**{**base, **changes})
+
+
+def _missions_file(tmp_path, missions, name="missions.json") -> str:
+    return str(save_missions(missions, tmp_path / name))
+
+
+def _mission(n: int = 4, spacing: float = 4000.0, **kw) -> Mission:
+    starts = np.array([[60e3, 60e3]]) + spacing * np.column_stack([np.arange(n), np.zeros(n)])
+    return Mission(
+        t0=0.0,
+        starts=starts,
+        target=(120e3, 90e3),
+        duration=kw.pop("duration", H4),
+        target_radius=10e3,
+        **kw,
+    )
+
+
+# --------------------------------------------------------------------- failure isolation
+
+
+@dataclass(frozen=True)
+class FlakyWorld(DoubleGyreWorld):
+    """The double gyre, but sampling mission ``bad_sample`` and the forecast of mission
+    ``bad_forecast`` raise."""
+
+    name: ClassVar[str] = "flaky"
+    bad_sample: int = -1
+    bad_forecast: int = -1
+
+    def sample(self, index, seed, n_agents, duration, hj):
+        if index == self.bad_sample:
+            raise RuntimeError(f"no room for mission {index}")
+        return super().sample(index, seed, n_agents, duration, hj)
+
+    def forecast(self, mission, index, seed):
+        if index == self.bad_forecast:
+            raise OSError(f"forecast of mission {index} unavailable")
+        return super().forecast(mission, index, seed)
+
+
+@pytest.fixture
+def flaky(monkeypatch):
+    monkeypatch.setitem(WORLDS, "flaky", FlakyWorld)
+
+
+def _keys(df: pd.DataFrame) -> list[tuple]:
+    return sorted(zip(df["mission"], df["setting"], df["filter"], strict=True))
+
+
+def test_a_failed_sampling_is_one_missions_error_rows_and_the_study_finishes(flaky, tmp_path):
+    spec = small_spec(world=WorldSpec("flaky", (("bad_sample", 1),)))
+    df = run_study(spec, tmp_path / "run", progress=False)
+    assert _keys(df) == sorted(
+        (i, s, f)
+        for i in range(3)
+        for s in ("hc-hc", "fc-hc")
+        for f in ("passthrough", "reactive", "lisic")
+    )
+    bad, good = df[df["mission"] == 1], df[df["mission"] != 1]
+    assert bad["error"].eq("sampling: RuntimeError: no room for mission 1").all()
+    assert bad["error_where"].str.startswith("test_study_checks.py:").all()
+    assert bad["ipm"].isna().all()
+    assert good["error"].eq("").all() and good["ipm"].notna().all()
+    # the failure is recorded as such: no mission stands in for the one that was not sampled
+    run = Run.open(tmp_path / "run")
+    world = DoubleGyreWorld()
+    assert run.missions == [world.mission(0, 0, 4, H4), None, world.mission(2, 0, 4, H4)]
+    assert json.loads((tmp_path / "run" / "parts" / "mission_00001.json").read_text()) is None
+    # a resume finds the study finished and gives the same rows
+    again = run_study(spec, tmp_path / "run", progress=False)
+    pd.testing.assert_frame_equal(again, df)
+    # a run's missions.json with a failed sampling is no missions file
+    with pytest.raises(ValueError, match=r"mission 1: expected a mission table .*got null"):
+        load_missions(tmp_path / "run" / "missions.json")
+    # the analysis draws the missions that were sampled
+    written = make_figures(run, tmp_path / "figures", formats=("png",), names=("missions",))
+    assert [p.name for p in written["missions"]] == ["missions.png"]
+
+
+def test_a_failed_forecast_is_an_error_row_of_its_setting_only(flaky, tmp_path):
+    spec = small_spec(
+        n_missions=2,
+        world=WorldSpec("flaky", (("bad_forecast", 0),)),
+        filters=(FilterSpec("passthrough"), FilterSpec("lisic")),
+    )
+    df = run_study(spec, tmp_path, progress=False)
+    assert len(df) == 2 * 2 * 2
+    bad = (df["mission"] == 0) & (df["setting"] == "fc-hc")
+    assert df.loc[bad, "error"].eq("forecast: OSError: forecast of mission 0 unavailable").all()
+    assert df.loc[bad, "error_where"].str.contains("in forecast").all()
+    assert df.loc[bad, "hj_seconds"].isna().all()
+    assert df.loc[~bad, "error"].eq("").all()
+
+
+def test_a_planner_that_cannot_be_built_gives_error_rows(monkeypatch, tmp_path):
+    def no_planner(*args, **kwargs):
+        raise ValueError("margin: too small for this fleet")
+
+    monkeypatch.setattr(runner, "HJPlanner", no_planner)
+    spec = small_spec(n_missions=2, filters=(FilterSpec("passthrough"),))
+    df = run_study(spec, tmp_path, progress=False)
+    assert len(df) == 4
+    assert df["error"].eq("planner: ValueError: margin: too small for this fleet").all()
+    assert df["error_where"].str.contains("in no_planner").all()
+
+
+# ------------------------------------------------------------ checked before any work
+
+
+def test_a_per_vessel_u_max_must_match_every_fleet(tmp_path):
+    u3 = SwarmParams(u_max=[0.1, 0.1, 0.1])
+    with pytest.raises(StudyError, match=r"^swarm.u_max: has 3 entries .* but n_agents = 4$"):
+        check_study(small_spec(swarm=u3))
+    assert check_study(small_spec(swarm=u3, n_agents=3)) is None
+    path = _missions_file(tmp_path, [_mission(3), _mission(4), _mission(3)])
+    with pytest.raises(StudyError, match=r"swarm.u_max: .* mission 1 of .*missions.json has 4"):
+        check_study(small_spec(swarm=u3, missions_file=path, n_missions=None))
+    # the study stops before it starts, not in mission 1
+    with pytest.raises(StudyError, match=r"swarm\.u_max"):
+        run_study(
+            small_spec(swarm=u3, missions_file=path, n_missions=None),
+            tmp_path / "run",
+            progress=False,
+        )
+    assert not (tmp_path / "run").exists()
+
+
+def test_the_reactive_filter_needs_three_vessels(tmp_path):
+    class Custom(ReactiveConnectivity):
+        pass
+
+    assert min_agents(ReactiveConnectivity) == min_agents(Custom) == 3
+    assert min_agents(LISIC) == min_agents(Passthrough) == min_agents(lambda params: None) == 1
+    with pytest.raises(
+        StudyError,
+        match=r"filter 'reactive': needs at least 3 vessels, but "
+        r"n_agents = 2",
+    ):
+        check_study(small_spec(n_agents=2))
+    assert check_study(small_spec(n_agents=2, filters=(FilterSpec("lisic"),))) is None
+    path = _missions_file(tmp_path, [_mission(3), _mission(2)])
+    with pytest.raises(StudyError, match=r"filter 'reactive': .* mission 1 of .* has 2 vessels"):
+        check_study(small_spec(missions_file=path, n_missions=None))
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"planner": {"scheme": "weno3"}}, "planner.scheme: unknown scheme 'weno3'; known: "),
+        ({"hours": 1e300}, "hours: 1e+300 is longer than the longest mission"),
+        ({"planner": {"horizon": 1e300}}, "planner.horizon: 1e+300 s is longer"),
+        (
+            {"filters": [{"name": "reactive", "gains": [1.0, 2.0]}]},
+            "filter 'reactive': filter reactive (ReactiveConnectivity): argument 'gains': "
+            "expected RCGains or None, got tuple (1.0, 2.0)",
+        ),
+        (
+            {"filters": [{"name": "lisic", "length_scale": "1000"}]},
+            "argument 'length_scale': expected float, got str '1000'",
+        ),
+        (
+            {"filters": [{"name": "mpc", "horizon": 2.5}]},
+            "filter mpc (MPCFilter): argument 'horizon': expected int, got float 2.5",
+        ),
+        (
+            {"filters": [{"name": "cbf", "skip_inactive": 1}]},
+            "argument 'skip_inactive': expected bool, got int 1",
+        ),
+        (
+            {"filters": [{"name": "cbf", "edges": "tree"}]},
+            "argument 'edges': expected one of 'mst', 'all', 'lambda2', got str 'tree'",
+        ),
+    ],
+)
+def test_what_failed_every_row_at_run_time_is_refused_first(tmp_path, capsys, changes, message):
+    spec = {"n_missions": 2, "n_agents": 4, "hours": 4.0, **changes}
+    spec["planner"] = {"dx": 10_000.0, "scheme": "eno2", **changes.get("planner", {})}
+    path = tmp_path / "study.json"
+    path.write_text(json.dumps(spec))
+    with pytest.raises(StudyError) as err:
+        check_study(spec_from_dict(json.loads(path.read_text())))
+    assert message in str(err.value)
+    # the command line refuses it too: exit status 2, one line, no run directory
+    toml = tmp_path / "study.toml"
+    toml.write_text(_toml(spec))
+    out = tmp_path / "out"
+    assert main(["compare", "--spec", str(toml), "--out", str(out)]) == 2
+    stderr = capsys.readouterr().err
+    assert stderr.startswith("safeswarm compare: ") and message in stderr
+    assert not out.exists()
+
+
+def _toml(d: dict) -> str:
+    """A tiny TOML writer for the specs above (scalars, lists, tables, arrays of tables)."""
+
+    def value(v):
+        return json.dumps(v) if not isinstance(v, float) or np.isfinite(v) else str(v)
+
+    lines, tables = [], []
+    for k, v in d.items():
+        if isinstance(v, dict):
+            tables.append(f"[{k}]\n" + "".join(f"{a} = {value(b)}\n" for a, b in v.items()))
+        elif isinstance(v, list) and v and isinstance(v[0], dict):
+            tables += [
+                f"[[{k}]]\n" + "".join(f"{a} = {value(b)}\n" for a, b in e.items()) for e in v
+            ]
+        else:
+            lines.append(f"{k} = {value(v)}")
+    return "\n".join(lines) + "\n\n" + "\n".join(tables)
+
+
+def test_a_missions_file_with_too_long_or_collided_missions_is_refused(tmp_path):
+    long = _mission(duration=MAX_HOURS * 3600.0 * 2)
+    path = _missions_file(tmp_path, [_mission(), long])
+    with pytest.raises(StudyError, match=r"mission 1: duration .* longer than the longest"):
+        check_study(small_spec(missions_file=path, n_missions=None))
+    assert MAX_HOURS == 87_660.0  # ten years of 365.25 days
+    collided = _mission(spacing=60.0)  # R_coll is 100 m
+    path = _missions_file(tmp_path, [_mission(), collided], "collided.json")
+    with pytest.raises(
+        StudyError,
+        match=r"mission 1: vessels 0 and 1 start 60 m apart, closer "
+        r"than swarm.r_coll = 100 m",
+    ):
+        check_study(small_spec(missions_file=path, n_missions=None))
+    assert len(check_study(small_spec(missions_file=path, n_missions=1))) == 1
+
+
+def test_coincident_starts_are_refused_by_the_mission_itself(tmp_path):
+    starts = [[0.0, 0.0], [5e3, 0.0], [1e3, 2e3], [5e3, 0.0]]
+    with pytest.raises(ValueError, match=r"^starts: vessels 1 and 3 start at the same point"):
+        Mission(t0=0.0, starts=starts, target=(9e3, 9e3))
+    Mission(t0=0.0, starts=starts[:3], target=(9e3, 9e3))  # apart: accepted
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps([{"t0": 0.0, "starts": starts, "target": [9e3, 9e3]}]))
+    with pytest.raises(ValueError, match=r"mission 0: starts: vessels 1 and 3"):
+        load_missions(path)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"starts": [["1", 0.0], [5e3, 0.0]]}, "starts: expected numbers, got str '1'"),
+        ({"starts": [[True, 0.0], [5e3, 0.0]]}, "starts: expected numbers, got bool True"),
+        ({"starts": np.array([["1", "2"]])}, "starts: expected numbers, got an array of dtype"),
+        ({"target": ("9e3", 9e3)}, "target: expected numbers, got str '9e3'"),
+        ({"t0": True}, "t0: expected a number, got bool True"),
+        ({"t0": "0"}, "t0: expected a number, got str '0'"),
+        ({"duration": "3600"}, "duration: expected a number, got str '3600'"),
+        ({"duration": False}, "duration: expected a number, got bool False"),
+        ({"target_radius": "1e4"}, "target_radius: expected a number"),
+        ({"name": 7}, "name: expected a string, got int 7"),
+    ],
+)
+def test_a_mission_checks_types_before_values(kwargs, message):
+    base = {"t0": 0.0, "starts": [[0.0, 0.0], [5e3, 0.0]], "target": (9e3, 9e3)}
+    with pytest.raises(ValueError, match="^" + message.replace("(", r"\(")):
+        Mission(**{**base, **kwargs})
+
+
+# ------------------------------------------------------------------ filter arguments
+
+
+class Annotated(Passthrough):
+    """A filter with one argument of every annotation kind the type check knows."""
+
+    name = "annotated"
+
+    def __init__(
+        self,
+        count: int = 1,
+        scale: float = 1.0,
+        flag: bool = False,
+        mode: Literal["a", "b"] = "a",
+        limit: float | None = None,
+        pair: tuple[float, float] = (0.0, 1.0),
+        sizes: tuple[int, ...] = (),
+        weights: Sequence[float] = (),
+        label: str = "",
+        free=None,
+    ) -> None:
+        self.kwargs = dict(
+            count=count,
+            scale=scale,
+            flag=flag,
+            mode=mode,
+            limit=limit,
+            pair=pair,
+            sizes=sizes,
+            weights=weights,
+            label=label,
+            free=free,
+        )
+
+
+@pytest.mark.parametrize(
+    ("argument", "value", "expected"),
+    [
+        ("count", 2.5, "expected int, got float 2.5"),
+        ("count", True, "expected int, got bool True"),
+        ("count", "2", "expected int, got str '2'"),
+        ("scale", True, "expected float, got bool True"),
+        ("scale", "1000", "expected float, got str '1000'"),
+        ("flag", 1, "expected bool, got int 1"),
+        ("flag", "no", "expected bool, got str 'no'"),
+        ("mode", "c", "expected one of 'a', 'b', got str 'c'"),
+        ("limit", "x", "expected float or None, got str 'x'"),
+        ("pair", (1.0,), "expected a tuple (float, float), got tuple (1.0,)"),
+        ("pair", (1.0, "2"), "expected a tuple (float, float), got tuple (1.0, '2')"),
+        ("pair", 3.0, "expected a tuple (float, float), got float 3.0"),
+        ("sizes", (1, 2.5), "expected a tuple of int, got tuple (1, 2.5)"),
+        ("weights", "abc", "expected a list of float, got str 'abc'"),
+        ("weights", [1.0, False], "expected a list of float, got list [1.0, False]"),
+        ("label", 3, "expected str, got int 3"),
+    ],
+)
+def test_build_checks_argument_types_against_the_annotations(argument, value, expected):
+    with pytest.raises(FilterArgumentError) as err:
+        build(Annotated, SwarmParams(), **{argument: value})
+    assert str(err.value) == f"filter annotated (Annotated): argument {argument!r}: {expected}"
+
+
+def test_valid_arguments_reach_the_constructor_as_given():
+    given = {
+        "count": 3,
+        "scale": 2,
+        "flag": np.True_,
+        "mode": "b",
+        "limit": None,
+        "pair": [1, 2.5],
+        "sizes": (1, 2),
+        "weights": np.array([0.5, 1.0]),
+        "label": "x",
+        "free": object(),
+    }
+    built = build(Annotated, SwarmParams(), **given)
+    assert all(built.kwargs[k] is v for k, v in given.items())
+    # a float without a fractional part is that int; an int is a float
+    assert build(Annotated, SwarmParams(), count=4.0, limit=3).kwargs["count"] == 4
+    assert type(build(Annotated, SwarmParams(), count=4.0).kwargs["count"]) is int
+    sizes = check_argument_types(Annotated, {"sizes": (1.0, 2)})["sizes"]
+    assert sizes == (1, 2) and [type(v) for v in sizes] == [int, int]
+    assert build("mpc", SwarmParams(), horizon=6.0).horizon == 6
+    assert build("lisic", SwarmParams(), length_scale=500).length_scale == 500.0
+    # names a **kwargs takes are the factory's business
+    assert check_argument_types(lambda params, **kw: None, {"x": "y"}) == {"x": "y"}
+
+
+def test_check_study_names_the_filter_of_a_bad_argument():
+    spec = small_spec(filters=(FilterSpec("lisic", (("clip_distance", "5"),), "close"),))
+    with pytest.raises(
+        StudyError,
+        match=r"^filter 'close': filter lisic \(LISIC\): argument "
+        r"'clip_distance': expected float or None, got str",
+    ):
+        check_study(spec)
+
+
+# ------------------------------------------------------------------ the command line
+
+
+def _compare_args(*argv: str):
+    return _parser().parse_args(["compare", *argv])
+
+
+def test_compare_runs_all_of_a_missions_file_unless_told_otherwise(tmp_path, capsys):
+    world = DoubleGyreWorld()
+    path = _missions_file(tmp_path, [world.mission(i, 0, 4, H4) for i in range(25)])
+    spec = _compare_spec(_compare_args("--world", "double-gyre", "--missions", path))
+    assert spec.n_missions is None and len(check_study(spec)) == 25
+    spec = _compare_spec(_compare_args("--missions", path, "--n-missions", "7"))
+    assert spec.n_missions == 7
+    assert _compare_spec(_compare_args()).n_missions == 20  # sampled: the quick default
+    with pytest.raises(SystemExit):
+        main(["compare", "--help"])
+    assert "(default: all of the file)" in " ".join(capsys.readouterr().out.split())
