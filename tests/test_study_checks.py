@@ -425,3 +425,16 @@ def test_compare_runs_all_of_a_missions_file_unless_told_otherwise(tmp_path, cap
     with pytest.raises(SystemExit):
         main(["compare", "--help"])
     assert "(default: all of the file)" in " ".join(capsys.readouterr().out.split())
+
+
+@pytest.mark.parametrize(
+    ("params", "message"),
+    [
+        ((("daily_forecasts", "no"),), "argument 'daily_forecasts': expected bool, got str 'no'"),
+        ((("spacing", "6000"),), "argument 'spacing': expected float, got str '6000'"),
+        ((("target_distance", (5e4, "x")),), "argument 'target_distance'"),
+    ],
+)
+def test_world_parameters_are_type_checked_before_work(params, message):
+    with pytest.raises(StudyError, match=f"world double-gyre .*{message}"):
+        check_study(small_spec(world=WorldSpec("double-gyre", params)))

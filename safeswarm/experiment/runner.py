@@ -45,7 +45,7 @@ from safeswarm.filters import (
     SafetyFilter,
     build,
 )
-from safeswarm.filters.registry import min_agents
+from safeswarm.filters.registry import FilterArgumentError, check_argument_types, min_agents
 from safeswarm.graph import pairwise_distances
 from safeswarm.hjr.planner import HJPlanner
 from safeswarm.hjr.settings import HJSettings
@@ -76,8 +76,11 @@ def build_world(spec: StudySpec) -> World:
     name = spec.world.name
     if name not in WORLDS:
         raise StudyError(f"unknown world {name!r}; known: {sorted(WORLDS)}")
+    factory = WORLDS[name]
     try:
-        return WORLDS[name](**spec.world.kwargs)
+        return factory(**check_argument_types(factory, spec.world.kwargs, "world"))
+    except FilterArgumentError as err:
+        raise StudyError(str(err)) from err
     except TypeError as err:
         raise StudyError(f"world {name!r}: {err}") from err
 

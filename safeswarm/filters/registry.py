@@ -226,17 +226,21 @@ def _annotations(factory: FilterFactory) -> dict[str, Any]:
         return {}
 
 
-def check_argument_types(factory: FilterFactory, kwargs: Mapping[str, Any]) -> dict[str, Any]:
+def check_argument_types(
+    factory: FilterFactory, kwargs: Mapping[str, Any], what: str = "filter"
+) -> dict[str, Any]:
     """Check keyword arguments against the annotations of ``factory``'s constructor.
 
     Parameters
     ----------
     factory : filter class or factory
         Whose constructor the arguments are for (:func:`typing.get_type_hints` of its
-        ``__init__``).
+        ``__init__``); any annotated class works (the study worlds use it too).
     kwargs : mapping
         The arguments, by name. Names the constructor has no parameter for (those a
         ``**kwargs`` takes) and parameters without an annotation are not checked.
+    what : str
+        What the factory builds, for the message ("filter", "world").
 
     Returns
     -------
@@ -263,7 +267,7 @@ def check_argument_types(factory: FilterFactory, kwargs: Mapping[str, Any]) -> d
             checked[name] = _coerce(value, hints[name])
         except _Mismatch:
             raise FilterArgumentError(
-                f"filter {_label(factory)}: argument {name!r}: expected "
+                f"{what} {_label(factory)}: argument {name!r}: expected "
                 f"{_describe(hints[name])}, got {_given(value)}"
             ) from None
     return checked
