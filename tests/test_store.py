@@ -150,20 +150,20 @@ def test_parts_without_a_spec_are_somebody_elses_and_are_not_adopted(tmp_path):
 
 
 def test_spec_json_is_created_exclusively_never_replaced(tmp_path, monkeypatch):
-    from safeswarm.experiment.store import _write_json
+    from safeswarm.experiment.rundir import write_json
 
     spec = tmp_path / "spec.json"
-    _write_json(spec, {"study": "first"}, exclusive=True)
+    write_json(spec, {"study": "first"}, exclusive=True)
     with pytest.raises(FileExistsError):
-        _write_json(spec, {"study": "second"}, exclusive=True)
+        write_json(spec, {"study": "second"}, exclusive=True)
 
     def no_hard_links(src, dst):
         raise PermissionError(1, "Operation not permitted")
 
     monkeypatch.setattr(os, "link", no_hard_links)  # a filesystem without hard links
     with pytest.raises(FileExistsError):
-        _write_json(spec, {"study": "third"}, exclusive=True)
-    _write_json(tmp_path / "other.json", {"study": "other"}, exclusive=True)
+        write_json(spec, {"study": "third"}, exclusive=True)
+    write_json(tmp_path / "other.json", {"study": "other"}, exclusive=True)
     assert json.loads(spec.read_text()) == {"study": "first"}
     assert json.loads((tmp_path / "other.json").read_text()) == {"study": "other"}
     assert sorted(p.name for p in tmp_path.iterdir()) == ["other.json", "spec.json"]

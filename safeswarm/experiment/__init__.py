@@ -6,9 +6,9 @@ processes, Dask), and returns one row per mission x setting x filter;
 :func:`summary` / :func:`format_summary` give the paper's table. Modules: ``spec``
 (the spec), ``worlds`` (missions, truth and forecasts; registry :data:`WORLDS`),
 ``planning`` (HJ tubes shared by the filters of a mission), ``runner`` (one mission, a whole
-study, :func:`replay`), ``store`` (the run directory: :class:`RunStore` writes it,
-``Run.open(path)`` reads its spec, missions, results and trajectories), ``executors``,
-``table``.
+study, :func:`replay`), the run directory (``rundir``: its files; ``store``:
+:class:`RunStore` writes it; ``run``: ``Run.open(path)`` reads its spec, missions, results
+and trajectories; ``results``: the table's columns), ``executors``, ``table``.
 """
 
 from safeswarm.experiment.executors import (
@@ -19,6 +19,9 @@ from safeswarm.experiment.executors import (
     make_executor,
 )
 from safeswarm.experiment.planning import SharedPlan, SharedPlanPolicy
+from safeswarm.experiment.results import TIMING_COLUMNS, normalise_results
+from safeswarm.experiment.run import Run
+from safeswarm.experiment.rundir import load_missions, trajectory_name
 from safeswarm.experiment.runner import (
     FILTERS,
     MissionResult,
@@ -40,14 +43,7 @@ from safeswarm.experiment.spec import (
     load_spec,
     spec_from_dict,
 )
-from safeswarm.experiment.store import (
-    TIMING_COLUMNS,
-    Run,
-    RunStore,
-    load_missions,
-    normalise_results,
-    trajectory_name,
-)
+from safeswarm.experiment.store import DamagedPartWarning, RunStore
 from safeswarm.experiment.table import format_summary, summary
 from safeswarm.experiment.worlds import (
     WORLDS,
@@ -64,6 +60,7 @@ __all__ = [
     "SETTINGS",
     "TIMING_COLUMNS",
     "WORLDS",
+    "DamagedPartWarning",
     "DaskExecutor",
     "DoubleGyreWorld",
     "Executor",

@@ -28,6 +28,8 @@ from tqdm import tqdm
 
 from safeswarm.experiment.executors import Executor, SerialExecutor
 from safeswarm.experiment.planning import SharedPlan, SharedPlanPolicy
+from safeswarm.experiment.run import Run
+from safeswarm.experiment.rundir import load_missions, trajectory_name
 from safeswarm.experiment.spec import (
     DEFAULT_N_MISSIONS,
     MAX_HOURS,
@@ -35,7 +37,7 @@ from safeswarm.experiment.spec import (
     StudyError,
     StudySpec,
 )
-from safeswarm.experiment.store import Run, RunStore, load_missions, trajectory_name
+from safeswarm.experiment.store import RunStore
 from safeswarm.experiment.worlds import WORLDS, Forecast, Sample, World
 from safeswarm.filters import (
     FILTERS,
@@ -441,7 +443,7 @@ def run_study(
     spec : StudySpec
         The study.
     out : path
-        Run directory (see :mod:`safeswarm.experiment.store`); missions already stored
+        Run directory (see :mod:`safeswarm.experiment.rundir`); missions already stored
         there are skipped.
     executor : Executor, optional
         Where missions run (default: :class:`SerialExecutor`).
@@ -505,7 +507,7 @@ def replay(
     Parameters
     ----------
     run_dir : path or Run
-        A run directory, finished or not (see :class:`~safeswarm.experiment.store.Run`).
+        A run directory, finished or not (see :class:`~safeswarm.experiment.run.Run`).
     index : int
         Mission index.
     setting : str

@@ -1,0 +1,126 @@
+"""Reading a run directory back: :class:`Run` gives its spec, missions, results, trajectories.
+
+The directory is the one :class:`~safeswarm.experiment.store.RunStore` writes (layout in
+:mod:`~safeswarm.experiment.rundir`); a run is opened finished or not, and what is not there
+yet is a :class:`~safeswarm.experiment.spec.StudyError` that says so.
+"""
+
+from __future__ import annotations
+
+import json
+from functools import cached_property
+from pathlib import Path
+
+import pandas as pd
+import pyarrow as pa
+import xarray as xr
+
+from safeswarm.experiment.results import KEY_COLUMNS
+from safeswarm.experiment.rundir import (
+    MISSIONS,
+    PARTS,
+    RESULTS,
+    SPEC,
+    TRAJECTORIES,
+    completed_parts,
+    load_missions,
+    read_json,
+    trajectory_name,
+)
+from safeswarm.experiment.spec import DEFAULT_N_MISSIONS, StudyError, StudySpec, spec_from_dict
+from safeswarm.missions import Mission
+
+__all__ = ["Run"]
+
+
+class Run:
+    """A run directory opened for reading (:meth:`open`): spec, missions, results, trajectories.
+
+    Parameters
+    ----------
+    root : path
+        The run directory.
+    spec : StudySpec
+        The study it holds (its ``spec.json``).
+    """
+
+    def __init__(self, root: str | Path, spec: StudySpec) -> None:
+        self.root = Path(root)
+        self.spec = spec
+
+    @classmethod
+    def open(cls, root: str | Path) -> Run:
+        """Open the run directory ``root``, finished or not, and read its spec.
+
+        Raises
+        ------
+        StudyError
+            No such directory, no ``spec.json`` in it (not a run directory), or a
+            ``spec.json`` that does not read back as a spec.
+        """
+        root = Path(root)
+        if not root.is_dir():
+            raise StudyError(f"{root}: no such run directory")
+        path = root / SPEC
+        if not path.is_file():
+            raise StudyError(f"{root}: not a run directory (no {SPEC})")
+        try:
+            return cls(root, spec_from_dict(json.loads(path.read_text())))
+        except json.JSONDecodeError as err:
+            raise StudyError(f"{path}: invalid JSON: {err}") from err
+        except UnicodeDecodeError as err:
+            raise StudyError(f"{path}: unreadable ({err})") from err
+        except StudyError as err:
+            raise StudyError(f"{path}: {err}") from err
+
+    @property
+    def n_missions(self) -> int:
+        """Number of missions: all of the stored missions file's, else the ``n_missions``
+        (default :data:`~safeswarm.experiment.spec.DEFAULT_N_MISSIONS`) sampled ones."""
+        if self.spec.missions_file is not None:
+            return len(self.missions)
+        return self.spec.n_missions or DEFAULT_N_MISSIONS
+
+    @cached_property
+    def missions(self) -> list[Mission | None]:
+        """The missions by index (a sampled study stores them once it has finished; None
+        where a mission's sampling failed, its rows carry the error)."""
+        path = self.root / MISSIONS
+        if not path.is_file():
+            raise StudyError(self._unfinished(MISSIONS))
+        data = read_json(path)
+        entries = data.get("missions") if isinstance(data, dict) else data
+        if isinstance(entries, list) and None in entries:  # failed samplings (null)
+            return [None if e is None else Mission.from_dict(e) for e in entries]
+        return load_missions(path)
+
+    @cached_property
+    def results(self) -> pd.DataFrame:
+        """The consolidated results: one row per mission x setting x filter (see
+        :func:`normalise_results` for the columns)."""
+        path = self.root / RESULTS
+        if not path.is_file():
+            raise StudyError(self._unfinished(RESULTS))
+        try:
+            results = pd.read_parquet(path)
+        except (pa.ArrowException, OSError, ValueError) as err:
+            raise StudyError(
+                f"{path}: unreadable ({err}); rerun the study to rebuild it from its parts"
+            ) from err
+        missing = [c for c in (*KEY_COLUMNS, "error") if c not in results]
+        if missing:
+            raise StudyError(f"{path}: not a results table (no columns {missing})")
+        return results
+
+    def trajectory(self, index: int, setting: str, key: str) -> xr.Dataset | None:
+        """The saved trajectory of mission ``index`` behind filter ``key`` in ``setting``, or
+        None if the study did not save it (see :func:`safeswarm.experiment.replay`)."""
+        path = self.root / TRAJECTORIES / trajectory_name(index, setting, key)
+        return xr.load_dataset(path) if path.is_file() else None
+
+    def _unfinished(self, name: str) -> str:
+        done = len(completed_parts(self.root / PARTS))
+        return (
+            f"{self.root}: no {name} (the study has not finished: {done} missions done; "
+            "rerun it to complete)"
+        )

@@ -1,0 +1,211 @@
+"""The files of a run directory: their names, and how they are written and read.
+
+Every name of the layout is spelled here only; :mod:`~safeswarm.experiment.store` (the
+writer, :class:`RunStore`) and :mod:`~safeswarm.experiment.run` (the reader, :class:`Run`)
+share them.
+
+Layout::
+
+    RUN/.lock                          locked by the study writing RUN; holds its pid
+    RUN/spec.json                      the StudySpec (identity of the study)
+    RUN/missions.json                  the missions: {"missions": [Mission.to_dict(), ...]}
+                                       (a sampled study writes it when it consolidates)
+    RUN/parts/mission_00012.json       mission 12 as sampled by its task (sampled studies)
+    RUN/parts/mission_00012.sha256     SHA-256 of mission 12's part files (sha256sum format)
+    RUN/parts/mission_00012.parquet    the rows of mission 12 (one per setting x filter)
+    RUN/parts/damaged/                 parts that failed verification, moved aside
+    RUN/trajectories/mission_00012_fc-hc_lisic.nc   (optional)
+    RUN/results.parquet                all parts, consolidated once every mission is done
+
+Files are written to a temporary sibling, fsynced and moved into place (:func:`atomic_write`),
+so that a study killed at any instant leaves complete files or none.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from safeswarm.experiment.spec import StudyError
+from safeswarm.missions import Mission
+from safeswarm.missions import load_missions as read_missions
+
+__all__ = [
+    "CHECKSUM_LINE",
+    "DAMAGED",
+    "DAMAGED_HINT",
+    "LOCK",
+    "MISSIONS",
+    "OWN_ENTRIES",
+    "PARTS",
+    "PART_FILE",
+    "RESULTS",
+    "SPEC",
+    "TRAJECTORIES",
+    "WORK_ENTRIES",
+    "atomic_write",
+    "check_writable",
+    "completed_parts",
+    "free_path",
+    "json_normal",
+    "load_missions",
+    "part_name",
+    "read_json",
+    "sha256",
+    "trajectory_name",
+    "write_json",
+]
+
+LOCK = ".lock"
+SPEC = "spec.json"
+MISSIONS = "missions.json"
+RESULTS = "results.parquet"
+PARTS = "parts"
+DAMAGED = "damaged"
+TRAJECTORIES = "trajectories"
+OWN_ENTRIES = {LOCK, SPEC, MISSIONS, PARTS, TRAJECTORIES, RESULTS}
+#: Entries that hold a study's work: without a spec.json they are somebody else's.
+WORK_ENTRIES = {PARTS, TRAJECTORIES, RESULTS}
+PART_FILE = re.compile(r"mission_(\d{5,})\.parquet")
+CHECKSUM_LINE = re.compile(r"([0-9a-f]{64})  (\S+)")
+DAMAGED_HINT = "the run directory is damaged: restore the file or choose another output directory"
+
+
+def part_name(index: int, suffix: str) -> str:
+    """File name of mission ``index``: under ``RUN/parts``, ``.parquet`` its rows, ``.json``
+    its mission and ``.sha256`` the checksums of both."""
+    return f"mission_{index:05d}{suffix}"
+
+
+def trajectory_name(index: int, setting: str, key: str) -> str:
+    """File name under ``RUN/trajectories`` of mission ``index`` behind filter ``key`` in
+    ``setting``."""
+    return part_name(index, f"_{setting}_{key}.nc")
+
+
+def completed_parts(parts: Path) -> set[int]:
+    """Indices of the missions whose part is written in the folder ``parts`` (unverified)."""
+    if not parts.exists():
+        return set()
+    return {int(m.group(1)) for p in parts.iterdir() if (m := PART_FILE.fullmatch(p.name))}
+
+
+def sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def atomic_write(
+    path: Path,
+    write: Callable[[Path], None],
+    *,
+    before_replace: Callable[[str], None] | None = None,
+    exclusive: bool = False,
+) -> str:
+    """Write ``path`` through ``write(tmp)`` to a temporary sibling, fsync, then move it in.
+
+    Parameters
+    ----------
+    path : Path
+        The file to write.
+    write : callable
+        Writes the content to the temporary path it is given.
+    before_replace : callable, optional
+        Called with the SHA-256 of the bytes once they are on disk, before they appear at
+        ``path`` (a part's checksums are written there).
+    exclusive : bool
+        Create ``path`` (``FileExistsError`` if it exists) instead of replacing it.
+
+    Returns
+    -------
+    str
+        SHA-256 (hex) of the bytes written.
+    """
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        write(tmp)
+        with tmp.open("rb") as fh:
+            digest = hashlib.file_digest(fh, "sha256").hexdigest()
+            os.fsync(fh.fileno())
+        if before_replace is not None:
+            before_replace(digest)
+        if exclusive:
+            _create_from(tmp, path)
+        else:
+            os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return digest
+
+
+def _create_from(tmp: Path, path: Path) -> None:
+    """Create ``path`` with the content of ``tmp``; ``FileExistsError`` if it exists.
+
+    A hard link publishes the complete file at once; on a filesystem without hard links the
+    file is created exclusively (``O_EXCL``) and then filled.
+    """
+    try:
+        os.link(tmp, path)
+    except FileExistsError:
+        raise
+    except OSError:  # no hard links here (EPERM, ENOTSUP, ...): exclusive creation instead
+        with path.open("xb") as fh:
+            fh.write(tmp.read_bytes())
+            fh.flush()
+            os.fsync(fh.fileno())
+
+
+def write_json(path: Path, data: Any, exclusive: bool = False) -> str:
+    text = json.dumps(data, indent=1) + "\n"
+    return atomic_write(path, lambda tmp: tmp.write_text(text), exclusive=exclusive)
+
+
+def read_json(path: Path) -> Any:
+    """The JSON in ``path``; :class:`StudyError` naming the file if it does not read back."""
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError as err:
+        raise StudyError(f"{path}: missing; {DAMAGED_HINT}") from err
+    except json.JSONDecodeError as err:
+        raise StudyError(f"{path}: invalid JSON ({err}); {DAMAGED_HINT}") from err
+    except (UnicodeDecodeError, OSError) as err:
+        raise StudyError(f"{path}: unreadable ({err}); {DAMAGED_HINT}") from err
+
+
+def json_normal(data: Any) -> Any:
+    return json.loads(json.dumps(data))
+
+
+def check_writable(folder: Path) -> None:
+    """:class:`StudyError` unless a file can be created in ``folder``."""
+    try:
+        fd, name = tempfile.mkstemp(prefix=".write-check.", suffix=".tmp", dir=folder)
+    except OSError as err:
+        raise StudyError(
+            f"{folder}: not writable ({err.strerror}); a study stores every mission there: "
+            "fix its permissions or choose another output directory"
+        ) from err
+    os.close(fd)
+    os.unlink(name)
+
+
+def free_path(path: Path) -> Path:
+    """``path``, or ``path.1``, ``path.2``, ... : the first that does not exist."""
+    candidate, k = path, 0
+    while candidate.exists():
+        k += 1
+        candidate = path.with_name(f"{path.name}.{k}")
+    return candidate
+
+
+def load_missions(path: str | Path) -> list[Mission]:
+    """:func:`safeswarm.missions.load_missions`, its errors as :class:`StudyError`."""
+    try:
+        return read_missions(path)
+    except ValueError as err:
+        raise StudyError(str(err)) from err
