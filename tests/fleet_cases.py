@@ -193,3 +193,27 @@ def assert_same_trajectory(a, b, atol: float = 1e-6, weight: bool = True) -> Non
     np.testing.assert_array_equal(a.status.values, b.status.values)
     if weight:
         np.testing.assert_allclose(a.weight.values, b.weight.values, rtol=0, atol=atol)
+
+
+def lattice_fleet(
+    rng: np.random.Generator, rows: int, cols: int, spacing: float = 3000.0, jitter: float = 300.0
+) -> np.ndarray:
+    """A ``rows`` x ``cols`` lattice [m] with ``spacing`` and random ``jitter`` where the
+    filters act: vessel 1 is moved 250 m from vessel 0 (a collision-close pair) and the last
+    one 8.7 km from its neighbour, at the edge of R_com (a stretched link)."""
+    g = np.stack(np.meshgrid(np.arange(cols), np.arange(rows)), -1).reshape(-1, 2) * spacing
+    q = g + rng.uniform(-jitter, jitter, g.shape) + 50e3
+    q[1] = q[0] + rng.uniform(150.0, 300.0) * np.array([1.0, 0.0])
+    q[-1] = q[-2] + np.array([8700.0, 0.0])
+    return q
+
+
+def converging_controls(rng: np.random.Generator, q: np.ndarray, u_max: float) -> np.ndarray:
+    """Controls at 0.6 - 1 U_max: the close pair (0, 1) head-on, the stretched last vessel
+    pulled away, the rest random."""
+    n = q.shape[0]
+    ang = rng.uniform(0, 2 * np.pi, n)
+    u = rng.uniform(0.6, 1.0, n)[:, None] * u_max * np.column_stack([np.cos(ang), np.sin(ang)])
+    d = (q[1] - q[0]) / np.linalg.norm(q[1] - q[0])
+    u[0], u[1], u[-1] = 0.9 * u_max * d, -0.9 * u_max * d, [0.9 * u_max, 0.0]
+    return u

@@ -8,7 +8,11 @@
   :func:`outside_every_tree` the pairs that no spanning tree can contain;
 - :func:`smooth_fiedler`: lambda_2 of a smoothly weighted Laplacian and its gradient, for a
   single barrier on algebraic connectivity;
-- :func:`input_polygon`: the inscribed polygon that replaces |u| <= U_max in a QP.
+- :func:`input_polygon`: the inscribed polygon that replaces |u| <= U_max in a QP;
+- pruning (``prune=True`` of the CBF and MPC filters): :func:`pairs_within` the pairs closer
+  than a radius (a k-d tree instead of all N (N - 1) / 2), :func:`pair_links` the links of
+  :func:`connectivity_pairs` over such a list (a sparse spanning tree, the same tree), and
+  :func:`collision_reach` the distance beyond which a one-step CBF collision row cannot bind.
 """
 
 from __future__ import annotations
@@ -16,17 +20,22 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.sparse.csgraph import minimum_spanning_tree
+from scipy.spatial import cKDTree
 
 from safeswarm.graph import pairwise_distances
 
 __all__ = [
     "EdgeChoice",
     "all_pairs",
+    "collision_reach",
     "connectivity_pairs",
     "input_polygon",
     "may_be_linked",
     "outside_every_tree",
+    "pair_links",
+    "pairs_within",
     "polygon_projection",
     "smooth_fiedler",
     "smooth_weights",
@@ -40,6 +49,81 @@ def all_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.triu_indices(n, k=1)
 
 
+def pairs_within(q: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (i, j), i < j, of the pairs with |q_i - q_j| <= ``radius`` [m], in the order of
+    :func:`all_pairs` (row-major), so that a stable sort over them breaks ties as over all pairs.
+
+    A k-d tree (``scipy.spatial.cKDTree.query_pairs``): O(N log N + pairs found) instead of the
+    N (N - 1) / 2 pairs.
+    """
+    n = q.shape[0]
+    if n < 2 or not np.isfinite(radius):
+        return all_pairs(n)
+    found = cKDTree(q).query_pairs(float(radius), output_type="ndarray")
+    if found.size == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    i, j = np.minimum(found[:, 0], found[:, 1]), np.maximum(found[:, 0], found[:, 1])
+    order = np.argsort(i.astype(np.int64) * n + j, kind="stable")
+    return i[order].astype(np.int64), j[order].astype(np.int64)
+
+
+def _links_without_tree(linked: np.ndarray, choice: str) -> np.ndarray | None:
+    """The link mask of the choices that need no spanning tree, given the edge mask
+    ``linked`` (d < R_com): every edge for "all", none for "lambda2"; None for "mst"."""
+    if choice == "all":
+        return linked
+    if choice == "lambda2":
+        return np.zeros_like(linked)
+    if choice != "mst":
+        raise ValueError(f"edges: expected 'mst', 'all' or 'lambda2', got {choice!r}")
+    return None
+
+
+def pair_links(
+    q: np.ndarray, i: np.ndarray, j: np.ndarray, r_com: float, choice: str
+) -> np.ndarray:
+    """:func:`connectivity_pairs` over the listed pairs (row-major, i < j): boolean (P,).
+
+    The list must hold every threshold-graph edge d < R_com (e.g. :func:`pairs_within` at
+    R_com); then the mask is exactly that of :func:`connectivity_pairs` on these pairs: the
+    same distances (``np.hypot`` of the same differences), the same weights d + 1, the same
+    CSR entry order as the dense matrix gives, hence the same minimum spanning tree.
+    """
+    n = q.shape[0]
+    rel = q[i] - q[j]
+    dist = np.hypot(rel[:, 0], rel[:, 1])
+    linked = dist < r_com
+    mask = _links_without_tree(linked, choice)
+    if mask is not None:
+        return mask
+    e = np.flatnonzero(linked)
+    graph = sp.csr_matrix((dist[e] + 1.0, (i[e], j[e])), shape=(n, n))
+    tree = minimum_spanning_tree(graph).tocoo()
+    keys = np.minimum(tree.row, tree.col).astype(np.int64) * n + np.maximum(tree.row, tree.col)
+    return np.isin(i.astype(np.int64) * n + j, keys)
+
+
+def collision_reach(r_c: float, gamma: float, dt: float, u_max: float, v_max: float) -> float:
+    """Distance [m] from which the one-step CBF collision row of a pair cannot bind.
+
+    With D = 2 dt v_max (the currents' relative drift over dt, |v^_i - v^_j| <= 2 v_max) and
+    B = 4 dt U_max (the relative control's most: 2 dt |p| (U_i + U_j) <= 2 dt |p| 2 U_max),
+    a pair at distance d >= D + B has |p| >= d - D and its row's lower bound
+    b (normalised) <= -(U_i + U_j) / sqrt 2 (switched off) as soon as
+
+        |p|^2 - 2 dt |p| (U_i + U_j) >= r_c^2 + (1 - gamma) (d^2 - r_c^2);
+
+    the left side is >= (d - D)(d - D - B) >= (d - c)^2 with c = D + B, and
+    (d - c)^2 >= gamma r_c^2 + (1 - gamma) d^2 holds for d >= (c + sqrt((1 - gamma) c^2 +
+    gamma^2 r_c^2)) / gamma. (gamma = 1: d >= r_c + 2 dt (v_max + 2 U_max), the reach bound;
+    a smaller gamma asks the barrier to decay, so rows bind farther out.) The result carries
+    a relative 1e-6 and 1 m against rounding.
+    """
+    c = 2.0 * dt * v_max + 4.0 * dt * u_max
+    d = (c + np.sqrt((1.0 - gamma) * c**2 + gamma**2 * r_c**2)) / gamma
+    return float(max(d, c) * (1.0 + 1e-6) + 1.0)
+
+
 def connectivity_pairs(q: np.ndarray, r_com: float, choice: str) -> np.ndarray:
     """Boolean mask over :func:`all_pairs` of the links to keep.
 
@@ -51,12 +135,9 @@ def connectivity_pairs(q: np.ndarray, r_com: float, choice: str) -> np.ndarray:
     iu, ju = all_pairs(n)
     dist = pairwise_distances(q)
     linked = dist[iu, ju] < r_com
-    if choice == "all":
-        return linked
-    if choice == "lambda2":
-        return np.zeros_like(linked)
-    if choice != "mst":
-        raise ValueError(f"edges: expected 'mst', 'all' or 'lambda2', got {choice!r}")
+    mask = _links_without_tree(linked, choice)
+    if mask is not None:
+        return mask
     # dense input (0 = no edge); +1 m keeps coincident vessels linked
     weights = np.where(dist < r_com, dist + 1.0, 0.0)
     np.fill_diagonal(weights, 0.0)

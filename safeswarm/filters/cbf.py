@@ -21,13 +21,22 @@ only the forecast): p_ij = q_ij + dt (v^_i - v^_j), and h(q_{k+1}) >= (1 - gamma
 
 A row that no admissible control can violate is switched off (lower bound -inf). The QP's
 sparsity is fixed (rows for all N (N-1)/2 pairs), so OSQP is set up once per fleet size and
-then only updated and warm-started. Status per vessel: ok; relaxed where a slack of a row
-involving it is positive; failed when OSQP does not report "solved" — then the fallback
-filter (LISIC by default, started afresh from the threshold graph) gives the control,
-clipped to |u_i| <= U_max,i. Invalid inputs (non-finite positions or u_perf, a wrong shape,
-|u_perf,i| > U_max,i) raise ``ValueError`` naming the vessel before the QP is touched
-(:func:`~safeswarm.filters.base.check_inputs`), and so does a non-finite forecast current;
-the check of the QP data (non-finite or l > u: failed) stays as a guard against overflow.
+then only updated and warm-started. With ``prune=True`` the QP carries only the pairs whose
+rows can be on (collision rows within
+:func:`~safeswarm.filters.barriers.collision_reach`, found with a k-d tree; link rows of the
+protected links) and the controls of their vessels
+(every other vessel's problem separates: its optimum is the projection Pi_i(u_perf,i)); the
+pair list is kept while it covers each step's rows and rebuilt (OSQP set up again, counted in
+``rebuilds``) when a step needs a pair outside it. The optimum is that of the full problem:
+the left-out rows are exactly those it switches off.
+
+Status per vessel: ok; relaxed where a slack of a row involving it is positive; failed when
+OSQP does not report "solved" — then the fallback filter (LISIC by default, started afresh
+from the threshold graph) gives the control, clipped to |u_i| <= U_max,i. Invalid inputs
+(non-finite positions or u_perf, a wrong shape, |u_perf,i| > U_max,i) raise ``ValueError``
+naming the vessel before the QP is touched (:func:`~safeswarm.filters.base.check_inputs`),
+and so does a non-finite forecast current; the check of the QP data (non-finite or l > u:
+failed) stays as a guard against overflow.
 
 Inactive steps (``skip_inactive=True``, the default) are answered without OSQP. Without the
 barrier rows the problem separates per vessel and its unique optimum is u^ = (Pi_i(u_perf,i))
@@ -62,8 +71,11 @@ import scipy.sparse as sp
 from safeswarm.config import SwarmParams
 from safeswarm.filters.barriers import (
     EdgeChoice,
+    collision_reach,
     connectivity_pairs,
     may_be_linked,
+    pair_links,
+    pairs_within,
     polygon_projection,
     smooth_fiedler,
 )
@@ -74,6 +86,7 @@ __all__ = ["CBFQP", "BarrierStep"]
 
 _SLACK_TOL = 1e-5  # [m/s]: a normalised row violated by more than this counts as relaxed
 _MAX_DEMAND = 10.0  # [m/s]: cap on a normalised row's lower bound (>> sqrt(2) U_max)
+_KEEP_OLD_PAIRS = True  # pruned: a rebuilt pair list keeps the old pairs still candidates
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,10 +118,14 @@ class BarrierStep:
     lambda2_lost: bool
     r_com: float
     edges: str
+    known_links: np.ndarray | None = None
 
     @cached_property
     def links(self) -> np.ndarray:
-        """Mask (P,) of the protected links, :func:`connectivity_pairs` (computed once)."""
+        """Mask (P,) of the protected links, :func:`connectivity_pairs` (computed once;
+        ``known_links`` when the pruned filter computed them already over its pairs)."""
+        if self.known_links is not None:
+            return self.known_links
         return connectivity_pairs(self.positions, self.r_com, self.edges)
 
 
@@ -140,6 +157,14 @@ class CBFQP(OptimisingFilter):
     skip_inactive : bool
         Answer a step whose barrier rows all hold at the projected performance control
         without calling OSQP (exact: see :meth:`nominal_optimum`). Default True.
+    prune : bool
+        Carry rows only for the pairs that can bind (see :meth:`_pruned_pairs`): collision
+        rows of pairs within :func:`~safeswarm.filters.barriers.collision_reach`, link rows
+        of the protected links, found with a k-d tree. The QP is then built for a pair list
+        that covers them (with room to spare) and rebuilt only when a step needs a pair
+        outside it (counted in ``rebuilds``). The optimum is the same as with all pairs
+        (a pruned row is switched off there); OSQP's iterates differ, so the controls agree
+        to solver tolerance. Default False (all N (N - 1) / 2 pairs, as before).
 
     Attributes
     ----------
@@ -175,6 +200,7 @@ class CBFQP(OptimisingFilter):
         eps: float = 1e-6,
         max_iter: int = 20000,
         skip_inactive: bool = True,
+        prune: bool = False,
     ) -> None:
         if not 0 < gamma <= 1:
             raise ValueError(f"gamma: must be in (0, 1], got {gamma!r}")
@@ -185,13 +211,91 @@ class CBFQP(OptimisingFilter):
         self.gamma = float(gamma)
         self.lambda_min = float(lambda_min)
         self.max_iter = int(max_iter)
+        self.prune = bool(prune)
+        self.rebuilds = 0
+
+    # ---- pruning: the pair list that the QP carries -------------------------------------
+    def _new_fleet(self, n: int) -> None:
+        if not self.prune:
+            super()._new_fleet(n)
+            return
+        empty = np.zeros(0, dtype=np.int64)
+        self._pairs, self._keys, self._built = (empty, empty), empty, False
+
+    def _pruned_pairs(self, q: np.ndarray, v_hat: np.ndarray, u_max: np.ndarray) -> np.ndarray:
+        """Make the QP's pair list cover every row that can bind; the links over it.
+
+        Candidates (a k-d tree, :func:`pairs_within`): pairs closer than
+        max(d_c, R_com (1 + 1e-9)), d_c = :func:`collision_reach` with v_max = max_i |v^_i|
+        (the currents at the fleet, exactly those the rows use) and U_max = max_i U_max,i.
+        A pair beyond d_c has its collision row switched off, a pair beyond R_com is no
+        link: in the full formulation their rows are -inf, so leaving them out changes
+        nothing. Needed: the candidates whose collision row is on or that are protected
+        links (:func:`pair_links`, the same tree as :func:`connectivity_pairs`). When the
+        current list lacks one, it is rebuilt as the needed pairs, the candidates within
+        1.25 d_c + 500 m and the old pairs still candidates, and OSQP set up again.
+
+        Returns the link mask (P,) over the (possibly new) pair list ``self._pairs``.
+        """
+        n = q.shape[0]
+        v_max = float(np.hypot(v_hat[:, 0], v_hat[:, 1]).max(initial=0.0)) * (1.0 + 1e-6)
+        d_c = collision_reach(self.r_coll, self.gamma, self.dt, float(u_max.max()), v_max)
+        linked = self.edges != "lambda2"
+        ci, cj = pairs_within(q, max(d_c, self.params.r_com * (1.0 + 1e-9) if linked else 0.0))
+        keys = ci * n + cj
+        links = pair_links(q, ci, cj, self.params.r_com, self.edges)
+        b = self._pair_bounds(q, v_hat, u_max, ci, cj)
+        needed = b["active_coll"] | (links & b["active_conn"])
+        if not self._built or not np.all(np.isin(keys[needed], self._keys)):
+            keep = needed | (np.isin(keys, self._keys) if _KEEP_OLD_PAIRS else False)
+            self._pairs, self._keys = (ci[keep], cj[keep]), keys[keep]
+            self._build(n)
+            self._built = True
+            self.rebuilds += 1
+        return np.isin(self._keys, keys[links])
+
+    def _pair_bounds(self, q, v_hat, u_max, iu, ju) -> dict:
+        """Per pair (iu, ju): the one-step prediction p_ij = q_ij + dt (v^_i - v^_j), its unit
+        vector, |q_ij|^2, the normalised lower bounds of the collision and connectivity rows
+        and where each row is on (b > -(U_i + U_j) / sqrt 2 and |p| > 0)."""
+        dt, gam = self.dt, self.gamma
+        qij = q[iu] - q[ju]
+        p = qij + dt * (v_hat[iu] - v_hat[ju])
+        p2 = np.einsum("kc,kc->k", p, p)
+        q2 = np.einsum("kc,kc->k", qij, qij)
+        pn = np.sqrt(p2)
+        unit = np.divide(p, pn[:, None], out=np.zeros_like(p), where=pn[:, None] > 0)
+        reach = (u_max[iu] + u_max[ju]) / np.sqrt(2.0)  # max |a . u| over admissible u
+        norm = 2.0 * dt * pn * np.sqrt(2.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            b_coll = (self.r_coll**2 + (1 - gam) * (q2 - self.r_coll**2) - p2) / norm
+            hc = self.r_conn**2 - q2
+            b_conn = (1 - gam) * hc - self.r_conn**2 + p2 + (dt * (u_max[iu] + u_max[ju])) ** 2
+            b_conn = b_conn / norm
+        return {
+            "unit": unit,
+            "q2": q2,
+            "b_coll": b_coll,
+            "b_conn": b_conn,
+            "active_coll": (pn > 0) & (b_coll > -reach),
+            "active_conn": (pn > 0) & (b_conn > -reach),
+        }
 
     # ---- structure, built once per fleet size -------------------------------------------
     def _build(self, n: int) -> None:
         iu, ju = self._pairs
         n_pairs, m = iu.size, self.normals.shape[0]
         n_rows_bar = 2 * n_pairs + (1 if self.edges == "lambda2" else 0)
-        n_u = 2 * n
+        # the vessels whose controls the QP carries: all, or (pruned) those of its pairs;
+        # any other vessel's problem separates, its optimum is Pi_i(u_perf,i)
+        if self.prune and self.edges != "lambda2":
+            self._vessels = np.unique(np.concatenate([iu, ju])).astype(np.int64)
+        else:
+            self._vessels = np.arange(n)
+        nv = self._vessels.size
+        iu, ju = np.searchsorted(self._vessels, iu), np.searchsorted(self._vessels, ju)
+        n_u = 2 * nv
+        n = nv
         n_var = n_u + n_rows_bar
         r_idx, c_idx = [], []
         # barrier rows: pair rows touch u_i, u_j (x, y) and their own slack
@@ -237,6 +341,9 @@ class CBFQP(OptimisingFilter):
         q_vec = np.concatenate([np.zeros(n_u), np.full(n_rows_bar, self.slack_weight)])
         p_mat = sp.diags(np.concatenate([np.full(n_u, 2.0), np.zeros(n_rows_bar)])).tocsc()
         self._q = q_vec
+        if n_var == 0:  # pruned, no pair can bind: the optimum is the projection (__call__)
+            self._solver = None
+            return
         self._solver = osqp.OSQP()
         self._solver.setup(
             P=p_mat,
@@ -264,8 +371,11 @@ class CBFQP(OptimisingFilter):
         Rows are normalised (|a_k| = 1); the QP asks a_k . u + s_k >= b_k.
         """
         self._protect_links(self.barrier_step(obs))
-        nb, n_u = self._n_rows_bar, 2 * self._n
-        return self._matrix()[:nb, :n_u].toarray(), self._l[:nb].copy()
+        nb, n_u = self._n_rows_bar, 2 * self._vessels.size
+        cols = np.ravel(np.column_stack([2 * self._vessels, 2 * self._vessels + 1]))
+        rows = np.zeros((nb, 2 * self._n))
+        rows[:, cols] = self._matrix()[:nb, :n_u].toarray()
+        return rows, self._l[:nb].copy()
 
     def barrier_step(self, obs: Observation) -> BarrierStep:
         """Fill the QP data at ``obs``, the connectivity rows still all switched off.
@@ -277,24 +387,14 @@ class CBFQP(OptimisingFilter):
         """
         q = self._positions(obs)
         n = q.shape[0]
-        iu, ju = self._pairs
-        k = self._n_pairs
-        dt, gam = self.dt, self.gamma
+        gam, dt = self.gamma, self.dt
         u_max = self.params.u_max_array(n)
         v_hat = self._forecast_velocity(obs, obs.t, q)
-        qij = q[iu] - q[ju]
-        p = qij + dt * (v_hat[iu] - v_hat[ju])
-        p2 = np.einsum("kc,kc->k", p, p)
-        q2 = np.einsum("kc,kc->k", qij, qij)
-        pn = np.sqrt(p2)
-        unit = np.divide(p, pn[:, None], out=np.zeros_like(p), where=pn[:, None] > 0)
-        reach = (u_max[iu] + u_max[ju]) / np.sqrt(2.0)  # max |a . u| over admissible u
-        norm = 2.0 * dt * pn * np.sqrt(2.0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            b_coll = (self.r_coll**2 + (1 - gam) * (q2 - self.r_coll**2) - p2) / norm
-            hc = self.r_conn**2 - q2
-            b_conn = (1 - gam) * hc - self.r_conn**2 + p2 + (dt * (u_max[iu] + u_max[ju])) ** 2
-            b_conn = b_conn / norm
+        known_links = self._pruned_pairs(q, v_hat, u_max) if self.prune else None
+        iu, ju = self._pairs
+        k = self._n_pairs
+        b = self._pair_bounds(q, v_hat, u_max, iu, ju)
+        unit, q2, b_coll, b_conn = b["unit"], b["q2"], b["b_coll"], b["b_conn"]
         s2 = 1.0 / np.sqrt(2.0)
         vals = self._coo_vals
         # collision rows: +unit on u_i, -unit on u_j; connectivity rows: the opposite
@@ -305,14 +405,14 @@ class CBFQP(OptimisingFilter):
             vals[base + 2 * k : base + 3 * k] = -sign * s2 * unit[:, 0]
             vals[base + 3 * k : base + 4 * k] = -sign * s2 * unit[:, 1]
             vals[base + 4 * k : base + 5 * k] = 1.0
-        active_coll = (pn > 0) & (b_coll > -reach)
-        self._l[:k] = np.where(active_coll, b_coll, -np.inf)
+        self._l[:k] = np.where(b["active_coll"], b_coll, -np.inf)
         # a connectivity row is on where its pair is a protected link (_protect_links) and
         # the row can bind; the demand cap below is elementwise, so it is applied here too
-        active_conn = (pn > 0) & (b_conn > -reach)
-        conn_open = np.minimum(np.where(active_conn, b_conn, -np.inf), _MAX_DEMAND)
+        conn_open = np.minimum(np.where(b["active_conn"], b_conn, -np.inf), _MAX_DEMAND)
         if self.edges == "lambda2":
             maybe_linked = np.zeros(k, dtype=bool)
+        elif known_links is not None:
+            maybe_linked = known_links
         else:
             maybe_linked = may_be_linked(np.sqrt(q2), self.params.r_com)
         self._l[k : 2 * k] = -np.inf
@@ -334,7 +434,9 @@ class CBFQP(OptimisingFilter):
         # a row can ask for at most what no control gives (|a . u| <= sqrt(2) U_max): bounding
         # the demand keeps the QP data finite without changing which rows need slack
         np.minimum(self._l[: self._n_rows_bar], _MAX_DEMAND, out=self._l[: self._n_rows_bar])
-        return BarrierStep(q, conn_open, maybe_linked, lambda2_lost, self.params.r_com, self.edges)
+        return BarrierStep(
+            q, conn_open, maybe_linked, lambda2_lost, self.params.r_com, self.edges, known_links
+        )
 
     def _protect_links(self, step: BarrierStep) -> None:
         """Switch on the connectivity rows of the links chosen by ``edges`` (a spanning tree
@@ -405,8 +507,10 @@ class CBFQP(OptimisingFilter):
         u_max = self.params.u_max_array(n)
         m = self.normals.shape[0]
         nb = self._n_rows_bar
-        self._u[nb : nb + n * m] = np.repeat(u_max * self.apothem, m)
-        self._q[: 2 * n] = -2.0 * u_perf.ravel()
+        vs = self._vessels
+        nv = vs.size
+        self._u[nb : nb + nv * m] = np.repeat(u_max[vs] * self.apothem, m)
+        self._q[: 2 * nv] = -2.0 * u_perf[vs].ravel()
         # the link choice only switches connectivity rows between -inf and finite bounds, so
         # the data check does not depend on it; _coo_vals holds the matrix entries permuted
         if not (
@@ -421,14 +525,24 @@ class CBFQP(OptimisingFilter):
                 return self._skipped(step, u_perf, u_max, *optimum)
         self._protect_links(step)  # the same bounds again if the shortcut test set them
         self.solved_steps += 1
+        if self._solver is None:  # pruned and no row can bind: the separable optimum
+            u_hat = polygon_projection(u_perf, self.normals, u_max * self.apothem)[0]
+            info = SolverInfo(solver_status="solved", skipped_steps=self.skipped_steps,
+                              iterations=0, max_slack=0.0)  # fmt: skip
+            return self._output(clip_speed(u_hat, u_max), u_perf, u_max, np.zeros(n, bool), info)
         ax = self._coo_vals[self._perm]
         self._solver.update(q=self._q, l=self._l, u=self._u, Ax=ax)
         res = self._solver.solve(raise_error=False)
         if res.info.status_val != osqp.SolverStatus.OSQP_SOLVED or res.x is None:
             return self._fail(obs, u_perf, res.info.status)
         # inside the polygon up to solver tolerance
-        u = clip_speed(res.x[: 2 * n].reshape(n, 2), u_max)
-        slack = res.x[2 * n :]
+        if nv == n:
+            u = clip_speed(res.x[: 2 * n].reshape(n, 2), u_max)
+        else:  # the vessels outside the QP: their separate optimum Pi_i(u_perf,i)
+            u = polygon_projection(u_perf, self.normals, u_max * self.apothem)[0]
+            u[vs] = res.x[: 2 * nv].reshape(nv, 2)
+            u = clip_speed(u, u_max)
+        slack = res.x[2 * nv :]
         relaxed = np.zeros(n, dtype=bool)
         iu, ju = self._pairs
         k = self._n_pairs
@@ -461,12 +575,14 @@ class CBFQP(OptimisingFilter):
         multipliers: 2 (u^ - u_perf) + sum_m y_m n_m = 0) and -w on the rows s >= 0
         (w + y_k = 0 for each slack).
         """
-        n, nb = self._n, self._n_rows_bar
+        n, nb, vs = self._n, self._n_rows_bar, self._vessels
         info = self._skip_info()
         y = np.zeros(self._l.size)
+        mult = mult[vs]
         y[nb : nb + mult.size] = 2.0 * mult.ravel()
         y[nb + mult.size :] = -self.slack_weight
-        self._solver.warm_start(x=np.concatenate([u_hat.ravel(), np.zeros(nb)]), y=y)
+        if self._solver is not None:
+            self._solver.warm_start(x=np.concatenate([u_hat[vs].ravel(), np.zeros(nb)]), y=y)
         # as after a solve: the same rounding guard on |u| <= U_max (a no-op inside the
         # polygon), and a lost lambda_2 barrier could not be enforced this step
         return self._output(

@@ -59,7 +59,13 @@ import casadi as ca
 import numpy as np
 
 from safeswarm.config import SwarmParams
-from safeswarm.filters.barriers import connectivity_pairs, may_be_linked, polygon_projection
+from safeswarm.filters.barriers import (
+    connectivity_pairs,
+    may_be_linked,
+    pair_links,
+    pairs_within,
+    polygon_projection,
+)
 from safeswarm.filters.base import FilterOutput, Observation, SafetyFilter, SolverInfo
 from safeswarm.filters.optimising import OptimisingFilter, clip_speed
 
@@ -120,6 +126,10 @@ class MPCFilter(OptimisingFilter):
         Answer a step whose pair rows all hold at the unconstrained optimum without calling
         the solver (exact; see the module notes and :meth:`pair_rows_hold`). Default True;
         never taken when ``later_weight`` is 0.
+    prune : bool
+        Look only at the pairs that can matter (see :meth:`_candidate_pairs`: a k-d tree
+        with the reach bound) instead of all N (N - 1) / 2 in numpy; the slots, hence the
+        problem posed, are the same. Default False.
 
     Attributes
     ----------
@@ -153,6 +163,7 @@ class MPCFilter(OptimisingFilter):
         fallback: SafetyFilter | None = None,
         eps: float = 1e-4,
         skip_inactive: bool = True,
+        prune: bool = False,
     ) -> None:
         if horizon < 1:
             raise ValueError(f"horizon: must be >= 1, got {horizon!r}")
@@ -170,6 +181,8 @@ class MPCFilter(OptimisingFilter):
         self.solver, self.collision_slots = solver, collision_slots
         self._plan: np.ndarray | None = None
         self._duals: tuple | None = None
+        self.prune = bool(prune)
+        self._v_max_nominal = 0.0
 
     # ---- the CasADi formulation, once per fleet size --------------------------------------
     def _build(self, n: int) -> None:
@@ -290,10 +303,32 @@ class MPCFilter(OptimisingFilter):
             u_nom = np.concatenate([self._plan[1:], self._plan[-1:]])
         q = np.asarray(obs.positions, dtype=float)
         q_nom = np.empty((h, n, 2))
+        v_max = 0.0
         for k in range(h):
-            q = q + self.dt * (self._forecast_velocity(obs, obs.t + k * self.dt, q) + u_nom[k])
+            v = self._forecast_velocity(obs, obs.t + k * self.dt, q)
+            v_max = max(v_max, float(np.hypot(v[:, 0], v[:, 1]).max(initial=0.0)))
+            q = q + self.dt * (v + u_nom[k])
             q_nom[k] = q
+        self._v_max_nominal = v_max  # the largest current met along the rollout
         return u_nom, q_nom
+
+    def _candidate_pairs(self, q: np.ndarray, u_max: np.ndarray) -> None:
+        """Pruned: set ``self._pairs`` to the pairs that can matter this step.
+
+        Along the rollout the nominal displacement q^_i,k - q_i = dt sum_{m<k} (v^_m + u^_m)
+        is at most k dt (v_max + U_max) long (v_max: the largest forecast current evaluated
+        along the rollout, exactly the currents used; |u^| <= U_max), so a pair's nominal
+        distance stays above d - 2 H dt (v_max + U_max). A collision pair is near when its
+        closest nominal distance is below r_c + 2 H dt U_max (:meth:`_near_pairs`), so only
+        pairs with d < r_c + 2 H dt (v_max + 2 U_max) can be near; links are threshold-graph
+        edges, d < R_com. The pairs within the larger of both radii (with a relative 1e-6
+        and 1 m against rounding; a k-d tree, in the row-major order of all_pairs, so that
+        sorting them breaks ties alike) hold every pair the full formulation would use.
+        """
+        hdt = self.horizon * self.dt
+        u = float(u_max.max())
+        r_near = (self.r_coll + 2.0 * hdt * (self._v_max_nominal + 2.0 * u)) * (1 + 1e-6) + 1.0
+        self._pairs = pairs_within(q, max(r_near, self.params.r_com * (1.0 + 1e-6)))
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
         u_perf = self._checked_inputs(obs, u_perf)
@@ -301,6 +336,8 @@ class MPCFilter(OptimisingFilter):
         n = q.shape[0]
         u_max = self.params.u_max_array(n)
         u_nom, q_nom = self._nominal(obs, u_perf)
+        if self.prune:
+            self._candidate_pairs(q, u_max)
         near, dropped = self._near_pairs(q_nom, u_max)
         links = None
         if self.skip_inactive and self.later_weight > 0:
@@ -430,8 +467,10 @@ class MPCFilter(OptimisingFilter):
         plan : CandidatePlan
             Positions now, the nominal positions and the plan's deviations e_k.
         near, links : int arrays
-            Indices into :func:`~safeswarm.filters.barriers.all_pairs` of the collision
-            pairs and of the links whose rows are checked (the slots' pairs, or a superset).
+            Indices into the filter's pair list ``_pairs``
+            (:func:`~safeswarm.filters.barriers.all_pairs`; with ``prune=True`` the step's
+            candidate pairs) of the collision pairs and of the
+            links whose rows are checked (the slots' pairs, or a superset).
 
         Returns
         -------
@@ -552,7 +591,11 @@ class MPCFilter(OptimisingFilter):
 
     def _protected_links(self, q) -> np.ndarray:
         """The protected links (indices into all_pairs): a spanning tree, N - 1 at most."""
-        links = np.flatnonzero(connectivity_pairs(q, self.params.r_com, self.edges))
+        if self.prune:
+            iu, ju = self._pairs
+            links = np.flatnonzero(pair_links(q, iu, ju, self.params.r_com, self.edges))
+        else:
+            links = np.flatnonzero(connectivity_pairs(q, self.params.r_com, self.edges))
         return links[: self._k_conn]
 
     def _bind_slots(self, near, links) -> tuple[np.ndarray, np.ndarray]:

@@ -20,7 +20,9 @@ holds what they share and nothing that differs:
   :func:`~safeswarm.filters.base.check_inputs`), before anything else of a call;
 - the failure fallback: status failed for every vessel, weight 1, and the fallback filter's
   control (the MPC first tries its shifted previous plan), clipped to |u_i| <= U_max,i;
-- the spanning-tree shortcut of the inactive-step test (:meth:`OptimisingFilter._tree_settles`).
+- the spanning-tree shortcut of the inactive-step test (:meth:`OptimisingFilter._tree_settles`);
+- the hook :meth:`OptimisingFilter._new_fleet` (all pairs and the structure; a pruning filter,
+  ``prune=True``, chooses its pairs per step instead).
 """
 
 from __future__ import annotations
@@ -99,6 +101,8 @@ class OptimisingFilter(SafetyFilter):
 
     #: The accepted values of ``edges`` (the first one is the default).
     edge_choices: tuple[str, ...] = ("mst",)
+    #: Whether the filter carries rows only for the pairs that can bind (set by subclasses).
+    prune: bool = False
 
     def __init__(
         self,
@@ -146,12 +150,17 @@ class OptimisingFilter(SafetyFilter):
         fallback filter."""
         n = obs.positions.shape[0]
         if self._n != n:
-            self._pairs = all_pairs(n)
-            self._build(n)
+            self._new_fleet(n)
             self._n = n
         self.skipped_steps = 0
         self.solved_steps = 0
         self.fallback.reset(obs)
+
+    def _new_fleet(self, n: int) -> None:
+        """Set the pair list and build the structure for a new fleet size ``n``: all pairs
+        (:func:`all_pairs`) and ``_build(n)``; pruned filters build later, per step."""
+        self._pairs = all_pairs(n)
+        self._build(n)
 
     def _checked_inputs(self, obs: Observation, u_perf: np.ndarray) -> np.ndarray:
         """``u_perf`` as a float64 (N, 2) array once :func:`check_inputs` accepts the call:
@@ -196,6 +205,10 @@ class OptimisingFilter(SafetyFilter):
         """
         if failing.size == 0:
             return True
+        if self.prune:
+            # the pruned filters compute the (sparse, cheap) tree instead of the dense
+            # triangle test: False only sends the caller on to the tree's own rows
+            return False
         iu, ju = self._pairs
         return self.edges == "mst" and bool(np.all(outside_every_tree(q, iu[failing], ju[failing])))
 

@@ -1,0 +1,138 @@
+"""How the optimising filters' step cost grows with the fleet size, pruned and all pairs.
+
+For N in --sizes: a square lattice of N vessels with ~3 km spacing (300 m jitter) in a
+double gyre (u0 0.3 m/s, 200 km wide), vessel 1 put 150-300 m from vessel 0 (a collision-close
+pair, head-on) and the last vessel 8.7 km from its neighbour (a stretched link), the other
+controls random at 0.6-1 U_max; so the filters act on every step. Each filter (CBF-QP and MPC
+with the OSQP fast path) is reset, then stepped --steps times on the moving fleet (positions
+advanced by dt (v + u) with its own output); the first call (which builds the structure of a
+pruned filter) is reported apart, the table gives the median of the later ones: CPU time
+(time.process_time, all threads) and wall time per step [ms], the fraction of steps solved
+(the others taken by the exact inactive-step shortcut) and, for the pruned CBF, its rebuilds.
+The growth exponent is the least-squares slope of log(CPU ms) on log N over N >= 100.
+Unpruned runs stop at --full-max-cbf / --full-max-mpc vessels (they grow as N^2.6 / N^3.3).
+Run single-threaded for one-core numbers (OMP_NUM_THREADS=1 etc. are set here).
+
+    python benchmarks/bench_scaling.py [--sizes 10,30,100,300,1000] [--steps 5]
+        [--filters cbf,mpc] [--full-max-cbf 300] [--full-max-mpc 300]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from safeswarm.config import SwarmParams  # noqa: E402
+from safeswarm.filters import CBFQP, MPCFilter, Observation  # noqa: E402
+from safeswarm.ocean import DoubleGyre  # noqa: E402
+
+P = SwarmParams()
+FIELD = DoubleGyre(u0=0.3, epsilon=0.1, width=200e3)
+DT = 600.0
+
+
+def lattice(n: int, rng: np.random.Generator) -> np.ndarray:
+    cols = int(np.ceil(np.sqrt(n)))
+    g = np.stack(np.meshgrid(np.arange(cols), np.arange(cols)), -1).reshape(-1, 2)[:n] * 3000.0
+    q = g + rng.uniform(-300.0, 300.0, g.shape) + 40e3
+    q[1] = q[0] + [rng.uniform(150.0, 300.0), 0.0]
+    q[-1] = q[-2] + [8700.0, 0.0]
+    return q
+
+
+def controls(q: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    n = q.shape[0]
+    ang = rng.uniform(0, 2 * np.pi, n)
+    u = rng.uniform(0.6, 1.0, n)[:, None] * P.u_max * np.column_stack([np.cos(ang), np.sin(ang)])
+    d = (q[1] - q[0]) / np.linalg.norm(q[1] - q[0])
+    u[0], u[1], u[-1] = 0.9 * P.u_max * d, -0.9 * P.u_max * d, [0.9 * P.u_max, 0.0]
+    return u
+
+
+def run(make, n: int, steps: int) -> dict:
+    rng = np.random.default_rng(n)
+    q = lattice(n, rng)
+    f = make()
+    t0c, t0w = time.process_time(), time.perf_counter()
+    f.reset(Observation(0.0, q, FIELD))
+    build = (time.process_time() - t0c, time.perf_counter() - t0w)
+    cpu, wall, solved = [], [], 0
+    for k in range(steps):
+        obs = Observation(k * DT, q, FIELD)
+        u_perf = controls(q, rng)
+        c0, w0 = time.process_time(), time.perf_counter()
+        out = f(obs, u_perf)
+        cpu.append(time.process_time() - c0)
+        wall.append(time.perf_counter() - w0)
+        solved += not out.info.skipped and out.info.fallback is None
+        q = q + DT * (FIELD.velocity(obs.t, q) + out.u)
+        # keep the close pair close: the filters act every step
+        q[1] = q[0] + (q[1] - q[0]) / np.linalg.norm(q[1] - q[0]) * rng.uniform(150.0, 300.0)
+    later = slice(1, None) if steps > 1 else slice(None)
+    return {
+        "build": build,
+        "first": (cpu[0], wall[0]),
+        "cpu": 1e3 * float(np.median(cpu[later])),
+        "wall": 1e3 * float(np.median(wall[later])),
+        "solved": solved / steps,
+        "rebuilds": getattr(f, "rebuilds", None),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sizes", default="10,30,100,300,1000")
+    ap.add_argument("--steps", type=int, default=5)
+    ap.add_argument("--filters", default="cbf,mpc")
+    ap.add_argument("--full-max-cbf", type=int, default=300)
+    ap.add_argument("--full-max-mpc", type=int, default=300)
+    ap.add_argument("--pruned-max-mpc", type=int, default=1000)
+    args = ap.parse_args()
+    sizes = [int(s) for s in args.sizes.split(",")]
+    print(f"load average (1, 5, 15 min) before: {os.getloadavg()}; {os.cpu_count()} CPUs")
+    makers = {
+        "cbf": lambda prune: lambda: CBFQP(P, prune=prune),
+        "mpc": lambda prune: lambda: MPCFilter(P, prune=prune),
+    }
+    limits = {
+        ("cbf", False): args.full_max_cbf,
+        ("cbf", True): max(sizes),
+        ("mpc", False): args.full_max_mpc,
+        ("mpc", True): args.pruned_max_mpc,
+    }
+    print(
+        f"{'filter':6} {'prune':5} {'N':>5} {'cpu ms':>10} {'wall ms':>10} {'first cpu ms':>12}"
+        f" {'reset s':>8} {'solved':>6} {'rebuilds':>8}"
+    )
+    for name in args.filters.split(","):
+        for prune in (True, False):
+            ns, ms = [], []
+            for n in sizes:
+                if n > limits[(name, prune)]:
+                    continue
+                r = run(makers[name](prune), n, args.steps)
+                ns.append(n)
+                ms.append(r["cpu"])
+                print(
+                    f"{name:6} {prune!s:5} {n:5d} {r['cpu']:10.2f} {r['wall']:10.2f}"
+                    f" {1e3 * r['first'][0]:12.1f} {r['build'][0]:8.2f} {r['solved']:6.2f}"
+                    f" {r['rebuilds']!s:>8}",
+                    flush=True,
+                )
+            big = [(a, b) for a, b in zip(ns, ms, strict=True) if a >= 100]
+            if len(big) >= 2:
+                x, y = np.log([a for a, _ in big]), np.log([b for _, b in big])
+                slope = np.polyfit(x, y, 1)[0]
+                print(f"{name:6} {prune!s:5} growth exponent (N >= 100): {slope:.2f}")
+    print(f"load average (1, 5, 15 min) after: {os.getloadavg()}")
+
+
+if __name__ == "__main__":
+    main()

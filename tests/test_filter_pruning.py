@@ -1,0 +1,132 @@
+"""Pruned optimising filters (``prune=True``) against the all-pairs formulation.
+
+A pruned row is one that cannot bind: the pruned CBF-QP has the same optimum (its controls
+agree to OSQP's tolerance; the skipped-step shortcut stays exact), the pruned MPC poses the
+very same problem (the same slots in the same order, so the same numbers).
+"""
+
+import numpy as np
+import pytest
+from fleet_cases import P, converging_controls, lattice_fleet
+
+from safeswarm.filters import CBFQP, MPCFilter, Observation
+from safeswarm.filters.barriers import (
+    all_pairs,
+    collision_reach,
+    connectivity_pairs,
+    pair_links,
+    pairs_within,
+)
+from safeswarm.graph import pairwise_distances
+from safeswarm.ocean import DoubleGyre, UniformFlow
+
+
+def _fields(rng):
+    return [
+        UniformFlow(*rng.normal(0.0, 0.3, 2)),
+        DoubleGyre(u0=0.5, epsilon=0.2, width=100e3),
+    ]
+
+
+def test_pairs_within_and_pair_links_match_brute_force():
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q = lattice_fleet(rng, 5, 7)
+        d = pairwise_distances(q)
+        iu, ju = all_pairs(q.shape[0])
+        i, j = pairs_within(q, P.r_com * (1 + 1e-9))
+        brute = np.flatnonzero(d[iu, ju] <= P.r_com * (1 + 1e-9))
+        np.testing.assert_array_equal(np.c_[i, j], np.c_[iu[brute], ju[brute]])
+        for edges in ("mst", "all"):
+            full = connectivity_pairs(q, P.r_com, edges)
+            np.testing.assert_array_equal(pair_links(q, i, j, P.r_com, edges), full[brute])
+            assert not full[np.setdiff1d(np.arange(iu.size), brute)].any()
+
+
+@pytest.mark.parametrize("gamma", [0.2, 0.5, 1.0])
+def test_collision_rows_beyond_the_reach_are_off(gamma):
+    rng = np.random.default_rng(4)
+    f = CBFQP(P, gamma=gamma)
+    n = 400
+    q = rng.uniform(0, 40e3, (n, 2))
+    v = rng.normal(0, 0.4, (n, 2))
+    u_max = P.u_max_array(n)
+    v_max = np.hypot(*v.T).max()
+    d_c = collision_reach(f.r_coll, gamma, f.dt, P.u_max, v_max)
+    iu, ju = all_pairs(n)
+    b = f._pair_bounds(q, v, u_max, iu, ju)
+    far = np.sqrt(b["q2"]) >= d_c
+    assert far.any() and (~far).any()
+    assert not b["active_coll"][far].any()
+
+
+@pytest.mark.parametrize("skip", [True, False])
+@pytest.mark.parametrize("edges", ["mst", "all"])
+def test_pruned_cbf_matches_all_pairs(edges, skip):
+    rng = np.random.default_rng(5)
+    worst, solved = 0.0, 0
+    for trial in range(6):
+        # N = 60: 3 km spacing (few rows bind) and 1.2 km (many collision rows bind)
+        q = lattice_fleet(rng, 6, 10, spacing=3000.0 if trial % 2 else 1200.0)
+        u = converging_controls(rng, q, P.u_max)
+        for field in _fields(rng):
+            kw = {"edges": edges, "skip_inactive": skip}
+            full, pruned = CBFQP(P, **kw), CBFQP(P, prune=True, **kw)
+            obs = Observation(0.0, q, field)
+            full.reset(obs)
+            pruned.reset(obs)
+            a, b = full(obs, u), pruned(obs, u)
+            assert a.info.skipped == b.info.skipped
+            solved += not a.info.skipped
+            np.testing.assert_array_equal(a.status, b.status)
+            worst = max(worst, float(np.abs(a.u - b.u).max()))
+            if a.info.skipped:  # the shortcut is exact either way
+                np.testing.assert_array_equal(a.u, b.u)
+            assert pruned._n_pairs < full._n_pairs
+    print(f"CBF {edges} skip={skip}: max |du| pruned vs full = {worst:.2e} m/s, {solved} solved")
+    assert solved > 0
+    assert worst < 1e-6
+
+
+def test_pruned_cbf_over_steps_rebuilds_rarely():
+    rng = np.random.default_rng(6)
+    q = lattice_fleet(rng, 5, 8)
+    field = UniformFlow(0.2, 0.1)
+    full, pruned = CBFQP(P), CBFQP(P, prune=True)
+    obs = Observation(0.0, q, field)
+    full.reset(obs)
+    pruned.reset(obs)
+    worst = 0.0
+    for k in range(12):
+        obs = Observation(600.0 * k, q, field)
+        u = converging_controls(rng, q, P.u_max)
+        a, b = full(obs, u), pruned(obs, u)
+        worst = max(worst, float(np.abs(a.u - b.u).max()))
+        q = q + 600.0 * (field.velocity(0.0, q) + a.u)
+    assert worst < 1e-6
+    assert pruned.rebuilds <= 3
+
+
+def test_pruned_mpc_poses_the_same_problem():
+    rng = np.random.default_rng(7)
+    worst, solved = 0.0, 0
+    for trial in range(2):
+        q = lattice_fleet(rng, 4, 6)  # N = 24
+        field = _fields(rng)[trial]
+        full, pruned = MPCFilter(P), MPCFilter(P, prune=True)
+        obs = Observation(0.0, q, field)
+        full.reset(obs)
+        pruned.reset(obs)
+        for k in range(3):
+            obs = Observation(600.0 * k, q, field)
+            u = converging_controls(rng, q, P.u_max)
+            a, b = full(obs, u), pruned(obs, u)
+            assert a.info.skipped == b.info.skipped
+            assert a.info.collision_pairs_dropped == b.info.collision_pairs_dropped
+            solved += not a.info.skipped
+            np.testing.assert_array_equal(a.status, b.status)
+            worst = max(worst, float(np.abs(a.u - b.u).max()))
+            q = q + 600.0 * (field.velocity(obs.t, q) + a.u)
+    print(f"MPC: max |du| pruned vs all pairs = {worst:.2e} m/s, {solved} solved")
+    assert solved > 0
+    assert worst <= 1e-9
