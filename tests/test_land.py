@@ -1,22 +1,42 @@
-"""GSHHG land mask: known places, rasters, and the metric of the signed distance to land.
+"""GSHHG land mask: known places, rasters, the metric of the signed distance to land, and the
+raster cache on disk.
 
-The GSHHG mask object is built once per process (about 15 s), so the tests that need it share
-it through :func:`gshhg_landmask`'s cache; the distance tests on hand-made rasters do not.
+The GSHHG objects are built once per process (seconds), so the tests that need them share them
+through the factories' caches; the distance tests on hand-made rasters do not.
 """
 
 from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
 
 import numpy as np
 import pytest
 
 from safeswarm.geo import EARTH_RADIUS
+from safeswarm.ocean import land as land_module
 from safeswarm.ocean.land import (
+    CACHE_ENV,
+    cache_dir,
+    cached_raster,
+    coarse_landmask,
     distance_to_land,
     gshhg_landmask,
+    gshhg_shapes,
     is_land,
     land_mask,
     signed_distance,
 )
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    """A fresh raster cache directory for one test."""
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path / "cache"))
+    return tmp_path / "cache"
+
 
 KNOWN = [  # (lon, lat, land?)
     (-90.07, 29.95, True),  # New Orleans
@@ -43,10 +63,135 @@ def test_is_land_broadcasts_keeps_shape_and_wraps_longitude():
     np.testing.assert_array_equal(is_land(lon, lat), expected)
     np.testing.assert_array_equal(is_land(lon + 360.0, lat), expected)
     assert is_land(-90.0, np.array([25.0, 29.95])).shape == (2,)
-    assert gshhg_landmask() is gshhg_landmask()  # built once per process
+    assert coarse_landmask() is coarse_landmask()  # built once per process
+    assert gshhg_shapes() is gshhg_shapes()
 
 
-def test_land_mask_is_is_land_on_the_grid():
+def test_two_stage_is_land_is_roaring_landmask_bit_for_bit():
+    """Bitmap, then polygons where the bitmap says land == RoaringLandmask.contains_many."""
+    rng = np.random.default_rng(1)
+    lon = np.concatenate([rng.uniform(-180, 180, 100_000), rng.uniform(-99, -76, 200_000)])
+    lat = np.concatenate([rng.uniform(-89.9, 89.9, 100_000), rng.uniform(17, 31, 200_000)])
+    try:
+        combined = np.asarray(gshhg_landmask().contains_many(lon, lat))
+    finally:
+        gshhg_landmask.cache_clear()  # 1.3 GB: not kept for the other tests
+    ours = is_land(lon, lat)
+    assert ours.dtype == bool and 0.1 < ours.mean() < 0.5
+    np.testing.assert_array_equal(ours, combined)
+
+
+def test_land_mask_of_a_large_raster_is_cached(cache):
+    lon = np.linspace(-91.0, -89.0, 201)
+    lat = np.linspace(28.5, 30.5, 101)
+    first = land_mask(lon, lat)
+    files = sorted(p.name for p in cache.glob("land_mask-*.npy"))
+    assert len(files) == 1
+    again = land_mask(lon, lat)
+    assert again.flags.writeable and not np.shares_memory(first, again)
+    glon, glat = np.meshgrid(lon, lat)
+    np.testing.assert_array_equal(again, is_land(glon, glat))
+    land_mask(lon[:-1], lat)  # other axes, other file
+    assert len(list(cache.glob("land_mask-*.npy"))) == 2
+
+
+def _counting(value):
+    calls = []
+
+    def build():
+        calls.append(1)
+        return value.copy()
+
+    return build, calls
+
+
+def test_cached_raster_builds_once_and_maps_the_file_read_only(cache):
+    value = np.random.default_rng(0).normal(size=(30, 40))
+    build, calls = _counting(value)
+    first = cached_raster("demo", {"n": 1}, build)
+    second = cached_raster("demo", {"n": 1}, build)
+    assert len(calls) == 1
+    assert isinstance(second.base, np.memmap) and not second.flags.writeable
+    np.testing.assert_array_equal(first, value)
+    np.testing.assert_array_equal(second, value)
+    cached_raster("demo", {"n": 2}, build)  # another key: another entry
+    assert len(calls) == 2 and len(list(cache.glob("demo-*.npy"))) == 2
+
+
+def test_a_second_process_reuses_the_cache_file(cache):
+    value = np.arange(12.0).reshape(3, 4)
+    cached_raster("demo", {"n": 1}, lambda: value)
+    (path,) = cache.glob("demo-*.npy")
+    mtime = path.stat().st_mtime_ns
+    script = textwrap.dedent(
+        """
+        import numpy as np
+        from safeswarm.ocean.land import cached_raster
+        def build():
+            raise SystemExit("rebuilt")
+        print(cached_raster("demo", {"n": 1}, build).sum())
+        """
+    )
+    out = subprocess.run([sys.executable, "-c", script], env=dict(os.environ),
+                         capture_output=True, text=True, check=True)  # fmt: skip
+    assert float(out.stdout) == value.sum()
+    assert path.stat().st_mtime_ns == mtime
+
+
+@pytest.mark.parametrize("damage", ["truncate", "flip", "meta", "garbage"])
+def test_a_damaged_cache_file_is_rebuilt_with_a_warning(cache, damage):
+    value = np.random.default_rng(2).normal(size=(50, 20))
+    build, calls = _counting(value)
+    cached_raster("demo", {"n": 1}, build)
+    (path,) = cache.glob("demo-*.npy")
+    data = path.read_bytes()
+    if damage == "truncate":
+        path.write_bytes(data[: len(data) // 2])
+    elif damage == "flip":
+        path.write_bytes(data[:-8] + bytes(b ^ 0xFF for b in data[-8:]))
+    elif damage == "meta":
+        path.with_suffix(".json").write_text("{")
+    else:
+        path.write_bytes(b"not a numpy file at all")
+    with pytest.warns(UserWarning, match="damaged"):
+        rebuilt = cached_raster("demo", {"n": 1}, build)
+    assert len(calls) == 2
+    np.testing.assert_array_equal(rebuilt, value)
+    np.testing.assert_array_equal(cached_raster("demo", {"n": 1}, build), value)
+    assert len(calls) == 2  # repaired on disk
+
+
+def test_the_environment_variable_moves_the_cache(tmp_path, monkeypatch):
+    monkeypatch.delenv(CACHE_ENV, raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cache_dir() == tmp_path / "xdg" / "safeswarm"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    assert cache_dir() == tmp_path / "home" / ".cache" / "safeswarm"
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path / "elsewhere"))
+    assert cache_dir() == tmp_path / "elsewhere"
+    cached_raster("demo", {"n": 1}, lambda: np.zeros(3))
+    assert len(list((tmp_path / "elsewhere").glob("demo-*.npy"))) == 1
+    assert not (tmp_path / "xdg").exists() and not (tmp_path / "home").exists()
+
+
+def test_an_unwritable_cache_still_returns_the_raster(tmp_path, monkeypatch):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    monkeypatch.setenv(CACHE_ENV, str(blocker / "cache"))  # a directory below a file
+    with pytest.warns(UserWarning, match="not written"):
+        out = cached_raster("demo", {"n": 1}, lambda: np.ones(4))
+    np.testing.assert_array_equal(out, np.ones(4))
+
+
+def test_the_cache_key_holds_the_landmask_version(cache, monkeypatch):
+    cached_raster("demo", {"n": 1}, lambda: np.zeros(2))
+    monkeypatch.setattr(land_module, "_source", lambda: "roaring-landmask 99 GSHHG")
+    cached_raster("demo", {"n": 1}, lambda: np.ones(2))
+    assert len(list(cache.glob("demo-*.npy"))) == 2
+
+
+def test_land_mask_is_is_land_on_the_grid(cache):
     lon = np.linspace(-91.0, -89.0, 21)
     lat = np.linspace(28.5, 30.5, 11)
     mask = land_mask(lon, lat)
@@ -96,7 +241,7 @@ def test_signed_distance_matches_brute_force_nearest_land():
         assert d[j, i] == pytest.approx(brute, rel=2e-3)  # EDT nearest in the mid-lat metric
 
 
-def test_distance_to_land_signs_and_margin():
+def test_distance_to_land_signs_and_margin(cache):
     """Positive at sea, negative on land; the padding finds land outside the requested box."""
     lon = -92.5 + 0.04 * np.arange(26)  # open Gulf south of Louisiana
     lat = 27.9 + 0.04 * np.arange(26)  # up to 28.9 N; the coast lies near 29.6 N

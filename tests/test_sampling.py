@@ -1,17 +1,62 @@
+import hashlib
+import os
+import subprocess
+import sys
+import textwrap
+
 import networkx as nx
 import numpy as np
 import pytest
 
 import safeswarm as ss
+from safeswarm.experiment import sampling
 from safeswarm.experiment.sampling import MissionSampler, grid_inside, hindcast_field, load_tube
 from safeswarm.missions import load_missions, save_missions
-from safeswarm.ocean.land import distance_to_land
+from safeswarm.ocean.land import CACHE_ENV, distance_to_land
 from safeswarm.ocean.synthetic import SyntheticGulf
 
 
 @pytest.fixture(scope="module")
-def sampler():
-    return MissionSampler(SyntheticGulf(seed=3))
+def sampler(tmp_path_factory):
+    with pytest.MonkeyPatch.context() as mp:  # the rasters go to a temporary cache
+        mp.setenv(CACHE_ENV, str(tmp_path_factory.mktemp("cache")))
+        yield MissionSampler(SyntheticGulf(seed=3))
+
+
+SMALL_BOX = (-89.6, -89.2, 28.8, 29.2)  # the Mississippi delta and the sea south of it
+
+
+def test_the_coast_raster_is_cached_bit_for_bit_and_reused_by_a_second_process(
+    tmp_path, monkeypatch
+):
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path))
+    sampling._coast_raster.cache_clear()
+    try:
+        lon, lat, coast = sampling._coast_raster(SMALL_BOX, 0.01)
+    finally:
+        sampling._coast_raster.cache_clear()
+    np.testing.assert_array_equal(lon, np.arange(-89.6, -89.2 + 1e-9, 0.01))
+    fresh = distance_to_land(lon, lat)
+    assert coast.tobytes() == fresh.tobytes()  # bit for bit
+    assert coast.min() < 20_000.0 and coast.max() > 20_000.0  # the coast is in the box
+    assert isinstance(coast.base, np.memmap) and not coast.flags.writeable
+    (path,) = tmp_path.glob("coast_distance-*.npy")
+    mtime = path.stat().st_mtime_ns
+    script = textwrap.dedent(
+        f"""
+        import hashlib
+        from safeswarm.experiment import sampling
+        def recompute(*args, **kwargs):
+            raise SystemExit("recomputed")
+        sampling.distance_to_land = recompute
+        _, _, coast = sampling._coast_raster({SMALL_BOX!r}, 0.01)
+        print(hashlib.sha256(coast.tobytes()).hexdigest())
+        """
+    )
+    out = subprocess.run([sys.executable, "-c", script], env=dict(os.environ),
+                         capture_output=True, text=True, check=True)  # fmt: skip
+    assert out.stdout.strip() == hashlib.sha256(fresh.tobytes()).hexdigest()
+    assert path.stat().st_mtime_ns == mtime
 
 
 @pytest.fixture(scope="module")

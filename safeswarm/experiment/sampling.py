@@ -39,7 +39,7 @@ from safeswarm.geo import LocalFrame, deg_to_m
 from safeswarm.hjr.settings import HJSettings
 from safeswarm.missions import Mission
 from safeswarm.ocean.grid import GridField
-from safeswarm.ocean.land import distance_to_land, is_land
+from safeswarm.ocean.land import DEFAULT_MARGIN, cached_raster, distance_to_land, is_land
 from safeswarm.ocean.readers import open_hycom
 from safeswarm.ocean.synthetic import GOM_EXTENT, SyntheticGulf, to_hycom_netcdf
 
@@ -125,7 +125,8 @@ class MissionSampler:
     """Draws missions on ``world`` under :class:`SamplingSettings`.
 
     The distance-to-land raster of the target box (1/100 degree, fine enough to see small
-    islands such as Cayo Arenas) is computed once per process and box.
+    islands such as Cayo Arenas) is computed once per box and kept in the raster cache on
+    disk (:func:`safeswarm.ocean.land.cached_raster`), memory-mapped by every process.
     """
 
     raster_step = 0.01  # [deg]
@@ -266,7 +267,8 @@ class MissionSampler:
         if not np.all(field.domain.contains(starts)) or np.any(field.is_land(starts)):
             return False
         lon, lat = frame.to_lonlat(starts[:, 0], starts[:, 1])
-        if np.any(is_land(lon, lat)) or np.any(self.land_distance(lon, lat) < st.min_start_land):
+        # the raster first: points far from land never need GSHHG's coastline polygons
+        if np.any(self.land_distance(lon, lat) < st.min_start_land) or np.any(is_land(lon, lat)):
             return False
         ttr = tube.time_to_reach(t0s, starts) / _HOUR
         if np.any(ttr < st.ttr_range_h[0]) or np.any(ttr > st.ttr_range_h[1]):
@@ -290,11 +292,13 @@ def _coast_raster(
     box: tuple[float, float, float, float], step: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """lon and lat axes of ``box`` at ``step`` [deg] and the distance to land [m] on them
-    (read-only; computed once per process, it costs seconds for the paper's target box)."""
+    (read-only; it costs seconds for the paper's target box, so it is built once per box and
+    cached on disk, keyed by box, step and padding margin)."""
     lon = np.arange(box[0], box[1] + 1e-9, step)
     lat = np.arange(box[2], box[3] + 1e-9, step)
-    coast = distance_to_land(lon, lat)
-    for array in (lon, lat, coast):
+    key = {"box": [float(b) for b in box], "step": float(step), "margin": DEFAULT_MARGIN}
+    coast = cached_raster("coast_distance", key, lambda: distance_to_land(lon, lat))
+    for array in (lon, lat):
         array.flags.writeable = False
     return lon, lat, coast
 

@@ -1,10 +1,20 @@
 """Land and sea from GSHHG: point queries, rasters and signed distance to land.
 
-The land polygons are GSHHG's, queried through ``roaring_landmask.RoaringLandmask``. Building
-that object costs about 15 s and 1.3 GB, so :func:`gshhg_landmask` builds it once per process
-on first use and returns the same read-only object afterwards (a module-level factory cached
-with :func:`functools.lru_cache`; call ``gshhg_landmask.cache_clear()`` to release it). That
-cache is the only state kept here; everything else is a pure function of its arguments.
+The land polygons are GSHHG's, queried through roaring-landmask in two stages, exactly as
+``RoaringLandmask.contains`` does (``mask.contains(x, y) and shapes.contains(x, y)``): the
+coarse bitmap :func:`coarse_landmask` (``RoaringMask``, 1/240 degree cells touching land;
+about 2 s and 0.4 GB) answers every point, and only the points it marks go to the coastline
+polygons :func:`gshhg_shapes` (``Shapes``, about 13 s and 0.9 GB), built on first need. Points
+more than one cell from the coast never build the polygons. Both are built once per process
+(:func:`functools.lru_cache`; ``cache_clear()`` releases them).
+
+Rasters are cached on disk (:func:`cached_raster`): ``.npy`` files under :func:`cache_dir`
+(``$SAFESWARM_CACHE``, else ``$XDG_CACHE_HOME/safeswarm``, else ``~/.cache/safeswarm``),
+named by a hash of what they are (kind, axes or extent, resolution, the roaring-landmask
+version), written atomically (temporary file, then :func:`os.replace`) and opened
+memory-mapped read-only, so that the workers of a study share the pages. A sidecar ``.json``
+holds shape, dtype and the SHA-256 of the data; a file that fails the check is rebuilt with
+a warning. :func:`land_mask` of rasters with at least ``MIN_CACHED_NODES`` nodes is cached.
 
 Signed distance to land on a regular lon/lat raster. The raster of nodes (lambda_i, phi_j)
 [deg] with spacings (d lambda, d phi) is padded by ``margin`` metres on every side and
@@ -26,23 +36,141 @@ the first land node: distances are exact to within one raster cell.
 from __future__ import annotations
 
 import functools
+import hashlib
+import json
+import os
+import tempfile
+import warnings
+from collections.abc import Callable, Mapping
+from importlib import metadata
+from pathlib import Path
 
 import numpy as np
-from roaring_landmask import LandmaskProvider, RoaringLandmask
+from roaring_landmask import LandmaskProvider, RoaringLandmask, RoaringMask, Shapes
 from scipy import ndimage
 
 from safeswarm.geo import EARTH_RADIUS
 
-__all__ = ["distance_to_land", "gshhg_landmask", "is_land", "land_mask", "signed_distance"]
+__all__ = [
+    "CACHE_ENV",
+    "cache_dir",
+    "cached_raster",
+    "coarse_landmask",
+    "distance_to_land",
+    "gshhg_landmask",
+    "gshhg_shapes",
+    "is_land",
+    "land_mask",
+    "signed_distance",
+]
 
 #: Default padding [m] of the raster behind :func:`distance_to_land`.
 DEFAULT_MARGIN = 150_000.0
+#: Environment variable naming the raster cache directory.
+CACHE_ENV = "SAFESWARM_CACHE"
+#: Rasters of :func:`land_mask` with at least this many nodes are cached on disk.
+MIN_CACHED_NODES = 10_000
+_CACHE_FORMAT = 1
 
 
 @functools.lru_cache(maxsize=1)
 def gshhg_landmask() -> RoaringLandmask:
-    """The process-wide GSHHG land mask (built on the first call, ~15 s and ~1.3 GB)."""
+    """roaring-landmask's combined GSHHG mask (~15 s, ~1.3 GB); :func:`is_land` does not use
+    it (it gives the same answers from :func:`coarse_landmask` and :func:`gshhg_shapes`)."""
     return RoaringLandmask.new_with_provider(LandmaskProvider.Gshhg)
+
+
+@functools.lru_cache(maxsize=1)
+def coarse_landmask() -> RoaringMask:
+    """GSHHG's bitmap of 1/240 degree cells that touch land (a superset of land; ~2 s)."""
+    return RoaringMask.new(LandmaskProvider.Gshhg)
+
+
+@functools.lru_cache(maxsize=1)
+def gshhg_shapes() -> Shapes:
+    """GSHHG's coastline polygons (exact point-in-polygon test; ~13 s, ~0.9 GB)."""
+    return Shapes.new(LandmaskProvider.Gshhg)
+
+
+def cache_dir() -> Path:
+    """Directory of the raster cache: ``$SAFESWARM_CACHE``, else ``$XDG_CACHE_HOME/safeswarm``,
+    else ``~/.cache/safeswarm``."""
+    if os.environ.get(CACHE_ENV):
+        return Path(os.environ[CACHE_ENV]).expanduser()
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base).expanduser() / "safeswarm"
+
+
+def _source() -> str:
+    return f"roaring-landmask {metadata.version('roaring-landmask')} GSHHG"
+
+
+def _digest(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def _open_cached(path: Path, key: str) -> tuple[np.ndarray | None, str | None]:
+    """(array, None) on a valid cache entry, (None, reason) otherwise (reason None: absent)."""
+    meta_path = path.with_suffix(".json")
+    if not path.exists():
+        return None, None
+    try:
+        meta = json.loads(meta_path.read_text())
+        array = np.load(path, mmap_mode="r", allow_pickle=False)
+    except (OSError, ValueError) as err:
+        return None, f"unreadable ({err})"
+    if not isinstance(meta, dict) or meta.get("key") != key:
+        return None, "its key does not match"
+    if list(array.shape) != meta.get("shape") or array.dtype.str != meta.get("dtype"):
+        return None, f"shape/dtype {array.shape} {array.dtype.str} differ from {meta}"
+    if _digest(array.tobytes()) != meta.get("sha256"):
+        return None, "checksum mismatch"
+    return array.view(np.ndarray), None
+
+
+def _write_atomically(path: Path, write: Callable[[object], None]) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def cached_raster(kind: str, key: Mapping, build: Callable[[], np.ndarray]) -> np.ndarray:
+    """``build()``, cached on disk under :func:`cache_dir` as ``<kind>-<hash of key>.npy``.
+
+    Returns a read-only ndarray view of the cache file, memory-mapped (``mmap_mode="r"``).
+    ``key`` (JSON-serialisable; the roaring-landmask version is added) must determine the
+    array. A damaged entry
+    (unreadable, wrong shape, dtype or checksum) is rebuilt with a warning; when the cache
+    cannot be written, the built array is returned with a warning.
+    """
+    text = json.dumps(
+        {"kind": kind, "format": _CACHE_FORMAT, "source": _source(), **key}, sort_keys=True
+    )
+    path = cache_dir() / f"{kind}-{_digest(text.encode())[:24]}.npy"
+    array, reason = _open_cached(path, text)
+    if array is not None:
+        return array
+    if reason is not None:
+        warnings.warn(f"raster cache {path} is damaged ({reason}); rebuilding it", stacklevel=2)
+    built = np.ascontiguousarray(build())
+    meta = {"key": text, "shape": list(built.shape), "dtype": built.dtype.str,
+            "sha256": _digest(built.tobytes())}  # fmt: skip
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        _write_atomically(path.with_suffix(".json"), lambda f: f.write(json.dumps(meta).encode()))
+        _write_atomically(path, lambda f: np.save(f, built, allow_pickle=False))
+    except OSError as err:
+        warnings.warn(f"raster cache {path} not written ({err})", stacklevel=2)
+        built.flags.writeable = False
+        return built
+    return np.load(path, mmap_mode="r", allow_pickle=False).view(np.ndarray)
 
 
 def _wrap_lon(lon: np.ndarray) -> np.ndarray:
@@ -63,7 +191,11 @@ def is_land(lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
         )
     flat_lon = np.ascontiguousarray(_wrap_lon(lon).ravel(), dtype=np.float64)
     flat_lat = np.ascontiguousarray(lat.ravel(), dtype=np.float64)
-    return np.asarray(gshhg_landmask().contains_many(flat_lon, flat_lat)).reshape(lon.shape)
+    land = np.asarray(coarse_landmask().contains_many(flat_lon, flat_lat), dtype=bool)
+    near = np.flatnonzero(land)
+    if near.size:
+        land[near] = np.asarray(gshhg_shapes().contains_many(flat_lon[near], flat_lat[near]))
+    return land.reshape(lon.shape)
 
 
 def _check_axis(values: np.ndarray, name: str) -> np.ndarray:
@@ -76,11 +208,23 @@ def _check_axis(values: np.ndarray, name: str) -> np.ndarray:
 
 
 def land_mask(lon_axis: np.ndarray, lat_axis: np.ndarray) -> np.ndarray:
-    """Land at the nodes of a lon/lat raster: bool array of shape (lat_axis.size, lon_axis.size)."""
+    """Land at the nodes of a lon/lat raster: bool array of shape (lat_axis.size, lon_axis.size).
+
+    :func:`is_land` on the mesh; rasters of at least ``MIN_CACHED_NODES`` nodes come from the
+    disk cache (keyed by the exact bytes of both axes).
+    """
     lon = _check_axis(lon_axis, "lon_axis")
     lat = _check_axis(lat_axis, "lat_axis")
-    glon, glat = np.meshgrid(lon, lat)
-    return is_land(glon, glat)
+
+    def build() -> np.ndarray:
+        glon, glat = np.meshgrid(lon, lat)
+        return is_land(glon, glat)
+
+    if lon.size * lat.size < MIN_CACHED_NODES:
+        return build()
+    axes = _digest(lon.tobytes() + b"|" + lat.tobytes())
+    key = {"axes_sha256": axes, "shape": [lat.size, lon.size]}
+    return np.array(cached_raster("land_mask", key, build))
 
 
 def _uniform_step(axis: np.ndarray, name: str) -> float:

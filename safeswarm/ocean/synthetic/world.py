@@ -125,8 +125,10 @@ class SyntheticGulf:
 
     Notes
     -----
-    The first use builds the GSHHG land mask once per process (about 15 s, 1.3 GB, see
-    :func:`safeswarm.ocean.land.gshhg_landmask`) and the world's coastal raster (about 1 s).
+    The first use builds the world's coastal raster (:func:`safeswarm.ocean.land.land_mask`,
+    cached on disk and memory-mapped by later processes, see
+    :func:`safeswarm.ocean.land.cached_raster`); land queries check GSHHG's coarse bitmap
+    first and build its polygons only for points the bitmap marks as land.
     """
 
     seed: int = 0
