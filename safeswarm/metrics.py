@@ -20,6 +20,8 @@ from typing import Any, Literal
 
 import numpy as np
 import xarray as xr
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from safeswarm.config import SwarmParams
 from safeswarm.filters.base import FilterStatus
@@ -27,7 +29,11 @@ from safeswarm.graph import (
     algebraic_connectivity,
     connectivity_tol,
     isolated_count,
+    min_pair_distance,
     pairwise_distances,
+    sparse_algebraic_connectivity,
+    sparse_laplacian,
+    threshold_pairs,
 )
 from safeswarm.sim import trajectory_mission, trajectory_params
 
@@ -211,28 +217,138 @@ UNITS: MappingProxyType[str, str] = MappingProxyType(
 )
 
 
+#: Fleets up to this size take the dense path (all pairs, batched over chunks of instants);
+#: larger ones the neighbour-query path (one k-d tree and sparse Laplacian per instant).
+DENSE_MAX_AGENTS = 100
+
+#: Dense path: instants per chunk so that a chunk's (chunk, N, N) arrays hold at most this
+#: many entries (2**19 float64 = 4 MiB; the distance step holds about 4 such arrays).
+CHUNK_ENTRIES = 2**19
+
+
+def _graph_series_dense(
+    q: np.ndarray, r_com: float, only_min: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lambda_2, isolated, d_min) per instant from all pairwise distances, chunk by chunk.
+
+    With ``only_min``, once an instant with an isolated vessel (lambda_2 = 0) is seen the
+    eigensolver is skipped (lambda_2 NaN) for the instants without one: the minimum is 0.
+    """
+    nt, n = q.shape[:2]
+    lam2, isolated, dmin = np.zeros(nt), np.zeros(nt, dtype=np.int64), np.full(nt, np.inf)
+    step = max(1, CHUNK_ENTRIES // max(n * n, 1))
+    iu = np.triu_indices(n, k=1)
+    off = ~np.eye(n, dtype=bool)
+    seen_isolated = False
+    for k0 in range(0, nt, step):
+        chunk = slice(k0, k0 + step)
+        d = pairwise_distances(q[chunk])
+        adj = (d < r_com) & off  # graph.adjacency, from the same d
+        isolated[chunk] = isolated_count(adj)
+        seen_isolated |= bool(np.any(isolated[chunk] > 0))
+        if only_min and seen_isolated:
+            lam2[chunk] = np.where(isolated[chunk] > 0, 0.0, np.nan)
+        else:
+            lam2[chunk] = algebraic_connectivity(adj)
+        if n > 1:
+            dmin[chunk] = d[:, iu[0], iu[1]].min(axis=1)
+    # a disconnected graph's eigvalsh value is rounding noise below tau(N): exactly 0 instead
+    lam2[lam2 <= connectivity_tol(n)] = 0.0  # (NaN compares False: left NaN)
+    return lam2, isolated, dmin
+
+
+def _contains(keys: np.ndarray, sub: np.ndarray) -> bool:
+    """Whether the sorted int array ``keys`` contains every element of the sorted ``sub``."""
+    if sub.size > keys.size:
+        return False
+    pos = np.minimum(np.searchsorted(keys, sub), max(keys.size - 1, 0))
+    return bool(keys.size and np.array_equal(keys[pos], sub)) or sub.size == 0
+
+
+def _graph_series_sparse(
+    q: np.ndarray, r_com: float, only_min: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lambda_2, isolated, d_min) per instant from neighbour queries, one instant at a time.
+
+    Pass 1 builds each instant's graph (k-d tree, edges, degrees, connected components);
+    pass 2 runs the eigensolver only where lambda_2 is needed. A disconnected instant has
+    lambda_2 = 0 exactly; an instant whose edge set equals the previous one's gets its value.
+    With ``only_min`` lambda_2 is computed only where it can be the minimum over instants and
+    left NaN elsewhere: nowhere if some instant is disconnected (the minimum is 0), and not
+    where the edge set contains the previous instant's (adding edges adds a positive
+    semi-definite Laplacian, so lambda_2 does not decrease: by induction every skipped value
+    is >= a computed one).
+    """
+    nt, n = q.shape[:2]
+    lam2, isolated, dmin = np.full(nt, np.nan), np.zeros(nt, dtype=np.int64), np.full(nt, np.inf)
+    todo = np.zeros(nt, dtype=bool)  # connected, lambda_2 not known otherwise
+    same = np.zeros(nt, dtype=bool)  # same edge set as at t_{k-1}
+    prev_keys = None
+    for k in range(nt):
+        xy = q[k]
+        tree = cKDTree(xy)
+        i, j, d = threshold_pairs(xy, r_com, tree)
+        deg = np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
+        isolated[k] = np.count_nonzero(deg == 0)
+        # pairs within R_com are listed exhaustively, so their minimum is the global one
+        dmin[k] = d.min() if d.size else min_pair_distance(xy, tree)
+        keys = i.astype(np.int64) * n + j  # ascending: (i, j) in lexicographic order
+        if prev_keys is not None and np.array_equal(keys, prev_keys):
+            same[k] = True
+            continue
+        superset = prev_keys is not None and _contains(keys, prev_keys)
+        prev_keys = keys
+        if n < 2 or isolated[k] > 0:
+            lam2[k] = 0.0
+            continue
+        n_comp, _ = connected_components(sparse_laplacian(n, i, j), directed=False)
+        if n_comp > 1:
+            lam2[k] = 0.0
+        elif not (only_min and superset):  # else lambda_2(t_k) >= lambda_2(t_{k-1})
+            todo[k] = True
+    if only_min and np.any(lam2 == 0.0):
+        todo[:] = False
+    for k in np.flatnonzero(todo):
+        i, j, _ = threshold_pairs(q[k], r_com)
+        lam2[k] = sparse_algebraic_connectivity(sparse_laplacian(n, i, j))
+    for k in np.flatnonzero(same):  # ascending, so chains of equal graphs resolve
+        lam2[k] = lam2[k - 1]
+    return lam2, isolated, dmin
+
+
+def _graph_series(
+    q: np.ndarray, r_com: float, *, only_min: bool = False
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lambda_2, isolated, d_min) per instant of positions (T, N, 2); memory O(N^2) per
+    chunk (dense path, N <= DENSE_MAX_AGENTS) or O(N + edges) (neighbour queries)."""
+    if q.shape[1] <= DENSE_MAX_AGENTS:
+        return _graph_series_dense(q, r_com, only_min)
+    return _graph_series_sparse(q, r_com, only_min)
+
+
 def time_series(traj: xr.Dataset, params: SwarmParams | None = None) -> xr.Dataset:
     """Per-instant graph and target quantities of a trajectory.
 
     Returns a Dataset on the trajectory's ``time`` coordinate with ``lambda2`` [-] (Fiedler
-    value of the threshold graph G(q(t), R_com)), ``isolated`` [vessels] (vertices of degree
-    0), ``min_pair_distance`` [m] (min_{i<j} |q_i - q_j|, +inf for one vessel) and
-    ``target_distance`` [m] (max(|centroid(t) - target| - target_radius, 0)).
+    value of the threshold graph G(q(t), R_com), exactly 0 where the graph is disconnected),
+    ``isolated`` [vessels] (vertices of degree 0), ``min_pair_distance`` [m]
+    (min_{i<j} |q_i - q_j|, +inf for one vessel) and ``target_distance`` [m]
+    (max(|centroid(t) - target| - target_radius, 0)).
+
+    Streamed over time: all pairs per chunk of instants for small fleets, neighbour queries
+    and sparse Laplacians per instant for large ones (see
+    :func:`safeswarm.graph.sparse_algebraic_connectivity`); no (T, N, N) array is built.
     """
     params = trajectory_params(traj) if params is None else params
     mission = trajectory_mission(traj)
     q = np.asarray(traj["position"].transpose("time", "agent", "component").values, float)
-    n = q.shape[1]
-    d = pairwise_distances(q)
-    adj = (d < params.r_com) & ~np.eye(n, dtype=bool)  # graph.adjacency, from the same d
-    iu = np.triu_indices(n, k=1)
-    dmin = d[:, iu[0], iu[1]].min(axis=1) if n > 1 else np.full(q.shape[0], np.inf)
+    lam2, isolated, dmin = _graph_series(q, params.r_com)
     centroid = q.mean(axis=1)
     gap = np.linalg.norm(centroid - mission.target_xy, axis=1) - mission.target_radius
     return xr.Dataset(
         {
-            "lambda2": ("time", np.atleast_1d(algebraic_connectivity(adj))),
-            "isolated": ("time", np.atleast_1d(isolated_count(adj))),
+            "lambda2": ("time", lam2),
+            "isolated": ("time", isolated),
             "min_pair_distance": ("time", dmin, {"units": "m"}),
             "target_distance": ("time", np.maximum(gap, 0.0), {"units": "m"}),
         },
@@ -256,7 +372,9 @@ def evaluate(traj: xr.Dataset, params: SwarmParams | None = None) -> dict[str, f
         constraint d > R_coll is violated). For N = 1: d_min = inf, no collision.
     ``disconnection`` [bool], ``lambda2_min`` [-]
         lambda2_min = min_k lambda_2(L(G(q(t_k), R_com))) (paper Eq. 6); disconnection iff
-        lambda2_min <= tau(N) = 1e-9 N (:func:`safeswarm.graph.connectivity_tol`).
+        lambda2_min <= tau(N) = 1e-9 N (:func:`safeswarm.graph.connectivity_tol`). A
+        disconnected instant has lambda_2 = 0 exactly; lambda_2 is computed only at the
+        instants that can attain the minimum (see :func:`time_series` for the cost).
     ``ipm`` [vessels]
         Isolated platform metric (paper Eq. 7), (1/T) int M(t) dt with M the number of
         degree-0 vertices of the threshold graph. M is held constant from t_k to t_{k+1}
@@ -287,14 +405,16 @@ def evaluate(traj: xr.Dataset, params: SwarmParams | None = None) -> dict[str, f
     q = np.asarray(traj["position"].transpose(*dims).values, float)
     t = np.asarray(traj["time"].values, float)
     nt, n = q.shape[:2]
-    series = time_series(traj, params)
+    lam2, isolated_n, dmin = _graph_series(q, params.r_com, only_min=True)
 
     duration = float(t[-1] - t[0])
-    isolated = series["isolated"].values.astype(float)
+    isolated = isolated_n.astype(float)
     ipm = float(isolated[:-1] @ np.diff(t) / duration) if nt > 1 else float(isolated[0])
 
-    lam2_min = float(series["lambda2"].min())
-    d_min = float(series["min_pair_distance"].min())
+    lam2_min = float(np.nanmin(lam2))
+    d_min = float(dmin.min())
+    centroid = q.mean(axis=1)
+    gap = np.linalg.norm(centroid - mission.target_xy, axis=1) - mission.target_radius
 
     inside = np.linalg.norm(q - mission.target_xy, axis=2) <= mission.target_radius
     reached = inside.any(axis=0)
@@ -314,7 +434,7 @@ def evaluate(traj: xr.Dataset, params: SwarmParams | None = None) -> dict[str, f
         "disconnection": bool(lam2_min <= connectivity_tol(n)),
         "lambda2_min": lam2_min,
         "ipm": ipm,
-        "dmin_target": float(series["target_distance"].min()),
+        "dmin_target": float(np.maximum(gap, 0.0).min()),
         "reached_fraction": float(reached.mean()),
         "mean_time_to_target": mean_ttt,
         "mean_interference": float(interference.mean()),

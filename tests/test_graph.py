@@ -264,3 +264,87 @@ def test_isolated_count_known_fleets():
     counts = graph.isolated_count(graph.adjacency(np.stack([xy, far, near]), R))
     np.testing.assert_array_equal(counts, [2, 6, 0])
     assert graph.isolated_count(np.eye(3, dtype=bool)) == 3  # self-loops are not links
+
+
+# --- neighbour queries and sparse Laplacians (issue 14) ------------------------------------
+
+
+def test_threshold_pairs_equal_the_dense_adjacency():
+    rng = np.random.default_rng(14)
+    for _ in range(30):
+        n = int(rng.integers(1, 80))
+        xy = random_fleet(rng, n, float(rng.uniform(3000.0, 80_000.0)))
+        i, j, d = graph.threshold_pairs(xy, R)
+        a = np.zeros((n, n), bool)
+        a[i, j] = a[j, i] = True
+        np.testing.assert_array_equal(a, graph.adjacency(xy, R))
+        assert np.all(i < j)
+        np.testing.assert_array_equal(d, graph.pairwise_distances(xy)[i, j])
+
+
+@pytest.mark.parametrize(("d", "linked"), [(R - 1e-6, True), (R, False), (R + 1e-6, False)])
+def test_threshold_pairs_threshold_is_strict(d, linked):
+    i, _, _ = graph.threshold_pairs(line([0.0, d]), R)
+    assert (i.size == 1) is linked
+
+
+def test_min_pair_distance_equals_all_pairs_minimum():
+    rng = np.random.default_rng(15)
+    for _ in range(30):
+        n = int(rng.integers(2, 80))
+        xy = random_fleet(rng, n, float(rng.uniform(100.0, 80_000.0)))
+        d = graph.pairwise_distances(xy)[np.triu_indices(n, 1)]
+        assert graph.min_pair_distance(xy) == d.min()
+    assert graph.min_pair_distance(np.zeros((1, 2))) == math.inf
+    coincident = line([0.0, 5000.0, 5000.0, 5000.0, 9000.0])
+    assert graph.min_pair_distance(coincident) == 0.0
+    assert graph.min_pair_distance(line([0.0, 100.0, 5000.0])) == 100.0
+
+
+def test_sparse_laplacian_equals_dense():
+    rng = np.random.default_rng(16)
+    xy = random_fleet(rng, 30, 30_000.0)
+    i, j, _ = graph.threshold_pairs(xy, R)
+    lap = graph.sparse_laplacian(30, i, j)
+    np.testing.assert_array_equal(lap.toarray(), graph.laplacian(graph.adjacency(xy, R)))
+
+
+@pytest.mark.parametrize("dense_max", [0, None])
+def test_sparse_algebraic_connectivity_equals_dense(dense_max):
+    """Lanczos (dense_max=0) to 1e-9 relative; the dense branch exactly; 0 if disconnected."""
+    rng = np.random.default_rng(17)
+    kinds = {"connected": 0, "disconnected": 0}
+    for _ in range(25):
+        n = int(rng.integers(2, 200))
+        xy = random_fleet(rng, n, float(rng.uniform(0.5, 3.0)) * 4000.0 * math.sqrt(n))
+        i, j, _ = graph.threshold_pairs(xy, R)
+        lam = graph.sparse_algebraic_connectivity(
+            graph.sparse_laplacian(n, i, j), dense_max=dense_max
+        )
+        want = graph.fiedler_value(xy, R)
+        if graph.is_connected(xy, R):
+            kinds["connected"] += 1
+            if dense_max is None and n <= graph.DENSE_EIGEN_MAX_VERTICES:
+                assert lam == want  # the same dense computation
+            else:
+                assert lam == pytest.approx(want, rel=1e-9, abs=0.0)
+        else:
+            kinds["disconnected"] += 1
+            assert lam == 0.0 and want <= graph.connectivity_tol(n)
+    assert min(kinds.values()) >= 3, kinds
+
+
+@pytest.mark.parametrize("n", [200, 1000])
+def test_sparse_algebraic_connectivity_of_a_long_path(n):
+    """The hardest case for Lanczos: lambda_2 = 2 (1 - cos(pi / n)) ~ 1e-5 next to lambda_3."""
+    i = np.arange(n - 1)
+    lam = graph.sparse_algebraic_connectivity(graph.sparse_laplacian(n, i, i + 1), dense_max=0)
+    assert lam == pytest.approx(2.0 * (1.0 - math.cos(math.pi / n)), rel=1e-9)
+    again = graph.sparse_algebraic_connectivity(graph.sparse_laplacian(n, i, i + 1), dense_max=0)
+    assert again == lam  # fixed start vector: reproducible
+
+
+def test_sparse_algebraic_connectivity_small_graphs():
+    assert graph.sparse_algebraic_connectivity(graph.sparse_laplacian(1, [], [])) == 0.0
+    assert graph.sparse_algebraic_connectivity(graph.sparse_laplacian(2, [0], [1])) == 2.0
+    assert graph.sparse_algebraic_connectivity(graph.sparse_laplacian(3, [0], [1])) == 0.0

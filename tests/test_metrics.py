@@ -230,3 +230,144 @@ def test_result_is_a_flat_row_of_python_scalars():
     assert set(m) == set(UNITS)
     for key, value in m.items():
         assert type(value) in (bool, int, float), key
+
+
+# --- streamed evaluation equals the all-pairs reference (issue 14) ---------------------------
+
+
+def reference_evaluate(traj, params=PARAMS) -> dict:
+    """The metrics' graph part as computed before issue 14: all pairwise distances of every
+    instant at once, a (T, N, N) array, and the dense eigensolver. Slow, obviously correct."""
+    from safeswarm import graph
+
+    q = np.asarray(traj["position"].transpose("time", "agent", "component").values, float)
+    t = np.asarray(traj["time"].values, float)
+    nt, n = q.shape[:2]
+    d = graph.pairwise_distances(q)
+    adj = (d < params.r_com) & ~np.eye(n, dtype=bool)
+    iu = np.triu_indices(n, k=1)
+    dmin = d[:, iu[0], iu[1]].min(axis=1) if n > 1 else np.full(nt, np.inf)
+    lam2 = np.atleast_1d(graph.algebraic_connectivity(adj))
+    isolated = np.atleast_1d(graph.isolated_count(adj)).astype(float)
+    duration = float(t[-1] - t[0])
+    ipm = float(isolated[:-1] @ np.diff(t) / duration) if nt > 1 else float(isolated[0])
+    return {
+        "lambda2": lam2,
+        "isolated": isolated,
+        "min_pair_distance_series": dmin,
+        "collision": bool(dmin.min() <= params.r_coll),
+        "min_pair_distance": float(dmin.min()),
+        "disconnection": bool(lam2.min() <= graph.connectivity_tol(n)),
+        "lambda2_min": float(lam2.min()),
+        "ipm": ipm,
+    }
+
+
+def random_walk_fleet(rng, n: int, nt: int, spread: float, kind: str) -> np.ndarray:
+    """Positions (nt, n, 2): a random walk of a fleet spread over ``spread`` metres.
+
+    kind: "walk" (independent steps), "static" (the same graph at every instant),
+    "contract" (shrinking towards the centroid: edges only added), "collide" (two vessels
+    meet at one instant, one pair coincides at another).
+    """
+    xy0 = rng.uniform(0.0, spread, size=(n, 2))
+    if kind == "static":
+        return np.repeat(xy0[None], nt, axis=0)
+    if kind == "contract":
+        scale = np.linspace(1.0, 0.4, nt)[:, None, None]
+        c = xy0.mean(axis=0)
+        return c + (xy0 - c) * scale
+    steps = rng.normal(scale=spread * 0.02, size=(nt, n, 2))
+    steps[0] = 0.0
+    q = xy0 + np.cumsum(steps, axis=0)
+    if kind == "collide" and n >= 2 and nt >= 3:
+        q[1, 1] = q[1, 0] + [30.0, 40.0]  # 50 m apart: within R_coll
+        q[2, 1] = q[2, 0]  # coincident
+    return q
+
+
+def fleet_cases():
+    rng = np.random.default_rng(14)
+    cases = []
+    for k in range(40):
+        n = int(rng.integers(2, 61))
+        spread = float(rng.choice([6000.0, 20_000.0, 5000.0 * np.sqrt(n), 60_000.0]))
+        kind = ["walk", "static", "contract", "collide"][k % 4]
+        cases.append((n, spread, kind, int(rng.integers(2**31))))
+    cases += [(1, 1000.0, "walk", 1), (1, 1000.0, "static", 2), (2, 100.0, "collide", 3)]
+    return cases
+
+
+def assert_matches_reference(traj, params=PARAMS):
+    n = traj.sizes["agent"]
+    ref = reference_evaluate(traj, params)
+    got = evaluate(traj, params)
+    ts = time_series(traj, params)
+    tau = graph_tol(n)
+    for key in ("collision", "disconnection"):
+        assert got[key] is ref[key], key
+    np.testing.assert_array_equal(ts["isolated"].values, ref["isolated"])
+    for key in ("min_pair_distance", "ipm"):
+        assert got[key] == pytest.approx(ref[key], rel=1e-9, abs=0.0), key
+    np.testing.assert_allclose(
+        ts["min_pair_distance"].values, ref["min_pair_distance_series"], rtol=1e-9, atol=0.0
+    )
+    # lambda_2: 1e-9 relative where connected; exactly 0 where the dense value is the
+    # rounding noise (<= tau(N)) of a disconnected graph
+    lam_ref = ref["lambda2"]
+    connected = lam_ref > tau
+    lam = ts["lambda2"].values
+    np.testing.assert_allclose(lam[connected], lam_ref[connected], rtol=1e-9, atol=0.0)
+    assert np.all(lam[~connected] == 0.0)
+    if ref["lambda2_min"] > tau:
+        assert got["lambda2_min"] == pytest.approx(ref["lambda2_min"], rel=1e-9, abs=0.0)
+    else:
+        assert got["lambda2_min"] == 0.0
+    return ref
+
+
+def graph_tol(n):
+    from safeswarm.graph import connectivity_tol
+
+    return connectivity_tol(n)
+
+
+@pytest.mark.parametrize("path", ["dense", "sparse", "sparse-lanczos"])
+def test_streamed_metrics_equal_the_all_pairs_reference(path, monkeypatch):
+    from safeswarm import graph, metrics
+
+    if path != "dense":  # force the neighbour-query path on small fleets
+        monkeypatch.setattr(metrics, "DENSE_MAX_AGENTS", 0)
+    if path == "sparse-lanczos":  # and the sparse eigensolver
+        monkeypatch.setattr(graph, "DENSE_EIGEN_MAX_VERTICES", 0)
+    else:
+        monkeypatch.setattr(metrics, "CHUNK_ENTRIES", 5000)  # several chunks of instants
+    seen = {"connected": 0, "disconnected": 0, "collision": 0}
+    for n, spread, kind, seed in fleet_cases():
+        pos = random_walk_fleet(np.random.default_rng(seed), n, 12, spread, kind)
+        ref = assert_matches_reference(traj_of(600.0 * np.arange(12), pos))
+        seen["connected" if not ref["disconnection"] else "disconnected"] += 1
+        seen["collision"] += ref["collision"]
+    assert min(seen.values()) >= 3, seen  # the cases cover every regime
+
+
+def test_streamed_metrics_single_instant_and_single_vessel(monkeypatch):
+    from safeswarm import metrics
+
+    for dense_max in (64, 0):
+        monkeypatch.setattr(metrics, "DENSE_MAX_AGENTS", dense_max)
+        assert_matches_reference(traj_of([0.0], on_x_axis([[0.0, 100.0, 5000.0]])))
+        assert_matches_reference(traj_of([0.0, H], on_x_axis([[0.0], [10.0]])))
+        assert_matches_reference(chain_pulled_apart(np.arange(7) * H, 3 * H))
+
+
+def test_sparse_path_on_a_larger_fleet():
+    """N = 150 > DENSE_MAX_AGENTS: neighbour queries and the Lanczos solver by default."""
+    from safeswarm import metrics
+
+    rng = np.random.default_rng(7)
+    n = 150
+    assert n > metrics.DENSE_MAX_AGENTS
+    for kind in ("walk", "contract"):
+        pos = random_walk_fleet(rng, n, 6, 4000.0 * np.sqrt(n), kind)
+        assert_matches_reference(traj_of(600.0 * np.arange(6), pos))
