@@ -151,7 +151,7 @@ def test_only_protected_links_matter_and_the_tree_is_built_only_when_needed(monk
     # a line 0 - 4 km - 8.4 km: the outer pair (8.4 km) is an edge, but the triangle with
     # the middle vessel keeps it out of every spanning tree
     q = np.array([[0.0, 0.0], [4000.0, 0.0], [8400.0, 0.0]])
-    on, off, obs = _pair(q)
+    on, off, obs = _pair(q, prune=False)  # the all-pairs formulation's tree test
     apart = np.array([[-0.05, 0.0], [0.0, 0.0], [0.05, 0.0]])
     calls.clear()
     out = on(obs, apart)  # breaks the outer pair's row, which nobody protects
@@ -160,19 +160,19 @@ def test_only_protected_links_matter_and_the_tree_is_built_only_when_needed(monk
     # the pentagon's stretched side fails its row; only the tree itself shows it unprotected
     q5 = pentagon()
     assert not real(q5, P.r_com, "mst")[0]  # pair (0, 1) is not a tree link
-    on5, off5, obs5 = _pair(q5)
+    on5, off5, obs5 = _pair(q5, prune=False)
     calls.clear()
     out5 = on5(obs5, np.zeros((5, 2)))
     assert out5.info.skipped and len(calls) == 1
     np.testing.assert_allclose(out5.u, off5(obs5, np.zeros((5, 2))).u, atol=1e-9)
     # with edges="all" that side is protected: solved
-    on_all, off_all, _ = _pair(q5, edges="all")
+    on_all, off_all, _ = _pair(q5, edges="all", prune=False)
     out_all = on_all(obs5, np.zeros((5, 2)))
     assert not out_all.info.skipped
     np.testing.assert_allclose(out_all.u, off_all(obs5, np.zeros((5, 2))).u, atol=1e-9)
     # a protected link torn apart: solved
     q2 = np.array([[0.0, 0.0], [8400.0, 0.0]])
-    on2, off2, obs2 = _pair(q2)
+    on2, off2, obs2 = _pair(q2, prune=False)
     tear = np.array([[-0.05, 0.0], [0.05, 0.0]])
     out2 = on2(obs2, tear)
     assert not out2.info.skipped
@@ -204,7 +204,7 @@ def test_a_skipped_step_warm_starts_osqp_at_the_solvers_own_optimum():
     q = np.array([[0.0, 0.0], [4000.0, 0.0], [0.0, 4500.0], [4200.0, 4100.0]])
     ang = np.array([np.pi / 8, 0.3, 2.0, -1.0])  # the first one at a polygon corner
     u_perf = 0.1 * np.column_stack([np.cos(ang), np.sin(ang)])
-    on, off, obs = _pair(q, field=UniformFlow(0.02, -0.01))
+    on, off, obs = _pair(q, field=UniformFlow(0.02, -0.01), prune=False)  # all-pairs QP
     started = []
     real = on._solver.warm_start
     on._solver.warm_start = lambda **kw: (started.append(kw), real(**kw))[1]

@@ -71,7 +71,7 @@ def test_pruned_cbf_matches_all_pairs(edges, skip):
         u = converging_controls(rng, q, P.u_max)
         for field in _fields(rng):
             kw = {"edges": edges, "skip_inactive": skip}
-            full, pruned = CBFQP(P, **kw), CBFQP(P, prune=True, **kw)
+            full, pruned = CBFQP(P, prune=False, **kw), CBFQP(P, prune=True, **kw)
             obs = Observation(0.0, q, field)
             full.reset(obs)
             pruned.reset(obs)
@@ -92,7 +92,7 @@ def test_pruned_cbf_over_steps_rebuilds_rarely():
     rng = np.random.default_rng(6)
     q = lattice_fleet(rng, 5, 8)
     field = UniformFlow(0.2, 0.1)
-    full, pruned = CBFQP(P), CBFQP(P, prune=True)
+    full, pruned = CBFQP(P, prune=False), CBFQP(P, prune=True)
     obs = Observation(0.0, q, field)
     full.reset(obs)
     pruned.reset(obs)

@@ -164,7 +164,8 @@ class CBFQP(OptimisingFilter):
         that covers them (with room to spare) and rebuilt only when a step needs a pair
         outside it (counted in ``rebuilds``). The optimum is the same as with all pairs
         (a pruned row is switched off there); OSQP's iterates differ, so the controls agree
-        to solver tolerance. Default False (all N (N - 1) / 2 pairs, as before).
+        to solver tolerance. Default True; False gives the formulation over all
+        N (N - 1) / 2 pairs.
 
     Attributes
     ----------
@@ -200,7 +201,7 @@ class CBFQP(OptimisingFilter):
         eps: float = 1e-6,
         max_iter: int = 20000,
         skip_inactive: bool = True,
-        prune: bool = False,
+        prune: bool = True,
     ) -> None:
         if not 0 < gamma <= 1:
             raise ValueError(f"gamma: must be in (0, 1], got {gamma!r}")
