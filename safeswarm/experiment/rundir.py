@@ -17,22 +17,22 @@ Layout::
     RUN/trajectories/mission_00012_fc-hc_lisic.nc   (optional)
     RUN/results.parquet                all parts, consolidated once every mission is done
 
-Files are written to a temporary sibling, fsynced and moved into place (:func:`atomic_write`),
-so that a study killed at any instant leaves complete files or none.
+Files are written to a temporary sibling, fsynced and moved into place
+(:func:`safeswarm.files.atomic_write`), so that a study killed at any instant leaves complete
+files or none.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import re
 import tempfile
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from safeswarm.experiment.spec import StudyError
+from safeswarm.files import atomic_write
 from safeswarm.missions import Mission
 from safeswarm.missions import load_missions as read_missions
 
@@ -49,7 +49,6 @@ __all__ = [
     "SPEC",
     "TRAJECTORIES",
     "WORK_ENTRIES",
-    "atomic_write",
     "check_writable",
     "completed_parts",
     "free_path",
@@ -57,7 +56,6 @@ __all__ = [
     "load_missions",
     "part_name",
     "read_json",
-    "sha256",
     "trajectory_name",
     "write_json",
 ]
@@ -94,70 +92,6 @@ def completed_parts(parts: Path) -> set[int]:
     if not parts.exists():
         return set()
     return {int(m.group(1)) for p in parts.iterdir() if (m := PART_FILE.fullmatch(p.name))}
-
-
-def sha256(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()
-
-
-def atomic_write(
-    path: Path,
-    write: Callable[[Path], None],
-    *,
-    before_replace: Callable[[str], None] | None = None,
-    exclusive: bool = False,
-) -> str:
-    """Write ``path`` through ``write(tmp)`` to a temporary sibling, fsync, then move it in.
-
-    Parameters
-    ----------
-    path : Path
-        The file to write.
-    write : callable
-        Writes the content to the temporary path it is given.
-    before_replace : callable, optional
-        Called with the SHA-256 of the bytes once they are on disk, before they appear at
-        ``path`` (a part's checksums are written there).
-    exclusive : bool
-        Create ``path`` (``FileExistsError`` if it exists) instead of replacing it.
-
-    Returns
-    -------
-    str
-        SHA-256 (hex) of the bytes written.
-    """
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        write(tmp)
-        with tmp.open("rb") as fh:
-            digest = hashlib.file_digest(fh, "sha256").hexdigest()
-            os.fsync(fh.fileno())
-        if before_replace is not None:
-            before_replace(digest)
-        if exclusive:
-            _create_from(tmp, path)
-        else:
-            os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return digest
-
-
-def _create_from(tmp: Path, path: Path) -> None:
-    """Create ``path`` with the content of ``tmp``; ``FileExistsError`` if it exists.
-
-    A hard link publishes the complete file at once; on a filesystem without hard links the
-    file is created exclusively (``O_EXCL``) and then filled.
-    """
-    try:
-        os.link(tmp, path)
-    except FileExistsError:
-        raise
-    except OSError:  # no hard links here (EPERM, ENOTSUP, ...): exclusive creation instead
-        with path.open("xb") as fh:
-            fh.write(tmp.read_bytes())
-            fh.flush()
-            os.fsync(fh.fileno())
 
 
 def write_json(path: Path, data: Any, exclusive: bool = False) -> str:

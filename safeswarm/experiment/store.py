@@ -48,17 +48,16 @@ from safeswarm.experiment.rundir import (
     SPEC,
     TRAJECTORIES,
     WORK_ENTRIES,
-    atomic_write,
     check_writable,
     completed_parts,
     free_path,
     json_normal,
     part_name,
     read_json,
-    sha256,
     write_json,
 )
 from safeswarm.experiment.spec import StudyError, StudySpec
+from safeswarm.files import atomic_write, sha256
 from safeswarm.missions import Mission
 
 __all__ = ["DamagedPartWarning", "RunStore"]

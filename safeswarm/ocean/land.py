@@ -36,10 +36,8 @@ the first land node: distances are exact to within one raster cell.
 from __future__ import annotations
 
 import functools
-import hashlib
 import json
 import os
-import tempfile
 import warnings
 from collections.abc import Callable, Mapping
 from importlib import metadata
@@ -49,6 +47,7 @@ import numpy as np
 from roaring_landmask import LandmaskProvider, RoaringLandmask, RoaringMask, Shapes
 from scipy import ndimage
 
+from safeswarm.files import atomic_write, sha256
 from safeswarm.geo import EARTH_RADIUS
 
 __all__ = [
@@ -105,10 +104,6 @@ def _source() -> str:
     return f"roaring-landmask {metadata.version('roaring-landmask')} GSHHG"
 
 
-def _digest(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()
-
-
 def _open_cached(path: Path, key: str) -> tuple[np.ndarray | None, str | None]:
     """(array, None) on a valid cache entry, (None, reason) otherwise (reason None: absent)."""
     meta_path = path.with_suffix(".json")
@@ -123,22 +118,15 @@ def _open_cached(path: Path, key: str) -> tuple[np.ndarray | None, str | None]:
         return None, "its key does not match"
     if list(array.shape) != meta.get("shape") or array.dtype.str != meta.get("dtype"):
         return None, f"shape/dtype {array.shape} {array.dtype.str} differ from {meta}"
-    if _digest(array.tobytes()) != meta.get("sha256"):
+    if sha256(array.tobytes()) != meta.get("sha256"):
         return None, "checksum mismatch"
     return array.view(np.ndarray), None
 
 
-def _write_atomically(path: Path, write: Callable[[object], None]) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+def _save_npy(path: Path, array: np.ndarray) -> None:
+    """``array`` as .npy at ``path`` (through a file object: np.save would add a suffix)."""
+    with path.open("wb") as fh:
+        np.save(fh, array, allow_pickle=False)
 
 
 def cached_raster(kind: str, key: Mapping, build: Callable[[], np.ndarray]) -> np.ndarray:
@@ -153,7 +141,7 @@ def cached_raster(kind: str, key: Mapping, build: Callable[[], np.ndarray]) -> n
     text = json.dumps(
         {"kind": kind, "format": _CACHE_FORMAT, "source": _source(), **key}, sort_keys=True
     )
-    path = cache_dir() / f"{kind}-{_digest(text.encode())[:24]}.npy"
+    path = cache_dir() / f"{kind}-{sha256(text.encode())[:24]}.npy"
     array, reason = _open_cached(path, text)
     if array is not None:
         return array
@@ -161,11 +149,11 @@ def cached_raster(kind: str, key: Mapping, build: Callable[[], np.ndarray]) -> n
         warnings.warn(f"raster cache {path} is damaged ({reason}); rebuilding it", stacklevel=2)
     built = np.ascontiguousarray(build())
     meta = {"key": text, "shape": list(built.shape), "dtype": built.dtype.str,
-            "sha256": _digest(built.tobytes())}  # fmt: skip
+            "sha256": sha256(built.tobytes())}  # fmt: skip
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        _write_atomically(path.with_suffix(".json"), lambda f: f.write(json.dumps(meta).encode()))
-        _write_atomically(path, lambda f: np.save(f, built, allow_pickle=False))
+        atomic_write(path.with_suffix(".json"), lambda tmp: tmp.write_text(json.dumps(meta)))
+        atomic_write(path, lambda tmp: _save_npy(tmp, built))
     except OSError as err:
         warnings.warn(f"raster cache {path} not written ({err})", stacklevel=2)
         built.flags.writeable = False
@@ -222,7 +210,7 @@ def land_mask(lon_axis: np.ndarray, lat_axis: np.ndarray) -> np.ndarray:
 
     if lon.size * lat.size < MIN_CACHED_NODES:
         return build()
-    axes = _digest(lon.tobytes() + b"|" + lat.tobytes())
+    axes = sha256(lon.tobytes() + b"|" + lat.tobytes())
     key = {"axes_sha256": axes, "shape": [lat.size, lon.size]}
     return np.array(cached_raster("land_mask", key, build))
 
