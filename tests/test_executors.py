@@ -52,6 +52,28 @@ def test_a_process_pool_with_a_small_window_returns_every_result(window):
     assert sorted(results) == list(range(12))
 
 
+def _thread_counts(_task) -> tuple[int, int]:
+    """In a worker: numba's thread count and the largest BLAS/OpenMP pool."""
+    import numba
+    import numpy  # noqa: F401  (loads its BLAS)
+    from threadpoolctl import threadpool_info
+
+    return numba.get_num_threads(), max(pool["num_threads"] for pool in threadpool_info())
+
+
+@pytest.mark.parametrize(("workers", "threads"), [(2, None), (2, 1), (1, 2)])
+def test_process_workers_limit_their_thread_pools(workers, threads):
+    expected = threads or max(1, (os.cpu_count() or 1) // workers)
+    expected = min(expected, os.cpu_count() or 1)
+    results = set(ProcessExecutor(workers, threads=threads).run(_thread_counts, range(2 * workers)))
+    assert results == {(expected, expected)}
+
+
+def test_process_executor_refuses_bad_thread_counts():
+    with pytest.raises(ValueError, match="threads"):
+        ProcessExecutor(2, threads=-1)
+
+
 class SleepingFilter(Passthrough):
     """Writes its process id into ``pid_dir`` when a mission starts, then sleeps."""
 

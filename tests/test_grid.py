@@ -163,3 +163,70 @@ def test_matches_scipy_regular_grid_interpolator_on_random_data():
         np.testing.assert_allclose(
             f.velocity(t, xy), np.column_stack([ref_u, ref_v]), rtol=1e-12, atol=1e-12
         )
+
+
+@pytest.mark.parametrize("kind", ["uniform", "stretched", "random"])
+def test_compiled_cell_lookup_is_searchsorted(kind):
+    """The O(1) guess-and-walk look-up gives searchsorted's cell and weight exactly, on
+    uniform, smoothly stretched and irregular axes, at nodes, between and at the ends."""
+    from safeswarm.ocean.grid import _cell, _locate
+
+    rng = np.random.default_rng(3)
+    n = 57
+    if kind == "uniform":
+        axis = -3.0 + 0.7 * np.arange(n)
+    elif kind == "stretched":
+        axis = np.sinh(np.linspace(-2.0, 3.0, n)) * 1e4
+    else:
+        axis = np.cumsum(rng.exponential(1.0, n) ** 3 + 1e-6)
+    s = np.concatenate([axis, rng.uniform(axis[0], axis[-1], 2000), axis[[0, -1]]])
+    i_ref, w_ref = _locate(axis, s)
+    got = np.array([_cell(axis, float(v)) for v in s])
+    np.testing.assert_array_equal(got[:, 0].astype(int), i_ref)
+    np.testing.assert_array_equal(got[:, 1], w_ref)
+
+
+def test_advect_equals_the_rk4_loop_on_velocity():
+    """One compiled advect call = RK4 sub-steps on GridField.velocity, to rounding."""
+    from safeswarm.sim import rk4_step
+
+    rng = np.random.default_rng(5)
+    nt, ny, nx = 9, 14, 17
+    ds = xr.Dataset(
+        {
+            "u": (("time", "y", "x"), rng.normal(0, 0.5, (nt, ny, nx))),
+            "v": (("time", "y", "x"), rng.normal(0, 0.5, (nt, ny, nx))),
+        },
+        coords={
+            "time": 1800.0 * np.arange(nt),
+            "y": 900.0 * np.arange(ny),
+            "x": np.cumsum(rng.uniform(500, 1500, nx)),
+        },
+    )
+    field = GridField(ds)
+    xy = np.column_stack([rng.uniform(4e3, 8e3, 12), rng.uniform(3e3, 8e3, 12)])
+    u = rng.normal(0, 0.05, (12, 2))
+    path = field.advect(700.0, xy, u, 60.0, 10)
+    q = xy
+    for s in range(10):
+        q = rk4_step(field, 700.0 + 60.0 * s, q, u, 60.0, np.ones(12, dtype=bool))
+        np.testing.assert_allclose(path[s], q, rtol=0, atol=1e-9)
+
+
+def test_compiled_regrid_equals_the_numpy_formula():
+    """_regrid = bilinear interpolation (numpy, vectorised) then the Jacobian map (einsum),
+    bit for bit, on random data, cells and Jacobians."""
+    from safeswarm.ocean.grid import _bilinear, _regrid
+
+    rng = np.random.default_rng(11)
+    nt, nlat, nlon, ny, nx = 5, 9, 12, 7, 6
+    src = rng.normal(0, 1, (nt, nlat, nlon, 2))
+    iy = rng.integers(0, nlat - 1, (ny, nx))
+    ix = rng.integers(0, nlon - 1, (ny, nx))
+    wy, wx = rng.uniform(0, 1, (ny, nx)), rng.uniform(0, 1, (ny, nx))
+    jac = rng.normal(0, 1, (ny, nx, 2, 2))
+    moved = np.moveaxis(src, 0, 2)  # (lat, lon, time, 2)
+    reference = np.einsum(
+        "yxij,yxtj->tyxi", jac, _bilinear(moved, iy, wy[..., None, None], ix, wx[..., None, None])
+    )
+    np.testing.assert_array_equal(_regrid(src, iy, wy, ix, wx, jac), reference)

@@ -9,7 +9,11 @@ memory. A worker process that dies mid-task has its mission rerun: :class:`Proce
 restarts its pool on ``BrokenProcessPool`` (up to ``max_restarts`` times), Dask reschedules
 the tasks of a lost worker by itself (up to ``distributed.scheduler.allowed-failures``) and
 ``retries`` reruns tasks that raised. The workers of a :class:`ProcessExecutor` end with
-the process that started them, even when it is killed (``kill -9``).
+the process that started them, even when it is killed (``kill -9``), and share the cores:
+each limits its numba and BLAS thread pools to ``cores // workers`` threads (at least one),
+so that W workers do not start W x cores threads that contend for the cores (numba's and
+OpenBLAS's idle threads spin; on 2 cores with 2 workers the limit cut the CPU time of a
+Gulf study by a fifth). Results do not depend on the thread count.
 """
 
 from __future__ import annotations
@@ -63,8 +67,19 @@ def _watch_parent(parent: int) -> None:
     os._exit(1)
 
 
+def _init_worker(parent: int, threads: int) -> None:
+    """Pool initializer: limit this worker's thread pools to ``threads`` and make it end
+    with its parent (:func:`_exit_with_parent`)."""
+    import numba
+    from threadpoolctl import threadpool_limits
+
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    threadpool_limits(threads)  # BLAS and OpenMP pools, for the life of the worker
+    _exit_with_parent(parent)
+
+
 def _exit_with_parent(parent: int) -> None:
-    """Pool initializer: make this worker end when its parent process ``parent`` ends.
+    """Make this worker end when its parent process ``parent`` ends.
 
     On Linux the kernel sends SIGKILL when the parent's thread that started the worker
     ends (``prctl(PR_SET_PDEATHSIG)``; :class:`ProcessExecutor` starts workers from the
@@ -97,14 +112,24 @@ class ProcessExecutor:
         tasks resubmitted before giving up with ``RuntimeError``.
     window : int, optional
         Most tasks submitted and not yet returned (default: twice ``workers``).
+    threads : int, optional
+        numba and BLAS threads per worker (default: ``os.cpu_count() // workers``, at least
+        1).
     """
 
     def __init__(
-        self, workers: int | None = None, max_restarts: int = 3, window: int | None = None
+        self,
+        workers: int | None = None,
+        max_restarts: int = 3,
+        window: int | None = None,
+        threads: int | None = None,
     ) -> None:
         self.workers = workers or os.cpu_count() or 1
         if self.workers < 1:
             raise ValueError(f"workers: must be >= 1, got {workers!r}")
+        self.threads = threads or max(1, (os.cpu_count() or 1) // self.workers)
+        if self.threads < 1:
+            raise ValueError(f"threads: must be >= 1, got {threads!r}")
         self.max_restarts = max_restarts
         self.window = window or 2 * self.workers
         if self.window < 1:
@@ -119,8 +144,8 @@ class ProcessExecutor:
             pool = ProcessPoolExecutor(
                 self.workers,
                 mp_context=context,
-                initializer=_exit_with_parent,
-                initargs=(os.getpid(),),
+                initializer=_init_worker,
+                initargs=(os.getpid(), self.threads),
             )
             running: dict[Future, T] = {}
             try:

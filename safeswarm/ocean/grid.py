@@ -55,9 +55,22 @@ def _locate(axis: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 @njit(cache=True)
 def _cell(axis: np.ndarray, s: float) -> tuple[int, float]:
-    """Numba twin of :func:`_locate` for one clamped coordinate."""
-    i = np.searchsorted(axis, s, side="right") - 1
-    i = min(max(i, 0), axis.size - 2)
+    """Numba twin of :func:`_locate` for one coordinate clamped to the axis.
+
+    The index is searchsorted's (the last i with axis[i] <= s, clipped to [0, n-2]), found
+    by walking from the uniform-spacing guess: O(1) on the near-uniform axes of gridded
+    data, still exact on any increasing axis.
+    """
+    n = axis.size
+    if not (axis[0] <= s <= axis[n - 1]):  # NaN: searchsorted puts it last
+        i = n - 2
+        return i, (s - axis[i]) / (axis[i + 1] - axis[i])
+    i = min(int((s - axis[0]) / (axis[n - 1] - axis[0]) * (n - 1)), n - 1)
+    while i < n - 1 and axis[i + 1] <= s:
+        i += 1
+    while i > 0 and axis[i] > s:
+        i -= 1
+    i = min(i, n - 2)
     return i, (s - axis[i]) / (axis[i + 1] - axis[i])
 
 
@@ -92,51 +105,71 @@ def _trilinear(
 
 
 @njit(cache=True)
-def _grid_point(grid, time, steady, x, y, t, px, py):
-    """(u, v, outside) at one point and time: the trilinear value of :func:`_trilinear`
-    after :meth:`GridField.velocity`'s time clamping; ``outside`` flags a clamped time or
-    position (or a non-finite one)."""
+def _time_cell(time, steady, t):
+    """(it, wt, outside) of :meth:`GridField.velocity`'s clamped time look-up at ``t``."""
+    if steady:
+        return 0, 0.0, False
+    outside = not (time[0] <= t <= time[-1])
+    tc = min(max(t, time[0]), time[-1])
+    it = min(max(np.searchsorted(time, tc, side="right") - 1, 0), time.size - 2)
+    return it, (tc - time[it]) / (time[it + 1] - time[it]), outside
+
+
+@njit(cache=True)
+def _grid_point(grid, it, wt, x, y, px, py):
+    """(u, v, outside) at one point in time cell (it, wt): the trilinear value of
+    :func:`_trilinear`; ``outside`` flags a clamped (or non-finite) position."""
     outside = not (x[0] <= px <= x[-1] and y[0] <= py <= y[-1])
-    it, wt = 0, 0.0
-    if not steady:
-        outside = outside or not (time[0] <= t <= time[-1])
-        tc = min(max(t, time[0]), time[-1])
-        it = min(max(np.searchsorted(time, tc, side="right") - 1, 0), time.size - 2)
-        wt = (tc - time[it]) / (time[it + 1] - time[it])
     it1 = it + 1 if wt > 0.0 else it
     ix, wx = _cell(x, min(max(px, x[0]), x[-1]))
     iy, wy = _cell(y, min(max(py, y[0]), y[-1]))
-    vel = np.zeros(2)
-    for c in range(2):
-        for jt, w_t in ((it, 1.0 - wt), (it1, wt)):
-            if w_t == 0.0:
-                continue
-            vel[c] += w_t * (
+    vu, vv = 0.0, 0.0  # scalars: no array allocated per stage
+    for jt, w_t in ((it, 1.0 - wt), (it1, wt)):
+        if w_t == 0.0:
+            continue
+        for c in range(2):
+            value = w_t * (
                 (1 - wy) * ((1 - wx) * grid[jt, iy, ix, c] + wx * grid[jt, iy, ix + 1, c])
                 + wy * ((1 - wx) * grid[jt, iy + 1, ix, c] + wx * grid[jt, iy + 1, ix + 1, c])
             )
-    return vel[0], vel[1], outside
+            if c == 0:
+                vu += value
+            else:
+                vv += value
+    return vu, vv, outside
 
 
 @njit(cache=True)
 def _grid_rk4(grid, time, steady, x, y, xy, u, t, h, n_sub):
     """Positions (n_sub, N, 2) after each RK4 sub-step of q' = v(q, t) + u, and whether any
-    stage was evaluated outside the grid's space-time box."""
-    out = np.empty((n_sub, xy.shape[0], 2))
+    stage was evaluated outside the grid's space-time box.
+
+    The time cells of the stage times t + s h, t + (s + 1/2) h, t + (s + 1) h are looked
+    up once for all vessels.
+    """
+    cells_i = np.empty((n_sub, 3), dtype=np.int64)
+    cells_w = np.empty((n_sub, 3))
     outside = False
+    for s in range(n_sub):
+        ts = t + s * h
+        for m, tm in enumerate((ts, ts + 0.5 * h, ts + h)):
+            it, wt, o = _time_cell(time, steady, tm)
+            cells_i[s, m], cells_w[s, m] = it, wt
+            outside = outside or o
+    out = np.empty((n_sub, xy.shape[0], 2))
     for p in range(xy.shape[0]):
         qx, qy, ux, uy = xy[p, 0], xy[p, 1], u[p, 0], u[p, 1]
         for s in range(n_sub):
-            ts = t + s * h
-            a, b, o1 = _grid_point(grid, time, steady, x, y, ts, qx, qy)
+            i0, w0 = cells_i[s, 0], cells_w[s, 0]
+            im, wm = cells_i[s, 1], cells_w[s, 1]
+            i1, w1 = cells_i[s, 2], cells_w[s, 2]
+            a, b, o1 = _grid_point(grid, i0, w0, x, y, qx, qy)
             k1x, k1y = a + ux, b + uy
-            a, b, o2 = _grid_point(grid, time, steady, x, y, ts + 0.5 * h,
-                                   qx + 0.5 * h * k1x, qy + 0.5 * h * k1y)  # fmt: skip
+            a, b, o2 = _grid_point(grid, im, wm, x, y, qx + 0.5 * h * k1x, qy + 0.5 * h * k1y)
             k2x, k2y = a + ux, b + uy
-            a, b, o3 = _grid_point(grid, time, steady, x, y, ts + 0.5 * h,
-                                   qx + 0.5 * h * k2x, qy + 0.5 * h * k2y)  # fmt: skip
+            a, b, o3 = _grid_point(grid, im, wm, x, y, qx + 0.5 * h * k2x, qy + 0.5 * h * k2y)
             k3x, k3y = a + ux, b + uy
-            a, b, o4 = _grid_point(grid, time, steady, x, y, ts + h, qx + h * k3x, qy + h * k3y)
+            a, b, o4 = _grid_point(grid, i1, w1, x, y, qx + h * k3x, qy + h * k3y)
             k4x, k4y = a + ux, b + uy
             outside = outside or o1 or o2 or o3 or o4
             qx += (h / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
@@ -144,6 +177,31 @@ def _grid_rk4(grid, time, steady, x, y, xy, u, t, h, n_sub):
             out[s, p, 0] = qx
             out[s, p, 1] = qy
     return out, outside
+
+
+@njit(cache=True)
+def _regrid(src, iy, wy, ix, wx, jac):  # pragma: no cover - compiled
+    """out[t, y, x, i] = sum_j jac[y, x, i, j] b_j(t, y, x): the bilinear value b of
+    src[t, lat, lon, j] at cell (iy, ix) with weights (wy, wx) of every node (y, x) (the
+    formula of :func:`_bilinear`), mapped by the node's 2 x 2 Jacobian. One pass over the
+    nodes; the source's land cells must hold 0."""
+    nt = src.shape[0]
+    ny, nx = iy.shape
+    out = np.empty((nt, ny, nx, 2))
+    for y in range(ny):
+        for x in range(nx):
+            i, j, a, b = iy[y, x], ix[y, x], wy[y, x], wx[y, x]
+            j00, j01, j10, j11 = jac[y, x, 0, 0], jac[y, x, 0, 1], jac[y, x, 1, 0], jac[y, x, 1, 1]
+            for t in range(nt):
+                e = (1 - a) * ((1 - b) * src[t, i, j, 0] + b * src[t, i, j + 1, 0]) + a * (
+                    (1 - b) * src[t, i + 1, j, 0] + b * src[t, i + 1, j + 1, 0]
+                )
+                n = (1 - a) * ((1 - b) * src[t, i, j, 1] + b * src[t, i, j + 1, 1]) + a * (
+                    (1 - b) * src[t, i + 1, j, 1] + b * src[t, i + 1, j + 1, 1]
+                )
+                out[t, y, x, 0] = j00 * e + j01 * n
+                out[t, y, x, 1] = j10 * e + j11 * n
+    return out
 
 
 def _bilinear(grid: np.ndarray, iy, wy, ix, wx) -> np.ndarray:
@@ -327,10 +385,10 @@ class GridField:
         iy, wy = _locate(lat, nlat)
         src = np.stack([ds["water_u"].values, ds["water_v"].values], axis=-1).astype(float)
         wet = ~np.any(np.isnan(src), axis=(0, 3))
-        src = np.moveaxis(np.where(np.isnan(src), 0.0, src), 0, 2)  # (lat, lon, time, 2)
-        vel = _bilinear(src, iy, wy[..., None, None], ix, wx[..., None, None])  # (ny, nx, t, 2)
+        src[:, ~wet, :] = 0.0  # NaN in any time or component makes the cell land
         land = _bilinear((~wet).astype(float), iy, wy, ix, wx) >= 0.5
-        vel = np.einsum("yxij,yxtj->tyxi", frame.jacobian(nlon, nlat), vel)  # east/north -> x/y
+        # bilinear in lon/lat, then east/north -> x/y with the frame's Jacobian
+        vel = _regrid(src, iy, wy, ix, wx, frame.jacobian(nlon, nlat))
         vel[:, land, :] = np.nan
         metric = xr.Dataset(
             {
