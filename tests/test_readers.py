@@ -15,6 +15,7 @@ from datetime import datetime
 import netCDF4
 import numpy as np
 import pytest
+import xarray as xr
 
 from safeswarm.geo import LocalFrame
 from safeswarm.ocean.grid import GridField, to_posix_seconds
@@ -216,6 +217,26 @@ def test_files_given_in_reverse_order_are_concatenated_in_time(tmp_path):
     ds = open_hycom([late, early])
     check_canonical(ds, "hycom", [0, 1, 2, 3, 4, 5], atol=0.0005 + 1e-12)
     assert ds.attrs["files"] == "early.nc, late.nc"
+
+
+def test_opened_datasets_are_read_and_checked_like_files(tmp_path):
+    """A Dataset opened already (e.g. by the Copernicus Marine toolbox) is a source: the
+    same canonical result as its file, mixed with files in time order, and the same checks,
+    naming the Dataset by its position."""
+    early = write_copernicus(tmp_path / "early.nc", hours=(0, 1, 2))
+    late = write_copernicus(tmp_path / "late.nc", hours=(3, 4, 5))
+    with xr.open_dataset(late) as opened:
+        mixed = open_copernicus([opened, early])
+        from_files = open_copernicus([early, late])
+        for name in ("water_u", "water_v", "time", "lat", "lon"):
+            np.testing.assert_array_equal(mixed[name].values, from_files[name].values)
+        assert mixed.attrs["files"] == "early.nc, <dataset 0>"
+        bad = opened.assign(uo=opened["uo"].assign_attrs(units="cm/s"))
+        with pytest.raises(OceanDataError, match=r"<dataset 1>: uo has units 'cm/s'"):
+            open_copernicus([early, bad])
+        fast = opened.assign(uo=opened["uo"] * 1000.0)
+        with pytest.raises(OceanDataError, match=r"<dataset 0>: uo = .* above MAX_SURFACE"):
+            open_copernicus(fast)
 
 
 def test_missing_file(tmp_path):

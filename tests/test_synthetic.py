@@ -14,11 +14,18 @@ import time
 import netCDF4
 import numpy as np
 import pytest
+import xarray as xr
 
 from safeswarm.geo import EARTH_RADIUS, LocalFrame
 from safeswarm.ocean import GridField, open_copernicus, open_hycom
 from safeswarm.ocean.land import distance_to_land
-from safeswarm.ocean.synthetic import SyntheticGulf, to_copernicus_netcdf, to_hycom_netcdf
+from safeswarm.ocean.synthetic import (
+    SyntheticGulf,
+    stored_copernicus,
+    stored_hycom,
+    to_copernicus_netcdf,
+    to_hycom_netcdf,
+)
 from safeswarm.ocean.synthetic.features import (
     EddyParams,
     LoopCurrentParams,
@@ -417,6 +424,34 @@ def test_forecast_layout_and_copernicus_round_trip(world, tmp_path):
     back = open_copernicus(path)
     np.testing.assert_array_equal(back["water_u"].values, ds["uo"].values[:, 0])
     GridField.from_dataset(back, LocalFrame(-81.0, 25.0))
+
+
+@pytest.mark.parametrize("product", ["hycom", "copernicus"])
+def test_stored_products_equal_their_files_bit_for_bit(world, tmp_path, product):
+    """stored_hycom / stored_copernicus (in memory) decode to exactly what the file holds,
+    int16 packing included, and the readers give the same canonical Dataset from both."""
+    if product == "hycom":
+        ds = world.hindcast(BOX, "2022-05-01T00", "2022-05-01T05")
+        write, stored, read = to_hycom_netcdf, stored_hycom, open_hycom
+        names = ("water_u", "water_v")
+    else:
+        ds = world.forecast(ISSUE, BOX, np.timedelta64(5, "h"))
+        write, stored, read = to_copernicus_netcdf, stored_copernicus, open_copernicus
+        names = ("uo", "vo")
+    path = write(ds, tmp_path / f"{product}.nc")
+    memory = stored(ds)
+    with xr.open_dataset(path) as from_file:
+        for name in (*names, *ds.coords):
+            assert memory[name].dtype == from_file[name].dtype
+            np.testing.assert_array_equal(memory[name].values, from_file[name].values)
+    if product == "hycom":  # the packing really happened: multiples of 1 mm/s
+        u = memory["water_u"].values
+        np.testing.assert_allclose(u[~np.isnan(u)] * 1000, np.round(u[~np.isnan(u)] * 1000))
+        assert not np.array_equal(u, ds["water_u"].values, equal_nan=True)
+    a, b = read(path), read(memory)
+    for name in ("water_u", "water_v", "time", "lat", "lon"):
+        np.testing.assert_array_equal(a[name].values, b[name].values)
+    assert b.attrs == {"source": product, "files": "<dataset 0>"}
 
 
 @pytest.mark.parametrize(

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,7 +40,7 @@ from safeswarm.missions import Mission
 from safeswarm.ocean.grid import GridField
 from safeswarm.ocean.land import DEFAULT_MARGIN, cached_raster, distance_to_land, is_land
 from safeswarm.ocean.readers import open_hycom
-from safeswarm.ocean.synthetic import GOM_EXTENT, SyntheticGulf, to_hycom_netcdf
+from safeswarm.ocean.synthetic import GOM_EXTENT, SyntheticGulf, stored_hycom
 
 __all__ = [
     "Drawn",
@@ -103,13 +102,11 @@ def hindcast_field(
 ) -> GridField:
     """The world's hindcast over ``bounds`` as a metric GridField of ``frame``.
 
-    The Dataset is written in the HYCOM encoding and read back with :func:`open_hycom`, so
-    the synthetic world takes exactly the code path of real HYCOM files.
+    The Dataset goes through the HYCOM encoding (int16 packing) in memory and is read with
+    :func:`open_hycom`, so the synthetic world takes the code path of real HYCOM files with
+    the values a file would hold (:func:`~safeswarm.ocean.synthetic.stored_hycom`).
     """
-    ds = world.hindcast(bounds, start, end)
-    with tempfile.TemporaryDirectory() as tmp:
-        path = to_hycom_netcdf(ds, Path(tmp) / "hindcast.nc")
-        canonical = open_hycom(path)
+    canonical = open_hycom(stored_hycom(world.hindcast(bounds, start, end)))
     return GridField.from_dataset(canonical, frame, dx=dx)
 
 

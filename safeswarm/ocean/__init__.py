@@ -12,7 +12,13 @@ from safeswarm.ocean.base import CurrentField, Domain, OutOfDomainError
 from safeswarm.ocean.forecasts import DAILY_AT_NOON_UTC, IssuedForecast, IssueSchedule
 from safeswarm.ocean.grid import GridField, sample_on_grid, to_posix_seconds
 from safeswarm.ocean.readers import OceanDataError, open_copernicus, open_hycom
-from safeswarm.ocean.synthetic import SyntheticGulf, to_copernicus_netcdf, to_hycom_netcdf
+from safeswarm.ocean.synthetic import (
+    SyntheticGulf,
+    stored_copernicus,
+    stored_hycom,
+    to_copernicus_netcdf,
+    to_hycom_netcdf,
+)
 
 __all__ = [
     "DAILY_AT_NOON_UTC",
@@ -33,6 +39,8 @@ __all__ = [
     "open_copernicus",
     "open_hycom",
     "sample_on_grid",
+    "stored_copernicus",
+    "stored_hycom",
     "to_copernicus_netcdf",
     "to_hycom_netcdf",
     "to_posix_seconds",

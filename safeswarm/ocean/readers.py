@@ -12,6 +12,11 @@ data enters the package (``GridField.from_dataset`` projects it onto metres):
 - attrs ``source`` (``"hycom"`` or ``"copernicus"``) and ``files`` (file names, ", "-joined,
   in time order).
 
+Each source is a file or an ``xarray.Dataset`` opened already (CF-decoded, as
+``xarray.open_dataset`` or the Copernicus Marine toolbox's ``open_dataset`` return it: lazily
+loaded data are read here); a Dataset goes through the same checks as a file, named
+``<dataset k>`` (its position in the list) in messages and in ``files``.
+
 Files are decoded with xarray's CF decoding (scale_factor, add_offset, _FillValue, time
 units). Anything unexpected raises :class:`OceanDataError` naming the file (and, where there
 is one, the variable and the place); nothing is converted or guessed silently:
@@ -42,6 +47,8 @@ from safeswarm.ocean.classic_format import CLASSIC_MAGIC, ClassicHeaderError, va
 __all__ = ["MAX_SURFACE_SPEED", "OceanDataError", "open_copernicus", "open_hycom"]
 
 PathLike = str | os.PathLike[str]
+#: A file, or a Dataset opened already (CF-decoded).
+Source = PathLike | xr.Dataset
 
 #: Spellings of metres per second accepted on velocity variables (anything else is rejected).
 METRES_PER_SECOND = frozenset({"m/s", "m s-1", "m.s-1", "meter second-1", "m sec-1"})
@@ -86,14 +93,14 @@ _HYCOM = _Product("hycom", (("water_u", "water_v"),))
 _COPERNICUS = _Product("copernicus", (("uo", "vo"), ("utotal", "vtotal")))
 
 
-def open_hycom(paths: PathLike | Sequence[PathLike]) -> xr.Dataset:
+def open_hycom(paths: Source | Sequence[Source]) -> xr.Dataset:
     """Open HYCOM (GOMu0.04 expt_90.1m000) files as the canonical lon/lat Dataset.
 
     Parameters
     ----------
     paths
-        One NetCDF file or a sequence of them (concatenated along time). Each holds
-        ``water_u``, ``water_v`` on (time, depth, lat, lon), stored as short with
+        One NetCDF file or opened Dataset, or a sequence of them (concatenated along time).
+        Each holds ``water_u``, ``water_v`` on (time, depth, lat, lon), stored as short with
         scale_factor 0.001 and _FillValue -30000; lon may be in [0, 360).
 
     Returns
@@ -117,13 +124,14 @@ def open_hycom(paths: PathLike | Sequence[PathLike]) -> xr.Dataset:
     return _open(paths, _HYCOM)
 
 
-def open_copernicus(paths: PathLike | Sequence[PathLike]) -> xr.Dataset:
+def open_copernicus(paths: Source | Sequence[Source]) -> xr.Dataset:
     """Open Copernicus Marine GLOBAL_ANALYSISFORECAST_PHY_001_024 files as the canonical Dataset.
 
     Parameters
     ----------
     paths
-        One NetCDF file or a sequence of them (concatenated along time). Each holds ``uo``,
+        One NetCDF file or opened Dataset, or a sequence of them (concatenated along
+        time). Each holds ``uo``,
         ``vo`` (or, for the merged-uv product, ``utotal``, ``vtotal``) on
         (time, depth, latitude, longitude), float32 with NaN on land.
 
@@ -133,15 +141,27 @@ def open_copernicus(paths: PathLike | Sequence[PathLike]) -> xr.Dataset:
     return _open(paths, _COPERNICUS)
 
 
-def _open(paths: PathLike | Sequence[PathLike], product: _Product) -> xr.Dataset:
-    """Read every file, order them by first time stamp, check the grids and concatenate."""
-    files = [Path(paths)] if isinstance(paths, str | os.PathLike) else [Path(p) for p in paths]
-    if not files:
+class _DatasetLabel(str):
+    """How an in-memory source is named in messages and in ``files``."""
+
+    @property
+    def name(self) -> str:
+        return str(self)
+
+
+def _open(paths: Source | Sequence[Source], product: _Product) -> xr.Dataset:
+    """Read every source, order them by first time stamp, check the grids and concatenate."""
+    sources = [paths] if isinstance(paths, str | os.PathLike | xr.Dataset) else list(paths)
+    if not sources:
         raise OceanDataError(f"open_{product.source}: no files given")
-    parts = sorted(
-        ((path, _read_file(path, product)) for path in files),
-        key=lambda item: item[1]["time"].values[0],
-    )
+    read = []
+    for k, source in enumerate(sources):
+        if isinstance(source, xr.Dataset):
+            label = _DatasetLabel(f"<dataset {k}>")
+            read.append((label, _canonical(label, source, product)))
+        else:
+            read.append((Path(source), _read_file(Path(source), product)))
+    parts = sorted(read, key=lambda item: item[1]["time"].values[0])
     first_path, first = parts[0]
     kept = [(first_path, first)]
     for path, part in parts[1:]:
@@ -179,30 +199,39 @@ def _read_file(path: Path, product: _Product) -> xr.Dataset:
     except _DECODE_ERRORS as err:
         raise OceanDataError(_unreadable(path, err)) from err
     with raw:
-        u_name, v_name = _velocity_names(path, raw, product)
-        dims = _dim_map(path, raw, u_name, v_name)
+        return _canonical(path, raw, product)
+
+
+def _canonical(path: Path | _DatasetLabel, raw: xr.Dataset, product: _Product) -> xr.Dataset:
+    """The surface (u, v) of one opened source on canonical names, dtypes and coordinates;
+    ``path`` (a file, or the label of a Dataset) names it in messages."""
+    u_name, v_name = _velocity_names(path, raw, product)
+    dims = _dim_map(path, raw, u_name, v_name)
+    if isinstance(path, Path):
         _check_complete(path, [u_name, v_name, *dims.values()])
-        for name in (u_name, v_name):
-            _check_velocity_variable(path, raw[name])
-        for canonical, name in dims.items():
-            _check_finite_coordinate(path, name, raw[name].values, canonical)
-        ds = raw[[u_name, v_name]]
-        if "depth" in dims:
-            depth = raw[dims["depth"]]
-            up = str(depth.attrs.get("positive", "down")).lower() == "up"
-            surface = int(np.argmax(depth.values) if up else np.argmin(depth.values))
-            ds = ds.isel({dims["depth"]: surface}, drop=True)
-        rename = {u_name: "water_u", v_name: "water_v"}
-        rename.update({dims[c]: c for c in ("time", "lat", "lon") if dims[c] != c})
-        ds = ds.rename(rename).reset_coords(drop=True).transpose("time", "lat", "lon")
-        for name, original in (("water_u", u_name), ("water_v", v_name)):
-            try:
-                ds[name].load()
-            except _DECODE_ERRORS as err:
-                raise OceanDataError(
-                    f"{path}: reading {original} failed ({err}): the file is damaged or "
-                    f"truncated ({path.stat().st_size} bytes)"
-                ) from err
+    for name in (u_name, v_name):
+        _check_velocity_variable(path, raw[name])
+    for canonical, name in dims.items():
+        _check_finite_coordinate(path, name, raw[name].values, canonical)
+    ds = raw[[u_name, v_name]]
+    if "depth" in dims:
+        depth = raw[dims["depth"]]
+        up = str(depth.attrs.get("positive", "down")).lower() == "up"
+        surface = int(np.argmax(depth.values) if up else np.argmin(depth.values))
+        ds = ds.isel({dims["depth"]: surface}, drop=True)
+    rename = {u_name: "water_u", v_name: "water_v"}
+    rename.update({dims[c]: c for c in ("time", "lat", "lon") if dims[c] != c})
+    ds = ds.rename(rename).reset_coords(drop=True).transpose("time", "lat", "lon")
+    for name, original in (("water_u", u_name), ("water_v", v_name)):
+        try:
+            ds[name].load()
+        except _DECODE_ERRORS as err:
+            what = (
+                f"the file is damaged or truncated ({path.stat().st_size} bytes)"
+                if isinstance(path, Path)
+                else "the data are damaged or truncated"
+            )
+            raise OceanDataError(f"{path}: reading {original} failed ({err}): {what}") from err
     if not np.issubdtype(ds["time"].dtype, np.datetime64):
         raise OceanDataError(f"{path}: time did not decode to datetimes (check its units)")
     times = ds["time"].values.astype("datetime64[ns]")

@@ -3,20 +3,22 @@
 - missions: :class:`~safeswarm.experiment.sampling.MissionSampler` (the paper's
   constraints); a sampled mission comes with the hindcast field and the hindcast value
   function the sampler solved, which the HC-HC planner reuses;
-- truth: the hindcast (HYCOM layout, read back through ``open_hycom``) over a box of
+- truth: the hindcast (HYCOM encoding, read through ``open_hycom``) over a box of
   +-``box_half_width`` degrees around the target (clipped to the Gulf's extent,
   :func:`~safeswarm.experiment.sampling.data_box`), on the mission's local frame;
-- FC-HC: the daily forecasts issued at 12:00 UTC (Copernicus layout, read back through
+- FC-HC: the daily forecasts issued at 12:00 UTC (Copernicus encoding, read through
   ``open_copernicus``); the planner replans at every issue, predictive filters see the latest
   issue. Each issued forecast is built once per world object and reused (an instance cache,
   so the numbers do not depend on it).
+
+Both products reach the readers as the Datasets their files would decode to
+(:func:`~safeswarm.ocean.synthetic.products.stored_hycom`, ``stored_copernicus``: the same
+values bit for bit, without writing and reading a NetCDF file per mission).
 """
 
 from __future__ import annotations
 
-import tempfile
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
@@ -31,7 +33,7 @@ from safeswarm.ocean.forecasts import DAILY_AT_NOON_UTC, IssuedForecast
 from safeswarm.ocean.grid import GridField
 from safeswarm.ocean.land import is_land
 from safeswarm.ocean.readers import open_copernicus
-from safeswarm.ocean.synthetic import SyntheticGulf, to_copernicus_netcdf
+from safeswarm.ocean.synthetic import SyntheticGulf, stored_copernicus
 
 __all__ = ["GulfWorld"]
 
@@ -136,8 +138,7 @@ class _DailyForecasts:
             lead = np.timedelta64(round(end - issue_time) + 2 * 3600, "s")
             ds = self.world.gulf.forecast(_datetime(issue_time), self.world._bounds(self.mission),
                                           lead)  # fmt: skip
-            with tempfile.TemporaryDirectory() as tmp:
-                canonical = open_copernicus(to_copernicus_netcdf(ds, Path(tmp) / "fc.nc"))
+            canonical = open_copernicus(stored_copernicus(ds))
             self._cache[issue_time] = GridField.from_dataset(canonical, self.mission.frame,
                                                              dx=self.world.dx)  # fmt: skip
         return self._cache[issue_time]

@@ -7,6 +7,7 @@ schedule), ``state`` (the features at given times, as truth or as a forecast see
 to rest at the coast), ``products`` (the products' grids, layouts and encodings).
 """
 
+from safeswarm.ocean.synthetic.products import stored_copernicus, stored_hycom
 from safeswarm.ocean.synthetic.world import (
     GOM_EXTENT,
     SyntheticGulf,
@@ -14,4 +15,11 @@ from safeswarm.ocean.synthetic.world import (
     to_hycom_netcdf,
 )
 
-__all__ = ["GOM_EXTENT", "SyntheticGulf", "to_copernicus_netcdf", "to_hycom_netcdf"]
+__all__ = [
+    "GOM_EXTENT",
+    "SyntheticGulf",
+    "stored_copernicus",
+    "stored_hycom",
+    "to_copernicus_netcdf",
+    "to_hycom_netcdf",
+]

@@ -8,7 +8,10 @@ lon = -98 + k/25, lat = 18.09 + k/25, water_u/water_v on (time, depth, lat, lon)
 (time, depth, latitude, longitude) with NaN on land, time in hours since 1950-01-01, CF
 ``axis`` attributes). Files written by :func:`to_hycom_netcdf` and
 :func:`to_copernicus_netcdf` are read by ``open_hycom`` and ``open_copernicus`` like the real
-ones.
+ones. :func:`stored_hycom` and :func:`stored_copernicus` give, without a file, the Dataset
+that ``xarray.open_dataset`` reads back from those files (the same CF encoding, int16 packing
+included, applied and decoded in memory; equal to the file's values bit for bit), for the
+readers to take as an opened source: studies pay no NetCDF round trip per mission.
 """
 
 from __future__ import annotations
@@ -34,6 +37,8 @@ __all__ = [
     "grid_axis",
     "hindcast_times",
     "hycom_dataset",
+    "stored_copernicus",
+    "stored_hycom",
     "to_copernicus_netcdf",
     "to_hycom_netcdf",
 ]
@@ -160,21 +165,62 @@ def _check_product(ds: xr.Dataset, names: tuple[str, str], what: str) -> None:
         raise ValueError(f"{what}: dataset lacks {missing} (has {list(ds.data_vars)})")
 
 
+def _hycom_encoding() -> dict:
+    packed = {"dtype": "int16", "scale_factor": 0.001, "add_offset": 0.0, "_FillValue": -30000}
+    time = {"units": "hours since 2000-01-01 00:00:00", "calendar": "gregorian", "dtype": "f8"}
+    return {"water_u": packed, "water_v": dict(packed), "time": time}
+
+
+def _copernicus_encoding() -> dict:
+    values = {"dtype": "float32", "_FillValue": np.float32(np.nan)}
+    time = {"units": "hours since 1950-01-01 00:00:00", "calendar": "gregorian", "dtype": "f8"}
+    return {"uo": values, "vo": dict(values), "time": time}
+
+
+def _check_packable(ds: xr.Dataset, what: str) -> None:
+    """Raise unless ``ds`` has water_u, water_v within the int16 packing range."""
+    names = ("water_u", "water_v")
+    _check_product(ds, names, what)
+    for name in names:
+        if float(np.nanmax(np.abs(ds[name].values), initial=0.0)) >= 32.767:
+            raise ValueError(f"{what}: {name} exceeds the int16 packing range")
+
+
+def _stored(ds: xr.Dataset, encoding: dict) -> xr.Dataset:
+    """``ds`` CF-encoded with ``encoding`` and decoded again, in memory (xarray's coders,
+    those of ``to_netcdf`` and ``open_dataset``)."""
+    ds = ds.copy()
+    for name, enc in encoding.items():
+        ds[name].encoding = dict(enc)
+    variables, attrs = xr.conventions.cf_encoder(dict(ds.variables), dict(ds.attrs))
+    return xr.decode_cf(xr.Dataset(variables, attrs=attrs))
+
+
+def stored_hycom(ds: xr.Dataset) -> xr.Dataset:
+    """The Dataset read back from :func:`to_hycom_netcdf`'s file, without the file.
+
+    water_u, water_v rounded to the int16 packing (multiples of 0.001 m/s, NaN where the
+    fill value is) and decoded as ``open_dataset`` decodes them; time through its units.
+    """
+    _check_packable(ds, "stored_hycom")
+    return _stored(ds, _hycom_encoding())
+
+
+def stored_copernicus(ds: xr.Dataset) -> xr.Dataset:
+    """The Dataset read back from :func:`to_copernicus_netcdf`'s file, without the file."""
+    _check_product(ds, ("uo", "vo"), "stored_copernicus")
+    return _stored(ds, _copernicus_encoding())
+
+
 def to_hycom_netcdf(ds: xr.Dataset, path: str | os.PathLike[str]) -> Path:
     """Write a :meth:`SyntheticGulf.hindcast` Dataset as HYCOM does.
 
     water_u, water_v as int16 with scale_factor 0.001, add_offset 0, _FillValue -30000 (land);
     time as float64 "hours since 2000-01-01 00:00:00". Speeds must stay below 32.767 m/s.
     """
-    names = ("water_u", "water_v")
-    _check_product(ds, names, "to_hycom_netcdf")
-    for name in names:
-        if float(np.nanmax(np.abs(ds[name].values), initial=0.0)) >= 32.767:
-            raise ValueError(f"to_hycom_netcdf: {name} exceeds the int16 packing range")
-    packed = {"dtype": "int16", "scale_factor": 0.001, "add_offset": 0.0, "_FillValue": -30000}
-    time = {"units": "hours since 2000-01-01 00:00:00", "calendar": "gregorian", "dtype": "f8"}
+    _check_packable(ds, "to_hycom_netcdf")
     path = Path(path)
-    ds.to_netcdf(path, engine="netcdf4", encoding={**dict.fromkeys(names, packed), "time": time})
+    ds.to_netcdf(path, engine="netcdf4", encoding=_hycom_encoding())
     return path
 
 
@@ -184,10 +230,7 @@ def to_copernicus_netcdf(ds: xr.Dataset, path: str | os.PathLike[str]) -> Path:
     uo, vo as float32 with NaN on land (_FillValue NaN); time as float64 "hours since
     1950-01-01 00:00:00"; coordinates carry their CF ``axis`` attributes.
     """
-    names = ("uo", "vo")
-    _check_product(ds, names, "to_copernicus_netcdf")
-    values = {"dtype": "float32", "_FillValue": np.float32(np.nan)}
-    time = {"units": "hours since 1950-01-01 00:00:00", "calendar": "gregorian", "dtype": "f8"}
+    _check_product(ds, ("uo", "vo"), "to_copernicus_netcdf")
     path = Path(path)
-    ds.to_netcdf(path, engine="netcdf4", encoding={**dict.fromkeys(names, values), "time": time})
+    ds.to_netcdf(path, engine="netcdf4", encoding=_copernicus_encoding())
     return path
