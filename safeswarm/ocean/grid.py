@@ -105,6 +105,15 @@ def _trilinear(
 
 
 @njit(cache=True)
+def _all_inside(xy, x0, x1, y0, y1):
+    """Whether every point of xy (N, 2) lies in [x0, x1] x [y0, y1] (False for NaN)."""
+    for k in range(xy.shape[0]):
+        if not (x0 <= xy[k, 0] <= x1 and y0 <= xy[k, 1] <= y1):
+            return False
+    return True
+
+
+@njit(cache=True)
 def _time_cell(time, steady, t):
     """(it, wt, outside) of :meth:`GridField.velocity`'s clamped time look-up at ``t``."""
     if steady:
@@ -270,14 +279,8 @@ class GridField:
         xy = np.ascontiguousarray(xy, dtype=float)
         if xy.ndim != 2 or xy.shape[1] != 2:
             raise ValueError(f"xy: expected shape (N, 2), got {xy.shape}")
-        lo, hi = xy.min(axis=0), xy.max(axis=0)
-        # one cheap test for the common case (inside, finite); NaN fails every comparison
-        if not (
-            lo[0] >= self.x[0]
-            and lo[1] >= self.y[0]
-            and hi[0] <= self.x[-1]
-            and hi[1] <= self.y[-1]
-        ):
+        # one compiled test for the common case (inside, finite)
+        if not _all_inside(xy, self.x[0], self.x[-1], self.y[0], self.y[-1]):
             if not np.all(np.isfinite(xy)):
                 raise ValueError("xy: non-finite positions")
             if self.out_of_bounds == "raise":

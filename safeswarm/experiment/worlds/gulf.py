@@ -18,6 +18,7 @@ values bit for bit, without writing and reading a NetCDF file per mission).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -38,6 +39,18 @@ from safeswarm.ocean.synthetic import SyntheticGulf, stored_copernicus
 __all__ = ["GulfWorld"]
 
 _EPOCH = np.datetime64("1970-01-01T00:00:00", "s")
+
+
+@functools.lru_cache(maxsize=2)
+def _synthetic_gulf(seed: int) -> SyntheticGulf:
+    """SyntheticGulf(seed=seed), built once per process and seed.
+
+    A study builds its world in every task; the Gulf's coastal fields and feature schedule
+    (its cached properties, about 0.5 s) are a deterministic function of the seed and never
+    change after they are computed, so every task of a process may share them: the answers
+    are the same, only the rebuilding is saved.
+    """
+    return SyntheticGulf(seed=seed)
 
 
 def _datetime(t: float) -> np.datetime64:
@@ -71,8 +84,9 @@ class GulfWorld:
 
     @property
     def gulf(self) -> SyntheticGulf:
+        """The synthetic Gulf of ``world_seed`` (:func:`_synthetic_gulf`: one per process)."""
         if self._gulf is None:
-            self._gulf = SyntheticGulf(seed=self.world_seed)
+            self._gulf = _synthetic_gulf(self.world_seed)
         return self._gulf
 
     def _bounds(self, mission: Mission) -> tuple[float, float, float, float]:
