@@ -233,6 +233,9 @@ def _graph_series_dense(
 
     With ``only_min``, once an instant with an isolated vessel (lambda_2 = 0) is seen the
     eigensolver is skipped (lambda_2 NaN) for the instants without one: the minimum is 0.
+    An instant whose graph equals the previous instant's takes its lambda_2 (the same
+    Laplacian gives the same eigenvalues, bit for bit): links change rarely between
+    control steps, so the eigensolver runs on a few instants of each chunk.
     """
     nt, n = q.shape[:2]
     lam2, isolated, dmin = np.zeros(nt), np.zeros(nt, dtype=np.int64), np.full(nt, np.inf)
@@ -240,6 +243,7 @@ def _graph_series_dense(
     iu = np.triu_indices(n, k=1)
     off = ~np.eye(n, dtype=bool)
     seen_isolated = False
+    previous = None  # the last instant's adjacency and lambda_2
     for k0 in range(0, nt, step):
         chunk = slice(k0, k0 + step)
         d = pairwise_distances(q[chunk])
@@ -248,13 +252,33 @@ def _graph_series_dense(
         seen_isolated |= bool(np.any(isolated[chunk] > 0))
         if only_min and seen_isolated:
             lam2[chunk] = np.where(isolated[chunk] > 0, 0.0, np.nan)
+            previous = None
         else:
-            lam2[chunk] = algebraic_connectivity(adj)
+            lam2[chunk] = _fiedler_of_changes(adj, previous)
+            previous = (adj[-1], lam2[chunk][-1])
         if n > 1:
             dmin[chunk] = d[:, iu[0], iu[1]].min(axis=1)
     # a disconnected graph's eigvalsh value is rounding noise below tau(N): exactly 0 instead
     lam2[lam2 <= connectivity_tol(n)] = 0.0  # (NaN compares False: left NaN)
     return lam2, isolated, dmin
+
+
+def _fiedler_of_changes(adj: np.ndarray, previous: tuple | None) -> np.ndarray:
+    """lambda_2 of a stack of adjacencies (T, N, N), solved only where the graph differs
+    from the one before (``previous``: the adjacency and lambda_2 of the instant before the
+    stack, or None); the others repeat the last solved value."""
+    changed = np.empty(adj.shape[0], dtype=bool)
+    changed[1:] = np.any(adj[1:] != adj[:-1], axis=(1, 2))
+    changed[0] = previous is None or not np.array_equal(adj[0], previous[0])
+    solved = np.flatnonzero(changed)
+    values = np.empty(adj.shape[0])
+    values[solved] = algebraic_connectivity(adj[solved]) if solved.size else 0.0
+    # each instant takes the value of the last changed instant at or before it
+    last = np.maximum.accumulate(np.where(changed, np.arange(adj.shape[0]), -1))
+    out = np.where(last >= 0, values[np.maximum(last, 0)], np.nan)
+    if previous is not None:
+        out[last < 0] = previous[1]
+    return out
 
 
 def _contains(keys: np.ndarray, sub: np.ndarray) -> bool:

@@ -371,3 +371,24 @@ def test_sparse_path_on_a_larger_fleet():
     for kind in ("walk", "contract"):
         pos = random_walk_fleet(rng, n, 6, 4000.0 * np.sqrt(n), kind)
         assert_matches_reference(traj_of(600.0 * np.arange(6), pos))
+
+
+@pytest.mark.parametrize("chunk_entries", [2**19, 3000])
+def test_dense_lambda2_repeats_unchanged_graphs_bit_for_bit(monkeypatch, chunk_entries):
+    """The dense path solves lambda_2 only where the graph changed (within and across
+    chunks); every instant still equals its own eigensolve exactly."""
+    from safeswarm import graph, metrics
+
+    monkeypatch.setattr(metrics, "CHUNK_ENTRIES", chunk_entries)
+    rng = np.random.default_rng(21)
+    n, nt = 12, 80
+    q = rng.uniform(0.0, 14_000.0, (n, 2)) + np.cumsum(rng.normal(0, 40.0, (nt, n, 2)), axis=0)
+    q[30:45] = q[30]  # a run of identical instants
+    q[20:25, 0] += 30_000.0  # vessel 0 away from t_20 (a chunk's first instant at 3000)
+    adj = (graph.pairwise_distances(q) < PARAMS.r_com) & ~np.eye(n, dtype=bool)
+    changes = int(np.any(adj[1:] != adj[:-1], axis=(1, 2)).sum())
+    assert 3 <= changes <= nt // 2  # some graphs repeat, some change
+    expected = graph.algebraic_connectivity(adj)
+    expected[expected <= graph.connectivity_tol(n)] = 0.0
+    lam2, _, _ = metrics._graph_series_dense(q, PARAMS.r_com, only_min=False)
+    np.testing.assert_array_equal(lam2, expected)
