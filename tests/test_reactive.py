@@ -99,3 +99,43 @@ def test_bad_input():
         _call([[0.0, 0.0], [1.0, 0.0]], np.zeros((2, 2)))
     with pytest.raises(ValueError, match="increase"):
         RCGains(delta1=3000.0)
+
+
+def _vectorised_reference(q, u_perf, params, gn):
+    """The module's formulas as whole-fleet numpy operations (the pre-compiled code)."""
+    from safeswarm.filters.reactive import _two_nearest
+
+    r2, u_max = params.r_com**2, params.u_max_array(q.shape[0])
+    rel = q[:, None, :] - q[_two_nearest(q)]
+    dist = np.hypot(rel[..., 0], rel[..., 1])
+    g = dist**2 - r2
+    coeff = np.where(g <= -(gn.delta3**2), -1.0, np.where(g >= -(gn.delta2**2), 1.0, 0.0))
+    unit = np.divide(rel, dist[..., None], out=np.zeros_like(rel), where=dist[..., None] > 0)
+    u_pot = -gn.k1 * u_max[:, None] * np.einsum("nk,nkc->nc", coeff, unit)
+    mode = np.where(np.any(g > -(gn.delta1**2), axis=1), ACHIEVE, MAINTAIN)
+    mode = np.where(np.all(coeff == 0.0, axis=1), GO_TO_GOAL, mode).astype(np.int8)
+    raw = np.where((mode == ACHIEVE)[:, None], u_pot, u_pot + gn.k2 * u_perf)
+    norm = np.hypot(raw[:, 0], raw[:, 1])
+    scale = np.divide(u_max, norm, out=np.zeros_like(norm), where=norm > 0)
+    return np.where((mode == GO_TO_GOAL)[:, None], u_perf, raw * scale[:, None]), mode
+
+
+def test_compiled_controls_equal_the_vectorised_formulas_bit_for_bit():
+    rng = np.random.default_rng(8)
+    params = SwarmParams(u_max=0.1)
+    rc = ReactiveConnectivity(params)
+    modes_seen = set()
+    for trial in range(300):
+        n = int(rng.integers(3, 40))
+        q = rng.uniform(0.0, rng.choice([3e3, 1e4, 3e4]), (n, 2))
+        if trial % 7 == 0:
+            q[1] = q[0]  # coincident vessels: unit vector 0
+        ang = rng.uniform(0, 2 * np.pi, n)
+        u_perf = 0.1 * rng.uniform(0, 1, n)[:, None] * np.column_stack([np.cos(ang), np.sin(ang)])
+        out = rc(Observation(0.0, q), u_perf)
+        u, mode = _vectorised_reference(q, u_perf, params, rc.gains)
+        np.testing.assert_array_equal(out.u, u)
+        np.testing.assert_array_equal(np.signbit(out.u), np.signbit(u))
+        np.testing.assert_array_equal(out.mode, mode)
+        modes_seen |= set(mode.tolist())
+    assert modes_seen == {GO_TO_GOAL, MAINTAIN, ACHIEVE}

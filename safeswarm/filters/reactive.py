@@ -23,6 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.spatial import cKDTree
 
 from safeswarm.config import SwarmParams
@@ -74,6 +75,46 @@ def _two_nearest(q: np.ndarray) -> np.ndarray:
     return np.take_along_axis(idx, first_two, axis=1)
 
 
+@njit(cache=True)
+def _rc_controls(q, u_perf, u_max, nearest, r2, d1sq, d2sq, d3sq, k1, k2):  # pragma: no cover
+    """(u (N, 2), mode (N,) int8) of the module's formulas for each vessel and its two
+    nearest neighbours ``nearest`` (N, 2); one compiled pass, the operations of the
+    vectorised formulas in the same order (the same numbers bit for bit)."""
+    n = q.shape[0]
+    u = np.empty((n, 2))
+    mode = np.empty(n, dtype=np.int8)
+    for i in range(n):
+        pot_x, pot_y = 0.0, 0.0  # sum_k coeff_k unit_k, accumulated from 0 as einsum does
+        achieve, idle = False, True
+        for m in range(2):
+            k = nearest[i, m]
+            rx, ry = q[i, 0] - q[k, 0], q[i, 1] - q[k, 1]
+            dist = np.hypot(rx, ry)
+            g = dist**2 - r2
+            coeff = -1.0 if g <= -d3sq else (1.0 if g >= -d2sq else 0.0)
+            ux, uy = (rx / dist, ry / dist) if dist > 0 else (0.0, 0.0)
+            pot_x += coeff * ux
+            pot_y += coeff * uy
+            achieve = achieve or g > -d1sq
+            idle = idle and coeff == 0.0
+        if idle:
+            mode[i] = GO_TO_GOAL
+            u[i, 0], u[i, 1] = u_perf[i, 0], u_perf[i, 1]
+            continue
+        gain = -k1 * u_max[i]
+        pot_x, pot_y = gain * pot_x, gain * pot_y
+        if achieve:
+            mode[i] = ACHIEVE
+            raw_x, raw_y = pot_x, pot_y
+        else:
+            mode[i] = MAINTAIN
+            raw_x, raw_y = pot_x + k2 * u_perf[i, 0], pot_y + k2 * u_perf[i, 1]
+        norm = np.hypot(raw_x, raw_y)
+        scale = u_max[i] / norm if norm > 0 else 0.0
+        u[i, 0], u[i, 1] = raw_x * scale, raw_y * scale
+    return u, mode
+
+
 class ReactiveConnectivity(SafetyFilter):
     """Reactive two-nearest-neighbour connectivity controller (mt-HJR-RC).
 
@@ -97,22 +138,11 @@ class ReactiveConnectivity(SafetyFilter):
         n = q.shape[0]
         if n < 3:
             raise ValueError(f"ReactiveConnectivity: needs at least 3 vessels, got {n}")
-        gn, r2 = self.gains, self.params.r_com**2
+        gn = self.gains
         u_max = self.params.u_max_array(n)
         nearest = _two_nearest(q)
-        rel = q[:, None, :] - q[nearest]  # (N, 2, 2): q_i - q_k
-        dist = np.hypot(rel[..., 0], rel[..., 1])
-        g = dist**2 - r2  # (N, 2)
-        coeff = np.where(g <= -(gn.delta3**2), -1.0, np.where(g >= -(gn.delta2**2), 1.0, 0.0))
-        unit = np.divide(rel, dist[..., None], out=np.zeros_like(rel), where=dist[..., None] > 0)
-        u_pot = -gn.k1 * u_max[:, None] * np.einsum("nk,nkc->nc", coeff, unit)
-
-        mode = np.where(np.any(g > -(gn.delta1**2), axis=1), ACHIEVE, MAINTAIN)
-        mode = np.where(np.all(coeff == 0.0, axis=1), GO_TO_GOAL, mode).astype(np.int8)
-        raw = np.where((mode == ACHIEVE)[:, None], u_pot, u_pot + gn.k2 * u_perf)
-        norm = np.hypot(raw[:, 0], raw[:, 1])
-        scale = np.divide(u_max, norm, out=np.zeros_like(norm), where=norm > 0)
-        u = np.where((mode == GO_TO_GOAL)[:, None], u_perf, raw * scale[:, None])
+        u, mode = _rc_controls(q, u_perf, u_max, nearest, self.params.r_com**2,
+                               gn.delta1**2, gn.delta2**2, gn.delta3**2, gn.k1, gn.k2)  # fmt: skip
         return FilterOutput(
             u=u,
             weight=(mode != GO_TO_GOAL).astype(float),
