@@ -11,7 +11,8 @@ and overhead) so that the part to speed up is visible.
                                      [--world double-gyre|gulf]
 
 On a shared machine other jobs slow the wall rate; the projection from CPU time (CPU seconds
-per mission x missions / workers) is what the same number of free cores would take.
+per mission x missions / workers) is what the same number of free cores would take. The
+largest worker's peak resident memory is printed too (``ru_maxrss`` of the children).
 
 ``--substep`` is the simulator's RK4 sub-step (default 60 s, i.e. 10 sub-steps per 600 s
 control period); the simulations' current evaluations scale with dt / substep.
@@ -82,6 +83,8 @@ def main() -> int:
     cpu_h = PAPER_MISSIONS * cpu / args.missions / args.workers / 3600.0
     print(f"CPU time: {cpu:.1f} s for {args.missions} missions ({cpu / args.missions:.2f} "
           f"CPU-s per mission, worker start-up included)")  # fmt: skip
+    peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+    print(f"peak memory of the largest worker process: {peak_mb:.0f} MB (ru_maxrss)")
     print(f"projected paper-scale study ({PAPER_MISSIONS} missions x 3 filters x 2 settings): "
           f"{projected_h:.2f} h at the measured wall rate, {steady_h:.2f} h from solve + "
           f"simulation time alone, {cpu_h:.2f} h from CPU time on {args.workers} free cores "

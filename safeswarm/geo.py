@@ -17,6 +17,7 @@ ds_n = M dphi, with M, N the meridional and prime-vertical radii of curvature).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -47,6 +48,18 @@ def _radii_of_curvature(lat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return _A * (1.0 - _E2) / w**3, _A / w
 
 
+@functools.lru_cache(maxsize=64)
+def _aeqd_transformer(lon0: float, lat0: float) -> pyproj.Transformer:
+    """WGS84 lon/lat -> the aeqd plane centred on (lon0, lat0), built once per centre.
+
+    Building a Transformer costs about 10 ms (a study decodes the same mission's frame many
+    times); a Transformer's results depend only on its centre, so frames with the same
+    centre share one.
+    """
+    crs = pyproj.CRS.from_proj4(f"+proj=aeqd +lat_0={lat0} +lon_0={lon0} +ellps=WGS84 +units=m")
+    return pyproj.Transformer.from_crs("EPSG:4326", crs, always_xy=True)
+
+
 @dataclass(frozen=True)
 class LocalFrame:
     """Local azimuthal-equidistant frame centred on (lon0, lat0) [deg].
@@ -66,11 +79,7 @@ class LocalFrame:
             raise ValueError(f"lon0: must be a longitude in degrees, got {self.lon0!r}")
         if not (np.isfinite(self.lat0) and -90.0 < self.lat0 < 90.0):
             raise ValueError(f"lat0: must be a latitude in (-90, 90) degrees, got {self.lat0!r}")
-        crs = pyproj.CRS.from_proj4(
-            f"+proj=aeqd +lat_0={self.lat0} +lon_0={self.lon0} +ellps=WGS84 +units=m"
-        )
-        transformer = pyproj.Transformer.from_crs("EPSG:4326", crs, always_xy=True)
-        object.__setattr__(self, "_fwd", transformer)
+        object.__setattr__(self, "_fwd", _aeqd_transformer(float(self.lon0), float(self.lat0)))
 
     def to_xy(self, lon: np.ndarray, lat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Project geographic coordinates [deg] to frame coordinates (x east, y north) [m]."""
