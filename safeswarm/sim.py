@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 import xarray as xr
+from numba import njit
 
 from safeswarm.config import SimSettings, SwarmParams
 from safeswarm.filters.base import THRUST_TOL, FilterStatus, Observation, SafetyFilter
@@ -91,19 +92,31 @@ def _advance(
         raise OutOfDomainError(f"vessels left the truth field after t={t}: {err}") from err
 
 
+@njit(cache=True)
+def _first_bad_control(u: np.ndarray, u_max: np.ndarray, tol: float) -> tuple[int, int]:
+    """(kind, vessel) of the first control that fails: kind 1 non-finite, 2 |u| over
+    u_max (1 + tol) + 1e-15 (|u| = hypot); (0, -1) when all pass. Finiteness is checked
+    over all vessels first."""
+    for i in range(u.shape[0]):
+        if not (np.isfinite(u[i, 0]) and np.isfinite(u[i, 1])):
+            return 1, i
+    for i in range(u.shape[0]):
+        if np.hypot(u[i, 0], u[i, 1]) > u_max[i] * (1.0 + tol) + 1e-15:
+            return 2, i
+    return 0, -1
+
+
 def _check_controls(name: str, u: np.ndarray, n: int, u_max: np.ndarray, t: float) -> np.ndarray:
     u = np.asarray(u, dtype=float)
     if u.shape != (n, 2):
         raise ValueError(f"{name} returned controls of shape {u.shape} at t={t}, expected ({n}, 2)")
-    if not np.all(np.isfinite(u)):
+    kind, i = _first_bad_control(np.ascontiguousarray(u), u_max, THRUST_TOL)
+    if kind == 1:
         raise ValueError(f"{name} returned non-finite controls at t={t}")
-    speed = np.hypot(u[:, 0], u[:, 1])
-    over = speed > u_max * (1.0 + THRUST_TOL) + 1e-15
-    if np.any(over):
-        i = int(np.flatnonzero(over)[0])
+    if kind == 2:
         raise ValueError(
-            f"{name} returned |u| = {speed[i]:.6g} m/s > u_max = {u_max[i]:.6g} m/s "
-            f"for vessel {i} at t={t}"
+            f"{name} returned |u| = {np.hypot(u[i, 0], u[i, 1]):.6g} m/s > u_max = "
+            f"{u_max[i]:.6g} m/s for vessel {i} at t={t}"
         )
     return u
 
