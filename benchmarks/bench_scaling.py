@@ -4,17 +4,21 @@ For N in --sizes: a square lattice of N vessels with ~3 km spacing (300 m jitter
 double gyre (u0 0.3 m/s, 200 km wide), vessel 1 put 150-300 m from vessel 0 (a collision-close
 pair, head-on) and the last vessel 8.7 km from its neighbour (a stretched link), the other
 controls random at 0.6-1 U_max; so the filters act on every step. Each filter (CBF-QP and MPC
-with the OSQP fast path) is reset, then stepped --steps times on the moving fleet (positions
-advanced by dt (v + u) with its own output); the first call (which builds the structure of a
-pruned filter) is reported apart, the table gives the median of the later ones: CPU time
-(time.process_time, all threads) and wall time per step [ms], the fraction of steps solved
-(the others taken by the exact inactive-step shortcut) and, for the pruned CBF, its rebuilds.
-The growth exponent is the least-squares slope of log(CPU ms) on log N over N >= 100.
-Unpruned runs stop at --full-max-cbf / --full-max-mpc vessels (they grow as N^2.6 / N^3.3).
+with the OSQP fast path, its QP assembled directly over the rows that can bind) is reset,
+then stepped --steps times on the moving fleet (positions advanced by dt (v + u) with its
+own output); the first call (which builds the structure of a pruned filter) is reported
+apart, the table gives the median of the later ones: CPU time (time.process_time, all
+threads) and wall time per step [ms], the fraction of steps solved (the others taken by the
+exact inactive-step shortcut), the mean OSQP iterations of the solved steps and, for the
+pruned CBF, its rebuilds. The growth exponent is the least-squares slope of log(CPU ms) on
+log N over N >= 100. Unpruned runs stop at --full-max-cbf / --full-max-mpc vessels, pruned
+MPC runs at --pruned-max-mpc (the all-pairs CBF grows as N^2.6, the all-pairs MPC as
+N^1.6, the pruned MPC below N^1).
 Run single-threaded for one-core numbers (OMP_NUM_THREADS=1 etc. are set here).
 
     python benchmarks/bench_scaling.py [--sizes 10,30,100,300,1000] [--steps 5]
-        [--filters cbf,mpc] [--full-max-cbf 300] [--full-max-mpc 300]
+        [--filters cbf,mpc] [--full-max-cbf 300] [--full-max-mpc 1000]
+        [--pruned-max-mpc 1000]
 """
 
 from __future__ import annotations
@@ -63,7 +67,7 @@ def run(make, n: int, steps: int) -> dict:
     t0c, t0w = time.process_time(), time.perf_counter()
     f.reset(Observation(0.0, q, FIELD))
     build = (time.process_time() - t0c, time.perf_counter() - t0w)
-    cpu, wall, solved = [], [], 0
+    cpu, wall, solved, iterations = [], [], 0, []
     for k in range(steps):
         obs = Observation(k * DT, q, FIELD)
         u_perf = controls(q, rng)
@@ -72,6 +76,8 @@ def run(make, n: int, steps: int) -> dict:
         cpu.append(time.process_time() - c0)
         wall.append(time.perf_counter() - w0)
         solved += not out.info.skipped and out.info.fallback is None
+        if not out.info.skipped and out.info.iterations is not None:
+            iterations.append(out.info.iterations)
         q = q + DT * (FIELD.velocity(obs.t, q) + out.u)
         # keep the close pair close: the filters act every step
         q[1] = q[0] + (q[1] - q[0]) / np.linalg.norm(q[1] - q[0]) * rng.uniform(150.0, 300.0)
@@ -83,6 +89,7 @@ def run(make, n: int, steps: int) -> dict:
         "wall": 1e3 * float(np.median(wall[later])),
         "solved": solved / steps,
         "rebuilds": getattr(f, "rebuilds", None),
+        "iterations": float(np.mean(iterations)) if iterations else float("nan"),
     }
 
 
@@ -92,7 +99,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=5)
     ap.add_argument("--filters", default="cbf,mpc")
     ap.add_argument("--full-max-cbf", type=int, default=300)
-    ap.add_argument("--full-max-mpc", type=int, default=300)
+    ap.add_argument("--full-max-mpc", type=int, default=1000)
     ap.add_argument("--pruned-max-mpc", type=int, default=1000)
     args = ap.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
@@ -109,7 +116,7 @@ def main() -> None:
     }
     print(
         f"{'filter':6} {'prune':5} {'N':>5} {'cpu ms':>10} {'wall ms':>10} {'first cpu ms':>12}"
-        f" {'reset s':>8} {'solved':>6} {'rebuilds':>8}"
+        f" {'reset s':>8} {'solved':>6} {'rebuilds':>8} {'iterations':>10}"
     )
     for name in args.filters.split(","):
         for prune in (True, False):
@@ -123,7 +130,7 @@ def main() -> None:
                 print(
                     f"{name:6} {prune!s:5} {n:5d} {r['cpu']:10.2f} {r['wall']:10.2f}"
                     f" {1e3 * r['first'][0]:12.1f} {r['build'][0]:8.2f} {r['solved']:6.2f}"
-                    f" {r['rebuilds']!s:>8}",
+                    f" {r['rebuilds']!s:>8} {r['iterations']:10.1f}",
                     flush=True,
                 )
             big = [(a, b) for a, b in zip(ns, ms, strict=True) if a >= 100]

@@ -107,13 +107,14 @@ def test_pruned_cbf_over_steps_rebuilds_rarely():
     assert pruned.rebuilds <= 3
 
 
-def test_pruned_mpc_poses_the_same_problem():
+@pytest.mark.parametrize(("rows", "cols"), [(4, 6), (6, 10)])
+def test_pruned_mpc_poses_the_same_problem(rows, cols):
     rng = np.random.default_rng(7)
     worst, solved = 0.0, 0
     for trial in range(2):
-        q = lattice_fleet(rng, 4, 6)  # N = 24
+        q = lattice_fleet(rng, rows, cols)  # N = 24, 60
         field = _fields(rng)[trial]
-        full, pruned = MPCFilter(P), MPCFilter(P, prune=True)
+        full, pruned = MPCFilter(P, prune=False), MPCFilter(P, prune=True)
         obs = Observation(0.0, q, field)
         full.reset(obs)
         pruned.reset(obs)
@@ -127,6 +128,6 @@ def test_pruned_mpc_poses_the_same_problem():
             np.testing.assert_array_equal(a.status, b.status)
             worst = max(worst, float(np.abs(a.u - b.u).max()))
             q = q + 600.0 * (field.velocity(obs.t, q) + a.u)
-    print(f"MPC: max |du| pruned vs all pairs = {worst:.2e} m/s, {solved} solved")
+    print(f"MPC N={rows * cols}: max |du| pruned vs all pairs = {worst:.2e} m/s, {solved} solved")
     assert solved > 0
     assert worst <= 1e-9

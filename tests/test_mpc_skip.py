@@ -1,9 +1,9 @@
 """The MPC filter's inactive-step shortcut: exact, switchable, counted, warm-start consistent.
 
-The OSQP fast path runs at ``eps = 1e-4`` by default, and on some inactive steps OSQP stops
-that far from the optimum (its polish fails; plans off by up to ~3e-3 m/s were seen on the
-demo mission), so the comparisons with the solver are made at a tight ``eps`` where its
-answer is the optimum to ~1e-9.
+The OSQP fast path runs at ``eps = 1e-4`` by default, and where its polish fails OSQP stops
+that far from the optimum (the former CasADi path's plans were off by up to ~3e-3 m/s on
+some inactive steps of the demo mission), so the comparisons with the solver are made at a
+tight ``eps`` where its answer is the optimum to ~1e-9.
 """
 
 from functools import partial
@@ -88,19 +88,27 @@ def test_benign_mission_skips_every_step_and_counts_them():
 
 
 def test_a_skipped_step_stores_the_solvers_plan_and_duals():
-    q = np.array([[0.0, 0.0], [4000.0, 0.0], [0.0, 4500.0], [4200.0, 4100.0]])
+    # links 7.4 - 7.7 km long: their rows can bind within the horizon, so they enter the QP
+    # (mpc_qp.binding_rows), but hold at the separable optimum
+    q = np.array([[0.0, 0.0], [7500.0, 0.0], [0.0, 7600.0], [7400.0, 7700.0]])
     ang = np.array([np.pi / 8, 0.3, 2.0, -1.0])  # full thrust, the first at a polygon corner
     u_perf = 0.1 * np.column_stack([np.cos(ang), np.sin(ang)])
     on, off, obs = _pair(q, field=UniformFlow(0.02, -0.01), eps=1e-9, later_weight=0.3)
     a, b = on(obs, u_perf), off(obs, u_perf)
-    assert a.info.skipped and not b.info.skipped
+    assert a.info.skipped and not b.info.skipped and b.info.iterations > 0
     np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-9)
     np.testing.assert_allclose(a.info.plan, b.info.plan, rtol=0, atol=1e-9)
     assert np.abs(a.u - u_perf).max() > 1e-3  # the input polygon binds: u is not u_perf
-    for mine, solvers in zip(on._duals, off._duals, strict=True):
-        solvers = np.asarray(solvers).ravel()
-        assert np.abs(solvers).max() > 1e-3  # not trivially zero
-        np.testing.assert_allclose(mine, solvers, rtol=0, atol=1e-8)
+    mine, solvers = on._duals, off._duals
+    assert solvers.pairs.size == 3  # the three tree links had rows in the QP
+    assert np.abs(solvers.inputs).max() > 1e-3  # not trivially zero
+    np.testing.assert_allclose(mine.inputs, solvers.inputs, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(mine.dynamics, solvers.dynamics, rtol=0, atol=1e-8)
+    # the shortcut stores no pair row: the solver's are 0, its slacks' -w_s (what the warm
+    # start assumes for a slot without stored multipliers)
+    assert mine.pairs.size == 0
+    np.testing.assert_allclose(solvers.rows, 0.0, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(solvers.slacks, -on.slack_weight, rtol=0, atol=1e-8)
 
 
 def test_a_collision_predicted_late_in_the_horizon_is_not_skipped():
@@ -121,20 +129,26 @@ def test_a_collision_predicted_late_in_the_horizon_is_not_skipped():
 
 
 def test_the_tree_is_built_only_when_the_edges_do_not_settle_it(monkeypatch):
+    """All pairs (prune=False): the triangle test settles what it can without the dense tree
+    (the pruned filter computes its sparse tree instead)."""
     calls = count_calls(monkeypatch, mpc_module, "connectivity_pairs")
     q = np.array([[0.0, 0.0], [4000.0, 0.0], [8400.0, 0.0]])  # outer pair: no tree link
     apart = np.array([[-0.05, 0.0], [0.0, 0.0], [0.05, 0.0]])
-    on, off, obs = _pair(q, eps=TIGHT)
+    on, off, obs = _pair(q, eps=TIGHT, prune=False)
     out = on(obs, apart)
     assert out.info.skipped and calls == []
     np.testing.assert_allclose(out.info.plan, off(obs, apart).info.plan, atol=1e-6)
-    on5, off5, obs5 = _pair(pentagon(), eps=TIGHT)  # its stretched side: the tree decides
+    on5, off5, obs5 = _pair(
+        pentagon(), eps=TIGHT, prune=False
+    )  # its stretched side: the tree decides
     calls.clear()
     still = np.zeros((5, 2))
     out5 = on5(obs5, still)
     assert out5.info.skipped and len(calls) == 1
     np.testing.assert_allclose(out5.info.plan, off5(obs5, still).info.plan, atol=1e-6)
-    on3, off3, obs3 = _pair(q[:2] * [[2.1, 1.0]], eps=TIGHT)  # the tree link torn apart
+    on3, off3, obs3 = _pair(
+        q[:2] * [[2.1, 1.0]], eps=TIGHT, prune=False
+    )  # the tree link torn apart
     tear = apart[[0, 2]]
     out3 = on3(obs3, tear)
     assert not out3.info.skipped

@@ -1,4 +1,4 @@
-"""A centralised predictive safety filter (CasADi): minimal intervention over a horizon.
+"""A centralised predictive safety filter: minimal intervention over a horizon.
 
 Over H steps of dt (default 6 x 600 s) with controls u_k (N, 2) and positions
 
@@ -17,11 +17,19 @@ filter (a minimum spanning tree of the communication graph by default). The nomi
 trajectory q^ is the shifted previous plan rolled out on the forecast (u_perf at the first
 step); the currents are frozen along it.
 
-Two solvers share one CasADi formulation, built once per fleet size:
-- ``solver="osqp"`` (fast path, SQP-RTI style): |q_ij,k|^2 linearised around q^ and the
-  input disc replaced by an inscribed polygon -> one QP per step through CasADi's conic
-  interface (OSQP plugin), warm-started from the shifted plan;
-- ``solver="ipopt"``: the exact nonlinear problem (distances and input discs) with IPOPT.
+Three solvers:
+- ``solver="osqp"`` (the default fast path, SQP-RTI style): |q_ij,k|^2 linearised around q^
+  and the input disc replaced by an inscribed polygon -> one QP per step, assembled directly
+  as sparse matrices over the rows and vessels that can matter and solved by OSQP,
+  warm-started from the shifted plan and the last multipliers
+  (:mod:`~safeswarm.filters.mpc_qp` states the QP and why what it leaves out cannot change
+  the optimum);
+- ``solver="casadi-osqp"``: the same linearised QP from a CasADi formulation of fixed
+  structure (pairs bound to slots by a dense slot x vessel selection parameter, built once
+  per fleet size) through CasADi's conic interface (OSQP plugin): slower, an independent
+  reference;
+- ``solver="ipopt"``: the exact nonlinear problem (distances and input discs) of that
+  formulation with IPOPT.
 A pair whose constraint cannot bind within the horizon (too far for a collision; not a
 protected link) has its bounds opened. On solver failure the filter applies the first step
 of the shifted previous plan (clipped to U_max) and, if there is none, the fallback filter
@@ -41,13 +49,13 @@ normal . (e_i,k - e_j,k) + offset >= 0, or the exact rows side (|q^_ij,k + dt (e
 e_j,k)|^2 - r^2) >= 0 -- this point is feasible and optimal for a relaxation, hence the
 optimum (unique for ``later_weight`` > 0; with ``later_weight`` = 0 the later steps of the
 plan are not determined by the cost, so the shortcut is never taken). The plan u^ (every
-step) is stored as if solved and, for the QP solvers, the duals of that optimum become the
-next warm start. Link rows are first checked on all threshold-graph edges, so that the
-spanning tree is only computed when an edge whose row fails might be one of its links. The
-row test is :meth:`MPCFilter.pair_rows_hold` (all rows at once) and
-:meth:`MPCFilter.pair_rows_hold_each` (a verdict per pair). The constructor checks, counters,
-output step and fallback are those of
-:class:`~safeswarm.filters.optimising.OptimisingFilter`.
+step) is stored as if solved and, for the fast path, the multipliers of that optimum
+(:meth:`MPCFilter._optimal_duals`) become the next dual warm start. Link rows are first
+checked on all threshold-graph edges, so that the spanning tree is only computed when an
+edge whose row fails might be one of its links. The row test is
+:meth:`MPCFilter.pair_rows_hold` (all rows at once) and :meth:`MPCFilter.pair_rows_hold_each`
+(a verdict per pair). The constructor checks, counters, output step and fallback are those
+of :class:`~safeswarm.filters.optimising.OptimisingFilter`.
 """
 
 from __future__ import annotations
@@ -67,6 +75,14 @@ from safeswarm.filters.barriers import (
     polygon_projection,
 )
 from safeswarm.filters.base import FilterOutput, Observation, SafetyFilter, SolverInfo
+from safeswarm.filters.mpc_qp import (
+    OSQPConic,
+    PlanDuals,
+    assemble_qp,
+    binding_rows,
+    fleet_duals,
+    warm_duals,
+)
 from safeswarm.filters.optimising import OptimisingFilter, clip_speed
 
 __all__ = ["CandidatePlan", "MPCFilter"]
@@ -113,8 +129,11 @@ class MPCFilter(OptimisingFilter):
         slots of the fixed structure hold at most a spanning tree).
     slack_weight : float
         Linear penalty on each slack [per m/s].
-    solver : {"osqp", "qpoases", "ipopt"}
-        Linearised QP through CasADi's conic interface (OSQP or qpOASES), or the exact NLP.
+    solver : {"osqp", "casadi-osqp", "ipopt"}
+        The linearised QP assembled directly and solved by OSQP
+        (:mod:`~safeswarm.filters.mpc_qp`), the same QP from the CasADi formulation through
+        CasADi's conic interface (OSQP plugin; slower, an independent reference), or the
+        exact NLP (IPOPT).
     collision_slots : int, optional
         How many pairs the collision constraints can hold (default max(4, N // 3)); extra
         close pairs are left out, closest kept, and counted in ``info``.
@@ -129,7 +148,7 @@ class MPCFilter(OptimisingFilter):
     prune : bool
         Look only at the pairs that can matter (see :meth:`_candidate_pairs`: a k-d tree
         with the reach bound) instead of all N (N - 1) / 2 in numpy; the slots, hence the
-        problem posed, are the same. Default False.
+        problem posed and the results, are the same. Default True (False: all pairs).
 
     Attributes
     ----------
@@ -157,18 +176,18 @@ class MPCFilter(OptimisingFilter):
         connectivity_margin: float = 500.0,  # [m]
         edges: Literal["mst"] = "mst",
         slack_weight: float = 10.0,
-        solver: Literal["osqp", "qpoases", "ipopt"] = "osqp",
+        solver: Literal["osqp", "casadi-osqp", "ipopt"] = "osqp",
         polygon_sides: int = 8,
         collision_slots: int | None = None,
         fallback: SafetyFilter | None = None,
         eps: float = 1e-4,
         skip_inactive: bool = True,
-        prune: bool = False,
+        prune: bool = True,
     ) -> None:
         if horizon < 1:
             raise ValueError(f"horizon: must be >= 1, got {horizon!r}")
-        if solver not in ("osqp", "qpoases", "ipopt"):
-            raise ValueError(f"solver: expected 'osqp', 'qpoases' or 'ipopt', got {solver!r}")
+        if solver not in ("osqp", "casadi-osqp", "ipopt"):
+            raise ValueError(f"solver: expected 'osqp', 'casadi-osqp' or 'ipopt', got {solver!r}")
         if later_weight < 0:
             raise ValueError(f"later_weight: must be >= 0, got {later_weight!r}")
         if collision_slots is not None and collision_slots < 1:
@@ -184,18 +203,33 @@ class MPCFilter(OptimisingFilter):
         self.prune = bool(prune)
         self._v_max_nominal = 0.0
 
-    # ---- the CasADi formulation, once per fleet size --------------------------------------
+    # ---- the structure, once per fleet size ----------------------------------------------
     def _build(self, n: int) -> None:
-        """Symbolic problem with a fixed structure: pair constraints live in K "slots".
+        """The slots and the solver: K = ``collision_slots`` collision slots (default
+        max(4, N // 3)) + (N - 1) link slots (a spanning tree has N - 1 edges).
 
-        K = ``collision_slots`` collision slots (default max(4, N // 3)) + (N - 1) link slots
-        (a spanning tree has N - 1 edges). A slot
-        is bound to a pair at each call through a selection row sel (+1 at i, -1 at j) and
-        the nominal relative positions, both parameters, so the sparsity never changes.
+        ``solver="osqp"``: an :class:`~safeswarm.filters.mpc_qp.OSQPConic`, the QP assembled
+        at each solve (:mod:`~safeswarm.filters.mpc_qp`). The CasADi solvers get the
+        symbolic problem of :meth:`_build_casadi`.
+        """
+        self._k_coll = self.collision_slots or max(4, n // 3)
+        self._k_conn = n - 1
+        if self.solver == "osqp":
+            self._conic = OSQPConic(self.eps)
+        else:
+            self._build_casadi(n)
+
+    def _build_casadi(self, n: int) -> None:
+        """Symbolic problem with a fixed structure: pair constraints live in the K slots.
+
+        A slot is bound to a pair at each call through a selection row sel (+1 at i, -1 at j)
+        and the nominal relative positions, both parameters, so the sparsity never changes.
+        IPOPT gets the exact NLP; ``solver="casadi-osqp"`` the QP of its linearisation, whose
+        data (Hessian, gradient, Jacobian and row offsets at z = 0) ``_qp_data`` evaluates,
+        through CasADi's conic interface (OSQP plugin, warm-started in the primal only).
         """
         h, dt = self.horizon, self.dt
-        k_coll = self.collision_slots or max(4, n // 3)
-        k_conn = n - 1
+        k_coll, k_conn = self._k_coll, self._k_conn
         n_slots = k_coll + k_conn
         u = ca.SX.sym("u", 2 * n * h)  # step-major: u[(k n + i) 2 + c]
         # deviations of the positions from the nominal ones, in m/s: e_k = (q_k - q^_k) / dt.
@@ -248,7 +282,6 @@ class MPCFilter(OptimisingFilter):
         z = ca.vertcat(u, e, s)
         geometry = rel_nom if exact else ca.vertcat(normal, offset)
         p = ca.vertcat(u_perf, u_nom, ca.vec(sel), geometry, umax)
-        self._k_coll, self._k_conn = k_coll, k_conn
         self._n_input_rows = g.size1() - n_slots * h - 2 * n * h
         if exact:
             nlp = {"x": z, "p": p, "f": cost, "g": g}
@@ -268,19 +301,11 @@ class MPCFilter(OptimisingFilter):
             self._qp_data = ca.Function(
                 "mpc_qp_data", [p], [ca.substitute(x, z, zero) for x in data]
             )
-            opts = {"print_time": False, "error_on_fail": False}
-            if self.solver == "osqp":
-                opts["osqp"] = {
-                    "verbose": False,
-                    "eps_abs": self.eps,
-                    "eps_rel": self.eps,
-                    "polish": True,
-                    "max_iter": 20000,
-                }
-            else:
-                opts["printLevel"] = "none"
+            osqp_opts = {"verbose": False, "eps_abs": self.eps, "eps_rel": self.eps,
+                         "polish": True, "max_iter": 20000}  # fmt: skip
+            opts = {"print_time": False, "error_on_fail": False, "osqp": osqp_opts}
             self._conic = ca.conic(
-                "mpc_qp", self.solver, {"h": hess.sparsity(), "a": jac.sparsity()}, opts
+                "mpc_qp", "osqp", {"h": hess.sparsity(), "a": jac.sparsity()}, opts
             )
 
     # ---- the filter ----------------------------------------------------------------------
@@ -348,22 +373,64 @@ class MPCFilter(OptimisingFilter):
             links = self._protected_links(q)
         slots, active = self._bind_slots(near, links)
         self.solved_steps += 1
-        n_slots = slots.shape[0]
-        sel = np.zeros((n_slots, n))
-        rows = np.arange(n_slots)
-        sel[rows, slots[:, 0]] = 1.0
-        sel[rows, slots[:, 1]] = -1.0
-        sel[~active] = 0.0
-        p = np.concatenate(
-            [
-                u_perf.ravel(),
-                u_nom.ravel(),
-                sel.ravel(order="F"),
-                self._pair_geometry(q, q_nom, slots, active),
-                u_max,
-            ]
+        if self.solver == "osqp":
+            return self._solve_direct(obs, q, q_nom, u_perf, u_nom, u_max, slots, active, dropped)
+        return self._solve_casadi(obs, q, q_nom, u_perf, u_nom, u_max, slots, active, dropped)
+
+    def _solve_direct(self, obs, q, q_nom, u_perf, u_nom, u_max, slots, active, dropped):
+        """The fast path: OSQP on the QP of :mod:`~safeswarm.filters.mpc_qp`.
+
+        The kept rows are those of the bound slots that some feasible plan could violate
+        (:func:`~safeswarm.filters.mpc_qp.binding_rows`); the vessels they touch are the
+        QP's, the others get their own optimum u_k = Pi(u_perf) and its multipliers
+        (:meth:`_optimal_duals`). Warm start: the nominal (shifted) plan with e = 0, s = 0,
+        and the multipliers of the last optimum
+        (:func:`~safeswarm.filters.mpc_qp.warm_duals`).
+        """
+        n, h = self._n, self.horizon
+        _, normal, offset = self._geometry(q, q_nom, slots, active, self._k_coll)
+        used = np.flatnonzero(active)
+        pairs = slots[used]
+        keep = binding_rows(
+            normal[:, used], offset[:, used], u_max[pairs[:, 0]] + u_max[pairs[:, 1]]
         )
+        with_rows = keep.any(axis=0)
+        used, pairs, keep = used[with_rows], pairs[with_rows], keep[:, with_rows]
+        u_hat, mult = self._input_projection(u_perf, u_max)
+        plan = np.broadcast_to(u_hat, (h, n, 2)).copy()
+        duals = self._optimal_duals(mult)
+        slack = np.zeros(slots.shape[0])
+        status, iterations = "solved", 0
+        vessels = np.unique(pairs)
+        if vessels.size:  # else no row couples anything: the separable optimum
+            qp = assemble_qp(
+                vessels, pairs, normal[:, used], offset[:, used], keep, u_perf, u_nom, u_max,
+                self._step_weights(), self.slack_weight, self.normals, self.apothem,
+            )  # fmt: skip
+            keys = self._slot_keys(used, pairs)
+            n_u = 2 * h * vessels.size
+            x0 = np.concatenate([u_nom[:, vessels].ravel(), np.zeros(n_u + used.size)])
+            y0 = warm_duals(self._duals, qp, keys, self.slack_weight)
+            sol = self._conic(qp=qp, x0=x0, y0=y0)
+            stats = self._conic.stats()
+            if not stats.get("success", False):
+                return self._fail(obs, u_perf, str(stats.get("return_status", "failed")))
+            z = sol["x"]
+            plan[:, vessels] = z[:n_u].reshape(h, vessels.size, 2)
+            slack[used] = z[2 * n_u :]
+            duals = fleet_duals(qp, keys, sol["y"], duals)
+            status, iterations = str(stats["return_status"]), int(stats["iter_count"])
+        plan = clip_speed(plan, u_max)
+        self._plan, self._duals = plan, duals
+        return self._solved_output(plan, slack, u_perf, u_max, slots, active, dropped,
+                                   status, iterations)  # fmt: skip
+
+    def _solve_casadi(self, obs, q, q_nom, u_perf, u_nom, u_max, slots, active, dropped):
+        """IPOPT on the exact NLP or CasADi's OSQP on its linearisation (all K slots)."""
+        n = self._n
+        p = self._casadi_parameters(q, q_nom, u_perf, u_nom, u_max, slots, active)
         n_dyn = 2 * n * self.horizon
+        n_slots = slots.shape[0]
         pair_lb = np.where(np.tile(active, self.horizon), 0.0, -_BIG)
         lbg = np.concatenate([np.zeros(n_dyn), pair_lb, np.full(self._n_input_rows, -_BIG)])
         ubg = np.concatenate(
@@ -380,39 +447,63 @@ class MPCFilter(OptimisingFilter):
         else:
             hess, lin, jac, offset = self._qp_data(p)
             off = np.asarray(offset).ravel()
-            warm = {} if self._duals is None else {"lam_a0": self._duals[0],
-                                                    "lam_x0": self._duals[1]}  # fmt: skip
             sol = self._conic(
-                h=hess,
-                g=lin,
-                a=jac,
-                lba=lbg - off,
-                uba=ubg - off,
-                lbx=lbx,
-                ubx=ubx,
-                x0=x0,
-                **warm,
+                h=hess, g=lin, a=jac, lba=lbg - off, uba=ubg - off, lbx=lbx, ubx=ubx, x0=x0
             )
             stats = self._conic.stats()
-            if stats.get("success", False):  # the structure is fixed: reuse the duals
-                self._duals = (sol["lam_a"], sol["lam_x"])
         if not stats.get("success", False):
             return self._fail(obs, u_perf, str(stats.get("return_status", "failed")))
         z = np.asarray(sol["x"]).ravel()
         plan = clip_speed(z[:n_u].reshape(self.horizon, n, 2), u_max)
         self._plan = plan
-        slack = z[2 * n_u :]
-        hot = active & (slack > 10.0 * self.eps)  # above the solver's tolerance
-        relaxed = np.zeros(n, dtype=bool)
+        status = str(stats.get("return_status", ""))
+        return self._solved_output(plan, z[2 * n_u :], u_perf, u_max, slots, active, dropped,
+                                   status, stats.get("iter_count"))  # fmt: skip
+
+    def _casadi_parameters(self, q, q_nom, u_perf, u_nom, u_max, slots, active) -> np.ndarray:
+        """The CasADi formulation's parameter vector (u_perf, u^, sel, geometry, U_max)."""
+        n = self._n
+        n_slots = slots.shape[0]
+        sel = np.zeros((n_slots, n))
+        rows = np.arange(n_slots)
+        sel[rows, slots[:, 0]] = 1.0
+        sel[rows, slots[:, 1]] = -1.0
+        sel[~active] = 0.0
+        return np.concatenate(
+            [
+                u_perf.ravel(),
+                u_nom.ravel(),
+                sel.ravel(order="F"),
+                self._pair_geometry(q, q_nom, slots, active),
+                u_max,
+            ]
+        )
+
+    def _solved_output(self, plan, slack, u_perf, u_max, slots, active, dropped, status,
+                       iterations) -> FilterOutput:  # fmt: skip
+        """Output of a solved step: the plan's first control; relaxed the vessels of the
+        slots whose slack exceeds 10 eps (above the solver's tolerance)."""
+        hot = active & (slack > 10.0 * self.eps)
+        relaxed = np.zeros(self._n, dtype=bool)
         relaxed[slots[hot].ravel()] = True
         info = SolverInfo(
-            solver_status=str(stats.get("return_status", "")),
+            solver_status=status,
             skipped_steps=self.skipped_steps,
+            iterations=iterations,
             max_slack=float(slack.max(initial=0.0)),
             collision_pairs_dropped=dropped,
             plan=plan,
         )
         return self._output(plan[0].copy(), u_perf, u_max, relaxed, info)
+
+    def _step_weights(self) -> np.ndarray:
+        """w_k of |u_k - u_perf|^2: 1 for the first step, ``later_weight`` after."""
+        return np.r_[1.0, np.full(self.horizon - 1, self.later_weight)]
+
+    def _slot_keys(self, used: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+        """Keys 2 (i N + j) + (1 for a link slot) of the slots ``used`` with pairs ``pairs``:
+        a pair can hold a collision and a link slot at once."""
+        return 2 * (pairs[:, 0].astype(np.int64) * self._n + pairs[:, 1]) + (used >= self._k_coll)
 
     def _shortcut(self, q, q_nom, u_perf, u_nom, u_max, near, dropped):
         """The skipped step's output if the unconstrained optimum is feasible, else None;
@@ -499,24 +590,20 @@ class MPCFilter(OptimisingFilter):
             value = np.einsum("hkc,hkc->hk", normal, de) + offset
         return np.all(value >= 0.0, axis=0)
 
-    def _optimal_duals(self, mult: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(lam_a, lam_x) of the QP at the skipped step's optimum, CasADi's convention.
+    def _optimal_duals(self, mult: np.ndarray) -> PlanDuals:
+        """The QP's multipliers (:class:`~safeswarm.filters.mpc_qp.PlanDuals`, OSQP's
+        convention) at the separable optimum u_k = u^ = Pi(u_perf), s = 0, no pair row binding.
 
-        Stationarity H z + g + A^T lam_a + lam_x = 0 (lam > 0 on active upper bounds) at
-        u_k = u^, s = 0 with no pair row binding: the e-columns give equal dynamics
-        multipliers at every step and the last one is 0, so all are 0; each slack has
-        w_s + lam_x,s = 0; each u_k,i has 2 w_k (u^_i - u_perf,i) + sum_m nu_kmi n_m = 0,
-        so the polygon rows carry nu_kmi = 2 w_k mu_im (w_0 = 1, w_k = ``later_weight``,
-        mu the projection's multipliers) and the box bounds nothing.
+        Stationarity P z + q + A^T y = 0: the e-columns give equal dynamics multipliers at
+        every step and the last one is 0, so all are 0; each slack has w_s + y_s = 0 (no pair
+        row is stored: their multipliers are 0); each u_k,i has 2 w_k (u^_i - u_perf,i) +
+        sum_m nu_kmi n_m = 0, so the polygon rows carry nu_kmi = 2 w_k mu_im (w_0 = 1,
+        w_k = ``later_weight``, mu the projection's multipliers).
         """
         n, h = self._n, self.horizon
-        n_slots = self._k_coll + self._k_conn
-        lam_x = np.zeros(4 * n * h + n_slots)
-        lam_x[4 * n * h :] = -self.slack_weight
-        weights = np.r_[1.0, np.full(h - 1, self.later_weight)]
-        nu = 2.0 * weights[:, None, None] * mult.T[None]  # (H, M, N): row (k M + m) N + i
-        lam_a = np.concatenate([np.zeros(2 * n * h + n_slots * h), nu.ravel()])
-        return lam_a, lam_x
+        nu = 2.0 * self._step_weights()[:, None, None] * mult.T[None]  # (H, M, N)
+        empty = np.zeros(0, dtype=np.int64)
+        return PlanDuals(np.zeros((h, n, 2)), nu, empty, np.zeros((h, 0)), np.zeros(0))
 
     def _skipped(self, u_perf, u_max, u_hat, mult, dropped: int) -> FilterOutput:
         """Output of a step answered by :meth:`pair_rows_hold`; stores plan and duals."""
@@ -524,7 +611,7 @@ class MPCFilter(OptimisingFilter):
         info = self._skip_info()
         plan = clip_speed(np.broadcast_to(u_hat, (self.horizon, n, 2)), u_max)
         self._plan = plan
-        if mult is not None:
+        if self.solver == "osqp":
             self._duals = self._optimal_duals(mult)
         info = replace(info, collision_pairs_dropped=dropped, plan=plan)
         return self._output(plan[0].copy(), u_perf, u_max, np.zeros(n, dtype=bool), info)
