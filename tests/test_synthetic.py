@@ -496,3 +496,28 @@ def test_realism_statistics_at_full_resolution(world):
     assert 0.2 <= sp.mean() <= 0.4
     assert 0.8 <= np.percentile(sp, 95) <= 1.2
     assert 1.5 <= sp.max() <= 2.0
+
+
+@pytest.mark.parametrize("product", ["hycom", "copernicus"])
+def test_product_land_is_the_land_mask_of_the_box(world, product):
+    """The slice of the product lattice's land mask equals land_mask of the box's own axes,
+    on open sea, coastal and island boxes (Florida, Yucatan, Cuba)."""
+    from safeswarm.ocean.land import land_mask
+    from safeswarm.ocean.synthetic.products import (
+        COPERNICUS_GRID,
+        GOM_EXTENT,
+        HYCOM_GRID,
+        grid_axis,
+    )
+
+    grid = HYCOM_GRID if product == "hycom" else COPERNICUS_GRID
+    boxes = [(-90.0, -86.0, 24.0, 28.0), (-84.0, -80.0, 23.0, 27.0),
+             (-91.5, -86.7, 18.2, 22.3), (-85.0, -81.0, 21.0, 24.0)]  # fmt: skip
+    for lon0, lon1, lat0, lat1 in boxes:
+        lon = grid_axis(grid[0], grid[2], lon0, lon1, GOM_EXTENT[:2])
+        lat = grid_axis(grid[1], grid[2], lat0, lat1, GOM_EXTENT[2:])
+        land = world._product_land(grid, lon, lat)
+        np.testing.assert_array_equal(land, land_mask(lon, lat))
+        assert 0 <= land.mean() < 1
+    with pytest.raises(ValueError, match="not a run"):
+        world._product_land(grid, lon + 0.01, lat)

@@ -202,14 +202,15 @@ class SyntheticGulf:
             )
 
     # -- evaluation -----------------------------------------------------------------------
-    def _evaluate(self, times, lon, lat, fc: Forecasting | None):
+    def _evaluate(self, times, lon, lat, fc: Forecasting | None, land=None):
         """(psi, u, v) of shape (nt, ny, nx), NaN on land, for increasing times.
 
         Times are taken in chunks that bound the memory and span at most 10 days, so that
-        only the features alive in a chunk are evaluated.
+        only the features alive in a chunk are evaluated. ``land`` is the nodes' land mask
+        (default: :func:`~safeswarm.ocean.land.land_mask` of the axes).
         """
         seconds = self._seconds(times)
-        land = land_mask(lon, lat)
+        land = land_mask(lon, lat) if land is None else land
         path = self._path_distance(lon, lat)
         taper, plateau = self._coast.taper(lon, lat), self._coast.plateau(lon, lat)
         box = (lon[0], lon[-1], lat[0], lat[-1])
@@ -228,6 +229,26 @@ class SyntheticGulf:
             out[:, chunk] = total.psi, -total.psi_y, total.psi_x
         out[:, :, land] = np.nan
         return out[0], out[1], out[2]
+
+    def _product_land(self, grid: tuple[float, float, float], lon, lat) -> np.ndarray:
+        """The land mask of a product's box (axes from :func:`grid_axis` on ``grid``): a
+        slice of the mask of the product's whole GOMu0.04-extent lattice.
+
+        Every box axis is a run of the lattice's nodes, computed by the same formula, so
+        the slice is :func:`~safeswarm.ocean.land.land_mask` of the box, value for value;
+        the lattice's mask is one raster in the disk cache, so a process never needs
+        GSHHG's polygons (13 s, 0.9 GB) for a product's land, whatever its box.
+        """
+        full_lon = grid_axis(grid[0], grid[2], *GOM_EXTENT[:2], GOM_EXTENT[:2])
+        full_lat = grid_axis(grid[1], grid[2], *GOM_EXTENT[2:], GOM_EXTENT[2:])
+        i = int(np.searchsorted(full_lon, lon[0]))
+        j = int(np.searchsorted(full_lat, lat[0]))
+        if not (
+            np.array_equal(full_lon[i : i + lon.size], lon)
+            and np.array_equal(full_lat[j : j + lat.size], lat)
+        ):
+            raise ValueError("_product_land: the axes are not a run of the product's lattice")
+        return land_mask(full_lon, full_lat)[j : j + lat.size, i : i + lon.size]
 
     def _forecasting(self, issue: np.datetime64) -> Forecasting:
         s = self._schedule
@@ -312,7 +333,8 @@ class SyntheticGulf:
         self._check_times(times[0], times[-1], "hindcast")
         lon = grid_axis(HYCOM_GRID[0], HYCOM_GRID[2], lon0, lon1, GOM_EXTENT[:2])
         lat = grid_axis(HYCOM_GRID[1], HYCOM_GRID[2], lat0, lat1, GOM_EXTENT[2:])
-        _, u, v = self._evaluate(times, lon, lat, None)
+        land = self._product_land(HYCOM_GRID, lon, lat)
+        _, u, v = self._evaluate(times, lon, lat, None, land)
         return hycom_dataset(times, lon, lat, u, v, {**self.attrs(), "product": "hindcast"})
 
     def forecast(self, issue_time, bounds, lead: np.timedelta64 = DEFAULT_LEAD) -> xr.Dataset:
@@ -343,7 +365,8 @@ class SyntheticGulf:
         lon0, lon1, lat0, lat1 = check_bounds(bounds)
         lon = grid_axis(COPERNICUS_GRID[0], COPERNICUS_GRID[2], lon0, lon1, GOM_EXTENT[:2])
         lat = grid_axis(COPERNICUS_GRID[1], COPERNICUS_GRID[2], lat0, lat1, GOM_EXTENT[2:])
-        _, u, v = self._evaluate(times, lon, lat, self._forecasting(issue))
+        land = self._product_land(COPERNICUS_GRID, lon, lat)
+        _, u, v = self._evaluate(times, lon, lat, self._forecasting(issue), land)
         attrs = {**self.attrs(), "product": "forecast", "issue_time": str(issue)}
         return copernicus_dataset(times, lon, lat, u, v, attrs)
 
