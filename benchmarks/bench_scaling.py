@@ -1,4 +1,5 @@
-"""How the optimising filters' step cost grows with the fleet size, pruned and all pairs.
+"""How every filter's step cost grows with the fleet size (the optimising ones pruned and
+with all pairs), as a table and a log-log plot.
 
 For N in --sizes: a square lattice of N vessels with ~3 km spacing (300 m jitter) in a
 double gyre (u0 0.3 m/s, 200 km wide), vessel 1 put 150-300 m from vessel 0 (a collision-close
@@ -13,12 +14,15 @@ exact inactive-step shortcut), the mean OSQP iterations of the solved steps and,
 pruned CBF, its rebuilds. The growth exponent is the least-squares slope of log(CPU ms) on
 log N over N >= 100. Unpruned runs stop at --full-max-cbf / --full-max-mpc vessels, pruned
 MPC runs at --pruned-max-mpc (the all-pairs CBF grows as N^2.6, the all-pairs MPC as
-N^1.6, the pruned MPC below N^1).
+N^1.6, the pruned MPC below N^1). The paper's filters (``--filters`` passthrough, reactive,
+lisic) run on the same fleets; they have no solver, so every step counts as solved.
+``--plot PATH`` draws CPU ms per step against N on log-log axes, one line per filter (and
+pruning), the fitted exponent over N >= 100 in the legend.
 Run single-threaded for one-core numbers (OMP_NUM_THREADS=1 etc. are set here).
 
     python benchmarks/bench_scaling.py [--sizes 10,30,100,300,1000] [--steps 5]
-        [--filters cbf,mpc] [--full-max-cbf 300] [--full-max-mpc 1000]
-        [--pruned-max-mpc 1000]
+        [--filters passthrough,reactive,lisic,cbf,mpc] [--full-max-cbf 300]
+        [--full-max-mpc 1000] [--pruned-max-mpc 1000] [--plot scaling.png]
 """
 
 from __future__ import annotations
@@ -34,7 +38,15 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 from safeswarm.config import SwarmParams  # noqa: E402
-from safeswarm.filters import CBFQP, MPCFilter, Observation  # noqa: E402
+from safeswarm.filters import (  # noqa: E402
+    CBFQP,
+    LISIC,
+    MPCFilter,
+    Observation,
+    Passthrough,
+    ReactiveConnectivity,
+    SolverInfo,
+)
 from safeswarm.ocean import DoubleGyre  # noqa: E402
 
 P = SwarmParams()
@@ -75,9 +87,13 @@ def run(make, n: int, steps: int) -> dict:
         out = f(obs, u_perf)
         cpu.append(time.process_time() - c0)
         wall.append(time.perf_counter() - w0)
-        solved += not out.info.skipped and out.info.fallback is None
-        if not out.info.skipped and out.info.iterations is not None:
-            iterations.append(out.info.iterations)
+        info = out.info
+        if not isinstance(info, SolverInfo):  # no solver: every step is computed
+            solved += 1
+        else:
+            solved += not info.skipped and info.fallback is None
+            if not info.skipped and info.iterations is not None:
+                iterations.append(info.iterations)
         q = q + DT * (FIELD.velocity(obs.t, q) + out.u)
         # keep the close pair close: the filters act every step
         q[1] = q[0] + (q[1] - q[0]) / np.linalg.norm(q[1] - q[0]) * rng.uniform(150.0, 300.0)
@@ -97,16 +113,20 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", default="10,30,100,300,1000")
     ap.add_argument("--steps", type=int, default=5)
-    ap.add_argument("--filters", default="cbf,mpc")
+    ap.add_argument("--filters", default="passthrough,reactive,lisic,cbf,mpc")
     ap.add_argument("--full-max-cbf", type=int, default=300)
     ap.add_argument("--full-max-mpc", type=int, default=1000)
     ap.add_argument("--pruned-max-mpc", type=int, default=1000)
+    ap.add_argument("--plot", default=None, help="write the log-log figure here (PNG, PDF)")
     args = ap.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
     print(f"load average (1, 5, 15 min) before: {os.getloadavg()}; {os.cpu_count()} CPUs")
     makers = {
         "cbf": lambda prune: lambda: CBFQP(P, prune=prune),
         "mpc": lambda prune: lambda: MPCFilter(P, prune=prune),
+        "passthrough": lambda _: lambda: Passthrough(P),
+        "reactive": lambda _: lambda: ReactiveConnectivity(P),
+        "lisic": lambda _: lambda: LISIC(P),
     }
     limits = {
         ("cbf", False): args.full_max_cbf,
@@ -114,15 +134,18 @@ def main() -> None:
         ("mpc", False): args.full_max_mpc,
         ("mpc", True): args.pruned_max_mpc,
     }
+    curves = []  # (label, N, CPU ms, exponent or None)
     print(
         f"{'filter':6} {'prune':5} {'N':>5} {'cpu ms':>10} {'wall ms':>10} {'first cpu ms':>12}"
         f" {'reset s':>8} {'solved':>6} {'rebuilds':>8} {'iterations':>10}"
     )
     for name in args.filters.split(","):
-        for prune in (True, False):
+        if name not in makers:
+            raise SystemExit(f"--filters: unknown filter {name!r}; known: {sorted(makers)}")
+        for prune in (True, False) if name in ("cbf", "mpc") else (None,):
             ns, ms = [], []
             for n in sizes:
-                if n > limits[(name, prune)]:
+                if n > limits.get((name, prune), max(sizes)):
                     continue
                 r = run(makers[name](prune), n, args.steps)
                 ns.append(n)
@@ -133,12 +156,45 @@ def main() -> None:
                     f" {r['rebuilds']!s:>8} {r['iterations']:10.1f}",
                     flush=True,
                 )
-            big = [(a, b) for a, b in zip(ns, ms, strict=True) if a >= 100]
-            if len(big) >= 2:
-                x, y = np.log([a for a, _ in big]), np.log([b for _, b in big])
-                slope = np.polyfit(x, y, 1)[0]
+            slope = growth_exponent(ns, ms)
+            if slope is not None:
                 print(f"{name:6} {prune!s:5} growth exponent (N >= 100): {slope:.2f}")
+            label = name if prune is None else f"{name} ({'pruned' if prune else 'all pairs'})"
+            curves.append((label, ns, ms, slope))
     print(f"load average (1, 5, 15 min) after: {os.getloadavg()}")
+    if args.plot:
+        plot(curves, args.plot, args.steps)
+        print(f"wrote {args.plot}")
+
+
+def growth_exponent(ns: list[int], ms: list[float]) -> float | None:
+    """Least-squares slope of log(ms) on log(N) over N >= 100 (None with fewer than 2)."""
+    big = [(a, b) for a, b in zip(ns, ms, strict=True) if a >= 100]
+    if len(big) < 2:
+        return None
+    x, y = np.log([a for a, _ in big]), np.log([b for _, b in big])
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def plot(curves: list, path: str, steps: int) -> None:
+    """CPU ms per step against N, log-log, the fitted exponents in the legend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.4), layout="constrained")
+    for label, ns, ms, slope in curves:
+        dashed = "all pairs" in label
+        text = f"{label}: N^{slope:.2f}" if slope is not None else label
+        ax.loglog(ns, ms, "o--" if dashed else "o-", label=text, alpha=0.6 if dashed else 1.0)
+    ax.set_xlabel("fleet size N")
+    ax.set_ylabel("CPU time per step [ms]")
+    ax.set_title(f"filter step cost (median of {steps - 1} steps, one core)", fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, title="exponent fitted over N >= 100", title_fontsize=8)
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
 
 
 if __name__ == "__main__":
