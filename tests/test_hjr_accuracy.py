@@ -70,11 +70,14 @@ def test_still_water_ttr_is_distance_over_speed(still_water):
     assert np.all(np.isfinite(ttr[exact <= HORIZON - HOUR / 2]))
     assert errors["weno5"] <= 0.3  # hj_reachability very_high: +0.94 h
     assert errors["weno5"] < errors["eno2"] < errors["upwind1"]
+    # the shared-window evaluation is the same scheme up to float32 rounding
+    assert errors["weno5-shared"] == pytest.approx(errors["weno5"], abs=0.005)
 
 
-def test_uniform_current_twice_the_vessel_speed():
+@pytest.mark.parametrize("scheme", ["weno5", "weno5-shared"])
+def test_uniform_current_twice_the_vessel_speed(scheme):
     c = np.array([0.2, 0.0])
-    tube = solve(UniformFlow(*c), GRID, TARGET, 0.0, HORIZON, U_MAX)
+    tube = solve(UniformFlow(*c), GRID, TARGET, 0.0, HORIZON, U_MAX, scheme=scheme)
     nodes = GRID.nodes()
     exact = ttr_uniform(nodes, c, CENTRE, RADIUS, U_MAX)
     ttr = tube.time_to_reach(0.0, nodes)

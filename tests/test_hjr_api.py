@@ -7,6 +7,7 @@ import pytest
 import xarray as xr
 
 from safeswarm.hjr import Disk, Grid, ValueTube, solve
+from safeswarm.hjr.solver import _Samples
 from safeswarm.ocean import AnalyticFlow, Domain, GridField, UniformFlow, sample_on_grid
 
 HOUR = 3600.0
@@ -159,6 +160,59 @@ class _HolesInTheSea(AnalyticFlow):
         vel = np.full((np.asarray(xy).shape[0], 2), 0.05)
         vel[7] = np.nan
         return vel
+
+
+class _GoesBad(AnalyticFlow):
+    """Uniform flow, NaN at one water point up to ``t_bad``; records the times asked for."""
+
+    def __init__(self, t_bad):
+        self.t_bad = t_bad
+        self.asked = []
+
+    def velocity(self, t, xy):
+        self.asked.append(t)
+        vel = np.full((np.asarray(xy).shape[0], 2), 0.05)
+        if t <= self.t_bad:
+            vel[7] = np.nan
+        return vel
+
+
+def test_field_samples_overlap_the_solve_but_change_nothing_and_errors_surface():
+    """The field is sampled on a worker thread while the solve steps through earlier hours;
+    the values are those of sampling first (hourly samples, one per output interval), and a
+    bad sample late in the horizon fails the solve with its time, sampling nothing after it."""
+    field = UniformFlow(0.05, -0.02)
+    tube = solve(field, SMALL, TARGET, 0.0, 6 * HOUR, U_MAX, n_out=4)
+    again = solve(field, SMALL, TARGET, 0.0, 6 * HOUR, U_MAX, n_out=4)
+    np.testing.assert_array_equal(tube.ds["value"].values, again.ds["value"].values)
+    assert tube.ds.attrs["sample_seconds"] > 0.0
+    late = _GoesBad(t_bad=2 * HOUR)
+    bad = r"non-finite currents at 1 water cell\(s\) at t = 7200 s"
+    with pytest.raises(ValueError, match=bad):
+        solve(late, SMALL, TARGET, 0.0, 6 * HOUR, U_MAX)
+    # samples run backward in time from T = 6 h: 6 h to 3 h are fine, 2 h is bad, the rest never
+    # ran
+    assert late.asked == [6 * HOUR, 5 * HOUR, 4 * HOUR, 3 * HOUR, 2 * HOUR]
+
+
+@pytest.mark.parametrize("overlap", [True, False], ids=["worker", "inline"])
+def test_field_samples_on_a_worker_thread_or_inline_are_the_same(overlap):
+    field, times = UniformFlow(0.05, -0.02), np.array([0.0, HOUR, 2 * HOUR])
+    land = np.zeros(SMALL.shape, bool)
+    land[0, :3] = True
+    with _Samples(field, SMALL, times, land, U_MAX / SMALL.dx, overlap) as samples:
+        samples.wait(5)  # clipped to the last sample
+        u, v, rate = samples.u.copy(), samples.v.copy(), samples.rate.copy()
+    want_u = np.where(land, 0.0, 0.05 / SMALL.dx).astype(np.float32)
+    want_v = np.where(land, 0.0, -0.02 / SMALL.dx).astype(np.float32)
+    for k in range(3):
+        np.testing.assert_array_equal(u[k], want_u)
+        np.testing.assert_array_equal(v[k], want_v)
+    want_rate = np.float32(np.max(np.abs(want_u) + np.abs(want_v))) + 2 * U_MAX / SMALL.dx
+    np.testing.assert_array_equal(rate, np.full(3, want_rate, np.float32))
+    with _Samples(_GoesBad(t_bad=HOUR), SMALL, times, land, 1e-4, overlap) as samples:
+        with pytest.raises(ValueError, match="at t = 0 s"):
+            samples.wait(2)
 
 
 class _Boxed(UniformFlow):

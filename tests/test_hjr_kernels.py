@@ -3,17 +3,20 @@
 import numpy as np
 import pytest
 
-from safeswarm.hjr.kernels import GHOST, fill_ghosts, finish_stage
+from safeswarm.hjr.kernels import GHOST, fill_ghosts, finish_stage, store_sample
 from safeswarm.hjr.schemes import (
     ENO2,
     UPWIND1,
     WENO5,
+    WENO5_SHARED,
     eno2_pair,
     lax_friedrichs,
     upwind1_pair,
+    weno5,
     weno5_pair,
+    weno5_window,
 )
-from safeswarm.hjr.time_integration import advance, cfl_rate, substeps
+from safeswarm.hjr.time_integration import advance, substeps
 
 G = GHOST
 NO_INT = np.zeros(0, dtype=np.int64)
@@ -152,6 +155,44 @@ def test_weno5_is_fifth_order_on_smooth_data_and_picks_the_smooth_side_at_a_jump
     assert minus == pytest.approx(1.0, abs=1e-3)
 
 
+def test_weno5_window_gives_both_derivatives_of_its_window():
+    """(p^-(x_{m+1}), p^+(x_m)) of the window on d_{m-2..m+2}: weno5 forward and reversed, up to
+    float32 rounding (the weights are formed from shared reciprocals)."""
+    rows = _stencils(np.random.default_rng(5))
+    d = np.diff(rows, axis=1)[:, :5]  # five consecutive differences per row
+    for v in d:
+        minus, plus = weno5_window(*v)
+        want_minus, want_plus = weno5(*v), weno5(*v[::-1])
+        scale = np.abs(v).max() + 1e-30
+        assert abs(minus - want_minus) <= 2e-6 * scale, (v, minus, want_minus)
+        assert abs(plus - want_plus) <= 2e-6 * scale, (v, plus, want_plus)
+    # against the float64 formulas too
+    want = ref_weno5(*d.T.astype(float)), ref_weno5(*d.T[::-1].astype(float))
+    got = np.array([weno5_window(*v) for v in d], dtype=float).T
+    scale = np.abs(d).max(axis=1) + 1.0
+    np.testing.assert_allclose(got[0] / scale, want[0] / scale, atol=2e-6)
+    np.testing.assert_allclose(got[1] / scale, want[1] / scale, atol=2e-6)
+
+
+def test_weno5_shared_stage_equals_weno5_up_to_float32_rounding():
+    """Three TVD-RK3 steps of "weno5-shared" against "weno5" on a rough random field."""
+    rng = np.random.default_rng(6)
+    ny, nx = 23, 31
+    interior = np.cumsum(rng.normal(size=(ny, nx)), axis=1) + rng.normal(size=(ny, nx))
+    phi = np.zeros((3, ny + 2 * G, nx + 2 * G), dtype=np.float32)
+    phi[0] = ref_pad(interior).astype(np.float32)
+    other = phi.copy()
+    u = (0.05 * rng.normal(size=(2, ny, nx))).astype(np.float32)
+    v = (0.05 * rng.normal(size=(2, ny, nx))).astype(np.float32)
+    tau_s = np.array([0.0, 100.0])
+    tau0, dt, n_steps, order = 0.0, 2.0, 3, 3
+    a = advance(phi, 0, tau0, dt, n_steps, order, WENO5, tau_s, u, v, 0.05, NO_PINS)
+    b = advance(other, 0, tau0, dt, n_steps, order, WENO5_SHARED, tau_s, u, v, 0.05, NO_PINS)
+    got, want = other[b][G:-G, G:-G], phi[a][G:-G, G:-G]
+    assert not np.array_equal(got, phi[0][G:-G, G:-G])  # it moved
+    np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-5 * np.abs(want).max())
+
+
 def test_lax_friedrichs_matches_formula_and_is_monotone():
     rng = np.random.default_rng(1)
     for pxm, pxp, pym, pyp, vx, vy in rng.normal(size=(50, 6)):
@@ -180,7 +221,9 @@ def test_fill_ghosts_matches_numpy_linear_extrapolation():
     np.testing.assert_allclose(phi[:, G:-G], want[:, G:-G], rtol=1e-6, atol=1e-5)
 
 
-@pytest.mark.parametrize("scheme", [UPWIND1, ENO2, WENO5], ids=["upwind1", "eno2", "weno5"])
+@pytest.mark.parametrize(
+    "scheme", [UPWIND1, ENO2, WENO5, WENO5_SHARED], ids=["upwind1", "eno2", "weno5", "shared"]
+)
 @pytest.mark.parametrize("order", [1, 2, 3])
 def test_one_tvd_rk_step_matches_numpy(scheme, order):
     rng = np.random.default_rng(3)
@@ -219,11 +262,29 @@ def test_finish_stage_pins_target_profile_and_land():
     assert phi[G, G] == 99.0
 
 
+def test_store_sample_scales_zeroes_land_counts_bad_cells_and_finds_the_top_speed():
+    rng = np.random.default_rng(4)
+    vel = rng.normal(size=(5, 6, 2))
+    land = np.zeros((5, 6), bool)
+    land[1, 2] = land[4, 0] = True
+    vel[1, 2] = np.nan  # NaN on land is allowed
+    vel[4, 0] = 50.0  # land does not count towards the top speed
+    u = np.empty((5, 6), np.float32)
+    v = np.empty_like(u)
+    bad, top = store_sample(vel, land, 1000.0, u, v)
+    want_u = np.where(land, 0.0, vel[..., 0] / 1000.0).astype(np.float32)
+    want_v = np.where(land, 0.0, vel[..., 1] / 1000.0).astype(np.float32)
+    np.testing.assert_array_equal(u, want_u)  # bit-identical to numpy's divide and cast
+    np.testing.assert_array_equal(v, want_v)
+    assert bad == 0
+    assert np.float32(top) == np.max(np.abs(want_u) + np.abs(want_v))
+    vel[0, 3, 1] = np.inf
+    vel[2, 2, 0] = np.nan
+    assert store_sample(vel, land, 1000.0, u, v)[0] == 2
+
+
 def test_cfl_substeps_land_on_the_interval_and_respect_the_bound():
-    u = np.array([[[1.0]], [[3.0]], [[0.5]]])
-    v = np.zeros_like(u)
-    rate = cfl_rate(u, v, 0.25, np.ones((1, 1), bool))
-    np.testing.assert_allclose(rate, [1.5, 3.5, 1.0])
+    rate = np.array([1.5, 3.5, 1.0])
     tau_s = np.array([0.0, 10.0, 20.0])
     n, dt = substeps(0.0, 10.0, tau_s, rate, 0.75)  # samples 0 and 1 bracket [0, 10]
     assert n * dt == pytest.approx(10.0) and dt <= 0.75 / 3.5

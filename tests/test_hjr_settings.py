@@ -22,6 +22,16 @@ def test_the_rk_order_is_resolved_so_equal_solves_compare_equal():
     assert HJSettings(scheme="eno2") != HJSettings(scheme="eno2", rk_order=3)
     assert HJSettings(dx=2000) == HJSettings(dx=2000.0)
     assert hash(HJSettings(cfl=0.5)) == hash(HJSettings(cfl=0.5))
+    assert HJSettings(scheme="weno5-shared").rk_order == 3
+    assert HJSettings(scheme="weno5-shared") != HJSettings()  # not bit for bit the same values
+
+
+def test_a_weno5_shared_tube_says_so_and_is_close_to_weno5():
+    shared = solve(FIELD, GRID, TARGET, 0.0, 4 * 3600.0, 0.1, scheme="weno5-shared")
+    plain = solve(FIELD, GRID, TARGET, 0.0, 4 * 3600.0, 0.1)
+    assert shared.settings == HJSettings(dx=2000.0, scheme="weno5-shared")
+    a, b = shared.ds["value"].values, plain.ds["value"].values
+    np.testing.assert_allclose(a, b, rtol=0.0, atol=1e-4 * np.abs(b).max())
 
 
 @pytest.mark.parametrize(

@@ -182,7 +182,8 @@ class PlannerSpec:
     margin : float
         Margin [m] around fleet and target, clipped to the field's domain.
     scheme : str
-        Spatial scheme ("weno5", "eno2", "upwind1").
+        Spatial scheme, one of :data:`safeswarm.hjr.schemes.SCHEMES` ("weno5", "weno5-shared",
+        "eno2", "upwind1").
     horizon : float or None
         Tube length [s], at most :data:`MAX_HOURS` h; None: the mission duration.
     """

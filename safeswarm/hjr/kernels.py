@@ -13,7 +13,8 @@ One Runge–Kutta stage computes, for every interior cell,
 
 the building block of the TVD Runge–Kutta schemes (Shu & Osher 1988): c = 0 is a forward
 Euler step, c = 3/4 and c = 1/3 are the second and third stages of TVD-RK3, c = 1/2 the second
-stage of TVD-RK2.
+stage of TVD-RK2. :func:`cell_update` does it cell by cell (the ``"weno5-shared"`` scheme
+sweeps windows first, see :func:`safeswarm.hjr.time_integration.advance`).
 """
 
 from __future__ import annotations
@@ -30,7 +31,13 @@ from safeswarm.hjr.schemes import (
     weno5_pair,
 )
 
-__all__ = ["GHOST", "cell_update", "fill_ghosts", "finish_stage"]
+__all__ = [
+    "GHOST",
+    "cell_update",
+    "fill_ghosts",
+    "finish_stage",
+    "store_sample",
+]
 
 GHOST = 3
 
@@ -153,3 +160,38 @@ def finish_stage(
     for k in range(land_r.size):
         phi[land_r[k] + g, land_c[k] + g] = land_value
     fill_ghosts(phi)
+
+
+@njit(cache=True)
+def store_sample(
+    vel: np.ndarray, land: np.ndarray, dx: float, u: np.ndarray, v: np.ndarray
+) -> tuple[int, np.float32]:
+    """Store one field sample in cells/s and return its bad-cell count and top speed.
+
+    With ``vel`` (ny, nx, 2) [m/s] the current at the cell centres, water cells get
+    u = float32(vel_x / dx), v = float32(vel_y / dx) and land cells u = v = 0, in one pass.
+
+    Returns
+    -------
+    (int, float32)
+        The number of water cells with a non-finite component (the stored sample is then
+        meaningless), and max_water (|u| + |v|) [cells/s] in float32, the speed part of the CFL
+        rate (:func:`~safeswarm.hjr.time_integration.substeps`).
+    """
+    ny, nx = land.shape
+    bad = 0
+    top = np.float32(0.0)
+    for j in range(ny):
+        for i in range(nx):
+            if land[j, i]:
+                u[j, i] = 0.0
+                v[j, i] = 0.0
+                continue
+            a = vel[j, i, 0]
+            b = vel[j, i, 1]
+            if not (np.isfinite(a) and np.isfinite(b)):
+                bad += 1
+            u[j, i] = a / dx
+            v[j, i] = b / dx
+            top = max(top, abs(u[j, i]) + abs(v[j, i]))
+    return bad, top

@@ -29,11 +29,12 @@ class HJSettings:
     dx : float or None
         Grid spacing [m]. None only for a planner, which then takes the longer side of its
         box / 200; a solved tube always records its spacing.
-    scheme : {"weno5", "eno2", "upwind1"}
-        Spatial scheme (see :mod:`safeswarm.hjr.schemes`).
+    scheme : {"weno5", "weno5-shared", "eno2", "upwind1"}
+        Spatial scheme (see :mod:`safeswarm.hjr.schemes`; "weno5-shared" is the faster
+        evaluation of WENO5, equal to "weno5" up to float32 rounding).
     rk_order : {1, 2, 3} or None
-        TVD Runge–Kutta order; None: the scheme's own (3 for WENO5, 2 for ENO2, 1 for first
-        order), resolved here so that equal solves compare equal.
+        TVD Runge–Kutta order; None: the scheme's own (3 for both WENO5 schemes, 2 for ENO2, 1
+        for first order), resolved here so that equal solves compare equal.
     cfl : float
         CFL number C in (0, 1].
     sample_interval : float

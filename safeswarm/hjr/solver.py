@@ -14,13 +14,15 @@ V(x, t) <= 0, and its time to reach is TTR(x, t) = V(x, t) + (T - t). Land cells
 obstacles holding a value above every initial value, so no optimal path crosses them.
 
 The solver works in float32 on values scaled to cells (phi = V u_max / dx, which leaves the
-1-homogeneous Hamiltonian unchanged), samples the field once per ``sample_interval`` and
-interpolates it linearly in time, and writes the tube at ``n_out`` equally spaced times.
+1-homogeneous Hamiltonian unchanged), samples the field once per ``sample_interval`` (on a
+worker thread, ahead of the stepping that uses the samples) and interpolates it linearly in
+time, and writes the tube at ``n_out`` equally spaced times.
 """
 
 from __future__ import annotations
 
 import math
+import threading
 import time
 
 import numba
@@ -28,11 +30,11 @@ import numpy as np
 import xarray as xr
 
 from safeswarm.hjr.grid import Grid
-from safeswarm.hjr.kernels import GHOST, finish_stage
+from safeswarm.hjr.kernels import GHOST, finish_stage, store_sample
 from safeswarm.hjr.schemes import SCHEMES
 from safeswarm.hjr.sets import Disk
 from safeswarm.hjr.settings import HJSettings, check_positive
-from safeswarm.hjr.time_integration import advance, cfl_rate, substeps
+from safeswarm.hjr.time_integration import advance, substeps
 from safeswarm.hjr.tube import ValueTube
 from safeswarm.ocean.analytic import UniformFlow
 from safeswarm.ocean.base import CurrentField
@@ -59,31 +61,99 @@ def _check_coverage(field: CurrentField, grid: Grid, t0: float, t_end: float) ->
         )
 
 
-def _sample(
-    field: CurrentField, grid: Grid, times: np.ndarray, land: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Field samples at ``times`` on the cell centres, u / dx and v / dx [cells/s].
+class _Samples:
+    """The field sampled once per ``sample_interval`` on the cell centres, by a worker thread.
 
-    Returns two float32 arrays (K, ny, nx).
+    Sample k is the current at ``times[k]`` as u / dx, v / dx [cells/s] in float32 arrays
+    (K, ny, nx) (zero on land), with the CFL rate r_k = max_water (|u_k| + |v_k|) + 2 u_max
+    [1/s] (velocities and u_max in cells/s). Linear interpolation between two samples never
+    exceeds the larger endpoint rate, so max(r_k, r_{k+1}) bounds the rate on the whole
+    sample interval.
 
-    NaN on land cells becomes zero; NaN on a water cell raises ``ValueError``.
+    With ``overlap``, a worker thread stores the samples in order while the caller integrates
+    with those already stored (the numba stepping releases the GIL), so that sampling overlaps
+    the solve; :meth:`wait` blocks until a sample is stored and re-raises the worker's error
+    (a non-finite current on a water cell is a ``ValueError``), after which nothing more is
+    sampled. Without, :meth:`wait` samples in the calling thread. Use as a context manager:
+    leaving it stops the worker after its current sample.
     """
-    nodes = grid.nodes()
-    u = np.empty((times.size, *grid.shape), dtype=np.float32)
-    v = np.empty_like(u)
-    for k, t in enumerate(times):
-        vel = np.asarray(field.velocity(float(t), nodes), dtype=float).reshape(*grid.shape, 2)
-        bad = ~np.all(np.isfinite(vel), axis=-1) & ~land
-        if np.any(bad):
-            j, i = np.argwhere(bad)[0]
+
+    def __init__(
+        self,
+        field: CurrentField,
+        grid: Grid,
+        times: np.ndarray,
+        land: np.ndarray,
+        umax: float,
+        overlap: bool,
+    ) -> None:
+        self.u = np.empty((times.size, *grid.shape), dtype=np.float32)
+        self.v = np.empty_like(self.u)
+        self.rate = np.empty(times.size, dtype=np.float32)
+        self.seconds = 0.0
+        self._field, self._grid, self._times, self._land = field, grid, times, land
+        self._umax2 = 2.0 * umax
+        self._stored = 0
+        self._error: Exception | None = None
+        self._stop = self._done = False
+        self._nodes = grid.nodes()
+        self._ready = threading.Condition()
+        self._worker = None
+        if overlap:
+            self._worker = threading.Thread(target=self._run, name="hjr-sample", daemon=True)
+            self._worker.start()
+
+    def __enter__(self) -> _Samples:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop = True
+        if self._worker is not None:
+            self._worker.join()
+
+    def _run(self) -> None:
+        try:
+            for k in range(self._times.size):
+                if self._stop:
+                    return
+                self._store(k)
+                with self._ready:
+                    self._stored = k + 1
+                    self._ready.notify_all()
+        except Exception as err:  # noqa: BLE001 - handed to the caller by wait()
+            self._error = err
+        finally:
+            with self._ready:
+                self._done = True
+                self._ready.notify_all()
+
+    def _store(self, k: int) -> None:
+        start = time.perf_counter()
+        grid, t = self._grid, float(self._times[k])
+        vel = np.asarray(self._field.velocity(t, self._nodes), dtype=float)
+        vel = vel.reshape(*grid.shape, 2)
+        bad, top = store_sample(vel, self._land, grid.dx, self.u[k], self.v[k])
+        if bad:
+            j, i = np.argwhere(~np.all(np.isfinite(vel), axis=-1) & ~self._land)[0]
             raise ValueError(
-                f"field has non-finite currents at {int(bad.sum())} water cell(s) at t = {t:.6g} s "
+                f"field has non-finite currents at {bad} water cell(s) at t = {t:.6g} s "
                 f"(first at x = {grid.x[i]:.6g} m, y = {grid.y[j]:.6g} m)"
             )
-        vel[land] = 0.0
-        u[k] = vel[..., 0] / grid.dx
-        v[k] = vel[..., 1] / grid.dx
-    return u, v
+        self.rate[k] = np.float32(top) + self._umax2
+        self.seconds += time.perf_counter() - start
+
+    def wait(self, k: int) -> None:
+        """Block until samples 0..k are stored (k is clipped to the last sample)."""
+        k = min(k, self._times.size - 1)
+        if self._worker is None:
+            for j in range(self._stored, k + 1):
+                self._store(j)
+                self._stored = j + 1
+            return
+        with self._ready:
+            self._ready.wait_for(lambda: self._stored > k or self._done)
+            if self._stored <= k:
+                raise self._error or RuntimeError("field sampling stopped early")
 
 
 def _pins(grid: Grid, target: Disk, land: np.ndarray, approach_floor: float):
@@ -151,8 +221,10 @@ def solve(
         Start time and length T - t0 > 0 of the tube [s].
     u_max : float
         Vessel speed through the water [m/s].
-    scheme : {"weno5", "eno2", "upwind1"}
-        Spatial scheme (see :mod:`safeswarm.hjr.schemes`).
+    scheme : {"weno5", "weno5-shared", "eno2", "upwind1"}
+        Spatial scheme (see :mod:`safeswarm.hjr.schemes`); "weno5-shared" is WENO5 with each
+        stencil window evaluated once for both cells that use it, about 1.3x faster stages,
+        equal to "weno5" up to float32 rounding (not bit for bit).
     n_out : int, optional
         Number of output times, equally spaced on [t0, T] (default: hourly, ceil(horizon /
         3600) + 1).
@@ -168,11 +240,14 @@ def solve(
         numba threads for the stage sweeps (rows in parallel). The default is 1: on the
         2-vCPU machine this was built on, a second thread gave no speed-up and, with numba's
         OpenMP layer in active wait, made solves ~12x slower (see benchmarks/bench_hjr.py).
+        One worker thread samples the field ahead of the stepping (it overlaps only partly:
+        numba's parallel regions take the GIL at every launch).
 
     Returns
     -------
     ValueTube
-        V on (time, y, x); ``tube.ds.attrs`` records ``n_steps`` and ``solve_seconds``.
+        V on (time, y, x); ``tube.ds.attrs`` records ``n_steps``, ``solve_seconds`` and
+        ``sample_seconds`` (time spent sampling the field, overlapped with the stepping).
     """
     start = time.perf_counter()
     settings = HJSettings(grid.dx, scheme, rk_order, cfl, sample_interval, approach_floor)
@@ -204,43 +279,35 @@ def solve(
     sd, pins = _pins(grid, target, land, approach_floor)
     n_samples = math.ceil(horizon / sample_interval - 1e-9) + 1
     tau_samples = np.linspace(0.0, horizon, n_samples)  # backward time, increasing
-    u, v = _sample(field, grid, np.clip(t_end - tau_samples, t0, t_end), land)
     umax_c = u_max / grid.dx
-    rate = cfl_rate(u, v, umax_c, ~land)
-    sample_seconds = time.perf_counter() - start
-
     ny, nx = grid.shape
-    bufs = np.zeros((3, ny + 2 * GHOST, nx + 2 * GHOST), dtype=np.float32)
-    bufs[0, GHOST:-GHOST, GHOST:-GHOST] = sd
-    finish_stage(bufs[0], u[0], v[0], u[0], v[0], 0.0, umax_c, *pins, 0.0)
-    cur = 0
-
     tau_out = t_end - np.linspace(t0, t_end, n_out)[::-1]
     values = np.empty((n_out, ny, nx), dtype=np.float32)
     to_seconds = grid.dx / u_max
-    values[-1] = bufs[cur, GHOST:-GHOST, GHOST:-GHOST] * to_seconds
     n_steps = 0
     previous_threads = numba.get_num_threads()
     numba.set_num_threads(threads)
+    sample_times = np.clip(t_end - tau_samples, t0, t_end)
     try:
-        for k in range(1, n_out):
-            n, dt = substeps(tau_out[k - 1], tau_out[k], tau_samples, rate, cfl)
-            cur = advance(
-                bufs,
-                cur,
-                tau_out[k - 1],
-                dt,
-                n,
-                rk_order,
-                scheme_id,
-                tau_samples,
-                u,
-                v,
-                umax_c,
-                pins,
-            )
-            values[n_out - 1 - k] = bufs[cur, GHOST:-GHOST, GHOST:-GHOST] * to_seconds
-            n_steps += n
+        # numba's workqueue layer cannot run parallel regions from two threads at once (a
+        # field may sample with parallel kernels): then sample in this thread
+        overlap = numba.threading_layer() != "workqueue"
+        with _Samples(field, grid, sample_times, land, umax_c, overlap) as samples:
+            u, v = samples.u, samples.v
+            samples.wait(0)
+            bufs = np.zeros((3, ny + 2 * GHOST, nx + 2 * GHOST), dtype=np.float32)
+            bufs[0, GHOST:-GHOST, GHOST:-GHOST] = sd
+            finish_stage(bufs[0], u[0], v[0], u[0], v[0], 0.0, umax_c, *pins, 0.0)
+            cur = 0
+            values[-1] = bufs[cur, GHOST:-GHOST, GHOST:-GHOST] * to_seconds
+            for k in range(1, n_out):
+                # every sample the steps of [tau_out[k-1], tau_out[k]] may read, one spare
+                samples.wait(int(np.searchsorted(tau_samples, tau_out[k], side="right")) + 1)
+                n, dt = substeps(tau_out[k - 1], tau_out[k], tau_samples, samples.rate, cfl)
+                cur = advance(bufs, cur, tau_out[k - 1], dt, n, rk_order, scheme_id, tau_samples,
+                              u, v, umax_c, pins)  # fmt: skip
+                values[n_out - 1 - k] = bufs[cur, GHOST:-GHOST, GHOST:-GHOST] * to_seconds
+                n_steps += n
     finally:
         numba.set_num_threads(previous_threads)
 
@@ -266,7 +333,7 @@ def solve(
             "target_radius": target.radius,
             **settings.to_attrs(),
             "n_steps": n_steps,
-            "sample_seconds": sample_seconds,
+            "sample_seconds": samples.seconds,
             "solve_seconds": time.perf_counter() - start,
         },
     )

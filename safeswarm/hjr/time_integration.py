@@ -28,25 +28,18 @@ import numpy as np
 from numba import njit, prange
 
 from safeswarm.hjr.kernels import GHOST, cell_update, finish_stage
+from safeswarm.hjr.schemes import WENO5_SHARED, lax_friedrichs, weno5_window
 
-__all__ = ["advance", "cfl_rate", "substeps"]
-
-
-def cfl_rate(u: np.ndarray, v: np.ndarray, umax: float, water: np.ndarray) -> np.ndarray:
-    """Per-sample CFL rate r_k = max_water (|u_k| + |v_k| + 2 u_max) [1/s] (velocities in cells/s).
-
-    Linear interpolation between two samples never exceeds the larger endpoint rate, so
-    max(r_k, r_{k+1}) bounds the rate on the whole sample interval.
-    """
-    speed = np.abs(u) + np.abs(v)
-    return np.max(np.where(water, speed, 0.0), axis=(1, 2)) + 2.0 * umax
+__all__ = ["advance", "substeps"]
 
 
 def substeps(tau_a: float, tau_b: float, tau_samples: np.ndarray, rate: np.ndarray, cfl: float):
     """Number of equal steps and step size that cover [tau_a, tau_b] within the CFL limit.
 
     Returns (n, dt) with n = ceil((tau_b - tau_a) / (cfl / r)) and dt = (tau_b - tau_a) / n,
-    where r is the largest sample rate on the sample intervals that overlap [tau_a, tau_b].
+    where r is the largest sample rate on the sample intervals that overlap [tau_a, tau_b]
+    (``rate[k]`` = max_water (|u_k| + |v_k|) + 2 u_max of sample k, velocities in cells/s,
+    see :func:`~safeswarm.hjr.kernels.store_sample`).
     """
     lo = max(int(np.searchsorted(tau_samples, tau_a, side="right")) - 1, 0)
     hi = min(int(np.searchsorted(tau_samples, tau_b, side="left")), tau_samples.size - 1)
@@ -77,7 +70,40 @@ def _stage_plan(rk_order: int, stage: int, dt: float) -> tuple[float, float, flo
     return 1.0 / 3.0, 0.5 * dt, dt
 
 
-@njit(cache=True, parallel=True, fastmath=True)
+@njit(cache=True, inline="always", fastmath=True)
+def _windows(phi: np.ndarray, work: np.ndarray) -> None:
+    """The one-sided WENO5 differences of ``"weno5-shared"``, each window evaluated once.
+
+    With the window centred on d_m (:func:`~safeswarm.hjr.schemes.weno5_window`) giving p^-
+    at m + 1 and p^+ at m, ``work`` (4, ny + 1, nx + 1) receives, for the interior cell
+    (j, i), p_x^- at ``[0, j, i]``, p_x^+ at ``[1, j, i + 1]``, p_y^- at ``[2, j, i]`` and p_y^+
+    at ``[3, j + 1, i]``. Inlined into :func:`advance`, whose parallel loops these are.
+    """
+    g = GHOST
+    ny, nx = phi.shape[0] - 2 * g, phi.shape[1] - 2 * g
+    for j in prange(ny):
+        r = phi[j + g]
+        for i in range(nx + 1):  # window centred on d between padded columns g+i-1, g+i
+            k = g + i - 1
+            minus, plus = weno5_window(
+                r[k - 1] - r[k - 2], r[k] - r[k - 1], r[k + 1] - r[k], r[k + 2] - r[k + 1],
+                r[k + 3] - r[k + 2]
+            )  # fmt: skip
+            work[0, j, i] = minus
+            work[1, j, i] = plus
+    for m in prange(ny + 1):  # window centred on d between padded rows g+m-1, g+m
+        k = g + m - 1
+        r0, r1, r2, r3, r4, r5 = phi[k - 2], phi[k - 1], phi[k], phi[k + 1], phi[k + 2], phi[k + 3]
+        for i in range(nx):
+            ii = i + g
+            minus, plus = weno5_window(
+                r1[ii] - r0[ii], r2[ii] - r1[ii], r3[ii] - r2[ii], r4[ii] - r3[ii], r5[ii] - r4[ii]
+            )
+            work[2, m, i] = minus
+            work[3, m, i] = plus
+
+
+@njit(cache=True, parallel=True, fastmath=True, nogil=True)
 def advance(bufs, cur, tau0, dt, n_steps, rk_order, scheme, tau_samples, u, v, umax, pins):
     """Integrate the padded values ``bufs[cur]`` from tau0 over ``n_steps`` TVD-RK steps.
 
@@ -111,6 +137,8 @@ def advance(bufs, cur, tau0, dt, n_steps, rk_order, scheme, tau_samples, u, v, u
     land_r, land_c, land_value, tgt_r, tgt_c, sd, nx_, ny_, floor = pins
     f32 = np.float32
     umax32 = f32(umax)
+    shared = scheme == WENO5_SHARED
+    work = np.empty((4, ny + 1, nx + 1) if shared else (4, 1, 1), dtype=np.float32)
     base = cur
     tau = tau0
     for _ in range(n_steps):
@@ -122,13 +150,24 @@ def advance(bufs, cur, tau0, dt, n_steps, rk_order, scheme, tau_samples, u, v, u
             ua, va, ub, vb = u[k], v[k], u[k + 1], v[k + 1]
             phi, phi0, out = bufs[src], bufs[base], bufs[dst]
             c32, keep32, dt32, w32 = f32(c), f32(1.0 - c), f32(dt), f32(w)
-            for j in prange(ny):
-                for i in range(nx):
-                    vx = ua[j, i] + w32 * (ub[j, i] - ua[j, i])
-                    vy = va[j, i] + w32 * (vb[j, i] - va[j, i])
-                    out[j + g, i + g] = cell_update(
-                        phi, phi0, j + g, i + g, c32, keep32, dt32, vx, vy, umax32, scheme
-                    )
+            if shared:
+                _windows(phi, work)
+                for j in prange(ny):
+                    row, row0, res = phi[j + g], phi0[j + g], out[j + g]
+                    for i in range(nx):
+                        vx = ua[j, i] + w32 * (ub[j, i] - ua[j, i])
+                        vy = va[j, i] + w32 * (vb[j, i] - va[j, i])
+                        ham = lax_friedrichs(work[0, j, i], work[1, j, i + 1], work[2, j, i],
+                                             work[3, j + 1, i], vx, vy, umax32)  # fmt: skip
+                        res[i + g] = c32 * row0[i + g] + keep32 * (row[i + g] + dt32 * ham)
+            else:
+                for j in prange(ny):
+                    for i in range(nx):
+                        vx = ua[j, i] + w32 * (ub[j, i] - ua[j, i])
+                        vy = va[j, i] + w32 * (vb[j, i] - va[j, i])
+                        out[j + g, i + g] = cell_update(
+                            phi, phi0, j + g, i + g, c32, keep32, dt32, vx, vy, umax32, scheme
+                        )
             k, w = _bracket(tau_samples, tau + off_out)
             finish_stage(out, u[k], v[k], u[k + 1], v[k + 1], w, umax, land_r, land_c,
                          land_value, tgt_r, tgt_c, sd, nx_, ny_, floor, tau + off_out)  # fmt: skip
