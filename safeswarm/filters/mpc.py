@@ -63,7 +63,6 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Literal, NamedTuple
 
-import casadi as ca
 import numpy as np
 
 from safeswarm.config import SwarmParams
@@ -75,6 +74,12 @@ from safeswarm.filters.barriers import (
     polygon_projection,
 )
 from safeswarm.filters.base import FilterOutput, Observation, SafetyFilter, SolverInfo
+from safeswarm.filters.mpc_casadi import (
+    casadi_formulation,
+    formulation_parameters,
+    solve_linearised,
+    solve_nlp,
+)
 from safeswarm.filters.mpc_qp import (
     OSQPConic,
     PlanDuals,
@@ -86,8 +91,6 @@ from safeswarm.filters.mpc_qp import (
 from safeswarm.filters.optimising import OptimisingFilter, clip_speed
 
 __all__ = ["CandidatePlan", "MPCFilter"]
-
-_BIG = 1e20  # CasADi's "infinite" bound
 
 
 class CandidatePlan(NamedTuple):
@@ -220,93 +223,19 @@ class MPCFilter(OptimisingFilter):
             self._build_casadi(n)
 
     def _build_casadi(self, n: int) -> None:
-        """Symbolic problem with a fixed structure: pair constraints live in the K slots.
-
-        A slot is bound to a pair at each call through a selection row sel (+1 at i, -1 at j)
-        and the nominal relative positions, both parameters, so the sparsity never changes.
-        IPOPT gets the exact NLP; ``solver="casadi-osqp"`` the QP of its linearisation, whose
-        data (Hessian, gradient, Jacobian and row offsets at z = 0) ``_qp_data`` evaluates,
-        through CasADi's conic interface (OSQP plugin, warm-started in the primal only).
-        """
-        h, dt = self.horizon, self.dt
-        k_coll, k_conn = self._k_coll, self._k_conn
-        n_slots = k_coll + k_conn
-        u = ca.SX.sym("u", 2 * n * h)  # step-major: u[(k n + i) 2 + c]
-        # deviations of the positions from the nominal ones, in m/s: e_k = (q_k - q^_k) / dt.
-        # Scaled like u, they keep the QP well conditioned (metres would not).
-        e = ca.SX.sym("e", 2 * n * h)
-        s = ca.SX.sym("s", n_slots)
-        u_perf, u_nom = ca.SX.sym("u_perf", 2 * n), ca.SX.sym("u_nom", 2 * n * h)
-        sel = ca.SX.sym("sel", n_slots, n)
-        # per slot and step: nominal q_i - q_j (2) and, for the linear rows, a unit normal (2)
-        # and an offset (1): see _pair_geometry
-        rel_nom = ca.SX.sym("rel_nom", 2 * n_slots * h)
-        normal, offset = ca.SX.sym("normal", 2 * n_slots * h), ca.SX.sym("offset", n_slots * h)
-        umax = ca.SX.sym("umax", n)
-        exact = self.solver == "ipopt"
-        side = ca.DM(np.r_[np.ones(k_coll), -np.ones(k_conn)])  # +1: collision, -1: link
-        radius2 = ca.DM(np.r_[np.full(k_coll, self.r_coll**2), np.full(k_conn, self.r_conn**2)])
-
-        cost = 0
-        rows_dyn, rows_pair, rows_input = [], [], []
-        e_prev = ca.SX.zeros(2 * n)
-        for k in range(h):
-            block = slice(2 * n * k, 2 * n * (k + 1))
-            uk, ek = u[block], e[block]
-            cost += (1.0 if k == 0 else self.later_weight) * ca.sumsqr(uk - u_perf)
-            # q_{k+1} = q_k + dt (v^_k + u_k) with the nominal obeying the same currents:
-            # e_{k+1} = e_k + u_k - u^_k
-            rows_dyn.append(ek - e_prev - (uk - u_nom[block]))
-            e_prev = ek
-            dex, dey = ca.mtimes(sel, ek[0::2]), ca.mtimes(sel, ek[1::2])
-            if exact:  # |q_ij|^2 itself, scaled by the nominal distance
-                rn = rel_nom[2 * n_slots * k : 2 * n_slots * (k + 1)]
-                nx, ny = rn[0::2], rn[1::2]
-                dn = ca.sqrt(nx**2 + ny**2 + 1.0)  # +1 m: never 0
-                d2 = (nx + dt * dex) ** 2 + (ny + dt * dey) ** 2
-                rows_pair.append(side * (d2 - radius2) / (2 * dt * dn) + s)
-            else:  # a halfspace in the deviations, normal and offset from _pair_geometry
-                nk = normal[2 * n_slots * k : 2 * n_slots * (k + 1)]
-                rows_pair.append(
-                    nk[0::2] * dex + nk[1::2] * dey + offset[n_slots * k : n_slots * (k + 1)] + s
-                )
-            ux, uy = uk[0::2], uk[1::2]
-            if exact:
-                rows_input.append(ux**2 + uy**2 - umax**2)
-            else:
-                for nxm, nym in self.normals:
-                    rows_input.append(nxm * ux + nym * uy - umax * self.apothem)
-        # linear exact penalty plus a unit quadratic that regularises OSQP's ADMM iterations
-        cost += self.slack_weight * ca.sum1(s) + ca.sumsqr(s)
-        g = ca.vertcat(*rows_dyn, *rows_pair, *rows_input)
-        z = ca.vertcat(u, e, s)
-        geometry = rel_nom if exact else ca.vertcat(normal, offset)
-        p = ca.vertcat(u_perf, u_nom, ca.vec(sel), geometry, umax)
-        self._n_input_rows = g.size1() - n_slots * h - 2 * n * h
-        if exact:
-            nlp = {"x": z, "p": p, "f": cost, "g": g}
-            opts = {
-                "ipopt.print_level": 0,
-                "print_time": False,
-                "ipopt.sb": "yes",
-                "ipopt.max_iter": 200,
-            }
-            self._nlp = ca.nlpsol("mpc_nlp", "ipopt", nlp, opts)
+        """The CasADi formulation of :mod:`~safeswarm.filters.mpc_casadi` for N vessels:
+        IPOPT's NLP (``_nlp``) or the linearised QP's data (``_qp_data``) and CasADi's OSQP
+        plugin (``_conic``)."""
+        problem = casadi_formulation(
+            n, self.horizon, self.dt, self._k_coll, self._k_conn, self.r_coll, self.r_conn,
+            self.later_weight, self.slack_weight, self.normals, self.apothem, self.eps,
+            exact=self.solver == "ipopt",
+        )  # fmt: skip
+        self._n_input_rows = problem.n_input_rows
+        if problem.exact:
+            self._nlp = problem.solver
         else:
-            hess = ca.hessian(cost, z)[0]
-            jac = ca.jacobian(g, z)
-            zero = ca.DM.zeros(z.size1())
-            # the cost's linear part and the rows' offsets are their values at z = 0
-            data = [hess, ca.gradient(cost, z), jac, g]
-            self._qp_data = ca.Function(
-                "mpc_qp_data", [p], [ca.substitute(x, z, zero) for x in data]
-            )
-            osqp_opts = {"verbose": False, "eps_abs": self.eps, "eps_rel": self.eps,
-                         "polish": True, "max_iter": 20000}  # fmt: skip
-            opts = {"print_time": False, "error_on_fail": False, "osqp": osqp_opts}
-            self._conic = ca.conic(
-                "mpc_qp", "osqp", {"h": hess.sparsity(), "a": jac.sparsity()}, opts
-            )
+            self._qp_data, self._conic = problem.qp_data, problem.solver
 
     # ---- the filter ----------------------------------------------------------------------
     def reset(self, obs: Observation) -> None:
@@ -427,57 +356,26 @@ class MPCFilter(OptimisingFilter):
 
     def _solve_casadi(self, obs, q, q_nom, u_perf, u_nom, u_max, slots, active, dropped):
         """IPOPT on the exact NLP or CasADi's OSQP on its linearisation (all K slots)."""
-        n = self._n
         p = self._casadi_parameters(q, q_nom, u_perf, u_nom, u_max, slots, active)
-        n_dyn = 2 * n * self.horizon
-        n_slots = slots.shape[0]
-        pair_lb = np.where(np.tile(active, self.horizon), 0.0, -_BIG)
-        lbg = np.concatenate([np.zeros(n_dyn), pair_lb, np.full(self._n_input_rows, -_BIG)])
-        ubg = np.concatenate(
-            [np.zeros(n_dyn), np.full(pair_lb.size, _BIG), np.zeros(self._n_input_rows)]
-        )
-        n_u = n_dyn
-        u_box = np.repeat(np.tile(u_max, self.horizon), 2)
-        lbx = np.concatenate([-u_box, np.full(n_u, -_BIG), np.zeros(n_slots)])
-        ubx = np.concatenate([u_box, np.full(n_u, _BIG), np.full(n_slots, _BIG)])
-        x0 = np.concatenate([u_nom.ravel(), np.zeros(n_u), np.zeros(n_slots)])
         if self.solver == "ipopt":
-            sol = self._nlp(x0=x0, p=p, lbg=lbg, ubg=ubg, lbx=lbx, ubx=ubx)
-            stats = self._nlp.stats()
+            z, stats = solve_nlp(self._nlp, p, self._n_input_rows, active, u_nom, u_max)
         else:
-            hess, lin, jac, offset = self._qp_data(p)
-            off = np.asarray(offset).ravel()
-            sol = self._conic(
-                h=hess, g=lin, a=jac, lba=lbg - off, uba=ubg - off, lbx=lbx, ubx=ubx, x0=x0
-            )
-            stats = self._conic.stats()
+            z, stats = solve_linearised(self._qp_data, self._conic, p, self._n_input_rows,
+                                        active, u_nom, u_max)  # fmt: skip
         if not stats.get("success", False):
             return self._fail(obs, u_perf, str(stats.get("return_status", "failed")))
-        z = np.asarray(sol["x"]).ravel()
-        plan = clip_speed(z[:n_u].reshape(self.horizon, n, 2), u_max)
+        n_u = 2 * self._n * self.horizon
+        plan = clip_speed(z[:n_u].reshape(self.horizon, self._n, 2), u_max)
         self._plan = plan
         status = str(stats.get("return_status", ""))
         return self._solved_output(plan, z[2 * n_u :], u_perf, u_max, slots, active, dropped,
                                    status, stats.get("iter_count"))  # fmt: skip
 
     def _casadi_parameters(self, q, q_nom, u_perf, u_nom, u_max, slots, active) -> np.ndarray:
-        """The CasADi formulation's parameter vector (u_perf, u^, sel, geometry, U_max)."""
-        n = self._n
-        n_slots = slots.shape[0]
-        sel = np.zeros((n_slots, n))
-        rows = np.arange(n_slots)
-        sel[rows, slots[:, 0]] = 1.0
-        sel[rows, slots[:, 1]] = -1.0
-        sel[~active] = 0.0
-        return np.concatenate(
-            [
-                u_perf.ravel(),
-                u_nom.ravel(),
-                sel.ravel(order="F"),
-                self._pair_geometry(q, q_nom, slots, active),
-                u_max,
-            ]
-        )
+        """The CasADi formulation's parameter vector
+        (:func:`~safeswarm.filters.mpc_casadi.formulation_parameters`)."""
+        geometry = self._pair_geometry(q, q_nom, slots, active)
+        return formulation_parameters(u_perf, u_nom, slots, active, geometry, u_max)
 
     def _solved_output(self, plan, slack, u_perf, u_max, slots, active, dropped, status,
                        iterations) -> FilterOutput:  # fmt: skip
