@@ -168,7 +168,8 @@ def test_matches_scipy_regular_grid_interpolator_on_random_data():
 @pytest.mark.parametrize("kind", ["uniform", "stretched", "random"])
 def test_compiled_cell_lookup_is_searchsorted(kind):
     """The O(1) guess-and-walk look-up gives searchsorted's cell and weight exactly, on
-    uniform, smoothly stretched and irregular axes, at nodes, between and at the ends."""
+    uniform, smoothly stretched and irregular axes, at nodes, between, beyond both ends
+    and for NaN."""
     from safeswarm.ocean.grid import _cell, _locate
 
     rng = np.random.default_rng(3)
@@ -179,11 +180,13 @@ def test_compiled_cell_lookup_is_searchsorted(kind):
         axis = np.sinh(np.linspace(-2.0, 3.0, n)) * 1e4
     else:
         axis = np.cumsum(rng.exponential(1.0, n) ** 3 + 1e-6)
-    s = np.concatenate([axis, rng.uniform(axis[0], axis[-1], 2000), axis[[0, -1]]])
+    span = axis[-1] - axis[0]
+    s = np.concatenate([axis, rng.uniform(axis[0], axis[-1], 2000),
+                        [axis[0] - span, axis[-1] + span, np.nan]])  # fmt: skip
     i_ref, w_ref = _locate(axis, s)
     got = np.array([_cell(axis, float(v)) for v in s])
     np.testing.assert_array_equal(got[:, 0].astype(int), i_ref)
-    np.testing.assert_array_equal(got[:, 1], w_ref)
+    np.testing.assert_array_equal(got[:, 1], w_ref)  # NaN where s is NaN, in both
 
 
 def test_advect_equals_the_rk4_loop_on_velocity():

@@ -55,22 +55,24 @@ def _locate(axis: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 @njit(cache=True)
 def _cell(axis: np.ndarray, s: float) -> tuple[int, float]:
-    """Numba twin of :func:`_locate` for one coordinate clamped to the axis.
+    """Numba twin of :func:`_locate` for one coordinate.
 
     The index is searchsorted's (the last i with axis[i] <= s, clipped to [0, n-2]), found
     by walking from the uniform-spacing guess: O(1) on the near-uniform axes of gridded
     data, still exact on any increasing axis.
     """
     n = axis.size
-    if not (axis[0] <= s <= axis[n - 1]):  # NaN: searchsorted puts it last
+    if s < axis[0]:
+        i = 0
+    elif not s < axis[n - 1]:  # at or beyond the last node, or NaN (searchsorted: last)
         i = n - 2
-        return i, (s - axis[i]) / (axis[i + 1] - axis[i])
-    i = min(int((s - axis[0]) / (axis[n - 1] - axis[0]) * (n - 1)), n - 1)
-    while i < n - 1 and axis[i + 1] <= s:
-        i += 1
-    while i > 0 and axis[i] > s:
-        i -= 1
-    i = min(i, n - 2)
+    else:
+        i = int((s - axis[0]) / (axis[n - 1] - axis[0]) * (n - 1))
+        while i < n - 1 and axis[i + 1] <= s:
+            i += 1
+        while i > 0 and axis[i] > s:
+            i -= 1
+        i = min(i, n - 2)
     return i, (s - axis[i]) / (axis[i + 1] - axis[i])
 
 

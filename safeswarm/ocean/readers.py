@@ -131,9 +131,8 @@ def open_copernicus(paths: Source | Sequence[Source]) -> xr.Dataset:
     ----------
     paths
         One NetCDF file or opened Dataset, or a sequence of them (concatenated along
-        time). Each holds ``uo``,
-        ``vo`` (or, for the merged-uv product, ``utotal``, ``vtotal``) on
-        (time, depth, latitude, longitude), float32 with NaN on land.
+        time). Each holds ``uo``, ``vo`` (or, for the merged-uv product, ``utotal``,
+        ``vtotal``) on (time, depth, latitude, longitude), float32 with NaN on land.
 
     Returns the same canonical Dataset, merges or refuses overlapping files in the same way
     and raises the same errors as :func:`open_hycom`.
