@@ -300,3 +300,21 @@ def test_tube_gradient_kernel_matches_the_reference_inside_on_edges_and_outside(
         for tt in (0.0, 37.0, 60.0, 199.0, 200.0):
             want = _reference_gradient(value.astype(float), t, x, y, 500.0, tt, xy)
             np.testing.assert_allclose(tube.gradient(tt, xy), want, rtol=1e-12, atol=1e-15)
+
+
+def test_compiled_control_is_the_normalised_gradient_bit_for_bit(still_tube):
+    """control = -u_max g / |g| from gradient(), 0 where g vanishes (a flat value slab),
+    exactly, at random points and times (between outputs and at them)."""
+    rng = np.random.default_rng(4)
+    x, y = still_tube.ds["x"].values, still_tube.ds["y"].values
+    xy = np.column_stack([rng.uniform(x[0] - 500, x[-1] + 500, 200),
+                          rng.uniform(y[0] - 500, y[-1] + 500, 200)])  # fmt: skip
+    ds = still_tube.ds.copy(deep=True)
+    ds["value"][-1] = 7.0  # a flat last slab: zero gradient at t_end
+    for tube in (still_tube, ValueTube(ds)):
+        for t in (tube.t0, tube.t0 + 1234.5, tube.times[7], tube.t_end):
+            g = tube.gradient(t, xy)
+            norm = np.hypot(g[:, 0], g[:, 1])
+            scale = np.divide(-tube.u_max, norm, out=np.zeros_like(norm), where=norm > 0)
+            np.testing.assert_array_equal(tube.control(t, xy), g * scale[:, None])
+    assert np.all(ValueTube(ds).control(ds["time"].values[-1], xy) == 0.0)

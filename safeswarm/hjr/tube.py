@@ -53,6 +53,19 @@ def _gradient_kernel(slab0, slab1, w, x0, y0, dx, xy):
     return out
 
 
+@njit(cache=True)
+def _control_kernel(slab0, slab1, w, x0, y0, dx, xy, u_max):
+    """-u_max g / |g| with g = :func:`_gradient_kernel` at xy (0 where g = 0): the
+    normalisation of :meth:`ValueTube.control` in the same operations, one call."""
+    g = _gradient_kernel(slab0, slab1, w, x0, y0, dx, xy)
+    for p in range(g.shape[0]):
+        norm = np.hypot(g[p, 0], g[p, 1])
+        scale = -u_max / norm if norm > 0 else 0.0
+        g[p, 0] *= scale
+        g[p, 1] *= scale
+    return g
+
+
 class ValueTube:
     """A solved value function; built by :func:`safeswarm.hjr.solve`.
 
@@ -105,8 +118,8 @@ class ValueTube:
                 f"t = {t:.6g} s is outside the tube's time range [{self._t[0]:.6g}, "
                 f"{self._t[-1]:.6g}] s"
             )
-        k = int(np.clip(np.searchsorted(self._t, t, side="right") - 1, 0, self._t.size - 2))
-        w = float(np.clip((t - self._t[k]) / (self._t[k + 1] - self._t[k]), 0.0, 1.0))
+        k = min(max(int(np.searchsorted(self._t, t, side="right")) - 1, 0), self._t.size - 2)
+        w = min(max(float((t - self._t[k]) / (self._t[k + 1] - self._t[k])), 0.0), 1.0)
         return k, w
 
     def _cells(self, xy: np.ndarray):
@@ -179,7 +192,7 @@ class ValueTube:
 
         Positions outside the grid use the gradient at the nearest grid point.
         """
-        g = self.gradient(t, xy)
-        norm = np.hypot(g[:, 0], g[:, 1])
-        scale = np.divide(-self.u_max, norm, out=np.zeros_like(norm), where=norm > 0)
-        return g * scale[:, None]
+        xy = self._points(xy)
+        k, w = self._time_weights(t)
+        return _control_kernel(self._v[k], self._v[k + 1], w, self._x[0], self._y[0], self._dx,
+                               np.ascontiguousarray(xy), self.u_max)  # fmt: skip
