@@ -128,6 +128,15 @@ def _indicators(v1: float, v2: float, v3: float, v4: float, v5: float):
 
 
 @njit(cache=True, inline="always")
+def _candidates(v1: float, v2: float, v3: float, v4: float, v5: float):
+    """The ENO candidates q1, q2, q3 of the window (v1..v5), the formulas of :func:`weno5`."""
+    q1 = _THIRD * v1 - _SEVEN6 * v2 + _ELEVEN6 * v3
+    q2 = _FIVE6 * v3 - _SIXTH * v2 + _THIRD * v4
+    q3 = _THIRD * v3 + _FIVE6 * v4 - _SIXTH * v5
+    return q1, q2, q3
+
+
+@njit(cache=True, inline="always")
 def weno5(v1: float, v2: float, v3: float, v4: float, v5: float) -> float:
     """Fifth-order WENO one-sided derivative from five consecutive differences.
 
@@ -149,9 +158,7 @@ def weno5(v1: float, v2: float, v3: float, v4: float, v5: float) -> float:
     a1 = _D1 / (r1 * r1)
     a2 = _D2 / (r2 * r2)
     a3 = _D3 / (r3 * r3)
-    q1 = _THIRD * v1 - _SEVEN6 * v2 + _ELEVEN6 * v3
-    q2 = _FIVE6 * v3 - _SIXTH * v2 + _THIRD * v4
-    q3 = _THIRD * v3 + _FIVE6 * v4 - _SIXTH * v5
+    q1, q2, q3 = _candidates(v1, v2, v3, v4, v5)
     return (a1 * q1 + a2 * q2 + a3 * q3) / (a1 + a2 + a3)
 
 
@@ -188,15 +195,11 @@ def weno5_window(v1: float, v2: float, v3: float, v4: float, v5: float) -> tuple
     g3 = _ONE / (r3 * r3)
     a1 = _D1 * g1
     a3 = _D3 * g3
-    q1 = _THIRD * v1 - _SEVEN6 * v2 + _ELEVEN6 * v3
-    q2 = _FIVE6 * v3 - _SIXTH * v2 + _THIRD * v4
-    q3 = _THIRD * v3 + _FIVE6 * v4 - _SIXTH * v5
+    q1, q2, q3 = _candidates(v1, v2, v3, v4, v5)
     minus = (a1 * q1 + a2 * q2 + a3 * q3) / (a1 + a2 + a3)
     b1 = _D1 * g3
     b3 = _D3 * g1
-    p1 = _THIRD * v5 - _SEVEN6 * v4 + _ELEVEN6 * v3
-    p2 = _FIVE6 * v3 - _SIXTH * v4 + _THIRD * v2
-    p3 = _THIRD * v3 + _FIVE6 * v2 - _SIXTH * v1
+    p1, p2, p3 = _candidates(v5, v4, v3, v2, v1)
     plus = (b1 * p1 + a2 * p2 + b3 * p3) / (b1 + a2 + b3)
     return minus, plus
 
