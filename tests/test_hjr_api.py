@@ -318,3 +318,47 @@ def test_compiled_control_is_the_normalised_gradient_bit_for_bit(still_tube):
             scale = np.divide(-tube.u_max, norm, out=np.zeros_like(norm), where=norm > 0)
             np.testing.assert_array_equal(tube.control(t, xy), g * scale[:, None])
     assert np.all(ValueTube(ds).control(ds["time"].values[-1], xy) == 0.0)
+
+
+def test_flat_target_interior_holds_the_target_level_and_gives_no_control_inside():
+    big = Disk(TARGET.center, 8_000.0)
+    flat = solve(UniformFlow(), SMALL, big, 1000.0, 48 * HOUR, U_MAX, target_interior="flat")
+    profile = solve(UniformFlow(), SMALL, big, 1000.0, 48 * HOUR, U_MAX)
+    nodes = SMALL.nodes()
+    sd = big.signed_distance(nodes).reshape(SMALL.shape)
+    inside = sd < 0
+    times = flat.ds["time"].values
+    for k in (0, 20, 48):  # V = -(T - t) on the whole disk
+        level = -(flat.t_end - times[k])
+        np.testing.assert_allclose(flat.ds["value"].values[k][inside], level, rtol=1e-6)
+    # deep inside (more than 3 cells from the circle) the gradient vanishes: no control
+    deep = nodes[(sd < -3 * SMALL.dx).ravel()]
+    assert deep.shape[0] > 0
+    assert np.all(flat.control(1000.0, deep) == 0.0)
+    assert np.all(np.hypot(*profile.control(1000.0, deep).T) > 0.99 * U_MAX)
+    # outside the disk the time to reach is the still-water distance, to within a cell for
+    # the flat interior (its first water cells outside see a level, not a sloped, inside)
+    far = np.array([[20_000.0, 35_000.0], [35_000.0, 20_000.0]])
+    np.testing.assert_allclose(profile.time_to_reach(1000.0, far), 7000.0 / U_MAX, atol=400.0)
+    np.testing.assert_allclose(flat.time_to_reach(1000.0, far), 7000.0 / U_MAX,
+                               atol=SMALL.dx / U_MAX)  # fmt: skip
+    assert flat.settings.target_interior == "flat"
+    assert ValueTube(flat.ds.copy()).settings == flat.settings
+    assert flat.settings != profile.settings
+    with pytest.raises(ValueError, match="target_interior"):
+        solve(UniformFlow(), SMALL, TARGET, 0.0, HOUR, U_MAX, target_interior="hollow")
+
+
+def test_a_non_finite_value_stops_the_solve_with_an_error_naming_it(monkeypatch):
+    import safeswarm.hjr.solver as solver
+
+    real = solver.advance
+
+    def poisoned(bufs, cur, *args):
+        cur = real(bufs, cur, *args)
+        bufs[cur, 10, 12] = np.nan  # one water cell of the next output slice
+        return cur
+
+    monkeypatch.setattr(solver, "advance", poisoned)
+    with pytest.raises(FloatingPointError, match=r"not finite at 1 water cell\(s\) at t = "):
+        solve(UniformFlow(), SMALL, TARGET, 0.0, 3 * HOUR, U_MAX)

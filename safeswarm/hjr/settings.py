@@ -2,10 +2,11 @@
 
 :class:`HJSettings` holds everything about a solve that is not the problem itself (the field,
 the box, the target, the times and the speed): grid spacing, spatial scheme, Runge–Kutta
-order, CFL number, the field's sampling interval and the approach-speed floor of the target
-profile. :func:`~safeswarm.hjr.solve` records them in the tube's attributes and
-:attr:`ValueTube.settings <safeswarm.hjr.tube.ValueTube.settings>` reads them back, so "was
-this tube solved the way I would solve it" is ``tube.settings == settings``.
+order, CFL number, the field's sampling interval, the approach-speed floor of the target
+profile and how the target's interior is pinned. :func:`~safeswarm.hjr.solve` records them in
+the tube's attributes and :attr:`ValueTube.settings <safeswarm.hjr.tube.ValueTube.settings>`
+reads them back, so "was this tube solved the way I would solve it" is
+``tube.settings == settings``.
 """
 
 from __future__ import annotations
@@ -17,7 +18,10 @@ from typing import Any
 
 from safeswarm.hjr.schemes import SCHEMES
 
-__all__ = ["HJSettings", "check_positive"]
+__all__ = ["TARGET_INTERIORS", "HJSettings", "check_positive"]
+
+#: How the values inside the target are pinned (:attr:`HJSettings.target_interior`).
+TARGET_INTERIORS: tuple[str, ...] = ("profile", "flat")
 
 
 @dataclass(frozen=True)
@@ -42,6 +46,13 @@ class HJSettings:
     approach_floor : float
         Floor f in (0, 1] of the approach speed max(u_max - v . n, f u_max) of the target
         profile.
+    target_interior : {"profile", "flat"}
+        Values pinned inside the target. "profile": V = sd / max(u_max - v . n, f u_max)
+        - (T - t), which decreases toward the centre, so the optimal control keeps pulling a
+        vessel inside the target toward its centre. "flat": V = -(T - t) on the whole disk
+        (the original research code's multi-time reachability resets every interior value
+        to the target level), so grad V = 0 and the control is 0 deep inside the target
+        (a vessel that arrived drifts until it nears the boundary again).
     """
 
     dx: float | None = None
@@ -50,6 +61,7 @@ class HJSettings:
     cfl: float = 0.75
     sample_interval: float = 3600.0
     approach_floor: float = 0.2
+    target_interior: str = "profile"
 
     def __post_init__(self) -> None:
         if self.scheme not in SCHEMES:
@@ -66,6 +78,10 @@ class HJSettings:
             raise ValueError(f"cfl: must lie in (0, 1], got {self.cfl!r}")
         if not (0.0 < self.approach_floor <= 1.0):
             raise ValueError(f"approach_floor: must lie in (0, 1], got {self.approach_floor!r}")
+        if self.target_interior not in TARGET_INTERIORS:
+            raise ValueError(
+                f"target_interior: expected one of {TARGET_INTERIORS}, got {self.target_interior!r}"
+            )
 
     def solver_kwargs(self) -> dict[str, Any]:
         """The keyword arguments of :func:`~safeswarm.hjr.solve` these settings fix (all but
@@ -90,6 +106,8 @@ class HJSettings:
             cfl=float(attrs["cfl"]),
             sample_interval=float(attrs["sample_interval"]),
             approach_floor=float(attrs["approach_floor"]),
+            # tubes written before the option existed have the profile interior
+            target_interior=str(attrs.get("target_interior", "profile")),
         )
 
 

@@ -142,6 +142,11 @@ class _Samples:
         self.rate[k] = np.float32(top) + self._umax2
         self.seconds += time.perf_counter() - start
 
+    @property
+    def stored(self) -> int:
+        """How many samples are stored (0..stored-1)."""
+        return self._stored
+
     def wait(self, k: int) -> None:
         """Block until samples 0..k are stored (k is clipped to the last sample)."""
         k = min(k, self._times.size - 1)
@@ -156,12 +161,26 @@ class _Samples:
                 raise self._error or RuntimeError("field sampling stopped early")
 
 
-def _pins(grid: Grid, target: Disk, land: np.ndarray, approach_floor: float):
+def _check_finite(
+    values: np.ndarray, land: np.ndarray, t: float, n: int, dt: float, samples: _Samples
+) -> None:
+    """``FloatingPointError`` if a water cell of the value slice at time ``t`` is not finite."""
+    bad = ~np.isfinite(values) & ~land
+    if np.any(bad):
+        raise FloatingPointError(
+            f"HJ solve: the value function is not finite at {int(bad.sum())} water cell(s) at "
+            f"t = {t:.6g} s, after {n} step(s) of dt = {dt:.6g} s (largest CFL rate of the "
+            f"samples so far {float(np.max(samples.rate[: samples.stored])):.6g} cells/s)"
+        )
+
+
+def _pins(grid: Grid, target: Disk, land: np.ndarray, approach_floor: float, interior: str):
     """Signed distance [cells] on the grid and the pinned cells for :func:`advance`.
 
     Returns (sd, pins) with pins = (land_rows, land_cols, land_value, target_rows,
     target_cols, target_sd, target_nx, target_ny, floor). The obstacle value exceeds every
-    initial value, so that no optimal path ends on land.
+    initial value, so that no optimal path ends on land. With ``interior`` "flat" the target
+    cells are pinned with sd = 0, i.e. to the target level -u_max tau.
     """
     nodes = grid.nodes()
     sd = (target.signed_distance(nodes) / grid.dx).reshape(grid.shape)
@@ -181,7 +200,7 @@ def _pins(grid: Grid, target: Disk, land: np.ndarray, approach_floor: float):
         land_value,
         tgt_r,
         tgt_c,
-        sd[inside],
+        np.zeros(tgt_r.size) if interior == "flat" else sd[inside],
         np.ascontiguousarray(normal[:, 0]),
         np.ascontiguousarray(normal[:, 1]),
         float(approach_floor),
@@ -203,6 +222,7 @@ def solve(
     cfl: float = 0.75,
     sample_interval: float = 3600.0,
     approach_floor: float = 0.2,
+    target_interior: str = "profile",
     threads: int = 1,
 ) -> ValueTube:
     """Solve the multi-time reachability problem on ``grid`` over [t0, t0 + horizon].
@@ -236,6 +256,10 @@ def solve(
         Spacing [s] of the field samples, interpolated linearly in time (default 1 h).
     approach_floor : float
         Floor f of the approach speed max(u_max - v . n, f u_max) in the target profile.
+    target_interior : {"profile", "flat"}
+        "profile": the target cells hold the profile above; "flat": they hold the target
+        level V = -(T - t), as the original research code (see
+        :class:`~safeswarm.hjr.settings.HJSettings`).
     threads : int
         numba threads for the stage sweeps (rows in parallel). The default is 1: on the
         2-vCPU machine this was built on, a second thread gave no speed-up and, with numba's
@@ -248,9 +272,16 @@ def solve(
     ValueTube
         V on (time, y, x); ``tube.ds.attrs`` records ``n_steps``, ``solve_seconds`` and
         ``sample_seconds`` (time spent sampling the field, overlapped with the stepping).
+
+    Raises
+    ------
+    FloatingPointError
+        If a value on a water cell is not finite after a step (checked at every output
+        time); the message names the time, the number of cells and the CFL state.
     """
     start = time.perf_counter()
-    settings = HJSettings(grid.dx, scheme, rk_order, cfl, sample_interval, approach_floor)
+    settings = HJSettings(grid.dx, scheme, rk_order, cfl, sample_interval, approach_floor,
+                          target_interior)  # fmt: skip
     scheme_id = SCHEMES[scheme][0]
     rk_order, sample_interval = settings.rk_order, settings.sample_interval
     horizon = check_positive(horizon, "horizon")
@@ -276,7 +307,7 @@ def solve(
     if np.all(land):
         raise ValueError("grid: every cell is land")
 
-    sd, pins = _pins(grid, target, land, approach_floor)
+    sd, pins = _pins(grid, target, land, approach_floor, target_interior)
     n_samples = math.ceil(horizon / sample_interval - 1e-9) + 1
     tau_samples = np.linspace(0.0, horizon, n_samples)  # backward time, increasing
     umax_c = u_max / grid.dx
@@ -308,6 +339,7 @@ def solve(
                               u, v, umax_c, pins)  # fmt: skip
                 values[n_out - 1 - k] = bufs[cur, GHOST:-GHOST, GHOST:-GHOST] * to_seconds
                 n_steps += n
+                _check_finite(values[n_out - 1 - k], land, t_end - tau_out[k], n, dt, samples)
     finally:
         numba.set_num_threads(previous_threads)
 
