@@ -52,6 +52,7 @@ substep = 60.0
 [planner]
 dx = 5000.0
 scheme = "eno2"
+target_interior = "flat"
 """
 
 
@@ -68,7 +69,9 @@ def test_toml_spec_is_parsed_once_into_frozen_dataclasses(tmp_path):
     assert spec.filters[1] == FilterSpec("lisic", (("length_scale", 500.0),), "lisic-500m")
     assert [f.key for f in spec.filters] == ["passthrough", "lisic-500m"]
     assert spec.swarm == SwarmParams(r_com=8000.0)
-    assert spec.sim.dt == 300.0 and spec.planner == PlannerSpec(dx=5000.0, scheme="eno2")
+    assert spec.sim.dt == 300.0
+    assert spec.planner == PlannerSpec(dx=5000.0, scheme="eno2", target_interior="flat")
+    assert spec.planner.hj(4000.0).target_interior == "flat"
     # the stored form (spec.json) gives back an equal spec
     assert spec_from_dict(json.loads(json.dumps(spec.to_dict()))) == spec
     assert spec_from_dict(StudySpec().to_dict()) == StudySpec()
@@ -136,6 +139,10 @@ def test_bad_spec_entries_are_rejected_with_their_name(data, message):
             "planner.scheme: unknown scheme 'weno3'; known: ['eno2'",
         ),
         ({"planner": {"scheme": 5}}, "planner.scheme: expected a string, got 5"),
+        (
+            {"planner": {"target_interior": "hollow"}},
+            "planner.target_interior: expected one of ['profile', 'flat'], got 'hollow'",
+        ),
         ({"planner": {"horizon": 1e300}}, "planner.horizon: 1e+300 s is longer than the longest"),
     ],
 )

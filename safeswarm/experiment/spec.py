@@ -41,7 +41,7 @@ from typing import Any
 
 from safeswarm.config import SimSettings, SwarmParams, is_number
 from safeswarm.hjr.schemes import SCHEMES
-from safeswarm.hjr.settings import HJSettings
+from safeswarm.hjr.settings import TARGET_INTERIORS, HJSettings
 
 __all__ = [
     "MAX_HOURS",
@@ -186,12 +186,17 @@ class PlannerSpec:
         "eno2", "upwind1").
     horizon : float or None
         Tube length [s], at most :data:`MAX_HOURS` h; None: the mission duration.
+    target_interior : {"profile", "flat"}
+        Values inside the target (:class:`~safeswarm.hjr.settings.HJSettings`): "profile"
+        pulls vessels inside the target toward its centre, "flat" (the original code's) does
+        not steer them once they are well inside.
     """
 
     dx: float | None = None
     margin: float = 100_000.0
     scheme: str = "weno5"
     horizon: float | None = None
+    target_interior: str = "profile"
 
     def __post_init__(self) -> None:
         for name in ("dx", "margin", "horizon"):
@@ -211,11 +216,17 @@ class PlannerSpec:
             raise StudyError(
                 f"planner.scheme: unknown scheme {self.scheme!r}; known: {sorted(SCHEMES)}"
             )
+        if self.target_interior not in TARGET_INTERIORS:
+            raise StudyError(
+                f"planner.target_interior: expected one of {list(TARGET_INTERIORS)}, got "
+                f"{self.target_interior!r}"
+            )
 
     def hj(self, default_dx: float) -> HJSettings:
-        """The planner's :class:`HJSettings`: ``dx`` (else ``default_dx``, the world's) and
-        ``scheme``; the other settings are the solver's defaults."""
-        return HJSettings(dx=self.dx if self.dx is not None else default_dx, scheme=self.scheme)
+        """The planner's :class:`HJSettings`: ``dx`` (else ``default_dx``, the world's),
+        ``scheme`` and ``target_interior``; the other settings are the solver's defaults."""
+        return HJSettings(dx=self.dx if self.dx is not None else default_dx, scheme=self.scheme,
+                          target_interior=self.target_interior)  # fmt: skip
 
     def to_dict(self) -> dict[str, Any]:
         return {
