@@ -20,6 +20,7 @@ import pandas as pd
 from scipy import stats as sps
 from statsmodels.stats.proportion import proportion_confint
 
+from analysis.paper_code import write_paper_code_summary
 from analysis.paper_numbers import (
     PAPER_CLAIMS,
     PAPER_LABELS,
@@ -592,6 +593,7 @@ def write_report(
         "## Regenerate\n\n```bash\n" + command + "\n```\n",
     ]
     out.mkdir(parents=True, exist_ok=True)
+    write_paper_code_summary(run.results, out)  # summary_paper_code.csv, if the runs have it
     path = out / "README.md"
     path.write_text("\n".join(sections))
     return path

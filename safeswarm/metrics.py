@@ -203,6 +203,18 @@ METRICS: MappingProxyType[str, Metric] = _registry(
         "energy_implication_ok_fraction", "-", "float", "energy implication ok",
         "Eq. 10 ⇒ dH_i/dt ≤ 0", source="runner", percent=True, optional=True,
     ),
+    Metric(
+        "energy_predicted_steps_fraction", "-", "float", "steps with Eq. 10 fleet-wide",
+        "Eq. 10 holds for all vessels", source="runner", percent=True, optional=True,
+    ),
+    Metric(
+        "energy_predicted_decreased_fraction", "-", "float", "predicted steps where H fell",
+        "H fell | Eq. 10 fleet-wide", source="runner", percent=True, optional=True,
+    ),
+    Metric(
+        "energy_steps_decreased_fraction", "-", "float", "steps where H fell",
+        "H fell (steps without edge changes)", source="runner", percent=True, optional=True,
+    ),
     Metric("hj_reused", "bool", "indicator", "HJ tube reused", source="runner"),
     Metric(
         "filter_ms_per_step", "ms", "float", "filter ms/step", "filter time per step",

@@ -32,13 +32,19 @@ from safeswarm.experiment import (
 
 DATA = Path(__file__).parent / "data"
 FILTER_NAMES = ("passthrough", "reactive", "lisic", "cbf", "mpc")
+#: Every filter as the rows were written: RC with its potential weighted k1 U_max (issue 16
+#: made the original's k1 / U_max the default).
+FILTERS = tuple(
+    FilterSpec(name, (("weighting", "u_max"),) if name == "reactive" else ())
+    for name in FILTER_NAMES
+)
 
 #: The studies by world. The double-gyre fleets start 6 km apart (close to R_com) with a
 #: daily-issued forecast, so that the optimising filters solve, not only skip.
 SPECS: dict[str, StudySpec] = {
     "double-gyre": StudySpec(
         world=WorldSpec("double-gyre", (("daily_forecasts", True), ("spacing", 6000.0))),
-        filters=tuple(FilterSpec(name) for name in FILTER_NAMES),
+        filters=FILTERS,
         n_missions=2,
         n_agents=6,
         hours=30.0,
@@ -47,7 +53,7 @@ SPECS: dict[str, StudySpec] = {
     ),
     "gulf": StudySpec(
         world=WorldSpec("gulf"),
-        filters=tuple(FilterSpec(name) for name in FILTER_NAMES),
+        filters=FILTERS,
         n_missions=2,
         n_agents=8,
         hours=24.0,

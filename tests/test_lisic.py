@@ -7,7 +7,9 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from safeswarm.config import SwarmParams
-from safeswarm.filters import LISIC, Observation
+from safeswarm.filters import LISIC, Observation, lisic_blend
+from safeswarm.filters.lisic import full_thrust
+from safeswarm.graph import initial_edges
 
 P = SwarmParams()
 
@@ -159,3 +161,61 @@ def test_bad_use_is_rejected():
         LISIC(P, length_scale=0.0)
     with pytest.raises(ValueError, match="clip_distance"):
         LISIC(P, clip_distance=5000.0)
+
+
+def test_full_thrust_applies_u_max_in_the_direction_of_the_blend():
+    rng = np.random.default_rng(7)
+    params = SwarmParams(u_max=rng.uniform(0.05, 0.2, 20))
+    q = rng.uniform(0, 40e3, (20, 2))  # sparse: c1 between 0.3 and 1
+    u_perf = _random_heading(rng, 20, params.u_max) * rng.uniform(0, 1, (20, 1))
+    _, blend = _run(q, u_perf, params)
+    _, full = _run(q, u_perf, params, thrust="full")
+    w = blend.u
+    assert np.all(np.hypot(*w.T) > 0)
+    np.testing.assert_allclose(np.hypot(*full.u.T), params.u_max, rtol=1e-15)
+    cross = w[:, 0] * full.u[:, 1] - w[:, 1] * full.u[:, 0]
+    np.testing.assert_allclose(cross, 0.0, atol=1e-16)
+    assert np.all(np.einsum("nc,nc->n", w, full.u) > 0)
+    np.testing.assert_array_equal(full.weight, blend.weight)  # c1 recorded in both modes
+    np.testing.assert_allclose(full.info.thrust_scale, params.u_max / np.hypot(*w.T), rtol=1e-15)
+    np.testing.assert_array_equal(blend.info.thrust_scale, 1.0)
+    assert np.min(np.hypot(*w.T) / params.u_max) < 0.6  # the blend shrank somewhere
+
+
+def test_blend_is_the_default_and_unchanged_bit_for_bit():
+    """The default applies the blend formula itself (as before the thrust option)."""
+    rng = np.random.default_rng(8)
+    q = rng.uniform(0, 15e3, (10, 2))
+    u_perf = _random_heading(rng, 10, P.u_max)
+    f, default = _run(q, u_perf)
+    _, blend = _run(q, u_perf, thrust="blend")
+    g = f.potential.tension_gradient(q, initial_edges(q, P.r_com))
+    formula_u, formula_c1 = lisic_blend(g, u_perf, P.u_max_array(10), P.rho)
+    np.testing.assert_array_equal(default.u, formula_u)
+    np.testing.assert_array_equal(default.weight, formula_c1)
+    np.testing.assert_array_equal(blend.u, default.u)
+    np.testing.assert_array_equal(blend.weight, default.weight)
+    assert f.thrust == "blend"
+
+
+def test_full_thrust_drifts_where_the_blend_vanishes():
+    # a pair at R/2 has g = 0; with u_perf = 0 the blend is exactly 0: no direction
+    q = np.array([[0.0, 0.0], [P.r_com / 2, 0.0]])
+    u_perf = np.array([[0.0, 0.0], [0.0, -0.1]])
+    _, out = _run(q, u_perf, thrust="full")
+    np.testing.assert_array_equal(out.u[0], [0.0, 0.0])
+    assert out.info.thrust_scale[0] == 0.0
+    np.testing.assert_allclose(out.u[1], [0.0, -P.u_max], rtol=1e-15)
+    tiny = np.array([[1e-320, 0.0], [0.0, 0.0], [3e-310, -4e-310]])  # the direction first
+    u, _ = full_thrust(tiny, np.full(3, 0.1))
+    np.testing.assert_allclose(u, [[0.1, 0.0], [0.0, 0.0], [0.06, -0.08]], rtol=1e-15)
+
+
+def test_unknown_thrust_mode_is_refused():
+    with pytest.raises(ValueError, match="thrust"):
+        LISIC(P, thrust="max")
+    from safeswarm.filters.registry import build
+
+    with pytest.raises((ValueError, TypeError), match="thrust"):
+        build("lisic", P, thrust="max")
+    assert build("lisic", P, thrust="full").thrust == "full"

@@ -72,8 +72,12 @@ def test_every_table_column_is_derived_from_the_registry():
         columns += [m.summary_column] + ([m.sem_column] if m.test else [])
     assert list(SUMMARY_COLUMNS) == columns
     assert tables.SUMMARY_COLUMNS is SUMMARY_COLUMNS and tables.summary is summary
-    # the committed summary.csv and sweep.csv keep their column names
-    assert list(pd.read_csv(PAPER / "summary.csv", nrows=0).columns) == columns
+    # the committed summary.csv and sweep.csv keep their column names (a run made before an
+    # optional metric existed lacks only that metric's columns)
+    committed = list(pd.read_csv(PAPER / "summary.csv", nrows=0).columns)
+    optional = {m.summary_column for m in SUMMARY_METRICS if m.optional}
+    assert committed == [c for c in columns if c in committed]
+    assert set(columns) - set(committed) <= optional
     swept = pd.read_csv(PAPER / "sweep" / "sweep.csv", nrows=0).columns
     assert list(swept[-len(sweep.METRICS) :]) == list(sweep.METRICS)
     # Table I: the summary metrics with Table I headers, all tested

@@ -10,8 +10,8 @@ P = SwarmParams()
 U = P.u_max
 
 
-def _call(q, u_perf):
-    return ReactiveConnectivity(P)(
+def _call(q, u_perf, weighting="original"):
+    return ReactiveConnectivity(P, weighting=weighting)(
         Observation(0.0, np.asarray(q, float)), np.asarray(u_perf, float)
     )
 
@@ -36,8 +36,17 @@ def test_maintain_mode_attracts_and_keeps_full_thrust():
     u_perf = np.array([[0.0, -0.1], [0.0, 0.0], [0.0, 0.0]])
     out = _call(q, u_perf)
     assert out.mode[0] == MAINTAIN and out.weight[0] == 1.0
-    u_pot = 0.25 * U * (np.array([1.0, 0.0]) + np.array([0.0, 1.0]))  # towards both
+    # the original's weighting: |u_pot| = k1 / U_max per neighbour in units of U_max (2.5 U_max)
+    towards_both = np.array([1.0, 0.0]) + np.array([0.0, 1.0])
+    u_pot = 0.25 / U * towards_both * U
     np.testing.assert_allclose(out.u[0], U * _unit(u_pot + u_perf[0]), rtol=1e-12)
+    # ours before: k1 U_max (0.25 U_max), ten times weaker
+    weak = _call(q, u_perf, weighting="u_max")
+    np.testing.assert_allclose(weak.u[0], U * _unit(0.25 * U * towards_both + u_perf[0]),
+                               rtol=1e-12)  # fmt: skip
+    assert np.dot(out.u[0], [1.0, 0.0]) > 2 * np.dot(weak.u[0], [1.0, 0.0]) > 0
+    with pytest.raises(ValueError, match="weighting"):
+        ReactiveConnectivity(P, weighting="U_max")
 
 
 def test_maintain_mode_repels_a_close_neighbour():
@@ -46,7 +55,7 @@ def test_maintain_mode_repels_a_close_neighbour():
     u_perf = np.tile([0.0, 0.1], (4, 1))
     out = _call(q, u_perf)
     assert out.mode[0] == MAINTAIN
-    np.testing.assert_allclose(out.u[0], U * _unit([-0.25 * U, 0.1]), rtol=1e-12)
+    np.testing.assert_allclose(out.u[0], U * _unit([-0.25, 0.1]), rtol=1e-12)
     assert np.hypot(*out.u[0]) == pytest.approx(U)
 
 
@@ -101,17 +110,18 @@ def test_bad_input():
         RCGains(delta1=3000.0)
 
 
-def _vectorised_reference(q, u_perf, params, gn):
+def _vectorised_reference(q, u_perf, params, gn, weighting):
     """The module's formulas as whole-fleet numpy operations (the pre-compiled code)."""
     from safeswarm.filters.reactive import _two_nearest
 
     r2, u_max = params.r_com**2, params.u_max_array(q.shape[0])
+    s = np.ones_like(u_max) if weighting == "original" else u_max
     rel = q[:, None, :] - q[_two_nearest(q)]
     dist = np.hypot(rel[..., 0], rel[..., 1])
     g = dist**2 - r2
     coeff = np.where(g <= -(gn.delta3**2), -1.0, np.where(g >= -(gn.delta2**2), 1.0, 0.0))
     unit = np.divide(rel, dist[..., None], out=np.zeros_like(rel), where=dist[..., None] > 0)
-    u_pot = -gn.k1 * u_max[:, None] * np.einsum("nk,nkc->nc", coeff, unit)
+    u_pot = -gn.k1 * s[:, None] * np.einsum("nk,nkc->nc", coeff, unit)
     mode = np.where(np.any(g > -(gn.delta1**2), axis=1), ACHIEVE, MAINTAIN)
     mode = np.where(np.all(coeff == 0.0, axis=1), GO_TO_GOAL, mode).astype(np.int8)
     raw = np.where((mode == ACHIEVE)[:, None], u_pot, u_pot + gn.k2 * u_perf)
@@ -123,9 +133,10 @@ def _vectorised_reference(q, u_perf, params, gn):
 def test_compiled_controls_equal_the_vectorised_formulas_bit_for_bit():
     rng = np.random.default_rng(8)
     params = SwarmParams(u_max=0.1)
-    rc = ReactiveConnectivity(params)
+    rcs = [ReactiveConnectivity(params, weighting=w) for w in ("original", "u_max")]
     modes_seen = set()
     for trial in range(300):
+        rc = rcs[trial % 2]
         n = int(rng.integers(3, 40))
         q = rng.uniform(0.0, rng.choice([3e3, 1e4, 3e4]), (n, 2))
         if trial % 7 == 0:
@@ -133,7 +144,7 @@ def test_compiled_controls_equal_the_vectorised_formulas_bit_for_bit():
         ang = rng.uniform(0, 2 * np.pi, n)
         u_perf = 0.1 * rng.uniform(0, 1, n)[:, None] * np.column_stack([np.cos(ang), np.sin(ang)])
         out = rc(Observation(0.0, q), u_perf)
-        u, mode = _vectorised_reference(q, u_perf, params, rc.gains)
+        u, mode = _vectorised_reference(q, u_perf, params, rc.gains, rc.weighting)
         np.testing.assert_array_equal(out.u, u)
         np.testing.assert_array_equal(np.signbit(out.u), np.signbit(u))
         np.testing.assert_array_equal(out.mode, mode)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import pandas as pd
 
 from safeswarm.metrics import METRICS
+from safeswarm.metrics_paper_code import PREFIX as PAPER_CODE_PREFIX
 
 __all__ = ["ERROR_COLUMNS", "KEY_COLUMNS", "TIMING_COLUMNS", "normalise_results"]
 
@@ -18,6 +19,8 @@ TIMING_COLUMNS: tuple[str, ...] = ("hj_seconds", "sim_seconds", "filter_ms_per_s
 ERROR_COLUMNS: tuple[str, ...] = ("error", "error_where")
 _INT_COLUMNS = {"mission", *(c for c, m in METRICS.items() if m.kind == "count")}
 _BOOL_COLUMNS = {c for c, m in METRICS.items() if m.kind == "indicator"}
+# the original code's variant of a metric (safeswarm.metrics_paper_code) has its dtype
+_BOOL_COLUMNS |= {PAPER_CODE_PREFIX + c for c in _BOOL_COLUMNS}
 _STR_COLUMNS = {"setting", "filter", *ERROR_COLUMNS}
 
 
@@ -27,8 +30,9 @@ def normalise_results(df: pd.DataFrame) -> pd.DataFrame:
     Order: mission, setting, filter; the columns of the registry
     :data:`safeswarm.metrics.METRICS` in its order (timing columns excepted); further metric
     columns sorted by name; the timing columns; error, error_where. Dtypes (from the
-    registry's kinds): nullable boolean for indicators, nullable Int64 for counts and the
-    mission index, str for keys and errors, float64 otherwise.
+    registry's kinds): nullable boolean for indicators (and their ``paper_code_`` variants),
+    nullable Int64 for counts and the mission index, str for keys and errors, float64
+    otherwise.
     """
     registered = tuple(c for c in METRICS if c not in TIMING_COLUMNS)
     first = [c for c in KEY_COLUMNS + registered if c in df]

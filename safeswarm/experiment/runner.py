@@ -53,10 +53,25 @@ from safeswarm.hjr.planner import HJPlanner
 from safeswarm.hjr.settings import HJSettings
 from safeswarm.hjr.tube import ValueTube
 from safeswarm.metrics import evaluate
+from safeswarm.metrics_paper_code import PREFIX as PAPER_CODE
+from safeswarm.metrics_paper_code import evaluate_paper_code
 from safeswarm.missions import Mission
 from safeswarm.ocean.base import CurrentField
 from safeswarm.sim import simulate
 from safeswarm.theory import energy_check
+
+#: Row columns of the energy check (:func:`safeswarm.theory.energy_check`) and the report
+#: attributes they hold: two per vessel-step (the condition's rate, a finding about the
+#: currents; the implication, a consistency check) and three per step (how often the
+#: condition held for the whole fleet, how often H then fell over the step: the evidence,
+#: and how often H fell over any step without edge changes: the baseline).
+ENERGY_COLUMNS: dict[str, str] = {
+    "energy_holds_fraction": "fraction_holds",
+    "energy_implication_ok_fraction": "fraction_implication_ok",
+    "energy_predicted_steps_fraction": "fraction_steps_decrease_predicted",
+    "energy_predicted_decreased_fraction": "fraction_predicted_steps_decreased",
+    "energy_steps_decreased_fraction": "fraction_comparable_steps_decreased",
+}
 
 __all__ = [
     "FILTERS",
@@ -299,10 +314,12 @@ def _run_filter(
     )  # fmt: skip
     sim_seconds = time.perf_counter() - start
     row: dict[str, Any] = dict(evaluate(traj, spec.swarm))
+    # the same metrics as the original notebooks computed Table I
+    row.update({PAPER_CODE + k: v for k, v in evaluate_paper_code(traj, spec.swarm).items()})
     row["steps_ok"] = int(np.count_nonzero(traj["status"].values == FilterStatus.OK))
     energy = energy_check(traj, spec.swarm)
-    row["energy_holds_fraction"] = energy.attrs["fraction_holds"]
-    row["energy_implication_ok_fraction"] = energy.attrs["fraction_implication_ok"]
+    for column, attr in ENERGY_COLUMNS.items():
+        row[column] = energy.attrs[attr]
     row["sim_seconds"] = sim_seconds
     row["filter_ms_per_step"] = safety.ms_per_step
     return row, traj
@@ -412,9 +429,9 @@ def run_mission(task: MissionTask) -> MissionResult:
     Per setting: the forecast source (truth for "hc-hc", the world's forecast for "fc-hc"),
     one :class:`SharedPlan`, then one simulation per filter. Row fields: ``mission``,
     ``setting``, ``filter``, the metrics of :func:`safeswarm.metrics.evaluate`,
-    ``steps_ok``, ``energy_holds_fraction`` and ``energy_implication_ok_fraction``
-    (:func:`safeswarm.theory.energy_check`: fraction of vessel-steps meeting Eq. 10, and
-    where "Eq. 10 => dH_i/dt <= 0" holds), ``hj_seconds`` (solves of the setting, shared
+    the same metrics as the original notebooks computed them (``paper_code_*``,
+    :func:`safeswarm.metrics_paper_code.evaluate_paper_code`), ``steps_ok``, the energy
+    check's fractions (:data:`ENERGY_COLUMNS`), ``hj_seconds`` (solves of the setting, shared
     by its filters), ``hj_reused`` (the HC-HC planner took the sampler's hindcast tube),
     ``sim_seconds``, ``filter_ms_per_step`` (:attr:`TimedFilter.ms_per_step`), ``error``
     and ``error_where`` (empty if the run succeeded).

@@ -43,6 +43,9 @@ SUMMARY_METRICS: tuple[Metric, ...] = tuple(
         "filter_ms_per_step",
         "energy_holds_fraction",
         "energy_implication_ok_fraction",
+        "energy_predicted_steps_fraction",
+        "energy_predicted_decreased_fraction",
+        "energy_steps_decreased_fraction",
     )
 )
 

@@ -13,11 +13,25 @@ a ``ValueError`` naming the vessel). The softmax is evaluated as the logistic
 function expit(|g| - rho), which is exact and stable for |g| up to any size (|g| ~ 1e6 near
 the boundaries). With g_i = 0 the safety direction is undefined: u_safe,i = 0, so the vessel
 follows (1 - c1) u_perf with c1 = 1 / (1 + e^rho) (0.27 for rho = 1), as the formula says.
+
+What is applied (the constructor's ``thrust``). The blend w_i of Eq. 10 shrinks when u_safe,i
+and u_perf,i oppose (|w_i| < U_max,i), while the paper's vessels fly a fixed thrust magnitude
+|u| = 0.1 m/s (Sec. VI-A) and the original code applies U_max in the blended direction:
+
+    "blend" (default):  u_i = w_i
+    "full":             u_i = lambda_i w_i,  lambda_i = U_max,i / |w_i|   (u_i = 0 where w_i = 0)
+
+so "full" gives |u_i| = U_max,i (up to rounding) in the direction of w_i wherever w_i != 0;
+where the blend vanishes exactly (g_i = 0 and u_perf,i = 0, or the two terms cancelling) it
+has no direction and the vessel drifts, u_i = 0. Either way the filter's ``weight`` is c1_i,
+so a trajectory records u, u_perf and c1 per vessel-step, from which
+:func:`safeswarm.theory.energy_check` rebuilds w_i (with the replayed g_i) and lambda_i.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from scipy.special import expit
@@ -34,14 +48,27 @@ from safeswarm.filters.base import (
 from safeswarm.graph import initial_edges
 from safeswarm.potential import DEFAULT_LENGTH_SCALE, PairPotential
 
-__all__ = ["LISIC", "LisicInfo", "lisic_blend"]
+__all__ = ["LISIC", "THRUST_MODES", "LisicInfo", "full_thrust", "lisic_blend"]
+
+#: What LISIC applies: the blend w itself, or U_max in the direction of w (module docstring).
+THRUST_MODES = ("blend", "full")
 
 
 @dataclass(frozen=True, eq=False)
 class LisicInfo(FilterInfo):
-    """Diagnostics of one LISIC call: ``grad_norm`` (N,), the tension gradients' |g_i|."""
+    """Diagnostics of one LISIC call.
+
+    Attributes
+    ----------
+    grad_norm : array (N,)
+        The tension gradients' |g_i|.
+    thrust_scale : array (N,)
+        lambda_i with u_i = lambda_i w_i: 1 for ``thrust="blend"``, U_max,i / |w_i| for
+        ``"full"`` (0 where w_i = 0).
+    """
 
     grad_norm: np.ndarray
+    thrust_scale: np.ndarray
 
 
 def lisic_blend(
@@ -59,6 +86,20 @@ def lisic_blend(
     return c1[:, None] * u_safe + (1.0 - c1)[:, None] * u_perf, c1
 
 
+def full_thrust(w: np.ndarray, u_max: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """U_max in the direction of w (N, 2): returns (u = U_max w / |w|, lambda = U_max / |w|).
+
+    Both are 0 where w = 0 (no direction). u is formed from the direction w / |w|, so that a
+    subnormal |w| cannot overflow it (lambda is then inf).
+    """
+    norm = np.hypot(w[:, 0], w[:, 1])
+    nonzero = norm > 0
+    direction = np.divide(w, norm[:, None], out=np.zeros_like(w), where=nonzero[:, None])
+    with np.errstate(over="ignore"):  # inf for a subnormal |w|; u stays exact
+        scale = np.divide(u_max, norm, out=np.zeros_like(norm), where=nonzero)
+    return direction * np.reshape(u_max, (-1, 1)), scale
+
+
 class LISIC(SafetyFilter):
     """The paper's LISIC safety layer.
 
@@ -71,6 +112,11 @@ class LISIC(SafetyFilter):
     clip_distance : float or None
         If set [m], connected pairs' gradients are evaluated at distances clipped to
         [c, R_com - c] (the original's clipping; off by default, as in the paper).
+    thrust : {"blend", "full"}
+        What is applied: the blend u_i = w_i = c1 u_safe + (1 - c1) u_perf of Eq. 10
+        ("blend", the default), or full thrust in its direction, u_i = U_max,i w_i / |w_i|
+        ("full", the paper's fixed thrust magnitude; u_i = 0 where w_i = 0). See the module
+        docstring.
 
     Notes
     -----
@@ -78,7 +124,8 @@ class LISIC(SafetyFilter):
     and updated at every call (read-only view: :attr:`edges`); a call on a fleet size that
     :meth:`reset` did not see raises ``RuntimeError``, invalid inputs a ``ValueError``
     (:func:`~safeswarm.filters.base.check_inputs`; the edges are then left as they were).
-    ``info`` is a :class:`LisicInfo` with ``grad_norm`` |g_i|.
+    ``info`` is a :class:`LisicInfo` with ``grad_norm`` |g_i| and ``thrust_scale`` lambda_i
+    (u_i = lambda_i w_i); ``weight`` is c1_i in both thrust modes.
     """
 
     name = "lisic"
@@ -88,7 +135,11 @@ class LISIC(SafetyFilter):
         params: SwarmParams,
         length_scale: float = DEFAULT_LENGTH_SCALE,
         clip_distance: float | None = None,
+        thrust: Literal["blend", "full"] = "blend",
     ) -> None:
+        if thrust not in THRUST_MODES:
+            raise ValueError(f"thrust: must be one of {THRUST_MODES}, got {thrust!r}")
+        self.thrust = thrust
         self.potential = PairPotential(params, length_scale, clip_distance)
         self.params = params
         self.length_scale = self.potential.length_scale
@@ -114,10 +165,15 @@ class LISIC(SafetyFilter):
         if self._edges is None or self._edges.shape != (n, n):
             raise RuntimeError(f"LISIC: call reset(obs) for this {n}-vessel fleet first")
         g = self.potential.update_edges_and_gradient(q, self._edges)
-        u, c1 = lisic_blend(g, u_perf, self.params.u_max_array(n), self.params.rho)
+        u_max = self.params.u_max_array(n)
+        u, c1 = lisic_blend(g, u_perf, u_max, self.params.rho)
+        if self.thrust == "full":
+            u, scale = full_thrust(u, u_max)
+        else:
+            scale = np.ones(n)
         return FilterOutput(
             u=u,
             weight=c1,
             status=np.full(n, FilterStatus.OK, dtype=np.int8),
-            info=LisicInfo(grad_norm=np.hypot(g[:, 0], g[:, 1])),
+            info=LisicInfo(grad_norm=np.hypot(g[:, 0], g[:, 1]), thrust_scale=scale),
         )

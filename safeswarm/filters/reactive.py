@@ -5,7 +5,13 @@ Each vessel i looks at its two nearest vessels k in {a, b} and forms
     g_k = |q_i - q_k|^2 - R^2,
     coeff_k = -1 if g_k <= -delta3^2 (repel:  d <~ 1.89 km),
               +1 if g_k >= -delta2^2 (attract: d >~ 8.78 km),   0 otherwise,
-    u_pot  = -k1 U_max sum_k coeff_k (q_i - q_k) / |q_i - q_k|.
+    u_pot  = -k1 s sum_k coeff_k (q_i - q_k) / |q_i - q_k|,
+
+with the potential's scale s as the original: it sets the magnitude of the potential term
+to k1 |sum_k ...| / U_max in units of U_max (``weighting = "original"``: s = 1 m/s,
+so one active neighbour weighs k1 / U_max = 2.5 U_max with k1 = 0.25 and U_max = 0.1 m/s,
+against the performance term's 1 U_max), or s = U_max (``"u_max"``: 0.25 U_max, ten times
+weaker; the weighting of safeswarm before it matched the original).
 
 Mode, per vessel:
   - go-to-goal if both coefficients are 0:                      u = u_perf;
@@ -36,9 +42,12 @@ from safeswarm.filters.base import (
     check_inputs,
 )
 
-__all__ = ["RCGains", "ReactiveConnectivity", "ReactiveInfo"]
+__all__ = ["RC_WEIGHTINGS", "RCGains", "ReactiveConnectivity", "ReactiveInfo"]
 
 GO_TO_GOAL, MAINTAIN, ACHIEVE = 0, 1, 2
+
+#: Scales of RC's potential term (``ReactiveConnectivity(weighting=...)``).
+RC_WEIGHTINGS: tuple[str, ...] = ("original", "u_max")
 
 
 @dataclass(frozen=True)
@@ -76,10 +85,13 @@ def _two_nearest(q: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def _rc_controls(q, u_perf, u_max, nearest, r2, d1sq, d2sq, d3sq, k1, k2):  # pragma: no cover
+def _rc_controls(
+    q, u_perf, u_max, pot_scale, nearest, r2, d1sq, d2sq, d3sq, k1, k2
+):  # pragma: no cover
     """(u (N, 2), mode (N,) int8) of the module's formulas for each vessel and its two
-    nearest neighbours ``nearest`` (N, 2); one compiled pass, the operations of the
-    vectorised formulas in the same order (the same numbers bit for bit)."""
+    nearest neighbours ``nearest`` (N, 2), with the potential's scale s = ``pot_scale`` (N,)
+    [m/s]; one compiled pass, the operations of the vectorised formulas in the same order
+    (the same numbers bit for bit)."""
     n = q.shape[0]
     u = np.empty((n, 2))
     mode = np.empty(n, dtype=np.int8)
@@ -101,7 +113,7 @@ def _rc_controls(q, u_perf, u_max, nearest, r2, d1sq, d2sq, d3sq, k1, k2):  # pr
             mode[i] = GO_TO_GOAL
             u[i, 0], u[i, 1] = u_perf[i, 0], u_perf[i, 1]
             continue
-        gain = -k1 * u_max[i]
+        gain = -k1 * pot_scale[i]
         pot_x, pot_y = gain * pot_x, gain * pot_y
         if achieve:
             mode[i] = ACHIEVE
@@ -120,7 +132,10 @@ class ReactiveConnectivity(SafetyFilter):
 
     ``weight`` is 0 in go-to-goal and 1 in the two connectivity modes; ``mode`` indexes
     :attr:`modes` = ("go_to_goal", "maintain", "achieve"); ``info`` is a
-    :class:`ReactiveInfo`. Stateless: it needs no :meth:`reset` and takes fleets of any
+    :class:`ReactiveInfo`. ``weighting`` scales the potential term (module docstring):
+    "original" (default, the original code's: k1 / U_max in units of U_max) or "u_max"
+    (k1 U_max). What it applies: u_perf unchanged in go-to-goal, full thrust U_max in the
+    connectivity modes. Stateless: it needs no :meth:`reset` and takes fleets of any
     size N >= 3. Invalid inputs raise ``ValueError`` naming the vessel
     (:func:`~safeswarm.filters.base.check_inputs`): go-to-goal applies u_perf as given, so
     |u_perf,i| <= U_max,i is needed for |u_i| <= U_max,i.
@@ -129,9 +144,17 @@ class ReactiveConnectivity(SafetyFilter):
     name = "reactive"
     modes = ("go_to_goal", "maintain", "achieve")
 
-    def __init__(self, params: SwarmParams, gains: RCGains | None = None) -> None:
+    def __init__(
+        self, params: SwarmParams, gains: RCGains | None = None, weighting: str = "original"
+    ) -> None:
+        if weighting not in RC_WEIGHTINGS:
+            raise ValueError(
+                f"ReactiveConnectivity: weighting: expected one of {RC_WEIGHTINGS}, got "
+                f"{weighting!r}"
+            )
         self.params = params
         self.gains = gains or RCGains()
+        self.weighting = weighting
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
         q, u_perf = check_inputs(obs, u_perf, self.params.u_max, self.name)
@@ -141,7 +164,8 @@ class ReactiveConnectivity(SafetyFilter):
         gn = self.gains
         u_max = self.params.u_max_array(n)
         nearest = _two_nearest(q)
-        u, mode = _rc_controls(q, u_perf, u_max, nearest, self.params.r_com**2,
+        pot_scale = np.ones(n) if self.weighting == "original" else u_max
+        u, mode = _rc_controls(q, u_perf, u_max, pot_scale, nearest, self.params.r_com**2,
                                gn.delta1**2, gn.delta2**2, gn.delta3**2, gn.k1, gn.k2)  # fmt: skip
         return FilterOutput(
             u=u,

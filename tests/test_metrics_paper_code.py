@@ -1,0 +1,308 @@
+"""The original code's Table I metrics (safeswarm.metrics_paper_code) on hand-made
+trajectories, each definition against a hand computation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import safeswarm.metrics_paper_code as pc
+from safeswarm import SwarmParams
+from safeswarm.filters import Passthrough
+from safeswarm.geo import LocalFrame, deg_to_m
+from safeswarm.metrics import evaluate
+from safeswarm.metrics_paper_code import (
+    DISCONNECTION_THRESHOLD,
+    KEYS,
+    METERS_PER_DEGREE,
+    distinct_lambda2,
+    evaluate_paper_code,
+    haversine_distances,
+    hourly_mask,
+    hysteresis_adjacency,
+    notebook_distances,
+    simpson_avg,
+)
+from safeswarm.missions import Mission
+from safeswarm.ocean import UniformFlow
+from safeswarm.policies import StraightToTarget
+from safeswarm.sim import simulate, trajectory_dataset
+
+H = 3600.0
+PARAMS = SwarmParams()  # R_com 9 km, eps 300 m, R_coll 100 m
+FRAME = LocalFrame(-90.0, 25.0)
+LON0, LAT0 = -90.0, 25.0
+KM_DEG = 1000.0 / METERS_PER_DEGREE  # degrees of 1 km in the original's units
+
+
+def geo_traj(times, lon, lat, *, target=(-88.0, 25.0), radius_deg=0.1, stranded=None):
+    """A trajectory from lon/lat (T, N) [deg] through FRAME; duration = the time span."""
+    times = np.asarray(times, float)
+    x, y = FRAME.to_xy(np.asarray(lon, float), np.asarray(lat, float))
+    pos = np.stack([x, y], axis=-1)
+    tx, ty = FRAME.to_xy(target[0], target[1])
+    mission = Mission(
+        t0=float(times[0]),
+        starts=pos[0],
+        target=(float(tx), float(ty)),
+        target_radius=deg_to_m(radius_deg),
+        duration=float(times[-1] - times[0]),
+        frame=FRAME,
+    )
+    extra = {} if stranded is None else {"stranded": np.asarray(stranded, bool)}
+    return trajectory_dataset(times, pos, params=PARAMS, mission=mission, **extra)
+
+
+def meridian(times, gaps_km):
+    """Vessels on the meridian LON0, north of LAT0, separated by ``gaps_km`` (T, N - 1):
+    their haversine distance in the original's units is exactly the gap sum."""
+    gaps = np.atleast_2d(np.asarray(gaps_km, float))
+    gaps = np.broadcast_to(gaps, (len(times), gaps.shape[1]))
+    lat = LAT0 + KM_DEG * np.concatenate([np.zeros((len(times), 1)), np.cumsum(gaps, 1)], 1)
+    return np.full_like(lat, LON0), lat
+
+
+# --- distances -----------------------------------------------------------------------------
+
+
+def test_notebook_distance_scales_east_west_gaps_by_cos_of_degrees_as_radians():
+    lon, lat = np.array([0.0, 0.1]), np.array([25.0, 25.0])
+    d = notebook_distances(lon, lat)
+    # 0.1 deg x cos(25 rad) x pi/180 degrees, x 111.12 km
+    want = 0.1 * 0.9912028118634736 * math.pi / 180 * 111_120.0
+    assert d[0, 1] == pytest.approx(want, rel=1e-12) and want == pytest.approx(192.24, abs=0.01)
+    # north-south: plain degrees x 111.12 km
+    d = notebook_distances(np.zeros(2), np.array([25.0, 25.1]))
+    assert d[0, 1] == pytest.approx(0.1 * 111_120.0, rel=1e-12)
+    # row i uses lat_i: not symmetric
+    d = notebook_distances(np.array([0.0, 1.0]), np.array([25.0, 26.0]))
+    east_0, east_1 = math.cos(25.0) * math.pi / 180, math.cos(26.0) * math.pi / 180
+    assert d[0, 1] == pytest.approx(math.hypot(east_0, 1.0) * 111_120.0, rel=1e-12)
+    assert d[1, 0] == pytest.approx(math.hypot(east_1, 1.0) * 111_120.0, rel=1e-12)
+
+
+def test_haversine_in_the_original_units():
+    # on a meridian the central angle is the latitude difference
+    d = haversine_distances(np.zeros(2), np.array([25.0, 25.1]))
+    assert d[0, 1] == pytest.approx(0.1 * 111_120.0, rel=1e-9)
+    # on the equator too, along it
+    d = haversine_distances(np.array([10.0, 10.2]), np.zeros(2))
+    assert d[1, 0] == pytest.approx(0.2 * 111_120.0, rel=1e-9)
+
+
+def test_east_west_pair_at_lat_25_is_linked_in_the_notebook_graph():
+    """20 km apart east-west: disconnected and both isolated for the paper's definitions
+    (and the simulator's hysteresis graph), one edge for the notebook's lambda2."""
+    times = np.arange(3) * H
+    dlon = 20.0 / (111.32 * math.cos(math.radians(25.0)))  # about 20 km on the ground
+    lon = np.tile([LON0, LON0 + dlon], (3, 1))
+    lat = np.full((3, 2), LAT0)
+    traj = geo_traj(times, lon, lat)
+    got = evaluate_paper_code(traj)
+    nb = notebook_distances(lon[0], lat[0])[0, 1]
+    assert nb == pytest.approx(dlon * math.cos(25.0) * math.pi / 180 * 111_120.0, rel=1e-6)
+    assert nb < 400.0  # nearly invisible
+    assert got["lambda2_min"] == pytest.approx(2.0, rel=1e-12)  # K_2
+    assert got["disconnection"] is False
+    assert got["ipm"] == pytest.approx(2.0, rel=1e-12)  # both isolated all the time
+    assert evaluate(traj)["disconnection"] is True
+
+
+# --- the graph of lambda2: threshold R_com - eps, distinct eigenvalues ------------------------
+
+
+def test_link_at_8_8_km_exists_under_r_com_but_not_under_r_com_minus_eps():
+    times = np.arange(3) * H
+    traj = geo_traj(times, *meridian(times, [8.6, 8.6]))
+    assert evaluate_paper_code(traj)["lambda2_min"] == pytest.approx(1.0, rel=1e-9)  # P_3
+    traj = geo_traj(times, *meridian(times, [8.6, 8.8]))
+    got = evaluate_paper_code(traj)
+    # the 8.8 km link is dropped: an isolated vessel beside a linked pair, L's eigenvalues
+    # {0, 0, 2}: the second *distinct* one is 2, and the mission counts as connected
+    assert got["lambda2_min"] == pytest.approx(2.0, rel=1e-12)
+    assert got["disconnection"] is False
+    # under R_com (the paper's definition and the simulator graph) it is the path P_3
+    assert evaluate(traj)["lambda2_min"] == pytest.approx(1.0, rel=1e-9)
+    assert got["ipm"] == 0.0
+
+
+def test_distinct_lambda2_on_hand_graphs():
+    def graph(n, edges):
+        a = np.zeros((n, n))
+        for i, j in edges:
+            a[i, j] = a[j, i] = 1
+        return a
+
+    star = graph(4, [(0, 1), (0, 2), (0, 3)])  # eigenvalues 0, 1, 1, 4
+    assert distinct_lambda2(star) == pytest.approx(1.0, rel=1e-12)
+    k4 = np.ones((4, 4)) - np.eye(4)  # 0, 4, 4, 4
+    assert distinct_lambda2(k4) == pytest.approx(4.0, rel=1e-12)
+    path = graph(3, [(0, 1), (1, 2)])  # 0, 1, 3
+    assert distinct_lambda2(path) == pytest.approx(1.0, rel=1e-12)
+    # repeated zero eigenvalue: the next distinct value, not 0
+    assert distinct_lambda2(graph(3, [(1, 2)])) == pytest.approx(2.0, rel=1e-12)
+    assert distinct_lambda2(graph(4, [(0, 1), (2, 3)])) == pytest.approx(2.0, rel=1e-12)
+    # one distinct eigenvalue (all isolated): undefined
+    assert math.isnan(distinct_lambda2(np.zeros((3, 3))))
+    # a directed adjacency (rows: out-edges): L = [[1, -1], [0, 0]], eigenvalues 0, 1
+    assert distinct_lambda2(np.array([[0.0, 1.0], [0.0, 0.0]])) == pytest.approx(1.0)
+
+
+def test_all_isolated_at_a_sample_makes_lambda2_undefined():
+    times = np.arange(3) * H
+    traj = geo_traj(times, *meridian(times, [[4.0, 4.0], [20.0, 20.0], [4.0, 4.0]]))
+    got = evaluate_paper_code(traj)
+    assert math.isnan(got["lambda2_min"]) and math.isnan(got["disconnection"])
+
+
+def test_disconnection_iff_lambda2_min_below_1e_20(monkeypatch):
+    times = np.arange(3) * H
+    traj = geo_traj(times, *meridian(times, [4.0, 4.0]))
+    assert DISCONNECTION_THRESHOLD == 1e-20
+    for value, expected in ((1e-21, True), (-1e-17, True), (1e-19, False), (0.5, False)):
+        monkeypatch.setattr(pc, "distinct_lambda2", lambda a, v=value: v)
+        got = evaluate_paper_code(traj)
+        assert got["lambda2_min"] == value and got["disconnection"] is expected
+
+
+def test_lambda2_is_sampled_hourly():
+    """A triangle (lambda2 = 3) that is a path (lambda2 = 1) only at t = 30 min."""
+    times = np.arange(13) * 600.0
+    gaps = np.full((13, 2), 4.0)
+    gaps[3] = 4.5  # A-C 9 km > 8.7 km at 1800 s
+    traj = geo_traj(times, *meridian(times, gaps))
+    assert evaluate_paper_code(traj)["lambda2_min"] == pytest.approx(3.0, rel=1e-12)
+    gaps[6] = 4.5  # at 3600 s: sampled
+    traj = geo_traj(times, *meridian(times, gaps))
+    assert evaluate_paper_code(traj)["lambda2_min"] == pytest.approx(1.0, rel=1e-9)
+
+
+def test_hourly_mask():
+    t = 1e9 + np.arange(0, 7201, 600.0)
+    np.testing.assert_array_equal(np.flatnonzero(hourly_mask(t)), [0, 6, 12])
+    np.testing.assert_array_equal(
+        hourly_mask(np.array([0.0, 1800.0, 3600.0, 5400.0])), [1, 0, 1, 0]
+    )
+
+
+# --- hysteresis graph, IPM with Simpson's rule, collisions ---------------------------------
+
+
+def test_hysteresis_adjacency():
+    d = np.array([[0.0, 8800.0], [8800.0, 0.0]])
+    first = hysteresis_adjacency(d, 9000.0, 300.0, None)
+    assert first[0, 1] and not first[0, 0]  # at t_0: d < R_com
+    assert hysteresis_adjacency(d, 9000.0, 300.0, first)[0, 1]  # kept below R_com
+    off = np.zeros((2, 2), bool)
+    assert not hysteresis_adjacency(d, 9000.0, 300.0, off)[0, 1]  # not added above R - eps
+    near = np.array([[0.0, 8600.0], [8600.0, 0.0]])
+    assert hysteresis_adjacency(near, 9000.0, 300.0, off)[0, 1]
+    far = np.array([[0.0, 9000.0], [9000.0, 0.0]])
+    assert not hysteresis_adjacency(far, 9000.0, 300.0, first)[0, 1]  # removed at d >= R
+
+
+def test_simpson_against_closed_forms():
+    x = np.linspace(0.0, 2.0, 7)  # odd count: exact for cubics on a uniform grid
+    assert simpson_avg(x**3 - x, x) == pytest.approx(2.0**4 / 4 - 2.0, rel=1e-12)
+    x = np.array([0.0, 0.5, 1.5, 2.0, 3.0])  # uneven, odd: exact for quadratics
+    assert simpson_avg(3 * x**2 + 1, x) == pytest.approx(27.0 + 3.0, rel=1e-12)
+    x = np.linspace(0.0, 3.0, 4)  # even count: exact for straight lines
+    assert simpson_avg(2 * x + 1, x) == pytest.approx(9.0 + 3.0, rel=1e-12)
+    # even count, by hand: y = [0, 2, 2, 0] at h = 1: Simpson on samples 0..2 is
+    # (0 + 4 x 2 + 2) / 3 = 10/3, + trapezoid 1; trapezoid 1 + Simpson on 1..3 = 10/3:
+    # the mean of the two, 13/3 (scipy >= 1.11's default gives another value)
+    y = np.array([0.0, 2.0, 2.0, 0.0])
+    assert simpson_avg(y, np.arange(4.0)) == pytest.approx(13 / 3, rel=1e-12)
+    assert simpson_avg(np.array([1.0, 3.0]), np.array([0.0, 2.0])) == 4.0
+
+
+def test_ipm_is_simpson_of_the_isolated_count():
+    """Three vessels all isolated at the middle instant only: M = [0, 3, 0]."""
+    times = np.arange(3) * H
+    traj = geo_traj(times, *meridian(times, [[4.0, 4.0], [20.0, 20.0], [4.0, 4.0]]))
+    # Simpson: (h / 3) (0 + 4 x 3 + 0) = 4 h, over 2 h
+    assert evaluate_paper_code(traj)["ipm"] == pytest.approx(2.0, rel=1e-12)
+    assert evaluate(traj)["ipm"] == pytest.approx(1.5, rel=1e-12)  # left rectangles
+
+
+def test_ipm_on_the_hysteresis_graph():
+    """A pair at 8.8, 9.1, 8.8, 8.6 km: linked, cut, still cut (above R_com - eps), linked."""
+    times = np.arange(4) * H
+    traj = geo_traj(times, *meridian(times, [[8.8], [9.1], [8.8], [8.6]]))
+    # M = [0, 2, 2, 0], an even count: 13/3 vessel-hours (hand computation above) per 3 h
+    want = 13 / 3 / 3
+    assert evaluate_paper_code(traj)["ipm"] == pytest.approx(want, rel=1e-12)
+
+
+def test_collision_counts_every_instant():
+    times = np.arange(7) * 600.0
+    gaps = np.full((7, 1), 0.15)  # 150 m
+    traj = geo_traj(times, *meridian(times, gaps))
+    got = evaluate_paper_code(traj)
+    assert got["collision"] is False
+    assert got["min_pair_distance"] == pytest.approx(150.0, rel=1e-6)
+    gaps[1] = 0.099  # 99 m at 600 s, between hourly samples
+    got = evaluate_paper_code(geo_traj(times, *meridian(times, gaps)))
+    assert got["collision"] is True
+    assert got["min_pair_distance"] == pytest.approx(99.0, rel=1e-6)
+
+
+# --- target distance, reaching the target, end of the run ----------------------------------
+
+
+def test_dmin_target_is_the_mean_of_per_vessel_minima_in_degrees():
+    target = (-88.0, 25.0)
+    times = np.arange(3) * H
+    # vessel 0 east of the target at 0.5, 0.3, 0.4 deg of longitude (no cos(lat));
+    # vessel 1 north at 0.05 (inside, but t_0 is not counted), 0.25, 0.35 deg
+    lon = np.array([[-88.5, -88.0], [-88.3, -88.0], [-88.4, -88.0]])
+    lat = np.array([[25.0, 25.05], [25.0, 25.25], [25.0, 25.35]])
+    got = evaluate_paper_code(geo_traj(times, lon, lat, target=target))
+    want = np.mean([0.3 - 0.1, 0.25 - 0.1]) * 111_120.0
+    assert got["dmin_target"] == pytest.approx(want, rel=1e-6)
+    assert got["reached_fraction"] == 0.0
+
+
+def test_reached_needs_a_step_before_the_timeout():
+    target = (-88.0, 25.0)
+    times = np.arange(4) * H
+    lon = np.full((4, 2), -88.0)
+    lat = np.array([[25.5, 25.6], [25.05, 25.6], [25.5, 25.6], [25.5, 25.02]])
+    got = evaluate_paper_code(geo_traj(times, lon, lat, target=target))
+    # vessel 0 inside at 1 h; vessel 1 only at t_K = t_0 + T (status: timed out)
+    assert got["reached_fraction"] == 0.5
+    assert got["dmin_target"] == pytest.approx(0.0, abs=1e-6)  # both inside at some step
+
+
+def test_run_ends_at_the_first_stranding():
+    times = np.arange(5) * H
+    gaps = np.array([[4.0], [4.0], [4.0], [20.0], [20.0]])  # isolated from 3 h on
+    stranded = np.zeros((5, 2), bool)
+    stranded[2:, 1] = True  # vessel 1 stranded at 2 h: the original loop stopped there
+    traj = geo_traj(times, *meridian(times, gaps), stranded=stranded)
+    assert evaluate_paper_code(traj)["ipm"] == 0.0
+    traj = geo_traj(times, *meridian(times, gaps))
+    assert evaluate_paper_code(traj)["ipm"] > 0.0
+
+
+# --- a simulated trajectory (no geographic frame: planar distances) -------------------------
+
+
+def test_on_a_simulated_trajectory_without_a_frame():
+    starts = np.array([[0.0, 0.0], [5000.0, 0.0], [10_000.0, 0.0]])
+    mission = Mission(t0=0.0, starts=starts, target=(40_000.0, 0.0), duration=6 * H)
+    traj = simulate(
+        mission, UniformFlow(u=0.05, v=0.0), StraightToTarget(0.1), Passthrough(PARAMS), PARAMS
+    )
+    got = evaluate_paper_code(traj)
+    assert tuple(got) == KEYS
+    base = evaluate(traj)
+    assert {k: type(v) for k, v in got.items()} == {k: type(base[k]) for k in KEYS}
+    # a rigid chain 5 km apart: P_3 all along, nobody isolated, no collision
+    assert got["lambda2_min"] == pytest.approx(1.0, rel=1e-9)
+    assert got["disconnection"] is False and got["collision"] is False and got["ipm"] == 0.0
+    assert got["min_pair_distance"] == pytest.approx(base["min_pair_distance"], rel=1e-12)
+    # the per-vessel minima's mean is at least the centroid's gap
+    assert got["dmin_target"] >= base["dmin_target"] - 1e-9
