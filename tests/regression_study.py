@@ -40,7 +40,9 @@ FILTERS = tuple(
 )
 
 #: The studies by world. The double-gyre fleets start 6 km apart (close to R_com) with a
-#: daily-issued forecast, so that the optimising filters solve, not only skip.
+#: daily-issued forecast, so that the optimising filters solve, not only skip. The Gulf study
+#: keeps the behaviour its rows were written with (issue 16 changed the defaults): lattice
+#: fleets and the data box of +-2 degrees around the target.
 SPECS: dict[str, StudySpec] = {
     "double-gyre": StudySpec(
         world=WorldSpec("double-gyre", (("daily_forecasts", True), ("spacing", 6000.0))),
@@ -52,7 +54,7 @@ SPECS: dict[str, StudySpec] = {
         planner=PlannerSpec(dx=5000.0),
     ),
     "gulf": StudySpec(
-        world=WorldSpec("gulf"),
+        world=WorldSpec("gulf", (("fleet", "lattice"), ("box", "target"))),
         filters=FILTERS,
         n_missions=2,
         n_agents=8,

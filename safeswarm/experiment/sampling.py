@@ -3,21 +3,40 @@
 For mission i (its own generator, seeded from (seed, i)):
 
 1. a start time t0 uniform in [start, end], on the hour;
-2. a target centre uniform in the target box (paper: lon [-96, -78], lat [20, 29]) whose
-   distance to land is at least ``min_target_land`` (111 km); target radius 0.1 degree;
+2. a target centre uniform in the target box (paper: lon [-96, -78], lat [20, 29]) inside
+   the Gulf basin (:func:`~safeswarm.ocean.synthetic.in_gulf_basin`: not the Atlantic east
+   of Florida nor the Caribbean south of Cuba) whose distance to land is at least
+   ``min_target_land`` (111 km); target radius 0.1 degree;
 3. the hindcast over a box of +-``box_half_width`` degrees around the target (clipped to the
    world's extent: :func:`data_box`), read back
    through the HYCOM reader exactly like a real file, projected onto the local frame of the
    target, and the hindcast value function (multi-time HJ reachability backward from the
    target over the mission length) solved on it;
-4. a fleet: a lattice of N vessels (spacing ``spacing``, random orientation, jittered) around
-   a centre drawn among the grid cells whose time-to-reach lies in [72, 144] h; accepted when
-   every vessel is at least ``min_start_land`` (40 km) from land, can reach the target in
-   [72, 144] h, the network is connected (R_com) and no pair is closer than R_coll.
+4. a fleet of N vessels around a centre drawn among the grid nodes whose time-to-reach lies
+   in [72, 144] h; every vessel at least ``min_start_land`` (40 km) from land, inside the
+   Gulf basin, able to reach the target in [72, 144] h, the network connected (R_com) and
+   no pair closer than R_coll. Two placements (``fleet``):
+
+   - ``"disk"`` (default, the original code's ``sample_connected_feasible_points``): the
+     vessels are placed one at a time (:func:`~safeswarm.experiment.fleets.disk_fleet`),
+     each candidate at angle uniform in [0, 2 pi) and radius uniform in
+     [0, ``fleet_radius``] (40 km; uniform in radius, not in area, so the fleet is denser
+     near the centre); a candidate that fails
+     land, basin or time-to-reach counts as a rejection (after ``5 N`` the centre is given
+     up, as in the original), the first admissible one is placed, later ones only within
+     R_com of a placed vessel and more than ``min_spacing`` (3 km) from all of them. Like
+     the original the disk is drawn in degrees: the radius is converted with the original's
+     111.12 km per degree and the offset r (cos a, sin a) is added to (lon, lat), so in
+     metres the disk is an ellipse, 40 km north-south and 40 cos(lat) km east-west
+     (:func:`~safeswarm.experiment.fleets.degree_disk_axes`);
+   - ``"lattice"``: a square lattice (spacing ``spacing``, random orientation, jittered),
+     accepted or rejected as a whole.
 
 Retries are bounded (``fleet_tries`` centres per target, ``target_tries`` targets per
-mission); a mission that finds no fleet raises a ``RuntimeError`` saying so. The hindcast
-value function of each mission can be cached to ``tube_dir`` (NetCDF) for the HC-HC planner.
+mission, ``fleet_draws`` candidate vessels per disk centre); a mission that finds no fleet
+raises a ``RuntimeError`` saying so. The hindcast value function of each mission can be
+cached to ``tube_dir`` (NetCDF) for the HC-HC planner. A mission's own data box, once its
+fleet is known, is :func:`mission_box` (the target and every start, padded).
 """
 
 from __future__ import annotations
@@ -34,13 +53,14 @@ import xarray as xr
 
 from safeswarm import graph, hjr
 from safeswarm.config import SwarmParams
+from safeswarm.experiment.fleets import FLEETS, degree_disk_axes, disk_fleet, lattice_fleet
 from safeswarm.geo import LocalFrame, deg_to_m
 from safeswarm.hjr.settings import HJSettings
 from safeswarm.missions import Mission
 from safeswarm.ocean.grid import GridField
 from safeswarm.ocean.land import DEFAULT_MARGIN, cached_raster, distance_to_land, is_land
 from safeswarm.ocean.readers import open_hycom
-from safeswarm.ocean.synthetic import GOM_EXTENT, SyntheticGulf, stored_hycom
+from safeswarm.ocean.synthetic import GOM_EXTENT, SyntheticGulf, in_gulf_basin, stored_hycom
 
 __all__ = [
     "Drawn",
@@ -50,6 +70,7 @@ __all__ = [
     "grid_inside",
     "hindcast_field",
     "load_tube",
+    "mission_box",
     "sample_missions",
 ]
 
@@ -59,7 +80,13 @@ _HOUR = 3600.0
 
 @dataclass(frozen=True)
 class SamplingSettings:
-    """Constraints of the paper's mission set (defaults: Sec. VI and NOTES)."""
+    """Constraints of the paper's mission set (defaults: Sec. VI and NOTES).
+
+    The fleet (module docstring, step 4): ``fleet`` "disk" (the original's placement:
+    ``fleet_radius`` [m], ``min_spacing`` [m] between vessels, at most ``fleet_draws``
+    candidate vessels per centre; unconstrained fleets of 30 need about 170 on average and
+    rarely 700) or "lattice" (``spacing`` [m], ``jitter`` [m]).
+    """
 
     n_agents: int = 30
     start: str = "2022-04-01"
@@ -70,6 +97,10 @@ class SamplingSettings:
     min_start_land: float = 40_000.0
     ttr_range_h: tuple[float, float] = (72.0, 144.0)
     duration_h: float = 144.0
+    fleet: str = "disk"
+    fleet_radius: float = 40_000.0
+    min_spacing: float = 3_000.0
+    fleet_draws: int = 3_000
     spacing: float = 3_000.0
     jitter: float = 300.0
     box_half_width: float = 2.0
@@ -85,11 +116,17 @@ class SamplingSettings:
             raise ValueError(f"ttr_range_h: need 0 <= lo < hi <= duration_h, got {lo, hi}")
         if self.hj.dx is None:
             raise ValueError("hj: the sampler's HJ settings need a grid spacing dx")
-        for name in ("spacing", "box_half_width", "min_target_land"):
+        if self.fleet not in FLEETS:
+            raise ValueError(f"fleet: must be one of {FLEETS}, got {self.fleet!r}")
+        for name in ("spacing", "box_half_width", "min_target_land", "fleet_radius"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be positive")
-        if self.jitter < 0 or self.fleet_tries < 1 or self.target_tries < 1:
-            raise ValueError("jitter must be >= 0 and the retry counts >= 1")
+        if self.jitter < 0 or self.min_spacing < 0:
+            raise ValueError("jitter and min_spacing must be >= 0")
+        if min(self.fleet_tries, self.target_tries, self.fleet_draws) < 1:
+            raise ValueError(
+                "the retry counts (fleet_tries, target_tries, fleet_draws) must be >= 1"
+            )
 
 
 def hindcast_field(
@@ -201,9 +238,10 @@ class MissionSampler:
         lon0, lon1, lat0, lat1 = self.settings.target_box
         for _ in range(10_000):
             lon, lat = rng.uniform(lon0, lon1), rng.uniform(lat0, lat1)
-            if self.land_distance(lon, lat) >= self.settings.min_target_land:
+            far = self.land_distance(lon, lat) >= self.settings.min_target_land
+            if far and in_gulf_basin(lon, lat):
                 return float(lon), float(lat)
-        raise RuntimeError("no target point far enough from land in the target box")
+        raise RuntimeError("no target point in the Gulf basin far enough from land in the box")
 
     def _place_fleet(self, rng, t0, lon_t, lat_t, name) -> Drawn | None:
         st, p = self.settings, self.params
@@ -232,9 +270,29 @@ class MissionSampler:
         if not np.any(ok):
             return None
         candidates = nodes[ok]
+
+        def accept(points: np.ndarray) -> np.ndarray:
+            return self._admissible_points(points, frame, field, tube, t0s)
+
         for _ in range(st.fleet_tries):
             centre = candidates[rng.integers(candidates.shape[0])]
-            starts = centre + self._lattice(rng)
+            if st.fleet == "lattice":
+                starts = centre + lattice_fleet(rng, st.n_agents, st.spacing, st.jitter)
+            else:
+                starts = disk_fleet(
+                    rng,
+                    centre,
+                    st.n_agents,
+                    st.fleet_radius,
+                    p.r_com,
+                    st.min_spacing,
+                    accept,
+                    max_draws=st.fleet_draws,
+                    max_rejects=5 * st.n_agents,
+                    axes=degree_disk_axes(frame, centre),
+                )
+                if starts is None:
+                    continue
             if self._admissible(starts, frame, field, tube, t0s):
                 mission = Mission(
                     t0=t0s,
@@ -248,32 +306,44 @@ class MissionSampler:
                 return Drawn(mission, tube, field)
         return None
 
-    def _lattice(self, rng: np.random.Generator) -> np.ndarray:
-        n, st = self.settings.n_agents, self.settings
-        cols = int(np.ceil(np.sqrt(n)))
-        idx = np.arange(n)
-        pts = np.column_stack([idx % cols, idx // cols]).astype(float)
-        pts = (pts - pts.mean(axis=0)) * st.spacing
-        a = rng.uniform(0, 2 * np.pi)
-        rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
-        return pts @ rot.T + rng.uniform(-st.jitter, st.jitter, pts.shape)
+    def _admissible_points(self, xy, frame, field, tube, t0s) -> np.ndarray:
+        """Per vessel (N,) bool: inside the field, off land, at least ``min_start_land`` from
+        land, inside the Gulf basin and time-to-reach in ``ttr_range_h``."""
+        st = self.settings
+        ok = np.asarray(field.domain.contains(xy), dtype=bool).copy()
+        if np.any(ok):
+            ok[ok] = ~field.is_land(xy[ok])
+        lon, lat = frame.to_lonlat(xy[:, 0], xy[:, 1])
+        # the raster first: points far from land never need GSHHG's coastline polygons
+        ok &= (self.land_distance(lon, lat) >= st.min_start_land) & in_gulf_basin(lon, lat)
+        if np.any(ok):
+            ok[ok] = ~is_land(lon[ok], lat[ok])
+        if np.any(ok):
+            ttr = tube.time_to_reach(t0s, xy[ok]) / _HOUR
+            ok[ok] = (ttr >= st.ttr_range_h[0]) & (ttr <= st.ttr_range_h[1])
+        return ok
 
     def _admissible(self, starts, frame, field, tube, t0s) -> bool:
         """Every constraint of the paper's missions, checked on the candidate fleet."""
-        st, p = self.settings, self.params
-        if not np.all(field.domain.contains(starts)) or np.any(field.is_land(starts)):
-            return False
-        lon, lat = frame.to_lonlat(starts[:, 0], starts[:, 1])
-        # the raster first: points far from land never need GSHHG's coastline polygons
-        if np.any(self.land_distance(lon, lat) < st.min_start_land) or np.any(is_land(lon, lat)):
-            return False
-        ttr = tube.time_to_reach(t0s, starts) / _HOUR
-        if np.any(ttr < st.ttr_range_h[0]) or np.any(ttr > st.ttr_range_h[1]):
+        p = self.params
+        if not np.all(self._admissible_points(starts, frame, field, tube, t0s)):
             return False
         d = graph.pairwise_distances(starts)[np.triu_indices(starts.shape[0], 1)]
         if starts.shape[0] > 1 and (d.min() <= p.r_coll):
             return False
         return starts.shape[0] == 1 or bool(graph.is_connected(starts, p.r_com))
+
+
+def mission_box(
+    lon: np.ndarray, lat: np.ndarray, margin: float
+) -> tuple[float, float, float, float]:
+    """The data box of a mission whose target and starts lie at (``lon``, ``lat``) [deg]:
+    their bounding box padded by ``margin`` degrees on every side, clipped to the synthetic
+    Gulf's extent, as (lon_min, lon_max, lat_min, lat_max)."""
+    e = GOM_EXTENT
+    lon, lat = np.asarray(lon, dtype=float), np.asarray(lat, dtype=float)
+    return (max(float(lon.min()) - margin, e[0]), min(float(lon.max()) + margin, e[1]),
+            max(float(lat.min()) - margin, e[2]), min(float(lat.max()) + margin, e[3]))  # fmt: skip
 
 
 def data_box(lon: float, lat: float, half_width: float) -> tuple[float, float, float, float]:

@@ -1,15 +1,27 @@
 """The synthetic Gulf of Mexico as a study world (the paper's setting, offline).
 
 - missions: :class:`~safeswarm.experiment.sampling.MissionSampler` (the paper's
-  constraints); a sampled mission comes with the hindcast field and the hindcast value
-  function the sampler solved, which the HC-HC planner reuses;
-- truth: the hindcast (HYCOM encoding, read through ``open_hycom``) over a box of
-  +-``box_half_width`` degrees around the target (clipped to the Gulf's extent,
-  :func:`~safeswarm.experiment.sampling.data_box`), on the mission's local frame;
+  constraints; ``fleet`` "disk", the original's one-at-a-time placement, or "lattice");
+  a sampled mission comes with the hindcast field and the hindcast value function the
+  sampler solved on +-``box_half_width`` degrees around its target;
+- truth: the hindcast (HYCOM encoding, read through ``open_hycom``) over the mission's data
+  box, on the mission's local frame. The box (``box``) is "fleet" (default): the bounding
+  box of the target and every start padded by ``box_margin`` degrees
+  (:func:`~safeswarm.experiment.sampling.mission_box`), so that fleets starting far from
+  their target do not sail out of their data; or "target" (the earlier behaviour): the
+  sampler's +-``box_half_width`` degrees around the target
+  (:func:`~safeswarm.experiment.sampling.data_box`). Both are clipped to the Gulf's extent;
 - FC-HC: the daily forecasts issued at 12:00 UTC (Copernicus encoding, read through
-  ``open_copernicus``); the planner replans at every issue, predictive filters see the latest
-  issue. Each issued forecast is built once per world object and reused (an instance cache,
-  so the numbers do not depend on it).
+  ``open_copernicus``) over the same box; the planner replans at every issue, predictive
+  filters see the latest issue. Each issued forecast is built once per world object and
+  reused (an instance cache, so the numbers do not depend on it).
+
+HC-HC reuses the sampler's value function only when it was solved on the truth itself:
+when the mission's box is the sampler's box and ``dx`` is unset (always with
+``box = "target"``; with "fleet" only where clipping makes the boxes equal). Otherwise the
+sample carries no tube and the HC-HC planner solves its own on the truth (one HJ solve per
+mission, on the planner's box around fleet and target), rather than fly a tube of a
+differently gridded field.
 
 Both products reach the readers as the Datasets their files would decode to
 (:func:`~safeswarm.ocean.synthetic.products.stored_hycom`, ``stored_copernicus``: the same
@@ -24,7 +36,14 @@ from typing import ClassVar
 
 import numpy as np
 
-from safeswarm.experiment.sampling import MissionSampler, SamplingSettings, data_box, hindcast_field
+from safeswarm.experiment.sampling import (
+    FLEETS,
+    MissionSampler,
+    SamplingSettings,
+    data_box,
+    hindcast_field,
+    mission_box,
+)
 from safeswarm.experiment.spec import StudyError
 from safeswarm.experiment.worlds.base import Forecast, Sample
 from safeswarm.hjr.settings import HJSettings
@@ -39,6 +58,7 @@ from safeswarm.ocean.synthetic import SyntheticGulf, stored_copernicus
 __all__ = ["GulfWorld"]
 
 _EPOCH = np.datetime64("1970-01-01T00:00:00", "s")
+_BOXES = ("fleet", "target")
 
 
 @functools.lru_cache(maxsize=2)
@@ -66,7 +86,18 @@ class GulfWorld:
     world_seed : int
         Seed of the synthetic Gulf (truth and every forecast follow from it).
     box_half_width : float
-        Half-width [deg] of each mission's data box around its target.
+        Half-width [deg] of the sampler's data box around the target (where the sampler
+        solves the hindcast value function and places the fleet).
+    fleet : {"disk", "lattice"}
+        How the sampler places the fleet (:mod:`~safeswarm.experiment.sampling`): "disk",
+        the original code's one-at-a-time placement, or the jittered square "lattice".
+    fleet_radius : float
+        Radius [m] of the "disk" placement (default 40 km, as the original).
+    box : {"fleet", "target"}
+        The mission's truth and forecast box: the target and all starts padded by
+        ``box_margin`` ("fleet"), or the sampler's box around the target ("target").
+    box_margin : float
+        Margin [deg] of the "fleet" box (default 2 degrees).
     dx : float, optional
         Spacing [m] of the metric grids (default: the data's latitude spacing).
     hj_dx : float
@@ -77,10 +108,24 @@ class GulfWorld:
     name: ClassVar[str] = "gulf"
     world_seed: int = 0
     box_half_width: float = 2.0
+    fleet: str = "disk"
+    fleet_radius: float = 40_000.0
+    box: str = "fleet"
+    box_margin: float = 2.0
     dx: float | None = None
     hj_dx: float = 4000.0
     _gulf: SyntheticGulf | None = field(default=None, init=False, repr=False)
     _samplers: dict = field(default_factory=dict, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.fleet not in FLEETS:
+            raise StudyError(f"world.fleet: must be one of {FLEETS}, got {self.fleet!r}")
+        if self.box not in _BOXES:
+            raise StudyError(f"world.box: must be one of {_BOXES}, got {self.box!r}")
+        for key in ("box_half_width", "fleet_radius", "box_margin"):
+            value = getattr(self, key)
+            if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
+                raise StudyError(f"world.{key}: must be a finite positive number, got {value!r}")
 
     @property
     def gulf(self) -> SyntheticGulf:
@@ -90,26 +135,46 @@ class GulfWorld:
         return self._gulf
 
     def _bounds(self, mission: Mission) -> tuple[float, float, float, float]:
-        return data_box(mission.frame.lon0, mission.frame.lat0, self.box_half_width)
+        """The mission's truth and forecast box (``box``; see the module docstring)."""
+        frame = mission.frame
+        if self.box == "target":
+            return data_box(frame.lon0, frame.lat0, self.box_half_width)
+        xy = np.vstack([np.asarray(mission.target, dtype=float)[None, :], mission.starts])
+        lon, lat = frame.to_lonlat(xy[:, 0], xy[:, 1])
+        return mission_box(lon, lat, self.box_margin)
 
     def _sampler(self, n_agents: int, duration: float, hj: HJSettings) -> MissionSampler:
         key = (n_agents, duration, hj)
         if key not in self._samplers:
-            settings = SamplingSettings(n_agents=n_agents, duration_h=duration / 3600.0,
-                                        ttr_range_h=(duration / 7200.0, duration / 3600.0),
-                                        box_half_width=self.box_half_width, hj=hj)  # fmt: skip
+            settings = SamplingSettings(
+                n_agents=n_agents,
+                duration_h=duration / 3600.0,
+                ttr_range_h=(duration / 7200.0, duration / 3600.0),
+                box_half_width=self.box_half_width,
+                hj=hj,
+                fleet=self.fleet,
+                fleet_radius=self.fleet_radius,
+            )
             self._samplers[key] = MissionSampler(self.gulf, settings=settings)
         return self._samplers[key]
 
     def sample(
         self, index: int, seed: int, n_agents: int, duration: float, hj: HJSettings
     ) -> Sample:
-        """Mission ``index`` with its truth and the hindcast value function the sampler
-        solved (on the whole data box, with ``hj``). The sampler's hindcast field is
-        :meth:`truth` when ``dx`` is unset, and is reused then."""
+        """Mission ``index`` with its truth and, when it was solved on that truth, the
+        hindcast value function the sampler solved (with ``hj``).
+
+        The sampler's hindcast field is :meth:`truth` when the mission's box is the
+        sampler's box and ``dx`` is unset: field and tube are reused then. Otherwise the
+        truth is built on the mission's box and the sample carries no tube (the HC-HC
+        planner solves on the truth), so that a tube is never flown on another field.
+        """
         drawn = self._sampler(n_agents, duration, hj).draw(seed, index)
-        truth = drawn.hindcast if self.dx is None else self.truth(drawn.mission, index, seed)
-        return Sample(drawn.mission, truth, drawn.tube)
+        m = drawn.mission
+        sampler_box = data_box(m.frame.lon0, m.frame.lat0, self.box_half_width)
+        if self.dx is None and self._bounds(m) == sampler_box:
+            return Sample(m, drawn.hindcast, drawn.tube)
+        return Sample(m, self.truth(m, index, seed), None)
 
     def mission(self, index: int, seed: int, n_agents: int, duration: float) -> Mission:
         hj = HJSettings(dx=self.hj_dx)

@@ -4,9 +4,11 @@ Modules: ``world`` (:class:`SyntheticGulf`, its hindcasts and forecasts, the Net
 encoders), ``features`` (the Loop Current, rings, eddies, waves: constants and random
 schedule), ``state`` (the features at given times, as truth or as a forecast sees them),
 ``kernels`` (the compiled stream-function kernels), ``coast`` (the taper that brings currents
-to rest at the coast), ``products`` (the products' grids, layouts and encodings).
+to rest at the coast), ``products`` (the products' grids, layouts and encodings), ``basin``
+(the Gulf basin polygon that closes the Florida Straits and the Yucatan Channel).
 """
 
+from safeswarm.ocean.synthetic.basin import GULF_BASIN, in_gulf_basin
 from safeswarm.ocean.synthetic.products import stored_copernicus, stored_hycom
 from safeswarm.ocean.synthetic.world import (
     GOM_EXTENT,
@@ -17,7 +19,9 @@ from safeswarm.ocean.synthetic.world import (
 
 __all__ = [
     "GOM_EXTENT",
+    "GULF_BASIN",
     "SyntheticGulf",
+    "in_gulf_basin",
     "stored_copernicus",
     "stored_hycom",
     "to_copernicus_netcdf",
