@@ -217,6 +217,10 @@ METRICS: MappingProxyType[str, Metric] = _registry(
     ),
     Metric("hj_reused", "bool", "indicator", "HJ tube reused", source="runner"),
     Metric(
+        "data_box_widenings", "-", "count", "data box widenings", source="runner",
+        optional=True,
+    ),
+    Metric(
         "filter_ms_per_step", "ms", "float", "filter ms/step", "filter time per step",
         source="runner", header="ms/step",
     ),

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import ClassVar, Literal
 
 import numpy as np
@@ -438,3 +438,67 @@ def test_compare_runs_all_of_a_missions_file_unless_told_otherwise(tmp_path, cap
 def test_world_parameters_are_type_checked_before_work(params, message):
     with pytest.raises(StudyError, match=f"world double-gyre .*{message}"):
         check_study(small_spec(world=WorldSpec("double-gyre", params)))
+
+
+# --------------------------------------------------------------------- data box widening
+
+
+@dataclass(frozen=True)
+class GrowingWorld(DoubleGyreWorld):
+    """The double gyre with a nominal data margin that doubles on :meth:`widened` up to
+    ``cap`` (the runner's widening is exercised by a patched setting run below)."""
+
+    name: ClassVar[str] = "growing"
+    margin: float = 1.0
+    cap: float = 4.0
+
+    def widened(self):
+        return None if self.margin >= self.cap else replace(self, margin=2 * self.margin)
+
+
+def _leaves_until(margin_needed):
+    """A stand-in for runner._run_setting: the vessels leave the data of a world whose
+    margin is below ``margin_needed``; records the margins it was called with."""
+    seen = []
+
+    def run_setting(task, setting, world, sample):
+        seen.append(world.margin)
+        left = world.margin < margin_needed
+        row = {"mission": task.index, "setting": setting, "filter": "passthrough",
+               "error": "OutOfDomainError: left" if left else "", "error_where": ""}  # fmt: skip
+        return [row], {}, left
+
+    return run_setting, seen
+
+
+@pytest.mark.parametrize(("needed", "margins", "widenings", "error"), [
+    (1.0, [1.0], 0, ""),  # never left: one attempt
+    (3.0, [1.0, 2.0, 4.0], 2, ""),  # left twice, widened twice
+    (9.0, [1.0, 2.0, 4.0], 2, "OutOfDomainError: left"),  # the cap: the error row stands
+])  # fmt: skip
+def test_a_mission_whose_vessels_leave_the_data_runs_again_on_a_widened_world(
+    monkeypatch, needed, margins, widenings, error
+):
+    monkeypatch.setitem(WORLDS, "growing", GrowingWorld)
+    run_setting, seen = _leaves_until(needed)
+    monkeypatch.setattr(runner, "_run_setting", run_setting)
+    spec = small_spec(world=WorldSpec("growing"), settings=("hc-hc",),
+                      filters=(FilterSpec("passthrough"),))  # fmt: skip
+    result = runner.run_mission(runner.MissionTask(spec, 0, None, dict(runner.FILTERS)))
+    assert seen == margins
+    assert [row["data_box_widenings"] for row in result.rows] == [widenings]
+    assert [row["error"] for row in result.rows] == [error]
+
+
+def test_the_gulf_world_widens_its_fleet_box_only():
+    from safeswarm.experiment.worlds.gulf import GulfWorld
+
+    world = GulfWorld(box_margin=2.0)
+    margins = []
+    while world is not None:
+        margins.append(world.box_margin)
+        world = world.widened()
+    assert margins == [2.0, 4.0, 8.0, 16.0, 32.0]  # until the margin spans the whole Gulf
+    assert GulfWorld(box="target").widened() is None
+    wide = GulfWorld(fleet="lattice", box_margin=3.0).widened()
+    assert (wide.fleet, wide.box, wide.box_margin) == ("lattice", "fleet", 6.0)

@@ -56,7 +56,7 @@ from safeswarm.metrics import evaluate
 from safeswarm.metrics_paper_code import PREFIX as PAPER_CODE
 from safeswarm.metrics_paper_code import evaluate_paper_code
 from safeswarm.missions import Mission
-from safeswarm.ocean.base import CurrentField
+from safeswarm.ocean.base import CurrentField, OutOfDomainError
 from safeswarm.sim import simulate
 from safeswarm.theory import energy_check
 
@@ -341,8 +341,9 @@ def _reusable(tube: ValueTube | None, planner: HJPlanner, mission: Mission) -> b
 
 def _run_setting(
     task: MissionTask, setting: str, world: World, sample: Sample
-) -> tuple[list[dict[str, Any]], dict[str, xr.Dataset]]:
-    """The rows (and trajectories) of every filter of one mission in one setting.
+) -> tuple[list[dict[str, Any]], dict[str, xr.Dataset], bool]:
+    """The rows (and trajectories) of every filter of one mission in one setting, and
+    whether a vessel of some filter left the data (an :class:`OutOfDomainError`).
 
     A set-up that raises (the forecast, the planner, the shared plan's first solve) gives
     every filter of the setting a row with that error ("forecast: ..." or "planner: ...").
@@ -369,6 +370,7 @@ def _run_setting(
         setup_error = _error_fields(err, stage)
     rows: list[dict[str, Any]] = []
     trajectories: dict[str, xr.Dataset] = {}
+    left_data = False
     for fspec in spec.filters:
         row: dict[str, Any] = {"mission": task.index, "setting": setting, "filter": fspec.key}
         if plan is None:
@@ -381,13 +383,14 @@ def _run_setting(
                     trajectories[trajectory_name(task.index, setting, fspec.key)] = traj
             except Exception as err:  # noqa: BLE001 - a failing filter is a result row
                 row.update(_error_fields(err))
+                left_data = left_data or isinstance(err, OutOfDomainError)
         rows.append(row)
     # all solves, lazy ones included (none if the planner could not be built)
     hj_seconds = float(sum(planner.solve_seconds)) if planner is not None else math.nan
     for row in rows:
         row["hj_seconds"] = hj_seconds
         row["hj_reused"] = first is not None
-    return rows, trajectories
+    return rows, trajectories, left_data
 
 
 def _sample(task: MissionTask, world: World) -> Sample:
@@ -401,8 +404,30 @@ def _sample(task: MissionTask, world: World) -> Sample:
 
 def _mission_run(task: MissionTask) -> tuple[MissionResult, Sample | None]:
     """Every setting and filter of one mission, and its sample (None if sampling failed:
-    then every setting x filter has a row with the error, "sampling: ...")."""
+    then every setting x filter has a row with the error, "sampling: ...").
+
+    If a vessel of any filter leaves the data (an :class:`OutOfDomainError`) and the world
+    can widen its data box (an optional ``World.widened()`` returning a world with a larger
+    box and the same missions, or None), the whole mission is run again on the widened
+    world, every setting and filter, so that all filters of a mission fly the same truth;
+    the rows record how often (``data_box_widenings``).
+    """
     world = build_world(task.spec)
+    widenings = 0
+    while True:
+        result, sample, left_data = _mission_attempt(task, world)
+        widen = getattr(world, "widened", None)
+        wider = widen() if left_data and widen is not None else None
+        if wider is None:
+            break
+        world, widenings = wider, widenings + 1
+    for row in result.rows:
+        row["data_box_widenings"] = widenings
+    return result, sample
+
+
+def _mission_attempt(task: MissionTask, world: World) -> tuple[MissionResult, Sample | None, bool]:
+    """:func:`_mission_run` on one world, and whether a vessel left that world's data."""
     try:
         sample = _sample(task, world)
     except Exception as err:  # noqa: BLE001 - a failed sampling is recorded in the rows
@@ -412,14 +437,16 @@ def _mission_run(task: MissionTask) -> tuple[MissionResult, Sample | None]:
             for setting in task.spec.settings
             for fspec in task.spec.filters
         ]
-        return MissionResult(task.index, None, rows, {}), None
+        return MissionResult(task.index, None, rows, {}), None, False
     rows: list[dict[str, Any]] = []
     trajectories: dict[str, xr.Dataset] = {}
+    left_data = False
     for setting in task.spec.settings:
-        setting_rows, setting_trajectories = _run_setting(task, setting, world, sample)
+        setting_rows, setting_trajectories, left = _run_setting(task, setting, world, sample)
         rows.extend(setting_rows)
         trajectories.update(setting_trajectories)
-    return MissionResult(task.index, sample.mission, rows, trajectories), sample
+        left_data = left_data or left
+    return MissionResult(task.index, sample.mission, rows, trajectories), sample, left_data
 
 
 def run_mission(task: MissionTask) -> MissionResult:

@@ -99,6 +99,9 @@ class World(Protocol):
         """What planner and predictive filters see in the FC-HC setting."""
         ...
 
+    # Optional: ``widened() -> World | None``, the same missions on a larger data box (or
+    # None if it cannot grow); the runner reruns a mission on it when vessels left the data.
+
 
 @dataclass(frozen=True)
 class TimeShifted:

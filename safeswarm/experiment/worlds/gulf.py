@@ -30,6 +30,7 @@ values bit for bit, without writing and reading a NetCDF file per mission).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass, field
 from typing import ClassVar
@@ -53,7 +54,7 @@ from safeswarm.ocean.forecasts import DAILY_AT_NOON_UTC, IssuedForecast
 from safeswarm.ocean.grid import GridField
 from safeswarm.ocean.land import is_land
 from safeswarm.ocean.readers import open_copernicus
-from safeswarm.ocean.synthetic import SyntheticGulf, stored_copernicus
+from safeswarm.ocean.synthetic import GOM_EXTENT, SyntheticGulf, stored_copernicus
 
 __all__ = ["GulfWorld"]
 
@@ -97,7 +98,9 @@ class GulfWorld:
         The mission's truth and forecast box: the target and all starts padded by
         ``box_margin`` ("fleet"), or the sampler's box around the target ("target").
     box_margin : float
-        Margin [deg] of the "fleet" box (default 2 degrees).
+        Margin [deg] of the "fleet" box (default 2 degrees). A mission whose vessels still
+        leave it is run again with the margin doubled (:meth:`widened`; the study rows count
+        the widenings).
     dx : float, optional
         Spacing [m] of the metric grids (default: the data's latitude spacing).
     hj_dx : float
@@ -133,6 +136,15 @@ class GulfWorld:
         if self._gulf is None:
             self._gulf = _synthetic_gulf(self.world_seed)
         return self._gulf
+
+    def widened(self) -> GulfWorld | None:
+        """The same world with twice the ``box_margin`` (the same missions, a larger truth
+        and forecast box), for a mission whose vessels left their data; None with
+        ``box = "target"`` or once the margin spans the whole synthetic Gulf."""
+        whole = max(GOM_EXTENT[1] - GOM_EXTENT[0], GOM_EXTENT[3] - GOM_EXTENT[2])
+        if self.box != "fleet" or self.box_margin >= whole:
+            return None
+        return dataclasses.replace(self, box_margin=2.0 * self.box_margin)
 
     def _bounds(self, mission: Mission) -> tuple[float, float, float, float]:
         """The mission's truth and forecast box (``box``; see the module docstring)."""
