@@ -42,7 +42,8 @@ FILTERS = tuple(
 #: The studies by world. The double-gyre fleets start 6 km apart (close to R_com) with a
 #: daily-issued forecast, so that the optimising filters solve, not only skip. The Gulf study
 #: keeps the behaviour its rows were written with (issue 16 changed the defaults): lattice
-#: fleets and the data box of +-2 degrees around the target.
+#: fleets and the data box of +-2 degrees around the target. Both extrapolate the HJ values
+#: at the grid's edge (issue 16 made the edge a wall by default).
 SPECS: dict[str, StudySpec] = {
     "double-gyre": StudySpec(
         world=WorldSpec("double-gyre", (("daily_forecasts", True), ("spacing", 6000.0))),
@@ -51,7 +52,7 @@ SPECS: dict[str, StudySpec] = {
         n_agents=6,
         hours=30.0,
         seed=3,
-        planner=PlannerSpec(dx=5000.0),
+        planner=PlannerSpec(dx=5000.0, boundary="extrapolate"),
     ),
     "gulf": StudySpec(
         world=WorldSpec("gulf", (("fleet", "lattice"), ("box", "target"))),
@@ -60,6 +61,7 @@ SPECS: dict[str, StudySpec] = {
         n_agents=8,
         hours=24.0,
         seed=1,
+        planner=PlannerSpec(boundary="extrapolate"),
     ),
 }
 

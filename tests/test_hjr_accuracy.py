@@ -162,7 +162,7 @@ DRIFT = np.array([0.3, -0.1])
 SPEED = 0.5
 NO_INT = np.zeros(0, dtype=np.int64)
 NO_FLOAT = np.zeros(0)
-NO_PINS = (NO_INT, NO_INT, 0.0, NO_INT, NO_INT, NO_FLOAT, NO_FLOAT, NO_FLOAT, 0.2)
+NO_PINS = (NO_INT, NO_INT, 0.0, NO_INT, NO_INT, NO_FLOAT, NO_FLOAT, NO_FLOAT, 0.2, False)
 
 
 def _profile(s):

@@ -8,7 +8,14 @@ import xarray as xr
 
 from safeswarm.hjr import Disk, Grid, ValueTube, solve
 from safeswarm.hjr.solver import _Samples
-from safeswarm.ocean import AnalyticFlow, Domain, GridField, UniformFlow, sample_on_grid
+from safeswarm.ocean import (
+    AnalyticFlow,
+    Domain,
+    DoubleGyre,
+    GridField,
+    UniformFlow,
+    sample_on_grid,
+)
 
 HOUR = 3600.0
 U_MAX = 0.1
@@ -362,3 +369,34 @@ def test_a_non_finite_value_stops_the_solve_with_an_error_naming_it(monkeypatch)
     monkeypatch.setattr(solver, "advance", poisoned)
     with pytest.raises(FloatingPointError, match=r"not finite at 1 water cell\(s\) at t = "):
         solve(UniformFlow(), SMALL, TARGET, 0.0, 3 * HOUR, U_MAX)
+
+
+def test_a_wall_at_the_grid_edge_obeys_the_comparison_principle_and_extrapolation_does_not():
+    """A box cut out of a double gyre knows fewer paths than the whole basin, so on the same
+    cells its times to reach can only be longer (the comparison principle of a monotone
+    scheme; first-order upwind is monotone). With walls at the cut edge that holds exactly;
+    extrapolated ghost values let low values flow in where the gyre enters the box and give
+    shorter times, even cells that only the cut box can "reach"."""
+    gyre = DoubleGyre(width=100_000.0, u0=0.5)
+    target = Disk((60_000.0, 50_000.0), 3_000.0)
+    whole = Grid.uniform(0.0, 100_000.0, 0.0, 100_000.0, 2000.0)
+    cut = Grid.uniform(30_000.0, 90_000.0, 20_000.0, 80_000.0, 2000.0)  # the same cells
+    nodes = cut.nodes()
+
+    def ttr(grid, boundary):
+        tube = solve(gyre, grid, target, 0.0, 48 * HOUR, U_MAX, scheme="upwind1",
+                     boundary=boundary)  # fmt: skip
+        assert tube.settings.boundary == boundary
+        return tube.time_to_reach(0.0, nodes)
+
+    reference = ttr(whole, "obstacle")
+    walls, extrapolated = ttr(cut, "obstacle"), ttr(cut, "extrapolate")
+    both = np.isfinite(reference) & np.isfinite(walls)
+    assert np.all(walls[both] >= reference[both] - 1.0)  # seconds: float32 rounding
+    assert not np.any(np.isfinite(walls) & ~np.isfinite(reference))
+    assert np.sum(np.isfinite(reference) & ~np.isfinite(walls)) > 0  # paths that left the cut
+    assert np.min(extrapolated - reference, where=np.isfinite(extrapolated) & np.isfinite(
+        reference), initial=0.0) < -5 * HOUR  # fmt: skip
+    assert np.any(np.isfinite(extrapolated) & ~np.isfinite(reference))
+    with pytest.raises(ValueError, match="boundary"):
+        solve(gyre, cut, target, 0.0, HOUR, U_MAX, boundary="open")

@@ -21,7 +21,7 @@ from safeswarm.hjr.time_integration import advance, substeps
 G = GHOST
 NO_INT = np.zeros(0, dtype=np.int64)
 NO_FLOAT = np.zeros(0)
-NO_PINS = (NO_INT, NO_INT, 0.0, NO_INT, NO_INT, NO_FLOAT, NO_FLOAT, NO_FLOAT, 0.2)
+NO_PINS = (NO_INT, NO_INT, 0.0, NO_INT, NO_INT, NO_FLOAT, NO_FLOAT, NO_FLOAT, 0.2, False)
 
 
 # --- numpy references --------------------------------------------------------------------------
@@ -254,12 +254,23 @@ def test_finish_stage_pins_target_profile_and_land():
     land_r, land_c = np.array([0]), np.array([0])
     umax, w, tau, floor = 0.1, 0.25, 50.0, 0.2
     finish_stage(phi, ua, va, ub, vb, w, umax, land_r, land_c, 99.0, rows, cols, sd, nrm_x,
-                 nrm_y, floor, tau)  # fmt: skip
+                 nrm_y, floor, False, tau)  # fmt: skip
     vx = (1 - w) * 0.05 + w * -0.05
     speed = np.maximum(umax - vx * nrm_x, floor * umax)
     want = sd * umax / speed - umax * tau
     np.testing.assert_allclose(phi[rows + G, cols + G], want, rtol=1e-6)
     assert phi[G, G] == 99.0
+    # extrapolated ghosts: linear continuation of the edge (here of the pinned values)
+    inner = phi[G:-G, G:-G].copy()
+    np.testing.assert_allclose(phi[G:-G, G - 1], 2 * inner[:, 0] - inner[:, 1], rtol=1e-6)
+    # walls: every ghost cell holds the obstacle value, the interior is the same
+    walled = phi.copy()
+    finish_stage(walled, ua, va, ub, vb, w, umax, land_r, land_c, 99.0, rows, cols, sd, nrm_x,
+                 nrm_y, floor, True, tau)  # fmt: skip
+    np.testing.assert_array_equal(walled[G:-G, G:-G], inner)
+    ghost = np.ones_like(walled, dtype=bool)
+    ghost[G:-G, G:-G] = False
+    assert np.all(walled[ghost] == 99.0)
 
 
 def test_store_sample_scales_zeroes_land_counts_bad_cells_and_finds_the_top_speed():

@@ -41,7 +41,7 @@ from typing import Any
 
 from safeswarm.config import SimSettings, SwarmParams, is_number
 from safeswarm.hjr.schemes import SCHEMES
-from safeswarm.hjr.settings import TARGET_INTERIORS, HJSettings
+from safeswarm.hjr.settings import BOUNDARIES, TARGET_INTERIORS, HJSettings
 
 __all__ = [
     "MAX_HOURS",
@@ -190,6 +190,9 @@ class PlannerSpec:
         Values inside the target (:class:`~safeswarm.hjr.settings.HJSettings`): "profile"
         pulls vessels inside the target toward its centre, "flat" (the original code's) does
         not steer them once they are well inside.
+    boundary : {"obstacle", "extrapolate"}
+        The HJ grid's edge (:class:`~safeswarm.hjr.settings.HJSettings`): a wall
+        ("obstacle", the default), or linear extrapolation (safeswarm before issue 16).
     """
 
     dx: float | None = None
@@ -197,6 +200,7 @@ class PlannerSpec:
     scheme: str = "weno5"
     horizon: float | None = None
     target_interior: str = "profile"
+    boundary: str = "obstacle"
 
     def __post_init__(self) -> None:
         for name in ("dx", "margin", "horizon"):
@@ -216,6 +220,10 @@ class PlannerSpec:
             raise StudyError(
                 f"planner.scheme: unknown scheme {self.scheme!r}; known: {sorted(SCHEMES)}"
             )
+        if self.boundary not in BOUNDARIES:
+            raise StudyError(
+                f"planner.boundary: expected one of {list(BOUNDARIES)}, got {self.boundary!r}"
+            )
         if self.target_interior not in TARGET_INTERIORS:
             raise StudyError(
                 f"planner.target_interior: expected one of {list(TARGET_INTERIORS)}, got "
@@ -224,9 +232,11 @@ class PlannerSpec:
 
     def hj(self, default_dx: float) -> HJSettings:
         """The planner's :class:`HJSettings`: ``dx`` (else ``default_dx``, the world's),
-        ``scheme`` and ``target_interior``; the other settings are the solver's defaults."""
+        ``scheme``, ``target_interior`` and ``boundary``; the other settings are the
+        solver's defaults."""
         return HJSettings(dx=self.dx if self.dx is not None else default_dx, scheme=self.scheme,
-                          target_interior=self.target_interior)  # fmt: skip
+                          target_interior=self.target_interior,
+                          boundary=self.boundary)  # fmt: skip
 
     def to_dict(self) -> dict[str, Any]:
         return {

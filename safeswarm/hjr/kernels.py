@@ -35,6 +35,7 @@ __all__ = [
     "GHOST",
     "cell_update",
     "fill_ghosts",
+    "fill_walls",
     "finish_stage",
     "store_sample",
 ]
@@ -119,6 +120,26 @@ def fill_ghosts(phi: np.ndarray) -> None:
 
 
 @njit(cache=True)
+def fill_walls(phi: np.ndarray, value: float) -> None:
+    """Every ghost cell set to ``value`` (the obstacle value): the grid's edge is a wall.
+
+    The box is all the planner knows, so a path that leaves it is no path: an outside held
+    above every initial value makes the edge a state constraint, as land is, instead of
+    letting extrapolated values flow in where the current enters the box.
+    """
+    g = GHOST
+    nyp, nxp = phi.shape
+    for j in range(nyp):
+        for k in range(g):
+            phi[j, k] = value
+            phi[j, nxp - 1 - k] = value
+    for i in range(g, nxp - g):
+        for k in range(g):
+            phi[k, i] = value
+            phi[nyp - 1 - k, i] = value
+
+
+@njit(cache=True)
 def finish_stage(
     phi: np.ndarray,
     ua: np.ndarray,
@@ -136,6 +157,7 @@ def finish_stage(
     nx_: np.ndarray,
     ny_: np.ndarray,
     floor: float,
+    walls: bool,
     tau: float,
 ) -> None:
     """Pin the target and obstacle cells of ``phi`` as of backward time tau; fill the ghosts.
@@ -147,7 +169,8 @@ def finish_stage(
     with ``sd`` the signed distance [cells] (negative inside), n = (``nx_``, ``ny_``) the
     outward normal and v the interpolated current [cells/s]; so phi = -u_max tau on the
     target boundary (V_target(t) = -(T - t)). Obstacle cells then get ``land_value``, and the
-    ghost layers are refilled (:func:`fill_ghosts`).
+    ghost layers are refilled: with ``land_value`` where ``walls`` (:func:`fill_walls`: the
+    edge is an obstacle), else by linear extrapolation (:func:`fill_ghosts`).
     """
     g = GHOST
     for k in range(tgt_r.size):
@@ -159,7 +182,10 @@ def finish_stage(
         phi[j + g, i + g] = sd[k] * umax / speed - umax * tau
     for k in range(land_r.size):
         phi[land_r[k] + g, land_c[k] + g] = land_value
-    fill_ghosts(phi)
+    if walls:
+        fill_walls(phi, land_value)
+    else:
+        fill_ghosts(phi)
 
 
 @njit(cache=True)

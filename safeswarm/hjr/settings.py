@@ -3,10 +3,10 @@
 :class:`HJSettings` holds everything about a solve that is not the problem itself (the field,
 the box, the target, the times and the speed): grid spacing, spatial scheme, Runge–Kutta
 order, CFL number, the field's sampling interval, the approach-speed floor of the target
-profile and how the target's interior is pinned. :func:`~safeswarm.hjr.solve` records them in
-the tube's attributes and :attr:`ValueTube.settings <safeswarm.hjr.tube.ValueTube.settings>`
-reads them back, so "was this tube solved the way I would solve it" is
-``tube.settings == settings``.
+profile, how the target's interior is pinned and what lies beyond the grid's edge.
+:func:`~safeswarm.hjr.solve` records them in the tube's attributes and
+:attr:`ValueTube.settings <safeswarm.hjr.tube.ValueTube.settings>` reads them back, so "was
+this tube solved the way I would solve it" is ``tube.settings == settings``.
 """
 
 from __future__ import annotations
@@ -18,10 +18,12 @@ from typing import Any
 
 from safeswarm.hjr.schemes import SCHEMES
 
-__all__ = ["TARGET_INTERIORS", "HJSettings", "check_positive"]
+__all__ = ["BOUNDARIES", "TARGET_INTERIORS", "HJSettings", "check_positive"]
 
 #: How the values inside the target are pinned (:attr:`HJSettings.target_interior`).
 TARGET_INTERIORS: tuple[str, ...] = ("profile", "flat")
+#: What lies beyond the grid's edge (:attr:`HJSettings.boundary`).
+BOUNDARIES: tuple[str, ...] = ("obstacle", "extrapolate")
 
 
 @dataclass(frozen=True)
@@ -53,6 +55,12 @@ class HJSettings:
         (the original research code's multi-time reachability resets every interior value
         to the target level), so grad V = 0 and the control is 0 deep inside the target
         (a vessel that arrived drifts until it nears the boundary again).
+    boundary : {"obstacle", "extrapolate"}
+        The grid's edge: "obstacle" makes it a wall (the outside holds the obstacle value,
+        as land), so optimal paths stay inside the grid; "extrapolate" extrapolates the
+        values linearly into the ghost cells (safeswarm before issue 16), which lets low
+        values flow in where the current enters the box and makes times to reach too short
+        on boxes that cut the optimal paths.
     """
 
     dx: float | None = None
@@ -62,6 +70,7 @@ class HJSettings:
     sample_interval: float = 3600.0
     approach_floor: float = 0.2
     target_interior: str = "profile"
+    boundary: str = "obstacle"
 
     def __post_init__(self) -> None:
         if self.scheme not in SCHEMES:
@@ -78,6 +87,8 @@ class HJSettings:
             raise ValueError(f"cfl: must lie in (0, 1], got {self.cfl!r}")
         if not (0.0 < self.approach_floor <= 1.0):
             raise ValueError(f"approach_floor: must lie in (0, 1], got {self.approach_floor!r}")
+        if self.boundary not in BOUNDARIES:
+            raise ValueError(f"boundary: expected one of {BOUNDARIES}, got {self.boundary!r}")
         if self.target_interior not in TARGET_INTERIORS:
             raise ValueError(
                 f"target_interior: expected one of {TARGET_INTERIORS}, got {self.target_interior!r}"
@@ -108,6 +119,7 @@ class HJSettings:
             approach_floor=float(attrs["approach_floor"]),
             # tubes written before the option existed have the profile interior
             target_interior=str(attrs.get("target_interior", "profile")),
+            boundary=str(attrs.get("boundary", "extrapolate")),
         )
 
 

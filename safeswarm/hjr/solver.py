@@ -174,13 +174,17 @@ def _check_finite(
         )
 
 
-def _pins(grid: Grid, target: Disk, land: np.ndarray, approach_floor: float, interior: str):
+def _pins(
+    grid: Grid, target: Disk, land: np.ndarray, approach_floor: float, interior: str,
+    boundary: str,
+):  # fmt: skip
     """Signed distance [cells] on the grid and the pinned cells for :func:`advance`.
 
     Returns (sd, pins) with pins = (land_rows, land_cols, land_value, target_rows,
-    target_cols, target_sd, target_nx, target_ny, floor). The obstacle value exceeds every
-    initial value, so that no optimal path ends on land. With ``interior`` "flat" the target
-    cells are pinned with sd = 0, i.e. to the target level -u_max tau.
+    target_cols, target_sd, target_nx, target_ny, floor, walls). The obstacle value exceeds
+    every initial value, so that no optimal path ends on land. With ``interior`` "flat" the
+    target cells are pinned with sd = 0, i.e. to the target level -u_max tau; with
+    ``boundary`` "obstacle" the ghost cells hold the obstacle value (walls).
     """
     nodes = grid.nodes()
     sd = (target.signed_distance(nodes) / grid.dx).reshape(grid.shape)
@@ -204,6 +208,7 @@ def _pins(grid: Grid, target: Disk, land: np.ndarray, approach_floor: float, int
         np.ascontiguousarray(normal[:, 0]),
         np.ascontiguousarray(normal[:, 1]),
         float(approach_floor),
+        boundary == "obstacle",
     )
     return sd, pins
 
@@ -223,6 +228,7 @@ def solve(
     sample_interval: float = 3600.0,
     approach_floor: float = 0.2,
     target_interior: str = "profile",
+    boundary: str = "obstacle",
     threads: int = 1,
 ) -> ValueTube:
     """Solve the multi-time reachability problem on ``grid`` over [t0, t0 + horizon].
@@ -260,6 +266,14 @@ def solve(
         "profile": the target cells hold the profile above; "flat": they hold the target
         level V = -(T - t), as the original research code (see
         :class:`~safeswarm.hjr.settings.HJSettings`).
+    boundary : {"obstacle", "extrapolate"}
+        The grid's edge: "obstacle" (default) holds the outside above every value, so no
+        path leaves the grid; "extrapolate" fills the ghost cells by linear extrapolation,
+        which lets spurious low values flow in where the current enters (on the first ten
+        vessels of a sampled Gulf mission a box 100 km wider than fleet and target gave
+        times to reach of 60-87 h where a box 300 km wider gave 140-143 h; a box cut out of
+        a double gyre gave times up to 13 h shorter than the whole basin, which walls never
+        do with a monotone scheme: tests/test_hjr_api.py).
     threads : int
         numba threads for the stage sweeps (rows in parallel). The default is 1: on the
         2-vCPU machine this was built on, a second thread gave no speed-up and, with numba's
@@ -281,7 +295,7 @@ def solve(
     """
     start = time.perf_counter()
     settings = HJSettings(grid.dx, scheme, rk_order, cfl, sample_interval, approach_floor,
-                          target_interior)  # fmt: skip
+                          target_interior, boundary)  # fmt: skip
     scheme_id = SCHEMES[scheme][0]
     rk_order, sample_interval = settings.rk_order, settings.sample_interval
     horizon = check_positive(horizon, "horizon")
@@ -307,7 +321,7 @@ def solve(
     if np.all(land):
         raise ValueError("grid: every cell is land")
 
-    sd, pins = _pins(grid, target, land, approach_floor, target_interior)
+    sd, pins = _pins(grid, target, land, approach_floor, target_interior, boundary)
     n_samples = math.ceil(horizon / sample_interval - 1e-9) + 1
     tau_samples = np.linspace(0.0, horizon, n_samples)  # backward time, increasing
     umax_c = u_max / grid.dx

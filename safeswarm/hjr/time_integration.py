@@ -125,7 +125,7 @@ def advance(bufs, cur, tau0, dt, n_steps, rk_order, scheme, tau_samples, u, v, u
         u_max / dx [cells/s].
     pins : tuple
         (land_rows, land_cols, land_value, target_rows, target_cols, target_sd [cells],
-        target_nx, target_ny, floor), see :func:`~safeswarm.hjr.kernels.finish_stage`.
+        target_nx, target_ny, floor, walls), see :func:`~safeswarm.hjr.kernels.finish_stage`.
 
     Returns
     -------
@@ -134,7 +134,7 @@ def advance(bufs, cur, tau0, dt, n_steps, rk_order, scheme, tau_samples, u, v, u
     """
     ny, nx = u.shape[1], u.shape[2]
     g = GHOST
-    land_r, land_c, land_value, tgt_r, tgt_c, sd, nx_, ny_, floor = pins
+    land_r, land_c, land_value, tgt_r, tgt_c, sd, nx_, ny_, floor, walls = pins
     f32 = np.float32
     umax32 = f32(umax)
     shared = scheme == WENO5_SHARED
@@ -170,7 +170,8 @@ def advance(bufs, cur, tau0, dt, n_steps, rk_order, scheme, tau_samples, u, v, u
                         )
             k, w = _bracket(tau_samples, tau + off_out)
             finish_stage(out, u[k], v[k], u[k + 1], v[k + 1], w, umax, land_r, land_c,
-                         land_value, tgt_r, tgt_c, sd, nx_, ny_, floor, tau + off_out)  # fmt: skip
+                         land_value, tgt_r, tgt_c, sd, nx_, ny_, floor, walls,
+                         tau + off_out)  # fmt: skip
             src = dst
         base = src
         tau += dt
