@@ -40,6 +40,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add("--no-figures", action="store_true", help="do not make figures")
     add("--formats", default="png,pdf", help="figure formats, comma-separated (default: png,pdf)")
     add("--sweep", type=Path, help="sweep.csv of safeswarm sweep, added to the trade-off figure")
+    add(
+        "--beside",
+        type=Path,
+        help="a second finished run directory of the same missions (e.g. more filters on the "
+        "first missions), reported in its own section",
+    )
 
 
 def _pair(text: str) -> tuple[str, str]:
@@ -84,7 +90,7 @@ def run_command(args: argparse.Namespace) -> int:
         figures = make_figures(run, out / "figures", formats=formats, sweep=args.sweep)
     report = write_report(
         run, out, figures, args.discussion, compare=compare, alpha=args.alpha,
-        command=args.command_line,
+        command=args.command_line, beside=args.beside,
     )  # fmt: skip
     print(markdown, end="")
     print(

@@ -20,7 +20,12 @@ import pandas as pd
 from scipy import stats as sps
 from statsmodels.stats.proportion import proportion_confint
 
-from analysis.paper_code import write_paper_code_summary
+from analysis.paper_code import (
+    has_paper_code,
+    paper_code_results,
+    paper_code_summary,
+    write_paper_code_summary,
+)
 from analysis.paper_numbers import (
     PAPER_CLAIMS,
     PAPER_LABELS,
@@ -334,6 +339,69 @@ def _stats_section(stats: pd.DataFrame) -> str:
     )
 
 
+def _paper_code_section(results: pd.DataFrame, compare: tuple[str, str], alpha: float) -> str:
+    """Table I again, from the same runs, with the metrics as the original notebooks
+    computed them (:mod:`safeswarm.metrics_paper_code`, :mod:`analysis.paper_code`)."""
+    if not has_paper_code(results):
+        return ""
+    kept = paper_code_results(results)
+    dropped = {
+        setting: results[results["setting"] == setting]["mission"].nunique()
+        - kept[kept["setting"] == setting]["mission"].nunique()
+        for setting in results["setting"].unique()
+    }
+    return (
+        "## Table I with the original notebooks' metrics\n\n"
+        "The same runs, with Table I's metrics computed as the authors' notebooks computed "
+        "them (`safeswarm/metrics_paper_code.py` gives each definition and its source): "
+        "lambda2 and disconnection hourly on the graph of threshold R_com - eps with the "
+        "notebook's degree distance (east-west gaps scaled by cos(lat) of the degrees read "
+        "as radians), lambda2 the second smallest distinct eigenvalue, disconnected iff "
+        "lambda2_min < 1e-20; IPM on the hysteresis graph by Simpson's rule; d_min(T) the "
+        "mean over vessels of each vessel's minimum distance to the target; in HC-HC the "
+        "missions where B did not bring every vessel to the target are dropped "
+        f"({dropped.get('hc-hc', 0)} missions here; FC-HC: {dropped.get('fc-hc', 0)}, "
+        "missions without a successful run of every filter). The summary is "
+        "`summary_paper_code.csv`.\n\n"
+        + table1_markdown(paper_code_summary(results), compare_filters(kept, *compare, alpha=alpha))
+    )
+
+
+#: Spec fields two runs must share for their mission i to be the same mission.
+_SAME_MISSIONS = ("seed", "missions_file", "n_agents", "hours", "world", "swarm", "sim", "planner")
+
+
+def _check_same_missions(run: Run, beside: Run) -> None:
+    """:class:`AnalysisError` unless the two runs draw the same missions on the same world
+    (the same seed, world, fleet size, duration, swarm, simulator and planner settings)."""
+    a, b = run.spec.to_dict(), beside.spec.to_dict()
+    differ = [key for key in _SAME_MISSIONS if a.get(key) != b.get(key)]
+    if differ:
+        raise AnalysisError(
+            f"beside run {beside.root}: its study differs from {run.root} in {differ}, so its "
+            "missions are not the same missions"
+        )
+
+
+def _beside_section(beside: Run, compare: tuple[str, str], alpha: float) -> str:
+    """Table I of a second run of the same world and set-up (e.g. more filters on fewer
+    missions), with its own tests."""
+    results = beside.results
+    n = results["mission"].nunique()
+    filters = ", ".join(f"`{f.key}`" for f in beside.spec.filters)
+    text = (
+        f"## Beside it: `{beside.root.name}`, {n} missions, filters {filters}\n\n"
+        f"From the run directory `{beside.root}`: the same seed and set-up, so the same "
+        "missions; every filter of a mission flies the same truth.\n\n"
+        + table1_markdown(summary(results), compare_filters(results, *compare, alpha=alpha))
+    )
+    if has_paper_code(results):
+        text += "\nWith the original notebooks' metrics:\n\n" + table1_markdown(
+            paper_code_summary(results)
+        )
+    return text
+
+
 def _further_section(summary_df: pd.DataFrame) -> str:
     further = [m for m in SUMMARY_METRICS if m not in TABLE1_COLUMNS]
     cols = [m for m in further if m.summary_column in summary_df]
@@ -523,6 +591,7 @@ def write_report(
     alpha: float = 0.05,
     captions: Mapping[str, str] | None = None,
     command: str | None = None,
+    beside: Run | str | Path | None = None,
 ) -> Path:
     """Write ``out_dir/README.md``, the reproduction report of a run directory.
 
@@ -546,6 +615,9 @@ def write_report(
         Figure key -> one-line caption (default: :data:`FIGURE_CAPTIONS`, else the key).
     command : str, optional
         The command line shown under "Regenerate" (default: :func:`regenerate_command`).
+    beside : Run or path, optional
+        A second finished run directory of the same world (e.g. further filters on the
+        first missions), shown in its own section with its Table I.
 
     Returns
     -------
@@ -560,6 +632,9 @@ def write_report(
         Unknown filter in ``compare``, unreadable discussion file.
     """
     run = run if isinstance(run, Run) else Run.open(run)
+    if beside is not None:
+        beside = beside if isinstance(beside, Run) else Run.open(beside)
+        _check_same_missions(run, beside)
     out = Path(out_dir)
     stats = compare_filters(run.results, *compare, alpha=alpha)
     summary_df = summary(run.results)
@@ -584,6 +659,8 @@ def write_report(
         _setup_section(run),
         "## Table I: ours beside the paper's\n\n" + table1_markdown(summary_df, stats),
         _stats_section(stats),
+        _paper_code_section(run.results, compare, alpha),
+        _beside_section(beside, compare, alpha) if beside is not None else "",
         _further_section(summary_df),
         _figures_section(figures, out, captions or {}),
         _claims_section(claims, alpha),
@@ -595,5 +672,5 @@ def write_report(
     out.mkdir(parents=True, exist_ok=True)
     write_paper_code_summary(run.results, out)  # summary_paper_code.csv, if the runs have it
     path = out / "README.md"
-    path.write_text("\n".join(sections))
+    path.write_text("\n".join(section for section in sections if section))
     return path

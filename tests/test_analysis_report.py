@@ -236,3 +236,38 @@ def test_cli_calls_the_figures_module(run_dir, tmp_path, monkeypatch, capsys):
     assert "](figures/tradeoff.png)" in text and "[tradeoff.pdf](figures/tradeoff.pdf)" in text
     assert f"python -m analysis {run_dir} --out {out} --sweep {sweep}" in text
     capsys.readouterr()
+
+
+def test_report_shows_table1_with_the_notebooks_metrics_and_a_run_beside(run_dir, tmp_path):
+    # a second study of the same missions with one more filter, on the first mission only
+    beside = tmp_path / "beside"
+    spec = Run.open(run_dir).spec
+    run_study(
+        StudySpec(n_missions=1, n_agents=4, hours=6.0, planner=spec.planner,
+                  filters=(*spec.filters, FilterSpec("cbf"))),
+        beside, progress=False,
+    )  # fmt: skip
+    text = write_report(run_dir, tmp_path / "rep", beside=beside).read_text()
+    section = text.split("## Table I with the original notebooks' metrics")[1].split("\n## ")[0]
+    # the notebooks' numbers of the same runs: here lambda2_min is |fiedler_min| of the
+    # hourly R_com - eps graph, which a hand computation of the rows reproduces
+    results = Run.open(run_dir).results
+    from analysis.paper_code import paper_code_results
+
+    kept = paper_code_results(results)
+    fc_lisic = kept[(kept["setting"] == "fc-hc") & (kept["filter"] == "lisic")]
+    shown = f"{fc_lisic['lambda2_min'].mean():.3g}"
+    row = next(line for line in section.splitlines() if line.startswith("| FC-HC | `lisic`"))
+    assert shown in row
+    # in 6 h B brings no vessel to the target: every HC-HC mission is dropped, rows stay
+    assert "| HC-HC | `lisic` | LISIC | 0 |" in section
+    assert (tmp_path / "rep" / "summary_paper_code.csv").is_file()
+    beside_part = text.split("## Beside it: `beside`, 1 missions, filters")[1].split("\n## ")[0]
+    assert "| HC-HC | `cbf` | — | 1 |" in beside_part
+    assert "With the original notebooks' metrics:" in beside_part
+    # a run of other missions is refused
+    other = tmp_path / "other"
+    run_study(StudySpec(n_missions=1, n_agents=4, hours=6.0, seed=5, planner=spec.planner,
+                        filters=spec.filters), other, progress=False)  # fmt: skip
+    with pytest.raises(AnalysisError, match=r"differs from .* in \['seed'\]"):
+        write_report(run_dir, tmp_path / "rep2", beside=other)

@@ -20,7 +20,7 @@ from safeswarm.metrics import METRICS, UNITS, Metric, evaluate
 from safeswarm.missions import Mission
 from safeswarm.sim import trajectory_dataset
 
-PAPER = Path(__file__).resolve().parents[1] / "paper"
+PAPER = Path(__file__).resolve().parents[1] / "paper" / "lattice"  # the committed report
 
 
 def _trajectory():
