@@ -43,7 +43,8 @@ FILTERS = tuple(
 #: daily-issued forecast, so that the optimising filters solve, not only skip. The Gulf study
 #: keeps the behaviour its rows were written with (issue 16 changed the defaults): lattice
 #: fleets and the data box of +-2 degrees around the target. Both extrapolate the HJ values
-#: at the grid's edge (issue 16 made the edge a wall by default).
+#: at the grid's edge and keep the scheme's order next to obstacles (issue 16 made the edge
+#: a wall and the differences next to obstacles first order by default).
 SPECS: dict[str, StudySpec] = {
     "double-gyre": StudySpec(
         world=WorldSpec("double-gyre", (("daily_forecasts", True), ("spacing", 6000.0))),
@@ -52,7 +53,7 @@ SPECS: dict[str, StudySpec] = {
         n_agents=6,
         hours=30.0,
         seed=3,
-        planner=PlannerSpec(dx=5000.0, boundary="extrapolate"),
+        planner=PlannerSpec(dx=5000.0, boundary="extrapolate", near_obstacles="scheme"),
     ),
     "gulf": StudySpec(
         world=WorldSpec("gulf", (("fleet", "lattice"), ("box", "target"))),
@@ -61,7 +62,7 @@ SPECS: dict[str, StudySpec] = {
         n_agents=8,
         hours=24.0,
         seed=1,
-        planner=PlannerSpec(boundary="extrapolate"),
+        planner=PlannerSpec(boundary="extrapolate", near_obstacles="scheme"),
     ),
 }
 

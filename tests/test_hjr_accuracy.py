@@ -162,7 +162,12 @@ DRIFT = np.array([0.3, -0.1])
 SPEED = 0.5
 NO_INT = np.zeros(0, dtype=np.int64)
 NO_FLOAT = np.zeros(0)
-NO_PINS = (NO_INT, NO_INT, 0.0, NO_INT, NO_INT, NO_FLOAT, NO_FLOAT, NO_FLOAT, 0.2, False)
+
+
+def no_pins(ny: int, nx: int) -> tuple:
+    """Pins of a grid without land, target or walls, all cells at the scheme's order."""
+    return (NO_INT, NO_INT, 0.0, NO_INT, NO_INT, NO_FLOAT, NO_FLOAT, NO_FLOAT, 0.2, False,
+            np.zeros((ny, nx), dtype=np.uint8))  # fmt: skip
 
 
 def _profile(s):
@@ -187,7 +192,7 @@ def plane_wave_error(n: int, scheme: str, tau: float = 0.5) -> float:
     v = np.full((2, n, n), DRIFT[1] * n, np.float32)
     n_steps = int(np.ceil(tau * (np.abs(DRIFT).sum() + 2 * SPEED) * n / 0.75))
     slot = advance(bufs, 0, 0.0, tau / n_steps, n_steps, order, scheme_id, np.array([0.0, tau]),
-                   u, v, SPEED * n, NO_PINS)  # fmt: skip
+                   u, v, SPEED * n, no_pins(n, n))  # fmt: skip
     exact = _profile(s + (NORMAL @ DRIFT - SPEED) * tau)
     band = (gx > 0.3) & (gx < 0.75) & (gy > 0.4) & (gy < 0.75)
     return float(np.max(np.abs(bufs[slot, GHOST:-GHOST, GHOST:-GHOST] - exact)[band]))

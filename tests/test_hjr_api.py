@@ -400,3 +400,35 @@ def test_a_wall_at_the_grid_edge_obeys_the_comparison_principle_and_extrapolatio
     assert np.any(np.isfinite(extrapolated) & ~np.isfinite(reference))
     with pytest.raises(ValueError, match="boundary"):
         solve(gyre, cut, target, 0.0, HOUR, U_MAX, boundary="open")
+
+
+def test_cells_next_to_land_take_first_order_so_no_value_falls_below_the_target_level():
+    """Scattered land (12 % of the cells) in still water and in a weak current, with the
+    flat target interior, so that V >= -(T - t) must hold on every water cell (no vessel
+    arrives in less than no time). WENO5 and ENO2 across the jumps to the obstacle value
+    break that by thousands of hours; first-order differences next to obstacles keep it."""
+    from safeswarm.hjr.solver import near_obstacles
+
+    land = np.random.default_rng(1).uniform(size=(50, 50)) < 0.12
+    land[20:30, 25:35] = False  # around the target
+    grid = Grid.uniform(0.0, 100_000.0, 0.0, 100_000.0, 2000.0).with_land(land)
+    target = Disk((60_000.0, 50_000.0), 3_000.0)
+    for flow in (UniformFlow(), UniformFlow(0.05, 0.02)):
+        for scheme in ("weno5", "eno2"):
+            lows = {}
+            for near in ("scheme", "upwind1"):
+                tube = solve(flow, grid, target, 0.0, 24 * HOUR, U_MAX, scheme=scheme,
+                             target_interior="flat", near_obstacles=near)  # fmt: skip
+                assert tube.settings.near_obstacles == near
+                level = tube.ds["time"].values - tube.t_end
+                excess = tube.ds["value"].values - level[:, None, None]
+                lows[near] = float(np.min(excess[:, ~tube.ds["land"].values]))
+            assert lows["scheme"] < -100 * HOUR, (flow, scheme, lows)
+            assert lows["upwind1"] > -60.0, (flow, scheme, lows)
+    # the mask: free cells within three cells (along x or y) of a pinned one or a wall
+    pinned = np.zeros((9, 9), bool)
+    pinned[4, 4] = True
+    near = near_obstacles(pinned, walls=False)
+    assert near[4, 1] and near[4, 7] and near[1, 4] and near[7, 4] and not near[4, 4]
+    assert not near[4, 0] and not near[3, 3] and not near[0, 4]
+    assert near_obstacles(pinned, walls=True)[0, 0]

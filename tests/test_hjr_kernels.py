@@ -21,7 +21,12 @@ from safeswarm.hjr.time_integration import advance, substeps
 G = GHOST
 NO_INT = np.zeros(0, dtype=np.int64)
 NO_FLOAT = np.zeros(0)
-NO_PINS = (NO_INT, NO_INT, 0.0, NO_INT, NO_INT, NO_FLOAT, NO_FLOAT, NO_FLOAT, 0.2, False)
+
+
+def no_pins(ny: int, nx: int) -> tuple:
+    """Pins of a grid without land, target or walls, all cells at the scheme's order."""
+    return (NO_INT, NO_INT, 0.0, NO_INT, NO_INT, NO_FLOAT, NO_FLOAT, NO_FLOAT, 0.2, False,
+            np.zeros((ny, nx), dtype=np.uint8))  # fmt: skip
 
 
 # --- numpy references --------------------------------------------------------------------------
@@ -186,8 +191,9 @@ def test_weno5_shared_stage_equals_weno5_up_to_float32_rounding():
     v = (0.05 * rng.normal(size=(2, ny, nx))).astype(np.float32)
     tau_s = np.array([0.0, 100.0])
     tau0, dt, n_steps, order = 0.0, 2.0, 3, 3
-    a = advance(phi, 0, tau0, dt, n_steps, order, WENO5, tau_s, u, v, 0.05, NO_PINS)
-    b = advance(other, 0, tau0, dt, n_steps, order, WENO5_SHARED, tau_s, u, v, 0.05, NO_PINS)
+    pins = no_pins(ny, nx)
+    a = advance(phi, 0, tau0, dt, n_steps, order, WENO5, tau_s, u, v, 0.05, pins)
+    b = advance(other, 0, tau0, dt, n_steps, order, WENO5_SHARED, tau_s, u, v, 0.05, pins)
     got, want = other[b][G:-G, G:-G], phi[a][G:-G, G:-G]
     assert not np.array_equal(got, phi[0][G:-G, G:-G])  # it moved
     np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-5 * np.abs(want).max())
@@ -237,7 +243,7 @@ def test_one_tvd_rk_step_matches_numpy(scheme, order):
     v = (0.02 * rng.normal(size=(2, ny, nx))).astype(np.float32)
     tau_s = np.array([100.0, 200.0])
     umax, dt, tau0 = 0.01, 9.0, 120.0
-    slot = advance(phi, 0, tau0, dt, 1, order, scheme, tau_s, u, v, umax, NO_PINS)
+    slot = advance(phi, 0, tau0, dt, 1, order, scheme, tau_s, u, v, umax, no_pins(ny, nx))
     want = ref_tvd_rk(phi[0].astype(float), scheme, order, dt, tau0, tau_s, u, v, umax)
     np.testing.assert_allclose(phi[slot][G:-G, G:-G], want[G:-G, G:-G], rtol=2e-6, atol=2e-5)
 

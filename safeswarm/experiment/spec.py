@@ -41,7 +41,7 @@ from typing import Any
 
 from safeswarm.config import SimSettings, SwarmParams, is_number
 from safeswarm.hjr.schemes import SCHEMES
-from safeswarm.hjr.settings import BOUNDARIES, TARGET_INTERIORS, HJSettings
+from safeswarm.hjr.settings import BOUNDARIES, NEAR_OBSTACLES, TARGET_INTERIORS, HJSettings
 
 __all__ = [
     "MAX_HOURS",
@@ -193,6 +193,9 @@ class PlannerSpec:
     boundary : {"obstacle", "extrapolate"}
         The HJ grid's edge (:class:`~safeswarm.hjr.settings.HJSettings`): a wall
         ("obstacle", the default), or linear extrapolation (safeswarm before issue 16).
+    near_obstacles : {"upwind1", "scheme"}
+        The HJ differences next to land, walls and the target: first order ("upwind1", the
+        default), or the scheme's own (safeswarm before issue 16).
     """
 
     dx: float | None = None
@@ -201,6 +204,7 @@ class PlannerSpec:
     horizon: float | None = None
     target_interior: str = "profile"
     boundary: str = "obstacle"
+    near_obstacles: str = "upwind1"
 
     def __post_init__(self) -> None:
         for name in ("dx", "margin", "horizon"):
@@ -220,6 +224,11 @@ class PlannerSpec:
             raise StudyError(
                 f"planner.scheme: unknown scheme {self.scheme!r}; known: {sorted(SCHEMES)}"
             )
+        if self.near_obstacles not in NEAR_OBSTACLES:
+            raise StudyError(
+                f"planner.near_obstacles: expected one of {list(NEAR_OBSTACLES)}, got "
+                f"{self.near_obstacles!r}"
+            )
         if self.boundary not in BOUNDARIES:
             raise StudyError(
                 f"planner.boundary: expected one of {list(BOUNDARIES)}, got {self.boundary!r}"
@@ -232,11 +241,11 @@ class PlannerSpec:
 
     def hj(self, default_dx: float) -> HJSettings:
         """The planner's :class:`HJSettings`: ``dx`` (else ``default_dx``, the world's),
-        ``scheme``, ``target_interior`` and ``boundary``; the other settings are the
-        solver's defaults."""
+        ``scheme``, ``target_interior``, ``boundary`` and ``near_obstacles``; the other
+        settings are the solver's defaults."""
         return HJSettings(dx=self.dx if self.dx is not None else default_dx, scheme=self.scheme,
-                          target_interior=self.target_interior,
-                          boundary=self.boundary)  # fmt: skip
+                          target_interior=self.target_interior, boundary=self.boundary,
+                          near_obstacles=self.near_obstacles)  # fmt: skip
 
     def to_dict(self) -> dict[str, Any]:
         return {

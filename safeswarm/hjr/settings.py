@@ -3,7 +3,8 @@
 :class:`HJSettings` holds everything about a solve that is not the problem itself (the field,
 the box, the target, the times and the speed): grid spacing, spatial scheme, Runge–Kutta
 order, CFL number, the field's sampling interval, the approach-speed floor of the target
-profile, how the target's interior is pinned and what lies beyond the grid's edge.
+profile, how the target's interior is pinned, what lies beyond the grid's edge and the
+differences next to obstacles.
 :func:`~safeswarm.hjr.solve` records them in the tube's attributes and
 :attr:`ValueTube.settings <safeswarm.hjr.tube.ValueTube.settings>` reads them back, so "was
 this tube solved the way I would solve it" is ``tube.settings == settings``.
@@ -18,12 +19,14 @@ from typing import Any
 
 from safeswarm.hjr.schemes import SCHEMES
 
-__all__ = ["BOUNDARIES", "TARGET_INTERIORS", "HJSettings", "check_positive"]
+__all__ = ["BOUNDARIES", "NEAR_OBSTACLES", "TARGET_INTERIORS", "HJSettings", "check_positive"]
 
 #: How the values inside the target are pinned (:attr:`HJSettings.target_interior`).
 TARGET_INTERIORS: tuple[str, ...] = ("profile", "flat")
 #: What lies beyond the grid's edge (:attr:`HJSettings.boundary`).
 BOUNDARIES: tuple[str, ...] = ("obstacle", "extrapolate")
+#: The differences next to land and walls (:attr:`HJSettings.near_obstacles`).
+NEAR_OBSTACLES: tuple[str, ...] = ("upwind1", "scheme")
 
 
 @dataclass(frozen=True)
@@ -61,6 +64,11 @@ class HJSettings:
         values linearly into the ghost cells (safeswarm before issue 16), which lets low
         values flow in where the current enters the box and makes times to reach too short
         on boxes that cut the optimal paths.
+    near_obstacles : {"upwind1", "scheme"}
+        The differences at water cells whose stencil touches land or a wall: first-order
+        upwind ("upwind1"; ENO2 and WENO5 reconstructions across the jump to the obstacle
+        value are not monotone and blew up in coastal pockets), or the scheme's own
+        ("scheme", safeswarm before issue 16).
     """
 
     dx: float | None = None
@@ -71,6 +79,7 @@ class HJSettings:
     approach_floor: float = 0.2
     target_interior: str = "profile"
     boundary: str = "obstacle"
+    near_obstacles: str = "upwind1"
 
     def __post_init__(self) -> None:
         if self.scheme not in SCHEMES:
@@ -87,6 +96,10 @@ class HJSettings:
             raise ValueError(f"cfl: must lie in (0, 1], got {self.cfl!r}")
         if not (0.0 < self.approach_floor <= 1.0):
             raise ValueError(f"approach_floor: must lie in (0, 1], got {self.approach_floor!r}")
+        if self.near_obstacles not in NEAR_OBSTACLES:
+            raise ValueError(
+                f"near_obstacles: expected one of {NEAR_OBSTACLES}, got {self.near_obstacles!r}"
+            )
         if self.boundary not in BOUNDARIES:
             raise ValueError(f"boundary: expected one of {BOUNDARIES}, got {self.boundary!r}")
         if self.target_interior not in TARGET_INTERIORS:
@@ -120,6 +133,7 @@ class HJSettings:
             # tubes written before the option existed have the profile interior
             target_interior=str(attrs.get("target_interior", "profile")),
             boundary=str(attrs.get("boundary", "extrapolate")),
+            near_obstacles=str(attrs.get("near_obstacles", "scheme")),
         )
 
 

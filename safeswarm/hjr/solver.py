@@ -39,7 +39,7 @@ from safeswarm.hjr.tube import ValueTube
 from safeswarm.ocean.analytic import UniformFlow
 from safeswarm.ocean.base import CurrentField
 
-__all__ = ["compile_kernels", "solve"]
+__all__ = ["compile_kernels", "near_obstacles", "solve"]
 
 
 def _check_coverage(field: CurrentField, grid: Grid, t0: float, t_end: float) -> None:
@@ -174,17 +174,43 @@ def _check_finite(
         )
 
 
+def near_obstacles(pinned: np.ndarray, walls: bool, reach: int = GHOST) -> np.ndarray:
+    """Free cells (ny, nx) whose axis-aligned stencil, ``reach`` cells each way in x and in
+    y, touches a ``pinned`` cell (land) or, with ``walls``, the grid's edge.
+
+    High-order reconstructions (ENO2, WENO5) across the jump to the obstacle value are not
+    monotone: on a Gulf forecast with coastal pockets they drove values to V = -2.7e5 h,
+    where no value can lie below -(T - t) (tests/test_hjr_api.py shows thousands of hours
+    on scattered land). These cells take first-order upwind differences, which keep the
+    scheme monotone there. (The target is left out: first order next to it cost 5 % of the
+    time to reach 10 km from a 3 km disk in still water.)
+    """
+    ny, nx = pinned.shape
+    near = np.zeros((ny, nx), dtype=bool)
+    for k in range(1, reach + 1):
+        near[:, k:] |= pinned[:, :-k]
+        near[:, :-k] |= pinned[:, k:]
+        near[k:, :] |= pinned[:-k, :]
+        near[:-k, :] |= pinned[k:, :]
+    if walls:
+        near[:reach, :] = near[-reach:, :] = True
+        near[:, :reach] = near[:, -reach:] = True
+    return near & ~pinned
+
+
 def _pins(
     grid: Grid, target: Disk, land: np.ndarray, approach_floor: float, interior: str,
-    boundary: str,
+    boundary: str, near: str,
 ):  # fmt: skip
     """Signed distance [cells] on the grid and the pinned cells for :func:`advance`.
 
     Returns (sd, pins) with pins = (land_rows, land_cols, land_value, target_rows,
-    target_cols, target_sd, target_nx, target_ny, floor, walls). The obstacle value exceeds
-    every initial value, so that no optimal path ends on land. With ``interior`` "flat" the
-    target cells are pinned with sd = 0, i.e. to the target level -u_max tau; with
-    ``boundary`` "obstacle" the ghost cells hold the obstacle value (walls).
+    target_cols, target_sd, target_nx, target_ny, floor, walls, low). The obstacle value
+    exceeds every initial value, so that no optimal path ends on land. With ``interior``
+    "flat" the target cells are pinned with sd = 0, i.e. to the target level -u_max tau;
+    with ``boundary`` "obstacle" the ghost cells hold the obstacle value (walls); with
+    ``near`` "upwind1" the cells next to obstacles are marked first order
+    (:func:`near_obstacles`).
     """
     nodes = grid.nodes()
     sd = (target.signed_distance(nodes) / grid.dx).reshape(grid.shape)
@@ -209,7 +235,9 @@ def _pins(
         np.ascontiguousarray(normal[:, 1]),
         float(approach_floor),
         boundary == "obstacle",
-    )
+        (near_obstacles(land, boundary == "obstacle") if near == "upwind1"
+         else np.zeros(land.shape, dtype=bool)).astype(np.uint8),
+    )  # fmt: skip
     return sd, pins
 
 
@@ -229,6 +257,7 @@ def solve(
     approach_floor: float = 0.2,
     target_interior: str = "profile",
     boundary: str = "obstacle",
+    near_obstacles: str = "upwind1",
     threads: int = 1,
 ) -> ValueTube:
     """Solve the multi-time reachability problem on ``grid`` over [t0, t0 + horizon].
@@ -274,6 +303,11 @@ def solve(
         times to reach of 60-87 h where a box 300 km wider gave 140-143 h; a box cut out of
         a double gyre gave times up to 13 h shorter than the whole basin, which walls never
         do with a monotone scheme: tests/test_hjr_api.py).
+    near_obstacles : {"upwind1", "scheme"}
+        The differences at water cells whose stencil touches land or a wall: first-order
+        upwind ("upwind1", default: the high-order reconstructions across the jump to the
+        obstacle value are unstable there, see :func:`near_obstacles`), or the scheme's own
+        ("scheme", safeswarm before issue 16).
     threads : int
         numba threads for the stage sweeps (rows in parallel). The default is 1: on the
         2-vCPU machine this was built on, a second thread gave no speed-up and, with numba's
@@ -295,7 +329,7 @@ def solve(
     """
     start = time.perf_counter()
     settings = HJSettings(grid.dx, scheme, rk_order, cfl, sample_interval, approach_floor,
-                          target_interior, boundary)  # fmt: skip
+                          target_interior, boundary, near_obstacles)  # fmt: skip
     scheme_id = SCHEMES[scheme][0]
     rk_order, sample_interval = settings.rk_order, settings.sample_interval
     horizon = check_positive(horizon, "horizon")
@@ -321,7 +355,8 @@ def solve(
     if np.all(land):
         raise ValueError("grid: every cell is land")
 
-    sd, pins = _pins(grid, target, land, approach_floor, target_interior, boundary)
+    sd, pins = _pins(grid, target, land, approach_floor, target_interior, boundary,
+                     near_obstacles)  # fmt: skip
     n_samples = math.ceil(horizon / sample_interval - 1e-9) + 1
     tau_samples = np.linspace(0.0, horizon, n_samples)  # backward time, increasing
     umax_c = u_max / grid.dx
@@ -342,7 +377,7 @@ def solve(
             samples.wait(0)
             bufs = np.zeros((3, ny + 2 * GHOST, nx + 2 * GHOST), dtype=np.float32)
             bufs[0, GHOST:-GHOST, GHOST:-GHOST] = sd
-            finish_stage(bufs[0], u[0], v[0], u[0], v[0], 0.0, umax_c, *pins, 0.0)
+            finish_stage(bufs[0], u[0], v[0], u[0], v[0], 0.0, umax_c, *pins[:-1], 0.0)
             cur = 0
             values[-1] = bufs[cur, GHOST:-GHOST, GHOST:-GHOST] * to_seconds
             for k in range(1, n_out):

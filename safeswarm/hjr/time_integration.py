@@ -28,7 +28,7 @@ import numpy as np
 from numba import njit, prange
 
 from safeswarm.hjr.kernels import GHOST, cell_update, finish_stage
-from safeswarm.hjr.schemes import WENO5_SHARED, lax_friedrichs, weno5_window
+from safeswarm.hjr.schemes import UPWIND1, WENO5_SHARED, lax_friedrichs, weno5_window
 
 __all__ = ["advance", "substeps"]
 
@@ -125,7 +125,9 @@ def advance(bufs, cur, tau0, dt, n_steps, rk_order, scheme, tau_samples, u, v, u
         u_max / dx [cells/s].
     pins : tuple
         (land_rows, land_cols, land_value, target_rows, target_cols, target_sd [cells],
-        target_nx, target_ny, floor, walls), see :func:`~safeswarm.hjr.kernels.finish_stage`.
+        target_nx, target_ny, floor, walls, low), see :func:`~safeswarm.hjr.kernels.finish_stage`;
+        ``low`` (ny, nx) uint8 marks the cells updated with first-order upwind differences
+        whatever the scheme (next to obstacles, :func:`~safeswarm.hjr.solver.solve`).
 
     Returns
     -------
@@ -134,7 +136,7 @@ def advance(bufs, cur, tau0, dt, n_steps, rk_order, scheme, tau_samples, u, v, u
     """
     ny, nx = u.shape[1], u.shape[2]
     g = GHOST
-    land_r, land_c, land_value, tgt_r, tgt_c, sd, nx_, ny_, floor, walls = pins
+    land_r, land_c, land_value, tgt_r, tgt_c, sd, nx_, ny_, floor, walls, low = pins
     f32 = np.float32
     umax32 = f32(umax)
     shared = scheme == WENO5_SHARED
@@ -157,6 +159,10 @@ def advance(bufs, cur, tau0, dt, n_steps, rk_order, scheme, tau_samples, u, v, u
                     for i in range(nx):
                         vx = ua[j, i] + w32 * (ub[j, i] - ua[j, i])
                         vy = va[j, i] + w32 * (vb[j, i] - va[j, i])
+                        if low[j, i]:  # first order next to an obstacle (see the solver)
+                            res[i + g] = cell_update(phi, phi0, j + g, i + g, c32, keep32, dt32,
+                                                     vx, vy, umax32, UPWIND1)  # fmt: skip
+                            continue
                         ham = lax_friedrichs(work[0, j, i], work[1, j, i + 1], work[2, j, i],
                                              work[3, j + 1, i], vx, vy, umax32)  # fmt: skip
                         res[i + g] = c32 * row0[i + g] + keep32 * (row[i + g] + dt32 * ham)
@@ -166,7 +172,17 @@ def advance(bufs, cur, tau0, dt, n_steps, rk_order, scheme, tau_samples, u, v, u
                         vx = ua[j, i] + w32 * (ub[j, i] - ua[j, i])
                         vy = va[j, i] + w32 * (vb[j, i] - va[j, i])
                         out[j + g, i + g] = cell_update(
-                            phi, phi0, j + g, i + g, c32, keep32, dt32, vx, vy, umax32, scheme
+                            phi,
+                            phi0,
+                            j + g,
+                            i + g,
+                            c32,
+                            keep32,
+                            dt32,
+                            vx,
+                            vy,
+                            umax32,
+                            UPWIND1 if low[j, i] else scheme,
                         )
             k, w = _bracket(tau_samples, tau + off_out)
             finish_stage(out, u[k], v[k], u[k + 1], v[k + 1], w, umax, land_r, land_c,
