@@ -164,10 +164,15 @@ def plot_trajectories(traj: xr.Dataset, field: CurrentField, **view: Any) -> Fig
 
 
 def save_figure(fig: Figure, path: str | Path) -> Path:
-    """Write ``fig`` to ``path`` (format from the suffix); returns the path."""
+    """Write ``fig`` to ``path`` (format from the suffix); returns the path.
+
+    PDFs are written without a creation date, so that regenerating a figure from the same
+    data gives the same file.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
+    metadata = {"CreationDate": None} if path.suffix.lower() == ".pdf" else None
+    fig.savefig(path, dpi=130, metadata=metadata)
     return path
 
 

@@ -387,3 +387,21 @@ def test_energy_figure_draws_h(example):
     traj = example[0]["lisic"]
     fig = F.fig_energy(traj)
     np.testing.assert_allclose(fig.axes[0].get_lines()[0].get_ydata(), energy_check(traj)["H"])
+
+
+def test_a_pdf_saved_twice_is_the_same_file(tmp_path):
+    """No creation date in the PDFs: a regenerated report changes only what changed."""
+    import time
+
+    from matplotlib.figure import Figure
+
+    from safeswarm.plotting import save_figure
+
+    def saved(name):
+        fig = Figure()
+        fig.subplots().plot([0, 1], [1, 0])
+        return save_figure(fig, tmp_path / name).read_bytes()
+
+    first = saved("a.pdf")
+    time.sleep(1.1)  # the PDF date has a resolution of one second
+    assert saved("b.pdf") == first
