@@ -259,3 +259,12 @@ def test_double_gyre_forecasts_are_perturbed_and_deterministic():
     assert not np.allclose(day0.velocity(1e5, xy), day1.velocity(1e5, xy))
     np.testing.assert_array_equal(daily.filters.velocity(1e5, xy), day0.velocity(1e5, xy))
     np.testing.assert_array_equal(daily.filters.velocity(1.3e5, xy), day1.velocity(1.3e5, xy))
+
+
+@pytest.mark.parametrize("name", ["target_interior", "boundary", "near_obstacles"])
+def test_each_hj_option_of_the_planner_is_checked_and_reaches_the_settings(name):
+    with pytest.raises(StudyError, match=rf"planner\.{name}: expected one of \["):
+        spec_from_dict({"planner": {name: "nonsense"}})
+    other = {"target_interior": "flat", "boundary": "extrapolate", "near_obstacles": "scheme"}
+    planner = spec_from_dict({"planner": {name: other[name]}}).planner
+    assert getattr(planner.hj(4000.0), name) == other[name]

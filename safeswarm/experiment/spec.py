@@ -224,20 +224,11 @@ class PlannerSpec:
             raise StudyError(
                 f"planner.scheme: unknown scheme {self.scheme!r}; known: {sorted(SCHEMES)}"
             )
-        if self.near_obstacles not in NEAR_OBSTACLES:
-            raise StudyError(
-                f"planner.near_obstacles: expected one of {list(NEAR_OBSTACLES)}, got "
-                f"{self.near_obstacles!r}"
-            )
-        if self.boundary not in BOUNDARIES:
-            raise StudyError(
-                f"planner.boundary: expected one of {list(BOUNDARIES)}, got {self.boundary!r}"
-            )
-        if self.target_interior not in TARGET_INTERIORS:
-            raise StudyError(
-                f"planner.target_interior: expected one of {list(TARGET_INTERIORS)}, got "
-                f"{self.target_interior!r}"
-            )
+        for name, choices in (("target_interior", TARGET_INTERIORS), ("boundary", BOUNDARIES),
+                              ("near_obstacles", NEAR_OBSTACLES)):  # fmt: skip
+            value = getattr(self, name)
+            if value not in choices:
+                raise StudyError(f"planner.{name}: expected one of {list(choices)}, got {value!r}")
 
     def hj(self, default_dx: float) -> HJSettings:
         """The planner's :class:`HJSettings`: ``dx`` (else ``default_dx``, the world's),
