@@ -460,8 +460,9 @@ def run_mission(task: MissionTask) -> MissionResult:
     :func:`safeswarm.metrics_paper_code.evaluate_paper_code`), ``steps_ok``, the energy
     check's fractions (:data:`ENERGY_COLUMNS`), ``hj_seconds`` (solves of the setting, shared
     by its filters), ``hj_reused`` (the HC-HC planner took the sampler's hindcast tube),
-    ``sim_seconds``, ``filter_ms_per_step`` (:attr:`TimedFilter.ms_per_step`), ``error``
-    and ``error_where`` (empty if the run succeeded).
+    ``sim_seconds``, ``filter_ms_per_step`` (:attr:`TimedFilter.ms_per_step`),
+    ``data_box_widenings`` (how often the mission ran again on a wider data box, see
+    :func:`_mission_run`), ``error`` and ``error_where`` (empty if the run succeeded).
 
     Nothing of one mission stops the study: a sampling that raises gives every setting x
     filter a row with ``error`` "sampling: Type: message" (and ``MissionResult.mission``
