@@ -162,7 +162,17 @@ def simulate(
             f"policy: {policy!r} is not a PerformancePolicy (a name, reset(mission) and "
             "__call__(t, xy)); wrap a plain function f(t, xy) in safeswarm.policies.FunctionPolicy"
         )
+    if isinstance(safety, type):
+        raise TypeError(
+            f"safety: {safety.__name__} is a class; pass an instance built with its "
+            f"parameters, e.g. safety={safety.__name__}(params)"
+        )
     settings = settings or SimSettings()
+    if mission.duration < settings.dt:
+        raise ValueError(
+            f"mission.duration: {mission.duration:g} s is shorter than one control step "
+            f"(dt = {settings.dt:g} s); durations are in seconds (48 h = 172800 s)"
+        )
     q = as_positions(mission.starts, "mission.starts").copy()
     n = q.shape[0]
     u_max = params.u_max_array(n)

@@ -111,6 +111,16 @@ def test_bad_missions_are_rejected_before_work():
         _mission(np.zeros((3, 3)))
     with pytest.raises(ValueError, match="duration"):
         _mission([[0.0, 0.0]], duration=-1.0)
+    # hours typed for seconds: refused, not a two-sample trajectory
+    with pytest.raises(ValueError, match=r"48 s is shorter than one control step \(dt = 600 s\)"):
+        ss.simulate(_mission([[1e3, 0.0]], duration=48.0), field, _zero, Passthrough(), PARAMS)
+    # a filter class instead of an instance
+    with pytest.raises(TypeError, match=r"Passthrough is a class; .*safety=Passthrough\(params\)"):
+        ss.simulate(_mission([[1e3, 0.0]]), field, _zero, Passthrough, PARAMS)
+    # a predictive filter without a forecast says how to give it one
+    with pytest.raises(ValueError, match=r"pass forecast=FIELD to simulate\(\)"):
+        ss.simulate(_mission([[1e3, 0.0], [2e3, 0.0]]), field, _zero, ss.filters.CBFQP(PARAMS),
+                    PARAMS)  # fmt: skip
 
 
 def test_leaving_the_field_mid_mission_says_when():

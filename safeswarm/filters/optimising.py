@@ -171,7 +171,9 @@ class OptimisingFilter(SafetyFilter):
         """The observed positions (N, 2), after checking the forecast and the fleet size."""
         if obs.forecast is None:
             raise ValueError(
-                f"{type(self).__name__}: the observation carries no forecast field (it predicts)"
+                f"{type(self).__name__}: the observation carries no forecast field (it "
+                "predicts the currents): pass forecast=FIELD to simulate(), or build "
+                "Observation(t, positions, forecast=FIELD)"
             )
         q = np.asarray(obs.positions, dtype=float)
         n = q.shape[0]
