@@ -14,6 +14,7 @@ import textwrap
 
 import numpy as np
 import pytest
+from roaring_landmask import LandmaskProvider, Shapes
 
 from safeswarm.geo import EARTH_RADIUS
 from safeswarm.ocean import land as land_module
@@ -21,12 +22,11 @@ from safeswarm.ocean.land import (
     CACHE_ENV,
     cache_dir,
     cached_raster,
-    coarse_landmask,
     distance_to_land,
     gshhg_landmask,
-    gshhg_shapes,
     is_land,
     land_mask,
+    land_tile,
     signed_distance,
 )
 
@@ -63,22 +63,42 @@ def test_is_land_broadcasts_keeps_shape_and_wraps_longitude():
     np.testing.assert_array_equal(is_land(lon, lat), expected)
     np.testing.assert_array_equal(is_land(lon + 360.0, lat), expected)
     assert is_land(-90.0, np.array([25.0, 29.95])).shape == (2,)
-    assert coarse_landmask() is coarse_landmask()  # built once per process
-    assert gshhg_shapes() is gshhg_shapes()
+    assert land_tile(9, 11) is land_tile(9, 11)  # read once per process
 
 
-def test_two_stage_is_land_is_roaring_landmask_bit_for_bit():
-    """Bitmap, then polygons where the bitmap says land == RoaringLandmask.contains_many."""
+def test_tiled_is_land_is_roaring_landmask_bit_for_bit():
+    """The tiles give roaring-landmask's polygon test's answers (``Shapes.contains_many``)
+    point for point: in tiles around the globe, in the Gulf, and on the tiles' own edges and
+    corners (a point on the border of two tiles' squares must lie inside the cut it is tested
+    on). ``RoaringLandmask`` (its bitmap, then the polygons) agrees too, except where its
+    bitmap misses land: one point at 179.998 E, Fiji, in this sample."""
     rng = np.random.default_rng(1)
-    lon = np.concatenate([rng.uniform(-180, 180, 100_000), rng.uniform(-99, -76, 200_000)])
-    lat = np.concatenate([rng.uniform(-89.9, 89.9, 100_000), rng.uniform(17, 31, 200_000)])
+    # a few tiles elsewhere (a missing tile costs its cut from the whole set, once per
+    # machine): Norway's fjords, the antimeridian (Fiji), Antarctica's coast, the Alps
+    # (no sea), the open Pacific (no land), and the Gulf itself
+    boxes = [(0, 10, 60, 70), (-180, -170, -20, -10), (170, 180, -20, -10), (160, 170, -80, -70),
+             (0, 10, 40, 50), (-150, -140, 0, 10), (-99, -76, 17, 31)]  # fmt: skip
+    lon = np.concatenate([rng.uniform(b[0], b[1], 30_000) for b in boxes])
+    lat = np.concatenate([rng.uniform(b[2], b[3], 30_000) for b in boxes])
+    along = np.linspace(0.0, 1.0, 20_001)
+    edges = [  # (lon, lat) on tile edges through land: -90 E, 30 N, 20 N, and a corner
+        (np.full_like(along, -90.0), 14.0 + 18.0 * along),
+        (-100.0 + 20.0 * along, np.full_like(along, 30.0)),
+        (-100.0 + 15.0 * along, np.full_like(along, 20.0)),
+        (np.array([-90.0, -80.0]), np.array([30.0, 30.0])),
+    ]
+    lon = np.concatenate([lon, *(e[0] for e in edges)])
+    lat = np.concatenate([lat, *(e[1] for e in edges)])
+    polygons = np.asarray(Shapes.new(LandmaskProvider.Gshhg).contains_many(lon, lat))
     try:
         combined = np.asarray(gshhg_landmask().contains_many(lon, lat))
     finally:
         gshhg_landmask.cache_clear()  # 1.3 GB: not kept for the other tests
     ours = is_land(lon, lat)
     assert ours.dtype == bool and 0.1 < ours.mean() < 0.5
-    np.testing.assert_array_equal(ours, combined)
+    np.testing.assert_array_equal(ours, polygons)
+    differ = np.flatnonzero(ours != combined)
+    assert differ.size <= 1 and np.all(np.abs(lon[differ]) > 179.99)
 
 
 def test_land_mask_of_a_large_raster_is_cached(cache):
@@ -258,3 +278,33 @@ def test_distance_to_land_rejects_non_uniform_axes():
         distance_to_land(np.array([-90.0, -89.9, -89.7]), np.array([25.0, 25.1, 25.2]))
     with pytest.raises(ValueError, match="margin"):
         distance_to_land(np.array([-90.0, -89.9]), np.array([25.0, 25.1]), margin=-1.0)
+
+
+def test_missing_tiles_are_cut_from_one_parse_and_read_from_disk_after(cache, monkeypatch):
+    """Points in two uncached tiles parse GSHHG once; a new process (the per-process tile
+    cache cleared) reads the tiles from disk without parsing."""
+    parses = []
+    real = land_module.Shapes.wkb
+
+    def counting(provider):
+        parses.append(1)
+        return real(provider)
+
+    monkeypatch.setattr(land_module.Shapes, "wkb", staticmethod(counting))
+    land_tile.cache_clear()
+    lon, lat = np.array([-90.07, -81.5]), np.array([29.95, 28.0])  # tiles (8, 11), (9, 11)
+    try:
+        np.testing.assert_array_equal(is_land(lon, lat), [True, True])
+        assert len(parses) == 1 and len(list(cache.glob("gshhg_tile-*.npy"))) == 2
+        land_tile.cache_clear()
+        np.testing.assert_array_equal(is_land(lon, lat), [True, True])
+        assert len(parses) == 1
+    finally:
+        land_tile.cache_clear()  # the tiles of this test's cache directory
+
+
+def test_land_tile_refuses_tiles_outside_the_globe():
+    with pytest.raises(ValueError, match="no tile"):
+        land_tile(36, 0)
+    with pytest.raises(ValueError, match="no tile"):
+        land_tile(0, -1)

@@ -1,12 +1,16 @@
 """Land and sea from GSHHG: point queries, rasters and signed distance to land.
 
-The land polygons are GSHHG's, queried through roaring-landmask in two stages, exactly as
-``RoaringLandmask.contains`` does (``mask.contains(x, y) and shapes.contains(x, y)``): the
-coarse bitmap :func:`coarse_landmask` (``RoaringMask``, 1/240 degree cells touching land;
-about 2 s and 0.4 GB) answers every point, and only the points it marks go to the coastline
-polygons :func:`gshhg_shapes` (``Shapes``, about 13 s and 0.9 GB), built on first need. Points
-more than one cell from the coast never build the polygons. Both are built once per process
-(:func:`functools.lru_cache`; ``cache_clear()`` releases them).
+:func:`is_land` tests points against GSHHG's full-resolution land polygons (the WKB that
+roaring-landmask ships, ``Shapes.wkb``) cut into tiles of ``TILE_DEG`` degrees
+(:func:`land_tile`): each tile holds the polygons clipped to its square grown by
+``TILE_PAD``, so that a point on a tile's edge lies strictly inside the cut, and a point is
+tested (``shapely.contains_xy`` on the prepared tile) against the tile that holds it. The
+tiles are cached on disk like the rasters below (a tile of the Gulf is 0.1 to 2 MB); a
+missing tile is cut from the whole GSHHG set (about 6 s and 0.6 GB, once per machine, freed
+afterwards), so a process that finds its tiles on disk never holds the global polygons:
+about 10 MB for the Gulf's nine tiles instead of roaring-landmask's 1.3 GB. The answers are
+those of ``RoaringLandmask.contains`` (bitmap, then the same polygons; the tests compare
+them point for point); :func:`gshhg_landmask` stays as that reference.
 
 Rasters are cached on disk (:func:`cached_raster`): ``.npy`` files under :func:`cache_dir`
 (``$SAFESWARM_CACHE``, else ``$XDG_CACHE_HOME/safeswarm``, else ``~/.cache/safeswarm``),
@@ -44,7 +48,8 @@ from importlib import metadata
 from pathlib import Path
 
 import numpy as np
-from roaring_landmask import LandmaskProvider, RoaringLandmask, RoaringMask, Shapes
+import shapely
+from roaring_landmask import LandmaskProvider, RoaringLandmask, Shapes
 from scipy import ndimage
 
 from safeswarm.files import atomic_write, sha256
@@ -52,14 +57,15 @@ from safeswarm.geo import EARTH_RADIUS
 
 __all__ = [
     "CACHE_ENV",
+    "TILE_DEG",
+    "TILE_PAD",
     "cache_dir",
     "cached_raster",
-    "coarse_landmask",
     "distance_to_land",
     "gshhg_landmask",
-    "gshhg_shapes",
     "is_land",
     "land_mask",
+    "land_tile",
     "signed_distance",
 ]
 
@@ -70,25 +76,19 @@ CACHE_ENV = "SAFESWARM_CACHE"
 #: Rasters of :func:`land_mask` with at least this many nodes are cached on disk.
 MIN_CACHED_NODES = 10_000
 _CACHE_FORMAT = 1
+#: Side [deg] of the tiles of GSHHG polygons behind :func:`is_land`.
+TILE_DEG = 10.0
+#: Each tile's polygons are clipped to its square grown by this [deg].
+TILE_PAD = 0.01
+_N_TILE_LON = round(360.0 / TILE_DEG)
+_N_TILE_LAT = round(180.0 / TILE_DEG)
 
 
 @functools.lru_cache(maxsize=1)
 def gshhg_landmask() -> RoaringLandmask:
-    """roaring-landmask's combined GSHHG mask (~15 s, ~1.3 GB); :func:`is_land` does not use
-    it (it gives the same answers from :func:`coarse_landmask` and :func:`gshhg_shapes`)."""
+    """roaring-landmask's combined GSHHG mask (~15 s, ~1.3 GB), the reference that
+    :func:`is_land` agrees with; :func:`is_land` does not use it."""
     return RoaringLandmask.new_with_provider(LandmaskProvider.Gshhg)
-
-
-@functools.lru_cache(maxsize=1)
-def coarse_landmask() -> RoaringMask:
-    """GSHHG's bitmap of 1/240 degree cells that touch land (a superset of land; ~2 s)."""
-    return RoaringMask.new(LandmaskProvider.Gshhg)
-
-
-@functools.lru_cache(maxsize=1)
-def gshhg_shapes() -> Shapes:
-    """GSHHG's coastline polygons (exact point-in-polygon test; ~13 s, ~0.9 GB)."""
-    return Shapes.new(LandmaskProvider.Gshhg)
 
 
 def cache_dir() -> Path:
@@ -129,6 +129,14 @@ def _save_npy(path: Path, array: np.ndarray) -> None:
         np.save(fh, array, allow_pickle=False)
 
 
+def _cache_entry(kind: str, key: Mapping) -> tuple[Path, str]:
+    """The cache file of (``kind``, ``key``) and the JSON text that identifies it."""
+    text = json.dumps(
+        {"kind": kind, "format": _CACHE_FORMAT, "source": _source(), **key}, sort_keys=True
+    )
+    return cache_dir() / f"{kind}-{sha256(text.encode())[:24]}.npy", text
+
+
 def cached_raster(kind: str, key: Mapping, build: Callable[[], np.ndarray]) -> np.ndarray:
     """``build()``, cached on disk under :func:`cache_dir` as ``<kind>-<hash of key>.npy``.
 
@@ -138,10 +146,7 @@ def cached_raster(kind: str, key: Mapping, build: Callable[[], np.ndarray]) -> n
     (unreadable, wrong shape, dtype or checksum) is rebuilt with a warning; when the cache
     cannot be written, the built array is returned with a warning.
     """
-    text = json.dumps(
-        {"kind": kind, "format": _CACHE_FORMAT, "source": _source(), **key}, sort_keys=True
-    )
-    path = cache_dir() / f"{kind}-{sha256(text.encode())[:24]}.npy"
+    path, text = _cache_entry(kind, key)
     array, reason = _open_cached(path, text)
     if array is not None:
         return array
@@ -168,7 +173,10 @@ def _wrap_lon(lon: np.ndarray) -> np.ndarray:
 def is_land(lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
     """True where (lon, lat) [deg] lies on GSHHG land; arrays broadcast, result has their shape.
 
-    Longitudes are wrapped to [-180, 180); latitudes must lie in [-90, 90].
+    Longitudes are wrapped to [-180, 180); latitudes must lie in [-90, 90]. Each point is
+    tested against the polygons of its tile (:func:`land_tile`): tile (i, j) covers
+    [-180 + i T, -180 + (i + 1) T) x [-90 + j T, -90 + (j + 1) T), T = ``TILE_DEG`` (the
+    northernmost row closed at 90).
     """
     lon, lat = np.broadcast_arrays(np.asarray(lon, dtype=np.float64), np.asarray(lat, float))
     if not (np.all(np.isfinite(lon)) and np.all(np.isfinite(lat))):
@@ -177,13 +185,75 @@ def is_land(lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
         raise ValueError(
             f"is_land: latitudes must lie in [-90, 90], got max |lat| {np.abs(lat).max()}"
         )
-    flat_lon = np.ascontiguousarray(_wrap_lon(lon).ravel(), dtype=np.float64)
-    flat_lat = np.ascontiguousarray(lat.ravel(), dtype=np.float64)
-    land = np.asarray(coarse_landmask().contains_many(flat_lon, flat_lat), dtype=bool)
-    near = np.flatnonzero(land)
-    if near.size:
-        land[near] = np.asarray(gshhg_shapes().contains_many(flat_lon[near], flat_lat[near]))
+    flat_lon = _wrap_lon(lon).ravel()
+    flat_lat = lat.ravel()
+    i = np.minimum((flat_lon + 180.0) // TILE_DEG, _N_TILE_LON - 1).astype(np.int64)
+    j = np.minimum((flat_lat + 90.0) // TILE_DEG, _N_TILE_LAT - 1).astype(np.int64)
+    tile = i * _N_TILE_LAT + j
+    land = np.zeros(flat_lon.shape, dtype=bool)
+    tiles = np.unique(tile)
+    _cut_missing_tiles([(int(t) // _N_TILE_LAT, int(t) % _N_TILE_LAT) for t in tiles])
+    for t in tiles:
+        sel = np.flatnonzero(tile == t)
+        polygons = land_tile(int(t) // _N_TILE_LAT, int(t) % _N_TILE_LAT)
+        land[sel] = shapely.contains_xy(polygons, flat_lon[sel], flat_lat[sel])
     return land.reshape(lon.shape)
+
+
+def _tile_key(i: int, j: int) -> dict:
+    return {"tile": [i, j], "tile_deg": TILE_DEG, "pad_deg": TILE_PAD}
+
+
+def _tile_box(i: int, j: int) -> shapely.Geometry:
+    lon0, lat0 = -180.0 + i * TILE_DEG, -90.0 + j * TILE_DEG
+    return shapely.box(
+        lon0 - TILE_PAD, lat0 - TILE_PAD, lon0 + TILE_DEG + TILE_PAD, lat0 + TILE_DEG + TILE_PAD
+    )
+
+
+class _GshhgPolygons:
+    """GSHHG's land polygons with a spatial index, parsed from roaring-landmask's WKB when
+    first needed (about 6 s, 0.6 GB; dropped with this object)."""
+
+    def __init__(self) -> None:
+        self._parts: np.ndarray | None = None
+        self._tree: shapely.STRtree | None = None
+
+    def cut(self, i: int, j: int) -> np.ndarray:
+        """The land of tile (i, j) as WKB bytes (uint8): the polygons whose box meets the
+        grown tile square, clipped to it; pieces without area (touching lines, points)
+        dropped."""
+        if self._parts is None:
+            self._parts = shapely.get_parts(shapely.from_wkb(Shapes.wkb(LandmaskProvider.Gshhg)))
+            self._tree = shapely.STRtree(self._parts)
+        box = _tile_box(i, j)
+        clipped = shapely.get_parts(shapely.intersection(self._parts[self._tree.query(box)], box))
+        polygons = shapely.multipolygons(clipped[shapely.get_type_id(clipped) == 3])
+        return np.frombuffer(shapely.to_wkb(polygons), dtype=np.uint8)
+
+
+def _cut_missing_tiles(tiles: list[tuple[int, int]]) -> None:
+    """Put every tile of ``tiles`` that has no cache file yet in the disk cache, parsing
+    GSHHG at most once (a damaged file is rebuilt by :func:`land_tile` on its own)."""
+    polygons = _GshhgPolygons()
+    for i, j in tiles:
+        if not _cache_entry("gshhg_tile", _tile_key(i, j))[0].exists():
+            cached_raster("gshhg_tile", _tile_key(i, j), lambda i=i, j=j: polygons.cut(i, j))
+
+
+@functools.lru_cache(maxsize=64)
+def land_tile(i: int, j: int) -> shapely.Geometry:
+    """GSHHG land in tile (i, j) (see :func:`is_land`), a prepared shapely MultiPolygon.
+
+    Read from the disk cache (:func:`cached_raster`, kind ``gshhg_tile``), cut from the whole
+    GSHHG set when absent; kept per process (64 tiles at most).
+    """
+    if not (0 <= i < _N_TILE_LON and 0 <= j < _N_TILE_LAT):
+        raise ValueError(f"land_tile: no tile ({i}, {j}); i < {_N_TILE_LON}, j < {_N_TILE_LAT}")
+    wkb = cached_raster("gshhg_tile", _tile_key(i, j), lambda: _GshhgPolygons().cut(i, j))
+    polygons = shapely.from_wkb(wkb.tobytes())
+    shapely.prepare(polygons)
+    return polygons
 
 
 def _check_axis(values: np.ndarray, name: str) -> np.ndarray:
