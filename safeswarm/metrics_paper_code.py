@@ -126,6 +126,8 @@ METERS_PER_DEGREE = 111_120.0
 DISCONNECTION_THRESHOLD = 1e-20
 #: lambda2 is sampled at the instants t_0 + k x this [s] (every 6th 600 s state).
 SAMPLE_INTERVAL = 3600.0
+#: Pair distances are computed for as many instants at once as fit this many entries.
+_BLOCK_ENTRIES = 1_000_000
 
 
 def haversine_distances(lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
@@ -137,12 +139,14 @@ def haversine_distances(lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
 
     Parameters
     ----------
-    lon, lat : array (N,)
-        Positions in degrees.
+    lon, lat : array (..., N)
+        Positions in degrees; leading axes (instants) give one (N, N) matrix each.
     """
     lam, phi = np.radians(np.asarray(lon, float)), np.radians(np.asarray(lat, float))
-    dlam, dphi = lam[None, :] - lam[:, None], phi[None, :] - phi[:, None]
-    a = np.sin(dphi / 2) ** 2 + np.cos(phi)[:, None] * np.cos(phi)[None, :] * np.sin(dlam / 2) ** 2
+    dlam = lam[..., None, :] - lam[..., :, None]
+    dphi = phi[..., None, :] - phi[..., :, None]
+    cos_i, cos_j = np.cos(phi)[..., :, None], np.cos(phi)[..., None, :]
+    a = np.sin(dphi / 2) ** 2 + cos_i * cos_j * np.sin(dlam / 2) ** 2
     return np.degrees(2 * np.arcsin(np.sqrt(np.clip(a, 0.0, 1.0)))) * METERS_PER_DEGREE
 
 
@@ -155,18 +159,18 @@ def notebook_distances(lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
 
     Parameters
     ----------
-    lon, lat : array (N,)
-        Positions in degrees.
+    lon, lat : array (..., N)
+        Positions in degrees; leading axes (instants) give one (N, N) matrix each.
     """
     lon, lat = np.asarray(lon, float), np.asarray(lat, float)
-    east = (lon[:, None] - lon[None, :]) * np.cos(lat)[:, None] * np.pi / 180
-    north = lat[:, None] - lat[None, :]
+    east = (lon[..., :, None] - lon[..., None, :]) * np.cos(lat)[..., :, None] * np.pi / 180
+    north = lat[..., :, None] - lat[..., None, :]
     return np.sqrt(east**2 + north**2) * METERS_PER_DEGREE
 
 
 def _planar_distances(xy: np.ndarray) -> np.ndarray:
-    """Euclidean pairwise distances [m] of positions (N, 2)."""
-    diff = xy[:, None, :] - xy[None, :, :]
+    """Euclidean pairwise distances [m] of positions (..., N, 2), shape (..., N, N)."""
+    diff = xy[..., :, None, :] - xy[..., None, :, :]
     return np.hypot(diff[..., 0], diff[..., 1])
 
 
@@ -302,17 +306,17 @@ def evaluate_paper_code(
         gap = np.hypot(lon - float(target_lon), lat - float(target_lat))  # degrees
         radius, to_m = m_to_deg(mission.target_radius), METERS_PER_DEGREE
 
-        def graph_distances(k: int) -> np.ndarray:
+        def graph_distances(k: slice | np.ndarray) -> np.ndarray:
             return haversine_distances(lon[k], lat[k])
 
-        def sampled_distances(k: int) -> np.ndarray:
+        def sampled_distances(k: slice | np.ndarray) -> np.ndarray:
             return notebook_distances(lon[k], lat[k])
 
     else:  # no degrees: the plane's distances for all three
         gap = np.linalg.norm(q - target, axis=2)
         radius, to_m = mission.target_radius, 1.0
 
-        def graph_distances(k: int) -> np.ndarray:
+        def graph_distances(k: slice | np.ndarray) -> np.ndarray:
             return _planar_distances(q[k])
 
         sampled_distances = graph_distances
@@ -321,20 +325,27 @@ def evaluate_paper_code(
     n_collisions, pair_min = 0, math.inf
     adj = None
     iu = np.triu_indices(n, k=1)
-    for k in range(nt):
-        d = graph_distances(k)
-        adj = hysteresis_adjacency(d, params.r_com, params.epsilon, adj)
-        isolated[k] = np.count_nonzero(~adj.any(axis=1))
-        n_collisions += int(np.count_nonzero(adj[iu] & (d[iu] < params.r_coll)))
+    block = max(1, _BLOCK_ENTRIES // (n * n))  # instants whose (N, N) distances go at once
+    for k0 in range(0, nt, block):
+        distances = graph_distances(slice(k0, k0 + block))
+        for k, d in enumerate(distances, start=k0):
+            adj = hysteresis_adjacency(d, params.r_com, params.epsilon, adj)
+            isolated[k] = np.count_nonzero(~adj.any(axis=1))
+            n_collisions += int(np.count_nonzero(adj[iu] & (d[iu] < params.r_coll)))
         if n > 1:
-            pair_min = min(pair_min, float(d[iu].min()))
+            pair_min = min(pair_min, float(distances[:, iu[0], iu[1]].min()))
 
     lam2 = []
     r_graph = params.r_com - params.epsilon
-    for k in np.flatnonzero(hourly_mask(t)):
-        a = sampled_distances(k) < r_graph
-        np.fill_diagonal(a, False)
-        lam2.append(distinct_lambda2(a))
+    hourly = np.flatnonzero(hourly_mask(t))
+    previous = None
+    for k0 in range(0, hourly.size, block):
+        for a in sampled_distances(hourly[k0 : k0 + block]) < r_graph:
+            np.fill_diagonal(a, False)
+            if previous is None or not np.array_equal(a, previous):  # same graph, same value
+                value = distinct_lambda2(a)
+            lam2.append(value)
+            previous = a
     fiedler_min = math.nan if np.any(np.isnan(lam2)) else float(np.min(lam2))
 
     duration = float(t[-1] - t[0])
