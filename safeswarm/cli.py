@@ -1,8 +1,13 @@
 """safeswarm: compare safety filters for fleets of vessels that ride ocean currents.
 
-``safeswarm demo [--out DIR] [--filter NAME]``: 30 vessels in a time-varying double gyre,
-each steering straight at the target behind a safety layer (default: none); prints the
-paper's metrics and writes the trajectory (NetCDF) and a figure (PNG).
+``safeswarm demo [--out DIR] [--filter NAME] [--animate]``: 30 vessels in a time-varying
+double gyre, each steering straight at the target behind a safety layer (default: none);
+prints the paper's metrics and writes the trajectory (NetCDF), a figure (PNG) and, with
+``--animate``, an animation (GIF, and MP4 where ffmpeg exists) beside the passthrough's.
+
+``safeswarm replay RUN --mission K [--setting S] [--filters a,b] [--out DIR]``: the
+animation (:mod:`safeswarm.animation`) of one mission of a run directory, from its saved
+trajectories or a replay of the mission.
 
 ``safeswarm compare [--spec FILE] [--n-missions M] [--filters a,b] [--out DIR] ...``: the
 safety-filter comparison on many missions (resumable, all cores or Dask); prints the
@@ -40,15 +45,19 @@ import analysis.cli
 import analysis.diagnose
 import analysis.sweep
 from analysis.stats import AnalysisError
+from safeswarm.animation import animate_missions
 from safeswarm.config import SimSettings, SwarmParams
 from safeswarm.experiment import (
     FilterSpec,
+    Run,
     StudyError,
     StudySpec,
     WorldSpec,
+    build_world,
     format_summary,
     load_spec,
     make_executor,
+    replay,
     run_study,
     summary,
 )
@@ -57,7 +66,7 @@ from safeswarm.experiment.spec import freeze_params
 from safeswarm.filters import FILTERS, build
 from safeswarm.metrics import UNITS, evaluate
 from safeswarm.missions import demo_mission, save_missions
-from safeswarm.ocean import DoubleGyre, OceanDataError
+from safeswarm.ocean import CurrentField, DoubleGyre, OceanDataError
 from safeswarm.ocean.fetch import (
     COPERNICUS_VARIABLES,
     DEFAULT_DATASET_ID,
@@ -181,6 +190,59 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     write_trajectory(traj, nc)
     png = save_figure(plot_trajectories(traj, field), out / "demo_trajectories.png")
     print(f"wrote {nc}\nwrote {png}")
+    if args.animate:  # beside the passthrough (B) on the same mission
+        trajs = {safety.name: traj}
+        if safety.name != "passthrough":
+            policy, passthrough = StraightToTarget(params.u_max), build("passthrough", params)
+            b = simulate(mission, field, policy, passthrough, params, SimSettings(), forecast=field)
+            trajs = {"passthrough": b, **trajs}
+        _write_animation(trajs, field, out / "demo.gif", args)
+    return 0
+
+
+def _write_animation(
+    trajs: dict, field: CurrentField, path: Path, args: argparse.Namespace
+) -> None:
+    """Write the animation of ``trajs`` (``args.frames``, ``args.fps``) with a progress bar."""
+    start = time.perf_counter()
+    with tqdm(unit="frame", desc="writing frames", file=sys.stderr) as bar:
+
+        def progress(done: int, total: int) -> None:
+            bar.total = total
+            bar.update(done - bar.n)
+
+        paths = animate_missions(trajs, field, path, frames=args.frames, fps=args.fps,
+                                 progress=progress)  # fmt: skip
+    sizes = ", ".join(f"{p} ({p.stat().st_size / 1e6:.1f} MB)" for p in paths)
+    print(f"wrote {sizes} in {time.perf_counter() - start:.1f} s")
+
+
+def _mission_trajectories(args: argparse.Namespace) -> tuple[dict, CurrentField]:
+    """The run's saved trajectories of ``--mission`` in ``--setting`` behind ``--filters``
+    and the truth field, else (not saved) a replay of the mission."""
+    run = Run.open(args.run)
+    spec, keys = run.spec, [k.strip() for k in args.filters.split(",")]
+    known = [f.key for f in spec.filters]
+    if unknown := [k for k in keys if k not in known]:
+        raise StudyError(f"filters {unknown} are not in the study; known: {','.join(known)}")
+    if args.setting not in spec.settings:
+        raise StudyError(f"setting {args.setting!r} is not in the study; known: "
+                         f"{','.join(spec.settings)}")  # fmt: skip
+    if not 0 <= args.mission < run.n_missions:
+        raise StudyError(f"mission {args.mission} is not in the study (0..{run.n_missions - 1})")
+    saved = {k: run.trajectory(args.mission, args.setting, k) for k in keys}
+    if all(traj is not None for traj in saved.values()):
+        mission = run.missions[args.mission]
+        return saved, build_world(spec).truth(mission, args.mission, spec.seed)
+    print(f"{args.prog}: replaying mission {args.mission} ({args.setting}) behind "
+          f"{', '.join(keys)} ...", file=sys.stderr)  # fmt: skip
+    return replay(run, args.mission, args.setting, keys)
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    trajs, truth = _mission_trajectories(args)
+    _write_animation(trajs, truth, Path(args.out) / f"mission{args.mission}_{args.setting}.gif",
+                     args)  # fmt: skip
     return 0
 
 
@@ -292,7 +354,29 @@ def _add_demo(parser: argparse.ArgumentParser) -> None:
     add("--hours", type=_greater_than(0.0), default=144.0, help="mission length (default 144)")
     add("--filter", choices=sorted(FILTERS), default="passthrough",
         help="safety layer (default: passthrough, i.e. none)")  # fmt: skip
+    add("--animate", action="store_true",
+        help="also write demo.gif (and .mp4 with ffmpeg) beside the passthrough")  # fmt: skip
+    _add_animation_arguments(parser)
     parser.set_defaults(func=_cmd_demo)
+
+
+def _add_animation_arguments(parser: argparse.ArgumentParser) -> None:
+    add = parser.add_argument
+    add("--frames", type=_at_least(1), default=120, help="animation frames at most (default 120)")
+    add("--fps", type=_at_least(1), default=10, help="animation frames per second (default 10)")
+
+
+def _add_replay(parser: argparse.ArgumentParser) -> None:
+    add = parser.add_argument
+    add("run", help="run directory (of safeswarm compare)")
+    add("--mission", type=int, required=True, metavar="K", help="mission index")
+    add("--setting", default="hc-hc", help="forecast setting (default hc-hc)")
+    add("--filters", default="passthrough,lisic",
+        help="comma-separated filters, one panel each (default: passthrough,lisic)")  # fmt: skip
+    add("--out", default="replay_out",
+        help="output directory of mission<K>_<setting>.gif (default: replay_out)")  # fmt: skip
+    _add_animation_arguments(parser)
+    parser.set_defaults(func=_cmd_replay)
 
 
 def _add_compare(parser: argparse.ArgumentParser) -> None:
@@ -484,7 +568,8 @@ def _add_fetch(parser: argparse.ArgumentParser) -> None:
 
 #: The commands: name -> (one-line summary, the function that adds its options and runner).
 _COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None]]] = {
-    "demo": ("30 vessels in a double gyre: metrics, NetCDF and PNG", _add_demo),
+    "demo": ("30 vessels in a double gyre: metrics, NetCDF, PNG and an animation", _add_demo),
+    "replay": ("animation of one mission of a run: the fleet over the currents", _add_replay),
     "compare": ("safety-filter comparison on many missions: the paper's table", _add_compare),
     "missions": ("sample missions in the synthetic Gulf (paper Sec. VI)", _add_missions),
     "analyse": (

@@ -112,6 +112,7 @@ def _reachable(source_prefix: str) -> set[tuple[str, str]]:
         ("safeswarm.metrics", ("safeswarm.experiment", "analysis")),
         ("safeswarm.theory", ("safeswarm.experiment", "analysis")),
         ("safeswarm.plotting", ("safeswarm.experiment", "analysis")),
+        ("safeswarm.animation", ("safeswarm.experiment", "analysis")),
         ("safeswarm.experiment", ("analysis", "safeswarm.cli")),
     ],
 )

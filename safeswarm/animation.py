@@ -1,0 +1,376 @@
+"""Animations of missions: the fleet and its links over the evolving currents.
+
+:func:`link_states` classifies the links of one configuration (a pure function of
+positions); :class:`MissionFrames` draws one or more trajectories of the same mission side by
+side on shared axes and redraws them at any frame; :func:`animate_missions` writes the frames
+as a GIF (matplotlib's PillowWriter) and, where ffmpeg exists, an MP4. Figures use the
+object-oriented API (no pyplot); the colours are the Okabe–Ito palette, safe for colour-blind
+readers.
+"""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Callable, Mapping
+from enum import IntEnum
+from pathlib import Path
+from typing import NamedTuple
+
+import matplotlib
+import numpy as np
+import xarray as xr
+from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter, writers
+from matplotlib.artist import Artist
+from matplotlib.axes import Axes
+from matplotlib.collections import LineCollection, PathCollection, QuadMesh
+from matplotlib.colors import BoundaryNorm, ListedColormap
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Circle
+from matplotlib.quiver import Quiver
+
+from safeswarm import graph
+from safeswarm.ocean.base import CurrentField
+from safeswarm.plotting import trajectory_extent
+from safeswarm.trajectory import trajectory_mission, trajectory_params
+
+__all__ = [
+    "OKABE_ITO",
+    "FrameLinks",
+    "LinkState",
+    "MissionFrames",
+    "animate_missions",
+    "ffmpeg_available",
+    "frame_times",
+    "link_states",
+    "shared_extent",
+]
+
+#: The Okabe–Ito colour-blind-safe palette.
+OKABE_ITO: dict[str, str] = {
+    "black": "#000000",
+    "orange": "#E69F00",
+    "sky blue": "#56B4E9",
+    "bluish green": "#009E73",
+    "yellow": "#F0E442",
+    "blue": "#0072B2",
+    "vermillion": "#D55E00",
+    "reddish purple": "#CC79A7",
+}
+
+
+class LinkState(IntEnum):
+    """State of a link (a pair within R_com) of the threshold graph."""
+
+    LINKED = 0  #: R_coll < d <= s R_com
+    STRETCHED = 1  #: s R_com < d < R_com: near breaking
+    COLLIDING = 2  #: d <= R_coll: a collision
+
+
+#: Number of flat bands of the current-speed background.
+SPEED_LEVELS = 8
+
+#: Colour and legend label of each link state.
+LINK_STYLE: dict[LinkState, tuple[str, str]] = {
+    LinkState.LINKED: (OKABE_ITO["blue"], "link"),
+    LinkState.STRETCHED: (OKABE_ITO["orange"], "link near breaking"),
+    LinkState.COLLIDING: (OKABE_ITO["vermillion"], "collision"),
+}
+
+
+class FrameLinks(NamedTuple):
+    """The links of one configuration.
+
+    Attributes
+    ----------
+    i, j : int arrays (E,)
+        End points, i < j, in lexicographic order.
+    segments : float array (E, 2, 2)
+        ``segments[e] = (q_i, q_j)``, in the units of the positions.
+    state : int8 array (E,)
+        :class:`LinkState` of each link.
+    """
+
+    i: np.ndarray
+    j: np.ndarray
+    segments: np.ndarray
+    state: np.ndarray
+
+
+def link_states(xy: np.ndarray, r_com: float, r_coll: float, stretch: float = 0.8) -> FrameLinks:
+    """Links {i < j : d_ij < R_com} of positions (N, 2) and their states.
+
+    With d_ij = |q_i - q_j| a link is
+
+    .. math::
+
+        \\text{COLLIDING if } d_{ij} \\le R_{coll}, \\quad
+        \\text{STRETCHED if } s R_{com} < d_{ij} < R_{com}, \\quad
+        \\text{LINKED otherwise;}
+
+    the edges are those of :func:`safeswarm.graph.threshold_pairs` (the threshold graph) and
+    collisions use the metrics' test d <= R_coll.
+    """
+    xy = np.asarray(xy, dtype=float)
+    i, j, d = graph.threshold_pairs(xy, r_com)
+    state = np.full(d.shape, LinkState.LINKED, dtype=np.int8)
+    state[d > stretch * r_com] = LinkState.STRETCHED
+    state[d <= r_coll] = LinkState.COLLIDING
+    return FrameLinks(i, j, np.stack([xy[i], xy[j]], axis=1).reshape(-1, 2, 2), state)
+
+
+def frame_times(trajs: Mapping[str, xr.Dataset], frames: int) -> np.ndarray:
+    """At most ``frames`` instants [s], evenly spread over the recorded times of ``trajs``.
+
+    The instants are the recorded times of the longest trajectory at indices
+    round(k (T - 1) / (F - 1)), k = 0..F-1 (F = min(frames, T)), so the first and last
+    recorded instants are always shown.
+    """
+    if frames < 1:
+        raise ValueError(f"frames: must be at least 1, got {frames}")
+    times = max((t.time.values for t in trajs.values()), key=len)
+    n = min(frames, len(times))
+    return times[np.unique(np.round(np.linspace(0, len(times) - 1, n)).astype(int))]
+
+
+def shared_extent(
+    trajs: Mapping[str, xr.Dataset], field: CurrentField
+) -> tuple[float, float, float, float]:
+    """The union (xmin, xmax, ymin, ymax) [km] of the panels' :func:`trajectory_extent`."""
+    boxes = np.array([trajectory_extent(t, field) for t in trajs.values()])
+    lo, hi = boxes.min(axis=0), boxes.max(axis=0)
+    return (float(lo[0]), float(hi[1]), float(lo[2]), float(hi[3]))
+
+
+class _Panel(NamedTuple):
+    """The artists of one panel that change from frame to frame."""
+
+    key: str
+    ax: Axes
+    speed: QuadMesh
+    quiver: Quiver
+    trails: LineCollection
+    links: LineCollection
+    dots: PathCollection
+    rings: PathCollection
+
+
+class MissionFrames:
+    """One mission under several filters, side by side on shared axes, at any frame.
+
+    Each panel shows the vessels (dots) with their paths so far, the links of
+    :func:`link_states` coloured by state, colliding vessels ringed, and the target disk,
+    over the current speed |v(t, x)| of ``field`` at the frame's time t (with a coarse quiver
+    of v); the figure's title is the time since the mission start, "t = 12.0 h".
+
+    Parameters
+    ----------
+    trajs : mapping of str to Dataset
+        Panel title -> trajectory; all of the same mission.
+    field : CurrentField
+        The truth field that moved the vessels.
+    frames : int
+        At most this many frames (see :func:`frame_times`).
+    resolution : int
+        Grid points per axis of the current-speed background.
+    """
+
+    def __init__(
+        self,
+        trajs: Mapping[str, xr.Dataset],
+        field: CurrentField,
+        *,
+        frames: int = 120,
+        resolution: int = 80,
+    ) -> None:
+        if not trajs:
+            raise ValueError("MissionFrames: no trajectories")
+        missions = [trajectory_mission(t) for t in trajs.values()]
+        if any(m != missions[0] for m in missions[1:]):
+            raise ValueError("MissionFrames: the trajectories are of different missions")
+        self.trajs = dict(trajs)
+        self.mission = missions[0]
+        self.params = trajectory_params(next(iter(trajs.values())))
+        self.times = frame_times(trajs, frames)
+        self.extent = shared_extent(trajs, field)
+        self._positions = {k: t.position.values / 1e3 for k, t in trajs.items()}  # km
+        self._grid, self._speed, self._vel = self._currents(field, resolution)
+        self.figure = Figure(layout="constrained")
+        self._build()
+
+    def _currents(
+        self, field: CurrentField, resolution: int
+    ) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray, np.ndarray]:
+        """Grid (km), speed |v| (F, R, R) and velocity (F, R, R, 2) [m/s] at the frame times."""
+        x0, x1, y0, y1 = self.extent
+        gx, gy = np.meshgrid(np.linspace(x0, x1, resolution), np.linspace(y0, y1, resolution))
+        nodes = np.column_stack([gx.ravel(), gy.ravel()]) * 1e3
+        vel = np.stack([field.velocity(float(t), nodes) for t in self.times])
+        vel = vel.reshape(len(self.times), resolution, resolution, 2)
+        return (gx, gy), np.hypot(vel[..., 0], vel[..., 1]), vel
+
+    def _build(self) -> None:
+        x0, x1, y0, y1 = self.extent
+        n = len(self.trajs)
+        width = float(np.clip(4.4 * (x1 - x0) / (y1 - y0), 2.5, 8.0))  # axes 4.4 in high
+        fig = self.figure
+        fig.set_size_inches((width + 0.5) * n + 1.3, 5.6)
+        axes = np.atleast_1d(fig.subplots(1, n, sharex=True, sharey=True))
+        gx, gy = self._grid
+        step = max(1, gx.shape[0] // 12)
+        self._quiver_at = (slice(None, None, step), slice(None, None, step))
+        finite = np.isfinite(self._speed).any()
+        vmax = (float(np.nanmax(self._speed)) if finite else 0.0) or 1.0  # > 0 for the norm
+        # a few flat bands (light greys) compress far better in a GIF than a smooth ramp
+        norm = BoundaryNorm(np.linspace(0.0, vmax, SPEED_LEVELS + 1), SPEED_LEVELS)
+        cmap = ListedColormap(matplotlib.colormaps["Greys"](np.linspace(0.0, 0.55, SPEED_LEVELS)))
+        self._panels: list[_Panel] = []
+        for ax, key in zip(axes, self.trajs, strict=True):
+            mesh = ax.pcolormesh(
+                gx,
+                gy,
+                np.ma.masked_invalid(self._speed[0]),
+                cmap=cmap,
+                norm=norm,
+                shading="auto",
+            )
+            q = self._quiver_at
+            quiver = ax.quiver(
+                gx[q],
+                gy[q],
+                *np.moveaxis(self._vel[0][q], -1, 0),
+                color="0.45",
+                width=0.003,
+                scale=12 * vmax,
+                scale_units="width",
+            )
+            trails = LineCollection([], colors="0.4", linewidths=0.5, alpha=0.4)
+            links = LineCollection([], linewidths=1.8)
+            ax.add_collection(trails)
+            ax.add_collection(links)
+            dots = ax.scatter([], [], s=8, color=OKABE_ITO["black"], zorder=4)
+            rings = ax.scatter(
+                [],
+                [],
+                s=70,
+                facecolors="none",
+                linewidths=1.5,
+                edgecolors=OKABE_ITO["vermillion"],
+                zorder=5,
+            )
+            ax.add_patch(
+                Circle(
+                    np.array(self.mission.target) / 1e3,
+                    self.mission.target_radius / 1e3,
+                    fill=False,
+                    ls="--",
+                    lw=1.5,
+                    color=OKABE_ITO["bluish green"],
+                )
+            )
+            ax.set(xlim=(x0, x1), ylim=(y0, y1), xlabel="x [km]", aspect="equal")
+            self._panels.append(_Panel(key, ax, mesh, quiver, trails, links, dots, rings))
+        axes[0].set_ylabel("y [km]")
+        fig.colorbar(
+            self._panels[-1].speed,
+            ax=list(axes),
+            label="current speed [m/s]",
+            fraction=0.03,
+            ticks=norm.boundaries[::2],
+            format="%.2f",
+        )
+        handles = [Line2D([], [], color=c, lw=2, label=label) for c, label in LINK_STYLE.values()]
+        handles += [
+            Line2D([], [], ls="", marker="o", color=OKABE_ITO["black"], ms=4, label="vessel"),
+            Line2D([], [], ls="--", color=OKABE_ITO["bluish green"], label="target"),
+        ]
+        fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8)
+        self.update(0)
+        fig.draw_without_rendering()  # lay out once; the frames keep that layout (faster)
+        fig.set_layout_engine("none")
+
+    def update(self, k: int) -> list[Artist]:
+        """Redraw the panels at frame ``k`` (time ``times[k]``); returns the changed artists."""
+        t = float(self.times[k])
+        colours = np.array([LINK_STYLE[s][0] for s in LinkState])
+        changed: list[Artist] = []
+        for p in self._panels:
+            pos = self._positions[p.key]
+            at = max(int(np.searchsorted(self.trajs[p.key].time.values, t, side="right")) - 1, 0)
+            xy = pos[at]
+            fl = link_states(xy * 1e3, self.params.r_com, self.params.r_coll)
+            p.speed.set_array(np.ma.masked_invalid(self._speed[k]))
+            p.quiver.set_UVC(*np.moveaxis(self._vel[k][self._quiver_at], -1, 0))
+            p.trails.set_segments(list(np.swapaxes(pos[: at + 1], 0, 1)))
+            p.links.set_segments(fl.segments / 1e3)
+            p.links.set_color(colours[fl.state])
+            p.dots.set_offsets(xy)
+            hit = fl.state == LinkState.COLLIDING
+            p.rings.set_offsets(xy[np.unique(np.concatenate([fl.i[hit], fl.j[hit]]))])
+            counts = np.bincount(fl.state, minlength=len(LinkState))
+            p.ax.set_title(
+                f"{p.key}: {counts[0] + counts[1]} links, {counts[1]} near breaking, "
+                f"{counts[2]} colliding",
+                fontsize="medium",
+            )
+            changed += [*p[2:], p.ax.title]
+        self.figure.suptitle(f"t = {(t - self.mission.t0) / 3600.0:.1f} h")
+        return changed
+
+
+def ffmpeg_available() -> bool:
+    """Whether matplotlib can write MP4 (an ffmpeg executable is on the path)."""
+    return shutil.which("ffmpeg") is not None and writers.is_available("ffmpeg")
+
+
+def animate_missions(
+    trajs: Mapping[str, xr.Dataset],
+    field: CurrentField,
+    path: str | Path,
+    *,
+    frames: int = 120,
+    fps: int = 10,
+    resolution: int = 80,
+    dpi: int = 80,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[Path]:
+    """Write the animation of :class:`MissionFrames` to ``path`` (.gif, and .mp4 if ffmpeg).
+
+    Parameters
+    ----------
+    trajs, field, frames, resolution
+        As for :class:`MissionFrames`.
+    path : path
+        Output file; its suffix is replaced by .gif and .mp4 (directories are created).
+    fps : int
+        Frames per second of the files.
+    dpi : int
+        Pixels per inch of the frames.
+    progress : callable, optional
+        ``progress(done, total)`` after each frame written: ``done`` of ``total`` frames of
+        all the files.
+
+    Returns
+    -------
+    list of Path
+        The files written: the GIF, then the MP4 where ffmpeg is available.
+    """
+    movie = MissionFrames(trajs, field, frames=frames, resolution=resolution)
+    anim = FuncAnimation(movie.figure, movie.update, frames=len(movie.times), blit=False)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    targets = [(path.with_suffix(".gif"), PillowWriter(fps=fps))]
+    if ffmpeg_available():
+        targets.append((path.with_suffix(".mp4"), FFMpegWriter(fps=fps)))
+    total = len(movie.times) * len(targets)
+    for n, (target, writer) in enumerate(targets):
+        done = n * len(movie.times)
+        anim.save(
+            target,
+            writer=writer,
+            dpi=dpi,
+            progress_callback=None
+            if progress is None
+            else lambda i, _, done=done: progress(done + i + 1, total),
+        )
+    return [target for target, _ in targets]
