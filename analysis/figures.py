@@ -25,10 +25,12 @@ import sys
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 import xarray as xr
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch
@@ -40,7 +42,23 @@ from safeswarm.experiment.spec import SETTINGS
 from safeswarm.metrics import METRICS, evaluate
 from safeswarm.missions import Mission
 from safeswarm.ocean.base import CurrentField
-from safeswarm.plotting import draw_trajectories, plot_missions, save_figure, trajectory_extent
+from safeswarm.plotting import (
+    LINK_COLOR,
+    LINK_WIDTH,
+    OKABE_ITO,
+    START_COLOR,
+    TARGET_COLOR,
+    add_point_key,
+    add_trajectory_colorbars,
+    coinciding_labels,
+    draw_trajectories,
+    label_points,
+    mission_legend_handles,
+    plot_missions,
+    save_figure,
+    trajectory_extent,
+    trajectory_legend_handles,
+)
 from safeswarm.potential import DEFAULT_LENGTH_SCALE, PairPotential
 from safeswarm.theory import energy_check, plot_energy
 from safeswarm.trajectory import trajectory_mission, trajectory_params
@@ -50,6 +68,7 @@ __all__ = [
     "THEORY_COLUMNS",
     "FigureSkipped",
     "choose_example_mission",
+    "example_note",
     "fig_distributions",
     "fig_energy",
     "fig_mission_example",
@@ -79,8 +98,12 @@ THEORY_COLUMNS: dict[str, str] = {
 }
 #: The two metrics of the trade-off figure.
 _DISC, _DMIN = METRICS["disconnection"], METRICS["dmin_target"]
-_SETTING_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
+#: Colour-blind-safe categorical colours (Okabe-Ito): settings, filters, kappas.
+_SETTING_COLORS = OKABE_ITO[:4]
+_CATEGORICAL = OKABE_ITO[:7]  # filters, kappas; black is kept for sweep points
 _MARKERS = ("o", "s", "^", "D")
+#: Axis label of a rate (a fraction of missions) of the trade-off figure.
+_DISC_LABEL = f"{_DISC.axis_label(summary=True)} [fraction of missions]"
 
 
 class FigureSkipped(Exception):
@@ -144,10 +167,13 @@ def fig_potential(
     fig = Figure(figsize=(7, 4.5), layout="constrained")
     ax = fig.subplots()
     minima = []
-    for k in kappas:
+    for i, k in enumerate(kappas):
         psi = PairPotential(replace(params, kappa=float(k)), length_scale).value(d, True)
         minima.append(psi.min())
-        ax.plot(d / 1e3, psi, lw=1.5, label=f"connected, κ = {k:g}", gid=f"connected-kappa-{k:g}")
+        ax.plot(
+            d / 1e3, psi, lw=1.5, color=_CATEGORICAL[i % len(_CATEGORICAL)],
+            label=f"connected, κ = {k:g}", gid=f"connected-kappa-{k:g}",
+        )  # fmt: skip
     d_off = np.linspace(r - eps, 1.1 * r, 200)
     ax.plot(
         d_off / 1e3,
@@ -159,8 +185,8 @@ def fig_potential(
         gid="disconnected",
     )
     ax.axvline(r / 2e3, color="k", ls=":", lw=1.0, label="R_com / 2")
-    ax.axvline(r / 1e3, color="crimson", ls="-", lw=0.8, label="R_com")
-    ax.axvspan((r - eps) / 1e3, r / 1e3, color="crimson", alpha=0.1, lw=0, label="hysteresis ε")
+    ax.axvline(r / 1e3, color=TARGET_COLOR, ls="-", lw=0.8, label="R_com")
+    ax.axvspan((r - eps) / 1e3, r / 1e3, color=TARGET_COLOR, alpha=0.15, lw=0, label="hysteresis ε")
     ax.set(
         xlim=(0, 1.1 * r / 1e3),
         ylim=(0, 6 * max(minima)),
@@ -178,9 +204,11 @@ def fig_potential(
 def fig_missions(missions: Sequence[Mission]) -> Figure:
     """The missions on a map (Fig. 3).
 
-    Geographic missions (all with a frame): :func:`safeswarm.plotting.plot_missions`, lon/lat
-    with land. Metric missions (no frame): fleet starts (dots) and target disks (red) in km,
-    a thin line from each fleet's centroid to its target. Mixed lists raise
+    Geographic missions (all with a frame): :func:`safeswarm.plotting.plot_missions`, an
+    equirectangular lon/lat map with land and coastline. Metric missions (no frame): fleet
+    starts (dots) and target disks (circles) in km of the world's frame, a thin line (gid
+    ``"fleet-target-link"``) from each fleet's centroid to its target, the legend of
+    :func:`~safeswarm.plotting.mission_legend_handles`. Mixed lists raise
     :class:`FigureSkipped`.
     """
     if not missions:
@@ -195,9 +223,10 @@ def fig_missions(missions: Sequence[Mission]) -> Figure:
     for i, m in enumerate(missions):
         starts, target = m.starts / 1e3, np.array(m.target) / 1e3
         centre = starts.mean(axis=0)
-        ax.scatter(starts[:, 0], starts[:, 1], s=4, color="tab:blue")
-        ax.plot(*np.column_stack([centre, target]), color="0.6", lw=0.6)
-        ax.add_patch(Circle(target, m.target_radius / 1e3, fill=False, color="crimson", lw=1.0))
+        ax.scatter(starts[:, 0], starts[:, 1], s=4, color=START_COLOR, lw=0)
+        ax.plot(*np.column_stack([centre, target]), color=LINK_COLOR, lw=LINK_WIDTH,
+                gid="fleet-target-link")  # fmt: skip
+        ax.add_patch(Circle(target, m.target_radius / 1e3, fill=False, color=TARGET_COLOR, lw=1.0))
         if len(missions) <= 40:
             ax.annotate(str(i), centre, fontsize=7, xytext=(3, 3), textcoords="offset points")
     ax.autoscale_view()
@@ -205,8 +234,9 @@ def fig_missions(missions: Sequence[Mission]) -> Figure:
         xlabel="x [km]",
         ylabel="y [km]",
         aspect="equal",
-        title=f"{len(missions)} missions: fleet starts (blue), target disks (red)",
+        title=f"{len(missions)} missions in the world's metric frame (x east, y north)",
     )
+    ax.legend(handles=mission_legend_handles(), loc="best", fontsize=8)
     return fig
 
 
@@ -221,7 +251,9 @@ def fig_distributions(
     One column per metric; per filter a box (quartiles, median, whiskers at 1.5 IQR) for each
     setting side by side, with every mission's value as a jittered point (scatter gid
     ``"<metric>|<filter>|<setting>"``), in the registry's display unit and axis label of
-    the metric. NaN values are left out.
+    the metric. NaN values are left out. A panel whose values are all >= 0 starts its y
+    axis at 0 (points at 0 drawn whole); one whose values are all 0 spans 0..1 of the
+    display unit and says "all values 0" (a text with gid ``"all-zero"``).
     """
     ok = _require(results, metrics, "distributions")
     filters, settings = _order(ok)
@@ -233,6 +265,7 @@ def fig_distributions(
         info = METRICS.get(metric)
         shown = info.to_display if info else np.asarray
         label = info.axis_label() if info else metric
+        drawn = []
         for j, setting in enumerate(settings):
             color = _SETTING_COLORS[j % len(_SETTING_COLORS)]
             for i, key in enumerate(filters):
@@ -240,6 +273,7 @@ def fig_distributions(
                 values = shown(ok.loc[sel, metric].astype(float).dropna().to_numpy())
                 if values.size == 0:
                     continue
+                drawn.append(values)
                 x = i + offsets[j]
                 ax.boxplot(
                     values, positions=[x], widths=0.8 * w, patch_artist=True, showfliers=False,
@@ -248,18 +282,39 @@ def fig_distributions(
                 xs = x + jitter.uniform(-0.25 * w, 0.25 * w, values.size)
                 ax.scatter(
                     xs, values, s=8, color=color, alpha=0.8, zorder=3,
-                    gid=f"{metric}|{key}|{setting}",
+                    gid=f"{metric}|{key}|{setting}", clip_on=False,
                 )  # fmt: skip
         ax.set_xticks(np.arange(len(filters)), filters)
-        ax.set(xlim=(-0.6, len(filters) - 0.4), ylabel=label)
+        ax.set(xlim=(-0.6, len(filters) - 0.4), xlabel="safety filter", ylabel=label)
+        _value_axis(ax, np.concatenate(drawn) if drawn else np.empty(0))
         ax.grid(axis="y", alpha=0.3)
     handles = [
-        Patch(color=_SETTING_COLORS[j % len(_SETTING_COLORS)], alpha=0.5, label=s)
+        Patch(color=_SETTING_COLORS[j % len(_SETTING_COLORS)], alpha=0.5, label=s.upper())
         for j, s in enumerate(settings)
     ]
-    axes[0].legend(handles=handles, fontsize=8)
-    fig.suptitle(f"per-mission metrics over {ok['mission'].nunique()} missions")
+    axes[0].legend(handles=handles, title="setting", fontsize=8)
+    fig.suptitle(
+        f"per-mission metrics over {ok['mission'].nunique()} missions, per safety filter "
+        "and setting (boxes: quartiles, whiskers 1.5 IQR)"
+    )
     return fig
+
+
+def _value_axis(ax: Axes, values: np.ndarray) -> None:
+    """y limits of a panel of non-negative values: from 0 to 5 % above the largest, or
+    0..1 with the note "all values 0" when every value is 0; other panels keep theirs."""
+    if values.size == 0 or values.min() < 0:
+        return
+    top = float(values.max())
+    if top == 0.0:
+        ax.set_ylim(0.0, 1.0)
+        ax.text(
+            0.5, 0.5, "all values 0", transform=ax.transAxes, ha="center", va="center",
+            fontsize=10, color="0.25", gid="all-zero",
+            bbox={"boxstyle": "round", "fc": "white", "ec": "0.6"},
+        )  # fmt: skip
+    else:
+        ax.set_ylim(0.0, 1.05 * top)
 
 
 # --------------------------------------------------------------------------- trade-off
@@ -302,59 +357,86 @@ def fig_tradeoff(results: pd.DataFrame, sweep: pd.DataFrame | None = None) -> Fi
 
     Vertical bars: 95 % Wilson intervals of the rate; horizontal bars: the SEM of d_min(T)
     (see :func:`tradeoff_table`). Each point is an errorbar container labelled
-    ``"<filter> (<setting>)"``. ``sweep`` adds labelled black points (columns ``label``,
-    ``disconnection_rate``, ``dmin_target_km_mean``), e.g. from a parameter sweep.
+    ``"<filter> (<setting>)"``. ``sweep`` adds black points (columns ``label``,
+    ``disconnection_rate``, ``dmin_target_km_mean``, optionally ``setting``: then drawn
+    with that setting's marker), e.g. from a parameter sweep: scatters with gid
+    ``"sweep"``, numbered 1, 2, ... by distinct ``label`` (coinciding points share one
+    label, :func:`~safeswarm.plotting.label_points`) with a key right of the axes.
     """
     _require(results, ("disconnection", "dmin_target"), "tradeoff")
     table = tradeoff_table(results)
     if table.empty:
         raise FigureSkipped("tradeoff: no group with both disconnection and d_min(T) values")
     filters, settings = list(dict.fromkeys(table["filter"])), list(dict.fromkeys(table["setting"]))
-    fig = Figure(figsize=(7, 5), layout="constrained")
+    fig = Figure(figsize=(8.5 if sweep is not None else 7, 5), layout="constrained")
     ax = fig.subplots()
     for row in table.itertuples():
         i, j = filters.index(row.filter), settings.index(row.setting)
+        color = _CATEGORICAL[i % len(_CATEGORICAL)]
         ax.errorbar(
             row.dmin_km_mean, row.rate, xerr=row.dmin_km_sem,
             yerr=[[row.rate - row.rate_lo], [row.rate_hi - row.rate]],
-            color=f"C{i % 10}", marker=_MARKERS[j % len(_MARKERS)], ms=8, capsize=3, lw=1.2,
+            color=color, marker=_MARKERS[j % len(_MARKERS)], ms=8, capsize=3, lw=1.2,
             ls="none", label=f"{row.filter} ({row.setting})",
-            mfc=f"C{i % 10}" if j == 0 else "white", mew=1.5, clip_on=False,
+            mfc=color if j == 0 else "white", mew=1.5, clip_on=False,
         )  # fmt: skip
     if sweep is not None:
         x, y = _DMIN.summary_column, _DISC.summary_column
         missing = {"label", x, y} - set(sweep)
         if missing:
             raise ValueError(f"fig_tradeoff: sweep lacks columns {sorted(missing)}")
-        ax.scatter(
-            sweep[x], sweep[y], color="k", marker="x", s=30, zorder=3, label="sweep",
-            gid="sweep", clip_on=False,
-        )  # fmt: skip
-        for label, xy in zip(sweep["label"], zip(sweep[x], sweep[y], strict=True), strict=True):
-            ax.annotate(
-                str(label), xy, fontsize=7, xytext=(4, 2), textcoords="offset points",
+        if "setting" in sweep:
+            settings += [s for s in dict.fromkeys(sweep["setting"]) if s not in settings]
+        blocks = sweep.groupby("setting", sort=False) if "setting" in sweep else [(None, sweep)]
+        for setting, block in blocks:
+            j = settings.index(setting) if setting is not None else -1
+            style = (
+                {"marker": "x", "color": "k"} if j < 0
+                else {"marker": _MARKERS[j % len(_MARKERS)], "edgecolors": "k",
+                      "facecolors": "k" if j == 0 else "white"}
             )  # fmt: skip
+            ax.scatter(block[x], block[y], s=24, lw=1.0, zorder=4, gid="sweep", clip_on=False,
+                       **style)  # fmt: skip
     ax.set(
         ylim=(0.0, 1.02),
         xlim=(0.0, None),
         xlabel=f"{_DMIN.axis_label(summary=True)}  (± SEM)",
-        ylabel=f"{_DISC.axis_label(summary=True)}  (95 % Wilson)",
-        title=f"connectivity vs progress to target ({table['n'].max()} missions)",
+        ylabel=f"{_DISC_LABEL}  (95 % Wilson)",
+        title=f"connectivity vs progress to target ({table['n'].max()} missions per point)",
     )
     ax.grid(alpha=0.3)
     # two legends of markers alone (no error bars through them): colour = filter, shape
     # and fill = setting (filled for the first, open for the others)
-    colours = [Line2D([], [], color=f"C{i % 10}", marker="o", ls="none", ms=8, label=key)
+    colours = [Line2D([], [], color=_CATEGORICAL[i % len(_CATEGORICAL)], marker="o",
+                      ls="none", ms=8, label=key)
                for i, key in enumerate(filters)]  # fmt: skip
     if sweep is not None:
-        colours.append(Line2D([], [], color="k", marker="x", ls="none", label="sweep"))
+        colours.append(Line2D([], [], color="k", marker="o", ms=5, ls="none", label="sweep"))
     shapes = [Line2D([], [], color="0.3", marker=_MARKERS[j % len(_MARKERS)], ls="none", ms=8,
                      mfc="0.3" if j == 0 else "white", mew=1.5, label=setting.upper())
               for j, setting in enumerate(settings)]  # fmt: skip
     first = ax.legend(handles=colours, title="filter", fontsize=8, loc="upper right")
     ax.add_artist(first)
     ax.legend(handles=shapes, title="setting", fontsize=8, loc="center right")
+    if sweep is not None:
+        runs = f" ({int(sweep['n_runs'].max())} missions each)" if "n_runs" in sweep else ""
+        _number_sweep(
+            ax, sweep[x].to_numpy(float), sweep[y].to_numpy(float), sweep["label"],
+            f"sweep points{runs}",
+        )  # fmt: skip
     return fig
+
+
+def _number_sweep(
+    ax: Axes, x: np.ndarray, y: np.ndarray, labels: Sequence[str], title: str
+) -> None:
+    """Number the sweep points by distinct label (1, 2, ... in order of appearance), with
+    the key (``title``) right of the axes and one label per group of coinciding points."""
+    names = list(dict.fromkeys(labels))
+    numbers = [names.index(label) + 1 for label in labels]
+    together = coinciding_labels(x, y, numbers, ax.get_xlim(), ax.get_ylim())
+    add_point_key(ax, names, title, coinciding=together)
+    label_points(ax, x, y, numbers)
 
 
 # --------------------------------------------------------------------------- theory
@@ -435,24 +517,31 @@ def fig_mission_example(
     snapshot_time: float | None = None,
     *,
     resolution: int = 120,
+    setting: str | None = None,
+    note: str | None = None,
 ) -> Figure:
     """One mission's trajectories under several filters, side by side (Fig. 5).
 
     Each panel is :func:`safeswarm.plotting.draw_trajectories` over the current speed at
     ``snapshot_time`` (default: the mission start t0), all on one extent (the union of the
-    panels' :func:`~safeswarm.plotting.trajectory_extent`). Panel titles give the filter and
-    whether the fleet disconnected or collided.
+    panels' :func:`~safeswarm.plotting.trajectory_extent`), with the colorbars of
+    :func:`~safeswarm.plotting.add_trajectory_colorbars` under the panels. Panel titles give
+    the filter and whether the fleet disconnected or collided; the title names the mission,
+    the ``setting`` (e.g. "hc-hc", shown upper case) and, on a second line, ``note`` (why
+    this mission is shown).
     """
     if not trajs:
         raise ValueError("fig_mission_example: no trajectories")
     missions = [trajectory_mission(t) for t in trajs.values()]
     if any(m != missions[0] for m in missions[1:]):
         raise ValueError("fig_mission_example: the trajectories are of different missions")
-    t0 = missions[0].t0 if snapshot_time is None else snapshot_time
+    mission = missions[0]
+    t0 = mission.t0 if snapshot_time is None else snapshot_time
     boxes = np.array([trajectory_extent(t, field) for t in trajs.values()])
     extent = (boxes[:, 0].min(), boxes[:, 1].max(), boxes[:, 2].min(), boxes[:, 3].max())
-    panel_width = float(np.clip(6.0 * (extent[1] - extent[0]) / (extent[3] - extent[2]), 3, 9))
-    fig = Figure(figsize=((panel_width + 0.6) * len(trajs) + 3.0, 6.5), layout="constrained")
+    height = 4.8  # of a panel [in]
+    width = float(np.clip(height * (extent[1] - extent[0]) / (extent[3] - extent[2]), 3, 9))
+    fig = Figure(figsize=(width * len(trajs) + 1.0, height + 2.0), layout="compressed")
     axes = np.atleast_1d(fig.subplots(1, len(trajs), sharex=True, sharey=True))
     for ax, (key, traj) in zip(axes, trajs.items(), strict=True):
         art = draw_trajectories(
@@ -462,16 +551,14 @@ def fig_mission_example(
         flags = [name for name in ("disconnection", "collision") if m[name]]
         status = ", ".join(flags) if flags else "connected, no collision"
         ax.set_title(f"{key}: {status}", fontsize="medium")
-    hours = (t0 - missions[0].t0) / 3600.0
-    fig.colorbar(art.speed, ax=list(axes), label=f"current speed at t0 + {hours:.1f} h [m/s]")
-    fig.colorbar(art.isolation, ax=list(axes), label="fraction of time isolated")
+    hours = (t0 - mission.t0) / 3600.0
+    add_trajectory_colorbars(list(axes), art, f"current speed at t0 + {hours:.1f} h [m/s]")
     for ax in axes[1:]:
         ax.set_ylabel("")
-    axes[-1].legend(loc="upper right", fontsize=8)
-    fig.suptitle(
-        f"mission {missions[0].name or ''}: {missions[0].n_agents} vessels, "
-        f"{missions[0].duration / 3600:.0f} h"
-    )
+    axes[-1].legend(handles=trajectory_legend_handles(), loc="upper right", fontsize=8)
+    where = f"{mission.name or 'mission'}" + (f", {setting.upper()}" if setting else "")
+    title = f"{where}: {mission.n_agents} vessels, {mission.duration / 3600:.0f} h"
+    fig.suptitle(title + (f"\n{note}" if note else ""))
     return fig
 
 
@@ -498,6 +585,33 @@ def choose_example_mission(
     ValueError
         No mission where both filters ran successfully in ``setting``.
     """
+    both, contrast = _pair_outcomes(results, setting, a, b)
+    pool = both[contrast] if contrast.any() else both
+    diff = (pool["ipm_a"] - pool["ipm_b"]).astype(float).fillna(-np.inf)
+    return int(diff.index[int(np.argmax(diff.to_numpy()))])
+
+
+def example_note(results: pd.DataFrame, setting: str, a: str, b: str) -> str:
+    """Why :func:`choose_example_mission` picks its mission, for the example's title:
+    "chosen: a disconnects, b does not; largest IPM(a) - IPM(b)", or without such a
+    mission "chosen: largest IPM(a) - IPM(b) (no mission where a disconnects and b does
+    not)"."""
+    _, contrast = _pair_outcomes(results, setting, a, b)
+    if contrast.any():
+        return (
+            f"chosen: {a} disconnects, {b} does not; of such missions, largest IPM({a}) − IPM({b})"
+        )
+    return (
+        f"chosen: largest IPM({a}) − IPM({b}) (no mission where {a} disconnects and {b} does not)"
+    )
+
+
+def _pair_outcomes(
+    results: pd.DataFrame, setting: str, a: str, b: str
+) -> tuple[pd.DataFrame, pd.Series]:
+    """Per mission where ``a`` and ``b`` both ran successfully in ``setting`` (sorted by
+    mission): their ``disconnection_a/_b`` and ``ipm_a/_b``, and whether ``a``
+    disconnected and ``b`` did not (bool Series)."""
     ok = ok_rows(results)
     ok = ok[ok["setting"] == setting]
     cols = ["disconnection", "ipm"]
@@ -507,9 +621,7 @@ def choose_example_mission(
     if both.empty:
         raise ValueError(f"no mission where both {a!r} and {b!r} ran successfully in {setting!r}")
     contrast = both["disconnection_a"].fillna(False) & ~both["disconnection_b"].fillna(True)
-    pool = both[contrast.astype(bool)] if contrast.any() else both
-    diff = (pool["ipm_a"] - pool["ipm_b"]).astype(float).fillna(-np.inf)
-    return int(diff.index[int(np.argmax(diff.to_numpy()))])
+    return both, contrast.astype(bool)
 
 
 # --------------------------------------------------------------------------- run dir
@@ -529,14 +641,14 @@ def _example_trajectories(
 
 def _read_sweep(sweep: pd.DataFrame | str | Path | None) -> pd.DataFrame | None:
     """The sweep points; a table of :func:`analysis.sweep.sweep` (grid points as ``filter``
-    keys, one row per setting) gets ``label`` = "<filter> (<setting>)"."""
+    keys, one row per setting) gets ``label`` = its ``filter`` (the grid point)."""
     if sweep is None:
         return None
     if not isinstance(sweep, pd.DataFrame):
         path = Path(sweep)
         sweep = pd.read_parquet(path) if path.suffix == ".parquet" else pd.read_csv(path)
     if "label" not in sweep and {"filter", "setting"} <= set(sweep):
-        sweep = sweep.assign(label=sweep["filter"] + " (" + sweep["setting"] + ")")
+        sweep = sweep.assign(label=sweep["filter"])
     return sweep
 
 
@@ -584,7 +696,7 @@ def make_figures(
     out = Path(out_dir)
     spec, missions, results = run.spec, run.missions, run.results
     cache: dict[str, tuple[dict[str, xr.Dataset], CurrentField]] = {}
-    chosen: dict[str, int] = {}  # the example's mission index, once chosen
+    chosen: dict[str, Any] = {}  # the example's mission index and why, once chosen
 
     def trajectories() -> tuple[dict[str, xr.Dataset], CurrentField]:
         if "example" not in cache:
@@ -593,20 +705,22 @@ def make_figures(
             absent = [k for k in pair if k not in set(results["filter"])]
             if absent:
                 raise FigureSkipped(f"the results have no filter(s) {absent}")
-            index = example
+            index, note = example, "mission chosen by the caller"
             if index is None:
                 try:
                     index = choose_example_mission(results, setting, *pair)
                 except ValueError as err:
                     raise FigureSkipped(str(err)) from err
+                note = example_note(results, setting, *pair)
             if not 0 <= index < len(missions):
                 raise FigureSkipped(f"mission {index} is not in the run ({len(missions)} missions)")
             cache["example"] = _example_trajectories(run, index, setting, pair)
-            chosen["index"] = index
+            chosen.update(index=index, note=note)
         return cache["example"]
 
     def example_fig() -> Figure:
-        return fig_mission_example(*trajectories())
+        trajs, field = trajectories()
+        return fig_mission_example(trajs, field, setting=setting, note=chosen["note"])
 
     def energy_fig() -> Figure:
         traj = trajectories()[0][pair[1]]

@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from safeswarm.config import SwarmParams
@@ -52,7 +53,13 @@ from safeswarm.experiment import (
 from safeswarm.filters import SafetyFilter, build, takes_params
 from safeswarm.metrics import METRICS as REGISTRY
 from safeswarm.metrics import Metric
-from safeswarm.plotting import save_figure
+from safeswarm.plotting import (
+    OKABE_ITO,
+    add_point_key,
+    coinciding_labels,
+    label_points,
+    save_figure,
+)
 
 __all__ = [
     "SweptFilter",
@@ -308,8 +315,24 @@ def _param_columns(df: pd.DataFrame, params: Sequence[str] | None) -> list[str]:
 
 
 def _axis_label(column: str) -> str:
-    """Axis label of a sweep column: the registry's summary label of a metric column."""
-    return METRICS[column].axis_label(summary=True) if column in METRICS else column
+    """Axis label of a sweep column: the registry's summary label of a metric column, a
+    rate "[fraction of missions]"; other columns by name."""
+    if column not in METRICS:
+        return column
+    metric = METRICS[column]
+    unit = " [fraction of missions]" if metric.kind == "indicator" else ""
+    return metric.axis_label(summary=True) + unit
+
+
+def _rate_axis(ax: Axes, values: np.ndarray) -> None:
+    """y limits of a rate (fraction in [0, 1]): from 0 to 15 % above the largest value,
+    at least 0.1 and at most 1.02; "all rates 0" in the middle when every value is 0."""
+    finite = values[np.isfinite(values)]
+    top = float(finite.max()) if finite.size else 0.0
+    ax.set_ylim(0.0, min(1.02, max(0.1, 1.15 * top)))
+    if finite.size and top == 0.0:
+        ax.text(0.5, 0.5, "all rates 0", transform=ax.transAxes, ha="center", va="center",
+                color="0.3", gid="all-zero")  # fmt: skip
 
 
 def plot_pareto(
@@ -320,30 +343,51 @@ def plot_pareto(
 ) -> Figure:
     """All points of a sweep and their Pareto front, one panel per setting.
 
-    Every point is drawn (scatter) and labelled with its parameters ("kappa=2, rho=1");
-    the front of :func:`pareto_front` is a step line (drawstyle "steps-post", label
-    "Pareto front") through its points in order of x: the boundary of the region the
-    front dominates. ``params`` names the parameter columns (default ``df.attrs["params"]``,
-    else every column that is not a key or metric).
+    Every point is drawn (scatter, gid ``"grid points"``) and numbered 1, 2, ... by grid
+    point (its ``filter`` label, else its parameter values, in order of appearance; the
+    same number in every panel), coinciding points sharing one label "1,4,7"
+    (:func:`~safeswarm.plotting.label_points`); a key right of the last panel maps the
+    numbers to the parameters ("kappa=2, rho=1"). The front of :func:`pareto_front` is a
+    step line (drawstyle "steps-post", label "Pareto front") through its points in order
+    of x: the boundary of the region the front dominates. A rate axis (an indicator
+    metric's) starts at 0. ``params`` names the parameter columns (default
+    ``df.attrs["params"]``, else every column that is not a key or metric).
     """
     names = _param_columns(df, params)
     blocks = list(df.groupby("setting", sort=False)) if "setting" in df else [("", df)]
-    fig = Figure(figsize=(5.0 * len(blocks), 4.2), layout="constrained")
+    described = [", ".join(f"{n}={_text(row[n])}" for n in names) for _, row in df.iterrows()]
+    keys = list(df["filter"]) if "filter" in df else described
+    points = list(dict.fromkeys(keys))
+    number = pd.Series([points.index(k) + 1 for k in keys], index=df.index)
+    key_text = [described[keys.index(k)] for k in points]
+    fig = Figure(figsize=(4.6 * len(blocks) + 2.0, 4.4), layout="constrained")
     axes = fig.subplots(1, len(blocks), squeeze=False)[0]
     for ax, (setting, block) in zip(axes, blocks, strict=True):
         front = pareto_front(block, x, y)
-        ax.scatter(block[x], block[y], s=24, color="0.6", zorder=2, label="grid points")
-        ax.step(front[x], front[y], where="post", color="C3", marker="o", zorder=3,
-                label="Pareto front")  # fmt: skip
-        for _, row in block.iterrows():
-            text = ", ".join(f"{n}={_text(row[n])}" for n in names)
-            ax.annotate(text, (row[x], row[y]), xytext=(4, 4), textcoords="offset points",
-                        fontsize=7)  # fmt: skip
+        ax.scatter(block[x], block[y], s=24, color="0.55", zorder=2, label="grid points",
+                   gid="grid points", clip_on=False)  # fmt: skip
+        ax.step(front[x], front[y], where="post", color=OKABE_ITO[3], marker="o", ms=5,
+                zorder=3, label="Pareto front", clip_on=False)  # fmt: skip
+        metric = METRICS.get(y)
+        if metric is not None and metric.kind == "indicator":
+            _rate_axis(ax, block[y].to_numpy(float))
         ax.set_xlabel(_axis_label(x))
         ax.set_ylabel(_axis_label(y))
-        ax.set_title(str(setting).upper() if setting else "sweep")
+        n_runs = f", {int(block['n_runs'].max())} missions" if "n_runs" in block else ""
+        ax.set_title((str(setting).upper() if setting else "sweep") + n_runs)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="best")
+        ax.legend(fontsize=8, loc="upper right")
+    together = [
+        label
+        for ax, (_, b) in zip(axes, blocks, strict=True)
+        for label in coinciding_labels(b[x], b[y], number[b.index], ax.get_xlim(), ax.get_ylim())
+    ]
+    add_point_key(axes[-1], key_text, "grid points", coinciding=together)
+    fig.suptitle(f"parameter sweep over {', '.join(names)}: both objectives minimised")
+    for ax, (_, block) in zip(axes, blocks, strict=True):
+        label_points(
+            ax, block[x].to_numpy(float), block[y].to_numpy(float), number[block.index].to_list()
+        )
     return fig
 
 

@@ -4,10 +4,15 @@ Plotting lives here, never inside controllers. ``plot_*`` functions take a traje
 Dataset (or missions) and return a matplotlib Figure built with the object-oriented API (no
 pyplot, no global backend state); :func:`draw_trajectories` draws into a given Axes so that
 several trajectories can share one Figure; :func:`save_figure` writes it.
+
+Shared by the study figures of ``analysis``: the colour-blind-safe palette :data:`OKABE_ITO`,
+the legend proxies of trajectory maps and mission maps, and numbered point labels that do
+not overprint (:func:`label_points` with its key, :func:`add_point_key`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -15,10 +20,16 @@ from typing import Any
 import matplotlib
 import numpy as np
 import xarray as xr
+from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.collections import PathCollection, QuadMesh
+from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
-from matplotlib.patches import Circle
+from matplotlib.legend import Legend
+from matplotlib.lines import Line2D
+from matplotlib.patches import Circle, Patch
+from matplotlib.text import Annotation, Text
+from matplotlib.transforms import Bbox
 
 from safeswarm import graph
 from safeswarm.ocean.base import CurrentField
@@ -26,13 +37,45 @@ from safeswarm.ocean.land import land_mask
 from safeswarm.trajectory import trajectory_mission, trajectory_params
 
 __all__ = [
+    "ISOLATION_CMAP",
+    "LAND_COLOR",
+    "LINK_COLOR",
+    "LINK_WIDTH",
+    "OKABE_ITO",
+    "SPEED_CMAP",
+    "START_COLOR",
+    "TARGET_COLOR",
     "TrajectoryArtists",
+    "add_point_key",
+    "add_trajectory_colorbars",
+    "coinciding_labels",
     "draw_trajectories",
+    "label_points",
+    "mission_legend_handles",
     "plot_missions",
     "plot_trajectories",
+    "point_groups",
     "save_figure",
     "trajectory_extent",
+    "trajectory_legend_handles",
 ]
+
+#: Okabe & Ito's colour-blind-safe categorical colours, most distinct first: blue, orange,
+#: bluish green, vermillion, reddish purple, sky blue, yellow, black.
+OKABE_ITO: tuple[str, ...] = (
+    "#0072B2", "#E69F00", "#009E73", "#D55E00", "#CC79A7", "#56B4E9", "#F0E442", "#000000",
+)  # fmt: skip
+#: Colour of target disks and other marks that must stand out (vermillion).
+TARGET_COLOR = OKABE_ITO[3]
+#: Colour of fleet start positions on mission maps (blue).
+START_COLOR = OKABE_ITO[0]
+#: Styles of the mission maps' fleet-to-target links and land fill.
+LINK_COLOR, LINK_WIDTH, LAND_COLOR = "0.3", 0.4, "0.82"
+#: Colormap of the fraction of time a vessel was isolated (perceptually uniform, CVD-safe).
+ISOLATION_CMAP = "plasma"
+#: Colormap of the current speed behind trajectories: white to 55 % grey, so that the
+#: paths (coloured by :data:`ISOLATION_CMAP`) keep their contrast on fast jets.
+SPEED_CMAP = ListedColormap(matplotlib.colormaps["Greys"](np.linspace(0.0, 0.55, 256)), "speed")
 
 
 def trajectory_extent(
@@ -86,10 +129,12 @@ def draw_trajectories(
     """Draw trajectories over a current snapshot into ``ax`` (no colorbars, no legend).
 
     The background is the current speed |v| at ``snapshot_time`` (default: the first
-    recorded instant) with streamlines; each vessel's path is coloured by the fraction of
-    recorded instants at which it had no neighbour within R_com (degree 0 in the threshold
-    graph). Starts are circles, ends crosses, the target disk a dashed circle. ``extent``
-    [km] defaults to :func:`trajectory_extent`.
+    recorded instant) in shades of grey with streamlines; each vessel's path and its
+    start (circle) and end (cross) markers are coloured by the fraction of recorded
+    instants at which it had no neighbour within R_com (degree 0 in the threshold graph).
+    The target disk is a dashed circle. ``extent`` [km] defaults to
+    :func:`trajectory_extent`. :func:`trajectory_legend_handles` and
+    :func:`add_trajectory_colorbars` explain the marks.
     """
     params = trajectory_params(traj)
     mission = trajectory_mission(traj)
@@ -104,12 +149,15 @@ def draw_trajectories(
     vel = field.velocity(t, nodes).reshape(*gx.shape, 2)
     speed = np.hypot(vel[..., 0], vel[..., 1])
 
-    mesh = ax.pcolormesh(gx, gy, speed, cmap="Blues", shading="auto", rasterized=True)
-    ax.streamplot(gx, gy, vel[..., 0], vel[..., 1], color="0.55", density=1.2, linewidth=0.6)
+    top = float(np.nanmax(speed)) if np.any(speed > 0) else 1.0
+    mesh = ax.pcolormesh(
+        gx, gy, speed, cmap=SPEED_CMAP, vmin=0.0, vmax=top, shading="auto", rasterized=True
+    )
+    ax.streamplot(gx, gy, vel[..., 0], vel[..., 1], color="0.4", density=1.2, linewidth=0.5)
 
     isolated = graph.degree(graph.adjacency(traj.position.values, params.r_com)) == 0
     frac = isolated.mean(axis=0)
-    cmap = matplotlib.colormaps["plasma"]
+    cmap = matplotlib.colormaps[ISOLATION_CMAP]
     for i in range(pos.shape[1]):
         ax.plot(pos[:, i, 0], pos[:, i, 1], color=cmap(frac[i]), lw=1.0, alpha=0.9)
     style = {
@@ -121,17 +169,16 @@ def draw_trajectories(
         "linewidths": 0.4,
         "zorder": 3,
     }
-    ax.scatter(pos[0, :, 0], pos[0, :, 1], s=18, marker="o", label="start", **style)
-    sc = ax.scatter(pos[-1, :, 0], pos[-1, :, 1], s=30, marker="X", label="end", **style)
+    ax.scatter(pos[0, :, 0], pos[0, :, 1], s=18, marker="o", **style)
+    sc = ax.scatter(pos[-1, :, 0], pos[-1, :, 1], s=30, marker="X", **style)
     ax.add_patch(
         Circle(
             np.array(mission.target) / 1e3,
             mission.target_radius / 1e3,
             fill=False,
             ls="--",
-            color="crimson",
+            color=TARGET_COLOR,
             lw=1.5,
-            label="target",
         )
     )
     ax.set(
@@ -146,20 +193,56 @@ def draw_trajectories(
     return TrajectoryArtists(mesh, sc, t)
 
 
+def trajectory_legend_handles() -> list[Artist]:
+    """Legend proxies of :func:`draw_trajectories`'s marks, in neutral colours.
+
+    "start" (white circle) and "end" (grey cross) with black edges, since the markers
+    themselves take each vessel's colour; "target disk" (dashed circle outline).
+    """
+    return [
+        Line2D([], [], ls="none", marker="o", ms=5, mfc="white", mec="k", mew=0.8, label="start"),
+        Line2D([], [], ls="none", marker="X", ms=7, mfc="0.6", mec="k", mew=0.8, label="end"),
+        Line2D([], [], color=TARGET_COLOR, ls="--", lw=1.5, label="target disk"),
+    ]
+
+
+def add_trajectory_colorbars(
+    axes: Sequence[Axes], art: TrajectoryArtists, speed_label: str
+) -> None:
+    """Horizontal colorbars under maps drawn by :func:`draw_trajectories`.
+
+    With one map both colorbars (current speed [m/s], fraction of time isolated) lie under
+    it, one above the other; with several maps the speed colorbar lies under the first
+    and the isolation colorbar under the last. Each is as wide as the map it belongs to
+    when the figure uses the "compressed" layout (which shrinks the colorbar with the
+    fixed-aspect map).
+    """
+    fig = axes[0].get_figure()
+    first, last = axes[0], axes[-1]
+    style = {"location": "bottom", "fraction": 0.05, "aspect": 40, "pad": 0.02}
+    fig.colorbar(art.speed, ax=first, label=speed_label, **style)
+    iso = fig.colorbar(art.isolation, ax=last, label="fraction of time isolated [-]", **style)
+    iso.solids.set_rasterized(True)
+
+
 def plot_trajectories(traj: xr.Dataset, field: CurrentField, **view: Any) -> Figure:
     """Trajectories over a current snapshot, vessels coloured by time spent isolated.
 
     One Axes drawn by :func:`draw_trajectories` (``view``: its keyword arguments
     ``snapshot_time``, ``extent``, ``resolution``), with colorbars for the current speed and
-    the fraction of time isolated, and a legend.
+    the fraction of time isolated under it (:func:`add_trajectory_colorbars`), and a legend
+    of neutral proxies (:func:`trajectory_legend_handles`).
     """
-    fig = Figure(figsize=(8, 7), layout="constrained")
+    extent = view.pop("extent", None) or trajectory_extent(traj, field)
+    ratio = (extent[3] - extent[2]) / (extent[1] - extent[0])
+    width = 7.0
+    height = float(np.clip(width * ratio, 3.0, 9.0)) + 1.6  # the map, then the colorbars
+    fig = Figure(figsize=(width, height), layout="compressed")
     ax = fig.subplots()
-    art = draw_trajectories(ax, traj, field, **view)
+    art = draw_trajectories(ax, traj, field, extent=extent, **view)
     hours = (art.snapshot_time - trajectory_mission(traj).t0) / 3600.0
-    fig.colorbar(art.speed, ax=ax, label=f"current speed at t0 + {hours:.1f} h [m/s]")
-    fig.colorbar(art.isolation, ax=ax, label="fraction of time isolated")
-    ax.legend(loc="upper right", fontsize=8)
+    add_trajectory_colorbars([ax], art, f"current speed at t0 + {hours:.1f} h [m/s]")
+    ax.legend(handles=trajectory_legend_handles(), loc="upper right", fontsize=8)
     return fig
 
 
@@ -176,48 +259,237 @@ def save_figure(fig: Figure, path: str | Path) -> Path:
     return path
 
 
+# --------------------------------------------------------------------------- mission maps
+
+
+def mission_legend_handles(*, land: bool = False) -> list[Artist]:
+    """Legend proxies of a missions map: "fleet starts" (dots), "target disk" (circle
+    outline), "fleet-to-target link" (thin line from the fleet's centroid to its target),
+    and with ``land`` the land fill and its coastline."""
+    handles: list[Artist] = [
+        Line2D([], [], ls="none", marker="o", ms=3, color=START_COLOR, label="fleet starts"),
+        Line2D([], [], ls="none", marker="o", ms=8, mfc="none", mec=TARGET_COLOR,
+               label="target disk"),
+        Line2D([], [], color=LINK_COLOR, lw=LINK_WIDTH, label="fleet-to-target link"),
+    ]  # fmt: skip
+    if land:
+        handles.append(Patch(fc=LAND_COLOR, ec="k", lw=0.5, label="land (GSHHG), coastline"))
+    return handles
+
+
 def plot_missions(
     missions: list,
     extent: tuple[float, float, float, float] = (-98.0, -76.4, 18.1, 32.0),
     resolution: float = 0.05,
 ) -> Figure:
-    """Sampled missions on a lon/lat map with GSHHG land (the paper's Fig. 3).
+    """Sampled missions on a lon/lat map with GSHHG land and coastline (the paper's Fig. 3).
 
-    Each mission's target disk is drawn in red and its fleet's start positions as dots; the
-    missions need a frame (geographic missions).
+    An equirectangular (equidistant cylindrical) map with its standard parallel phi0 at the
+    extent's mean latitude: x = lon, y = lat drawn with aspect 1 / cos(phi0), so that
+    distances at phi0 are true in every direction. Land is filled where
+    :func:`safeswarm.ocean.land.land_mask` is true on a ``resolution`` [deg] raster, with
+    the 0.5 contour of the mask as coastline. Each mission's fleet start positions are
+    dots, its target disk a circle and a thin line (gid ``"fleet-target-link"``) joins the
+    fleet's centroid to the target centre. The missions need a frame (geographic missions).
     """
     lon = np.arange(extent[0], extent[1] + 1e-9, resolution)
     lat = np.arange(extent[2], extent[3] + 1e-9, resolution)
     land = land_mask(lon, lat)
-    fig = Figure(figsize=(9, 6), layout="constrained")
+    phi0 = float(np.mean(extent[2:]))
+    fig = Figure(figsize=(9, 6.5), layout="constrained")
     ax = fig.subplots()
     ax.pcolormesh(
-        lon,
-        lat,
-        np.where(land, 1.0, np.nan),
-        cmap="Greys",
-        vmin=0,
-        vmax=2,
-        shading="auto",
-        rasterized=True,
-    )
+        lon, lat, np.where(land, 1.0, np.nan), cmap=ListedColormap([LAND_COLOR]),
+        shading="auto", rasterized=True,
+    )  # fmt: skip
+    ax.contour(lon, lat, land.astype(float), levels=[0.5], colors="k", linewidths=0.5)
+    theta = np.linspace(0, 2 * np.pi, 60)
     for m in missions:
         if m.frame is None:
             raise ValueError(f"plot_missions: mission {m.name!r} has no geographic frame")
-        s_lon, s_lat = m.frame.to_lonlat(m.starts[:, 0], m.starts[:, 1])
-        ax.scatter(s_lon, s_lat, s=2, color="tab:blue")
-        theta = np.linspace(0, 2 * np.pi, 60)
         c_lon, c_lat = m.frame.to_lonlat(
             m.target[0] + m.target_radius * np.cos(theta),
             m.target[1] + m.target_radius * np.sin(theta),
         )
-        ax.plot(c_lon, c_lat, color="crimson", lw=1.0)
+        ax.plot(c_lon, c_lat, color=TARGET_COLOR, lw=0.8)
+        centre = m.starts.mean(axis=0)
+        l_lon, l_lat = m.frame.to_lonlat(
+            np.array([centre[0], m.target[0]]), np.array([centre[1], m.target[1]])
+        )
+        ax.plot(l_lon, l_lat, color=LINK_COLOR, lw=LINK_WIDTH, gid="fleet-target-link", zorder=1.5)
+        s_lon, s_lat = m.frame.to_lonlat(m.starts[:, 0], m.starts[:, 1])
+        ax.scatter(s_lon, s_lat, s=2, color=START_COLOR, lw=0, zorder=2)
+    hemisphere = "N" if phi0 >= 0 else "S"
     ax.set(
         xlim=extent[:2],
         ylim=extent[2:],
-        xlabel="longitude [deg]",
-        ylabel="latitude [deg]",
-        aspect=1.0 / np.cos(np.deg2rad(np.mean(extent[2:]))),
-        title=f"{len(missions)} missions: fleet starts (blue), target disks (red)",
+        xlabel="longitude [°E]",
+        ylabel="latitude [°N]",
+        aspect=1.0 / np.cos(np.deg2rad(phi0)),
+        title=f"{len(missions)} missions; equirectangular map, standard parallel "
+        f"{abs(phi0):.1f}°{hemisphere}",
     )
+    ax.legend(handles=mission_legend_handles(land=True), loc="upper right", fontsize=8)
     return fig
+
+
+# --------------------------------------------------------------------------- point labels
+
+
+def point_groups(
+    x: Sequence[float],
+    y: Sequence[float],
+    xlim: tuple[float, float],
+    ylim: tuple[float, float],
+    tol: float = 0.012,
+) -> list[list[int]]:
+    """Indices of points that coincide on a plot, in groups (NaN points left out).
+
+    In axes units u = (x - xlim[0]) / (xlim[1] - xlim[0]) (and v likewise for y), point j
+    joins the first group whose first point i has |u_j - u_i| <= ``tol`` and
+    |v_j - v_i| <= ``tol``; otherwise it starts a group. Groups and their members are in
+    the order of the points.
+    """
+    u = (np.asarray(x, float) - xlim[0]) / (xlim[1] - xlim[0])
+    v = (np.asarray(y, float) - ylim[0]) / (ylim[1] - ylim[0])
+    groups: list[list[int]] = []
+    for j in np.flatnonzero(np.isfinite(u) & np.isfinite(v)):
+        for g in groups:
+            if abs(u[j] - u[g[0]]) <= tol and abs(v[j] - v[g[0]]) <= tol:
+                g.append(int(j))
+                break
+        else:
+            groups.append([int(j)])
+    return groups
+
+
+def _group_text(numbers: Sequence[int], group: Sequence[int]) -> str:
+    """Label of a group of points: its distinct numbers in order, "1,4,7"."""
+    return ",".join(str(k) for k in dict.fromkeys(numbers[i] for i in group))
+
+
+def coinciding_labels(
+    x: Sequence[float],
+    y: Sequence[float],
+    numbers: Sequence[int],
+    xlim: tuple[float, float],
+    ylim: tuple[float, float],
+    tol: float = 0.012,
+) -> list[str]:
+    """The labels :func:`label_points` gives groups of coinciding points (of
+    :func:`point_groups`) that hold several distinct numbers, e.g. ``["3,6"]``."""
+    numbers = list(numbers)
+    texts = [_group_text(numbers, g) for g in point_groups(x, y, xlim, ylim, tol)]
+    return [t for t in texts if "," in t]
+
+
+def _offsets(w: float, h: float, levels: int) -> Iterator[tuple[float, float]]:
+    """Candidate offsets [pt] of a w x h label's lower-left corner from its point: the four
+    corners around the point, then stacked up and down by one label height at a time
+    (``levels`` of each; without bound for levels < 0)."""
+    gap = 3.0
+    yield from ((gap, gap), (gap, -gap - h), (-gap - w, gap), (-gap - w, -gap - h))
+    k = 1
+    while levels < 0 or k <= levels:
+        yield gap, gap + k * (h + 1.0)
+        yield gap, -gap - h - k * (h + 1.0)
+        k += 1
+
+
+def _place(ann: Annotation, placed: Sequence[Bbox], avoid: Sequence[Bbox], frame: Bbox) -> bool:
+    """Move ``ann`` to the first offset of :func:`_offsets` whose box (padded by 1 pt)
+    overlaps none of ``placed`` [display units], the best ranked among the first levels:
+    inside ``frame`` and off every box of ``avoid`` first, then one of the two, then
+    neither. True if the label went beyond the four corners next to its point."""
+    pt = ann.get_figure().dpi / 72.0
+    size = ann.get_window_extent()
+    w, h = size.width / pt, size.height / pt
+
+    def box_at(off: tuple[float, float]) -> Bbox:
+        ann.xyann = off
+        return ann.get_window_extent().padded(pt)
+
+    def free(box: Bbox) -> bool:
+        return not any(box.overlaps(p) for p in placed)
+
+    best: tuple[int, tuple[float, float]] | None = None
+    for off in _offsets(w, h, 12):
+        box = box_at(off)
+        if not free(box):
+            continue
+        inside = frame.contains(box.x0, box.y0) and frame.contains(box.x1, box.y1)
+        rank = int(inside) + int(not any(box.overlaps(m) for m in avoid))
+        if best is None or rank > best[0]:
+            best = (rank, off)
+        if rank == 2:
+            break
+    off = best[1] if best is not None else next(o for o in _offsets(w, h, -1) if free(box_at(o)))
+    ann.xyann = off
+    return off not in list(_offsets(w, h, 0))
+
+
+def label_points(
+    ax: Axes,
+    x: Sequence[float],
+    y: Sequence[float],
+    numbers: Sequence[int],
+    *,
+    tol: float = 0.012,
+    fontsize: float = 7.0,
+) -> list[Annotation]:
+    """Label the points (x_i, y_i) of ``ax`` with their ``numbers``, without overprinting.
+
+    Coinciding points (:func:`point_groups` with ``tol`` on the current limits) get one
+    label listing their distinct numbers, "1,4,7". Labels are placed one group at a time,
+    in order of the groups, at the first candidate offset of ``_offsets`` whose text box
+    (padded by 1 pt, in display coordinates after the figure's layout) overlaps no earlier
+    label nor legend of ``ax``, preferring offsets that stay inside the axes and off the
+    other points' markers; a label placed farther than next to its point has a leader line.
+    Labels are left out of the layout (it would move them); call this after every other
+    artist of the figure exists, with the axes limits final.
+
+    Returns the labels (Annotations with gid ``"point-label"``), in group order.
+    """
+    fig = ax.get_figure()
+    numbers = list(numbers)
+    groups = point_groups(x, y, ax.get_xlim(), ax.get_ylim(), tol)
+    fig.draw_without_rendering()
+    xy = np.column_stack([np.asarray(x, float), np.asarray(y, float)])
+    disp = ax.transData.transform(xy)
+    pt = fig.dpi / 72.0  # display units per point
+    frame = ax.get_window_extent()
+    markers = [Bbox.from_bounds(*(disp[g[0]] - 4 * pt), 8 * pt, 8 * pt) for g in groups]
+    legends = [a.get_window_extent() for a in ax.get_children() if isinstance(a, Legend)]
+    labels: list[Annotation] = []
+    for n, g in enumerate(groups):
+        style = {"textcoords": "offset points", "fontsize": fontsize, "gid": "point-label",
+                 "annotation_clip": False}  # fmt: skip
+        ann = ax.annotate(_group_text(numbers, g), tuple(xy[g[0]]), xytext=(0, 0), **style)
+        ann.set_in_layout(False)
+        placed = [*legends, *(a.get_window_extent().padded(pt) for a in labels)]
+        if _place(ann, placed, markers[:n] + markers[n + 1 :], frame):
+            # a label away from its point gets a leader line to it (same text box)
+            leader = {"arrowstyle": "-", "lw": 0.5, "color": "0.45", "shrinkA": 0, "shrinkB": 3}
+            ann.remove()
+            ann = ax.annotate(ann.get_text(), ann.xy, xytext=ann.xyann, arrowprops=leader, **style)
+            ann.set_in_layout(False)
+        labels.append(ann)
+    return labels
+
+
+def add_point_key(
+    ax: Axes, entries: Sequence[str], title: str, *, coinciding: Sequence[str] = ()
+) -> Text:
+    """A key right of ``ax`` mapping point numbers to descriptions (gid ``"point-key"``).
+
+    Line i + 1 reads "i+1: entries[i]" under ``title``; each label of ``coinciding``
+    (:func:`coinciding_labels`) adds a line "3,6: 2 points at one place". The key is part
+    of the layout, so that :func:`label_points` (called after it) sees the final axes.
+    """
+    lines = [title, *(f"{i}: {e}" for i, e in enumerate(entries, start=1))]
+    lines += [f"{t}: {t.count(',') + 1} points at one place" for t in dict.fromkeys(coinciding)]
+    return ax.annotate(
+        "\n".join(lines), (1.03, 1.0), xycoords="axes fraction", va="top", ha="left",
+        fontsize=7, gid="point-key",
+        bbox={"boxstyle": "round,pad=0.4", "fc": "white", "ec": "0.6", "lw": 0.6},
+    )  # fmt: skip

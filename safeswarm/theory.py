@@ -336,8 +336,8 @@ def plot_energy(rep: xr.Dataset, title: str | None = None) -> Figure:
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
     ax1.semilogy(hours, rep["H"].values, color="k", lw=1.2, label="H (tension energy)")
     jumps = rep["edges_added"].values > 0
-    ax1.scatter(
-        hours[jumps], rep["H"].values[jumps], color="crimson", s=14, zorder=3, label="edge added"
+    ax1.scatter(  # Okabe-Ito vermillion
+        hours[jumps], rep["H"].values[jumps], color="#D55E00", s=14, zorder=3, label="edge added"
     )
     ax1.set_ylabel("H [-]")
     ax1.yaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
@@ -345,7 +345,7 @@ def plot_energy(rep: xr.Dataset, title: str | None = None) -> Figure:
     ax1.yaxis.set_minor_formatter(NullFormatter())
     ax1.grid(which="major", alpha=0.3)
     ax1.legend(fontsize=8)
-    ax2.plot(hours, rep["fraction_holds"].values, color="tab:blue", lw=1.0)
+    ax2.plot(hours, rep["fraction_holds"].values, color="#0072B2", lw=1.0)  # Okabe-Ito blue
     ax2.set(
         ylim=(-0.02, 1.02),
         xlabel="time [h]",

@@ -10,8 +10,10 @@ import matplotlib.legend
 import numpy as np
 import pandas as pd
 import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.image import imread
+from matplotlib.text import Text
 from statsmodels.stats.proportion import proportion_confint
 
 from analysis import figures as F
@@ -30,7 +32,7 @@ from safeswarm.missions import Mission
 from safeswarm.plotting import draw_trajectories, plot_trajectories, trajectory_extent
 from safeswarm.potential import PairPotential
 from safeswarm.theory import energy_check
-from safeswarm.trajectory import read_trajectory
+from safeswarm.trajectory import read_trajectory, trajectory_mission
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 SPEC = StudySpec(
@@ -71,6 +73,22 @@ def example(run_dir):
     return trajs, build_world(SPEC).truth(mission, 0, SPEC.seed)
 
 
+def _drawn(fig):
+    """``fig`` rendered once by Agg (its final layout)."""
+    FigureCanvasAgg(fig).draw()
+    return fig
+
+
+def _assert_apart(artists):
+    """No two of the artists' boxes (of a label: its text, without a leader line) overlap
+    in display coordinates."""
+    boxes = [Text.get_window_extent(a) if isinstance(a, Text) else a.get_window_extent()
+             for a in artists]  # fmt: skip
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1 :]:
+            assert not a.overlaps(b), (a, b)
+
+
 def _valid(path):
     data = path.read_bytes()
     if path.suffix == ".png":
@@ -102,6 +120,24 @@ def test_make_figures_writes_every_figure(made, run_dir):
 def test_make_figures_rejects_unknown_names(run_dir, tmp_path):
     with pytest.raises(ValueError, match="unknown figure names"):
         F.make_figures(run_dir, tmp_path, names=("potential", "nonsense"))
+
+
+def test_make_figures_titles_the_example_with_setting_and_reason(run_dir, tmp_path, monkeypatch):
+    seen = []
+    draw = F.fig_mission_example
+
+    def spy(trajs, field, **kwargs):
+        seen.append(kwargs)
+        return draw(trajs, field, resolution=20, **kwargs)
+
+    monkeypatch.setattr(F, "fig_mission_example", spy)
+    F.make_figures(run_dir, tmp_path, formats=("png",), names=("example",))
+    F.make_figures(run_dir, tmp_path, formats=("png",), example=1, names=("example",))
+    results = Run.open(run_dir).results
+    assert seen == [
+        {"setting": "hc-hc", "note": F.example_note(results, "hc-hc", "passthrough", "lisic")},
+        {"setting": "hc-hc", "note": "mission chosen by the caller"},
+    ]
 
 
 def test_example_uses_replay_when_trajectories_are_missing(run_dir, tmp_path, monkeypatch, example):
@@ -165,7 +201,14 @@ def test_metric_missions_in_km():
     np.testing.assert_allclose(starts, np.vstack([m.starts for m in missions]) / 1e3)
     circles = [(tuple(p.center), p.radius) for p in ax.patches]
     assert circles == [((80.0, 50.0), 10.0), ((0.0, 90.0), 10.0)]
-    assert ax.get_xlabel() == "x [km]"
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("x [km]", "y [km]")
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert legend == ["fleet starts", "target disk", "fleet-to-target link"]
+    links = [ln for ln in ax.get_lines() if ln.get_gid() == "fleet-target-link"]
+    assert len(links) == len(missions)
+    for link, m in zip(links, missions, strict=True):
+        ends = np.vstack([m.starts.mean(axis=0), m.target]) / 1e3
+        np.testing.assert_allclose(link.get_xydata(), ends)
 
 
 def test_mixed_missions_are_skipped():
@@ -179,7 +222,7 @@ def test_mixed_missions_are_skipped():
 def test_geographic_missions_use_the_map():
     frame = LocalFrame(-90.0, 25.0)
     ax = F.fig_missions([_mission(0.0, (50_000.0, 0.0), frame)]).axes[0]
-    assert ax.get_xlabel() == "longitude [deg]"
+    assert ax.get_xlabel() == "longitude [°E]"
     lon, lat = frame.to_lonlat(0.0, 0.0)
     np.testing.assert_allclose(ax.collections[-1].get_offsets()[0], [lon, lat])
 
@@ -241,7 +284,7 @@ def test_tradeoff_intervals_are_wilson_and_contain_the_rate():
     np.testing.assert_allclose(sw.get_offsets(), [[5, 0.2], [7, 0.3]])
     # axes labelled from the metric registry, d_min(T) in its display unit
     assert ax.get_xlabel() == "mean d_min(T) [km]  (± SEM)"
-    assert ax.get_ylabel() == "disconnection rate  (95 % Wilson)"
+    assert ax.get_ylabel() == "disconnection rate [fraction of missions]  (95 % Wilson)"
     # settings differ in shape and fill (filled, then open), on the points and in their
     # own legend; filters differ in colour; a rate axis starts at 0
     marks = {c.get_label(): c.lines[0] for c in ax.containers}
@@ -253,6 +296,54 @@ def test_tradeoff_intervals_are_wilson_and_contain_the_rate():
     assert titles["setting"] == ["HC-HC", "FC-HC"]
     assert set(titles["filter"]) == {*ok["filter"], "sweep"}
     assert ax.get_ylim()[0] == 0.0
+
+
+def _sweep_labels(ax):
+    return [t for t in ax.texts if t.get_gid() == "point-label"]
+
+
+def test_tradeoff_numbers_sweep_points_and_groups_coinciding_ones():
+    # 1-3 coincide, 5-6 coincide; 4, 7 and 8 are near 1-3 but apart from them
+    sweep = pd.DataFrame(
+        {
+            "label": [f"p{i}" for i in range(1, 9)],
+            "disconnection_rate": [0.0, 0.0, 0.0, 0.0, 0.5, 0.5, 0.0, 0.0],
+            "dmin_target_km_mean": [5.0, 5.0, 5.01, 6.0, 9.0, 9.0, 5.3, 5.6],
+        }
+    )
+    fig = _drawn(F.fig_tradeoff(_table(), sweep))
+    ax = fig.axes[0]
+    labels = _sweep_labels(ax)
+    assert sorted(t.get_text() for t in labels) == ["1,2,3", "4", "5,6", "7", "8"]
+    legends = [a for a in ax.get_children() if isinstance(a, matplotlib.legend.Legend)]
+    _assert_apart(labels + legends)
+    # each label next to its point: the first group's at (5, 0)
+    first = next(t for t in labels if t.get_text() == "1,2,3")
+    assert first.xy == (5.0, 0.0)
+    (key,) = [t for t in ax.texts if t.get_gid() == "point-key"]
+    lines = key.get_text().splitlines()
+    assert lines[1:9] == [f"{i}: p{i}" for i in range(1, 9)]
+    assert lines[9:] == ["1,2,3: 3 points at one place", "5,6: 2 points at one place"]
+    # the key lies right of the axes, beside (not over) the data
+    assert key.get_window_extent().x0 > ax.get_window_extent().x1
+
+
+def test_tradeoff_sweep_per_setting_shares_numbers():
+    sweep = pd.DataFrame(
+        {
+            "label": ["a", "b", "a", "b"],
+            "setting": ["hc-hc", "hc-hc", "fc-hc", "fc-hc"],
+            "disconnection_rate": [0.1, 0.2, 0.3, 0.4],
+            "dmin_target_km_mean": [2.0, 4.0, 6.0, 8.0],
+        }
+    )
+    ax = _drawn(F.fig_tradeoff(_table(), sweep)).axes[0]
+    sweeps = [c for c in ax.collections if c.get_gid() == "sweep"]
+    assert [len(c.get_offsets()) for c in sweeps] == [2, 2]
+    # drawn in their setting's marker: filled for the first setting, open for the second
+    assert sweeps[0].get_facecolor()[0][:3].tolist() == [0, 0, 0]
+    assert sweeps[1].get_facecolor()[0][:3].tolist() == [1, 1, 1]
+    assert sorted(t.get_text() for t in _sweep_labels(ax)) == ["1", "1", "2", "2"]
 
 
 def test_tradeoff_draws_groups_without_any_disconnection():
@@ -340,6 +431,24 @@ def test_distribution_points_are_the_values():
     np.testing.assert_allclose(np.sort(got.get_offsets()[:, 1]), np.sort(g["dmin_target"]) / 1e3)
 
 
+def test_distributions_start_at_zero_and_mark_an_all_zero_panel():
+    df = _table()
+    df["ipm"] = 0.0
+    fig = F.fig_distributions(df)
+    ipm, l2 = fig.axes
+    assert ipm.get_ylim() == (0.0, 1.0)
+    assert [t.get_text() for t in ipm.texts] == ["all values 0"]
+    ok = df[df["error"] == ""]
+    assert l2.get_ylim()[0] == 0.0 and l2.get_ylim()[1] >= ok["lambda2_min"].max()
+    assert not l2.texts
+    assert all(c.get_clip_on() is False for c in l2.collections if c.get_gid())
+    assert [ax.get_xlabel() for ax in fig.axes] == ["safety filter"] * 2
+    assert "setting" in fig.get_suptitle()
+    # a metric with negative values keeps its automatic limits
+    df["lambda2_min"] = df["lambda2_min"] - 1.0
+    assert F.fig_distributions(df).axes[1].get_ylim()[0] < -0.9
+
+
 def _choice_table(rows):
     df = pd.DataFrame(
         rows, columns=["mission", "setting", "filter", "disconnection", "ipm", "error"]
@@ -373,6 +482,14 @@ def test_choose_example_prefers_a_disconnecting_and_b_not():
     assert F.choose_example_mission(tie) == 3
     with pytest.raises(ValueError, match="no mission where both"):
         F.choose_example_mission(df, b="reactive")
+    # the example's title says why
+    assert F.example_note(df, "hc-hc", "passthrough", "lisic") == (
+        "chosen: passthrough disconnects, lisic does not; of such missions, "
+        "largest IPM(passthrough) − IPM(lisic)"
+    )
+    assert "no mission where passthrough disconnects and lisic does not" in F.example_note(
+        no_contrast, "hc-hc", "passthrough", "lisic"
+    )
 
 
 # --------------------------------------------------------------------------- trajectories
@@ -394,6 +511,36 @@ def test_mission_example_shares_one_extent(example):
     assert [ax.get_title().split(":")[0] for ax in panels] == ["passthrough", "lisic"]
 
 
+def test_mission_example_names_mission_and_setting_with_colorbars_under_the_maps(example):
+    trajs, field = example
+    note = "chosen: passthrough disconnects, lisic does not"
+    fig = _drawn(F.fig_mission_example(trajs, field, resolution=30, setting="fc-hc", note=note))
+    title = fig.get_suptitle()
+    name = trajectory_mission(trajs["lisic"]).name
+    assert name and title.startswith(f"{name}, FC-HC: ") and title.endswith(f"\n{note}")
+    panels = [ax for ax in fig.axes if ax.get_xlabel() == "x [km]"]
+    bars = [ax for ax in fig.axes if ax not in panels]
+    assert [b.get_xlabel() for b in bars] == [
+        "current speed at t0 + 0.0 h [m/s]",
+        "fraction of time isolated [-]",
+    ]
+    assert panels[0].get_ylabel() == "y [km]"
+    # under their map (speed: first, isolation: last) and exactly as wide
+    for panel, bar in zip(panels, bars, strict=True):
+        p, b = panel.get_window_extent(), bar.get_window_extent()
+        assert b.y1 < p.y0
+        assert (b.x0, b.x1) == pytest.approx((p.x0, p.x1), abs=0.01 * p.width)
+    # the legend's start and end markers are neutral, not one vessel's colour
+    legend = panels[-1].get_legend()
+    assert [t.get_text() for t in legend.get_texts()] == ["start", "end", "target disk"]
+    start, end, _ = legend.legend_handles
+    assert start.get_markerfacecolor() == "white" and start.get_markeredgecolor() == "k"
+    assert end.get_markerfacecolor() == "0.6" and end.get_markeredgecolor() == "k"
+    # without a setting or note, the title is the mission alone
+    plain = F.fig_mission_example(trajs, field, resolution=20).get_suptitle()
+    assert plain.startswith(f"{name}: ") and "\n" not in plain
+
+
 def test_trajectory_extent_holds_positions_and_target(example):
     traj, field = example[0]["lisic"], example[1]
     x0, x1, y0, y1 = trajectory_extent(traj, field, margin=0.0)
@@ -413,6 +560,13 @@ def test_plot_trajectories_is_draw_trajectories_with_colorbars(example):
     fig = plot_trajectories(traj, field, resolution=30)
     assert len(fig.axes) == 3  # the map and two colorbars
     ax = fig.axes[0]
+    _drawn(fig)
+    box = ax.get_window_extent()
+    speed, iso = (c.get_window_extent() for c in fig.axes[1:])
+    # both under the map, one above the other, and as wide as the map
+    assert max(speed.y1, iso.y1) < box.y0 and not speed.overlaps(iso)
+    for bar in (speed, iso):
+        assert (bar.x0, bar.x1) == pytest.approx((box.x0, box.x1), abs=0.01 * box.width)
     paths = ax.get_lines()
     assert len(paths) == traj.sizes["agent"]
     np.testing.assert_allclose(paths[0].get_xydata(), traj.position.values[:, 0, :] / 1e3)

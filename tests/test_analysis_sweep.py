@@ -6,6 +6,8 @@ import pickle
 import numpy as np
 import pandas as pd
 import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.text import Text
 
 from analysis.sweep import (
     SweptFilter,
@@ -240,6 +242,37 @@ def test_cli(tmp_path, capsys):
 
 
 # ---- the plot ---------------------------------------------------------------------------
+def test_plot_pareto_groups_coinciding_points_in_one_label_without_overlaps():
+    df = pd.DataFrame(
+        {
+            "setting": ["hc-hc"] * 6,
+            "filter": [f"lisic_rho{r}" for r in range(6)],
+            "rho": list(range(6)),
+            "n_runs": [10] * 6,
+            "dmin_target_km_mean": [0.54, 2.52, 0.54, 2.7, 9.3, 0.541],
+            "disconnection_rate": [0.0] * 6,
+        }
+    )
+    fig = plot_pareto(df)
+    FigureCanvasAgg(fig).draw()
+    (ax,) = fig.axes
+    assert ax.get_title() == "HC-HC, 10 missions"
+    # all rates 0: the axis still starts at 0, with room above, and says so
+    assert ax.get_ylim() == (0.0, 0.1)
+    assert "all rates 0" in [t.get_text() for t in ax.texts]
+    # points drawn whole on the axis line
+    assert ax.collections[0].get_clip_on() is False
+    labels = [t for t in ax.texts if t.get_gid() == "point-label"]
+    assert sorted(t.get_text() for t in labels) == ["1,3,6", "2", "4", "5"]
+    boxes = [Text.get_window_extent(t) for t in labels]  # the texts, without leader lines
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1 :]:
+            assert not a.overlaps(b)
+    (key,) = [t for t in ax.texts if t.get_gid() == "point-key"]
+    assert key.get_text().splitlines()[1] == "1: rho=0"
+    assert key.get_text().splitlines()[-1] == "1,3,6: 3 points at one place"
+
+
 def test_plot_pareto_draws_front_and_all_points():
     df = pd.DataFrame(
         {
@@ -253,9 +286,10 @@ def test_plot_pareto_draws_front_and_all_points():
     fig = plot_pareto(df)
     axes = fig.get_axes()
     assert [ax.get_title() for ax in axes] == ["HC-HC", "FC-HC"]
-    # metric axes are labelled from the metric registry
+    # metric axes are labelled from the metric registry, with units; a rate starts at 0
     assert axes[0].get_xlabel() == "mean d_min(T) [km]"
-    assert axes[0].get_ylabel() == "disconnection rate"
+    assert axes[0].get_ylabel() == "disconnection rate [fraction of missions]"
+    assert all(ax.get_ylim()[0] == 0.0 for ax in axes)
     for ax, (_, block) in zip(axes, df.groupby("setting", sort=False), strict=True):
         (line,) = [ln for ln in ax.get_lines() if ln.get_label() == "Pareto front"]
         front = pareto_front(block)
@@ -263,10 +297,17 @@ def test_plot_pareto_draws_front_and_all_points():
         np.testing.assert_array_equal(line.get_ydata(), front["disconnection_rate"])
         assert line.get_drawstyle() == "steps-post"
         assert len(ax.collections[0].get_offsets()) == len(block)
-        labels = sorted(t.get_text() for t in ax.texts)
-        expected = sorted(
-            f"kappa={k}, rho={r}" for k, r in zip(block.kappa, block.rho, strict=True)
-        )
-        assert labels == expected
+        # points numbered by grid point, the same number in every panel
+        labels = [t.get_text() for t in ax.texts if t.get_gid() == "point-label"]
+        assert sorted(labels) == [str(i) for i in range(1, len(block) + 1)]
+    (key,) = [t for t in axes[-1].texts if t.get_gid() == "point-key"]
+    assert key.get_text().splitlines() == [
+        "grid points",
+        "1: kappa=1, rho=0",
+        "2: kappa=2, rho=0",
+        "3: kappa=4, rho=0",
+        "4: kappa=1, rho=1",
+        "5: kappa=2, rho=1",
+    ]
     hc = pareto_front(df[df.setting == "hc-hc"])
     assert hc["kappa"].tolist() == [1, 2, 4, 1]
