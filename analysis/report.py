@@ -15,6 +15,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import MappingProxyType
 
+import numpy as np
 import pandas as pd
 from scipy import stats as sps
 from statsmodels.stats.proportion import proportion_confint
@@ -45,11 +46,16 @@ from analysis.tables import (
 )
 from safeswarm.experiment import Run
 from safeswarm.experiment.table import SUMMARY_METRICS
+from safeswarm.experiment.worlds.sampled import posix_to_datetime
+from safeswarm.metrics import METRICS as ALL_METRICS
 from safeswarm.metrics import Metric
+from safeswarm.missions import Mission
+from safeswarm.ocean.synthetic import in_gulf_basin
 
 __all__ = [
     "CLAIM_COLUMNS",
     "FIGURE_CAPTIONS",
+    "REACHED_GAP",
     "check_claims",
     "regenerate_command",
     "write_report",
@@ -66,6 +72,10 @@ CLAIM_COLUMNS: tuple[str, ...] = (
     "ours_detail",
     "agree",
 )
+
+#: A safety filter whose mean reached fraction lies more than this (a fraction of the fleet,
+#: 0.05 = 5 percentage points) below B's gets its own sentence in the report.
+REACHED_GAP = 0.05
 
 #: One-line captions of the figures of :func:`analysis.figures.make_figures`, by key.
 FIGURE_CAPTIONS: MappingProxyType[str, str] = MappingProxyType(
@@ -105,6 +115,75 @@ def _fmt_metric(metric: str, value: float) -> str:
 
 def _yes(v: bool | None) -> str:
     return "n/a" if v is None else "yes" if v else "no"
+
+
+#: Characters with a meaning in Markdown inline text, backslash-escaped in error messages
+#: (``markdown_table`` escapes "|" and newlines).
+_MARKDOWN_SPECIALS = frozenset("\\`*_[]<>#~")
+
+
+def _error_line(message: str) -> str:
+    """The first line of an error message, whole, Markdown specials escaped, and how many
+    lines follow it ("(and 3 more lines)")."""
+    lines = message.splitlines() or [""]
+    text = "".join("\\" + c if c in _MARKDOWN_SPECIALS else c for c in lines[0])
+    more = len(lines) - 1
+    return text + (f" (and {more} more line{'s' if more > 1 else ''})" if more else "")
+
+
+def _start_time(mission: Mission) -> str:
+    """A mission's start: UTC date and time for a geographic mission (POSIX t0,
+    "2021-11-24 12:00 UTC"), seconds and hours for an analytic one (``frame`` None)."""
+    if mission.frame is None:
+        return f"t0 = {mission.t0:g} s ({mission.t0 / 3600.0:.1f} h)"
+    stamp = posix_to_datetime(mission.t0)
+    unit = "m" if stamp.astype(int) % 60 == 0 else "s"
+    return np.datetime_as_string(stamp, unit=unit).replace("T", " ") + " UTC"
+
+
+def _filter_name(key: str) -> str:
+    """The paper's label of a filter (B, RC, LISIC), else its key."""
+    return PAPER_LABELS.get(key, key)
+
+
+def _and(names: Sequence[str]) -> str:
+    """ "A", "A and B", "A, B and C"."""
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+
+
+def _extremes(values: Mapping[str, float], lower: bool) -> list[str]:
+    """The keys at the lowest (``lower``) or highest of the non-NaN ``values``: every key
+    that ties with it (relative tolerance 1e-12, as Table I's bold)."""
+    finite = {k: v for k, v in values.items() if not math.isnan(v)}
+    if not finite:
+        return []
+    best = min(finite.values()) if lower else max(finite.values())
+    return [k for k, v in finite.items() if math.isclose(v, best, rel_tol=1e-12, abs_tol=0.0)]
+
+
+def _extreme_text(values: Mapping[str, float], metric: Metric, lower: bool) -> str:
+    """Who holds the lowest (highest) of ``values`` (filter -> summary value), ties said as
+    ties: "RC (0.0 %)", "RC and LISIC, both 0.0 %", "B, RC and LISIC, all 0.0 %"; a
+    runner-up that prints the same is named ("LISIC's 0.0 % is higher before rounding")."""
+    keys = _extremes(values, lower)
+    if not keys:
+        return "n/a"
+    shown = format_value(values[keys[0]], metric)
+    names = _and([_filter_name(k) for k in keys])
+    if len(keys) == 1:
+        text = f"{names} ({shown})"
+    else:
+        text = f"{names}, {'both' if len(keys) == 2 else 'all'} {shown}"
+    alike = [
+        _filter_name(k) + "'s"
+        for k, v in values.items()
+        if k not in keys and not math.isnan(v) and format_value(v, metric) == shown
+    ]
+    if alike:
+        side = "higher" if lower else "lower"
+        verb = "is" if len(alike) == 1 else "are"
+        text += f"; {_and(alike)} {shown} {verb} {side} before rounding"
+    return text
 
 
 # ---------------------------------------------------------------------------------------
@@ -149,6 +228,8 @@ def _judge(
         detail = f"{PAPER_LABELS.get(a, a)} {shown(va)} vs {PAPER_LABELS.get(b, b)} {shown(vb)}"
         if order is None:
             return None, detail
+        if va == vb:
+            detail += " (a tie)"
         if results is None:
             p_text = _paper_p(s, claim.metric, a, b)
             significant = order and p_text.startswith("p")
@@ -169,8 +250,9 @@ def _judge(
         if target not in vals or len(vals) < 2 or any(map(math.isnan, vals.values())):
             return None, detail
         lower = info.lower_is_better == (claim.kind == "best")
-        mine = vals.pop(target)
-        return all(mine < v if lower else mine > v for v in vals.values()), detail
+        detail += f"; {'lowest' if lower else 'highest'}: {_extreme_text(vals, info, lower)}"
+        # a shared extremum is not the claim's: "RC has the lowest" needs RC alone there
+        return _extremes(vals, lower) == [target], detail
     # gap_smaller
     a, b = claim.filters
     gap = abs(value(s, a) - value(s, b))
@@ -194,7 +276,8 @@ def check_claims(
     and, when the claim is about significance, need the one-sided test of
     :func:`analysis.stats.compare_filters` at ``alpha`` (``significant=False``: the test
     must *not* reject; an undefined test does not reject); ``"best"``/``"worst"`` claims
-    need a strict extremum among the paper's three filters present; ``"gap_smaller"``
+    need a strict extremum among the paper's three filters present (a filter that shares
+    it is "no"; the detail names who holds it, ties as ties); ``"gap_smaller"``
     compares |a - b| between settings. A claim on a filter or setting missing from the
     run is "n/a".
 
@@ -273,6 +356,8 @@ def _setup_section(run: Run) -> str:
         ),
     ]
     text = "## Set-up\n\n" + markdown_table(["", "this run", "paper"], rows)
+    if spec.world.name == "gulf":
+        text += "\n" + _gulf_missions_text(run.missions)
     errors = run.results["error"].fillna("").astype(str)
     failed = run.results[errors != ""]
     text += (
@@ -280,16 +365,59 @@ def _setup_section(run: Run) -> str:
         "(counted in the tables, left out of every statistic).\n"
     )
     if len(failed):
-        where = "error_where" if "error_where" in failed else "error"
-        groups = failed.groupby(["setting", "filter", where], sort=False)
-        text += "\n" + markdown_table(
-            ["setting", "filter", "where", "failed runs", "first error"],
-            [
-                (s, f, w, len(g), str(g["error"].iloc[0]).splitlines()[0][:120])
-                for (s, f, w), g in groups
-            ],
-        )
+        text += "\n" + _failures_table(failed, run.missions)
     return text
+
+
+def _gulf_missions_text(missions: Sequence[Mission | None]) -> str:
+    """Where the missions of a Gulf study lie: their targets and vessel starts counted
+    inside and outside :func:`safeswarm.ocean.synthetic.in_gulf_basin` (the basin west of
+    Florida and north of Cuba)."""
+    sampled = [m for m in missions if m is not None]
+    targets_out = starts_out = missions_out = n_starts = 0
+    for m in sampled:
+        x = np.concatenate([[m.target[0]], m.starts[:, 0]])
+        y = np.concatenate([[m.target[1]], m.starts[:, 1]])
+        inside = in_gulf_basin(*m.frame.to_lonlat(x, y))
+        targets_out += int(not inside[0])
+        starts_out += int(np.count_nonzero(~inside[1:]))
+        missions_out += int(not inside.all())
+        n_starts += m.n_agents
+    unsampled = len(missions) - len(sampled)
+    basin = "the Gulf basin (`safeswarm.ocean.synthetic.in_gulf_basin`)"
+    if missions_out == 0:
+        text = (
+            f"Where the missions lie: all {len(sampled)} targets and all {n_starts} vessel "
+            f"starts lie inside {basin}"
+        )
+    else:
+        text = (
+            f"Where the missions lie: {targets_out} of the {len(sampled)} targets and "
+            f"{starts_out} of the {n_starts} vessel starts (in {missions_out} missions) lie "
+            f"outside {basin}, the others inside"
+        )
+    if unsampled:
+        text += f"; {unsampled} missions could not be sampled (their rows carry the error)"
+    return text + ".\n"
+
+
+def _failures_table(failed: pd.DataFrame, missions: Sequence[Mission | None]) -> str:
+    """The failed runs grouped by setting, filter and place of the error, with the first
+    failed mission's start (UTC for a geographic mission) and the first error's first line
+    (:func:`_error_line`), as Markdown."""
+    where = "error_where" if "error_where" in failed else "error"
+    rows = []
+    for (setting, name, place), group in failed.groupby(["setting", "filter", where], sort=False):
+        first = group.iloc[0]
+        index = int(first["mission"])
+        mission = missions[index]
+        start = "not sampled" if mission is None else _start_time(mission)
+        rows.append(
+            (setting, name, _error_line(str(place)), len(group), f"{index} ({start})",
+             _error_line(str(first["error"])))
+        )  # fmt: skip
+    header = ["setting", "filter", "where", "failed runs", "first failed mission", "first error"]
+    return markdown_table(header, rows)
 
 
 def _stats_section(stats: pd.DataFrame) -> str:
@@ -444,7 +572,56 @@ def _figures_section(
     return "\n\n".join(parts) + "\n"
 
 
-def _claims_section(claims: pd.DataFrame, alpha: float) -> str:
+def _per_setting(summary_df: pd.DataFrame, metric: Metric) -> dict[str, dict[str, float]]:
+    """Setting -> filter -> the summary value of ``metric`` (NaN where the run lacks it)."""
+    col = metric.summary_column
+    out: dict[str, dict[str, float]] = {}
+    for _, row in summary_df.iterrows():
+        value = float(row[col]) if col in summary_df else math.nan
+        out.setdefault(row["setting"], {})[row["filter"]] = value
+    return out
+
+
+def _lowest_collisions_text(summary_df: pd.DataFrame) -> str:
+    """One sentence: per setting, the filters of this run at the lowest collision rate
+    (:func:`_extreme_text`: ties as ties), the same filters Table I sets in bold."""
+    metric = METRICS["collision"]
+    parts = [
+        f"{setting.upper()} {_extreme_text(values, metric, lower=True)}"
+        for setting, values in _per_setting(summary_df, metric).items()
+    ]
+    return "Lowest collision rate among this run's filters: " + "; ".join(parts) + "."
+
+
+def _reached_text(summary_df: pd.DataFrame) -> str:
+    """The fraction of vessels that reached the target, per setting and filter, and a
+    sentence for each safety filter more than :data:`REACHED_GAP` below B (passthrough);
+    empty if the run has no reached fractions."""
+    metric = ALL_METRICS["reached_fraction"]
+    per_setting = _per_setting(summary_df, metric)
+    if all(math.isnan(v) for values in per_setting.values() for v in values.values()):
+        return ""
+    lines = [
+        "\n**The mission cost the paper's table does not show.** Table I gives d_min(T), how "
+        "close the fleet came to the target, not how many of its vessels reached it. The "
+        "mean fraction of a fleet's vessels that entered the target:\n"
+    ]
+    for setting, values in per_setting.items():
+        shown = ", ".join(f"{_filter_name(f)} {format_value(v, metric)}" for f, v in values.items())
+        lines.append(f"- {setting.upper()}: {shown}.")
+        base = values.get("passthrough", math.nan)
+        for f, v in values.items():
+            if f == "passthrough" or math.isnan(base) or math.isnan(v) or base - v <= REACHED_GAP:
+                continue
+            lines[-1] += (
+                f" {_filter_name(f)} brings {100.0 * (base - v):.1f} percentage points fewer "
+                f"of its vessels to the target than B ({format_value(v, metric)} against "
+                f"{format_value(base, metric)}, {100.0 * v / base:.0f} % of B's)."
+            )
+    return "\n".join(lines)
+
+
+def _claims_section(claims: pd.DataFrame, alpha: float, summary_df: pd.DataFrame) -> str:
     rows = [
         (
             r.claim,
@@ -462,7 +639,8 @@ def _claims_section(claims: pd.DataFrame, alpha: float) -> str:
         "Each qualitative claim of the paper, checked on the paper's own numbers (Table I, "
         f"its p-values) and on ours (significance: one-sided test at alpha = {alpha:g}). "
         f"{counts.get('yes', 0)} of {len(claims)} claims agree, {counts.get('no', 0)} "
-        f"disagree, {counts.get('n/a', 0)} cannot be checked on this run.\n\n"
+        f"disagree, {counts.get('n/a', 0)} cannot be checked on this run. "
+        f"{_lowest_collisions_text(summary_df)}\n\n"
         + markdown_table(["claim", "setting", "source", "paper", "ours", "agree"], rows)
     )
 
@@ -558,6 +736,9 @@ def _differences_section(run: Run, summary_df: pd.DataFrame, claims: pd.DataFram
         for r in bad.itertuples(index=False)
     ] or ["- none"]
     lines.append(_outside_interval_table(summary_df))
+    reached = _reached_text(summary_df)
+    if reached:
+        lines.append(reached)
     if spec.n_agents != 30:
         lines.append(
             f"\nlambda2_min (the Fiedler value of the unweighted graph) grows with the fleet "
@@ -677,7 +858,7 @@ def write_report(
         _beside_section(beside, compare, alpha) if beside is not None else "",
         _further_section(summary_df),
         _figures_section(figures, out, captions or {}),
-        _claims_section(claims, alpha),
+        _claims_section(claims, alpha, summary_df),
         _differences_section(run, summary_df, claims),
         "## Discussion\n\n"
         + (discussion_text.rstrip() + "\n" if discussion_text else "(none given)\n"),

@@ -2,6 +2,7 @@
 the report end to end from a tiny study, the claim checks, figure links, and clear errors
 for bad input."""
 
+import re
 import shutil
 import subprocess
 import sys
@@ -22,9 +23,12 @@ from safeswarm.experiment import (
     Run,
     StudyError,
     StudySpec,
+    WorldSpec,
     normalise_results,
     run_study,
 )
+from safeswarm.geo import LocalFrame
+from safeswarm.missions import Mission
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -293,3 +297,150 @@ def test_wilson_interval_of_a_cell_matches_the_closed_form_and_is_exact_at_the_e
     assert high == pytest.approx(centre + half, abs=1e-12)
     # a published 0 % (or 100 %) lies inside the interval of 0 of n (n of n): exactly
     assert (low == 0.0) == (k == 0) and (high == 1.0) == (k == n)
+
+
+# ---------------------------------------------------------------------------------------
+# the report's statements from small results tables (no study run)
+
+
+def fake_run(tmp_path: Path, results: pd.DataFrame, missions=None, world: str = "double-gyre"):
+    """A :class:`Run` of ``results`` (and ``missions``) without a run directory behind it."""
+    filters = tuple(FilterSpec(f) for f in dict.fromkeys(results["filter"]))
+    spec = StudySpec(world=WorldSpec(world), n_missions=int(results["mission"].nunique()),
+                     n_agents=3, hours=6.0, filters=filters)  # fmt: skip
+    run = Run(tmp_path / "run", spec)
+    run.results = results  # cached properties: set, not read from disk
+    if missions is not None:
+        run.missions = missions
+    return run
+
+
+def collisions(n: int, rates: dict[str, int], reached: dict[str, float] | None = None):
+    """Results of both settings with ``rates[filter]`` colliding missions out of ``n``."""
+    rng = np.random.default_rng(3)
+    groups = {}
+    for setting in ("hc-hc", "fc-hc"):
+        for f, k in rates.items():
+            groups[(setting, f)] = {
+                "collision": [True] * k + [False] * (n - k),
+                "disconnection": rng.random(n) < 0.3,
+                "ipm": rng.normal(0.2, 0.01, n).tolist(),
+                "lambda2_min": rng.normal(0.4, 0.02, n).tolist(),
+                "dmin_target": rng.normal(3e3, 50.0, n).tolist(),
+                "reached_fraction": [(reached or {}).get(f, 0.9)] * n,
+            }
+    return frame(groups)
+
+
+def lowest_collision_statements(text: str) -> list[str]:
+    """Every statement of the report on our numbers that names who has the lowest collision
+    rate: the sentence of the claims section (one part per setting), the "ours" cell of the
+    claim row and the claim's line among those not reproduced."""
+    found = []
+    for line in text.splitlines():
+        if "Lowest collision rate among this run's filters: " in line:
+            tail = line.split("Lowest collision rate among this run's filters: ")[1]
+            found += [part.split(" ", 1)[1] for part in tail.removesuffix(".").split("; ")]
+        elif line.startswith("| RC has the lowest collision rate |"):
+            found.append(line.split(" | ")[4].split("lowest: ")[1])
+        elif line.startswith("- RC has the lowest collision rate"):
+            found.append(line.split("lowest: ")[1])
+    return found
+
+
+def test_every_statement_on_the_lowest_collision_rate_names_the_table_s_filter(tmp_path):
+    results = collisions(40, {"passthrough": 20, "reactive": 0, "lisic": 2})
+    text = write_report(fake_run(tmp_path, results), tmp_path / "rep").read_text()
+    statements = lowest_collision_statements(text)
+    assert len(statements) == 4  # two settings: the sentence and the claim row of each
+    assert all(s == "RC (0.0 %)" for s in statements), statements
+    claims = check_claims(results).set_index(["claim", "setting"])
+    assert (claims.loc["RC has the lowest collision rate", "ours"] == "yes").all()
+    assert "LISIC (" not in " ".join(statements)
+    # Table I sets RC alone in bold
+    assert "| HC-HC | `reactive` | RC | 40 | **0.0 %**" in text
+    assert "| HC-HC | `lisic` | LISIC | 40 | 5.0 % |" in text
+
+
+def test_a_tie_at_the_lowest_collision_rate_is_said_as_a_tie(tmp_path):
+    results = collisions(40, {"passthrough": 20, "reactive": 0, "lisic": 0})
+    text = write_report(fake_run(tmp_path, results), tmp_path / "rep").read_text()
+    statements = lowest_collision_statements(text)
+    # the sentence and claim row of each setting, and the claim among those not reproduced
+    assert len(statements) == 6
+    assert all(s == "RC and LISIC, both 0.0 %" for s in statements), statements
+    claims = check_claims(results).set_index(["claim", "setting"])
+    # RC shares the lowest rate: "RC has the lowest" is not what our numbers show, and
+    # "RC has a lower collision rate than LISIC" neither; both details say it is a tie
+    row = claims.loc[("RC has the lowest collision rate", "hc-hc")]
+    assert (row.ours, row.agree) == ("no", "no")
+    lower = claims.loc[("RC has a (slightly) lower collision rate than LISIC", "hc-hc")]
+    assert lower.ours == "no" and "RC 0.0 % vs LISIC 0.0 % (a tie)" in lower.ours_detail
+    assert "| HC-HC | `reactive` | RC | 40 | **0.0 %**" in text
+    assert "| HC-HC | `lisic` | LISIC | 40 | **0.0 %**" in text
+
+
+def test_extreme_text_names_ties_and_values_that_round_alike():
+    from analysis.report import _extreme_text
+    from safeswarm.metrics import METRICS
+
+    rate = METRICS["collision"]
+    assert _extreme_text({"passthrough": 0.2, "reactive": 0.0}, rate, True) == "RC (0.0 %)"
+    three = {"passthrough": 0.0, "reactive": 0.0, "lisic": 0.0}
+    assert _extreme_text(three, rate, True) == "B, RC and LISIC, all 0.0 %"
+    assert _extreme_text({"reactive": 0.0, "lisic": 0.0004}, rate, True) == (
+        "RC (0.0 %); LISIC's 0.0 % is higher before rounding"
+    )
+    assert _extreme_text({"reactive": 0.1, "cbf": 0.3}, rate, False) == "cbf (30.0 %)"
+
+
+def test_the_report_says_how_many_fewer_vessels_a_safety_filter_brings_in(tmp_path):
+    reached = {"passthrough": 0.99, "reactive": 0.97, "lisic": 0.57}
+    results = collisions(10, {"passthrough": 5, "reactive": 0, "lisic": 1}, reached)
+    text = write_report(fake_run(tmp_path, results), tmp_path / "rep").read_text()
+    section = text.split("## Where our numbers differ from the paper's")[1].split("\n## ")[0]
+    assert "**The mission cost the paper's table does not show.**" in section
+    assert "- HC-HC: B 99.0 %, RC 97.0 %, LISIC 57.0 %." in section
+    assert (
+        "LISIC brings 42.0 percentage points fewer of its vessels to the target than B "
+        "(57.0 % against 99.0 %, 58 % of B's)."
+    ) in section
+    assert "RC brings" not in section  # 2 points: not markedly fewer
+    # no reached fractions in the results: no paragraph
+    bare = write_report(
+        fake_run(tmp_path, results.drop(columns="reached_fraction")), tmp_path / "rep2"
+    ).read_text()
+    assert "The mission cost" not in bare
+
+
+def test_failed_runs_show_the_whole_first_line_and_the_start_in_utc(tmp_path):
+    from analysis.report import _start_time
+
+    frame_ = LocalFrame(-90.0, 25.0)
+    t0 = 1637755200.0  # 2021-11-24 12:00 UTC
+    inside = Mission(t0=t0, starts=np.array([[0.0, 0.0], [500.0, 0.0], [0.0, 500.0]]),
+                     target=(20_000.0, 0.0), frame=frame_)  # fmt: skip
+    atlantic = frame_.to_xy(np.array([-75.0]), np.array([28.0]))  # east of Florida
+    target = (float(atlantic[0][0]), float(atlantic[1][0]))
+    outside = Mission(t0=t0 + 90.0, starts=inside.starts, target=target, frame=frame_)
+    assert _start_time(inside) == "2021-11-24 12:00 UTC"
+    assert _start_time(outside) == "2021-11-24 12:01:30 UTC"
+    analytic = Mission(t0=7200.0, starts=inside.starts, target=(0.0, 1e4))
+    assert _start_time(analytic) == "t0 = 7200 s (2.0 h)"
+
+    results = collisions(2, {"passthrough": 0, "reactive": 0, "lisic": 0})
+    long = "ValueError: " + "the solver said x_1 | y <bad> " * 8
+    lisic = (results["filter"] == "lisic") & (results["setting"] == "fc-hc")
+    results.loc[lisic & (results["mission"] == 1), ["error", "error_where"]] = (
+        f"{long}\nsecond line\nthird line", "lisic.py:10 in <lambda>",
+    )  # fmt: skip
+    run = fake_run(tmp_path, results, [inside, outside], world="gulf")
+    text = write_report(run, tmp_path / "rep").read_text()
+    row = next(line for line in text.splitlines() if line.startswith("| fc-hc | lisic |"))
+    escaped = long.replace("_", r"\_").replace("<", r"\<").replace(">", r"\>")
+    assert escaped.replace("|", r"\|") + " (and 2 more lines) |" in row  # whole, escaped
+    assert "| 1 (2021-11-24 12:01:30 UTC) |" in row
+    assert r"lisic.py:10 in \<lambda\>" in row
+    assert len(re.split(r"(?<!\\)\|", row)) == 8  # six cells: no pipe broke the row
+    assert "Where the missions lie: 1 of the 2 targets and 0 of the 6 vessel starts " in text
+    assert "(in 1 missions) lie outside the Gulf basin" in text

@@ -16,7 +16,7 @@ import math
 import sys
 import time
 import traceback
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -37,6 +37,7 @@ from safeswarm.experiment.spec import (
     StudyError,
     StudySpec,
 )
+from safeswarm.experiment.startup import first_note, prepare, running_note, startup_workers
 from safeswarm.experiment.store import RunStore
 from safeswarm.experiment.worlds import WORLDS, Forecast, Sample, World
 from safeswarm.filters import (
@@ -495,7 +496,9 @@ def run_study(
     filters : mapping, optional
         Filter registry (name -> class); default :data:`FILTERS`.
     progress : bool
-        Show a progress bar with ETA on stderr.
+        Show on stderr what is prepared before the missions start (one line each, with its
+        time) and a progress bar with ETA whose postfix names what the first missions do
+        (:mod:`safeswarm.experiment.startup`).
 
     Returns
     -------
@@ -514,25 +517,40 @@ def run_study(
     The run directory stays locked while the study runs. Stored parts are verified first
     (:meth:`RunStore.verified`: damaged ones are moved aside with a warning and computed
     again). The tasks are generated as the executor asks for them, so the task list of a
-    study is never built whole.
+    study is never built whole. Before the first task, the main process builds what every
+    worker would otherwise build at the same time (:func:`~safeswarm.experiment.startup.
+    prepare`: the disk-cached coast raster of a sampled study); the results do not change.
     """
     missions = check_study(spec, filters)
     n = n_study_missions(spec) if missions is None else len(missions)
     executor = executor or SerialExecutor()
     with RunStore.open(out, spec, missions) as store:
         done = store.verified(n)
-        tasks = (
-            MissionTask(spec, i, None if missions is None else missions[i], dict(filters))
-            for i in range(n)
-            if i not in done
-        )
+        world = build_world(spec)
+        if len(done) < n:
+            prepare(spec, world, hj_settings(spec, world), executor,
+                    sys.stderr if progress else None)  # fmt: skip
         with tqdm(
             total=n, initial=len(done), unit="mission", desc="missions", file=sys.stderr,
             disable=not progress, dynamic_ncols=True,
         ) as bar:  # fmt: skip
-            for result in executor.run(run_mission, tasks):
+            serial, sampled = isinstance(executor, SerialExecutor), missions is None
+
+            def tasks() -> Iterator[MissionTask]:
+                """The missions left, each saying on the bar that it starts (serial: it
+                runs now; otherwise the first says the workers start up)."""
+                for count, i in enumerate(i for i in range(n) if i not in done):
+                    if count == 0:
+                        bar.set_postfix_str(first_note(executor, world, i, sampled))
+                    elif serial:
+                        bar.set_postfix_str(running_note(i, sampled))
+                    yield MissionTask(spec, i, None if sampled else missions[i], dict(filters))
+
+            for count, result in enumerate(executor.run(run_mission, tasks()), start=1):
                 store.write_mission(result.index, result.rows, result.trajectories,
                                     result.mission)  # fmt: skip
+                if not serial and count == startup_workers(executor):
+                    bar.set_postfix_str("", refresh=False)  # the workers have started up
                 bar.update()
         return store.consolidate(n)
 

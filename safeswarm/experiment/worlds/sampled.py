@@ -65,6 +65,13 @@ class SampledWorld(ABC):
             return Sample(m, drawn.hindcast, drawn.tube)
         return Sample(m, self.truth(m, index, seed), None)
 
+    def prepare_sampling(self, n_agents: int, duration: float, hj: HJSettings) -> None:
+        """Build the sampler of missions of ``n_agents`` vessels over ``duration`` [s] with
+        ``hj``: its construction builds (or opens) the coast-distance raster of the sampling
+        box in the disk cache, which this process's later missions and every worker on this
+        machine then memory-map instead of building it at once."""
+        self._sampler(n_agents, duration, hj)
+
     def mission(self, index: int, seed: int, n_agents: int, duration: float) -> Mission:
         """Mission ``index`` alone (sampled with the world's HJ grid spacing ``hj_dx``)."""
         hj = HJSettings(dx=self.hj_dx)
