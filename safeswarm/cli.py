@@ -265,7 +265,7 @@ def _compare_spec(args: argparse.Namespace) -> StudySpec:
     if args.filters is not None:
         known = {f.key: f for f in spec.filters}
         names = [n.strip() for n in args.filters.split(",") if n.strip()]
-        changes["filters"] = tuple(known.get(n, FilterSpec(n)) for n in names)
+        changes["filters"] = tuple(known.get(n, FilterSpec.parse(n)) for n in names)
     if args.settings is not None:
         changes["settings"] = tuple(s.strip() for s in args.settings.split(",") if s.strip())
     if args.missions is not None:
@@ -389,7 +389,9 @@ def _add_compare(parser: argparse.ArgumentParser) -> None:
     add("--missions", help="missions file (JSON list of missions, e.g. a run's missions.json); "
                            "runs all of its missions unless --n-missions is given")  # fmt: skip
     add(
-        "--filters", help=f"comma-separated filters from {','.join(FILTERS)} (default: all but mpc)"
+        "--filters",
+        help=f"comma-separated filters from {','.join(FILTERS)} or classes by "
+        "import path, module.path:ClassName (default: all but mpc)",
     )
     add("--settings", help="comma-separated settings (default: hc-hc,fc-hc)")
     add("--seed", type=int, help="root seed (default 0)")

@@ -329,3 +329,54 @@ def test_parts_with_bool_or_float_flags_consolidate_to_booleans():
     assert df["collision"].dtype == "boolean" and df["hj_reused"].dtype == "boolean"
     assert df["collision"].tolist() == [True, False, pd.NA]
     assert df["hj_reused"].tolist() == [False, True, True]
+
+
+STUDY_LAYERS = """
+import numpy as np
+from safeswarm.filters import FilterOutput, Passthrough
+
+
+class Damped(Passthrough):
+    \"\"\"u = factor u_perf, weight 1 - factor.\"\"\"
+
+    name = "damped"
+
+    def __init__(self, params=None, factor: float = 0.5) -> None:
+        super().__init__(params)
+        self.factor = factor
+
+    def __call__(self, obs, u_perf):
+        out = super().__call__(obs, u_perf)
+        n = len(out.u)
+        return FilterOutput(u=self.factor * out.u, weight=np.full(n, 1.0 - self.factor),
+                            status=out.status)
+"""
+
+
+def test_a_filter_class_by_import_path_runs_in_the_study_and_its_workers(tmp_path, monkeypatch):
+    """The class lives in a module outside the package (a folder on sys.path, which the
+    spawned workers of the ProcessExecutor inherit); its rows carry its label."""
+    (tmp_path / "study_layers.py").write_text(STUDY_LAYERS)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    filters = (
+        FilterSpec(class_path="study_layers:Damped"),
+        FilterSpec(params=(("factor", 0.8),), label="damped-0.8", class_path="study_layers:Damped"),
+        FilterSpec("passthrough"),
+    )
+    spec = small_spec(n_missions=2, filters=filters)
+    df = run_study(spec, tmp_path / "serial", progress=False)
+    assert (df["error"] == "").all() and len(df) == 2 * 2 * 3
+    assert sorted(set(df["filter"])) == ["damped", "damped-0.8", "passthrough"]
+    weight = df.groupby("filter")["mean_weight"].mean()
+    assert weight["damped"] == pytest.approx(0.5) and weight["damped-0.8"] == pytest.approx(0.2)
+    assert Run.open(tmp_path / "serial").spec == spec  # spec.json keeps the class and label
+    pool = run_study(spec, tmp_path / "pool", executor=ProcessExecutor(workers=1),
+                     progress=False)  # fmt: skip
+    pd.testing.assert_frame_equal(_identity(pool), _identity(df))
+
+
+def test_a_study_with_a_bad_import_path_is_refused_before_any_mission(tmp_path):
+    spec = small_spec(filters=(FilterSpec(class_path="study_nowhere:Layer", label="x"),))
+    with pytest.raises(StudyError, match=r"'study_nowhere:Layer': no module named"):
+        run_study(spec, tmp_path / "run", progress=False)
+    assert not (tmp_path / "run").exists()

@@ -268,3 +268,119 @@ def test_each_hj_option_of_the_planner_is_checked_and_reaches_the_settings(name)
     other = {"target_interior": "flat", "boundary": "extrapolate", "near_obstacles": "scheme"}
     planner = spec_from_dict({"planner": {name: other[name]}}).planner
     assert getattr(planner.hj(4000.0), name) == other[name]
+
+
+SPEC_LAYERS = """
+from safeswarm.filters import SafetyFilter
+from safeswarm.filters.base import Passthrough
+from safeswarm.filters.cbf import CBFQP
+
+
+class Named(Passthrough):
+    name = "named-layer"
+
+    def __init__(self, params=None, gain: float = 1.0) -> None:
+        super().__init__(params)
+        self.gain = gain
+
+
+class Unnamed(Passthrough):
+    pass
+
+
+class MyCBF(CBFQP):  # inherits CBFQP's name "cbf": not used as its label
+    pass
+
+
+def make_layer(params) -> SafetyFilter:
+    return Named(params)
+
+
+NOT_A_FILTER = 3
+
+
+class Abstract(SafetyFilter):
+    pass
+"""
+
+
+@pytest.fixture
+def spec_layers(tmp_path, monkeypatch):
+    (tmp_path / "spec_layers.py").write_text(SPEC_LAYERS)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    return "spec_layers"
+
+
+def test_a_filter_class_by_import_path_is_parsed_labelled_and_round_trips(spec_layers, tmp_path):
+    path = tmp_path / "study.toml"
+    path.write_text(
+        '[[filters]]\nclass = "spec_layers:Named"\ngain = 2.0\n\n'
+        '[[filters]]\nclass = "spec_layers:Named"\nlabel = "named-3"\ngain = 3.0\n\n'
+        '[[filters]]\nclass = "spec_layers:Unnamed"\n\n'
+        '[[filters]]\nclass = "spec_layers:MyCBF"\n\n'
+        '[[filters]]\nclass = "spec_layers:make_layer"\n\n'
+        '[[filters]]\nname = "cbf"\n'
+    )
+    spec = load_spec(path)
+    assert [f.key for f in spec.filters] == ["named-layer", "named-3", "unnamed", "mycbf",
+                                             "make_layer", "cbf"]  # fmt: skip
+    first = spec.filters[0]
+    assert (first.class_path, first.name, first.kwargs) == ("spec_layers:Named", "", {"gain": 2.0})
+    d = json.loads(json.dumps(spec.to_dict()))  # as spec.json stores it
+    assert d["filters"][0] == {"class": "spec_layers:Named", "gain": 2.0, "label": "named-layer"}
+    assert d["filters"][-1] == {"name": "cbf"}
+    assert spec_from_dict(d) == spec
+    stored = {"filters": [{"class": "spec_layers:Named", "label": "named-layer"}]}
+    assert FilterSpec(class_path="spec_layers:Named") == spec_from_dict(stored).filters[0]
+    # a string entry with a colon is a class too; two entries of a class need labels
+    listed = spec_from_dict({"filters": ["spec_layers:Unnamed", "lisic"]})
+    assert [f.key for f in listed.filters] == ["unnamed", "lisic"]
+    with pytest.raises(StudyError, match=r"duplicate labels \['named-layer', 'named-layer'\]"):
+        spec_from_dict(
+            {"filters": ["spec_layers:Named", {"class": "spec_layers:Named", "gain": 2}]}
+        )
+    assert check_study(StudySpec(filters=spec.filters[:3], n_agents=4)) is None
+
+
+@pytest.mark.parametrize(
+    ("path", "message"),
+    [
+        ("no_such_pkg.layers:Layer", r"'no_such_pkg.layers:Layer': no module named 'no_such_pkg'"),
+        ("spec_layers:Missing", r"'spec_layers:Missing': 'spec_layers' has no attribute 'Missing'"),
+        ("spec_layers:NOT_A_FILTER", r"'spec_layers:NOT_A_FILTER': int 3 is not a SafetyFilter"),
+        ("spec_layers:Abstract", r"'spec_layers:Abstract': Abstract is abstract"),
+        ("json:dumps", r"'json:dumps': function .* not a SafetyFilter subclass"),
+        ("spec layers:Named", r"'spec layers:Named': expected an import path"),
+    ],
+)
+def test_a_bad_import_path_is_refused_at_check_study_naming_it(spec_layers, path, message):
+    labelled = StudySpec(filters=(FilterSpec(class_path=path, label="mine"),))  # not imported
+    with pytest.raises(StudyError, match=message):
+        check_study(labelled)
+    with pytest.raises(StudyError, match=message):  # no label: imported for the default
+        spec_from_dict({"filters": [{"class": path}]})
+
+
+def test_name_and_class_are_one_or_the_other():
+    with pytest.raises(StudyError, match=r"filters\[0\]: expected a table with a 'name' or"):
+        spec_from_dict({"filters": [{"name": "lisic", "class": "a:B"}]})
+    with pytest.raises(StudyError, match="give either 'name'"):
+        FilterSpec()
+    with pytest.raises(StudyError, match=r"name 'a.b:C' is an import path: write class"):
+        FilterSpec("a.b:C")
+    with pytest.raises(StudyError, match=r"class 'lisic': expected an import path"):
+        FilterSpec(class_path="lisic")
+    with pytest.raises(StudyError, match=r"filters\[0\].class: expected a string"):
+        spec_from_dict({"filters": [{"class": 3}]})
+
+
+def test_compare_takes_a_filter_class_by_import_path(spec_layers, tmp_path, capsys):
+    small = tmp_path / "small.toml"
+    small.write_text('n_agents = 3\nhours = 2.0\nsettings = ["hc-hc"]\n'
+                     '[planner]\ndx = 10000.0\nscheme = "eno2"\n')  # fmt: skip
+    argv = ["compare", "--spec", str(small), "--n-missions", "1", "--out", str(tmp_path / "run")]
+    assert main([*argv, "--filters", "passthrough,spec_layers:Named"]) == 0
+    assert "named-layer" in capsys.readouterr().out
+    assert main([*argv[:-1], str(tmp_path / "bad"), "--filters", "spec_layers:Nope"]) == 2
+    err = capsys.readouterr().err
+    assert "'spec_layers:Nope': 'spec_layers' has no attribute 'Nope'" in err

@@ -1,37 +1,19 @@
-"""The SafetyFilter contract, checked on every registered filter.
+"""The SafetyFilter contract (:mod:`safeswarm.filters.contract`), checked on every
+registered filter, on the example cvxpy CBF and on a class outside the registry.
 
-:func:`check_filter_contract` runs the contract on any filter class (registered or not)::
+The checker lives in the package so that a user runs it on a class of their own::
 
-    from test_filter_contract import check_filter_contract
-    check_filter_contract(MyFilter)
+    from safeswarm.filters.contract import check_filter_contract
+    check_filter_contract(MyFilter)            # or check_filter_contract("mypkg:MyFilter")
 
-It builds the filter with :func:`safeswarm.filters.build` (default arguments) and, on each
-fleet of :func:`contract_cases` (a head-on pair closing on R_coll, links stretched towards
-R_com with per-vessel U_max), drives it through a few closed-loop steps and checks:
-
-- output shapes and types: u (N, 2), weight (N,) finite; status (N,) int8 with values in
-  :class:`FilterStatus`; ``info`` None or a :class:`FilterInfo` record;
-- |u_i| <= U_max,i (1e-12 relative), with per-vessel U_max too;
-- ``mode`` None when the filter names no ``modes``, else integers in range(len(modes));
-- determinism: after ``reset`` the same observations give identical outputs;
-- ``reset``: for a stateful filter a call on a fleet size it was not reset for raises a
-  ``RuntimeError`` that says so (before any reset, and after a reset for another size);
-  a stateless filter works on any size;
-- invalid inputs (:func:`bad_inputs`): a NaN, an infinite or a 1000 m/s performance
-  control, one just over its own vessel's U_max, a non-finite position, and ``u_perf`` of
-  the wrong shape, each for one vessel, right after ``reset`` and after a first step of a
-  closed loop. Each call either
-  raises ``ValueError`` whose message names that vessel (``"vessel k"``; the shape error
-  need name none) or returns an output that keeps the contract above (finite, |u_i| <=
-  U_max,i): a filter may project instead of refusing. The registered filters all refuse
-  (the rule of :func:`safeswarm.filters.base.check_inputs`). A refused call leaves the
-  filter as it was: the loop's later outputs equal those of a loop without the bad calls.
+This file holds what the registered filters do beyond the contract's choices (which of them
+keep per-fleet state, how exactly a rerun repeats) and checks that the contract catches the
+filters that break it.
 """
 
 from __future__ import annotations
 
-import re
-from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -40,20 +22,15 @@ from safeswarm.config import SwarmParams
 from safeswarm.filters import (
     FILTERS,
     FilterArgumentError,
-    FilterInfo,
     FilterOutput,
-    FilterStatus,
     Observation,
     SafetyFilter,
     SolverInfo,
     build,
 )
-from safeswarm.ocean import DoubleGyre, UniformFlow
-from safeswarm.ocean.base import CurrentField
+from safeswarm.filters.contract import check_filter_contract, contract_cases, run_steps
 
-DT = 600.0  # [s] the control period of the closed-loop steps
-STEPS = 3
-CENTRE = np.array([100e3, 100e3])  # inside the double gyre's 200 km square
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 #: What each registered filter does today on a fleet size it was not reset for: True, it
 #: raises (it keeps per-fleet state: hysteresis edges, solver structure); False, it works
@@ -72,210 +49,6 @@ NEEDS_RESET: dict[str, bool] = {
 #: the MPC's CasADi/OSQP workspace), so a rerun agrees with the first run to rounding only
 #: (up to ~7e-16 m/s seen); a fresh instance reproduces it bit for bit.
 REPEAT_ATOL: dict[str, float] = {"cbf": 1e-12, "mpc": 1e-12}
-
-
-@dataclass(frozen=True)
-class ContractCase:
-    """A fleet for the contract: positions, performance controls, parameters, forecast."""
-
-    name: str
-    positions: np.ndarray
-    u_perf: np.ndarray
-    params: SwarmParams
-    forecast: CurrentField
-
-
-def contract_cases() -> list[ContractCase]:
-    """Fleets where the filters act.
-
-    ``head_on``: vessels 0 and 1 300 m apart driving at each other at full thrust (a
-    collision within the next step), in a uniform current. ``stretched``: a five-vessel
-    chain with hops of 8.6 km (links just inside R_c = 8.5 km .. R_com = 9 km) pulled apart
-    at each vessel's own full thrust, U_max,i = (0.1, 0.08, 0.12, 0.1, 0.09) m/s, in the
-    double gyre.
-    """
-    head_on = np.array([[0.0, 0.0], [300.0, 0.0], [0.0, 4000.0], [4000.0, 4000.0]])
-    hops = 8600.0 * np.column_stack([np.arange(5.0), 0.1 * (np.arange(5.0) % 2)])
-    stretched = hops - hops.mean(axis=0)
-    u_max = np.array([0.1, 0.08, 0.12, 0.1, 0.09])
-    outward = stretched / np.hypot(stretched[:, 0], stretched[:, 1])[:, None]
-    return [
-        ContractCase(
-            "head_on",
-            CENTRE + head_on,
-            np.array([[0.1, 0.0], [-0.1, 0.0], [0.0, 0.05], [0.03, -0.04]]),
-            SwarmParams(),
-            UniformFlow(0.05, -0.02),
-        ),
-        ContractCase(
-            "stretched",
-            CENTRE + stretched,
-            u_max[:, None] * outward,
-            SwarmParams(u_max=u_max),
-            DoubleGyre(),
-        ),
-    ]
-
-
-def check_output(out: FilterOutput, f: SafetyFilter, u_max: np.ndarray) -> None:
-    """The shape, type and bound part of the contract for one output on N = len(u_max)."""
-    n = u_max.size
-    assert isinstance(out, FilterOutput)
-    assert out.u.shape == (n, 2) and np.all(np.isfinite(out.u))
-    assert out.weight.shape == (n,) and np.all(np.isfinite(out.weight))
-    assert out.status.shape == (n,) and out.status.dtype == np.int8
-    assert set(out.status.tolist()) <= {int(s) for s in FilterStatus}
-    assert np.all(np.hypot(out.u[:, 0], out.u[:, 1]) <= u_max * (1.0 + 1e-12))
-    if not f.modes:
-        assert out.mode is None
-    else:
-        assert out.mode.shape == (n,) and np.issubdtype(out.mode.dtype, np.integer)
-        assert np.all((out.mode >= 0) & (out.mode < len(f.modes)))
-    assert out.info is None or isinstance(out.info, FilterInfo)
-
-
-def run_steps(f: SafetyFilter, case: ContractCase) -> tuple[list[Observation], list[FilterOutput]]:
-    """Reset at the case's start and close the loop for STEPS steps, q += dt (v^ + u)."""
-    q = case.positions.copy()
-    observations, outputs = [], []
-    f.reset(Observation(0.0, q, case.forecast))
-    for k in range(STEPS):
-        obs = Observation(k * DT, q, case.forecast)
-        out = f(obs, case.u_perf)
-        observations.append(obs)
-        outputs.append(out)
-        q = q + DT * (case.forecast.velocity(obs.t, q) + out.u)
-    return observations, outputs
-
-
-def replay_steps(
-    f: SafetyFilter, case: ContractCase, observations: list[Observation]
-) -> list[FilterOutput]:
-    """Reset at the first observation and feed the given observations again."""
-    f.reset(observations[0])
-    return [f(obs, case.u_perf) for obs in observations]
-
-
-def assert_same_outputs(a: list[FilterOutput], b: list[FilterOutput], atol: float) -> None:
-    """Controls and weights equal to ``atol`` (0: bit for bit), statuses and modes exactly."""
-    for x, y in zip(a, b, strict=True):
-        if atol == 0.0:
-            np.testing.assert_array_equal(x.u, y.u)
-            np.testing.assert_array_equal(x.weight, y.weight)
-        else:
-            np.testing.assert_allclose(x.u, y.u, rtol=0, atol=atol)
-            np.testing.assert_allclose(x.weight, y.weight, rtol=0, atol=atol)
-        np.testing.assert_array_equal(x.status, y.status)
-        np.testing.assert_array_equal(x.mode, y.mode)
-
-
-def check_reset_rule(cls: type[SafetyFilter], case: ContractCase, needs_reset: bool | None):
-    """A call on a fleet size the filter was not reset for raises (stateful) or works."""
-    params = SwarmParams()  # scalar U_max: any fleet size
-    bigger = np.vstack([case.positions, case.positions[-1] + [3000.0, 3000.0]])
-    u_bigger = np.vstack([0.5 * case.u_perf, [[0.0, 0.0]]])  # |u_perf| <= 0.06 m/s
-    u_max = params.u_max_array(bigger.shape[0])
-    for resets in ([], [Observation(0.0, case.positions, case.forecast)]):
-        f = build(cls, params)
-        for obs in resets:
-            f.reset(obs)
-        try:
-            out = f(Observation(0.0, bigger, case.forecast), u_bigger)
-        except RuntimeError as err:
-            assert needs_reset in (True, None), f"{cls.__name__} needs no reset, yet: {err}"
-            assert "reset" in str(err)
-        else:
-            assert needs_reset in (False, None), f"{cls.__name__}: no error without reset"
-            check_output(out, f, u_max)
-        f.reset(Observation(0.0, bigger, case.forecast))  # reset for this size: it works
-        check_output(f(Observation(0.0, bigger, case.forecast), u_bigger), f, u_max)
-
-
-#: The vessel of each contract fleet that the invalid inputs of :func:`bad_inputs` hit
-#: (head_on: one of the pair on collision course; stretched: U_max = 0.08 m/s, below the
-#: fleet's largest).
-BAD_VESSEL = 1
-
-
-def bad_inputs(
-    case: ContractCase, obs: Observation
-) -> list[tuple[str, Observation, np.ndarray, int | None]]:
-    """Invalid calls at ``obs``: (what, observation, u_perf, the vessel to name or None).
-
-    Vessel k = :data:`BAD_VESSEL` gets a NaN, an infinite and a 1000 m/s control, one at
-    U_max,k (1 + 1e-6), and a NaN position; then ``u_perf`` without its last row.
-    """
-    k = BAD_VESSEL
-    u_max = case.params.u_max_array(obs.positions.shape[0])
-    calls = []
-    for what, row in (
-        ("NaN u_perf", [np.nan, 0.0]),
-        ("infinite u_perf", [0.0, -np.inf]),
-        ("1000 m/s u_perf", [1000.0, 0.0]),
-        ("u_perf just over U_max", [0.0, u_max[k] * (1.0 + 1e-6)]),
-    ):
-        u = case.u_perf.copy()
-        u[k] = row
-        calls.append((what, obs, u, k))
-    q_bad = obs.positions.copy()
-    q_bad[k, 1] = np.nan
-    calls.append(("NaN position", Observation(obs.t, q_bad, obs.forecast), case.u_perf, k))
-    calls.append(("u_perf of shape (N-1, 2)", obs, case.u_perf[:-1], None))
-    return calls
-
-
-def check_bad_inputs(cls: type[SafetyFilter], case: ContractCase, repeat_atol: float) -> None:
-    """Each of :func:`bad_inputs` is refused naming the vessel, or answered within the
-    contract; the refused calls leave the closed loop's outputs as without them."""
-    u_max = case.params.u_max_array(case.positions.shape[0])
-    f = build(cls, case.params)
-    observations, expected = run_steps(build(cls, case.params), case)
-    f.reset(observations[0])
-    outputs = []
-    for step, obs in enumerate(observations):
-        if step < 2:  # right after reset, and after a first (state-changing) call
-            for what, bad_obs, u, vessel in bad_inputs(case, obs):
-                try:
-                    out = f(bad_obs, u)
-                except ValueError as err:
-                    if vessel is not None:
-                        assert re.search(rf"\bvessel {vessel}\b", str(err)), (
-                            f"{cls.__name__}, {what}: the error does not name vessel "
-                            f"{vessel}: {err}"
-                        )
-                else:
-                    check_output(out, f, u_max)
-                    f.reset(observations[0])  # it answered: its state may have moved
-                    for earlier in observations[:step]:
-                        f(earlier, case.u_perf)
-        outputs.append(f(obs, case.u_perf))
-    assert_same_outputs(outputs, expected, repeat_atol)
-
-
-def check_filter_contract(
-    cls: type[SafetyFilter], needs_reset: bool | None = None, repeat_atol: float = 0.0
-) -> None:
-    """Run the SafetyFilter contract (see the module notes) on ``cls`` built with defaults.
-
-    Parameters
-    ----------
-    cls : SafetyFilter subclass
-        Built with :func:`safeswarm.filters.build` and the case's parameters.
-    needs_reset : bool or None
-        True: a call on a fleet size it was not reset for must raise ``RuntimeError``;
-        False: it must work; None: either.
-    repeat_atol : float
-        Allowed difference [m/s] of a rerun after ``reset`` (0: bit for bit).
-    """
-    for case in contract_cases():
-        f = build(cls, case.params)
-        u_max = case.params.u_max_array(case.positions.shape[0])
-        observations, first = run_steps(f, case)
-        for out in first:
-            check_output(out, f, u_max)
-        assert_same_outputs(first, replay_steps(f, case, observations), repeat_atol)
-        check_reset_rule(cls, case, needs_reset)
-        check_bad_inputs(cls, case, repeat_atol)
 
 
 @pytest.mark.parametrize("name", sorted(FILTERS))
@@ -297,7 +70,7 @@ def test_the_contract_fleets_make_the_filters_act(name):
 
 
 def test_the_contract_catches_a_filter_that_breaks_it():
-    """A filter that ignores the speed bound fails the contract."""
+    """A filter that ignores the speed bound fails the contract, and the message says so."""
 
     class TooFast(SafetyFilter):
         name = "too_fast"
@@ -306,8 +79,48 @@ def test_the_contract_catches_a_filter_that_breaks_it():
             n = u_perf.shape[0]
             return FilterOutput(u=2.0 * u_perf, weight=np.zeros(n), status=np.zeros(n, np.int8))
 
-    with pytest.raises(AssertionError):
+    with pytest.raises(AssertionError, match=r"too_fast \(TooFast\), fleet head_on, step 0: "
+                       r"vessel 0: \|u\| = 0.2 m/s exceeds U_max = 0.1 m/s"):  # fmt: skip
         check_filter_contract(TooFast)
+
+
+USER_MODULE = """
+import numpy as np
+from safeswarm.config import SwarmParams
+from safeswarm.filters import FilterOutput, FilterStatus, SafetyFilter, check_inputs
+
+
+class Damped(SafetyFilter):
+    name = "damped"
+
+    def __init__(self, params: SwarmParams, factor: float = 0.5) -> None:
+        self.params, self.factor = params, factor
+
+    def __call__(self, obs, u_perf):
+        q, u = check_inputs(obs, u_perf, self.params.u_max, self.name)
+        n = len(q)
+        return FilterOutput(u=self.factor * u, weight=np.full(n, 1.0 - self.factor),
+                            status=np.full(n, FilterStatus.OK, np.int8))
+"""
+
+
+def test_the_contract_runs_on_a_user_class_outside_the_registry(tmp_path, monkeypatch):
+    (tmp_path / "user_layers.py").write_text(USER_MODULE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    check_filter_contract("user_layers:Damped", needs_reset=False)
+    from user_layers import Damped
+
+    assert "damped" not in FILTERS
+    check_filter_contract(Damped)
+    with pytest.raises(AssertionError, match=r"damped \(Damped\).*no RuntimeError"):
+        check_filter_contract(Damped, needs_reset=True)
+
+
+def test_the_example_cvxpy_cbf_keeps_the_contract(monkeypatch):
+    pytest.importorskip("cvxpy")
+    monkeypatch.syspath_prepend(str(EXAMPLES))
+    # a rerun agrees to rounding (~1e-17 m/s seen): cvxpy's cached compilation is reused
+    check_filter_contract("cbf_cvxpy:CvxpyCBF", needs_reset=True, repeat_atol=1e-12)
 
 
 class Echo(SafetyFilter):

@@ -48,7 +48,13 @@ from safeswarm.filters import (
     SafetyFilter,
     build,
 )
-from safeswarm.filters.registry import FilterArgumentError, check_argument_types, min_agents
+from safeswarm.filters.registry import (
+    FilterArgumentError,
+    UnknownFilterError,
+    check_argument_types,
+    min_agents,
+    resolve,
+)
 from safeswarm.graph import pairwise_distances
 from safeswarm.hjr.planner import HJPlanner
 from safeswarm.hjr.settings import HJSettings
@@ -104,11 +110,14 @@ def build_world(spec: StudySpec) -> World:
 
 
 def build_filter(fspec: FilterSpec, spec: StudySpec, registry: FilterRegistry) -> SafetyFilter:
-    """A fresh filter: :func:`safeswarm.filters.build` of the registry's entry, with the
+    """A fresh filter: :func:`safeswarm.filters.build` of the registry's entry or of the
+    class at the spec's import path (:func:`~safeswarm.filters.registry.resolve`), with the
     study's fleet parameters."""
-    if fspec.name not in registry:
-        raise StudyError(f"unknown filter {fspec.name!r}; known: {sorted(registry)}")
-    return build(registry[fspec.name], spec.swarm, **fspec.kwargs)
+    try:
+        factory = resolve(fspec.target, registry)
+    except UnknownFilterError as err:
+        raise StudyError(str(err)) from err
+    return build(factory, spec.swarm, **fspec.kwargs)
 
 
 def n_study_missions(spec: StudySpec) -> int:
@@ -177,7 +186,7 @@ def _check_fleets(
                 f"swarm.u_max: has {spec.swarm.u_max.size} entries (one per vessel) but {fleet}"
             )
         for fspec in spec.filters:
-            least = min_agents(registry[fspec.name])
+            least = min_agents(resolve(fspec.target, registry))
             if n < least:
                 raise StudyError(
                     f"filter {fspec.key!r}: needs at least {least} vessels, but {fleet}"
@@ -197,7 +206,8 @@ def check_study(spec: StudySpec, filters: FilterRegistry = FILTERS) -> list[Miss
     Raises
     ------
     StudyError
-        Unknown world or filter, bad parameters or argument types, missing or invalid
+        Unknown world or filter (a registered name, or a ``module:Class`` import path
+        that does not import or is no filter), bad parameters or argument types, missing or invalid
         missions file, a mission outside the world's domain or time range, longer than
         :data:`~safeswarm.experiment.spec.MAX_HOURS` or with vessels closer than
         ``swarm.r_coll`` at the start, a per-vessel ``u_max`` of another length than a

@@ -24,6 +24,10 @@ A :class:`StudySpec` is a tree of frozen dataclasses. It is read from TOML once 
     label = "lisic-1km"        # optional row label (default: the name)
     length_scale = 1000.0
 
+    [[filters]]
+    class = "mypkg.filters:MyLayer"   # a filter class outside the registry, by import path
+    gain = 2.0                 # (default label: the class's own ``name``, else "mylayer")
+
     [swarm]                    # SwarmParams (paper Table II defaults)
     [sim]                      # SimSettings (dt, substep)
     [planner]                  # PlannerSpec (HJ grid spacing, margin, scheme, horizon)
@@ -40,6 +44,7 @@ from pathlib import Path
 from typing import Any
 
 from safeswarm.config import SimSettings, SwarmParams, is_number
+from safeswarm.filters.registry import FilterFactory, UnknownFilterError, is_import_path, resolve
 from safeswarm.hjr.schemes import SCHEMES
 from safeswarm.hjr.settings import BOUNDARIES, NEAR_OBSTACLES, TARGET_INTERIORS, HJSettings
 
@@ -51,6 +56,7 @@ __all__ = [
     "StudyError",
     "StudySpec",
     "WorldSpec",
+    "default_label",
     "load_spec",
     "spec_from_dict",
 ]
@@ -133,26 +139,89 @@ class WorldSpec:
         return {"name": self.name, **{k: _thaw(v) for k, v in self.params}}
 
 
+def default_label(factory: FilterFactory) -> str:
+    """The row label of a filter given by import path and no ``label``.
+
+    The class's ``name`` attribute when the class itself (or a base class outside the
+    ``safeswarm`` package) sets it to a valid label; else the class's (or function's) name
+    lower-cased. A ``name`` inherited from safeswarm's own classes ("filter" of
+    :class:`~safeswarm.filters.SafetyFilter`, "cbf" of :class:`~safeswarm.filters.CBFQP`)
+    is not used for a subclass: its rows would read as the package's layer.
+    """
+    owners = factory.__mro__ if isinstance(factory, type) else (factory,)
+    for owner in owners:
+        if "name" in vars(owner):
+            name = vars(owner)["name"]
+            own = owner is factory or not owner.__module__.startswith("safeswarm.")
+            if own and isinstance(name, str) and _LABEL.fullmatch(name):
+                return name
+            break
+    return factory.__name__.lower()
+
+
 @dataclass(frozen=True)
 class FilterSpec:
-    """A safety filter by registry name, its constructor keyword arguments and a row label.
+    """A safety filter by registry name or import path, its constructor keyword arguments
+    and a row label.
 
-    The filter is built as ``cls(params=SwarmParams, **kwargs)`` when its constructor takes
-    ``params``, else ``cls(**kwargs)``.
+    Exactly one of ``name`` (a registered filter, TOML ``name = "lisic"``) and
+    ``class_path`` (an import path ``"module.path:ClassName"``, TOML ``class = "..."``, see
+    :func:`safeswarm.filters.registry.resolve`) is given. The filter is built as
+    ``cls(params=SwarmParams, **kwargs)`` when its constructor takes ``params``, else
+    ``cls(**kwargs)``. A ``class_path`` without a ``label`` is imported here, once, to find
+    its default label (:func:`default_label`), which is then stored as ``label``: the
+    spec's dict (a run directory's ``spec.json``) carries it, so reading a run back never
+    imports the class.
     """
 
-    name: str
+    name: str = ""
     params: Params = ()
     label: str = ""
+    class_path: str = ""
 
     def __post_init__(self) -> None:
         _expect(isinstance(self.name, str), "filters: name", "a string", self.name)
-        _expect(isinstance(self.label, str), f"filters: {self.name}: label", "a string", self.label)
+        _expect(isinstance(self.class_path, str), "filters: class", "a string", self.class_path)
+        if bool(self.name) == bool(self.class_path):
+            raise StudyError(
+                "filters: give either 'name' (a registered filter) or 'class' (an import "
+                f"path 'module.path:ClassName'), got name = {self.name!r}, "
+                f"class = {self.class_path!r}"
+            )
+        if is_import_path(self.name):
+            raise StudyError(
+                f"filters: name {self.name!r} is an import path: write class = {self.name!r}"
+            )
+        if self.class_path and not is_import_path(self.class_path):
+            raise StudyError(
+                f"filters: class {self.class_path!r}: expected an import path "
+                "'module.path:ClassName' (a registered filter is given as name = ...)"
+            )
+        _expect(isinstance(self.label, str), f"filters: {self.target}: label", "a string",
+                self.label)  # fmt: skip
+        if self.class_path and not self.label:
+            try:
+                factory = resolve(self.class_path)
+            except UnknownFilterError as err:
+                raise StudyError(f"filters: {err}") from err
+            object.__setattr__(self, "label", default_label(factory))
         if not _LABEL.fullmatch(self.key):
             raise StudyError(
                 f"filters: name/label {self.key!r} must be letters, digits, '.', '_' or '-' "
                 "(it names files)"
             )
+
+    @classmethod
+    def parse(cls, text: str) -> FilterSpec:
+        """The filter of a name as a list entry or a command line gives it: an import path
+        (with a ``":"``) as ``class_path``, anything else as a registry ``name``."""
+        return cls(class_path=text) if is_import_path(text) else cls(text)
+
+    @property
+    def target(self) -> str:
+        """What the filter is resolved from: the import path, else the registry name
+        (:func:`safeswarm.filters.registry.resolve` takes either)."""
+        return self.class_path or self.name
 
     @property
     def key(self) -> str:
@@ -164,7 +233,8 @@ class FilterSpec:
         return dict(self.params)
 
     def to_dict(self) -> dict[str, Any]:
-        d: dict[str, Any] = {"name": self.name, **{k: _thaw(v) for k, v in self.params}}
+        head = {"class": self.class_path} if self.class_path else {"name": self.name}
+        d: dict[str, Any] = {**head, **{k: _thaw(v) for k, v in self.params}}
         if self.label:
             d["label"] = self.label
         return d
@@ -381,14 +451,19 @@ def _table(d: Mapping[str, Any], key: str) -> dict[str, Any]:
 
 def _filter_spec(entry: Any, i: int) -> FilterSpec:
     if isinstance(entry, str):
-        return FilterSpec(entry)
-    if not isinstance(entry, Mapping) or "name" not in entry:
-        raise StudyError(f"filters[{i}]: expected a table with a 'name', got {_shown(entry)}")
+        return FilterSpec.parse(entry)
+    if not isinstance(entry, Mapping) or ("name" in entry) == ("class" in entry):
+        raise StudyError(
+            f"filters[{i}]: expected a table with a 'name' or a 'class' (not both), got "
+            f"{_shown(entry)}"
+        )
     entry = dict(entry)
-    name, label = entry.pop("name"), entry.pop("label", "")
+    name, class_path = entry.pop("name", ""), entry.pop("class", "")
+    label = entry.pop("label", "")
     _expect(isinstance(name, str), f"filters[{i}].name", "a string", name)
+    _expect(isinstance(class_path, str), f"filters[{i}].class", "a string", class_path)
     _expect(isinstance(label, str), f"filters[{i}].label", "a string", label)
-    return FilterSpec(name, freeze_params(entry, f"filters[{i}]"), label)
+    return FilterSpec(name, freeze_params(entry, f"filters[{i}]"), label, class_path)
 
 
 def _from_table(cls: type, d: Mapping[str, Any], key: str) -> Any:

@@ -1,6 +1,10 @@
 """Safety layers behind one interface: ``u = filter(obs, u_perf)``.
 
-Every layer is registered by name in :data:`FILTERS` and built by :func:`build`.
+Every layer is registered by name in :data:`FILTERS` and built by :func:`build`; a class
+outside the registry is named by import path, ``"module.path:ClassName"`` (:func:`resolve`).
+:mod:`safeswarm.filters.contract` checks any filter class against the SafetyFilter contract;
+:mod:`safeswarm.filters.prototype` (needs cvxpy, the ``prototype`` extra) is a base for
+layers written as parametrised cvxpy problems.
 """
 
 from safeswarm.filters.base import (
@@ -19,7 +23,14 @@ from safeswarm.filters.lisic import LISIC, LisicInfo, lisic_blend
 from safeswarm.filters.mpc import MPCFilter
 from safeswarm.filters.optimising import OptimisingFilter
 from safeswarm.filters.reactive import RCGains, ReactiveConnectivity, ReactiveInfo
-from safeswarm.filters.registry import FILTERS, FilterArgumentError, build, takes_params
+from safeswarm.filters.registry import (
+    FILTERS,
+    FilterArgumentError,
+    UnknownFilterError,
+    build,
+    resolve,
+    takes_params,
+)
 
 __all__ = [
     "CBFQP",
@@ -41,8 +52,10 @@ __all__ = [
     "ReactiveInfo",
     "SafetyFilter",
     "SolverInfo",
+    "UnknownFilterError",
     "build",
     "check_inputs",
     "lisic_blend",
+    "resolve",
     "takes_params",
 ]

@@ -2,21 +2,24 @@
 
     f = build("cbf", params, gamma=0.25)    # CBFQP(params=params, gamma=0.25)
     f = build(Passthrough, params)          # Passthrough(params=params)
+    f = build("mypkg.filters:MyLayer", params)   # a class outside the registry, imported
 
-:func:`build` takes a registered name or a filter class (or any factory with a filter's
-constructor signature, e.g. a study's registry entry) and passes ``params`` when the
-constructor has a ``params`` argument; the runner, the command line and the sweeps all build
-their filters through it. Before constructing, it checks every keyword argument's type
-against the constructor's annotations (:func:`check_argument_types`), so that a study spec's
-``length_scale = "1000"`` or ``horizon = 2.5`` is refused instead of failing at the first
-step or being truncated.
+:func:`build` takes a registered name, an import path ``"module.path:ClassName"`` (resolved
+by :func:`resolve`) or a filter class (or any factory with a filter's constructor signature,
+e.g. a study's registry entry) and passes ``params`` when the constructor has a ``params``
+argument; the runner, the command line and the sweeps all build their filters through it.
+Before constructing, it checks every keyword argument's type against the constructor's
+annotations (:func:`check_argument_types`), so that a study spec's ``length_scale = "1000"``
+or ``horizon = 2.5`` is refused instead of failing at the first step or being truncated.
 """
 
 from __future__ import annotations
 
+import importlib
 import inspect
 import math
 import numbers
+import re
 import types
 import typing
 from collections.abc import Callable, Mapping, Sequence
@@ -36,9 +39,12 @@ __all__ = [
     "MIN_AGENTS",
     "FilterArgumentError",
     "FilterFactory",
+    "UnknownFilterError",
     "build",
     "check_argument_types",
+    "is_import_path",
     "min_agents",
+    "resolve",
     "takes_params",
 ]
 
@@ -63,6 +69,115 @@ class FilterArgumentError(TypeError):
     """Keyword arguments that a filter's constructor does not take, or of a type its
     annotations do not allow (the message names the filter, the argument, the expected and
     the given type)."""
+
+
+class UnknownFilterError(ValueError):
+    """A filter name that is not registered, or an import path ``"module.path:ClassName"``
+    whose module or attribute is missing or whose object is no filter class or factory (the
+    message names the name or path)."""
+
+
+#: An import path: dotted module, a colon, a (dotted) attribute, e.g. "mypkg.filters:MyLayer".
+_IMPORT_PATH = re.compile(r"[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*(\.[A-Za-z_]\w*)*")
+
+
+def is_import_path(name_or_path: str) -> bool:
+    """Whether ``name_or_path`` is written as an import path (it has a ``":"``)."""
+    return ":" in name_or_path
+
+
+def _import(path: str) -> Any:
+    """The object at ``"module.path:Attr"`` (``Attr`` may be dotted: ``"m:Outer.Inner"``)."""
+    if not _IMPORT_PATH.fullmatch(path):
+        raise UnknownFilterError(
+            f"filter class {path!r}: expected an import path 'module.path:ClassName'"
+        )
+    module_name, _, attribute = path.partition(":")
+    try:
+        obj: Any = importlib.import_module(module_name)
+    except ImportError as err:
+        missing = err.name if isinstance(err, ModuleNotFoundError) else None
+        if missing is not None and (module_name + ".").startswith(missing + "."):
+            raise UnknownFilterError(
+                f"filter class {path!r}: no module named {missing!r} (is its directory on "
+                "sys.path, e.g. in PYTHONPATH, or its package installed?)"
+            ) from err
+        raise UnknownFilterError(
+            f"filter class {path!r}: importing module {module_name!r} failed: {err}"
+        ) from err
+    owner = module_name
+    for part in attribute.split("."):
+        if not hasattr(obj, part):
+            raise UnknownFilterError(f"filter class {path!r}: {owner!r} has no attribute {part!r}")
+        obj, owner = getattr(obj, part), f"{owner}.{part}"
+    return obj
+
+
+def _returns_filter(factory: Callable[..., Any]) -> bool:
+    """Whether a function's return annotation is a :class:`SafetyFilter` subclass."""
+    try:
+        returned = typing.get_type_hints(factory).get("return")
+    except (NameError, TypeError):
+        return False
+    return isinstance(returned, type) and issubclass(returned, SafetyFilter)
+
+
+def _check_factory(path: str, obj: Any) -> FilterFactory:
+    """``obj`` if it builds filters: a concrete :class:`SafetyFilter` subclass, or a
+    function annotated to return one; :class:`UnknownFilterError` otherwise."""
+    if isinstance(obj, type):
+        if not issubclass(obj, SafetyFilter):
+            raise UnknownFilterError(
+                f"filter class {path!r}: {obj.__qualname__} is not a SafetyFilter subclass"
+            )
+        if inspect.isabstract(obj):
+            missing = ", ".join(sorted(obj.__abstractmethods__))
+            raise UnknownFilterError(
+                f"filter class {path!r}: {obj.__qualname__} is abstract (it does not "
+                f"implement {missing})"
+            )
+        return obj
+    if inspect.isroutine(obj) and _returns_filter(obj):
+        return obj
+    raise UnknownFilterError(
+        f"filter class {path!r}: {type(obj).__name__} {obj!r:.60} is not a SafetyFilter "
+        "subclass, nor a function annotated to return one (-> SafetyFilter)"
+    )
+
+
+def resolve(
+    name_or_path: str, registry: Mapping[str, FilterFactory] | None = None
+) -> FilterFactory:
+    """The filter class (or factory) that a name or an import path stands for.
+
+    Parameters
+    ----------
+    name_or_path : str
+        A name in ``registry``, or an import path ``"module.path:ClassName"`` (any string
+        with a ``":"``), imported with :func:`importlib.import_module` (the module must be
+        importable: installed, or its directory on ``sys.path`` / ``PYTHONPATH``).
+    registry : mapping, optional
+        Filters by name (default: :data:`FILTERS`).
+
+    Returns
+    -------
+    FilterFactory
+        A registry entry; or the imported object, which must be a concrete
+        :class:`SafetyFilter` subclass or a function annotated to return one.
+
+    Raises
+    ------
+    UnknownFilterError
+        (a ``ValueError``) An unknown name (the message lists the known ones); an import
+        path that is malformed, whose module cannot be imported or lacks the attribute, or
+        whose object is no filter class or factory (the message names the path).
+    """
+    registry = FILTERS if registry is None else registry
+    if is_import_path(name_or_path):
+        return _check_factory(name_or_path, _import(name_or_path))
+    if name_or_path not in registry:
+        raise UnknownFilterError(f"unknown filter {name_or_path!r}; known: {sorted(registry)}")
+    return registry[name_or_path]
 
 
 class _Mismatch(Exception):
@@ -280,7 +395,8 @@ def build(name_or_class: str | FilterFactory, params: SwarmParams, **kwargs: Any
     Parameters
     ----------
     name_or_class : str or filter class (or factory)
-        A name in :data:`FILTERS`, or the class itself.
+        A name in :data:`FILTERS`, an import path ``"module.path:ClassName"``
+        (:func:`resolve`), or the class itself.
     params : SwarmParams
         The fleet parameters, passed to constructors that take them.
     **kwargs
@@ -290,19 +406,15 @@ def build(name_or_class: str | FilterFactory, params: SwarmParams, **kwargs: Any
     Raises
     ------
     ValueError
-        Unknown name (the message lists the known ones), or a value that the constructor
+        Unknown name (the message lists the known ones) or unusable import path
+        (:class:`UnknownFilterError`, see :func:`resolve`), or a value that the constructor
         rejects.
     FilterArgumentError
         A keyword argument the constructor does not take, or one of another type than its
         annotation (a ``TypeError``; the message names the filter, the argument and the
         expected and given types).
     """
-    if isinstance(name_or_class, str):
-        if name_or_class not in FILTERS:
-            raise ValueError(f"unknown filter {name_or_class!r}; known: {sorted(FILTERS)}")
-        factory: FilterFactory = FILTERS[name_or_class]
-    else:
-        factory = name_or_class
+    factory = resolve(name_or_class) if isinstance(name_or_class, str) else name_or_class
     given = {"params": params, **kwargs} if takes_params(factory) else kwargs
     try:
         inspect.signature(factory).bind(**given)
