@@ -304,10 +304,11 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     print(format_summary(summary(results)), end="")
     failed = results["error"] != ""
     if len(results) and failed.all():  # nothing to compare: say so in the exit status
-        first = " ".join(str(results["error"].iloc[0]).splitlines())[:200]
+        lines = str(results["error"].iloc[0]).splitlines() or [""]
+        more = f" and {len(lines) - 1} more lines" if len(lines) > 1 else ""
         print(f"{args.prog}: every run of the study failed ({len(results)} of {len(results)}); "
               f"see the error column of {Path(args.out) / 'results.parquet'} "
-              f"(first: {first})", file=sys.stderr)  # fmt: skip
+              f"(first: {lines[0]}{more})", file=sys.stderr)  # fmt: skip
         return 1
     return 0
 

@@ -395,3 +395,25 @@ def test_compare_exits_1_when_every_run_failed_and_0_when_some_did_not(
     )
     assert main([*argv, "--filters", "raising,passthrough", "--out", str(tmp_path / "some")]) == 0
     assert "every run" not in capsys.readouterr().err
+
+
+class LongErrorFilter(RaisingFilter):
+    """Raises a long, two-line message at its first call."""
+
+    name = "long-error"
+
+    def __call__(self, obs, u_perf):
+        raise RuntimeError("x" * 300 + "\nsecond line")
+
+
+def test_compare_prints_the_whole_first_line_of_a_long_error(monkeypatch, tmp_path, capsys):
+    from safeswarm.cli import main
+
+    monkeypatch.setitem(FILTERS, "long-error", LongErrorFilter)
+    spec_file = tmp_path / "small.toml"
+    spec_file.write_text(SMALL_TOML)
+    argv = ["compare", "--spec", str(spec_file), "--n-missions", "1", "--settings", "hc-hc",
+            "--workers", "1", "--filters", "long-error"]  # fmt: skip
+    assert main([*argv, "--out", str(tmp_path / "run")]) == 1
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last.endswith(f"(first: RuntimeError: {'x' * 300} and 1 more lines)")
