@@ -157,7 +157,8 @@ def _file_missions(spec: StudySpec, world: World) -> list[Mission]:
             raise StudyError(f"{where}: {err}") from err
         if mission.duration > MAX_HOURS * 3600.0:
             raise StudyError(
-                f"{where}: duration {mission.duration!r} s is longer than the longest mission "
+                f"{where}: duration {mission.duration / 3600.0:g} h ({mission.duration!r} s) is "
+                "longer than the longest mission "
                 f"(MAX_HOURS = {MAX_HOURS:g} h, ten years)"
             )
         collided = _collided_starts(mission, spec.swarm.r_coll)
