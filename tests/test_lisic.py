@@ -8,7 +8,7 @@ from hypothesis.extra.numpy import arrays
 
 from safeswarm.config import SwarmParams
 from safeswarm.filters import LISIC, Observation, lisic_blend
-from safeswarm.filters.lisic import full_thrust
+from safeswarm.filters.lisic import full_thrust, tangent_performance
 from safeswarm.graph import initial_edges
 
 P = SwarmParams()
@@ -21,14 +21,12 @@ def _run(q, u_perf, params=P, **kw):
     return f, f(obs, u_perf)
 
 
-def _brute_force_lisic(q, u_perf, params, length_scale=1000.0):
-    """A per-vessel loop straight from the paper's equations (threshold-graph edges)."""
+def _brute_force_gradient(q, params, length_scale=1000.0):
+    """Tension gradients g (N, 2) by a per-vessel loop (threshold-graph edges)."""
     n = q.shape[0]
-    r, e, k, rho = params.r_com, params.epsilon, params.kappa, params.rho
-    u_max = params.u_max_array(n)
-    out, weights = np.zeros((n, 2)), np.zeros(n)
+    r, e, k = params.r_com, params.epsilon, params.kappa
+    grads = np.zeros((n, 2))
     for i in range(n):
-        g = np.zeros(2)
         for j in range(n):
             if j == i:
                 continue
@@ -39,7 +37,17 @@ def _brute_force_lisic(q, u_perf, params, length_scale=1000.0):
                 dpsi = k * rr * (2 * d - rr) / (d**2 * (rr - d) ** 2)
             else:
                 dpsi = 1 / (2 * math.sqrt(d - rr + ee))
-            g += dpsi * diff / dist
+            grads[i] += dpsi * diff / dist
+    return grads
+
+
+def _brute_force_lisic(q, u_perf, params, length_scale=1000.0):
+    """A per-vessel loop straight from the paper's equations (threshold-graph edges)."""
+    n = q.shape[0]
+    rho = params.rho
+    u_max = params.u_max_array(n)
+    out, weights = np.zeros((n, 2)), np.zeros(n)
+    for i, g in enumerate(_brute_force_gradient(q, params, length_scale)):
         norm = math.hypot(*g)
         # softmax written as in the paper, in a form that cannot overflow
         c1 = 1.0 / (1.0 + math.exp(rho - norm)) if norm - rho < 700 else 1.0
@@ -219,3 +227,59 @@ def test_unknown_thrust_mode_is_refused():
     with pytest.raises((ValueError, TypeError), match="thrust"):
         build("lisic", P, thrust="max")
     assert build("lisic", P, thrust="full").thrust == "full"
+
+
+def test_tangent_performance_removes_only_the_uphill_part():
+    rng = np.random.default_rng(7)
+    g = rng.normal(size=(400, 2)) * rng.uniform(0, 50, (400, 1))
+    g[:20] = 0.0  # no gradient: u_perf kept
+    u = _random_heading(rng, 400, 0.1) * rng.uniform(0, 1, (400, 1))
+    t = tangent_performance(g, u)
+    along = np.einsum("ij,ij->i", u, g)
+    downhill = along <= 0
+    assert 100 < downhill.sum() < 300
+    np.testing.assert_array_equal(t[downhill], u[downhill])  # g = 0 rows among them
+    uphill = ~downhill
+    scale = np.hypot(*g[uphill].T) * np.hypot(*u[uphill].T)
+    assert np.all(np.abs(np.einsum("ij,ij->i", t[uphill], g[uphill])) <= 1e-15 * scale)
+    np.testing.assert_allclose(  # t is the projection: t + (u . g^) g^ = u
+        t[uphill] + (along[uphill] / np.hypot(*g[uphill].T) ** 2)[:, None] * g[uphill],
+        u[uphill], rtol=0, atol=1e-15,
+    )  # fmt: skip
+    assert np.all(np.hypot(*t.T) <= np.hypot(*u.T) * (1 + 1e-15))
+
+
+def test_tangent_lisic_is_the_blend_of_the_projected_term():
+    rng = np.random.default_rng(8)
+    q = rng.uniform(0, 25e3, (30, 2))
+    u_perf = _random_heading(rng, 30, P.u_max)
+    _, out = _run(q, u_perf, performance="tangent")
+    term = tangent_performance(_brute_force_gradient(q, P), u_perf)
+    ref_u, ref_c1 = _brute_force_lisic(q, term, P)
+    np.testing.assert_allclose(out.u, ref_u, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(out.weight, ref_c1, rtol=1e-12)
+
+
+@pytest.mark.parametrize("thrust", ["blend", "full"])
+def test_tangent_lisic_never_climbs_the_energy_whatever_rho(thrust):
+    """g_i . u_i <= 0 for every vessel with ``performance="tangent"``; Eq. 10's blend climbs
+    where c1 is small (large rho), which is what makes the check able to fail."""
+    rng = np.random.default_rng(9)
+    climbs = 0
+    for rho in (1.0, 5.0, 20.0):
+        params = SwarmParams(rho=rho)
+        for _ in range(5):
+            q = rng.uniform(0, 30e3, (20, 2))
+            u_perf = _random_heading(rng, 20, params.u_max)
+            g = _brute_force_gradient(q, params)
+            scale = np.hypot(*g.T) * params.u_max
+            _, out = _run(q, u_perf, params, thrust=thrust, performance="tangent")
+            assert np.all(np.einsum("ij,ij->i", out.u, g) <= 1e-12 * scale)
+            _, eq10 = _run(q, u_perf, params, thrust=thrust)
+            climbs += int(np.sum(np.einsum("ij,ij->i", eq10.u, g) > 1e-12 * scale))
+    assert climbs > 0
+
+
+def test_unknown_performance_term_is_refused():
+    with pytest.raises(ValueError, match="performance: must be one of"):
+        LISIC(P, performance="projected")

@@ -26,6 +26,19 @@ where the blend vanishes exactly (g_i = 0 and u_perf,i = 0, or the two terms can
 has no direction and the vessel drifts, u_i = 0. Either way the filter's ``weight`` is c1_i,
 so a trajectory records u, u_perf and c1 per vessel-step, from which
 :func:`safeswarm.theory.energy_check` rebuilds w_i (with the replayed g_i) and lambda_i.
+The performance term (the constructor's ``performance``; beyond the paper). Eq. 10 blends
+u_perf,i whole, also its part up the tension gradient, so the blend can raise the energy
+where c1_i is small. ``"tangent"`` blends instead u_perf,i without that part,
+
+    t_i = u_perf,i - max(0, u_perf,i . g^_i) g^_i,  g^_i = g_i / |g_i|  (t_i = u_perf,i at g_i = 0),
+
+its projection onto the tangent of the energy's level set where it points uphill, and itself
+where it points downhill. Then g_i . t_i = min(0, g_i . u_perf,i) <= 0 and |t_i| <= |u_perf,i|,
+so every vessel's control lowers or keeps the energy, g_i . w_i = -c1_i U_max,i |g_i| +
+(1 - c1_i) g_i . t_i <= 0, in both thrust modes (lambda_i > 0), whatever rho: rho only sets
+how hard a vessel is pushed down the gradient, not whether it may climb it.
+:func:`safeswarm.theory.energy_check` rebuilds Eq. 10's blend from u_perf, so on
+``"tangent"`` trajectories its ``control_form_ok`` is False where t_i != u_perf,i.
 """
 
 from __future__ import annotations
@@ -48,10 +61,20 @@ from safeswarm.filters.base import (
 from safeswarm.graph import initial_edges
 from safeswarm.potential import DEFAULT_LENGTH_SCALE, PairPotential
 
-__all__ = ["LISIC", "THRUST_MODES", "LisicInfo", "full_thrust", "lisic_blend"]
+__all__ = [
+    "LISIC",
+    "PERFORMANCE_TERMS",
+    "THRUST_MODES",
+    "LisicInfo",
+    "full_thrust",
+    "lisic_blend",
+    "tangent_performance",
+]
 
 #: What LISIC applies: the blend w itself, or U_max in the direction of w (module docstring).
 THRUST_MODES = ("blend", "full")
+#: What LISIC blends: u_perf whole (Eq. 10), or without its uphill part (module docstring).
+PERFORMANCE_TERMS = ("blend", "tangent")
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,6 +109,18 @@ def lisic_blend(
     return c1[:, None] * u_safe + (1.0 - c1)[:, None] * u_perf, c1
 
 
+def tangent_performance(g: np.ndarray, u_perf: np.ndarray) -> np.ndarray:
+    """u_perf (N, 2) without its component up the tension gradients g (N, 2).
+
+    t_i = u_perf,i - max(0, u_perf,i . g^_i) g^_i with g^_i = g_i / |g_i|; t_i = u_perf,i
+    where g_i = 0. So g_i . t_i = min(0, g_i . u_perf,i) and |t_i| <= |u_perf,i|.
+    """
+    norm = np.hypot(g[:, 0], g[:, 1])
+    unit = np.divide(g, norm[:, None], out=np.zeros_like(g), where=norm[:, None] > 0)
+    uphill = np.maximum(np.einsum("ij,ij->i", u_perf, unit), 0.0)
+    return u_perf - uphill[:, None] * unit
+
+
 def full_thrust(w: np.ndarray, u_max: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """U_max in the direction of w (N, 2): returns (u = U_max w / |w|, lambda = U_max / |w|).
 
@@ -117,6 +152,10 @@ class LISIC(SafetyFilter):
         ("blend", the default), or full thrust in its direction, u_i = U_max,i w_i / |w_i|
         ("full", the paper's fixed thrust magnitude; u_i = 0 where w_i = 0). See the module
         docstring.
+    performance : {"blend", "tangent"}
+        The performance term of the blend: u_perf,i itself (Eq. 10, "blend", the default) or
+        its part that does not climb the tension gradient, :func:`tangent_performance`
+        ("tangent", beyond the paper: g_i . u_i <= 0 for every vessel; module docstring).
 
     Notes
     -----
@@ -136,10 +175,16 @@ class LISIC(SafetyFilter):
         length_scale: float = DEFAULT_LENGTH_SCALE,
         clip_distance: float | None = None,
         thrust: Literal["blend", "full"] = "blend",
+        performance: Literal["blend", "tangent"] = "blend",
     ) -> None:
         if thrust not in THRUST_MODES:
             raise ValueError(f"thrust: must be one of {THRUST_MODES}, got {thrust!r}")
+        if performance not in PERFORMANCE_TERMS:
+            raise ValueError(
+                f"performance: must be one of {PERFORMANCE_TERMS}, got {performance!r}"
+            )
         self.thrust = thrust
+        self.performance = performance
         self.potential = PairPotential(params, length_scale, clip_distance)
         self.params = params
         self.length_scale = self.potential.length_scale
@@ -166,7 +211,8 @@ class LISIC(SafetyFilter):
             raise RuntimeError(f"LISIC: call reset(obs) for this {n}-vessel fleet first")
         g = self.potential.update_edges_and_gradient(q, self._edges)
         u_max = self.params.u_max_array(n)
-        u, c1 = lisic_blend(g, u_perf, u_max, self.params.rho)
+        term = tangent_performance(g, u_perf) if self.performance == "tangent" else u_perf
+        u, c1 = lisic_blend(g, term, u_max, self.params.rho)
         if self.thrust == "full":
             u, scale = full_thrust(u, u_max)
         else:
