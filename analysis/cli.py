@@ -21,6 +21,7 @@ from analysis.report import write_report
 from analysis.stats import AnalysisError, compare_filters
 from analysis.tables import summary, table1_latex, table1_markdown
 from safeswarm.experiment import Run
+from safeswarm.experiment.results import FAULT_COLUMN
 
 __all__ = ["add_arguments", "run_command"]
 
@@ -76,6 +77,12 @@ def run_command(args: argparse.Namespace) -> int:
     if args.sweep is not None and not args.sweep.is_file():
         raise AnalysisError(f"--sweep: no such file: {args.sweep}")
     run = Run.open(args.run_dir)
+    if FAULT_COLUMN in run.results:
+        raise AnalysisError(
+            f"{args.run_dir}: a study with fault levels (column {FAULT_COLUMN!r}); the report "
+            "compares filters per setting with the paper's Table I and would mix the levels: "
+            "use safeswarm.experiment.table.summary, which groups by fault level"
+        )
     stats = compare_filters(run.results, *compare, alpha=args.alpha)  # checks the filters
     table = summary(run.results)
     out: Path = args.out

@@ -10,10 +10,16 @@ RK stage). A vessel that reaches land is marked stranded and stops there. The re
 ``xarray.Dataset`` (see :func:`safeswarm.trajectory.trajectory_dataset`) with the parameters
 and the mission in its attributes; :mod:`safeswarm.trajectory` also writes it as a CF-1.8
 trajectory file and reads it back.
+
+Faults (:mod:`safeswarm.faults`) act between the world and the controllers: observation
+noise on the positions the policy and the filter see, thruster failures (u_i = 0 after the
+filter), actuator dynamics (the applied thrust follows the command per RK4 sub-step). Without
+faults the loop is the one above, number for number.
 """
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -21,6 +27,7 @@ import xarray as xr
 from numba import njit
 
 from safeswarm.config import SimSettings, SwarmParams
+from safeswarm.faults import ActuationState, FaultRealisation, FaultSet
 from safeswarm.filters.base import THRUST_TOL, Observation, SafetyFilter
 from safeswarm.missions import Mission, as_positions
 from safeswarm.ocean.base import CurrentField, OutOfDomainError
@@ -63,19 +70,27 @@ def _advance(
     h: float,
     n_sub: int,
     stranded: np.ndarray,
+    actuator: ActuationState | None = None,
+    off: np.ndarray | None = None,
 ) -> np.ndarray:
     """Positions after ``n_sub`` RK4 sub-steps from ``t``; ``stranded`` is updated in place.
 
     A vessel that is on land after a sub-step stops there. Vessels do not interact within a
     control step (u is held), so with the field's compiled ``advect`` every moving vessel's
     sub-step path is computed at once and cut at its first landfall: the same positions as
-    the sub-step loop on :meth:`velocity`.
+    the sub-step loop on :meth:`velocity`. With an ``actuator`` the command ``u`` is held
+    but the applied thrust is the actuator's output, new at every sub-step (0 for the
+    vessels in ``off``: failed or stranded), so the sub-steps run one by one.
     """
     advect = getattr(truth, "advect", None)
     try:
-        if advect is None:
+        if advect is None or actuator is not None:
             for s in range(n_sub):
-                q = rk4_step(truth, t + s * h, q, u, h, ~stranded)
+                u_s = u
+                if actuator is not None:
+                    u_s = np.where(off[:, None], 0.0, actuator.applied(u))
+                    actuator.advance(u, h)
+                q = rk4_step(truth, t + s * h, q, u_s, h, ~stranded)
                 stranded |= truth.is_land(q)
             return q
         moving = np.flatnonzero(~stranded)
@@ -122,6 +137,37 @@ def _check_controls(name: str, u: np.ndarray, n: int, u_max: np.ndarray, t: floa
     return u
 
 
+def _fault_records(faults: FaultSet, nt: int, n: int) -> dict[str, np.ndarray]:
+    """The trajectory's arrays of what the faults do (see :func:`simulate`)."""
+    rec = {}
+    if faults.kind("noise") is not None:
+        rec["observed_position"] = np.empty((nt, n, 2))
+    if faults.kind("failure") is not None:
+        rec["failed"] = np.zeros((nt, n), dtype=bool)
+    if faults.kind("actuation") is not None:
+        rec["u_applied"] = np.empty((nt, n, 2))
+    return rec
+
+
+def _record_faults(
+    rec: dict[str, np.ndarray],
+    k: int,
+    state: FaultRealisation,
+    seen: np.ndarray,
+    failed: np.ndarray,
+    u: np.ndarray,
+    off: np.ndarray,
+) -> None:
+    """Step k of :func:`_fault_records`' arrays: the positions seen, the failed vessels, the
+    actuator's output under the command ``u`` (0 for the vessels ``off``)."""
+    if "observed_position" in rec:
+        rec["observed_position"][k] = seen
+    if "failed" in rec:
+        rec["failed"][k] = failed
+    if "u_applied" in rec:
+        rec["u_applied"][k] = np.where(off[:, None], 0.0, state.actuator.applied(u))
+
+
 def simulate(
     mission: Mission,
     truth: CurrentField,
@@ -130,6 +176,8 @@ def simulate(
     params: SwarmParams,
     settings: SimSettings | None = None,
     forecast: CurrentField | None = None,
+    faults: FaultSet | None = None,
+    fault_rng: np.random.Generator | None = None,
 ) -> xr.Dataset:
     """Simulate one mission and return its trajectory.
 
@@ -151,13 +199,22 @@ def simulate(
         Control period dt and RK4 sub-step (defaults: 600 s, 60 s).
     forecast : CurrentField, optional
         Field handed to predictive filters through :class:`Observation`.
+    faults : FaultSet, optional
+        Faults applied between the world and the controllers (:mod:`safeswarm.faults`);
+        None or an empty set: none (the fault-free loop, unchanged).
+    fault_rng : numpy.random.Generator, optional
+        Draws of the faults' realisation (required with faults): the same seed gives the
+        same noise and failures whatever the filter.
 
     Returns
     -------
     xarray.Dataset
         See :func:`~safeswarm.trajectory.trajectory_dataset`. Recorded instants
         t_k = t0 + k dt for k = 0..ceil(T / dt) (the last one clamped to t0 + T), controls
-        included.
+        included. With faults: ``position`` stays the true positions; noise adds
+        ``observed_position`` (what the controllers saw), failures ``failed`` (time, agent)
+        and actuation ``u_applied`` (the actuator's output at t_k); ``attrs["faults"]`` is
+        :meth:`FaultSet.to_dict` as JSON.
     """
     if not isinstance(policy, PerformancePolicy):
         raise TypeError(
@@ -202,14 +259,28 @@ def simulate(
     stranded = np.zeros(n, dtype=bool)
     policy_name = policy.name
     policy.reset(mission)
-    safety.reset(Observation(t=mission.t0, positions=q.copy(), forecast=forecast))
+    state = None
+    if faults:
+        if fault_rng is None:
+            raise ValueError("fault_rng: faults need a numpy Generator for their draws")
+        state = faults.start(n, fault_rng, mission.t0, t_end)
+        rec.update(_fault_records(faults, n_steps + 1, n))
 
     for k, t in enumerate(times):
         t = float(t)
-        u_perf = _check_controls(f"policy {policy_name}", policy(t, q.copy()), n, u_max, t)
-        out = safety(Observation(t=t, positions=q.copy(), forecast=forecast), u_perf)
+        seen = q if state is None else state.observe(t, q)
+        if k == 0:
+            safety.reset(Observation(t=mission.t0, positions=seen.copy(), forecast=forecast))
+        u_perf = _check_controls(f"policy {policy_name}", policy(t, seen.copy()), n, u_max, t)
+        out = safety(Observation(t=t, positions=seen.copy(), forecast=forecast), u_perf)
         u = _check_controls(f"filter {safety.name}", out.u, n, u_max, t)
         u = np.where(stranded[:, None], 0.0, u)
+        off = stranded
+        if state is not None:
+            failed = state.failed(t, n)
+            off = stranded | failed
+            u = np.where(off[:, None], 0.0, u)
+            _record_faults(rec, k, state, seen, failed, u, off)
         rec["position"][k] = q
         rec["u_perf"][k] = u_perf
         rec["u"][k] = u
@@ -225,7 +296,10 @@ def simulate(
             break
         step = float(times[k + 1]) - t
         n_sub = max(1, math.ceil(step / settings.substep - 1e-9))
-        q = _advance(truth, t, q, u, step / n_sub, n_sub, stranded)
+        actuator = None if state is None else state.actuator
+        q = _advance(truth, t, q, u, step / n_sub, n_sub, stranded, actuator, off)
+    if faults:
+        rec["faults"] = json.dumps(faults.to_dict())
     return trajectory_dataset(
         times,
         params=params,

@@ -49,6 +49,21 @@ _ATTRS: dict[str, dict[str, str]] = {
     "status": {"long_name": "safety filter status"},
     "stranded": {"long_name": "vessel stranded on land"},
     "mode": {"long_name": "safety filter mode"},
+    "observed_position": {
+        "units": "m",
+        "long_name": "vessel position seen by the controllers (with the position noise)",
+    },
+    "failed": {"long_name": "vessel thruster failed"},
+    "u_applied": {
+        "units": "m s-1",
+        "long_name": "vessel velocity through the water delivered by the actuator at t",
+    },
+}
+#: Optional variables of a trajectory with faults (:mod:`safeswarm.faults`) and their dims.
+_FAULT_DIMS: dict[str, tuple[str, ...]] = {
+    "observed_position": ("time", "agent", "component"),
+    "failed": ("time", "agent"),
+    "u_applied": ("time", "agent", "component"),
 }
 
 
@@ -69,6 +84,10 @@ def trajectory_dataset(
     settings: SimSettings | None = None,
     filter_name: str = "",
     policy_name: str = "",
+    observed_position: np.ndarray | None = None,
+    failed: np.ndarray | None = None,
+    u_applied: np.ndarray | None = None,
+    faults: str | None = None,
 ) -> xr.Dataset:
     """Build a trajectory Dataset from arrays (the simulator's output format).
 
@@ -79,7 +98,9 @@ def trajectory_dataset(
     JSON strings; ``filter`` and ``policy`` name the controllers. Missing arrays default to
     zeros (status ok, not stranded), which lets tests build trajectories by hand. A filter
     with named ``modes`` adds ``mode`` (time, agent) int8, indices into the space-separated
-    names of its ``flag_meanings`` attribute.
+    names of its ``flag_meanings`` attribute. A simulation with faults adds those of
+    ``observed_position``, ``failed`` (bool) and ``u_applied`` it is given, and the
+    attribute ``faults`` (JSON of :meth:`safeswarm.faults.FaultSet.to_dict`).
     """
     times = np.asarray(times, dtype=float)
     position = np.asarray(position, dtype=float)
@@ -141,6 +162,13 @@ def trajectory_dataset(
                 "flag_meanings": " ".join(modes),
             },
         )
+    given = {"observed_position": observed_position, "failed": failed, "u_applied": u_applied}
+    for name, values in given.items():
+        if values is not None:
+            values = np.asarray(values, bool if name == "failed" else float)
+            ds[name] = (_FAULT_DIMS[name], values, _ATTRS[name])
+    if faults is not None:
+        ds.attrs["faults"] = faults
     return ds
 
 
@@ -167,6 +195,7 @@ _TIME_CF = {
     "axis": "T",
 }
 _STRANDED_FLAGS = {"flag_values": np.array([0, 1], np.int8), "flag_meanings": "afloat stranded"}
+_FAILED_FLAGS = {"flag_values": np.array([0, 1], np.int8), "flag_meanings": "working failed"}
 
 
 def _frame_coordinates(traj: xr.Dataset, frame: LocalFrame | None) -> dict[str, tuple]:
@@ -227,6 +256,8 @@ def write_trajectory(traj: xr.Dataset, path: str | os.PathLike[str]) -> Path:
     ds["time"].attrs = dict(_TIME_CF)
     ds["agent"] = ds["agent"].astype(np.int32)
     ds["stranded"] = ds["stranded"].astype(np.int8).assign_attrs(_STRANDED_FLAGS)
+    if "failed" in ds:
+        ds["failed"] = ds["failed"].astype(np.int8).assign_attrs(_FAILED_FLAGS)
     if frame is not None:
         ds["local_frame"] = ((), np.int32(0), _grid_mapping(frame))
         for name in ds.data_vars:
@@ -277,5 +308,8 @@ def read_trajectory(path: str | os.PathLike[str]) -> xr.Dataset:
     for name in out.data_vars:
         out[name].attrs.pop("grid_mapping", None)
     out["stranded"].attrs = dict(_ATTRS["stranded"])
+    if "failed" in out:
+        out["failed"] = out["failed"].astype(bool)
+        out["failed"].attrs = dict(_ATTRS["failed"])
     out.attrs = {k: v for k, v in ds.attrs.items() if k not in _FILE_GLOBALS}
     return out[["position", *(v for v in out.data_vars if v != "position")]]

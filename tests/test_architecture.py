@@ -113,6 +113,7 @@ def _reachable(source_prefix: str) -> set[tuple[str, str]]:
         ("safeswarm.theory", ("safeswarm.experiment", "analysis")),
         ("safeswarm.plotting", ("safeswarm.experiment", "analysis")),
         ("safeswarm.animation", ("safeswarm.experiment", "analysis")),
+        ("safeswarm.faults", ("safeswarm.experiment", "analysis", "safeswarm.filters")),
         ("safeswarm.experiment", ("analysis", "safeswarm.cli")),
     ],
 )

@@ -33,6 +33,7 @@ from safeswarm.experiment.rundir import load_missions, trajectory_name
 from safeswarm.experiment.spec import (
     DEFAULT_N_MISSIONS,
     MAX_HOURS,
+    FaultLevel,
     FilterSpec,
     StudyError,
     StudySpec,
@@ -174,8 +175,9 @@ def _file_missions(spec: StudySpec, world: World) -> list[Mission]:
 def _check_fleets(
     spec: StudySpec, registry: FilterRegistry, missions: Sequence[Mission] | None
 ) -> None:
-    """Every fleet against ``swarm.u_max`` (one entry per vessel, if a list) and against the
-    smallest fleet of each filter (:func:`~safeswarm.filters.registry.min_agents`)."""
+    """Every fleet against ``swarm.u_max`` (one entry per vessel, if a list), against the
+    smallest fleet of each filter (:func:`~safeswarm.filters.registry.min_agents`) and
+    against the vessels a fault level's failure names."""
     if missions is None:
         fleets = [(spec.n_agents, f"n_agents = {spec.n_agents}")]
     else:
@@ -191,6 +193,13 @@ def _check_fleets(
             if n < least:
                 raise StudyError(
                     f"filter {fspec.key!r}: needs at least {least} vessels, but {fleet}"
+                )
+        for level in spec.faults:
+            failure = level.faults.kind("failure")
+            if failure is not None and any(i >= n for i in failure.vessels):
+                raise StudyError(
+                    f"faults {level.key!r}: failure.vessels {list(failure.vessels)} are not "
+                    f"all in the fleet, but {fleet}"
                 )
 
 
@@ -283,7 +292,8 @@ class MissionTask:
 
 @dataclass(frozen=True)
 class MissionResult:
-    """The mission, its rows (one per setting x filter) and its trajectories by file name.
+    """The mission, its rows (one per setting x fault level x filter) and its trajectories
+    by file name.
 
     ``mission`` is None when the task could not sample it: every row then carries the
     sampling error.
@@ -310,19 +320,39 @@ def _setting_forecast(setting: str, world: World, sample: Sample, task: MissionT
     return world.forecast(sample.mission, task.index, task.spec.seed)
 
 
+#: Stream of the fault realisations: level ``j`` of mission ``i`` draws from
+#: ``default_rng([seed, i, FAULT_STREAM, j])`` (streams 0 and 1: the mission, the forecast).
+FAULT_STREAM = 2
+
+
+def _fault_levels(spec: StudySpec) -> list[tuple[int, FaultLevel | None]]:
+    """(index, level) of the study's fault levels; [(0, None)] for a study without."""
+    return list(enumerate(spec.faults)) or [(0, None)]
+
+
+def _row_head(task: MissionTask, setting: str, level: FaultLevel | None, key: str) -> dict:
+    """The key columns of a row (``fault`` only in a study with fault levels)."""
+    fault = {} if level is None else {"fault": level.key}
+    return {"mission": task.index, "setting": setting, **fault, "filter": key}
+
+
 def _run_filter(
     task: MissionTask,
     fspec: FilterSpec,
     plan: SharedPlan,
     sample: Sample,
     forecast: Forecast,
+    level: tuple[int, FaultLevel | None] = (0, None),
 ) -> tuple[dict[str, Any], xr.Dataset]:
     spec = task.spec
     safety = TimedFilter(build_filter(fspec, spec, task.filters))
+    j, faults = level
+    rng = np.random.default_rng([spec.seed, task.index, FAULT_STREAM, j])
     start = time.perf_counter()
     traj = simulate(
         sample.mission, sample.truth, SharedPlanPolicy(plan), safety, spec.swarm, spec.sim,
-        forecast=forecast.filters,
+        forecast=forecast.filters, faults=None if faults is None else faults.faults,
+        fault_rng=None if faults is None else rng,
     )  # fmt: skip
     sim_seconds = time.perf_counter() - start
     row: dict[str, Any] = dict(evaluate(traj, spec.swarm))
@@ -335,6 +365,12 @@ def _run_filter(
     row["sim_seconds"] = sim_seconds
     row["filter_ms_per_step"] = safety.ms_per_step
     return row, traj
+
+
+def _trajectory_name(index: int, setting: str, level: FaultLevel | None, key: str) -> str:
+    """:func:`trajectory_name`, the fault level's key joined to the setting's
+    (``mission_00003_hc-hc_noise_sigma50_lisic.nc``) in a study with fault levels."""
+    return trajectory_name(index, setting if level is None else f"{setting}_{level.key}", key)
 
 
 def _reusable(tube: ValueTube | None, planner: HJPlanner, mission: Mission) -> bool:
@@ -383,16 +419,17 @@ def _run_setting(
     rows: list[dict[str, Any]] = []
     trajectories: dict[str, xr.Dataset] = {}
     left_data = False
-    for fspec in spec.filters:
-        row: dict[str, Any] = {"mission": task.index, "setting": setting, "filter": fspec.key}
+    for level, fspec in ((lv, f) for lv in _fault_levels(spec) for f in spec.filters):
+        row: dict[str, Any] = _row_head(task, setting, level[1], fspec.key)
         if plan is None:
             row.update(setup_error)
         else:
             try:
-                metrics, traj = _run_filter(task, fspec, plan, sample, forecast)
+                metrics, traj = _run_filter(task, fspec, plan, sample, forecast, level)
                 row.update(metrics, error="", error_where="")
                 if spec.save_trajectories:
-                    trajectories[trajectory_name(task.index, setting, fspec.key)] = traj
+                    name = _trajectory_name(task.index, setting, level[1], fspec.key)
+                    trajectories[name] = traj
             except Exception as err:  # noqa: BLE001 - a failing filter is a result row
                 row.update(_error_fields(err))
                 left_data = left_data or isinstance(err, OutOfDomainError)
@@ -445,8 +482,9 @@ def _mission_attempt(task: MissionTask, world: World) -> tuple[MissionResult, Sa
     except Exception as err:  # noqa: BLE001 - a failed sampling is recorded in the rows
         failure = _error_fields(err, "sampling")
         rows = [
-            {"mission": task.index, "setting": setting, "filter": fspec.key, **failure}
+            {**_row_head(task, setting, level, fspec.key), **failure}
             for setting in task.spec.settings
+            for _, level in _fault_levels(task.spec)
             for fspec in task.spec.filters
         ]
         return MissionResult(task.index, None, rows, {}), None, False
@@ -466,9 +504,12 @@ def run_mission(task: MissionTask) -> MissionResult:
 
     The mission is sampled from the world (``World.sample``) unless the task carries it.
     Per setting: the forecast source (truth for "hc-hc", the world's forecast for "fc-hc"),
-    one :class:`SharedPlan`, then one simulation per filter. Row fields: ``mission``,
-    ``setting``, ``filter``, the metrics of :func:`safeswarm.metrics.evaluate`,
-    the same metrics as the original notebooks computed them (``paper_code_*``,
+    one :class:`SharedPlan`, then one simulation per fault level (if the study has any) and
+    filter, the level's faults drawn from ``default_rng([seed, index, FAULT_STREAM, level])``
+    whatever the setting and the filter. Row fields: ``mission``, ``setting``, ``fault``
+    (the level's key, only in a study with fault levels), ``filter``, the metrics of
+    :func:`safeswarm.metrics.evaluate`, the same metrics as the original notebooks
+    computed them (``paper_code_*``,
     :func:`safeswarm.metrics_paper_code.evaluate_paper_code`), ``steps_ok``, the energy
     check's fractions (:data:`ENERGY_COLUMNS`), ``hj_seconds`` (solves of the setting, shared
     by its filters), ``hj_reused`` (the HC-HC planner took the sampler's hindcast tube),
@@ -572,6 +613,7 @@ def replay(
     setting: str,
     filters: Sequence[str] | None = None,
     registry: FilterRegistry = FILTERS,
+    fault: str | None = None,
 ) -> tuple[dict[str, xr.Dataset], CurrentField]:
     """Re-simulate mission ``index`` of a run directory in one setting.
 
@@ -588,6 +630,9 @@ def replay(
         One of the study's settings.
     filters : sequence of str, optional
         Filter keys to replay (default: all of the study's).
+    fault : str, optional
+        The fault level (its key, the ``fault`` column), required in a study with fault
+        levels and refused in one without.
 
     Returns
     -------
@@ -612,12 +657,18 @@ def replay(
         raise StudyError(f"replay: setting {setting!r} is not in the study {list(spec.settings)}")
     if not 0 <= index < run.n_missions:
         raise StudyError(f"replay: mission {index} not in 0..{run.n_missions - 1}")
+    levels = {level.key: level for level in spec.faults}
+    if (fault is None) != (not levels) or (fault is not None and fault not in levels):
+        raise StudyError(f"replay: fault {fault!r}: the study's fault levels are {list(levels)}")
     mission = None if spec.missions_file is None else run.missions[index]
     sub = replace(spec, settings=(setting,), save_trajectories=True,
                   filters=tuple(f for f in spec.filters if f.key in keys))  # fmt: skip
     result, sample = _mission_run(MissionTask(sub, index, mission, dict(registry)))
-    failed = {row["filter"]: row["error"] for row in result.rows if row.get("error")}
+    failed = {row["filter"]: row["error"] for row in result.rows if row.get("error")
+              and row.get("fault") == fault}  # fmt: skip
     if failed:
         raise StudyError(f"replay: mission {index} failed: {failed}")
-    trajs = {key: result.trajectories[trajectory_name(index, setting, key)] for key in keys}
+    level = None if fault is None else levels[fault]
+    trajs = {key: result.trajectories[_trajectory_name(index, setting, level, key)]
+             for key in keys}  # fmt: skip
     return trajs, sample.truth

@@ -28,6 +28,12 @@ A :class:`StudySpec` is a tree of frozen dataclasses. It is read from TOML once 
     class = "mypkg.filters:MyLayer"   # a filter class outside the registry, by import path
     gain = 2.0                 # (default label: the class's own ``name``, else "mylayer")
 
+    [[faults]]                 # optional fault levels (safeswarm.faults): every mission x
+    label = "gnss50"           # setting x filter runs once per level, column ``fault``
+    noise = { sigma = 50.0 }   # one table per fault kind: noise, failure, actuation
+
+    [[faults]]                 # a level without faults: label "none"
+
     [swarm]                    # SwarmParams (paper Table II defaults)
     [sim]                      # SimSettings (dt, substep)
     [planner]                  # PlannerSpec (HJ grid spacing, margin, scheme, horizon)
@@ -44,6 +50,7 @@ from pathlib import Path
 from typing import Any
 
 from safeswarm.config import SimSettings, SwarmParams, is_number
+from safeswarm.faults import FAULTS, FaultSet, fault_from_dict
 from safeswarm.filters.registry import FilterFactory, UnknownFilterError, is_import_path, resolve
 from safeswarm.hjr.schemes import SCHEMES
 from safeswarm.hjr.settings import BOUNDARIES, NEAR_OBSTACLES, TARGET_INTERIORS, HJSettings
@@ -51,6 +58,7 @@ from safeswarm.hjr.settings import BOUNDARIES, NEAR_OBSTACLES, TARGET_INTERIORS,
 __all__ = [
     "MAX_HOURS",
     "SETTINGS",
+    "FaultLevel",
     "FilterSpec",
     "PlannerSpec",
     "StudyError",
@@ -75,6 +83,7 @@ MAX_HOURS: float = 10 * 365.25 * 24.0
 
 Params = tuple[tuple[str, Any], ...]
 _LABEL = re.compile(r"[A-Za-z0-9._-]+")
+_FAULT_LABEL = re.compile(r"[A-Za-z0-9._+-]+")
 
 
 class StudyError(ValueError):
@@ -314,6 +323,57 @@ class PlannerSpec:
         }
 
 
+@dataclass(frozen=True)
+class FaultLevel:
+    """One fault level of a study: faults applied together and the row label.
+
+    Its rows carry ``fault = key``: ``label``, by default the set's own label
+    (:attr:`FaultSet.label`, e.g. ``noise_sigma50``; ``none`` for a level without faults).
+    """
+
+    faults: FaultSet = field(default_factory=FaultSet)
+    label: str = ""
+
+    def __post_init__(self) -> None:
+        _expect(isinstance(self.faults, FaultSet), "faults", "a FaultSet", self.faults)
+        _expect(isinstance(self.label, str), "faults: label", "a string", self.label)
+        if not _FAULT_LABEL.fullmatch(self.key):
+            raise StudyError(
+                f"faults: label {self.key!r} must be letters, digits, '.', '_', '-' or '+' "
+                "(it names files)"
+            )
+
+    @property
+    def key(self) -> str:
+        """The level's value in the ``fault`` column."""
+        return self.label or self.faults.label
+
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {"label": self.label} if self.label else {}
+        return {**d, **self.faults.to_dict()}
+
+
+def _fault_level(entry: Any, i: int) -> FaultLevel:
+    """A ``[[faults]]`` table: an optional ``label`` and one table of parameters per kind."""
+    _expect(isinstance(entry, Mapping), f"faults[{i}]", "a table of fault tables", entry)
+    entry = dict(entry)
+    label = entry.pop("label", "")
+    unknown = sorted(set(entry) - set(FAULTS))
+    if unknown:
+        raise StudyError(
+            f"faults[{i}]: unknown faults {unknown}; known: {list(FAULTS)} (and label)"
+        )
+    faults = []
+    for kind, params in entry.items():
+        where = f"faults[{i}].{kind}"
+        _expect(isinstance(params, Mapping), where, "a table of parameters", params)
+        try:
+            faults.append(fault_from_dict(kind, dict(params)))
+        except ValueError as err:
+            raise StudyError(f"{where}: {err}") from err
+    return FaultLevel(FaultSet(tuple(faults)), label)
+
+
 def _default_filters() -> tuple[FilterSpec, ...]:
     return (FilterSpec("passthrough"), FilterSpec("reactive"), FilterSpec("lisic"))
 
@@ -344,6 +404,11 @@ class StudySpec:
         Fleet parameters, simulator settings, HJ planner settings.
     save_trajectories : bool
         Also write every trajectory as NetCDF under ``trajectories/``.
+    faults : tuple of FaultLevel
+        Fault levels (:mod:`safeswarm.faults`); each runs every mission x setting x filter
+        with its faults, drawn from ``default_rng([seed, i, 2, level])`` (the same for every
+        filter and setting of mission i), and its rows carry the column ``fault``. Empty
+        (the default): no faults and no ``fault`` column.
     """
 
     world: WorldSpec = WorldSpec()
@@ -358,9 +423,13 @@ class StudySpec:
     sim: SimSettings = field(default_factory=SimSettings)
     planner: PlannerSpec = PlannerSpec()
     save_trajectories: bool = False
+    faults: tuple[FaultLevel, ...] = ()
 
     def __post_init__(self) -> None:
         self._check_types()
+        levels = [level.key for level in self.faults]
+        if len(set(levels)) != len(levels):
+            raise StudyError(f"faults: duplicate levels {levels}; set 'label' to tell them apart")
         if not self.filters:
             raise StudyError("filters: give at least one filter")
         labels = [f.key for f in self.filters]
@@ -398,7 +467,14 @@ class StudySpec:
             self.filters,
         )
         _expect(_is_string_list(self.settings), "settings", "a list of strings", self.settings)
-        for name in ("filters", "settings"):  # a list given: the same items, frozen
+        _expect(
+            isinstance(self.faults, list | tuple)
+            and all(isinstance(f, FaultLevel) for f in self.faults),
+            "faults",
+            "a list of FaultLevel",
+            self.faults,
+        )
+        for name in ("filters", "settings", "faults"):  # a list given: the same items, frozen
             object.__setattr__(self, name, tuple(getattr(self, name)))
         if self.n_missions is not None:
             _expect(_is_int(self.n_missions), "n_missions", "an integer", self.n_missions)
@@ -419,6 +495,20 @@ class StudySpec:
         """Length of sampled missions [s]."""
         return float(self.hours) * 3600.0
 
+    @property
+    def key_columns(self) -> tuple[str, ...]:
+        """The columns that identify a row: mission, setting, (fault, if the study has fault
+        levels), filter."""
+        if self.faults:
+            return ("mission", "setting", "fault", "filter")
+        return ("mission", "setting", "filter")
+
+    def row_keys(self, index: int) -> list[tuple[Any, ...]]:
+        """The keys (:attr:`key_columns`) of mission ``index``'s rows, in the order they run."""
+        levels = [(level.key,) for level in self.faults] or [()]
+        return [(index, s, *level, f.key) for s in self.settings for level in levels
+                for f in self.filters]  # fmt: skip
+
     def to_dict(self) -> dict[str, Any]:
         """Plain dict in the TOML layout (None entries left out); inverse of
         :func:`spec_from_dict`."""
@@ -436,6 +526,8 @@ class StudySpec:
             "sim": self.sim.to_dict(),
             "planner": self.planner.to_dict(),
         }
+        if self.faults:
+            d["faults"] = [level.to_dict() for level in self.faults]
         return {k: v for k, v in d.items() if v is not None}
 
 
@@ -519,6 +611,10 @@ def spec_from_dict(d: Mapping[str, Any]) -> StudySpec:
         entries = d["filters"]
         _expect(isinstance(entries, list | tuple), "filters", "a list of filter tables", entries)
         kwargs["filters"] = tuple(_filter_spec(e, i) for i, e in enumerate(entries))
+    if "faults" in d:
+        entries = d["faults"]
+        _expect(isinstance(entries, list | tuple), "faults", "a list of fault levels", entries)
+        kwargs["faults"] = tuple(_fault_level(e, i) for i, e in enumerate(entries))
     if "swarm" in d:
         kwargs["swarm"] = _from_table(SwarmParams, d, "swarm")
     if "sim" in d:

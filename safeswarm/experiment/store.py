@@ -35,7 +35,7 @@ import pandas as pd
 import pyarrow as pa
 import xarray as xr
 
-from safeswarm.experiment.results import KEY_COLUMNS, normalise_results
+from safeswarm.experiment.results import normalise_results
 from safeswarm.experiment.rundir import (
     CHECKSUM_LINE,
     DAMAGED,
@@ -261,7 +261,8 @@ class RunStore:
 
         Verified: the checksum file lists the SHA-256 of the rows (and the mission), each
         file matches it, the rows decode, and their keys are exactly ``index`` x the spec's
-        settings x its filter keys, once each.
+        settings (x its fault levels) x its filter keys, once each
+        (:meth:`StudySpec.row_keys`).
 
         Raises
         ------
@@ -289,10 +290,11 @@ class RunStore:
             mission = json.loads(data[names[1]]) if self.sampled else None
         except (pa.ArrowException, OSError, ValueError) as err:
             raise _DamagedPart(f"unreadable ({err})") from err
-        want = {(index, s, f.key) for s in self.spec.settings for f in self.spec.filters}
-        if not set(KEY_COLUMNS) <= set(rows.columns):
-            raise _DamagedPart(f"no key columns {list(KEY_COLUMNS)}")
-        keys = list(zip(*(rows[c].tolist() for c in KEY_COLUMNS), strict=True))
+        want = set(self.spec.row_keys(index))
+        columns = self.spec.key_columns
+        if not set(columns) <= set(rows.columns):
+            raise _DamagedPart(f"no key columns {list(columns)}")
+        keys = list(zip(*(rows[c].tolist() for c in columns), strict=True))
         if len(keys) != len(want) or set(keys) != want:
             raise _DamagedPart(f"its rows are not mission {index} x the spec's settings x filters")
         return rows, mission

@@ -18,6 +18,7 @@ from collections.abc import Callable
 
 import pandas as pd
 
+from safeswarm.experiment.results import FAULT_COLUMN
 from safeswarm.metrics import METRICS, Metric
 
 __all__ = [
@@ -92,7 +93,8 @@ def _sem(values: pd.Series) -> float:
 
 def summary(results: pd.DataFrame) -> pd.DataFrame:
     """One row per (setting, filter) in order of first appearance, columns
-    :data:`SUMMARY_COLUMNS`.
+    :data:`SUMMARY_COLUMNS`; per (setting, fault, filter), with a ``fault`` column after
+    ``setting``, for the rows of a study with fault levels (column ``fault``).
 
     ``n_missions`` counts the successful runs (empty ``error``), ``n_failed`` the others;
     every statistic is over the successful runs, missing values left out. For each metric
@@ -107,7 +109,7 @@ def summary(results: pd.DataFrame) -> pd.DataFrame:
     results : pandas.DataFrame
         Rows of :func:`~safeswarm.experiment.run_study` (``results.parquet``).
     """
-    keys = ["setting", "filter"]
+    keys = ["setting", FAULT_COLUMN, "filter"] if FAULT_COLUMN in results else ["setting", "filter"]
     index = pd.MultiIndex.from_frame(results[keys].drop_duplicates())
     ok = ok_runs(results)
     grouped = ok.groupby(keys, sort=False)
@@ -132,7 +134,7 @@ def summary(results: pd.DataFrame) -> pd.DataFrame:
 
 
 def format_summary(table: pd.DataFrame) -> str:
-    """Plain-text rendering of :func:`summary`: one block per setting.
+    """Plain-text rendering of :func:`summary`: one block per setting (and fault level).
 
     Columns: ``runs`` (all runs), ``errors`` (failed runs), then every metric with a
     :attr:`~safeswarm.metrics.Metric.header`, fractions of ``percent`` metrics in percent,
@@ -152,8 +154,10 @@ def format_summary(table: pd.DataFrame) -> str:
         return texts
 
     lines = []
-    for setting, block in table.groupby("setting", sort=False):
-        lines.append(f"{setting.upper()}")
+    blocks = ["setting", FAULT_COLUMN] if FAULT_COLUMN in table else ["setting"]
+    for key, block in table.groupby(blocks, sort=False):
+        setting, *fault = key
+        lines.append(f"{setting.upper()}" + "".join(f", fault {f}" for f in fault))
         lines.append(
             "  ".join(
                 [f"{'filter':<{first}}"] + [f"{h:>{w}}" for h, w in zip(heads, widths, strict=True)]
