@@ -6,7 +6,17 @@
 (:func:`analysis.stats.compare_filters`), ``DIR/table1.md`` and ``DIR/table1.tex`` (Table I
 beside the paper's), ``DIR/figures/`` (:func:`analysis.figures.make_figures`, unless
 ``--no-figures``) and ``DIR/README.md`` (:func:`analysis.report.write_report`), and prints
-the Markdown table. Bad input raises :class:`~analysis.stats.AnalysisError` or
+the Markdown table.
+
+A study with fault levels (``[[faults]]``, results with a ``fault`` column) gets the
+robustness report instead, :func:`analysis.robustness.write_robustness_report` (Table I
+would mix the levels): ``DIR/robustness.csv``, ``DIR/figures/robustness.<format>`` (unless
+``--no-figures``) and ``DIR/README.md``, which compares every fault level with
+``--baseline`` (default: the level ``none``, else the first); the command prints the
+robustness table. ``--compare``, ``--sweep`` and ``--beside`` are for Table I and refused
+there; ``--baseline`` is for fault studies and refused otherwise.
+
+Bad input raises :class:`~analysis.stats.AnalysisError` or
 :class:`~safeswarm.experiment.StudyError`, which the command reports in one line.
 """
 
@@ -16,14 +26,20 @@ import argparse
 import sys
 from pathlib import Path
 
+import pandas as pd
+
 from analysis.figures import make_figures
 from analysis.report import write_report
+from analysis.robustness import robustness_markdown, write_robustness_report
 from analysis.stats import AnalysisError, compare_filters
 from analysis.tables import summary, table1_latex, table1_markdown
 from safeswarm.experiment import Run
 from safeswarm.experiment.results import FAULT_COLUMN
 
-__all__ = ["add_arguments", "run_command"]
+__all__ = ["DEFAULT_COMPARE", "add_arguments", "run_command"]
+
+#: The tested pair of Table I when ``--compare`` is not given (as the paper: LISIC vs RC).
+DEFAULT_COMPARE = "lisic,reactive"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -33,8 +49,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add("--out", type=Path, required=True, help="output directory")
     add(
         "--compare",
-        default="lisic,reactive",
-        help="the tested pair A,B of filter keys (default: lisic,reactive, as the paper)",
+        help=f"the tested pair A,B of filter keys (default: {DEFAULT_COMPARE}, as the paper; "
+        "not for a study with fault levels)",
+    )
+    add(
+        "--baseline",
+        help="fault level every other level is compared with (default: 'none' if the study "
+        "has it, else its first level; only for a study with fault levels)",
     )
     add("--alpha", type=float, default=0.05, help="significance level (default 0.05)")
     add("--discussion", type=Path, help="text file included verbatim as the discussion")
@@ -60,15 +81,18 @@ def run_command(args: argparse.Namespace) -> int:
     """Run the analyse command on parsed options (``args.command_line``: the command as
     typed, shown in the report); returns the exit status 0.
 
+    A run with fault levels gets the robustness report
+    (:func:`analysis.robustness.write_robustness_report`), any other the Table I report.
+
     Raises
     ------
     AnalysisError
         Bad options: ``--compare``, ``--formats``, a missing ``--discussion`` or ``--sweep``
-        file, an unknown filter, ``--alpha`` out of range.
+        file, an unknown filter or fault level, ``--alpha`` out of range, an option of the
+        other kind of report.
     StudyError
         Not a run directory, or one whose study has not finished.
     """
-    compare = _pair(args.compare)
     formats = tuple(s.strip().lower() for s in args.formats.split(",") if s.strip())
     if not formats:
         raise AnalysisError("--formats: give at least one format, e.g. png,pdf")
@@ -78,11 +102,13 @@ def run_command(args: argparse.Namespace) -> int:
         raise AnalysisError(f"--sweep: no such file: {args.sweep}")
     run = Run.open(args.run_dir)
     if FAULT_COLUMN in run.results:
+        return _robustness_command(run, args, formats)
+    if args.baseline is not None:
         raise AnalysisError(
-            f"{args.run_dir}: a study with fault levels (column {FAULT_COLUMN!r}); the report "
-            "compares filters per setting with the paper's Table I and would mix the levels: "
-            "use safeswarm.experiment.table.summary, which groups by fault level"
+            f"--baseline: {args.run_dir} is not a study with fault levels (no {FAULT_COLUMN!r} "
+            "column)"
         )
+    compare = _pair(DEFAULT_COMPARE if args.compare is None else args.compare)
     stats = compare_filters(run.results, *compare, alpha=args.alpha)  # checks the filters
     table = summary(run.results)
     out: Path = args.out
@@ -102,6 +128,30 @@ def run_command(args: argparse.Namespace) -> int:
     print(markdown, end="")
     print(
         f"\nwrote {out}/: summary.csv, stats.csv, table1.md, table1.tex, {report.name}",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def _robustness_command(run: Run, args: argparse.Namespace, formats: tuple[str, ...]) -> int:
+    """The robustness report of a fault study; refuses the options of Table I."""
+    given = [f"--{name}" for name in ("compare", "sweep", "beside") if getattr(args, name)]
+    if given:
+        raise AnalysisError(
+            f"{', '.join(given)}: {args.run_dir} is a study with fault levels, whose report "
+            "compares each level with --baseline per filter, not filters in Table I"
+        )
+    out: Path = args.out
+    report = write_robustness_report(
+        run, out, alpha=args.alpha, baseline=args.baseline, figures=not args.no_figures,
+        formats=formats, discussion=args.discussion, command=args.command_line,
+    )  # fmt: skip
+    print(robustness_markdown(pd.read_csv(out / "robustness.csv")), end="")
+    figures = [] if args.no_figures else [f"figures/robustness.{f}" for f in formats]
+    written = ["robustness.csv", *figures, report.name]
+    print(
+        f"\nwrote {out}/: {', '.join(written)} (the robustness report of a study with fault "
+        "levels)",
         file=sys.stderr,
     )
     return 0

@@ -34,8 +34,8 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch
-from statsmodels.stats.proportion import proportion_confint
 
+from analysis.stats import wilson_interval
 from safeswarm.config import SwarmParams
 from safeswarm.experiment import Run, build_world, replay
 from safeswarm.experiment.spec import SETTINGS
@@ -68,6 +68,7 @@ __all__ = [
     "THEORY_COLUMNS",
     "FigureSkipped",
     "choose_example_mission",
+    "dmin_km_mean_sem",
     "example_note",
     "fig_distributions",
     "fig_energy",
@@ -335,21 +336,30 @@ def tradeoff_table(results: pd.DataFrame, alpha: float = 0.05) -> pd.DataFrame:
         for key in filters:
             g = ok[(ok["setting"] == setting) & (ok["filter"] == key)]
             disc = g["disconnection"].dropna().astype(bool)
-            dmin = _DMIN.to_display(g[_DMIN.column].astype(float).dropna().to_numpy())
             n, k = len(disc), int(disc.sum())
-            if n == 0 or dmin.size == 0:
+            mean, sem, m = dmin_km_mean_sem(g)
+            if n == 0 or m == 0:
                 continue
-            lo, hi = proportion_confint(k, n, alpha=alpha, method="wilson")
-            lo, hi = min(lo, k / n), max(hi, k / n)  # k = 0 or n: rounding can miss the rate
-            sem = float(np.std(dmin, ddof=1) / np.sqrt(dmin.size)) if dmin.size > 1 else 0.0
+            lo, hi = wilson_interval(k, n, alpha)
             rows.append(
                 {
                     "setting": setting, "filter": key, "n": n, "disconnections": k,
-                    "rate": k / n, "rate_lo": float(lo), "rate_hi": float(hi),
-                    "dmin_km_mean": float(dmin.mean()), "dmin_km_sem": sem,
+                    "rate": k / n, "rate_lo": lo, "rate_hi": hi,
+                    "dmin_km_mean": mean, "dmin_km_sem": sem,
                 }
             )  # fmt: skip
     return pd.DataFrame(rows)
+
+
+def dmin_km_mean_sem(rows: pd.DataFrame) -> tuple[float, float, int]:
+    """Mean of the m finite d_min(T) values of ``rows`` in km, its standard error
+    s / sqrt(m) (s the sample standard deviation, ddof 1; 0 for m = 1), and m
+    (NaN, NaN, 0 without values)."""
+    dmin = _DMIN.to_display(rows[_DMIN.column].astype(float).dropna().to_numpy())
+    if dmin.size == 0:
+        return np.nan, np.nan, 0
+    sem = float(np.std(dmin, ddof=1) / np.sqrt(dmin.size)) if dmin.size > 1 else 0.0
+    return float(dmin.mean()), sem, int(dmin.size)
 
 
 def fig_tradeoff(results: pd.DataFrame, sweep: pd.DataFrame | None = None) -> Figure:

@@ -41,7 +41,7 @@ from types import MappingProxyType
 import numpy as np
 import pandas as pd
 from scipy import stats as sps
-from statsmodels.stats.proportion import proportions_ztest
+from statsmodels.stats.proportion import proportion_confint, proportions_ztest
 
 from safeswarm.experiment.table import SUMMARY_METRICS, ok_runs
 from safeswarm.metrics import Metric
@@ -56,6 +56,7 @@ __all__ = [
     "proportion_test",
     "significance_marks",
     "welch_test",
+    "wilson_interval",
 ]
 
 
@@ -149,6 +150,25 @@ def proportion_test(
     _, p_larger = proportions_ztest(counts, nobs, alternative="larger")
     p_a, p_b = (p_smaller, p_larger) if lower_is_better else (p_larger, p_smaller)
     return Comparison(n_a, n_b, rate_a, rate_b, float(z), nan, float(p_a), float(p_b))
+
+
+def wilson_interval(count: int, n: int, alpha: float = 0.05) -> tuple[float, float]:
+    """Wilson score interval of a proportion k / n at level 1 - alpha, holding k / n.
+
+    [lo, hi] = (p + z^2/(2n) -+ z sqrt(p (1 - p)/n + z^2/(4n^2))) / (1 + z^2/n) with
+    p = k / n and z = Phi^-1(1 - alpha/2), from
+    :func:`statsmodels.stats.proportion.proportion_confint` (``method="wilson"``), then
+    clamped to lo <= p <= hi (at k = 0 or n rounding can leave p just outside).
+
+    Raises
+    ------
+    ValueError
+        n < 1 or k not in 0..n.
+    """
+    if n < 1 or not 0 <= count <= n:
+        raise ValueError(f"wilson_interval: need n >= 1 and 0 <= count <= n, got {count}, {n}")
+    lo, hi = proportion_confint(count, n, alpha=alpha, method="wilson")
+    return min(float(lo), count / n), max(float(hi), count / n)
 
 
 def welch_test(

@@ -359,12 +359,16 @@ def test_a_study_runs_every_fault_level_and_each_mission_sees_one_realisation(tm
     assert "HC-HC, fault gnss" in format_summary(table)
 
     from analysis.cli import run_command
-    from analysis.stats import AnalysisError
 
-    args = SimpleNamespace(compare="lisic,passthrough", formats="png", discussion=None,
-                           sweep=None, run_dir=tmp_path / "run", alpha=0.05)  # fmt: skip
-    with pytest.raises(AnalysisError, match="fault levels"):
-        run_command(args)
+    # a fault study gets the robustness report (Table I would mix the levels)
+    args = SimpleNamespace(compare=None, formats="png", discussion=None, sweep=None,
+                           beside=None, baseline=None, no_figures=True, alpha=0.05,
+                           run_dir=tmp_path / "run", out=tmp_path / "report",
+                           command_line="safeswarm analyse")  # fmt: skip
+    assert run_command(args) == 0
+    report = (tmp_path / "report" / "README.md").read_text()
+    assert "Under `gnss`, `lisic` disconnects" in report
+    assert not (tmp_path / "report" / "table1.md").exists()
 
 
 def test_a_failure_of_a_vessel_outside_the_fleet_is_refused_before_any_work():

@@ -1,0 +1,230 @@
+"""The robustness report of a study with fault levels (analysis.robustness)."""
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from matplotlib.colors import to_hex
+from scipy.stats import norm
+from statsmodels.stats.proportion import proportion_confint, proportions_ztest
+
+from analysis.figures import _CATEGORICAL
+from analysis.robustness import (
+    fig_robustness,
+    level_comparisons,
+    level_sentence,
+    robustness_table,
+    write_robustness_report,
+)
+from analysis.stats import AnalysisError
+
+#: Levels deliberately not in alphabetical order: the spec's order must be kept.
+LEVELS = ["none", "noise_sigma200", "actuation_thrust_tau600"]
+KINDS = [frozenset(), frozenset({"noise"}), frozenset({"actuation"})]
+
+
+def _results(counts, n=10, settings=("fc-hc", "hc-hc"), failed=0):
+    """Rows with ``counts[(setting, level, filter)] = (disconnections, collisions)`` among n
+    successful missions (each mission's d_min(T) = 1000 (i + 1) m, reached i / n), plus
+    ``failed`` failed rows per group that disconnected and collided (to be left out)."""
+    rows = []
+    for setting in settings:
+        for level in LEVELS:
+            for key in ("passthrough", "lisic"):
+                k_disc, k_coll = counts.get((setting, level, key), (0, 0))
+                for i in range(n + failed):
+                    ok = i < n
+                    rows.append({
+                        "mission": i, "setting": setting, "fault": level, "filter": key,
+                        "disconnection": i < k_disc if ok else True,
+                        "collision": i < k_coll if ok else True,
+                        "dmin_target": 1000.0 * (i + 1) if ok else np.nan,
+                        "reached_fraction": i / n if ok else np.nan,
+                        "error": "" if ok else "RuntimeError: boom",
+                    })  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def test_the_table_counts_rates_with_wilson_intervals_per_setting_level_and_filter():
+    counts = {("hc-hc", "noise_sigma200", "lisic"): (3, 1), ("fc-hc", "none", "lisic"): (10, 0)}
+    table = robustness_table(_results(counts, failed=2))
+    assert list(table["setting"].unique()) == ["hc-hc", "fc-hc"]  # SETTINGS order
+    assert list(table["fault"].unique()) == LEVELS  # the given order, not sorted
+    assert list(table["filter"].unique()) == ["passthrough", "lisic"]
+    assert len(table) == 2 * 3 * 2 and (table["n"] == 10).all() and (table["n_failed"] == 2).all()
+    row = table[(table["setting"] == "hc-hc") & (table["fault"] == "noise_sigma200")
+                & (table["filter"] == "lisic")].iloc[0]  # fmt: skip
+    assert (row["disconnections"], row["collisions"]) == (3, 1)
+    assert row["disconnection_rate"] == 0.3 and row["collision_rate"] == 0.1
+    for col, k in (("disconnection", 3), ("collision", 1)):
+        lo, hi = proportion_confint(k, 10, alpha=0.05, method="wilson")
+        assert row[f"{col}_lo"] == pytest.approx(lo, abs=1e-12)
+        assert row[f"{col}_hi"] == pytest.approx(hi, abs=1e-12)
+    km = np.arange(1, 11, dtype=float)
+    assert row["dmin_km_mean"] == pytest.approx(km.mean())
+    assert row["dmin_km_sem"] == pytest.approx(km.std(ddof=1) / math.sqrt(10))
+    assert row["reached_fraction_mean"] == pytest.approx(0.45)
+    # rates 0 and 1: the interval holds the rate exactly
+    for rate in table["disconnection_rate"], table["collision_rate"]:
+        assert set(rate) >= {0.0}
+    assert (table["disconnection_lo"] <= table["disconnection_rate"]).all()
+    assert (table["disconnection_rate"] <= table["disconnection_hi"]).all()
+    assert table["disconnection_rate"].max() == 1.0
+    # alpha widens or narrows the interval
+    wide = robustness_table(_results(counts), alpha=0.01)
+    assert (wide["disconnection_hi"] >= table["disconnection_hi"] - 1e-12).all()
+
+
+def test_the_table_keeps_a_given_level_order_and_refuses_other_levels():
+    order = [LEVELS[2], LEVELS[0], LEVELS[1]]
+    table = robustness_table(_results({}), levels=order)
+    assert list(table["fault"].unique()) == order
+    with pytest.raises(AnalysisError, match="not those of the results"):
+        robustness_table(_results({}), levels=LEVELS[:2])
+    with pytest.raises(AnalysisError, match="fault levels"):
+        robustness_table(_results({}).drop(columns="fault"))
+
+
+def test_the_figure_has_a_line_per_filter_over_the_levels_in_order_from_zero():
+    counts = {
+        ("hc-hc", "noise_sigma200", "lisic"): (3, 1),
+        ("fc-hc", "none", "passthrough"): (5, 2),
+    }
+    fig = fig_robustness(_results(counts), levels=LEVELS, kinds=KINDS)
+    axes = np.array(fig.axes[: 2 * 2]).reshape(2, 2)  # rows: disconnection, collision
+    for r, rate in enumerate(("disconnection", "collision")):
+        for c, setting in enumerate(("hc-hc", "fc-hc")):
+            ax = axes[r, c]
+            lines = {ln.get_gid(): ln for ln in ax.get_lines() if ln.get_gid()}
+            assert set(lines) == {f"{rate}|{setting}|passthrough", f"{rate}|{setting}|lisic"}
+            for i, key in enumerate(("passthrough", "lisic")):
+                line = lines[f"{rate}|{setting}|{key}"]
+                assert to_hex(line.get_color()) == to_hex(_CATEGORICAL[i])  # as figures.py
+                y = np.asarray(line.get_ydata(), float)
+                # none - noise joined; actuation (another kind) apart: a NaN gap before it
+                assert np.isnan(y).sum() == 1 and np.isnan(y[2])
+            assert ax.get_ylim()[0] == 0.0
+            assert "missions" in axes[0, c].get_title() and "10" in axes[0, c].get_title()
+            assert setting.upper() in axes[0, c].get_title()
+        assert "[fraction of missions]" in axes[r, 0].get_ylabel()
+        assert rate in axes[r, 0].get_ylabel()
+    ticks = [t.get_text().replace("\n", "") for t in axes[1, 0].get_xticklabels()]
+    assert ticks == LEVELS
+    assert "fault level" in axes[1, 0].get_xlabel()
+    hc_lisic = axes[0, 0].get_lines()
+    assert any(np.isclose(np.asarray(ln.get_ydata(), float), 0.3).any() for ln in hc_lisic)
+
+
+def test_a_level_sentence_reports_rates_intervals_and_the_one_sided_z_test():
+    counts = {("hc-hc", "noise_sigma200", "lisic"): (10, 0)}
+    table = robustness_table(_results(counts, n=50, settings=("hc-hc",)))
+    rows = level_comparisons(table, "none")
+    mine = rows[(rows["filter"] == "lisic") & (rows["fault"] == "noise_sigma200")]
+    sentence = level_sentence(mine, "without faults", alpha=0.05)
+    # independently: pooled z of 10/50 against 0/50, p-value of "higher under the fault"
+    pooled = 10 / 100
+    z = (10 / 50 - 0 / 50) / math.sqrt(pooled * (1 - pooled) * (1 / 50 + 1 / 50))
+    p = norm.sf(z)
+    assert proportions_ztest([10, 0], [50, 50], alternative="larger")[1] == pytest.approx(p)
+    lo, hi = proportion_confint(10, 50, method="wilson")
+    assert sentence.startswith("Under `noise_sigma200`, `lisic` disconnects in 20.0 % ")
+    assert f"[{100 * lo:.1f}, {100 * hi:.1f} %] of 50 missions" in sentence
+    assert "against 0.0 % [0.0, " in sentence and "without faults" in sentence
+    assert f"p = {p:.2g} < α = 0.05" in sentence
+    assert "collides in 0.0 %" in sentence and "no test: both proportions 0" in sentence
+    # the other direction is not significant: one-sided, p near 1
+    flipped = level_comparisons(table, "noise_sigma200")
+    back = flipped[(flipped["filter"] == "lisic") & (flipped["fault"] == "none")
+                   & (flipped["metric"] == "disconnection")].iloc[0]  # fmt: skip
+    assert back["p_higher"] == pytest.approx(1 - p)
+    with pytest.raises(AnalysisError, match="baseline fault level 'gnss'"):
+        level_comparisons(table, "gnss")
+
+
+FAULT_STUDY = """
+n_missions = 2
+n_agents = 4
+hours = 1.0
+settings = ["hc-hc"]
+filters = ["passthrough", "lisic"]
+[planner]
+dx = 10000.0
+scheme = "eno2"
+
+[[faults]]
+
+[[faults]]
+noise = { sigma = 200.0 }
+"""
+
+
+@pytest.fixture(scope="module")
+def fault_run(tmp_path_factory):
+    from safeswarm.experiment import load_spec, run_study
+
+    root = tmp_path_factory.mktemp("faults")
+    (root / "study.toml").write_text(FAULT_STUDY)
+    run_study(load_spec(root / "study.toml"), root / "run", progress=False)
+    return root / "run"
+
+
+def test_analyse_writes_the_robustness_report_of_a_fault_study(fault_run, tmp_path, capsys):
+    from safeswarm.cli import main
+    from safeswarm.experiment import Run
+
+    out = tmp_path / "report"
+    assert main(["analyse", str(fault_run), "--out", str(out), "--formats", "png"]) == 0
+    captured = capsys.readouterr()
+    assert "robustness report" in captured.err and "| `noise_sigma200` |" in captured.out
+    csv = pd.read_csv(out / "robustness.csv", keep_default_na=False)
+    expected = robustness_table(Run.open(fault_run).results)
+    assert list(csv["fault"]) == list(expected["fault"]) == ["none", "none", "noise_sigma200",
+                                                             "noise_sigma200"]  # fmt: skip
+    np.testing.assert_allclose(csv["disconnection_hi"], expected["disconnection_hi"])
+    assert (out / "figures" / "robustness.png").stat().st_size > 10_000
+    readme = (out / "README.md").read_text()
+    assert f"`safeswarm analyse {fault_run} --out {out} --formats png`" in readme
+    assert "| `noise_sigma200` | noise: sigma = 200.0 |" in readme
+    assert "| `none` | no faults |" in readme
+    assert "![" in readme and "(figures/robustness.png)" in readme
+    for key in ("passthrough", "lisic"):
+        assert f"Under `noise_sigma200`, `{key}` disconnects in" in readme
+    assert "without faults" in readme and not (out / "table1.md").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--compare", "lisic,passthrough"], "--compare: "),
+        (["--baseline", "gnss"], "baseline fault level 'gnss'"),
+        (["--alpha", "0.7"], "alpha must be in"),
+    ],
+)
+def test_analyse_refuses_options_that_a_fault_study_cannot_take(
+    fault_run, tmp_path, capsys, args, message
+):
+    from safeswarm.cli import main
+
+    argv = ["analyse", str(fault_run), "--out", str(tmp_path / "o"), "--no-figures", *args]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_the_baseline_can_be_another_level(fault_run, tmp_path):
+    from safeswarm.cli import main
+
+    out = tmp_path / "o"
+    argv = ["analyse", str(fault_run), "--out", str(out), "--no-figures", "--baseline",
+            "noise_sigma200"]  # fmt: skip
+    assert main(argv) == 0
+    readme = (out / "README.md").read_text()
+    assert "Under `none`, `lisic`" in readme and "under `noise_sigma200`" in readme
+    assert "--no-figures --baseline noise_sigma200`" in readme  # the command as typed
+    assert not (out / "figures").exists()
+    # without a command, the report states the one that regenerates it
+    path = write_robustness_report(fault_run, tmp_path / "p", baseline="noise_sigma200",
+                                   figures=False)  # fmt: skip
+    command = f"safeswarm analyse {fault_run} --out {tmp_path / 'p'} --alpha 0.05"
+    assert f"`{command} --baseline noise_sigma200 --no-figures`" in path.read_text()
