@@ -78,12 +78,15 @@ def import_graph() -> nx.DiGraph:
 
 
 GRAPH = import_graph()
+#: The ``safeswarm`` command: its entry point and the modules of its commands.
+CLI = tuple(sorted(m for m in GRAPH if m == "safeswarm.cli" or m.startswith("safeswarm.cli_")))
 
 
 def test_the_graph_sees_the_imports():
     assert GRAPH.has_edge("safeswarm.sim", "safeswarm.filters.base")
     assert GRAPH.has_edge("safeswarm.experiment.runner", "safeswarm.filters")
     assert GRAPH.number_of_edges() > 100
+    assert GRAPH.has_edge("safeswarm.cli", "safeswarm.cli_study")
 
 
 def test_no_module_imports_one_that_imports_it_back():
@@ -114,7 +117,10 @@ def _reachable(source_prefix: str) -> set[tuple[str, str]]:
         ("safeswarm.plotting", ("safeswarm.experiment", "analysis")),
         ("safeswarm.animation", ("safeswarm.experiment", "analysis")),
         ("safeswarm.faults", ("safeswarm.experiment", "analysis", "safeswarm.filters")),
-        ("safeswarm.experiment", ("analysis", "safeswarm.cli")),
+        ("safeswarm.experiment", ("analysis", *CLI)),
+        # reading sources knows no product: the readers build on it, not it on them
+        ("safeswarm.ocean.sources", ("safeswarm.ocean.readers", "safeswarm.ocean.cf_currents")),
+        ("safeswarm.ocean.source_checks", ("safeswarm.ocean.sources", "safeswarm.ocean.readers")),
     ],
 )
 def test_each_layer_imports_only_below_it(layer, forbidden):
@@ -124,3 +130,10 @@ def test_each_layer_imports_only_below_it(layer, forbidden):
         if any(b == f or b.startswith(f + ".") for f in forbidden)
     )
     assert not bad, f"{layer} reaches {bad[:10]}"
+
+
+def test_only_the_command_imports_the_modules_of_its_commands():
+    """``safeswarm.cli_*`` are parts of ``safeswarm.cli``: nothing else imports them."""
+    parts = [m for m in CLI if m != "safeswarm.cli"]
+    bad = sorted((a, b) for a, b in GRAPH.edges if b in parts and a not in CLI)
+    assert parts and not bad, f"outside the command: {bad}"

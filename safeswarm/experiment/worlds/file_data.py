@@ -30,7 +30,8 @@ from safeswarm.geo import LocalFrame
 from safeswarm.ocean.base import CurrentField
 from safeswarm.ocean.cf_currents import open_currents
 from safeswarm.ocean.grid import GridField
-from safeswarm.ocean.readers import _DECODE_ERRORS, OceanDataError
+from safeswarm.ocean.readers import OceanDataError
+from safeswarm.ocean.sources import _DECODE_ERRORS
 
 __all__ = ["FileHindcast", "expand", "issue_times", "open_lazily", "read_region"]
 
