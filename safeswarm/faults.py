@@ -6,16 +6,18 @@ from ``rng`` (a :class:`numpy.random.Generator`), so a mission's fault realisati
 by the generator's seed. :func:`safeswarm.sim.simulate` calls the state's hooks:
 
     observe(t, q)            positions the performance policy and the filter see  (noise)
+    delivered(t, q)          (N, N) bool: pairs whose messages got through         (links)
+    views(t, seen)           (N, N, 2): where each vessel believes each other is   (stale)
     failed(t)                (N,) bool: vessels whose thrust is 0 from t           (failure)
     applied(u_cmd)           thrust applied over the next RK4 sub-step             (actuation)
     advance(u_cmd, h)        the actuator's state one sub-step h later
 
-The faults of this module need no change of the filters: each filter still gets one
-:class:`~safeswarm.filters.Observation` of the whole fleet. A :class:`FaultSet` applies
-several faults together (at most one of each kind) in the fixed order of :data:`FAULTS`.
-Faults that give each vessel its own view (dropped links, stale positions) will add a hook
-of the same kind after ``observe`` (a per-vessel link mask and delayed positions handed to
-the filters), and a kind to :data:`FAULTS`; nothing here changes for them.
+``delivered`` and ``views`` are called once per control step, in that order, after
+``observe``; the simulator hands their results to the filters as
+:attr:`~safeswarm.filters.Observation.links` and :attr:`~safeswarm.filters.Observation.views`
+(None where no fault gives them: the fault-free observation). ``views`` is built from the
+history of the observed (noisy) positions. A :class:`FaultSet` applies several faults
+together (at most one of each kind) in the fixed order of :data:`FAULTS`.
 """
 
 from __future__ import annotations
@@ -38,7 +40,9 @@ __all__ = [
     "FaultRealisation",
     "FaultSet",
     "FaultState",
+    "LinkDrop",
     "PositionNoise",
+    "StalePositions",
     "VesselFailure",
     "fault_from_dict",
     "wrap_angle",
@@ -60,6 +64,16 @@ class FaultState:
 
     def failed(self, t: float) -> np.ndarray | None:
         """(N,) bool of vessels whose thruster has failed by t (None: no failures)."""
+        return None
+
+    def delivered(self, t: float, q: np.ndarray) -> np.ndarray | None:
+        """(N, N) bool: pairs whose messages got through at t, true positions ``q`` (None:
+        all). Called once per control step."""
+        return None
+
+    def views(self, t: float, seen: np.ndarray) -> np.ndarray | None:
+        """(N, N, 2) believed positions at t from the observed positions ``seen`` (None:
+        everyone sees ``seen``). Called once per control step."""
         return None
 
 
@@ -312,11 +326,166 @@ class Actuation(Fault):
         return ActuationState(self, n_agents)
 
 
-#: Fault kinds by name, in the order a :class:`FaultSet` applies them.
+class _LinkDropState(FaultState):
+    """Per-pair drop chains over the upper triangle (i < j) of the fleet's pairs."""
+
+    def __init__(self, fault: LinkDrop, n: int, rng: np.random.Generator, r_com: float) -> None:
+        self.p, self.rng, self.r_com, self.n = fault.p, rng, r_com, n
+        self.iu, self.ju = np.triu_indices(n, k=1)
+        self.a, self.b = fault.transition_probabilities()
+        self.bad: np.ndarray | None = None
+
+    def delivered(self, t: float, q: np.ndarray) -> np.ndarray:
+        m = self.iu.size
+        if self.b is None:  # independent drops
+            self.bad = self.rng.random(m) < self.p
+        elif self.bad is None:  # the chain starts in its stationary distribution
+            self.bad = self.rng.random(m) < self.p
+        else:
+            draw = self.rng.random(m)
+            self.bad = np.where(self.bad, draw >= self.b, draw < self.a)
+        d = np.hypot(*(q[self.iu] - q[self.ju]).T)
+        dropped = self.bad & (d < self.r_com)
+        links = np.ones((self.n, self.n), dtype=bool)
+        links[self.iu[dropped], self.ju[dropped]] = False
+        links[self.ju[dropped], self.iu[dropped]] = False
+        np.fill_diagonal(links, False)
+        return links
+
+
+@dataclass(frozen=True)
+class LinkDrop(Fault):
+    """Dropped links: each pair within R_com is delivered or dropped at every control step.
+
+    A dropped pair is not seen by the filters that step: neither end knows the other's
+    position (:attr:`~safeswarm.filters.Observation.links` False for it). Pairs beyond R_com
+    are not affected (they are seen, as in the fault-free model, where the filters know
+    every position), so ``p = 0`` is the fault-free observation. Range is judged on the
+    true positions (the radio's). Every pair (i < j) carries its own drop process,
+    symmetric (i and j lose the same messages), drawn at every step whatever the range:
+
+    - ``burst_mean`` None: independent drops, P(dropped) = p at every step;
+    - ``burst_mean`` L [steps]: a Gilbert-Elliott chain, good -> bad with probability a,
+      bad -> good with b = 1 / L, dropped while bad, so bursts last L steps on average
+      (geometric), a = p b / (1 - p) makes the stationary drop probability
+      a / (a + b) = p, and the chain starts in that stationary distribution. Needs
+      L >= 1 and a <= 1, i.e. p <= L / (L + 1).
+
+    Parameters
+    ----------
+    p : float
+        Stationary drop probability of an in-range pair per step, in [0, 1].
+    burst_mean : float or None
+        Mean burst length L [control steps], >= 1 (None: independent drops).
+    """
+
+    kind: ClassVar[str] = "links"
+    p: float = 0.1
+    burst_mean: float | None = None
+
+    def __post_init__(self) -> None:
+        p = _number(self.p, "p")
+        if p > 1.0:
+            raise ValueError(f"p: must be in [0, 1], got {p!r}")
+        object.__setattr__(self, "p", p)
+        if self.burst_mean is not None:
+            length = _number(self.burst_mean, "burst_mean", low=1.0)
+            object.__setattr__(self, "burst_mean", length)
+            if p > length / (length + 1.0):
+                raise ValueError(
+                    f"p: a drop probability {p:g} needs bursts longer than "
+                    f"p / (1 - p) = {p / (1.0 - p) if p < 1 else math.inf:g} steps "
+                    f"(burst_mean = {length:g}): a = p b / (1 - p) must be <= 1"
+                )
+
+    def transition_probabilities(self) -> tuple[float | None, float | None]:
+        """(a, b): good -> bad and bad -> good per step (None, None for independent drops)."""
+        if self.burst_mean is None:
+            return None, None
+        b = 1.0 / self.burst_mean
+        return self.p * b / (1.0 - self.p) if self.p < 1.0 else 1.0, b
+
+    @property
+    def label(self) -> str:
+        parts = [f"links_p{self.p:g}"]
+        if self.burst_mean is not None:
+            parts.append(f"burst{self.burst_mean:g}")
+        return "_".join(parts)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: v for k, v in super().to_dict().items() if v is not None}
+
+    def start(
+        self,
+        n_agents: int,
+        rng: np.random.Generator,
+        t0: float,
+        t_end: float,
+        r_com: float | None = None,
+    ) -> FaultState:
+        """The drop chains; ``r_com`` [m] is the fleet's communication radius (required)."""
+        if r_com is None:
+            raise ValueError("LinkDrop.start: r_com (the fleet's R_com) is required")
+        return _LinkDropState(self, n_agents, rng, float(r_com))
+
+
+class _StaleState(FaultState):
+    def __init__(self, k: int) -> None:
+        self.k = k
+        self.history: list[np.ndarray] = []
+
+    def views(self, t: float, seen: np.ndarray) -> np.ndarray:
+        self.history.append(np.array(seen, dtype=float))
+        if len(self.history) > self.k + 1:
+            self.history.pop(0)
+        old = self.history[0]  # k steps back, or the first step (t0) while fewer exist
+        n = seen.shape[0]
+        views = np.broadcast_to(old, (n, n, 2)).copy()
+        idx = np.arange(n)
+        views[idx, idx] = seen
+        return views
+
+
+@dataclass(frozen=True)
+class StalePositions(Fault):
+    """Stale positions: each vessel knows its own position now and the others' from k
+    control steps before,
+
+        views[i, j] = q~_j(t_{max(m - k, 0)}),  views[i, i] = q~_i(t_m)
+
+    at step m, with q~ the observed positions (after noise, if any), clamped at t0. All
+    vessels receive the same delayed message of vessel j. The performance policy still
+    sees the current positions (each vessel plans on its own GNSS).
+
+    Parameters
+    ----------
+    k : int
+        Delay [control steps], >= 0 (0: current positions, through the views path).
+    """
+
+    kind: ClassVar[str] = "stale"
+    k: int = 1
+
+    def __post_init__(self) -> None:
+        if isinstance(self.k, bool) or not isinstance(self.k, int) or self.k < 0:
+            raise ValueError(f"k: expected an integer number of steps >= 0, got {self.k!r}")
+
+    @property
+    def label(self) -> str:
+        return f"stale_k{self.k}"
+
+    def start(self, n_agents: int, rng: np.random.Generator, t0: float, t_end: float) -> FaultState:
+        return _StaleState(self.k)
+
+
+#: Fault kinds by name, in the order a :class:`FaultSet` applies them (new kinds go last,
+#: so that the random stream of each kind, by its place here, stays the same).
 FAULTS: dict[str, type[Fault]] = {
     "noise": PositionNoise,
     "failure": VesselFailure,
     "actuation": Actuation,
+    "links": LinkDrop,
+    "stale": StalePositions,
 }
 
 
@@ -336,7 +505,8 @@ class FaultRealisation:
     """A started :class:`FaultSet`: the states' hooks combined in the set's order.
 
     ``observe`` applies every state's in turn; ``failed(t, n)`` is the union of the
-    failures; ``actuator`` is the set's :class:`ActuationState` (None without actuation).
+    failures; ``delivered`` and ``views`` are those of the one state that gives them (None
+    without); ``actuator`` is the set's :class:`ActuationState` (None without actuation).
     """
 
     def __init__(self, states: list[FaultState]) -> None:
@@ -347,6 +517,24 @@ class FaultRealisation:
         for state in self.states:
             q = state.observe(t, q)
         return q
+
+    def delivered(self, t: float, q: np.ndarray) -> np.ndarray | None:
+        out = None
+        for state in self.states:
+            links = state.delivered(t, q)
+            if links is not None:
+                out = links if out is None else out & links
+        return out
+
+    def views(self, t: float, seen: np.ndarray) -> np.ndarray | None:
+        out = None
+        for state in self.states:
+            views = state.views(t, seen)
+            if views is not None:
+                if out is not None:
+                    raise ValueError("faults: two faults give views")
+                out = views
+        return out
 
     def failed(self, t: float, n: int) -> np.ndarray:
         out = np.zeros(n, dtype=bool)
@@ -399,12 +587,23 @@ class FaultSet:
         return cls(tuple(fault_from_dict(kind, dict(params)) for kind, params in d.items()))
 
     def start(
-        self, n_agents: int, rng: np.random.Generator, t0: float, t_end: float
+        self,
+        n_agents: int,
+        rng: np.random.Generator,
+        t0: float,
+        t_end: float,
+        r_com: float | None = None,
     ) -> FaultRealisation:
         """The set's per-mission state; one child stream of ``rng`` per fault kind (by its
-        place in :data:`FAULTS`, so a fault's draws do not depend on the other faults)."""
+        place in :data:`FAULTS`, so a fault's draws do not depend on the other faults).
+        ``r_com`` [m], the fleet's communication radius, is needed by :class:`LinkDrop`."""
         streams = rng.spawn(len(FAULTS))
         order = list(FAULTS)
-        return FaultRealisation(
-            [f.start(n_agents, streams[order.index(f.kind)], t0, t_end) for f in self.faults]
-        )
+        states = []
+        for f in self.faults:
+            stream = streams[order.index(f.kind)]
+            if isinstance(f, LinkDrop):
+                states.append(f.start(n_agents, stream, t0, t_end, r_com=r_com))
+            else:
+                states.append(f.start(n_agents, stream, t0, t_end))
+        return FaultRealisation(states)

@@ -110,6 +110,54 @@ class PairPotential:
             raise ValueError("sigma: must be a C-contiguous bool array (it is updated in place)")
         return self._kernel(q, sigma, update=True)
 
+    def seen_gradient(
+        self,
+        own: np.ndarray,
+        views: np.ndarray,
+        seen: np.ndarray,
+        sigma: np.ndarray,
+        update: bool = True,
+    ) -> np.ndarray:
+        """Each vessel's tension gradient over the pairs it sees, at the positions it believes.
+
+        With q_i = ``own[i]`` and v_ij = ``views[i, j]`` (where i believes j is):
+
+            g_i = sum_{j : seen_ij} psi'(|q_i - v_ij|; sigma_ij) (q_i - v_ij) / |q_i - v_ij|
+
+        (a pair at distance 0 contributes nothing, as in :meth:`tension_gradient`). With
+        ``update`` the hysteresis (paper Eq. 8) first moves vessel i's edges IN PLACE on what
+        it sees, sigma_ij <- [d_ij < R] if sigma_ij else [d_ij < R - eps] with
+        d_ij = |q_i - v_ij|, for the seen pairs only: an unseen pair keeps its edge. Row i
+        of ``sigma`` is vessel i's own record, so with views that differ per vessel
+        (d_ij != d_ji) the edges may become asymmetric. With views equal to ``own`` for all
+        and every pair seen this is :meth:`update_edges_and_gradient` (up to the order of
+        summation). Vectorised over the N^2 pairs (numpy).
+
+        Parameters
+        ----------
+        own : array (N, 2)
+            Each vessel's own position [m].
+        views : array (N, N, 2)
+            Believed positions [m]; the diagonal is not read.
+        seen : array (N, N) of bool
+            The pairs i sees (the diagonal is ignored).
+        sigma : array (N, N) of bool
+            The edges; updated in place when ``update``.
+        """
+        n = own.shape[0]
+        diff = own[:, None, :] - views  # (N, N, 2)
+        dist = np.hypot(diff[..., 0], diff[..., 1])
+        mask = np.array(seen, dtype=bool)
+        np.fill_diagonal(mask, False)
+        if update:
+            r_m, e_m = self.params.r_com, self.params.epsilon
+            linked = np.where(sigma, dist < r_m, dist < r_m - e_m)
+            sigma[mask] = linked[mask]
+        mask &= dist > 0.0
+        dpsi = np.where(mask, self.derivative(dist, sigma), 0.0)
+        scale = np.divide(dpsi, dist, out=np.zeros((n, n)), where=mask)
+        return np.einsum("ij,ijk->ik", scale, diff)
+
     def _kernel(self, q: np.ndarray, sigma: np.ndarray, update: bool) -> np.ndarray:
         clip = 0.0 if self.clip_distance is None else self.clip_distance / self.length_scale
         return _pair_kernel(

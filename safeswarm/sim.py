@@ -12,9 +12,11 @@ and the mission in its attributes; :mod:`safeswarm.trajectory` also writes it as
 trajectory file and reads it back.
 
 Faults (:mod:`safeswarm.faults`) act between the world and the controllers: observation
-noise on the positions the policy and the filter see, thruster failures (u_i = 0 after the
-filter), actuator dynamics (the applied thrust follows the command per RK4 sub-step). Without
-faults the loop is the one above, number for number.
+noise on the positions the policy and the filter see, dropped links and stale positions
+(the filter's :class:`~safeswarm.filters.Observation` carries ``links`` and ``views``; the
+policy sees the observed positions), thruster failures (u_i = 0 after the filter), actuator
+dynamics (the applied thrust follows the command per RK4 sub-step). Without faults the loop
+is the one above, number for number.
 """
 
 from __future__ import annotations
@@ -146,6 +148,8 @@ def _fault_records(faults: FaultSet, nt: int, n: int) -> dict[str, np.ndarray]:
         rec["failed"] = np.zeros((nt, n), dtype=bool)
     if faults.kind("actuation") is not None:
         rec["u_applied"] = np.empty((nt, n, 2))
+    if faults.kind("links") is not None:
+        rec["dropped_links"] = np.zeros(nt, dtype=np.int64)
     return rec
 
 
@@ -157,15 +161,20 @@ def _record_faults(
     failed: np.ndarray,
     u: np.ndarray,
     off: np.ndarray,
+    links: np.ndarray | None = None,
 ) -> None:
     """Step k of :func:`_fault_records`' arrays: the positions seen, the failed vessels, the
-    actuator's output under the command ``u`` (0 for the vessels ``off``)."""
+    actuator's output under the command ``u`` (0 for the vessels ``off``), the number of
+    pairs dropped (the False pairs i < j of ``links``: all are within R_com)."""
     if "observed_position" in rec:
         rec["observed_position"][k] = seen
     if "failed" in rec:
         rec["failed"][k] = failed
     if "u_applied" in rec:
         rec["u_applied"][k] = np.where(off[:, None], 0.0, state.actuator.applied(u))
+    if "dropped_links" in rec:
+        n = links.shape[0]
+        rec["dropped_links"][k] = (n * (n - 1) - int(np.count_nonzero(links))) // 2
 
 
 def simulate(
@@ -212,9 +221,13 @@ def simulate(
         See :func:`~safeswarm.trajectory.trajectory_dataset`. Recorded instants
         t_k = t0 + k dt for k = 0..ceil(T / dt) (the last one clamped to t0 + T), controls
         included. With faults: ``position`` stays the true positions; noise adds
-        ``observed_position`` (what the controllers saw), failures ``failed`` (time, agent)
-        and actuation ``u_applied`` (the actuator's output at t_k); ``attrs["faults"]`` is
-        :meth:`FaultSet.to_dict` as JSON.
+        ``observed_position`` (what the controllers saw), failures ``failed`` (time, agent),
+        actuation ``u_applied`` (the actuator's output at t_k) and dropped links
+        ``dropped_links`` (time,): the number of in-range pairs dropped at t_k (the mask
+        itself is not kept: it is O(N^2) per step and redrawn from the seed); stale
+        positions add nothing (the views are ``observed_position`` k steps back, or
+        ``position`` without noise); ``attrs["faults"]`` is :meth:`FaultSet.to_dict` as
+        JSON.
     """
     if not isinstance(policy, PerformancePolicy):
         raise TypeError(
@@ -263,16 +276,24 @@ def simulate(
     if faults:
         if fault_rng is None:
             raise ValueError("fault_rng: faults need a numpy Generator for their draws")
-        state = faults.start(n, fault_rng, mission.t0, t_end)
+        state = faults.start(n, fault_rng, mission.t0, t_end, r_com=params.r_com)
         rec.update(_fault_records(faults, n_steps + 1, n))
 
     for k, t in enumerate(times):
         t = float(t)
-        seen = q if state is None else state.observe(t, q)
+        links = views = None
+        if state is None:
+            seen = q
+        else:
+            seen = state.observe(t, q)
+            links = state.delivered(t, q)
+            views = state.views(t, seen)
         if k == 0:
-            safety.reset(Observation(t=mission.t0, positions=seen.copy(), forecast=forecast))
+            safety.reset(Observation(t=mission.t0, positions=seen.copy(), forecast=forecast,
+                                     links=links, views=views))  # fmt: skip
         u_perf = _check_controls(f"policy {policy_name}", policy(t, seen.copy()), n, u_max, t)
-        out = safety(Observation(t=t, positions=seen.copy(), forecast=forecast), u_perf)
+        obs = Observation(t=t, positions=seen.copy(), forecast=forecast, links=links, views=views)
+        out = safety(obs, u_perf)
         u = _check_controls(f"filter {safety.name}", out.u, n, u_max, t)
         u = np.where(stranded[:, None], 0.0, u)
         off = stranded
@@ -280,7 +301,7 @@ def simulate(
             failed = state.failed(t, n)
             off = stranded | failed
             u = np.where(off[:, None], 0.0, u)
-            _record_faults(rec, k, state, seen, failed, u, off)
+            _record_faults(rec, k, state, seen, failed, u, off, links)
         rec["position"][k] = q
         rec["u_perf"][k] = u_perf
         rec["u"][k] = u

@@ -54,6 +54,7 @@ _ATTRS: dict[str, dict[str, str]] = {
         "long_name": "vessel position seen by the controllers (with the position noise)",
     },
     "failed": {"long_name": "vessel thruster failed"},
+    "dropped_links": {"units": "1", "long_name": "number of pairs within R_com dropped"},
     "u_applied": {
         "units": "m s-1",
         "long_name": "vessel velocity through the water delivered by the actuator at t",
@@ -64,6 +65,7 @@ _FAULT_DIMS: dict[str, tuple[str, ...]] = {
     "observed_position": ("time", "agent", "component"),
     "failed": ("time", "agent"),
     "u_applied": ("time", "agent", "component"),
+    "dropped_links": ("time",),
 }
 
 
@@ -87,6 +89,7 @@ def trajectory_dataset(
     observed_position: np.ndarray | None = None,
     failed: np.ndarray | None = None,
     u_applied: np.ndarray | None = None,
+    dropped_links: np.ndarray | None = None,
     faults: str | None = None,
 ) -> xr.Dataset:
     """Build a trajectory Dataset from arrays (the simulator's output format).
@@ -99,7 +102,8 @@ def trajectory_dataset(
     zeros (status ok, not stranded), which lets tests build trajectories by hand. A filter
     with named ``modes`` adds ``mode`` (time, agent) int8, indices into the space-separated
     names of its ``flag_meanings`` attribute. A simulation with faults adds those of
-    ``observed_position``, ``failed`` (bool) and ``u_applied`` it is given, and the
+    ``observed_position``, ``failed`` (bool), ``u_applied`` and ``dropped_links`` (time,
+    int64) it is given, and the
     attribute ``faults`` (JSON of :meth:`safeswarm.faults.FaultSet.to_dict`).
     """
     times = np.asarray(times, dtype=float)
@@ -162,10 +166,12 @@ def trajectory_dataset(
                 "flag_meanings": " ".join(modes),
             },
         )
-    given = {"observed_position": observed_position, "failed": failed, "u_applied": u_applied}
+    given = {"observed_position": observed_position, "failed": failed, "u_applied": u_applied,
+             "dropped_links": dropped_links}  # fmt: skip
+    dtypes = {"failed": bool, "dropped_links": np.int64}
     for name, values in given.items():
         if values is not None:
-            values = np.asarray(values, bool if name == "failed" else float)
+            values = np.asarray(values, dtypes.get(name, float))
             ds[name] = (_FAULT_DIMS[name], values, _ATTRS[name])
     if faults is not None:
         ds.attrs["faults"] = faults

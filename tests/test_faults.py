@@ -8,18 +8,35 @@ import control
 import numpy as np
 import pytest
 import xarray as xr
+from scipy.special import expit
 
 import safeswarm as ss
 from safeswarm.faults import (
     Actuation,
     FaultSet,
+    LinkDrop,
     PositionNoise,
+    StalePositions,
     VesselFailure,
     wrap_angle,
 )
-from safeswarm.filters import FilterOutput, FilterStatus, Passthrough, SafetyFilter
+from safeswarm.filters import (
+    LISIC,
+    FilterOutput,
+    FilterStatus,
+    Observation,
+    Passthrough,
+    ReactiveConnectivity,
+    SafetyFilter,
+)
+from safeswarm.filters.base import check_inputs
+from safeswarm.filters.cbf import CBFQP
+from safeswarm.filters.mpc import MPCFilter
+from safeswarm.filters.optimising import coordinator_positions
+from safeswarm.graph import initial_edges
 from safeswarm.ocean import DoubleGyre, UniformFlow
 from safeswarm.policies import FunctionPolicy, StraightToTarget
+from safeswarm.potential import PairPotential
 from safeswarm.trajectory import read_trajectory, write_trajectory
 
 PARAMS = ss.SwarmParams()
@@ -257,6 +274,10 @@ def test_a_trajectory_with_faults_round_trips_through_its_cf_file(tmp_path):
     back = read_trajectory(write_trajectory(traj, tmp_path / "t.nc"))
     xr.testing.assert_identical(back, traj)
     assert back["failed"].dtype == bool and json.loads(back.attrs["faults"])["noise"]
+    traj = _run((LinkDrop(0.5, 2.0), StalePositions(2)), starts=_close_starts())
+    back = read_trajectory(write_trajectory(traj, tmp_path / "links.nc"))
+    xr.testing.assert_identical(back, traj)
+    assert back["dropped_links"].dtype == np.int64 and back["dropped_links"].values.sum() > 0
 
 
 # --- the study dimension -------------------------------------------------------------------
@@ -378,3 +399,336 @@ def test_a_failure_of_a_vessel_outside_the_fleet_is_refused_before_any_work():
     spec = spec_from_dict({"n_agents": 4, "faults": [{"failure": {"vessels": [4]}}]})
     with pytest.raises(StudyError, match=r"failure\.vessels"):
         check_study(spec)
+
+
+# ---- dropped links and stale positions (the faults the filters see) ------------------------
+
+STILL = UniformFlow(0.0, 0.0)
+
+
+class Probe(SafetyFilter):
+    """Passthrough that keeps every Observation it was given (links and views included)."""
+
+    name = "probe"
+
+    def __init__(self):
+        self.obs = []
+
+    def reset(self, obs):
+        self.obs = []
+
+    def __call__(self, obs, u_perf):
+        check_inputs(obs, u_perf, None, self.name, handles=("links", "views"))
+        self.obs.append(obs)
+        n = u_perf.shape[0]
+        return FilterOutput(u=u_perf.copy(), weight=np.zeros(n),
+                            status=np.zeros(n, np.int8))  # fmt: skip
+
+
+def _close_starts(n=6, seed=1):
+    return np.random.default_rng(seed).uniform([60e3, 40e3], [72e3, 52e3], (n, 2))
+
+
+def test_a_dropped_link_is_not_seen_and_out_of_range_pairs_are_untouched():
+    starts = _close_starts()
+    starts[0] = [20e3, 20e3]  # far from the others: its pairs are out of range
+    probe = Probe()
+    traj = _run([LinkDrop(p=1.0)], safety=probe, policy=FunctionPolicy(lambda t, q: 0 * q),
+                starts=starts, field=STILL, hours=1.0)  # fmt: skip
+    q = traj.position.values
+    for k, obs in enumerate(probe.obs):
+        d = np.hypot(*(q[k][:, None] - q[k][None]).transpose(2, 0, 1))
+        in_range = (d < PARAMS.r_com) & ~np.eye(len(starts), dtype=bool)
+        assert np.array_equal(obs.links, ~in_range & ~np.eye(len(starts), dtype=bool))
+        assert obs.views is None
+        assert traj.dropped_links.values[k] == np.triu(in_range).sum() > 0
+    assert traj.dropped_links.dtype == np.int64
+
+
+def _chain(fault, n_pairs_side=40, steps=600, seed=3):
+    state = FaultSet((fault,)).start(n_pairs_side, np.random.default_rng(seed), 0.0, 1.0,
+                                     r_com=PARAMS.r_com)  # fmt: skip
+    q = np.zeros((n_pairs_side, 2))  # every pair in range
+    iu, ju = np.triu_indices(n_pairs_side, 1)
+    return np.array([~state.delivered(0.0, q)[iu, ju] for _ in range(steps)])  # (T, P)
+
+
+def _burst_lengths(drops):
+    """Lengths of the runs of True in each column, leaving out runs cut by either end."""
+    padded = np.pad(drops.astype(np.int8), ((1, 1), (0, 0)))
+    edges = np.diff(padded, axis=0)
+    out = []
+    for p in range(drops.shape[1]):
+        starts, ends = np.flatnonzero(edges[:, p] == 1), np.flatnonzero(edges[:, p] == -1)
+        keep = (starts > 0) & (ends < drops.shape[0])
+        out.extend(ends[keep] - starts[keep])
+    return np.array(out)
+
+
+@pytest.mark.parametrize(("p", "length"), [(0.2, 5.0), (0.5, 3.0), (0.1, 1.5)])
+def test_the_markov_chain_drops_at_rate_p_in_bursts_of_mean_length_L(p, length):
+    drops = _chain(LinkDrop(p=p, burst_mean=length))
+    n = drops.size
+    # the chain's drops are correlated over a burst: the rate's standard error grows by
+    # about sqrt(2 L); 5 such errors
+    assert drops.mean() == pytest.approx(p, abs=5 * math.sqrt(p * (1 - p) * 2 * length / n))
+    assert drops[0].mean() == pytest.approx(p, abs=5 * math.sqrt(p * (1 - p) / drops.shape[1]))
+    bursts = _burst_lengths(drops)
+    # geometric with mean L, sd sqrt(L (L - 1)) <= L
+    assert bursts.mean() == pytest.approx(length, abs=5 * length / math.sqrt(bursts.size))
+    a, b = LinkDrop(p=p, burst_mean=length).transition_probabilities()
+    assert b == 1 / length and a / (a + b) == pytest.approx(p, rel=1e-12)
+
+
+def test_independent_drops_have_rate_p_and_no_memory():
+    p = 0.3
+    drops = _chain(LinkDrop(p=p), steps=300)
+    assert drops.mean() == pytest.approx(p, abs=5 * math.sqrt(p * (1 - p) / drops.size))
+    x = drops.astype(float) - drops.mean()
+    lag1 = np.mean(x[1:] * x[:-1]) / np.mean(x * x)
+    assert abs(lag1) < 5 / math.sqrt(drops.size)
+    assert _burst_lengths(drops).mean() == pytest.approx(1 / (1 - p), rel=0.05)
+
+
+def test_link_drop_parameters_are_checked_and_labelled():
+    with pytest.raises(ValueError, match="burst_mean"):
+        LinkDrop(p=0.9, burst_mean=2.0)  # a = p b / (1 - p) > 1
+    with pytest.raises(ValueError, match="p: must be in"):
+        LinkDrop(p=1.5)
+    with pytest.raises(ValueError, match="burst_mean"):
+        LinkDrop(p=0.1, burst_mean=0.5)
+    with pytest.raises(ValueError, match="k: expected"):
+        StalePositions(k=-1)
+    assert LinkDrop(0.2, 5).label == "links_p0.2_burst5"
+    assert LinkDrop(0.2).to_dict() == {"p": 0.2}
+    s = FaultSet((StalePositions(3), LinkDrop(0.2, 5), PositionNoise(5.0)))
+    assert [f.kind for f in s.faults] == ["noise", "links", "stale"]
+    assert FaultSet.from_dict(s.to_dict()) == s and s.label.endswith("stale_k3")
+
+
+def test_stale_views_are_the_observed_positions_k_steps_back_clamped_at_t0():
+    k = 3
+    for faults in ([StalePositions(k)], [StalePositions(k), PositionNoise(20.0)]):
+        probe = Probe()
+        traj = _run(faults, safety=probe, hours=4.0)
+        seen = (traj.observed_position if "observed_position" in traj else traj.position).values
+        n = seen.shape[1]
+        assert len(probe.obs) == seen.shape[0] > k + 1
+        for m, obs in enumerate(probe.obs):
+            old = seen[max(m - k, 0)]
+            assert obs.links is None
+            np.testing.assert_array_equal(obs.positions, seen[m])
+            np.testing.assert_array_equal(obs.views[np.arange(n), np.arange(n)], seen[m])
+            off = ~np.eye(n, dtype=bool)
+            np.testing.assert_array_equal(obs.views[off], np.broadcast_to(old, (n, n, 2))[off])
+
+
+def test_links_and_stale_compose_and_the_faults_parse_from_a_spec():
+    from safeswarm.experiment.spec import spec_from_dict
+
+    spec = spec_from_dict({"faults": [{"links": {"p": 0.2, "burst_mean": 5}, "stale": {"k": 3}}]})
+    level = spec.faults[0]
+    assert level.faults.kind("links") == LinkDrop(0.2, 5.0)
+    assert level.faults.kind("stale") == StalePositions(3)
+    probe = Probe()
+    _run(level.faults.faults, safety=probe, starts=_close_starts(), hours=2.0)
+    obs = probe.obs[-1]
+    assert obs.links is not None and obs.views is not None
+
+
+def _brute_gradient(pot, own, views, seen, sigma):
+    n = own.shape[0]
+    g = np.zeros((n, 2))
+    for i in range(n):
+        for j in range(n):
+            if i == j or not seen[i, j]:
+                continue
+            r = own[i] - views[i, j]
+            d = math.hypot(*r)
+            if d == 0:
+                continue
+            g[i] += pot.derivative(np.array(d), np.array(sigma[i, j])) * r / d
+    return g
+
+
+def test_seen_gradient_is_the_brute_force_sum_over_seen_pairs_and_the_kernel_without_faults():
+    rng = np.random.default_rng(5)
+    pot = PairPotential(PARAMS)
+    q = _close_starts(7)
+    sigma = initial_edges(q, PARAMS.r_com)
+    # every pair seen at the true positions: the fused kernel
+    s1, s2 = sigma.copy(), np.ascontiguousarray(sigma.copy())
+    g = pot.seen_gradient(q, np.broadcast_to(q, (7, 7, 2)), np.ones((7, 7), bool), s1)
+    np.testing.assert_allclose(g, pot.update_edges_and_gradient(q, s2), rtol=1e-12, atol=1e-12)
+    assert np.array_equal(s1, s2)
+    # views that differ per vessel and a random seen mask
+    views = q[None] + rng.normal(0, 800.0, (7, 7, 2))
+    seen = rng.random((7, 7)) < 0.6
+    seen = seen & seen.T
+    before = sigma.copy()
+    g = pot.seen_gradient(q, views, seen, sigma, update=False)
+    np.testing.assert_allclose(g, _brute_gradient(pot, q, views, seen, sigma), rtol=1e-12)
+    assert np.array_equal(sigma, before)
+
+
+def test_lisic_with_the_only_link_dropped_is_a_lone_vessel():
+    q = np.array([[0.0, 0.0], [5000.0, 0.0]])
+    u_perf = np.array([[0.05, 0.0], [0.0, 0.05]])
+    f = LISIC(PARAMS)
+    f.reset(Observation(0.0, q))
+    out = f(Observation(0.0, q, links=np.zeros((2, 2), bool)), u_perf)
+    np.testing.assert_array_equal(out.info.grad_norm, 0.0)
+    c1 = expit(-PARAMS.rho)
+    np.testing.assert_allclose(out.u, (1 - c1) * u_perf, rtol=1e-15)
+    # the unseen pair keeps its edge
+    assert f.edges[0, 1] and f.edges[1, 0]
+    # with the link delivered, the tension acts again (and equals the fault-free filter)
+    g = LISIC(PARAMS)
+    g.reset(Observation(0.0, q))
+    f_out = f(Observation(0.0, q, links=~np.eye(2, dtype=bool)), u_perf)
+    np.testing.assert_allclose(f_out.u, g(Observation(0.0, q), u_perf).u, rtol=1e-12)
+
+
+def test_lisic_with_stale_views_uses_the_believed_positions():
+    q = _close_starts(5)
+    old = q + np.random.default_rng(2).normal(0, 500.0, q.shape)
+    views = np.broadcast_to(old, (5, 5, 2)).copy()
+    views[np.arange(5), np.arange(5)] = q
+    u_perf = np.zeros((5, 2))
+    f = LISIC(PARAMS)
+    f.reset(Observation(0.0, q))
+    out = f(Observation(0.0, q, views=views), u_perf)
+    sigma = initial_edges(q, PARAMS.r_com)
+    pot = PairPotential(PARAMS)
+    sigma_new = sigma.copy()
+    pot.seen_gradient(q, views, np.ones((5, 5), bool), sigma_new)
+    g = _brute_gradient(pot, q, views, np.ones((5, 5), bool), sigma_new)
+    np.testing.assert_allclose(out.info.grad_norm, np.hypot(g[:, 0], g[:, 1]), rtol=1e-12)
+
+
+def test_rc_takes_the_nearest_seen_vessels_at_their_viewed_positions():
+    q = np.array([[0.0, 0.0], [1000.0, 0.0], [2000.0, 0.0], [3500.0, 0.0], [8000.0, 0.0]])
+    u = np.zeros((5, 2))
+    f = ReactiveConnectivity(PARAMS)
+    assert f(Observation(0.0, q), u).info.neighbours[0].tolist() == [1, 2]
+    links = ~np.eye(5, dtype=bool)
+    links[0, 1] = links[1, 0] = False
+    assert f(Observation(0.0, q, links=links), u).info.neighbours[0].tolist() == [2, 3]
+    views = np.broadcast_to(q, (5, 5, 2)).copy()
+    views[0, 4] = [1500.0, 0.0]  # vessel 0 believes 4 is near
+    out = f(Observation(0.0, q, links=links, views=views), u)
+    assert out.info.neighbours[0].tolist() == [4, 2]
+    # the same as RC on the believed fleet of vessel 0 (its row only), without the pair (0, 1)
+    alone = np.delete(views[0], 1, axis=0)
+    ref = f(Observation(0.0, alone), np.zeros((4, 2)))
+    np.testing.assert_array_equal(out.u[0], ref.u[0])
+    assert out.mode[0] == ref.mode[0]
+    # a vessel that sees nobody goes to its goal
+    none = np.zeros((5, 5), bool)
+    u_perf = np.full((5, 2), 0.03)
+    out = f(Observation(0.0, q, links=none), u_perf)
+    assert np.all(out.mode == 0) and np.array_equal(out.u, u_perf)
+    assert np.all(out.info.neighbours == -1)
+
+
+def test_rc_without_faults_through_the_fault_path_is_the_same():
+    q = _close_starts(8)
+    u_perf = np.random.default_rng(0).uniform(-0.05, 0.05, (8, 2))
+    f = ReactiveConnectivity(PARAMS)
+    a = f(Observation(0.0, q), u_perf)
+    b = f(Observation(0.0, q, links=~np.eye(8, dtype=bool)), u_perf)
+    np.testing.assert_array_equal(a.u, b.u)
+    np.testing.assert_array_equal(a.mode, b.mode)
+
+
+def _apart():
+    """Two vessels near R_com asked to move apart: the connectivity row binds."""
+    q = np.array([[0.0, 0.0], [8450.0, 0.0]])
+    return q, np.array([[-0.1, 0.0], [0.1, 0.0]])
+
+
+@pytest.mark.parametrize(
+    "make",
+    [lambda: CBFQP(PARAMS), lambda: CBFQP(PARAMS, prune=False),
+     lambda: CBFQP(PARAMS, skip_inactive=False), lambda: CBFQP(PARAMS, edges="all"),
+     lambda: MPCFilter(PARAMS), lambda: MPCFilter(PARAMS, prune=False)],
+)  # fmt: skip
+def test_optimising_filters_protect_only_delivered_links(make):
+    q, u_perf = _apart()
+    f = make()
+    f.reset(Observation(0.0, q, STILL))
+    held = f(Observation(0.0, q, STILL), u_perf).u
+    assert held[1, 0] - held[0, 0] < 0.1  # the pair is held together
+    f = make()
+    f.reset(Observation(0.0, q, STILL))
+    out = f(Observation(0.0, q, STILL, links=np.zeros((2, 2), bool)), u_perf)
+    np.testing.assert_allclose(out.u, clip_speed_polygon(f, u_perf), atol=1e-6)
+
+
+def clip_speed_polygon(f, u):
+    from safeswarm.filters.barriers import polygon_projection
+
+    return polygon_projection(u, f.normals, PARAMS.u_max_array(len(u)) * f.apothem)[0]
+
+
+def test_cbf_connectivity_rows_are_on_the_delivered_spanning_tree_only():
+    q = np.array([[0.0, 0.0], [8450.0, 0.0], [16900.0, 0.0]])
+    f = CBFQP(PARAMS, prune=False, skip_inactive=False)
+    f.reset(Observation(0.0, q, STILL))
+    _, lower = f.rows(Observation(0.0, q, STILL))
+    conn = lower[3:6]  # pairs (0,1), (0,2), (1,2): both tree links are on
+    assert np.isfinite(conn).tolist() == [True, False, True]
+    links = ~np.eye(3, dtype=bool)
+    links[1, 2] = links[2, 1] = False
+    _, lower = f.rows(Observation(0.0, q, STILL, links=links))
+    assert np.isfinite(lower[3:6]).tolist() == [True, False, False]
+    # collision rows are not changed by dropped links
+    np.testing.assert_array_equal(lower[:3], f.rows(Observation(0.0, q, STILL))[1][:3])
+
+
+@pytest.mark.parametrize("make", [lambda: CBFQP(PARAMS), lambda: MPCFilter(PARAMS)])
+def test_optimising_filters_pose_the_problem_at_the_stale_positions(make):
+    q, u_perf = _apart()
+    old = q + np.array([[0.0, 0.0], [-3000.0, 0.0]])
+    views = np.broadcast_to(old, (2, 2, 2)).copy()
+    views[[0, 1], [0, 1]] = q
+    assert np.array_equal(coordinator_positions(Observation(0.0, q, views=views)), old)
+    a, b = make(), make()
+    a.reset(Observation(0.0, q, STILL))
+    b.reset(Observation(0.0, old, STILL))
+    out = a(Observation(0.0, q, STILL, views=views), u_perf)
+    np.testing.assert_array_equal(out.u, b(Observation(0.0, old, STILL), u_perf).u)
+    q3 = np.vstack([q, [[4000.0, 0.0]]])
+    views = np.broadcast_to(q3, (3, 3, 2)).copy()
+    views[0, 1] += 1.0  # per-receiver views: no central model
+    a.reset(Observation(0.0, q3, STILL))
+    with pytest.raises(ValueError, match="one message per vessel"):
+        a(Observation(0.0, q3, STILL, views=views), np.zeros((3, 2)))
+
+
+def test_filters_that_do_not_model_a_fault_refuse_it_naming_the_field():
+    q, u_perf = _apart()
+    with pytest.raises(ValueError, match=r"Observation.links \(dropped links\) is not"):
+        check_inputs(Observation(0.0, q, links=np.zeros((2, 2), bool)), u_perf, None, "x")
+    with pytest.raises(ValueError, match=r"Observation.views \(stale positions\)"):
+        check_inputs(Observation(0.0, q, views=np.zeros((2, 2, 2))), u_perf, None, "x")
+    f = CBFQP(PARAMS, edges="lambda2")
+    f.reset(Observation(0.0, q, STILL))
+    with pytest.raises(ValueError, match="edges='lambda2'"):
+        f(Observation(0.0, q, STILL, links=np.zeros((2, 2), bool)), u_perf)
+    bad = np.zeros((2, 2), bool)
+    bad[0, 1] = True  # not symmetric
+    with pytest.raises(ValueError, match="symmetric"):
+        LISIC(PARAMS)(Observation(0.0, q, links=bad), u_perf)
+
+
+def test_every_filter_runs_a_mission_with_both_faults():
+    starts = _close_starts(5)
+    faults = [LinkDrop(0.3, 3.0), StalePositions(2), PositionNoise(10.0)]
+    for safety in (LISIC(PARAMS), ReactiveConnectivity(PARAMS), Passthrough(PARAMS),
+                   CBFQP(PARAMS), MPCFilter(PARAMS)):  # fmt: skip
+        traj = ss.simulate(_mission(starts, 2.0), GYRE, StraightToTarget(PARAMS.u_max), safety,
+                           PARAMS, forecast=GYRE, faults=FaultSet(tuple(faults)),
+                           fault_rng=np.random.default_rng(1))  # fmt: skip
+        assert np.all(np.isfinite(traj.u.values))
+        assert "dropped_links" in traj

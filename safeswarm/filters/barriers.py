@@ -80,7 +80,12 @@ def _links_without_tree(linked: np.ndarray, choice: str) -> np.ndarray | None:
 
 
 def pair_links(
-    q: np.ndarray, i: np.ndarray, j: np.ndarray, r_com: float, choice: str
+    q: np.ndarray,
+    i: np.ndarray,
+    j: np.ndarray,
+    r_com: float,
+    choice: str,
+    delivered: np.ndarray | None = None,
 ) -> np.ndarray:
     """:func:`connectivity_pairs` over the listed pairs (row-major, i < j): boolean (P,).
 
@@ -88,11 +93,14 @@ def pair_links(
     R_com); then the mask is exactly that of :func:`connectivity_pairs` on these pairs: the
     same distances (``np.hypot`` of the same differences), the same weights d + 1, the same
     CSR entry order as the dense matrix gives, hence the same minimum spanning tree.
+    ``delivered`` (N, N) bool, as there, keeps only the delivered edges.
     """
     n = q.shape[0]
     rel = q[i] - q[j]
     dist = np.hypot(rel[:, 0], rel[:, 1])
     linked = dist < r_com
+    if delivered is not None:
+        linked &= delivered[i, j]
     mask = _links_without_tree(linked, choice)
     if mask is not None:
         return mask
@@ -124,22 +132,29 @@ def collision_reach(r_c: float, gamma: float, dt: float, u_max: float, v_max: fl
     return float(max(d, c) * (1.0 + 1e-6) + 1.0)
 
 
-def connectivity_pairs(q: np.ndarray, r_com: float, choice: str) -> np.ndarray:
+def connectivity_pairs(
+    q: np.ndarray, r_com: float, choice: str, delivered: np.ndarray | None = None
+) -> np.ndarray:
     """Boolean mask over :func:`all_pairs` of the links to keep.
 
     ``"mst"``: the edges of a minimum spanning tree (forest, if the graph is disconnected)
     of the threshold graph weighted by distance; ``"all"``: every current edge (d < R_com);
     ``"lambda2"``: none (that option uses one barrier on :func:`smooth_fiedler` instead).
+    With ``delivered`` (N, N) bool (dropped links, :attr:`Observation.links`) the threshold
+    graph keeps only the delivered edges, d_ij < R_com and delivered_ij.
     """
     n = q.shape[0]
     iu, ju = all_pairs(n)
     dist = pairwise_distances(q)
-    linked = dist[iu, ju] < r_com
+    edge = dist < r_com
+    if delivered is not None:
+        edge &= delivered
+    linked = edge[iu, ju]
     mask = _links_without_tree(linked, choice)
     if mask is not None:
         return mask
     # dense input (0 = no edge); +1 m keeps coincident vessels linked
-    weights = np.where(dist < r_com, dist + 1.0, 0.0)
+    weights = np.where(edge, dist + 1.0, 0.0)
     np.fill_diagonal(weights, 0.0)
     tree = minimum_spanning_tree(np.triu(weights)).tocoo()
     keep = np.zeros((n, n), dtype=bool)

@@ -80,11 +80,26 @@ class Observation:
         Vessel positions [m].
     forecast : CurrentField or None
         Forecast currents that predictive filters may use; LISIC and RC ignore it.
+    links : array (N, N) of bool or None
+        Pairs whose messages got through this step (dropped links,
+        :class:`safeswarm.faults.LinkDrop`): symmetric, False on the diagonal. A pair not in
+        links is not seen: neither end knows the other's position this step. None: every
+        pair is seen (the fault-free model).
+    views : array (N, N, 2) or None
+        What each vessel believes (stale positions, :class:`safeswarm.faults.StalePositions`):
+        ``views[i, j]`` is where vessel i believes vessel j is [m], ``views[i, i]`` its own
+        current position (``positions[i]``). None: every vessel sees ``positions``. The two
+        compose: a pair not in ``links`` is not seen, whatever its view.
+
+    A filter that does not model ``links`` or ``views`` refuses an observation that has them
+    (:func:`check_inputs` without ``handles``), rather than ignoring them.
     """
 
     t: float
     positions: np.ndarray
     forecast: CurrentField | None = None
+    links: np.ndarray | None = None
+    views: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -199,6 +214,8 @@ def check_inputs(
     u_perf: ArrayLike,
     u_max: ArrayLike | None,
     name: str = "filter",
+    *,
+    handles: tuple[str, ...] = (),
 ) -> tuple[np.ndarray, np.ndarray]:
     """The positions and performance controls of one filter call, checked.
 
@@ -225,6 +242,12 @@ def check_inputs(
         not checked).
     name : str
         The filter's name, which starts every message.
+    handles : tuple of str
+        The per-vessel fields of :class:`Observation` the filter models (``"links"``,
+        ``"views"``); an observation with any other of them set is refused, so that no
+        filter silently ignores a dropped link or a stale position. Given ones are checked:
+        ``links`` an (N, N) bool array, symmetric, False on the diagonal; ``views`` an
+        (N, N, 2) array of finite numbers.
 
     Returns
     -------
@@ -239,12 +262,16 @@ def check_inputs(
         2)``; ``vessel i: non-finite position [x, y]``; ``u_perf of shape S, expected (N, 2)
         for the N vessels of the observation``; ``vessel i: non-finite u_perf [ux, uy]``;
         ``U_max has K entries but the fleet has N``; ``vessel i: |u_perf| = s m/s exceeds
-        U_max = U m/s (the performance controls must respect the thrust bound)``.
+        U_max = U m/s (the performance controls must respect the thrust bound)``;
+        ``FIELD is not modelled by this filter``; ``links ...`` / ``views ...`` for
+        malformed fault fields.
     """
     q = np.asarray(obs.positions, dtype=float)
     u = np.asarray(u_perf, dtype=float)
     if q.ndim != 2 or q.shape[1] != 2:
         raise _refusal(name, obs, f"positions of shape {q.shape}, expected (N, 2)")
+    if obs.links is not None or obs.views is not None:
+        _check_fault_fields(obs, q, name, handles)
     n = q.shape[0]
     if u.shape != (n, 2):
         raise _refusal(
@@ -282,6 +309,33 @@ def check_inputs(
     return q, u
 
 
+_FAULT_FIELDS = {"links": "dropped links", "views": "stale positions"}
+
+
+def _check_fault_fields(obs: Observation, q: np.ndarray, name: str, handles: tuple) -> None:
+    """Refuse the per-vessel fields a filter does not model; check the shapes of the others."""
+    for field, what in _FAULT_FIELDS.items():
+        if getattr(obs, field) is not None and field not in handles:
+            raise _refusal(
+                name, obs, f"Observation.{field} ({what}) is not modelled by this filter; "
+                "run it without that fault",
+            )  # fmt: skip
+    n = q.shape[0]
+    if obs.links is not None:
+        links = np.asarray(obs.links)
+        if links.dtype != np.bool_ or links.shape != (n, n):
+            raise _refusal(name, obs, f"links: expected an ({n}, {n}) bool array, got "
+                           f"{links.dtype} {links.shape}")  # fmt: skip
+        if links.diagonal().any() or not np.array_equal(links, links.T):
+            raise _refusal(name, obs, "links: must be symmetric and False on the diagonal")
+    if obs.views is not None:
+        views = np.asarray(obs.views, dtype=float)
+        if views.shape != (n, n, 2):
+            raise _refusal(name, obs, f"views: expected shape ({n}, {n}, 2), got {views.shape}")
+        if not np.isfinite(views).all():
+            raise _refusal(name, obs, "views: non-finite believed positions")
+
+
 class Passthrough(SafetyFilter):
     """The no-filter baseline (mt-HJR-B): ``u = u_perf``, weight 0, status ok, info None.
 
@@ -293,7 +347,8 @@ class Passthrough(SafetyFilter):
         and finiteness are checked: the bound is the caller's (the simulator checks
         ``u_perf`` itself).
 
-    Stateless: it needs no :meth:`reset` and takes fleets of any size.
+    Stateless: it needs no :meth:`reset` and takes fleets of any size. It ignores
+    ``links`` and ``views`` (it uses no other vessel's position).
     """
 
     name = "passthrough"
@@ -304,7 +359,7 @@ class Passthrough(SafetyFilter):
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
         u_max = None if self.params is None else self.params.u_max
-        _, u = check_inputs(obs, u_perf, u_max, self.name)
+        _, u = check_inputs(obs, u_perf, u_max, self.name, handles=("links", "views"))
         n = u.shape[0]
         return FilterOutput(
             u=np.array(u, dtype=float),

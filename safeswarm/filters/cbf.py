@@ -57,6 +57,11 @@ cost), built once per fleet size and updated in place, and a :class:`BarrierStep
 returned by the data fill and handed to the shortcut test and the solve. The constructor
 checks, counters, output step and fallback are those of
 :class:`~safeswarm.filters.optimising.OptimisingFilter`.
+
+Dropped links and stale positions (beyond the paper): the filter is a central coordinator
+(:mod:`~safeswarm.filters.optimising`): protected links are chosen among the delivered
+links only, collision rows stay on every pair, and with stale positions the whole problem
+is posed at the coordinator's k-step-old positions of every vessel.
 """
 
 from __future__ import annotations
@@ -110,6 +115,11 @@ class BarrierStep:
         R_com [m].
     edges : str
         The filter's link choice.
+    known_links : array (P,) of bool or None
+        The protected links when the pruned filter computed them already over its pairs.
+    delivered : array (N, N) of bool or None
+        The delivered links (:attr:`Observation.links`; None: every pair): the protected
+        links are chosen among them.
     """
 
     positions: np.ndarray
@@ -119,6 +129,7 @@ class BarrierStep:
     r_com: float
     edges: str
     known_links: np.ndarray | None = None
+    delivered: np.ndarray | None = None
 
     @cached_property
     def links(self) -> np.ndarray:
@@ -126,7 +137,7 @@ class BarrierStep:
         ``known_links`` when the pruned filter computed them already over its pairs)."""
         if self.known_links is not None:
             return self.known_links
-        return connectivity_pairs(self.positions, self.r_com, self.edges)
+        return connectivity_pairs(self.positions, self.r_com, self.edges, self.delivered)
 
 
 class CBFQP(OptimisingFilter):
@@ -244,7 +255,7 @@ class CBFQP(OptimisingFilter):
         linked = self.edges != "lambda2"
         ci, cj = pairs_within(q, max(d_c, self.params.r_com * (1.0 + 1e-9) if linked else 0.0))
         keys = ci * n + cj
-        links = pair_links(q, ci, cj, self.params.r_com, self.edges)
+        links = pair_links(q, ci, cj, self.params.r_com, self.edges, self._delivered)
         b = self._pair_bounds(q, v_hat, u_max, ci, cj)
         needed = b["active_coll"] | (links & b["active_conn"])
         if not self._built or not np.all(np.isin(keys[needed], self._keys)):
@@ -435,9 +446,8 @@ class CBFQP(OptimisingFilter):
         # a row can ask for at most what no control gives (|a . u| <= sqrt(2) U_max): bounding
         # the demand keeps the QP data finite without changing which rows need slack
         np.minimum(self._l[: self._n_rows_bar], _MAX_DEMAND, out=self._l[: self._n_rows_bar])
-        return BarrierStep(
-            q, conn_open, maybe_linked, lambda2_lost, self.params.r_com, self.edges, known_links
-        )
+        return BarrierStep(q, conn_open, maybe_linked, lambda2_lost, self.params.r_com,
+                           self.edges, known_links, self._delivered)  # fmt: skip
 
     def _protect_links(self, step: BarrierStep) -> None:
         """Switch on the connectivity rows of the links chosen by ``edges`` (a spanning tree

@@ -39,6 +39,14 @@ so every vessel's control lowers or keeps the energy, g_i . w_i = -c1_i U_max,i 
 how hard a vessel is pushed down the gradient, not whether it may climb it.
 :func:`safeswarm.theory.energy_check` rebuilds Eq. 10's blend from u_perf, so on
 ``"tangent"`` trajectories its ``control_form_ok`` is False where t_i != u_perf,i.
+
+Dropped links and stale positions (:attr:`Observation.links`, :attr:`Observation.views`;
+beyond the paper). LISIC is decentralised: vessel i's gradient sums over the pairs it sees,
+at the positions it believes, q_i - v_ij instead of q_i - q_j
+(:meth:`~safeswarm.potential.PairPotential.seen_gradient`; q_i = views[i, i]). Vessel i's
+hysteresis edges move on what it sees, an unseen pair keeping its edge state; with stale
+views (d_ij != d_ji) the edges may become asymmetric (row i: vessel i's record). Without
+links and views the fused pair kernel runs as before, number for number.
 """
 
 from __future__ import annotations
@@ -159,8 +167,10 @@ class LISIC(SafetyFilter):
 
     Notes
     -----
-    State: the hysteresis edges sigma (N, N), set to the threshold graph on :meth:`reset`
-    and updated at every call (read-only view: :attr:`edges`); a call on a fleet size that
+    State: the hysteresis edges sigma (N, N), set to the threshold graph of ``positions`` on
+    :meth:`reset` (whatever ``links`` and ``views``: the fleet's deployment) and updated at
+    every call (on the pairs seen, with links or views; module docstring) (read-only view:
+    :attr:`edges`); a call on a fleet size that
     :meth:`reset` did not see raises ``RuntimeError``, invalid inputs a ``ValueError``
     (:func:`~safeswarm.filters.base.check_inputs`; the edges are then left as they were).
     ``info`` is a :class:`LisicInfo` with ``grad_norm`` |g_i| and ``thrust_scale`` lambda_i
@@ -204,12 +214,28 @@ class LISIC(SafetyFilter):
         """Start the hysteresis from the threshold graph: sigma_ij = [|q_ij| < R_com]."""
         self._edges = np.ascontiguousarray(initial_edges(obs.positions, self.params.r_com))
 
+    def _seen_gradient(self, obs: Observation, q: np.ndarray) -> np.ndarray:
+        """g over the pairs each vessel sees, at its views; the edges move on those pairs."""
+        n = q.shape[0]
+        if obs.views is None:
+            views, own = np.broadcast_to(q[None, :, :], (n, n, 2)), q
+        else:
+            views = np.asarray(obs.views, dtype=float)
+            own = views[np.arange(n), np.arange(n)]
+        seen = np.ones((n, n), dtype=bool) if obs.links is None else obs.links
+        return self.potential.seen_gradient(own, views, seen, self._edges)
+
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
-        q, u_perf = check_inputs(obs, u_perf, self.params.u_max, self.name)
+        q, u_perf = check_inputs(
+            obs, u_perf, self.params.u_max, self.name, handles=("links", "views")
+        )
         n = q.shape[0]
         if self._edges is None or self._edges.shape != (n, n):
             raise RuntimeError(f"LISIC: call reset(obs) for this {n}-vessel fleet first")
-        g = self.potential.update_edges_and_gradient(q, self._edges)
+        if obs.links is None and obs.views is None:
+            g = self.potential.update_edges_and_gradient(q, self._edges)
+        else:
+            g = self._seen_gradient(obs, q)
         u_max = self.params.u_max_array(n)
         term = tangent_performance(g, u_perf) if self.performance == "tangent" else u_perf
         u, c1 = lisic_blend(g, term, u_max, self.params.rho)

@@ -56,6 +56,11 @@ edge whose row fails might be one of its links. The row test is
 :meth:`MPCFilter.pair_rows_hold` (all rows at once) and :meth:`MPCFilter.pair_rows_hold_each`
 (a verdict per pair). The constructor checks, counters, output step and fallback are those
 of :class:`~safeswarm.filters.optimising.OptimisingFilter`.
+
+Dropped links and stale positions (beyond the paper): the filter is a central coordinator
+(:mod:`~safeswarm.filters.optimising`): protected links are chosen among the delivered
+links only, collision rows stay on every pair, and with stale positions the whole problem
+is posed at the coordinator's k-step-old positions of every vessel.
 """
 
 from __future__ import annotations
@@ -88,7 +93,7 @@ from safeswarm.filters.mpc_qp import (
     fleet_duals,
     warm_duals,
 )
-from safeswarm.filters.optimising import OptimisingFilter, clip_speed
+from safeswarm.filters.optimising import OptimisingFilter, clip_speed, coordinator_positions
 
 __all__ = ["CandidatePlan", "MPCFilter"]
 
@@ -255,7 +260,7 @@ class MPCFilter(OptimisingFilter):
             u_nom = np.broadcast_to(u_perf, (h, n, 2)).copy()
         else:
             u_nom = np.concatenate([self._plan[1:], self._plan[-1:]])
-        q = np.asarray(obs.positions, dtype=float)
+        q = coordinator_positions(obs)
         q_nom = np.empty((h, n, 2))
         v_max = 0.0
         for k in range(h):
@@ -578,9 +583,10 @@ class MPCFilter(OptimisingFilter):
         """The protected links (indices into all_pairs): a spanning tree, N - 1 at most."""
         if self.prune:
             iu, ju = self._pairs
-            links = np.flatnonzero(pair_links(q, iu, ju, self.params.r_com, self.edges))
+            links = pair_links(q, iu, ju, self.params.r_com, self.edges, self._delivered)
         else:
-            links = np.flatnonzero(connectivity_pairs(q, self.params.r_com, self.edges))
+            links = connectivity_pairs(q, self.params.r_com, self.edges, self._delivered)
+        links = np.flatnonzero(links)
         return links[: self._k_conn]
 
     def _bind_slots(self, near, links) -> tuple[np.ndarray, np.ndarray]:

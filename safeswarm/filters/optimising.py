@@ -22,7 +22,19 @@ holds what they share and nothing that differs:
   control (the MPC first tries its shifted previous plan), clipped to |u_i| <= U_max,i;
 - the spanning-tree shortcut of the inactive-step test (:meth:`OptimisingFilter._tree_settles`);
 - the hook :meth:`OptimisingFilter._new_fleet` (all pairs and the structure; a pruning filter,
-  ``prune=True``, chooses its pairs per step instead).
+  ``prune=True``, chooses its pairs per step instead);
+- the coordinator's model of dropped links and stale positions (beyond the paper). Both
+  filters are centralised: one coordinator solves for the fleet from what reached it.
+  Stale positions (:attr:`Observation.views`): it knows every vessel's delayed message,
+  views[i, j] (the same for every receiver i != j, else ``ValueError``), and builds the
+  whole problem at those positions (:func:`coordinator_positions`), the vessels' own
+  current positions included: one problem cannot be posed at a different fleet for each
+  row. Dropped links (:attr:`Observation.links`): connectivity rows only on delivered
+  links (the links chosen, e.g. the spanning tree, over the threshold graph restricted to
+  ``links``); collision rows on every pair as without faults (positions are known, if
+  stale). ``edges="lambda2"`` refuses ``links`` (its smooth graph has no per-link rows).
+  The shortcut's triangle test (:func:`outside_every_tree`, on the full threshold graph)
+  is not used with ``links``: the tree's own rows decide.
 """
 
 from __future__ import annotations
@@ -43,10 +55,31 @@ from safeswarm.filters.base import (
 )
 from safeswarm.filters.lisic import LISIC
 
-__all__ = ["SKIPPED", "OptimisingFilter", "clip_speed"]
+__all__ = ["SKIPPED", "OptimisingFilter", "clip_speed", "coordinator_positions"]
 
 #: ``SolverInfo.solver_status`` of a call answered by the inactive-step shortcut.
 SKIPPED = "skipped"
+
+
+def coordinator_positions(obs: Observation) -> np.ndarray:
+    """The positions (N, 2) [m] a central coordinator knows: ``positions`` without views,
+    else the message of each vessel j that reached the others, q_c,j = views[i, j] (i != j),
+    which must be the same for every receiver i (``ValueError`` otherwise; one vessel:
+    its own position)."""
+    q = np.asarray(obs.positions, dtype=float)
+    if obs.views is None or q.shape[0] < 2:
+        return q
+    n = q.shape[0]
+    views = np.asarray(obs.views, dtype=float)
+    idx = np.arange(n)
+    q_c = views[(idx + 1) % n, idx]
+    off = ~np.eye(n, dtype=bool)
+    if not np.all(views[off] == np.broadcast_to(q_c, (n, n, 2))[off]):
+        raise ValueError(
+            f"at t={obs.t}: views differ between receivers; a central coordinator needs one "
+            "message per vessel (views[i, j] the same for every i != j)"
+        )
+    return q_c
 
 
 def clip_speed(u: np.ndarray, u_max: np.ndarray) -> np.ndarray:
@@ -140,6 +173,7 @@ class OptimisingFilter(SafetyFilter):
         self.skipped_steps = 0
         self.solved_steps = 0
         self._n: int | None = None
+        self._delivered: np.ndarray | None = None  # this step's Observation.links
 
     @abc.abstractmethod
     def _build(self, n: int) -> None:
@@ -164,16 +198,24 @@ class OptimisingFilter(SafetyFilter):
 
     def _checked_inputs(self, obs: Observation, u_perf: np.ndarray) -> np.ndarray:
         """``u_perf`` as a float64 (N, 2) array once :func:`check_inputs` accepts the call:
-        finite positions and controls of matching shapes, |u_perf,i| <= U_max,i."""
-        return check_inputs(obs, u_perf, self.params.u_max, self.name)[1]
+        finite positions and controls of matching shapes, |u_perf,i| <= U_max,i (links and
+        views of the right shapes)."""
+        handles = ("links", "views")
+        return check_inputs(obs, u_perf, self.params.u_max, self.name, handles=handles)[1]
 
     def _positions(self, obs: Observation) -> np.ndarray:
-        """The observed positions (N, 2), after checking the forecast and the fleet size."""
+        """The coordinator's positions (N, 2) (:func:`coordinator_positions`), after checking
+        the forecast and the fleet size; keeps ``obs.links`` for this step's links."""
         if obs.forecast is None:
             raise ValueError(
                 f"{type(self).__name__}: the observation carries no forecast field (it "
                 "predicts the currents): pass forecast=FIELD to simulate(), or build "
                 "Observation(t, positions, forecast=FIELD)"
+            )
+        if obs.links is not None and self.edges == "lambda2":
+            raise ValueError(
+                f"{self.name} at t={obs.t}: Observation.links (dropped links) is not modelled "
+                "with edges='lambda2'; use edges='mst' or 'all'"
             )
         q = np.asarray(obs.positions, dtype=float)
         n = q.shape[0]
@@ -181,7 +223,8 @@ class OptimisingFilter(SafetyFilter):
             raise RuntimeError(
                 f"{type(self).__name__}: call reset(obs) for this {n}-vessel fleet first"
             )
-        return q
+        self._delivered = None if obs.links is None else np.asarray(obs.links, dtype=bool)
+        return coordinator_positions(obs)
 
     def _forecast_velocity(self, obs: Observation, t: float, q: np.ndarray) -> np.ndarray:
         """The forecast current v^(t, q) (N, 2) [m/s] at positions ``q`` (now or predicted).
@@ -207,7 +250,9 @@ class OptimisingFilter(SafetyFilter):
         """
         if failing.size == 0:
             return True
-        if self.prune:
+        if self.prune or self._delivered is not None:
+            # with dropped links the tree is over the delivered graph, which the triangle
+            # test (on the full threshold graph) does not describe
             # the pruned filters compute the (sparse, cheap) tree instead of the dense
             # triangle test: False only sends the caller on to the tree's own rows
             return False

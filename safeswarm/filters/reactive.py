@@ -22,6 +22,12 @@ direction, u = U_max u / |u| (0 if u = 0). The thresholds compare *squared* delt
 d^2 - R^2 (not d with R - delta), exactly as the original implementation does; with
 R = 9 km, delta = (0.5, 2, 8.8) km they correspond to d = 8.986, 8.775 and 1.887 km.
 Caveat (as in the original): two nearest neighbours do not guarantee a connected graph.
+
+Dropped links and stale positions (:attr:`Observation.links`, :attr:`Observation.views`;
+beyond the original): vessel i takes the two nearest among the vessels it sees
+(links[i, j]), at the positions it believes (views[i, j]; its own views[i, i]). A vessel
+that sees only one vessel uses that one alone; one that sees none has both coefficients 0
+and goes to its goal (u = u_perf). Without links and views the k-d tree path runs as before.
 """
 
 from __future__ import annotations
@@ -71,7 +77,8 @@ class RCGains:
 
 @dataclass(frozen=True, eq=False)
 class ReactiveInfo(FilterInfo):
-    """Diagnostics of one RC call: ``neighbours`` (N, 2), each vessel's two nearest ones."""
+    """Diagnostics of one RC call: ``neighbours`` (N, 2), each vessel's two nearest ones
+    (-1 where a vessel sees fewer than two others)."""
 
     neighbours: np.ndarray
 
@@ -84,14 +91,31 @@ def _two_nearest(q: np.ndarray) -> np.ndarray:
     return np.take_along_axis(idx, first_two, axis=1)
 
 
+def _two_nearest_seen(
+    own: np.ndarray, views: np.ndarray, seen: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each vessel's two nearest seen vessels: (indices (N, 2), -1 where fewer than two are
+    seen; their believed positions (N, 2, 2)). Distances |own_i - views[i, j]| over the pairs
+    with ``seen[i, j]`` (dense, O(N^2)); ties go to the lower index."""
+    n = own.shape[0]
+    diff = own[:, None, :] - views
+    dist = np.where(seen, np.hypot(diff[..., 0], diff[..., 1]), np.inf)
+    dist[np.arange(n), np.arange(n)] = np.inf
+    order = np.argsort(dist, axis=1, kind="stable")[:, :2]
+    valid = np.isfinite(np.take_along_axis(dist, order, axis=1))
+    others = views[np.arange(n)[:, None], order]
+    return np.where(valid, order, -1), others
+
+
 @njit(cache=True)
 def _rc_controls(
-    q, u_perf, u_max, pot_scale, nearest, r2, d1sq, d2sq, d3sq, k1, k2
+    q, u_perf, u_max, pot_scale, others, valid, r2, d1sq, d2sq, d3sq, k1, k2
 ):  # pragma: no cover
-    """(u (N, 2), mode (N,) int8) of the module's formulas for each vessel and its two
-    nearest neighbours ``nearest`` (N, 2), with the potential's scale s = ``pot_scale`` (N,)
-    [m/s]; one compiled pass, the operations of the vectorised formulas in the same order
-    (the same numbers bit for bit)."""
+    """(u (N, 2), mode (N,) int8) of the module's formulas for each vessel and the positions
+    ``others`` (N, 2, 2) of its two nearest neighbours (a neighbour with ``valid`` False
+    counts with coefficient 0 and does not trigger achieve), with the potential's scale
+    s = ``pot_scale`` (N,) [m/s]; one compiled pass, the operations of the vectorised
+    formulas in the same order (the same numbers bit for bit)."""
     n = q.shape[0]
     u = np.empty((n, 2))
     mode = np.empty(n, dtype=np.int8)
@@ -99,8 +123,9 @@ def _rc_controls(
         pot_x, pot_y = 0.0, 0.0  # sum_k coeff_k unit_k, accumulated from 0 as einsum does
         achieve, idle = False, True
         for m in range(2):
-            k = nearest[i, m]
-            rx, ry = q[i, 0] - q[k, 0], q[i, 1] - q[k, 1]
+            if not valid[i, m]:
+                continue
+            rx, ry = q[i, 0] - others[i, m, 0], q[i, 1] - others[i, m, 1]
             dist = np.hypot(rx, ry)
             g = dist**2 - r2
             coeff = -1.0 if g <= -d3sq else (1.0 if g >= -d2sq else 0.0)
@@ -157,16 +182,28 @@ class ReactiveConnectivity(SafetyFilter):
         self.weighting = weighting
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
-        q, u_perf = check_inputs(obs, u_perf, self.params.u_max, self.name)
+        q, u_perf = check_inputs(
+            obs, u_perf, self.params.u_max, self.name, handles=("links", "views")
+        )
         n = q.shape[0]
         if n < 3:
             raise ValueError(f"ReactiveConnectivity: needs at least 3 vessels, got {n}")
         gn = self.gains
         u_max = self.params.u_max_array(n)
-        nearest = _two_nearest(q)
+        if obs.links is None and obs.views is None:
+            nearest = _two_nearest(q)
+            others, valid = q[nearest], np.ones((n, 2), dtype=bool)
+        else:
+            views = (np.broadcast_to(q[None, :, :], (n, n, 2)) if obs.views is None
+                     else np.asarray(obs.views, dtype=float))  # fmt: skip
+            q = views[np.arange(n), np.arange(n)]
+            seen = np.ones((n, n), dtype=bool) if obs.links is None else obs.links
+            nearest, others = _two_nearest_seen(q, views, seen)
+            valid = nearest >= 0
         pot_scale = np.ones(n) if self.weighting == "original" else u_max
-        u, mode = _rc_controls(q, u_perf, u_max, pot_scale, nearest, self.params.r_com**2,
-                               gn.delta1**2, gn.delta2**2, gn.delta3**2, gn.k1, gn.k2)  # fmt: skip
+        u, mode = _rc_controls(q, u_perf, u_max, pot_scale, np.ascontiguousarray(others), valid,
+                               self.params.r_com**2, gn.delta1**2, gn.delta2**2, gn.delta3**2,
+                               gn.k1, gn.k2)  # fmt: skip
         return FilterOutput(
             u=u,
             weight=(mode != GO_TO_GOAL).astype(float),
