@@ -1,0 +1,84 @@
+"""The fault protocol: parameters (:class:`Fault`) and per-mission states (:class:`FaultState`)."""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import fields
+from typing import Any, ClassVar
+
+import numpy as np
+
+
+def wrap_angle(a: np.ndarray) -> np.ndarray:
+    """Angle(s) in [-pi, pi): ``wrap(a) = (a + pi) mod 2 pi - pi``; ``wrap(b - a)`` is the
+    shortest signed turn from heading a to heading b."""
+    return np.mod(np.asarray(a, dtype=float) + math.pi, 2.0 * math.pi) - math.pi
+
+
+class FaultState:
+    """Per-mission state of a fault: hooks that leave the world unchanged unless overridden."""
+
+    def observe(self, t: float, q: np.ndarray) -> np.ndarray:
+        """Positions (N, 2) [m] the controllers see at control instant t of true ``q``."""
+        return q
+
+    def failed(self, t: float) -> np.ndarray | None:
+        """(N,) bool of vessels whose thruster has failed by t (None: no failures)."""
+        return None
+
+    def delivered(self, t: float, q: np.ndarray) -> np.ndarray | None:
+        """(N, N) bool: pairs whose messages got through at t, true positions ``q`` (None:
+        all). Called once per control step."""
+        return None
+
+    def views(self, t: float, seen: np.ndarray) -> np.ndarray | None:
+        """(N, N, 2) believed positions at t from the observed positions ``seen`` (None:
+        everyone sees ``seen``). Called once per control step."""
+        return None
+
+
+class Fault(ABC):
+    """A fault: frozen parameters, a registry ``kind`` and a per-mission :meth:`start`."""
+
+    kind: ClassVar[str]
+
+    @abstractmethod
+    def start(self, n_agents: int, rng: np.random.Generator, t0: float, t_end: float) -> FaultState:
+        """The fault's state for a mission of ``n_agents`` vessels over [t0, t_end] [s]."""
+
+    @property
+    def label(self) -> str:
+        """Name of the fault with its parameters, e.g. ``noise_sigma50``."""
+        parts = []
+        for f in fields(self):
+            value = getattr(self, f.name)
+            shown = "-".join(map(str, value)) if isinstance(value, tuple) else f"{value:g}"
+            parts.append(f"{f.name}{shown}")
+        return "_".join([self.kind, *parts])
+
+    def to_dict(self) -> dict[str, Any]:
+        """Parameters by name (tuples as lists); ``type(self)(**d)`` is an equal fault."""
+        return {
+            f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v
+            for f in fields(self)
+        }
+
+
+def _number(value: Any, name: str, *, low: float = 0.0, inf: bool = False) -> float:
+    """``value`` as a float >= ``low`` (finite unless ``inf``); ValueError naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"{name}: expected a number, got {value!r}")
+    value = float(value)
+    if math.isnan(value) or value < low or (math.isinf(value) and not inf):
+        bound = "a number" if inf else "a finite number"
+        raise ValueError(f"{name}: must be {bound} >= {low:g}, got {value!r}")
+    return value
+
+
+def _probability(value: Any, name: str) -> float:
+    """``value`` as a float in [0, 1]; ValueError naming ``name``."""
+    p = _number(value, name)
+    if p > 1.0:
+        raise ValueError(f"{name}: must be in [0, 1], got {p!r}")
+    return p
