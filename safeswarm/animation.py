@@ -31,11 +31,11 @@ from matplotlib.quiver import Quiver
 
 from safeswarm import graph
 from safeswarm.ocean.base import CurrentField
-from safeswarm.plotting import trajectory_extent
+from safeswarm.plotting import OKABE_ITO, trajectory_extent
 from safeswarm.trajectory import trajectory_mission, trajectory_params
 
 __all__ = [
-    "OKABE_ITO",
+    "OKABE_ITO_NAMED",
     "FrameLinks",
     "LinkState",
     "MissionFrames",
@@ -46,17 +46,15 @@ __all__ = [
     "shared_extent",
 ]
 
-#: The Okabe–Ito colour-blind-safe palette.
-OKABE_ITO: dict[str, str] = {
-    "black": "#000000",
-    "orange": "#E69F00",
-    "sky blue": "#56B4E9",
-    "bluish green": "#009E73",
-    "yellow": "#F0E442",
-    "blue": "#0072B2",
-    "vermillion": "#D55E00",
-    "reddish purple": "#CC79A7",
-}
+#: The Okabe–Ito colours (:data:`safeswarm.plotting.OKABE_ITO`) by name.
+OKABE_ITO_NAMED: dict[str, str] = dict(
+    zip(
+        ("blue", "orange", "bluish green", "vermillion", "reddish purple", "sky blue",
+         "yellow", "black"),
+        OKABE_ITO,
+        strict=True,
+    )
+)  # fmt: skip
 
 
 class LinkState(IntEnum):
@@ -72,9 +70,9 @@ SPEED_LEVELS = 8
 
 #: Colour and legend label of each link state.
 LINK_STYLE: dict[LinkState, tuple[str, str]] = {
-    LinkState.LINKED: (OKABE_ITO["blue"], "link"),
-    LinkState.STRETCHED: (OKABE_ITO["orange"], "link near breaking"),
-    LinkState.COLLIDING: (OKABE_ITO["vermillion"], "collision"),
+    LinkState.LINKED: (OKABE_ITO_NAMED["blue"], "link"),
+    LinkState.STRETCHED: (OKABE_ITO_NAMED["orange"], "link near breaking"),
+    LinkState.COLLIDING: (OKABE_ITO_NAMED["vermillion"], "collision"),
 }
 
 
@@ -248,14 +246,14 @@ class MissionFrames:
             links = LineCollection([], linewidths=1.8)
             ax.add_collection(trails)
             ax.add_collection(links)
-            dots = ax.scatter([], [], s=8, color=OKABE_ITO["black"], zorder=4)
+            dots = ax.scatter([], [], s=8, color=OKABE_ITO_NAMED["black"], zorder=4)
             rings = ax.scatter(
                 [],
                 [],
                 s=70,
                 facecolors="none",
                 linewidths=1.5,
-                edgecolors=OKABE_ITO["vermillion"],
+                edgecolors=OKABE_ITO_NAMED["vermillion"],
                 zorder=5,
             )
             ax.add_patch(
@@ -265,7 +263,7 @@ class MissionFrames:
                     fill=False,
                     ls="--",
                     lw=1.5,
-                    color=OKABE_ITO["bluish green"],
+                    color=OKABE_ITO_NAMED["bluish green"],
                 )
             )
             ax.set(xlim=(x0, x1), ylim=(y0, y1), xlabel="x [km]", aspect="equal")
@@ -281,8 +279,8 @@ class MissionFrames:
         )
         handles = [Line2D([], [], color=c, lw=2, label=label) for c, label in LINK_STYLE.values()]
         handles += [
-            Line2D([], [], ls="", marker="o", color=OKABE_ITO["black"], ms=4, label="vessel"),
-            Line2D([], [], ls="--", color=OKABE_ITO["bluish green"], label="target"),
+            Line2D([], [], ls="", marker="o", color=OKABE_ITO_NAMED["black"], ms=4, label="vessel"),
+            Line2D([], [], ls="--", color=OKABE_ITO_NAMED["bluish green"], label="target"),
         ]
         fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8)
         self.update(0)
