@@ -395,8 +395,8 @@ def test_a_wall_at_the_grid_edge_obeys_the_comparison_principle_and_extrapolatio
     assert np.all(walls[both] >= reference[both] - 1.0)  # seconds: float32 rounding
     assert not np.any(np.isfinite(walls) & ~np.isfinite(reference))
     assert np.sum(np.isfinite(reference) & ~np.isfinite(walls)) > 0  # paths that left the cut
-    assert np.min(extrapolated - reference, where=np.isfinite(extrapolated) & np.isfinite(
-        reference), initial=0.0) < -5 * HOUR  # fmt: skip
+    finite = np.isfinite(extrapolated) & np.isfinite(reference)
+    assert np.min(extrapolated[finite] - reference[finite], initial=0.0) < -5 * HOUR
     assert np.any(np.isfinite(extrapolated) & ~np.isfinite(reference))
     with pytest.raises(ValueError, match="boundary"):
         solve(gyre, cut, target, 0.0, HOUR, U_MAX, boundary="open")
