@@ -177,6 +177,11 @@ class CBFQP(OptimisingFilter):
         (a pruned row is switched off there); OSQP's iterates differ, so the controls agree
         to solver tolerance. Default True; False gives the formulation over all
         N (N - 1) / 2 pairs.
+    drift_gain : float or None
+        Correct the forecast online (beyond the paper): a
+        :class:`~safeswarm.filters.drift.DriftObserver` with this gain beta in (0, 1]
+        estimates each vessel's forecast error b from the drift its last step showed, and
+        the filter predicts with v^ + b. None (the default): the forecast as it is.
 
     Attributes
     ----------
@@ -213,12 +218,13 @@ class CBFQP(OptimisingFilter):
         max_iter: int = 20000,
         skip_inactive: bool = True,
         prune: bool = True,
+        drift_gain: float | None = None,
     ) -> None:
         if not 0 < gamma <= 1:
             raise ValueError(f"gamma: must be in (0, 1], got {gamma!r}")
         super().__init__(
             params, dt, collision_margin, connectivity_margin, edges, slack_weight,
-            polygon_sides, fallback, eps, skip_inactive,
+            polygon_sides, fallback, eps, skip_inactive, drift_gain,
         )  # fmt: skip
         self.gamma = float(gamma)
         self.lambda_min = float(lambda_min)
@@ -513,6 +519,7 @@ class CBFQP(OptimisingFilter):
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
         u_perf = self._checked_inputs(obs, u_perf)
+        self._observe_drift(obs)
         step = self.barrier_step(obs)
         n = self._n
         u_max = self.params.u_max_array(n)

@@ -157,6 +157,11 @@ class MPCFilter(OptimisingFilter):
         Look only at the pairs that can matter (see :meth:`_candidate_pairs`: a k-d tree
         with the reach bound) instead of all N (N - 1) / 2 in numpy; the slots, hence the
         problem posed and the results, are the same. Default True (False: all pairs).
+    drift_gain : float or None
+        Correct the forecast online (beyond the paper): a
+        :class:`~safeswarm.filters.drift.DriftObserver` with this gain beta in (0, 1]
+        estimates each vessel's forecast error b from the drift its last step showed, and
+        the filter predicts with v^ + b. None (the default): the forecast as it is.
 
     Attributes
     ----------
@@ -191,6 +196,7 @@ class MPCFilter(OptimisingFilter):
         eps: float = 1e-4,
         skip_inactive: bool = True,
         prune: bool = True,
+        drift_gain: float | None = None,
     ) -> None:
         if horizon < 1:
             raise ValueError(f"horizon: must be >= 1, got {horizon!r}")
@@ -202,7 +208,7 @@ class MPCFilter(OptimisingFilter):
             raise ValueError(f"collision_slots: must be >= 1, got {collision_slots!r}")
         super().__init__(
             params, dt, collision_margin, connectivity_margin, edges, slack_weight,
-            polygon_sides, fallback, eps, skip_inactive,
+            polygon_sides, fallback, eps, skip_inactive, drift_gain,
         )  # fmt: skip
         self.horizon, self.later_weight = int(horizon), float(later_weight)
         self.solver, self.collision_slots = solver, collision_slots
@@ -291,6 +297,7 @@ class MPCFilter(OptimisingFilter):
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
         u_perf = self._checked_inputs(obs, u_perf)
+        self._observe_drift(obs)
         q = self._positions(obs)
         n = q.shape[0]
         u_max = self.params.u_max_array(n)

@@ -34,7 +34,11 @@ holds what they share and nothing that differs:
   ``links``); collision rows on every pair as without faults (positions are known, if
   stale). ``edges="lambda2"`` refuses ``links`` (its smooth graph has no per-link rows).
   The shortcut's triangle test (:func:`outside_every_tree`, on the full threshold graph)
-  is not used with ``links``: the tree's own rows decide.
+  is not used with ``links``: the tree's own rows decide;
+- the forecast correction (``drift_gain``, beyond the paper): a
+  :class:`~safeswarm.filters.drift.DriftObserver` estimates each vessel's forecast error
+  b from the drift its last step showed, and every forecast current the filter uses is
+  v^ + b. Off (None) by default: the filters then use v^ as before, number for number.
 """
 
 from __future__ import annotations
@@ -53,6 +57,7 @@ from safeswarm.filters.base import (
     SolverInfo,
     check_inputs,
 )
+from safeswarm.filters.drift import DriftObserver
 from safeswarm.filters.lisic import LISIC
 
 __all__ = ["SKIPPED", "OptimisingFilter", "clip_speed", "coordinator_positions"]
@@ -149,6 +154,7 @@ class OptimisingFilter(SafetyFilter):
         fallback: SafetyFilter | None,
         eps: float,
         skip_inactive: bool,
+        drift_gain: float | None = None,
     ) -> None:
         if not dt > 0:
             raise ValueError(f"dt: must be positive, got {dt!r}")
@@ -170,6 +176,7 @@ class OptimisingFilter(SafetyFilter):
         self.fallback = fallback if fallback is not None else LISIC(params)
         self.eps = float(eps)
         self.skip_inactive = bool(skip_inactive)
+        self.drift = None if drift_gain is None else DriftObserver(drift_gain)
         self.skipped_steps = 0
         self.solved_steps = 0
         self._n: int | None = None
@@ -189,6 +196,8 @@ class OptimisingFilter(SafetyFilter):
         self.skipped_steps = 0
         self.solved_steps = 0
         self.fallback.reset(obs)
+        if self.drift is not None:
+            self.drift.reset()
 
     def _new_fleet(self, n: int) -> None:
         """Set the pair list and build the structure for a new fleet size ``n``: all pairs
@@ -226,8 +235,23 @@ class OptimisingFilter(SafetyFilter):
         self._delivered = None if obs.links is None else np.asarray(obs.links, dtype=bool)
         return coordinator_positions(obs)
 
+    def _observe_drift(self, obs: Observation) -> None:
+        """Feed the drift observer (``drift_gain``) this call's positions and the forecast
+        there, before the call's control is chosen; nothing without the observer."""
+        if self.drift is None:
+            return
+        q = self._positions(obs)
+        self.drift.observe(obs.t, q, self._raw_forecast(obs, obs.t, q))
+
     def _forecast_velocity(self, obs: Observation, t: float, q: np.ndarray) -> np.ndarray:
-        """The forecast current v^(t, q) (N, 2) [m/s] at positions ``q`` (now or predicted).
+        """The current (N, 2) [m/s] the filter predicts with at positions ``q`` (now or
+        predicted): the forecast v^(t, q), plus the drift observer's estimate b of its error
+        where ``drift_gain`` is set (v^ + b, the same b at every t and q of the call)."""
+        v = self._raw_forecast(obs, t, q)
+        return v if self.drift is None else self.drift.corrected(v)
+
+    def _raw_forecast(self, obs: Observation, t: float, q: np.ndarray) -> np.ndarray:
+        """The forecast current v^(t, q) (N, 2) [m/s] at positions ``q``.
 
         Raises ``ValueError`` naming the first vessel where it is not finite: a barrier row
         of such a vessel would silently be switched off (CBF) or break the solver (MPC).
@@ -284,6 +308,8 @@ class OptimisingFilter(SafetyFilter):
         relaxed where ``relaxed`` (N,) is set, ok elsewhere.
         """
         du = np.hypot(*(u - u_perf).T)
+        if self.drift is not None:
+            self.drift.applied(u)
         return FilterOutput(
             u=u,
             weight=np.minimum(du / (2.0 * u_max), 1.0),
@@ -319,8 +345,11 @@ class OptimisingFilter(SafetyFilter):
             raise RuntimeError(
                 f"{where} returned the non-finite control {u[i].tolist()} for vessel {i}"
             )
+        u = clip_speed(u, self.params.u_max_array(n))
+        if self.drift is not None:
+            self.drift.applied(u)
         return FilterOutput(
-            u=clip_speed(u, self.params.u_max_array(n)),
+            u=u,
             weight=np.ones(n),
             status=np.full(n, FilterStatus.FAILED, np.int8),
             info=SolverInfo(solver_status=reason, fallback=used, skipped_steps=self.skipped_steps),
