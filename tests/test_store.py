@@ -417,3 +417,24 @@ def test_compare_prints_the_whole_first_line_of_a_long_error(monkeypatch, tmp_pa
     assert main([*argv, "--out", str(tmp_path / "run")]) == 1
     last = capsys.readouterr().err.strip().splitlines()[-1]
     assert last.endswith(f"(first: RuntimeError: {'x' * 300} and 1 more lines)")
+
+
+def test_results_so_far_reads_the_verified_parts_of_an_unfinished_run_and_moves_nothing(
+    reference, tmp_path
+):
+    run = _copy(reference, tmp_path)
+    (run / "results.parquet").unlink()
+    (run / "parts" / "mission_00001.parquet").unlink()  # mission 1 not done
+    _truncate(run)  # mission 2 damaged
+    before = sorted(p.name for p in (run / "parts").iterdir())
+    with pytest.warns(DamagedPartWarning, match="mission_00002.parquet: .+left out"):
+        rows = Run.open(run).results_so_far()
+    assert sorted(p.name for p in (run / "parts").iterdir()) == before  # read only
+    expected = reference[1][reference[1]["mission"] == 0].reset_index(drop=True)
+    pd.testing.assert_frame_equal(_identity(rows), _identity(expected))
+    for name in ("mission_00000.parquet",):
+        (run / "parts" / name).unlink()
+    with pytest.raises(StudyError, match="no mission is done"), pytest.warns(DamagedPartWarning):
+        Run.open(run).results_so_far()
+    # a finished run: its consolidated results
+    pd.testing.assert_frame_equal(Run.open(reference[0]).results_so_far(), reference[1])

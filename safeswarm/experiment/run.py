@@ -28,6 +28,7 @@ from safeswarm.experiment.rundir import (
     trajectory_name,
 )
 from safeswarm.experiment.spec import DEFAULT_N_MISSIONS, StudyError, StudySpec, spec_from_dict
+from safeswarm.experiment.store import RunStore
 from safeswarm.missions import Mission
 from safeswarm.trajectory import read_trajectory
 
@@ -112,6 +113,16 @@ class Run:
         if missing:
             raise StudyError(f"{path}: not a results table (no columns {missing})")
         return results
+
+    def results_so_far(self) -> pd.DataFrame:
+        """The rows of the missions done so far: :attr:`results` once the study has
+        finished, else the verified parts written (read only,
+        :meth:`~safeswarm.experiment.store.RunStore.done_rows`), for a study still running or
+        stopped part way."""
+        if (self.root / RESULTS).is_file():
+            return self.results
+        sampled = self.spec.missions_file is None
+        return RunStore(self.root, self.spec, sampled=sampled).done_rows(self.n_missions)
 
     def trajectory(self, index: int, setting: str, key: str) -> xr.Dataset | None:
         """The saved trajectory of mission ``index`` behind filter ``key`` in ``setting``, or

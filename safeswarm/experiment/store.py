@@ -256,6 +256,24 @@ class RunStore:
                 good.add(index)
         return good
 
+    def done_rows(self, n_missions: int) -> pd.DataFrame:
+        """The verified rows of the missions done so far (a study running or stopped).
+
+        Read only: unlike :meth:`verified` and :meth:`consolidate`, nothing is moved or
+        written. A part that fails verification (:meth:`_read_part`) is left out with a
+        :class:`DamagedPartWarning` naming it. Raises ``StudyError`` when no mission is done.
+        """
+        parts = []
+        for index in sorted(i for i in self.completed() if 0 <= i < n_missions):
+            try:
+                parts.append(self._read_part(index, n_missions)[0])
+            except _DamagedPart as err:
+                warnings.warn(f"{self.part_path(index)}: {err}: left out", DamagedPartWarning,
+                              stacklevel=2)  # fmt: skip
+        if not parts:
+            raise StudyError(f"{self.root}: no mission is done yet")
+        return normalise_results(pd.concat(parts, ignore_index=True))
+
     def _read_part(self, index: int, n_missions: int) -> tuple[pd.DataFrame, dict | None]:
         """The verified rows of mission ``index`` and (sampled studies) its mission's dict.
 
