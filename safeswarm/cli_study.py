@@ -32,15 +32,19 @@ from safeswarm.experiment import (
 from safeswarm.experiment.spec import freeze_params
 from safeswarm.filters import FILTERS
 
+#: The filters of the quick ``compare`` (without ``--spec``).
+QUICK_FILTERS = ("passthrough", "reactive", "lisic", "cbf")
+
 
 def _compare_spec(args: argparse.Namespace) -> StudySpec:
     """The study of ``compare``: the ``--spec`` TOML (or the defaults), then the flags given."""
     if args.spec:
         spec = load_spec(args.spec)
     else:  # the quick default study: the synthetic Gulf, both settings, 20 missions of 48 h
-        # (sampled; with --missions FILE all of the file's), every filter but the MPC filter,
-        # whose 25-90 ms per step would take most of the time (add it with --filters ...,mpc)
-        quick = tuple(FilterSpec(name) for name in FILTERS if name != "mpc")
+        # (sampled; with --missions FILE all of the file's): the paper's three layers and the
+        # CBF-QP; not the MPC filter, whose 25-90 ms per step would take most of the time, nor
+        # the layers beyond the paper (add them with --filters ...,mpc,gated)
+        quick = tuple(FilterSpec(name) for name in QUICK_FILTERS)
         n_quick = None if args.missions is not None else 20
         spec = StudySpec(world=WorldSpec("gulf"), n_missions=n_quick, hours=48.0, filters=quick)
     changes: dict = {}

@@ -41,6 +41,7 @@ NEEDS_RESET: dict[str, bool] = {
     "lisic": True,
     "cbf": True,
     "mpc": True,
+    "gated": True,
 }
 
 #: Largest difference [m/s] allowed between two runs of the same observations after
@@ -48,7 +49,7 @@ NEEDS_RESET: dict[str, bool] = {
 #: and ``reset`` keeps it, with its internal state (OSQP's last iterate and factorisation;
 #: the MPC's CasADi/OSQP workspace), so a rerun agrees with the first run to rounding only
 #: (up to ~7e-16 m/s seen); a fresh instance reproduces it bit for bit.
-REPEAT_ATOL: dict[str, float] = {"cbf": 1e-12, "mpc": 1e-12}
+REPEAT_ATOL: dict[str, float] = {"cbf": 1e-12, "mpc": 1e-12, "gated": 1e-12}
 
 
 @pytest.mark.parametrize("name", sorted(FILTERS))
@@ -187,7 +188,7 @@ def test_build_passes_params_only_to_constructors_that_take_them():
 
 
 def test_build_names_the_filter_when_it_cannot_build_it():
-    with pytest.raises(ValueError, match=r"unknown filter 'nope'; known: \['cbf', 'lisic'"):
+    with pytest.raises(ValueError, match=r"unknown filter 'nope'; known: \['cbf', 'gated', 'lisic'"):
         build("nope", SwarmParams())
     with pytest.raises(FilterArgumentError, match=r"lisic \(LISIC\).*'gama'"):
         build("lisic", SwarmParams(), gama=1.0)

@@ -30,6 +30,7 @@ import numpy as np
 from safeswarm.config import SwarmParams
 from safeswarm.filters.base import Passthrough, SafetyFilter
 from safeswarm.filters.cbf import CBFQP
+from safeswarm.filters.gated import ForecastGated
 from safeswarm.filters.lisic import LISIC
 from safeswarm.filters.mpc import MPCFilter
 from safeswarm.filters.reactive import ReactiveConnectivity
@@ -58,6 +59,7 @@ FILTERS: dict[str, type[SafetyFilter]] = {
     "lisic": LISIC,
     "cbf": CBFQP,
     "mpc": MPCFilter,
+    "gated": ForecastGated,
 }
 
 #: Smallest fleet a filter class (and its subclasses) can run on; 1 for the others. The
