@@ -61,7 +61,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add("--discussion", type=Path, help="text file included verbatim as the discussion")
     add("--no-figures", action="store_true", help="do not make figures")
     add("--formats", default="png,pdf", help="figure formats, comma-separated (default: png,pdf)")
-    add("--sweep", type=Path, help="sweep.csv of safeswarm sweep, added to the trade-off figure")
+    add(
+        "--sweep",
+        type=Path,
+        action="append",
+        help="sweep.csv of safeswarm sweep, added to the trade-off figure (repeat for more)",
+    )
     add(
         "--beside",
         type=Path,
@@ -98,8 +103,9 @@ def run_command(args: argparse.Namespace) -> int:
         raise AnalysisError("--formats: give at least one format, e.g. png,pdf")
     if args.discussion is not None and not args.discussion.is_file():
         raise AnalysisError(f"--discussion: no such file: {args.discussion}")
-    if args.sweep is not None and not args.sweep.is_file():
-        raise AnalysisError(f"--sweep: no such file: {args.sweep}")
+    for path in args.sweep or ():
+        if not path.is_file():
+            raise AnalysisError(f"--sweep: no such file: {path}")
     run = Run.open(args.run_dir)
     if FAULT_COLUMN in run.results:
         return _robustness_command(run, args, formats)

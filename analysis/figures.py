@@ -429,7 +429,10 @@ def fig_tradeoff(results: pd.DataFrame, sweep: pd.DataFrame | None = None) -> Fi
     ax.add_artist(first)
     ax.legend(handles=shapes, title="setting", fontsize=8, loc="center right")
     if sweep is not None:
-        runs = f" ({int(sweep['n_runs'].max())} missions each)" if "n_runs" in sweep else ""
+        runs = ""
+        if "n_runs" in sweep:
+            lo, hi = int(sweep["n_runs"].min()), int(sweep["n_runs"].max())
+            runs = f" ({hi} missions each)" if lo == hi else f" ({lo}-{hi} missions each)"
         _number_sweep(
             ax, sweep[x].to_numpy(float), sweep[y].to_numpy(float), sweep["label"],
             f"sweep points{runs}",
@@ -649,11 +652,16 @@ def _example_trajectories(
     return {k: trajs[k] for k in keys}, truth
 
 
-def _read_sweep(sweep: pd.DataFrame | str | Path | None) -> pd.DataFrame | None:
+def _read_sweep(
+    sweep: pd.DataFrame | str | Path | Sequence[str | Path] | None,
+) -> pd.DataFrame | None:
     """The sweep points; a table of :func:`analysis.sweep.sweep` (grid points as ``filter``
-    keys, one row per setting) gets ``label`` = its ``filter`` (the grid point)."""
+    keys, one row per setting) gets ``label`` = its ``filter`` (the grid point). A list or
+    tuple of paths gives the points of all of them."""
     if sweep is None:
         return None
+    if isinstance(sweep, list | tuple):  # several sweeps: their points together
+        return pd.concat([_read_sweep(one) for one in sweep], ignore_index=True)
     if not isinstance(sweep, pd.DataFrame):
         path = Path(sweep)
         sweep = pd.read_parquet(path) if path.suffix == ".parquet" else pd.read_csv(path)
@@ -667,7 +675,7 @@ def make_figures(
     out_dir: str | Path,
     formats: Sequence[str] = ("png", "pdf"),
     example: int | None = None,
-    sweep: pd.DataFrame | str | Path | None = None,
+    sweep: pd.DataFrame | str | Path | Sequence[str | Path] | None = None,
     *,
     setting: str = "hc-hc",
     pair: tuple[str, str] = ("passthrough", "lisic"),
@@ -685,8 +693,8 @@ def make_figures(
         File formats (suffixes understood by matplotlib).
     example : int, optional
         Mission shown in ``example`` and ``energy``; default :func:`choose_example_mission`.
-    sweep : DataFrame or path (CSV / parquet), optional
-        Extra points for :func:`fig_tradeoff`.
+    sweep : DataFrame, path (CSV / parquet) or list of paths, optional
+        Extra points for :func:`fig_tradeoff` (of every file in a list).
     setting, pair : str, (str, str)
         Setting and the two filters of the example; ``energy`` shows the second filter.
     names : sequence of str

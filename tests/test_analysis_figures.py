@@ -617,3 +617,35 @@ def test_a_pdf_saved_twice_is_the_same_file(tmp_path):
     first = saved("a.pdf")
     time.sleep(1.1)  # the PDF date has a resolution of one second
     assert saved("b.pdf") == first
+
+
+def test_several_sweep_files_give_their_points_together(tmp_path):
+    one, two = tmp_path / "one.csv", tmp_path / "two.csv"
+    common = {"setting": ["hc-hc"]}
+    pd.DataFrame(
+        {
+            **common,
+            "filter": ["lisic_rho3"],
+            "rho": [3],
+            "n_runs": [200],
+            "disconnection_rate": [0.1],
+            "dmin_target_km_mean": [3.0],
+        }
+    ).to_csv(one)
+    pd.DataFrame(
+        {
+            **common,
+            "filter": ["gated_rho1"],
+            "threshold": [0.05],
+            "n_runs": [40],
+            "disconnection_rate": [0.2],
+            "dmin_target_km_mean": [1.0],
+        }
+    ).to_csv(two)
+    points = F._read_sweep([one, two])
+    assert points["label"].tolist() == ["lisic_rho3", "gated_rho1"]
+    ax = _drawn(F.fig_tradeoff(_table(), points)).axes[0]
+    (sw,) = [c for c in ax.collections if c.get_gid() == "sweep"]
+    np.testing.assert_allclose(sw.get_offsets(), [[3.0, 0.1], [1.0, 0.2]])
+    (key,) = [t for t in ax.texts if t.get_gid() == "point-key"]
+    assert "40-200 missions each" in key.get_text()

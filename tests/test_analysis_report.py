@@ -235,7 +235,7 @@ def test_cli_calls_the_figures_module(run_dir, tmp_path, monkeypatch, capsys):
     sweep = tmp_path / "sweep.csv"
     sweep.write_text("label,disconnection_rate,dmin_target_km_mean\n")
     assert module_main("analyse", [str(run_dir), "--out", str(out), "--sweep", str(sweep)]) == 0
-    assert calls == [(run_dir, out / "figures", ("png", "pdf"), sweep)]  # default formats
+    assert calls == [(run_dir, out / "figures", ("png", "pdf"), [sweep])]  # default formats
     text = (out / "README.md").read_text()
     assert "](figures/tradeoff.png)" in text and "[tradeoff.pdf](figures/tradeoff.pdf)" in text
     assert f"python -m analysis {run_dir} --out {out} --sweep {sweep}" in text
