@@ -15,10 +15,12 @@ gives the CBF-QP's control while E_k <= ``threshold`` and LISIC's otherwise:
     u_k = CBF(obs, u_perf)     if E_k <= threshold (and before any innovation, E = 0),
     u_k = LISIC(obs, u_perf)   otherwise.
 
-Both layers are called every step, so that LISIC's hysteresis edges follow the fleet while
-the CBF-QP is trusted (and the CBF-QP's pair list and warm start stay current); the output
-of the one not chosen is discarded. The guarantees are those of the layer in charge at each
-step: after a switch the other layer starts from the fleet as it finds it.
+LISIC is called every step, so that its hysteresis edges follow the fleet while the CBF-QP
+is trusted (its output is then discarded); the CBF-QP only while it is in charge (it keeps
+no state that a step without it spoils: its pair list is rebuilt when a step needs a pair
+outside it, its warm start is only OSQP's first guess). The guarantees are those of the
+layer in charge at each step: after a switch that layer starts from the fleet as it finds
+it.
 
 Why the forecast error, and not the tension of the links, chooses: with an accurate forecast
 the planner's controls bring the fleet to the target together and the CBF-QP's minimal
@@ -138,9 +140,11 @@ class ForecastGated(SafetyFilter):
             )
         self.observer.observe(obs.t, q, obs.forecast.velocity(obs.t, q))
         error = forecast_error(self.observer.bias)
-        from_cbf = self.cbf(obs, u_perf)
-        from_lisic = self.lisic(obs, u_perf)
-        layer, out = ("cbf", from_cbf) if error <= self.threshold else ("lisic", from_lisic)
+        from_lisic = self.lisic(obs, u_perf)  # every step: its edges follow the fleet
+        if error <= self.threshold:
+            layer, out = "cbf", self.cbf(obs, u_perf)
+        else:
+            layer, out = "lisic", from_lisic
         self.observer.applied(out.u)
         return FilterOutput(
             u=out.u,
