@@ -61,7 +61,8 @@ def cell_update(
 
     ``keep`` = 1 - c; v = (vx, vy) and ``umax`` in cells/s; ``scheme`` is ``UPWIND1``,
     ``ENO2`` or ``WENO5`` (:mod:`safeswarm.hjr.schemes`). Branch-free apart from the scheme
-    switch, which is loop-invariant.
+    switch, which a vectorised sweep turns into selects (see
+    :func:`safeswarm.hjr.time_integration.advance`).
     """
     if scheme == WENO5:
         pxm, pxp = weno5_pair(

@@ -28,7 +28,7 @@ import numpy as np
 from numba import njit, prange
 
 from safeswarm.hjr.kernels import GHOST, cell_update, finish_stage
-from safeswarm.hjr.schemes import UPWIND1, WENO5_SHARED, lax_friedrichs, weno5_window
+from safeswarm.hjr.schemes import ENO2, UPWIND1, WENO5, WENO5_SHARED, lax_friedrichs, weno5_window
 
 __all__ = ["advance", "substeps"]
 
@@ -103,6 +103,31 @@ def _windows(phi: np.ndarray, work: np.ndarray) -> None:
             work[3, m, i] = plus
 
 
+@njit(cache=True, inline="always", fastmath=True)
+def _sweep(phi, phi0, out, ua, va, ub, vb, w, c, keep, dt, umax, scheme, low):
+    """One stage, out = c phi0 + keep (phi + dt H^LF(phi)), on every interior cell.
+
+    The current is v = v_a + w (v_b - v_a) [cells/s]; a cell takes ``scheme``, or UPWIND1
+    where ``low`` (ny, nx) is set (:func:`~safeswarm.hjr.kernels.cell_update`). The row loop
+    vectorises, so the per-cell choice is evaluated as a select between the two schemes'
+    differences in every lane: with ``scheme`` a literal (WENO5 or ENO2) only those two are
+    computed, where a run-time id evaluates all three schemes at every cell (faster, bit for
+    bit the same; README, "HJ against hj_reachability"). The select also fixes how fastmath
+    may reassociate H^LF: a literal
+    UPWIND1 would drop it and round differently, so :func:`advance` runs UPWIND1 as this
+    sweep with ENO2 and every cell marked ``low``. Inlined into :func:`advance`, whose
+    parallel loop this is.
+    """
+    g = GHOST
+    ny, nx = phi.shape[0] - 2 * g, phi.shape[1] - 2 * g
+    for j in prange(ny):
+        for i in range(nx):
+            vx = ua[j, i] + w * (ub[j, i] - ua[j, i])
+            vy = va[j, i] + w * (vb[j, i] - va[j, i])
+            out[j + g, i + g] = cell_update(phi, phi0, j + g, i + g, c, keep, dt, vx, vy, umax,
+                                            UPWIND1 if low[j, i] else scheme)  # fmt: skip
+
+
 @njit(cache=True, parallel=True, fastmath=True, nogil=True)
 def advance(bufs, cur, tau0, dt, n_steps, rk_order, scheme, tau_samples, u, v, umax, pins):
     """Integrate the padded values ``bufs[cur]`` from tau0 over ``n_steps`` TVD-RK steps.
@@ -137,6 +162,8 @@ def advance(bufs, cur, tau0, dt, n_steps, rk_order, scheme, tau_samples, u, v, u
     ny, nx = u.shape[1], u.shape[2]
     g = GHOST
     land_r, land_c, land_value, tgt_r, tgt_c, sd, nx_, ny_, floor, walls, low = pins
+    if scheme == UPWIND1:  # first order everywhere, see _sweep
+        low = np.ones_like(low)
     f32 = np.float32
     umax32 = f32(umax)
     shared = scheme == WENO5_SHARED
@@ -166,24 +193,10 @@ def advance(bufs, cur, tau0, dt, n_steps, rk_order, scheme, tau_samples, u, v, u
                         ham = lax_friedrichs(work[0, j, i], work[1, j, i + 1], work[2, j, i],
                                              work[3, j + 1, i], vx, vy, umax32)  # fmt: skip
                         res[i + g] = c32 * row0[i + g] + keep32 * (row[i + g] + dt32 * ham)
-            else:
-                for j in prange(ny):
-                    for i in range(nx):
-                        vx = ua[j, i] + w32 * (ub[j, i] - ua[j, i])
-                        vy = va[j, i] + w32 * (vb[j, i] - va[j, i])
-                        out[j + g, i + g] = cell_update(
-                            phi,
-                            phi0,
-                            j + g,
-                            i + g,
-                            c32,
-                            keep32,
-                            dt32,
-                            vx,
-                            vy,
-                            umax32,
-                            UPWIND1 if low[j, i] else scheme,
-                        )
+            elif scheme == WENO5:
+                _sweep(phi, phi0, out, ua, va, ub, vb, w32, c32, keep32, dt32, umax32, WENO5, low)
+            else:  # ENO2, or UPWIND1: ENO2 with every cell low (see _sweep)
+                _sweep(phi, phi0, out, ua, va, ub, vb, w32, c32, keep32, dt32, umax32, ENO2, low)
             k, w = _bracket(tau_samples, tau + off_out)
             finish_stage(out, u[k], v[k], u[k + 1], v[k + 1], w, umax, land_r, land_c,
                          land_value, tgt_r, tgt_c, sd, nx_, ny_, floor, walls,
