@@ -188,7 +188,8 @@ def test_build_passes_params_only_to_constructors_that_take_them():
 
 
 def test_build_names_the_filter_when_it_cannot_build_it():
-    with pytest.raises(ValueError, match=r"unknown filter 'nope'; known: \['cbf', 'gated', 'lisic'"):
+    known = r"unknown filter 'nope'; known: \['cbf', 'gated', 'lisic'"
+    with pytest.raises(ValueError, match=known):
         build("nope", SwarmParams())
     with pytest.raises(FilterArgumentError, match=r"lisic \(LISIC\).*'gama'"):
         build("lisic", SwarmParams(), gama=1.0)
