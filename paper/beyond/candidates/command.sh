@@ -15,5 +15,5 @@ python -m analysis.candidates --baseline paper/run:lisic=LISIC \
   --candidate paper/beyond/probes/cbf_drift:cbf_drift_gain1=cbf_drift1 \
   --candidate paper/beyond/probes/cbf_gamma:cbf_gamma0.2=cbf_gamma0.2 \
   --candidate paper/beyond/probes/gated_both:gated_rho1=gated_rho1 \
-  --candidate paper/beyond/gated_600:gated_rho3=gated_600_so_far \
+  --candidate paper/beyond/gated_600:gated_rho3=gated_600 \
   --out paper/beyond/candidates
