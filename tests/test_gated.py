@@ -73,5 +73,16 @@ def test_the_gate_refuses_faults_it_does_not_model_and_bad_thresholds():
         f(Observation(0.0, FLEET, UniformFlow(), links=links), U_PERF)
     with pytest.raises(ValueError, match="no forecast"):
         f(Observation(0.0, FLEET), U_PERF)
+
+    class Broken(UniformFlow):
+        def velocity(self, t, xy):
+            v = super().velocity(t, xy)
+            v[2] = np.nan
+            return v
+
+    with pytest.raises(
+        ValueError, match=r"gated at t=0\.0: vessel 2: the forecast gives the non-finite"
+    ):
+        f(Observation(0.0, FLEET, Broken()), U_PERF)
     with pytest.raises(ValueError, match="threshold"):
         ForecastGated(P, threshold=-0.1)

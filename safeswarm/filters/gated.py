@@ -54,6 +54,7 @@ from safeswarm.filters.base import (
 from safeswarm.filters.cbf import CBFQP
 from safeswarm.filters.drift import DriftObserver
 from safeswarm.filters.lisic import LISIC
+from safeswarm.filters.optimising import checked_forecast
 
 __all__ = ["ForecastGated", "GatedInfo", "forecast_error"]
 
@@ -138,7 +139,7 @@ class ForecastGated(SafetyFilter):
                 "ForecastGated: the observation carries no forecast field (it measures the "
                 "forecast's error): pass forecast=FIELD to simulate()"
             )
-        self.observer.observe(obs.t, q, obs.forecast.velocity(obs.t, q))
+        self.observer.observe(obs.t, q, checked_forecast(self.name, obs, obs.t, q))
         error = forecast_error(self.observer.bias)
         from_lisic = self.lisic(obs, u_perf)  # every step: its edges follow the fleet
         if error <= self.threshold:

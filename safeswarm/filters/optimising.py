@@ -60,7 +60,7 @@ from safeswarm.filters.base import (
 from safeswarm.filters.drift import DriftObserver
 from safeswarm.filters.lisic import LISIC
 
-__all__ = ["SKIPPED", "OptimisingFilter", "clip_speed", "coordinator_positions"]
+__all__ = ["SKIPPED", "OptimisingFilter", "checked_forecast", "clip_speed", "coordinator_positions"]
 
 #: ``SolverInfo.solver_status`` of a call answered by the inactive-step shortcut.
 SKIPPED = "skipped"
@@ -85,6 +85,23 @@ def coordinator_positions(obs: Observation) -> np.ndarray:
             "message per vessel (views[i, j] the same for every i != j)"
         )
     return q_c
+
+
+def checked_forecast(name: str, obs: Observation, t: float, q: np.ndarray) -> np.ndarray:
+    """The forecast current ``obs.forecast.velocity(t, q)`` (N, 2) [m/s].
+
+    Raises ``ValueError`` naming the filter ``name`` and the first vessel where it is not
+    finite, rather than letting a NaN reach a filter's decisions.
+    """
+    v = obs.forecast.velocity(t, q)
+    finite = np.isfinite(v).all(axis=1)
+    if not finite.all():
+        i = int(np.flatnonzero(~finite)[0])
+        raise ValueError(
+            f"{name} at t={obs.t}: vessel {i}: the forecast gives the non-finite "
+            f"current {np.asarray(v[i]).tolist()} at t={t}, {q[i].tolist()}"
+        )
+    return v
 
 
 def clip_speed(u: np.ndarray, u_max: np.ndarray) -> np.ndarray:
@@ -251,20 +268,10 @@ class OptimisingFilter(SafetyFilter):
         return v if self.drift is None else self.drift.corrected(v)
 
     def _raw_forecast(self, obs: Observation, t: float, q: np.ndarray) -> np.ndarray:
-        """The forecast current v^(t, q) (N, 2) [m/s] at positions ``q``.
-
-        Raises ``ValueError`` naming the first vessel where it is not finite: a barrier row
-        of such a vessel would silently be switched off (CBF) or break the solver (MPC).
-        """
-        v = obs.forecast.velocity(t, q)
-        finite = np.isfinite(v).all(axis=1)
-        if not finite.all():
-            i = int(np.flatnonzero(~finite)[0])
-            raise ValueError(
-                f"{self.name} at t={obs.t}: vessel {i}: the forecast gives the non-finite "
-                f"current {np.asarray(v[i]).tolist()} at t={t}, {q[i].tolist()}"
-            )
-        return v
+        """The forecast current v^(t, q) (N, 2) [m/s] at positions ``q``
+        (:func:`checked_forecast`): a barrier row of a vessel with a non-finite current would
+        silently be switched off (CBF) or break the solver (MPC)."""
+        return checked_forecast(self.name, obs, t, q)
 
     def _tree_settles(self, q: np.ndarray, failing: np.ndarray) -> bool:
         """Whether link rows that fail (pair indices ``failing``) cannot matter.
