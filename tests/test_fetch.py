@@ -29,7 +29,7 @@ from safeswarm.ocean.fetch import (
     fetch_hycom,
     parse_time,
 )
-from safeswarm.ocean.fetch.request import covering, spans
+from safeswarm.ocean.fetch.request import check_velocity, covering, spans
 
 HOUR = np.timedelta64(1, "h")
 T0 = np.datetime64("2022-04-01T00:00", "ns")
@@ -242,6 +242,23 @@ def test_covering_and_spans_on_their_own():
     times = T0 + np.array([22, 23, 24, 25, 49]) * HOUR
     got = [(s.start, s.index) for s in spans(times, np.timedelta64(24, "h"))]
     assert got == [(T0, slice(0, 2)), (T0 + 24 * HOUR, slice(2, 4)), (T0 + 48 * HOUR, slice(4, 5))]
+
+
+def test_check_velocity_names_the_source_the_variable_and_the_layout():
+    var = xr.DataArray(np.zeros((1, 1, 1)), dims=("time", "lat", "lon"), name="u")
+    var.attrs["units"] = "m s-1"
+    check_velocity(var, "src", ("time", "lat", "lon"), "layout")
+    with_depth = var.expand_dims(depth=1, axis=1)
+    check_velocity(with_depth, "src", ("time", "lat", "lon"), "layout", optional=("depth",))
+    with pytest.raises(FetchError) as err:
+        check_velocity(with_depth, "src", ("time", "lat", "lon"), "the layout is (time, lat, lon)")
+    assert str(err.value) == (
+        "src: u has dims ('time', 'depth', 'lat', 'lon'); the layout is (time, lat, lon)"
+    )
+    var.attrs["units"] = "cm/s"
+    with pytest.raises(FetchError) as err:
+        check_velocity(var, "src", ("time", "lat", "lon"), "layout")
+    assert str(err.value) == "src: u has units 'cm/s', not metres per second"
 
 
 def test_parse_time_reads_iso_in_utc():

@@ -32,21 +32,18 @@ import xarray as xr
 
 from safeswarm.ocean.cf_currents import open_currents
 from safeswarm.ocean.fetch.request import (
-    DEGREE_TOLERANCE,
     FetchError,
     FetchRequest,
     Progress,
     cf_coordinate_attrs,
-    checked_write,
-    covering,
-    depth_level,
+    check_velocity,
     every,
     file_stamp,
-    longitude_runs,
     now_utc,
-    spans,
+    select_covering,
+    write_spans,
 )
-from safeswarm.ocean.readers import METRES_PER_SECOND, open_copernicus
+from safeswarm.ocean.readers import open_copernicus
 
 __all__ = ["COPERNICUS_VARIABLES", "DEFAULT_DATASET_ID", "fetch_copernicus"]
 
@@ -140,15 +137,21 @@ def fetch_copernicus(
     stamp = "" if issued is None else f"_R{file_stamp(issued)}"
     history = f"{now_utc()} safeswarm fetch copernicus: {request.describe()} from {where}"
     read = open_copernicus if tuple(variables) in _NAMED_PAIRS else open_currents
-    directory, paths = Path(out), []
-    for span in progress(spans(window["time"].values, request.span)):
-        pieces = [_load(window.isel(time=span.index, longitude=run), toolbox) for run in lon_runs]
-        piece = xr.concat(pieces, dim="longitude") if len(pieces) > 1 else pieces[0]
-        directory.mkdir(parents=True, exist_ok=True)
-        path = directory / f"{dataset_id}{stamp}_{file_stamp(span.start)}.nc"
-        ds_file = _copernicus_file(piece.assign_coords(longitude=lon), dataset_id, issued, history)
-        paths.append(checked_write(ds_file, path, _write, read))
-    return paths
+    return write_spans(
+        window,
+        lon_runs,
+        out,
+        span=request.span,
+        prefix=f"{dataset_id}{stamp}",
+        load=lambda part: _load(part, toolbox),
+        build=lambda piece: _copernicus_file(
+            piece.assign_coords(longitude=lon), dataset_id, issued, history
+        ),
+        write=_write,
+        read=read,
+        progress=progress,
+        lon="longitude",
+    )
 
 
 def _toolbox() -> ModuleType:
@@ -228,26 +231,14 @@ def _select(
         raise FetchError(f"{where}: returned no {', '.join(missing)} (has {list(ds.data_vars)})")
     ds = ds[list(variables)]
     for name in variables:
-        dims = tuple(d for d in ds[name].dims if d != "depth")
-        if dims != ("time", "latitude", "longitude"):
-            raise FetchError(
-                f"{where}: {name} has dims {ds[name].dims}; expected (time, [depth,] "
-                f"latitude, longitude)"
-            )
-        units = ds[name].attrs.get("units")
-        if str(units).strip() not in METRES_PER_SECOND:
-            raise FetchError(f"{where}: {name} has units {units!r}, not metres per second")
-    lon0, lon1, lat0, lat1 = request.box
-    time = covering(ds["time"].values, request.start, request.end, "time", where)
-    lat = covering(ds["latitude"].values, lat0, lat1, "latitude", where, DEGREE_TOLERANCE)
-    runs, lon = longitude_runs(ds["longitude"].values, lon0, lon1, where)
-    selection: dict[str, slice] = {"time": time, "latitude": lat}
-    if "depth" in ds.dims:
-        level = depth_level(ds["depth"], request.depth, where)
-        selection["depth"] = slice(level, level + 1)
-    elif request.depth is not None:
-        raise FetchError(f"{where}: has no depth axis, so a depth cannot be chosen")
-    return ds.isel(selection), runs, lon
+        check_velocity(
+            ds[name],
+            where,
+            ("time", "latitude", "longitude"),
+            "expected (time, [depth,] latitude, longitude)",
+            optional=("depth",),
+        )
+    return select_covering(ds, request, where, lat="latitude", lon="longitude")
 
 
 def _copernicus_file(

@@ -26,21 +26,17 @@ import numpy as np
 import xarray as xr
 
 from safeswarm.ocean.fetch.request import (
-    DEGREE_TOLERANCE,
     FetchError,
     FetchRequest,
     Progress,
     cf_coordinate_attrs,
-    checked_write,
-    covering,
-    depth_level,
+    check_velocity,
     every,
-    file_stamp,
-    longitude_runs,
     now_utc,
-    spans,
+    select_covering,
+    write_spans,
 )
-from safeswarm.ocean.readers import METRES_PER_SECOND, open_hycom
+from safeswarm.ocean.readers import open_hycom
 from safeswarm.ocean.synthetic.products import to_hycom_netcdf
 
 __all__ = ["ESPC_URLS", "GOFS31_URL", "GOMU_URL", "HYCOM_URLS", "fetch_hycom"]
@@ -102,24 +98,21 @@ def fetch_hycom(
         dataset does not cover the request, or a file does not read back.
     """
     where = ", ".join(urls)
-    lon0, lon1, lat0, lat1 = request.box
     with ExitStack() as stack:
-        ds = _hycom_variables(urls, stack)
-        time = covering(ds["time"].values, request.start, request.end, "time", where)
-        lat = covering(ds["lat"].values, lat0, lat1, "lat", where, DEGREE_TOLERANCE)
-        runs, lon = longitude_runs(ds["lon"].values, lon0, lon1, where)
-        level = depth_level(ds["depth"], request.depth, where)
-        window = ds.isel(time=time, lat=lat, depth=slice(level, level + 1))
+        window, runs, lon = select_covering(_hycom_variables(urls, stack), request, where)
         history = f"{now_utc()} safeswarm fetch hycom: {request.describe()} from {where}"
-        directory, paths = Path(out), []
-        for span in progress(spans(window["time"].values, request.span)):
-            pieces = [_load(window.isel(time=span.index, lon=run), where) for run in runs]
-            piece = xr.concat(pieces, dim="lon") if len(pieces) > 1 else pieces[0]
-            directory.mkdir(parents=True, exist_ok=True)
-            path = directory / f"hycom_{file_stamp(span.start)}.nc"
-            ds_file = _hycom_file(piece, lon, where, history)
-            paths.append(checked_write(ds_file, path, to_hycom_netcdf, open_hycom))
-    return paths
+        return write_spans(
+            window,
+            runs,
+            out,
+            span=request.span,
+            prefix="hycom",
+            load=lambda part: _load(part, where),
+            build=lambda piece: _hycom_file(piece, lon, where, history),
+            write=to_hycom_netcdf,
+            read=open_hycom,
+            progress=progress,
+        )
 
 
 def _hycom_variables(urls: Sequence[str], stack: ExitStack) -> xr.Dataset:
@@ -137,15 +130,9 @@ def _hycom_variables(urls: Sequence[str], stack: ExitStack) -> xr.Dataset:
             where = ", ".join(u for u, _ in hits) if hits else f"none of {', '.join(urls)}"
             raise FetchError(f"{name}: expected in exactly one of the URLs, found in {where}")
     (u_url, u), (v_url, v) = found["water_u"][0], found["water_v"][0]
+    dims = ("time", "depth", "lat", "lon")
     for url, var in ((u_url, u), (v_url, v)):
-        if var.dims != ("time", "depth", "lat", "lon"):
-            raise FetchError(
-                f"{url}: {var.name} has dims {var.dims}; the HYCOM layout is (time, depth, "
-                f"lat, lon)"
-            )
-        units = var.attrs.get("units")
-        if str(units).strip() not in METRES_PER_SECOND:
-            raise FetchError(f"{url}: {var.name} has units {units!r}, not metres per second")
+        check_velocity(var, url, dims, "the HYCOM layout is (time, depth, lat, lon)")
     try:
         return xr.merge([u, v], join="exact", combine_attrs="drop")
     except ValueError as err:

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import datetime
 import os
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Collection, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -31,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 import xarray as xr
 
-from safeswarm.ocean.readers import OceanDataError
+from safeswarm.ocean.readers import METRES_PER_SECOND, OceanDataError
 
 __all__ = [
     "DAY",
@@ -39,12 +39,15 @@ __all__ = [
     "FetchRequest",
     "Progress",
     "Span",
+    "check_velocity",
     "checked_write",
     "covering",
     "depth_level",
     "longitude_runs",
     "parse_time",
+    "select_covering",
     "spans",
+    "write_spans",
 ]
 
 #: The default span of one file.
@@ -241,6 +244,88 @@ def depth_level(depth: xr.DataArray, wanted: float | None, where: str) -> int:
     return int(np.argmin(below if wanted is None else np.abs(below - wanted)))
 
 
+def check_velocity(
+    var: xr.DataArray,
+    where: str,
+    dims: tuple[str, ...],
+    layout: str,
+    optional: Collection[str] = (),
+) -> None:
+    """Check that a current component has the expected dims and is in metres per second.
+
+    Parameters
+    ----------
+    var
+        The component (e.g. water_u, uo), named.
+    where
+        Where it comes from, for the messages (a URL, a dataset).
+    dims
+        The dims it must have, in order, once those in ``optional`` are left out.
+    layout
+        What the message says is expected, e.g. "the HYCOM layout is (time, depth, lat,
+        lon)".
+    optional
+        Dims it may have or not, anywhere (e.g. "depth").
+
+    Raises
+    ------
+    FetchError
+        If its dims are not ``dims`` or its ``units`` attribute is not one of
+        :data:`~safeswarm.ocean.readers.METRES_PER_SECOND`.
+    """
+    if tuple(d for d in var.dims if d not in optional) != dims:
+        raise FetchError(f"{where}: {var.name} has dims {var.dims}; {layout}")
+    units = var.attrs.get("units")
+    if str(units).strip() not in METRES_PER_SECOND:
+        raise FetchError(f"{where}: {var.name} has units {units!r}, not metres per second")
+
+
+def select_covering(
+    ds: xr.Dataset, request: FetchRequest, where: str, lat: str = "lat", lon: str = "lon"
+) -> tuple[xr.Dataset, list[slice], np.ndarray]:
+    """The covering time and latitude nodes and the one depth level of ``ds``, lazily.
+
+    Time and latitude by :func:`covering`, longitude by :func:`longitude_runs`, the depth
+    level by :func:`depth_level` where ``ds`` has a "depth" dim.
+
+    Parameters
+    ----------
+    ds
+        The dataset, with a "time" dim, the latitude and longitude dims ``lat`` and ``lon``
+        and perhaps a "depth" dim (then also its coordinate).
+    request
+        Box, window and depth.
+    where
+        Where ``ds`` comes from, for the messages.
+    lat, lon
+        The names of its latitude and longitude dims and coordinates.
+
+    Returns
+    -------
+    window, runs, values
+        ``ds`` cut to the covering times and latitudes and to the depth level (kept as a
+        dim of length 1), with every longitude still; the longitude runs to read of it and
+        the longitudes the file's axis holds (see :func:`longitude_runs`).
+
+    Raises
+    ------
+    FetchError
+        If ``ds`` does not cover the request, or a depth is asked for and ``ds`` has no
+        depth axis.
+    """
+    lon0, lon1, lat0, lat1 = request.box
+    time = covering(ds["time"].values, request.start, request.end, "time", where)
+    lats = covering(ds[lat].values, lat0, lat1, lat, where, DEGREE_TOLERANCE)
+    runs, values = longitude_runs(ds[lon].values, lon0, lon1, where)
+    selection: dict[str, slice] = {"time": time, lat: lats}
+    if "depth" in ds.dims:
+        level = depth_level(ds["depth"], request.depth, where)
+        selection["depth"] = slice(level, level + 1)
+    elif request.depth is not None:
+        raise FetchError(f"{where}: has no depth axis, so a depth cannot be chosen")
+    return ds.isel(selection), runs, values
+
+
 def file_stamp(t: np.datetime64) -> str:
     """A time as it appears in file names: 2022-04-01T12:00 -> "20220401T1200"."""
     return np.datetime_as_string(t, unit="m").replace("-", "").replace(":", "")
@@ -284,3 +369,66 @@ def checked_write(
     finally:
         part.unlink(missing_ok=True)
     return path
+
+
+def write_spans(
+    window: xr.Dataset,
+    runs: Sequence[slice],
+    out: str | os.PathLike[str],
+    *,
+    span: np.timedelta64,
+    prefix: str,
+    load: Callable[[xr.Dataset], xr.Dataset],
+    build: Callable[[xr.Dataset], xr.Dataset],
+    write: Callable[[xr.Dataset, Path], Path],
+    read: Callable[[Path], xr.Dataset],
+    progress: Progress = every,
+    lon: str = "lon",
+) -> list[Path]:
+    """Download ``window`` span by span and write one checked file a span under ``out``.
+
+    For each span (:func:`spans`) the longitude runs are loaded one by one and joined
+    along ``lon`` in their order, the file's Dataset is built from what was loaded and
+    written as ``<prefix>_<span start>.nc`` (:func:`file_stamp`) by :func:`checked_write`.
+
+    Parameters
+    ----------
+    window
+        The lazy selection (:func:`select_covering`), with a "time" dim.
+    runs
+        Its longitude runs, as slices along ``lon``, in the order of the file's axis.
+    out
+        The directory of the files (made when the first one is written).
+    span
+        The time span of one file.
+    prefix
+        The start of the files' names, e.g. "hycom".
+    load
+        Downloads one piece of ``window`` (its failures as :class:`FetchError`).
+    build
+        The file's Dataset from the loaded piece of one span.
+    write, read
+        Write a file and read it back, as :func:`checked_write` takes them.
+    progress
+        The fetch's :data:`Progress`, given the list of spans.
+    lon
+        The name of the longitude dim.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written, one a span, in time order.
+
+    Raises
+    ------
+    FetchError
+        If ``load`` does or a file does not read back.
+    """
+    directory, paths = Path(out), []
+    for each in progress(spans(window["time"].values, span)):
+        pieces = [load(window.isel({"time": each.index, lon: run})) for run in runs]
+        piece = xr.concat(pieces, dim=lon) if len(pieces) > 1 else pieces[0]
+        directory.mkdir(parents=True, exist_ok=True)
+        path = directory / f"{prefix}_{file_stamp(each.start)}.nc"
+        paths.append(checked_write(build(piece), path, write, read))
+    return paths
