@@ -53,6 +53,9 @@ def main() -> int:
     parser.add_argument("--substep", type=float, default=SimSettings().substep, help="RK4 step [s]")
     parser.add_argument("--world", default="double-gyre", choices=("double-gyre", "gulf"))
     parser.add_argument("--spec", help="time this study spec (TOML) instead of --world")
+    parser.add_argument("--allocator", choices=("keep", "default"), default="keep",
+                        help="workers keep freed memory (the default) or return it as the C "
+                             "library's defaults do (safeswarm.experiment.allocator)")  # fmt: skip
     args = parser.parse_args()
     if args.spec is not None:
         base = load_spec(args.spec)
@@ -71,13 +74,15 @@ def main() -> int:
         source = f"--world {args.world}"
     filters = ", ".join(f.key for f in spec.filters)
     settings = ", ".join(spec.settings)
+    executor = ProcessExecutor(args.workers, keep_freed_memory=args.allocator == "keep")
     load_before = os.getloadavg()[0]
-    cpu_before = _cpu_seconds()
+    cpu_before, faults_before = _cpu_seconds(), _page_faults()
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
-        df = run_study(spec, out, executor=ProcessExecutor(args.workers), progress=False)
+        df = run_study(spec, out, executor=executor, progress=False)
         wall = time.perf_counter() - start
     cpu = _cpu_seconds() - cpu_before  # this process and its (finished) workers
+    faults = _page_faults() - faults_before
     rate = args.missions / wall * 60.0
     hj = df.groupby(["mission", "setting"])["hj_seconds"].first().groupby("mission").sum()
     sim = df.groupby("mission")["sim_seconds"].sum()
@@ -85,7 +90,8 @@ def main() -> int:
     projected_h = PAPER_MISSIONS / rate / 60.0
     steady_h = PAPER_MISSIONS * (hj.mean() + sim.mean()) / args.workers / 3600.0
     print(f"command: python benchmarks/bench_study.py --missions {args.missions} "
-          f"--workers {args.workers} --substep {args.substep:g} {source}")  # fmt: skip
+          f"--workers {args.workers} --substep {args.substep:g} {source} "
+          f"--allocator {args.allocator}")  # fmt: skip
     print(f"machine: {os.cpu_count()} cores; 1-min load average {load_before:.2f} before the "
           f"run (other jobs share the cores)")  # fmt: skip
     print(f"world {spec.world.to_dict()}, N = {spec.n_agents}, {spec.hours:g} h, dt "
@@ -105,6 +111,8 @@ def main() -> int:
     cpu_h = PAPER_MISSIONS * cpu / args.missions / args.workers / 3600.0
     print(f"CPU time: {cpu:.1f} s for {args.missions} missions ({cpu / args.missions:.2f} "
           f"CPU-s per mission, worker start-up included)")  # fmt: skip
+    print(f"page faults (minor): {faults / args.missions:.0f} per mission, worker start-up "
+          f"included (--allocator {args.allocator})")  # fmt: skip
     peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
     print(f"peak memory of the largest worker process: {peak_mb:.0f} MB (ru_maxrss)")
     print(f"projected paper-scale study ({PAPER_MISSIONS} missions x these filters and settings): "
@@ -112,6 +120,15 @@ def main() -> int:
           f"simulation time alone, {cpu_h:.2f} h from CPU time on {args.workers} free cores "
           f"(target < {TARGET_HOURS:g} h on 2 cores)")  # fmt: skip
     return 0
+
+
+def _page_faults() -> int:
+    """Minor page faults of this process and its waited-for children."""
+    own, children = (
+        resource.getrusage(resource.RUSAGE_SELF),
+        resource.getrusage(resource.RUSAGE_CHILDREN),
+    )
+    return own.ru_minflt + children.ru_minflt
 
 
 def _cpu_seconds() -> float:

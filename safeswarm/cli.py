@@ -29,6 +29,7 @@ from safeswarm.cli_fetch import _add_fetch
 from safeswarm.cli_missions import _add_demo, _add_missions, _add_replay
 from safeswarm.cli_study import _add_compare, _add_sweep
 from safeswarm.experiment import StudyError
+from safeswarm.experiment.allocator import keep_freed_memory
 from safeswarm.ocean import OceanDataError
 from safeswarm.ocean.fetch import FetchError
 
@@ -96,8 +97,10 @@ def _execute(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> int
     The command gets the parsed options and ``command_line``, the command as typed. A bad
     command line (:class:`UsageError`) or a user error (:data:`USER_ERRORS`) ends it with
     the one-line message ``PROG: message`` on stderr and exit status 2; other exceptions are
-    bugs and keep their traceback.
+    bugs and keep their traceback. The process keeps freed memory for reuse
+    (:func:`~safeswarm.experiment.allocator.keep_freed_memory`): a serial study runs here.
     """
+    keep_freed_memory()
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         args = parser.parse_args(argv)

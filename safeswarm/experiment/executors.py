@@ -13,7 +13,9 @@ the process that started them, even when it is killed (``kill -9``), and share t
 each limits its numba and BLAS thread pools to ``cores // workers`` threads (at least one),
 so that W workers do not start W x cores threads that contend for the cores (numba's and
 OpenBLAS's idle threads spin; on 2 cores with 2 workers the limit cut the CPU time of a
-Gulf study by a fifth). Results do not depend on the thread count.
+Gulf study by a fifth). Results do not depend on the thread count. Process and Dask
+workers keep freed memory for reuse (:mod:`~safeswarm.experiment.allocator`: a Gulf study
+ran 1.5x faster on the development machine, where faulting returned pages in is slow).
 """
 
 from __future__ import annotations
@@ -30,6 +32,8 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from concurrent.futures.process import BrokenProcessPool
 from itertools import islice
 from typing import Any, Protocol, TypeVar
+
+from safeswarm.experiment.allocator import keep_freed_memory
 
 __all__ = ["DaskExecutor", "Executor", "ProcessExecutor", "SerialExecutor", "make_executor"]
 
@@ -67,15 +71,31 @@ def _watch_parent(parent: int) -> None:
     os._exit(1)
 
 
-def _init_worker(parent: int, threads: int) -> None:
-    """Pool initializer: limit this worker's thread pools to ``threads`` and make it end
-    with its parent (:func:`_exit_with_parent`)."""
+def _init_worker(parent: int, threads: int, keep_memory: bool) -> None:
+    """Pool initializer: limit this worker's thread pools to ``threads``, with
+    ``keep_memory`` make its malloc keep freed memory
+    (:func:`~safeswarm.experiment.allocator.keep_freed_memory`), and make it end with its
+    parent (:func:`_exit_with_parent`)."""
     import numba
     from threadpoolctl import threadpool_limits
 
     numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     threadpool_limits(threads)  # BLAS and OpenMP pools, for the life of the worker
+    if keep_memory:
+        keep_freed_memory()
     _exit_with_parent(parent)
+
+
+class _KeepingFreedMemory:
+    """``fn`` run after :func:`~safeswarm.experiment.allocator.keep_freed_memory` (picklable:
+    Dask workers, which a nanny starts with malloc trimming aggressively, get it per task)."""
+
+    def __init__(self, fn: Callable[[T], R]) -> None:
+        self.fn = fn
+
+    def __call__(self, task: T) -> R:
+        keep_freed_memory()
+        return self.fn(task)
 
 
 def _exit_with_parent(parent: int) -> None:
@@ -115,6 +135,11 @@ class ProcessExecutor:
     threads : int, optional
         numba and BLAS threads per worker (default: ``os.cpu_count() // workers``, at least
         1).
+    keep_freed_memory : bool
+        Whether the workers' malloc keeps freed memory for reuse (default;
+        :mod:`~safeswarm.experiment.allocator`). False returns it to the system as the C
+        library's defaults do: slower where page faults are dear, and a worker's resident
+        set falls between missions.
     """
 
     def __init__(
@@ -123,6 +148,7 @@ class ProcessExecutor:
         max_restarts: int = 3,
         window: int | None = None,
         threads: int | None = None,
+        keep_freed_memory: bool = True,
     ) -> None:
         self.workers = workers or os.cpu_count() or 1
         if self.workers < 1:
@@ -131,6 +157,7 @@ class ProcessExecutor:
         if self.threads < 1:
             raise ValueError(f"threads: must be >= 1, got {threads!r}")
         self.max_restarts = max_restarts
+        self.keep_freed_memory = keep_freed_memory
         self.window = window or 2 * self.workers
         if self.window < 1:
             raise ValueError(f"window: must be >= 1, got {window!r}")
@@ -145,7 +172,7 @@ class ProcessExecutor:
                 self.workers,
                 mp_context=context,
                 initializer=_init_worker,
-                initargs=(os.getpid(), self.threads),
+                initargs=(os.getpid(), self.threads, self.keep_freed_memory),
             )
             running: dict[Future, T] = {}
             try:
@@ -212,6 +239,10 @@ class DaskExecutor:
     window : int, optional
         Most tasks submitted and not yet returned (default: twice the cluster's threads,
         or of ``workers`` if more).
+    keep_freed_memory : bool
+        Whether each task first makes its worker's malloc keep freed memory (default;
+        :mod:`~safeswarm.experiment.allocator`); never in a threaded local cluster, which
+        runs in this process.
     """
 
     def __init__(
@@ -221,8 +252,10 @@ class DaskExecutor:
         processes: bool = True,
         retries: int = 2,
         window: int | None = None,
+        keep_freed_memory: bool = True,
     ) -> None:
         self.address = address
+        self.keep_freed_memory = keep_freed_memory
         self.workers = workers or os.cpu_count() or 1
         self.processes = processes
         self.retries = retries
@@ -242,9 +275,11 @@ class DaskExecutor:
         try:
             window = self.window or 2 * max(sum(client.nthreads().values()), self.workers)
             source = iter(tasks)
+            in_here = cluster is not None and not self.processes  # the caller's process
+            task_fn = _KeepingFreedMemory(fn) if self.keep_freed_memory and not in_here else fn
 
             def submit(task: T) -> Any:  # a dask Future
-                return client.submit(fn, task, retries=self.retries, pure=False)
+                return client.submit(task_fn, task, retries=self.retries, pure=False)
 
             futures = dask_completed([submit(task) for task in islice(source, window)])
             for future in futures:

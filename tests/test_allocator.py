@@ -1,0 +1,72 @@
+"""keep_freed_memory: freed blocks are reused, not faulted in again (a fresh process each)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc mallopt")
+
+# Eight 20 MB temporaries per round, as the synthetic ocean makes them; the page faults of
+# four rounds after a first one that faults everything in.
+_ROUNDS = textwrap.dedent(
+    """
+    import resource, sys
+    import numpy as np
+    from safeswarm.experiment.allocator import keep_freed_memory
+    applied = keep_freed_memory() if sys.argv[1] == "keep" else None
+    def one_round():
+        arrays = [np.ones(2_500_000) * k for k in range(8)]
+        return sum(float(a[-1]) for a in arrays)
+    one_round()
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(4):
+        one_round()
+    print(applied, resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+    """
+)
+
+
+def _faults(mode: str) -> tuple[str, int]:
+    out = subprocess.run([sys.executable, "-c", _ROUNDS, mode], capture_output=True,
+                         text=True, check=True).stdout.split()  # fmt: skip
+    return out[0], int(out[1])
+
+
+def test_freed_blocks_are_reused_without_page_faults():
+    applied, kept = _faults("keep")
+    if applied != "True":
+        pytest.skip("this C library has no working mallopt (not glibc)")
+    _, default = _faults("default")
+    if default < 1000:
+        pytest.skip(f"the default allocator already reused the blocks ({default} faults)")
+    # 4 rounds x 160 MB = 40 000 pages that the default allocator faults in again
+    assert kept < 200, (kept, default)
+
+
+def test_values_are_unchanged():
+    """Where memory comes from changes no number (nothing reads memory it did not write): a
+    process that keeps freed memory computes the synthetic hindcast bit for bit as one that
+    does not."""
+    script = textwrap.dedent(
+        """
+        import hashlib, sys
+        import numpy as np
+        from safeswarm.experiment.allocator import keep_freed_memory
+        if sys.argv[1] == "keep":
+            keep_freed_memory()
+        from safeswarm.ocean.synthetic import SyntheticGulf
+        ds = SyntheticGulf(seed=0).hindcast((-88.0, -86.0, 24.0, 25.5), "2022-03-01", "2022-03-02")
+        print(hashlib.sha256(np.ascontiguousarray(ds.water_u.values).tobytes()).hexdigest())
+        """
+    )
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", script, mode], capture_output=True, text=True, check=True
+        ).stdout
+        for mode in ("keep", "default")
+    ]
+    assert runs[0] == runs[1]
