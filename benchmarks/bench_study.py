@@ -17,6 +17,12 @@ On a shared machine other jobs slow the wall rate; the projection from CPU time 
 per mission x missions / workers) is what the same number of free cores would take. The
 largest worker's peak resident memory is printed too (``ru_maxrss`` of the children).
 
+A study of a thousand missions pays each worker's start-up (imports, compiled kernels, land
+tiles: its first mission takes several times the others) once, a benchmark of a few dozen
+pays it in every projection from its average rate. The steady projection adds the time to
+the workers' first results to the remaining missions at the rate after them (the arrival
+time of each mission's result is recorded).
+
 ``--substep`` is the simulator's RK4 sub-step (default 60 s, i.e. 10 sub-steps per 600 s
 control period); the simulations' current evaluations scale with dt / substep.
 """
@@ -57,6 +63,8 @@ def main() -> int:
                         help="workers keep freed memory (the default) or return it as the C "
                              "library's defaults do (safeswarm.experiment.allocator)")  # fmt: skip
     args = parser.parse_args()
+    if args.missions <= args.workers:
+        parser.error("--missions must exceed --workers (the steady rate needs later missions)")
     if args.spec is not None:
         base = load_spec(args.spec)
         spec = replace(base, n_missions=args.missions, sim=replace(base.sim, substep=args.substep))
@@ -74,7 +82,7 @@ def main() -> int:
         source = f"--world {args.world}"
     filters = ", ".join(f.key for f in spec.filters)
     settings = ", ".join(spec.settings)
-    executor = ProcessExecutor(args.workers, keep_freed_memory=args.allocator == "keep")
+    executor = _StampedExecutor(args.workers, keep_freed_memory=args.allocator == "keep")
     load_before = os.getloadavg()[0]
     cpu_before, faults_before = _cpu_seconds(), _page_faults()
     with tempfile.TemporaryDirectory() as out:
@@ -89,6 +97,10 @@ def main() -> int:
     busy = wall * args.workers / args.missions  # worker-seconds per mission, start-up included
     projected_h = PAPER_MISSIONS / rate / 60.0
     steady_h = PAPER_MISSIONS * (hj.mean() + sim.mean()) / args.workers / 3600.0
+    first = executor.arrivals[args.workers - 1] - start  # each worker's first mission, roughly
+    later = executor.arrivals[-1] - executor.arrivals[args.workers - 1]
+    after = (args.missions - args.workers) / later  # missions per second after those
+    settled_h = (first + (PAPER_MISSIONS - args.workers) / after) / 3600.0
     print(f"command: python benchmarks/bench_study.py --missions {args.missions} "
           f"--workers {args.workers} --substep {args.substep:g} {source} "
           f"--allocator {args.allocator}")  # fmt: skip
@@ -119,7 +131,22 @@ def main() -> int:
           f"{projected_h:.2f} h at the measured wall rate, {steady_h:.2f} h from solve + "
           f"simulation time alone, {cpu_h:.2f} h from CPU time on {args.workers} free cores "
           f"(target < {TARGET_HOURS:g} h on 2 cores)")  # fmt: skip
+    print(f"projected from the steady rate: {settled_h:.2f} h ({first:.1f} s to the first "
+          f"{args.workers} results, then {after * 60.0:.2f} missions/min)")  # fmt: skip
     return 0
+
+
+class _StampedExecutor(ProcessExecutor):
+    """A process pool that records when each result arrives (``time.perf_counter``)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.arrivals: list[float] = []
+
+    def run(self, fn, tasks):
+        for result in super().run(fn, tasks):
+            self.arrivals.append(time.perf_counter())
+            yield result
 
 
 def _page_faults() -> int:
