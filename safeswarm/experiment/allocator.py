@@ -5,9 +5,10 @@ axis) arrays of 10-30 MB, the hourly products, the simulators' records. glibc's 
 serves blocks above its mmap threshold (128 kB at first, raised dynamically up to 32 MiB)
 with fresh ``mmap`` pages and returns the top of its heap once more than the trim
 threshold lies free there. Every such block is then touched again as new pages, one page
-fault per 4 KiB. On the development machine (a virtual machine) a fault on returned memory
-costs up to 12 us, and a 7-day hindcast of a 6 x 5 degree box faulted about 35 000 pages
-per call: 1.2-1.9 s instead of 1.0 s.
+fault per 4 KiB. On the development machine (a virtual machine) faulting 20 MB in once
+took up to 240 ms, and a 7-day hindcast of a 6 x 5 degree box faulted 32 500-38 000 pages
+per call: 1.19-2.22 s a call where it took 1.06-1.12 s with freed memory kept (README,
+"Workers keep freed memory").
 
 :func:`keep_freed_memory` sets ``mallopt(M_MMAP_THRESHOLD, 32 MiB)`` (blocks up to glibc's
 largest threshold come from the heap) and ``mallopt(M_TRIM_THRESHOLD, 1 GiB)`` (the heap

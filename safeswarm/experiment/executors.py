@@ -15,7 +15,7 @@ so that W workers do not start W x cores threads that contend for the cores (num
 OpenBLAS's idle threads spin; on 2 cores with 2 workers the limit cut the CPU time of a
 Gulf study by a fifth). Results do not depend on the thread count. Process and Dask
 workers keep freed memory for reuse (:mod:`~safeswarm.experiment.allocator`: a Gulf study
-ran 1.5x faster on the development machine, where faulting returned pages in is slow).
+took 8 % less CPU time and 60 % fewer page faults on the development machine).
 """
 
 from __future__ import annotations
