@@ -3,8 +3,11 @@
 numba compiles a ``parallel=True`` function differently in the process that compiles it and
 in one that loads it from the cache (numba/numba#10617 measures the two run at different
 speeds); with ``fastmath`` that may change how a sum is associated. The default scheme's
-sweep fixes the association (:func:`safeswarm.hjr.time_integration._sweep`), so a study's
-values do not depend on whether its worker compiled the kernels or found them cached.
+sweep fixes the association (:func:`safeswarm.hjr.time_integration._sweep`), and the
+``weno5-shared`` loop is branch-free (its cells next to obstacles are updated again in a
+loop of their own; with the branch inside, the fresh and the cached code differed in the
+last bits), so a study's values do not depend on whether its worker compiled the kernels or
+found them cached.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ _SOLVE = textwrap.dedent(
     from safeswarm.ocean import DoubleGyre
     W = 60_000.0
     grid = Grid.uniform(0.0, W, 0.0, W, 1000.0)
-    for scheme in ("weno5", "eno2", "upwind1"):
+    for scheme in ("weno5", "weno5-shared", "eno2", "upwind1"):
         for boundary in ("obstacle", "extrapolate"):
             tube = solve(DoubleGyre(width=W), grid, Disk((W / 2, W / 2), 4000.0), 0.0,
                          6 * 3600.0, 0.1, scheme=scheme, n_out=3, boundary=boundary)

@@ -168,6 +168,7 @@ def advance(bufs, cur, tau0, dt, n_steps, rk_order, scheme, tau_samples, u, v, u
     umax32 = f32(umax)
     shared = scheme == WENO5_SHARED
     work = np.empty((4, ny + 1, nx + 1) if shared else (4, 1, 1), dtype=np.float32)
+    low_j, low_i = np.nonzero(low)  # the cells "weno5-shared" updates to first order
     base = cur
     tau = tau0
     for _ in range(n_steps):
@@ -179,20 +180,22 @@ def advance(bufs, cur, tau0, dt, n_steps, rk_order, scheme, tau_samples, u, v, u
             ua, va, ub, vb = u[k], v[k], u[k + 1], v[k + 1]
             phi, phi0, out = bufs[src], bufs[base], bufs[dst]
             c32, keep32, dt32, w32 = f32(c), f32(1.0 - c), f32(dt), f32(w)
-            if shared:
+            if shared:  # every cell from the windows, then the low ones again (branch-free)
                 _windows(phi, work)
                 for j in prange(ny):
                     row, row0, res = phi[j + g], phi0[j + g], out[j + g]
                     for i in range(nx):
                         vx = ua[j, i] + w32 * (ub[j, i] - ua[j, i])
                         vy = va[j, i] + w32 * (vb[j, i] - va[j, i])
-                        if low[j, i]:  # first order next to an obstacle (see the solver)
-                            res[i + g] = cell_update(phi, phi0, j + g, i + g, c32, keep32, dt32,
-                                                     vx, vy, umax32, UPWIND1)  # fmt: skip
-                            continue
                         ham = lax_friedrichs(work[0, j, i], work[1, j, i + 1], work[2, j, i],
                                              work[3, j + 1, i], vx, vy, umax32)  # fmt: skip
                         res[i + g] = c32 * row0[i + g] + keep32 * (row[i + g] + dt32 * ham)
+                for q in prange(low_j.size):  # first order next to an obstacle (the solver)
+                    j, i = low_j[q], low_i[q]
+                    vx = ua[j, i] + w32 * (ub[j, i] - ua[j, i])
+                    vy = va[j, i] + w32 * (vb[j, i] - va[j, i])
+                    out[j + g, i + g] = cell_update(phi, phi0, j + g, i + g, c32, keep32, dt32,
+                                                    vx, vy, umax32, UPWIND1)  # fmt: skip
             elif scheme == WENO5:
                 _sweep(phi, phi0, out, ua, va, ub, vb, w32, c32, keep32, dt32, umax32, WENO5, low)
             else:  # ENO2, or UPWIND1: ENO2 with every cell low (see _sweep)
