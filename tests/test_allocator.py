@@ -8,6 +8,8 @@ import textwrap
 
 import pytest
 
+from safeswarm.experiment import DaskExecutor, ProcessExecutor
+
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc mallopt")
 
 # Eight 20 MB temporaries per round, as the synthetic ocean makes them; the page faults of
@@ -70,3 +72,36 @@ def test_values_are_unchanged():
         for mode in ("keep", "default")
     ]
     assert runs[0] == runs[1]
+
+
+def _worker_faults(_task) -> int:
+    """In a worker: the page faults of four rounds of eight 20 MB temporaries after one."""
+    import resource
+
+    import numpy as np
+
+    def one_round() -> float:
+        arrays = [np.ones(2_500_000) * k for k in range(8)]  # all alive, then all freed
+        return sum(float(a[-1]) for a in arrays)
+
+    one_round()
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(4):
+        one_round()
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+
+
+def test_process_workers_keep_freed_memory_unless_told_not_to():
+    (kept,) = ProcessExecutor(1, keep_freed_memory=True).run(_worker_faults, [0])
+    (returned,) = ProcessExecutor(1, keep_freed_memory=False).run(_worker_faults, [0])
+    if returned < 1000:
+        pytest.skip(f"the default allocator already reused the blocks ({returned} faults)")
+    assert kept < 200 < returned, (kept, returned)
+
+
+def test_dask_workers_fault_less_when_keeping_freed_memory():
+    """Dask runs a task in a worker thread, whose malloc arena the setting reaches only in
+    part (its heaps are mapped apart from the main one): fewer faults, not none."""
+    (kept,) = DaskExecutor("local", 1, keep_freed_memory=True).run(_worker_faults, [0])
+    (returned,) = DaskExecutor("local", 1, keep_freed_memory=False).run(_worker_faults, [0])
+    assert 2 * kept < returned, (kept, returned)

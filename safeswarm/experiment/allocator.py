@@ -17,7 +17,11 @@ it. The values computed do not change, only where their memory comes from; a wor
 resident set stays near its peak between missions instead of falling after each.
 :class:`~safeswarm.experiment.executors.ProcessExecutor` calls it in every worker, the
 Dask executor before each task, the ``safeswarm`` command in its own process. A library
-caller's process is left as it is (call the function to opt in).
+caller's process is left as it is (call the function to opt in). The settings reach the
+main thread's heap fully; a thread with a malloc arena of its own (Dask runs tasks in
+worker threads) keeps its heaps mapped apart and still returns some of them: in
+``tests/test_allocator.py`` a Dask worker faulted about a third as often, a process-pool
+worker not at all.
 """
 
 from __future__ import annotations

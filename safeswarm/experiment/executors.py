@@ -241,8 +241,8 @@ class DaskExecutor:
         or of ``workers`` if more).
     keep_freed_memory : bool
         Whether each task first makes its worker's malloc keep freed memory (default;
-        :mod:`~safeswarm.experiment.allocator`); never in a threaded local cluster, which
-        runs in this process.
+        :mod:`~safeswarm.experiment.allocator`; in part only, since Dask runs tasks in
+        worker threads); never in a threaded local cluster, which runs in this process.
     """
 
     def __init__(
