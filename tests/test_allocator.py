@@ -5,6 +5,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -12,22 +13,15 @@ from safeswarm.experiment import DaskExecutor, ProcessExecutor
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc mallopt")
 
-# Eight 20 MB temporaries per round, as the synthetic ocean makes them; the page faults of
-# four rounds after a first one that faults everything in.
+# A fresh process that keeps freed memory or not, then counts the faults of _worker_faults.
 _ROUNDS = textwrap.dedent(
-    """
-    import resource, sys
-    import numpy as np
+    f"""
+    import sys
+    sys.path.insert(0, {str(Path(__file__).parent)!r})
     from safeswarm.experiment.allocator import keep_freed_memory
+    from test_allocator import _worker_faults
     applied = keep_freed_memory() if sys.argv[1] == "keep" else None
-    def one_round():
-        arrays = [np.ones(2_500_000) * k for k in range(8)]
-        return sum(float(a[-1]) for a in arrays)
-    one_round()
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-    for _ in range(4):
-        one_round()
-    print(applied, resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+    print(applied, _worker_faults(None))
     """
 )
 
@@ -75,7 +69,8 @@ def test_values_are_unchanged():
 
 
 def _worker_faults(_task) -> int:
-    """In a worker: the page faults of four rounds of eight 20 MB temporaries after one."""
+    """The page faults of four rounds of eight 20 MB temporaries (as the synthetic ocean
+    makes them) after a first round that faults everything in."""
     import resource
 
     import numpy as np
