@@ -45,6 +45,7 @@ from analysis.tables import (
     table1_markdown,
 )
 from safeswarm.experiment import Run
+from safeswarm.experiment.provenance import format_provenance
 from safeswarm.experiment.table import SUMMARY_METRICS
 from safeswarm.experiment.worlds.sampled import posix_to_datetime
 from safeswarm.metrics import METRICS as ALL_METRICS
@@ -356,6 +357,9 @@ def _setup_section(run: Run) -> str:
         ),
     ]
     text = "## Set-up\n\n" + markdown_table(["", "this run", "paper"], rows)
+    text += "\nWhere the rows were computed (`provenance.json`):\n\n" + markdown_table(
+        ["", "this run"], format_provenance(run.provenance)
+    )
     if spec.world.name == "gulf":
         text += "\n" + _gulf_missions_text(run.missions)
     errors = run.results["error"].fillna("").astype(str)

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pyproj
 
-__all__ = ["EARTH_RADIUS", "LocalFrame", "deg_to_m", "m_to_deg"]
+__all__ = ["EARTH_RADIUS", "LocalFrame", "deg_to_m", "m_to_deg", "times_matrix_t"]
 
 EARTH_RADIUS = 6_371_008.8  # mean Earth radius [m]
 _WGS84 = pyproj.Geod(ellps="WGS84")
@@ -39,6 +39,17 @@ def deg_to_m(degrees: float) -> float:
 def m_to_deg(metres: float) -> float:
     """Inverse of :func:`deg_to_m`."""
     return float(np.rad2deg(metres / EARTH_RADIUS))
+
+
+def times_matrix_t(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+    """points @ matrix.T for points (..., 2) and a matrix (M, 2): (..., M).
+
+    out[..., m] = p_0 A[m, 0] + p_1 A[m, 1], two products and one sum rounded the same on
+    every CPU. ``@`` goes to BLAS, whose kernels (chosen per CPU) may fuse the multiply-add
+    and so round differently (README, "Reproducible results").
+    """
+    points, matrix = np.asarray(points, dtype=float), np.asarray(matrix, dtype=float)
+    return points[..., :1] * matrix[:, 0] + points[..., 1:2] * matrix[:, 1]
 
 
 def _radii_of_curvature(lat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -147,10 +158,12 @@ class LocalFrame:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Inverse of :meth:`vectors_to_frame` at frame positions (x, y): returns (east, north)."""
         lon, lat = self.to_lonlat(x, y)
-        inv = np.linalg.inv(self.jacobian(lon, lat))
+        jac = self.jacobian(lon, lat)
+        a, b, c, d = jac[..., 0, 0], jac[..., 0, 1], jac[..., 1, 0], jac[..., 1, 1]
+        det = a * d - b * c  # J^-1 = [[d, -b], [-c, a]] / det, in closed form (not LAPACK)
         vx = np.asarray(vx, float)
         vy = np.asarray(vy, float)
-        return inv[..., 0, 0] * vx + inv[..., 0, 1] * vy, inv[..., 1, 0] * vx + inv[..., 1, 1] * vy
+        return (d * vx - b * vy) / det, (a * vy - c * vx) / det
 
     def to_dict(self) -> dict[str, float]:
         return {"lon0": float(self.lon0), "lat0": float(self.lat0)}

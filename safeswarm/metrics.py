@@ -450,7 +450,7 @@ def evaluate(traj: xr.Dataset, params: SwarmParams | None = None) -> dict[str, f
 
     duration = float(t[-1] - t[0])
     isolated = isolated_n.astype(float)
-    ipm = float(isolated[:-1] @ np.diff(t) / duration) if nt > 1 else float(isolated[0])
+    ipm = float(np.sum(isolated[:-1] * np.diff(t)) / duration) if nt > 1 else float(isolated[0])
 
     lam2_min = float(np.nanmin(lam2))
     d_min = float(dmin.min())

@@ -14,8 +14,11 @@ slow: it builds the land mask and samples missions with HJ solves).
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
 import sys
 import tempfile
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -81,15 +84,20 @@ def study_rows(world: str) -> pd.DataFrame:
 
 def read_reference(world: str) -> pd.DataFrame:
     """The committed rows (floats read back exactly)."""
-    df = pd.read_csv(reference_path(world), keep_default_na=False)
-    return df
+    return pd.read_csv(reference_path(world), keep_default_na=False)
 
 
-def differences(now: pd.DataFrame, reference: pd.DataFrame) -> list[str]:
+#: Relative tolerance on the floats of the reference rows: the largest change measured
+#: between emulated CPUs is 1.3e-15 (lambda_2 from LAPACK under other OpenBLAS kernels; every
+#: other column bit-identical), see ``tests/test_regression_study.py``.
+RTOL = 1e-12
+
+
+def differences(now: pd.DataFrame, reference: pd.DataFrame, rtol: float = RTOL) -> list[str]:
     """What differs between two row tables: columns, keys, then values column by column.
 
-    Floats must agree to 1e-12 relative (reassociated sums may differ in the last bits;
-    anything a behaviour change does is far larger); everything else exactly. NaN equals NaN.
+    Floats must agree to ``rtol`` relative (0: bit for bit); everything else (booleans,
+    counts, statuses, messages) exactly. NaN equals NaN.
     """
     out = []
     if list(now.columns) != list(reference.columns):
@@ -101,7 +109,8 @@ def differences(now: pd.DataFrame, reference: pd.DataFrame) -> list[str]:
         a, b = now[col], reference[col]
         if pd.api.types.is_float_dtype(a) or pd.api.types.is_float_dtype(b):
             x, y = a.astype(float).to_numpy(), b.astype(float).to_numpy()
-            same = np.isclose(x, y, rtol=1e-12, atol=0.0) | (np.isnan(x) & np.isnan(y))
+            close = np.abs(x - y) <= rtol * np.abs(y)
+            same = (x == y) | close | (np.isnan(x) & np.isnan(y))
         else:
             same = a.astype(str).to_numpy() == b.astype(str).to_numpy()
         for i in np.flatnonzero(~same):
@@ -118,14 +127,37 @@ def _as_written(rows: pd.DataFrame) -> pd.DataFrame:
         return pd.read_csv(path, keep_default_na=False)
 
 
+def rows_in_subprocess(world: str, env: Mapping[str, str], cache_dir: Path) -> pd.DataFrame:
+    """The world's rows computed by a fresh interpreter under extra ``env`` (passed back
+    bit for bit in Parquet).
+
+    ``env`` selects the machine-dependent code paths: ``NUMBA_CPU_NAME`` (the instructions
+    numba compiles for), ``OPENBLAS_CORETYPE`` (OpenBLAS's kernels), ``NPY_DISABLE_CPU_FEATURES``
+    (numpy's SIMD loops). The numba cache is ``cache_dir``, so that an empty one compiles every
+    kernel afresh as on a new machine.
+    """
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "rows.parquet"
+        full = {**os.environ, "NUMBA_CACHE_DIR": str(cache_dir), **env}
+        command = [sys.executable, __file__, "--world", world, "--save", str(out)]
+        done = subprocess.run(command, env=full, capture_output=True, text=True)
+        if done.returncode != 0:
+            raise RuntimeError(f"the study under {dict(env)} failed:\n{done.stderr[-3000:]}")
+        return pd.read_parquet(out)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--world", choices=sorted(SPECS), default="double-gyre")
     mode = parser.add_mutually_exclusive_group(required=True)
     mode.add_argument("--write", action="store_true", help="write the reference rows")
     mode.add_argument("--check", action="store_true", help="compare with the reference rows")
+    mode.add_argument("--save", type=Path, metavar="PARQUET", help="write the rows (Parquet)")
     args = parser.parse_args(argv)
     rows = study_rows(args.world)
+    if args.save:
+        rows.to_parquet(args.save, index=False)
+        return 0
     if args.write:
         DATA.mkdir(exist_ok=True)
         rows.to_csv(reference_path(args.world), index=False)

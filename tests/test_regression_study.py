@@ -1,23 +1,93 @@
-"""Behaviour is unchanged: a small study's rows equal the committed reference rows.
+"""Behaviour is unchanged, and the same on any CPU: a small study's rows equal the committed
+reference rows, and a fresh interpreter under another CPU's code paths gives the same bits.
 
-The reference (``tests/data/regression_*.csv``) was written by ``tests/regression_study.py
---write`` from the code before the restructuring of issue 12; every filter, both settings.
+The reference (``tests/data/regression_*.csv``) is written by ``tests/regression_study.py
+--write``. How far rows move between machines was measured with
+``benchmarks/bench_reproducibility.py`` (``benchmarks/results/reproducibility_*.json``, README
+"Reproducible results"): under numba's generic target, numpy without AVX-512 and the C
+library's maths without FMA every row is bit-identical; under other OpenBLAS kernels
+(Sandybridge, SkylakeX) only the two lambda_2 columns move, by at most 1.3e-15 relative
+(LAPACK's eigenvalue solvers run on OpenBLAS's kernels). The floats of the reference are
+therefore held to :data:`~regression_study.RTOL` = 1e-12 (almost 1000 times the largest
+change measured, far below what any change of behaviour does); booleans, counts and statuses
+exactly.
 """
 
+import tempfile
+from pathlib import Path
+
+import numpy as np
 import pytest
-from regression_study import _as_written, differences, read_reference, study_rows
+from regression_study import (
+    _as_written,
+    differences,
+    read_reference,
+    rows_in_subprocess,
+    study_rows,
+)
+
+#: The other CPU of the bit-for-bit test: numba compiling for a generic x86-64 and, where this
+#: CPU has AVX-512, numpy's loops without it (what a CPU without AVX-512 runs).
+NO_AVX512 = "X86_V4 AVX512_ICL AVX512_SPR"
+#: Columns computed by LAPACK through OpenBLAS, whose kernels depend on the CPU.
+LAPACK_COLUMNS = ("lambda2_min", "paper_code_lambda2_min")
 
 
-@pytest.mark.parametrize("world", ["double-gyre", pytest.param("gulf", marks=pytest.mark.slow)])
-def test_small_study_rows_equal_the_reference(world):
-    now = _as_written(study_rows(world))
-    diff = differences(now, read_reference(world))
+def _other_cpu_env() -> dict[str, str]:
+    from numpy._core import _multiarray_umath as umath
+
+    env = {"NUMBA_CPU_NAME": "generic"}
+    if umath.__cpu_features__.get("X86_V4"):
+        env["NPY_DISABLE_CPU_FEATURES"] = NO_AVX512
+    return env
+
+
+@pytest.fixture(scope="module")
+def double_gyre_rows():
+    return study_rows("double-gyre")
+
+
+def test_double_gyre_rows_equal_the_reference(double_gyre_rows):
+    diff = differences(_as_written(double_gyre_rows), read_reference("double-gyre"))
     assert not diff, "\n".join(diff[:20])
+
+
+@pytest.mark.slow
+def test_gulf_rows_equal_the_reference():
+    diff = differences(_as_written(study_rows("gulf")), read_reference("gulf"))
+    assert not diff, "\n".join(diff[:20])
+
+
+def test_another_cpu_target_gives_the_same_bits(double_gyre_rows):
+    """numba compiled afresh for a generic CPU (an empty cache) and numpy without AVX-512:
+    every cell equal bit for bit."""
+    with tempfile.TemporaryDirectory() as cache:
+        other = rows_in_subprocess("double-gyre", _other_cpu_env(), Path(cache))
+    assert differences(other, double_gyre_rows, rtol=0.0) == []
+
+
+@pytest.mark.slow
+def test_other_blas_kernels_move_only_the_lapack_columns(double_gyre_rows):
+    """OpenBLAS's Sandybridge kernels: only lambda_2 (LAPACK) may move, within the tolerance."""
+    env = {"OPENBLAS_CORETYPE": "Sandybridge"}
+    with tempfile.TemporaryDirectory() as cache:
+        other = rows_in_subprocess("double-gyre", env, Path(cache))
+    exact = [c for c in other.columns if c not in LAPACK_COLUMNS]
+    assert differences(other[exact], double_gyre_rows[exact], rtol=0.0) == []
+    assert differences(other, double_gyre_rows) == []
 
 
 def test_the_comparison_sees_a_changed_value():
     reference = read_reference("double-gyre")
     changed = reference.copy()
-    changed.loc[3, "min_pair_distance"] *= 1 + 1e-9
+    changed.loc[3, "min_pair_distance"] *= 1 + 1e-11
     diff = differences(changed, reference)
     assert len(diff) == 1 and "min_pair_distance" in diff[0]
+    flipped = reference.copy()
+    flipped.loc[3, "collision"] = not flipped.loc[3, "collision"]
+    assert len(differences(flipped, reference)) == 1
+    assert differences(reference, reference, rtol=0.0) == []
+    nan = reference.copy()
+    nan["lambda2_min"] = np.nan  # NaN equals NaN, and differs from a number
+    assert differences(nan, nan, rtol=0.0) == []
+    assert len(differences(nan, reference)) == len(reference)

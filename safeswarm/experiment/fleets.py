@@ -17,7 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from safeswarm.geo import LocalFrame
+from safeswarm.geo import LocalFrame, times_matrix_t
 from safeswarm.missions import lattice_offsets
 
 __all__ = ["FLEETS", "ORIGINAL_M_PER_DEG", "degree_disk_axes", "disk_fleet", "lattice_fleet"]
@@ -70,7 +70,7 @@ def disk_fleet(
         draws += m
         a = rng.uniform(0.0, 2.0 * np.pi, m)
         r = rng.uniform(0.0, radius, m)
-        points = centre + (r[:, None] * np.column_stack([np.cos(a), np.sin(a)])) @ axes.T
+        points = centre + times_matrix_t(r[:, None] * np.column_stack([np.cos(a), np.sin(a)]), axes)
         ok = np.asarray(accept(points), dtype=bool)
         for q, good in zip(points, ok, strict=True):
             if not good:
@@ -114,4 +114,4 @@ def lattice_fleet(rng: np.random.Generator, n: int, spacing: float, jitter: floa
     pts = lattice_offsets(n, spacing)
     a = rng.uniform(0, 2 * np.pi)
     rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
-    return pts @ rot.T + rng.uniform(-jitter, jitter, pts.shape)
+    return times_matrix_t(pts, rot) + rng.uniform(-jitter, jitter, pts.shape)

@@ -19,6 +19,7 @@ from safeswarm.experiment.results import KEY_COLUMNS
 from safeswarm.experiment.rundir import (
     MISSIONS,
     PARTS,
+    PROVENANCE,
     RESULTS,
     SPEC,
     TRAJECTORIES,
@@ -95,6 +96,19 @@ class Run:
         if isinstance(entries, list) and None in entries:  # failed samplings (null)
             return [None if e is None else Mission.from_dict(e) for e in entries]
         return load_missions(path)
+
+    @cached_property
+    def provenance(self) -> dict | None:
+        """Where the rows were computed (``provenance.json``: code, libraries, CPU code paths;
+        see :func:`~safeswarm.experiment.provenance.collect_provenance`), or None for a run
+        directory written before provenance was recorded."""
+        path = self.root / PROVENANCE
+        if not path.is_file():
+            return None
+        data = read_json(path)
+        if not isinstance(data, dict):
+            raise StudyError(f"{path}: not a provenance record")
+        return data
 
     @cached_property
     def results(self) -> pd.DataFrame:

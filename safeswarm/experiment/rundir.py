@@ -8,6 +8,9 @@ Layout::
 
     RUN/.lock                          locked by the study writing RUN; holds its pid
     RUN/spec.json                      the StudySpec (identity of the study)
+    RUN/provenance.json                the code, libraries and CPU code paths that computed
+                                       the rows (:mod:`~safeswarm.experiment.provenance`);
+                                       ``resumed_under`` lists any other that resumed it
     RUN/missions.json                  the missions: {"missions": [Mission.to_dict(), ...]}
                                        (a sampled study writes it when it consolidates)
     RUN/parts/mission_00012.json       mission 12 as sampled by its task (sampled studies)
@@ -45,6 +48,7 @@ __all__ = [
     "OWN_ENTRIES",
     "PARTS",
     "PART_FILE",
+    "PROVENANCE",
     "RESULTS",
     "SPEC",
     "TRAJECTORIES",
@@ -62,12 +66,13 @@ __all__ = [
 
 LOCK = ".lock"
 SPEC = "spec.json"
+PROVENANCE = "provenance.json"
 MISSIONS = "missions.json"
 RESULTS = "results.parquet"
 PARTS = "parts"
 DAMAGED = "damaged"
 TRAJECTORIES = "trajectories"
-OWN_ENTRIES = {LOCK, SPEC, MISSIONS, PARTS, TRAJECTORIES, RESULTS}
+OWN_ENTRIES = {LOCK, SPEC, PROVENANCE, MISSIONS, PARTS, TRAJECTORIES, RESULTS}
 #: Entries that hold a study's work: without a spec.json they are somebody else's.
 WORK_ENTRIES = {PARTS, TRAJECTORIES, RESULTS}
 PART_FILE = re.compile(r"mission_(\d{5,})\.parquet")

@@ -16,6 +16,11 @@ What the store guarantees:
   settings x filters of the spec. A part that fails is moved to ``parts/damaged`` with a
   :class:`DamagedPartWarning`, and its mission is computed again.
 - No lost work. The directory must be writable before any mission runs.
+- Known provenance. A new directory records where its rows are computed
+  (``provenance.json``, :func:`~safeswarm.experiment.provenance.collect_provenance`); a
+  resume under another provenance warns once (:class:`ProvenanceWarning`), naming what
+  differs, and is added to the file's ``resumed_under``. A directory written before
+  provenance was recorded is resumed as it is (its provenance stays unknown).
 """
 
 from __future__ import annotations
@@ -35,6 +40,11 @@ import pandas as pd
 import pyarrow as pa
 import xarray as xr
 
+from safeswarm.experiment.provenance import (
+    ProvenanceWarning,
+    collect_provenance,
+    provenance_differences,
+)
 from safeswarm.experiment.results import normalise_results
 from safeswarm.experiment.rundir import (
     CHECKSUM_LINE,
@@ -44,6 +54,7 @@ from safeswarm.experiment.rundir import (
     MISSIONS,
     OWN_ENTRIES,
     PARTS,
+    PROVENANCE,
     RESULTS,
     SPEC,
     TRAJECTORIES,
@@ -61,7 +72,7 @@ from safeswarm.files import atomic_write, sha256
 from safeswarm.missions import Mission
 from safeswarm.trajectory import write_trajectory
 
-__all__ = ["DamagedPartWarning", "RunStore"]
+__all__ = ["DamagedPartWarning", "ProvenanceWarning", "RunStore"]
 
 
 class DamagedPartWarning(UserWarning):
@@ -124,6 +135,7 @@ class RunStore:
         try:
             check_writable(store.root)
             store._claim(missions)
+            store._record_provenance()
             folders = [store.parts] + ([store.trajectories] if spec.save_trajectories else [])
             for folder in folders:
                 folder.mkdir(exist_ok=True)
@@ -222,6 +234,7 @@ class RunStore:
                 )
             return
         self._refuse_foreign()
+        write_json(self.root / PROVENANCE, collect_provenance())
         if missions_d is not None:
             write_json(missions_path, missions_d)
         try:  # written last and exclusively: it marks the directory as this study's
@@ -231,6 +244,29 @@ class RunStore:
                 f"{self.root}: another study created {SPEC} at the same time; "
                 "choose another output directory"
             ) from err
+
+    def _record_provenance(self) -> None:
+        """On a resume: warn once if this process's provenance differs from the directory's,
+        and add it to ``resumed_under`` (a new directory wrote its own in :meth:`_claim`)."""
+        path = self.root / PROVENANCE
+        if not path.is_file():
+            return  # written before provenance was recorded: unknown, and stays so
+        recorded = read_json(path)
+        if not isinstance(recorded, dict):
+            raise StudyError(f"{path}: not a provenance record; {DAMAGED_HINT}")
+        now = json_normal(collect_provenance())
+        changes = provenance_differences(recorded, now)
+        if not changes:
+            return
+        warnings.warn(
+            f"{self.root} was started under another provenance; its rows will come from two "
+            f"machines or versions of the code ({'; '.join(changes)})",
+            ProvenanceWarning,
+            stacklevel=3,
+        )
+        later = recorded.get("resumed_under") or []
+        if all(provenance_differences(seen, now) for seen in later):
+            write_json(path, {**recorded, "resumed_under": [*later, now]})
 
     def part_path(self, index: int) -> Path:
         """The rows of mission ``index`` (written last: it marks the mission done)."""

@@ -24,6 +24,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import minimum_spanning_tree
 from scipy.spatial import cKDTree
 
+from safeswarm.geo import times_matrix_t
 from safeswarm.graph import pairwise_distances
 
 __all__ = [
@@ -283,7 +284,7 @@ def polygon_projection(
     u = np.asarray(u, dtype=float)
     n_sides = normals.shape[0]
     rows = np.arange(u.shape[0])
-    along = u @ normals.T  # (N, M): n_m . u
+    along = times_matrix_t(u, normals)  # (N, M): n_m . u
     side = np.argmax(along, axis=1)
     nrm = normals[side]
     tan = np.column_stack([-nrm[:, 1], nrm[:, 0]])

@@ -437,7 +437,7 @@ class CBFQP(OptimisingFilter):
         lambda2_lost = False
         if self.edges == "lambda2":
             lam, grad = smooth_fiedler(q, self.params.r_com)
-            gn = np.linalg.norm(grad)
+            gn = np.sqrt(np.sum(grad * grad))  # not BLAS's nrm2 (its kernels differ by CPU)
             # a disconnected smooth graph (lambda_2 = 0, a repeated eigenvalue) has no usable
             # gradient: the barrier is already violated and cannot be enforced this step
             lambda2_lost = bool(lam <= 1e-9 or gn <= 1e-12)
@@ -473,7 +473,7 @@ class CBFQP(OptimisingFilter):
                 c[0] * u[iu, 0] + c[1] * u[iu, 1] + c[2] * u[ju, 0] + c[3] * u[ju, 1]
             )
         if self.edges == "lambda2":
-            out[2 * k] = vals[10 * k : 10 * k + 2 * n] @ u.ravel()
+            out[2 * k] = np.sum(vals[10 * k : 10 * k + 2 * n] * u.ravel())
         return out
 
     def nominal_optimum(

@@ -43,7 +43,7 @@ __all__ = [
 GHOST = 3
 
 
-@njit(cache=True, inline="always", fastmath=True)
+@njit(cache=True, inline="always")
 def cell_update(
     phi: np.ndarray,
     phi0: np.ndarray,

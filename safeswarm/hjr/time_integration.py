@@ -70,7 +70,7 @@ def _stage_plan(rk_order: int, stage: int, dt: float) -> tuple[float, float, flo
     return 1.0 / 3.0, 0.5 * dt, dt
 
 
-@njit(cache=True, inline="always", fastmath=True)
+@njit(cache=True, inline="always")
 def _windows(phi: np.ndarray, work: np.ndarray) -> None:
     """The one-sided WENO5 differences of ``"weno5-shared"``, each window evaluated once.
 
@@ -103,7 +103,7 @@ def _windows(phi: np.ndarray, work: np.ndarray) -> None:
             work[3, m, i] = plus
 
 
-@njit(cache=True, inline="always", fastmath=True)
+@njit(cache=True, inline="always")
 def _sweep(phi, phi0, out, ua, va, ub, vb, w, c, keep, dt, umax, scheme, low):
     """One stage, out = c phi0 + keep (phi + dt H^LF(phi)), on every interior cell.
 
@@ -128,7 +128,7 @@ def _sweep(phi, phi0, out, ua, va, ub, vb, w, c, keep, dt, umax, scheme, low):
                                             UPWIND1 if low[j, i] else scheme)  # fmt: skip
 
 
-@njit(cache=True, parallel=True, fastmath=True, nogil=True)
+@njit(cache=True, parallel=True, nogil=True)
 def advance(bufs, cur, tau0, dt, n_steps, rk_order, scheme, tau_samples, u, v, umax, pins):
     """Integrate the padded values ``bufs[cur]`` from tau0 over ``n_steps`` TVD-RK steps.
 

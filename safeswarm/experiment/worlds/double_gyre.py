@@ -17,6 +17,7 @@ from safeswarm.experiment.worlds.base import (
     lattice_offsets,
     mission_rng,
 )
+from safeswarm.geo import times_matrix_t
 from safeswarm.hjr.settings import HJSettings
 from safeswarm.missions import Mission
 from safeswarm.ocean.analytic import DoubleGyre
@@ -81,7 +82,8 @@ class DoubleGyreWorld:
         rng = mission_rng(seed, index, 0)
         angle = rng.uniform(0.0, 2.0 * np.pi)
         c, s = math.cos(angle), math.sin(angle)
-        offsets = lattice_offsets(n_agents, self.spacing) @ np.array([[c, s], [-s, c]])
+        rotation = np.array([[c, -s], [s, c]])
+        offsets = times_matrix_t(lattice_offsets(n_agents, self.spacing), rotation)
         reach = float(np.max(np.abs(offsets))) + self.edge_buffer
         if 2.0 * reach >= self.width:
             raise StudyError(

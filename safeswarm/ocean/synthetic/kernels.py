@@ -13,8 +13,11 @@ R (phi - phi_0)) around a reference latitude phi_0 of the feature, so
 psi_x = (cos phi_0 / cos phi) d psi / d dx and psi_y = d psi / d dy.
 
 Gaussian eddies, inertial patches and Fourier modes are separable in
-(lambda, phi); they are summed with batched matrix products. The Loop Current (a jet along a
-fixed path united with moving capsules) is evaluated node by node.
+(lambda, phi); they are summed with batched matrix products. Every product here is a numba
+loop that adds its terms in one fixed order (:func:`_matmul_fixed_order`), never a BLAS call,
+whose kernels and blocking OpenBLAS chooses per CPU and per shape, so that the field's bits do
+not depend on the machine. The Loop Current (a jet along a fixed path united with moving
+capsules) is evaluated node by node.
 """
 
 from __future__ import annotations
@@ -90,6 +93,27 @@ def _offsets(lon, lat, lon_c, lat_c):
 def _cos_ratio(lat, lat_c) -> np.ndarray:
     """cos(phi_c) / cos(phi), shape (..., ny) for centres (...,)."""
     return np.cos(np.deg2rad(np.asarray(lat_c, float)))[..., None] / np.cos(np.deg2rad(lat))
+
+
+@njit(parallel=True, cache=True)
+def _matmul_fixed_order(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover
+    """out = a @ b for a (n, k) and b (k, m), each sum taken over k in increasing order.
+
+    out[i, j] = (...((a[i, 0] b[0, j] + a[i, 1] b[1, j]) + a[i, 2] b[2, j]) ...), the same
+    rounding on every CPU: no fastmath (no FMA contraction, no reassociation), and the rows
+    are independent, so how they are split over threads does not matter. Zero terms of ``a``
+    are skipped (adding +0 changes nothing).
+    """
+    n, k = a.shape
+    m = b.shape[1]
+    out = np.zeros((n, m))
+    for i in prange(n):
+        for p in range(k):
+            r = a[i, p]
+            if r != 0.0:
+                for j in range(m):
+                    out[i, j] += r * b[p, j]
+    return out
 
 
 @njit(parallel=True, cache=True)
@@ -185,7 +209,8 @@ def inertial_events(
         for rows, cols in terms[name]:
             _add_event_fields(basis, np.ascontiguousarray(rows.real),
                               np.ascontiguousarray(rows.imag), cols, event)  # fmt: skip
-        out.append((coef @ basis.reshape(2 * n_events, ny * nx)).reshape(nt, ny, nx))
+        flat = basis.reshape(2 * n_events, ny * nx)
+        out.append(_matmul_fixed_order(coef, flat).reshape(nt, ny, nx))
     return Streams(*out)
 
 
@@ -231,7 +256,7 @@ def fourier_modes(
     cx, sx = np.cos(xi), np.sin(xi)
     right = np.block([[cx, -kx[:, None] * sx, -ky[:, None] * sx],
                       [-sx, -kx[:, None] * cx, -ky[:, None] * cx]])  # fmt: skip
-    out = (left.reshape(nt * ny, -1) @ right).reshape(nt, ny, 3, nx)
+    out = _matmul_fixed_order(left.reshape(nt * ny, -1), right).reshape(nt, ny, 3, nx)
     ratio = (np.cos(np.deg2rad(LAT_REF)) / np.cos(np.deg2rad(lat)))[None, :, None]
     return Streams(out[:, :, 0], out[:, :, 1] * ratio, np.ascontiguousarray(out[:, :, 2]))
 
