@@ -22,6 +22,8 @@ from scipy.sparse.csgraph import connected_components
 from scipy.sparse.linalg import eigsh
 from scipy.spatial import cKDTree
 
+from safeswarm.spectra import kth_eigenvalue
+
 __all__ = [
     "CONNECTIVITY_TOL_PER_VERTEX",
     "adjacency",
@@ -149,7 +151,8 @@ def laplacian(adj: np.ndarray) -> np.ndarray:
 def algebraic_connectivity(adj: np.ndarray) -> float | np.ndarray:
     """Fiedler value lambda_2(L(G)) of a symmetric adjacency (..., N, N).
 
-    lambda_2 is the second smallest eigenvalue of L = D - A (``numpy.linalg.eigvalsh``),
+    lambda_2 is the second smallest eigenvalue of L = D - A
+    (:func:`~safeswarm.spectra.kth_eigenvalue`: the same bits on every CPU, unlike LAPACK's),
     clipped below at 0 (L is positive semi-definite; rounding can give -1e-16). Convention
     for N < 2: lambda_2 = 0.0 -- a lone vessel has no link, consistent with it counting as
     isolated in :func:`isolated_count` and as not connected in :func:`is_connected`.
@@ -165,7 +168,7 @@ def algebraic_connectivity(adj: np.ndarray) -> float | np.ndarray:
     if n < 2:
         lam2 = np.zeros(adj.shape[:-2])
     else:
-        lam2 = np.maximum(np.linalg.eigvalsh(laplacian(adj))[..., 1], 0.0)
+        lam2 = np.maximum(kth_eigenvalue(laplacian(adj), 1), 0.0)
     return float(lam2) if lam2.ndim == 0 else lam2
 
 
@@ -180,7 +183,7 @@ def fiedler_value(xy: np.ndarray, r_com: float) -> float | np.ndarray:
 def connectivity_tol(n: int) -> float:
     """Tolerance tau(N) = 1e-9 N on lambda_2: a graph counts as connected iff lambda_2 > tau.
 
-    Rounding in ``eigvalsh`` is about N * 1e-16 * |L| <= 2 N^2 * 1e-16, far below tau, while a
+    Rounding in the eigensolver is about N * 1e-16 * |L| <= 2 N^2 * 1e-16, far below tau, while a
     connected graph has lambda_2 >= 4 / (N diam) >= 4 / N^2 (Mohar, 1991), far above tau for
     every fleet with N < 1500.
     """
@@ -292,9 +295,10 @@ def sparse_algebraic_connectivity(lap: sp.spmatrix, *, dense_max: int | None = N
        ~N 1e-16 there, below tau(N) = 1e-9 N; a connected graph has lambda_2 >= 4 / N^2 > tau,
        so the connected / disconnected verdict of :func:`connectivity_tol` is unchanged.)
     3. Connected, N <= ``dense_max`` (default :data:`DENSE_EIGEN_MAX_VERTICES`):
-       ``numpy.linalg.eigvalsh`` of the dense L, clipped at 0 --
-       the same computation as :func:`algebraic_connectivity`.
-    4. Connected, larger N: ARPACK Lanczos in shift-invert mode (``eigsh``) for the two
+       :func:`~safeswarm.spectra.kth_eigenvalue` of the dense L, clipped at 0 -- the same
+       computation as :func:`algebraic_connectivity`.
+    4. Connected, larger N: ARPACK Lanczos in shift-invert mode (``eigsh``; it runs on
+       BLAS, so unlike the dense path its last bits depend on the CPU) for the two
        eigenvalues nearest sigma = -4 / N^2, i.e. 0 and lambda_2. A connected graph has
        lambda_2 >= 4 / (N diam) > 4 / N^2 (Mohar, 1991), so in the transformed spectrum
        1 / (lambda + 4 / N^2) lambda_2 stands well apart from lambda_3 and Lanczos converges in
@@ -313,7 +317,7 @@ def sparse_algebraic_connectivity(lap: sp.spmatrix, *, dense_max: int | None = N
     if n <= max(dense_max, 3):
         # the adjacency back from L's off-diagonal, so the very matrix of laplacian(adj)
         dense = laplacian(lap.toarray() < 0.0)
-        return float(max(np.linalg.eigvalsh(dense)[1], 0.0))
+        return float(max(kth_eigenvalue(dense, 1), 0.0))
     v0 = np.cos(np.arange(n, dtype=float))  # fixed: ARPACK's default start is random
     w = eigsh(
         sp.csc_matrix(lap), k=2, sigma=-4.0 / n**2, which="LM", tol=0.0, v0=v0, ncv=min(n, 20),

@@ -275,7 +275,7 @@ def _graph_series_dense(
             previous = (adj[-1], lam2[chunk][-1])
         if n > 1:
             dmin[chunk] = d[:, iu[0], iu[1]].min(axis=1)
-    # a disconnected graph's eigvalsh value is rounding noise below tau(N): exactly 0 instead
+    # a disconnected graph's eigenvalue is rounding noise below tau(N): exactly 0 instead
     lam2[lam2 <= connectivity_tol(n)] = 0.0  # (NaN compares False: left NaN)
     return lam2, isolated, dmin
 

@@ -2,9 +2,8 @@
 
 numba compiles a ``parallel=True`` function differently in the process that compiles it and
 in one that loads it from the cache (numba/numba#10617 measures the two run at different
-speeds); with ``fastmath`` that may change how a sum is associated. The default scheme's
-sweep fixes the association (:func:`safeswarm.hjr.time_integration._sweep`), and the
-``weno5-shared`` loop is branch-free (its cells next to obstacles are updated again in a
+speeds). The kernels are compiled without ``fastmath``, so no sum may be reassociated, and
+the ``weno5-shared`` loop is branch-free (its cells next to obstacles are updated again in a
 loop of their own; with the branch inside, the fresh and the cached code differed in the
 last bits), so a study's values do not depend on whether its worker compiled the kernels or
 found them cached.

@@ -112,11 +112,11 @@ def _sweep(phi, phi0, out, ua, va, ub, vb, w, c, keep, dt, umax, scheme, low):
     vectorises, so the per-cell choice is evaluated as a select between the two schemes'
     differences in every lane: with ``scheme`` a literal (WENO5 or ENO2) only those two are
     computed, where a run-time id evaluates all three schemes at every cell (faster, bit for
-    bit the same; README, "HJ against hj_reachability"). The select also fixes how fastmath
-    may reassociate H^LF: a literal
-    UPWIND1 would drop it and round differently, so :func:`advance` runs UPWIND1 as this
-    sweep with ENO2 and every cell marked ``low``. Inlined into :func:`advance`, whose
-    parallel loop this is.
+    bit the same; README, "HJ against hj_reachability"). :func:`advance` runs UPWIND1 as this
+    sweep with ENO2 and every cell marked ``low``, so that one compiled sweep serves both.
+    No fastmath: every operation rounds as written, whatever instructions the CPU has
+    (README, "Reproducible results"). Inlined into :func:`advance`, whose parallel loop
+    this is.
     """
     g = GHOST
     ny, nx = phi.shape[0] - 2 * g, phi.shape[1] - 2 * g
