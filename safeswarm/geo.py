@@ -56,7 +56,7 @@ def _radii_of_curvature(lat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Meridional M and prime-vertical N radii of curvature of WGS84 at ``lat`` [deg]."""
     s2 = np.sin(np.deg2rad(lat)) ** 2
     w = np.sqrt(1.0 - _E2 * s2)
-    return _A * (1.0 - _E2) / w**3, _A / w
+    return _A * (1.0 - _E2) / (w * w * w), _A / w  # not w**3: numpy's pow differs by CPU
 
 
 def _aeqd_crs(lon0: float, lat0: float) -> pyproj.CRS:

@@ -89,6 +89,7 @@ import numpy as np
 import xarray as xr
 from scipy.integrate import simpson
 
+from safeswarm import libm
 from safeswarm.config import SwarmParams
 from safeswarm.geo import m_to_deg
 from safeswarm.trajectory import trajectory_mission, trajectory_params
@@ -147,7 +148,7 @@ def haversine_distances(lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
     dphi = phi[..., None, :] - phi[..., :, None]
     cos_i, cos_j = np.cos(phi)[..., :, None], np.cos(phi)[..., None, :]
     a = np.sin(dphi / 2) ** 2 + cos_i * cos_j * np.sin(dlam / 2) ** 2
-    return np.degrees(2 * np.arcsin(np.sqrt(np.clip(a, 0.0, 1.0)))) * METERS_PER_DEGREE
+    return np.degrees(2 * libm.arcsin(np.sqrt(np.clip(a, 0.0, 1.0)))) * METERS_PER_DEGREE
 
 
 def notebook_distances(lon: np.ndarray, lat: np.ndarray) -> np.ndarray:

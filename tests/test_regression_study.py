@@ -26,17 +26,20 @@ from regression_study import (
     study_rows,
 )
 
-#: The other CPU of the bit-for-bit test: numba compiling for a generic x86-64 and, where this
-#: CPU has AVX-512, numpy's loops without it (what a CPU without AVX-512 runs).
+#: numpy's SIMD targets switched off to run as a CPU without AVX-512 does.
 NO_AVX512 = "X86_V4 AVX512_ICL AVX512_SPR"
-#: Columns computed by LAPACK through OpenBLAS, whose kernels depend on the CPU.
-LAPACK_COLUMNS = ("lambda2_min", "paper_code_lambda2_min")
+#: The column computed by LAPACK through OpenBLAS: the notebooks' lambda_2 is defined by
+#: LAPACK's rounding (``np.unique`` of ``np.linalg.eigvals``), so its last bits follow the
+#: kernels OpenBLAS chose for the CPU.
+LAPACK_COLUMNS = ("paper_code_lambda2_min",)
 
 
 def _other_cpu_env() -> dict[str, str]:
+    """Another CPU's code paths: numba compiling for a generic x86-64, OpenBLAS's Sandybridge
+    kernels (AVX, no FMA) and, where this CPU has AVX-512, numpy's loops without it."""
     from numpy._core import _multiarray_umath as umath
 
-    env = {"NUMBA_CPU_NAME": "generic"}
+    env = {"NUMBA_CPU_NAME": "generic", "OPENBLAS_CORETYPE": "Sandybridge"}
     if umath.__cpu_features__.get("X86_V4"):
         env["NPY_DISABLE_CPU_FEATURES"] = NO_AVX512
     return env
@@ -58,20 +61,11 @@ def test_gulf_rows_equal_the_reference():
     assert not diff, "\n".join(diff[:20])
 
 
-def test_another_cpu_target_gives_the_same_bits(double_gyre_rows):
-    """numba compiled afresh for a generic CPU (an empty cache) and numpy without AVX-512:
-    every cell equal bit for bit."""
+def test_another_cpu_gives_the_same_bits(double_gyre_rows):
+    """A fresh interpreter with an empty numba cache under another CPU's code paths: every
+    cell equal bit for bit but the notebooks' LAPACK lambda_2, which stays within RTOL."""
     with tempfile.TemporaryDirectory() as cache:
         other = rows_in_subprocess("double-gyre", _other_cpu_env(), Path(cache))
-    assert differences(other, double_gyre_rows, rtol=0.0) == []
-
-
-@pytest.mark.slow
-def test_other_blas_kernels_move_only_the_lapack_columns(double_gyre_rows):
-    """OpenBLAS's Sandybridge kernels: only lambda_2 (LAPACK) may move, within the tolerance."""
-    env = {"OPENBLAS_CORETYPE": "Sandybridge"}
-    with tempfile.TemporaryDirectory() as cache:
-        other = rows_in_subprocess("double-gyre", env, Path(cache))
     exact = [c for c in other.columns if c not in LAPACK_COLUMNS]
     assert differences(other[exact], double_gyre_rows[exact], rtol=0.0) == []
     assert differences(other, double_gyre_rows) == []

@@ -11,6 +11,7 @@ import numpy as np
 if TYPE_CHECKING:  # python-control takes 2 s to import: only actuation faults load it
     import control
 
+from safeswarm import libm
 from safeswarm.faults.base import Fault, FaultState, _number, _probability, wrap_angle
 
 
@@ -159,7 +160,7 @@ class ActuationState(FaultState):
     def applied(self, u_cmd: np.ndarray) -> np.ndarray:
         """Thrust (N, 2) [m/s] applied over the next sub-step (the actuator's output)."""
         if self.heading is None:
-            self.heading = np.arctan2(u_cmd[:, 1], u_cmd[:, 0])
+            self.heading = libm.arctan2(u_cmd[:, 1], u_cmd[:, 0])
         return self.speed[:, None] * np.stack([np.cos(self.heading), np.sin(self.heading)], -1)
 
     def advance(self, u_cmd: np.ndarray, h: float) -> None:
@@ -168,7 +169,7 @@ class ActuationState(FaultState):
         self.applied(u_cmd)  # the heading starts along the first command
         s_cmd = np.hypot(u_cmd[:, 0], u_cmd[:, 1])
         error = np.where(
-            s_cmd > 0.0, wrap_angle(np.arctan2(u_cmd[:, 1], u_cmd[:, 0]) - self.heading), 0.0
+            s_cmd > 0.0, wrap_angle(libm.arctan2(u_cmd[:, 1], u_cmd[:, 0]) - self.heading), 0.0
         )
         turn = b_theta * error
         limit = self.params.heading_rate_max * h

@@ -17,6 +17,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import numpy as np
@@ -24,6 +25,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import minimum_spanning_tree
 from scipy.spatial import cKDTree
 
+from safeswarm import libm
 from safeswarm.geo import times_matrix_t
 from safeswarm.graph import pairwise_distances
 
@@ -181,7 +183,7 @@ def smooth_weights(d2: np.ndarray, r_com: float) -> tuple[np.ndarray, np.ndarray
     """a(d^2) = exp((1 - d^2/R^2)^2) - 1 inside R (0 outside) and its derivative da/d(d^2)."""
     s = np.maximum(1.0 - d2 / r_com**2, 0.0)  # weights vanish outside R (no overflow)
     inside = s > 0
-    e = np.exp(s**2)
+    e = libm.exp(s**2)
     a = np.where(inside, e - 1.0, 0.0)
     da = np.where(inside, e * 2.0 * s * (-1.0 / r_com**2), 0.0)
     return a, da
@@ -290,7 +292,7 @@ def polygon_projection(
     tan = np.column_stack([-nrm[:, 1], nrm[:, 0]])
     a = along[rows, side]
     b = np.einsum("nc,nc->n", tan, u)
-    half = bound * np.tan(np.pi / n_sides)
+    half = bound * math.tan(math.pi / n_sides)
     outside = a > bound
     b_clip = np.clip(b, -half, half)
     on_poly = bound[:, None] * nrm + b_clip[:, None] * tan

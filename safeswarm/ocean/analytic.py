@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from safeswarm import libm
 from safeswarm.ocean.base import Domain
 
 __all__ = ["AnalyticFlow", "DoubleGyre", "Highway", "MovingEddy", "SteadyVortex", "UniformFlow"]
@@ -56,7 +57,7 @@ def _gaussian_swirl(rel: np.ndarray, omega: float, radius: float) -> np.ndarray:
     Angular velocity Omega(r) = omega exp(-r^2 / radius^2), so
     (u, v) = Omega(r) (-dy, dx); stream function psi = -omega radius^2 / 2 exp(-r^2/radius^2).
     """
-    ang = omega * np.exp(-(rel[:, 0] ** 2 + rel[:, 1] ** 2) / radius**2)
+    ang = omega * libm.exp(-(rel[:, 0] ** 2 + rel[:, 1] ** 2) / radius**2)
     return np.column_stack([-ang * rel[:, 1], ang * rel[:, 0]])
 
 
@@ -85,7 +86,7 @@ class SteadyVortex(AnalyticFlow):
 
     def flow_map(self, t0: float, xy: np.ndarray, t1: float) -> np.ndarray:
         rel = np.asarray(xy, float) - (self.x0, self.y0)
-        ang = self.omega * np.exp(-(rel**2).sum(axis=1) / self.radius**2) * (t1 - t0)
+        ang = self.omega * libm.exp(-(rel**2).sum(axis=1) / self.radius**2) * (t1 - t0)
         return _rotate(rel, ang) + (self.x0, self.y0)
 
 
@@ -114,7 +115,7 @@ class MovingEddy(AnalyticFlow):
 
     def flow_map(self, t0: float, xy: np.ndarray, t1: float) -> np.ndarray:
         rel = np.asarray(xy, float) - self._centre(t0)
-        ang = self.omega * np.exp(-(rel**2).sum(axis=1) / self.radius**2) * (t1 - t0)
+        ang = self.omega * libm.exp(-(rel**2).sum(axis=1) / self.radius**2) * (t1 - t0)
         return _rotate(rel, ang) + self._centre(t1)
 
 
@@ -217,7 +218,7 @@ class Highway(AnalyticFlow):
 
     def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
         xy = np.asarray(xy, float)
-        u = self.speed / np.cosh((xy[:, 1] - self.y0) / self.width) ** 2
+        u = self.speed / libm.cosh((xy[:, 1] - self.y0) / self.width) ** 2
         return np.column_stack([u, np.zeros_like(u)])
 
     def flow_map(self, t0: float, xy: np.ndarray, t1: float) -> np.ndarray:

@@ -35,11 +35,13 @@ and inertial phases shifted alike, and small features absent.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
+from safeswarm import libm
 from safeswarm.ocean.synthetic.kernels import R
 
 __all__ = [
@@ -298,7 +300,7 @@ def draw_frontal(rng, p: LoopCurrentParams, t_first: float, t_end: float) -> dic
         "t_birth": np.sort(rng.uniform(t_first, t_end, n)),
         "life": _uniform(rng, p.frontal_life_days, n) * DAY,
         "sigma": sigma,
-        "amp": -_uniform(rng, p.frontal_speed, n) * sigma * np.exp(0.5),
+        "amp": -_uniform(rng, p.frontal_speed, n) * sigma * math.exp(0.5),
         "along0": rng.uniform(0.12, 0.4, n),
         "travel": rng.uniform(0.25, 0.5, n),
     }
@@ -307,7 +309,7 @@ def draw_frontal(rng, p: LoopCurrentParams, t_first: float, t_end: float) -> dic
 def draw_eddies(rng, e: EddyParams, distance_at, taper, extent, t_first, t_end) -> dict:
     """Background eddies born at sea, at least ``taper`` + sigma from land (``distance_at``)."""
     n = rng.poisson(e.births_per_day * (t_end - t_first) / DAY)
-    sigma = np.exp(rng.uniform(*np.log(e.sigma), n))
+    sigma = libm.exp(rng.uniform(*(math.log(s) for s in e.sigma), n))
     lon, lat = np.full(n, np.nan), np.full(n, np.nan)
     todo = np.arange(n)
     while todo.size:
@@ -321,7 +323,7 @@ def draw_eddies(rng, e: EddyParams, distance_at, taper, extent, t_first, t_end) 
         "t_birth": rng.uniform(t_first, t_end, n),
         "life": _uniform(rng, e.life_days, n) * DAY,
         "sigma": sigma,
-        "amp": sign * _uniform(rng, e.speed, n) * sigma * np.exp(0.5),
+        "amp": sign * _uniform(rng, e.speed, n) * sigma * math.exp(0.5),
         "lon0": lon,
         "lat0": lat,
         "drift_u": -_uniform(rng, e.drift_west_km_day, n) * 1000.0 / DAY,
@@ -331,9 +333,9 @@ def draw_eddies(rng, e: EddyParams, distance_at, taper, extent, t_first, t_end) 
 
 def draw_modes(rng, s: SmallScaleParams) -> dict:
     """Plane waves: log-uniform |k|, isotropic; sum of k^2 a^2 / 2 = rms_speed^2."""
-    k = 2.0 * np.pi / np.exp(rng.uniform(*np.log(s.wavelength), s.modes))
+    k = 2.0 * np.pi / libm.exp(rng.uniform(*(math.log(w) for w in s.wavelength), s.modes))
     direction = rng.uniform(0.0, 2.0 * np.pi, s.modes)
-    amp = k ** (-(1.0 + s.spectral_slope) / 2.0)
+    amp = libm.power(k, -(1.0 + s.spectral_slope) / 2.0)
     amp *= s.rms_speed / np.sqrt(0.5 * np.sum((k * amp) ** 2))
     speed = _uniform(rng, s.phase_speed, s.modes)
     heading = rng.uniform(0.0, 2.0 * np.pi, s.modes)

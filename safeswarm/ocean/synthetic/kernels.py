@@ -27,6 +27,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
+from safeswarm import libm
 from safeswarm.geo import EARTH_RADIUS
 
 __all__ = [
@@ -71,7 +72,7 @@ def _gauss(q: np.ndarray) -> np.ndarray:
     Keeping the factors of the separable products well inside the normal range matters:
     subnormal numbers slow matrix products down by orders of magnitude.
     """
-    out = np.exp(-q)
+    out = libm.exp(-q)
     out[q > 40.0] = 0.0
     return out
 
@@ -250,7 +251,8 @@ def fourier_modes(
     coef = np.asarray(coef, complex)
     nt, ny, nx = coef.shape[0], lat.size, lon.size
     xi = np.outer(kx, R * np.cos(np.deg2rad(LAT_REF)) * np.deg2rad(lon))  # (M, nx)
-    chi = np.angle(coef)[:, None, :] + np.outer(R * np.deg2rad(lat), ky)[None]  # (nt, ny, M)
+    phase = libm.arctan2(coef.imag, coef.real)  # np.angle, the same bits on every CPU
+    chi = phase[:, None, :] + np.outer(R * np.deg2rad(lat), ky)[None]  # (nt, ny, M)
     size = np.abs(coef)[:, None, :]
     left = np.concatenate([size * np.cos(chi), size * np.sin(chi)], axis=2)
     cx, sx = np.cos(xi), np.sin(xi)

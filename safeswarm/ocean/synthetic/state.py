@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from safeswarm import libm
 from safeswarm.ocean.synthetic.coast import CoastFields
 from safeswarm.ocean.synthetic.features import (
     DAY,
@@ -146,7 +147,7 @@ class FeatureSchedule:
         age = t[:, None] - c["t_shed"][rings]
         ramp_time = p.ring_ramp_days * DAY
         ramp = smoothstep((age + ramp_time) / ramp_time)
-        decay = np.exp(-np.maximum(age, 0.0) / c["decay"][rings])
+        decay = libm.exp(-np.maximum(age, 0.0) / c["decay"][rings])
         fade = 1.0 - smoothstep((age - p.ring_life_days * DAY + _FADE) / _FADE)
         reach = 2.0 * p.width + self.taper
         coast = smoothstep((self.coast.distance_at(lon, lat) - c["radius"][rings]) / reach)
@@ -311,8 +312,9 @@ class FeatureSchedule:
         ev, ip = self.events, self.inertial
         age = t[:, None] - ev["t_start"][events]
         on = np.maximum(age, 0.0)
-        onset = 1.0 - np.exp(-on / (ip.onset_hours * 3600.0))
-        size = np.where(age > 0.0, ev["amp"][events] * onset * np.exp(-on / ev["decay"][events]), 0)
+        onset = 1.0 - libm.exp(-on / (ip.onset_hours * 3600.0))
+        fade = libm.exp(-on / ev["decay"][events])
+        size = np.where(age > 0.0, ev["amp"][events] * onset * fade, 0)
         return size, ev["f"][events] * on + ev["phase"][events]
 
     def inertial_patches(self, t: float) -> dict[str, np.ndarray]:
