@@ -17,8 +17,6 @@ from types import MappingProxyType
 
 import numpy as np
 import pandas as pd
-from scipy import stats as sps
-from statsmodels.stats.proportion import proportion_confint
 
 from analysis.paper_code import (
     has_paper_code,
@@ -36,7 +34,7 @@ from analysis.paper_numbers import (
     Claim,
     paper_table,
 )
-from analysis.stats import METRICS, AnalysisError, compare_filters
+from analysis.stats import METRICS, AnalysisError, cell_interval, compare_filters
 from analysis.tables import (
     TABLE1_COLUMNS,
     format_value,
@@ -649,30 +647,11 @@ def _claims_section(claims: pd.DataFrame, alpha: float, summary_df: pd.DataFrame
     )
 
 
-def _confidence_interval(row: pd.Series, metric: Metric) -> tuple[float, float]:
-    """95 % CI of a summary cell: Wilson for rates, mean ± t_{0.975, n-1} SEM for means."""
-    n = int(row["n_missions"])
-    value = float(row[metric.summary_column])
-    if n == 0 or math.isnan(value):
-        return math.nan, math.nan
-    if metric.kind == "indicator":
-        k = round(value * n)
-        low, high = proportion_confint(k, n, alpha=0.05, method="wilson")
-        # the Wilson bounds at k = 0 and k = n are 0 and 1 exactly; statsmodels returns
-        # them with rounding error (2e-19 at k = 0), which would put a published 0 % outside
-        return (0.0 if k == 0 else float(low)), (1.0 if k == n else float(high))
-    sem = float(row[metric.sem_column])
-    if n < 2 or math.isnan(sem):
-        return math.nan, math.nan
-    half = float(sps.t.ppf(0.975, n - 1)) * sem
-    return value - half, value + half
-
-
 def _outside_interval_table(summary_df: pd.DataFrame) -> str:
     """The Table I cells whose published value lies outside our 95 % interval, as markdown.
 
     Rates use the Wilson score interval, means mean ± t(0.975, n - 1) SEM
-    (:func:`_confidence_interval`); each cell of ``summary_df`` with a paper counterpart is
+    (:func:`cell_interval`); each cell of ``summary_df`` with a paper counterpart is
     counted inside, outside or undefined (n < 2).
     """
     paper = paper_table().set_index(["setting", "filter"])
@@ -682,7 +661,7 @@ def _outside_interval_table(summary_df: pd.DataFrame) -> str:
         if key not in paper.index:
             continue
         for c in TABLE1_COLUMNS:
-            low, high = _confidence_interval(row, c)
+            low, high = cell_interval(row, c)
             theirs = float(paper.at[key, c.summary_column])
             if math.isnan(low):
                 undefined += 1

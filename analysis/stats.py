@@ -51,6 +51,7 @@ __all__ = [
     "STATS_COLUMNS",
     "AnalysisError",
     "Comparison",
+    "cell_interval",
     "compare_filters",
     "ok_runs",
     "proportion_test",
@@ -353,3 +354,24 @@ def significance_marks(stats: pd.DataFrame | None) -> frozenset[tuple[str, str, 
         elif row.better == "b":
             marks.add((row.setting, row.filter_b, row.metric))
     return frozenset(marks)
+
+
+def cell_interval(row: pd.Series, metric: Metric) -> tuple[float, float]:
+    """95 % CI of a summary cell (a row of :func:`~safeswarm.experiment.table.summary`):
+    the Wilson interval for rates, mean ± t_{0.975, n-1} SEM for means; NaN where undefined
+    (no runs, or n < 2 for a mean)."""
+    n = int(row["n_missions"])
+    value = float(row[metric.summary_column])
+    if n == 0 or math.isnan(value):
+        return math.nan, math.nan
+    if metric.kind == "indicator":
+        k = round(value * n)
+        low, high = proportion_confint(k, n, alpha=0.05, method="wilson")
+        # the Wilson bounds at k = 0 and k = n are 0 and 1 exactly; statsmodels returns
+        # them with rounding error (2e-19 at k = 0), which would put a published 0 % outside
+        return (0.0 if k == 0 else float(low)), (1.0 if k == n else float(high))
+    sem = float(row[metric.sem_column])
+    if n < 2 or math.isnan(sem):
+        return math.nan, math.nan
+    half = float(sps.t.ppf(0.975, n - 1)) * sem
+    return value - half, value + half

@@ -283,13 +283,13 @@ def test_report_shows_table1_with_the_notebooks_metrics_and_a_run_beside(run_dir
 
 @pytest.mark.parametrize("k", [0, 3, 200])
 def test_wilson_interval_of_a_cell_matches_the_closed_form_and_is_exact_at_the_ends(k):
-    from analysis.report import _confidence_interval
+    from analysis.stats import cell_interval
     from safeswarm.metrics import METRICS
 
     metric = METRICS["collision"]
     n, z = 200, 1.959963984540054
     row = pd.Series({"n_missions": n, metric.summary_column: k / n})
-    low, high = _confidence_interval(row, metric)
+    low, high = cell_interval(row, metric)
     p = k / n
     centre = (p + z**2 / (2 * n)) / (1 + z**2 / n)
     half = z / (1 + z**2 / n) * np.sqrt(p * (1 - p) / n + z**2 / (4 * n**2))

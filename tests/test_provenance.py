@@ -3,6 +3,7 @@ another provenance warns once naming what differs, and directories without one k
 
 import json
 import os
+import re
 import subprocess
 import sys
 import warnings
@@ -45,6 +46,8 @@ def test_the_provenance_names_the_code_the_libraries_and_the_cpu_code_paths():
     assert prov["cpu"] and prov["numba_cpu"]
     assert any(b.startswith("openblas") and "(" in b for b in prov["blas"])
     assert json.loads(json.dumps(prov)) == prov
+    # in a git checkout (the tests' own case) the commit, marked when the package is edited
+    assert prov["commit"] is None or re.fullmatch(r"[0-9a-f]{40}(\+dirty)?", prov["commit"])
 
 
 def test_the_environment_that_chooses_the_code_paths_is_recorded():

@@ -52,9 +52,10 @@ def _version(name: str) -> str | None:
 
 
 def _git_commit() -> str | None:
-    """The commit of the safeswarm checkout this code was imported from (``+dirty`` when it
-    has uncommitted changes), or None outside a git checkout or without git."""
-    here = Path(__file__).resolve().parent
+    """The commit of the safeswarm checkout this code was imported from (``+dirty`` when the
+    package's own files have uncommitted changes: the code that computes rows, not the
+    studies' data beside it), or None outside a git checkout or without git."""
+    here = Path(__file__).resolve().parents[1]  # the package: safeswarm/
     try:
         head = subprocess.run(
             ["git", "-C", str(here), "rev-parse", "HEAD"],
@@ -65,7 +66,7 @@ def _git_commit() -> str | None:
         if head.returncode != 0:
             return None
         dirty = subprocess.run(
-            ["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
+            ["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no", "--", "."],
             capture_output=True,
             text=True,
             timeout=10,
@@ -87,11 +88,13 @@ def _cpu_model() -> str:
 
 
 def _numba_cpu() -> str:
-    """The CPU numba compiles for: ``NUMBA_CPU_NAME`` if set, else the host's LLVM name."""
+    """The CPU numba compiles for: ``NUMBA_CPU_NAME`` if set, else the host's LLVM name; and
+    whether it vectorises maths with Intel's SVML (then the C library's bits are not kept)."""
     import llvmlite.binding as llvm
     import numba
 
-    return numba.config.CPU_NAME or f"host ({llvm.get_host_cpu_name()})"
+    target = numba.config.CPU_NAME or f"host ({llvm.get_host_cpu_name()})"
+    return target + (", SVML" if numba.config.USING_SVML else "")
 
 
 def _blas() -> list[str]:
@@ -124,7 +127,8 @@ def collect_provenance() -> dict[str, Any]:
     -------
     dict
         ``safeswarm`` (version), ``commit`` (or None), ``python``, ``libraries`` (name ->
-        version), ``cpu`` (model), ``numba_cpu`` (the target numba compiles for), ``blas``
+        version), ``cpu`` (model), ``numba_cpu`` (the target numba compiles for, ", SVML"
+        where numba vectorises maths with Intel's SVML), ``blas``
         (each BLAS with its kernels' core type), ``numpy_simd`` (numpy's SIMD targets in use)
         and ``environment`` (the variables that choose those code paths, where set).
     """
