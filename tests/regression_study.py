@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import platform
 import subprocess
 import sys
 import tempfile
@@ -87,10 +88,21 @@ def read_reference(world: str) -> pd.DataFrame:
     return pd.read_csv(reference_path(world), keep_default_na=False)
 
 
-#: Relative tolerance on the floats of the reference rows: the largest change measured
-#: between emulated CPUs is 1.3e-15 (lambda_2 from LAPACK under other OpenBLAS kernels; every
-#: other column bit-identical), see ``tests/test_regression_study.py``.
+#: Relative tolerance on the floats of the reference rows: between emulated CPUs every column
+#: is bit-identical but the notebooks' lambda_2 (LAPACK), which moves by up to 8.9e-16
+#: (``benchmarks/results/reproducibility_*.json``; ``tests/test_regression_study.py``).
 RTOL = 1e-12
+#: The C library the reference rows were computed with (this project's machines).
+REFERENCE_LIBC = ("glibc", "2.36")
+#: The tolerance under another C library: its maths' last bits grow along a study, measured
+#: up to 1.1e-4 relative (mean_interference, Gulf, the C library's non-FMA maths standing
+#: for another version), times 10.
+OTHER_LIBC_RTOL = 1e-3
+
+
+def reference_rtol() -> float:
+    """:data:`RTOL` with the reference's C library, else :data:`OTHER_LIBC_RTOL`."""
+    return RTOL if platform.libc_ver() == REFERENCE_LIBC else OTHER_LIBC_RTOL
 
 
 def differences(now: pd.DataFrame, reference: pd.DataFrame, rtol: float = RTOL) -> list[str]:
@@ -163,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
         rows.to_csv(reference_path(args.world), index=False)
         print(f"wrote {len(rows)} rows to {reference_path(args.world)}")
         return 0
-    diff = differences(_as_written(rows), read_reference(args.world))
+    diff = differences(_as_written(rows), read_reference(args.world), reference_rtol())
     print("\n".join(diff) if diff else f"{len(rows)} rows identical to the reference")
     return 1 if diff else 0
 

@@ -4,13 +4,13 @@ reference rows, and a fresh interpreter under another CPU's code paths gives the
 The reference (``tests/data/regression_*.csv``) is written by ``tests/regression_study.py
 --write``. How far rows move between machines was measured with
 ``benchmarks/bench_reproducibility.py`` (``benchmarks/results/reproducibility_*.json``, README
-"Reproducible results"): under numba's generic target, numpy without AVX-512 and the C
-library's maths without FMA every row is bit-identical; under other OpenBLAS kernels
-(Sandybridge, SkylakeX) only the two lambda_2 columns move, by at most 1.3e-15 relative
-(LAPACK's eigenvalue solvers run on OpenBLAS's kernels). The floats of the reference are
-therefore held to :data:`~regression_study.RTOL` = 1e-12 (almost 1000 times the largest
-change measured, far below what any change of behaviour does); booleans, counts and statuses
-exactly.
+"Reproducible results"): under numba's generic target, OpenBLAS's Haswell, Sandybridge and
+SkylakeX kernels and numpy without AVX-512, every row of both worlds is bit-identical but the
+notebooks' lambda_2 (LAPACK), which moves by up to 8.9e-16 relative. The floats of the
+reference are therefore held to ``RTOL`` = 1e-12; booleans, counts and statuses exactly.
+Under another C library (its maths' last bits differ; measured with glibc's non-FMA maths)
+the Gulf's floats moved by up to 1.1e-4 relative and no boolean flipped, so there the floats
+are held to ``OTHER_LIBC_RTOL`` = 1e-3.
 """
 
 import tempfile
@@ -22,6 +22,7 @@ from regression_study import (
     _as_written,
     differences,
     read_reference,
+    reference_rtol,
     rows_in_subprocess,
     study_rows,
 )
@@ -51,13 +52,14 @@ def double_gyre_rows():
 
 
 def test_double_gyre_rows_equal_the_reference(double_gyre_rows):
-    diff = differences(_as_written(double_gyre_rows), read_reference("double-gyre"))
+    reference = read_reference("double-gyre")
+    diff = differences(_as_written(double_gyre_rows), reference, reference_rtol())
     assert not diff, "\n".join(diff[:20])
 
 
 @pytest.mark.slow
 def test_gulf_rows_equal_the_reference():
-    diff = differences(_as_written(study_rows("gulf")), read_reference("gulf"))
+    diff = differences(_as_written(study_rows("gulf")), read_reference("gulf"), reference_rtol())
     assert not diff, "\n".join(diff[:20])
 
 

@@ -126,7 +126,8 @@ def collect_provenance() -> dict[str, Any]:
     Returns
     -------
     dict
-        ``safeswarm`` (version), ``commit`` (or None), ``python``, ``libraries`` (name ->
+        ``safeswarm`` (version), ``commit`` (or None), ``python``, ``libc`` (the C library,
+        whose maths numba's kernels call), ``libraries`` (name ->
         version), ``cpu`` (model), ``numba_cpu`` (the target numba compiles for, ", SVML"
         where numba vectorises maths with Intel's SVML), ``blas``
         (each BLAS with its kernels' core type), ``numpy_simd`` (numpy's SIMD targets in use)
@@ -136,6 +137,7 @@ def collect_provenance() -> dict[str, Any]:
         "safeswarm": _version("safeswarm"),
         "commit": _git_commit(),
         "python": sys.version.split()[0],
+        "libc": " ".join(platform.libc_ver()) or "unknown",
         "libraries": {name: _version(name) for name in LIBRARIES},
         "cpu": _cpu_model(),
         "numba_cpu": _numba_cpu(),
@@ -170,7 +172,7 @@ def format_provenance(prov: dict[str, Any] | None) -> list[tuple[str, str]]:
     libs = ", ".join(f"{k} {v}" for k, v in (prov.get("libraries") or {}).items() if v)
     rows = [
         ("code", f"safeswarm {prov.get('safeswarm')}, commit {prov.get('commit') or 'unknown'}"),
-        ("libraries", f"Python {prov.get('python')}, {libs}"),
+        ("libraries", f"Python {prov.get('python')}, {prov.get('libc', 'libc unknown')}, {libs}"),
         ("CPU", str(prov.get("cpu"))),
         ("numba target", str(prov.get("numba_cpu"))),
         ("BLAS", "; ".join(prov.get("blas") or []) or "unknown"),
