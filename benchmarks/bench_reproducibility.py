@@ -14,9 +14,10 @@ dependent code paths of a process:
   machine of this kind: it stands for a C library whose last bits differ (another glibc
   version), to measure how far last-bit differences in the maths grow along a study.
 
-Each table is compared with the first (this machine as it is): identical, or per column the
-largest relative change max |a - b| / |b| and the number of boolean, count and status cells
-that differ. ``--save`` writes the report as JSON (``benchmarks/results/``).
+Each table is compared with the first (this machine as it is) by
+:func:`analysis.reproducibility.row_differences`: identical, or per column the largest
+relative change of a float column and the number of rows that differ. ``--save`` writes the
+report as JSON (``benchmarks/results/``).
 
     python benchmarks/bench_reproducibility.py [--world double-gyre|gulf] [--variants ...]
 """
@@ -25,14 +26,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
+import math
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-import pandas as pd
+from analysis.reproducibility import row_differences
+from safeswarm.experiment.provenance import collect_provenance
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from regression_study import rows_in_subprocess
@@ -52,47 +53,6 @@ VARIANTS: dict[str, dict[str, str]] = {
         "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",
     },
 }
-KEYS = ["mission", "setting", "filter"]
-
-
-def row_changes(now: pd.DataFrame, base: pd.DataFrame) -> dict[str, float | int]:
-    """Per column that differs: the largest relative change (floats) or the cells that differ.
-
-    Floats: max over rows of |a - b| / |b| (|a - b| where b = 0; NaN against a number counts
-    as infinite); NaN equals NaN. Other columns (booleans, counts, statuses, messages): the
-    number of rows whose text differs.
-    """
-    if list(now.columns) != list(base.columns) or len(now) != len(base):
-        raise ValueError("the two row tables have different columns or lengths")
-    if not now[KEYS].astype(str).equals(base[KEYS].astype(str)):
-        raise ValueError("the two row tables have different keys")
-    out: dict[str, float | int] = {}
-    for col in now.columns:
-        a, b = now[col], base[col]
-        if pd.api.types.is_float_dtype(a) and pd.api.types.is_float_dtype(b):
-            x, y = a.to_numpy(float), b.to_numpy(float)
-            same = (x == y) | (np.isnan(x) & np.isnan(y))
-            if same.all():
-                continue
-            with np.errstate(divide="ignore", invalid="ignore"):
-                rel = np.abs(x - y) / np.where(y == 0.0, 1.0, np.abs(y))
-            rel[np.isnan(x) != np.isnan(y)] = np.inf
-            out[col] = float(np.nanmax(np.where(same, 0.0, rel)))
-        else:
-            flips = int((a.astype(str).to_numpy() != b.astype(str).to_numpy()).sum())
-            if flips:
-                out[col] = flips
-    return out
-
-
-def _cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -111,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name}: {len(tables[name])} rows in {seconds[name]} s", flush=True)
     report = {
         "world": args.world,
-        "cpu": _cpu_model(),
+        "cpu": collect_provenance()["cpu"],
         "rows": len(tables["host"]),
         "variants": {name: VARIANTS[name] for name in names},
         "seconds": seconds,
@@ -119,14 +79,18 @@ def main(argv: list[str] | None = None) -> int:
     }
     print(f"\nchanges against host ({report['cpu']}), world {args.world}")
     for name in names[1:]:
-        changes = row_changes(tables[name], tables["host"])
+        diff = row_differences(tables["host"], tables[name])
+        changes = {
+            r.column: r.max_rel_change if not math.isnan(r.max_rel_change) else r.rows_differ
+            for r in diff.itertuples()
+        }
         report["changes"][name] = changes
         if not changes:
             print(f"  {name}: all {len(tables[name])} rows bit-identical")
             continue
         print(f"  {name}: {len(changes)} columns differ")
         for col, value in sorted(changes.items(), key=lambda kv: -float(kv[1])):
-            kind = "max rel" if isinstance(value, float) else "cells"
+            kind = "max rel" if isinstance(value, float) else "rows"
             print(f"    {col:<40s} {kind} {value:.3g}")
     if args.save:
         args.save.parent.mkdir(parents=True, exist_ok=True)
