@@ -32,6 +32,7 @@ from analysis.robustness_tables import (
 from analysis.stats import AnalysisError
 from analysis.tables import markdown_table
 from safeswarm.experiment import Run
+from safeswarm.experiment.provenance import format_provenance
 from safeswarm.experiment.results import FAULT_COLUMN
 from safeswarm.plotting import save_figure
 
@@ -150,10 +151,15 @@ def _setup_section(run: Run, results: pd.DataFrame) -> str:
         "## Set-up\n\n" + markdown_table(["", "this run"], rows)
         + "\n### Fault levels\n\nParameters as in `safeswarm.faults` (SI units: m, s, rad/s); "
         "level j of mission i draws its faults from `default_rng([seed, i, 2, j])`, the same "
-        "for every setting and filter.\n\n"
+        "for every setting and filter. A link can be dropped only within R_com, judged on "
+        "the true positions; under position noise a dropped pair is therefore truly in range "
+        "(the filters treat it as unseen and do not use that). Stale views are clamped at t0: "
+        "for the first k steps the others are seen at their start positions.\n\n"
         + markdown_table(["level", "faults"], levels)
         + f"\nRuns: {len(results)} (mission x setting x fault level x filter), {failed} failed "
         "(counted in the table, left out of every statistic).\n"
+        + "\nWhere the rows were computed (`provenance.json`):\n\n"
+        + markdown_table(["", "this run"], format_provenance(run.provenance))
     )  # fmt: skip
 
 

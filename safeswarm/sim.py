@@ -33,6 +33,7 @@ from safeswarm.faults import ActuationState, FaultRealisation, FaultSet
 from safeswarm.filters.base import THRUST_TOL, Observation, SafetyFilter
 from safeswarm.missions import Mission, as_positions
 from safeswarm.ocean.base import CurrentField, OutOfDomainError
+from safeswarm.ocean.forecasts import forecast_as_issued
 from safeswarm.policies import PerformancePolicy
 from safeswarm.trajectory import trajectory_dataset
 
@@ -207,7 +208,10 @@ def simulate(
     settings : SimSettings, optional
         Control period dt and RK4 sub-step (defaults: 600 s, 60 s).
     forecast : CurrentField, optional
-        Field handed to predictive filters through :class:`Observation`.
+        Field handed to predictive filters through :class:`Observation`. A family of issues
+        (:class:`~safeswarm.ocean.forecasts.IssuedForecast`) is handed as issued at each step's
+        time (:func:`~safeswarm.ocean.forecasts.forecast_as_issued`): every query of the
+        filter in that step, whatever its lead, reads the issue in force at ``obs.t``.
     faults : FaultSet, optional
         Faults applied between the world and the controllers (:mod:`safeswarm.faults`);
         None or an empty set: none (the fault-free loop, unchanged).
@@ -289,10 +293,12 @@ def simulate(
             links = state.delivered(t, q)
             views = state.views(t, seen)
         if k == 0:
-            safety.reset(Observation(t=mission.t0, positions=seen.copy(), forecast=forecast,
+            safety.reset(Observation(t=mission.t0, positions=seen.copy(),
+                                     forecast=forecast_as_issued(forecast, mission.t0),
                                      links=links, views=views))  # fmt: skip
         u_perf = _check_controls(f"policy {policy_name}", policy(t, seen.copy()), n, u_max, t)
-        obs = Observation(t=t, positions=seen.copy(), forecast=forecast, links=links, views=views)
+        obs = Observation(t=t, positions=seen.copy(), forecast=forecast_as_issued(forecast, t),
+                          links=links, views=views)  # fmt: skip
         out = safety(obs, u_perf)
         u = _check_controls(f"filter {safety.name}", out.u, n, u_max, t)
         u = np.where(stranded[:, None], 0.0, u)

@@ -46,7 +46,12 @@ class LinkDrop(Fault):
     position (:attr:`~safeswarm.filters.Observation.links` False for it). Pairs beyond R_com
     are not affected (they are seen, as in the fault-free model, where the filters know
     every position), so ``p = 0`` is the fault-free observation. Range is judged on the
-    true positions (the radio's). Every pair (i < j) carries its own drop process,
+    true positions: the radio's reach depends on where the vessels are, not on where their
+    noisy positions say they are. So under position noise a dropped pair tells a filter that
+    the pair is truly within R_com, even where its observed distance is beyond (in an audit
+    at sigma = 2 km, 41 of 169 dropped pair-steps). safeswarm's filters do not use that
+    inference: a dropped pair is unseen, nothing more; a filter that did would learn about
+    the true positions through the fault model. Every pair (i < j) carries its own drop process,
     symmetric (i and j lose the same messages), drawn at every step whatever the range:
 
     - ``burst_mean`` None: independent drops, P(dropped) = p at every step;
@@ -136,8 +141,9 @@ class StalePositions(Fault):
 
         views[i, j] = q~_j(t_{max(m - k, 0)}),  views[i, i] = q~_i(t_m)
 
-    at step m, with q~ the observed positions (after noise, if any), clamped at t0. All
-    vessels receive the same delayed message of vessel j. The performance policy still
+    at step m, with q~ the observed positions (after noise, if any), clamped at t0: for the
+    first k steps the others are seen at their start positions (there is no older message).
+    All vessels receive the same delayed message of vessel j. The performance policy still
     sees the current positions (each vessel plans on its own GNSS).
 
     Parameters

@@ -79,7 +79,9 @@ class Observation:
     positions : array (N, 2)
         Vessel positions [m].
     forecast : CurrentField or None
-        Forecast currents that predictive filters may use; LISIC and RC ignore it.
+        Forecast currents that predictive filters may use, as issued at ``t``: the simulator
+        hands the issue in force at ``t`` (:func:`~safeswarm.ocean.forecasts.forecast_as_issued`),
+        so a prediction for t + lead never reads a later issue. LISIC and RC ignore it.
     links : array (N, N) of bool or None
         Pairs whose messages got through this step (dropped links,
         :class:`safeswarm.faults.LinkDrop`): symmetric, False on the diagonal. A pair not in

@@ -24,11 +24,21 @@ from safeswarm.hjr.solver import solve
 from safeswarm.hjr.tube import ValueTube
 from safeswarm.missions import Mission, as_positions
 from safeswarm.ocean.base import CurrentField
-from safeswarm.ocean.forecasts import DAILY_AT_NOON_UTC, IssueSchedule
+from safeswarm.ocean.forecasts import (
+    DAILY_AT_NOON_UTC,
+    IssueSchedule,
+    MissingForecastError,
+    describe_time,
+)
 
 __all__ = ["HJPlanner", "SolveRecord"]
 
 ForecastSource = CurrentField | Callable[[float], CurrentField]
+
+
+def _same(issue: float) -> float:
+    """A source that uses each issue's own data."""
+    return issue
 
 
 @dataclass(frozen=True)
@@ -40,7 +50,10 @@ class SolveRecord:
     t : float
         Time the tube starts [s].
     issue_time : float or None
-        Issue time of the forecast used (None for a single, fixed field).
+        Issue time of the forecast whose data the solve used (None for a single, fixed
+        field): the issue in force at ``t``, or the earlier one a source stands in with when
+        that issue is missing (a source's ``issue_used``, e.g. the file world's
+        ``missing_forecast = "previous"``).
     seconds : float
         Wall time of the solve, field sampling included [s].
     shape : (ny, nx)
@@ -123,10 +136,13 @@ class HJPlanner:
             return None
         return self.schedule.issue_time(t)
 
-    def _field(self, issue: float | None) -> CurrentField:
+    def _field(self, issue: float | None, t: float) -> CurrentField:
         if issue is None:
             return self.forecast
-        field = self.forecast(issue)
+        try:
+            field = self.forecast(issue)
+        except MissingForecastError as err:
+            raise MissingForecastError(f"{err} (asked for at {describe_time(t)})") from err
         if not isinstance(field, CurrentField):
             raise TypeError(f"forecast({issue}) returned {type(field).__name__}, not a field")
         return field
@@ -152,7 +168,7 @@ class HJPlanner:
             raise RuntimeError("HJPlanner: no target or horizon; call reset(mission) first")
         xy = as_positions(xy, "xy")
         issue = self.issue_time(t)
-        field = self._field(issue)
+        field = self._field(issue, t)
         horizon = min(self._horizon, field.domain.t[1] - t)
         if not horizon > 0:
             raise ValueError(
@@ -162,7 +178,8 @@ class HJPlanner:
         grid = self._grid(field, xy)
         self.tube = solve(field, grid, self.target, t, horizon, self.u_max,
                           **self.settings.solver_kwargs(), threads=self.threads)  # fmt: skip
-        self.solves.append(SolveRecord(t, issue, time.perf_counter() - start, grid.shape))
+        used = issue if issue is None else getattr(self.forecast, "issue_used", _same)(issue)
+        self.solves.append(SolveRecord(t, used, time.perf_counter() - start, grid.shape))
         self._issue = issue
         return self.tube
 

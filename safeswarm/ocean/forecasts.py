@@ -3,7 +3,9 @@
 Operational products are issued at fixed times (HYCOM and Copernicus: daily, at 12:00 UTC
 in the paper's set-up). :class:`IssueSchedule` is that rule as a value; :class:`IssuedForecast`
 is a family of forecasts ``issue_time -> CurrentField`` seen as one field that, at each time,
-answers with the forecast issued last.
+answers with the forecast issued last; :meth:`IssuedForecast.issued_at` is the forecast as
+issued at one time, the only one a controller may use then (every query, whatever its lead,
+reads that issue: no controller reads a forecast issued after it acts).
 """
 
 from __future__ import annotations
@@ -16,9 +18,27 @@ import numpy as np
 
 from safeswarm.ocean.base import CurrentField, Domain
 
-__all__ = ["DAILY_AT_NOON_UTC", "IssueSchedule", "IssuedForecast"]
+__all__ = [
+    "DAILY_AT_NOON_UTC",
+    "IssueSchedule",
+    "IssuedForecast",
+    "MissingForecastError",
+    "describe_time",
+    "forecast_as_issued",
+]
 
 _DAY = 86_400.0
+
+
+class MissingForecastError(LookupError):
+    """A scheduled forecast issue has no data (and no earlier issue may stand in for it)."""
+
+
+def describe_time(t: float) -> str:
+    """``t`` [s] as text: ISO 8601 UTC for POSIX seconds after 1990, else seconds."""
+    if t > 631_152_000.0:  # 1990-01-01: analytic worlds count seconds from 0
+        return str(np.datetime64(round(t * 1000), "ms").astype("datetime64[s]")) + "Z"
+    return f"{t:g} s"
 
 
 @dataclass(frozen=True)
@@ -79,6 +99,30 @@ class IssuedForecast:
 
     def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
         return self.source(self.issue_time(t)).velocity(t, xy)
+
+    def issued_at(self, t: float) -> CurrentField:
+        """The forecast as issued at ``t``: the issue in force then (``issue_time(t)``), for
+        every query time, so that a prediction made at ``t`` for t + lead reads no later
+        issue.
+
+        Raises
+        ------
+        MissingForecastError
+            The issue in force at ``t`` is missing; the message names ``t``.
+        """
+        issue = self.issue_time(t)
+        try:
+            return self.source(issue)
+        except MissingForecastError as err:
+            raise MissingForecastError(f"{err} (asked for at {describe_time(t)})") from err
+
+
+def forecast_as_issued(forecast: CurrentField | None, t: float) -> CurrentField | None:
+    """What a controller acting at ``t`` may use of ``forecast``: for an issued family
+    (anything with ``issued_at``, e.g. :class:`IssuedForecast`) the issue in force at ``t``;
+    a single field (a hindcast, an analytic forecast) or None as it is."""
+    issued_at = getattr(forecast, "issued_at", None)
+    return forecast if issued_at is None else issued_at(t)
 
     def is_land(self, xy: np.ndarray) -> np.ndarray:
         return self.source(self.schedule.offset).is_land(xy)

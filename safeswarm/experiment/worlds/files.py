@@ -52,7 +52,7 @@ from safeswarm.experiment.worlds.sampled import SampledWorld, posix_to_datetime
 from safeswarm.hjr.settings import HJSettings
 from safeswarm.missions import Mission
 from safeswarm.ocean.base import CurrentField
-from safeswarm.ocean.forecasts import IssuedForecast, IssueSchedule
+from safeswarm.ocean.forecasts import IssuedForecast, IssueSchedule, MissingForecastError
 from safeswarm.ocean.grid import GridField, to_posix_seconds
 from safeswarm.ocean.land import is_land
 
@@ -60,10 +60,6 @@ __all__ = ["FileWorld", "MissingForecastError"]
 
 _HOUR = 3600.0
 _MISSING = ("error", "previous")
-
-
-class MissingForecastError(LookupError):
-    """No forecast file for a scheduled issue (with ``missing_forecast = "error"``)."""
 
 
 def _iso(t: float) -> str:
@@ -189,7 +185,7 @@ class FileWorld(SampledWorld):
             else "no earlier issue either"
         )
         raise MissingForecastError(
-            f"the forecast issued at {_iso(slot)} (in force at {_iso(t)}) is missing: no "
+            f"the forecast issued at {_iso(slot)} is missing: no "
             f"forecast file has that issue time ({len(self.issues)} files issued "
             f"{_iso(min(self.issues))} .. {_iso(max(self.issues))} every "
             f"{self.forecast_every:g} h); {reason}"
@@ -291,8 +287,13 @@ class FileForecasts:
     mission: Mission
     _cache: dict = field(default_factory=dict, init=False, repr=False)
 
+    def issue_used(self, issue_time: float) -> float:
+        """The issue whose data stands for ``issue_time`` (itself, or with
+        ``missing_forecast = "previous"`` the latest earlier file's)."""
+        return self.world.forecast_issue(issue_time)
+
     def __call__(self, issue_time: float) -> CurrentField:
-        used = self.world.forecast_issue(issue_time)
+        used = self.issue_used(issue_time)
         if used not in self._cache:
             m = self.mission
             ds = open_lazily(self.world.issues[used])
