@@ -96,7 +96,7 @@ def test_a_resume_under_another_provenance_warns_once_and_is_recorded(tmp_path, 
     with warnings.catch_warnings():  # the same machine: silent
         warnings.simplefilter("error", ProvenanceWarning)
         run_study(tiny_spec(1), out, progress=False)
-    other = {**collect_provenance(), "cpu": "Another CPU", "numba_cpu": "generic"}
+    other = {**collect_provenance(), "cpu": "Another CPU", "numba_cpu": "another-target"}
     monkeypatch.setattr(store_module, "collect_provenance", lambda: other)
     with pytest.warns(ProvenanceWarning) as caught:
         run_study(tiny_spec(1), out, progress=False)
