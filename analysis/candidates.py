@@ -38,8 +38,8 @@ import pandas as pd
 
 from analysis.figures import dmin_km_mean_sem
 from analysis.stats import AnalysisError, compare_filters, ok_runs, wilson_interval
+from safeswarm.errors import StudyError
 from safeswarm.experiment.run import Run
-from safeswarm.experiment.spec import StudyError
 
 __all__ = [
     "CANDIDATE_COLUMNS",

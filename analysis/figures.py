@@ -37,6 +37,7 @@ from matplotlib.patches import Circle, Patch
 
 from analysis.stats import wilson_interval
 from safeswarm.config import SwarmParams
+from safeswarm.errors import SafeswarmError
 from safeswarm.experiment import Run, build_world, replay
 from safeswarm.experiment.spec import SETTINGS
 from safeswarm.metrics import METRICS, evaluate
@@ -107,7 +108,7 @@ _MARKERS = ("o", "s", "^", "D")
 _DISC_LABEL = f"{_DISC.axis_label(summary=True)} [fraction of missions]"
 
 
-class FigureSkipped(Exception):
+class FigureSkipped(SafeswarmError):
     """A figure cannot be drawn from what the run holds; the message says why."""
 
 

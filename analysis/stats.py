@@ -43,6 +43,7 @@ import pandas as pd
 from scipy import stats as sps
 from statsmodels.stats.proportion import proportion_confint, proportions_ztest
 
+from safeswarm.errors import SafeswarmError
 from safeswarm.experiment.table import SUMMARY_METRICS, ok_runs
 from safeswarm.metrics import Metric
 
@@ -61,7 +62,7 @@ __all__ = [
 ]
 
 
-class AnalysisError(ValueError):
+class AnalysisError(SafeswarmError, ValueError):
     """A run directory or a request that cannot be analysed (the message says why)."""
 
 

@@ -1,6 +1,7 @@
 """safeswarm: compare safety layers for fleets of underactuated vessels in ocean currents."""
 
 from safeswarm import (
+    errors,
     experiment,
     filters,
     geo,
@@ -13,6 +14,7 @@ from safeswarm import (
     theory,
 )
 from safeswarm.config import SimSettings, SwarmParams
+from safeswarm.errors import SafeswarmError
 from safeswarm.missions import Mission
 from safeswarm.sim import simulate
 
@@ -20,8 +22,10 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Mission",
+    "SafeswarmError",
     "SimSettings",
     "SwarmParams",
+    "errors",
     "experiment",
     "filters",
     "geo",

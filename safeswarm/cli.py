@@ -23,21 +23,19 @@ from collections.abc import Callable, Sequence
 
 import analysis.cli
 import analysis.diagnose
-from analysis.stats import AnalysisError
 from safeswarm.cli_args import UsageError, _Parser
 from safeswarm.cli_fetch import _add_fetch
 from safeswarm.cli_missions import _add_demo, _add_missions, _add_replay
 from safeswarm.cli_study import _add_compare, _add_sweep
-from safeswarm.experiment import StudyError
+from safeswarm.errors import SafeswarmError
 from safeswarm.experiment.allocator import keep_freed_memory
-from safeswarm.ocean import OceanDataError
-from safeswarm.ocean.fetch import FetchError
 
 __all__ = ["MODULES", "USER_ERRORS", "UsageError", "main", "module_main"]
 
-#: The errors a user causes (bad spec, run directory, analysis option, data file): a
-#: command ends with their message on one line and exit status 2.
-USER_ERRORS: tuple[type[Exception], ...] = (StudyError, AnalysisError, OceanDataError, FetchError)
+#: The errors a user causes (bad spec, run directory, analysis option, data file: every
+#: :class:`~safeswarm.errors.SafeswarmError`): a command ends with their message on one line
+#: and exit status 2.
+USER_ERRORS: tuple[type[Exception], ...] = (SafeswarmError,)
 #: Names of the commands that also run as ``python -m`` modules.
 MODULES: dict[str, str] = {
     "analyse": "python -m analysis",

@@ -12,8 +12,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import NoReturn
 
+from safeswarm.errors import SafeswarmError
 
-class UsageError(Exception):
+
+class UsageError(SafeswarmError):
     """A bad command line: unknown command or option, a missing or malformed value.
 
     Parameters

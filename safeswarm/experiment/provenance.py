@@ -18,6 +18,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from safeswarm.errors import ProvenanceWarning
+
 __all__ = [
     "CODE_PATH_VARIABLES",
     "LIBRARIES",
@@ -37,11 +39,6 @@ CODE_PATH_VARIABLES = (
 )
 #: The libraries whose versions are recorded (the ones that compute a row's numbers).
 LIBRARIES = ("numpy", "scipy", "numba", "llvmlite", "osqp", "casadi", "xarray", "pandas")
-
-
-class ProvenanceWarning(UserWarning):
-    """A run directory is resumed under a provenance other than the one it was started with:
-    its rows come from two machines or two versions of the code."""
 
 
 def _version(name: str) -> str | None:

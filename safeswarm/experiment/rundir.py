@@ -34,7 +34,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from safeswarm.experiment.spec import StudyError
+from safeswarm.errors import StudyError
 from safeswarm.files import atomic_write
 from safeswarm.missions import Mission
 from safeswarm.missions import load_missions as read_missions

@@ -50,6 +50,7 @@ from pathlib import Path
 from typing import Any
 
 from safeswarm.config import SimSettings, SwarmParams, is_number
+from safeswarm.errors import StudyError
 from safeswarm.faults import FAULTS, FaultSet, fault_from_dict
 from safeswarm.filters.registry import FilterFactory, UnknownFilterError, is_import_path, resolve
 from safeswarm.hjr.schemes import SCHEMES
@@ -84,10 +85,6 @@ MAX_HOURS: float = 10 * 365.25 * 24.0
 Params = tuple[tuple[str, Any], ...]
 _LABEL = re.compile(r"[A-Za-z0-9._-]+")
 _FAULT_LABEL = re.compile(r"[A-Za-z0-9._+-]+")
-
-
-class StudyError(ValueError):
-    """A study cannot start: bad spec, bad missions, or a run directory of another study."""
 
 
 def _shown(value: Any) -> str:

@@ -40,6 +40,7 @@ import pandas as pd
 import pyarrow as pa
 import xarray as xr
 
+from safeswarm.errors import DamagedPartWarning
 from safeswarm.experiment.provenance import (
     ProvenanceWarning,
     collect_provenance,
@@ -73,10 +74,6 @@ from safeswarm.missions import Mission
 from safeswarm.trajectory import write_trajectory
 
 __all__ = ["DamagedPartWarning", "ProvenanceWarning", "RunStore"]
-
-
-class DamagedPartWarning(UserWarning):
-    """A part of a run directory failed verification: moved aside, its mission recomputed."""
 
 
 class _DamagedPart(Exception):

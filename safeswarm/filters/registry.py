@@ -28,6 +28,7 @@ from typing import Any, Literal, Union
 import numpy as np
 
 from safeswarm.config import SwarmParams
+from safeswarm.errors import FilterArgumentError, UnknownFilterError
 from safeswarm.filters.base import Passthrough, SafetyFilter
 from safeswarm.filters.cbf import CBFQP
 from safeswarm.filters.gated import ForecastGated
@@ -65,18 +66,6 @@ FILTERS: dict[str, type[SafetyFilter]] = {
 #: Smallest fleet a filter class (and its subclasses) can run on; 1 for the others. The
 #: reactive baseline steers by each vessel's two nearest other vessels, so it needs three.
 MIN_AGENTS: dict[type[SafetyFilter], int] = {ReactiveConnectivity: 3}
-
-
-class FilterArgumentError(TypeError):
-    """Keyword arguments that a filter's constructor does not take, or of a type its
-    annotations do not allow (the message names the filter, the argument, the expected and
-    the given type)."""
-
-
-class UnknownFilterError(ValueError):
-    """A filter name that is not registered, or an import path ``"module.path:ClassName"``
-    whose module or attribute is missing or whose object is no filter class or factory (the
-    message names the name or path)."""
 
 
 #: An import path: dotted module, a colon, a (dotted) attribute, e.g. "mypkg.filters:MyLayer".

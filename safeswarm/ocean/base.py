@@ -17,11 +17,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from safeswarm.errors import OutOfDomainError
+
 __all__ = ["CurrentField", "Domain", "OutOfDomainError"]
-
-
-class OutOfDomainError(ValueError):
-    """A query lies outside a field's spatial domain or time range."""
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO
 
+from safeswarm.errors import ClassicHeaderError
+
 __all__ = ["CLASSIC_MAGIC", "ClassicHeaderError", "variable_ends"]
 
 #: First four bytes of the three classic formats (CDF-1, CDF-2, CDF-5).
@@ -31,10 +33,6 @@ CLASSIC_MAGIC = (b"CDF\x01", b"CDF\x02", b"CDF\x05")
 #: Bytes per value of each external type (NC_BYTE .. NC_UINT64).
 _TYPE_SIZE = {1: 1, 2: 1, 3: 2, 4: 4, 5: 4, 6: 8, 7: 1, 8: 2, 9: 4, 10: 8, 11: 8}
 _STREAMING = (2**32 - 1, 2**64 - 1)  # numrecs of a file still being written
-
-
-class ClassicHeaderError(ValueError):
-    """The header of a classic-format file ends early or holds an unknown type."""
 
 
 @dataclass(frozen=True)

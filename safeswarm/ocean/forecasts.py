@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from safeswarm.errors import MissingForecastError
 from safeswarm.ocean.base import CurrentField, Domain
 
 __all__ = [
@@ -28,10 +29,6 @@ __all__ = [
 ]
 
 _DAY = 86_400.0
-
-
-class MissingForecastError(LookupError):
-    """A scheduled forecast issue has no data (and no earlier issue may stand in for it)."""
 
 
 def describe_time(t: float) -> str:

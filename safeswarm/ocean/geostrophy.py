@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from safeswarm.errors import GeostrophyError
 from safeswarm.geo import EARTH_RADIUS
 
 __all__ = [
@@ -46,10 +47,6 @@ OMEGA = 7.292115e-5
 #: degrees f = 1.27e-5 s-1, a seventh of its mid-latitude value, and a 1 cm height error over
 #: 25 km already makes 0.3 m/s; closer to the equator the balance is not usable.
 MIN_ABS_LATITUDE = 5.0
-
-
-class GeostrophyError(ValueError):
-    """The grid or the latitudes do not allow a geostrophic current to be derived."""
 
 
 def coriolis_parameter(lat: np.ndarray) -> np.ndarray:

@@ -17,6 +17,7 @@ import dask.array as da
 import numpy as np
 import xarray as xr
 
+from safeswarm.errors import OceanDataError
 from safeswarm.ocean.classic_format import CLASSIC_MAGIC, ClassicHeaderError, variable_ends
 
 __all__ = ["MAX_SURFACE_SPEED", "METRES", "METRES_PER_SECOND", "OceanDataError", "check_source"]
@@ -33,10 +34,6 @@ METRES = frozenset({"m", "meter", "meters", "metre", "metres"})
 MAX_SURFACE_SPEED = 5.0
 
 _HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
-
-
-class OceanDataError(ValueError):
-    """An ocean data file is missing, malformed, or inconsistent with the others."""
 
 
 def _unreadable(path: Path, err: Exception) -> str:

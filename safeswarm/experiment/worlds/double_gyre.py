@@ -9,7 +9,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from safeswarm.experiment.spec import StudyError
+from safeswarm.errors import StudyError
 from safeswarm.experiment.worlds.base import (
     Forecast,
     Sample,

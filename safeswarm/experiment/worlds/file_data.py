@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from safeswarm.experiment.spec import StudyError
+from safeswarm.errors import StudyError
 from safeswarm.geo import LocalFrame
 from safeswarm.ocean.base import CurrentField
 from safeswarm.ocean.cf_currents import open_currents

@@ -31,6 +31,7 @@ from typing import ClassVar, Literal
 
 import numpy as np
 
+from safeswarm.errors import StudyError
 from safeswarm.experiment.fleets import FLEETS
 from safeswarm.experiment.sampling import (
     MissionSampler,
@@ -38,7 +39,6 @@ from safeswarm.experiment.sampling import (
     data_box,
     mission_box,
 )
-from safeswarm.experiment.spec import StudyError
 from safeswarm.experiment.worlds.base import Forecast
 from safeswarm.experiment.worlds.file_data import (
     FileHindcast,

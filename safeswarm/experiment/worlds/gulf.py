@@ -37,6 +37,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from safeswarm.errors import StudyError
 from safeswarm.experiment.sampling import (
     FLEETS,
     MissionSampler,
@@ -45,7 +46,6 @@ from safeswarm.experiment.sampling import (
     hindcast_field,
     mission_box,
 )
-from safeswarm.experiment.spec import StudyError
 from safeswarm.experiment.worlds.base import Forecast
 from safeswarm.experiment.worlds.sampled import SampledWorld, posix_to_datetime
 from safeswarm.hjr.settings import HJSettings

@@ -31,6 +31,7 @@ from typing import NamedTuple
 import numpy as np
 import xarray as xr
 
+from safeswarm.errors import FetchError
 from safeswarm.ocean.readers import METRES_PER_SECOND, OceanDataError
 
 __all__ = [
@@ -57,11 +58,6 @@ DAY = np.timedelta64(24, "h")
 #: is 11 m.
 DEGREE_TOLERANCE = 1e-4
 _EPOCH = np.datetime64("1970-01-01T00:00:00", "ns")
-
-
-class FetchError(ValueError):
-    """A fetch cannot be done: a bad request, a server that cannot be reached or refuses
-    it, missing credentials, or data that do not fit the layout."""
 
 
 def parse_time(text: str, name: str) -> np.datetime64:
