@@ -52,7 +52,7 @@ DEFAULT_PEER = Path("/work/bench-venv/bin/python")
 def _safeswarm_worker(threads: tuple[int, ...]) -> None:
     import numba
 
-    from safeswarm.hjr import Disk, Grid, compile_kernels, solve
+    from safeswarm.hjr import Disk, Grid, HJSettings, compile_kernels, solve
     from safeswarm.ocean import DoubleGyre
 
     compile_s = compile_kernels()
@@ -64,8 +64,8 @@ def _safeswarm_worker(threads: tuple[int, ...]) -> None:
         for n_threads in threads:
             for scheme, _ in PAIRS:
                 start = time.perf_counter()
-                tube = solve(DoubleGyre(), grid, target, 0.0, HORIZON, U_MAX, scheme=scheme,
-                             n_out=N_OUT, threads=n_threads)  # fmt: skip
+                tube = solve(DoubleGyre(), grid, target, 0.0, HORIZON, U_MAX,
+                             HJSettings(scheme=scheme), n_out=N_OUT, threads=n_threads)  # fmt: skip
                 runs[f"{scheme}/{n_threads}"] = {
                     "seconds": time.perf_counter() - start,
                     "sample_seconds": tube.ds.attrs["sample_seconds"],

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from safeswarm.hjr import Disk, Grid, solve
+from safeswarm.hjr import Disk, Grid, HJSettings, solve
 from safeswarm.hjr.kernels import GHOST, fill_ghosts
 from safeswarm.hjr.schemes import SCHEMES
 from safeswarm.hjr.time_integration import advance
@@ -52,7 +52,7 @@ def test_analytic_uniform_ttr_helper():
 @pytest.fixture(scope="module")
 def still_water():
     return {s: solve(UniformFlow(), GRID, TARGET, 0.0, HORIZON, U_MAX,
-                     scheme=s) for s in SCHEMES}  # fmt: skip
+                     HJSettings(scheme=s)) for s in SCHEMES}  # fmt: skip
 
 
 def test_still_water_ttr_is_distance_over_speed(still_water):
@@ -77,7 +77,7 @@ def test_still_water_ttr_is_distance_over_speed(still_water):
 @pytest.mark.parametrize("scheme", ["weno5", "weno5-shared"])
 def test_uniform_current_twice_the_vessel_speed(scheme):
     c = np.array([0.2, 0.0])
-    tube = solve(UniformFlow(*c), GRID, TARGET, 0.0, HORIZON, U_MAX, scheme=scheme)
+    tube = solve(UniformFlow(*c), GRID, TARGET, 0.0, HORIZON, U_MAX, HJSettings(scheme=scheme))
     nodes = GRID.nodes()
     exact = ttr_uniform(nodes, c, CENTRE, RADIUS, U_MAX)
     ttr = tube.time_to_reach(0.0, nodes)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from safeswarm.hjr import Disk, Grid, ValueTube, solve
+from safeswarm.hjr import Disk, Grid, HJSettings, ValueTube, solve
 from safeswarm.hjr.solver import _Samples
 from safeswarm.ocean import (
     AnalyticFlow,
@@ -238,7 +238,7 @@ def test_bad_input_raises_value_errors_that_name_the_problem():
     with pytest.raises(ValueError, match="u_max"):
         solve(field, SMALL, TARGET, 0.0, HOUR, 0.0)
     with pytest.raises(ValueError, match="scheme"):
-        solve(field, SMALL, TARGET, 0.0, HOUR, U_MAX, scheme="weno7")
+        solve(field, SMALL, TARGET, 0.0, HOUR, U_MAX, HJSettings(scheme="weno7"))
     with pytest.raises(ValueError, match="no water cell centre"):
         solve(field, SMALL, Disk((20_000.0, 20_000.0), 200.0), 0.0, HOUR, U_MAX)
     with pytest.raises(ValueError, match="non-finite currents"):
@@ -329,7 +329,8 @@ def test_compiled_control_is_the_normalised_gradient_bit_for_bit(still_tube):
 
 def test_flat_target_interior_holds_the_target_level_and_gives_no_control_inside():
     big = Disk(TARGET.center, 8_000.0)
-    flat = solve(UniformFlow(), SMALL, big, 1000.0, 48 * HOUR, U_MAX, target_interior="flat")
+    flat = solve(UniformFlow(), SMALL, big, 1000.0, 48 * HOUR, U_MAX,
+                 HJSettings(target_interior="flat"))  # fmt: skip
     profile = solve(UniformFlow(), SMALL, big, 1000.0, 48 * HOUR, U_MAX)
     nodes = SMALL.nodes()
     sd = big.signed_distance(nodes).reshape(SMALL.shape)
@@ -353,7 +354,7 @@ def test_flat_target_interior_holds_the_target_level_and_gives_no_control_inside
     assert ValueTube(flat.ds.copy()).settings == flat.settings
     assert flat.settings != profile.settings
     with pytest.raises(ValueError, match="target_interior"):
-        solve(UniformFlow(), SMALL, TARGET, 0.0, HOUR, U_MAX, target_interior="hollow")
+        solve(UniformFlow(), SMALL, TARGET, 0.0, HOUR, U_MAX, HJSettings(target_interior="hollow"))
 
 
 def test_a_non_finite_value_stops_the_solve_with_an_error_naming_it(monkeypatch):
@@ -384,8 +385,8 @@ def test_a_wall_at_the_grid_edge_obeys_the_comparison_principle_and_extrapolatio
     nodes = cut.nodes()
 
     def ttr(grid, boundary):
-        tube = solve(gyre, grid, target, 0.0, 48 * HOUR, U_MAX, scheme="upwind1",
-                     boundary=boundary)  # fmt: skip
+        tube = solve(gyre, grid, target, 0.0, 48 * HOUR, U_MAX,
+                     HJSettings(scheme="upwind1", boundary=boundary))  # fmt: skip
         assert tube.settings.boundary == boundary
         return tube.time_to_reach(0.0, nodes)
 
@@ -399,7 +400,7 @@ def test_a_wall_at_the_grid_edge_obeys_the_comparison_principle_and_extrapolatio
     assert np.min(extrapolated[finite] - reference[finite], initial=0.0) < -5 * HOUR
     assert np.any(np.isfinite(extrapolated) & ~np.isfinite(reference))
     with pytest.raises(ValueError, match="boundary"):
-        solve(gyre, cut, target, 0.0, HOUR, U_MAX, boundary="open")
+        solve(gyre, cut, target, 0.0, HOUR, U_MAX, HJSettings(boundary="open"))
 
 
 def test_cells_next_to_land_take_first_order_so_no_value_falls_below_the_target_level():
@@ -417,8 +418,9 @@ def test_cells_next_to_land_take_first_order_so_no_value_falls_below_the_target_
         for scheme in ("weno5", "eno2"):
             lows = {}
             for near in ("scheme", "upwind1"):
-                tube = solve(flow, grid, target, 0.0, 24 * HOUR, U_MAX, scheme=scheme,
-                             target_interior="flat", near_obstacles=near)  # fmt: skip
+                tube = solve(flow, grid, target, 0.0, 24 * HOUR, U_MAX,
+                             HJSettings(scheme=scheme, target_interior="flat",
+                                        near_obstacles=near))  # fmt: skip
                 assert tube.settings.near_obstacles == near
                 level = tube.ds["time"].values - tube.t_end
                 excess = tube.ds["value"].values - level[:, None, None]

@@ -21,14 +21,14 @@ import pytest
 _SOLVE = textwrap.dedent(
     """
     import hashlib
-    from safeswarm.hjr import Disk, Grid, solve
+    from safeswarm.hjr import Disk, Grid, HJSettings, solve
     from safeswarm.ocean import DoubleGyre
     W = 60_000.0
     grid = Grid.uniform(0.0, W, 0.0, W, 1000.0)
     for scheme in ("weno5", "weno5-shared", "eno2", "upwind1"):
         for boundary in ("obstacle", "extrapolate"):
             tube = solve(DoubleGyre(width=W), grid, Disk((W / 2, W / 2), 4000.0), 0.0,
-                         6 * 3600.0, 0.1, scheme=scheme, n_out=3, boundary=boundary)
+                         6 * 3600.0, 0.1, HJSettings(scheme=scheme, boundary=boundary), n_out=3)
             digest = hashlib.sha256(tube.ds["value"].values.tobytes()).hexdigest()[:16]
             print(scheme, boundary, digest)
     """

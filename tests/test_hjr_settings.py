@@ -1,5 +1,6 @@
 """HJ settings and forecast issue schedules are values: stored with each tube, compared with ==."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -26,7 +27,7 @@ def test_the_rk_order_is_resolved_so_equal_solves_compare_equal():
 
 
 def test_a_weno5_shared_tube_says_so_and_is_close_to_weno5():
-    shared = solve(FIELD, GRID, TARGET, 0.0, 4 * 3600.0, 0.1, scheme="weno5-shared")
+    shared = solve(FIELD, GRID, TARGET, 0.0, 4 * 3600.0, 0.1, HJSettings(scheme="weno5-shared"))
     plain = solve(FIELD, GRID, TARGET, 0.0, 4 * 3600.0, 0.1)
     assert shared.settings == HJSettings(dx=2000.0, scheme="weno5-shared")
     a, b = shared.ds["value"].values, plain.ds["value"].values
@@ -51,15 +52,28 @@ def test_bad_settings_name_the_setting(kwargs, match):
 
 
 def test_a_tube_records_how_it_was_solved_and_keeps_it_through_netcdf(tmp_path):
-    tube = solve(FIELD, GRID, TARGET, 0.0, 4 * 3600.0, 0.1, scheme="eno2", cfl=0.5,
-                 sample_interval=1800.0, approach_floor=0.3)  # fmt: skip
-    expected = HJSettings(dx=2000.0, scheme="eno2", cfl=0.5, sample_interval=1800.0,
-                          approach_floor=0.3)  # fmt: skip
+    given = HJSettings(scheme="eno2", cfl=0.5, sample_interval=1800.0, approach_floor=0.3)
+    tube = solve(FIELD, GRID, TARGET, 0.0, 4 * 3600.0, 0.1, settings=given)
+    expected = dataclasses.replace(given, dx=2000.0)  # the tube records the grid's spacing
     assert tube.settings == expected
     assert ValueTube.from_netcdf(tube.to_netcdf(tmp_path / "tube.nc")).settings == expected
-    # the kwargs a settings value gives reproduce the solve exactly
-    again = solve(FIELD, GRID, TARGET, 0.0, 4 * 3600.0, 0.1, **expected.solver_kwargs())
+    # the recorded settings reproduce the solve exactly
+    again = solve(FIELD, GRID, TARGET, 0.0, 4 * 3600.0, 0.1, settings=tube.settings)
     np.testing.assert_array_equal(again.ds["value"].values, tube.ds["value"].values)
+
+
+def test_the_old_keywords_still_solve_with_a_deprecation_warning():
+    with pytest.warns(DeprecationWarning, match="pass settings=HJSettings"):
+        old = solve(FIELD, GRID, TARGET, 0.0, 4 * 3600.0, 0.1, scheme="eno2", cfl=0.5)
+    with pytest.warns(DeprecationWarning):
+        positional = solve(FIELD, GRID, TARGET, 0.0, 4 * 3600.0, 0.1, "eno2")
+    new = solve(FIELD, GRID, TARGET, 0.0, 4 * 3600.0, 0.1, HJSettings(scheme="eno2", cfl=0.5))
+    np.testing.assert_array_equal(old.ds["value"].values, new.ds["value"].values)
+    assert positional.settings.scheme == "eno2"
+    with pytest.raises(TypeError, match="not both"):
+        solve(FIELD, GRID, TARGET, 0.0, 3600.0, 0.1, HJSettings(), cfl=0.5)
+    with pytest.raises(TypeError, match="unexpected keyword"):
+        solve(FIELD, GRID, TARGET, 0.0, 3600.0, 0.1, schema="eno2")
 
 
 def _mission() -> Mission:
@@ -73,7 +87,7 @@ def test_the_planner_solves_with_its_settings_and_reuses_only_an_equal_tube():
     mission = _mission()
     planner.reset(mission)
     assert planner.tube.settings == settings
-    tube = solve(FIELD, GRID, TARGET, 0.0, mission.duration, 0.1, scheme="eno2")
+    tube = solve(FIELD, GRID, TARGET, 0.0, mission.duration, 0.1, HJSettings(scheme="eno2"))
     assert _reusable(tube, planner, mission)
     for other in (HJSettings(dx=2000.0, scheme="eno2", cfl=0.5), HJSettings(dx=1000.0)):
         assert not _reusable(tube, HJPlanner(FIELD, 0.1, settings=other), mission)

@@ -324,7 +324,7 @@ class MissionSampler:
             t0=t0s,
             horizon=duration,
             u_max=float(np.max(p.u_max_array(st.n_agents))),
-            **st.hj.solver_kwargs(),
+            settings=st.hj,
         )
         nodes = grid.nodes()
         ttr = tube.time_to_reach(t0s, nodes) / _HOUR

@@ -1,6 +1,7 @@
 """Multi-time Hamilton–Jacobi reachability: value functions backward from a target disk.
 
-``solve(field, grid, target=Disk(...), t0, horizon, u_max)`` returns a :class:`ValueTube`
+``solve(field, grid, target=Disk(...), t0, horizon, u_max, settings=HJSettings(...))`` returns
+a :class:`ValueTube`
 whose level sets give the time to reach and whose gradient gives the time-optimal heading;
 :class:`HJPlanner` wraps it as a performance policy that replans on new forecasts.
 """

@@ -177,7 +177,7 @@ class HJPlanner:
         start = time.perf_counter()
         grid = self._grid(field, xy)
         self.tube = solve(field, grid, self.target, t, horizon, self.u_max,
-                          **self.settings.solver_kwargs(), threads=self.threads)  # fmt: skip
+                          settings=self.settings, threads=self.threads)  # fmt: skip
         used = issue if issue is None else getattr(self.forecast, "issue_used", _same)(issue)
         self.solves.append(SolveRecord(t, used, time.perf_counter() - start, grid.shape))
         self._issue = issue

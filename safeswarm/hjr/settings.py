@@ -63,7 +63,9 @@ class HJSettings:
         as land), so optimal paths stay inside the grid; "extrapolate" extrapolates the
         values linearly into the ghost cells (safeswarm before issue 16), which lets low
         values flow in where the current enters the box and makes times to reach too short
-        on boxes that cut the optimal paths.
+        on boxes that cut the optimal paths (on the first ten vessels of a sampled Gulf
+        mission a box 100 km wider than fleet and target gave 60-87 h where a box 300 km
+        wider gave 140-143 h).
     near_obstacles : {"upwind1", "scheme"}
         The differences at water cells whose stencil touches land or a wall: first-order
         upwind ("upwind1"; ENO2 and WENO5 reconstructions across the jump to the obstacle
@@ -106,13 +108,6 @@ class HJSettings:
             raise ValueError(
                 f"target_interior: expected one of {TARGET_INTERIORS}, got {self.target_interior!r}"
             )
-
-    def solver_kwargs(self) -> dict[str, Any]:
-        """The keyword arguments of :func:`~safeswarm.hjr.solve` these settings fix (all but
-        ``dx``, which is the grid's)."""
-        d = asdict(self)
-        del d["dx"]
-        return d
 
     def to_attrs(self) -> dict[str, Any]:
         """NetCDF-safe attributes (``dx`` must be set)."""

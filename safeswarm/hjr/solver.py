@@ -21,9 +21,12 @@ time, and writes the tube at ``n_out`` equally spaced times.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 import time
+import warnings
+from typing import Any
 
 import numba
 import numpy as np
@@ -255,6 +258,32 @@ def _pins(
     return sd, pins
 
 
+#: The settings :func:`solve` took one by one before it took an :class:`HJSettings`.
+_SETTING_KEYWORDS = tuple(f.name for f in dataclasses.fields(HJSettings) if f.name != "dx")
+
+
+def _settings(settings: HJSettings | str | None, deprecated: dict[str, Any]) -> HJSettings:
+    """The settings of a :func:`solve` call; the old keywords (``scheme=``, ``cfl=`` ...,
+    or the scheme as the 7th positional argument) still work, with a DeprecationWarning."""
+    if isinstance(settings, str):  # solve(..., u_max, "eno2"): the old positional scheme
+        deprecated = {"scheme": settings, **deprecated}
+        settings = None
+    unknown = sorted(set(deprecated) - set(_SETTING_KEYWORDS))
+    if unknown:
+        raise TypeError(f"solve() got unexpected keyword arguments {unknown}")
+    if not deprecated:
+        return HJSettings() if settings is None else settings
+    if settings is not None:
+        raise TypeError(f"solve(): pass settings=HJSettings(...) or {sorted(deprecated)}, not both")
+    warnings.warn(
+        f"solve(..., {', '.join(f'{k}=...' for k in deprecated)}) is deprecated and will be "
+        "removed in the next release: pass settings=HJSettings(...)",
+        DeprecationWarning,
+        stacklevel=3,
+    )
+    return HJSettings(**deprecated)
+
+
 def solve(
     field: CurrentField,
     grid: Grid,
@@ -262,17 +291,11 @@ def solve(
     t0: float,
     horizon: float,
     u_max: float,
-    scheme: str = "weno5",
+    settings: HJSettings | None = None,
     n_out: int | None = None,
     *,
-    rk_order: int | None = None,
-    cfl: float = 0.75,
-    sample_interval: float = 3600.0,
-    approach_floor: float = 0.2,
-    target_interior: str = "profile",
-    boundary: str = "obstacle",
-    near_obstacles: str = "upwind1",
     threads: int = 1,
+    **deprecated: Any,
 ) -> ValueTube:
     """Solve the multi-time reachability problem on ``grid`` over [t0, t0 + horizon].
 
@@ -290,38 +313,14 @@ def solve(
         Start time and length T - t0 > 0 of the tube [s].
     u_max : float
         Vessel speed through the water [m/s].
-    scheme : {"weno5", "weno5-shared", "eno2", "upwind1"}
-        Spatial scheme (see :mod:`safeswarm.hjr.schemes`); "weno5-shared" is WENO5 with each
-        stencil window evaluated once for both cells that use it, about 1.3x faster stages,
-        equal to "weno5" up to float32 rounding (not bit for bit).
+    settings : HJSettings, optional
+        How the tube is solved (default ``HJSettings()``): the spatial scheme, the TVD-RK
+        order, the CFL number, the field's sample interval, the target's interior and its
+        approach floor, the grid's edge and the differences next to obstacles. Its ``dx`` is
+        not used (the grid is given); the tube records the settings with the grid's.
     n_out : int, optional
         Number of output times, equally spaced on [t0, T] (default: hourly, ceil(horizon /
         3600) + 1).
-    rk_order : {1, 2, 3}, optional
-        TVD Runge–Kutta order (default: 3 for WENO5, 2 for ENO2, 1 for first order).
-    cfl : float
-        CFL number C in (0, 1] (default 0.75).
-    sample_interval : float
-        Spacing [s] of the field samples, interpolated linearly in time (default 1 h).
-    approach_floor : float
-        Floor f of the approach speed max(u_max - v . n, f u_max) in the target profile.
-    target_interior : {"profile", "flat"}
-        "profile": the target cells hold the profile above; "flat": they hold the target
-        level V = -(T - t), as the original research code (see
-        :class:`~safeswarm.hjr.settings.HJSettings`).
-    boundary : {"obstacle", "extrapolate"}
-        The grid's edge: "obstacle" (default) holds the outside above every value, so no
-        path leaves the grid; "extrapolate" fills the ghost cells by linear extrapolation,
-        which lets spurious low values flow in where the current enters (on the first ten
-        vessels of a sampled Gulf mission a box 100 km wider than fleet and target gave
-        times to reach of 60-87 h where a box 300 km wider gave 140-143 h; a box cut out of
-        a double gyre gave times up to 13 h shorter than the whole basin, which walls never
-        do with a monotone scheme: tests/test_hjr_api.py).
-    near_obstacles : {"upwind1", "scheme"}
-        The differences at water cells whose stencil touches land or a wall: first-order
-        upwind ("upwind1", default: the high-order reconstructions across the jump to the
-        obstacle value are unstable there, see :func:`near_obstacles`), or the scheme's own
-        ("scheme", safeswarm before issue 16).
     threads : int
         numba threads for the stage sweeps (rows in parallel). The default is 1: on the
         2-vCPU machine this was built on, a second thread gave no speed-up and, with numba's
@@ -343,10 +342,9 @@ def solve(
         time); the message names the time, the number of cells and the CFL state.
     """
     start = time.perf_counter()
-    settings = HJSettings(grid.dx, scheme, rk_order, cfl, sample_interval, approach_floor,
-                          target_interior, boundary, near_obstacles)  # fmt: skip
-    scheme_id = SCHEMES[scheme][0]
-    rk_order, sample_interval = settings.rk_order, settings.sample_interval
+    settings = dataclasses.replace(_settings(settings, deprecated), dx=grid.dx)
+    scheme_id = SCHEMES[settings.scheme][0]
+    rk_order, sample_interval, cfl = settings.rk_order, settings.sample_interval, settings.cfl
     horizon = check_positive(horizon, "horizon")
     u_max = check_positive(u_max, "u_max")
     if not (isinstance(threads, int) and 1 <= threads <= numba.config.NUMBA_NUM_THREADS):
@@ -370,8 +368,8 @@ def solve(
     if np.all(land):
         raise ValueError("grid: every cell is land")
 
-    sd, pins = _pins(grid, target, land, approach_floor, target_interior, boundary,
-                     near_obstacles)  # fmt: skip
+    sd, pins = _pins(grid, target, land, settings.approach_floor, settings.target_interior,
+                     settings.boundary, settings.near_obstacles)  # fmt: skip
     n_samples = math.ceil(horizon / sample_interval - 1e-9) + 1
     tau_samples = np.linspace(0.0, horizon, n_samples)  # backward time, increasing
     umax_c = u_max / grid.dx
@@ -451,5 +449,5 @@ def compile_kernels() -> float:
     grid = Grid.uniform(0.0, 8000.0, 0.0, 8000.0, 1000.0)
     for scheme in SCHEMES:
         solve(UniformFlow(0.01, 0.0), grid, Disk((4000.0, 4000.0), 1500.0), 0.0, 3600.0, 0.1,
-              scheme=scheme)  # fmt: skip
+              settings=HJSettings(scheme=scheme))  # fmt: skip
     return time.perf_counter() - start
