@@ -1,9 +1,9 @@
 """Multi-time Hamilton–Jacobi reachability: value functions backward from a target disk.
 
-``solve(field, grid, target=Disk(...), t0, horizon, u_max, settings=HJSettings(...))`` returns
-a :class:`ValueTube`
-whose level sets give the time to reach and whose gradient gives the time-optimal heading;
-:class:`HJPlanner` wraps it as a performance policy that replans on new forecasts.
+``solve(field, grid, target=Disk(...), t0, horizon, u_max, settings=HJSettings(...))``
+returns a :class:`ValueTube` whose level sets give the time to reach and whose gradient
+gives the time-optimal heading; :class:`HJPlanner` wraps it as a performance policy that
+replans on new forecasts.
 """
 
 from safeswarm.hjr.grid import Grid
