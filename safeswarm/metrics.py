@@ -25,7 +25,6 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from safeswarm.config import SwarmParams
-from safeswarm.filters.base import FilterStatus
 from safeswarm.graph import (
     algebraic_connectivity,
     connectivity_tol,
@@ -36,7 +35,7 @@ from safeswarm.graph import (
     sparse_laplacian,
     threshold_pairs,
 )
-from safeswarm.trajectory import trajectory_mission, trajectory_params
+from safeswarm.trajectory import FilterStatus, trajectory_mission, trajectory_params
 
 __all__ = ["METRICS", "UNITS", "Metric", "evaluate", "time_series"]
 

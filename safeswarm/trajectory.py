@@ -11,6 +11,7 @@ geometry, featureType "trajectory") and :func:`read_trajectory` gives the Datase
 from __future__ import annotations
 
 import datetime
+import enum
 import json
 import os
 from pathlib import Path
@@ -19,17 +20,34 @@ import numpy as np
 import xarray as xr
 
 from safeswarm.config import SimSettings, SwarmParams
-from safeswarm.filters.base import FilterStatus
 from safeswarm.geo import LocalFrame
 from safeswarm.missions import Mission
 
 __all__ = [
+    "FilterStatus",
     "read_trajectory",
     "trajectory_dataset",
     "trajectory_mission",
     "trajectory_params",
     "write_trajectory",
 ]
+
+
+class FilterStatus(enum.IntEnum):
+    """Per-vessel outcome of one filter call (stored as int8 in trajectories).
+
+    Defined here, below the safety layers, so that what reads trajectories (metrics, theory,
+    plots) never imports a filter; :mod:`safeswarm.filters` exports it too."""
+
+    OK = 0  #: the filter solved its problem as posed
+    RELAXED = 1  #: constraints were relaxed (slack active) to find a control
+    FAILED = 2  #: the solver failed; the control is a documented fallback
+
+    @classmethod
+    def meanings(cls) -> str:
+        """CF ``flag_meanings`` string: ``"ok relaxed failed"``."""
+        return " ".join(s.name.lower() for s in cls)
+
 
 #: Attributes of a trajectory's variables (in memory and in its file).
 _ATTRS: dict[str, dict[str, str]] = {

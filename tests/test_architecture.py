@@ -112,10 +112,21 @@ def _reachable(source_prefix: str) -> set[tuple[str, str]]:
         ("safeswarm.hjr", ("safeswarm.filters", "safeswarm.sim")),
         # the library never imports the study layer or the analysis
         ("safeswarm.sim", ("safeswarm.experiment", "analysis")),
-        ("safeswarm.metrics", ("safeswarm.experiment", "analysis")),
-        ("safeswarm.theory", ("safeswarm.experiment", "analysis")),
-        ("safeswarm.plotting", ("safeswarm.experiment", "analysis")),
-        ("safeswarm.animation", ("safeswarm.experiment", "analysis")),
+        # evaluation reads trajectories, not the loop or the filters
+        ("safeswarm.trajectory", ("safeswarm.filters", "safeswarm.sim", "safeswarm.experiment")),
+        (
+            "safeswarm.metrics",
+            ("safeswarm.experiment", "analysis", "safeswarm.filters", "safeswarm.sim"),
+        ),
+        ("safeswarm.metrics_paper_code", ("safeswarm.filters", "safeswarm.sim")),
+        (
+            "safeswarm.theory",
+            ("safeswarm.experiment", "analysis", "safeswarm.filters", "safeswarm.sim"),
+        ),
+        ("safeswarm.plotting", ("safeswarm.experiment", "analysis", "safeswarm.filters")),
+        ("safeswarm.animation", ("safeswarm.experiment", "analysis", "safeswarm.filters")),
+        # the toolkit's exceptions sit below everything
+        ("safeswarm.errors", ("safeswarm", "analysis")),
         ("safeswarm.faults", ("safeswarm.experiment", "analysis", "safeswarm.filters")),
         ("safeswarm.experiment", ("analysis", *CLI)),
         # reading sources knows no product: the readers build on it, not it on them

@@ -28,7 +28,6 @@ that the simulator does not record travel in ``FilterOutput.info``, a typed reco
 from __future__ import annotations
 
 import abc
-import enum
 import math
 from dataclasses import dataclass
 
@@ -37,6 +36,7 @@ from numpy.typing import ArrayLike
 
 from safeswarm.config import SwarmParams
 from safeswarm.ocean.base import CurrentField
+from safeswarm.trajectory import FilterStatus
 
 __all__ = [
     "THRUST_TOL",
@@ -53,19 +53,6 @@ __all__ = [
 #: Relative tolerance of the thrust bound |u_i| <= U_max,i (1 + THRUST_TOL) + 1e-15 on the
 #: filters' inputs (:func:`check_inputs`); the simulator refuses controls by the same rule.
 THRUST_TOL = 1e-9
-
-
-class FilterStatus(enum.IntEnum):
-    """Per-vessel outcome of one filter call (stored as int8 in trajectories)."""
-
-    OK = 0  #: the filter solved its problem as posed
-    RELAXED = 1  #: constraints were relaxed (slack active) to find a control
-    FAILED = 2  #: the solver failed; the control is a documented fallback
-
-    @classmethod
-    def meanings(cls) -> str:
-        """CF ``flag_meanings`` string: ``"ok relaxed failed"``."""
-        return " ".join(s.name.lower() for s in cls)
 
 
 @dataclass(frozen=True)
