@@ -27,6 +27,8 @@ from regression_study import (
     study_rows,
 )
 
+from safeswarm.experiment.provenance import collect_provenance
+
 #: numpy's SIMD targets switched off to run as a CPU without AVX-512 does.
 NO_AVX512 = "X86_V4 AVX512_ICL AVX512_SPR"
 #: The column computed by LAPACK through OpenBLAS: the notebooks' lambda_2 is defined by
@@ -38,10 +40,8 @@ LAPACK_COLUMNS = ("paper_code_lambda2_min",)
 def _other_cpu_env() -> dict[str, str]:
     """Another CPU's code paths: numba compiling for a generic x86-64, OpenBLAS's Sandybridge
     kernels (AVX, no FMA) and, where this CPU has AVX-512, numpy's loops without it."""
-    from numpy._core import _multiarray_umath as umath
-
     env = {"NUMBA_CPU_NAME": "generic", "OPENBLAS_CORETYPE": "Sandybridge"}
-    if umath.__cpu_features__.get("X86_V4"):
+    if "X86_V4" in collect_provenance()["numpy_simd"]:
         env["NPY_DISABLE_CPU_FEATURES"] = NO_AVX512
     return env
 

@@ -111,7 +111,10 @@ def _blas() -> list[str]:
 def _numpy_simd() -> list[str]:
     """numpy's dispatched SIMD targets that this process uses (after
     ``NPY_DISABLE_CPU_FEATURES``)."""
-    from numpy._core import _multiarray_umath as umath
+    try:
+        from numpy._core import _multiarray_umath as umath  # numpy >= 2
+    except ImportError:  # numpy 1.26
+        from numpy.core import _multiarray_umath as umath
 
     features = umath.__cpu_features__
     return [name for name in umath.__cpu_dispatch__ if features.get(name)]
