@@ -141,3 +141,19 @@ def test_the_planner_records_the_issue_it_used_and_names_the_time_asked(missing,
     else:
         with pytest.raises(MissingForecastError, match="asked for at 2020-06-02T12:30:00Z"):
             planner.plan(asked, mission.starts)
+
+
+def test_an_issued_family_is_a_field_and_its_issue_at_a_time_is_the_one_in_force():
+    from safeswarm.ocean import UniformFlow
+    from safeswarm.ocean.base import CurrentField
+    from safeswarm.ocean.forecasts import forecast_as_issued
+
+    family = IssuedForecast(lambda issue: UniformFlow(issue / 1e6, 0.0))
+    assert isinstance(family, CurrentField)
+    xy = np.zeros((1, 2))
+    assert family.is_land(xy).tolist() == [False]
+    frozen = forecast_as_issued(family, NOON - 600.0)  # 11:50: yesterday's noon issue
+    assert frozen.velocity(NOON + 3000.0, xy)[0, 0] == (NOON - 86_400.0) / 1e6
+    assert family.velocity(NOON + 3000.0, xy)[0, 0] == NOON / 1e6  # the family moves on
+    single = UniformFlow(0.2, 0.0)
+    assert forecast_as_issued(single, 0.0) is single and forecast_as_issued(None, 0.0) is None

@@ -113,6 +113,9 @@ class IssuedForecast:
         except MissingForecastError as err:
             raise MissingForecastError(f"{err} (asked for at {describe_time(t)})") from err
 
+    def is_land(self, xy: np.ndarray) -> np.ndarray:
+        return self.source(self.schedule.offset).is_land(xy)
+
 
 def forecast_as_issued(forecast: CurrentField | None, t: float) -> CurrentField | None:
     """What a controller acting at ``t`` may use of ``forecast``: for an issued family
@@ -120,6 +123,3 @@ def forecast_as_issued(forecast: CurrentField | None, t: float) -> CurrentField 
     a single field (a hindcast, an analytic forecast) or None as it is."""
     issued_at = getattr(forecast, "issued_at", None)
     return forecast if issued_at is None else issued_at(t)
-
-    def is_land(self, xy: np.ndarray) -> np.ndarray:
-        return self.source(self.schedule.offset).is_land(xy)
