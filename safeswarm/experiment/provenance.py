@@ -55,12 +55,14 @@ def _git_commit() -> str | None:
     here = Path(__file__).resolve().parents[1]  # the package: safeswarm/
     try:
         head = subprocess.run(
-            ["git", "-C", str(here), "rev-parse", "HEAD"],
+            ["git", "-C", str(here), "rev-parse", "--show-toplevel", "HEAD"],
             capture_output=True,
             text=True,
             timeout=10,
         )
-        if head.returncode != 0:
+        lines = head.stdout.split()
+        # a checkout of safeswarm itself, not some repository an installed copy sits in
+        if head.returncode != 0 or len(lines) != 2 or Path(lines[0]) / "safeswarm" != here:
             return None
         dirty = subprocess.run(
             ["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no", "--", "."],
@@ -70,7 +72,7 @@ def _git_commit() -> str | None:
         )
     except (OSError, subprocess.TimeoutExpired):
         return None
-    return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+    return lines[1] + ("+dirty" if dirty.stdout.strip() else "")
 
 
 def _cpu_model() -> str:
