@@ -147,10 +147,13 @@ def reproducibility_report(run_a: Run, run_b: Run) -> str:
         lines.append(markdown_table(["column", "rows", "max relative change", "flipped"], table))
     same = (cells["a"] == cells["b"]) | (cells["a"].isna() & cells["b"].isna())
     moved_cells = cells[~same]
-    outside = moved_cells[~moved_cells["inside"]]
+    outside = moved_cells[~moved_cells["inside"] & moved_cells["low"].notna()]
+    undefined = int(moved_cells["low"].isna().sum())
     lines.append(
         f"Table I: {len(moved_cells)} of {len(cells)} cells (both definitions) changed; "
-        f"{len(outside)} of them lie outside the first run's 95 % interval.\n"
+        f"{len(outside)} of them lie outside the first run's 95 % interval"
+        + (f" ({undefined} have no interval, n < 2)" if undefined else "")
+        + ".\n"
     )
     if not moved_cells.empty:
         table = [
