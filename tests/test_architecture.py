@@ -129,6 +129,9 @@ def _reachable(source_prefix: str) -> set[tuple[str, str]]:
         ("safeswarm.errors", ("safeswarm", "analysis")),
         ("safeswarm.faults", ("safeswarm.experiment", "analysis", "safeswarm.filters")),
         ("safeswarm.experiment", ("analysis", *CLI)),
+        # the run directory's reader (and the part reading both sides share) never the writer
+        ("safeswarm.experiment.run", ("safeswarm.experiment.store",)),
+        ("safeswarm.experiment.parts", ("safeswarm.experiment.store", "safeswarm.experiment.run")),
         # reading sources knows no product: the readers build on it, not it on them
         ("safeswarm.ocean.sources", ("safeswarm.ocean.readers", "safeswarm.ocean.cf_currents")),
         ("safeswarm.ocean.source_checks", ("safeswarm.ocean.sources", "safeswarm.ocean.readers")),

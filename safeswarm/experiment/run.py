@@ -15,6 +15,7 @@ import pandas as pd
 import pyarrow as pa
 import xarray as xr
 
+from safeswarm.experiment.parts import PartReader
 from safeswarm.experiment.results import KEY_COLUMNS
 from safeswarm.experiment.rundir import (
     MISSIONS,
@@ -29,7 +30,6 @@ from safeswarm.experiment.rundir import (
     trajectory_name,
 )
 from safeswarm.experiment.spec import DEFAULT_N_MISSIONS, StudyError, StudySpec, spec_from_dict
-from safeswarm.experiment.store import RunStore
 from safeswarm.missions import Mission
 from safeswarm.trajectory import read_trajectory
 
@@ -131,12 +131,12 @@ class Run:
     def results_so_far(self) -> pd.DataFrame:
         """The rows of the missions done so far: :attr:`results` once the study has
         finished, else the verified parts written (read only,
-        :meth:`~safeswarm.experiment.store.RunStore.done_rows`), for a study still running or
+        :meth:`~safeswarm.experiment.parts.PartReader.done_rows`), for a study still running or
         stopped part way."""
         if (self.root / RESULTS).is_file():
             return self.results
         sampled = self.spec.missions_file is None
-        return RunStore(self.root, self.spec, sampled=sampled).done_rows(self.n_missions)
+        return PartReader(self.root, self.spec, sampled=sampled).done_rows(self.n_missions)
 
     def trajectory(self, index: int, setting: str, key: str) -> xr.Dataset | None:
         """The saved trajectory of mission ``index`` behind filter ``key`` in ``setting``, or

@@ -27,8 +27,6 @@ from __future__ import annotations
 
 import errno
 import fcntl
-import io
-import json
 import os
 import warnings
 from collections.abc import Sequence
@@ -37,10 +35,10 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
-import pyarrow as pa
 import xarray as xr
 
 from safeswarm.errors import DamagedPartWarning
+from safeswarm.experiment.parts import PartReader, _DamagedPart
 from safeswarm.experiment.provenance import (
     ProvenanceWarning,
     collect_provenance,
@@ -48,7 +46,6 @@ from safeswarm.experiment.provenance import (
 )
 from safeswarm.experiment.results import normalise_results
 from safeswarm.experiment.rundir import (
-    CHECKSUM_LINE,
     DAMAGED,
     DAMAGED_HINT,
     LOCK,
@@ -61,7 +58,6 @@ from safeswarm.experiment.rundir import (
     TRAJECTORIES,
     WORK_ENTRIES,
     check_writable,
-    completed_parts,
     free_path,
     json_normal,
     part_name,
@@ -69,15 +65,11 @@ from safeswarm.experiment.rundir import (
     write_json,
 )
 from safeswarm.experiment.spec import StudyError, StudySpec
-from safeswarm.files import atomic_write, sha256
+from safeswarm.files import atomic_write
 from safeswarm.missions import Mission
 from safeswarm.trajectory import write_trajectory
 
 __all__ = ["DamagedPartWarning", "ProvenanceWarning", "RunStore"]
-
-
-class _DamagedPart(Exception):
-    """Why a part of a run directory cannot be used (internal to this module)."""
 
 
 class RunStore:
@@ -102,6 +94,7 @@ class RunStore:
         self.parts = self.root / PARTS
         self.trajectories = self.root / TRAJECTORIES
         self.sampled = sampled
+        self.reader = PartReader(self.root, spec, sampled)
         self._lock_fd: int | None = None
 
     @classmethod
@@ -267,14 +260,20 @@ class RunStore:
 
     def part_path(self, index: int) -> Path:
         """The rows of mission ``index`` (written last: it marks the mission done)."""
-        return self.parts / part_name(index, ".parquet")
+        return self.reader.part_path(index)
 
     def completed(self) -> set[int]:
         """Indices of the missions whose part is written (not verified: see :meth:`verified`)."""
-        return completed_parts(self.parts)
+        return self.reader.completed()
+
+    def done_rows(self, n_missions: int) -> pd.DataFrame:
+        """The verified rows of the missions done so far, read only
+        (:meth:`~safeswarm.experiment.parts.PartReader.done_rows`)."""
+        return self.reader.done_rows(n_missions)
 
     def verified(self, n_missions: int) -> set[int]:
-        """Indices of the missions done, every part verified (:meth:`_read_part`).
+        """Indices of the missions done, every part verified
+        (:meth:`~safeswarm.experiment.parts.PartReader.read`).
 
         A part that fails, or one of a mission outside ``0..n_missions-1``, is moved to
         ``parts/damaged`` with a :class:`DamagedPartWarning`: its mission is not done.
@@ -282,90 +281,12 @@ class RunStore:
         good = set()
         for index in sorted(self.completed()):
             try:
-                self._read_part(index, n_missions)
+                self.reader.read(index, n_missions)
             except _DamagedPart as err:
                 self._set_aside(index, str(err))
             else:
                 good.add(index)
         return good
-
-    def done_rows(self, n_missions: int) -> pd.DataFrame:
-        """The verified rows of the missions done so far (a study running or stopped).
-
-        Read only: unlike :meth:`verified` and :meth:`consolidate`, nothing is moved or
-        written. A part that fails verification (:meth:`_read_part`) is left out with a
-        :class:`DamagedPartWarning` naming it. Raises ``StudyError`` when no mission is done.
-        """
-        parts = []
-        for index in sorted(i for i in self.completed() if 0 <= i < n_missions):
-            try:
-                parts.append(self._read_part(index, n_missions)[0])
-            except _DamagedPart as err:
-                warnings.warn(f"{self.part_path(index)}: {err}: left out", DamagedPartWarning,
-                              stacklevel=2)  # fmt: skip
-        if not parts:
-            raise StudyError(f"{self.root}: no mission is done yet")
-        return normalise_results(pd.concat(parts, ignore_index=True))
-
-    def _read_part(self, index: int, n_missions: int) -> tuple[pd.DataFrame, dict | None]:
-        """The verified rows of mission ``index`` and (sampled studies) its mission's dict.
-
-        Verified: the checksum file lists the SHA-256 of the rows (and the mission), each
-        file matches it, the rows decode, and their keys are exactly ``index`` x the spec's
-        settings (x its fault levels) x its filter keys, once each
-        (:meth:`StudySpec.row_keys`).
-
-        Raises
-        ------
-        _DamagedPart
-            Why the part cannot be used.
-        """
-        if not 0 <= index < n_missions:
-            raise _DamagedPart(f"mission {index} is not in the study's 0..{n_missions - 1}")
-        names = [part_name(index, ".parquet")]
-        if self.sampled:
-            names.append(part_name(index, ".json"))
-        expected = self._checksums(index)
-        data: dict[str, bytes] = {}
-        for name in names:
-            if name not in expected:
-                raise _DamagedPart(f"no checksum of {name}")
-            try:
-                data[name] = (self.parts / name).read_bytes()
-            except OSError as err:
-                raise _DamagedPart(f"{name}: {err.strerror}") from err
-            if sha256(data[name]) != expected[name]:
-                raise _DamagedPart(f"{name} does not match its checksum")
-        try:
-            rows = pd.read_parquet(io.BytesIO(data[names[0]]))
-            mission = json.loads(data[names[1]]) if self.sampled else None
-        except (pa.ArrowException, OSError, ValueError) as err:
-            raise _DamagedPart(f"unreadable ({err})") from err
-        want = set(self.spec.row_keys(index))
-        columns = self.spec.key_columns
-        if not set(columns) <= set(rows.columns):
-            raise _DamagedPart(f"no key columns {list(columns)}")
-        keys = list(zip(*(rows[c].tolist() for c in columns), strict=True))
-        if len(keys) != len(want) or set(keys) != want:
-            raise _DamagedPart(f"its rows are not mission {index} x the spec's settings x filters")
-        return rows, mission
-
-    def _checksums(self, index: int) -> dict[str, str]:
-        """File name -> SHA-256 from the checksum file of mission ``index``."""
-        path = self.parts / part_name(index, ".sha256")
-        try:
-            lines = path.read_text().splitlines()
-        except FileNotFoundError as err:
-            raise _DamagedPart(f"no checksum file {path.name}") from err
-        except (OSError, UnicodeDecodeError) as err:
-            raise _DamagedPart(f"unreadable checksum file {path.name} ({err})") from err
-        sums = {}
-        for line in lines:
-            match = CHECKSUM_LINE.fullmatch(line)
-            if match is None:
-                raise _DamagedPart(f"malformed checksum file {path.name}")
-            sums[match.group(2)] = match.group(1)
-        return sums
 
     def _set_aside(self, index: int, reason: str) -> None:
         """Move the files of mission ``index``'s part to ``parts/damaged`` (the rows first:
@@ -425,7 +346,7 @@ class RunStore:
         parts, missions = [], []
         for i in range(n_missions):
             try:
-                rows, mission = self._read_part(i, n_missions)
+                rows, mission = self.reader.read(i, n_missions)
             except _DamagedPart as err:
                 self._set_aside(i, str(err))
                 raise StudyError(
