@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import xarray as xr
 
 from safeswarm.config import SimSettings, SwarmParams
 from safeswarm.experiment.worlds import DoubleGyreWorld, FileWorld, GulfWorld
@@ -90,11 +91,11 @@ def _world_case(name: str, tmp_path_factory) -> tuple[Mission, IssuedForecast]:
     return mission, forecast
 
 
-def _run(mission: Mission, forecast, truth) -> np.ndarray:
+def _run(mission: Mission, forecast, truth) -> xr.Dataset:
+    """The trajectory of the MPC on ``mission`` with a performance control of 0."""
     policy = FunctionPolicy(lambda t, xy: np.zeros_like(xy), name="still")
-    traj = simulate(mission, truth, policy, MPCFilter(PARAMS), PARAMS, SimSettings(),
+    return simulate(mission, truth, policy, MPCFilter(PARAMS), PARAMS, SimSettings(),
                     forecast=forecast)  # fmt: skip
-    return traj
 
 
 @pytest.mark.parametrize("world", ["double-gyre", "gulf", "files"])

@@ -2,8 +2,10 @@
 compiled with fastmath, and the products that replaced BLAS calls add their terms in one fixed
 order (README, "Reproducible results")."""
 
+import ast
 import importlib
 import pkgutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -75,8 +77,6 @@ CPU_DEPENDENT = {
 
 
 def _is_compiled(fn) -> bool:
-    import ast
-
     return any("njit" in ast.unparse(d) or "vectorize" in ast.unparse(d) for d in fn.decorator_list)
 
 
@@ -84,9 +84,6 @@ def _numpy_maths_calls() -> list[str]:
     """``np.<f>(...)`` calls of a CPU-dependent f and ``x ** y`` with y other than 2 in the
     library, except in numba-compiled functions (numba calls the C library), complex
     exponentials ``np.exp(1j ...)`` (measured CPU-independent) and powers of literals."""
-    import ast
-    from pathlib import Path
-
     found = []
     for path in sorted(Path(safeswarm.__file__).parent.rglob("*.py")):
         tree = ast.parse(path.read_text())

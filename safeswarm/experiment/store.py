@@ -125,7 +125,6 @@ class RunStore:
         try:
             check_writable(store.root)
             store._claim(missions)
-            store._record_provenance()
             folders = [store.parts] + ([store.trajectories] if spec.save_trajectories else [])
             for folder in folders:
                 folder.mkdir(exist_ok=True)
@@ -222,6 +221,7 @@ class RunStore:
                     f"{self.root} holds a study with different missions; "
                     "choose another output directory"
                 )
+            self._record_provenance()  # a resume: compare with the recorded provenance
             return
         self._refuse_foreign()
         write_json(self.root / PROVENANCE, collect_provenance())
