@@ -20,14 +20,13 @@ Runs still running or stopped part way are read as far as they got
 (:meth:`~safeswarm.experiment.run.Run.results_so_far`), and the table says how many
 missions each comparison used.
 
-    python -m analysis.candidates --baseline paper/run:lisic \\
+    safeswarm candidates --baseline paper/run:lisic \\
         --candidate paper/beyond/lisic_rho3:lisic_thrustfull_rho3 [--candidate ...] \\
         [--out paper/beyond/candidates]
 """
 
 from __future__ import annotations
 
-import argparse
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -47,7 +46,6 @@ __all__ = [
     "candidate_table",
     "candidates_markdown",
     "load_source",
-    "main",
 ]
 
 #: Columns of :func:`candidate_table`.
@@ -225,37 +223,3 @@ def candidates_markdown(table: pd.DataFrame, baseline: str) -> str:
             f"{_pct(r.reached)} (vs {_pct(r.baseline_reached)}) | {verdict} |"
         )
     return head + "\n".join(lines) + "\n"
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m analysis.candidates``: print the table; with ``--out DIR`` also write
-    ``DIR/candidates.md`` and ``DIR/candidates.csv``."""
-    parser = argparse.ArgumentParser(
-        prog="python -m analysis.candidates", description=__doc__.split("\n\n")[0]
-    )
-    parser.add_argument("--baseline", required=True, help="RUN:FILTER[=LABEL]")
-    parser.add_argument("--candidate", action="append", required=True,
-                        help="RUN:FILTER[=LABEL] (repeat)")  # fmt: skip
-    parser.add_argument("--alpha", type=float, default=0.05)
-    parser.add_argument("--min-missions", type=int, default=200)
-    parser.add_argument("--out", type=Path, help="folder for candidates.md and .csv")
-    args = parser.parse_args(argv)
-    try:
-        base = Source.parse(args.baseline)
-        table = candidate_table(
-            load_source(base), [load_source(Source.parse(c)) for c in args.candidate],
-            alpha=args.alpha, min_missions=args.min_missions,
-        )  # fmt: skip
-    except AnalysisError as err:
-        parser.exit(2, f"error: {err}\n")
-    text = candidates_markdown(table, base.label)
-    print(text, end="")
-    if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "candidates.md").write_text(text)
-        table.to_csv(args.out / "candidates.csv", index=False)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -1,7 +1,7 @@
 """Why our Table I cells differ from the paper's: the metric definitions taken apart, where
 collisions happen, and how wrong the forecasts are, on replayed missions of a run.
 
-``safeswarm diagnose RUN --missions K --out DIR`` (also ``python -m analysis.diagnose``)
+``safeswarm diagnose RUN --missions K --out DIR`` (:func:`diagnose`, :func:`write_diagnosis`)
 replays missions 0..K-1 of a run directory (:func:`safeswarm.experiment.replay`; the
 trajectories are those of the study) and writes ``DIR/diagnosis.csv`` (one row per mission,
 setting and filter) and ``DIR/diagnosis.md`` (the tables below). It measures three things.
@@ -40,7 +40,6 @@ Forecast error
 
 from __future__ import annotations
 
-import argparse
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -66,7 +65,7 @@ from safeswarm.metrics_paper_code import (
 )
 from safeswarm.trajectory import trajectory_mission, trajectory_params
 
-__all__ = ["VARIANTS", "Variant", "add_arguments", "diagnose", "run_command", "write_diagnosis"]
+__all__ = ["VARIANTS", "Variant", "diagnose", "write_diagnosis"]
 
 
 @dataclass(frozen=True)
@@ -346,32 +345,3 @@ def write_diagnosis(df: pd.DataFrame, out: str | Path, command: str = "") -> Pat
 
 def _md_rows(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
     return markdown_table(header, rows).rstrip("\n")
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add the options of the diagnose command to ``parser``."""
-    add = parser.add_argument
-    add("run_dir", type=Path, help="a run directory")
-    add("--missions", type=int, required=True, help="replay missions 0..K-1")
-    add("--out", type=Path, required=True, help="output directory")
-    add("--filters", help="comma-separated filter keys (default: all of the run's)")
-
-
-def run_command(args: argparse.Namespace) -> int:
-    """Run the diagnose command on parsed options; prints the Markdown, returns 0."""
-    filters = None if args.filters is None else args.filters.split(",")
-    df = diagnose(args.run_dir, args.missions, filters)
-    command = f"{args.prog} {args.run_dir} --missions {args.missions} --out {args.out}"
-    if args.filters:
-        command += f" --filters {args.filters}"
-    path = write_diagnosis(df, args.out, command)
-    print(path.read_text())
-    return 0
-
-
-if __name__ == "__main__":
-    import sys
-
-    from safeswarm.cli import module_main
-
-    sys.exit(module_main("diagnose"))

@@ -1,4 +1,4 @@
-"""analysis.report and the analyse command (``safeswarm analyse``, ``python -m analysis``):
+"""analysis.report and the analyse command (``safeswarm analyse``):
 the report end to end from a tiny study, the claim checks, figure links, and clear errors
 for bad input."""
 
@@ -12,11 +12,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis import cli
+import safeswarm.cli.analyse as cli
 from analysis.paper_numbers import PAPER_CLAIMS
 from analysis.report import CLAIM_COLUMNS, check_claims, write_report
 from analysis.stats import AnalysisError
-from safeswarm.cli import module_main
+from safeswarm.cli import main
 from safeswarm.experiment import (
     FilterSpec,
     PlannerSpec,
@@ -170,7 +170,8 @@ def test_claims_on_missing_filters_are_not_applicable():
 def test_cli_end_to_end_subprocess(run_dir, tmp_path):
     out = tmp_path / "out"
     proc = subprocess.run(
-        [sys.executable, "-m", "analysis", str(run_dir), "--out", str(out), "--no-figures"],
+        [sys.executable, "-m", "safeswarm", "analyse", str(run_dir), "--out", str(out),
+         "--no-figures"],
         capture_output=True, text=True, cwd=ROOT, timeout=120,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
@@ -186,10 +187,11 @@ def test_cli_end_to_end_subprocess(run_dir, tmp_path):
 
 def test_cli_errors_are_one_line_and_nonzero(run_dir, tmp_path):
     proc = subprocess.run(
-        [sys.executable, "-m", "analysis", str(tmp_path / "nope"), "--out", str(tmp_path / "o")],
+        [sys.executable, "-m", "safeswarm", "analyse", str(tmp_path / "nope"),
+         "--out", str(tmp_path / "o")],
         capture_output=True, text=True, cwd=ROOT, timeout=120,
     )  # fmt: skip
-    assert proc.returncode == 2 and proc.stderr.startswith("python -m analysis: ")
+    assert proc.returncode == 2 and proc.stderr.startswith("safeswarm analyse: ")
     assert proc.stderr.strip().count("\n") == 0 and "no such run directory" in proc.stderr
 
 
@@ -204,17 +206,17 @@ def test_cli_errors_are_one_line_and_nonzero(run_dir, tmp_path):
 )
 def test_cli_refuses_bad_arguments(run_dir, tmp_path, capsys, args, message):
     argv = [str(run_dir), "--out", str(tmp_path / "o"), "--no-figures", *args]
-    status = module_main("analyse", argv)
+    status = main(["analyse", *argv])
     err = capsys.readouterr().err
     assert status == 2 and message in err and err.count("\n") == 1
-    assert err.startswith("python -m analysis: ")
+    assert err.startswith("safeswarm analyse: ")
 
 
 def test_cli_without_results_parquet(run_dir, tmp_path, capsys):
     half = tmp_path / "half"
     half.mkdir()
     shutil.copy(run_dir / "spec.json", half / "spec.json")
-    assert module_main("analyse", [str(half), "--out", str(tmp_path / "o"), "--no-figures"]) == 2
+    assert main(["analyse", str(half), "--out", str(tmp_path / "o"), "--no-figures"]) == 2
     assert "no results.parquet" in capsys.readouterr().err
 
 
@@ -234,11 +236,11 @@ def test_cli_calls_the_figures_module(run_dir, tmp_path, monkeypatch, capsys):
     out = tmp_path / "o"
     sweep = tmp_path / "sweep.csv"
     sweep.write_text("label,disconnection_rate,dmin_target_km_mean\n")
-    assert module_main("analyse", [str(run_dir), "--out", str(out), "--sweep", str(sweep)]) == 0
+    assert main(["analyse", str(run_dir), "--out", str(out), "--sweep", str(sweep)]) == 0
     assert calls == [(run_dir, out / "figures", ("png", "pdf"), [sweep])]  # default formats
     text = (out / "README.md").read_text()
     assert "](figures/tradeoff.png)" in text and "[tradeoff.pdf](figures/tradeoff.pdf)" in text
-    assert f"python -m analysis {run_dir} --out {out} --sweep {sweep}" in text
+    assert f"safeswarm analyse {run_dir} --out {out} --sweep {sweep}" in text
     capsys.readouterr()
 
 

@@ -9,18 +9,12 @@ import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.text import Text
 
-from analysis.sweep import (
-    SweptFilter,
-    _front_mask,
-    _parse_param,
-    grid_filters,
-    pareto_front,
-    plot_pareto,
-    sweep,
-)
-from safeswarm.cli import module_main
+from analysis.pareto import _front_mask, pareto_front, plot_pareto
+from safeswarm.cli import main
+from safeswarm.cli.study import _parse_param
 from safeswarm.config import SwarmParams
 from safeswarm.experiment import FilterSpec, Run, StudyError, StudySpec
+from safeswarm.experiment.sweep import SweptFilter, grid_filters, sweep
 from safeswarm.filters import CBFQP, LISIC, Passthrough
 
 
@@ -234,7 +228,7 @@ def test_cli(tmp_path, capsys):
     out = tmp_path / "cli"
     argv = [str(out), "--filter", "lisic", "--param", "rho=0,3", "--n-missions", "1",
             "--n-agents", "4", "--hours", "3", "--settings", "hc-hc", "--workers", "1"]  # fmt: skip
-    assert module_main("sweep", argv) == 0
+    assert main(["sweep", *argv]) == 0
     table = pd.read_csv(out / "sweep.csv")
     assert table["rho"].tolist() == [0, 3] and (table["setting"] == "hc-hc").all()
     assert (out / "pareto.png").stat().st_size > 0

@@ -3,8 +3,9 @@
 The import graph is read from the source with ``ast`` (nothing is imported): an edge
 ``a -> b`` for every ``import b`` / ``from b import x`` in module ``a`` (``from p import m``
 with ``p.m`` a module gives ``a -> p.m``). A package's ``__init__`` importing its own
-submodules is containment, not a cycle; the implicit import of parent packages and the
-imports of a script's ``if __name__ == "__main__":`` block (run, never imported) are ignored.
+submodules is containment, not a cycle; the implicit import of parent packages is ignored.
+The imports of an ``if __name__ == "__main__":`` block count like any other: a module run as a
+script still makes the import.
 """
 
 import ast
@@ -30,25 +31,11 @@ def _is_package(name: str, modules: dict[str, Path]) -> bool:
     return modules[name].name == "__init__.py"
 
 
-def _is_main_block(node: ast.stmt) -> bool:
-    """Whether ``node`` is ``if __name__ == "__main__": ...``."""
-    test = node.test if isinstance(node, ast.If) else None
-    return (
-        isinstance(test, ast.Compare)
-        and isinstance(test.left, ast.Name)
-        and test.left.id == "__name__"
-        and isinstance(test.comparators[0], ast.Constant)
-        and test.comparators[0].value == "__main__"
-    )
-
-
 def _imports(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
     """The project modules that module ``name`` imports (at any depth of its code)."""
     out: set[str] = set()
     package = name if _is_package(name, modules) else name.rpartition(".")[0]
-    tree = ast.parse(path.read_text())
-    tree.body = [node for node in tree.body if not _is_main_block(node)]
-    for node in ast.walk(tree):
+    for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.Import):
             out.update(a.name for a in node.names if a.name in modules)
         elif isinstance(node, ast.ImportFrom):
@@ -78,15 +65,24 @@ def import_graph() -> nx.DiGraph:
 
 
 GRAPH = import_graph()
-#: The ``safeswarm`` command: its entry point and the modules of its commands.
-CLI = tuple(sorted(m for m in GRAPH if m == "safeswarm.cli" or m.startswith("safeswarm.cli_")))
+#: The ``safeswarm`` command: its package and ``python -m safeswarm``.
+CLI = tuple(
+    sorted(
+        m
+        for m in GRAPH
+        if m in ("safeswarm.cli", "safeswarm.__main__") or m.startswith("safeswarm.cli.")
+    )
+)
+#: The library: every module of ``safeswarm`` but the command.
+LIBRARY = tuple(sorted(m for m in GRAPH if m.startswith("safeswarm") and m not in CLI))
 
 
 def test_the_graph_sees_the_imports():
     assert GRAPH.has_edge("safeswarm.sim", "safeswarm.filters.base")
     assert GRAPH.has_edge("safeswarm.experiment.runner", "safeswarm.filters")
     assert GRAPH.number_of_edges() > 100
-    assert GRAPH.has_edge("safeswarm.cli", "safeswarm.cli_study")
+    assert GRAPH.has_edge("safeswarm.cli.analyse", "analysis.report")
+    assert GRAPH.has_edge("safeswarm.__main__", "safeswarm.cli")  # a __main__ module's imports
 
 
 def test_no_module_imports_one_that_imports_it_back():
@@ -146,8 +142,33 @@ def test_each_layer_imports_only_below_it(layer, forbidden):
     assert not bad, f"{layer} reaches {bad[:10]}"
 
 
-def test_only_the_command_imports_the_modules_of_its_commands():
-    """``safeswarm.cli_*`` are parts of ``safeswarm.cli``: nothing else imports them."""
-    parts = [m for m in CLI if m != "safeswarm.cli"]
-    bad = sorted((a, b) for a, b in GRAPH.edges if b in parts and a not in CLI)
-    assert parts and not bad, f"outside the command: {bad}"
+def test_nothing_imports_the_command():
+    """The command line parses arguments and calls the library: no module outside it imports
+    any part of it (``__main__`` blocks included)."""
+    bad = sorted((a, b) for a, b in GRAPH.edges if b in CLI and a not in CLI)
+    assert len(CLI) > 3 and not bad, f"outside the command: {bad}"
+
+
+def test_the_library_never_imports_the_analysis():
+    """``analysis`` post-processes run directories with the library; the library (every module
+    of ``safeswarm`` but the command) never imports it, even indirectly."""
+    bad = sorted(
+        (a, b) for a in LIBRARY for b in nx.descendants(GRAPH, a) if b.split(".")[0] == "analysis"
+    )
+    assert not bad, f"the library reaches the analysis: {bad[:10]}"
+
+
+def test_only_the_command_parses_arguments():
+    """``argparse`` is imported by the command's modules only."""
+    users = sorted(
+        name
+        for name, path in _modules().items()
+        if name not in CLI
+        and any(
+            isinstance(node, ast.Import | ast.ImportFrom)
+            and "argparse"
+            in ([a.name for a in node.names] if isinstance(node, ast.Import) else [node.module])
+            for node in ast.walk(ast.parse(path.read_text()))
+        )
+    )
+    assert not users, f"argparse outside the command: {users}"

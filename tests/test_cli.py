@@ -150,9 +150,9 @@ def test_the_console_script_reports_user_errors_in_one_line(tmp_path):
         assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
 
 
-def test_the_sweep_module_runs_the_sweep_command(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "analysis.sweep", str(tmp_path / "o"),
+def test_python_m_safeswarm_runs_the_command(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "safeswarm", "sweep", str(tmp_path / "o"),
                            "--filter", "nope", "--param", "rho=0"],
                           capture_output=True, text=True, timeout=120)  # fmt: skip
     assert proc.returncode == 2
-    assert proc.stderr.startswith("python -m analysis.sweep: unknown filter 'nope'")
+    assert proc.stderr.startswith("safeswarm sweep: unknown filter 'nope'")

@@ -379,7 +379,7 @@ def test_a_study_runs_every_fault_level_and_each_mission_sees_one_realisation(tm
     assert row["disconnection_rate"] == mine["disconnection"].astype(float).mean()
     assert "HC-HC, fault gnss" in format_summary(table)
 
-    from analysis.cli import run_command
+    from safeswarm.cli.analyse import _analyse as run_command
 
     # a fault study gets the robustness report (Table I would mix the levels)
     args = SimpleNamespace(compare=None, formats="png", discussion=None, sweep=None,

@@ -15,7 +15,7 @@ import pytest
 import safeswarm.experiment.runner as runner
 from analysis.figures import make_figures
 from safeswarm.cli import _parser, main
-from safeswarm.cli_study import _compare_spec
+from safeswarm.cli.study import _compare_spec
 from safeswarm.config import SwarmParams
 from safeswarm.experiment import (
     DoubleGyreWorld,

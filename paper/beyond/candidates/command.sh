@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The candidates table of paper/beyond (issue 18, section 3); run from the repository root.
 set -euo pipefail
-python -m analysis.candidates --baseline paper/run:lisic=LISIC \
+safeswarm candidates --baseline paper/run:lisic=LISIC \
   --candidate paper/beyond/gated:gated_rho3=gated \
   --candidate paper/beyond/lisic_rho3:lisic_thrustfull_rho3=lisic_rho3_600 \
   --candidate paper/beyond/lisic_rho:lisic_thrustfull_rho3=lisic_rho3 \

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from safeswarm.cli_args import _at_least
+from safeswarm.cli._args import _at_least
 from safeswarm.ocean.fetch import (
     COPERNICUS_VARIABLES,
     DEFAULT_DATASET_ID,

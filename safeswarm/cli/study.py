@@ -4,21 +4,27 @@
 safety-filter comparison on many missions (resumable, all cores or Dask); prints the
 paper's table per setting and filter and writes the run directory DIR.
 
-``safeswarm sweep OUT --filter F --param NAME=V1,V2`` (:mod:`analysis.sweep`): a parameter
-sweep of one filter and its Pareto fronts.
+``safeswarm sweep OUT --filter F --param NAME=V1,V2 [--world W] [--n-missions N] [--hours H]
+[--settings hc-hc,fc-hc] [--workers N]`` (:func:`safeswarm.experiment.sweep.sweep`): a
+parameter sweep of one filter; writes the run directory OUT (resumable), ``OUT/sweep.csv`` and
+``OUT/pareto.png`` and prints the table and its Pareto fronts
+(:func:`analysis.pareto.pareto_front`).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import re
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import pandas as pd
 
-import analysis.sweep
-from safeswarm.cli_args import UsageError, _at_least
+from analysis.pareto import pareto_front, plot_pareto
+from safeswarm.cli._args import UsageError, _at_least
 from safeswarm.experiment import (
     FilterSpec,
     StudySpec,
@@ -30,7 +36,9 @@ from safeswarm.experiment import (
     summary,
 )
 from safeswarm.experiment.spec import freeze_params
+from safeswarm.experiment.sweep import check_grid, sweep
 from safeswarm.filters import FILTERS
+from safeswarm.plotting import save_figure
 
 #: The filters of the quick ``compare`` (without ``--spec``).
 QUICK_FILTERS = ("passthrough", "reactive", "lisic", "cbf")
@@ -116,10 +124,6 @@ def _what_the_table_shows(spec: StudySpec, n: int) -> str:
     )
 
 
-def _cmd_sweep(args: argparse.Namespace) -> int:
-    return analysis.sweep.run_command(args, make_executor(args.workers, args.dask))
-
-
 def _add_executor_arguments(parser: argparse.ArgumentParser) -> None:
     add = parser.add_argument
     add("--workers", type=_at_least(1), help="worker processes (default: all cores; 1: serial)")
@@ -191,7 +195,97 @@ def _file_world(args: argparse.Namespace, world: WorldSpec) -> WorldSpec | None:
     return WorldSpec("files", freeze_params({**base, **given}, "world"))
 
 
+def _parse_value(text: str) -> Any:
+    text = text.strip()
+    if re.fullmatch(r"[+-]?\d+", text):
+        return int(text)
+    try:
+        return float(text)
+    except ValueError:
+        pass
+    return {"true": True, "false": False}.get(text.lower(), text)
+
+
+def _parse_param(text: str) -> tuple[str, list[Any]]:
+    """``NAME=v1,v2,...`` -> (name, values), checked as a grid axis."""
+    name, sep, values = text.partition("=")
+    if not sep or not name.strip() or not values.strip():
+        raise argparse.ArgumentTypeError(f"expected NAME=v1,v2,..., got {text!r}")
+    axis = [_parse_value(v) for v in values.split(",") if v.strip()]
+    try:
+        check_grid({name.strip(): axis})
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from err
+    return name.strip(), axis
+
+
+class _GridAxis(argparse.Action):
+    """``--param NAME=V1,V2``: one axis more of the grid (a dict name -> values)."""
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: Any,
+        option_string: str | None = None,
+    ) -> None:
+        name, axis = values
+        grid = dict(getattr(namespace, self.dest) or {})
+        if name in grid:
+            raise argparse.ArgumentError(self, f"{name!r} is given twice")
+        setattr(namespace, self.dest, {**grid, name: axis})
+
+
 def _add_sweep(parser: argparse.ArgumentParser) -> None:
-    analysis.sweep.add_arguments(parser)
+    """Add the options of the sweep command to ``parser``."""
+    add = parser.add_argument
+    add("out", help="run directory (resumable); sweep.csv and pareto.png are written there")
+    add("--filter", required=True, help=f"filter to sweep, one of {','.join(FILTERS)}")
+    add("--param", action=_GridAxis, type=_parse_param, required=True, metavar="NAME=V1,V2",
+        help="a grid axis (repeat for more axes)")  # fmt: skip
+    add("--spec", help="base study spec (TOML); the flags below override it")
+    add("--world", help="world: double-gyre (default) or gulf")
+    add("--n-missions", type=int, help="number of missions (default 10)")
+    add("--n-agents", type=int, help="fleet size (default 30)")
+    add("--hours", type=float, help="mission length [h] (default 48)")
+    add("--seed", type=int, help="root seed (default 0)")
+    add("--settings", help="comma-separated settings (default: hc-hc,fc-hc)")
+    add("-x", default="dmin_target_km_mean", help="front's first objective (minimised)")
+    add("-y", default="disconnection_rate", help="front's second objective (minimised)")
     _add_executor_arguments(parser)
-    parser.set_defaults(func=_cmd_sweep)
+    parser.set_defaults(func=_sweep_command)
+
+
+def _base_spec(args: argparse.Namespace) -> StudySpec:
+    spec = load_spec(args.spec) if args.spec else StudySpec(n_missions=10, hours=48.0)
+    changes: dict[str, Any] = {}
+    if args.world is not None and args.world != spec.world.name:
+        changes["world"] = WorldSpec(args.world)
+    if args.settings is not None:
+        changes["settings"] = tuple(s.strip() for s in args.settings.split(",") if s.strip())
+    flags = {"n_missions": args.n_missions, "n_agents": args.n_agents, "hours": args.hours,
+             "seed": args.seed}  # fmt: skip
+    changes.update({k: v for k, v in flags.items() if v is not None})
+    return dataclasses.replace(spec, **changes)
+
+
+def _sweep_command(args: argparse.Namespace) -> int:
+    """Run the sweep command on parsed options: the sweep on the chosen executor, then
+    ``OUT/sweep.csv`` and ``OUT/pareto.png``; prints the table and its fronts, returns 0.
+
+    Raises
+    ------
+    StudyError
+        A bad spec, an unknown filter or parameter, or what :func:`run_study` refuses.
+    """
+    executor = make_executor(args.workers, args.dask)
+    df = sweep(_base_spec(args), args.filter, args.param, args.out, executor)
+    out = Path(args.out)
+    df.to_csv(out / "sweep.csv", index=False)
+    png = save_figure(plot_pareto(df, args.x, args.y), out / "pareto.png")
+    with pd.option_context("display.width", 200, "display.max_columns", 50):
+        print(df.drop(columns="filter").to_string(index=False))
+        print(f"\nPareto front ({args.x}, {args.y} minimised):")
+        print(pareto_front(df, args.x, args.y).drop(columns="filter").to_string(index=False))
+    print(f"\nwrote {out / 'sweep.csv'}\nwrote {png}")
+    return 0

@@ -22,7 +22,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from safeswarm.animation import animate_missions
-from safeswarm.cli_args import _at_least, _greater_than, _json_file
+from safeswarm.cli._args import _at_least, _greater_than, _json_file
 from safeswarm.config import SimSettings, SwarmParams
 from safeswarm.experiment import Run, StudyError, build_world, replay
 from safeswarm.experiment.sampling import MissionSampler, SamplingSettings

@@ -1,12 +1,10 @@
-"""The analyse command: statistics, tables, figures and report of a finished run.
+"""The commands that read finished run directories: analyse, diagnose and candidates.
 
-``safeswarm analyse RUN_DIR --out DIR`` (also ``python -m analysis RUN_DIR --out DIR``;
-:mod:`safeswarm.cli` builds both from :func:`add_arguments` and :func:`run_command`) writes
-``DIR/summary.csv`` (:func:`analysis.tables.summary`), ``DIR/stats.csv``
-(:func:`analysis.stats.compare_filters`), ``DIR/table1.md`` and ``DIR/table1.tex`` (Table I
-beside the paper's), ``DIR/figures/`` (:func:`analysis.figures.make_figures`, unless
-``--no-figures``) and ``DIR/README.md`` (:func:`analysis.report.write_report`), and prints
-the Markdown table.
+``safeswarm analyse RUN_DIR --out DIR`` writes ``DIR/summary.csv``
+(:func:`analysis.tables.summary`), ``DIR/stats.csv`` (:func:`analysis.stats.compare_filters`),
+``DIR/table1.md`` and ``DIR/table1.tex`` (Table I beside the paper's), ``DIR/figures/``
+(:func:`analysis.figures.make_figures`, unless ``--no-figures``) and ``DIR/README.md``
+(:func:`analysis.report.write_report`), and prints the Markdown table.
 
 A study with fault levels (``[[faults]]``, results with a ``fault`` column) gets the
 robustness report instead, :func:`analysis.robustness.write_robustness_report` (Table I
@@ -16,8 +14,16 @@ would mix the levels): ``DIR/robustness.csv``, ``DIR/figures/robustness.<format>
 robustness table. ``--compare``, ``--sweep`` and ``--beside`` are for Table I and refused
 there; ``--baseline`` is for fault studies and refused otherwise.
 
+``safeswarm diagnose RUN --missions K --out DIR`` (:func:`analysis.diagnose.diagnose`):
+the metric definitions taken apart, collisions and forecast errors on replayed missions.
+
+``safeswarm candidates --baseline RUN:FILTER --candidate RUN:FILTER ... [--out DIR]``
+(:func:`analysis.candidates.candidate_table`): candidate layers against a baseline on the
+missions both ran; prints the table, and with ``--out`` writes ``candidates.md`` and
+``candidates.csv``.
+
 Bad input raises :class:`~analysis.stats.AnalysisError` or
-:class:`~safeswarm.experiment.StudyError`, which the command reports in one line.
+:class:`~safeswarm.errors.StudyError`, which the command reports in one line.
 """
 
 from __future__ import annotations
@@ -28,6 +34,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from analysis.candidates import Source, candidate_table, candidates_markdown, load_source
+from analysis.diagnose import diagnose, write_diagnosis
 from analysis.figures import make_figures
 from analysis.report import write_report
 from analysis.robustness import robustness_markdown, write_robustness_report
@@ -36,13 +44,13 @@ from analysis.tables import summary, table1_latex, table1_markdown
 from safeswarm.experiment import Run
 from safeswarm.experiment.results import FAULT_COLUMN
 
-__all__ = ["DEFAULT_COMPARE", "add_arguments", "run_command"]
+__all__ = ["DEFAULT_COMPARE"]
 
 #: The tested pair of Table I when ``--compare`` is not given (as the paper: LISIC vs RC).
 DEFAULT_COMPARE = "lisic,reactive"
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
+def _add_analyse(parser: argparse.ArgumentParser) -> None:
     """Add the options of the analyse command to ``parser``."""
     add = parser.add_argument
     add("run_dir", type=Path, help="a finished run directory")
@@ -73,6 +81,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="a second finished run directory of the same missions (e.g. more filters on the "
         "first missions), reported in its own section",
     )
+    parser.set_defaults(func=_analyse)
 
 
 def _pair(text: str) -> tuple[str, str]:
@@ -82,7 +91,7 @@ def _pair(text: str) -> tuple[str, str]:
     return names[0], names[1]
 
 
-def run_command(args: argparse.Namespace) -> int:
+def _analyse(args: argparse.Namespace) -> int:
     """Run the analyse command on parsed options (``args.command_line``: the command as
     typed, shown in the report); returns the exit status 0.
 
@@ -160,4 +169,53 @@ def _robustness_command(run: Run, args: argparse.Namespace, formats: tuple[str, 
         "levels)",
         file=sys.stderr,
     )
+    return 0
+
+
+def _add_diagnose(parser: argparse.ArgumentParser) -> None:
+    """Add the options of the diagnose command to ``parser``."""
+    add = parser.add_argument
+    add("run_dir", type=Path, help="a run directory")
+    add("--missions", type=int, required=True, help="replay missions 0..K-1")
+    add("--out", type=Path, required=True, help="output directory")
+    add("--filters", help="comma-separated filter keys (default: all of the run's)")
+    parser.set_defaults(func=_diagnose)
+
+
+def _diagnose(args: argparse.Namespace) -> int:
+    """Run the diagnose command on parsed options; prints the Markdown, returns 0."""
+    filters = None if args.filters is None else args.filters.split(",")
+    df = diagnose(args.run_dir, args.missions, filters)
+    command = f"{args.prog} {args.run_dir} --missions {args.missions} --out {args.out}"
+    if args.filters:
+        command += f" --filters {args.filters}"
+    path = write_diagnosis(df, args.out, command)
+    print(path.read_text())
+    return 0
+
+
+def _add_candidates(parser: argparse.ArgumentParser) -> None:
+    """Add the options of the candidates command to ``parser``."""
+    add = parser.add_argument
+    add("--baseline", required=True, help="RUN:FILTER[=LABEL]")
+    add("--candidate", action="append", required=True, help="RUN:FILTER[=LABEL] (repeat)")
+    add("--alpha", type=float, default=0.05, help="significance level (default 0.05)")
+    add("--min-missions", type=int, default=200, help="missions each side needs (default 200)")
+    add("--out", type=Path, help="folder for candidates.md and candidates.csv")
+    parser.set_defaults(func=_candidates)
+
+
+def _candidates(args: argparse.Namespace) -> int:
+    """Run the candidates command: print the table, with ``--out`` write it; returns 0."""
+    base = Source.parse(args.baseline)
+    table = candidate_table(
+        load_source(base), [load_source(Source.parse(c)) for c in args.candidate],
+        alpha=args.alpha, min_missions=args.min_missions,
+    )  # fmt: skip
+    text = candidates_markdown(table, base.label)
+    print(text, end="")
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "candidates.md").write_text(text)
+        table.to_csv(args.out / "candidates.csv", index=False)
     return 0

@@ -1,0 +1,7 @@
+"""``python -m safeswarm``: the ``safeswarm`` command (:func:`safeswarm.cli.main`)."""
+
+import sys
+
+from safeswarm.cli import main
+
+sys.exit(main())
