@@ -195,7 +195,7 @@ def candidate_table(
 
 
 def _pct(x: float, lo: float | None = None, hi: float | None = None) -> str:
-    if lo is None:
+    if lo is None or hi is None:
         return f"{100 * x:.1f} %"
     return f"{100 * x:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]"
 

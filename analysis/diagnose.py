@@ -115,7 +115,7 @@ def _graph_metrics(
             elif connected_components(adj, directed=False)[0] > 1:
                 lam2.append(0.0)
             elif np.array_equal(adj, adj.T):
-                lam2.append(algebraic_connectivity(adj.astype(float)))
+                lam2.append(float(algebraic_connectivity(adj.astype(float))))
             else:  # the degree distance is not symmetric: L of the directed graph
                 laplacian = np.diag(adj.sum(axis=1)) - adj
                 lam2.append(max(float(np.sort(np.linalg.eigvals(laplacian).real)[1]), 0.0))

@@ -19,7 +19,13 @@ from typing import NamedTuple
 import matplotlib
 import numpy as np
 import xarray as xr
-from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter, writers
+from matplotlib.animation import (
+    AbstractMovieWriter,
+    FFMpegWriter,
+    FuncAnimation,
+    PillowWriter,
+    writers,
+)
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection, PathCollection, QuadMesh
@@ -321,6 +327,21 @@ def ffmpeg_available() -> bool:
     return shutil.which("ffmpeg") is not None and writers.is_available("ffmpeg")
 
 
+def _frame_callback(
+    progress: Callable[[int, int], None] | None, done: int, total: int
+) -> Callable[[int, int], None] | None:
+    """matplotlib's ``progress_callback(frame, n_frames)`` of one file, reporting
+    ``progress(done + frame + 1, total)`` over all files (None without ``progress``)."""
+    if progress is None:
+        return None
+    report = progress
+
+    def callback(frame: int, _n_frames: int) -> None:
+        report(done + frame + 1, total)
+
+    return callback
+
+
 def animate_missions(
     trajs: Mapping[str, xr.Dataset],
     field: CurrentField,
@@ -357,18 +378,13 @@ def animate_missions(
     anim = FuncAnimation(movie.figure, movie.update, frames=len(movie.times), blit=False)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    targets = [(path.with_suffix(".gif"), PillowWriter(fps=fps))]
+    targets: list[tuple[Path, AbstractMovieWriter]] = [
+        (path.with_suffix(".gif"), PillowWriter(fps=fps))
+    ]
     if ffmpeg_available():
         targets.append((path.with_suffix(".mp4"), FFMpegWriter(fps=fps)))
     total = len(movie.times) * len(targets)
     for n, (target, writer) in enumerate(targets):
-        done = n * len(movie.times)
-        anim.save(
-            target,
-            writer=writer,
-            dpi=dpi,
-            progress_callback=None
-            if progress is None
-            else lambda i, _, done=done: progress(done + i + 1, total),
-        )
+        callback = _frame_callback(progress, n * len(movie.times), total)
+        anim.save(target, writer=writer, dpi=dpi, progress_callback=callback)
     return [target for target, _ in targets]

@@ -121,7 +121,7 @@ class SwarmParams(JsonRecord):
         if isinstance(u_max, np.ndarray) and u_max.ndim == 0:
             u_max = u_max[()]  # a 0-d array: its scalar
         if is_number(u_max):
-            _finite_positive(u_max, "u_max")
+            _finite_positive(float(u_max), "u_max")
             object.__setattr__(self, "u_max", float(u_max))
         else:
             _require(

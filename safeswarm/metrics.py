@@ -348,11 +348,11 @@ def _graph_series_sparse(
             todo[k] = True
     if only_min and np.any(lam2 == 0.0):
         todo[:] = False
-    for k in np.flatnonzero(todo):
-        i, j, _ = threshold_pairs(q[k], r_com)
-        lam2[k] = sparse_algebraic_connectivity(sparse_laplacian(n, i, j))
-    for k in np.flatnonzero(same):  # ascending, so chains of equal graphs resolve
-        lam2[k] = lam2[k - 1]
+    for step in np.flatnonzero(todo):
+        i, j, _ = threshold_pairs(q[step], r_com)
+        lam2[step] = sparse_algebraic_connectivity(sparse_laplacian(n, i, j))
+    for step in np.flatnonzero(same):  # ascending, so chains of equal graphs resolve
+        lam2[step] = lam2[step - 1]
     return lam2, isolated, dmin
 
 

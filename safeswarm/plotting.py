@@ -217,12 +217,13 @@ def add_trajectory_colorbars(
     when the figure uses the "compressed" layout (which shrinks the colorbar with the
     fixed-aspect map).
     """
-    fig = axes[0].get_figure()
+    fig = _figure_of(axes[0])
     first, last = axes[0], axes[-1]
-    style = {"location": "bottom", "fraction": 0.05, "aspect": 40, "pad": 0.02}
+    style: dict[str, Any] = {"location": "bottom", "fraction": 0.05, "aspect": 40, "pad": 0.02}
     fig.colorbar(art.speed, ax=first, label=speed_label, **style)
     iso = fig.colorbar(art.isolation, ax=last, label="fraction of time isolated [-]", **style)
-    iso.solids.set_rasterized(True)
+    if iso.solids is not None:
+        iso.solids.set_rasterized(True)
 
 
 def plot_trajectories(traj: xr.Dataset, field: CurrentField, **view: Any) -> Figure:
@@ -396,12 +397,20 @@ def _offsets(w: float, h: float, levels: int) -> Iterator[tuple[float, float]]:
         k += 1
 
 
+def _figure_of(artist: Artist) -> Figure:
+    """The figure an artist is drawn on (a TypeError if it is on none, or on a subfigure)."""
+    fig = artist.get_figure()
+    if not isinstance(fig, Figure):
+        raise TypeError(f"{artist!r} is not drawn on a Figure")
+    return fig
+
+
 def _place(ann: Annotation, placed: Sequence[Bbox], avoid: Sequence[Bbox], frame: Bbox) -> bool:
     """Move ``ann`` to the first offset of :func:`_offsets` whose box (padded by 1 pt)
     overlaps none of ``placed`` [display units], the best ranked among the first levels:
     inside ``frame`` and off every box of ``avoid`` first, then one of the two, then
     neither. True if the label went beyond the four corners next to its point."""
-    pt = ann.get_figure().dpi / 72.0
+    pt = _figure_of(ann).dpi / 72.0
     size = ann.get_window_extent()
     w, h = size.width / pt, size.height / pt
 
@@ -450,7 +459,7 @@ def label_points(
 
     Returns the labels (Annotations with gid ``"point-label"``), in group order.
     """
-    fig = ax.get_figure()
+    fig = _figure_of(ax)
     numbers = list(numbers)
     groups = point_groups(x, y, ax.get_xlim(), ax.get_ylim(), tol)
     fig.draw_without_rendering()
@@ -458,12 +467,13 @@ def label_points(
     disp = ax.transData.transform(xy)
     pt = fig.dpi / 72.0  # display units per point
     frame = ax.get_window_extent()
-    markers = [Bbox.from_bounds(*(disp[g[0]] - 4 * pt), 8 * pt, 8 * pt) for g in groups]
+    corners = [disp[g[0]] - 4 * pt for g in groups]
+    markers = [Bbox.from_bounds(x0, y0, 8 * pt, 8 * pt) for x0, y0 in corners]
     legends = [a.get_window_extent() for a in ax.get_children() if isinstance(a, Legend)]
     labels: list[Annotation] = []
     for n, g in enumerate(groups):
-        style = {"textcoords": "offset points", "fontsize": fontsize, "gid": "point-label",
-                 "annotation_clip": False}  # fmt: skip
+        style: dict[str, Any] = {"textcoords": "offset points", "fontsize": fontsize,
+                                 "gid": "point-label", "annotation_clip": False}  # fmt: skip
         ann = ax.annotate(_group_text(numbers, g), tuple(xy[g[0]]), xytext=(0, 0), **style)
         ann.set_in_layout(False)
         placed = [*legends, *(a.get_window_extent().padded(pt) for a in labels)]

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import math
+from typing import Any
 
 import numpy as np
 import xarray as xr
@@ -91,7 +92,9 @@ def _advance(
             for s in range(n_sub):
                 u_s = u
                 if actuator is not None:
-                    u_s = np.where(off[:, None], 0.0, actuator.applied(u))
+                    u_s = actuator.applied(u)
+                    if off is not None:
+                        u_s = np.where(off[:, None], 0.0, u_s)
                     actuator.advance(u, h)
                 q = rk4_step(truth, t + s * h, q, u_s, h, ~stranded)
                 stranded |= truth.is_land(q)
@@ -142,7 +145,7 @@ def _check_controls(name: str, u: np.ndarray, n: int, u_max: np.ndarray, t: floa
 
 def _fault_records(faults: FaultSet, nt: int, n: int) -> dict[str, np.ndarray]:
     """The trajectory's arrays of what the faults do (see :func:`simulate`)."""
-    rec = {}
+    rec: dict[str, np.ndarray] = {}
     if faults.kind("noise") is not None:
         rec["observed_position"] = np.empty((nt, n, 2))
     if faults.kind("failure") is not None:
@@ -171,9 +174,9 @@ def _record_faults(
         rec["observed_position"][k] = seen
     if "failed" in rec:
         rec["failed"][k] = failed
-    if "u_applied" in rec:
+    if "u_applied" in rec and state.actuator is not None:
         rec["u_applied"][k] = np.where(off[:, None], 0.0, state.actuator.applied(u))
-    if "dropped_links" in rec:
+    if "dropped_links" in rec and links is not None:
         n = links.shape[0]
         rec["dropped_links"][k] = (n * (n - 1) - int(np.count_nonzero(links))) // 2
 
@@ -262,7 +265,7 @@ def simulate(
 
     n_steps = math.ceil(mission.duration / settings.dt - 1e-9)
     times = np.minimum(mission.t0 + settings.dt * np.arange(n_steps + 1), t_end)
-    rec = {
+    rec: dict[str, Any] = {
         "position": np.empty((n_steps + 1, n, 2)),
         "u_perf": np.empty((n_steps + 1, n, 2)),
         "u": np.empty((n_steps + 1, n, 2)),

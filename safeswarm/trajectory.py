@@ -297,7 +297,7 @@ def write_trajectory(traj: xr.Dataset, path: str | os.PathLike[str]) -> Path:
         **traj.attrs,
     }
     ds = ds.transpose("component", "agent", "time")
-    encoding: dict[str, dict] = {name: {"_FillValue": None} for name in ds.coords}
+    encoding: dict[str, dict] = {str(name): {"_FillValue": None} for name in ds.coords}
     encoding["component_name"]["dtype"] = "S1"  # a char array: CF has no vlen strings
     ds.to_netcdf(path, engine="netcdf4", encoding=encoding)
     return path

@@ -18,7 +18,7 @@ import dataclasses
 import re
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 import numpy as np
 import pandas as pd
@@ -86,11 +86,18 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     spec = _compare_spec(args)
     show = warnings.showwarning
 
-    def warn(message: Warning | str, category: type[Warning], *rest: object) -> None:
+    def warn(
+        message: Warning | str,
+        category: type[Warning],
+        filename: str,
+        lineno: int,
+        file: TextIO | None = None,
+        line: str | None = None,
+    ) -> None:
         if issubclass(category, DamagedPartWarning):  # one line, as errors are
             print(f"{args.prog}: warning: {message}", file=sys.stderr)
         else:
-            show(message, category, *rest)
+            show(message, category, filename, lineno, file, line)
 
     with warnings.catch_warnings():
         warnings.simplefilter("always", DamagedPartWarning)

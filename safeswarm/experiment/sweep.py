@@ -224,7 +224,7 @@ def sweep(
     fixed = next((f.kwargs for f in base.filters if f.name == filter_name), {})
     points = grid_filters(filter_name, grid, fixed)
     spec = dataclasses.replace(base, filters=points)
-    registry = {**filters, filter_name: SweptFilter(filters[filter_name])}
+    registry: dict[str, Any] = {**filters, filter_name: SweptFilter(filters[filter_name])}
     results = run_study(spec, out, executor=executor, filters=registry, progress=progress)
     return sweep_table(results, points, list(grid))
 
