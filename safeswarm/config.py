@@ -8,13 +8,13 @@ stored in trajectory attributes and study specs, and be rebuilt exactly.
 from __future__ import annotations
 
 import json
-import math
-import numbers
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 import numpy as np
+
+from safeswarm._checks import finite_positive, is_number, number, number_array, require
 
 __all__ = ["JsonRecord", "SimSettings", "SwarmParams", "is_number"]
 
@@ -50,45 +50,6 @@ class JsonRecord:
         return hash(self.to_json())
 
 
-def _require(condition: bool, field: str, message: str) -> None:
-    if not condition:
-        raise ValueError(f"{field}: {message}")
-
-
-def is_number(value: Any) -> bool:
-    """Whether ``value`` is a real number: an int or float (numpy's too), not a bool, not a
-    string."""
-    return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
-
-
-def _number(value: Any, field: str) -> None:
-    """``ValueError`` naming ``field`` unless ``value`` is a real number (:func:`is_number`)."""
-    _require(is_number(value), field, f"expected a number, got {type(value).__name__} {value!r}")
-
-
-def _finite_positive(value: float, field: str) -> None:
-    _number(value, field)
-    _require(
-        math.isfinite(value) and value > 0,
-        field,
-        f"must be a finite positive number, got {value!r}",
-    )
-
-
-def _numbers(value: Any, field: str) -> np.ndarray:
-    """A list, tuple or array of real numbers as a float array; ``ValueError`` naming
-    ``field`` for strings, bools or other entries."""
-    if isinstance(value, np.ndarray):
-        ok = value.dtype.kind in "iuf"
-        bad = value.dtype
-    else:
-        items = list(value)
-        wrong = [v for v in items if not is_number(v)]
-        ok, bad = not wrong, (repr(wrong[0]) if wrong else "")
-    _require(ok, field, f"expected numbers, got {bad}")
-    return np.array(value, dtype=float)
-
-
 @dataclass(frozen=True, eq=False)
 class SwarmParams(JsonRecord):
     """Parameters of the fleet and of the paper's safety layer (Table II).
@@ -121,17 +82,17 @@ class SwarmParams(JsonRecord):
         if isinstance(u_max, np.ndarray) and u_max.ndim == 0:
             u_max = u_max[()]  # a 0-d array: its scalar
         if is_number(u_max):
-            _finite_positive(float(u_max), "u_max")
+            finite_positive(float(u_max), "u_max")
             object.__setattr__(self, "u_max", float(u_max))
         else:
-            _require(
+            require(
                 isinstance(u_max, list | tuple | np.ndarray),
                 "u_max",
                 f"expected a number or a list of numbers, got {type(u_max).__name__} {u_max!r}",
             )
-            arr = _numbers(u_max, "u_max")
-            _require(arr.ndim == 1 and arr.size > 0, "u_max", "an array must be 1-D, non-empty")
-            _require(
+            arr = number_array(u_max, "u_max")
+            require(arr.ndim == 1 and arr.size > 0, "u_max", "an array must be 1-D, non-empty")
+            require(
                 bool(np.all(np.isfinite(arr) & (arr > 0))),
                 "u_max",
                 "every entry must be finite and positive",
@@ -139,19 +100,14 @@ class SwarmParams(JsonRecord):
             arr.setflags(write=False)
             object.__setattr__(self, "u_max", arr)
         for name in ("r_com", "r_coll", "epsilon", "kappa"):
-            _finite_positive(getattr(self, name), name)
-        _number(self.rho, "rho")
-        _require(
-            math.isfinite(self.rho),
-            "rho",
-            f"must be finite, got {self.rho!r}",
-        )
-        _require(
+            finite_positive(getattr(self, name), name)
+        number(self.rho, "rho")
+        require(
             self.epsilon < self.r_com,
             "epsilon",
             f"must be smaller than r_com ({self.r_com}), got {self.epsilon}",
         )
-        _require(
+        require(
             self.r_coll < self.r_com,
             "r_coll",
             f"must be smaller than r_com ({self.r_com}), got {self.r_coll}",
@@ -184,7 +140,7 @@ class SwarmParams(JsonRecord):
         """
         known = [f.name for f in fields(cls)]
         unknown = sorted(set(d) - set(known))
-        _require(not unknown, "swarm", f"unknown keys {unknown}; known: {known}")
+        require(not unknown, "swarm", f"unknown keys {unknown}; known: {known}")
         return cls(**d)
 
 
@@ -206,10 +162,10 @@ class SimSettings:
     substep: float = 60.0
 
     def __post_init__(self) -> None:
-        _finite_positive(self.dt, "dt")
-        _finite_positive(self.substep, "substep")
+        finite_positive(self.dt, "dt")
+        finite_positive(self.substep, "substep")
         ratio = self.dt / self.substep
-        _require(
+        require(
             abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1,
             "substep",
             f"dt ({self.dt}) must be an integer multiple of substep ({self.substep})",

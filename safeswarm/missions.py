@@ -16,7 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from safeswarm.config import JsonRecord, is_number
+from safeswarm._checks import check_numbers, is_number
+from safeswarm.config import JsonRecord
 from safeswarm.geo import LocalFrame
 
 __all__ = [
@@ -42,25 +43,6 @@ def as_positions(xy: Any, name: str = "positions") -> np.ndarray:
         bad = np.flatnonzero(~np.all(np.isfinite(arr), axis=1))
         raise ValueError(f"{name}: non-finite coordinates in rows {bad[:10].tolist()}")
     return arr
-
-
-def _check_numbers(value: Any, name: str) -> None:
-    """``ValueError`` naming ``name`` unless ``value`` holds only real numbers: an array of
-    integer or float dtype, or nested lists/tuples of ints and floats (no strings, no bools,
-    which ``numpy.asarray(..., dtype=float)`` would turn into numbers)."""
-    if isinstance(value, np.ndarray):
-        if value.dtype.kind not in "iuf":
-            raise ValueError(f"{name}: expected numbers, got an array of dtype {value.dtype}")
-        return
-    stack = [value]
-    while stack:
-        item = stack.pop()
-        if isinstance(item, list | tuple):
-            stack.extend(reversed(item))
-        elif isinstance(item, np.ndarray):
-            _check_numbers(item, name)
-        elif not is_number(item):
-            raise ValueError(f"{name}: expected numbers, got {type(item).__name__} {item!r}")
 
 
 def _first_coincident(starts: np.ndarray) -> tuple[int, int] | None:
@@ -116,8 +98,8 @@ class Mission(JsonRecord):
             value = getattr(self, name)
             if not is_number(value):
                 raise ValueError(f"{name}: expected a number, got {type(value).__name__} {value!r}")
-        _check_numbers(self.starts, "starts")
-        _check_numbers(self.target, "target")
+        check_numbers(self.starts, "starts")
+        check_numbers(self.target, "target")
         if not isinstance(self.name, str):
             raise ValueError(
                 f"name: expected a string, got {type(self.name).__name__} {self.name!r}"

@@ -18,8 +18,8 @@ from safeswarm.ocean.synthetic.kernels import _matmul_fixed_order
 
 def _dispatchers():
     for info in pkgutil.walk_packages(safeswarm.__path__, "safeswarm."):
-        if ".cli" in info.name:
-            continue
+        if info.name == "safeswarm.__main__" or info.name.startswith("safeswarm.cli"):
+            continue  # the command (running __main__ would parse pytest's arguments)
         module = importlib.import_module(info.name)
         for name, obj in vars(module).items():
             if isinstance(obj, CPUDispatcher) and obj.__module__ == info.name:
