@@ -128,6 +128,8 @@ def _reachable(source_prefix: str) -> set[tuple[str, str]]:
         # the toolkit's exceptions sit below everything
         ("safeswarm.errors", ("safeswarm", "analysis")),
         ("safeswarm.faults", ("safeswarm.experiment", "analysis", "safeswarm.filters")),
+        # the argument checker of the filter registry and the study's worlds knows neither
+        ("safeswarm._annotations", ("safeswarm.filters", "safeswarm.experiment")),
         ("safeswarm.experiment", ("analysis", *CLI)),
         # the run directory's reader (and the part reading both sides share) never the writer
         ("safeswarm.experiment.run", ("safeswarm.experiment.store",)),

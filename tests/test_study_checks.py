@@ -14,6 +14,7 @@ import pytest
 
 import safeswarm.experiment.runner as runner
 from analysis.figures import make_figures
+from safeswarm import _annotations
 from safeswarm.cli import _parser, main
 from safeswarm.cli_study import _compare_spec
 from safeswarm.config import SwarmParams
@@ -396,6 +397,40 @@ def test_valid_arguments_reach_the_constructor_as_given():
     assert build("lisic", SwarmParams(), length_scale=500).length_scale == 500.0
     # names a **kwargs takes are the factory's business
     assert check_argument_types(lambda params, **kw: None, {"x": "y"}) == {"x": "y"}
+
+
+def _options(kind: Literal["x", "y"] | None = None, level: Literal[1, 2] = 1) -> None:
+    """A factory with string options (or None) and int options."""
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "expected"),
+    [
+        ({"kind": "z"}, "argument 'kind': expected one of 'x', 'y' or None, got str 'z'"),
+        ({"kind": "X"}, "argument 'kind': expected one of 'x', 'y' or None, got str 'X'"),
+        ({"kind": 1}, "argument 'kind': expected one of 'x', 'y' or None, got int 1"),
+        ({"level": 1.0}, "argument 'level': expected one of 1, 2, got float 1.0"),
+        ({"level": True}, "argument 'level': expected one of 1, 2, got bool True"),
+    ],
+)
+def test_a_literal_accepts_only_its_choices_and_the_message_lists_them(kwargs, expected):
+    with pytest.raises(FilterArgumentError) as err:
+        check_argument_types(_options, kwargs, "world")
+    assert str(err.value) == f"world _options: {expected}"
+    assert "\n" not in str(err.value)
+    assert check_argument_types(_options, {"kind": "y", "level": 2}) == {"kind": "y", "level": 2}
+    assert check_argument_types(_options, {"kind": None})["kind"] is None
+
+
+def test_a_filter_option_names_its_choices():
+    with pytest.raises(FilterArgumentError) as err:
+        build("mpc", SwarmParams(), solver="gurobi")
+    assert str(err.value) == (
+        "filter mpc (MPCFilter): argument 'solver': expected one of 'osqp', 'casadi-osqp', "
+        "'ipopt', got str 'gurobi'"
+    )
+    # the checker itself lives below the filters: the registry re-exports it
+    assert check_argument_types is _annotations.check_argument_types
 
 
 def test_check_study_names_the_filter_of_a_bad_argument():

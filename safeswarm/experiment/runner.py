@@ -26,6 +26,7 @@ import pandas as pd
 import xarray as xr
 from tqdm import tqdm
 
+from safeswarm._annotations import check_argument_types
 from safeswarm.experiment.executors import Executor, SerialExecutor
 from safeswarm.experiment.planning import SharedPlan, SharedPlanPolicy
 from safeswarm.experiment.run import Run
@@ -49,13 +50,7 @@ from safeswarm.filters import (
     SafetyFilter,
     build,
 )
-from safeswarm.filters.registry import (
-    FilterArgumentError,
-    UnknownFilterError,
-    check_argument_types,
-    min_agents,
-    resolve,
-)
+from safeswarm.filters.registry import FilterArgumentError, UnknownFilterError, min_agents, resolve
 from safeswarm.graph import pairwise_distances
 from safeswarm.hjr.planner import HJPlanner
 from safeswarm.hjr.settings import HJSettings
