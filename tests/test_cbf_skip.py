@@ -19,8 +19,7 @@ from fleet_cases import (
 
 import safeswarm as ss
 from safeswarm.config import SwarmParams
-from safeswarm.filters import FilterStatus, Observation, barriers
-from safeswarm.filters import cbf as cbf_module
+from safeswarm.filters import FilterStatus, Observation, barriers, cbf_qp
 from safeswarm.filters.barriers import input_polygon, polygon_projection
 from safeswarm.filters.cbf import CBFQP
 from safeswarm.missions import demo_mission
@@ -146,8 +145,8 @@ def test_an_active_collision_row_is_solved_not_skipped():
 
 
 def test_only_protected_links_matter_and_the_tree_is_built_only_when_needed(monkeypatch):
-    real = cbf_module.connectivity_pairs
-    calls = count_calls(monkeypatch, cbf_module, "connectivity_pairs")
+    real = cbf_qp.connectivity_pairs
+    calls = count_calls(monkeypatch, cbf_qp, "connectivity_pairs")
     # a line 0 - 4 km - 8.4 km: the outer pair (8.4 km) is an edge, but the triangle with
     # the middle vessel keeps it out of every spanning tree
     q = np.array([[0.0, 0.0], [4000.0, 0.0], [8400.0, 0.0]])

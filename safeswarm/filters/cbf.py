@@ -19,16 +19,15 @@ only the forecast): p_ij = q_ij + dt (v^_i - v^_j), and h(q_{k+1}) >= (1 - gamma
 - or (``edges="lambda2"``) one row on the smooth algebraic connectivity,
   lambda_2 + dt grad lambda_2 . (v^ + u) >= lambda_min + (1 - gamma) (lambda_2 - lambda_min).
 
-A row that no admissible control can violate is switched off (lower bound -inf). The QP's
-sparsity is fixed (rows for all N (N-1)/2 pairs), so OSQP is set up once per fleet size and
-then only updated and warm-started. With ``prune=True`` the QP carries only the pairs whose
-rows can be on (collision rows within
+A row that no admissible control can violate is switched off (lower bound -inf). The rows
+and the QP's fixed sparse structure, set up once per pair list and then only updated and
+warm-started, are those of :mod:`~safeswarm.filters.cbf_qp`. With ``prune=True`` the QP
+carries only the pairs whose rows can be on (collision rows within
 :func:`~safeswarm.filters.barriers.collision_reach`, found with a k-d tree; link rows of the
-protected links) and the controls of their vessels
-(every other vessel's problem separates: its optimum is the projection Pi_i(u_perf,i)); the
-pair list is kept while it covers each step's rows and rebuilt (OSQP set up again, counted in
-``rebuilds``) when a step needs a pair outside it. The optimum is that of the full problem:
-the left-out rows are exactly those it switches off.
+protected links) and the controls of their vessels; the pair list is kept while it covers
+each step's rows and rebuilt (OSQP set up again, counted in ``rebuilds``) when a step needs
+a pair outside it. The optimum is that of the full problem: the left-out rows are exactly
+those it switches off.
 
 Status per vessel: ok; relaxed where a slack of a row involving it is positive; failed when
 OSQP does not report "solved" — then the fallback filter (LISIC by default, started afresh
@@ -52,10 +51,7 @@ tolerance): a step where any barrier row binds at u^ is solved as before. Connec
 are first checked on all threshold-graph edges, so that the spanning tree (a large part of
 a step's cost) is only computed when an edge whose row fails might be one of its links.
 
-Each step's data live in two places: the QP's own arrays (matrix entries, bounds, linear
-cost), built once per fleet size and updated in place, and a :class:`BarrierStep` record
-returned by the data fill and handed to the shortcut test and the solve. The constructor
-checks, counters, output step and fallback are those of
+The constructor checks, counters, output step and fallback are those of
 :class:`~safeswarm.filters.optimising.OptimisingFilter`.
 
 Dropped links and stale positions (beyond the paper): the filter is a central coordinator
@@ -66,9 +62,6 @@ is posed at the coordinator's k-step-old positions of every vessel.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from functools import cached_property
-
 import numpy as np
 import osqp
 import scipy.sparse as sp
@@ -77,67 +70,29 @@ from safeswarm.config import SwarmParams
 from safeswarm.filters.barriers import (
     EdgeChoice,
     collision_reach,
-    connectivity_pairs,
     may_be_linked,
     pair_links,
     pairs_within,
     polygon_projection,
-    smooth_fiedler,
 )
 from safeswarm.filters.base import FilterOutput, Observation, SafetyFilter, SolverInfo
+from safeswarm.filters.cbf_qp import (
+    SLACK_TOL,
+    BarrierStep,
+    fill_lambda2_row,
+    fill_pair_rows,
+    pair_bounds,
+    qp_layout,
+    relaxed_vessels,
+    row_values,
+    separable_warm_start,
+)
 from safeswarm.filters.optimising import OptimisingFilter, clip_speed
 
 __all__ = ["CBFQP", "BarrierStep"]
 
-_SLACK_TOL = 1e-5  # [m/s]: a normalised row violated by more than this counts as relaxed
 _MAX_DEMAND = 10.0  # [m/s]: cap on a normalised row's lower bound (>> sqrt(2) U_max)
 _KEEP_OLD_PAIRS = True  # pruned: a rebuilt pair list keeps the old pairs still candidates
-
-
-@dataclass(frozen=True, eq=False)
-class BarrierStep:
-    """One step's barrier data beside the QP arrays (from :meth:`CBFQP.barrier_step`).
-
-    Attributes
-    ----------
-    positions : array (N, 2)
-        The observed positions q [m].
-    conn_open : array (P,)
-        Every pair's connectivity lower bound b_k, as if the pair were a protected link
-        (-inf where the row cannot bind), capped like every bound.
-    maybe_linked : array (P,) of bool
-        The pairs that some link choice may protect (:func:`may_be_linked`; none for
-        ``edges="lambda2"``).
-    lambda2_lost : bool
-        ``edges="lambda2"`` only: the smooth graph is disconnected (lambda_2 <= 1e-9 or no
-        usable gradient), so its barrier cannot be enforced this step.
-    r_com : float
-        R_com [m].
-    edges : str
-        The filter's link choice.
-    known_links : array (P,) of bool or None
-        The protected links when the pruned filter computed them already over its pairs.
-    delivered : array (N, N) of bool or None
-        The delivered links (:attr:`Observation.links`; None: every pair): the protected
-        links are chosen among them.
-    """
-
-    positions: np.ndarray
-    conn_open: np.ndarray
-    maybe_linked: np.ndarray
-    lambda2_lost: bool
-    r_com: float
-    edges: str
-    known_links: np.ndarray | None = None
-    delivered: np.ndarray | None = None
-
-    @cached_property
-    def links(self) -> np.ndarray:
-        """Mask (P,) of the protected links, :func:`connectivity_pairs` (computed once;
-        ``known_links`` when the pruned filter computed them already over its pairs)."""
-        if self.known_links is not None:
-            return self.known_links
-        return connectivity_pairs(self.positions, self.r_com, self.edges, self.delivered)
 
 
 class CBFQP(OptimisingFilter):
@@ -273,99 +228,26 @@ class CBFQP(OptimisingFilter):
         return np.isin(self._keys, keys[links])
 
     def _pair_bounds(self, q, v_hat, u_max, iu, ju) -> dict:
-        """Per pair (iu, ju): the one-step prediction p_ij = q_ij + dt (v^_i - v^_j), its unit
-        vector, |q_ij|^2, the normalised lower bounds of the collision and connectivity rows
-        and where each row is on (b > -(U_i + U_j) / sqrt 2 and |p| > 0)."""
-        dt, gam = self.dt, self.gamma
-        qij = q[iu] - q[ju]
-        p = qij + dt * (v_hat[iu] - v_hat[ju])
-        p2 = np.einsum("kc,kc->k", p, p)
-        q2 = np.einsum("kc,kc->k", qij, qij)
-        pn = np.sqrt(p2)
-        unit = np.divide(p, pn[:, None], out=np.zeros_like(p), where=pn[:, None] > 0)
-        reach = (u_max[iu] + u_max[ju]) / np.sqrt(2.0)  # max |a . u| over admissible u
-        norm = 2.0 * dt * pn * np.sqrt(2.0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            b_coll = (self.r_coll**2 + (1 - gam) * (q2 - self.r_coll**2) - p2) / norm
-            hc = self.r_conn**2 - q2
-            b_conn = (1 - gam) * hc - self.r_conn**2 + p2 + (dt * (u_max[iu] + u_max[ju])) ** 2
-            b_conn = b_conn / norm
-        return {
-            "unit": unit,
-            "q2": q2,
-            "b_coll": b_coll,
-            "b_conn": b_conn,
-            "active_coll": (pn > 0) & (b_coll > -reach),
-            "active_conn": (pn > 0) & (b_conn > -reach),
-        }
+        """:func:`~safeswarm.filters.cbf_qp.pair_bounds` with this filter's dt, gamma, r_c
+        and R_c."""
+        return pair_bounds(q, v_hat, u_max, iu, ju, self.dt, self.gamma, self.r_coll, self.r_conn)
 
-    # ---- structure, built once per fleet size -------------------------------------------
+    # ---- structure, built once per pair list --------------------------------------------
     def _build(self, n: int) -> None:
-        iu, ju = self._pairs
-        n_pairs, m = iu.size, self.normals.shape[0]
-        n_rows_bar = 2 * n_pairs + (1 if self.edges == "lambda2" else 0)
-        # the vessels whose controls the QP carries: all, or (pruned) those of its pairs;
-        # any other vessel's problem separates, its optimum is Pi_i(u_perf,i)
-        if self.prune and self.edges != "lambda2":
-            self._vessels = np.unique(np.concatenate([iu, ju])).astype(np.int64)
-        else:
-            self._vessels = np.arange(n)
-        nv = self._vessels.size
-        iu, ju = np.searchsorted(self._vessels, iu), np.searchsorted(self._vessels, ju)
-        n_u = 2 * nv
-        n = nv
-        n_var = n_u + n_rows_bar
-        r_idx, c_idx = [], []
-        # barrier rows: pair rows touch u_i, u_j (x, y) and their own slack
-        for block in range(2):
-            r = block * n_pairs + np.arange(n_pairs)
-            for c in (2 * iu, 2 * iu + 1, 2 * ju, 2 * ju + 1, n_u + r):
-                r_idx.append(r)
-                c_idx.append(c)
-        if self.edges == "lambda2":
-            r0 = 2 * n_pairs
-            r_idx += [np.full(n_u, r0), np.array([r0])]
-            c_idx += [np.arange(n_u), np.array([n_u + r0])]
-        # input polygon rows, then slack >= 0 rows
-        vessel = np.repeat(np.arange(n), m)
-        poly_r = n_rows_bar + np.arange(n * m)
-        r_idx += [poly_r, poly_r]
-        c_idx += [2 * vessel, 2 * vessel + 1]
-        slack_r = n_rows_bar + n * m + np.arange(n_rows_bar)
-        r_idx.append(slack_r)
-        c_idx.append(n_u + np.arange(n_rows_bar))
-        r_idx, c_idx = np.concatenate(r_idx), np.concatenate(c_idx)
-        n_rows = n_rows_bar + n * m + n_rows_bar
-        # a CSC matrix whose data order we know: tag entries 1..nnz, read the permutation
-        tagged = sp.csc_matrix(
-            (np.arange(1.0, r_idx.size + 1), (r_idx, c_idx)), shape=(n_rows, n_var)
-        )
-        self._perm = tagged.data.astype(np.int64) - 1
-        self._coo_vals = np.zeros(r_idx.size)
-        self._coo_vals[n_pairs * 5 * 2 + (n_u + 1 if self.edges == "lambda2" else 0) :] = (
-            np.concatenate(
-                [
-                    np.tile(self.normals[:, 0], n),
-                    np.tile(self.normals[:, 1], n),
-                    np.ones(n_rows_bar),
-                ]
-            )
-        )
-        self._a_template = tagged
-        self._n_pairs, self._n_rows_bar = n_pairs, n_rows_bar
-        self._l = np.full(n_rows, -np.inf)
-        self._u = np.full(n_rows, np.inf)
-        self._l[n_rows_bar + n * m :] = 0.0
-        q_vec = np.concatenate([np.zeros(n_u), np.full(n_rows_bar, self.slack_weight)])
-        p_mat = sp.diags(np.concatenate([np.full(n_u, 2.0), np.zeros(n_rows_bar)])).tocsc()
-        self._q = q_vec
-        if n_var == 0:  # pruned, no pair can bind: the optimum is the projection (__call__)
+        """The QP's structure over ``self._pairs`` (:func:`~safeswarm.filters.cbf_qp.qp_layout`)
+        and OSQP set up on it."""
+        lay = qp_layout(self._pairs, n, self.normals, self.edges == "lambda2", self.prune,
+                        self.slack_weight)  # fmt: skip
+        self._vessels, self._a_template, self._perm = lay.vessels, lay.a_template, lay.perm
+        self._coo_vals, self._n_pairs, self._n_rows_bar = lay.coo_vals, lay.n_pairs, lay.n_rows_bar
+        self._l, self._u, self._q = lay.lower, lay.upper, lay.q
+        if lay.q.size == 0:  # pruned, no pair can bind: the optimum is the projection (__call__)
             self._solver = None
             return
         self._solver = osqp.OSQP()
         self._solver.setup(
-            P=p_mat,
-            q=q_vec,
+            P=lay.p,
+            q=lay.q,
             A=self._matrix(),
             l=self._l,
             u=self._u,
@@ -404,25 +286,15 @@ class CBFQP(OptimisingFilter):
         ``conn_open`` bounds.
         """
         q = self._positions(obs)
-        n = q.shape[0]
-        gam, dt = self.gamma, self.dt
-        u_max = self.params.u_max_array(n)
+        u_max = self.params.u_max_array(q.shape[0])
         v_hat = self._forecast_velocity(obs, obs.t, q)
         known_links = self._pruned_pairs(q, v_hat, u_max) if self.prune else None
         iu, ju = self._pairs
         k = self._n_pairs
         b = self._pair_bounds(q, v_hat, u_max, iu, ju)
         unit, q2, b_coll, b_conn = b["unit"], b["q2"], b["b_coll"], b["b_conn"]
-        s2 = 1.0 / np.sqrt(2.0)
         vals = self._coo_vals
-        # collision rows: +unit on u_i, -unit on u_j; connectivity rows: the opposite
-        for block, sign in ((0, 1.0), (1, -1.0)):
-            base = block * 5 * k
-            vals[base : base + k] = sign * s2 * unit[:, 0]
-            vals[base + k : base + 2 * k] = sign * s2 * unit[:, 1]
-            vals[base + 2 * k : base + 3 * k] = -sign * s2 * unit[:, 0]
-            vals[base + 3 * k : base + 4 * k] = -sign * s2 * unit[:, 1]
-            vals[base + 4 * k : base + 5 * k] = 1.0
+        fill_pair_rows(vals, unit, k)  # collision rows +unit on u_i, connectivity the opposite
         self._l[:k] = np.where(b["active_coll"], b_coll, -np.inf)
         # a connectivity row is on where its pair is a protected link (_protect_links) and
         # the row can bind; the demand cap below is elementwise, so it is applied here too
@@ -434,21 +306,9 @@ class CBFQP(OptimisingFilter):
         else:
             maybe_linked = may_be_linked(np.sqrt(q2), self.params.r_com)
         self._l[k : 2 * k] = -np.inf
-        lambda2_lost = False
-        if self.edges == "lambda2":
-            lam, grad = smooth_fiedler(q, self.params.r_com)
-            gn = np.sqrt(np.sum(grad * grad))  # not BLAS's nrm2 (its kernels differ by CPU)
-            # a disconnected smooth graph (lambda_2 = 0, a repeated eigenvalue) has no usable
-            # gradient: the barrier is already violated and cannot be enforced this step
-            lambda2_lost = bool(lam <= 1e-9 or gn <= 1e-12)
-            if lambda2_lost:
-                vals[10 * k : 10 * k + 2 * n] = 0.0
-                self._l[2 * k] = -np.inf
-            else:
-                vals[10 * k : 10 * k + 2 * n] = grad.ravel() / gn
-                rhs = -gam * (lam - self.lambda_min) / dt - np.sum(grad * v_hat)
-                self._l[2 * k] = rhs / gn
-            vals[10 * k + 2 * n] = 1.0
+        lambda2_lost = self.edges == "lambda2" and fill_lambda2_row(
+            vals, self._l, q, v_hat, k, self.params.r_com, self.gamma, self.lambda_min, self.dt
+        )
         # a row can ask for at most what no control gives (|a . u| <= sqrt(2) U_max): bounding
         # the demand keeps the QP data finite without changing which rows need slack
         np.minimum(self._l[: self._n_rows_bar], _MAX_DEMAND, out=self._l[: self._n_rows_bar])
@@ -463,18 +323,8 @@ class CBFQP(OptimisingFilter):
 
     def _row_values(self, u: np.ndarray) -> np.ndarray:
         """a_k . u for every barrier row k (n_rows_bar,), read from the QP's own matrix data."""
-        k, n = self._n_pairs, self._n
-        iu, ju = self._pairs
-        vals = self._coo_vals
-        out = np.empty(self._n_rows_bar)
-        for block in range(2):
-            c = vals[block * 5 * k : (block * 5 + 4) * k].reshape(4, k)
-            out[block * k : (block + 1) * k] = (
-                c[0] * u[iu, 0] + c[1] * u[iu, 1] + c[2] * u[ju, 0] + c[3] * u[ju, 1]
-            )
-        if self.edges == "lambda2":
-            out[2 * k] = np.sum(vals[10 * k : 10 * k + 2 * n] * u.ravel())
-        return out
+        lambda2 = self.edges == "lambda2"
+        return row_values(self._coo_vals, self._pairs, self._n_rows_bar, lambda2, u)
 
     def nominal_optimum(
         self, step: BarrierStep, u_perf: np.ndarray, u_max: np.ndarray
@@ -561,15 +411,10 @@ class CBFQP(OptimisingFilter):
             u[vs] = res.x[: 2 * nv].reshape(nv, 2)
             u = clip_speed(u, u_max)
         slack = res.x[2 * nv :]
-        relaxed = np.zeros(n, dtype=bool)
-        iu, ju = self._pairs
-        k = self._n_pairs
-        for block in range(2):
-            hot = slack[block * k : (block + 1) * k] > _SLACK_TOL
-            relaxed[iu[hot]] = True
-            relaxed[ju[hot]] = True
-        if self.edges == "lambda2" and (step.lambda2_lost or slack[2 * k] > _SLACK_TOL):
-            relaxed[:] = True
+        lambda2_relaxed = self.edges == "lambda2" and bool(
+            step.lambda2_lost or slack[2 * self._n_pairs] > SLACK_TOL
+        )
+        relaxed = relaxed_vessels(slack, self._pairs, n, lambda2_relaxed)
         info = SolverInfo(
             solver_status=res.info.status,
             skipped_steps=self.skipped_steps,
@@ -586,21 +431,14 @@ class CBFQP(OptimisingFilter):
         u_hat: np.ndarray,
         mult: np.ndarray,
     ) -> FilterOutput:
-        """Output of a step answered by :meth:`nominal_optimum`; warm-starts OSQP there.
-
-        The optimal duals (OSQP: P x + q + A^T y = 0, y < 0 on active lower bounds) are
-        y = 0 on the barrier rows (none binds), 2 mu on the polygon rows (mu the projection's
-        multipliers: 2 (u^ - u_perf) + sum_m y_m n_m = 0) and -w on the rows s >= 0
-        (w + y_k = 0 for each slack).
-        """
-        n, nb, vs = self._n, self._n_rows_bar, self._vessels
+        """Output of a step answered by :meth:`nominal_optimum`; warm-starts OSQP there
+        (:func:`~safeswarm.filters.cbf_qp.separable_warm_start`)."""
+        n = self._n
         info = self._skip_info()
-        y = np.zeros(self._l.size)
-        mult = mult[vs]
-        y[nb : nb + mult.size] = 2.0 * mult.ravel()
-        y[nb + mult.size :] = -self.slack_weight
         if self._solver is not None:
-            self._solver.warm_start(x=np.concatenate([u_hat[vs].ravel(), np.zeros(nb)]), y=y)
+            x, y = separable_warm_start(u_hat, mult, self._vessels, self._n_rows_bar,
+                                        self._l.size, self.slack_weight)  # fmt: skip
+            self._solver.warm_start(x=x, y=y)
         # as after a solve: the same rounding guard on |u| <= U_max (a no-op inside the
         # polygon), and a lost lambda_2 barrier could not be enforced this step
         return self._output(
