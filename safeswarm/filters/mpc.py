@@ -38,24 +38,17 @@ of the shifted previous plan (clipped to U_max) and, if there is none, the fallb
 wrong shape, |u_perf,i| > U_max,i) raise ``ValueError`` naming the vessel before the solver
 or the plan is touched (:func:`~safeswarm.filters.base.check_inputs`).
 
-Inactive steps (``skip_inactive=True``, the default) are answered without a solver. The
-cost pulls every u_k towards u_perf and every slack to 0, and nothing but the pair rows
-couples the steps or the vessels: without them the unique minimiser is s = 0 and
-u_k = u^ := Pi(u_perf) at every step (Pi: the projection onto each vessel's input polygon,
-or disc for IPOPT; the box |u_x|, |u_y| <= U_max contains both), with the deviations that
-the dynamics then give, e_k = sum_{j<=k} (u^ - u^_nom,j) (the nominal u^_nom is the shifted
-plan, not u_perf). If every bound pair row holds there with zero slack -- linear rows
-normal . (e_i,k - e_j,k) + offset >= 0, or the exact rows side (|q^_ij,k + dt (e_i,k -
-e_j,k)|^2 - r^2) >= 0 -- this point is feasible and optimal for a relaxation, hence the
-optimum (unique for ``later_weight`` > 0; with ``later_weight`` = 0 the later steps of the
-plan are not determined by the cost, so the shortcut is never taken). The plan u^ (every
-step) is stored as if solved and, for the fast path, the multipliers of that optimum
-(:meth:`MPCFilter._optimal_duals`) become the next dual warm start. Link rows are first
-checked on all threshold-graph edges, so that the spanning tree is only computed when an
-edge whose row fails might be one of its links. The row test is
-:meth:`MPCFilter.pair_rows_hold` (all rows at once) and :meth:`MPCFilter.pair_rows_hold_each`
-(a verdict per pair). The constructor checks, counters, output step and fallback are those
-of :class:`~safeswarm.filters.optimising.OptimisingFilter`.
+Inactive steps (``skip_inactive=True``, the default) are answered without a solver when the
+unconstrained optimum, u_k = Pi(u_perf) at every step, satisfies every bound pair row with
+zero slack: it is then the optimum (:mod:`~safeswarm.filters.mpc_rows` gives the argument;
+the row test is :meth:`MPCFilter.pair_rows_hold`, all rows at once, and
+:meth:`MPCFilter.pair_rows_hold_each`, a verdict per pair); never with ``later_weight`` = 0.
+The plan u^ (every step) is stored as if solved and, for the fast path, the multipliers of
+that optimum (:func:`~safeswarm.filters.mpc_qp.separable_duals`) become the next dual warm
+start. Link rows are first checked on all threshold-graph edges, so that the spanning tree
+is only computed when an edge whose row fails might be one of its links. The constructor
+checks, counters, output step and fallback are those of
+:class:`~safeswarm.filters.optimising.OptimisingFilter`.
 
 Dropped links and stale positions (beyond the paper): the filter is a central coordinator
 (:mod:`~safeswarm.filters.optimising`): protected links are chosen among the delivered
@@ -66,7 +59,7 @@ is posed at the coordinator's k-step-old positions of every vessel.
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Literal, NamedTuple
+from typing import Literal
 
 import numpy as np
 
@@ -85,35 +78,18 @@ from safeswarm.filters.mpc_casadi import (
     solve_linearised,
     solve_nlp,
 )
-from safeswarm.filters.mpc_qp import (
-    OSQPConic,
-    PlanDuals,
-    assemble_qp,
-    binding_rows,
-    fleet_duals,
-    warm_duals,
+from safeswarm.filters.mpc_qp import OSQPConic, separable_duals, solve_direct
+from safeswarm.filters.mpc_rows import (
+    CandidatePlan,
+    bind_slots,
+    candidate_radius,
+    near_pairs,
+    rows_hold_each,
+    slot_geometry,
 )
 from safeswarm.filters.optimising import OptimisingFilter, clip_speed, coordinator_positions
 
 __all__ = ["CandidatePlan", "MPCFilter"]
-
-
-class CandidatePlan(NamedTuple):
-    """A plan to test against the pair rows, as deviations from the nominal trajectory.
-
-    Attributes
-    ----------
-    q : array (N, 2)
-        Positions now [m].
-    q_nom : array (H, N, 2)
-        Nominal positions q^_k after each step [m].
-    e : array (H, N, 2)
-        The plan's deviations e_k = (q_k - q^_k) / dt [m/s].
-    """
-
-    q: np.ndarray
-    q_nom: np.ndarray
-    e: np.ndarray
 
 
 class MPCFilter(OptimisingFilter):
@@ -223,20 +199,15 @@ class MPCFilter(OptimisingFilter):
         max(4, N // 3)) + (N - 1) link slots (a spanning tree has N - 1 edges).
 
         ``solver="osqp"``: an :class:`~safeswarm.filters.mpc_qp.OSQPConic`, the QP assembled
-        at each solve (:mod:`~safeswarm.filters.mpc_qp`). The CasADi solvers get the
-        symbolic problem of :meth:`_build_casadi`.
+        at each solve (:mod:`~safeswarm.filters.mpc_qp`). The CasADi solvers: the formulation
+        of :mod:`~safeswarm.filters.mpc_casadi` for N vessels, IPOPT's NLP (``_nlp``) or the
+        linearised QP's data (``_qp_data``) and CasADi's OSQP plugin (``_conic``).
         """
         self._k_coll = self.collision_slots or max(4, n // 3)
         self._k_conn = n - 1
         if self.solver == "osqp":
             self._conic = OSQPConic(self.eps)
-        else:
-            self._build_casadi(n)
-
-    def _build_casadi(self, n: int) -> None:
-        """The CasADi formulation of :mod:`~safeswarm.filters.mpc_casadi` for N vessels:
-        IPOPT's NLP (``_nlp``) or the linearised QP's data (``_qp_data``) and CasADi's OSQP
-        plugin (``_conic``)."""
+            return
         problem = casadi_formulation(
             n, self.horizon, self.dt, self._k_coll, self._k_conn, self.r_coll, self.r_conn,
             self.later_weight, self.slack_weight, self.normals, self.apothem, self.eps,
@@ -278,22 +249,12 @@ class MPCFilter(OptimisingFilter):
         return u_nom, q_nom
 
     def _candidate_pairs(self, q: np.ndarray, u_max: np.ndarray) -> None:
-        """Pruned: set ``self._pairs`` to the pairs that can matter this step.
-
-        Along the rollout the nominal displacement q^_i,k - q_i = dt sum_{m<k} (v^_m + u^_m)
-        is at most k dt (v_max + U_max) long (v_max: the largest forecast current evaluated
-        along the rollout, exactly the currents used; |u^| <= U_max), so a pair's nominal
-        distance stays above d - 2 H dt (v_max + U_max). A collision pair is near when its
-        closest nominal distance is below r_c + 2 H dt U_max (:meth:`_near_pairs`), so only
-        pairs with d < r_c + 2 H dt (v_max + 2 U_max) can be near; links are threshold-graph
-        edges, d < R_com. The pairs within the larger of both radii (with a relative 1e-6
-        and 1 m against rounding; a k-d tree, in the row-major order of all_pairs, so that
-        sorting them breaks ties alike) hold every pair the full formulation would use.
-        """
-        hdt = self.horizon * self.dt
-        u = float(u_max.max())
-        r_near = (self.r_coll + 2.0 * hdt * (self._v_max_nominal + 2.0 * u)) * (1 + 1e-6) + 1.0
-        self._pairs = pairs_within(q, max(r_near, self.params.r_com * (1.0 + 1e-6)))
+        """Pruned: set ``self._pairs`` to the pairs that can matter this step, those within
+        :func:`~safeswarm.filters.mpc_rows.candidate_radius` (a k-d tree, in the row-major
+        order of all_pairs, so that sorting them breaks ties alike)."""
+        radius = candidate_radius(self.horizon, self.dt, self.r_coll, self.params.r_com,
+                                  self._v_max_nominal, float(u_max.max()))  # fmt: skip
+        self._pairs = pairs_within(q, radius)
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
         u_perf = self._checked_inputs(obs, u_perf)
@@ -319,48 +280,20 @@ class MPCFilter(OptimisingFilter):
         return self._solve_casadi(obs, q, q_nom, u_perf, u_nom, u_max, slots, active, dropped)
 
     def _solve_direct(self, obs, q, q_nom, u_perf, u_nom, u_max, slots, active, dropped):
-        """The fast path: OSQP on the QP of :mod:`~safeswarm.filters.mpc_qp`.
-
-        The kept rows are those of the bound slots that some feasible plan could violate
-        (:func:`~safeswarm.filters.mpc_qp.binding_rows`); the vessels they touch are the
-        QP's, the others get their own optimum u_k = Pi(u_perf) and its multipliers
-        (:meth:`_optimal_duals`). Warm start: the nominal (shifted) plan with e = 0, s = 0,
-        and the multipliers of the last optimum
-        (:func:`~safeswarm.filters.mpc_qp.warm_duals`).
-        """
-        n, h = self._n, self.horizon
+        """The fast path: OSQP on the QP of :mod:`~safeswarm.filters.mpc_qp` over the slots'
+        rows that some feasible plan could violate and their vessels, the others at their own
+        optimum u_k = Pi(u_perf) (:func:`~safeswarm.filters.mpc_qp.solve_direct`)."""
         _, normal, offset = self._geometry(q, q_nom, slots, active, self._k_coll)
-        used = np.flatnonzero(active)
-        pairs = slots[used]
-        keep = binding_rows(
-            normal[:, used], offset[:, used], u_max[pairs[:, 0]] + u_max[pairs[:, 1]]
-        )
-        with_rows = keep.any(axis=0)
-        used, pairs, keep = used[with_rows], pairs[with_rows], keep[:, with_rows]
         u_hat, mult = self._input_projection(u_perf, u_max)
-        plan = np.broadcast_to(u_hat, (h, n, 2)).copy()
-        duals = self._optimal_duals(mult)
-        slack = np.zeros(slots.shape[0])
-        status, iterations = "solved", 0
-        vessels = np.unique(pairs)
-        if vessels.size:  # else no row couples anything: the separable optimum
-            qp = assemble_qp(
-                vessels, pairs, normal[:, used], offset[:, used], keep, u_perf, u_nom, u_max,
-                self._step_weights(), self.slack_weight, self.normals, self.apothem,
-            )  # fmt: skip
-            keys = self._slot_keys(used, pairs)
-            n_u = 2 * h * vessels.size
-            x0 = np.concatenate([u_nom[:, vessels].ravel(), np.zeros(n_u + used.size)])
-            y0 = warm_duals(self._duals, qp, keys, self.slack_weight)
-            sol = self._conic(qp=qp, x0=x0, y0=y0)
-            stats = self._conic.stats()
-            if not stats.get("success", False):
-                return self._fail(obs, u_perf, str(stats.get("return_status", "failed")))
-            z = sol["x"]
-            plan[:, vessels] = z[:n_u].reshape(h, vessels.size, 2)
-            slack[used] = z[2 * n_u :]
-            duals = fleet_duals(qp, keys, sol["y"], duals)
-            status, iterations = str(stats["return_status"]), int(stats["iter_count"])
+        plan = np.broadcast_to(u_hat, (self.horizon, self._n, 2)).copy()
+        slack, duals, stats = solve_direct(
+            self._conic, slots, active, normal, offset, self._k_coll, plan, mult, self._duals,
+            u_perf, u_nom, u_max, self._step_weights(), self.slack_weight, self.normals,
+            self.apothem,
+        )  # fmt: skip
+        if not stats.get("success", False):
+            return self._fail(obs, u_perf, str(stats.get("return_status", "failed")))
+        status, iterations = str(stats["return_status"]), int(stats["iter_count"])
         plan = clip_speed(plan, u_max)
         self._plan, self._duals = plan, duals
         return self._solved_output(plan, slack, u_perf, u_max, slots, active, dropped,
@@ -385,8 +318,13 @@ class MPCFilter(OptimisingFilter):
 
     def _casadi_parameters(self, q, q_nom, u_perf, u_nom, u_max, slots, active) -> np.ndarray:
         """The CasADi formulation's parameter vector
-        (:func:`~safeswarm.filters.mpc_casadi.formulation_parameters`)."""
-        geometry = self._pair_geometry(q, q_nom, slots, active)
+        (:func:`~safeswarm.filters.mpc_casadi.formulation_parameters`), with the slot rows'
+        geometry flattened as the CasADi function expects it: the nominal relative positions
+        n_k (exact solver), or the linear rows' normals and offsets
+        (:func:`~safeswarm.filters.mpc_rows.slot_geometry`)."""
+        rel, normal, offset = self._geometry(q, q_nom, slots, active, self._k_coll)
+        exact = self.solver == "ipopt"
+        geometry = rel.ravel() if exact else np.concatenate([normal.ravel(), offset.ravel()])
         return formulation_parameters(u_perf, u_nom, slots, active, geometry, u_max)
 
     def _solved_output(self, plan, slack, u_perf, u_max, slots, active, dropped, status,
@@ -409,11 +347,6 @@ class MPCFilter(OptimisingFilter):
     def _step_weights(self) -> np.ndarray:
         """w_k of |u_k - u_perf|^2: 1 for the first step, ``later_weight`` after."""
         return np.r_[1.0, np.full(self.horizon - 1, self.later_weight)]
-
-    def _slot_keys(self, used: np.ndarray, pairs: np.ndarray) -> np.ndarray:
-        """Keys 2 (i N + j) + (1 for a link slot) of the slots ``used`` with pairs ``pairs``:
-        a pair can hold a collision and a link slot at once."""
-        return 2 * (pairs[:, 0].astype(np.int64) * self._n + pairs[:, 1]) + (used >= self._k_coll)
 
     def _shortcut(self, q, q_nom, u_perf, u_nom, u_max, near, dropped):
         """The skipped step's output if the unconstrained optimum is feasible, else None;
@@ -461,59 +394,12 @@ class MPCFilter(OptimisingFilter):
     def pair_rows_hold_each(
         self, plan: CandidatePlan, near: np.ndarray, links: np.ndarray
     ) -> np.ndarray:
-        """Per pair (``near`` then ``links``): whether its rows hold at s = 0 at every step.
-
-        Parameters
-        ----------
-        plan : CandidatePlan
-            Positions now, the nominal positions and the plan's deviations e_k.
-        near, links : int arrays
-            Indices into the filter's pair list ``_pairs``
-            (:func:`~safeswarm.filters.barriers.all_pairs`; with ``prune=True`` the step's
-            candidate pairs) of the collision pairs and of the
-            links whose rows are checked (the slots' pairs, or a superset).
-
-        Returns
-        -------
-        array (len(near) + len(links),) of bool
-            True for pair p = (i, j) when, at every step k, the row of the problem as posed
-            holds with zero slack: normal_pk . (e_i,k - e_j,k) + offset_pk >= 0 (linear
-            rows, :meth:`_pair_geometry`), or side_p (|n_pk + dt (e_i,k - e_j,k)|^2 - r_p^2)
-            >= 0 (exact rows; side +1 and r_c for collisions, -1 and R_c for links).
-        """
-        q, q_nom, e = plan
-        iu, ju = self._pairs
-        pairs = np.concatenate([near, links])
-        if pairs.size == 0:
-            return np.ones(0, dtype=bool)
-        slots = np.column_stack([iu[pairs], ju[pairs]])
-        active = np.ones(pairs.size, dtype=bool)
-        rel, normal, offset = self._geometry(q, q_nom, slots, active, near.size)
-        de = e[:, slots[:, 0]] - e[:, slots[:, 1]]  # (H, K, 2)
-        if self.solver == "ipopt":
-            coll = np.arange(pairs.size) < near.size
-            side = np.where(coll, 1.0, -1.0)
-            radius2 = np.where(coll, self.r_coll**2, self.r_conn**2)
-            nxt = rel + self.dt * de
-            value = side * (nxt[..., 0] ** 2 + nxt[..., 1] ** 2 - radius2)
-        else:
-            value = np.einsum("hkc,hkc->hk", normal, de) + offset
-        return np.all(value >= 0.0, axis=0)
-
-    def _optimal_duals(self, mult: np.ndarray) -> PlanDuals:
-        """The QP's multipliers (:class:`~safeswarm.filters.mpc_qp.PlanDuals`, OSQP's
-        convention) at the separable optimum u_k = u^ = Pi(u_perf), s = 0, no pair row binding.
-
-        Stationarity P z + q + A^T y = 0: the e-columns give equal dynamics multipliers at
-        every step and the last one is 0, so all are 0; each slack has w_s + y_s = 0 (no pair
-        row is stored: their multipliers are 0); each u_k,i has 2 w_k (u^_i - u_perf,i) +
-        sum_m nu_kmi n_m = 0, so the polygon rows carry nu_kmi = 2 w_k mu_im (w_0 = 1,
-        w_k = ``later_weight``, mu the projection's multipliers).
-        """
-        n, h = self._n, self.horizon
-        nu = 2.0 * self._step_weights()[:, None, None] * mult.T[None]  # (H, M, N)
-        empty = np.zeros(0, dtype=np.int64)
-        return PlanDuals(np.zeros((h, n, 2)), nu, empty, np.zeros((h, 0)), np.zeros(0))
+        """Per pair (``near`` then ``links``, indices into the filter's pair list ``_pairs``):
+        whether its rows of the problem as posed hold at s = 0 at every step
+        (:func:`~safeswarm.filters.mpc_rows.rows_hold_each`: the linear rows, or the exact
+        rows for IPOPT)."""
+        return rows_hold_each(plan, self._pairs, near, links, self.r_coll, self.r_conn, self.dt,
+                              self.solver == "ipopt")  # fmt: skip
 
     def _skipped(self, u_perf, u_max, u_hat, mult, dropped: int) -> FilterOutput:
         """Output of a step answered by :meth:`pair_rows_hold`; stores plan and duals."""
@@ -522,69 +408,22 @@ class MPCFilter(OptimisingFilter):
         plan = clip_speed(np.broadcast_to(u_hat, (self.horizon, n, 2)), u_max)
         self._plan = plan
         if self.solver == "osqp":
-            self._duals = self._optimal_duals(mult)
+            self._duals = separable_duals(self._step_weights(), mult)
         info = replace(info, collision_pairs_dropped=dropped, plan=plan)
         return self._output(plan[0].copy(), u_perf, u_max, np.zeros(n, dtype=bool), info)
 
-    def _pair_geometry(self, q, q_nom, slots, active) -> np.ndarray:
-        """The slot rows' parameters, flattened as the CasADi function expects them.
-
-        Exact solver: the nominal relative positions n_k = q^_i,k - q^_j,k. Linear rows
-        ``normal . (e_i - e_j) + offset + s >= 0`` (e in m/s, q = q^ + dt e):
-        - collision: the halfspace r . d >= r_c with d the unit nominal direction n_k / |n_k|,
-          or the current direction q_ij / |q_ij| where the nominal pair has crossed
-          (n_k . q_ij <= 0); the halfspace lies inside |r| >= r_c, so the row is
-          conservative and never pulls a pair through itself: normal d, offset
-          (n_k . d - r_c) / dt;
-        - link: |r|^2 <= R_c^2 linearised at n_k: normal -n_k/|n_k|, offset
-          (R_c^2 - |n_k|^2) / (2 dt |n_k|).
-        Unused slots get any finite values (their bounds are open).
-        """
-        rel, normal, offset = self._geometry(q, q_nom, slots, active, self._k_coll)
-        if self.solver == "ipopt":
-            return rel.ravel()
-        return np.concatenate([normal.ravel(), offset.ravel()])
-
     def _geometry(self, q, q_nom, slots, active, n_coll: int):
-        """Per-slot arrays of :meth:`_pair_geometry`: rel (H, K, 2) and, for the linear rows,
-        normal (H, K, 2) and offset (H, K) (None, None for IPOPT); slots[:n_coll] are
-        collision rows, the rest links. Every entry depends on its own slot only."""
-        rel = q_nom[:, slots[:, 0]] - q_nom[:, slots[:, 1]]  # (H, K, 2)
-        rel[:, ~active] = (1.0, 0.0)
-        if self.solver == "ipopt":
-            return rel, None, None
-        now = q[slots[:, 0]] - q[slots[:, 1]]
-        now_unit = now / np.maximum(np.hypot(now[:, 0], now[:, 1]), 1e-9)[:, None]
-        dist = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), 1e-9)
-        unit = rel / dist[..., None]
-        crossed = np.einsum("hkc,kc->hk", rel, now) <= 0
-        c = n_coll
-        d_coll = np.where(crossed[:, :c, None], now_unit[None, :c], unit[:, :c])
-        normal = np.concatenate([d_coll, -unit[:, c:]], axis=1)
-        offset = np.concatenate(
-            [
-                (np.einsum("hkc,hkc->hk", rel[:, :c], d_coll) - self.r_coll) / self.dt,
-                (self.r_conn**2 - dist[:, c:] ** 2) / (2 * self.dt * dist[:, c:]),
-            ],
-            axis=1,
-        )
-        return rel, normal, offset
+        """:func:`~safeswarm.filters.mpc_rows.slot_geometry` with this filter's radii, dt and
+        solver: rel (H, K, 2), normal (H, K, 2), offset (H, K) (None, None for IPOPT)."""
+        return slot_geometry(q, q_nom, slots, active, n_coll, self.r_coll, self.r_conn, self.dt,
+                             self.solver == "ipopt")  # fmt: skip
 
     def _near_pairs(self, q_nom, u_max) -> tuple[np.ndarray, int]:
-        """The collision pairs (indices into all_pairs) and how many near pairs were left out.
-
-        Collision slots take the pairs that could come closer than r_c within the horizon
-        (nominal distance < r_c + H dt 2 U_max), closest first; if there are more than
-        ``collision_slots``, the farthest are left out (and counted).
-        """
-        iu, ju = self._pairs
-        rel = q_nom[:, iu] - q_nom[:, ju]
-        closest = np.hypot(rel[..., 0], rel[..., 1]).min(axis=0)  # (P,)
+        """The collision pairs (indices into ``_pairs``) and how many near pairs were left
+        out (:func:`~safeswarm.filters.mpc_rows.near_pairs`): nominal distance below
+        r_c + H dt 2 U_max, at most ``collision_slots``, closest first."""
         reach = self.horizon * self.dt * 2.0 * float(u_max.max())
-        near = np.flatnonzero(closest < self.r_coll + reach)
-        near = near[np.argsort(closest[near], kind="stable")]
-        dropped = max(near.size - self._k_coll, 0)
-        return near[: self._k_coll], int(dropped)
+        return near_pairs(q_nom, self._pairs, self.r_coll + reach, self._k_coll)
 
     def _protected_links(self, q) -> np.ndarray:
         """The protected links (indices into all_pairs): a spanning tree, N - 1 at most."""
@@ -597,18 +436,9 @@ class MPCFilter(OptimisingFilter):
         return links[: self._k_conn]
 
     def _bind_slots(self, near, links) -> tuple[np.ndarray, np.ndarray]:
-        """Bind pairs to slots: (K, 2) vessel indices and (K,) in-use mask for the collision
-        pairs ``near`` and the links ``links`` (indices into all_pairs)."""
-        iu, ju = self._pairs
-        slots = np.zeros((self._k_coll + self._k_conn, 2), dtype=np.int64)
-        slots[:, 1] = 1  # unused slots point at a valid pair
-        active = np.zeros(slots.shape[0], dtype=bool)
-        slots[: near.size] = np.column_stack([iu[near], ju[near]])
-        active[: near.size] = True
-        c = self._k_coll
-        slots[c : c + links.size] = np.column_stack([iu[links], ju[links]])
-        active[c : c + links.size] = True
-        return slots, active
+        """Slots (K, 2) and in-use mask (K,) of :func:`~safeswarm.filters.mpc_rows.bind_slots`
+        for the collision pairs ``near`` and the links ``links`` (indices into ``_pairs``)."""
+        return bind_slots(self._pairs, near, links, self._k_coll, self._k_conn)
 
     def _fallback_control(self, obs: Observation, u_perf: np.ndarray) -> tuple[np.ndarray, str]:
         """The first step of the shifted previous plan (clipped to U_max), which becomes the

@@ -74,7 +74,7 @@ def casadi_formulation(
     Pair rows: exact, side (|n_k + dt (e_i,k - e_j,k)|^2 - r^2) / (2 dt |n_k|) + s >= 0 (side
     +1 and r = ``r_coll`` for collision slots, -1 and ``r_conn`` for links, n_k the nominal
     relative position); linearised, normal . (e_i,k - e_j,k) + offset + s >= 0 with the
-    normals and offsets of :meth:`~safeswarm.filters.mpc.MPCFilter._pair_geometry`.
+    normals and offsets of :func:`~safeswarm.filters.mpc_rows.slot_geometry`.
     ``normals`` (M, 2) and ``apothem`` describe the input polygon; ``eps`` is OSQP's
     tolerance.
     """
@@ -162,7 +162,7 @@ def formulation_parameters(
 
     ``slots`` (K, 2) are the slots' pairs and ``active`` (K,) the slots in use (the others
     get a zero selection row); ``geometry`` is the flattened slot geometry of
-    :meth:`~safeswarm.filters.mpc.MPCFilter._pair_geometry`.
+    :func:`~safeswarm.filters.mpc_rows.slot_geometry`.
     """
     n_slots, n = slots.shape[0], u_perf.shape[0]
     sel = np.zeros((n_slots, n))

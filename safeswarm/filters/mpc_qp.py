@@ -12,7 +12,7 @@ z = (u, e, s) (u_k,a and e_k,a for a in V step-major, (k |V| + a) 2 + c, then s_
          s_p >= 0,
 
 with w_0 = 1, w_k = ``later_weight`` (k >= 1), u^ the nominal controls and the normals and
-offsets of :meth:`~safeswarm.filters.mpc.MPCFilter._pair_geometry`. It is the QP of the
+offsets of :func:`~safeswarm.filters.mpc_rows.slot_geometry`. It is the QP of the
 CasADi formulation (:meth:`~safeswarm.filters.mpc.MPCFilter._build`, the rows in the same
 order) less what cannot change its optimum:
 
@@ -52,6 +52,9 @@ __all__ = [
     "assemble_qp",
     "binding_rows",
     "fleet_duals",
+    "separable_duals",
+    "slot_keys",
+    "solve_direct",
     "warm_duals",
 ]
 
@@ -95,7 +98,7 @@ class PlanDuals(NamedTuple):
 
     P z + q + A^T y = 0, y > 0 on an active upper bound and < 0 on an active lower one;
     vessels outside the QP carry the multipliers of their own optimum (see
-    :meth:`~safeswarm.filters.mpc.MPCFilter._optimal_duals`).
+    :func:`separable_duals`).
 
     Attributes
     ----------
@@ -266,6 +269,91 @@ def fleet_duals(qp: LinearQP, keys: np.ndarray, y: np.ndarray, outside: PlanDual
     order = np.argsort(keys)
     slacks = y[first_in + h * m * nv :]
     return PlanDuals(dynamics, inputs, keys[order], rows[:, order], slacks[order])
+
+
+def separable_duals(weights: np.ndarray, mult: np.ndarray) -> PlanDuals:
+    """The QP's multipliers (OSQP's convention) at the separable optimum u_k = u^ = Pi(u_perf),
+    s = 0, no pair row binding, for the step weights w_k (H,) and the projection's
+    multipliers ``mult`` (N, M) (:func:`~safeswarm.filters.barriers.polygon_projection`).
+
+    Stationarity P z + q + A^T y = 0: the e-columns give equal dynamics multipliers at
+    every step and the last one is 0, so all are 0; each slack has w_s + y_s = 0 (no pair
+    row is stored: their multipliers are 0); each u_k,i has 2 w_k (u^_i - u_perf,i) +
+    sum_m nu_kmi n_m = 0, so the polygon rows carry nu_kmi = 2 w_k mu_im (w_0 = 1,
+    w_k = ``later_weight``, mu the projection's multipliers).
+    """
+    n, h = mult.shape[0], weights.size
+    nu = 2.0 * weights[:, None, None] * mult.T[None]  # (H, M, N)
+    empty = np.zeros(0, dtype=np.int64)
+    return PlanDuals(np.zeros((h, n, 2)), nu, empty, np.zeros((h, 0)), np.zeros(0))
+
+
+def slot_keys(used: np.ndarray, pairs: np.ndarray, n: int, k_coll: int) -> np.ndarray:
+    """Keys 2 (i N + j) + (1 for a link slot) of the slots ``used`` with pairs ``pairs``:
+    a pair can hold a collision and a link slot at once (slots from ``k_coll`` on are
+    links)."""
+    return 2 * (pairs[:, 0].astype(np.int64) * n + pairs[:, 1]) + (used >= k_coll)
+
+
+def solve_direct(
+    conic: OSQPConic,
+    slots: np.ndarray,
+    active: np.ndarray,
+    normal: np.ndarray,
+    offset: np.ndarray,
+    k_coll: int,
+    plan: np.ndarray,
+    mult: np.ndarray,
+    last: PlanDuals | None,
+    u_perf: np.ndarray,
+    u_nom: np.ndarray,
+    u_max: np.ndarray,
+    weights: np.ndarray,
+    slack_weight: float,
+    normals: np.ndarray,
+    apothem: float,
+) -> tuple[np.ndarray, PlanDuals, dict]:
+    """Solve the QP of the module notes for the bound slots, in place of the separable optimum.
+
+    The kept rows are those of the slots in use (``active``) that some feasible plan could
+    violate (:func:`binding_rows`); the vessels they touch are the QP's, the others keep
+    their own optimum u_k = Pi(u_perf), given in ``plan`` (H, N, 2), and its multipliers
+    (:func:`separable_duals` of the projection's ``mult``). Warm start: the nominal plan
+    ``u_nom`` with e = 0, s = 0, and the multipliers ``last`` of the last optimum
+    (:func:`warm_duals`).
+
+    Returns
+    -------
+    (slack, duals, stats)
+        The slots' slacks (K,) (0 without rows), the fleet's multipliers and the solver's
+        stats (``success``, ``return_status``, ``iter_count``; "solved" in 0 iterations when
+        no row is kept). ``plan`` holds the QP's controls of its vessels after a success.
+    """
+    h = weights.size
+    duals = separable_duals(weights, mult)
+    used = np.flatnonzero(active)
+    pairs = slots[used]
+    keep = binding_rows(normal[:, used], offset[:, used], u_max[pairs[:, 0]] + u_max[pairs[:, 1]])
+    with_rows = keep.any(axis=0)
+    used, pairs, keep = used[with_rows], pairs[with_rows], keep[:, with_rows]
+    slack = np.zeros(slots.shape[0])
+    vessels = np.unique(pairs)
+    if not vessels.size:  # no row couples anything: the separable optimum
+        return slack, duals, {"success": True, "return_status": "solved", "iter_count": 0}
+    qp = assemble_qp(vessels, pairs, normal[:, used], offset[:, used], keep, u_perf, u_nom,
+                     u_max, weights, slack_weight, normals, apothem)  # fmt: skip
+    keys = slot_keys(used, pairs, plan.shape[1], k_coll)
+    n_u = 2 * h * vessels.size
+    x0 = np.concatenate([u_nom[:, vessels].ravel(), np.zeros(n_u + used.size)])
+    y0 = warm_duals(last, qp, keys, slack_weight)
+    sol = conic(qp=qp, x0=x0, y0=y0)
+    stats = conic.stats()
+    if not stats.get("success", False):
+        return slack, duals, stats
+    z = sol["x"]
+    plan[:, vessels] = z[:n_u].reshape(h, vessels.size, 2)
+    slack[used] = z[2 * n_u :]
+    return slack, fleet_duals(qp, keys, sol["y"], duals), stats
 
 
 class OSQPConic:
