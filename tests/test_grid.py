@@ -219,7 +219,7 @@ def test_advect_equals_the_rk4_loop_on_velocity():
 def test_compiled_regrid_equals_the_numpy_formula():
     """_regrid = bilinear interpolation (numpy, vectorised) then the Jacobian map (einsum),
     bit for bit, on random data, cells and Jacobians."""
-    from safeswarm.ocean.grid import _bilinear, _regrid
+    from safeswarm.ocean.gridded import _bilinear, _regrid
 
     rng = np.random.default_rng(11)
     nt, nlat, nlon, ny, nx = 5, 9, 12, 7, 6

@@ -9,7 +9,7 @@ import pytest
 from scipy import ndimage
 
 from safeswarm.hjr import Disk, Grid, HJSettings, solve
-from safeswarm.hjr.kernels import GHOST, fill_ghosts
+from safeswarm.hjr._stage import GHOST, fill_ghosts
 from safeswarm.hjr.schemes import SCHEMES
 from safeswarm.hjr.time_integration import advance
 from safeswarm.ocean import DoubleGyre, UniformFlow

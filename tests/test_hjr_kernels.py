@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from safeswarm.hjr.kernels import GHOST, fill_ghosts, finish_stage, store_sample
+from safeswarm.hjr._stage import GHOST, fill_ghosts, finish_stage, store_sample
 from safeswarm.hjr.schemes import (
     ENO2,
     UPWIND1,

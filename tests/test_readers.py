@@ -18,7 +18,7 @@ import pytest
 import xarray as xr
 
 from safeswarm.geo import LocalFrame
-from safeswarm.ocean.grid import GridField, to_posix_seconds
+from safeswarm.ocean.gridded import GridField, to_posix_seconds
 from safeswarm.ocean.readers import OceanDataError, open_copernicus, open_hycom
 
 T0 = np.datetime64("2022-04-01T00:00", "ns")

@@ -13,7 +13,7 @@ from numba.core.registry import CPUDispatcher
 
 import safeswarm
 from safeswarm.geo import times_matrix_t
-from safeswarm.ocean.synthetic.kernels import _matmul_fixed_order
+from safeswarm.ocean.synthetic._streams import _matmul_fixed_order
 
 
 def _dispatchers():

@@ -26,20 +26,18 @@ from safeswarm.ocean.synthetic import (
     to_copernicus_netcdf,
     to_hycom_netcdf,
 )
-from safeswarm.ocean.synthetic.features import (
-    EddyParams,
-    LoopCurrentParams,
-    SmallScaleParams,
-)
-from safeswarm.ocean.synthetic.kernels import (
+from safeswarm.ocean.synthetic._paths import _polyline_distance, _segment, path_distance
+from safeswarm.ocean.synthetic._streams import (
     LAT_REF,
-    _polyline_distance,
-    _segment,
     fourier_modes,
     gaussian_eddies,
     inertial_events,
     loop_current,
-    path_distance,
+)
+from safeswarm.ocean.synthetic.features import (
+    EddyParams,
+    LoopCurrentParams,
+    SmallScaleParams,
 )
 
 R = EARTH_RADIUS

@@ -65,7 +65,7 @@ from safeswarm.geo import LocalFrame, deg_to_m
 from safeswarm.hjr.settings import HJSettings
 from safeswarm.missions import Mission
 from safeswarm.ocean.base import CurrentField
-from safeswarm.ocean.grid import GridField
+from safeswarm.ocean.gridded import GridField
 from safeswarm.ocean.land import DEFAULT_MARGIN, cached_raster, distance_to_land, is_land
 from safeswarm.ocean.readers import open_hycom
 from safeswarm.ocean.synthetic import GOM_EXTENT, SyntheticGulf, in_gulf_basin, stored_hycom

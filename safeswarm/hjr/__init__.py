@@ -8,9 +8,9 @@ replans on new forecasts.
 
 from safeswarm.hjr.grid import Grid
 from safeswarm.hjr.planner import HJPlanner, SolveRecord
-from safeswarm.hjr.sets import Disk
 from safeswarm.hjr.settings import HJSettings
 from safeswarm.hjr.solver import compile_kernels, solve
+from safeswarm.hjr.target import Disk
 from safeswarm.hjr.tube import ValueTube
 
 __all__ = [

@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from safeswarm.hjr.grid import Grid
-from safeswarm.hjr.sets import Disk
 from safeswarm.hjr.settings import HJSettings, check_positive
 from safeswarm.hjr.solver import solve
+from safeswarm.hjr.target import Disk
 from safeswarm.hjr.tube import ValueTube
 from safeswarm.missions import Mission, as_positions
 from safeswarm.ocean.base import CurrentField

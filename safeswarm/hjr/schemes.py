@@ -24,7 +24,7 @@ The numerical Hamiltonian of H(x, p, t) = p . v(x, t) - u_max |p| is the Lax–F
 with alpha = (|v_x| + u_max, |v_y| + u_max) >= max |dH/dp| (per axis), for the backward
 equation dV/dtau = H (tau = T - t; the dissipation sign makes the scheme monotone). All
 functions are numba ``njit`` device functions, inlined into the per-cell update of
-:mod:`safeswarm.hjr.kernels` and the grid sweep of :func:`safeswarm.hjr.time_integration.advance`.
+:mod:`safeswarm.hjr._stage` and the grid sweep of :func:`safeswarm.hjr.time_integration.advance`.
 """
 
 from __future__ import annotations

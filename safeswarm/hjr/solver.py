@@ -25,18 +25,18 @@ import dataclasses
 import math
 import threading
 import time
-import warnings
 from typing import Any
 
 import numba
 import numpy as np
 import xarray as xr
 
+from safeswarm.hjr._solve_args import check_coverage, solve_settings
+from safeswarm.hjr._stage import GHOST, finish_stage, store_sample
 from safeswarm.hjr.grid import Grid
-from safeswarm.hjr.kernels import GHOST, finish_stage, store_sample
 from safeswarm.hjr.schemes import SCHEMES
-from safeswarm.hjr.sets import Disk
 from safeswarm.hjr.settings import HJSettings, check_positive
+from safeswarm.hjr.target import Disk
 from safeswarm.hjr.time_integration import advance, substeps
 from safeswarm.hjr.tube import TIME_ATTRS, ValueTube
 from safeswarm.ocean.analytic import UniformFlow
@@ -57,25 +57,6 @@ _LAND_ATTRS = {
     "flag_values": np.array([0, 1], np.int8),
     "flag_meanings": "water land",
 }
-
-
-def _check_coverage(field: CurrentField, grid: Grid, t0: float, t_end: float) -> None:
-    dom = field.domain
-    if t0 < dom.t[0] or t_end > dom.t[1]:
-        raise ValueError(
-            f"field does not cover the time window [{t0:.6g}, {t_end:.6g}] s "
-            f"(field time range [{dom.t[0]:.6g}, {dom.t[1]:.6g}] s)"
-        )
-    if (
-        grid.x[0] < dom.x[0]
-        or grid.x[-1] > dom.x[1]
-        or grid.y[0] < dom.y[0]
-        or grid.y[-1] > dom.y[1]
-    ):
-        raise ValueError(
-            f"field does not cover the grid: cell centres x [{grid.x[0]:.6g}, {grid.x[-1]:.6g}], "
-            f"y [{grid.y[0]:.6g}, {grid.y[-1]:.6g}] m; field domain x {dom.x}, y {dom.y} m"
-        )
 
 
 class _Samples:
@@ -258,32 +239,6 @@ def _pins(
     return sd, pins
 
 
-#: The settings :func:`solve` took one by one before it took an :class:`HJSettings`.
-_SETTING_KEYWORDS = tuple(f.name for f in dataclasses.fields(HJSettings) if f.name != "dx")
-
-
-def _settings(settings: HJSettings | str | None, deprecated: dict[str, Any]) -> HJSettings:
-    """The settings of a :func:`solve` call; the old keywords (``scheme=``, ``cfl=`` ...,
-    or the scheme as the 7th positional argument) still work, with a DeprecationWarning."""
-    if isinstance(settings, str):  # solve(..., u_max, "eno2"): the old positional scheme
-        deprecated = {"scheme": settings, **deprecated}
-        settings = None
-    unknown = sorted(set(deprecated) - set(_SETTING_KEYWORDS))
-    if unknown:
-        raise TypeError(f"solve() got unexpected keyword arguments {unknown}")
-    if not deprecated:
-        return HJSettings() if settings is None else settings
-    if settings is not None:
-        raise TypeError(f"solve(): pass settings=HJSettings(...) or {sorted(deprecated)}, not both")
-    warnings.warn(
-        f"solve(..., {', '.join(f'{k}=...' for k in deprecated)}) is deprecated and will be "
-        "removed in the next release: pass settings=HJSettings(...)",
-        DeprecationWarning,
-        stacklevel=3,
-    )
-    return HJSettings(**deprecated)
-
-
 def solve(
     field: CurrentField,
     grid: Grid,
@@ -342,7 +297,7 @@ def solve(
         time); the message names the time, the number of cells and the CFL state.
     """
     start = time.perf_counter()
-    settings = dataclasses.replace(_settings(settings, deprecated), dx=grid.dx)
+    settings = dataclasses.replace(solve_settings(settings, deprecated), dx=grid.dx)
     scheme_id = SCHEMES[settings.scheme][0]
     rk_order, sample_interval, cfl = settings.rk_order, settings.sample_interval, settings.cfl
     horizon = check_positive(horizon, "horizon")
@@ -363,7 +318,7 @@ def solve(
             f"target: centre ({cx:.6g}, {cy:.6g}) m lies outside the grid "
             f"x [{grid.x[0]:.6g}, {grid.x[-1]:.6g}], y [{grid.y[0]:.6g}, {grid.y[-1]:.6g}] m"
         )
-    _check_coverage(field, grid, t0, t_end)
+    check_coverage(field, grid, t0, t_end)
     land = grid.land | field.is_land(grid.nodes()).reshape(grid.shape)
     if np.all(land):
         raise ValueError("grid: every cell is land")

@@ -27,7 +27,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from safeswarm.hjr.kernels import GHOST, cell_update, finish_stage
+from safeswarm.hjr._stage import GHOST, cell_update, finish_stage
 from safeswarm.hjr.schemes import ENO2, UPWIND1, WENO5, WENO5_SHARED, lax_friedrichs, weno5_window
 
 __all__ = ["advance", "substeps"]
@@ -39,7 +39,7 @@ def substeps(tau_a: float, tau_b: float, tau_samples: np.ndarray, rate: np.ndarr
     Returns (n, dt) with n = ceil((tau_b - tau_a) / (cfl / r)) and dt = (tau_b - tau_a) / n,
     where r is the largest sample rate on the sample intervals that overlap [tau_a, tau_b]
     (``rate[k]`` = max_water (|u_k| + |v_k|) + 2 u_max of sample k, velocities in cells/s,
-    see :func:`~safeswarm.hjr.kernels.store_sample`).
+    see :func:`~safeswarm.hjr._stage.store_sample`).
     """
     lo = max(int(np.searchsorted(tau_samples, tau_a, side="right")) - 1, 0)
     hi = min(int(np.searchsorted(tau_samples, tau_b, side="left")), tau_samples.size - 1)
@@ -108,7 +108,7 @@ def _sweep(phi, phi0, out, ua, va, ub, vb, w, c, keep, dt, umax, scheme, low):
     """One stage, out = c phi0 + keep (phi + dt H^LF(phi)), on every interior cell.
 
     The current is v = v_a + w (v_b - v_a) [cells/s]; a cell takes ``scheme``, or UPWIND1
-    where ``low`` (ny, nx) is set (:func:`~safeswarm.hjr.kernels.cell_update`). The row loop
+    where ``low`` (ny, nx) is set (:func:`~safeswarm.hjr._stage.cell_update`). The row loop
     vectorises, so the per-cell choice is evaluated as a select between the two schemes'
     differences in every lane: with ``scheme`` a literal (WENO5 or ENO2) only those two are
     computed, where a run-time id evaluates all three schemes at every cell (faster, bit for
@@ -150,7 +150,7 @@ def advance(bufs, cur, tau0, dt, n_steps, rk_order, scheme, tau_samples, u, v, u
         u_max / dx [cells/s].
     pins : tuple
         (land_rows, land_cols, land_value, target_rows, target_cols, target_sd [cells],
-        target_nx, target_ny, floor, walls, low), see :func:`~safeswarm.hjr.kernels.finish_stage`;
+        target_nx, target_ny, floor, walls, low), see :func:`~safeswarm.hjr._stage.finish_stage`;
         ``low`` (ny, nx) uint8 marks the cells updated with first-order upwind differences
         whatever the scheme (next to obstacles, :func:`~safeswarm.hjr.solver.solve`).
 

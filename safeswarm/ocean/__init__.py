@@ -11,7 +11,7 @@ from safeswarm.ocean.analytic import (
 from safeswarm.ocean.base import CurrentField, Domain, OutOfDomainError
 from safeswarm.ocean.cf_currents import open_currents
 from safeswarm.ocean.forecasts import DAILY_AT_NOON_UTC, IssuedForecast, IssueSchedule
-from safeswarm.ocean.grid import GridField, LonLatGridField, sample_on_grid, to_posix_seconds
+from safeswarm.ocean.gridded import GridField, LonLatGridField, sample_on_grid, to_posix_seconds
 from safeswarm.ocean.readers import OceanDataError, open_copernicus, open_hycom
 from safeswarm.ocean.synthetic import (
     SyntheticGulf,

@@ -1,4 +1,4 @@
-"""Shared numerics of the gridded fields (:mod:`safeswarm.ocean.grid`,
+"""Shared numerics of the gridded fields (:mod:`safeswarm.ocean.gridded`,
 :mod:`safeswarm.ocean.lonlat_grid`): axes, cell location, the trilinear kernel, query checks
 and the unpacking of a canonical lon/lat Dataset.
 

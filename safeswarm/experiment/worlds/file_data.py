@@ -29,7 +29,7 @@ from safeswarm.errors import StudyError
 from safeswarm.geo import LocalFrame
 from safeswarm.ocean.base import CurrentField
 from safeswarm.ocean.cf_currents import open_currents
-from safeswarm.ocean.grid import GridField
+from safeswarm.ocean.gridded import GridField
 from safeswarm.ocean.readers import OceanDataError
 from safeswarm.ocean.sources import _DECODE_ERRORS
 

@@ -53,7 +53,7 @@ from safeswarm.hjr.settings import HJSettings
 from safeswarm.missions import Mission
 from safeswarm.ocean.base import CurrentField
 from safeswarm.ocean.forecasts import IssuedForecast, IssueSchedule, MissingForecastError
-from safeswarm.ocean.grid import GridField, to_posix_seconds
+from safeswarm.ocean.gridded import GridField, to_posix_seconds
 from safeswarm.ocean.land import is_land
 
 __all__ = ["FileWorld", "MissingForecastError"]

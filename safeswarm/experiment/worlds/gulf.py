@@ -52,7 +52,7 @@ from safeswarm.hjr.settings import HJSettings
 from safeswarm.missions import Mission
 from safeswarm.ocean.base import CurrentField
 from safeswarm.ocean.forecasts import DAILY_AT_NOON_UTC, IssuedForecast
-from safeswarm.ocean.grid import GridField
+from safeswarm.ocean.gridded import GridField
 from safeswarm.ocean.land import is_land
 from safeswarm.ocean.readers import open_copernicus
 from safeswarm.ocean.synthetic import GOM_EXTENT, SyntheticGulf, stored_copernicus

@@ -3,9 +3,10 @@
 Modules: ``world`` (:class:`SyntheticGulf`, its hindcasts and forecasts, the NetCDF
 encoders), ``features`` (the Loop Current, rings, eddies, waves: constants and random
 schedule), ``state`` (the features at given times, as truth or as a forecast sees them),
-``kernels`` (the compiled stream-function kernels), ``coast`` (the taper that brings currents
-to rest at the coast), ``products`` (the products' grids, layouts and encodings), ``basin``
-(the Gulf basin polygon that closes the Florida Straits and the Yucatan Channel).
+``_streams`` (the compiled stream-function kernels), ``_paths`` (the signed distance to
+the Loop Current's path), ``coast`` (the taper that brings currents to rest at the coast),
+``products`` (the products' grids, layouts and encodings), ``basin`` (the Gulf basin polygon
+that closes the Florida Straits and the Yucatan Channel).
 """
 
 from safeswarm.ocean.synthetic.basin import GULF_BASIN, in_gulf_basin

@@ -16,7 +16,7 @@ import numpy as np
 from scipy.interpolate import RectBivariateSpline, RegularGridInterpolator
 
 from safeswarm.ocean.land import signed_distance
-from safeswarm.ocean.synthetic.kernels import R, Streams, smoothstep
+from safeswarm.ocean.synthetic._streams import R, Streams, smoothstep
 
 __all__ = ["CoastFields", "blend_with_coast"]
 

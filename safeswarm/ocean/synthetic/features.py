@@ -42,7 +42,7 @@ from typing import NamedTuple
 import numpy as np
 
 from safeswarm import libm
-from safeswarm.ocean.synthetic.kernels import R
+from safeswarm.ocean.synthetic._streams import R
 
 __all__ = [
     "DAY",

@@ -29,6 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from safeswarm import libm
+from safeswarm.ocean.synthetic._paths import path_distance_at
+from safeswarm.ocean.synthetic._streams import R, smoothstep
 from safeswarm.ocean.synthetic.coast import CoastFields
 from safeswarm.ocean.synthetic.features import (
     DAY,
@@ -45,7 +47,6 @@ from safeswarm.ocean.synthetic.features import (
     draw_modes,
     to_degrees,
 )
-from safeswarm.ocean.synthetic.kernels import R, path_distance_at, smoothstep
 
 __all__ = ["FeatureSchedule"]
 

@@ -2,7 +2,8 @@
 
 :class:`SyntheticGulf` is a deterministic world of surface currents over the GOMu0.04 extent
 (lon -98 to -76.4, lat 18.09 to 31.97), built from one stream function so that it is
-divergence-free on the sphere (u = -psi_y, v = psi_x, see :mod:`kernels`):
+divergence-free on the sphere (u = -psi_y, v = psi_x, see
+:mod:`~safeswarm.ocean.synthetic._streams`):
 
     psi = P + T (psi_LC + psi_eddies + psi_inertial + psi_waves - P),
 
@@ -42,6 +43,16 @@ import xarray as xr
 from scipy.interpolate import CubicSpline
 
 from safeswarm.ocean.land import land_mask, signed_distance
+from safeswarm.ocean.synthetic._paths import path_distance
+from safeswarm.ocean.synthetic._streams import (
+    LAT_REF,
+    R,
+    Streams,
+    fourier_modes,
+    gaussian_eddies,
+    inertial_events,
+    loop_current,
+)
 from safeswarm.ocean.synthetic.coast import CoastFields, blend_with_coast
 from safeswarm.ocean.synthetic.features import (
     EddyParams,
@@ -51,16 +62,6 @@ from safeswarm.ocean.synthetic.features import (
     IssueErrors,
     LoopCurrentParams,
     SmallScaleParams,
-)
-from safeswarm.ocean.synthetic.kernels import (
-    LAT_REF,
-    R,
-    Streams,
-    fourier_modes,
-    gaussian_eddies,
-    inertial_events,
-    loop_current,
-    path_distance,
 )
 from safeswarm.ocean.synthetic.products import (
     COPERNICUS_GRID,
