@@ -208,19 +208,13 @@ class GridField:
     def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
         """Current [m/s] at time ``t`` [s] and positions ``xy`` (N, 2) [m], shape (N, 2)."""
         xy = self._points(xy)
-        if self.steady:
-            return trilinear(self._uv, 0, 0.0, self.x, self.y, xy)
-        t0, t1 = self.time[0], self.time[-1]
-        if not (t0 <= t <= t1):
-            if self.out_of_bounds == "raise":
-                raise OutOfDomainError(
-                    f"GridField query: t = {t:.6g} s is outside the time range "
-                    f"[{t0:.6g}, {t1:.6g}] s"
-                )
-            t = min(max(t, t0), t1)
-        it = min(max(int(np.searchsorted(self.time, t, side="right")) - 1, 0), self.time.size - 2)
-        wt = (t - self.time[it]) / (self.time[it + 1] - self.time[it])
-        return trilinear(self._uv, it, float(wt), self.x, self.y, xy)
+        it, wt, outside = time_cell(self.time, self.steady, float(t))
+        if outside and self.out_of_bounds == "raise":
+            raise OutOfDomainError(
+                f"GridField query: t = {t:.6g} s is outside the time range "
+                f"[{self.time[0]:.6g}, {self.time[-1]:.6g}] s"
+            )
+        return trilinear(self._uv, int(it), float(wt), self.x, self.y, xy)
 
     def advect(self, t: float, xy: np.ndarray, u: np.ndarray, h: float, n_sub: int) -> np.ndarray:
         """Positions (n_sub, N, 2) after each RK4 sub-step of length ``h`` of q' = v + u.
