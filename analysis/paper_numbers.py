@@ -7,7 +7,7 @@ disconnection p-values are exactly those of a pooled z test on its rounded rates
 n = 1000 (99 vs 448 and 99 vs 580 disconnections give 6.3e-69 and 1.7e-114).
 
 :data:`PAPER_CLAIMS` lists the paper's qualitative statements that
-:func:`analysis.report.check_claims` checks on a run.
+:func:`analysis.claims.check_claims` checks on a run.
 """
 
 from __future__ import annotations
@@ -129,7 +129,7 @@ class PaperPValue:
     bound: Literal["=", "<", "n.s."]
 
 
-#: The paper's tests of LISIC against RC (metric names of :data:`analysis.stats.METRICS`).
+#: The paper's tests of LISIC against RC (metric names of :data:`analysis.stats.TESTED_METRICS`).
 PAPER_P_VALUES: tuple[PaperPValue, ...] = (
     PaperPValue("hc-hc", "disconnection", "lisic", "reactive", 6.3e-69, "="),
     PaperPValue("fc-hc", "disconnection", "lisic", "reactive", 1.7e-114, "="),
@@ -160,7 +160,7 @@ class Claim:
     - ``"gap_smaller"``: |metric(filters[0]) - metric(filters[1])| is smaller in
       ``setting`` than in ``other_setting``.
 
-    ``metric`` is a key of :data:`analysis.stats.METRICS`; ``source`` cites the paper.
+    ``metric`` is a key of :data:`analysis.stats.TESTED_METRICS`; ``source`` cites the paper.
     """
 
     kind: Literal["better", "best", "worst", "gap_smaller"]

@@ -1,11 +1,11 @@
 """Significance tests between two safety filters, per forecast setting, as in the paper.
 
 For every setting and metric the two one-sided hypotheses "A is better than B" and "B is
-better than A" are tested. The tested metrics, their test and the direction of "better"
-(lower for collision, disconnection, IPM and d_min(T), higher for lambda2_min) come from
-the metric registry :data:`safeswarm.metrics.METRICS`. The significance mark goes to the
-filter whose one-sided p-value is below ``alpha``; at ``alpha < 0.5`` at most one of the two
-can be, since the two p-values of a test sum to one.
+better than A" are tested. The tested metrics (:data:`TESTED_METRICS`), their test and the
+direction of "better" (lower for collision, disconnection, IPM and d_min(T), higher for
+lambda2_min) come from the metric registry :data:`safeswarm.metrics.METRICS`. The
+significance mark goes to the filter whose one-sided p-value is below ``alpha``; at
+``alpha < 0.5`` at most one of the two can be, since the two p-values of a test sum to one.
 
 Rates (collision, disconnection): the two-sample z test of proportions with the pooled
 proportion (:func:`statsmodels.stats.proportion.proportions_ztest`),
@@ -26,6 +26,13 @@ with sample variances s^2 (ddof=1); "A lower" has p-value F_nu(t), "A higher" 1 
 (Student t distribution with nu degrees of freedom). With zero variance in both samples
 (t and nu are 0/0 or x/0), or fewer than two values in a sample, the p-values are NaN and
 the ``note`` says so.
+
+Intervals: the Wilson score interval of a proportion k / n at level 1 - alpha
+(:func:`wilson_interval`; :func:`cell_interval` at alpha = 0.05 for a rate of Table I),
+
+    (p + z^2/(2n) -+ z sqrt(p (1 - p)/n + z^2/(4n^2))) / (1 + z^2/n),   z = Phi^-1(1 - alpha/2),
+
+and for a mean of Table I m +- t(0.975, n - 1) SEM (:func:`cell_interval`).
 
 Failed runs (non-empty ``error``) and missing values are left out of every test.
 """
@@ -48,8 +55,8 @@ from safeswarm.experiment.table import SUMMARY_METRICS, ok_runs
 from safeswarm.metrics import Metric
 
 __all__ = [
-    "METRICS",
     "STATS_COLUMNS",
+    "TESTED_METRICS",
     "AnalysisError",
     "Comparison",
     "cell_interval",
@@ -67,7 +74,7 @@ class AnalysisError(SafeswarmError, ValueError):
 
 
 #: The tested metrics (registry entries with a test), in the order of the paper's Table I.
-METRICS: MappingProxyType[str, Metric] = MappingProxyType(
+TESTED_METRICS: MappingProxyType[str, Metric] = MappingProxyType(
     {m.column: m for m in SUMMARY_METRICS if m.test is not None}
 )
 
@@ -262,7 +269,7 @@ def compare_filters(
     alpha : float
         Significance level of each one-sided test.
     metrics : sequence of str, optional
-        Keys of :data:`METRICS` (default: all); metrics missing from ``results`` are
+        Keys of :data:`TESTED_METRICS` (default: all); metrics missing from ``results`` are
         skipped.
     settings : sequence of str, optional
         Settings to test (default: all in ``results``, in order of appearance).
@@ -285,10 +292,10 @@ def compare_filters(
     if not 0 < alpha < 0.5:
         raise AnalysisError(f"alpha must be in (0, 0.5), got {alpha!r}")
     _check_filters(results, [filter_a, filter_b])
-    names = list(METRICS) if metrics is None else list(metrics)
-    unknown = [m for m in names if m not in METRICS]
+    names = list(TESTED_METRICS) if metrics is None else list(metrics)
+    unknown = [m for m in names if m not in TESTED_METRICS]
     if unknown:
-        raise AnalysisError(f"unknown metrics {unknown}; known: {list(METRICS)}")
+        raise AnalysisError(f"unknown metrics {unknown}; known: {list(TESTED_METRICS)}")
     ok = ok_runs(results)
     if settings is None:
         settings = list(dict.fromkeys(results["setting"].astype(str)))
@@ -297,7 +304,7 @@ def compare_filters(
         here = ok[ok["setting"] == setting]
         sample_a, sample_b = here[here["filter"] == filter_a], here[here["filter"] == filter_b]
         for name in names:
-            info = METRICS[name]
+            info = TESTED_METRICS[name]
             if info.column not in results:
                 continue
             if info.test == "z":

@@ -29,7 +29,7 @@ from analysis.paper_numbers import (
     TABLE1_METRICS,
     paper_table,
 )
-from analysis.stats import METRICS, significance_marks
+from analysis.stats import TESTED_METRICS, significance_marks
 from safeswarm.experiment.table import SUMMARY_COLUMNS, summary
 from safeswarm.metrics import Metric
 
@@ -138,7 +138,7 @@ def _cells(
 def _rows(summary_df: pd.DataFrame, stats: pd.DataFrame | None) -> list[_Row]:
     """Table I cells, per setting: our filters, then paper filters missing from the run."""
     paper = paper_table().set_index(["setting", "filter"])
-    marks = {(s, f, METRICS[m].summary_column) for s, f, m in significance_marks(stats)}
+    marks = {(s, f, TESTED_METRICS[m].summary_column) for s, f, m in significance_marks(stats)}
     rows: list[_Row] = []
     for setting in dict.fromkeys(summary_df["setting"]):
         ours = summary_df[summary_df["setting"] == setting].set_index("filter")

@@ -381,17 +381,17 @@ def test_a_tie_at_the_lowest_collision_rate_is_said_as_a_tie(tmp_path):
 
 
 def test_extreme_text_names_ties_and_values_that_round_alike():
-    from analysis.report import _extreme_text
+    from analysis.report_text import extreme_text
     from safeswarm.metrics import METRICS
 
     rate = METRICS["collision"]
-    assert _extreme_text({"passthrough": 0.2, "reactive": 0.0}, rate, True) == "RC (0.0 %)"
+    assert extreme_text({"passthrough": 0.2, "reactive": 0.0}, rate, True) == "RC (0.0 %)"
     three = {"passthrough": 0.0, "reactive": 0.0, "lisic": 0.0}
-    assert _extreme_text(three, rate, True) == "B, RC and LISIC, all 0.0 %"
-    assert _extreme_text({"reactive": 0.0, "lisic": 0.0004}, rate, True) == (
+    assert extreme_text(three, rate, True) == "B, RC and LISIC, all 0.0 %"
+    assert extreme_text({"reactive": 0.0, "lisic": 0.0004}, rate, True) == (
         "RC (0.0 %); LISIC's 0.0 % is higher before rounding"
     )
-    assert _extreme_text({"reactive": 0.1, "cbf": 0.3}, rate, False) == "cbf (30.0 %)"
+    assert extreme_text({"reactive": 0.1, "cbf": 0.3}, rate, False) == "cbf (30.0 %)"
 
 
 def test_the_report_says_how_many_fewer_vessels_a_safety_filter_brings_in(tmp_path):
@@ -414,7 +414,7 @@ def test_the_report_says_how_many_fewer_vessels_a_safety_filter_brings_in(tmp_pa
 
 
 def test_failed_runs_show_the_whole_first_line_and_the_start_in_utc(tmp_path):
-    from analysis.report import _start_time
+    from analysis.report_text import start_time
 
     frame_ = LocalFrame(-90.0, 25.0)
     t0 = 1637755200.0  # 2021-11-24 12:00 UTC
@@ -423,10 +423,10 @@ def test_failed_runs_show_the_whole_first_line_and_the_start_in_utc(tmp_path):
     atlantic = frame_.to_xy(np.array([-75.0]), np.array([28.0]))  # east of Florida
     target = (float(atlantic[0][0]), float(atlantic[1][0]))
     outside = Mission(t0=t0 + 90.0, starts=inside.starts, target=target, frame=frame_)
-    assert _start_time(inside) == "2021-11-24 12:00 UTC"
-    assert _start_time(outside) == "2021-11-24 12:01:30 UTC"
+    assert start_time(inside) == "2021-11-24 12:00 UTC"
+    assert start_time(outside) == "2021-11-24 12:01:30 UTC"
     analytic = Mission(t0=7200.0, starts=inside.starts, target=(0.0, 1e4))
-    assert _start_time(analytic) == "t0 = 7200 s (2.0 h)"
+    assert start_time(analytic) == "t0 = 7200 s (2.0 h)"
 
     results = collisions(2, {"passthrough": 0, "reactive": 0, "lisic": 0})
     long = "ValueError: " + "the solver said x_1 | y <bad> " * 8

@@ -9,8 +9,8 @@ import pytest
 from scipy import stats as sps
 
 from analysis.stats import (
-    METRICS,
     STATS_COLUMNS,
+    TESTED_METRICS,
     AnalysisError,
     compare_filters,
     proportion_test,
@@ -166,7 +166,7 @@ def results():
 def test_compare_filters_gives_marks_to_the_better_filter(results):
     stats = compare_filters(results, "lisic", "reactive")
     assert list(stats.columns) == list(STATS_COLUMNS)
-    assert len(stats) == 2 * len(METRICS)
+    assert len(stats) == 2 * len(TESTED_METRICS)
     better = stats.set_index(["setting", "metric"])["better"]
     for s in ("hc-hc", "fc-hc"):
         assert better[(s, "collision")] == ""  # both 0: undefined, no mark

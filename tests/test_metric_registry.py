@@ -88,7 +88,7 @@ def test_every_table_column_is_derived_from_the_registry():
         paper_numbers.TABLE1_METRICS
     )
     # the tests: every tested metric, in Table I order
-    assert tuple(stats.METRICS.values()) == tables.TABLE1_COLUMNS
+    assert tuple(stats.TESTED_METRICS.values()) == tables.TABLE1_COLUMNS
     # the sweep table's metrics, and the figures' energy columns
     assert all(METRICS[m.column] is m for m in sweep.METRICS.values())
     assert F.THEORY_COLUMNS == {
@@ -174,7 +174,7 @@ def test_sweep_table_copies_the_summary_columns():
 def test_stats_rows_name_the_registry_test_and_unit():
     df = _frame()
     rows = stats.compare_filters(df, "A", "B").set_index("metric")
-    for name, metric in stats.METRICS.items():
+    for name, metric in stats.TESTED_METRICS.items():
         assert rows.at[name, "test"] == metric.test
         assert rows.at[name, "unit"] == ("fraction" if metric.kind == "indicator" else metric.unit)
     # the tests compare stored values (m); the summary shows km
