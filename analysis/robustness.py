@@ -16,13 +16,13 @@ and :func:`level_comparisons` (each level against the baseline level, one-sided)
 from __future__ import annotations
 
 import math
-import os
 import shlex
 from collections.abc import Sequence
 from pathlib import Path
 
 import pandas as pd
 
+from analysis.report_text import figure_links, filter_text, world_text
 from analysis.robustness_tables import (
     RATES,
     fig_robustness,
@@ -122,16 +122,10 @@ def regenerate_command(
 
 def _setup_section(run: Run, results: pd.DataFrame) -> str:
     spec = run.spec
-    world = ", ".join(f"{k} = {v}" for k, v in spec.world.to_dict().items() if k != "name")
-    filters = []
-    for f in spec.filters:
-        extra = {k: v for k, v in f.to_dict().items() if k not in ("name", "label")}
-        text = f"`{f.key}`" + (f" = {f.name}" if f.key != f.name else "")
-        filters.append(text + (" [" + ", ".join(f"{k} = {v}" for k, v in extra.items()) + "]"
-                               if extra else ""))  # fmt: skip
+    filters = [filter_text(f) for f in spec.filters]
     missions = f"{results['mission'].nunique()} (seed {spec.seed})"
     rows = [
-        ("world", spec.world.name + (f" ({world})" if world else "")),
+        ("world", world_text(spec.world)),
         ("missions", missions + (f", from {spec.missions_file}" if spec.missions_file else "")),
         ("fleet size", f"{spec.n_agents} vessels"),
         ("duration", f"{spec.hours} h"),
@@ -267,13 +261,11 @@ def write_robustness_report(
     if figures:
         fig = fig_robustness(results, levels=levels, kinds=fault_kinds(run), alpha=alpha)
         paths = [save_figure(fig, out / "figures" / f"robustness.{fmt}") for fmt in formats]
-        rel = [Path(os.path.relpath(p, out)).as_posix() for p in paths]
-        pngs = [r for r in rel if r.lower().endswith(".png")]
+        pngs, others = figure_links(paths, out)
         caption = ("Disconnection and collision rates per fault level, filter and setting "
                    f"({100 * (1 - alpha):g} % Wilson intervals); lines join levels of the same "
                    "fault kinds.")  # fmt: skip
         figure = "".join(f"![{caption}]({p})\n\n" for p in pngs) + f"*{caption}*\n"
-        others = [r for r in rel if r not in pngs]
         figure += ("\nAlso: " + ", ".join(f"[{Path(o).name}]({o})" for o in others) + "\n"
                    if others else "")  # fmt: skip
     if command is None:

@@ -3,7 +3,9 @@
 Functions of the results table of a run with fault levels (the level's key in the ``fault``
 column): :func:`robustness_table` (rates and means per setting, fault level and filter, with
 Wilson intervals), :func:`fig_robustness` (rates against the fault level) and
-:func:`level_comparisons` (each level against the baseline level, one-sided z tests).
+:func:`level_comparisons` (each level against the baseline level: the one-sided pooled
+two-sample z test of a higher rate under the level, z = (p_l - p_b) / sqrt(p (1 - p)
+(1/n_l + 1/n_b)) with p = (k_l + k_b) / (n_l + n_b), p-value 1 - Phi(z)).
 Reading the run and writing the report are :mod:`analysis.robustness`.
 
 One figure per study, not one per fault kind: a level may combine kinds (noise with
@@ -15,7 +17,7 @@ when the spec orders that kind's levels by it.
 Rates (disconnection, collision) are fractions k / n of the n successful runs of a group
 (non-empty ``error``: left out of every statistic), with the Wilson score interval
 (:func:`analysis.stats.wilson_interval`); d_min(T) is the mean in km with its standard error
-(:func:`analysis.figures.dmin_km_mean_sem`, as in the trade-off figure).
+(:func:`analysis.figures_tradeoff.dmin_km_mean_sem`, as in the trade-off figure).
 """
 
 from __future__ import annotations
@@ -29,12 +31,12 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from analysis.figures import dmin_km_mean_sem, ok_rows
+from analysis.figures_base import CATEGORICAL, ok_rows
+from analysis.figures_tradeoff import dmin_km_mean_sem
 from analysis.stats import AnalysisError, proportion_test, wilson_interval
 from safeswarm.experiment.results import FAULT_COLUMN
 from safeswarm.experiment.spec import SETTINGS
 from safeswarm.metrics import METRICS
-from safeswarm.plotting import OKABE_ITO
 
 __all__ = ["RATES", "fig_robustness", "level_comparisons", "robustness_table"]
 
@@ -43,8 +45,6 @@ RATES: dict[str, tuple[str, str]] = {
     c: (verb, f"{METRICS[c].axis_label(summary=True)} [fraction of missions]")
     for c, verb in (("disconnection", "disconnects"), ("collision", "collides"))
 }
-#: Filter colours as in :mod:`analysis.figures` (Okabe–Ito, by order of first appearance).
-_FILTER_COLORS = OKABE_ITO[:7]
 _MARKERS = ("o", "s", "^", "D", "v", "P", "X")
 
 
@@ -185,7 +185,7 @@ def fig_robustness(
             for i, key in enumerate(filters):
                 g = block[block["filter"] == key].set_index(FAULT_COLUMN).loc[order]
                 rate, lo, hi = (g[f"{col}_{s}"].to_numpy(float) for s in ("rate", "lo", "hi"))
-                color, xi = _FILTER_COLORS[i % len(_FILTER_COLORS)], x + dodge[i]
+                color, xi = CATEGORICAL[i % len(CATEGORICAL)], x + dodge[i]
                 ax.errorbar(
                     xi, rate, yerr=[rate - lo, hi - rate], color=color, ls="none", ms=7,
                     marker=_MARKERS[i % len(_MARKERS)], capsize=3, lw=1.2, label=key,

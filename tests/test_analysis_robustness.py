@@ -9,7 +9,7 @@ from matplotlib.colors import to_hex
 from scipy.stats import norm
 from statsmodels.stats.proportion import proportion_confint, proportions_ztest
 
-from analysis.figures import _CATEGORICAL
+from analysis.figures_base import CATEGORICAL
 from analysis.robustness import (
     fig_robustness,
     level_comparisons,
@@ -100,7 +100,7 @@ def test_the_figure_has_a_line_per_filter_over_the_levels_in_order_from_zero():
             assert set(lines) == {f"{rate}|{setting}|passthrough", f"{rate}|{setting}|lisic"}
             for i, key in enumerate(("passthrough", "lisic")):
                 line = lines[f"{rate}|{setting}|{key}"]
-                assert to_hex(line.get_color()) == to_hex(_CATEGORICAL[i])  # as figures.py
+                assert to_hex(line.get_color()) == to_hex(CATEGORICAL[i])  # as the other figures
                 y = np.asarray(line.get_ydata(), float)
                 # none - noise joined; actuation (another kind) apart: a NaN gap before it
                 assert np.isnan(y).sum() == 1 and np.isnan(y[2])

@@ -1,0 +1,171 @@
+"""The trade-off figure of a study: disconnection rate against mean distance to the target.
+
+:func:`tradeoff_table` gives per setting and filter, over n successful runs with k
+disconnections, the rate k / n with its Wilson score interval at level 1 - alpha,
+
+    (p + z^2/(2n) -+ z sqrt(p (1 - p)/n + z^2/(4n^2))) / (1 + z^2/n),   z = Phi^-1(1 - alpha/2),
+
+and the mean of the m finite d_min(T) values in km with its standard error s / sqrt(m)
+(:func:`dmin_km_mean_sem`, s with ddof 1). :func:`fig_tradeoff` draws them, with the points
+of a parameter sweep if given.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pandas as pd
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+
+from analysis.figures_base import (
+    CATEGORICAL,
+    MARKERS,
+    FigureSkipped,
+    filters_and_settings,
+    ok_rows,
+    require_columns,
+)
+from analysis.stats import wilson_interval
+from safeswarm.metrics import METRICS
+from safeswarm.plotting import add_point_key, coinciding_labels, label_points
+
+__all__ = ["dmin_km_mean_sem", "fig_tradeoff", "tradeoff_table"]
+
+#: The two metrics of the trade-off figure.
+_DISC, _DMIN = METRICS["disconnection"], METRICS["dmin_target"]
+#: Axis label of a rate (a fraction of missions) of the trade-off figure.
+_DISC_LABEL = f"{_DISC.axis_label(summary=True)} [fraction of missions]"
+
+
+def tradeoff_table(results: pd.DataFrame, alpha: float = 0.05) -> pd.DataFrame:
+    """Disconnection rate and distance to target per setting and filter.
+
+    Per group of n successful runs with k disconnections: ``rate`` = k / n with the Wilson
+    score interval [``rate_lo``, ``rate_hi``] at level 1 - ``alpha``; ``dmin_km_mean`` and
+    ``dmin_km_sem`` = s / sqrt(m) (s the sample standard deviation, ddof 1, of the m finite
+    d_min(T) values in the registry's display unit, km; 0 for m = 1).
+    """
+    ok = ok_rows(results)
+    filters, settings = filters_and_settings(ok)
+    rows = []
+    for setting in settings:
+        for key in filters:
+            g = ok[(ok["setting"] == setting) & (ok["filter"] == key)]
+            disc = g["disconnection"].dropna().astype(bool)
+            n, k = len(disc), int(disc.sum())
+            mean, sem, m = dmin_km_mean_sem(g)
+            if n == 0 or m == 0:
+                continue
+            lo, hi = wilson_interval(k, n, alpha)
+            rows.append(
+                {
+                    "setting": setting, "filter": key, "n": n, "disconnections": k,
+                    "rate": k / n, "rate_lo": lo, "rate_hi": hi,
+                    "dmin_km_mean": mean, "dmin_km_sem": sem,
+                }
+            )  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def dmin_km_mean_sem(rows: pd.DataFrame) -> tuple[float, float, int]:
+    """Mean of the m finite d_min(T) values of ``rows`` in km, its standard error
+    s / sqrt(m) (s the sample standard deviation, ddof 1; 0 for m = 1), and m
+    (NaN, NaN, 0 without values)."""
+    dmin = _DMIN.to_display(rows[_DMIN.column].astype(float).dropna().to_numpy())
+    if dmin.size == 0:
+        return np.nan, np.nan, 0
+    sem = float(np.std(dmin, ddof=1) / np.sqrt(dmin.size)) if dmin.size > 1 else 0.0
+    return float(dmin.mean()), sem, int(dmin.size)
+
+
+def fig_tradeoff(results: pd.DataFrame, sweep: pd.DataFrame | None = None) -> Figure:
+    """Disconnection rate vs mean d_min(T) [km] per filter (colour) and setting (marker).
+
+    Vertical bars: 95 % Wilson intervals of the rate; horizontal bars: the SEM of d_min(T)
+    (see :func:`tradeoff_table`). Each point is an errorbar container labelled
+    ``"<filter> (<setting>)"``. ``sweep`` adds black points (columns ``label``,
+    ``disconnection_rate``, ``dmin_target_km_mean``, optionally ``setting``: then drawn
+    with that setting's marker), e.g. from a parameter sweep: scatters with gid
+    ``"sweep"``, numbered 1, 2, ... by distinct ``label`` (coinciding points share one
+    label, :func:`~safeswarm.plotting.label_points`) with a key right of the axes.
+    """
+    require_columns(results, ("disconnection", "dmin_target"), "tradeoff")
+    table = tradeoff_table(results)
+    if table.empty:
+        raise FigureSkipped("tradeoff: no group with both disconnection and d_min(T) values")
+    filters, settings = list(dict.fromkeys(table["filter"])), list(dict.fromkeys(table["setting"]))
+    fig = Figure(figsize=(8.5 if sweep is not None else 7, 5), layout="constrained")
+    ax = fig.subplots()
+    for row in table.itertuples():
+        i, j = filters.index(row.filter), settings.index(row.setting)
+        color = CATEGORICAL[i % len(CATEGORICAL)]
+        ax.errorbar(
+            row.dmin_km_mean, row.rate, xerr=row.dmin_km_sem,
+            yerr=[[row.rate - row.rate_lo], [row.rate_hi - row.rate]],
+            color=color, marker=MARKERS[j % len(MARKERS)], ms=8, capsize=3, lw=1.2,
+            ls="none", label=f"{row.filter} ({row.setting})",
+            mfc=color if j == 0 else "white", mew=1.5, clip_on=False,
+        )  # fmt: skip
+    if sweep is not None:
+        x, y = _DMIN.summary_column, _DISC.summary_column
+        missing = {"label", x, y} - set(sweep)
+        if missing:
+            raise ValueError(f"fig_tradeoff: sweep lacks columns {sorted(missing)}")
+        if "setting" in sweep:
+            settings += [s for s in dict.fromkeys(sweep["setting"]) if s not in settings]
+        blocks = sweep.groupby("setting", sort=False) if "setting" in sweep else [(None, sweep)]
+        for setting, block in blocks:
+            j = settings.index(setting) if setting is not None else -1
+            style = (
+                {"marker": "x", "color": "k"} if j < 0
+                else {"marker": MARKERS[j % len(MARKERS)], "edgecolors": "k",
+                      "facecolors": "k" if j == 0 else "white"}
+            )  # fmt: skip
+            ax.scatter(block[x], block[y], s=24, lw=1.0, zorder=4, gid="sweep", clip_on=False,
+                       **style)  # fmt: skip
+    ax.set(
+        ylim=(0.0, 1.02),
+        xlim=(0.0, None),
+        xlabel=f"{_DMIN.axis_label(summary=True)}  (± SEM)",
+        ylabel=f"{_DISC_LABEL}  (95 % Wilson)",
+        title=f"connectivity vs progress to target ({table['n'].max()} missions per point)",
+    )
+    ax.grid(alpha=0.3)
+    # two legends of markers alone (no error bars through them): colour = filter, shape
+    # and fill = setting (filled for the first, open for the others)
+    colours = [Line2D([], [], color=CATEGORICAL[i % len(CATEGORICAL)], marker="o",
+                      ls="none", ms=8, label=key)
+               for i, key in enumerate(filters)]  # fmt: skip
+    if sweep is not None:
+        colours.append(Line2D([], [], color="k", marker="o", ms=5, ls="none", label="sweep"))
+    shapes = [Line2D([], [], color="0.3", marker=MARKERS[j % len(MARKERS)], ls="none", ms=8,
+                     mfc="0.3" if j == 0 else "white", mew=1.5, label=setting.upper())
+              for j, setting in enumerate(settings)]  # fmt: skip
+    first = ax.legend(handles=colours, title="filter", fontsize=8, loc="upper right")
+    ax.add_artist(first)
+    ax.legend(handles=shapes, title="setting", fontsize=8, loc="center right")
+    if sweep is not None:
+        runs = ""
+        if "n_runs" in sweep:
+            lo, hi = int(sweep["n_runs"].min()), int(sweep["n_runs"].max())
+            runs = f" ({hi} missions each)" if lo == hi else f" ({lo}-{hi} missions each)"
+        _number_sweep(
+            ax, sweep[x].to_numpy(float), sweep[y].to_numpy(float), sweep["label"],
+            f"sweep points{runs}",
+        )  # fmt: skip
+    return fig
+
+
+def _number_sweep(
+    ax: Axes, x: np.ndarray, y: np.ndarray, labels: Sequence[str], title: str
+) -> None:
+    """Number the sweep points by distinct label (1, 2, ... in order of appearance), with
+    the key (``title``) right of the axes and one label per group of coinciding points."""
+    names = list(dict.fromkeys(labels))
+    numbers = [names.index(label) + 1 for label in labels]
+    together = coinciding_labels(x, y, numbers, ax.get_xlim(), ax.get_ylim())
+    add_point_key(ax, names, title, coinciding=together)
+    label_points(ax, x, y, numbers)
