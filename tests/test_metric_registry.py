@@ -12,9 +12,9 @@ import pandas as pd
 import pytest
 
 import analysis.figures as F
-from analysis import paper_numbers, stats, sweep, tables
+from analysis import paper_numbers, stats, tables
 from safeswarm import SwarmParams
-from safeswarm.experiment import FilterSpec, format_summary, normalise_results, summary
+from safeswarm.experiment import FilterSpec, format_summary, normalise_results, summary, sweep
 from safeswarm.experiment.table import SUMMARY_COLUMNS, SUMMARY_METRICS
 from safeswarm.metrics import METRICS, UNITS, Metric, evaluate
 from safeswarm.missions import Mission
@@ -79,7 +79,7 @@ def test_every_table_column_is_derived_from_the_registry():
     assert committed == [c for c in columns if c in committed]
     assert set(columns) - set(committed) <= optional
     swept = pd.read_csv(PAPER / "sweep" / "sweep.csv", nrows=0).columns
-    assert list(swept[-len(sweep.METRICS) :]) == list(sweep.METRICS)
+    assert list(swept[-len(sweep.SWEEP_METRICS) :]) == list(sweep.SWEEP_METRICS)
     # Table I: the summary metrics with Table I headers, all tested
     assert tables.TABLE1_COLUMNS == tuple(m for m in SUMMARY_METRICS if m.markdown)
     assert all(METRICS[m.column] is m and m.test for m in tables.TABLE1_COLUMNS)
@@ -90,7 +90,7 @@ def test_every_table_column_is_derived_from_the_registry():
     # the tests: every tested metric, in Table I order
     assert tuple(stats.TESTED_METRICS.values()) == tables.TABLE1_COLUMNS
     # the sweep table's metrics, and the figures' energy columns
-    assert all(METRICS[m.column] is m for m in sweep.METRICS.values())
+    assert all(METRICS[m.column] is m for m in sweep.SWEEP_METRICS.values())
     assert F.THEORY_COLUMNS == {
         c: METRICS[c].symbol for c in ("energy_holds_fraction", "energy_implication_ok_fraction")
     }
@@ -167,7 +167,7 @@ def test_sweep_table_copies_the_summary_columns():
     ours = summary(df).set_index("filter")
     assert table["filter"].tolist() == ["A", "B"]
     assert table["n_runs"].tolist() == [5, 2] and table["n_errors"].tolist() == [1, 0]
-    for name, metric in sweep.METRICS.items():
+    for name, metric in sweep.SWEEP_METRICS.items():
         np.testing.assert_array_equal(table[name], ours.loc[["A", "B"], metric.summary_column])
 
 
