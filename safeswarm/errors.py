@@ -29,7 +29,8 @@ __all__ = [
 
 class SafeswarmError(Exception):
     """Base of every exception safeswarm raises on purpose (bad input, missing data, a
-    study that cannot run); its message says what is wrong and what to do."""
+    study that cannot run); its message says what is wrong and what to do.
+    """
 
 
 class SafeswarmWarning(UserWarning):
@@ -59,20 +60,23 @@ class MissingForecastError(SafeswarmError, LookupError):
 
 class FetchError(SafeswarmError, ValueError):
     """A fetch cannot be done: a bad request, a server that cannot be reached or refuses
-    it, missing credentials, or data that do not fit the layout."""
+    it, missing credentials, or data that do not fit the layout.
+    """
 
 
 # -- safety layers ---------------------------------------------------------------------------
 class FilterArgumentError(SafeswarmError, TypeError):
     """Keyword arguments that a filter's constructor does not take, or of a type its
     annotations do not allow (the message names the filter, the argument, the expected and
-    the given type)."""
+    the given type).
+    """
 
 
 class UnknownFilterError(SafeswarmError, ValueError):
     """A filter name that is not registered, or an import path ``"module.path:ClassName"``
     whose module or attribute is missing or whose object is no filter class or factory (the
-    message names the name or path)."""
+    message names the name or path).
+    """
 
 
 # -- studies ----------------------------------------------------------------------------------
@@ -86,4 +90,5 @@ class DamagedPartWarning(SafeswarmWarning):
 
 class ProvenanceWarning(SafeswarmWarning):
     """A run directory is resumed under a provenance other than the one it was started with:
-    its rows come from two machines or two versions of the code."""
+    its rows come from two machines or two versions of the code.
+    """

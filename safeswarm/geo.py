@@ -42,7 +42,7 @@ def m_to_deg(metres: float) -> float:
 
 
 def times_matrix_t(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
-    """points @ matrix.T for points (..., 2) and a matrix (M, 2): (..., M).
+    """Points @ matrix.T for points (..., 2) and a matrix (M, 2): (..., M).
 
     out[..., m] = p_0 A[m, 0] + p_1 A[m, 1], two products and one sum rounded the same on
     every CPU. ``@`` goes to BLAS, whose kernels (chosen per CPU) may fuse the multiply-add
@@ -99,7 +99,8 @@ class LocalFrame:
     @property
     def crs(self) -> pyproj.CRS:
         """The frame's projection: azimuthal equidistant on the WGS84 ellipsoid centred on
-        (lon0, lat0), x east and y north in metres (what :meth:`to_xy` computes)."""
+        (lon0, lat0), x east and y north in metres (what :meth:`to_xy` computes).
+        """
         return _aeqd_crs(float(self.lon0), float(self.lat0))
 
     def to_xy(self, lon: np.ndarray, lat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -30,7 +30,7 @@ def exp(x):  # pragma: no cover - compiled
 
 @vectorize(["float64(float64)"], cache=True)
 def log(x):  # pragma: no cover - compiled
-    """ln x (NaN below 0, -inf at 0, as numpy)."""
+    """Ln x (NaN below 0, -inf at 0, as numpy)."""
     if x < 0.0:
         return math.nan
     if x == 0.0:

@@ -93,7 +93,8 @@ class Mission(JsonRecord):
     def __post_init__(self) -> None:
         """Check types first (numbers are ints or floats, never strings or bools), then values:
         positions of shape (N, 2), finite, no two vessels at the same point; a finite target,
-        t0; a finite positive radius and duration. ``ValueError`` names the field."""
+        t0; a finite positive radius and duration. ``ValueError`` names the field.
+        """
         for name in ("t0", "target_radius", "duration"):
             value = getattr(self, name)
             if not is_number(value):

@@ -70,7 +70,8 @@ class PairPotential:
 
     def value(self, d: np.ndarray, connected: np.ndarray) -> np.ndarray:
         """psi(|q_ij|) [-] for distances ``d`` [m] and edge indicators ``connected``
-        (broadcast)."""
+        (broadcast).
+        """
         scale = self.length_scale
         d = np.asarray(d, dtype=float) / scale
         r, e = self.params.r_com / scale, self.params.epsilon / scale

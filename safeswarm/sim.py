@@ -118,7 +118,8 @@ def _advance(
 def _first_bad_control(u: np.ndarray, u_max: np.ndarray, tol: float) -> tuple[int, int]:
     """(kind, vessel) of the first control that fails: kind 1 non-finite, 2 |u| over
     u_max (1 + tol) + 1e-15 (|u| = hypot); (0, -1) when all pass. Finiteness is checked
-    over all vessels first."""
+    over all vessels first.
+    """
     for i in range(u.shape[0]):
         if not (np.isfinite(u[i, 0]) and np.isfinite(u[i, 1])):
             return 1, i
@@ -169,7 +170,8 @@ def _record_faults(
 ) -> None:
     """Step k of :func:`_fault_records`' arrays: the positions seen, the failed vessels, the
     actuator's output under the command ``u`` (0 for the vessels ``off``), the number of
-    pairs dropped (the False pairs i < j of ``links``: all are within R_com)."""
+    pairs dropped (the False pairs i < j of ``links``: all are within R_com).
+    """
     if "observed_position" in rec:
         rec["observed_position"][k] = seen
     if "failed" in rec:

@@ -37,7 +37,8 @@ class FilterStatus(enum.IntEnum):
     """Per-vessel outcome of one filter call (stored as int8 in trajectories).
 
     Defined here, below the safety layers, so that what reads trajectories (metrics, theory,
-    plots) never imports a filter; :mod:`safeswarm.filters` exports it too."""
+    plots) never imports a filter; :mod:`safeswarm.filters` exports it too.
+    """
 
     OK = 0  #: the filter solved its problem as posed
     RELAXED = 1  #: constraints were relaxed (slack active) to find a control
@@ -224,7 +225,8 @@ _FAILED_FLAGS = {"flag_values": np.array([0, 1], np.int8), "flag_meanings": "wor
 
 def _frame_coordinates(traj: xr.Dataset, frame: LocalFrame | None) -> dict[str, tuple]:
     """The file's coordinates of the vessels: x, y [m] of the mission frame (CF projection
-    coordinates) and, for a geographic frame, lon, lat [deg] = ``frame.to_lonlat(x, y)``."""
+    coordinates) and, for a geographic frame, lon, lat [deg] = ``frame.to_lonlat(x, y)``.
+    """
     dims = ("time", "agent")
     x = traj["position"].sel(component="x").transpose(*dims).values
     y = traj["position"].sel(component="y").transpose(*dims).values
@@ -247,7 +249,8 @@ def _frame_coordinates(traj: xr.Dataset, frame: LocalFrame | None) -> dict[str, 
 def _grid_mapping(frame: LocalFrame) -> dict:
     """CF grid-mapping attributes of ``frame``: its projection :attr:`LocalFrame.crs` (the
     azimuthal-equidistant projection on the WGS84 ellipsoid centred on (lon0, lat0), with
-    its WKT)."""
+    its WKT).
+    """
     return {"long_name": "local frame of the mission", **frame.crs.to_cf()}
 
 

@@ -186,7 +186,8 @@ def _window(text: str) -> tuple[str, str]:
 
 def _file_world(args: argparse.Namespace, world: WorldSpec) -> WorldSpec | None:
     """The world of the ocean-file flags: the spec's files world with the flags' keys set,
-    None without such flags; a UsageError if they are given for another world."""
+    None without such flags; a UsageError if they are given for another world.
+    """
     keys = {"hindcast": args.hindcast, "forecasts": args.forecasts, "sampling_box": args.box,
             "missing_forecast": args.missing_forecast}  # fmt: skip
     if args.window is not None:
