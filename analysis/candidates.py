@@ -39,7 +39,7 @@ import pandas as pd
 from analysis.figures import dmin_km_mean_sem
 from analysis.stats import AnalysisError, compare_filters, ok_runs, wilson_interval
 from safeswarm.errors import StudyError
-from safeswarm.experiment.run import Run
+from safeswarm.experiment.rundir.run import Run
 
 __all__ = [
     "CANDIDATE_COLUMNS",

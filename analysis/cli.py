@@ -34,7 +34,7 @@ from analysis.robustness import robustness_markdown, write_robustness_report
 from analysis.stats import AnalysisError, compare_filters
 from analysis.tables import summary, table1_latex, table1_markdown
 from safeswarm.experiment import Run
-from safeswarm.experiment.results import FAULT_COLUMN
+from safeswarm.experiment.rundir.results import FAULT_COLUMN
 
 __all__ = ["DEFAULT_COMPARE", "add_arguments", "run_command"]
 

@@ -55,8 +55,7 @@ from tqdm import tqdm
 from analysis.stats import AnalysisError
 from analysis.tables import markdown_table
 from safeswarm.config import SwarmParams
-from safeswarm.experiment import Run
-from safeswarm.experiment.runner import build_world, replay
+from safeswarm.experiment import Run, build_world, replay
 from safeswarm.graph import algebraic_connectivity, connectivity_tol, pairwise_distances
 from safeswarm.metrics_paper_code import (
     DISCONNECTION_THRESHOLD,

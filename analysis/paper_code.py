@@ -32,7 +32,7 @@ from pathlib import Path
 import pandas as pd
 
 from analysis.tables import SUMMARY_COLUMNS, summary
-from safeswarm.experiment.table import ok_runs
+from safeswarm.experiment.results_summary import ok_runs
 from safeswarm.metrics_paper_code import KEYS, PREFIX
 
 __all__ = [

@@ -18,7 +18,7 @@ from typing import Literal
 
 import pandas as pd
 
-from safeswarm.experiment.table import SUMMARY_METRICS
+from safeswarm.experiment.results_summary import SUMMARY_METRICS
 from safeswarm.metrics import Metric
 
 __all__ = [

@@ -44,7 +44,7 @@ from analysis.tables import (
 )
 from safeswarm.experiment import Run
 from safeswarm.experiment.provenance import format_provenance
-from safeswarm.experiment.table import SUMMARY_METRICS
+from safeswarm.experiment.results_summary import SUMMARY_METRICS
 from safeswarm.experiment.worlds.sampled import posix_to_datetime
 from safeswarm.metrics import METRICS as ALL_METRICS
 from safeswarm.metrics import Metric

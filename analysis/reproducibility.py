@@ -26,7 +26,7 @@ from analysis.stats import AnalysisError, cell_interval
 from analysis.tables import markdown_table
 from safeswarm.experiment import TIMING_COLUMNS, Run
 from safeswarm.experiment.provenance import format_provenance, provenance_differences
-from safeswarm.experiment.table import summary
+from safeswarm.experiment.results_summary import summary
 
 __all__ = ["ROW_KEYS", "cell_changes", "reproducibility_report", "row_differences"]
 

@@ -33,7 +33,7 @@ from analysis.stats import AnalysisError
 from analysis.tables import markdown_table
 from safeswarm.experiment import Run
 from safeswarm.experiment.provenance import format_provenance
-from safeswarm.experiment.results import FAULT_COLUMN
+from safeswarm.experiment.rundir.results import FAULT_COLUMN
 from safeswarm.plotting import save_figure
 
 __all__ = [

@@ -31,7 +31,7 @@ from matplotlib.figure import Figure
 
 from analysis.figures import dmin_km_mean_sem, ok_rows
 from analysis.stats import AnalysisError, proportion_test, wilson_interval
-from safeswarm.experiment.results import FAULT_COLUMN
+from safeswarm.experiment.rundir.results import FAULT_COLUMN
 from safeswarm.experiment.spec import SETTINGS
 from safeswarm.metrics import METRICS
 from safeswarm.plotting import OKABE_ITO

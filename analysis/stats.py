@@ -44,7 +44,7 @@ from scipy import stats as sps
 from statsmodels.stats.proportion import proportion_confint, proportions_ztest
 
 from safeswarm.errors import SafeswarmError
-from safeswarm.experiment.table import SUMMARY_METRICS, ok_runs
+from safeswarm.experiment.results_summary import SUMMARY_METRICS, ok_runs
 from safeswarm.metrics import Metric
 
 __all__ = [

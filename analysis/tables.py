@@ -30,7 +30,7 @@ from analysis.paper_numbers import (
     paper_table,
 )
 from analysis.stats import METRICS, significance_marks
-from safeswarm.experiment.table import SUMMARY_COLUMNS, summary
+from safeswarm.experiment.results_summary import SUMMARY_COLUMNS, summary
 from safeswarm.metrics import Metric
 
 __all__ = [

@@ -55,7 +55,7 @@ def _rss_mib() -> float:
 def measure(directory: Path, hours: float, n_agents: int) -> dict:
     """Sample and run one mission on the files of ``directory``; memory and times."""
     from safeswarm.experiment import FilterSpec, PlannerSpec, StudySpec, WorldSpec
-    from safeswarm.experiment.runner import MissionTask, run_mission
+    from safeswarm.experiment.mission_run import MissionTask, run_mission
     from safeswarm.ocean.land import is_land
 
     is_land(np.array([-90.0, -89.0]), np.array([25.0, 30.5]))  # load the masks first

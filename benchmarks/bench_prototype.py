@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from safeswarm.config import SwarmParams
-from safeswarm.experiment.runner import TimedFilter
+from safeswarm.experiment.mission_run import TimedFilter
 from safeswarm.filters import CBFQP, Observation, SafetyFilter
 from safeswarm.missions import demo_mission
 from safeswarm.ocean import DoubleGyre

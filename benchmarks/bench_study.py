@@ -46,7 +46,7 @@ from safeswarm.experiment import (
     load_spec,
     run_study,
 )
-from safeswarm.experiment.runner import build_world, hj_settings
+from safeswarm.experiment.builders import build_world, hj_settings
 
 PAPER_MISSIONS = 1000
 TARGET_HOURS = 1.0

@@ -73,7 +73,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     """Run the study, print its table; exit status 1 if every run of it failed."""
     import warnings
 
-    from safeswarm.experiment.store import DamagedPartWarning
+    from safeswarm.experiment.rundir.store import DamagedPartWarning
 
     spec = _compare_spec(args)
     show = warnings.showwarning

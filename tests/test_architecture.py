@@ -84,7 +84,7 @@ CLI = tuple(sorted(m for m in GRAPH if m == "safeswarm.cli" or m.startswith("saf
 
 def test_the_graph_sees_the_imports():
     assert GRAPH.has_edge("safeswarm.sim", "safeswarm.filters.base")
-    assert GRAPH.has_edge("safeswarm.experiment.runner", "safeswarm.filters")
+    assert GRAPH.has_edge("safeswarm.experiment.mission_run", "safeswarm.filters")
     assert GRAPH.number_of_edges() > 100
     assert GRAPH.has_edge("safeswarm.cli", "safeswarm.cli_study")
 
@@ -130,8 +130,17 @@ def _reachable(source_prefix: str) -> set[tuple[str, str]]:
         ("safeswarm.faults", ("safeswarm.experiment", "analysis", "safeswarm.filters")),
         ("safeswarm.experiment", ("analysis", *CLI)),
         # the run directory's reader (and the part reading both sides share) never the writer
-        ("safeswarm.experiment.run", ("safeswarm.experiment.store",)),
-        ("safeswarm.experiment.parts", ("safeswarm.experiment.store", "safeswarm.experiment.run")),
+        ("safeswarm.experiment.rundir.run", ("safeswarm.experiment.rundir.store",)),
+        ("safeswarm.experiment.rundir.replay", ("safeswarm.experiment.rundir.store",)),
+        (
+            "safeswarm.experiment.rundir.parts",
+            ("safeswarm.experiment.rundir.store", "safeswarm.experiment.rundir.run"),
+        ),
+        # one result row reads the trajectory only: the metrics layer, not the study layer
+        (
+            "safeswarm.result_row",
+            ("safeswarm.experiment", "analysis", "safeswarm.filters", "safeswarm.sim"),
+        ),
         # reading sources knows no product: the readers build on it, not it on them
         ("safeswarm.ocean.sources", ("safeswarm.ocean.readers", "safeswarm.ocean.cf_currents")),
         ("safeswarm.ocean.source_checks", ("safeswarm.ocean.sources", "safeswarm.ocean.readers")),

@@ -100,7 +100,7 @@ def test_a_sampled_mission_brings_the_samplers_tube_only_when_solved_on_its_trut
 
 def test_the_lattice_fleet_is_a_world_option():
     from safeswarm.experiment import StudySpec, WorldSpec
-    from safeswarm.experiment.runner import build_world
+    from safeswarm.experiment.builders import build_world
 
     spec = StudySpec(world=WorldSpec("gulf", (("fleet", "lattice"), ("box", "target"))))
     world = build_world(spec)
@@ -114,8 +114,14 @@ def test_the_lattice_fleet_is_a_world_option():
 
 
 def test_hc_hc_flies_on_the_sampling_tube_unless_the_planner_or_the_box_differs(tmp_path):
-    from safeswarm.experiment import FilterSpec, PlannerSpec, StudySpec, WorldSpec, run_study
-    from safeswarm.experiment.runner import replay
+    from safeswarm.experiment import (
+        FilterSpec,
+        PlannerSpec,
+        StudySpec,
+        WorldSpec,
+        replay,
+        run_study,
+    )
 
     world = WorldSpec("gulf", (("world_seed", 1), ("box", "target")))
     spec = StudySpec(world=world, n_missions=1, n_agents=6, hours=12.0,
@@ -143,7 +149,7 @@ def test_hc_hc_flies_on_the_sampling_tube_unless_the_planner_or_the_box_differs(
 
 def test_the_target_radius_is_a_world_option():
     from safeswarm.experiment import StudySpec, WorldSpec
-    from safeswarm.experiment.runner import build_world
+    from safeswarm.experiment.builders import build_world
     from safeswarm.geo import deg_to_m
 
     spec = StudySpec(world=WorldSpec("gulf", (("target_radius", 0.25),)))

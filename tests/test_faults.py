@@ -369,7 +369,7 @@ def test_a_study_runs_every_fault_level_and_each_mission_sees_one_realisation(tm
     again, _ = replay(tmp_path / "run", 1, "hc-hc", filters=["lisic"], fault="gnss")
     xr.testing.assert_allclose(again["lisic"].drop_attrs(), noise[1].drop_attrs())
 
-    from safeswarm.experiment.table import format_summary, summary
+    from safeswarm.experiment.results_summary import format_summary, summary
 
     table = summary(results)  # one row per setting x fault level x filter, never mixed
     assert list(table.columns[:3]) == ["setting", "fault", "filter"]

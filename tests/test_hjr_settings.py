@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from safeswarm.experiment.runner import _reusable
+from safeswarm.experiment.mission_run import _reusable
 from safeswarm.hjr import Disk, Grid, HJPlanner, HJSettings, ValueTube, solve
 from safeswarm.missions import Mission
 from safeswarm.ocean import IssuedForecast, IssueSchedule, UniformFlow

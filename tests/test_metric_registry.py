@@ -15,7 +15,7 @@ import analysis.figures as F
 from analysis import paper_numbers, stats, sweep, tables
 from safeswarm import SwarmParams
 from safeswarm.experiment import FilterSpec, format_summary, normalise_results, summary
-from safeswarm.experiment.table import SUMMARY_COLUMNS, SUMMARY_METRICS
+from safeswarm.experiment.results_summary import SUMMARY_COLUMNS, SUMMARY_METRICS
 from safeswarm.metrics import METRICS, UNITS, Metric, evaluate
 from safeswarm.missions import Mission
 from safeswarm.trajectory import trajectory_dataset

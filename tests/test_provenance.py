@@ -12,13 +12,13 @@ import pytest
 
 from analysis.report import write_report
 from safeswarm.experiment import FilterSpec, PlannerSpec, Run, StudySpec, run_study
-from safeswarm.experiment import store as store_module
 from safeswarm.experiment.provenance import (
     ProvenanceWarning,
     collect_provenance,
     format_provenance,
     provenance_differences,
 )
+from safeswarm.experiment.rundir import store as store_module
 
 PLANNER = PlannerSpec(dx=10_000.0, scheme="eno2")
 

@@ -31,8 +31,8 @@ from safeswarm.experiment import (
     StudySpec,
     run_study,
 )
-from safeswarm.experiment import runner as runner_module
-from safeswarm.experiment.store import DamagedPartWarning
+from safeswarm.experiment import study as study_module
+from safeswarm.experiment.rundir.store import DamagedPartWarning
 from safeswarm.filters import Passthrough
 from safeswarm.missions import save_missions
 
@@ -150,7 +150,7 @@ def test_parts_without_a_spec_are_somebody_elses_and_are_not_adopted(tmp_path):
 
 
 def test_spec_json_is_created_exclusively_never_replaced(tmp_path, monkeypatch):
-    from safeswarm.experiment.rundir import write_json
+    from safeswarm.experiment.rundir.layout import write_json
 
     spec = tmp_path / "spec.json"
     write_json(spec, {"study": "first"}, exclusive=True)
@@ -316,13 +316,13 @@ def test_a_read_only_run_directory_is_refused_before_any_mission_runs(monkeypatc
         run_study(spec, run, progress=False)
         (run / "parts" / "mission_00001.parquet").unlink()  # one mission left to compute
         started = []
-        real = runner_module.run_mission
+        real = study_module.run_mission
 
         def counted(task):
             started.append(task.index)
             return real(task)
 
-        monkeypatch.setattr(runner_module, "run_mission", counted)
+        monkeypatch.setattr(study_module, "run_mission", counted)
         with _without_write_access(run), pytest.raises(StudyError, match="not writable"):
             run_study(spec, run, progress=False)
         assert started == []
@@ -346,7 +346,7 @@ class FirstTasks:
 
 def test_a_huge_study_generates_its_tasks_as_they_are_run(monkeypatch, capsys):
     built = []
-    real = runner_module.MissionTask
+    real = study_module.MissionTask
 
     def counting(*args, **kwargs):
         built.append(args)
@@ -354,7 +354,7 @@ def test_a_huge_study_generates_its_tasks_as_they_are_run(monkeypatch, capsys):
             raise AssertionError("run_study built the whole task list before running any")
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(runner_module, "MissionTask", counting)
+    monkeypatch.setattr(study_module, "MissionTask", counting)
     spec = dataclasses.replace(race_spec("passthrough"), n_missions=100_000_000)
     with tempfile.TemporaryDirectory() as out:
         with pytest.raises(StudyError, match=r"missions \[2, 3, 4, 5, 6, 7, 8, 9, 10, 11\] are"):

@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-import safeswarm.experiment.runner as runner
+import safeswarm.experiment.mission_run as mission_run
 from analysis.figures import make_figures
 from safeswarm.cli import _parser, main
 from safeswarm.cli_study import _compare_spec
@@ -148,7 +148,7 @@ def test_a_planner_that_cannot_be_built_gives_error_rows(monkeypatch, tmp_path):
     def no_planner(*args, **kwargs):
         raise ValueError("margin: too small for this fleet")
 
-    monkeypatch.setattr(runner, "HJPlanner", no_planner)
+    monkeypatch.setattr(mission_run, "HJPlanner", no_planner)
     spec = small_spec(n_missions=2, filters=(FilterSpec("passthrough"),))
     df = run_study(spec, tmp_path, progress=False)
     assert len(df) == 4
@@ -447,7 +447,7 @@ def test_world_parameters_are_type_checked_before_work(params, message):
 @dataclass(frozen=True)
 class GrowingWorld(DoubleGyreWorld):
     """The double gyre with a nominal data margin that doubles on :meth:`widened` up to
-    ``cap`` (the runner's widening is exercised by a patched setting run below)."""
+    ``cap`` (the mission run's widening is exercised by a patched setting run below)."""
 
     name: ClassVar[str] = "growing"
     margin: float = 1.0
@@ -458,7 +458,7 @@ class GrowingWorld(DoubleGyreWorld):
 
 
 def _leaves_until(margin_needed):
-    """A stand-in for runner._run_setting: the vessels leave the data of a world whose
+    """A stand-in for mission_run._run_setting: the vessels leave the data of a world whose
     margin is below ``margin_needed``; records the margins it was called with."""
     seen = []
 
@@ -482,10 +482,12 @@ def test_a_mission_whose_vessels_leave_the_data_runs_again_on_a_widened_world(
 ):
     monkeypatch.setitem(WORLDS, "growing", GrowingWorld)
     run_setting, seen = _leaves_until(needed)
-    monkeypatch.setattr(runner, "_run_setting", run_setting)
+    monkeypatch.setattr(mission_run, "_run_setting", run_setting)
     spec = small_spec(world=WorldSpec("growing"), settings=("hc-hc",),
                       filters=(FilterSpec("passthrough"),))  # fmt: skip
-    result = runner.run_mission(runner.MissionTask(spec, 0, None, dict(runner.FILTERS)))
+    result = mission_run.run_mission(
+        mission_run.MissionTask(spec, 0, None, dict(mission_run.FILTERS))
+    )
     assert seen == margins
     assert [row["data_box_widenings"] for row in result.rows] == [widenings]
     assert [row["error"] for row in result.rows] == [error]

@@ -16,8 +16,8 @@ import pytest
 import xarray as xr
 
 from safeswarm.cli import main
-from safeswarm.experiment.run import Run
-from safeswarm.experiment.runner import build_world
+from safeswarm.experiment.builders import build_world
+from safeswarm.experiment.rundir.run import Run
 from safeswarm.experiment.spec import StudyError
 from safeswarm.experiment.worlds import FileWorld, MissingForecastError
 from safeswarm.experiment.worlds.file_data import issue_times, open_lazily, read_region

@@ -3,14 +3,19 @@
 ``run_study(spec, out)`` runs a :class:`StudySpec` (from TOML with :func:`load_spec`, or
 built in code) in a resumable run directory, on any :class:`Executor` (serial, local
 processes, Dask), and returns one row per mission x setting x filter;
-:func:`summary` / :func:`format_summary` give the paper's table. Modules: ``spec``
-(the spec), ``worlds`` (missions, truth and forecasts; registry :data:`WORLDS`),
-``planning`` (HJ tubes shared by the filters of a mission), ``runner`` (one mission, a whole
-study, :func:`replay`), the run directory (``rundir``: its files; ``store``:
-:class:`RunStore` writes it; ``run``: ``Run.open(path)`` reads its spec, missions, results
-and trajectories; ``results``: the table's columns), ``executors``, ``table``.
+:func:`summary` / :func:`format_summary` give the paper's table. Modules: ``spec`` (the
+spec; ``spec_tables`` its tables), ``worlds`` (missions, truth and forecasts; registry
+:data:`WORLDS`), ``sampling`` (the paper's mission sampler), ``planning`` (HJ tubes shared
+by the filters of a mission), ``builders`` (world and filters from the spec), ``checks``
+(:func:`check_study`, before any work), ``mission_run`` (one mission, :func:`run_mission`),
+``study`` (the study loop, :func:`run_study`), the run directory ``rundir`` (``layout``:
+its files; ``store``: :class:`RunStore` writes it; ``run``: ``Run.open(path)`` reads its
+spec, missions, results and trajectories; ``replay``: :func:`replay`; ``results``: the
+table's columns), ``executors``, ``results_summary`` (:func:`summary`).
 """
 
+from safeswarm.experiment.builders import FILTERS, build_filter, build_world
+from safeswarm.experiment.checks import check_study
 from safeswarm.experiment.executors import (
     DaskExecutor,
     Executor,
@@ -18,21 +23,19 @@ from safeswarm.experiment.executors import (
     SerialExecutor,
     make_executor,
 )
+from safeswarm.experiment.mission_run import MissionResult, MissionTask, run_mission
 from safeswarm.experiment.planning import SharedPlan, SharedPlanPolicy
-from safeswarm.experiment.results import TIMING_COLUMNS, normalise_results
-from safeswarm.experiment.run import Run
-from safeswarm.experiment.rundir import load_missions, trajectory_name
-from safeswarm.experiment.runner import (
-    FILTERS,
-    MissionResult,
-    MissionTask,
-    build_filter,
-    build_world,
-    check_study,
-    replay,
-    run_mission,
-    run_study,
+from safeswarm.experiment.results_summary import format_summary, summary
+from safeswarm.experiment.rundir import (
+    TIMING_COLUMNS,
+    DamagedPartWarning,
+    Run,
+    RunStore,
+    load_missions,
+    normalise_results,
+    trajectory_name,
 )
+from safeswarm.experiment.rundir.replay import replay
 from safeswarm.experiment.spec import (
     SETTINGS,
     FilterSpec,
@@ -43,8 +46,7 @@ from safeswarm.experiment.spec import (
     load_spec,
     spec_from_dict,
 )
-from safeswarm.experiment.store import DamagedPartWarning, RunStore
-from safeswarm.experiment.table import format_summary, summary
+from safeswarm.experiment.study import run_study
 from safeswarm.experiment.worlds import (
     WORLDS,
     DoubleGyreWorld,

@@ -4,7 +4,7 @@ The hindcast comes from a :class:`HindcastSource`: the data's lon/lat extent, a 
 box and time window, and where mission points may lie. The synthetic Gulf is one
 (:class:`GulfHindcast`, what a :class:`~safeswarm.ocean.synthetic.SyntheticGulf` given to
 :class:`MissionSampler` is wrapped in); files are another
-(:class:`~safeswarm.experiment.worlds.files.FileHindcast`).
+(:class:`~safeswarm.experiment.worlds.file_world.FileHindcast`).
 
 For mission i (its own generator, seeded from (seed, i)):
 

@@ -56,7 +56,7 @@ def prepare(
     Parameters
     ----------
     spec, world, hj
-        The study, its world and its HJ settings (:func:`~safeswarm.experiment.runner.
+        The study, its world and its HJ settings (:func:`~safeswarm.experiment.builders.
         hj_settings`).
     executor
         Where the missions will run.

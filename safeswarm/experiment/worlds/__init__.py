@@ -18,7 +18,7 @@ from safeswarm.experiment.worlds.base import (
     mission_rng,
 )
 from safeswarm.experiment.worlds.double_gyre import DoubleGyreWorld
-from safeswarm.experiment.worlds.files import FileWorld, MissingForecastError
+from safeswarm.experiment.worlds.file_world import FileWorld, MissingForecastError
 from safeswarm.experiment.worlds.gulf import GulfWorld
 
 #: Worlds by name: factories taking the world's keyword parameters (``[world]`` table).

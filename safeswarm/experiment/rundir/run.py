@@ -1,7 +1,7 @@
 """Reading a run directory back: :class:`Run` gives its spec, missions, results, trajectories.
 
-The directory is the one :class:`~safeswarm.experiment.store.RunStore` writes (layout in
-:mod:`~safeswarm.experiment.rundir`); a run is opened finished or not, and what is not there
+The directory is the one :class:`~safeswarm.experiment.rundir.store.RunStore` writes (layout in
+:mod:`~safeswarm.experiment.rundir.layout`); a run is opened finished or not, and what is not there
 yet is a :class:`~safeswarm.experiment.spec.StudyError` that says so.
 """
 
@@ -15,9 +15,7 @@ import pandas as pd
 import pyarrow as pa
 import xarray as xr
 
-from safeswarm.experiment.parts import PartReader
-from safeswarm.experiment.results import KEY_COLUMNS
-from safeswarm.experiment.rundir import (
+from safeswarm.experiment.rundir.layout import (
     MISSIONS,
     PARTS,
     PROVENANCE,
@@ -29,6 +27,8 @@ from safeswarm.experiment.rundir import (
     read_json,
     trajectory_name,
 )
+from safeswarm.experiment.rundir.parts import PartReader
+from safeswarm.experiment.rundir.results import KEY_COLUMNS
 from safeswarm.experiment.spec import DEFAULT_N_MISSIONS, StudyError, StudySpec, spec_from_dict
 from safeswarm.missions import Mission
 from safeswarm.trajectory import read_trajectory
@@ -131,8 +131,8 @@ class Run:
     def results_so_far(self) -> pd.DataFrame:
         """The rows of the missions done so far: :attr:`results` once the study has
         finished, else the verified parts written (read only,
-        :meth:`~safeswarm.experiment.parts.PartReader.done_rows`), for a study still running or
-        stopped part way."""
+        :meth:`~safeswarm.experiment.rundir.parts.PartReader.done_rows`), for a study still
+        running or stopped part way."""
         if (self.root / RESULTS).is_file():
             return self.results
         sampled = self.spec.missions_file is None

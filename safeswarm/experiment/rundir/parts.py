@@ -1,9 +1,10 @@
 """Reading the missions' parts of a run directory, each verified against its checksums.
 
-Both sides of a run directory use it: the writer (:class:`~safeswarm.experiment.store.RunStore`)
-to check parts before it resumes and consolidates (and to move damaged ones aside), and the
-reader (:class:`~safeswarm.experiment.run.Run`) to read the rows of a study still running,
-without writing anything. The layout is :mod:`~safeswarm.experiment.rundir`'s.
+Both sides of a run directory use it: the writer
+(:class:`~safeswarm.experiment.rundir.store.RunStore`) to check parts before it resumes and
+consolidates (and to move damaged ones aside), and the reader
+(:class:`~safeswarm.experiment.rundir.run.Run`) to read the rows of a study still running,
+without writing anything. The layout is :mod:`~safeswarm.experiment.rundir.layout`'s.
 """
 
 from __future__ import annotations
@@ -17,8 +18,8 @@ import pandas as pd
 import pyarrow as pa
 
 from safeswarm.errors import DamagedPartWarning, StudyError
-from safeswarm.experiment.results import normalise_results
-from safeswarm.experiment.rundir import CHECKSUM_LINE, PARTS, completed_parts, part_name
+from safeswarm.experiment.rundir.layout import CHECKSUM_LINE, PARTS, completed_parts, part_name
+from safeswarm.experiment.rundir.results import normalise_results
 from safeswarm.experiment.spec import StudySpec
 from safeswarm.files import sha256
 

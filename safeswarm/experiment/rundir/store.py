@@ -1,6 +1,6 @@
 """Writing a run directory: :class:`RunStore` creates or resumes it, stores each mission and
-consolidates the results (the layout is in :mod:`~safeswarm.experiment.rundir`; the reader
-is :class:`~safeswarm.experiment.run.Run`).
+consolidates the results (the layout is in :mod:`~safeswarm.experiment.rundir.layout`; the reader
+is :class:`~safeswarm.experiment.rundir.run.Run`).
 
 What the store guarantees:
 
@@ -38,14 +38,12 @@ import pandas as pd
 import xarray as xr
 
 from safeswarm.errors import DamagedPartWarning
-from safeswarm.experiment.parts import PartReader, _DamagedPart
 from safeswarm.experiment.provenance import (
     ProvenanceWarning,
     collect_provenance,
     provenance_differences,
 )
-from safeswarm.experiment.results import normalise_results
-from safeswarm.experiment.rundir import (
+from safeswarm.experiment.rundir.layout import (
     DAMAGED,
     DAMAGED_HINT,
     LOCK,
@@ -64,6 +62,8 @@ from safeswarm.experiment.rundir import (
     read_json,
     write_json,
 )
+from safeswarm.experiment.rundir.parts import PartReader, _DamagedPart
+from safeswarm.experiment.rundir.results import normalise_results
 from safeswarm.experiment.spec import StudyError, StudySpec
 from safeswarm.files import atomic_write
 from safeswarm.missions import Mission
@@ -268,12 +268,12 @@ class RunStore:
 
     def done_rows(self, n_missions: int) -> pd.DataFrame:
         """The verified rows of the missions done so far, read only
-        (:meth:`~safeswarm.experiment.parts.PartReader.done_rows`)."""
+        (:meth:`~safeswarm.experiment.rundir.parts.PartReader.done_rows`)."""
         return self.reader.done_rows(n_missions)
 
     def verified(self, n_missions: int) -> set[int]:
         """Indices of the missions done, every part verified
-        (:meth:`~safeswarm.experiment.parts.PartReader.read`).
+        (:meth:`~safeswarm.experiment.rundir.parts.PartReader.read`).
 
         A part that fails, or one of a mission outside ``0..n_missions-1``, is moved to
         ``parts/damaged`` with a :class:`DamagedPartWarning`: its mission is not done.

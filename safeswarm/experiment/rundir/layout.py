@@ -1,8 +1,8 @@
 """The files of a run directory: their names, and how they are written and read.
 
-Every name of the layout is spelled here only; :mod:`~safeswarm.experiment.store` (the
-writer, :class:`RunStore`), :mod:`~safeswarm.experiment.run` (the reader, :class:`Run`) and
-:mod:`~safeswarm.experiment.parts` (the verified reading of the missions' parts that both
+Every name of the layout is spelled here only; :mod:`~safeswarm.experiment.rundir.store` (the
+writer, :class:`RunStore`), :mod:`~safeswarm.experiment.rundir.run` (the reader, :class:`Run`) and
+:mod:`~safeswarm.experiment.rundir.parts` (the verified reading of the missions' parts that both
 use; the reader never imports the writer) share them.
 
 Layout::

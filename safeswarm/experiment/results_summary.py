@@ -18,7 +18,7 @@ from collections.abc import Callable
 
 import pandas as pd
 
-from safeswarm.experiment.results import FAULT_COLUMN
+from safeswarm.experiment.rundir.results import FAULT_COLUMN
 from safeswarm.metrics import METRICS, Metric
 
 __all__ = [

@@ -1,0 +1,69 @@
+"""A study's parts built from its spec: the world, each safety filter, the HJ settings.
+
+Every module of the study layer builds them here, so that a name or a parameter the spec
+gets wrong is the same :class:`~safeswarm.experiment.spec.StudyError` before the study
+(:func:`~safeswarm.experiment.checks.check_study`) and inside a mission task.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from safeswarm.experiment.spec import DEFAULT_N_MISSIONS, FilterSpec, StudyError, StudySpec
+from safeswarm.experiment.worlds import WORLDS, World
+from safeswarm.filters import FILTERS, SafetyFilter, build
+from safeswarm.filters.registry import (
+    FilterArgumentError,
+    UnknownFilterError,
+    check_argument_types,
+    resolve,
+)
+from safeswarm.hjr.settings import HJSettings
+
+__all__ = [
+    "FILTERS",
+    "FilterRegistry",
+    "build_filter",
+    "build_world",
+    "hj_settings",
+    "n_study_missions",
+]
+
+#: A filter registry: name -> filter class (default :data:`safeswarm.filters.FILTERS`).
+FilterRegistry = Mapping[str, type[SafetyFilter]]
+
+
+def build_world(spec: StudySpec) -> World:
+    """The study's world, from :data:`WORLDS`; :class:`StudyError` for bad names/parameters."""
+    name = spec.world.name
+    if name not in WORLDS:
+        raise StudyError(f"unknown world {name!r}; known: {sorted(WORLDS)}")
+    factory = WORLDS[name]
+    try:
+        return factory(**check_argument_types(factory, spec.world.kwargs, "world"))
+    except FilterArgumentError as err:
+        raise StudyError(str(err)) from err
+    except TypeError as err:
+        raise StudyError(f"world {name!r}: {err}") from err
+
+
+def build_filter(fspec: FilterSpec, spec: StudySpec, registry: FilterRegistry) -> SafetyFilter:
+    """A fresh filter: :func:`safeswarm.filters.build` of the registry's entry or of the
+    class at the spec's import path (:func:`~safeswarm.filters.registry.resolve`), with the
+    study's fleet parameters."""
+    try:
+        factory = resolve(fspec.target, registry)
+    except UnknownFilterError as err:
+        raise StudyError(str(err)) from err
+    return build(factory, spec.swarm, **fspec.kwargs)
+
+
+def n_study_missions(spec: StudySpec) -> int:
+    """Number of missions of a sampled study (``n_missions`` or the default)."""
+    return spec.n_missions or DEFAULT_N_MISSIONS
+
+
+def hj_settings(spec: StudySpec, world: World) -> HJSettings:
+    """How the study's tubes are solved: the spec's planner settings, with the world's
+    ``hj_dx`` where the spec leaves ``dx`` unset."""
+    return spec.planner.hj(world.hj_dx)
