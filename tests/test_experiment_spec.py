@@ -19,6 +19,8 @@ from safeswarm.experiment import (
     load_spec,
     spec_from_dict,
 )
+from safeswarm.experiment.spec_tables import PLANNER_HJ_FIELDS
+from safeswarm.hjr.settings import HJSettings
 from safeswarm.missions import Mission
 from safeswarm.ocean.forecasts import IssuedForecast
 
@@ -136,12 +138,13 @@ def test_bad_spec_entries_are_rejected_with_their_name(data, message):
         ({"planner": {"margin": True}}, "planner.margin: expected a number, got true"),
         (
             {"planner": {"scheme": "weno3"}},
-            "planner.scheme: unknown scheme 'weno3'; known: ['eno2'",
+            "planner.scheme: expected one of ['eno2', 'upwind1', 'weno5', 'weno5-shared'], got "
+            "'weno3'",
         ),
         ({"planner": {"scheme": 5}}, "planner.scheme: expected a string, got 5"),
         (
             {"planner": {"target_interior": "hollow"}},
-            "planner.target_interior: expected one of ['profile', 'flat'], got 'hollow'",
+            "planner.target_interior: expected one of ('profile', 'flat'), got 'hollow'",
         ),
         ({"planner": {"horizon": 1e300}}, "planner.horizon: 1e+300 s is longer than the longest"),
     ],
@@ -263,7 +266,7 @@ def test_double_gyre_forecasts_are_perturbed_and_deterministic():
 
 @pytest.mark.parametrize("name", ["target_interior", "boundary", "near_obstacles"])
 def test_each_hj_option_of_the_planner_is_checked_and_reaches_the_settings(name):
-    with pytest.raises(StudyError, match=rf"planner\.{name}: expected one of \["):
+    with pytest.raises(StudyError, match=rf"planner\.{name}: expected one of \("):
         spec_from_dict({"planner": {name: "nonsense"}})
     other = {"target_interior": "flat", "boundary": "extrapolate", "near_obstacles": "scheme"}
     planner = spec_from_dict({"planner": {name: other[name]}}).planner
@@ -384,3 +387,9 @@ def test_compare_takes_a_filter_class_by_import_path(spec_layers, tmp_path, caps
     assert main([*argv[:-1], str(tmp_path / "bad"), "--filters", "spec_layers:Nope"]) == 2
     err = capsys.readouterr().err
     assert "'spec_layers:Nope': 'spec_layers' has no attribute 'Nope'" in err
+
+
+def test_the_planner_takes_its_hj_defaults_from_the_solver_settings():
+    planner, solver = PlannerSpec(), HJSettings()
+    assert all(getattr(planner, name) == getattr(solver, name) for name in PLANNER_HJ_FIELDS)
+    assert planner.hj(4000.0) == HJSettings(dx=4000.0)

@@ -198,7 +198,7 @@ def test_the_reactive_filter_needs_three_vessels(tmp_path):
 @pytest.mark.parametrize(
     ("changes", "message"),
     [
-        ({"planner": {"scheme": "weno3"}}, "planner.scheme: unknown scheme 'weno3'; known: "),
+        ({"planner": {"scheme": "weno3"}}, "planner.scheme: expected one of ['eno2', "),
         ({"hours": 1e300}, "hours: 1e+300 is longer than the longest mission"),
         ({"planner": {"horizon": 1e300}}, "planner.horizon: 1e+300 s is longer"),
         (

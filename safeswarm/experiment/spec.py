@@ -37,24 +37,39 @@ A :class:`StudySpec` is a tree of frozen dataclasses. It is read from TOML once 
     [swarm]                    # SwarmParams (paper Table II defaults)
     [sim]                      # SimSettings (dt, substep)
     [planner]                  # PlannerSpec (HJ grid spacing, margin, scheme, horizon)
+
+The tables' dataclasses (:class:`WorldSpec`, :class:`FilterSpec`, :class:`PlannerSpec`,
+:class:`FaultLevel`) are in :mod:`~safeswarm.experiment.spec_tables`; this module holds the
+study spec itself and its reading from a dict or a TOML file.
 """
 
 from __future__ import annotations
 
 import math
-import re
 import tomllib
+import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from safeswarm.config import SimSettings, SwarmParams, is_number
 from safeswarm.errors import StudyError
-from safeswarm.faults import FAULTS, FaultSet, fault_from_dict
-from safeswarm.filters.registry import FilterFactory, UnknownFilterError, is_import_path, resolve
-from safeswarm.hjr.schemes import SCHEMES
-from safeswarm.hjr.settings import BOUNDARIES, NEAR_OBSTACLES, TARGET_INTERIORS, HJSettings
+from safeswarm.experiment.spec_tables import (
+    MAX_HOURS,
+    FaultLevel,
+    FilterSpec,
+    PlannerSpec,
+    WorldSpec,
+    default_label,
+    expect,
+    fault_level,
+    filter_spec,
+    freeze_params,
+    is_int,
+    is_string_list,
+    shown,
+)
 
 __all__ = [
     "MAX_HOURS",
@@ -62,6 +77,7 @@ __all__ = [
     "FaultLevel",
     "FilterSpec",
     "PlannerSpec",
+    "Setting",
     "StudyError",
     "StudySpec",
     "WorldSpec",
@@ -72,303 +88,11 @@ __all__ = [
 
 #: Forecast settings: who plans on what. "hc-hc": planner and predictive filters see the
 #: truth (hindcast); "fc-hc": they see the world's forecasts, the vessels move in the truth.
-SETTINGS: tuple[str, ...] = ("hc-hc", "fc-hc")
+Setting = Literal["hc-hc", "fc-hc"]
+SETTINGS: tuple[Setting, ...] = typing.get_args(Setting)
 
 #: Number of sampled missions when neither ``n_missions`` nor a missions file is given.
 DEFAULT_N_MISSIONS = 10
-
-#: Longest mission a study runs [h]: ten years (of 365.25 days). It bounds ``hours``, a
-#: missions file's durations and ``planner.horizon``; the synthetic Gulf spans 40 years and
-#: the paper's missions last 144 h, so only a mistyped value (``hours = 1e300``) is refused.
-MAX_HOURS: float = 10 * 365.25 * 24.0
-
-Params = tuple[tuple[str, Any], ...]
-_LABEL = re.compile(r"[A-Za-z0-9._-]+")
-_FAULT_LABEL = re.compile(r"[A-Za-z0-9._+-]+")
-
-
-def _shown(value: Any) -> str:
-    """A value as a spec writer sees it: ``true``/``false`` for bools, else its repr."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    return repr(value)
-
-
-def _expect(condition: bool, key: str, expected: str, value: Any) -> None:
-    """``StudyError("key: expected ..., got ...")`` unless ``condition`` (a type check)."""
-    if not condition:
-        raise StudyError(f"{key}: expected {expected}, got {_shown(value)}")
-
-
-def _is_int(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
-def _is_string_list(value: Any) -> bool:
-    return isinstance(value, list | tuple) and all(isinstance(v, str) for v in value)
-
-
-def _freeze(value: Any, where: str) -> Any:
-    """TOML/JSON value -> hashable value (lists become tuples); tables are refused."""
-    if isinstance(value, list | tuple):
-        return tuple(_freeze(v, where) for v in value)
-    if isinstance(value, Mapping):
-        raise StudyError(f"{where}: nested tables are not supported, got {dict(value)!r}")
-    return value
-
-
-def _thaw(value: Any) -> Any:
-    return [_thaw(v) for v in value] if isinstance(value, tuple) else value
-
-
-def freeze_params(d: Mapping[str, Any], where: str) -> Params:
-    """Keyword arguments as a sorted tuple of (name, value) pairs (hashable, frozen)."""
-    return tuple(sorted((str(k), _freeze(v, f"{where}.{k}")) for k, v in d.items()))
-
-
-@dataclass(frozen=True)
-class WorldSpec:
-    """A world by registry name (see :data:`safeswarm.experiment.worlds.WORLDS`) and its
-    keyword parameters."""
-
-    name: str = "double-gyre"
-    params: Params = ()
-
-    def __post_init__(self) -> None:
-        _expect(isinstance(self.name, str), "world.name", "a string", self.name)
-
-    @property
-    def kwargs(self) -> dict[str, Any]:
-        return dict(self.params)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"name": self.name, **{k: _thaw(v) for k, v in self.params}}
-
-
-def default_label(factory: FilterFactory) -> str:
-    """The row label of a filter given by import path and no ``label``.
-
-    The class's ``name`` attribute when the class itself (or a base class outside the
-    ``safeswarm`` package) sets it to a valid label; else the class's (or function's) name
-    lower-cased. A ``name`` inherited from safeswarm's own classes ("filter" of
-    :class:`~safeswarm.filters.SafetyFilter`, "cbf" of :class:`~safeswarm.filters.CBFQP`)
-    is not used for a subclass: its rows would read as the package's layer.
-    """
-    owners = factory.__mro__ if isinstance(factory, type) else (factory,)
-    for owner in owners:
-        if "name" in vars(owner):
-            name = vars(owner)["name"]
-            own = owner is factory or not owner.__module__.startswith("safeswarm.")
-            if own and isinstance(name, str) and _LABEL.fullmatch(name):
-                return name
-            break
-    return factory.__name__.lower()
-
-
-@dataclass(frozen=True)
-class FilterSpec:
-    """A safety filter by registry name or import path, its constructor keyword arguments
-    and a row label.
-
-    Exactly one of ``name`` (a registered filter, TOML ``name = "lisic"``) and
-    ``class_path`` (an import path ``"module.path:ClassName"``, TOML ``class = "..."``, see
-    :func:`safeswarm.filters.registry.resolve`) is given. The filter is built as
-    ``cls(params=SwarmParams, **kwargs)`` when its constructor takes ``params``, else
-    ``cls(**kwargs)``. A ``class_path`` without a ``label`` is imported here, once, to find
-    its default label (:func:`default_label`), which is then stored as ``label``: the
-    spec's dict (a run directory's ``spec.json``) carries it, so reading a run back never
-    imports the class.
-    """
-
-    name: str = ""
-    params: Params = ()
-    label: str = ""
-    class_path: str = ""
-
-    def __post_init__(self) -> None:
-        _expect(isinstance(self.name, str), "filters: name", "a string", self.name)
-        _expect(isinstance(self.class_path, str), "filters: class", "a string", self.class_path)
-        if bool(self.name) == bool(self.class_path):
-            raise StudyError(
-                "filters: give either 'name' (a registered filter) or 'class' (an import "
-                f"path 'module.path:ClassName'), got name = {self.name!r}, "
-                f"class = {self.class_path!r}"
-            )
-        if is_import_path(self.name):
-            raise StudyError(
-                f"filters: name {self.name!r} is an import path: write class = {self.name!r}"
-            )
-        if self.class_path and not is_import_path(self.class_path):
-            raise StudyError(
-                f"filters: class {self.class_path!r}: expected an import path "
-                "'module.path:ClassName' (a registered filter is given as name = ...)"
-            )
-        _expect(isinstance(self.label, str), f"filters: {self.target}: label", "a string",
-                self.label)  # fmt: skip
-        if self.class_path and not self.label:
-            try:
-                factory = resolve(self.class_path)
-            except UnknownFilterError as err:
-                raise StudyError(f"filters: {err}") from err
-            object.__setattr__(self, "label", default_label(factory))
-        if not _LABEL.fullmatch(self.key):
-            raise StudyError(
-                f"filters: name/label {self.key!r} must be letters, digits, '.', '_' or '-' "
-                "(it names files)"
-            )
-
-    @classmethod
-    def parse(cls, text: str) -> FilterSpec:
-        """The filter of a name as a list entry or a command line gives it: an import path
-        (with a ``":"``) as ``class_path``, anything else as a registry ``name``."""
-        return cls(class_path=text) if is_import_path(text) else cls(text)
-
-    @property
-    def target(self) -> str:
-        """What the filter is resolved from: the import path, else the registry name
-        (:func:`safeswarm.filters.registry.resolve` takes either)."""
-        return self.class_path or self.name
-
-    @property
-    def key(self) -> str:
-        """Row label in the results table: ``label`` or, by default, ``name``."""
-        return self.label or self.name
-
-    @property
-    def kwargs(self) -> dict[str, Any]:
-        return dict(self.params)
-
-    def to_dict(self) -> dict[str, Any]:
-        head = {"class": self.class_path} if self.class_path else {"name": self.name}
-        d: dict[str, Any] = {**head, **{k: _thaw(v) for k, v in self.params}}
-        if self.label:
-            d["label"] = self.label
-        return d
-
-
-@dataclass(frozen=True)
-class PlannerSpec:
-    """Settings of the HJ performance planner (:class:`safeswarm.hjr.HJPlanner`).
-
-    Parameters
-    ----------
-    dx : float or None
-        Grid spacing [m]; None: the world's ``hj_dx`` (2 km on the 200 km double gyre,
-        4 km = the 1/25 degree HYCOM grid in the Gulf).
-    margin : float
-        Margin [m] around fleet and target, clipped to the field's domain.
-    scheme : str
-        Spatial scheme, one of :data:`safeswarm.hjr.schemes.SCHEMES` ("weno5", "weno5-shared",
-        "eno2", "upwind1").
-    horizon : float or None
-        Tube length [s], at most :data:`MAX_HOURS` h; None: the mission duration.
-    target_interior : {"profile", "flat"}
-        Values inside the target (:class:`~safeswarm.hjr.settings.HJSettings`): "profile"
-        pulls vessels inside the target toward its centre, "flat" (the original code's) does
-        not steer them once they are well inside.
-    boundary : {"obstacle", "extrapolate"}
-        The HJ grid's edge (:class:`~safeswarm.hjr.settings.HJSettings`): a wall
-        ("obstacle", the default), or linear extrapolation (safeswarm before issue 16).
-    near_obstacles : {"upwind1", "scheme"}
-        The HJ differences next to land, walls and the target: first order ("upwind1", the
-        default), or the scheme's own (safeswarm before issue 16).
-    """
-
-    dx: float | None = None
-    margin: float = 100_000.0
-    scheme: str = "weno5"
-    horizon: float | None = None
-    target_interior: str = "profile"
-    boundary: str = "obstacle"
-    near_obstacles: str = "upwind1"
-
-    def __post_init__(self) -> None:
-        for name in ("dx", "margin", "horizon"):
-            value = getattr(self, name)
-            if value is None and name != "margin":
-                continue
-            _expect(is_number(value), f"planner.{name}", "a number", value)
-            if not (math.isfinite(value) and value > 0):
-                raise StudyError(f"planner.{name}: must be a finite positive number, got {value!r}")
-        if self.horizon is not None and self.horizon > MAX_HOURS * 3600.0:
-            raise StudyError(
-                f"planner.horizon: {self.horizon!r} s is longer than the longest mission "
-                f"(MAX_HOURS = {MAX_HOURS:g} h, ten years)"
-            )
-        _expect(isinstance(self.scheme, str), "planner.scheme", "a string", self.scheme)
-        if self.scheme not in SCHEMES:
-            raise StudyError(
-                f"planner.scheme: unknown scheme {self.scheme!r}; known: {sorted(SCHEMES)}"
-            )
-        for name, choices in (("target_interior", TARGET_INTERIORS), ("boundary", BOUNDARIES),
-                              ("near_obstacles", NEAR_OBSTACLES)):  # fmt: skip
-            value = getattr(self, name)
-            if value not in choices:
-                raise StudyError(f"planner.{name}: expected one of {list(choices)}, got {value!r}")
-
-    def hj(self, default_dx: float) -> HJSettings:
-        """The planner's :class:`HJSettings`: ``dx`` (else ``default_dx``, the world's),
-        ``scheme``, ``target_interior``, ``boundary`` and ``near_obstacles``; the other
-        settings are the solver's defaults."""
-        return HJSettings(dx=self.dx if self.dx is not None else default_dx, scheme=self.scheme,
-                          target_interior=self.target_interior, boundary=self.boundary,
-                          near_obstacles=self.near_obstacles)  # fmt: skip
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not None
-        }
-
-
-@dataclass(frozen=True)
-class FaultLevel:
-    """One fault level of a study: faults applied together and the row label.
-
-    Its rows carry ``fault = key``: ``label``, by default the set's own label
-    (:attr:`FaultSet.label`, e.g. ``noise_sigma50``; ``none`` for a level without faults).
-    """
-
-    faults: FaultSet = field(default_factory=FaultSet)
-    label: str = ""
-
-    def __post_init__(self) -> None:
-        _expect(isinstance(self.faults, FaultSet), "faults", "a FaultSet", self.faults)
-        _expect(isinstance(self.label, str), "faults: label", "a string", self.label)
-        if not _FAULT_LABEL.fullmatch(self.key):
-            raise StudyError(
-                f"faults: label {self.key!r} must be letters, digits, '.', '_', '-' or '+' "
-                "(it names files)"
-            )
-
-    @property
-    def key(self) -> str:
-        """The level's value in the ``fault`` column."""
-        return self.label or self.faults.label
-
-    def to_dict(self) -> dict[str, Any]:
-        d: dict[str, Any] = {"label": self.label} if self.label else {}
-        return {**d, **self.faults.to_dict()}
-
-
-def _fault_level(entry: Any, i: int) -> FaultLevel:
-    """A ``[[faults]]`` table: an optional ``label`` and one table of parameters per kind."""
-    _expect(isinstance(entry, Mapping), f"faults[{i}]", "a table of fault tables", entry)
-    entry = dict(entry)
-    label = entry.pop("label", "")
-    unknown = sorted(set(entry) - set(FAULTS))
-    if unknown:
-        raise StudyError(
-            f"faults[{i}]: unknown faults {unknown}; known: {list(FAULTS)} (and label)"
-        )
-    faults = []
-    for kind, params in entry.items():
-        where = f"faults[{i}].{kind}"
-        _expect(isinstance(params, Mapping), where, "a table of parameters", params)
-        try:
-            faults.append(fault_from_dict(kind, dict(params)))
-        except ValueError as err:
-            raise StudyError(f"{where}: {err}") from err
-    return FaultLevel(FaultSet(tuple(faults)), label)
 
 
 def _default_filters() -> tuple[FilterSpec, ...]:
@@ -408,9 +132,9 @@ class StudySpec:
         (the default): no faults and no ``fault`` column.
     """
 
-    world: WorldSpec = WorldSpec()
+    world: WorldSpec = field(default_factory=WorldSpec)
     filters: tuple[FilterSpec, ...] = field(default_factory=_default_filters)
-    settings: tuple[str, ...] = SETTINGS
+    settings: tuple[Setting, ...] = SETTINGS
     n_missions: int | None = None
     missions_file: str | None = None
     n_agents: int = 30
@@ -418,7 +142,7 @@ class StudySpec:
     seed: int = 0
     swarm: SwarmParams = field(default_factory=SwarmParams)
     sim: SimSettings = field(default_factory=SimSettings)
-    planner: PlannerSpec = PlannerSpec()
+    planner: PlannerSpec = field(default_factory=PlannerSpec)
     save_trajectories: bool = False
     faults: tuple[FaultLevel, ...] = ()
 
@@ -455,16 +179,16 @@ class StudySpec:
 
     def _check_types(self) -> None:
         """Every field's type, before any value is looked at (a bool is not a number)."""
-        _expect(isinstance(self.world, WorldSpec), "world", "a WorldSpec", self.world)
-        _expect(
+        expect(isinstance(self.world, WorldSpec), "world", "a WorldSpec", self.world)
+        expect(
             isinstance(self.filters, list | tuple)
             and all(isinstance(f, FilterSpec) for f in self.filters),
             "filters",
             "a list of FilterSpec",
             self.filters,
         )
-        _expect(_is_string_list(self.settings), "settings", "a list of strings", self.settings)
-        _expect(
+        expect(is_string_list(self.settings), "settings", "a list of strings", self.settings)
+        expect(
             isinstance(self.faults, list | tuple)
             and all(isinstance(f, FaultLevel) for f in self.faults),
             "faults",
@@ -474,17 +198,17 @@ class StudySpec:
         for name in ("filters", "settings", "faults"):  # a list given: the same items, frozen
             object.__setattr__(self, name, tuple(getattr(self, name)))
         if self.n_missions is not None:
-            _expect(_is_int(self.n_missions), "n_missions", "an integer", self.n_missions)
+            expect(is_int(self.n_missions), "n_missions", "an integer", self.n_missions)
         if self.missions_file is not None:
-            _expect(isinstance(self.missions_file, str), "missions_file", "a string (a path)",
+            expect(isinstance(self.missions_file, str), "missions_file", "a string (a path)",
                     self.missions_file)  # fmt: skip
-        _expect(_is_int(self.n_agents), "n_agents", "an integer", self.n_agents)
-        _expect(is_number(self.hours), "hours", "a number", self.hours)
-        _expect(_is_int(self.seed), "seed", "an integer", self.seed)
-        _expect(isinstance(self.swarm, SwarmParams), "swarm", "SwarmParams", self.swarm)
-        _expect(isinstance(self.sim, SimSettings), "sim", "SimSettings", self.sim)
-        _expect(isinstance(self.planner, PlannerSpec), "planner", "a PlannerSpec", self.planner)
-        _expect(isinstance(self.save_trajectories, bool), "save_trajectories", "true or false",
+        expect(is_int(self.n_agents), "n_agents", "an integer", self.n_agents)
+        expect(is_number(self.hours), "hours", "a number", self.hours)
+        expect(is_int(self.seed), "seed", "an integer", self.seed)
+        expect(isinstance(self.swarm, SwarmParams), "swarm", "SwarmParams", self.swarm)
+        expect(isinstance(self.sim, SimSettings), "sim", "SimSettings", self.sim)
+        expect(isinstance(self.planner, PlannerSpec), "planner", "a PlannerSpec", self.planner)
+        expect(isinstance(self.save_trajectories, bool), "save_trajectories", "true or false",
                 self.save_trajectories)  # fmt: skip
 
     @property
@@ -538,23 +262,6 @@ def _table(d: Mapping[str, Any], key: str) -> dict[str, Any]:
     return dict(value)
 
 
-def _filter_spec(entry: Any, i: int) -> FilterSpec:
-    if isinstance(entry, str):
-        return FilterSpec.parse(entry)
-    if not isinstance(entry, Mapping) or ("name" in entry) == ("class" in entry):
-        raise StudyError(
-            f"filters[{i}]: expected a table with a 'name' or a 'class' (not both), got "
-            f"{_shown(entry)}"
-        )
-    entry = dict(entry)
-    name, class_path = entry.pop("name", ""), entry.pop("class", "")
-    label = entry.pop("label", "")
-    _expect(isinstance(name, str), f"filters[{i}].name", "a string", name)
-    _expect(isinstance(class_path, str), f"filters[{i}].class", "a string", class_path)
-    _expect(isinstance(label, str), f"filters[{i}].label", "a string", label)
-    return FilterSpec(name, freeze_params(entry, f"filters[{i}]"), label, class_path)
-
-
 def _from_table(cls: type, d: Mapping[str, Any], key: str) -> Any:
     """``cls(**table)`` of the spec's table ``key``: unknown keys and refused values are a
     :class:`StudyError` naming ``key.field``."""
@@ -587,17 +294,17 @@ def spec_from_dict(d: Mapping[str, Any]) -> StudySpec:
         ``save_trajectories: expected true or false, got 'no'``.
     """
     if not isinstance(d, Mapping):
-        raise StudyError(f"a study spec is a table, got {_shown(d)}")
+        raise StudyError(f"a study spec is a table, got {shown(d)}")
     unknown = sorted(set(d) - _TOP_KEYS)
     if unknown:
         raise StudyError(f"unknown spec keys {unknown}; known: {sorted(_TOP_KEYS)}")
     kwargs: dict[str, Any] = {
         k: d[k] for k in ("seed", "n_missions", "missions_file", "n_agents", "hours") if k in d
     }
-    if _is_int(kwargs.get("hours")):
+    if is_int(kwargs.get("hours")):
         kwargs["hours"] = float(kwargs["hours"])
     if "settings" in d:
-        _expect(_is_string_list(d["settings"]), "settings", "a list of strings", d["settings"])
+        expect(is_string_list(d["settings"]), "settings", "a list of strings", d["settings"])
         kwargs["settings"] = tuple(d["settings"])
     if "save_trajectories" in d:
         kwargs["save_trajectories"] = d["save_trajectories"]
@@ -606,12 +313,12 @@ def spec_from_dict(d: Mapping[str, Any]) -> StudySpec:
         kwargs["world"] = WorldSpec(world.pop("name", "double-gyre"), freeze_params(world, "world"))
     if "filters" in d:
         entries = d["filters"]
-        _expect(isinstance(entries, list | tuple), "filters", "a list of filter tables", entries)
-        kwargs["filters"] = tuple(_filter_spec(e, i) for i, e in enumerate(entries))
+        expect(isinstance(entries, list | tuple), "filters", "a list of filter tables", entries)
+        kwargs["filters"] = tuple(filter_spec(e, i) for i, e in enumerate(entries))
     if "faults" in d:
         entries = d["faults"]
-        _expect(isinstance(entries, list | tuple), "faults", "a list of fault levels", entries)
-        kwargs["faults"] = tuple(_fault_level(e, i) for i, e in enumerate(entries))
+        expect(isinstance(entries, list | tuple), "faults", "a list of fault levels", entries)
+        kwargs["faults"] = tuple(fault_level(e, i) for i, e in enumerate(entries))
     if "swarm" in d:
         kwargs["swarm"] = _from_table(SwarmParams, d, "swarm")
     if "sim" in d:
