@@ -3,6 +3,7 @@ any work; no input is silently changed (types before values, named by their key)
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
@@ -30,7 +31,8 @@ from safeswarm.experiment import (
     spec_from_dict,
 )
 from safeswarm.experiment.spec import MAX_HOURS
-from safeswarm.experiment.worlds import WORLDS
+from safeswarm.experiment.worlds import WORLDS, FileWorld, GulfWorld
+from safeswarm.experiment.worlds.sampled import SampledWorld
 from safeswarm.filters import (
     LISIC,
     FilterArgumentError,
@@ -441,6 +443,36 @@ def test_world_parameters_are_type_checked_before_work(params, message):
         check_study(small_spec(world=WorldSpec("double-gyre", params)))
 
 
+@pytest.mark.parametrize(
+    ("world", "params", "message"),
+    [
+        ("gulf", (("fleet", "ring"),), "argument 'fleet': expected one of 'disk', 'lattice', got "
+         "str 'ring'"),
+        ("gulf", (("box", "all"),), "argument 'box': expected one of 'fleet', 'target', got str"),
+        ("files", (("fleet", 3),), "argument 'fleet': expected one of 'disk', 'lattice', got int"),
+        ("files", (("missing_forecast", "skip"),), "argument 'missing_forecast': expected one of "
+         "'error', 'previous', got str 'skip'"),
+    ],
+)  # fmt: skip
+def test_a_world_option_outside_its_choices_is_one_line_naming_them(world, params, message):
+    with pytest.raises(StudyError) as err:
+        check_study(small_spec(world=WorldSpec(world, params)))
+    assert message in str(err.value) and "\n" not in str(err.value)
+
+
+def test_the_sampled_worlds_share_their_sampling_parameters_and_checks():
+    shared = {f.name for f in dataclasses.fields(SampledWorld)}
+    assert {"box_half_width", "fleet", "fleet_radius", "target_radius", "box_margin"} <= shared
+    for world in (GulfWorld, FileWorld):
+        assert shared <= {f.name for f in dataclasses.fields(world)}
+    with pytest.raises(StudyError, match=r"world\.fleet: must be one of \('disk', 'lattice'\)"):
+        GulfWorld(fleet="ring")
+    with pytest.raises(StudyError, match=r"world\.target_radius: must be a finite positive"):
+        FileWorld(target_radius=0.0)
+    with pytest.raises(TypeError):
+        GulfWorld(1)  # keyword arguments only
+
+
 # --------------------------------------------------------------------- data box widening
 
 
@@ -494,7 +526,6 @@ def test_a_mission_whose_vessels_leave_the_data_runs_again_on_a_widened_world(
 
 
 def test_the_gulf_world_widens_its_fleet_box_only():
-    from safeswarm.experiment.worlds.gulf import GulfWorld
 
     world = GulfWorld(box_margin=2.0)
     margins = []

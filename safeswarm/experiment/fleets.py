@@ -13,17 +13,28 @@
 
 from __future__ import annotations
 
+import typing
 from collections.abc import Callable
+from typing import Literal
 
 import numpy as np
 
 from safeswarm.geo import LocalFrame, times_matrix_t
 from safeswarm.missions import lattice_offsets
 
-__all__ = ["FLEETS", "ORIGINAL_M_PER_DEG", "degree_disk_axes", "disk_fleet", "lattice_fleet"]
+__all__ = [
+    "FLEETS",
+    "ORIGINAL_M_PER_DEG",
+    "Fleet",
+    "degree_disk_axes",
+    "disk_fleet",
+    "lattice_fleet",
+]
 
-#: The fleet placements (``SamplingSettings.fleet``).
-FLEETS = ("disk", "lattice")
+#: A fleet placement (``SamplingSettings.fleet``, a sampled world's ``fleet``).
+Fleet = Literal["disk", "lattice"]
+#: The fleet placements, in the order of :data:`Fleet`.
+FLEETS: tuple[Fleet, ...] = typing.get_args(Fleet)
 #: Metres per degree in the original code (``units.Distance``), for its degree disk.
 ORIGINAL_M_PER_DEG = 111_120.0
 

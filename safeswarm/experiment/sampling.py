@@ -1,10 +1,13 @@
 """Sampling missions as in the paper (Sec. VI), on any source of hindcasts.
 
-The hindcast comes from a :class:`HindcastSource`: the data's lon/lat extent, a field over a
-box and time window, and where mission points may lie. The synthetic Gulf is one
-(:class:`GulfHindcast`, what a :class:`~safeswarm.ocean.synthetic.SyntheticGulf` given to
-:class:`MissionSampler` is wrapped in); files are another
-(:class:`~safeswarm.experiment.worlds.file_world.FileHindcast`).
+The hindcast comes from a :class:`~safeswarm.experiment.hindcasts.HindcastSource`: the
+data's lon/lat extent, a field over a box and time window, and where mission points may lie.
+The synthetic Gulf is one (:class:`~safeswarm.experiment.hindcasts.GulfHindcast`, what a
+:class:`~safeswarm.ocean.synthetic.SyntheticGulf` given to :class:`MissionSampler` is wrapped
+in); files are another (:class:`~safeswarm.experiment.worlds.file_data.FileHindcast`). The
+sources and the data boxes (:func:`~safeswarm.experiment.hindcasts.data_box`,
+:func:`~safeswarm.experiment.hindcasts.mission_box`) are in
+:mod:`~safeswarm.experiment.hindcasts`; this module re-exports them.
 
 For mission i (its own generator, seeded from (seed, i)):
 
@@ -54,21 +57,26 @@ import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import NamedTuple, Protocol, runtime_checkable
+from typing import NamedTuple
 
 import numpy as np
 
 from safeswarm import graph, hjr
 from safeswarm.config import SwarmParams
-from safeswarm.experiment.fleets import FLEETS, degree_disk_axes, disk_fleet, lattice_fleet
+from safeswarm.experiment.fleets import FLEETS, Fleet, degree_disk_axes, disk_fleet, lattice_fleet
+from safeswarm.experiment.hindcasts import (
+    GulfHindcast,
+    HindcastSource,
+    data_box,
+    hindcast_field,
+    mission_box,
+)
 from safeswarm.geo import LocalFrame, deg_to_m
 from safeswarm.hjr.settings import HJSettings
 from safeswarm.missions import Mission
 from safeswarm.ocean.base import CurrentField
-from safeswarm.ocean.grid import GridField
 from safeswarm.ocean.land import DEFAULT_MARGIN, cached_raster, distance_to_land, is_land
-from safeswarm.ocean.readers import open_hycom
-from safeswarm.ocean.synthetic import GOM_EXTENT, SyntheticGulf, in_gulf_basin, stored_hycom
+from safeswarm.ocean.synthetic import SyntheticGulf
 
 __all__ = [
     "Drawn",
@@ -107,7 +115,7 @@ class SamplingSettings:
     min_start_land: float = 40_000.0
     ttr_range_h: tuple[float, float] = (72.0, 144.0)
     duration_h: float = 144.0
-    fleet: str = "disk"
+    fleet: Fleet = "disk"
     fleet_radius: float = 40_000.0
     min_spacing: float = 3_000.0
     fleet_draws: int = 3_000
@@ -137,67 +145,6 @@ class SamplingSettings:
             raise ValueError(
                 "the retry counts (fleet_tries, target_tries, fleet_draws) must be >= 1"
             )
-
-
-def hindcast_field(
-    world: SyntheticGulf,
-    frame: LocalFrame,
-    bounds: tuple[float, float, float, float],
-    start: np.datetime64,
-    end: np.datetime64,
-    dx: float | None = None,
-) -> GridField:
-    """The world's hindcast over ``bounds`` as a metric GridField of ``frame``.
-
-    The Dataset goes through the HYCOM encoding (int16 packing) in memory and is read with
-    :func:`open_hycom`, so the synthetic world takes the code path of real HYCOM files with
-    the values a file would hold (:func:`~safeswarm.ocean.synthetic.stored_hycom`).
-    """
-    canonical = open_hycom(stored_hycom(world.hindcast(bounds, start, end)))
-    return GridField.from_dataset(canonical, frame, method="metric", dx=dx)
-
-
-Box = tuple[float, float, float, float]
-
-
-@runtime_checkable
-class HindcastSource(Protocol):
-    """Where a :class:`MissionSampler` takes its hindcast from.
-
-    ``extent`` is the data's (lon_min, lon_max, lat_min, lat_max) [deg]; data boxes are
-    clipped to it.
-    """
-
-    extent: Box
-
-    def field(
-        self, frame: LocalFrame, bounds: Box, start: np.datetime64, end: np.datetime64
-    ) -> CurrentField:
-        """The hindcast over ``bounds`` [deg] and [start, end] (UTC) in the metres of
-        ``frame``."""
-        ...
-
-    def admits(self, lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
-        """Where targets and vessels may lie (bool, the shape of ``lon``, ``lat`` [deg])."""
-        ...
-
-
-@dataclass(frozen=True)
-class GulfHindcast:
-    """The synthetic Gulf as a :class:`HindcastSource`: :func:`hindcast_field` (HYCOM encoding,
-    ``method="metric"`` regridding) on the GOMu0.04 extent; mission points in the Gulf basin
-    (:func:`~safeswarm.ocean.synthetic.in_gulf_basin`)."""
-
-    world: SyntheticGulf
-    extent: Box = GOM_EXTENT
-
-    def field(
-        self, frame: LocalFrame, bounds: Box, start: np.datetime64, end: np.datetime64
-    ) -> GridField:
-        return hindcast_field(self.world, frame, bounds, start, end)
-
-    def admits(self, lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
-        return in_gulf_basin(lon, lat)
 
 
 class Drawn(NamedTuple):
@@ -396,25 +343,6 @@ class MissionSampler:
         if starts.shape[0] > 1 and (d.min() <= p.r_coll):
             return False
         return starts.shape[0] == 1 or bool(graph.is_connected(starts, p.r_com))
-
-
-def mission_box(lon: np.ndarray, lat: np.ndarray, margin: float, extent: Box = GOM_EXTENT) -> Box:
-    """The data box of a mission whose target and starts lie at (``lon``, ``lat``) [deg]:
-    their bounding box padded by ``margin`` degrees on every side, clipped to ``extent``
-    (default: the synthetic Gulf's), as (lon_min, lon_max, lat_min, lat_max)."""
-    e = extent
-    lon, lat = np.asarray(lon, dtype=float), np.asarray(lat, dtype=float)
-    return (max(float(lon.min()) - margin, e[0]), min(float(lon.max()) + margin, e[1]),
-            max(float(lat.min()) - margin, e[2]), min(float(lat.max()) + margin, e[3]))  # fmt: skip
-
-
-def data_box(lon: float, lat: float, half_width: float, extent: Box = GOM_EXTENT) -> Box:
-    """A mission's data box: +-``half_width`` degrees around its target (lon, lat), clipped
-    to ``extent`` (default: the synthetic Gulf's, GOMu0.04), as (lon_min, lon_max, lat_min,
-    lat_max)."""
-    e = extent
-    return (max(lon - half_width, e[0]), min(lon + half_width, e[1]),
-            max(lat - half_width, e[2]), min(lat + half_width, e[3]))  # fmt: skip
 
 
 @functools.lru_cache(maxsize=4)

@@ -9,11 +9,14 @@ every mission is reproducible on its own, whichever executor runs it.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import ClassVar, Protocol
 
 import numpy as np
 
+from safeswarm.errors import StudyError
 from safeswarm.hjr.planner import ForecastSource
 from safeswarm.hjr.settings import HJSettings
 from safeswarm.hjr.tube import ValueTube
@@ -26,6 +29,7 @@ __all__ = [
     "Sample",
     "TimeShifted",
     "World",
+    "check_positive_parameters",
     "lattice_offsets",
     "mission_rng",
 ]
@@ -120,3 +124,12 @@ class TimeShifted:
 
     def is_land(self, xy: np.ndarray) -> np.ndarray:
         return self.field.is_land(xy)
+
+
+def check_positive_parameters(world: object, names: Iterable[str]) -> None:
+    """:class:`StudyError` ``world.NAME: must be a finite positive number, got ...`` for the
+    first of the world's parameters ``names`` that is not one."""
+    for name in names:
+        value = getattr(world, name)
+        if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+            raise StudyError(f"world.{name}: must be a finite positive number, got {value!r}")

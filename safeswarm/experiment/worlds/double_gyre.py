@@ -14,6 +14,7 @@ from safeswarm.experiment.worlds.base import (
     Forecast,
     Sample,
     TimeShifted,
+    check_positive_parameters,
     lattice_offsets,
     mission_rng,
 )
@@ -57,10 +58,9 @@ class DoubleGyreWorld:
     hj_dx: float = 2000.0
 
     def __post_init__(self) -> None:
-        for key in ("width", "u0", "period", "spacing", "target_radius", "hj_dx"):
-            value = getattr(self, key)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise StudyError(f"world.{key}: must be a finite positive number, got {value!r}")
+        check_positive_parameters(
+            self, ("width", "u0", "period", "spacing", "target_radius", "hj_dx")
+        )
         lo, hi = self.target_distance
         if not 0 < lo <= hi < self.width:
             raise StudyError(f"world.target_distance: need 0 < lo <= hi < width, got {(lo, hi)}")

@@ -9,7 +9,7 @@
 - :func:`read_region`: the nodes of such a Dataset that cover a lon/lat box and a time window,
   read into memory (only the chunks they touch) and checked as they are read;
 - :class:`FileHindcast`: a season of hindcast files as a
-  :class:`~safeswarm.experiment.sampling.HindcastSource` (exact lon/lat interpolation,
+  :class:`~safeswarm.experiment.hindcasts.HindcastSource` (exact lon/lat interpolation,
   :meth:`GridField.from_dataset`'s default; mission points in the sampling box, on water).
 """
 
@@ -193,7 +193,7 @@ def extent_of(ds: xr.Dataset) -> Box:
 
 @dataclass(frozen=True)
 class FileHindcast:
-    """A season of hindcast files as a :class:`~safeswarm.experiment.sampling.HindcastSource`.
+    """A season of hindcast files as a :class:`~safeswarm.experiment.hindcasts.HindcastSource`.
 
     Attributes
     ----------

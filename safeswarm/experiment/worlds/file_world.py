@@ -25,20 +25,15 @@ opened lazily (dask): a mission reads only its box and window.
 
 from __future__ import annotations
 
-import dataclasses
+import typing
 from dataclasses import dataclass, field
 from typing import ClassVar, Literal
 
 import numpy as np
 
 from safeswarm.errors import StudyError
-from safeswarm.experiment.fleets import FLEETS
-from safeswarm.experiment.sampling import (
-    MissionSampler,
-    SamplingSettings,
-    data_box,
-    mission_box,
-)
+from safeswarm.experiment.hindcasts import data_box
+from safeswarm.experiment.sampling import MissionSampler
 from safeswarm.experiment.worlds.base import Forecast
 from safeswarm.experiment.worlds.file_data import (
     FileHindcast,
@@ -56,17 +51,19 @@ from safeswarm.ocean.forecasts import IssuedForecast, IssueSchedule, MissingFore
 from safeswarm.ocean.grid import GridField, to_posix_seconds
 from safeswarm.ocean.land import is_land
 
-__all__ = ["FileWorld", "MissingForecastError"]
+__all__ = ["FileWorld", "MissingForecast", "MissingForecastError"]
 
 _HOUR = 3600.0
-_MISSING = ("error", "previous")
+#: What a scheduled forecast issue without a file is (:attr:`FileWorld.missing_forecast`).
+MissingForecast = Literal["error", "previous"]
+_MISSING: tuple[MissingForecast, ...] = typing.get_args(MissingForecast)
 
 
 def _iso(t: float) -> str:
     return str(posix_to_datetime(t))
 
 
-@dataclass
+@dataclass(kw_only=True)
 class FileWorld(SampledWorld):
     """Missions, truth and forecasts from files (see the module docstring).
 
@@ -89,7 +86,8 @@ class FileWorld(SampledWorld):
         The time window (ISO 8601, UTC) that whole missions lie in (default: the hindcast's
         time range).
     box_half_width, fleet, fleet_radius, target_radius, box_margin, hj_dx
-        As for :class:`~safeswarm.experiment.worlds.gulf.GulfWorld` (degrees, metres).
+        The sampling parameters of every sampled world
+        (:class:`~safeswarm.experiment.worlds.sampled.SampledWorld`; degrees, metres).
     min_target_land, min_start_land : float
         Least distance to land [m] of targets (111 km) and of vessels (40 km).
     """
@@ -99,32 +97,26 @@ class FileWorld(SampledWorld):
     forecasts: tuple[str, ...] = ()
     issue_times: tuple[tuple[str, str], ...] = ()
     forecast_every: float = 24.0
-    missing_forecast: Literal["error", "previous"] = "error"
+    missing_forecast: MissingForecast = "error"
     sampling_box: tuple[float, float, float, float] | None = None
     start: str | None = None
     end: str | None = None
-    box_half_width: float = 2.0
-    fleet: str = "disk"
-    fleet_radius: float = 40_000.0
-    target_radius: float = 0.1
-    box_margin: float = 2.0
     min_target_land: float = 111_000.0
     min_start_land: float = 40_000.0
-    hj_dx: float = 4000.0
-    _samplers: dict = field(default_factory=dict, init=False, repr=False)
+
+    positive: ClassVar[tuple[str, ...]] = (
+        *SampledWorld.positive,
+        "forecast_every",
+        "min_target_land",
+        "hj_dx",
+    )
 
     def __post_init__(self) -> None:
-        if self.fleet not in FLEETS:
-            raise StudyError(f"world.fleet: must be one of {FLEETS}, got {self.fleet!r}")
+        super().__post_init__()
         if self.missing_forecast not in _MISSING:
             raise StudyError(
                 f"world.missing_forecast: must be one of {_MISSING}, got {self.missing_forecast!r}"
             )
-        for key in ("box_half_width", "fleet_radius", "target_radius", "box_margin",
-                    "forecast_every", "min_target_land", "hj_dx"):  # fmt: skip
-            value = getattr(self, key)
-            if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
-                raise StudyError(f"world.{key}: must be a finite positive number, got {value!r}")
         self.hindcast_files = expand(self.hindcast, "world.hindcast")
         self.data = open_lazily(self.hindcast_files)
         extent = extent_of(self.data)
@@ -214,32 +206,21 @@ class FileWorld(SampledWorld):
             )
         return first, last
 
-    def _sampler(self, n_agents: int, duration: float, hj: HJSettings) -> MissionSampler:
-        key = (n_agents, duration, hj)
-        if key not in self._samplers:
-            first, last = self.t0_range(duration)
-            settings = SamplingSettings(
-                n_agents=n_agents, start=str(first), end=str(last),
-                target_box=self.source.box, target_radius_deg=self.target_radius,
-                min_target_land=self.min_target_land, min_start_land=self.min_start_land,
-                ttr_range_h=(duration / 7200.0, duration / 3600.0), duration_h=duration / 3600.0,
-                fleet=self.fleet, fleet_radius=self.fleet_radius,
-                box_half_width=self.box_half_width, hj=hj,
-            )  # fmt: skip
-            self._samplers[key] = MissionSampler(self.source, settings=settings)
-        return self._samplers[key]
+    def _new_sampler(self, n_agents: int, duration: float, hj: HJSettings) -> MissionSampler:
+        first, last = self.t0_range(duration)
+        settings = self._sampling_settings(
+            n_agents, duration, hj, start=str(first), end=str(last),
+            target_box=self.source.box, min_target_land=self.min_target_land,
+            min_start_land=self.min_start_land,
+        )  # fmt: skip
+        return MissionSampler(self.source, settings=settings)
 
     def widened(self) -> FileWorld | None:
         """The same world with twice the ``box_margin``; None once it spans the files."""
-        e = self.source.extent
-        if self.box_margin >= max(e[1] - e[0], e[3] - e[2]):
-            return None
-        return dataclasses.replace(self, box_margin=2.0 * self.box_margin)
+        return self._wider(self.source.extent)
 
     def _bounds(self, mission: Mission) -> tuple[float, float, float, float]:
-        xy = np.vstack([np.asarray(mission.target, dtype=float)[None, :], mission.starts])
-        lon, lat = mission.frame.to_lonlat(xy[:, 0], xy[:, 1])
-        return mission_box(lon, lat, self.box_margin, self.source.extent)
+        return self._fleet_box(mission, self.source.extent)
 
     def _sampler_box(self, mission: Mission) -> tuple[float, float, float, float]:
         """The sampler's box around the target, within the files' extent."""

@@ -7,10 +7,10 @@
 - truth: the hindcast (HYCOM encoding, read through ``open_hycom``) over the mission's data
   box, on the mission's local frame. The box (``box``) is "fleet" (default): the bounding
   box of the target and every start padded by ``box_margin`` degrees
-  (:func:`~safeswarm.experiment.sampling.mission_box`), so that fleets starting far from
+  (:func:`~safeswarm.experiment.hindcasts.mission_box`), so that fleets starting far from
   their target do not sail out of their data; or "target" (the earlier behaviour): the
   sampler's +-``box_half_width`` degrees around the target
-  (:func:`~safeswarm.experiment.sampling.data_box`). Both are clipped to the Gulf's extent;
+  (:func:`~safeswarm.experiment.hindcasts.data_box`). Both are clipped to the Gulf's extent;
 - FC-HC: the daily forecasts issued at 12:00 UTC (Copernicus encoding, read through
   ``open_copernicus``) over the same box; the planner replans at every issue, predictive
   filters see the latest issue. Each issued forecast is built once per world object and
@@ -30,22 +30,16 @@ values bit for bit, without writing and reading a NetCDF file per mission).
 
 from __future__ import annotations
 
-import dataclasses
 import functools
+import typing
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import ClassVar, Literal
 
 import numpy as np
 
 from safeswarm.errors import StudyError
-from safeswarm.experiment.sampling import (
-    FLEETS,
-    MissionSampler,
-    SamplingSettings,
-    data_box,
-    hindcast_field,
-    mission_box,
-)
+from safeswarm.experiment.hindcasts import data_box, hindcast_field
+from safeswarm.experiment.sampling import MissionSampler
 from safeswarm.experiment.worlds.base import Forecast
 from safeswarm.experiment.worlds.sampled import SampledWorld, posix_to_datetime
 from safeswarm.hjr.settings import HJSettings
@@ -57,9 +51,11 @@ from safeswarm.ocean.land import is_land
 from safeswarm.ocean.readers import open_copernicus
 from safeswarm.ocean.synthetic import GOM_EXTENT, SyntheticGulf, stored_copernicus
 
-__all__ = ["GulfWorld"]
+__all__ = ["GulfBox", "GulfWorld"]
 
-_BOXES = ("fleet", "target")
+#: The truth and forecast box of a Gulf mission (:attr:`GulfWorld.box`).
+GulfBox = Literal["fleet", "target"]
+_BOXES: tuple[GulfBox, ...] = typing.get_args(GulfBox)
 
 
 @functools.lru_cache(maxsize=2)
@@ -74,7 +70,7 @@ def _synthetic_gulf(seed: int) -> SyntheticGulf:
     return SyntheticGulf(seed=seed)
 
 
-@dataclass
+@dataclass(kw_only=True)
 class GulfWorld(SampledWorld):
     """Missions, hindcast truth and daily forecasts of :class:`SyntheticGulf`.
 
@@ -82,53 +78,26 @@ class GulfWorld(SampledWorld):
     ----------
     world_seed : int
         Seed of the synthetic Gulf (truth and every forecast follow from it).
-    box_half_width : float
-        Half-width [deg] of the sampler's data box around the target (where the sampler
-        solves the hindcast value function and places the fleet).
-    fleet : {"disk", "lattice"}
-        How the sampler places the fleet (:mod:`~safeswarm.experiment.sampling`): "disk",
-        the original code's one-at-a-time placement, or the jittered square "lattice".
-    fleet_radius : float
-        Radius [m] of the "disk" placement (default 40 km, as the original).
-    target_radius : float
-        Radius [deg] of the target disk (default 0.1 degree, the paper's Sec. VI; the
-        original mission generator's config has 0.25).
     box : {"fleet", "target"}
         The mission's truth and forecast box: the target and all starts padded by
         ``box_margin`` ("fleet"), or the sampler's box around the target ("target").
-    box_margin : float
-        Margin [deg] of the "fleet" box (default 2 degrees). A mission whose vessels still
-        leave it is run again with the margin doubled (:meth:`widened`; the study rows count
-        the widenings).
     dx : float, optional
         Spacing [m] of the metric grids (default: the data's latitude spacing).
-    hj_dx : float
-        HJ grid spacing [m] when the planner leaves it unset (default 4 km, the 1/25 degree
-        HYCOM grid).
+    box_half_width, fleet, fleet_radius, target_radius, box_margin, hj_dx
+        The sampling parameters of every sampled world
+        (:class:`~safeswarm.experiment.worlds.sampled.SampledWorld`).
     """
 
     name: ClassVar[str] = "gulf"
     world_seed: int = 0
-    box_half_width: float = 2.0
-    fleet: str = "disk"
-    fleet_radius: float = 40_000.0
-    target_radius: float = 0.1
-    box: str = "fleet"
-    box_margin: float = 2.0
+    box: GulfBox = "fleet"
     dx: float | None = None
-    hj_dx: float = 4000.0
     _gulf: SyntheticGulf | None = field(default=None, init=False, repr=False)
-    _samplers: dict = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:
-        if self.fleet not in FLEETS:
-            raise StudyError(f"world.fleet: must be one of {FLEETS}, got {self.fleet!r}")
+        super().__post_init__()
         if self.box not in _BOXES:
             raise StudyError(f"world.box: must be one of {_BOXES}, got {self.box!r}")
-        for key in ("box_half_width", "fleet_radius", "target_radius", "box_margin"):
-            value = getattr(self, key)
-            if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
-                raise StudyError(f"world.{key}: must be a finite positive number, got {value!r}")
 
     @property
     def gulf(self) -> SyntheticGulf:
@@ -141,35 +110,17 @@ class GulfWorld(SampledWorld):
         """The same world with twice the ``box_margin`` (the same missions, a larger truth
         and forecast box), for a mission whose vessels left their data; None with
         ``box = "target"`` or once the margin spans the whole synthetic Gulf."""
-        whole = max(GOM_EXTENT[1] - GOM_EXTENT[0], GOM_EXTENT[3] - GOM_EXTENT[2])
-        if self.box != "fleet" or self.box_margin >= whole:
-            return None
-        return dataclasses.replace(self, box_margin=2.0 * self.box_margin)
+        return self._wider(GOM_EXTENT) if self.box == "fleet" else None
 
     def _bounds(self, mission: Mission) -> tuple[float, float, float, float]:
         """The mission's truth and forecast box (``box``; see the module docstring)."""
-        frame = mission.frame
         if self.box == "target":
-            return data_box(frame.lon0, frame.lat0, self.box_half_width)
-        xy = np.vstack([np.asarray(mission.target, dtype=float)[None, :], mission.starts])
-        lon, lat = frame.to_lonlat(xy[:, 0], xy[:, 1])
-        return mission_box(lon, lat, self.box_margin)
+            return data_box(mission.frame.lon0, mission.frame.lat0, self.box_half_width)
+        return self._fleet_box(mission, GOM_EXTENT)
 
-    def _sampler(self, n_agents: int, duration: float, hj: HJSettings) -> MissionSampler:
-        key = (n_agents, duration, hj)
-        if key not in self._samplers:
-            settings = SamplingSettings(
-                n_agents=n_agents,
-                duration_h=duration / 3600.0,
-                ttr_range_h=(duration / 7200.0, duration / 3600.0),
-                box_half_width=self.box_half_width,
-                hj=hj,
-                fleet=self.fleet,
-                fleet_radius=self.fleet_radius,
-                target_radius_deg=self.target_radius,
-            )
-            self._samplers[key] = MissionSampler(self.gulf, settings=settings)
-        return self._samplers[key]
+    def _new_sampler(self, n_agents: int, duration: float, hj: HJSettings) -> MissionSampler:
+        settings = self._sampling_settings(n_agents, duration, hj)
+        return MissionSampler(self.gulf, settings=settings)
 
     def _sampler_box(self, mission: Mission) -> tuple[float, float, float, float] | None:
         """The sampler's box around the target; None with ``dx`` set (the sampler's field is

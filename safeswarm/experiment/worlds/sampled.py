@@ -1,21 +1,32 @@
 """What the worlds whose missions come from a :class:`MissionSampler` share (the synthetic
-Gulf, files): drawing mission ``index`` and choosing the field it flies on.
+Gulf, files): their sampling parameters, drawing mission ``index`` and choosing the field it
+flies on.
 
 The sampler checks each mission on a hindcast field over its own box around the target and
 solves the hindcast value function there. A mission whose truth box (:meth:`_bounds`) is that
 box flies on the sampler's field and reuses its tube; any other flies on its own truth
 (:meth:`truth`) and the HC-HC planner solves again, so that a tube is never flown on another
-field.
+field. The "fleet" truth box (:meth:`SampledWorld._fleet_box`) is the bounding box of the
+target and every start padded by ``box_margin`` degrees; a mission whose vessels still leave
+it may run again with the margin doubled (:meth:`SampledWorld._wider`).
 """
 
-from __future__ import annotations
+# No ``from __future__ import annotations`` here: the fields' annotations must be objects, not
+# strings, so that the constructors of the subclasses (other modules) resolve them when the
+# study checks a spec's world parameters (safeswarm.filters.registry.check_argument_types).
 
+import dataclasses
 from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Self
 
 import numpy as np
 
-from safeswarm.experiment.sampling import MissionSampler
-from safeswarm.experiment.worlds.base import Sample
+from safeswarm.errors import StudyError
+from safeswarm.experiment.fleets import FLEETS, Fleet
+from safeswarm.experiment.hindcasts import mission_box
+from safeswarm.experiment.sampling import MissionSampler, SamplingSettings
+from safeswarm.experiment.worlds.base import Sample, check_positive_parameters
 from safeswarm.hjr.settings import HJSettings
 from safeswarm.missions import Mission
 from safeswarm.ocean.base import CurrentField
@@ -32,18 +43,61 @@ def posix_to_datetime(t: float) -> np.datetime64:
     return _EPOCH + np.timedelta64(round(t), "s")
 
 
+@dataclass(kw_only=True)
 class SampledWorld(ABC):
     """Base of the worlds that draw missions with a :class:`MissionSampler` (module doc).
 
-    Subclasses give the sampler (cached per fleet size, duration and HJ settings), the
-    mission's truth box, the sampler's box (None where the sampler's field may never be
-    reused) and the truth on the mission's box.
+    Parameters
+    ----------
+    box_half_width : float
+        Half-width [deg] of the sampler's data box around the target (where the sampler
+        solves the hindcast value function and places the fleet).
+    fleet : {"disk", "lattice"}
+        How the sampler places the fleet (:mod:`~safeswarm.experiment.sampling`): "disk",
+        the original code's one-at-a-time placement, or the jittered square "lattice".
+    fleet_radius : float
+        Radius [m] of the "disk" placement (default 40 km, as the original).
+    target_radius : float
+        Radius [deg] of the target disk (default 0.1 degree, the paper's Sec. VI; the
+        original mission generator's config has 0.25).
+    box_margin : float
+        Margin [deg] of the "fleet" truth and forecast box (default 2 degrees). A mission
+        whose vessels still leave it is run again with the margin doubled (``widened``; the
+        study rows count the widenings).
+    hj_dx : float
+        HJ grid spacing [m] when the planner leaves it unset (default 4 km, the 1/25 degree
+        HYCOM grid).
+
+    Subclasses give the sampler of a fleet size, duration and HJ settings
+    (:meth:`_new_sampler`; cached here), the mission's truth box, the sampler's box (None
+    where the sampler's field may never be reused) and the truth on the mission's box.
     """
 
-    hj_dx: float
+    box_half_width: float = 2.0
+    fleet: Fleet = "disk"
+    fleet_radius: float = 40_000.0
+    target_radius: float = 0.1
+    box_margin: float = 2.0
+    hj_dx: float = 4000.0
+    _samplers: dict = field(default_factory=dict, init=False, repr=False)
+
+    #: The parameters that must be finite positive numbers (subclasses add theirs).
+    positive: ClassVar[tuple[str, ...]] = (
+        "box_half_width",
+        "fleet_radius",
+        "target_radius",
+        "box_margin",
+    )
+
+    def __post_init__(self) -> None:
+        if self.fleet not in FLEETS:
+            raise StudyError(f"world.fleet: must be one of {FLEETS}, got {self.fleet!r}")
+        check_positive_parameters(self, self.positive)
 
     @abstractmethod
-    def _sampler(self, n_agents: int, duration: float, hj: HJSettings) -> MissionSampler: ...
+    def _new_sampler(self, n_agents: int, duration: float, hj: HJSettings) -> MissionSampler:
+        """The sampler of missions of ``n_agents`` vessels over ``duration`` [s] with ``hj``
+        (:meth:`_sampling_settings` and the world's hindcast source)."""
 
     @abstractmethod
     def _bounds(self, mission: Mission) -> Box: ...
@@ -53,6 +107,45 @@ class SampledWorld(ABC):
 
     @abstractmethod
     def truth(self, mission: Mission, index: int, seed: int) -> CurrentField: ...
+
+    def _sampler(self, n_agents: int, duration: float, hj: HJSettings) -> MissionSampler:
+        """:meth:`_new_sampler`, built once per fleet size, duration and HJ settings."""
+        key = (n_agents, duration, hj)
+        if key not in self._samplers:
+            self._samplers[key] = self._new_sampler(n_agents, duration, hj)
+        return self._samplers[key]
+
+    def _sampling_settings(
+        self, n_agents: int, duration: float, hj: HJSettings, **more: Any
+    ) -> SamplingSettings:
+        """The sampler's settings: ``n_agents`` vessels that reach the target in [T/2, T]
+        (T = ``duration``), with the world's box, fleet and target parameters and ``hj``, and
+        the world's own settings ``more``."""
+        return SamplingSettings(
+            n_agents=n_agents,
+            duration_h=duration / 3600.0,
+            ttr_range_h=(duration / 7200.0, duration / 3600.0),
+            box_half_width=self.box_half_width,
+            hj=hj,
+            fleet=self.fleet,
+            fleet_radius=self.fleet_radius,
+            target_radius_deg=self.target_radius,
+            **more,
+        )
+
+    def _fleet_box(self, mission: Mission, extent: Box) -> Box:
+        """The "fleet" truth box: the target and every start padded by ``box_margin`` degrees,
+        clipped to ``extent`` (:func:`~safeswarm.experiment.hindcasts.mission_box`)."""
+        xy = np.vstack([np.asarray(mission.target, dtype=float)[None, :], mission.starts])
+        lon, lat = mission.frame.to_lonlat(xy[:, 0], xy[:, 1])
+        return mission_box(lon, lat, self.box_margin, extent)
+
+    def _wider(self, extent: Box) -> Self | None:
+        """The same world with twice the ``box_margin`` (the same missions, a larger truth
+        and forecast box); None once the margin spans ``extent``."""
+        if self.box_margin >= max(extent[1] - extent[0], extent[3] - extent[2]):
+            return None
+        return dataclasses.replace(self, box_margin=2.0 * self.box_margin)
 
     def sample(
         self, index: int, seed: int, n_agents: int, duration: float, hj: HJSettings
