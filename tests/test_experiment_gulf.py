@@ -108,9 +108,13 @@ def test_the_lattice_fleet_is_a_world_option():
     m = world.mission(0, 5, 9, 24 * 3600.0)
     nearest = np.sort(ss.graph.pairwise_distances(m.starts), axis=1)[:, 1]
     assert np.all(np.abs(nearest - 3000.0) < 900.0)  # spacing 3 km, jitter +-300 m
-    for bad, match in (("fleet", "ring"), ("box", "world"), ("box_margin", -1.0)):
-        with pytest.raises(StudyError, match=f"world.{bad}"):
-            build_world(StudySpec(world=WorldSpec("gulf", ((bad, match),))))
+    for bad, value, message in (
+        ("fleet", "ring", r"argument 'fleet': expected one of 'disk', 'lattice', got str 'ring'"),
+        ("box", "world", r"argument 'box': expected one of 'fleet', 'target', got str 'world'"),
+        ("box_margin", -1.0, r"world\.box_margin: must be a finite positive number"),
+    ):
+        with pytest.raises(StudyError, match=message):
+            build_world(StudySpec(world=WorldSpec("gulf", ((bad, value),))))
 
 
 def test_hc_hc_flies_on_the_sampling_tube_unless_the_planner_or_the_box_differs(tmp_path):
