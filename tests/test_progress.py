@@ -26,7 +26,7 @@ class PreparedWorld(DoubleGyreWorld, SampledWorld):
     name: ClassVar[str] = "prepared"
     marker: str = ""
 
-    def _sampler(self, n_agents, duration, hj):
+    def _new_sampler(self, n_agents, duration, hj):
         with Path(self.marker).open("a") as fh:
             fh.write(f"sampler for {n_agents} vessels, {duration:g} s\n")
 

@@ -3,9 +3,9 @@
 ``base`` holds the :class:`World` protocol and what every world shares (samples, forecasts,
 their issue times); ``sampled`` what the worlds drawn by the paper's mission sampler share
 (their sampling parameters); ``double_gyre``, ``gulf`` and ``file_world`` (a season of
-hindcast and forecast files, read lazily through ``file_data``) hold one world each. Worlds are looked up
-by name in :data:`WORLDS` (name -> factory taking the world's keyword parameters, the
-``[world]`` table of a study spec).
+hindcast and forecast files, read lazily through ``file_data``) hold one world each. Worlds
+are looked up by name in :data:`WORLDS` (name -> factory taking the world's keyword
+parameters, the ``[world]`` table of a study spec).
 """
 
 from collections.abc import Callable
