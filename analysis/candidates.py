@@ -17,7 +17,7 @@ A candidate meets the criterion in a setting when all three hold and both sides 
 least ``min_missions`` missions; it meets the question when it does so in every setting.
 Rates are given with 95 % Wilson intervals, d_min(T) as mean ± 1.96 standard errors [km].
 Runs still running or stopped part way are read as far as they got
-(:meth:`~safeswarm.experiment.run.Run.results_so_far`), and the table says how many
+(:meth:`~safeswarm.experiment.rundir.run.Run.results_so_far`), and the table says how many
 missions each comparison used.
 
     safeswarm candidates --baseline paper/run:lisic \\
@@ -38,7 +38,7 @@ import pandas as pd
 from analysis.figures import dmin_km_mean_sem
 from analysis.stats import AnalysisError, compare_filters, ok_runs, wilson_interval
 from safeswarm.errors import StudyError
-from safeswarm.experiment.run import Run
+from safeswarm.experiment.rundir.run import Run
 
 __all__ = [
     "CANDIDATE_COLUMNS",

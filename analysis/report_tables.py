@@ -28,7 +28,7 @@ from analysis.report_text import fmt_metric, fmt_p
 from analysis.stats import TESTED_METRICS, AnalysisError, compare_filters
 from analysis.tables import TABLE1_COLUMNS, format_value, markdown_table, summary, table1_markdown
 from safeswarm.experiment import Run
-from safeswarm.experiment.table import SUMMARY_METRICS
+from safeswarm.experiment.results_summary import SUMMARY_METRICS
 
 __all__ = [
     "beside_section",

@@ -34,7 +34,7 @@ from matplotlib.figure import Figure
 from analysis.figures_base import CATEGORICAL, ok_rows
 from analysis.figures_tradeoff import dmin_km_mean_sem
 from analysis.stats import AnalysisError, proportion_test, wilson_interval
-from safeswarm.experiment.results import FAULT_COLUMN
+from safeswarm.experiment.rundir.results import FAULT_COLUMN
 from safeswarm.experiment.spec import SETTINGS
 from safeswarm.metrics import METRICS
 

@@ -51,7 +51,7 @@ from scipy import stats as sps
 from statsmodels.stats.proportion import proportion_confint, proportions_ztest
 
 from safeswarm.errors import SafeswarmError
-from safeswarm.experiment.table import SUMMARY_METRICS, ok_runs
+from safeswarm.experiment.results_summary import SUMMARY_METRICS, ok_runs
 from safeswarm.metrics import Metric
 
 __all__ = [
@@ -365,7 +365,7 @@ def significance_marks(stats: pd.DataFrame | None) -> frozenset[tuple[str, str, 
 
 
 def cell_interval(row: pd.Series, metric: Metric) -> tuple[float, float]:
-    """95 % CI of a summary cell (a row of :func:`~safeswarm.experiment.table.summary`):
+    """95 % CI of a summary cell (a row of :func:`~safeswarm.experiment.results_summary.summary`):
     the Wilson interval for rates, mean ± t_{0.975, n-1} SEM for means; NaN where undefined
     (no runs, or n < 2 for a mean)."""
     n = int(row["n_missions"])

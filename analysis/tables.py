@@ -1,6 +1,6 @@
 """The per-(setting, filter) summary and Table I beside the paper's, in Markdown and LaTeX.
 
-:func:`summary` (:func:`safeswarm.experiment.table.summary`, re-exported) is the flat
+:func:`summary` (:func:`safeswarm.experiment.results_summary.summary`, re-exported) is the flat
 table written as ``summary.csv``. :func:`table1_markdown` and :func:`table1_latex` render
 the paper's Table I for our run with the paper's published numbers beside: per setting, the
 best value of each column in bold (no bold where every row ties), and ``*`` on the
@@ -30,7 +30,7 @@ from analysis.paper_numbers import (
     paper_table,
 )
 from analysis.stats import TESTED_METRICS, significance_marks
-from safeswarm.experiment.table import SUMMARY_COLUMNS, summary
+from safeswarm.experiment.results_summary import SUMMARY_COLUMNS, summary
 from safeswarm.metrics import Metric
 
 __all__ = [

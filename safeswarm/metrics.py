@@ -76,7 +76,8 @@ class Metric:
     stem : str
         Name of its summary columns before the display unit (default: ``column``).
     header : str
-        Header in :func:`safeswarm.experiment.table.format_summary` ("" : not shown there).
+        Header in :func:`~safeswarm.experiment.results_summary.format_summary` ("": not
+        shown there).
     digits : int
         Significant digits in that text table.
     markdown, latex : str

@@ -100,7 +100,7 @@ def test_a_sampled_mission_brings_the_samplers_tube_only_when_solved_on_its_trut
 
 def test_the_lattice_fleet_is_a_world_option():
     from safeswarm.experiment import StudySpec, WorldSpec
-    from safeswarm.experiment.runner import build_world
+    from safeswarm.experiment.builders import build_world
 
     spec = StudySpec(world=WorldSpec("gulf", (("fleet", "lattice"), ("box", "target"))))
     world = build_world(spec)
@@ -108,14 +108,24 @@ def test_the_lattice_fleet_is_a_world_option():
     m = world.mission(0, 5, 9, 24 * 3600.0)
     nearest = np.sort(ss.graph.pairwise_distances(m.starts), axis=1)[:, 1]
     assert np.all(np.abs(nearest - 3000.0) < 900.0)  # spacing 3 km, jitter +-300 m
-    for bad, match in (("fleet", "ring"), ("box", "world"), ("box_margin", -1.0)):
-        with pytest.raises(StudyError, match=f"world.{bad}"):
-            build_world(StudySpec(world=WorldSpec("gulf", ((bad, match),))))
+    for bad, value, message in (
+        ("fleet", "ring", r"argument 'fleet': expected one of 'disk', 'lattice', got str 'ring'"),
+        ("box", "world", r"argument 'box': expected one of 'fleet', 'target', got str 'world'"),
+        ("box_margin", -1.0, r"world\.box_margin: must be a finite positive number"),
+    ):
+        with pytest.raises(StudyError, match=message):
+            build_world(StudySpec(world=WorldSpec("gulf", ((bad, value),))))
 
 
 def test_hc_hc_flies_on_the_sampling_tube_unless_the_planner_or_the_box_differs(tmp_path):
-    from safeswarm.experiment import FilterSpec, PlannerSpec, StudySpec, WorldSpec, run_study
-    from safeswarm.experiment.runner import replay
+    from safeswarm.experiment import (
+        FilterSpec,
+        PlannerSpec,
+        StudySpec,
+        WorldSpec,
+        replay,
+        run_study,
+    )
 
     world = WorldSpec("gulf", (("world_seed", 1), ("box", "target")))
     spec = StudySpec(world=world, n_missions=1, n_agents=6, hours=12.0,
@@ -143,7 +153,7 @@ def test_hc_hc_flies_on_the_sampling_tube_unless_the_planner_or_the_box_differs(
 
 def test_the_target_radius_is_a_world_option():
     from safeswarm.experiment import StudySpec, WorldSpec
-    from safeswarm.experiment.runner import build_world
+    from safeswarm.experiment.builders import build_world
     from safeswarm.geo import deg_to_m
 
     spec = StudySpec(world=WorldSpec("gulf", (("target_radius", 0.25),)))

@@ -3,6 +3,7 @@ any work; no input is silently changed (types before values, named by their key)
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
@@ -12,7 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-import safeswarm.experiment.runner as runner
+import safeswarm.experiment.mission_run as mission_run
 from analysis.figures import make_figures
 from safeswarm import _annotations
 from safeswarm.cli import _parser, main
@@ -31,7 +32,8 @@ from safeswarm.experiment import (
     spec_from_dict,
 )
 from safeswarm.experiment.spec import MAX_HOURS
-from safeswarm.experiment.worlds import WORLDS
+from safeswarm.experiment.worlds import WORLDS, FileWorld, GulfWorld
+from safeswarm.experiment.worlds.sampled import SampledWorld
 from safeswarm.filters import (
     LISIC,
     FilterArgumentError,
@@ -149,7 +151,7 @@ def test_a_planner_that_cannot_be_built_gives_error_rows(monkeypatch, tmp_path):
     def no_planner(*args, **kwargs):
         raise ValueError("margin: too small for this fleet")
 
-    monkeypatch.setattr(runner, "HJPlanner", no_planner)
+    monkeypatch.setattr(mission_run, "HJPlanner", no_planner)
     spec = small_spec(n_missions=2, filters=(FilterSpec("passthrough"),))
     df = run_study(spec, tmp_path, progress=False)
     assert len(df) == 4
@@ -199,7 +201,7 @@ def test_the_reactive_filter_needs_three_vessels(tmp_path):
 @pytest.mark.parametrize(
     ("changes", "message"),
     [
-        ({"planner": {"scheme": "weno3"}}, "planner.scheme: unknown scheme 'weno3'; known: "),
+        ({"planner": {"scheme": "weno3"}}, "planner.scheme: expected one of ['eno2', "),
         ({"hours": 1e300}, "hours: 1e+300 is longer than the longest mission"),
         ({"planner": {"horizon": 1e300}}, "planner.horizon: 1e+300 s is longer"),
         (
@@ -476,13 +478,43 @@ def test_world_parameters_are_type_checked_before_work(params, message):
         check_study(small_spec(world=WorldSpec("double-gyre", params)))
 
 
+@pytest.mark.parametrize(
+    ("world", "params", "message"),
+    [
+        ("gulf", (("fleet", "ring"),), "argument 'fleet': expected one of 'disk', 'lattice', got "
+         "str 'ring'"),
+        ("gulf", (("box", "all"),), "argument 'box': expected one of 'fleet', 'target', got str"),
+        ("files", (("fleet", 3),), "argument 'fleet': expected one of 'disk', 'lattice', got int"),
+        ("files", (("missing_forecast", "skip"),), "argument 'missing_forecast': expected one of "
+         "'error', 'previous', got str 'skip'"),
+    ],
+)  # fmt: skip
+def test_a_world_option_outside_its_choices_is_one_line_naming_them(world, params, message):
+    with pytest.raises(StudyError) as err:
+        check_study(small_spec(world=WorldSpec(world, params)))
+    assert message in str(err.value) and "\n" not in str(err.value)
+
+
+def test_the_sampled_worlds_share_their_sampling_parameters_and_checks():
+    shared = {f.name for f in dataclasses.fields(SampledWorld)}
+    assert {"box_half_width", "fleet", "fleet_radius", "target_radius", "box_margin"} <= shared
+    for world in (GulfWorld, FileWorld):
+        assert shared <= {f.name for f in dataclasses.fields(world)}
+    with pytest.raises(StudyError, match=r"world\.fleet: must be one of \('disk', 'lattice'\)"):
+        GulfWorld(fleet="ring")
+    with pytest.raises(StudyError, match=r"world\.target_radius: must be a finite positive"):
+        FileWorld(target_radius=0.0)
+    with pytest.raises(TypeError):
+        GulfWorld(1)  # keyword arguments only
+
+
 # --------------------------------------------------------------------- data box widening
 
 
 @dataclass(frozen=True)
 class GrowingWorld(DoubleGyreWorld):
     """The double gyre with a nominal data margin that doubles on :meth:`widened` up to
-    ``cap`` (the runner's widening is exercised by a patched setting run below)."""
+    ``cap`` (the mission run's widening is exercised by a patched setting run below)."""
 
     name: ClassVar[str] = "growing"
     margin: float = 1.0
@@ -493,7 +525,7 @@ class GrowingWorld(DoubleGyreWorld):
 
 
 def _leaves_until(margin_needed):
-    """A stand-in for runner._run_setting: the vessels leave the data of a world whose
+    """A stand-in for mission_run._run_setting: the vessels leave the data of a world whose
     margin is below ``margin_needed``; records the margins it was called with."""
     seen = []
 
@@ -517,17 +549,18 @@ def test_a_mission_whose_vessels_leave_the_data_runs_again_on_a_widened_world(
 ):
     monkeypatch.setitem(WORLDS, "growing", GrowingWorld)
     run_setting, seen = _leaves_until(needed)
-    monkeypatch.setattr(runner, "_run_setting", run_setting)
+    monkeypatch.setattr(mission_run, "_run_setting", run_setting)
     spec = small_spec(world=WorldSpec("growing"), settings=("hc-hc",),
                       filters=(FilterSpec("passthrough"),))  # fmt: skip
-    result = runner.run_mission(runner.MissionTask(spec, 0, None, dict(runner.FILTERS)))
+    result = mission_run.run_mission(
+        mission_run.MissionTask(spec, 0, None, dict(mission_run.FILTERS))
+    )
     assert seen == margins
     assert [row["data_box_widenings"] for row in result.rows] == [widenings]
     assert [row["error"] for row in result.rows] == [error]
 
 
 def test_the_gulf_world_widens_its_fleet_box_only():
-    from safeswarm.experiment.worlds.gulf import GulfWorld
 
     world = GulfWorld(box_margin=2.0)
     margins = []

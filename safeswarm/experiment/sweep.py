@@ -64,7 +64,7 @@ _SWEEP_NAMES = {
 }
 
 #: Metric columns of :func:`sweep` -> registry metric; a column holds the metric's
-#: :func:`~safeswarm.experiment.table.summary` value (its summary column, by the same name
+#: :func:`~safeswarm.experiment.results_summary.summary` value (its summary column, by the same name
 #: except the two of ``_SWEEP_NAMES``).
 SWEEP_METRICS: MappingProxyType[str, Metric] = MappingProxyType(
     {
