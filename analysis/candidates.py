@@ -4,12 +4,12 @@ Is there a layer whose disconnection and collision rates are no higher than the 
 (LISIC as in Table I) and whose d_min(T) is lower by more than its interval, over at least
 200 missions in every setting? Each candidate is a filter of some run directory (a sweep, a
 probe, a study); it is compared with the baseline filter of another (or the same) run on the
-missions both have done, per setting, with the tests of :mod:`analysis.stats`:
+missions both have done, per setting, with the tests of :mod:`safeswarm.analysis.stats`:
 
 - rates (disconnection, collision): the one-sided z test of "the candidate's rate is higher"
-  (:func:`analysis.stats.proportion_test` through :func:`~analysis.stats.compare_filters`);
-  the criterion asks that it is not significant at ``alpha`` (a test undefined because both
-  rates are 0 counts as not higher);
+  (:func:`safeswarm.analysis.stats.proportion_test` through
+  :func:`~safeswarm.analysis.stats.compare_filters`); the criterion asks that it is not significant
+  at ``alpha`` (a test undefined because both rates are 0 counts as not higher);
 - d_min(T): the one-sided Welch test of "the candidate's mean is lower"; the criterion asks
   that it is significant at ``alpha``.
 
@@ -35,8 +35,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.figures import dmin_km_mean_sem
-from analysis.stats import AnalysisError, compare_filters, ok_runs, wilson_interval
+from safeswarm.analysis.figures import dmin_km_mean_sem
+from safeswarm.analysis.stats import AnalysisError, compare_filters, ok_runs, wilson_interval
 from safeswarm.errors import StudyError
 from safeswarm.experiment.rundir.run import Run
 

@@ -1,8 +1,8 @@
 """The paper's qualitative claims, checked on the paper's own numbers and on a run's.
 
-:func:`check_claims` judges every claim of :data:`analysis.paper_numbers.PAPER_CLAIMS` twice:
-on the paper's Table I with its published p-values, and on the run's summary with our tests
-(:func:`analysis.stats.compare_filters`). A claim of kind
+:func:`check_claims` judges every claim of :data:`safeswarm.analysis.paper_numbers.PAPER_CLAIMS`
+twice: on the paper's Table I with its published p-values, and on the run's summary with our tests
+(:func:`safeswarm.analysis.stats.compare_filters`). A claim of kind
 
 - ``"better"`` holds when filter a's rate or mean is strictly better than b's (lower, or
   higher for lambda2_min), and, for a claim about significance, when the one-sided test of
@@ -22,10 +22,16 @@ from collections.abc import Sequence
 
 import pandas as pd
 
-from analysis.paper_numbers import PAPER_CLAIMS, PAPER_LABELS, PAPER_P_VALUES, Claim, paper_table
-from analysis.report_text import extreme_text, extremes, fmt_p, per_setting, yes_no
-from analysis.stats import TESTED_METRICS, compare_filters
-from analysis.tables import format_value, markdown_table, summary
+from safeswarm.analysis.paper_numbers import (
+    PAPER_CLAIMS,
+    PAPER_LABELS,
+    PAPER_P_VALUES,
+    Claim,
+    paper_table,
+)
+from safeswarm.analysis.report_text import extreme_text, extremes, fmt_p, per_setting, yes_no
+from safeswarm.analysis.stats import TESTED_METRICS, compare_filters
+from safeswarm.analysis.tables import format_value, markdown_table, summary
 
 __all__ = ["CLAIM_COLUMNS", "check_claims", "claims_section", "paper_p"]
 
@@ -128,7 +134,7 @@ def check_claims(
     Each claim gets a verdict on the paper's published numbers (Table I and its p-values)
     and on ours: ``"better"`` claims compare the two filters' rates or means (strictly),
     and, when the claim is about significance, need the one-sided test of
-    :func:`analysis.stats.compare_filters` at ``alpha`` (``significant=False``: the test
+    :func:`safeswarm.analysis.stats.compare_filters` at ``alpha`` (``significant=False``: the test
     must *not* reject; an undefined test does not reject); ``"best"``/``"worst"`` claims
     need a strict extremum among the paper's three filters present (a filter that shares
     it is "no"; the detail names who holds it, ties as ties); ``"gap_smaller"``

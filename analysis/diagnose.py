@@ -7,8 +7,8 @@ trajectories are those of the study) and writes ``DIR/diagnosis.csv`` (one row p
 setting and filter) and ``DIR/diagnosis.md`` (the tables below). It measures three things.
 
 Metric definitions, one ingredient at a time
-    The paper's text (:func:`safeswarm.metrics.evaluate`) and the authors' notebooks
-    (:mod:`safeswarm.metrics_paper_code`) define disconnection and lambda2_min on different
+    The paper's text (:func:`safeswarm.evaluation.metrics.evaluate`) and the authors' notebooks
+    (:mod:`safeswarm.evaluation.paper_code`) define disconnection and lambda2_min on different
     graphs. :data:`VARIANTS` goes from one to the other, switching one ingredient per step:
 
     ``text``      G(q(t_k), R_com): metric distances |q_i - q_j| in the mission frame, every
@@ -51,17 +51,17 @@ import xarray as xr
 from scipy.sparse.csgraph import connected_components
 from tqdm import tqdm
 
-from analysis.stats import AnalysisError
-from analysis.tables import markdown_table
+from safeswarm.analysis.stats import AnalysisError
+from safeswarm.analysis.tables import markdown_table
 from safeswarm.config import SwarmParams
-from safeswarm.experiment import Run, build_world, replay
-from safeswarm.graph import algebraic_connectivity, connectivity_tol, pairwise_distances
-from safeswarm.metrics_paper_code import (
+from safeswarm.evaluation.paper_code import (
     DISCONNECTION_THRESHOLD,
     distinct_lambda2,
     hourly_mask,
     notebook_distances,
 )
+from safeswarm.experiment import Run, build_world, replay
+from safeswarm.graph import algebraic_connectivity, connectivity_tol, pairwise_distances
 from safeswarm.trajectory import trajectory_mission, trajectory_params
 
 __all__ = ["VARIANTS", "Variant", "diagnose", "write_diagnosis"]

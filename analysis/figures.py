@@ -13,10 +13,10 @@ built with the object-oriented API (no pyplot, no global state):
 ``fig_energy``             H(t) of one trajectory and the Eq. 10 check over time
 =========================  ==========================================================
 
-They live in :mod:`analysis.figures_missions` (the model and single missions),
-:mod:`analysis.figures_metrics` (per-mission metrics over the missions) and
-:mod:`analysis.figures_tradeoff` (the trade-off), on the shared parts of
-:mod:`analysis.figures_base`, and are importable from here. :func:`make_figures` writes
+They live in :mod:`safeswarm.analysis.figures_missions` (the model and single missions),
+:mod:`safeswarm.analysis.figures_metrics` (per-mission metrics over the missions) and
+:mod:`safeswarm.analysis.figures_tradeoff` (the trade-off), on the shared parts of
+:mod:`safeswarm.analysis.figures_base`, and are importable from here. :func:`make_figures` writes
 all of them from a run directory. A figure that cannot be drawn from what the run holds
 raises :class:`FigureSkipped`; ``make_figures`` prints its reason and goes on with the
 others. Rows whose ``error`` is not empty (failed runs) are left out of every statistic.
@@ -33,9 +33,14 @@ import pandas as pd
 import xarray as xr
 from matplotlib.figure import Figure
 
-from analysis.figures_base import FigureSkipped, ok_rows
-from analysis.figures_metrics import THEORY_COLUMNS, fig_distributions, fig_theory, percent_label
-from analysis.figures_missions import (
+from safeswarm.analysis.figures_base import FigureSkipped, ok_rows
+from safeswarm.analysis.figures_metrics import (
+    THEORY_COLUMNS,
+    fig_distributions,
+    fig_theory,
+    percent_label,
+)
+from safeswarm.analysis.figures_missions import (
     choose_example_mission,
     example_note,
     fig_energy,
@@ -43,10 +48,10 @@ from analysis.figures_missions import (
     fig_missions,
     fig_potential,
 )
-from analysis.figures_tradeoff import dmin_km_mean_sem, fig_tradeoff, tradeoff_table
+from safeswarm.analysis.figures_tradeoff import dmin_km_mean_sem, fig_tradeoff, tradeoff_table
 from safeswarm.experiment import Run, build_world, replay
 from safeswarm.ocean.base import CurrentField
-from safeswarm.plotting import save_figure
+from safeswarm.viz import save_figure
 
 __all__ = [
     "FIGURES",
@@ -95,8 +100,9 @@ def _example_trajectories(
 def _read_sweep(
     sweep: pd.DataFrame | str | Path | Sequence[str | Path] | None,
 ) -> pd.DataFrame | None:
-    """The sweep points; a table of :func:`analysis.sweep.sweep` (grid points as ``filter``
-    keys, one row per setting) gets ``label`` = its ``filter`` (the grid point). A list or
+    """The sweep points; a table of :func:`safeswarm.analysis.sweep.sweep` (grid points as
+    ``filter`` keys, one row per setting) gets ``label`` = its ``filter`` (the grid point). A list
+    or
     tuple of paths gives the points of all of them."""
     if sweep is None:
         return None

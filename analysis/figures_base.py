@@ -16,7 +16,7 @@ import pandas as pd
 
 from safeswarm.errors import SafeswarmError
 from safeswarm.experiment.spec import SETTINGS
-from safeswarm.plotting import OKABE_ITO
+from safeswarm.viz import OKABE_ITO
 
 __all__ = [
     "CATEGORICAL",

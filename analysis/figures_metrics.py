@@ -16,14 +16,14 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
-from analysis.figures_base import (
+from safeswarm.analysis.figures_base import (
     SETTING_COLORS,
     FigureSkipped,
     filters_and_settings,
     require_columns,
     slots,
 )
-from safeswarm.metrics import METRICS
+from safeswarm.evaluation.metrics import METRICS
 
 __all__ = ["THEORY_COLUMNS", "fig_distributions", "fig_theory", "percent_label"]
 

@@ -18,12 +18,15 @@ import xarray as xr
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
-from analysis.figures_base import CATEGORICAL, FigureSkipped, ok_rows
+from safeswarm.analysis.figures_base import CATEGORICAL, FigureSkipped, ok_rows
 from safeswarm.config import SwarmParams
-from safeswarm.metrics import evaluate
+from safeswarm.evaluation.metrics import evaluate
+from safeswarm.evaluation.theory import energy_check
 from safeswarm.missions import Mission
 from safeswarm.ocean.base import CurrentField
-from safeswarm.plotting import (
+from safeswarm.potential import DEFAULT_LENGTH_SCALE, PairPotential
+from safeswarm.trajectory import trajectory_mission, trajectory_params
+from safeswarm.viz import (
     LINK_COLOR,
     LINK_WIDTH,
     START_COLOR,
@@ -31,13 +34,11 @@ from safeswarm.plotting import (
     add_trajectory_colorbars,
     draw_trajectories,
     mission_legend_handles,
+    plot_energy,
     plot_missions,
     trajectory_extent,
     trajectory_legend_handles,
 )
-from safeswarm.potential import DEFAULT_LENGTH_SCALE, PairPotential
-from safeswarm.theory import energy_check, plot_energy
-from safeswarm.trajectory import trajectory_mission, trajectory_params
 
 __all__ = [
     "choose_example_mission",
@@ -106,11 +107,11 @@ def fig_potential(
 def fig_missions(missions: Sequence[Mission]) -> Figure:
     """The missions on a map (Fig. 3).
 
-    Geographic missions (all with a frame): :func:`safeswarm.plotting.plot_missions`, an
+    Geographic missions (all with a frame): :func:`safeswarm.viz.plot_missions`, an
     equirectangular lon/lat map with land and coastline. Metric missions (no frame): fleet
     starts (dots) and target disks (circles) in km of the world's frame, a thin line (gid
     ``"fleet-target-link"``) from each fleet's centroid to its target, the legend of
-    :func:`~safeswarm.plotting.mission_legend_handles`. Mixed lists raise
+    :func:`~safeswarm.viz.mission_legend_handles`. Mixed lists raise
     :class:`FigureSkipped`.
     """
     if not missions:
@@ -153,10 +154,10 @@ def fig_mission_example(
 ) -> Figure:
     """One mission's trajectories under several filters, side by side (Fig. 5).
 
-    Each panel is :func:`safeswarm.plotting.draw_trajectories` over the current speed at
+    Each panel is :func:`safeswarm.viz.draw_trajectories` over the current speed at
     ``snapshot_time`` (default: the mission start t0), all on one extent (the union of the
-    panels' :func:`~safeswarm.plotting.trajectory_extent`), with the colorbars of
-    :func:`~safeswarm.plotting.add_trajectory_colorbars` under the panels. Panel titles give
+    panels' :func:`~safeswarm.viz.trajectory_extent`), with the colorbars of
+    :func:`~safeswarm.viz.add_trajectory_colorbars` under the panels. Panel titles give
     the filter and whether the fleet disconnected or collided; the title names the mission,
     the ``setting`` (e.g. "hc-hc", shown upper case) and, on a second line, ``note`` (why
     this mission is shown).
@@ -196,8 +197,8 @@ def fig_mission_example(
 def fig_energy(traj: xr.Dataset, title: str | None = None) -> Figure:
     """Tension energy H(t) and the fraction of vessels meeting Eq. 10 over time.
 
-    :func:`safeswarm.theory.energy_check` on the trajectory's own parameters, drawn by
-    :func:`safeswarm.theory.plot_energy` under ``title`` (default: the filter's name).
+    :func:`safeswarm.evaluation.theory.energy_check` on the trajectory's own parameters, drawn by
+    :func:`safeswarm.viz.plot_energy` under ``title`` (default: the filter's name).
     """
     return plot_energy(energy_check(traj), title=title)
 

@@ -20,7 +20,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from analysis.figures_base import (
+from safeswarm.analysis.figures_base import (
     CATEGORICAL,
     MARKERS,
     FigureSkipped,
@@ -28,9 +28,9 @@ from analysis.figures_base import (
     ok_rows,
     require_columns,
 )
-from analysis.stats import wilson_interval
-from safeswarm.metrics import METRICS
-from safeswarm.plotting import add_point_key, coinciding_labels, label_points
+from safeswarm.analysis.stats import wilson_interval
+from safeswarm.evaluation.metrics import METRICS
+from safeswarm.viz import add_point_key, coinciding_labels, label_points
 
 __all__ = ["dmin_km_mean_sem", "fig_tradeoff", "tradeoff_table"]
 
@@ -90,7 +90,7 @@ def fig_tradeoff(results: pd.DataFrame, sweep: pd.DataFrame | None = None) -> Fi
     ``disconnection_rate``, ``dmin_target_km_mean``, optionally ``setting``: then drawn
     with that setting's marker), e.g. from a parameter sweep: scatters with gid
     ``"sweep"``, numbered 1, 2, ... by distinct ``label`` (coinciding points share one
-    label, :func:`~safeswarm.plotting.label_points`) with a key right of the axes.
+    label, :func:`~safeswarm.viz.label_points`) with a key right of the axes.
     """
     require_columns(results, ("disconnection", "dmin_target"), "tradeoff")
     table = tradeoff_table(results)

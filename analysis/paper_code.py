@@ -1,11 +1,12 @@
 """The summary of the original code's Table I metrics: ``summary_paper_code.csv``.
 
 Study rows carry, beside the paper's text definitions, the metrics as the authors' code
-computed them (:func:`safeswarm.metrics_paper_code.evaluate_paper_code`, columns
+computed them (:func:`safeswarm.evaluation.paper_code.evaluate_paper_code`, columns
 ``paper_code_<metric>``). :func:`paper_code_summary` builds from them a table with the
-columns of :func:`analysis.tables.summary`, after the mission filter of the authors' inspect
-notebook (``scripts/nicolas/scripts_for_exp_runs/c3_multi_ag/inspect_metrics_from_csv.ipynb``
-of MariusWiggert/OceanPlatformControl, branch ``multi_agent``):
+columns of :func:`safeswarm.analysis.tables.summary`, after the mission filter of the authors'
+inspect notebook
+(``scripts/nicolas/scripts_for_exp_runs/c3_multi_ag/inspect_metrics_from_csv.ipynb`` of
+MariusWiggert/OceanPlatformControl, branch ``multi_agent``):
 
 1. Common missions (its cells "Make sure we have the (same) indices"): per setting, a
    mission counts only if every filter of the setting has a successful run of it with a
@@ -18,9 +19,10 @@ of MariusWiggert/OceanPlatformControl, branch ``multi_agent``):
    without a successful baseline run is dropped by rule 1; without a baseline filter in the
    run no HC-HC mission is kept. Nothing is dropped in FC-HC.
 3. ``get_metrics_summary``: mean lambda2_min is the mean of |fiedler_min| (the signed value is
-   stored per run); the rates and other means are those of :func:`analysis.tables.summary`.
+   stored per run); the rates and other means are those of
+   :func:`safeswarm.analysis.tables.summary`.
 
-Columns of the summary not in :data:`safeswarm.metrics_paper_code.KEYS` (interference,
+Columns of the summary not in :data:`safeswarm.evaluation.paper_code.KEYS` (interference,
 failure rate, filter time, energy checks) keep the runs' normal values, over the same kept
 missions.
 """
@@ -31,9 +33,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis.tables import SUMMARY_COLUMNS, summary
+from safeswarm.analysis.tables import SUMMARY_COLUMNS, summary
+from safeswarm.evaluation.paper_code import KEYS, PREFIX
 from safeswarm.experiment.results_summary import ok_runs
-from safeswarm.metrics_paper_code import KEYS, PREFIX
 
 __all__ = [
     "BASELINE",
@@ -87,7 +89,7 @@ def paper_code_results(
     """The runs as the original notebook summarised them (module doc, rules 1-3).
 
     Returns the rows kept (failed runs kept unless rule 2 drops their mission), with each
-    metric of :data:`~safeswarm.metrics_paper_code.KEYS` replaced by its ``paper_code_``
+    metric of :data:`~safeswarm.evaluation.paper_code.KEYS` replaced by its ``paper_code_``
     value (``lambda2_min`` by its absolute value) and the ``paper_code_`` columns removed.
 
     Parameters
@@ -117,7 +119,7 @@ def paper_code_results(
 def paper_code_summary(
     results: pd.DataFrame, *, baseline: str = BASELINE, setting: str = FEASIBILITY_SETTING
 ) -> pd.DataFrame:
-    """:func:`analysis.tables.summary` of :func:`paper_code_results`: the same columns and
+    """:func:`safeswarm.analysis.tables.summary` of :func:`paper_code_results`: the same columns and
     the same (setting, filter) rows in the same order as the normal summary of ``results``
     (a row whose runs were all dropped has n_missions = n_failed = 0 and NaN statistics)."""
     kept = summary(paper_code_results(results, baseline=baseline, setting=setting))

@@ -7,7 +7,7 @@ disconnection p-values are exactly those of a pooled z test on its rounded rates
 n = 1000 (99 vs 448 and 99 vs 580 disconnections give 6.3e-69 and 1.7e-114).
 
 :data:`PAPER_CLAIMS` lists the paper's qualitative statements that
-:func:`analysis.claims.check_claims` checks on a run.
+:func:`safeswarm.analysis.claims.check_claims` checks on a run.
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ from typing import Literal
 
 import pandas as pd
 
+from safeswarm.evaluation.metrics import Metric
 from safeswarm.experiment.results_summary import SUMMARY_METRICS
-from safeswarm.metrics import Metric
 
 __all__ = [
     "PAPER_CITATION",
@@ -71,7 +71,7 @@ PAPER_SETUP: MappingProxyType[str, str] = MappingProxyType(
 #: order.
 TABLE1_COLUMNS: tuple[Metric, ...] = tuple(m for m in SUMMARY_METRICS if m.markdown)
 
-#: Summary columns of Table I (:attr:`~safeswarm.metrics.Metric.summary_column`), in the
+#: Summary columns of Table I (:attr:`~safeswarm.evaluation.metrics.Metric.summary_column`), in the
 #: paper's column order; the fields of :class:`PaperRow`.
 TABLE1_METRICS: tuple[str, ...] = tuple(m.summary_column for m in TABLE1_COLUMNS)
 
@@ -129,7 +129,8 @@ class PaperPValue:
     bound: Literal["=", "<", "n.s."]
 
 
-#: The paper's tests of LISIC against RC (metric names of :data:`analysis.stats.TESTED_METRICS`).
+#: The paper's tests of LISIC against RC (metric names of
+#: :data:`safeswarm.analysis.stats.TESTED_METRICS`).
 PAPER_P_VALUES: tuple[PaperPValue, ...] = (
     PaperPValue("hc-hc", "disconnection", "lisic", "reactive", 6.3e-69, "="),
     PaperPValue("fc-hc", "disconnection", "lisic", "reactive", 1.7e-114, "="),
@@ -160,7 +161,8 @@ class Claim:
     - ``"gap_smaller"``: |metric(filters[0]) - metric(filters[1])| is smaller in
       ``setting`` than in ``other_setting``.
 
-    ``metric`` is a key of :data:`analysis.stats.TESTED_METRICS`; ``source`` cites the paper.
+    ``metric`` is a key of :data:`safeswarm.analysis.stats.TESTED_METRICS`; ``source`` cites the
+    paper.
     """
 
     kind: Literal["better", "best", "worst", "gap_smaller"]

@@ -17,7 +17,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from safeswarm.experiment.sweep import RESERVED, SWEEP_METRICS, value_text
-from safeswarm.plotting import (
+from safeswarm.viz import (
     OKABE_ITO,
     add_point_key,
     coinciding_labels,
@@ -115,7 +115,7 @@ def plot_pareto(
     Every point is drawn (scatter, gid ``"grid points"``) and numbered 1, 2, ... by grid
     point (its ``filter`` label, else its parameter values, in order of appearance; the
     same number in every panel), coinciding points sharing one label "1,4,7"
-    (:func:`~safeswarm.plotting.label_points`); a key right of the last panel maps the
+    (:func:`~safeswarm.viz.label_points`); a key right of the last panel maps the
     numbers to the parameters ("kappa=2, rho=1"). The front of :func:`pareto_front` is a
     step line (drawstyle "steps-post", label "Pareto front") through its points in order
     of x: the boundary of the region the front dominates. A rate axis (an indicator

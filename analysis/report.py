@@ -1,13 +1,13 @@
 """The reproduction report of Table I: ``README.md`` from a run directory.
 
 :func:`write_report` writes, in order: the set-up beside the paper's and the provenance of
-the rows (:mod:`analysis.report_setup`), our Table I beside the paper's
-(:func:`analysis.tables.table1_markdown`), the significance tests, Table I with the
+the rows (:mod:`safeswarm.analysis.report_setup`), our Table I beside the paper's
+(:func:`safeswarm.analysis.tables.table1_markdown`), the significance tests, Table I with the
 original notebooks' metrics, a second run beside the first and the further metrics
-(:mod:`analysis.report_tables`), the figures, an automatic check of the paper's qualitative
-claims on our numbers (:mod:`analysis.claims`), the places where our numbers differ from
-the paper's (:mod:`analysis.report_differences`), a free-text discussion and the command
-that regenerates it all (:func:`regenerate_command`). :func:`check_claims`,
+(:mod:`safeswarm.analysis.report_tables`), the figures, an automatic check of the paper's
+qualitative claims on our numbers (:mod:`safeswarm.analysis.claims`), the places where our numbers
+differ from the paper's (:mod:`safeswarm.analysis.report_differences`), a free-text discussion and
+the command that regenerates it all (:func:`regenerate_command`). :func:`check_claims`,
 :data:`CLAIM_COLUMNS` and :data:`REACHED_GAP` are importable from here too.
 """
 
@@ -18,21 +18,21 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import MappingProxyType
 
-from analysis.claims import CLAIM_COLUMNS, check_claims, claims_section
-from analysis.paper_code import write_paper_code_summary
-from analysis.paper_numbers import PAPER_CITATION
-from analysis.report_differences import REACHED_GAP, differences_section
-from analysis.report_setup import setup_section
-from analysis.report_tables import (
+from safeswarm.analysis.claims import CLAIM_COLUMNS, check_claims, claims_section
+from safeswarm.analysis.paper_code import write_paper_code_summary
+from safeswarm.analysis.paper_numbers import PAPER_CITATION
+from safeswarm.analysis.report_differences import REACHED_GAP, differences_section
+from safeswarm.analysis.report_setup import setup_section
+from safeswarm.analysis.report_tables import (
     beside_section,
     check_same_missions,
     further_section,
     paper_code_section,
     stats_section,
 )
-from analysis.report_text import figure_links
-from analysis.stats import AnalysisError, compare_filters
-from analysis.tables import summary, table1_markdown
+from safeswarm.analysis.report_text import figure_links
+from safeswarm.analysis.stats import AnalysisError, compare_filters
+from safeswarm.analysis.tables import summary, table1_markdown
 from safeswarm.experiment import Run
 
 __all__ = [
@@ -44,7 +44,7 @@ __all__ = [
     "write_report",
 ]
 
-#: One-line captions of the figures of :func:`analysis.figures.make_figures`, by key.
+#: One-line captions of the figures of :func:`safeswarm.analysis.figures.make_figures`, by key.
 FIGURE_CAPTIONS: MappingProxyType[str, str] = MappingProxyType(
     {
         "potential": "The pair potential psi(d) for several kappa (paper Fig. 2).",
@@ -126,7 +126,7 @@ def write_report(
     out_dir : path
         Where the report goes (created); figure links are relative to it.
     figures : dict of str to list of Path, optional
-        Figure key -> files (from :func:`analysis.figures.make_figures`); PNGs are shown,
+        Figure key -> files (from :func:`safeswarm.analysis.figures.make_figures`); PNGs are shown,
         other formats linked. None: the report says figures were skipped.
     discussion : str or Path, optional
         Free text: a :class:`~pathlib.Path` is read and included verbatim, a ``str`` is the

@@ -1,11 +1,11 @@
 """The report's section on where a run's numbers differ from the paper's.
 
 :func:`differences_section` lists the set-up differences (missions, fleet size, duration,
-world, time step), the claims our numbers do not reproduce (:mod:`analysis.claims`), the
+world, time step), the claims our numbers do not reproduce (:mod:`safeswarm.analysis.claims`), the
 Table I cells whose published value lies outside our 95 % interval
 (:func:`outside_interval_table`) and the mean reached fractions the paper's table does not
-show. The intervals are those of :func:`analysis.stats.cell_interval`: for a rate k / n the
-Wilson score interval
+show. The intervals are those of :func:`safeswarm.analysis.stats.cell_interval`: for a rate k / n
+the Wilson score interval
 
     (p + z^2/(2n) -+ z sqrt(p (1 - p)/n + z^2/(4n^2))) / (1 + z^2/n),   z = 1.96,
 
@@ -18,12 +18,12 @@ import math
 
 import pandas as pd
 
-from analysis.paper_numbers import PAPER_LABELS, PAPER_N_MISSIONS, paper_table
-from analysis.report_text import filter_name, per_setting
-from analysis.stats import cell_interval
-from analysis.tables import TABLE1_COLUMNS, format_value, markdown_table
+from safeswarm.analysis.paper_numbers import PAPER_LABELS, PAPER_N_MISSIONS, paper_table
+from safeswarm.analysis.report_text import filter_name, per_setting
+from safeswarm.analysis.stats import cell_interval
+from safeswarm.analysis.tables import TABLE1_COLUMNS, format_value, markdown_table
+from safeswarm.evaluation.metrics import METRICS as ALL_METRICS
 from safeswarm.experiment import Run
-from safeswarm.metrics import METRICS as ALL_METRICS
 
 __all__ = ["REACHED_GAP", "differences_section", "outside_interval_table"]
 

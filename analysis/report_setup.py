@@ -15,9 +15,9 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from analysis.paper_numbers import PAPER_LABELS, PAPER_SETUP
-from analysis.report_text import error_line, filter_text, start_time, world_text
-from analysis.tables import markdown_table
+from safeswarm.analysis.paper_numbers import PAPER_LABELS, PAPER_SETUP
+from safeswarm.analysis.report_text import error_line, filter_text, start_time, world_text
+from safeswarm.analysis.tables import markdown_table
 from safeswarm.experiment import Run
 from safeswarm.experiment.provenance import format_provenance
 from safeswarm.missions import Mission

@@ -1,14 +1,14 @@
 """The Table I sections of the report: the tests, the notebooks' metrics, a second run beside
 the first, and the further metrics.
 
-:func:`stats_section` lists every one-sided test of :func:`analysis.stats.compare_filters`
+:func:`stats_section` lists every one-sided test of :func:`safeswarm.analysis.stats.compare_filters`
 beside the paper's p-value: for rates the pooled two-sample z test of proportions,
 
     z = (p_a - p_b) / sqrt(p (1 - p) (1/n_a + 1/n_b)),   p = (k_a + k_b) / (n_a + n_b),
 
 for means Welch's t test, t = (m_a - m_b) / sqrt(s_a^2/n_a + s_b^2/n_b) with the
 Welch-Satterthwaite degrees of freedom. :func:`paper_code_section` gives Table I again with
-the metrics as the original notebooks computed them (:mod:`analysis.paper_code`),
+the metrics as the original notebooks computed them (:mod:`safeswarm.analysis.paper_code`),
 :func:`beside_section` the Table I of a second run of the same missions
 (:func:`check_same_missions` makes sure they are), and :func:`further_section` the means of
 the metrics Table I does not show.
@@ -20,13 +20,19 @@ import math
 
 import pandas as pd
 
-from analysis.claims import paper_p
-from analysis.paper_code import has_paper_code, paper_code_results, paper_code_summary
-from analysis.paper_numbers import PAPER_LABELS
-from analysis.report_differences import outside_interval_table
-from analysis.report_text import fmt_metric, fmt_p
-from analysis.stats import TESTED_METRICS, AnalysisError, compare_filters
-from analysis.tables import TABLE1_COLUMNS, format_value, markdown_table, summary, table1_markdown
+from safeswarm.analysis.claims import paper_p
+from safeswarm.analysis.paper_code import has_paper_code, paper_code_results, paper_code_summary
+from safeswarm.analysis.paper_numbers import PAPER_LABELS
+from safeswarm.analysis.report_differences import outside_interval_table
+from safeswarm.analysis.report_text import fmt_metric, fmt_p
+from safeswarm.analysis.stats import TESTED_METRICS, AnalysisError, compare_filters
+from safeswarm.analysis.tables import (
+    TABLE1_COLUMNS,
+    format_value,
+    markdown_table,
+    summary,
+    table1_markdown,
+)
 from safeswarm.experiment import Run
 from safeswarm.experiment.results_summary import SUMMARY_METRICS
 
@@ -87,7 +93,7 @@ def stats_section(stats: pd.DataFrame) -> str:
 
 def paper_code_section(results: pd.DataFrame, compare: tuple[str, str], alpha: float) -> str:
     """Table I again, from the same runs, with the metrics as the original notebooks
-    computed them (:mod:`safeswarm.metrics_paper_code`, :mod:`analysis.paper_code`)."""
+    computed them (:mod:`safeswarm.evaluation.paper_code`, :mod:`safeswarm.analysis.paper_code`)."""
     if not has_paper_code(results):
         return ""
     kept = paper_code_results(results)
@@ -100,7 +106,7 @@ def paper_code_section(results: pd.DataFrame, compare: tuple[str, str], alpha: f
     return (
         "## Table I with the original notebooks' metrics\n\n"
         "The same runs, with Table I's metrics computed as the authors' notebooks computed "
-        "them (`safeswarm/metrics_paper_code.py` gives each definition and its source): "
+        "them (`safeswarm/evaluation/paper_code.py` gives each definition and its source): "
         "lambda2 and disconnection hourly on the graph of threshold R_com - eps with the "
         "notebook's degree distance (east-west gaps scaled by cos(lat) of the degrees read "
         "as radians), lambda2 the second smallest distinct eigenvalue, disconnected iff "

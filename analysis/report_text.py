@@ -1,6 +1,6 @@
 """Phrases of the reports in Markdown: numbers, lists, ties, error lines, start times, links.
 
-Small text builders shared by the sections of the Table I report (:mod:`analysis.report`)
+Small text builders shared by the sections of the Table I report (:mod:`safeswarm.analysis.report`)
 and the robustness report: a p-value ("0.012", "< 1e-300", "n/a"), a tested metric's value
 in its display unit, "A, B and C", who holds the lowest or highest value of a metric with
 ties said as ties (values equal within a relative tolerance of 1e-12, as Table I's bold),
@@ -18,12 +18,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.paper_numbers import PAPER_LABELS
-from analysis.stats import TESTED_METRICS
-from analysis.tables import format_value
+from safeswarm.analysis.paper_numbers import PAPER_LABELS
+from safeswarm.analysis.stats import TESTED_METRICS
+from safeswarm.analysis.tables import format_value
+from safeswarm.evaluation.metrics import Metric
 from safeswarm.experiment import FilterSpec, WorldSpec
 from safeswarm.experiment.worlds.sampled import posix_to_datetime
-from safeswarm.metrics import Metric
 from safeswarm.missions import Mission
 
 __all__ = [
@@ -53,7 +53,8 @@ def fmt_p(p: float) -> str:
 
 
 def fmt_metric(metric: str, value: float) -> str:
-    """A value (stored unit, e.g. m) of a :data:`~analysis.stats.TESTED_METRICS` metric in Table I
+    """A value (stored unit, e.g. m) of a :data:`~safeswarm.analysis.stats.TESTED_METRICS` metric in
+    Table I
     style, in the registry's display unit (e.g. km)."""
     info = TESTED_METRICS[metric]
     return format_value(info.to_display(value), info)

@@ -9,7 +9,7 @@ by cell:
 - :func:`cell_changes`: every Table I cell of both metric definitions (the paper's text,
   ``summary.csv``; the notebooks', ``summary_paper_code.csv``) in both runs, its change, and
   whether the second run's value lies inside the first's 95 % interval
-  (:func:`~analysis.stats.cell_interval`);
+  (:func:`~safeswarm.analysis.stats.cell_interval`);
 - :func:`reproducibility_report`: both as markdown, with the two provenances.
 """
 
@@ -20,10 +20,10 @@ import math
 import numpy as np
 import pandas as pd
 
-from analysis.paper_code import has_paper_code, paper_code_summary
-from analysis.paper_numbers import TABLE1_COLUMNS
-from analysis.stats import AnalysisError, cell_interval
-from analysis.tables import markdown_table
+from safeswarm.analysis.paper_code import has_paper_code, paper_code_summary
+from safeswarm.analysis.paper_numbers import TABLE1_COLUMNS
+from safeswarm.analysis.stats import AnalysisError, cell_interval
+from safeswarm.analysis.tables import markdown_table
 from safeswarm.experiment import TIMING_COLUMNS, Run
 from safeswarm.experiment.provenance import format_provenance, provenance_differences
 from safeswarm.experiment.results_summary import summary

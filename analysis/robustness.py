@@ -7,8 +7,8 @@ study): the command that regenerates it, the set-up with each level's parameters
 as Markdown (:func:`robustness_markdown`), the figure, one sentence per level against the
 baseline level (:func:`level_sentence`, baseline :func:`default_baseline`), and a discussion.
 
-The numbers are :mod:`analysis.robustness_tables`: :func:`robustness_table` (rates and means
-per setting, fault level and filter), :func:`fig_robustness` (rates against the fault level)
+The numbers are :mod:`safeswarm.analysis.robustness_tables`: :func:`robustness_table` (rates and
+means per setting, fault level and filter), :func:`fig_robustness` (rates against the fault level)
 and :func:`level_comparisons` (each level against the baseline level, one-sided), with
 :data:`RATES`; they are importable from here too.
 """
@@ -22,19 +22,19 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis.report_text import figure_links, filter_text, world_text
-from analysis.robustness_tables import (
+from safeswarm.analysis.report_text import figure_links, filter_text, world_text
+from safeswarm.analysis.robustness_tables import (
     RATES,
     fig_robustness,
     level_comparisons,
     robustness_table,
 )
-from analysis.stats import AnalysisError
-from analysis.tables import markdown_table
+from safeswarm.analysis.stats import AnalysisError
+from safeswarm.analysis.tables import markdown_table
 from safeswarm.experiment import Run
 from safeswarm.experiment.provenance import format_provenance
 from safeswarm.experiment.rundir.results import FAULT_COLUMN
-from safeswarm.plotting import save_figure
+from safeswarm.viz import save_figure
 
 __all__ = [
     "RATES",
@@ -189,7 +189,7 @@ def _comparisons_section(
     parts = [
         f"## Each fault level against `{baseline}`\n\n"
         f"p: one-sided pooled two-sample z test of a higher rate under the level than "
-        f"{baseline_text} (`analysis.stats.proportion_test`); brackets: "
+        f"{baseline_text} (`safeswarm.analysis.stats.proportion_test`); brackets: "
         f"{100 * (1 - alpha):g} % Wilson intervals; α = {alpha:g}, not corrected for the "
         f"{len(comparisons)} tests."
     ]

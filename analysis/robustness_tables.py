@@ -1,4 +1,4 @@
-"""The numbers of the robustness report of a fault study (:mod:`analysis.robustness`).
+"""The numbers of the robustness report of a fault study (:mod:`safeswarm.analysis.robustness`).
 
 Functions of the results table of a run with fault levels (the level's key in the ``fault``
 column): :func:`robustness_table` (rates and means per setting, fault level and filter, with
@@ -6,7 +6,7 @@ Wilson intervals), :func:`fig_robustness` (rates against the fault level) and
 :func:`level_comparisons` (each level against the baseline level: the one-sided pooled
 two-sample z test of a higher rate under the level, z = (p_l - p_b) / sqrt(p (1 - p)
 (1/n_l + 1/n_b)) with p = (k_l + k_b) / (n_l + n_b), p-value 1 - Phi(z)).
-Reading the run and writing the report are :mod:`analysis.robustness`.
+Reading the run and writing the report are :mod:`safeswarm.analysis.robustness`.
 
 One figure per study, not one per fault kind: a level may combine kinds (noise with
 failures), so the levels are a categorical axis in the order the spec lists them. Lines
@@ -16,8 +16,8 @@ when the spec orders that kind's levels by it.
 
 Rates (disconnection, collision) are fractions k / n of the n successful runs of a group
 (non-empty ``error``: left out of every statistic), with the Wilson score interval
-(:func:`analysis.stats.wilson_interval`); d_min(T) is the mean in km with its standard error
-(:func:`analysis.figures_tradeoff.dmin_km_mean_sem`, as in the trade-off figure).
+(:func:`safeswarm.analysis.stats.wilson_interval`); d_min(T) is the mean in km with its standard
+error (:func:`safeswarm.analysis.figures_tradeoff.dmin_km_mean_sem`, as in the trade-off figure).
 """
 
 from __future__ import annotations
@@ -31,12 +31,12 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from analysis.figures_base import CATEGORICAL, ok_rows
-from analysis.figures_tradeoff import dmin_km_mean_sem
-from analysis.stats import AnalysisError, proportion_test, wilson_interval
+from safeswarm.analysis.figures_base import CATEGORICAL, ok_rows
+from safeswarm.analysis.figures_tradeoff import dmin_km_mean_sem
+from safeswarm.analysis.stats import AnalysisError, proportion_test, wilson_interval
+from safeswarm.evaluation.metrics import METRICS
 from safeswarm.experiment.rundir.results import FAULT_COLUMN
 from safeswarm.experiment.spec import SETTINGS
-from safeswarm.metrics import METRICS
 
 __all__ = ["RATES", "fig_robustness", "level_comparisons", "robustness_table"]
 
@@ -163,8 +163,8 @@ def fig_robustness(
     at level 1 - ``alpha`` of each rate (an errorbar container labelled with the filter's
     key) and a line (gid ``"<rate>|<setting>|<filter>"``) joining consecutive levels of the
     same ``kinds`` (per level, its set of fault kinds, e.g.
-    :func:`analysis.robustness.fault_kinds`; the empty set, no faults, joins the next level;
-    None: every level joined). Filters are dodged by a few hundredths along x so that equal
+    :func:`safeswarm.analysis.robustness.fault_kinds`; the empty set, no faults, joins the next
+    level; None: every level joined). Filters are dodged by a few hundredths along x so that equal
     rates stay apart. y from 0, shared along a row.
     """
     table = robustness_table(results, alpha, levels=levels)
@@ -220,7 +220,7 @@ def fig_robustness(
 def level_comparisons(table: pd.DataFrame, baseline: str) -> pd.DataFrame:
     """Each fault level against ``baseline``, per setting, filter and rate of :data:`RATES`.
 
-    The one-sided pooled two-sample z test (:func:`analysis.stats.proportion_test`) of
+    The one-sided pooled two-sample z test (:func:`safeswarm.analysis.stats.proportion_test`) of
     H1: p_level > p_baseline, z = (p_l - p_b) / sqrt(p (1 - p) (1/n_l + 1/n_b)) with the
     pooled p = (k_l + k_b) / (n_l + n_b) and p-value ``p_higher`` = 1 - Phi(z) (NaN, with
     a ``note``, when both rates are 0 or 1, or a group has no run).

@@ -3,7 +3,7 @@
 For every setting and metric the two one-sided hypotheses "A is better than B" and "B is
 better than A" are tested. The tested metrics (:data:`TESTED_METRICS`), their test and the
 direction of "better" (lower for collision, disconnection, IPM and d_min(T), higher for
-lambda2_min) come from the metric registry :data:`safeswarm.metrics.METRICS`. The
+lambda2_min) come from the metric registry :data:`safeswarm.evaluation.metrics.METRICS`. The
 significance mark goes to the filter whose one-sided p-value is below ``alpha``; at
 ``alpha < 0.5`` at most one of the two can be, since the two p-values of a test sum to one.
 
@@ -51,8 +51,8 @@ from scipy import stats as sps
 from statsmodels.stats.proportion import proportion_confint, proportions_ztest
 
 from safeswarm.errors import SafeswarmError
+from safeswarm.evaluation.metrics import Metric
 from safeswarm.experiment.results_summary import SUMMARY_METRICS, ok_runs
-from safeswarm.metrics import Metric
 
 __all__ = [
     "STATS_COLUMNS",

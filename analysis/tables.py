@@ -5,7 +5,7 @@ table written as ``summary.csv``. :func:`table1_markdown` and :func:`table1_late
 the paper's Table I for our run with the paper's published numbers beside: per setting, the
 best value of each column in bold (no bold where every row ties), and ``*`` on the
 significantly better filter of the compared pair (from
-:func:`analysis.stats.compare_filters`), as the paper marks LISIC against RC. Columns,
+:func:`safeswarm.analysis.stats.compare_filters`), as the paper marks LISIC against RC. Columns,
 headers, number formats and the direction of "better" come from the metric registry
 (:data:`TABLE1_COLUMNS`).
 """
@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from analysis.paper_numbers import (
+from safeswarm.analysis.paper_numbers import (
     PAPER_LABELS,
     PAPER_N_MISSIONS,
     PAPER_SIGNIFICANT,
@@ -29,9 +29,9 @@ from analysis.paper_numbers import (
     TABLE1_METRICS,
     paper_table,
 )
-from analysis.stats import TESTED_METRICS, significance_marks
+from safeswarm.analysis.stats import TESTED_METRICS, significance_marks
+from safeswarm.evaluation.metrics import Metric
 from safeswarm.experiment.results_summary import SUMMARY_COLUMNS, summary
-from safeswarm.metrics import Metric
 
 __all__ = [
     "SETTING_TITLES",
@@ -182,7 +182,7 @@ def table1_markdown(summary_df: pd.DataFrame, stats: pd.DataFrame | None = None)
     summary_df : pandas.DataFrame
         Output of :func:`summary`.
     stats : pandas.DataFrame, optional
-        Output of :func:`analysis.stats.compare_filters`; gives our ``*`` marks.
+        Output of :func:`safeswarm.analysis.stats.compare_filters`; gives our ``*`` marks.
     """
     heads = ["setting", "filter", "paper", "n"]
     for c in TABLE1_COLUMNS:
@@ -223,7 +223,7 @@ def table1_latex(summary_df: pd.DataFrame, stats: pd.DataFrame | None = None) ->
     ----------
     summary_df, stats : pandas.DataFrame
         As for :func:`table1_markdown`: the output of :func:`summary` and, optionally, of
-        :func:`analysis.stats.compare_filters` (our ``*`` marks).
+        :func:`safeswarm.analysis.stats.compare_filters` (our ``*`` marks).
     """
     ncol = 2 + 2 * len(TABLE1_COLUMNS)
     rows = _rows(summary_df, stats)

@@ -12,7 +12,7 @@ Each ``evaluate`` runs in a fresh subprocess that loads the pickled trajectory, 
 resident memory (``resource.getrusage`` max RSS) is its own; ``base MB`` is the RSS after
 loading, ``peak MB`` the maximum during ``evaluate``. ``--metrics FILE`` times another
 implementation of the module (e.g. the code before issue 14:
-``git show HEAD:safeswarm/metrics.py > /tmp/metrics_head.py``).
+``git show HEAD:safeswarm/evaluation/metrics.py > /tmp/metrics_head.py``).
 
     python benchmarks/bench_metrics.py [--sizes 30 100 300 1000] [--hours 144]
                                        [--metrics /tmp/metrics_head.py] [--timeout 900]
@@ -90,7 +90,7 @@ def _child(traj_path: str, metrics_path: str) -> None:
         spec.loader.exec_module(module)
         evaluate = module.evaluate
     else:
-        from safeswarm.metrics import evaluate
+        from safeswarm.evaluation.metrics import evaluate
     with open(traj_path, "rb") as f:
         traj = pickle.load(f)
     traj.load()
@@ -113,7 +113,7 @@ def main() -> None:
     if args.child:
         _child(*args.child)
         return
-    impl = args.metrics or "safeswarm.metrics (this tree)"
+    impl = args.metrics or "safeswarm.evaluation.metrics (this tree)"
     print(f"metrics.evaluate: {impl}; {args.hours:g} h trajectories, dt 600 s")
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} "
           f"({os.cpu_count()} cores)")  # fmt: skip

@@ -15,7 +15,7 @@ dependent code paths of a process:
   version), to measure how far last-bit differences in the maths grow along a study.
 
 Each table is compared with the first (this machine as it is) by
-:func:`analysis.reproducibility.row_differences`: identical, or per column the largest
+:func:`safeswarm.analysis.reproducibility.row_differences`: identical, or per column the largest
 relative change of a float column and the number of rows that differ. ``--save`` writes the
 report as JSON (``benchmarks/results/``).
 
@@ -32,7 +32,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from analysis.reproducibility import row_differences
+from safeswarm.analysis.reproducibility import row_differences
 from safeswarm.experiment.provenance import collect_provenance
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))

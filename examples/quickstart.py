@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 import safeswarm as ss
-from safeswarm.plotting import plot_trajectories, save_figure
+from safeswarm.viz import plot_trajectories, save_figure
 
 
 def main() -> None:

@@ -5,7 +5,7 @@ u_i = c1_i u_safe,i + c2_i u_perf,i, vessel i's share of dH/dt is non-positive w
 
     |c2_i u_perf,i + v(q_i) - mean_{j != i} qdot_j| <= c1_i U_max,i        (Eq. 10).
 
-``safeswarm.theory.energy_check`` evaluates both sides and dH_i/dt at every recorded
+``safeswarm.evaluation.theory.energy_check`` evaluates both sides and dH_i/dt at every recorded
 vessel-step. How often the condition holds depends on the currents; the implication
 "condition => dH_i/dt <= 0" is exact for LISIC, so it must hold in every vessel-step (up to
 rounding). The script prints both fractions, saves the plot of H(t), and exits with status 1
@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 import safeswarm as ss
-from safeswarm.plotting import save_figure
+from safeswarm.viz import plot_energy, save_figure
 
 
 def main() -> int:
@@ -56,7 +56,7 @@ def main() -> int:
     print(f"  condition => dH_i/dt <= 0 holds:  {implication:8.2%} ({failures} failures)")
     print(f"  edges added (H jumps):            {rep.attrs['n_edges_added']}")
     print(f"  H from {float(rep['H'][0]):.4g} to {float(rep['H'][-1]):.4g}")
-    png = save_figure(ss.theory.plot_energy(rep), out / "theory_energy.png")
+    png = save_figure(plot_energy(rep), out / "theory_energy.png")
     print(f"wrote {png}")
     if failures:
         print("FAIL: the implication of Eq. 10 does not hold for LISIC", file=sys.stderr)

@@ -22,7 +22,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.sparse.linalg import eigsh
 from scipy.spatial import cKDTree
 
-from safeswarm.spectra import kth_eigenvalue
+from safeswarm._spectra import kth_eigenvalue
 
 __all__ = [
     "CONNECTIVITY_TOL_PER_VERTEX",
@@ -152,7 +152,7 @@ def algebraic_connectivity(adj: np.ndarray) -> float | np.ndarray:
     """Fiedler value lambda_2(L(G)) of a symmetric adjacency (..., N, N).
 
     lambda_2 is the second smallest eigenvalue of L = D - A
-    (:func:`~safeswarm.spectra.kth_eigenvalue`: the same bits on every CPU, unlike LAPACK's),
+    (:func:`~safeswarm._spectra.kth_eigenvalue`: the same bits on every CPU, unlike LAPACK's),
     clipped below at 0 (L is positive semi-definite; rounding can give -1e-16). Convention
     for N < 2: lambda_2 = 0.0 -- a lone vessel has no link, consistent with it counting as
     isolated in :func:`isolated_count` and as not connected in :func:`is_connected`.
@@ -295,7 +295,7 @@ def sparse_algebraic_connectivity(lap: sp.spmatrix, *, dense_max: int | None = N
        ~N 1e-16 there, below tau(N) = 1e-9 N; a connected graph has lambda_2 >= 4 / N^2 > tau,
        so the connected / disconnected verdict of :func:`connectivity_tol` is unchanged.)
     3. Connected, N <= ``dense_max`` (default :data:`DENSE_EIGEN_MAX_VERTICES`):
-       :func:`~safeswarm.spectra.kth_eigenvalue` of the dense L, clipped at 0 -- the same
+       :func:`~safeswarm._spectra.kth_eigenvalue` of the dense L, clipped at 0 -- the same
        computation as :func:`algebraic_connectivity`.
     4. Connected, larger N: ARPACK Lanczos in shift-invert mode (``eigsh``; it runs on
        BLAS, so unlike the dense path its last bits depend on the CPU) for the two

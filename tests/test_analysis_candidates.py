@@ -8,8 +8,8 @@ import pytest
 from scipy import stats as sps
 from statsmodels.stats.proportion import proportions_ztest
 
-from analysis.candidates import Source, candidate_table, candidates_markdown
-from analysis.stats import AnalysisError
+from safeswarm.analysis.candidates import Source, candidate_table, candidates_markdown
+from safeswarm.analysis.stats import AnalysisError
 
 
 def _rows(label: str, missions, disconnected, dmin_m, collided=None, setting="hc-hc"):

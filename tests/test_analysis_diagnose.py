@@ -1,4 +1,4 @@
-"""analysis.diagnose: each metric-definition ingredient on hand-made trajectories, the two
+"""safeswarm.analysis.diagnose: each metric-definition ingredient on hand-made trajectories, the two
 ends of the chain against the study's own rows, collisions and forecast error."""
 
 from __future__ import annotations
@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from analysis.diagnose import (
+from safeswarm import SwarmParams
+from safeswarm.analysis.diagnose import (
     VARIANTS,
     _collision,
     _forecast_error,
@@ -16,8 +17,7 @@ from analysis.diagnose import (
     diagnose,
     write_diagnosis,
 )
-from analysis.stats import AnalysisError
-from safeswarm import SwarmParams
+from safeswarm.analysis.stats import AnalysisError
 from safeswarm.experiment import FilterSpec, PlannerSpec, StudySpec, run_study
 from safeswarm.geo import LocalFrame
 from safeswarm.missions import Mission

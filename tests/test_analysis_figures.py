@@ -16,8 +16,9 @@ from matplotlib.image import imread
 from matplotlib.text import Text
 from statsmodels.stats.proportion import proportion_confint
 
-from analysis import figures as F
+from safeswarm.analysis import figures as F
 from safeswarm.config import SwarmParams
+from safeswarm.evaluation.theory import energy_check
 from safeswarm.experiment import (
     FilterSpec,
     Run,
@@ -29,10 +30,9 @@ from safeswarm.experiment import (
 )
 from safeswarm.geo import LocalFrame
 from safeswarm.missions import Mission
-from safeswarm.plotting import draw_trajectories, plot_trajectories, trajectory_extent
 from safeswarm.potential import PairPotential
-from safeswarm.theory import energy_check
 from safeswarm.trajectory import read_trajectory, trajectory_mission
+from safeswarm.viz import draw_trajectories, plot_trajectories, trajectory_extent
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 SPEC = StudySpec(
@@ -607,7 +607,7 @@ def test_a_pdf_saved_twice_is_the_same_file(tmp_path):
 
     from matplotlib.figure import Figure
 
-    from safeswarm.plotting import save_figure
+    from safeswarm.viz import save_figure
 
     def saved(name):
         fig = Figure()

@@ -1,4 +1,4 @@
-"""analysis.paper_code: the summary of the original code's metrics, with the inspect
+"""safeswarm.analysis.paper_code: the summary of the original code's metrics, with the inspect
 notebook's mission filter (common missions, HC-HC feasibility of B, |fiedler_min|),
 against hand computations on a hand-made results frame; and end to end from a tiny study."""
 
@@ -10,17 +10,17 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.paper_code import (
+from safeswarm.analysis.paper_code import (
     SUMMARY_NAME,
     has_paper_code,
     paper_code_results,
     paper_code_summary,
     write_paper_code_summary,
 )
-from analysis.report import write_report
-from analysis.tables import summary
+from safeswarm.analysis.report import write_report
+from safeswarm.analysis.tables import summary
+from safeswarm.evaluation.paper_code import KEYS, PREFIX
 from safeswarm.experiment import FilterSpec, PlannerSpec, StudySpec, normalise_results, run_study
-from safeswarm.metrics_paper_code import KEYS, PREFIX
 
 FILTERS = ("passthrough", "reactive", "lisic")
 

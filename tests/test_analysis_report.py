@@ -1,4 +1,4 @@
-"""analysis.report and the analyse command (``safeswarm analyse``):
+"""safeswarm.analysis.report and the analyse command (``safeswarm analyse``):
 the report end to end from a tiny study, the claim checks, figure links, and clear errors
 for bad input."""
 
@@ -13,9 +13,9 @@ import pandas as pd
 import pytest
 
 import safeswarm.cli.analyse as cli
-from analysis.paper_numbers import PAPER_CLAIMS
-from analysis.report import CLAIM_COLUMNS, check_claims, write_report
-from analysis.stats import AnalysisError
+from safeswarm.analysis.paper_numbers import PAPER_CLAIMS
+from safeswarm.analysis.report import CLAIM_COLUMNS, check_claims, write_report
+from safeswarm.analysis.stats import AnalysisError
 from safeswarm.cli import main
 from safeswarm.experiment import (
     FilterSpec,
@@ -258,7 +258,7 @@ def test_report_shows_table1_with_the_notebooks_metrics_and_a_run_beside(run_dir
     # the notebooks' numbers of the same runs: here lambda2_min is |fiedler_min| of the
     # hourly R_com - eps graph, which a hand computation of the rows reproduces
     results = Run.open(run_dir).results
-    from analysis.paper_code import paper_code_results
+    from safeswarm.analysis.paper_code import paper_code_results
 
     kept = paper_code_results(results)
     fc_lisic = kept[(kept["setting"] == "fc-hc") & (kept["filter"] == "lisic")]
@@ -285,8 +285,8 @@ def test_report_shows_table1_with_the_notebooks_metrics_and_a_run_beside(run_dir
 
 @pytest.mark.parametrize("k", [0, 3, 200])
 def test_wilson_interval_of_a_cell_matches_the_closed_form_and_is_exact_at_the_ends(k):
-    from analysis.stats import cell_interval
-    from safeswarm.metrics import METRICS
+    from safeswarm.analysis.stats import cell_interval
+    from safeswarm.evaluation.metrics import METRICS
 
     metric = METRICS["collision"]
     n, z = 200, 1.959963984540054
@@ -383,8 +383,8 @@ def test_a_tie_at_the_lowest_collision_rate_is_said_as_a_tie(tmp_path):
 
 
 def test_extreme_text_names_ties_and_values_that_round_alike():
-    from analysis.report_text import extreme_text
-    from safeswarm.metrics import METRICS
+    from safeswarm.analysis.report_text import extreme_text
+    from safeswarm.evaluation.metrics import METRICS
 
     rate = METRICS["collision"]
     assert extreme_text({"passthrough": 0.2, "reactive": 0.0}, rate, True) == "RC (0.0 %)"
@@ -416,7 +416,7 @@ def test_the_report_says_how_many_fewer_vessels_a_safety_filter_brings_in(tmp_pa
 
 
 def test_failed_runs_show_the_whole_first_line_and_the_start_in_utc(tmp_path):
-    from analysis.report_text import start_time
+    from safeswarm.analysis.report_text import start_time
 
     frame_ = LocalFrame(-90.0, 25.0)
     t0 = 1637755200.0  # 2021-11-24 12:00 UTC

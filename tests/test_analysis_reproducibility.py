@@ -1,4 +1,5 @@
-"""analysis.reproducibility: two runs of one study compared row by row and cell by cell."""
+"""safeswarm.analysis.reproducibility: two runs of one study compared row by row and cell by
+cell."""
 
 import shutil
 
@@ -6,8 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.reproducibility import cell_changes, reproducibility_report, row_differences
-from analysis.stats import AnalysisError
+from safeswarm.analysis.reproducibility import cell_changes, reproducibility_report, row_differences
+from safeswarm.analysis.stats import AnalysisError
 from safeswarm.experiment import FilterSpec, PlannerSpec, Run, StudySpec, run_study
 
 

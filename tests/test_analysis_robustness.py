@@ -1,4 +1,4 @@
-"""The robustness report of a study with fault levels (analysis.robustness)."""
+"""The robustness report of a study with fault levels (safeswarm.analysis.robustness)."""
 
 import math
 
@@ -9,15 +9,15 @@ from matplotlib.colors import to_hex
 from scipy.stats import norm
 from statsmodels.stats.proportion import proportion_confint, proportions_ztest
 
-from analysis.figures_base import CATEGORICAL
-from analysis.robustness import (
+from safeswarm.analysis.figures_base import CATEGORICAL
+from safeswarm.analysis.robustness import (
     fig_robustness,
     level_comparisons,
     level_sentence,
     robustness_table,
     write_robustness_report,
 )
-from analysis.stats import AnalysisError
+from safeswarm.analysis.stats import AnalysisError
 
 #: Levels deliberately not in alphabetical order: the spec's order must be kept.
 LEVELS = ["none", "noise_sigma200", "actuation_thrust_tau600"]

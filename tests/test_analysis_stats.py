@@ -1,4 +1,4 @@
-"""analysis.stats: z tests of proportions and Welch t tests against hand computations,
+"""safeswarm.analysis.stats: z tests of proportions and Welch t tests against hand computations,
 significance marks on the right filter, degenerate cases, failed runs left out."""
 
 import math
@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 from scipy import stats as sps
 
-from analysis.stats import (
+from safeswarm.analysis.stats import (
     STATS_COLUMNS,
     TESTED_METRICS,
     AnalysisError,

@@ -9,7 +9,7 @@ import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.text import Text
 
-from analysis.pareto import _front_mask, pareto_front, plot_pareto
+from safeswarm.analysis.pareto import _front_mask, pareto_front, plot_pareto
 from safeswarm.cli import main
 from safeswarm.cli.study import _parse_param
 from safeswarm.config import SwarmParams

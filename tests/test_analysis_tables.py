@@ -1,4 +1,5 @@
-"""analysis.tables and analysis.paper_numbers: the summary's numbers, Table I in Markdown
+"""safeswarm.analysis.tables and safeswarm.analysis.paper_numbers: the summary's numbers, Table I in
+Markdown
 and LaTeX parsed back (ours, the paper's, bold and significance marks)."""
 
 import dataclasses
@@ -11,7 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.paper_numbers import (
+from safeswarm.analysis.paper_numbers import (
     PAPER_LABELS,
     PAPER_SIGNIFICANT,
     PAPER_TABLE1,
@@ -19,8 +20,8 @@ from analysis.paper_numbers import (
     PaperRow,
     paper_table,
 )
-from analysis.stats import compare_filters
-from analysis.tables import TABLE1_COLUMNS, summary, table1_latex, table1_markdown
+from safeswarm.analysis.stats import compare_filters
+from safeswarm.analysis.tables import TABLE1_COLUMNS, summary, table1_latex, table1_markdown
 from safeswarm.experiment import normalise_results
 
 

@@ -9,7 +9,14 @@ import pytest
 from PIL import Image
 
 import safeswarm as ss
-from safeswarm.animation import (
+from safeswarm.cli import main
+from safeswarm.experiment import FilterSpec, PlannerSpec, StudySpec, WorldSpec, run_study
+from safeswarm.filters import LISIC, Passthrough
+from safeswarm.ocean import DoubleGyre
+from safeswarm.policies import StraightToTarget
+from safeswarm.trajectory import trajectory_dataset
+from safeswarm.viz import trajectory_extent
+from safeswarm.viz.animation import (
     LinkState,
     MissionFrames,
     animate_missions,
@@ -17,13 +24,6 @@ from safeswarm.animation import (
     link_states,
     shared_extent,
 )
-from safeswarm.cli import main
-from safeswarm.experiment import FilterSpec, PlannerSpec, StudySpec, WorldSpec, run_study
-from safeswarm.filters import LISIC, Passthrough
-from safeswarm.ocean import DoubleGyre
-from safeswarm.plotting import trajectory_extent
-from safeswarm.policies import StraightToTarget
-from safeswarm.trajectory import trajectory_dataset
 
 PARAMS = ss.SwarmParams()  # R_com 9000 m, R_coll 100 m
 FIELD = DoubleGyre()

@@ -15,16 +15,22 @@ import networkx as nx
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("safeswarm", "analysis")
+#: Package name -> its folder: ``analysis/`` is installed as ``safeswarm.analysis``.
+PACKAGES = {"safeswarm": ROOT / "safeswarm", "safeswarm.analysis": ROOT / "analysis"}
+ANALYSIS = "safeswarm.analysis"
 
 
-def _module_name(path: Path) -> str:
-    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+def _module_name(package: str, folder: Path, path: Path) -> str:
+    parts = [package, *path.relative_to(folder).with_suffix("").parts]
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
 def _modules() -> dict[str, Path]:
-    return {_module_name(p): p for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py")}
+    return {
+        _module_name(pkg, folder, p): p
+        for pkg, folder in PACKAGES.items()
+        for p in folder.rglob("*.py")
+    }
 
 
 def _is_package(name: str, modules: dict[str, Path]) -> bool:
@@ -74,14 +80,16 @@ CLI = tuple(
     )
 )
 #: The library: every module of ``safeswarm`` but the command.
-LIBRARY = tuple(sorted(m for m in GRAPH if m.startswith("safeswarm") and m not in CLI))
+LIBRARY = tuple(
+    sorted(m for m in GRAPH if m not in CLI and m != ANALYSIS and not m.startswith(ANALYSIS + "."))
+)
 
 
 def test_the_graph_sees_the_imports():
     assert GRAPH.has_edge("safeswarm.sim", "safeswarm.filters.base")
     assert GRAPH.has_edge("safeswarm.experiment.mission_run", "safeswarm.filters")
     assert GRAPH.number_of_edges() > 100
-    assert GRAPH.has_edge("safeswarm.cli.analyse", "analysis.report")
+    assert GRAPH.has_edge("safeswarm.cli.analyse", "safeswarm.analysis.report")
     assert GRAPH.has_edge("safeswarm.__main__", "safeswarm.cli")  # a __main__ module's imports
 
 
@@ -107,26 +115,36 @@ def _reachable(source_prefix: str) -> set[tuple[str, str]]:
         ("safeswarm.filters", ("safeswarm.sim", "safeswarm.hjr", "safeswarm.policies")),
         ("safeswarm.hjr", ("safeswarm.filters", "safeswarm.sim")),
         # the library never imports the study layer or the analysis
-        ("safeswarm.sim", ("safeswarm.experiment", "analysis")),
+        ("safeswarm.sim", ("safeswarm.experiment", ANALYSIS)),
         # evaluation reads trajectories, not the loop or the filters
         ("safeswarm.trajectory", ("safeswarm.filters", "safeswarm.sim", "safeswarm.experiment")),
         (
-            "safeswarm.metrics",
-            ("safeswarm.experiment", "analysis", "safeswarm.filters", "safeswarm.sim"),
+            "safeswarm.evaluation.metrics",
+            ("safeswarm.experiment", ANALYSIS, "safeswarm.filters", "safeswarm.sim"),
         ),
-        ("safeswarm.metrics_paper_code", ("safeswarm.filters", "safeswarm.sim")),
+        ("safeswarm.evaluation.paper_code", ("safeswarm.filters", "safeswarm.sim")),
         (
-            "safeswarm.theory",
-            ("safeswarm.experiment", "analysis", "safeswarm.filters", "safeswarm.sim"),
+            "safeswarm.evaluation.theory",
+            ("safeswarm.experiment", ANALYSIS, "safeswarm.filters", "safeswarm.sim"),
         ),
-        ("safeswarm.plotting", ("safeswarm.experiment", "analysis", "safeswarm.filters")),
-        ("safeswarm.animation", ("safeswarm.experiment", "analysis", "safeswarm.filters")),
+        (
+            "safeswarm.evaluation",
+            (
+                "safeswarm.experiment",
+                ANALYSIS,
+                "safeswarm.filters",
+                "safeswarm.sim",
+                "safeswarm.viz",
+            ),
+        ),
+        ("safeswarm.viz", ("safeswarm.experiment", ANALYSIS, "safeswarm.filters")),
+        ("safeswarm.viz.animation", ("safeswarm.experiment", ANALYSIS, "safeswarm.filters")),
         # the toolkit's exceptions sit below everything
-        ("safeswarm.errors", ("safeswarm", "analysis")),
-        ("safeswarm.faults", ("safeswarm.experiment", "analysis", "safeswarm.filters")),
+        ("safeswarm.errors", ("safeswarm", ANALYSIS)),
+        ("safeswarm.faults", ("safeswarm.experiment", ANALYSIS, "safeswarm.filters")),
         # the argument checker of the filter registry and the study's worlds knows neither
         ("safeswarm._annotations", ("safeswarm.filters", "safeswarm.experiment")),
-        ("safeswarm.experiment", ("analysis", *CLI)),
+        ("safeswarm.experiment", (ANALYSIS, *CLI)),
         # the run directory's reader (and the part reading both sides share) never the writer
         ("safeswarm.experiment.rundir.run", ("safeswarm.experiment.rundir.store",)),
         ("safeswarm.experiment.rundir.replay", ("safeswarm.experiment.rundir.store",)),
@@ -136,8 +154,8 @@ def _reachable(source_prefix: str) -> set[tuple[str, str]]:
         ),
         # one result row reads the trajectory only: the metrics layer, not the study layer
         (
-            "safeswarm.result_row",
-            ("safeswarm.experiment", "analysis", "safeswarm.filters", "safeswarm.sim"),
+            "safeswarm.evaluation.row",
+            ("safeswarm.experiment", ANALYSIS, "safeswarm.filters", "safeswarm.sim"),
         ),
         # reading sources knows no product: the readers build on it, not it on them
         ("safeswarm.ocean.sources", ("safeswarm.ocean.readers", "safeswarm.ocean.cf_currents")),
@@ -164,7 +182,10 @@ def test_the_library_never_imports_the_analysis():
     """``analysis`` post-processes run directories with the library; the library (every module
     of ``safeswarm`` but the command) never imports it, even indirectly."""
     bad = sorted(
-        (a, b) for a in LIBRARY for b in nx.descendants(GRAPH, a) if b.split(".")[0] == "analysis"
+        (a, b)
+        for a in LIBRARY
+        for b in nx.descendants(GRAPH, a)
+        if b == ANALYSIS or b.startswith(ANALYSIS + ".")
     )
     assert not bad, f"the library reaches the analysis: {bad[:10]}"
 
@@ -183,3 +204,23 @@ def test_only_the_command_parses_arguments():
         )
     )
     assert not users, f"argparse outside the command: {users}"
+
+
+def test_the_analysis_is_imported_by_its_installed_name():
+    """``analysis/`` is the package ``safeswarm.analysis``: no module, test, example or
+    benchmark imports a top-level ``analysis`` (which would load a second copy)."""
+    bad = []
+    for folder in ("safeswarm", "analysis", "tests", "examples", "benchmarks"):
+        for path in sorted((ROOT / folder).rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text())):
+                names = (
+                    [a.name for a in node.names]
+                    if isinstance(node, ast.Import)
+                    else [node.module or ""]
+                    if isinstance(node, ast.ImportFrom) and node.level == 0
+                    else []
+                )
+                bad += [
+                    f"{path.relative_to(ROOT)}: {n}" for n in names if n.split(".")[0] == "analysis"
+                ]
+    assert not bad, bad

@@ -13,8 +13,8 @@ import pytest
 from safeswarm import graph
 from safeswarm.cli import main
 from safeswarm.config import SwarmParams
+from safeswarm.evaluation.metrics import evaluate
 from safeswarm.experiment import PlannerSpec, StudySpec, run_study
-from safeswarm.metrics import evaluate
 from safeswarm.missions import demo_mission
 from safeswarm.trajectory import read_trajectory
 
@@ -126,7 +126,8 @@ def test_the_command_describes_itself_in_plain_text(capsys):
 
 def test_the_console_script_analyses_a_run_beside_a_folder_named_analysis(run_dir, tmp_path):
     assert SCRIPT is not None, "the safeswarm console script is not installed"
-    # under python -m, ./analysis/figures/ shadows the package's analysis.figures (ImportError)
+    # under python -m, ./analysis/figures/ shadows the package's safeswarm.analysis.figures
+    # (ImportError)
     out = tmp_path / "analysis"
     (out / "figures").mkdir(parents=True)
     for attempt in ("first", "again, over the first output"):

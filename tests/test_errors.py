@@ -8,14 +8,14 @@ import pkgutil
 
 import pytest
 
-import analysis
 import safeswarm
+import safeswarm.analysis
 from safeswarm.cli import main
 from safeswarm.errors import SafeswarmError, SafeswarmWarning, StudyError
 
 
 def _public_exceptions():
-    for package in (safeswarm, analysis):
+    for package in (safeswarm, safeswarm.analysis):
         for info in pkgutil.walk_packages(package.__path__, package.__name__ + "."):
             if info.name.endswith("__main__"):
                 continue
@@ -39,8 +39,11 @@ def test_every_public_exception_derives_from_the_base():
         if not issubclass(cls, (SafeswarmError, SafeswarmWarning))
     ]
     assert stray == []
-    # the library's (the command line keeps its UsageError beside its parser)
-    library = [(m, c) for m, c in found if m.startswith("safeswarm.") and ".cli" not in m]
+    # the library's (the command line keeps its UsageError beside its parser, the analysis
+    # its AnalysisError and FigureSkipped)
+    library = [
+        (m, c) for m, c in found if not m.startswith(("safeswarm.cli", "safeswarm.analysis"))
+    ]
     outside = [f"{m}.{c.__name__}" for m, c in library]
     assert all(name.startswith("safeswarm.errors.") for name in outside), outside
 

@@ -14,6 +14,7 @@ import pandas as pd
 import pytest
 
 import safeswarm as ss
+from safeswarm.evaluation.metrics import UNITS
 from safeswarm.experiment import (
     FILTERS,
     TIMING_COLUMNS,
@@ -35,7 +36,6 @@ from safeswarm.experiment import (
 )
 from safeswarm.filters import FilterOutput, Observation, Passthrough, SafetyFilter
 from safeswarm.hjr import HJPlanner, HJSettings
-from safeswarm.metrics import UNITS
 from safeswarm.missions import load_missions, save_missions
 
 SMALL_TOML = """
@@ -250,7 +250,7 @@ def test_dask_worker_processes_give_the_serial_results(serial_run, tmp_path):
 
 
 def test_replay_reproduces_the_stored_rows(serial_run):
-    from safeswarm.metrics import evaluate
+    from safeswarm.evaluation.metrics import evaluate
 
     out, df = serial_run
     trajs, truth = replay(out, 1, "fc-hc", ["lisic", "passthrough"])

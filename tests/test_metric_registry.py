@@ -1,4 +1,4 @@
-"""The metric registry (safeswarm.metrics.METRICS) is the one source of every metric's
+"""The metric registry (safeswarm.evaluation.metrics.METRICS) is the one source of every metric's
 column, unit, dtype, scale, direction, test and headers: every evaluate column has one
 entry, and the summary, format_summary, summary.csv, Table I, the tests, the sweep table
 and the figure axes are derived from it. The summary is checked against a hand computation."""
@@ -11,12 +11,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-import analysis.figures as F
-from analysis import paper_numbers, stats, tables
+import safeswarm.analysis.figures as F
 from safeswarm import SwarmParams
+from safeswarm.analysis import paper_numbers, stats, tables
+from safeswarm.evaluation.metrics import METRICS, UNITS, Metric, evaluate
 from safeswarm.experiment import FilterSpec, format_summary, normalise_results, summary, sweep
 from safeswarm.experiment.results_summary import SUMMARY_COLUMNS, SUMMARY_METRICS
-from safeswarm.metrics import METRICS, UNITS, Metric, evaluate
 from safeswarm.missions import Mission
 from safeswarm.trajectory import trajectory_dataset
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from safeswarm import SwarmParams
+from safeswarm.evaluation.metrics import UNITS, evaluate, time_series
 from safeswarm.filters.base import FilterStatus
-from safeswarm.metrics import UNITS, evaluate, time_series
 from safeswarm.missions import Mission
 from safeswarm.trajectory import trajectory_dataset
 

@@ -1,4 +1,4 @@
-"""The original code's Table I metrics (safeswarm.metrics_paper_code) on hand-made
+"""The original code's Table I metrics (safeswarm.evaluation.paper_code) on hand-made
 trajectories, each definition against a hand computation."""
 
 from __future__ import annotations
@@ -8,12 +8,10 @@ import math
 import numpy as np
 import pytest
 
-import safeswarm.metrics_paper_code as pc
+import safeswarm.evaluation.paper_code as pc
 from safeswarm import SwarmParams
-from safeswarm.filters import Passthrough
-from safeswarm.geo import LocalFrame, deg_to_m
-from safeswarm.metrics import evaluate
-from safeswarm.metrics_paper_code import (
+from safeswarm.evaluation.metrics import evaluate
+from safeswarm.evaluation.paper_code import (
     DISCONNECTION_THRESHOLD,
     KEYS,
     METERS_PER_DEGREE,
@@ -25,6 +23,8 @@ from safeswarm.metrics_paper_code import (
     notebook_distances,
     simpson_avg,
 )
+from safeswarm.filters import Passthrough
+from safeswarm.geo import LocalFrame, deg_to_m
 from safeswarm.missions import Mission
 from safeswarm.ocean import UniformFlow
 from safeswarm.policies import StraightToTarget

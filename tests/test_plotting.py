@@ -1,4 +1,4 @@
-"""Mission maps and numbered point labels of :mod:`safeswarm.plotting`, read back from
+"""Mission maps and numbered point labels of :mod:`safeswarm.viz`, read back from
 the drawn Axes."""
 
 import numpy as np
@@ -10,7 +10,7 @@ from matplotlib.text import Text
 
 from safeswarm.geo import LocalFrame
 from safeswarm.missions import Mission
-from safeswarm.plotting import (
+from safeswarm.viz import (
     OKABE_ITO,
     add_point_key,
     coinciding_labels,

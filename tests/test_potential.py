@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 
 from safeswarm.config import SwarmParams
+from safeswarm.evaluation.theory import tension_energy
 from safeswarm.graph import initial_edges, update_edges
 from safeswarm.potential import PairPotential
-from safeswarm.theory import tension_energy
 
 P = SwarmParams()
 L = 1000.0

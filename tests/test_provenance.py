@@ -10,7 +10,7 @@ import warnings
 
 import pytest
 
-from analysis.report import write_report
+from safeswarm.analysis.report import write_report
 from safeswarm.experiment import FilterSpec, PlannerSpec, Run, StudySpec, run_study
 from safeswarm.experiment.provenance import (
     ProvenanceWarning,

@@ -69,7 +69,7 @@ def test_a_point_times_a_matrix_is_two_products_and_one_sum():
 # --- elementwise maths -------------------------------------------------------------------
 
 #: numpy functions whose float64 loops have AVX-512 versions with other last bits (measured
-#: with NPY_DISABLE_CPU_FEATURES): the library uses safeswarm.libm instead.
+#: with NPY_DISABLE_CPU_FEATURES): the library uses safeswarm._libm instead.
 CPU_DEPENDENT = {
     "exp", "log", "log1p", "expm1", "log2", "log10", "exp2", "arctan", "arctan2", "power",
     "float_power", "angle", "arcsin", "arccos", "cosh", "sinh", "tan",
@@ -124,7 +124,7 @@ def test_the_library_calls_no_cpu_dependent_numpy_maths():
 def test_libm_matches_the_c_library_exactly_and_numpy_closely():
     import math
 
-    from safeswarm import libm
+    from safeswarm import _libm as libm
 
     rng = np.random.default_rng(2)
     x = rng.uniform(-30.0, 30.0, 2000)

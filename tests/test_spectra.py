@@ -1,12 +1,12 @@
-"""safeswarm.spectra: the k-th eigenvalue of a symmetric matrix in a fixed order, against the
+"""safeswarm._spectra: the k-th eigenvalue of a symmetric matrix in a fixed order, against the
 closed forms of graph Laplacians and against scipy (LAPACK) on random matrices."""
 
 import numpy as np
 import pytest
 import scipy.linalg as sl
 
+from safeswarm._spectra import kth_eigenvalue
 from safeswarm.graph import laplacian
-from safeswarm.spectra import kth_eigenvalue
 
 
 def _path(n: int) -> np.ndarray:

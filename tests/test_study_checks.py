@@ -14,8 +14,8 @@ import pandas as pd
 import pytest
 
 import safeswarm.experiment.mission_run as mission_run
-from analysis.figures import make_figures
 from safeswarm import _annotations
+from safeswarm.analysis.figures import make_figures
 from safeswarm.cli import _parser, main
 from safeswarm.cli.study import _compare_spec
 from safeswarm.config import SwarmParams

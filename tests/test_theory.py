@@ -3,15 +3,15 @@ import pytest
 
 import safeswarm as ss
 from safeswarm.config import SwarmParams
+from safeswarm.evaluation.theory import energy_check, tension_energy
 from safeswarm.filters import LISIC, Passthrough
 from safeswarm.filters.lisic import full_thrust
 from safeswarm.graph import initial_edges
 from safeswarm.missions import demo_mission
-from safeswarm.plotting import save_figure
 from safeswarm.policies import Drift
 from safeswarm.potential import PairPotential
-from safeswarm.theory import energy_check, plot_energy, tension_energy
 from safeswarm.trajectory import trajectory_dataset
+from safeswarm.viz import plot_energy, save_figure
 
 P = SwarmParams()
 PP = PairPotential(P)
@@ -114,8 +114,8 @@ def test_plot_and_other_filters(lisic_gyre_report, tmp_path):
 def test_replayed_edges_energy_and_gradient_match_the_numpy_reference():
     """The fused kernel of energy_check against graph.update_edges, PairPotential.tension_gradient
     and tension_energy step by step, on a random walk that adds and drops edges."""
+    from safeswarm.evaluation.theory import _replay_edges
     from safeswarm.graph import update_edges
-    from safeswarm.theory import _replay_edges
 
     rng = np.random.default_rng(5)
     q = rng.uniform(0, 15e3, (1, 8, 2)) + np.cumsum(rng.normal(0, 400.0, (40, 8, 2)), axis=0)

@@ -12,7 +12,7 @@ NUMBA_CACHE_DIR="$(mktemp -d)" NUMBA_CPU_NAME=generic OPENBLAS_CORETYPE=Sandybri
 python - <<'PY'
 from pathlib import Path
 
-from analysis.reproducibility import reproducibility_report
+from safeswarm.analysis.reproducibility import reproducibility_report
 from safeswarm.experiment import Run
 
 root = Path("paper/reproducibility")

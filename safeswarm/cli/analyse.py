@@ -1,28 +1,29 @@
 """The commands that read finished run directories: analyse, diagnose and candidates.
 
 ``safeswarm analyse RUN_DIR --out DIR`` writes ``DIR/summary.csv``
-(:func:`analysis.tables.summary`), ``DIR/stats.csv`` (:func:`analysis.stats.compare_filters`),
-``DIR/table1.md`` and ``DIR/table1.tex`` (Table I beside the paper's), ``DIR/figures/``
-(:func:`analysis.figures.make_figures`, unless ``--no-figures``) and ``DIR/README.md``
-(:func:`analysis.report.write_report`), and prints the Markdown table.
+(:func:`safeswarm.analysis.tables.summary`), ``DIR/stats.csv``
+(:func:`safeswarm.analysis.stats.compare_filters`), ``DIR/table1.md`` and ``DIR/table1.tex`` (Table
+I beside the paper's), ``DIR/figures/`` (:func:`safeswarm.analysis.figures.make_figures`, unless
+``--no-figures``) and ``DIR/README.md`` (:func:`safeswarm.analysis.report.write_report`), and prints
+the Markdown table.
 
 A study with fault levels (``[[faults]]``, results with a ``fault`` column) gets the
-robustness report instead, :func:`analysis.robustness.write_robustness_report` (Table I
+robustness report instead, :func:`safeswarm.analysis.robustness.write_robustness_report` (Table I
 would mix the levels): ``DIR/robustness.csv``, ``DIR/figures/robustness.<format>`` (unless
 ``--no-figures``) and ``DIR/README.md``, which compares every fault level with
 ``--baseline`` (default: the level ``none``, else the first); the command prints the
 robustness table. ``--compare``, ``--sweep`` and ``--beside`` are for Table I and refused
 there; ``--baseline`` is for fault studies and refused otherwise.
 
-``safeswarm diagnose RUN --missions K --out DIR`` (:func:`analysis.diagnose.diagnose`):
+``safeswarm diagnose RUN --missions K --out DIR`` (:func:`safeswarm.analysis.diagnose.diagnose`):
 the metric definitions taken apart, collisions and forecast errors on replayed missions.
 
 ``safeswarm candidates --baseline RUN:FILTER --candidate RUN:FILTER ... [--out DIR]``
-(:func:`analysis.candidates.candidate_table`): candidate layers against a baseline on the
+(:func:`safeswarm.analysis.candidates.candidate_table`): candidate layers against a baseline on the
 missions both ran; prints the table, and with ``--out`` writes ``candidates.md`` and
 ``candidates.csv``.
 
-Bad input raises :class:`~analysis.stats.AnalysisError` or
+Bad input raises :class:`~safeswarm.analysis.stats.AnalysisError` or
 :class:`~safeswarm.errors.StudyError`, which the command reports in one line.
 """
 
@@ -34,13 +35,13 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis.candidates import Source, candidate_table, candidates_markdown, load_source
-from analysis.diagnose import diagnose, write_diagnosis
-from analysis.figures import make_figures
-from analysis.report import write_report
-from analysis.robustness import robustness_markdown, write_robustness_report
-from analysis.stats import AnalysisError, compare_filters
-from analysis.tables import summary, table1_latex, table1_markdown
+from safeswarm.analysis.candidates import Source, candidate_table, candidates_markdown, load_source
+from safeswarm.analysis.diagnose import diagnose, write_diagnosis
+from safeswarm.analysis.figures import make_figures
+from safeswarm.analysis.report import write_report
+from safeswarm.analysis.robustness import robustness_markdown, write_robustness_report
+from safeswarm.analysis.stats import AnalysisError, compare_filters
+from safeswarm.analysis.tables import summary, table1_latex, table1_markdown
 from safeswarm.experiment import Run
 from safeswarm.experiment.rundir.results import FAULT_COLUMN
 
@@ -96,7 +97,7 @@ def _analyse(args: argparse.Namespace) -> int:
     typed, shown in the report); returns the exit status 0.
 
     A run with fault levels gets the robustness report
-    (:func:`analysis.robustness.write_robustness_report`), any other the Table I report.
+    (:func:`safeswarm.analysis.robustness.write_robustness_report`), any other the Table I report.
 
     Raises
     ------

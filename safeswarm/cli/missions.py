@@ -6,7 +6,7 @@ prints the paper's metrics and writes the trajectory (NetCDF), a figure (PNG) an
 ``--animate``, an animation (GIF, and MP4 where ffmpeg exists) beside the passthrough's.
 
 ``safeswarm replay RUN --mission K [--setting S] [--filters a,b] [--out DIR]``: the
-animation (:mod:`safeswarm.animation`) of one mission of a run directory, from its saved
+animation (:mod:`safeswarm.viz.animation`) of one mission of a run directory, from its saved
 trajectories or a replay of the mission.
 
 ``safeswarm missions``: sample missions in the synthetic Gulf.
@@ -21,20 +21,20 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from safeswarm.animation import animate_missions
 from safeswarm.cli._args import _at_least, _greater_than, _json_file
 from safeswarm.config import SimSettings, SwarmParams
+from safeswarm.evaluation.metrics import UNITS, evaluate
 from safeswarm.experiment import Run, StudyError, build_world, replay
 from safeswarm.experiment.sampling import MissionSampler, SamplingSettings
 from safeswarm.filters import FILTERS, build
-from safeswarm.metrics import UNITS, evaluate
 from safeswarm.missions import demo_mission, save_missions
 from safeswarm.ocean import CurrentField, DoubleGyre
 from safeswarm.ocean.synthetic import SyntheticGulf
-from safeswarm.plotting import plot_missions, plot_trajectories, save_figure
 from safeswarm.policies import StraightToTarget
 from safeswarm.sim import simulate
 from safeswarm.trajectory import write_trajectory
+from safeswarm.viz import plot_missions, plot_trajectories, save_figure
+from safeswarm.viz.animation import animate_missions
 
 
 def _format_metrics(metrics: dict) -> str:

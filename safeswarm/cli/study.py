@@ -8,7 +8,7 @@ paper's table per setting and filter and writes the run directory DIR.
 [--settings hc-hc,fc-hc] [--workers N]`` (:func:`safeswarm.experiment.sweep.sweep`): a
 parameter sweep of one filter; writes the run directory OUT (resumable), ``OUT/sweep.csv`` and
 ``OUT/pareto.png`` and prints the table and its Pareto fronts
-(:func:`analysis.pareto.pareto_front`).
+(:func:`safeswarm.analysis.pareto.pareto_front`).
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from typing import Any, TextIO
 import numpy as np
 import pandas as pd
 
-from analysis.pareto import pareto_front, plot_pareto
+from safeswarm.analysis.pareto import pareto_front, plot_pareto
 from safeswarm.cli._args import UsageError, _at_least
 from safeswarm.experiment import (
     FilterSpec,
@@ -38,7 +38,7 @@ from safeswarm.experiment import (
 from safeswarm.experiment.spec import freeze_params
 from safeswarm.experiment.sweep import check_grid, sweep
 from safeswarm.filters import FILTERS
-from safeswarm.plotting import save_figure
+from safeswarm.viz import save_figure
 
 #: The filters of the quick ``compare`` (without ``--spec``).
 QUICK_FILTERS = ("passthrough", "reactive", "lisic", "cbf")

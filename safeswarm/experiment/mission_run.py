@@ -5,7 +5,7 @@ reads a missions file), then for each setting it solves the HJ tubes once
 (:class:`~safeswarm.experiment.planning.SharedPlan`; in HC-HC the hindcast tube the world
 solved while sampling is reused when it matches the planner) and simulates every filter
 behind the same performance policy. A run's metric columns are
-:func:`safeswarm.result_row.result_row`'s. A run that raises (a filter, the planner, the
+:func:`safeswarm.evaluation.row.result_row`'s. A run that raises (a filter, the planner, the
 simulator) becomes a row with its ``error``; the study goes on.
 """
 
@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from safeswarm.evaluation.row import result_row
 from safeswarm.experiment.builders import (
     FILTERS,
     FilterRegistry,
@@ -37,7 +38,6 @@ from safeswarm.hjr.planner import HJPlanner
 from safeswarm.hjr.tube import ValueTube
 from safeswarm.missions import Mission
 from safeswarm.ocean.base import OutOfDomainError
-from safeswarm.result_row import result_row
 from safeswarm.sim import simulate
 
 __all__ = [
@@ -313,11 +313,11 @@ def run_mission(task: MissionTask) -> MissionResult:
     filter, the level's faults drawn from ``default_rng([seed, index, FAULT_STREAM, level])``
     whatever the setting and the filter. Row fields: ``mission``, ``setting``, ``fault``
     (the level's key, only in a study with fault levels), ``filter``, the metrics of
-    :func:`safeswarm.metrics.evaluate`, the same metrics as the original notebooks
+    :func:`safeswarm.evaluation.metrics.evaluate`, the same metrics as the original notebooks
     computed them (``paper_code_*``,
-    :func:`safeswarm.metrics_paper_code.evaluate_paper_code`), ``steps_ok``, the energy
-    check's fractions (:data:`~safeswarm.result_row.ENERGY_COLUMNS`; these are
-    :func:`~safeswarm.result_row.result_row`'s), ``hj_seconds`` (solves of the setting,
+    :func:`safeswarm.evaluation.paper_code.evaluate_paper_code`), ``steps_ok``, the energy
+    check's fractions (:data:`~safeswarm.evaluation.row.ENERGY_COLUMNS`; these are
+    :func:`~safeswarm.evaluation.row.result_row`'s), ``hj_seconds`` (solves of the setting,
     shared by its filters), ``hj_reused`` (the HC-HC planner took the sampler's hindcast tube),
     ``sim_seconds``, ``filter_ms_per_step`` (:attr:`TimedFilter.ms_per_step`),
     ``data_box_widenings`` (how often the mission ran again on a wider data box, see

@@ -3,10 +3,10 @@
 :func:`summary` is the one summary of a study: every table of the package and of
 ``analysis`` (the ``safeswarm compare`` table, ``summary.csv``, Table I, the sweep table)
 is built from it, with the columns, scales and headers of the metric registry
-:data:`safeswarm.metrics.METRICS`.
+:data:`safeswarm.evaluation.metrics.METRICS`.
 
 Convention: rates (means of indicator columns) are fractions of runs; every other value is
-in the registry's display unit (stored value x :attr:`~safeswarm.metrics.Metric.scale`,
+in the registry's display unit (stored value x :attr:`~safeswarm.evaluation.metrics.Metric.scale`,
 e.g. d_min(T) in km), and summary columns of a converted metric carry that unit in their
 name (``dmin_target_km_mean``). Percent is only a way of printing a fraction.
 """
@@ -18,8 +18,8 @@ from collections.abc import Callable
 
 import pandas as pd
 
+from safeswarm.evaluation.metrics import METRICS, Metric
 from safeswarm.experiment.rundir.results import FAULT_COLUMN
-from safeswarm.metrics import METRICS, Metric
 
 __all__ = [
     "SUMMARY_COLUMNS",
@@ -100,7 +100,7 @@ def summary(results: pd.DataFrame) -> pd.DataFrame:
     every statistic is over the successful runs, missing values left out. For each metric
     of :data:`SUMMARY_METRICS`: an indicator's rate r = k / n as a fraction, with the
     binomial standard error sqrt(r (1 - r) / n); any other metric's mean in its display
-    unit (x :attr:`~safeswarm.metrics.Metric.scale`), with, for a tested metric, the
+    unit (x :attr:`~safeswarm.evaluation.metrics.Metric.scale`), with, for a tested metric, the
     standard error s / sqrt(n) (sample standard deviation, ddof=1; NaN for n < 2). A
     metric missing from ``results`` gives NaN columns, an optional one no columns.
 
@@ -137,8 +137,8 @@ def format_summary(table: pd.DataFrame) -> str:
     """Plain-text rendering of :func:`summary`: one block per setting (and fault level).
 
     Columns: ``runs`` (all runs), ``errors`` (failed runs), then every metric with a
-    :attr:`~safeswarm.metrics.Metric.header`, fractions of ``percent`` metrics in percent,
-    each to its ``digits`` significant digits.
+    :attr:`~safeswarm.evaluation.metrics.Metric.header`, fractions of ``percent`` metrics in
+    percent, each to its ``digits`` significant digits.
     """
     metrics = [m for m in SUMMARY_METRICS if m.header and m.summary_column in table]
     heads = ["runs", "errors", *(m.header for m in metrics)]

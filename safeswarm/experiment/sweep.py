@@ -4,8 +4,8 @@
 parameters, e.g. LISIC's kappa x rho or the CBF margins. All points are filters of the same
 study, so they run on the same missions behind the same HJ tubes (one solve per mission and
 setting, shared by every point). It returns one row per (setting, grid point) with the
-parameters as columns (:func:`sweep_table`); :func:`analysis.pareto.pareto_front` keeps the
-points no other point dominates and :func:`analysis.pareto.plot_pareto` draws them.
+parameters as columns (:func:`sweep_table`); :func:`safeswarm.analysis.pareto.pareto_front` keeps
+the points no other point dominates and :func:`safeswarm.analysis.pareto.plot_pareto` draws them.
 
 A grid parameter is passed to the filter's constructor, unless it is a field of
 :class:`~safeswarm.config.SwarmParams` (``kappa``, ``rho``, ``epsilon``, ...): those are set
@@ -29,6 +29,8 @@ import numpy as np
 import pandas as pd
 
 from safeswarm.config import SwarmParams
+from safeswarm.evaluation.metrics import METRICS as REGISTRY
+from safeswarm.evaluation.metrics import Metric
 from safeswarm.experiment import (
     FILTERS,
     Executor,
@@ -39,8 +41,6 @@ from safeswarm.experiment import (
     summary,
 )
 from safeswarm.filters import SafetyFilter, build, takes_params
-from safeswarm.metrics import METRICS as REGISTRY
-from safeswarm.metrics import Metric
 
 __all__ = [
     "RESERVED",

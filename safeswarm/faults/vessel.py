@@ -11,7 +11,7 @@ import numpy as np
 if TYPE_CHECKING:  # python-control takes 2 s to import: only actuation faults load it
     import control
 
-from safeswarm import libm
+from safeswarm import _libm as libm
 from safeswarm.faults.base import Fault, FaultState, _number, _probability, wrap_angle
 
 

@@ -25,7 +25,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import minimum_spanning_tree
 from scipy.spatial import cKDTree
 
-from safeswarm import libm
+from safeswarm import _libm as libm
 from safeswarm.geo import times_matrix_t
 from safeswarm.graph import pairwise_distances
 

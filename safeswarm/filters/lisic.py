@@ -25,7 +25,7 @@ so "full" gives |u_i| = U_max,i (up to rounding) in the direction of w_i whereve
 where the blend vanishes exactly (g_i = 0 and u_perf,i = 0, or the two terms cancelling) it
 has no direction and the vessel drifts, u_i = 0. Either way the filter's ``weight`` is c1_i,
 so a trajectory records u, u_perf and c1 per vessel-step, from which
-:func:`safeswarm.theory.energy_check` rebuilds w_i (with the replayed g_i) and lambda_i.
+:func:`safeswarm.evaluation.theory.energy_check` rebuilds w_i (with the replayed g_i) and lambda_i.
 The performance term (the constructor's ``performance``; beyond the paper). Eq. 10 blends
 u_perf,i whole, also its part up the tension gradient, so the blend can raise the energy
 where c1_i is small. ``"tangent"`` blends instead u_perf,i without that part,
@@ -37,7 +37,7 @@ where it points downhill. Then g_i . t_i = min(0, g_i . u_perf,i) <= 0 and |t_i|
 so every vessel's control lowers or keeps the energy, g_i . w_i = -c1_i U_max,i |g_i| +
 (1 - c1_i) g_i . t_i <= 0, in both thrust modes (lambda_i > 0), whatever rho: rho only sets
 how hard a vessel is pushed down the gradient, not whether it may climb it.
-:func:`safeswarm.theory.energy_check` rebuilds Eq. 10's blend from u_perf, so on
+:func:`safeswarm.evaluation.theory.energy_check` rebuilds Eq. 10's blend from u_perf, so on
 ``"tangent"`` trajectories its ``control_form_ok`` is False where t_i != u_perf,i.
 
 Dropped links and stale positions (:attr:`Observation.links`, :attr:`Observation.views`;

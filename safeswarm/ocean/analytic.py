@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from safeswarm import libm
+from safeswarm import _libm as libm
 from safeswarm.ocean.base import Domain
 
 __all__ = ["AnalyticFlow", "DoubleGyre", "Highway", "MovingEddy", "SteadyVortex", "UniformFlow"]

@@ -52,7 +52,7 @@ import shapely
 from roaring_landmask import LandmaskProvider, RoaringLandmask, Shapes
 from scipy import ndimage
 
-from safeswarm.files import atomic_write, sha256
+from safeswarm._files import atomic_write, sha256
 from safeswarm.geo import EARTH_RADIUS
 
 __all__ = [

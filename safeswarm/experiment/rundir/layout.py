@@ -22,7 +22,7 @@ Layout::
     RUN/results.parquet                all parts, consolidated once every mission is done
 
 Files are written to a temporary sibling, fsynced and moved into place
-(:func:`safeswarm.files.atomic_write`), so that a study killed at any instant leaves complete
+(:func:`safeswarm._files.atomic_write`), so that a study killed at any instant leaves complete
 files or none.
 """
 
@@ -35,8 +35,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from safeswarm._files import atomic_write
 from safeswarm.errors import StudyError
-from safeswarm.files import atomic_write
 from safeswarm.missions import Mission
 from safeswarm.missions import load_missions as read_missions
 

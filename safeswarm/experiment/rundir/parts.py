@@ -17,11 +17,11 @@ from pathlib import Path
 import pandas as pd
 import pyarrow as pa
 
+from safeswarm._files import sha256
 from safeswarm.errors import DamagedPartWarning, StudyError
 from safeswarm.experiment.rundir.layout import CHECKSUM_LINE, PARTS, completed_parts, part_name
 from safeswarm.experiment.rundir.results import normalise_results
 from safeswarm.experiment.spec import StudySpec
-from safeswarm.files import sha256
 
 __all__ = ["PartReader"]
 

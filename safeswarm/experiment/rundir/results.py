@@ -1,16 +1,17 @@
 """The results table of a study: one row per mission x setting (x fault level) x filter,
 fixed columns.
 
-The column order and dtypes come from the metric registry (:data:`safeswarm.metrics.METRICS`),
-so that parts written by any run, failed rows included, concatenate into one table.
+The column order and dtypes come from the metric registry
+(:data:`safeswarm.evaluation.metrics.METRICS`), so that parts written by any run, failed rows
+included, concatenate into one table.
 """
 
 from __future__ import annotations
 
 import pandas as pd
 
-from safeswarm.metrics import METRICS
-from safeswarm.metrics_paper_code import PREFIX as PAPER_CODE_PREFIX
+from safeswarm.evaluation.metrics import METRICS
+from safeswarm.evaluation.paper_code import PREFIX as PAPER_CODE_PREFIX
 
 __all__ = ["ERROR_COLUMNS", "FAULT_COLUMN", "KEY_COLUMNS", "TIMING_COLUMNS", "normalise_results"]
 
@@ -22,7 +23,7 @@ TIMING_COLUMNS: tuple[str, ...] = ("hj_seconds", "sim_seconds", "filter_ms_per_s
 ERROR_COLUMNS: tuple[str, ...] = ("error", "error_where")
 _INT_COLUMNS = {"mission", *(c for c, m in METRICS.items() if m.kind == "count")}
 _BOOL_COLUMNS = {c for c, m in METRICS.items() if m.kind == "indicator"}
-# the original code's variant of a metric (safeswarm.metrics_paper_code) has its dtype
+# the original code's variant of a metric (safeswarm.evaluation.paper_code) has its dtype
 _BOOL_COLUMNS |= {PAPER_CODE_PREFIX + c for c in _BOOL_COLUMNS}
 _STR_COLUMNS = {"setting", FAULT_COLUMN, "filter", *ERROR_COLUMNS}
 
@@ -31,7 +32,7 @@ def normalise_results(df: pd.DataFrame) -> pd.DataFrame:
     """Results with fixed column order and dtypes (whatever rows failed or were concatenated).
 
     Order: mission, setting, fault (studies with fault levels), filter; the columns of the
-    registry :data:`safeswarm.metrics.METRICS` in its order (timing columns excepted);
+    registry :data:`safeswarm.evaluation.metrics.METRICS` in its order (timing columns excepted);
     further metric columns sorted by name; the timing columns; error, error_where. Dtypes (from the
     registry's kinds): nullable boolean for indicators (and their ``paper_code_`` variants),
     nullable Int64 for counts and the mission index, str for keys and errors, float64

@@ -37,6 +37,7 @@ from typing import Any
 import pandas as pd
 import xarray as xr
 
+from safeswarm._files import atomic_write
 from safeswarm.errors import DamagedPartWarning
 from safeswarm.experiment.provenance import (
     ProvenanceWarning,
@@ -65,7 +66,6 @@ from safeswarm.experiment.rundir.layout import (
 from safeswarm.experiment.rundir.parts import PartReader, _DamagedPart
 from safeswarm.experiment.rundir.results import normalise_results
 from safeswarm.experiment.spec import StudyError, StudySpec
-from safeswarm.files import atomic_write
 from safeswarm.missions import Mission
 from safeswarm.trajectory import write_trajectory
 

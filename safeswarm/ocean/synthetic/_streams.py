@@ -28,7 +28,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
-from safeswarm import libm
+from safeswarm import _libm as libm
 from safeswarm.geo import EARTH_RADIUS
 
 __all__ = [

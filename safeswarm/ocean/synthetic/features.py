@@ -41,7 +41,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from safeswarm import libm
+from safeswarm import _libm as libm
 from safeswarm.ocean.synthetic._streams import R
 
 __all__ = [

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from safeswarm import libm
+from safeswarm import _libm as libm
 from safeswarm.ocean.synthetic._paths import path_distance_at
 from safeswarm.ocean.synthetic._streams import R, smoothstep
 from safeswarm.ocean.synthetic.coast import CoastFields

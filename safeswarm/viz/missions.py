@@ -1,20 +1,16 @@
-"""Figures of single missions (matplotlib, no display needed).
+"""Figures of single missions and of sets of missions (matplotlib, no display needed).
 
 Plotting lives here, never inside controllers. ``plot_*`` functions take a trajectory
 Dataset (or missions) and return a matplotlib Figure built with the object-oriented API (no
 pyplot, no global backend state); :func:`draw_trajectories` draws into a given Axes so that
-several trajectories can share one Figure; :func:`save_figure` writes it.
-
-Shared by the study figures of ``analysis``: the colour-blind-safe palette :data:`OKABE_ITO`,
-the legend proxies of trajectory maps and mission maps, and numbered point labels that do
-not overprint (:func:`label_points` with its key, :func:`add_point_key`).
+several trajectories can share one Figure. The study figures of ``analysis`` share the legend
+proxies of trajectory maps and mission maps.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import matplotlib
@@ -25,57 +21,34 @@ from matplotlib.axes import Axes
 from matplotlib.collections import PathCollection, QuadMesh
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
-from matplotlib.legend import Legend
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch
-from matplotlib.text import Annotation, Text
-from matplotlib.transforms import Bbox
 
 from safeswarm import graph
 from safeswarm.ocean.base import CurrentField
 from safeswarm.ocean.land import land_mask
 from safeswarm.trajectory import trajectory_mission, trajectory_params
+from safeswarm.viz.labels import figure_of
+from safeswarm.viz.style import (
+    ISOLATION_CMAP,
+    LAND_COLOR,
+    LINK_COLOR,
+    LINK_WIDTH,
+    SPEED_CMAP,
+    START_COLOR,
+    TARGET_COLOR,
+)
 
 __all__ = [
-    "ISOLATION_CMAP",
-    "LAND_COLOR",
-    "LINK_COLOR",
-    "LINK_WIDTH",
-    "OKABE_ITO",
-    "SPEED_CMAP",
-    "START_COLOR",
-    "TARGET_COLOR",
     "TrajectoryArtists",
-    "add_point_key",
     "add_trajectory_colorbars",
-    "coinciding_labels",
     "draw_trajectories",
-    "label_points",
     "mission_legend_handles",
     "plot_missions",
     "plot_trajectories",
-    "point_groups",
-    "save_figure",
     "trajectory_extent",
     "trajectory_legend_handles",
 ]
-
-#: Okabe & Ito's colour-blind-safe categorical colours, most distinct first: blue, orange,
-#: bluish green, vermillion, reddish purple, sky blue, yellow, black.
-OKABE_ITO: tuple[str, ...] = (
-    "#0072B2", "#E69F00", "#009E73", "#D55E00", "#CC79A7", "#56B4E9", "#F0E442", "#000000",
-)  # fmt: skip
-#: Colour of target disks and other marks that must stand out (vermillion).
-TARGET_COLOR = OKABE_ITO[3]
-#: Colour of fleet start positions on mission maps (blue).
-START_COLOR = OKABE_ITO[0]
-#: Styles of the mission maps' fleet-to-target links and land fill.
-LINK_COLOR, LINK_WIDTH, LAND_COLOR = "0.3", 0.4, "0.82"
-#: Colormap of the fraction of time a vessel was isolated (perceptually uniform, CVD-safe).
-ISOLATION_CMAP = "plasma"
-#: Colormap of the current speed behind trajectories: white to 55 % grey, so that the
-#: paths (coloured by :data:`ISOLATION_CMAP`) keep their contrast on fast jets.
-SPEED_CMAP = ListedColormap(matplotlib.colormaps["Greys"](np.linspace(0.0, 0.55, 256)), "speed")
 
 
 def trajectory_extent(
@@ -217,7 +190,7 @@ def add_trajectory_colorbars(
     when the figure uses the "compressed" layout (which shrinks the colorbar with the
     fixed-aspect map).
     """
-    fig = _figure_of(axes[0])
+    fig = figure_of(axes[0])
     first, last = axes[0], axes[-1]
     style: dict[str, Any] = {"location": "bottom", "fraction": 0.05, "aspect": 40, "pad": 0.02}
     fig.colorbar(art.speed, ax=first, label=speed_label, **style)
@@ -245,19 +218,6 @@ def plot_trajectories(traj: xr.Dataset, field: CurrentField, **view: Any) -> Fig
     add_trajectory_colorbars([ax], art, f"current speed at t0 + {hours:.1f} h [m/s]")
     ax.legend(handles=trajectory_legend_handles(), loc="upper right", fontsize=8)
     return fig
-
-
-def save_figure(fig: Figure, path: str | Path) -> Path:
-    """Write ``fig`` to ``path`` (format from the suffix); returns the path.
-
-    PDFs are written without a creation date, so that regenerating a figure from the same
-    data gives the same file.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    metadata = {"CreationDate": None} if path.suffix.lower() == ".pdf" else None
-    fig.savefig(path, dpi=130, metadata=metadata)
-    return path
 
 
 # --------------------------------------------------------------------------- mission maps
@@ -332,174 +292,3 @@ def plot_missions(
     )
     ax.legend(handles=mission_legend_handles(land=True), loc="upper right", fontsize=8)
     return fig
-
-
-# --------------------------------------------------------------------------- point labels
-
-
-def point_groups(
-    x: Sequence[float],
-    y: Sequence[float],
-    xlim: tuple[float, float],
-    ylim: tuple[float, float],
-    tol: float = 0.012,
-) -> list[list[int]]:
-    """Indices of points that coincide on a plot, in groups (NaN points left out).
-
-    In axes units u = (x - xlim[0]) / (xlim[1] - xlim[0]) (and v likewise for y), point j
-    joins the first group whose first point i has |u_j - u_i| <= ``tol`` and
-    |v_j - v_i| <= ``tol``; otherwise it starts a group. Groups and their members are in
-    the order of the points.
-    """
-    u = (np.asarray(x, float) - xlim[0]) / (xlim[1] - xlim[0])
-    v = (np.asarray(y, float) - ylim[0]) / (ylim[1] - ylim[0])
-    groups: list[list[int]] = []
-    for j in np.flatnonzero(np.isfinite(u) & np.isfinite(v)):
-        for g in groups:
-            if abs(u[j] - u[g[0]]) <= tol and abs(v[j] - v[g[0]]) <= tol:
-                g.append(int(j))
-                break
-        else:
-            groups.append([int(j)])
-    return groups
-
-
-def _group_text(numbers: Sequence[int], group: Sequence[int]) -> str:
-    """Label of a group of points: its distinct numbers in order, "1,4,7"."""
-    return ",".join(str(k) for k in dict.fromkeys(numbers[i] for i in group))
-
-
-def coinciding_labels(
-    x: Sequence[float],
-    y: Sequence[float],
-    numbers: Sequence[int],
-    xlim: tuple[float, float],
-    ylim: tuple[float, float],
-    tol: float = 0.012,
-) -> list[str]:
-    """The labels :func:`label_points` gives groups of coinciding points (of
-    :func:`point_groups`) that hold several distinct numbers, e.g. ``["3,6"]``."""
-    numbers = list(numbers)
-    texts = [_group_text(numbers, g) for g in point_groups(x, y, xlim, ylim, tol)]
-    return [t for t in texts if "," in t]
-
-
-def _offsets(w: float, h: float, levels: int) -> Iterator[tuple[float, float]]:
-    """Candidate offsets [pt] of a w x h label's lower-left corner from its point: the four
-    corners around the point, then stacked up and down by one label height at a time
-    (``levels`` of each; without bound for levels < 0)."""
-    gap = 3.0
-    yield from ((gap, gap), (gap, -gap - h), (-gap - w, gap), (-gap - w, -gap - h))
-    k = 1
-    while levels < 0 or k <= levels:
-        yield gap, gap + k * (h + 1.0)
-        yield gap, -gap - h - k * (h + 1.0)
-        k += 1
-
-
-def _figure_of(artist: Artist) -> Figure:
-    """The figure an artist is drawn on (a TypeError if it is on none, or on a subfigure)."""
-    fig = artist.get_figure()
-    if not isinstance(fig, Figure):
-        raise TypeError(f"{artist!r} is not drawn on a Figure")
-    return fig
-
-
-def _place(ann: Annotation, placed: Sequence[Bbox], avoid: Sequence[Bbox], frame: Bbox) -> bool:
-    """Move ``ann`` to the first offset of :func:`_offsets` whose box (padded by 1 pt)
-    overlaps none of ``placed`` [display units], the best ranked among the first levels:
-    inside ``frame`` and off every box of ``avoid`` first, then one of the two, then
-    neither. True if the label went beyond the four corners next to its point."""
-    pt = _figure_of(ann).dpi / 72.0
-    size = ann.get_window_extent()
-    w, h = size.width / pt, size.height / pt
-
-    def box_at(off: tuple[float, float]) -> Bbox:
-        ann.xyann = off
-        return ann.get_window_extent().padded(pt)
-
-    def free(box: Bbox) -> bool:
-        return not any(box.overlaps(p) for p in placed)
-
-    best: tuple[int, tuple[float, float]] | None = None
-    for off in _offsets(w, h, 12):
-        box = box_at(off)
-        if not free(box):
-            continue
-        inside = frame.contains(box.x0, box.y0) and frame.contains(box.x1, box.y1)
-        rank = int(inside) + int(not any(box.overlaps(m) for m in avoid))
-        if best is None or rank > best[0]:
-            best = (rank, off)
-        if rank == 2:
-            break
-    off = best[1] if best is not None else next(o for o in _offsets(w, h, -1) if free(box_at(o)))
-    ann.xyann = off
-    return off not in list(_offsets(w, h, 0))
-
-
-def label_points(
-    ax: Axes,
-    x: Sequence[float],
-    y: Sequence[float],
-    numbers: Sequence[int],
-    *,
-    tol: float = 0.012,
-    fontsize: float = 7.0,
-) -> list[Annotation]:
-    """Label the points (x_i, y_i) of ``ax`` with their ``numbers``, without overprinting.
-
-    Coinciding points (:func:`point_groups` with ``tol`` on the current limits) get one
-    label listing their distinct numbers, "1,4,7". Labels are placed one group at a time,
-    in order of the groups, at the first candidate offset of ``_offsets`` whose text box
-    (padded by 1 pt, in display coordinates after the figure's layout) overlaps no earlier
-    label nor legend of ``ax``, preferring offsets that stay inside the axes and off the
-    other points' markers; a label placed farther than next to its point has a leader line.
-    Labels are left out of the layout (it would move them); call this after every other
-    artist of the figure exists, with the axes limits final.
-
-    Returns the labels (Annotations with gid ``"point-label"``), in group order.
-    """
-    fig = _figure_of(ax)
-    numbers = list(numbers)
-    groups = point_groups(x, y, ax.get_xlim(), ax.get_ylim(), tol)
-    fig.draw_without_rendering()
-    xy = np.column_stack([np.asarray(x, float), np.asarray(y, float)])
-    disp = ax.transData.transform(xy)
-    pt = fig.dpi / 72.0  # display units per point
-    frame = ax.get_window_extent()
-    corners = [disp[g[0]] - 4 * pt for g in groups]
-    markers = [Bbox.from_bounds(x0, y0, 8 * pt, 8 * pt) for x0, y0 in corners]
-    legends = [a.get_window_extent() for a in ax.get_children() if isinstance(a, Legend)]
-    labels: list[Annotation] = []
-    for n, g in enumerate(groups):
-        style: dict[str, Any] = {"textcoords": "offset points", "fontsize": fontsize,
-                                 "gid": "point-label", "annotation_clip": False}  # fmt: skip
-        ann = ax.annotate(_group_text(numbers, g), tuple(xy[g[0]]), xytext=(0, 0), **style)
-        ann.set_in_layout(False)
-        placed = [*legends, *(a.get_window_extent().padded(pt) for a in labels)]
-        if _place(ann, placed, markers[:n] + markers[n + 1 :], frame):
-            # a label away from its point gets a leader line to it (same text box)
-            leader = {"arrowstyle": "-", "lw": 0.5, "color": "0.45", "shrinkA": 0, "shrinkB": 3}
-            ann.remove()
-            ann = ax.annotate(ann.get_text(), ann.xy, xytext=ann.xyann, arrowprops=leader, **style)
-            ann.set_in_layout(False)
-        labels.append(ann)
-    return labels
-
-
-def add_point_key(
-    ax: Axes, entries: Sequence[str], title: str, *, coinciding: Sequence[str] = ()
-) -> Text:
-    """A key right of ``ax`` mapping point numbers to descriptions (gid ``"point-key"``).
-
-    Line i + 1 reads "i+1: entries[i]" under ``title``; each label of ``coinciding``
-    (:func:`coinciding_labels`) adds a line "3,6: 2 points at one place". The key is part
-    of the layout, so that :func:`label_points` (called after it) sees the final axes.
-    """
-    lines = [title, *(f"{i}: {e}" for i, e in enumerate(entries, start=1))]
-    lines += [f"{t}: {t.count(',') + 1} points at one place" for t in dict.fromkeys(coinciding)]
-    return ax.annotate(
-        "\n".join(lines), (1.03, 1.0), xycoords="axes fraction", va="top", ha="left",
-        fontsize=7, gid="point-key",
-        bbox={"boxstyle": "round,pad=0.4", "fc": "white", "ec": "0.6", "lw": 0.6},
-    )  # fmt: skip

@@ -2,14 +2,14 @@
 
 The row holds, in this order:
 
-- the metrics of :func:`safeswarm.metrics.evaluate` (the registry
-  :data:`safeswarm.metrics.METRICS`);
+- the metrics of :func:`safeswarm.evaluation.metrics.evaluate` (the registry
+  :data:`safeswarm.evaluation.metrics.METRICS`);
 - the same metrics as the original notebooks computed them, prefixed ``paper_code_``
-  (:func:`safeswarm.metrics_paper_code.evaluate_paper_code`);
+  (:func:`safeswarm.evaluation.paper_code.evaluate_paper_code`);
 - ``steps_ok``: the number of vessel-steps whose filter status is
   :attr:`~safeswarm.trajectory.FilterStatus.OK`;
 - the fractions of the energy check of the paper's Eq. 10
-  (:func:`safeswarm.theory.energy_check`, columns :data:`ENERGY_COLUMNS`).
+  (:func:`safeswarm.evaluation.theory.energy_check`, columns :data:`ENERGY_COLUMNS`).
 
 It reads the trajectory only (never the loop that produced it nor the safety layers), so any
 trajectory Dataset of :mod:`safeswarm.trajectory` gives its row; the study layer adds the keys
@@ -24,15 +24,15 @@ import numpy as np
 import xarray as xr
 
 from safeswarm.config import SwarmParams
-from safeswarm.metrics import evaluate
-from safeswarm.metrics_paper_code import PREFIX as PAPER_CODE
-from safeswarm.metrics_paper_code import evaluate_paper_code
-from safeswarm.theory import energy_check
+from safeswarm.evaluation.metrics import evaluate
+from safeswarm.evaluation.paper_code import PREFIX as PAPER_CODE
+from safeswarm.evaluation.paper_code import evaluate_paper_code
+from safeswarm.evaluation.theory import energy_check
 from safeswarm.trajectory import FilterStatus
 
 __all__ = ["ENERGY_COLUMNS", "result_row"]
 
-#: Row columns of the energy check (:func:`safeswarm.theory.energy_check`) and the report
+#: Row columns of the energy check (:func:`safeswarm.evaluation.theory.energy_check`) and the report
 #: attributes they hold: two per vessel-step (the condition's rate, a finding about the
 #: currents; the implication, a consistency check) and three per step (how often the
 #: condition held for the whole fleet, how often H then fell over the step: the evidence,

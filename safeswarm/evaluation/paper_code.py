@@ -1,10 +1,11 @@
 """Table I metrics as the original research code computed them (a second, labelled variant).
 
 :func:`evaluate_paper_code` reduces a trajectory to the Table I metrics the way the authors'
-scripts and notebooks did, from the same trajectory that :func:`safeswarm.metrics.evaluate`
-reads; the paper's text definitions there stay the default. Study rows carry these values
-with the prefix :data:`PREFIX` (``paper_code_disconnection``, ...), and
-:mod:`analysis.paper_code` builds the matching summary (with the notebook's mission filter).
+scripts and notebooks did, from the same trajectory that
+:func:`safeswarm.evaluation.metrics.evaluate` reads; the paper's text definitions there stay the
+default. Study rows carry these values with the prefix :data:`PREFIX` (``paper_code_disconnection``,
+...), and :mod:`safeswarm.analysis.paper_code` builds the matching summary (with the notebook's
+mission filter).
 
 Every definition below is taken from the public repository MariusWiggert/OceanPlatformControl,
 branch ``multi_agent`` (paths relative to its root; "the run notebook" is
@@ -89,7 +90,7 @@ import numpy as np
 import xarray as xr
 from scipy.integrate import simpson
 
-from safeswarm import libm
+from safeswarm import _libm as libm
 from safeswarm.config import SwarmParams
 from safeswarm.geo import m_to_deg
 from safeswarm.trajectory import trajectory_mission, trajectory_params
@@ -111,7 +112,7 @@ __all__ = [
 
 #: Prefix of the study-row columns of :func:`evaluate_paper_code`.
 PREFIX = "paper_code_"
-#: The keys of :func:`evaluate_paper_code` (those of :func:`safeswarm.metrics.evaluate`).
+#: The keys of :func:`evaluate_paper_code` (those of :func:`safeswarm.evaluation.metrics.evaluate`).
 KEYS: tuple[str, ...] = (
     "collision",
     "min_pair_distance",
@@ -265,7 +266,7 @@ def evaluate_paper_code(
 
     Notation: recorded instants t_0 < ... < t_K (cut at the first stranding), positions
     converted to lon/lat with the mission frame. Keys (those of
-    :func:`safeswarm.metrics.evaluate`, plain Python values):
+    :func:`safeswarm.evaluation.metrics.evaluate`, plain Python values):
 
     ``collision`` [bool], ``min_pair_distance`` [m]
         sum_k #{hysteresis edges with d_ij(t_k) < R_coll} > 0; the minimum haversine pair

@@ -69,8 +69,6 @@ from __future__ import annotations
 
 import numpy as np
 import xarray as xr
-from matplotlib.figure import Figure
-from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 from numba import njit
 
 from safeswarm.config import SwarmParams
@@ -78,7 +76,7 @@ from safeswarm.graph import initial_edges, pairwise_distances
 from safeswarm.potential import DEFAULT_LENGTH_SCALE, PairPotential
 from safeswarm.trajectory import trajectory_params
 
-__all__ = ["energy_check", "plot_energy", "tension_energy"]
+__all__ = ["energy_check", "tension_energy"]
 
 _REL_TOL = 1e-9
 
@@ -323,35 +321,3 @@ def energy_check(
         },
     )
     return rep
-
-
-def plot_energy(rep: xr.Dataset, title: str | None = None) -> Figure:
-    """H(t) (edge additions marked) and the fraction of vessels meeting Eq. 10 over time.
-
-    H on a log axis labelled at 1, 2 and 5 times each power of ten; ``title`` names the
-    mission and setting (default: "energy check: <filter>").
-    """
-    hours = (rep["time"].values - rep["time"].values[0]) / 3600.0
-    fig = Figure(figsize=(8, 6), layout="constrained")
-    ax1, ax2 = fig.subplots(2, 1, sharex=True)
-    ax1.semilogy(hours, rep["H"].values, color="k", lw=1.2, label="H (tension energy)")
-    jumps = rep["edges_added"].values > 0
-    ax1.scatter(  # Okabe-Ito vermillion
-        hours[jumps], rep["H"].values[jumps], color="#D55E00", s=14, zorder=3, label="edge added"
-    )
-    ax1.set_ylabel("H [-]")
-    ax1.yaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
-    ax1.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
-    ax1.yaxis.set_minor_formatter(NullFormatter())
-    ax1.grid(which="major", alpha=0.3)
-    ax1.legend(fontsize=8)
-    ax2.plot(hours, rep["fraction_holds"].values, color="#0072B2", lw=1.0)  # Okabe-Ito blue
-    ax2.set(
-        ylim=(-0.02, 1.02),
-        xlabel="time [h]",
-        ylabel="fraction meeting Eq. 10",
-        title=f"overall {rep.attrs['fraction_holds']:.1%} of vessel-steps; implication "
-        f"held in {rep.attrs['fraction_implication_ok']:.2%} (consistency check)",
-    )
-    fig.suptitle(title if title is not None else f"energy check: {rep.attrs.get('filter', '')}")
-    return fig
