@@ -196,7 +196,7 @@ def test_study_killed_mid_run_resumes_to_the_uninterrupted_results(tmp_path):
     spec_file = tmp_path / "small.toml"
     spec_file.write_text(SMALL_TOML)
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "safeswarm.cli", "compare", "--spec", str(spec_file),
+    cmd = [sys.executable, "-m", "safeswarm", "compare", "--spec", str(spec_file),
            "--n-missions", "8", "--workers", "1", "--out", str(out)]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 120
