@@ -202,7 +202,8 @@ def _pct(x: float, lo: float | None = None, hi: float | None = None) -> str:
 
 def candidates_markdown(table: pd.DataFrame, baseline: str) -> str:
     """The table as markdown: one line per candidate and setting, the baseline's values
-    beside the candidate's, the p-values and the verdict."""
+    beside the candidate's, the p-values and the verdict.
+    """
     head = (
         "| candidate | setting | missions | disconnection | vs "
         f"{baseline} | p (higher) | collision | vs {baseline} | p (higher) | d_min(T) km | "

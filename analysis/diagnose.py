@@ -128,7 +128,8 @@ def _graph_metrics(
 def _collision(q: np.ndarray, t: np.ndarray, traj: xr.Dataset, r_coll: float) -> dict:
     """First instant with a pair closer than ``r_coll``: its time, whether one of the two is
     inside the target disk then, whether both had been inside it by then, and the hours
-    since the later of their first arrivals."""
+    since the later of their first arrivals.
+    """
     mission = trajectory_mission(traj)
     inside = np.linalg.norm(q - mission.target_xy, axis=2) <= mission.target_radius
     n = q.shape[1]
@@ -244,7 +245,8 @@ def _pct(x: pd.Series) -> str:
 def write_diagnosis(df: pd.DataFrame, out: str | Path, command: str = "") -> Path:
     """Write ``out/diagnosis.csv`` and ``out/diagnosis.md`` (three tables: disconnection
     rate and mean lambda2_min per :data:`VARIANTS` step; where collisions happen; forecast
-    error) from :func:`diagnose`'s frame; returns the Markdown path."""
+    error) from :func:`diagnose`'s frame; returns the Markdown path.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     df.to_csv(out / "diagnosis.csv", index=False)

@@ -103,7 +103,8 @@ def _read_sweep(
     """The sweep points; a table of :func:`safeswarm.analysis.sweep.sweep` (grid points as
     ``filter`` keys, one row per setting) gets ``label`` = its ``filter`` (the grid point). A list
     or
-    tuple of paths gives the points of all of them."""
+    tuple of paths gives the points of all of them.
+    """
     if sweep is None:
         return None
     if isinstance(sweep, list | tuple):  # several sweeps: their points together

@@ -92,8 +92,9 @@ def fig_distributions(
 
 
 def _value_axis(ax: Axes, values: np.ndarray) -> None:
-    """y limits of a panel of non-negative values: from 0 to 5 % above the largest, or
-    0..1 with the note "all values 0" when every value is 0; other panels keep theirs."""
+    """Y limits of a panel of non-negative values: from 0 to 5 % above the largest, or
+    0..1 with the note "all values 0" when every value is 0; other panels keep theirs.
+    """
     if values.size == 0 or values.min() < 0:
         return
     top = float(values.max())
@@ -166,7 +167,8 @@ def fig_theory(results: pd.DataFrame) -> Figure:
 
 def percent_label(value: float) -> str:
     """A fraction as a bar label in percent that hides no small value: "0 %" only for 0,
-    "< 0.1 %" below a thousandth, else three significant digits ("0.42 %", "53.2 %")."""
+    "< 0.1 %" below a thousandth, else three significant digits ("0.42 %", "53.2 %").
+    """
     if value == 0.0:
         return "0 %"
     if 0.0 < value < 1e-3:

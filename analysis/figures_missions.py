@@ -227,7 +227,8 @@ def example_note(results: pd.DataFrame, setting: str, a: str, b: str) -> str:
     """Why :func:`choose_example_mission` picks its mission, for the example's title:
     "chosen: a disconnects, b does not; largest IPM(a) - IPM(b)", or without such a
     mission "chosen: largest IPM(a) - IPM(b) (no mission where a disconnects and b does
-    not)"."""
+    not)".
+    """
     _, contrast = _pair_outcomes(results, setting, a, b)
     if contrast.any():
         return (
@@ -243,7 +244,8 @@ def _pair_outcomes(
 ) -> tuple[pd.DataFrame, pd.Series]:
     """Per mission where ``a`` and ``b`` both ran successfully in ``setting`` (sorted by
     mission): their ``disconnection_a/_b`` and ``ipm_a/_b``, and whether ``a``
-    disconnected and ``b`` did not (bool Series)."""
+    disconnected and ``b`` did not (bool Series).
+    """
     ok = ok_rows(results)
     ok = ok[ok["setting"] == setting]
     cols = ["disconnection", "ipm"]

@@ -62,7 +62,8 @@ def has_paper_code(results: pd.DataFrame) -> bool:
 
 def _common(results: pd.DataFrame) -> pd.Series:
     """True on the rows of (setting, mission) pairs that every filter of the setting ran
-    successfully with a defined lambda2 (rule 1)."""
+    successfully with a defined lambda2 (rule 1).
+    """
     ok = ok_runs(results)
     ok = ok[ok[PREFIX + "lambda2_min"].notna()]
     n_filters = results.groupby("setting")["filter"].nunique()
@@ -75,7 +76,8 @@ def _common(results: pd.DataFrame) -> pd.Series:
 
 def _feasible(results: pd.DataFrame, baseline: str, setting: str) -> pd.Series:
     """False on the rows of ``setting`` missions where the baseline's successful run did
-    not bring every vessel to the target, or that have no such run (rule 2)."""
+    not bring every vessel to the target, or that have no such run (rule 2).
+    """
     ok = ok_runs(results)
     base = ok[(ok["setting"] == setting) & (ok["filter"] == baseline)]
     reached = base[base[PREFIX + "reached_fraction"].astype(float) >= 1.0]["mission"]
@@ -121,7 +123,8 @@ def paper_code_summary(
 ) -> pd.DataFrame:
     """:func:`safeswarm.analysis.tables.summary` of :func:`paper_code_results`: the same columns and
     the same (setting, filter) rows in the same order as the normal summary of ``results``
-    (a row whose runs were all dropped has n_missions = n_failed = 0 and NaN statistics)."""
+    (a row whose runs were all dropped has n_missions = n_failed = 0 and NaN statistics).
+    """
     kept = summary(paper_code_results(results, baseline=baseline, setting=setting))
     rows = results[["setting", "filter"]].drop_duplicates()
     out = rows.merge(kept, on=["setting", "filter"], how="left")
@@ -131,7 +134,8 @@ def paper_code_summary(
 
 def write_paper_code_summary(results: pd.DataFrame, out_dir: str | Path) -> Path | None:
     """Write ``out_dir/summary_paper_code.csv`` (:func:`paper_code_summary`) when
-    ``results`` has the paper-code columns; returns its path, or None (nothing written)."""
+    ``results`` has the paper-code columns; returns its path, or None (nothing written).
+    """
     if not has_paper_code(results):
         return None
     path = Path(out_dir) / SUMMARY_NAME

@@ -65,7 +65,8 @@ def _figures_section(
     figures: Mapping[str, Sequence[Path]] | None, out_dir: Path, captions: Mapping[str, str]
 ) -> str:
     """The "Figures" section: each figure's PNGs shown under its caption, other formats
-    linked."""
+    linked.
+    """
     if figures is None:
         return "## Figures\n\nNo figures (made with `--no-figures`).\n"
     if not figures:

@@ -28,7 +28,8 @@ __all__ = ["setup_section"]
 
 def setup_section(run: Run) -> str:
     """The "Set-up" section: the run's set-up beside the paper's, the provenance of its
-    rows, where a Gulf study's missions lie, and its failed runs."""
+    rows, where a Gulf study's missions lie, and its failed runs.
+    """
     spec = run.spec
     filters = [filter_text(f, PAPER_LABELS.get(f.key)) for f in spec.filters]
     mission_text = f"{run.results['mission'].nunique()} (seed {spec.seed})"
@@ -77,7 +78,8 @@ def setup_section(run: Run) -> str:
 def _gulf_missions_text(missions: Sequence[Mission | None]) -> str:
     """Where the missions of a Gulf study lie: their targets and vessel starts counted
     inside and outside :func:`safeswarm.ocean.synthetic.in_gulf_basin` (the basin west of
-    Florida and north of Cuba)."""
+    Florida and north of Cuba).
+    """
     sampled = [m for m in missions if m is not None]
     targets_out = starts_out = missions_out = n_starts = 0
     for m in sampled:
@@ -109,7 +111,8 @@ def _gulf_missions_text(missions: Sequence[Mission | None]) -> str:
 def _failures_table(failed: pd.DataFrame, missions: Sequence[Mission | None]) -> str:
     """The failed runs grouped by setting, filter and place of the error, with the first
     failed mission's start (UTC for a geographic mission) and the first error's first line
-    (:func:`error_line`), as Markdown."""
+    (:func:`error_line`), as Markdown.
+    """
     where = "error_where" if "error_where" in failed else "error"
     rows = []
     for (setting, name, place), group in failed.groupby(["setting", "filter", where], sort=False):

@@ -47,7 +47,8 @@ __all__ = [
 
 def stats_section(stats: pd.DataFrame) -> str:
     """The "Statistics" section: every test of ``stats`` (:func:`compare_filters`) beside
-    the paper's p-value of the same pair."""
+    the paper's p-value of the same pair.
+    """
     if stats.empty:
         return "## Statistics\n\nNo tests (no metric columns).\n"
     a, b, alpha = stats["filter_a"].iloc[0], stats["filter_b"].iloc[0], stats["alpha"].iloc[0]
@@ -93,7 +94,8 @@ def stats_section(stats: pd.DataFrame) -> str:
 
 def paper_code_section(results: pd.DataFrame, compare: tuple[str, str], alpha: float) -> str:
     """Table I again, from the same runs, with the metrics as the original notebooks
-    computed them (:mod:`safeswarm.evaluation.paper_code`, :mod:`safeswarm.analysis.paper_code`)."""
+    computed them (:mod:`safeswarm.evaluation.paper_code`, :mod:`safeswarm.analysis.paper_code`).
+    """
     if not has_paper_code(results):
         return ""
     kept = paper_code_results(results)
@@ -129,7 +131,8 @@ _SAME_MISSIONS = ("seed", "missions_file", "n_agents", "hours", "world", "swarm"
 
 def check_same_missions(run: Run, beside: Run) -> None:
     """:class:`AnalysisError` unless the two runs draw the same missions on the same world
-    (the same seed, world, fleet size, duration, swarm, simulator and planner settings)."""
+    (the same seed, world, fleet size, duration, swarm, simulator and planner settings).
+    """
     a, b = run.spec.to_dict(), beside.spec.to_dict()
     differ = [key for key in _SAME_MISSIONS if a.get(key) != b.get(key)]
     if differ:
@@ -141,7 +144,8 @@ def check_same_missions(run: Run, beside: Run) -> None:
 
 def beside_section(beside: Run, compare: tuple[str, str], alpha: float) -> str:
     """Table I of a second run of the same world and set-up (e.g. more filters on fewer
-    missions), with its own tests."""
+    missions), with its own tests.
+    """
     results = beside.results
     n = results["mission"].nunique()
     filters = ", ".join(f"`{f.key}`" for f in beside.spec.filters)
@@ -160,7 +164,8 @@ def beside_section(beside: Run, compare: tuple[str, str], alpha: float) -> str:
 
 def further_section(summary_df: pd.DataFrame) -> str:
     """The "Further metrics" section: the summary means of the metrics Table I does not
-    show (reached fraction, interference, filter failure rate, ...)."""
+    show (reached fraction, interference, filter failure rate, ...).
+    """
     further = [m for m in SUMMARY_METRICS if m not in TABLE1_COLUMNS]
     cols = [m for m in further if m.summary_column in summary_df]
     rows = [

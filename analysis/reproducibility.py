@@ -35,7 +35,8 @@ ROW_KEYS = ["mission", "setting", "filter"]
 
 def _paired_rows(a: pd.DataFrame, b: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Both tables without timing columns, sorted by their keys; AnalysisError unless they
-    hold the same columns and the same keys."""
+    hold the same columns and the same keys.
+    """
     out = []
     for rows in (a, b):
         rows = rows.drop(columns=[c for c in TIMING_COLUMNS if c in rows])
@@ -121,7 +122,8 @@ def cell_changes(a: pd.DataFrame, b: pd.DataFrame) -> pd.DataFrame:
 
 def reproducibility_report(run_a: Run, run_b: Run) -> str:
     """Markdown: the two runs' provenances and what differs between them, the rows that
-    moved (:func:`row_differences`) and every Table I cell (:func:`cell_changes`)."""
+    moved (:func:`row_differences`) and every Table I cell (:func:`cell_changes`).
+    """
     a, b = run_a.results, run_b.results
     diff = row_differences(a, b)
     cells = cell_changes(a, b)

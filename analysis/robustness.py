@@ -68,7 +68,8 @@ def level_sentence(rows: pd.DataFrame, baseline_text: str, alpha: float = 0.05) 
     `gnss`, `lisic` disconnects in 12.0 % [5.4, 24.3 %] of 50 missions against 4.0 %
     [1.1, 13.5 %] without faults (p = 0.045 < α = 0.05), and collides in ..."; p is the
     one-sided p-value of a higher rate under the level (marked below ``alpha``), the
-    brackets the Wilson intervals of :func:`robustness_table`."""
+    brackets the Wilson intervals of :func:`robustness_table`.
+    """
     first = rows.iloc[0]
     parts = []
     for i, row in enumerate(rows.itertuples(index=False)):
@@ -159,7 +160,8 @@ def _setup_section(run: Run, results: pd.DataFrame) -> str:
 
 def robustness_markdown(table: pd.DataFrame) -> str:
     """:func:`robustness_table` as Markdown: counts with rates and Wilson intervals in percent,
-    d_min(T) in km with its SEM, the reached fraction in percent; em dash where n = 0."""
+    d_min(T) in km with its SEM, the reached fraction in percent; em dash where n = 0.
+    """
 
     def rate(row: pd.Series, col: str) -> str:
         if row["n"] == 0:

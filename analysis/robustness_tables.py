@@ -120,7 +120,8 @@ def robustness_table(
 
 def _joined(kinds: Sequence[frozenset[str]] | None, n: int) -> list[bool]:
     """Whether level i is joined to level i + 1: same kinds, or i without faults (all
-    joined for ``kinds`` None)."""
+    joined for ``kinds`` None).
+    """
     if kinds is None:
         return [True] * max(n - 1, 0)
     if len(kinds) != n:
@@ -140,7 +141,8 @@ def _broken_line(x: np.ndarray, y: np.ndarray, joined: Sequence[bool]) -> tuple[
 
 def _tick_label(key: str, width: int = 20) -> str:
     """A level key broken after '_' or '+' into lines of at most ``width`` characters
-    (a longer piece stays whole); joining the lines gives the key back."""
+    (a longer piece stays whole); joining the lines gives the key back.
+    """
     lines = [""]
     for piece in re.split(r"(?<=[_+])", key):
         if lines[-1] and len(lines[-1]) + len(piece) > width:

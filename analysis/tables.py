@@ -116,7 +116,8 @@ def _cells(
     table: pd.DataFrame, setting: str, marked: AbstractSet[tuple[str, str, str]]
 ) -> dict[str, tuple[_Cell, ...]]:
     """Filter -> its Table I cells of one setting's ``table`` (indexed by filter), bold on
-    the best of each column and ``*`` where (setting, filter, summary column) is marked."""
+    the best of each column and ``*`` where (setting, filter, summary column) is marked.
+    """
     bold = {
         c.summary_column: _bold_mask(table[c.summary_column], c.lower_is_better)
         for c in TABLE1_COLUMNS
@@ -272,7 +273,8 @@ def table1_latex(summary_df: pd.DataFrame, stats: pd.DataFrame | None = None) ->
 
 def markdown_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
     """A Markdown table of ``header`` and ``rows`` (cells as ``str``, "|" escaped, newlines
-    as spaces), ending in a newline."""
+    as spaces), ending in a newline.
+    """
 
     def cell(x: Any) -> str:
         return str(x).replace("|", "\\|").replace("\n", " ")

@@ -37,7 +37,8 @@ class _Mismatch(Exception):
 
 def factory_label(factory: Callable[..., Any]) -> str:
     """``name (ClassName)`` for a class with a string ``name`` (a filter, a world), the
-    callable's own name otherwise."""
+    callable's own name otherwise.
+    """
     cls_name = getattr(factory, "__name__", type(factory).__name__)
     name = getattr(factory, "name", None)
     return f"{name} ({cls_name})" if isinstance(name, str) else cls_name
@@ -160,7 +161,8 @@ def _coerce(value: Any, hint: Any) -> Any:
 
 def _annotations(factory: Callable[..., Any]) -> dict[str, Any]:
     """The resolved annotations of ``factory``'s constructor (a class's ``__init__``, a
-    function itself, a callable object's ``__call__``)."""
+    function itself, a callable object's ``__call__``).
+    """
     if isinstance(factory, type):
         target: Any = factory.__init__
     elif inspect.isroutine(factory):

@@ -112,7 +112,8 @@ class Metric:
 
     def axis_label(self, *, summary: bool = False) -> str:
         """Axis label of one run's values, "IPM [vessels]", or with ``summary`` of the
-        summary's, "mean d_min(T) [km]" (no unit on rates and dimensionless values)."""
+        summary's, "mean d_min(T) [km]" (no unit on rates and dimensionless values).
+        """
         if not summary:
             return f"{self.symbol or self.column} [{self.shown_unit}]"
         if self.kind == "indicator" or self.shown_unit == "-":

@@ -98,7 +98,8 @@ def _replay_edges(q, sigma, r_m, e_m, kappa, length_scale):
     """Along positions q (T, N, 2) [m] from edges sigma at q[0]: per instant the hysteresis
     update (paper Eq. 8, distances compared in metres; none at the first instant), H, the
     tension gradient g (as :meth:`safeswarm.potential.PairPotential.tension_gradient`) and
-    the edges added and removed. ``sigma`` is updated in place."""
+    the edges added and removed. ``sigma`` is updated in place.
+    """
     nt, n = q.shape[0], q.shape[1]
     r = r_m / length_scale
     e = e_m / length_scale
@@ -137,7 +138,7 @@ def _replay_edges(q, sigma, r_m, e_m, kappa, length_scale):
 
 
 def _thrust_scale(u: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """lambda (T, N) with u = lambda w per vessel-step, and whether that form holds (T, N).
+    """Lambda (T, N) with u = lambda w per vessel-step, and whether that form holds (T, N).
 
     lambda = 1 where |u - w| <= tol, else u . w / |w|^2 where that is >= 0 and
     |u - lambda w| <= tol (tol = 1e-9 (|u| + |w|) + 1e-15 m/s); lambda = 1 and form False

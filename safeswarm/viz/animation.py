@@ -330,8 +330,9 @@ def ffmpeg_available() -> bool:
 def _frame_callback(
     progress: Callable[[int, int], None] | None, done: int, total: int
 ) -> Callable[[int, int], None] | None:
-    """matplotlib's ``progress_callback(frame, n_frames)`` of one file, reporting
-    ``progress(done + frame + 1, total)`` over all files (None without ``progress``)."""
+    """Matplotlib's ``progress_callback(frame, n_frames)`` of one file, reporting
+    ``progress(done + frame + 1, total)`` over all files (None without ``progress``).
+    """
     if progress is None:
         return None
     report = progress

@@ -64,7 +64,8 @@ def coinciding_labels(
     tol: float = 0.012,
 ) -> list[str]:
     """The labels :func:`label_points` gives groups of coinciding points (of
-    :func:`point_groups`) that hold several distinct numbers, e.g. ``["3,6"]``."""
+    :func:`point_groups`) that hold several distinct numbers, e.g. ``["3,6"]``.
+    """
     numbers = list(numbers)
     texts = [_group_text(numbers, g) for g in point_groups(x, y, xlim, ylim, tol)]
     return [t for t in texts if "," in t]
@@ -73,7 +74,8 @@ def coinciding_labels(
 def _offsets(w: float, h: float, levels: int) -> Iterator[tuple[float, float]]:
     """Candidate offsets [pt] of a w x h label's lower-left corner from its point: the four
     corners around the point, then stacked up and down by one label height at a time
-    (``levels`` of each; without bound for levels < 0)."""
+    (``levels`` of each; without bound for levels < 0).
+    """
     gap = 3.0
     yield from ((gap, gap), (gap, -gap - h), (-gap - w, gap), (-gap - w, -gap - h))
     k = 1
@@ -95,7 +97,8 @@ def _place(ann: Annotation, placed: Sequence[Bbox], avoid: Sequence[Bbox], frame
     """Move ``ann`` to the first offset of :func:`_offsets` whose box (padded by 1 pt)
     overlaps none of ``placed`` [display units], the best ranked among the first levels:
     inside ``frame`` and off every box of ``avoid`` first, then one of the two, then
-    neither. True if the label went beyond the four corners next to its point."""
+    neither. True if the label went beyond the four corners next to its point.
+    """
     pt = figure_of(ann).dpi / 72.0
     size = ann.get_window_extent()
     w, h = size.width / pt, size.height / pt
