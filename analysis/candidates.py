@@ -1,4 +1,4 @@
-"""Candidate safety layers against a baseline: the question of issue 18, section 3.
+r"""Candidate safety layers against a baseline: the question of issue 18, section 3.
 
 Is there a layer whose disconnection and collision rates are no higher than the baseline's
 (LISIC as in Table I) and whose d_min(T) is lower by more than its interval, over at least
@@ -20,8 +20,8 @@ Runs still running or stopped part way are read as far as they got
 (:meth:`~safeswarm.experiment.rundir.run.Run.results_so_far`), and the table says how many
 missions each comparison used.
 
-    safeswarm candidates --baseline paper/run:lisic \\
-        --candidate paper/beyond/lisic_rho3:lisic_thrustfull_rho3 [--candidate ...] \\
+    safeswarm candidates --baseline paper/run:lisic \
+        --candidate paper/beyond/lisic_rho3:lisic_thrustfull_rho3 [--candidate ...] \
         [--out paper/beyond/candidates]
 """
 
@@ -201,8 +201,9 @@ def _pct(x: float, lo: float | None = None, hi: float | None = None) -> str:
 
 
 def candidates_markdown(table: pd.DataFrame, baseline: str) -> str:
-    """The table as markdown: one line per candidate and setting, the baseline's values
-    beside the candidate's, the p-values and the verdict.
+    """The table as markdown: one line per candidate and setting.
+
+    The baseline's values stand beside the candidate's, then the p-values and the verdict.
     """
     head = (
         "| candidate | setting | missions | disconnection | vs "

@@ -49,8 +49,9 @@ CLAIM_COLUMNS: tuple[str, ...] = (
 
 
 def paper_p(setting: str, metric: str, a: str, b: str) -> str:
-    """The paper's p-value of "``a`` better than ``b``" in ``setting`` on ``metric``, as
-    text ("p = 6.3e-69", "p < 0.05", "n.s."); empty where the paper reports no such test.
+    """The paper's p-value of "``a`` better than ``b``" in ``setting`` on ``metric``, as text.
+
+    For example "p = 6.3e-69", "p < 0.05", "n.s."; empty where the paper reports no such test.
     """
     for pv in PAPER_P_VALUES:
         if (pv.setting, pv.metric, pv.better, pv.worse) == (setting, metric, a, b):
@@ -170,8 +171,9 @@ def check_claims(
 
 
 def _lowest_collisions_text(summary_df: pd.DataFrame) -> str:
-    """One sentence: per setting, the filters of this run at the lowest collision rate
-    (:func:`extreme_text`: ties as ties), the same filters Table I sets in bold.
+    """One sentence: per setting, the filters of this run at the lowest collision rate.
+
+    Ties are said as ties (:func:`extreme_text`); these are the filters Table I sets in bold.
     """
     metric = TESTED_METRICS["collision"]
     parts = [
@@ -182,8 +184,9 @@ def _lowest_collisions_text(summary_df: pd.DataFrame) -> str:
 
 
 def claims_section(claims: pd.DataFrame, alpha: float, summary_df: pd.DataFrame) -> str:
-    """The "Agreement with the paper's claims" section: the verdicts of
-    :func:`check_claims`, how many agree, and who has the lowest collision rate.
+    """The "Agreement with the paper's claims" section.
+
+    The verdicts of :func:`check_claims`, how many agree, and who has the lowest collision rate.
     """
     rows = [
         (

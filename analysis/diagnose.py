@@ -1,5 +1,6 @@
-"""Why our Table I cells differ from the paper's: the metric definitions taken apart, where
-collisions happen, and how wrong the forecasts are, on replayed missions of a run.
+"""Why our Table I cells differ from the paper's, on replayed missions of a run.
+
+The metric definitions taken apart, where collisions happen, and how wrong the forecasts are.
 
 ``safeswarm diagnose RUN --missions K --out DIR`` (:func:`diagnose`, :func:`write_diagnosis`)
 replays missions 0..K-1 of a run directory (:func:`safeswarm.experiment.replay`; the
@@ -126,9 +127,10 @@ def _graph_metrics(
 
 
 def _collision(q: np.ndarray, t: np.ndarray, traj: xr.Dataset, r_coll: float) -> dict:
-    """First instant with a pair closer than ``r_coll``: its time, whether one of the two is
-    inside the target disk then, whether both had been inside it by then, and the hours
-    since the later of their first arrivals.
+    """The first instant with a pair closer than ``r_coll``, and where the pair stood then.
+
+    Its time, whether one of the two is inside the target disk then, whether both had been inside it
+    by then, and the hours since the later of their first arrivals.
     """
     mission = trajectory_mission(traj)
     inside = np.linalg.norm(q - mission.target_xy, axis=2) <= mission.target_radius
@@ -243,9 +245,10 @@ def _pct(x: pd.Series) -> str:
 
 
 def write_diagnosis(df: pd.DataFrame, out: str | Path, command: str = "") -> Path:
-    """Write ``out/diagnosis.csv`` and ``out/diagnosis.md`` (three tables: disconnection
-    rate and mean lambda2_min per :data:`VARIANTS` step; where collisions happen; forecast
-    error) from :func:`diagnose`'s frame; returns the Markdown path.
+    """Write ``out/diagnosis.csv`` and ``out/diagnosis.md`` from :func:`diagnose`'s frame.
+
+    The Markdown holds three tables: disconnection rate and mean lambda2_min per :data:`VARIANTS`
+    step; where collisions happen; forecast error. Returns the Markdown path.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -100,10 +100,10 @@ def _example_trajectories(
 def _read_sweep(
     sweep: pd.DataFrame | str | Path | Sequence[str | Path] | None,
 ) -> pd.DataFrame | None:
-    """The sweep points; a table of :func:`safeswarm.analysis.sweep.sweep` (grid points as
-    ``filter`` keys, one row per setting) gets ``label`` = its ``filter`` (the grid point). A list
-    or
-    tuple of paths gives the points of all of them.
+    """The sweep points of a sweep table, or of all the tables a list or tuple of paths names.
+
+    A table of :func:`safeswarm.experiment.sweep.sweep` (grid points as ``filter`` keys, one row per
+    setting) gets ``label`` = its ``filter`` (the grid point).
     """
     if sweep is None:
         return None

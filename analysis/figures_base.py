@@ -63,8 +63,10 @@ def slots(n_filters: int, n_settings: int, width: float = 0.8) -> tuple[np.ndarr
 
 
 def require_columns(results: pd.DataFrame, columns: Sequence[str], figure: str) -> pd.DataFrame:
-    """The successful runs of ``results``; :class:`FigureSkipped` (naming ``figure``) if it
-    lacks ``setting``, ``filter`` or one of ``columns``, or has no successful run.
+    """The successful runs of ``results``.
+
+    :class:`FigureSkipped` (naming ``figure``) if it lacks ``setting``, ``filter`` or one of
+    ``columns``, or has no successful run.
     """
     missing = [c for c in ("setting", "filter", *columns) if c not in results]
     if missing:

@@ -1,5 +1,6 @@
-"""Figures of per-mission metrics over the missions: their distributions (paper Fig. 4) and
-the energy-decrease condition (paper Eq. 10).
+"""Figures of per-mission metrics over the missions.
+
+Their distributions (paper Fig. 4) and the energy-decrease condition (paper Eq. 10).
 
 :func:`fig_distributions` draws per filter and setting a box (quartiles, median, whiskers at
 1.5 IQR) with every mission's value; :func:`fig_theory` the mean over the successful runs of
@@ -92,8 +93,9 @@ def fig_distributions(
 
 
 def _value_axis(ax: Axes, values: np.ndarray) -> None:
-    """Y limits of a panel of non-negative values: from 0 to 5 % above the largest, or
-    0..1 with the note "all values 0" when every value is 0; other panels keep theirs.
+    """Y limits of a panel of non-negative values: from 0 to 5 % above the largest.
+
+    When every value is 0: 0..1 with the note "all values 0"; other panels keep theirs.
     """
     if values.size == 0 or values.min() < 0:
         return
@@ -166,8 +168,10 @@ def fig_theory(results: pd.DataFrame) -> Figure:
 
 
 def percent_label(value: float) -> str:
-    """A fraction as a bar label in percent that hides no small value: "0 %" only for 0,
-    "< 0.1 %" below a thousandth, else three significant digits ("0.42 %", "53.2 %").
+    """A fraction as a bar label in percent that hides no small value.
+
+    "0 %" only for 0, "< 0.1 %" below a thousandth, else three significant digits ("0.42 %", "53.2
+    %").
     """
     if value == 0.0:
         return "0 %"

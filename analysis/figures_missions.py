@@ -1,6 +1,7 @@
-"""Figures of the model and of single missions: the pair potential (paper Fig. 2), the
-missions on a map (Fig. 3), one mission under several filters (Fig. 5) and its tension
-energy H(t) with the Eq. 10 check over time.
+"""Figures of the model and of single missions (paper Figs. 2, 3 and 5).
+
+The pair potential (paper Fig. 2), the missions on a map (Fig. 3), one mission under several filters
+(Fig. 5) and its tension energy H(t) with the Eq. 10 check over time.
 
 :func:`choose_example_mission` picks the mission of the example: one where filter a
 disconnects and b does not, if any, with the largest IPM(a) - IPM(b); :func:`example_note`
@@ -224,10 +225,10 @@ def choose_example_mission(
 
 
 def example_note(results: pd.DataFrame, setting: str, a: str, b: str) -> str:
-    """Why :func:`choose_example_mission` picks its mission, for the example's title:
-    "chosen: a disconnects, b does not; largest IPM(a) - IPM(b)", or without such a
-    mission "chosen: largest IPM(a) - IPM(b) (no mission where a disconnects and b does
-    not)".
+    """Why :func:`choose_example_mission` picks its mission, for the example's title.
+
+    "chosen: a disconnects, b does not; largest IPM(a) - IPM(b)", or without such a mission "chosen:
+    largest IPM(a) - IPM(b) (no mission where a disconnects and b does not)".
     """
     _, contrast = _pair_outcomes(results, setting, a, b)
     if contrast.any():
@@ -242,9 +243,10 @@ def example_note(results: pd.DataFrame, setting: str, a: str, b: str) -> str:
 def _pair_outcomes(
     results: pd.DataFrame, setting: str, a: str, b: str
 ) -> tuple[pd.DataFrame, pd.Series]:
-    """Per mission where ``a`` and ``b`` both ran successfully in ``setting`` (sorted by
-    mission): their ``disconnection_a/_b`` and ``ipm_a/_b``, and whether ``a``
-    disconnected and ``b`` did not (bool Series).
+    """Per mission where ``a`` and ``b`` both ran successfully in ``setting``: their metrics.
+
+    Sorted by mission: their ``disconnection_a/_b`` and ``ipm_a/_b``, and whether ``a`` disconnected
+    and ``b`` did not (bool Series).
     """
     ok = ok_rows(results)
     ok = ok[ok["setting"] == setting]

@@ -71,9 +71,10 @@ def tradeoff_table(results: pd.DataFrame, alpha: float = 0.05) -> pd.DataFrame:
 
 
 def dmin_km_mean_sem(rows: pd.DataFrame) -> tuple[float, float, int]:
-    """Mean of the m finite d_min(T) values of ``rows`` in km, its standard error
-    s / sqrt(m) (s the sample standard deviation, ddof 1; 0 for m = 1), and m
-    (NaN, NaN, 0 without values).
+    """Mean, standard error and count m of the finite d_min(T) values of ``rows``, in km.
+
+    The standard error is s / sqrt(m) (s the sample standard deviation, ddof 1; 0 for m = 1); (NaN,
+    NaN, 0) without values.
     """
     dmin = _DMIN.to_display(rows[_DMIN.column].astype(float).dropna().to_numpy())
     if dmin.size == 0:
@@ -163,8 +164,9 @@ def fig_tradeoff(results: pd.DataFrame, sweep: pd.DataFrame | None = None) -> Fi
 def _number_sweep(
     ax: Axes, x: np.ndarray, y: np.ndarray, labels: Sequence[str], title: str
 ) -> None:
-    """Number the sweep points by distinct label (1, 2, ... in order of appearance), with
-    the key (``title``) right of the axes and one label per group of coinciding points.
+    """Number the sweep points by distinct label (1, 2, ... in order of appearance).
+
+    The key (``title``) goes right of the axes, with one label per group of coinciding points.
     """
     names = list(dict.fromkeys(labels))
     numbers = [names.index(label) + 1 for label in labels]

@@ -61,8 +61,9 @@ def has_paper_code(results: pd.DataFrame) -> bool:
 
 
 def _common(results: pd.DataFrame) -> pd.Series:
-    """True on the rows of (setting, mission) pairs that every filter of the setting ran
-    successfully with a defined lambda2 (rule 1).
+    """True on the rows of (setting, mission) pairs that every filter of the setting ran (rule 1).
+
+    Ran: successfully, with a defined lambda2.
     """
     ok = ok_runs(results)
     ok = ok[ok[PREFIX + "lambda2_min"].notna()]
@@ -75,8 +76,10 @@ def _common(results: pd.DataFrame) -> pd.Series:
 
 
 def _feasible(results: pd.DataFrame, baseline: str, setting: str) -> pd.Series:
-    """False on the rows of ``setting`` missions where the baseline's successful run did
-    not bring every vessel to the target, or that have no such run (rule 2).
+    """False on the rows of ``setting`` missions the baseline did not complete (rule 2).
+
+    Those where the baseline's successful run did not bring every vessel to the target, or that have
+    no such run.
     """
     ok = ok_runs(results)
     base = ok[(ok["setting"] == setting) & (ok["filter"] == baseline)]
@@ -121,9 +124,11 @@ def paper_code_results(
 def paper_code_summary(
     results: pd.DataFrame, *, baseline: str = BASELINE, setting: str = FEASIBILITY_SETTING
 ) -> pd.DataFrame:
-    """:func:`safeswarm.analysis.tables.summary` of :func:`paper_code_results`: the same columns and
-    the same (setting, filter) rows in the same order as the normal summary of ``results``
-    (a row whose runs were all dropped has n_missions = n_failed = 0 and NaN statistics).
+    """The :func:`safeswarm.analysis.tables.summary` of :func:`paper_code_results`.
+
+    The same columns and the same (setting, filter) rows in the same order as the normal summary of
+    ``results`` (a row whose runs were all dropped has n_missions = n_failed = 0 and NaN
+    statistics).
     """
     kept = summary(paper_code_results(results, baseline=baseline, setting=setting))
     rows = results[["setting", "filter"]].drop_duplicates()
@@ -133,8 +138,9 @@ def paper_code_summary(
 
 
 def write_paper_code_summary(results: pd.DataFrame, out_dir: str | Path) -> Path | None:
-    """Write ``out_dir/summary_paper_code.csv`` (:func:`paper_code_summary`) when
-    ``results`` has the paper-code columns; returns its path, or None (nothing written).
+    """Write ``out_dir/summary_paper_code.csv`` (:func:`paper_code_summary`); returns its path.
+
+    Only when ``results`` has the paper-code columns; else returns None (nothing written).
     """
     if not has_paper_code(results):
         return None

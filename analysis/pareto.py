@@ -84,8 +84,10 @@ def _param_columns(df: pd.DataFrame, params: Sequence[str] | None) -> list[str]:
 
 
 def _axis_label(column: str) -> str:
-    """Axis label of a sweep column: the registry's summary label of a metric column, a
-    rate "[fraction of missions]"; other columns by name.
+    """Axis label of a sweep column.
+
+    The registry's summary label of a metric column, a rate "[fraction of missions]"; other columns
+    by name.
     """
     if column not in SWEEP_METRICS:
         return column
@@ -95,8 +97,9 @@ def _axis_label(column: str) -> str:
 
 
 def _rate_axis(ax: Axes, values: np.ndarray) -> None:
-    """Y limits of a rate (fraction in [0, 1]): from 0 to 15 % above the largest value,
-    at least 0.1 and at most 1.02; "all rates 0" in the middle when every value is 0.
+    """Y limits of a rate (fraction in [0, 1]): from 0 to 15 % above the largest value.
+
+    At least 0.1 and at most 1.02; "all rates 0" in the middle when every value is 0.
     """
     finite = values[np.isfinite(values)]
     top = float(finite.max()) if finite.size else 0.0

@@ -64,9 +64,7 @@ FIGURE_CAPTIONS: MappingProxyType[str, str] = MappingProxyType(
 def _figures_section(
     figures: Mapping[str, Sequence[Path]] | None, out_dir: Path, captions: Mapping[str, str]
 ) -> str:
-    """The "Figures" section: each figure's PNGs shown under its caption, other formats
-    linked.
-    """
+    """The "Figures" section: each figure's PNGs shown under its caption, other formats linked."""
     if figures is None:
         return "## Figures\n\nNo figures (made with `--no-figures`).\n"
     if not figures:

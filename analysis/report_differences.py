@@ -33,9 +33,10 @@ REACHED_GAP = 0.05
 
 
 def _reached_text(summary_df: pd.DataFrame) -> str:
-    """The fraction of vessels that reached the target, per setting and filter, and a
-    sentence for each safety filter more than :data:`REACHED_GAP` below B (passthrough);
-    empty if the run has no reached fractions.
+    """The fraction of vessels that reached the target, per setting and filter, and notes.
+
+    A sentence for each safety filter more than :data:`REACHED_GAP` below B (passthrough); empty if
+    the run has no reached fractions.
     """
     metric = ALL_METRICS["reached_fraction"]
     by_setting = per_setting(summary_df, metric)

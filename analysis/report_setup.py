@@ -1,5 +1,6 @@
-"""The set-up section of the Table I report: the run's set-up beside the paper's, and where
-its rows were computed.
+"""The set-up section of the Table I report.
+
+The run's set-up beside the paper's, and where its rows were computed.
 
 :func:`setup_section` gives the study's world, missions, fleet, duration, time step,
 settings, filters, swarm and planner parameters beside the paper's (:data:`PAPER_SETUP`),
@@ -27,8 +28,9 @@ __all__ = ["setup_section"]
 
 
 def setup_section(run: Run) -> str:
-    """The "Set-up" section: the run's set-up beside the paper's, the provenance of its
-    rows, where a Gulf study's missions lie, and its failed runs.
+    """The "Set-up" section: the run's set-up beside the paper's.
+
+    Then the provenance of its rows, where a Gulf study's missions lie, and its failed runs.
     """
     spec = run.spec
     filters = [filter_text(f, PAPER_LABELS.get(f.key)) for f in spec.filters]
@@ -76,8 +78,9 @@ def setup_section(run: Run) -> str:
 
 
 def _gulf_missions_text(missions: Sequence[Mission | None]) -> str:
-    """Where the missions of a Gulf study lie: their targets and vessel starts counted
-    inside and outside :func:`safeswarm.ocean.synthetic.in_gulf_basin` (the basin west of
+    """Where the missions of a Gulf study lie: targets and vessel starts in and out of the basin.
+
+    Counted inside and outside :func:`safeswarm.ocean.synthetic.in_gulf_basin` (the basin west of
     Florida and north of Cuba).
     """
     sampled = [m for m in missions if m is not None]
@@ -109,9 +112,10 @@ def _gulf_missions_text(missions: Sequence[Mission | None]) -> str:
 
 
 def _failures_table(failed: pd.DataFrame, missions: Sequence[Mission | None]) -> str:
-    """The failed runs grouped by setting, filter and place of the error, with the first
-    failed mission's start (UTC for a geographic mission) and the first error's first line
-    (:func:`error_line`), as Markdown.
+    """The failed runs as Markdown, grouped by setting, filter and place of the error.
+
+    With the first failed mission's start (UTC for a geographic mission) and the first error's first
+    line (:func:`error_line`).
     """
     where = "error_where" if "error_where" in failed else "error"
     rows = []

@@ -1,5 +1,6 @@
-"""The Table I sections of the report: the tests, the notebooks' metrics, a second run beside
-the first, and the further metrics.
+"""The Table I sections of the report.
+
+The tests, the notebooks' metrics, a second run beside the first, and the further metrics.
 
 :func:`stats_section` lists every one-sided test of :func:`safeswarm.analysis.stats.compare_filters`
 beside the paper's p-value: for rates the pooled two-sample z test of proportions,
@@ -46,8 +47,9 @@ __all__ = [
 
 
 def stats_section(stats: pd.DataFrame) -> str:
-    """The "Statistics" section: every test of ``stats`` (:func:`compare_filters`) beside
-    the paper's p-value of the same pair.
+    """The "Statistics" section.
+
+    Every test of ``stats`` (:func:`compare_filters`) beside the paper's p-value of the same pair.
     """
     if stats.empty:
         return "## Statistics\n\nNo tests (no metric columns).\n"
@@ -93,8 +95,9 @@ def stats_section(stats: pd.DataFrame) -> str:
 
 
 def paper_code_section(results: pd.DataFrame, compare: tuple[str, str], alpha: float) -> str:
-    """Table I again, from the same runs, with the metrics as the original notebooks
-    computed them (:mod:`safeswarm.evaluation.paper_code`, :mod:`safeswarm.analysis.paper_code`).
+    """Table I again, from the same runs, with the metrics as the original notebooks computed them.
+
+    See :mod:`safeswarm.evaluation.paper_code` and :mod:`safeswarm.analysis.paper_code`.
     """
     if not has_paper_code(results):
         return ""
@@ -130,8 +133,9 @@ _SAME_MISSIONS = ("seed", "missions_file", "n_agents", "hours", "world", "swarm"
 
 
 def check_same_missions(run: Run, beside: Run) -> None:
-    """:class:`AnalysisError` unless the two runs draw the same missions on the same world
-    (the same seed, world, fleet size, duration, swarm, simulator and planner settings).
+    """Raise :class:`AnalysisError` unless the two runs draw the same missions on the same world.
+
+    The same seed, world, fleet size, duration, swarm, simulator and planner settings.
     """
     a, b = run.spec.to_dict(), beside.spec.to_dict()
     differ = [key for key in _SAME_MISSIONS if a.get(key) != b.get(key)]
@@ -143,8 +147,9 @@ def check_same_missions(run: Run, beside: Run) -> None:
 
 
 def beside_section(beside: Run, compare: tuple[str, str], alpha: float) -> str:
-    """Table I of a second run of the same world and set-up (e.g. more filters on fewer
-    missions), with its own tests.
+    """Table I of a second run of the same world and set-up, with its own tests.
+
+    For example more filters on fewer missions.
     """
     results = beside.results
     n = results["mission"].nunique()
@@ -163,8 +168,9 @@ def beside_section(beside: Run, compare: tuple[str, str], alpha: float) -> str:
 
 
 def further_section(summary_df: pd.DataFrame) -> str:
-    """The "Further metrics" section: the summary means of the metrics Table I does not
-    show (reached fraction, interference, filter failure rate, ...).
+    """The "Further metrics" section: the summary means of the metrics Table I does not show.
+
+    The reached fraction, interference, filter failure rate, ...
     """
     further = [m for m in SUMMARY_METRICS if m not in TABLE1_COLUMNS]
     cols = [m for m in further if m.summary_column in summary_df]

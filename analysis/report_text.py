@@ -53,9 +53,9 @@ def fmt_p(p: float) -> str:
 
 
 def fmt_metric(metric: str, value: float) -> str:
-    """A value (stored unit, e.g. m) of a :data:`~safeswarm.analysis.stats.TESTED_METRICS` metric in
-    Table I
-    style, in the registry's display unit (e.g. km).
+    """A value of a :data:`~safeswarm.analysis.stats.TESTED_METRICS` metric in Table I style.
+
+    From its stored unit (e.g. m) to the registry's display unit (e.g. km).
     """
     info = TESTED_METRICS[metric]
     return format_value(info.to_display(value), info)
@@ -72,8 +72,9 @@ _MARKDOWN_SPECIALS = frozenset("\\`*_[]<>#~")
 
 
 def error_line(message: str) -> str:
-    """The first line of an error message, whole, Markdown specials escaped, and how many
-    lines follow it ("(and 3 more lines)").
+    """The first line of an error message, whole, with Markdown specials escaped.
+
+    Followed by how many lines follow it ("(and 3 more lines)").
     """
     lines = message.splitlines() or [""]
     text = "".join("\\" + c if c in _MARKDOWN_SPECIALS else c for c in lines[0])
@@ -82,8 +83,10 @@ def error_line(message: str) -> str:
 
 
 def start_time(mission: Mission) -> str:
-    """A mission's start: UTC date and time for a geographic mission (POSIX t0,
-    "2021-11-24 12:00 UTC"), seconds and hours for an analytic one (``frame`` None).
+    """A mission's start: UTC date and time for a geographic mission, else seconds and hours.
+
+    A geographic mission's POSIX t0 reads "2021-11-24 12:00 UTC"; an analytic one (``frame`` None)
+    gives seconds and hours.
     """
     if mission.frame is None:
         return f"t0 = {mission.t0:g} s ({mission.t0 / 3600.0:.1f} h)"
@@ -98,13 +101,14 @@ def filter_name(key: str) -> str:
 
 
 def join_and(names: Sequence[str]) -> str:
-    """ "A", "A and B", "A, B and C"."""
+    """Join names as "A", "A and B", "A, B and C"."""
     return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
 
 
 def extremes(values: Mapping[str, float], lower: bool) -> list[str]:
-    """The keys at the lowest (``lower``) or highest of the non-NaN ``values``: every key
-    that ties with it (relative tolerance 1e-12, as Table I's bold).
+    """The keys at the lowest (``lower``) or highest of the non-NaN ``values``, ties included.
+
+    Every key that ties with it (relative tolerance 1e-12, as Table I's bold).
     """
     finite = {k: v for k, v in values.items() if not math.isnan(v)}
     if not finite:
@@ -114,9 +118,10 @@ def extremes(values: Mapping[str, float], lower: bool) -> list[str]:
 
 
 def extreme_text(values: Mapping[str, float], metric: Metric, lower: bool) -> str:
-    """Who holds the lowest (highest) of ``values`` (filter -> summary value), ties said as
-    ties: "RC (0.0 %)", "RC and LISIC, both 0.0 %", "B, RC and LISIC, all 0.0 %"; a
-    runner-up that prints the same is named ("LISIC's 0.0 % is higher before rounding").
+    """Who holds the lowest (highest) of ``values`` (filter -> summary value), ties said as ties.
+
+    "RC (0.0 %)", "RC and LISIC, both 0.0 %", "B, RC and LISIC, all 0.0 %"; a runner-up that prints
+    the same is named ("LISIC's 0.0 % is higher before rounding").
     """
     keys = extremes(values, lower)
     if not keys:
@@ -150,8 +155,9 @@ def per_setting(summary_df: pd.DataFrame, metric: Metric) -> dict[str, dict[str,
 
 
 def filter_text(spec: FilterSpec, label: str | None = None) -> str:
-    """A filter of a study spec in words: "`key` = name (label) [param = value, ...]", the
-    name only where it differs from the key, ``label`` (e.g. the paper's) where given.
+    """A filter of a study spec in words: "`key` = name (label) [param = value, ...]".
+
+    The name only where it differs from the key, ``label`` (e.g. the paper's) where given.
     """
     extra = {k: v for k, v in spec.to_dict().items() if k not in ("name", "label")}
     text = f"`{spec.key}`"
@@ -173,8 +179,9 @@ def world_text(world: WorldSpec) -> str:
 
 
 def figure_links(paths: Sequence[str | Path], out_dir: Path) -> tuple[list[str], list[str]]:
-    """Figure files as links relative to the report's folder ``out_dir`` (POSIX form): the
-    PNGs, which a report shows, and the other formats, which it links.
+    """Figure files as links relative to the report's folder ``out_dir`` (POSIX form).
+
+    The PNGs, which a report shows, and the other formats, which it links.
     """
     rel = [Path(os.path.relpath(Path(p), out_dir)).as_posix() for p in paths]
     pngs = [r for r in rel if r.lower().endswith(".png")]

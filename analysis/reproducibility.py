@@ -34,8 +34,9 @@ ROW_KEYS = ["mission", "setting", "filter"]
 
 
 def _paired_rows(a: pd.DataFrame, b: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Both tables without timing columns, sorted by their keys; AnalysisError unless they
-    hold the same columns and the same keys.
+    """Both tables without timing columns, sorted by their keys.
+
+    AnalysisError unless they hold the same columns and the same keys.
     """
     out = []
     for rows in (a, b):
@@ -121,8 +122,10 @@ def cell_changes(a: pd.DataFrame, b: pd.DataFrame) -> pd.DataFrame:
 
 
 def reproducibility_report(run_a: Run, run_b: Run) -> str:
-    """Markdown: the two runs' provenances and what differs between them, the rows that
-    moved (:func:`row_differences`) and every Table I cell (:func:`cell_changes`).
+    """The comparison of two runs as Markdown.
+
+    The two runs' provenances and what differs between them, the rows that moved
+    (:func:`row_differences`) and every Table I cell (:func:`cell_changes`).
     """
     a, b = run_a.results, run_b.results
     diff = row_differences(a, b)

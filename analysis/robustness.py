@@ -63,12 +63,13 @@ def _p_text(p: float, note: str, alpha: float) -> str:
 
 
 def level_sentence(rows: pd.DataFrame, baseline_text: str, alpha: float = 0.05) -> str:
-    """One sentence on one (setting, filter, fault level) against the baseline, from its
-    rows of :func:`level_comparisons` (one per rate, in :data:`RATES` order), e.g. "Under
-    `gnss`, `lisic` disconnects in 12.0 % [5.4, 24.3 %] of 50 missions against 4.0 %
-    [1.1, 13.5 %] without faults (p = 0.045 < α = 0.05), and collides in ..."; p is the
-    one-sided p-value of a higher rate under the level (marked below ``alpha``), the
-    brackets the Wilson intervals of :func:`robustness_table`.
+    """One sentence on one (setting, filter, fault level) against the baseline.
+
+    From its rows of :func:`level_comparisons` (one per rate, in :data:`RATES` order), e.g. "Under
+    `gnss`, `lisic` disconnects in 12.0 % [5.4, 24.3 %] of 50 missions against 4.0 % [1.1, 13.5 %]
+    without faults (p = 0.045 < α = 0.05), and collides in ..."; p is the one-sided p-value of a
+    higher rate under the level (marked below ``alpha``), the brackets the Wilson intervals of
+    :func:`robustness_table`.
     """
     first = rows.iloc[0]
     parts = []
@@ -159,8 +160,10 @@ def _setup_section(run: Run, results: pd.DataFrame) -> str:
 
 
 def robustness_markdown(table: pd.DataFrame) -> str:
-    """:func:`robustness_table` as Markdown: counts with rates and Wilson intervals in percent,
-    d_min(T) in km with its SEM, the reached fraction in percent; em dash where n = 0.
+    """:func:`robustness_table` as Markdown.
+
+    Counts with rates and Wilson intervals in percent, d_min(T) in km with its SEM, the reached
+    fraction in percent; em dash where n = 0.
     """
 
     def rate(row: pd.Series, col: str) -> str:

@@ -119,8 +119,9 @@ def robustness_table(
 
 
 def _joined(kinds: Sequence[frozenset[str]] | None, n: int) -> list[bool]:
-    """Whether level i is joined to level i + 1: same kinds, or i without faults (all
-    joined for ``kinds`` None).
+    """Whether level i is joined to level i + 1.
+
+    Joined: same kinds, or i without faults (all joined for ``kinds`` None).
     """
     if kinds is None:
         return [True] * max(n - 1, 0)
@@ -140,8 +141,9 @@ def _broken_line(x: np.ndarray, y: np.ndarray, joined: Sequence[bool]) -> tuple[
 
 
 def _tick_label(key: str, width: int = 20) -> str:
-    """A level key broken after '_' or '+' into lines of at most ``width`` characters
-    (a longer piece stays whole); joining the lines gives the key back.
+    """A level key broken after '_' or '+' into lines of at most ``width`` characters.
+
+    A longer piece stays whole; joining the lines gives the key back.
     """
     lines = [""]
     for piece in re.split(r"(?<=[_+])", key):

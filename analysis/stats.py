@@ -365,8 +365,9 @@ def significance_marks(stats: pd.DataFrame | None) -> frozenset[tuple[str, str, 
 
 
 def cell_interval(row: pd.Series, metric: Metric) -> tuple[float, float]:
-    """95 % CI of a summary cell (a row of :func:`~safeswarm.experiment.results_summary.summary`):
-    the Wilson interval for rates, mean ± t_{0.975, n-1} SEM for means; NaN where undefined
+    """95 % CI of a summary cell: Wilson interval for rates, mean ± t_{0.975, n-1} SEM for means.
+
+    A cell is a row of :func:`~safeswarm.experiment.results_summary.summary`; NaN where undefined
     (no runs, or n < 2 for a mean).
     """
     n = int(row["n_missions"])

@@ -115,8 +115,9 @@ class _Row:
 def _cells(
     table: pd.DataFrame, setting: str, marked: AbstractSet[tuple[str, str, str]]
 ) -> dict[str, tuple[_Cell, ...]]:
-    """Filter -> its Table I cells of one setting's ``table`` (indexed by filter), bold on
-    the best of each column and ``*`` where (setting, filter, summary column) is marked.
+    """Filter -> its Table I cells of one setting's ``table`` (indexed by filter).
+
+    Bold on the best of each column and ``*`` where (setting, filter, summary column) is marked.
     """
     bold = {
         c.summary_column: _bold_mask(table[c.summary_column], c.lower_is_better)
@@ -216,9 +217,9 @@ def _tex_escape(text: str) -> str:
 
 
 def table1_latex(summary_df: pd.DataFrame, stats: pd.DataFrame | None = None) -> str:
-    """Table I as a LaTeX ``table`` float (booktabs), ours beside the paper's.
+    r"""Table I as a LaTeX ``table`` float (booktabs), ours beside the paper's.
 
-    The fragment needs ``\\usepackage{booktabs}`` and compiles with ``\\input``.
+    The fragment needs ``\usepackage{booktabs}`` and compiles with ``\input``.
 
     Parameters
     ----------
@@ -272,8 +273,9 @@ def table1_latex(summary_df: pd.DataFrame, stats: pd.DataFrame | None = None) ->
 
 
 def markdown_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
-    """A Markdown table of ``header`` and ``rows`` (cells as ``str``, "|" escaped, newlines
-    as spaces), ending in a newline.
+    """A Markdown table of ``header`` and ``rows``, ending in a newline.
+
+    Cells as ``str``, "|" escaped, newlines as spaces.
     """
 
     def cell(x: Any) -> str:

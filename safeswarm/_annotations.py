@@ -36,8 +36,9 @@ class _Mismatch(Exception):
 
 
 def factory_label(factory: Callable[..., Any]) -> str:
-    """``name (ClassName)`` for a class with a string ``name`` (a filter, a world), the
-    callable's own name otherwise.
+    """``name (ClassName)`` for a class with a string ``name``, the callable's own name otherwise.
+
+    A class with a string ``name`` is e.g. a filter or a world.
     """
     cls_name = getattr(factory, "__name__", type(factory).__name__)
     name = getattr(factory, "name", None)
@@ -96,8 +97,9 @@ def _coerce_items(value: Any, hints: Sequence[Any]) -> Any:
 
 
 def _coerce(value: Any, hint: Any) -> Any:
-    """``value`` if it conforms to the annotation ``hint``, an integral float given for an
-    ``int`` as that int; :class:`_Mismatch` otherwise.
+    """``value`` if it conforms to the annotation ``hint``, :class:`_Mismatch` otherwise.
+
+    An integral float given for an ``int`` is returned as that int.
 
     Checked: ``bool`` (only bools), ``int`` (integers, or floats without a fractional part;
     never bools), ``float`` (real numbers, never bools), ``str``, ``Literal`` choices (of the
@@ -160,8 +162,9 @@ def _coerce(value: Any, hint: Any) -> Any:
 
 
 def _annotations(factory: Callable[..., Any]) -> dict[str, Any]:
-    """The resolved annotations of ``factory``'s constructor (a class's ``__init__``, a
-    function itself, a callable object's ``__call__``).
+    """The resolved annotations of ``factory``'s constructor.
+
+    A class's ``__init__``, a function itself, a callable object's ``__call__``.
     """
     if isinstance(factory, type):
         target: Any = factory.__init__

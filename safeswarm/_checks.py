@@ -37,9 +37,7 @@ def require(condition: bool, name: str, message: str) -> None:
 
 
 def is_number(value: Any) -> bool:
-    """Whether ``value`` is a real number: an int or float (numpy's too), not a bool, not a
-    string.
-    """
+    """Whether ``value`` is a real number: an int or float (numpy's too), not a bool or string."""
     return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
 
 
@@ -49,8 +47,10 @@ def is_int(value: Any) -> bool:
 
 
 def number(value: Any, name: str, *, low: float | None = None, inf: bool = False) -> float:
-    """``value`` as a float if it is a number (:func:`is_number`), not NaN, at least ``low``
-    (when given) and finite unless ``inf``; else ``ValueError`` naming ``name``.
+    """``value`` as a float if it is a valid number, else ``ValueError`` naming ``name``.
+
+    Valid: a number (:func:`is_number`), not NaN, at least ``low`` (when given) and finite unless
+    ``inf``.
     """
     require(is_number(value), name, f"expected a number, got {type(value).__name__} {value!r}")
     x = float(value)
@@ -79,8 +79,10 @@ def probability(value: Any, name: str) -> float:
 
 
 def number_array(value: Any, name: str) -> np.ndarray:
-    """A list, tuple or array of numbers as a float array; ``ValueError`` naming ``name``
-    for strings, bools or other entries (and arrays of another dtype).
+    """A list, tuple or array of numbers as a float array.
+
+    ``ValueError`` naming ``name`` for strings, bools or other entries (and arrays of another
+    dtype).
     """
     if isinstance(value, np.ndarray):
         ok = value.dtype.kind in "iuf"
@@ -94,8 +96,10 @@ def number_array(value: Any, name: str) -> np.ndarray:
 
 
 def check_numbers(value: Any, name: str) -> None:
-    """``ValueError`` naming ``name`` unless ``value`` holds only numbers: an array of
-    integer or float dtype, or nested lists/tuples of ints and floats (no strings, no bools).
+    """Raise ``ValueError`` naming ``name`` unless ``value`` holds only numbers.
+
+    Numbers: an array of integer or float dtype, or nested lists/tuples of ints and floats (no
+    strings, no bools).
     """
     if isinstance(value, np.ndarray):
         if value.dtype.kind not in "iuf":

@@ -28,10 +28,12 @@ class JsonRecord:
     """
 
     def to_dict(self) -> dict[str, Any]:
+        """The object as a dict of plain JSON types (the subclass defines it)."""
         raise NotImplementedError
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Any:
+        """The object from a dict of :meth:`to_dict` (the subclass defines it)."""
         raise NotImplementedError
 
     def to_json(self) -> str:
@@ -177,4 +179,5 @@ class SimSettings:
         return round(self.dt / self.substep)
 
     def to_dict(self) -> dict[str, Any]:
+        """The parameters as a dict of plain JSON types (field name to value)."""
         return asdict(self)

@@ -28,8 +28,10 @@ __all__ = [
 
 
 class SafeswarmError(Exception):
-    """Base of every exception safeswarm raises on purpose (bad input, missing data, a
-    study that cannot run); its message says what is wrong and what to do.
+    """Base of every exception safeswarm raises on purpose.
+
+    For bad input, missing data, a study that cannot run; its message says what is wrong and what to
+    do.
     """
 
 
@@ -59,23 +61,27 @@ class MissingForecastError(SafeswarmError, LookupError):
 
 
 class FetchError(SafeswarmError, ValueError):
-    """A fetch cannot be done: a bad request, a server that cannot be reached or refuses
-    it, missing credentials, or data that do not fit the layout.
+    """A fetch cannot be done.
+
+    A bad request, a server that cannot be reached or refuses it, missing credentials, or data that
+    do not fit the layout.
     """
 
 
 # -- safety layers ---------------------------------------------------------------------------
 class FilterArgumentError(SafeswarmError, TypeError):
-    """Keyword arguments that a filter's constructor does not take, or of a type its
-    annotations do not allow (the message names the filter, the argument, the expected and
-    the given type).
+    """Keyword arguments that a filter's constructor does not take, or of a type it does not allow.
+
+    Types are those its annotations allow; the message names the filter, the argument, the expected
+    and the given type.
     """
 
 
 class UnknownFilterError(SafeswarmError, ValueError):
-    """A filter name that is not registered, or an import path ``"module.path:ClassName"``
-    whose module or attribute is missing or whose object is no filter class or factory (the
-    message names the name or path).
+    """A filter name that is not registered, or an import path that names no filter.
+
+    An import path ``"module.path:ClassName"`` whose module or attribute is missing or whose object
+    is no filter class or factory; the message names the name or path.
     """
 
 
@@ -89,6 +95,7 @@ class DamagedPartWarning(SafeswarmWarning):
 
 
 class ProvenanceWarning(SafeswarmWarning):
-    """A run directory is resumed under a provenance other than the one it was started with:
-    its rows come from two machines or two versions of the code.
+    """A run directory is resumed under a provenance other than the one it was started with.
+
+    Its rows come from two machines or two versions of the code.
     """

@@ -98,8 +98,9 @@ class LocalFrame:
 
     @property
     def crs(self) -> pyproj.CRS:
-        """The frame's projection: azimuthal equidistant on the WGS84 ellipsoid centred on
-        (lon0, lat0), x east and y north in metres (what :meth:`to_xy` computes).
+        """The frame's projection: azimuthal equidistant on WGS84, centred on (lon0, lat0).
+
+        On the WGS84 ellipsoid, with x east and y north in metres (what :meth:`to_xy` computes).
         """
         return _aeqd_crs(float(self.lon0), float(self.lat0))
 
@@ -167,4 +168,5 @@ class LocalFrame:
         return (d * vx - b * vy) / det, (a * vy - c * vx) / det
 
     def to_dict(self) -> dict[str, float]:
+        """The frame as a dict ``{"lon0": ..., "lat0": ...}`` (degrees)."""
         return {"lon0": float(self.lon0), "lat0": float(self.lat0)}

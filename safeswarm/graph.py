@@ -92,16 +92,16 @@ def initial_edges(xy: np.ndarray, r_com: float) -> np.ndarray:
 
 
 def update_edges(edges: np.ndarray, xy: np.ndarray, r_com: float, epsilon: float) -> np.ndarray:
-    """One step of the edge hysteresis sigma_ij (paper Eq. 8).
+    r"""One step of the edge hysteresis sigma_ij (paper Eq. 8).
 
     .. math::
 
-        \\sigma_{ij}[t] = \\begin{cases}
-            [\\, d_{ij} < R_{com} \\,] & \\text{if } \\sigma_{ij}[t^-] = 1
-                \\quad\\text{(kept while } d < R, \\text{ dropped at } d \\ge R) \\\\
-            [\\, d_{ij} < R_{com} - \\varepsilon \\,] & \\text{if } \\sigma_{ij}[t^-] = 0
-                \\quad\\text{(added only once } d < R - \\varepsilon)
-        \\end{cases}
+        \sigma_{ij}[t] = \begin{cases}
+            [\, d_{ij} < R_{com} \,] & \text{if } \sigma_{ij}[t^-] = 1
+                \quad\text{(kept while } d < R, \text{ dropped at } d \ge R) \\
+            [\, d_{ij} < R_{com} - \varepsilon \,] & \text{if } \sigma_{ij}[t^-] = 0
+                \quad\text{(added only once } d < R - \varepsilon)
+        \end{cases}
 
     Parameters
     ----------

@@ -91,9 +91,11 @@ class Mission(JsonRecord):
     name: str = ""
 
     def __post_init__(self) -> None:
-        """Check types first (numbers are ints or floats, never strings or bools), then values:
-        positions of shape (N, 2), finite, no two vessels at the same point; a finite target,
-        t0; a finite positive radius and duration. ``ValueError`` names the field.
+        """Check types first, then values; ``ValueError`` names the field.
+
+        Types: numbers are ints or floats, never strings or bools. Values: positions of shape
+        (N, 2), finite, no two vessels at the same point; a finite target, t0; a finite positive
+        radius and duration.
         """
         for name in ("t0", "target_radius", "duration"):
             value = getattr(self, name)
@@ -130,6 +132,7 @@ class Mission(JsonRecord):
 
     @property
     def n_agents(self) -> int:
+        """Number of vessels N (rows of ``starts``)."""
         return self.starts.shape[0]
 
     @property
@@ -138,6 +141,7 @@ class Mission(JsonRecord):
         return np.array(self.target)
 
     def to_dict(self) -> dict[str, Any]:
+        """The mission as a dict of plain JSON types (the inverse of :meth:`from_dict`)."""
         return {
             "t0": self.t0,
             "starts": self.starts.tolist(),

@@ -55,6 +55,7 @@ class FunctionPolicy:
         """Nothing to prepare."""
 
     def __call__(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """Thrust (N, 2) [m/s] of the wrapped function at time ``t`` and positions ``xy``."""
         return self.fn(t, xy)
 
 
@@ -67,6 +68,7 @@ class Drift:
         """Nothing to prepare."""
 
     def __call__(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """Zero thrust (N, 2) at positions ``xy`` (N, 2)."""
         return np.zeros_like(np.asarray(xy, dtype=float))
 
 
@@ -96,6 +98,7 @@ class StraightToTarget:
         self.target = mission.target_xy
 
     def __call__(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """Thrust (N, 2) [m/s] of full speed towards the target at positions ``xy`` (N, 2)."""
         if self.target is None:
             raise RuntimeError("StraightToTarget: no target; pass one or call reset(mission)")
         d = self.target - np.asarray(xy, dtype=float)

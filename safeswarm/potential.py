@@ -69,9 +69,7 @@ class PairPotential:
         object.__setattr__(self, "length_scale", float(scale))
 
     def value(self, d: np.ndarray, connected: np.ndarray) -> np.ndarray:
-        """psi(|q_ij|) [-] for distances ``d`` [m] and edge indicators ``connected``
-        (broadcast).
-        """
+        """psi(|q_ij|) [-] for distances ``d`` [m] and edge indicators ``connected`` (broadcast)."""
         scale = self.length_scale
         d = np.asarray(d, dtype=float) / scale
         r, e = self.params.r_com / scale, self.params.epsilon / scale

@@ -116,8 +116,9 @@ def _advance(
 
 @njit(cache=True)
 def _first_bad_control(u: np.ndarray, u_max: np.ndarray, tol: float) -> tuple[int, int]:
-    """(kind, vessel) of the first control that fails: kind 1 non-finite, 2 |u| over
-    u_max (1 + tol) + 1e-15 (|u| = hypot); (0, -1) when all pass. Finiteness is checked
+    """(kind, vessel) of the first control that fails; (0, -1) when all pass.
+
+    Kind 1 is non-finite, 2 is |u| over u_max (1 + tol) + 1e-15 (|u| = hypot). Finiteness is checked
     over all vessels first.
     """
     for i in range(u.shape[0]):
@@ -168,9 +169,11 @@ def _record_faults(
     off: np.ndarray,
     links: np.ndarray | None = None,
 ) -> None:
-    """Step k of :func:`_fault_records`' arrays: the positions seen, the failed vessels, the
-    actuator's output under the command ``u`` (0 for the vessels ``off``), the number of
-    pairs dropped (the False pairs i < j of ``links``: all are within R_com).
+    """Step k of :func:`_fault_records`' arrays.
+
+    The positions seen, the failed vessels, the actuator's output under the command ``u`` (0 for the
+    vessels ``off``), the number of pairs dropped (the False pairs i < j of ``links``: all are
+    within R_com).
     """
     if "observed_position" in rec:
         rec["observed_position"][k] = seen

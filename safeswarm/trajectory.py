@@ -224,8 +224,9 @@ _FAILED_FLAGS = {"flag_values": np.array([0, 1], np.int8), "flag_meanings": "wor
 
 
 def _frame_coordinates(traj: xr.Dataset, frame: LocalFrame | None) -> dict[str, tuple]:
-    """The file's coordinates of the vessels: x, y [m] of the mission frame (CF projection
-    coordinates) and, for a geographic frame, lon, lat [deg] = ``frame.to_lonlat(x, y)``.
+    """The file's coordinates of the vessels: x, y [m] and, for a geographic frame, lon, lat [deg].
+
+    x, y of the mission frame (CF projection coordinates); lon, lat = ``frame.to_lonlat(x, y)``.
     """
     dims = ("time", "agent")
     x = traj["position"].sel(component="x").transpose(*dims).values
@@ -247,9 +248,9 @@ def _frame_coordinates(traj: xr.Dataset, frame: LocalFrame | None) -> dict[str, 
 
 
 def _grid_mapping(frame: LocalFrame) -> dict:
-    """CF grid-mapping attributes of ``frame``: its projection :attr:`LocalFrame.crs` (the
-    azimuthal-equidistant projection on the WGS84 ellipsoid centred on (lon0, lat0), with
-    its WKT).
+    """CF grid-mapping attributes of ``frame``: its projection :attr:`LocalFrame.crs`, with its WKT.
+
+    The azimuthal-equidistant projection on the WGS84 ellipsoid centred on (lon0, lat0).
     """
     return {"long_name": "local frame of the mission", **frame.crs.to_cf()}
 

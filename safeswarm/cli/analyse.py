@@ -93,8 +93,9 @@ def _pair(text: str) -> tuple[str, str]:
 
 
 def _analyse(args: argparse.Namespace) -> int:
-    """Run the analyse command on parsed options (``args.command_line``: the command as
-    typed, shown in the report); returns the exit status 0.
+    """Run the analyse command on parsed options; returns the exit status 0.
+
+    ``args.command_line`` is the command as typed, shown in the report.
 
     A run with fault levels gets the robustness report
     (:func:`safeswarm.analysis.robustness.write_robustness_report`), any other the Table I report.

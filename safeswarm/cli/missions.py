@@ -104,8 +104,10 @@ def _write_animation(
 
 
 def _mission_trajectories(args: argparse.Namespace) -> tuple[dict, CurrentField]:
-    """The run's saved trajectories of ``--mission`` in ``--setting`` behind ``--filters``
-    and the truth field, else (not saved) a replay of the mission.
+    """The run's saved trajectories of ``--mission`` in ``--setting``, else a replay of it.
+
+    The trajectories behind ``--filters`` and the truth field; when they were not saved, a replay of
+    the mission.
     """
     run = Run.open(args.run)
     spec, keys = run.spec, [k.strip() for k in args.filters.split(",")]

@@ -185,7 +185,8 @@ def _window(text: str) -> tuple[str, str]:
 
 
 def _file_world(args: argparse.Namespace, world: WorldSpec) -> WorldSpec | None:
-    """The world of the ocean-file flags: the spec's files world with the flags' keys set,
+    """The world of the ocean-file flags: the spec's files world with the flags' keys set.
+
     None without such flags; a UsageError if they are given for another world.
     """
     keys = {"hindcast": args.hindcast, "forecasts": args.forecasts, "sampling_box": args.box,
@@ -278,8 +279,10 @@ def _base_spec(args: argparse.Namespace) -> StudySpec:
 
 
 def _sweep_command(args: argparse.Namespace) -> int:
-    """Run the sweep command on parsed options: the sweep on the chosen executor, then
-    ``OUT/sweep.csv`` and ``OUT/pareto.png``; prints the table and its fronts, returns 0.
+    """Run the sweep command on parsed options; returns 0.
+
+    The sweep runs on the chosen executor, then writes ``OUT/sweep.csv`` and ``OUT/pareto.png``, and
+    prints the table and its fronts.
 
     Raises
     ------

@@ -82,9 +82,10 @@ def _graph_series_dense(
 
 
 def _fiedler_of_changes(adj: np.ndarray, previous: tuple | None) -> np.ndarray:
-    """lambda_2 of a stack of adjacencies (T, N, N), solved only where the graph differs
-    from the one before (``previous``: the adjacency and lambda_2 of the instant before the
-    stack, or None); the others repeat the last solved value.
+    """lambda_2 of a stack of adjacencies (T, N, N), solved only where the graph changes.
+
+    Solved where the graph differs from the one before (``previous``: the adjacency and lambda_2 of
+    the instant before the stack, or None); the others repeat the last solved value.
     """
     changed = np.empty(adj.shape[0], dtype=bool)
     changed[1:] = np.any(adj[1:] != adj[:-1], axis=(1, 2))
@@ -162,8 +163,9 @@ def _graph_series_sparse(
 def _graph_series(
     q: np.ndarray, r_com: float, *, only_min: bool = False
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(lambda_2, isolated, d_min) per instant of positions (T, N, 2); memory O(N^2) per
-    chunk (dense path, N <= DENSE_MAX_AGENTS) or O(N + edges) (neighbour queries).
+    """(lambda_2, isolated, d_min) per instant of positions (T, N, 2).
+
+    Memory O(N^2) per chunk (dense path, N <= DENSE_MAX_AGENTS) or O(N + edges) (neighbour queries).
     """
     if q.shape[1] <= DENSE_MAX_AGENTS:
         return _graph_series_dense(q, r_com, only_min)

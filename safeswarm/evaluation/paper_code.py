@@ -246,16 +246,18 @@ def distinct_lambda2(adjacency: np.ndarray) -> float:
 
 
 def hourly_mask(t: np.ndarray, interval: float = SAMPLE_INTERVAL) -> np.ndarray:
-    """True at the instants whose offset from t_0 is a multiple of ``interval`` [s] (to
-    1e-6 s), the states the notebook sampled with ``range(0, T, 6)`` at 600 s steps.
+    """True at the instants whose offset from t_0 is a multiple of ``interval`` [s] (to 1e-6 s).
+
+    These are the states the notebook sampled with ``range(0, T, 6)`` at 600 s steps.
     """
     offset = np.asarray(t, float) - t[0]
     return np.abs(offset - interval * np.round(offset / interval)) <= 1e-6
 
 
 def _end_index(stranded: np.ndarray) -> int:
-    """Index of the last instant the original step loop recorded: the first instant at
-    which a vessel is stranded, else the last one.
+    """Index of the last instant the original step loop recorded.
+
+    The first instant at which a vessel is stranded, else the last one.
     """
     hit = np.flatnonzero(stranded.any(axis=1))
     return int(hit[0]) if hit.size else stranded.shape[0] - 1

@@ -111,8 +111,9 @@ class Metric:
         return value * 100 if self.percent else value
 
     def axis_label(self, *, summary: bool = False) -> str:
-        """Axis label of one run's values, "IPM [vessels]", or with ``summary`` of the
-        summary's, "mean d_min(T) [km]" (no unit on rates and dimensionless values).
+        """Axis label of one run's values, or with ``summary`` of the summary's.
+
+        E.g. "IPM [vessels]", "mean d_min(T) [km]"; no unit on rates and dimensionless values.
         """
         if not summary:
             return f"{self.symbol or self.column} [{self.shown_unit}]"

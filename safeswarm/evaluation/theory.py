@@ -95,10 +95,12 @@ def tension_energy(
 
 @njit(cache=True, error_model="numpy")
 def _replay_edges(q, sigma, r_m, e_m, kappa, length_scale):
-    """Along positions q (T, N, 2) [m] from edges sigma at q[0]: per instant the hysteresis
-    update (paper Eq. 8, distances compared in metres; none at the first instant), H, the
-    tension gradient g (as :meth:`safeswarm.potential.PairPotential.tension_gradient`) and
-    the edges added and removed. ``sigma`` is updated in place.
+    """Per instant of positions q (T, N, 2) [m]: hysteresis update, H, g and edges changed.
+
+    Starting from edges sigma at q[0]: the hysteresis update (paper Eq. 8, distances compared in
+    metres; none at the first instant), H, the tension gradient g (as
+    :meth:`safeswarm.potential.PairPotential.tension_gradient`) and the edges added and removed.
+    ``sigma`` is updated in place.
     """
     nt, n = q.shape[0], q.shape[1]
     r = r_m / length_scale

@@ -102,15 +102,15 @@ class FrameLinks(NamedTuple):
 
 
 def link_states(xy: np.ndarray, r_com: float, r_coll: float, stretch: float = 0.8) -> FrameLinks:
-    """Links {i < j : d_ij < R_com} of positions (N, 2) and their states.
+    r"""Links {i < j : d_ij < R_com} of positions (N, 2) and their states.
 
     With d_ij = |q_i - q_j| a link is
 
     .. math::
 
-        \\text{COLLIDING if } d_{ij} \\le R_{coll}, \\quad
-        \\text{STRETCHED if } s R_{com} < d_{ij} < R_{com}, \\quad
-        \\text{LINKED otherwise;}
+        \text{COLLIDING if } d_{ij} \le R_{coll}, \quad
+        \text{STRETCHED if } s R_{com} < d_{ij} < R_{com}, \quad
+        \text{LINKED otherwise;}
 
     the edges are those of :func:`safeswarm.graph.threshold_pairs` (the threshold graph) and
     collisions use the metrics' test d <= R_coll.
@@ -330,8 +330,9 @@ def ffmpeg_available() -> bool:
 def _frame_callback(
     progress: Callable[[int, int], None] | None, done: int, total: int
 ) -> Callable[[int, int], None] | None:
-    """Matplotlib's ``progress_callback(frame, n_frames)`` of one file, reporting
-    ``progress(done + frame + 1, total)`` over all files (None without ``progress``).
+    """Matplotlib's ``progress_callback(frame, n_frames)`` of one file, or None.
+
+    It reports ``progress(done + frame + 1, total)`` over all files; None without ``progress``.
     """
     if progress is None:
         return None

@@ -63,8 +63,9 @@ def coinciding_labels(
     ylim: tuple[float, float],
     tol: float = 0.012,
 ) -> list[str]:
-    """The labels :func:`label_points` gives groups of coinciding points (of
-    :func:`point_groups`) that hold several distinct numbers, e.g. ``["3,6"]``.
+    """The labels :func:`label_points` gives groups of coinciding points, e.g. ``["3,6"]``.
+
+    Those of the groups (of :func:`point_groups`) that hold several distinct numbers.
     """
     numbers = list(numbers)
     texts = [_group_text(numbers, g) for g in point_groups(x, y, xlim, ylim, tol)]
@@ -72,8 +73,9 @@ def coinciding_labels(
 
 
 def _offsets(w: float, h: float, levels: int) -> Iterator[tuple[float, float]]:
-    """Candidate offsets [pt] of a w x h label's lower-left corner from its point: the four
-    corners around the point, then stacked up and down by one label height at a time
+    """Candidate offsets [pt] of a w x h label's lower-left corner from its point.
+
+    The four corners around the point, then stacked up and down by one label height at a time
     (``levels`` of each; without bound for levels < 0).
     """
     gap = 3.0
@@ -94,10 +96,11 @@ def figure_of(artist: Artist) -> Figure:
 
 
 def _place(ann: Annotation, placed: Sequence[Bbox], avoid: Sequence[Bbox], frame: Bbox) -> bool:
-    """Move ``ann`` to the first offset of :func:`_offsets` whose box (padded by 1 pt)
-    overlaps none of ``placed`` [display units], the best ranked among the first levels:
-    inside ``frame`` and off every box of ``avoid`` first, then one of the two, then
-    neither. True if the label went beyond the four corners next to its point.
+    """Move ``ann`` to the first free offset of :func:`_offsets`; True if beyond the four corners.
+
+    Free: its box (padded by 1 pt) overlaps none of ``placed`` [display units], the best ranked
+    among the first levels: inside ``frame`` and off every box of ``avoid`` first, then one of the
+    two, then neither. Returns True if the label went beyond the four corners next to its point.
     """
     pt = figure_of(ann).dpi / 72.0
     size = ann.get_window_extent()

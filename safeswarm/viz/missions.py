@@ -224,9 +224,10 @@ def plot_trajectories(traj: xr.Dataset, field: CurrentField, **view: Any) -> Fig
 
 
 def mission_legend_handles(*, land: bool = False) -> list[Artist]:
-    """Legend proxies of a missions map: "fleet starts" (dots), "target disk" (circle
-    outline), "fleet-to-target link" (thin line from the fleet's centroid to its target),
-    and with ``land`` the land fill and its coastline.
+    """Legend proxies of a missions map.
+
+    "fleet starts" (dots), "target disk" (circle outline), "fleet-to-target link" (thin line from
+    the fleet's centroid to its target), and with ``land`` the land fill and its coastline.
     """
     handles: list[Artist] = [
         Line2D([], [], ls="none", marker="o", ms=3, color=START_COLOR, label="fleet starts"),
