@@ -24,6 +24,7 @@ others. Rows whose ``error`` is not empty (failed runs) are left out of every st
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -92,7 +93,10 @@ def _example_trajectories(
     saved = {k: run.trajectory(index, setting, k) for k in keys}
     trajs = {k: traj for k, traj in saved.items() if traj is not None}
     if len(trajs) == len(saved):
-        return trajs, build_world(run.spec).truth(run.missions[index], index, run.spec.seed)
+        mission = run.missions[index]
+        if mission is None:
+            raise FigureSkipped(f"mission {index}: its sampling failed, it has no mission")
+        return trajs, build_world(run.spec).truth(mission, index, run.spec.seed)
     trajs, truth = replay(run.root, index, setting, list(keys))
     return {k: trajs[k] for k in keys}, truth
 
@@ -109,12 +113,16 @@ def _read_sweep(
         return None
     if isinstance(sweep, list | tuple):  # several sweeps: their points together
         return pd.concat([_read_sweep(one) for one in sweep], ignore_index=True)
-    if not isinstance(sweep, pd.DataFrame):
+    if isinstance(sweep, pd.DataFrame):
+        table = sweep
+    elif isinstance(sweep, str | os.PathLike):
         path = Path(sweep)
-        sweep = pd.read_parquet(path) if path.suffix == ".parquet" else pd.read_csv(path)
-    if "label" not in sweep and {"filter", "setting"} <= set(sweep):
-        sweep = sweep.assign(label=sweep["filter"])
-    return sweep
+        table = pd.read_parquet(path) if path.suffix == ".parquet" else pd.read_csv(path)
+    else:
+        raise TypeError(f"sweep: expected a table, a path or a list of paths, got {sweep!r}")
+    if "label" not in table and {"filter", "setting"} <= set(table):
+        table = table.assign(label=table["filter"])
+    return table
 
 
 def make_figures(

@@ -13,6 +13,7 @@ of a parameter sweep if given.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -121,7 +122,7 @@ def fig_tradeoff(results: pd.DataFrame, sweep: pd.DataFrame | None = None) -> Fi
         blocks = sweep.groupby("setting", sort=False) if "setting" in sweep else [(None, sweep)]
         for setting, block in blocks:
             j = settings.index(setting) if setting is not None else -1
-            style = (
+            style: dict[str, Any] = (
                 {"marker": "x", "color": "k"} if j < 0
                 else {"marker": MARKERS[j % len(MARKERS)], "edgecolors": "k",
                       "facecolors": "k" if j == 0 else "white"}

@@ -162,6 +162,7 @@ def write_report(
     stats = compare_filters(run.results, *compare, alpha=alpha)
     summary_df = summary(run.results)
     claims = check_claims(run.results, alpha=alpha)
+    discussion_text: str | None
     if isinstance(discussion, Path):
         try:
             discussion_text = discussion.read_text()

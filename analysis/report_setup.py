@@ -18,6 +18,7 @@ import pandas as pd
 
 from safeswarm.analysis.paper_numbers import PAPER_LABELS, PAPER_SETUP
 from safeswarm.analysis.report_text import error_line, filter_text, start_time, world_text
+from safeswarm.analysis.stats import AnalysisError
 from safeswarm.analysis.tables import markdown_table
 from safeswarm.experiment import Run
 from safeswarm.experiment.provenance import format_provenance
@@ -86,6 +87,8 @@ def _gulf_missions_text(missions: Sequence[Mission | None]) -> str:
     sampled = [m for m in missions if m is not None]
     targets_out = starts_out = missions_out = n_starts = 0
     for m in sampled:
+        if m.frame is None:
+            raise AnalysisError(f"mission {m.name!r} of a Gulf study has no geographic frame")
         x = np.concatenate([[m.target[0]], m.starts[:, 0]])
         y = np.concatenate([[m.target[1]], m.starts[:, 1]])
         inside = in_gulf_basin(*m.frame.to_lonlat(x, y))

@@ -14,6 +14,7 @@ import math
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import pandas as pd
@@ -91,7 +92,7 @@ def start_time(mission: Mission) -> str:
     if mission.frame is None:
         return f"t0 = {mission.t0:g} s ({mission.t0 / 3600.0:.1f} h)"
     stamp = posix_to_datetime(mission.t0)
-    unit = "m" if stamp.astype(int) % 60 == 0 else "s"
+    unit: Literal["m", "s"] = "m" if stamp.astype(int) % 60 == 0 else "s"
     return np.datetime_as_string(stamp, unit=unit).replace("T", " ") + " UTC"
 
 

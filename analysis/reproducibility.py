@@ -161,12 +161,12 @@ def reproducibility_report(run_a: Run, run_b: Run) -> str:
         + ".\n"
     )
     if not moved_cells.empty:
-        table = [
+        cell_rows = [
             (r.definition, r.setting, r.filter, r.metric, f"{r.a:.6g}", f"{r.b:.6g}",
              f"{r.change:+.3g}", f"[{r.low:.4g}, {r.high:.4g}]", "yes" if r.inside else "no")
             for r in moved_cells.itertuples()
         ]  # fmt: skip
         header = ["definition", "setting", "filter", "cell", "first", "second", "change",
                   "first's 95 % interval", "inside"]  # fmt: skip
-        lines.append(markdown_table(header, table))
+        lines.append(markdown_table(header, cell_rows))
     return "\n".join(lines)

@@ -136,7 +136,7 @@ def _coerce(value: Any, hint: Any) -> Any:
         if isinstance(value, numbers.Integral):
             return value
         if math.isfinite(value) and float(value).is_integer():
-            return int(value)
+            return int(value)  # type: ignore[call-overload]  # typeshed: numbers.Real declares no __int__
         raise _Mismatch
     if hint is float:
         if _is_bool(value) or not isinstance(value, numbers.Real):
@@ -167,7 +167,7 @@ def _annotations(factory: Callable[..., Any]) -> dict[str, Any]:
     A class's ``__init__``, a function itself, a callable object's ``__call__``.
     """
     if isinstance(factory, type):
-        target: Any = factory.__init__
+        target: Any = factory.__init__  # type: ignore[misc]  # the class's own constructor
     elif inspect.isroutine(factory):
         target = factory
     else:

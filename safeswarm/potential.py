@@ -68,7 +68,7 @@ class PairPotential:
             raise ValueError(f"clip_distance: must be in (0, r_com/2), got {c!r}")
         object.__setattr__(self, "length_scale", float(scale))
 
-    def value(self, d: np.ndarray, connected: np.ndarray) -> np.ndarray:
+    def value(self, d: np.ndarray, connected: np.ndarray | bool) -> np.ndarray:
         """psi(|q_ij|) [-] for distances ``d`` [m] and edge indicators ``connected`` (broadcast)."""
         scale = self.length_scale
         d = np.asarray(d, dtype=float) / scale
@@ -78,7 +78,7 @@ class PairPotential:
             disc = np.sqrt(np.maximum(d - r + e, 0.0))
         return np.where(connected, conn, disc)
 
-    def derivative(self, d: np.ndarray, connected: np.ndarray) -> np.ndarray:
+    def derivative(self, d: np.ndarray, connected: np.ndarray | bool) -> np.ndarray:
         """psi'(d) = d psi / d(d / L) [-] for distances ``d`` [m] (clipped if set)."""
         scale = self.length_scale
         d = np.asarray(d, dtype=float) / scale

@@ -19,13 +19,14 @@ from matplotlib.figure import Figure
 from matplotlib.legend import Legend
 from matplotlib.text import Annotation, Text
 from matplotlib.transforms import Bbox
+from numpy.typing import ArrayLike
 
 __all__ = ["add_point_key", "coinciding_labels", "figure_of", "label_points", "point_groups"]
 
 
 def point_groups(
-    x: Sequence[float],
-    y: Sequence[float],
+    x: ArrayLike,
+    y: ArrayLike,
     xlim: tuple[float, float],
     ylim: tuple[float, float],
     tol: float = 0.012,
@@ -56,8 +57,8 @@ def _group_text(numbers: Sequence[int], group: Sequence[int]) -> str:
 
 
 def coinciding_labels(
-    x: Sequence[float],
-    y: Sequence[float],
+    x: ArrayLike,
+    y: ArrayLike,
     numbers: Sequence[int],
     xlim: tuple[float, float],
     ylim: tuple[float, float],
@@ -131,8 +132,8 @@ def _place(ann: Annotation, placed: Sequence[Bbox], avoid: Sequence[Bbox], frame
 
 def label_points(
     ax: Axes,
-    x: Sequence[float],
-    y: Sequence[float],
+    x: ArrayLike,
+    y: ArrayLike,
     numbers: Sequence[int],
     *,
     tol: float = 0.012,
