@@ -136,7 +136,8 @@ def _coerce(value: Any, hint: Any) -> Any:
         if isinstance(value, numbers.Integral):
             return value
         if math.isfinite(value) and float(value).is_integer():
-            return int(value)  # type: ignore[call-overload]  # typeshed: numbers.Real declares no __int__
+            # typeshed's numbers.Real declares no __int__ (every real type here has one)
+            return int(value)  # type: ignore[call-overload]
         raise _Mismatch
     if hint is float:
         if _is_bool(value) or not isinstance(value, numbers.Real):
