@@ -64,8 +64,7 @@ FIGURE_CAPTIONS: MappingProxyType[str, str] = MappingProxyType(
 def _figures_section(
     figures: Mapping[str, Sequence[Path]] | None, out_dir: Path, captions: Mapping[str, str]
 ) -> str:
-    """The "Figures" section: each figure's PNGs shown under its caption, other formats
-    linked."""
+    """The "Figures" section: each figure's PNGs shown under its caption, other formats linked."""
     if figures is None:
         return "## Figures\n\nNo figures (made with `--no-figures`).\n"
     if not figures:
@@ -163,6 +162,7 @@ def write_report(
     stats = compare_filters(run.results, *compare, alpha=alpha)
     summary_df = summary(run.results)
     claims = check_claims(run.results, alpha=alpha)
+    discussion_text: str | None
     if isinstance(discussion, Path):
         try:
             discussion_text = discussion.read_text()

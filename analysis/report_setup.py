@@ -1,5 +1,6 @@
-"""The set-up section of the Table I report: the run's set-up beside the paper's, and where
-its rows were computed.
+"""The set-up section of the Table I report.
+
+The run's set-up beside the paper's, and where its rows were computed.
 
 :func:`setup_section` gives the study's world, missions, fleet, duration, time step,
 settings, filters, swarm and planner parameters beside the paper's (:data:`PAPER_SETUP`),
@@ -17,6 +18,7 @@ import pandas as pd
 
 from safeswarm.analysis.paper_numbers import PAPER_LABELS, PAPER_SETUP
 from safeswarm.analysis.report_text import error_line, filter_text, start_time, world_text
+from safeswarm.analysis.stats import AnalysisError
 from safeswarm.analysis.tables import markdown_table
 from safeswarm.experiment import Run
 from safeswarm.experiment.provenance import format_provenance
@@ -27,8 +29,10 @@ __all__ = ["setup_section"]
 
 
 def setup_section(run: Run) -> str:
-    """The "Set-up" section: the run's set-up beside the paper's, the provenance of its
-    rows, where a Gulf study's missions lie, and its failed runs."""
+    """The "Set-up" section: the run's set-up beside the paper's.
+
+    Then the provenance of its rows, where a Gulf study's missions lie, and its failed runs.
+    """
     spec = run.spec
     filters = [filter_text(f, PAPER_LABELS.get(f.key)) for f in spec.filters]
     mission_text = f"{run.results['mission'].nunique()} (seed {spec.seed})"
@@ -75,12 +79,16 @@ def setup_section(run: Run) -> str:
 
 
 def _gulf_missions_text(missions: Sequence[Mission | None]) -> str:
-    """Where the missions of a Gulf study lie: their targets and vessel starts counted
-    inside and outside :func:`safeswarm.ocean.synthetic.in_gulf_basin` (the basin west of
-    Florida and north of Cuba)."""
+    """Where the missions of a Gulf study lie: targets and vessel starts in and out of the basin.
+
+    Counted inside and outside :func:`safeswarm.ocean.synthetic.in_gulf_basin` (the basin west of
+    Florida and north of Cuba).
+    """
     sampled = [m for m in missions if m is not None]
     targets_out = starts_out = missions_out = n_starts = 0
     for m in sampled:
+        if m.frame is None:
+            raise AnalysisError(f"mission {m.name!r} of a Gulf study has no geographic frame")
         x = np.concatenate([[m.target[0]], m.starts[:, 0]])
         y = np.concatenate([[m.target[1]], m.starts[:, 1]])
         inside = in_gulf_basin(*m.frame.to_lonlat(x, y))
@@ -107,9 +115,11 @@ def _gulf_missions_text(missions: Sequence[Mission | None]) -> str:
 
 
 def _failures_table(failed: pd.DataFrame, missions: Sequence[Mission | None]) -> str:
-    """The failed runs grouped by setting, filter and place of the error, with the first
-    failed mission's start (UTC for a geographic mission) and the first error's first line
-    (:func:`error_line`), as Markdown."""
+    """The failed runs as Markdown, grouped by setting, filter and place of the error.
+
+    With the first failed mission's start (UTC for a geographic mission) and the first error's first
+    line (:func:`error_line`).
+    """
     where = "error_where" if "error_where" in failed else "error"
     rows = []
     for (setting, name, place), group in failed.groupby(["setting", "filter", where], sort=False):

@@ -34,8 +34,10 @@ ROW_KEYS = ["mission", "setting", "filter"]
 
 
 def _paired_rows(a: pd.DataFrame, b: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Both tables without timing columns, sorted by their keys; AnalysisError unless they
-    hold the same columns and the same keys."""
+    """Both tables without timing columns, sorted by their keys.
+
+    AnalysisError unless they hold the same columns and the same keys.
+    """
     out = []
     for rows in (a, b):
         rows = rows.drop(columns=[c for c in TIMING_COLUMNS if c in rows])
@@ -120,8 +122,11 @@ def cell_changes(a: pd.DataFrame, b: pd.DataFrame) -> pd.DataFrame:
 
 
 def reproducibility_report(run_a: Run, run_b: Run) -> str:
-    """Markdown: the two runs' provenances and what differs between them, the rows that
-    moved (:func:`row_differences`) and every Table I cell (:func:`cell_changes`)."""
+    """The comparison of two runs as Markdown.
+
+    The two runs' provenances and what differs between them, the rows that moved
+    (:func:`row_differences`) and every Table I cell (:func:`cell_changes`).
+    """
     a, b = run_a.results, run_b.results
     diff = row_differences(a, b)
     cells = cell_changes(a, b)
@@ -156,12 +161,12 @@ def reproducibility_report(run_a: Run, run_b: Run) -> str:
         + ".\n"
     )
     if not moved_cells.empty:
-        table = [
+        cell_rows = [
             (r.definition, r.setting, r.filter, r.metric, f"{r.a:.6g}", f"{r.b:.6g}",
              f"{r.change:+.3g}", f"[{r.low:.4g}, {r.high:.4g}]", "yes" if r.inside else "no")
             for r in moved_cells.itertuples()
         ]  # fmt: skip
         header = ["definition", "setting", "filter", "cell", "first", "second", "change",
                   "first's 95 % interval", "inside"]  # fmt: skip
-        lines.append(markdown_table(header, table))
+        lines.append(markdown_table(header, cell_rows))
     return "\n".join(lines)

@@ -36,8 +36,10 @@ class _Mismatch(Exception):
 
 
 def factory_label(factory: Callable[..., Any]) -> str:
-    """``name (ClassName)`` for a class with a string ``name`` (a filter, a world), the
-    callable's own name otherwise."""
+    """``name (ClassName)`` for a class with a string ``name``, the callable's own name otherwise.
+
+    A class with a string ``name`` is e.g. a filter or a world.
+    """
     cls_name = getattr(factory, "__name__", type(factory).__name__)
     name = getattr(factory, "name", None)
     return f"{name} ({cls_name})" if isinstance(name, str) else cls_name
@@ -95,8 +97,9 @@ def _coerce_items(value: Any, hints: Sequence[Any]) -> Any:
 
 
 def _coerce(value: Any, hint: Any) -> Any:
-    """``value`` if it conforms to the annotation ``hint``, an integral float given for an
-    ``int`` as that int; :class:`_Mismatch` otherwise.
+    """``value`` if it conforms to the annotation ``hint``, :class:`_Mismatch` otherwise.
+
+    An integral float given for an ``int`` is returned as that int.
 
     Checked: ``bool`` (only bools), ``int`` (integers, or floats without a fractional part;
     never bools), ``float`` (real numbers, never bools), ``str``, ``Literal`` choices (of the
@@ -133,7 +136,8 @@ def _coerce(value: Any, hint: Any) -> Any:
         if isinstance(value, numbers.Integral):
             return value
         if math.isfinite(value) and float(value).is_integer():
-            return int(value)
+            # typeshed's numbers.Real declares no __int__ (every real type here has one)
+            return int(value)  # type: ignore[call-overload]
         raise _Mismatch
     if hint is float:
         if _is_bool(value) or not isinstance(value, numbers.Real):
@@ -159,10 +163,12 @@ def _coerce(value: Any, hint: Any) -> Any:
 
 
 def _annotations(factory: Callable[..., Any]) -> dict[str, Any]:
-    """The resolved annotations of ``factory``'s constructor (a class's ``__init__``, a
-    function itself, a callable object's ``__call__``)."""
+    """The resolved annotations of ``factory``'s constructor.
+
+    A class's ``__init__``, a function itself, a callable object's ``__call__``.
+    """
     if isinstance(factory, type):
-        target: Any = factory.__init__
+        target: Any = factory.__init__  # type: ignore[misc]  # the class's own constructor
     elif inspect.isroutine(factory):
         target = factory
     else:
