@@ -34,7 +34,7 @@ import pandas as pd
 import xarray as xr
 from matplotlib.figure import Figure
 
-from safeswarm.analysis.figures_base import FigureSkipped, ok_rows
+from safeswarm.analysis.figures_base import FigureSkipped, ok_runs
 from safeswarm.analysis.figures_metrics import (
     THEORY_COLUMNS,
     fig_distributions,
@@ -69,7 +69,7 @@ __all__ = [
     "fig_theory",
     "fig_tradeoff",
     "make_figures",
-    "ok_rows",
+    "ok_runs",
     "percent_label",
     "tradeoff_table",
 ]

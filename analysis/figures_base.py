@@ -1,10 +1,11 @@
 """What the figures of a study share: the rows they draw, their order, bar slots, colours.
 
-A figure draws the successful runs (:func:`ok_rows`: ``error`` empty) with the filters in
-order of first appearance and the settings in :data:`~safeswarm.experiment.spec.SETTINGS`
-order (:func:`filters_and_settings`); grouped bars and boxes put the settings side by side
-around each filter's tick (:func:`slots`). A figure that cannot be drawn from what the run
-holds raises :class:`FigureSkipped`. Colours are colour-blind safe (Okabe-Ito).
+A figure draws the successful runs (:func:`~safeswarm.experiment.results_summary.ok_runs`: ``error``
+empty) with the filters in order of first appearance and the settings in
+:data:`~safeswarm.experiment.spec.SETTINGS` order (:func:`filters_and_settings`); grouped bars and
+boxes put the settings side by side around each filter's tick (:func:`slots`). A figure that cannot
+be drawn from what the run holds raises :class:`FigureSkipped`. Colours are colour-blind safe
+(Okabe-Ito).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from safeswarm.errors import SafeswarmError
+from safeswarm.experiment.results_summary import ok_runs
 from safeswarm.experiment.spec import SETTINGS
 from safeswarm.viz import OKABE_ITO
 
@@ -24,7 +26,7 @@ __all__ = [
     "SETTING_COLORS",
     "FigureSkipped",
     "filters_and_settings",
-    "ok_rows",
+    "ok_runs",
     "require_columns",
     "slots",
 ]
@@ -39,13 +41,6 @@ MARKERS = ("o", "s", "^", "D")
 
 class FigureSkipped(SafeswarmError):
     """A figure cannot be drawn from what the run holds; the message says why."""
-
-
-def ok_rows(results: pd.DataFrame) -> pd.DataFrame:
-    """The rows of successful runs (``error`` empty or missing)."""
-    if "error" not in results:
-        return results
-    return results[results["error"].fillna("") == ""]
 
 
 def filters_and_settings(results: pd.DataFrame) -> tuple[list[str], list[str]]:
@@ -71,7 +66,7 @@ def require_columns(results: pd.DataFrame, columns: Sequence[str], figure: str) 
     missing = [c for c in ("setting", "filter", *columns) if c not in results]
     if missing:
         raise FigureSkipped(f"{figure}: results have no column(s) {missing}")
-    ok = ok_rows(results)
+    ok = ok_runs(results)
     if ok.empty:
         raise FigureSkipped(f"{figure}: no successful runs in the results")
     return ok

@@ -19,7 +19,7 @@ import xarray as xr
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
-from safeswarm.analysis.figures_base import CATEGORICAL, FigureSkipped, ok_rows
+from safeswarm.analysis.figures_base import CATEGORICAL, FigureSkipped, ok_runs
 from safeswarm.config import SwarmParams
 from safeswarm.evaluation.metrics import evaluate
 from safeswarm.evaluation.theory import energy_check
@@ -248,7 +248,7 @@ def _pair_outcomes(
     Sorted by mission: their ``disconnection_a/_b`` and ``ipm_a/_b``, and whether ``a`` disconnected
     and ``b`` did not (bool Series).
     """
-    ok = ok_rows(results)
+    ok = ok_runs(results)
     ok = ok[ok["setting"] == setting]
     cols = ["disconnection", "ipm"]
     ra = ok[ok["filter"] == a].set_index("mission")[cols]

@@ -26,7 +26,7 @@ from safeswarm.analysis.figures_base import (
     MARKERS,
     FigureSkipped,
     filters_and_settings,
-    ok_rows,
+    ok_runs,
     require_columns,
 )
 from safeswarm.analysis.stats import wilson_interval
@@ -49,7 +49,7 @@ def tradeoff_table(results: pd.DataFrame, alpha: float = 0.05) -> pd.DataFrame:
     ``dmin_km_sem`` = s / sqrt(m) (s the sample standard deviation, ddof 1, of the m finite
     d_min(T) values in the registry's display unit, km; 0 for m = 1).
     """
-    ok = ok_rows(results)
+    ok = ok_runs(results)
     filters, settings = filters_and_settings(ok)
     rows = []
     for setting in settings:

@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from safeswarm.analysis.figures_base import CATEGORICAL, ok_rows
+from safeswarm.analysis.figures_base import CATEGORICAL, ok_runs
 from safeswarm.analysis.figures_tradeoff import dmin_km_mean_sem
 from safeswarm.analysis.stats import AnalysisError, proportion_test, wilson_interval
 from safeswarm.evaluation.metrics import METRICS
@@ -85,7 +85,7 @@ def robustness_table(
                if c not in results]  # fmt: skip
     if missing:
         raise AnalysisError(f"robustness: the results have no column(s) {missing}")
-    ok = ok_rows(results)
+    ok = ok_runs(results)
     filters = list(dict.fromkeys(results["filter"].astype(str)))
     present = set(results["setting"])
     settings = [s for s in SETTINGS if s in present] + sorted(present - set(SETTINGS))
