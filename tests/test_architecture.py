@@ -224,3 +224,16 @@ def test_the_analysis_is_imported_by_its_installed_name():
                     f"{path.relative_to(ROOT)}: {n}" for n in names if n.split(".")[0] == "analysis"
                 ]
     assert not bad, bad
+
+
+#: The most lines a module of the library may have (one idea per module).
+MAX_LINES = 450
+
+
+def test_no_module_is_longer_than_one_idea():
+    long = {
+        name: n
+        for name, path in _modules().items()
+        if (n := len(path.read_text().splitlines())) > MAX_LINES
+    }
+    assert not long, f"modules over {MAX_LINES} lines (split them by idea): {long}"
