@@ -22,6 +22,7 @@ from safeswarm.experiment.builders import (
 from safeswarm.experiment.rundir.layout import load_missions
 from safeswarm.experiment.spec import MAX_HOURS, StudyError, StudySpec
 from safeswarm.experiment.worlds import World
+from safeswarm.faults import VesselFailure
 from safeswarm.filters.registry import min_agents, resolve
 from safeswarm.graph import pairwise_distances
 from safeswarm.missions import Mission
@@ -36,11 +37,11 @@ def _collided_starts(mission: Mission, r_coll: float) -> tuple[int, int, float] 
     return None if i.size == 0 else (int(i[0]), int(j[0]), float(d[i[0], j[0]]))
 
 
-def _file_missions(spec: StudySpec, world: World) -> list[Mission]:
-    """The missions of the study's file (its first ``n_missions``), each checked: inside the
+def _file_missions(spec: StudySpec, path: str, world: World) -> list[Mission]:
+    """The missions of the study's file ``path`` (its first ``n_missions``), each checked: inside the
     world (:meth:`World.check_mission`), no longer than :data:`MAX_HOURS`, and no two
     vessels closer than ``swarm.r_coll`` (already collided) at the start."""
-    missions = load_missions(spec.missions_file)
+    missions = load_missions(path)
     if spec.n_missions is not None:
         if spec.n_missions > len(missions):
             raise StudyError(
@@ -93,7 +94,7 @@ def _check_fleets(
                 )
         for level in spec.faults:
             failure = level.faults.kind("failure")
-            if failure is not None and any(i >= n for i in failure.vessels):
+            if isinstance(failure, VesselFailure) and any(i >= n for i in failure.vessels):
                 raise StudyError(
                     f"faults {level.key!r}: failure.vessels {list(failure.vessels)} are not "
                     f"all in the fleet, but {fleet}"
@@ -132,6 +133,8 @@ def check_study(spec: StudySpec, filters: FilterRegistry = FILTERS) -> list[Miss
             if isinstance(err, StudyError):
                 raise
             raise StudyError(f"filter {fspec.key!r}: {err}") from err
-    missions = None if spec.missions_file is None else _file_missions(spec, world)
+    missions = (
+        None if spec.missions_file is None else _file_missions(spec, spec.missions_file, world)
+    )
     _check_fleets(spec, filters, missions)
     return missions

@@ -31,7 +31,7 @@ from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from itertools import islice
-from typing import Any, Protocol, TypeVar
+from typing import Any, Generic, Protocol, TypeVar
 
 from safeswarm.experiment.allocator import keep_freed_memory
 
@@ -39,7 +39,6 @@ __all__ = ["DaskExecutor", "Executor", "ProcessExecutor", "SerialExecutor", "mak
 
 T = TypeVar("T")
 R = TypeVar("R")
-_END = object()  # end of the task iterator
 
 #: ``prctl`` option: the signal a process gets when the thread that started it ends.
 _PR_SET_PDEATHSIG = 1
@@ -79,14 +78,15 @@ def _init_worker(parent: int, threads: int, keep_memory: bool) -> None:
     import numba
     from threadpoolctl import threadpool_limits
 
-    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    most = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]  # set at import
+    numba.set_num_threads(min(threads, most))
     threadpool_limits(threads)  # BLAS and OpenMP pools, for the life of the worker
     if keep_memory:
         keep_freed_memory()
     _exit_with_parent(parent)
 
 
-class _KeepingFreedMemory:
+class _KeepingFreedMemory(Generic[T, R]):
     """``fn`` run after :func:`~safeswarm.experiment.allocator.keep_freed_memory` (picklable:
     Dask workers, which a nanny starts with malloc trimming aggressively, get it per task)."""
 
@@ -213,8 +213,9 @@ class ProcessExecutor:
             if retry:
                 task = retry.pop()
             else:
-                task = next(source, _END)
-                if task is _END:
+                try:
+                    task = next(source)
+                except StopIteration:
                     return
             try:
                 running[pool.submit(fn, task)] = task

@@ -54,7 +54,10 @@ class HindcastSource(Protocol):
     clipped to it.
     """
 
-    extent: Box
+    @property
+    def extent(self) -> Box:
+        """The data's (lon_min, lon_max, lat_min, lat_max) [deg]."""
+        ...
 
     def field(
         self, frame: LocalFrame, bounds: Box, start: np.datetime64, end: np.datetime64
@@ -63,7 +66,7 @@ class HindcastSource(Protocol):
         ``frame``."""
         ...
 
-    def admits(self, lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
+    def admits(self, lon: np.ndarray | float, lat: np.ndarray | float) -> np.ndarray:
         """Where targets and vessels may lie (bool, the shape of ``lon``, ``lat`` [deg])."""
         ...
 
@@ -82,7 +85,7 @@ class GulfHindcast:
     ) -> GridField:
         return hindcast_field(self.world, frame, bounds, start, end)
 
-    def admits(self, lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
+    def admits(self, lon: np.ndarray | float, lat: np.ndarray | float) -> np.ndarray:
         return in_gulf_basin(lon, lat)
 
 

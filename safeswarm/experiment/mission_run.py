@@ -286,14 +286,14 @@ def _mission_attempt(task: MissionTask, world: World) -> tuple[MissionResult, Sa
         sample = _sample(task, world)
     except Exception as err:  # noqa: BLE001 - a failed sampling is recorded in the rows
         failure = _error_fields(err, "sampling")
-        rows = [
+        rows: list[dict[str, Any]] = [
             {**_row_head(task, setting, level, fspec.key), **failure}
             for setting in task.spec.settings
             for _, level in _fault_levels(task.spec)
             for fspec in task.spec.filters
         ]
         return MissionResult(task.index, None, rows, {}), None, False
-    rows: list[dict[str, Any]] = []
+    rows = []
     trajectories: dict[str, xr.Dataset] = {}
     left_data = False
     for setting in task.spec.settings:

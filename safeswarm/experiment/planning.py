@@ -44,6 +44,8 @@ class SharedPlan:
         self.planner = planner
         self.mission = mission
         planner.reset(mission, first)
+        if planner.tube is None:  # reset solves (or takes) the tube at mission.t0
+            raise RuntimeError("SharedPlan: the planner holds no tube after its reset")
         self._tubes: list[tuple[float | None, ValueTube]] = [
             (planner.issue_time(mission.t0), planner.tube)
         ]

@@ -92,8 +92,11 @@ def _numba_cpu() -> str:
     import llvmlite.binding as llvm
     import numba
 
-    target = numba.config.CPU_NAME or f"host ({llvm.get_host_cpu_name()})"
-    return target + (", SVML" if numba.config.USING_SVML else "")
+    # numba.config's settings are made at import: no stub names them
+    cpu_name = numba.config.CPU_NAME  # type: ignore[attr-defined]
+    svml = numba.config.USING_SVML  # type: ignore[attr-defined]
+    target = cpu_name or f"host ({llvm.get_host_cpu_name()})"
+    return target + (", SVML" if svml else "")
 
 
 def _blas() -> list[str]:
@@ -113,8 +116,8 @@ def _blas() -> list[str]:
 def _numpy_simd() -> list[str]:
     """numpy's dispatched SIMD targets that this process uses (after
     ``NPY_DISABLE_CPU_FEATURES``)."""
-    try:
-        from numpy._core import _multiarray_umath as umath  # numpy >= 2
+    try:  # numpy >= 2 (its stubs do not name numpy._core._multiarray_umath)
+        from numpy._core import _multiarray_umath as umath  # type: ignore[attr-defined]
     except ImportError:  # numpy 1.26
         from numpy.core import _multiarray_umath as umath
 

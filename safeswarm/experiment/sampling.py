@@ -185,7 +185,7 @@ class MissionSampler:
         box = (lon0 - pad, lon1 + pad, lat0 - pad, lat1 + pad)
         self._lon, self._lat, self._coast = _coast_raster(box, self.raster_step)
 
-    def land_distance(self, lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
+    def land_distance(self, lon: np.ndarray | float, lat: np.ndarray | float) -> np.ndarray:
         """Distance to land [m] (nearest raster node; negative on land)."""
         step = self.raster_step
         i = np.clip(
@@ -262,6 +262,8 @@ class MissionSampler:
             frame, bounds, t0, t0 + np.timedelta64(int(duration + _HOUR), "s")
         )
         t0s = float((t0 - _EPOCH) / np.timedelta64(1, "s"))
+        if st.hj.dx is None:  # SamplingSettings refuses this at construction
+            raise ValueError("hj: the sampler's HJ settings need a grid spacing dx")
         grid = grid_inside(field, st.hj.dx)
         radius = deg_to_m(st.target_radius_deg)
         tube = hjr.solve(

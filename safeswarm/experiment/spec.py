@@ -226,7 +226,7 @@ class StudySpec:
 
     def row_keys(self, index: int) -> list[tuple[Any, ...]]:
         """The keys (:attr:`key_columns`) of mission ``index``'s rows, in the order they run."""
-        levels = [(level.key,) for level in self.faults] or [()]
+        levels: list[tuple[str, ...]] = [(level.key,) for level in self.faults] or [()]
         return [(index, s, *level, f.key) for s in self.settings for level in levels
                 for f in self.filters]  # fmt: skip
 

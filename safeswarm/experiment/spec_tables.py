@@ -14,7 +14,7 @@ import math
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from typing import Any
+from typing import Any, TypedDict
 
 from safeswarm.config import is_number
 from safeswarm.errors import StudyError
@@ -211,8 +211,19 @@ class FilterSpec:
 
 #: The solver's own settings: the planner's HJ settings start from their defaults.
 _SOLVER = HJSettings()
+
+
+class _PlannerHJFields(TypedDict):
+    """The :class:`HJSettings` keywords a study's planner sets besides ``dx``."""
+
+    scheme: str
+    target_interior: str
+    boundary: str
+    near_obstacles: str
+
+
 #: The fields of :class:`HJSettings` a study's planner sets besides ``dx``.
-PLANNER_HJ_FIELDS: tuple[str, ...] = ("scheme", "target_interior", "boundary", "near_obstacles")
+PLANNER_HJ_FIELDS: tuple[str, ...] = tuple(_PlannerHJFields.__annotations__)
 
 
 @dataclass(frozen=True)
@@ -267,8 +278,13 @@ class PlannerSpec:
         except ValueError as err:  # HJSettings names the field first: "scheme: ..."
             raise StudyError(f"planner.{err}") from err
 
-    def _hj_fields(self) -> dict[str, str]:
-        return {name: getattr(self, name) for name in PLANNER_HJ_FIELDS}
+    def _hj_fields(self) -> _PlannerHJFields:
+        return _PlannerHJFields(
+            scheme=self.scheme,
+            target_interior=self.target_interior,
+            boundary=self.boundary,
+            near_obstacles=self.near_obstacles,
+        )
 
     def hj(self, default_dx: float) -> HJSettings:
         """The planner's :class:`HJSettings`: ``dx`` (else ``default_dx``, the world's) and

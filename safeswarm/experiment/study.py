@@ -102,7 +102,9 @@ def run_study(
                         bar.set_postfix_str(first_note(executor, world, i, sampled))
                     elif serial:
                         bar.set_postfix_str(running_note(i, sampled))
-                    yield MissionTask(spec, i, None if sampled else missions[i], dict(filters))
+                    yield MissionTask(
+                        spec, i, None if missions is None else missions[i], dict(filters)
+                    )
 
             for count, result in enumerate(executor.run(run_mission, tasks()), start=1):
                 store.write_mission(result.index, result.rows, result.trajectories,

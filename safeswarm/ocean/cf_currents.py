@@ -17,7 +17,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import cf_xarray  # noqa: F401  (registers the Dataset.cf accessor used below)
 import dask.array as da
@@ -34,6 +33,7 @@ from safeswarm.ocean.readers import (
     check_source,
     open_sources,
 )
+from safeswarm.ocean.source_checks import SourceName
 
 __all__ = ["open_currents"]
 
@@ -104,7 +104,7 @@ class _CFRequest:
     source: str = "cf"
     opener: str = "open_currents"
 
-    def find(self, path: Path, raw: xr.Dataset) -> Found:
+    def find(self, path: SourceName, raw: xr.Dataset) -> Found:
         """The current pair or sea surface height asked for in ``raw``, its axes and level."""
         names, attrs = _cf_variables(path, raw, self.anomaly)
         dims = _cf_dim_map(path, raw, names)
@@ -213,7 +213,7 @@ def _standard_names(raw: xr.Dataset) -> dict[str, list[str]]:
 
 
 def _cf_variables(
-    path: Path, raw: xr.Dataset, anomaly: bool
+    path: SourceName, raw: xr.Dataset, anomaly: bool
 ) -> tuple[tuple[str, ...], dict[str, str]]:
     """The one current pair, or else the one sea surface height, of the kind asked for.
 
@@ -245,9 +245,9 @@ def _cf_variables(
             f"holding only one of them"
         )
     if present:
-        (names, stds) = present[0]
-        attrs = {"variables": ", ".join(names), "standard_names": ", ".join(stds)}
-        return names, {**attrs, "method": "read"}
+        (pair, stds) = present[0]
+        attrs = {"variables": ", ".join(pair), "standard_names": ", ".join(stds)}
+        return pair, {**attrs, "method": "read"}
     candidates = [(name, std) for std in heights for name in roles.get(std, [])]
     if len(candidates) > 1:
         found = ", ".join(f"{name} ({std})" for name, std in candidates)
@@ -266,7 +266,7 @@ def _cf_variables(
 
 
 def _nothing_to_read(
-    path: Path, raw: xr.Dataset, roles: dict[str, list[str]], anomaly: bool
+    path: SourceName, raw: xr.Dataset, roles: dict[str, list[str]], anomaly: bool
 ) -> str:
     """Why a file holds neither current nor sea surface height of the kind asked for."""
     pairs, heights = (_ANOMALY_CURRENTS, _ANOMALY_HEIGHTS) if anomaly else (_CURRENTS, _HEIGHTS)
@@ -292,7 +292,7 @@ def _nothing_to_read(
     return message
 
 
-def _cf_dim_map(path: Path, raw: xr.Dataset, names: tuple[str, ...]) -> dict[str, str]:
+def _cf_dim_map(path: SourceName, raw: xr.Dataset, names: tuple[str, ...]) -> dict[str, str]:
     """Map canonical dimension names to those of ``names``, by CF attributes.
 
     A dimension is time, depth, lat or lon by its coordinate's CF attributes
@@ -338,7 +338,7 @@ def _cf_dim_map(path: Path, raw: xr.Dataset, names: tuple[str, ...]) -> dict[str
     return found
 
 
-def _layout_error(path: Path, name: str, dims: tuple, problem: str, allowed: tuple) -> str:
+def _layout_error(path: SourceName, name: str, dims: tuple, problem: str, allowed: tuple) -> str:
     depth = "optional depth, " if "depth" in allowed else "no depth, "
     return (
         f"{path}: unknown dimension layout {dims} of {name} ({problem}); expected time, "
@@ -347,7 +347,7 @@ def _layout_error(path: Path, name: str, dims: tuple, problem: str, allowed: tup
 
 
 def _cf_level(
-    path: Path, raw: xr.Dataset, name: str, dims: dict[str, str], requested: float | None
+    path: SourceName, raw: xr.Dataset, name: str, dims: dict[str, str], requested: float | None
 ) -> tuple[int | None, dict[str, str | float]]:
     """The index of the level to read along the depth axis, and attrs saying which.
 
@@ -395,7 +395,7 @@ def _cf_level(
     return level, {"depth": float(below[level]), "depth_selection": how}
 
 
-def _geostrophic_currents(path: Path, ds: xr.Dataset, original: str) -> xr.Dataset:
+def _geostrophic_currents(path: SourceName, ds: xr.Dataset, original: str) -> xr.Dataset:
     """``water_u``, ``water_v`` [m/s] derived by geostrophy from the height ``eta`` of ``ds``
     (canonical coordinates: lat and lon increasing, lon continuous). A lazy ``eta`` (dask, in
     whole lon/lat slices) gives lazy currents, derived per chunk; its first time step is
@@ -419,7 +419,7 @@ def _geostrophic_currents(path: Path, ds: xr.Dataset, original: str) -> xr.Datas
 
 
 def _derived(
-    path: Path, eta: np.ndarray, lat: np.ndarray, lon: np.ndarray, original: str
+    path: SourceName, eta: np.ndarray, lat: np.ndarray, lon: np.ndarray, original: str
 ) -> tuple[np.ndarray, np.ndarray]:
     """(u, v) [m/s] by geostrophy from the height ``eta`` (time, lat, lon), errors named."""
     try:
@@ -435,7 +435,13 @@ def _derived(
 
 
 def _derived_component(
-    eta: np.ndarray, which: int, *, path: Path, lat: np.ndarray, lon: np.ndarray, original: str
+    eta: np.ndarray,
+    which: int,
+    *,
+    path: SourceName,
+    lat: np.ndarray,
+    lon: np.ndarray,
+    original: str,
 ) -> np.ndarray:
     """Component ``which`` (0: u, 1: v) of :func:`_derived` on one chunk of whole slices."""
     return _derived(path, eta, lat, lon, original)[which]

@@ -23,7 +23,7 @@ interpolates every value twice (bilinear in lon/lat onto the metric nodes, then 
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Literal, overload
 
 import numpy as np
 import xarray as xr
@@ -237,6 +237,42 @@ class GridField:
         """True where the bilinear land fraction at ``xy`` is >= 1/2."""
         return trilinear(self._land_f, 0, 0.0, self.x, self.y, self._points(xy))[:, 0] >= 0.5
 
+    @overload
+    @classmethod
+    def from_dataset(
+        cls,
+        ds: xr.Dataset,
+        frame: LocalFrame,
+        *,
+        method: Literal["metric"],
+        dx: float | None = None,
+        bounds: tuple[float, float, float, float] | None = None,
+        out_of_bounds: OutOfBounds = "raise",
+    ) -> GridField: ...
+    @overload
+    @classmethod
+    def from_dataset(
+        cls,
+        ds: xr.Dataset,
+        frame: LocalFrame,
+        *,
+        method: Literal["lonlat"],
+        dx: None = None,
+        bounds: tuple[float, float, float, float] | None = None,
+        out_of_bounds: OutOfBounds = "raise",
+    ) -> LonLatGridField: ...
+    @overload
+    @classmethod
+    def from_dataset(
+        cls,
+        ds: xr.Dataset,
+        frame: LocalFrame,
+        *,
+        method: None = None,
+        dx: float | None = None,
+        bounds: tuple[float, float, float, float] | None = None,
+        out_of_bounds: OutOfBounds = "raise",
+    ) -> GridField | LonLatGridField: ...
     @classmethod
     def from_dataset(
         cls,

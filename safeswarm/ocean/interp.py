@@ -196,4 +196,5 @@ def inscribed_box(
     box = (xw.max() + margin, xe.min() - margin, ys.max() + margin, yn.min() - margin)
     if box[0] >= box[1] or box[2] >= box[3]:
         raise ValueError("from_dataset: the data's lon/lat box is too small for the frame")
-    return tuple(float(b) for b in box)
+    x0, x1, y0, y1 = (float(b) for b in box)
+    return x0, x1, y0, y1

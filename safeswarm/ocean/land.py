@@ -155,9 +155,13 @@ def cached_raster(kind: str, key: Mapping, build: Callable[[], np.ndarray]) -> n
     built = np.ascontiguousarray(build())
     meta = {"key": text, "shape": list(built.shape), "dtype": built.dtype.str,
             "sha256": sha256(built.tobytes())}  # fmt: skip
+
+    def write_meta(tmp: Path) -> None:
+        tmp.write_text(json.dumps(meta))
+
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write(path.with_suffix(".json"), lambda tmp: tmp.write_text(json.dumps(meta)))
+        atomic_write(path.with_suffix(".json"), write_meta)
         atomic_write(path, lambda tmp: _save_npy(tmp, built))
     except OSError as err:
         warnings.warn(f"raster cache {path} not written ({err})", stacklevel=2)
@@ -223,7 +227,7 @@ class _GshhgPolygons:
         """The land of tile (i, j) as WKB bytes (uint8): the polygons whose box meets the
         grown tile square, clipped to it; pieces without area (touching lines, points)
         dropped."""
-        if self._parts is None:
+        if self._parts is None or self._tree is None:
             self._parts = shapely.get_parts(shapely.from_wkb(Shapes.wkb(LandmaskProvider.Gshhg)))
             self._tree = shapely.STRtree(self._parts)
         box = _tile_box(i, j)
@@ -238,7 +242,7 @@ def _cut_missing_tiles(tiles: list[tuple[int, int]]) -> None:
     polygons = _GshhgPolygons()
     for i, j in tiles:
         if not _cache_entry("gshhg_tile", _tile_key(i, j))[0].exists():
-            cached_raster("gshhg_tile", _tile_key(i, j), lambda i=i, j=j: polygons.cut(i, j))
+            cached_raster("gshhg_tile", _tile_key(i, j), functools.partial(polygons.cut, i, j))
 
 
 @functools.lru_cache(maxsize=64)

@@ -55,12 +55,16 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
-from safeswarm.ocean.source_checks import MAX_SURFACE_SPEED, OceanDataError, check_source
+from safeswarm.ocean.source_checks import (
+    MAX_SURFACE_SPEED,
+    OceanDataError,
+    SourceName,
+    check_source,
+)
 from safeswarm.ocean.source_checks import METRES as METRES
 from safeswarm.ocean.source_checks import METRES_PER_SECOND as METRES_PER_SECOND
 from safeswarm.ocean.sources import LAZY_CHUNKS, Found, Source, open_sources
@@ -94,7 +98,7 @@ class _Product:
     def opener(self) -> str:
         return f"open_{self.source}"
 
-    def find(self, path: Path, raw: xr.Dataset) -> Found:
+    def find(self, path: SourceName, raw: xr.Dataset) -> Found:
         """The product's (u, v) by their variable names, and its shallowest level (the depth
         axis counts down unless its ``positive`` attribute is "up")."""
         u_name, v_name = _velocity_names(path, raw, self)
@@ -164,7 +168,7 @@ def open_copernicus(paths: Source | Sequence[Source], *, lazy: bool = False) -> 
     return open_sources(paths, _COPERNICUS, lazy=lazy)
 
 
-def _velocity_names(path: Path, raw: xr.Dataset, product: _Product) -> tuple[str, str]:
+def _velocity_names(path: SourceName, raw: xr.Dataset, product: _Product) -> tuple[str, str]:
     """The one (u, v) pair of ``product`` present in ``raw``."""
     present = [pair for pair in product.velocity_pairs if all(n in raw.data_vars for n in pair)]
     expected = " or ".join("/".join(pair) for pair in product.velocity_pairs)
@@ -177,7 +181,7 @@ def _velocity_names(path: Path, raw: xr.Dataset, product: _Product) -> tuple[str
     return present[0]
 
 
-def _dim_map(path: Path, raw: xr.Dataset, u_name: str, v_name: str) -> dict[str, str]:
+def _dim_map(path: SourceName, raw: xr.Dataset, u_name: str, v_name: str) -> dict[str, str]:
     """Map canonical dimension names to the file's, checking the velocity layout."""
     file_dims = raw[u_name].dims
     if raw[v_name].dims != file_dims:

@@ -36,6 +36,19 @@ MAX_SURFACE_SPEED = 5.0
 _HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
 
 
+class DatasetLabel(str):
+    """How an in-memory source is named in messages and in ``files``."""
+
+    @property
+    def name(self) -> str:
+        """The label itself (as ``Path.name`` is a file's name)."""
+        return str(self)
+
+
+#: What names a source in messages: its file, or the label of a Dataset given in memory.
+SourceName = Path | DatasetLabel
+
+
 def _unreadable(path: Path, err: Exception) -> str:
     """Why the netCDF library could not open ``path``: empty, not NetCDF, or damaged."""
     try:
@@ -76,7 +89,9 @@ def _check_complete(path: Path, names: list[str]) -> None:
         )
 
 
-def _check_variable(path: Path, var: xr.DataArray, units: frozenset[str], meaning: str) -> None:
+def _check_variable(
+    path: SourceName, var: xr.DataArray, units: frozenset[str], meaning: str
+) -> None:
     """Raise unless ``var`` is in ``units`` (spellings of ``meaning``, e.g. "metres per
     second") and not stored as integers without scale_factor."""
     found = var.attrs.get("units")
@@ -93,7 +108,7 @@ def _check_variable(path: Path, var: xr.DataArray, units: frozenset[str], meanin
         )
 
 
-def _check_finite_coordinate(path: Path, name: str, values: np.ndarray, axis: str) -> None:
+def _check_finite_coordinate(path: SourceName, name: str, values: np.ndarray, axis: str) -> None:
     """Raise if coordinate ``name`` holds NaN / NaT, or a latitude outside [-90, 90]."""
     values = np.asarray(values)
     bad = np.isnat(values) if np.issubdtype(values.dtype, np.datetime64) else ~np.isfinite(values)
@@ -107,7 +122,7 @@ def _check_finite_coordinate(path: Path, name: str, values: np.ndarray, axis: st
         )
 
 
-def _check_speed(path: Path, ds: xr.Dataset) -> None:
+def _check_speed(path: SourceName, ds: xr.Dataset) -> None:
     """Raise if the surface speed |(u, v)| exceeds :data:`MAX_SURFACE_SPEED` anywhere.
 
     A component that is NaN where the other is not counts as 0, so a lone implausible
@@ -121,7 +136,11 @@ def _check_speed(path: Path, ds: xr.Dataset) -> None:
 
 
 def _speed_problem(
-    path: Path, u: np.ndarray, v: np.ndarray, axes: tuple[np.ndarray, ...], names: tuple[str, str]
+    path: SourceName,
+    u: np.ndarray,
+    v: np.ndarray,
+    axes: tuple[np.ndarray, ...],
+    names: tuple[str, str],
 ) -> str | None:
     """Why |(u, v)| on (time, lat, lon) = ``axes`` exceeds :data:`MAX_SURFACE_SPEED`, or None
     (``names``: the file's names of u and v)."""
@@ -145,7 +164,7 @@ def _speed_problem(
     )
 
 
-def _speed_checked_lazily(path: Path, ds: xr.Dataset) -> xr.Dataset:
+def _speed_checked_lazily(path: SourceName, ds: xr.Dataset) -> xr.Dataset:
     """``ds`` whose ``water_u``, ``water_v`` (dask) raise :class:`OceanDataError` when a chunk
     read holds a speed above :data:`MAX_SURFACE_SPEED` (:func:`_speed_problem` per chunk)."""
     u, v = ds["water_u"].data, ds["water_v"].data
@@ -180,7 +199,7 @@ def _checked_block(
 
 
 def _check_duplicates_agree(
-    kept: list[tuple[Path, xr.Dataset]], path: Path, duplicates: xr.Dataset
+    kept: list[tuple[SourceName, xr.Dataset]], path: SourceName, duplicates: xr.Dataset
 ) -> None:
     """Raise unless every time stamp of ``duplicates`` holds the same values in ``kept``.
 
@@ -218,7 +237,9 @@ def _check_duplicates_agree(
         )
 
 
-def check_source(path: Path, raw: xr.Dataset, names: tuple[str, ...], dims: dict[str, str]) -> None:
+def check_source(
+    path: SourceName, raw: xr.Dataset, names: tuple[str, ...], dims: dict[str, str]
+) -> None:
     """Raise if a file is truncated before the data of ``names`` or their coordinates, if a
     variable has the wrong units or packing (velocities m/s, a single height m), or if a
     coordinate holds NaN or impossible latitudes."""
@@ -233,7 +254,7 @@ def check_source(path: Path, raw: xr.Dataset, names: tuple[str, ...], dims: dict
         _check_finite_coordinate(path, name, raw[name].values, canonical)
 
 
-def _check_same_grid(path_a: Path, a: xr.Dataset, path_b: Path, b: xr.Dataset) -> None:
+def _check_same_grid(path_a: SourceName, a: xr.Dataset, path_b: SourceName, b: xr.Dataset) -> None:
     """Raise unless two files share the same lat and lon axes (to 1e-9 degree)."""
     for axis in ("lat", "lon"):
         x, y = a[axis].values, b[axis].values

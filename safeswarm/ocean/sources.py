@@ -20,7 +20,9 @@ import numpy as np
 import xarray as xr
 
 from safeswarm.ocean.source_checks import (
+    DatasetLabel,
     OceanDataError,
+    SourceName,
     _check_duplicates_agree,
     _check_same_grid,
     _check_speed,
@@ -56,7 +58,7 @@ class Found:
     dims: dict[str, str]  # canonical dimension -> the file's
     level: int | None  # index along dims["depth"], None without a depth axis
     attrs: dict[str, str | float]  # what was read, for the result's attrs
-    derive: Callable[[Path, xr.Dataset, str], xr.Dataset] | None = None
+    derive: Callable[[SourceName, xr.Dataset, str], xr.Dataset] | None = None
 
 
 class Request(Protocol):
@@ -72,17 +74,9 @@ class Request(Protocol):
         """The reader's name, for messages."""
         ...
 
-    def find(self, path: Path, raw: xr.Dataset) -> Found:
+    def find(self, path: SourceName, raw: xr.Dataset) -> Found:
         """The variables of ``raw`` (named ``path`` in messages) to read, checked."""
         ...
-
-
-class _DatasetLabel(str):
-    """How an in-memory source is named in messages and in ``files``."""
-
-    @property
-    def name(self) -> str:
-        return str(self)
 
 
 def open_sources(
@@ -98,10 +92,10 @@ def open_sources(
     sources = [paths] if isinstance(paths, str | os.PathLike | xr.Dataset) else list(paths)
     if not sources:
         raise OceanDataError(f"{request.opener}: no files given")
-    read = []
+    read: list[tuple[SourceName, xr.Dataset]] = []
     for k, source in enumerate(sources):
         if isinstance(source, xr.Dataset):
-            label = _DatasetLabel(f"<dataset {k}>")
+            label = DatasetLabel(f"<dataset {k}>")
             read.append((label, _canonical(label, source, request, lazy)))
         else:
             read.append((Path(source), _read_file(Path(source), request, lazy)))
@@ -171,7 +165,7 @@ def _read_file(path: Path, request: Request, lazy: bool = False) -> xr.Dataset:
 
 
 def _canonical(
-    path: Path | _DatasetLabel, raw: xr.Dataset, request: Request, lazy: bool = False
+    path: SourceName, raw: xr.Dataset, request: Request, lazy: bool = False
 ) -> xr.Dataset:
     """The (u, v) of one opened source on canonical names, dtypes and coordinates, read or
     derived from sea surface height; ``path`` (a file, or the label of a Dataset) names it in
@@ -222,7 +216,7 @@ def _canonical(
 
 
 def _load(
-    path: Path | _DatasetLabel, ds: xr.Dataset, targets: tuple[str, ...], names: tuple[str, ...]
+    path: SourceName, ds: xr.Dataset, targets: tuple[str, ...], names: tuple[str, ...]
 ) -> None:
     """Read the variables ``targets`` (the file's ``names``) of ``ds`` into memory."""
     for name, original in zip(targets, names, strict=True):

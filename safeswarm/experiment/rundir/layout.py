@@ -102,7 +102,11 @@ def completed_parts(parts: Path) -> set[int]:
 
 def write_json(path: Path, data: Any, exclusive: bool = False) -> str:
     text = json.dumps(data, indent=1) + "\n"
-    return atomic_write(path, lambda tmp: tmp.write_text(text), exclusive=exclusive)
+
+    def write(tmp: Path) -> None:
+        tmp.write_text(text)
+
+    return atomic_write(path, write, exclusive=exclusive)
 
 
 def read_json(path: Path) -> Any:

@@ -87,6 +87,8 @@ def replay(
               and row.get("fault") == fault}  # fmt: skip
     if failed:
         raise StudyError(f"replay: mission {index} failed: {failed}")
+    if sample is None:  # a failed sampling fails every row, refused above
+        raise StudyError(f"replay: mission {index}: its sampling failed")
     level = None if fault is None else levels[fault]
     trajs = {key: result.trajectories[fault_trajectory_name(index, setting, level, key)]
              for key in keys}  # fmt: skip

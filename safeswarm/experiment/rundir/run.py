@@ -95,7 +95,7 @@ class Run:
         entries = data.get("missions") if isinstance(data, dict) else data
         if isinstance(entries, list) and None in entries:  # failed samplings (null)
             return [None if e is None else Mission.from_dict(e) for e in entries]
-        return load_missions(path)
+        return list(load_missions(path))
 
     @cached_property
     def provenance(self) -> dict | None:

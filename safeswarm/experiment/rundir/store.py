@@ -72,6 +72,15 @@ from safeswarm.trajectory import write_trajectory
 __all__ = ["DamagedPartWarning", "ProvenanceWarning", "RunStore"]
 
 
+def _write_trajectory(path: Path, traj: xr.Dataset) -> None:
+    """Write ``traj`` to ``path`` through a temporary sibling (:func:`atomic_write`)."""
+
+    def write(tmp: Path) -> None:
+        write_trajectory(traj, tmp)
+
+    atomic_write(path, write)
+
+
 class RunStore:
     """A run directory being written (see the module docstring).
 
@@ -319,16 +328,22 @@ class RunStore:
             sampled = None if mission is None else mission.to_dict()
             digests[name] = write_json(self.parts / name, sampled)
         for name, traj in trajectories.items():
-            atomic_write(self.trajectories / name, lambda tmp, t=traj: write_trajectory(t, tmp))
+            _write_trajectory(self.trajectories / name, traj)
         df = normalise_results(pd.DataFrame(list(rows)))
         part = self.part_path(index)
 
         def write_checksums(digest: str) -> None:
             text = "".join(f"{d}  {n}\n" for n, d in {part.name: digest, **digests}.items())
-            atomic_write(self.parts / part_name(index, ".sha256"), lambda t: t.write_text(text))
 
-        atomic_write(part, lambda tmp: df.to_parquet(tmp, index=False),
-                      before_replace=write_checksums)  # fmt: skip
+            def write_text(tmp: Path) -> None:
+                tmp.write_text(text)
+
+            atomic_write(self.parts / part_name(index, ".sha256"), write_text)
+
+        def write_part(tmp: Path) -> None:
+            df.to_parquet(tmp, index=False)
+
+        atomic_write(part, write_part, before_replace=write_checksums)
 
     def consolidate(self, n_missions: int) -> pd.DataFrame:
         """Concatenate the verified parts of missions 0..n-1 into ``results.parquet``.

@@ -78,7 +78,11 @@ class World(Protocol):
     """
 
     name: ClassVar[str]
-    hj_dx: float
+
+    @property
+    def hj_dx(self) -> float:
+        """The world's HJ grid spacing [m]."""
+        ...
 
     def sample(
         self, index: int, seed: int, n_agents: int, duration: float, hj: HJSettings

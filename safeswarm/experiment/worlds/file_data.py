@@ -147,7 +147,7 @@ def open_lazily(paths: tuple[Path, ...]) -> xr.Dataset:
     return open_currents(list(paths), lazy=True)
 
 
-def _covering(axis: np.ndarray, lo: object, hi: object) -> slice:
+def _covering(axis: np.ndarray, lo: float | np.datetime64, hi: float | np.datetime64) -> slice:
     """The index range of the shortest run of ``axis`` (increasing) that covers [lo, hi]:
     from the last node <= lo to the first node >= hi, clipped to the axis."""
     i0 = max(int(np.searchsorted(axis, lo, side="right")) - 1, 0)
@@ -155,7 +155,9 @@ def _covering(axis: np.ndarray, lo: object, hi: object) -> slice:
     return slice(i0, i1 + 1)
 
 
-def read_region(ds: xr.Dataset, bounds: Box, start: object, end: object) -> xr.Dataset:
+def read_region(
+    ds: xr.Dataset, bounds: Box, start: np.datetime64, end: np.datetime64
+) -> xr.Dataset:
     """The nodes of the lazy canonical ``ds`` covering ``bounds`` (lon_min, lon_max, lat_min,
     lat_max) [deg] and [start, end] (datetime64), in memory.
 
@@ -165,7 +167,9 @@ def read_region(ds: xr.Dataset, bounds: Box, start: object, end: object) -> xr.D
     """
     lon0, lon1, lat0, lat1 = bounds
     part = ds.isel(
-        time=_covering(ds["time"].values, np.datetime64(start, "ns"), np.datetime64(end, "ns")),
+        time=_covering(
+            ds["time"].values, start.astype("datetime64[ns]"), end.astype("datetime64[ns]")
+        ),
         lat=_covering(ds["lat"].values, lat0, lat1),
         lon=_covering(ds["lon"].values, lon0, lon1),
     )
@@ -224,7 +228,7 @@ class FileHindcast:
         u = read_region(self.data, self.box, t0, t0)["water_u"].isel(time=0)
         return u.notnull()
 
-    def admits(self, lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
+    def admits(self, lon: np.ndarray | float, lat: np.ndarray | float) -> np.ndarray:
         """Inside the sampling box and on a water node (the nearest node of the data)."""
         lon, lat = np.broadcast_arrays(np.asarray(lon, float), np.asarray(lat, float))
         lon0, lon1, lat0, lat1 = self.box

@@ -43,7 +43,11 @@ from safeswarm.experiment.worlds.file_data import (
     open_lazily,
     read_region,
 )
-from safeswarm.experiment.worlds.sampled import SampledWorld, posix_to_datetime
+from safeswarm.experiment.worlds.sampled import (
+    SampledWorld,
+    geographic_frame,
+    posix_to_datetime,
+)
 from safeswarm.hjr.settings import HJSettings
 from safeswarm.missions import Mission
 from safeswarm.ocean.base import CurrentField
@@ -120,7 +124,10 @@ class FileWorld(SampledWorld):
         self.hindcast_files = expand(self.hindcast, "world.hindcast")
         self.data = open_lazily(self.hindcast_files)
         extent = extent_of(self.data)
-        box = extent if self.sampling_box is None else tuple(map(float, self.sampling_box))
+        box = extent
+        if self.sampling_box is not None:
+            lon0, lon1, lat0, lat1 = map(float, self.sampling_box)
+            box = (lon0, lon1, lat0, lat1)
         if not (box[0] < box[1] and box[2] < box[3]):
             raise StudyError(f"world.sampling_box: need lon_min < lon_max, lat_min < lat_max, "
                              f"got {box}")  # fmt: skip
@@ -224,7 +231,7 @@ class FileWorld(SampledWorld):
 
     def _sampler_box(self, mission: Mission) -> tuple[float, float, float, float]:
         """The sampler's box around the target, within the files' extent."""
-        frame = mission.frame
+        frame = geographic_frame(mission)
         return data_box(frame.lon0, frame.lat0, self.box_half_width, self.source.extent)
 
     def check_mission(self, mission: Mission) -> None:
@@ -247,7 +254,7 @@ class FileWorld(SampledWorld):
     def truth(self, mission: Mission, index: int, seed: int) -> CurrentField:
         t0 = posix_to_datetime(mission.t0)
         end = t0 + np.timedelta64(round(mission.duration + _HOUR), "s")
-        return self.source.field(mission.frame, self._bounds(mission), t0, end)
+        return self.source.field(geographic_frame(mission), self._bounds(mission), t0, end)
 
     def forecast(self, mission: Mission, index: int, seed: int) -> Forecast:
         if self.schedule is None:
@@ -281,5 +288,5 @@ class FileForecasts:
             start = posix_to_datetime(max(used, m.t0))
             end = posix_to_datetime(m.t0 + m.duration + 2 * _HOUR)
             part = read_region(ds, self.world._bounds(m), start, end)
-            self._cache[used] = GridField.from_dataset(part, m.frame)
+            self._cache[used] = GridField.from_dataset(part, geographic_frame(m))
         return self._cache[used]

@@ -41,7 +41,11 @@ from safeswarm.errors import StudyError
 from safeswarm.experiment.hindcasts import data_box, hindcast_field
 from safeswarm.experiment.sampling import MissionSampler
 from safeswarm.experiment.worlds.base import Forecast
-from safeswarm.experiment.worlds.sampled import SampledWorld, posix_to_datetime
+from safeswarm.experiment.worlds.sampled import (
+    SampledWorld,
+    geographic_frame,
+    posix_to_datetime,
+)
 from safeswarm.hjr.settings import HJSettings
 from safeswarm.missions import Mission
 from safeswarm.ocean.base import CurrentField
@@ -115,7 +119,8 @@ class GulfWorld(SampledWorld):
     def _bounds(self, mission: Mission) -> tuple[float, float, float, float]:
         """The mission's truth and forecast box (``box``; see the module docstring)."""
         if self.box == "target":
-            return data_box(mission.frame.lon0, mission.frame.lat0, self.box_half_width)
+            frame = geographic_frame(mission)
+            return data_box(frame.lon0, frame.lat0, self.box_half_width)
         return self._fleet_box(mission, GOM_EXTENT)
 
     def _new_sampler(self, n_agents: int, duration: float, hj: HJSettings) -> MissionSampler:
@@ -127,7 +132,8 @@ class GulfWorld(SampledWorld):
         on the data's own spacing, so it is never the truth then)."""
         if self.dx is not None:
             return None
-        return data_box(mission.frame.lon0, mission.frame.lat0, self.box_half_width)
+        frame = geographic_frame(mission)
+        return data_box(frame.lon0, frame.lat0, self.box_half_width)
 
     def check_mission(self, mission: Mission) -> None:
         if mission.frame is None:
@@ -143,7 +149,7 @@ class GulfWorld(SampledWorld):
 
     def truth(self, mission: Mission, index: int, seed: int) -> CurrentField:
         t0 = posix_to_datetime(mission.t0)
-        return hindcast_field(self.gulf, mission.frame, self._bounds(mission), t0,
+        return hindcast_field(self.gulf, geographic_frame(mission), self._bounds(mission), t0,
                               t0 + np.timedelta64(round(mission.duration) + 3600, "s"),
                               dx=self.dx)  # fmt: skip
 
@@ -167,7 +173,7 @@ class _DailyForecasts:
             issued = posix_to_datetime(issue_time)
             ds = self.world.gulf.forecast(issued, self.world._bounds(self.mission), lead)
             canonical = open_copernicus(stored_copernicus(ds))
-            self._cache[issue_time] = GridField.from_dataset(canonical, self.mission.frame,
-                                                             method="metric",
+            frame = geographic_frame(self.mission)
+            self._cache[issue_time] = GridField.from_dataset(canonical, frame, method="metric",
                                                              dx=self.world.dx)  # fmt: skip
         return self._cache[issue_time]

@@ -27,15 +27,27 @@ from safeswarm.experiment.fleets import FLEETS, Fleet
 from safeswarm.experiment.hindcasts import mission_box
 from safeswarm.experiment.sampling import MissionSampler, SamplingSettings
 from safeswarm.experiment.worlds.base import Sample, check_positive_parameters
+from safeswarm.geo import LocalFrame
 from safeswarm.hjr.settings import HJSettings
 from safeswarm.missions import Mission
 from safeswarm.ocean.base import CurrentField
 
-__all__ = ["SampledWorld", "posix_to_datetime"]
+__all__ = ["SampledWorld", "geographic_frame", "posix_to_datetime"]
 
 _EPOCH = np.datetime64("1970-01-01T00:00:00", "s")
 
 Box = tuple[float, float, float, float]
+
+
+def geographic_frame(mission: Mission) -> LocalFrame:
+    """The lon/lat frame of ``mission``; :class:`StudyError` if it has none.
+
+    The sampled worlds' ``check_mission`` refuses a mission without one, so this names a
+    mission that was not checked.
+    """
+    if mission.frame is None:
+        raise StudyError(f"mission {mission.name!r}: this world needs a geographic frame")
+    return mission.frame
 
 
 def posix_to_datetime(t: float) -> np.datetime64:
@@ -137,7 +149,7 @@ class SampledWorld(ABC):
         """The "fleet" truth box: the target and every start padded by ``box_margin`` degrees,
         clipped to ``extent`` (:func:`~safeswarm.experiment.hindcasts.mission_box`)."""
         xy = np.vstack([np.asarray(mission.target, dtype=float)[None, :], mission.starts])
-        lon, lat = mission.frame.to_lonlat(xy[:, 0], xy[:, 1])
+        lon, lat = geographic_frame(mission).to_lonlat(xy[:, 0], xy[:, 1])
         return mission_box(lon, lat, self.box_margin, extent)
 
     def _wider(self, extent: Box) -> Self | None:

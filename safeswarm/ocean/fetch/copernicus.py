@@ -252,7 +252,7 @@ def _copernicus_file(
             attrs["standard_name"] = var.attrs["standard_name"]
         data[name] = (var.dims, var.values.astype(np.float32), attrs)
     roles = {"time": "time", "depth": "depth", "latitude": "lat", "longitude": "lon"}
-    coords = {
+    coords: dict[str, tuple[str | tuple[()], np.ndarray | np.datetime64, dict[str, str]]] = {
         dim: (dim, piece[dim].values, cf_coordinate_attrs(role))
         for dim, role in roles.items()
         if dim in piece.dims
@@ -260,7 +260,7 @@ def _copernicus_file(
     if issued is not None:
         coords["forecast_reference_time"] = (
             (),
-            np.datetime64(issued, "ns"),
+            issued.astype("datetime64[ns]"),
             {"standard_name": "forecast_reference_time", "long_name": "forecast issue time"},
         )
     attrs = {
@@ -275,7 +275,7 @@ def _copernicus_file(
 def _write(ds: xr.Dataset, path: Path) -> Path:
     """Write as Copernicus Marine does: float32 with NaN fill, time in hours since 1950."""
     encoding: dict[str, dict] = {
-        name: {"dtype": "float32", "_FillValue": np.float32(np.nan)} for name in ds.data_vars
+        str(name): {"dtype": "float32", "_FillValue": np.float32(np.nan)} for name in ds.data_vars
     }
     for name in ds.coords:
         encoding[str(name)] = {"_FillValue": None}  # CF 2.5.1: no fill on coordinates

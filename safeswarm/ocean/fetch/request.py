@@ -26,7 +26,6 @@ import os
 from collections.abc import Callable, Collection, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import NamedTuple
 
 import numpy as np
 import xarray as xr
@@ -138,7 +137,8 @@ class FetchRequest:
         )
 
 
-class Span(NamedTuple):
+@dataclass(frozen=True)
+class Span:
     """The time stamps of one file: its span's start and their positions in the window."""
 
     start: np.datetime64
@@ -194,8 +194,9 @@ def covering(
     if n == 0 or lo < v[0] - tolerance or hi > v[-1] + tolerance:
         extent = f"[{v[0]}, {v[-1]}]" if n else "nothing"
         raise FetchError(f"{where}: {name} covers {extent}, which does not contain [{lo}, {hi}]")
-    i0 = max(int(np.searchsorted(v, lo + tolerance, side="right")) - 1, 0)
-    i1 = min(int(np.searchsorted(v, hi - tolerance, side="left")), n - 1)
+    # np.add/np.subtract: datetime64 +- the integer 0 as well as float +- float
+    i0 = max(int(np.searchsorted(v, np.add(lo, tolerance), side="right")) - 1, 0)
+    i1 = min(int(np.searchsorted(v, np.subtract(hi, tolerance), side="left")), n - 1)
     if not ascending:
         i0, i1 = n - 1 - i1, n - 1 - i0
     return slice(i0, i1 + 1)

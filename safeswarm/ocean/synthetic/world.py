@@ -37,6 +37,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import overload
 
 import numpy as np
 import xarray as xr
@@ -192,7 +193,12 @@ class SyntheticGulf:
             self.seed, t_end, constants, self._coast, self._path, self.coast_taper, GOM_EXTENT
         )
 
-    def _seconds(self, times: np.ndarray) -> np.ndarray:
+    @overload
+    def _seconds(self, times: np.datetime64) -> np.floating: ...
+    @overload
+    def _seconds(self, times: np.ndarray) -> np.ndarray: ...
+    def _seconds(self, times: np.ndarray | np.datetime64) -> np.ndarray | np.floating:
+        """Seconds since the epoch's start of ``times`` (datetime64, one or an array)."""
         return (times - self._epoch[0]) / np.timedelta64(1, "s")
 
     def _check_times(self, t0: np.datetime64, t1: np.datetime64, what: str) -> None:
