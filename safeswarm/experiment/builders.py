@@ -50,7 +50,8 @@ def build_world(spec: StudySpec) -> World:
 def build_filter(fspec: FilterSpec, spec: StudySpec, registry: FilterRegistry) -> SafetyFilter:
     """A fresh filter: :func:`safeswarm.filters.build` of the registry's entry or of the
     class at the spec's import path (:func:`~safeswarm.filters.registry.resolve`), with the
-    study's fleet parameters."""
+    study's fleet parameters.
+    """
     try:
         factory = resolve(fspec.target, registry)
     except UnknownFilterError as err:
@@ -64,6 +65,8 @@ def n_study_missions(spec: StudySpec) -> int:
 
 
 def hj_settings(spec: StudySpec, world: World) -> HJSettings:
-    """How the study's tubes are solved: the spec's planner settings, with the world's
-    ``hj_dx`` where the spec leaves ``dx`` unset."""
+    """How the study's tubes are solved.
+
+    The spec's planner settings, with the world's ``hj_dx`` where the spec leaves ``dx`` unset.
+    """
     return spec.planner.hj(world.hj_dx)

@@ -38,9 +38,11 @@ def _collided_starts(mission: Mission, r_coll: float) -> tuple[int, int, float] 
 
 
 def _file_missions(spec: StudySpec, path: str, world: World) -> list[Mission]:
-    """The missions of the study's file ``path`` (its first ``n_missions``), each checked: inside the
-    world (:meth:`World.check_mission`), no longer than :data:`MAX_HOURS`, and no two
-    vessels closer than ``swarm.r_coll`` (already collided) at the start."""
+    """The missions of the study's file ``path`` (its first ``n_missions``), each checked.
+
+    Inside the world (:meth:`World.check_mission`), no longer than :data:`MAX_HOURS`, and no two
+    vessels closer than ``swarm.r_coll`` (already collided) at the start.
+    """
     missions = load_missions(path)
     if spec.n_missions is not None:
         if spec.n_missions > len(missions):
@@ -75,7 +77,8 @@ def _check_fleets(
 ) -> None:
     """Every fleet against ``swarm.u_max`` (one entry per vessel, if a list), against the
     smallest fleet of each filter (:func:`~safeswarm.filters.registry.min_agents`) and
-    against the vessels a fault level's failure names."""
+    against the vessels a fault level's failure names.
+    """
     if missions is None:
         fleets = [(spec.n_agents, f"n_agents = {spec.n_agents}")]
     else:

@@ -74,7 +74,8 @@ def _init_worker(parent: int, threads: int, keep_memory: bool) -> None:
     """Pool initializer: limit this worker's thread pools to ``threads``, with
     ``keep_memory`` make its malloc keep freed memory
     (:func:`~safeswarm.experiment.allocator.keep_freed_memory`), and make it end with its
-    parent (:func:`_exit_with_parent`)."""
+    parent (:func:`_exit_with_parent`).
+    """
     import numba
     from threadpoolctl import threadpool_limits
 
@@ -88,7 +89,8 @@ def _init_worker(parent: int, threads: int, keep_memory: bool) -> None:
 
 class _KeepingFreedMemory(Generic[T, R]):
     """``fn`` run after :func:`~safeswarm.experiment.allocator.keep_freed_memory` (picklable:
-    Dask workers, which a nanny starts with malloc trimming aggressively, get it per task)."""
+    Dask workers, which a nanny starts with malloc trimming aggressively, get it per task).
+    """
 
     def __init__(self, fn: Callable[[T], R]) -> None:
         self.fn = fn
@@ -296,8 +298,11 @@ class DaskExecutor:
 
 
 def make_executor(workers: int | None = None, dask: str | None = None) -> Executor:
-    """The executor for command-line options: Dask if ``dask`` is given, serial for one
-    worker, else a process pool of ``workers`` (default: all cores)."""
+    """The executor for command-line options.
+
+    Dask if ``dask`` is given, serial for one worker, else a process pool of ``workers`` (default:
+    all cores).
+    """
     if dask:
         return DaskExecutor(dask, workers)
     if workers is not None and workers < 1:

@@ -119,9 +119,12 @@ def degree_disk_axes(frame: LocalFrame, centre: np.ndarray) -> np.ndarray:
 
 
 def lattice_fleet(rng: np.random.Generator, n: int, spacing: float, jitter: float) -> np.ndarray:
-    """Offsets (n, 2) [m] of a jittered lattice: :func:`~safeswarm.missions.lattice_offsets`
-    (ceil(sqrt n) columns, ``spacing`` apart, centred on 0) rotated by an angle uniform in
-    [0, 2 pi), plus independent offsets uniform in [-``jitter``, ``jitter``] per coordinate."""
+    """Offsets (n, 2) [m] of a jittered lattice.
+
+    :func:`~safeswarm.missions.lattice_offsets` (ceil(sqrt n) columns, ``spacing`` apart, centred on
+    0) rotated by an angle uniform in [0, 2 pi), plus independent offsets uniform in [-``jitter``,
+    ``jitter``] per coordinate.
+    """
     pts = lattice_offsets(n, spacing)
     a = rng.uniform(0, 2 * np.pi)
     rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])

@@ -62,8 +62,7 @@ class HindcastSource(Protocol):
     def field(
         self, frame: LocalFrame, bounds: Box, start: np.datetime64, end: np.datetime64
     ) -> CurrentField:
-        """The hindcast over ``bounds`` [deg] and [start, end] (UTC) in the metres of
-        ``frame``."""
+        """The hindcast over ``bounds`` [deg] and [start, end] (UTC) in the metres of ``frame``."""
         ...
 
     def admits(self, lon: np.ndarray | float, lat: np.ndarray | float) -> np.ndarray:
@@ -73,9 +72,11 @@ class HindcastSource(Protocol):
 
 @dataclass(frozen=True)
 class GulfHindcast:
-    """The synthetic Gulf as a :class:`HindcastSource`: :func:`hindcast_field` (HYCOM encoding,
-    ``method="metric"`` regridding) on the GOMu0.04 extent; mission points in the Gulf basin
-    (:func:`~safeswarm.ocean.synthetic.in_gulf_basin`)."""
+    """The synthetic Gulf as a :class:`HindcastSource`.
+
+    :func:`hindcast_field` (HYCOM encoding, ``method="metric"`` regridding) on the GOMu0.04 extent;
+    mission points in the Gulf basin (:func:`~safeswarm.ocean.synthetic.in_gulf_basin`).
+    """
 
     world: SyntheticGulf
     extent: Box = GOM_EXTENT
@@ -90,9 +91,11 @@ class GulfHindcast:
 
 
 def mission_box(lon: np.ndarray, lat: np.ndarray, margin: float, extent: Box = GOM_EXTENT) -> Box:
-    """The data box of a mission whose target and starts lie at (``lon``, ``lat``) [deg]:
-    their bounding box padded by ``margin`` degrees on every side, clipped to ``extent``
-    (default: the synthetic Gulf's), as (lon_min, lon_max, lat_min, lat_max)."""
+    """The data box of a mission whose target and starts lie at (``lon``, ``lat``) [deg].
+
+    Their bounding box padded by ``margin`` degrees on every side, clipped to ``extent`` (default:
+    the synthetic Gulf's), as (lon_min, lon_max, lat_min, lat_max).
+    """
     e = extent
     lon, lat = np.asarray(lon, dtype=float), np.asarray(lat, dtype=float)
     return (max(float(lon.min()) - margin, e[0]), min(float(lon.max()) + margin, e[1]),
@@ -102,7 +105,8 @@ def mission_box(lon: np.ndarray, lat: np.ndarray, margin: float, extent: Box = G
 def data_box(lon: float, lat: float, half_width: float, extent: Box = GOM_EXTENT) -> Box:
     """A mission's data box: +-``half_width`` degrees around its target (lon, lat), clipped
     to ``extent`` (default: the synthetic Gulf's, GOMu0.04), as (lon_min, lon_max, lat_min,
-    lat_max)."""
+    lat_max).
+    """
     e = extent
     return (max(lon - half_width, e[0]), min(lon + half_width, e[1]),
             max(lat - half_width, e[2]), min(lat + half_width, e[3]))  # fmt: skip

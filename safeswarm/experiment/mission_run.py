@@ -117,8 +117,10 @@ class MissionResult:
 
 
 def _error_fields(err: BaseException, stage: str = "") -> dict[str, str]:
-    """``error``: "Type: message" (after "stage: " if given); ``error_where``: the innermost
-    frame, "file.py:line in f"."""
+    """``error``: "Type: message" (after "stage: " if given).
+
+    ``error_where``: the innermost frame, "file.py:line in f".
+    """
     frames = traceback.extract_tb(err.__traceback__)
     where = f"{Path(frames[-1].filename).name}:{frames[-1].lineno} in {frames[-1].name}"
     prefix = f"{stage}: " if stage else ""
@@ -174,14 +176,17 @@ def _run_filter(
 
 def fault_trajectory_name(index: int, setting: str, level: FaultLevel | None, key: str) -> str:
     """:func:`trajectory_name`, the fault level's key joined to the setting's
-    (``mission_00003_hc-hc_noise_sigma50_lisic.nc``) in a study with fault levels."""
+    (``mission_00003_hc-hc_noise_sigma50_lisic.nc``) in a study with fault levels.
+    """
     return trajectory_name(index, setting if level is None else f"{setting}_{level.key}", key)
 
 
 def _reusable(tube: ValueTube | None, planner: HJPlanner, mission: Mission) -> bool:
-    """Whether the sampler's hindcast tube solves the HC-HC planner's problem: solved the same
-    way (``HJSettings`` equal), for the same speed and horizon (its grid covers the whole data
-    box, the planner's a box around fleet and target)."""
+    """Whether the sampler's hindcast tube solves the HC-HC planner's problem.
+
+    Solved the same way (``HJSettings`` equal), for the same speed and horizon (its grid covers the
+    whole data box, the planner's a box around fleet and target).
+    """
     if tube is None:
         return False
     horizon = planner.horizon or mission.duration

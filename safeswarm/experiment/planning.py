@@ -56,8 +56,11 @@ class SharedPlan:
         return len(self._tubes)
 
     def tube(self, t: float) -> ValueTube:
-        """The tube in force at ``t``: the cached one for the forecast issued at or before
-        ``t`` that covers ``t``, else a new solve from ``t`` (as :class:`HJPlanner` would)."""
+        """The tube in force at ``t``.
+
+        The cached one for the forecast issued at or before ``t`` that covers ``t``, else a new
+        solve from ``t`` (as :class:`HJPlanner` would).
+        """
         issue = self.planner.issue_time(t)
         for tube_issue, tube in reversed(self._tubes):
             if tube_issue == issue and tube.t0 - _TIME_TOL <= t <= tube.t_end:

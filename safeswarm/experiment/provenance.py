@@ -51,7 +51,8 @@ def _version(name: str) -> str | None:
 def _git_commit() -> str | None:
     """The commit of the safeswarm checkout this code was imported from (``+dirty`` when the
     package's own files have uncommitted changes: the code that computes rows, not the
-    studies' data beside it), or None outside a git checkout or without git."""
+    studies' data beside it), or None outside a git checkout or without git.
+    """
     here = Path(__file__).resolve().parents[1]  # the package: safeswarm/
     try:
         head = subprocess.run(
@@ -87,8 +88,11 @@ def _cpu_model() -> str:
 
 
 def _numba_cpu() -> str:
-    """The CPU numba compiles for: ``NUMBA_CPU_NAME`` if set, else the host's LLVM name; and
-    whether it vectorises maths with Intel's SVML (then the C library's bits are not kept)."""
+    """The CPU numba compiles for.
+
+    ``NUMBA_CPU_NAME`` if set, else the host's LLVM name; and whether it vectorises maths with
+    Intel's SVML (then the C library's bits are not kept).
+    """
     import llvmlite.binding as llvm
     import numba
 
@@ -114,8 +118,9 @@ def _blas() -> list[str]:
 
 
 def _numpy_simd() -> list[str]:
-    """numpy's dispatched SIMD targets that this process uses (after
-    ``NPY_DISABLE_CPU_FEATURES``)."""
+    """The SIMD targets numpy dispatches to that this process uses (after
+    ``NPY_DISABLE_CPU_FEATURES``).
+    """
     try:  # numpy >= 2 (its stubs do not name numpy._core._multiarray_umath)
         from numpy._core import _multiarray_umath as umath  # type: ignore[attr-defined]
     except ImportError:  # numpy 1.26
@@ -154,7 +159,8 @@ def collect_provenance() -> dict[str, Any]:
 
 def provenance_differences(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
     """What differs between two provenances, one ``"field: old -> new"`` line per field
-    (libraries one by one); empty when the rows would come from the same code and machine."""
+    (libraries one by one); empty when the rows would come from the same code and machine.
+    """
     out = []
     for key in sorted(set(old) | set(new)):
         a, b = old.get(key), new.get(key)
@@ -170,8 +176,10 @@ def provenance_differences(old: dict[str, Any], new: dict[str, Any]) -> list[str
 
 
 def format_provenance(prov: dict[str, Any] | None) -> list[tuple[str, str]]:
-    """(field, text) rows for a report; ``[("provenance", "unknown")]`` for a run directory
-    written before provenance was recorded."""
+    """(field, text) rows for a report.
+
+    ``[("provenance", "unknown")]`` for a run directory written before provenance was recorded.
+    """
     if prov is None:
         return [("provenance", "unknown (the run directory has no provenance.json)")]
     libs = ", ".join(f"{k} {v}" for k, v in (prov.get("libraries") or {}).items() if v)

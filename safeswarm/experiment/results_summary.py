@@ -85,16 +85,18 @@ def _rate_sem(values: pd.Series) -> float:
 
 def _sem(values: pd.Series) -> float:
     """Standard error s / sqrt(n) of the mean of the n values present (s: sample standard
-    deviation, ddof=1; NaN for n < 2)."""
+    deviation, ddof=1; NaN for n < 2).
+    """
     present = values.dropna().astype(float)
     n = len(present)
     return float(present.std(ddof=1) / math.sqrt(n)) if n >= 2 else math.nan
 
 
 def summary(results: pd.DataFrame) -> pd.DataFrame:
-    """One row per (setting, filter) in order of first appearance, columns
-    :data:`SUMMARY_COLUMNS`; per (setting, fault, filter), with a ``fault`` column after
-    ``setting``, for the rows of a study with fault levels (column ``fault``).
+    """One row per (setting, filter) in order of first appearance, columns :data:`SUMMARY_COLUMNS`.
+
+    Per (setting, fault, filter), with a ``fault`` column after ``setting``, for the rows of a study
+    with fault levels (column ``fault``).
 
     ``n_missions`` counts the successful runs (empty ``error``), ``n_failed`` the others;
     every statistic is over the successful runs, missing values left out. For each metric

@@ -218,8 +218,10 @@ class StudySpec:
 
     @property
     def key_columns(self) -> tuple[str, ...]:
-        """The columns that identify a row: mission, setting, (fault, if the study has fault
-        levels), filter."""
+        """The columns that identify a row.
+
+        Mission, setting, (fault, if the study has fault levels), filter.
+        """
         if self.faults:
             return ("mission", "setting", "fault", "filter")
         return ("mission", "setting", "filter")
@@ -231,8 +233,7 @@ class StudySpec:
                 for f in self.filters]  # fmt: skip
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain dict in the TOML layout (None entries left out); inverse of
-        :func:`spec_from_dict`."""
+        """Plain dict in the TOML layout (None entries left out); inverse of :func:`spec_from_dict`."""
         d: dict[str, Any] = {
             "seed": self.seed,
             "n_missions": self.n_missions,
@@ -263,8 +264,10 @@ def _table(d: Mapping[str, Any], key: str) -> dict[str, Any]:
 
 
 def _from_table(cls: type, d: Mapping[str, Any], key: str) -> Any:
-    """``cls(**table)`` of the spec's table ``key``: unknown keys and refused values are a
-    :class:`StudyError` naming ``key.field``."""
+    """``cls(**table)`` of the spec's table ``key``.
+
+    Unknown keys and refused values are a :class:`StudyError` naming ``key.field``.
+    """
     table = _table(d, key)
     known = [f.name for f in fields(cls)]
     unknown = sorted(set(table) - set(known))

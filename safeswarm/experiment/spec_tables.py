@@ -92,7 +92,8 @@ def freeze_params(d: Mapping[str, Any], where: str) -> Params:
 @dataclass(frozen=True)
 class WorldSpec:
     """A world by registry name (see :data:`safeswarm.experiment.worlds.WORLDS`) and its
-    keyword parameters."""
+    keyword parameters.
+    """
 
     name: str = "double-gyre"
     params: Params = ()
@@ -182,14 +183,19 @@ class FilterSpec:
 
     @classmethod
     def parse(cls, text: str) -> FilterSpec:
-        """The filter of a name as a list entry or a command line gives it: an import path
-        (with a ``":"``) as ``class_path``, anything else as a registry ``name``."""
+        """The filter of a name as a list entry or a command line gives it.
+
+        An import path (with a ``":"``) as ``class_path``, anything else as a registry ``name``.
+        """
         return cls(class_path=text) if is_import_path(text) else cls(text)
 
     @property
     def target(self) -> str:
-        """What the filter is resolved from: the import path, else the registry name
-        (:func:`safeswarm.filters.registry.resolve` takes either)."""
+        """What the filter is resolved from.
+
+        The import path, else the registry name (:func:`safeswarm.filters.registry.resolve` takes
+        either).
+        """
         return self.class_path or self.name
 
     @property
@@ -287,8 +293,11 @@ class PlannerSpec:
         )
 
     def hj(self, default_dx: float) -> HJSettings:
-        """The planner's :class:`HJSettings`: ``dx`` (else ``default_dx``, the world's) and
-        :data:`PLANNER_HJ_FIELDS`; the other settings are the solver's defaults."""
+        """The planner's :class:`HJSettings`.
+
+        ``dx`` (else ``default_dx``, the world's) and :data:`PLANNER_HJ_FIELDS`; the other settings
+        are the solver's defaults.
+        """
         return HJSettings(dx=self.dx if self.dx is not None else default_dx, **self._hj_fields())
 
     def to_dict(self) -> dict[str, Any]:

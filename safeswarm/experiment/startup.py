@@ -1,5 +1,7 @@
-"""A study's start-up, said while it happens: what the main process prepares before the
-missions start and what the first missions spend their time on.
+"""A study's start-up, said while it happens.
+
+What the main process prepares before the missions start and what the first missions spend their
+time on.
 
 A fresh process spends its first mission on more than the mission: importing the package
 (2-5 s), loading the numba kernels compiled with ``cache=True`` (about 1 s; compiling them,
@@ -77,22 +79,28 @@ def prepare(
 
 
 def startup_workers(executor: Executor) -> int:
-    """How many processes start up before their first mission: 1 for the serial executor
-    (this process), else the executor's ``workers`` (1 if it does not say)."""
+    """How many processes start up before their first mission.
+
+    1 for the serial executor (this process), else the executor's ``workers`` (1 if it does not
+    say).
+    """
     if isinstance(executor, SerialExecutor):
         return 1
     return int(getattr(executor, "workers", 1) or 1)
 
 
 def running_note(index: int, sampled: bool) -> str:
-    """The progress bar's postfix while mission ``index`` runs in this process (serial):
-    "sampling and running mission 3" (a missions file's: "running mission 3")."""
+    """The progress bar's postfix while mission ``index`` runs in this process (serial).
+
+    "sampling and running mission 3" (a missions file's: "running mission 3").
+    """
     return f"{'sampling and running' if sampled else 'running'} mission {index}"
 
 
 def first_note(executor: Executor, world: World, index: int, sampled: bool) -> str:
-    """The progress bar's postfix once the first mission left, ``index``, is handed out:
-    what comes before its result.
+    """The progress bar's postfix once the first mission left, ``index``, is handed out.
+
+    What comes before its result.
 
     Serial: :func:`running_note` with this process's start-up (its imports are done; its
     compiled kernels and, in a geographic world, land tiles are not). Otherwise the workers'

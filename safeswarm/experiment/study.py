@@ -96,7 +96,8 @@ def run_study(
 
             def tasks() -> Iterator[MissionTask]:
                 """The missions left, each saying on the bar that it starts (serial: it
-                runs now; otherwise the first says the workers start up)."""
+                runs now; otherwise the first says the workers start up).
+                """
                 for count, i in enumerate(i for i in range(n) if i not in done):
                     if count == 0:
                         bar.set_postfix_str(first_note(executor, world, i, sampled))

@@ -127,8 +127,10 @@ def value_text(value: Any) -> str:
 
 
 def check_grid(grid: Mapping[str, Sequence[Any]]) -> dict[str, list[Any]]:
-    """The grid as name -> list of plain scalars, checked: at least one axis, valid and
-    unreserved names, non-empty axes of finite numbers or strings without repeats.
+    """The grid as name -> list of plain scalars, checked.
+
+    At least one axis, valid and unreserved names, non-empty axes of finite numbers or strings
+    without repeats.
 
     Raises
     ------

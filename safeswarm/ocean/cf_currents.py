@@ -201,7 +201,8 @@ def open_currents(
 
 def _standard_names(raw: xr.Dataset) -> dict[str, list[str]]:
     """CF standard name -> the data variables that have it (``Dataset.cf.standard_names``),
-    with variables lacking the attribute placed by their product's name."""
+    with variables lacking the attribute placed by their product's name.
+    """
     roles = {
         str(std): [str(n) for n in names if n in raw.data_vars]
         for std, names in raw.cf.standard_names.items()
@@ -399,7 +400,8 @@ def _geostrophic_currents(path: SourceName, ds: xr.Dataset, original: str) -> xr
     """``water_u``, ``water_v`` [m/s] derived by geostrophy from the height ``eta`` of ``ds``
     (canonical coordinates: lat and lon increasing, lon continuous). A lazy ``eta`` (dask, in
     whole lon/lat slices) gives lazy currents, derived per chunk; its first time step is
-    derived here, so that the errors below are raised at open."""
+    derived here, so that the errors below are raised at open.
+    """
     lat, lon = ds["lat"].values, ds["lon"].values
     eta = ds["eta"].data
     if isinstance(eta, da.Array):

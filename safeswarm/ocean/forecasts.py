@@ -98,9 +98,10 @@ class IssuedForecast:
         return self.source(self.issue_time(t)).velocity(t, xy)
 
     def issued_at(self, t: float) -> CurrentField:
-        """The forecast as issued at ``t``: the issue in force then (``issue_time(t)``), for
-        every query time, so that a prediction made at ``t`` for t + lead reads no later
-        issue.
+        """The forecast as issued at ``t``.
+
+        The issue in force then (``issue_time(t)``), for every query time, so that a prediction made
+        at ``t`` for t + lead reads no later issue.
 
         Raises
         ------
@@ -118,8 +119,10 @@ class IssuedForecast:
 
 
 def forecast_as_issued(forecast: CurrentField | None, t: float) -> CurrentField | None:
-    """What a controller acting at ``t`` may use of ``forecast``: for an issued family
-    (anything with ``issued_at``, e.g. :class:`IssuedForecast`) the issue in force at ``t``;
-    a single field (a hindcast, an analytic forecast) or None as it is."""
+    """What a controller acting at ``t`` may use of ``forecast``.
+
+    For an issued family (anything with ``issued_at``, e.g. :class:`IssuedForecast`) the issue in
+    force at ``t``; a single field (a hindcast, an analytic forecast) or None as it is.
+    """
     issued_at = getattr(forecast, "issued_at", None)
     return forecast if issued_at is None else issued_at(t)

@@ -50,7 +50,7 @@ MIN_ABS_LATITUDE = 5.0
 
 
 def coriolis_parameter(lat: np.ndarray) -> np.ndarray:
-    """f = 2 Omega sin(phi) [s-1] at latitudes ``lat`` [degrees north]."""
+    """Coriolis parameter f = 2 Omega sin(phi) [s-1] at latitudes ``lat`` [degrees north]."""
     return 2.0 * OMEGA * np.sin(np.deg2rad(lat))
 
 

@@ -53,8 +53,10 @@ Regrid = Literal["lonlat", "metric"]
 
 @njit(cache=True)
 def _grid_point(grid, it, wt, x, y, px, py):
-    """(u, v, outside) at one point in time cell (it, wt): the trilinear value of
-    :func:`trilinear`; ``outside`` flags a clamped (or non-finite) position."""
+    """(u, v, outside) at one point in time cell (it, wt).
+
+    The trilinear value of :func:`trilinear`; ``outside`` flags a clamped (or non-finite) position.
+    """
     outside = not (x[0] <= px <= x[-1] and y[0] <= py <= y[-1])
     it1 = it + 1 if wt > 0.0 else it
     ix, wx = cell(x, min(max(px, x[0]), x[-1]))
@@ -117,10 +119,12 @@ def _grid_rk4(grid, time, steady, x, y, xy, u, t, h, n_sub):
 
 @njit(cache=True)
 def _regrid(src, iy, wy, ix, wx, jac):  # pragma: no cover - compiled
-    """out[t, y, x, i] = sum_j jac[y, x, i, j] b_j(t, y, x): the bilinear value b of
-    src[t, lat, lon, j] at cell (iy, ix) with weights (wy, wx) of every node (y, x) (the
-    formula of :func:`_bilinear`), mapped by the node's 2 x 2 Jacobian. One pass over the
-    nodes; the source's land cells must hold 0."""
+    """out[t, y, x, i] = sum_j jac[y, x, i, j] b_j(t, y, x).
+
+    The bilinear value b of src[t, lat, lon, j] at cell (iy, ix) with weights (wy, wx) of every node
+    (y, x) (the formula of :func:`_bilinear`), mapped by the node's 2 x 2 Jacobian. One pass over
+    the nodes; the source's land cells must hold 0.
+    """
     nt = src.shape[0]
     ny, nx = iy.shape
     out = np.empty((nt, ny, nx, 2))

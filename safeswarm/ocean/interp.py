@@ -150,8 +150,11 @@ def query_points(
 
 
 def canonical_source(ds: xr.Dataset) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(lon, lat, src, wet) of a canonical Dataset: its axes, src[t, lat, lon, (east, north)]
-    [m/s] with land as 0, and the wet mask (lat, lon) (NaN in any time or component: land)."""
+    """(lon, lat, src, wet) of a canonical Dataset.
+
+    Its axes, src[t, lat, lon, (east, north)] [m/s] with land as 0, and the wet mask (lat, lon) (NaN
+    in any time or component: land).
+    """
     for name in ("water_u", "water_v"):
         if name not in ds or ds[name].dims != ("time", "lat", "lon"):
             raise ValueError(f"from_dataset: need {name} on (time, lat, lon) (canonical layout)")
@@ -166,8 +169,9 @@ def canonical_source(ds: xr.Dataset) -> tuple[np.ndarray, np.ndarray, np.ndarray
 def data_longitude(
     nlon: np.ndarray, lon: np.ndarray, lat: np.ndarray, nlat: np.ndarray
 ) -> np.ndarray:
-    """Frame longitudes ``nlon`` in the data's convention; ``ValueError`` if a node (nlon,
-    nlat) falls outside the data's lon/lat box.
+    """Frame longitudes ``nlon`` in the data's convention.
+
+    ``ValueError`` if a node (nlon, nlat) falls outside the data's lon/lat box.
 
     Data across the 180 degree meridian have lon running on through 180, so a frame
     longitude west of the data's first one is shifted by 360.

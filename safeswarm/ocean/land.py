@@ -87,13 +87,16 @@ _N_TILE_LAT = round(180.0 / TILE_DEG)
 @functools.lru_cache(maxsize=1)
 def gshhg_landmask() -> RoaringLandmask:
     """roaring-landmask's combined GSHHG mask (~15 s, ~1.3 GB), the reference that
-    :func:`is_land` agrees with; :func:`is_land` does not use it."""
+    :func:`is_land` agrees with; :func:`is_land` does not use it.
+    """
     return RoaringLandmask.new_with_provider(LandmaskProvider.Gshhg)
 
 
 def cache_dir() -> Path:
-    """Directory of the raster cache: ``$SAFESWARM_CACHE``, else ``$XDG_CACHE_HOME/safeswarm``,
-    else ``~/.cache/safeswarm``."""
+    """Directory of the raster cache.
+
+    ``$SAFESWARM_CACHE``, else ``$XDG_CACHE_HOME/safeswarm``, else ``~/.cache/safeswarm``.
+    """
     if os.environ.get(CACHE_ENV):
         return Path(os.environ[CACHE_ENV]).expanduser()
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
@@ -217,16 +220,19 @@ def _tile_box(i: int, j: int) -> shapely.Geometry:
 
 class _GshhgPolygons:
     """GSHHG's land polygons with a spatial index, parsed from roaring-landmask's WKB when
-    first needed (about 6 s, 0.6 GB; dropped with this object)."""
+    first needed (about 6 s, 0.6 GB; dropped with this object).
+    """
 
     def __init__(self) -> None:
         self._parts: np.ndarray | None = None
         self._tree: shapely.STRtree | None = None
 
     def cut(self, i: int, j: int) -> np.ndarray:
-        """The land of tile (i, j) as WKB bytes (uint8): the polygons whose box meets the
-        grown tile square, clipped to it; pieces without area (touching lines, points)
-        dropped."""
+        """The land of tile (i, j) as WKB bytes (uint8).
+
+        The polygons whose box meets the grown tile square, clipped to it; pieces without area
+        (touching lines, points) dropped.
+        """
         if self._parts is None or self._tree is None:
             self._parts = shapely.get_parts(shapely.from_wkb(Shapes.wkb(LandmaskProvider.Gshhg)))
             self._tree = shapely.STRtree(self._parts)
@@ -238,7 +244,8 @@ class _GshhgPolygons:
 
 def _cut_missing_tiles(tiles: list[tuple[int, int]]) -> None:
     """Put every tile of ``tiles`` that has no cache file yet in the disk cache, parsing
-    GSHHG at most once (a damaged file is rebuilt by :func:`land_tile` on its own)."""
+    GSHHG at most once (a damaged file is rebuilt by :func:`land_tile` on its own).
+    """
     polygons = _GshhgPolygons()
     for i, j in tiles:
         if not _cache_entry("gshhg_tile", _tile_key(i, j))[0].exists():

@@ -49,8 +49,9 @@ def _bilinear_slice(grid, t, iy, ix, wy, wx, c):
 
 @njit(cache=True)
 def _lonlat_eval(src, lon, lat, chart, cx, cy, it, wt, xy, out):
-    """out[k] = v at frame point xy[k] in time cell (it, wt); returns whether a point was
-    clamped to the chart (or is non-finite).
+    """out[k] = v at frame point xy[k] in time cell (it, wt).
+
+    Returns whether a point was clamped to the chart (or is non-finite).
 
     (lambda, phi, J) = the chart chart[y, x, (lon, lat, J00, J01, J10, J11)] bilinear at the
     clamped point; (e, n) = src[t, lat, lon, (east, north)] trilinear at (t, phi, lambda);
@@ -97,7 +98,8 @@ def _chart_lonlat(chart, cx, cy, xy):
 def _lonlat_rk4(src, lon, lat, chart, cx, cy, time, steady, xy, u, t, h, n_sub):
     """Positions (n_sub, N, 2) after each RK4 sub-step of q' = v(q, t) + u (v of
     :func:`_lonlat_eval`, stage by stage for all vessels), and whether any stage was
-    evaluated outside the chart or the time range."""
+    evaluated outside the chart or the time range.
+    """
     n = xy.shape[0]
     out = np.empty((n_sub, n, 2))
     q = xy.copy()

@@ -100,7 +100,8 @@ class _Product:
 
     def find(self, path: SourceName, raw: xr.Dataset) -> Found:
         """The product's (u, v) by their variable names, and its shallowest level (the depth
-        axis counts down unless its ``positive`` attribute is "up")."""
+        axis counts down unless its ``positive`` attribute is "up").
+        """
         u_name, v_name = _velocity_names(path, raw, self)
         dims = _dim_map(path, raw, u_name, v_name)
         check_source(path, raw, (u_name, v_name), dims)

@@ -93,7 +93,8 @@ def _check_variable(
     path: SourceName, var: xr.DataArray, units: frozenset[str], meaning: str
 ) -> None:
     """Raise unless ``var`` is in ``units`` (spellings of ``meaning``, e.g. "metres per
-    second") and not stored as integers without scale_factor."""
+    second") and not stored as integers without scale_factor.
+    """
     found = var.attrs.get("units")
     if found is None or str(found).strip() not in units:
         raise OceanDataError(
@@ -143,7 +144,8 @@ def _speed_problem(
     names: tuple[str, str],
 ) -> str | None:
     """Why |(u, v)| on (time, lat, lon) = ``axes`` exceeds :data:`MAX_SURFACE_SPEED`, or None
-    (``names``: the file's names of u and v)."""
+    (``names``: the file's names of u and v).
+    """
     speed = np.hypot(np.nan_to_num(u, nan=0.0), np.nan_to_num(v, nan=0.0))
     too_fast = speed > MAX_SURFACE_SPEED
     if not np.any(too_fast):
@@ -166,7 +168,8 @@ def _speed_problem(
 
 def _speed_checked_lazily(path: SourceName, ds: xr.Dataset) -> xr.Dataset:
     """``ds`` whose ``water_u``, ``water_v`` (dask) raise :class:`OceanDataError` when a chunk
-    read holds a speed above :data:`MAX_SURFACE_SPEED` (:func:`_speed_problem` per chunk)."""
+    read holds a speed above :data:`MAX_SURFACE_SPEED` (:func:`_speed_problem` per chunk).
+    """
     u, v = ds["water_u"].data, ds["water_v"].data
     names = (ds["water_u"].attrs["file_name"], ds["water_v"].attrs["file_name"])
     axes = (ds["time"].values, ds["lat"].values, ds["lon"].values)
@@ -242,7 +245,8 @@ def check_source(
 ) -> None:
     """Raise if a file is truncated before the data of ``names`` or their coordinates, if a
     variable has the wrong units or packing (velocities m/s, a single height m), or if a
-    coordinate holds NaN or impossible latitudes."""
+    coordinate holds NaN or impossible latitudes.
+    """
     if isinstance(path, Path):
         _check_complete(path, [*names, *dims.values()])
     for name in names:

@@ -50,9 +50,11 @@ _DECODE_ERRORS = (OSError, RuntimeError, ValueError, OverflowError, IndexError)
 
 @dataclass(frozen=True)
 class Found:
-    """The variables of one source to read and where: a (u, v) pair read as stored, or one
-    sea surface height (``names`` of length 1, read as ``eta``) from which
-    ``derive(path, ds, name)`` gives the Dataset of ``water_u``, ``water_v``."""
+    """The variables of one source to read and where.
+
+    A (u, v) pair read as stored, or one sea surface height (``names`` of length 1, read as ``eta``)
+    from which ``derive(path, ds, name)`` gives the Dataset of ``water_u``, ``water_v``.
+    """
 
     names: tuple[str, ...]
     dims: dict[str, str]  # canonical dimension -> the file's
@@ -150,7 +152,8 @@ def _describe(attrs: dict[str, str | float]) -> str:
 
 def _read_file(path: Path, request: Request, lazy: bool = False) -> xr.Dataset:
     """Read the surface (u, v) of one file onto canonical names, dtypes and coordinates
-    (``lazy``: the file stays open, in xarray's file cache, for the chunks read later)."""
+    (``lazy``: the file stays open, in xarray's file cache, for the chunks read later).
+    """
     if not path.is_file():
         what = "is not a regular file" if path.exists() else "file does not exist"
         raise OceanDataError(f"{path}: {what}")
@@ -171,7 +174,8 @@ def _canonical(
     derived from sea surface height; ``path`` (a file, or the label of a Dataset) names it in
     messages. The result's attrs say what was read (empty for the named products). With
     ``lazy`` the values are dask arrays in :data:`LAZY_CHUNKS` (a height in whole lon/lat
-    slices, for its differences), checked for speed as each chunk is read."""
+    slices, for its differences), checked for speed as each chunk is read.
+    """
     found = request.find(path, raw)
     names, dims = found.names, found.dims
     ds = raw[list(names)]

@@ -82,14 +82,18 @@ DAMAGED_HINT = "the run directory is damaged: restore the file or choose another
 
 
 def part_name(index: int, suffix: str) -> str:
-    """File name of mission ``index``: under ``RUN/parts``, ``.parquet`` its rows, ``.json``
-    its mission and ``.sha256`` the checksums of both."""
+    """File name of mission ``index``.
+
+    Under ``RUN/parts``, ``.parquet`` its rows, ``.json`` its mission and ``.sha256`` the checksums
+    of both.
+    """
     return f"mission_{index:05d}{suffix}"
 
 
 def trajectory_name(index: int, setting: str, key: str) -> str:
     """File name under ``RUN/trajectories`` of mission ``index`` behind filter ``key`` in
-    ``setting``."""
+    ``setting``.
+    """
     return part_name(index, f"_{setting}_{key}.nc")
 
 

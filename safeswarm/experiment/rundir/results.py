@@ -1,5 +1,6 @@
-"""The results table of a study: one row per mission x setting (x fault level) x filter,
-fixed columns.
+"""The results table of a study.
+
+One row per mission x setting (x fault level) x filter, fixed columns.
 
 The column order and dtypes come from the metric registry
 (:data:`safeswarm.evaluation.metrics.METRICS`), so that parts written by any run, failed rows

@@ -79,7 +79,8 @@ class Run:
     @property
     def n_missions(self) -> int:
         """Number of missions: all of the stored missions file's, else the ``n_missions``
-        (default :data:`~safeswarm.experiment.spec.DEFAULT_N_MISSIONS`) sampled ones."""
+        (default :data:`~safeswarm.experiment.spec.DEFAULT_N_MISSIONS`) sampled ones.
+        """
         if self.spec.missions_file is not None:
             return len(self.missions)
         return self.spec.n_missions or DEFAULT_N_MISSIONS
@@ -87,7 +88,8 @@ class Run:
     @cached_property
     def missions(self) -> list[Mission | None]:
         """The missions by index (a sampled study stores them once it has finished; None
-        where a mission's sampling failed, its rows carry the error)."""
+        where a mission's sampling failed, its rows carry the error).
+        """
         path = self.root / MISSIONS
         if not path.is_file():
             raise StudyError(self._unfinished(MISSIONS))
@@ -101,7 +103,8 @@ class Run:
     def provenance(self) -> dict | None:
         """Where the rows were computed (``provenance.json``: code, libraries, CPU code paths;
         see :func:`~safeswarm.experiment.provenance.collect_provenance`), or None for a run
-        directory written before provenance was recorded."""
+        directory written before provenance was recorded.
+        """
         path = self.root / PROVENANCE
         if not path.is_file():
             return None
@@ -113,7 +116,8 @@ class Run:
     @cached_property
     def results(self) -> pd.DataFrame:
         """The consolidated results: one row per mission x setting x filter (see
-        :func:`normalise_results` for the columns)."""
+        :func:`normalise_results` for the columns).
+        """
         path = self.root / RESULTS
         if not path.is_file():
             raise StudyError(self._unfinished(RESULTS))
@@ -129,10 +133,12 @@ class Run:
         return results
 
     def results_so_far(self) -> pd.DataFrame:
-        """The rows of the missions done so far: :attr:`results` once the study has
-        finished, else the verified parts written (read only,
-        :meth:`~safeswarm.experiment.rundir.parts.PartReader.done_rows`), for a study still
-        running or stopped part way."""
+        """The rows of the missions done so far.
+
+        :attr:`results` once the study has finished, else the verified parts written (read only,
+        :meth:`~safeswarm.experiment.rundir.parts.PartReader.done_rows`), for a study still running
+        or stopped part way.
+        """
         if (self.root / RESULTS).is_file():
             return self.results
         sampled = self.spec.missions_file is None
@@ -140,7 +146,8 @@ class Run:
 
     def trajectory(self, index: int, setting: str, key: str) -> xr.Dataset | None:
         """The saved trajectory of mission ``index`` behind filter ``key`` in ``setting``, or
-        None if the study did not save it (see :func:`safeswarm.experiment.replay`)."""
+        None if the study did not save it (see :func:`safeswarm.experiment.replay`).
+        """
         path = self.root / TRAJECTORIES / trajectory_name(index, setting, key)
         return read_trajectory(path) if path.is_file() else None
 

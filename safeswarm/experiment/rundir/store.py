@@ -246,7 +246,8 @@ class RunStore:
 
     def _record_provenance(self) -> None:
         """On a resume: warn once if this process's provenance differs from the directory's,
-        and add it to ``resumed_under`` (a new directory wrote its own in :meth:`_claim`)."""
+        and add it to ``resumed_under`` (a new directory wrote its own in :meth:`_claim`).
+        """
         path = self.root / PROVENANCE
         if not path.is_file():
             return  # written before provenance was recorded: unknown, and stays so
@@ -277,7 +278,8 @@ class RunStore:
 
     def done_rows(self, n_missions: int) -> pd.DataFrame:
         """The verified rows of the missions done so far, read only
-        (:meth:`~safeswarm.experiment.rundir.parts.PartReader.done_rows`)."""
+        (:meth:`~safeswarm.experiment.rundir.parts.PartReader.done_rows`).
+        """
         return self.reader.done_rows(n_missions)
 
     def verified(self, n_missions: int) -> set[int]:
@@ -299,7 +301,8 @@ class RunStore:
 
     def _set_aside(self, index: int, reason: str) -> None:
         """Move the files of mission ``index``'s part to ``parts/damaged`` (the rows first:
-        from then on the mission is not done) and warn."""
+        from then on the mission is not done) and warn.
+        """
         damaged = self.parts / DAMAGED
         damaged.mkdir(exist_ok=True)
         for suffix in (".parquet", ".json", ".sha256"):
@@ -321,7 +324,8 @@ class RunStore:
         mission: Mission | None = None,
     ) -> None:
         """Write mission ``index``'s trajectories and (sampled studies) the mission, then the
-        checksums, then its rows (the part marks it done)."""
+        checksums, then its rows (the part marks it done).
+        """
         digests: dict[str, str] = {}
         if self.sampled:  # mission None: its sampling failed (the rows say why), stored as null
             name = part_name(index, ".json")

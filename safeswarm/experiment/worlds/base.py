@@ -63,7 +63,8 @@ class Forecast:
 @dataclass(frozen=True)
 class Sample:
     """A sampled mission, its truth field and, when the world solved one while sampling, the
-    hindcast value function (the HC-HC planner reuses it instead of solving again)."""
+    hindcast value function (the HC-HC planner reuses it instead of solving again).
+    """
 
     mission: Mission
     truth: CurrentField
@@ -88,7 +89,8 @@ class World(Protocol):
         self, index: int, seed: int, n_agents: int, duration: float, hj: HJSettings
     ) -> Sample:
         """Sample mission ``index`` with its truth (and, if the world solves one while
-        sampling, the hindcast tube, solved with ``hj``)."""
+        sampling, the hindcast tube, solved with ``hj``).
+        """
         ...
 
     def mission(self, index: int, seed: int, n_agents: int, duration: float) -> Mission:
@@ -132,7 +134,8 @@ class TimeShifted:
 
 def check_positive_parameters(world: object, names: Iterable[str]) -> None:
     """:class:`StudyError` ``world.NAME: must be a finite positive number, got ...`` for the
-    first of the world's parameters ``names`` that is not one."""
+    first of the world's parameters ``names`` that is not one.
+    """
     for name in names:
         value = getattr(world, name)
         if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):

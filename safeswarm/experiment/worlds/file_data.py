@@ -143,13 +143,16 @@ def issue_times(
 @functools.lru_cache(maxsize=64)
 def open_lazily(paths: tuple[Path, ...]) -> xr.Dataset:
     """The files as one lazy canonical Dataset (``open_currents(..., lazy=True)``), opened
-    once per process and set of files (reading stays lazy: nothing is held but metadata)."""
+    once per process and set of files (reading stays lazy: nothing is held but metadata).
+    """
     return open_currents(list(paths), lazy=True)
 
 
 def _covering(axis: np.ndarray, lo: float | np.datetime64, hi: float | np.datetime64) -> slice:
-    """The index range of the shortest run of ``axis`` (increasing) that covers [lo, hi]:
-    from the last node <= lo to the first node >= hi, clipped to the axis."""
+    """The index range of the shortest run of ``axis`` (increasing) that covers [lo, hi].
+
+    From the last node <= lo to the first node >= hi, clipped to the axis.
+    """
     i0 = max(int(np.searchsorted(axis, lo, side="right")) - 1, 0)
     i1 = min(int(np.searchsorted(axis, hi, side="left")), axis.size - 1)
     return slice(i0, i1 + 1)
@@ -218,7 +221,8 @@ class FileHindcast:
         self, frame: LocalFrame, bounds: Box, start: np.datetime64, end: np.datetime64
     ) -> CurrentField:
         """The hindcast over ``bounds`` and [start, end] (:func:`read_region`), interpolated
-        on its own lon/lat nodes (:meth:`GridField.from_dataset`'s default, exact)."""
+        on its own lon/lat nodes (:meth:`GridField.from_dataset`'s default, exact).
+        """
         return GridField.from_dataset(read_region(self.data, bounds, start, end), frame)
 
     @functools.cached_property

@@ -191,9 +191,11 @@ class FileWorld(SampledWorld):
         )
 
     def t0_range(self, duration: float) -> tuple[np.datetime64, np.datetime64]:
-        """First and last start time of a mission of ``duration`` [s]: [t0, t0 + duration +
-        1 h] inside the window and the hindcast, t0 on the hour and not before the first
-        forecast issue."""
+        """First and last start time of a mission of ``duration`` [s].
+
+        [t0, t0 + duration + 1 h] inside the window and the hindcast, t0 on the hour and not before
+        the first forecast issue.
+        """
         times = self.data["time"].values.astype("datetime64[s]")
         lo, hi = times[0], times[-1]
         if self.start is not None:
@@ -269,7 +271,8 @@ class FileWorld(SampledWorld):
 class FileForecasts:
     """issue_time [s] -> the forecast in force then (:meth:`FileWorld.forecast_issue`) over
     the mission's box, from the later of its issue and t0 to the mission's end + 2 h, as a
-    lon/lat field (built once per issue used)."""
+    lon/lat field (built once per issue used).
+    """
 
     world: FileWorld
     mission: Mission
@@ -277,7 +280,8 @@ class FileForecasts:
 
     def issue_used(self, issue_time: float) -> float:
         """The issue whose data stands for ``issue_time`` (itself, or with
-        ``missing_forecast = "previous"`` the latest earlier file's)."""
+        ``missing_forecast = "previous"`` the latest earlier file's).
+        """
         return self.world.forecast_issue(issue_time)
 
     def __call__(self, issue_time: float) -> CurrentField:

@@ -113,7 +113,8 @@ class GulfWorld(SampledWorld):
     def widened(self) -> GulfWorld | None:
         """The same world with twice the ``box_margin`` (the same missions, a larger truth
         and forecast box), for a mission whose vessels left their data; None with
-        ``box = "target"`` or once the margin spans the whole synthetic Gulf."""
+        ``box = "target"`` or once the margin spans the whole synthetic Gulf.
+        """
         return self._wider(GOM_EXTENT) if self.box == "fleet" else None
 
     def _bounds(self, mission: Mission) -> tuple[float, float, float, float]:
@@ -128,8 +129,11 @@ class GulfWorld(SampledWorld):
         return MissionSampler(self.gulf, settings=settings)
 
     def _sampler_box(self, mission: Mission) -> tuple[float, float, float, float] | None:
-        """The sampler's box around the target; None with ``dx`` set (the sampler's field is
-        on the data's own spacing, so it is never the truth then)."""
+        """The sampler's box around the target.
+
+        None with ``dx`` set (the sampler's field is on the data's own spacing, so it is never the
+        truth then).
+        """
         if self.dx is not None:
             return None
         frame = geographic_frame(mission)

@@ -109,7 +109,8 @@ class SampledWorld(ABC):
     @abstractmethod
     def _new_sampler(self, n_agents: int, duration: float, hj: HJSettings) -> MissionSampler:
         """The sampler of missions of ``n_agents`` vessels over ``duration`` [s] with ``hj``
-        (:meth:`_sampling_settings` and the world's hindcast source)."""
+        (:meth:`_sampling_settings` and the world's hindcast source).
+        """
 
     @abstractmethod
     def _bounds(self, mission: Mission) -> Box: ...
@@ -132,7 +133,8 @@ class SampledWorld(ABC):
     ) -> SamplingSettings:
         """The sampler's settings: ``n_agents`` vessels that reach the target in [T/2, T]
         (T = ``duration``), with the world's box, fleet and target parameters and ``hj``, and
-        the world's own settings ``more``."""
+        the world's own settings ``more``.
+        """
         return SamplingSettings(
             n_agents=n_agents,
             duration_h=duration / 3600.0,
@@ -147,14 +149,16 @@ class SampledWorld(ABC):
 
     def _fleet_box(self, mission: Mission, extent: Box) -> Box:
         """The "fleet" truth box: the target and every start padded by ``box_margin`` degrees,
-        clipped to ``extent`` (:func:`~safeswarm.experiment.hindcasts.mission_box`)."""
+        clipped to ``extent`` (:func:`~safeswarm.experiment.hindcasts.mission_box`).
+        """
         xy = np.vstack([np.asarray(mission.target, dtype=float)[None, :], mission.starts])
         lon, lat = geographic_frame(mission).to_lonlat(xy[:, 0], xy[:, 1])
         return mission_box(lon, lat, self.box_margin, extent)
 
     def _wider(self, extent: Box) -> Self | None:
         """The same world with twice the ``box_margin`` (the same missions, a larger truth
-        and forecast box); None once the margin spans ``extent``."""
+        and forecast box); None once the margin spans ``extent``.
+        """
         if self.box_margin >= max(extent[1] - extent[0], extent[3] - extent[2]):
             return None
         return dataclasses.replace(self, box_margin=2.0 * self.box_margin)
@@ -163,7 +167,8 @@ class SampledWorld(ABC):
         self, index: int, seed: int, n_agents: int, duration: float, hj: HJSettings
     ) -> Sample:
         """Mission ``index`` with its truth and, when it was solved on that truth, the
-        hindcast value function the sampler solved (with ``hj``)."""
+        hindcast value function the sampler solved (with ``hj``).
+        """
         drawn = self._sampler(n_agents, duration, hj).draw(seed, index)
         m = drawn.mission
         if self._bounds(m) == self._sampler_box(m):
@@ -171,10 +176,12 @@ class SampledWorld(ABC):
         return Sample(m, self.truth(m, index, seed), None)
 
     def prepare_sampling(self, n_agents: int, duration: float, hj: HJSettings) -> None:
-        """Build the sampler of missions of ``n_agents`` vessels over ``duration`` [s] with
-        ``hj``: its construction builds (or opens) the coast-distance raster of the sampling
-        box in the disk cache, which this process's later missions and every worker on this
-        machine then memory-map instead of building it at once."""
+        """Build the sampler of missions of ``n_agents`` vessels over ``duration`` [s] with ``hj``.
+
+        Its construction builds (or opens) the coast-distance raster of the sampling box in the disk
+        cache, which this process's later missions and every worker on this machine then memory-map
+        instead of building it at once.
+        """
         self._sampler(n_agents, duration, hj)
 
     def mission(self, index: int, seed: int, n_agents: int, duration: float) -> Mission:

@@ -233,7 +233,8 @@ def longitude_runs(
 
 def depth_level(depth: xr.DataArray, wanted: float | None, where: str) -> int:
     """The index of the shallowest level (``wanted`` None) or of the one nearest ``wanted``
-    [m, positive down]; the axis counts down unless its ``positive`` attribute is "up"."""
+    [m, positive down]; the axis counts down unless its ``positive`` attribute is "up".
+    """
     up = str(depth.attrs.get("positive", "down")).lower() == "up"
     below = -depth.values if up else depth.values
     if below.size == 0 or not np.all(np.isfinite(below)):

@@ -86,7 +86,7 @@ def _significant(a: np.ndarray, floor: float) -> np.ndarray:
 
 
 def _offsets(lon, lat, lon_c, lat_c):
-    """dx (..., nx) and dy (..., ny) [m] of the grid from centres (...,) at their latitude."""
+    """Offsets dx (..., nx), dy (..., ny) [m] of the grid from centres (...,) at their latitude."""
     lon_c, lat_c = np.asarray(lon_c, float)[..., None], np.asarray(lat_c, float)[..., None]
     dx = R * np.cos(np.deg2rad(lat_c)) * np.deg2rad(lon - lon_c)
     return dx, R * np.deg2rad(lat - lat_c)
@@ -99,7 +99,7 @@ def _cos_ratio(lat, lat_c) -> np.ndarray:
 
 @njit(parallel=True, cache=True)
 def _matmul_fixed_order(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover
-    """out = a @ b for a (n, k) and b (k, m), each sum taken over k in increasing order.
+    """The product out = a @ b for a (n, k) and b (k, m), each sum taken over k in increasing order.
 
     out[i, j] = (...((a[i, 0] b[0, j] + a[i, 1] b[1, j]) + a[i, 2] b[2, j]) ...), the same
     rounding on every CPU: no fastmath (no FMA contraction, no reassociation), and the rows
@@ -219,7 +219,8 @@ def inertial_events(
 @njit(parallel=True, cache=True)
 def _add_event_fields(basis, rows_re, rows_im, cols, event):  # pragma: no cover - compiled
     """basis[:, e, y, x] += sum_{p in e} (Re, Im)(rows[p, y]) cols[p, x], rows of a row in
-    parallel (each thread owns its y), skipping zero rows."""
+    parallel (each thread owns its y), skipping zero rows.
+    """
     n_patch, ny = rows_re.shape
     nx = cols.shape[1]
     for j in prange(ny):
@@ -266,7 +267,7 @@ def fourier_modes(
 
 @njit(parallel=True, cache=True)
 def _union_kernel(lon, lat, dist, dist_x, dist_y, caps, width, psi0):  # pragma: no cover
-    """psi = psi0 E[S(smax(d_path, d_tongue, {d_c : ring c present}))] node by node."""
+    """Stream psi = psi0 E[S(smax(d_path, d_tongue, {d_c : ring c present}))] node by node."""
     nt, nc = caps.shape[0], caps.shape[1]
     ny, nx = lat.size, lon.size
     psi = np.empty((nt, ny, nx))

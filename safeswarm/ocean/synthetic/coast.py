@@ -100,7 +100,7 @@ class CoastFields:
 
 
 def blend_with_coast(open_sea: Streams, taper: Streams, plateau: Streams) -> Streams:
-    """psi = P + T (psi_o - P), grad psi = (1 - T) grad P + T grad psi_o + (psi_o - P) grad T.
+    """Blend psi = P + T (psi_o - P), grad psi = (1 - T) grad P + T grad psi_o + (psi_o - P) grad T.
 
     Overwrites and returns the arrays of ``open_sea`` (nt, ny, nx); taper and plateau are
     (ny, nx).

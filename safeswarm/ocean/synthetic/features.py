@@ -198,7 +198,7 @@ class Perturbation(NamedTuple):
         return cls(rng.standard_normal(shape), rng.standard_normal(shape))
 
     def at(self, tau: np.ndarray, scale: float, growth: float, index=None) -> np.ndarray:
-        """scale xi_0 + growth tau xi_1, shape (nt, *feature shape) for leads tau (nt,) [days].
+        """Errors scale xi_0 + growth tau xi_1 (nt, *feature shape) at leads tau (nt,) [days].
 
         ``index`` selects features (all when None).
         """

@@ -85,8 +85,10 @@ def check_issue_time(issue_time) -> np.datetime64:
 
 
 def forecast_times(issue: np.datetime64, lead) -> np.ndarray:
-    """Hourly steps from ``issue`` covering [issue, issue + lead]; lead in (0, ``MAX_LEAD``]
-    given as numpy.timedelta64 or datetime.timedelta."""
+    """Hourly steps from ``issue`` covering [issue, issue + lead].
+
+    Lead in (0, ``MAX_LEAD``] given as numpy.timedelta64 or datetime.timedelta.
+    """
     if isinstance(lead, datetime.timedelta):
         lead = np.timedelta64(lead)
     if not isinstance(lead, np.timedelta64):
@@ -208,7 +210,8 @@ def _check_packable(ds: xr.Dataset, what: str) -> None:
 
 def _stored(ds: xr.Dataset, encoding: dict) -> xr.Dataset:
     """``ds`` CF-encoded with ``encoding`` and decoded again, in memory (xarray's coders,
-    those of ``to_netcdf`` and ``open_dataset``)."""
+    those of ``to_netcdf`` and ``open_dataset``).
+    """
     ds = ds.copy()
     for name, enc in encoding.items():
         ds[name].encoding = dict(enc)

@@ -238,8 +238,9 @@ class SyntheticGulf:
         return out[0], out[1], out[2]
 
     def _product_land(self, grid: tuple[float, float, float], lon, lat) -> np.ndarray:
-        """The land mask of a product's box (axes from :func:`grid_axis` on ``grid``): a
-        slice of the mask of the product's whole GOMu0.04-extent lattice.
+        """The land mask of a product's box (axes from :func:`grid_axis` on ``grid``).
+
+        A slice of the mask of the product's whole GOMu0.04-extent lattice.
 
         Every box axis is a run of the lattice's nodes, computed by the same formula, so
         the slice is :func:`~safeswarm.ocean.land.land_mask` of the box, value for value;
@@ -419,8 +420,11 @@ class SyntheticGulf:
         )
 
     def inertial_patches(self, time) -> xr.Dataset:
-        """The inertial patches active at ``time``: centre (lon, lat) [deg], sigma [m], wind
-        event, inertial period [h] and speed at the centre [m/s]."""
+        """The inertial patches active at ``time``.
+
+        Centre (lon, lat) [deg], sigma [m], wind event, inertial period [h] and speed at the centre
+        [m/s].
+        """
         out = self._schedule.inertial_patches(float(self._seconds(as_time(time, "time"))))
         out["period"] = out["period"] / 3600.0
         units = {"sigma": "m", "period": "h", "speed": "m s-1"}
