@@ -48,9 +48,10 @@ def build_world(spec: StudySpec) -> World:
 
 
 def build_filter(fspec: FilterSpec, spec: StudySpec, registry: FilterRegistry) -> SafetyFilter:
-    """A fresh filter: :func:`safeswarm.filters.build` of the registry's entry or of the
-    class at the spec's import path (:func:`~safeswarm.filters.registry.resolve`), with the
-    study's fleet parameters.
+    """A fresh filter built from the spec, with the study's fleet parameters.
+
+    :func:`safeswarm.filters.build` of the registry's entry or of the class at the spec's import
+    path (:func:`~safeswarm.filters.registry.resolve`).
     """
     try:
         factory = resolve(fspec.target, registry)

@@ -75,9 +75,11 @@ def _file_missions(spec: StudySpec, path: str, world: World) -> list[Mission]:
 def _check_fleets(
     spec: StudySpec, registry: FilterRegistry, missions: Sequence[Mission] | None
 ) -> None:
-    """Every fleet against ``swarm.u_max`` (one entry per vessel, if a list), against the
-    smallest fleet of each filter (:func:`~safeswarm.filters.registry.min_agents`) and
-    against the vessels a fault level's failure names.
+    """Check every fleet against the speed limit, the filters' least fleets and the faults.
+
+    Against ``swarm.u_max`` (one entry per vessel, if a list), against the smallest fleet of each
+    filter (:func:`~safeswarm.filters.registry.min_agents`) and against the vessels a fault level's
+    failure names.
     """
     if missions is None:
         fleets = [(spec.n_agents, f"n_agents = {spec.n_agents}")]

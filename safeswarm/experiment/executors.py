@@ -71,9 +71,10 @@ def _watch_parent(parent: int) -> None:
 
 
 def _init_worker(parent: int, threads: int, keep_memory: bool) -> None:
-    """Pool initializer: limit this worker's thread pools to ``threads``, with
-    ``keep_memory`` make its malloc keep freed memory
-    (:func:`~safeswarm.experiment.allocator.keep_freed_memory`), and make it end with its
+    """Pool initializer: limit threads, keep freed memory, end with the parent.
+
+    Limit this worker's thread pools to ``threads``, with ``keep_memory`` make its malloc keep freed
+    memory (:func:`~safeswarm.experiment.allocator.keep_freed_memory`), and make it end with its
     parent (:func:`_exit_with_parent`).
     """
     import numba
@@ -88,8 +89,10 @@ def _init_worker(parent: int, threads: int, keep_memory: bool) -> None:
 
 
 class _KeepingFreedMemory(Generic[T, R]):
-    """``fn`` run after :func:`~safeswarm.experiment.allocator.keep_freed_memory` (picklable:
-    Dask workers, which a nanny starts with malloc trimming aggressively, get it per task).
+    """``fn`` run after :func:`~safeswarm.experiment.allocator.keep_freed_memory`.
+
+    Picklable: Dask workers, which a nanny starts with malloc trimming aggressively, get it per
+    task.
     """
 
     def __init__(self, fn: Callable[[T], R]) -> None:

@@ -101,8 +101,10 @@ def disk_fleet(
 
 
 def degree_disk_axes(frame: LocalFrame, centre: np.ndarray) -> np.ndarray:
-    """The matrix A that maps an offset of r metres in the original's degree units to metres
-    of ``frame`` at ``centre``: A = J / 111 120 with J = d(x, y) / d(lon, lat) [m/deg].
+    """The matrix A that maps an offset in the original's degree units to metres of ``frame``.
+
+    An offset of r metres in those units, at ``centre``: A = J / 111 120 with J = d(x, y) / d(lon,
+    lat) [m/deg].
 
     The original adds r_deg (cos a, sin a) to (lon, lat) with r_deg = r / 111.12 km, so its
     "disk" is an ellipse in metres: about r cos(lat) east-west, r north-south. J is taken by

@@ -1,5 +1,6 @@
-"""Where a :class:`~safeswarm.experiment.sampling.MissionSampler` takes its hindcast from,
-and the lon/lat boxes a mission's data is read over.
+"""Where a mission sampler takes its hindcast from, and the boxes a mission's data is read over.
+
+The sampler is :class:`~safeswarm.experiment.sampling.MissionSampler`; the boxes are lon/lat boxes.
 
 - :class:`HindcastSource`: the protocol (the data's extent, a field over a box and a time
   window, where mission points may lie); :class:`GulfHindcast` is the synthetic Gulf as one
@@ -103,8 +104,9 @@ def mission_box(lon: np.ndarray, lat: np.ndarray, margin: float, extent: Box = G
 
 
 def data_box(lon: float, lat: float, half_width: float, extent: Box = GOM_EXTENT) -> Box:
-    """A mission's data box: +-``half_width`` degrees around its target (lon, lat), clipped
-    to ``extent`` (default: the synthetic Gulf's, GOMu0.04), as (lon_min, lon_max, lat_min,
+    """A mission's data box: +-``half_width`` degrees around its target (lon, lat).
+
+    Clipped to ``extent`` (default: the synthetic Gulf's, GOMu0.04), as (lon_min, lon_max, lat_min,
     lat_max).
     """
     e = extent

@@ -103,8 +103,9 @@ class MissionTask:
 
 @dataclass(frozen=True)
 class MissionResult:
-    """The mission, its rows (one per setting x fault level x filter) and its trajectories
-    by file name.
+    """The mission, its rows and its trajectories by file name.
+
+    One row per setting x fault level x filter.
 
     ``mission`` is None when the task could not sample it: every row then carries the
     sampling error.
@@ -175,8 +176,10 @@ def _run_filter(
 
 
 def fault_trajectory_name(index: int, setting: str, level: FaultLevel | None, key: str) -> str:
-    """:func:`trajectory_name`, the fault level's key joined to the setting's
-    (``mission_00003_hc-hc_noise_sigma50_lisic.nc``) in a study with fault levels.
+    """The file name of a trajectory in a study with fault levels.
+
+    :func:`trajectory_name`, the fault level's key joined to the setting's
+    (``mission_00003_hc-hc_noise_sigma50_lisic.nc``).
     """
     return trajectory_name(index, setting if level is None else f"{setting}_{level.key}", key)
 
@@ -200,8 +203,9 @@ def _reusable(tube: ValueTube | None, planner: HJPlanner, mission: Mission) -> b
 def _run_setting(
     task: MissionTask, setting: str, world: World, sample: Sample
 ) -> tuple[list[dict[str, Any]], dict[str, xr.Dataset], bool]:
-    """The rows (and trajectories) of every filter of one mission in one setting, and
-    whether a vessel of some filter left the data (an :class:`OutOfDomainError`).
+    """The rows (and trajectories) of every filter of one mission in one setting.
+
+    And whether a vessel of some filter left the data (an :class:`OutOfDomainError`).
 
     A set-up that raises (the forecast, the planner, the shared plan's first solve) gives
     every filter of the setting a row with that error ("forecast: ..." or "planner: ...").
@@ -262,8 +266,10 @@ def _sample(task: MissionTask, world: World) -> Sample:
 
 
 def run_mission_with_sample(task: MissionTask) -> tuple[MissionResult, Sample | None]:
-    """Every setting and filter of one mission, and its sample (None if sampling failed:
-    then every setting x filter has a row with the error, "sampling: ...").
+    """Every setting and filter of one mission, and its sample.
+
+    The sample is None if sampling failed: then every setting x filter has a row with the error,
+    "sampling: ...".
 
     If a vessel of any filter leaves the data (an :class:`OutOfDomainError`) and the world
     can widen its data box (an optional ``World.widened()`` returning a world with a larger

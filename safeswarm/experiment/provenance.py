@@ -49,9 +49,10 @@ def _version(name: str) -> str | None:
 
 
 def _git_commit() -> str | None:
-    """The commit of the safeswarm checkout this code was imported from (``+dirty`` when the
-    package's own files have uncommitted changes: the code that computes rows, not the
-    studies' data beside it), or None outside a git checkout or without git.
+    """The commit of the safeswarm checkout this code was imported from.
+
+    ``+dirty`` when the package's own files have uncommitted changes (the code that computes rows,
+    not the studies' data beside it); None outside a git checkout or without git.
     """
     here = Path(__file__).resolve().parents[1]  # the package: safeswarm/
     try:
@@ -118,8 +119,9 @@ def _blas() -> list[str]:
 
 
 def _numpy_simd() -> list[str]:
-    """The SIMD targets numpy dispatches to that this process uses (after
-    ``NPY_DISABLE_CPU_FEATURES``).
+    """The SIMD targets numpy dispatches to in this process.
+
+    After ``NPY_DISABLE_CPU_FEATURES``.
     """
     try:  # numpy >= 2 (its stubs do not name numpy._core._multiarray_umath)
         from numpy._core import _multiarray_umath as umath  # type: ignore[attr-defined]
@@ -158,8 +160,10 @@ def collect_provenance() -> dict[str, Any]:
 
 
 def provenance_differences(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
-    """What differs between two provenances, one ``"field: old -> new"`` line per field
-    (libraries one by one); empty when the rows would come from the same code and machine.
+    """What differs between two provenances, one line per field (libraries one by one).
+
+    Each line is ``"field: old -> new"``; empty when the rows would come from the same code and
+    machine.
     """
     out = []
     for key in sorted(set(old) | set(new)):

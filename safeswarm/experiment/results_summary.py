@@ -84,8 +84,9 @@ def _rate_sem(values: pd.Series) -> float:
 
 
 def _sem(values: pd.Series) -> float:
-    """Standard error s / sqrt(n) of the mean of the n values present (s: sample standard
-    deviation, ddof=1; NaN for n < 2).
+    """Standard error s / sqrt(n) of the mean of the n values present.
+
+    s: sample standard deviation, ddof=1; NaN for n < 2.
     """
     present = values.dropna().astype(float)
     n = len(present)

@@ -223,8 +223,10 @@ class MissionSampler:
         return drawn.mission, drawn.tube
 
     def draw(self, seed: int, index: int) -> Drawn:
-        """Mission ``index`` of the set drawn with ``seed``, its hindcast value function and
-        the hindcast field (over the data box, mission start to end + 1 h).
+        """Mission ``index`` of the set drawn with ``seed``, its hindcast tube and field.
+
+        The hindcast value function and the hindcast field (over the data box, mission start to end
+        + 1 h).
         """
         st = self.settings
         rng = np.random.default_rng([seed, index])
@@ -320,9 +322,10 @@ class MissionSampler:
         return None
 
     def _admissible_points(self, xy, frame, field, tube, t0s) -> np.ndarray:
-        """Per vessel (N,) bool: inside the field, off land, at least ``min_start_land`` from
-        land, admitted by the source (the Gulf: in its basin) and time-to-reach in
-        ``ttr_range_h``.
+        """Per vessel (N,) bool: whether the start is admitted.
+
+        Inside the field, off land, at least ``min_start_land`` from land, admitted by the source
+        (the Gulf: in its basin) and time-to-reach in ``ttr_range_h``.
         """
         st = self.settings
         ok = np.asarray(field.domain.contains(xy), dtype=bool).copy()
@@ -353,9 +356,10 @@ class MissionSampler:
 def _coast_raster(
     box: tuple[float, float, float, float], step: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Lon and lat axes of ``box`` at ``step`` [deg] and the distance to land [m] on them
-    (read-only; it costs seconds for the paper's target box, so it is built once per box and
-    cached on disk, keyed by box, step and padding margin).
+    """Lon and lat axes of ``box`` at ``step`` [deg] and the distance to land [m] on them.
+
+    Read-only; it costs seconds for the paper's target box, so it is built once per box and cached
+    on disk, keyed by box, step and padding margin.
     """
     lon = np.arange(box[0], box[1] + 1e-9, step)
     lat = np.arange(box[2], box[3] + 1e-9, step)

@@ -91,8 +91,9 @@ def freeze_params(d: Mapping[str, Any], where: str) -> Params:
 
 @dataclass(frozen=True)
 class WorldSpec:
-    """A world by registry name (see :data:`safeswarm.experiment.worlds.WORLDS`) and its
-    keyword parameters.
+    """A world by registry name and its keyword parameters.
+
+    See :data:`safeswarm.experiment.worlds.WORLDS`.
     """
 
     name: str = "double-gyre"
@@ -131,8 +132,9 @@ def default_label(factory: FilterFactory) -> str:
 
 @dataclass(frozen=True)
 class FilterSpec:
-    """A safety filter by registry name or import path, its constructor keyword arguments
-    and a row label.
+    """A safety filter by registry name or import path, its arguments and a row label.
+
+    The arguments are its constructor's keyword arguments.
 
     Exactly one of ``name`` (a registered filter, TOML ``name = "lisic"``) and
     ``class_path`` (an import path ``"module.path:ClassName"``, TOML ``class = "..."``, see

@@ -95,8 +95,9 @@ def run_study(
             serial, sampled = isinstance(executor, SerialExecutor), missions is None
 
             def tasks() -> Iterator[MissionTask]:
-                """The missions left, each saying on the bar that it starts (serial: it
-                runs now; otherwise the first says the workers start up).
+                """The missions left, each saying on the bar that it starts.
+
+                Serial: it runs now; otherwise the first says the workers start up.
                 """
                 for count, i in enumerate(i for i in range(n) if i not in done):
                     if count == 0:

@@ -200,8 +200,9 @@ def open_currents(
 
 
 def _standard_names(raw: xr.Dataset) -> dict[str, list[str]]:
-    """CF standard name -> the data variables that have it (``Dataset.cf.standard_names``),
-    with variables lacking the attribute placed by their product's name.
+    """CF standard name -> the data variables that have it (``Dataset.cf.standard_names``).
+
+    Variables lacking the attribute are placed by their product's name.
     """
     roles = {
         str(std): [str(n) for n in names if n in raw.data_vars]
@@ -397,10 +398,11 @@ def _cf_level(
 
 
 def _geostrophic_currents(path: SourceName, ds: xr.Dataset, original: str) -> xr.Dataset:
-    """``water_u``, ``water_v`` [m/s] derived by geostrophy from the height ``eta`` of ``ds``
-    (canonical coordinates: lat and lon increasing, lon continuous). A lazy ``eta`` (dask, in
-    whole lon/lat slices) gives lazy currents, derived per chunk; its first time step is
-    derived here, so that the errors below are raised at open.
+    """``water_u``, ``water_v`` [m/s] derived by geostrophy from the height ``eta`` of ``ds``.
+
+    Canonical coordinates: lat and lon increasing, lon continuous. A lazy ``eta`` (dask, in whole
+    lon/lat slices) gives lazy currents, derived per chunk; its first time step is derived here, so
+    that the errors below are raised at open.
     """
     lat, lon = ds["lat"].values, ds["lon"].values
     eta = ds["eta"].data
@@ -436,14 +438,7 @@ def _derived(
     return u, v
 
 
-def _derived_component(
-    eta: np.ndarray,
-    which: int,
-    *,
-    path: SourceName,
-    lat: np.ndarray,
-    lon: np.ndarray,
-    original: str,
-) -> np.ndarray:
+def _derived_component(eta: np.ndarray, which: int, *, path: SourceName, lat: np.ndarray,
+                       lon: np.ndarray, original: str) -> np.ndarray:  # fmt: skip
     """Component ``which`` (0: u, 1: v) of :func:`_derived` on one chunk of whole slices."""
     return _derived(path, eta, lat, lon, original)[which]

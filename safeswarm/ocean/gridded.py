@@ -79,8 +79,9 @@ def _grid_point(grid, it, wt, x, y, px, py):
 
 @njit(cache=True)
 def _grid_rk4(grid, time, steady, x, y, xy, u, t, h, n_sub):
-    """Positions (n_sub, N, 2) after each RK4 sub-step of q' = v(q, t) + u, and whether any
-    stage was evaluated outside the grid's space-time box.
+    """Positions (n_sub, N, 2) after each RK4 sub-step of q' = v(q, t) + u.
+
+    And whether any stage was evaluated outside the grid's space-time box.
 
     The time cells of the stage times t + s h, t + (s + 1/2) h, t + (s + 1) h are looked
     up once for all vessels.

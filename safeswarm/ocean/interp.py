@@ -1,6 +1,7 @@
-"""Shared numerics of the gridded fields (:mod:`safeswarm.ocean.gridded`,
-:mod:`safeswarm.ocean.lonlat_grid`): axes, cell location, the trilinear kernel, query checks
-and the unpacking of a canonical lon/lat Dataset.
+"""Shared numerics of the gridded fields.
+
+For :mod:`safeswarm.ocean.gridded` and :mod:`safeswarm.ocean.lonlat_grid`: axes, cell location, the
+trilinear kernel, query checks and the unpacking of a canonical lon/lat Dataset.
 
 Along one axis a (strictly increasing), a coordinate s lies in cell i (the last i with
 a_i <= s, clipped to [0, n-2]) with weight w = (s - a_i) / (a_{i+1} - a_i); linear

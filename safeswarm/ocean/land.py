@@ -86,8 +86,9 @@ _N_TILE_LAT = round(180.0 / TILE_DEG)
 
 @functools.lru_cache(maxsize=1)
 def gshhg_landmask() -> RoaringLandmask:
-    """roaring-landmask's combined GSHHG mask (~15 s, ~1.3 GB), the reference that
-    :func:`is_land` agrees with; :func:`is_land` does not use it.
+    """Roaring-landmask's combined GSHHG mask (~15 s, ~1.3 GB).
+
+    The reference that :func:`is_land` agrees with; :func:`is_land` does not use it.
     """
     return RoaringLandmask.new_with_provider(LandmaskProvider.Gshhg)
 
@@ -219,8 +220,10 @@ def _tile_box(i: int, j: int) -> shapely.Geometry:
 
 
 class _GshhgPolygons:
-    """GSHHG's land polygons with a spatial index, parsed from roaring-landmask's WKB when
-    first needed (about 6 s, 0.6 GB; dropped with this object).
+    """GSHHG's land polygons with a spatial index.
+
+    Parsed from roaring-landmask's WKB when first needed (about 6 s, 0.6 GB; dropped with this
+    object).
     """
 
     def __init__(self) -> None:
@@ -243,8 +246,9 @@ class _GshhgPolygons:
 
 
 def _cut_missing_tiles(tiles: list[tuple[int, int]]) -> None:
-    """Put every tile of ``tiles`` that has no cache file yet in the disk cache, parsing
-    GSHHG at most once (a damaged file is rebuilt by :func:`land_tile` on its own).
+    """Put every tile of ``tiles`` that has no cache file yet in the disk cache.
+
+    Parsing GSHHG at most once (a damaged file is rebuilt by :func:`land_tile` on its own).
     """
     polygons = _GshhgPolygons()
     for i, j in tiles:

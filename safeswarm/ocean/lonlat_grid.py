@@ -1,5 +1,6 @@
-"""A current field answering in the metres of a local frame, interpolated on the source's
-own lon/lat grid (see :class:`LonLatGridField`).
+"""A current field in the metres of a local frame, interpolated on the source's lon/lat grid.
+
+See :class:`LonLatGridField`.
 
 A position q = (x, y) is mapped to (lon, lat), the east/north current is the trilinear
 interpolant in (t, lat, lon) of the source there, and the vector is mapped into the frame's
@@ -96,9 +97,10 @@ def _chart_lonlat(chart, cx, cy, xy):
 
 @njit(cache=True)
 def _lonlat_rk4(src, lon, lat, chart, cx, cy, time, steady, xy, u, t, h, n_sub):
-    """Positions (n_sub, N, 2) after each RK4 sub-step of q' = v(q, t) + u (v of
-    :func:`_lonlat_eval`, stage by stage for all vessels), and whether any stage was
-    evaluated outside the chart or the time range.
+    """Positions (n_sub, N, 2) after each RK4 sub-step of q' = v(q, t) + u.
+
+    v of :func:`_lonlat_eval`, stage by stage for all vessels; and whether any stage was evaluated
+    outside the chart or the time range.
     """
     n = xy.shape[0]
     out = np.empty((n_sub, n, 2))

@@ -99,8 +99,9 @@ class _Product:
         return f"open_{self.source}"
 
     def find(self, path: SourceName, raw: xr.Dataset) -> Found:
-        """The product's (u, v) by their variable names, and its shallowest level (the depth
-        axis counts down unless its ``positive`` attribute is "up").
+        """The product's (u, v) by their variable names, and its shallowest level.
+
+        The depth axis counts down unless its ``positive`` attribute is "up".
         """
         u_name, v_name = _velocity_names(path, raw, self)
         dims = _dim_map(path, raw, u_name, v_name)

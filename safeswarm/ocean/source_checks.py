@@ -92,8 +92,9 @@ def _check_complete(path: Path, names: list[str]) -> None:
 def _check_variable(
     path: SourceName, var: xr.DataArray, units: frozenset[str], meaning: str
 ) -> None:
-    """Raise unless ``var`` is in ``units`` (spellings of ``meaning``, e.g. "metres per
-    second") and not stored as integers without scale_factor.
+    """Raise unless ``var`` is in ``units`` and not stored as integers without scale_factor.
+
+    ``units``: spellings of ``meaning``, e.g. "metres per second".
     """
     found = var.attrs.get("units")
     if found is None or str(found).strip() not in units:
@@ -143,8 +144,9 @@ def _speed_problem(
     axes: tuple[np.ndarray, ...],
     names: tuple[str, str],
 ) -> str | None:
-    """Why |(u, v)| on (time, lat, lon) = ``axes`` exceeds :data:`MAX_SURFACE_SPEED`, or None
-    (``names``: the file's names of u and v).
+    """Why |(u, v)| exceeds :data:`MAX_SURFACE_SPEED`, or None.
+
+    On (time, lat, lon) = ``axes``; ``names``: the file's names of u and v.
     """
     speed = np.hypot(np.nan_to_num(u, nan=0.0), np.nan_to_num(v, nan=0.0))
     too_fast = speed > MAX_SURFACE_SPEED
@@ -167,8 +169,10 @@ def _speed_problem(
 
 
 def _speed_checked_lazily(path: SourceName, ds: xr.Dataset) -> xr.Dataset:
-    """``ds`` whose ``water_u``, ``water_v`` (dask) raise :class:`OceanDataError` when a chunk
-    read holds a speed above :data:`MAX_SURFACE_SPEED` (:func:`_speed_problem` per chunk).
+    """``ds`` with its speed checked on every chunk read.
+
+    Its ``water_u``, ``water_v`` (dask) raise :class:`OceanDataError` when a chunk read holds a
+    speed above :data:`MAX_SURFACE_SPEED` (:func:`_speed_problem` per chunk).
     """
     u, v = ds["water_u"].data, ds["water_v"].data
     names = (ds["water_u"].attrs["file_name"], ds["water_v"].attrs["file_name"])
@@ -243,9 +247,10 @@ def _check_duplicates_agree(
 def check_source(
     path: SourceName, raw: xr.Dataset, names: tuple[str, ...], dims: dict[str, str]
 ) -> None:
-    """Raise if a file is truncated before the data of ``names`` or their coordinates, if a
-    variable has the wrong units or packing (velocities m/s, a single height m), or if a
-    coordinate holds NaN or impossible latitudes.
+    """Raise if a file is truncated, has wrong units or packing, or impossible coordinates.
+
+    Truncated before the data of ``names`` or their coordinates; a variable with the wrong units or
+    packing (velocities m/s, a single height m); a coordinate holding NaN or impossible latitudes.
     """
     if isinstance(path, Path):
         _check_complete(path, [*names, *dims.values()])

@@ -151,8 +151,9 @@ def _describe(attrs: dict[str, str | float]) -> str:
 
 
 def _read_file(path: Path, request: Request, lazy: bool = False) -> xr.Dataset:
-    """Read the surface (u, v) of one file onto canonical names, dtypes and coordinates
-    (``lazy``: the file stays open, in xarray's file cache, for the chunks read later).
+    """Read the surface (u, v) of one file onto canonical names, dtypes and coordinates.
+
+    With ``lazy`` the file stays open, in xarray's file cache, for the chunks read later.
     """
     if not path.is_file():
         what = "is not a regular file" if path.exists() else "file does not exist"
@@ -170,11 +171,12 @@ def _read_file(path: Path, request: Request, lazy: bool = False) -> xr.Dataset:
 def _canonical(
     path: SourceName, raw: xr.Dataset, request: Request, lazy: bool = False
 ) -> xr.Dataset:
-    """The (u, v) of one opened source on canonical names, dtypes and coordinates, read or
-    derived from sea surface height; ``path`` (a file, or the label of a Dataset) names it in
-    messages. The result's attrs say what was read (empty for the named products). With
-    ``lazy`` the values are dask arrays in :data:`LAZY_CHUNKS` (a height in whole lon/lat
-    slices, for its differences), checked for speed as each chunk is read.
+    """The (u, v) of one opened source on canonical names, dtypes and coordinates.
+
+    Read or derived from sea surface height; ``path`` (a file, or the label of a Dataset) names it
+    in messages. The result's attrs say what was read (empty for the named products). With ``lazy``
+    the values are dask arrays in :data:`LAZY_CHUNKS` (a height in whole lon/lat slices, for its
+    differences), checked for speed as each chunk is read.
     """
     found = request.find(path, raw)
     names, dims = found.names, found.dims

@@ -91,8 +91,9 @@ def part_name(index: int, suffix: str) -> str:
 
 
 def trajectory_name(index: int, setting: str, key: str) -> str:
-    """File name under ``RUN/trajectories`` of mission ``index`` behind filter ``key`` in
-    ``setting``.
+    """File name under ``RUN/trajectories`` of a mission behind a filter in a setting.
+
+    Mission ``index``, filter ``key``, setting ``setting``.
     """
     return part_name(index, f"_{setting}_{key}.nc")
 

@@ -27,8 +27,10 @@ __all__ = ["PartReader"]
 
 
 class _DamagedPart(Exception):
-    """Why a part of a run directory cannot be used (internal to the run directory's modules:
-    the writer moves such a part aside, the reader leaves it out).
+    """Why a part of a run directory cannot be used.
+
+    Internal to the run directory's modules: the writer moves such a part aside, the reader leaves
+    it out.
     """
 
 

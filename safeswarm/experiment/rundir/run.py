@@ -78,8 +78,10 @@ class Run:
 
     @property
     def n_missions(self) -> int:
-        """Number of missions: all of the stored missions file's, else the ``n_missions``
-        (default :data:`~safeswarm.experiment.spec.DEFAULT_N_MISSIONS`) sampled ones.
+        """Number of missions: all of the stored missions file's, else the sampled ones.
+
+        The sampled ones: ``n_missions`` (default
+        :data:`~safeswarm.experiment.spec.DEFAULT_N_MISSIONS`).
         """
         if self.spec.missions_file is not None:
             return len(self.missions)
@@ -87,8 +89,10 @@ class Run:
 
     @cached_property
     def missions(self) -> list[Mission | None]:
-        """The missions by index (a sampled study stores them once it has finished; None
-        where a mission's sampling failed, its rows carry the error).
+        """The missions by index.
+
+        A sampled study stores them once it has finished; None where a mission's sampling failed,
+        its rows carry the error.
         """
         path = self.root / MISSIONS
         if not path.is_file():
@@ -101,9 +105,11 @@ class Run:
 
     @cached_property
     def provenance(self) -> dict | None:
-        """Where the rows were computed (``provenance.json``: code, libraries, CPU code paths;
-        see :func:`~safeswarm.experiment.provenance.collect_provenance`), or None for a run
-        directory written before provenance was recorded.
+        """Where the rows were computed, or None for a directory from before provenance.
+
+        ``provenance.json``: code, libraries, CPU code paths (see
+        :func:`~safeswarm.experiment.provenance.collect_provenance`); None for a run directory
+        written before provenance was recorded.
         """
         path = self.root / PROVENANCE
         if not path.is_file():
@@ -115,8 +121,9 @@ class Run:
 
     @cached_property
     def results(self) -> pd.DataFrame:
-        """The consolidated results: one row per mission x setting x filter (see
-        :func:`normalise_results` for the columns).
+        """The consolidated results: one row per mission x setting x filter.
+
+        See :func:`normalise_results` for the columns.
         """
         path = self.root / RESULTS
         if not path.is_file():
@@ -145,7 +152,8 @@ class Run:
         return PartReader(self.root, self.spec, sampled=sampled).done_rows(self.n_missions)
 
     def trajectory(self, index: int, setting: str, key: str) -> xr.Dataset | None:
-        """The saved trajectory of mission ``index`` behind filter ``key`` in ``setting``, or
+        """The saved trajectory of mission ``index`` behind filter ``key`` in ``setting``.
+
         None if the study did not save it (see :func:`safeswarm.experiment.replay`).
         """
         path = self.root / TRAJECTORIES / trajectory_name(index, setting, key)

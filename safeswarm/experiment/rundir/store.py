@@ -1,6 +1,8 @@
-"""Writing a run directory: :class:`RunStore` creates or resumes it, stores each mission and
-consolidates the results (the layout is in :mod:`~safeswarm.experiment.rundir.layout`; the reader
-is :class:`~safeswarm.experiment.rundir.run.Run`).
+"""Writing a run directory: creating or resuming it, each mission, the consolidated results.
+
+:class:`RunStore` creates or resumes it, stores each mission and consolidates the results (the
+layout is in :mod:`~safeswarm.experiment.rundir.layout`; the reader is
+:class:`~safeswarm.experiment.rundir.run.Run`).
 
 What the store guarantees:
 
@@ -181,9 +183,10 @@ class RunStore:
         self._lock_fd = fd
 
     def _refuse_foreign(self, locked: bool = True) -> None:
-        """:class:`StudyError` if ``root`` exists without a ``spec.json`` and holds anything but
-        a lock, temporary files and a ``missions.json`` (what a study killed while creating
-        its directory leaves).
+        """Refuse a ``root`` that exists without a ``spec.json`` and holds other files.
+
+        :class:`StudyError` if it holds anything but a lock, temporary files and a ``missions.json``
+        (what a study killed while creating its directory leaves).
 
         Unlocked, only files that are not a run directory's are refused: a study's work
         without its spec may be another study's that is creating the directory right now
@@ -245,8 +248,9 @@ class RunStore:
             ) from err
 
     def _record_provenance(self) -> None:
-        """On a resume: warn once if this process's provenance differs from the directory's,
-        and add it to ``resumed_under`` (a new directory wrote its own in :meth:`_claim`).
+        """On a resume: warn once if this process's provenance differs from the directory's.
+
+        And add it to ``resumed_under`` (a new directory wrote its own in :meth:`_claim`).
         """
         path = self.root / PROVENANCE
         if not path.is_file():
@@ -277,14 +281,16 @@ class RunStore:
         return self.reader.completed()
 
     def done_rows(self, n_missions: int) -> pd.DataFrame:
-        """The verified rows of the missions done so far, read only
-        (:meth:`~safeswarm.experiment.rundir.parts.PartReader.done_rows`).
+        """The verified rows of the missions done so far, read only.
+
+        See :meth:`~safeswarm.experiment.rundir.parts.PartReader.done_rows`.
         """
         return self.reader.done_rows(n_missions)
 
     def verified(self, n_missions: int) -> set[int]:
-        """Indices of the missions done, every part verified
-        (:meth:`~safeswarm.experiment.rundir.parts.PartReader.read`).
+        """Indices of the missions done, every part verified.
+
+        See :meth:`~safeswarm.experiment.rundir.parts.PartReader.read`.
 
         A part that fails, or one of a mission outside ``0..n_missions-1``, is moved to
         ``parts/damaged`` with a :class:`DamagedPartWarning`: its mission is not done.
@@ -300,8 +306,9 @@ class RunStore:
         return good
 
     def _set_aside(self, index: int, reason: str) -> None:
-        """Move the files of mission ``index``'s part to ``parts/damaged`` (the rows first:
-        from then on the mission is not done) and warn.
+        """Move the files of mission ``index``'s part to ``parts/damaged`` and warn.
+
+        The rows first: from then on the mission is not done.
         """
         damaged = self.parts / DAMAGED
         damaged.mkdir(exist_ok=True)
@@ -323,8 +330,9 @@ class RunStore:
         trajectories: dict[str, xr.Dataset],
         mission: Mission | None = None,
     ) -> None:
-        """Write mission ``index``'s trajectories and (sampled studies) the mission, then the
-        checksums, then its rows (the part marks it done).
+        """Write mission ``index``: trajectories, mission, checksums, then its rows.
+
+        The mission only in sampled studies; the rows last (the part marks it done).
         """
         digests: dict[str, str] = {}
         if self.sampled:  # mission None: its sampling failed (the rows say why), stored as null

@@ -62,8 +62,9 @@ class Forecast:
 
 @dataclass(frozen=True)
 class Sample:
-    """A sampled mission, its truth field and, when the world solved one while sampling, the
-    hindcast value function (the HC-HC planner reuses it instead of solving again).
+    """A sampled mission, its truth field and, if solved while sampling, the hindcast tube.
+
+    The hindcast value function: the HC-HC planner reuses it instead of solving again.
     """
 
     mission: Mission
@@ -88,8 +89,9 @@ class World(Protocol):
     def sample(
         self, index: int, seed: int, n_agents: int, duration: float, hj: HJSettings
     ) -> Sample:
-        """Sample mission ``index`` with its truth (and, if the world solves one while
-        sampling, the hindcast tube, solved with ``hj``).
+        """Sample mission ``index`` with its truth.
+
+        And, if the world solves one while sampling, the hindcast tube, solved with ``hj``.
         """
         ...
 
@@ -133,8 +135,9 @@ class TimeShifted:
 
 
 def check_positive_parameters(world: object, names: Iterable[str]) -> None:
-    """:class:`StudyError` ``world.NAME: must be a finite positive number, got ...`` for the
-    first of the world's parameters ``names`` that is not one.
+    """Refuse the first of the world's parameters ``names`` that is not a positive number.
+
+    :class:`StudyError` ``world.NAME: must be a finite positive number, got ...``.
     """
     for name in names:
         value = getattr(world, name)

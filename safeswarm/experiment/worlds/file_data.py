@@ -142,8 +142,9 @@ def issue_times(
 
 @functools.lru_cache(maxsize=64)
 def open_lazily(paths: tuple[Path, ...]) -> xr.Dataset:
-    """The files as one lazy canonical Dataset (``open_currents(..., lazy=True)``), opened
-    once per process and set of files (reading stays lazy: nothing is held but metadata).
+    """The files as one lazy canonical Dataset (``open_currents(..., lazy=True)``).
+
+    Opened once per process and set of files (reading stays lazy: nothing is held but metadata).
     """
     return open_currents(list(paths), lazy=True)
 
@@ -161,8 +162,9 @@ def _covering(axis: np.ndarray, lo: float | np.datetime64, hi: float | np.dateti
 def read_region(
     ds: xr.Dataset, bounds: Box, start: np.datetime64, end: np.datetime64
 ) -> xr.Dataset:
-    """The nodes of the lazy canonical ``ds`` covering ``bounds`` (lon_min, lon_max, lat_min,
-    lat_max) [deg] and [start, end] (datetime64), in memory.
+    """The nodes of the lazy canonical ``ds`` covering ``bounds`` and [start, end], in memory.
+
+    ``bounds``: (lon_min, lon_max, lat_min, lat_max) [deg]; start and end: datetime64.
 
     Only the chunks the selection touches are read, each checked as it is read (the speed
     limit, :mod:`safeswarm.ocean.readers`). :class:`OceanDataError` names the files if
@@ -220,8 +222,9 @@ class FileHindcast:
     def field(
         self, frame: LocalFrame, bounds: Box, start: np.datetime64, end: np.datetime64
     ) -> CurrentField:
-        """The hindcast over ``bounds`` and [start, end] (:func:`read_region`), interpolated
-        on its own lon/lat nodes (:meth:`GridField.from_dataset`'s default, exact).
+        """The hindcast over ``bounds`` and [start, end] (:func:`read_region`).
+
+        Interpolated on its own lon/lat nodes (:meth:`GridField.from_dataset`'s default, exact).
         """
         return GridField.from_dataset(read_region(self.data, bounds, start, end), frame)
 

@@ -269,9 +269,10 @@ class FileWorld(SampledWorld):
 
 @dataclass
 class FileForecasts:
-    """issue_time [s] -> the forecast in force then (:meth:`FileWorld.forecast_issue`) over
-    the mission's box, from the later of its issue and t0 to the mission's end + 2 h, as a
-    lon/lat field (built once per issue used).
+    """issue_time [s] -> the forecast in force then over the mission's box, as a lon/lat field.
+
+    The issue in force is :meth:`FileWorld.forecast_issue`'s; the field spans from the later of its
+    issue and t0 to the mission's end + 2 h (built once per issue used).
     """
 
     world: FileWorld
@@ -279,8 +280,9 @@ class FileForecasts:
     _cache: dict = field(default_factory=dict, init=False, repr=False)
 
     def issue_used(self, issue_time: float) -> float:
-        """The issue whose data stands for ``issue_time`` (itself, or with
-        ``missing_forecast = "previous"`` the latest earlier file's).
+        """The issue whose data stands for ``issue_time``.
+
+        Itself, or with ``missing_forecast = "previous"`` the latest earlier file's.
         """
         return self.world.forecast_issue(issue_time)
 

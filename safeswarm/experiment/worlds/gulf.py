@@ -111,9 +111,10 @@ class GulfWorld(SampledWorld):
         return self._gulf
 
     def widened(self) -> GulfWorld | None:
-        """The same world with twice the ``box_margin`` (the same missions, a larger truth
-        and forecast box), for a mission whose vessels left their data; None with
-        ``box = "target"`` or once the margin spans the whole synthetic Gulf.
+        """The same world with twice the ``box_margin``, or None.
+
+        The same missions, a larger truth and forecast box, for a mission whose vessels left their
+        data; None with ``box = "target"`` or once the margin spans the whole synthetic Gulf.
         """
         return self._wider(GOM_EXTENT) if self.box == "fleet" else None
 

@@ -1,6 +1,7 @@
-"""What the worlds whose missions come from a :class:`MissionSampler` share (the synthetic
-Gulf, files): their sampling parameters, drawing mission ``index`` and choosing the field it
-flies on.
+"""What the worlds whose missions come from a :class:`MissionSampler` share.
+
+The synthetic Gulf and files: their sampling parameters, drawing mission ``index`` and choosing the
+field it flies on.
 
 The sampler checks each mission on a hindcast field over its own box around the target and
 solves the hindcast value function there. A mission whose truth box (:meth:`_bounds`) is that
@@ -108,8 +109,9 @@ class SampledWorld(ABC):
 
     @abstractmethod
     def _new_sampler(self, n_agents: int, duration: float, hj: HJSettings) -> MissionSampler:
-        """The sampler of missions of ``n_agents`` vessels over ``duration`` [s] with ``hj``
-        (:meth:`_sampling_settings` and the world's hindcast source).
+        """The sampler of missions of ``n_agents`` vessels over ``duration`` [s] with ``hj``.
+
+        From :meth:`_sampling_settings` and the world's hindcast source.
         """
 
     @abstractmethod
@@ -131,9 +133,10 @@ class SampledWorld(ABC):
     def _sampling_settings(
         self, n_agents: int, duration: float, hj: HJSettings, **more: Any
     ) -> SamplingSettings:
-        """The sampler's settings: ``n_agents`` vessels that reach the target in [T/2, T]
-        (T = ``duration``), with the world's box, fleet and target parameters and ``hj``, and
-        the world's own settings ``more``.
+        """The sampler's settings.
+
+        ``n_agents`` vessels that reach the target in [T/2, T] (T = ``duration``), with the world's
+        box, fleet and target parameters and ``hj``, and the world's own settings ``more``.
         """
         return SamplingSettings(
             n_agents=n_agents,
@@ -148,16 +151,19 @@ class SampledWorld(ABC):
         )
 
     def _fleet_box(self, mission: Mission, extent: Box) -> Box:
-        """The "fleet" truth box: the target and every start padded by ``box_margin`` degrees,
-        clipped to ``extent`` (:func:`~safeswarm.experiment.hindcasts.mission_box`).
+        """The "fleet" truth box, clipped to ``extent``.
+
+        The target and every start padded by ``box_margin`` degrees
+        (:func:`~safeswarm.experiment.hindcasts.mission_box`).
         """
         xy = np.vstack([np.asarray(mission.target, dtype=float)[None, :], mission.starts])
         lon, lat = geographic_frame(mission).to_lonlat(xy[:, 0], xy[:, 1])
         return mission_box(lon, lat, self.box_margin, extent)
 
     def _wider(self, extent: Box) -> Self | None:
-        """The same world with twice the ``box_margin`` (the same missions, a larger truth
-        and forecast box); None once the margin spans ``extent``.
+        """The same world with twice the ``box_margin``; None once the margin spans ``extent``.
+
+        The same missions, a larger truth and forecast box.
         """
         if self.box_margin >= max(extent[1] - extent[0], extent[3] - extent[2]):
             return None
@@ -166,8 +172,10 @@ class SampledWorld(ABC):
     def sample(
         self, index: int, seed: int, n_agents: int, duration: float, hj: HJSettings
     ) -> Sample:
-        """Mission ``index`` with its truth and, when it was solved on that truth, the
-        hindcast value function the sampler solved (with ``hj``).
+        """Mission ``index`` with its truth and, maybe, the sampler's hindcast tube.
+
+        The hindcast value function the sampler solved (with ``hj``), when it was solved on that
+        truth.
         """
         drawn = self._sampler(n_agents, duration, hj).draw(seed, index)
         m = drawn.mission

@@ -232,8 +232,10 @@ def longitude_runs(
 
 
 def depth_level(depth: xr.DataArray, wanted: float | None, where: str) -> int:
-    """The index of the shallowest level (``wanted`` None) or of the one nearest ``wanted``
-    [m, positive down]; the axis counts down unless its ``positive`` attribute is "up".
+    """The index of the shallowest level, or of the one nearest ``wanted``.
+
+    Shallowest when ``wanted`` is None, else nearest ``wanted`` [m, positive down]; the axis counts
+    down unless its ``positive`` attribute is "up".
     """
     up = str(depth.attrs.get("positive", "down")).lower() == "up"
     below = -depth.values if up else depth.values

@@ -218,8 +218,9 @@ def inertial_events(
 
 @njit(parallel=True, cache=True)
 def _add_event_fields(basis, rows_re, rows_im, cols, event):  # pragma: no cover - compiled
-    """basis[:, e, y, x] += sum_{p in e} (Re, Im)(rows[p, y]) cols[p, x], rows of a row in
-    parallel (each thread owns its y), skipping zero rows.
+    """The basis sum basis[:, e, y, x] += sum_{p in e} (Re, Im)(rows[p, y]) cols[p, x].
+
+    Rows of a row in parallel (each thread owns its y), skipping zero rows.
     """
     n_patch, ny = rows_re.shape
     nx = cols.shape[1]

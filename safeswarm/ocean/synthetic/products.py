@@ -209,8 +209,9 @@ def _check_packable(ds: xr.Dataset, what: str) -> None:
 
 
 def _stored(ds: xr.Dataset, encoding: dict) -> xr.Dataset:
-    """``ds`` CF-encoded with ``encoding`` and decoded again, in memory (xarray's coders,
-    those of ``to_netcdf`` and ``open_dataset``).
+    """``ds`` CF-encoded with ``encoding`` and decoded again, in memory.
+
+    With xarray's coders, those of ``to_netcdf`` and ``open_dataset``.
     """
     ds = ds.copy()
     for name, enc in encoding.items():

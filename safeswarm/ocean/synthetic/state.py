@@ -155,8 +155,10 @@ class FeatureSchedule:
         return ramp * decay * fade * coast
 
     def _perimeter(self, t, along, offset) -> tuple[np.ndarray, np.ndarray]:
-        """Points (nt, n) [deg] at perimeter fraction ``along`` of the tongue inflated by
-        ``offset`` [m], clockwise from the root on the left flank (downstream).
+        """Points (nt, n) [deg] at perimeter fraction ``along`` of the inflated tongue.
+
+        The tongue inflated by ``offset`` [m], clockwise from the root on the left flank
+        (downstream).
         """
         p, tongue = self.loop, self.tongue(t)
         length, theta = tongue["length"][:, None], tongue["heading"][:, None]
