@@ -52,13 +52,16 @@ class Executor(Protocol):
     ``tasks`` is any iterable, drawn from as tasks are started (it may be a generator).
     """
 
-    def run(self, fn: Callable[[T], R], tasks: Iterable[T]) -> Iterator[R]: ...
+    def run(self, fn: Callable[[T], R], tasks: Iterable[T]) -> Iterator[R]:
+        """Run ``fn`` on every task of ``tasks``; the results in completion order."""
+        ...
 
 
 class SerialExecutor:
     """In this process, one task after the other (in order)."""
 
     def run(self, fn: Callable[[T], R], tasks: Iterable[T]) -> Iterator[R]:
+        """Run ``fn`` on each task in turn, here; the results in task order."""
         for task in tasks:
             yield fn(task)
 
@@ -168,6 +171,7 @@ class ProcessExecutor:
             raise ValueError(f"window: must be >= 1, got {window!r}")
 
     def run(self, fn: Callable[[T], R], tasks: Iterable[T]) -> Iterator[R]:
+        """Run ``fn`` on the tasks in the process pool; the results as they finish."""
         source = iter(tasks)
         retry: list[T] = []  # tasks in flight when a pool broke: submitted first
         restarts = 0
@@ -268,6 +272,7 @@ class DaskExecutor:
         self.window = window
 
     def run(self, fn: Callable[[T], R], tasks: Iterable[T]) -> Iterator[R]:
+        """Run ``fn`` on the tasks on the Dask cluster; the results as they finish."""
         from dask.distributed import Client, LocalCluster
         from dask.distributed import as_completed as dask_completed
 

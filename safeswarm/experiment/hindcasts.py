@@ -85,9 +85,11 @@ class GulfHindcast:
     def field(
         self, frame: LocalFrame, bounds: Box, start: np.datetime64, end: np.datetime64
     ) -> GridField:
+        """The synthetic Gulf's hindcast over ``bounds`` (:func:`hindcast_field`)."""
         return hindcast_field(self.world, frame, bounds, start, end)
 
     def admits(self, lon: np.ndarray | float, lat: np.ndarray | float) -> np.ndarray:
+        """Inside the Gulf basin (:func:`~safeswarm.ocean.synthetic.in_gulf_basin`)."""
         return in_gulf_basin(lon, lat)
 
 

@@ -67,9 +67,11 @@ class TimedFilter(SafetyFilter):
         self.calls = 0
 
     def reset(self, obs: Observation) -> None:
+        """Reset the wrapped filter."""
         self.inner.reset(obs)
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
+        """The wrapped filter's output, its wall time added to the totals."""
         start = time.perf_counter()
         out = self.inner(obs, u_perf)
         elapsed = time.perf_counter() - start

@@ -84,4 +84,5 @@ class SharedPlanPolicy:
             raise ValueError("SharedPlanPolicy: the mission differs from the plan's mission")
 
     def __call__(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """The control u* = -u_max grad V / |grad V| of the tube in force at ``t``."""
         return self.plan.tube(t).control(t, xy)

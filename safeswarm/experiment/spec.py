@@ -233,7 +233,10 @@ class StudySpec:
                 for f in self.filters]  # fmt: skip
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain dict in the TOML layout (None entries left out); inverse of :func:`spec_from_dict`."""
+        """Plain dict in the TOML layout (None entries left out).
+
+        The inverse of :func:`spec_from_dict`.
+        """
         d: dict[str, Any] = {
             "seed": self.seed,
             "n_missions": self.n_missions,

@@ -64,10 +64,12 @@ def expect(condition: bool, key: str, expected: str, value: Any) -> None:
 
 
 def is_int(value: Any) -> bool:
+    """Whether ``value`` is an int (a bool is not)."""
     return isinstance(value, int) and not isinstance(value, bool)
 
 
 def is_string_list(value: Any) -> bool:
+    """Whether ``value`` is a list or tuple of strings."""
     return isinstance(value, list | tuple) and all(isinstance(v, str) for v in value)
 
 
@@ -104,9 +106,11 @@ class WorldSpec:
 
     @property
     def kwargs(self) -> dict[str, Any]:
+        """The world's keyword parameters."""
         return dict(self.params)
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain dict in the TOML layout (``name`` and the parameters)."""
         return {"name": self.name, **{k: _thaw(v) for k, v in self.params}}
 
 
@@ -207,9 +211,11 @@ class FilterSpec:
 
     @property
     def kwargs(self) -> dict[str, Any]:
+        """The filter's constructor keyword arguments."""
         return dict(self.params)
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain dict in the TOML layout (``name`` or ``class``, the arguments, ``label``)."""
         head = {"class": self.class_path} if self.class_path else {"name": self.name}
         d: dict[str, Any] = {**head, **{k: _thaw(v) for k, v in self.params}}
         if self.label:
@@ -303,6 +309,7 @@ class PlannerSpec:
         return HJSettings(dx=self.dx if self.dx is not None else default_dx, **self._hj_fields())
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain dict in the TOML layout (None entries left out)."""
         return {
             f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not None
         }
@@ -334,6 +341,7 @@ class FaultLevel:
         return self.label or self.faults.label
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain dict in the TOML layout (``label`` and the faults by kind)."""
         d: dict[str, Any] = {"label": self.label} if self.label else {}
         return {**d, **self.faults.to_dict()}
 
@@ -360,6 +368,7 @@ def fault_level(entry: Any, i: int) -> FaultLevel:
 
 
 def filter_spec(entry: Any, i: int) -> FilterSpec:
+    """The :class:`FilterSpec` of entry ``i`` of the spec's filter list (a name or a table)."""
     if isinstance(entry, str):
         return FilterSpec.parse(entry)
     if not isinstance(entry, Mapping) or ("name" in entry) == ("class" in entry):

@@ -101,6 +101,7 @@ class SweptFilter:
     cls: type[SafetyFilter]
 
     def __call__(self, params: SwarmParams, **kwargs: Any) -> SafetyFilter:
+        """The filter with the swept swarm parameters replaced in ``params``."""
         swarm = {k: kwargs.pop(k) for k in list(kwargs) if k in SWARM_FIELDS}
         if swarm and not takes_params(self.cls):
             raise TypeError(f"{self.cls.__name__} takes no params; cannot set {sorted(swarm)}")

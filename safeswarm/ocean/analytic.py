@@ -24,12 +24,15 @@ class AnalyticFlow:
 
     @property
     def domain(self) -> Domain:
+        """The unbounded plane, for all time."""
         return Domain()
 
     def is_land(self, xy: np.ndarray) -> np.ndarray:
+        """No land anywhere."""
         return np.zeros(np.asarray(xy).shape[0], dtype=bool)
 
     def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
+        """The current (N, 2) [m/s] at positions ``xy`` (N, 2) and time ``t``."""
         raise NotImplementedError
 
 
@@ -41,6 +44,7 @@ class UniformFlow(AnalyticFlow):
     v: float = 0.0
 
     def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """The constant current (u, v) at every position."""
         out = np.empty((np.asarray(xy).shape[0], 2))
         out[:, 0] = self.u
         out[:, 1] = self.v
@@ -81,10 +85,12 @@ class SteadyVortex(AnalyticFlow):
     radius: float = 20_000.0
 
     def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """The Gaussian swirl about (x0, y0)."""
         rel = np.asarray(xy, float) - (self.x0, self.y0)
         return _gaussian_swirl(rel, self.omega, self.radius)
 
     def flow_map(self, t0: float, xy: np.ndarray, t1: float) -> np.ndarray:
+        """Positions at ``t1`` of vessels at ``xy`` at ``t0``: the exact rotation about (x0, y0)."""
         rel = np.asarray(xy, float) - (self.x0, self.y0)
         ang = self.omega * libm.exp(-(rel**2).sum(axis=1) / self.radius**2) * (t1 - t0)
         return _rotate(rel, ang) + (self.x0, self.y0)
@@ -110,10 +116,12 @@ class MovingEddy(AnalyticFlow):
         return np.array([self.x0 + self.drift_u * t, self.y0 + self.drift_v * t])
 
     def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """The Gaussian swirl about the drifting centre, plus the drift."""
         rel = np.asarray(xy, float) - self._centre(t)
         return _gaussian_swirl(rel, self.omega, self.radius) + (self.drift_u, self.drift_v)
 
     def flow_map(self, t0: float, xy: np.ndarray, t1: float) -> np.ndarray:
+        """Positions at ``t1`` of vessels at ``xy`` at ``t0`` (exact flow map)."""
         rel = np.asarray(xy, float) - self._centre(t0)
         ang = self.omega * libm.exp(-(rel**2).sum(axis=1) / self.radius**2) * (t1 - t0)
         return _rotate(rel, ang) + self._centre(t1)
@@ -190,9 +198,11 @@ class DoubleGyre(AnalyticFlow):
 
     @property
     def domain(self) -> Domain:
+        """The square [0, width]^2."""
         return Domain(x=(0.0, self.width), y=(0.0, self.width))
 
     def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """The double gyre's velocity at time ``t``."""
         s = self.epsilon * np.sin(2.0 * np.pi * t / self.period)
         return _double_gyre(np.ascontiguousarray(xy, dtype=float), self.width, self.u0, s)
 
@@ -217,10 +227,12 @@ class Highway(AnalyticFlow):
     speed: float = 1.0
 
     def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """The jet u = speed / cosh^2((y - y0) / width), v = 0."""
         xy = np.asarray(xy, float)
         u = self.speed / libm.cosh((xy[:, 1] - self.y0) / self.width) ** 2
         return np.column_stack([u, np.zeros_like(u)])
 
     def flow_map(self, t0: float, xy: np.ndarray, t1: float) -> np.ndarray:
+        """Positions at ``t1`` of vessels at ``xy`` at ``t0`` (exact: the jet is steady along x)."""
         xy = np.asarray(xy, float)
         return xy + self.velocity(t0, xy) * (t1 - t0)

@@ -92,9 +92,11 @@ class IssuedForecast:
 
     @property
     def domain(self) -> Domain:
+        """The domain of the first issue."""
         return self.source(self.schedule.offset).domain
 
     def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """The velocity of the issue in force at ``t``."""
         return self.source(self.issue_time(t)).velocity(t, xy)
 
     def issued_at(self, t: float) -> CurrentField:
@@ -115,6 +117,7 @@ class IssuedForecast:
             raise MissingForecastError(f"{err} (asked for at {describe_time(t)})") from err
 
     def is_land(self, xy: np.ndarray) -> np.ndarray:
+        """The land of the first issue."""
         return self.source(self.schedule.offset).is_land(xy)
 
 

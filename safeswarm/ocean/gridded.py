@@ -205,6 +205,7 @@ class GridField:
 
     @property
     def domain(self) -> Domain:
+        """The grid's space-time box."""
         return self._domain
 
     def _points(self, xy: np.ndarray) -> np.ndarray:

@@ -47,6 +47,7 @@ def to_posix_seconds(time: np.ndarray) -> np.ndarray:
 
 
 def checked_axis(values: np.ndarray, name: str) -> np.ndarray:
+    """``values`` as a 1-D float axis; ValueError unless finite and strictly increasing."""
     values = np.asarray(values, dtype=float)
     if values.ndim != 1 or values.size < 2:
         raise ValueError(f"{name}: need a 1-D coordinate with at least 2 points")

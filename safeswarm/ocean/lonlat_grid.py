@@ -223,6 +223,7 @@ class LonLatGridField:
 
     @property
     def domain(self) -> Domain:
+        """The frame box and time range the field answers in."""
         return self._domain
 
     def _points(self, xy: np.ndarray) -> np.ndarray:

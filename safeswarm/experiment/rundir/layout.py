@@ -106,6 +106,7 @@ def completed_parts(parts: Path) -> set[int]:
 
 
 def write_json(path: Path, data: Any, exclusive: bool = False) -> str:
+    """Write ``data`` as indented JSON through a temporary sibling; its checksum."""
     text = json.dumps(data, indent=1) + "\n"
 
     def write(tmp: Path) -> None:
@@ -127,6 +128,7 @@ def read_json(path: Path) -> Any:
 
 
 def json_normal(data: Any) -> Any:
+    """``data`` as it reads back from JSON (tuples as lists, keys as strings)."""
     return json.loads(json.dumps(data))
 
 

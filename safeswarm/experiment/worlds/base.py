@@ -124,13 +124,16 @@ class TimeShifted:
 
     @property
     def domain(self) -> Domain:
+        """The field's domain with its time range moved back by ``shift``."""
         d = self.field.domain
         return Domain(x=d.x, y=d.y, t=(d.t[0] - self.shift, d.t[1] - self.shift))
 
     def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """v(t + shift, xy)."""
         return self.field.velocity(t + self.shift, xy)
 
     def is_land(self, xy: np.ndarray) -> np.ndarray:
+        """The field's land."""
         return self.field.is_land(xy)
 
 

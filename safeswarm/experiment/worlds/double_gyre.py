@@ -79,6 +79,7 @@ class DoubleGyreWorld:
         return Sample(self.mission(index, seed, n_agents, duration), self._gyre())
 
     def mission(self, index: int, seed: int, n_agents: int, duration: float) -> Mission:
+        """Mission ``index``: a rotated lattice fleet, a target disk and t0 (module docstring)."""
         rng = mission_rng(seed, index, 0)
         angle = rng.uniform(0.0, 2.0 * np.pi)
         c, s = math.cos(angle), math.sin(angle)
@@ -110,6 +111,7 @@ class DoubleGyreWorld:
         )
 
     def check_mission(self, mission: Mission) -> None:
+        """Refuse a mission with a geographic frame, or whose starts or target leave the square."""
         if mission.frame is not None:
             raise StudyError(f"mission {mission.name!r}: double-gyre missions have no frame")
         domain = self._gyre().domain
@@ -126,6 +128,7 @@ class DoubleGyreWorld:
             raise StudyError(str(err)) from err
 
     def truth(self, mission: Mission, index: int, seed: int) -> CurrentField:
+        """The double gyre of the world's parameters."""
         return self._gyre()
 
     def _perturbed(self, rng: np.random.Generator) -> CurrentField:
@@ -140,6 +143,7 @@ class DoubleGyreWorld:
         return self._perturbed(np.random.default_rng([seed, index, 1, bits]))
 
     def forecast(self, mission: Mission, index: int, seed: int) -> Forecast:
+        """The perturbed, time-shifted forecast (one field, or one per daily issue)."""
         if not self.daily_forecasts:
             field = self._perturbed(mission_rng(seed, index, 1))
             return Forecast(planner=field, filters=field)

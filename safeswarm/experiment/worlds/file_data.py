@@ -217,6 +217,7 @@ class FileHindcast:
 
     @property
     def extent(self) -> Box:
+        """The data's (lon_min, lon_max, lat_min, lat_max) [deg]."""
         return extent_of(self.data)
 
     def field(

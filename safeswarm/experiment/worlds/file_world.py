@@ -237,6 +237,7 @@ class FileWorld(SampledWorld):
         return data_box(frame.lon0, frame.lat0, self.box_half_width, self.source.extent)
 
     def check_mission(self, mission: Mission) -> None:
+        """Refuse a mission without a frame, outside the files' times or extent, or on land."""
         if mission.frame is None:
             raise StudyError(f"mission {mission.name!r}: file missions need a geographic frame")
         times = self.data["time"].values.astype("datetime64[s]")
@@ -254,11 +255,13 @@ class FileWorld(SampledWorld):
             raise StudyError(f"mission {mission.name!r}: vessels start on land")
 
     def truth(self, mission: Mission, index: int, seed: int) -> CurrentField:
+        """The hindcast files over the mission's box, t0 to the end + 1 h."""
         t0 = posix_to_datetime(mission.t0)
         end = t0 + np.timedelta64(round(mission.duration + _HOUR), "s")
         return self.source.field(geographic_frame(mission), self._bounds(mission), t0, end)
 
     def forecast(self, mission: Mission, index: int, seed: int) -> Forecast:
+        """The forecast files in force at each issue (:class:`FileForecasts`)."""
         if self.schedule is None:
             raise StudyError("world files: no forecast files (world.forecasts) for fc-hc")
         # the mission's first scheduled issue as the offset: IssuedForecast's domain and land

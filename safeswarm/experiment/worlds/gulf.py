@@ -141,6 +141,7 @@ class GulfWorld(SampledWorld):
         return data_box(frame.lon0, frame.lat0, self.box_half_width)
 
     def check_mission(self, mission: Mission) -> None:
+        """Refuse a mission without a frame, outside the world's epoch, or starting on land."""
         if mission.frame is None:
             raise StudyError(f"mission {mission.name!r}: gulf missions need a geographic frame")
         start, end = np.datetime64(self.gulf.epoch_start), np.datetime64(self.gulf.epoch_end)
@@ -153,12 +154,14 @@ class GulfWorld(SampledWorld):
             raise StudyError(f"mission {mission.name!r}: vessels start on land")
 
     def truth(self, mission: Mission, index: int, seed: int) -> CurrentField:
+        """The synthetic Gulf's hindcast over the mission's box, t0 to the end + 1 h."""
         t0 = posix_to_datetime(mission.t0)
         return hindcast_field(self.gulf, geographic_frame(mission), self._bounds(mission), t0,
                               t0 + np.timedelta64(round(mission.duration) + 3600, "s"),
                               dx=self.dx)  # fmt: skip
 
     def forecast(self, mission: Mission, index: int, seed: int) -> Forecast:
+        """The synthetic Gulf's daily forecasts (issued at noon UTC)."""
         source = _DailyForecasts(self, mission)
         return Forecast(source, IssuedForecast(source, DAILY_AT_NOON_UTC), DAILY_AT_NOON_UTC)
 

@@ -121,7 +121,9 @@ class SampledWorld(ABC):
     def _sampler_box(self, mission: Mission) -> Box | None: ...
 
     @abstractmethod
-    def truth(self, mission: Mission, index: int, seed: int) -> CurrentField: ...
+    def truth(self, mission: Mission, index: int, seed: int) -> CurrentField:
+        """The truth currents of mission ``index``."""
+        ...
 
     def _sampler(self, n_agents: int, duration: float, hj: HJSettings) -> MissionSampler:
         """:meth:`_new_sampler`, built once per fleet size, duration and HJ settings."""

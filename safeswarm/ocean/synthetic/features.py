@@ -195,6 +195,7 @@ class Perturbation(NamedTuple):
 
     @classmethod
     def draw(cls, rng: np.random.Generator, shape: tuple[int, ...]) -> Perturbation:
+        """Standard normal draws of ``shape`` for xi_0 and xi_1."""
         return cls(rng.standard_normal(shape), rng.standard_normal(shape))
 
     def at(self, tau: np.ndarray, scale: float, growth: float, index=None) -> np.ndarray:
@@ -294,6 +295,7 @@ def draw_cycles(rng, p: LoopCurrentParams, t_first: float, t_end: float) -> dict
 
 
 def draw_frontal(rng, p: LoopCurrentParams, t_first: float, t_end: float) -> dict:
+    """The frontal features over [t_first, t_end]: Poisson birth times, lives, sizes, amplitudes."""
     n = rng.poisson((t_end - t_first) / (p.frontal_interval_days * DAY))
     sigma = _uniform(rng, p.frontal_sigma, n)
     return {
