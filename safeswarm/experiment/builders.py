@@ -48,9 +48,11 @@ def build_world(spec: StudySpec) -> World:
 
 
 def build_filter(fspec: FilterSpec, spec: StudySpec, registry: FilterRegistry) -> SafetyFilter:
-    """A fresh filter: :func:`safeswarm.filters.build` of the registry's entry or of the
-    class at the spec's import path (:func:`~safeswarm.filters.registry.resolve`), with the
-    study's fleet parameters."""
+    """A fresh filter built from the spec, with the study's fleet parameters.
+
+    :func:`safeswarm.filters.build` of the registry's entry or of the class at the spec's import
+    path (:func:`~safeswarm.filters.registry.resolve`).
+    """
     try:
         factory = resolve(fspec.target, registry)
     except UnknownFilterError as err:
@@ -64,6 +66,8 @@ def n_study_missions(spec: StudySpec) -> int:
 
 
 def hj_settings(spec: StudySpec, world: World) -> HJSettings:
-    """How the study's tubes are solved: the spec's planner settings, with the world's
-    ``hj_dx`` where the spec leaves ``dx`` unset."""
+    """How the study's tubes are solved.
+
+    The spec's planner settings, with the world's ``hj_dx`` where the spec leaves ``dx`` unset.
+    """
     return spec.planner.hj(world.hj_dx)

@@ -31,7 +31,7 @@ from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from itertools import islice
-from typing import Any, Protocol, TypeVar
+from typing import Any, Generic, Protocol, TypeVar
 
 from safeswarm.experiment.allocator import keep_freed_memory
 
@@ -39,7 +39,6 @@ __all__ = ["DaskExecutor", "Executor", "ProcessExecutor", "SerialExecutor", "mak
 
 T = TypeVar("T")
 R = TypeVar("R")
-_END = object()  # end of the task iterator
 
 #: ``prctl`` option: the signal a process gets when the thread that started it ends.
 _PR_SET_PDEATHSIG = 1
@@ -53,13 +52,16 @@ class Executor(Protocol):
     ``tasks`` is any iterable, drawn from as tasks are started (it may be a generator).
     """
 
-    def run(self, fn: Callable[[T], R], tasks: Iterable[T]) -> Iterator[R]: ...
+    def run(self, fn: Callable[[T], R], tasks: Iterable[T]) -> Iterator[R]:
+        """Run ``fn`` on every task of ``tasks``; the results in completion order."""
+        ...
 
 
 class SerialExecutor:
     """In this process, one task after the other (in order)."""
 
     def run(self, fn: Callable[[T], R], tasks: Iterable[T]) -> Iterator[R]:
+        """Run ``fn`` on each task in turn, here; the results in task order."""
         for task in tasks:
             yield fn(task)
 
@@ -72,23 +74,29 @@ def _watch_parent(parent: int) -> None:
 
 
 def _init_worker(parent: int, threads: int, keep_memory: bool) -> None:
-    """Pool initializer: limit this worker's thread pools to ``threads``, with
-    ``keep_memory`` make its malloc keep freed memory
-    (:func:`~safeswarm.experiment.allocator.keep_freed_memory`), and make it end with its
-    parent (:func:`_exit_with_parent`)."""
+    """Pool initializer: limit threads, keep freed memory, end with the parent.
+
+    Limit this worker's thread pools to ``threads``, with ``keep_memory`` make its malloc keep freed
+    memory (:func:`~safeswarm.experiment.allocator.keep_freed_memory`), and make it end with its
+    parent (:func:`_exit_with_parent`).
+    """
     import numba
     from threadpoolctl import threadpool_limits
 
-    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    most = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]  # set at import
+    numba.set_num_threads(min(threads, most))
     threadpool_limits(threads)  # BLAS and OpenMP pools, for the life of the worker
     if keep_memory:
         keep_freed_memory()
     _exit_with_parent(parent)
 
 
-class _KeepingFreedMemory:
-    """``fn`` run after :func:`~safeswarm.experiment.allocator.keep_freed_memory` (picklable:
-    Dask workers, which a nanny starts with malloc trimming aggressively, get it per task)."""
+class _KeepingFreedMemory(Generic[T, R]):
+    """``fn`` run after :func:`~safeswarm.experiment.allocator.keep_freed_memory`.
+
+    Picklable: Dask workers, which a nanny starts with malloc trimming aggressively, get it per
+    task.
+    """
 
     def __init__(self, fn: Callable[[T], R]) -> None:
         self.fn = fn
@@ -163,6 +171,7 @@ class ProcessExecutor:
             raise ValueError(f"window: must be >= 1, got {window!r}")
 
     def run(self, fn: Callable[[T], R], tasks: Iterable[T]) -> Iterator[R]:
+        """Run ``fn`` on the tasks in the process pool; the results as they finish."""
         source = iter(tasks)
         retry: list[T] = []  # tasks in flight when a pool broke: submitted first
         restarts = 0
@@ -213,8 +222,9 @@ class ProcessExecutor:
             if retry:
                 task = retry.pop()
             else:
-                task = next(source, _END)
-                if task is _END:
+                try:
+                    task = next(source)
+                except StopIteration:
                     return
             try:
                 running[pool.submit(fn, task)] = task
@@ -262,6 +272,7 @@ class DaskExecutor:
         self.window = window
 
     def run(self, fn: Callable[[T], R], tasks: Iterable[T]) -> Iterator[R]:
+        """Run ``fn`` on the tasks on the Dask cluster; the results as they finish."""
         from dask.distributed import Client, LocalCluster
         from dask.distributed import as_completed as dask_completed
 
@@ -295,8 +306,11 @@ class DaskExecutor:
 
 
 def make_executor(workers: int | None = None, dask: str | None = None) -> Executor:
-    """The executor for command-line options: Dask if ``dask`` is given, serial for one
-    worker, else a process pool of ``workers`` (default: all cores)."""
+    """The executor for command-line options.
+
+    Dask if ``dask`` is given, serial for one worker, else a process pool of ``workers`` (default:
+    all cores).
+    """
     if dask:
         return DaskExecutor(dask, workers)
     if workers is not None and workers < 1:

@@ -101,8 +101,10 @@ def disk_fleet(
 
 
 def degree_disk_axes(frame: LocalFrame, centre: np.ndarray) -> np.ndarray:
-    """The matrix A that maps an offset of r metres in the original's degree units to metres
-    of ``frame`` at ``centre``: A = J / 111 120 with J = d(x, y) / d(lon, lat) [m/deg].
+    """The matrix A that maps an offset in the original's degree units to metres of ``frame``.
+
+    An offset of r metres in those units, at ``centre``: A = J / 111 120 with J = d(x, y) / d(lon,
+    lat) [m/deg].
 
     The original adds r_deg (cos a, sin a) to (lon, lat) with r_deg = r / 111.12 km, so its
     "disk" is an ellipse in metres: about r cos(lat) east-west, r north-south. J is taken by
@@ -119,9 +121,12 @@ def degree_disk_axes(frame: LocalFrame, centre: np.ndarray) -> np.ndarray:
 
 
 def lattice_fleet(rng: np.random.Generator, n: int, spacing: float, jitter: float) -> np.ndarray:
-    """Offsets (n, 2) [m] of a jittered lattice: :func:`~safeswarm.missions.lattice_offsets`
-    (ceil(sqrt n) columns, ``spacing`` apart, centred on 0) rotated by an angle uniform in
-    [0, 2 pi), plus independent offsets uniform in [-``jitter``, ``jitter``] per coordinate."""
+    """Offsets (n, 2) [m] of a jittered lattice.
+
+    :func:`~safeswarm.missions.lattice_offsets` (ceil(sqrt n) columns, ``spacing`` apart, centred on
+    0) rotated by an angle uniform in [0, 2 pi), plus independent offsets uniform in [-``jitter``,
+    ``jitter``] per coordinate.
+    """
     pts = lattice_offsets(n, spacing)
     a = rng.uniform(0, 2 * np.pi)
     rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])

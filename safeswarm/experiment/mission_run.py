@@ -67,9 +67,11 @@ class TimedFilter(SafetyFilter):
         self.calls = 0
 
     def reset(self, obs: Observation) -> None:
+        """Reset the wrapped filter."""
         self.inner.reset(obs)
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
+        """The wrapped filter's output, its wall time added to the totals."""
         start = time.perf_counter()
         out = self.inner(obs, u_perf)
         elapsed = time.perf_counter() - start
@@ -103,8 +105,9 @@ class MissionTask:
 
 @dataclass(frozen=True)
 class MissionResult:
-    """The mission, its rows (one per setting x fault level x filter) and its trajectories
-    by file name.
+    """The mission, its rows and its trajectories by file name.
+
+    One row per setting x fault level x filter.
 
     ``mission`` is None when the task could not sample it: every row then carries the
     sampling error.
@@ -117,8 +120,10 @@ class MissionResult:
 
 
 def _error_fields(err: BaseException, stage: str = "") -> dict[str, str]:
-    """``error``: "Type: message" (after "stage: " if given); ``error_where``: the innermost
-    frame, "file.py:line in f"."""
+    """``error``: "Type: message" (after "stage: " if given).
+
+    ``error_where``: the innermost frame, "file.py:line in f".
+    """
     frames = traceback.extract_tb(err.__traceback__)
     where = f"{Path(frames[-1].filename).name}:{frames[-1].lineno} in {frames[-1].name}"
     prefix = f"{stage}: " if stage else ""
@@ -173,15 +178,20 @@ def _run_filter(
 
 
 def fault_trajectory_name(index: int, setting: str, level: FaultLevel | None, key: str) -> str:
-    """:func:`trajectory_name`, the fault level's key joined to the setting's
-    (``mission_00003_hc-hc_noise_sigma50_lisic.nc``) in a study with fault levels."""
+    """The file name of a trajectory in a study with fault levels.
+
+    :func:`trajectory_name`, the fault level's key joined to the setting's
+    (``mission_00003_hc-hc_noise_sigma50_lisic.nc``).
+    """
     return trajectory_name(index, setting if level is None else f"{setting}_{level.key}", key)
 
 
 def _reusable(tube: ValueTube | None, planner: HJPlanner, mission: Mission) -> bool:
-    """Whether the sampler's hindcast tube solves the HC-HC planner's problem: solved the same
-    way (``HJSettings`` equal), for the same speed and horizon (its grid covers the whole data
-    box, the planner's a box around fleet and target)."""
+    """Whether the sampler's hindcast tube solves the HC-HC planner's problem.
+
+    Solved the same way (``HJSettings`` equal), for the same speed and horizon (its grid covers the
+    whole data box, the planner's a box around fleet and target).
+    """
     if tube is None:
         return False
     horizon = planner.horizon or mission.duration
@@ -195,8 +205,9 @@ def _reusable(tube: ValueTube | None, planner: HJPlanner, mission: Mission) -> b
 def _run_setting(
     task: MissionTask, setting: str, world: World, sample: Sample
 ) -> tuple[list[dict[str, Any]], dict[str, xr.Dataset], bool]:
-    """The rows (and trajectories) of every filter of one mission in one setting, and
-    whether a vessel of some filter left the data (an :class:`OutOfDomainError`).
+    """The rows (and trajectories) of every filter of one mission in one setting.
+
+    And whether a vessel of some filter left the data (an :class:`OutOfDomainError`).
 
     A set-up that raises (the forecast, the planner, the shared plan's first solve) gives
     every filter of the setting a row with that error ("forecast: ..." or "planner: ...").
@@ -257,8 +268,10 @@ def _sample(task: MissionTask, world: World) -> Sample:
 
 
 def run_mission_with_sample(task: MissionTask) -> tuple[MissionResult, Sample | None]:
-    """Every setting and filter of one mission, and its sample (None if sampling failed:
-    then every setting x filter has a row with the error, "sampling: ...").
+    """Every setting and filter of one mission, and its sample.
+
+    The sample is None if sampling failed: then every setting x filter has a row with the error,
+    "sampling: ...".
 
     If a vessel of any filter leaves the data (an :class:`OutOfDomainError`) and the world
     can widen its data box (an optional ``World.widened()`` returning a world with a larger
@@ -286,14 +299,14 @@ def _mission_attempt(task: MissionTask, world: World) -> tuple[MissionResult, Sa
         sample = _sample(task, world)
     except Exception as err:  # noqa: BLE001 - a failed sampling is recorded in the rows
         failure = _error_fields(err, "sampling")
-        rows = [
+        rows: list[dict[str, Any]] = [
             {**_row_head(task, setting, level, fspec.key), **failure}
             for setting in task.spec.settings
             for _, level in _fault_levels(task.spec)
             for fspec in task.spec.filters
         ]
         return MissionResult(task.index, None, rows, {}), None, False
-    rows: list[dict[str, Any]] = []
+    rows = []
     trajectories: dict[str, xr.Dataset] = {}
     left_data = False
     for setting in task.spec.settings:

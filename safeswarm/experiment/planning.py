@@ -44,6 +44,8 @@ class SharedPlan:
         self.planner = planner
         self.mission = mission
         planner.reset(mission, first)
+        if planner.tube is None:  # reset solves (or takes) the tube at mission.t0
+            raise RuntimeError("SharedPlan: the planner holds no tube after its reset")
         self._tubes: list[tuple[float | None, ValueTube]] = [
             (planner.issue_time(mission.t0), planner.tube)
         ]
@@ -54,8 +56,11 @@ class SharedPlan:
         return len(self._tubes)
 
     def tube(self, t: float) -> ValueTube:
-        """The tube in force at ``t``: the cached one for the forecast issued at or before
-        ``t`` that covers ``t``, else a new solve from ``t`` (as :class:`HJPlanner` would)."""
+        """The tube in force at ``t``.
+
+        The cached one for the forecast issued at or before ``t`` that covers ``t``, else a new
+        solve from ``t`` (as :class:`HJPlanner` would).
+        """
         issue = self.planner.issue_time(t)
         for tube_issue, tube in reversed(self._tubes):
             if tube_issue == issue and tube.t0 - _TIME_TOL <= t <= tube.t_end:
@@ -79,4 +84,5 @@ class SharedPlanPolicy:
             raise ValueError("SharedPlanPolicy: the mission differs from the plan's mission")
 
     def __call__(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """The control u* = -u_max grad V / |grad V| of the tube in force at ``t``."""
         return self.plan.tube(t).control(t, xy)

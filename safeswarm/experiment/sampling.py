@@ -185,7 +185,7 @@ class MissionSampler:
         box = (lon0 - pad, lon1 + pad, lat0 - pad, lat1 + pad)
         self._lon, self._lat, self._coast = _coast_raster(box, self.raster_step)
 
-    def land_distance(self, lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
+    def land_distance(self, lon: np.ndarray | float, lat: np.ndarray | float) -> np.ndarray:
         """Distance to land [m] (nearest raster node; negative on land)."""
         step = self.raster_step
         i = np.clip(
@@ -223,8 +223,11 @@ class MissionSampler:
         return drawn.mission, drawn.tube
 
     def draw(self, seed: int, index: int) -> Drawn:
-        """Mission ``index`` of the set drawn with ``seed``, its hindcast value function and
-        the hindcast field (over the data box, mission start to end + 1 h)."""
+        """Mission ``index`` of the set drawn with ``seed``, its hindcast tube and field.
+
+        The hindcast value function and the hindcast field (over the data box, mission start to end
+        + 1 h).
+        """
         st = self.settings
         rng = np.random.default_rng([seed, index])
         start = np.datetime64(st.start, "s")
@@ -262,6 +265,8 @@ class MissionSampler:
             frame, bounds, t0, t0 + np.timedelta64(int(duration + _HOUR), "s")
         )
         t0s = float((t0 - _EPOCH) / np.timedelta64(1, "s"))
+        if st.hj.dx is None:  # SamplingSettings refuses this at construction
+            raise ValueError("hj: the sampler's HJ settings need a grid spacing dx")
         grid = grid_inside(field, st.hj.dx)
         radius = deg_to_m(st.target_radius_deg)
         tube = hjr.solve(
@@ -317,9 +322,11 @@ class MissionSampler:
         return None
 
     def _admissible_points(self, xy, frame, field, tube, t0s) -> np.ndarray:
-        """Per vessel (N,) bool: inside the field, off land, at least ``min_start_land`` from
-        land, admitted by the source (the Gulf: in its basin) and time-to-reach in
-        ``ttr_range_h``."""
+        """Per vessel (N,) bool: whether the start is admitted.
+
+        Inside the field, off land, at least ``min_start_land`` from land, admitted by the source
+        (the Gulf: in its basin) and time-to-reach in ``ttr_range_h``.
+        """
         st = self.settings
         ok = np.asarray(field.domain.contains(xy), dtype=bool).copy()
         if np.any(ok):
@@ -349,9 +356,11 @@ class MissionSampler:
 def _coast_raster(
     box: tuple[float, float, float, float], step: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """lon and lat axes of ``box`` at ``step`` [deg] and the distance to land [m] on them
-    (read-only; it costs seconds for the paper's target box, so it is built once per box and
-    cached on disk, keyed by box, step and padding margin)."""
+    """Lon and lat axes of ``box`` at ``step`` [deg] and the distance to land [m] on them.
+
+    Read-only; it costs seconds for the paper's target box, so it is built once per box and cached
+    on disk, keyed by box, step and padding margin.
+    """
     lon = np.arange(box[0], box[1] + 1e-9, step)
     lat = np.arange(box[2], box[3] + 1e-9, step)
     key = {"box": [float(b) for b in box], "step": float(step), "margin": DEFAULT_MARGIN}

@@ -218,21 +218,25 @@ class StudySpec:
 
     @property
     def key_columns(self) -> tuple[str, ...]:
-        """The columns that identify a row: mission, setting, (fault, if the study has fault
-        levels), filter."""
+        """The columns that identify a row.
+
+        Mission, setting, (fault, if the study has fault levels), filter.
+        """
         if self.faults:
             return ("mission", "setting", "fault", "filter")
         return ("mission", "setting", "filter")
 
     def row_keys(self, index: int) -> list[tuple[Any, ...]]:
         """The keys (:attr:`key_columns`) of mission ``index``'s rows, in the order they run."""
-        levels = [(level.key,) for level in self.faults] or [()]
+        levels: list[tuple[str, ...]] = [(level.key,) for level in self.faults] or [()]
         return [(index, s, *level, f.key) for s in self.settings for level in levels
                 for f in self.filters]  # fmt: skip
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain dict in the TOML layout (None entries left out); inverse of
-        :func:`spec_from_dict`."""
+        """Plain dict in the TOML layout (None entries left out).
+
+        The inverse of :func:`spec_from_dict`.
+        """
         d: dict[str, Any] = {
             "seed": self.seed,
             "n_missions": self.n_missions,
@@ -263,8 +267,10 @@ def _table(d: Mapping[str, Any], key: str) -> dict[str, Any]:
 
 
 def _from_table(cls: type, d: Mapping[str, Any], key: str) -> Any:
-    """``cls(**table)`` of the spec's table ``key``: unknown keys and refused values are a
-    :class:`StudyError` naming ``key.field``."""
+    """``cls(**table)`` of the spec's table ``key``.
+
+    Unknown keys and refused values are a :class:`StudyError` naming ``key.field``.
+    """
     table = _table(d, key)
     known = [f.name for f in fields(cls)]
     unknown = sorted(set(table) - set(known))

@@ -14,7 +14,7 @@ import math
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from typing import Any
+from typing import Any, TypedDict
 
 from safeswarm.config import is_number
 from safeswarm.errors import StudyError
@@ -64,10 +64,12 @@ def expect(condition: bool, key: str, expected: str, value: Any) -> None:
 
 
 def is_int(value: Any) -> bool:
+    """Whether ``value`` is an int (a bool is not)."""
     return isinstance(value, int) and not isinstance(value, bool)
 
 
 def is_string_list(value: Any) -> bool:
+    """Whether ``value`` is a list or tuple of strings."""
     return isinstance(value, list | tuple) and all(isinstance(v, str) for v in value)
 
 
@@ -91,8 +93,10 @@ def freeze_params(d: Mapping[str, Any], where: str) -> Params:
 
 @dataclass(frozen=True)
 class WorldSpec:
-    """A world by registry name (see :data:`safeswarm.experiment.worlds.WORLDS`) and its
-    keyword parameters."""
+    """A world by registry name and its keyword parameters.
+
+    See :data:`safeswarm.experiment.worlds.WORLDS`.
+    """
 
     name: str = "double-gyre"
     params: Params = ()
@@ -102,9 +106,11 @@ class WorldSpec:
 
     @property
     def kwargs(self) -> dict[str, Any]:
+        """The world's keyword parameters."""
         return dict(self.params)
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain dict in the TOML layout (``name`` and the parameters)."""
         return {"name": self.name, **{k: _thaw(v) for k, v in self.params}}
 
 
@@ -130,8 +136,9 @@ def default_label(factory: FilterFactory) -> str:
 
 @dataclass(frozen=True)
 class FilterSpec:
-    """A safety filter by registry name or import path, its constructor keyword arguments
-    and a row label.
+    """A safety filter by registry name or import path, its arguments and a row label.
+
+    The arguments are its constructor's keyword arguments.
 
     Exactly one of ``name`` (a registered filter, TOML ``name = "lisic"``) and
     ``class_path`` (an import path ``"module.path:ClassName"``, TOML ``class = "..."``, see
@@ -182,14 +189,19 @@ class FilterSpec:
 
     @classmethod
     def parse(cls, text: str) -> FilterSpec:
-        """The filter of a name as a list entry or a command line gives it: an import path
-        (with a ``":"``) as ``class_path``, anything else as a registry ``name``."""
+        """The filter of a name as a list entry or a command line gives it.
+
+        An import path (with a ``":"``) as ``class_path``, anything else as a registry ``name``.
+        """
         return cls(class_path=text) if is_import_path(text) else cls(text)
 
     @property
     def target(self) -> str:
-        """What the filter is resolved from: the import path, else the registry name
-        (:func:`safeswarm.filters.registry.resolve` takes either)."""
+        """What the filter is resolved from.
+
+        The import path, else the registry name (:func:`safeswarm.filters.registry.resolve` takes
+        either).
+        """
         return self.class_path or self.name
 
     @property
@@ -199,9 +211,11 @@ class FilterSpec:
 
     @property
     def kwargs(self) -> dict[str, Any]:
+        """The filter's constructor keyword arguments."""
         return dict(self.params)
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain dict in the TOML layout (``name`` or ``class``, the arguments, ``label``)."""
         head = {"class": self.class_path} if self.class_path else {"name": self.name}
         d: dict[str, Any] = {**head, **{k: _thaw(v) for k, v in self.params}}
         if self.label:
@@ -211,8 +225,19 @@ class FilterSpec:
 
 #: The solver's own settings: the planner's HJ settings start from their defaults.
 _SOLVER = HJSettings()
+
+
+class _PlannerHJFields(TypedDict):
+    """The :class:`HJSettings` keywords a study's planner sets besides ``dx``."""
+
+    scheme: str
+    target_interior: str
+    boundary: str
+    near_obstacles: str
+
+
 #: The fields of :class:`HJSettings` a study's planner sets besides ``dx``.
-PLANNER_HJ_FIELDS: tuple[str, ...] = ("scheme", "target_interior", "boundary", "near_obstacles")
+PLANNER_HJ_FIELDS: tuple[str, ...] = tuple(_PlannerHJFields.__annotations__)
 
 
 @dataclass(frozen=True)
@@ -267,15 +292,24 @@ class PlannerSpec:
         except ValueError as err:  # HJSettings names the field first: "scheme: ..."
             raise StudyError(f"planner.{err}") from err
 
-    def _hj_fields(self) -> dict[str, str]:
-        return {name: getattr(self, name) for name in PLANNER_HJ_FIELDS}
+    def _hj_fields(self) -> _PlannerHJFields:
+        return _PlannerHJFields(
+            scheme=self.scheme,
+            target_interior=self.target_interior,
+            boundary=self.boundary,
+            near_obstacles=self.near_obstacles,
+        )
 
     def hj(self, default_dx: float) -> HJSettings:
-        """The planner's :class:`HJSettings`: ``dx`` (else ``default_dx``, the world's) and
-        :data:`PLANNER_HJ_FIELDS`; the other settings are the solver's defaults."""
+        """The planner's :class:`HJSettings`.
+
+        ``dx`` (else ``default_dx``, the world's) and :data:`PLANNER_HJ_FIELDS`; the other settings
+        are the solver's defaults.
+        """
         return HJSettings(dx=self.dx if self.dx is not None else default_dx, **self._hj_fields())
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain dict in the TOML layout (None entries left out)."""
         return {
             f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not None
         }
@@ -307,6 +341,7 @@ class FaultLevel:
         return self.label or self.faults.label
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain dict in the TOML layout (``label`` and the faults by kind)."""
         d: dict[str, Any] = {"label": self.label} if self.label else {}
         return {**d, **self.faults.to_dict()}
 
@@ -333,6 +368,7 @@ def fault_level(entry: Any, i: int) -> FaultLevel:
 
 
 def filter_spec(entry: Any, i: int) -> FilterSpec:
+    """The :class:`FilterSpec` of entry ``i`` of the spec's filter list (a name or a table)."""
     if isinstance(entry, str):
         return FilterSpec.parse(entry)
     if not isinstance(entry, Mapping) or ("name" in entry) == ("class" in entry):

@@ -95,14 +95,18 @@ def run_study(
             serial, sampled = isinstance(executor, SerialExecutor), missions is None
 
             def tasks() -> Iterator[MissionTask]:
-                """The missions left, each saying on the bar that it starts (serial: it
-                runs now; otherwise the first says the workers start up)."""
+                """The missions left, each saying on the bar that it starts.
+
+                Serial: it runs now; otherwise the first says the workers start up.
+                """
                 for count, i in enumerate(i for i in range(n) if i not in done):
                     if count == 0:
                         bar.set_postfix_str(first_note(executor, world, i, sampled))
                     elif serial:
                         bar.set_postfix_str(running_note(i, sampled))
-                    yield MissionTask(spec, i, None if sampled else missions[i], dict(filters))
+                    yield MissionTask(
+                        spec, i, None if missions is None else missions[i], dict(filters)
+                    )
 
             for count, result in enumerate(executor.run(run_mission, tasks()), start=1):
                 store.write_mission(result.index, result.rows, result.trajectories,

@@ -92,15 +92,18 @@ class IssuedForecast:
 
     @property
     def domain(self) -> Domain:
+        """The domain of the first issue."""
         return self.source(self.schedule.offset).domain
 
     def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """The velocity of the issue in force at ``t``."""
         return self.source(self.issue_time(t)).velocity(t, xy)
 
     def issued_at(self, t: float) -> CurrentField:
-        """The forecast as issued at ``t``: the issue in force then (``issue_time(t)``), for
-        every query time, so that a prediction made at ``t`` for t + lead reads no later
-        issue.
+        """The forecast as issued at ``t``.
+
+        The issue in force then (``issue_time(t)``), for every query time, so that a prediction made
+        at ``t`` for t + lead reads no later issue.
 
         Raises
         ------
@@ -114,12 +117,15 @@ class IssuedForecast:
             raise MissingForecastError(f"{err} (asked for at {describe_time(t)})") from err
 
     def is_land(self, xy: np.ndarray) -> np.ndarray:
+        """The land of the first issue."""
         return self.source(self.schedule.offset).is_land(xy)
 
 
 def forecast_as_issued(forecast: CurrentField | None, t: float) -> CurrentField | None:
-    """What a controller acting at ``t`` may use of ``forecast``: for an issued family
-    (anything with ``issued_at``, e.g. :class:`IssuedForecast`) the issue in force at ``t``;
-    a single field (a hindcast, an analytic forecast) or None as it is."""
+    """What a controller acting at ``t`` may use of ``forecast``.
+
+    For an issued family (anything with ``issued_at``, e.g. :class:`IssuedForecast`) the issue in
+    force at ``t``; a single field (a hindcast, an analytic forecast) or None as it is.
+    """
     issued_at = getattr(forecast, "issued_at", None)
     return forecast if issued_at is None else issued_at(t)

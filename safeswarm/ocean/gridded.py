@@ -23,7 +23,7 @@ interpolates every value twice (bilinear in lon/lat onto the metric nodes, then 
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Literal, overload
 
 import numpy as np
 import xarray as xr
@@ -53,8 +53,10 @@ Regrid = Literal["lonlat", "metric"]
 
 @njit(cache=True)
 def _grid_point(grid, it, wt, x, y, px, py):
-    """(u, v, outside) at one point in time cell (it, wt): the trilinear value of
-    :func:`trilinear`; ``outside`` flags a clamped (or non-finite) position."""
+    """(u, v, outside) at one point in time cell (it, wt).
+
+    The trilinear value of :func:`trilinear`; ``outside`` flags a clamped (or non-finite) position.
+    """
     outside = not (x[0] <= px <= x[-1] and y[0] <= py <= y[-1])
     it1 = it + 1 if wt > 0.0 else it
     ix, wx = cell(x, min(max(px, x[0]), x[-1]))
@@ -77,8 +79,9 @@ def _grid_point(grid, it, wt, x, y, px, py):
 
 @njit(cache=True)
 def _grid_rk4(grid, time, steady, x, y, xy, u, t, h, n_sub):
-    """Positions (n_sub, N, 2) after each RK4 sub-step of q' = v(q, t) + u, and whether any
-    stage was evaluated outside the grid's space-time box.
+    """Positions (n_sub, N, 2) after each RK4 sub-step of q' = v(q, t) + u.
+
+    And whether any stage was evaluated outside the grid's space-time box.
 
     The time cells of the stage times t + s h, t + (s + 1/2) h, t + (s + 1) h are looked
     up once for all vessels.
@@ -117,10 +120,12 @@ def _grid_rk4(grid, time, steady, x, y, xy, u, t, h, n_sub):
 
 @njit(cache=True)
 def _regrid(src, iy, wy, ix, wx, jac):  # pragma: no cover - compiled
-    """out[t, y, x, i] = sum_j jac[y, x, i, j] b_j(t, y, x): the bilinear value b of
-    src[t, lat, lon, j] at cell (iy, ix) with weights (wy, wx) of every node (y, x) (the
-    formula of :func:`_bilinear`), mapped by the node's 2 x 2 Jacobian. One pass over the
-    nodes; the source's land cells must hold 0."""
+    """out[t, y, x, i] = sum_j jac[y, x, i, j] b_j(t, y, x).
+
+    The bilinear value b of src[t, lat, lon, j] at cell (iy, ix) with weights (wy, wx) of every node
+    (y, x) (the formula of :func:`_bilinear`), mapped by the node's 2 x 2 Jacobian. One pass over
+    the nodes; the source's land cells must hold 0.
+    """
     nt = src.shape[0]
     ny, nx = iy.shape
     out = np.empty((nt, ny, nx, 2))
@@ -200,6 +205,7 @@ class GridField:
 
     @property
     def domain(self) -> Domain:
+        """The grid's space-time box."""
         return self._domain
 
     def _points(self, xy: np.ndarray) -> np.ndarray:
@@ -237,6 +243,42 @@ class GridField:
         """True where the bilinear land fraction at ``xy`` is >= 1/2."""
         return trilinear(self._land_f, 0, 0.0, self.x, self.y, self._points(xy))[:, 0] >= 0.5
 
+    @overload
+    @classmethod
+    def from_dataset(
+        cls,
+        ds: xr.Dataset,
+        frame: LocalFrame,
+        *,
+        method: Literal["metric"],
+        dx: float | None = None,
+        bounds: tuple[float, float, float, float] | None = None,
+        out_of_bounds: OutOfBounds = "raise",
+    ) -> GridField: ...
+    @overload
+    @classmethod
+    def from_dataset(
+        cls,
+        ds: xr.Dataset,
+        frame: LocalFrame,
+        *,
+        method: Literal["lonlat"],
+        dx: None = None,
+        bounds: tuple[float, float, float, float] | None = None,
+        out_of_bounds: OutOfBounds = "raise",
+    ) -> LonLatGridField: ...
+    @overload
+    @classmethod
+    def from_dataset(
+        cls,
+        ds: xr.Dataset,
+        frame: LocalFrame,
+        *,
+        method: None = None,
+        dx: float | None = None,
+        bounds: tuple[float, float, float, float] | None = None,
+        out_of_bounds: OutOfBounds = "raise",
+    ) -> GridField | LonLatGridField: ...
     @classmethod
     def from_dataset(
         cls,

@@ -1,6 +1,7 @@
-"""Shared numerics of the gridded fields (:mod:`safeswarm.ocean.gridded`,
-:mod:`safeswarm.ocean.lonlat_grid`): axes, cell location, the trilinear kernel, query checks
-and the unpacking of a canonical lon/lat Dataset.
+"""Shared numerics of the gridded fields.
+
+For :mod:`safeswarm.ocean.gridded` and :mod:`safeswarm.ocean.lonlat_grid`: axes, cell location, the
+trilinear kernel, query checks and the unpacking of a canonical lon/lat Dataset.
 
 Along one axis a (strictly increasing), a coordinate s lies in cell i (the last i with
 a_i <= s, clipped to [0, n-2]) with weight w = (s - a_i) / (a_{i+1} - a_i); linear
@@ -46,6 +47,7 @@ def to_posix_seconds(time: np.ndarray) -> np.ndarray:
 
 
 def checked_axis(values: np.ndarray, name: str) -> np.ndarray:
+    """``values`` as a 1-D float axis; ValueError unless finite and strictly increasing."""
     values = np.asarray(values, dtype=float)
     if values.ndim != 1 or values.size < 2:
         raise ValueError(f"{name}: need a 1-D coordinate with at least 2 points")
@@ -150,8 +152,11 @@ def query_points(
 
 
 def canonical_source(ds: xr.Dataset) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(lon, lat, src, wet) of a canonical Dataset: its axes, src[t, lat, lon, (east, north)]
-    [m/s] with land as 0, and the wet mask (lat, lon) (NaN in any time or component: land)."""
+    """(lon, lat, src, wet) of a canonical Dataset.
+
+    Its axes, src[t, lat, lon, (east, north)] [m/s] with land as 0, and the wet mask (lat, lon) (NaN
+    in any time or component: land).
+    """
     for name in ("water_u", "water_v"):
         if name not in ds or ds[name].dims != ("time", "lat", "lon"):
             raise ValueError(f"from_dataset: need {name} on (time, lat, lon) (canonical layout)")
@@ -166,8 +171,9 @@ def canonical_source(ds: xr.Dataset) -> tuple[np.ndarray, np.ndarray, np.ndarray
 def data_longitude(
     nlon: np.ndarray, lon: np.ndarray, lat: np.ndarray, nlat: np.ndarray
 ) -> np.ndarray:
-    """Frame longitudes ``nlon`` in the data's convention; ``ValueError`` if a node (nlon,
-    nlat) falls outside the data's lon/lat box.
+    """Frame longitudes ``nlon`` in the data's convention.
+
+    ``ValueError`` if a node (nlon, nlat) falls outside the data's lon/lat box.
 
     Data across the 180 degree meridian have lon running on through 180, so a frame
     longitude west of the data's first one is shifted by 360.
@@ -196,4 +202,5 @@ def inscribed_box(
     box = (xw.max() + margin, xe.min() - margin, ys.max() + margin, yn.min() - margin)
     if box[0] >= box[1] or box[2] >= box[3]:
         raise ValueError("from_dataset: the data's lon/lat box is too small for the frame")
-    return tuple(float(b) for b in box)
+    x0, x1, y0, y1 = (float(b) for b in box)
+    return x0, x1, y0, y1

@@ -86,14 +86,18 @@ _N_TILE_LAT = round(180.0 / TILE_DEG)
 
 @functools.lru_cache(maxsize=1)
 def gshhg_landmask() -> RoaringLandmask:
-    """roaring-landmask's combined GSHHG mask (~15 s, ~1.3 GB), the reference that
-    :func:`is_land` agrees with; :func:`is_land` does not use it."""
+    """Roaring-landmask's combined GSHHG mask (~15 s, ~1.3 GB).
+
+    The reference that :func:`is_land` agrees with; :func:`is_land` does not use it.
+    """
     return RoaringLandmask.new_with_provider(LandmaskProvider.Gshhg)
 
 
 def cache_dir() -> Path:
-    """Directory of the raster cache: ``$SAFESWARM_CACHE``, else ``$XDG_CACHE_HOME/safeswarm``,
-    else ``~/.cache/safeswarm``."""
+    """Directory of the raster cache.
+
+    ``$SAFESWARM_CACHE``, else ``$XDG_CACHE_HOME/safeswarm``, else ``~/.cache/safeswarm``.
+    """
     if os.environ.get(CACHE_ENV):
         return Path(os.environ[CACHE_ENV]).expanduser()
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
@@ -155,9 +159,13 @@ def cached_raster(kind: str, key: Mapping, build: Callable[[], np.ndarray]) -> n
     built = np.ascontiguousarray(build())
     meta = {"key": text, "shape": list(built.shape), "dtype": built.dtype.str,
             "sha256": sha256(built.tobytes())}  # fmt: skip
+
+    def write_meta(tmp: Path) -> None:
+        tmp.write_text(json.dumps(meta))
+
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write(path.with_suffix(".json"), lambda tmp: tmp.write_text(json.dumps(meta)))
+        atomic_write(path.with_suffix(".json"), write_meta)
         atomic_write(path, lambda tmp: _save_npy(tmp, built))
     except OSError as err:
         warnings.warn(f"raster cache {path} not written ({err})", stacklevel=2)
@@ -212,18 +220,23 @@ def _tile_box(i: int, j: int) -> shapely.Geometry:
 
 
 class _GshhgPolygons:
-    """GSHHG's land polygons with a spatial index, parsed from roaring-landmask's WKB when
-    first needed (about 6 s, 0.6 GB; dropped with this object)."""
+    """GSHHG's land polygons with a spatial index.
+
+    Parsed from roaring-landmask's WKB when first needed (about 6 s, 0.6 GB; dropped with this
+    object).
+    """
 
     def __init__(self) -> None:
         self._parts: np.ndarray | None = None
         self._tree: shapely.STRtree | None = None
 
     def cut(self, i: int, j: int) -> np.ndarray:
-        """The land of tile (i, j) as WKB bytes (uint8): the polygons whose box meets the
-        grown tile square, clipped to it; pieces without area (touching lines, points)
-        dropped."""
-        if self._parts is None:
+        """The land of tile (i, j) as WKB bytes (uint8).
+
+        The polygons whose box meets the grown tile square, clipped to it; pieces without area
+        (touching lines, points) dropped.
+        """
+        if self._parts is None or self._tree is None:
             self._parts = shapely.get_parts(shapely.from_wkb(Shapes.wkb(LandmaskProvider.Gshhg)))
             self._tree = shapely.STRtree(self._parts)
         box = _tile_box(i, j)
@@ -233,12 +246,14 @@ class _GshhgPolygons:
 
 
 def _cut_missing_tiles(tiles: list[tuple[int, int]]) -> None:
-    """Put every tile of ``tiles`` that has no cache file yet in the disk cache, parsing
-    GSHHG at most once (a damaged file is rebuilt by :func:`land_tile` on its own)."""
+    """Put every tile of ``tiles`` that has no cache file yet in the disk cache.
+
+    Parsing GSHHG at most once (a damaged file is rebuilt by :func:`land_tile` on its own).
+    """
     polygons = _GshhgPolygons()
     for i, j in tiles:
         if not _cache_entry("gshhg_tile", _tile_key(i, j))[0].exists():
-            cached_raster("gshhg_tile", _tile_key(i, j), lambda i=i, j=j: polygons.cut(i, j))
+            cached_raster("gshhg_tile", _tile_key(i, j), functools.partial(polygons.cut, i, j))
 
 
 @functools.lru_cache(maxsize=64)

@@ -20,7 +20,9 @@ import numpy as np
 import xarray as xr
 
 from safeswarm.ocean.source_checks import (
+    DatasetLabel,
     OceanDataError,
+    SourceName,
     _check_duplicates_agree,
     _check_same_grid,
     _check_speed,
@@ -48,15 +50,17 @@ _DECODE_ERRORS = (OSError, RuntimeError, ValueError, OverflowError, IndexError)
 
 @dataclass(frozen=True)
 class Found:
-    """The variables of one source to read and where: a (u, v) pair read as stored, or one
-    sea surface height (``names`` of length 1, read as ``eta``) from which
-    ``derive(path, ds, name)`` gives the Dataset of ``water_u``, ``water_v``."""
+    """The variables of one source to read and where.
+
+    A (u, v) pair read as stored, or one sea surface height (``names`` of length 1, read as ``eta``)
+    from which ``derive(path, ds, name)`` gives the Dataset of ``water_u``, ``water_v``.
+    """
 
     names: tuple[str, ...]
     dims: dict[str, str]  # canonical dimension -> the file's
     level: int | None  # index along dims["depth"], None without a depth axis
     attrs: dict[str, str | float]  # what was read, for the result's attrs
-    derive: Callable[[Path, xr.Dataset, str], xr.Dataset] | None = None
+    derive: Callable[[SourceName, xr.Dataset, str], xr.Dataset] | None = None
 
 
 class Request(Protocol):
@@ -72,17 +76,9 @@ class Request(Protocol):
         """The reader's name, for messages."""
         ...
 
-    def find(self, path: Path, raw: xr.Dataset) -> Found:
+    def find(self, path: SourceName, raw: xr.Dataset) -> Found:
         """The variables of ``raw`` (named ``path`` in messages) to read, checked."""
         ...
-
-
-class _DatasetLabel(str):
-    """How an in-memory source is named in messages and in ``files``."""
-
-    @property
-    def name(self) -> str:
-        return str(self)
 
 
 def open_sources(
@@ -98,10 +94,10 @@ def open_sources(
     sources = [paths] if isinstance(paths, str | os.PathLike | xr.Dataset) else list(paths)
     if not sources:
         raise OceanDataError(f"{request.opener}: no files given")
-    read = []
+    read: list[tuple[SourceName, xr.Dataset]] = []
     for k, source in enumerate(sources):
         if isinstance(source, xr.Dataset):
-            label = _DatasetLabel(f"<dataset {k}>")
+            label = DatasetLabel(f"<dataset {k}>")
             read.append((label, _canonical(label, source, request, lazy)))
         else:
             read.append((Path(source), _read_file(Path(source), request, lazy)))
@@ -155,8 +151,10 @@ def _describe(attrs: dict[str, str | float]) -> str:
 
 
 def _read_file(path: Path, request: Request, lazy: bool = False) -> xr.Dataset:
-    """Read the surface (u, v) of one file onto canonical names, dtypes and coordinates
-    (``lazy``: the file stays open, in xarray's file cache, for the chunks read later)."""
+    """Read the surface (u, v) of one file onto canonical names, dtypes and coordinates.
+
+    With ``lazy`` the file stays open, in xarray's file cache, for the chunks read later.
+    """
     if not path.is_file():
         what = "is not a regular file" if path.exists() else "file does not exist"
         raise OceanDataError(f"{path}: {what}")
@@ -171,13 +169,15 @@ def _read_file(path: Path, request: Request, lazy: bool = False) -> xr.Dataset:
 
 
 def _canonical(
-    path: Path | _DatasetLabel, raw: xr.Dataset, request: Request, lazy: bool = False
+    path: SourceName, raw: xr.Dataset, request: Request, lazy: bool = False
 ) -> xr.Dataset:
-    """The (u, v) of one opened source on canonical names, dtypes and coordinates, read or
-    derived from sea surface height; ``path`` (a file, or the label of a Dataset) names it in
-    messages. The result's attrs say what was read (empty for the named products). With
-    ``lazy`` the values are dask arrays in :data:`LAZY_CHUNKS` (a height in whole lon/lat
-    slices, for its differences), checked for speed as each chunk is read."""
+    """The (u, v) of one opened source on canonical names, dtypes and coordinates.
+
+    Read or derived from sea surface height; ``path`` (a file, or the label of a Dataset) names it
+    in messages. The result's attrs say what was read (empty for the named products). With ``lazy``
+    the values are dask arrays in :data:`LAZY_CHUNKS` (a height in whole lon/lat slices, for its
+    differences), checked for speed as each chunk is read.
+    """
     found = request.find(path, raw)
     names, dims = found.names, found.dims
     ds = raw[list(names)]
@@ -222,7 +222,7 @@ def _canonical(
 
 
 def _load(
-    path: Path | _DatasetLabel, ds: xr.Dataset, targets: tuple[str, ...], names: tuple[str, ...]
+    path: SourceName, ds: xr.Dataset, targets: tuple[str, ...], names: tuple[str, ...]
 ) -> None:
     """Read the variables ``targets`` (the file's ``names``) of ``ds`` into memory."""
     for name, original in zip(targets, names, strict=True):

@@ -82,14 +82,19 @@ DAMAGED_HINT = "the run directory is damaged: restore the file or choose another
 
 
 def part_name(index: int, suffix: str) -> str:
-    """File name of mission ``index``: under ``RUN/parts``, ``.parquet`` its rows, ``.json``
-    its mission and ``.sha256`` the checksums of both."""
+    """File name of mission ``index``.
+
+    Under ``RUN/parts``, ``.parquet`` its rows, ``.json`` its mission and ``.sha256`` the checksums
+    of both.
+    """
     return f"mission_{index:05d}{suffix}"
 
 
 def trajectory_name(index: int, setting: str, key: str) -> str:
-    """File name under ``RUN/trajectories`` of mission ``index`` behind filter ``key`` in
-    ``setting``."""
+    """File name under ``RUN/trajectories`` of a mission behind a filter in a setting.
+
+    Mission ``index``, filter ``key``, setting ``setting``.
+    """
     return part_name(index, f"_{setting}_{key}.nc")
 
 
@@ -101,8 +106,13 @@ def completed_parts(parts: Path) -> set[int]:
 
 
 def write_json(path: Path, data: Any, exclusive: bool = False) -> str:
+    """Write ``data`` as indented JSON through a temporary sibling; its checksum."""
     text = json.dumps(data, indent=1) + "\n"
-    return atomic_write(path, lambda tmp: tmp.write_text(text), exclusive=exclusive)
+
+    def write(tmp: Path) -> None:
+        tmp.write_text(text)
+
+    return atomic_write(path, write, exclusive=exclusive)
 
 
 def read_json(path: Path) -> Any:
@@ -118,6 +128,7 @@ def read_json(path: Path) -> Any:
 
 
 def json_normal(data: Any) -> Any:
+    """``data`` as it reads back from JSON (tuples as lists, keys as strings)."""
     return json.loads(json.dumps(data))
 
 

@@ -62,8 +62,10 @@ class Forecast:
 
 @dataclass(frozen=True)
 class Sample:
-    """A sampled mission, its truth field and, when the world solved one while sampling, the
-    hindcast value function (the HC-HC planner reuses it instead of solving again)."""
+    """A sampled mission, its truth field and, if solved while sampling, the hindcast tube.
+
+    The hindcast value function: the HC-HC planner reuses it instead of solving again.
+    """
 
     mission: Mission
     truth: CurrentField
@@ -78,13 +80,19 @@ class World(Protocol):
     """
 
     name: ClassVar[str]
-    hj_dx: float
+
+    @property
+    def hj_dx(self) -> float:
+        """The world's HJ grid spacing [m]."""
+        ...
 
     def sample(
         self, index: int, seed: int, n_agents: int, duration: float, hj: HJSettings
     ) -> Sample:
-        """Sample mission ``index`` with its truth (and, if the world solves one while
-        sampling, the hindcast tube, solved with ``hj``)."""
+        """Sample mission ``index`` with its truth.
+
+        And, if the world solves one while sampling, the hindcast tube, solved with ``hj``.
+        """
         ...
 
     def mission(self, index: int, seed: int, n_agents: int, duration: float) -> Mission:
@@ -116,19 +124,24 @@ class TimeShifted:
 
     @property
     def domain(self) -> Domain:
+        """The field's domain with its time range moved back by ``shift``."""
         d = self.field.domain
         return Domain(x=d.x, y=d.y, t=(d.t[0] - self.shift, d.t[1] - self.shift))
 
     def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
+        """v(t + shift, xy)."""
         return self.field.velocity(t + self.shift, xy)
 
     def is_land(self, xy: np.ndarray) -> np.ndarray:
+        """The field's land."""
         return self.field.is_land(xy)
 
 
 def check_positive_parameters(world: object, names: Iterable[str]) -> None:
-    """:class:`StudyError` ``world.NAME: must be a finite positive number, got ...`` for the
-    first of the world's parameters ``names`` that is not one."""
+    """Refuse the first of the world's parameters ``names`` that is not a positive number.
+
+    :class:`StudyError` ``world.NAME: must be a finite positive number, got ...``.
+    """
     for name in names:
         value = getattr(world, name)
         if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):

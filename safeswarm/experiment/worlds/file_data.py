@@ -142,22 +142,29 @@ def issue_times(
 
 @functools.lru_cache(maxsize=64)
 def open_lazily(paths: tuple[Path, ...]) -> xr.Dataset:
-    """The files as one lazy canonical Dataset (``open_currents(..., lazy=True)``), opened
-    once per process and set of files (reading stays lazy: nothing is held but metadata)."""
+    """The files as one lazy canonical Dataset (``open_currents(..., lazy=True)``).
+
+    Opened once per process and set of files (reading stays lazy: nothing is held but metadata).
+    """
     return open_currents(list(paths), lazy=True)
 
 
-def _covering(axis: np.ndarray, lo: object, hi: object) -> slice:
-    """The index range of the shortest run of ``axis`` (increasing) that covers [lo, hi]:
-    from the last node <= lo to the first node >= hi, clipped to the axis."""
+def _covering(axis: np.ndarray, lo: float | np.datetime64, hi: float | np.datetime64) -> slice:
+    """The index range of the shortest run of ``axis`` (increasing) that covers [lo, hi].
+
+    From the last node <= lo to the first node >= hi, clipped to the axis.
+    """
     i0 = max(int(np.searchsorted(axis, lo, side="right")) - 1, 0)
     i1 = min(int(np.searchsorted(axis, hi, side="left")), axis.size - 1)
     return slice(i0, i1 + 1)
 
 
-def read_region(ds: xr.Dataset, bounds: Box, start: object, end: object) -> xr.Dataset:
-    """The nodes of the lazy canonical ``ds`` covering ``bounds`` (lon_min, lon_max, lat_min,
-    lat_max) [deg] and [start, end] (datetime64), in memory.
+def read_region(
+    ds: xr.Dataset, bounds: Box, start: np.datetime64, end: np.datetime64
+) -> xr.Dataset:
+    """The nodes of the lazy canonical ``ds`` covering ``bounds`` and [start, end], in memory.
+
+    ``bounds``: (lon_min, lon_max, lat_min, lat_max) [deg]; start and end: datetime64.
 
     Only the chunks the selection touches are read, each checked as it is read (the speed
     limit, :mod:`safeswarm.ocean.readers`). :class:`OceanDataError` names the files if
@@ -165,7 +172,9 @@ def read_region(ds: xr.Dataset, bounds: Box, start: object, end: object) -> xr.D
     """
     lon0, lon1, lat0, lat1 = bounds
     part = ds.isel(
-        time=_covering(ds["time"].values, np.datetime64(start, "ns"), np.datetime64(end, "ns")),
+        time=_covering(
+            ds["time"].values, start.astype("datetime64[ns]"), end.astype("datetime64[ns]")
+        ),
         lat=_covering(ds["lat"].values, lat0, lat1),
         lon=_covering(ds["lon"].values, lon0, lon1),
     )
@@ -208,13 +217,16 @@ class FileHindcast:
 
     @property
     def extent(self) -> Box:
+        """The data's (lon_min, lon_max, lat_min, lat_max) [deg]."""
         return extent_of(self.data)
 
     def field(
         self, frame: LocalFrame, bounds: Box, start: np.datetime64, end: np.datetime64
     ) -> CurrentField:
-        """The hindcast over ``bounds`` and [start, end] (:func:`read_region`), interpolated
-        on its own lon/lat nodes (:meth:`GridField.from_dataset`'s default, exact)."""
+        """The hindcast over ``bounds`` and [start, end] (:func:`read_region`).
+
+        Interpolated on its own lon/lat nodes (:meth:`GridField.from_dataset`'s default, exact).
+        """
         return GridField.from_dataset(read_region(self.data, bounds, start, end), frame)
 
     @functools.cached_property
@@ -224,7 +236,7 @@ class FileHindcast:
         u = read_region(self.data, self.box, t0, t0)["water_u"].isel(time=0)
         return u.notnull()
 
-    def admits(self, lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
+    def admits(self, lon: np.ndarray | float, lat: np.ndarray | float) -> np.ndarray:
         """Inside the sampling box and on a water node (the nearest node of the data)."""
         lon, lat = np.broadcast_arrays(np.asarray(lon, float), np.asarray(lat, float))
         lon0, lon1, lat0, lat1 = self.box

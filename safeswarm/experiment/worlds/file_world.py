@@ -43,7 +43,11 @@ from safeswarm.experiment.worlds.file_data import (
     open_lazily,
     read_region,
 )
-from safeswarm.experiment.worlds.sampled import SampledWorld, posix_to_datetime
+from safeswarm.experiment.worlds.sampled import (
+    SampledWorld,
+    geographic_frame,
+    posix_to_datetime,
+)
 from safeswarm.hjr.settings import HJSettings
 from safeswarm.missions import Mission
 from safeswarm.ocean.base import CurrentField
@@ -120,7 +124,10 @@ class FileWorld(SampledWorld):
         self.hindcast_files = expand(self.hindcast, "world.hindcast")
         self.data = open_lazily(self.hindcast_files)
         extent = extent_of(self.data)
-        box = extent if self.sampling_box is None else tuple(map(float, self.sampling_box))
+        box = extent
+        if self.sampling_box is not None:
+            lon0, lon1, lat0, lat1 = map(float, self.sampling_box)
+            box = (lon0, lon1, lat0, lat1)
         if not (box[0] < box[1] and box[2] < box[3]):
             raise StudyError(f"world.sampling_box: need lon_min < lon_max, lat_min < lat_max, "
                              f"got {box}")  # fmt: skip
@@ -184,9 +191,11 @@ class FileWorld(SampledWorld):
         )
 
     def t0_range(self, duration: float) -> tuple[np.datetime64, np.datetime64]:
-        """First and last start time of a mission of ``duration`` [s]: [t0, t0 + duration +
-        1 h] inside the window and the hindcast, t0 on the hour and not before the first
-        forecast issue."""
+        """First and last start time of a mission of ``duration`` [s].
+
+        [t0, t0 + duration + 1 h] inside the window and the hindcast, t0 on the hour and not before
+        the first forecast issue.
+        """
         times = self.data["time"].values.astype("datetime64[s]")
         lo, hi = times[0], times[-1]
         if self.start is not None:
@@ -224,10 +233,11 @@ class FileWorld(SampledWorld):
 
     def _sampler_box(self, mission: Mission) -> tuple[float, float, float, float]:
         """The sampler's box around the target, within the files' extent."""
-        frame = mission.frame
+        frame = geographic_frame(mission)
         return data_box(frame.lon0, frame.lat0, self.box_half_width, self.source.extent)
 
     def check_mission(self, mission: Mission) -> None:
+        """Refuse a mission without a frame, outside the files' times or extent, or on land."""
         if mission.frame is None:
             raise StudyError(f"mission {mission.name!r}: file missions need a geographic frame")
         times = self.data["time"].values.astype("datetime64[s]")
@@ -245,11 +255,13 @@ class FileWorld(SampledWorld):
             raise StudyError(f"mission {mission.name!r}: vessels start on land")
 
     def truth(self, mission: Mission, index: int, seed: int) -> CurrentField:
+        """The hindcast files over the mission's box, t0 to the end + 1 h."""
         t0 = posix_to_datetime(mission.t0)
         end = t0 + np.timedelta64(round(mission.duration + _HOUR), "s")
-        return self.source.field(mission.frame, self._bounds(mission), t0, end)
+        return self.source.field(geographic_frame(mission), self._bounds(mission), t0, end)
 
     def forecast(self, mission: Mission, index: int, seed: int) -> Forecast:
+        """The forecast files in force at each issue (:class:`FileForecasts`)."""
         if self.schedule is None:
             raise StudyError("world files: no forecast files (world.forecasts) for fc-hc")
         # the mission's first scheduled issue as the offset: IssuedForecast's domain and land
@@ -260,17 +272,21 @@ class FileWorld(SampledWorld):
 
 @dataclass
 class FileForecasts:
-    """issue_time [s] -> the forecast in force then (:meth:`FileWorld.forecast_issue`) over
-    the mission's box, from the later of its issue and t0 to the mission's end + 2 h, as a
-    lon/lat field (built once per issue used)."""
+    """issue_time [s] -> the forecast in force then over the mission's box, as a lon/lat field.
+
+    The issue in force is :meth:`FileWorld.forecast_issue`'s; the field spans from the later of its
+    issue and t0 to the mission's end + 2 h (built once per issue used).
+    """
 
     world: FileWorld
     mission: Mission
     _cache: dict = field(default_factory=dict, init=False, repr=False)
 
     def issue_used(self, issue_time: float) -> float:
-        """The issue whose data stands for ``issue_time`` (itself, or with
-        ``missing_forecast = "previous"`` the latest earlier file's)."""
+        """The issue whose data stands for ``issue_time``.
+
+        Itself, or with ``missing_forecast = "previous"`` the latest earlier file's.
+        """
         return self.world.forecast_issue(issue_time)
 
     def __call__(self, issue_time: float) -> CurrentField:
@@ -281,5 +297,5 @@ class FileForecasts:
             start = posix_to_datetime(max(used, m.t0))
             end = posix_to_datetime(m.t0 + m.duration + 2 * _HOUR)
             part = read_region(ds, self.world._bounds(m), start, end)
-            self._cache[used] = GridField.from_dataset(part, m.frame)
+            self._cache[used] = GridField.from_dataset(part, geographic_frame(m))
         return self._cache[used]

@@ -41,7 +41,11 @@ from safeswarm.errors import StudyError
 from safeswarm.experiment.hindcasts import data_box, hindcast_field
 from safeswarm.experiment.sampling import MissionSampler
 from safeswarm.experiment.worlds.base import Forecast
-from safeswarm.experiment.worlds.sampled import SampledWorld, posix_to_datetime
+from safeswarm.experiment.worlds.sampled import (
+    SampledWorld,
+    geographic_frame,
+    posix_to_datetime,
+)
 from safeswarm.hjr.settings import HJSettings
 from safeswarm.missions import Mission
 from safeswarm.ocean.base import CurrentField
@@ -107,15 +111,18 @@ class GulfWorld(SampledWorld):
         return self._gulf
 
     def widened(self) -> GulfWorld | None:
-        """The same world with twice the ``box_margin`` (the same missions, a larger truth
-        and forecast box), for a mission whose vessels left their data; None with
-        ``box = "target"`` or once the margin spans the whole synthetic Gulf."""
+        """The same world with twice the ``box_margin``, or None.
+
+        The same missions, a larger truth and forecast box, for a mission whose vessels left their
+        data; None with ``box = "target"`` or once the margin spans the whole synthetic Gulf.
+        """
         return self._wider(GOM_EXTENT) if self.box == "fleet" else None
 
     def _bounds(self, mission: Mission) -> tuple[float, float, float, float]:
         """The mission's truth and forecast box (``box``; see the module docstring)."""
         if self.box == "target":
-            return data_box(mission.frame.lon0, mission.frame.lat0, self.box_half_width)
+            frame = geographic_frame(mission)
+            return data_box(frame.lon0, frame.lat0, self.box_half_width)
         return self._fleet_box(mission, GOM_EXTENT)
 
     def _new_sampler(self, n_agents: int, duration: float, hj: HJSettings) -> MissionSampler:
@@ -123,13 +130,18 @@ class GulfWorld(SampledWorld):
         return MissionSampler(self.gulf, settings=settings)
 
     def _sampler_box(self, mission: Mission) -> tuple[float, float, float, float] | None:
-        """The sampler's box around the target; None with ``dx`` set (the sampler's field is
-        on the data's own spacing, so it is never the truth then)."""
+        """The sampler's box around the target.
+
+        None with ``dx`` set (the sampler's field is on the data's own spacing, so it is never the
+        truth then).
+        """
         if self.dx is not None:
             return None
-        return data_box(mission.frame.lon0, mission.frame.lat0, self.box_half_width)
+        frame = geographic_frame(mission)
+        return data_box(frame.lon0, frame.lat0, self.box_half_width)
 
     def check_mission(self, mission: Mission) -> None:
+        """Refuse a mission without a frame, outside the world's epoch, or starting on land."""
         if mission.frame is None:
             raise StudyError(f"mission {mission.name!r}: gulf missions need a geographic frame")
         start, end = np.datetime64(self.gulf.epoch_start), np.datetime64(self.gulf.epoch_end)
@@ -142,12 +154,14 @@ class GulfWorld(SampledWorld):
             raise StudyError(f"mission {mission.name!r}: vessels start on land")
 
     def truth(self, mission: Mission, index: int, seed: int) -> CurrentField:
+        """The synthetic Gulf's hindcast over the mission's box, t0 to the end + 1 h."""
         t0 = posix_to_datetime(mission.t0)
-        return hindcast_field(self.gulf, mission.frame, self._bounds(mission), t0,
+        return hindcast_field(self.gulf, geographic_frame(mission), self._bounds(mission), t0,
                               t0 + np.timedelta64(round(mission.duration) + 3600, "s"),
                               dx=self.dx)  # fmt: skip
 
     def forecast(self, mission: Mission, index: int, seed: int) -> Forecast:
+        """The synthetic Gulf's daily forecasts (issued at noon UTC)."""
         source = _DailyForecasts(self, mission)
         return Forecast(source, IssuedForecast(source, DAILY_AT_NOON_UTC), DAILY_AT_NOON_UTC)
 
@@ -167,7 +181,7 @@ class _DailyForecasts:
             issued = posix_to_datetime(issue_time)
             ds = self.world.gulf.forecast(issued, self.world._bounds(self.mission), lead)
             canonical = open_copernicus(stored_copernicus(ds))
-            self._cache[issue_time] = GridField.from_dataset(canonical, self.mission.frame,
-                                                             method="metric",
+            frame = geographic_frame(self.mission)
+            self._cache[issue_time] = GridField.from_dataset(canonical, frame, method="metric",
                                                              dx=self.world.dx)  # fmt: skip
         return self._cache[issue_time]

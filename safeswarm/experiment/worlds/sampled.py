@@ -1,6 +1,7 @@
-"""What the worlds whose missions come from a :class:`MissionSampler` share (the synthetic
-Gulf, files): their sampling parameters, drawing mission ``index`` and choosing the field it
-flies on.
+"""What the worlds whose missions come from a :class:`MissionSampler` share.
+
+The synthetic Gulf and files: their sampling parameters, drawing mission ``index`` and choosing the
+field it flies on.
 
 The sampler checks each mission on a hindcast field over its own box around the target and
 solves the hindcast value function there. A mission whose truth box (:meth:`_bounds`) is that
@@ -27,15 +28,27 @@ from safeswarm.experiment.fleets import FLEETS, Fleet
 from safeswarm.experiment.hindcasts import mission_box
 from safeswarm.experiment.sampling import MissionSampler, SamplingSettings
 from safeswarm.experiment.worlds.base import Sample, check_positive_parameters
+from safeswarm.geo import LocalFrame
 from safeswarm.hjr.settings import HJSettings
 from safeswarm.missions import Mission
 from safeswarm.ocean.base import CurrentField
 
-__all__ = ["SampledWorld", "posix_to_datetime"]
+__all__ = ["SampledWorld", "geographic_frame", "posix_to_datetime"]
 
 _EPOCH = np.datetime64("1970-01-01T00:00:00", "s")
 
 Box = tuple[float, float, float, float]
+
+
+def geographic_frame(mission: Mission) -> LocalFrame:
+    """The lon/lat frame of ``mission``; :class:`StudyError` if it has none.
+
+    The sampled worlds' ``check_mission`` refuses a mission without one, so this names a
+    mission that was not checked.
+    """
+    if mission.frame is None:
+        raise StudyError(f"mission {mission.name!r}: this world needs a geographic frame")
+    return mission.frame
 
 
 def posix_to_datetime(t: float) -> np.datetime64:
@@ -96,8 +109,10 @@ class SampledWorld(ABC):
 
     @abstractmethod
     def _new_sampler(self, n_agents: int, duration: float, hj: HJSettings) -> MissionSampler:
-        """The sampler of missions of ``n_agents`` vessels over ``duration`` [s] with ``hj``
-        (:meth:`_sampling_settings` and the world's hindcast source)."""
+        """The sampler of missions of ``n_agents`` vessels over ``duration`` [s] with ``hj``.
+
+        From :meth:`_sampling_settings` and the world's hindcast source.
+        """
 
     @abstractmethod
     def _bounds(self, mission: Mission) -> Box: ...
@@ -106,7 +121,9 @@ class SampledWorld(ABC):
     def _sampler_box(self, mission: Mission) -> Box | None: ...
 
     @abstractmethod
-    def truth(self, mission: Mission, index: int, seed: int) -> CurrentField: ...
+    def truth(self, mission: Mission, index: int, seed: int) -> CurrentField:
+        """The truth currents of mission ``index``."""
+        ...
 
     def _sampler(self, n_agents: int, duration: float, hj: HJSettings) -> MissionSampler:
         """:meth:`_new_sampler`, built once per fleet size, duration and HJ settings."""
@@ -118,9 +135,11 @@ class SampledWorld(ABC):
     def _sampling_settings(
         self, n_agents: int, duration: float, hj: HJSettings, **more: Any
     ) -> SamplingSettings:
-        """The sampler's settings: ``n_agents`` vessels that reach the target in [T/2, T]
-        (T = ``duration``), with the world's box, fleet and target parameters and ``hj``, and
-        the world's own settings ``more``."""
+        """The sampler's settings.
+
+        ``n_agents`` vessels that reach the target in [T/2, T] (T = ``duration``), with the world's
+        box, fleet and target parameters and ``hj``, and the world's own settings ``more``.
+        """
         return SamplingSettings(
             n_agents=n_agents,
             duration_h=duration / 3600.0,
@@ -134,15 +153,20 @@ class SampledWorld(ABC):
         )
 
     def _fleet_box(self, mission: Mission, extent: Box) -> Box:
-        """The "fleet" truth box: the target and every start padded by ``box_margin`` degrees,
-        clipped to ``extent`` (:func:`~safeswarm.experiment.hindcasts.mission_box`)."""
+        """The "fleet" truth box, clipped to ``extent``.
+
+        The target and every start padded by ``box_margin`` degrees
+        (:func:`~safeswarm.experiment.hindcasts.mission_box`).
+        """
         xy = np.vstack([np.asarray(mission.target, dtype=float)[None, :], mission.starts])
-        lon, lat = mission.frame.to_lonlat(xy[:, 0], xy[:, 1])
+        lon, lat = geographic_frame(mission).to_lonlat(xy[:, 0], xy[:, 1])
         return mission_box(lon, lat, self.box_margin, extent)
 
     def _wider(self, extent: Box) -> Self | None:
-        """The same world with twice the ``box_margin`` (the same missions, a larger truth
-        and forecast box); None once the margin spans ``extent``."""
+        """The same world with twice the ``box_margin``; None once the margin spans ``extent``.
+
+        The same missions, a larger truth and forecast box.
+        """
         if self.box_margin >= max(extent[1] - extent[0], extent[3] - extent[2]):
             return None
         return dataclasses.replace(self, box_margin=2.0 * self.box_margin)
@@ -150,8 +174,11 @@ class SampledWorld(ABC):
     def sample(
         self, index: int, seed: int, n_agents: int, duration: float, hj: HJSettings
     ) -> Sample:
-        """Mission ``index`` with its truth and, when it was solved on that truth, the
-        hindcast value function the sampler solved (with ``hj``)."""
+        """Mission ``index`` with its truth and, maybe, the sampler's hindcast tube.
+
+        The hindcast value function the sampler solved (with ``hj``), when it was solved on that
+        truth.
+        """
         drawn = self._sampler(n_agents, duration, hj).draw(seed, index)
         m = drawn.mission
         if self._bounds(m) == self._sampler_box(m):
@@ -159,10 +186,12 @@ class SampledWorld(ABC):
         return Sample(m, self.truth(m, index, seed), None)
 
     def prepare_sampling(self, n_agents: int, duration: float, hj: HJSettings) -> None:
-        """Build the sampler of missions of ``n_agents`` vessels over ``duration`` [s] with
-        ``hj``: its construction builds (or opens) the coast-distance raster of the sampling
-        box in the disk cache, which this process's later missions and every worker on this
-        machine then memory-map instead of building it at once."""
+        """Build the sampler of missions of ``n_agents`` vessels over ``duration`` [s] with ``hj``.
+
+        Its construction builds (or opens) the coast-distance raster of the sampling box in the disk
+        cache, which this process's later missions and every worker on this machine then memory-map
+        instead of building it at once.
+        """
         self._sampler(n_agents, duration, hj)
 
     def mission(self, index: int, seed: int, n_agents: int, duration: float) -> Mission:

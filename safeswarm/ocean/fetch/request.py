@@ -26,7 +26,6 @@ import os
 from collections.abc import Callable, Collection, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import NamedTuple
 
 import numpy as np
 import xarray as xr
@@ -138,7 +137,8 @@ class FetchRequest:
         )
 
 
-class Span(NamedTuple):
+@dataclass(frozen=True)
+class Span:
     """The time stamps of one file: its span's start and their positions in the window."""
 
     start: np.datetime64
@@ -194,8 +194,9 @@ def covering(
     if n == 0 or lo < v[0] - tolerance or hi > v[-1] + tolerance:
         extent = f"[{v[0]}, {v[-1]}]" if n else "nothing"
         raise FetchError(f"{where}: {name} covers {extent}, which does not contain [{lo}, {hi}]")
-    i0 = max(int(np.searchsorted(v, lo + tolerance, side="right")) - 1, 0)
-    i1 = min(int(np.searchsorted(v, hi - tolerance, side="left")), n - 1)
+    # np.add/np.subtract: datetime64 +- the integer 0 as well as float +- float
+    i0 = max(int(np.searchsorted(v, np.add(lo, tolerance), side="right")) - 1, 0)
+    i1 = min(int(np.searchsorted(v, np.subtract(hi, tolerance), side="left")), n - 1)
     if not ascending:
         i0, i1 = n - 1 - i1, n - 1 - i0
     return slice(i0, i1 + 1)
@@ -231,8 +232,11 @@ def longitude_runs(
 
 
 def depth_level(depth: xr.DataArray, wanted: float | None, where: str) -> int:
-    """The index of the shallowest level (``wanted`` None) or of the one nearest ``wanted``
-    [m, positive down]; the axis counts down unless its ``positive`` attribute is "up"."""
+    """The index of the shallowest level, or of the one nearest ``wanted``.
+
+    Shallowest when ``wanted`` is None, else nearest ``wanted`` [m, positive down]; the axis counts
+    down unless its ``positive`` attribute is "up".
+    """
     up = str(depth.attrs.get("positive", "down")).lower() == "up"
     below = -depth.values if up else depth.values
     if below.size == 0 or not np.all(np.isfinite(below)):
