@@ -127,7 +127,8 @@ class FaultSet:
     ) -> FaultRealisation:
         """The set's per-mission state; one child stream of ``rng`` per fault kind (by its
         place in :data:`FAULTS`, so a fault's draws do not depend on the other faults).
-        ``r_com`` [m], the fleet's communication radius, is needed by :class:`LinkDrop`."""
+        ``r_com`` [m], the fleet's communication radius, is needed by :class:`LinkDrop`.
+        """
         streams = rng.spawn(len(FAULTS))
         order = list(FAULTS)
         states = []

@@ -72,7 +72,8 @@ def pairs_within(q: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
 
 def _links_without_tree(linked: np.ndarray, choice: str) -> np.ndarray | None:
     """The link mask of the choices that need no spanning tree, given the edge mask
-    ``linked`` (d < R_com): every edge for "all", none for "lambda2"; None for "mst"."""
+    ``linked`` (d < R_com): every edge for "all", none for "lambda2"; None for "mst".
+    """
     if choice == "all":
         return linked
     if choice == "lambda2":

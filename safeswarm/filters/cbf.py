@@ -229,13 +229,15 @@ class CBFQP(OptimisingFilter):
 
     def _pair_bounds(self, q, v_hat, u_max, iu, ju) -> dict:
         """:func:`~safeswarm.filters.cbf_qp.pair_bounds` with this filter's dt, gamma, r_c
-        and R_c."""
+        and R_c.
+        """
         return pair_bounds(q, v_hat, u_max, iu, ju, self.dt, self.gamma, self.r_coll, self.r_conn)
 
     # ---- structure, built once per pair list --------------------------------------------
     def _build(self, n: int) -> None:
         """The QP's structure over ``self._pairs`` (:func:`~safeswarm.filters.cbf_qp.qp_layout`)
-        and OSQP set up on it."""
+        and OSQP set up on it.
+        """
         lay = qp_layout(self._pairs, n, self.normals, self.edges == "lambda2", self.prune,
                         self.slack_weight)  # fmt: skip
         self._vessels, self._a_template, self._perm = lay.vessels, lay.a_template, lay.perm
@@ -317,7 +319,8 @@ class CBFQP(OptimisingFilter):
 
     def _protect_links(self, step: BarrierStep) -> None:
         """Switch on the connectivity rows of the links chosen by ``edges`` (a spanning tree
-        by default); a subset of the threshold-graph edges, hence of ``maybe_linked``."""
+        by default); a subset of the threshold-graph edges, hence of ``maybe_linked``.
+        """
         k = self._n_pairs
         self._l[k : 2 * k] = np.where(step.links, step.conn_open, -np.inf)
 
@@ -432,7 +435,8 @@ class CBFQP(OptimisingFilter):
         mult: np.ndarray,
     ) -> FilterOutput:
         """Output of a step answered by :meth:`nominal_optimum`; warm-starts OSQP there
-        (:func:`~safeswarm.filters.cbf_qp.separable_warm_start`)."""
+        (:func:`~safeswarm.filters.cbf_qp.separable_warm_start`).
+        """
         n = self._n
         info = self._skip_info()
         if self._solver is not None:

@@ -105,7 +105,8 @@ class BarrierStep:
     def links(self) -> np.ndarray:
         """Mask (P,) of the protected links,
         :func:`~safeswarm.filters.barriers.connectivity_pairs` (computed once;
-        ``known_links`` when the pruned filter computed them already over its pairs)."""
+        ``known_links`` when the pruned filter computed them already over its pairs).
+        """
         if self.known_links is not None:
             return self.known_links
         return connectivity_pairs(self.positions, self.r_com, self.edges, self.delivered)
@@ -272,7 +273,8 @@ def qp_layout(
 def fill_pair_rows(vals: np.ndarray, unit: np.ndarray, k: int) -> None:
     """Write the k pairs' collision and connectivity row entries into ``vals`` (in place):
     +unit / sqrt 2 on u_i and -unit / sqrt 2 on u_j for collisions, the opposite for
-    connectivity, 1 on each row's slack."""
+    connectivity, 1 on each row's slack.
+    """
     s2 = 1.0 / np.sqrt(2.0)
     for block, sign in ((0, 1.0), (1, -1.0)):
         base = block * 5 * k
@@ -328,7 +330,8 @@ def row_values(
     u: np.ndarray,
 ) -> np.ndarray:
     """a_k . u for every barrier row k (n_rows_bar,), read from the matrix entries ``vals``
-    (:attr:`QPLayout.coo_vals`) for the controls ``u`` (N, 2) of the whole fleet."""
+    (:attr:`QPLayout.coo_vals`) for the controls ``u`` (N, 2) of the whole fleet.
+    """
     iu, ju = pairs
     k, n = iu.size, u.shape[0]
     out = np.empty(n_rows_bar)
@@ -347,7 +350,8 @@ def relaxed_vessels(
 ) -> np.ndarray:
     """Mask (n,) of the vessels of a pair whose collision or connectivity slack exceeds
     ``SLACK_TOL``; every vessel when ``lambda2_relaxed`` (the lambda_2 row needed slack or
-    could not be enforced)."""
+    could not be enforced).
+    """
     relaxed = np.zeros(n, dtype=bool)
     iu, ju = pairs
     k = iu.size

@@ -131,7 +131,8 @@ def contract_cases() -> list[ContractCase]:
 
 def check_output(out: FilterOutput, f: SafetyFilter, u_max: np.ndarray, where: str = "") -> None:
     """The shape, type and bound part of the contract for one output on N = len(u_max)
-    (``where`` starts the messages)."""
+    (``where`` starts the messages).
+    """
     n = u_max.size
     at = f"{where or f.name}: "
     _require(isinstance(out, FilterOutput), f"{at}returned {type(out).__name__}, not a "
@@ -262,7 +263,8 @@ def _check_bad_inputs(
     factory: FilterFactory, case: ContractCase, repeat_atol: float, where: str
 ) -> None:
     """Each of :func:`bad_inputs` is refused naming the vessel, or answered within the
-    contract; the refused calls leave the closed loop's outputs as without them."""
+    contract; the refused calls leave the closed loop's outputs as without them.
+    """
     u_max = case.params.u_max_array(case.positions.shape[0])
     f = build(factory, case.params)
     observations, expected = run_steps(build(factory, case.params), case)

@@ -215,7 +215,7 @@ class LISIC(SafetyFilter):
         self._edges = np.ascontiguousarray(initial_edges(obs.positions, self.params.r_com))
 
     def _seen_gradient(self, obs: Observation, q: np.ndarray) -> np.ndarray:
-        """g over the pairs each vessel sees, at its views; the edges move on those pairs."""
+        """G over the pairs each vessel sees, at its views; the edges move on those pairs."""
         n = q.shape[0]
         if obs.views is None:
             views, own = np.broadcast_to(q[None, :, :], (n, n, 2)), q

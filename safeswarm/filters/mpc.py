@@ -251,7 +251,8 @@ class MPCFilter(OptimisingFilter):
     def _candidate_pairs(self, q: np.ndarray, u_max: np.ndarray) -> None:
         """Pruned: set ``self._pairs`` to the pairs that can matter this step, those within
         :func:`~safeswarm.filters.mpc_rows.candidate_radius` (a k-d tree, in the row-major
-        order of all_pairs, so that sorting them breaks ties alike)."""
+        order of all_pairs, so that sorting them breaks ties alike).
+        """
         radius = candidate_radius(self.horizon, self.dt, self.r_coll, self.params.r_com,
                                   self._v_max_nominal, float(u_max.max()))  # fmt: skip
         self._pairs = pairs_within(q, radius)
@@ -282,7 +283,8 @@ class MPCFilter(OptimisingFilter):
     def _solve_direct(self, obs, q, q_nom, u_perf, u_nom, u_max, slots, active, dropped):
         """The fast path: OSQP on the QP of :mod:`~safeswarm.filters.mpc_qp` over the slots'
         rows that some feasible plan could violate and their vessels, the others at their own
-        optimum u_k = Pi(u_perf) (:func:`~safeswarm.filters.mpc_qp.solve_direct`)."""
+        optimum u_k = Pi(u_perf) (:func:`~safeswarm.filters.mpc_qp.solve_direct`).
+        """
         _, normal, offset = self._geometry(q, q_nom, slots, active, self._k_coll)
         u_hat, mult = self._input_projection(u_perf, u_max)
         plan = np.broadcast_to(u_hat, (self.horizon, self._n, 2)).copy()
@@ -321,7 +323,8 @@ class MPCFilter(OptimisingFilter):
         (:func:`~safeswarm.filters.mpc_casadi.formulation_parameters`), with the slot rows'
         geometry flattened as the CasADi function expects it: the nominal relative positions
         n_k (exact solver), or the linear rows' normals and offsets
-        (:func:`~safeswarm.filters.mpc_rows.slot_geometry`)."""
+        (:func:`~safeswarm.filters.mpc_rows.slot_geometry`).
+        """
         rel, normal, offset = self._geometry(q, q_nom, slots, active, self._k_coll)
         exact = self.solver == "ipopt"
         geometry = rel.ravel() if exact else np.concatenate([normal.ravel(), offset.ravel()])
@@ -330,7 +333,8 @@ class MPCFilter(OptimisingFilter):
     def _solved_output(self, plan, slack, u_perf, u_max, slots, active, dropped, status,
                        iterations) -> FilterOutput:  # fmt: skip
         """Output of a solved step: the plan's first control; relaxed the vessels of the
-        slots whose slack exceeds 10 eps (above the solver's tolerance)."""
+        slots whose slack exceeds 10 eps (above the solver's tolerance).
+        """
         hot = active & (slack > 10.0 * self.eps)
         relaxed = np.zeros(self._n, dtype=bool)
         relaxed[slots[hot].ravel()] = True
@@ -377,7 +381,8 @@ class MPCFilter(OptimisingFilter):
         self, u_perf: np.ndarray, u_max: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """u^ = Pi(u_perf): onto the input polygon (QP solvers, with its multipliers, see
-        :func:`~safeswarm.filters.barriers.polygon_projection`) or the disc (IPOPT, None)."""
+        :func:`~safeswarm.filters.barriers.polygon_projection`) or the disc (IPOPT, None).
+        """
         if self.solver == "ipopt":
             return clip_speed(u_perf, u_max), None
         return polygon_projection(u_perf, self.normals, u_max * self.apothem)
@@ -397,7 +402,8 @@ class MPCFilter(OptimisingFilter):
         """Per pair (``near`` then ``links``, indices into the filter's pair list ``_pairs``):
         whether its rows of the problem as posed hold at s = 0 at every step
         (:func:`~safeswarm.filters.mpc_rows.rows_hold_each`: the linear rows, or the exact
-        rows for IPOPT)."""
+        rows for IPOPT).
+        """
         return rows_hold_each(plan, self._pairs, near, links, self.r_coll, self.r_conn, self.dt,
                               self.solver == "ipopt")  # fmt: skip
 
@@ -414,14 +420,16 @@ class MPCFilter(OptimisingFilter):
 
     def _geometry(self, q, q_nom, slots, active, n_coll: int):
         """:func:`~safeswarm.filters.mpc_rows.slot_geometry` with this filter's radii, dt and
-        solver: rel (H, K, 2), normal (H, K, 2), offset (H, K) (None, None for IPOPT)."""
+        solver: rel (H, K, 2), normal (H, K, 2), offset (H, K) (None, None for IPOPT).
+        """
         return slot_geometry(q, q_nom, slots, active, n_coll, self.r_coll, self.r_conn, self.dt,
                              self.solver == "ipopt")  # fmt: skip
 
     def _near_pairs(self, q_nom, u_max) -> tuple[np.ndarray, int]:
         """The collision pairs (indices into ``_pairs``) and how many near pairs were left
         out (:func:`~safeswarm.filters.mpc_rows.near_pairs`): nominal distance below
-        r_c + H dt 2 U_max, at most ``collision_slots``, closest first."""
+        r_c + H dt 2 U_max, at most ``collision_slots``, closest first.
+        """
         reach = self.horizon * self.dt * 2.0 * float(u_max.max())
         return near_pairs(q_nom, self._pairs, self.r_coll + reach, self._k_coll)
 
@@ -437,12 +445,14 @@ class MPCFilter(OptimisingFilter):
 
     def _bind_slots(self, near, links) -> tuple[np.ndarray, np.ndarray]:
         """Slots (K, 2) and in-use mask (K,) of :func:`~safeswarm.filters.mpc_rows.bind_slots`
-        for the collision pairs ``near`` and the links ``links`` (indices into ``_pairs``)."""
+        for the collision pairs ``near`` and the links ``links`` (indices into ``_pairs``).
+        """
         return bind_slots(self._pairs, near, links, self._k_coll, self._k_conn)
 
     def _fallback_control(self, obs: Observation, u_perf: np.ndarray) -> tuple[np.ndarray, str]:
         """The first step of the shifted previous plan (clipped to U_max), which becomes the
-        plan; without a plan, the fallback filter's control."""
+        plan; without a plan, the fallback filter's control.
+        """
         if self._plan is None:
             return super()._fallback_control(obs, u_perf)
         self._plan = np.concatenate([self._plan[1:], self._plan[-1:]])

@@ -175,7 +175,8 @@ def formulation_parameters(
 
 def _bounds(n_input_rows: int, active: np.ndarray, u_nom: np.ndarray, u_max: np.ndarray):
     """Row bounds (dynamics = 0, used pair rows >= 0, input rows <= 0), variable bounds
-    (|u_x|, |u_y| <= U_max, e free, s >= 0) and the start (the nominal plan, e = s = 0)."""
+    (|u_x|, |u_y| <= U_max, e free, s >= 0) and the start (the nominal plan, e = s = 0).
+    """
     horizon, n = u_nom.shape[:2]
     n_dyn, n_slots = 2 * n * horizon, active.size
     pair_lb = np.where(np.tile(active, horizon), 0.0, -_BIG)
@@ -197,7 +198,8 @@ def solve_nlp(nlp, p, n_input_rows, active, u_nom, u_max) -> tuple[np.ndarray, d
 
 def solve_linearised(qp_data, conic, p, n_input_rows, active, u_nom, u_max):
     """CasADi's OSQP on the linearised QP (rows offset by their values at z = 0):
-    (z, solver stats)."""
+    (z, solver stats).
+    """
     lbg, ubg, lbx, ubx, x0 = _bounds(n_input_rows, active, u_nom, u_max)
     hess, lin, jac, offset = qp_data(p)
     off = np.asarray(offset).ravel()

@@ -255,7 +255,8 @@ def warm_duals(
 
 def fleet_duals(qp: LinearQP, keys: np.ndarray, y: np.ndarray, outside: PlanDuals) -> PlanDuals:
     """The fleet's multipliers after a solve of ``qp`` (slots ``keys``): OSQP's ``y`` for the
-    QP's rows, those of ``outside`` (the separable optimum) for the other vessels."""
+    QP's rows, those of ``outside`` (the separable optimum) for the other vessels.
+    """
     h, nv = outside.dynamics.shape[0], qp.vessels.size
     m = outside.inputs.shape[1]
     n_dyn, n_rows = 2 * h * nv, qp.rows.shape[0]
@@ -291,7 +292,8 @@ def separable_duals(weights: np.ndarray, mult: np.ndarray) -> PlanDuals:
 def slot_keys(used: np.ndarray, pairs: np.ndarray, n: int, k_coll: int) -> np.ndarray:
     """Keys 2 (i N + j) + (1 for a link slot) of the slots ``used`` with pairs ``pairs``:
     a pair can hold a collision and a link slot at once (slots from ``k_coll`` on are
-    links)."""
+    links).
+    """
     return 2 * (pairs[:, 0].astype(np.int64) * n + pairs[:, 1]) + (used >= k_coll)
 
 

@@ -206,7 +206,8 @@ def bind_slots(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Bind pairs to slots: (K, 2) vessel indices and (K,) in-use mask for the collision
     pairs ``near`` (slots 0..k_coll-1) and the links ``links`` (the k_conn slots after),
-    both indices into ``pairs``; unused slots point at the valid pair (0, 1)."""
+    both indices into ``pairs``; unused slots point at the valid pair (0, 1).
+    """
     iu, ju = pairs
     slots = np.zeros((k_coll + k_conn, 2), dtype=np.int64)
     slots[:, 1] = 1  # unused slots point at a valid pair

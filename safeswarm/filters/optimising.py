@@ -70,7 +70,8 @@ def coordinator_positions(obs: Observation) -> np.ndarray:
     """The positions (N, 2) [m] a central coordinator knows: ``positions`` without views,
     else the message of each vessel j that reached the others, q_c,j = views[i, j] (i != j),
     which must be the same for every receiver i (``ValueError`` otherwise; one vessel:
-    its own position)."""
+    its own position).
+    """
     q = np.asarray(obs.positions, dtype=float)
     if obs.views is None or q.shape[0] < 2:
         return q
@@ -205,7 +206,8 @@ class OptimisingFilter(SafetyFilter):
 
     def reset(self, obs: Observation) -> None:
         """Build the structure if the fleet size changed, zero the counters, reset the
-        fallback filter."""
+        fallback filter.
+        """
         n = obs.positions.shape[0]
         if self._n != n:
             self._new_fleet(n)
@@ -218,20 +220,23 @@ class OptimisingFilter(SafetyFilter):
 
     def _new_fleet(self, n: int) -> None:
         """Set the pair list and build the structure for a new fleet size ``n``: all pairs
-        (:func:`all_pairs`) and ``_build(n)``; pruned filters build later, per step."""
+        (:func:`all_pairs`) and ``_build(n)``; pruned filters build later, per step.
+        """
         self._pairs = all_pairs(n)
         self._build(n)
 
     def _checked_inputs(self, obs: Observation, u_perf: np.ndarray) -> np.ndarray:
         """``u_perf`` as a float64 (N, 2) array once :func:`check_inputs` accepts the call:
         finite positions and controls of matching shapes, |u_perf,i| <= U_max,i (links and
-        views of the right shapes)."""
+        views of the right shapes).
+        """
         handles = ("links", "views")
         return check_inputs(obs, u_perf, self.params.u_max, self.name, handles=handles)[1]
 
     def _positions(self, obs: Observation) -> np.ndarray:
         """The coordinator's positions (N, 2) (:func:`coordinator_positions`), after checking
-        the forecast and the fleet size; keeps ``obs.links`` for this step's links."""
+        the forecast and the fleet size; keeps ``obs.links`` for this step's links.
+        """
         if obs.forecast is None:
             raise ValueError(
                 f"{type(self).__name__}: the observation carries no forecast field (it "
@@ -254,7 +259,8 @@ class OptimisingFilter(SafetyFilter):
 
     def _observe_drift(self, obs: Observation) -> None:
         """Feed the drift observer (``drift_gain``) this call's positions and the forecast
-        there, before the call's control is chosen; nothing without the observer."""
+        there, before the call's control is chosen; nothing without the observer.
+        """
         if self.drift is None:
             return
         q = self._positions(obs)
@@ -263,14 +269,16 @@ class OptimisingFilter(SafetyFilter):
     def _forecast_velocity(self, obs: Observation, t: float, q: np.ndarray) -> np.ndarray:
         """The current (N, 2) [m/s] the filter predicts with at positions ``q`` (now or
         predicted): the forecast v^(t, q), plus the drift observer's estimate b of its error
-        where ``drift_gain`` is set (v^ + b, the same b at every t and q of the call)."""
+        where ``drift_gain`` is set (v^ + b, the same b at every t and q of the call).
+        """
         v = self._raw_forecast(obs, t, q)
         return v if self.drift is None else self.drift.corrected(v)
 
     def _raw_forecast(self, obs: Observation, t: float, q: np.ndarray) -> np.ndarray:
         """The forecast current v^(t, q) (N, 2) [m/s] at positions ``q``
         (:func:`checked_forecast`): a barrier row of a vessel with a non-finite current would
-        silently be switched off (CBF) or break the solver (MPC)."""
+        silently be switched off (CBF) or break the solver (MPC).
+        """
         return checked_forecast(self.name, obs, t, q)
 
     def _tree_settles(self, q: np.ndarray, failing: np.ndarray) -> bool:
@@ -326,7 +334,8 @@ class OptimisingFilter(SafetyFilter):
 
     def _fallback_control(self, obs: Observation, u_perf: np.ndarray) -> tuple[np.ndarray, str]:
         """Control (N, 2) when the solver fails and what gave it: the fallback filter,
-        started afresh at ``obs``."""
+        started afresh at ``obs``.
+        """
         self.fallback.reset(obs)
         return self.fallback(obs, u_perf).u, self.fallback.name
 

@@ -177,7 +177,8 @@ class CvxpyFilter(SafetyFilter):
 
     def reset(self, obs: Observation) -> None:
         """Formulate, check and compile the problem if the fleet size changed; reset the
-        fallback filter."""
+        fallback filter.
+        """
         n = np.asarray(obs.positions).shape[0]
         if self._n != n:
             qp = self.formulate(n)
@@ -194,7 +195,8 @@ class CvxpyFilter(SafetyFilter):
 
     def _check_problem(self, qp: CvxpyProblem, n: int) -> None:
         """Refuse a problem the base cannot solve or read: not DPP, ``u`` of another shape
-        than (n, 2), a slack without its vessels (or of other shapes)."""
+        than (n, 2), a slack without its vessels (or of other shapes).
+        """
         where = f"{type(self).__name__}.formulate({n})"
         if not isinstance(qp, CvxpyProblem):
             raise TypeError(f"{where}: expected a CvxpyProblem, got {type(qp).__name__}")
@@ -269,7 +271,8 @@ class CvxpyFilter(SafetyFilter):
     def _fail(self, obs: Observation, u_perf: np.ndarray, reason: str) -> FilterOutput:
         """Status failed and weight 1 for every vessel, the fallback filter's control
         (started afresh at ``obs``) clipped to |u_i| <= U_max,i; ``reason`` as the solver
-        status. A fallback control of the wrong shape or non-finite is a ``RuntimeError``."""
+        status. A fallback control of the wrong shape or non-finite is a ``RuntimeError``.
+        """
         n = np.asarray(obs.positions).shape[0]
         self.fallback.reset(obs)
         u = np.asarray(self.fallback(obs, u_perf).u, dtype=float)

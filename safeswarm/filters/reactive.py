@@ -78,7 +78,8 @@ class RCGains:
 @dataclass(frozen=True, eq=False)
 class ReactiveInfo(FilterInfo):
     """Diagnostics of one RC call: ``neighbours`` (N, 2), each vessel's two nearest ones
-    (-1 where a vessel sees fewer than two others)."""
+    (-1 where a vessel sees fewer than two others).
+    """
 
     neighbours: np.ndarray
 
@@ -96,7 +97,8 @@ def _two_nearest_seen(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Each vessel's two nearest seen vessels: (indices (N, 2), -1 where fewer than two are
     seen; their believed positions (N, 2, 2)). Distances |own_i - views[i, j]| over the pairs
-    with ``seen[i, j]`` (dense, O(N^2)); ties go to the lower index."""
+    with ``seen[i, j]`` (dense, O(N^2)); ties go to the lower index.
+    """
     n = own.shape[0]
     diff = own[:, None, :] - views
     dist = np.where(seen, np.hypot(diff[..., 0], diff[..., 1]), np.inf)
@@ -115,7 +117,8 @@ def _rc_controls(
     ``others`` (N, 2, 2) of its two nearest neighbours (a neighbour with ``valid`` False
     counts with coefficient 0 and does not trigger achieve), with the potential's scale
     s = ``pot_scale`` (N,) [m/s]; one compiled pass, the operations of the vectorised
-    formulas in the same order (the same numbers bit for bit)."""
+    formulas in the same order (the same numbers bit for bit).
+    """
     n = q.shape[0]
     u = np.empty((n, 2))
     mode = np.empty(n, dtype=np.int8)

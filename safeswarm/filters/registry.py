@@ -111,7 +111,8 @@ def _returns_filter(factory: Callable[..., Any]) -> bool:
 
 def _check_factory(path: str, obj: Any) -> FilterFactory:
     """``obj`` if it builds filters: a concrete :class:`SafetyFilter` subclass, or a
-    function annotated to return one; :class:`UnknownFilterError` otherwise."""
+    function annotated to return one; :class:`UnknownFilterError` otherwise.
+    """
     if isinstance(obj, type):
         if not issubclass(obj, SafetyFilter):
             raise UnknownFilterError(

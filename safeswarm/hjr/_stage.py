@@ -57,7 +57,7 @@ def cell_update(
     umax: float,
     scheme: int,
 ) -> float:
-    """c phi0 + keep (phi + dt H^LF(phi)) at the padded cell (jj, ii).
+    """C phi0 + keep (phi + dt H^LF(phi)) at the padded cell (jj, ii).
 
     ``keep`` = 1 - c; v = (vx, vy) and ``umax`` in cells/s; ``scheme`` is ``UPWIND1``,
     ``ENO2`` or ``WENO5`` (:mod:`safeswarm.hjr.schemes`). Branch-free apart from the scheme

@@ -45,7 +45,8 @@ _FILE_TIME_ATTRS = {
 @njit(cache=True)
 def _gradient_kernel(slab0, slab1, w, x0, y0, dx, xy):
     """(1 - w) grad slab0 + w grad slab1 at xy: central differences at the four cell centres
-    around each point (one-sided at the edges), bilinear weights, positions clamped."""
+    around each point (one-sided at the edges), bilinear weights, positions clamped.
+    """
     ny, nx = slab0.shape
     out = np.zeros((xy.shape[0], 2))
     for p in range(xy.shape[0]):
@@ -74,7 +75,8 @@ def _gradient_kernel(slab0, slab1, w, x0, y0, dx, xy):
 @njit(cache=True)
 def _control_kernel(slab0, slab1, w, x0, y0, dx, xy, u_max):
     """-u_max g / |g| with g = :func:`_gradient_kernel` at xy (0 where g = 0): the
-    normalisation of :meth:`ValueTube.control` in the same operations, one call."""
+    normalisation of :meth:`ValueTube.control` in the same operations, one call.
+    """
     g = _gradient_kernel(slab0, slab1, w, x0, y0, dx, xy)
     for p in range(g.shape[0]):
         norm = np.hypot(g[p, 0], g[p, 1])
@@ -234,7 +236,7 @@ class ValueTube:
         return (self.value(t, xy) <= 0.0) & self._inside(xy)
 
     def gradient(self, t: float, xy: np.ndarray) -> np.ndarray:
-        """grad V(x, t) [s/m] (N, 2): central differences at the centres, interpolated.
+        """Grad V(x, t) [s/m] (N, 2): central differences at the centres, interpolated.
 
         With (i, j) the cell centres around x and (wx, wy) its bilinear weights,
         grad V = sum_corners w_c [(1 - w) D V_k + w D V_{k+1}] where D is the central
