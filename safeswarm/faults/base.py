@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from dataclasses import fields
+from dataclasses import Field, fields
 from typing import Any, ClassVar
 
 import numpy as np
@@ -45,6 +45,8 @@ class Fault(ABC):
     """A fault: frozen parameters, a registry ``kind`` and a per-mission :meth:`start`."""
 
     kind: ClassVar[str]
+    #: Set by ``@dataclass`` on each concrete fault (which :func:`dataclasses.fields` reads).
+    __dataclass_fields__: ClassVar[dict[str, Field[Any]]]
 
     @abstractmethod
     def start(self, n_agents: int, rng: np.random.Generator, t0: float, t_end: float) -> FaultState:

@@ -22,7 +22,7 @@ class _LinkDropState(FaultState):
 
     def delivered(self, t: float, q: np.ndarray) -> np.ndarray:
         m = self.iu.size
-        if self.b is None:  # independent drops
+        if self.a is None or self.b is None:  # independent drops
             self.bad = self.rng.random(m) < self.p
         elif self.bad is None:  # the chain starts in its stationary distribution
             self.bad = self.rng.random(m) < self.p

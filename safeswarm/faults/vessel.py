@@ -154,28 +154,34 @@ class ActuationState(FaultState):
 
             models = (self.params.thrust_model(), self.params.heading_model())
             ab = [control.c2d(m, h, method="zoh") for m in models]
-            self._discrete[h] = tuple(float(x) for d in ab for x in (d.A[0, 0], d.B[0, 0]))
+            (a_s, b_s), (a_theta, b_theta) = ((float(d.A[0, 0]), float(d.B[0, 0])) for d in ab)
+            self._discrete[h] = (a_s, b_s, a_theta, b_theta)
         return self._discrete[h]
+
+    def _current_heading(self, u_cmd: np.ndarray) -> np.ndarray:
+        """Heading theta (N,) [rad], set along the command ``u_cmd`` (N, 2) on the first call."""
+        if self.heading is None:
+            self.heading = libm.arctan2(u_cmd[:, 1], u_cmd[:, 0])
+        return self.heading
 
     def applied(self, u_cmd: np.ndarray) -> np.ndarray:
         """Thrust (N, 2) [m/s] applied over the next sub-step (the actuator's output)."""
-        if self.heading is None:
-            self.heading = libm.arctan2(u_cmd[:, 1], u_cmd[:, 0])
-        return self.speed[:, None] * np.stack([np.cos(self.heading), np.sin(self.heading)], -1)
+        heading = self._current_heading(u_cmd)
+        return self.speed[:, None] * np.stack([np.cos(heading), np.sin(heading)], -1)
 
     def advance(self, u_cmd: np.ndarray, h: float) -> None:
         """The state one sub-step h [s] later, under the command ``u_cmd`` (N, 2) held."""
         a_s, b_s, _, b_theta = self._coefficients(h)
-        self.applied(u_cmd)  # the heading starts along the first command
+        heading = self._current_heading(u_cmd)  # it starts along the first command
         s_cmd = np.hypot(u_cmd[:, 0], u_cmd[:, 1])
         error = np.where(
-            s_cmd > 0.0, wrap_angle(libm.arctan2(u_cmd[:, 1], u_cmd[:, 0]) - self.heading), 0.0
+            s_cmd > 0.0, wrap_angle(libm.arctan2(u_cmd[:, 1], u_cmd[:, 0]) - heading), 0.0
         )
         turn = b_theta * error
         limit = self.params.heading_rate_max * h
         if math.isfinite(limit):
             turn = np.clip(turn, -limit, limit)
-        self.heading = wrap_angle(self.heading + turn)
+        self.heading = wrap_angle(heading + turn)
         self.speed = a_s * self.speed + b_s * s_cmd
 
 

@@ -233,26 +233,26 @@ def qp_layout(
     n_u = 2 * nv
     n = nv
     n_var = n_u + n_rows_bar
-    r_idx, c_idx = [], []
+    r_parts, c_parts = [], []
     # barrier rows: pair rows touch u_i, u_j (x, y) and their own slack
     for block in range(2):
         r = block * n_pairs + np.arange(n_pairs)
         for c in (2 * iu, 2 * iu + 1, 2 * ju, 2 * ju + 1, n_u + r):
-            r_idx.append(r)
-            c_idx.append(c)
+            r_parts.append(r)
+            c_parts.append(c)
     if lambda2:
         r0 = 2 * n_pairs
-        r_idx += [np.full(n_u, r0), np.array([r0])]
-        c_idx += [np.arange(n_u), np.array([n_u + r0])]
+        r_parts += [np.full(n_u, r0), np.array([r0])]
+        c_parts += [np.arange(n_u), np.array([n_u + r0])]
     # input polygon rows, then slack >= 0 rows
     vessel = np.repeat(np.arange(n), m)
     poly_r = n_rows_bar + np.arange(n * m)
-    r_idx += [poly_r, poly_r]
-    c_idx += [2 * vessel, 2 * vessel + 1]
+    r_parts += [poly_r, poly_r]
+    c_parts += [2 * vessel, 2 * vessel + 1]
     slack_r = n_rows_bar + n * m + np.arange(n_rows_bar)
-    r_idx.append(slack_r)
-    c_idx.append(n_u + np.arange(n_rows_bar))
-    r_idx, c_idx = np.concatenate(r_idx), np.concatenate(c_idx)
+    r_parts.append(slack_r)
+    c_parts.append(n_u + np.arange(n_rows_bar))
+    r_idx, c_idx = np.concatenate(r_parts), np.concatenate(c_parts)
     n_rows = n_rows_bar + n * m + n_rows_bar
     # a CSC matrix whose data order we know: tag entries 1..nnz, read the permutation
     tagged = sp.csc_matrix((np.arange(1.0, r_idx.size + 1), (r_idx, c_idx)), shape=(n_rows, n_var))

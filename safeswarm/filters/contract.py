@@ -242,7 +242,7 @@ def bad_inputs(
     """
     k = BAD_VESSEL
     u_max = case.params.u_max_array(obs.positions.shape[0])
-    calls = []
+    calls: list[tuple[str, Observation, np.ndarray, int | None]] = []
     for what, row in (
         ("NaN u_perf", [np.nan, 0.0]),
         ("infinite u_perf", [0.0, -np.inf]),

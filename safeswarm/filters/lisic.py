@@ -214,8 +214,8 @@ class LISIC(SafetyFilter):
         """Start the hysteresis from the threshold graph: sigma_ij = [|q_ij| < R_com]."""
         self._edges = np.ascontiguousarray(initial_edges(obs.positions, self.params.r_com))
 
-    def _seen_gradient(self, obs: Observation, q: np.ndarray) -> np.ndarray:
-        """G over the pairs each vessel sees, at its views; the edges move on those pairs."""
+    def _seen_gradient(self, obs: Observation, q: np.ndarray, edges: np.ndarray) -> np.ndarray:
+        """G over the pairs each vessel sees, at its views; the ``edges`` move on those pairs."""
         n = q.shape[0]
         if obs.views is None:
             views, own = np.broadcast_to(q[None, :, :], (n, n, 2)), q
@@ -223,7 +223,7 @@ class LISIC(SafetyFilter):
             views = np.asarray(obs.views, dtype=float)
             own = views[np.arange(n), np.arange(n)]
         seen = np.ones((n, n), dtype=bool) if obs.links is None else obs.links
-        return self.potential.seen_gradient(own, views, seen, self._edges)
+        return self.potential.seen_gradient(own, views, seen, edges)
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
         q, u_perf = check_inputs(
@@ -235,7 +235,7 @@ class LISIC(SafetyFilter):
         if obs.links is None and obs.views is None:
             g = self.potential.update_edges_and_gradient(q, self._edges)
         else:
-            g = self._seen_gradient(obs, q)
+            g = self._seen_gradient(obs, q, self._edges)
         u_max = self.params.u_max_array(n)
         term = tangent_performance(g, u_perf) if self.performance == "tangent" else u_perf
         u, c1 = lisic_blend(g, term, u_max, self.params.rho)

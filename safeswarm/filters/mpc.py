@@ -78,7 +78,7 @@ from safeswarm.filters.mpc_casadi import (
     solve_linearised,
     solve_nlp,
 )
-from safeswarm.filters.mpc_qp import OSQPConic, separable_duals, solve_direct
+from safeswarm.filters.mpc_qp import OSQPConic, PlanDuals, separable_duals, solve_direct
 from safeswarm.filters.mpc_rows import (
     CandidatePlan,
     bind_slots,
@@ -189,7 +189,7 @@ class MPCFilter(OptimisingFilter):
         self.horizon, self.later_weight = int(horizon), float(later_weight)
         self.solver, self.collision_slots = solver, collision_slots
         self._plan: np.ndarray | None = None
-        self._duals: tuple | None = None
+        self._duals: PlanDuals | None = None
         self.prune = bool(prune)
         self._v_max_nominal = 0.0
 
@@ -201,7 +201,7 @@ class MPCFilter(OptimisingFilter):
         ``solver="osqp"``: an :class:`~safeswarm.filters.mpc_qp.OSQPConic`, the QP assembled
         at each solve (:mod:`~safeswarm.filters.mpc_qp`). The CasADi solvers: the formulation
         of :mod:`~safeswarm.filters.mpc_casadi` for N vessels, IPOPT's NLP (``_nlp``) or the
-        linearised QP's data (``_qp_data``) and CasADi's OSQP plugin (``_conic``).
+        linearised QP's data (``_qp_data``) and CasADi's OSQP plugin (``_casadi_conic``).
         """
         self._k_coll = self.collision_slots or max(4, n // 3)
         self._k_conn = n - 1
@@ -214,10 +214,10 @@ class MPCFilter(OptimisingFilter):
             exact=self.solver == "ipopt",
         )  # fmt: skip
         self._n_input_rows = problem.n_input_rows
-        if problem.exact:
+        if problem.qp_data is None:  # exact: IPOPT's NLP
             self._nlp = problem.solver
         else:
-            self._qp_data, self._conic = problem.qp_data, problem.solver
+            self._qp_data, self._casadi_conic = problem.qp_data, problem.solver
 
     # ---- the filter ----------------------------------------------------------------------
     def reset(self, obs: Observation) -> None:
@@ -286,7 +286,9 @@ class MPCFilter(OptimisingFilter):
         optimum u_k = Pi(u_perf) (:func:`~safeswarm.filters.mpc_qp.solve_direct`).
         """
         _, normal, offset = self._geometry(q, q_nom, slots, active, self._k_coll)
-        u_hat, mult = self._input_projection(u_perf, u_max)
+        if normal is None or offset is None:
+            raise RuntimeError("MPCFilter: the direct QP needs the linear rows (solver='osqp')")
+        u_hat, mult = polygon_projection(u_perf, self.normals, u_max * self.apothem)
         plan = np.broadcast_to(u_hat, (self.horizon, self._n, 2)).copy()
         slack, duals, stats = solve_direct(
             self._conic, slots, active, normal, offset, self._k_coll, plan, mult, self._duals,
@@ -307,8 +309,8 @@ class MPCFilter(OptimisingFilter):
         if self.solver == "ipopt":
             z, stats = solve_nlp(self._nlp, p, self._n_input_rows, active, u_nom, u_max)
         else:
-            z, stats = solve_linearised(self._qp_data, self._conic, p, self._n_input_rows,
-                                        active, u_nom, u_max)  # fmt: skip
+            z, stats = solve_linearised(self._qp_data, self._casadi_conic, p,
+                                        self._n_input_rows, active, u_nom, u_max)  # fmt: skip
         if not stats.get("success", False):
             return self._fail(obs, u_perf, str(stats.get("return_status", "failed")))
         n_u = 2 * self._n * self.horizon

@@ -15,7 +15,7 @@ QP); see :mod:`~safeswarm.filters.mpc` for the problem itself.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -95,7 +95,7 @@ def casadi_formulation(
     side = ca.DM(np.r_[np.ones(k_coll), -np.ones(k_conn)])  # +1: collision, -1: link
     radius2 = ca.DM(np.r_[np.full(k_coll, r_coll**2), np.full(k_conn, r_conn**2)])
 
-    cost = 0
+    cost: ca.SX | float = 0
     rows_dyn, rows_pair, rows_input = [], [], []
     e_prev = ca.SX.zeros(2 * n)
     for k in range(h):
@@ -133,7 +133,7 @@ def casadi_formulation(
     n_input_rows = g.size1() - n_slots * h - 2 * n * h
     if exact:
         nlp = {"x": z, "p": p, "f": cost, "g": g}
-        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+        opts: dict[str, Any] = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.max_iter": 200}  # fmt: skip
         return CasadiFormulation(True, ca.nlpsol("mpc_nlp", "ipopt", nlp, opts), None,
                                  n_input_rows)  # fmt: skip
@@ -173,8 +173,12 @@ def formulation_parameters(
     return np.concatenate([u_perf.ravel(), u_nom.ravel(), sel.ravel(order="F"), geometry, u_max])
 
 
-def _bounds(n_input_rows: int, active: np.ndarray, u_nom: np.ndarray, u_max: np.ndarray):
-    """Row bounds (dynamics = 0, used pair rows >= 0, input rows <= 0), variable bounds
+def _bounds(
+    n_input_rows: int, active: np.ndarray, u_nom: np.ndarray, u_max: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Bounds lbg, ubg, lbx, ubx and start x0 of the problem for one call.
+
+    Row bounds (dynamics = 0, used pair rows >= 0, input rows <= 0), variable bounds
     (|u_x|, |u_y| <= U_max, e free, s >= 0) and the start (the nominal plan, e = s = 0).
     """
     horizon, n = u_nom.shape[:2]
@@ -189,16 +193,38 @@ def _bounds(n_input_rows: int, active: np.ndarray, u_nom: np.ndarray, u_max: np.
     return lbg, ubg, lbx, ubx, x0
 
 
-def solve_nlp(nlp, p, n_input_rows, active, u_nom, u_max) -> tuple[np.ndarray, dict]:
-    """IPOPT on the exact problem: (z, solver stats)."""
+def solve_nlp(
+    nlp: ca.Function,
+    p: np.ndarray,
+    n_input_rows: int,
+    active: np.ndarray,
+    u_nom: np.ndarray,
+    u_max: np.ndarray,
+) -> tuple[np.ndarray, dict[str, Any]]:
+    """IPOPT on the exact problem: (z, solver stats).
+
+    ``p`` is the parameter vector (:func:`formulation_parameters`), ``n_input_rows`` the
+    formulation's, ``active`` (K,) the slots in use, ``u_nom`` (H, N, 2) the nominal plan
+    (the start) and ``u_max`` (N,) the speed bounds [m/s].
+    """
     lbg, ubg, lbx, ubx, x0 = _bounds(n_input_rows, active, u_nom, u_max)
     sol = nlp(x0=x0, p=p, lbg=lbg, ubg=ubg, lbx=lbx, ubx=ubx)
     return np.asarray(sol["x"]).ravel(), nlp.stats()
 
 
-def solve_linearised(qp_data, conic, p, n_input_rows, active, u_nom, u_max):
-    """CasADi's OSQP on the linearised QP (rows offset by their values at z = 0):
-    (z, solver stats).
+def solve_linearised(
+    qp_data: ca.Function,
+    conic: ca.Function,
+    p: np.ndarray,
+    n_input_rows: int,
+    active: np.ndarray,
+    u_nom: np.ndarray,
+    u_max: np.ndarray,
+) -> tuple[np.ndarray, dict[str, Any]]:
+    """CasADi's OSQP on the linearised QP (rows offset by their values at z = 0): (z, stats).
+
+    ``qp_data`` gives the QP's data at ``p``, ``conic`` solves it; the other arguments are
+    those of :func:`solve_nlp`.
     """
     lbg, ubg, lbx, ubx, x0 = _bounds(n_input_rows, active, u_nom, u_max)
     hess, lin, jac, offset = qp_data(p)

@@ -384,7 +384,7 @@ class OSQPConic:
         }
         self._stats: dict = {}
 
-    def __call__(self, *, qp: LinearQP, x0: np.ndarray, y0: np.ndarray) -> dict:
+    def __call__(self, *, qp: LinearQP, x0: np.ndarray, y0: np.ndarray | None) -> dict:
         solver = osqp.OSQP(algebra="builtin")  # named: no search for other algebras' modules
         solver.setup(qp.P, qp.q, qp.A, qp.lower, qp.upper, **self.settings)
         solver.warm_start(x=x0, y=y0)

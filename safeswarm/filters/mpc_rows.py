@@ -149,7 +149,7 @@ def rows_hold_each(
     rel, normal, offset = slot_geometry(q, q_nom, slots, active, near.size, r_coll, r_conn, dt,
                                         exact)  # fmt: skip
     de = e[:, slots[:, 0]] - e[:, slots[:, 1]]  # (H, K, 2)
-    if exact:
+    if normal is None or offset is None:  # exact: the rows themselves
         coll = np.arange(chosen.size) < near.size
         side = np.where(coll, 1.0, -1.0)
         radius2 = np.where(coll, r_coll**2, r_conn**2)

@@ -94,6 +94,8 @@ def checked_forecast(name: str, obs: Observation, t: float, q: np.ndarray) -> np
     Raises ``ValueError`` naming the filter ``name`` and the first vessel where it is not
     finite, rather than letting a NaN reach a filter's decisions.
     """
+    if obs.forecast is None:
+        raise ValueError(f"{name} at t={obs.t}: the observation carries no forecast field")
     v = obs.forecast.velocity(t, q)
     finite = np.isfinite(v).all(axis=1)
     if not finite.all():
@@ -197,8 +199,15 @@ class OptimisingFilter(SafetyFilter):
         self.drift = None if drift_gain is None else DriftObserver(drift_gain)
         self.skipped_steps = 0
         self.solved_steps = 0
-        self._n: int | None = None
+        self._fleet_size: int | None = None  # N of the structure built by reset
         self._delivered: np.ndarray | None = None  # this step's Observation.links
+
+    @property
+    def _n(self) -> int:
+        """The fleet size N of the structure :meth:`reset` built."""
+        if self._fleet_size is None:
+            raise RuntimeError(f"{type(self).__name__}: call reset(obs) first")
+        return self._fleet_size
 
     @abc.abstractmethod
     def _build(self, n: int) -> None:
@@ -209,9 +218,9 @@ class OptimisingFilter(SafetyFilter):
         fallback filter.
         """
         n = obs.positions.shape[0]
-        if self._n != n:
+        if self._fleet_size != n:
             self._new_fleet(n)
-            self._n = n
+            self._fleet_size = n
         self.skipped_steps = 0
         self.solved_steps = 0
         self.fallback.reset(obs)
@@ -250,7 +259,7 @@ class OptimisingFilter(SafetyFilter):
             )
         q = np.asarray(obs.positions, dtype=float)
         n = q.shape[0]
-        if self._n != n:
+        if self._fleet_size != n:
             raise RuntimeError(
                 f"{type(self).__name__}: call reset(obs) for this {n}-vessel fleet first"
             )

@@ -211,7 +211,7 @@ class CvxpyFilter(SafetyFilter):
             raise ValueError(f"{where}: u has shape {qp.u.shape}, expected ({n}, 2)")
         if (qp.slack is None) != (qp.slack_vessels is None):
             raise ValueError(f"{where}: give both slack and slack_vessels, or neither")
-        if qp.slack is not None:
+        if qp.slack is not None and qp.slack_vessels is not None:
             k = qp.slack.size
             if np.shape(qp.slack_vessels) != (k, n):
                 raise ValueError(
@@ -255,7 +255,7 @@ class CvxpyFilter(SafetyFilter):
         if qp.slack is not None:
             slack = np.asarray(qp.slack.value, dtype=float).ravel()
             max_slack = float(slack.max(initial=0.0))
-            relaxed = np.asarray(qp.slack_vessels, dtype=bool)[slack > SLACK_TOL].any(axis=0)
+            relaxed = np.any(np.asarray(qp.slack_vessels, dtype=bool)[slack > SLACK_TOL], axis=0)
         per_vessel = np.where(relaxed, FilterStatus.RELAXED, STATUS[status]).astype(np.int8)
         stats = qp.problem.solver_stats
         info = SolverInfo(

@@ -19,6 +19,8 @@ sweeps windows first, see :func:`safeswarm.hjr.time_integration.advance`).
 
 from __future__ import annotations
 
+from typing import TypeAlias
+
 import numpy as np
 from numba import njit
 
@@ -42,6 +44,14 @@ __all__ = [
 
 GHOST = 3
 
+#: The cells :func:`finish_stage` pins and the first-order mask ``low``, as
+#: :func:`~safeswarm.hjr.time_integration.advance` takes them:
+#: (land_r, land_c, land_value, tgt_r, tgt_c, sd, nx_, ny_, floor, walls, low).
+Pins: TypeAlias = tuple[
+    np.ndarray, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+    float, bool, np.ndarray,
+]  # fmt: skip
+
 
 @njit(cache=True, inline="always")
 def cell_update(
@@ -49,14 +59,14 @@ def cell_update(
     phi0: np.ndarray,
     jj: int,
     ii: int,
-    c: float,
-    keep: float,
-    dt: float,
-    vx: float,
-    vy: float,
-    umax: float,
+    c: np.float32,
+    keep: np.float32,
+    dt: np.float32,
+    vx: np.float32,
+    vy: np.float32,
+    umax: np.float32,
     scheme: int,
-) -> float:
+) -> np.float32:
     """C phi0 + keep (phi + dt H^LF(phi)) at the padded cell (jj, ii).
 
     ``keep`` = 1 - c; v = (vx, vy) and ``umax`` in cells/s; ``scheme`` is ``UPWIND1``,

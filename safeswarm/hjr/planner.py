@@ -137,19 +137,23 @@ class HJPlanner:
         return self.schedule.issue_time(t)
 
     def _field(self, issue: float | None, t: float) -> CurrentField:
+        """The field a solve at ``t`` uses: the single field, or the one issued at ``issue``."""
+        forecast = self.forecast
+        if isinstance(forecast, CurrentField):  # issue is None (a Protocol check: slow)
+            return forecast
         if issue is None:
-            return self.forecast
+            raise RuntimeError(f"HJPlanner: no issue time for the forecast at {describe_time(t)}")
         try:
-            field = self.forecast(issue)
+            field = forecast(issue)
         except MissingForecastError as err:
             raise MissingForecastError(f"{err} (asked for at {describe_time(t)})") from err
         if not isinstance(field, CurrentField):
             raise TypeError(f"forecast({issue}) returned {type(field).__name__}, not a field")
         return field
 
-    def _grid(self, field: CurrentField, xy: np.ndarray) -> Grid:
-        """Box around fleet and target plus the margin, clipped to the field, as a grid."""
-        (cx, cy), r = self.target.center, self.target.radius
+    def _grid(self, field: CurrentField, xy: np.ndarray, target: Disk) -> Grid:
+        """Box around fleet and ``target`` plus the margin, clipped to the field, as a grid."""
+        (cx, cy), r = target.center, target.radius
         lo = np.minimum(xy.min(axis=0), (cx - r, cy - r)) - self.margin
         hi = np.maximum(xy.max(axis=0), (cx + r, cy + r)) + self.margin
         dom = field.domain
@@ -175,7 +179,7 @@ class HJPlanner:
                 f"forecast issued at {issue} ends at {field.domain.t[1]:.6g} s, not after t = {t}"
             )
         start = time.perf_counter()
-        grid = self._grid(field, xy)
+        grid = self._grid(field, xy, self.target)
         self.tube = solve(field, grid, self.target, t, horizon, self.u_max,
                           settings=self.settings, threads=self.threads)  # fmt: skip
         used = issue if issue is None else getattr(self.forecast, "issue_used", _same)(issue)

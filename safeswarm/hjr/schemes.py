@@ -77,7 +77,7 @@ _THIRD, _SIXTH, _FIVE6, _SEVEN6, _ELEVEN6 = (
 
 
 @njit(cache=True, inline="always")
-def upwind1_pair(p2: float, p3: float, p4: float) -> tuple[float, float]:
+def upwind1_pair(p2: np.float32, p3: np.float32, p4: np.float32) -> tuple[np.float32, np.float32]:
     """First-order one-sided differences at x_i from phi_{i-1}, phi_i, phi_{i+1}.
 
     Returns (p^-, p^+) = (phi_i - phi_{i-1}, phi_{i+1} - phi_i).
@@ -86,13 +86,15 @@ def upwind1_pair(p2: float, p3: float, p4: float) -> tuple[float, float]:
 
 
 @njit(cache=True, inline="always")
-def _smaller(a: float, b: float) -> float:
+def _smaller(a: np.float32, b: np.float32) -> np.float32:
     """The argument of smaller magnitude (a on ties): the ENO stencil choice."""
     return a if abs(a) <= abs(b) else b
 
 
 @njit(cache=True, inline="always")
-def eno2_pair(p1: float, p2: float, p3: float, p4: float, p5: float) -> tuple[float, float]:
+def eno2_pair(
+    p1: np.float32, p2: np.float32, p3: np.float32, p4: np.float32, p5: np.float32
+) -> tuple[np.float32, np.float32]:
     """Second-order ENO one-sided differences at x_i from phi_{i-2..i+2}.
 
     p^- = d_{i-1} + m(d_{i-1} - d_{i-2}, d_i - d_{i-1}) / 2 and
@@ -108,7 +110,9 @@ def eno2_pair(p1: float, p2: float, p3: float, p4: float, p5: float) -> tuple[fl
 
 
 @njit(cache=True, inline="always")
-def _indicators(v1: float, v2: float, v3: float, v4: float, v5: float):
+def _indicators(
+    v1: np.float32, v2: np.float32, v3: np.float32, v4: np.float32, v5: np.float32
+) -> tuple[np.float32, np.float32, np.float32]:
     """S_k + eps (k = 1, 2, 3) of the window (v1..v5), the formulas of :func:`weno5`."""
     c1 = v1 - _TWO * v2 + v3
     c2 = v2 - _TWO * v3 + v4
@@ -128,7 +132,9 @@ def _indicators(v1: float, v2: float, v3: float, v4: float, v5: float):
 
 
 @njit(cache=True, inline="always")
-def _candidates(v1: float, v2: float, v3: float, v4: float, v5: float):
+def _candidates(
+    v1: np.float32, v2: np.float32, v3: np.float32, v4: np.float32, v5: np.float32
+) -> tuple[np.float32, np.float32, np.float32]:
     """The ENO candidates q1, q2, q3 of the window (v1..v5), the formulas of :func:`weno5`."""
     q1 = _THIRD * v1 - _SEVEN6 * v2 + _ELEVEN6 * v3
     q2 = _FIVE6 * v3 - _SIXTH * v2 + _THIRD * v4
@@ -137,7 +143,9 @@ def _candidates(v1: float, v2: float, v3: float, v4: float, v5: float):
 
 
 @njit(cache=True, inline="always")
-def weno5(v1: float, v2: float, v3: float, v4: float, v5: float) -> float:
+def weno5(
+    v1: np.float32, v2: np.float32, v3: np.float32, v4: np.float32, v5: np.float32
+) -> np.float32:
     """Fifth-order WENO one-sided derivative from five consecutive differences.
 
     For p^- at x_i pass (v1..v5) = (d_{i-3}, ..., d_{i+1}); for p^+ pass them mirrored,
@@ -164,8 +172,14 @@ def weno5(v1: float, v2: float, v3: float, v4: float, v5: float) -> float:
 
 @njit(cache=True, inline="always")
 def weno5_pair(
-    p0: float, p1: float, p2: float, p3: float, p4: float, p5: float, p6: float
-) -> tuple[float, float]:
+    p0: np.float32,
+    p1: np.float32,
+    p2: np.float32,
+    p3: np.float32,
+    p4: np.float32,
+    p5: np.float32,
+    p6: np.float32,
+) -> tuple[np.float32, np.float32]:
     """WENO5 one-sided differences (p^-, p^+) at x_i from phi_{i-3..i+3}."""
     d0 = p1 - p0
     d1 = p2 - p1
@@ -177,7 +191,9 @@ def weno5_pair(
 
 
 @njit(cache=True, inline="always")
-def weno5_window(v1: float, v2: float, v3: float, v4: float, v5: float) -> tuple[float, float]:
+def weno5_window(
+    v1: np.float32, v2: np.float32, v3: np.float32, v4: np.float32, v5: np.float32
+) -> tuple[np.float32, np.float32]:
     """Both WENO5 derivatives of one window (v1..v5) = (d_{m-2}, ..., d_{m+2}).
 
     Returns (p^-(x_{m+1}), p^+(x_m)), i.e. :func:`weno5` of (v1..v5) and of (v5..v1), from
@@ -206,8 +222,14 @@ def weno5_window(v1: float, v2: float, v3: float, v4: float, v5: float) -> tuple
 
 @njit(cache=True, inline="always")
 def lax_friedrichs(
-    pxm: float, pxp: float, pym: float, pyp: float, vx: float, vy: float, umax: float
-) -> float:
+    pxm: np.float32,
+    pxp: np.float32,
+    pym: np.float32,
+    pyp: np.float32,
+    vx: np.float32,
+    vy: np.float32,
+    umax: np.float32,
+) -> np.float32:
     """Lax–Friedrichs numerical Hamiltonian of H(p) = p . v - u_max |p|.
 
     H^LF = H(pbar) + (|v_x| + u_max) (p_x^+ - p_x^-) / 2 + (|v_y| + u_max) (p_y^+ - p_y^-) / 2,

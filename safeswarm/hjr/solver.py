@@ -32,7 +32,7 @@ import numpy as np
 import xarray as xr
 
 from safeswarm.hjr._solve_args import check_coverage, solve_settings
-from safeswarm.hjr._stage import GHOST, finish_stage, store_sample
+from safeswarm.hjr._stage import GHOST, Pins, finish_stage, store_sample
 from safeswarm.hjr.grid import Grid
 from safeswarm.hjr.schemes import SCHEMES
 from safeswarm.hjr.settings import HJSettings, check_positive
@@ -199,7 +199,7 @@ def near_obstacles(pinned: np.ndarray, walls: bool, reach: int = GHOST) -> np.nd
 def _pins(
     grid: Grid, target: Disk, land: np.ndarray, approach_floor: float, interior: str,
     boundary: str, near: str,
-):  # fmt: skip
+) -> tuple[np.ndarray, Pins]:  # fmt: skip
     """Signed distance [cells] on the grid and the pinned cells for :func:`advance`.
 
     Returns (sd, pins) with pins = (land_rows, land_cols, land_value, target_rows,
@@ -300,12 +300,13 @@ def solve(
     settings = dataclasses.replace(solve_settings(settings, deprecated), dx=grid.dx)
     scheme_id = SCHEMES[settings.scheme][0]
     rk_order, sample_interval, cfl = settings.rk_order, settings.sample_interval, settings.cfl
+    if rk_order is None:  # HJSettings sets the scheme's order when given None
+        raise RuntimeError(f"HJSettings: rk_order unset for the scheme {settings.scheme!r}")
     horizon = check_positive(horizon, "horizon")
     u_max = check_positive(u_max, "u_max")
-    if not (isinstance(threads, int) and 1 <= threads <= numba.config.NUMBA_NUM_THREADS):
-        raise ValueError(
-            f"threads: expected an int in [1, {numba.config.NUMBA_NUM_THREADS}], got {threads!r}"
-        )
+    max_threads = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]  # set at run time
+    if not (isinstance(threads, int) and 1 <= threads <= max_threads):
+        raise ValueError(f"threads: expected an int in [1, {max_threads}], got {threads!r}")
     if not math.isfinite(t0):
         raise ValueError(f"t0: must be finite, got {t0!r}")
     n_out = math.ceil(horizon / 3600.0 - 1e-9) + 1 if n_out is None else int(n_out)

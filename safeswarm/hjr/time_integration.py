@@ -27,13 +27,15 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from safeswarm.hjr._stage import GHOST, cell_update, finish_stage
+from safeswarm.hjr._stage import GHOST, Pins, cell_update, finish_stage
 from safeswarm.hjr.schemes import ENO2, UPWIND1, WENO5, WENO5_SHARED, lax_friedrichs, weno5_window
 
 __all__ = ["advance", "substeps"]
 
 
-def substeps(tau_a: float, tau_b: float, tau_samples: np.ndarray, rate: np.ndarray, cfl: float):
+def substeps(
+    tau_a: float, tau_b: float, tau_samples: np.ndarray, rate: np.ndarray, cfl: float
+) -> tuple[int, float]:
     """Number of equal steps and step size that cover [tau_a, tau_b] within the CFL limit.
 
     Returns (n, dt) with n = ceil((tau_b - tau_a) / (cfl / r)) and dt = (tau_b - tau_a) / n,
@@ -52,7 +54,7 @@ def substeps(tau_a: float, tau_b: float, tau_samples: np.ndarray, rate: np.ndarr
 @njit(cache=True)
 def _bracket(tau_samples: np.ndarray, tau: float) -> tuple[int, float]:
     """Sample interval k and weight w with tau = (1 - w) tau_k + w tau_{k+1} (clamped)."""
-    k = np.searchsorted(tau_samples, tau, side="right") - 1
+    k = int(np.searchsorted(tau_samples, tau, side="right")) - 1
     k = min(max(k, 0), tau_samples.size - 2)
     w = (tau - tau_samples[k]) / (tau_samples[k + 1] - tau_samples[k])
     return k, min(max(w, 0.0), 1.0)
@@ -129,7 +131,20 @@ def _sweep(phi, phi0, out, ua, va, ub, vb, w, c, keep, dt, umax, scheme, low):
 
 
 @njit(cache=True, parallel=True, nogil=True)
-def advance(bufs, cur, tau0, dt, n_steps, rk_order, scheme, tau_samples, u, v, umax, pins):
+def advance(
+    bufs: np.ndarray,
+    cur: int,
+    tau0: float,
+    dt: float,
+    n_steps: int,
+    rk_order: int,
+    scheme: int,
+    tau_samples: np.ndarray,
+    u: np.ndarray,
+    v: np.ndarray,
+    umax: float,
+    pins: Pins,
+) -> int:
     """Integrate the padded values ``bufs[cur]`` from tau0 over ``n_steps`` TVD-RK steps.
 
     Parameters
