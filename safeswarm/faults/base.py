@@ -11,8 +11,9 @@ import numpy as np
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
-    """Angle(s) in [-pi, pi): ``wrap(a) = (a + pi) mod 2 pi - pi``; ``wrap(b - a)`` is the
-    shortest signed turn from heading a to heading b.
+    """Angle(s) in [-pi, pi): ``wrap(a) = (a + pi) mod 2 pi - pi``.
+
+    ``wrap(b - a)`` is the shortest signed turn from heading a to heading b.
     """
     return np.mod(np.asarray(a, dtype=float) + math.pi, 2.0 * math.pi) - math.pi
 
@@ -29,14 +30,16 @@ class FaultState:
         return None
 
     def delivered(self, t: float, q: np.ndarray) -> np.ndarray | None:
-        """(N, N) bool: pairs whose messages got through at t, true positions ``q`` (None:
-        all). Called once per control step.
+        """(N, N) bool: pairs whose messages got through at t, true positions ``q``.
+
+        None: all of them. Called once per control step.
         """
         return None
 
     def views(self, t: float, seen: np.ndarray) -> np.ndarray | None:
-        """(N, N, 2) believed positions at t from the observed positions ``seen`` (None:
-        everyone sees ``seen``). Called once per control step.
+        """(N, N, 2) believed positions at t from the observed positions ``seen``.
+
+        None: everyone sees ``seen``. Called once per control step.
         """
         return None
 

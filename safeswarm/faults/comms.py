@@ -95,12 +95,14 @@ class LinkDrop(Fault):
 
     @property
     def label(self) -> str:
+        """Name with the parameters, e.g. ``links_p0.1`` or ``links_p0.1_burst5``."""
         parts = [f"links_p{self.p:g}"]
         if self.burst_mean is not None:
             parts.append(f"burst{self.burst_mean:g}")
         return "_".join(parts)
 
     def to_dict(self) -> dict[str, Any]:
+        """Parameters by name, ``burst_mean`` left out when None."""
         return {k: v for k, v in super().to_dict().items() if v is not None}
 
     def start(
@@ -136,8 +138,9 @@ class _StaleState(FaultState):
 
 @dataclass(frozen=True)
 class StalePositions(Fault):
-    """Stale positions: each vessel knows its own position now and the others' from k
-    control steps before,
+    """Stale positions: each vessel knows its own position now, the others' k steps before.
+
+    Vessel i sees the others' positions from k control steps before,
 
         views[i, j] = q~_j(t_{max(m - k, 0)}),  views[i, i] = q~_i(t_m)
 
@@ -161,9 +164,11 @@ class StalePositions(Fault):
 
     @property
     def label(self) -> str:
+        """Name with the delay, e.g. ``stale_k1``."""
         return f"stale_k{self.k}"
 
     def start(self, n_agents: int, rng: np.random.Generator, t0: float, t_end: float) -> FaultState:
+        """The per-mission state: the observed positions of the last k + 1 steps."""
         return _StaleState(self.k)
 
 

@@ -45,11 +45,13 @@ class FaultRealisation:
         self.actuator = next((s for s in states if isinstance(s, ActuationState)), None)
 
     def observe(self, t: float, q: np.ndarray) -> np.ndarray:
+        """Positions (N, 2) seen at t: every state's ``observe`` applied in turn to ``q``."""
         for state in self.states:
             q = state.observe(t, q)
         return q
 
     def delivered(self, t: float, q: np.ndarray) -> np.ndarray | None:
+        """(N, N) bool: the pairs every state delivers at t (None: no state drops links)."""
         out = None
         for state in self.states:
             links = state.delivered(t, q)
@@ -58,6 +60,10 @@ class FaultRealisation:
         return out
 
     def views(self, t: float, seen: np.ndarray) -> np.ndarray | None:
+        """(N, N, 2) believed positions of the one state that gives them (None: none does).
+
+        ``ValueError`` when two states give views.
+        """
         out = None
         for state in self.states:
             views = state.views(t, seen)
@@ -68,6 +74,7 @@ class FaultRealisation:
         return out
 
     def failed(self, t: float, n: int) -> np.ndarray:
+        """(n,) bool: the vessels failed by t in any state (the union)."""
         out = np.zeros(n, dtype=bool)
         for state in self.states:
             mask = state.failed(t)
@@ -78,8 +85,9 @@ class FaultRealisation:
 
 @dataclass(frozen=True)
 class FaultSet:
-    """Faults applied together, at most one of each kind, kept in the order of
-    :data:`FAULTS` (noise, failure, actuation) whatever order they are given in.
+    """Faults applied together, at most one of each kind, kept in the order of :data:`FAULTS`.
+
+    That order (noise, failure, actuation, ...) holds whatever order they are given in.
 
     :meth:`start` gives each fault its own stream, ``rng.spawn``: adding a fault to a set
     does not change the draws of the others.
@@ -115,6 +123,7 @@ class FaultSet:
 
     @classmethod
     def from_dict(cls, d: dict[str, dict[str, Any]]) -> FaultSet:
+        """The set of the faults ``d`` gives, kind -> parameters (:meth:`to_dict`'s form)."""
         return cls(tuple(fault_from_dict(kind, dict(params)) for kind, params in d.items()))
 
     def start(
@@ -125,9 +134,11 @@ class FaultSet:
         t_end: float,
         r_com: float | None = None,
     ) -> FaultRealisation:
-        """The set's per-mission state; one child stream of ``rng`` per fault kind (by its
-        place in :data:`FAULTS`, so a fault's draws do not depend on the other faults).
-        ``r_com`` [m], the fleet's communication radius, is needed by :class:`LinkDrop`.
+        """The set's per-mission state; one child stream of ``rng`` per fault kind.
+
+        The stream is chosen by the kind's place in :data:`FAULTS`, so a fault's draws do not
+        depend on the other faults. ``r_com`` [m], the fleet's communication radius, is
+        needed by :class:`LinkDrop`.
         """
         streams = rng.spawn(len(FAULTS))
         order = list(FAULTS)

@@ -25,8 +25,9 @@ class _NoiseState(FaultState):
 
 @dataclass(frozen=True)
 class PositionNoise(Fault):
-    """GNSS-like position error: at every control instant the controllers see
-    ``q_i + sigma * xi_i``, xi_i ~ N(0, I_2), independent over vessels and steps.
+    """GNSS-like position error: the controllers see ``q_i + sigma * xi_i``, xi_i ~ N(0, I_2).
+
+    The error is drawn at every control instant, independent over vessels and steps.
 
     Both the performance policy and the safety filter see the noisy positions (the vessels
     localise themselves by GNSS for both); the simulator integrates, and the trajectory
@@ -45,6 +46,7 @@ class PositionNoise(Fault):
         object.__setattr__(self, "sigma", _number(self.sigma, "sigma"))
 
     def start(self, n_agents: int, rng: np.random.Generator, t0: float, t_end: float) -> FaultState:
+        """The per-mission state: the noise drawn from ``rng`` at each control instant."""
         return _NoiseState(self.sigma, rng)
 
 
@@ -96,6 +98,7 @@ class VesselFailure(Fault):
 
     @property
     def label(self) -> str:
+        """Name with the parameters, e.g. ``failure_p0.1`` or ``failure_p0_vessels0-2_after60``."""
         parts = [f"failure_p{self.probability:g}"]
         if self.vessels:
             parts.append("vessels" + "-".join(map(str, self.vessels)))
@@ -104,10 +107,12 @@ class VesselFailure(Fault):
         return "_".join(parts)
 
     def to_dict(self) -> dict[str, Any]:
+        """Parameters by name, ``after`` left out when None."""
         d = super().to_dict()
         return {k: v for k, v in d.items() if v is not None}
 
     def start(self, n_agents: int, rng: np.random.Generator, t0: float, t_end: float) -> FaultState:
+        """The per-mission state: every vessel's failure time, drawn from ``rng`` (inf: never)."""
         if any(i >= n_agents for i in self.vessels):
             raise ValueError(f"vessels: {list(self.vessels)} not all in 0..{n_agents - 1}")
         drawn = rng.random(n_agents) < self.probability
@@ -187,8 +192,10 @@ class ActuationState(FaultState):
 
 @dataclass(frozen=True)
 class Actuation(Fault):
-    """Actuator dynamics: thrust magnitude and heading follow the command with first-order
-    lags and a heading-rate limit (see :class:`ActuationState` for the discrete update):
+    """Actuator dynamics: thrust and heading follow the command with lags and a rate limit.
+
+    Thrust magnitude and heading follow the command with first-order lags and a
+    heading-rate limit (see :class:`ActuationState` for the discrete update):
 
         tau_s s' = |u_cmd| - s,    tau_theta theta' = wrap(theta_cmd - theta),
         |theta'| <= heading_rate_max,    u_applied = s (cos theta, sin theta).
@@ -227,4 +234,5 @@ class Actuation(Fault):
     def start(
         self, n_agents: int, rng: np.random.Generator, t0: float, t_end: float
     ) -> ActuationState:
+        """The per-mission state: vessels at rest, pointing along their first command."""
         return ActuationState(self, n_agents)

@@ -25,9 +25,10 @@ SETTING_KEYWORDS = tuple(f.name for f in dataclasses.fields(HJSettings) if f.nam
 
 
 def solve_settings(settings: HJSettings | str | None, deprecated: dict[str, Any]) -> HJSettings:
-    """The settings of a :func:`~safeswarm.hjr.solver.solve` call; the old keywords
-    (``scheme=``, ``cfl=`` ..., or the scheme as the 7th positional argument) still work,
-    with a DeprecationWarning.
+    """The settings of a :func:`~safeswarm.hjr.solver.solve` call.
+
+    The old keywords (``scheme=``, ``cfl=`` ..., or the scheme as the 7th positional
+    argument) still work, with a DeprecationWarning.
     """
     if isinstance(settings, str):  # solve(..., u_max, "eno2"): the old positional scheme
         deprecated = {"scheme": settings, **deprecated}
@@ -49,8 +50,9 @@ def solve_settings(settings: HJSettings | str | None, deprecated: dict[str, Any]
 
 
 def check_coverage(field: CurrentField, grid: Grid, t0: float, t_end: float) -> None:
-    """``ValueError`` unless ``field`` covers the time window [t0, t_end] and the grid's cell
-    centres (the message gives both ranges).
+    """``ValueError`` unless ``field`` covers the time window [t0, t_end] and the grid.
+
+    The grid's cell centres must lie in the field's domain; the message gives both ranges.
     """
     dom = field.domain
     if t0 < dom.t[0] or t_end > dom.t[1]:

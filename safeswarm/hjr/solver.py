@@ -173,8 +173,10 @@ def _check_finite(
 
 
 def near_obstacles(pinned: np.ndarray, walls: bool, reach: int = GHOST) -> np.ndarray:
-    """Free cells (ny, nx) whose axis-aligned stencil, ``reach`` cells each way in x and in
-    y, touches a ``pinned`` cell (land) or, with ``walls``, the grid's edge.
+    """Free cells (ny, nx) whose stencil touches a ``pinned`` cell or, with ``walls``, the edge.
+
+    The stencil is axis-aligned, ``reach`` cells each way in x and in y; pinned cells are
+    land.
 
     High-order reconstructions (ENO2, WENO5) across the jump to the obstacle value are not
     monotone: on a Gulf forecast with coastal pockets they drove values to V = -2.7e5 h,

@@ -44,8 +44,10 @@ _FILE_TIME_ATTRS = {
 
 @njit(cache=True)
 def _gradient_kernel(slab0, slab1, w, x0, y0, dx, xy):
-    """(1 - w) grad slab0 + w grad slab1 at xy: central differences at the four cell centres
-    around each point (one-sided at the edges), bilinear weights, positions clamped.
+    """(1 - w) grad slab0 + w grad slab1 at xy, bilinear in the cell-centre gradients.
+
+    Central differences at the four cell centres around each point (one-sided at the
+    edges), bilinear weights, positions clamped.
     """
     ny, nx = slab0.shape
     out = np.zeros((xy.shape[0], 2))
@@ -74,8 +76,9 @@ def _gradient_kernel(slab0, slab1, w, x0, y0, dx, xy):
 
 @njit(cache=True)
 def _control_kernel(slab0, slab1, w, x0, y0, dx, xy, u_max):
-    """-u_max g / |g| with g = :func:`_gradient_kernel` at xy (0 where g = 0): the
-    normalisation of :meth:`ValueTube.control` in the same operations, one call.
+    """-u_max g / |g| with g = :func:`_gradient_kernel` at xy (0 where g = 0).
+
+    The normalisation of :meth:`ValueTube.control` in the same operations, one call.
     """
     g = _gradient_kernel(slab0, slab1, w, x0, y0, dx, xy)
     for p in range(g.shape[0]):
