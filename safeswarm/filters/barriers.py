@@ -53,8 +53,10 @@ def all_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def pairs_within(q: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """Indices (i, j), i < j, of the pairs with |q_i - q_j| <= ``radius`` [m], in the order of
-    :func:`all_pairs` (row-major), so that a stable sort over them breaks ties as over all pairs.
+    """Indices (i, j), i < j, of the pairs with |q_i - q_j| <= ``radius`` [m].
+
+    In the order of :func:`all_pairs` (row-major), so that a stable sort over them breaks
+    ties as over all pairs.
 
     A k-d tree (``scipy.spatial.cKDTree.query_pairs``): O(N log N + pairs found) instead of the
     N (N - 1) / 2 pairs.
@@ -71,8 +73,9 @@ def pairs_within(q: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _links_without_tree(linked: np.ndarray, choice: str) -> np.ndarray | None:
-    """The link mask of the choices that need no spanning tree, given the edge mask
-    ``linked`` (d < R_com): every edge for "all", none for "lambda2"; None for "mst".
+    """The link mask of the choices that need no spanning tree, given the edge mask ``linked``.
+
+    ``linked`` is d < R_com: every edge for "all", none for "lambda2"; None for "mst".
     """
     if choice == "all":
         return linked

@@ -347,6 +347,7 @@ class Passthrough(SafetyFilter):
         self.params = params
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
+        """``u_perf`` unchanged once checked: weight 0 and status ok for every vessel."""
         u_max = None if self.params is None else self.params.u_max
         _, u = check_inputs(obs, u_perf, u_max, self.name, handles=("links", "views"))
         n = u.shape[0]

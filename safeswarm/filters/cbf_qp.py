@@ -103,9 +103,10 @@ class BarrierStep:
 
     @cached_property
     def links(self) -> np.ndarray:
-        """Mask (P,) of the protected links,
-        :func:`~safeswarm.filters.barriers.connectivity_pairs` (computed once;
-        ``known_links`` when the pruned filter computed them already over its pairs).
+        """Mask (P,) of the protected links, :func:`~safeswarm.filters.barriers.connectivity_pairs`.
+
+        Computed once; ``known_links`` when the pruned filter computed them already over its
+        pairs.
         """
         if self.known_links is not None:
             return self.known_links
@@ -123,9 +124,11 @@ def pair_bounds(
     r_coll: float,
     r_conn: float,
 ) -> dict[str, np.ndarray]:
-    """Per pair (iu, ju): the one-step prediction p_ij = q_ij + dt (v^_i - v^_j), its unit
-    vector, |q_ij|^2, the normalised lower bounds of the collision and connectivity rows
-    and where each row is on (b > -(U_i + U_j) / sqrt 2 and |p| > 0).
+    """Per pair (iu, ju): the one-step prediction, its unit vector and the rows' bounds.
+
+    The prediction p_ij = q_ij + dt (v^_i - v^_j), its unit vector, |q_ij|^2, the
+    normalised lower bounds of the collision and connectivity rows and where each row is on
+    (b > -(U_i + U_j) / sqrt 2 and |p| > 0).
 
     Parameters
     ----------
@@ -271,7 +274,8 @@ def qp_layout(
 
 
 def fill_pair_rows(vals: np.ndarray, unit: np.ndarray, k: int) -> None:
-    """Write the k pairs' collision and connectivity row entries into ``vals`` (in place):
+    """Write the k pairs' collision and connectivity row entries into ``vals`` (in place).
+
     +unit / sqrt 2 on u_i and -unit / sqrt 2 on u_j for collisions, the opposite for
     connectivity, 1 on each row's slack.
     """
@@ -296,8 +300,9 @@ def fill_lambda2_row(
     lambda_min: float,
     dt: float,
 ) -> bool:
-    """Write the lambda_2 row (after the 2 k pair rows) into ``vals`` and ``lower`` (in
-    place); whether it is lost.
+    """Write the lambda_2 row (after the 2 k pair rows) into ``vals`` and ``lower``, in place.
+
+    Returns whether the row is lost.
 
     The barrier lambda_2 + dt g . (v^ + u) >= lambda_min + (1 - gamma) (lambda_2 - lambda_min)
     (g the gradient of the smooth lambda_2,
@@ -329,8 +334,9 @@ def row_values(
     lambda2: bool,
     u: np.ndarray,
 ) -> np.ndarray:
-    """a_k . u for every barrier row k (n_rows_bar,), read from the matrix entries ``vals``
-    (:attr:`QPLayout.coo_vals`) for the controls ``u`` (N, 2) of the whole fleet.
+    """a_k . u for every barrier row k (n_rows_bar,), for the fleet's controls ``u`` (N, 2).
+
+    Read from the matrix entries ``vals`` (:attr:`QPLayout.coo_vals`).
     """
     iu, ju = pairs
     k, n = iu.size, u.shape[0]
@@ -348,9 +354,10 @@ def row_values(
 def relaxed_vessels(
     slack: np.ndarray, pairs: tuple[np.ndarray, np.ndarray], n: int, lambda2_relaxed: bool
 ) -> np.ndarray:
-    """Mask (n,) of the vessels of a pair whose collision or connectivity slack exceeds
-    ``SLACK_TOL``; every vessel when ``lambda2_relaxed`` (the lambda_2 row needed slack or
-    could not be enforced).
+    """Mask (n,) of the vessels of a pair whose collision or connectivity slack is relaxed.
+
+    Relaxed: the slack exceeds ``SLACK_TOL``; every vessel when ``lambda2_relaxed`` (the
+    lambda_2 row needed slack or could not be enforced).
     """
     relaxed = np.zeros(n, dtype=bool)
     iu, ju = pairs
@@ -372,8 +379,10 @@ def separable_warm_start(
     n_rows: int,
     slack_weight: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """OSQP's primal-dual optimum (x, y) when no barrier row binds: the controls u^ (N, 2)
-    of the carried ``vessels``, zero slacks, and the optimal duals of the ``n_rows`` rows.
+    """OSQP's primal-dual optimum (x, y) when no barrier row binds.
+
+    x: the controls u^ (N, 2) of the carried ``vessels`` and zero slacks; y: the optimal
+    duals of the ``n_rows`` rows.
 
     With OSQP's convention (P x + q + A^T y = 0, y < 0 on active lower bounds) these are
     y = 0 on the barrier rows (none binds), 2 mu on the polygon rows (mu (N, M) the

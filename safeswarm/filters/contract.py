@@ -1,8 +1,8 @@
-"""The SafetyFilter contract, as a check that runs on any filter class (registered or not).
+r"""The SafetyFilter contract, as a check that runs on any filter class (registered or not).
 
 Run it on a class of your own before a study uses it::
 
-    python -c "from safeswarm.filters.contract import check_filter_contract; \\
+    python -c "from safeswarm.filters.contract import check_filter_contract; \
     from mypkg import MyLayer; check_filter_contract(MyLayer)"
 
 or in a test suite, ``def test_my_layer(): check_filter_contract(MyLayer)`` (pytest, or any
@@ -130,8 +130,9 @@ def contract_cases() -> list[ContractCase]:
 
 
 def check_output(out: FilterOutput, f: SafetyFilter, u_max: np.ndarray, where: str = "") -> None:
-    """The shape, type and bound part of the contract for one output on N = len(u_max)
-    (``where`` starts the messages).
+    """The shape, type and bound part of the contract for one output on N = len(u_max).
+
+    ``where`` starts the messages.
     """
     n = u_max.size
     at = f"{where or f.name}: "
@@ -262,8 +263,9 @@ def bad_inputs(
 def _check_bad_inputs(
     factory: FilterFactory, case: ContractCase, repeat_atol: float, where: str
 ) -> None:
-    """Each of :func:`bad_inputs` is refused naming the vessel, or answered within the
-    contract; the refused calls leave the closed loop's outputs as without them.
+    """Each of :func:`bad_inputs` is refused naming the vessel, or answered within the contract.
+
+    The refused calls leave the closed loop's outputs as without them.
     """
     u_max = case.params.u_max_array(case.positions.shape[0])
     f = build(factory, case.params)

@@ -73,9 +73,11 @@ class DriftObserver:
         return view
 
     def observe(self, t: float, q: np.ndarray, v_forecast: np.ndarray) -> None:
-        """Take in the positions ``q`` (N, 2) [m] at time ``t`` [s] and the forecast current
-        ``v_forecast`` (N, 2) [m/s] there; update b with the innovation of the step since the
-        last observation, if a control was given in between and time moved on.
+        """Take in the positions ``q`` (N, 2) [m] at ``t`` [s] and the forecast there.
+
+        ``v_forecast`` (N, 2) [m/s] is the forecast current at ``q``; b is updated with the
+        innovation of the step since the last observation, if a control was given in between
+        and time moved on.
 
         A change of fleet size starts the estimate afresh (b = 0).
         """

@@ -133,6 +133,7 @@ class ForecastGated(SafetyFilter):
         self.observer.reset()
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
+        """The CBF-QP's output while the forecast error E_k <= ``threshold``, else LISIC's."""
         q, u_perf = check_inputs(obs, u_perf, self.params.u_max, self.name)
         if obs.forecast is None:
             raise ValueError(

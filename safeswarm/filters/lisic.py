@@ -226,6 +226,7 @@ class LISIC(SafetyFilter):
         return self.potential.seen_gradient(own, views, seen, edges)
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
+        """The LISIC blend of the connectivity gradient and ``u_perf``; the edges move on."""
         q, u_perf = check_inputs(
             obs, u_perf, self.params.u_max, self.name, handles=("links", "views")
         )

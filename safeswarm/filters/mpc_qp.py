@@ -254,8 +254,10 @@ def warm_duals(
 
 
 def fleet_duals(qp: LinearQP, keys: np.ndarray, y: np.ndarray, outside: PlanDuals) -> PlanDuals:
-    """The fleet's multipliers after a solve of ``qp`` (slots ``keys``): OSQP's ``y`` for the
-    QP's rows, those of ``outside`` (the separable optimum) for the other vessels.
+    """The fleet's multipliers after a solve of ``qp`` (slots ``keys``).
+
+    OSQP's ``y`` for the QP's rows, those of ``outside`` (the separable optimum) for the
+    other vessels.
     """
     h, nv = outside.dynamics.shape[0], qp.vessels.size
     m = outside.inputs.shape[1]
@@ -273,9 +275,11 @@ def fleet_duals(qp: LinearQP, keys: np.ndarray, y: np.ndarray, outside: PlanDual
 
 
 def separable_duals(weights: np.ndarray, mult: np.ndarray) -> PlanDuals:
-    """The QP's multipliers (OSQP's convention) at the separable optimum u_k = u^ = Pi(u_perf),
-    s = 0, no pair row binding, for the step weights w_k (H,) and the projection's
-    multipliers ``mult`` (N, M) (:func:`~safeswarm.filters.barriers.polygon_projection`).
+    """The QP's multipliers (OSQP's convention) at the separable optimum u_k = u^ = Pi(u_perf).
+
+    There s = 0 and no pair row binds; ``weights`` are the step weights w_k (H,) and
+    ``mult`` (N, M) the projection's multipliers
+    (:func:`~safeswarm.filters.barriers.polygon_projection`).
 
     Stationarity P z + q + A^T y = 0: the e-columns give equal dynamics multipliers at
     every step and the last one is 0, so all are 0; each slack has w_s + y_s = 0 (no pair
@@ -290,8 +294,9 @@ def separable_duals(weights: np.ndarray, mult: np.ndarray) -> PlanDuals:
 
 
 def slot_keys(used: np.ndarray, pairs: np.ndarray, n: int, k_coll: int) -> np.ndarray:
-    """Keys 2 (i N + j) + (1 for a link slot) of the slots ``used`` with pairs ``pairs``:
-    a pair can hold a collision and a link slot at once (slots from ``k_coll`` on are
+    """Keys 2 (i N + j) + (1 for a link slot) of the slots ``used`` with pairs ``pairs``.
+
+    A pair can hold a collision and a link slot at once (slots from ``k_coll`` on are
     links).
     """
     return 2 * (pairs[:, 0].astype(np.int64) * n + pairs[:, 1]) + (used >= k_coll)
@@ -385,6 +390,7 @@ class OSQPConic:
         self._stats: dict = {}
 
     def __call__(self, *, qp: LinearQP, x0: np.ndarray, y0: np.ndarray | None) -> dict:
+        """OSQP on ``qp`` from ``x0`` and the duals ``y0`` (None: no dual start): ``{"x", "y"}``."""
         solver = osqp.OSQP(algebra="builtin")  # named: no search for other algebras' modules
         solver.setup(qp.P, qp.q, qp.A, qp.lower, qp.upper, **self.settings)
         solver.warm_start(x=x0, y=y0)

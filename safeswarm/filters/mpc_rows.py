@@ -76,8 +76,10 @@ def slot_geometry(
     dt: float,
     exact: bool,
 ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
-    """Per-slot rel (H, K, 2) = n_k and, for the linear rows, normal (H, K, 2) and offset
-    (H, K) (None, None when ``exact``); slots[:n_coll] are collision rows, the rest links.
+    """Per-slot rel (H, K, 2) = n_k and the linear rows' normal (H, K, 2) and offset (H, K).
+
+    Normal and offset are None, None when ``exact``; slots[:n_coll] are collision rows, the
+    rest links.
 
     Unused slots (``active`` False) get the finite rel (1, 0) (their bounds are open).
     Every entry depends on its own slot only.
@@ -204,9 +206,10 @@ def bind_slots(
     k_coll: int,
     k_conn: int,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Bind pairs to slots: (K, 2) vessel indices and (K,) in-use mask for the collision
-    pairs ``near`` (slots 0..k_coll-1) and the links ``links`` (the k_conn slots after),
-    both indices into ``pairs``; unused slots point at the valid pair (0, 1).
+    """Bind pairs to slots: (K, 2) vessel indices and (K,) in-use mask.
+
+    The collision pairs ``near`` take slots 0..k_coll-1 and the links ``links`` the k_conn
+    slots after, both indices into ``pairs``; unused slots point at the valid pair (0, 1).
     """
     iu, ju = pairs
     slots = np.zeros((k_coll + k_conn, 2), dtype=np.int64)

@@ -67,10 +67,11 @@ SKIPPED = "skipped"
 
 
 def coordinator_positions(obs: Observation) -> np.ndarray:
-    """The positions (N, 2) [m] a central coordinator knows: ``positions`` without views,
-    else the message of each vessel j that reached the others, q_c,j = views[i, j] (i != j),
-    which must be the same for every receiver i (``ValueError`` otherwise; one vessel:
-    its own position).
+    """The positions (N, 2) [m] a central coordinator knows.
+
+    ``positions`` without views, else the message of each vessel j that reached the others,
+    q_c,j = views[i, j] (i != j), which must be the same for every receiver i
+    (``ValueError`` otherwise; one vessel: its own position).
     """
     q = np.asarray(obs.positions, dtype=float)
     if obs.views is None or q.shape[0] < 2:
@@ -214,9 +215,7 @@ class OptimisingFilter(SafetyFilter):
         """Build the solver structure for a fleet of ``n`` vessels."""
 
     def reset(self, obs: Observation) -> None:
-        """Build the structure if the fleet size changed, zero the counters, reset the
-        fallback filter.
-        """
+        """Build the structure if the fleet size changed; zero the counters; reset the fallback."""
         n = obs.positions.shape[0]
         if self._fleet_size != n:
             self._new_fleet(n)
@@ -228,23 +227,27 @@ class OptimisingFilter(SafetyFilter):
             self.drift.reset()
 
     def _new_fleet(self, n: int) -> None:
-        """Set the pair list and build the structure for a new fleet size ``n``: all pairs
-        (:func:`all_pairs`) and ``_build(n)``; pruned filters build later, per step.
+        """Set the pair list and build the structure for a new fleet size ``n``.
+
+        All pairs (:func:`all_pairs`) and ``_build(n)``; pruned filters build later, per step.
         """
         self._pairs = all_pairs(n)
         self._build(n)
 
     def _checked_inputs(self, obs: Observation, u_perf: np.ndarray) -> np.ndarray:
-        """``u_perf`` as a float64 (N, 2) array once :func:`check_inputs` accepts the call:
-        finite positions and controls of matching shapes, |u_perf,i| <= U_max,i (links and
-        views of the right shapes).
+        """``u_perf`` as a float64 (N, 2) array once :func:`check_inputs` accepts the call.
+
+        Accepted: finite positions and controls of matching shapes, |u_perf,i| <= U_max,i
+        (links and views of the right shapes).
         """
         handles = ("links", "views")
         return check_inputs(obs, u_perf, self.params.u_max, self.name, handles=handles)[1]
 
     def _positions(self, obs: Observation) -> np.ndarray:
-        """The coordinator's positions (N, 2) (:func:`coordinator_positions`), after checking
-        the forecast and the fleet size; keeps ``obs.links`` for this step's links.
+        """The coordinator's positions (N, 2) (:func:`coordinator_positions`).
+
+        After checking the forecast and the fleet size; keeps ``obs.links`` for this step's
+        links.
         """
         if obs.forecast is None:
             raise ValueError(
@@ -267,8 +270,9 @@ class OptimisingFilter(SafetyFilter):
         return coordinator_positions(obs)
 
     def _observe_drift(self, obs: Observation) -> None:
-        """Feed the drift observer (``drift_gain``) this call's positions and the forecast
-        there, before the call's control is chosen; nothing without the observer.
+        """Feed the drift observer (``drift_gain``) this call's positions and the forecast there.
+
+        Before the call's control is chosen; nothing without the observer.
         """
         if self.drift is None:
             return
@@ -276,17 +280,19 @@ class OptimisingFilter(SafetyFilter):
         self.drift.observe(obs.t, q, self._raw_forecast(obs, obs.t, q))
 
     def _forecast_velocity(self, obs: Observation, t: float, q: np.ndarray) -> np.ndarray:
-        """The current (N, 2) [m/s] the filter predicts with at positions ``q`` (now or
-        predicted): the forecast v^(t, q), plus the drift observer's estimate b of its error
-        where ``drift_gain`` is set (v^ + b, the same b at every t and q of the call).
+        """The current (N, 2) [m/s] the filter predicts with at positions ``q`` (now or predicted).
+
+        The forecast v^(t, q), plus the drift observer's estimate b of its error where
+        ``drift_gain`` is set (v^ + b, the same b at every t and q of the call).
         """
         v = self._raw_forecast(obs, t, q)
         return v if self.drift is None else self.drift.corrected(v)
 
     def _raw_forecast(self, obs: Observation, t: float, q: np.ndarray) -> np.ndarray:
-        """The forecast current v^(t, q) (N, 2) [m/s] at positions ``q``
-        (:func:`checked_forecast`): a barrier row of a vessel with a non-finite current would
-        silently be switched off (CBF) or break the solver (MPC).
+        """The forecast current v^(t, q) (N, 2) [m/s] at positions ``q`` (:func:`checked_forecast`).
+
+        Checked: a barrier row of a vessel with a non-finite current would silently be
+        switched off (CBF) or break the solver (MPC).
         """
         return checked_forecast(self.name, obs, t, q)
 
@@ -342,15 +348,17 @@ class OptimisingFilter(SafetyFilter):
         )
 
     def _fallback_control(self, obs: Observation, u_perf: np.ndarray) -> tuple[np.ndarray, str]:
-        """Control (N, 2) when the solver fails and what gave it: the fallback filter,
-        started afresh at ``obs``.
+        """Control (N, 2) when the solver fails and what gave it: the fallback filter, afresh.
+
+        The fallback filter is started afresh at ``obs``.
         """
         self.fallback.reset(obs)
         return self.fallback(obs, u_perf).u, self.fallback.name
 
     def _fail(self, obs: Observation, u_perf: np.ndarray, reason: str) -> FilterOutput:
-        """The documented fallback: :meth:`_fallback_control` clipped to the thrust bound,
-        weight 1 and status failed for every vessel, ``reason`` as the solver status.
+        """The documented fallback: :meth:`_fallback_control` clipped to the thrust bound.
+
+        Weight 1 and status failed for every vessel, ``reason`` as the solver status.
 
         The control is u_i min(1, U_max,i / |u_i|) (:func:`clip_speed`, a no-op for a
         control already inside), so a fallback that overshoots cannot break

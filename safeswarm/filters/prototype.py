@@ -176,9 +176,7 @@ class CvxpyFilter(SafetyFilter):
         """
 
     def reset(self, obs: Observation) -> None:
-        """Formulate, check and compile the problem if the fleet size changed; reset the
-        fallback filter.
-        """
+        """Formulate, check and compile the problem for a new fleet size; reset the fallback."""
         n = np.asarray(obs.positions).shape[0]
         if self._n != n:
             qp = self.formulate(n)
@@ -194,8 +192,10 @@ class CvxpyFilter(SafetyFilter):
         self.fallback.reset(obs)
 
     def _check_problem(self, qp: CvxpyProblem, n: int) -> None:
-        """Refuse a problem the base cannot solve or read: not DPP, ``u`` of another shape
-        than (n, 2), a slack without its vessels (or of other shapes).
+        """Refuse a problem the base cannot solve or read.
+
+        Refused: not DPP, ``u`` of another shape than (n, 2), a slack without its vessels (or
+        of other shapes).
         """
         where = f"{type(self).__name__}.formulate({n})"
         if not isinstance(qp, CvxpyProblem):
@@ -220,6 +220,7 @@ class CvxpyFilter(SafetyFilter):
                 )
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
+        """Solve the problem at ``obs`` (:meth:`parameter_values`); the fallback on failure."""
         q, u_perf = check_inputs(obs, u_perf, self.params.u_max, self.name)
         n = q.shape[0]
         if self._n != n or self._qp is None:
@@ -269,9 +270,11 @@ class CvxpyFilter(SafetyFilter):
         )
 
     def _fail(self, obs: Observation, u_perf: np.ndarray, reason: str) -> FilterOutput:
-        """Status failed and weight 1 for every vessel, the fallback filter's control
-        (started afresh at ``obs``) clipped to |u_i| <= U_max,i; ``reason`` as the solver
-        status. A fallback control of the wrong shape or non-finite is a ``RuntimeError``.
+        """Status failed and weight 1 for every vessel, the fallback filter's control.
+
+        The fallback is started afresh at ``obs``, its control clipped to |u_i| <= U_max,i;
+        ``reason`` as the solver status. A fallback control of the wrong shape or non-finite
+        is a ``RuntimeError``.
         """
         n = np.asarray(obs.positions).shape[0]
         self.fallback.reset(obs)

@@ -77,8 +77,9 @@ class RCGains:
 
 @dataclass(frozen=True, eq=False)
 class ReactiveInfo(FilterInfo):
-    """Diagnostics of one RC call: ``neighbours`` (N, 2), each vessel's two nearest ones
-    (-1 where a vessel sees fewer than two others).
+    """Diagnostics of one RC call: ``neighbours`` (N, 2), each vessel's two nearest ones.
+
+    -1 where a vessel sees fewer than two others.
     """
 
     neighbours: np.ndarray
@@ -95,8 +96,9 @@ def _two_nearest(q: np.ndarray) -> np.ndarray:
 def _two_nearest_seen(
     own: np.ndarray, views: np.ndarray, seen: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Each vessel's two nearest seen vessels: (indices (N, 2), -1 where fewer than two are
-    seen; their believed positions (N, 2, 2)). Distances |own_i - views[i, j]| over the pairs
+    """Each vessel's two nearest seen vessels: (indices (N, 2), believed positions (N, 2, 2)).
+
+    Indices -1 where fewer than two are seen. Distances |own_i - views[i, j]| over the pairs
     with ``seen[i, j]`` (dense, O(N^2)); ties go to the lower index.
     """
     n = own.shape[0]
@@ -113,11 +115,12 @@ def _two_nearest_seen(
 def _rc_controls(
     q, u_perf, u_max, pot_scale, others, valid, r2, d1sq, d2sq, d3sq, k1, k2
 ):  # pragma: no cover
-    """(u (N, 2), mode (N,) int8) of the module's formulas for each vessel and the positions
-    ``others`` (N, 2, 2) of its two nearest neighbours (a neighbour with ``valid`` False
-    counts with coefficient 0 and does not trigger achieve), with the potential's scale
-    s = ``pot_scale`` (N,) [m/s]; one compiled pass, the operations of the vectorised
-    formulas in the same order (the same numbers bit for bit).
+    """(u (N, 2), mode (N,) int8) of the module's formulas for each vessel.
+
+    From the positions ``others`` (N, 2, 2) of its two nearest neighbours (a neighbour with
+    ``valid`` False counts with coefficient 0 and does not trigger achieve), with the
+    potential's scale s = ``pot_scale`` (N,) [m/s]; one compiled pass, the operations of the
+    vectorised formulas in the same order (the same numbers bit for bit).
     """
     n = q.shape[0]
     u = np.empty((n, 2))
@@ -185,6 +188,7 @@ class ReactiveConnectivity(SafetyFilter):
         self.weighting = weighting
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
+        """The RC control of every vessel from its two nearest seen neighbours."""
         q, u_perf = check_inputs(
             obs, u_perf, self.params.u_max, self.name, handles=("links", "views")
         )

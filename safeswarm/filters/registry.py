@@ -110,8 +110,10 @@ def _returns_filter(factory: Callable[..., Any]) -> bool:
 
 
 def _check_factory(path: str, obj: Any) -> FilterFactory:
-    """``obj`` if it builds filters: a concrete :class:`SafetyFilter` subclass, or a
-    function annotated to return one; :class:`UnknownFilterError` otherwise.
+    """``obj`` if it builds filters, else :class:`UnknownFilterError`.
+
+    It builds filters if it is a concrete :class:`SafetyFilter` subclass, or a function
+    annotated to return one.
     """
     if isinstance(obj, type):
         if not issubclass(obj, SafetyFilter):
@@ -187,8 +189,9 @@ def min_agents(factory: FilterFactory) -> int:
 
 
 def build(name_or_class: str | FilterFactory, params: SwarmParams, **kwargs: Any) -> SafetyFilter:
-    """A fresh filter: ``factory(params=params, **kwargs)``, or ``factory(**kwargs)`` when
-    its constructor takes no ``params``.
+    """A fresh filter: ``factory(params=params, **kwargs)``.
+
+    Or ``factory(**kwargs)`` when its constructor takes no ``params``.
 
     Parameters
     ----------
