@@ -181,11 +181,8 @@ class CBFQP(OptimisingFilter):
             params, dt, collision_margin, connectivity_margin, edges, slack_weight,
             polygon_sides, fallback, eps, skip_inactive, drift_gain,
         )  # fmt: skip
-        self.gamma = float(gamma)
-        self.lambda_min = float(lambda_min)
-        self.max_iter = int(max_iter)
-        self.prune = bool(prune)
-        self.rebuilds = 0
+        self.gamma, self.lambda_min, self.max_iter = float(gamma), float(lambda_min), int(max_iter)
+        self.prune, self.rebuilds = bool(prune), 0
 
     # ---- pruning: the pair list that the QP carries -------------------------------------
     def _new_fleet(self, n: int) -> None:
@@ -228,15 +225,14 @@ class CBFQP(OptimisingFilter):
         return np.isin(self._keys, keys[links])
 
     def _pair_bounds(self, q, v_hat, u_max, iu, ju) -> dict:
-        """:func:`~safeswarm.filters.cbf_qp.pair_bounds` with this filter's dt, gamma, r_c
-        and R_c.
-        """
+        """:func:`~safeswarm.filters.cbf_qp.pair_bounds` with this filter's dt, gamma, r_c, R_c."""
         return pair_bounds(q, v_hat, u_max, iu, ju, self.dt, self.gamma, self.r_coll, self.r_conn)
 
     # ---- structure, built once per pair list --------------------------------------------
     def _build(self, n: int) -> None:
-        """The QP's structure over ``self._pairs`` (:func:`~safeswarm.filters.cbf_qp.qp_layout`)
-        and OSQP set up on it.
+        """The QP's structure over ``self._pairs`` and OSQP set up on it.
+
+        The structure is :func:`~safeswarm.filters.cbf_qp.qp_layout`'s.
         """
         lay = qp_layout(self._pairs, n, self.normals, self.edges == "lambda2", self.prune,
                         self.slack_weight)  # fmt: skip
@@ -318,8 +314,10 @@ class CBFQP(OptimisingFilter):
                            self.edges, known_links, self._delivered)  # fmt: skip
 
     def _protect_links(self, step: BarrierStep) -> None:
-        """Switch on the connectivity rows of the links chosen by ``edges`` (a spanning tree
-        by default); a subset of the threshold-graph edges, hence of ``maybe_linked``.
+        """Switch on the connectivity rows of the links chosen by ``edges``.
+
+        A spanning tree by default; a subset of the threshold-graph edges, hence of
+        ``maybe_linked``.
         """
         k = self._n_pairs
         self._l[k : 2 * k] = np.where(step.links, step.conn_open, -np.inf)
@@ -371,6 +369,7 @@ class CBFQP(OptimisingFilter):
         return None
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
+        """The QP's controls: skipped (the nominal optimum) or solved; the fallback on failure."""
         u_perf = self._checked_inputs(obs, u_perf)
         self._observe_drift(obs)
         step = self.barrier_step(obs)
@@ -434,8 +433,9 @@ class CBFQP(OptimisingFilter):
         u_hat: np.ndarray,
         mult: np.ndarray,
     ) -> FilterOutput:
-        """Output of a step answered by :meth:`nominal_optimum`; warm-starts OSQP there
-        (:func:`~safeswarm.filters.cbf_qp.separable_warm_start`).
+        """Output of a step answered by :meth:`nominal_optimum`; warm-starts OSQP there.
+
+        The warm start is :func:`~safeswarm.filters.cbf_qp.separable_warm_start`.
         """
         n = self._n
         info = self._skip_info()

@@ -75,8 +75,7 @@ from safeswarm.filters.base import FilterOutput, Observation, SafetyFilter, Solv
 from safeswarm.filters.mpc_casadi import (
     casadi_formulation,
     formulation_parameters,
-    solve_linearised,
-    solve_nlp,
+    solve_formulation,
 )
 from safeswarm.filters.mpc_qp import OSQPConic, PlanDuals, separable_duals, solve_direct
 from safeswarm.filters.mpc_rows import (
@@ -195,13 +194,14 @@ class MPCFilter(OptimisingFilter):
 
     # ---- the structure, once per fleet size ----------------------------------------------
     def _build(self, n: int) -> None:
-        """The slots and the solver: K = ``collision_slots`` collision slots (default
-        max(4, N // 3)) + (N - 1) link slots (a spanning tree has N - 1 edges).
+        """The slots and the solver for a fleet of ``n`` vessels.
 
-        ``solver="osqp"``: an :class:`~safeswarm.filters.mpc_qp.OSQPConic`, the QP assembled
-        at each solve (:mod:`~safeswarm.filters.mpc_qp`). The CasADi solvers: the formulation
-        of :mod:`~safeswarm.filters.mpc_casadi` for N vessels, IPOPT's NLP (``_nlp``) or the
-        linearised QP's data (``_qp_data``) and CasADi's OSQP plugin (``_casadi_conic``).
+        K = ``collision_slots`` collision slots (default max(4, N // 3)) + (N - 1) link slots
+        (a spanning tree has N - 1 edges). ``solver="osqp"``: an
+        :class:`~safeswarm.filters.mpc_qp.OSQPConic`, the QP assembled at each solve
+        (:mod:`~safeswarm.filters.mpc_qp`). The CasADi solvers: the formulation of
+        :mod:`~safeswarm.filters.mpc_casadi` for N vessels (``_casadi``: IPOPT's NLP, or the
+        linearised QP's data ``_qp_data`` and CasADi's OSQP plugin).
         """
         self._k_coll = self.collision_slots or max(4, n // 3)
         self._k_conn = n - 1
@@ -213,11 +213,7 @@ class MPCFilter(OptimisingFilter):
             self.later_weight, self.slack_weight, self.normals, self.apothem, self.eps,
             exact=self.solver == "ipopt",
         )  # fmt: skip
-        self._n_input_rows = problem.n_input_rows
-        if problem.qp_data is None:  # exact: IPOPT's NLP
-            self._nlp = problem.solver
-        else:
-            self._qp_data, self._casadi_conic = problem.qp_data, problem.solver
+        self._casadi, self._qp_data = problem, problem.qp_data
 
     # ---- the filter ----------------------------------------------------------------------
     def reset(self, obs: Observation) -> None:
@@ -249,15 +245,17 @@ class MPCFilter(OptimisingFilter):
         return u_nom, q_nom
 
     def _candidate_pairs(self, q: np.ndarray, u_max: np.ndarray) -> None:
-        """Pruned: set ``self._pairs`` to the pairs that can matter this step, those within
-        :func:`~safeswarm.filters.mpc_rows.candidate_radius` (a k-d tree, in the row-major
-        order of all_pairs, so that sorting them breaks ties alike).
+        """Pruned: set ``self._pairs`` to the pairs that can matter this step.
+
+        Those within :func:`~safeswarm.filters.mpc_rows.candidate_radius` (a k-d tree, in the
+        row-major order of all_pairs, so that sorting them breaks ties alike).
         """
         radius = candidate_radius(self.horizon, self.dt, self.r_coll, self.params.r_com,
                                   self._v_max_nominal, float(u_max.max()))  # fmt: skip
         self._pairs = pairs_within(q, radius)
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
+        """The plan's first control: skipped (the shortcut) or solved; the fallback on failure."""
         u_perf = self._checked_inputs(obs, u_perf)
         self._observe_drift(obs)
         q = self._positions(obs)
@@ -281,9 +279,11 @@ class MPCFilter(OptimisingFilter):
         return self._solve_casadi(obs, q, q_nom, u_perf, u_nom, u_max, slots, active, dropped)
 
     def _solve_direct(self, obs, q, q_nom, u_perf, u_nom, u_max, slots, active, dropped):
-        """The fast path: OSQP on the QP of :mod:`~safeswarm.filters.mpc_qp` over the slots'
-        rows that some feasible plan could violate and their vessels, the others at their own
-        optimum u_k = Pi(u_perf) (:func:`~safeswarm.filters.mpc_qp.solve_direct`).
+        """The fast path: OSQP on the QP of :mod:`~safeswarm.filters.mpc_qp`.
+
+        Over the slots' rows that some feasible plan could violate and their vessels, the
+        others at their own optimum u_k = Pi(u_perf)
+        (:func:`~safeswarm.filters.mpc_qp.solve_direct`).
         """
         _, normal, offset = self._geometry(q, q_nom, slots, active, self._k_coll)
         if normal is None or offset is None:
@@ -306,11 +306,7 @@ class MPCFilter(OptimisingFilter):
     def _solve_casadi(self, obs, q, q_nom, u_perf, u_nom, u_max, slots, active, dropped):
         """IPOPT on the exact NLP or CasADi's OSQP on its linearisation (all K slots)."""
         p = self._casadi_parameters(q, q_nom, u_perf, u_nom, u_max, slots, active)
-        if self.solver == "ipopt":
-            z, stats = solve_nlp(self._nlp, p, self._n_input_rows, active, u_nom, u_max)
-        else:
-            z, stats = solve_linearised(self._qp_data, self._casadi_conic, p,
-                                        self._n_input_rows, active, u_nom, u_max)  # fmt: skip
+        z, stats = solve_formulation(self._casadi, p, active, u_nom, u_max)
         if not stats.get("success", False):
             return self._fail(obs, u_perf, str(stats.get("return_status", "failed")))
         n_u = 2 * self._n * self.horizon
@@ -321,11 +317,11 @@ class MPCFilter(OptimisingFilter):
                                    status, stats.get("iter_count"))  # fmt: skip
 
     def _casadi_parameters(self, q, q_nom, u_perf, u_nom, u_max, slots, active) -> np.ndarray:
-        """The CasADi formulation's parameter vector
-        (:func:`~safeswarm.filters.mpc_casadi.formulation_parameters`), with the slot rows'
-        geometry flattened as the CasADi function expects it: the nominal relative positions
-        n_k (exact solver), or the linear rows' normals and offsets
-        (:func:`~safeswarm.filters.mpc_rows.slot_geometry`).
+        """The CasADi formulation's parameter vector, with the slot rows' geometry.
+
+        :func:`~safeswarm.filters.mpc_casadi.formulation_parameters`, the geometry flattened
+        as the CasADi function expects it: the nominal relative positions n_k (exact solver),
+        or the linear rows' normals and offsets (:func:`~safeswarm.filters.mpc_rows.slot_geometry`).
         """
         rel, normal, offset = self._geometry(q, q_nom, slots, active, self._k_coll)
         exact = self.solver == "ipopt"
@@ -334,8 +330,9 @@ class MPCFilter(OptimisingFilter):
 
     def _solved_output(self, plan, slack, u_perf, u_max, slots, active, dropped, status,
                        iterations) -> FilterOutput:  # fmt: skip
-        """Output of a solved step: the plan's first control; relaxed the vessels of the
-        slots whose slack exceeds 10 eps (above the solver's tolerance).
+        """Output of a solved step: the plan's first control.
+
+        Relaxed: the vessels of the slots whose slack exceeds 10 eps (above the tolerance).
         """
         hot = active & (slack > 10.0 * self.eps)
         relaxed = np.zeros(self._n, dtype=bool)
@@ -355,8 +352,10 @@ class MPCFilter(OptimisingFilter):
         return np.r_[1.0, np.full(self.horizon - 1, self.later_weight)]
 
     def _shortcut(self, q, q_nom, u_perf, u_nom, u_max, near, dropped):
-        """The skipped step's output if the unconstrained optimum is feasible, else None;
-        and the protected links when they had to be computed (else None).
+        """The skipped step's output (or None) and the protected links (or None).
+
+        The output if the unconstrained optimum is feasible, else None; the protected links
+        when they had to be computed, else None.
 
         The candidate is u_k = u^ = Pi(u_perf) for every k, so e = cumsum_k (u^ - u^_nom,k).
         The link rows are first checked on every pair that any link choice could protect
@@ -382,8 +381,10 @@ class MPCFilter(OptimisingFilter):
     def _input_projection(
         self, u_perf: np.ndarray, u_max: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray | None]:
-        """u^ = Pi(u_perf): onto the input polygon (QP solvers, with its multipliers, see
-        :func:`~safeswarm.filters.barriers.polygon_projection`) or the disc (IPOPT, None).
+        """u^ = Pi(u_perf) and its multipliers: onto the input polygon, or the disc for IPOPT.
+
+        The polygon for the QP solvers, with its multipliers
+        (:func:`~safeswarm.filters.barriers.polygon_projection`); the disc with None for IPOPT.
         """
         if self.solver == "ipopt":
             return clip_speed(u_perf, u_max), None
@@ -401,8 +402,9 @@ class MPCFilter(OptimisingFilter):
     def pair_rows_hold_each(
         self, plan: CandidatePlan, near: np.ndarray, links: np.ndarray
     ) -> np.ndarray:
-        """Per pair (``near`` then ``links``, indices into the filter's pair list ``_pairs``):
-        whether its rows of the problem as posed hold at s = 0 at every step
+        """Per pair: whether its rows of the problem as posed hold at s = 0 at every step.
+
+        Pairs ``near`` then ``links``, indices into the filter's pair list ``_pairs``
         (:func:`~safeswarm.filters.mpc_rows.rows_hold_each`: the linear rows, or the exact
         rows for IPOPT).
         """
@@ -421,15 +423,17 @@ class MPCFilter(OptimisingFilter):
         return self._output(plan[0].copy(), u_perf, u_max, np.zeros(n, dtype=bool), info)
 
     def _geometry(self, q, q_nom, slots, active, n_coll: int):
-        """:func:`~safeswarm.filters.mpc_rows.slot_geometry` with this filter's radii, dt and
-        solver: rel (H, K, 2), normal (H, K, 2), offset (H, K) (None, None for IPOPT).
+        """:func:`~safeswarm.filters.mpc_rows.slot_geometry` with this filter's radii, dt, solver.
+
+        rel (H, K, 2), normal (H, K, 2), offset (H, K) (None, None for IPOPT).
         """
         return slot_geometry(q, q_nom, slots, active, n_coll, self.r_coll, self.r_conn, self.dt,
                              self.solver == "ipopt")  # fmt: skip
 
     def _near_pairs(self, q_nom, u_max) -> tuple[np.ndarray, int]:
-        """The collision pairs (indices into ``_pairs``) and how many near pairs were left
-        out (:func:`~safeswarm.filters.mpc_rows.near_pairs`): nominal distance below
+        """The collision pairs (indices into ``_pairs``) and how many near pairs were left out.
+
+        :func:`~safeswarm.filters.mpc_rows.near_pairs`: nominal distance below
         r_c + H dt 2 U_max, at most ``collision_slots``, closest first.
         """
         reach = self.horizon * self.dt * 2.0 * float(u_max.max())
@@ -446,14 +450,16 @@ class MPCFilter(OptimisingFilter):
         return links[: self._k_conn]
 
     def _bind_slots(self, near, links) -> tuple[np.ndarray, np.ndarray]:
-        """Slots (K, 2) and in-use mask (K,) of :func:`~safeswarm.filters.mpc_rows.bind_slots`
-        for the collision pairs ``near`` and the links ``links`` (indices into ``_pairs``).
+        """Slots (K, 2) and in-use mask (K,) of :func:`~safeswarm.filters.mpc_rows.bind_slots`.
+
+        For the collision pairs ``near`` and the links ``links`` (indices into ``_pairs``).
         """
         return bind_slots(self._pairs, near, links, self._k_coll, self._k_conn)
 
     def _fallback_control(self, obs: Observation, u_perf: np.ndarray) -> tuple[np.ndarray, str]:
-        """The first step of the shifted previous plan (clipped to U_max), which becomes the
-        plan; without a plan, the fallback filter's control.
+        """The first step of the shifted previous plan (clipped to U_max), the new plan.
+
+        Without a plan, the fallback filter's control.
         """
         if self._plan is None:
             return super()._fallback_control(obs, u_perf)

@@ -24,6 +24,7 @@ __all__ = [
     "CasadiFormulation",
     "casadi_formulation",
     "formulation_parameters",
+    "solve_formulation",
     "solve_linearised",
     "solve_nlp",
 ]
@@ -231,3 +232,21 @@ def solve_linearised(
     off = np.asarray(offset).ravel()
     sol = conic(h=hess, g=lin, a=jac, lba=lbg - off, uba=ubg - off, lbx=lbx, ubx=ubx, x0=x0)
     return np.asarray(sol["x"]).ravel(), conic.stats()
+
+
+def solve_formulation(
+    problem: CasadiFormulation,
+    p: np.ndarray,
+    active: np.ndarray,
+    u_nom: np.ndarray,
+    u_max: np.ndarray,
+) -> tuple[np.ndarray, dict[str, Any]]:
+    """IPOPT on ``problem``'s exact NLP or CasADi's OSQP on its linearised QP: (z, stats).
+
+    :func:`solve_nlp` or :func:`solve_linearised` with the problem's functions and input rows.
+    """
+    if problem.qp_data is None:  # exact
+        return solve_nlp(problem.solver, p, problem.n_input_rows, active, u_nom, u_max)
+    return solve_linearised(
+        problem.qp_data, problem.solver, p, problem.n_input_rows, active, u_nom, u_max
+    )
