@@ -4,15 +4,17 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from dataclasses import fields
+from dataclasses import Field, fields
 from typing import Any, ClassVar
 
 import numpy as np
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
-    """Angle(s) in [-pi, pi): ``wrap(a) = (a + pi) mod 2 pi - pi``; ``wrap(b - a)`` is the
-    shortest signed turn from heading a to heading b."""
+    """Angle(s) in [-pi, pi): ``wrap(a) = (a + pi) mod 2 pi - pi``.
+
+    ``wrap(b - a)`` is the shortest signed turn from heading a to heading b.
+    """
     return np.mod(np.asarray(a, dtype=float) + math.pi, 2.0 * math.pi) - math.pi
 
 
@@ -28,13 +30,17 @@ class FaultState:
         return None
 
     def delivered(self, t: float, q: np.ndarray) -> np.ndarray | None:
-        """(N, N) bool: pairs whose messages got through at t, true positions ``q`` (None:
-        all). Called once per control step."""
+        """(N, N) bool: pairs whose messages got through at t, true positions ``q``.
+
+        None: all of them. Called once per control step.
+        """
         return None
 
     def views(self, t: float, seen: np.ndarray) -> np.ndarray | None:
-        """(N, N, 2) believed positions at t from the observed positions ``seen`` (None:
-        everyone sees ``seen``). Called once per control step."""
+        """(N, N, 2) believed positions at t from the observed positions ``seen``.
+
+        None: everyone sees ``seen``. Called once per control step.
+        """
         return None
 
 
@@ -42,6 +48,8 @@ class Fault(ABC):
     """A fault: frozen parameters, a registry ``kind`` and a per-mission :meth:`start`."""
 
     kind: ClassVar[str]
+    #: Set by ``@dataclass`` on each concrete fault (which :func:`dataclasses.fields` reads).
+    __dataclass_fields__: ClassVar[dict[str, Field[Any]]]
 
     @abstractmethod
     def start(self, n_agents: int, rng: np.random.Generator, t0: float, t_end: float) -> FaultState:

@@ -25,8 +25,9 @@ class _NoiseState(FaultState):
 
 @dataclass(frozen=True)
 class PositionNoise(Fault):
-    """GNSS-like position error: at every control instant the controllers see
-    ``q_i + sigma * xi_i``, xi_i ~ N(0, I_2), independent over vessels and steps.
+    """GNSS-like position error: the controllers see ``q_i + sigma * xi_i``, xi_i ~ N(0, I_2).
+
+    The error is drawn at every control instant, independent over vessels and steps.
 
     Both the performance policy and the safety filter see the noisy positions (the vessels
     localise themselves by GNSS for both); the simulator integrates, and the trajectory
@@ -45,6 +46,7 @@ class PositionNoise(Fault):
         object.__setattr__(self, "sigma", _number(self.sigma, "sigma"))
 
     def start(self, n_agents: int, rng: np.random.Generator, t0: float, t_end: float) -> FaultState:
+        """The per-mission state: the noise drawn from ``rng`` at each control instant."""
         return _NoiseState(self.sigma, rng)
 
 
@@ -96,6 +98,7 @@ class VesselFailure(Fault):
 
     @property
     def label(self) -> str:
+        """Name with the parameters, e.g. ``failure_p0.1`` or ``failure_p0_vessels0-2_after60``."""
         parts = [f"failure_p{self.probability:g}"]
         if self.vessels:
             parts.append("vessels" + "-".join(map(str, self.vessels)))
@@ -104,10 +107,12 @@ class VesselFailure(Fault):
         return "_".join(parts)
 
     def to_dict(self) -> dict[str, Any]:
+        """Parameters by name, ``after`` left out when None."""
         d = super().to_dict()
         return {k: v for k, v in d.items() if v is not None}
 
     def start(self, n_agents: int, rng: np.random.Generator, t0: float, t_end: float) -> FaultState:
+        """The per-mission state: every vessel's failure time, drawn from ``rng`` (inf: never)."""
         if any(i >= n_agents for i in self.vessels):
             raise ValueError(f"vessels: {list(self.vessels)} not all in 0..{n_agents - 1}")
         drawn = rng.random(n_agents) < self.probability
@@ -154,35 +159,43 @@ class ActuationState(FaultState):
 
             models = (self.params.thrust_model(), self.params.heading_model())
             ab = [control.c2d(m, h, method="zoh") for m in models]
-            self._discrete[h] = tuple(float(x) for d in ab for x in (d.A[0, 0], d.B[0, 0]))
+            (a_s, b_s), (a_theta, b_theta) = ((float(d.A[0, 0]), float(d.B[0, 0])) for d in ab)
+            self._discrete[h] = (a_s, b_s, a_theta, b_theta)
         return self._discrete[h]
+
+    def _current_heading(self, u_cmd: np.ndarray) -> np.ndarray:
+        """Heading theta (N,) [rad], set along the command ``u_cmd`` (N, 2) on the first call."""
+        if self.heading is None:
+            self.heading = libm.arctan2(u_cmd[:, 1], u_cmd[:, 0])
+        return self.heading
 
     def applied(self, u_cmd: np.ndarray) -> np.ndarray:
         """Thrust (N, 2) [m/s] applied over the next sub-step (the actuator's output)."""
-        if self.heading is None:
-            self.heading = libm.arctan2(u_cmd[:, 1], u_cmd[:, 0])
-        return self.speed[:, None] * np.stack([np.cos(self.heading), np.sin(self.heading)], -1)
+        heading = self._current_heading(u_cmd)
+        return self.speed[:, None] * np.stack([np.cos(heading), np.sin(heading)], -1)
 
     def advance(self, u_cmd: np.ndarray, h: float) -> None:
         """The state one sub-step h [s] later, under the command ``u_cmd`` (N, 2) held."""
         a_s, b_s, _, b_theta = self._coefficients(h)
-        self.applied(u_cmd)  # the heading starts along the first command
+        heading = self._current_heading(u_cmd)  # it starts along the first command
         s_cmd = np.hypot(u_cmd[:, 0], u_cmd[:, 1])
         error = np.where(
-            s_cmd > 0.0, wrap_angle(libm.arctan2(u_cmd[:, 1], u_cmd[:, 0]) - self.heading), 0.0
+            s_cmd > 0.0, wrap_angle(libm.arctan2(u_cmd[:, 1], u_cmd[:, 0]) - heading), 0.0
         )
         turn = b_theta * error
         limit = self.params.heading_rate_max * h
         if math.isfinite(limit):
             turn = np.clip(turn, -limit, limit)
-        self.heading = wrap_angle(self.heading + turn)
+        self.heading = wrap_angle(heading + turn)
         self.speed = a_s * self.speed + b_s * s_cmd
 
 
 @dataclass(frozen=True)
 class Actuation(Fault):
-    """Actuator dynamics: thrust magnitude and heading follow the command with first-order
-    lags and a heading-rate limit (see :class:`ActuationState` for the discrete update):
+    """Actuator dynamics: thrust and heading follow the command with lags and a rate limit.
+
+    Thrust magnitude and heading follow the command with first-order lags and a
+    heading-rate limit (see :class:`ActuationState` for the discrete update):
 
         tau_s s' = |u_cmd| - s,    tau_theta theta' = wrap(theta_cmd - theta),
         |theta'| <= heading_rate_max,    u_applied = s (cos theta, sin theta).
@@ -221,4 +234,5 @@ class Actuation(Fault):
     def start(
         self, n_agents: int, rng: np.random.Generator, t0: float, t_end: float
     ) -> ActuationState:
+        """The per-mission state: vessels at rest, pointing along their first command."""
         return ActuationState(self, n_agents)

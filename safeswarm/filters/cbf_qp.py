@@ -103,9 +103,11 @@ class BarrierStep:
 
     @cached_property
     def links(self) -> np.ndarray:
-        """Mask (P,) of the protected links,
-        :func:`~safeswarm.filters.barriers.connectivity_pairs` (computed once;
-        ``known_links`` when the pruned filter computed them already over its pairs)."""
+        """Mask (P,) of the protected links, :func:`~safeswarm.filters.barriers.connectivity_pairs`.
+
+        Computed once; ``known_links`` when the pruned filter computed them already over its
+        pairs.
+        """
         if self.known_links is not None:
             return self.known_links
         return connectivity_pairs(self.positions, self.r_com, self.edges, self.delivered)
@@ -122,9 +124,11 @@ def pair_bounds(
     r_coll: float,
     r_conn: float,
 ) -> dict[str, np.ndarray]:
-    """Per pair (iu, ju): the one-step prediction p_ij = q_ij + dt (v^_i - v^_j), its unit
-    vector, |q_ij|^2, the normalised lower bounds of the collision and connectivity rows
-    and where each row is on (b > -(U_i + U_j) / sqrt 2 and |p| > 0).
+    """Per pair (iu, ju): the one-step prediction, its unit vector and the rows' bounds.
+
+    The prediction p_ij = q_ij + dt (v^_i - v^_j), its unit vector, |q_ij|^2, the
+    normalised lower bounds of the collision and connectivity rows and where each row is on
+    (b > -(U_i + U_j) / sqrt 2 and |p| > 0).
 
     Parameters
     ----------
@@ -232,26 +236,26 @@ def qp_layout(
     n_u = 2 * nv
     n = nv
     n_var = n_u + n_rows_bar
-    r_idx, c_idx = [], []
+    r_parts, c_parts = [], []
     # barrier rows: pair rows touch u_i, u_j (x, y) and their own slack
     for block in range(2):
         r = block * n_pairs + np.arange(n_pairs)
         for c in (2 * iu, 2 * iu + 1, 2 * ju, 2 * ju + 1, n_u + r):
-            r_idx.append(r)
-            c_idx.append(c)
+            r_parts.append(r)
+            c_parts.append(c)
     if lambda2:
         r0 = 2 * n_pairs
-        r_idx += [np.full(n_u, r0), np.array([r0])]
-        c_idx += [np.arange(n_u), np.array([n_u + r0])]
+        r_parts += [np.full(n_u, r0), np.array([r0])]
+        c_parts += [np.arange(n_u), np.array([n_u + r0])]
     # input polygon rows, then slack >= 0 rows
     vessel = np.repeat(np.arange(n), m)
     poly_r = n_rows_bar + np.arange(n * m)
-    r_idx += [poly_r, poly_r]
-    c_idx += [2 * vessel, 2 * vessel + 1]
+    r_parts += [poly_r, poly_r]
+    c_parts += [2 * vessel, 2 * vessel + 1]
     slack_r = n_rows_bar + n * m + np.arange(n_rows_bar)
-    r_idx.append(slack_r)
-    c_idx.append(n_u + np.arange(n_rows_bar))
-    r_idx, c_idx = np.concatenate(r_idx), np.concatenate(c_idx)
+    r_parts.append(slack_r)
+    c_parts.append(n_u + np.arange(n_rows_bar))
+    r_idx, c_idx = np.concatenate(r_parts), np.concatenate(c_parts)
     n_rows = n_rows_bar + n * m + n_rows_bar
     # a CSC matrix whose data order we know: tag entries 1..nnz, read the permutation
     tagged = sp.csc_matrix((np.arange(1.0, r_idx.size + 1), (r_idx, c_idx)), shape=(n_rows, n_var))
@@ -270,9 +274,11 @@ def qp_layout(
 
 
 def fill_pair_rows(vals: np.ndarray, unit: np.ndarray, k: int) -> None:
-    """Write the k pairs' collision and connectivity row entries into ``vals`` (in place):
+    """Write the k pairs' collision and connectivity row entries into ``vals`` (in place).
+
     +unit / sqrt 2 on u_i and -unit / sqrt 2 on u_j for collisions, the opposite for
-    connectivity, 1 on each row's slack."""
+    connectivity, 1 on each row's slack.
+    """
     s2 = 1.0 / np.sqrt(2.0)
     for block, sign in ((0, 1.0), (1, -1.0)):
         base = block * 5 * k
@@ -294,8 +300,9 @@ def fill_lambda2_row(
     lambda_min: float,
     dt: float,
 ) -> bool:
-    """Write the lambda_2 row (after the 2 k pair rows) into ``vals`` and ``lower`` (in
-    place); whether it is lost.
+    """Write the lambda_2 row (after the 2 k pair rows) into ``vals`` and ``lower``, in place.
+
+    Returns whether the row is lost.
 
     The barrier lambda_2 + dt g . (v^ + u) >= lambda_min + (1 - gamma) (lambda_2 - lambda_min)
     (g the gradient of the smooth lambda_2,
@@ -327,8 +334,10 @@ def row_values(
     lambda2: bool,
     u: np.ndarray,
 ) -> np.ndarray:
-    """a_k . u for every barrier row k (n_rows_bar,), read from the matrix entries ``vals``
-    (:attr:`QPLayout.coo_vals`) for the controls ``u`` (N, 2) of the whole fleet."""
+    """a_k . u for every barrier row k (n_rows_bar,), for the fleet's controls ``u`` (N, 2).
+
+    Read from the matrix entries ``vals`` (:attr:`QPLayout.coo_vals`).
+    """
     iu, ju = pairs
     k, n = iu.size, u.shape[0]
     out = np.empty(n_rows_bar)
@@ -345,9 +354,11 @@ def row_values(
 def relaxed_vessels(
     slack: np.ndarray, pairs: tuple[np.ndarray, np.ndarray], n: int, lambda2_relaxed: bool
 ) -> np.ndarray:
-    """Mask (n,) of the vessels of a pair whose collision or connectivity slack exceeds
-    ``SLACK_TOL``; every vessel when ``lambda2_relaxed`` (the lambda_2 row needed slack or
-    could not be enforced)."""
+    """Mask (n,) of the vessels of a pair whose collision or connectivity slack is relaxed.
+
+    Relaxed: the slack exceeds ``SLACK_TOL``; every vessel when ``lambda2_relaxed`` (the
+    lambda_2 row needed slack or could not be enforced).
+    """
     relaxed = np.zeros(n, dtype=bool)
     iu, ju = pairs
     k = iu.size
@@ -368,8 +379,10 @@ def separable_warm_start(
     n_rows: int,
     slack_weight: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """OSQP's primal-dual optimum (x, y) when no barrier row binds: the controls u^ (N, 2)
-    of the carried ``vessels``, zero slacks, and the optimal duals of the ``n_rows`` rows.
+    """OSQP's primal-dual optimum (x, y) when no barrier row binds.
+
+    x: the controls u^ (N, 2) of the carried ``vessels`` and zero slacks; y: the optimal
+    duals of the ``n_rows`` rows.
 
     With OSQP's convention (P x + q + A^T y = 0, y < 0 on active lower bounds) these are
     y = 0 on the barrier rows (none binds), 2 mu on the polygon rows (mu (N, M) the

@@ -1,8 +1,8 @@
-"""The SafetyFilter contract, as a check that runs on any filter class (registered or not).
+r"""The SafetyFilter contract, as a check that runs on any filter class (registered or not).
 
 Run it on a class of your own before a study uses it::
 
-    python -c "from safeswarm.filters.contract import check_filter_contract; \\
+    python -c "from safeswarm.filters.contract import check_filter_contract; \
     from mypkg import MyLayer; check_filter_contract(MyLayer)"
 
 or in a test suite, ``def test_my_layer(): check_filter_contract(MyLayer)`` (pytest, or any
@@ -130,8 +130,10 @@ def contract_cases() -> list[ContractCase]:
 
 
 def check_output(out: FilterOutput, f: SafetyFilter, u_max: np.ndarray, where: str = "") -> None:
-    """The shape, type and bound part of the contract for one output on N = len(u_max)
-    (``where`` starts the messages)."""
+    """The shape, type and bound part of the contract for one output on N = len(u_max).
+
+    ``where`` starts the messages.
+    """
     n = u_max.size
     at = f"{where or f.name}: "
     _require(isinstance(out, FilterOutput), f"{at}returned {type(out).__name__}, not a "
@@ -241,7 +243,7 @@ def bad_inputs(
     """
     k = BAD_VESSEL
     u_max = case.params.u_max_array(obs.positions.shape[0])
-    calls = []
+    calls: list[tuple[str, Observation, np.ndarray, int | None]] = []
     for what, row in (
         ("NaN u_perf", [np.nan, 0.0]),
         ("infinite u_perf", [0.0, -np.inf]),
@@ -261,8 +263,10 @@ def bad_inputs(
 def _check_bad_inputs(
     factory: FilterFactory, case: ContractCase, repeat_atol: float, where: str
 ) -> None:
-    """Each of :func:`bad_inputs` is refused naming the vessel, or answered within the
-    contract; the refused calls leave the closed loop's outputs as without them."""
+    """Each of :func:`bad_inputs` is refused naming the vessel, or answered within the contract.
+
+    The refused calls leave the closed loop's outputs as without them.
+    """
     u_max = case.params.u_max_array(case.positions.shape[0])
     f = build(factory, case.params)
     observations, expected = run_steps(build(factory, case.params), case)

@@ -76,8 +76,10 @@ def slot_geometry(
     dt: float,
     exact: bool,
 ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
-    """Per-slot rel (H, K, 2) = n_k and, for the linear rows, normal (H, K, 2) and offset
-    (H, K) (None, None when ``exact``); slots[:n_coll] are collision rows, the rest links.
+    """Per-slot rel (H, K, 2) = n_k and the linear rows' normal (H, K, 2) and offset (H, K).
+
+    Normal and offset are None, None when ``exact``; slots[:n_coll] are collision rows, the
+    rest links.
 
     Unused slots (``active`` False) get the finite rel (1, 0) (their bounds are open).
     Every entry depends on its own slot only.
@@ -149,7 +151,7 @@ def rows_hold_each(
     rel, normal, offset = slot_geometry(q, q_nom, slots, active, near.size, r_coll, r_conn, dt,
                                         exact)  # fmt: skip
     de = e[:, slots[:, 0]] - e[:, slots[:, 1]]  # (H, K, 2)
-    if exact:
+    if normal is None or offset is None:  # exact: the rows themselves
         coll = np.arange(chosen.size) < near.size
         side = np.where(coll, 1.0, -1.0)
         radius2 = np.where(coll, r_coll**2, r_conn**2)
@@ -204,9 +206,11 @@ def bind_slots(
     k_coll: int,
     k_conn: int,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Bind pairs to slots: (K, 2) vessel indices and (K,) in-use mask for the collision
-    pairs ``near`` (slots 0..k_coll-1) and the links ``links`` (the k_conn slots after),
-    both indices into ``pairs``; unused slots point at the valid pair (0, 1)."""
+    """Bind pairs to slots: (K, 2) vessel indices and (K,) in-use mask.
+
+    The collision pairs ``near`` take slots 0..k_coll-1 and the links ``links`` the k_conn
+    slots after, both indices into ``pairs``; unused slots point at the valid pair (0, 1).
+    """
     iu, ju = pairs
     slots = np.zeros((k_coll + k_conn, 2), dtype=np.int64)
     slots[:, 1] = 1  # unused slots point at a valid pair

@@ -176,8 +176,7 @@ class CvxpyFilter(SafetyFilter):
         """
 
     def reset(self, obs: Observation) -> None:
-        """Formulate, check and compile the problem if the fleet size changed; reset the
-        fallback filter."""
+        """Formulate, check and compile the problem for a new fleet size; reset the fallback."""
         n = np.asarray(obs.positions).shape[0]
         if self._n != n:
             qp = self.formulate(n)
@@ -193,8 +192,11 @@ class CvxpyFilter(SafetyFilter):
         self.fallback.reset(obs)
 
     def _check_problem(self, qp: CvxpyProblem, n: int) -> None:
-        """Refuse a problem the base cannot solve or read: not DPP, ``u`` of another shape
-        than (n, 2), a slack without its vessels (or of other shapes)."""
+        """Refuse a problem the base cannot solve or read.
+
+        Refused: not DPP, ``u`` of another shape than (n, 2), a slack without its vessels (or
+        of other shapes).
+        """
         where = f"{type(self).__name__}.formulate({n})"
         if not isinstance(qp, CvxpyProblem):
             raise TypeError(f"{where}: expected a CvxpyProblem, got {type(qp).__name__}")
@@ -209,7 +211,7 @@ class CvxpyFilter(SafetyFilter):
             raise ValueError(f"{where}: u has shape {qp.u.shape}, expected ({n}, 2)")
         if (qp.slack is None) != (qp.slack_vessels is None):
             raise ValueError(f"{where}: give both slack and slack_vessels, or neither")
-        if qp.slack is not None:
+        if qp.slack is not None and qp.slack_vessels is not None:
             k = qp.slack.size
             if np.shape(qp.slack_vessels) != (k, n):
                 raise ValueError(
@@ -218,6 +220,7 @@ class CvxpyFilter(SafetyFilter):
                 )
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
+        """Solve the problem at ``obs`` (:meth:`parameter_values`); the fallback on failure."""
         q, u_perf = check_inputs(obs, u_perf, self.params.u_max, self.name)
         n = q.shape[0]
         if self._n != n or self._qp is None:
@@ -253,7 +256,7 @@ class CvxpyFilter(SafetyFilter):
         if qp.slack is not None:
             slack = np.asarray(qp.slack.value, dtype=float).ravel()
             max_slack = float(slack.max(initial=0.0))
-            relaxed = np.asarray(qp.slack_vessels, dtype=bool)[slack > SLACK_TOL].any(axis=0)
+            relaxed = np.any(np.asarray(qp.slack_vessels, dtype=bool)[slack > SLACK_TOL], axis=0)
         per_vessel = np.where(relaxed, FilterStatus.RELAXED, STATUS[status]).astype(np.int8)
         stats = qp.problem.solver_stats
         info = SolverInfo(
@@ -267,9 +270,12 @@ class CvxpyFilter(SafetyFilter):
         )
 
     def _fail(self, obs: Observation, u_perf: np.ndarray, reason: str) -> FilterOutput:
-        """Status failed and weight 1 for every vessel, the fallback filter's control
-        (started afresh at ``obs``) clipped to |u_i| <= U_max,i; ``reason`` as the solver
-        status. A fallback control of the wrong shape or non-finite is a ``RuntimeError``."""
+        """Status failed and weight 1 for every vessel, the fallback filter's control.
+
+        The fallback is started afresh at ``obs``, its control clipped to |u_i| <= U_max,i;
+        ``reason`` as the solver status. A fallback control of the wrong shape or non-finite
+        is a ``RuntimeError``.
+        """
         n = np.asarray(obs.positions).shape[0]
         self.fallback.reset(obs)
         u = np.asarray(self.fallback(obs, u_perf).u, dtype=float)
