@@ -11,6 +11,7 @@ from fleet_cases import Divergent, P, converging_controls, lattice_fleet, reset_
 from safeswarm.filters import Observation
 from safeswarm.filters.mpc import MPCFilter
 from safeswarm.filters.mpc_qp import assemble_qp, binding_rows
+from safeswarm.filters.mpc_rows import bind_slots
 from safeswarm.ocean import DoubleGyre, UniformFlow
 
 #: Three vessels closing head-on (the pair 0-1 crosses within the horizon, its nominal
@@ -31,7 +32,7 @@ def _step_data(f: MPCFilter, obs: Observation, u_perf: np.ndarray):
     u_max = P.u_max_array(q.shape[0])
     u_nom, q_nom = f._nominal(obs, u_perf)
     near, _ = f._near_pairs(q_nom, u_max)
-    slots, active = f._bind_slots(near, f._protected_links(q))
+    slots, active = bind_slots(f._pairs, near, f._protected_links(q), f._k_coll, f._k_conn)
     return q, q_nom, u_nom, u_max, slots, active
 
 

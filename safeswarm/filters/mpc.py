@@ -17,37 +17,24 @@ filter (a minimum spanning tree of the communication graph by default). The nomi
 trajectory q^ is the shifted previous plan rolled out on the forecast (u_perf at the first
 step); the currents are frozen along it.
 
-Three solvers:
-- ``solver="osqp"`` (the default fast path, SQP-RTI style): |q_ij,k|^2 linearised around q^
-  and the input disc replaced by an inscribed polygon -> one QP per step, assembled directly
-  as sparse matrices over the rows and vessels that can matter and solved by OSQP,
-  warm-started from the shifted plan and the last multipliers
-  (:mod:`~safeswarm.filters.mpc_qp` states the QP and why what it leaves out cannot change
-  the optimum);
-- ``solver="casadi-osqp"``: the same linearised QP from a CasADi formulation of fixed
-  structure (pairs bound to slots by a dense slot x vessel selection parameter, built once
-  per fleet size) through CasADi's conic interface (OSQP plugin): slower, an independent
-  reference;
-- ``solver="ipopt"``: the exact nonlinear problem (distances and input discs) of that
-  formulation with IPOPT.
-A pair whose constraint cannot bind within the horizon (too far for a collision; not a
-protected link) has its bounds opened. On solver failure the filter applies the first step
-of the shifted previous plan (clipped to U_max) and, if there is none, the fallback filter
-(LISIC by default, its control clipped to U_max too); status "failed" either way, and
-``info.fallback`` says which was used. Invalid inputs (non-finite positions or u_perf, a
-wrong shape, |u_perf,i| > U_max,i) raise ``ValueError`` naming the vessel before the solver
-or the plan is touched (:func:`~safeswarm.filters.base.check_inputs`).
+Three solvers (the class's ``solver``): ``"osqp"``, the fast path (SQP-RTI style: the
+squared distances linearised around q^ and the input disc replaced by an inscribed polygon,
+one sparse QP per step over the rows and vessels that can matter, warm-started;
+:mod:`~safeswarm.filters.mpc_qp` states it and why what it leaves out cannot change the
+optimum); ``"casadi-osqp"``, the same QP from a CasADi formulation of fixed structure, an
+independent reference; ``"ipopt"``, the exact nonlinear problem. A pair whose constraint
+cannot bind within the horizon has its bounds opened. On solver failure the filter applies
+the first step of the shifted previous plan, else the fallback filter (LISIC by default),
+both clipped to U_max, with status "failed" and ``info.fallback`` saying which. Invalid
+inputs raise ``ValueError`` naming the vessel before the solver or the plan is touched
+(:func:`~safeswarm.filters.base.check_inputs`).
 
 Inactive steps (``skip_inactive=True``, the default) are answered without a solver when the
-unconstrained optimum, u_k = Pi(u_perf) at every step, satisfies every bound pair row with
-zero slack: it is then the optimum (:mod:`~safeswarm.filters.mpc_rows` gives the argument;
-the row test is :meth:`MPCFilter.pair_rows_hold`, all rows at once, and
-:meth:`MPCFilter.pair_rows_hold_each`, a verdict per pair); never with ``later_weight`` = 0.
-The plan u^ (every step) is stored as if solved and, for the fast path, the multipliers of
-that optimum (:func:`~safeswarm.filters.mpc_qp.separable_duals`) become the next dual warm
-start. Link rows are first checked on all threshold-graph edges, so that the spanning tree
-is only computed when an edge whose row fails might be one of its links. The constructor
-checks, counters, output step and fallback are those of
+unconstrained optimum u_k = Pi(u_perf) satisfies every bound pair row with zero slack: it is
+then the optimum (:mod:`~safeswarm.filters.mpc_rows` gives the argument; the row test is
+:meth:`MPCFilter.pair_rows_hold`), never with ``later_weight`` = 0. Its plan and, on the fast
+path, its multipliers (:func:`~safeswarm.filters.mpc_qp.separable_duals`) are kept as if
+solved. The constructor checks, counters, output step and fallback are those of
 :class:`~safeswarm.filters.optimising.OptimisingFilter`.
 
 Dropped links and stale positions (beyond the paper): the filter is a central coordinator
@@ -272,7 +259,7 @@ class MPCFilter(OptimisingFilter):
                 return skipped
         if links is None:
             links = self._protected_links(q)
-        slots, active = self._bind_slots(near, links)
+        slots, active = bind_slots(self._pairs, near, links, self._k_coll, self._k_conn)
         self.solved_steps += 1
         if self.solver == "osqp":
             return self._solve_direct(obs, q, q_nom, u_perf, u_nom, u_max, slots, active, dropped)
@@ -448,13 +435,6 @@ class MPCFilter(OptimisingFilter):
             links = connectivity_pairs(q, self.params.r_com, self.edges, self._delivered)
         links = np.flatnonzero(links)
         return links[: self._k_conn]
-
-    def _bind_slots(self, near, links) -> tuple[np.ndarray, np.ndarray]:
-        """Slots (K, 2) and in-use mask (K,) of :func:`~safeswarm.filters.mpc_rows.bind_slots`.
-
-        For the collision pairs ``near`` and the links ``links`` (indices into ``_pairs``).
-        """
-        return bind_slots(self._pairs, near, links, self._k_coll, self._k_conn)
 
     def _fallback_control(self, obs: Observation, u_perf: np.ndarray) -> tuple[np.ndarray, str]:
         """The first step of the shifted previous plan (clipped to U_max), the new plan.
