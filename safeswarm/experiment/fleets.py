@@ -5,7 +5,7 @@
   ``MissionGenerator.sample_connected_feasible_points``); :func:`degree_disk_axes` gives
   its disk drawn in degrees of longitude and latitude;
 - :func:`lattice_fleet`: a near-square lattice with a random orientation and jitter
-  (safeswarm's placement before issue 16).
+  (the placement of ``paper/lattice``).
 
 :class:`~safeswarm.experiment.sampling.MissionSampler` chooses one by
 ``SamplingSettings.fleet`` and checks land, basin and time to reach.

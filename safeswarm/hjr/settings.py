@@ -61,7 +61,7 @@ class HJSettings:
     boundary : {"obstacle", "extrapolate"}
         The grid's edge: "obstacle" makes it a wall (the outside holds the obstacle value,
         as land), so optimal paths stay inside the grid; "extrapolate" extrapolates the
-        values linearly into the ghost cells (safeswarm before issue 16), which lets low
+        values linearly into the ghost cells (as in ``paper/lattice``), which lets low
         values flow in where the current enters the box and makes times to reach too short
         on boxes that cut the optimal paths (on the first ten vessels of a sampled Gulf
         mission a box 100 km wider than fleet and target gave 60-87 h where a box 300 km
@@ -70,7 +70,7 @@ class HJSettings:
         The differences at water cells whose stencil touches land or a wall: first-order
         upwind ("upwind1"; ENO2 and WENO5 reconstructions across the jump to the obstacle
         value are not monotone and blew up in coastal pockets), or the scheme's own
-        ("scheme", safeswarm before issue 16).
+        ("scheme", as in ``paper/lattice``).
     """
 
     dx: float | None = None
