@@ -1,4 +1,4 @@
-r"""Candidate safety layers against a baseline: is there one that beats it?
+r"""Candidate safety layers against a baseline, per setting, on the missions both ran.
 
 Is there a layer whose disconnection and collision rates are no higher than the baseline's
 (LISIC as in Table I) and whose d_min(T) is lower by more than its interval, over at least
