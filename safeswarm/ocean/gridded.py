@@ -40,6 +40,7 @@ from safeswarm.ocean.interp import (
     inscribed_box,
     locate,
     query_points,
+    query_time,
     time_cell,
     to_posix_seconds,
     trilinear,
@@ -214,13 +215,8 @@ class GridField:
     def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
         """Current [m/s] at time ``t`` [s] and positions ``xy`` (N, 2) [m], shape (N, 2)."""
         xy = self._points(xy)
-        it, wt, outside = time_cell(self.time, self.steady, float(t))
-        if outside and self.out_of_bounds == "raise":
-            raise OutOfDomainError(
-                f"GridField query: t = {t:.6g} s is outside the time range "
-                f"[{self.time[0]:.6g}, {self.time[-1]:.6g}] s"
-            )
-        return trilinear(self._uv, int(it), float(wt), self.x, self.y, xy)
+        it, wt = query_time(self.time, self.steady, t, self.out_of_bounds, "GridField query")
+        return trilinear(self._uv, it, wt, self.x, self.y, xy)
 
     def advect(self, t: float, xy: np.ndarray, u: np.ndarray, h: float, n_sub: int) -> np.ndarray:
         """Positions (n_sub, N, 2) after each RK4 sub-step of length ``h`` of q' = v + u.

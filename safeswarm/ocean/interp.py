@@ -17,6 +17,7 @@ import numpy as np
 import xarray as xr
 from numba import njit
 
+from safeswarm.errors import OutOfDomainError
 from safeswarm.geo import LocalFrame
 from safeswarm.ocean.base import Domain
 
@@ -30,6 +31,7 @@ __all__ = [
     "inscribed_box",
     "locate",
     "query_points",
+    "query_time",
     "time_cell",
     "to_posix_seconds",
     "trilinear",
@@ -133,6 +135,18 @@ def time_cell(time, steady, t):
     tc = min(max(t, time[0]), time[-1])
     it = min(max(np.searchsorted(time, tc, side="right") - 1, 0), time.size - 2)
     return it, (tc - time[it]) / (time[it + 1] - time[it]), outside
+
+
+def query_time(
+    time: np.ndarray, steady: bool, t: float, out_of_bounds: OutOfBounds, what: str
+) -> tuple[int, float]:
+    """(it, wt) of :func:`time_cell` at ``t``; ``OutOfDomainError`` outside when "raise"."""
+    it, wt, outside = time_cell(time, steady, float(t))
+    if outside and out_of_bounds == "raise":
+        raise OutOfDomainError(
+            f"{what}: t = {t:.6g} s is outside the time range [{time[0]:.6g}, {time[-1]:.6g}] s"
+        )
+    return int(it), float(wt)
 
 
 def query_points(

@@ -24,6 +24,7 @@ from safeswarm.ocean.interp import (
     data_longitude,
     inscribed_box,
     query_points,
+    query_time,
     time_cell,
     to_posix_seconds,
     trilinear,
@@ -232,12 +233,7 @@ class LonLatGridField:
     def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
         """Current [m/s] in the frame's axes at time ``t`` [s] and ``xy`` (N, 2) [m], (N, 2)."""
         xy = self._points(xy)
-        it, wt, outside = time_cell(self.time, self.steady, float(t))
-        if outside and self.out_of_bounds == "raise":
-            raise OutOfDomainError(
-                f"LonLatGridField query: t = {t:.6g} s is outside the time range "
-                f"[{self.time[0]:.6g}, {self.time[-1]:.6g}] s"
-            )
+        it, wt = query_time(self.time, self.steady, t, self.out_of_bounds, "LonLatGridField query")
         out = np.empty_like(xy)
         _lonlat_eval(self._src, self.lon, self.lat, self._chart, self.x, self.y, it, wt, xy, out)
         return out
