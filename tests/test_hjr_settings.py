@@ -118,3 +118,18 @@ def test_an_issued_forecast_answers_with_the_forecast_in_force():
     xy = np.zeros((2, 2))
     for t, k in ((0.0, 0), (3599.0, 0), (3600.0, 1), (4 * 3600.0 + 10.0, 4)):
         np.testing.assert_array_equal(field.velocity(t, xy), [[0.01 * k, 0.0]] * 2)
+
+
+def test_the_option_aliases_are_the_sets_the_constructor_checks():
+    from typing import get_args
+
+    from safeswarm.hjr.schemes import SCHEMES
+    from safeswarm.hjr.settings import BOUNDARIES, NEAR_OBSTACLES, TARGET_INTERIORS, Scheme
+
+    assert set(get_args(Scheme)) == set(SCHEMES)
+    for name, choices in (("target_interior", TARGET_INTERIORS), ("boundary", BOUNDARIES),
+                          ("near_obstacles", NEAR_OBSTACLES)):  # fmt: skip
+        for value in choices:
+            assert getattr(HJSettings(**{name: value}), name) == value
+        with pytest.raises(ValueError, match=f"^{name}: expected one of"):
+            HJSettings(**{name: "nope"})

@@ -20,7 +20,7 @@ from safeswarm.config import is_number
 from safeswarm.errors import StudyError
 from safeswarm.faults import FAULTS, FaultSet, fault_from_dict
 from safeswarm.filters.registry import FilterFactory, UnknownFilterError, is_import_path, resolve
-from safeswarm.hjr.settings import HJSettings
+from safeswarm.hjr.settings import Boundary, HJSettings, NearObstacles, Scheme, TargetInterior
 
 __all__ = [
     "MAX_HOURS",
@@ -230,10 +230,10 @@ _SOLVER = HJSettings()
 class _PlannerHJFields(TypedDict):
     """The :class:`HJSettings` keywords a study's planner sets besides ``dx``."""
 
-    scheme: str
-    target_interior: str
-    boundary: str
-    near_obstacles: str
+    scheme: Scheme
+    target_interior: TargetInterior
+    boundary: Boundary
+    near_obstacles: NearObstacles
 
 
 #: The fields of :class:`HJSettings` a study's planner sets besides ``dx``.
@@ -265,11 +265,11 @@ class PlannerSpec:
 
     dx: float | None = None
     margin: float = 100_000.0
-    scheme: str = _SOLVER.scheme
+    scheme: Scheme = _SOLVER.scheme
     horizon: float | None = None
-    target_interior: str = _SOLVER.target_interior
-    boundary: str = _SOLVER.boundary
-    near_obstacles: str = _SOLVER.near_obstacles
+    target_interior: TargetInterior = _SOLVER.target_interior
+    boundary: Boundary = _SOLVER.boundary
+    near_obstacles: NearObstacles = _SOLVER.near_obstacles
 
     def __post_init__(self) -> None:
         for name in ("dx", "margin", "horizon"):

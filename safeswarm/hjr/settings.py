@@ -15,18 +15,33 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, Literal, get_args
 
 from safeswarm.hjr.schemes import SCHEMES
 
-__all__ = ["BOUNDARIES", "NEAR_OBSTACLES", "TARGET_INTERIORS", "HJSettings", "check_positive"]
+__all__ = [
+    "BOUNDARIES",
+    "NEAR_OBSTACLES",
+    "TARGET_INTERIORS",
+    "Boundary",
+    "HJSettings",
+    "NearObstacles",
+    "Scheme",
+    "TargetInterior",
+    "check_positive",
+]
 
+#: The spatial schemes (:data:`safeswarm.hjr.schemes.SCHEMES`, :attr:`HJSettings.scheme`).
+Scheme = Literal["weno5", "weno5-shared", "eno2", "upwind1"]
 #: How the values inside the target are pinned (:attr:`HJSettings.target_interior`).
-TARGET_INTERIORS: tuple[str, ...] = ("profile", "flat")
+TargetInterior = Literal["profile", "flat"]
+TARGET_INTERIORS: tuple[str, ...] = get_args(TargetInterior)
 #: What lies beyond the grid's edge (:attr:`HJSettings.boundary`).
-BOUNDARIES: tuple[str, ...] = ("obstacle", "extrapolate")
+Boundary = Literal["obstacle", "extrapolate"]
+BOUNDARIES: tuple[str, ...] = get_args(Boundary)
 #: The differences next to land and walls (:attr:`HJSettings.near_obstacles`).
-NEAR_OBSTACLES: tuple[str, ...] = ("upwind1", "scheme")
+NearObstacles = Literal["upwind1", "scheme"]
+NEAR_OBSTACLES: tuple[str, ...] = get_args(NearObstacles)
 
 
 @dataclass(frozen=True)
@@ -74,14 +89,14 @@ class HJSettings:
     """
 
     dx: float | None = None
-    scheme: str = "weno5"
+    scheme: Scheme = "weno5"
     rk_order: int | None = None
     cfl: float = 0.75
     sample_interval: float = 3600.0
     approach_floor: float = 0.2
-    target_interior: str = "profile"
-    boundary: str = "obstacle"
-    near_obstacles: str = "upwind1"
+    target_interior: TargetInterior = "profile"
+    boundary: Boundary = "obstacle"
+    near_obstacles: NearObstacles = "upwind1"
 
     def __post_init__(self) -> None:
         if self.scheme not in SCHEMES:
@@ -118,17 +133,21 @@ class HJSettings:
     @classmethod
     def from_attrs(cls, attrs: Mapping[str, Any]) -> HJSettings:
         """The settings recorded by :meth:`to_attrs` in a tube's attributes."""
+        # the options are checked by the constructor, which refuses values outside their set
+        options: dict[str, Any] = {
+            "scheme": str(attrs["scheme"]),
+            # tubes written before the option existed have the profile interior
+            "target_interior": str(attrs.get("target_interior", "profile")),
+            "boundary": str(attrs.get("boundary", "extrapolate")),
+            "near_obstacles": str(attrs.get("near_obstacles", "scheme")),
+        }
         return cls(
             dx=float(attrs["dx"]),
-            scheme=str(attrs["scheme"]),
             rk_order=int(attrs["rk_order"]),
             cfl=float(attrs["cfl"]),
             sample_interval=float(attrs["sample_interval"]),
             approach_floor=float(attrs["approach_floor"]),
-            # tubes written before the option existed have the profile interior
-            target_interior=str(attrs.get("target_interior", "profile")),
-            boundary=str(attrs.get("boundary", "extrapolate")),
-            near_obstacles=str(attrs.get("near_obstacles", "scheme")),
+            **options,
         )
 
 

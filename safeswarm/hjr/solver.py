@@ -25,7 +25,7 @@ import dataclasses
 import math
 import threading
 import time
-from typing import Any
+from typing import Any, get_args
 
 import numba
 import numpy as np
@@ -35,7 +35,7 @@ from safeswarm.hjr._solve_args import check_coverage, solve_settings
 from safeswarm.hjr._stage import GHOST, Pins, finish_stage, store_sample
 from safeswarm.hjr.grid import Grid
 from safeswarm.hjr.schemes import SCHEMES
-from safeswarm.hjr.settings import HJSettings, check_positive
+from safeswarm.hjr.settings import HJSettings, Scheme, check_positive
 from safeswarm.hjr.target import Disk
 from safeswarm.hjr.time_integration import advance, substeps
 from safeswarm.hjr.tube import TIME_ATTRS, ValueTube
@@ -405,7 +405,7 @@ def compile_kernels() -> float:
     """Compile (or load from the numba cache) every kernel on a tiny problem; returns seconds."""
     start = time.perf_counter()
     grid = Grid.uniform(0.0, 8000.0, 0.0, 8000.0, 1000.0)
-    for scheme in SCHEMES:
+    for scheme in get_args(Scheme):
         solve(UniformFlow(0.01, 0.0), grid, Disk((4000.0, 4000.0), 1500.0), 0.0, 3600.0, 0.1,
               settings=HJSettings(scheme=scheme))  # fmt: skip
     return time.perf_counter() - start
