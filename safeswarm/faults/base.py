@@ -71,22 +71,3 @@ class Fault(ABC):
             f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v
             for f in fields(self)
         }
-
-
-def _number(value: Any, name: str, *, low: float = 0.0, inf: bool = False) -> float:
-    """``value`` as a float >= ``low`` (finite unless ``inf``); ValueError naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ValueError(f"{name}: expected a number, got {value!r}")
-    value = float(value)
-    if math.isnan(value) or value < low or (math.isinf(value) and not inf):
-        bound = "a number" if inf else "a finite number"
-        raise ValueError(f"{name}: must be {bound} >= {low:g}, got {value!r}")
-    return value
-
-
-def _probability(value: Any, name: str) -> float:
-    """``value`` as a float in [0, 1]; ValueError naming ``name``."""
-    p = _number(value, name)
-    if p > 1.0:
-        raise ValueError(f"{name}: must be in [0, 1], got {p!r}")
-    return p

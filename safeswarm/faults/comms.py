@@ -8,7 +8,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from safeswarm.faults.base import Fault, FaultState, _number, _probability
+from safeswarm._checks import number, probability
+from safeswarm.faults.base import Fault, FaultState
 
 
 class _LinkDropState(FaultState):
@@ -74,10 +75,10 @@ class LinkDrop(Fault):
     burst_mean: float | None = None
 
     def __post_init__(self) -> None:
-        p = _probability(self.p, "p")
+        p = probability(self.p, "p")
         object.__setattr__(self, "p", p)
         if self.burst_mean is not None:
-            length = _number(self.burst_mean, "burst_mean", low=1.0)
+            length = number(self.burst_mean, "burst_mean", low=1.0)
             object.__setattr__(self, "burst_mean", length)
             if p > length / (length + 1.0):
                 raise ValueError(

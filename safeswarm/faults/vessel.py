@@ -12,7 +12,8 @@ if TYPE_CHECKING:  # python-control takes 2 s to import: only actuation faults l
     import control
 
 from safeswarm import _libm as libm
-from safeswarm.faults.base import Fault, FaultState, _number, _probability, wrap_angle
+from safeswarm._checks import number, probability
+from safeswarm.faults.base import Fault, FaultState, wrap_angle
 
 
 class _NoiseState(FaultState):
@@ -43,7 +44,7 @@ class PositionNoise(Fault):
     sigma: float = 10.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "sigma", _number(self.sigma, "sigma"))
+        object.__setattr__(self, "sigma", number(self.sigma, "sigma", low=0.0))
 
     def start(self, n_agents: int, rng: np.random.Generator, t0: float, t_end: float) -> FaultState:
         """The per-mission state: the noise drawn from ``rng`` at each control instant."""
@@ -86,7 +87,7 @@ class VesselFailure(Fault):
     after: float | None = None
 
     def __post_init__(self) -> None:
-        p = _probability(self.probability, "probability")
+        p = probability(self.probability, "probability")
         object.__setattr__(self, "probability", p)
         if not isinstance(self.vessels, list | tuple) or not all(
             isinstance(i, int) and not isinstance(i, bool) and i >= 0 for i in self.vessels
@@ -94,7 +95,7 @@ class VesselFailure(Fault):
             raise ValueError(f"vessels: expected a list of vessel indices, got {self.vessels!r}")
         object.__setattr__(self, "vessels", tuple(self.vessels))
         if self.after is not None:
-            object.__setattr__(self, "after", _number(self.after, "after"))
+            object.__setattr__(self, "after", number(self.after, "after", low=0.0))
 
     @property
     def label(self) -> str:
@@ -218,7 +219,7 @@ class Actuation(Fault):
 
     def __post_init__(self) -> None:
         for name in ("thrust_tau", "heading_tau", "heading_rate_max"):
-            value = _number(getattr(self, name), name, inf=name == "heading_rate_max")
+            value = number(getattr(self, name), name, inf=name == "heading_rate_max", low=0.0)
             if value == 0.0:
                 raise ValueError(f"{name}: must be > 0, got {value!r}")
             object.__setattr__(self, name, value)

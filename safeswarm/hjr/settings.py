@@ -12,11 +12,11 @@ this tube solved the way I would solve it" is ``tube.settings == settings``.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Any, Literal, get_args
 
+from safeswarm._checks import finite_positive as check_positive
 from safeswarm.hjr.schemes import SCHEMES
 
 __all__ = [
@@ -149,10 +149,3 @@ class HJSettings:
             approach_floor=float(attrs["approach_floor"]),
             **options,
         )
-
-
-def check_positive(value: Any, name: str) -> float:
-    """``value`` as a float if it is a finite positive number, else ValueError naming it."""
-    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name}: must be a finite positive number, got {value!r}")
-    return float(value)

@@ -16,6 +16,7 @@ from typing import ClassVar, Protocol
 
 import numpy as np
 
+from safeswarm._checks import is_number
 from safeswarm.errors import StudyError
 from safeswarm.hjr.planner import ForecastSource
 from safeswarm.hjr.settings import HJSettings
@@ -144,5 +145,5 @@ def check_positive_parameters(world: object, names: Iterable[str]) -> None:
     """
     for name in names:
         value = getattr(world, name)
-        if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+        if not (is_number(value) and math.isfinite(value) and value > 0):
             raise StudyError(f"world.{name}: must be a finite positive number, got {value!r}")
