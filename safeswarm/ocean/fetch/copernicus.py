@@ -82,10 +82,8 @@ def fetch_copernicus(
 
     Parameters
     ----------
-    request
-        Box, window, depth and file span.
-    out
-        The directory of the files (made when the first one is written).
+    request, out, progress
+        As in :func:`~safeswarm.ocean.fetch.hycom.fetch_hycom`.
     dataset_id
         The Copernicus Marine dataset.
     variables
@@ -93,13 +91,11 @@ def fetch_copernicus(
         :data:`COPERNICUS_VARIABLES`.
     issued
         The forecast's issue time (UTC), written as ``forecast_reference_time``.
-    progress
-        Wraps the list of spans to download, e.g. in a tqdm progress bar.
 
     Returns
     -------
     list of pathlib.Path
-        The files written, in time order.
+        As in :func:`~safeswarm.ocean.fetch.hycom.fetch_hycom`.
 
     Raises
     ------
