@@ -51,13 +51,10 @@ tolerance): a step where any barrier row binds at u^ is solved as before. Connec
 are first checked on all threshold-graph edges, so that the spanning tree (a large part of
 a step's cost) is only computed when an edge whose row fails might be one of its links.
 
-The constructor checks, counters, output step and fallback are those of
-:class:`~safeswarm.filters.optimising.OptimisingFilter`.
-
-Dropped links and stale positions (beyond the paper): the filter is a central coordinator
-(:mod:`~safeswarm.filters.optimising`): protected links are chosen among the delivered
-links only, collision rows stay on every pair, and with stale positions the whole problem
-is posed at the coordinator's k-step-old positions of every vessel.
+The constructor checks, counters, output step and fallback, and the central coordinator's
+model of dropped links and stale positions (beyond the paper), are those of
+:class:`~safeswarm.filters.optimising.OptimisingFilter` (:mod:`~safeswarm.filters.optimising`
+states them).
 """
 
 from __future__ import annotations
@@ -133,10 +130,7 @@ class CBFQP(OptimisingFilter):
         to solver tolerance. Default True; False gives the formulation over all
         N (N - 1) / 2 pairs.
     drift_gain : float or None
-        Correct the forecast online (beyond the paper): a
-        :class:`~safeswarm.filters.drift.DriftObserver` with this gain beta in (0, 1]
-        estimates each vessel's forecast error b from the drift its last step showed, and
-        the filter predicts with v^ + b. None (the default): the forecast as it is.
+        As in :class:`~safeswarm.filters.optimising.OptimisingFilter`.
 
     Attributes
     ----------

@@ -34,13 +34,10 @@ unconstrained optimum u_k = Pi(u_perf) satisfies every bound pair row with zero 
 then the optimum (:mod:`~safeswarm.filters.mpc_rows` gives the argument; the row test is
 :meth:`MPCFilter.pair_rows_hold`), never with ``later_weight`` = 0. Its plan and, on the fast
 path, its multipliers (:func:`~safeswarm.filters.mpc_qp.separable_duals`) are kept as if
-solved. The constructor checks, counters, output step and fallback are those of
-:class:`~safeswarm.filters.optimising.OptimisingFilter`.
-
-Dropped links and stale positions (beyond the paper): the filter is a central coordinator
-(:mod:`~safeswarm.filters.optimising`): protected links are chosen among the delivered
-links only, collision rows stay on every pair, and with stale positions the whole problem
-is posed at the coordinator's k-step-old positions of every vessel.
+solved. The constructor checks, counters, output step and fallback, and the central
+coordinator's model of dropped links and stale positions (beyond the paper), are those of
+:class:`~safeswarm.filters.optimising.OptimisingFilter` (:mod:`~safeswarm.filters.optimising`
+states them).
 """
 
 from __future__ import annotations
@@ -120,10 +117,7 @@ class MPCFilter(OptimisingFilter):
         with the reach bound) instead of all N (N - 1) / 2 in numpy; the slots, hence the
         problem posed and the results, are the same. Default True (False: all pairs).
     drift_gain : float or None
-        Correct the forecast online (beyond the paper): a
-        :class:`~safeswarm.filters.drift.DriftObserver` with this gain beta in (0, 1]
-        estimates each vessel's forecast error b from the drift its last step showed, and
-        the filter predicts with v^ + b. None (the default): the forecast as it is.
+        As in :class:`~safeswarm.filters.optimising.OptimisingFilter`.
 
     Attributes
     ----------

@@ -142,6 +142,11 @@ class OptimisingFilter(SafetyFilter):
         Solver tolerance.
     skip_inactive : bool
         Answer a step whose rows all hold at the unconstrained optimum without the solver.
+    drift_gain : float or None, optional
+        Correct the forecast online (beyond the paper): a
+        :class:`~safeswarm.filters.drift.DriftObserver` with this gain beta in (0, 1]
+        estimates each vessel's forecast error b from the drift its last step showed, and
+        the filter predicts with v^ + b. None (the default): the forecast as it is.
 
     Attributes
     ----------
