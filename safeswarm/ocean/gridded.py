@@ -30,7 +30,8 @@ import xarray as xr
 from numba import njit
 
 from safeswarm.geo import LocalFrame, deg_to_m
-from safeswarm.ocean.base import CurrentField, Domain, OutOfDomainError
+from safeswarm.ocean.base import CurrentField
+from safeswarm.ocean.grid_base import GridFieldBase
 from safeswarm.ocean.interp import (
     OutOfBounds,
     canonical_source,
@@ -39,8 +40,6 @@ from safeswarm.ocean.interp import (
     data_longitude,
     inscribed_box,
     locate,
-    query_points,
-    query_time,
     time_cell,
     to_posix_seconds,
     trilinear,
@@ -155,7 +154,7 @@ def _bilinear(grid: np.ndarray, iy, wy, ix, wx) -> np.ndarray:
     return (1 - wy) * ((1 - wx) * g00 + wx * g01) + wy * ((1 - wx) * g10 + wx * g11)
 
 
-class GridField:
+class GridField(GridFieldBase):
     """A :class:`CurrentField` from a metric Dataset, interpolated linearly in t, x, y.
 
     Parameters
@@ -170,9 +169,10 @@ class GridField:
         ("raise", default) or is evaluated at the nearest point of the domain ("clamp").
     """
 
+    _what = "GridField query"
+
     def __init__(self, ds: xr.Dataset, *, out_of_bounds: OutOfBounds = "raise") -> None:
-        if out_of_bounds not in ("raise", "clamp"):
-            raise ValueError(f"out_of_bounds: expected 'raise' or 'clamp', got {out_of_bounds!r}")
+        super().__init__(out_of_bounds)
         for name in ("u", "v"):
             if name not in ds:
                 raise ValueError(
@@ -184,9 +184,7 @@ class GridField:
                 )
         self.x = checked_axis(ds["x"].values, "x")
         self.y = checked_axis(ds["y"].values, "y")
-        times = to_posix_seconds(ds["time"].values)
-        self.steady = times.size == 1
-        self.time = times if self.steady else checked_axis(times, "time")
+        self._set_time(ds["time"].values)
         uv = np.stack([ds["u"].values, ds["v"].values], axis=-1).astype(float)
         land = np.any(np.isnan(uv), axis=(0, 3))
         if "land" in ds:
@@ -197,43 +195,18 @@ class GridField:
         self._uv = np.ascontiguousarray(uv)
         self.land = land
         self._land_f = np.ascontiguousarray(land.astype(float)[None, :, :, None])
-        self.out_of_bounds = out_of_bounds
         self.attrs = dict(ds.attrs)
-        t = (-np.inf, np.inf) if self.steady else (float(self.time[0]), float(self.time[-1]))
-        self._domain = Domain(
-            x=(float(self.x[0]), float(self.x[-1])), y=(float(self.y[0]), float(self.y[-1])), t=t
+        self._set_domain(
+            (float(self.x[0]), float(self.x[-1])), (float(self.y[0]), float(self.y[-1]))
         )
 
-    @property
-    def domain(self) -> Domain:
-        """The grid's space-time box."""
-        return self._domain
-
-    def _points(self, xy: np.ndarray) -> np.ndarray:
-        return query_points(xy, self._domain, self.out_of_bounds, "GridField query")
-
-    def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
-        """Current [m/s] at time ``t`` [s] and positions ``xy`` (N, 2) [m], shape (N, 2)."""
-        xy = self._points(xy)
-        it, wt = query_time(self.time, self.steady, t, self.out_of_bounds, "GridField query")
+    def _interpolate(self, it: int, wt: float, xy: np.ndarray) -> np.ndarray:
         return trilinear(self._uv, it, wt, self.x, self.y, xy)
 
-    def advect(self, t: float, xy: np.ndarray, u: np.ndarray, h: float, n_sub: int) -> np.ndarray:
-        """Positions (n_sub, N, 2) after each RK4 sub-step of length ``h`` of q' = v + u.
-
-        One compiled call; with ``out_of_bounds="raise"`` a stage outside the grid's space
-        or time range raises :class:`OutOfDomainError`, as :meth:`velocity` would.
-        """
-        xy = self._points(xy)
-        u = np.ascontiguousarray(u, dtype=float)
-        path, outside = _grid_rk4(self._uv, self.time, self.steady, self.x, self.y, xy, u,
-                                  float(t), float(h), int(n_sub))  # fmt: skip
-        if outside and self.out_of_bounds == "raise":
-            raise OutOfDomainError(
-                f"GridField query: an RK4 stage in [{t:.6g}, {t + n_sub * h:.6g}] s left the "
-                f"field's domain {self._domain}"
-            )
-        return path
+    def _rk4(
+        self, xy: np.ndarray, u: np.ndarray, t: float, h: float, n_sub: int
+    ) -> tuple[np.ndarray, bool]:
+        return _grid_rk4(self._uv, self.time, self.steady, self.x, self.y, xy, u, t, h, n_sub)
 
     def is_land(self, xy: np.ndarray) -> np.ndarray:
         """True where the bilinear land fraction at ``xy`` is >= 1/2."""

@@ -15,18 +15,14 @@ import xarray as xr
 from numba import njit
 
 from safeswarm.geo import LocalFrame, deg_to_m
-from safeswarm.ocean.base import Domain, OutOfDomainError
+from safeswarm.ocean.grid_base import GridFieldBase
 from safeswarm.ocean.interp import (
     OutOfBounds,
     canonical_source,
     cell,
-    checked_axis,
     data_longitude,
     inscribed_box,
-    query_points,
-    query_time,
     time_cell,
-    to_posix_seconds,
     trilinear,
 )
 
@@ -130,7 +126,7 @@ def _lonlat_rk4(src, lon, lat, chart, cx, cy, time, steady, xy, u, t, h, n_sub):
     return out, outside
 
 
-class LonLatGridField:
+class LonLatGridField(GridFieldBase):
     """A :class:`CurrentField` in a frame's metres, interpolated on a lon/lat source grid.
 
     The current at time t and frame position q = (x, y) is
@@ -179,6 +175,8 @@ class LonLatGridField:
         land where the bilinear land fraction at its (lon, lat) is >= 1/2.
     """
 
+    _what = "LonLatGridField query"
+
     def __init__(
         self,
         ds: xr.Dataset,
@@ -188,16 +186,13 @@ class LonLatGridField:
         chart_dx: float = 2000.0,
         out_of_bounds: OutOfBounds = "raise",
     ) -> None:
-        if out_of_bounds not in ("raise", "clamp"):
-            raise ValueError(f"out_of_bounds: expected 'raise' or 'clamp', got {out_of_bounds!r}")
+        super().__init__(out_of_bounds)
         if not (np.isfinite(chart_dx) and chart_dx > 0):
             raise ValueError(f"chart_dx: must be finite and positive, got {chart_dx!r}")
         self.lon, self.lat, src, wet = canonical_source(ds)
         if not np.any(wet):
             raise ValueError("LonLatGridField: every cell is land or NaN")
-        times = to_posix_seconds(ds["time"].values)
-        self.steady = times.size == 1
-        self.time = times if self.steady else checked_axis(times, "time")
+        self._set_time(ds["time"].values)
         if bounds is None:
             margin = deg_to_m(float(np.median(np.diff(self.lat))))
             bounds = inscribed_box(frame, self.lon, self.lat, margin=margin)
@@ -217,45 +212,20 @@ class LonLatGridField:
         self._land_f = np.ascontiguousarray(self.land.astype(float)[None, :, :, None])
         self.frame = frame
         self.chart_dx = float(chart_dx)
-        self.out_of_bounds = out_of_bounds
         self.attrs = {**ds.attrs, "frame_lon0": frame.lon0, "frame_lat0": frame.lat0}
-        t = (-np.inf, np.inf) if self.steady else (float(self.time[0]), float(self.time[-1]))
-        self._domain = Domain(x=(xmin, xmax), y=(ymin, ymax), t=t)
+        self._set_domain((xmin, xmax), (ymin, ymax))
 
-    @property
-    def domain(self) -> Domain:
-        """The frame box and time range the field answers in."""
-        return self._domain
-
-    def _points(self, xy: np.ndarray) -> np.ndarray:
-        return query_points(xy, self._domain, self.out_of_bounds, "LonLatGridField query")
-
-    def velocity(self, t: float, xy: np.ndarray) -> np.ndarray:
-        """Current [m/s] in the frame's axes at time ``t`` [s] and ``xy`` (N, 2) [m], (N, 2)."""
-        xy = self._points(xy)
-        it, wt = query_time(self.time, self.steady, t, self.out_of_bounds, "LonLatGridField query")
+    def _interpolate(self, it: int, wt: float, xy: np.ndarray) -> np.ndarray:
+        """The current in the frame's axes: J(q) B(t, lambda(q), phi(q))."""
         out = np.empty_like(xy)
         _lonlat_eval(self._src, self.lon, self.lat, self._chart, self.x, self.y, it, wt, xy, out)
         return out
 
-    def advect(self, t: float, xy: np.ndarray, u: np.ndarray, h: float, n_sub: int) -> np.ndarray:
-        """Positions (n_sub, N, 2) after each RK4 sub-step of length ``h`` of q' = v + u.
-
-        One compiled call, equal to RK4 on :meth:`velocity` to rounding; with
-        ``out_of_bounds="raise"`` a stage outside the space or time range raises
-        :class:`OutOfDomainError`.
-        """
-        xy = self._points(xy)
-        u = np.ascontiguousarray(u, dtype=float)
-        path, outside = _lonlat_rk4(self._src, self.lon, self.lat, self._chart, self.x, self.y,
-                                    self.time, self.steady, xy, u, float(t), float(h),
-                                    int(n_sub))  # fmt: skip
-        if outside and self.out_of_bounds == "raise":
-            raise OutOfDomainError(
-                f"LonLatGridField query: an RK4 stage in [{t:.6g}, {t + n_sub * h:.6g}] s left "
-                f"the field's domain {self._domain}"
-            )
-        return path
+    def _rk4(
+        self, xy: np.ndarray, u: np.ndarray, t: float, h: float, n_sub: int
+    ) -> tuple[np.ndarray, bool]:
+        return _lonlat_rk4(self._src, self.lon, self.lat, self._chart, self.x, self.y,
+                           self.time, self.steady, xy, u, t, h, n_sub)  # fmt: skip
 
     def lonlat(self, xy: np.ndarray) -> np.ndarray:
         """(lon, lat) [deg] (N, 2) of frame positions ``xy`` (N, 2), as the field maps them."""
