@@ -10,7 +10,7 @@ from fleet_cases import Divergent, P, converging_controls, lattice_fleet, reset_
 
 from safeswarm.filters import Observation
 from safeswarm.filters.mpc import MPCFilter
-from safeswarm.filters.mpc_qp import assemble_qp, binding_rows
+from safeswarm.filters.mpc_qp import QPSettings, assemble_qp, binding_rows
 from safeswarm.filters.mpc_rows import bind_slots
 from safeswarm.ocean import DoubleGyre, UniformFlow
 
@@ -60,7 +60,7 @@ def test_the_direct_qp_is_the_casadi_qp(name, q, u_perf, field):
     every = np.ones((h, used.size), dtype=bool)
     qp = assemble_qp(
         np.arange(n), slots[used], normal[:, used], offset[:, used], every, u_perf, u_nom, u_max,
-        f._step_weights(), f.slack_weight, f.normals, f.apothem,
+        QPSettings(f._step_weights(), f.slack_weight, f.normals, f.apothem),
     )  # fmt: skip
     p = ref._casadi_parameters(q, q_nom, u_perf, u_nom, u_max, slots, active)
     hess, lin, jac, off = (np.asarray(x.full()) for x in ref._qp_data(p))

@@ -61,7 +61,13 @@ from safeswarm.filters.mpc_casadi import (
     formulation_parameters,
     solve_formulation,
 )
-from safeswarm.filters.mpc_qp import OSQPConic, PlanDuals, separable_duals, solve_direct
+from safeswarm.filters.mpc_qp import (
+    OSQPConic,
+    PlanDuals,
+    QPSettings,
+    separable_duals,
+    solve_direct,
+)
 from safeswarm.filters.mpc_rows import (
     CandidatePlan,
     bind_slots,
@@ -273,8 +279,8 @@ class MPCFilter(OptimisingFilter):
         plan = np.broadcast_to(u_hat, (self.horizon, self._n, 2)).copy()
         slack, duals, stats = solve_direct(
             self._conic, slots, active, normal, offset, self._k_coll, plan, mult, self._duals,
-            u_perf, u_nom, u_max, self._step_weights(), self.slack_weight, self.normals,
-            self.apothem,
+            u_perf, u_nom, u_max,
+            QPSettings(self._step_weights(), self.slack_weight, self.normals, self.apothem),
         )  # fmt: skip
         if not stats.get("success", False):
             return self._fail(obs, u_perf, str(stats.get("return_status", "failed")))

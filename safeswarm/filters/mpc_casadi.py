@@ -21,7 +21,9 @@ import casadi as ca
 import numpy as np
 
 __all__ = [
+    "CallBounds",
     "CasadiFormulation",
+    "call_bounds",
     "casadi_formulation",
     "formulation_parameters",
     "solve_formulation",
@@ -174,13 +176,36 @@ def formulation_parameters(
     return np.concatenate([u_perf.ravel(), u_nom.ravel(), sel.ravel(order="F"), geometry, u_max])
 
 
-def _bounds(
-    n_input_rows: int, active: np.ndarray, u_nom: np.ndarray, u_max: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Bounds lbg, ubg, lbx, ubx and start x0 of the problem for one call.
+class CallBounds(NamedTuple):
+    """Bounds and start of the problem for one call.
 
     Row bounds (dynamics = 0, used pair rows >= 0, input rows <= 0), variable bounds
     (|u_x|, |u_y| <= U_max, e free, s >= 0) and the start (the nominal plan, e = s = 0).
+
+    Attributes
+    ----------
+    lbg, ubg : arrays
+        Lower and upper row bounds.
+    lbx, ubx : arrays
+        Lower and upper variable bounds.
+    x0 : array
+        The start.
+    """
+
+    lbg: np.ndarray
+    ubg: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+    x0: np.ndarray
+
+
+def call_bounds(
+    n_input_rows: int, active: np.ndarray, u_nom: np.ndarray, u_max: np.ndarray
+) -> CallBounds:
+    """The :class:`CallBounds` of a formulation with ``n_input_rows`` input rows.
+
+    ``active`` (K,) are the slots in use, ``u_nom`` (H, N, 2) the nominal plan (the start)
+    and ``u_max`` (N,) the speed bounds [m/s].
     """
     horizon, n = u_nom.shape[:2]
     n_dyn, n_slots = 2 * n * horizon, active.size
@@ -191,46 +216,29 @@ def _bounds(
     lbx = np.concatenate([-u_box, np.full(n_dyn, -_BIG), np.zeros(n_slots)])
     ubx = np.concatenate([u_box, np.full(n_dyn, _BIG), np.full(n_slots, _BIG)])
     x0 = np.concatenate([u_nom.ravel(), np.zeros(n_dyn), np.zeros(n_slots)])
-    return lbg, ubg, lbx, ubx, x0
+    return CallBounds(lbg, ubg, lbx, ubx, x0)
 
 
-def solve_nlp(
-    nlp: ca.Function,
-    p: np.ndarray,
-    n_input_rows: int,
-    active: np.ndarray,
-    u_nom: np.ndarray,
-    u_max: np.ndarray,
-) -> tuple[np.ndarray, dict[str, Any]]:
-    """IPOPT on the exact problem: (z, solver stats).
+def solve_nlp(nlp: ca.Function, p: np.ndarray, b: CallBounds) -> tuple[np.ndarray, dict[str, Any]]:
+    """IPOPT on the exact problem at parameters ``p`` (:func:`formulation_parameters`).
 
-    ``p`` is the parameter vector (:func:`formulation_parameters`), ``n_input_rows`` the
-    formulation's, ``active`` (K,) the slots in use, ``u_nom`` (H, N, 2) the nominal plan
-    (the start) and ``u_max`` (N,) the speed bounds [m/s].
+    Returns (z, solver stats).
     """
-    lbg, ubg, lbx, ubx, x0 = _bounds(n_input_rows, active, u_nom, u_max)
-    sol = nlp(x0=x0, p=p, lbg=lbg, ubg=ubg, lbx=lbx, ubx=ubx)
+    sol = nlp(x0=b.x0, p=p, lbg=b.lbg, ubg=b.ubg, lbx=b.lbx, ubx=b.ubx)
     return np.asarray(sol["x"]).ravel(), nlp.stats()
 
 
 def solve_linearised(
-    qp_data: ca.Function,
-    conic: ca.Function,
-    p: np.ndarray,
-    n_input_rows: int,
-    active: np.ndarray,
-    u_nom: np.ndarray,
-    u_max: np.ndarray,
+    qp_data: ca.Function, conic: ca.Function, p: np.ndarray, b: CallBounds
 ) -> tuple[np.ndarray, dict[str, Any]]:
     """CasADi's OSQP on the linearised QP (rows offset by their values at z = 0): (z, stats).
 
-    ``qp_data`` gives the QP's data at ``p``, ``conic`` solves it; the other arguments are
-    those of :func:`solve_nlp`.
+    ``qp_data`` gives the QP's data at ``p``, ``conic`` solves it within the bounds ``b``.
     """
-    lbg, ubg, lbx, ubx, x0 = _bounds(n_input_rows, active, u_nom, u_max)
     hess, lin, jac, offset = qp_data(p)
     off = np.asarray(offset).ravel()
-    sol = conic(h=hess, g=lin, a=jac, lba=lbg - off, uba=ubg - off, lbx=lbx, ubx=ubx, x0=x0)
+    lba, uba = b.lbg - off, b.ubg - off
+    sol = conic(h=hess, g=lin, a=jac, lba=lba, uba=uba, lbx=b.lbx, ubx=b.ubx, x0=b.x0)
     return np.asarray(sol["x"]).ravel(), conic.stats()
 
 
@@ -243,10 +251,11 @@ def solve_formulation(
 ) -> tuple[np.ndarray, dict[str, Any]]:
     """IPOPT on ``problem``'s exact NLP or CasADi's OSQP on its linearised QP: (z, stats).
 
-    :func:`solve_nlp` or :func:`solve_linearised` with the problem's functions and input rows.
+    :func:`solve_nlp` or :func:`solve_linearised` with the problem's functions, within the
+    :func:`call_bounds` of its input rows, the slots in use ``active`` (K,), the nominal
+    plan ``u_nom`` (H, N, 2) and the speed bounds ``u_max`` (N,) [m/s].
     """
+    b = call_bounds(problem.n_input_rows, active, u_nom, u_max)
     if problem.qp_data is None:  # exact
-        return solve_nlp(problem.solver, p, problem.n_input_rows, active, u_nom, u_max)
-    return solve_linearised(
-        problem.qp_data, problem.solver, p, problem.n_input_rows, active, u_nom, u_max
-    )
+        return solve_nlp(problem.solver, p, b)
+    return solve_linearised(problem.qp_data, problem.solver, p, b)

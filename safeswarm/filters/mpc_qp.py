@@ -49,6 +49,7 @@ __all__ = [
     "LinearQP",
     "OSQPConic",
     "PlanDuals",
+    "QPSettings",
     "assemble_qp",
     "binding_rows",
     "fleet_duals",
@@ -121,6 +122,27 @@ class PlanDuals(NamedTuple):
     slacks: np.ndarray
 
 
+class QPSettings(NamedTuple):
+    """What the QP takes from the filter's settings: its weights and input polygon.
+
+    Attributes
+    ----------
+    weights : array (H,)
+        w_k of |u_k - u_perf|^2.
+    slack_weight : float
+        w_s.
+    normals : array (M, 2)
+        The input polygon's outward unit normals.
+    apothem : float
+        cos(pi / M).
+    """
+
+    weights: np.ndarray
+    slack_weight: float
+    normals: np.ndarray
+    apothem: float
+
+
 def binding_rows(normal: np.ndarray, offset: np.ndarray, u_sum: np.ndarray) -> np.ndarray:
     """Which pair rows some feasible plan could violate: (H, K) bool.
 
@@ -150,10 +172,7 @@ def assemble_qp(
     u_perf: np.ndarray,
     u_nom: np.ndarray,
     u_max: np.ndarray,
-    weights: np.ndarray,
-    slack_weight: float,
-    normals: np.ndarray,
-    apothem: float,
+    settings: QPSettings,
 ) -> LinearQP:
     """The QP of the module notes for the given vessels, slots and kept rows.
 
@@ -171,15 +190,10 @@ def assemble_qp(
     u_nom : array (H, N, 2)
         Nominal controls u^_k [m/s].
     u_max : array (N,)
-    weights : array (H,)
-        w_k of |u_k - u_perf|^2.
-    slack_weight : float
-        w_s.
-    normals : array (M, 2)
-        The input polygon's outward unit normals.
-    apothem : float
-        cos(pi / M).
+    settings : QPSettings
+        The step weights, slack weight and input polygon.
     """
+    weights, slack_weight, normals, apothem = settings
     h, m = weights.size, normals.shape[0]
     nv, ns = vessels.size, pairs.shape[0]
     n_u = 2 * h * nv
@@ -315,10 +329,7 @@ def solve_direct(
     u_perf: np.ndarray,
     u_nom: np.ndarray,
     u_max: np.ndarray,
-    weights: np.ndarray,
-    slack_weight: float,
-    normals: np.ndarray,
-    apothem: float,
+    settings: QPSettings,
 ) -> tuple[np.ndarray, PlanDuals, dict]:
     """Solve the QP of the module notes for the bound slots, in place of the separable optimum.
 
@@ -336,8 +347,8 @@ def solve_direct(
         stats (``success``, ``return_status``, ``iter_count``; "solved" in 0 iterations when
         no row is kept). ``plan`` holds the QP's controls of its vessels after a success.
     """
-    h = weights.size
-    duals = separable_duals(weights, mult)
+    h = settings.weights.size
+    duals = separable_duals(settings.weights, mult)
     used = np.flatnonzero(active)
     pairs = slots[used]
     keep = binding_rows(normal[:, used], offset[:, used], u_max[pairs[:, 0]] + u_max[pairs[:, 1]])
@@ -348,11 +359,11 @@ def solve_direct(
     if not vessels.size:  # no row couples anything: the separable optimum
         return slack, duals, {"success": True, "return_status": "solved", "iter_count": 0}
     qp = assemble_qp(vessels, pairs, normal[:, used], offset[:, used], keep, u_perf, u_nom,
-                     u_max, weights, slack_weight, normals, apothem)  # fmt: skip
+                     u_max, settings)  # fmt: skip
     keys = slot_keys(used, pairs, plan.shape[1], k_coll)
     n_u = 2 * h * vessels.size
     x0 = np.concatenate([u_nom[:, vessels].ravel(), np.zeros(n_u + used.size)])
-    y0 = warm_duals(last, qp, keys, slack_weight)
+    y0 = warm_duals(last, qp, keys, settings.slack_weight)
     sol = conic(qp=qp, x0=x0, y0=y0)
     stats = conic.stats()
     if not stats.get("success", False):
