@@ -24,9 +24,10 @@ from safeswarm.analysis.paper_code import has_paper_code, paper_code_summary
 from safeswarm.analysis.paper_numbers import TABLE1_COLUMNS
 from safeswarm.analysis.stats import AnalysisError, cell_interval
 from safeswarm.analysis.tables import markdown_table
-from safeswarm.experiment import TIMING_COLUMNS, Run
+from safeswarm.experiment import Run
 from safeswarm.experiment.provenance import format_provenance, provenance_differences
 from safeswarm.experiment.results_summary import summary
+from safeswarm.experiment.rundir import TIMING_COLUMNS
 
 __all__ = ["ROW_KEYS", "cell_changes", "reproducibility_report", "row_differences"]
 

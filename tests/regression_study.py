@@ -25,14 +25,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from safeswarm.experiment import (
-    TIMING_COLUMNS,
-    FilterSpec,
-    PlannerSpec,
-    StudySpec,
-    WorldSpec,
-    run_study,
-)
+from safeswarm.experiment import FilterSpec, PlannerSpec, StudySpec, WorldSpec, run_study
+from safeswarm.experiment.rundir import TIMING_COLUMNS
 
 DATA = Path(__file__).parent / "data"
 FILTER_NAMES = ("passthrough", "reactive", "lisic", "cbf", "mpc")

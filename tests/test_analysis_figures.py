@@ -19,15 +19,8 @@ from statsmodels.stats.proportion import proportion_confint
 from safeswarm.analysis import figures as F
 from safeswarm.config import SwarmParams
 from safeswarm.evaluation.theory import energy_check
-from safeswarm.experiment import (
-    FilterSpec,
-    Run,
-    StudySpec,
-    WorldSpec,
-    build_world,
-    load_missions,
-    run_study,
-)
+from safeswarm.experiment import FilterSpec, Run, StudySpec, WorldSpec, build_world, run_study
+from safeswarm.experiment.rundir import load_missions
 from safeswarm.geo import LocalFrame
 from safeswarm.missions import Mission
 from safeswarm.potential import PairPotential

@@ -20,7 +20,8 @@ from safeswarm.analysis.paper_code import (
 from safeswarm.analysis.report import write_report
 from safeswarm.analysis.tables import summary
 from safeswarm.evaluation.paper_code import KEYS, PREFIX
-from safeswarm.experiment import FilterSpec, PlannerSpec, StudySpec, normalise_results, run_study
+from safeswarm.experiment import FilterSpec, PlannerSpec, StudySpec, run_study
+from safeswarm.experiment.rundir import normalise_results
 
 FILTERS = ("passthrough", "reactive", "lisic")
 

@@ -24,9 +24,9 @@ from safeswarm.experiment import (
     StudyError,
     StudySpec,
     WorldSpec,
-    normalise_results,
     run_study,
 )
+from safeswarm.experiment.rundir import normalise_results
 from safeswarm.geo import LocalFrame
 from safeswarm.missions import Mission
 

@@ -17,7 +17,7 @@ from safeswarm.analysis.stats import (
     significance_marks,
     welch_test,
 )
-from safeswarm.experiment import normalise_results
+from safeswarm.experiment.rundir import normalise_results
 
 
 def phi(z: float) -> float:

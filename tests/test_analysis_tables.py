@@ -22,7 +22,7 @@ from safeswarm.analysis.paper_numbers import (
 )
 from safeswarm.analysis.stats import compare_filters
 from safeswarm.analysis.tables import TABLE1_COLUMNS, summary, table1_latex, table1_markdown
-from safeswarm.experiment import normalise_results
+from safeswarm.experiment.rundir import normalise_results
 
 
 def frame(groups: dict[tuple[str, str], dict[str, list]], failed: int = 0) -> pd.DataFrame:

@@ -17,15 +17,12 @@ import safeswarm as ss
 from safeswarm.evaluation.metrics import UNITS
 from safeswarm.experiment import (
     FILTERS,
-    TIMING_COLUMNS,
     DaskExecutor,
     DoubleGyreWorld,
     FilterSpec,
     PlannerSpec,
     ProcessExecutor,
     Run,
-    SharedPlan,
-    SharedPlanPolicy,
     StudyError,
     StudySpec,
     WorldSpec,
@@ -34,6 +31,8 @@ from safeswarm.experiment import (
     run_study,
     summary,
 )
+from safeswarm.experiment.planning import SharedPlan, SharedPlanPolicy
+from safeswarm.experiment.rundir import TIMING_COLUMNS
 from safeswarm.filters import FilterOutput, Observation, Passthrough, SafetyFilter
 from safeswarm.hjr import HJPlanner, HJSettings
 from safeswarm.missions import load_missions, save_missions
@@ -318,7 +317,7 @@ def test_a_missing_or_unfinished_run_directory_is_a_clear_error(serial_run, tmp_
 
 
 def test_parts_with_bool_or_float_flags_consolidate_to_booleans():
-    from safeswarm.experiment import normalise_results
+    from safeswarm.experiment.rundir import normalise_results
 
     old = pd.DataFrame({"mission": [0], "setting": ["hc-hc"], "filter": ["b"],
                         "collision": [1.0], "hj_reused": [0.0], "error": [""]})  # fmt: skip

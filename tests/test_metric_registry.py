@@ -15,8 +15,9 @@ import safeswarm.analysis.figures as F
 from safeswarm import SwarmParams
 from safeswarm.analysis import paper_numbers, stats, tables
 from safeswarm.evaluation.metrics import METRICS, UNITS, Metric, evaluate
-from safeswarm.experiment import FilterSpec, format_summary, normalise_results, summary, sweep
+from safeswarm.experiment import FilterSpec, format_summary, summary, sweep
 from safeswarm.experiment.results_summary import SUMMARY_COLUMNS, SUMMARY_METRICS
+from safeswarm.experiment.rundir import normalise_results
 from safeswarm.missions import Mission
 from safeswarm.trajectory import trajectory_dataset
 

@@ -20,18 +20,17 @@ import pytest
 
 from safeswarm.experiment import (
     FILTERS,
-    TIMING_COLUMNS,
     DoubleGyreWorld,
     FilterSpec,
-    MissionResult,
     PlannerSpec,
     Run,
-    RunStore,
     StudyError,
     StudySpec,
     run_study,
 )
 from safeswarm.experiment import study as study_module
+from safeswarm.experiment.mission_run import MissionResult
+from safeswarm.experiment.rundir import TIMING_COLUMNS, RunStore
 from safeswarm.experiment.rundir.store import DamagedPartWarning
 from safeswarm.filters import Passthrough
 from safeswarm.missions import save_missions

@@ -9,12 +9,16 @@ spec; ``spec_tables`` its tables), ``worlds`` (missions, truth and forecasts; re
 by the filters of a mission), ``builders`` (world and filters from the spec), ``checks``
 (:func:`check_study`, before any work), ``mission_run`` (one mission, :func:`run_mission`),
 ``study`` (the study loop, :func:`run_study`), the run directory ``rundir`` (``layout``:
-its files; ``store``: :class:`RunStore` writes it; ``run``: ``Run.open(path)`` reads its
+its files; ``store``: ``RunStore`` writes it; ``run``: ``Run.open(path)`` reads its
 spec, missions, results and trajectories; ``replay``: :func:`replay`; ``results``: the
 table's columns), ``executors``, ``results_summary`` (:func:`summary`).
+
+This package exports what a study's author uses; the parts of the machinery (one mission's
+task and result, the shared plans, the run store, the world protocol's records) are
+imported from their modules.
 """
 
-from safeswarm.experiment.builders import FILTERS, build_filter, build_world
+from safeswarm.experiment.builders import FILTERS, build_world
 from safeswarm.experiment.checks import check_study
 from safeswarm.experiment.executors import (
     DaskExecutor,
@@ -23,18 +27,8 @@ from safeswarm.experiment.executors import (
     SerialExecutor,
     make_executor,
 )
-from safeswarm.experiment.mission_run import MissionResult, MissionTask, run_mission
-from safeswarm.experiment.planning import SharedPlan, SharedPlanPolicy
 from safeswarm.experiment.results_summary import format_summary, summary
-from safeswarm.experiment.rundir import (
-    TIMING_COLUMNS,
-    DamagedPartWarning,
-    Run,
-    RunStore,
-    load_missions,
-    normalise_results,
-    trajectory_name,
-)
+from safeswarm.experiment.rundir import DamagedPartWarning, Run
 from safeswarm.experiment.rundir.replay import replay
 from safeswarm.experiment.spec import (
     SETTINGS,
@@ -47,55 +41,32 @@ from safeswarm.experiment.spec import (
     spec_from_dict,
 )
 from safeswarm.experiment.study import run_study
-from safeswarm.experiment.worlds import (
-    WORLDS,
-    DoubleGyreWorld,
-    Forecast,
-    Sample,
-    World,
-    lattice_offsets,
-    mission_rng,
-)
+from safeswarm.experiment.worlds import WORLDS, DoubleGyreWorld, World
 
 __all__ = [
     "FILTERS",
     "SETTINGS",
-    "TIMING_COLUMNS",
     "WORLDS",
     "DamagedPartWarning",
     "DaskExecutor",
     "DoubleGyreWorld",
     "Executor",
     "FilterSpec",
-    "Forecast",
-    "MissionResult",
-    "MissionTask",
     "PlannerSpec",
     "ProcessExecutor",
     "Run",
-    "RunStore",
-    "Sample",
     "SerialExecutor",
-    "SharedPlan",
-    "SharedPlanPolicy",
     "StudyError",
     "StudySpec",
     "World",
     "WorldSpec",
-    "build_filter",
     "build_world",
     "check_study",
     "format_summary",
-    "lattice_offsets",
-    "load_missions",
     "load_spec",
     "make_executor",
-    "mission_rng",
-    "normalise_results",
     "replay",
-    "run_mission",
     "run_study",
     "spec_from_dict",
     "summary",
-    "trajectory_name",
 ]
