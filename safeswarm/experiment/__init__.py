@@ -7,7 +7,8 @@ processes, Dask), and returns one row per mission x setting x filter;
 spec; ``spec_tables`` its tables), ``worlds`` (missions, truth and forecasts; registry
 :data:`WORLDS`), ``sampling`` (the paper's mission sampler), ``planning`` (HJ tubes shared
 by the filters of a mission), ``builders`` (world and filters from the spec), ``checks``
-(:func:`check_study`, before any work), ``mission_run`` (one mission, :func:`run_mission`),
+(:func:`check_study`, before any work), ``mission_run`` (one mission,
+:func:`~safeswarm.experiment.mission_run.run_mission`),
 ``study`` (the study loop, :func:`run_study`), the run directory ``rundir`` (``layout``:
 its files; ``store``: ``RunStore`` writes it; ``run``: ``Run.open(path)`` reads its
 spec, missions, results and trajectories; ``replay``: :func:`replay`; ``results``: the
