@@ -18,7 +18,7 @@ import pandas as pd
 from safeswarm.errors import SafeswarmError
 from safeswarm.experiment.results_summary import ok_runs
 from safeswarm.experiment.spec import SETTINGS
-from safeswarm.viz import OKABE_ITO
+from safeswarm.viz.style import OKABE_ITO
 
 __all__ = [
     "CATEGORICAL",

@@ -28,10 +28,6 @@ from safeswarm.ocean.base import CurrentField
 from safeswarm.potential import DEFAULT_LENGTH_SCALE, PairPotential
 from safeswarm.trajectory import trajectory_mission, trajectory_params
 from safeswarm.viz import (
-    LINK_COLOR,
-    LINK_WIDTH,
-    START_COLOR,
-    TARGET_COLOR,
     add_trajectory_colorbars,
     draw_trajectories,
     mission_legend_handles,
@@ -40,6 +36,7 @@ from safeswarm.viz import (
     trajectory_extent,
     trajectory_legend_handles,
 )
+from safeswarm.viz.style import LINK_COLOR, LINK_WIDTH, START_COLOR, TARGET_COLOR
 
 __all__ = [
     "choose_example_mission",

@@ -17,12 +17,8 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from safeswarm.experiment.sweep import RESERVED, SWEEP_METRICS, value_text
-from safeswarm.viz import (
-    OKABE_ITO,
-    add_point_key,
-    coinciding_labels,
-    label_points,
-)
+from safeswarm.viz import add_point_key, coinciding_labels, label_points
+from safeswarm.viz.style import OKABE_ITO
 
 __all__ = ["pareto_front", "plot_pareto"]
 

@@ -11,13 +11,13 @@ from matplotlib.text import Text
 from safeswarm.geo import LocalFrame
 from safeswarm.missions import Mission
 from safeswarm.viz import (
-    OKABE_ITO,
     add_point_key,
     coinciding_labels,
     label_points,
     plot_missions,
     point_groups,
 )
+from safeswarm.viz.style import OKABE_ITO
 
 
 def _fleet(frame, x0, target):

@@ -174,9 +174,9 @@ def _add_replay(parser: argparse.ArgumentParser) -> None:
     add("--setting", default="hc-hc", help="forecast setting (default hc-hc)")
     add("--filters", default="passthrough,lisic",
         help="comma-separated filters, one panel each (default: passthrough,lisic)")  # fmt: skip
+    _add_animation_arguments(parser)
     add("--out", default="replay_out",
         help="output directory of mission<K>_<setting>.gif (default: replay_out)")  # fmt: skip
-    _add_animation_arguments(parser)
     parser.set_defaults(func=_cmd_replay)
 
 

@@ -31,12 +31,12 @@ __all__ = [
     "lattice_fleet",
 ]
 
+#: Metres per degree in the original code (``units.Distance``), for its degree disk.
+ORIGINAL_M_PER_DEG = 111_120.0
 #: A fleet placement (``SamplingSettings.fleet``, a sampled world's ``fleet``).
 Fleet = Literal["disk", "lattice"]
 #: The fleet placements, in the order of :data:`Fleet`.
 FLEETS: tuple[Fleet, ...] = typing.get_args(Fleet)
-#: Metres per degree in the original code (``units.Distance``), for its degree disk.
-ORIGINAL_M_PER_DEG = 111_120.0
 
 
 def disk_fleet(

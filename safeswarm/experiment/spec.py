@@ -89,6 +89,7 @@ __all__ = [
 #: Forecast settings: who plans on what. "hc-hc": planner and predictive filters see the
 #: truth (hindcast); "fc-hc": they see the world's forecasts, the vessels move in the truth.
 Setting = Literal["hc-hc", "fc-hc"]
+#: The forecast settings, in the order of :data:`Setting`.
 SETTINGS: tuple[Setting, ...] = typing.get_args(Setting)
 
 #: Number of sampled missions when neither ``n_missions`` nor a missions file is given.

@@ -23,7 +23,7 @@ interpolates every value twice (bilinear in lon/lat onto the metric nodes, then 
 
 from __future__ import annotations
 
-from typing import Literal, overload
+from typing import Literal, TypedDict, Unpack, overload
 
 import numpy as np
 import xarray as xr
@@ -154,6 +154,13 @@ def _bilinear(grid: np.ndarray, iy, wy, ix, wx) -> np.ndarray:
     return (1 - wy) * ((1 - wx) * g00 + wx * g01) + wy * ((1 - wx) * g10 + wx * g11)
 
 
+class _DatasetOptions(TypedDict, total=False):
+    """The keywords of :meth:`GridField.from_dataset` its two overloads share."""
+
+    bounds: tuple[float, float, float, float] | None
+    out_of_bounds: OutOfBounds
+
+
 class GridField(GridFieldBase):
     """A :class:`CurrentField` from a metric Dataset, interpolated linearly in t, x, y.
 
@@ -215,39 +222,15 @@ class GridField(GridFieldBase):
     @overload
     @classmethod
     def from_dataset(
-        cls,
-        ds: xr.Dataset,
-        frame: LocalFrame,
-        *,
-        method: Literal["metric"],
-        dx: float | None = None,
-        bounds: tuple[float, float, float, float] | None = None,
-        out_of_bounds: OutOfBounds = "raise",
-    ) -> GridField: ...
+        cls, ds: xr.Dataset, frame: LocalFrame, *, method: Literal["lonlat"] | None = None,
+        dx: None = None, **options: Unpack[_DatasetOptions],
+    ) -> LonLatGridField: ...  # fmt: skip
     @overload
     @classmethod
     def from_dataset(
-        cls,
-        ds: xr.Dataset,
-        frame: LocalFrame,
-        *,
-        method: Literal["lonlat"],
-        dx: None = None,
-        bounds: tuple[float, float, float, float] | None = None,
-        out_of_bounds: OutOfBounds = "raise",
-    ) -> LonLatGridField: ...
-    @overload
-    @classmethod
-    def from_dataset(
-        cls,
-        ds: xr.Dataset,
-        frame: LocalFrame,
-        *,
-        method: None = None,
-        dx: float | None = None,
-        bounds: tuple[float, float, float, float] | None = None,
-        out_of_bounds: OutOfBounds = "raise",
-    ) -> GridField | LonLatGridField: ...
+        cls, ds: xr.Dataset, frame: LocalFrame, *, method: Literal["metric"] | None = None,
+        dx: float | None = None, **options: Unpack[_DatasetOptions],
+    ) -> GridField: ...  # fmt: skip
     @classmethod
     def from_dataset(
         cls,

@@ -4,7 +4,8 @@
 - :mod:`safeswarm.viz.animation`: a mission as a GIF/MP4 (:func:`animate_missions`);
 - :mod:`safeswarm.viz.energy`: the energy check of one mission (:func:`plot_energy`);
 - :mod:`safeswarm.viz.labels`: numbered point labels that do not overprint;
-- :mod:`safeswarm.viz.style`: the palette, colormaps and :func:`save_figure`.
+- :mod:`safeswarm.viz.style`: the palette and colormaps (import them from there) and
+  :func:`save_figure`.
 
 Every function returns a matplotlib Figure built with the object-oriented API (no pyplot, no
 global backend state). Evaluation and the safety layers never import this package.
@@ -22,27 +23,9 @@ from safeswarm.viz.missions import (
     trajectory_extent,
     trajectory_legend_handles,
 )
-from safeswarm.viz.style import (
-    ISOLATION_CMAP,
-    LAND_COLOR,
-    LINK_COLOR,
-    LINK_WIDTH,
-    OKABE_ITO,
-    SPEED_CMAP,
-    START_COLOR,
-    TARGET_COLOR,
-    save_figure,
-)
+from safeswarm.viz.style import save_figure
 
 __all__ = [
-    "ISOLATION_CMAP",
-    "LAND_COLOR",
-    "LINK_COLOR",
-    "LINK_WIDTH",
-    "OKABE_ITO",
-    "SPEED_CMAP",
-    "START_COLOR",
-    "TARGET_COLOR",
     "TrajectoryArtists",
     "add_point_key",
     "add_trajectory_colorbars",

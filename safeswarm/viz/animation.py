@@ -38,7 +38,8 @@ from matplotlib.quiver import Quiver
 from safeswarm import graph
 from safeswarm.ocean.base import CurrentField
 from safeswarm.trajectory import trajectory_mission, trajectory_params
-from safeswarm.viz import OKABE_ITO, trajectory_extent
+from safeswarm.viz.missions import trajectory_extent
+from safeswarm.viz.style import OKABE_ITO
 
 __all__ = [
     "OKABE_ITO_NAMED",
@@ -52,7 +53,7 @@ __all__ = [
     "shared_extent",
 ]
 
-#: The Okabe–Ito colours (:data:`safeswarm.viz.OKABE_ITO`) by name.
+#: The Okabe–Ito colours (:data:`safeswarm.viz.style.OKABE_ITO`) by name.
 OKABE_ITO_NAMED: dict[str, str] = dict(
     zip(
         ("blue", "orange", "bluish green", "vermillion", "reddish purple", "sky blue",
