@@ -106,7 +106,7 @@ def test_every_constraint_holds_rechecked_independently(sampler, drawn):
     # time to reach in [72, 144] h, re-solved from scratch on a finer grid
     w = st.box_half_width
     field = hindcast_field(
-        sampler.world,
+        sampler.source.store,
         m.frame,
         (lon_t - w, lon_t + w, lat_t - w, lat_t + w),
         t0,
@@ -159,7 +159,7 @@ def test_a_mission_starting_on_land_is_rejected(sampler):
     frame = ss.geo.LocalFrame(-89.0, 20.5)  # the Yucatan peninsula
     t0 = np.datetime64("2022-06-01T00:00:00")
     field = hindcast_field(
-        sampler.world, frame, (-91.0, -87.0, 19.5, 23.0), t0, t0 + np.timedelta64(3, "h")
+        sampler.source.store, frame, (-91.0, -87.0, 19.5, 23.0), t0, t0 + np.timedelta64(3, "h")
     )
     m = ss.Mission(
         t0=float((t0 - np.datetime64("1970-01-01T00:00:00")) / np.timedelta64(1, "s")),

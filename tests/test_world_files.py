@@ -20,10 +20,11 @@ from safeswarm.experiment.builders import build_world
 from safeswarm.experiment.rundir.run import Run
 from safeswarm.experiment.spec import StudyError
 from safeswarm.experiment.worlds import FileWorld, MissingForecastError
-from safeswarm.experiment.worlds.file_data import issue_times, open_lazily, read_region
+from safeswarm.experiment.worlds.file_data import issue_times, open_lazily
 from safeswarm.ocean import open_currents, open_hycom
 from safeswarm.ocean.geostrophy import GRAVITY, coriolis_parameter
 from safeswarm.ocean.readers import OceanDataError
+from safeswarm.ocean.regions import read_region
 from safeswarm.ocean.synthetic import SyntheticGulf, to_copernicus_netcdf, to_hycom_netcdf
 from safeswarm.ocean.synthetic.products import copernicus_dataset
 

@@ -4,7 +4,7 @@ The sampler is :class:`~safeswarm.experiment.sampling.MissionSampler`; the boxes
 
 - :class:`HindcastSource`: the protocol (the data's extent, a field over a box and a time
   window, where mission points may lie); :class:`GulfHindcast` is the synthetic Gulf as one
-  (:func:`hindcast_field`: through the HYCOM encoding and reader, as a real file), the files
+  (:func:`hindcast_field`: its block store, read as the file world reads files), the files
   of a file world another (:class:`~safeswarm.experiment.worlds.file_data.FileHindcast`);
 - :func:`data_box`: +-half-width degrees around a target; :func:`mission_box`: the bounding
   box of the target and every start, padded. Both are clipped to the data's extent.
@@ -20,31 +20,30 @@ import numpy as np
 from safeswarm.geo import LocalFrame
 from safeswarm.ocean.base import CurrentField
 from safeswarm.ocean.gridded import GridField
-from safeswarm.ocean.readers import open_hycom
-from safeswarm.ocean.synthetic import GOM_EXTENT, SyntheticGulf, in_gulf_basin, stored_hycom
+from safeswarm.ocean.regions import Box, read_region
+from safeswarm.ocean.synthetic import GOM_EXTENT, SyntheticGulf, in_gulf_basin
+from safeswarm.ocean.synthetic.store import GulfStore
 
 __all__ = ["Box", "GulfHindcast", "HindcastSource", "data_box", "hindcast_field", "mission_box"]
 
-#: A lon/lat box [deg]: (lon_min, lon_max, lat_min, lat_max).
-Box = tuple[float, float, float, float]
-
 
 def hindcast_field(
-    world: SyntheticGulf,
+    store: GulfStore,
     frame: LocalFrame,
     bounds: tuple[float, float, float, float],
     start: np.datetime64,
     end: np.datetime64,
     dx: float | None = None,
 ) -> GridField:
-    """The world's hindcast over ``bounds`` as a metric GridField of ``frame``.
+    """The synthetic Gulf's hindcast over ``bounds`` and [start, end] as a metric GridField.
 
-    The Dataset goes through the HYCOM encoding (int16 packing) in memory and is read with
-    :func:`open_hycom`, so the synthetic world takes the code path of real HYCOM files with
-    the values a file would hold (:func:`~safeswarm.ocean.synthetic.stored_hycom`).
+    Read from the world's block store (:class:`~safeswarm.ocean.synthetic.store.GulfStore`:
+    the HYCOM encoding's values, evaluated once per day and tile for every process) with
+    :func:`~safeswarm.ocean.regions.read_region`, the reader of the file world, and regridded
+    onto the metres of ``frame`` (spacing ``dx``, default the data's).
     """
-    canonical = open_hycom(stored_hycom(world.hindcast(bounds, start, end)))
-    return GridField.from_dataset(canonical, frame, method="metric", dx=dx)
+    part = read_region(store.hindcast(), bounds, start, end)
+    return GridField.from_dataset(part, frame, method="metric", dx=dx)
 
 
 @runtime_checkable
@@ -75,18 +74,24 @@ class HindcastSource(Protocol):
 class GulfHindcast:
     """The synthetic Gulf as a :class:`HindcastSource`.
 
-    :func:`hindcast_field` (HYCOM encoding, ``method="metric"`` regridding) on the GOMu0.04 extent;
-    mission points in the Gulf basin (:func:`~safeswarm.ocean.synthetic.in_gulf_basin`).
+    :func:`hindcast_field` (the world's block store, ``method="metric"`` regridding) on the
+    GOMu0.04 extent; mission points in the Gulf basin
+    (:func:`~safeswarm.ocean.synthetic.in_gulf_basin`).
     """
 
-    world: SyntheticGulf
+    store: GulfStore
     extent: Box = GOM_EXTENT
+
+    @property
+    def world(self) -> SyntheticGulf:
+        """The synthetic Gulf."""
+        return self.store.gulf
 
     def field(
         self, frame: LocalFrame, bounds: Box, start: np.datetime64, end: np.datetime64
     ) -> GridField:
         """The synthetic Gulf's hindcast over ``bounds`` (:func:`hindcast_field`)."""
-        return hindcast_field(self.world, frame, bounds, start, end)
+        return hindcast_field(self.store, frame, bounds, start, end)
 
     def admits(self, lon: np.ndarray | float, lat: np.ndarray | float) -> np.ndarray:
         """Inside the Gulf basin (:func:`~safeswarm.ocean.synthetic.in_gulf_basin`)."""

@@ -77,6 +77,7 @@ from safeswarm.missions import Mission
 from safeswarm.ocean.base import CurrentField
 from safeswarm.ocean.land import DEFAULT_MARGIN, cached_raster, distance_to_land, is_land
 from safeswarm.ocean.synthetic import SyntheticGulf
+from safeswarm.ocean.synthetic.store import GulfStore
 
 __all__ = [
     "Drawn",
@@ -159,7 +160,8 @@ class MissionSampler:
     """Draws missions on ``world`` under :class:`SamplingSettings`.
 
     ``world`` is a :class:`HindcastSource`, or a :class:`SyntheticGulf` (sampled through
-    :class:`GulfHindcast`); ``self.world`` is what was given, ``self.source`` the source.
+    :class:`GulfHindcast` on its default block store); ``self.world`` is what was given,
+    ``self.source`` the source.
 
     The distance-to-land raster of the target box (1/100 degree, fine enough to see small
     islands such as Cayo Arenas) is computed once per box and kept in the raster cache on
@@ -175,7 +177,7 @@ class MissionSampler:
         settings: SamplingSettings | None = None,
     ) -> None:
         self.world = world
-        self.source = GulfHindcast(world) if isinstance(world, SyntheticGulf) else world
+        self.source = GulfHindcast(GulfStore(world)) if isinstance(world, SyntheticGulf) else world
         if not isinstance(self.source, HindcastSource):
             raise TypeError(f"world: a SyntheticGulf or a HindcastSource, got {world!r}")
         self.params = params or SwarmParams()

@@ -23,6 +23,7 @@ interpolates every value twice (bilinear in lon/lat onto the metric nodes, then 
 
 from __future__ import annotations
 
+import functools
 from typing import Literal, TypedDict, Unpack, overload
 
 import numpy as np
@@ -292,17 +293,13 @@ class GridField(GridFieldBase):
             raise ValueError(f"dx: must be finite and positive, got {dx!r}")
         if bounds is None:
             bounds = inscribed_box(frame, lon, lat, margin=dx)
-        xmin, xmax, ymin, ymax = bounds
-        xs = np.arange(xmin, xmax + 0.5 * dx, dx)
-        ys = np.arange(ymin, ymax + 0.5 * dx, dx)
-        gx, gy = np.meshgrid(xs, ys)
-        nlon, nlat = frame.to_lonlat(gx, gy)
+        xs, ys, nlon, nlat, jacobian = _metric_nodes(frame, tuple(map(float, bounds)), float(dx))
         nlon = data_longitude(nlon, lon, lat, nlat)
         ix, wx = locate(lon, nlon)
         iy, wy = locate(lat, nlat)
         land = _bilinear((~wet).astype(float), iy, wy, ix, wx) >= 0.5
         # bilinear in lon/lat, then east/north -> x/y with the frame's Jacobian
-        vel = _regrid(src, iy, wy, ix, wx, frame.jacobian(nlon, nlat))
+        vel = _regrid(src, iy, wy, ix, wx, jacobian)
         vel[:, land, :] = np.nan
         metric = xr.Dataset(
             {
@@ -313,6 +310,28 @@ class GridField(GridFieldBase):
             attrs={**ds.attrs, "frame_lon0": frame.lon0, "frame_lat0": frame.lat0},
         )
         return cls(metric, out_of_bounds=out_of_bounds)
+
+
+@functools.lru_cache(maxsize=16)
+def _metric_nodes(
+    frame: LocalFrame, bounds: tuple[float, ...], dx: float
+) -> tuple[np.ndarray, ...]:
+    """The metric grid of spacing ``dx`` over ``bounds``, its nodes' lon/lat and Jacobian.
+
+    (xs, ys, lon, lat, J): x = xmin + k dx up to xmax (y likewise), (lon, lat) =
+    ``frame.to_lonlat`` of every node (ny, nx) and J = ``frame.jacobian`` there (ny, nx, 2, 2),
+    read-only. A function of its arguments alone, kept for the last few grids: the daily
+    forecasts of one mission share one grid, and its projection costs more than their regridding.
+    """
+    xmin, xmax, ymin, ymax = bounds
+    xs = np.arange(xmin, xmax + 0.5 * dx, dx)
+    ys = np.arange(ymin, ymax + 0.5 * dx, dx)
+    gx, gy = np.meshgrid(xs, ys)
+    nlon, nlat = frame.to_lonlat(gx, gy)
+    out = (xs, ys, nlon, nlat, frame.jacobian(nlon, nlat))
+    for array in out:
+        array.flags.writeable = False
+    return out
 
 
 def sample_on_grid(

@@ -6,8 +6,8 @@
   ``forecast_reference_time`` in ISO 8601) or from the spec's table ``file -> issue time``;
 - :func:`open_lazily`: the files as one lazy canonical Dataset
   (:func:`~safeswarm.ocean.open_currents` with ``lazy=True``), opened once per process;
-- :func:`read_region`: the nodes of such a Dataset that cover a lon/lat box and a time window,
-  read into memory (only the chunks they touch) and checked as they are read;
+- the regions of such a Dataset are read with :func:`~safeswarm.ocean.regions.read_region` (the
+  reader the synthetic Gulf's store shares);
 - :class:`FileHindcast`: a season of hindcast files as a
   :class:`~safeswarm.experiment.hindcasts.HindcastSource` (exact lon/lat interpolation,
   :meth:`GridField.from_dataset`'s default; mission points in the sampling box, on water).
@@ -31,9 +31,10 @@ from safeswarm.ocean.base import CurrentField
 from safeswarm.ocean.cf_currents import open_currents
 from safeswarm.ocean.gridded import GridField
 from safeswarm.ocean.readers import OceanDataError
+from safeswarm.ocean.regions import extent_of, read_region
 from safeswarm.ocean.sources import _DECODE_ERRORS
 
-__all__ = ["FileHindcast", "expand", "issue_times", "open_lazily", "read_region"]
+__all__ = ["FileHindcast", "expand", "issue_times", "open_lazily"]
 
 Box = tuple[float, float, float, float]
 #: CF standard name (and attribute name) of a forecast's issue time.
@@ -147,57 +148,6 @@ def open_lazily(paths: tuple[Path, ...]) -> xr.Dataset:
     Opened once per process and set of files (reading stays lazy: nothing is held but metadata).
     """
     return open_currents(list(paths), lazy=True)
-
-
-def _covering(axis: np.ndarray, lo: float | np.datetime64, hi: float | np.datetime64) -> slice:
-    """The index range of the shortest run of ``axis`` (increasing) that covers [lo, hi].
-
-    From the last node <= lo to the first node >= hi, clipped to the axis.
-    """
-    i0 = max(int(np.searchsorted(axis, lo, side="right")) - 1, 0)
-    i1 = min(int(np.searchsorted(axis, hi, side="left")), axis.size - 1)
-    return slice(i0, i1 + 1)
-
-
-def read_region(
-    ds: xr.Dataset, bounds: Box, start: np.datetime64, end: np.datetime64
-) -> xr.Dataset:
-    """The nodes of the lazy canonical ``ds`` covering ``bounds`` and [start, end], in memory.
-
-    ``bounds``: (lon_min, lon_max, lat_min, lat_max) [deg]; start and end: datetime64.
-
-    Only the chunks the selection touches are read, each checked as it is read (the speed
-    limit, :mod:`safeswarm.ocean.readers`). :class:`OceanDataError` names the files if
-    reading fails or every node read is land.
-    """
-    lon0, lon1, lat0, lat1 = bounds
-    part = ds.isel(
-        time=_covering(
-            ds["time"].values, start.astype("datetime64[ns]"), end.astype("datetime64[ns]")
-        ),
-        lat=_covering(ds["lat"].values, lat0, lat1),
-        lon=_covering(ds["lon"].values, lon0, lon1),
-    )
-    try:
-        part = part.load(scheduler="synchronous")
-    except OceanDataError:
-        raise
-    except _DECODE_ERRORS as err:
-        raise OceanDataError(
-            f"{ds.attrs['files']}: reading {bounds} over [{start}, {end}] failed: {err}"
-        ) from err
-    if bool(part["water_u"].isnull().all()):
-        raise OceanDataError(
-            f"{ds.attrs['files']}: every node of lon [{lon0:g}, {lon1:g}], lat [{lat0:g}, "
-            f"{lat1:g}] over [{start}, {end}] is land or missing"
-        )
-    return part
-
-
-def extent_of(ds: xr.Dataset) -> Box:
-    """(lon_min, lon_max, lat_min, lat_max) [deg] of a canonical Dataset's nodes."""
-    lon, lat = ds["lon"].values, ds["lat"].values
-    return float(lon[0]), float(lon[-1]), float(lat[0]), float(lat[-1])
 
 
 @dataclass(frozen=True)

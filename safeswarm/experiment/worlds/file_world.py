@@ -35,14 +35,7 @@ from safeswarm.errors import StudyError
 from safeswarm.experiment.hindcasts import data_box
 from safeswarm.experiment.sampling import MissionSampler
 from safeswarm.experiment.worlds.base import Forecast
-from safeswarm.experiment.worlds.file_data import (
-    FileHindcast,
-    expand,
-    extent_of,
-    issue_times,
-    open_lazily,
-    read_region,
-)
+from safeswarm.experiment.worlds.file_data import FileHindcast, expand, issue_times, open_lazily
 from safeswarm.experiment.worlds.sampled import (
     SampledWorld,
     geographic_frame,
@@ -54,6 +47,7 @@ from safeswarm.ocean.base import CurrentField
 from safeswarm.ocean.forecasts import IssuedForecast, IssueSchedule, MissingForecastError
 from safeswarm.ocean.gridded import GridField, to_posix_seconds
 from safeswarm.ocean.land import is_land
+from safeswarm.ocean.regions import extent_of, read_region
 
 __all__ = ["FileWorld", "MissingForecast", "MissingForecastError"]
 

@@ -23,9 +23,10 @@ sample carries no tube and the HC-HC planner solves its own on the truth (one HJ
 mission, on the planner's box around fleet and target), rather than fly a tube of a
 differently gridded field.
 
-Both products reach the readers as the Datasets their files would decode to
-(:func:`~safeswarm.ocean.synthetic.products.stored_hycom`, ``stored_copernicus``: the same
-values bit for bit, without writing and reading a NetCDF file per mission).
+Both products are read from the Gulf's block store
+(:class:`~safeswarm.ocean.synthetic.store.GulfStore`: each day and tile evaluated once, for
+every mission and worker, with the values the products' files would hold) by
+:func:`~safeswarm.ocean.regions.read_region`, the reader of the file world.
 """
 
 from __future__ import annotations
@@ -52,8 +53,9 @@ from safeswarm.ocean.base import CurrentField
 from safeswarm.ocean.forecasts import DAILY_AT_NOON_UTC, IssuedForecast
 from safeswarm.ocean.gridded import GridField
 from safeswarm.ocean.land import is_land
-from safeswarm.ocean.readers import open_copernicus
-from safeswarm.ocean.synthetic import GOM_EXTENT, SyntheticGulf, stored_copernicus
+from safeswarm.ocean.regions import read_region
+from safeswarm.ocean.synthetic import GOM_EXTENT, SyntheticGulf
+from safeswarm.ocean.synthetic.store import GulfStore
 
 __all__ = ["GulfBox", "GulfWorld"]
 
@@ -97,6 +99,7 @@ class GulfWorld(SampledWorld):
     box: GulfBox = "fleet"
     dx: float | None = None
     _gulf: SyntheticGulf | None = field(default=None, init=False, repr=False)
+    _store: GulfStore | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -109,6 +112,13 @@ class GulfWorld(SampledWorld):
         if self._gulf is None:
             self._gulf = _synthetic_gulf(self.world_seed)
         return self._gulf
+
+    @property
+    def store(self) -> GulfStore:
+        """The Gulf's block store (:class:`~safeswarm.ocean.synthetic.store.GulfStore`)."""
+        if self._store is None:
+            self._store = GulfStore(self.gulf)
+        return self._store
 
     def widened(self) -> GulfWorld | None:
         """The same world with twice the ``box_margin``, or None.
@@ -156,7 +166,7 @@ class GulfWorld(SampledWorld):
     def truth(self, mission: Mission, index: int, seed: int) -> CurrentField:
         """The synthetic Gulf's hindcast over the mission's box, t0 to the end + 1 h."""
         t0 = posix_to_datetime(mission.t0)
-        return hindcast_field(self.gulf, geographic_frame(mission), self._bounds(mission), t0,
+        return hindcast_field(self.store, geographic_frame(mission), self._bounds(mission), t0,
                               t0 + np.timedelta64(round(mission.duration) + 3600, "s"),
                               dx=self.dx)  # fmt: skip
 
@@ -179,9 +189,9 @@ class _DailyForecasts:
             end = self.mission.t0 + self.mission.duration
             lead = np.timedelta64(round(end - issue_time) + 2 * 3600, "s")
             issued = posix_to_datetime(issue_time)
-            ds = self.world.gulf.forecast(issued, self.world._bounds(self.mission), lead)
-            canonical = open_copernicus(stored_copernicus(ds))
+            bounds = self.world._bounds(self.mission)
+            part = read_region(self.world.store.forecast(issued), bounds, issued, issued + lead)
             frame = geographic_frame(self.mission)
-            self._cache[issue_time] = GridField.from_dataset(canonical, frame, method="metric",
+            self._cache[issue_time] = GridField.from_dataset(part, frame, method="metric",
                                                              dx=self.world.dx)  # fmt: skip
         return self._cache[issue_time]

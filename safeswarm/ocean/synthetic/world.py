@@ -345,7 +345,14 @@ class SyntheticGulf:
         _, u, v = self._evaluate(times, lon, lat, None, land)
         return hycom_dataset(times, lon, lat, u, v, {**self.attrs(), "product": "hindcast"})
 
-    def forecast(self, issue_time, bounds, lead: np.timedelta64 = DEFAULT_LEAD) -> xr.Dataset:
+    def forecast(
+        self,
+        issue_time,
+        bounds,
+        lead: np.timedelta64 = DEFAULT_LEAD,
+        *,
+        since: np.timedelta64 | None = None,
+    ) -> xr.Dataset:
         """A forecast issued at ``issue_time``, hourly on the 1/12 degree grid, Copernicus layout.
 
         Parameters
@@ -358,6 +365,9 @@ class SyntheticGulf:
         lead
             Forecast length in (0, 10 days] (timedelta64 or datetime.timedelta); the hourly
             steps cover [issue_time, issue_time + lead].
+        since
+            Leave out the steps before ``issue_time + since`` (timedelta64, default none): a
+            later part of the same forecast, with the same values.
 
         Returns
         -------
@@ -369,6 +379,10 @@ class SyntheticGulf:
         """
         issue = check_issue_time(issue_time)
         times = forecast_times(issue, lead)
+        if since is not None:
+            times = times[times >= issue + since]
+            if times.size == 0:
+                raise ValueError(f"since: {since} leaves no step of a {lead} forecast")
         self._check_times(times[0], times[-1], "forecast")
         lon0, lon1, lat0, lat1 = check_bounds(bounds)
         lon = grid_axis(COPERNICUS_GRID[0], COPERNICUS_GRID[2], lon0, lon1, GOM_EXTENT[:2])
