@@ -145,11 +145,17 @@ def haversine_distances(lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
         Positions in degrees; leading axes (instants) give one (N, N) matrix each.
     """
     lam, phi = np.radians(np.asarray(lon, float)), np.radians(np.asarray(lat, float))
-    dlam = lam[..., None, :] - lam[..., :, None]
-    dphi = phi[..., None, :] - phi[..., :, None]
-    cos_i, cos_j = np.cos(phi)[..., :, None], np.cos(phi)[..., None, :]
-    a = np.sin(dphi / 2) ** 2 + cos_i * cos_j * np.sin(dlam / 2) ** 2
-    return np.degrees(2 * libm.arcsin(np.sqrt(np.clip(a, 0.0, 1.0)))) * METERS_PER_DEGREE
+    n = lam.shape[-1]
+    i, j = np.triu_indices(n, 1)  # the formula is symmetric bit for bit: one triangle, mirrored
+    dlam = lam[..., j] - lam[..., i]
+    dphi = phi[..., j] - phi[..., i]
+    cos = np.cos(phi)
+    a = np.sin(dphi / 2) ** 2 + cos[..., i] * cos[..., j] * np.sin(dlam / 2) ** 2
+    pairs = np.degrees(2 * libm.arcsin(np.sqrt(np.clip(a, 0.0, 1.0)))) * METERS_PER_DEGREE
+    out = np.zeros((*lam.shape, n))
+    out[..., i, j] = pairs
+    out[..., j, i] = pairs
+    return out
 
 
 def notebook_distances(lon: np.ndarray, lat: np.ndarray) -> np.ndarray:

@@ -193,7 +193,7 @@ class GridField(GridFieldBase):
         self.x = checked_axis(ds["x"].values, "x")
         self.y = checked_axis(ds["y"].values, "y")
         self._set_time(ds["time"].values)
-        uv = np.stack([ds["u"].values, ds["v"].values], axis=-1).astype(float)
+        uv = np.stack([ds["u"].values, ds["v"].values], axis=-1).astype(float, copy=False)
         land = np.any(np.isnan(uv), axis=(0, 3))
         if "land" in ds:
             land |= ds["land"].values.astype(bool)

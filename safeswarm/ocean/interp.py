@@ -176,7 +176,7 @@ def canonical_source(ds: xr.Dataset) -> tuple[np.ndarray, np.ndarray, np.ndarray
             raise ValueError(f"from_dataset: need {name} on (time, lat, lon) (canonical layout)")
     lon = checked_axis(ds["lon"].values, "lon")
     lat = checked_axis(ds["lat"].values, "lat")
-    src = np.stack([ds["water_u"].values, ds["water_v"].values], axis=-1).astype(float)
+    src = np.stack([ds["water_u"].values, ds["water_v"].values], axis=-1).astype(float, copy=False)
     wet = ~np.any(np.isnan(src), axis=(0, 3))
     src[:, ~wet, :] = 0.0
     return lon, lat, src, wet
