@@ -9,7 +9,8 @@ import xarray as xr
 from safeswarm.ocean.readers import open_copernicus, open_hycom
 from safeswarm.ocean.regions import read_region
 from safeswarm.ocean.synthetic import SyntheticGulf, stored_copernicus, stored_hycom
-from safeswarm.ocean.synthetic.store import BLOCK_HOURS, HINDCAST_TILE, GulfStore, _Lattice
+from safeswarm.ocean.synthetic import store as store_module
+from safeswarm.ocean.synthetic.store import BLOCK_HOURS, GulfStore, _Lattice
 
 # a box across a tile edge in lon (-92.88) and one in lat (23.21) of the 1/25 degree lattice
 BOX = (-93.3, -91.9, 22.8, 23.9)
@@ -20,6 +21,13 @@ END = np.datetime64("2022-05-02T03:10:00")  # across a day's block
 @pytest.fixture(scope="module")
 def gulf():
     return SyntheticGulf(seed=0)
+
+
+@pytest.fixture(autouse=True)
+def small_tiles(monkeypatch):
+    """Tiles of 64 (hindcast) and 32 (forecast) nodes, so that boxes cross tile edges."""
+    monkeypatch.setattr(store_module, "HINDCAST_TILE", 64)
+    monkeypatch.setattr(store_module, "FORECAST_TILE", 32)
 
 
 def _assert_same_nodes(a: xr.Dataset, b: xr.Dataset) -> None:
@@ -90,7 +98,7 @@ def test_blocks_are_evaluated_once_and_shared(gulf, tmp_path, monkeypatch):
 def test_land_tiles_are_never_evaluated(gulf, tmp_path):
     store = GulfStore(gulf, tmp_path)
     land = _Lattice.of("hindcast").land
-    n = HINDCAST_TILE
+    n = store_module.HINDCAST_TILE
     tiles = [(j, i) for j in range(-(-land.shape[0] // n)) for i in range(-(-land.shape[1] // n))]
     dry = next((j, i) for j, i in tiles if land[j * n : (j + 1) * n, i * n : (i + 1) * n].all())
     ds = store.hindcast()
@@ -115,3 +123,12 @@ def test_bad_requests(gulf, tmp_path):
         store.forecast("2050-05-01T12:00")
     with pytest.raises(IndexError, match="contiguous"):
         store.hindcast()["water_u"].isel(time=slice(0, 10, 2), lat=0, lon=0).load()
+
+
+def test_the_default_tile_is_the_whole_lattice(gulf, tmp_path, monkeypatch):
+    monkeypatch.undo()
+    store = GulfStore(gulf, tmp_path)
+    read_region(store.hindcast(), BOX, START, START)
+    assert len(list((tmp_path / "hindcast").rglob("*.npy"))) == 1
+    block = np.load(next((tmp_path / "hindcast").rglob("*.npy")))
+    assert block.shape == (2, BLOCK_HOURS, 348, 541) and block.dtype == np.int16

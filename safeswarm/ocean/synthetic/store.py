@@ -6,11 +6,11 @@ evaluates :class:`~safeswarm.ocean.synthetic.SyntheticGulf` once per *block* and
 directory of ``.npy`` files that every process memory-maps:
 
 - hindcast block (d, j, i): the hours [24 d, 24 d + 24) after the epoch's start on tile (j, i)
-  of the GOMu0.04 lattice (``HINDCAST_TILE`` x ``HINDCAST_TILE`` nodes), stored as HYCOM stores
-  it (int16, scale factor 0.001 m/s, fill value on land; :func:`~.products.to_hycom_netcdf`'s
-  encoding);
+  of the GOMu0.04 lattice (tiles of ``HINDCAST_TILE`` nodes a side: one tile, the whole
+  lattice), stored as HYCOM stores it (int16, scale factor 0.001 m/s, fill value on land;
+  :func:`~.products.to_hycom_netcdf`'s encoding);
 - forecast block (issue, d, j, i): the leads [24 d, 24 d + 24) h of the forecast issued at
-  ``issue`` on tile (j, i) of the 1/12 degree lattice (``FORECAST_TILE`` nodes square), float32
+  ``issue`` on tile (j, i) of the 1/12 degree lattice (``FORECAST_TILE``: one tile), float32
   with NaN on land as Copernicus stores it.
 
 A block is made the first time any process reads it (written to a temporary sibling and moved
@@ -40,7 +40,7 @@ from __future__ import annotations
 import functools
 import itertools
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 from typing import Literal
@@ -67,15 +67,16 @@ from safeswarm.ocean.synthetic.world import SyntheticGulf
 
 __all__ = ["FORECAST_TILE", "HINDCAST_TILE", "GulfStore"]
 
-#: Nodes per side of a hindcast tile (1/25 degree: 2.56 degrees).
-HINDCAST_TILE = 64
-#: Nodes per side of a forecast tile (1/12 degree: 2.67 degrees).
-FORECAST_TILE = 32
+#: Nodes per side of a hindcast tile: the whole GOMu0.04 lattice (541 x 348 nodes) is one.
+#: The synthetic Gulf costs 0.2-0.3 us per node-hour on a whole lattice against 0.4-0.5 on a
+#: 5 degree tile (``benchmarks/README.md``), and a study of a thousand missions needs every
+#: day of its season nearly everywhere, so smaller tiles would only help small studies.
+HINDCAST_TILE = 544
+#: Nodes per side of a forecast tile: the whole 1/12 degree lattice (260 x 167 nodes) is one.
+FORECAST_TILE = 260
 #: Hours per block.
 BLOCK_HOURS = 24
 _FORMAT = 1
-#: Blocks a store keeps mapped (both components of a block are read one after the other).
-_MAPPED_BLOCKS = 64
 _HOUR = np.timedelta64(1, "h")
 
 Product = Literal["hindcast", "forecast"]
@@ -127,12 +128,6 @@ class GulfStore:
 
     gulf: SyntheticGulf
     root: Path | None = None
-    _mapped: dict[Path, np.ndarray] = field(default_factory=dict, init=False, repr=False,
-                                            compare=False)  # fmt: skip
-
-    def __getstate__(self) -> dict:
-        """The store without its mapped blocks (a process maps its own)."""
-        return {**self.__dict__, "_mapped": {}}
 
     @cached_property
     def directory(self) -> Path:
@@ -144,12 +139,14 @@ class GulfStore:
     def key(self) -> str:
         """What the blocks' values depend on, as JSON.
 
-        The store's format, the world's constants and the SHA-256 of the code that evaluates
-        them (the modules of :mod:`safeswarm.ocean.synthetic` and :mod:`safeswarm.ocean.land`),
-        so that a changed kernel never reads blocks an older one wrote.
+        The store's format and tiles, the world's constants and the SHA-256 of the code that
+        evaluates them (the modules of :mod:`safeswarm.ocean.synthetic` and
+        :mod:`safeswarm.ocean.land`), so that a changed kernel never reads blocks an older one
+        wrote.
         """
-        return json.dumps({"format": _FORMAT, "code": _code_digest(), "world": self.gulf.attrs()},
-                          sort_keys=True, default=_json_value)  # fmt: skip
+        key = {"format": _FORMAT, "tiles": [HINDCAST_TILE, FORECAST_TILE],
+               "code": _code_digest(), "world": self.gulf.attrs()}  # fmt: skip
+        return json.dumps(key, sort_keys=True, default=_json_value)
 
     @cached_property
     def _lattices(self) -> dict[Product, _Lattice]:
@@ -207,16 +204,15 @@ class GulfStore:
     def block(
         self, lattice: _Lattice, issue: np.datetime64 | None, d: int, j: int, i: int
     ) -> np.ndarray:
-        """Block (d, j, i) as stored, (2, hours, ny, nx): made now if absent, else memory-mapped."""
+        """Block (d, j, i) as stored, (2, hours, ny, nx), memory-mapped (made first if absent).
+
+        The map lasts as long as the returned array: a reader copies its part and lets it go, so
+        that a process's resident set holds the windows it read, not the blocks.
+        """
         path = self._block_path(lattice, issue, d, j, i)
-        if path in self._mapped:
-            return self._mapped[path]
         if not path.exists():
             self._write_block(path, self._evaluate_block(lattice, issue, d, j, i))
-        if len(self._mapped) >= _MAPPED_BLOCKS:
-            del self._mapped[next(iter(self._mapped))]  # the oldest: a mission reads in order
-        block = self._mapped[path] = np.load(path, mmap_mode="r", allow_pickle=False)
-        return block
+        return np.load(path, mmap_mode="r", allow_pickle=False)
 
     def _evaluate_block(
         self, lattice: _Lattice, issue: np.datetime64 | None, d: int, j: int, i: int
