@@ -1,6 +1,10 @@
 #!/usr/bin/env bash
 # The candidates table of paper/beyond (issue 18, section 3); run from the repository root.
 set -euo pipefail
+# The committed table was made against the paper/run of commit 05b96a7 (the same earlier code as
+# the candidates). paper/run has since been rerun by newer code: run this only once the
+# candidates are rerun too, or with that commit's paper/run checked out, so that the baseline and
+# the candidates come from the same code.
 safeswarm candidates --baseline paper/run:lisic=LISIC \
   --candidate paper/beyond/gated:gated_rho3=gated \
   --candidate paper/beyond/lisic_rho3:lisic_thrustfull_rho3=lisic_rho3_600 \
