@@ -157,3 +157,13 @@ def test_python_m_safeswarm_runs_the_command(tmp_path):
                           capture_output=True, text=True, timeout=120)  # fmt: skip
     assert proc.returncode == 2
     assert proc.stderr.startswith("safeswarm sweep: unknown filter 'nope'")
+
+
+@pytest.mark.parametrize(
+    ("seconds", "text"),
+    [(4.24, "4.2 s"), (59.94, "59.9 s"), (123.4, "2 min 03 s"), (3723.0, "1 h 02 min 03 s")],
+)
+def test_compare_states_its_wall_time_in_words(seconds, text):
+    from safeswarm.cli.study import _duration
+
+    assert _duration(seconds) == text

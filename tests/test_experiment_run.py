@@ -2,6 +2,7 @@
 identical results on every executor, worker deaths retried, the run directory read back."""
 
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -212,6 +213,8 @@ def test_study_killed_mid_run_resumes_to_the_uninterrupted_results(tmp_path):
     spec = small_spec(n_missions=8)
     line = f"8 missions of {spec.n_agents} vessels, {spec.hours:g} h each; per setting"
     assert line in resumed.stdout and "the 9 km graph split" in resumed.stdout
+    # and the line before it the command's wall time
+    assert re.search(r"run directory .*killed; (\d+ min \d\d s|\d+\.\d s) wall\n", resumed.stdout)
     reference = run_study(small_spec(n_missions=8), tmp_path / "uninterrupted", progress=False)
     pd.testing.assert_frame_equal(_identity(Run.open(out).results), _identity(reference))
 

@@ -17,6 +17,7 @@ import argparse
 import dataclasses
 import re
 import sys
+import time
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -99,13 +100,15 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         else:
             show(message, category, filename, lineno, file, line)
 
+    started = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("always", DamagedPartWarning)
         warnings.showwarning = warn
         results = run_study(spec, args.out, executor=make_executor(args.workers, args.dask))
+    wall = time.perf_counter() - started
     n = results["mission"].nunique()
     print(f"safeswarm compare: {n} missions in world {spec.world.name}; run directory "
-          f"{args.out}")  # fmt: skip
+          f"{args.out}; {_duration(wall)} wall")  # fmt: skip
     print(_what_the_table_shows(spec, n))
     print(format_summary(summary(results)), end="")
     failed = results["error"] != ""
@@ -117,6 +120,15 @@ def _cmd_compare(args: argparse.Namespace) -> int:
               f"(first: {lines[0]}{more})", file=sys.stderr)  # fmt: skip
         return 1
     return 0
+
+
+def _duration(seconds: float) -> str:
+    """Seconds as "1 h 02 min 03 s", "2 min 03 s" or "4.2 s"."""
+    if seconds < 60:
+        return f"{seconds:.1f} s"
+    m, s = divmod(round(seconds), 60)
+    h, m = divmod(m, 60)
+    return f"{h} h {m:02d} min {s:02d} s" if h else f"{m} min {s:02d} s"
 
 
 def _what_the_table_shows(spec: StudySpec, n: int) -> str:
