@@ -345,14 +345,8 @@ class SyntheticGulf:
         _, u, v = self._evaluate(times, lon, lat, None, land)
         return hycom_dataset(times, lon, lat, u, v, {**self.attrs(), "product": "hindcast"})
 
-    def forecast(
-        self,
-        issue_time,
-        bounds,
-        lead: np.timedelta64 = DEFAULT_LEAD,
-        *,
-        since: np.timedelta64 | None = None,
-    ) -> xr.Dataset:
+    def forecast(self, issue_time, bounds, lead: np.timedelta64 = DEFAULT_LEAD, *,
+                 since: np.timedelta64 | None = None) -> xr.Dataset:  # fmt: skip
         """A forecast issued at ``issue_time``, hourly on the 1/12 degree grid, Copernicus layout.
 
         Parameters
