@@ -125,10 +125,11 @@ def test_bad_requests(gulf, tmp_path):
         store.hindcast()["water_u"].isel(time=slice(0, 10, 2), lat=0, lon=0).load()
 
 
-def test_the_default_tile_is_the_whole_lattice(gulf, tmp_path, monkeypatch):
+def test_the_default_tiles(gulf, tmp_path, monkeypatch):
     monkeypatch.undo()
     store = GulfStore(gulf, tmp_path)
-    read_region(store.hindcast(), BOX, START, START)
-    assert len(list((tmp_path / "hindcast").rglob("*.npy"))) == 1
-    block = np.load(next((tmp_path / "hindcast").rglob("*.npy")))
-    assert block.shape == (2, BLOCK_HOURS, 348, 541) and block.dtype == np.int16
+    read_region(store.hindcast(), (-92.5, -91.0, 24.0, 25.0), START, START)  # in one tile
+    (path,) = (tmp_path / "hindcast").rglob("*.npy")
+    block = np.load(path)
+    assert block.shape == (2, BLOCK_HOURS, 128, 128) and block.dtype == np.int16
+    assert path.name == "01-01.npy"  # lat from 23.21, lon from -92.88 (128-node tiles)

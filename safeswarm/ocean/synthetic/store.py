@@ -6,11 +6,11 @@ evaluates :class:`~safeswarm.ocean.synthetic.SyntheticGulf` once per *block* and
 directory of ``.npy`` files that every process memory-maps:
 
 - hindcast block (d, j, i): the hours [24 d, 24 d + 24) after the epoch's start on tile (j, i)
-  of the GOMu0.04 lattice (tiles of ``HINDCAST_TILE`` nodes a side: one tile, the whole
-  lattice), stored as HYCOM stores it (int16, scale factor 0.001 m/s, fill value on land;
-  :func:`~.products.to_hycom_netcdf`'s encoding);
+  of the GOMu0.04 lattice (tiles of ``HINDCAST_TILE`` nodes a side), stored as HYCOM stores
+  it (int16, scale factor 0.001 m/s, fill value on land; :func:`~.products.to_hycom_netcdf`'s
+  encoding);
 - forecast block (issue, d, j, i): the leads [24 d, 24 d + 24) h of the forecast issued at
-  ``issue`` on tile (j, i) of the 1/12 degree lattice (``FORECAST_TILE``: one tile), float32
+  ``issue`` on tile (j, i) of the 1/12 degree lattice (``FORECAST_TILE`` nodes a side), float32
   with NaN on land as Copernicus stores it.
 
 A block is made the first time any process reads it (written to a temporary sibling and moved
@@ -67,13 +67,14 @@ from safeswarm.ocean.synthetic.world import SyntheticGulf
 
 __all__ = ["FORECAST_TILE", "HINDCAST_TILE", "GulfStore"]
 
-#: Nodes per side of a hindcast tile: the whole GOMu0.04 lattice (541 x 348 nodes) is one.
-#: The synthetic Gulf costs 0.2-0.3 us per node-hour on a whole lattice against 0.4-0.5 on a
-#: 5 degree tile (``benchmarks/README.md``), and a study of a thousand missions needs every
-#: day of its season nearly everywhere, so smaller tiles would only help small studies.
-HINDCAST_TILE = 544
-#: Nodes per side of a forecast tile: the whole 1/12 degree lattice (260 x 167 nodes) is one.
-FORECAST_TILE = 260
+#: Nodes per side of a hindcast tile (1/25 degree: 5.12 degrees; 5 x 3 tiles cover the lattice).
+#: The 15 tiles of a day cost less than the whole lattice at once (1.2-1.3 s against 1.6-2.5 s
+#: on five days of 2022, ``benchmarks/README.md``), and a small study makes only the tiles it
+#: reads.
+HINDCAST_TILE = 128
+#: Nodes per side of a forecast tile (1/12 degree: 5.33 degrees; 5 x 3 tiles); a lead-day's
+#: 15 tiles cost 0.37-0.53 s against 0.23-0.63 s for the whole lattice at once.
+FORECAST_TILE = 64
 #: Hours per block.
 BLOCK_HOURS = 24
 _FORMAT = 1
