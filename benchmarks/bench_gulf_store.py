@@ -1,9 +1,9 @@
 """The synthetic Gulf's block store against evaluating each mission's box, in the same run.
 
 Prints (best of ``--repeat``):
-- the cost per node-hour of evaluating the Gulf on the whole lattice (one store block: a day
-  of hindcast, a lead-day of forecast) and on a 5 degree tile, the choice behind the store's
-  one-tile blocks;
+- on five days of 2022, the cost of a day of hindcast and a lead-day of forecast evaluated on
+  the whole lattice at once against the same nodes as the store's 5 x 3 tiles one by one (the
+  choice behind the store's tiles);
 - one mission's data (a 6 x 6 degree box, 146 h of hindcast and the forecast issued before
   its start): evaluated for the box as the code before the store did
   (``open_hycom(stored_hycom(gulf.hindcast(box, ...)))``), against read from a warm store
@@ -28,7 +28,7 @@ import numpy as np
 from safeswarm.ocean.readers import open_copernicus, open_hycom
 from safeswarm.ocean.regions import read_region
 from safeswarm.ocean.synthetic import GOM_EXTENT, SyntheticGulf, stored_copernicus, stored_hycom
-from safeswarm.ocean.synthetic.store import GulfStore
+from safeswarm.ocean.synthetic.store import FORECAST_TILE, HINDCAST_TILE, GulfStore, _Lattice
 
 HOUR = np.timedelta64(1, "h")
 BOX = (-92.0, -86.0, 23.0, 29.0)
@@ -36,6 +36,17 @@ START = np.datetime64("2022-06-03T07:00")
 HOURS = 146
 ISSUE = np.datetime64("2022-06-02T12:00")
 LEAD_DAY = np.timedelta64(23, "h")  # a store block: 24 hourly steps
+DAYS = ("2022-04-20", "2022-06-03", "2022-08-15", "2022-10-01", "2022-12-10")
+
+
+def _tile_bounds(lattice: _Lattice, n: int) -> list[tuple[float, float, float, float]]:
+    """The lon/lat box of every n-node tile of ``lattice``."""
+    out = []
+    for j in range(-(-lattice.lat.size // n)):
+        for i in range(-(-lattice.lon.size // n)):
+            lon, lat = lattice.lon[i * n : (i + 1) * n], lattice.lat[j * n : (j + 1) * n]
+            out.append((float(lon[0]), float(lon[-1]), float(lat[0]), float(lat[-1])))
+    return out
 
 
 def best(f: Callable[[], object], repeat: int) -> float:
@@ -54,16 +65,24 @@ def main() -> int:
     gulf = SyntheticGulf(seed=0)
     gulf.hindcast(BOX, START, START)  # the feature schedule, built once
 
-    print("evaluation cost per node-hour [us]:")
-    tile = (-92.0, -92.0 + 5.12, 22.0, 22.0 + 5.12)
-    day_end = START + 23 * HOUR
-    for name, bounds in (("whole lattice", GOM_EXTENT), ("5.12 degree tile", tile)):
-        t_h = best(lambda b=bounds: gulf.hindcast(b, START, day_end), args.repeat)
-        n_h = gulf.hindcast(bounds, START, START)["water_u"].size * 24
-        t_f = best(lambda b=bounds: gulf.forecast(ISSUE, b, LEAD_DAY), args.repeat)
-        n_f = gulf.forecast(ISSUE, bounds, LEAD_DAY)["uo"].size
-        print(f"  {name:<18s} hindcast {t_h / n_h * 1e6:.3f}  forecast {t_f / n_f * 1e6:.3f}"
-              f"  ({t_h:.3f} s a hindcast day, {t_f:.3f} s a forecast lead-day)")  # fmt: skip
+    print("a day of hindcast and a lead-day of forecast, the whole lattice at once against its "
+          "5 x 3 store tiles one by one [s]:")  # fmt: skip
+    for day in DAYS:
+        t0, issue = np.datetime64(f"{day}T00:00"), np.datetime64(f"{day}T12:00")
+        row = []
+        for product, tile in (("hindcast", HINDCAST_TILE), ("forecast", FORECAST_TILE)):
+            lattice = _Lattice.of(product)
+
+            def evaluate(bounds, product=product, t0=t0, issue=issue):
+                if product == "hindcast":
+                    return gulf.hindcast(bounds, t0, t0 + 23 * HOUR)
+                return gulf.forecast(issue, bounds, 2 * LEAD_DAY + HOUR, since=LEAD_DAY + HOUR)
+
+            boxes = _tile_bounds(lattice, tile)
+            whole = best(lambda evaluate=evaluate: evaluate(GOM_EXTENT), args.repeat)
+            tiles = best(lambda e=evaluate, b=boxes: [e(box) for box in b], args.repeat)
+            row.append(f"{product} {whole:.3f} / {tiles:.3f}")
+        print(f"  {day}: " + ",  ".join(row))
 
     end = START + HOURS * HOUR
     lead = end - ISSUE
