@@ -6,11 +6,14 @@ schedule), ``state`` (the features at given times, as truth or as a forecast see
 ``_streams`` (the compiled stream-function kernels), ``_paths`` (the signed distance to
 the Loop Current's path), ``coast`` (the taper that brings currents to rest at the coast),
 ``products`` (the products' grids, layouts and encodings), ``basin`` (the Gulf basin polygon
-that closes the Florida Straits and the Yucatan Channel).
+that closes the Florida Straits and the Yucatan Channel), ``store`` (:class:`GulfStore`: both
+products evaluated once per day and tile into a directory every process memory-maps, read as
+lazy canonical Datasets).
 """
 
 from safeswarm.ocean.synthetic.basin import GULF_BASIN, in_gulf_basin
 from safeswarm.ocean.synthetic.products import stored_copernicus, stored_hycom
+from safeswarm.ocean.synthetic.store import GulfStore
 from safeswarm.ocean.synthetic.world import (
     GOM_EXTENT,
     SyntheticGulf,
@@ -21,6 +24,7 @@ from safeswarm.ocean.synthetic.world import (
 __all__ = [
     "GOM_EXTENT",
     "GULF_BASIN",
+    "GulfStore",
     "SyntheticGulf",
     "in_gulf_basin",
     "stored_copernicus",
