@@ -12,7 +12,15 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["atomic_write", "sha256"]
+import numpy as np
+
+__all__ = ["atomic_write", "save_npy", "sha256"]
+
+
+def save_npy(path: Path, array: np.ndarray) -> None:
+    """``array`` as .npy at ``path``, no pickles (through a file object: np.save adds a suffix)."""
+    with path.open("wb") as fh:
+        np.save(fh, array, allow_pickle=False)
 
 
 def sha256(data: bytes) -> str:

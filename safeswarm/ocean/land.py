@@ -52,7 +52,7 @@ import shapely
 from roaring_landmask import LandmaskProvider, RoaringLandmask, Shapes
 from scipy import ndimage
 
-from safeswarm._files import atomic_write, sha256
+from safeswarm._files import atomic_write, save_npy, sha256
 from safeswarm.geo import EARTH_RADIUS
 
 __all__ = [
@@ -127,12 +127,6 @@ def _open_cached(path: Path, key: str) -> tuple[np.ndarray | None, str | None]:
     return array.view(np.ndarray), None
 
 
-def _save_npy(path: Path, array: np.ndarray) -> None:
-    """``array`` as .npy at ``path`` (through a file object: np.save would add a suffix)."""
-    with path.open("wb") as fh:
-        np.save(fh, array, allow_pickle=False)
-
-
 def _cache_entry(kind: str, key: Mapping) -> tuple[Path, str]:
     """The cache file of (``kind``, ``key``) and the JSON text that identifies it."""
     text = json.dumps(
@@ -166,7 +160,7 @@ def cached_raster(kind: str, key: Mapping, build: Callable[[], np.ndarray]) -> n
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(path.with_suffix(".json"), write_meta)
-        atomic_write(path, lambda tmp: _save_npy(tmp, built))
+        atomic_write(path, lambda tmp: save_npy(tmp, built))
     except OSError as err:
         warnings.warn(f"raster cache {path} not written ({err})", stacklevel=2)
         built.flags.writeable = False

@@ -50,7 +50,7 @@ import xarray as xr
 from xarray.backends import BackendArray
 from xarray.core import indexing
 
-from safeswarm._files import atomic_write, sha256
+from safeswarm._files import atomic_write, save_npy, sha256
 from safeswarm.ocean.land import cache_dir, land_mask
 from safeswarm.ocean.synthetic.products import (
     COPERNICUS_GRID,
@@ -254,11 +254,7 @@ class GulfStore:
 
             atomic_write(stamp, write_key)
 
-        def write(tmp: Path) -> None:
-            with tmp.open("wb") as fh:
-                np.save(fh, values, allow_pickle=False)
-
-        atomic_write(path, write)
+        atomic_write(path, lambda tmp: save_npy(tmp, values))
 
     def decode(self, lattice: _Lattice, raw: np.ndarray, k: int) -> np.ndarray:
         """Stored values of component ``k`` -> float64 [m/s], NaN on land.
