@@ -218,7 +218,8 @@ def test_advect_equals_the_rk4_loop_on_velocity():
 
 def test_compiled_regrid_equals_the_numpy_formula():
     """_regrid = bilinear interpolation (numpy, vectorised) then the Jacobian map (einsum),
-    bit for bit, on random data, cells and Jacobians."""
+    bit for bit, on random data, cells and Jacobians; 0 at land nodes, and the water nodes
+    whose value is NaN (a NaN source value inside their cell) are flagged."""
     from safeswarm.ocean.gridded import _bilinear, _regrid
 
     rng = np.random.default_rng(11)
@@ -228,8 +229,38 @@ def test_compiled_regrid_equals_the_numpy_formula():
     ix = rng.integers(0, nlon - 1, (ny, nx))
     wy, wx = rng.uniform(0, 1, (ny, nx)), rng.uniform(0, 1, (ny, nx))
     jac = rng.normal(0, 1, (ny, nx, 2, 2))
+    land = rng.uniform(0, 1, (ny, nx)) < 0.3
+    land[1, 2] = False
+    src[2, iy[1, 2], ix[1, 2], 0] = np.nan  # reaches node (1, 2) and any sharing that corner
     moved = np.moveaxis(src, 0, 2)  # (lat, lon, time, 2)
     reference = np.einsum(
         "yxij,yxtj->tyxi", jac, _bilinear(moved, iy, wy[..., None, None], ix, wx[..., None, None])
     )
-    np.testing.assert_array_equal(_regrid(src, iy, wy, ix, wx, jac), reference)
+    reference[:, land] = 0.0
+    out, nan = _regrid(src, iy, wy, ix, wx, jac, land)
+    np.testing.assert_array_equal(out, reference)
+    np.testing.assert_array_equal(nan, np.isnan(reference).any(axis=(0, 3)))
+    assert nan[1, 2]
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_stack_components_equals_the_numpy_formula(dtype):
+    """stack_components = np.stack + astype(float), NaN in any time or component -> dry and
+    0, value for value, for float32 and float64 input and non-contiguous views."""
+    from safeswarm.ocean.interp import stack_components
+
+    rng = np.random.default_rng(5)
+    u = rng.normal(0, 1, (4, 6, 9)).astype(dtype)
+    v = rng.normal(0, 1, (4, 6, 9)).astype(dtype)
+    u[3, 2, 4] = np.nan  # dry at one time only: dry at every time
+    v[:, 5, 0] = np.nan
+    u, v = u[:, :, ::2], v[:, :, ::2]  # views
+    reference = np.stack([u, v], axis=-1).astype(float)
+    wet = ~np.any(np.isnan(reference), axis=(0, 3))
+    reference[:, ~wet] = 0.0
+    uv, got = stack_components(u, v)
+    np.testing.assert_array_equal(got, wet)
+    np.testing.assert_array_equal(uv, reference)
+    assert uv.dtype == np.float64 and not wet[2, 2] and not wet[5, 0] and wet.sum() == 28
+    with pytest.raises(ValueError, match="two"):
+        stack_components(u, v[:-1])

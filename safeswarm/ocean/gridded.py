@@ -41,6 +41,7 @@ from safeswarm.ocean.interp import (
     data_longitude,
     inscribed_box,
     locate,
+    stack_components,
     time_cell,
     to_posix_seconds,
     trilinear,
@@ -120,18 +121,22 @@ def _grid_rk4(grid, time, steady, x, y, xy, u, t, h, n_sub):
 
 
 @njit(cache=True)
-def _regrid(src, iy, wy, ix, wx, jac):  # pragma: no cover - compiled
-    """out[t, y, x, i] = sum_j jac[y, x, i, j] b_j(t, y, x).
+def _regrid(src, iy, wy, ix, wx, jac, land):  # pragma: no cover - compiled
+    """(out, nan): out[t, y, x, i] = sum_j jac[y, x, i, j] b_j(t, y, x), 0 at ``land`` nodes.
 
     The bilinear value b of src[t, lat, lon, j] at cell (iy, ix) with weights (wy, wx) of every node
     (y, x) (the formula of :func:`_bilinear`), mapped by the node's 2 x 2 Jacobian. One pass over
-    the nodes; the source's land cells must hold 0.
+    the nodes; the source's land cells must hold 0. ``nan`` (y, x) marks the water nodes where a
+    value came out NaN (only from non-finite source values).
     """
     nt = src.shape[0]
     ny, nx = iy.shape
-    out = np.empty((nt, ny, nx, 2))
+    out = np.zeros((nt, ny, nx, 2))
+    nan = np.zeros((ny, nx), dtype=np.bool_)
     for y in range(ny):
         for x in range(nx):
+            if land[y, x]:
+                continue
             i, j, a, b = iy[y, x], ix[y, x], wy[y, x], wx[y, x]
             j00, j01, j10, j11 = jac[y, x, 0, 0], jac[y, x, 0, 1], jac[y, x, 1, 0], jac[y, x, 1, 1]
             for t in range(nt):
@@ -143,7 +148,9 @@ def _regrid(src, iy, wy, ix, wx, jac):  # pragma: no cover - compiled
                 )
                 out[t, y, x, 0] = j00 * e + j01 * n
                 out[t, y, x, 1] = j10 * e + j11 * n
-    return out
+                if np.isnan(out[t, y, x, 0]) or np.isnan(out[t, y, x, 1]):
+                    nan[y, x] = True
+    return out, nan
 
 
 def _bilinear(grid: np.ndarray, iy, wy, ix, wx) -> np.ndarray:
@@ -190,20 +197,24 @@ class GridField(GridFieldBase):
                 raise ValueError(
                     f"GridField: {name} must have dims (time, y, x), got {ds[name].dims}"
                 )
-        self.x = checked_axis(ds["x"].values, "x")
-        self.y = checked_axis(ds["y"].values, "y")
-        self._set_time(ds["time"].values)
-        uv = np.stack([ds["u"].values, ds["v"].values], axis=-1).astype(float, copy=False)
-        land = np.any(np.isnan(uv), axis=(0, 3))
+        uv, wet = stack_components(ds["u"].values, ds["v"].values)
+        land = ~wet
         if "land" in ds:
             land |= ds["land"].values.astype(bool)
+            uv[:, land, :] = 0.0
+        self._set_arrays(ds["x"].values, ds["y"].values, ds["time"].values, uv, land, ds.attrs)
+
+    def _set_arrays(self, x, y, time, uv: np.ndarray, land: np.ndarray, attrs) -> None:
+        """Set the axes, the values uv (time, y, x, 2) (0 on land) and the land mask (y, x)."""
+        self.x = checked_axis(x, "x")
+        self.y = checked_axis(y, "y")
+        self._set_time(time)
         if np.all(land):
             raise ValueError("GridField: every cell is land or NaN")
-        uv[:, land, :] = 0.0
         self._uv = np.ascontiguousarray(uv)
         self.land = land
         self._land_f = np.ascontiguousarray(land.astype(float)[None, :, :, None])
-        self.attrs = dict(ds.attrs)
+        self.attrs = dict(attrs)
         self._set_domain(
             (float(self.x[0]), float(self.x[-1])), (float(self.y[0]), float(self.y[-1]))
         )
@@ -298,18 +309,16 @@ class GridField(GridFieldBase):
         ix, wx = locate(lon, nlon)
         iy, wy = locate(lat, nlat)
         land = _bilinear((~wet).astype(float), iy, wy, ix, wx) >= 0.5
-        # bilinear in lon/lat, then east/north -> x/y with the frame's Jacobian
-        vel = _regrid(src, iy, wy, ix, wx, jacobian)
-        vel[:, land, :] = np.nan
-        metric = xr.Dataset(
-            {
-                "u": (("time", "y", "x"), vel[..., 0], {"units": "m s-1"}),
-                "v": (("time", "y", "x"), vel[..., 1], {"units": "m s-1"}),
-            },
-            coords={"time": to_posix_seconds(ds["time"].values), "y": ys, "x": xs},
-            attrs={**ds.attrs, "frame_lon0": frame.lon0, "frame_lat0": frame.lat0},
-        )
-        return cls(metric, out_of_bounds=out_of_bounds)
+        # bilinear in lon/lat, then east/north -> x/y with the frame's Jacobian; the nodes
+        # where that is NaN (non-finite data) are land too, as GridField makes NaN nodes
+        vel, nan = _regrid(src, iy, wy, ix, wx, jacobian, land)
+        land = land | nan
+        vel[:, nan, :] = 0.0
+        field = cls.__new__(cls)
+        GridFieldBase.__init__(field, out_of_bounds)
+        attrs = {**ds.attrs, "frame_lon0": frame.lon0, "frame_lat0": frame.lat0}
+        field._set_arrays(xs, ys, to_posix_seconds(ds["time"].values), vel, land, attrs)
+        return field
 
 
 @functools.lru_cache(maxsize=16)

@@ -32,6 +32,7 @@ __all__ = [
     "locate",
     "query_points",
     "query_time",
+    "stack_components",
     "time_cell",
     "to_posix_seconds",
     "trilinear",
@@ -176,10 +177,45 @@ def canonical_source(ds: xr.Dataset) -> tuple[np.ndarray, np.ndarray, np.ndarray
             raise ValueError(f"from_dataset: need {name} on (time, lat, lon) (canonical layout)")
     lon = checked_axis(ds["lon"].values, "lon")
     lat = checked_axis(ds["lat"].values, "lat")
-    src = np.stack([ds["water_u"].values, ds["water_v"].values], axis=-1).astype(float, copy=False)
-    wet = ~np.any(np.isnan(src), axis=(0, 3))
-    src[:, ~wet, :] = 0.0
+    src, wet = stack_components(ds["water_u"].values, ds["water_v"].values)
     return lon, lat, src, wet
+
+
+def stack_components(u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(uv, wet) of two (time, y, x) components: uv[t, y, x, (u, v)] float64, land as 0.
+
+    A node is wet when neither component is NaN at any time; a dry node's values are set to 0
+    at every time. ``np.stack([u, v], -1).astype(float)`` with ``~np.any(np.isnan(uv),
+    axis=(0, 3))`` as its wet mask, value for value, in one compiled pass over the data.
+    """
+    u, v = np.asarray(u), np.asarray(v)
+    if u.ndim != 3 or u.shape != v.shape:
+        raise ValueError(
+            f"stack_components: need two (time, y, x) arrays, got {u.shape}, {v.shape}"
+        )
+    return _stack_components(u, v)
+
+
+@njit(cache=True)
+def _stack_components(u, v):  # pragma: no cover - compiled
+    nt, ny, nx = u.shape
+    uv = np.empty((nt, ny, nx, 2))
+    wet = np.ones((ny, nx), dtype=np.bool_)
+    for t in range(nt):
+        for y in range(ny):
+            for x in range(nx):
+                a, b = u[t, y, x], v[t, y, x]
+                uv[t, y, x, 0] = a
+                uv[t, y, x, 1] = b
+                if np.isnan(a) or np.isnan(b):
+                    wet[y, x] = False
+    for t in range(nt):
+        for y in range(ny):
+            for x in range(nx):
+                if not wet[y, x]:
+                    uv[t, y, x, 0] = 0.0
+                    uv[t, y, x, 1] = 0.0
+    return uv, wet
 
 
 def data_longitude(
