@@ -35,6 +35,7 @@ dataclass fields and are copied into every Dataset's attrs.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import overload
@@ -96,6 +97,49 @@ def _chunks(seconds: np.ndarray, size: int):
         if i == seconds.size or i - start >= size or seconds[i] - seconds[start] > _CHUNK_SPAN:
             yield slice(start, i)
             start = i
+
+
+class _AxisKey:
+    """A grid axis as an LRU cache key: hashed and compared by its values."""
+
+    def __init__(self, values: np.ndarray) -> None:
+        self.values = values
+        self._bytes = np.ascontiguousarray(values, dtype=float).tobytes()
+
+    def __hash__(self) -> int:
+        return hash(self._bytes)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _AxisKey) and self._bytes == other._bytes
+
+
+@functools.lru_cache(maxsize=32)
+def _static_fields(gulf: SyntheticGulf, lon: _AxisKey, lat: _AxisKey) -> tuple[Streams, ...]:
+    """The jet path's signed distance, the coastal taper and plateau on a grid (read-only).
+
+    A function of the world and the axes alone, kept for the last few grids: the block store
+    evaluates the same tiles day after day (``store``), and these cost a tenth of a tile-day.
+    """
+    out = (gulf._path_distance(lon.values, lat.values), gulf._coast.taper(lon.values, lat.values),
+           gulf._coast.plateau(lon.values, lat.values))  # fmt: skip
+    for streams in out:
+        for array in streams:
+            array.flags.writeable = False
+    return out
+
+
+@functools.lru_cache(maxsize=4)
+def _issue_draws(seed: int, day: int, sizes: tuple[tuple[str, int], ...]) -> IssueErrors:
+    """The error draws of the forecast issued on ``day`` of a world's epoch (read-only).
+
+    Drawn from the generator seeded (seed, 1000, day); kept for the last few issues, as each of
+    an issue's blocks (``store``) needs them all.
+    """
+    draws = IssueErrors.draw(np.random.default_rng([seed, 1000, day]), dict(sizes))
+    for perturbation in draws:
+        for array in perturbation:
+            array.flags.writeable = False
+    return draws
 
 
 def _flat_attrs(prefix: str, params) -> dict:
@@ -218,8 +262,7 @@ class SyntheticGulf:
         """
         seconds = self._seconds(times)
         land = land_mask(lon, lat) if land is None else land
-        path = self._path_distance(lon, lat)
-        taper, plateau = self._coast.taper(lon, lat), self._coast.plateau(lon, lat)
+        path, taper, plateau = _static_fields(self, _AxisKey(lon), _AxisKey(lat))
         box = (lon[0], lon[-1], lat[0], lat[-1])
         out = np.empty((3, seconds.size, lat.size, lon.size))
         for chunk in _chunks(seconds, max(1, _POINTS_PER_CHUNK // (lon.size * lat.size))):
@@ -268,7 +311,7 @@ class SyntheticGulf:
             "events": s.events["amp"].size,
         }
         day = int((issue - self._epoch[0]) // np.timedelta64(1, "D"))
-        draws = IssueErrors.draw(np.random.default_rng([self.seed, 1000, day]), sizes)
+        draws = _issue_draws(self.seed, day, tuple(sizes.items()))
         return Forecasting(float(self._seconds(issue)), draws, self.errors)
 
     def surface_current(self, times, lon, lat, *, issue_time=None) -> xr.Dataset:
