@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 from scipy.sparse.csgraph import connected_components
 from scipy.sparse.linalg import eigsh
 from scipy.spatial import cKDTree
@@ -75,8 +76,28 @@ def pairwise_distances(xy: np.ndarray) -> np.ndarray:
     The result is exactly symmetric with an exactly zero diagonal.
     """
     xy = _positions(xy)
-    diff = xy[..., :, None, :] - xy[..., None, :, :]
-    return np.hypot(diff[..., 0], diff[..., 1])
+    n = xy.shape[-2]
+    flat = np.ascontiguousarray(xy.reshape(-1, n, 2), dtype=float)
+    return _pair_hypot(flat).reshape(*xy.shape[:-1], n)
+
+
+@njit(cache=True)
+def _pair_hypot(q):  # pragma: no cover - compiled
+    """d[t, i, j] = hypot(x_i - x_j, y_i - y_j) of positions q (T, N, 2), one triangle mirrored.
+
+    ``np.hypot`` of the pair differences value for value (libm's hypot, symmetric in the
+    signs of its arguments), half of the pairs evaluated.
+    """
+    nt, n = q.shape[0], q.shape[1]
+    out = np.empty((nt, n, n))
+    for t in range(nt):
+        for i in range(n):
+            out[t, i, i] = np.hypot(q[t, i, 0] - q[t, i, 0], q[t, i, 1] - q[t, i, 1])
+            for j in range(i + 1, n):
+                d = np.hypot(q[t, i, 0] - q[t, j, 0], q[t, i, 1] - q[t, j, 1])
+                out[t, i, j] = d
+                out[t, j, i] = d
+    return out
 
 
 def adjacency(xy: np.ndarray, r_com: float) -> np.ndarray:

@@ -68,6 +68,21 @@ def test_pairwise_distances_match_double_loop():
     np.testing.assert_array_equal(d, d.T)
 
 
+@pytest.mark.parametrize("scale", [1.0, 5e4, 1e-300, 1e300])
+def test_pairwise_distances_equal_numpy_hypot_of_the_differences(scale):
+    """The compiled triangle equals np.hypot of the broadcast differences bit for bit (the
+    committed rows depend on it), NaN and infinite positions included."""
+    rng = np.random.default_rng(7)
+    xy = rng.normal(scale=scale, size=(40, 30, 2))
+    xy[3, 4, 0], xy[5, 6, 1] = np.nan, np.inf
+    with np.errstate(invalid="ignore"):
+        diff = xy[:, :, None, :] - xy[:, None, :, :]
+        expected = np.hypot(diff[..., 0], diff[..., 1])
+        got = graph.pairwise_distances(xy)
+    np.testing.assert_array_equal(got, expected)
+    assert got.shape == (40, 30, 30) and graph.pairwise_distances(xy[0]).shape == (30, 30)
+
+
 def test_pairwise_distances_known_values():
     d = graph.pairwise_distances(np.array([[0.0, 0.0], [3.0, 4.0], [-6.0, -8.0]]))
     np.testing.assert_allclose(d, [[0, 5, 10], [5, 0, 15], [10, 15, 0]])
