@@ -20,6 +20,7 @@ from safeswarm.evaluation.paper_code import (
     haversine_distances,
     hourly_mask,
     hysteresis_adjacency,
+    hysteresis_series,
     notebook_distances,
     simpson_avg,
 )
@@ -307,3 +308,26 @@ def test_on_a_simulated_trajectory_without_a_frame():
     assert got["min_pair_distance"] == pytest.approx(base["min_pair_distance"], rel=1e-12)
     # the per-vessel minima's mean is at least the centroid's gap
     assert got["dmin_target"] >= base["dmin_target"] - 1e-9
+
+
+@pytest.mark.parametrize("start", ["none", "graph"])
+def test_hysteresis_series_equals_the_per_instant_updates(start):
+    """The compiled series = hysteresis_adjacency instant by instant, with the notebook's
+    isolated counts and collision sum, on random distances straddling R_com - eps, R_com and
+    R_coll (so that every branch is taken)."""
+    rng = np.random.default_rng(3)
+    n, k, r_com, eps, r_coll = 9, 60, 9000.0, 300.0, 400.0
+    values = [100.0, 500.0, 8500.0, 8800.0, 9100.0, 20000.0]
+    d = rng.choice(values, size=(k, n, n), p=[0.02, 0.03, 0.05, 0.1, 0.1, 0.7])
+    d = np.minimum(d, np.swapaxes(d, 1, 2))  # symmetric
+    previous = None if start == "none" else rng.uniform(size=(n, n)) < 0.5
+    adj, isolated, collisions = previous, [], 0
+    iu = np.triu_indices(n, 1)
+    for dk in d:
+        adj = hysteresis_adjacency(dk, r_com, eps, adj)
+        isolated.append(np.count_nonzero(~adj.any(axis=1)))
+        collisions += int(np.count_nonzero(adj[iu] & (dk[iu] < r_coll)))
+    got_adj, got_isolated, got_collisions = hysteresis_series(d, r_com, eps, r_coll, previous)
+    np.testing.assert_array_equal(got_adj, adj)
+    np.testing.assert_array_equal(got_isolated, isolated)
+    assert got_collisions == collisions and collisions > 0 and 0 < max(isolated) < n

@@ -88,6 +88,7 @@ import math
 
 import numpy as np
 import xarray as xr
+from numba import njit
 from scipy.integrate import simpson
 
 from safeswarm import _libm as libm
@@ -106,6 +107,7 @@ __all__ = [
     "haversine_distances",
     "hourly_mask",
     "hysteresis_adjacency",
+    "hysteresis_series",
     "notebook_distances",
     "simpson_avg",
 ]
@@ -207,6 +209,58 @@ def hysteresis_adjacency(
         adj = np.where(previous, keep, distances < r_com - epsilon)
     np.fill_diagonal(adj, False)
     return adj
+
+
+def hysteresis_series(
+    distances: np.ndarray,
+    r_com: float,
+    epsilon: float,
+    r_coll: float,
+    previous: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """:func:`hysteresis_adjacency` instant after instant, with what the notebook counted.
+
+    For distances (K, N, N) and the graph before them (``previous``, or None at t_0): the
+    graph after the last instant, the isolated count #{i : no edge of i} at each instant (K,)
+    and the collisions sum_k #{i < j : A_ij(t_k) and d_ij(t_k) < R_coll}. One compiled pass,
+    the same comparisons as the per-instant updates.
+    """
+    distances = np.ascontiguousarray(distances, dtype=float)
+    k, n = distances.shape[0], distances.shape[-1]
+    if distances.shape != (k, n, n):
+        raise ValueError(f"distances: expected (K, N, N), got {distances.shape}")
+    start = np.zeros((n, n), dtype=bool) if previous is None else np.asarray(previous, bool)
+    return _hysteresis_series(distances, r_com, epsilon, r_coll, start, previous is not None)
+
+
+@njit(cache=True)
+def _hysteresis_series(distances, r_com, eps, r_coll, previous, has_previous):  # pragma: no cover
+    nt, n = distances.shape[0], distances.shape[1]
+    adj = previous.copy()
+    isolated = np.zeros(nt)
+    collisions = 0
+    for k in range(nt):
+        new = np.zeros((n, n), dtype=np.bool_)
+        for i in range(n):
+            for j in range(n):
+                if i == j:
+                    continue
+                d = distances[k, i, j]
+                new[i, j] = d < r_com if (adj[i, j] or not has_previous) else d < r_com - eps
+        lonely = 0
+        for i in range(n):
+            linked = False
+            for j in range(n):
+                if new[i, j]:
+                    linked = True
+                if j > i and new[i, j] and distances[k, i, j] < r_coll:
+                    collisions += 1
+            if not linked:
+                lonely += 1
+        isolated[k] = lonely
+        adj = new
+        has_previous = True
+    return adj, isolated, collisions
 
 
 def simpson_avg(y: np.ndarray, x: np.ndarray) -> float:
@@ -340,10 +394,10 @@ def evaluate_paper_code(
     block = max(1, _BLOCK_ENTRIES // (n * n))  # instants whose (N, N) distances go at once
     for k0 in range(0, nt, block):
         distances = graph_distances(slice(k0, k0 + block))
-        for k, d in enumerate(distances, start=k0):
-            adj = hysteresis_adjacency(d, params.r_com, params.epsilon, adj)
-            isolated[k] = np.count_nonzero(~adj.any(axis=1))
-            n_collisions += int(np.count_nonzero(adj[iu] & (d[iu] < params.r_coll)))
+        adj, isolated[k0 : k0 + len(distances)], collisions = hysteresis_series(
+            distances, params.r_com, params.epsilon, params.r_coll, adj
+        )
+        n_collisions += collisions
         if n > 1:
             pair_min = min(pair_min, float(distances[:, iu[0], iu[1]].min()))
 
