@@ -94,6 +94,26 @@ def test_haversine_in_the_original_units():
     assert d[1, 0] == pytest.approx(0.2 * 111_120.0, rel=1e-9)
 
 
+@pytest.mark.parametrize("shape", [(865, 30), (30,), (2, 3, 7), (4, 1)])
+def test_haversine_equals_the_broadcast_formula_bit_for_bit(shape):
+    """The compiled triangle gives the numpy formula's values exactly (the committed rows'
+    collision and distance cells depend on them), for any leading axes."""
+    from safeswarm import _libm as libm
+
+    rng = np.random.default_rng(4)
+    lon, lat = rng.uniform(-98, -80, shape), rng.uniform(18, 31, shape)
+    lam, phi = np.radians(lon), np.radians(lat)
+    d_lam = lam[..., None, :] - lam[..., :, None]  # [i, j] = lam_j - lam_i
+    d_phi = phi[..., None, :] - phi[..., :, None]
+    cos = np.cos(phi)
+    a = np.sin(d_phi / 2) ** 2 + cos[..., :, None] * cos[..., None, :] * np.sin(d_lam / 2) ** 2
+    full = np.degrees(2 * libm.arcsin(np.sqrt(np.clip(a, 0.0, 1.0)))) * 111_120.0
+    upper = np.triu(np.ones(shape[-1:] * 2, dtype=bool), 1)
+    expected = np.where(upper, full, np.swapaxes(full, -1, -2))
+    expected[..., np.arange(shape[-1]), np.arange(shape[-1])] = 0.0
+    np.testing.assert_array_equal(haversine_distances(lon, lat), expected)
+
+
 def test_east_west_pair_at_lat_25_is_linked_in_the_notebook_graph():
     """20 km apart east-west: disconnected and both isolated for the paper's definitions
     (and the simulator's hysteresis graph), one edge for the notebook's lambda2."""

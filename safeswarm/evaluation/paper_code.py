@@ -147,16 +147,44 @@ def haversine_distances(lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
         Positions in degrees; leading axes (instants) give one (N, N) matrix each.
     """
     lam, phi = np.radians(np.asarray(lon, float)), np.radians(np.asarray(lat, float))
-    n = lam.shape[-1]
-    i, j = np.triu_indices(n, 1)  # the formula is symmetric bit for bit: one triangle, mirrored
-    dlam = lam[..., j] - lam[..., i]
-    dphi = phi[..., j] - phi[..., i]
-    cos = np.cos(phi)
-    a = np.sin(dphi / 2) ** 2 + cos[..., i] * cos[..., j] * np.sin(dlam / 2) ** 2
+    shape, n = lam.shape, lam.shape[-1]
+    lam, phi = lam.reshape(-1, n), phi.reshape(-1, n)
+    # the formula is symmetric bit for bit: one triangle (i < j), mirrored
+    dlam, dphi, cos_cos = _triangle_terms(lam, phi, np.cos(phi))
+    a = np.sin(dphi / 2) ** 2 + cos_cos * np.sin(dlam / 2) ** 2
     pairs = np.degrees(2 * libm.arcsin(np.sqrt(np.clip(a, 0.0, 1.0)))) * METERS_PER_DEGREE
-    out = np.zeros((*lam.shape, n))
-    out[..., i, j] = pairs
-    out[..., j, i] = pairs
+    return _mirrored(pairs, n).reshape(*shape, n)
+
+
+@njit(cache=True)
+def _triangle_terms(lam, phi, cos):  # pragma: no cover - compiled
+    """lam_j - lam_i, phi_j - phi_i and cos_i cos_j over the pairs i < j (row by row), (T, P)."""
+    nt, n = lam.shape
+    m = n * (n - 1) // 2
+    dlam, dphi, cos_cos = np.empty((nt, m)), np.empty((nt, m)), np.empty((nt, m))
+    for t in range(nt):
+        p = 0
+        for i in range(n):
+            for j in range(i + 1, n):
+                dlam[t, p] = lam[t, j] - lam[t, i]
+                dphi[t, p] = phi[t, j] - phi[t, i]
+                cos_cos[t, p] = cos[t, i] * cos[t, j]
+                p += 1
+    return dlam, dphi, cos_cos
+
+
+@njit(cache=True)
+def _mirrored(pairs, n):  # pragma: no cover - compiled
+    """The symmetric (T, N, N) matrices with the pairs i < j (row by row) of ``pairs`` (T, P)."""
+    nt = pairs.shape[0]
+    out = np.zeros((nt, n, n))
+    for t in range(nt):
+        p = 0
+        for i in range(n):
+            for j in range(i + 1, n):
+                out[t, i, j] = pairs[t, p]
+                out[t, j, i] = pairs[t, p]
+                p += 1
     return out
 
 
