@@ -104,7 +104,9 @@ def cache_dir() -> Path:
     return Path(base).expanduser() / "safeswarm"
 
 
+@functools.lru_cache(maxsize=1)
 def _source() -> str:
+    """The land data behind every raster: the installed roaring-landmask's GSHHG."""
     return f"roaring-landmask {metadata.version('roaring-landmask')} GSHHG"
 
 

@@ -223,15 +223,17 @@ class GulfStore:
         bounds = (float(lon[0]), float(lon[-1]), float(lat[0]), float(lat[-1]))
         t0, t1 = self._block_hours(issue, d)
         if issue is None:
-            ds = self.gulf.hindcast(bounds, t0, t1).isel(depth=0)
+            times, _, _, u, v = self.gulf._hindcast_values(bounds, t0, t1)
         else:
             lead = max(t1 - issue, _HOUR)
-            ds = self.gulf.forecast(issue, bounds, lead, since=t0 - issue).isel(depth=0)
-            ds = ds.sel(time=slice(t0, t1))
+            times, _, _, u, v = self.gulf._forecast_values(issue, bounds, lead, t0 - issue)
+            # the product's float32 values (copernicus_dataset), over the block's hours
+            keep = (times >= t0) & (times <= t1)
+            u, v = np.asarray(u, np.float32)[keep], np.asarray(v, np.float32)[keep]
         encoding = lattice.encoding()
         out = []
-        for name in lattice.names:
-            var = xr.Variable(ds[name].dims, ds[name].values, encoding=dict(encoding[name]))
+        for name, values in zip(lattice.names, (u, v), strict=True):
+            var = xr.Variable(("time", "lat", "lon"), values, encoding=dict(encoding[name]))
             out.append(np.asarray(xr.conventions.encode_cf_variable(var).values))
         return np.stack(out)
 

@@ -128,6 +128,21 @@ def _static_fields(gulf: SyntheticGulf, lon: _AxisKey, lat: _AxisKey) -> tuple[S
     return out
 
 
+@functools.lru_cache(maxsize=2)
+def _lattice_land(grid: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lon, lat, land) of a product's lattice over the GOMu0.04 extent, read-only.
+
+    ``grid`` is the product's (lon origin, lat origin, spacing) [deg]; the mask is
+    :func:`~safeswarm.ocean.land.land_mask`'s (a raster of the disk cache), kept in the process.
+    """
+    lon = grid_axis(grid[0], grid[2], *GOM_EXTENT[:2], GOM_EXTENT[:2])
+    lat = grid_axis(grid[1], grid[2], *GOM_EXTENT[2:], GOM_EXTENT[2:])
+    out = (lon, lat, np.array(land_mask(lon, lat)))
+    for array in out:
+        array.flags.writeable = False
+    return out
+
+
 @functools.lru_cache(maxsize=4)
 def _issue_draws(seed: int, day: int, sizes: tuple[tuple[str, int], ...]) -> IssueErrors:
     """The error draws of the forecast issued on ``day`` of a world's epoch (read-only).
@@ -290,8 +305,7 @@ class SyntheticGulf:
         the lattice's mask is one raster in the disk cache, so a process never needs
         GSHHG's polygons (13 s, 0.9 GB) for a product's land, whatever its box.
         """
-        full_lon = grid_axis(grid[0], grid[2], *GOM_EXTENT[:2], GOM_EXTENT[:2])
-        full_lat = grid_axis(grid[1], grid[2], *GOM_EXTENT[2:], GOM_EXTENT[2:])
+        full_lon, full_lat, full_land = _lattice_land(grid)
         i = int(np.searchsorted(full_lon, lon[0]))
         j = int(np.searchsorted(full_lat, lat[0]))
         if not (
@@ -299,7 +313,7 @@ class SyntheticGulf:
             and np.array_equal(full_lat[j : j + lat.size], lat)
         ):
             raise ValueError("_product_land: the axes are not a run of the product's lattice")
-        return land_mask(full_lon, full_lat)[j : j + lat.size, i : i + lon.size]
+        return full_land[j : j + lat.size, i : i + lon.size]
 
     def _forecasting(self, issue: np.datetime64) -> Forecasting:
         s = self._schedule
@@ -379,6 +393,11 @@ class SyntheticGulf:
             ``water_u``, ``water_v`` [m/s] on (time, depth, lat, lon), one depth 0 m, NaN on
             land; write it with :func:`to_hycom_netcdf`.
         """
+        times, lon, lat, u, v = self._hindcast_values(bounds, start, end)
+        return hycom_dataset(times, lon, lat, u, v, {**self.attrs(), "product": "hindcast"})
+
+    def _hindcast_values(self, bounds, start, end) -> tuple[np.ndarray, ...]:
+        """(times, lon, lat, u, v) of :meth:`hindcast` (u, v float64 (time, lat, lon))."""
         lon0, lon1, lat0, lat1 = check_bounds(bounds)
         times = hindcast_times(start, end)
         self._check_times(times[0], times[-1], "hindcast")
@@ -386,7 +405,7 @@ class SyntheticGulf:
         lat = grid_axis(HYCOM_GRID[1], HYCOM_GRID[2], lat0, lat1, GOM_EXTENT[2:])
         land = self._product_land(HYCOM_GRID, lon, lat)
         _, u, v = self._evaluate(times, lon, lat, None, land)
-        return hycom_dataset(times, lon, lat, u, v, {**self.attrs(), "product": "hindcast"})
+        return times, lon, lat, u, v
 
     def forecast(self, issue_time, bounds, lead: np.timedelta64 = DEFAULT_LEAD, *,
                  since: np.timedelta64 | None = None) -> xr.Dataset:  # fmt: skip
@@ -415,6 +434,13 @@ class SyntheticGulf:
             :mod:`features`).
         """
         issue = check_issue_time(issue_time)
+        times, lon, lat, u, v = self._forecast_values(issue, bounds, lead, since)
+        attrs = {**self.attrs(), "product": "forecast", "issue_time": str(issue)}
+        return copernicus_dataset(times, lon, lat, u, v, attrs)
+
+    def _forecast_values(self, issue_time, bounds, lead, since) -> tuple[np.ndarray, ...]:
+        """(times, lon, lat, u, v) of :meth:`forecast` (u, v float64 (time, lat, lon))."""
+        issue = check_issue_time(issue_time)
         times = forecast_times(issue, lead)
         if since is not None:
             times = times[times >= issue + since]
@@ -426,8 +452,7 @@ class SyntheticGulf:
         lat = grid_axis(COPERNICUS_GRID[1], COPERNICUS_GRID[2], lat0, lat1, GOM_EXTENT[2:])
         land = self._product_land(COPERNICUS_GRID, lon, lat)
         _, u, v = self._evaluate(times, lon, lat, self._forecasting(issue), land)
-        attrs = {**self.attrs(), "product": "forecast", "issue_time": str(issue)}
-        return copernicus_dataset(times, lon, lat, u, v, attrs)
+        return times, lon, lat, u, v
 
     # -- descriptions ---------------------------------------------------------------------
     def attrs(self) -> dict:
