@@ -44,11 +44,14 @@ def _fixed_order_reference(a, b):
     return out
 
 
-def test_the_fixed_order_product_is_the_sum_in_increasing_order():
+@pytest.mark.parametrize("shape", [(13, 9, 17), (64, 40, 130), (3, 5, 4)])
+def test_the_fixed_order_product_is_the_sum_in_increasing_order(shape):
+    """Rows four at a time and one at a time (a block with a zero), the remainder rows."""
+    n, k, m = shape
     rng = np.random.default_rng(0)
-    a = rng.standard_normal((13, 9)) * np.exp(3 * rng.standard_normal((13, 9)))
+    a = rng.standard_normal((n, k)) * np.exp(3 * rng.standard_normal((n, k)))
     a[a < -1.0] = 0.0  # skipped zero terms change nothing
-    b = rng.standard_normal((9, 17))
+    b = rng.standard_normal((k, m))
     got = _matmul_fixed_order(a, b)
     assert np.array_equal(got, _fixed_order_reference(a, b))
     np.testing.assert_allclose(got, a @ b, rtol=1e-12, atol=1e-12 * np.abs(a).max())

@@ -104,17 +104,35 @@ def _matmul_fixed_order(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: 
     out[i, j] = (...((a[i, 0] b[0, j] + a[i, 1] b[1, j]) + a[i, 2] b[2, j]) ...), the same
     rounding on every CPU: no fastmath (no FMA contraction, no reassociation), and the rows
     are independent, so how they are split over threads does not matter. Zero terms of ``a``
-    are skipped (adding +0 changes nothing).
+    are skipped (adding +0 changes nothing). Rows go four at a time, so that each row of
+    ``b`` is read once for four rows of ``out`` (a block of rows of ``a`` with a zero at p
+    adds term p row by row): the same additions in the same order.
     """
     n, k = a.shape
     m = b.shape[1]
     out = np.zeros((n, m))
-    for i in prange(n):
+    for block in prange((n + 3) // 4):
+        i0 = 4 * block
+        rows = min(4, n - i0)
         for p in range(k):
-            r = a[i, p]
-            if r != 0.0:
+            bp = b[p]
+            r0, r1 = a[i0, p], a[min(i0 + 1, n - 1), p]
+            r2, r3 = a[min(i0 + 2, n - 1), p], a[min(i0 + 3, n - 1), p]
+            if rows == 4 and r0 != 0.0 and r1 != 0.0 and r2 != 0.0 and r3 != 0.0:
+                o0, o1, o2, o3 = out[i0], out[i0 + 1], out[i0 + 2], out[i0 + 3]
                 for j in range(m):
-                    out[i, j] += r * b[p, j]
+                    bj = bp[j]
+                    o0[j] += r0 * bj
+                    o1[j] += r1 * bj
+                    o2[j] += r2 * bj
+                    o3[j] += r3 * bj
+                continue
+            for i in range(i0, i0 + rows):
+                r = a[i, p]
+                if r != 0.0:
+                    oi = out[i]
+                    for j in range(m):
+                        oi[j] += r * bp[j]
     return out
 
 
