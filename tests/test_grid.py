@@ -264,3 +264,30 @@ def test_stack_components_equals_the_numpy_formula(dtype):
     assert uv.dtype == np.float64 and not wet[2, 2] and not wet[5, 0] and wet.sum() == 28
     with pytest.raises(ValueError, match="two"):
         stack_components(u, v[:-1])
+
+
+def test_at_points_equals_velocity_and_checks_the_points_once():
+    """at_points(xy)(t) = velocity(t, xy) bit for bit (nodes, cell edges, the last node, random
+    points; times on and between slices) and is exact on a linear field; a point outside the
+    domain raises when prepared ("raise") or is clamped as velocity clamps it ("clamp")."""
+    ds = _linear_dataset()
+    rng = np.random.default_rng(8)
+    xy = np.vstack([
+        np.column_stack([rng.uniform(-5e3, 9e3, 300), rng.uniform(0, 12e3, 300)]),
+        [[-5e3, 0.0], [9e3, 12e3], [1e3, 5e3], [0.0, 6e3]],
+    ])  # fmt: skip
+    f = GridField(ds)
+    at = f.at_points(xy)
+    for t in (0.0, 1234.5, 3600.0, 5000.0, 10800.0):
+        np.testing.assert_array_equal(at(t), f.velocity(t, xy))
+        u, v = _linear(t, xy[:, 0], xy[:, 1])
+        np.testing.assert_allclose(at(t), np.column_stack([u, v]), rtol=1e-12, atol=1e-15)
+    outside = np.array([[2e4, 1e3]])
+    with pytest.raises(OutOfDomainError):
+        f.at_points(outside)
+    clamped = GridField(ds, out_of_bounds="clamp")
+    np.testing.assert_array_equal(
+        clamped.at_points(outside)(777.0), clamped.velocity(777.0, outside)
+    )
+    with pytest.raises(OutOfDomainError):
+        at(2e4)  # the time is still checked at every call

@@ -94,7 +94,10 @@ class _Samples:
         self._stored = 0
         self._error: Exception | None = None
         self._stop = self._done = False
-        self._nodes = grid.nodes()
+        nodes = grid.nodes()
+        # a gridded field locates the nodes once for all samples (the same values)
+        prepare = getattr(field, "at_points", None)
+        self._at = prepare(nodes) if prepare is not None else lambda t: field.velocity(t, nodes)
         self._ready = threading.Condition()
         self._worker = None
         if overlap:
@@ -128,7 +131,7 @@ class _Samples:
     def _store(self, k: int) -> None:
         start = time.perf_counter()
         grid, t = self._grid, float(self._times[k])
-        vel = np.asarray(self._field.velocity(t, self._nodes), dtype=float)
+        vel = np.asarray(self._at(t), dtype=float)
         vel = vel.reshape(*grid.shape, 2)
         bad, top = store_sample(vel, self._land, grid.dx, self.u[k], self.v[k])
         if bad:

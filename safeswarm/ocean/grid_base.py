@@ -15,6 +15,7 @@ sub-steps of q' = v(q, t) + u (``_rk4``); the base checks the inputs and the dom
 from __future__ import annotations
 
 import abc
+from collections.abc import Callable
 from typing import ClassVar
 
 import numpy as np
@@ -90,6 +91,26 @@ class GridFieldBase(abc.ABC):
         xy = self._points(xy)
         it, wt = query_time(self.time, self.steady, t, self.out_of_bounds, self._what)
         return self._interpolate(it, wt, xy)
+
+    def at_points(self, xy: np.ndarray) -> Callable[[float], np.ndarray]:
+        """``t -> velocity(t, xy)`` for fixed positions, value for value.
+
+        The positions are checked once (an :class:`OutOfDomainError` now, not at each call);
+        a subclass may also locate them on its grid once (:class:`GridField` does), which
+        is what a caller that samples the same nodes at many times (the HJ solver) saves.
+        """
+        xy = self._points(xy)
+        prepared = self._prepare(xy)
+
+        def at(t: float) -> np.ndarray:
+            it, wt = query_time(self.time, self.steady, t, self.out_of_bounds, self._what)
+            return prepared(it, wt)
+
+        return at
+
+    def _prepare(self, xy: np.ndarray) -> Callable[[int, float], np.ndarray]:
+        """``(it, wt) -> _interpolate(it, wt, xy)`` for checked positions ``xy``."""
+        return lambda it, wt: self._interpolate(it, wt, xy)
 
     def advect(self, t: float, xy: np.ndarray, u: np.ndarray, h: float, n_sub: int) -> np.ndarray:
         """Positions (n_sub, N, 2) after each RK4 sub-step of length ``h`` of q' = v + u.

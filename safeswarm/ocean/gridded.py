@@ -41,10 +41,12 @@ from safeswarm.ocean.interp import (
     data_longitude,
     inscribed_box,
     locate,
+    point_cells,
     stack_components,
     time_cell,
     to_posix_seconds,
     trilinear,
+    trilinear_at_cells,
 )
 from safeswarm.ocean.lonlat_grid import LonLatGridField
 
@@ -221,6 +223,10 @@ class GridField(GridFieldBase):
 
     def _interpolate(self, it: int, wt: float, xy: np.ndarray) -> np.ndarray:
         return trilinear(self._uv, it, wt, self.x, self.y, xy)
+
+    def _prepare(self, xy: np.ndarray):
+        cells = point_cells(self.x, self.y, xy)
+        return lambda it, wt: trilinear_at_cells(self._uv, it, wt, *cells)
 
     def _rk4(
         self, xy: np.ndarray, u: np.ndarray, t: float, h: float, n_sub: int

@@ -30,12 +30,14 @@ __all__ = [
     "data_longitude",
     "inscribed_box",
     "locate",
+    "point_cells",
     "query_points",
     "query_time",
     "stack_components",
     "time_cell",
     "to_posix_seconds",
     "trilinear",
+    "trilinear_at_cells",
 ]
 
 OutOfBounds = Literal["raise", "clamp"]
@@ -114,6 +116,42 @@ def trilinear(
                 acc += w_t * (
                     (1 - wy) * ((1 - wx) * g00 + wx * g01) + wy * ((1 - wx) * g10 + wx * g11)
                 )
+            out[k, c] = acc
+    return out
+
+
+@njit(cache=True)
+def point_cells(
+    x: np.ndarray, y: np.ndarray, xy: np.ndarray
+) -> tuple[np.ndarray, ...]:  # pragma: no cover
+    """(ix, wx, iy, wy) of points xy (N, 2) clamped to the grid: :func:`trilinear`'s cells."""
+    n = xy.shape[0]
+    ix, iy = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+    wx, wy = np.empty(n), np.empty(n)
+    for k in range(n):
+        ix[k], wx[k] = cell(x, min(max(xy[k, 0], x[0]), x[-1]))
+        iy[k], wy[k] = cell(y, min(max(xy[k, 1], y[0]), y[-1]))
+    return ix, wx, iy, wy
+
+
+@njit(cache=True)
+def trilinear_at_cells(grid, it, wt, ix, wx, iy, wy):  # pragma: no cover - compiled
+    """:func:`trilinear` at points already located (:func:`point_cells`), value for value."""
+    n, nc = ix.size, grid.shape[3]
+    out = np.empty((n, nc))
+    it1 = it + 1 if wt > 0.0 else it
+    for k in range(n):
+        i, a, j, b = ix[k], wx[k], iy[k], wy[k]
+        for c in range(nc):
+            acc = 0.0
+            for jt, w_t in ((it, 1.0 - wt), (it1, wt)):
+                if w_t == 0.0:
+                    continue
+                g00 = grid[jt, j, i, c]
+                g01 = grid[jt, j, i + 1, c]
+                g10 = grid[jt, j + 1, i, c]
+                g11 = grid[jt, j + 1, i + 1, c]
+                acc += w_t * ((1 - b) * ((1 - a) * g00 + a * g01) + b * ((1 - a) * g10 + a * g11))
             out[k, c] = acc
     return out
 
