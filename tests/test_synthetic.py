@@ -497,10 +497,11 @@ def test_realism_statistics_at_full_resolution(world):
 
 
 @pytest.mark.parametrize("product", ["hycom", "copernicus"])
-def test_product_land_is_the_land_mask_of_the_box(world, product):
+def test_product_land_is_the_land_mask_of_the_box(product):
     """The slice of the product lattice's land mask equals land_mask of the box's own axes,
     on open sea, coastal and island boxes (Florida, Yucatan, Cuba)."""
     from safeswarm.ocean.land import land_mask
+    from safeswarm.ocean.synthetic._cache import product_land
     from safeswarm.ocean.synthetic.products import (
         COPERNICUS_GRID,
         GOM_EXTENT,
@@ -514,8 +515,8 @@ def test_product_land_is_the_land_mask_of_the_box(world, product):
     for lon0, lon1, lat0, lat1 in boxes:
         lon = grid_axis(grid[0], grid[2], lon0, lon1, GOM_EXTENT[:2])
         lat = grid_axis(grid[1], grid[2], lat0, lat1, GOM_EXTENT[2:])
-        land = world._product_land(grid, lon, lat)
+        land = product_land(grid, lon, lat)
         np.testing.assert_array_equal(land, land_mask(lon, lat))
         assert 0 <= land.mean() < 1
     with pytest.raises(ValueError, match="not a run"):
-        world._product_land(grid, lon + 0.01, lat)
+        product_land(grid, lon + 0.01, lat)

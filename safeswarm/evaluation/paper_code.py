@@ -88,11 +88,11 @@ import math
 
 import numpy as np
 import xarray as xr
-from numba import njit
 from scipy.integrate import simpson
 
 from safeswarm import _libm as libm
 from safeswarm.config import SwarmParams
+from safeswarm.evaluation._paper_kernels import hysteresis_steps, mirrored, triangle_terms
 from safeswarm.geo import m_to_deg
 from safeswarm.trajectory import trajectory_mission, trajectory_params
 
@@ -150,42 +150,10 @@ def haversine_distances(lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
     shape, n = lam.shape, lam.shape[-1]
     lam, phi = lam.reshape(-1, n), phi.reshape(-1, n)
     # the formula is symmetric bit for bit: one triangle (i < j), mirrored
-    dlam, dphi, cos_cos = _triangle_terms(lam, phi, np.cos(phi))
+    dlam, dphi, cos_cos = triangle_terms(lam, phi, np.cos(phi))
     a = np.sin(dphi / 2) ** 2 + cos_cos * np.sin(dlam / 2) ** 2
     pairs = np.degrees(2 * libm.arcsin(np.sqrt(np.clip(a, 0.0, 1.0)))) * METERS_PER_DEGREE
-    return _mirrored(pairs, n).reshape(*shape, n)
-
-
-@njit(cache=True)
-def _triangle_terms(lam, phi, cos):  # pragma: no cover - compiled
-    """lam_j - lam_i, phi_j - phi_i and cos_i cos_j over the pairs i < j (row by row), (T, P)."""
-    nt, n = lam.shape
-    m = n * (n - 1) // 2
-    dlam, dphi, cos_cos = np.empty((nt, m)), np.empty((nt, m)), np.empty((nt, m))
-    for t in range(nt):
-        p = 0
-        for i in range(n):
-            for j in range(i + 1, n):
-                dlam[t, p] = lam[t, j] - lam[t, i]
-                dphi[t, p] = phi[t, j] - phi[t, i]
-                cos_cos[t, p] = cos[t, i] * cos[t, j]
-                p += 1
-    return dlam, dphi, cos_cos
-
-
-@njit(cache=True)
-def _mirrored(pairs, n):  # pragma: no cover - compiled
-    """The symmetric (T, N, N) matrices with the pairs i < j (row by row) of ``pairs`` (T, P)."""
-    nt = pairs.shape[0]
-    out = np.zeros((nt, n, n))
-    for t in range(nt):
-        p = 0
-        for i in range(n):
-            for j in range(i + 1, n):
-                out[t, i, j] = pairs[t, p]
-                out[t, j, i] = pairs[t, p]
-                p += 1
-    return out
+    return mirrored(pairs, n).reshape(*shape, n)
 
 
 def notebook_distances(lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
@@ -258,37 +226,7 @@ def hysteresis_series(
     if distances.shape != (k, n, n):
         raise ValueError(f"distances: expected (K, N, N), got {distances.shape}")
     start = np.zeros((n, n), dtype=bool) if previous is None else np.asarray(previous, bool)
-    return _hysteresis_series(distances, r_com, epsilon, r_coll, start, previous is not None)
-
-
-@njit(cache=True)
-def _hysteresis_series(distances, r_com, eps, r_coll, previous, has_previous):  # pragma: no cover
-    nt, n = distances.shape[0], distances.shape[1]
-    adj = previous.copy()
-    isolated = np.zeros(nt)
-    collisions = 0
-    for k in range(nt):
-        new = np.zeros((n, n), dtype=np.bool_)
-        for i in range(n):
-            for j in range(n):
-                if i == j:
-                    continue
-                d = distances[k, i, j]
-                new[i, j] = d < r_com if (adj[i, j] or not has_previous) else d < r_com - eps
-        lonely = 0
-        for i in range(n):
-            linked = False
-            for j in range(n):
-                if new[i, j]:
-                    linked = True
-                if j > i and new[i, j] and distances[k, i, j] < r_coll:
-                    collisions += 1
-            if not linked:
-                lonely += 1
-        isolated[k] = lonely
-        adj = new
-        has_previous = True
-    return adj, isolated, collisions
+    return hysteresis_steps(distances, r_com, epsilon, r_coll, start, previous is not None)
 
 
 def simpson_avg(y: np.ndarray, x: np.ndarray) -> float:

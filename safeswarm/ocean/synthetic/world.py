@@ -35,7 +35,6 @@ dataclass fields and are copied into every Dataset's attrs.
 from __future__ import annotations
 
 import dataclasses
-import functools
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import overload
@@ -45,6 +44,7 @@ import xarray as xr
 from scipy.interpolate import CubicSpline
 
 from safeswarm.ocean.land import land_mask, signed_distance
+from safeswarm.ocean.synthetic._cache import AxisKey, issue_draws, product_land, static_fields
 from safeswarm.ocean.synthetic._paths import path_distance
 from safeswarm.ocean.synthetic._streams import (
     LAT_REF,
@@ -61,7 +61,6 @@ from safeswarm.ocean.synthetic.features import (
     ForecastErrorParams,
     Forecasting,
     InertialParams,
-    IssueErrors,
     LoopCurrentParams,
     SmallScaleParams,
 )
@@ -97,64 +96,6 @@ def _chunks(seconds: np.ndarray, size: int):
         if i == seconds.size or i - start >= size or seconds[i] - seconds[start] > _CHUNK_SPAN:
             yield slice(start, i)
             start = i
-
-
-class _AxisKey:
-    """A grid axis as an LRU cache key: hashed and compared by its values."""
-
-    def __init__(self, values: np.ndarray) -> None:
-        self.values = values
-        self._bytes = np.ascontiguousarray(values, dtype=float).tobytes()
-
-    def __hash__(self) -> int:
-        return hash(self._bytes)
-
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, _AxisKey) and self._bytes == other._bytes
-
-
-@functools.lru_cache(maxsize=32)
-def _static_fields(gulf: SyntheticGulf, lon: _AxisKey, lat: _AxisKey) -> tuple[Streams, ...]:
-    """The jet path's signed distance, the coastal taper and plateau on a grid (read-only).
-
-    A function of the world and the axes alone, kept for the last few grids: the block store
-    evaluates the same tiles day after day (``store``), and these cost a tenth of a tile-day.
-    """
-    out = (gulf._path_distance(lon.values, lat.values), gulf._coast.taper(lon.values, lat.values),
-           gulf._coast.plateau(lon.values, lat.values))  # fmt: skip
-    for streams in out:
-        for array in streams:
-            array.flags.writeable = False
-    return out
-
-
-@functools.lru_cache(maxsize=2)
-def _lattice_land(grid: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(lon, lat, land) of a product's lattice over the GOMu0.04 extent, read-only.
-
-    ``grid`` is the product's (lon origin, lat origin, spacing) [deg]; the mask is
-    :func:`~safeswarm.ocean.land.land_mask`'s (a raster of the disk cache), kept in the process.
-    """
-    lon = grid_axis(grid[0], grid[2], *GOM_EXTENT[:2], GOM_EXTENT[:2])
-    lat = grid_axis(grid[1], grid[2], *GOM_EXTENT[2:], GOM_EXTENT[2:])
-    out = (lon, lat, np.array(land_mask(lon, lat)))
-    for array in out:
-        array.flags.writeable = False
-    return out
-
-
-@functools.lru_cache(maxsize=4)
-def _issue_draws(seed: int, day: int, sizes: tuple[tuple[str, int], ...]) -> IssueErrors:
-    """The error draws of the forecast issued on ``day`` of a world's epoch (read-only).
-
-    Drawn from the generator seeded (seed, 1000, day); kept for the last few issues, as each of
-    an issue's blocks (``store``) needs them all.
-    """
-    draws = IssueErrors.draw(np.random.default_rng([seed, 1000, day]), dict(sizes))
-    for perturbation in draws:
-        for array in perturbation:
-            array.flags.writeable = False
-    return draws
 
 
 def _flat_attrs(prefix: str, params) -> dict:
@@ -277,7 +218,7 @@ class SyntheticGulf:
         """
         seconds = self._seconds(times)
         land = land_mask(lon, lat) if land is None else land
-        path, taper, plateau = _static_fields(self, _AxisKey(lon), _AxisKey(lat))
+        path, taper, plateau = static_fields(self, AxisKey(lon), AxisKey(lat))
         box = (lon[0], lon[-1], lat[0], lat[-1])
         out = np.empty((3, seconds.size, lat.size, lon.size))
         for chunk in _chunks(seconds, max(1, _POINTS_PER_CHUNK // (lon.size * lat.size))):
@@ -295,26 +236,6 @@ class SyntheticGulf:
         out[:, :, land] = np.nan
         return out[0], out[1], out[2]
 
-    def _product_land(self, grid: tuple[float, float, float], lon, lat) -> np.ndarray:
-        """The land mask of a product's box (axes from :func:`grid_axis` on ``grid``).
-
-        A slice of the mask of the product's whole GOMu0.04-extent lattice.
-
-        Every box axis is a run of the lattice's nodes, computed by the same formula, so
-        the slice is :func:`~safeswarm.ocean.land.land_mask` of the box, value for value;
-        the lattice's mask is one raster in the disk cache, so a process never needs
-        GSHHG's polygons (13 s, 0.9 GB) for a product's land, whatever its box.
-        """
-        full_lon, full_lat, full_land = _lattice_land(grid)
-        i = int(np.searchsorted(full_lon, lon[0]))
-        j = int(np.searchsorted(full_lat, lat[0]))
-        if not (
-            np.array_equal(full_lon[i : i + lon.size], lon)
-            and np.array_equal(full_lat[j : j + lat.size], lat)
-        ):
-            raise ValueError("_product_land: the axes are not a run of the product's lattice")
-        return full_land[j : j + lat.size, i : i + lon.size]
-
     def _forecasting(self, issue: np.datetime64) -> Forecasting:
         s = self._schedule
         sizes = {
@@ -325,7 +246,7 @@ class SyntheticGulf:
             "events": s.events["amp"].size,
         }
         day = int((issue - self._epoch[0]) // np.timedelta64(1, "D"))
-        draws = _issue_draws(self.seed, day, tuple(sizes.items()))
+        draws = issue_draws(self.seed, day, tuple(sizes.items()))
         return Forecasting(float(self._seconds(issue)), draws, self.errors)
 
     def surface_current(self, times, lon, lat, *, issue_time=None) -> xr.Dataset:
@@ -403,7 +324,7 @@ class SyntheticGulf:
         self._check_times(times[0], times[-1], "hindcast")
         lon = grid_axis(HYCOM_GRID[0], HYCOM_GRID[2], lon0, lon1, GOM_EXTENT[:2])
         lat = grid_axis(HYCOM_GRID[1], HYCOM_GRID[2], lat0, lat1, GOM_EXTENT[2:])
-        land = self._product_land(HYCOM_GRID, lon, lat)
+        land = product_land(HYCOM_GRID, lon, lat)
         _, u, v = self._evaluate(times, lon, lat, None, land)
         return times, lon, lat, u, v
 
@@ -450,7 +371,7 @@ class SyntheticGulf:
         lon0, lon1, lat0, lat1 = check_bounds(bounds)
         lon = grid_axis(COPERNICUS_GRID[0], COPERNICUS_GRID[2], lon0, lon1, GOM_EXTENT[:2])
         lat = grid_axis(COPERNICUS_GRID[1], COPERNICUS_GRID[2], lat0, lat1, GOM_EXTENT[2:])
-        land = self._product_land(COPERNICUS_GRID, lon, lat)
+        land = product_land(COPERNICUS_GRID, lon, lat)
         _, u, v = self._evaluate(times, lon, lat, self._forecasting(issue), land)
         return times, lon, lat, u, v
 
