@@ -98,26 +98,8 @@ def trilinear(
 
     Points are clamped to the grid; with a single time slice ``wt`` must be 0.
     """
-    n, nc = xy.shape[0], grid.shape[3]
-    out = np.empty((n, nc))
-    it1 = it + 1 if wt > 0.0 else it
-    for k in range(n):
-        ix, wx = cell(x, min(max(xy[k, 0], x[0]), x[-1]))
-        iy, wy = cell(y, min(max(xy[k, 1], y[0]), y[-1]))
-        for c in range(nc):
-            acc = 0.0
-            for jt, w_t in ((it, 1.0 - wt), (it1, wt)):
-                if w_t == 0.0:
-                    continue
-                g00 = grid[jt, iy, ix, c]
-                g01 = grid[jt, iy, ix + 1, c]
-                g10 = grid[jt, iy + 1, ix, c]
-                g11 = grid[jt, iy + 1, ix + 1, c]
-                acc += w_t * (
-                    (1 - wy) * ((1 - wx) * g00 + wx * g01) + wy * ((1 - wx) * g10 + wx * g11)
-                )
-            out[k, c] = acc
-    return out
+    ix, wx, iy, wy = point_cells(x, y, xy)
+    return trilinear_at_cells(grid, it, wt, ix, wx, iy, wy)
 
 
 @njit(cache=True)
