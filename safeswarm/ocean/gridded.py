@@ -24,6 +24,7 @@ interpolates every value twice (bilinear in lon/lat onto the metric nodes, then 
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from typing import Literal, TypedDict, Unpack, overload
 
 import numpy as np
@@ -224,7 +225,8 @@ class GridField(GridFieldBase):
     def _interpolate(self, it: int, wt: float, xy: np.ndarray) -> np.ndarray:
         return trilinear(self._uv, it, wt, self.x, self.y, xy)
 
-    def _prepare(self, xy: np.ndarray):
+    def _prepare(self, xy: np.ndarray) -> Callable[[int, float], np.ndarray]:
+        """The points located once (:func:`point_cells`), then :func:`trilinear_at_cells`."""
         cells = point_cells(self.x, self.y, xy)
         return lambda it, wt: trilinear_at_cells(self._uv, it, wt, *cells)
 
