@@ -18,11 +18,15 @@ N^1.6, the pruned MPC below N^1). The paper's filters (``--filters`` passthrough
 lisic) run on the same fleets; they have no solver, so every step counts as solved.
 ``--plot PATH`` draws CPU ms per step against N on log-log axes, one line per filter (and
 pruning), the fitted exponent over N >= 100 in the legend.
+``--fleet stressed`` is the performance issue's case instead: a square lattice 8.2 km apart
+(R_com 9 km, 300 m jitter) whose alternate rows the performance controls pull apart (0.9 U_max
+north and south), drawn afresh every step, so that every vertical link binds on every step.
 Run single-threaded for one-core numbers (OMP_NUM_THREADS=1 etc. are set here).
 
     python benchmarks/bench_scaling.py [--sizes 10,30,100,300,1000] [--steps 5]
         [--filters passthrough,reactive,lisic,cbf,mpc] [--full-max-cbf 300]
         [--full-max-mpc 1000] [--pruned-max-mpc 1000] [--plot scaling.png]
+        [--fleet lattice|stressed]
 """
 
 from __future__ import annotations
@@ -63,6 +67,21 @@ def lattice(n: int, rng: np.random.Generator) -> np.ndarray:
     return q
 
 
+def stressed(n: int, rng: np.random.Generator) -> np.ndarray:
+    """The stressed fleet: a square lattice 8.2 km apart (R_com 9 km), 300 m jitter."""
+    cols = int(np.ceil(np.sqrt(n)))
+    g = np.stack(np.meshgrid(np.arange(cols), np.arange(cols)), -1).reshape(-1, 2)[:n] * 8200.0
+    return g + rng.uniform(-300.0, 300.0, g.shape) + 40e3
+
+
+def pull_apart(q: np.ndarray) -> np.ndarray:
+    """Controls pulling the stressed lattice's rows apart: alternate rows north and south."""
+    row = np.round((q[:, 1] - q[:, 1].min()) / 8200.0).astype(int)
+    u = np.zeros_like(q)
+    u[:, 1] = np.where(row % 2 == 0, -0.9, 0.9) * P.u_max
+    return u
+
+
 def controls(q: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     n = q.shape[0]
     ang = rng.uniform(0, 2 * np.pi, n)
@@ -72,17 +91,19 @@ def controls(q: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return u
 
 
-def run(make, n: int, steps: int) -> dict:
+def run(make, n: int, steps: int, fleet: str = "lattice") -> dict:
     rng = np.random.default_rng(n)
-    q = lattice(n, rng)
+    q = lattice(n, rng) if fleet == "lattice" else stressed(n, rng)
     f = make()
     t0c, t0w = time.process_time(), time.perf_counter()
     f.reset(Observation(0.0, q, FIELD))
     build = (time.process_time() - t0c, time.perf_counter() - t0w)
     cpu, wall, solved, iterations = [], [], 0, []
     for k in range(steps):
+        if fleet == "stressed" and k > 0:  # the same stress every step: a fresh jittered lattice
+            q = stressed(n, rng)
         obs = Observation(k * DT, q, FIELD)
-        u_perf = controls(q, rng)
+        u_perf = controls(q, rng) if fleet == "lattice" else pull_apart(q)
         c0, w0 = time.process_time(), time.perf_counter()
         out = f(obs, u_perf)
         cpu.append(time.process_time() - c0)
@@ -118,6 +139,7 @@ def main() -> None:
     ap.add_argument("--full-max-mpc", type=int, default=1000)
     ap.add_argument("--pruned-max-mpc", type=int, default=1000)
     ap.add_argument("--plot", default=None, help="write the log-log figure here (PNG, PDF)")
+    ap.add_argument("--fleet", choices=("lattice", "stressed"), default="lattice")
     args = ap.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
     print(f"load average (1, 5, 15 min) before: {os.getloadavg()}; {os.cpu_count()} CPUs")
@@ -147,7 +169,7 @@ def main() -> None:
             for n in sizes:
                 if n > limits.get((name, prune), max(sizes)):
                     continue
-                r = run(makers[name](prune), n, args.steps)
+                r = run(makers[name](prune), n, args.steps, args.fleet)
                 ns.append(n)
                 ms.append(r["cpu"])
                 print(
