@@ -48,6 +48,12 @@ def mirrored(pairs, n):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def hysteresis_steps(distances, r_com, eps, r_coll, previous, has_previous):  # pragma: no cover
+    """(graph after the last instant, isolated counts (K,), collisions) over distances (K, N, N).
+
+    An edge is kept while d < R_com and added only when d < R_com - eps (every pair at the
+    first instant when ``has_previous`` is False); the diagonal is never an edge. An isolated
+    vessel has no edge; a collision is an edge i < j with d < R_coll, summed over instants.
+    """
     nt, n = distances.shape[0], distances.shape[1]
     adj = previous.copy()
     isolated = np.zeros(nt)

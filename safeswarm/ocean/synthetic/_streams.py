@@ -116,6 +116,7 @@ def _matmul_fixed_order(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: 
         rows = min(4, n - i0)
         for p in range(k):
             bp = b[p]
+            # a short last block reads in-bounds repeats; it goes row by row below anyway
             r0, r1 = a[i0, p], a[min(i0 + 1, n - 1), p]
             r2, r3 = a[min(i0 + 2, n - 1), p], a[min(i0 + 3, n - 1), p]
             if rows == 4 and r0 != 0.0 and r1 != 0.0 and r2 != 0.0 and r3 != 0.0:
