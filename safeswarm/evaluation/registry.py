@@ -122,6 +122,11 @@ class Metric:
         return f"{self.label} [{self.shown_unit}]"
 
 
+def _energy_fraction(column: str, label: str, symbol: str) -> Metric:
+    """A fraction of steps the runner's energy check (:mod:`.theory`) writes, in percent."""
+    return Metric(column, "-", "float", label, symbol, source="runner", percent=True, optional=True)
+
+
 def _registry(*metrics: Metric) -> MappingProxyType[str, Metric]:
     return MappingProxyType({m.column: m for m in metrics})
 
@@ -173,25 +178,27 @@ METRICS: MappingProxyType[str, Metric] = _registry(
         better="lower", header="fail rate", digits=2,
     ),
     Metric("steps_ok", "vessel-steps", "count", "OK vessel-steps", source="runner"),
-    Metric(
-        "energy_holds_fraction", "-", "float", "energy decrease holds", "Eq. 10 holds",
-        source="runner", percent=True, optional=True,
-    ),
-    Metric(
-        "energy_implication_ok_fraction", "-", "float", "energy implication ok",
-        "Eq. 10 ⇒ dH_i/dt ≤ 0", source="runner", percent=True, optional=True,
-    ),
-    Metric(
-        "energy_predicted_steps_fraction", "-", "float", "steps with Eq. 10 fleet-wide",
-        "Eq. 10 holds for all vessels", source="runner", percent=True, optional=True,
-    ),
-    Metric(
-        "energy_predicted_decreased_fraction", "-", "float", "predicted steps where H fell",
-        "H fell | Eq. 10 fleet-wide", source="runner", percent=True, optional=True,
-    ),
-    Metric(
-        "energy_steps_decreased_fraction", "-", "float", "steps where H fell",
-        "H fell (steps without edge changes)", source="runner", percent=True, optional=True,
+    *(
+        _energy_fraction(column, label, symbol)
+        for column, label, symbol in (
+            ("energy_holds_fraction", "energy decrease holds", "Eq. 10 holds"),
+            ("energy_implication_ok_fraction", "energy implication ok", "Eq. 10 ⇒ dH_i/dt ≤ 0"),
+            (
+                "energy_predicted_steps_fraction",
+                "steps with Eq. 10 fleet-wide",
+                "Eq. 10 holds for all vessels",
+            ),
+            (
+                "energy_predicted_decreased_fraction",
+                "predicted steps where H fell",
+                "H fell | Eq. 10 fleet-wide",
+            ),
+            (
+                "energy_steps_decreased_fraction",
+                "steps where H fell",
+                "H fell (steps without edge changes)",
+            ),
+        )
     ),
     Metric("hj_reused", "bool", "indicator", "HJ tube reused", source="runner"),
     Metric(

@@ -67,7 +67,7 @@ from safeswarm.experiment.spec_tables import (
     filter_spec,
     freeze_params,
     is_int,
-    is_string_list,
+    is_list_of,
     shown,
 )
 
@@ -181,21 +181,13 @@ class StudySpec:
     def _check_types(self) -> None:
         """Every field's type, before any value is looked at (a bool is not a number)."""
         expect(isinstance(self.world, WorldSpec), "world", "a WorldSpec", self.world)
-        expect(
-            isinstance(self.filters, list | tuple)
-            and all(isinstance(f, FilterSpec) for f in self.filters),
-            "filters",
-            "a list of FilterSpec",
-            self.filters,
-        )
-        expect(is_string_list(self.settings), "settings", "a list of strings", self.settings)
-        expect(
-            isinstance(self.faults, list | tuple)
-            and all(isinstance(f, FaultLevel) for f in self.faults),
-            "faults",
-            "a list of FaultLevel",
-            self.faults,
-        )
+        for key, kind, items in (
+            ("filters", FilterSpec, "FilterSpec"),
+            ("settings", str, "strings"),
+            ("faults", FaultLevel, "FaultLevel"),
+        ):
+            value = getattr(self, key)
+            expect(is_list_of(value, kind), key, f"a list of {items}", value)
         for name in ("filters", "settings", "faults"):  # a list given: the same items, frozen
             object.__setattr__(self, name, tuple(getattr(self, name)))
         if self.n_missions is not None:
@@ -311,7 +303,7 @@ def spec_from_dict(d: Mapping[str, Any]) -> StudySpec:
     if is_int(kwargs.get("hours")):
         kwargs["hours"] = float(kwargs["hours"])
     if "settings" in d:
-        expect(is_string_list(d["settings"]), "settings", "a list of strings", d["settings"])
+        expect(is_list_of(d["settings"], str), "settings", "a list of strings", d["settings"])
         kwargs["settings"] = tuple(d["settings"])
     if "save_trajectories" in d:
         kwargs["save_trajectories"] = d["save_trajectories"]

@@ -36,7 +36,7 @@ __all__ = [
     "filter_spec",
     "freeze_params",
     "is_int",
-    "is_string_list",
+    "is_list_of",
     "shown",
 ]
 
@@ -68,9 +68,9 @@ def is_int(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
 
-def is_string_list(value: Any) -> bool:
-    """Whether ``value`` is a list or tuple of strings."""
-    return isinstance(value, list | tuple) and all(isinstance(v, str) for v in value)
+def is_list_of(value: Any, kind: type | tuple[type, ...]) -> bool:
+    """Whether ``value`` is a list or tuple whose items are all instances of ``kind``."""
+    return isinstance(value, list | tuple) and all(isinstance(v, kind) for v in value)
 
 
 def _freeze(value: Any, where: str) -> Any:

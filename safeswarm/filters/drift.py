@@ -32,6 +32,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from safeswarm._arrays import read_only_view
+
 __all__ = ["DriftObserver"]
 
 
@@ -66,11 +68,7 @@ class DriftObserver:
     @property
     def bias(self) -> np.ndarray | None:
         """b_k (N, 2) [m/s], or None before the first innovation (read-only)."""
-        if self._bias is None:
-            return None
-        view = self._bias.view()
-        view.setflags(write=False)
-        return view
+        return read_only_view(self._bias)
 
     def observe(self, t: float, q: np.ndarray, v_forecast: np.ndarray) -> None:
         """Take in the positions ``q`` (N, 2) [m] at ``t`` [s] and the forecast there.

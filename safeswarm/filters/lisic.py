@@ -57,6 +57,7 @@ from typing import Literal
 import numpy as np
 from scipy.special import expit
 
+from safeswarm._arrays import read_only_view
 from safeswarm.config import SwarmParams
 from safeswarm.filters.base import (
     FilterInfo,
@@ -204,11 +205,7 @@ class LISIC(SafetyFilter):
     @property
     def edges(self) -> np.ndarray | None:
         """Current hysteresis edges sigma (N, N) (None before :meth:`reset`)."""
-        if self._edges is None:
-            return None
-        view = self._edges.view()
-        view.setflags(write=False)
-        return view
+        return read_only_view(self._edges)
 
     def reset(self, obs: Observation) -> None:
         """Start the hysteresis from the threshold graph: sigma_ij = [|q_ij| < R_com]."""

@@ -86,10 +86,11 @@ class SampledWorld(ABC):
     where the sampler's field may never be reused) and the truth on the mission's box.
     """
 
-    box_half_width: float = 2.0
-    fleet: Fleet = "disk"
-    fleet_radius: float = 40_000.0
-    target_radius: float = 0.1
+    # the sampler's defaults, declared once in SamplingSettings
+    box_half_width: float = SamplingSettings.box_half_width
+    fleet: Fleet = SamplingSettings.fleet
+    fleet_radius: float = SamplingSettings.fleet_radius
+    target_radius: float = SamplingSettings.target_radius_deg
     box_margin: float = 2.0
     hj_dx: float = 4000.0
     _samplers: dict = field(default_factory=dict, init=False, repr=False)
