@@ -237,3 +237,21 @@ def test_no_module_is_longer_than_one_idea():
         if (n := len(path.read_text().splitlines())) > MAX_LINES
     }
     assert not long, f"modules over {MAX_LINES} lines (split them by idea): {long}"
+
+
+def test_importing_the_package_leaves_the_optional_heavy_libraries_unloaded():
+    """CasADi, matplotlib, dask and cf_xarray load where they are used, not with the package.
+
+    Each worker of a study imports the package; these four cost it about 34 MB of resident
+    memory (the performance issue's memory target) and the command line its start-up time.
+    """
+    import subprocess
+    import sys
+
+    heavy = ("casadi", "matplotlib", "dask", "cf_xarray")
+    code = (
+        "import sys, safeswarm, safeswarm.experiment, safeswarm.filters; "
+        f"print(sorted({{m.split('.')[0] for m in sys.modules}} & {set(heavy)!r}))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout

@@ -216,28 +216,39 @@ def test_advect_equals_the_rk4_loop_on_velocity():
         np.testing.assert_allclose(path[s], q, rtol=0, atol=1e-9)
 
 
-def test_compiled_regrid_equals_the_numpy_formula():
-    """_regrid = bilinear interpolation (numpy, vectorised) then the Jacobian map (einsum),
-    bit for bit, on random data, cells and Jacobians; 0 at land nodes, and the water nodes
-    whose value is NaN (a NaN source value inside their cell) are flagged."""
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_compiled_regrid_equals_the_numpy_formula(dtype):
+    """_regrid = stack the components (dry cells 0), bilinear interpolation (numpy, vectorised),
+    then the Jacobian map (einsum), bit for bit, on random data, cells and Jacobians, float32 and
+    float64 components; 0 at land nodes, and the water nodes whose value is NaN (an infinite
+    source value inside their cell, weighted 0 or met by another infinity) are flagged."""
     from safeswarm.ocean.gridded import _bilinear, _regrid
+    from safeswarm.ocean.interp import stack_components, wet_mask
 
     rng = np.random.default_rng(11)
     nt, nlat, nlon, ny, nx = 5, 9, 12, 7, 6
-    src = rng.normal(0, 1, (nt, nlat, nlon, 2))
+    u = rng.normal(0, 1, (nt, nlat, nlon)).astype(dtype)
+    v = rng.normal(0, 1, (nt, nlat, nlon)).astype(dtype)
+    u[:, 4, 5] = np.nan  # a dry source cell: 0 in the interpolation
+    v[1, 7, 3] = np.nan
     iy = rng.integers(0, nlat - 1, (ny, nx))
     ix = rng.integers(0, nlon - 1, (ny, nx))
     wy, wx = rng.uniform(0, 1, (ny, nx)), rng.uniform(0, 1, (ny, nx))
     jac = rng.normal(0, 1, (ny, nx, 2, 2))
     land = rng.uniform(0, 1, (ny, nx)) < 0.3
     land[1, 2] = False
-    src[2, iy[1, 2], ix[1, 2], 0] = np.nan  # reaches node (1, 2) and any sharing that corner
+    iy[1, 2], ix[1, 2] = 4, 5  # a node on the dry cell
+    wx[1, 2] = 0.0  # inf x 0 = NaN at the node
+    u[2, 4, 6] = np.inf
+    src, wet = stack_components(u, v)
+    np.testing.assert_array_equal(wet, wet_mask(u, v))
+    assert not wet[4, 5] and not wet[7, 3] and wet[4, 6]
     moved = np.moveaxis(src, 0, 2)  # (lat, lon, time, 2)
     reference = np.einsum(
         "yxij,yxtj->tyxi", jac, _bilinear(moved, iy, wy[..., None, None], ix, wx[..., None, None])
     )
     reference[:, land] = 0.0
-    out, nan = _regrid(src, iy, wy, ix, wx, jac, land)
+    out, nan = _regrid(u, v, wet, iy, wy, ix, wx, jac, land)
     np.testing.assert_array_equal(out, reference)
     np.testing.assert_array_equal(nan, np.isnan(reference).any(axis=(0, 3)))
     assert nan[1, 2]

@@ -15,10 +15,12 @@ QP); see :mod:`~safeswarm.filters.mpc` for the problem itself.
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
-import casadi as ca
 import numpy as np
+
+if TYPE_CHECKING:  # CasADi loads only where an MPC layer builds its problem
+    import casadi as ca
 
 __all__ = [
     "CallBounds",
@@ -81,6 +83,8 @@ def casadi_formulation(
     ``normals`` (M, 2) and ``apothem`` describe the input polygon; ``eps`` is OSQP's
     tolerance.
     """
+    import casadi as ca
+
     h = horizon
     n_slots = k_coll + k_conn
     u = ca.SX.sym("u", 2 * n * h)  # step-major: u[(k n + i) 2 + c]

@@ -15,11 +15,10 @@ a vertical axis not in metres or of unknown direction.
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import cf_xarray  # noqa: F401  (registers the Dataset.cf accessor used below)
-import dask.array as da
 import numpy as np
 import xarray as xr
 
@@ -193,6 +192,8 @@ def open_currents(
     ValueError
         If ``depth`` is negative or not finite.
     """
+    import cf_xarray  # noqa: F401  (registers the Dataset.cf accessor the request reads)
+
     if depth is not None and not (np.isfinite(depth) and depth >= 0.0):
         raise ValueError(f"open_currents: depth must be >= 0 m (positive down), got {depth!r}")
     request = _CFRequest(None if depth is None else float(depth), bool(anomaly))
@@ -406,7 +407,8 @@ def _geostrophic_currents(path: SourceName, ds: xr.Dataset, original: str) -> xr
     """
     lat, lon = ds["lat"].values, ds["lon"].values
     eta = ds["eta"].data
-    if isinstance(eta, da.Array):
+    da = sys.modules.get("dask.array")  # a dask array exists only once dask is imported
+    if da is not None and isinstance(eta, da.Array):
         _derived(path, np.asarray(eta[:1]), lat, lon, original)
         u, v = (eta.map_blocks(_derived_component, k, path=path, lat=lat, lon=lon,
                                original=original, dtype=np.float64) for k in (0, 1))  # fmt: skip

@@ -36,7 +36,7 @@ from safeswarm.ocean.base import CurrentField
 from safeswarm.ocean.grid_base import GridFieldBase
 from safeswarm.ocean.interp import (
     OutOfBounds,
-    canonical_source,
+    canonical_components,
     cell,
     checked_axis,
     data_longitude,
@@ -124,15 +124,16 @@ def _grid_rk4(grid, time, steady, x, y, xy, u, t, h, n_sub):
 
 
 @njit(cache=True)
-def _regrid(src, iy, wy, ix, wx, jac, land):  # pragma: no cover - compiled
+def _regrid(u, v, wet, iy, wy, ix, wx, jac, land):  # pragma: no cover - compiled
     """(out, nan): out[t, y, x, i] = sum_j jac[y, x, i, j] b_j(t, y, x), 0 at ``land`` nodes.
 
-    The bilinear value b of src[t, lat, lon, j] at cell (iy, ix) with weights (wy, wx) of every node
-    (y, x) (the formula of :func:`_bilinear`), mapped by the node's 2 x 2 Jacobian. One pass over
-    the nodes; the source's land cells must hold 0. ``nan`` (y, x) marks the water nodes where a
-    value came out NaN (only from non-finite source values).
+    The bilinear value b of src[t, lat, lon, j] = (u, v)[t, lat, lon] as float64 where ``wet``
+    (lat, lon), else 0, at cell (iy, ix) with weights (wy, wx) of every node (y, x) (the formula of
+    :func:`_bilinear`), mapped by the node's 2 x 2 Jacobian. One pass over the nodes, reading the
+    components where they lie (no stacked copy of the source). ``nan`` (y, x) marks the water
+    nodes where a value came out NaN (only from infinite source values).
     """
-    nt = src.shape[0]
+    nt = u.shape[0]
     ny, nx = iy.shape
     out = np.zeros((nt, ny, nx, 2))
     nan = np.zeros((ny, nx), dtype=np.bool_)
@@ -142,12 +143,21 @@ def _regrid(src, iy, wy, ix, wx, jac, land):  # pragma: no cover - compiled
                 continue
             i, j, a, b = iy[y, x], ix[y, x], wy[y, x], wx[y, x]
             j00, j01, j10, j11 = jac[y, x, 0, 0], jac[y, x, 0, 1], jac[y, x, 1, 0], jac[y, x, 1, 1]
+            d00, d01, d10, d11 = wet[i, j], wet[i, j + 1], wet[i + 1, j], wet[i + 1, j + 1]
             for t in range(nt):
-                e = (1 - a) * ((1 - b) * src[t, i, j, 0] + b * src[t, i, j + 1, 0]) + a * (
-                    (1 - b) * src[t, i + 1, j, 0] + b * src[t, i + 1, j + 1, 0]
+                e = (1 - a) * (
+                    (1 - b) * (np.float64(u[t, i, j]) if d00 else 0.0)
+                    + b * (np.float64(u[t, i, j + 1]) if d01 else 0.0)
+                ) + a * (
+                    (1 - b) * (np.float64(u[t, i + 1, j]) if d10 else 0.0)
+                    + b * (np.float64(u[t, i + 1, j + 1]) if d11 else 0.0)
                 )
-                n = (1 - a) * ((1 - b) * src[t, i, j, 1] + b * src[t, i, j + 1, 1]) + a * (
-                    (1 - b) * src[t, i + 1, j, 1] + b * src[t, i + 1, j + 1, 1]
+                n = (1 - a) * (
+                    (1 - b) * (np.float64(v[t, i, j]) if d00 else 0.0)
+                    + b * (np.float64(v[t, i, j + 1]) if d01 else 0.0)
+                ) + a * (
+                    (1 - b) * (np.float64(v[t, i + 1, j]) if d10 else 0.0)
+                    + b * (np.float64(v[t, i + 1, j + 1]) if d11 else 0.0)
                 )
                 out[t, y, x, 0] = j00 * e + j01 * n
                 out[t, y, x, 1] = j10 * e + j11 * n
@@ -305,7 +315,7 @@ class GridField(GridFieldBase):
             return LonLatGridField(ds, frame, bounds=bounds, out_of_bounds=out_of_bounds)
         if method != "metric":
             raise ValueError(f"method: expected 'lonlat' or 'metric', got {method!r}")
-        lon, lat, src, wet = canonical_source(ds)
+        lon, lat, u, v, wet = canonical_components(ds)
         if dx is None:
             dx = deg_to_m(float(np.median(np.diff(lat))))
         if not (np.isfinite(dx) and dx > 0):
@@ -319,7 +329,8 @@ class GridField(GridFieldBase):
         land = _bilinear((~wet).astype(float), iy, wy, ix, wx) >= 0.5
         # bilinear in lon/lat, then east/north -> x/y with the frame's Jacobian; the nodes
         # where that is NaN (non-finite data) are land too, as GridField makes NaN nodes
-        vel, nan = _regrid(src, iy, wy, ix, wx, jacobian, land)
+        vel, nan = _regrid(u, v, wet, iy, wy, ix, wx, jacobian, land)
+        del u, v  # the source's values: not needed past the regridding
         land = land | nan
         vel[:, nan, :] = 0.0
         field = cls.__new__(cls)

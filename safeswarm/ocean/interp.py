@@ -24,6 +24,7 @@ from safeswarm.ocean.base import Domain
 __all__ = [
     "OutOfBounds",
     "all_inside",
+    "canonical_components",
     "canonical_source",
     "cell",
     "checked_axis",
@@ -38,6 +39,7 @@ __all__ = [
     "to_posix_seconds",
     "trilinear",
     "trilinear_at_cells",
+    "wet_mask",
 ]
 
 OutOfBounds = Literal["raise", "clamp"]
@@ -186,19 +188,43 @@ def query_points(
     return xy
 
 
-def canonical_source(ds: xr.Dataset) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(lon, lat, src, wet) of a canonical Dataset.
-
-    Its axes, src[t, lat, lon, (east, north)] [m/s] with land as 0, and the wet mask (lat, lon) (NaN
-    in any time or component: land).
-    """
+def _canonical(ds: xr.Dataset) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(lon, lat, u, v): the checked axes and ``water_u``, ``water_v`` (time, lat, lon)."""
     for name in ("water_u", "water_v"):
         if name not in ds or ds[name].dims != ("time", "lat", "lon"):
             raise ValueError(f"from_dataset: need {name} on (time, lat, lon) (canonical layout)")
     lon = checked_axis(ds["lon"].values, "lon")
     lat = checked_axis(ds["lat"].values, "lat")
-    src, wet = stack_components(ds["water_u"].values, ds["water_v"].values)
+    return lon, lat, np.asarray(ds["water_u"].values), np.asarray(ds["water_v"].values)
+
+
+def canonical_components(ds: xr.Dataset) -> tuple[np.ndarray, ...]:
+    """(lon, lat, u, v, wet) of a canonical Dataset.
+
+    Its checked axes, its ``water_u``, ``water_v`` (time, lat, lon) [m/s] as stored (NaN on
+    land, no copy) and the wet mask (lat, lon) of :func:`wet_mask`.
+    """
+    lon, lat, u, v = _canonical(ds)
+    return lon, lat, u, v, wet_mask(u, v)
+
+
+def canonical_source(ds: xr.Dataset) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(lon, lat, src, wet) of a canonical Dataset.
+
+    Its axes, src[t, lat, lon, (east, north)] [m/s] with land as 0, and the wet mask (lat, lon) (NaN
+    in any time or component: land), from :func:`stack_components`.
+    """
+    lon, lat, u, v = _canonical(ds)
+    src, wet = stack_components(u, v)
     return lon, lat, src, wet
+
+
+def wet_mask(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(y, x) True where neither (time, y, x) component is NaN at any time (one compiled pass)."""
+    u, v = np.asarray(u), np.asarray(v)
+    if u.ndim != 3 or u.shape != v.shape:
+        raise ValueError(f"wet_mask: need two (time, y, x) arrays, got {u.shape}, {v.shape}")
+    return _wet_mask(u, v)
 
 
 def stack_components(u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -236,6 +262,18 @@ def _stack_components(u, v):  # pragma: no cover - compiled
                     uv[t, y, x, 0] = 0.0
                     uv[t, y, x, 1] = 0.0
     return uv, wet
+
+
+@njit(cache=True)
+def _wet_mask(u, v):  # pragma: no cover - compiled
+    nt, ny, nx = u.shape
+    wet = np.ones((ny, nx), dtype=np.bool_)
+    for t in range(nt):
+        for y in range(ny):
+            for x in range(nx):
+                if np.isnan(u[t, y, x]) or np.isnan(v[t, y, x]):
+                    wet[y, x] = False
+    return wet
 
 
 def data_longitude(

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import dask.array as da
 import numpy as np
 import xarray as xr
 
@@ -177,6 +176,8 @@ def _speed_checked_lazily(path: SourceName, ds: xr.Dataset) -> xr.Dataset:
     u, v = ds["water_u"].data, ds["water_v"].data
     names = (ds["water_u"].attrs["file_name"], ds["water_v"].attrs["file_name"])
     axes = (ds["time"].values, ds["lat"].values, ds["lon"].values)
+    import dask.array as da
+
     out = ds.copy()
     for k, name in enumerate(("water_u", "water_v")):
         checked = da.map_blocks(_checked_block, u, v, k, path=path, axes=axes, names=names,

@@ -17,9 +17,12 @@ other water; land itself is left to the land mask. Vertices are (lon, lat) in de
 from __future__ import annotations
 
 import functools
+from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.path import Path
+
+if TYPE_CHECKING:  # matplotlib (13 MB) loads only where a mission is sampled
+    from matplotlib.path import Path
 
 __all__ = ["GULF_BASIN", "in_gulf_basin"]
 
@@ -47,6 +50,8 @@ GULF_BASIN: tuple[tuple[float, float], ...] = (
 
 @functools.cache
 def _basin_path() -> Path:
+    from matplotlib.path import Path
+
     return Path(np.array(GULF_BASIN + GULF_BASIN[:1]), closed=True)
 
 
