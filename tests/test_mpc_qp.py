@@ -161,3 +161,61 @@ def test_the_fast_path_matches_the_reference_when_rows_are_relaxed():
     worst, statuses = _closed_loop(q, Divergent(), np.zeros_like, steps=3)
     assert max(slack for *_, slack in statuses) > 1e-3  # slacks in use
     assert worst < 1e-6
+
+
+def _stressed_qps(steps: int = 3):
+    """The QPs of the stressed fleet's steps (a 5 x 6 lattice 8.2 km apart, R_com 9 km, its
+    rows pulled apart north and south: every link row binds), with the warm start they got."""
+    from safeswarm.filters.mpc_qp import OSQPConic
+
+    rng = np.random.default_rng(14)
+    g = np.stack(np.meshgrid(np.arange(6), np.arange(5)), -1).reshape(-1, 2) * 8200.0
+    q = g + rng.uniform(-300.0, 300.0, g.shape) + 40e3
+    field = DoubleGyre(u0=0.3, epsilon=0.1, width=200e3)
+    f, _ = reset_filter(MPCFilter, q, field=field)
+    caught = []
+
+    class Recording(OSQPConic):
+        def __call__(self, *, qp, x0, y0):
+            out = super().__call__(qp=qp, x0=x0, y0=y0)
+            caught.append((qp, out["x"], self.stats()))
+            return out
+
+    f._conic = Recording(f.eps)
+    row = np.round((g[:, 1] - g[:, 1].min()) / 8200.0).astype(int)
+    u_perf = np.zeros_like(q)
+    u_perf[:, 1] = np.where(row % 2 == 0, -0.9, 0.9) * P.u_max
+    for k in range(steps):
+        obs = Observation(600.0 * k, q, field)
+        q = q + 600.0 * (field.velocity(obs.t, q) + f(obs, u_perf).u)
+    return caught
+
+
+def test_the_filters_osqp_solves_stressed_steps_to_its_tolerance():
+    """With the filter's settings (eps 1e-4, mpc_qp.RHO and ALPHA) OSQP's first-step
+    controls are those of the optimum that Clarabel (through cvxpy, an independent
+    interior-point solver, at 1e-10) finds on every step of a stressed fleet, to 1e-3 U_max,
+    and its objective to 1e-6 of the optimum's scale, feasible to 1e-5."""
+    import cvxpy as cp
+    import scipy.sparse as sp
+
+    caught = _stressed_qps()
+    assert len(caught) == 3
+    for qp, x, stats in caught:
+        assert stats["success"], stats
+        z = cp.Variable(qp.q.size)
+        hessian = sp.csc_matrix(qp.P + sp.triu(qp.P, 1).T)
+        finite_l, finite_u = np.isfinite(qp.lower), np.isfinite(qp.upper)
+        problem = cp.Problem(
+            cp.Minimize(0.5 * cp.quad_form(z, cp.psd_wrap(hessian)) + qp.q @ z),
+            [qp.A[finite_l] @ z >= qp.lower[finite_l], qp.A[finite_u] @ z <= qp.upper[finite_u]],
+        )
+        problem.solve(solver="CLARABEL", tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
+        assert problem.status == "optimal"
+        first = slice(0, 2 * qp.vessels.size)  # u_0 of the QP's vessels: unique (weight 1)
+        assert np.abs(x[first] - z.value[first]).max() < 1e-3 * P.u_max
+        objective = 0.5 * x @ (hessian @ x) + qp.q @ x
+        scale = 0.5 * np.sum(hessian.diagonal() * z.value**2) + np.abs(qp.q @ z.value)
+        assert abs(objective - problem.value) < 1e-6 * scale
+        ax = qp.A @ x
+        assert np.all(ax >= qp.lower - 1e-5) and np.all(ax <= qp.upper + 1e-5)

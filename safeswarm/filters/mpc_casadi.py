@@ -19,6 +19,8 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
+from safeswarm.filters.mpc_qp import ALPHA, RHO
+
 if TYPE_CHECKING:  # CasADi loads only where an MPC layer builds its problem
     import casadi as ca
 
@@ -150,7 +152,8 @@ def casadi_formulation(
     # the cost's linear part and the rows' offsets are their values at z = 0
     data = [hess, ca.gradient(cost, z), jac, g]
     qp_data = ca.Function("mpc_qp_data", [p], [ca.substitute(x, z, zero) for x in data])
-    osqp_opts = {"verbose": False, "eps_abs": eps, "eps_rel": eps, "polish": True,
+    osqp_opts = {"verbose": False, "eps_abs": eps, "eps_rel": eps, "rho": RHO, "alpha": ALPHA,
+                 "polish": True,
                  "max_iter": 20000}  # fmt: skip
     opts = {"print_time": False, "error_on_fail": False, "osqp": osqp_opts}
     conic = ca.conic("mpc_qp", "osqp", {"h": hess.sparsity(), "a": jac.sparsity()}, opts)

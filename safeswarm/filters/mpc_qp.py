@@ -35,6 +35,12 @@ plan and the multipliers of the last optimum (:class:`PlanDuals`; without them O
 about 7 times the iterations on the demo mission). Updating the values of an unchanged
 pattern instead would save about 0.5 ms of a 2 ms solve at N = 30, but would carry OSQP's
 own state (its adapted step size) from step to step and through ``reset``.
+
+OSQP runs with the step size rho = :data:`RHO` and relaxation alpha = :data:`ALPHA` (OSQP's
+defaults are 0.1 and 1.6): the variables are speeds of about U_max = 0.1 m/s, and on 24 QPs of
+stressed fleets (N = 30 to 1000, every link row binding; benchmarks/README.md, "The MPC's OSQP
+settings") these took 3275 ADMM iterations in all against 6600, and their polishing failed on
+3 against 8 (where it fails, the plan is OSQP's eps-accurate iterate).
 """
 
 from __future__ import annotations
@@ -46,6 +52,8 @@ import osqp
 import scipy.sparse as sp
 
 __all__ = [
+    "ALPHA",
+    "RHO",
     "LinearQP",
     "OSQPConic",
     "PlanDuals",
@@ -58,6 +66,11 @@ __all__ = [
     "solve_direct",
     "warm_duals",
 ]
+
+#: OSQP's initial ADMM step size rho for the filter's QPs (module notes).
+RHO = 0.01
+#: OSQP's relaxation parameter alpha for the filter's QPs (module notes).
+ALPHA = 1.8
 
 # relative margin of the redundancy test, far above the rounding of offsets and bounds
 _REACH_MARGIN = 1.0 + 1e-6
@@ -394,6 +407,8 @@ class OSQPConic:
             "verbose": False,
             "eps_abs": eps,
             "eps_rel": eps,
+            "rho": RHO,
+            "alpha": ALPHA,
             "polishing": True,
             "max_iter": max_iter,
             "warm_starting": True,
