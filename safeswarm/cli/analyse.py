@@ -5,7 +5,10 @@
 (:func:`safeswarm.analysis.stats.compare_filters`), ``DIR/table1.md`` and ``DIR/table1.tex`` (Table
 I beside the paper's), ``DIR/figures/`` (:func:`safeswarm.analysis.figures.make_figures`, unless
 ``--no-figures``) and ``DIR/README.md`` (:func:`safeswarm.analysis.report.write_report`), and prints
-the Markdown table.
+the Markdown table. A study that declares hypotheses (``[[hypotheses]]``) also gets
+``DIR/hypotheses.csv`` and ``DIR/hypotheses.md``, the verdicts of
+:func:`safeswarm.analysis.hypotheses.judge_run` (paired tests, Holm), printed first; the rest is
+exploratory, and without ``--compare`` its tables compare the first declared pair.
 
 A study with fault levels (``[[faults]]``, results with a ``fault`` column) gets the
 robustness report instead, :func:`safeswarm.analysis.robustness.write_robustness_report` (Table I
@@ -38,6 +41,7 @@ import pandas as pd
 from safeswarm.analysis.candidates import Source, candidate_table, candidates_markdown, load_source
 from safeswarm.analysis.diagnose import diagnose, write_diagnosis
 from safeswarm.analysis.figures import make_figures
+from safeswarm.analysis.hypotheses import hypotheses_markdown, judge_run
 from safeswarm.analysis.report import write_report
 from safeswarm.analysis.robustness import robustness_markdown, write_robustness_report
 from safeswarm.analysis.stats import AnalysisError, compare_filters
@@ -125,11 +129,25 @@ def _analyse(args: argparse.Namespace) -> int:
             f"--baseline: {args.run_dir} is not a study with fault levels (no {FAULT_COLUMN!r} "
             "column)"
         )
-    compare = _pair(DEFAULT_COMPARE if args.compare is None else args.compare)
+    declared = run.spec.hypotheses
+    if args.compare is not None:
+        compare = _pair(args.compare)
+    elif declared:  # the exploratory tables compare the first declared pair
+        compare = (declared[0].candidate, declared[0].baseline)
+    else:
+        compare = _pair(DEFAULT_COMPARE)
     stats = compare_filters(run.results, *compare, alpha=args.alpha)  # checks the filters
     table = summary(run.results)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
+    written = ["summary.csv", "stats.csv", "table1.md", "table1.tex"]
+    if declared:
+        verdicts = judge_run(run)
+        verdicts.to_csv(out / "hypotheses.csv", index=False)
+        (out / "hypotheses.md").write_text(hypotheses_markdown(verdicts))
+        written += ["hypotheses.csv", "hypotheses.md"]
+        print("Declared hypotheses (confirmatory):\n\n" + hypotheses_markdown(verdicts))
+        print("Everything below is exploratory: intervals and unadjusted tests, no verdicts.\n")
     table.to_csv(out / "summary.csv", index=False)
     stats.to_csv(out / "stats.csv", index=False)
     markdown = table1_markdown(table, stats)
@@ -143,10 +161,7 @@ def _analyse(args: argparse.Namespace) -> int:
         command=args.command_line, beside=args.beside,
     )  # fmt: skip
     print(markdown, end="")
-    print(
-        f"\nwrote {out}/: summary.csv, stats.csv, table1.md, table1.tex, {report.name}",
-        file=sys.stderr,
-    )
+    print(f"\nwrote {out}/: {', '.join([*written, report.name])}", file=sys.stderr)
     return 0
 
 

@@ -34,6 +34,14 @@ A :class:`StudySpec` is a tree of frozen dataclasses. It is read from TOML once 
 
     [[faults]]                 # a level without faults: label "none"
 
+    [[hypotheses]]             # optional comparisons declared before the run
+    candidate = "lisic-1km"    # (safeswarm.experiment.hypotheses)
+    baseline = "lisic"
+    metric = "disconnection"
+    claim = "non-inferiority"
+    margin = 0.03
+    n_missions = 1000
+
     [swarm]                    # SwarmParams (paper Table II defaults)
     [sim]                      # SimSettings (dt, substep)
     [planner]                  # PlannerSpec (HJ grid spacing, margin, scheme, horizon)
@@ -55,6 +63,7 @@ from typing import Any, Literal
 
 from safeswarm.config import SimSettings, SwarmParams, is_number
 from safeswarm.errors import StudyError
+from safeswarm.experiment.hypotheses import Hypothesis, hypothesis
 from safeswarm.experiment.spec_tables import (
     MAX_HOURS,
     FaultLevel,
@@ -131,6 +140,10 @@ class StudySpec:
         with its faults, drawn from ``default_rng([seed, i, 2, level])`` (the same for every
         filter and setting of mission i), and its rows carry the column ``fault``. Empty
         (the default): no faults and no ``fault`` column.
+    hypotheses : tuple of Hypothesis
+        Comparisons declared before the run (:mod:`~safeswarm.experiment.hypotheses`): their
+        filters and settings are the study's, their ``n_missions`` at most the study's, one
+        ``alpha`` for all; not in a study with fault levels.
     """
 
     world: WorldSpec = field(default_factory=WorldSpec)
@@ -146,6 +159,7 @@ class StudySpec:
     planner: PlannerSpec = field(default_factory=PlannerSpec)
     save_trajectories: bool = False
     faults: tuple[FaultLevel, ...] = ()
+    hypotheses: tuple[Hypothesis, ...] = ()
 
     def __post_init__(self) -> None:
         self._check_types()
@@ -177,6 +191,32 @@ class StudySpec:
             )
         if not self.seed >= 0:
             raise StudyError(f"seed: must be a non-negative integer, got {self.seed!r}")
+        self._check_hypotheses()
+
+    def _check_hypotheses(self) -> None:
+        """The declared comparisons name this study's filters and settings (class doc)."""
+        if self.hypotheses and self.faults:
+            raise StudyError("hypotheses: not supported in a study with fault levels (yet)")
+        keys = [f.key for f in self.filters]
+        for i, h in enumerate(self.hypotheses):
+            for role in ("candidate", "baseline"):
+                if getattr(h, role) not in keys:
+                    raise StudyError(
+                        f"hypotheses[{i}].{role}: {getattr(h, role)!r} is not a filter of the "
+                        f"study ({keys})"
+                    )
+            unknown = [s for s in h.settings if s not in self.settings]
+            if unknown:
+                raise StudyError(
+                    f"hypotheses[{i}].settings: {unknown} not in {list(self.settings)}"
+                )
+            if self.n_missions is not None and h.n_missions > self.n_missions:
+                raise StudyError(
+                    f"hypotheses[{i}].n_missions: {h.n_missions} is more than the study's "
+                    f"{self.n_missions} missions"
+                )
+        if len({h.alpha for h in self.hypotheses}) > 1:
+            raise StudyError("hypotheses: one family, one alpha (Holm); the entries differ")
 
     def _check_types(self) -> None:
         """Every field's type, before any value is looked at (a bool is not a number)."""
@@ -188,7 +228,9 @@ class StudySpec:
         ):
             value = getattr(self, key)
             expect(is_list_of(value, kind), key, f"a list of {items}", value)
-        for name in ("filters", "settings", "faults"):  # a list given: the same items, frozen
+        expect(is_list_of(self.hypotheses, Hypothesis), "hypotheses", "a list of Hypothesis",
+               self.hypotheses)  # fmt: skip
+        for name in ("filters", "settings", "faults", "hypotheses"):  # a list: the same, frozen
             object.__setattr__(self, name, tuple(getattr(self, name)))
         if self.n_missions is not None:
             expect(is_int(self.n_missions), "n_missions", "an integer", self.n_missions)
@@ -246,6 +288,8 @@ class StudySpec:
         }
         if self.faults:
             d["faults"] = [level.to_dict() for level in self.faults]
+        if self.hypotheses:
+            d["hypotheses"] = [h.to_dict() for h in self.hypotheses]
         return {k: v for k, v in d.items() if v is not None}
 
 
@@ -318,6 +362,10 @@ def spec_from_dict(d: Mapping[str, Any]) -> StudySpec:
         entries = d["faults"]
         expect(isinstance(entries, list | tuple), "faults", "a list of fault levels", entries)
         kwargs["faults"] = tuple(fault_level(e, i) for i, e in enumerate(entries))
+    if "hypotheses" in d:
+        entries = d["hypotheses"]
+        expect(isinstance(entries, list | tuple), "hypotheses", "a list of tables", entries)
+        kwargs["hypotheses"] = tuple(hypothesis(e, i) for i, e in enumerate(entries))
     if "swarm" in d:
         kwargs["swarm"] = _from_table(SwarmParams, d, "swarm")
     if "sim" in d:
