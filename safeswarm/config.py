@@ -16,7 +16,7 @@ import numpy as np
 
 from safeswarm._checks import finite_positive, is_number, number, number_array, require
 
-__all__ = ["JsonRecord", "SimSettings", "SwarmParams", "is_number"]
+__all__ = ["SWARM_FIELDS", "JsonRecord", "SimSettings", "SwarmParams", "is_number"]
 
 
 class JsonRecord:
@@ -144,6 +144,11 @@ class SwarmParams(JsonRecord):
         unknown = sorted(set(d) - set(known))
         require(not unknown, "swarm", f"unknown keys {unknown}; known: {known}")
         return cls(**d)
+
+
+#: The field names of :class:`SwarmParams`: a filter argument of one of these names sets it in
+#: the copy of the fleet parameters that filter receives (sweeps and study specs).
+SWARM_FIELDS: frozenset[str] = frozenset(f.name for f in fields(SwarmParams))
 
 
 @dataclass(frozen=True)

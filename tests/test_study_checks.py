@@ -571,3 +571,29 @@ def test_the_gulf_world_widens_its_fleet_box_only():
     assert GulfWorld(box="target").widened() is None
     wide = GulfWorld(fleet="lattice", box_margin=3.0).widened()
     assert (wide.fleet, wide.box, wide.box_margin) == ("lattice", "fleet", 6.0)
+
+
+def test_a_filter_argument_named_like_a_fleet_parameter_sets_it_for_that_filter_only():
+    """``rho = 3`` on a LISIC entry: that filter's params have rho 3, the study's and the
+    other filters' keep theirs; the gated layer, which takes ``rho`` itself, gets it as its
+    argument; a bad value and a filter without params are refused in one line."""
+    from safeswarm.experiment.builders import FILTERS as REGISTRY
+    from safeswarm.experiment.builders import build_filter
+
+    spec = StudySpec(filters=(FilterSpec("lisic"), FilterSpec("lisic", (("rho", 3.0),), "r3"),
+                              FilterSpec("gated", (("rho", 3.0),))))  # fmt: skip
+    plain, r3, gated = (build_filter(f, spec, REGISTRY) for f in spec.filters)
+    assert plain.params.rho == spec.swarm.rho == 1.0 and r3.params.rho == 3.0
+    assert r3.params.kappa == spec.swarm.kappa
+    assert gated.params.rho == 1.0 and gated.lisic.params.rho == 3.0
+    bad = StudySpec(filters=(FilterSpec("lisic", (("rho", "three"),)),))
+    with pytest.raises(StudyError, match=r"filter 'lisic': rho"):
+        build_filter(bad.filters[0], bad, REGISTRY)
+
+    class NoParams(Passthrough):
+        def __init__(self) -> None:
+            super().__init__()
+
+    none = StudySpec(filters=(FilterSpec("plain", (("rho", 3.0),)),))
+    with pytest.raises(StudyError, match=r"\['rho'\] are fleet parameters .* takes none"):
+        build_filter(none.filters[0], none, {"plain": NoParams})

@@ -7,8 +7,11 @@ gets wrong is the same :class:`~safeswarm.experiment.spec.StudyError` before the
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 from collections.abc import Mapping
 
+from safeswarm.config import SWARM_FIELDS
 from safeswarm.experiment.spec import DEFAULT_N_MISSIONS, FilterSpec, StudyError, StudySpec
 from safeswarm.experiment.worlds import WORLDS, World
 from safeswarm.filters import FILTERS, SafetyFilter, build
@@ -16,7 +19,9 @@ from safeswarm.filters.registry import (
     FilterArgumentError,
     UnknownFilterError,
     check_argument_types,
+    factory_label,
     resolve,
+    takes_params,
 )
 from safeswarm.hjr.settings import HJSettings
 
@@ -51,13 +56,31 @@ def build_filter(fspec: FilterSpec, spec: StudySpec, registry: FilterRegistry) -
     """A fresh filter built from the spec, with the study's fleet parameters.
 
     :func:`safeswarm.filters.build` of the registry's entry or of the class at the spec's import
-    path (:func:`~safeswarm.filters.registry.resolve`).
+    path (:func:`~safeswarm.filters.registry.resolve`). An argument named like a field of
+    :class:`~safeswarm.config.SwarmParams` that the constructor does not take itself (LISIC's
+    ``rho`` or ``kappa``) replaces that field in the copy of the study's fleet parameters this
+    filter receives, as in a sweep (:class:`~safeswarm.experiment.sweep.SweptFilter`); the
+    simulator, the planner and the metrics keep the study's own.
     """
     try:
         factory = resolve(fspec.target, registry)
     except UnknownFilterError as err:
         raise StudyError(str(err)) from err
-    return build(factory, spec.swarm, **fspec.kwargs)
+    kwargs = dict(fspec.kwargs)
+    own = inspect.signature(factory).parameters
+    fleet = {k: kwargs.pop(k) for k in list(kwargs) if k in SWARM_FIELDS and k not in own}
+    params = spec.swarm
+    if fleet:
+        if not takes_params(factory):
+            raise StudyError(
+                f"filter {fspec.key!r}: {sorted(fleet)} are fleet parameters (SwarmParams) and "
+                f"{factory_label(factory)} takes none"
+            )
+        try:
+            params = dataclasses.replace(spec.swarm, **fleet)
+        except (TypeError, ValueError) as err:
+            raise StudyError(f"filter {fspec.key!r}: {err}") from err
+    return build(factory, params, **kwargs)
 
 
 def n_study_missions(spec: StudySpec) -> int:

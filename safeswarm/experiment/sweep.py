@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from safeswarm.config import SwarmParams
+from safeswarm.config import SWARM_FIELDS, SwarmParams
 from safeswarm.evaluation.metrics import METRICS as REGISTRY
 from safeswarm.evaluation.metrics import Metric
 from safeswarm.experiment import (
@@ -54,8 +54,6 @@ __all__ = [
     "value_text",
 ]
 
-#: Fields of SwarmParams; a grid parameter of this name goes into the filter's params.
-SWARM_FIELDS: frozenset[str] = frozenset(f.name for f in dataclasses.fields(SwarmParams))
 
 #: Names that sweep tables have always had for two summary columns.
 _SWEEP_NAMES = {
