@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from statsmodels.stats.proportion import proportion_confint
 
 import safeswarm.analysis.figures as F
 from safeswarm import SwarmParams
@@ -156,8 +157,11 @@ def test_format_summary_prints_the_registry_headers_and_percent():
     heads = ["filter", "runs", "errors", *(m.header for m in SUMMARY_METRICS if m.header)]
     assert lines[1].split() == " ".join(heads).split()
     a = lines[2].split()
-    assert a[:6] == ["A", "5", "1", "25", "25", "0.25"]  # runs, errors, coll. %, disconn. %
-    assert a[7] == "3"  # centroid d_min km
+    # runs, errors, coll. % and disconn. % (1 of 4) with their 95 % Wilson intervals, IPM
+    low, high = proportion_confint(1, 4, alpha=0.05, method="wilson")
+    wilson = [f"[{100 * low:.0f},", f"{100 * high:.0f}]"]
+    assert a[:11] == ["A", "5", "1", "25", *wilson, "25", *wilson, "0.25", "1.5"]
+    assert a[11] == "3"  # centroid d_min km
     assert lines[4].split()[1:4] == ["1", "1", "-"]  # C: one run, failed, no numbers
 
 

@@ -136,7 +136,8 @@ def _what_the_table_shows(spec: StudySpec, n: int) -> str:
     return (
         f"{n} missions of {spec.n_agents} vessels, {spec.hours:g} h each; per setting and "
         "filter: % of missions with a collision (pair < R_coll) or a disconnection (the "
-        f"{spec.swarm.r_com / 1000:g} km graph split), mean isolated vessels (IPM), mean "
+        f"{spec.swarm.r_com / 1000:g} km graph split) with its 95 % Wilson interval in "
+        "brackets, mean isolated vessels (IPM), mean "
         "lambda2 min, the fleet centroid's closest approach to the target, % of vessels "
         "that reached it, interference |u - u_perf| / u_max, filter failures and time per "
         "step (lower is better except lambda2 and reached)"

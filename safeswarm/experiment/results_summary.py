@@ -141,20 +141,35 @@ def format_summary(table: pd.DataFrame) -> str:
 
     Columns: ``runs`` (all runs), ``errors`` (failed runs), then every metric with a
     :attr:`~safeswarm.evaluation.metrics.Metric.header`, fractions of ``percent`` metrics in
-    percent, each to its ``digits`` significant digits.
+    percent, each to its ``digits`` significant digits. A rate (an indicator metric) has its
+    95 % Wilson interval beside it in brackets, in percent (k = rate x n of the n successful
+    runs; :func:`statsmodels.stats.proportion.proportion_confint`), so that a difference
+    between two small samples is read with its uncertainty.
     """
+    from statsmodels.stats.proportion import proportion_confint  # only the printout needs it
+
     metrics = [m for m in SUMMARY_METRICS if m.header and m.summary_column in table]
     heads = ["runs", "errors", *(m.header for m in metrics)]
     first = max([len("filter"), *map(len, table["filter"])])
-    widths = [max(len(h), 7) for h in heads]
 
-    def cells(row: pd.Series) -> list[str]:
-        counts = [int(row["n_missions"] + row["n_failed"]), int(row["n_failed"])]
-        texts = [f"{n:>{w}d}" for n, w in zip(counts, widths[:2], strict=True)]
-        for m, w in zip(metrics, widths[2:], strict=True):
+    def texts(row: pd.Series) -> list[str]:
+        n = int(row["n_missions"])
+        out = [str(n + int(row["n_failed"])), str(int(row["n_failed"]))]
+        for m in metrics:
             value = m.printed(row[m.summary_column])
-            texts.append(f"{'-':>{w}}" if pd.isna(value) else f"{value:>{w}.{m.digits}g}")
-        return texts
+            if pd.isna(value):
+                out.append("-")
+                continue
+            text = f"{value:.{m.digits}g}"
+            if m.kind == "indicator" and n > 0:
+                k = round(float(row[m.summary_column]) * n)
+                low, high = proportion_confint(k, n, alpha=0.05, method="wilson")
+                text += f" [{100 * low:.0f}, {100 * high:.0f}]"
+            out.append(text)
+        return out
+
+    cells = {i: texts(row) for i, row in table.iterrows()}
+    widths = [max(len(h), 7, *(len(c[j]) for c in cells.values())) for j, h in enumerate(heads)]
 
     lines = []
     blocks = ["setting", FAULT_COLUMN] if FAULT_COLUMN in table else ["setting"]
@@ -166,7 +181,9 @@ def format_summary(table: pd.DataFrame) -> str:
                 [f"{'filter':<{first}}"] + [f"{h:>{w}}" for h, w in zip(heads, widths, strict=True)]
             )
         )
-        for _, row in block.iterrows():
-            lines.append("  ".join([f"{row['filter']:<{first}}", *cells(row)]))
+        for i, row in block.iterrows():
+            line = [f"{row['filter']:<{first}}"]
+            line += [f"{c:>{w}}" for c, w in zip(cells[i], widths, strict=True)]
+            lines.append("  ".join(line))
         lines.append("")
     return "\n".join(lines).rstrip() + "\n"
