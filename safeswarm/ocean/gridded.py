@@ -123,6 +123,18 @@ def _grid_rk4(grid, time, steady, x, y, xy, u, t, h, n_sub):
     return out, outside
 
 
+@njit(cache=True, inline="always")
+def _dry_bilinear(c, t, i, j, a, b, d00, d01, d10, d11):  # pragma: no cover - compiled
+    """Bilinear value of c[t] in cell (i, j), weights (a, b), corners not ``d..`` (dry) as 0."""
+    return (1 - a) * (
+        (1 - b) * (np.float64(c[t, i, j]) if d00 else 0.0)
+        + b * (np.float64(c[t, i, j + 1]) if d01 else 0.0)
+    ) + a * (
+        (1 - b) * (np.float64(c[t, i + 1, j]) if d10 else 0.0)
+        + b * (np.float64(c[t, i + 1, j + 1]) if d11 else 0.0)
+    )
+
+
 @njit(cache=True)
 def _regrid(u, v, wet, iy, wy, ix, wx, jac, land):  # pragma: no cover - compiled
     """(out, nan): out[t, y, x, i] = sum_j jac[y, x, i, j] b_j(t, y, x), 0 at ``land`` nodes.
@@ -145,20 +157,8 @@ def _regrid(u, v, wet, iy, wy, ix, wx, jac, land):  # pragma: no cover - compile
             j00, j01, j10, j11 = jac[y, x, 0, 0], jac[y, x, 0, 1], jac[y, x, 1, 0], jac[y, x, 1, 1]
             d00, d01, d10, d11 = wet[i, j], wet[i, j + 1], wet[i + 1, j], wet[i + 1, j + 1]
             for t in range(nt):
-                e = (1 - a) * (
-                    (1 - b) * (np.float64(u[t, i, j]) if d00 else 0.0)
-                    + b * (np.float64(u[t, i, j + 1]) if d01 else 0.0)
-                ) + a * (
-                    (1 - b) * (np.float64(u[t, i + 1, j]) if d10 else 0.0)
-                    + b * (np.float64(u[t, i + 1, j + 1]) if d11 else 0.0)
-                )
-                n = (1 - a) * (
-                    (1 - b) * (np.float64(v[t, i, j]) if d00 else 0.0)
-                    + b * (np.float64(v[t, i, j + 1]) if d01 else 0.0)
-                ) + a * (
-                    (1 - b) * (np.float64(v[t, i + 1, j]) if d10 else 0.0)
-                    + b * (np.float64(v[t, i + 1, j + 1]) if d11 else 0.0)
-                )
+                e = _dry_bilinear(u, t, i, j, a, b, d00, d01, d10, d11)
+                n = _dry_bilinear(v, t, i, j, a, b, d00, d01, d10, d11)
                 out[t, y, x, 0] = j00 * e + j01 * n
                 out[t, y, x, 1] = j10 * e + j11 * n
                 if np.isnan(out[t, y, x, 0]) or np.isnan(out[t, y, x, 1]):
