@@ -19,6 +19,7 @@ from pathlib import Path
 from types import MappingProxyType
 
 from safeswarm.analysis.claims import CLAIM_COLUMNS, check_claims, claims_section
+from safeswarm.analysis.hypotheses import hypotheses_markdown, judge_run
 from safeswarm.analysis.paper_code import write_paper_code_summary
 from safeswarm.analysis.paper_numbers import PAPER_CITATION
 from safeswarm.analysis.report_differences import REACHED_GAP, differences_section
@@ -104,6 +105,18 @@ def regenerate_command(
     return shlex.join(argv)
 
 
+def _hypotheses_section(run: Run) -> str:
+    """The verdicts of the run's declared hypotheses (empty if it declares none)."""
+    if not run.spec.hypotheses:
+        return ""
+    return (
+        "## Declared hypotheses (confirmatory)\n\n"
+        "Declared in the spec before the first mission (`spec.json`); everything after this "
+        "section is exploratory (unadjusted tests, no verdicts).\n\n"
+        + hypotheses_markdown(judge_run(run))
+    )
+
+
 def write_report(
     run: Run | str | Path,
     out_dir: str | Path,
@@ -181,6 +194,7 @@ def write_report(
         f"The paper is {PAPER_CITATION} (Table I, Sec. V-B and V-C); B = `passthrough`, "
         "RC = `reactive`, LISIC = `lisic`.\n",
         setup_section(run),
+        _hypotheses_section(run),
         "## Table I: ours beside the paper's\n\n" + table1_markdown(summary_df, stats),
         stats_section(stats),
         paper_code_section(run.results, compare, alpha),

@@ -158,3 +158,5 @@ def test_analyse_judges_the_declared_hypotheses_first(tmp_path, capsys):
     table = pd.read_csv(out / "hypotheses.csv")
     assert list(table["setting"]) == ["hc-hc", "fc-hc"] and table["p_holm"].notna().all()
     assert (out / "hypotheses.md").read_text() in printed
+    report = (out / "README.md").read_text()
+    assert report.index("## Declared hypotheses (confirmatory)") < report.index("## Table I")
