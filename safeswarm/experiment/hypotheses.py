@@ -105,14 +105,6 @@ class Hypothesis:
         """Whether the metric's better direction is lower."""
         return METRICS[self.metric].better == "lower"
 
-    @property
-    def label(self) -> str:
-        """E.g. ``"lisic_rho3 vs lisic: disconnection, non-inferiority (margin 0.03)"``."""
-        kind = self.claim
-        if self.claim == "non-inferiority":
-            kind += f" (margin {self.margin:g})"
-        return f"{self.candidate} vs {self.baseline}: {self.metric}, {kind}"
-
     def to_dict(self) -> dict[str, Any]:
         """The TOML table of this entry (the inverse of :func:`hypothesis`)."""
         d = {f.name: getattr(self, f.name) for f in fields(self)}
