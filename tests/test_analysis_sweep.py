@@ -1,7 +1,6 @@
 """Parameter sweeps: grid -> filter specs, a tiny real sweep, Pareto fronts and their plot."""
 
 import json
-import pickle
 
 import numpy as np
 import pandas as pd
@@ -12,10 +11,8 @@ from matplotlib.text import Text
 from safeswarm.analysis.pareto import _front_mask, pareto_front, plot_pareto
 from safeswarm.cli import main
 from safeswarm.cli.study import _parse_param
-from safeswarm.config import SwarmParams
 from safeswarm.experiment import FilterSpec, Run, StudyError, StudySpec
-from safeswarm.experiment.sweep import SweptFilter, grid_filters, sweep
-from safeswarm.filters import CBFQP, LISIC, Passthrough
+from safeswarm.experiment.sweep import grid_filters, sweep
 
 
 def _points(xy, setting=None):
@@ -131,27 +128,6 @@ def test_grid_filters_one_labelled_spec_per_point():
 def test_grid_filters_rejects_bad_grids(grid):
     with pytest.raises(ValueError):
         grid_filters("lisic", grid)
-
-
-class _NoParams(Passthrough):
-    """A filter whose constructor takes no fleet parameters."""
-
-    def __init__(self) -> None:
-        super().__init__()
-
-
-def test_swept_filter_routes_swarm_fields_into_params():
-    base = SwarmParams()
-    f = SweptFilter(LISIC)(base, kappa=4.0, rho=-1.0, length_scale=500.0)
-    assert isinstance(f, LISIC)
-    assert (f.params.kappa, f.params.rho, f.length_scale) == (4.0, -1.0, 500.0)
-    assert f.params.r_com == base.r_com
-    cbf = SweptFilter(CBFQP)(base, collision_margin=50.0, gamma=0.25)
-    assert cbf.r_coll == base.r_coll + 50.0 and cbf.gamma == 0.25
-    assert isinstance(SweptFilter(Passthrough)(base), Passthrough)
-    with pytest.raises(TypeError):  # a swarm field for a filter that takes no params
-        SweptFilter(_NoParams)(base, rho=2.0)
-    assert pickle.loads(pickle.dumps(SweptFilter(LISIC))) == SweptFilter(LISIC)
 
 
 def test_parse_param():

@@ -585,6 +585,10 @@ def test_a_filter_argument_named_like_a_fleet_parameter_sets_it_for_that_filter_
     plain, r3, gated = (build_filter(f, spec, REGISTRY) for f in spec.filters)
     assert plain.params.rho == spec.swarm.rho == 1.0 and r3.params.rho == 3.0
     assert r3.params.kappa == spec.swarm.kappa
+    both = FilterSpec("lisic", (("kappa", 4.0), ("length_scale", 500.0), ("rho", -1.0)))
+    f = build_filter(both, spec, REGISTRY)  # fleet fields to params, the rest to the class
+    assert (f.params.kappa, f.params.rho, f.length_scale) == (4.0, -1.0, 500.0)
+    assert f.params.r_com == spec.swarm.r_com
     assert gated.params.rho == 1.0 and gated.lisic.params.rho == 3.0
     bad = StudySpec(filters=(FilterSpec("lisic", (("rho", "three"),)),))
     with pytest.raises(StudyError, match=r"filter 'lisic': rho"):

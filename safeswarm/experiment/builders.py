@@ -59,7 +59,7 @@ def build_filter(fspec: FilterSpec, spec: StudySpec, registry: FilterRegistry) -
     path (:func:`~safeswarm.filters.registry.resolve`). An argument named like a field of
     :class:`~safeswarm.config.SwarmParams` that the constructor does not take itself (LISIC's
     ``rho`` or ``kappa``) replaces that field in the copy of the study's fleet parameters this
-    filter receives, as in a sweep (:class:`~safeswarm.experiment.sweep.SweptFilter`); the
+    filter receives (the axes of a sweep, :mod:`~safeswarm.experiment.sweep`, are set so); the
     simulator, the planner and the metrics keep the study's own.
     """
     try:

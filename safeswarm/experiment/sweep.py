@@ -8,10 +8,12 @@ parameters as columns (:func:`sweep_table`); :func:`safeswarm.analysis.pareto.pa
 the points no other point dominates and :func:`safeswarm.analysis.pareto.plot_pareto` draws them.
 
 A grid parameter is passed to the filter's constructor, unless it is a field of
-:class:`~safeswarm.config.SwarmParams` (``kappa``, ``rho``, ``epsilon``, ...): those are set
-in the copy of the study's fleet parameters that the filter receives
-(:class:`SweptFilter`). The simulator, the planner and the metrics keep the study's own
-parameters. ``safeswarm sweep`` (:mod:`safeswarm.cli.study`) is its command.
+:class:`~safeswarm.config.SwarmParams` (``kappa``, ``rho``, ``epsilon``, ...) that the
+constructor does not take itself: those are set in the copy of the study's fleet parameters
+that the filter receives, as for any filter of a study
+(:func:`~safeswarm.experiment.builders.build_filter`). The simulator, the planner and the
+metrics keep the study's own parameters. ``safeswarm sweep`` (:mod:`safeswarm.cli.study`) is
+its command.
 """
 
 from __future__ import annotations
@@ -28,7 +30,6 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from safeswarm.config import SWARM_FIELDS, SwarmParams
 from safeswarm.evaluation.metrics import METRICS as REGISTRY
 from safeswarm.evaluation.metrics import Metric
 from safeswarm.experiment import (
@@ -40,13 +41,11 @@ from safeswarm.experiment import (
     run_study,
     summary,
 )
-from safeswarm.filters import SafetyFilter, build, takes_params
+from safeswarm.filters import SafetyFilter
 
 __all__ = [
     "RESERVED",
-    "SWARM_FIELDS",
     "SWEEP_METRICS",
-    "SweptFilter",
     "check_grid",
     "grid_filters",
     "sweep",
@@ -85,25 +84,6 @@ SWEEP_METRICS: MappingProxyType[str, Metric] = MappingProxyType(
 #: Column names of a sweep table that no grid parameter may take.
 RESERVED: frozenset[str] = frozenset({"setting", "filter", "n_runs", "n_errors", *SWEEP_METRICS})
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
-
-
-@dataclasses.dataclass(frozen=True)
-class SweptFilter:
-    """Filter factory for a study registry: ``SweptFilter(cls)(params, **kwargs)``.
-
-    Keyword arguments named like a :class:`SwarmParams` field replace that field of
-    ``params`` (``dataclasses.replace``); the others go to ``cls``. ``cls`` receives
-    ``params`` only if its constructor takes it. Picklable (worker processes rebuild it).
-    """
-
-    cls: type[SafetyFilter]
-
-    def __call__(self, params: SwarmParams, **kwargs: Any) -> SafetyFilter:
-        """The filter with the swept swarm parameters replaced in ``params``."""
-        swarm = {k: kwargs.pop(k) for k in list(kwargs) if k in SWARM_FIELDS}
-        if swarm and not takes_params(self.cls):
-            raise TypeError(f"{self.cls.__name__} takes no params; cannot set {sorted(swarm)}")
-        return build(self.cls, dataclasses.replace(params, **swarm), **kwargs)
 
 
 def _scalar(value: Any, where: str) -> Any:
@@ -225,8 +205,7 @@ def sweep(
     fixed = next((f.kwargs for f in base.filters if f.name == filter_name), {})
     points = grid_filters(filter_name, grid, fixed)
     spec = dataclasses.replace(base, filters=points)
-    registry: dict[str, Any] = {**filters, filter_name: SweptFilter(filters[filter_name])}
-    results = run_study(spec, out, executor=executor, filters=registry, progress=progress)
+    results = run_study(spec, out, executor=executor, filters=filters, progress=progress)
     return sweep_table(results, points, list(grid))
 
 
