@@ -3,7 +3,9 @@
 Installed as ``safeswarm.analysis``; it reads run directories and is imported by no module of
 the library. By topic:
 
-- statistics: :mod:`~safeswarm.analysis.stats` (paired tests between filters),
+- statistics: :mod:`~safeswarm.analysis.stats` (the paper's unpaired z and Welch tests between
+  filters), :mod:`~safeswarm.analysis.paired` (paired tests on the same missions),
+  :mod:`~safeswarm.analysis.hypotheses` (a spec's declared comparisons, judged under Holm),
   :mod:`~safeswarm.analysis.candidates` (candidate layers against a baseline),
   :mod:`~safeswarm.analysis.pareto` (Pareto fronts of a sweep);
 - tables: :mod:`~safeswarm.analysis.tables` (Table I beside the paper's),
