@@ -32,7 +32,7 @@ differences d_i = x_cand,i - x_base,i,
 - a percentile bootstrap interval of mean(d) (:func:`scipy.stats.bootstrap`, 9999 resamples,
   seeded), reported.
 
-Directions: "lower is better" tests D < -0 / D < margin; "higher is better" flips the sign of
+Directions: "lower is better" tests D < 0 or D < margin; "higher is better" flips the sign of
 D first (so a claim always reads "the candidate is better, or worse by less than the margin").
 """
 
