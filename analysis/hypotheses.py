@@ -23,7 +23,7 @@ from statsmodels.stats.multitest import multipletests
 
 from safeswarm.analysis.paired import PairedResult, paired_means, paired_rates
 from safeswarm.analysis.stats import AnalysisError
-from safeswarm.evaluation.registry import METRICS
+from safeswarm.evaluation.registry import METRICS, Metric
 from safeswarm.experiment.hypotheses import Hypothesis
 from safeswarm.experiment.results_summary import ok_runs
 from safeswarm.experiment.rundir.run import Run
@@ -113,6 +113,18 @@ def judge_run(run: Run) -> pd.DataFrame:
     return judge(run.results_so_far(), run.spec.hypotheses, run.spec.settings)
 
 
+def _shown(x: float, metric: Metric, sign: bool) -> str:
+    """A value of ``metric`` as the table prints it ("-" where it is missing).
+
+    A rate in % (a difference in signed points), a mean in the metric's display unit.
+    """
+    if not math.isfinite(x):
+        return "-"
+    if metric.kind == "indicator":
+        return f"{100 * x:+.1f} pt" if sign else f"{100 * x:.1f} %"
+    return f"{metric.to_display(x):+.4g}" if sign else f"{metric.to_display(x):.4g}"
+
+
 def hypotheses_markdown(table: pd.DataFrame) -> str:
     """The verdict table as Markdown: one line a test, values as the metric prints them."""
     lines = [
@@ -122,17 +134,12 @@ def hypotheses_markdown(table: pd.DataFrame) -> str:
     ]
     for r in table.itertuples():
         metric = METRICS[r.metric]
-        percent = metric.kind == "indicator"
-        unit = "" if percent or metric.shown_unit == "-" else f" {metric.shown_unit}"
+        unit = "" if metric.kind == "indicator" or metric.shown_unit == "-" else metric.shown_unit
 
-        def shown(x: float, sign: bool = False, percent=percent, metric=metric) -> str:
-            if not math.isfinite(x):
-                return "-"
-            if percent:
-                return f"{100 * x:+.1f} pt" if sign else f"{100 * x:.1f} %"
-            return f"{metric.to_display(x):+.4g}" if sign else f"{metric.to_display(x):.4g}"
+        def shown(x: float, sign: bool = False, metric: Metric = metric) -> str:
+            return _shown(x, metric, sign)
 
-        claim = f"{r.candidate} vs {r.baseline}: {r.metric}{unit and ' [' + unit.strip() + ']'}"
+        claim = f"{r.candidate} vs {r.baseline}: {r.metric}{f' [{unit}]' if unit else ''}"
         claim += f" {r.claim}"
         if r.claim == "non-inferiority":
             claim += f" (margin {shown(r.margin, True).lstrip('+')})"

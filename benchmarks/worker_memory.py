@@ -50,10 +50,11 @@ def main() -> None:
             procs = [psutil.Process(child.pid), *psutil.Process(child.pid).children(recursive=True)]
             rss = [q.memory_info().rss / 2**20 for q in procs]
         except psutil.Error:  # a worker ended between the listing and the reading
-            continue
+            procs, rss = [], []
         for q, r in zip(procs, rss, strict=True):
             peak[q.pid] = max(peak.get(q.pid, 0.0), r)
-        samples.append((time.perf_counter() - start, [round(r) for r in rss]))
+        if rss:
+            samples.append((time.perf_counter() - start, [round(r) for r in rss]))
         time.sleep(args.every)
     if child.returncode != 0:
         raise SystemExit(f"the study failed (exit {child.returncode})")
