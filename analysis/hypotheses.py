@@ -26,13 +26,14 @@ from safeswarm.analysis.stats import AnalysisError
 from safeswarm.evaluation.registry import METRICS, Metric
 from safeswarm.experiment.hypotheses import Hypothesis
 from safeswarm.experiment.results_summary import ok_runs
+from safeswarm.experiment.rundir.results import FAULT_COLUMN
 from safeswarm.experiment.rundir.run import Run
 
 __all__ = ["HYPOTHESIS_COLUMNS", "hypotheses_markdown", "judge", "judge_run"]
 
 #: Columns of :func:`judge`'s table.
 HYPOTHESIS_COLUMNS = (
-    "hypothesis", "setting", "candidate", "baseline", "metric", "claim", "margin", "better",
+    "hypothesis", "setting", "fault", "candidate", "baseline", "metric", "claim", "margin", "better",
     "n_declared", "n", "candidate_value", "baseline_value", "difference", "low", "high",
     "discordant", "p", "p_wilcoxon", "p_holm", "alpha", "verdict",
 )  # fmt: skip
@@ -41,6 +42,8 @@ HYPOTHESIS_COLUMNS = (
 def _pairs(rows: pd.DataFrame, h: Hypothesis, setting: str) -> tuple[np.ndarray, np.ndarray, int]:
     """(candidate, baseline) values of the missions both ran, and the missions present."""
     mine = rows[(rows["setting"] == setting) & (rows["mission"] < h.n_missions)]
+    if h.fault:
+        mine = mine[mine[FAULT_COLUMN] == h.fault]
     present = mine[mine["filter"].isin([h.candidate, h.baseline])]
     done = present.groupby("mission")["filter"].nunique()
     missions_done = int((done == 2).sum())
@@ -86,7 +89,7 @@ def judge(results: pd.DataFrame, hypotheses: tuple[Hypothesis, ...], settings: t
         for setting in h.settings or settings:
             cand, base, done = _pairs(results, h, setting)
             row = {
-                "hypothesis": i, "setting": setting, "candidate": h.candidate,
+                "hypothesis": i, "setting": setting, "fault": h.fault, "candidate": h.candidate,
                 "baseline": h.baseline, "metric": h.metric, "claim": h.claim,
                 "margin": h.margin, "better": METRICS[h.metric].better,
                 "n_declared": h.n_missions, "n": cand.size, "alpha": h.alpha,
@@ -140,7 +143,7 @@ def hypotheses_markdown(table: pd.DataFrame) -> str:
             return _shown(x, metric, sign)
 
         claim = f"{r.candidate} vs {r.baseline}: {r.metric}{f' [{unit}]' if unit else ''}"
-        claim += f" {r.claim}"
+        claim += f" {r.claim}" + (f" under `{r.fault}`" if r.fault else "")
         if r.claim == "non-inferiority":
             claim += f" (margin {shown(r.margin, True).lstrip('+')})"
         lines.append(

@@ -14,6 +14,11 @@ at which it is judged::
     n_missions = 400                  # judged on missions 0..n_missions-1
     settings = ["hc-hc", "fc-hc"]     # default: every setting of the study
     alpha = 0.05                      # one family-wise level for all the entries
+    fault = "links_p0.3_burst3"       # a study with fault levels: the level compared at
+
+In a study with fault levels (``[[faults]]``) every entry names the level (its key in the
+results' ``fault`` column) at which candidate and baseline are compared, both under the same
+faults on the same missions; a study without them takes no ``fault``.
 
 With "better" meaning lower (the rates, d_min(T)) and D = candidate - baseline on the same
 missions, superiority claims D < 0 and non-inferiority claims D < margin; for a metric where
@@ -62,6 +67,8 @@ class Hypothesis:
         The settings judged (empty: every setting of the study).
     alpha : float
         Family-wise level in (0, 0.5).
+    fault : str
+        The fault level compared at (a study with fault levels), else empty.
     """
 
     candidate: str
@@ -72,9 +79,10 @@ class Hypothesis:
     margin: float = 0.0
     settings: tuple[str, ...] = ()
     alpha: float = 0.05
+    fault: str = ""
 
     def __post_init__(self) -> None:
-        for key in ("candidate", "baseline", "metric", "claim"):
+        for key in ("candidate", "baseline", "metric", "claim", "fault"):
             expect(isinstance(getattr(self, key), str), key, "a string", getattr(self, key))
         expect(is_int(self.n_missions), "n_missions", "an integer", self.n_missions)
         expect(is_list_of(self.settings, str), "settings", "a list of strings", self.settings)
@@ -110,6 +118,8 @@ class Hypothesis:
         d = {f.name: getattr(self, f.name) for f in fields(self)}
         d["settings"] = list(self.settings)
         d["margin"] = float(self.margin)
+        if not self.fault:  # the spec.json of a study without faults stays as it was
+            del d["fault"]
         return d
 
 

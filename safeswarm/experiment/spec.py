@@ -195,10 +195,18 @@ class StudySpec:
 
     def _check_hypotheses(self) -> None:
         """The declared comparisons name this study's filters and settings (class doc)."""
-        if self.hypotheses and self.faults:
-            raise StudyError("hypotheses: not supported in a study with fault levels (yet)")
         keys = [f.key for f in self.filters]
+        levels = [level.key for level in self.faults]
         for i, h in enumerate(self.hypotheses):
+            if levels and h.fault not in levels:
+                raise StudyError(
+                    f"hypotheses[{i}].fault: {h.fault!r} is not a fault level of the study "
+                    f"({levels}); each entry names the level it compares at"
+                )
+            if not levels and h.fault:
+                raise StudyError(
+                    f"hypotheses[{i}].fault: {h.fault!r} given, but the study has no fault levels"
+                )
             for role in ("candidate", "baseline"):
                 if getattr(h, role) not in keys:
                     raise StudyError(
