@@ -33,8 +33,8 @@ __all__ = ["HYPOTHESIS_COLUMNS", "hypotheses_markdown", "judge", "judge_run"]
 
 #: Columns of :func:`judge`'s table.
 HYPOTHESIS_COLUMNS = (
-    "hypothesis", "setting", "fault", "candidate", "baseline", "metric", "claim", "margin", "better",
-    "n_declared", "n", "candidate_value", "baseline_value", "difference", "low", "high",
+    "hypothesis", "setting", "fault", "candidate", "baseline", "metric", "claim", "margin",
+    "better", "n_declared", "n", "candidate_value", "baseline_value", "difference", "low", "high",
     "discordant", "p", "p_wilcoxon", "p_holm", "alpha", "verdict",
 )  # fmt: skip
 

@@ -3,14 +3,16 @@
 A fault study runs every mission x setting x filter once per fault level; its rows carry the
 level's key in the ``fault`` column. Table I would mix the levels, so such a run gets its own
 report, written by :func:`write_robustness_report` (what ``safeswarm analyse`` does on a fault
-study): the command that regenerates it, the set-up with each level's parameters, the table
-as Markdown (:func:`robustness_markdown`), the figure, one sentence per level against the
-baseline level (:func:`level_sentence`, baseline :func:`default_baseline`), and a discussion.
+study): the command that regenerates it, the verdicts of the hypotheses its spec declares
+(:mod:`safeswarm.analysis.hypotheses`: between layers, under one fault level), the set-up with
+each level's parameters, the table as Markdown (:func:`robustness_markdown`), the figure, one
+sentence per level against the baseline level (:func:`level_sentence`, baseline
+:func:`default_baseline`; exploratory, paired, Holm over the family), and a discussion.
 
 The numbers are :mod:`safeswarm.analysis.robustness_tables`: :func:`robustness_table` (rates and
 means per setting, fault level and filter), :func:`fig_robustness` (rates against the fault level)
-and :func:`level_comparisons` (each level against the baseline level, one-sided), with
-:data:`RATES`; they are importable from here too.
+and :func:`level_comparisons` (each level against the baseline level, paired by mission), with
+:data:`RATES` and :data:`NOT_SEEN`; they are importable from here too.
 """
 
 from __future__ import annotations
@@ -22,8 +24,10 @@ from pathlib import Path
 
 import pandas as pd
 
+from safeswarm.analysis.hypotheses import hypotheses_markdown, judge_run
 from safeswarm.analysis.report_text import figure_links, filter_text, world_text
 from safeswarm.analysis.robustness_tables import (
+    NOT_SEEN,
     RATES,
     fig_robustness,
     level_comparisons,
@@ -37,6 +41,7 @@ from safeswarm.experiment.rundir.results import FAULT_COLUMN
 from safeswarm.viz import save_figure
 
 __all__ = [
+    "NOT_SEEN",
     "RATES",
     "default_baseline",
     "fault_kinds",
@@ -56,34 +61,42 @@ def _percent(rate: float, lo: float, hi: float) -> str:
     return f"{100 * rate:.1f} % [{100 * lo:.1f}, {100 * hi:.1f} %]"
 
 
-def _p_text(p: float, note: str, alpha: float) -> str:
-    if math.isnan(p):
-        return f"no test: {note}"
-    return f"p = {p:.2g}" + (f" < α = {alpha:g}" if p < alpha else "")
+def _test_text(row: tuple, alpha: float) -> str:
+    """The paired test's numbers of one comparison row, or why there is none."""
+    if row.note:
+        return f"no test: {row.note}"
+    d = (f"D = {100 * row.difference:+.1f} pt [{100 * row.diff_lo:+.1f}, {100 * row.diff_hi:+.1f}]"
+         f", {row.discordant_level}/{row.discordant_base} discordant")  # fmt: skip
+    verdict = f" < α = {alpha:g}" if row.higher else ""
+    return f"{d}, p = {row.p_higher:.2g}, Holm {row.p_holm:.2g}{verdict}"
 
 
 def level_sentence(rows: pd.DataFrame, baseline_text: str, alpha: float = 0.05) -> str:
     """One sentence on one (setting, filter, fault level) against the baseline.
 
-    From its rows of :func:`level_comparisons` (one per rate, in :data:`RATES` order), e.g. "Under
-    `gnss`, `lisic` disconnects in 12.0 % [5.4, 24.3 %] of 50 missions against 4.0 % [1.1, 13.5 %]
-    without faults (p = 0.045 < α = 0.05), and collides in ..."; p is the one-sided p-value of a
-    higher rate under the level (marked below ``alpha``), the brackets the Wilson intervals of
-    :func:`robustness_table`.
+    From its rows of :func:`level_comparisons` (one per rate, in :data:`RATES` order), e.g.
+    "Under `gnss`, `lisic` disconnects in 12.0 % [5.4, 24.3 %] of 50 missions against 4.0 %
+    [1.1, 13.5 %] without faults (D = +8.0 pt [+0.9, +17.6], 5/1 discordant, p = 0.11, Holm 1),
+    and collides in ..."; brackets: Wilson intervals of the rates, the Newcombe interval of the
+    paired difference D; p the one-sided exact McNemar p-value of a higher rate under the
+    level, Holm its adjustment over the report's family (marked below ``alpha``). A level the
+    filter does not see gets one sentence saying so.
     """
     first = rows.iloc[0]
+    head = f"Under `{first[FAULT_COLUMN]}`, `{first['filter']}` "
+    if first["note"] == NOT_SEEN:
+        return head + f"is not tested ({NOT_SEEN})."
     parts = []
     for i, row in enumerate(rows.itertuples(index=False)):
         verb = RATES[row.metric][0]
         of = f" of {row.n} missions" if i == 0 else ""
         against = f" {baseline_text}" if i == 0 else ""
-        base_n = f" of {row.base_n}" if row.base_n != row.n else ""
         parts.append(
             f"{verb} in {_percent(row.rate, row.lo, row.hi)}{of} against "
-            f"{_percent(row.base_rate, row.base_lo, row.base_hi)}{base_n}{against} "
-            f"({_p_text(row.p_higher, row.note, alpha)})"
+            f"{_percent(row.base_rate, row.base_lo, row.base_hi)}{against} "
+            f"({_test_text(row, alpha)})"
         )
-    return f"Under `{first[FAULT_COLUMN]}`, `{first['filter']}` " + ", and ".join(parts) + "."
+    return head + ", and ".join(parts) + "."
 
 
 # --------------------------------------------------------------------------- report
@@ -191,12 +204,26 @@ def robustness_markdown(table: pd.DataFrame) -> str:
 def _comparisons_section(
     comparisons: pd.DataFrame, baseline: str, baseline_text: str, alpha: float
 ) -> str:
+    tested = int(comparisons["p_higher"].notna().sum()) if len(comparisons) else 0
+    unseen = comparisons.loc[comparisons["note"] == NOT_SEEN, ["setting", "filter", FAULT_COLUMN]]
+    unseen_text = ", ".join(
+        f"`{k}` under `{lv}`" for _, k, lv in unseen.drop_duplicates().itertuples(index=False)
+    )
     parts = [
-        f"## Each fault level against `{baseline}`\n\n"
-        f"p: one-sided pooled two-sample z test of a higher rate under the level than "
-        f"{baseline_text} (`safeswarm.analysis.stats.proportion_test`); brackets: "
-        f"{100 * (1 - alpha):g} % Wilson intervals; α = {alpha:g}, not corrected for the "
-        f"{len(comparisons)} tests."
+        f"## Each fault level against `{baseline}` (exploratory)\n\n"
+        f"Paired by mission: each filter flies the same missions under every level. D: the "
+        f"paired difference of the rates (level - {baseline_text}) with its "
+        f"{100 * (1 - alpha):g} % Newcombe interval, and the discordant missions (the event "
+        f"only under the level / only {baseline_text}); p: one-sided exact McNemar test of a "
+        f"higher rate under the level; Holm: its adjustment over the family of the "
+        f"{tested} tests of this section, marked where below α = {alpha:g}; brackets after a "
+        f"rate: its {100 * (1 - alpha):g} % Wilson interval."
+        + (
+            f" Not tested, because the filter does not see the fault (its rows do not change): "
+            f"{unseen_text}."
+            if unseen_text
+            else ""
+        )
     ]
     if comparisons.empty:
         return parts[0] + " The study has no other level.\n"
@@ -224,10 +251,12 @@ def write_robustness_report(
 ) -> Path:
     """Write the robustness report of a fault study into ``out_dir``.
 
-    Files: ``robustness.csv`` (:func:`robustness_table`), ``figures/robustness.<format>``
+    Files: ``robustness.csv`` (:func:`robustness_table`), ``level_comparisons.csv``
+    (:func:`level_comparisons`), ``hypotheses.csv`` and ``hypotheses.md`` where the spec declares
+    hypotheses (:func:`~safeswarm.analysis.hypotheses.judge_run`), ``figures/robustness.<format>``
     (:func:`fig_robustness`, unless ``figures`` is False) and ``README.md``: the command
-    that regenerates it (``command``, default :func:`regenerate_command`), the set-up with
-    each fault level's parameters, the table, the figure, and per setting and filter one
+    that regenerates it (``command``, default :func:`regenerate_command`), the verdicts, the
+    set-up with each fault level's parameters, the table, the figure, and per setting and filter one
     sentence per fault level against ``baseline`` (:func:`level_comparisons`, default
     :func:`default_baseline`), then ``discussion`` (a Path is read, a str is the text).
 
@@ -253,7 +282,7 @@ def write_robustness_report(
     levels = [level.key for level in run.spec.faults]
     chosen = default_baseline(levels) if baseline is None else baseline
     table = robustness_table(results, alpha, levels=levels)
-    comparisons = level_comparisons(table, chosen)  # checks the baseline
+    comparisons = level_comparisons(results, chosen, alpha, levels=levels)  # checks the baseline
     if isinstance(discussion, Path):
         try:
             discussion = discussion.read_text()
@@ -262,6 +291,16 @@ def write_robustness_report(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     table.to_csv(out / "robustness.csv", index=False)
+    comparisons.to_csv(out / "level_comparisons.csv", index=False)
+    declared = ""
+    if run.spec.hypotheses:
+        verdicts = judge_run(run)
+        verdicts.to_csv(out / "hypotheses.csv", index=False)
+        (out / "hypotheses.md").write_text(hypotheses_markdown(verdicts))
+        declared = ("## Declared hypotheses (confirmatory)\n\nDeclared in the study's spec "
+                    "before its first mission (`spec.json`); candidate and baseline compared "
+                    "under the same fault level on the same missions.\n\n"
+                    + hypotheses_markdown(verdicts))  # fmt: skip
     figure = "No figure (made with `--no-figures`).\n"
     if figures:
         fig = fig_robustness(results, levels=levels, kinds=fault_kinds(run), alpha=alpha)
@@ -285,6 +324,7 @@ def write_robustness_report(
         f"Generated from the run directory `{run.root}` by `{command}`. A study with fault "
         "levels (`[[faults]]`): every mission x setting x filter ran once per level; "
         f"each level is compared with `{chosen}` per setting and filter.\n",
+        *([declared] if declared else []),
         _setup_section(run, results),
         "## Rates and distances per fault level\n\n" + robustness_markdown(table),
         "## Figure\n\n" + figure,

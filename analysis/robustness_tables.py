@@ -3,9 +3,9 @@
 Functions of the results table of a run with fault levels (the level's key in the ``fault``
 column): :func:`robustness_table` (rates and means per setting, fault level and filter, with
 Wilson intervals), :func:`fig_robustness` (rates against the fault level) and
-:func:`level_comparisons` (each level against the baseline level: the one-sided pooled
-two-sample z test of a higher rate under the level, z = (p_l - p_b) / sqrt(p (1 - p)
-(1/n_l + 1/n_b)) with p = (k_l + k_b) / (n_l + n_b), p-value 1 - Phi(z)).
+:func:`level_comparisons` (each level against the baseline level, paired by mission: the
+exact McNemar test of a higher rate under the level and the Newcombe interval of the paired
+difference, Holm over all of them; no test where the filter does not see the fault).
 Reading the run and writing the report are :mod:`safeswarm.analysis.robustness`.
 
 One figure per study, not one per fault kind: a level may combine kinds (noise with
@@ -30,15 +30,17 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+from statsmodels.stats.multitest import multipletests
 
 from safeswarm.analysis.figures_base import CATEGORICAL, ok_runs
 from safeswarm.analysis.figures_tradeoff import dmin_km_mean_sem
-from safeswarm.analysis.stats import AnalysisError, proportion_test, wilson_interval
+from safeswarm.analysis.paired import mcnemar_superiority, newcombe_interval
+from safeswarm.analysis.stats import AnalysisError, wilson_interval
 from safeswarm.evaluation.metrics import METRICS
 from safeswarm.experiment.rundir.results import FAULT_COLUMN
 from safeswarm.experiment.spec import SETTINGS
 
-__all__ = ["RATES", "fig_robustness", "level_comparisons", "robustness_table"]
+__all__ = ["NOT_SEEN", "RATES", "fig_robustness", "level_comparisons", "robustness_table"]
 
 #: The rates of the report: results column -> (verb of the sentences, panel row label).
 RATES: dict[str, tuple[str, str]] = {
@@ -221,41 +223,123 @@ def fig_robustness(
 # --------------------------------------------------------------------------- tests
 
 
-def level_comparisons(table: pd.DataFrame, baseline: str) -> pd.DataFrame:
-    """Each fault level against ``baseline``, per setting, filter and rate of :data:`RATES`.
+#: The columns of a run's rows that a fault can change; a level whose rows equal the baseline
+#: level's in all of them, mission by mission, is one the filter does not see.
+_OUTCOMES = (
+    "disconnection",
+    "collision",
+    "min_pair_distance",
+    "lambda2_min",
+    "ipm",
+    "dmin_target",
+    "reached_fraction",
+)
+#: The note of a comparison without a test because the filter's rows do not change.
+NOT_SEEN = "not seen by this filter: its rows equal those of the baseline level on every mission"
 
-    The one-sided pooled two-sample z test (:func:`safeswarm.analysis.stats.proportion_test`) of
-    H1: p_level > p_baseline, z = (p_l - p_b) / sqrt(p (1 - p) (1/n_l + 1/n_b)) with the
-    pooled p = (k_l + k_b) / (n_l + n_b) and p-value ``p_higher`` = 1 - Phi(z) (NaN, with
-    a ``note``, when both rates are 0 or 1, or a group has no run).
 
-    Parameters
-    ----------
-    table : pandas.DataFrame
-        Output of :func:`robustness_table`.
-    baseline : str
-        The level compared against (a key of the ``fault`` column).
+def _paired(results: pd.DataFrame, setting: str, key: str, level: str, baseline: str
+            ) -> pd.DataFrame:  # fmt: skip
+    """The rows of (setting, filter) under ``level`` and ``baseline``, one line a mission.
+
+    Columns ``(<column>, "level")`` and ``(<column>, "base")``; missions where either run
+    failed are left out.
     """
-    if baseline not in set(table[FAULT_COLUMN]):
+    ok = ok_runs(results)
+    mine = ok[(ok["setting"] == setting) & (ok["filter"] == key)]
+    columns = [c for c in _OUTCOMES if c in mine]
+    both = [
+        mine[mine[FAULT_COLUMN] == lv].set_index("mission")[columns] for lv in (level, baseline)
+    ]
+    return pd.concat(both, axis=1, keys=["level", "base"], join="inner").swaplevel(axis=1)
+
+
+def _identical(pairs: pd.DataFrame) -> bool:
+    """Whether every outcome column is equal (NaN equal to NaN) on every mission."""
+    for column in dict.fromkeys(pairs.columns.get_level_values(0)):
+        a, b = pairs[(column, "level")], pairs[(column, "base")]
+        if not ((a == b) | (a.isna() & b.isna())).all():
+            return False
+    return True
+
+
+def level_comparisons(
+    results: pd.DataFrame,
+    baseline: str,
+    alpha: float = 0.05,
+    *,
+    levels: Sequence[str] | None = None,
+) -> pd.DataFrame:
+    """Each fault level against ``baseline``, paired by mission, per setting, filter and rate.
+
+    A filter flies the same missions under every level, so its rows pair by mission (missions
+    where either run failed are left out; ``n`` pairs). For each rate of :data:`RATES`, with b
+    the missions where only the level has the event and c those where only the baseline has
+    it: the paired difference D = (b - c) / n with its two-sided Newcombe interval at
+    1 - ``alpha`` (``diff_lo``, ``diff_hi``; :func:`safeswarm.analysis.paired.newcombe_interval`)
+    and the one-sided exact McNemar p-value of a higher rate under the level, P(X >= b) for
+    X ~ Bin(b + c, 1/2) (``p_higher``). The tested rows are one family: ``p_holm`` is Holm's
+    adjustment over all of them (:func:`statsmodels.stats.multitest.multipletests`) and
+    ``higher`` says whether it falls below ``alpha``. A level whose rows equal the baseline's
+    in every outcome on every mission is not seen by the filter (a filter that reads no other
+    vessel's position under dropped links or stale positions): no test, ``note`` says so.
+    ``rate``/``base_rate`` are the marginal rates over the pairs, with their Wilson intervals.
+
+    Raises
+    ------
+    AnalysisError
+        No ``fault`` column, ``baseline`` not a level of the results, or a missing column.
+    """
+    order = _levels(results, levels)
+    if baseline not in order:
         raise AnalysisError(
-            f"baseline fault level {baseline!r} is not in the run; its levels: "
-            + ", ".join(dict.fromkeys(table[FAULT_COLUMN]))
+            f"baseline fault level {baseline!r} is not in the run; its levels: " + ", ".join(order)
         )
-    base = table[table[FAULT_COLUMN] == baseline].set_index(["setting", "filter"])
+    missing = [c for c in ("setting", "filter", "mission", *RATES) if c not in results]
+    if missing:
+        raise AnalysisError(f"robustness: the results have no column(s) {missing}")
+    present = set(results["setting"])
+    settings = [s for s in SETTINGS if s in present] + sorted(present - set(SETTINGS))
+    filters = list(dict.fromkeys(results["filter"].astype(str)))
     rows = []
-    for row in table[table[FAULT_COLUMN] != baseline].itertuples(index=False):
-        b, level = base.loc[(row.setting, row.filter)], getattr(row, FAULT_COLUMN)
+    for setting, key, level in itertools.product(settings, filters, order):
+        if level == baseline:
+            continue
+        pairs = _paired(results, setting, key, level, baseline)
+        unseen = len(pairs) > 0 and _identical(pairs)
         for col in RATES:
-            k, kb = getattr(row, f"{col}s"), int(b[f"{col}s"])
-            test = proportion_test(k, row.n, kb, int(b["n"]), lower_is_better=True)
-            rows.append(
-                {
-                    "setting": row.setting, "filter": row.filter, FAULT_COLUMN: level,
-                    "metric": col, "count": k, "n": row.n, "rate": test.value_a,
-                    "lo": getattr(row, f"{col}_lo"), "hi": getattr(row, f"{col}_hi"),
-                    "base_count": kb, "base_n": int(b["n"]), "base_rate": test.value_b,
-                    "base_lo": b[f"{col}_lo"], "base_hi": b[f"{col}_hi"],
-                    "z": test.statistic, "p_higher": test.p_b_better, "note": test.note,
-                }
+            a = pairs[(col, "level")].astype(bool).to_numpy()
+            b = pairs[(col, "base")].astype(bool).to_numpy()
+            n, k, kb = a.size, int(a.sum()), int(b.sum())
+            only_level, only_base = int(np.sum(a & ~b)), int(np.sum(~a & b))
+            row = {"setting": setting, "filter": key, FAULT_COLUMN: level, "metric": col,
+                   "n": n, "count": k, "base_count": kb, "discordant_level": only_level,
+                   "discordant_base": only_base}  # fmt: skip
+            row |= dict(zip(("rate", "lo", "hi"), _wilson(k, n, alpha), strict=True))
+            row |= dict(
+                zip(("base_rate", "base_lo", "base_hi"), _wilson(kb, n, alpha), strict=True)
+            )
+            row["difference"] = (only_level - only_base) / n if n else math.nan
+            row["diff_lo"], row["diff_hi"] = (
+                newcombe_interval(int(np.sum(a & b)), only_level, only_base,
+                                  int(np.sum(~a & ~b)), alpha) if n else (math.nan,) * 2
             )  # fmt: skip
-    return pd.DataFrame(rows)
+            note = NOT_SEEN if unseen else ("no missions" if n == 0 else "")
+            row["p_higher"] = mcnemar_superiority(only_base, only_level) if not note else math.nan
+            row["note"] = note
+            rows.append(row)
+    table = pd.DataFrame(rows)
+    table["p_holm"], table["higher"] = math.nan, False
+    tested = table["p_higher"].notna() if len(table) else pd.Series(dtype=bool)
+    if tested.any():
+        reject, adjusted, _, _ = multipletests(table.loc[tested, "p_higher"], alpha, method="holm")
+        table.loc[tested, "p_holm"], table.loc[tested, "higher"] = adjusted, reject
+    return table
+
+
+def _wilson(k: int, n: int, alpha: float) -> tuple[float, float, float]:
+    """(k / n, Wilson interval) at 1 - alpha; NaN for n = 0."""
+    if n == 0:
+        return (math.nan,) * 3
+    lo, hi = wilson_interval(k, n, alpha)
+    return k / n, lo, hi

@@ -6,11 +6,13 @@ import numpy as np
 import pandas as pd
 import pytest
 from matplotlib.colors import to_hex
-from scipy.stats import norm
-from statsmodels.stats.proportion import proportion_confint, proportions_ztest
+from scipy.stats import binomtest
+from statsmodels.stats.proportion import proportion_confint
 
 from safeswarm.analysis.figures_base import CATEGORICAL
+from safeswarm.analysis.paired import newcombe_interval
 from safeswarm.analysis.robustness import (
+    NOT_SEEN,
     fig_robustness,
     level_comparisons,
     level_sentence,
@@ -116,30 +118,70 @@ def test_the_figure_has_a_line_per_filter_over_the_levels_in_order_from_zero():
     assert any(np.isclose(np.asarray(ln.get_ydata(), float), 0.3).any() for ln in hc_lisic)
 
 
-def test_a_level_sentence_reports_rates_intervals_and_the_one_sided_z_test():
-    counts = {("hc-hc", "noise_sigma200", "lisic"): (10, 0)}
-    table = robustness_table(_results(counts, n=50, settings=("hc-hc",)))
-    rows = level_comparisons(table, "none")
-    mine = rows[(rows["filter"] == "lisic") & (rows["fault"] == "noise_sigma200")]
-    sentence = level_sentence(mine, "without faults", alpha=0.05)
-    # independently: pooled z of 10/50 against 0/50, p-value of "higher under the fault"
-    pooled = 10 / 100
-    z = (10 / 50 - 0 / 50) / math.sqrt(pooled * (1 - pooled) * (1 / 50 + 1 / 50))
-    p = norm.sf(z)
-    assert proportions_ztest([10, 0], [50, 50], alternative="larger")[1] == pytest.approx(p)
-    lo, hi = proportion_confint(10, 50, method="wilson")
-    assert sentence.startswith("Under `noise_sigma200`, `lisic` disconnects in 20.0 % ")
-    assert f"[{100 * lo:.1f}, {100 * hi:.1f} %] of 50 missions" in sentence
-    assert "against 0.0 % [0.0, " in sentence and "without faults" in sentence
-    assert f"p = {p:.2g} < α = 0.05" in sentence
-    assert "collides in 0.0 %" in sentence and "no test: both proportions 0" in sentence
-    # the other direction is not significant: one-sided, p near 1
-    flipped = level_comparisons(table, "noise_sigma200")
-    back = flipped[(flipped["filter"] == "lisic") & (flipped["fault"] == "none")
-                   & (flipped["metric"] == "disconnection")].iloc[0]  # fmt: skip
-    assert back["p_higher"] == pytest.approx(1 - p)
+def _paired_results(level_events, base_events, n):
+    """Rows of one setting, levels ``none`` and ``noise_sigma200``: ``lisic`` disconnects on
+    the missions in the given sets (collides on none), ``passthrough`` flies both levels alike
+    (every outcome equal, mission by mission), so that it does not see the fault."""
+    rows = []
+    for level, events in (("none", base_events), ("noise_sigma200", level_events)):
+        for i in range(n):
+            common = {"mission": i, "setting": "hc-hc", "fault": level, "error": "",
+                      "dmin_target": 1000.0 * (i + 1), "reached_fraction": 0.5}  # fmt: skip
+            rows.append(common | {"filter": "passthrough", "disconnection": i % 3 == 0,
+                                  "collision": i % 4 == 0})  # fmt: skip
+            rows.append(common | {"filter": "lisic", "disconnection": i in events,
+                                  "collision": False})  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def test_each_level_is_compared_paired_by_mission_with_mcnemar_newcombe_and_holm():
+    # 40 missions: 3 with the event under both levels, 9 only under the fault, 2 only without
+    both, only_level, only_base = set(range(3)), set(range(3, 12)), set(range(12, 14))
+    results = _paired_results(both | only_level, both | only_base, n=40)
+    table = level_comparisons(results, "none")
+    lisic = table[table["filter"] == "lisic"].set_index("metric")
+    row = lisic.loc["disconnection"]
+    assert (row["n"], row["count"], row["base_count"]) == (40, 12, 5)
+    assert (row["discordant_level"], row["discordant_base"]) == (9, 2)
+    assert row["difference"] == pytest.approx(7 / 40)
+    # independently: the exact McNemar test of "higher under the fault" is a binomial test
+    # of the 9 of 11 discordant missions against 1/2
+    assert row["p_higher"] == pytest.approx(binomtest(9, 11, 0.5, alternative="greater").pvalue)
+    low, high = newcombe_interval(3, 9, 2, 26, 0.05)
+    assert (row["diff_lo"], row["diff_hi"]) == pytest.approx((low, high))
+    assert row["diff_lo"] < 7 / 40 < row["diff_hi"]
+    # no discordant missions: p = 1, a test all the same
+    assert lisic.loc["collision", "p_higher"] == 1.0 and lisic.loc["collision", "note"] == ""
+    # passthrough's rows are the same under the fault: not seen, not tested
+    unseen = table[table["filter"] == "passthrough"]
+    assert (unseen["note"] == NOT_SEEN).all() and unseen["p_higher"].isna().all()
+    # Holm over the tested rows (here two), by hand: sorted p times (m - i), running maximum
+    tested = table[table["p_higher"].notna()].sort_values("p_higher")
+    by_hand = np.maximum.accumulate(np.minimum(1.0, tested["p_higher"] * [2, 1]))
+    np.testing.assert_allclose(tested["p_holm"], by_hand)
+    assert bool(row["higher"]) == (row["p_holm"] < 0.05)
+    # the sentences
+    sentence = level_sentence(table[table["filter"] == "lisic"], "without faults", alpha=0.05)
+    assert sentence.startswith("Under `noise_sigma200`, `lisic` disconnects in 30.0 % ")
+    assert "of 40 missions against 12.5 % [" in sentence and "without faults" in sentence
+    assert f"D = +17.5 pt [{100 * low:+.1f}, {100 * high:+.1f}], 9/2 discordant" in sentence
+    assert f"p = {row['p_higher']:.2g}, Holm {row['p_holm']:.2g}" in sentence
+    quiet = level_sentence(unseen, "without faults")
+    assert quiet == f"Under `noise_sigma200`, `passthrough` is not tested ({NOT_SEEN})."
+    # one mission's d_min(T) differs: the filter sees the fault, and is tested
+    moved = results.copy()
+    moved.loc[(moved["filter"] == "passthrough") & (moved["fault"] == "noise_sigma200")
+              & (moved["mission"] == 5), "dmin_target"] = 1.0  # fmt: skip
+    seen = level_comparisons(moved, "none")
+    assert seen.loc[seen["filter"] == "passthrough", "p_higher"].notna().all()
+    # a failed run leaves its mission out of the pairs
+    failed = results.copy()
+    failed.loc[(failed["filter"] == "lisic") & (failed["mission"] == 3)
+               & (failed["fault"] == "none"), "error"] = "RuntimeError: boom"  # fmt: skip
+    fewer = level_comparisons(failed, "none")
+    assert fewer.loc[(fewer["filter"] == "lisic"), "n"].tolist() == [39, 39]
     with pytest.raises(AnalysisError, match="baseline fault level 'gnss'"):
-        level_comparisons(table, "gnss")
+        level_comparisons(results, "gnss")
 
 
 FAULT_STUDY = """
@@ -183,6 +225,11 @@ def test_analyse_writes_the_robustness_report_of_a_fault_study(fault_run, tmp_pa
                                                              "noise_sigma200"]  # fmt: skip
     np.testing.assert_allclose(csv["disconnection_hi"], expected["disconnection_hi"])
     assert (out / "figures" / "robustness.png").stat().st_size > 10_000
+    pairs = pd.read_csv(out / "level_comparisons.csv", keep_default_na=False)
+    assert set(pairs["fault"]) == {"noise_sigma200"} and set(pairs["metric"]) == {
+        "disconnection",
+        "collision",
+    }
     readme = (out / "README.md").read_text()
     assert f"`safeswarm analyse {fault_run} --out {out} --formats png`" in readme
     assert "| `noise_sigma200` | noise: sigma = 200.0 |" in readme

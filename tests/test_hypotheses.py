@@ -160,3 +160,36 @@ def test_analyse_judges_the_declared_hypotheses_first(tmp_path, capsys):
     assert (out / "hypotheses.md").read_text() in printed
     report = (out / "README.md").read_text()
     assert report.index("## Declared hypotheses (confirmatory)") < report.index("## Table I")
+
+
+def test_a_fault_study_names_the_level_each_hypothesis_compares_at():
+    levels = [{}, {"noise": {"sigma": 100.0}}]
+    spec = spec_from_dict(_spec_dict(_entry(fault="noise_sigma100"), faults=levels))
+    assert spec.hypotheses[0].fault == "noise_sigma100"
+    assert spec_from_dict(spec.to_dict()) == spec
+    with pytest.raises(StudyError, match=r"hypotheses\[0\].fault: '' is not a fault level"):
+        spec_from_dict(_spec_dict(_entry(), faults=levels))
+    with pytest.raises(StudyError, match=r"fault: 'noise_sigma1' is not a fault level"):
+        spec_from_dict(_spec_dict(_entry(fault="noise_sigma1"), faults=levels))
+    with pytest.raises(StudyError, match="given, but the study has no fault levels"):
+        spec_from_dict(_spec_dict(_entry(fault="none")))
+    # a study without faults writes no fault key: the spec.json of earlier runs stays the same
+    assert "fault" not in spec_from_dict(_spec_dict(_entry())).to_dict()["hypotheses"][0]
+
+
+def test_a_hypothesis_under_a_fault_level_pairs_only_that_levels_rows():
+    rng = np.random.default_rng(8)
+    quiet, faulty = _results(40, rng), _results(40, rng)
+    # under the fault the candidate disconnects on every mission: no longer better
+    faulty.loc[faulty["filter"] == "c", "disconnection"] = True
+    results = pd.concat([quiet.assign(fault="none"), faulty.assign(fault="noise_sigma100")])
+    hyps = tuple(Hypothesis("c", "b", "disconnection", "superiority", 40, fault=level)
+                 for level in ("none", "noise_sigma100"))  # fmt: skip
+    table = judge(results, hyps, ("hc-hc",))
+    assert list(table["fault"]) == ["none", "noise_sigma100"]
+    for row, rows in zip(table.itertuples(), (quiet, faulty), strict=True):
+        ok = rows[rows["mission"] != 1]
+        c, b = (ok[ok["filter"] == k]["disconnection"].to_numpy(bool) for k in ("c", "b"))
+        assert row.p == pytest.approx(paired_rates(c, b).p, rel=1e-12)
+    assert table["p"].iloc[1] == 1.0 and table["p"].iloc[0] < 0.05
+    assert "superiority under `noise_sigma100`" in hypotheses_markdown(table)

@@ -12,11 +12,13 @@ exploratory, and without ``--compare`` its tables compare the first declared pai
 
 A study with fault levels (``[[faults]]``, results with a ``fault`` column) gets the
 robustness report instead, :func:`safeswarm.analysis.robustness.write_robustness_report` (Table I
-would mix the levels): ``DIR/robustness.csv``, ``DIR/figures/robustness.<format>`` (unless
-``--no-figures``) and ``DIR/README.md``, which compares every fault level with
-``--baseline`` (default: the level ``none``, else the first); the command prints the
-robustness table. ``--compare``, ``--sweep`` and ``--beside`` are for Table I and refused
-there; ``--baseline`` is for fault studies and refused otherwise.
+would mix the levels): ``DIR/robustness.csv``, ``DIR/level_comparisons.csv``,
+``DIR/figures/robustness.<format>`` (unless ``--no-figures``) and ``DIR/README.md``, which
+compares every fault level with ``--baseline`` (default: the level ``none``, else the first),
+paired by mission with Holm over the family; declared hypotheses (between layers under one
+level) are judged first, as above; the command prints the robustness table. ``--compare``,
+``--sweep`` and ``--beside`` are for Table I and refused there; ``--baseline`` is for fault
+studies and refused otherwise.
 
 ``safeswarm diagnose RUN --missions K --out DIR`` (:func:`safeswarm.analysis.diagnose.diagnose`):
 the metric definitions taken apart, collisions and forecast errors on replayed missions.
@@ -178,9 +180,13 @@ def _robustness_command(run: Run, args: argparse.Namespace, formats: tuple[str, 
         run, out, alpha=args.alpha, baseline=args.baseline, figures=not args.no_figures,
         formats=formats, discussion=args.discussion, command=args.command_line,
     )  # fmt: skip
+    written = ["robustness.csv", "level_comparisons.csv"]
+    if run.spec.hypotheses:
+        print("Declared hypotheses (confirmatory):\n\n" + (out / "hypotheses.md").read_text())
+        written += ["hypotheses.csv", "hypotheses.md"]
     print(robustness_markdown(pd.read_csv(out / "robustness.csv")), end="")
-    figures = [] if args.no_figures else [f"figures/robustness.{f}" for f in formats]
-    written = ["robustness.csv", *figures, report.name]
+    written += [] if args.no_figures else [f"figures/robustness.{f}" for f in formats]
+    written.append(report.name)
     print(
         f"\nwrote {out}/: {', '.join(written)} (the robustness report of a study with fault "
         "levels)",
