@@ -19,6 +19,7 @@ from pathlib import Path
 from types import MappingProxyType
 
 from safeswarm.analysis.claims import CLAIM_COLUMNS, check_claims, claims_section
+from safeswarm.analysis.energy import energy_section
 from safeswarm.analysis.hypotheses import hypotheses_markdown, judge_run
 from safeswarm.analysis.paper_code import write_paper_code_summary
 from safeswarm.analysis.paper_numbers import PAPER_CITATION
@@ -200,6 +201,7 @@ def write_report(
         paper_code_section(run.results, compare, alpha),
         beside_section(beside, compare, alpha) if beside is not None else "",
         further_section(summary_df),
+        energy_section(run.results),
         _figures_section(figures, out, captions or {}),
         claims_section(claims, alpha, summary_df),
         differences_section(run, summary_df, claims),

@@ -198,6 +198,28 @@ METRICS: MappingProxyType[str, Metric] = _registry(
                 "steps where H fell",
                 "H fell (steps without edge changes)",
             ),
+            (
+                "energy_implication_where_holds_fraction",
+                "energy implication where Eq. 10 holds",
+                "dH_i/dt ≤ 0 | Eq. 10",
+            ),
+            (
+                "energy_unpredicted_decreased_fraction",
+                "other steps where H fell",
+                "H fell | not Eq. 10 fleet-wide",
+            ),
+        )
+    ),
+    *(
+        Metric(column, unit, "count", label, source="runner", optional=True)
+        for column, unit, label in (
+            ("energy_vessel_steps", "vessel-steps", "vessel-steps checked"),
+            ("energy_holds_count", "vessel-steps", "vessel-steps meeting Eq. 10"),
+            ("energy_implication_failures", "vessel-steps", "Eq. 10 held, dH_i/dt > 0"),
+            ("energy_comparable_steps", "steps", "steps without edge changes"),
+            ("energy_predicted_steps", "steps", "steps with Eq. 10 fleet-wide (count)"),
+            ("energy_comparable_decreased_steps", "steps", "steps where H fell (count)"),
+            ("energy_predicted_decreased_steps", "steps", "predicted steps where H fell (count)"),
         )
     ),
     Metric("hj_reused", "bool", "indicator", "HJ tube reused", source="runner"),

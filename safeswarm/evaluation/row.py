@@ -36,13 +36,25 @@ __all__ = ["ENERGY_COLUMNS", "result_row"]
 #: attributes they hold: two per vessel-step (the condition's rate, a finding about the
 #: currents; the implication, a consistency check) and three per step (how often the
 #: condition held for the whole fleet, how often H then fell over the step: the evidence,
-#: and how often H fell over any step without edge changes: the baseline).
+#: and how often H fell over any step without edge changes: the baseline); then the
+#: implication over the vessel-steps where the condition holds (NaN: vacuous), the matched
+#: baseline (H fell over the run's other comparable steps) and the counts behind the
+#: fractions, so that runs pool step by step (:mod:`safeswarm.analysis.energy`).
 ENERGY_COLUMNS: dict[str, str] = {
     "energy_holds_fraction": "fraction_holds",
     "energy_implication_ok_fraction": "fraction_implication_ok",
     "energy_predicted_steps_fraction": "fraction_steps_decrease_predicted",
     "energy_predicted_decreased_fraction": "fraction_predicted_steps_decreased",
     "energy_steps_decreased_fraction": "fraction_comparable_steps_decreased",
+    "energy_implication_where_holds_fraction": "fraction_implication_ok_where_holds",
+    "energy_unpredicted_decreased_fraction": "fraction_unpredicted_steps_decreased",
+    "energy_vessel_steps": "n_vessel_steps",
+    "energy_holds_count": "n_holds",
+    "energy_implication_failures": "n_implication_failures",
+    "energy_comparable_steps": "n_steps_comparable",
+    "energy_predicted_steps": "n_steps_decrease_predicted",
+    "energy_comparable_decreased_steps": "n_steps_comparable_decreased",
+    "energy_predicted_decreased_steps": "n_predicted_steps_decreased",
 }
 
 

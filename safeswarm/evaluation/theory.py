@@ -209,10 +209,20 @@ def energy_check(
 
         - ``fraction_holds``: of all vessel-steps, the fraction meeting the condition.
         - ``fraction_implication_ok``: of all vessel-steps, the fraction where the implication
-          holds (a consistency check: 1 up to rounding where ``control_form_ok``).
+          holds (a consistency check: 1 up to rounding where ``control_form_ok``). It counts
+          the vessel-steps where the condition does not hold as "ok" (vacuously), so it is 1
+          for a filter whose condition never holds: read it with the next three.
+        - ``n_vessel_steps``, ``n_holds``: vessel-steps, and those meeting the condition.
+        - ``n_implication_failures``: vessel-steps where the condition holds and dH_i/dt > 0.
+        - ``fraction_implication_ok_where_holds``: 1 - n_implication_failures / n_holds, the
+          implication over the vessel-steps where it has a case (NaN where the condition
+          never holds: vacuous).
         - ``fraction_control_form_ok``: of all vessel-steps, the fraction with u = lambda w.
         - ``n_steps_comparable``: steps without edge switches.
         - ``n_steps_decrease_predicted``: comparable steps with ``predicted_decrease``.
+        - ``n_steps_comparable_decreased``, ``n_predicted_steps_decreased``: of those two, the
+          steps with ``step_decreased`` (the counts behind the fractions below, so that runs
+          can be pooled step by step).
         - ``fraction_steps_decrease_predicted``: n_steps_decrease_predicted /
           n_steps_comparable.
         - ``fraction_predicted_steps_decreased``: of the comparable steps with
@@ -304,9 +314,15 @@ def energy_check(
         attrs={
             "fraction_holds": float(holds.mean()),
             "fraction_implication_ok": float(ok.mean()),
+            "n_vessel_steps": int(holds.size),
+            "n_holds": int(np.count_nonzero(holds)),
+            "n_implication_failures": int(np.count_nonzero(~ok)),
+            "fraction_implication_ok_where_holds": _fraction(ok, holds),
             "fraction_control_form_ok": float(form_ok.mean()),
             "n_steps_comparable": int(np.count_nonzero(comparable)),
             "n_steps_decrease_predicted": int(np.count_nonzero(pred_steps)),
+            "n_steps_comparable_decreased": int(np.count_nonzero(decreased)),
+            "n_predicted_steps_decreased": int(np.count_nonzero(decreased & pred_steps)),
             "fraction_steps_decrease_predicted": _fraction(predicted, comparable),
             "fraction_predicted_steps_decreased": _fraction(decreased, pred_steps),
             "fraction_unpredicted_steps_decreased": _fraction(decreased, comparable & ~predicted),
