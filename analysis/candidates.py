@@ -1,24 +1,28 @@
-r"""Candidate safety layers against a baseline, per setting, on the missions both ran.
+r"""Candidate safety layers against a baseline, per setting, paired on the missions both ran.
 
-Is there a layer whose disconnection and collision rates are no higher than the baseline's
-(LISIC as in Table I) and whose d_min(T) is lower by more than its interval, over at least
-200 missions in every setting? Each candidate is a filter of some run directory (a sweep, a
-probe, a study); it is compared with the baseline filter of another (or the same) run on the
-missions both have done, per setting, with the tests of :mod:`safeswarm.analysis.stats`:
+A screening tool (exploratory: its verdicts choose what to confirm, they do not confirm;
+a confirmation declares its hypotheses in a study spec, :mod:`safeswarm.experiment.hypotheses`).
+Is there a layer whose disconnection and collision rates are not worse than the baseline's
+(LISIC as in Table I) by more than a margin and whose d_min(T) is lower, over at least
+``min_missions`` missions in every setting? Each candidate is a filter of some run directory
+(a sweep, a probe, a study); it is compared with the baseline filter of another (or the same)
+run on the missions both have done, per setting, paired by mission with the tests of
+:mod:`safeswarm.analysis.paired` (both runs must fly the same missions on the same truth, as
+runs of one study spec do):
 
-- rates (disconnection, collision): the one-sided z test of "the candidate's rate is higher"
-  (:func:`safeswarm.analysis.stats.proportion_test` through
-  :func:`~safeswarm.analysis.stats.compare_filters`); the criterion asks that it is not significant
-  at ``alpha`` (a test undefined because both rates are 0 counts as not higher);
-- d_min(T): the one-sided Welch test of "the candidate's mean is lower"; the criterion asks
-  that it is significant at ``alpha``.
+- rates (disconnection, collision): non-inferiority, D = candidate - baseline < margin
+  (``margin_disconnection``, ``margin_collision``; the one-sided Newcombe bound's p-value,
+  :func:`~safeswarm.analysis.paired.rate_non_inferiority`), with D and its one-sided upper
+  bound ``<rate>_diff_hi`` at 1 - ``alpha``;
+- d_min(T): superiority, the one-sided paired t test of mean(candidate - baseline) < 0.
 
-A candidate meets the criterion in a setting when all three hold and both sides have at
-least ``min_missions`` missions; it meets the question when it does so in every setting.
-Rates are given with 95 % Wilson intervals, d_min(T) as mean ± 1.96 standard errors [km].
-Runs still running or stopped part way are read as far as they got
-(:meth:`~safeswarm.experiment.rundir.run.Run.results_so_far`), and the table says how many
-missions each comparison used.
+All the p-values of a table form one family, adjusted by Holm's method
+(:func:`statsmodels.stats.multitest.multipletests`, ``p_*_holm``). A candidate meets the
+criterion in a setting when the three adjusted p-values fall below ``alpha`` and the pairs
+number at least ``min_missions``. Rates are given with 95 % Wilson intervals, d_min(T) as
+mean ± 1.96 standard errors [km]. Runs still running or stopped part way are read as far as
+they got (:meth:`~safeswarm.experiment.rundir.run.Run.results_so_far`), and the table says
+how many pairs each comparison used.
 
     safeswarm candidates --baseline paper/run:lisic \
         --candidate paper/beyond/lisic_rho3:lisic_thrustfull_rho3 [--candidate ...] \
@@ -27,21 +31,23 @@ missions each comparison used.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from statsmodels.stats.multitest import multipletests
 
 from safeswarm.analysis.figures import dmin_km_mean_sem
-from safeswarm.analysis.stats import AnalysisError, compare_filters, ok_runs, wilson_interval
+from safeswarm.analysis.paired import paired_means, paired_rates
+from safeswarm.analysis.stats import AnalysisError, ok_runs, wilson_interval
 from safeswarm.errors import StudyError
 from safeswarm.experiment.rundir.run import Run
 
 __all__ = [
     "CANDIDATE_COLUMNS",
+    "MARGINS",
     "Source",
     "candidate_table",
     "candidates_markdown",
@@ -50,29 +56,16 @@ __all__ = [
 
 #: Columns of :func:`candidate_table`.
 CANDIDATE_COLUMNS: tuple[str, ...] = (
-    "candidate",
-    "setting",
-    "n",
-    "disconnection",
-    "disconnection_lo",
-    "disconnection_hi",
-    "baseline_disconnection",
-    "p_disconnection_higher",
-    "collision",
-    "collision_lo",
-    "collision_hi",
-    "baseline_collision",
-    "p_collision_higher",
-    "dmin_km",
-    "dmin_km_ci",
-    "baseline_dmin_km",
-    "baseline_dmin_km_ci",
-    "p_dmin_lower",
-    "reached",
-    "baseline_reached",
-    "meets",
-    "why",
-)
+    "candidate", "setting", "n",
+    *(f"{p}{m}{q}" for m in ("disconnection", "collision")
+      for p, q in (("", ""), ("", "_lo"), ("", "_hi"), ("baseline_", ""), ("", "_diff"),
+                   ("", "_diff_hi"), ("p_", ""), ("p_", "_holm"))),
+    "dmin_km", "dmin_km_ci", "baseline_dmin_km", "baseline_dmin_km_ci", "dmin_diff_km",
+    "p_dmin_lower", "p_dmin_lower_holm", "reached", "baseline_reached", "meets", "why",
+)  # fmt: skip
+
+#: Default non-inferiority margins of the rates (proportions), as the confirmatory run's.
+MARGINS = {"disconnection": 0.03, "collision": 0.02}
 
 
 @dataclass(frozen=True)
@@ -120,18 +113,16 @@ def _rate(rows: pd.DataFrame, column: str) -> tuple[float, float, float]:
     return float(values.mean()), lo, hi
 
 
-def _p(stats: pd.DataFrame, metric: str, column: str) -> float:
-    row = stats[stats["metric"] == metric]
-    return float(row[column].iloc[0]) if len(row) else math.nan
-
-
 def candidate_table(
     baseline: pd.DataFrame,
     candidates: Sequence[pd.DataFrame],
     alpha: float = 0.05,
     min_missions: int = 200,
+    *,
+    margin_disconnection: float = MARGINS["disconnection"],
+    margin_collision: float = MARGINS["collision"],
 ) -> pd.DataFrame:
-    """Each candidate against the baseline, per setting, on the missions both have done.
+    """Each candidate against the baseline, per setting, paired on the missions both have done.
 
     Parameters
     ----------
@@ -140,58 +131,79 @@ def candidate_table(
     candidates : sequence of pandas.DataFrame
         Successful rows of one filter each, labelled apart from the baseline.
     alpha : float
-        Level of each one-sided test.
+        Family-wise level (Holm over every p-value of the table).
     min_missions : int
-        Missions a comparison needs before a candidate can meet the criterion.
+        Pairs a comparison needs before a candidate can meet the criterion.
+    margin_disconnection, margin_collision : float
+        Non-inferiority margins of the rates (proportions, > 0).
 
     Returns
     -------
     pandas.DataFrame
         One row per candidate and setting, columns :data:`CANDIDATE_COLUMNS`: rates as
-        fractions, d_min(T) in km with the half-width 1.96 SEM of its 95 % interval,
-        one-sided p-values, ``meets`` and ``why`` (what fails, or empty).
+        fractions, paired differences D = candidate - baseline with their one-sided upper
+        bounds, d_min(T) in km with the half-width 1.96 SEM of its 95 % interval and the
+        mean paired difference, one-sided p-values and their Holm adjustments, ``meets``
+        and ``why`` (what fails, or empty).
     """
     (base_label,) = baseline["filter"].unique()
+    margins = {"disconnection": margin_disconnection, "collision": margin_collision}
+    for metric, margin in margins.items():
+        if not (isinstance(margin, int | float) and margin > 0):
+            raise AnalysisError(f"margin of {metric}: must be > 0, got {margin!r}")
     records = []
     for cand in candidates:
         (label,) = cand["filter"].unique()
         if label == base_label:
             raise AnalysisError(f"candidate {label!r} has the baseline's label")
         for setting in cand["setting"].unique():
-            c = cand[cand["setting"] == setting]
-            b = baseline[baseline["setting"] == setting]
-            common = np.intersect1d(c["mission"].unique(), b["mission"].unique())
-            if common.size == 0:
-                raise AnalysisError(f"{label}, {setting}: no mission in common with the baseline")
-            c, b = c[c["mission"].isin(common)], b[b["mission"].isin(common)]
-            stats = compare_filters(
-                pd.concat([c, b]), label, base_label, alpha=alpha,
-                metrics=("disconnection", "collision", "dmin_target"), settings=(setting,),
-            )  # fmt: skip
-            rec = {"candidate": label, "setting": setting, "n": int(common.size)}
-            for metric in ("disconnection", "collision"):
+            c = cand[cand["setting"] == setting].drop_duplicates("mission").set_index("mission")
+            b = baseline[baseline["setting"] == setting].drop_duplicates("mission")
+            b = b.set_index("mission")
+            common = np.intersect1d(c.index, b.index)
+            if common.size < 2:
+                raise AnalysisError(
+                    f"{label}, {setting}: {common.size} missions in common with the baseline "
+                    "(a paired comparison needs 2)"
+                )
+            c, b = c.loc[common], b.loc[common]
+            rec: dict = {"candidate": label, "setting": setting, "n": int(common.size)}
+            for metric, margin in margins.items():
                 rec[metric], rec[f"{metric}_lo"], rec[f"{metric}_hi"] = _rate(c, metric)
                 rec[f"baseline_{metric}"] = _rate(b, metric)[0]
-                rec[f"p_{metric}_higher"] = _p(stats, metric, "p_b_better")
+                r = paired_rates(c[metric].to_numpy(bool), b[metric].to_numpy(bool), margin,
+                                 alpha)  # fmt: skip
+                rec[f"{metric}_diff"], rec[f"{metric}_diff_hi"] = r.difference, r.high
+                rec[f"p_{metric}"] = r.p
             for side, rows in (("", c), ("baseline_", b)):
                 mean, sem, _ = dmin_km_mean_sem(rows)
                 rec[f"{side}dmin_km"], rec[f"{side}dmin_km_ci"] = mean, 1.96 * sem
-                rec[f"{side}reached" if side else "reached"] = float(
-                    rows["reached_fraction"].mean()
-                )
-            rec["p_dmin_lower"] = _p(stats, "dmin_target", "p_a_better")
-            why = []
-            if common.size < min_missions:
-                why.append(f"{common.size} < {min_missions} missions")
-            for metric in ("disconnection", "collision"):
-                p = rec[f"p_{metric}_higher"]
-                if p < alpha:
-                    why.append(f"{metric} higher (p = {p:.2g})")
-            if not rec["p_dmin_lower"] < alpha:
-                why.append(f"d_min(T) not lower (p = {rec['p_dmin_lower']:.2g})")
-            rec["meets"], rec["why"] = not why, "; ".join(why)
+                rec[f"{side}reached"] = float(rows["reached_fraction"].mean())
+            d = paired_means(c["dmin_target"].to_numpy(float), b["dmin_target"].to_numpy(float))
+            rec["dmin_diff_km"], rec["p_dmin_lower"] = d.difference / 1e3, d.p
             records.append(rec)
-    return pd.DataFrame.from_records(records, columns=list(CANDIDATE_COLUMNS))
+    table = pd.DataFrame.from_records(records)
+    tests = ["p_disconnection", "p_collision", "p_dmin_lower"]
+    if len(table):
+        flat = table[tests].to_numpy(float).ravel()
+        adjusted = multipletests(flat, alpha, method="holm")[1].reshape(len(table), 3)
+        for j, col in enumerate(tests):
+            table[f"{col}_holm"] = adjusted[:, j]
+    whys = []
+    for rec in table.to_dict("records"):
+        why = []
+        if rec["n"] < min_missions:
+            why.append(f"{rec['n']} < {min_missions} missions")
+        for metric, margin in margins.items():
+            p = rec[f"p_{metric}_holm"]
+            if not p < alpha:
+                why.append(f"{metric} not within {100 * margin:g} pt (Holm p = {p:.2g})")
+        if not rec["p_dmin_lower_holm"] < alpha:
+            why.append(f"d_min(T) not lower (Holm p = {rec['p_dmin_lower_holm']:.2g})")
+        whys.append("; ".join(why))
+    table["why"] = whys
+    table["meets"] = table["why"] == ""
+    return table.reindex(columns=list(CANDIDATE_COLUMNS))
 
 
 def _pct(x: float, lo: float | None = None, hi: float | None = None) -> str:
@@ -200,28 +212,43 @@ def _pct(x: float, lo: float | None = None, hi: float | None = None) -> str:
     return f"{100 * x:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]"
 
 
+def _pt(x: float) -> str:
+    return f"{100 * x:+.1f}"
+
+
 def candidates_markdown(table: pd.DataFrame, baseline: str) -> str:
     """The table as markdown: one line per candidate and setting.
 
-    The baseline's values stand beside the candidate's, then the p-values and the verdict.
+    The baseline's values stand beside the candidate's, then the paired difference (with its
+    one-sided upper bound for a rate), the Holm-adjusted p-value, and the verdict.
     """
     head = (
-        "| candidate | setting | missions | disconnection | vs "
-        f"{baseline} | p (higher) | collision | vs {baseline} | p (higher) | d_min(T) km | "
-        f"vs {baseline} | p (lower) | reached | meets |\n"
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n"
+        f"| candidate | setting | pairs | disconnection | vs {baseline} | D [upper] pt | "
+        f"p (Holm) | collision | vs {baseline} | D [upper] pt | p (Holm) | d_min(T) km | "
+        f"vs {baseline} | mean D km | p (Holm) | reached | meets |\n"
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n"
     )
     lines = []
     for r in table.itertuples(index=False):
         verdict = "yes" if r.meets else f"no: {r.why}"
-        lines.append(
-            f"| {r.candidate} | {r.setting.upper()} | {r.n} | "
-            f"{_pct(r.disconnection, r.disconnection_lo, r.disconnection_hi)} | "
-            f"{_pct(r.baseline_disconnection)} | {r.p_disconnection_higher:.2g} | "
-            f"{_pct(r.collision, r.collision_lo, r.collision_hi)} | "
-            f"{_pct(r.baseline_collision)} | {r.p_collision_higher:.2g} | "
-            f"{r.dmin_km:.2f} ± {r.dmin_km_ci:.2f} | "
-            f"{r.baseline_dmin_km:.2f} ± {r.baseline_dmin_km_ci:.2f} | {r.p_dmin_lower:.2g} | "
-            f"{_pct(r.reached)} (vs {_pct(r.baseline_reached)}) | {verdict} |"
-        )
-    return head + "\n".join(lines) + "\n"
+        cells = [r.candidate, r.setting.upper(), str(r.n)]
+        for m in ("disconnection", "collision"):
+            cells += [
+                _pct(getattr(r, m), getattr(r, f"{m}_lo"), getattr(r, f"{m}_hi")),
+                _pct(getattr(r, f"baseline_{m}")),
+                f"{_pt(getattr(r, f'{m}_diff'))} [{_pt(getattr(r, f'{m}_diff_hi'))}]",
+                f"{getattr(r, f'p_{m}_holm'):.2g}",
+            ]
+        cells += [
+            f"{r.dmin_km:.2f} ± {r.dmin_km_ci:.2f}",
+            f"{r.baseline_dmin_km:.2f} ± {r.baseline_dmin_km_ci:.2f}",
+            f"{r.dmin_diff_km:+.2f}", f"{r.p_dmin_lower_holm:.2g}",
+            f"{_pct(r.reached)} (vs {_pct(r.baseline_reached)})", verdict,
+        ]  # fmt: skip
+        lines.append("| " + " | ".join(cells) + " |")
+    note = (
+        "\nPaired by mission (exploratory screening). Rates: non-inferiority, D = candidate - "
+        "baseline in points with its one-sided upper bound (Newcombe); d_min(T): paired t "
+        "test of a lower mean. p: Holm-adjusted over every test of the table.\n"
+    )
+    return head + "\n".join(lines) + "\n" + note

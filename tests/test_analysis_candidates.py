@@ -6,9 +6,10 @@ import numpy as np
 import pandas as pd
 import pytest
 from scipy import stats as sps
-from statsmodels.stats.proportion import proportions_ztest
+from statsmodels.stats.multitest import multipletests
 
 from safeswarm.analysis.candidates import Source, candidate_table, candidates_markdown
+from safeswarm.analysis.paired import rate_non_inferiority
 from safeswarm.analysis.stats import AnalysisError
 
 
@@ -33,13 +34,22 @@ N = 240
 BASE = _rows("lisic", range(N), RNG.random(N) < 0.15, RNG.gamma(2.0, 3000.0, N))
 
 
-def test_a_lower_dmin_at_equal_rates_meets_and_the_p_values_are_the_tests():
+def test_a_lower_dmin_at_equal_rates_meets_and_the_p_values_are_the_paired_tests():
     cand = _rows("cand", range(N), BASE["disconnection"], BASE["dmin_target"] * 0.6)
-    (row,) = candidate_table(BASE, [cand]).itertuples(index=False)
-    welch = sps.ttest_ind(cand["dmin_target"], BASE["dmin_target"], equal_var=False,
-                          alternative="less")  # fmt: skip
-    assert row.p_dmin_lower == pytest.approx(welch.pvalue, rel=1e-9)
-    assert row.p_disconnection_higher == pytest.approx(0.5, abs=1e-12)  # equal rates: z = 0
+    table = candidate_table(BASE, [cand])
+    (row,) = table.itertuples(index=False)
+    paired = sps.ttest_1samp(cand["dmin_target"] - BASE["dmin_target"], 0.0, alternative="less")
+    assert row.p_dmin_lower == pytest.approx(paired.pvalue, rel=1e-9)
+    assert row.dmin_diff_km == pytest.approx((cand["dmin_target"] - BASE["dmin_target"]).mean()
+                                             / 1e3)  # fmt: skip
+    # equal rates on every mission: D = 0, non-inferiority within 3 points from the bound
+    r, s, t, u = int(BASE["disconnection"].sum()), 0, 0, N - int(BASE["disconnection"].sum())
+    assert row.disconnection_diff == 0.0
+    assert row.p_disconnection == pytest.approx(rate_non_inferiority(r, s, t, u, 0.03))
+    # Holm over the table's three p-values
+    raw = [row.p_disconnection, row.p_collision, row.p_dmin_lower]
+    holm = [row.p_disconnection_holm, row.p_collision_holm, row.p_dmin_lower_holm]
+    np.testing.assert_allclose(holm, multipletests(raw, method="holm")[1])
     assert row.meets and row.why == ""
     assert row.n == N
     assert row.dmin_km == pytest.approx(cand["dmin_target"].mean() / 1e3)
@@ -51,13 +61,18 @@ def test_more_disconnections_or_too_few_missions_fail_and_say_why():
     worse = BASE["disconnection"].to_numpy() | (np.arange(N) % 4 == 0)
     cand = _rows("cand", range(N), worse, BASE["dmin_target"] * 0.6)
     (row,) = candidate_table(BASE, [cand]).itertuples(index=False)
-    k = [int(worse.sum()), int(BASE["disconnection"].sum())]
-    p = proportions_ztest(k, [N, N], alternative="larger")[1]
-    assert row.p_disconnection_higher == pytest.approx(p, rel=1e-9)
-    assert not row.meets and row.why.startswith("disconnection higher")
+    base = BASE["disconnection"].to_numpy()
+    s, t = int(np.sum(worse & ~base)), int(np.sum(~worse & base))
+    assert t == 0 and row.disconnection_diff == pytest.approx(s / N)
+    assert not row.meets and "disconnection not within 3 pt" in row.why
+    # a wider margin than the paired difference's upper bound lets it through
+    (wide,) = candidate_table(BASE, [cand], margin_disconnection=0.5).itertuples(index=False)
+    assert wide.disconnection_diff_hi < 0.5 and wide.meets
     few = _rows("few", range(50), BASE["disconnection"][:50], BASE["dmin_target"][:50] * 0.1)
     (row,) = candidate_table(BASE, [few]).itertuples(index=False)
     assert row.n == 50 and not row.meets and "50 < 200 missions" in row.why
+    with pytest.raises(AnalysisError, match="margin of collision"):
+        candidate_table(BASE, [cand], margin_collision=0.0)
 
 
 def test_only_the_missions_both_have_are_compared():

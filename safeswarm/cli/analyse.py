@@ -24,9 +24,10 @@ studies and refused otherwise.
 the metric definitions taken apart, collisions and forecast errors on replayed missions.
 
 ``safeswarm candidates --baseline RUN:FILTER --candidate RUN:FILTER ... [--out DIR]``
-(:func:`safeswarm.analysis.candidates.candidate_table`): candidate layers against a baseline on the
-missions both ran; prints the table, and with ``--out`` writes ``candidates.md`` and
-``candidates.csv``.
+(:func:`safeswarm.analysis.candidates.candidate_table`): candidate layers against a baseline,
+paired on the missions both ran (non-inferiority of the rates within ``--margin-disconnection``
+and ``--margin-collision``, a lower d_min(T), Holm over the table); prints the table, and with
+``--out`` writes ``candidates.md`` and ``candidates.csv``.
 
 Bad input raises :class:`~safeswarm.analysis.stats.AnalysisError` or
 :class:`~safeswarm.errors.StudyError`, which the command reports in one line.
@@ -40,7 +41,13 @@ from pathlib import Path
 
 import pandas as pd
 
-from safeswarm.analysis.candidates import Source, candidate_table, candidates_markdown, load_source
+from safeswarm.analysis.candidates import (
+    MARGINS,
+    Source,
+    candidate_table,
+    candidates_markdown,
+    load_source,
+)
 from safeswarm.analysis.diagnose import diagnose, write_diagnosis
 from safeswarm.analysis.figures import make_figures
 from safeswarm.analysis.hypotheses import hypotheses_markdown, judge_run
@@ -222,8 +229,15 @@ def _add_candidates(parser: argparse.ArgumentParser) -> None:
     add = parser.add_argument
     add("--baseline", required=True, help="RUN:FILTER[=LABEL]")
     add("--candidate", action="append", required=True, help="RUN:FILTER[=LABEL] (repeat)")
-    add("--alpha", type=float, default=0.05, help="significance level (default 0.05)")
-    add("--min-missions", type=int, default=200, help="missions each side needs (default 200)")
+    add("--alpha", type=float, default=0.05, help="family-wise level, Holm (default 0.05)")
+    add("--min-missions", type=int, default=200, help="pairs a verdict needs (default 200)")
+    for rate, margin in MARGINS.items():
+        add(
+            f"--margin-{rate}",
+            type=float,
+            default=margin,
+            help=f"non-inferiority margin of the {rate} rate, a proportion (default {margin:g})",
+        )
     add("--out", type=Path, help="folder for candidates.md and candidates.csv")
     parser.set_defaults(func=_candidates)
 
@@ -234,6 +248,7 @@ def _candidates(args: argparse.Namespace) -> int:
     table = candidate_table(
         load_source(base), [load_source(Source.parse(c)) for c in args.candidate],
         alpha=args.alpha, min_missions=args.min_missions,
+        margin_disconnection=args.margin_disconnection, margin_collision=args.margin_collision,
     )  # fmt: skip
     text = candidates_markdown(table, base.label)
     print(text, end="")

@@ -1,11 +1,14 @@
 #!/usr/bin/env bash
 # The candidates table of paper/beyond (issue 18, section 3); run from the repository root.
 set -euo pipefail
-# The committed table was made against the paper/run of commit 05b96a7 (the same earlier code as
-# the candidates). paper/run has since been rerun by newer code: run this only once the
-# candidates are rerun too, or with that commit's paper/run checked out, so that the baseline and
-# the candidates come from the same code.
-safeswarm candidates --baseline paper/run:lisic=LISIC \
+# The baseline is the paper/run of commit 05b96a7, made by the same earlier code as the
+# candidates (paper/run has since been rerun by newer code), taken out of git into a temporary
+# folder, so that the baseline and the candidates come from the same code. Paired by mission,
+# non-inferiority margins 3 and 2 points, Holm over the table (safeswarm.analysis.candidates).
+baseline="$(mktemp -d)"
+trap 'rm -rf "$baseline"' EXIT
+git archive 05b96a7 paper/run | tar -x -C "$baseline"
+safeswarm candidates --baseline "$baseline/paper/run:lisic=LISIC" \
   --candidate paper/beyond/gated:gated_rho3=gated \
   --candidate paper/beyond/lisic_rho3:lisic_thrustfull_rho3=lisic_rho3_600 \
   --candidate paper/beyond/lisic_rho:lisic_thrustfull_rho3=lisic_rho3 \
