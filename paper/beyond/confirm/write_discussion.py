@@ -110,9 +110,8 @@ def _meaning(table: pd.DataFrame) -> str:
     return text
 
 
-def main() -> None:
-    """Read hypotheses.csv beside this file and write discussion.md there."""
-    table = pd.read_csv(HERE / "hypotheses.csv")
+def render(table: pd.DataFrame) -> str:
+    """The discussion's text from the verdict table (hypotheses.csv)."""
     n = int(table["n"].iloc[0])
     supported = table.groupby("candidate")["verdict"].apply(lambda v: (v == "supported").all())
     lines = [
@@ -135,7 +134,12 @@ def main() -> None:
                 lines.append(f"- {label}. {claims}.")
         lines.append("")
     lines.append("**What this means.** " + _meaning(table))
-    (HERE / "discussion.md").write_text("\n".join(lines) + "\n")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    """Read hypotheses.csv beside this file and write discussion.md there."""
+    (HERE / "discussion.md").write_text(render(pd.read_csv(HERE / "hypotheses.csv")))
 
 
 if __name__ == "__main__":
