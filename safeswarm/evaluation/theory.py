@@ -289,7 +289,10 @@ def energy_check(
     comparable[:-1] = (added[1:] == 0) & (removed[1:] == 0)
     decreased = comparable & (dh_step <= 0)  # NaN compares False
     predicted = np.all(holds & form_ok, axis=1)
-    rel_step = np.divide(dh_step, energy, out=np.full(nt, np.nan), where=energy > 0)
+    # H is infinite where two vessels (nearly) coincide, the repulsive barrier: dH_step / H is
+    # then NaN (inf / inf), which is what the relative increase is there
+    with np.errstate(invalid="ignore"):
+        rel_step = np.divide(dh_step, energy, out=np.full(nt, np.nan), where=energy > 0)
     pred_steps = comparable & predicted
     rep = xr.Dataset(
         {
