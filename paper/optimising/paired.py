@@ -32,8 +32,10 @@ def table(results: pd.DataFrame, baseline: str = "lisic") -> pd.DataFrame:
         )
         for layer in ("cbf", "mpc"):
             mine = wide.xs(layer, axis=1, level=1).add_suffix("_layer")
-            pairs = mine.join(wide.xs(baseline, axis=1, level=1).add_suffix("_base")).dropna(subset=[f"{m}_{s}" for m in ("disconnection", "collision")
-                             for s in ("layer", "base")])  # fmt: skip
+            base = wide.xs(baseline, axis=1, level=1).add_suffix("_base")
+            rates = [f"{m}_{side}" for m in ("disconnection", "collision")
+                     for side in ("layer", "base")]  # fmt: skip
+            pairs = mine.join(base).dropna(subset=rates)
             for metric in METRICS:
                 a, b = pairs[f"{metric}_layer"], pairs[f"{metric}_base"]
                 row = {"setting": setting, "layer": layer, "baseline": baseline,

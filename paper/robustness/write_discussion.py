@@ -121,7 +121,8 @@ def _by_layer(comparisons: pd.DataFrame) -> str:
             levels = mine.loc[mine["metric"] == metric, "fault"].tolist()
             if levels:
                 rates.append(f"{noun} under " + ", ".join(f"`{lv}`" for lv in levels))
-        parts.append(f"{NAMES[key]}: " + ("; ".join(rates) if rates else "none"))
+        name = NAMES[key][0].upper() + NAMES[key][1:]
+        parts.append(f"{name}: " + ("; ".join(rates) if rates else "none"))
     return ". ".join(parts) + "."
 
 
@@ -164,12 +165,50 @@ def render(folder: Path, setting: str, between: pd.DataFrame, confirmatory: bool
              "paired, on these rows, where the claims were read; unadjusted).")  # fmt: skip
     lines += ["", "**Significant rises, by layer** (Holm): " + _by_layer(comparisons)]
     lines += ["", label, "", *_between(between, confirmatory)]
+    lines += ["", "**What it means.** " + _meaning(between, none, confirmatory)]
+    return "\n".join(lines) + "\n"
+
+
+def _meaning(between: pd.DataFrame, none: pd.DataFrame, confirmatory: bool) -> str:
+    """The verdicts' count, what failed, and the fault-free gap each claim stands on."""
     if confirmatory:
         held = between[between["verdict"] == "supported"]
         failed = between[between["verdict"] != "supported"]
-        lines += ["", f"**What it means.** {len(held)} of the {len(between)} declared claims "
-                  f"are supported, {len(failed)} are not."]  # fmt: skip
-    return "\n".join(lines) + "\n"
+        text = f"{len(held)} of the {len(between)} declared claims are supported."
+        if len(failed):
+            text += (
+                " Not supported: "
+                + "; ".join(
+                    f"{NAMES[r['candidate']]} against {NAMES[r['baseline']]} on {r['metric']} "
+                    f"under `{r['fault']}` (Holm p = {r['p_holm']:.2g})"
+                    for _, r in failed.iterrows()
+                )
+                + "."
+            )
+    else:
+        lower = between[between["p"] < 0.05]
+        text = (
+            f"On these rows {len(lower)} of the {len(between)} between-layer comparisons "
+            "favour the claimed layer at one-sided 5 %, unadjusted; they are where the claims "
+            "were read, so the verdicts are the FC-HC run's (`fc_hc/README.md`)."
+        )
+    gaps = []
+    for metric in ("disconnection", "collision"):
+        mine = between[between["metric"] == metric]
+        for cand, base in dict.fromkeys(zip(mine["candidate"], mine["baseline"], strict=True)):
+            gap = none.loc[base, f"{metric}_rate"] - none.loc[cand, f"{metric}_rate"]
+            if gap >= 0.1:
+                gaps.append(
+                    f"{NAMES[cand]} {VERBS[metric]} in {_pct(none.loc[cand, f'{metric}_rate'])} "
+                    f"against {NAMES[base]}'s {_pct(none.loc[base, f'{metric}_rate'])}"
+                )
+    if gaps:
+        text += (
+            " Without faults " + "; ".join(gaps) + " already, so those claims under a fault "
+            "say which layer does better under it, not which degrades less: that would be a "
+            "test of the difference of differences, which was not declared."
+        )
+    return text
 
 
 def texts() -> dict[Path, str]:
