@@ -446,3 +446,32 @@ def test_failed_runs_show_the_whole_first_line_and_the_start_in_utc(tmp_path):
     assert len(re.split(r"(?<!\\)\|", row)) == 8  # six cells: no pipe broke the row
     assert "Where the missions lie: 1 of the 2 targets and 0 of the 6 vessel starts " in text
     assert "(in 1 missions) lie outside the Gulf basin" in text
+
+
+def test_the_default_pair_fits_what_the_run_holds():
+    from safeswarm.experiment.hypotheses import Hypothesis
+
+    assert cli.default_pair(["passthrough", "reactive", "lisic"]) == ("lisic", "reactive")
+    assert cli.default_pair(["passthrough", "half"]) == ("half", "passthrough")
+    declared = (Hypothesis("cbf", "lisic", "collision", "superiority", 3),)
+    assert cli.default_pair(["lisic", "cbf"], declared) == ("cbf", "lisic")
+    with pytest.raises(AnalysisError, match=r"its filters: lisic, cbf; give --compare A,B"):
+        cli.default_pair(["lisic", "cbf"])
+    with pytest.raises(AnalysisError, match="its filters: passthrough, cbf, mpc"):
+        cli.default_pair(["passthrough", "cbf", "mpc"])
+
+
+def test_analyse_on_a_run_without_rc_compares_its_layer_with_b(tmp_path, capsys):
+    from safeswarm.experiment import FilterSpec
+
+    filters = (FilterSpec("passthrough"), FilterSpec("lisic"))
+    planner = PlannerSpec(dx=10_000.0, scheme="eno2")
+    spec = StudySpec(n_missions=2, n_agents=4, hours=2.0, filters=filters, planner=planner)
+    run_study(spec, tmp_path / "run", progress=False)
+    out = tmp_path / "report"
+    assert main(["analyse", str(tmp_path / "run"), "--out", str(out), "--no-figures"]) == 0
+    stats = pd.read_csv(out / "stats.csv")
+    assert set(stats["filter_a"]) == {"lisic"} and set(stats["filter_b"]) == {"passthrough"}
+    status = main(["analyse", str(tmp_path / "run"), "--out", str(out), "--no-figures",
+                   "--compare", "passthrough,lisic"])  # fmt: skip
+    assert status == 0, capsys.readouterr().err

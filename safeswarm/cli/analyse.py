@@ -58,10 +58,36 @@ from safeswarm.analysis.tables import summary, table1_latex, table1_markdown
 from safeswarm.experiment import Run
 from safeswarm.experiment.rundir.results import FAULT_COLUMN
 
-__all__ = ["DEFAULT_COMPARE"]
+__all__ = ["DEFAULT_COMPARE", "default_pair"]
 
 #: The tested pair of Table I when ``--compare`` is not given (as the paper: LISIC vs RC).
 DEFAULT_COMPARE = "lisic,reactive"
+
+
+def default_pair(filters: list[str], declared: tuple = ()) -> tuple[str, str]:
+    """The pair ``analyse`` compares without ``--compare``, from what the run holds.
+
+    The first declared hypothesis's pair; else the paper's LISIC against RC where the run has
+    both; else, with the no-filter baseline B (``passthrough``) and one other layer, that layer
+    against B.
+
+    Raises
+    ------
+    AnalysisError
+        None of these fits (it names the run's filters and asks for ``--compare``).
+    """
+    if declared:
+        return declared[0].candidate, declared[0].baseline
+    paper = tuple(DEFAULT_COMPARE.split(","))
+    if all(name in filters for name in paper):
+        return paper[0], paper[1]
+    others = [name for name in filters if name != "passthrough"]
+    if "passthrough" in filters and len(others) == 1:
+        return others[0], "passthrough"
+    raise AnalysisError(
+        f"the run has no default pair to compare (the paper's {DEFAULT_COMPARE}, or one layer "
+        f"and passthrough); its filters: {', '.join(filters) or 'none'}; give --compare A,B"
+    )
 
 
 def _add_analyse(parser: argparse.ArgumentParser) -> None:
@@ -71,8 +97,9 @@ def _add_analyse(parser: argparse.ArgumentParser) -> None:
     add("--out", type=Path, required=True, help="output directory")
     add(
         "--compare",
-        help=f"the tested pair A,B of filter keys (default: {DEFAULT_COMPARE}, as the paper; "
-        "not for a study with fault levels)",
+        help="the tested pair A,B of filter keys (default: the first declared hypothesis's "
+        f"pair, else {DEFAULT_COMPARE} as the paper where the run has both, else its one layer "
+        "against passthrough; not for a study with fault levels)",
     )
     add(
         "--baseline",
@@ -141,10 +168,8 @@ def _analyse(args: argparse.Namespace) -> int:
     declared = run.spec.hypotheses
     if args.compare is not None:
         compare = _pair(args.compare)
-    elif declared:  # the exploratory tables compare the first declared pair
-        compare = (declared[0].candidate, declared[0].baseline)
-    else:
-        compare = _pair(DEFAULT_COMPARE)
+    else:  # the first declared pair, the paper's, or the one layer against B
+        compare = default_pair([f.key for f in run.spec.filters], declared)
     stats = compare_filters(run.results, *compare, alpha=args.alpha)  # checks the filters
     table = summary(run.results)
     out: Path = args.out
