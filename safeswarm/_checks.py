@@ -12,14 +12,17 @@ A *number* is a real number that is not a bool: Python's and numpy's ints and fl
 
 from __future__ import annotations
 
+import difflib
 import math
 import numbers
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
 
 __all__ = [
     "check_numbers",
+    "did_you_mean",
     "finite_positive",
     "is_int",
     "is_number",
@@ -114,3 +117,19 @@ def check_numbers(value: Any, name: str) -> None:
             check_numbers(item, name)
         elif not is_number(item):
             raise ValueError(f"{name}: expected numbers, got {type(item).__name__} {item!r}")
+
+
+def did_you_mean(names: str | Iterable[str], known: Iterable[str]) -> str:
+    """``" (did you mean 'x'?)"`` for the known name closest to one of ``names``, else "".
+
+    :func:`difflib.get_close_matches` with a cut-off ratio of 0.8: a typo of a known name (a
+    letter missing, doubled or swapped) gets a suggestion, another word none.
+    """
+    names = [names] if isinstance(names, str) else list(names)
+    choices = [str(k) for k in known]
+    hints = []
+    for name in names:
+        close = difflib.get_close_matches(str(name), choices, n=1, cutoff=0.8)
+        if close and close[0] != name:
+            hints.append(f"{close[0]!r}" if len(names) == 1 else f"{close[0]!r} for {name!r}")
+    return f" (did you mean {', '.join(hints)}?)" if hints else ""

@@ -14,7 +14,14 @@ from typing import Any
 
 import numpy as np
 
-from safeswarm._checks import finite_positive, is_number, number, number_array, require
+from safeswarm._checks import (
+    did_you_mean,
+    finite_positive,
+    is_number,
+    number,
+    number_array,
+    require,
+)
 
 __all__ = ["SWARM_FIELDS", "JsonRecord", "SimSettings", "SwarmParams", "is_number"]
 
@@ -142,7 +149,8 @@ class SwarmParams(JsonRecord):
         """
         known = [f.name for f in fields(cls)]
         unknown = sorted(set(d) - set(known))
-        require(not unknown, "swarm", f"unknown keys {unknown}; known: {known}")
+        hint = did_you_mean(unknown, known)
+        require(not unknown, "swarm", f"unknown keys {unknown}{hint}; known: {known}")
         return cls(**d)
 
 

@@ -64,3 +64,37 @@ def test_arrays_of_numbers():
         check_numbers([[0.0, 1.0], [2.0, "a"]], "starts")
     with pytest.raises(ValueError, match="dtype bool"):
         check_numbers([np.array([True])], "starts")
+
+
+def test_did_you_mean_suggests_the_closest_known_name_only_for_a_typo():
+    from safeswarm._checks import did_you_mean
+
+    assert did_you_mean("lisc", ["passthrough", "reactive", "lisic"]) == " (did you mean 'lisic'?)"
+    assert did_you_mean("zzz", ["passthrough", "lisic"]) == ""
+    assert did_you_mean(["nam", "boxx"], ["name", "box"]) == (
+        " (did you mean 'name' for 'nam', 'box' for 'boxx'?)"
+    )
+
+
+def test_a_typo_in_a_world_table_lists_the_worlds_keys_and_the_closest():
+    from safeswarm.errors import StudyError
+    from safeswarm.experiment import StudySpec, WorldSpec
+    from safeswarm.experiment.builders import build_world
+
+    spec = StudySpec(world=WorldSpec("double-gyre", (("spacng", 5000.0),)))
+    with pytest.raises(
+        StudyError,
+        match=r"world: unknown keys \['spacng'\] \(did you mean "
+        r"'spacing'\?\) for world 'double-gyre'; known: \['name'",
+    ):
+        build_world(spec)  # fmt: skip
+    with pytest.raises(StudyError, match=r"unknown world 'gulff' \(did you mean 'gulf'\?\)"):
+        build_world(StudySpec(world=WorldSpec("gulff")))
+
+
+def test_an_unknown_filter_name_gets_the_closest_registered_one():
+    from safeswarm.filters import UnknownFilterError
+    from safeswarm.filters.registry import resolve
+
+    with pytest.raises(UnknownFilterError, match=r"unknown filter 'lisc' \(did you mean 'lisic'"):
+        resolve("lisc")

@@ -130,7 +130,10 @@ def test_bad_spec_entries_are_rejected_with_their_name(data, message):
         ({"swarm": {"u_max": True}}, "swarm.u_max: expected a number or a list of numbers"),
         ({"swarm": {"r_com": True}}, "swarm.r_com: expected a number, got bool True"),
         ({"swarm": {"kappa": "2"}}, "swarm.kappa: expected a number, got str '2'"),
-        ({"swarm": {"r_comm": 1.0}}, "swarm: unknown keys ['r_comm']; known: ['u_max'"),
+        (
+            {"swarm": {"r_comm": 1.0}},
+            "swarm: unknown keys ['r_comm'] (did you mean 'r_com'?); known: ['u_max'",
+        ),
         ({"sim": {"dt": "600"}}, "sim.dt: expected a number, got str '600'"),
         ({"sim": {"substep": False}}, "sim.substep: expected a number, got bool False"),
         ({"sim": {"step": 60.0}}, "sim: unknown keys ['step']"),
@@ -183,7 +186,7 @@ def test_check_study_rejects_names_parameters_and_missions(tmp_path):
         check_study(StudySpec(filters=(FilterSpec("nope"),)))
     with pytest.raises(StudyError, match="unknown world 'atlantis'"):
         check_study(StudySpec(world=WorldSpec("atlantis")))
-    with pytest.raises(StudyError, match=r"world 'double-gyre'.*spin"):
+    with pytest.raises(StudyError, match=r"unknown keys \['spin'\] for world 'double-gyre'"):
         check_study(StudySpec(world=WorldSpec("double-gyre", (("spin", 1.0),))))
     with pytest.raises(StudyError, match=r"world.forecast_error"):
         check_study(StudySpec(world=WorldSpec("double-gyre", (("forecast_error", 2.0),))))

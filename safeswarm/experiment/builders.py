@@ -11,6 +11,7 @@ import dataclasses
 import inspect
 from collections.abc import Mapping
 
+from safeswarm._checks import did_you_mean
 from safeswarm.config import SWARM_FIELDS
 from safeswarm.experiment.spec import DEFAULT_N_MISSIONS, FilterSpec, StudyError, StudySpec
 from safeswarm.experiment.worlds import WORLDS, World
@@ -42,8 +43,18 @@ def build_world(spec: StudySpec) -> World:
     """The study's world, from :data:`WORLDS`; :class:`StudyError` for bad names/parameters."""
     name = spec.world.name
     if name not in WORLDS:
-        raise StudyError(f"unknown world {name!r}; known: {sorted(WORLDS)}")
+        raise StudyError(
+            f"unknown world {name!r}{did_you_mean(name, WORLDS)}; known: {sorted(WORLDS)}"
+        )
     factory = WORLDS[name]
+    known = [k for k, p in inspect.signature(factory).parameters.items()
+             if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]  # fmt: skip
+    unknown = sorted(set(spec.world.kwargs) - set(known))
+    if unknown:
+        raise StudyError(
+            f"world: unknown keys {unknown}{did_you_mean(unknown, ['name', *known])} for world "
+            f"{name!r}; known: {['name', *known]}"
+        )
     try:
         return factory(**check_argument_types(factory, spec.world.kwargs, "world"))
     except FilterArgumentError as err:

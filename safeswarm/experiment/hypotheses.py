@@ -37,6 +37,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any, Literal
 
+from safeswarm._checks import did_you_mean
 from safeswarm.errors import StudyError
 from safeswarm.evaluation.registry import METRICS
 from safeswarm.experiment.spec_tables import expect, is_int, is_list_of, shown
@@ -139,7 +140,9 @@ def hypothesis(entry: Any, i: int) -> Hypothesis:
         raise StudyError(f"{where}: expected a table, got {shown(entry)}")
     unknown = sorted(set(entry) - set(_KEYS))
     if unknown:
-        raise StudyError(f"{where}: unknown keys {unknown}; known: {_KEYS}")
+        raise StudyError(
+            f"{where}: unknown keys {unknown}{did_you_mean(unknown, _KEYS)}; known: {_KEYS}"
+        )
     required = ("candidate", "baseline", "metric", "claim", "n_missions")
     missing = [k for k in required if k not in entry]
     if missing:

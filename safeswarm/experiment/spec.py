@@ -61,6 +61,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Literal
 
+from safeswarm._checks import did_you_mean
 from safeswarm.config import SimSettings, SwarmParams, is_number
 from safeswarm.errors import StudyError
 from safeswarm.experiment.hypotheses import Hypothesis, hypothesis
@@ -320,7 +321,9 @@ def _from_table(cls: type, d: Mapping[str, Any], key: str) -> Any:
     known = [f.name for f in fields(cls)]
     unknown = sorted(set(table) - set(known))
     if unknown:
-        raise StudyError(f"{key}: unknown keys {unknown}; known: {known}")
+        raise StudyError(
+            f"{key}: unknown keys {unknown}{did_you_mean(unknown, known)}; known: {known}"
+        )
     try:
         return cls(**table)
     except StudyError:

@@ -23,6 +23,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from safeswarm._annotations import check_argument_types, factory_label
+from safeswarm._checks import did_you_mean
 from safeswarm.config import SwarmParams
 from safeswarm.errors import FilterArgumentError, UnknownFilterError
 from safeswarm.filters.base import Passthrough, SafetyFilter
@@ -166,7 +167,10 @@ def resolve(
     if is_import_path(name_or_path):
         return _check_factory(name_or_path, _import(name_or_path))
     if name_or_path not in registry:
-        raise UnknownFilterError(f"unknown filter {name_or_path!r}; known: {sorted(registry)}")
+        raise UnknownFilterError(
+            f"unknown filter {name_or_path!r}{did_you_mean(name_or_path, registry)}; known: "
+            f"{sorted(registry)}"
+        )
     return registry[name_or_path]
 
 
