@@ -2,6 +2,7 @@
 installed console script, and the one-line, exit-status-2 convention for user errors."""
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -57,6 +58,8 @@ def test_demo_writes_netcdf_and_png(tmp_path, capsys):
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
     metrics = evaluate(traj)
     assert f"{metrics['ipm']:.6g}" in printed  # the printed table is the file's metrics
+    assert re.search(r"duration\s+144 h\n", printed)  # hours, not 518400 s
+    assert re.search(rf"dmin_target\s+{metrics['dmin_target'] / 1e3:.6g} km\n", printed)
 
 
 def test_demo_runs_behind_each_safety_layer(tmp_path):
@@ -167,3 +170,74 @@ def test_compare_states_its_wall_time_in_words(seconds, text):
     from safeswarm.cli.study import _duration
 
     assert _duration(seconds) == text
+
+
+def test_ctrl_c_ends_a_command_with_one_line_and_status_130(monkeypatch, capsys):
+    import safeswarm.cli.study as study
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(study, "_cmd_compare", interrupted)
+    assert main(["compare", "--out", "x"]) == 130
+    err = capsys.readouterr().err
+    assert err == "safeswarm compare: interrupted (Ctrl-C); a study's run directory keeps every " \
+        "mission it finished, and the same command resumes it\n"  # fmt: skip
+
+
+INTERRUPTED_STUDY = """
+n_missions = 2
+n_agents = 4
+hours = 2.0
+settings = ["hc-hc"]
+[world]
+name = "double-gyre"
+[planner]
+dx = 10000.0
+scheme = "eno2"
+[[filters]]
+class = "test_executors:SleepingFilter"
+pid_dir = {pid_dir!r}
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="process groups, /proc")
+def test_ctrl_c_in_a_terminal_stops_a_study_and_its_workers_in_one_line(tmp_path):
+    """The console script, run in the tests' folder, finds a filter there by import path
+    (the working directory on sys.path, as python -m), and Ctrl-C (SIGINT to the whole
+    process group, as a terminal sends it) ends main process and workers without a
+    traceback."""
+    import signal
+    import time
+
+    from test_executors import _alive
+
+    pid_dir = tmp_path / "pids"
+    pid_dir.mkdir()
+    spec = tmp_path / "study.toml"
+    spec.write_text(INTERRUPTED_STUDY.format(pid_dir=str(pid_dir)))
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    argv = [SCRIPT, "compare", "--spec", str(spec), "--out", str(tmp_path / "run"),
+            "--workers", "2"]  # fmt: skip
+    proc = subprocess.Popen(argv, cwd=Path(__file__).parent, env=env, start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 240
+        while len(list(pid_dir.iterdir())) < 2:
+            assert proc.poll() is None, proc.communicate()[1]
+            assert time.monotonic() < deadline, "the workers did not start"
+            time.sleep(0.2)
+        workers = [int(p.name) for p in pid_dir.iterdir()]
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    assert err.strip().splitlines()[-1].startswith("safeswarm compare: interrupted (Ctrl-C)")
+    deadline = time.monotonic() + 10
+    while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not [pid for pid in workers if _alive(pid)], "workers outlived the study"

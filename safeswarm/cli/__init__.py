@@ -20,6 +20,7 @@ stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
+import os
 import shlex
 import sys
 from collections.abc import Callable, Sequence
@@ -32,7 +33,7 @@ from safeswarm.cli.study import _add_compare, _add_sweep
 from safeswarm.errors import SafeswarmError
 from safeswarm.experiment.allocator import keep_freed_memory
 
-__all__ = ["USER_ERRORS", "UsageError", "main"]
+__all__ = ["INTERRUPTED", "USER_ERRORS", "UsageError", "main"]
 
 #: The errors a user causes (bad spec, run directory, analysis option, data file: every
 #: :class:`~safeswarm.errors.SafeswarmError`): a command ends with their message on one line
@@ -73,6 +74,25 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: What a command says when Ctrl-C stops it (exit status 130, as a shell reports SIGINT).
+INTERRUPTED = (
+    "interrupted (Ctrl-C); a study's run directory keeps every mission it finished, and the "
+    "same command resumes it"
+)
+
+
+def _working_directory_on_path() -> None:
+    """The working directory first on ``sys.path``, as ``python -m`` puts it there.
+
+    So that a filter given by import path (``mypkg:Half``) is found from the folder the
+    command runs in, by the console script as by ``python -m safeswarm``; worker processes
+    inherit the path.
+    """
+    cwd = os.getcwd()
+    if "" not in sys.path and cwd not in sys.path:
+        sys.path.insert(0, cwd)
+
+
 def _report(prog: str, err: Exception) -> int:
     print(f"{prog}: {' '.join(str(err).splitlines())}", file=sys.stderr)
     return 2
@@ -85,7 +105,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parsed options and ``command_line``, the command as typed. A bad command line
     (:class:`UsageError`) or a user error (:data:`USER_ERRORS`) ends it with the one-line
     message ``PROG: message`` on stderr and exit status 2; other exceptions are bugs and keep
-    their traceback. The process keeps freed memory for reuse
+    their traceback; Ctrl-C ends it with one line (:data:`INTERRUPTED`) and exit status 130.
+    The working directory is put first on ``sys.path`` (:func:`_working_directory_on_path`).
+    The process keeps freed memory for reuse
     (:func:`~safeswarm.experiment.allocator.keep_freed_memory`): a serial study runs here.
     """
     parser = _parser()
@@ -96,7 +118,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except UsageError as err:
         return _report(err.prog, err)
     args.command_line = shlex.join([*parser.prog.split(), *argv])
+    _working_directory_on_path()
     try:
         return args.func(args)
     except USER_ERRORS as err:
         return _report(args.prog, err)
+    except KeyboardInterrupt:
+        print(f"{args.prog}: {INTERRUPTED}", file=sys.stderr)
+        return 130

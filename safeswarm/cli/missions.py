@@ -37,12 +37,22 @@ from safeswarm.viz import plot_missions, plot_trajectories, save_figure
 from safeswarm.viz.animation import animate_missions
 
 
+#: Metrics printed in another unit than the SI one they are computed in: key -> (unit, scale).
+_SHOWN = {"duration": ("h", 1 / 3600), "mean_time_to_target": ("h", 1 / 3600),
+          "dmin_target": ("km", 1e-3)}  # fmt: skip
+
+
 def _format_metrics(metrics: dict) -> str:
+    """One line a metric: its value in its unit (hours and km where they read better)."""
     width = max(len(k) for k in metrics)
     lines = []
     for key, value in metrics.items():
+        unit = UNITS.get(key, "")
+        if key in _SHOWN and isinstance(value, int | float) and not isinstance(value, bool):
+            unit, scale = _SHOWN[key]
+            value = float(value) * scale
         text = f"{value:.6g}" if isinstance(value, float) else str(value)
-        lines.append(f"  {key:<{width}}  {text} {UNITS.get(key, '')}".rstrip())
+        lines.append(f"  {key:<{width}}  {text} {unit}".rstrip())
     return "\n".join(lines)
 
 

@@ -162,7 +162,8 @@ def _add_compare(parser: argparse.ArgumentParser) -> None:
     add(
         "--filters",
         help=f"comma-separated filters from {','.join(FILTERS)} or classes by "
-        "import path, module.path:ClassName (default: all but mpc)",
+        "import path, module.path:ClassName, found from the working directory as with python -m "
+        f"(default: the spec's, without --spec {','.join(QUICK_FILTERS)})",
     )
     add("--settings", help="comma-separated settings (default: hc-hc,fc-hc)")
     add("--seed", type=int, help="root seed (default 0)")

@@ -73,13 +73,21 @@ def _watch_parent(parent: int) -> None:
     os._exit(1)
 
 
+def _exit_on_interrupt(signum: int, frame: object) -> None:
+    """SIGINT in a worker: end at once and quietly (the parent reports the interruption)."""
+    os._exit(128 + signum)
+
+
 def _init_worker(parent: int, threads: int, keep_memory: bool) -> None:
     """Pool initializer: limit threads, keep freed memory, end with the parent.
 
     Limit this worker's thread pools to ``threads``, with ``keep_memory`` make its malloc keep freed
     memory (:func:`~safeswarm.experiment.allocator.keep_freed_memory`), and make it end with its
-    parent (:func:`_exit_with_parent`).
+    parent (:func:`_exit_with_parent`). Ctrl-C, which a terminal sends to every process of the
+    command, ends a worker without a traceback (:func:`_exit_on_interrupt`); what it had not
+    written is run again on resume, and the run store's files are written atomically.
     """
+    signal.signal(signal.SIGINT, _exit_on_interrupt)
     import numba
     from threadpoolctl import threadpool_limits
 
