@@ -108,7 +108,8 @@ class Damped(SafetyFilter):
 def test_the_contract_runs_on_a_user_class_outside_the_registry(tmp_path, monkeypatch):
     (tmp_path / "user_layers.py").write_text(USER_MODULE)
     monkeypatch.syspath_prepend(str(tmp_path))
-    check_filter_contract("user_layers:Damped", needs_reset=False)
+    line = check_filter_contract("user_layers:Damped", needs_reset=False)
+    assert line.startswith("filter damped (Damped) keeps the SafetyFilter contract on the fleets")
     from user_layers import Damped
 
     assert "damped" not in FILTERS

@@ -36,7 +36,6 @@ from safeswarm.trajectory import write_trajectory
 from safeswarm.viz import plot_missions, plot_trajectories, save_figure
 from safeswarm.viz.animation import animate_missions
 
-
 #: Metrics printed in another unit than the SI one they are computed in: key -> (unit, scale).
 _SHOWN = {"duration": ("h", 1 / 3600), "mean_time_to_target": ("h", 1 / 3600),
           "dmin_target": ("km", 1e-3)}  # fmt: skip

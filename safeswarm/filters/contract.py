@@ -3,7 +3,9 @@ r"""The SafetyFilter contract, as a check that runs on any filter class (registe
 Run it on a class of your own before a study uses it::
 
     python -c "from safeswarm.filters.contract import check_filter_contract; \
-    from mypkg import MyLayer; check_filter_contract(MyLayer)"
+    from mypkg import MyLayer; print(check_filter_contract(MyLayer))"
+
+which prints one line naming what passed,
 
 or in a test suite, ``def test_my_layer(): check_filter_contract(MyLayer)`` (pytest, or any
 runner: a broken contract raises ``AssertionError`` with a message naming the filter, the
@@ -296,7 +298,7 @@ def check_filter_contract(
     cls_or_factory: str | FilterFactory,
     needs_reset: bool | None = None,
     repeat_atol: float = 0.0,
-) -> None:
+) -> str:
     """Run the SafetyFilter contract (see the module notes) on a filter built with defaults.
 
     Parameters
@@ -311,6 +313,11 @@ def check_filter_contract(
     repeat_atol : float
         Allowed difference [m/s] of a rerun after ``reset`` (0: bit for bit).
 
+    Returns
+    -------
+    str
+        One line saying what passed: the filter, the fleets and the checks.
+
     Raises
     ------
     AssertionError
@@ -318,7 +325,9 @@ def check_filter_contract(
         the call and what broke.
     """
     factory = resolve(cls_or_factory) if isinstance(cls_or_factory, str) else cls_or_factory
+    names = []
     for case in contract_cases():
+        names.append(case.name)
         f = build(factory, case.params)
         where = f"filter {f.name} ({type(f).__name__}), fleet {case.name}"
         u_max = case.params.u_max_array(case.positions.shape[0])
@@ -329,3 +338,8 @@ def check_filter_contract(
                             f"{where}: a rerun after reset")  # fmt: skip
         _check_reset_rule(factory, case, needs_reset, where)
         _check_bad_inputs(factory, case, repeat_atol, where)
+    return (
+        f"filter {f.name} ({type(f).__name__}) keeps the SafetyFilter contract on the fleets "
+        f"{', '.join(names)}: outputs, thrust bound, modes, determinism after reset, the reset "
+        "rule and invalid inputs"
+    )
