@@ -21,6 +21,7 @@ import math
 import shlex
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
@@ -61,7 +62,7 @@ def _percent(rate: float, lo: float, hi: float) -> str:
     return f"{100 * rate:.1f} % [{100 * lo:.1f}, {100 * hi:.1f} %]"
 
 
-def _test_text(row: tuple, alpha: float) -> str:
+def _test_text(row: Any, alpha: float) -> str:
     """The paired test's numbers of one comparison row, or why there is none."""
     if row.note:
         return f"no test: {row.note}"

@@ -255,3 +255,28 @@ def test_importing_the_package_leaves_the_optional_heavy_libraries_unloaded():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]", out.stdout
+
+
+def test_the_command_lines_help_loads_no_command_and_no_numerics():
+    """``safeswarm --help`` imports no command's module, numpy or numba (it answers at once);
+    ``import safeswarm`` loads its names on first use."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, contextlib, io\n"
+        "from safeswarm.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()) as out:\n"
+        "    try:\n"
+        "        main(['--help'])\n"
+        "    except SystemExit:\n"
+        "        pass\n"
+        "assert 'compare' in out.getvalue() and 'analyse' in out.getvalue()\n"
+        "loaded = {m for m in sys.modules if m.startswith(('safeswarm.cli.', 'numpy', 'numba',"
+        " 'xarray', 'safeswarm.experiment'))}\n"
+        "print(sorted(loaded - {'safeswarm.cli._args'}))\n"
+        "import safeswarm\n"
+        "print(safeswarm.simulate.__module__, safeswarm.ocean.__name__)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.splitlines() == ["[]", "safeswarm.sim safeswarm.ocean"], out.stdout

@@ -20,18 +20,14 @@ stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import shlex
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 from safeswarm.cli._args import UsageError, _Parser
-from safeswarm.cli.analyse import _add_analyse, _add_candidates, _add_diagnose
-from safeswarm.cli.fetch import _add_fetch
-from safeswarm.cli.missions import _add_demo, _add_missions, _add_replay
-from safeswarm.cli.study import _add_compare, _add_sweep
 from safeswarm.errors import SafeswarmError
-from safeswarm.experiment.allocator import keep_freed_memory
 
 __all__ = ["INTERRUPTED", "USER_ERRORS", "UsageError", "main"]
 
@@ -40,36 +36,41 @@ __all__ = ["INTERRUPTED", "USER_ERRORS", "UsageError", "main"]
 #: and exit status 2.
 USER_ERRORS: tuple[type[Exception], ...] = (SafeswarmError,)
 
-#: The commands: name -> (one-line summary, the function that adds its options and runner).
-_COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None]]] = {
-    "demo": ("30 vessels in a double gyre: metrics, NetCDF, PNG and an animation", _add_demo),
-    "replay": ("animation of one mission of a run: the fleet over the currents", _add_replay),
-    "compare": ("safety-filter comparison on many missions: the paper's table", _add_compare),
-    "missions": ("sample missions in the synthetic Gulf (paper Sec. VI)", _add_missions),
-    "analyse": (
-        "statistics, Table I beside the paper's, figures and report of a run",
-        _add_analyse,
-    ),
-    "sweep": ("parameter sweep of one safety filter and its Pareto fronts", _add_sweep),
-    "diagnose": (
-        "why a run's Table I cells differ from the paper's: metric ingredients, collisions, "
-        "forecast error",
-        _add_diagnose,
-    ),
-    "candidates": (
-        "candidate safety layers against a baseline on the missions both ran",
-        _add_candidates,
-    ),
-    "fetch": ("download HYCOM or Copernicus Marine currents into NetCDF files", _add_fetch),
-}
+#: The commands: name -> (one-line summary, ``module:function`` that adds its options and
+#: runner). A command's module is imported only when that command runs (or shows its help),
+#: so that ``safeswarm --help`` loads none of them.
+_COMMANDS: dict[str, tuple[str, str]] = {
+    "demo": ("30 vessels in a double gyre: metrics, NetCDF, PNG and an animation",
+             "missions:_add_demo"),
+    "replay": ("animation of one mission of a run: the fleet over the currents",
+               "missions:_add_replay"),
+    "compare": ("safety-filter comparison on many missions: the paper's table",
+                "study:_add_compare"),
+    "missions": ("sample missions in the synthetic Gulf (paper Sec. VI)", "missions:_add_missions"),
+    "analyse": ("statistics, Table I beside the paper's, figures and report of a run",
+                "analyse:_add_analyse"),
+    "sweep": ("parameter sweep of one safety filter and its Pareto fronts", "study:_add_sweep"),
+    "diagnose": ("why a run's Table I cells differ from the paper's: metric ingredients, "
+                 "collisions, forecast error", "analyse:_add_diagnose"),
+    "candidates": ("candidate safety layers against a baseline on the missions both ran",
+                   "analyse:_add_candidates"),
+    "fetch": ("download HYCOM or Copernicus Marine currents into NetCDF files", "fetch:_add_fetch"),
+}  # fmt: skip
 
 
-def _parser() -> argparse.ArgumentParser:
+def _parser(chosen: str | None = None) -> argparse.ArgumentParser:
+    """The command line's parser, with the options of the command ``chosen``.
+
+    Every command is listed (``safeswarm --help``), but only ``chosen``'s module is imported
+    and its options added (every command's where ``chosen`` is None, none for "").
+    """
     parser = _Parser(prog="safeswarm", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name, (line, add_command) in _COMMANDS.items():
+    for name, (line, target) in _COMMANDS.items():
         command = sub.add_parser(name, help=line, description=line)
-        add_command(command)
+        if chosen is None or name == chosen:
+            module, function = target.split(":")
+            getattr(importlib.import_module(f"safeswarm.cli.{module}"), function)(command)
         command.set_defaults(prog=command.prog)
     return parser
 
@@ -110,13 +111,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     The process keeps freed memory for reuse
     (:func:`~safeswarm.experiment.allocator.keep_freed_memory`): a serial study runs here.
     """
-    parser = _parser()
-    keep_freed_memory()
     argv = list(sys.argv[1:] if argv is None else argv)
+    chosen = next((a for a in argv if not a.startswith("-")), None)
+    parser = _parser(chosen if chosen in _COMMANDS else "")  # "": no command's options
     try:
         args = parser.parse_args(argv)
     except UsageError as err:
         return _report(err.prog, err)
+    from safeswarm.experiment.allocator import keep_freed_memory
+
+    keep_freed_memory()
     args.command_line = shlex.join([*parser.prog.split(), *argv])
     _working_directory_on_path()
     try:
