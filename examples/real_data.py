@@ -4,14 +4,14 @@ The ``files`` world samples missions in the hindcast files (the truth: HYCOM, Co
 L4 ugos/vgos or sea-surface-height-only files, read lazily with ``open_currents``) exactly
 as on the synthetic Gulf, and gives the planner, in FC-HC, the forecast issued most recently
 before each replanning (each forecast file states its issue time in
-``forecast_reference_time``). The same study from the command line::
+``forecast_reference_time``). Without ``--hindcast`` / ``--forecasts`` (no downloads here)
+the script first writes two days of small files in the two products' real encodings (int16
+HYCOM, float32 Copernicus with a ``forecast_reference_time`` coordinate) from the embedded
+synthetic Gulf of Mexico, as ``DIR/hycom_<day>.nc`` and ``DIR/copernicus_<day>.nc`` in the
+folder it prints. The same study on those files from the command line::
 
-    safeswarm compare --hindcast 'hycom/*.nc' --forecasts 'copernicus/*.nc' \\
-        --box=-90.5,-87.5,24,26 --n-missions 1 --n-agents 6 --hours 24
-
-Without ``--hindcast`` / ``--forecasts`` (no downloads here) the script first writes two
-days of small files in the two products' real encodings (int16 HYCOM, float32 Copernicus
-with a ``forecast_reference_time`` coordinate) from the embedded synthetic Gulf of Mexico.
+    safeswarm compare --hindcast 'DIR/hycom_*.nc' --forecasts 'DIR/copernicus_*.nc' \\
+        --box -90.5 -87.5 24 26 --n-missions 1 --n-agents 6 --hours 24 --out DIR/cli_run
 
     python examples/real_data.py [--hindcast GLOB ...] [--forecasts GLOB ...] [--out DIR]
 """

@@ -169,6 +169,11 @@ def test_a_raising_filter_is_a_failed_row_and_the_study_goes_on(tmp_path):
     assert table.loc[("hc-hc", "raising"), "n_missions"] == 0
     assert np.isnan(table.loc[("hc-hc", "raising"), "collision_rate"])
     assert table.loc[("hc-hc", "lisic"), "n_failed"] == 0
+    # a replay of the failed mission says so in one flat sentence, naming the filter
+    with pytest.raises(StudyError) as failed_replay:
+        replay(tmp_path, 0, "hc-hc", ["raising"], registry=REGISTRY)
+    assert re.fullmatch(r"replay: mission 0 \(hc-hc\) failed: filter raising: RuntimeError: "
+                        r"boom at t=\d+", str(failed_replay.value))  # fmt: skip
 
 
 def test_a_run_directory_of_another_study_is_refused(serial_run, tmp_path):

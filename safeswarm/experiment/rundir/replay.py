@@ -86,7 +86,10 @@ def replay(
     failed = {row["filter"]: row["error"] for row in result.rows if row.get("error")
               and row.get("fault") == fault}  # fmt: skip
     if failed:
-        raise StudyError(f"replay: mission {index} failed: {failed}")
+        raise StudyError(
+            f"replay: mission {index} ({setting}) failed: "
+            + "; ".join(f"filter {key}: {error}" for key, error in failed.items())
+        )
     if sample is None:  # a failed sampling fails every row, refused above
         raise StudyError(f"replay: mission {index}: its sampling failed")
     level = None if fault is None else levels[fault]
