@@ -35,3 +35,19 @@ def test_only_names_of_this_project_are_installed():
 def test_the_package_says_it_is_typed():
     assert (Path(safeswarm.__file__).parent / "py.typed").is_file()
     assert Path(safeswarm.analysis.__file__).parent.name == "analysis"
+
+
+def test_the_metadata_and_the_citation_name_the_toolkit_and_the_paper():
+
+    import yaml  # PyYAML, a dependency of dask
+
+    root = Path(__file__).resolve().parents[1]
+    project = tomllib.loads((root / "pyproject.toml").read_text())["project"]
+    assert project["authors"] and project["keywords"]
+    assert "Programming Language :: Python :: 3.11" in project["classifiers"]
+    assert project["urls"]["Paper"] == "https://arxiv.org/abs/2307.01927"
+    cff = yaml.safe_load((root / "CITATION.cff").read_text())
+    assert cff["version"] == project["version"] and cff["license"] == "MIT"
+    paper = cff["preferred-citation"]
+    assert [a["family-names"] for a in paper["authors"]] == ["Hoischen", "Wiggert", "Tomlin"]
+    assert paper["identifiers"][0]["value"] == "arXiv:2307.01927"
