@@ -37,7 +37,12 @@ def _same_table(computed: pd.DataFrame, committed: pd.DataFrame) -> None:
             np.testing.assert_allclose(a.to_numpy(float), b.to_numpy(float), rtol=1e-12,
                                        equal_nan=True, err_msg=col)  # fmt: skip
         else:
-            assert a.fillna("").astype(str).tolist() == b.fillna("").astype(str).tolist(), col
+            assert _as_text(a) == _as_text(b), col
+
+
+def _as_text(column: pd.Series) -> list[str]:
+    """A column as text, missing values as empty strings (any dtype)."""
+    return ["" if pd.isna(v) else str(v) for v in column]
 
 
 def test_the_confirmation_text_is_rendered_from_its_verdicts():
