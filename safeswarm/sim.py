@@ -240,6 +240,42 @@ def simulate(
         positions add nothing (the views are ``observed_position`` k steps back, or
         ``position`` without noise); ``attrs["faults"]`` is :meth:`FaultSet.to_dict` as
         JSON.
+
+    Examples
+    --------
+    Three drifters (no thrust, no safety layer) on a uniform 0.2 m/s eastward current for
+    2 h: 13 instants 600 s apart, and every vessel ends 0.2 m/s x 7200 s = 1440 m east of
+    its start (RK4 is exact for a constant current).
+
+    >>> import numpy as np
+    >>> import safeswarm as ss
+    >>> from safeswarm.ocean import UniformFlow
+    >>> from safeswarm.policies import Drift
+    >>> params = ss.SwarmParams()
+    >>> mission = ss.Mission(t0=0.0, starts=[[0.0, 0.0], [4000.0, 0.0], [2000.0, 3000.0]],
+    ...                      target=(50e3, 0.0), target_radius=5e3, duration=2 * 3600.0)
+    >>> traj = ss.simulate(mission, truth=UniformFlow(u=0.2), policy=Drift(),
+    ...                    safety=ss.filters.Passthrough(), params=params)
+    >>> dict(traj.sizes)
+    {'time': 13, 'agent': 3, 'component': 2}
+    >>> shift = traj.position.isel(time=-1) - traj.position.isel(time=0)
+    >>> np.round(shift.values, 6).tolist()
+    [[1440.0, 0.0], [1440.0, 0.0], [1440.0, 0.0]]
+
+    The same fleet steering straight for a target across the double gyre, behind LISIC:
+    the applied controls stay within U_max = 0.1 m/s at every step.
+
+    >>> from safeswarm.policies import StraightToTarget
+    >>> mission = ss.Mission(t0=0.0, starts=[[95e3, 120e3], [99e3, 120e3], [97e3, 123e3]],
+    ...                      target=(150e3, 60e3), target_radius=10e3, duration=6 * 3600.0)
+    >>> traj = ss.simulate(mission, truth=ss.ocean.DoubleGyre(),
+    ...                    policy=StraightToTarget(params.u_max),
+    ...                    safety=ss.filters.LISIC(params), params=params)
+    >>> traj.attrs["filter"], traj.attrs["policy"]
+    ('lisic', 'straight')
+    >>> speed = np.linalg.norm(traj.u.transpose("time", "agent", "component").values, axis=-1)
+    >>> bool(np.all(speed <= params.u_max + 1e-12))
+    True
     """
     if not isinstance(policy, PerformancePolicy):
         raise TypeError(

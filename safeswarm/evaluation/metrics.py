@@ -244,6 +244,30 @@ def evaluate(traj: xr.Dataset, params: SwarmParams | None = None) -> dict[str, f
     ``mode_fraction_<name>`` [-]
         Only for filters with modes (e.g. the reactive baseline): fraction of vessel-instants
         spent in each mode.
+
+    Examples
+    --------
+    A trajectory built by hand: one vessel still at the origin, another passing it 400 m to
+    the north at 1 m/s, recorded every 600 s. The closest recorded approach is 400 m (at
+    t = 3000 s), far from a collision; the pair stays linked (R_com = 9 km), and the
+    Laplacian of one link has the eigenvalues 0 and 2. The centroid (x, 200 m) comes within
+    4800 m of the target's centre (0, 5 km), 3800 m from its 1 km disk.
+
+    >>> import numpy as np
+    >>> import safeswarm as ss
+    >>> from safeswarm.evaluation.metrics import evaluate
+    >>> from safeswarm.trajectory import trajectory_dataset
+    >>> t = 600.0 * np.arange(7)
+    >>> passing = np.column_stack([3000.0 - t, np.full(7, 400.0)])
+    >>> position = np.stack([np.zeros((7, 2)), passing], axis=1)  # (time, agent, component)
+    >>> mission = ss.Mission(t0=0.0, starts=position[0], target=(0.0, 5000.0),
+    ...                      target_radius=1000.0, duration=float(t[-1]))
+    >>> traj = trajectory_dataset(t, position, params=ss.SwarmParams(), mission=mission)
+    >>> m = evaluate(traj)
+    >>> m["min_pair_distance"], m["collision"], m["disconnection"]
+    (400.0, False, False)
+    >>> round(m["lambda2_min"], 9), m["ipm"], m["dmin_target"]
+    (2.0, 0.0, 3800.0)
     """
     params = trajectory_params(traj) if params is None else params
     mission = trajectory_mission(traj)

@@ -78,6 +78,36 @@ def run_study(
     study is never built whole. Before the first task, the main process builds what every
     worker would otherwise build at the same time (:func:`~safeswarm.experiment.startup.
     prepare`: the disk-cached coast raster of a sampled study); the results do not change.
+
+    Examples
+    --------
+    One sampled mission of four vessels for 2 h on the double gyre, hindcast only, with no
+    safety layer and with LISIC (a coarse ENO2 planner grid keeps it quick), in a temporary
+    run directory: one row per mission x setting x filter. The passthrough never changes
+    the performance control; LISIC does.
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from safeswarm.experiment import (FilterSpec, PlannerSpec, StudySpec, WorldSpec,
+    ...                                   run_study)
+    >>> spec = StudySpec(world=WorldSpec("double-gyre"),
+    ...                  filters=(FilterSpec("passthrough"), FilterSpec("lisic")),
+    ...                  settings=("hc-hc",), n_missions=1, n_agents=4, hours=2.0,
+    ...                  planner=PlannerSpec(dx=10_000.0, scheme="eno2"))
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> results = run_study(spec, Path(tmp.name) / "run", progress=False)
+    >>> print(results[["mission", "setting", "filter", "n_agents", "duration"]].to_string())
+       mission setting       filter  n_agents  duration
+    0        0   hc-hc  passthrough         4    7200.0
+    1        0   hc-hc        lisic         4    7200.0
+    >>> interference = results.set_index("filter")["mean_interference"]
+    >>> float(interference["passthrough"]), bool(interference["lisic"] > 0)
+    (0.0, True)
+    >>> bool((results["error"] == "").all())  # no mission failed
+    True
+    >>> sorted(p.name for p in (Path(tmp.name) / "run").glob("*.json"))
+    ['missions.json', 'provenance.json', 'spec.json']
+    >>> tmp.cleanup()
     """
     missions = check_study(spec, filters)
     n = n_study_missions(spec) if missions is None else len(missions)

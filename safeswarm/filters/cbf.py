@@ -146,6 +146,34 @@ class CBFQP(OptimisingFilter):
     the ``fallback`` used.
     A skipped step leaves OSQP warm-started at its exact primal-dual optimum, the iterate
     that a solve would have left (to solver tolerance), so the next solve starts alike.
+
+    Examples
+    --------
+    Two linked vessels d = 8.3 km apart in still water, pulled apart at full thrust. The
+    connectivity row of their link (R_c = R_com - 500 m = 8.5 km, gamma = 0.5, dt = 600 s)
+    lets them separate at no more than
+
+        (gamma (R_c^2 - d^2) - dt^2 (U_i + U_j)^2) / (2 dt d) = 0.1672 m/s,
+
+    and the QP's solution, the controls closest to u_perf, separates them at exactly that.
+
+    >>> import numpy as np
+    >>> from safeswarm import SwarmParams
+    >>> from safeswarm.filters import CBFQP, Observation
+    >>> from safeswarm.ocean import UniformFlow
+    >>> f = CBFQP(SwarmParams())  # dt = 600 s, gamma = 0.5, U_max = 0.1 m/s
+    >>> obs = Observation(t=0.0, positions=np.array([[0.0, 0.0], [8300.0, 0.0]]),
+    ...                   forecast=UniformFlow())  # the forecast: no current
+    >>> f.reset(obs)
+    >>> out = f(obs, np.array([[-0.1, 0.0], [0.1, 0.0]]))
+    >>> out.info.solver_status, out.status.tolist()
+    ('solved', [0, 0])
+    >>> d, r_c, dt, gamma = 8300.0, 8500.0, 600.0, 0.5
+    >>> bound = (gamma * (r_c**2 - d**2) - dt**2 * (0.1 + 0.1) ** 2) / (2 * dt * d)
+    >>> round(bound, 4), round(float(out.u[1, 0] - out.u[0, 0]), 4)
+    (0.1672, 0.1672)
+    >>> bool(np.all(np.linalg.norm(out.u, axis=1) <= 0.1 + 1e-12))
+    True
     """
 
     name = "cbf"

@@ -323,6 +323,36 @@ def check_filter_contract(
     AssertionError
         The first broken rule, naming the filter, the fleet (``head_on``, ``stretched``),
         the call and what broke.
+
+    Examples
+    --------
+    A registered layer keeps the contract (the optimising ones, whose OSQP warm start
+    differs after a reset, to 1e-12 m/s):
+
+    >>> from safeswarm.filters import LISIC
+    >>> from safeswarm.filters.contract import check_filter_contract
+    >>> print(check_filter_contract(LISIC))  # doctest: +NORMALIZE_WHITESPACE
+    filter lisic (LISIC) keeps the SafetyFilter contract on the fleets head_on, stretched:
+    outputs, thrust bound, modes, determinism after reset, the reset rule and invalid inputs
+    >>> check_filter_contract("cbf", repeat_atol=1e-12).startswith("filter cbf (CBFQP) keeps")
+    True
+
+    A layer that doubles the performance control breaks the thrust bound at its first call:
+
+    >>> import numpy as np
+    >>> from safeswarm.filters import FilterOutput, SafetyFilter
+    >>> class Doubler(SafetyFilter):
+    ...     name = "doubler"
+    ...
+    ...     def __call__(self, obs, u_perf):
+    ...         n = len(u_perf)
+    ...         return FilterOutput(u=2 * np.asarray(u_perf), weight=np.zeros(n),
+    ...                             status=np.zeros(n, dtype=np.int8))
+    >>> check_filter_contract(Doubler)  # doctest: +NORMALIZE_WHITESPACE
+    Traceback (most recent call last):
+        ...
+    AssertionError: filter doubler (Doubler), fleet head_on, step 0: vessel 0: |u| = 0.2 m/s
+    exceeds U_max = 0.1 m/s
     """
     factory = resolve(cls_or_factory) if isinstance(cls_or_factory, str) else cls_or_factory
     names = []

@@ -105,6 +105,32 @@ class ForecastGated(SafetyFilter):
     -----
     The CBF-QP is :class:`~safeswarm.filters.cbf.CBFQP` with its defaults (it predicts with
     the forecast as it is). ``weight`` and ``status`` are the chosen layer's.
+
+    Examples
+    --------
+    Three vessels with no thrust in a forecast of still water. At t = 0 no error has been
+    measured (E = 0): the CBF-QP is in charge. By t = 600 s the fleet has drifted 120 m
+    east, an unforecast current of 0.2 m/s, of which the drift observer (gain 0.5) takes
+    in E = 0.5 x 0.2 = 0.1 m/s > 0.05 m/s: LISIC takes over, at full thrust.
+
+    >>> import numpy as np
+    >>> from safeswarm import SwarmParams
+    >>> from safeswarm.filters import Observation
+    >>> from safeswarm.filters.gated import ForecastGated
+    >>> from safeswarm.ocean import UniformFlow
+    >>> f = ForecastGated(SwarmParams())  # threshold 0.05 m/s, gain 0.5, U_max = 0.1 m/s
+    >>> q0 = np.array([[0.0, 0.0], [4000.0, 0.0], [2000.0, 3000.0]])
+    >>> obs = Observation(t=0.0, positions=q0, forecast=UniformFlow())
+    >>> f.reset(obs)
+    >>> out = f(obs, np.zeros((3, 2)))
+    >>> out.info.layer, out.info.forecast_error
+    ('cbf', 0.0)
+    >>> obs = Observation(t=600.0, positions=q0 + [120.0, 0.0], forecast=UniformFlow())
+    >>> out = f(obs, np.zeros((3, 2)))
+    >>> out.info.layer, round(out.info.forecast_error, 6)
+    ('lisic', 0.1)
+    >>> np.round(np.linalg.norm(out.u, axis=1), 6).tolist()
+    [0.1, 0.1, 0.1]
     """
 
     name = "gated"

@@ -176,6 +176,32 @@ class LISIC(SafetyFilter):
     (:func:`~safeswarm.filters.base.check_inputs`; the edges are then left as they were).
     ``info`` is a :class:`LisicInfo` with ``grad_norm`` |g_i| and ``thrust_scale`` lambda_i
     (u_i = lambda_i w_i); ``weight`` is c1_i in both thrust modes.
+
+    Examples
+    --------
+    Two linked vessels 8 km apart (R_com = 9 km) whose performance controls pull them apart
+    at full thrust. Each one's safety direction points at the other, with the weight
+    c1 = expit(|g| - rho) of Eq. 11, so each applies (2 c1 - 1) U_max towards the other:
+    LISIC turns the separation into a slow approach, within the thrust bound.
+
+    >>> import numpy as np
+    >>> from scipy.special import expit
+    >>> from safeswarm import SwarmParams
+    >>> from safeswarm.filters import LISIC, Observation
+    >>> params = SwarmParams()  # U_max = 0.1 m/s, R_com = 9 km, rho = 1
+    >>> f = LISIC(params)
+    >>> obs = Observation(t=0.0, positions=np.array([[0.0, 0.0], [8000.0, 0.0]]))
+    >>> f.reset(obs)  # the hysteresis edges start from the threshold graph: one link
+    >>> f.edges.astype(int).tolist()
+    [[0, 1], [1, 0]]
+    >>> out = f(obs, np.array([[-0.1, 0.0], [0.1, 0.0]]))
+    >>> bool(np.allclose(out.weight, expit(out.info.grad_norm - params.rho)))
+    True
+    >>> c1 = float(out.weight[0])
+    >>> round(c1, 3), bool(np.isclose(out.u[0, 0], (2 * c1 - 1) * params.u_max))
+    (0.725, True)
+    >>> bool(np.all(np.linalg.norm(out.u, axis=1) <= params.u_max + 1e-12))
+    True
     """
 
     name = "lisic"

@@ -137,6 +137,30 @@ class MPCFilter(OptimisingFilter):
     (``"skipped"`` for the shortcut), the largest slack, the collision pairs left out, the
     plan, ``skipped`` (this call used the shortcut) and ``skipped_steps`` (the running
     count); on failure the reason and the ``fallback`` used.
+
+    Examples
+    --------
+    Two vessels 300 m apart in still water, heading for each other at full thrust. The
+    collision rows (r_c = R_coll + 100 m = 200 m) at every step of the 6 x 600 s horizon
+    let them close the 100 m of room in the first step, at 100 m / (2 x 600 s) =
+    0.0833 m/s each, and hold them at 200 m for the rest of the plan.
+
+    >>> import numpy as np
+    >>> from safeswarm import SwarmParams
+    >>> from safeswarm.filters import MPCFilter, Observation
+    >>> from safeswarm.ocean import UniformFlow
+    >>> f = MPCFilter(SwarmParams())  # horizon 6, dt = 600 s, U_max = 0.1 m/s
+    >>> obs = Observation(t=0.0, positions=np.array([[0.0, 0.0], [300.0, 0.0]]),
+    ...                   forecast=UniformFlow())  # the forecast: no current
+    >>> f.reset(obs)
+    >>> out = f(obs, np.array([[0.1, 0.0], [-0.1, 0.0]]))
+    >>> out.info.solver_status, round(float(out.u[0, 0]), 4), round(float(out.u[1, 0]), 4)
+    ('solved', 0.0833, -0.0833)
+    >>> q = obs.positions + 600.0 * np.cumsum(out.info.plan, axis=0)  # planned positions
+    >>> np.round(np.linalg.norm(q[:, 1] - q[:, 0], axis=1), 1).tolist()
+    [200.0, 200.0, 200.0, 200.0, 200.0, 200.0]
+    >>> bool(np.all(np.linalg.norm(out.u, axis=1) <= 0.1 + 1e-12))
+    True
     """
 
     name = "mpc"

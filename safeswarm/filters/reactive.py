@@ -170,6 +170,28 @@ class ReactiveConnectivity(SafetyFilter):
     size N >= 3. Invalid inputs raise ``ValueError`` naming the vessel
     (:func:`~safeswarm.filters.base.check_inputs`): go-to-goal applies u_perf as given, so
     |u_perf,i| <= U_max,i is needed for |u_i| <= U_max,i.
+
+    Examples
+    --------
+    Three vessels on a line at x = 0, 4 and 12.5 km, each asking for 0.05 m/s north. The
+    middle one's neighbours (4 and 8.5 km away) are inside the dead band, so it goes to its
+    goal; the two ends are 12.5 km apart, beyond R_com - delta1 (8.99 km), so they turn to
+    achieve connectivity and head for each other at full thrust.
+
+    >>> import numpy as np
+    >>> from safeswarm import SwarmParams
+    >>> from safeswarm.filters import Observation, ReactiveConnectivity
+    >>> f = ReactiveConnectivity(SwarmParams())  # stateless: no reset needed
+    >>> obs = Observation(t=0.0, positions=np.array([[0.0, 0.0], [4e3, 0.0], [12.5e3, 0.0]]))
+    >>> out = f(obs, np.array([[0.0, 0.05], [0.0, 0.05], [0.0, 0.05]]))
+    >>> [f.modes[m] for m in out.mode]
+    ['achieve', 'go_to_goal', 'achieve']
+    >>> [round(float(s), 3) for s in np.linalg.norm(out.u, axis=1)]
+    [0.1, 0.05, 0.1]
+    >>> [round(float(x), 3) for x in out.u[:, 0]]
+    [0.1, 0.0, -0.1]
+    >>> out.weight.tolist()
+    [1.0, 0.0, 1.0]
     """
 
     name = "reactive"

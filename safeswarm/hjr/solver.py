@@ -300,6 +300,31 @@ def solve(
     FloatingPointError
         If a value on a water cell is not finite after a step (checked at every output
         time); the message names the time, the number of cells and the CFL state.
+
+    Examples
+    --------
+    A 2 km target disk in the middle of a 20 km square (1 km cells) with a uniform 0.5 m/s
+    eastward current and vessels of 1 m/s. From the target itself it takes no time; from
+    6 km upstream (4 km to the disk at 1 + 0.5 m/s) it takes 4000 / 1.5 = 2667 s, which the
+    tube gives within 2 %; from 6 km downstream (4 km at 1 - 0.5 m/s, 8000 s) the target
+    cannot be reached within the 1 h horizon. The optimal heading upstream is straight east.
+
+    >>> import numpy as np
+    >>> from safeswarm import hjr
+    >>> from safeswarm.ocean import UniformFlow
+    >>> grid = hjr.Grid.uniform(0.0, 20e3, 0.0, 20e3, dx=1000.0)
+    >>> grid.shape
+    (20, 20)
+    >>> tube = hjr.solve(UniformFlow(u=0.5), grid, hjr.Disk(center=(10e3, 10e3), radius=2e3),
+    ...                  t0=0.0, horizon=3600.0, u_max=1.0)
+    >>> at = np.array([[10e3, 10e3], [4e3, 10e3], [16e3, 10e3]])  # centre, upstream, down
+    >>> ttr = tube.time_to_reach(0.0, at)
+    >>> float(ttr[0]), bool(abs(ttr[1] / (4000 / 1.5) - 1) < 0.02), bool(np.isinf(ttr[2]))
+    (0.0, True, True)
+    >>> tube.reachable(0.0, at).tolist()
+    [True, True, False]
+    >>> (np.round(tube.control(0.0, at[1:2]), 6) + 0.0).tolist()  # + 0.0: no -0.0
+    [[1.0, 0.0]]
     """
     start = time.perf_counter()
     settings = dataclasses.replace(solve_settings(settings, deprecated), dx=grid.dx)

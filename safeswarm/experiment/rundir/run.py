@@ -60,6 +60,37 @@ class Run:
         StudyError
             No such directory, no ``spec.json`` in it (not a run directory), or a
             ``spec.json`` that does not read back as a spec.
+
+        Examples
+        --------
+        A finished study of one mission read back from its run directory (a temporary
+        one): the spec it holds is the study that ran, and its results are the rows that
+        :func:`~safeswarm.experiment.run_study` returned.
+
+        >>> import tempfile
+        >>> from pathlib import Path
+        >>> from safeswarm.experiment import (FilterSpec, PlannerSpec, Run, StudySpec,
+        ...                                   WorldSpec, run_study)
+        >>> spec = StudySpec(world=WorldSpec("double-gyre"), filters=(FilterSpec("lisic"),),
+        ...                  settings=("hc-hc",), n_missions=1, n_agents=3, hours=1.0,
+        ...                  planner=PlannerSpec(dx=10_000.0, scheme="eno2"))
+        >>> tmp = tempfile.TemporaryDirectory()
+        >>> out = Path(tmp.name) / "run"
+        >>> rows = run_study(spec, out, progress=False)
+        >>> run = Run.open(out)
+        >>> run.spec == spec, run.n_missions, run.missions[0].starts.shape
+        (True, 1, (3, 2))
+        >>> run.results[["mission", "setting", "filter"]].values.tolist()
+        [[0, 'hc-hc', 'lisic']]
+        >>> bool(run.results["lambda2_min"].equals(rows["lambda2_min"]))
+        True
+        >>> run.trajectory(0, "hc-hc", "lisic") is None  # save_trajectories was off
+        True
+        >>> Run.open(tmp.name)  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+            ...
+        safeswarm.errors.StudyError: ...: not a run directory (no spec.json)
+        >>> tmp.cleanup()
         """
         root = Path(root)
         if not root.is_dir():
