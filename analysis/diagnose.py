@@ -10,19 +10,19 @@ setting and filter) and ``DIR/diagnosis.md`` (the tables below). It measures thr
 Metric definitions, one ingredient at a time
     The paper's text (:func:`safeswarm.evaluation.metrics.evaluate`) and the authors' notebooks
     (:mod:`safeswarm.evaluation.paper_code`) define disconnection and lambda2_min on different
-    graphs. :data:`VARIANTS` goes from one to the other, switching one ingredient per step:
+    graphs. :data:`VARIANTS` goes from one to the other, switching one ingredient per step::
 
-    ``text``      G(q(t_k), R_com): metric distances |q_i - q_j| in the mission frame, every
-                  recorded instant (600 s), threshold R_com; disconnected iff the graph has
-                  more than one connected component at some instant; lambda2 the Fiedler
-                  value (0 on a disconnected graph).
-    ``hourly``    as ``text``, on the instants t_0 + 3600 s k only.
-    ``r_eps``     as ``hourly``, threshold R_com - eps.
-    ``degrees``   as ``r_eps``, with the notebook distance d_nb (east-west gaps scaled by
-                  cos(lat) of the latitude in degrees read as radians).
-    ``notebook``  as ``degrees``, lambda2 the second smallest *distinct* eigenvalue, and
-                  disconnected iff its minimum < 1e-20 (the notebook's rule; a disconnected
-                  graph whose zero eigenvalues come out exactly equal counts as connected).
+        ``text``      G(q(t_k), R_com): metric distances |q_i - q_j| in the mission frame, every
+                      recorded instant (600 s), threshold R_com; disconnected iff the graph has
+                      more than one connected component at some instant; lambda2 the Fiedler
+                      value (0 on a disconnected graph).
+        ``hourly``    as ``text``, on the instants t_0 + 3600 s k only.
+        ``r_eps``     as ``hourly``, threshold R_com - eps.
+        ``degrees``   as ``r_eps``, with the notebook distance d_nb (east-west gaps scaled by
+                      cos(lat) of the latitude in degrees read as radians).
+        ``notebook``  as ``degrees``, lambda2 the second smallest *distinct* eigenvalue, and
+                      disconnected iff its minimum < 1e-20 (the notebook's rule; a disconnected
+                      graph whose zero eigenvalues come out exactly equal counts as connected).
 
     ``text`` reproduces the stored ``disconnection`` and ``lambda2_min``; ``notebook`` the
     stored ``paper_code_*`` columns (except that the notebook also cuts a trajectory at the

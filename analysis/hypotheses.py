@@ -6,10 +6,11 @@ baseline on missions 0..n_missions-1 are paired by mission; a mission where eith
 (``error``) or, for a mean, where either value is missing is left out, and the count of pairs
 used is reported. The one-sided p-values (:mod:`~safeswarm.analysis.paired`: the exact McNemar
 test or the Newcombe bound for rates, the paired t test for means) form one family, adjusted
-by Holm's step-down method at the family's alpha (:func:`statsmodels.stats.multitest.
-multipletests`): a claim is "supported" where its adjusted p-value is below alpha, "not
-supported" otherwise. Until the run holds n_missions missions of both filters the table shows
-the numbers so far and the verdict "pending (k of n)", and no p-value enters a correction.
+by Holm's step-down method at the family's alpha
+(:func:`statsmodels.stats.multitest.multipletests`): a claim is "supported" where its
+adjusted p-value is below alpha, "not supported" otherwise. Until the run holds n_missions
+missions of both filters the table shows the numbers so far and the verdict "pending (k of
+n)", and no p-value enters a correction.
 Everything else in a report is exploratory: intervals without verdicts.
 """
 

@@ -1,7 +1,10 @@
-"""The CBF-QP safety filter prototyped in cvxpy on :mod:`safeswarm.filters.prototype`.
+"""The CBF-QP prototyped in cvxpy
+==============================
 
-:class:`CvxpyCBF` writes the problem of :class:`safeswarm.filters.CBFQP` once per fleet
-size, over the controls u (N, 2) and one slack per barrier row, for every pair (i, j):
+The CBF-QP safety filter prototyped in cvxpy on :mod:`safeswarm.filters.prototype`.
+
+``CvxpyCBF`` writes the problem of :class:`safeswarm.filters.CBFQP` once per fleet
+size, over the controls u (N, 2) and one slack per barrier row, for every pair (i, j)::
 
     min  sum_i |u_i - u_perf,i|^2 + w sum_k s_k
     s.t. a_ij . u + s_k >= b_coll,ij,   -a_ij . u + s_k' >= b_conn,ij,   s >= 0,
@@ -15,6 +18,8 @@ A row that no admissible control can violate (b <= -(U_i + U_j) / sqrt 2, or p =
 the bound -10 m/s, which |a . u| <= sqrt 2 U_max never reaches: it is off, as CBFQP's -inf.
 This is CBFQP's all-pairs formulation (``prune=False``), whose optimum the pruned default
 shares; the step data are the cvxpy parameters u_perf, p^ and b.
+
+Run it::
 
     python examples/cbf_cvxpy.py      # both filters on the demo mission: metrics, ms/step
 """

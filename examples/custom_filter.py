@@ -1,8 +1,13 @@
-"""A new safety layer in a few lines: pull each vessel towards the fleet centroid.
+"""A new safety layer in a few lines
+=================================
+
+A new safety layer in a few lines: pull each vessel towards the fleet centroid.
 
 The filter blends u = (1 - w) u_perf + w U_max (c - q) / |c - q| with a weight w that grows
 from 0 to 1 as the vessel's distance to the centroid c goes from 3 km to 6 km, then runs it
 and LISIC on the demo mission (double gyre, straight-to-target) and prints their metrics.
+
+Run it::
 
     python examples/custom_filter.py
 """

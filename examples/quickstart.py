@@ -1,4 +1,7 @@
-"""Quick start: one fleet, one HJ planner, LISIC against no safety filter.
+"""Quick start: LISIC against no filter
+====================================
+
+Quick start: one fleet, one HJ planner, LISIC against no safety filter.
 
 Sixteen vessels (0.1 m/s of thrust) start on a 4 km lattice astride the separatrix of the
 analytic double gyre (currents up to 1.5 m/s) and head for a target disk in the other gyre.
@@ -6,6 +9,8 @@ Every vessel follows the time-optimal control of one multi-time HJ reachability 
 (``safeswarm.hjr.HJPlanner``); the safety layer is either none (``Passthrough``) or the
 paper's LISIC. The script prints the paper's metrics for both and saves a plot of the
 LISIC trajectories.
+
+Run it::
 
     python examples/quickstart.py [--out DIR] [--hours H]
 
@@ -24,7 +29,7 @@ from safeswarm.viz import plot_trajectories, save_figure
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n", 1)[0])
     parser.add_argument("--out", help="output directory (default: a new temporary directory)")
     parser.add_argument("--hours", type=float, default=72.0, help="mission length (default 72)")
     args = parser.parse_args()

@@ -1,4 +1,7 @@
-"""Real ocean data: point a study at hindcast and forecast files and run it on them.
+"""A study on real ocean files
+===========================
+
+Real ocean data: point a study at hindcast and forecast files and run it on them.
 
 The ``files`` world samples missions in the hindcast files (the truth: HYCOM, Copernicus,
 L4 ugos/vgos or sea-surface-height-only files, read lazily with ``open_currents``) exactly
@@ -12,6 +15,8 @@ folder it prints. The same study on those files from the command line::
 
     safeswarm compare --hindcast 'DIR/hycom_*.nc' --forecasts 'DIR/copernicus_*.nc' \\
         --box -90.5 -87.5 24 26 --n-missions 1 --n-agents 6 --hours 24 --out DIR/cli_run
+
+Run it::
 
     python examples/real_data.py [--hindcast GLOB ...] [--forecasts GLOB ...] [--out DIR]
 """
@@ -57,7 +62,7 @@ def write_synthetic(out: Path) -> tuple[str, str]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n", 1)[0])
     parser.add_argument("--hindcast", nargs="+", help="hindcast files or globs (truth)")
     parser.add_argument("--forecasts", nargs="+", help="forecast files or globs (planner)")
     parser.add_argument("--out", help="output directory (default: a new temporary directory)")

@@ -1,7 +1,10 @@
-"""The paper's energy argument (Sec. V), checked step by step on a simulated LISIC mission.
+"""The paper's energy argument, step by step
+=========================================
+
+The paper's energy argument (Sec. V), checked step by step on a simulated LISIC mission.
 
 With the tension energy H = sum_{i<j} psi(|q_ij|) and the LISIC blend
-u_i = c1_i u_safe,i + c2_i u_perf,i, vessel i's share of dH/dt is non-positive whenever
+u_i = c1_i u_safe,i + c2_i u_perf,i, vessel i's share of dH/dt is non-positive whenever::
 
     |c2_i u_perf,i + v(q_i) - mean_{j != i} qdot_j| <= c1_i U_max,i        (Eq. 10).
 
@@ -10,6 +13,8 @@ vessel-step. How often the condition holds depends on the currents; the implicat
 "condition => dH_i/dt <= 0" is exact for LISIC, so it must hold in every vessel-step (up to
 rounding). The script prints both fractions, saves the plot of H(t), and exits with status 1
 if the implication fails anywhere.
+
+Run it::
 
     python examples/theory_check.py [--out DIR] [--hours H] [--n-agents N]
 
@@ -28,7 +33,7 @@ from safeswarm.viz import plot_energy, save_figure
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n", 1)[0])
     parser.add_argument("--out", help="output directory (default: a new temporary directory)")
     parser.add_argument("--hours", type=float, default=72.0, help="mission length (default 72)")
     parser.add_argument("--n-agents", type=int, default=16, help="fleet size (default 16)")
@@ -65,4 +70,6 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    status = main()
+    if status:  # exit only on failure: the documentation's gallery runs this file in-process
+        sys.exit(status)

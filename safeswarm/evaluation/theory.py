@@ -24,19 +24,19 @@ v_i = qdot_i - u_i (v(q_i), or 0 when stranded),
                         <= |g_i| (|a_i| - lambda_i c1_i U_max,i)        (Cauchy-Schwarz),
 
 hence the sufficient condition (Eq. 10 with c1, c2 scaled by lambda_i; lambda_i = 1 is the
-paper's Eq. 10)
+paper's Eq. 10)::
 
     |lambda_i c2_i u_perf,i + v_i - mean_{j != i} qdot_j| <= lambda_i c1_i U_max,i
                                                             ==>   dH_i/dt <= 0.
 
-For full thrust (lambda_i >= 1, since |w_i| <= U_max,i) the un-scaled Eq. 10 misjudges the
+For full thrust (lambda_i >= 1, since ``|w_i| <= U_max,i``) the un-scaled Eq. 10 misjudges the
 vessel: the applied safety and performance terms are both lambda_i times the blend's, the
 drift and the other vessels' motion are not, so Eq. 10 can hold where H_i grows (a
 performance term up the gradient that full thrust amplifies; tests/test_theory.py).
 
 lambda_i is rebuilt per vessel-step from the trajectory: w_i from the recorded c1 (``weight``)
 and u_perf and the replayed g_i; lambda_i = 1 where u_i = w_i (up to a relative 1e-9), else
-the projection lambda_i = u_i . w_i / |w_i|^2 where it is >= 0 and reproduces u_i = lambda_i
+the projection ``lambda_i = u_i . w_i / |w_i|^2`` where it is >= 0 and reproduces u_i = lambda_i
 w_i (``control_form_ok``). This covers LISIC trajectories of both thrust modes, stranded
 vessels (u_i = 0 = 0 w_i) and any filter whose control is a non-negative multiple of the
 blend of its recorded weight. Where u_i is no such multiple (the other filters, as a rule),

@@ -76,8 +76,9 @@ def run_study(
     (:meth:`RunStore.verified`: damaged ones are moved aside with a warning and computed
     again). The tasks are generated as the executor asks for them, so the task list of a
     study is never built whole. Before the first task, the main process builds what every
-    worker would otherwise build at the same time (:func:`~safeswarm.experiment.startup.
-    prepare`: the disk-cached coast raster of a sampled study); the results do not change.
+    worker would otherwise build at the same time
+    (:func:`~safeswarm.experiment.startup.prepare`: the disk-cached coast raster of a sampled
+    study); the results do not change.
 
     Examples
     --------

@@ -93,7 +93,7 @@ class MPCFilter(OptimisingFilter):
     dt : float
         Step length [s] (the control period).
     later_weight : float
-        Weight of |u_k - u_perf|^2 for k >= 1 relative to the first step.
+        Weight of ``|u_k - u_perf|^2`` for k >= 1 relative to the first step.
     collision_margin, connectivity_margin : float
         Margins [m] added to R_coll and taken from R_com (0 <= connectivity_margin <
         R_com - R_coll - collision_margin).

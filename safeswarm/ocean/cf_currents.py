@@ -138,9 +138,9 @@ def open_currents(
        sea-level L4 products' ugos/vgos, SEALEVEL_GLO_PHY_L4_*);
     2. only if the file holds no such pair: sea surface height ``sea_surface_height_above_geoid``
        (adt, zos), from which the geostrophic current is derived,
-       u = -(g/f) d(eta)/dy, v = (g/f) d(eta)/dx (:func:`~safeswarm.ocean.geostrophy.
-       geostrophic_velocity`: centred differences, NaN on the grid's edges and next to land,
-       refused within 5 degrees of the equator).
+       u = -(g/f) d(eta)/dy, v = (g/f) d(eta)/dx
+       (:func:`~safeswarm.ocean.geostrophy.geostrophic_velocity`: centred differences, NaN on
+       the grid's edges and next to land, refused within 5 degrees of the equator).
 
     With ``anomaly=True`` the same is done with the anomalies instead (relative to the mean
     dynamic topography): ``surface_geostrophic_*_sea_water_velocity_assuming_(mean_)sea_level
