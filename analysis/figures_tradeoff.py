@@ -7,11 +7,13 @@ disconnections, the rate k / n with its Wilson score interval at level 1 - alpha
 
 and the mean of the m finite d_min(T) values in km with its standard error s / sqrt(m)
 (:func:`dmin_km_mean_sem`, s with ddof 1). :func:`fig_tradeoff` draws them, with the points
-of a parameter sweep if given.
+of a parameter sweep if given; points that would hide one another are set side by side, on
+the drawing only.
 """
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Sequence
 from typing import Any
 
@@ -20,10 +22,10 @@ import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.transforms import offset_copy
 
 from safeswarm.analysis.figures_base import (
     CATEGORICAL,
-    MARKERS,
     FigureSkipped,
     filters_and_settings,
     ok_runs,
@@ -31,14 +33,40 @@ from safeswarm.analysis.figures_base import (
 )
 from safeswarm.analysis.stats import wilson_interval
 from safeswarm.evaluation.metrics import METRICS
-from safeswarm.viz import add_point_key, coinciding_labels, label_points
+from safeswarm.viz import add_point_key, coinciding_labels, label_points, point_groups
 
-__all__ = ["dmin_km_mean_sem", "fig_tradeoff", "tradeoff_table"]
+__all__ = [
+    "COINCIDE",
+    "DODGE_PT",
+    "FILTER_MARKERS",
+    "dmin_km_mean_sem",
+    "fig_tradeoff",
+    "tradeoff_table",
+]
 
 #: The two metrics of the trade-off figure.
 _DISC, _DMIN = METRICS["disconnection"], METRICS["dmin_target"]
 #: Axis label of a rate (a fraction of missions) of the trade-off figure.
 _DISC_LABEL = f"{_DISC.axis_label(summary=True)} [fraction of missions]"
+#: Marker shape of each filter (in order of first appearance), as its colour is.
+FILTER_MARKERS = ("o", "s", "^", "D", "v", "P", "X")
+#: Fill of each setting's markers: the first filled, the second open (white), then half.
+_SETTING_FILLS = ("full", "open", "left", "bottom")
+#: Marker size [pt] of a filter's point, and the sideways step [pt] between coinciding points.
+_MS, DODGE_PT = 8.0, 10.0
+#: Points closer than this along each axis, in fractions of the axes, coincide (and are dodged):
+#: about one marker (8 pt) at the figure's size, so that one marker would hide most of another.
+COINCIDE = 0.025
+
+
+def _fill(j: int, color: str) -> dict[str, Any]:
+    """Marker face of setting ``j``: filled, open (white), or half filled (left, bottom)."""
+    fill = _SETTING_FILLS[j % len(_SETTING_FILLS)]
+    if fill == "full":
+        return {"mfc": color}
+    if fill == "open":
+        return {"mfc": "white"}
+    return {"mfc": color, "fillstyle": fill, "markerfacecoloralt": "white"}
 
 
 def tradeoff_table(results: pd.DataFrame, alpha: float = 0.05) -> pd.DataFrame:
@@ -85,15 +113,21 @@ def dmin_km_mean_sem(rows: pd.DataFrame) -> tuple[float, float, int]:
 
 
 def fig_tradeoff(results: pd.DataFrame, sweep: pd.DataFrame | None = None) -> Figure:
-    """Disconnection rate vs mean d_min(T) [km] per filter (colour) and setting (marker).
+    """Disconnection rate vs mean d_min(T) [km] per filter (colour and shape) and setting (fill).
 
     Vertical bars: 95 % Wilson intervals of the rate; horizontal bars: the SEM of d_min(T)
     (see :func:`tradeoff_table`). Each point is an errorbar container labelled
-    ``"<filter> (<setting>)"``. ``sweep`` adds black points (columns ``label``,
-    ``disconnection_rate``, ``dmin_target_km_mean``, optionally ``setting``: then drawn
-    with that setting's marker), e.g. from a parameter sweep: scatters with gid
-    ``"sweep"``, numbered 1, 2, ... by distinct ``label`` (coinciding points share one
-    label, :func:`~safeswarm.viz.label_points`) with a key right of the axes.
+    ``"<filter> (<setting>)"``, its marker the filter's :data:`FILTER_MARKERS` shape in the
+    filter's colour, filled for the first setting and open for the second. Points that would
+    hide one another (closer than :data:`COINCIDE` of the axes along both axes, e.g. several
+    filters at d_min = 0 with equal rates) are drawn side by side, :data:`DODGE_PT` apart to
+    the right of the first, bars and all, and a note under the axes (gid ``"dodge-note"``)
+    names them: the offset is in the drawing's transform only, so the artists' data and every
+    reported number are the table's values. ``sweep`` adds black points (columns ``label``,
+    ``disconnection_rate``, ``dmin_target_km_mean``, optionally ``setting``: then filled for
+    the first setting and open for the others), e.g. from a parameter sweep: scatters with gid
+    ``"sweep"``, numbered 1, 2, ... by distinct ``label`` (coinciding points share one label,
+    :func:`~safeswarm.viz.label_points`) with a key right of the axes.
     """
     require_columns(results, ("disconnection", "dmin_target"), "tradeoff")
     table = tradeoff_table(results)
@@ -102,16 +136,17 @@ def fig_tradeoff(results: pd.DataFrame, sweep: pd.DataFrame | None = None) -> Fi
     filters, settings = list(dict.fromkeys(table["filter"])), list(dict.fromkeys(table["setting"]))
     fig = Figure(figsize=(8.5 if sweep is not None else 7, 5), layout="constrained")
     ax = fig.subplots()
+    points = []
     for row in table.itertuples():
         i, j = filters.index(row.filter), settings.index(row.setting)
         color = CATEGORICAL[i % len(CATEGORICAL)]
-        ax.errorbar(
+        points.append(ax.errorbar(
             row.dmin_km_mean, row.rate, xerr=row.dmin_km_sem,
             yerr=[[row.rate - row.rate_lo], [row.rate_hi - row.rate]],
-            color=color, marker=MARKERS[j % len(MARKERS)], ms=8, capsize=3, lw=1.2,
-            ls="none", label=f"{row.filter} ({row.setting})",
-            mfc=color if j == 0 else "white", mew=1.5, clip_on=False,
-        )  # fmt: skip
+            color=color, marker=FILTER_MARKERS[i % len(FILTER_MARKERS)], ms=_MS, capsize=3,
+            lw=1.2, ls="none", label=f"{row.filter} ({row.setting})", mew=1.5, clip_on=False,
+            **_fill(j, color),
+        ))  # fmt: skip
     if sweep is not None:
         x, y = _DMIN.summary_column, _DISC.summary_column
         missing = {"label", x, y} - set(sweep)
@@ -124,8 +159,7 @@ def fig_tradeoff(results: pd.DataFrame, sweep: pd.DataFrame | None = None) -> Fi
             j = settings.index(setting) if setting is not None else -1
             style: dict[str, Any] = (
                 {"marker": "x", "color": "k"} if j < 0
-                else {"marker": MARKERS[j % len(MARKERS)], "edgecolors": "k",
-                      "facecolors": "k" if j == 0 else "white"}
+                else {"marker": "o", "edgecolors": "k", "facecolors": "k" if j == 0 else "white"}
             )  # fmt: skip
             ax.scatter(block[x], block[y], s=24, lw=1.0, zorder=4, gid="sweep", clip_on=False,
                        **style)  # fmt: skip
@@ -137,19 +171,20 @@ def fig_tradeoff(results: pd.DataFrame, sweep: pd.DataFrame | None = None) -> Fi
         title=f"connectivity vs progress to target ({table['n'].max()} missions per point)",
     )
     ax.grid(alpha=0.3)
-    # two legends of markers alone (no error bars through them): colour = filter, shape
-    # and fill = setting (filled for the first, open for the others)
-    colours = [Line2D([], [], color=CATEGORICAL[i % len(CATEGORICAL)], marker="o",
-                      ls="none", ms=8, label=key)
-               for i, key in enumerate(filters)]  # fmt: skip
+    _dodge(fig, ax, table, points)
+    # two legends of markers alone (no error bars through them): colour and shape = filter,
+    # fill = setting (filled for the first, open for the second)
+    marks = [Line2D([], [], color=CATEGORICAL[i % len(CATEGORICAL)], ls="none", ms=_MS,
+                    marker=FILTER_MARKERS[i % len(FILTER_MARKERS)], mew=1.5, label=key)
+             for i, key in enumerate(filters)]  # fmt: skip
     if sweep is not None:
-        colours.append(Line2D([], [], color="k", marker="o", ms=5, ls="none", label="sweep"))
-    shapes = [Line2D([], [], color="0.3", marker=MARKERS[j % len(MARKERS)], ls="none", ms=8,
-                     mfc="0.3" if j == 0 else "white", mew=1.5, label=setting.upper())
-              for j, setting in enumerate(settings)]  # fmt: skip
-    first = ax.legend(handles=colours, title="filter", fontsize=8, loc="upper right")
+        marks.append(Line2D([], [], color="k", marker="o", ms=5, ls="none", label="sweep"))
+    fills = [Line2D([], [], color="0.3", marker="o", ls="none", ms=_MS, mew=1.5,
+                    label=setting.upper(), **_fill(j, "0.3"))
+             for j, setting in enumerate(settings)]  # fmt: skip
+    first = ax.legend(handles=marks, title="filter", fontsize=8, loc="upper right")
     ax.add_artist(first)
-    ax.legend(handles=shapes, title="setting", fontsize=8, loc="center right")
+    ax.legend(handles=fills, title="setting", fontsize=8, loc="center right")
     if sweep is not None:
         runs = ""
         if "n_runs" in sweep:
@@ -160,6 +195,35 @@ def fig_tradeoff(results: pd.DataFrame, sweep: pd.DataFrame | None = None) -> Fi
             f"sweep points{runs}",
         )  # fmt: skip
     return fig
+
+
+def _dodge(fig: Figure, ax: Axes, table: pd.DataFrame, points: Sequence[Any]) -> None:
+    """Draw coinciding points of ``table`` side by side, and say so under the axes.
+
+    ``points`` are the rows' errorbar containers. Rows whose points coincide within
+    :data:`COINCIDE` of the axes along both axes (:func:`~safeswarm.viz.point_groups` on the
+    final limits) are set :data:`DODGE_PT` apart to the right, in table order: the k-th of a
+    group (from 0) has marker and bars drawn in the data transform offset by k x DODGE_PT
+    points, so that its data (and every reported number) stay the table's values. The note
+    (gid ``"dodge-note"``) names each group, left to right.
+    """
+    x, y = table["dmin_km_mean"].to_numpy(float), table["rate"].to_numpy(float)
+    groups = [g for g in point_groups(x, y, ax.get_xlim(), ax.get_ylim(), COINCIDE) if len(g) > 1]
+    for group in groups:
+        for k, i in enumerate(group[1:], start=1):
+            shifted = offset_copy(ax.transData, fig=fig, x=k * DODGE_PT, y=0.0, units="points")
+            for artist in points[i].get_children():
+                artist.set_transform(shifted)
+    if groups:
+        named = "; ".join(
+            ", ".join(f"{table['filter'].iat[i]} ({table['setting'].iat[i].upper()})" for i in g)
+            for g in groups
+        )
+        note = (f"Coinciding points drawn side by side, {DODGE_PT:g} pt apart, left to right "
+                f"(drawing only; the values are the tables'): {named}")  # fmt: skip
+        fig.supxlabel(
+            textwrap.fill(note, 130, break_on_hyphens=False), fontsize=7, color="0.3"
+        ).set_gid("dodge-note")
 
 
 def _number_sweep(

@@ -3,7 +3,8 @@
 A sweep table (:func:`safeswarm.experiment.sweep.sweep`) has one row per setting and grid
 point. With two objectives x and y, both minimised, a point p is dominated if some q has
 q_x <= p_x and q_y <= p_y with at least one strict; :func:`pareto_front` keeps the points no
-other point dominates and :func:`plot_pareto` draws every point and the front.
+other point dominates and :func:`plot_pareto` draws every point and the front, with the 95 %
+intervals of the tables (:func:`sweep_intervals`).
 """
 
 from __future__ import annotations
@@ -16,11 +17,12 @@ import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from safeswarm.analysis.stats import cell_interval
 from safeswarm.experiment.sweep import RESERVED, SWEEP_METRICS, value_text
 from safeswarm.viz import add_point_key, coinciding_labels, label_points
 from safeswarm.viz.style import OKABE_ITO
 
-__all__ = ["pareto_front", "plot_pareto"]
+__all__ = ["pareto_front", "plot_pareto", "sweep_intervals"]
 
 
 def _front_mask(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -92,15 +94,49 @@ def _axis_label(column: str) -> str:
     return metric.axis_label(summary=True) + unit
 
 
-def _rate_axis(ax: Axes, values: np.ndarray) -> None:
+def sweep_intervals(df: pd.DataFrame, column: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """95 % intervals (low, high) of the values of a sweep column, as the tables compute them.
+
+    Each row is read as a summary cell of n = ``n_runs`` - ``n_errors`` successful missions
+    and given :func:`~safeswarm.analysis.stats.cell_interval`: for a rate (an indicator metric)
+    the Wilson interval of round(rate n) events in n, for a tested mean the mean
+    ± t(0.975, n - 1) x its standard error (the column of
+    :data:`~safeswarm.experiment.sweep.SWEEP_SEMS`); NaN where undefined (n = 0, or n < 2 for
+    a mean). None when the table cannot give them: ``column`` is no sweep metric, the table
+    has no ``n_runs``, or the metric is a mean without a standard error in the table (an
+    untested metric, or a table written before sweeps had them).
+    """
+    metric = SWEEP_METRICS.get(column)
+    if metric is None or "n_runs" not in df:
+        return None
+    cells = pd.DataFrame({
+        "n_missions": df["n_runs"] - (df["n_errors"] if "n_errors" in df else 0),
+        metric.summary_column: df[column],
+    })  # fmt: skip
+    if metric.kind != "indicator":
+        if metric.test is None or metric.sem_column not in df:
+            return None
+        cells[metric.sem_column] = df[metric.sem_column]
+    bounds = np.array([cell_interval(row, metric) for _, row in cells.iterrows()], float)
+    return bounds[:, 0], bounds[:, 1]
+
+
+def _interval_text(column: str) -> str:
+    """How :func:`sweep_intervals` makes the intervals of ``column``: "Wilson" or "t SEM"."""
+    return "Wilson" if SWEEP_METRICS[column].kind == "indicator" else "mean ± t SEM"
+
+
+def _rate_axis(ax: Axes, values: np.ndarray, upper: np.ndarray) -> None:
     """Y limits of a rate (fraction in [0, 1]): from 0 to 15 % above the largest value.
 
-    At least 0.1 and at most 1.02; "all rates 0" in the middle when every value is 0.
+    The largest of ``values`` and of the intervals' ``upper`` bounds; at least 0.1 and at most
+    1.02. "all rates 0" in the middle when every value is 0.
     """
     finite = values[np.isfinite(values)]
-    top = float(finite.max()) if finite.size else 0.0
+    tops = np.concatenate([finite, upper[np.isfinite(upper)]])
+    top = float(tops.max()) if tops.size else 0.0
     ax.set_ylim(0.0, min(1.02, max(0.1, 1.15 * top)))
-    if finite.size and top == 0.0:
+    if finite.size and not finite.any():
         ax.text(0.5, 0.5, "all rates 0", transform=ax.transAxes, ha="center", va="center",
                 color="0.3", gid="all-zero")  # fmt: skip
 
@@ -119,8 +155,11 @@ def plot_pareto(
     (:func:`~safeswarm.viz.label_points`); a key right of the last panel maps the
     numbers to the parameters ("kappa=2, rho=1"). The front of :func:`pareto_front` is a
     step line (drawstyle "steps-post", label "Pareto front") through its points in order
-    of x: the boundary of the region the front dominates. A rate axis (an indicator
-    metric's) starts at 0. ``params`` names the parameter columns (default
+    of x: the boundary of the region the front dominates. Every point has the 95 % intervals
+    of :func:`sweep_intervals` on each axis that has them (error bars, gid ``"intervals"``,
+    whose legend entry says how each axis's were made: "Wilson" for a rate, "mean ± t SEM"
+    for a mean), none where the table cannot give them. A rate axis (an indicator metric's)
+    starts at 0 and holds the intervals. ``params`` names the parameter columns (default
     ``df.attrs["params"]``, else every column that is not a key or metric).
     """
     names = _param_columns(df, params)
@@ -138,9 +177,15 @@ def plot_pareto(
                    gid="grid points", clip_on=False)  # fmt: skip
         ax.step(front[x], front[y], where="post", color=OKABE_ITO[3], marker="o", ms=5,
                 zorder=3, label="Pareto front", clip_on=False)  # fmt: skip
+        xi, yi = sweep_intervals(block, x), sweep_intervals(block, y)
+        if xi is not None or yi is not None:
+            _draw_intervals(ax, block[x].to_numpy(float), block[y].to_numpy(float), xi, yi,
+                            [_interval_text(c) if i is not None else "none in the table"
+                             for c, i in ((x, xi), (y, yi))])  # fmt: skip
         metric = SWEEP_METRICS.get(y)
         if metric is not None and metric.kind == "indicator":
-            _rate_axis(ax, block[y].to_numpy(float))
+            values = block[y].to_numpy(float)
+            _rate_axis(ax, values, yi[1] if yi is not None else values)
         ax.set_xlabel(_axis_label(x))
         ax.set_ylabel(_axis_label(y))
         n_runs = f", {int(block['n_runs'].max())} missions" if "n_runs" in block else ""
@@ -159,3 +204,27 @@ def plot_pareto(
             ax, block[x].to_numpy(float), block[y].to_numpy(float), number[block.index].to_list()
         )
     return fig
+
+
+def _draw_intervals(
+    ax: Axes,
+    x: np.ndarray,
+    y: np.ndarray,
+    xi: tuple[np.ndarray, np.ndarray] | None,
+    yi: tuple[np.ndarray, np.ndarray] | None,
+    how: Sequence[str],
+) -> None:
+    """Error bars from the points (x, y) to the interval bounds ``xi``, ``yi`` (None: no bars).
+
+    Grey, under the points, gid ``"intervals"``; the legend entry reads "95 % intervals (x: how[0];
+    y: how[1])".
+    """
+
+    def err(values: np.ndarray, bounds: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray | None:
+        return None if bounds is None else np.vstack([values - bounds[0], bounds[1] - values])
+
+    bars = ax.errorbar(x, y, xerr=err(x, xi), yerr=err(y, yi), fmt="none", ecolor="0.55",
+                       elinewidth=0.8, capsize=2, zorder=1,
+                       label=f"95 % intervals (x: {how[0]}; y: {how[1]})")  # fmt: skip
+    for artist in bars.get_children():
+        artist.set_gid("intervals")

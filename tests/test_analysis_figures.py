@@ -10,6 +10,7 @@ import matplotlib.legend
 import numpy as np
 import pandas as pd
 import pytest
+import xarray as xr
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.image import imread
@@ -17,6 +18,7 @@ from matplotlib.text import Text
 from statsmodels.stats.proportion import proportion_confint
 
 from safeswarm.analysis import figures as F
+from safeswarm.analysis.figures_tradeoff import DODGE_PT
 from safeswarm.config import SwarmParams
 from safeswarm.evaluation.theory import energy_check
 from safeswarm.experiment import FilterSpec, Run, StudySpec, WorldSpec, build_world, run_study
@@ -25,7 +27,8 @@ from safeswarm.geo import LocalFrame
 from safeswarm.missions import Mission
 from safeswarm.potential import PairPotential
 from safeswarm.trajectory import read_trajectory, trajectory_mission
-from safeswarm.viz import draw_trajectories, plot_trajectories, trajectory_extent
+from safeswarm.viz import draw_trajectories, plot_energy, plot_trajectories, trajectory_extent
+from safeswarm.viz.energy import log_ticks
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 SPEC = StudySpec(
@@ -278,12 +281,14 @@ def test_tradeoff_intervals_are_wilson_and_contain_the_rate():
     # axes labelled from the metric registry, d_min(T) in its display unit
     assert ax.get_xlabel() == "mean d_min(T) [km]  (± SEM)"
     assert ax.get_ylabel() == "disconnection rate [fraction of missions]  (95 % Wilson)"
-    # settings differ in shape and fill (filled, then open), on the points and in their
-    # own legend; filters differ in colour; a rate axis starts at 0
+    # filters differ in colour and shape, settings in fill (filled, then open), on the
+    # points and in their own legends; a rate axis starts at 0
     marks = {c.get_label(): c.lines[0] for c in ax.containers}
     hc, fc = marks[f"{ok['filter'].iloc[0]} (hc-hc)"], marks[f"{ok['filter'].iloc[0]} (fc-hc)"]
-    assert hc.get_marker() != fc.get_marker() and fc.get_markerfacecolor() == "white"
-    assert hc.get_markerfacecolor() == hc.get_color()
+    other = marks[f"{ok['filter'].iloc[-1]} (hc-hc)"]
+    assert hc.get_marker() == fc.get_marker() != other.get_marker()
+    assert hc.get_color() == fc.get_color() != other.get_color()
+    assert fc.get_markerfacecolor() == "white" and hc.get_markerfacecolor() == hc.get_color()
     legends = [a for a in ax.get_children() if isinstance(a, matplotlib.legend.Legend)]
     titles = {lg.get_title().get_text(): [t.get_text() for t in lg.get_texts()] for lg in legends}
     assert titles["setting"] == ["HC-HC", "FC-HC"]
@@ -337,6 +342,50 @@ def test_tradeoff_sweep_per_setting_shares_numbers():
     assert sweeps[0].get_facecolor()[0][:3].tolist() == [0, 0, 0]
     assert sweeps[1].get_facecolor()[0][:3].tolist() == [1, 1, 1]
     assert sorted(t.get_text() for t in _sweep_labels(ax)) == ["1", "1", "2", "2"]
+
+
+def test_tradeoff_sets_coinciding_points_side_by_side_without_moving_their_values():
+    # B, RC and the CBF never leave the start (d_min = 0) and disconnect alike: one place
+    rows = [
+        {"mission": m, "setting": "hc-hc", "filter": key, "error": "",
+         "disconnection": m % 4 == 0 if key != "lisic" else m % 10 == 0,
+         "dmin_target": 0.0 if key != "lisic" else 5000.0 + 100.0 * m}
+        for key in ("passthrough", "reactive", "cbf", "lisic")
+        for m in range(40)
+    ]  # fmt: skip
+    df = pd.DataFrame(rows).astype({"disconnection": "boolean"})
+    table = F.tradeoff_table(df)
+    fig = _drawn(F.fig_tradeoff(df))
+    ax = fig.axes[0]
+    marks = {c.get_label().split(" ")[0]: c for c in ax.containers}
+    together = ["passthrough", "reactive", "cbf"]
+    # the data of the drawn points are the table's values, for the dodged points too
+    for row in table.itertuples():
+        line = marks[row.filter].lines[0]
+        assert (line.get_xdata()[0], line.get_ydata()[0]) == (row.dmin_km_mean, row.rate)
+    # each filter its own shape; on the screen the three points lie side by side, 10 pt apart
+    assert len({marks[k].lines[0].get_marker() for k in marks}) == 4
+    shown = {k: c.lines[0].get_transform().transform((0.0, 0.25)) for k, c in marks.items()}
+    pt = fig.dpi / 72.0
+    steps = np.diff([shown[k][0] for k in together])
+    np.testing.assert_allclose(steps, DODGE_PT * pt)
+    assert len({shown[k][1] for k in together}) == 1
+    # a point alone stays where its data are; the bars move with their marker
+    lisic = marks["lisic"].lines[0]
+    assert lisic.get_transform() == ax.transData
+    for key in together:
+        bars_and_caps = [*marks[key].lines[1], *marks[key].lines[2]]
+        assert bars_and_caps and all(
+            a.get_transform() is marks[key].lines[0].get_transform() for a in bars_and_caps
+        )
+    # and a note under the axes says so, naming the points
+    note = fig.get_supxlabel()
+    assert "side by side" in note and "passthrough (HC-HC), reactive (HC-HC), cbf (HC-HC)" in (
+        note.replace("\n", " ")
+    )
+    assert fig._supxlabel.get_gid() == "dodge-note"
+    # a figure without coinciding points has no note
+    assert _drawn(F.fig_tradeoff(_table())).get_supxlabel() == ""
 
 
 def test_tradeoff_draws_groups_without_any_disconnection():
@@ -592,6 +641,58 @@ def test_energy_figure_draws_h(example):
         if t.get_text() and lo <= t.get_position()[1] <= hi
     ]
     assert len(shown) >= 2 and all("$" not in t for t in shown)
+
+
+def _energy_report(h):
+    """An energy-check report with H = ``h`` at 10-minute steps (what plot_energy reads)."""
+    n = len(h)
+    return xr.Dataset(
+        {"H": ("time", np.asarray(h, float)), "edges_added": ("time", np.zeros(n, int)),
+         "fraction_holds": ("time", np.full(n, 0.5))},
+        coords={"time": 600.0 * np.arange(n)},
+        attrs={"fraction_holds": 0.5, "fraction_implication_ok": 1.0, "filter": "lisic"},
+    )  # fmt: skip
+
+
+def _labelled_ticks(fig):
+    """The texts of the labelled major y ticks of the figure's first axes, inside its limits."""
+    ax = fig.axes[0]
+    FigureCanvasAgg(fig).draw()
+    lo, hi = ax.get_ylim()
+    return [
+        t.get_text()
+        for t in ax.get_yticklabels()
+        if t.get_text() and lo <= t.get_position()[1] <= hi
+    ]
+
+
+@pytest.mark.parametrize(
+    ("lo", "hi", "scale", "ticks"),
+    [
+        # less than a decade (paper/lattice's energy figure): 500 and 1000 alone before
+        (470.0, 1100.0, "log", ["500", "600", "700", "800", "900", "1000"]),
+        (500.0, 15_000.0, "log", ["500", "1000", "2000", "5000", "10000"]),
+        (95.0, 310.0, "log", ["100", "200", "300"]),
+        (0.01, 1e6, "log", ["0.01", "0.1", "1", "10", "100", "1000", "10000", "100000", "1e+06"]),
+        # within 10 %: no three multiples of a power of ten inside; a linear axis
+        (480.0, 520.0, "linear", None),
+    ],
+)
+def test_energy_axis_has_at_least_three_labelled_ticks(lo, hi, scale, ticks):
+    fig = plot_energy(_energy_report(np.geomspace(hi, lo, 40)))
+    shown = _labelled_ticks(fig)
+    assert fig.axes[0].get_yscale() == scale
+    assert fig.axes[0].get_ylabel() == f"H [-] ({scale} scale)"
+    assert len(shown) >= 3 and all("$" not in t for t in shown)
+    if ticks is not None:
+        assert shown == ticks
+
+
+def test_log_ticks_take_the_first_multiples_that_give_three_to_ten():
+    assert log_ticks(500.0, 15_000.0).tolist() == [500, 1000, 2000, 5000, 10_000]  # 1, 2, 5
+    assert log_ticks(470.0, 1100.0).tolist() == [500, 600, 700, 800, 900, 1000]  # 1..9
+    assert log_ticks(1e-8, 1e12).tolist() == [1e-8, 1e-5, 1e-2, 10, 1e4, 1e7, 1e10]  # every 3rd
+    assert log_ticks(480.0, 520.0) is None
 
 
 def test_a_pdf_saved_twice_is_the_same_file(tmp_path):

@@ -7,12 +7,14 @@ import pandas as pd
 import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.text import Text
+from scipy import stats as sps
+from statsmodels.stats.proportion import proportion_confint
 
-from safeswarm.analysis.pareto import _front_mask, pareto_front, plot_pareto
+from safeswarm.analysis.pareto import _front_mask, pareto_front, plot_pareto, sweep_intervals
 from safeswarm.cli import main
 from safeswarm.cli.study import _parse_param
 from safeswarm.experiment import FilterSpec, Run, StudyError, StudySpec
-from safeswarm.experiment.sweep import grid_filters, sweep
+from safeswarm.experiment.sweep import SWEEP_SEMS, grid_filters, sweep
 
 
 def _points(xy, setting=None):
@@ -227,8 +229,10 @@ def test_plot_pareto_groups_coinciding_points_in_one_label_without_overlaps():
     FigureCanvasAgg(fig).draw()
     (ax,) = fig.axes
     assert ax.get_title() == "HC-HC, 10 missions"
-    # all rates 0: the axis still starts at 0, with room above, and says so
-    assert ax.get_ylim() == (0.0, 0.1)
+    # all rates 0: the axis still starts at 0, with room above for the Wilson bound of
+    # 0 in 10, and says so
+    _, high = proportion_confint(0, 10, alpha=0.05, method="wilson")
+    assert ax.get_ylim() == pytest.approx((0.0, 1.15 * high))
     assert "all rates 0" in [t.get_text() for t in ax.texts]
     # points drawn whole on the axis line
     assert ax.collections[0].get_clip_on() is False
@@ -281,3 +285,82 @@ def test_plot_pareto_draws_front_and_all_points():
     ]
     hc = pareto_front(df[df.setting == "hc-hc"])
     assert hc["kappa"].tolist() == [1, 2, 4, 1]
+
+
+def _interval_bars(ax):
+    """The (x, y) error-bar segments of the gid "intervals" bars of ``ax``, by direction."""
+    bars = [c for c in ax.collections if c.get_gid() == "intervals"]
+    segments = [np.asarray(s) for c in bars for s in c.get_segments()]
+    across = [s for s in segments if s[0, 1] == s[1, 1]]  # horizontal: x intervals
+    along = [s for s in segments if s[0, 0] == s[1, 0] and s[0, 1] != s[1, 1]]
+    return across, along
+
+
+def test_plot_pareto_draws_the_tables_95_percent_intervals():
+    # 200 missions (one failed): the rate's Wilson interval of k in 199 and the mean's
+    # mean +- t(0.975, 198) SEM, as Table I's cells have them
+    df = pd.DataFrame(
+        {
+            "setting": ["hc-hc"] * 3,
+            "filter": ["a", "b", "c"],
+            "rho": [1, 2, 3],
+            "n_runs": [200] * 3,
+            "n_errors": [1] * 3,
+            "dmin_target_km_mean": [1.0, 3.0, 5.0],
+            "dmin_target_km_sem": [0.2, 0.3, 0.1],
+            "disconnection_rate": [30 / 199, 20 / 199, 10 / 199],
+        }
+    )
+    fig = plot_pareto(df)
+    (ax,) = fig.axes
+    across, along = _interval_bars(ax)
+    half = sps.t.ppf(0.975, 198) * df["dmin_target_km_sem"].to_numpy()
+    np.testing.assert_allclose(
+        sorted((s[0, 0], s[1, 0]) for s in across),
+        np.column_stack([df["dmin_target_km_mean"] - half, df["dmin_target_km_mean"] + half]),
+    )
+    wilson = [proportion_confint(k, 199, alpha=0.05, method="wilson") for k in (30, 20, 10)]
+    np.testing.assert_allclose(sorted(((s[0, 1], s[1, 1]) for s in along), reverse=True), wilson)
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "95 % intervals (x: mean ± t SEM; y: Wilson)" in legend
+    # the rate axis holds the upper bounds
+    assert ax.get_ylim()[1] >= max(high for _, high in wilson)
+    # the intervals are sweep_intervals', which are the tables' (cell_interval)
+    low, high = sweep_intervals(df, "disconnection_rate")
+    np.testing.assert_allclose(np.column_stack([low, high]), wilson)
+
+
+def test_plot_pareto_draws_no_interval_a_table_cannot_give():
+    # a sweep table of before the standard errors: rate intervals only, and said so
+    df = pd.DataFrame(
+        {
+            "setting": ["hc-hc"] * 2,
+            "rho": [1, 2],
+            "n_runs": [40, 40],
+            "n_errors": [0, 0],
+            "dmin_target_km_mean": [1.0, 3.0],
+            "disconnection_rate": [0.5, 0.25],
+        }
+    )
+    ax = plot_pareto(df).axes[0]
+    across, along = _interval_bars(ax)
+    assert not across and len(along) == 2
+    assert "95 % intervals (x: none in the table; y: Wilson)" in [
+        t.get_text() for t in ax.get_legend().get_texts()
+    ]
+    assert sweep_intervals(df, "dmin_target_km_mean") is None
+    assert sweep_intervals(df, "rho") is None  # a parameter, not a metric
+    # without the counts of missions there is no interval at all
+    bare = plot_pareto(df.drop(columns=["n_runs", "n_errors"])).axes[0]
+    assert _interval_bars(bare) == ([], [])
+    assert all("interval" not in t.get_text() for t in bare.get_legend().get_texts())
+
+
+def test_sweep_tables_carry_the_standard_errors_of_the_tested_means(tiny):
+    _, _, out, df = tiny
+    assert SWEEP_SEMS == ("dmin_target_km_sem", "ipm_sem", "lambda2_min_sem")
+    results = Run.open(out).results
+    for row in df.itertuples():
+        runs = results[(results["filter"] == row.filter) & (results["setting"] == row.setting)]
+        dmin = runs["dmin_target"].to_numpy(float) / 1e3
+        assert row.dmin_target_km_sem == pytest.approx(dmin.std(ddof=1) / np.sqrt(dmin.size))

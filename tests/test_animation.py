@@ -2,10 +2,13 @@
 PIL (frames, size, title, shared extent), and ``safeswarm demo --animate`` / ``safeswarm
 replay`` from the command line on a tiny run directory."""
 
+import io
 from pathlib import Path
 
 import numpy as np
 import pytest
+from matplotlib.collections import LineCollection
+from matplotlib.colors import to_hex, to_rgb
 from PIL import Image
 
 import safeswarm as ss
@@ -17,11 +20,13 @@ from safeswarm.policies import StraightToTarget
 from safeswarm.trajectory import trajectory_dataset
 from safeswarm.viz import trajectory_extent
 from safeswarm.viz.animation import (
+    LINK_STYLE,
     LinkState,
     MissionFrames,
     animate_missions,
     ffmpeg_available,
     link_states,
+    nearest_palette_index,
     shared_extent,
 )
 
@@ -164,3 +169,90 @@ def test_replay_refuses_bad_input_in_one_line(run_dir, tmp_path, capsys, args, m
     captured = capsys.readouterr()
     assert captured.err == f"safeswarm replay: {message}\n" and captured.out == ""
     assert not list(tmp_path.iterdir())
+
+
+def _busy_scene():
+    """Two panels of 24 vessels drifting for 3 h, with links of every state in every frame.
+
+    Vessels 0 and 1 stay 60 m apart (a collision), 5 and 6 8 km apart (near breaking); the rest
+    are scattered at random over 30 km.
+    """
+    rng = np.random.default_rng(0)
+    times = np.arange(19) * 600.0
+    start = np.array([90e3, 100e3]) + rng.uniform(-15e3, 15e3, (24, 2))
+    start[1], start[6] = start[0] + [60.0, 0.0], start[5] + [0.0, 8000.0]
+    pos = start + rng.normal(0.0, 300.0, (len(times), 24, 2)).cumsum(axis=0)
+    pos[:, 1], pos[:, 6] = pos[:, 0] + [60.0, 0.0], pos[:, 5] + [0.0, 8000.0]
+    mission = ss.Mission(t0=0.0, starts=pos[0], target=(120e3, 80e3), target_radius=5e3,
+                         duration=times[-1])  # fmt: skip
+    return {
+        name: trajectory_dataset(times, p, params=PARAMS, mission=mission)
+        for name, p in (("a", pos), ("b", pos[:, ::-1]))
+    }
+
+
+def test_each_link_state_has_its_own_colour_and_line_style_in_every_frame_and_the_legend():
+    scene = _busy_scene()
+    movie = MissionFrames(scene, FIELD, frames=4, resolution=12)
+    styles = list(LINK_STYLE.values())
+    assert len({s.color for s in styles}) == len({s.linestyle for s in styles}) == len(LinkState)
+    (legend,) = movie.figure.legends
+    texts = [t.get_text() for t in legend.get_texts()]
+    handles = dict(zip(texts, legend.legend_handles, strict=True))
+    for style in styles:
+        assert to_hex(handles[style.label].get_color()) == style.color.lower()
+        assert handles[style.label].get_linestyle() == style.linestyle
+    collision = LINK_STYLE[LinkState.COLLIDING].color.lower()
+    assert to_hex(handles["collision"].get_markeredgecolor()) == collision  # the ring
+    for k in range(len(movie.times)):
+        movie.update(k)
+        for ax, (key, traj) in zip(movie.figure.axes, scene.items(), strict=False):
+            at = int(np.searchsorted(traj.time.values, movie.times[k], side="right")) - 1
+            links = link_states(traj.position.values[at], PARAMS.r_com, PARAMS.r_coll)
+            drawn = {c.get_gid(): c for c in ax.collections}
+            for state, style in LINK_STYLE.items():
+                c = drawn[f"links|{state.name}"]
+                assert np.count_nonzero(links.state == state) > 0, (key, k, state)
+                np.testing.assert_allclose(
+                    c.get_segments(), links.segments[links.state == state] / 1e3
+                )
+                assert [to_hex(x) for x in c.get_edgecolor()] == [style.color.lower()]
+                assert c.get_linestyle() == [_dash(style.linestyle, c.get_linewidth()[0])]
+            assert [to_hex(x) for x in drawn["rings"].get_edgecolor()] == [collision]
+
+
+def _dash(linestyle, width):
+    """The (offset, dashes) a LineCollection stores for ``linestyle`` at ``width``."""
+    probe = LineCollection([], linestyles=linestyle, linewidths=width)
+    return probe.get_linestyle()[0]
+
+
+def test_a_gif_keeps_each_link_colour_exactly_in_every_frame(tmp_path):
+    # Pillow's own palette per frame merged the rare colours of a busy frame: there the
+    # collision's pixels (links, rings, its legend entry) took another colour
+    scene = _busy_scene()
+    frames, dpi = 4, 60
+    (gif_path,) = animate_missions(scene, FIELD, tmp_path / "busy.gif", frames=frames,
+                                   resolution=40, dpi=dpi)[:1]  # fmt: skip
+    movie = MissionFrames(scene, FIELD, frames=frames, resolution=40)
+    width, height = (int(v * dpi) for v in movie.figure.get_size_inches())
+    with Image.open(gif_path) as gif:
+        for k in range(frames):
+            movie.update(k)
+            buf = io.BytesIO()
+            movie.figure.savefig(buf, format="rgba", dpi=dpi)
+            raw = np.frombuffer(buf.getvalue(), np.uint8).reshape(height, width, 4)[..., :3]
+            gif.seek(k)
+            shown = np.asarray(gif.convert("RGB"))
+            for style in LINK_STYLE.values():
+                colour = np.round(255 * np.array(to_rgb(style.color))).astype(np.uint8)
+                drawn = (raw == colour).all(axis=2)
+                assert drawn.sum() > 0, (k, style.label)
+                assert (shown[drawn] == colour).all(), (k, style.label)
+
+
+def test_nearest_palette_index_maps_palette_colours_to_themselves():
+    palette = np.array([[0, 114, 178], [0, 113, 178], [255, 255, 255], [10, 10, 10]], np.uint8)
+    rgb = np.array([[[0, 114, 178], [0, 113, 178], [250, 250, 250], [0, 0, 0], [0, 114, 177]]],
+                   np.uint8)  # fmt: skip
+    np.testing.assert_array_equal(nearest_palette_index(rgb, palette), [[0, 1, 2, 3, 0]])

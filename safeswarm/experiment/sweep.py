@@ -46,6 +46,7 @@ from safeswarm.filters import SafetyFilter
 __all__ = [
     "RESERVED",
     "SWEEP_METRICS",
+    "SWEEP_SEMS",
     "check_grid",
     "grid_filters",
     "sweep",
@@ -81,8 +82,15 @@ SWEEP_METRICS: MappingProxyType[str, Metric] = MappingProxyType(
         )
     }
 )
+#: Standard-error columns of :func:`sweep`: the summary's s / sqrt(n) of each tested mean of
+#: :data:`SWEEP_METRICS` (its ``sem_column``), from which the Pareto figure draws 95 % intervals.
+SWEEP_SEMS: tuple[str, ...] = tuple(
+    m.sem_column for m in SWEEP_METRICS.values() if m.test is not None and m.kind != "indicator"
+)
 #: Column names of a sweep table that no grid parameter may take.
-RESERVED: frozenset[str] = frozenset({"setting", "filter", "n_runs", "n_errors", *SWEEP_METRICS})
+RESERVED: frozenset[str] = frozenset(
+    {"setting", "filter", "n_runs", "n_errors", *SWEEP_METRICS, *SWEEP_SEMS}
+)
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
@@ -190,8 +198,9 @@ def sweep(
         (runs that raised), then over the runs without error: ``disconnection_rate`` and
         ``collision_rate`` (fractions of missions), the means ``dmin_target_km_mean`` [km],
         ``ipm_mean`` [vessels], ``lambda2_min_mean`` [-], ``reached_rate``,
-        ``interference_mean``, ``filter_ms_per_step``. ``attrs["params"]`` lists the
-        parameter columns.
+        ``interference_mean``, ``filter_ms_per_step``, then the standard errors of the
+        tested means (:data:`SWEEP_SEMS`: ``dmin_target_km_sem`` [km], ``ipm_sem``,
+        ``lambda2_min_sem``). ``attrs["params"]`` lists the parameter columns.
 
     Raises
     ------
@@ -224,6 +233,7 @@ def sweep_table(
         entry["n_runs"] = int(row["n_missions"] + row["n_failed"])
         entry["n_errors"] = int(row["n_failed"])
         entry.update({name: float(row[m.summary_column]) for name, m in SWEEP_METRICS.items()})
+        entry.update({name: float(row[name]) for name in SWEEP_SEMS})
         rows.append(entry)
     df = pd.DataFrame(rows)
     df.attrs["params"] = list(names)

@@ -3,15 +3,16 @@
 :func:`link_states` classifies the links of one configuration (a pure function of
 positions); :class:`MissionFrames` draws one or more trajectories of the same mission side by
 side on shared axes and redraws them at any frame; :func:`animate_missions` writes the frames
-as a GIF (matplotlib's PillowWriter) and, where ffmpeg exists, an MP4. Figures use the
-object-oriented API (no pyplot); the colours are the Okabe–Ito palette, safe for colour-blind
-readers.
+as a GIF (matplotlib's PillowWriter, every frame on one palette that holds the link colours
+exactly) and, where ffmpeg exists, an MP4. Figures use the object-oriented API (no pyplot);
+the colours are the Okabe–Ito palette, safe for colour-blind readers, and each link state
+has its own colour and line style (:data:`LINK_STYLE`).
 """
 
 from __future__ import annotations
 
 import shutil
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from enum import IntEnum
 from pathlib import Path
 from typing import NamedTuple
@@ -29,11 +30,12 @@ from matplotlib.animation import (
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection, PathCollection, QuadMesh
-from matplotlib.colors import BoundaryNorm, ListedColormap
+from matplotlib.colors import BoundaryNorm, ListedColormap, to_rgb
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 from matplotlib.quiver import Quiver
+from PIL import Image
 
 from safeswarm import graph
 from safeswarm.ocean.base import CurrentField
@@ -42,14 +44,19 @@ from safeswarm.viz.missions import trajectory_extent
 from safeswarm.viz.style import OKABE_ITO
 
 __all__ = [
+    "GIF_COLOURS",
+    "LINK_STYLE",
     "OKABE_ITO_NAMED",
     "FrameLinks",
     "LinkState",
+    "LinkStyle",
     "MissionFrames",
+    "SharedPaletteGifWriter",
     "animate_missions",
     "ffmpeg_available",
     "frame_times",
     "link_states",
+    "nearest_palette_index",
     "shared_extent",
 ]
 
@@ -75,12 +82,25 @@ class LinkState(IntEnum):
 #: Number of flat bands of the current-speed background.
 SPEED_LEVELS = 8
 
-#: Colour and legend label of each link state.
-LINK_STYLE: dict[LinkState, tuple[str, str]] = {
-    LinkState.LINKED: (OKABE_ITO_NAMED["blue"], "link"),
-    LinkState.STRETCHED: (OKABE_ITO_NAMED["orange"], "link near breaking"),
-    LinkState.COLLIDING: (OKABE_ITO_NAMED["vermillion"], "collision"),
+
+class LinkStyle(NamedTuple):
+    """How the links of one :class:`LinkState` are drawn, in every frame and in the legend."""
+
+    color: str
+    linestyle: str
+    label: str
+
+
+#: Colour, line style and legend label of each link state: no two states share either.
+#: Colliding vessels are also ringed in their links' colour (a link of d <= R_coll is too short
+#: to see at the scale of a fleet).
+LINK_STYLE: dict[LinkState, LinkStyle] = {
+    LinkState.LINKED: LinkStyle(OKABE_ITO_NAMED["blue"], "-", "link"),
+    LinkState.STRETCHED: LinkStyle(OKABE_ITO_NAMED["orange"], "--", "link near breaking"),
+    LinkState.COLLIDING: LinkStyle(OKABE_ITO_NAMED["reddish purple"], ":", "collision"),
 }
+#: Line width [pt] of the links.
+LINK_WIDTH = 1.8
 
 
 class FrameLinks(NamedTuple):
@@ -155,7 +175,7 @@ class _Panel(NamedTuple):
     speed: QuadMesh
     quiver: Quiver
     trails: LineCollection
-    links: LineCollection
+    links: tuple[LineCollection, ...]  #: one per LinkState, in its order
     dots: PathCollection
     rings: PathCollection
 
@@ -164,7 +184,8 @@ class MissionFrames:
     """One mission under several filters, side by side on shared axes, at any frame.
 
     Each panel shows the vessels (dots) with their paths so far, the links of
-    :func:`link_states` coloured by state, colliding vessels ringed, and the target disk,
+    :func:`link_states` in their state's :data:`LINK_STYLE` (one line collection per state),
+    colliding vessels ringed in the colliding links' colour, and the target disk,
     over the current speed |v(t, x)| of ``field`` at the frame's time t (with a coarse quiver
     of v); the figure's title is the time since the mission start, "t = 12.0 h".
 
@@ -250,9 +271,14 @@ class MissionFrames:
                 scale_units="width",
             )
             trails = LineCollection([], colors="0.4", linewidths=0.5, alpha=0.4)
-            links = LineCollection([], linewidths=1.8)
+            links = tuple(
+                LineCollection([], colors=s.color, linestyles=s.linestyle, linewidths=LINK_WIDTH,
+                               gid=f"links|{state.name}")
+                for state, s in LINK_STYLE.items()
+            )  # fmt: skip
             ax.add_collection(trails)
-            ax.add_collection(links)
+            for collection in links:
+                ax.add_collection(collection)
             dots = ax.scatter([], [], s=8, color=OKABE_ITO_NAMED["black"], zorder=4)
             rings = ax.scatter(
                 [],
@@ -260,8 +286,9 @@ class MissionFrames:
                 s=70,
                 facecolors="none",
                 linewidths=1.5,
-                edgecolors=OKABE_ITO_NAMED["vermillion"],
+                edgecolors=LINK_STYLE[LinkState.COLLIDING].color,
                 zorder=5,
+                gid="rings",
             )
             ax.add_patch(
                 Circle(
@@ -284,7 +311,11 @@ class MissionFrames:
             ticks=norm.boundaries[::2],
             format="%.2f",
         )
-        handles = [Line2D([], [], color=c, lw=2, label=label) for c, label in LINK_STYLE.values()]
+        handles = [
+            Line2D([], [], color=s.color, ls=s.linestyle, lw=LINK_WIDTH, label=s.label)
+            for s in LINK_STYLE.values()
+        ]
+        handles[LinkState.COLLIDING].set(marker="o", ms=7, mfc="none", mew=1.5)  # the ring
         handles += [
             Line2D([], [], ls="", marker="o", color=OKABE_ITO_NAMED["black"], ms=4, label="vessel"),
             Line2D([], [], ls="--", color=OKABE_ITO_NAMED["bluish green"], label="target"),
@@ -297,7 +328,6 @@ class MissionFrames:
     def update(self, k: int) -> list[Artist]:
         """Redraw the panels at frame ``k`` (time ``times[k]``); returns the changed artists."""
         t = float(self.times[k])
-        colours = np.array([LINK_STYLE[s][0] for s in LinkState])
         changed: list[Artist] = []
         for p in self._panels:
             pos = self._positions[p.key]
@@ -307,8 +337,8 @@ class MissionFrames:
             p.speed.set_array(np.ma.masked_invalid(self._speed[k]))
             p.quiver.set_UVC(*np.moveaxis(self._vel[k][self._quiver_at], -1, 0))
             p.trails.set_segments(list(np.swapaxes(pos[: at + 1], 0, 1)))
-            p.links.set_segments(fl.segments / 1e3)
-            p.links.set_color(colours[fl.state])
+            for state, collection in zip(LinkState, p.links, strict=True):
+                collection.set_segments(fl.segments[fl.state == state] / 1e3)
             p.dots.set_offsets(xy)
             hit = fl.state == LinkState.COLLIDING
             p.rings.set_offsets(xy[np.unique(np.concatenate([fl.i[hit], fl.j[hit]]))])
@@ -318,7 +348,7 @@ class MissionFrames:
                 f"{counts[2]} colliding",
                 fontsize="medium",
             )
-            changed += [*p[2:], p.ax.title]
+            changed += [p.speed, p.quiver, p.trails, *p.links, p.dots, p.rings, p.ax.title]
         self.figure.suptitle(f"t = {(t - self.mission.t0) / 3600.0:.1f} h")
         return changed
 
@@ -326,6 +356,82 @@ class MissionFrames:
 def ffmpeg_available() -> bool:
     """Whether matplotlib can write MP4 (an ffmpeg executable is on the path)."""
     return shutil.which("ffmpeg") is not None and writers.is_available("ffmpeg")
+
+
+#: Colours every GIF frame holds exactly: the links', the vessels', the target's and white.
+GIF_COLOURS: tuple[str, ...] = (
+    *(s.color for s in LINK_STYLE.values()),
+    OKABE_ITO_NAMED["black"],
+    OKABE_ITO_NAMED["bluish green"],
+    "#FFFFFF",
+)
+
+
+class SharedPaletteGifWriter(PillowWriter):
+    """Matplotlib's PillowWriter with one palette for all frames, holding ``colours`` exactly.
+
+    Pillow gives each GIF frame its own adaptive palette of 256 colours, which can merge two
+    colours that few pixels have into one: in a busy frame the near-breaking and the colliding
+    links (and their legend entries) came out in the same colour. Here the palette is
+    ``colours`` followed by the median-cut palette of up to 8 frames spread over the
+    animation, and every pixel of every frame takes its nearest palette colour (least squared
+    RGB distance, no dithering; :func:`nearest_palette_index`), so that a pixel drawn in one of
+    ``colours`` keeps it exactly in every frame. The frames are written opaque (RGB).
+
+    Parameters
+    ----------
+    colours : sequence of str
+        Matplotlib colours (at most 64) the palette holds exactly.
+    fps : int
+        Frames per second.
+    """
+
+    _frames: list[Image.Image]  # PillowWriter's, one per frame grabbed
+
+    def __init__(self, colours: Sequence[str], fps: int = 5) -> None:
+        if len(colours) > 64:
+            raise ValueError(f"colours: at most 64, got {len(colours)}")
+        super().__init__(fps=fps)
+        self.colours = tuple(colours)
+
+    def finish(self) -> None:
+        """Put every frame on the shared palette, then write the GIF."""
+        frames = [frame.convert("RGB") for frame in self._frames]
+        sample = frames[:: max(1, -(-len(frames) // 8))]
+        width, height = sample[0].size
+        sheet = Image.new("RGB", (width, height * len(sample)))
+        for n, frame in enumerate(sample):
+            sheet.paste(frame, (0, n * height))
+        rest = 256 - len(self.colours)
+        adaptive = sheet.quantize(rest, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+        palette = np.vstack([
+            np.round(255 * np.array([to_rgb(c) for c in self.colours])),
+            np.reshape((adaptive.getpalette() or [])[: 3 * rest], (-1, 3)),
+        ]).astype(np.uint8)  # fmt: skip
+        self._frames = []
+        for frame in frames:
+            index = nearest_palette_index(np.asarray(frame), palette)
+            indexed = Image.frombytes("P", frame.size, index.tobytes())
+            indexed.putpalette(palette.ravel().tolist())
+            self._frames.append(indexed)
+        super().finish()
+
+
+def nearest_palette_index(rgb: np.ndarray, palette: np.ndarray) -> np.ndarray:
+    """Index (uint8) of the nearest colour of ``palette`` (K <= 256, 3) for each pixel of ``rgb``.
+
+    Nearest by squared RGB distance, the first of equals; a pixel of a palette colour gets
+    exactly that colour (Pillow's own mapping looks colours up at reduced precision, which
+    can give a near blend instead). ``rgb`` is (..., 3) uint8; the result has its shape
+    without the last axis.
+    """
+    flat = rgb.reshape(-1, 3).astype(np.int32)
+    codes, inverse = np.unique(flat @ np.array([65536, 256, 1]), return_inverse=True)
+    colours = np.stack([codes // 65536, codes // 256 % 256, codes % 256], axis=1)
+    pal = palette.astype(np.int64)
+    # |c - p|^2 less the |c|^2 of each row (the same for every p): (colours, K), no (., K, 3)
+    distance = (pal**2).sum(axis=1) - 2 * colours.astype(np.int64) @ pal.T
+    return distance.argmin(axis=1).astype(np.uint8)[inverse].reshape(rgb.shape[:-1])
 
 
 def _frame_callback(
@@ -358,6 +464,9 @@ def animate_missions(
 ) -> list[Path]:
     """Write the animation of :class:`MissionFrames` to ``path`` (.gif, and .mp4 if ffmpeg).
 
+    The GIF's frames share one palette that holds :data:`GIF_COLOURS` exactly
+    (:class:`SharedPaletteGifWriter`).
+
     Parameters
     ----------
     trajs, field, frames, resolution
@@ -382,7 +491,7 @@ def animate_missions(
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     targets: list[tuple[Path, AbstractMovieWriter]] = [
-        (path.with_suffix(".gif"), PillowWriter(fps=fps))
+        (path.with_suffix(".gif"), SharedPaletteGifWriter(GIF_COLOURS, fps=fps))
     ]
     if ffmpeg_available():
         targets.append((path.with_suffix(".mp4"), FFMpegWriter(fps=fps)))
