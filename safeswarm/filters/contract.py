@@ -10,7 +10,10 @@ which prints one line naming what passed,
 or in a test suite, ``def test_my_layer(): check_filter_contract(MyLayer)`` (pytest, or any
 runner: a broken contract raises ``AssertionError`` with a message naming the filter, the
 fleet and what broke). An import path works too: ``check_filter_contract("mypkg:MyLayer")``.
-Every registered filter passes it (``tests/test_filter_contract.py``).
+Every registered filter passes it (``tests/test_filter_contract.py``): bit for bit, except the
+optimising ones (``cbf``, ``mpc``, ``gated``), whose solver keeps its last iterate through
+``reset`` and so reruns to rounding only; they pass with ``repeat_atol=1e-12``, and a layer of
+your own built on OSQP will need the same.
 
 :func:`check_filter_contract` builds the filter with :func:`safeswarm.filters.build`
 (default arguments) and, on each fleet of :func:`contract_cases` (a head-on pair closing on
