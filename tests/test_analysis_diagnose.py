@@ -18,7 +18,7 @@ from safeswarm.analysis.diagnose import (
     write_diagnosis,
 )
 from safeswarm.analysis.stats import AnalysisError
-from safeswarm.experiment import FilterSpec, PlannerSpec, StudySpec, run_study
+from safeswarm.experiment import FilterSpec, PlannerSpec, StudySpec, WorldSpec, run_study
 from safeswarm.geo import LocalFrame
 from safeswarm.missions import Mission
 from safeswarm.ocean import UniformFlow
@@ -112,7 +112,7 @@ def test_forecast_error_of_a_uniform_offset_is_the_offset():
 def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
     spec = StudySpec(
-        n_missions=2, n_agents=5, hours=8.0,
+        world=WorldSpec("double-gyre"), n_missions=2, n_agents=5, hours=8.0,
         filters=(FilterSpec("passthrough"), FilterSpec("lisic")),
         planner=PlannerSpec(dx=10_000.0, scheme="eno2"),
     )  # fmt: skip

@@ -20,7 +20,7 @@ from safeswarm.analysis.paper_code import (
 from safeswarm.analysis.report import write_report
 from safeswarm.analysis.tables import summary
 from safeswarm.evaluation.paper_code import KEYS, PREFIX
-from safeswarm.experiment import FilterSpec, PlannerSpec, StudySpec, run_study
+from safeswarm.experiment import FilterSpec, PlannerSpec, StudySpec, WorldSpec, run_study
 from safeswarm.experiment.rundir import normalise_results
 
 FILTERS = ("passthrough", "reactive", "lisic")
@@ -128,6 +128,7 @@ def test_write_only_with_the_columns(tmp_path):
 
 def test_study_rows_and_report_carry_the_variant(tmp_path):
     spec = StudySpec(
+        world=WorldSpec("double-gyre"),
         n_missions=1,
         n_agents=3,
         hours=3.0,

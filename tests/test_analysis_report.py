@@ -38,6 +38,7 @@ def run_dir(tmp_path_factory) -> Path:
     """A finished 2-mission study (4 vessels, 6 h, double gyre, the paper's three filters)."""
     out = tmp_path_factory.mktemp("run")
     spec = StudySpec(
+        world=WorldSpec("double-gyre"),
         n_missions=2,
         n_agents=4,
         hours=6.0,
@@ -249,7 +250,7 @@ def test_report_shows_table1_with_the_notebooks_metrics_and_a_run_beside(run_dir
     beside = tmp_path / "beside"
     spec = Run.open(run_dir).spec
     run_study(
-        StudySpec(n_missions=1, n_agents=4, hours=6.0, planner=spec.planner,
+        StudySpec(world=spec.world, n_missions=1, n_agents=4, hours=6.0, planner=spec.planner,
                   filters=(*spec.filters, FilterSpec("cbf"))),
         beside, progress=False,
     )  # fmt: skip
@@ -277,8 +278,9 @@ def test_report_shows_table1_with_the_notebooks_metrics_and_a_run_beside(run_dir
     assert "With the original notebooks' metrics:" in beside_part
     # a run of other missions is refused
     other = tmp_path / "other"
-    run_study(StudySpec(n_missions=1, n_agents=4, hours=6.0, seed=5, planner=spec.planner,
-                        filters=spec.filters), other, progress=False)  # fmt: skip
+    run_study(StudySpec(world=spec.world, n_missions=1, n_agents=4, hours=6.0, seed=5,
+                        planner=spec.planner, filters=spec.filters), other,
+              progress=False)  # fmt: skip
     with pytest.raises(AnalysisError, match=r"differs from .* in \['seed'\]"):
         write_report(run_dir, tmp_path / "rep2", beside=other)
 
@@ -466,7 +468,8 @@ def test_analyse_on_a_run_without_rc_compares_its_layer_with_b(tmp_path, capsys)
 
     filters = (FilterSpec("passthrough"), FilterSpec("lisic"))
     planner = PlannerSpec(dx=10_000.0, scheme="eno2")
-    spec = StudySpec(n_missions=2, n_agents=4, hours=2.0, filters=filters, planner=planner)
+    spec = StudySpec(world=WorldSpec("double-gyre"), n_missions=2, n_agents=4, hours=2.0,
+                     filters=filters, planner=planner)  # fmt: skip
     run_study(spec, tmp_path / "run", progress=False)
     out = tmp_path / "report"
     assert main(["analyse", str(tmp_path / "run"), "--out", str(out), "--no-figures"]) == 0

@@ -9,13 +9,14 @@ import pytest
 
 from safeswarm.analysis.reproducibility import cell_changes, reproducibility_report, row_differences
 from safeswarm.analysis.stats import AnalysisError
-from safeswarm.experiment import FilterSpec, PlannerSpec, Run, StudySpec, run_study
+from safeswarm.experiment import FilterSpec, PlannerSpec, Run, StudySpec, WorldSpec, run_study
 
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("repro") / "run"
     spec = StudySpec(
+        world=WorldSpec("double-gyre"),
         n_missions=4,
         n_agents=4,
         hours=6.0,

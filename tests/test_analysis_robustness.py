@@ -190,6 +190,8 @@ n_agents = 4
 hours = 1.0
 settings = ["hc-hc"]
 filters = ["passthrough", "lisic"]
+[world]
+name = "double-gyre"
 [planner]
 dx = 10000.0
 scheme = "eno2"

@@ -13,7 +13,7 @@ from statsmodels.stats.proportion import proportion_confint
 from safeswarm.analysis.pareto import _front_mask, pareto_front, plot_pareto, sweep_intervals
 from safeswarm.cli import main
 from safeswarm.cli.study import _parse_param
-from safeswarm.experiment import FilterSpec, Run, StudyError, StudySpec
+from safeswarm.experiment import FilterSpec, Run, StudyError, StudySpec, WorldSpec
 from safeswarm.experiment.sweep import SWEEP_SEMS, grid_filters, sweep
 
 
@@ -140,7 +140,8 @@ def test_parse_param():
 # ---- a tiny real sweep ------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
-    base = StudySpec(n_missions=2, n_agents=4, hours=6.0, filters=(FilterSpec("passthrough"),))
+    base = StudySpec(world=WorldSpec("double-gyre"), n_missions=2, n_agents=4, hours=6.0,
+                     filters=(FilterSpec("passthrough"),))  # fmt: skip
     out = tmp_path_factory.mktemp("sweep") / "run"
     grid = {"rho": [0.0, 3.0]}
     return base, grid, out, sweep(base, "lisic", grid, out, progress=False)
@@ -195,7 +196,7 @@ def test_tiny_sweep_resumes(tiny):
 
 
 def test_sweep_rejects_unknown_parameter(tmp_path):
-    base = StudySpec(n_missions=1, n_agents=4, hours=6.0)
+    base = StudySpec(world=WorldSpec("double-gyre"), n_missions=1, n_agents=4, hours=6.0)
     with pytest.raises(StudyError):
         sweep(base, "lisic", {"gain": [1.0]}, tmp_path / "run", progress=False)
     with pytest.raises(StudyError):
@@ -205,7 +206,8 @@ def test_sweep_rejects_unknown_parameter(tmp_path):
 def test_cli(tmp_path, capsys):
     out = tmp_path / "cli"
     argv = [str(out), "--filter", "lisic", "--param", "rho=0,3", "--n-missions", "1",
-            "--n-agents", "4", "--hours", "3", "--settings", "hc-hc", "--workers", "1"]  # fmt: skip
+            "--n-agents", "4", "--hours", "3", "--settings", "hc-hc", "--workers", "1",
+            "--world", "double-gyre"]  # fmt: skip
     assert main(["sweep", *argv]) == 0
     table = pd.read_csv(out / "sweep.csv")
     assert table["rho"].tolist() == [0, 3] and (table["setting"] == "hc-hc").all()

@@ -15,7 +15,7 @@ from safeswarm import graph
 from safeswarm.cli import main
 from safeswarm.config import SwarmParams
 from safeswarm.evaluation.metrics import evaluate
-from safeswarm.experiment import PlannerSpec, StudySpec, run_study
+from safeswarm.experiment import PlannerSpec, StudySpec, WorldSpec, run_study
 from safeswarm.missions import demo_mission
 from safeswarm.trajectory import read_trajectory
 
@@ -28,7 +28,7 @@ SCRIPT = shutil.which("safeswarm", path=str(Path(sys.executable).parent))
 def run_dir(tmp_path_factory) -> Path:
     """A finished tiny study: 3 missions of 4 vessels, 4 h, the paper's three filters."""
     out = tmp_path_factory.mktemp("run") / "run"
-    spec = StudySpec(n_missions=3, n_agents=4, hours=4.0,
+    spec = StudySpec(world=WorldSpec("double-gyre"), n_missions=3, n_agents=4, hours=4.0,
                      planner=PlannerSpec(dx=10_000.0, scheme="eno2"))  # fmt: skip
     run_study(spec, out, progress=False)
     return out

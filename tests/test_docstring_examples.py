@@ -2,9 +2,8 @@
 
 Every entry point of :data:`ENTRY_POINTS` has a numpy-style ``Examples`` section with
 ``>>>`` lines, and every doctest of the listed modules runs and prints what its docstring
-says (a failure shows doctest's own report). A filter registered in
-:data:`safeswarm.filters.FILTERS` must be listed (the passthrough excepted: it is documented
-with the interface in ``safeswarm/filters/base.py``).
+says (a failure shows doctest's own report). Every filter registered in
+:data:`safeswarm.filters.FILTERS` must be listed.
 
 Why a test file rather than ``--doctest-modules`` in pyproject's ``addopts``: that option
 imports every module under the collected paths (the cvxpy prototype, the Copernicus
@@ -27,6 +26,7 @@ from safeswarm.filters import FILTERS
 #: The entry points whose docstrings show an example that runs: module -> qualified names.
 ENTRY_POINTS: dict[str, tuple[str, ...]] = {
     "safeswarm.sim": ("simulate",),
+    "safeswarm.filters.base": ("Passthrough",),
     "safeswarm.filters.lisic": ("LISIC",),
     "safeswarm.filters.reactive": ("ReactiveConnectivity",),
     "safeswarm.filters.cbf": ("CBFQP",),
@@ -65,7 +65,7 @@ def test_every_registered_filter_is_listed():
     missing = [
         f"{name} ({cls.__module__}.{cls.__qualname__})"
         for name, cls in FILTERS.items()
-        if name != "passthrough" and (cls.__module__, cls.__qualname__) not in listed
+        if (cls.__module__, cls.__qualname__) not in listed
     ]
     assert not missing, f"registered filters without a docstring example here: {missing}"
 

@@ -92,8 +92,9 @@ import sys
 sys.path.insert(0, {tests!r})
 from test_executors import SleepingFilter
 from safeswarm.experiment import (FILTERS, FilterSpec, PlannerSpec, ProcessExecutor, StudySpec,
-                                  run_study)
-spec = StudySpec(n_missions=2, n_agents=4, hours=2.0, settings=("hc-hc",),
+                                  WorldSpec, run_study)
+spec = StudySpec(world=WorldSpec("double-gyre"), n_missions=2, n_agents=4, hours=2.0,
+                 settings=("hc-hc",),
                  planner=PlannerSpec(dx=10_000.0, scheme="eno2"),
                  filters=(FilterSpec("sleeping", (("pid_dir", {pid_dir!r}),)),))
 run_study(spec, {out!r}, filters={{**FILTERS, "sleeping": SleepingFilter}},

@@ -81,3 +81,12 @@ def test_a_committed_toml_spec_keeps_its_keys_and_its_run_directory(path):
     run = path.parent / "run" / "spec.json"
     if run.is_file():  # the run directory it was run in resumes with this spec
         assert _written(serialised) == run.read_text().rstrip("\n")
+
+
+@pytest.mark.parametrize("path", TOML_SPECS, ids=lambda p: str(p.relative_to(PAPER)))
+def test_a_committed_toml_spec_names_its_world(path):
+    """No committed study runs in the default world by leaving ``[world] name`` out: a new
+    default (the Gulf since issue 32, the double gyre before) changes none of them."""
+    with path.open("rb") as fh:
+        world = tomllib.load(fh).get("world", {})
+    assert isinstance(world.get("name"), str), f"{path}: no [world] name"

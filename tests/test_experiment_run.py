@@ -41,6 +41,8 @@ from safeswarm.missions import load_missions, save_missions
 SMALL_TOML = """
 n_agents = 4
 hours = 4.0
+[world]
+name = "double-gyre"
 [planner]
 dx = 10000.0
 scheme = "eno2"
@@ -50,7 +52,8 @@ HJ = HJSettings(dx=10_000.0, scheme="eno2")  # what PLANNER solves with
 
 
 def small_spec(**changes) -> StudySpec:
-    base = {"n_missions": 3, "n_agents": 4, "hours": 4.0, "planner": PLANNER}
+    base = {"n_missions": 3, "n_agents": 4, "hours": 4.0, "planner": PLANNER,
+            "world": WorldSpec("double-gyre")}  # fmt: skip
     return StudySpec(**{**base, **changes})
 
 

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from safeswarm import graph
-from safeswarm.cli import main
+from safeswarm.cli import _parser, main
+from safeswarm.cli.study import _base_spec, _compare_spec
 from safeswarm.config import SwarmParams
 from safeswarm.experiment import (
     DoubleGyreWorld,
@@ -19,10 +20,14 @@ from safeswarm.experiment import (
     load_spec,
     spec_from_dict,
 )
+from safeswarm.experiment.spec import DEFAULT_WORLD
 from safeswarm.experiment.spec_tables import PLANNER_HJ_FIELDS
 from safeswarm.hjr.settings import HJSettings
 from safeswarm.missions import Mission
 from safeswarm.ocean.forecasts import IssuedForecast
+
+#: The analytic double gyre, the quick world of these tests (a spec's default is the Gulf).
+GYRE = WorldSpec("double-gyre")
 
 TOML = """
 seed = 7
@@ -158,6 +163,29 @@ def test_spec_types_are_checked_before_values_and_named(data, message):
     assert message in str(err.value)
 
 
+def test_a_spec_without_a_world_runs_in_the_gulf_as_compare_and_sweep_do(tmp_path, capsys):
+    """One default world, DEFAULT_WORLD (the synthetic Gulf): a spec file without ``[world]``
+    or without its ``name``, ``WorldSpec()`` and ``StudySpec()``, and ``safeswarm compare``
+    and ``safeswarm sweep`` without ``--spec`` or ``--world``; their help says so."""
+    assert DEFAULT_WORLD == "gulf"
+    path = tmp_path / "study.toml"
+    path.write_text('n_agents = 4\n[world]\nfleet = "lattice"\n')
+    assert load_spec(path).world == WorldSpec("gulf", (("fleet", "lattice"),))
+    path.write_text("n_agents = 4\n")
+    assert load_spec(path).world == spec_from_dict({}).world == StudySpec().world
+    assert StudySpec().world == WorldSpec() == WorldSpec(DEFAULT_WORLD)
+    parse = _parser().parse_args
+    sweep = ["sweep", "out", "--filter", "lisic", "--param", "rho=0,1"]
+    assert _compare_spec(parse(["compare"])).world == WorldSpec(DEFAULT_WORLD)
+    assert _base_spec(parse(sweep)).world == WorldSpec(DEFAULT_WORLD)
+    assert _base_spec(parse([*sweep, "--spec", str(path)])).world == WorldSpec(DEFAULT_WORLD)
+    for command, others in (("compare", ", double-gyre or files"), ("sweep", " or double-gyre")):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        shown = " ".join(capsys.readouterr().out.split())
+        assert f"--world WORLD world: {DEFAULT_WORLD} (default){others}" in shown
+
+
 def test_valid_spec_values_are_kept_as_given():
     spec = spec_from_dict({"hours": 12, "save_trajectories": True, "swarm": {"u_max": [0.1, 1]}})
     assert spec.hours == 12.0 and isinstance(spec.hours, float) and spec.save_trajectories is True
@@ -183,7 +211,7 @@ def _missions_file(tmp_path, missions):
 
 def test_check_study_rejects_names_parameters_and_missions(tmp_path):
     with pytest.raises(StudyError, match=r"unknown filter 'nope'; known: \['cbf'"):
-        check_study(StudySpec(filters=(FilterSpec("nope"),)))
+        check_study(StudySpec(world=GYRE, filters=(FilterSpec("nope"),)))
     with pytest.raises(StudyError, match="unknown world 'atlantis'"):
         check_study(StudySpec(world=WorldSpec("atlantis")))
     with pytest.raises(StudyError, match=r"unknown keys \['spin'\] for world 'double-gyre'"):
@@ -191,21 +219,24 @@ def test_check_study_rejects_names_parameters_and_missions(tmp_path):
     with pytest.raises(StudyError, match=r"world.forecast_error"):
         check_study(StudySpec(world=WorldSpec("double-gyre", (("forecast_error", 2.0),))))
     with pytest.raises(StudyError, match=r"filter 'lisic'.*length_scale"):
-        check_study(StudySpec(filters=(FilterSpec("lisic", (("length_scale", -1.0),)),)))
+        check_study(
+            StudySpec(world=GYRE, filters=(FilterSpec("lisic", (("length_scale", -1.0),)),))
+        )
     with pytest.raises(StudyError, match="missions file not found"):
-        check_study(StudySpec(missions_file=str(tmp_path / "none.json")))
+        check_study(StudySpec(world=GYRE, missions_file=str(tmp_path / "none.json")))
     inside = Mission(t0=0.0, starts=[[50e3, 50e3], [54e3, 50e3]], target=(120e3, 90e3))
     outside = Mission(t0=0.0, starts=[[-5e3, 50e3], [4e3, 50e3]], target=(120e3, 90e3))
     path = _missions_file(tmp_path, [inside, outside])
     with pytest.raises(StudyError, match=r"mission 1: .*outside the field's domain"):
-        check_study(StudySpec(missions_file=path))
+        check_study(StudySpec(world=GYRE, missions_file=path))
     lisic = (FilterSpec("lisic"),)  # two vessels: too few for the reactive filter
-    assert check_study(StudySpec(missions_file=path, n_missions=1, filters=lisic)) == [inside]
+    first = StudySpec(world=GYRE, missions_file=path, n_missions=1, filters=lisic)
+    assert check_study(first) == [inside]
     with pytest.raises(StudyError, match="n_missions = 5 but"):
-        check_study(StudySpec(missions_file=path, n_missions=5))
+        check_study(StudySpec(world=GYRE, missions_file=path, n_missions=5))
     far_target = Mission(t0=0.0, starts=[[50e3, 50e3]], target=(250e3, 90e3))
     with pytest.raises(StudyError, match="target: 1 position"):
-        check_study(StudySpec(missions_file=_missions_file(tmp_path, [far_target])))
+        check_study(StudySpec(world=GYRE, missions_file=_missions_file(tmp_path, [far_target])))
 
 
 @pytest.mark.parametrize(
@@ -345,7 +376,7 @@ def test_a_filter_class_by_import_path_is_parsed_labelled_and_round_trips(spec_l
         spec_from_dict(
             {"filters": ["spec_layers:Named", {"class": "spec_layers:Named", "gain": 2}]}
         )
-    assert check_study(StudySpec(filters=spec.filters[:3], n_agents=4)) is None
+    assert check_study(StudySpec(world=GYRE, filters=spec.filters[:3], n_agents=4)) is None
 
 
 @pytest.mark.parametrize(
@@ -360,7 +391,8 @@ def test_a_filter_class_by_import_path_is_parsed_labelled_and_round_trips(spec_l
     ],
 )
 def test_a_bad_import_path_is_refused_at_check_study_naming_it(spec_layers, path, message):
-    labelled = StudySpec(filters=(FilterSpec(class_path=path, label="mine"),))  # not imported
+    # a class with a label is not imported when the spec is built
+    labelled = StudySpec(world=GYRE, filters=(FilterSpec(class_path=path, label="mine"),))
     with pytest.raises(StudyError, match=message):
         check_study(labelled)
     with pytest.raises(StudyError, match=message):  # no label: imported for the default
@@ -383,6 +415,7 @@ def test_name_and_class_are_one_or_the_other():
 def test_compare_takes_a_filter_class_by_import_path(spec_layers, tmp_path, capsys):
     small = tmp_path / "small.toml"
     small.write_text('n_agents = 3\nhours = 2.0\nsettings = ["hc-hc"]\n'
+                     '[world]\nname = "double-gyre"\n'
                      '[planner]\ndx = 10000.0\nscheme = "eno2"\n')  # fmt: skip
     argv = ["compare", "--spec", str(small), "--n-missions", "1", "--out", str(tmp_path / "run")]
     assert main([*argv, "--filters", "passthrough,spec_layers:Named"]) == 0

@@ -289,6 +289,8 @@ hours = 2.0
 settings = ["hc-hc"]
 filters = ["passthrough", "lisic"]
 save_trajectories = true
+[world]
+name = "double-gyre"
 [planner]
 dx = 10000.0
 scheme = "eno2"
@@ -396,7 +398,8 @@ def test_a_failure_of_a_vessel_outside_the_fleet_is_refused_before_any_work():
     from safeswarm.experiment import StudyError, check_study
     from safeswarm.experiment.spec import spec_from_dict
 
-    spec = spec_from_dict({"n_agents": 4, "faults": [{"failure": {"vessels": [4]}}]})
+    gyre = {"name": "double-gyre"}
+    spec = spec_from_dict({"n_agents": 4, "world": gyre, "faults": [{"failure": {"vessels": [4]}}]})
     with pytest.raises(StudyError, match=r"failure\.vessels"):
         check_study(spec)
 

@@ -174,17 +174,32 @@ def test_every_filter_refuses_a_non_finite_position(name):
     assert str(err.value) == f"{name} at t=600.0: vessel 3: non-finite position [0.0, nan]"
 
 
-def test_the_passthrough_checks_the_bound_when_it_has_the_parameters():
-    """build passes params (the registered passthrough checks U_max); Passthrough() has no
-    bound to check and applies a finite u_perf as given."""
+def test_the_passthrough_checks_the_bound_of_its_parameters():
+    """build passes the study's params (per-vessel U_max here); a fleet with a larger bound
+    passes its own, and a finite u_perf within the bound comes back as given."""
     f = build("passthrough", SwarmParams(u_max=np.array([0.1, 0.08, 0.12, 0.1])))
     assert isinstance(f, Passthrough) and f.params is not None
     with pytest.raises(ValueError, match=r"vessel 1: \|u_perf\| = 0\.09 m/s exceeds U_max = 0\.08"):
         f(OBS, with_row(U, 1, [0.09, 0.0]))
-    fast = with_row(U, 1, [0.09, 0.0])
-    np.testing.assert_array_equal(Passthrough()(OBS, fast).u, fast)
+    fast = with_row(U, 1, [0.5, 0.0])
+    np.testing.assert_array_equal(Passthrough(SwarmParams(u_max=0.5))(OBS, fast).u, fast)
+    np.testing.assert_array_equal(Passthrough()(OBS, U).u, U)
     with pytest.raises(ValueError, match=r"passthrough at t=600\.0: vessel 0: non-finite"):
         Passthrough()(OBS, with_row(U, 0, [np.nan, 0.0]))
+
+
+def test_the_passthrough_without_parameters_refuses_u_perf_over_the_fleet_default():
+    """Passthrough() bounds u_perf by SwarmParams()'s U_max = 0.1 m/s, with the text of
+    every other layer (it used to return 1000 m/s unchanged)."""
+    assert Passthrough().params == SwarmParams()
+    with pytest.raises(ValueError) as err:
+        Passthrough()(OBS, with_row(U, 2, [1000.0, 0.0]))
+    assert str(err.value) == (
+        "passthrough at t=600.0: vessel 2: |u_perf| = 1000 m/s exceeds U_max = 0.1 m/s (the "
+        "performance controls must respect the thrust bound)"
+    )
+    with pytest.raises(ValueError, match=r"vessel 1: \|u_perf\| = 0\.11 m/s exceeds U_max = 0\.1 "):
+        Passthrough()(OBS, with_row(U, 1, [0.0, 0.11]))
 
 
 # ---- the predictive filters' forecast --------------------------------------------------

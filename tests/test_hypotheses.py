@@ -11,7 +11,7 @@ from test_experiment_run import small_spec
 from safeswarm.analysis.hypotheses import hypotheses_markdown, judge, judge_run
 from safeswarm.analysis.paired import paired_means, paired_rates
 from safeswarm.errors import StudyError
-from safeswarm.experiment import FilterSpec, Run, StudySpec, run_study
+from safeswarm.experiment import FilterSpec, Run, StudySpec, WorldSpec, run_study
 from safeswarm.experiment.hypotheses import Hypothesis
 from safeswarm.experiment.spec import spec_from_dict
 
@@ -25,7 +25,7 @@ def _entry(**changes):
 
 
 def _spec_dict(*entries, **top):
-    d = StudySpec(n_missions=3, filters=FILTERS).to_dict()
+    d = StudySpec(world=WorldSpec("double-gyre"), n_missions=3, filters=FILTERS).to_dict()
     d["hypotheses"] = list(entries)
     return {**d, **top}
 

@@ -11,7 +11,7 @@ import warnings
 import pytest
 
 from safeswarm.analysis.report import write_report
-from safeswarm.experiment import FilterSpec, PlannerSpec, Run, StudySpec, run_study
+from safeswarm.experiment import FilterSpec, PlannerSpec, Run, StudySpec, WorldSpec, run_study
 from safeswarm.experiment.provenance import (
     ProvenanceWarning,
     collect_provenance,
@@ -25,6 +25,7 @@ PLANNER = PlannerSpec(dx=10_000.0, scheme="eno2")
 
 def tiny_spec(n_missions: int = 1) -> StudySpec:
     return StudySpec(
+        world=WorldSpec("double-gyre"),
         n_missions=n_missions,
         n_agents=4,
         hours=1.0,
@@ -130,7 +131,8 @@ def test_a_run_directory_without_provenance_keeps_working(tmp_path):
 def test_the_report_shows_the_provenance(tmp_path):
     out = tmp_path / "run"
     filters = tuple(FilterSpec(n) for n in ("passthrough", "reactive", "lisic"))
-    spec = StudySpec(n_missions=2, n_agents=4, hours=6.0, filters=filters, planner=PLANNER)
+    spec = StudySpec(world=WorldSpec("double-gyre"), n_missions=2, n_agents=4, hours=6.0,
+                     filters=filters, planner=PLANNER)  # fmt: skip
     run_study(spec, out, progress=False)
     text = write_report(out, tmp_path / "rep", None).read_text()
     prov = Run.open(out).provenance

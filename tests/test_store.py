@@ -26,6 +26,7 @@ from safeswarm.experiment import (
     Run,
     StudyError,
     StudySpec,
+    WorldSpec,
     run_study,
 )
 from safeswarm.experiment import study as study_module
@@ -39,6 +40,8 @@ PLANNER = PlannerSpec(dx=10_000.0, scheme="eno2")
 SMALL_TOML = """
 n_agents = 4
 hours = 2.0
+[world]
+name = "double-gyre"
 [planner]
 dx = 10000.0
 scheme = "eno2"
@@ -46,7 +49,8 @@ scheme = "eno2"
 
 
 def small_spec(**changes) -> StudySpec:
-    base = {"n_missions": 3, "n_agents": 4, "hours": 2.0, "planner": PLANNER}
+    base = {"n_missions": 3, "n_agents": 4, "hours": 2.0, "planner": PLANNER,
+            "world": WorldSpec("double-gyre")}  # fmt: skip
     return StudySpec(**{**base, **changes})
 
 

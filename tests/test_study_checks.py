@@ -50,7 +50,8 @@ H4 = 4 * 3600.0
 
 def small_spec(**changes) -> StudySpec:
     """3 missions of 4 vessels, 4 h, a coarse ENO2 planner in the double gyre."""
-    base = {"n_missions": 3, "n_agents": 4, "hours": 4.0, "planner": PLANNER}
+    base = {"n_missions": 3, "n_agents": 4, "hours": 4.0, "planner": PLANNER,
+            "world": WorldSpec("double-gyre")}  # fmt: skip
     return StudySpec(**{**base, **changes})
 
 
@@ -228,7 +229,8 @@ def test_the_reactive_filter_needs_three_vessels(tmp_path):
     ],
 )
 def test_what_failed_every_row_at_run_time_is_refused_first(tmp_path, capsys, changes, message):
-    spec = {"n_missions": 2, "n_agents": 4, "hours": 4.0, **changes}
+    spec = {"n_missions": 2, "n_agents": 4, "hours": 4.0, "world": {"name": "double-gyre"},
+            **changes}  # fmt: skip
     spec["planner"] = {"dx": 10_000.0, "scheme": "eno2", **changes.get("planner", {})}
     path = tmp_path / "study.json"
     path.write_text(json.dumps(spec))

@@ -4,6 +4,10 @@
 safety-filter comparison on many missions (resumable, all cores or Dask); prints the
 paper's table per setting and filter and writes the run directory DIR.
 
+Both commands, like a spec file without ``[world] name``, run in
+:data:`~safeswarm.experiment.spec.DEFAULT_WORLD` (the synthetic Gulf) unless ``--world`` or
+the ``--spec`` file names another world.
+
 ``safeswarm sweep OUT --filter F --param NAME=V1,V2 [--world W] [--n-missions N] [--hours H]
 [--settings hc-hc,fc-hc] [--workers N]`` (:func:`safeswarm.experiment.sweep.sweep`): a
 parameter sweep of one filter; writes the run directory OUT (resumable), ``OUT/sweep.csv`` and
@@ -36,7 +40,7 @@ from safeswarm.experiment import (
     run_study,
     summary,
 )
-from safeswarm.experiment.spec import freeze_params
+from safeswarm.experiment.spec import DEFAULT_WORLD, freeze_params
 from safeswarm.experiment.sweep import check_grid, sweep
 from safeswarm.filters import FILTERS
 from safeswarm.viz import save_figure
@@ -49,13 +53,15 @@ def _compare_spec(args: argparse.Namespace) -> StudySpec:
     """The study of ``compare``: the ``--spec`` TOML (or the defaults), then the flags given."""
     if args.spec:
         spec = load_spec(args.spec)
-    else:  # the quick default study: the synthetic Gulf, both settings, 20 missions of 48 h
+    else:  # the quick default study: DEFAULT_WORLD, both settings, 20 missions of 48 h
         # (sampled; with --missions FILE all of the file's): the paper's three layers and the
         # CBF-QP; not the MPC filter, whose 25-90 ms per step would take most of the time, nor
         # the layers beyond the paper (add them with --filters ...,mpc,gated)
         quick = tuple(FilterSpec(name) for name in QUICK_FILTERS)
         n_quick = None if args.missions is not None else 20
-        spec = StudySpec(world=WorldSpec("gulf"), n_missions=n_quick, hours=48.0, filters=quick)
+        spec = StudySpec(
+            world=WorldSpec(DEFAULT_WORLD), n_missions=n_quick, hours=48.0, filters=quick
+        )
     changes: dict = {}
     if args.world is not None and args.world != spec.world.name:
         changes["world"] = WorldSpec(args.world)
@@ -144,6 +150,12 @@ def _what_the_table_shows(spec: StudySpec, n: int) -> str:
     )
 
 
+def _world_help(*others: str) -> str:
+    """The help of ``--world``: :data:`DEFAULT_WORLD` (the default), then ``others``."""
+    *first, last = (f"{DEFAULT_WORLD} (default)", *others)
+    return f"world: {', '.join(first)} or {last}"
+
+
 def _add_executor_arguments(parser: argparse.ArgumentParser) -> None:
     add = parser.add_argument
     add("--workers", type=_at_least(1), help="worker processes (default: all cores; 1: serial)")
@@ -153,7 +165,7 @@ def _add_executor_arguments(parser: argparse.ArgumentParser) -> None:
 def _add_compare(parser: argparse.ArgumentParser) -> None:
     add = parser.add_argument
     add("--spec", help="study spec (TOML); the flags below override it")
-    add("--world", help="world: gulf (default), double-gyre or files")
+    add("--world", help=_world_help("double-gyre", "files"))
     add("--n-missions", type=int,
         help="number of missions: sampled ones (default 20), or the first ones of --missions "
              "(default: all of the file)")  # fmt: skip
@@ -267,7 +279,7 @@ def _add_sweep(parser: argparse.ArgumentParser) -> None:
     add("--param", action=_GridAxis, type=_parse_param, required=True, metavar="NAME=V1,V2",
         help="a grid axis (repeat for more axes)")  # fmt: skip
     add("--spec", help="base study spec (TOML); the flags below override it")
-    add("--world", help="world: double-gyre (default) or gulf")
+    add("--world", help=_world_help("double-gyre"))
     add("--n-missions", type=int, help="number of missions (default 10)")
     add("--n-agents", type=int, help="fleet size (default 30)")
     add("--hours", type=float, help="mission length [h] (default 48)")
@@ -280,7 +292,12 @@ def _add_sweep(parser: argparse.ArgumentParser) -> None:
 
 
 def _base_spec(args: argparse.Namespace) -> StudySpec:
-    spec = load_spec(args.spec) if args.spec else StudySpec(n_missions=10, hours=48.0)
+    """The base study of ``sweep``: the ``--spec`` TOML (or the defaults), then the flags given.
+
+    Without ``--spec``: 10 sampled missions of 48 h in :data:`DEFAULT_WORLD`.
+    """
+    default = StudySpec(world=WorldSpec(DEFAULT_WORLD), n_missions=10, hours=48.0)
+    spec = load_spec(args.spec) if args.spec else default
     changes: dict[str, Any] = {}
     if args.world is not None and args.world != spec.world.name:
         changes["world"] = WorldSpec(args.world)

@@ -13,7 +13,7 @@ A :class:`StudySpec` is a tree of frozen dataclasses. It is read from TOML once 
     save_trajectories = false
 
     [world]
-    name = "double-gyre"       # further keys: the world's parameters
+    name = "double-gyre"       # default "gulf" (DEFAULT_WORLD); further keys: its parameters
     forecast_error = 0.3
 
     [[filters]]
@@ -66,6 +66,7 @@ from safeswarm.config import SimSettings, SwarmParams, is_number
 from safeswarm.errors import StudyError
 from safeswarm.experiment.hypotheses import Hypothesis, hypothesis
 from safeswarm.experiment.spec_tables import (
+    DEFAULT_WORLD,
     MAX_HOURS,
     FaultLevel,
     FilterSpec,
@@ -82,6 +83,7 @@ from safeswarm.experiment.spec_tables import (
 )
 
 __all__ = [
+    "DEFAULT_WORLD",
     "MAX_HOURS",
     "SETTINGS",
     "FaultLevel",
@@ -117,7 +119,8 @@ class StudySpec:
     Parameters
     ----------
     world : WorldSpec
-        Where missions happen and which currents are truth and forecast.
+        Where missions happen and which currents are truth and forecast (default: the
+        synthetic Gulf, :data:`~safeswarm.experiment.spec_tables.DEFAULT_WORLD`).
     filters : tuple of FilterSpec
         Safety layers compared (default: the paper's passthrough, reactive, lisic).
     settings : tuple of str
@@ -126,7 +129,7 @@ class StudySpec:
         Number of missions: sampled from the world, or the first ones of ``missions_file``
         (None: all of the file, or :data:`DEFAULT_N_MISSIONS` sampled ones).
     missions_file : str or None
-        JSON list of :meth:`Mission.to_dict` (a run directory's ``missions.json`` works).
+        JSON list of :meth:`~safeswarm.Mission.to_dict` (a run directory's ``missions.json`` works).
     n_agents, hours : int, float
         Fleet size and mission length [h] of sampled missions (a file's missions keep
         theirs); ``hours`` at most :data:`MAX_HOURS` (ten years).
@@ -339,7 +342,9 @@ def spec_from_dict(d: Mapping[str, Any]) -> StudySpec:
     float: ``save_trajectories = "no"``, ``n_missions = true``, ``filters = 3`` or
     ``missions_file = 5`` are refused, not read as true, 1, ... (the types of a filter's
     arguments are checked against its constructor by
-    :func:`~safeswarm.experiment.check_study`).
+    :func:`~safeswarm.experiment.check_study`). A spec without a ``[world]`` table, or
+    whose table has no ``name``, runs in :data:`DEFAULT_WORLD`, the synthetic Gulf (a run
+    directory's ``spec.json`` always names its world).
 
     Raises
     ------
@@ -364,7 +369,7 @@ def spec_from_dict(d: Mapping[str, Any]) -> StudySpec:
         kwargs["save_trajectories"] = d["save_trajectories"]
     if "world" in d:
         world = _table(d, "world")
-        kwargs["world"] = WorldSpec(world.pop("name", "double-gyre"), freeze_params(world, "world"))
+        kwargs["world"] = WorldSpec(world.pop("name", DEFAULT_WORLD), freeze_params(world, "world"))
     if "filters" in d:
         entries = d["filters"]
         expect(isinstance(entries, list | tuple), "filters", "a list of filter tables", entries)

@@ -23,6 +23,7 @@ from safeswarm.filters.registry import FilterFactory, UnknownFilterError, is_imp
 from safeswarm.hjr.settings import Boundary, HJSettings, NearObstacles, Scheme, TargetInterior
 
 __all__ = [
+    "DEFAULT_WORLD",
     "MAX_HOURS",
     "PLANNER_HJ_FIELDS",
     "FaultLevel",
@@ -44,6 +45,12 @@ __all__ = [
 #: missions file's durations and ``planner.horizon``; the synthetic Gulf spans 40 years and
 #: the paper's missions last 144 h, so only a mistyped value (``hours = 1e300``) is refused.
 MAX_HOURS: float = 10 * 365.25 * 24.0
+
+#: The world of a spec without ``[world] name`` (and of ``safeswarm compare`` and ``safeswarm
+#: sweep`` without ``--spec`` or ``--world``): the embedded synthetic Gulf of Mexico. The
+#: analytic double gyre is ``"double-gyre"``; every world is in
+#: :data:`safeswarm.experiment.worlds.WORLDS`.
+DEFAULT_WORLD: str = "gulf"
 
 Params = tuple[tuple[str, Any], ...]
 _LABEL = re.compile(r"[A-Za-z0-9._-]+")
@@ -95,10 +102,11 @@ def freeze_params(d: Mapping[str, Any], where: str) -> Params:
 class WorldSpec:
     """A world by registry name and its keyword parameters.
 
-    See :data:`safeswarm.experiment.worlds.WORLDS`.
+    See :data:`safeswarm.experiment.worlds.WORLDS`. The name defaults to
+    :data:`DEFAULT_WORLD`, the synthetic Gulf (``WorldSpec()`` is ``WorldSpec("gulf")``).
     """
 
-    name: str = "double-gyre"
+    name: str = DEFAULT_WORLD
     params: Params = ()
 
     def __post_init__(self) -> None:

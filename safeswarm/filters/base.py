@@ -331,25 +331,43 @@ class Passthrough(SafetyFilter):
     Parameters
     ----------
     params : SwarmParams, optional
-        Gives U_max,i, against which the inputs are checked (:func:`check_inputs`; the
-        registry's :func:`~safeswarm.filters.build` passes it). Without it only the shapes
-        and finiteness are checked: the bound is the caller's (the simulator checks
-        ``u_perf`` itself).
+        Gives U_max,i, against which the inputs are checked as by every other layer
+        (:func:`check_inputs`; the registry's :func:`~safeswarm.filters.build` passes the
+        study's). Default ``SwarmParams()``: the fleet default U_max = 0.1 m/s, so a fleet
+        with a larger bound passes its own ``params``.
 
     Stateless: it needs no :meth:`reset` and takes fleets of any size. It ignores
     ``links`` and ``views`` (it uses no other vessel's position).
+
+    Raises
+    ------
+    ValueError
+        From a call, as :func:`check_inputs` refuses its inputs, e.g. ``passthrough at
+        t=0.0: vessel 1: |u_perf| = 1000 m/s exceeds U_max = 0.1 m/s (...)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> obs = Observation(t=0.0, positions=np.array([[0.0, 0.0], [5e3, 0.0]]))
+    >>> out = Passthrough()(obs, np.array([[0.05, 0.0], [0.0, -0.1]]))
+    >>> out.u.tolist(), out.weight.tolist(), out.status.tolist()
+    ([[0.05, 0.0], [0.0, -0.1]], [0.0, 0.0], [0, 0])
+    >>> Passthrough()(obs, np.array([[0.05, 0.0], [1000.0, 0.0]]))  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: passthrough at t=0.0: vessel 1: |u_perf| = 1000 m/s exceeds U_max = 0.1 m/s ...
     """
 
     name = "passthrough"
-    params: SwarmParams | None = None
+    #: The fleet default, also for a subclass whose ``__init__`` does not call this one's.
+    params: SwarmParams = SwarmParams()
 
     def __init__(self, params: SwarmParams | None = None) -> None:
-        self.params = params
+        self.params = SwarmParams() if params is None else params
 
     def __call__(self, obs: Observation, u_perf: np.ndarray) -> FilterOutput:
         """``u_perf`` unchanged once checked: weight 0 and status ok for every vessel."""
-        u_max = None if self.params is None else self.params.u_max
-        _, u = check_inputs(obs, u_perf, u_max, self.name, handles=("links", "views"))
+        _, u = check_inputs(obs, u_perf, self.params.u_max, self.name, handles=("links", "views"))
         n = u.shape[0]
         return FilterOutput(
             u=np.array(u, dtype=float),
