@@ -108,6 +108,16 @@ def paper_code_section(results: pd.DataFrame, compare: tuple[str, str], alpha: f
         - kept[kept["setting"] == setting]["mission"].nunique()
         for setting in results["setting"].unique()
     }
+    # the notebooks' rule may drop every mission of a filter (a B that never brings every
+    # vessel in, a filter whose every run failed): the table then has no tests, and says so
+    held = set(kept["filter"].astype(str))
+    stats = compare_filters(kept, *compare, alpha=alpha) if set(compare) <= held else None
+    untested = (
+        ""
+        if stats is not None
+        else f"No mission of both `{compare[0]}` and `{compare[1]}` is left under this rule, "
+        "so this table has no tests.\n\n"
+    )
     return (
         "## Table I with the original notebooks' metrics\n\n"
         "The same runs, with Table I's metrics computed as the authors' notebooks computed "
@@ -121,7 +131,8 @@ def paper_code_section(results: pd.DataFrame, compare: tuple[str, str], alpha: f
         f"({dropped.get('hc-hc', 0)} missions here; FC-HC: {dropped.get('fc-hc', 0)}, "
         "missions without a successful run of every filter). The summary is "
         "`summary_paper_code.csv`.\n\n"
-        + table1_markdown(summary_df, compare_filters(kept, *compare, alpha=alpha))
+        + untested
+        + table1_markdown(summary_df, stats)
         + "\n"
         + outside_interval_table(summary_df)
         + "\n"

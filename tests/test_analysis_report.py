@@ -459,8 +459,9 @@ def test_the_default_pair_fits_what_the_run_holds():
     assert cli.default_pair(["lisic", "cbf"], declared) == ("cbf", "lisic")
     with pytest.raises(AnalysisError, match=r"its filters: lisic, cbf; give --compare A,B"):
         cli.default_pair(["lisic", "cbf"])
-    with pytest.raises(AnalysisError, match="its filters: passthrough, cbf, mpc"):
-        cli.default_pair(["passthrough", "cbf", "mpc"])
+    assert cli.default_pair(["passthrough", "cbf", "mpc"]) == ("cbf", "passthrough")
+    with pytest.raises(AnalysisError, match="its filters: cbf, mpc"):
+        cli.default_pair(["cbf", "mpc"])
 
 
 def test_analyse_on_a_run_without_rc_compares_its_layer_with_b(tmp_path, capsys):
@@ -478,3 +479,44 @@ def test_analyse_on_a_run_without_rc_compares_its_layer_with_b(tmp_path, capsys)
     status = main(["analyse", str(tmp_path / "run"), "--out", str(out), "--no-figures",
                    "--compare", "passthrough,lisic"])  # fmt: skip
     assert status == 0, capsys.readouterr().err
+
+
+BROKEN_LAYER = """
+from safeswarm.filters import SafetyFilter
+
+
+class Broken(SafetyFilter):
+    name = "broken"
+
+    def __init__(self, params):
+        self.params = params
+
+    def __call__(self, obs, u_perf):
+        raise RuntimeError("broken on purpose")
+"""
+
+
+def test_analyse_compares_a_pair_when_another_layer_failed_every_run(tmp_path, monkeypatch, capsys):
+    """A layer whose every run failed leaves no mission under the notebooks' rule (missions
+    without a successful run of every filter are dropped): the report still compares the pair
+    asked for, says that its notebook table has no tests, and the default pair is the first
+    layer against B."""
+    from safeswarm.experiment import FilterSpec
+
+    (tmp_path / "report_layers.py").write_text(BROKEN_LAYER)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    filters = (FilterSpec("passthrough"), FilterSpec("lisic"),
+               FilterSpec(class_path="report_layers:Broken"))  # fmt: skip
+    planner = PlannerSpec(dx=10_000.0, scheme="eno2")
+    spec = StudySpec(world=WorldSpec("double-gyre"), n_missions=2, n_agents=4, hours=2.0,
+                     filters=filters, planner=planner)  # fmt: skip
+    run_study(spec, tmp_path / "run", progress=False)
+    out = tmp_path / "report"
+    status = main(["analyse", str(tmp_path / "run"), "--out", str(out), "--no-figures",
+                   "--compare", "passthrough,lisic"])  # fmt: skip
+    assert status == 0, capsys.readouterr().err
+    assert "so this table has no tests" in (out / "README.md").read_text()
+    assert main(["analyse", str(tmp_path / "run"), "--out", str(out), "--no-figures"]) == 0
+    assert "comparing lisic with passthrough (the default pair" in capsys.readouterr().err
+    stats = pd.read_csv(out / "stats.csv")
+    assert set(stats["filter_a"]) == {"lisic"} and set(stats["filter_b"]) == {"passthrough"}

@@ -68,8 +68,8 @@ def default_pair(filters: list[str], declared: tuple = ()) -> tuple[str, str]:
     """The pair ``analyse`` compares without ``--compare``, from what the run holds.
 
     The first declared hypothesis's pair; else the paper's LISIC against RC where the run has
-    both; else, with the no-filter baseline B (``passthrough``) and one other layer, that layer
-    against B.
+    both; else, with the no-filter baseline B (``passthrough``), the run's first other layer
+    (in the spec's order) against B.
 
     Raises
     ------
@@ -82,10 +82,10 @@ def default_pair(filters: list[str], declared: tuple = ()) -> tuple[str, str]:
     if all(name in filters for name in paper):
         return paper[0], paper[1]
     others = [name for name in filters if name != "passthrough"]
-    if "passthrough" in filters and len(others) == 1:
+    if "passthrough" in filters and others:
         return others[0], "passthrough"
     raise AnalysisError(
-        f"the run has no default pair to compare (the paper's {DEFAULT_COMPARE}, or one layer "
+        f"the run has no default pair to compare (the paper's {DEFAULT_COMPARE}, or a layer "
         f"and passthrough); its filters: {', '.join(filters) or 'none'}; give --compare A,B"
     )
 
@@ -98,7 +98,7 @@ def _add_analyse(parser: argparse.ArgumentParser) -> None:
     add(
         "--compare",
         help="the tested pair A,B of filter keys (default: the first declared hypothesis's "
-        f"pair, else {DEFAULT_COMPARE} as the paper where the run has both, else its one layer "
+        f"pair, else {DEFAULT_COMPARE} as the paper where the run has both, else its first layer "
         "against passthrough; not for a study with fault levels)",
     )
     add(
@@ -168,8 +168,12 @@ def _analyse(args: argparse.Namespace) -> int:
     declared = run.spec.hypotheses
     if args.compare is not None:
         compare = _pair(args.compare)
-    else:  # the first declared pair, the paper's, or the one layer against B
-        compare = default_pair([f.key for f in run.spec.filters], declared)
+    else:  # the first declared pair, the paper's, or a layer against B
+        keys = [f.key for f in run.spec.filters]
+        compare = default_pair(keys, declared)
+        if not declared and compare[1] == "passthrough" and len(keys) > 2:  # one of several
+            print(f"safeswarm analyse: comparing {compare[0]} with {compare[1]} (the default "
+                  "pair; --compare A,B for another)", file=sys.stderr)  # fmt: skip
     stats = compare_filters(run.results, *compare, alpha=args.alpha)  # checks the filters
     table = summary(run.results)
     out: Path = args.out
