@@ -22,6 +22,11 @@ MIN_TICKS, MAX_TICKS = 3, 10
 LOG_SUBS: tuple[tuple[int, ...], ...] = ((1, 2, 5), tuple(range(1, 10)))
 
 
+def _ten_to(k: int) -> float:
+    """10**k as the float nearest the exact power, parsed from its decimal (no libm pow)."""
+    return float(f"1e{k}")
+
+
 def log_ticks(lo: float, hi: float) -> np.ndarray | None:
     """Labelled ticks of a log axis over [lo, hi] (0 < lo <= hi), or None if it gets too few.
 
@@ -33,13 +38,13 @@ def log_ticks(lo: float, hi: float) -> np.ndarray | None:
     """
     k0, k1 = math.floor(math.log10(lo)), math.floor(math.log10(hi))
     for subs in LOG_SUBS:
-        ticks = np.array([m * 10.0**k for k in range(k0, k1 + 1) for m in subs])
+        ticks = np.array([m * _ten_to(k) for k in range(k0, k1 + 1) for m in subs])
         ticks = ticks[(ticks >= lo) & (ticks <= hi)]
         if MIN_TICKS <= ticks.size <= MAX_TICKS:
             return ticks
     powers = list(range(math.ceil(math.log10(lo)), k1 + 1))
     powers = powers[:: max(1, math.ceil(len(powers) / MAX_TICKS))]
-    return np.array([10.0**k for k in powers]) if len(powers) >= MIN_TICKS else None
+    return np.array([_ten_to(k) for k in powers]) if len(powers) >= MIN_TICKS else None
 
 
 def energy_axis(ax: Axes, h: np.ndarray) -> str:
