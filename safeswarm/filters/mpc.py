@@ -29,15 +29,11 @@ both clipped to U_max, with status "failed" and ``info.fallback`` saying which. 
 inputs raise ``ValueError`` naming the vessel before the solver or the plan is touched
 (:func:`~safeswarm.filters.base.check_inputs`).
 
-Inactive steps (``skip_inactive=True``, the default) are answered without a solver when the
-unconstrained optimum u_k = Pi(u_perf) satisfies every bound pair row with zero slack: it is
-then the optimum (:mod:`~safeswarm.filters.mpc_rows` gives the argument; the row test is
-:meth:`MPCFilter.pair_rows_hold`), never with ``later_weight`` = 0. Its plan and, on the fast
-path, its multipliers (:func:`~safeswarm.filters.mpc_qp.separable_duals`) are kept as if
-solved. The constructor checks, counters, output step and fallback, and the central
-coordinator's model of dropped links and stale positions (beyond the paper), are those of
-:class:`~safeswarm.filters.optimising.OptimisingFilter` (:mod:`~safeswarm.filters.optimising`
-states them).
+Inactive steps (``skip_inactive=True``, the default; never with ``later_weight`` = 0) are
+answered without a solver when the unconstrained optimum u_k = Pi(u_perf) satisfies every
+bound pair row with zero slack, which makes it the optimum (the argument:
+:mod:`~safeswarm.filters.mpc_rows`). Checks, counters, fallback and the coordinator's model
+of faults: :class:`~safeswarm.filters.optimising.OptimisingFilter`.
 """
 
 from __future__ import annotations
@@ -316,7 +312,9 @@ class MPCFilter(OptimisingFilter):
 
     def _solve_casadi(self, obs, q, q_nom, u_perf, u_nom, u_max, slots, active, dropped):
         """IPOPT on the exact NLP or CasADi's OSQP on its linearisation (all K slots)."""
-        p = self._casadi_parameters(q, q_nom, u_perf, u_nom, u_max, slots, active)
+        rel, normal, offset = self._geometry(q, q_nom, slots, active, self._k_coll)
+        geometry = rel if self.solver == "ipopt" else (normal, offset)
+        p = formulation_parameters(u_perf, u_nom, slots, active, geometry, u_max)
         z, stats = solve_formulation(self._casadi, p, active, u_nom, u_max)
         if not stats.get("success", False):
             return self._fail(obs, u_perf, str(stats.get("return_status", "failed")))
@@ -326,18 +324,6 @@ class MPCFilter(OptimisingFilter):
         status = str(stats.get("return_status", ""))
         return self._solved_output(plan, z[2 * n_u :], u_perf, u_max, slots, active, dropped,
                                    status, stats.get("iter_count"))  # fmt: skip
-
-    def _casadi_parameters(self, q, q_nom, u_perf, u_nom, u_max, slots, active) -> np.ndarray:
-        """The CasADi formulation's parameter vector, with the slot rows' geometry.
-
-        :func:`~safeswarm.filters.mpc_casadi.formulation_parameters`, the geometry flattened
-        as the CasADi function expects it: the nominal relative positions n_k (exact solver),
-        or the linear rows' normals and offsets (:func:`~safeswarm.filters.mpc_rows.slot_geometry`).
-        """
-        rel, normal, offset = self._geometry(q, q_nom, slots, active, self._k_coll)
-        exact = self.solver == "ipopt"
-        geometry = rel.ravel() if exact else np.concatenate([normal.ravel(), offset.ravel()])
-        return formulation_parameters(u_perf, u_nom, slots, active, geometry, u_max)
 
     def _solved_output(self, plan, slack, u_perf, u_max, slots, active, dropped, status,
                        iterations) -> FilterOutput:  # fmt: skip
@@ -363,10 +349,7 @@ class MPCFilter(OptimisingFilter):
         return np.r_[1.0, np.full(self.horizon - 1, self.later_weight)]
 
     def _shortcut(self, q, q_nom, u_perf, u_nom, u_max, near, dropped):
-        """The skipped step's output (or None) and the protected links (or None).
-
-        The output if the unconstrained optimum is feasible, else None; the protected links
-        when they had to be computed, else None.
+        """The skipped step's output (None: not feasible) and the links computed (or None).
 
         The candidate is u_k = u^ = Pi(u_perf) for every k, so e = cumsum_k (u^ - u^_nom,k).
         The link rows are first checked on every pair that any link choice could protect
@@ -392,11 +375,7 @@ class MPCFilter(OptimisingFilter):
     def _input_projection(
         self, u_perf: np.ndarray, u_max: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray | None]:
-        """u^ = Pi(u_perf) and its multipliers: onto the input polygon, or the disc for IPOPT.
-
-        The polygon for the QP solvers, with its multipliers
-        (:func:`~safeswarm.filters.barriers.polygon_projection`); the disc with None for IPOPT.
-        """
+        """u^ = Pi(u_perf) with multipliers: on the input polygon, or the disc (None) for IPOPT."""
         if self.solver == "ipopt":
             return clip_speed(u_perf, u_max), None
         return polygon_projection(u_perf, self.normals, u_max * self.apothem)
@@ -404,9 +383,8 @@ class MPCFilter(OptimisingFilter):
     def pair_rows_hold(self, plan: CandidatePlan, near: np.ndarray, links: np.ndarray) -> bool:
         """Whether the pair rows of ``near`` (collision) and ``links`` all hold at s = 0.
 
-        The conjunction of :meth:`pair_rows_hold_each` over the listed pairs (True when
-        there are none). For the plan u_k = Pi(u_perf) at every k, True means that plan is
-        the optimum.
+        :meth:`pair_rows_hold_each` over the listed pairs (True for none). For the plan
+        u_k = Pi(u_perf) at every k, True means that plan is the optimum.
         """
         return bool(np.all(self.pair_rows_hold_each(plan, near, links)))
 

@@ -165,22 +165,28 @@ def formulation_parameters(
     u_nom: np.ndarray,
     slots: np.ndarray,
     active: np.ndarray,
-    geometry: np.ndarray,
+    geometry: np.ndarray | tuple[np.ndarray, np.ndarray],
     u_max: np.ndarray,
 ) -> np.ndarray:
     """The parameter vector (u_perf, u^, sel column-major, geometry, U_max) of a call.
 
     ``slots`` (K, 2) are the slots' pairs and ``active`` (K,) the slots in use (the others
-    get a zero selection row); ``geometry`` is the flattened slot geometry of
-    :func:`~safeswarm.filters.mpc_rows.slot_geometry`.
+    get a zero selection row); ``geometry`` is the slot geometry of
+    :func:`~safeswarm.filters.mpc_rows.slot_geometry`: the nominal relative positions
+    (H, K, 2) for the exact NLP, or the linear rows' ``(normal, offset)`` for its
+    linearisation, flattened here as the CasADi function expects it.
     """
+    if isinstance(geometry, tuple):
+        geometry = np.concatenate([part.ravel() for part in geometry])
     n_slots, n = slots.shape[0], u_perf.shape[0]
     sel = np.zeros((n_slots, n))
     rows = np.arange(n_slots)
     sel[rows, slots[:, 0]] = 1.0
     sel[rows, slots[:, 1]] = -1.0
     sel[~active] = 0.0
-    return np.concatenate([u_perf.ravel(), u_nom.ravel(), sel.ravel(order="F"), geometry, u_max])
+    return np.concatenate(
+        [u_perf.ravel(), u_nom.ravel(), sel.ravel(order="F"), np.ravel(geometry), u_max]
+    )
 
 
 class CallBounds(NamedTuple):
