@@ -10,6 +10,7 @@ from fleet_cases import Divergent, P, converging_controls, lattice_fleet, reset_
 
 from safeswarm.filters import Observation
 from safeswarm.filters.mpc import MPCFilter
+from safeswarm.filters.mpc_casadi import formulation_parameters
 from safeswarm.filters.mpc_qp import QPSettings, assemble_qp, binding_rows
 from safeswarm.filters.mpc_rows import bind_slots
 from safeswarm.ocean import DoubleGyre, UniformFlow
@@ -62,7 +63,8 @@ def test_the_direct_qp_is_the_casadi_qp(name, q, u_perf, field):
         np.arange(n), slots[used], normal[:, used], offset[:, used], every, u_perf, u_nom, u_max,
         QPSettings(f._step_weights(), f.slack_weight, f.normals, f.apothem),
     )  # fmt: skip
-    p = ref._casadi_parameters(q, q_nom, u_perf, u_nom, u_max, slots, active)
+    _, ref_normal, ref_offset = ref._geometry(q, q_nom, slots, active, ref._k_coll)
+    p = formulation_parameters(u_perf, u_nom, slots, active, (ref_normal, ref_offset), u_max)
     hess, lin, jac, off = (np.asarray(x.full()) for x in ref._qp_data(p))
     lin, off = lin.ravel(), off.ravel()
     n_u, m = 2 * n * h, f.normals.shape[0]
