@@ -5,6 +5,7 @@ one module per group of commands:
 
 - :mod:`safeswarm.cli.missions`: ``safeswarm demo``, ``replay`` and ``missions``;
 - :mod:`safeswarm.cli.study`: ``safeswarm compare`` and ``sweep``;
+- :mod:`safeswarm.cli.tune`: ``safeswarm tune``;
 - :mod:`safeswarm.cli.analyse`: ``safeswarm analyse``, ``diagnose`` and ``candidates``;
 - :mod:`safeswarm.cli.fetch`: ``safeswarm fetch``;
 - :mod:`safeswarm.cli._args`: what they share (:class:`UsageError`, argument types).
@@ -50,6 +51,8 @@ _COMMANDS: dict[str, tuple[str, str]] = {
     "analyse": ("statistics, Table I beside the paper's, figures and report of a run",
                 "analyse:_add_analyse"),
     "sweep": ("parameter sweep of one safety filter and its Pareto fronts", "study:_add_sweep"),
+    "tune": ("tune one safety filter on training missions (Optuna), confirm on test missions",
+             "tune:_add_tune"),
     "diagnose": ("why a run's Table I cells differ from the paper's: metric ingredients, "
                  "collisions, forecast error", "analyse:_add_diagnose"),
     "candidates": ("candidate safety layers against a baseline on the missions both ran",

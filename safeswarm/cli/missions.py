@@ -131,7 +131,7 @@ def _mission_trajectories(args: argparse.Namespace) -> tuple[dict, CurrentField]
     saved = {k: run.trajectory(args.mission, args.setting, k) for k in keys}
     if all(traj is not None for traj in saved.values()):
         mission = run.missions[args.mission]
-        return saved, build_world(spec).truth(mission, args.mission, spec.seed)
+        return saved, build_world(spec).truth(mission, spec.pool_index(args.mission), spec.seed)
     print(f"{args.prog}: replaying mission {args.mission} ({args.setting}) behind "
           f"{', '.join(keys)} ...", file=sys.stderr)  # fmt: skip
     return replay(run, args.mission, args.setting, keys)

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 
 from safeswarm._checks import did_you_mean
 from safeswarm.config import SWARM_FIELDS
-from safeswarm.experiment.spec import DEFAULT_N_MISSIONS, FilterSpec, StudyError, StudySpec
+from safeswarm.experiment.spec import FilterSpec, StudyError, StudySpec
 from safeswarm.experiment.worlds import WORLDS, World
 from safeswarm.filters import FILTERS, SafetyFilter, build
 from safeswarm.filters.registry import (
@@ -95,8 +95,8 @@ def build_filter(fspec: FilterSpec, spec: StudySpec, registry: FilterRegistry) -
 
 
 def n_study_missions(spec: StudySpec) -> int:
-    """Number of missions of a sampled study (``n_missions`` or the default)."""
-    return spec.n_missions or DEFAULT_N_MISSIONS
+    """Number of missions of a sampled study (:attr:`StudySpec.n_sampled`)."""
+    return spec.n_sampled
 
 
 def hj_settings(spec: StudySpec, world: World) -> HJSettings:

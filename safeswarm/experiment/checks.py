@@ -41,17 +41,20 @@ def _file_missions(spec: StudySpec, path: str, world: World) -> list[Mission]:
     """The missions of the study's file ``path`` (its first ``n_missions``), each checked.
 
     Inside the world (:meth:`World.check_mission`), no longer than :data:`MAX_HOURS`, and no two
-    vessels closer than ``swarm.r_coll`` (already collided) at the start.
+    vessels closer than ``swarm.r_coll`` (already collided) at the start. With a split: the
+    first ``train + test`` are the pool, of which the study runs its side's (in pool order).
     """
     missions = load_missions(path)
-    if spec.n_missions is not None:
-        if spec.n_missions > len(missions):
-            raise StudyError(
-                f"n_missions = {spec.n_missions} but {spec.missions_file} holds {len(missions)}"
-            )
-        missions = missions[: spec.n_missions]
+    wanted = spec.n_missions if spec.split is None else spec.split.size
+    if wanted is not None:
+        if wanted > len(missions):
+            what = "n_missions" if spec.split is None else "split: train + test"
+            raise StudyError(f"{what} = {wanted} but {spec.missions_file} holds {len(missions)}")
+        missions = missions[:wanted]
+    if spec.split is not None:
+        missions = [missions[spec.pool_index(k)] for k in range(spec.split.count())]
     for i, mission in enumerate(missions):
-        where = f"{spec.missions_file}: mission {i}"
+        where = f"{spec.missions_file}: mission {spec.pool_index(i)}"
         try:
             world.check_mission(mission)
         except StudyError as err:
@@ -84,7 +87,8 @@ def _check_fleets(
     if missions is None:
         fleets = [(spec.n_agents, f"n_agents = {spec.n_agents}")]
     else:
-        fleets = [(m.n_agents, f"mission {i} of {spec.missions_file} has {m.n_agents} vessels")
+        fleets = [(m.n_agents, f"mission {spec.pool_index(i)} of {spec.missions_file} has "
+                   f"{m.n_agents} vessels")
                   for i, m in enumerate(missions)]  # fmt: skip
     for n, fleet in fleets:
         if isinstance(spec.swarm.u_max, np.ndarray) and spec.swarm.u_max.size != n:

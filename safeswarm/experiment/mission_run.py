@@ -133,11 +133,13 @@ def _error_fields(err: BaseException, stage: str = "") -> dict[str, str]:
 def _setting_forecast(setting: str, world: World, sample: Sample, task: MissionTask) -> Forecast:
     if setting == "hc-hc":
         return Forecast(planner=sample.truth, filters=sample.truth)
-    return world.forecast(sample.mission, task.index, task.spec.seed)
+    return world.forecast(sample.mission, task.spec.pool_index(task.index), task.spec.seed)
 
 
 #: Stream of the fault realisations: level ``j`` of mission ``i`` draws from
-#: ``default_rng([seed, i, FAULT_STREAM, j])`` (streams 0 and 1: the mission, the forecast).
+#: ``default_rng([seed, i, FAULT_STREAM, j])`` (streams 0 and 1: the mission, the forecast;
+#: 3: the split, :data:`~safeswarm.experiment.splits.SPLIT_STREAM`). In a study of one side of
+#: a split, i is the mission's index in the pool (:meth:`StudySpec.pool_index`).
 FAULT_STREAM = 2
 
 
@@ -163,7 +165,7 @@ def _run_filter(
     spec = task.spec
     safety = TimedFilter(build_filter(fspec, spec, task.filters))
     j, faults = level
-    rng = np.random.default_rng([spec.seed, task.index, FAULT_STREAM, j])
+    rng = np.random.default_rng([spec.seed, spec.pool_index(task.index), FAULT_STREAM, j])
     start = time.perf_counter()
     traj = simulate(
         sample.mission, sample.truth, SharedPlanPolicy(plan), safety, spec.swarm, spec.sim,
@@ -259,12 +261,16 @@ def _run_setting(
 
 
 def _sample(task: MissionTask, world: World) -> Sample:
-    """The task's mission (sampled by the world unless the task carries it) and its truth."""
+    """The task's mission (sampled by the world unless the task carries it) and its truth.
+
+    Both drawn as the pool's mission :meth:`StudySpec.pool_index` of the task's index.
+    """
     spec = task.spec
+    pool = spec.pool_index(task.index)
     if task.mission is None:
-        return world.sample(task.index, spec.seed, spec.n_agents, spec.duration,
+        return world.sample(pool, spec.seed, spec.n_agents, spec.duration,
                             hj_settings(spec, world))  # fmt: skip
-    return Sample(task.mission, world.truth(task.mission, task.index, spec.seed))
+    return Sample(task.mission, world.truth(task.mission, pool, spec.seed))
 
 
 def run_mission_with_sample(task: MissionTask) -> tuple[MissionResult, Sample | None]:

@@ -34,6 +34,10 @@ A :class:`StudySpec` is a tree of frozen dataclasses. It is read from TOML once 
 
     [[faults]]                 # a level without faults: label "none"
 
+    [split]                    # optional: a pool of train + test missions, only = "test"
+    train = 200                # runs one side (safeswarm.experiment.splits)
+    test = 400
+
     [[hypotheses]]             # optional comparisons declared before the run
     candidate = "lisic-1km"    # (safeswarm.experiment.hypotheses)
     baseline = "lisic"
@@ -81,6 +85,7 @@ from safeswarm.experiment.spec_tables import (
     is_list_of,
     shown,
 )
+from safeswarm.experiment.splits import MissionSplit, mission_split
 
 __all__ = [
     "DEFAULT_WORLD",
@@ -127,7 +132,8 @@ class StudySpec:
         Forecast settings, a subset of :data:`SETTINGS`.
     n_missions : int or None
         Number of missions: sampled from the world, or the first ones of ``missions_file``
-        (None: all of the file, or :data:`DEFAULT_N_MISSIONS` sampled ones).
+        (None: all of the file, or :data:`DEFAULT_N_MISSIONS` sampled ones). With a
+        ``split``: None or the pool's ``train + test``.
     missions_file : str or None
         JSON list of :meth:`~safeswarm.Mission.to_dict` (a run directory's ``missions.json`` works).
     n_agents, hours : int, float
@@ -148,6 +154,10 @@ class StudySpec:
         Comparisons declared before the run (:mod:`~safeswarm.experiment.hypotheses`): their
         filters and settings are the study's, their ``n_missions`` at most the study's, one
         ``alpha`` for all; not in a study with fault levels.
+    split : MissionSplit or None
+        Training and test missions (:mod:`~safeswarm.experiment.splits`): a pool of ``train +
+        test`` missions (sampled, or the first of ``missions_file``); with ``only`` the study
+        runs that side's, numbered 0.. in pool order (:meth:`pool_index`). Default: none.
     """
 
     world: WorldSpec = field(default_factory=WorldSpec)
@@ -164,6 +174,7 @@ class StudySpec:
     save_trajectories: bool = False
     faults: tuple[FaultLevel, ...] = ()
     hypotheses: tuple[Hypothesis, ...] = ()
+    split: MissionSplit | None = None
 
     def __post_init__(self) -> None:
         self._check_types()
@@ -195,6 +206,11 @@ class StudySpec:
             )
         if not self.seed >= 0:
             raise StudyError(f"seed: must be a non-negative integer, got {self.seed!r}")
+        if self.split is not None and self.n_missions not in (None, self.split.size):
+            raise StudyError(
+                f"n_missions: {self.n_missions} is not the split's pool of train + test = "
+                f"{self.split.size} missions; leave n_missions out"
+            )
         self._check_hypotheses()
 
     def _check_hypotheses(self) -> None:
@@ -222,10 +238,11 @@ class StudySpec:
                 raise StudyError(
                     f"hypotheses[{i}].settings: {unknown} not in {list(self.settings)}"
                 )
-            if self.n_missions is not None and h.n_missions > self.n_missions:
+            runs = self.n_missions if self.split is None else self.split.count()
+            if runs is not None and h.n_missions > runs:
                 raise StudyError(
                     f"hypotheses[{i}].n_missions: {h.n_missions} is more than the study's "
-                    f"{self.n_missions} missions"
+                    f"{runs} missions"
                 )
         if len({h.alpha for h in self.hypotheses}) > 1:
             raise StudyError("hypotheses: one family, one alpha (Holm); the entries differ")
@@ -242,6 +259,8 @@ class StudySpec:
             expect(is_list_of(value, kind), key, f"a list of {items}", value)
         expect(is_list_of(self.hypotheses, Hypothesis), "hypotheses", "a list of Hypothesis",
                self.hypotheses)  # fmt: skip
+        expect(self.split is None or isinstance(self.split, MissionSplit), "split",
+               "a MissionSplit", self.split)  # fmt: skip
         for name in ("filters", "settings", "faults", "hypotheses"):  # a list: the same, frozen
             object.__setattr__(self, name, tuple(getattr(self, name)))
         if self.n_missions is not None:
@@ -262,6 +281,20 @@ class StudySpec:
     def duration(self) -> float:
         """Length of sampled missions [s]."""
         return float(self.hours) * 3600.0
+
+    @property
+    def n_sampled(self) -> int:
+        """Missions a sampled study runs: the split's side, else ``n_missions`` or the default."""
+        if self.split is not None:
+            return self.split.count()
+        return self.n_missions or DEFAULT_N_MISSIONS
+
+    def pool_index(self, index: int) -> int:
+        """The pool mission that mission ``index`` is, whose draws it makes (``split.only``).
+
+        ``index`` itself without a split; see :meth:`MissionSplit.pool_index`.
+        """
+        return index if self.split is None else self.split.pool_index(index, self.seed)
 
     @property
     def key_columns(self) -> tuple[str, ...]:
@@ -302,6 +335,8 @@ class StudySpec:
             d["faults"] = [level.to_dict() for level in self.faults]
         if self.hypotheses:
             d["hypotheses"] = [h.to_dict() for h in self.hypotheses]
+        if self.split is not None:  # the spec.json of a study without a split stays as it was
+            d["split"] = self.split.to_dict()
         return {k: v for k, v in d.items() if v is not None}
 
 
@@ -382,6 +417,8 @@ def spec_from_dict(d: Mapping[str, Any]) -> StudySpec:
         entries = d["hypotheses"]
         expect(isinstance(entries, list | tuple), "hypotheses", "a list of tables", entries)
         kwargs["hypotheses"] = tuple(hypothesis(e, i) for i, e in enumerate(entries))
+    if "split" in d:
+        kwargs["split"] = mission_split(d["split"])
     if "swarm" in d:
         kwargs["swarm"] = _from_table(SwarmParams, d, "swarm")
     if "sim" in d:

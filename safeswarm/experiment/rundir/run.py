@@ -29,7 +29,7 @@ from safeswarm.experiment.rundir.layout import (
 )
 from safeswarm.experiment.rundir.parts import PartReader
 from safeswarm.experiment.rundir.results import KEY_COLUMNS
-from safeswarm.experiment.spec import DEFAULT_N_MISSIONS, StudyError, StudySpec, spec_from_dict
+from safeswarm.experiment.spec import StudyError, StudySpec, spec_from_dict
 from safeswarm.missions import Mission
 from safeswarm.trajectory import read_trajectory
 
@@ -111,12 +111,12 @@ class Run:
     def n_missions(self) -> int:
         """Number of missions: all of the stored missions file's, else the sampled ones.
 
-        The sampled ones: ``n_missions`` (default
-        :data:`~safeswarm.experiment.spec.DEFAULT_N_MISSIONS`).
+        The sampled ones: :attr:`~safeswarm.experiment.spec.StudySpec.n_sampled` (the split's
+        side, else ``n_missions``, default :data:`~safeswarm.experiment.spec.DEFAULT_N_MISSIONS`).
         """
         if self.spec.missions_file is not None:
             return len(self.missions)
-        return self.spec.n_missions or DEFAULT_N_MISSIONS
+        return self.spec.n_sampled
 
     @cached_property
     def missions(self) -> list[Mission | None]:
