@@ -309,9 +309,9 @@ def evaluate_paper_code(
         :func:`simpson_avg` of the isolated count of the hysteresis graph over t - t_0,
         divided by t_K - t_0 (M(t_0) when K = 0).
     ``dmin_target`` [m]
-        mean_i min_{k >= 1} max(|p_i(t_k) - c|_deg - r_deg, 0) x 111 120 m.
+        ``mean_i min_{k >= 1} max(|p_i(t_k) - c|_deg - r_deg, 0) x 111 120 m``.
     ``reached_fraction`` [-]
-        Fraction of vessels with |p_i(t_k) - c|_deg <= r_deg at a step k >= 1 with
+        Fraction of vessels with ``|p_i(t_k) - c|_deg <= r_deg`` at a step k >= 1 with
         t_k - t_0 < T and not stranded.
 
     Parameters

@@ -354,7 +354,7 @@ class CBFQP(OptimisingFilter):
     ) -> tuple[np.ndarray, np.ndarray] | None:
         """The QP's optimum when no barrier row binds, else None (``step``: the data fill's).
 
-        Dropping the barrier rows leaves min sum_i |u_i - u_perf,i|^2 + w sum_k s_k over the
+        Dropping the barrier rows leaves ``min sum_i |u_i - u_perf,i|^2 + w sum_k s_k`` over the
         input polygons and s >= 0, whose unique minimiser is s = 0, u^_i = Pi_i(u_perf,i)
         (:func:`polygon_projection`). If every switched-on row holds there,
 

@@ -154,7 +154,7 @@ class Run:
     def results(self) -> pd.DataFrame:
         """The consolidated results: one row per mission x setting x filter.
 
-        See :func:`normalise_results` for the columns.
+        See :func:`~safeswarm.experiment.rundir.results.normalise_results` for the columns.
         """
         path = self.root / RESULTS
         if not path.is_file():

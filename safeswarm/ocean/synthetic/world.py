@@ -352,7 +352,7 @@ class SyntheticGulf:
             ``uo``, ``vo`` float32 [m s-1] on (time, depth, latitude, longitude), NaN on land,
             hourly from issue_time; write it with :func:`to_copernicus_netcdf`.
             Deterministic given (seed, issue_time); its error grows with lead (see
-            :mod:`features`).
+            :mod:`~safeswarm.ocean.synthetic.features`).
         """
         issue = check_issue_time(issue_time)
         times, lon, lat, u, v = self._forecast_values(issue, bounds, lead, since)
