@@ -30,6 +30,7 @@ ENTRY_POINTS: dict[str, tuple[str, ...]] = {
     "safeswarm.filters.lisic": ("LISIC",),
     "safeswarm.filters.reactive": ("ReactiveConnectivity",),
     "safeswarm.filters.cbf": ("CBFQP",),
+    "safeswarm.filters.dcbf": ("DecentralisedCBF",),
     "safeswarm.filters.mpc": ("MPCFilter",),
     "safeswarm.filters.gated": ("ForecastGated",),
     "safeswarm.filters.contract": ("check_filter_contract",),

@@ -40,6 +40,7 @@ NEEDS_RESET: dict[str, bool] = {
     "reactive": False,
     "lisic": True,
     "cbf": True,
+    "dcbf": False,
     "mpc": True,
     "gated": True,
 }
@@ -48,8 +49,9 @@ NEEDS_RESET: dict[str, bool] = {
 #: ``reset`` (0: bit for bit). The optimising filters build their solver once per fleet size
 #: and ``reset`` keeps it, with its internal state (OSQP's last iterate and factorisation;
 #: the MPC's CasADi/OSQP workspace), so a rerun agrees with the first run to rounding only
-#: (up to ~7e-16 m/s seen); a fresh instance reproduces it bit for bit.
-REPEAT_ATOL: dict[str, float] = {"cbf": 1e-12, "mpc": 1e-12, "gated": 1e-12}
+#: (up to ~7e-16 m/s seen); a fresh instance reproduces it bit for bit. The decentralised
+#: ``dcbf`` sets each vessel's QP up afresh every step, so it reruns bit for bit (0.0).
+REPEAT_ATOL: dict[str, float] = {"cbf": 1e-12, "dcbf": 0.0, "mpc": 1e-12, "gated": 1e-12}
 
 
 @pytest.mark.parametrize("name", sorted(FILTERS))
@@ -59,7 +61,7 @@ def test_every_registered_filter_keeps_the_contract(name):
     )
 
 
-@pytest.mark.parametrize("name", ["reactive", "lisic", "cbf", "mpc"])
+@pytest.mark.parametrize("name", ["reactive", "lisic", "cbf", "dcbf", "mpc"])
 def test_the_contract_fleets_make_the_filters_act(name):
     """The cases are not trivial: every filter but the passthrough intervenes, and the
     optimising ones solve (no inactive-step shortcut) on both fleets."""
@@ -189,7 +191,7 @@ def test_build_passes_params_only_to_constructors_that_take_them():
 
 
 def test_build_names_the_filter_when_it_cannot_build_it():
-    known = r"unknown filter 'nope'; known: \['cbf', 'gated', 'lisic'"
+    known = r"unknown filter 'nope'; known: \['cbf', 'dcbf', 'gated', 'lisic'"
     with pytest.raises(ValueError, match=known):
         build("nope", SwarmParams())
     with pytest.raises(FilterArgumentError, match=r"lisic \(LISIC\).*'gama'"):
@@ -199,7 +201,7 @@ def test_build_names_the_filter_when_it_cannot_build_it():
         build("cbf", SwarmParams(), gamma=0.0)
 
 
-@pytest.mark.parametrize("name", ["cbf", "mpc"])
+@pytest.mark.parametrize("name", ["cbf", "dcbf", "mpc"])
 @pytest.mark.parametrize(
     ("option", "value"),
     [
@@ -216,7 +218,7 @@ def test_the_optimising_filters_name_a_bad_shared_option(name, option, value):
         build(name, SwarmParams(), **{option: value})
 
 
-@pytest.mark.parametrize("name", ["cbf", "mpc"])
+@pytest.mark.parametrize("name", ["cbf", "dcbf", "mpc"])
 def test_the_predictive_filters_need_a_forecast(name):
     case = contract_cases()[0]
     f = build(name, case.params)

@@ -19,6 +19,7 @@ from safeswarm.filters.base import (
     check_inputs,
 )
 from safeswarm.filters.cbf import CBFQP, BarrierStep
+from safeswarm.filters.dcbf import DecentralisedCBF
 from safeswarm.filters.lisic import LISIC, LisicInfo, lisic_blend
 from safeswarm.filters.mpc import MPCFilter
 from safeswarm.filters.optimising import OptimisingFilter
@@ -38,6 +39,7 @@ __all__ = [
     "LISIC",
     "THRUST_TOL",
     "BarrierStep",
+    "DecentralisedCBF",
     "FilterArgumentError",
     "FilterInfo",
     "FilterOutput",

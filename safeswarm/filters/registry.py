@@ -28,6 +28,7 @@ from safeswarm.config import SwarmParams
 from safeswarm.errors import FilterArgumentError, UnknownFilterError
 from safeswarm.filters.base import Passthrough, SafetyFilter
 from safeswarm.filters.cbf import CBFQP
+from safeswarm.filters.dcbf import DecentralisedCBF
 from safeswarm.filters.gated import ForecastGated
 from safeswarm.filters.lisic import LISIC
 from safeswarm.filters.mpc import MPCFilter
@@ -56,6 +57,7 @@ FILTERS: dict[str, type[SafetyFilter]] = {
     "reactive": ReactiveConnectivity,
     "lisic": LISIC,
     "cbf": CBFQP,
+    "dcbf": DecentralisedCBF,
     "mpc": MPCFilter,
     "gated": ForecastGated,
 }
