@@ -37,24 +37,14 @@ naming the vessel before the QP is touched (:func:`~safeswarm.filters.base.check
 and so does a non-finite forecast current; the check of the QP data (non-finite or l > u:
 failed) stays as a guard against overflow.
 
-Inactive steps (``skip_inactive=True``, the default) are answered without OSQP. Without the
-barrier rows the problem separates per vessel and its unique optimum is u^ = (Pi_i(u_perf,i))
-with s = 0, Pi_i the Euclidean projection onto vessel i's input polygon (the slacks cost
-w s >= 0 and appear nowhere else). The full problem has a smaller feasible set, so when u^
-satisfies every barrier row with zero slack,
+Inactive steps (``skip_inactive=True``, the default) are answered without OSQP when every
+switched-on barrier row holds at the projected performance control u^_i = Pi_i(u_perf,i)
+with zero slack, which makes u^ the unique optimum (the argument: :meth:`CBFQP.nominal_optimum`;
+no tolerance). Connectivity rows are first checked on all threshold-graph edges, so that the
+spanning tree is only computed when an edge whose row fails might be one of its links.
 
-    a_k . u^ >= b_k   for every row k that is switched on,
-
-(u^, 0) is feasible for it and optimal for a relaxation of it, hence its unique optimum; the
-filter then returns u^ directly (see :meth:`CBFQP.nominal_optimum`). The test is exact (no
-tolerance): a step where any barrier row binds at u^ is solved as before. Connectivity rows
-are first checked on all threshold-graph edges, so that the spanning tree (a large part of
-a step's cost) is only computed when an edge whose row fails might be one of its links.
-
-The constructor checks, counters, output step and fallback, and the central coordinator's
-model of dropped links and stale positions (beyond the paper), are those of
-:class:`~safeswarm.filters.optimising.OptimisingFilter` (:mod:`~safeswarm.filters.optimising`
-states them).
+Checks, counters, output step, fallback and the coordinator's model of dropped links and
+stale positions (beyond the paper): :class:`~safeswarm.filters.optimising.OptimisingFilter`.
 """
 
 from __future__ import annotations
@@ -89,7 +79,6 @@ from safeswarm.filters.optimising import OptimisingFilter, clip_speed
 __all__ = ["CBFQP", "BarrierStep"]
 
 _MAX_DEMAND = 10.0  # [m/s]: cap on a normalised row's lower bound (>> sqrt(2) U_max)
-_KEEP_OLD_PAIRS = True  # pruned: a rebuilt pair list keeps the old pairs still candidates
 
 
 class CBFQP(OptimisingFilter):
@@ -121,14 +110,10 @@ class CBFQP(OptimisingFilter):
         Answer a step whose barrier rows all hold at the projected performance control
         without calling OSQP (exact: see :meth:`nominal_optimum`). Default True.
     prune : bool
-        Carry rows only for the pairs that can bind (see :meth:`_pruned_pairs`): collision
-        rows of pairs within :func:`~safeswarm.filters.barriers.collision_reach`, link rows
-        of the protected links, found with a k-d tree. The QP is then built for a pair list
-        that covers them (with room to spare) and rebuilt only when a step needs a pair
-        outside it (counted in ``rebuilds``). The optimum is the same as with all pairs
-        (a pruned row is switched off there); OSQP's iterates differ, so the controls agree
-        to solver tolerance. Default True; False gives the formulation over all
-        N (N - 1) / 2 pairs.
+        Carry rows only for the pairs that can bind (the module notes; :meth:`_pruned_pairs`):
+        the same optimum as with all pairs, OSQP's iterates differ, so the controls agree to
+        solver tolerance. Default True; False gives the formulation over all N (N - 1) / 2
+        pairs.
     drift_gain : float or None
         As in :class:`~safeswarm.filters.optimising.OptimisingFilter`.
 
@@ -239,7 +224,7 @@ class CBFQP(OptimisingFilter):
         b = self._pair_bounds(q, v_hat, u_max, ci, cj)
         needed = b["active_coll"] | (links & b["active_conn"])
         if not self._built or not np.all(np.isin(keys[needed], self._keys)):
-            keep = needed | (np.isin(keys, self._keys) if _KEEP_OLD_PAIRS else False)
+            keep = needed | np.isin(keys, self._keys)  # the old pairs still candidates
             self._pairs, self._keys = (ci[keep], cj[keep]), keys[keep]
             self._build(n)
             self._built = True
@@ -447,26 +432,15 @@ class CBFQP(OptimisingFilter):
         )
         return self._output(u, u_perf, u_max, relaxed, info)
 
-    def _skipped(
-        self,
-        step: BarrierStep,
-        u_perf: np.ndarray,
-        u_max: np.ndarray,
-        u_hat: np.ndarray,
-        mult: np.ndarray,
-    ) -> FilterOutput:
-        """Output of a step answered by :meth:`nominal_optimum`; warm-starts OSQP there.
-
-        The warm start is :func:`~safeswarm.filters.cbf_qp.separable_warm_start`.
-        """
+    def _skipped(self, step: BarrierStep, u_perf, u_max, u_hat, mult) -> FilterOutput:
+        """Output of a step answered by :meth:`nominal_optimum`; warm-starts OSQP there."""
         n = self._n
         info = self._skip_info()
         if self._solver is not None:
             x, y = separable_warm_start(u_hat, mult, self._vessels, self._n_rows_bar,
                                         self._l.size, self.slack_weight)  # fmt: skip
             self._solver.warm_start(x=x, y=y)
-        # as after a solve: the same rounding guard on |u| <= U_max (a no-op inside the
-        # polygon), and a lost lambda_2 barrier could not be enforced this step
+        # as after a solve: the rounding guard on |u| <= U_max; a lost lambda_2 barrier
         return self._output(
             clip_speed(u_hat, u_max), u_perf, u_max, np.full(n, step.lambda2_lost), info
         )
