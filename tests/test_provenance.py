@@ -142,3 +142,25 @@ def test_the_report_shows_the_provenance(tmp_path):
     (out / "provenance.json").unlink()
     text = write_report(out, tmp_path / "rep2", None).read_text()
     assert "| provenance | unknown (the run directory has no provenance.json) |" in text
+
+
+def test_a_blas_another_wheel_vendors_is_not_numpy_or_scipy_s(monkeypatch):
+    """cvxpy's import loads scs's own OpenBLAS: it computes no row and must not make a resume
+    in a process that imported cvxpy read as another machine; a system BLAS counts."""
+    import threadpoolctl
+
+    from safeswarm.experiment import provenance
+
+    site = "/venv/lib/python3.11/site-packages"
+    libs = [
+        ("0.3.31", f"{site}/numpy.libs/libscipy_openblas64_-a.so"),
+        ("0.3.30", f"{site}/scipy.libs/libscipy_openblas-b.so"),
+        ("0.3.15", f"{site}/scs.libs/libopenblas-r0-c.3.15.so"),
+        ("0.3.21", "/usr/lib/x86_64-linux-gnu/libopenblas.so.0"),
+    ]
+    info = [{"user_api": "blas", "internal_api": "openblas", "version": v, "filepath": p,
+             "architecture": "Haswell"} for v, p in libs]  # fmt: skip
+    monkeypatch.setattr(threadpoolctl, "threadpool_info", lambda: info)
+    assert provenance._blas() == [
+        "openblas 0.3.21 (Haswell)", "openblas 0.3.30 (Haswell)", "openblas 0.3.31 (Haswell)",
+    ]  # fmt: skip

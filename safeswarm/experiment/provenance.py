@@ -105,7 +105,13 @@ def _numba_cpu() -> str:
 
 
 def _blas() -> list[str]:
-    """Each BLAS loaded (numpy's and scipy's may differ): library, version, kernels chosen."""
+    """The BLAS of numpy and of scipy (they may differ): library, version, kernels chosen.
+
+    A BLAS another wheel vendors (in its own ``<package>.libs`` folder, e.g. the one of scs
+    that importing cvxpy loads) computes no row, and whether it is loaded depends on what the
+    process imported before: it is left out, so that a resume in a process that imported
+    more does not read as another machine. A BLAS outside any wheel (a system library) counts.
+    """
     import numpy  # noqa: F401  (loads numpy's BLAS)
     import scipy.linalg  # noqa: F401  (loads scipy's)
     import threadpoolctl
@@ -113,9 +119,15 @@ def _blas() -> list[str]:
     found = {
         f"{i.get('internal_api')} {i.get('version')} ({i.get('architecture', 'unknown')})"
         for i in threadpoolctl.threadpool_info()
-        if i.get("user_api") == "blas"
+        if i.get("user_api") == "blas" and _numpy_or_scipy(str(i.get("filepath", "")))
     }
     return sorted(found)
+
+
+def _numpy_or_scipy(path: str) -> bool:
+    """Whether a loaded library is numpy's or scipy's: not in another wheel's ``*.libs``."""
+    vendored = [part for part in Path(path).parts if part.endswith(".libs")]
+    return not vendored or vendored[-1] in ("numpy.libs", "scipy.libs")
 
 
 def _numpy_simd() -> list[str]:
