@@ -1,9 +1,10 @@
 """The discussions rendered from data: each committed text is what its script writes from the
 committed tables, and each table is what the analysis computes from the committed rows.
 
-`paper/beyond/confirm/write_discussion.py` and `paper/robustness/write_discussion.py` fill
-their texts from `hypotheses.csv`, `robustness.csv` and `level_comparisons.csv`; a number
-edited by hand in a discussion, or a table left behind by its run, fails here.
+`paper/beyond/confirm/write_discussion.py`, `paper/robustness/write_discussion.py` and
+`paper/decentralised/write_discussion.py` fill their texts from `hypotheses.csv`,
+`robustness.csv`, `level_comparisons.csv` and the rows; a number edited by hand in a
+discussion, or a table left behind by its run, fails here.
 """
 
 import importlib.util
@@ -53,7 +54,7 @@ def test_the_confirmation_text_is_rendered_from_its_verdicts():
     assert text == (folder / "discussion.md").read_text()
 
 
-@pytest.mark.parametrize("folder", ["robustness", "robustness/fc_hc"])
+@pytest.mark.parametrize("folder", ["robustness", "robustness/fc_hc", "decentralised"])
 def test_the_robustness_tables_are_those_of_the_rows(folder):
     here = PAPER / folder
     run = Run.open(here / "run")
@@ -71,3 +72,13 @@ def test_the_robustness_tables_are_those_of_the_rows(folder):
 def test_the_robustness_texts_are_rendered_from_their_tables():
     for path, text in _script(PAPER / "robustness" / "write_discussion.py").texts().items():
         assert text == path.read_text(), path
+
+
+def test_the_decentralised_text_is_rendered_from_its_tables():
+    folder = PAPER / "decentralised"
+    run = Run.open(folder / "run")
+    committed = pd.read_csv(folder / "hypotheses.csv")
+    _same_table(judge_run(run), committed)
+    table = pd.read_csv(folder / "robustness.csv")
+    text = _script(folder / "write_discussion.py").render(committed, table, run.results)
+    assert text == (folder / "discussion.md").read_text()

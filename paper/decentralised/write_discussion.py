@@ -54,25 +54,35 @@ def _rates(table: pd.DataFrame, setting: str, fault: str) -> str:
     )
 
 
+def _where(rows: pd.DataFrame) -> str:
+    """The claims of ``rows`` as "metric in setting at level", joined."""
+    return "; ".join(
+        f"{r['metric']} in {SETTINGS[r['setting']]} {LEVELS[r['fault']]}" for _, r in
+        rows.iterrows()
+    )  # fmt: skip
+
+
 def _meaning(verdicts: pd.DataFrame) -> str:
-    """The paragraph that reads the verdicts, each clause chosen by the table."""
+    """The paragraph that reads the verdicts, each clause chosen by the table.
+
+    A claim not supported is read as worse by more than the margin where its whole 90 %
+    interval lies above the margin, else as neither shown nor excluded.
+    """
     held = verdicts[verdicts["verdict"] == "supported"]
     failed = verdicts[verdicts["verdict"] != "supported"]
-    if failed.empty:
-        return (
-            "Every declared claim holds: within these margins, solving vessel by vessel from "
-            "the neighbours each one hears costs the fleet nothing measurable against one "
-            "coordinator, with or without these faults."
+    worse = failed[failed["low"] > failed["margin"]]
+    open_ = failed[failed["low"] <= failed["margin"]]
+    parts = [f"{len(held)} of the {len(verdicts)} declared claims hold"
+             + (f": {_where(held)}." if len(held) else ".")]  # fmt: skip
+    if len(worse):
+        parts.append(
+            "The decentralised layer is worse than the centralised one by more than the margin "
+            f"(its whole 90 % interval above the margin, unadjusted) in {_where(worse)}."
         )
-    listed = "; ".join(
-        f"{r['metric']} in {SETTINGS[r['setting']]} {LEVELS[r['fault']]}" for _, r in
-        failed.iterrows()
-    )  # fmt: skip
-    return (
-        f"{len(held)} of the {len(verdicts)} declared claims hold. Not shown: {listed}. A claim "
-        "that is not supported is not evidence of the opposite; the differences and intervals "
-        "above say how far each is from its margin."
-    )
+    if len(open_):
+        n = int(failed["n"].iloc[0])
+        parts.append(f"Neither shown nor excluded at {n} missions under Holm: {_where(open_)}.")
+    return " ".join(parts)
 
 
 def _timing(results: pd.DataFrame) -> str:
