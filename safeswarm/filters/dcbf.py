@@ -62,7 +62,7 @@ from safeswarm.filters.cbf_qp import SLACK_TOL
 from safeswarm.filters.dcbf_qp import solve_vessel_qp
 from safeswarm.filters.dcbf_rows import LocalEdges, LocalRows, Split, local_rows
 from safeswarm.filters.lisic import LISIC
-from safeswarm.filters.optimising import SKIPPED, clip_speed
+from safeswarm.filters.optimising import SKIPPED, barrier_radii, clip_speed
 
 __all__ = ["DecentralisedCBF", "DecentralisedInfo"]
 
@@ -198,24 +198,17 @@ class DecentralisedCBF(SafetyFilter):
         max_iter: int = 20000,
         skip_inactive: bool = True,
     ) -> None:
-        if not dt > 0:
-            raise ValueError(f"dt: must be positive, got {dt!r}")
         if not 0 < gamma <= 1:
             raise ValueError(f"gamma: must be in (0, 1], got {gamma!r}")
         if edges not in ("rng", "all"):
             raise ValueError(f"edges: expected 'rng' or 'all', got {edges!r}")
         if split not in ("even", "thrust"):
             raise ValueError(f"split: expected 'even' or 'thrust', got {split!r}")
-        if collision_margin < 0:
-            raise ValueError(f"collision_margin: must be >= 0, got {collision_margin!r}")
-        if not 0 <= connectivity_margin < params.r_com - params.r_coll - collision_margin:
-            raise ValueError(f"connectivity_margin: out of range, got {connectivity_margin!r}")
-        if not slack_weight > 0:
-            raise ValueError(f"slack_weight: must be positive, got {slack_weight!r}")
+        self.r_coll, self.r_conn = barrier_radii(
+            params, dt, collision_margin, connectivity_margin, slack_weight
+        )
         self.params = params
         self.dt, self.gamma, self.edges, self.split = float(dt), float(gamma), edges, split
-        self.r_coll = params.r_coll + collision_margin
-        self.r_conn = params.r_com - connectivity_margin
         self.slack_weight = float(slack_weight)
         self.normals, self.apothem = input_polygon(polygon_sides)
         self.fallback = fallback if fallback is not None else LISIC(params)

@@ -60,7 +60,14 @@ from safeswarm.filters.base import (
 from safeswarm.filters.drift import DriftObserver
 from safeswarm.filters.lisic import LISIC
 
-__all__ = ["SKIPPED", "OptimisingFilter", "checked_forecast", "clip_speed", "coordinator_positions"]
+__all__ = [
+    "SKIPPED",
+    "OptimisingFilter",
+    "barrier_radii",
+    "checked_forecast",
+    "clip_speed",
+    "coordinator_positions",
+]
 
 #: ``SolverInfo.solver_status`` of a call answered by the inactive-step shortcut.
 SKIPPED = "skipped"
@@ -116,6 +123,32 @@ def clip_speed(u: np.ndarray, u_max: np.ndarray) -> np.ndarray:
     """
     speed = np.hypot(u[..., 0], u[..., 1])
     return u * np.minimum(1.0, u_max / np.maximum(speed, 1e-300))[..., None]
+
+
+def barrier_radii(
+    params: SwarmParams,
+    dt: float,
+    collision_margin: float,
+    connectivity_margin: float,
+    slack_weight: float,
+) -> tuple[float, float]:
+    """The barrier layers' shared settings, checked: r_c = R_coll + margin, R_c = R_com - margin.
+
+    Raises
+    ------
+    ValueError
+        ``dt`` or ``slack_weight`` not positive, a negative collision margin, or a
+        connectivity margin outside [0, R_com - R_coll - collision_margin).
+    """
+    if not dt > 0:
+        raise ValueError(f"dt: must be positive, got {dt!r}")
+    if collision_margin < 0:
+        raise ValueError(f"collision_margin: must be >= 0, got {collision_margin!r}")
+    if not 0 <= connectivity_margin < params.r_com - params.r_coll - collision_margin:
+        raise ValueError(f"connectivity_margin: out of range, got {connectivity_margin!r}")
+    if not slack_weight > 0:
+        raise ValueError(f"slack_weight: must be positive, got {slack_weight!r}")
+    return params.r_coll + collision_margin, params.r_com - connectivity_margin
 
 
 class OptimisingFilter(SafetyFilter):
@@ -182,21 +215,14 @@ class OptimisingFilter(SafetyFilter):
         skip_inactive: bool,
         drift_gain: float | None = None,
     ) -> None:
-        if not dt > 0:
-            raise ValueError(f"dt: must be positive, got {dt!r}")
         if edges not in self.edge_choices:
             expected = ", ".join(repr(choice) for choice in self.edge_choices)
             raise ValueError(f"edges: expected one of {expected}, got {edges!r}")
-        if collision_margin < 0:
-            raise ValueError(f"collision_margin: must be >= 0, got {collision_margin!r}")
-        if not 0 <= connectivity_margin < params.r_com - params.r_coll - collision_margin:
-            raise ValueError(f"connectivity_margin: out of range, got {connectivity_margin!r}")
-        if not slack_weight > 0:
-            raise ValueError(f"slack_weight: must be positive, got {slack_weight!r}")
+        self.r_coll, self.r_conn = barrier_radii(
+            params, dt, collision_margin, connectivity_margin, slack_weight
+        )
         self.params = params
         self.dt, self.edges = float(dt), edges
-        self.r_coll = params.r_coll + collision_margin
-        self.r_conn = params.r_com - connectivity_margin
         self.slack_weight = float(slack_weight)
         self.normals, self.apothem = input_polygon(polygon_sides)
         self.fallback = fallback if fallback is not None else LISIC(params)
