@@ -42,6 +42,7 @@ from safeswarm.filters import (
     build,
 )
 from safeswarm.filters.registry import check_argument_types, min_agents
+from safeswarm.hjr.settings import HJSettings
 from safeswarm.missions import Mission, load_missions, save_missions
 
 PLANNER = PlannerSpec(dx=10_000.0, scheme="eno2")
@@ -506,6 +507,14 @@ def test_the_sampled_worlds_share_their_sampling_parameters_and_checks():
         GulfWorld(fleet="ring")
     with pytest.raises(StudyError, match=r"world\.target_radius: must be a finite positive"):
         FileWorld(target_radius=0.0)
+    for bad in (0, 2.5, True):
+        with pytest.raises(StudyError, match=r"world\.fleet_draws: must be a positive integer"):
+            GulfWorld(fleet_draws=bad)
+    # the draw cap reaches the sampler of every fleet size
+    assert (
+        GulfWorld(fleet_draws=17)._sampling_settings(300, 3600.0, HJSettings(dx=4e3)).fleet_draws
+        == 17
+    )
     with pytest.raises(TypeError):
         GulfWorld(1)  # keyword arguments only
 

@@ -83,7 +83,7 @@ class FileWorld(SampledWorld):
     start, end : str, optional
         The time window (ISO 8601, UTC) that whole missions lie in (default: the hindcast's
         time range).
-    box_half_width, fleet, fleet_radius, target_radius, box_margin, hj_dx
+    box_half_width, fleet, fleet_radius, fleet_draws, target_radius, box_margin, hj_dx
         The sampling parameters of every sampled world
         (:class:`~safeswarm.experiment.worlds.sampled.SampledWorld`; degrees, metres).
     min_target_land, min_start_land : float

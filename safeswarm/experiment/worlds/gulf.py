@@ -89,7 +89,7 @@ class GulfWorld(SampledWorld):
         ``box_margin`` ("fleet"), or the sampler's box around the target ("target").
     dx : float, optional
         Spacing [m] of the metric grids (default: the data's latitude spacing).
-    box_half_width, fleet, fleet_radius, target_radius, box_margin, hj_dx
+    box_half_width, fleet, fleet_radius, fleet_draws, target_radius, box_margin, hj_dx
         The sampling parameters of every sampled world
         (:class:`~safeswarm.experiment.worlds.sampled.SampledWorld`).
     """

@@ -23,6 +23,7 @@ from typing import Any, ClassVar, Self
 
 import numpy as np
 
+from safeswarm._checks import is_int
 from safeswarm.errors import StudyError
 from safeswarm.experiment.fleets import FLEETS, Fleet
 from safeswarm.experiment.hindcasts import mission_box
@@ -70,6 +71,10 @@ class SampledWorld(ABC):
         the original code's one-at-a-time placement, or the jittered square "lattice".
     fleet_radius : float
         Radius [m] of the "disk" placement (default 40 km, as the original).
+    fleet_draws : int
+        Candidate vessels drawn per disk centre before the sampler gives the centre up
+        (default 3000; a fleet of 30 needs about 170). A study of larger fleets at the
+        original's density scales it with the fleet (``paper/fleet_size``).
     target_radius : float
         Radius [deg] of the target disk (default 0.1 degree, the paper's Sec. VI; the
         original mission generator's config has 0.25).
@@ -90,6 +95,7 @@ class SampledWorld(ABC):
     box_half_width: float = SamplingSettings.box_half_width
     fleet: Fleet = SamplingSettings.fleet
     fleet_radius: float = SamplingSettings.fleet_radius
+    fleet_draws: int = SamplingSettings.fleet_draws
     target_radius: float = SamplingSettings.target_radius_deg
     box_margin: float = 2.0
     hj_dx: float = 4000.0
@@ -107,6 +113,10 @@ class SampledWorld(ABC):
         if self.fleet not in FLEETS:
             raise StudyError(f"world.fleet: must be one of {FLEETS}, got {self.fleet!r}")
         check_positive_parameters(self, self.positive)
+        if not (is_int(self.fleet_draws) and self.fleet_draws >= 1):
+            raise StudyError(
+                f"world.fleet_draws: must be a positive integer, got {self.fleet_draws!r}"
+            )
 
     @abstractmethod
     def _new_sampler(self, n_agents: int, duration: float, hj: HJSettings) -> MissionSampler:
@@ -149,6 +159,7 @@ class SampledWorld(ABC):
             hj=hj,
             fleet=self.fleet,
             fleet_radius=self.fleet_radius,
+            fleet_draws=self.fleet_draws,
             target_radius_deg=self.target_radius,
             **more,
         )
