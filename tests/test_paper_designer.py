@@ -1,0 +1,64 @@
+"""The designer's confirmation writer (paper/designer/write_confirm.py): the choice rule fixed
+before the search, and the merge of the three tunes' confirmations into one family."""
+
+import dataclasses
+import importlib.util
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from safeswarm.experiment.tune_spec import load_tune_spec
+
+DESIGNER = Path(__file__).resolve().parents[1] / "paper" / "designer"
+
+
+@pytest.fixture(scope="module")
+def script():
+    spec = importlib.util.spec_from_file_location("designer_confirm", DESIGNER / "write_confirm.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_choice_is_the_lowest_disconnection_then_collision_then_dmin(script):
+    pareto = pd.DataFrame({
+        "trial": [4, 1, 7, 2],
+        "disconnection_rate": [0.10, 0.05, 0.05, 0.05],
+        "collision_rate": [0.0, 0.01, 0.0, 0.0],
+        "dmin_target_km_mean": [1.0, 0.5, 3.0, 2.0],
+    })  # fmt: skip
+    assert script.choose(pareto) == 2  # 1 collides more; of 7 and 2, 2 is nearer the target
+    assert script.choose(pareto.assign(dmin_target_km_mean=1.0)) == 2  # then the lower number
+    with pytest.raises(ValueError, match="no Pareto set"):
+        script.choose(pareto.iloc[:0])
+
+
+def test_the_merged_confirmation_is_one_family_on_the_test_missions(script):
+    specs, tunes = [], []
+    for k, layer in enumerate(script.LAYERS):
+        tune = load_tune_spec(DESIGNER / layer / "tune.toml")
+        params = {p.name: p.low for p in tune.tune.params}
+        tunes.append(tune)
+        specs.append(tune.confirm_spec({k: params}))
+    merged = script.merged(specs)
+    assert [f.key for f in merged.filters] == [
+        "lisic", "lisic_trial0", "cbf", "cbf_trial1", "gated_rho3", "gated_trial2"]  # fmt: skip
+    assert merged.split.only == "test" and merged.split.test == 400
+    assert len(merged.hypotheses) == 9  # 3 chosen layers x 3 objectives, each over both settings
+    for tune, h in zip([t for t in tunes for _ in range(3)], merged.hypotheses, strict=True):
+        assert h.baseline == tune.baseline_filter().key and h.n_missions == 400
+    other = dataclasses.replace(specs[1], seed=99)
+    with pytest.raises(ValueError, match="differ beyond"):
+        script.merged([specs[0], other])
+    with pytest.raises(ValueError, match="repeats a filter key"):
+        script.merged([specs[0], specs[0]])
+
+
+def test_the_chosen_parameters_keep_their_kind(script):
+    tune = load_tune_spec(DESIGNER / "cbf" / "tune.toml")
+    pareto = pd.DataFrame({"trial": [3], "gamma": [0.25], "collision_margin": [120.5],
+                           "connectivity_margin": [800.0]})  # fmt: skip
+    got = script.chosen_params(tune, pareto, 3)
+    assert got == {"gamma": 0.25, "collision_margin": 120.5, "connectivity_margin": 800.0}
+    assert all(type(v) is float for v in got.values())
