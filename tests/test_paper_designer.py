@@ -62,3 +62,47 @@ def test_the_chosen_parameters_keep_their_kind(script):
     got = script.chosen_params(tune, pareto, 3)
     assert got == {"gamma": 0.25, "collision_margin": 120.5, "connectivity_margin": 800.0}
     assert all(type(v) is float for v in got.values())
+
+
+def _tune_tables(spec, disconnection):
+    """A fake tune's trials and Pareto tables: trial k has the training rate disconnection[k]."""
+    k = len(disconnection)
+    trials = pd.DataFrame({
+        "trial": range(k), "state": ["COMPLETE"] * k,
+        **{p.name: [p.low] * k for p in spec.tune.params},
+        "disconnection_rate": disconnection, "collision_rate": [0.0] * k,
+        "dmin_target_km_mean": [1.0 + j for j in range(k)],
+    })  # fmt: skip
+    return trials, trials.copy()
+
+
+def _verdicts(keys, failing):
+    rows = []
+    for key, baseline in keys:
+        for metric, value in (("disconnection", 0.12), ("collision", 0.0), ("dmin_target", 900.0)):
+            for setting in ("hc-hc", "fc-hc"):
+                rows.append({"setting": setting, "candidate": key, "baseline": baseline,
+                             "metric": metric, "n": 400, "candidate_value": value,
+                             "baseline_value": value, "difference": 0.0, "low": -0.01,
+                             "high": 0.01, "margin": 0.03, "p_holm": 0.01, "alpha": 0.05,
+                             "verdict": "not supported" if (key, metric) == failing
+                             else "supported"})  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def test_the_designer_discussion_reads_its_tables():
+    spec = importlib.util.spec_from_file_location("designer_text", DESIGNER / "write_discussion.py")
+    text = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(text)
+    tunes = {}
+    for layer in ("lisic", "cbf", "gated"):
+        tune = load_tune_spec(DESIGNER / layer / "tune.toml")
+        tunes[layer] = (tune, *_tune_tables(tune, [0.30, 0.125, 0.20]))
+    keys = [(f"{layer}_trial1", tunes[layer][0].baseline_filter().key) for layer in tunes]
+    every = text.render(tunes, _verdicts(keys, None))
+    assert "Chosen: trial 1" in every and "12.5 %" in every and "30.0 %" in every
+    assert "18 one-sided paired tests" in every
+    assert "Confirmed on every declared claim: LISIC, the CBF-QP, the gated layer." in every
+    one = text.render(tunes, _verdicts(keys, ("cbf_trial1", "collision")))
+    assert "Confirmed on every declared claim: LISIC, the gated layer." in one
+    assert "*The CBF-QP (`cbf_trial1` against `cbf`): not every claim holds.*" in one
