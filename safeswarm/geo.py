@@ -18,7 +18,7 @@ ds_n = M dphi, with M, N the meridional and prime-vertical radii of curvature).
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pyproj
@@ -87,14 +87,21 @@ class LocalFrame:
 
     lon0: float
     lat0: float
-    _fwd: pyproj.Transformer = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.lon0) and -180.0 <= self.lon0 <= 360.0):
             raise ValueError(f"lon0: must be a longitude in degrees, got {self.lon0!r}")
         if not (np.isfinite(self.lat0) and -90.0 < self.lat0 < 90.0):
             raise ValueError(f"lat0: must be a latitude in (-90, 90) degrees, got {self.lat0!r}")
-        object.__setattr__(self, "_fwd", _aeqd_transformer(float(self.lon0), float(self.lat0)))
+
+    @property
+    def _fwd(self) -> pyproj.Transformer:
+        """The frame's transformer, built on first use (:func:`_aeqd_transformer`).
+
+        Not at construction: reading a missions file builds one frame per mission, most of
+        which a study never projects with (its checks read only the fleets' sizes).
+        """
+        return _aeqd_transformer(float(self.lon0), float(self.lat0))
 
     @property
     def crs(self) -> pyproj.CRS:
