@@ -3,7 +3,8 @@ committed tables, and each table is what the analysis computes from the committe
 
 `paper/beyond/confirm/write_discussion.py`, `paper/robustness/write_discussion.py` and
 `paper/decentralised/write_discussion.py` fill their texts from `hypotheses.csv`,
-`robustness.csv`, `level_comparisons.csv` and the rows; a number edited by hand in a
+`robustness.csv`, `level_comparisons.csv` and the rows, and `paper/fleet_size/write_report.py`
+its README and discussion from `summary.csv`; a number edited by hand in a
 discussion, or a table left behind by its run, fails here.
 """
 
@@ -82,3 +83,16 @@ def test_the_decentralised_text_is_rendered_from_its_tables():
     table = pd.read_csv(folder / "robustness.csv")
     text = _script(folder / "write_discussion.py").render(committed, table, run.results)
     assert text == (folder / "discussion.md").read_text()
+
+
+@pytest.mark.skipif(
+    not (PAPER / "fleet_size" / "summary.csv").exists(),
+    reason="paper/fleet_size: the report is written once the N = 300 run has finished (issue 33)",
+)
+def test_the_fleet_size_report_is_that_of_its_four_runs():
+    folder = PAPER / "fleet_size"
+    script = _script(folder / "write_report.py")
+    committed = script.read_summary()
+    _same_table(script.size_table(script.load()), committed)
+    assert script.render(committed) == (folder / "discussion.md").read_text()
+    assert script.readme(committed) == (folder / "README.md").read_text()

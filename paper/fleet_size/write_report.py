@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter, NullFormatter
 
 from safeswarm.analysis.stats import wilson_interval
 from safeswarm.experiment import Run, summary
@@ -111,12 +112,14 @@ def figure(table: pd.DataFrame) -> Figure:
     panels = (
         ("collision_rate", "collision rate", True),
         ("disconnection_rate", "disconnection rate", True),
-        ("lambda2_min", "mean lambda2 min", False),
+        ("lambda2_min", "mean lambda2 min (v: a mean of 0)", False),
         ("isolated_share", "share of vessels isolated (IPM / N)", True),
         ("ms_per_step", "filter time per step [ms]", False),
     )
     fig = Figure(figsize=(17, 6.6), layout="constrained")
     axes = fig.subplots(len(SETTINGS), len(panels), squeeze=False)
+    positive = table.loc[table["lambda2_min"] > 0, "lambda2_min"]
+    floor = 0.5 * float(positive.min()) if len(positive) else 1e-3  # where a 0 is drawn
     for row, setting in enumerate(SETTINGS):
         rows = table[table["setting"] == setting]
         for col, (key, label, rate) in enumerate(panels):
@@ -125,6 +128,10 @@ def figure(table: pd.DataFrame) -> Figure:
                 r = rows[rows["filter"] == layer]
                 x = r["n_agents"].to_numpy() * (1.0 + 0.04 * (i - 2))  # dodge the intervals
                 y = r[key].to_numpy()
+                if key == "lambda2_min":  # log axis: a mean of 0 (all disconnected) at the floor
+                    zero = y <= 0
+                    y = np.where(zero, floor, y)
+                    ax.plot(x[zero], y[zero], "v", ms=7, color=OKABE_ITO[i])
                 if rate:
                     stem = key.removesuffix("_rate")
                     err = np.vstack([y - r[f"{stem}_lo"], r[f"{stem}_hi"] - y])
@@ -137,6 +144,8 @@ def figure(table: pd.DataFrame) -> Figure:
             ax.minorticks_off()
             if key in ("ms_per_step", "lambda2_min"):  # both expected to move as powers of N
                 ax.set_yscale("log")
+                ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+                ax.yaxis.set_minor_formatter(NullFormatter())
             if key.endswith("_rate"):
                 ax.set_ylim(-0.03, 1.03)
             ax.set_xlabel("vessels N")
@@ -358,7 +367,7 @@ def readme(table: pd.DataFrame) -> str:
 def main() -> None:
     """Write summary.csv, figures/fleet_size.png, README.md and discussion.md."""
     table = size_table(load())
-    table.to_csv(HERE / "summary.csv", index=False, float_format="%.10g")
+    table.to_csv(HERE / "summary.csv", index=False)
     save_figure(figure(table), HERE / "figures" / "fleet_size.png")
     written = read_summary()
     (HERE / "README.md").write_text(readme(written))
