@@ -29,12 +29,17 @@ CLAIMS = (
 )
 
 
-def confirm_module() -> ModuleType:
-    """paper/designer/write_confirm.py (the choice rule and the merge)."""
-    spec = importlib.util.spec_from_file_location("designer_confirm", HERE / "write_confirm.py")
+def _script(path: Path) -> ModuleType:
+    """The paper script at ``path``, loaded as a module."""
+    spec = importlib.util.spec_from_file_location(f"{path.parent.name}_{path.stem}", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def confirm_module() -> ModuleType:
+    """paper/designer/write_confirm.py (the choice rule and the merge)."""
+    return _script(HERE / "write_confirm.py")
 
 
 def _pct(x: float) -> str:
@@ -72,20 +77,8 @@ def _params_ranges(spec: TuneSpec) -> str:
 
 
 def _claim(r: pd.Series) -> str:
-    """One declared test: both values, the paired difference with its interval, the verdict."""
-    s = SETTINGS[r["setting"]]
-    if r["metric"] == "dmin_target":
-        return (
-            f"{s}: {r['candidate_value'] / 1000:.2f} km against {r['baseline_value'] / 1000:.2f} "
-            f"km, D = {r['difference'] / 1000:+.2f} km ({r['low'] / 1000:+.2f} to "
-            f"{r['high'] / 1000:+.2f}), Holm p = {r['p_holm']:.2g}: {r['verdict']}"
-        )
-    return (
-        f"{s}: {_pct(r['candidate_value'])} against {_pct(r['baseline_value'])}, D = "
-        f"{_points(r['difference'])} points (90 % interval {_points(r['low'])} to "
-        f"{_points(r['high'])}), margin {100 * r['margin']:.0f} points, Holm p = "
-        f"{r['p_holm']:.3g}: {r['verdict']}"
-    )
+    """One declared test in the words of paper/beyond/confirm's discussion (the same tables)."""
+    return _script(HERE.parent / "beyond" / "confirm" / "write_discussion.py")._claim(r)
 
 
 def _optimism(pick: pd.Series, rows: pd.DataFrame) -> str:
