@@ -33,14 +33,12 @@ from __future__ import annotations
 
 import math
 import typing
-from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any, Literal
 
-from safeswarm._checks import did_you_mean
 from safeswarm.errors import StudyError
 from safeswarm.evaluation.registry import METRICS
-from safeswarm.experiment.spec_tables import expect, is_int, is_list_of, shown
+from safeswarm.experiment.spec_tables import checked_table, expect, is_int, is_list_of
 
 __all__ = ["CLAIMS", "Claim", "Hypothesis", "hypothesis"]
 
@@ -136,18 +134,9 @@ def hypothesis(entry: Any, i: int) -> Hypothesis:
         Not a table, unknown or missing keys, or a refused value, naming ``hypotheses[i]``.
     """
     where = f"hypotheses[{i}]"
-    if not isinstance(entry, Mapping):
-        raise StudyError(f"{where}: expected a table, got {shown(entry)}")
-    unknown = sorted(set(entry) - set(_KEYS))
-    if unknown:
-        raise StudyError(
-            f"{where}: unknown keys {unknown}{did_you_mean(unknown, _KEYS)}; known: {_KEYS}"
-        )
     required = ("candidate", "baseline", "metric", "claim", "n_missions")
-    missing = [k for k in required if k not in entry]
-    if missing:
-        raise StudyError(f"{where}: missing keys {missing}")
+    table = checked_table(entry, where, _KEYS, required)
     try:
-        return Hypothesis(**dict(entry))
+        return Hypothesis(**table)
     except StudyError as err:
         raise StudyError(f"{where}.{err}") from err

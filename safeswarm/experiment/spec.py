@@ -65,7 +65,6 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Literal
 
-from safeswarm._checks import did_you_mean
 from safeswarm.config import SimSettings, SwarmParams, is_number
 from safeswarm.errors import StudyError
 from safeswarm.experiment.hypotheses import Hypothesis, hypothesis
@@ -76,6 +75,7 @@ from safeswarm.experiment.spec_tables import (
     FilterSpec,
     PlannerSpec,
     WorldSpec,
+    checked_table,
     default_label,
     expect,
     fault_level,
@@ -355,13 +355,7 @@ def _from_table(cls: type, d: Mapping[str, Any], key: str) -> Any:
 
     Unknown keys and refused values are a :class:`StudyError` naming ``key.field``.
     """
-    table = _table(d, key)
-    known = [f.name for f in fields(cls)]
-    unknown = sorted(set(table) - set(known))
-    if unknown:
-        raise StudyError(
-            f"{key}: unknown keys {unknown}{did_you_mean(unknown, known)}; known: {known}"
-        )
+    table = checked_table(_table(d, key), key, [f.name for f in fields(cls)])
     try:
         return cls(**table)
     except StudyError:

@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any, TypedDict
 
+from safeswarm._checks import did_you_mean
 from safeswarm.config import is_number
 from safeswarm.errors import StudyError
 from safeswarm.faults import FAULTS, FaultSet, fault_from_dict
@@ -31,6 +32,7 @@ __all__ = [
     "Params",
     "PlannerSpec",
     "WorldSpec",
+    "checked_table",
     "default_label",
     "expect",
     "fault_level",
@@ -68,6 +70,27 @@ def expect(condition: bool, key: str, expected: str, value: Any) -> None:
     """``StudyError("key: expected ..., got ...")`` unless ``condition`` (a type check)."""
     if not condition:
         raise StudyError(f"{key}: expected {expected}, got {shown(value)}")
+
+
+def checked_table(
+    entry: Any, where: str, known: Sequence[str], required: Sequence[str] = ()
+) -> dict[str, Any]:
+    """The spec table ``entry`` as a dict, once it is a table of ``known`` keys with ``required``.
+
+    Raises
+    ------
+    StudyError
+        Naming ``where``: ``entry`` is not a table, has keys not in ``known`` (with the nearest
+        known names), or lacks one of ``required``.
+    """
+    expect(isinstance(entry, Mapping), where, "a table", entry)
+    if unknown := sorted(set(entry) - set(known)):
+        raise StudyError(
+            f"{where}: unknown keys {unknown}{did_you_mean(unknown, known)}; known: {list(known)}"
+        )
+    if missing := [k for k in required if k not in entry]:
+        raise StudyError(f"{where}: missing keys {missing}")
+    return dict(entry)
 
 
 def is_int(value: Any) -> bool:

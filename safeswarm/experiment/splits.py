@@ -26,16 +26,14 @@ and faulted exactly as pool mission i is in any study of the same spec.
 from __future__ import annotations
 
 import typing
-from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from functools import lru_cache
 from typing import Any, Literal
 
 import numpy as np
 
-from safeswarm._checks import did_you_mean
 from safeswarm.errors import StudyError
-from safeswarm.experiment.spec_tables import expect, is_int, shown
+from safeswarm.experiment.spec_tables import checked_table, expect, is_int, shown
 
 __all__ = ["SIDES", "SPLIT_STREAM", "MissionSplit", "Side", "mission_split"]
 
@@ -137,14 +135,4 @@ def mission_split(entry: Any) -> MissionSplit:
     StudyError
         Not a table, unknown or missing keys, or a refused value, naming ``split.<key>``.
     """
-    if not isinstance(entry, Mapping):
-        raise StudyError(f"split: expected a table, got {shown(entry)}")
-    unknown = sorted(set(entry) - set(_KEYS))
-    if unknown:
-        raise StudyError(
-            f"split: unknown keys {unknown}{did_you_mean(unknown, _KEYS)}; known: {_KEYS}"
-        )
-    missing = [k for k in ("train", "test") if k not in entry]
-    if missing:
-        raise StudyError(f"split: missing keys {missing}")
-    return MissionSplit(**dict(entry))
+    return MissionSplit(**checked_table(entry, "split", _KEYS, ("train", "test")))

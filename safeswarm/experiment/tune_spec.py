@@ -55,6 +55,7 @@ from safeswarm.experiment.spec import StudySpec, spec_from_dict
 from safeswarm.experiment.spec_tables import (
     FilterSpec,
     Params,
+    checked_table,
     expect,
     freeze_params,
     is_int,
@@ -348,21 +349,12 @@ def _param_range(name: str, entry: Any) -> ParamRange:
     where = f"tune.params.{name}"
     expect(isinstance(entry, Mapping), where, "a table (low, high, log, step or choices)", entry)
     known = [f.name for f in fields(ParamRange) if f.name != "name"]
-    if unknown := sorted(set(entry) - set(known)):
-        raise StudyError(f"{where}: unknown keys {unknown}{did_you_mean(unknown, known)}; "
-                         f"known: {known}")  # fmt: skip
-    return ParamRange(name, **dict(entry))
+    return ParamRange(name, **checked_table(entry, where, known))
 
 
 def _tune_settings(entry: Any) -> TuneSettings:
-    expect(isinstance(entry, Mapping), "tune", "a table", entry)
-    entry = dict(entry)
-    if unknown := sorted(set(entry) - set(_TUNE_KEYS)):
-        raise StudyError(f"tune: unknown keys {unknown}{did_you_mean(unknown, _TUNE_KEYS)}; "
-                         f"known: {_TUNE_KEYS}")  # fmt: skip
-    if missing := [k for k in ("filter", "params", "objectives", "trials", "baseline")
-                   if k not in entry]:  # fmt: skip
-        raise StudyError(f"tune: missing keys {missing}")
+    required = ("filter", "params", "objectives", "trials", "baseline")
+    entry = checked_table(entry, "tune", _TUNE_KEYS, required)
     for key in ("params", "margins", "fixed"):
         expect(isinstance(entry.get(key, {}), Mapping), f"tune.{key}", "a table",
                entry.get(key))  # fmt: skip
