@@ -30,7 +30,7 @@ import xarray as xr
 from numba import njit
 
 from safeswarm.config import SimSettings, SwarmParams
-from safeswarm.faults import ActuationState, FaultRealisation, FaultSet
+from safeswarm.faults import ActuationState, FaultMission, FaultRealisation, FaultSet
 from safeswarm.filters.base import THRUST_TOL, Observation, SafetyFilter
 from safeswarm.missions import Mission, as_positions
 from safeswarm.ocean.base import CurrentField, OutOfDomainError
@@ -324,7 +324,7 @@ def simulate(
     if faults:
         if fault_rng is None:
             raise ValueError("fault_rng: faults need a numpy Generator for their draws")
-        state = faults.start(n, fault_rng, mission.t0, t_end, r_com=params.r_com)
+        state = faults.start(FaultMission(n, mission.t0, t_end, params.r_com), fault_rng)
         rec.update(_fault_records(faults, n_steps + 1, n))
 
     for k, t in enumerate(times):

@@ -13,6 +13,7 @@ from scipy.special import expit
 import safeswarm as ss
 from safeswarm.faults import (
     Actuation,
+    FaultMission,
     FaultSet,
     LinkDrop,
     PositionNoise,
@@ -40,6 +41,7 @@ from safeswarm.potential import PairPotential
 from safeswarm.trajectory import read_trajectory, write_trajectory
 
 PARAMS = ss.SwarmParams()
+R_COM = PARAMS.r_com
 GYRE = DoubleGyre()
 
 
@@ -83,7 +85,7 @@ class Recorder(SafetyFilter):
 
 def _thrust_response(tau, h, n, s_cmd=0.08):
     state = Actuation(thrust_tau=tau, heading_tau=tau, heading_rate_max=math.inf).start(
-        1, np.random.default_rng(0), 0.0, n * h
+        FaultMission(1, 0.0, n * h, R_COM), np.random.default_rng(0)
     )
     u = np.array([[s_cmd, 0.0]])
     out = []
@@ -109,7 +111,7 @@ def test_thrust_step_response_is_the_zoh_models_and_the_analytic_lag(tau, h):
 def test_heading_follows_its_lag_the_short_way_and_within_the_rate_limit():
     h, tau, rate = 60.0, 120.0, 0.002
     state = Actuation(thrust_tau=1.0, heading_tau=tau, heading_rate_max=rate).start(
-        1, np.random.default_rng(0), 0.0, 1e6
+        FaultMission(1, 0.0, 1e6, R_COM), np.random.default_rng(0)
     )
     start, target = math.radians(170.0), math.radians(-170.0)  # 20 degrees apart across pi
     state.applied(np.array([[math.cos(start), math.sin(start)]]))
@@ -128,7 +130,7 @@ def test_heading_follows_its_lag_the_short_way_and_within_the_rate_limit():
 def test_unlimited_heading_step_is_the_zoh_model():
     h, tau, n = 30.0, 200.0, 100
     state = Actuation(thrust_tau=1.0, heading_tau=tau, heading_rate_max=math.inf).start(
-        1, np.random.default_rng(0), 0.0, 1e6
+        FaultMission(1, 0.0, 1e6, R_COM), np.random.default_rng(0)
     )
     state.applied(np.array([[1.0, 0.0]]))
     cmd = np.array([[math.cos(1.0), math.sin(1.0)]]) * 0.1
@@ -173,7 +175,9 @@ def test_a_failed_vessel_drifts_exactly_with_the_current():
 
 
 def test_failure_draws_follow_the_probability_and_the_mission_window():
-    state = VesselFailure(probability=0.3).start(20000, np.random.default_rng(3), 100.0, 1100.0)
+    state = VesselFailure(probability=0.3).start(
+        FaultMission(20000, 100.0, 1100.0, R_COM), np.random.default_rng(3)
+    )
     t_fail = state.t_fail
     failing = np.isfinite(t_fail)
     assert abs(failing.mean() - 0.3) < 4 * math.sqrt(0.3 * 0.7 / 20000)
@@ -184,7 +188,7 @@ def test_failure_draws_follow_the_probability_and_the_mission_window():
 
 def test_failure_of_a_vessel_not_in_the_fleet_is_refused():
     with pytest.raises(ValueError, match="vessels"):
-        VesselFailure(vessels=(9,)).start(4, np.random.default_rng(0), 0.0, 1.0)
+        VesselFailure(vessels=(9,)).start(FaultMission(4, 0.0, 1.0, R_COM), np.random.default_rng())
 
 
 # --- noise ---------------------------------------------------------------------------------
@@ -192,7 +196,7 @@ def test_failure_of_a_vessel_not_in_the_fleet_is_refused():
 
 def test_noise_has_the_requested_sigma_and_independent_draws():
     sigma, n = 50.0, 200000
-    state = PositionNoise(sigma).start(n, np.random.default_rng(1), 0.0, 1.0)
+    state = PositionNoise(sigma).start(FaultMission(n, 0.0, 1.0, R_COM), np.random.default_rng(1))
     q = np.full((n, 2), 1e5)
     e1, e2 = state.observe(0.0, q) - q, state.observe(600.0, q) - q
     for e in (e1, e2):
@@ -449,8 +453,9 @@ def test_a_dropped_link_is_not_seen_and_out_of_range_pairs_are_untouched():
 
 
 def _chain(fault, n_pairs_side=40, steps=600, seed=3):
-    state = FaultSet((fault,)).start(n_pairs_side, np.random.default_rng(seed), 0.0, 1.0,
-                                     r_com=PARAMS.r_com)  # fmt: skip
+    state = FaultSet((fault,)).start(
+        FaultMission(n_pairs_side, 0.0, 1.0, PARAMS.r_com), np.random.default_rng(seed)
+    )
     q = np.zeros((n_pairs_side, 2))  # every pair in range
     iu, ju = np.triu_indices(n_pairs_side, 1)
     return np.array([~state.delivered(0.0, q)[iu, ju] for _ in range(steps)])  # (T, P)

@@ -1,9 +1,10 @@
 """Faults the paper assumes away, applied by the simulator between the world and the filters.
 
-A fault is a frozen dataclass of parameters. ``fault.start(n_agents, rng, t0, t_end)``
-returns its per-mission state (the parameters stay immutable), drawing everything random
-from ``rng`` (a :class:`numpy.random.Generator`), so a mission's fault realisation is fixed
-by the generator's seed. :func:`safeswarm.sim.simulate` calls the state's hooks:
+A fault is a frozen dataclass of parameters. ``fault.start(mission, rng)`` (``mission`` a
+:class:`FaultMission`: N, t0, t_end, R_com) returns its per-mission state (the parameters stay
+immutable), drawing everything random from ``rng`` (a :class:`numpy.random.Generator`), so a
+mission's fault realisation is fixed by the generator's seed. :func:`safeswarm.sim.simulate`
+calls the state's hooks:
 
     observe(t, q)            positions the performance policy and the filter see  (noise)
     delivered(t, q)          (N, N) bool: pairs whose messages got through         (links)
@@ -20,7 +21,7 @@ history of the observed (noisy) positions. A :class:`FaultSet` applies several f
 together (at most one of each kind) in the fixed order of :data:`FAULTS`.
 """
 
-from safeswarm.faults.base import Fault, FaultState, wrap_angle
+from safeswarm.faults.base import Fault, FaultMission, FaultState, wrap_angle
 from safeswarm.faults.comms import LinkDrop, StalePositions
 from safeswarm.faults.sets import FAULTS, FaultRealisation, FaultSet, fault_from_dict
 from safeswarm.faults.vessel import Actuation, ActuationState, PositionNoise, VesselFailure
@@ -30,6 +31,7 @@ __all__ = [
     "Actuation",
     "ActuationState",
     "Fault",
+    "FaultMission",
     "FaultRealisation",
     "FaultSet",
     "FaultState",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from dataclasses import Field, fields
+from dataclasses import Field, dataclass, fields
 from typing import Any, ClassVar
 
 import numpy as np
@@ -16,6 +16,26 @@ def wrap_angle(a: np.ndarray) -> np.ndarray:
     ``wrap(b - a)`` is the shortest signed turn from heading a to heading b.
     """
     return np.mod(np.asarray(a, dtype=float) + math.pi, 2.0 * math.pi) - math.pi
+
+
+@dataclass(frozen=True)
+class FaultMission:
+    """The mission as a fault's :meth:`Fault.start` sees it.
+
+    Parameters
+    ----------
+    n_agents : int
+        Number of vessels N.
+    t0, t_end : float
+        The mission's start and end [s].
+    r_com : float
+        The fleet's communication radius R_com [m] (the links a :class:`LinkDrop` drops).
+    """
+
+    n_agents: int
+    t0: float
+    t_end: float
+    r_com: float
 
 
 class FaultState:
@@ -52,8 +72,8 @@ class Fault(ABC):
     __dataclass_fields__: ClassVar[dict[str, Field[Any]]]
 
     @abstractmethod
-    def start(self, n_agents: int, rng: np.random.Generator, t0: float, t_end: float) -> FaultState:
-        """The fault's state for a mission of ``n_agents`` vessels over [t0, t_end] [s]."""
+    def start(self, mission: FaultMission, rng: np.random.Generator) -> FaultState:
+        """The fault's state for ``mission``, its random draws taken from ``rng``."""
 
     @property
     def label(self) -> str:

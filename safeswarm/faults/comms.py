@@ -9,7 +9,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from safeswarm._checks import number, probability
-from safeswarm.faults.base import Fault, FaultState
+from safeswarm.faults.base import Fault, FaultMission, FaultState
 
 
 class _LinkDropState(FaultState):
@@ -106,18 +106,9 @@ class LinkDrop(Fault):
         """Parameters by name, ``burst_mean`` left out when None."""
         return {k: v for k, v in super().to_dict().items() if v is not None}
 
-    def start(
-        self,
-        n_agents: int,
-        rng: np.random.Generator,
-        t0: float,
-        t_end: float,
-        r_com: float | None = None,
-    ) -> FaultState:
-        """The drop chains; ``r_com`` [m] is the fleet's communication radius (required)."""
-        if r_com is None:
-            raise ValueError("LinkDrop.start: r_com (the fleet's R_com) is required")
-        return _LinkDropState(self, n_agents, rng, float(r_com))
+    def start(self, mission: FaultMission, rng: np.random.Generator) -> FaultState:
+        """The drop chains of the pairs within the mission's R_com."""
+        return _LinkDropState(self, mission.n_agents, rng, float(mission.r_com))
 
 
 class _StaleState(FaultState):
@@ -168,7 +159,7 @@ class StalePositions(Fault):
         """Name with the delay, e.g. ``stale_k1``."""
         return f"stale_k{self.k}"
 
-    def start(self, n_agents: int, rng: np.random.Generator, t0: float, t_end: float) -> FaultState:
+    def start(self, mission: FaultMission, rng: np.random.Generator) -> FaultState:
         """The per-mission state: the observed positions of the last k + 1 steps."""
         return _StaleState(self.k)
 

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from safeswarm.faults.base import Fault, FaultState
+from safeswarm.faults.base import Fault, FaultMission, FaultState
 from safeswarm.faults.comms import LinkDrop, StalePositions
 from safeswarm.faults.vessel import Actuation, ActuationState, PositionNoise, VesselFailure
 
@@ -126,27 +126,15 @@ class FaultSet:
         """The set of the faults ``d`` gives, kind -> parameters (:meth:`to_dict`'s form)."""
         return cls(tuple(fault_from_dict(kind, dict(params)) for kind, params in d.items()))
 
-    def start(
-        self,
-        n_agents: int,
-        rng: np.random.Generator,
-        t0: float,
-        t_end: float,
-        r_com: float | None = None,
-    ) -> FaultRealisation:
+    def start(self, mission: FaultMission, rng: np.random.Generator) -> FaultRealisation:
         """The set's per-mission state; one child stream of ``rng`` per fault kind.
 
         The stream is chosen by the kind's place in :data:`FAULTS`, so a fault's draws do not
-        depend on the other faults. ``r_com`` [m], the fleet's communication radius, is
-        needed by :class:`LinkDrop`.
+        depend on the other faults.
         """
         streams = rng.spawn(len(FAULTS))
         order = list(FAULTS)
         states = []
         for f in self.faults:
-            stream = streams[order.index(f.kind)]
-            if isinstance(f, LinkDrop):
-                states.append(f.start(n_agents, stream, t0, t_end, r_com=r_com))
-            else:
-                states.append(f.start(n_agents, stream, t0, t_end))
+            states.append(f.start(mission, streams[order.index(f.kind)]))
         return FaultRealisation(states)

@@ -13,7 +13,7 @@ if TYPE_CHECKING:  # python-control takes 2 s to import: only actuation faults l
 
 from safeswarm import _libm as libm
 from safeswarm._checks import number, probability
-from safeswarm.faults.base import Fault, FaultState, wrap_angle
+from safeswarm.faults.base import Fault, FaultMission, FaultState, wrap_angle
 
 
 class _NoiseState(FaultState):
@@ -46,7 +46,7 @@ class PositionNoise(Fault):
     def __post_init__(self) -> None:
         object.__setattr__(self, "sigma", number(self.sigma, "sigma", low=0.0))
 
-    def start(self, n_agents: int, rng: np.random.Generator, t0: float, t_end: float) -> FaultState:
+    def start(self, mission: FaultMission, rng: np.random.Generator) -> FaultState:
         """The per-mission state: the noise drawn from ``rng`` at each control instant."""
         return _NoiseState(self.sigma, rng)
 
@@ -112,8 +112,9 @@ class VesselFailure(Fault):
         d = super().to_dict()
         return {k: v for k, v in d.items() if v is not None}
 
-    def start(self, n_agents: int, rng: np.random.Generator, t0: float, t_end: float) -> FaultState:
+    def start(self, mission: FaultMission, rng: np.random.Generator) -> FaultState:
         """The per-mission state: every vessel's failure time, drawn from ``rng`` (inf: never)."""
+        n_agents, t0, t_end = mission.n_agents, mission.t0, mission.t_end
         if any(i >= n_agents for i in self.vessels):
             raise ValueError(f"vessels: {list(self.vessels)} not all in 0..{n_agents - 1}")
         drawn = rng.random(n_agents) < self.probability
@@ -232,8 +233,6 @@ class Actuation(Fault):
         """The heading's lag, :func:`first_order` (heading_tau)."""
         return first_order(self.heading_tau)
 
-    def start(
-        self, n_agents: int, rng: np.random.Generator, t0: float, t_end: float
-    ) -> ActuationState:
+    def start(self, mission: FaultMission, rng: np.random.Generator) -> ActuationState:
         """The per-mission state: vessels at rest, pointing along their first command."""
-        return ActuationState(self, n_agents)
+        return ActuationState(self, mission.n_agents)
