@@ -50,19 +50,13 @@ import numpy as np
 
 from safeswarm.config import SwarmParams
 from safeswarm.filters.barriers import input_polygon, polygon_projection
-from safeswarm.filters.base import (
-    FilterOutput,
-    FilterStatus,
-    Observation,
-    SafetyFilter,
-    SolverInfo,
-    check_inputs,
-)
+from safeswarm.filters.base import FilterOutput, Observation, SafetyFilter, SolverInfo, check_inputs
 from safeswarm.filters.cbf_qp import SLACK_TOL
 from safeswarm.filters.dcbf_qp import solve_vessel_qp
 from safeswarm.filters.dcbf_rows import LocalEdges, LocalRows, Split, local_rows
 from safeswarm.filters.lisic import LISIC
 from safeswarm.filters.optimising import SKIPPED, barrier_radii, clip_speed
+from safeswarm.trajectory import FilterStatus
 
 __all__ = ["DecentralisedCBF", "DecentralisedInfo"]
 

@@ -102,7 +102,7 @@ from safeswarm.config import SwarmParams
 from safeswarm.filters.barriers import pairs_within
 from safeswarm.filters.base import Observation
 from safeswarm.filters.cbf_qp import pair_bounds
-from safeswarm.filters.optimising import checked_forecast
+from safeswarm.filters.optimising import checked_forecast, first_nonfinite
 from safeswarm.ocean.base import CurrentField
 
 __all__ = ["LocalEdges", "LocalRows", "Split", "heard_pairs", "local_rows"]
@@ -366,9 +366,7 @@ def _believed_currents(
     ``ValueError`` naming the vessel and the neighbour where it is not finite.
     """
     v = np.asarray(forecast.velocity(t, believed), dtype=float)
-    finite = np.isfinite(v).all(axis=1)
-    if not finite.all():
-        k = int(np.flatnonzero(~finite)[0])
+    if (k := first_nonfinite(v)) is not None:
         raise ValueError(
             f"{name} at t={t}: vessel {src[k]}: the forecast gives the non-finite "
             f"current {v[k].tolist()} at t={t} at its belief of vessel {dst[k]}'s "

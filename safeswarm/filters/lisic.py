@@ -59,16 +59,10 @@ from scipy.special import expit
 
 from safeswarm._arrays import read_only_view
 from safeswarm.config import SwarmParams
-from safeswarm.filters.base import (
-    FilterInfo,
-    FilterOutput,
-    FilterStatus,
-    Observation,
-    SafetyFilter,
-    check_inputs,
-)
+from safeswarm.filters.base import FilterInfo, FilterOutput, Observation, SafetyFilter, check_inputs
 from safeswarm.graph import initial_edges
 from safeswarm.potential import DEFAULT_LENGTH_SCALE, PairPotential
+from safeswarm.trajectory import FilterStatus
 
 __all__ = [
     "LISIC",

@@ -49,16 +49,10 @@ import numpy as np
 
 from safeswarm.config import SwarmParams
 from safeswarm.filters.barriers import all_pairs, input_polygon, outside_every_tree
-from safeswarm.filters.base import (
-    FilterOutput,
-    FilterStatus,
-    Observation,
-    SafetyFilter,
-    SolverInfo,
-    check_inputs,
-)
+from safeswarm.filters.base import FilterOutput, Observation, SafetyFilter, SolverInfo, check_inputs
 from safeswarm.filters.drift import DriftObserver
 from safeswarm.filters.lisic import LISIC
+from safeswarm.trajectory import FilterStatus
 
 __all__ = [
     "SKIPPED",
@@ -67,6 +61,7 @@ __all__ = [
     "checked_forecast",
     "clip_speed",
     "coordinator_positions",
+    "first_nonfinite",
 ]
 
 #: ``SolverInfo.solver_status`` of a call answered by the inactive-step shortcut.
@@ -105,14 +100,18 @@ def checked_forecast(name: str, obs: Observation, t: float, q: np.ndarray) -> np
     if obs.forecast is None:
         raise ValueError(f"{name} at t={obs.t}: the observation carries no forecast field")
     v = obs.forecast.velocity(t, q)
-    finite = np.isfinite(v).all(axis=1)
-    if not finite.all():
-        i = int(np.flatnonzero(~finite)[0])
+    if (i := first_nonfinite(v)) is not None:
         raise ValueError(
             f"{name} at t={obs.t}: vessel {i}: the forecast gives the non-finite "
             f"current {np.asarray(v[i]).tolist()} at t={t}, {q[i].tolist()}"
         )
     return v
+
+
+def first_nonfinite(v: np.ndarray) -> int | None:
+    """The first row of ``v`` (P, 2) with a non-finite entry; None when every row is finite."""
+    bad = np.flatnonzero(~np.isfinite(v).all(axis=1))
+    return int(bad[0]) if bad.size else None
 
 
 def clip_speed(u: np.ndarray, u_max: np.ndarray) -> np.ndarray:

@@ -68,16 +68,10 @@ except ModuleNotFoundError as err:  # pragma: no cover - the test environment ha
     ) from err
 
 from safeswarm.config import SwarmParams
-from safeswarm.filters.base import (
-    FilterOutput,
-    FilterStatus,
-    Observation,
-    SafetyFilter,
-    SolverInfo,
-    check_inputs,
-)
+from safeswarm.filters.base import FilterOutput, Observation, SafetyFilter, SolverInfo, check_inputs
 from safeswarm.filters.lisic import LISIC
 from safeswarm.filters.optimising import clip_speed
+from safeswarm.trajectory import FilterStatus
 
 __all__ = ["SLACK_TOL", "SOLVERS", "STATUS", "CvxpyFilter", "CvxpyProblem"]
 

@@ -39,14 +39,8 @@ from numba import njit
 from scipy.spatial import cKDTree
 
 from safeswarm.config import SwarmParams
-from safeswarm.filters.base import (
-    FilterInfo,
-    FilterOutput,
-    FilterStatus,
-    Observation,
-    SafetyFilter,
-    check_inputs,
-)
+from safeswarm.filters.base import FilterInfo, FilterOutput, Observation, SafetyFilter, check_inputs
+from safeswarm.trajectory import FilterStatus
 
 __all__ = ["RC_WEIGHTINGS", "RCGains", "ReactiveConnectivity", "ReactiveInfo"]
 
