@@ -8,6 +8,8 @@ very same problem (the same slots in the same order, so the same numbers).
 import numpy as np
 import pytest
 from fleet_cases import P, converging_controls, lattice_fleet
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
 
 from safeswarm.filters import CBFQP, MPCFilter, Observation
 from safeswarm.filters.barriers import (
@@ -16,6 +18,7 @@ from safeswarm.filters.barriers import (
     connectivity_pairs,
     pair_links,
     pairs_within,
+    spanning_forest,
 )
 from safeswarm.graph import pairwise_distances
 from safeswarm.ocean import DoubleGyre, UniformFlow
@@ -41,6 +44,37 @@ def test_pairs_within_and_pair_links_match_brute_force():
             full = connectivity_pairs(q, P.r_com, edges)
             np.testing.assert_array_equal(pair_links(q, i, j, P.r_com, edges), full[brute])
             assert not full[np.setdiff1d(np.arange(iu.size), brute)].any()
+
+
+def _scipy_forest(i, j, w, n):
+    """The edges (i, j) in scipy's minimum spanning forest of the dense upper triangle."""
+    dense = np.zeros((n, n))
+    dense[i, j] = w
+    tree = minimum_spanning_tree(dense).toarray() > 0
+    return tree[i, j] | tree[j, i]
+
+
+@pytest.mark.parametrize("tied", [False, True])
+def test_spanning_forest_is_scipys(tied):
+    """The compiled Kruskal pass (distinct weights) and the scipy path (ties) against scipy."""
+    rng = np.random.default_rng(8)
+    ties = 0
+    for trial in range(40):
+        n = int(rng.integers(2, 60))
+        # a lattice has equal distances (ties); uniform positions none (with probability 1)
+        q = (
+            lattice_fleet(rng, 4, n // 4 + 1, jitter=0.0)[:n]
+            if tied
+            else rng.uniform(0, 40e3, (n, 2))
+        )
+        i, j = pairs_within(q, 9000.0 if trial % 3 else 4000.0)  # some graphs disconnected
+        w = np.hypot(*(q[i] - q[j]).T) + 1.0
+        ties += bool(np.any(np.diff(np.sort(w)) == 0))
+        forest = spanning_forest(i, j, w, n)
+        np.testing.assert_array_equal(forest, _scipy_forest(i, j, w, n))
+        components = connected_components(csr_matrix((w, (i, j)), shape=(n, n)), directed=False)[0]
+        assert forest.sum() == n - components  # a spanning forest: one tree per component
+    assert (ties > 20) if tied else (ties == 0)  # the lattices had ties, the uniform fleets none
 
 
 @pytest.mark.parametrize("gamma", [0.2, 0.5, 1.0])

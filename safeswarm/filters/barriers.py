@@ -22,6 +22,7 @@ from typing import Literal
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 from scipy.sparse.csgraph import minimum_spanning_tree
 from scipy.spatial import cKDTree
 
@@ -42,6 +43,7 @@ __all__ = [
     "polygon_projection",
     "smooth_fiedler",
     "smooth_weights",
+    "spanning_forest",
 ]
 
 EdgeChoice = Literal["mst", "all", "lambda2"]
@@ -98,8 +100,8 @@ def pair_links(
 
     The list must hold every threshold-graph edge d < R_com (e.g. :func:`pairs_within` at
     R_com); then the mask is exactly that of :func:`connectivity_pairs` on these pairs: the
-    same distances (``np.hypot`` of the same differences), the same weights d + 1, the same
-    CSR entry order as the dense matrix gives, hence the same minimum spanning tree.
+    same distances (``np.hypot`` of the same differences), the same weights d + 1 in the same
+    row-major order, hence the same minimum spanning forest (:func:`spanning_forest`).
     ``delivered`` (N, N) bool, as there, keeps only the delivered edges.
     """
     n = q.shape[0]
@@ -112,10 +114,9 @@ def pair_links(
     if mask is not None:
         return mask
     e = np.flatnonzero(linked)
-    graph = sp.csr_matrix((dist[e] + 1.0, (i[e], j[e])), shape=(n, n))
-    tree = minimum_spanning_tree(graph).tocoo()
-    keys = np.minimum(tree.row, tree.col).astype(np.int64) * n + np.maximum(tree.row, tree.col)
-    return np.isin(i.astype(np.int64) * n + j, keys)
+    mask = np.zeros(linked.size, dtype=bool)
+    mask[e[spanning_forest(i[e], j[e], dist[e] + 1.0, n)]] = True
+    return mask
 
 
 def collision_reach(r_c: float, gamma: float, dt: float, u_max: float, v_max: float) -> float:
@@ -139,6 +140,56 @@ def collision_reach(r_c: float, gamma: float, dt: float, u_max: float, v_max: fl
     return float(max(d, c) * (1.0 + 1e-6) + 1.0)
 
 
+@njit(cache=True)
+def _kruskal(i, j, w, n):  # pragma: no cover - compiled
+    """(forest mask over the edges (i, j) weighted ``w``, tied) by Kruskal's algorithm.
+
+    Edges in increasing weight, each kept when it joins two trees (union-find with path
+    halving). ``tied`` is True, and the mask empty, when two weights are equal: only with
+    distinct weights is the minimum spanning forest unique, hence the same as any other
+    algorithm's (scipy's).
+    """
+    order = np.argsort(w, kind="mergesort")
+    keep = np.zeros(w.size, dtype=np.bool_)
+    for k in range(1, order.size):
+        if w[order[k]] == w[order[k - 1]]:
+            return keep, True
+    parent = np.arange(n)
+    for k in order:
+        a, b = i[k], j[k]
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        while parent[b] != b:
+            parent[b] = parent[parent[b]]
+            b = parent[b]
+        if a != b:
+            parent[b] = a
+            keep[k] = True
+    return keep, False
+
+
+def spanning_forest(i: np.ndarray, j: np.ndarray, w: np.ndarray, n: int) -> np.ndarray:
+    """Boolean mask of the edges (i, j) (i < j, row-major) in a minimum spanning forest.
+
+    The forest minimises sum w_e over the edges of each connected component of the graph on
+    N = ``n`` vertices; ``w`` > 0. With distinct weights it is unique and computed by a
+    compiled Kruskal pass (tens of microseconds for a fleet's links, against hundreds for
+    scipy's sparse matrices); with ties, it is scipy's
+    (:func:`scipy.sparse.csgraph.minimum_spanning_tree` of the CSR matrix of the edges), as
+    before, so that ties are broken as they always were.
+    """
+    i = np.ascontiguousarray(i, dtype=np.int64)
+    j = np.ascontiguousarray(j, dtype=np.int64)
+    w = np.ascontiguousarray(w, dtype=np.float64)
+    keep, tied = _kruskal(i, j, w, n)
+    if not tied:
+        return keep
+    tree = minimum_spanning_tree(sp.csr_matrix((w, (i, j)), shape=(n, n))).tocoo()
+    keys = np.minimum(tree.row, tree.col).astype(np.int64) * n + np.maximum(tree.row, tree.col)
+    return np.isin(i * n + j, keys)
+
+
 def connectivity_pairs(
     q: np.ndarray, r_com: float, choice: str, delivered: np.ndarray | None = None
 ) -> np.ndarray:
@@ -160,13 +211,11 @@ def connectivity_pairs(
     mask = _links_without_tree(linked, choice)
     if mask is not None:
         return mask
-    # dense input (0 = no edge); +1 m keeps coincident vessels linked
-    weights = np.where(edge, dist + 1.0, 0.0)
-    np.fill_diagonal(weights, 0.0)
-    tree = minimum_spanning_tree(np.triu(weights)).tocoo()
-    keep = np.zeros((n, n), dtype=bool)
-    keep[np.minimum(tree.row, tree.col), np.maximum(tree.row, tree.col)] = True
-    return keep[iu, ju]
+    # weights d + 1 m: coincident vessels stay linked
+    e = np.flatnonzero(linked)
+    mask = np.zeros(linked.size, dtype=bool)
+    mask[e[spanning_forest(iu[e], ju[e], dist[iu[e], ju[e]] + 1.0, n)]] = True
+    return mask
 
 
 # the threshold-graph edges recomputed with a margin of 1e-9 R_com, so that rounding can never
