@@ -16,6 +16,7 @@ from safeswarm.filters.barriers import (
     all_pairs,
     collision_reach,
     connectivity_pairs,
+    in_sorted,
     pair_links,
     pairs_within,
     spanning_forest,
@@ -75,6 +76,14 @@ def test_spanning_forest_is_scipys(tied):
         components = connected_components(csr_matrix((w, (i, j)), shape=(n, n)), directed=False)[0]
         assert forest.sum() == n - components  # a spanning forest: one tree per component
     assert (ties > 20) if tied else (ties == 0)  # the lattices had ties, the uniform fleets none
+
+
+def test_in_sorted_is_isin():
+    rng = np.random.default_rng(9)
+    for size in (0, 1, 5, 200):
+        keys = np.unique(rng.integers(0, 400, size))
+        x = rng.integers(-5, 405, 300)
+        np.testing.assert_array_equal(in_sorted(x, keys), np.isin(x, keys))
 
 
 @pytest.mark.parametrize("gamma", [0.2, 0.5, 1.0])

@@ -35,6 +35,7 @@ __all__ = [
     "all_pairs",
     "collision_reach",
     "connectivity_pairs",
+    "in_sorted",
     "input_polygon",
     "may_be_linked",
     "outside_every_tree",
@@ -72,6 +73,18 @@ def pairs_within(q: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
     i, j = np.minimum(found[:, 0], found[:, 1]), np.maximum(found[:, 0], found[:, 1])
     order = np.argsort(i.astype(np.int64) * n + j, kind="stable")
     return i[order].astype(np.int64), j[order].astype(np.int64)
+
+
+def in_sorted(x: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """``np.isin(x, keys)`` for ``keys`` in increasing order: a binary search per element.
+
+    O(len(x) log len(keys)) with no sort of the two arrays (pair keys i N + j of row-major
+    pair lists, :func:`pairs_within`, are increasing), the same booleans as ``np.isin``.
+    """
+    if keys.size == 0:
+        return np.zeros(np.shape(x), dtype=bool)
+    at = np.minimum(np.searchsorted(keys, x), keys.size - 1)
+    return keys[at] == x
 
 
 def _links_without_tree(linked: np.ndarray, choice: str) -> np.ndarray | None:

@@ -57,6 +57,7 @@ from safeswarm.config import SwarmParams
 from safeswarm.filters.barriers import (
     EdgeChoice,
     collision_reach,
+    in_sorted,
     may_be_linked,
     pair_links,
     pairs_within,
@@ -223,13 +224,14 @@ class CBFQP(OptimisingFilter):
         links = pair_links(q, ci, cj, self.params.r_com, self.edges, self._delivered)
         b = self._pair_bounds(q, v_hat, u_max, ci, cj)
         needed = b["active_coll"] | (links & b["active_conn"])
-        if not self._built or not np.all(np.isin(keys[needed], self._keys)):
-            keep = needed | np.isin(keys, self._keys)  # the old pairs still candidates
+        # keys and self._keys are increasing (row-major pair lists)
+        if not self._built or not np.all(in_sorted(keys[needed], self._keys)):
+            keep = needed | in_sorted(keys, self._keys)  # the old pairs still candidates
             self._pairs, self._keys = (ci[keep], cj[keep]), keys[keep]
             self._build(n)
             self._built = True
             self.rebuilds += 1
-        return np.isin(self._keys, keys[links])
+        return in_sorted(self._keys, keys[links])
 
     def _pair_bounds(self, q, v_hat, u_max, iu, ju) -> dict:
         """:func:`~safeswarm.filters.cbf_qp.pair_bounds` with this filter's dt, gamma, r_c, R_c."""
