@@ -183,10 +183,20 @@ def _separated(a: pd.Series, b: pd.Series, metric: str) -> bool:
     return a[f"{metric}_lo"] > b[f"{metric}_hi"] or b[f"{metric}_lo"] > a[f"{metric}_hi"]
 
 
+def _change(rows: pd.DataFrame, metric: str) -> int:
+    """+1 (-1) where ``metric`` at the largest fleet is resolved above (below) the smallest's.
+
+    0 where their intervals overlap: no change the intervals resolve.
+    """
+    first, last = rows.iloc[0], rows.iloc[-1]
+    if not _separated(first, last, metric):
+        return 0
+    return 1 if _value(last, metric) > _value(first, metric) else -1
+
+
 def _rises(rows: pd.DataFrame, metric: str) -> bool:
     """Whether ``metric`` is higher at the largest fleet than at the smallest, resolved."""
-    first, last = rows.iloc[0], rows.iloc[-1]
-    return _separated(first, last, metric) and _value(last, metric) > _value(first, metric)
+    return _change(rows, metric) > 0
 
 
 def _reading(rows: pd.DataFrame) -> str:
@@ -220,10 +230,11 @@ def _trend(rows: pd.DataFrame, metric: str) -> str:
     """How a rate moves from the smallest to the largest fleet, and whether that is resolved."""
     first, last = rows.iloc[0], rows.iloc[-1]
     path = " -> ".join(_pct(_value(r, metric), _digits(metric)) for _, r in rows.iterrows())
-    if not _separated(first, last, metric):
+    change = _change(rows, metric)
+    if change == 0:
         verdict = "no change that the intervals resolve"
     else:
-        verdict = "up" if _value(last, metric) > _value(first, metric) else "down"
+        verdict = "up" if change > 0 else "down"
         verdict += f" from {_interval(first, metric)} to {_interval(last, metric)}"
     return f"{path} ({verdict})"
 
