@@ -96,3 +96,15 @@ def test_the_fleet_size_report_is_that_of_its_four_runs():
     _same_table(script.size_table(script.load()), committed)
     assert script.render(committed) == (folder / "discussion.md").read_text()
     assert script.readme(committed) == (folder / "README.md").read_text()
+
+
+@pytest.mark.skipif(
+    not (PAPER / "designer" / "confirm" / "hypotheses.csv").exists(),
+    reason="paper/designer: the discussion is written once the confirmation has run (issue 33)",
+)
+def test_the_designer_text_is_rendered_from_its_tunes_and_verdicts():
+    folder = PAPER / "designer"
+    script = _script(folder / "write_discussion.py")
+    tunes, committed = script.load()
+    _same_table(judge_run(Run.open(folder / "confirm" / "run")), committed)
+    assert script.render(tunes, committed) == (folder / "discussion.md").read_text()
