@@ -79,11 +79,13 @@ def _worker_faults(_task) -> int:
         arrays = [np.ones(2_500_000) * k for k in range(8)]  # all alive, then all freed
         return sum(float(a[-1]) for a in arrays)
 
+    # this thread's faults only: a Dask worker's other threads (comms, heartbeats) fault too,
+    # more so on a loaded machine, and would blur the count
     one_round()
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    before = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
     for _ in range(4):
         one_round()
-    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+    return resource.getrusage(resource.RUSAGE_THREAD).ru_minflt - before
 
 
 def test_process_workers_keep_freed_memory_unless_told_not_to():
