@@ -76,16 +76,21 @@ def _tune_tables(spec, disconnection):
     return trials, trials.copy()
 
 
-def _verdicts(keys, failing):
+def _verdicts(keys, failing, worse=None):
+    """A fake verdict table; ``worse`` (key, metric): that claim's interval lies above zero."""
     rows = []
+    claims = {"disconnection": "non-inferiority", "collision": "non-inferiority",
+              "dmin_target": "superiority"}  # fmt: skip
     for key, baseline in keys:
         for metric, value in (("disconnection", 0.12), ("collision", 0.0), ("dmin_target", 900.0)):
             for setting in ("hc-hc", "fc-hc"):
+                low = 0.02 if (key, metric) == worse else -0.01
                 rows.append({"setting": setting, "candidate": key, "baseline": baseline,
-                             "metric": metric, "n": 400, "candidate_value": value,
-                             "baseline_value": value, "difference": 0.0, "low": -0.01,
-                             "high": 0.01, "margin": 0.03, "p_holm": 0.01, "alpha": 0.05,
-                             "verdict": "not supported" if (key, metric) == failing
+                             "metric": metric, "claim": claims[metric], "better": "lower",
+                             "n": 400, "candidate_value": value,
+                             "baseline_value": value, "difference": 0.0, "low": low,
+                             "high": 0.03, "margin": 0.03, "p_holm": 0.01, "alpha": 0.05,
+                             "verdict": "not supported" if (key, metric) in (failing, worse)
                              else "supported"})  # fmt: skip
     return pd.DataFrame(rows)
 
@@ -106,3 +111,12 @@ def test_the_designer_discussion_reads_its_tables():
     one = text.render(tunes, _verdicts(keys, ("cbf_trial1", "collision")))
     assert "Confirmed on every declared claim: LISIC, the gated layer." in one
     assert "*The CBF-QP (`cbf_trial1` against `cbf`): not every claim holds.*" in one
+    assert "18 of the 18 declared tests are supported" in every
+    assert "16 of the 18 declared tests are supported" in one  # both settings fail
+    assert "other way" not in every and "other way" not in one
+    worse = text.render(tunes, _verdicts(keys, None, ("gated_trial1", "dmin_target")))
+    assert "16 of the 18 declared tests are supported" in worse
+    assert (
+        "for `gated_trial1` in HC-HC, `gated_trial1` in FC-HC the whole 90 % interval of D "
+        "in d_min(T) lies on the worse side of zero"
+    ) in worse

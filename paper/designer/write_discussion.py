@@ -23,8 +23,8 @@ HERE = Path(__file__).resolve().parent
 NAMES = {"lisic": "LISIC", "cbf": "the CBF-QP", "gated": "the gated layer"}
 SETTINGS = {"hc-hc": "HC-HC", "fc-hc": "FC-HC"}
 CLAIMS = (
-    ("disconnection", "disconnections, non-inferiority"),
-    ("collision", "collisions, non-inferiority"),
+    ("disconnection", "Disconnections, non-inferiority"),
+    ("collision", "Collisions, non-inferiority"),
     ("dmin_target", "d_min(T), superiority"),
 )
 
@@ -50,6 +50,19 @@ def _points(x: float) -> str:
     return f"{100 * x:+.1f}"
 
 
+def _capital(text: str) -> str:
+    """``text`` with its first letter upper-case."""
+    return text[0].upper() + text[1:]
+
+
+def _span(values: pd.Series, what: str) -> str:
+    """The span of a rate over the trials: "a to b", or "a in every trial" when all are equal."""
+    low, high = values.min(), values.max()
+    if low == high:
+        return f"{what} rate {_pct(low)} in every trial"
+    return f"{what} rates {_pct(low)} to {_pct(high)}"
+
+
 def _params(spec: TuneSpec, row: pd.Series) -> str:
     return ", ".join(f"{p.name} = {row[p.name]:.4g}" for p in spec.tune.params)
 
@@ -61,11 +74,11 @@ def _search(layer: str, spec: TuneSpec, trials: pd.DataFrame, pareto: pd.DataFra
     pick = pareto.set_index("trial").loc[chosen]
     failed = len(trials) - len(done)
     return (
-        f"- **{NAMES[layer]}** ({_params_ranges(spec)}): {len(done)} of {spec.tune.trials} "
-        f"trials completed" + (f" ({failed} failed)" if failed else "") + "; training "
-        f"disconnection rates {_pct(done['disconnection_rate'].min())} to "
-        f"{_pct(done['disconnection_rate'].max())}, collision rates "
-        f"{_pct(done['collision_rate'].min())} to {_pct(done['collision_rate'].max())}; "
+        f"- **{_capital(NAMES[layer])}** ({_params_ranges(spec)}): {len(done)} of "
+        f"{spec.tune.trials} trials completed"
+        + (f" ({failed} failed)" if failed else "")
+        + f"; training {_span(done['disconnection_rate'], 'disconnection')}, "
+        f"{_span(done['collision_rate'], 'collision')}; "
         f"{len(pareto)} trials on the Pareto set. Chosen: trial {chosen} ({_params(spec, pick)}), "
         f"training disconnections {_pct(pick['disconnection_rate'])}, collisions "
         f"{_pct(pick['collision_rate'])}, d_min(T) {pick['dmin_target_km_mean']:.2f} km."
@@ -131,27 +144,51 @@ def render(tunes: dict[str, tuple[TuneSpec, pd.DataFrame, pd.DataFrame]],
         verdicts.append((layer, ok, rows))
         baseline = rows["baseline"].iloc[0] if not rows.empty else spec.tune.baseline
         verdict = "every claim is supported" if ok else "not every claim holds"
-        name = NAMES[layer][0].upper() + NAMES[layer][1:]
+        name = _capital(NAMES[layer])
         lines.append(f"*{name} (`{key}` against `{baseline}`): {verdict}.*")
         for metric, label in CLAIMS:
             part = rows[rows["metric"] == metric]
             if not part.empty:
-                lines.append(f"- {label[0].upper() + label[1:]}. "
+                lines.append(f"- {label}. "
                              + "; ".join(_claim(r) for _, r in part.iterrows()) + ".")  # fmt: skip
         pick = pareto.set_index("trial").loc[chosen[layer]]
         lines += [_optimism(pick, rows).strip(), ""]
     confirmed = [NAMES[layer] for layer, ok, _ in verdicts if ok]
+    supported = int((hypotheses["verdict"] == "supported").sum())
     lines.append(
         "**What this means.** "
+        + f"{supported} of the {len(hypotheses)} declared tests are supported. "
         + (
             f"Confirmed on every declared claim: {', '.join(confirmed)}. "
             if confirmed
             else "No tuned layer is confirmed on every declared claim. "
         )
         + "A claim that is not supported is not shown false: its interval did not clear the "
-        "margin (or zero) at the family's level on these missions."
+        "margin (or zero) at the family's level on these missions." + _wrong_side(hypotheses)
     )
     return "\n".join(lines) + "\n"
+
+
+def _wrong_side(hypotheses: pd.DataFrame) -> str:
+    """The superiority claims whose interval lies wholly on the worse side of zero, if any.
+
+    A description of the intervals, not a test: none of these was declared.
+    """
+    lower = (hypotheses["better"] == "lower") & (hypotheses["low"] > 0)
+    higher = (hypotheses["better"] == "higher") & (hypotheses["high"] < 0)
+    worse = hypotheses[(hypotheses["claim"] == "superiority") & (lower | higher)]
+    if worse.empty:
+        return ""
+    cases = ", ".join(
+        f"`{r['candidate']}` in {SETTINGS[r['setting']]}" for _, r in worse.iterrows()
+    )
+    metrics = sorted(set(worse["metric"]))
+    what = "d_min(T)" if metrics == ["dmin_target"] else ", ".join(metrics)
+    return (
+        f" Some went the other way: for {cases} the whole 90 % interval of D in {what} lies on "
+        "the worse side of zero (an undeclared reading of the intervals, not a test): on these "
+        "missions the tuned layer ends farther from the target than its baseline."
+    )
 
 
 def load() -> tuple[dict[str, tuple[TuneSpec, pd.DataFrame, pd.DataFrame]], pd.DataFrame]:
