@@ -122,8 +122,8 @@ def render(tunes: dict[str, tuple[TuneSpec, pd.DataFrame, pd.DataFrame]],
         "`pareto.csv` and from `confirm/hypotheses.csv`; every number is those tables'.",
         "",
         "**The search, on the 200 training missions.** Scores are pooled over both settings, "
-        "as the tune computed them; they are optimistic, being the best of a search on the "
-        "same missions.",
+        "as the tune computed them; a chosen trial's may be optimistic, being the best of a "
+        "search on the same missions (each layer's test rates follow its verdicts).",
         "",
     ]
     lines += [_search(layer, spec, trials, pareto, chosen[layer])
