@@ -229,7 +229,12 @@ def test_ctrl_c_in_a_terminal_stops_a_study_and_its_workers_in_one_line(tmp_path
             time.sleep(0.2)
         workers = [int(p.name) for p in pid_dir.iterdir()]
         os.killpg(proc.pid, signal.SIGINT)
-        _, err = proc.communicate(timeout=60)
+        try:
+            _, err = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:  # say what it was doing: kill it, read its stderr
+            os.killpg(proc.pid, signal.SIGKILL)
+            _, err = proc.communicate()
+            pytest.fail(f"the study did not end within 60 s of Ctrl-C; its stderr:\n{err}")
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
