@@ -126,10 +126,7 @@ def pair_links(
     mask = _links_without_tree(linked, choice)
     if mask is not None:
         return mask
-    e = np.flatnonzero(linked)
-    mask = np.zeros(linked.size, dtype=bool)
-    mask[e[spanning_forest(i[e], j[e], dist[e] + 1.0, n)]] = True
-    return mask
+    return _forest_links(linked, i, j, dist, n)
 
 
 def collision_reach(r_c: float, gamma: float, dt: float, u_max: float, v_max: float) -> float:
@@ -187,8 +184,8 @@ def spanning_forest(i: np.ndarray, j: np.ndarray, w: np.ndarray, n: int) -> np.n
 
     The forest minimises sum w_e over the edges of each connected component of the graph on
     N = ``n`` vertices; ``w`` > 0. With distinct weights it is unique and computed by a
-    compiled Kruskal pass (tens of microseconds for a fleet's links, against hundreds for
-    scipy's sparse matrices); with ties, it is scipy's
+    compiled Kruskal pass (microseconds for a fleet's links, against hundreds of microseconds
+    for scipy's sparse matrices: ``benchmarks/bench_spanning_forest.py``); with ties, it is scipy's
     (:func:`scipy.sparse.csgraph.minimum_spanning_tree` of the CSR matrix of the edges), as
     before, so that ties are broken as they always were.
     """
@@ -201,6 +198,19 @@ def spanning_forest(i: np.ndarray, j: np.ndarray, w: np.ndarray, n: int) -> np.n
     tree = minimum_spanning_tree(sp.csr_matrix((w, (i, j)), shape=(n, n))).tocoo()
     keys = np.minimum(tree.row, tree.col).astype(np.int64) * n + np.maximum(tree.row, tree.col)
     return np.isin(i * n + j, keys)
+
+
+def _forest_links(
+    linked: np.ndarray, i: np.ndarray, j: np.ndarray, dist: np.ndarray, n: int
+) -> np.ndarray:
+    """Mask over the pairs (i, j) of the edges ``linked`` in their minimum spanning forest.
+
+    Weighted d + 1 m (``dist`` the pairs' distances), so that coincident vessels stay linked.
+    """
+    e = np.flatnonzero(linked)
+    mask = np.zeros(linked.size, dtype=bool)
+    mask[e[spanning_forest(i[e], j[e], dist[e] + 1.0, n)]] = True
+    return mask
 
 
 def connectivity_pairs(
@@ -224,11 +234,7 @@ def connectivity_pairs(
     mask = _links_without_tree(linked, choice)
     if mask is not None:
         return mask
-    # weights d + 1 m: coincident vessels stay linked
-    e = np.flatnonzero(linked)
-    mask = np.zeros(linked.size, dtype=bool)
-    mask[e[spanning_forest(iu[e], ju[e], dist[iu[e], ju[e]] + 1.0, n)]] = True
-    return mask
+    return _forest_links(linked, iu, ju, dist[iu, ju], n)
 
 
 # the threshold-graph edges recomputed with a margin of 1e-9 R_com, so that rounding can never
