@@ -124,6 +124,57 @@ def test_from_dataset_regrids_and_rotates_exactly_for_linear_fields():
         np.testing.assert_allclose(got, np.column_stack([ex, ey]), rtol=1e-9, atol=1e-12)
 
 
+def _gulf_like(hours=11, seed=5):
+    """A canonical lon/lat Dataset of random currents with a static land corner and NaN rows."""
+    rng = np.random.default_rng(seed)
+    lon = np.arange(-90.0, -86.0 + 1e-9, 0.1)
+    lat = np.arange(23.0, 27.0 + 1e-9, 0.1)
+    times = np.datetime64("2022-05-01T00", "ns") + np.arange(hours) * np.timedelta64(1, "h")
+    shape = (hours, lat.size, lon.size)
+    u, v = rng.normal(0, 0.5, shape), rng.normal(0, 0.5, shape)
+    land = (lat[:, None] > 26.2) & (lon[None, :] > -87.3)
+    u[:, land], v[:, land] = np.nan, np.nan
+    return xr.Dataset(
+        {"water_u": (("time", "lat", "lon"), u), "water_v": (("time", "lat", "lon"), v)},
+        coords={"time": times, "lat": lat, "lon": lon},
+        attrs={"source": "test"},
+    )
+
+
+@pytest.mark.parametrize("window", [1, 3, 4, 11, 40])
+def test_from_dataset_in_windows_equals_the_whole_regrid_bit_for_bit(window):
+    """Regridding ``window`` instants at a time (the last window shorter when it does not
+    divide 11) gives the values, land, axes and attributes of the whole regridding."""
+    frame = LocalFrame(-88.0, 25.0)
+    ds = _gulf_like()
+    whole = GridField.from_dataset(ds, frame, dx=6000.0)
+    part = GridField.from_dataset(ds, frame, dx=6000.0, window=window)
+    np.testing.assert_array_equal(part._uv, whole._uv)
+    np.testing.assert_array_equal(part.land, whole.land)
+    for name in ("x", "y", "time"):
+        np.testing.assert_array_equal(getattr(part, name), getattr(whole, name))
+    assert part.attrs == whole.attrs and whole.land.any() and not whole.land.all()
+
+
+def test_from_dataset_in_windows_needs_land_known_from_the_first_window():
+    """Land that appears after the first window raises (the wet mask of every instant decides
+    the regridding); land that disappears later does not, and equals the whole regrid."""
+    frame = LocalFrame(-88.0, 25.0)
+    grows = _gulf_like()
+    grows["water_v"][6:, 10, 10] = np.nan
+    with pytest.raises(ValueError, match="land \\(NaN\\) grows at instant 6"):
+        GridField.from_dataset(grows, frame, dx=6000.0, window=3)
+    shrinks = _gulf_like()
+    shrinks["water_u"][:2, 12, 14] = np.nan  # dry in the first window only: dry throughout
+    whole = GridField.from_dataset(shrinks, frame, dx=6000.0)
+    np.testing.assert_array_equal(
+        GridField.from_dataset(shrinks, frame, dx=6000.0, window=2)._uv, whole._uv
+    )
+    for bad in (0, 2.5, -1):
+        with pytest.raises(ValueError, match="window"):
+            GridField.from_dataset(shrinks, frame, dx=6000.0, window=bad)
+
+
 def test_from_dataset_land_and_bad_bounds():
     frame = LocalFrame(-88.0, 25.0)
     lon = np.arange(-90.0, -86.0 + 1e-9, 0.1)
@@ -248,8 +299,10 @@ def test_compiled_regrid_equals_the_numpy_formula(dtype):
         "yxij,yxtj->tyxi", jac, _bilinear(moved, iy, wy[..., None, None], ix, wx[..., None, None])
     )
     reference[:, land] = 0.0
-    out, nan = _regrid(u, v, wet, iy, wy, ix, wx, jac, land)
-    np.testing.assert_array_equal(out, reference)
+    out, nan = np.full((nt + 2, ny, nx, 2), 7.0), np.zeros((ny, nx), dtype=bool)
+    _regrid(u, v, wet, iy, wy, ix, wx, jac, land, out, 1, nan)  # in place, from instant 1
+    np.testing.assert_array_equal(out[1:-1][:, ~land], reference[:, ~land])
+    assert np.all(out[0] == 7.0) and np.all(out[-1] == 7.0) and np.all(out[1:-1][:, land] == 7.0)
     np.testing.assert_array_equal(nan, np.isnan(reference).any(axis=(0, 3)))
     assert nan[1, 2]
 

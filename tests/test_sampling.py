@@ -126,6 +126,32 @@ def test_every_constraint_holds_rechecked_independently(sampler, drawn):
     np.testing.assert_array_equal(np.isfinite(tube.time_to_reach(m.t0, m.starts)), True)
 
 
+def test_the_hindcast_is_read_a_day_at_a_time_with_the_values_of_the_whole_box(sampler, drawn):
+    """hindcast_field (the store read and regridded READ_HOURS at a time, over 50 h: three
+    windows, the last one short) equals the box read whole (read_region) and regridded at once,
+    bit for bit, land and axes included."""
+    from safeswarm.experiment.hindcasts import READ_HOURS
+    from safeswarm.ocean import GridField
+    from safeswarm.ocean.regions import read_region
+
+    m = drawn[0]
+    store = sampler.source.store
+    lon, lat = m.frame.to_lonlat(*m.starts[0])
+    box = (float(lon) - 0.6, float(lon) + 0.6, float(lat) - 0.6, float(lat) + 0.6)
+    t0 = np.datetime64(int(m.t0), "s")
+    t1 = t0 + np.timedelta64(50, "h")
+    assert 50 % READ_HOURS and 50 > 2 * READ_HOURS
+    part = hindcast_field(store, m.frame, box, t0, t1, dx=4000.0)
+    whole = ss.ocean.GridField.from_dataset(
+        read_region(store.hindcast(), box, t0, t1), m.frame, method="metric", dx=4000.0
+    )
+    assert isinstance(part, GridField) and part.time.size == 51
+    np.testing.assert_array_equal(part._uv, whole._uv)
+    np.testing.assert_array_equal(part.land, whole.land)
+    np.testing.assert_array_equal(part.x, whole.x)
+    np.testing.assert_array_equal(part.time, whole.time)
+
+
 def test_sampling_is_deterministic(sampler, drawn):
     again, _ = sampler.sample_one(7, 0)
     assert again == drawn[0]

@@ -20,11 +20,14 @@ import numpy as np
 from safeswarm.geo import LocalFrame
 from safeswarm.ocean.base import CurrentField
 from safeswarm.ocean.gridded import GridField
-from safeswarm.ocean.regions import Box, read_region
+from safeswarm.ocean.regions import Box, select_region
 from safeswarm.ocean.synthetic import GOM_EXTENT, SyntheticGulf, in_gulf_basin
 from safeswarm.ocean.synthetic.store import GulfStore
 
 __all__ = ["Box", "GulfHindcast", "HindcastSource", "data_box", "hindcast_field", "mission_box"]
+
+#: Hours of the hindcast that :func:`hindcast_field` reads and regrids at once (one store block).
+READ_HOURS = 24
 
 
 def hindcast_field(
@@ -38,12 +41,14 @@ def hindcast_field(
     """The synthetic Gulf's hindcast over ``bounds`` and [start, end] as a metric GridField.
 
     Read from the world's block store (:class:`~safeswarm.ocean.synthetic.store.GulfStore`:
-    the HYCOM encoding's values, evaluated once per day and tile for every process) with
-    :func:`~safeswarm.ocean.regions.read_region`, the reader of the file world, and regridded
-    onto the metres of ``frame`` (spacing ``dx``, default the data's).
+    the HYCOM encoding's values, evaluated once per day and tile for every process), the
+    nodes of :func:`~safeswarm.ocean.regions.select_region` (those the file world's reader
+    reads), and regridded onto the metres of ``frame`` (spacing ``dx``, default the data's)
+    :data:`READ_HOURS` at a time: the process holds the field and a day of the source, not the
+    whole source beside the field (the same values).
     """
-    part = read_region(store.hindcast(), bounds, start, end)
-    return GridField.from_dataset(part, frame, method="metric", dx=dx)
+    part = select_region(store.hindcast(), bounds, start, end)
+    return GridField.from_dataset(part, frame, method="metric", dx=dx, window=READ_HOURS)
 
 
 @runtime_checkable

@@ -136,19 +136,17 @@ def _dry_bilinear(c, t, i, j, a, b, d00, d01, d10, d11):  # pragma: no cover - c
 
 
 @njit(cache=True)
-def _regrid(u, v, wet, iy, wy, ix, wx, jac, land):  # pragma: no cover - compiled
-    """(out, nan): out[t, y, x, i] = sum_j jac[y, x, i, j] b_j(t, y, x), 0 at ``land`` nodes.
+def _regrid(u, v, wet, iy, wy, ix, wx, jac, land, out, t0, nan):  # pragma: no cover - compiled
+    """out[t0 + t, y, x, i] = sum_j jac[y, x, i, j] b_j(t, y, x), 0 at ``land`` nodes, in place.
 
     The bilinear value b of src[t, lat, lon, j] = (u, v)[t, lat, lon] as float64 where ``wet``
     (lat, lon), else 0, at cell (iy, ix) with weights (wy, wx) of every node (y, x) (the formula of
     :func:`_bilinear`), mapped by the node's 2 x 2 Jacobian. One pass over the nodes, reading the
-    components where they lie (no stacked copy of the source). ``nan`` (y, x) marks the water
+    components where they lie (no stacked copy of the source). ``nan`` (y, x) is set at the water
     nodes where a value came out NaN (only from infinite source values).
     """
     nt = u.shape[0]
     ny, nx = iy.shape
-    out = np.zeros((nt, ny, nx, 2))
-    nan = np.zeros((ny, nx), dtype=np.bool_)
     for y in range(ny):
         for x in range(nx):
             if land[y, x]:
@@ -159,11 +157,10 @@ def _regrid(u, v, wet, iy, wy, ix, wx, jac, land):  # pragma: no cover - compile
             for t in range(nt):
                 e = _dry_bilinear(u, t, i, j, a, b, d00, d01, d10, d11)
                 n = _dry_bilinear(v, t, i, j, a, b, d00, d01, d10, d11)
-                out[t, y, x, 0] = j00 * e + j01 * n
-                out[t, y, x, 1] = j10 * e + j11 * n
-                if np.isnan(out[t, y, x, 0]) or np.isnan(out[t, y, x, 1]):
+                out[t0 + t, y, x, 0] = j00 * e + j01 * n
+                out[t0 + t, y, x, 1] = j10 * e + j11 * n
+                if np.isnan(out[t0 + t, y, x, 0]) or np.isnan(out[t0 + t, y, x, 1]):
                     nan[y, x] = True
-    return out, nan
 
 
 def _bilinear(grid: np.ndarray, iy, wy, ix, wx) -> np.ndarray:
@@ -259,7 +256,7 @@ class GridField(GridFieldBase):
     @classmethod
     def from_dataset(
         cls, ds: xr.Dataset, frame: LocalFrame, *, method: Literal["metric"] | None = None,
-        dx: float | None = None, **options: Unpack[_DatasetOptions],
+        dx: float | None = None, window: int | None = None, **options: Unpack[_DatasetOptions],
     ) -> GridField: ...  # fmt: skip
     @classmethod
     def from_dataset(
@@ -269,6 +266,7 @@ class GridField(GridFieldBase):
         *,
         method: Regrid | None = None,
         dx: float | None = None,
+        window: int | None = None,
         bounds: tuple[float, float, float, float] | None = None,
         out_of_bounds: OutOfBounds = "raise",
     ) -> GridField | LonLatGridField:
@@ -291,6 +289,13 @@ class GridField(GridFieldBase):
         dx : float, optional
             Metric grid spacing [m] (method "metric" only); default: the source's latitude
             spacing in metres.
+        window : int, optional
+            Method "metric" only: read and regrid ``window`` instants at a time, so that a lazy
+            ``ds`` (a selection of the ocean store, or of files) is never in memory whole, only
+            the field and one window of the source. The values are those of the whole
+            regridding, bit for bit; a source whose land (NaN) grows after its first window
+            raises ``ValueError`` (its wet mask is then only known at the end: regrid it
+            whole). Default: the whole source at once.
         bounds : (xmin, xmax, ymin, ymax), optional
             Metric box [m]; default: the largest frame-aligned box inside the data, less one
             cell (``dx``, or the source's latitude spacing for "lonlat"). A box that reaches
@@ -315,7 +320,11 @@ class GridField(GridFieldBase):
             return LonLatGridField(ds, frame, bounds=bounds, out_of_bounds=out_of_bounds)
         if method != "metric":
             raise ValueError(f"method: expected 'lonlat' or 'metric', got {method!r}")
-        lon, lat, u, v, wet = canonical_components(ds)
+        nt = ds.sizes["time"]
+        if window is not None and not (isinstance(window, int) and window >= 1):
+            raise ValueError(f"window: a number of instants >= 1, got {window!r}")
+        step = nt if window is None else window
+        lon, lat, u, v, wet = canonical_components(ds.isel(time=slice(0, step)))
         if dx is None:
             dx = deg_to_m(float(np.median(np.diff(lat))))
         if not (np.isfinite(dx) and dx > 0):
@@ -329,8 +338,18 @@ class GridField(GridFieldBase):
         land = _bilinear((~wet).astype(float), iy, wy, ix, wx) >= 0.5
         # bilinear in lon/lat, then east/north -> x/y with the frame's Jacobian; the nodes
         # where that is NaN (non-finite data) are land too, as GridField makes NaN nodes
-        vel, nan = _regrid(u, v, wet, iy, wy, ix, wx, jacobian, land)
-        del u, v  # the source's values: not needed past the regridding
+        vel = np.zeros((nt, *iy.shape, 2))
+        nan = np.zeros(iy.shape, dtype=bool)
+        for t0 in range(0, nt, step):
+            if t0 > 0:  # the next window: its land must be the first's (or less)
+                u, v, later = canonical_components(ds.isel(time=slice(t0, t0 + step)))[2:]
+                if np.any(wet & ~later):
+                    raise ValueError(
+                        f"from_dataset: land (NaN) grows at instant {t0} and later; the wet "
+                        "mask of every instant is needed first (regrid with window=None)"
+                    )
+            _regrid(u, v, wet, iy, wy, ix, wx, jacobian, land, vel, t0, nan)
+            del u, v  # the source's values: not needed past the regridding
         land = land | nan
         vel[:, nan, :] = 0.0
         field = cls.__new__(cls)

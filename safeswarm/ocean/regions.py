@@ -4,6 +4,8 @@ The file world's season of files (:func:`~safeswarm.experiment.worlds.file_data.
 the synthetic Gulf's block store (:class:`~safeswarm.ocean.synthetic.store.GulfStore`) are both
 lazy canonical Datasets (``water_u``, ``water_v`` on (time, lat, lon)); :func:`read_region` reads
 the nodes that cover a mission's box and window from either, and nothing else.
+:func:`select_region` is the same selection left lazy, for a reader that takes it a time window
+at a time (:meth:`~safeswarm.ocean.gridded.GridField.from_dataset` with ``window``).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import xarray as xr
 from safeswarm.ocean.readers import OceanDataError
 from safeswarm.ocean.sources import _DECODE_ERRORS
 
-__all__ = ["Box", "extent_of", "read_region"]
+__all__ = ["Box", "extent_of", "read_region", "select_region"]
 
 #: A lon/lat box [deg]: (lon_min, lon_max, lat_min, lat_max).
 Box = tuple[float, float, float, float]
@@ -30,25 +32,39 @@ def _covering(axis: np.ndarray, lo: float | np.datetime64, hi: float | np.dateti
     return slice(i0, i1 + 1)
 
 
-def read_region(
+def select_region(
     ds: xr.Dataset, bounds: Box, start: np.datetime64, end: np.datetime64
 ) -> xr.Dataset:
-    """The nodes of the lazy canonical ``ds`` covering ``bounds`` and [start, end], in memory.
+    """The nodes of the lazy canonical ``ds`` covering ``bounds`` and [start, end], still lazy.
 
-    ``bounds``: (lon_min, lon_max, lat_min, lat_max) [deg]; start and end: datetime64.
-
-    Only the chunks the selection touches are read, each checked as it is read (the speed
-    limit, :mod:`safeswarm.ocean.readers`). :class:`OceanDataError` names the files if
-    reading fails or every node read is land.
+    ``bounds``: (lon_min, lon_max, lat_min, lat_max) [deg]; start and end: datetime64. From
+    the last node <= each lower bound to the first node >= each upper bound, along time, lat
+    and lon.
     """
     lon0, lon1, lat0, lat1 = bounds
-    part = ds.isel(
+    return ds.isel(
         time=_covering(
             ds["time"].values, start.astype("datetime64[ns]"), end.astype("datetime64[ns]")
         ),
         lat=_covering(ds["lat"].values, lat0, lat1),
         lon=_covering(ds["lon"].values, lon0, lon1),
     )
+
+
+def read_region(
+    ds: xr.Dataset, bounds: Box, start: np.datetime64, end: np.datetime64
+) -> xr.Dataset:
+    """The nodes of the lazy canonical ``ds`` covering ``bounds`` and [start, end], in memory.
+
+    ``bounds``: (lon_min, lon_max, lat_min, lat_max) [deg]; start and end: datetime64; the
+    nodes of :func:`select_region`.
+
+    Only the chunks the selection touches are read, each checked as it is read (the speed
+    limit, :mod:`safeswarm.ocean.readers`). :class:`OceanDataError` names the files if
+    reading fails or every node read is land.
+    """
+    lon0, lon1, lat0, lat1 = bounds
+    part = select_region(ds, bounds, start, end)
     try:
         part = part.load(scheduler="synchronous")
     except OceanDataError:

@@ -25,8 +25,9 @@ differently gridded field.
 
 Both products are read from the Gulf's block store
 (:class:`~safeswarm.ocean.synthetic.store.GulfStore`: each day and tile evaluated once, for
-every mission and worker, with the values the products' files would hold) by
-:func:`~safeswarm.ocean.regions.read_region`, the reader of the file world.
+every mission and worker, with the values the products' files would hold): the nodes of
+:func:`~safeswarm.ocean.regions.select_region`, those the file world's reader reads, read and
+regridded a day at a time (:data:`~safeswarm.experiment.hindcasts.READ_HOURS`).
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ from typing import ClassVar, Literal
 import numpy as np
 
 from safeswarm.errors import StudyError
-from safeswarm.experiment.hindcasts import data_box, hindcast_field
+from safeswarm.experiment.hindcasts import READ_HOURS, data_box, hindcast_field
 from safeswarm.experiment.sampling import MissionSampler
 from safeswarm.experiment.worlds.base import Forecast
 from safeswarm.experiment.worlds.sampled import (
@@ -53,7 +54,7 @@ from safeswarm.ocean.base import CurrentField
 from safeswarm.ocean.forecasts import DAILY_AT_NOON_UTC, IssuedForecast
 from safeswarm.ocean.gridded import GridField
 from safeswarm.ocean.land import is_land
-from safeswarm.ocean.regions import read_region
+from safeswarm.ocean.regions import select_region
 from safeswarm.ocean.synthetic import GOM_EXTENT, SyntheticGulf
 from safeswarm.ocean.synthetic.store import GulfStore
 
@@ -190,8 +191,9 @@ class _DailyForecasts:
             lead = np.timedelta64(round(end - issue_time) + 2 * 3600, "s")
             issued = posix_to_datetime(issue_time)
             bounds = self.world._bounds(self.mission)
-            part = read_region(self.world.store.forecast(issued), bounds, issued, issued + lead)
+            part = select_region(self.world.store.forecast(issued), bounds, issued, issued + lead)
             frame = geographic_frame(self.mission)
             self._cache[issue_time] = GridField.from_dataset(part, frame, method="metric",
-                                                             dx=self.world.dx)  # fmt: skip
+                                                             dx=self.world.dx,
+                                                             window=READ_HOURS)  # fmt: skip
         return self._cache[issue_time]
