@@ -95,7 +95,7 @@ def test_the_fleet_size_report_is_that_of_its_four_runs():
     committed = script.read_summary()
     _same_table(script.size_table(script.load()), committed)
     assert script.render(committed) == (folder / "discussion.md").read_text()
-    assert script.readme(committed) == (folder / "README.md").read_text()
+    assert script.readme(committed, script.commits()) == (folder / "README.md").read_text()
 
 
 @pytest.mark.skipif(

@@ -341,8 +341,39 @@ def _row_cells(r: pd.Series) -> list[str]:
     ]  # fmt: skip
 
 
-def readme(table: pd.DataFrame) -> str:
-    """The README: what ran, the table per setting, the figure and how to rebuild them."""
+def commits() -> dict[int, list[str]]:
+    """Per size, the commits whose code made the run's rows (``provenance.json``).
+
+    The commit the run began on, then each it was resumed on (``resumed_under``), shortened
+    to 8 digits; ``["unrecorded"]`` for a run without provenance.
+    """
+    out = {}
+    for n in SIZES:
+        prov = Run.open(run_dir(n)).provenance
+        if prov is None:
+            out[n] = ["unrecorded"]
+            continue
+        resumed = [entry["commit"] for entry in prov.get("resumed_under", [])]
+        out[n] = [c[:8] for c in (prov["commit"], *resumed)]
+    return out
+
+
+def _code_line(code: dict[int, list[str]]) -> str:
+    """Which code made each run: its commit, or the commits a resumed run spans."""
+    parts = []
+    for n, made in code.items():
+        if len(made) == 1:
+            parts.append(f"`n{n:03d}` on {made[0]}")
+        else:
+            parts.append(f"`n{n:03d}` begun on {made[0]} and resumed on {', '.join(made[1:])}")
+    return "Code (each run's `provenance.json`): " + "; ".join(parts) + "."
+
+
+def readme(table: pd.DataFrame, code: dict[int, list[str]]) -> str:
+    """The README: what ran and on which code, the table per setting, the figure, the rebuild.
+
+    ``code``: :func:`commits`.
+    """
     head = ["layer", "N", "missions", "failed", "collision % [95 %]",
             "disconnection % [95 %]", "lambda2 min", "IPM", "isolated % of N [95 %]",
             "d_min(T) km", "reached",
@@ -357,6 +388,8 @@ def readme(table: pd.DataFrame) -> str:
         "sampler scaled to the fleet (the disk's radius as sqrt(N / 30) x 40 km, the draw cap "
         "as 100 N; see each study.toml), seed 11, 100 missions per size, both settings, five "
         "layers. Exploratory: no hypotheses. The discussion is `discussion.md`.",
+        "",
+        _code_line(code),
         "",
         "![The layers against fleet size](figures/fleet_size.png)",
         "",
@@ -381,7 +414,7 @@ def main() -> None:
     table.to_csv(HERE / "summary.csv", index=False)
     save_figure(figure(table), HERE / "figures" / "fleet_size.png")
     written = read_summary()
-    (HERE / "README.md").write_text(readme(written))
+    (HERE / "README.md").write_text(readme(written, commits()))
     (HERE / "discussion.md").write_text(render(written))
     print(f"wrote {HERE / 'summary.csv'}, README.md, discussion.md, figures/fleet_size.png")
 
