@@ -184,7 +184,7 @@ def test_disconnection_iff_lambda2_min_below_1e_20(monkeypatch):
     traj = geo_traj(times, *meridian(times, [4.0, 4.0]))
     assert DISCONNECTION_THRESHOLD == 1e-20
     for value, expected in ((1e-21, True), (-1e-17, True), (1e-19, False), (0.5, False)):
-        monkeypatch.setattr(pc, "distinct_lambda2", lambda a, v=value: v)
+        monkeypatch.setattr(pc, "fiedler_min", lambda graphs, v=value: v)
         got = evaluate_paper_code(traj)
         assert got["lambda2_min"] == value and got["disconnection"] is expected
 
@@ -269,6 +269,109 @@ def test_collision_counts_every_instant():
     got = evaluate_paper_code(geo_traj(times, *meridian(times, gaps)))
     assert got["collision"] is True
     assert got["min_pair_distance"] == pytest.approx(99.0, rel=1e-6)
+
+
+# --- the whole trajectory's graph at once: the same values with fewer distances ------------
+
+
+def _near_threshold_fleet(seed):
+    """(lon, lat) (K, N) [deg]: a random fleet whose pairs 0-1, 2-3, 4-5 sit within a few ulp
+    to 1e-7 (relative) of R_com, R_com - eps and R_coll, on either side, changing by instant;
+    a pair 6-7 at the same point and vessel 8 far east (|dlam| > 1 rad: no bounds)."""
+    rng = np.random.default_rng(seed)
+    k, n = 60, 12
+    lon = LON0 + rng.uniform(-0.15, 0.15, (k, n))
+    lat = LAT0 + rng.uniform(-0.15, 0.15, (k, n))
+    radii = (PARAMS.r_com, PARAMS.r_com - PARAMS.epsilon, PARAMS.r_coll)
+    for pair, radius in enumerate(radii):
+        i, j = 2 * pair, 2 * pair + 1
+        lon[:, j] = lon[:, i]
+        for t in range(k):
+            rel = rng.choice([0.0, 1e-15, 1e-12, 1e-10, 1e-9, 1e-7]) * rng.choice([-1, 1])
+            step = radius * (1 + rel) / METERS_PER_DEGREE
+            lat[t, j] = lat[t, i] + step
+            for _ in range(int(rng.integers(-3, 4)) if rel == 0.0 else 0):
+                lat[t, j] = np.nextafter(lat[t, j], np.inf)  # a few ulp either way
+    lon[:, 7], lat[:, 7] = lon[:, 6], lat[:, 6]
+    lon[:, 8] = LON0 + 70.0
+    return lon, lat
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_trajectory_graph_equals_the_per_instant_matrices_bit_for_bit(seed):
+    """haversine_graph (distances only where bounds cannot decide) = hysteresis_series over the
+    haversine matrices of every instant and their least pair distance, on fleets whose pairs
+    straddle R_com, R_com - eps and R_coll by a few ulp to 1e-7, and with no bounds at all."""
+    from safeswarm.evaluation._paper_kernels import haversine_graph
+
+    lon, lat = _near_threshold_fleet(seed)
+    d = haversine_distances(lon, lat)
+    iu = np.triu_indices(lon.shape[1], k=1)
+    radii = np.array([PARAMS.r_com, PARAMS.r_com - PARAMS.epsilon, PARAMS.r_coll])
+    gaps = np.abs(d[:, [0, 2, 4], [1, 3, 5]] / radii - 1)
+    assert (gaps < 1e-12).any() and (gaps > 1e-8).any()  # decided by d and by the bounds
+    _, isolated, collisions = hysteresis_series(
+        d, PARAMS.r_com, PARAMS.epsilon, PARAMS.r_coll, None
+    )
+    phi = np.radians(lat)
+    got = haversine_graph(np.radians(lon), phi, np.cos(phi), radii, METERS_PER_DEGREE)
+    np.testing.assert_array_equal(got[0], isolated)
+    assert got[1] == collisions and collisions > 0
+    assert got[2] == d[:, iu[0], iu[1]].min() == 0.0
+    # the least distance without the coincident pair: decided on the bounds elsewhere
+    keep = [c for c in range(lon.shape[1]) if c != 7]
+    d = haversine_distances(lon[:, keep], lat[:, keep])
+    got = haversine_graph(np.radians(lon[:, keep]), phi[:, keep], np.cos(phi[:, keep]), radii,
+                          METERS_PER_DEGREE)  # fmt: skip
+    iu = np.triu_indices(len(keep), k=1)
+    assert got[2] == d[:, iu[0], iu[1]].min() > 0.0
+
+
+def _graph(n, edges, directed=()):
+    a = np.zeros((n, n), bool)
+    for i, j in edges:
+        a[i, j] = a[j, i] = True
+    for i, j in directed:
+        a[i, j] = True
+    return a
+
+
+def test_fiedler_min_is_the_least_value_of_every_graph(monkeypatch):
+    """fiedler_min = min over graphs of distinct_lambda2 (NaN if one is NaN) on random geometric
+    graphs, connected and not, asymmetric ones and duplicates; on connected graphs it computes
+    fewer general eigenvalues than there are graphs."""
+    from safeswarm.evaluation import _paper_lambda2
+    from safeswarm.evaluation.paper_code import fiedler_min
+
+    rng = np.random.default_rng(3)
+    graphs = []
+    for _ in range(40):
+        xy = rng.uniform(0, 30e3, (15, 2))
+        d = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
+        a = d < rng.uniform(9e3, 16e3)
+        np.fill_diagonal(a, False)
+        graphs.append(a)
+    connected = [g for g in graphs if distinct_lambda2(g) > 1e-6]
+    assert 5 < len(connected) < len(graphs)
+    calls = []
+    counted = _paper_lambda2.distinct_lambda2
+
+    def counting(a):
+        calls.append(1)
+        return counted(a)
+
+    monkeypatch.setattr(_paper_lambda2, "distinct_lambda2", counting)
+    for chosen in (graphs, connected, connected[::-1] + connected[:3]):
+        calls.clear()
+        assert fiedler_min(chosen) == min(counted(g) for g in chosen)
+    assert len(calls) < len(connected)  # connected graphs: only the candidates computed
+    path, star = _graph(4, [(0, 1), (1, 2), (2, 3)]), _graph(4, [(0, 1), (0, 2), (0, 3)])
+    one_way = _graph(4, [(0, 1), (1, 2), (2, 3)], directed=[(0, 3)])
+    for chosen in ([star, path, one_way], [one_way, star], [star, _graph(4, [(0, 1)])]):
+        assert fiedler_min(chosen) == min(counted(g) for g in chosen)
+    assert math.isnan(fiedler_min([star, np.zeros((4, 4), bool), path]))
+    with pytest.raises(ValueError, match="no graphs"):
+        fiedler_min([])
 
 
 # --- target distance, reaching the target, end of the run ----------------------------------

@@ -92,7 +92,13 @@ from scipy.integrate import simpson
 
 from safeswarm import _libm as libm
 from safeswarm.config import SwarmParams
-from safeswarm.evaluation._paper_kernels import hysteresis_steps, mirrored, triangle_terms
+from safeswarm.evaluation._paper_kernels import (
+    haversine_graph,
+    hysteresis_steps,
+    mirrored,
+    triangle_terms,
+)
+from safeswarm.evaluation._paper_lambda2 import distinct_lambda2, fiedler_min
 from safeswarm.geo import m_to_deg
 from safeswarm.trajectory import trajectory_mission, trajectory_params
 
@@ -104,6 +110,7 @@ __all__ = [
     "SAMPLE_INTERVAL",
     "distinct_lambda2",
     "evaluate_paper_code",
+    "fiedler_min",
     "haversine_distances",
     "hourly_mask",
     "hysteresis_adjacency",
@@ -180,6 +187,32 @@ def _planar_distances(xy: np.ndarray) -> np.ndarray:
     return np.hypot(diff[..., 0], diff[..., 1])
 
 
+def _planar_graph(
+    q: np.ndarray, radii: tuple[float, float, float]
+) -> tuple[np.ndarray, int, float]:
+    """(isolated counts, collisions, least pair distance) of the hysteresis graph in the plane.
+
+    :func:`hysteresis_series` over the Euclidean distances of positions q (K, N, 2), a block of
+    instants at a time; ``radii`` = (R_com, R_com - eps, R_coll).
+    """
+    nt, n = q.shape[:2]
+    isolated = np.zeros(nt)
+    n_collisions, pair_min = 0, math.inf
+    adj = None
+    iu = np.triu_indices(n, k=1)
+    block = max(1, _BLOCK_ENTRIES // (n * n))
+    r_com, r_coll = radii[0], radii[2]
+    for k0 in range(0, nt, block):
+        distances = _planar_distances(q[k0 : k0 + block])
+        adj, isolated[k0 : k0 + len(distances)], collisions = hysteresis_series(
+            distances, r_com, r_com - radii[1], r_coll, adj
+        )
+        n_collisions += collisions
+        if n > 1:
+            pair_min = min(pair_min, float(distances[:, iu[0], iu[1]].min()))
+    return isolated, n_collisions, pair_min
+
+
 def hysteresis_adjacency(
     distances: np.ndarray, r_com: float, epsilon: float, previous: np.ndarray | None
 ) -> np.ndarray:
@@ -250,27 +283,6 @@ def simpson_avg(y: np.ndarray, x: np.ndarray) -> float:
     return float(0.5 * (last + first))
 
 
-def distinct_lambda2(adjacency: np.ndarray) -> float:
-    """Second smallest distinct computed eigenvalue of L = diag(A 1) - A (real part).
-
-    ``np.unique(np.linalg.eigvals(L))[1].real`` as the run notebook's
-    ``compute_fiedler_val``: general (non-symmetric) eigenvalues, sorted and deduplicated
-    by exact equality. A connected graph gives its Fiedler value; a disconnected one the
-    next distinct value after 0 (its smallest positive eigenvalue when the zeros come out
-    exactly equal, or a rounding-noise value when they do not). NaN when L has a single
-    distinct eigenvalue (the notebook raised there).
-
-    Parameters
-    ----------
-    adjacency : array (N, N)
-        0/1 adjacency (row i: the edges of vertex i), need not be symmetric.
-    """
-    a = np.asarray(adjacency, float)
-    laplacian = np.diag(a.sum(axis=1)) - a
-    values = np.unique(np.linalg.eigvals(laplacian))
-    return float(np.real(values[1])) if values.size > 1 else math.nan
-
-
 def hourly_mask(t: np.ndarray, interval: float = SAMPLE_INTERVAL) -> np.ndarray:
     """True at the instants whose offset from t_0 is a multiple of ``interval`` [s] (to 1e-6 s).
 
@@ -332,53 +344,36 @@ def evaluate_paper_code(
 
     frame = mission.frame
     target = np.asarray(mission.target_xy, float)
+    radii = (params.r_com, params.r_com - params.epsilon, params.r_coll)
     if frame is not None:
         lon, lat = frame.to_lonlat(q[..., 0], q[..., 1])
         target_lon, target_lat = frame.to_lonlat(target[0], target[1])
         gap = np.hypot(lon - float(target_lon), lat - float(target_lat))  # degrees
         radius, to_m = m_to_deg(mission.target_radius), METERS_PER_DEGREE
+        phi = np.radians(lat)  # the haversine distances of every instant, as needed
+        isolated, n_collisions, pair_min = haversine_graph(
+            np.radians(lon), phi, np.cos(phi), np.array(radii), METERS_PER_DEGREE
+        )
 
-        def graph_distances(k: slice | np.ndarray) -> np.ndarray:
-            return haversine_distances(lon[k], lat[k])
-
-        def sampled_distances(k: slice | np.ndarray) -> np.ndarray:
+        def sampled_distances(k: np.ndarray) -> np.ndarray:
             return notebook_distances(lon[k], lat[k])
 
     else:  # no degrees: the plane's distances for all three
         gap = np.linalg.norm(q - target, axis=2)
         radius, to_m = mission.target_radius, 1.0
+        isolated, n_collisions, pair_min = _planar_graph(q, radii)
 
-        def graph_distances(k: slice | np.ndarray) -> np.ndarray:
+        def sampled_distances(k: np.ndarray) -> np.ndarray:
             return _planar_distances(q[k])
 
-        sampled_distances = graph_distances
-
-    isolated = np.zeros(nt)
-    n_collisions, pair_min = 0, math.inf
-    adj = None
-    iu = np.triu_indices(n, k=1)
-    block = max(1, _BLOCK_ENTRIES // (n * n))  # instants whose (N, N) distances go at once
-    for k0 in range(0, nt, block):
-        distances = graph_distances(slice(k0, k0 + block))
-        adj, isolated[k0 : k0 + len(distances)], collisions = hysteresis_series(
-            distances, params.r_com, params.epsilon, params.r_coll, adj
-        )
-        n_collisions += collisions
-        if n > 1:
-            pair_min = min(pair_min, float(distances[:, iu[0], iu[1]].min()))
-
-    lam2 = []
-    r_graph = params.r_com - params.epsilon
     hourly = np.flatnonzero(hourly_mask(t))
-    previous = None
+    graphs = []
+    block = max(1, _BLOCK_ENTRIES // (n * n))  # instants whose (N, N) distances go at once
     for k0 in range(0, hourly.size, block):
-        for a in sampled_distances(hourly[k0 : k0 + block]) < r_graph:
+        for a in sampled_distances(hourly[k0 : k0 + block]) < radii[1]:
             np.fill_diagonal(a, False)
-            if previous is None or not np.array_equal(a, previous):  # same graph, same value
-                value = distinct_lambda2(a)
-            lam2.append(value)
-            previous = a
-    fiedler_min = math.nan if np.any(np.isnan(lam2)) else float(np.min(lam2))
+            graphs.append(a)
+    lowest = fiedler_min(graphs)
 
     duration = float(t[-1] - t[0])
     ipm = simpson_avg(isolated, t - t[0]) / duration if nt > 1 else float(isolated[0])
@@ -391,10 +386,8 @@ def evaluate_paper_code(
     return {
         "collision": n_collisions > 0,
         "min_pair_distance": pair_min,
-        "disconnection": (
-            math.nan if math.isnan(fiedler_min) else fiedler_min < DISCONNECTION_THRESHOLD
-        ),
-        "lambda2_min": fiedler_min,
+        "disconnection": math.nan if math.isnan(lowest) else lowest < DISCONNECTION_THRESHOLD,
+        "lambda2_min": lowest,
         "ipm": float(ipm),
         "dmin_target": float(dmin),
         "reached_fraction": float(reached.mean()),
