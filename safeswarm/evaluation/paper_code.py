@@ -187,13 +187,11 @@ def _planar_distances(xy: np.ndarray) -> np.ndarray:
     return np.hypot(diff[..., 0], diff[..., 1])
 
 
-def _planar_graph(
-    q: np.ndarray, radii: tuple[float, float, float]
-) -> tuple[np.ndarray, int, float]:
+def _planar_graph(q: np.ndarray, params: SwarmParams) -> tuple[np.ndarray, int, float]:
     """(isolated counts, collisions, least pair distance) of the hysteresis graph in the plane.
 
     :func:`hysteresis_series` over the Euclidean distances of positions q (K, N, 2), a block of
-    instants at a time; ``radii`` = (R_com, R_com - eps, R_coll).
+    instants at a time, with the R_com, epsilon and R_coll of ``params``.
     """
     nt, n = q.shape[:2]
     isolated = np.zeros(nt)
@@ -201,11 +199,10 @@ def _planar_graph(
     adj = None
     iu = np.triu_indices(n, k=1)
     block = max(1, _BLOCK_ENTRIES // (n * n))
-    r_com, r_coll = radii[0], radii[2]
     for k0 in range(0, nt, block):
         distances = _planar_distances(q[k0 : k0 + block])
         adj, isolated[k0 : k0 + len(distances)], collisions = hysteresis_series(
-            distances, r_com, r_com - radii[1], r_coll, adj
+            distances, params.r_com, params.epsilon, params.r_coll, adj
         )
         n_collisions += collisions
         if n > 1:
@@ -361,7 +358,7 @@ def evaluate_paper_code(
     else:  # no degrees: the plane's distances for all three
         gap = np.linalg.norm(q - target, axis=2)
         radius, to_m = mission.target_radius, 1.0
-        isolated, n_collisions, pair_min = _planar_graph(q, radii)
+        isolated, n_collisions, pair_min = _planar_graph(q, params)
 
         def sampled_distances(k: np.ndarray) -> np.ndarray:
             return _planar_distances(q[k])
