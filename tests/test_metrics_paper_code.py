@@ -370,6 +370,9 @@ def test_fiedler_min_is_the_least_value_of_every_graph(monkeypatch):
     for chosen in ([star, path, one_way], [one_way, star], [star, _graph(4, [(0, 1)])]):
         assert fiedler_min(chosen) == min(counted(g) for g in chosen)
     assert math.isnan(fiedler_min([star, np.zeros((4, 4), bool), path]))
+    assert math.isnan(fiedler_min([np.zeros((1, 1), bool)]))  # one vessel: one eigenvalue
+    monkeypatch.setattr(_paper_lambda2, "_BLOCK_ENTRIES", 15 * 15 * 3)  # 3 graphs a block
+    assert fiedler_min(connected) == min(counted(g) for g in connected)
     with pytest.raises(ValueError, match="no graphs"):
         fiedler_min([])
 

@@ -40,6 +40,8 @@ def distinct_lambda2(adjacency: np.ndarray) -> float:
 #: connected: :func:`fiedler_min` may skip its general eigenvalues (connected graphs of up to
 #: 2000 vessels have lambda_2 >= 4 / N^2 >= 1e-6, Mohar's bound 4 / (N diam)).
 _CONNECTED_FLOOR = 1e-6
+#: The symmetric eigenvalues are taken for as many graphs at once as fit this many entries.
+_BLOCK_ENTRIES = 1_000_000
 
 
 def fiedler_min(graphs: list[np.ndarray]) -> float:
@@ -48,7 +50,7 @@ def fiedler_min(graphs: list[np.ndarray]) -> float:
     The same value as computing every graph's, with LAPACK's general eigenvalues only where
     they can be the minimum: identical graphs are computed once; a symmetric graph whose
     smallest-but-one symmetric eigenvalue mu (``numpy.linalg.eigvalsh``, a third of the cost,
-    all graphs at once) is at least :data:`_CONNECTED_FLOOR` is connected, so its value is
+    many graphs at once) is at least :data:`_CONNECTED_FLOOR` is connected, so its value is
     its Fiedler value, within delta = 1e-9 max(1, 2 max degree) of mu (both solvers are
     backward stable: their errors are about N eps ||L|| ~ 1e-13 here), and it is computed only
     when mu - delta does not exceed the least value found so far (graphs taken in increasing
@@ -66,14 +68,18 @@ def fiedler_min(graphs: list[np.ndarray]) -> float:
     screened: list[np.ndarray] = []
     for g in unique:
         (screened if np.array_equal(g, g.T) else must).append(g)
-    mu = np.empty(0)
-    if screened:
-        a = np.stack(screened).astype(float)
+    n = unique[0].shape[0]
+    if n < 2:  # one vessel: a single eigenvalue, NaN (distinct_lambda2)
+        must, screened = must + screened, []
+    mu = np.empty(len(screened))
+    block = max(1, _BLOCK_ENTRIES // (n * n))  # graphs whose Laplacians go at once
+    for k0 in range(0, len(screened), block):
+        a = np.stack(screened[k0 : k0 + block]).astype(float)
         laplacians = -a
-        idx = np.arange(a.shape[1])
+        idx = np.arange(n)
         laplacians[:, idx, idx] = a.sum(axis=2)
-        mu = np.linalg.eigvalsh(laplacians)[:, 1]
-        must += [g for g, m in zip(screened, mu, strict=True) if not m >= _CONNECTED_FLOOR]
+        mu[k0 : k0 + len(a)] = np.linalg.eigvalsh(laplacians)[:, 1]
+    must += [g for g, m in zip(screened, mu, strict=True) if not m >= _CONNECTED_FLOOR]
     values = [distinct_lambda2(g) for g in must]
     if any(math.isnan(v) for v in values):
         return math.nan
