@@ -53,9 +53,9 @@ lambda2 and disconnection
     invisible) and A need not be symmetric (row i uses lat_i). L = diag(sum_j A_ij) - A;
     lambda_2 = Re(second element of ``np.unique(np.linalg.eigvals(L))``), the second
     smallest *distinct* computed eigenvalue (:func:`distinct_lambda2`); fiedler_min is its
-    minimum over the sampled instants (stored signed as ``lambda2_min``). The inspect notebook
-    (``get_metrics_summary``) calls a mission disconnected iff fiedler_min < 1e-20
-    (:data:`DISCONNECTION_THRESHOLD`) and reports the mean of |fiedler_min|.
+    minimum over the sampled instants (:func:`fiedler_min`, stored signed as ``lambda2_min``).
+    The inspect notebook (``get_metrics_summary``) calls a mission disconnected iff
+    fiedler_min < 1e-20 (:data:`DISCONNECTION_THRESHOLD`) and reports the mean of |fiedler_min|.
     Consequence: with exactly repeated zero eigenvalues a disconnected graph gets the
     smallest *positive* eigenvalue (an isolated vessel beside a linked pair: lambda_2 = 2,
     "connected"), while rounding noise (two distinct values ~1e-17) can give ~0; a graph
