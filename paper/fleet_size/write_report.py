@@ -50,15 +50,20 @@ def run_dir(n: int) -> Path:
 
 
 def load() -> pd.DataFrame:
-    """Every row of the four runs; ValueError naming a run that is missing or unfinished."""
+    """Every row of the four runs; ValueError naming a run that is missing or unfinished.
+
+    A mission the sampler could not draw has rows with its error and no fleet (``n_agents``
+    missing); they are kept (the table counts them as failed) under the run's fleet size.
+    """
     frames = []
     for n in SIZES:
         run = Run.open(run_dir(n))
         rows = run.results
         want = run.spec.n_missions * len(run.spec.settings) * len(run.spec.filters)
-        if len(rows) != want or set(rows["n_agents"]) != {n}:
+        sizes = set(rows["n_agents"].dropna())
+        if len(rows) != want or sizes != {n}:
             raise ValueError(f"{run_dir(n)}: {len(rows)} rows of {want}, or not {n} vessels")
-        frames.append(rows)
+        frames.append(rows.assign(n_agents=rows["n_agents"].fillna(n)))
     return pd.concat(frames, ignore_index=True)
 
 
@@ -279,7 +284,7 @@ def render(table: pd.DataFrame) -> str:
                 f"{_means(r.assign(s=r['lambda2_min'] * r['n_agents']), 's', '.2f')}); d_min(T) "
                 f"{_means(r, 'dmin_target_km', '.1f')} km; vessels reaching the target "
                 f"{_means(r, 'reached_fraction', '.2f')}"
-                + (f"; {failed} failed runs" if failed else "")
+                + (f"; {failed} failed run{'s' if failed > 1 else ''}" if failed else "")
                 + "."
                 + _reading(r)
             )
