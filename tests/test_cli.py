@@ -204,9 +204,9 @@ pid_dir = {pid_dir!r}
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="process groups, /proc")
 def test_ctrl_c_in_a_terminal_stops_a_study_and_its_workers_in_one_line(tmp_path):
     """The console script, run in the tests' folder, finds a filter there by import path
-    (the working directory on sys.path, as python -m), and Ctrl-C (SIGINT to the whole
-    process group, as a terminal sends it) ends main process and workers without a
-    traceback."""
+    (the working directory on sys.path, as python -m); SIGUSR1 makes it print its threads'
+    stacks and go on; and Ctrl-C (SIGINT to the whole process group, as a terminal sends it)
+    ends main process and workers without a traceback."""
     import signal
     import time
 
@@ -228,19 +228,27 @@ def test_ctrl_c_in_a_terminal_stops_a_study_and_its_workers_in_one_line(tmp_path
             assert time.monotonic() < deadline, "the workers did not start"
             time.sleep(0.2)
         workers = [int(p.name) for p in pid_dir.iterdir()]
+        os.kill(proc.pid, signal.SIGUSR1)  # prints its threads' stacks and goes on
+        time.sleep(1)
+        assert proc.poll() is None, "SIGUSR1 ended the command"
         os.killpg(proc.pid, signal.SIGINT)
         try:
             _, err = proc.communicate(timeout=60)
-        except subprocess.TimeoutExpired:  # say what it was doing: kill it, read its stderr
+        except subprocess.TimeoutExpired:  # say what it was doing: its stacks, then kill it
+            os.kill(proc.pid, signal.SIGUSR1)  # the command prints every thread's stack
+            time.sleep(2)
+            alive = [pid for pid in workers if _alive(pid)]
             os.killpg(proc.pid, signal.SIGKILL)
             _, err = proc.communicate()
-            pytest.fail(f"the study did not end within 60 s of Ctrl-C; its stderr:\n{err}")
+            pytest.fail(f"the study did not end within 60 s of Ctrl-C (workers still alive: "
+                        f"{alive}); its stderr, with its threads' stacks:\n{err}")  # fmt: skip
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
     assert proc.returncode == 130, err
     assert "Traceback" not in err
+    assert "(most recent call first)" in err  # the stacks SIGUSR1 printed
     assert err.strip().splitlines()[-1].startswith("safeswarm compare: interrupted (Ctrl-C)")
     deadline = time.monotonic() + 10
     while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:

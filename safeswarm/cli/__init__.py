@@ -21,9 +21,11 @@ stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import importlib
 import os
 import shlex
+import signal
 import sys
 from collections.abc import Sequence
 
@@ -102,6 +104,21 @@ def _report(prog: str, err: Exception) -> int:
     return 2
 
 
+def _stacks_on_sigusr1() -> None:
+    """Make SIGUSR1 print every thread's stack to stderr (:func:`faulthandler.register`).
+
+    Where the system has SIGUSR1 and stderr is a file (a terminal, a pipe, a log); a stderr
+    without a file descriptor (a test's captured stream) leaves the signal as it is.
+    """
+    if not hasattr(signal, "SIGUSR1"):
+        return
+    try:
+        sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):  # io.UnsupportedOperation is an OSError
+        return
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``safeswarm`` console script; returns the exit status.
 
@@ -113,6 +130,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     The working directory is put first on ``sys.path`` (:func:`_working_directory_on_path`).
     The process keeps freed memory for reuse
     (:func:`~safeswarm.experiment.allocator.keep_freed_memory`): a serial study runs here.
+    SIGUSR1 prints the stack of every thread to stderr and the command goes on
+    (:func:`_stacks_on_sigusr1`): ``kill -USR1 PID`` shows where a long or stuck command is.
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     chosen = next((a for a in argv if not a.startswith("-")), None)
@@ -124,6 +143,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from safeswarm.experiment.allocator import keep_freed_memory
 
     keep_freed_memory()
+    _stacks_on_sigusr1()
     args.command_line = shlex.join([*parser.prog.split(), *argv])
     _working_directory_on_path()
     try:
