@@ -99,8 +99,9 @@ def _haversine(dlam, dphi, cos_cos, meters_per_degree):  # pragma: no cover - co
     """(a, d) of one pair: the haversine term and the distance, as :func:`haversine_distances`.
 
     a = sin^2(dphi / 2) + cos_i cos_j sin^2(dlam / 2), d = degrees(2 asin(sqrt(clip(a, 0, 1))))
-    x meters_per_degree, operation for operation as the numpy formula (C's sin and asin, the
-    functions numpy's float64 loops and ``safeswarm._libm`` call).
+    x meters_per_degree, operation for operation as the numpy formula: C's asin, as
+    ``safeswarm._libm.arcsin``, and C's sin, whose bits numpy's float64 sin matched on every
+    value tried (20 million, and the CPU code paths of ``tests/test_regression_study.py``).
     """
     s_phi = math.sin(dphi / 2)
     s_lam = math.sin(dlam / 2)
