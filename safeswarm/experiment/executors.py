@@ -44,6 +44,12 @@ R = TypeVar("R")
 _PR_SET_PDEATHSIG = 1
 #: How often [s] a worker checks that the process that started it is still there.
 _PARENT_POLL_SECONDS = 0.5
+#: Longest [s] the main thread waits for a result before it wakes: Linux may hand Ctrl-C's
+#: SIGINT to any thread of the process (the pool's own threads too), and Python raises
+#: KeyboardInterrupt only when the main thread next runs, which a wait without a timeout on a
+#: lock would never let it do (the full test suite's Ctrl-C test caught the study so, its
+#: workers gone and its main thread still waiting).
+_WAKE_SECONDS = 0.25
 
 
 class Executor(Protocol):
@@ -195,7 +201,7 @@ class ProcessExecutor:
             try:
                 self._top_up(pool, fn, running, retry, source)
                 while running:
-                    done, _ = wait(running, return_when=FIRST_COMPLETED)
+                    done, _ = wait(running, timeout=_WAKE_SECONDS, return_when=FIRST_COMPLETED)
                     for future in done:
                         result = future.result()  # BrokenProcessPool: handled below
                         del running[future]
