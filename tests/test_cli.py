@@ -219,8 +219,15 @@ def test_ctrl_c_in_a_terminal_stops_a_study_and_its_workers_in_one_line(tmp_path
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     argv = [SCRIPT, "compare", "--spec", str(spec), "--out", str(tmp_path / "run"),
             "--workers", "2"]  # fmt: skip
+
+    def as_from_a_terminal() -> None:  # SIGINT as a shell gives a foreground command
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+    # a test run in the background (``cmd &`` without job control, nohup) ignores SIGINT, and
+    # a child inherits that: the command would then, rightly, ignore Ctrl-C
     proc = subprocess.Popen(argv, cwd=Path(__file__).parent, env=env, start_new_session=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=as_from_a_terminal)  # fmt: skip
     try:
         deadline = time.monotonic() + 240
         while len(list(pid_dir.iterdir())) < 2:

@@ -47,8 +47,7 @@ _PARENT_POLL_SECONDS = 0.5
 #: Longest [s] the main thread waits for a result before it wakes: Linux may hand Ctrl-C's
 #: SIGINT to any thread of the process (the pool's own threads too), and Python raises
 #: KeyboardInterrupt only when the main thread next runs, which a wait without a timeout on a
-#: lock would never let it do (the full test suite's Ctrl-C test caught the study so, its
-#: workers gone and its main thread still waiting).
+#: lock need not let it do until a result comes.
 _WAKE_SECONDS = 0.25
 
 
